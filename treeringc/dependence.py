@@ -1,0 +1,75 @@
+"""Stage 3: infer which lifted variables may be dependent, instead of asking for a dependence graph.
+
+Each declared state carries the set of independent sources that can reach it: its own initial law (or its
+`dependent` group's) and every disturbance in its update, closed under the updates to a fixed point. Since
+disturbances are fresh each step, one label per disturbance over-approximates every time step, which keeps
+the result sound. Groups of variables with disjoint source sets are functions of disjoint sets of
+independent sources, hence mutually (not just pairwise) independent.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, FrozenSet, Tuple
+
+from .lift import LiftedSystem
+
+
+@dataclass(frozen=True)
+class Dependence:
+    sources: Tuple[FrozenSet[str], ...]        # per lifted variable
+    dependent: Tuple[Tuple[bool, ...], ...]    # dependent[i][j]: variables i and j may be dependent
+
+    def components(self, exponents: Tuple[int, ...]) -> Tuple[Tuple[int, ...], ...]:
+        """Split a monomial into mutually independent factors (exponent tuples), in a canonical order."""
+        present = [i for i, e in enumerate(exponents) if e]
+        parent = {i: i for i in present}
+
+        def find(i):
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+
+        for a_pos, a in enumerate(present):
+            for b in present[a_pos + 1:]:
+                if self.dependent[a][b]:
+                    parent[find(b)] = find(a)
+        groups: Dict[int, list] = {}
+        for i in present:
+            groups.setdefault(find(i), []).append(i)
+        factors = []
+        for members in sorted(groups.values()):
+            factor = [0] * len(exponents)
+            for i in members:
+                factor[i] = exponents[i]
+            factors.append(tuple(factor))
+        return tuple(factors)
+
+
+def infer_dependence(system: LiftedSystem) -> Dependence:
+    spec = system.spec
+    group_of = {name: f"initial:{'+'.join(group)}" for group in spec.dependent for name in group}
+    sources = {s.name: {group_of.get(s.name, f"initial:{s.name}")} for s in spec.states}
+    reads = {}
+    n_vars = len(system.variables)
+    dist_offset = n_vars
+    for var, update in zip(system.variables, system.updates):
+        needs = reads.setdefault(var.state, set())
+        for monomial in update.itermonoms():
+            for i in range(n_vars):
+                if monomial[i]:
+                    needs.add(("state", system.variables[i].state))
+            for j, atom in enumerate(system.disturbance_atoms):
+                if monomial[dist_offset + j]:
+                    needs.add(("disturbance", atom.disturbance))
+    changed = True
+    while changed:
+        changed = False
+        for state, needs in reads.items():
+            before = len(sources[state])
+            for kind, name in needs:
+                sources[state] |= sources[name] if kind == "state" else {f"disturbance:{name}"}
+            changed |= len(sources[state]) != before
+    per_var = tuple(frozenset(sources[v.state]) for v in system.variables)
+    matrix = tuple(tuple(bool(a & b) for b in per_var) for a in per_var)
+    return Dependence(per_var, matrix)

@@ -1,0 +1,89 @@
+"""Error types shared by every stage.
+
+User errors carry a source location and print GNU style (`FILE:LINE:COL: error: message`); the CLI maps
+them to exit code 2. Anything else escaping the pipeline is an internal error (exit code 3).
+"""
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from typing import Iterable, Optional, Sequence
+
+EXIT_OK = 0
+EXIT_OUT_OF_DATE = 1
+EXIT_USER_ERROR = 2
+EXIT_INTERNAL_ERROR = 3
+EXIT_INTERRUPTED = 130
+
+
+@dataclass(frozen=True)
+class Location:
+    """A 1-based position in a spec file."""
+
+    file: str
+    line: int = 1
+    col: int = 1
+
+    def shifted(self, columns: int) -> "Location":
+        return Location(self.file, self.line, self.col + columns)
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.col}"
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    location: Location
+    message: str
+    hint: Optional[str] = None
+    severity: str = "error"
+
+    def format(self) -> str:
+        text = f"{self.location}: {self.severity}: {self.message}"
+        if self.hint:
+            text += f"\n{self.location}: note: {self.hint}"
+        return text
+
+
+class TreeringcError(Exception):
+    """Base class of every error caused by the user's input (spec, options, output paths)."""
+
+    def __init__(self, diagnostics: Sequence[Diagnostic]):
+        self.diagnostics = tuple(diagnostics)
+        super().__init__(self.format())
+
+    def format(self) -> str:
+        return "\n".join(d.format() for d in self.diagnostics)
+
+
+class SpecError(TreeringcError):
+    """One error at one location of a spec."""
+
+    def __init__(self, location: Location, message: str, hint: Optional[str] = None):
+        self.location = location
+        self.message = message
+        self.hint = hint
+        super().__init__([Diagnostic(location, message, hint)])
+
+
+class NoClosureError(SpecError):
+    """TreeRing hit its moment or time budget: the system has no finite moment closure (or a large one)."""
+
+
+class OutputError(TreeringcError):
+    """An output could not be written; nothing was changed."""
+
+    def __init__(self, path: str, message: str, hint: Optional[str] = None):
+        super().__init__([Diagnostic(Location(path, 1, 1), message, hint)])
+
+
+def collect(errors: Iterable[SpecError]) -> None:
+    """Raise all collected errors together, so that one run reports every problem it found."""
+    diagnostics = [d for e in errors for d in e.diagnostics]
+    if diagnostics:
+        raise TreeringcError(diagnostics)
+
+
+def did_you_mean(word: str, choices: Iterable[str]) -> Optional[str]:
+    match = difflib.get_close_matches(word, sorted(choices), n=1, cutoff=0.6)
+    return f"did you mean '{match[0]}'?" if match else None

@@ -1,0 +1,334 @@
+"""Stage 2: lift trigonometric states and turn every update into a polynomial over a sparse ring.
+
+A state that appears inside cos/sin is an angle; it is replaced by the pair cos(theta), sin(theta) and the
+updates come from e^{i arg} = prod e^{i n_k theta_k} * prod e^{i a_j w_j} * e^{i (b.u + c)}. Cosines and
+sines of disturbances, of input phases and of constants become ring generators ("atoms"); numbers that are
+not rational (pi, cos(1/10)) become constant atoms whose values are folded in when the IR is built.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Dict, List, Optional, Tuple
+
+import sympy
+from sympy.polys.rings import PolyRing, ring as make_ring
+from sympy.polys.domains import QQ
+
+from .errors import Location, SpecError
+from .spec import Located, Spec
+
+
+@dataclass(frozen=True)
+class LiftedVar:
+    name: str        # canonical: "x", "cos(theta)", "sin(theta)"
+    state: str       # the declared state it comes from
+    kind: str        # "poly", "cos" or "sin"
+
+
+@dataclass(frozen=True)
+class DisturbanceAtom:
+    disturbance: str
+    kind: str        # "pow" (w itself), "cos" or "sin" (of freq * w)
+    freq: Fraction = Fraction(1)
+
+    @property
+    def name(self) -> str:
+        if self.kind == "pow":
+            return self.disturbance
+        arg = self.disturbance if self.freq == 1 else f"{_fraction_text(self.freq)}*{self.disturbance}"
+        return f"{self.kind}({arg})"
+
+
+@dataclass(frozen=True)
+class InputAtom:
+    kind: str                                  # "input", "cos" or "sin"
+    phase: Tuple[Tuple[int, sympy.Expr], ...]  # (input index, coefficient): the input itself or the trig phase
+    offset: sympy.Expr = sympy.Integer(0)
+
+
+@dataclass(frozen=True)
+class ConstantAtom:
+    value: sympy.Expr
+
+
+@dataclass(frozen=True)
+class MomentRequest:
+    exponents: Tuple[int, ...]
+    location: Location
+
+
+@dataclass(frozen=True)
+class LiftedSystem:
+    spec: Spec
+    variables: Tuple[LiftedVar, ...]
+    angles: Tuple[str, ...]
+    disturbance_atoms: Tuple[DisturbanceAtom, ...]
+    input_atoms: Tuple[InputAtom, ...]
+    constant_atoms: Tuple[ConstantAtom, ...]
+    ring: PolyRing
+    updates: Tuple[object, ...]          # one PolyElement per lifted variable
+    requests: Tuple[MomentRequest, ...]  # the spec's moments, then those the outputs need
+    mean_vars: Tuple[int, ...]
+    covariance_vars: Tuple[int, ...]
+
+    @property
+    def names(self) -> Tuple[str, ...]:
+        return tuple(v.name for v in self.variables)
+
+
+def _fraction_text(value: Fraction) -> str:
+    return str(value.numerator) if value.denominator == 1 else f"{value.numerator}/{value.denominator}"
+
+
+def _sort_key(expr) -> str:
+    return sympy.srepr(expr)
+
+
+class _Lifter:
+    def __init__(self, spec: Spec):
+        self.spec = spec
+        self.sym = {name: spec.symbol(name) for name in spec.state_names + spec.inputs + spec.disturbance_names}
+        self.states = spec.state_names
+        self.input_index = {name: i for i, name in enumerate(spec.inputs)}
+        self.disturbances = set(spec.disturbance_names)
+        self.dist_atoms: Dict[DisturbanceAtom, sympy.Symbol] = {}
+        self.input_atoms: Dict[InputAtom, sympy.Symbol] = {}
+
+    # --- angle detection -------------------------------------------------------------------------
+    def find_angles(self) -> Tuple[str, ...]:
+        inside = set()
+        for state in self.spec.states:
+            for call in sorted(state.update.expr.atoms(sympy.cos, sympy.sin), key=_sort_key):
+                if call.args[0].atoms(sympy.cos, sympy.sin):
+                    raise SpecError(state.update.location, f"nested trigonometric call '{_show(call)}' "
+                                    f"in the update of '{state.name}' cannot be lifted")
+                inside |= {s.name for s in call.args[0].free_symbols if s.name in self.states}
+        angles = tuple(name for name in self.states if name in inside)
+        for state in self.spec.states:
+            polynomial_part = state.update.expr.replace(
+                lambda e: isinstance(e, (sympy.cos, sympy.sin)), lambda e: sympy.Integer(0))
+            if state.name in angles:
+                continue
+            for name in angles:
+                if self.sym[name] in polynomial_part.free_symbols:
+                    raise SpecError(state.update.location,
+                                    f"state '{name}' appears inside cos/sin and also polynomially in the update "
+                                    f"of '{state.name}'", "an angle may only appear inside cos(...) and sin(...)")
+        return angles
+
+    # --- trigonometric expansion -------------------------------------------------------------------
+    def phase_pair(self, arg: sympy.Expr, angles, located: Located, what: str):
+        """(cos(arg), sin(arg)) as polynomials in lifted variables and atoms."""
+        arg = sympy.expand(arg)
+        coefficients: Dict[str, sympy.Expr] = {}
+        offset = sympy.Integer(0)
+        for term in sympy.Add.make_args(arg):
+            symbols = [s for s in term.free_symbols]
+            if not symbols:
+                offset += term
+                continue
+            if len(symbols) > 1 or not term.is_polynomial(*symbols) or sympy.degree(term, symbols[0]) != 1:
+                raise self.nonlinear(located, what, term)
+            name = symbols[0].name
+            coefficients[name] = coefficients.get(name, 0) + term / symbols[0]
+        pair = (sympy.Integer(1), sympy.Integer(0))
+        input_phase = []
+        for name in self.states + tuple(sorted(self.disturbances)) + self.spec.inputs:
+            if name not in coefficients or coefficients[name] == 0:
+                continue
+            coefficient = coefficients[name]
+            if name in self.states:
+                if name not in angles:
+                    raise SpecError(located.location, f"state '{name}' inside {what} is not an angle",
+                                    "a state inside cos/sin must appear nowhere else polynomially")
+                if not coefficient.is_Integer:
+                    raise SpecError(located.location, f"angle '{name}' appears in {what} with the non-integer "
+                                    f"multiple {coefficient}", "angles may only be combined with integer multiples")
+                pair = _multiply(pair, _power_pair((self.sym[f"\0cos:{name}"], self.sym[f"\0sin:{name}"]),
+                                                   int(coefficient)))
+            elif name in self.disturbances:
+                if not coefficient.is_Rational:
+                    raise SpecError(located.location, f"disturbance '{name}' appears in {what} with the "
+                                    f"irrational frequency {coefficient}", "frequencies of disturbances must be rational")
+                freq = Fraction(int(coefficient.p), int(coefficient.q))
+                cos_atom = self.dist_atom(DisturbanceAtom(name, "cos", abs(freq)))
+                sin_atom = self.dist_atom(DisturbanceAtom(name, "sin", abs(freq)))
+                pair = _multiply(pair, (cos_atom, sin_atom if freq > 0 else -sin_atom))
+            else:
+                input_phase.append((self.input_index[name], coefficient))
+        if input_phase:
+            sign = 1 if input_phase[0][1] > 0 else -1
+            phase = tuple((i, sign * c) for i, c in input_phase)
+            cos_atom = self.input_atom(InputAtom("cos", phase, sign * offset))
+            sin_atom = self.input_atom(InputAtom("sin", phase, sign * offset))
+            pair = _multiply(pair, (cos_atom, sign * sin_atom))
+        elif offset != 0:
+            pair = _multiply(pair, (sympy.cos(offset), sympy.sin(offset)))
+        return sympy.expand(pair[0]), sympy.expand(pair[1])
+
+    def nonlinear(self, located: Located, what: str, term) -> SpecError:
+        return SpecError(located.location, f"{what} is not liftable: offending term '{_show(term)}'",
+                         "arguments of cos/sin must be integer combinations of angle states plus a linear "
+                         "combination of disturbances, inputs and constants")
+
+    def dist_atom(self, atom: DisturbanceAtom) -> sympy.Symbol:
+        return self.dist_atoms.setdefault(atom, sympy.Symbol(f"\0d{len(self.dist_atoms)}"))
+
+    def input_atom(self, atom: InputAtom) -> sympy.Symbol:
+        return self.input_atoms.setdefault(atom, sympy.Symbol(f"\0u{len(self.input_atoms)}"))
+
+    def replace_trig(self, located: Located, angles, owner: str) -> sympy.Expr:
+        def lift(call):
+            what = f"{_show(call)} in the update of '{owner}'"
+            cos_part, sin_part = self.phase_pair(call.args[0], angles, located, what)
+            return cos_part if isinstance(call, sympy.cos) else sin_part
+        expr = located.expr
+        for call in sorted(expr.atoms(sympy.cos, sympy.sin), key=_sort_key):
+            expr = expr.xreplace({call: lift(call)})
+        return expr
+
+    # --- the whole system --------------------------------------------------------------------------
+    def lift(self) -> LiftedSystem:
+        angles = self.find_angles()
+        variables: List[LiftedVar] = []
+        for name in self.states:
+            if name in angles:
+                variables += [LiftedVar(f"cos({name})", name, "cos"), LiftedVar(f"sin({name})", name, "sin")]
+                self.sym[f"\0cos:{name}"] = sympy.Symbol(f"\0cos:{name}")
+                self.sym[f"\0sin:{name}"] = sympy.Symbol(f"\0sin:{name}")
+            else:
+                variables.append(LiftedVar(name, name, "poly"))
+        updates = []
+        for state in self.spec.states:
+            if state.name in angles:
+                what = f"the update of angle state '{state.name}'"
+                cos_part, sin_part = self.phase_pair(state.update.expr, angles, state.update, what)
+                updates += [cos_part, sin_part]
+            else:
+                updates.append(self.replace_trig(state.update, angles, state.name))
+
+        var_symbols = [self.sym[f"\0{v.kind}:{v.state}"] if v.kind != "poly" else self.sym[v.name]
+                       for v in variables]
+        input_list = [(InputAtom("input", ((i, sympy.Integer(1)),)), self.sym[name])
+                      for i, name in enumerate(self.spec.inputs)]
+        input_list += sorted(self.input_atoms.items(), key=lambda item: _sort_key(
+            (item[0].kind, item[0].phase, item[0].offset)))
+        substitutions = {self.sym[d]: self.dist_atom(DisturbanceAtom(d, "pow")) for d in sorted(self.disturbances)}
+        updates = [u.xreplace(substitutions) for u in updates]
+        dist_atoms = self.ordered_dist_atoms(updates)
+        generator_symbols = var_symbols + [self.dist_atoms[a] for a in dist_atoms] + [s for _, s in input_list]
+        constant_atoms, polys = self.to_ring(updates, generator_symbols)
+        n_gens = len(generator_symbols) + len(constant_atoms)
+        ring = make_ring([f"g{i}" for i in range(n_gens)], QQ)[0]
+        ring_updates = tuple(_to_element(ring, terms) for terms in polys)
+        requests, mean_vars, cov_vars = _requests(self.spec, variables, angles, self.sym)
+        return LiftedSystem(self.spec, tuple(variables), angles, tuple(dist_atoms),
+                            tuple(a for a, _ in input_list), tuple(constant_atoms), ring, ring_updates,
+                            requests, mean_vars, cov_vars)
+
+    def ordered_dist_atoms(self, updates) -> List[DisturbanceAtom]:
+        used = set()
+        for update in updates:
+            used |= update.free_symbols
+        order = {name: i for i, name in enumerate(self.spec.disturbance_names)}
+        atoms = [a for a, s in self.dist_atoms.items() if s in used]
+        return sorted(atoms, key=lambda a: (order[a.disturbance], a.kind != "pow", a.freq, a.kind))
+
+    def to_ring(self, updates, generators):
+        """Exact terms of each update; non-rational coefficients become constant atoms."""
+        constants: Dict[str, Tuple[int, ConstantAtom]] = {}
+        polys = []
+        n = len(generators)
+        for update in updates:
+            poly = sympy.Poly(update, *generators) if generators else None
+            terms = poly.terms() if poly is not None else [((), update)]
+            converted = []
+            for monomial, coefficient in terms:
+                if coefficient.is_Rational:
+                    converted.append((tuple(monomial), None, coefficient))
+                else:
+                    key = _sort_key(coefficient)
+                    if key not in constants:
+                        constants[key] = (len(constants), ConstantAtom(coefficient))
+                    converted.append((tuple(monomial), constants[key][0], sympy.Integer(1)))
+            polys.append((n, converted))
+        atoms = [atom for _, atom in sorted(constants.values(), key=lambda item: item[0])]
+        return atoms, [(n, len(atoms), terms) for n, terms in polys]
+
+
+def _to_element(ring, packed):
+    (n, n_constants, terms) = packed
+    element = ring.zero
+    for monomial, constant, coefficient in terms:
+        extra = [0] * n_constants
+        if constant is not None:
+            extra[constant] = 1
+        element += ring({tuple(monomial) + tuple(extra): QQ(int(coefficient.p), int(coefficient.q))})
+    return element
+
+
+def _multiply(a, b):
+    return (a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0])
+
+
+def _power_pair(pair, n: int):
+    if n < 0:
+        pair, n = (pair[0], -pair[1]), -n
+    result = (sympy.Integer(1), sympy.Integer(0))
+    for _ in range(n):
+        result = _multiply(result, pair)
+    return tuple(sympy.expand(x) for x in result)
+
+
+def _show(expr) -> str:
+    return str(expr).replace("**", "^")
+
+
+def _requests(spec: Spec, variables, angles, sym):
+    bases = {}
+    for i, v in enumerate(variables):
+        state = sym[v.state]
+        bases[{"poly": state, "cos": sympy.cos(state), "sin": sympy.sin(state)}[v.kind]] = i
+
+    def exponents(item: Located) -> Tuple[int, ...]:
+        result = [0] * len(variables)
+        if item.expr == 1 or item.expr.is_Number:
+            raise SpecError(item.location, f"'{item.text}' is not a moment: give a product of state variables")
+        for factor in sympy.Mul.make_args(item.expr):
+            base, power = factor.as_base_exp()
+            if base in bases and power.is_Integer and power > 0:
+                result[bases[base]] += int(power)
+                continue
+            if isinstance(base, sympy.Symbol) and base.name in angles:
+                raise SpecError(item.location, f"'{base.name}' is an angle: moments use cos({base.name}) "
+                                f"and sin({base.name})")
+            raise SpecError(item.location, f"'{item.text}' is not a monomial of the states",
+                            "write a product of powers such as x^2*y or x*cos(theta)")
+        return tuple(result)
+
+    def single(item: Located) -> int:
+        e = exponents(item)
+        if sum(e) != 1:
+            raise SpecError(item.location, f"'{item.text}' must be a single state variable")
+        return e.index(1)
+
+    requests = [MomentRequest(exponents(item), item.location) for item in spec.moments]
+    mean_vars = tuple(single(item) for item in spec.outputs.mean)
+    cov_vars = tuple(single(item) for item in spec.outputs.covariance)
+    location = spec.location
+    for i in mean_vars + cov_vars:
+        e = [0] * len(variables)
+        e[i] = 1
+        requests.append(MomentRequest(tuple(e), location))
+    for a in range(len(cov_vars)):
+        for b in range(a, len(cov_vars)):
+            e = [0] * len(variables)
+            e[cov_vars[a]] += 1
+            e[cov_vars[b]] += 1
+            requests.append(MomentRequest(tuple(e), location))
+    return tuple(requests), mean_vars, cov_vars
+
+
+def lift(spec: Spec) -> LiftedSystem:
+    return _Lifter(spec).lift()

@@ -1,0 +1,412 @@
+"""Stage 1: load and validate a spec into a frozen `Spec`, keeping source positions for later errors."""
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass, field
+from itertools import combinations_with_replacement
+from typing import Dict, List, Optional, Tuple
+
+import sympy
+
+from .distributions import FAMILIES, Law, point_law
+from .errors import Location, SpecError, did_you_mean
+from .expr import DEFAULT_LIMITS, Limits, parse_expression, parse_number
+from .names import check_identifier, check_spec_name
+from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, kind_of, parse_yaml
+
+FORMAT_VERSION = 1
+TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "inputs", "states", "disturbances",
+                  "initial", "dependent", "moments", "outputs", "form")
+REQUIRED_KEYS = ("treeringc", "name", "states", "moments")
+FORMS = ("reduced", "unreduced")
+
+
+@dataclass(frozen=True)
+class Located:
+    """A parsed expression and where its text starts."""
+
+    expr: sympy.Expr
+    location: Location
+    text: str
+
+
+@dataclass(frozen=True)
+class StateDef:
+    name: str
+    update: Located
+    name_location: Location
+
+
+@dataclass(frozen=True)
+class Outputs:
+    mean: Tuple[Located, ...] = ()
+    covariance: Tuple[Located, ...] = ()
+
+
+@dataclass(frozen=True)
+class SpecSource:
+    """Where a spec came from: only the base name and hash ever reach generated files."""
+
+    display_name: str
+    sha256: str
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    description: str
+    constants: Tuple[Tuple[str, sympy.Expr], ...]
+    inputs: Tuple[str, ...]
+    states: Tuple[StateDef, ...]
+    disturbances: Tuple[Tuple[str, Law], ...]
+    initial: Tuple[Tuple[str, Law], ...]
+    dependent: Tuple[Tuple[str, ...], ...]
+    moments: Tuple[Located, ...]
+    outputs: Outputs
+    form: str
+    source: SpecSource
+    location: Location
+    warnings: Tuple[str, ...] = field(default=())
+
+    @property
+    def state_names(self) -> Tuple[str, ...]:
+        return tuple(s.name for s in self.states)
+
+    @property
+    def disturbance_names(self) -> Tuple[str, ...]:
+        return tuple(name for name, _ in self.disturbances)
+
+    def symbol(self, name: str) -> sympy.Symbol:
+        return sympy.Symbol(name, real=True)
+
+
+def load_spec(path: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
+    """Read and validate the spec at `path` ('-' is standard input)."""
+    if path == "-":
+        import sys
+        data, display = sys.stdin.buffer.read(), "<stdin>"
+    else:
+        display = path
+        try:
+            with open(path, "rb") as handle:
+                data = handle.read(MAX_SPEC_BYTES + 1)
+        except OSError as exc:
+            raise SpecError(Location(path, 1, 1), f"cannot read spec: {exc.strerror}") from None
+    return load_spec_text(data, display, limits, form)
+
+
+def load_spec_text(data: bytes, filename: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
+    root = parse_yaml(data, filename)
+    source = SpecSource(os.path.basename(filename), hashlib.sha256(data).hexdigest())
+    return _SpecReader(root, filename, limits, source, form).read()
+
+
+class _SpecReader:
+    def __init__(self, root: Node, filename: str, limits: Limits, source: SpecSource, form: Optional[str]):
+        self.root, self.filename, self.limits, self.source, self.form_override = root, filename, limits, source, form
+        self.warnings: List[str] = []
+
+    # --- node helpers ----------------------------------------------------------------------------
+    def mapping(self, node: Node, what: str) -> Mapping:
+        if not isinstance(node, Mapping):
+            raise SpecError(node.location, f"{what} must be a mapping, not {kind_of(node)}")
+        return node
+
+    def sequence(self, node: Node, what: str) -> Sequence:
+        if not isinstance(node, Sequence):
+            raise SpecError(node.location, f"{what} must be a list, not {kind_of(node)}")
+        return node
+
+    def scalar(self, node: Node, what: str) -> Scalar:
+        if not isinstance(node, Scalar):
+            raise SpecError(node.location, f"{what} must be a single value, not {kind_of(node)}")
+        return node
+
+    def keys(self, node: Mapping, allowed, what: str, required=()) -> Dict[str, Tuple[Scalar, Node]]:
+        found = {}
+        for key, value in node.items:
+            if key.value not in allowed:
+                hint = did_you_mean(key.value, allowed) or "allowed keys: " + ", ".join(allowed)
+                raise SpecError(key.location, f"unknown key '{key.value}' in {what}", hint)
+            found[key.value] = (key, value)
+        for name in required:
+            if name not in found:
+                raise SpecError(node.location, f"{what} is missing the required key '{name}'")
+        return found
+
+    def declared_name(self, key: Scalar, what: str) -> str:
+        if key.looks_boolean_or_null:
+            raise SpecError(key.location, f"'{key.value}' as {what} name is read by YAML as a boolean or null",
+                            f"quote it: \"{key.value}\"")
+        check_identifier(key.value, key.location, what)
+        return key.value
+
+    # --- the spec ----------------------------------------------------------------------------------
+    def read(self) -> Spec:
+        top = self.mapping(self.root, "a spec")
+        found = self.keys(top, TOP_LEVEL_KEYS, "the spec", REQUIRED_KEYS)
+        self.version(found["treeringc"][1])
+        name_node = self.scalar(found["name"][1], "name")
+        check_spec_name(name_node.value, name_node.location)
+        description = ""
+        if "description" in found:
+            description = self.scalar(found["description"][1], "description").value
+
+        self.names: Dict[str, Tuple[str, Location]] = {}
+        constants = self.constants(found.get("constants"))
+        inputs = self.name_list(found.get("inputs"), "input")
+        states_node = self.mapping(found["states"][1], "states")
+        if not states_node.items:
+            raise SpecError(states_node.location, "states must declare at least one state")
+        state_keys = [(self.declared_name(k, "state"), k) for k, _ in states_node.items]
+        for name, key in state_keys:
+            self.declare(name, "state", key.location)
+        disturbance_items = []
+        if "disturbances" in found:
+            dnode = self.mapping(found["disturbances"][1], "disturbances")
+            for key, value in dnode.items:
+                name = self.declared_name(key, "disturbance")
+                self.declare(name, "disturbance", key.location)
+                disturbance_items.append((name, key, value))
+
+        self.constant_env = {name: value for name, value in constants}
+        env = dict(self.constant_env)
+        for name in [n for n, _ in state_keys] + list(inputs) + [n for n, _, _ in disturbance_items]:
+            env[name] = sympy.Symbol(name, real=True)
+        self.env = env
+
+        states = tuple(
+            StateDef(name, self.expression(value, f"update of state '{name}'"), key.location)
+            for (name, key), (_, value) in zip(state_keys, states_node.items)
+        )
+        disturbances = tuple((name, self.law(value, f"disturbance '{name}'")) for name, _, value in disturbance_items)
+        initial = self.initial(found.get("initial"), [n for n, _ in state_keys])
+        dependent = self.dependent(found.get("dependent"), [n for n, _ in state_keys])
+        state_env = {n: env[n] for n, _ in state_keys}
+        moments = self.moments(found["moments"][1], state_env)
+        outputs = self.outputs(found.get("outputs"), state_env)
+        form = self.form_override or self.form(found.get("form"))
+        self.check_used(states, inputs, disturbances)
+        return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
+                    moments, outputs, form, self.source, top.location, tuple(self.warnings))
+
+    def version(self, node: Node) -> None:
+        scalar = self.scalar(node, "treeringc (the format version)")
+        if scalar.value.strip() != str(FORMAT_VERSION):
+            raise SpecError(scalar.location, f"unsupported spec format version '{scalar.value}'",
+                            f"this treeringc reads format version {FORMAT_VERSION}")
+
+    def declare(self, name: str, kind: str, location: Location) -> None:
+        if name in self.names:
+            other_kind, other = self.names[name]
+            raise SpecError(location, f"'{name}' is already declared as {other_kind}",
+                            f"first declared at line {other.line}, column {other.col}")
+        if name == "pi":
+            raise SpecError(location, "'pi' is predefined and cannot be declared")
+        self.names[name] = (kind, location)
+
+    def constants(self, entry) -> Tuple[Tuple[str, sympy.Expr], ...]:
+        if entry is None:
+            return ()
+        node = self.mapping(entry[1], "constants")
+        values: Dict[str, sympy.Expr] = {}
+        for key, value in node.items:
+            name = self.declared_name(key, "constant")
+            self.declare(name, "constant", key.location)
+            values[name] = parse_number(self.scalar(value, f"constant '{name}'"), values, self.limits,
+                                        f"constant '{name}'")
+        return tuple(values.items())
+
+    def name_list(self, entry, kind: str) -> Tuple[str, ...]:
+        if entry is None:
+            return ()
+        node = self.sequence(entry[1], kind + "s")
+        names = []
+        for item in node.items:
+            scalar = self.scalar(item, f"an {kind} name")
+            name = self.declared_name(scalar, kind)
+            self.declare(name, kind, scalar.location)
+            names.append(name)
+        return tuple(names)
+
+    def expression(self, node: Node, what: str) -> Located:
+        scalar = self.scalar(node, what)
+        return Located(parse_expression(scalar, self.env, self.limits, what), scalar.location, scalar.value)
+
+    def number(self, node: Node, what: str) -> sympy.Expr:
+        return parse_number(self.scalar(node, what), self.constant_env, self.limits, what)
+
+    def law(self, node: Node, what: str) -> Law:
+        if isinstance(node, Scalar):
+            return point_law(self.number(node, what), node.location)
+        mapping = self.mapping(node, f"the law of {what}")
+        found = {key.value: (key, value) for key, value in mapping.items}
+        if "dist" not in found:
+            raise SpecError(mapping.location, f"the law of {what} needs a 'dist' key",
+                            "families: " + ", ".join(FAMILIES))
+        family_node = self.scalar(found["dist"][1], "dist")
+        family = FAMILIES.get(family_node.value)
+        if family is None:
+            hint = did_you_mean(family_node.value, FAMILIES) or "families: " + ", ".join(FAMILIES)
+            raise SpecError(family_node.location, f"unknown distribution family '{family_node.value}'", hint)
+        allowed = ("dist",) + tuple(p.name for p in family.params)
+        self.keys(mapping, allowed, f"a {family.name} law")
+        values = {}
+        for param in family.params:
+            if param.name not in found:
+                if param.required:
+                    raise SpecError(mapping.location, f"{family.name} law of {what} is missing '{param.name}'")
+                if param.default is not None:
+                    values[param.name] = sympy.Integer(param.default)
+                continue
+            key, value = found[param.name]
+            if param.is_list:
+                seq = self.sequence(value, f"'{param.name}'")
+                values[param.name] = tuple(self.number(v, f"an entry of '{param.name}'") for v in seq.items)
+            else:
+                values[param.name] = self.number(value, f"parameter '{param.name}'")
+        for group in family.alternatives:
+            given = [g for g in group if g in values]
+            if len(given) != 1:
+                raise SpecError(mapping.location,
+                                f"{family.name} law of {what} needs exactly one of " + " or ".join(group))
+        return validate_law(family.name, values, mapping.location, {k: v[1].location for k, v in found.items()})
+
+    def initial(self, entry, state_names) -> Tuple[Tuple[str, Law], ...]:
+        if entry is None:
+            return ()
+        node = self.mapping(entry[1], "initial")
+        laws = {}
+        for key, value in node.items:
+            if key.value not in state_names:
+                hint = did_you_mean(key.value, state_names) or "states: " + ", ".join(state_names)
+                raise SpecError(key.location, f"initial law for '{key.value}', which is not a state", hint)
+            laws[key.value] = self.law(value, f"the initial value of '{key.value}'")
+        return tuple((name, laws[name]) for name in state_names if name in laws)
+
+    def dependent(self, entry, state_names) -> Tuple[Tuple[str, ...], ...]:
+        if entry is None:
+            return ()
+        groups, owner = [], {}
+        for group_node in self.sequence(entry[1], "dependent").items:
+            group = []
+            for item in self.sequence(group_node, "a dependent group").items:
+                scalar = self.scalar(item, "a state name")
+                if scalar.value not in state_names:
+                    hint = did_you_mean(scalar.value, state_names) or "states: " + ", ".join(state_names)
+                    raise SpecError(scalar.location, f"'{scalar.value}' in dependent is not a state", hint)
+                if scalar.value in owner:
+                    raise SpecError(scalar.location, f"state '{scalar.value}' is in two dependent groups")
+                owner[scalar.value] = len(groups)
+                group.append(scalar.value)
+            groups.append(tuple(group))
+        return tuple(groups)
+
+    def monomial(self, node: Node, env, what: str) -> Located:
+        scalar = self.scalar(node, what)
+        return Located(parse_expression(scalar, env, self.limits, what), scalar.location, scalar.value)
+
+    def moments(self, node: Node, env) -> Tuple[Located, ...]:
+        seq = self.sequence(node, "moments")
+        if not seq.items:
+            raise SpecError(seq.location, "moments must list at least one moment")
+        items: List[Located] = []
+        for item in seq.items:
+            if isinstance(item, Mapping):
+                found = self.keys(item, ("order", "of"), "a moment group", ("order", "of"))
+                order_node = self.scalar(found["order"][1], "order")
+                order = parse_number(order_node, {}, self.limits, "order")
+                if not order.is_Integer or not 1 <= order <= self.limits.max_exponent:
+                    raise SpecError(order_node.location,
+                                    f"order must be an integer from 1 to {self.limits.max_exponent}")
+                variables = [self.monomial(v, env, "a moment variable")
+                             for v in self.sequence(found["of"][1], "of").items]
+                for degree in range(1, int(order) + 1):
+                    for combo in combinations_with_replacement(variables, degree):
+                        product = sympy.Mul(*[v.expr for v in combo])
+                        items.append(Located(product, combo[0].location, "*".join(v.text for v in combo)))
+            else:
+                items.append(self.monomial(item, env, "a moment"))
+        return tuple(items)
+
+    def outputs(self, entry, env) -> Outputs:
+        if entry is None:
+            return Outputs()
+        node = self.mapping(entry[1], "outputs")
+        found = self.keys(node, ("mean", "covariance"), "outputs")
+        lists = {}
+        for key in ("mean", "covariance"):
+            if key in found:
+                lists[key] = tuple(self.monomial(v, env, f"an outputs.{key} variable")
+                                   for v in self.sequence(found[key][1], f"outputs.{key}").items)
+        return Outputs(lists.get("mean", ()), lists.get("covariance", ()))
+
+    def form(self, entry) -> str:
+        if entry is None:
+            return "reduced"
+        scalar = self.scalar(entry[1], "form")
+        if scalar.value not in FORMS:
+            raise SpecError(scalar.location, f"unknown form '{scalar.value}'", "forms: reduced, unreduced")
+        return scalar.value
+
+    def check_used(self, states, inputs, disturbances) -> None:
+        used = set()
+        for state in states:
+            used |= {s.name for s in state.update.expr.free_symbols}
+        for name in inputs:
+            if name not in used:
+                kind, location = self.names[name]
+                self.warnings.append(f"{location}: warning: input '{name}' is never used")
+        for name, law in disturbances:
+            if name not in used:
+                kind, location = self.names[name]
+                self.warnings.append(f"{location}: warning: disturbance '{name}' is never used")
+
+
+def validate_law(family: str, values: Dict[str, object], location: Location,
+                 where: Dict[str, Location]) -> Law:
+    """Check a law's parameters and return it in canonical form (normal as mean and var)."""
+
+    def at(name):
+        return where.get(name, location)
+
+    def positive(name):
+        if not values[name] > 0:
+            raise SpecError(at(name), f"{family} parameter '{name}' must be positive, not {values[name]}")
+
+    if family == "normal":
+        if "std" in values:
+            positive("std")
+            values = {"mean": values["mean"], "var": values["std"] ** 2}
+        else:
+            positive("var")
+        params = (("mean", values["mean"]), ("var", values["var"]))
+    elif family == "uniform":
+        if not values["low"] < values["high"]:
+            raise SpecError(at("high"), f"uniform law needs low < high (got low={values['low']}, high={values['high']})")
+        params = (("low", values["low"]), ("high", values["high"]))
+    elif family in ("beta", "gamma", "exponential"):
+        names = {"beta": ("alpha", "beta"), "gamma": ("shape", "scale"), "exponential": ("rate",)}[family]
+        for name in names:
+            positive(name)
+        params = tuple((name, values[name]) for name in names)
+    elif family == "laplace":
+        positive("scale")
+        params = (("loc", values["loc"]), ("scale", values["scale"]))
+    elif family == "discrete":
+        vals, probs = values["values"], values["probs"]
+        if not vals:
+            raise SpecError(at("values"), "discrete law needs at least one value")
+        if len(vals) != len(probs):
+            raise SpecError(at("probs"), f"discrete law has {len(vals)} values but {len(probs)} probabilities")
+        if any(p < 0 for p in probs):
+            raise SpecError(at("probs"), "discrete probabilities must not be negative")
+        total = sum(probs)
+        if abs(float(total) - 1.0) > 1e-12:
+            raise SpecError(at("probs"), f"discrete probabilities sum to {float(total):g}, not 1")
+        params = (("values", tuple(vals)), ("probs", tuple(p / total for p in probs)))
+    else:
+        params = (("value", values["value"]),)
+    return Law(family, params, location)
+

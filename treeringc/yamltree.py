@@ -1,0 +1,166 @@
+"""Read YAML into a tree of located nodes, without YAML 1.1 typing.
+
+Every scalar stays a string (numbers are read later through the expression parser, so `1e-3` is a number
+and `010` an error). Tags, anchors, aliases, duplicate keys and multiple documents are rejected, so no
+construction code runs and no alias bomb expands.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Tuple, Union
+
+import yaml
+from yaml.composer import Composer
+from yaml.parser import Parser
+from yaml.reader import Reader
+from yaml.resolver import BaseResolver
+from yaml.scanner import Scanner
+
+from .errors import Location, SpecError
+
+MAX_SPEC_BYTES = 1 << 20
+_STR = "tag:yaml.org,2002:str"
+_SEQ = "tag:yaml.org,2002:seq"
+_MAP = "tag:yaml.org,2002:map"
+_BOOLEAN_OR_NULL = {
+    "yes", "no", "true", "false", "on", "off", "null", "~", "",
+}
+
+
+@dataclass(frozen=True)
+class Scalar:
+    value: str
+    location: Location
+    quoted: bool
+    # Where the text of `value` starts on its line, when it is single-line and maps 1:1 to the file.
+    exact_columns: bool
+
+    def at(self, offset: int) -> Location:
+        return self.location.shifted(offset) if self.exact_columns else self.location
+
+    @property
+    def looks_boolean_or_null(self) -> bool:
+        return not self.quoted and self.value.lower() in _BOOLEAN_OR_NULL
+
+
+@dataclass(frozen=True)
+class Mapping:
+    items: Tuple[Tuple[Scalar, "Node"], ...]
+    location: Location
+
+
+@dataclass(frozen=True)
+class Sequence:
+    items: Tuple["Node", ...]
+    location: Location
+
+
+Node = Union[Scalar, Mapping, Sequence]
+
+
+def kind_of(node: Node) -> str:
+    return {Scalar: "a scalar", Mapping: "a mapping", Sequence: "a list"}[type(node)]
+
+
+class _PlainResolver(BaseResolver):
+    """Resolves nothing: plain scalars are strings, so explicit tags stand out."""
+
+    def resolve(self, kind, value, implicit):
+        if kind is yaml.ScalarNode:
+            return _STR
+        if kind is yaml.SequenceNode:
+            return _SEQ
+        return _MAP
+
+
+class _Loader(Reader, Scanner, Parser, Composer, _PlainResolver):
+    def __init__(self, stream, filename):
+        self._filename = filename
+        Reader.__init__(self, stream)
+        Scanner.__init__(self)
+        Parser.__init__(self)
+        Composer.__init__(self)
+        _PlainResolver.__init__(self)
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent):
+            raise SpecError(_loc(self._filename, event.start_mark),
+                            "YAML aliases are not allowed in a spec", "write the value out in full")
+        if getattr(event, "anchor", None) is not None:
+            raise SpecError(_loc(self._filename, event.start_mark),
+                            f"YAML anchors are not allowed in a spec (found '&{event.anchor}')")
+        tag = getattr(event, "tag", None)
+        if tag is not None and tag not in ("!", _STR, _SEQ, _MAP, "tag:yaml.org,2002:str"):
+            raise SpecError(_loc(self._filename, event.start_mark),
+                            f"YAML tag '{tag}' is not allowed in a spec",
+                            "specs are plain data: remove the tag")
+        return super().compose_node(parent, index)
+
+
+def _loc(filename: str, mark) -> Location:
+    return Location(filename, mark.line + 1, mark.column + 1)
+
+
+def parse_yaml(data: bytes, filename: str) -> Node:
+    """Parse one YAML document into located nodes; every problem is a SpecError."""
+    origin = Location(filename, 1, 1)
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecError(origin, f"spec is {len(data)} bytes, larger than the limit of {MAX_SPEC_BYTES} bytes")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise SpecError(Location(filename, line, col), "spec is not valid UTF-8") from None
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    loader = _Loader(text, filename)
+    try:
+        node = loader.get_single_node()
+    except yaml.composer.ComposerError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        raise SpecError(_loc(filename, mark), "a spec holds exactly one YAML document") from None
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = _loc(filename, mark) if mark else origin
+        raise SpecError(where, f"YAML syntax: {exc.problem or exc.context}") from None
+    finally:
+        loader.dispose()
+    if node is None:
+        raise SpecError(origin, "spec is empty")
+    return _convert(node, filename, text.splitlines())
+
+
+def _convert(node, filename: str, lines) -> Node:
+    location = _loc(filename, node.start_mark)
+    if isinstance(node, yaml.ScalarNode):
+        quoted = node.style in ("'", '"')
+        exact = node.start_mark.line == node.end_mark.line and node.style in (None, "'", '"')
+        if exact and node.style == "'" and "''" in _source_span(lines, node):
+            exact = False
+        if exact and node.style == '"' and "\\" in _source_span(lines, node):
+            exact = False
+        if quoted:
+            location = location.shifted(1)
+        return Scalar(node.value, location, quoted, exact)
+    if isinstance(node, yaml.SequenceNode):
+        return Sequence(tuple(_convert(item, filename, lines) for item in node.value), location)
+    items = []
+    seen = {}
+    for key_node, value_node in node.value:
+        key = _convert(key_node, filename, lines)
+        if not isinstance(key, Scalar):
+            raise SpecError(key.location, "mapping keys must be plain names")
+        if key.value in seen:
+            first = seen[key.value]
+            raise SpecError(key.location, f"duplicate key '{key.value}'",
+                            f"first given at line {first.line}, column {first.col}")
+        seen[key.value] = key.location
+        items.append((key, _convert(value_node, filename, lines)))
+    return Mapping(tuple(items), location)
+
+
+def _source_span(lines, node) -> str:
+    line = lines[node.start_mark.line] if node.start_mark.line < len(lines) else ""
+    return line[node.start_mark.column: node.end_mark.column]
