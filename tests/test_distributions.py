@@ -83,3 +83,15 @@ def test_symmetric_laws_give_exact_zeros():
     assert mixed_moment(law, 3) == 0
     assert mixed_moment(law, 0, ((Fraction(1), 0, 1),)) == 0
     assert mixed_moment(law, 1, ((Fraction(2), 1, 0),)) == 0
+
+
+@pytest.mark.parametrize("law", [
+    Law("uniform", (("low", R(-1, 20)), ("high", R(1, 20))), HERE),
+    Law("laplace", (("loc", R(0)), ("scale", R(1, 3))), HERE),
+    Law("discrete", (("values", (R(-1), R(1))), ("probs", (R(1, 2), R(1, 2)))), HERE),
+], ids=["uniform", "laplace", "discrete"])
+def test_odd_moments_of_every_symmetric_family_are_exact_zeros(law):
+    """Exact zeros prune the basis, so they must not come out as rounding noise (e.g. 1e-21)."""
+    assert mixed_moment(law, 1) == 0
+    assert mixed_moment(law, 0, ((Fraction(1), 0, 1),)) == 0
+    assert mixed_moment(law, 2, ((Fraction(1, 2), 1, 1),)) == 0

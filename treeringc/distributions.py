@@ -101,6 +101,7 @@ def _normal_char(k: int, s):
 
 def _beta_char(alpha, beta, k: int, s):
     """Beta on [0, 1]: sum_n (i s)^n / n! E[B^(k+n)], entire and fast since 0 <= B <= 1."""
+    alpha, beta = mpmath.mpf(alpha), mpmath.mpf(beta)
     raw = mpmath.mpf(1)
     for r in range(k):
         raw *= (alpha + r) / (alpha + beta + r)
