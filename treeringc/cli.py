@@ -134,6 +134,63 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
     _run(ctx, action)
 
 
+@main.command("verify")
+@click.argument("spec_path", metavar="SPEC", type=click.Path(dir_okay=False))
+@click.option("--steps", type=click.IntRange(0), default=None,
+              help="Horizon T (default: the rows of --inputs, else 50).")
+@click.option("--samples", type=click.IntRange(2), default=20_000, show_default=True,
+              help="Monte Carlo sample paths.")
+@click.option("--seed", type=click.IntRange(0), default=0, show_default=True, help="Monte Carlo seed.")
+@click.option("--inputs", "inputs_path", type=click.Path(dir_okay=False), default=None, metavar="FILE.csv",
+              help="Input values: a header row of input names, then one row per step.")
+@click.option("--point", "points", multiple=True, metavar="NAME=VALUE",
+              help="Start state NAME at VALUE instead of its initial law (repeatable).")
+@click.option("--threshold", type=click.FloatRange(0, min_open=True), default=None,
+              help="Fail when the worst |z| reaches this (default: max(5, Bonferroni bound)).")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
+              help="Draw mean +/- 2 sigma and variance of the outputs (needs matplotlib).")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None, metavar="FILE",
+              help="Write every figure as JSON.")
+@budget_options
+@click.pass_context
+def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, threshold, plot_path, json_path,
+                   **budget) -> None:
+    """Check SPEC's compiled moments against Monte Carlo of the original system (exit 1 on a mismatch)."""
+    from . import verify
+    from .errors import OutputError
+    from .writer import PlannedFile, _atomic_write
+
+    options = _options(**budget)
+    if plot_path is not None:
+        from .plot import INSTALL_HINT, have_matplotlib
+        if not have_matplotlib():
+            raise UserError(f"treeringc: error: --plot needs matplotlib, which is not installed\n"
+                            f"treeringc: note: {INSTALL_HINT}")
+
+    def action():
+        spec = load_spec(spec_path, options.limits)
+        _print_warnings(spec)
+        scenario = verify.scenario_of(spec, steps, inputs_path, points)
+        system = build_system(spec, options)
+        if sys.stderr.isatty() and scenario.steps:
+            with click.progressbar(length=scenario.steps, label="Monte Carlo", file=sys.stderr) as bar:
+                report = verify.run(spec, system, scenario, samples, seed, threshold, progress=bar.update)
+        else:
+            report = verify.run(spec, system, scenario, samples, seed, threshold)
+        click.echo(verify.format_report(report), nl=False)
+        if json_path is not None:
+            write([PlannedFile(Path(json_path), verify.as_json(report))], protect=[Path(spec_path)])
+        if plot_path is not None:
+            from .plot import png_bytes
+            if Path(plot_path).resolve() == Path(spec_path).resolve():
+                raise OutputError(plot_path, "output path is the spec itself", "choose another --plot")
+            _atomic_write(Path(plot_path), png_bytes(report))
+        return report.passed
+
+    if not _run(ctx, action):
+        ctx.exit(verify.EXIT_MISMATCH)
+
+
 def run(argv: Optional[list] = None) -> int:
     try:
         main.main(args=argv, prog_name="treeringc", standalone_mode=True)

@@ -1,0 +1,428 @@
+"""`treeringc verify`: the compiled moment system against naive Monte Carlo and the linearised system.
+
+Every moment of the basis is compared at every step t = 0..T with a z-score
+
+    z = (exact - MC mean) / SE,   SE = sqrt(s^2 / N + floor^2),
+
+where s is the sample standard deviation of the monomial over the N Monte Carlo paths and floor =
+1e-9 * max(1, |exact|) allows for the coefficients having been rounded to doubles (it only matters for
+moments the simulation makes deterministic, such as E[x] at t = 0 under a point law). Under a correct system
+each z is approximately N(0, 1), so the largest of K comparisons grows like sqrt(2 ln K); the default
+threshold is therefore max(5, z_K), z_K the Bonferroni bound for a family-wise false-alarm rate of 1e-3
+(5.0 up to K ~ 1700, 5.3 at K = 10^4).
+
+Cost: the sample variance s^2 of N independent draws has relative standard error sqrt((kappa - 1) / N)
+(kappa = mu_4 / sigma^4 the kurtosis; Var[s^2] = sigma^4 (kappa - 1) / N + O(N^-2)), so a relative error r on a
+variance needs N = (kappa - 1) / r^2 samples: 2 / r^2 = 20 000 for Gaussian data at r = 1%. The report takes
+kappa from the simulation (the largest over the plotted variables and steps).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+import types
+from dataclasses import dataclass, field
+from typing import Callable, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from .ir import MomentSystem
+from .lift import lift
+from .linearise import Linearised, lifted_mean_variance, linearise
+from .render import render
+from .errors import Location, SpecError, did_you_mean
+from .simulate import Scenario, check_point, sample_paths
+from .spec import Spec
+
+EXIT_MISMATCH = 1            # the exit code of a failed verification
+DEFAULT_STEPS = 50
+DEFAULT_SAMPLES = 20_000
+DEFAULT_THRESHOLD = 5.0
+FAMILY_WISE_RATE = 1e-3
+RELATIVE_ERROR_TARGET = 0.01
+SE_FLOOR = 1e-9
+TABLE_ROWS = 8
+
+
+# --- command-line inputs ------------------------------------------------------------------------------
+
+def read_inputs(path: str, spec: Spec, steps: Optional[int]) -> np.ndarray:
+    """Input rows from a CSV file: a header naming every input of the spec, then one row per step."""
+    try:
+        with open(path, newline="") as handle:
+            rows = list(csv.reader(handle))
+    except OSError as exc:
+        raise SpecError(Location(path), f"cannot read inputs: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise SpecError(Location(path), "inputs file is not UTF-8 text") from None
+    if not rows:
+        raise SpecError(Location(path), "inputs file is empty", "the first row names the inputs: "
+                        + ",".join(spec.inputs))
+    header = [cell.strip() for cell in rows[0]]
+    for col, name in enumerate(header):
+        if name not in spec.inputs:
+            raise SpecError(Location(path, 1, col + 1), f"column '{name}' is not an input of the spec",
+                            did_you_mean(name, spec.inputs) or "inputs: " + ", ".join(spec.inputs) or "none")
+        if header.index(name) != col:
+            raise SpecError(Location(path, 1, col + 1), f"input '{name}' has two columns")
+    missing = [name for name in spec.inputs if name not in header]
+    if missing:
+        raise SpecError(Location(path, 1, 1), f"inputs file has no column for input '{missing[0]}'")
+    body = [(line, row) for line, row in enumerate(rows[1:], start=2) if any(cell.strip() for cell in row)]
+    values = np.empty((len(body), len(spec.inputs)))
+    for r, (line, row) in enumerate(body):
+        if len(row) != len(header):
+            raise SpecError(Location(path, line, 1), f"row has {len(row)} values but the header {len(header)}")
+        for col, cell in enumerate(row):
+            try:
+                value = float(cell)
+            except ValueError:
+                raise SpecError(Location(path, line, col + 1), f"'{cell.strip()}' is not a number") from None
+            if not math.isfinite(value):
+                raise SpecError(Location(path, line, col + 1), f"input value '{cell.strip()}' is not finite")
+            values[r, spec.inputs.index(header[col])] = value
+    if steps is not None:
+        if steps > len(body):
+            raise SpecError(Location(path), f"inputs file has {len(body)} rows but --steps is {steps}",
+                            "give one row per step")
+        values = values[:steps]
+    return values
+
+
+def parse_points(items, spec: Spec) -> Tuple[Tuple[str, float], ...]:
+    """--point name=value pairs, in the spec's state order."""
+    point = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise SpecError(Location("--point"), f"'{item}' is not of the form name=value")
+        if name not in spec.state_names:
+            raise SpecError(Location("--point"), f"'{name}' is not a state",
+                            did_you_mean(name, spec.state_names) or "states: " + ", ".join(spec.state_names))
+        try:
+            value = float(text)
+        except ValueError:
+            raise SpecError(Location("--point"), f"'{text}' (for {name}) is not a number") from None
+        if not math.isfinite(value):
+            raise SpecError(Location("--point"), f"the value of {name} is not finite")
+        point[name] = value
+    return tuple((name, point[name]) for name in spec.state_names if name in point)
+
+
+def scenario_of(spec: Spec, steps: Optional[int], inputs_path: Optional[str], points=()) -> Scenario:
+    point = parse_points(points, spec)
+    check_point(spec, dict(point))
+    inputs = None
+    if spec.inputs:
+        if inputs_path is None:
+            raise SpecError(spec.location, "the spec has inputs (" + ", ".join(spec.inputs) + ")",
+                            "pass --inputs FILE.csv: a header row of input names, then one row per step")
+        inputs = read_inputs(inputs_path, spec, steps)
+        steps = inputs.shape[0] if steps is None else steps
+    elif inputs_path is not None:
+        raise SpecError(Location(inputs_path), "the spec has no inputs, so --inputs has nothing to feed")
+    return Scenario(DEFAULT_STEPS if steps is None else steps, inputs, point)
+
+
+# --- the exact side: the generated Python module, in process -----------------------------------------
+
+def generated_source(system: MomentSystem) -> str:
+    (generated,) = render(system, "python")
+    return generated.content
+
+
+def load_module(source: str, name: str) -> types.ModuleType:
+    """Execute generated Python source as a fresh module (it is our own output, not spec text)."""
+    module = types.ModuleType(f"treeringc_verify_{name}")
+    exec(compile(source, f"<generated {name}.py>", "exec"), module.__dict__)  # noqa: S102 - our generated code
+    return module
+
+
+# --- statistics ---------------------------------------------------------------------------------------
+
+def normal_tail(z: float) -> float:
+    """P(|Z| > z) for Z ~ N(0, 1)."""
+    return math.erfc(z / math.sqrt(2.0))
+
+
+def bonferroni_threshold(comparisons: int, rate: float = FAMILY_WISE_RATE) -> float:
+    """The z with P(|Z| > z) = rate / comparisons (bisection; the tail is monotone)."""
+    target = rate / max(comparisons, 1)
+    low, high = 0.0, 40.0
+    for _ in range(200):
+        middle = (low + high) / 2
+        if normal_tail(middle) > target:
+            low = middle
+        else:
+            high = middle
+    return high
+
+
+def samples_needed(kurtosis: float, relative_error: float = RELATIVE_ERROR_TARGET) -> float:
+    """N for a relative standard error `relative_error` on a sample variance: (kappa - 1) / r^2."""
+    return (kurtosis - 1.0) / relative_error ** 2
+
+
+# --- the report ---------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Variable:
+    """One plotted/output variable: mean and variance over t from each method."""
+
+    name: str
+    exact_mean: np.ndarray
+    exact_variance: np.ndarray
+    mc_mean: np.ndarray
+    mc_variance: np.ndarray
+    mc_kurtosis: np.ndarray
+    lin_mean: np.ndarray
+    lin_variance: np.ndarray
+
+
+@dataclass(frozen=True)
+class Report:
+    spec_name: str
+    moments: Tuple[str, ...]
+    steps: int
+    samples: int
+    seed: int
+    exact: np.ndarray           # (steps + 1, n_moments)
+    mc_mean: np.ndarray
+    mc_se: np.ndarray
+    z: np.ndarray
+    threshold: float
+    threshold_rule: str
+    variables: Tuple[Variable, ...]
+    linearised: Linearised
+    timing: Dict[str, float] = field(default_factory=dict)
+
+    @property
+    def comparisons(self) -> int:
+        return int(self.z.size)
+
+    @property
+    def worst(self) -> Tuple[int, int]:
+        """(t, moment index) of the largest |z| (the first one on ties)."""
+        flat = int(np.argmax(np.abs(self.z)))
+        return divmod(flat, self.z.shape[1])
+
+    @property
+    def worst_z(self) -> float:
+        t, k = self.worst
+        return float(abs(self.z[t, k]))
+
+    @property
+    def passed(self) -> bool:
+        return self.worst_z < self.threshold
+
+    def table(self, rows: int = TABLE_ROWS) -> List[Tuple[str, int, float, float, float, float]]:
+        """The `rows` worst comparisons: (moment, t, exact, MC mean, SE, z)."""
+        order = np.argsort(-np.abs(self.z), axis=None, kind="stable")[:rows]
+        result = []
+        for flat in order:
+            t, k = divmod(int(flat), self.z.shape[1])
+            result.append((self.moments[k], t, float(self.exact[t, k]), float(self.mc_mean[t, k]),
+                           float(self.mc_se[t, k]), float(self.z[t, k])))
+        return result
+
+    def cost(self) -> Dict[str, float]:
+        kurtosis = max((float(np.nanmax(v.mc_kurtosis[1:])) for v in self.variables
+                        if v.mc_kurtosis.size > 1 and np.isfinite(v.mc_kurtosis[1:]).any()), default=3.0)
+        needed = samples_needed(kurtosis)
+        return {"relative_error_target": RELATIVE_ERROR_TARGET, "kurtosis_max": kurtosis,
+                "samples_needed": needed,
+                "achieved_relative_error": math.sqrt(max(kurtosis - 1.0, 0.0) / self.samples)}
+
+
+def _plot_variables(system: MomentSystem, variables) -> List[int]:
+    """Lifted variables to report: the spec's outputs, else the first two states with E[p] and E[p^2]."""
+    index = {e: i for i, e in enumerate(system.exponents)}
+
+    def unit(i, power):
+        e = [0] * len(system.states)
+        e[i] = power
+        return tuple(e)
+
+    def available(i):
+        return unit(i, 1) in index and unit(i, 2) in index
+
+    wanted = [system.states.index(n) for n in system.covariance_vars + system.mean_vars]
+    chosen = [i for i in dict.fromkeys(wanted) if available(i)]
+    if not chosen:
+        chosen = [i for i in range(len(system.states)) if available(i)][:2]
+    return chosen
+
+
+def _monomial(lifted: np.ndarray, exponents) -> np.ndarray:
+    value = np.ones(lifted.shape[1])
+    for i, e in enumerate(exponents):
+        if e:
+            value = value * lifted[i] ** e
+    return value
+
+
+def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed: int,
+        threshold: Optional[float] = None, module: Optional[types.ModuleType] = None,
+        progress: Optional[Callable[[int], None]] = None) -> Report:
+    """Compare `system` (or `module`, its generated Python, possibly altered by a test) with Monte Carlo.
+
+    `module` is the seam for checking that verify catches a wrong system: pass a module built by
+    `load_module` from a transformed `generated_source(system)`.
+    """
+    timing = {}
+    started = time.perf_counter()
+    if module is None:
+        module = load_module(generated_source(system), system.name)
+    timing["load_seconds"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    m0 = module.initial_moments(**dict(scenario.point))
+    inputs = scenario.inputs if system.inputs else None
+    exact = module.propagate(m0, scenario.steps, inputs)
+    timing["exact_seconds"] = time.perf_counter() - started
+
+    variables = lift(spec).variables
+    chosen = _plot_variables(system, variables)
+    n_moments = system.n_moments
+    mc_mean = np.empty((scenario.steps + 1, n_moments))
+    mc_sd = np.empty_like(mc_mean)
+    var_stats = np.empty((scenario.steps + 1, len(chosen), 3))   # mean, variance, kurtosis
+    rng = np.random.default_rng(seed)
+    started = time.perf_counter()
+    for t, state in sample_paths(spec, scenario, samples, rng, progress):
+        lifted = np.empty((len(variables), samples))
+        for i, var in enumerate(variables):
+            value = state[var.state]
+            lifted[i] = value if var.kind == "poly" else (np.cos(value) if var.kind == "cos" else np.sin(value))
+        for k, exponents in enumerate(system.exponents):
+            value = _monomial(lifted, exponents)
+            mc_mean[t, k] = value.mean()
+            mc_sd[t, k] = value.std(ddof=1) if samples > 1 else 0.0
+        for j, i in enumerate(chosen):
+            centred = lifted[i] - lifted[i].mean()
+            m2 = float(np.mean(centred ** 2))
+            m4 = float(np.mean(centred ** 4))
+            var_stats[t, j] = (lifted[i].mean(), centred.var(ddof=1) if samples > 1 else 0.0,
+                               m4 / m2 ** 2 if m2 > 0 else np.nan)
+    timing["monte_carlo_seconds"] = time.perf_counter() - started
+
+    floor = SE_FLOOR * np.maximum(1.0, np.abs(exact))
+    se = np.sqrt(mc_sd ** 2 / samples + floor ** 2)
+    with np.errstate(invalid="ignore"):
+        z = (exact - mc_mean) / se
+    z = np.where(np.isfinite(z), z, np.inf)           # a NaN from a broken system counts as a failure
+
+    comparisons = int(z.size)
+    if threshold is None:
+        bound = bonferroni_threshold(comparisons)
+        threshold = max(DEFAULT_THRESHOLD, bound)
+        rule = (f"max({DEFAULT_THRESHOLD:g}, Bonferroni z for family-wise false-alarm rate "
+                f"{FAMILY_WISE_RATE:g} over {comparisons} comparisons = {bound:.2f})")
+    else:
+        rule = "given by --threshold"
+
+    lin = linearise(spec, scenario)
+    report_vars = []
+    for j, i in enumerate(chosen):
+        var = variables[i]
+        e1 = [0] * len(variables)
+        e1[i] = 1
+        e2 = list(e1)
+        e2[i] = 2
+        index = {e: k for k, e in enumerate(system.exponents)}
+        mean = exact[:, index[tuple(e1)]]
+        lin_mean, lin_var = lifted_mean_variance(lin, var.state, var.kind)
+        report_vars.append(Variable(var.name, mean, exact[:, index[tuple(e2)]] - mean ** 2,
+                                    var_stats[:, j, 0], var_stats[:, j, 1], var_stats[:, j, 2], lin_mean, lin_var))
+    return Report(spec.name, system.moments, scenario.steps, samples, seed, exact, mc_mean, se, z,
+                  float(threshold), rule, tuple(report_vars), lin, timing)
+
+
+# --- text and JSON ------------------------------------------------------------------------------------
+
+def _seconds(value: float) -> str:
+    if value < 1e-3:
+        return f"{value * 1e6:.0f} us"
+    if value < 1.0:
+        return f"{value * 1e3:.1f} ms"
+    return f"{value:.2f} s"
+
+
+def verdict(report: Report) -> str:
+    t, k = report.worst
+    word = "PASS" if report.passed else "FAIL"
+    relation = "<" if report.passed else ">="
+    return (f"{word}: worst |z| = {report.worst_z:.2f} ({report.moments[k]} at t = {t}) {relation} threshold "
+            f"{report.threshold:.2f} over {report.comparisons} comparisons")
+
+
+def format_report(report: Report) -> str:
+    lines = [f"treeringc verify {report.spec_name}: {len(report.moments)} moments x {report.steps + 1} steps "
+             f"(t = 0..{report.steps}), {report.samples} Monte Carlo samples, seed {report.seed}",
+             "worst moments, z = (exact - MC mean) / MC standard error:"]
+    rows = [("moment", "t", "exact", "MC mean", "std err", "z")]
+    for name, t, exact, mean, se, z in report.table():
+        rows.append((name, str(t), f"{exact:.6g}", f"{mean:.6g}", f"{se:.3g}", f"{z:+.2f}"))
+    widths = [max(len(r[c]) for r in rows) for c in range(6)]
+    for row in rows:
+        lines.append("  " + "  ".join(cell.ljust(w) if c == 0 else cell.rjust(w)
+                                      for c, (cell, w) in enumerate(zip(row, widths))).rstrip())
+    cost = report.cost()
+    mc = report.timing.get("monte_carlo_seconds", float("nan"))
+    lines.append(f"cost: exact propagation {_seconds(report.timing.get('exact_seconds', float('nan')))} "
+                 f"vs Monte Carlo {_seconds(mc)} ({report.samples} samples); a {cost['relative_error_target']:.0%} "
+                 f"relative error on a variance needs N = (kurtosis - 1) / r^2 = {cost['samples_needed']:.3g} samples "
+                 f"(kurtosis up to {cost['kurtosis_max']:.3g}; this run: {cost['achieved_relative_error']:.2%}, "
+                 f"~{_seconds(mc * cost['samples_needed'] / report.samples)} at N)")
+    lines.append(verdict(report))
+    return "\n".join(lines) + "\n"
+
+
+def _clean(value):
+    """Nested lists of floats with non-finite numbers as null (JSON has no inf or NaN)."""
+    if isinstance(value, np.ndarray):
+        return _clean(value.tolist())
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    return value
+
+
+def as_json(report: Report, include_timing: bool = True) -> str:
+    """Every figure of the report. All but the "timing" entry is reproducible for a given seed."""
+    t, k = report.worst
+    data = {
+        "spec": report.spec_name,
+        "steps": report.steps,
+        "samples": report.samples,
+        "seed": report.seed,
+        "moments": list(report.moments),
+        "passed": report.passed,
+        "threshold": report.threshold,
+        "threshold_rule": report.threshold_rule,
+        "comparisons": report.comparisons,
+        "worst": {"moment": report.moments[k], "t": t, "z": _clean(float(report.z[t, k]))},
+        "table": [dict(zip(("moment", "t", "exact", "monte_carlo_mean", "standard_error", "z"), _clean(list(row))))
+                  for row in report.table()],
+        "exact": _clean(report.exact),
+        "monte_carlo": {"mean": _clean(report.mc_mean), "standard_error": _clean(report.mc_se)},
+        "z": _clean(report.z),
+        "variables": {v.name: {
+            "exact": {"mean": _clean(v.exact_mean), "variance": _clean(v.exact_variance)},
+            "monte_carlo": {"mean": _clean(v.mc_mean), "variance": _clean(v.mc_variance),
+                            "kurtosis": _clean(v.mc_kurtosis)},
+            "linearised": {"mean": _clean(v.lin_mean), "variance": _clean(v.lin_variance)},
+        } for v in report.variables},
+        "linearised": {"states": list(report.linearised.states), "mean": _clean(report.linearised.mean),
+                       "covariance": _clean(report.linearised.covariance)},
+        "cost": _clean(report.cost()),
+    }
+    if include_timing:
+        data["timing"] = _clean(dict(sorted(report.timing.items())))
+    return json.dumps(data, indent=1, sort_keys=False) + "\n"
