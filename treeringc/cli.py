@@ -138,8 +138,8 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
 @click.argument("spec_path", metavar="SPEC", type=click.Path(dir_okay=False))
 @click.option("--steps", type=click.IntRange(0), default=None,
               help="Horizon T (default: the rows of --inputs, else 50).")
-@click.option("--samples", type=click.IntRange(2), default=20_000, show_default=True,
-              help="Monte Carlo sample paths.")
+@click.option("--samples", type=click.IntRange(100), default=20_000, show_default=True,
+              help="Monte Carlo sample paths (z-scores rely on the central limit theorem).")
 @click.option("--seed", type=click.IntRange(0), default=0, show_default=True, help="Monte Carlo seed.")
 @click.option("--inputs", "inputs_path", type=click.Path(dir_okay=False), default=None, metavar="FILE.csv",
               help="Input values: a header row of input names, then one row per step.")
@@ -151,10 +151,13 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
               help="Draw mean +/- 2 sigma and variance of the outputs (needs matplotlib).")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None, metavar="FILE",
               help="Write every figure as JSON.")
+@click.option("--module", "module_path", type=click.Path(dir_okay=False, exists=True), default=None,
+              metavar="FILE.py", help="Check this generated Python module (e.g. one on disk) instead of "
+              "compiling SPEC afresh; it must have SPEC's basis.")
 @budget_options
 @click.pass_context
 def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, threshold, plot_path, json_path,
-                   **budget) -> None:
+                   module_path, **budget) -> None:
     """Check SPEC's compiled moments against Monte Carlo of the original system (exit 1 on a mismatch)."""
     from . import verify
     from .errors import OutputError
@@ -170,13 +173,17 @@ def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, th
     def action():
         spec = load_spec(spec_path, options.limits)
         _print_warnings(spec)
-        scenario = verify.scenario_of(spec, steps, inputs_path, points)
+        try:
+            scenario = verify.scenario_of(spec, steps, inputs_path, points)
+        except verify.OptionError as exc:
+            raise click.BadParameter(str(exc), param_hint=f"'{exc.option}'") from None
         system = build_system(spec, options)
+        module = verify.load_module_file(module_path, system) if module_path is not None else None
         if sys.stderr.isatty() and scenario.steps:
             with click.progressbar(length=scenario.steps, label="Monte Carlo", file=sys.stderr) as bar:
-                report = verify.run(spec, system, scenario, samples, seed, threshold, progress=bar.update)
+                report = verify.run(spec, system, scenario, samples, seed, threshold, module, bar.update)
         else:
-            report = verify.run(spec, system, scenario, samples, seed, threshold)
+            report = verify.run(spec, system, scenario, samples, seed, threshold, module)
         click.echo(verify.format_report(report), nl=False)
         if json_path is not None:
             write([PlannedFile(Path(json_path), verify.as_json(report))], protect=[Path(spec_path)])

@@ -9,11 +9,11 @@ import numpy as np
 
 INSTALL_HINT = "pip install 'treeringc[plot]'  (or: pip install matplotlib)"
 
-# (label, colour, line style, band alpha)
+# (label, colour, line style, filled band): the exact band is shaded, the others are drawn as edges.
 METHODS = (
-    ("exact (treeringc)", "#1f4e9c", "-", 0.18),
-    ("Monte Carlo", "#e07b00", "--", 0.0),
-    ("linearised", "#2a9d3a", ":", 0.12),
+    ("exact (treeringc)", "#1f4e9c", "-", True),
+    ("Monte Carlo", "#e07b00", "--", False),
+    ("linearised", "#2a9d3a", ":", False),
 )
 
 
@@ -26,37 +26,39 @@ def have_matplotlib() -> bool:
 
 
 def figure(report):
-    """A matplotlib Figure with two panels per variable (mean +/- 2 sigma; variance)."""
-    import matplotlib
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure
+    """A matplotlib Figure with two panels per variable: mean +/- 2 sigma, and the variance."""
+    from matplotlib.figure import Figure   # the object API: no pyplot state, no GUI backend
 
-    rows = len(report.variables)
-    fig = Figure(figsize=(10, 3.2 * max(rows, 1)), layout="constrained")
-    axes = fig.subplots(max(rows, 1), 2, squeeze=False)
+    rows = max(len(report.variables), 1)
+    fig = Figure(figsize=(10, 1.0 + 3.0 * rows), layout="constrained")
+    axes = fig.subplots(rows, 2, squeeze=False)
     t = np.arange(report.steps + 1)
+    handles = []
     for row, var in enumerate(report.variables):
         series = ((var.exact_mean, var.exact_variance), (var.mc_mean, var.mc_variance),
                   (var.lin_mean, var.lin_variance))
         left, right = axes[row]
-        for (label, colour, style, alpha), (mean, variance) in zip(METHODS, series):
+        for (label, colour, style, filled), (mean, variance) in zip(METHODS, series):
             sigma = np.sqrt(np.maximum(variance, 0.0))
-            left.plot(t, mean, style, color=colour, label=f"{label} mean", linewidth=1.6)
-            if alpha:
-                left.fill_between(t, mean - 2 * sigma, mean + 2 * sigma, color=colour, alpha=alpha,
-                                  linewidth=0, label=f"{label} ±2σ")
+            low, high = mean - 2 * sigma, mean + 2 * sigma
+            (line,) = left.plot(t, mean, style, color=colour, linewidth=1.8, label=label)
+            if filled:
+                left.fill_between(t, low, high, color=colour, alpha=0.15, linewidth=0)
             else:
-                left.plot(t, mean - 2 * sigma, style, color=colour, linewidth=1.0, label=f"{label} ±2σ")
-                left.plot(t, mean + 2 * sigma, style, color=colour, linewidth=1.0)
-            right.plot(t, variance, style, color=colour, label=label, linewidth=1.6)
+                left.plot(t, low, style, color=colour, linewidth=1.0)
+                left.plot(t, high, style, color=colour, linewidth=1.0)
+            right.plot(t, variance, style, color=colour, linewidth=1.8)
+            if row == 0:
+                handles.append(line)
         left.set_title(f"E[{var.name}] ± 2σ")
         right.set_title(f"Var[{var.name}]")
         for ax in (left, right):
             ax.set_xlabel("t")
             ax.grid(True, alpha=0.3)
-        left.legend(fontsize=7, loc="best")
-        right.legend(fontsize=7, loc="best")
-    fig.suptitle(f"{report.spec_name}: exact moments vs Monte Carlo ({report.samples} samples) vs linearisation")
+    fig.suptitle(f"{report.spec_name}: exact moments vs Monte Carlo ({report.samples} samples) "
+                 f"vs linearisation")
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), frameon=False)
     return fig
 
 

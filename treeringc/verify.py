@@ -60,13 +60,16 @@ def read_inputs(path: str, spec: Spec, steps: Optional[int]) -> np.ndarray:
     if not rows:
         raise SpecError(Location(path), "inputs file is empty", "the first row names the inputs: "
                         + ",".join(spec.inputs))
+    def column(row, i):   # 1-based character column of cell i (exact for unquoted cells)
+        return 1 + sum(len(cell) + 1 for cell in row[:i])
+
     header = [cell.strip() for cell in rows[0]]
     for col, name in enumerate(header):
         if name not in spec.inputs:
-            raise SpecError(Location(path, 1, col + 1), f"column '{name}' is not an input of the spec",
+            raise SpecError(Location(path, 1, column(rows[0], col)), f"column '{name}' is not an input of the spec",
                             did_you_mean(name, spec.inputs) or "inputs: " + ", ".join(spec.inputs) or "none")
         if header.index(name) != col:
-            raise SpecError(Location(path, 1, col + 1), f"input '{name}' has two columns")
+            raise SpecError(Location(path, 1, column(rows[0], col)), f"input '{name}' has two columns")
     missing = [name for name in spec.inputs if name not in header]
     if missing:
         raise SpecError(Location(path, 1, 1), f"inputs file has no column for input '{missing[0]}'")
@@ -79,9 +82,9 @@ def read_inputs(path: str, spec: Spec, steps: Optional[int]) -> np.ndarray:
             try:
                 value = float(cell)
             except ValueError:
-                raise SpecError(Location(path, line, col + 1), f"'{cell.strip()}' is not a number") from None
+                raise SpecError(Location(path, line, column(row, col)), f"'{cell.strip()}' is not a number") from None
             if not math.isfinite(value):
-                raise SpecError(Location(path, line, col + 1), f"input value '{cell.strip()}' is not finite")
+                raise SpecError(Location(path, line, column(row, col)), f"input value '{cell.strip()}' is not finite")
             values[r, spec.inputs.index(header[col])] = value
     if steps is not None:
         if steps > len(body):
@@ -91,6 +94,14 @@ def read_inputs(path: str, spec: Spec, steps: Optional[int]) -> np.ndarray:
     return values
 
 
+class OptionError(ValueError):
+    """A bad command-line value (not a spec error): the CLI reports it as a usage error of `option`."""
+
+    def __init__(self, option: str, message: str):
+        self.option = option
+        super().__init__(message)
+
+
 def parse_points(items, spec: Spec) -> Tuple[Tuple[str, float], ...]:
     """--point name=value pairs, in the spec's state order."""
     point = {}
@@ -98,16 +109,16 @@ def parse_points(items, spec: Spec) -> Tuple[Tuple[str, float], ...]:
         name, sep, text = item.partition("=")
         name = name.strip()
         if not sep or not name:
-            raise SpecError(Location("--point"), f"'{item}' is not of the form name=value")
+            raise OptionError("--point", f"'{item}' is not of the form NAME=VALUE")
         if name not in spec.state_names:
-            raise SpecError(Location("--point"), f"'{name}' is not a state",
-                            did_you_mean(name, spec.state_names) or "states: " + ", ".join(spec.state_names))
+            hint = did_you_mean(name, spec.state_names) or "states: " + ", ".join(spec.state_names)
+            raise OptionError("--point", f"'{name}' is not a state of {spec.name} ({hint})")
         try:
             value = float(text)
         except ValueError:
-            raise SpecError(Location("--point"), f"'{text}' (for {name}) is not a number") from None
+            raise OptionError("--point", f"'{text.strip()}' (for {name}) is not a number") from None
         if not math.isfinite(value):
-            raise SpecError(Location("--point"), f"the value of {name} is not finite")
+            raise OptionError("--point", f"the value of {name} is not finite")
         point[name] = value
     return tuple((name, point[name]) for name in spec.state_names if name in point)
 
@@ -123,7 +134,7 @@ def scenario_of(spec: Spec, steps: Optional[int], inputs_path: Optional[str], po
         inputs = read_inputs(inputs_path, spec, steps)
         steps = inputs.shape[0] if steps is None else steps
     elif inputs_path is not None:
-        raise SpecError(Location(inputs_path), "the spec has no inputs, so --inputs has nothing to feed")
+        raise OptionError("--inputs", f"{spec.name} has no inputs, so there is nothing to feed")
     return Scenario(DEFAULT_STEPS if steps is None else steps, inputs, point)
 
 
@@ -138,6 +149,24 @@ def load_module(source: str, name: str) -> types.ModuleType:
     """Execute generated Python source as a fresh module (it is our own output, not spec text)."""
     module = types.ModuleType(f"treeringc_verify_{name}")
     exec(compile(source, f"<generated {name}.py>", "exec"), module.__dict__)  # noqa: S102 - our generated code
+    return module
+
+
+def load_module_file(path: str, system: MomentSystem) -> types.ModuleType:
+    """A generated module from disk (`verify --module`), checked to have `system`'s states and basis."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            source = handle.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError(Location(path), f"cannot read module: {getattr(exc, 'strerror', None) or exc}") from None
+    try:
+        module = load_module(source, system.name)
+    except Exception as exc:  # noqa: BLE001 - any failure of a user-supplied file is a user error
+        raise SpecError(Location(path), f"cannot load module: {type(exc).__name__}: {exc}") from None
+    for attribute, expected in (("STATES", system.states), ("MOMENTS", system.moments)):
+        if tuple(getattr(module, attribute, ())) != tuple(expected):
+            raise SpecError(Location(path), f"module's {attribute} differ from the spec's compiled system",
+                            "regenerate it with `treeringc compile` (and the same --form)")
     return module
 
 
@@ -373,10 +402,11 @@ def format_report(report: Report) -> str:
     cost = report.cost()
     mc = report.timing.get("monte_carlo_seconds", float("nan"))
     lines.append(f"cost: exact propagation {_seconds(report.timing.get('exact_seconds', float('nan')))} "
-                 f"vs Monte Carlo {_seconds(mc)} ({report.samples} samples); a {cost['relative_error_target']:.0%} "
-                 f"relative error on a variance needs N = (kurtosis - 1) / r^2 = {cost['samples_needed']:.3g} samples "
-                 f"(kurtosis up to {cost['kurtosis_max']:.3g}; this run: {cost['achieved_relative_error']:.2%}, "
-                 f"~{_seconds(mc * cost['samples_needed'] / report.samples)} at N)")
+                 f"vs Monte Carlo {_seconds(mc)} for {report.samples} samples")
+    lines.append(f"  Monte Carlo needs N = (kurtosis - 1) / r^2 = {cost['samples_needed']:.3g} samples for a relative "
+                 f"error r = {cost['relative_error_target']:.0%} on every output variance (kurtosis up to "
+                 f"{cost['kurtosis_max']:.3g}; ~{_seconds(mc * cost['samples_needed'] / report.samples)}); "
+                 f"this run: r = {cost['achieved_relative_error']:.2%}")
     lines.append(verdict(report))
     return "\n".join(lines) + "\n"
 
