@@ -44,6 +44,7 @@ FAMILY_WISE_RATE = 1e-3
 RELATIVE_ERROR_TARGET = 0.01
 SE_FLOOR = 1e-9
 TABLE_ROWS = 8
+EXACT_REPEATS = 3
 
 
 # --- command-line inputs ------------------------------------------------------------------------------
@@ -307,11 +308,13 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
         module = load_module(generated_source(system), system.name)
     timing["load_seconds"] = time.perf_counter() - started
 
-    started = time.perf_counter()
-    m0 = module.initial_moments(**dict(scenario.point))
     inputs = scenario.inputs if system.inputs else None
-    exact = module.propagate(m0, scenario.steps, inputs)
-    timing["exact_seconds"] = time.perf_counter() - started
+    best = math.inf
+    for _ in range(EXACT_REPEATS):   # the best of a few runs: the exact side is cheap, timing noise is not
+        started = time.perf_counter()
+        exact = module.propagate(module.initial_moments(**dict(scenario.point)), scenario.steps, inputs)
+        best = min(best, time.perf_counter() - started)
+    timing["exact_seconds"] = best
 
     variables = lift(spec).variables
     chosen = _plot_variables(system, variables)
