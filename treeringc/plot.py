@@ -30,7 +30,7 @@ def figure(report):
     from matplotlib.figure import Figure   # the object API: no pyplot state, no GUI backend
 
     rows = max(len(report.variables), 1)
-    fig = Figure(figsize=(10, 1.0 + 3.0 * rows), layout="constrained")
+    fig = Figure(figsize=(10, 0.6 + 3.0 * rows), layout="constrained")   # layout=: matplotlib >= 3.5
     axes = fig.subplots(rows, 2, squeeze=False)
     t = np.arange(report.steps + 1)
     handles = []
@@ -57,8 +57,8 @@ def figure(report):
             ax.grid(True, alpha=0.3)
     fig.suptitle(f"{report.spec_name}: exact moments vs Monte Carlo ({report.samples} samples) "
                  f"vs linearisation")
-    if handles:
-        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), frameon=False)
+    if handles:   # one legend for the figure, in the variance panel (whose upper left stays empty)
+        axes[0][1].legend(handles=handles, loc="upper left", fontsize=8)
     return fig
 
 
