@@ -95,7 +95,7 @@ def test_verify_passes_for_every_law_family_with_inputs_and_points(form):
     assert [v.name for v in report.variables] == ["a", "c"]
 
 
-def test_cli_passes_on_dubins(tmp_path):
+def test_cli_passes_on_dubins():
     result = run_cli("verify", DUBINS, "--steps", STEPS, "--samples", SAMPLES)
     assert result.exit_code == 0, result.output
     assert "PASS: worst |z|" in result.output.splitlines()[-1]
