@@ -1,0 +1,101 @@
+"""Plan with the DR-RRT in the documented scene, compare with the fixed-allocation rule, draw the trees.
+
+    python examples/dr_rrt/plan.py --epsilon 0.1 --seed 0 --plot tree.png
+
+Needs treeringc (the car's moment propagator is generated from car.yaml at start-up) and, for --plot,
+matplotlib (the [plot] extra).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from car_model import load_car  # noqa: E402
+from planner import CantelliRule, FixedAllocationRule, coverage, path_risk_cantelli, plan  # noqa: E402
+from scene import SCENE  # noqa: E402
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--epsilon", type=float, default=0.1, help="chance constraint on collision (default 0.1)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--iterations", type=int, default=400, help="samples drawn (default 400)")
+    parser.add_argument("--candidates", type=int, default=4, help="nearest nodes steered from per sample")
+    parser.add_argument("--horizon", type=int, default=50, help="longest path in steps (default 50)")
+    parser.add_argument("--no-compare", action="store_true", help="skip the fixed-allocation planner")
+    parser.add_argument("--plot", metavar="PNG", help="draw the tree(s) into this file (needs matplotlib)")
+    args = parser.parse_args(argv)
+    if not 0.0 < args.epsilon < 1.0:
+        parser.error("--epsilon must lie strictly between 0 and 1")
+
+    car = load_car()
+    rules = [CantelliRule(args.epsilon)]
+    if not args.no_compare:
+        rules.append(FixedAllocationRule(args.epsilon, args.horizon, len(SCENE.obstacles)))
+    plans = [plan(car, SCENE, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
+                  horizon=args.horizon) for rule in rules]
+
+    first = plans[0]
+    print(f"DR-RRT, epsilon {args.epsilon}, seed {args.seed}: {first.samples} samples, {len(first.nodes)} nodes "
+          f"explored, {first.edges_steered} edges steered in {first.seconds:.2f} s")
+    if first.goal_node is None:
+        print("no path reached the goal region; try more --iterations")
+    else:
+        goal = first.nodes[first.goal_node]
+        print(f"path: {goal.steps} steps, length {first.path_length(car):.2f} m, "
+              f"risk bound {path_risk_cantelli(car, SCENE, first):.4f} (chance constraint {args.epsilon})")
+    if len(plans) > 1:
+        print(f"\nSection V-C: the same samples with each risk rule (fixed allocation: epsilon / "
+              f"({args.horizon} steps x {len(SCENE.obstacles)} obstacles) = {rules[1].per_step:.2e} per step)")
+        print(f"  {'rule':26s} {'nodes':>6s} {'coverage':>9s} {'goal':>5s} {'length':>8s} {'bound':>7s}")
+        for p in plans:
+            reached = p.goal_node is not None
+            length = f"{p.path_length(car):.2f}" if reached else "-"
+            bound = f"{p.nodes[p.goal_node].bound:.4f}" if reached else "-"
+            print(f"  {p.rule.name:26s} {len(p.nodes):6d} {100 * coverage(p, SCENE):8.1f}% "
+                  f"{'yes' if reached else 'no':>5s} {length:>8s} {bound:>7s}")
+    if args.plot:
+        draw(car, plans, args.plot, args.epsilon)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def draw(car, plans, filename: str, epsilon: float) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Ellipse, Polygon
+
+    figure, axes = plt.subplots(1, len(plans), figsize=(6.2 * len(plans), 6.2), squeeze=False)
+    for ax, p in zip(axes[0], plans):
+        for obstacle in SCENE.obstacles:
+            ax.add_patch(Polygon(obstacle.vertices, closed=True, color="0.35"))
+        ax.add_patch(Circle(SCENE.goal, SCENE.goal_radius, color="tab:green", alpha=0.3))
+        for node in p.nodes[1:]:
+            ax.plot(node.edge_poses[:, 0], node.edge_poses[:, 1], color="tab:blue", lw=0.5, alpha=0.6)
+        path = set(p.path_nodes()) if p.goal_node is not None else set()
+        for i in sorted(path)[1:]:
+            ax.plot(p.nodes[i].edge_poses[:, 0], p.nodes[i].edge_poses[:, 1], color="tab:red", lw=2)
+        for node in p.nodes:
+            mu = car.moments.mean(node.moments)
+            values, vectors = np.linalg.eigh(car.moments.covariance(node.moments))
+            angle = math.degrees(math.atan2(vectors[1, 1], vectors[0, 1]))
+            width, height = 2 * np.sqrt(np.maximum(values[::-1], 0.0))
+            ax.add_patch(Ellipse(mu, width, height, angle=angle, fill=False, color="black", lw=0.6))
+        ax.plot(*SCENE.start[:2], marker="o", color="tab:red")
+        x_min, x_max, y_min, y_max = SCENE.bounds
+        ax.set(xlim=(x_min, x_max), ylim=(y_min, y_max), aspect="equal", xlabel="x [m]", ylabel="y [m]")
+        ax.set_title(f"{p.rule.name}: {len(p.nodes)} nodes, epsilon {epsilon}")
+    figure.tight_layout()
+    figure.savefig(filename, dpi=110)
+    plt.close(figure)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,289 @@
+"""Distributionally robust RRT on exact moments of the nonlinear Dubins car (paper, Section V, Algorithm 2).
+
+Each tree node carries the full moment state of the car (the generated module's vector of E[...]) and an
+upper bound on the probability that the car has hit an obstacle on the way there. Extending the tree:
+sample a pose, steer a Dubins path from the nearest nodes, turn it into per-step heading inputs, propagate
+the moments along them (all candidate edges in one batched call), bound the collision risk of every step
+and keep the cheapest candidate whose accumulated bound stays below epsilon.
+
+Two risk rules share the planner:
+- `CantelliRule` (the paper's): per step and obstacle, Cantelli's bound on the least risky half-space,
+  summed over the edge by Boole's inequality and added to the parent's bound; accept while it is < epsilon.
+- `FixedAllocationRule` (the prior DR-RRT): epsilon split evenly over `horizon` steps and the obstacles
+  beforehand; every step must meet the sufficient condition E[g] >= sqrt(a'Sa) sqrt((1 - e)/e).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from car_model import Car
+from dubins import shortest_path
+
+
+# --- the world ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Obstacle:
+    """A convex polygon {p : a_j . p + b_j <= 0 for every j}; rows of `a` are unit outward normals."""
+
+    vertices: np.ndarray    # (n, 2), counter-clockwise
+    a: np.ndarray           # (n, 2)
+    b: np.ndarray           # (n,)
+
+    @classmethod
+    def polygon(cls, vertices: Sequence[Tuple[float, float]]) -> "Obstacle":
+        v = np.asarray(vertices, dtype=float)
+        edges = np.roll(v, -1, axis=0) - v
+        normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)   # outward for counter-clockwise vertices
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        return cls(v, normals, -np.einsum("ij,ij->i", normals, v))
+
+    @classmethod
+    def box(cls, x_min: float, y_min: float, x_max: float, y_max: float) -> "Obstacle":
+        return cls.polygon([(x_min, y_min), (x_max, y_min), (x_max, y_max), (x_min, y_max)])
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Which points (..., 2) lie inside (boundary included)."""
+        return np.all(points @ self.a.T + self.b <= 0.0, axis=-1)
+
+
+@dataclass(frozen=True)
+class Scene:
+    bounds: Tuple[float, float, float, float]   # x_min, x_max, y_min, y_max of the workspace
+    start: Tuple[float, float, float]           # x, y, heading
+    goal: Tuple[float, float]
+    goal_radius: float
+    obstacles: Tuple[Obstacle, ...]
+
+    def in_bounds(self, points: np.ndarray) -> np.ndarray:
+        x_min, x_max, y_min, y_max = self.bounds
+        x, y = points[..., 0], points[..., 1]
+        return (x >= x_min) & (x <= x_max) & (y >= y_min) & (y <= y_max)
+
+
+# --- risk ---------------------------------------------------------------------------------------------
+def obstacle_risks(car: Car, moments: np.ndarray, obstacles: Sequence[Obstacle]) -> np.ndarray:
+    """Cantelli bound on P(p in obstacle i) for moments (..., n): the least risky half-space; (..., n_o)."""
+    per_obstacle = [car.moments.halfspace_risk(moments[..., None, :], o.a, o.b).min(axis=-1) for o in obstacles]
+    return np.stack(per_obstacle, axis=-1)
+
+
+@dataclass(frozen=True)
+class CantelliRule:
+    """The paper's rule: sum the per-step, per-obstacle Cantelli bounds (Boole) and compare with epsilon."""
+
+    epsilon: float
+    name: str = "Cantelli sum (new)"
+
+    def edge_bounds(self, car, moments, active, obstacles):
+        """Risk bound of each edge: moments (K, B, n) after each step, active (K, B) marks real steps."""
+        risks = obstacle_risks(car, moments, obstacles).sum(axis=-1)
+        return np.where(active, risks, 0.0).sum(axis=0)
+
+    def accepts(self, parent_bound, edge_bound, steps):
+        return parent_bound + edge_bound < self.epsilon
+
+
+@dataclass(frozen=True)
+class FixedAllocationRule:
+    """The prior rule: e = epsilon / (horizon * n_obstacles) per step and obstacle, fixed beforehand.
+
+    A step passes when for every obstacle some half-space meets E[g] >= sqrt(a'Sa) sqrt((1 - e) / e); a path of
+    at most `horizon` steps that passes everywhere has collision probability at most steps * n_o * e."""
+
+    epsilon: float
+    horizon: int
+    n_obstacles: int
+    name: str = "fixed allocation (prior)"
+
+    @property
+    def per_step(self) -> float:
+        return self.epsilon / (self.horizon * self.n_obstacles)
+
+    def step_passes(self, car, moments, obstacles) -> np.ndarray:
+        mu, sigma = car.moments.mean(moments), car.moments.covariance(moments)
+        factor = math.sqrt((1.0 - self.per_step) / self.per_step)
+        passes = []
+        for o in obstacles:
+            g_mean = mu @ o.a.T + o.b
+            g_std = np.sqrt(np.maximum(np.einsum("ji,...ik,jk->...j", o.a, sigma, o.a), 0.0))
+            passes.append(np.any(g_mean >= g_std * factor, axis=-1))
+        return np.all(passes, axis=0)
+
+    def edge_bounds(self, car, moments, active, obstacles):
+        """The allocated risk of each edge (steps * n_o * e), or infinity when a step fails the condition."""
+        ok = np.all(self.step_passes(car, moments, obstacles) | ~active, axis=0)
+        allocated = active.sum(axis=0) * self.n_obstacles * self.per_step
+        return np.where(ok, allocated, np.inf)
+
+    def accepts(self, parent_bound, edge_bound, steps):
+        return np.isfinite(edge_bound) & (steps <= self.horizon)
+
+
+# --- steering -----------------------------------------------------------------------------------------
+def tracking_inputs(car: Car, start_pose, target_pose, max_steps: int) -> np.ndarray:
+    """Heading changes u_theta that drive the deterministic car along the Dubins path at constant speed.
+
+    Step k moves the car step_length along its heading, then turns it by u_k = psi(s_{k+1}) - psi(s_k), the
+    path's tangent heading change over that stretch (at most max_turn). Paths longer than max_steps are cut."""
+    path = shortest_path(tuple(start_pose), tuple(target_pose), car.turning_radius)
+    steps = int(np.clip(round(path.length / car.step_length), 1, max_steps))
+    heading = path.heading_at(car.step_length * np.arange(steps + 1))
+    return np.diff(heading)
+
+
+def nominal_poses(car: Car, start_pose, inputs: np.ndarray) -> np.ndarray:
+    """Noise-free rollout of the spec's car (x += dt v cos(theta), theta += u): poses (K + 1, 3)."""
+    x, y, heading = (float(c) for c in start_pose)
+    poses = [(x, y, heading)]
+    for u in inputs:
+        x, y = x + car.step_length * math.cos(heading), y + car.step_length * math.sin(heading)
+        heading += float(u)
+        poses.append((x, y, heading))
+    return np.array(poses)
+
+
+@dataclass
+class Edges:
+    """A batch of candidate edges: inputs padded with zeros to the longest; `active` marks real steps."""
+
+    inputs: np.ndarray      # (K, B)
+    steps: np.ndarray       # (B,)
+    moments: np.ndarray     # (K + 1, B, n): the moment state at every step
+    poses: List[np.ndarray]  # nominal poses of each edge, (steps_b + 1, 3)
+
+    @property
+    def active(self) -> np.ndarray:
+        return np.arange(1, self.inputs.shape[0] + 1)[:, None] <= self.steps[None, :]
+
+    def end_moments(self) -> np.ndarray:
+        return self.moments[self.steps, np.arange(len(self.steps))]
+
+
+def steer(car: Car, start_moments: np.ndarray, start_poses: np.ndarray, target_pose, max_steps: int) -> Edges:
+    """Steer from B start states (moments (B, n), poses (B, 3)) towards one target pose, in one propagation."""
+    inputs = [tracking_inputs(car, pose, target_pose, max_steps) for pose in start_poses]
+    steps = np.array([len(u) for u in inputs])
+    padded = np.zeros((steps.max(), len(inputs)))
+    for b, u in enumerate(inputs):
+        padded[: len(u), b] = u
+    moments = car.moments.propagate(start_moments, inputs=padded[..., None])
+    poses = [nominal_poses(car, pose, u) for pose, u in zip(start_poses, inputs)]
+    return Edges(padded, steps, moments, poses)
+
+
+# --- the tree -----------------------------------------------------------------------------------------
+@dataclass
+class Node:
+    pose: np.ndarray          # nominal x, y, heading
+    moments: np.ndarray       # moment state of the car at the node
+    parent: int               # index of the parent node, -1 for the root
+    bound: float              # upper bound on P(collision on the way from the root)
+    steps: int                # steps from the root
+    inputs: np.ndarray        # heading inputs of the edge from the parent
+    edge_poses: np.ndarray    # nominal poses along that edge (for drawing)
+
+
+@dataclass
+class Plan:
+    nodes: List[Node]
+    goal_node: Optional[int]
+    rule: object
+    samples: int = 0
+    edges_steered: int = 0
+    rejected_for_risk: int = 0
+    seconds: float = 0.0
+    stats: dict = field(default_factory=dict)
+
+    def path_nodes(self, node: Optional[int] = None) -> List[int]:
+        node = self.goal_node if node is None else node
+        chain = []
+        while node is not None and node >= 0:
+            chain.append(node)
+            node = self.nodes[node].parent
+        return chain[::-1]
+
+    def path_inputs(self, node: Optional[int] = None) -> np.ndarray:
+        """The open-loop heading inputs from the root to `node` (default: the goal node)."""
+        chain = self.path_nodes(node)
+        return np.concatenate([self.nodes[i].inputs for i in chain[1:]]) if len(chain) > 1 else np.zeros(0)
+
+    def path_length(self, car: Car, node: Optional[int] = None) -> float:
+        return self.nodes[self.path_nodes(node)[-1]].steps * car.step_length
+
+
+def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, candidates: int = 4,
+         max_edge_steps: int = 8, horizon: int = 50, goal_bias: float = 0.1, stop_at_goal: bool = False) -> Plan:
+    """Grow a DR-RRT for `iterations` samples; the goal node is the shortest one inside the goal region."""
+    import time
+
+    began = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    start = np.asarray(scene.start, dtype=float)
+    m0 = car.moments.initial_moments(x=start[0], y=start[1], theta=start[2])
+    nodes = [Node(start, m0, -1, 0.0, 0, np.zeros(0), start[None, :])]
+    result = Plan(nodes, None, rule)
+    x_min, x_max, y_min, y_max = scene.bounds
+    goal = np.asarray(scene.goal, dtype=float)
+    for _ in range(iterations):
+        result.samples += 1
+        aim_at_goal = rng.random() < goal_bias
+        point = goal if aim_at_goal else rng.uniform([x_min, y_min], [x_max, y_max])
+        positions = np.array([n.pose[:2] for n in nodes])
+        nearest = np.argsort(np.linalg.norm(positions - point, axis=1), kind="stable")[:candidates]
+        heading = rng.uniform(-math.pi, math.pi)
+        if aim_at_goal:
+            dx, dy = goal - positions[nearest[0]]
+            heading = math.atan2(dy, dx)
+        # Parents this close to the horizon cannot take another edge.
+        nearest = np.array([i for i in nearest if nodes[i].steps < horizon])
+        if len(nearest) == 0:
+            continue
+        edges = steer(car, np.stack([nodes[i].moments for i in nearest]), np.stack([nodes[i].pose for i in nearest]),
+                      (point[0], point[1], heading), max_edge_steps)
+        result.edges_steered += len(nearest)
+        bounds = rule.edge_bounds(car, edges.moments[1:], edges.active, scene.obstacles)
+        parent_bounds = np.array([nodes[i].bound for i in nearest])
+        total_steps = np.array([nodes[i].steps for i in nearest]) + edges.steps
+        inside = np.array([scene.in_bounds(p[:, :2]).all() for p in edges.poses])
+        feasible = inside & (total_steps <= horizon)
+        ok = feasible & rule.accepts(parent_bounds, bounds, total_steps)
+        if not ok.any():
+            result.rejected_for_risk += int(feasible.any())
+            continue
+        best = min(np.flatnonzero(ok), key=lambda b: (total_steps[b], parent_bounds[b] + bounds[b]))
+        end = edges.end_moments()[best]
+        nodes.append(Node(edges.poses[best][-1], end, int(nearest[best]), float(parent_bounds[best] + bounds[best]),
+                          int(total_steps[best]), edges.inputs[: edges.steps[best], best].copy(), edges.poses[best]))
+        if np.linalg.norm(car.moments.mean(end) - goal) <= scene.goal_radius:
+            if result.goal_node is None or nodes[-1].steps < nodes[result.goal_node].steps:
+                result.goal_node = len(nodes) - 1
+            if stop_at_goal:
+                break
+    result.seconds = time.perf_counter() - began
+    return result
+
+
+def path_risk_cantelli(car: Car, scene: Scene, plan_: Plan, node: Optional[int] = None) -> float:
+    """The Cantelli-sum bound of the whole open-loop path to `node`, recomputed from the root in one go."""
+    inputs = plan_.path_inputs(node)
+    start = np.asarray(scene.start, dtype=float)
+    m0 = car.moments.initial_moments(x=start[0], y=start[1], theta=start[2])
+    moments = car.moments.propagate(m0, inputs=inputs[:, None])
+    return float(obstacle_risks(car, moments[1:], scene.obstacles).sum())
+
+
+def coverage(plan_: Plan, scene: Scene, cell: float = 0.5) -> float:
+    """Fraction of the free workspace's grid cells that contain a tree node (how much space was reached)."""
+    x_min, x_max, y_min, y_max = scene.bounds
+    xs, ys = np.arange(x_min + cell / 2, x_max, cell), np.arange(y_min + cell / 2, y_max, cell)
+    centres = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    free = ~np.any([o.contains(centres) for o in scene.obstacles], axis=0)
+    reached = set()
+    for n in plan_.nodes:
+        reached.add((int((n.pose[0] - x_min) // cell), int((n.pose[1] - y_min) // cell)))
+    cells = {(int((c[0] - x_min) // cell), int((c[1] - y_min) // cell)) for c in centres[free]}
+    return len(reached & cells) / len(cells)
