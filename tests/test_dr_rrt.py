@@ -1,0 +1,283 @@
+"""The DR-RRT example (examples/dr_rrt): Dubins geometry, the planner's guarantees checked by Monte Carlo of
+the original nonlinear car, and the Cantelli-sum rule against the fixed-allocation rule."""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from treeringc import load_spec
+
+EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "dr_rrt"
+sys.path.insert(0, str(EXAMPLE))
+
+import dubins  # noqa: E402
+from car_model import load_car  # noqa: E402
+from planner import CantelliRule, FixedAllocationRule, obstacle_risks, path_risk_cantelli, plan, steer  # noqa: E402
+from scene import SCENE  # noqa: E402
+
+EPSILON = 0.1
+SAMPLES = 10_000
+WORDS = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")  # Dubins (1957): the shortest path is one of these
+
+
+@pytest.fixture(scope="module")
+def car(tmp_path_factory):
+    return load_car(generated_dir=tmp_path_factory.mktemp("dr_rrt_generated"))
+
+
+@pytest.fixture(scope="module")
+def planned(car):
+    return plan(car, SCENE, CantelliRule(EPSILON), iterations=300, seed=0, stop_at_goal=True)
+
+
+# --- the original car, simulated without any moment code -------------------------------------------------
+def car_parameters():
+    spec = load_spec(str(EXAMPLE / "car.yaml"))
+    constants = {name: float(value) for name, value in spec.constants}
+    laws = dict(spec.disturbances)
+    for law in laws.values():
+        assert law.family == "normal"
+    return constants, {name: (float(law["mean"]), math.sqrt(float(law["var"]))) for name, law in laws.items()}
+
+
+def simulate(start, inputs, samples, seed):
+    """Positions (steps + 1, samples, 2) of x += dt v cos(theta), y += dt v sin(theta), v += w_v,
+    theta += u + w_theta from the start pose at the nominal speed."""
+    constants, noise = car_parameters()
+    rng = np.random.default_rng(seed)
+    x, y, theta = (np.full(samples, float(c)) for c in start)
+    v = np.full(samples, constants["speed"])
+    out = [np.stack([x, y], axis=-1)]
+    for u in inputs:
+        x, y = x + constants["dt"] * v * np.cos(theta), y + constants["dt"] * v * np.sin(theta)
+        v = v + rng.normal(*noise["w_v"], samples)
+        theta = theta + u + rng.normal(*noise["w_theta"], samples)
+        out.append(np.stack([x, y], axis=-1))
+    return np.array(out)
+
+
+def inside_convex(vertices, points):
+    """Points on the inner side of every edge of a counter-clockwise polygon (cross products)."""
+    inside = np.ones(points.shape[:-1], dtype=bool)
+    for k in range(len(vertices)):
+        (x0, y0), (x1, y1) = vertices[k], vertices[(k + 1) % len(vertices)]
+        inside &= (x1 - x0) * (points[..., 1] - y0) - (y1 - y0) * (points[..., 0] - x0) >= 0
+    return inside
+
+
+# --- the planner ------------------------------------------------------------------------------------------
+def test_path_reaches_goal_region(car, planned):
+    assert planned.goal_node is not None
+    inputs = planned.path_inputs()
+    assert np.all(np.abs(inputs) <= car.max_turn + 1e-12)
+    positions = simulate(SCENE.start, inputs, SAMPLES, seed=1)
+    end_mean = positions[-1].mean(axis=0)
+    assert np.linalg.norm(end_mean - np.array(SCENE.goal)) <= SCENE.goal_radius
+
+
+def test_every_node_bound_is_below_epsilon_and_is_the_whole_path_bound(car, planned):
+    assert len(planned.nodes) > 10
+    for index, node in enumerate(planned.nodes):
+        assert 0.0 <= node.bound < EPSILON
+        # The bound added up edge by edge equals the Cantelli sum of the path propagated in one go.
+        if index:
+            assert path_risk_cantelli(car, SCENE, planned, index) == pytest.approx(node.bound, rel=1e-9, abs=1e-15)
+
+
+def test_monte_carlo_collision_frequency_is_below_the_claimed_bound(car, planned):
+    inputs = planned.path_inputs()
+    claimed = planned.nodes[planned.goal_node].bound
+    positions = simulate(SCENE.start, inputs, SAMPLES, seed=2)[1:]
+    hit = np.zeros(SAMPLES, dtype=bool)
+    for obstacle in SCENE.obstacles:
+        hit |= inside_convex(obstacle.vertices, positions).any(axis=0)
+    assert hit.mean() <= claimed
+
+
+def test_moments_along_the_path_match_monte_carlo(car, planned):
+    """The bound is only as good as the moments: z-scores of the mean and of directional variances."""
+    inputs = planned.path_inputs()
+    start = SCENE.start
+    m = car.moments.propagate(car.moments.initial_moments(x=start[0], y=start[1], theta=start[2]),
+                              inputs=inputs[:, None])
+    positions = simulate(start, inputs, SAMPLES, seed=3)
+    for t in (len(inputs) // 2, len(inputs)):
+        mu, sigma, sample = car.moments.mean(m[t]), car.moments.covariance(m[t]), positions[t]
+        for direction in ([1, 0], [0, 1], [1, 1], [1, -1]):
+            a = np.array(direction, dtype=float) / np.linalg.norm(direction)
+            g = sample @ a
+            variance = a @ sigma @ a
+            assert abs(g.mean() - a @ mu) / math.sqrt(variance / SAMPLES) < 5
+            centred = g - a @ mu
+            spread = math.sqrt(np.var(centred**2) / SAMPLES)
+            assert abs(np.mean(centred**2) - variance) / spread < 5
+
+
+def test_halfspace_risk_bounds_monte_carlo_where_it_is_tight(car, planned):
+    """Half-planes 0.5 to 2 standard deviations from the end of the path: frequency <= Cantelli bound."""
+    inputs = planned.path_inputs()
+    start = SCENE.start
+    m_end = car.moments.propagate(car.moments.initial_moments(x=start[0], y=start[1], theta=start[2]),
+                                  inputs=inputs[:, None])[-1]
+    end = simulate(start, inputs, SAMPLES, seed=4)[-1]
+    mu, sigma = car.moments.mean(m_end), car.moments.covariance(m_end)
+    for angle in np.linspace(0, 2 * math.pi, 8, endpoint=False):
+        a = np.array([math.cos(angle), math.sin(angle)])
+        for k in (0.5, 1.0, 2.0):
+            b = -(a @ mu) + k * math.sqrt(a @ sigma @ a)     # E[a.p + b] = k sd
+            bound = float(car.moments.halfspace_risk(m_end, a, b))
+            assert bound == pytest.approx(1 / (1 + k * k))
+            frequency = np.mean(end @ a + b <= 0)
+            assert frequency <= bound + 3 * math.sqrt(bound * (1 - bound) / SAMPLES)
+
+
+def fixed_condition_by_loops(car, moments, epsilon_step):
+    """The prior rule's sufficient condition, written out step by step: (K, B) booleans."""
+    steps, batch = moments.shape[:2]
+    out = np.zeros((steps, batch), dtype=bool)
+    factor = math.sqrt((1 - epsilon_step) / epsilon_step)
+    for t in range(steps):
+        for e in range(batch):
+            mu, sigma = car.moments.mean(moments[t, e]), car.moments.covariance(moments[t, e])
+            out[t, e] = all(
+                any(a @ mu + b >= math.sqrt(a @ sigma @ a) * factor for a, b in zip(o.a, o.b))
+                for o in SCENE.obstacles)
+    return out
+
+
+def test_cantelli_sum_is_never_above_the_fixed_allocation(car, planned):
+    horizon = 50
+    fixed = FixedAllocationRule(EPSILON, horizon, len(SCENE.obstacles))
+    new = CantelliRule(EPSILON)
+    rng = np.random.default_rng(5)
+    both, only_new, checked = 0, 0, 0
+    for _ in range(40):
+        parents = rng.choice(len(planned.nodes), size=5)
+        target = (*rng.uniform(0, 10, 2), rng.uniform(-math.pi, math.pi))
+        edges = steer(car, np.stack([planned.nodes[i].moments for i in parents]),
+                      np.stack([planned.nodes[i].pose for i in parents]), target, max_steps=8)
+        after = edges.moments[1:]
+        passes = fixed.step_passes(car, after, SCENE.obstacles)
+        assert np.array_equal(passes, fixed_condition_by_loops(car, after, fixed.per_step))
+        # Step by step: wherever the condition holds, every obstacle's Cantelli bound is within its share.
+        per_obstacle = obstacle_risks(car, after, SCENE.obstacles)
+        assert np.all(per_obstacle[passes] <= fixed.per_step * (1 + 1e-12))
+        allocated = fixed.edge_bounds(car, after, edges.active, SCENE.obstacles)
+        cantelli = new.edge_bounds(car, after, edges.active, SCENE.obstacles)
+        accepted = np.isfinite(allocated)
+        assert np.all(cantelli[accepted] <= allocated[accepted] * (1 + 1e-12))
+        assert np.all(allocated[accepted] <= EPSILON)
+        both += int(accepted.sum())
+        only_new += int((~accepted & (cantelli < EPSILON)).sum())
+        checked += len(parents)
+    # Not vacuous: the fixed rule accepts some edges, and the new rule accepts strictly more.
+    assert checked == 200 and both >= 5 and only_new >= 5
+
+
+# --- Dubins geometry --------------------------------------------------------------------------------------
+def endpoint_by_integration(path, points=401):
+    """Integrate the path's heading numerically (Simpson, per segment) to its end: independent of the arc
+    formulas, so it checks both the segment lengths and `heading_at` (which the steering turns into inputs)."""
+    x, y = path.start[0], path.start[1]
+    weights = np.ones(points)
+    weights[1:-1:2], weights[2:-1:2] = 4, 2
+    begin = 0.0
+    for length in path.segments:
+        s = np.linspace(begin, begin + length, points)
+        heading = path.heading_at(s)
+        h = (s[1] - s[0]) / 3
+        x, y = x + h * weights @ np.cos(heading), y + h * weights @ np.sin(heading)
+        begin += length
+    return x, y, float(path.heading_at(path.length))
+
+
+def random_pose_pairs(count, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        yield (tuple(rng.uniform(-4, 4, 2)) + (rng.uniform(-math.pi, math.pi),),
+               tuple(rng.uniform(-4, 4, 2)) + (rng.uniform(-math.pi, math.pi),), rng.uniform(0.5, 2.5))
+
+
+def angle_gap(a, b):
+    return abs(math.remainder(a - b, 2 * math.pi))
+
+
+def test_every_dubins_word_reaches_the_goal_pose():
+    words = set()
+    for start, goal, radius in random_pose_pairs(60, seed=6):
+        for path in dubins.all_paths(start, goal, radius):
+            words.add(path.word)
+            assert min(path.segments) >= 0
+            x, y, heading = endpoint_by_integration(path)
+            assert math.hypot(x - goal[0], y - goal[1]) < 1e-6
+            assert angle_gap(heading, goal[2]) < 1e-9
+            assert np.allclose(path.pose_at(path.length)[:2], goal[:2], atol=1e-9)
+    assert words == set(WORDS)
+
+
+def segment_end(start, word, lengths, radius):
+    """End pose of three segments, from the centre-of-circle construction (test's own geometry)."""
+    x, y, heading = start
+    for letter, d in zip(word, lengths):
+        if letter == "S":
+            x, y = x + d * math.cos(heading), y + d * math.sin(heading)
+            continue
+        side = 1 if letter == "L" else -1
+        cx, cy = x - side * radius * math.sin(heading), y + side * radius * math.cos(heading)
+        heading += side * d / radius
+        x, y = cx + side * radius * math.sin(heading), cy - side * radius * math.cos(heading)
+    return x, y, heading
+
+
+def numerical_shortest_length(start, goal, radius, rng, restarts=10):
+    """Shortest path over the six words found by solving the end-pose equations (x, y, heading) for the three
+    segment lengths from random starting guesses."""
+    from scipy.optimize import root
+
+    best = math.inf
+    for word in WORDS:
+        def residual(z):
+            x, y, heading = segment_end(start, word, radius * z, radius)
+            return [x - goal[0], y - goal[1], math.remainder(heading - goal[2], 2 * math.pi)]
+
+        for _ in range(restarts):
+            z0 = rng.uniform(0, 2 * math.pi, 3)
+            if word[1] == "S":
+                z0[1] = rng.uniform(0, 10 / radius)
+            fit = root(residual, z0, method="hybr", options={"xtol": 1e-13})
+            if np.max(np.abs(residual(fit.x))) > 1e-9 or (word[1] == "S" and fit.x[1] < 0):
+                continue
+            # An arc of angle t ends where the arc of t mod 2 pi does (also for t < 0, driving on around).
+            turns = [t % (2 * math.pi) if letter != "S" else t for t, letter in zip(fit.x, word)]
+            best = min(best, radius * sum(turns))
+    return best
+
+
+def test_dubins_shortest_length_matches_a_numerical_search():
+    rng = np.random.default_rng(7)
+    for start, goal, radius in random_pose_pairs(30, seed=8):
+        exact = dubins.shortest_path(start, goal, radius).length
+        searched = numerical_shortest_length(start, goal, radius, rng)
+        assert exact == pytest.approx(searched, abs=1e-6)
+
+
+def test_plan_command_prints_the_comparison(tmp_path, capsys):
+    import plan as plan_script
+
+    argv = ["--epsilon", "0.1", "--seed", "0", "--iterations", "60"]
+    plot = None
+    try:
+        import matplotlib  # noqa: F401
+        plot = tmp_path / "tree.png"
+        argv += ["--plot", str(plot)]
+    except ImportError:
+        pass
+    assert plan_script.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "nodes explored" in out and "Cantelli sum (new)" in out and "fixed allocation (prior)" in out
+    if plot is not None:
+        assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
