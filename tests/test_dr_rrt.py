@@ -178,6 +178,16 @@ def test_cantelli_sum_is_never_above_the_fixed_allocation(car, planned):
     assert checked == 200 and both >= 5 and only_new >= 5
 
 
+def test_every_node_the_fixed_rule_accepts_the_new_rule_accepts_too(car):
+    """Planner level: along each path of the fixed-allocation tree the Cantelli sum is within the allocation."""
+    fixed = FixedAllocationRule(EPSILON, 50, len(SCENE.obstacles))
+    tree = plan(car, SCENE, fixed, iterations=150, seed=0, horizon=50)
+    assert len(tree.nodes) > 5
+    for index, node in enumerate(tree.nodes[1:], start=1):
+        assert node.bound == pytest.approx(node.steps * len(SCENE.obstacles) * fixed.per_step)
+        assert path_risk_cantelli(car, SCENE, tree, index) <= node.bound <= EPSILON
+
+
 # --- Dubins geometry --------------------------------------------------------------------------------------
 def endpoint_by_integration(path, points=401):
     """Integrate the path's heading numerically (Simpson, per segment) to its end: independent of the arc

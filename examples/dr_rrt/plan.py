@@ -38,10 +38,10 @@ def main(argv=None) -> int:
     rules = [CantelliRule(args.epsilon)]
     if not args.no_compare:
         rules.append(FixedAllocationRule(args.epsilon, args.horizon, len(SCENE.obstacles)))
-    plans = [plan(car, SCENE, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
+    trees = [plan(car, SCENE, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
                   horizon=args.horizon) for rule in rules]
 
-    first = plans[0]
+    first = trees[0]
     print(f"DR-RRT, epsilon {args.epsilon}, seed {args.seed}: {first.samples} samples, {len(first.nodes)} nodes "
           f"explored, {first.edges_steered} edges steered in {first.seconds:.2f} s")
     if first.goal_node is None:
@@ -50,30 +50,34 @@ def main(argv=None) -> int:
         goal = first.nodes[first.goal_node]
         print(f"path: {goal.steps} steps, length {first.path_length(car):.2f} m, "
               f"risk bound {path_risk_cantelli(car, SCENE, first):.4f} (chance constraint {args.epsilon})")
-    if len(plans) > 1:
+    if len(trees) > 1:
         print(f"\nSection V-C: the same samples with each risk rule (fixed allocation: epsilon / "
               f"({args.horizon} steps x {len(SCENE.obstacles)} obstacles) = {rules[1].per_step:.2e} per step)")
-        print(f"  {'rule':26s} {'nodes':>6s} {'coverage':>9s} {'goal':>5s} {'length':>8s} {'bound':>7s}")
-        for p in plans:
-            reached = p.goal_node is not None
-            length = f"{p.path_length(car):.2f}" if reached else "-"
-            bound = f"{p.nodes[p.goal_node].bound:.4f}" if reached else "-"
-            print(f"  {p.rule.name:26s} {len(p.nodes):6d} {100 * coverage(p, SCENE):8.1f}% "
+        print(f"  {'rule':26s} {'nodes':>6s} {'rejected':>9s} {'coverage':>9s} {'goal':>5s} {'length':>8s} "
+              f"{'bound':>7s}")
+        for tree in trees:
+            reached = tree.goal_node is not None
+            length = f"{tree.path_length(car):.2f}" if reached else "-"
+            bound = f"{tree.nodes[tree.goal_node].bound:.4f}" if reached else "-"
+            print(f"  {tree.rule.name:26s} {len(tree.nodes):6d} {tree.rejected_for_risk:9d} "
+                  f"{100 * coverage(tree, SCENE):8.1f}% "
                   f"{'yes' if reached else 'no':>5s} {length:>8s} {bound:>7s}")
+        print("  (rejected: samples for which every steerable candidate edge failed the risk rule; coverage: share\n"
+              "   of the free 0.5 m grid cells holding a node; bound: the rule's bound on the path's collision risk)")
     if args.plot:
-        draw(car, plans, args.plot, args.epsilon)
+        draw(car, trees, args.plot, args.epsilon)
         print(f"wrote {args.plot}")
     return 0
 
 
-def draw(car, plans, filename: str, epsilon: float) -> None:
+def draw(car, trees, filename: str, epsilon: float) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle, Ellipse, Polygon
 
-    figure, axes = plt.subplots(1, len(plans), figsize=(6.2 * len(plans), 6.2), squeeze=False)
-    for ax, p in zip(axes[0], plans):
+    figure, axes = plt.subplots(1, len(trees), figsize=(6.2 * len(trees), 6.2), squeeze=False)
+    for ax, p in zip(axes[0], trees):
         for obstacle in SCENE.obstacles:
             ax.add_patch(Polygon(obstacle.vertices, closed=True, color="0.35"))
         ax.add_patch(Circle(SCENE.goal, SCENE.goal_radius, color="tab:green", alpha=0.3))

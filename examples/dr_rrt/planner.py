@@ -15,6 +15,7 @@ Two risk rules share the planner:
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import List, Optional, Sequence, Tuple
 
@@ -136,14 +137,12 @@ def tracking_inputs(car: Car, start_pose, target_pose, max_steps: int) -> np.nda
 
 
 def nominal_poses(car: Car, start_pose, inputs: np.ndarray) -> np.ndarray:
-    """Noise-free rollout of the spec's car (x += dt v cos(theta), theta += u): poses (K + 1, 3)."""
+    """Noise-free rollout of the spec's car (x += dt v cos(theta), then theta += u): poses (K + 1, 3)."""
     x, y, heading = (float(c) for c in start_pose)
-    poses = [(x, y, heading)]
-    for u in inputs:
-        x, y = x + car.step_length * math.cos(heading), y + car.step_length * math.sin(heading)
-        heading += float(u)
-        poses.append((x, y, heading))
-    return np.array(poses)
+    headings = heading + np.concatenate([[0.0], np.cumsum(inputs)])
+    moves = car.step_length * np.stack([np.cos(headings[:-1]), np.sin(headings[:-1])], axis=-1)
+    positions = np.array([x, y]) + np.concatenate([np.zeros((1, 2)), np.cumsum(moves, axis=0)])
+    return np.column_stack([positions, headings])
 
 
 @dataclass
@@ -163,9 +162,11 @@ class Edges:
         return self.moments[self.steps, np.arange(len(self.steps))]
 
 
-def steer(car: Car, start_moments: np.ndarray, start_poses: np.ndarray, target_pose, max_steps: int) -> Edges:
-    """Steer from B start states (moments (B, n), poses (B, 3)) towards one target pose, in one propagation."""
-    inputs = [tracking_inputs(car, pose, target_pose, max_steps) for pose in start_poses]
+def steer(car: Car, start_moments: np.ndarray, start_poses: np.ndarray, target_poses, max_steps: int) -> Edges:
+    """Steer from B start states (moments (B, n), poses (B, 3)) towards a target pose (3,) or one target per
+    edge (B, 3), propagating all B edges' moments in one call of the generated `propagate`."""
+    targets = np.broadcast_to(np.asarray(target_poses, dtype=float), (len(start_poses), 3))
+    inputs = [tracking_inputs(car, pose, target, max_steps) for pose, target in zip(start_poses, targets)]
     steps = np.array([len(u) for u in inputs])
     padded = np.zeros((steps.max(), len(inputs)))
     for b, u in enumerate(inputs):
@@ -188,7 +189,7 @@ class Node:
 
 
 @dataclass
-class Plan:
+class Tree:
     nodes: List[Node]
     goal_node: Optional[int]
     rule: object
@@ -216,16 +217,14 @@ class Plan:
 
 
 def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, candidates: int = 4,
-         max_edge_steps: int = 8, horizon: int = 50, goal_bias: float = 0.1, stop_at_goal: bool = False) -> Plan:
+         max_edge_steps: int = 8, horizon: int = 50, goal_bias: float = 0.1, stop_at_goal: bool = False) -> Tree:
     """Grow a DR-RRT for `iterations` samples; the goal node is the shortest one inside the goal region."""
-    import time
-
     began = time.perf_counter()
     rng = np.random.default_rng(seed)
     start = np.asarray(scene.start, dtype=float)
     m0 = car.moments.initial_moments(x=start[0], y=start[1], theta=start[2])
     nodes = [Node(start, m0, -1, 0.0, 0, np.zeros(0), start[None, :])]
-    result = Plan(nodes, None, rule)
+    result = Tree(nodes, None, rule)
     x_min, x_max, y_min, y_max = scene.bounds
     goal = np.asarray(scene.goal, dtype=float)
     for _ in range(iterations):
@@ -267,23 +266,23 @@ def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, can
     return result
 
 
-def path_risk_cantelli(car: Car, scene: Scene, plan_: Plan, node: Optional[int] = None) -> float:
+def path_risk_cantelli(car: Car, scene: Scene, tree: Tree, node: Optional[int] = None) -> float:
     """The Cantelli-sum bound of the whole open-loop path to `node`, recomputed from the root in one go."""
-    inputs = plan_.path_inputs(node)
+    inputs = tree.path_inputs(node)
     start = np.asarray(scene.start, dtype=float)
     m0 = car.moments.initial_moments(x=start[0], y=start[1], theta=start[2])
     moments = car.moments.propagate(m0, inputs=inputs[:, None])
     return float(obstacle_risks(car, moments[1:], scene.obstacles).sum())
 
 
-def coverage(plan_: Plan, scene: Scene, cell: float = 0.5) -> float:
+def coverage(tree: Tree, scene: Scene, cell: float = 0.5) -> float:
     """Fraction of the free workspace's grid cells that contain a tree node (how much space was reached)."""
     x_min, x_max, y_min, y_max = scene.bounds
     xs, ys = np.arange(x_min + cell / 2, x_max, cell), np.arange(y_min + cell / 2, y_max, cell)
     centres = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
     free = ~np.any([o.contains(centres) for o in scene.obstacles], axis=0)
     reached = set()
-    for n in plan_.nodes:
+    for n in tree.nodes:
         reached.add((int((n.pose[0] - x_min) // cell), int((n.pose[1] - y_min) // cell)))
     cells = {(int((c[0] - x_min) // cell), int((c[1] - y_min) // cell)) for c in centres[free]}
     return len(reached & cells) / len(cells)
