@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -190,6 +190,8 @@ class Node:
 
 @dataclass
 class Tree:
+    """The planner's output: the nodes (root first) and the shortest node reached in the goal region."""
+
     nodes: List[Node]
     goal_node: Optional[int]
     rule: object
@@ -197,7 +199,6 @@ class Tree:
     edges_steered: int = 0
     rejected_for_risk: int = 0
     seconds: float = 0.0
-    stats: dict = field(default_factory=dict)
 
     def path_nodes(self, node: Optional[int] = None) -> List[int]:
         node = self.goal_node if node is None else node
@@ -218,17 +219,22 @@ class Tree:
 
 def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, candidates: int = 4,
          max_edge_steps: int = 8, horizon: int = 50, goal_bias: float = 0.1, stop_at_goal: bool = False) -> Tree:
-    """Grow a DR-RRT for `iterations` samples; the goal node is the shortest one inside the goal region."""
+    """Grow a DR-RRT for `iterations` samples (Algorithm 2 of the paper, risk rule pluggable).
+
+    Each sample is steered to from its `candidates` nearest nodes at once; of the edges that stay in the
+    workspace, within `horizon` steps from the root and pass the risk rule, the one giving the shortest path
+    is kept (RRT* choose-parent; no rewiring: moving a node to a new parent would change its moments and
+    those of its whole subtree). The goal node is the shortest node whose mean lies in the goal region."""
     began = time.perf_counter()
     rng = np.random.default_rng(seed)
     start = np.asarray(scene.start, dtype=float)
     m0 = car.moments.initial_moments(x=start[0], y=start[1], theta=start[2])
     nodes = [Node(start, m0, -1, 0.0, 0, np.zeros(0), start[None, :])]
-    result = Tree(nodes, None, rule)
+    tree = Tree(nodes, None, rule)
     x_min, x_max, y_min, y_max = scene.bounds
     goal = np.asarray(scene.goal, dtype=float)
     for _ in range(iterations):
-        result.samples += 1
+        tree.samples += 1
         aim_at_goal = rng.random() < goal_bias
         point = goal if aim_at_goal else rng.uniform([x_min, y_min], [x_max, y_max])
         positions = np.array([n.pose[:2] for n in nodes])
@@ -243,7 +249,7 @@ def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, can
             continue
         edges = steer(car, np.stack([nodes[i].moments for i in nearest]), np.stack([nodes[i].pose for i in nearest]),
                       (point[0], point[1], heading), max_edge_steps)
-        result.edges_steered += len(nearest)
+        tree.edges_steered += len(nearest)
         bounds = rule.edge_bounds(car, edges.moments[1:], edges.active, scene.obstacles)
         parent_bounds = np.array([nodes[i].bound for i in nearest])
         total_steps = np.array([nodes[i].steps for i in nearest]) + edges.steps
@@ -251,19 +257,19 @@ def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, can
         feasible = inside & (total_steps <= horizon)
         ok = feasible & rule.accepts(parent_bounds, bounds, total_steps)
         if not ok.any():
-            result.rejected_for_risk += int(feasible.any())
+            tree.rejected_for_risk += int(feasible.any())
             continue
         best = min(np.flatnonzero(ok), key=lambda b: (total_steps[b], parent_bounds[b] + bounds[b]))
         end = edges.end_moments()[best]
         nodes.append(Node(edges.poses[best][-1], end, int(nearest[best]), float(parent_bounds[best] + bounds[best]),
                           int(total_steps[best]), edges.inputs[: edges.steps[best], best].copy(), edges.poses[best]))
         if np.linalg.norm(car.moments.mean(end) - goal) <= scene.goal_radius:
-            if result.goal_node is None or nodes[-1].steps < nodes[result.goal_node].steps:
-                result.goal_node = len(nodes) - 1
+            if tree.goal_node is None or nodes[-1].steps < nodes[tree.goal_node].steps:
+                tree.goal_node = len(nodes) - 1
             if stop_at_goal:
                 break
-    result.seconds = time.perf_counter() - began
-    return result
+    tree.seconds = time.perf_counter() - began
+    return tree
 
 
 def path_risk_cantelli(car: Car, scene: Scene, tree: Tree, node: Optional[int] = None) -> float:
