@@ -278,16 +278,17 @@ def test_dubins_shortest_length_matches_a_numerical_search():
 def test_plan_command_prints_the_comparison(tmp_path, capsys):
     import plan as plan_script
 
-    argv = ["--epsilon", "0.1", "--seed", "0", "--iterations", "60"]
-    plot = None
-    try:
-        import matplotlib  # noqa: F401
-        plot = tmp_path / "tree.png"
-        argv += ["--plot", str(plot)]
-    except ImportError:
-        pass
+    argv = ["--epsilon", "0.1", "--seed", "0", "--iterations", "60", "--generated-dir", str(tmp_path)]
     assert plan_script.main(argv) == 0
     out = capsys.readouterr().out
     assert "nodes explored" in out and "Cantelli sum (new)" in out and "fixed allocation (prior)" in out
-    if plot is not None:
-        assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plan_command_draws_the_tree(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    import plan as plan_script
+
+    plot = tmp_path / "tree.png"
+    argv = ["--iterations", "30", "--no-compare", "--plot", str(plot), "--generated-dir", str(tmp_path)]
+    assert plan_script.main(argv) == 0
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -30,11 +30,13 @@ def main(argv=None) -> int:
     parser.add_argument("--horizon", type=int, default=50, help="longest path in steps (default 50)")
     parser.add_argument("--no-compare", action="store_true", help="skip the fixed-allocation planner")
     parser.add_argument("--plot", metavar="PNG", help="draw the tree(s) into this file (needs matplotlib)")
+    parser.add_argument("--generated-dir", metavar="DIR", help="where the generated car.py goes "
+                        "(default: generated/ next to this script)")
     args = parser.parse_args(argv)
     if not 0.0 < args.epsilon < 1.0:
         parser.error("--epsilon must lie strictly between 0 and 1")
 
-    car = load_car()
+    car = load_car(generated_dir=args.generated_dir)
     rules = [CantelliRule(args.epsilon)]
     if not args.no_compare:
         rules.append(FixedAllocationRule(args.epsilon, args.horizon, len(SCENE.obstacles)))
