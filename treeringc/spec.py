@@ -1,7 +1,6 @@
 """Stage 1: load and validate a spec into a frozen `Spec`, keeping source positions for later errors."""
 from __future__ import annotations
 
-import hashlib
 import os
 from dataclasses import dataclass, field
 from itertools import combinations_with_replacement
@@ -13,7 +12,7 @@ from .distributions import FAMILIES, Law, point_law
 from .errors import Location, SpecError, did_you_mean
 from .expr import DEFAULT_LIMITS, Limits, parse_expression, parse_number
 from .names import check_identifier, check_spec_name
-from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, kind_of, parse_yaml
+from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, content_digest, kind_of, parse_yaml
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "inputs", "states", "disturbances",
@@ -98,7 +97,8 @@ def load_spec(path: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = 
 
 def load_spec_text(data: bytes, filename: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
     root = parse_yaml(data, filename)
-    source = SpecSource(os.path.basename(filename), hashlib.sha256(data).hexdigest())
+    # The digest covers the content, not comments or layout (see yamltree.content_digest).
+    source = SpecSource(os.path.basename(filename), content_digest(root))
     return _SpecReader(root, filename, limits, source, form).read()
 
 

@@ -164,3 +164,21 @@ def _convert(node, filename: str, lines) -> Node:
 def _source_span(lines, node) -> str:
     line = lines[node.start_mark.line] if node.start_mark.line < len(lines) else ""
     return line[node.start_mark.column: node.end_mark.column]
+
+
+def content_digest(node: Node) -> str:
+    """sha256 of what a spec says, not how it is laid out: comments, quoting, flow or block style and
+    indentation do not change it, so editing a comment leaves generated files (which quote the digest)
+    byte-identical and build tools rebuild nothing downstream."""
+    import hashlib
+    import json
+
+    def plain(n: Node):
+        if isinstance(n, Scalar):
+            return n.value
+        if isinstance(n, Sequence):
+            return [plain(item) for item in n.items]
+        return {"mapping": [[key.value, plain(value)] for key, value in n.items]}
+
+    text = json.dumps(plain(node), ensure_ascii=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
