@@ -20,7 +20,9 @@ from .pipeline import Options, build_system
 from .render import LANGUAGES, render
 from .spec import FORMS, load_spec
 from .treering import Budget
-from .writer import plan, write
+from .batch import STDIN, compile_batch, is_single_file
+from .buildmeta import Report
+from .writer import InterruptedAfterCommit, write
 
 REPORT_URL = "https://github.com/treeringc/treeringc/issues"
 
@@ -41,6 +43,9 @@ def _run(ctx: click.Context, action):
         return action()
     except TreeringcError as exc:
         raise UserError(exc.format()) from None
+    except InterruptedAfterCommit:
+        click.echo("treeringc: interrupted; every output had already been written", err=True)
+        ctx.exit(EXIT_INTERRUPTED)
     except KeyboardInterrupt:
         click.echo("treeringc: interrupted; no output was changed", err=True)
         ctx.exit(EXIT_INTERRUPTED)
@@ -90,29 +95,72 @@ def main(debug: bool) -> None:
 
 
 @main.command("compile")
-@click.argument("spec_path", metavar="SPEC", type=click.Path(dir_okay=False, allow_dash=True))
+@click.argument("spec_paths", metavar="SPEC...", nargs=-1, required=True,
+                type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("--lang", "language", type=click.Choice(LANGUAGES), default="python", show_default=True,
               help="Target language.")
 @click.option("-o", "--output", default=".", show_default=True, metavar="DIR_OR_FILE",
-              help="Output directory (or, for a single-file target, a file path).")
+              help="Output directory (or, for one spec and a single-file target, a file path; '-' is stdout).")
 @click.option("--precision", type=click.Choice(["double", "float"]), default="double", show_default=True,
               help="Scalar type of generated C code.")
 @click.option("--templates", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
               help="Directory overriding the built-in templates (same names).")
+@click.option("--check", is_flag=True,
+              help="Write nothing; exit 1 if any output would change (naming it), 0 if all are up to date.")
+@click.option("--diff", is_flag=True, help="Like --check, and print a unified diff of what would change.")
+@click.option("--depfile", type=click.Path(dir_okay=False), default=None, metavar="FILE",
+              help="Also write a Make rule: the outputs depend on the spec and the templates.")
+@click.option("--list-outputs", is_flag=True, help="Print the paths a compile would write, one a line; write nothing.")
 @budget_options
 @click.pass_context
-def compile_command(ctx, spec_path, language, output, precision, templates, **budget) -> None:
-    """Compile SPEC into a moment propagator."""
+def compile_command(ctx, spec_paths, language, output, precision, templates, check, diff, depfile, list_outputs,
+                    **budget) -> None:
+    """Compile each SPEC ('-' reads standard input) into a moment propagator."""
     options = _options(**budget, precision=precision, templates=templates)
+    _check_compile_usage(spec_paths, language, output, check or diff, depfile, list_outputs)
 
     def action():
-        spec = load_spec(spec_path, options.limits)
-        _print_warnings(spec)
-        files = render(build_system(spec, options), language, options.templates, options.precision)
-        planned = plan(files, output)
-        write(planned, protect=[Path(spec_path)] if spec_path != "-" else [])
+        batch = compile_batch(spec_paths, language, output, options, names_only=list_outputs,
+                              warn=lambda text: click.echo(text, err=True))
+        if list_outputs:
+            for item in batch.planned:
+                click.echo(str(item.path))
+        elif output == STDOUT:
+            stream = click.get_binary_stream("stdout")
+            stream.write(batch.planned[0].data)
+            stream.flush()
+        elif check or diff:
+            report = Report.of(batch.planned)
+            if diff:
+                click.echo(report.diff(), nl=False)
+            for line in report.summary():
+                click.echo(line, err=True)
+            ctx.exit(report.exit_code)
+        else:
+            extra = (batch.depfile(depfile),) if depfile else ()
+            write(batch.planned + extra, batch.protected())
 
     _run(ctx, action)
+
+
+STDOUT = "-"
+
+
+def _check_compile_usage(spec_paths, language, output, checking, depfile, list_outputs) -> None:
+    """Option combinations that cannot work, rejected before any work (click.UsageError exits with 2)."""
+    if list(spec_paths).count(STDIN) > 1:
+        raise click.UsageError("standard input ('-') can be read only once")
+    if output == STDOUT:
+        if len(spec_paths) != 1:
+            raise click.UsageError("-o - writes one spec to standard output; give exactly one SPEC")
+        if not is_single_file(language):
+            raise click.UsageError(f"the {language} target is more than one file; give an output directory")
+        if checking or depfile or list_outputs:
+            raise click.UsageError("-o - cannot be combined with --check, --diff, --depfile or --list-outputs")
+    elif len(spec_paths) > 1 and Path(output).suffix and not Path(output).is_dir():
+        raise click.UsageError(f"several specs need an output directory, not the file '{output}'")
+    if checking and list_outputs:
+        raise click.UsageError("--list-outputs cannot be combined with --check or --diff")
 
 
 @main.command("basis")

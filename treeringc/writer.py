@@ -1,12 +1,22 @@
-"""Stage 9: writing files. Atomic (temporary file in the target directory, then rename) and quiet (a file
-whose content would not change is not touched, so its mtime stays and Make rebuilds nothing)."""
+"""Stage 9: writing files. Atomic and quiet, so treeringc behaves inside Make, CMake and CI:
+
+- every changed file is first written completely to a temporary file in its target directory, and only when
+  all of them are ready are they renamed into place (`os.replace`, atomic on POSIX and Windows); a failure or
+  Ctrl-C before that point removes the temporaries and leaves every existing output as it was;
+- Ctrl-C during the renames themselves is held back until they are done, so a run never leaves a mixture of
+  old and new outputs;
+- a file whose bytes would not change is not touched at all (its mtime stays, so nothing is rebuilt).
+"""
 from __future__ import annotations
 
 import os
+import signal
 import tempfile
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 from .errors import OutputError
 from .render import GeneratedFile
@@ -17,11 +27,23 @@ class PlannedFile:
     path: Path
     content: str
 
-    def is_current(self) -> bool:
+    @property
+    def data(self) -> bytes:
+        return self.content.encode("utf-8")
+
+    def existing(self) -> Optional[bytes]:
+        """The bytes on disk now, or None when there is no readable file."""
         try:
-            return self.path.read_bytes() == self.content.encode("utf-8")
+            return self.path.read_bytes()
         except OSError:
-            return False
+            return None
+
+    def is_current(self) -> bool:
+        return self.existing() == self.data
+
+
+class InterruptedAfterCommit(KeyboardInterrupt):
+    """Ctrl-C arrived while outputs were being renamed into place; they were all renamed first."""
 
 
 def plan(files: Sequence[GeneratedFile], output: str) -> Tuple[PlannedFile, ...]:
@@ -33,48 +55,100 @@ def plan(files: Sequence[GeneratedFile], output: str) -> Tuple[PlannedFile, ...]
     return tuple(PlannedFile(target / f.name, f.content) for f in files)
 
 
+def check_plan(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> None:
+    """Refuse plans that would overwrite an input or write one path twice, before anything is written."""
+    protected = {os.path.realpath(p) for p in protect}
+    seen = {}
+    for item in planned:
+        real = os.path.realpath(item.path)
+        if real in protected:
+            raise OutputError(str(item.path), "output path is an input of this run (the spec or a template)",
+                              "choose another -o")
+        if real in seen:
+            raise OutputError(str(item.path), "two outputs of this run would be written to this path",
+                              "give the specs different names, or compile them into different directories")
+        seen[real] = item
+
+
 def write(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> Tuple[Path, ...]:
-    """Write every planned file that changed; returns the paths written. All or nothing per file."""
-    protected = {p.resolve() for p in protect}
-    for item in planned:
-        if item.path.resolve() in protected:
-            raise OutputError(str(item.path), "output path is the spec itself", "choose another -o")
-    written = []
-    for item in planned:
-        if item.is_current():
-            continue
-        directory = item.path.parent
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise OutputError(str(directory), f"cannot create output directory: {exc.strerror}") from None
-        _atomic_write(item.path, item.content.encode("utf-8"))
-        written.append(item.path)
-    return tuple(written)
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
+    """Write every planned file whose content changed, all or nothing; returns the paths written."""
+    check_plan(planned, protect)
+    changed = [item for item in planned if not item.is_current()]
+    staged: List[Tuple[str, str]] = []   # (temporary, final) pairs, final with symlinks resolved
     try:
-        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
+        for item in changed:
+            final = os.path.realpath(item.path)   # write through a symlink, do not replace it
+            staged.append((_stage(item.path, final, item.data), final))
+    except BaseException:
+        for temporary, _ in staged:
+            _remove(temporary)
+        raise
+    with _sigint_deferred() as interrupted:
+        done = 0
+        try:
+            for temporary, final in staged:
+                os.replace(temporary, final)
+                done += 1
+        except OSError as exc:
+            for temporary, _ in staged[done:]:
+                _remove(temporary)
+            raise OutputError(staged[done][1], f"cannot write output: {exc.strerror}") from None
+    if interrupted:
+        raise InterruptedAfterCommit()
+    return tuple(item.path for item in changed)
+
+
+def _stage(shown: Path, final: str, data: bytes) -> str:
+    """Write `data` to a new temporary file beside `final` (same file system, so the rename is atomic)."""
+    directory = os.path.dirname(final) or "."
+    try:
+        os.makedirs(directory, exist_ok=True)
     except OSError as exc:
-        raise OutputError(str(path), f"cannot write output: {exc.strerror}") from None
+        raise OutputError(str(shown.parent), f"cannot create output directory: {exc.strerror}") from None
+    try:
+        handle, temporary = tempfile.mkstemp(prefix=f".{os.path.basename(final)}.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        raise OutputError(str(shown), f"cannot write output: {exc.strerror}") from None
     try:
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)
-        mode = 0o644
-        try:
-            mode = os.stat(path).st_mode & 0o777
-        except OSError:
-            umask = os.umask(0)
-            os.umask(umask)
-            mode = 0o666 & ~umask
-        os.chmod(temporary, mode)
-        os.replace(temporary, path)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.chmod(temporary, _mode_for(final))
     except BaseException as exc:
-        try:
-            os.unlink(temporary)
-        except OSError:
-            pass
+        _remove(temporary)
         if isinstance(exc, OSError):
-            raise OutputError(str(path), f"cannot write output: {exc.strerror}") from None
+            raise OutputError(str(shown), f"cannot write output: {exc.strerror}") from None
         raise
+    return temporary
+
+
+def _mode_for(path: str) -> int:
+    """Keep the permissions of the file being replaced; a new file gets the usual 0o666 minus umask."""
+    try:
+        return os.stat(path).st_mode & 0o7777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
+def _remove(path: str) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+@contextmanager
+def _sigint_deferred():
+    """Hold SIGINT back for the block; yields a list that is non-empty afterwards if one arrived."""
+    received: List[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield received
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    try:
+        yield received
+    finally:
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.SIG_DFL)

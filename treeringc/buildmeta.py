@@ -1,0 +1,128 @@
+"""Build-tool integration: Make depfiles, the list of outputs a compile would write, and the report that
+decides what `--check` / `--diff` print and which exit code they return (one mode, as in black)."""
+from __future__ import annotations
+
+import difflib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import List, Optional, Sequence, Tuple
+
+from .errors import EXIT_OK, EXIT_OUT_OF_DATE, OutputError
+from .writer import PlannedFile
+
+
+# --- depfiles -----------------------------------------------------------------------------------------
+def make_escape(path: str) -> str:
+    """`path` as one word of a Make rule, the way GCC's -MD writes it (GNU Make and Ninja both read it):
+    `$` doubles, space, tab and `#` get a backslash (and the backslashes before them double), `:` gets a
+    backslash. A newline cannot be written at all."""
+    if "\n" in path or "\r" in path:
+        raise OutputError(path, "a depfile cannot name a path containing a newline", "rename the file")
+    out: List[str] = []
+    backslashes = 0
+    for ch in path:
+        if ch == "\\":
+            backslashes += 1
+            out.append(ch)
+            continue
+        if ch in " \t#":
+            out.append("\\" * backslashes + "\\" + ch)
+        elif ch == "$":
+            out.append("$$")
+        elif ch == ":":
+            out.append("\\:")
+        else:
+            out.append(ch)
+        backslashes = 0
+    if backslashes:   # a trailing backslash would continue the line
+        out.append("\\" * backslashes)
+    return "".join(out)
+
+
+def template_inputs(templates: Optional[Path]) -> Tuple[str, ...]:
+    """The template directory and every file below it (hidden files skipped), in a fixed order."""
+    if templates is None:
+        return ()
+    found = [str(templates)]
+    for directory, subdirectories, files in os.walk(templates):
+        subdirectories[:] = sorted(d for d in subdirectories if not d.startswith("."))
+        found += [os.path.join(directory, f) for f in sorted(files) if not f.startswith(".")]
+    return tuple(found)
+
+
+@dataclass(frozen=True)
+class Rule:
+    targets: Tuple[str, ...]
+    prerequisites: Tuple[str, ...]
+
+
+def depfile_text(rules: Sequence[Rule], phony: Sequence[str] = ()) -> str:
+    """One Make rule per spec, plus an empty rule for each name in `phony` (like GCC's -MP) so that deleting
+    a template file makes Make rerun treeringc instead of stopping with 'No rule to make target'."""
+    lines = []
+    for rule in rules:
+        words = [make_escape(t) for t in rule.targets]
+        lines.append(" ".join(words) + ":" + "".join(f" \\\n  {make_escape(p)}" for p in rule.prerequisites))
+    for name in phony:
+        lines.append(f"\n{make_escape(name)}:")
+    return "\n".join(lines) + "\n"
+
+
+# --- check / diff report --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class OutputStatus:
+    path: Path
+    old: Optional[bytes]    # None: the file does not exist yet
+    new: bytes
+
+    @property
+    def up_to_date(self) -> bool:
+        return self.old == self.new
+
+    def diff(self) -> str:
+        """A unified diff from the file on disk to the file treeringc would write."""
+        name = str(self.path)
+        old_lines = [] if self.old is None else self.old.decode("utf-8", "replace").splitlines(keepends=True)
+        new_lines = self.new.decode("utf-8").splitlines(keepends=True)
+        text = "".join(_terminated(difflib.unified_diff(
+            old_lines, new_lines, "/dev/null" if self.old is None else f"a/{name}", f"b/{name}")))
+        return text
+
+
+def _terminated(lines):
+    for line in lines:
+        yield line if line.endswith("\n") else line + "\n\\ No newline at end of file\n"
+
+
+@dataclass(frozen=True)
+class Report:
+    """What a run found for each output. `--check` and `--diff` are one mode: nothing is written and the
+    exit code says whether anything would change; `--diff` also prints what."""
+
+    statuses: Tuple[OutputStatus, ...]
+
+    @classmethod
+    def of(cls, planned: Sequence[PlannedFile]) -> "Report":
+        return cls(tuple(OutputStatus(p.path, p.existing(), p.data) for p in planned))
+
+    @property
+    def stale(self) -> Tuple[OutputStatus, ...]:
+        return tuple(s for s in self.statuses if not s.up_to_date)
+
+    @property
+    def exit_code(self) -> int:
+        return EXIT_OUT_OF_DATE if self.stale else EXIT_OK
+
+    def summary(self) -> List[str]:
+        """One line per stale output and a closing count, for standard error."""
+        lines = [f"treeringc: {'missing' if s.old is None else 'out of date'}: {s.path}" for s in self.stale]
+        n, total = len(self.stale), len(self.statuses)
+        if n:
+            lines.append(f"treeringc: {n} of {total} output{'s' if total != 1 else ''} would change")
+        else:
+            lines.append(f"treeringc: {total} output{'s' if total != 1 else ''} up to date")
+        return lines
+
+    def diff(self) -> str:
+        return "".join(s.diff() for s in self.stale)
