@@ -1,0 +1,89 @@
+"""What needs real processes: byte-identical output across hash seeds and working directories, and a real
+SIGINT in the middle of a long compile."""
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = Path(__file__).resolve().parent / "data" / "build"
+SPECS = (ROOT / "specs" / "dubins.yaml", DATA / "unicycle.yaml")
+LANGUAGES = tuple(lang for lang in ("python", "c", "cpp")
+                  if importlib.util.find_spec(f"treeringc.printing.{lang}") is not None)
+
+# Compile every spec in every available language and both forms, inside one interpreter.
+DRIVER = f"""
+import sys
+from treeringc.cli import run
+out, specs = sys.argv[1], sys.argv[2:]
+codes = [run(["compile", *specs, "--lang", lang, "--form", form, "-o", out + "/" + lang + "-" + form])
+         for lang in {LANGUAGES!r} for form in ("reduced", "unreduced")]
+sys.exit(max(codes))
+"""
+
+
+def _env(**extra):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [env.get("PYTHONPATH")] if p])
+    env.update(extra)
+    return env
+
+
+def _files(directory: Path):
+    return {str(p.relative_to(directory)): p.read_bytes() for p in sorted(directory.rglob("*")) if p.is_file()}
+
+
+def test_output_is_byte_identical_across_hash_seeds_and_working_directories(tmp_path):
+    here = tmp_path / "a"
+    (here / "specs").mkdir(parents=True)
+    for spec in SPECS:
+        shutil.copy(spec, here / "specs" / spec.name)
+    elsewhere = tmp_path / "b" / "deeper"
+    elsewhere.mkdir(parents=True)
+    runs = {}
+    for seed in ("0", "1", "2718281"):
+        for cwd, spec_args in ((here, [f"specs/{s.name}" for s in SPECS]),
+                               (elsewhere, [str(here / "specs" / s.name) for s in SPECS])):
+            out = tmp_path / f"out-{seed}-{cwd.name}"
+            subprocess.run([sys.executable, "-c", DRIVER, str(out), *spec_args], cwd=cwd,
+                           env=_env(PYTHONHASHSEED=seed), check=True)
+            runs[(seed, cwd.name)] = _files(out)
+    reference = next(iter(runs.values()))
+    assert len(reference) == len(SPECS) * 2 * sum({"c": 2}.get(lang, 1) for lang in LANGUAGES)
+    for key, files in runs.items():
+        assert files == reference, f"output differs for PYTHONHASHSEED, cwd = {key}"
+    for content in reference.values():
+        assert str(tmp_path).encode() not in content   # no absolute path leaks into generated code
+
+
+def test_sigint_mid_compile_leaves_every_output_as_it_was(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("dubins.py", "blowup.py", "build.d"):
+        (out / name).write_text(f"previous {name}\n")
+        os.utime(out / name, (1_000_000_000, 1_000_000_000))
+    before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns, p.stat().st_ino) for p in out.iterdir()}
+    # x' = x^2 + w has no finite closure: with huge budgets TreeRing keeps working until interrupted.
+    process = subprocess.Popen(
+        [sys.executable, "-m", "treeringc.cli", "compile", str(SPECS[0]), str(DATA / "blowup.yaml"), "-o", str(out),
+         "--depfile", str(out / "build.d"), "--max-degree", "1000000", "--max-moments", "1000000",
+         "--max-seconds", "120"], env=_env(), stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(3.0)   # imports and the car take about a second; then it is deep in TreeRing
+        assert process.poll() is None, "the compile ended before it could be interrupted"
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 130, stderr
+    assert "interrupted; no output was changed" in stderr and "Traceback" not in stderr
+    after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns, p.stat().st_ino) for p in out.iterdir()}
+    assert after == before
