@@ -60,6 +60,7 @@ def render(system: MomentSystem, language: str, templates: Optional[Path] = None
         directories.append(Path(templates) / module.TEMPLATE_DIR)
         directories.append(Path(templates))
     directories.append(builtin_template_dir() / module.TEMPLATE_DIR)
+    directories.append(builtin_template_dir())   # templates shared between languages, e.g. shared/*.jinja
     env = environment(directories)
     context = module.context(system, precision)
     files = []

@@ -1,0 +1,82 @@
+"""The C99 backend: `NAME.h` (declarations) and `NAME.c` (definitions), in double or float."""
+from __future__ import annotations
+
+import math
+
+import numpy
+
+import sympy
+from sympy.codegen.ast import float32, float64, real
+from sympy.printing.c import C99CodePrinter
+
+from ..ir import MomentSystem
+from . import TermPrinter, c_family
+
+TEMPLATE_DIR = "c"
+TEMPLATES = (("header.h.jinja", "{name}.h"), ("source.c.jinja", "{name}.c"))
+
+
+def shortest_float32(value: float) -> str:
+    """The shortest decimal that rounds to the same float32 as `value`."""
+    target = numpy.float32(value)
+    for digits in range(1, 10):
+        text = f"{float(target):.{digits}g}"
+        if numpy.float32(float(text)) == target:
+            return text
+    return f"{float(target):.9g}"
+
+
+def _c_number(text: str) -> str:
+    """A decimal text made a C floating literal (never an integer literal)."""
+    return text if "." in text or "e" in text else text + ".0"
+
+
+class CPrinter(C99CodePrinter, TermPrinter):
+    """C99 spelling: shortest round-trip literals (with an `f` suffix for float), integer powers as repeated
+    multiplication (never pow), and the math functions of the chosen precision (cos or cosf)."""
+
+    def __init__(self, precision: str = "double", settings=None):
+        settings = dict(settings or {})
+        settings.setdefault("type_aliases", {real: float32 if precision == "float" else float64})
+        super().__init__(settings)
+        self.precision = precision
+
+    def literal(self, value: float) -> str:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"a coefficient of the moment system is not finite ({value!r})")
+        if self.precision == "float":
+            if abs(value) > float(numpy.finfo(numpy.float32).max):
+                raise ValueError(f"a coefficient of the moment system ({value!r}) overflows float")
+            return _c_number(shortest_float32(value)) + "f"
+        return _c_number(repr(value))
+
+    def _print_Float(self, expr):
+        return self.literal(float(expr))
+
+    def _print_Pow(self, expr):
+        if expr.exp.is_Integer and expr.exp > 0:
+            return self.power(self.parenthesize(expr.base, 100), int(expr.exp))
+        return super()._print_Pow(expr)
+
+    def power(self, base: str, exponent: int) -> str:
+        return " * ".join([base] * exponent)
+
+    def moment(self, index: int) -> str:
+        return f"m{index}"
+
+    def atom(self, index: int) -> str:
+        return f"a{index}"
+
+    def function_name(self, kind: str) -> str:
+        """cos/sin (or cosf/sinf) as SymPy's C99 printer spells them for this precision."""
+        call = self._print(getattr(sympy, kind)(sympy.Symbol("x")))
+        return call[:call.index("(")]
+
+
+def context(system: MomentSystem, precision: str = "double") -> dict:
+    printer = CPrinter(precision)
+    scalar = "float" if precision == "float" else "double"
+    data = c_family.context(system, printer, scalar, printer.function_name)
+    data["header_name"] = f"{system.name}.h"
+    return data
