@@ -22,8 +22,13 @@ class Batch:
     rules: Tuple[Rule, ...]                # one depfile rule per spec
     template_files: Tuple[str, ...]        # --templates and the files below it (inputs of every rule)
 
-    def depfile(self, path: str) -> PlannedFile:
-        return PlannedFile(Path(path), depfile_text(self.rules, self.template_files[1:]))
+    def depfile(self, path: str, targets: Sequence[str] = ()) -> PlannedFile:
+        """The Make rules of this run; `targets` (like `cc -MT`) replaces the outputs as the targets."""
+        rules = self.rules
+        if targets:
+            prerequisites = tuple(dict.fromkeys(p for rule in self.rules for p in rule.prerequisites))
+            rules = (Rule(tuple(targets), prerequisites),)
+        return PlannedFile(Path(path), depfile_text(rules, self.template_files[1:]))
 
     def protected(self) -> Tuple[Path, ...]:
         """Inputs that no output may overwrite."""

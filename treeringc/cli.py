@@ -110,14 +110,16 @@ def main(debug: bool) -> None:
 @click.option("--diff", is_flag=True, help="Like --check, and print a unified diff of what would change.")
 @click.option("--depfile", type=click.Path(dir_okay=False), default=None, metavar="FILE",
               help="Also write a Make rule: the outputs depend on the spec and the templates.")
+@click.option("--depfile-target", "depfile_targets", multiple=True, metavar="TARGET",
+              help="Name TARGET instead of the outputs as the depfile rule's target (repeatable; like cc -MT).")
 @click.option("--list-outputs", is_flag=True, help="Print the paths a compile would write, one a line; write nothing.")
 @budget_options
 @click.pass_context
-def compile_command(ctx, spec_paths, language, output, precision, templates, check, diff, depfile, list_outputs,
-                    **budget) -> None:
+def compile_command(ctx, spec_paths, language, output, precision, templates, check, diff, depfile,
+                    depfile_targets, list_outputs, **budget) -> None:
     """Compile each SPEC ('-' reads standard input) into a moment propagator."""
     options = _options(**budget, precision=precision, templates=templates)
-    _check_compile_usage(spec_paths, language, output, check or diff, depfile, list_outputs)
+    _check_compile_usage(spec_paths, language, output, check or diff, depfile, depfile_targets, list_outputs)
 
     def action():
         batch = compile_batch(spec_paths, language, output, options, names_only=list_outputs,
@@ -137,7 +139,7 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, che
                 click.echo(line, err=True)
             ctx.exit(report.exit_code)
         else:
-            extra = (batch.depfile(depfile),) if depfile else ()
+            extra = (batch.depfile(depfile, depfile_targets),) if depfile else ()
             write(batch.planned + extra, batch.protected())
 
     _run(ctx, action)
@@ -146,8 +148,10 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, che
 STDOUT = "-"
 
 
-def _check_compile_usage(spec_paths, language, output, checking, depfile, list_outputs) -> None:
+def _check_compile_usage(spec_paths, language, output, checking, depfile, depfile_targets, list_outputs) -> None:
     """Option combinations that cannot work, rejected before any work (click.UsageError exits with 2)."""
+    if depfile_targets and not depfile:
+        raise click.UsageError("--depfile-target needs --depfile")
     if list(spec_paths).count(STDIN) > 1:
         raise click.UsageError("standard input ('-') can be read only once")
     if output == STDOUT:
