@@ -238,17 +238,36 @@ def test_depfile_is_written_quietly_too(tmp_path):
     assert snapshot(tmp_path) == before
 
 
-@pytest.mark.parametrize("specs, output", [
-    ((DUBINS,), "out"), ((DUBINS,), "out/car.py"), ((DUBINS, UNICYCLE), "out"), ((DUBINS, UNICYCLE), ".")])
-def test_list_outputs_is_what_compile_writes(tmp_path, monkeypatch, specs, output):
+@pytest.mark.parametrize("language, specs, output, n_files", [
+    ("python", (DUBINS,), "out", 1), ("python", (DUBINS,), "out/car.py", 1), ("python", (DUBINS, UNICYCLE), "out", 2),
+    ("python", (DUBINS, UNICYCLE), ".", 2), ("c", (DUBINS, UNICYCLE), "out", 4), ("cpp", (DUBINS,), "car.hpp", 1)])
+def test_list_outputs_is_what_compile_writes(tmp_path, monkeypatch, language, specs, output, n_files):
     monkeypatch.chdir(tmp_path)
-    listed = run("compile", *specs, "-o", output, "--list-outputs")
+    listed = run("compile", *specs, "--lang", language, "-o", output, "--list-outputs")
     assert listed.exit_code == 0
     assert sorted(p for p in tmp_path.rglob("*")) == []          # listing wrote nothing
-    assert run("compile", *specs, "-o", output).exit_code == 0
+    assert run("compile", *specs, "--lang", language, "-o", output).exit_code == 0
     written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
     assert sorted(listed.stdout.splitlines()) == written
-    assert len(written) == len(specs)
+    assert len(written) == n_files
+
+
+def test_depfile_of_several_specs_has_a_rule_each(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(DUBINS, "car.yaml")
+    shutil.copy(UNICYCLE, "uni.yaml")
+    assert run("compile", "car.yaml", "uni.yaml", "--lang", "c", "-o", "gen", "--depfile", "all.d").exit_code == 0
+    assert Path("all.d").read_text() == ("gen/dubins.h gen/dubins.c: \\\n  car.yaml\n"
+                                         "gen/unicycle.h gen/unicycle.c: \\\n  uni.yaml\n")
+
+
+def test_depfile_target_replaces_the_outputs_as_target(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(DUBINS, "car.yaml")
+    result = run("compile", "car.yaml", "--lang", "c", "-o", "gen", "--depfile", "car.d", "--depfile-target", "gen/dubins.h")
+    assert result.exit_code == 0
+    assert Path("car.d").read_text() == "gen/dubins.h: \\\n  car.yaml\n"
+    assert run("compile", "car.yaml", "--depfile-target", "x").exit_code == EXIT_USER_ERROR  # needs --depfile
 
 
 # --- streams, several specs, templates -----------------------------------------------------------------------
@@ -265,6 +284,29 @@ def test_output_to_stdout_writes_no_file(tmp_path, monkeypatch, dubins_py):
     assert result.exit_code == 0
     assert result.stdout_bytes == dubins_py
     assert list(tmp_path.iterdir()) == []
+
+
+def test_single_file_targets_go_to_stdout_but_c_is_two_files(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = run("compile", DUBINS, "--lang", "cpp", "-o", "-")
+    assert result.exit_code == 0
+    assert run("compile", DUBINS, "--lang", "cpp", "-o", "car.hpp").exit_code == 0
+    assert result.stdout_bytes == Path("car.hpp").read_bytes()
+    c = run("compile", DUBINS, "--lang", "c", "-o", "-")
+    assert c.exit_code == EXIT_USER_ERROR and "more than one file" in c.stderr and c.stdout == ""
+
+
+@pytest.mark.parametrize("shell, marker", [("bash", "complete -o"), ("zsh", "#compdef treeringc"),
+                                           ("fish", "complete --no-files --command treeringc")])
+def test_shell_completion_scripts(shell, marker):
+    result = CliRunner().invoke(main, [], prog_name="treeringc", env={"_TREERINGC_COMPLETE": f"{shell}_source"})
+    assert result.exit_code == 0 and marker in result.stdout
+
+
+def test_shell_completion_completes_options():
+    env = {"_TREERINGC_COMPLETE": "bash_complete", "COMP_WORDS": "treeringc compile --list", "COMP_CWORD": "2"}
+    result = CliRunner().invoke(main, [], prog_name="treeringc", env=env)
+    assert result.stdout.splitlines() == ["plain,--list-outputs"]
 
 
 def test_several_specs_equal_separate_compiles(tmp_path):
