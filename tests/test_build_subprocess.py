@@ -17,14 +17,20 @@ SPECS = (ROOT / "specs" / "dubins.yaml", DATA / "unicycle.yaml")
 LANGUAGES = tuple(lang for lang in ("python", "c", "cpp")
                   if importlib.util.find_spec(f"treeringc.printing.{lang}") is not None)
 
-# Compile every spec in every available language and both forms, inside one interpreter.
+# Build every spec in both forms and render it in every available language, inside one interpreter (the
+# pipeline's output is what must not vary; the CLI writes those bytes unchanged, see test_build_cli.py).
 DRIVER = f"""
-import sys
-from treeringc.cli import run
-out, specs = sys.argv[1], sys.argv[2:]
-codes = [run(["compile", *specs, "--lang", lang, "--form", form, "-o", out + "/" + lang + "-" + form])
-         for lang in {LANGUAGES!r} for form in ("reduced", "unreduced")]
-sys.exit(max(codes))
+import pathlib, sys
+from treeringc import Options, build_system, load_spec, render
+out, specs = pathlib.Path(sys.argv[1]), sys.argv[2:]
+for form in ("reduced", "unreduced"):
+    for path in specs:
+        system = build_system(load_spec(path), Options(form=form))
+        for lang in {LANGUAGES!r}:
+            for generated in render(system, lang):
+                target = out / (lang + "-" + form) / generated.name
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(generated.content.encode("utf-8"))
 """
 
 
@@ -46,14 +52,17 @@ def test_output_is_byte_identical_across_hash_seeds_and_working_directories(tmp_
         shutil.copy(spec, here / "specs" / spec.name)
     elsewhere = tmp_path / "b" / "deeper"
     elsewhere.mkdir(parents=True)
-    runs = {}
+    processes = {}
     for seed in ("0", "1", "2718281"):
         for cwd, spec_args in ((here, [f"specs/{s.name}" for s in SPECS]),
                                (elsewhere, [str(here / "specs" / s.name) for s in SPECS])):
             out = tmp_path / f"out-{seed}-{cwd.name}"
-            subprocess.run([sys.executable, "-c", DRIVER, str(out), *spec_args], cwd=cwd,
-                           env=_env(PYTHONHASHSEED=seed), check=True)
-            runs[(seed, cwd.name)] = _files(out)
+            processes[(seed, cwd.name)] = (out, subprocess.Popen(
+                [sys.executable, "-c", DRIVER, str(out), *spec_args], cwd=cwd, env=_env(PYTHONHASHSEED=seed)))
+    runs = {}
+    for key, (out, process) in processes.items():
+        assert process.wait(timeout=300) == 0
+        runs[key] = _files(out)
     reference = next(iter(runs.values()))
     assert len(reference) == len(SPECS) * 2 * sum({"c": 2}.get(lang, 1) for lang in LANGUAGES)
     for key, files in runs.items():

@@ -17,7 +17,7 @@ from ._version import __version__
 from .errors import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, TreeringcError
 from .expr import Limits
 from .pipeline import Options, build_system
-from .render import LANGUAGES, render
+from .render import LANGUAGES
 from .spec import FORMS, load_spec
 from .treering import Budget
 from .batch import STDIN, compile_batch, is_single_file
@@ -94,6 +94,9 @@ def main(debug: bool) -> None:
     """Compile stochastic (trigonometric) polynomial systems into exact moment propagators."""
 
 
+STDOUT = "-"   # as -o: write the single output file to standard output
+
+
 @main.command("compile")
 @click.argument("spec_paths", metavar="SPEC...", nargs=-1, required=True,
                 type=click.Path(dir_okay=False, allow_dash=True))
@@ -143,9 +146,6 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, che
             write(batch.planned + extra, batch.protected())
 
     _run(ctx, action)
-
-
-STDOUT = "-"
 
 
 def _check_compile_usage(spec_paths, language, output, checking, depfile, depfile_targets, list_outputs) -> None:
