@@ -121,7 +121,7 @@ class Scenario:
 @pytest.mark.skipif(shutil.which("make") is None, reason="needs GNU make")
 def test_make_example(tmp_path):
     work = tmp_path / "make"
-    shutil.copytree(EXAMPLES / "make", work)
+    shutil.copytree(EXAMPLES / "make", work, ignore=shutil.ignore_patterns("generated", "car", "*.o"))
     shutil.copy(DUBINS, work / "dubins.yaml")
     treeringc = f"{shlex.quote(sys.executable)} -m treeringc.cli"
 
