@@ -1,0 +1,313 @@
+"""Building and running the generated C/C++ in tests: driver programs that talk through stdin/stdout text.
+
+A driver reads, whitespace separated: x0 (N_STATES), m0 (N_MOMENTS), the inputs of STEPS steps
+(STEPS x N_INPUTS), then BATCH moment vectors and BATCH input vectors. It prints tagged rows of %.17g numbers:
+`names`, `initial` (point start at x0), `propagate` (STEPS + 1 rows), `step` (out-of-place steps chained
+from m0), `inplace` (the same with out == m), `batch` and `batch_inplace` (one step_batch of the BATCH
+vectors, laid out as structure of arrays, printed one trajectory per row).
+"""
+from __future__ import annotations
+
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+from treeringc import render
+
+WARNINGS = ["-Wall", "-Wextra", "-Werror", "-pedantic"]
+C_FLAGS = ["-std=c99", *WARNINGS]
+CXX_FLAGS = ["-std=c++17", *WARNINGS]
+
+C_DRIVER = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "{name}.h"
+
+#define NM {P}_N_MOMENTS
+#define NI {P}_N_INPUTS
+#define NS {P}_N_STATES
+#define NIB (NI > 0 ? NI : 1)
+#define STEPS {steps}
+#define BATCH {batch}
+typedef {scalar} S;
+
+static S x0[NS], m0[NM], u[STEPS * NIB], traj[(STEPS + 1) * NM], a[NM], b[NM];
+static S bm[BATCH * NM], bu[BATCH * NIB], soa_m[BATCH * NM], soa_u[BATCH * NIB], soa_out[BATCH * NM];
+
+static S read1(void)
+{{
+    double v;
+    if (scanf("%lf", &v) != 1) {{
+        fprintf(stderr, "driver: bad input\n");
+        exit(2);
+    }}
+    return (S)v;
+}}
+
+static void read_into(S *v, size_t n)
+{{
+    size_t i;
+    for (i = 0; i < n; ++i) v[i] = read1();
+}}
+
+/* aos: rows of `width`; soa: column j holds row j (n rows). */
+static void transpose(const S *aos, S *soa, size_t width, size_t n)
+{{
+    size_t j, k;
+    for (j = 0; j < n; ++j) {{
+        for (k = 0; k < width; ++k) soa[k * n + j] = aos[j * width + k];
+    }}
+}}
+
+static void row(const char *tag, const S *v, size_t n, size_t stride)
+{{
+    size_t i;
+    printf("%s", tag);
+    for (i = 0; i < n; ++i) {{
+        printf(" %.17g", (double)v[i * stride]);
+    }}
+    printf("\n");
+}}
+
+int main(void)
+{{
+    size_t t, j, k;
+    read_into(x0, NS);
+    read_into(m0, NM);
+    read_into(u, STEPS * NI);
+    read_into(bm, BATCH * NM);
+    read_into(bu, BATCH * NI);
+    for (k = 0; k < NM; ++k) printf("names %s\n", {name}_moment_names[k]);
+    {name}_initial_moments(x0, a);
+    row("initial", a, NM, 1);
+    {name}_propagate(m0, STEPS, NI ? u : NULL, traj);
+    for (t = 0; t <= STEPS; ++t) row("propagate", traj + t * NM, NM, 1);
+    for (k = 0; k < NM; ++k) a[k] = m0[k];
+    for (t = 0; t < STEPS; ++t) {{
+        {name}_step(a, NI ? u + t * NI : NULL, b);
+        row("step", b, NM, 1);
+        for (k = 0; k < NM; ++k) a[k] = b[k];
+    }}
+    for (k = 0; k < NM; ++k) a[k] = m0[k];
+    for (t = 0; t < STEPS; ++t) {{
+        {name}_step(a, NI ? u + t * NI : NULL, a);
+        row("inplace", a, NM, 1);
+    }}
+    transpose(bm, soa_m, NM, BATCH);
+    transpose(bu, soa_u, NI, BATCH);
+    {name}_step_batch(BATCH, soa_m, NI ? soa_u : NULL, soa_out);
+    for (j = 0; j < BATCH; ++j) row("batch", soa_out + j, NM, BATCH);
+    {name}_step_batch(BATCH, soa_m, NI ? soa_u : NULL, soa_m);
+    for (j = 0; j < BATCH; ++j) row("batch_inplace", soa_m + j, NM, BATCH);
+    return 0;
+}}
+"""
+
+# The C++ driver runs the same protocol once per scalar type named on its command line. `ad::Dual` is a
+# minimal forward-mode automatic-differentiation number: for it, the derivative part of x0[seed] is 1 and
+# the driver prints the derivative parts of `propagate` as rows tagged `dpropagate`.
+CXX_DRIVER = r"""
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <vector>
+#include "{name}.hpp"
+
+namespace ad {{
+struct Dual {{
+    double v, d;
+    Dual() : v(0.0), d(0.0) {{}}
+    Dual(double value) : v(value), d(0.0) {{}}
+    Dual(double value, double derivative) : v(value), d(derivative) {{}}
+}};
+inline Dual operator+(Dual a, Dual b) {{ return Dual(a.v + b.v, a.d + b.d); }}
+inline Dual operator-(Dual a, Dual b) {{ return Dual(a.v - b.v, a.d - b.d); }}
+inline Dual operator-(Dual a) {{ return Dual(-a.v, -a.d); }}
+inline Dual operator*(Dual a, Dual b) {{ return Dual(a.v * b.v, a.d * b.v + a.v * b.d); }}
+inline Dual cos(Dual a) {{ return Dual(std::cos(a.v), -std::sin(a.v) * a.d); }}
+inline Dual sin(Dual a) {{ return Dual(std::sin(a.v), std::cos(a.v) * a.d); }}
+inline double value(Dual a) {{ return a.v; }}
+inline double derivative(Dual a) {{ return a.d; }}
+}}  // namespace ad
+
+inline double value(double a) {{ return a; }}
+inline double value(float a) {{ return a; }}
+inline double value(long double a) {{ return static_cast<double>(a); }}
+
+namespace P = {name};
+constexpr std::size_t NM = P::kNumMoments, NI = P::kNumInputs, NS = P::kNumStates;
+constexpr std::size_t STEPS = {steps}, BATCH = {batch}, SEED = {seed};
+static std::vector<double> input;
+
+template <class S>
+static void row(const char *tag, const S *v, std::size_t n, std::size_t stride)
+{{
+    std::printf("%s", tag);
+    for (std::size_t i = 0; i < n; ++i) std::printf(" %.17g", value(v[i * stride]));
+    std::printf("\n");
+}}
+
+static void drow(const char *tag, const ad::Dual *v, std::size_t n)
+{{
+    std::printf("%s", tag);
+    for (std::size_t i = 0; i < n; ++i) std::printf(" %.17g", ad::derivative(v[i]));
+    std::printf("\n");
+}}
+template <class S>
+static void drow(const char *, const S *, std::size_t) {{}}
+
+template <class S>
+static S seeded(double v) {{ return S(v); }}
+template <>
+ad::Dual seeded<ad::Dual>(double v) {{ return ad::Dual(v, 1.0); }}
+
+/* aos: BATCH rows of `width`; soa: column j holds row j. */
+template <class S>
+static void transpose(const std::vector<S> &aos, std::vector<S> &soa, std::size_t width)
+{{
+    for (std::size_t j = 0; j < BATCH; ++j) {{
+        for (std::size_t k = 0; k < width; ++k) soa[k * BATCH + j] = aos[j * width + k];
+    }}
+}}
+
+template <class S>
+static void run(bool dual)
+{{
+    std::size_t at = 0;
+    auto take = [&](std::vector<S> &v, std::size_t n) {{
+        v.resize(n > 0 ? n : 1);
+        for (std::size_t i = 0; i < n; ++i) v[i] = S(input.at(at++));
+    }};
+    std::vector<S> x0, m0, u, bm, bu;
+    take(x0, NS);
+    take(m0, NM);
+    take(u, STEPS * NI);
+    take(bm, BATCH * NM);
+    take(bu, BATCH * NI);
+    const S *inputs = NI ? u.data() : nullptr;
+    std::vector<S> a(NM), b(NM), traj((STEPS + 1) * NM);
+    for (std::size_t k = 0; k < NM; ++k) std::printf("names %s\n", P::kMomentNames[k]);
+    if (dual) x0[SEED] = seeded<S>(value(x0[SEED]));
+    P::initial_moments(x0.data(), a.data());
+    row("initial", a.data(), NM, 1);
+    if (dual) {{
+        P::propagate(a.data(), STEPS, inputs, traj.data());
+        for (std::size_t t = 0; t <= STEPS; ++t) drow("dpropagate", traj.data() + t * NM, NM);
+    }}
+    P::propagate(m0.data(), STEPS, NI ? u.data() : nullptr, traj.data());
+    for (std::size_t t = 0; t <= STEPS; ++t) row("propagate", traj.data() + t * NM, NM, 1);
+    a = m0;
+    for (std::size_t t = 0; t < STEPS; ++t) {{
+        P::step(a.data(), NI ? u.data() + t * NI : nullptr, b.data());
+        row("step", b.data(), NM, 1);
+        a = b;
+    }}
+    a = m0;
+    for (std::size_t t = 0; t < STEPS; ++t) {{
+        P::step(a.data(), NI ? u.data() + t * NI : nullptr, a.data());
+        row("inplace", a.data(), NM, 1);
+    }}
+    std::vector<S> sm(BATCH * NM), su(BATCH * (NI ? NI : 1)), so(BATCH * NM);
+    transpose(bm, sm, NM);
+    transpose(bu, su, NI);
+    P::step_batch(BATCH, sm.data(), NI ? su.data() : nullptr, so.data());
+    for (std::size_t j = 0; j < BATCH; ++j) row("batch", so.data() + j, NM, BATCH);
+    P::step_batch(BATCH, sm.data(), NI ? su.data() : nullptr, sm.data());
+    for (std::size_t j = 0; j < BATCH; ++j) row("batch_inplace", sm.data() + j, NM, BATCH);
+}}
+
+int main(int argc, char **argv)
+{{
+    double v;
+    while (std::scanf("%lf", &v) == 1) input.push_back(v);
+    const char *scalar = argc > 1 ? argv[1] : "double";
+    if (!std::strcmp(scalar, "double")) run<double>(false);
+    else if (!std::strcmp(scalar, "float")) run<float>(false);
+    else if (!std::strcmp(scalar, "long")) run<long double>(false);
+    else if (!std::strcmp(scalar, "dual")) run<ad::Dual>(true);
+    else return 2;
+    return 0;
+}}
+"""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Inputs of one driver run, and how to pass them."""
+
+    x0: np.ndarray
+    m0: np.ndarray
+    u: np.ndarray           # (steps, n_inputs)
+    batch_m: np.ndarray     # (batch, n_moments)
+    batch_u: np.ndarray     # (batch, n_inputs)
+    seed: int = 0           # state differentiated in the C++ dual run
+
+    @property
+    def steps(self) -> int:
+        return self.u.shape[0]
+
+    @property
+    def batch(self) -> int:
+        return self.batch_m.shape[0]
+
+    def stdin(self) -> str:
+        values = np.concatenate([a.ravel() for a in (self.x0, self.m0, self.u, self.batch_m, self.batch_u)])
+        return " ".join(repr(float(v)) for v in values) + "\n"
+
+
+def compiler(kind: str) -> Optional[str]:
+    return shutil.which(kind)
+
+
+def write_generated(system, language: str, directory: Path, precision: str = "double") -> None:
+    directory.mkdir(parents=True, exist_ok=True)
+    for generated in render(system, language, precision=precision):
+        (directory / generated.name).write_text(generated.content, encoding="utf-8")
+
+
+def build_c(system, problem: Problem, directory: Path, cc: str, precision: str = "double",
+            extra: Sequence[str] = ("-O2",)) -> Path:
+    write_generated(system, "c", directory, precision)
+    scalar = "float" if precision == "float" else "double"
+    driver = directory / "driver.c"
+    driver.write_text(encoding="utf-8", data=C_DRIVER.format(name=system.name, P=system.name.upper(), steps=problem.steps,
+                                      batch=problem.batch, scalar=scalar))
+    executable = directory / "driver"
+    _run([cc, *C_FLAGS, *extra, "-I", str(directory), str(directory / f"{system.name}.c"), str(driver),
+          "-o", str(executable), "-lm"])
+    return executable
+
+
+def build_cpp(system, problem: Problem, directory: Path, cxx: str, extra: Sequence[str] = ("-O2",)) -> Path:
+    write_generated(system, "cpp", directory)
+    driver = directory / "driver.cpp"
+    driver.write_text(encoding="utf-8", data=CXX_DRIVER.format(name=system.name, steps=problem.steps, batch=problem.batch,
+                                        seed=problem.seed))
+    executable = directory / "driver"
+    _run([cxx, *CXX_FLAGS, *extra, "-I", str(directory), str(driver), "-o", str(executable)])
+    return executable
+
+
+def _run(command: List[str]) -> None:
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise AssertionError(f"compilation failed: {' '.join(command)}\n{result.stdout}{result.stderr}")
+
+
+def run(executable: Path, problem: Problem, *args: str) -> Dict[str, object]:
+    result = subprocess.run([str(executable), *args], input=problem.stdin(), capture_output=True, text=True,
+                            timeout=60)
+    if result.returncode != 0:
+        raise AssertionError(f"{executable} {' '.join(args)} failed ({result.returncode}):\n{result.stderr}")
+    rows: Dict[str, list] = {}
+    for line in result.stdout.splitlines():
+        tag, _, rest = line.partition(" ")
+        rows.setdefault(tag, []).append(rest if tag == "names" else [float(v) for v in rest.split()])
+    out: Dict[str, object] = {tag: (values if tag == "names" else np.array(values)) for tag, values in rows.items()}
+    out["stderr"] = result.stderr
+    return out

@@ -1,0 +1,177 @@
+"""The generated C99 and C++17 propagators agree with the generated Python module.
+
+Every spec in specs/ (and tests/data/unicycle_inputs.yaml, which has inputs, input atoms cos/sin(dt*u_w) and
+an uncertain heading) is compiled with the strict flags (-Wall -Wextra -Werror -pedantic), run by a driver
+over a 200-step horizon, and compared with the Python target, itself checked against Monte Carlo and closed
+forms elsewhere. Each file is compiled once per module (module-scoped fixtures).
+
+Agreement is relative: |c - p| <= tol * scale_k, with scale_k the largest |p| of moment k over the compared
+rows (a moment that passes near zero is compared against its own magnitude, not against 0).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import c_harness as h
+from conftest import ROOT, SPECS, import_generated, system_of
+
+DATA = Path(__file__).resolve().parent / "data"
+SPEC_PATHS = list(SPECS) + [DATA / "unicycle_inputs.yaml"]
+STEPS = 200
+BATCH = 7            # odd: exercises the remainder of a vectorised loop
+DOUBLE_TOL = 1e-12
+FLOAT_TOL = 5e-5     # float32 arithmetic over 200 steps (eps = 6e-8): measured drift about 7e-6
+
+
+@dataclass
+class Case:
+    path: Path
+    system: object
+    python: object
+    problem: h.Problem
+    reference: np.ndarray          # Python propagate from m0, (STEPS + 1, n_moments)
+    point: np.ndarray              # Python initial_moments at the point x0
+    batch_reference: np.ndarray    # Python step of each batch row
+
+
+def _point(system, x0):
+    return {name: float(v) for name, v in zip(system.declared_states, x0)}
+
+
+def _python_traj(python, system, m0, u):
+    if system.inputs:
+        return python.propagate(m0, STEPS, u)
+    return python.propagate(m0, STEPS)
+
+
+def _make_case(path: Path, directory: Path) -> Case:
+    system = system_of(path)
+    python = import_generated(system, directory)
+    rng = np.random.default_rng(20240611)
+    n_states, n_inputs = len(system.declared_states), len(system.inputs)
+    x0 = rng.uniform(-1.0, 1.0, n_states)
+    lawless = {s.name: float(x) for s, x in zip(system.initial_states, x0) if s.law_values is None and s.needed}
+    m0 = python.initial_moments(**lawless)
+    u = rng.uniform(-1.0, 1.0, (STEPS, n_inputs))
+    reference = _python_traj(python, system, m0, u)
+    batch_m = reference[np.linspace(0, STEPS - 1, BATCH).astype(int)]
+    batch_u = rng.uniform(-1.0, 1.0, (BATCH, n_inputs))
+    batch_reference = python.step(batch_m, batch_u) if n_inputs else python.step(batch_m)
+    angles = [i for i, s in enumerate(system.initial_states) if s.is_angle]
+    problem = h.Problem(x0, m0, u, batch_m, batch_u, seed=angles[0] if angles else 0)
+    point = python.initial_moments(**_point(system, x0))
+    return Case(path, system, python, problem, reference, point, batch_reference)
+
+
+@pytest.fixture(scope="module", params=SPEC_PATHS, ids=lambda p: p.stem)
+def case(request, tmp_path_factory) -> Case:
+    return _make_case(request.param, tmp_path_factory.mktemp(f"python_{request.param.stem}"))
+
+
+def assert_close(actual, expected, tol, what):
+    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
+    assert actual.shape == expected.shape, f"{what}: shape {actual.shape} != {expected.shape}"
+    scale = np.max(np.abs(expected.reshape(-1, expected.shape[-1])), axis=0)
+    error = np.abs(actual - expected)
+    bad = error > tol * scale
+    if bad.any():
+        where = np.argwhere(bad)[0]
+        raise AssertionError(f"{what}: {bad.sum()} values differ by more than {tol:g} relative; first at "
+                             f"{tuple(where)}: {actual[tuple(where)]!r} vs {expected[tuple(where)]!r} "
+                             f"(scale {scale[where[-1]]!r})")
+
+
+def check_against_python(result, case: Case, tol: float, label: str) -> None:
+    assert result["names"] == list(case.python.MOMENTS), f"{label}: moment names"
+    assert_close(result["initial"], case.point[None, :], tol, f"{label} initial_moments")
+    assert_close(result["propagate"], case.reference, tol, f"{label} propagate")
+    assert_close(result["step"], case.reference[1:], tol, f"{label} chained step")
+    assert_close(result["inplace"], case.reference[1:], tol, f"{label} in-place step")
+    assert_close(result["batch"], case.batch_reference, tol, f"{label} step_batch")
+    assert_close(result["batch_inplace"], case.batch_reference, tol, f"{label} in-place step_batch")
+
+
+# --- C -----------------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module", params=["gcc", "clang"])
+def c_result(request, case, tmp_path_factory):
+    cc = h.compiler(request.param)
+    if cc is None:
+        pytest.skip(f"{request.param} is not installed")
+    directory = tmp_path_factory.mktemp(f"c_{request.param}_{case.path.stem}")
+    return h.run(h.build_c(case.system, case.problem, directory, cc), case.problem)
+
+
+def test_c_agrees_with_python(c_result, case):
+    check_against_python(c_result, case, DOUBLE_TOL, "C")
+
+
+def test_c_in_place_step_is_the_step(c_result):
+    np.testing.assert_array_equal(c_result["inplace"], c_result["step"])
+    np.testing.assert_array_equal(c_result["batch_inplace"], c_result["batch"])
+
+
+def test_c_float_precision(case, tmp_path_factory):
+    cc = h.compiler("gcc")
+    directory = tmp_path_factory.mktemp(f"c_float_{case.path.stem}")
+    result = h.run(h.build_c(case.system, case.problem, directory, cc, precision="float"), case.problem)
+    source = (directory / f"{case.system.name}.c").read_text()
+    assert "double" not in source
+    check_against_python(result, case, FLOAT_TOL, "C float")
+    # float arithmetic really happened: the result is not the double one rounded at the end
+    assert np.max(np.abs(result["propagate"] - case.reference)) > 0
+
+
+def test_c_under_sanitizers(tmp_path):
+    cc = h.compiler("gcc")
+    (tmp_path / "python").mkdir()
+    the_case = _make_case(DATA / "unicycle_inputs.yaml", tmp_path / "python")
+    flags = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer")
+    executable = h.build_c(the_case.system, the_case.problem, tmp_path / "c", cc, extra=flags)
+    result = h.run(executable, the_case.problem)
+    assert "runtime error" not in result["stderr"] and "Sanitizer" not in result["stderr"], result["stderr"]
+    check_against_python(result, the_case, DOUBLE_TOL, "C (sanitized)")
+
+
+# --- C++ ---------------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def cpp_driver(case, tmp_path_factory):
+    cxx = h.compiler("g++")
+    return h.build_cpp(case.system, case.problem, tmp_path_factory.mktemp(f"cpp_{case.path.stem}"), cxx)
+
+
+@pytest.mark.parametrize("scalar, tol", [("double", DOUBLE_TOL), ("long", DOUBLE_TOL), ("float", FLOAT_TOL)])
+def test_cpp_agrees_with_python(cpp_driver, case, scalar, tol):
+    result = h.run(cpp_driver, case.problem, scalar)
+    check_against_python(result, case, tol, f"C++ <{scalar}>")
+    np.testing.assert_array_equal(result["inplace"], result["step"])
+    if scalar != "double":   # the scalar type is really used, not converted back to double inside
+        assert np.max(np.abs(result["propagate"] - case.reference)) > 0
+
+
+def test_cpp_dual_numbers_differentiate(cpp_driver, case):
+    """An automatic-differentiation scalar instantiates, gives the double values and the derivative of the
+    trajectory with respect to one point-start state, checked against central differences of Python."""
+    result = h.run(cpp_driver, case.problem, "dual")
+    check_against_python(result, case, DOUBLE_TOL, "C++ <Dual>")
+    system, python, x0, seed = case.system, case.python, case.problem.x0, case.problem.seed
+    step = 1e-5
+
+    def traj(shift):
+        x = x0.copy()
+        x[seed] += shift
+        return _python_traj(python, system, python.initial_moments(**_point(system, x)), case.problem.u)
+
+    plus, minus = traj(step), traj(-step)
+    finite = (plus - minus) / (2 * step)
+    scale = np.max(np.abs(plus), axis=0) + np.max(np.abs(finite), axis=0)
+    derivative = result["dpropagate"]
+    assert derivative.shape == finite.shape
+    assert np.max(np.abs(finite)) > 1e-3, "the seeded state should move the trajectory"
+    error = np.abs(derivative - finite)
+    assert np.all(error <= 1e-6 * scale), f"largest derivative error {np.max(error / scale):.3g} (relative)"
