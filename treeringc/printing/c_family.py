@@ -4,6 +4,8 @@ The step is printed for speed as well as for reading:
 - every moment and input is loaded into a local (`m3`, `u1`) before anything is stored, so `out` may alias `m`;
 - only the moments, inputs and input atoms an update reads are loaded or computed (no unused locals);
 - a product of moments used by more than one term is computed once (`p0 = m5 * m9`);
+- terms sharing a coefficient share one multiplication by it (`c * (p0 + m17)`), and such a sum used by more
+  than one update is computed once (`q0 = p0 + m17`), which is what rotations by a disturbance angle produce;
 - terms sharing a run-time input factor share one multiplication by it (`a2 * (...)`);
 - each sum is a balanced tree ((a + b) + (c + d) ...), one term per line, so its dependency chain has
   depth log2(terms) instead of terms, which matters when `propagate` chains steps.
@@ -67,6 +69,13 @@ class StepLayout:
         self.products = self._shared_products()
         used_atoms = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
         self.atoms = [j for j in used_atoms if system.input_atoms[j].kind != "input"]
+        # Two passes: the first finds the factored sums (x + y) used more than once, the second names them.
+        self.sums: Dict[str, str] = {}
+        self._sum_uses: Dict[str, int] = {}
+        for terms in system.updates:
+            self._sum(terms)
+        shared = [text for text, count in self._sum_uses.items() if count > 1]
+        self.sums = {text: f"q{k}" for k, text in enumerate(shared)}
         self.updates = [self._sum(terms) for terms in system.updates]
         used_inputs = {system.input_atoms[j].phase[0][0] for j in used_atoms if system.input_atoms[j].kind == "input"}
         used_inputs |= {i for j in self.atoms for i, _ in system.input_atoms[j].phase}
@@ -102,22 +111,48 @@ class StepLayout:
             parts.insert(0, self.printer.literal(magnitude))
         return ("-" if coefficient < 0 else "+", " * ".join(parts))
 
+    def _factored(self, products: Sequence[Tuple[float, List[str]]]) -> List[SignedTerm]:
+        """Signed terms of sum(coefficient * factors), terms sharing a coefficient magnitude (other than 1)
+        multiplied by it once: c * x + c * y - c * z becomes c * (x + y - z)."""
+        by_magnitude: Dict[float, List[Tuple[float, List[str]]]] = {}
+        for coefficient, factors in products:
+            key = abs(coefficient) if factors and abs(coefficient) != 1.0 else ("alone", len(by_magnitude))
+            by_magnitude.setdefault(key, []).append((coefficient, factors))
+        signed: List[SignedTerm] = []
+        for key, members in by_magnitude.items():
+            if len(members) == 1:
+                signed.append(self._product(*members[0]))
+                continue
+            inner = [self._product(1.0 if c > 0 else -1.0, factors) for c, factors in members]
+            sign = inner[0][0]
+            if sign == "-":
+                inner = _flip(inner)
+            text = inline_sum(inner)
+            self._sum_uses[text] = self._sum_uses.get(text, 0) + 1
+            shared = self.sums.get(text)
+            signed.append((sign, f"{self.printer.literal(key)} * {shared if shared else '(' + text + ')'}"))
+        return signed
+
     def _sum(self, terms: Sequence[Term]) -> List[str]:
         groups: Dict[tuple, List[Term]] = {}
         for term in terms:
             groups.setdefault(term.input_powers, []).append(term)
+        plain: List[Tuple[float, List[str]]] = []
         signed: List[SignedTerm] = []
         for powers, members in groups.items():
             atoms = [self.atom_name(j) if p == 1 else self.printer.power(self.atom_name(j), p)
                      for j, p in enumerate(powers) if p]
-            if atoms and len(members) > 1:
-                inner = [self._product(t.coefficient, self._state_part(t.factors)) for t in members]
+            if not atoms:
+                plain += [(t.coefficient, self._state_part(t.factors)) for t in members]
+            elif len(members) > 1:
+                inner = self._factored([(t.coefficient, self._state_part(t.factors)) for t in members])
                 sign = inner[0][0]
                 if sign == "-":
                     inner = _flip(inner)
                 signed.append((sign, " * ".join(atoms) + " * (" + inline_sum(inner) + ")"))
             else:
                 signed += [self._product(t.coefficient, atoms + self._state_part(t.factors)) for t in members]
+        signed = self._factored(plain) + signed
         if not signed:
             return [self.printer.literal(0.0)]
         return balanced_lines(signed)
@@ -131,7 +166,7 @@ class StepLayout:
 
     def operations(self) -> Dict[str, int]:
         """Arithmetic per step after folding: multiplications and additions, and cos/sin calls."""
-        products = sum(len(f) - 1 for f in self.products)
+        products = sum(len(f) - 1 for f in self.products) + sum(count_operations(text) for text in self.sums)
         phases = sum(count_operations(phase_text(self.system.input_atoms[j].phase, self.system.input_atoms[j].offset,
                                                  self.printer, self.input_name)) for j in self.atoms)
         updates = sum(count_operations(" ".join(lines)) for lines in self.updates)
@@ -219,7 +254,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "loaded_inputs": layout.inputs,
         "atoms": [{"name": printer.atom(j), "value": layout.atom_value(j, function_name),
                    "text": comment_lines(system.input_atoms[j].text)[0]} for j in layout.atoms],
-        "products": [{"name": f"p{k}", "value": layout.product_value(f)} for f, k in layout.products.items()],
+        "products": [{"name": f"p{k}", "value": layout.product_value(f)} for f, k in layout.products.items()]
+        + [{"name": name, "value": text} for text, name in layout.sums.items()],
         "updates": [{"index": k, "text": comment_lines(name)[0], "lines": lines}
                     for k, (name, lines) in enumerate(zip(system.moments, layout.updates))],
         "initial_locals": initial_locals,

@@ -119,9 +119,8 @@ UNICYCLE_INLINE_ void unicycle_advance_(const double *m, const double *u, double
     /* px*py */
     out[4] = m4
         + 0.01 * p5
-        + 0.1 * m18
-        + (0.1 * m19
-           + u0 * (0.02 * p2 + 0.1 * m15 + 0.1 * m16)
+        + 0.1 * (m18 + m19)
+        + (u0 * (0.02 * p2 + 0.1 * (m15 + m16))
            + 0.01 * u0 * u0 * m17);
     /* v */
     out[5] = 0.9 * m5;
@@ -174,7 +173,7 @@ UNICYCLE_INLINE_ void unicycle_advance_(const double *m, const double *u, double
            - 0.09950124791926823 * u0 * a2 * m17);
     /* cos(theta)*sin(theta) */
     out[17] = -0.9801986733067553 * a3 * a3 * m17
-        + a2 * a3 * (0.9801986733067553 * m10 - 0.9801986733067553 * m13)
+        + a2 * a3 * (0.9801986733067553 * (m10 - m13))
         + 0.9801986733067553 * a2 * a2 * m17;
     /* px*v*sin(theta) */
     out[18] = a3 * (0.08955112312734141 * p3 + 0.895511231273414 * m11)
@@ -278,9 +277,8 @@ void unicycle_step_batch(size_t n, const double *m, const double *u, double *out
         /* px*py */
         out[4 * n + j] = m4
             + 0.01 * p5
-            + 0.1 * m18
-            + (0.1 * m19
-               + u0 * (0.02 * p2 + 0.1 * m15 + 0.1 * m16)
+            + 0.1 * (m18 + m19)
+            + (u0 * (0.02 * p2 + 0.1 * (m15 + m16))
                + 0.01 * u0 * u0 * m17);
         /* v */
         out[5 * n + j] = 0.9 * m5;
@@ -333,7 +331,7 @@ void unicycle_step_batch(size_t n, const double *m, const double *u, double *out
                - 0.09950124791926823 * u0 * a2 * m17);
         /* cos(theta)*sin(theta) */
         out[17 * n + j] = -0.9801986733067553 * a3 * a3 * m17
-            + a2 * a3 * (0.9801986733067553 * m10 - 0.9801986733067553 * m13)
+            + a2 * a3 * (0.9801986733067553 * (m10 - m13))
             + 0.9801986733067553 * a2 * a2 * m17;
         /* px*v*sin(theta) */
         out[18 * n + j] = a3 * (0.08955112312734141 * p3 + 0.895511231273414 * m11)

@@ -143,9 +143,8 @@ inline void advance(const Scalar *m, const Scalar *u, Scalar *out)
     /* px*py */
     out[4] = m4
         + Scalar(0.01) * p5
-        + Scalar(0.1) * m18
-        + (Scalar(0.1) * m19
-           + u0 * (Scalar(0.02) * p2 + Scalar(0.1) * m15 + Scalar(0.1) * m16)
+        + Scalar(0.1) * (m18 + m19)
+        + (u0 * (Scalar(0.02) * p2 + Scalar(0.1) * (m15 + m16))
            + Scalar(0.01) * u0 * u0 * m17);
     /* v */
     out[5] = Scalar(0.9) * m5;
@@ -198,7 +197,7 @@ inline void advance(const Scalar *m, const Scalar *u, Scalar *out)
            - Scalar(0.09950124791926823) * u0 * a2 * m17);
     /* cos(theta)*sin(theta) */
     out[17] = -Scalar(0.9801986733067553) * a3 * a3 * m17
-        + a2 * a3 * (Scalar(0.9801986733067553) * m10 - Scalar(0.9801986733067553) * m13)
+        + a2 * a3 * (Scalar(0.9801986733067553) * (m10 - m13))
         + Scalar(0.9801986733067553) * a2 * a2 * m17;
     /* px*v*sin(theta) */
     out[18] = a3 * (Scalar(0.08955112312734141) * p3 + Scalar(0.895511231273414) * m11)
@@ -343,9 +342,8 @@ void step_batch(std::size_t n, const Scalar *m, const detail::NonDeducedT<Scalar
         /* px*py */
         out[4 * n + j] = m4
             + Scalar(0.01) * p5
-            + Scalar(0.1) * m18
-            + (Scalar(0.1) * m19
-               + u0 * (Scalar(0.02) * p2 + Scalar(0.1) * m15 + Scalar(0.1) * m16)
+            + Scalar(0.1) * (m18 + m19)
+            + (u0 * (Scalar(0.02) * p2 + Scalar(0.1) * (m15 + m16))
                + Scalar(0.01) * u0 * u0 * m17);
         /* v */
         out[5 * n + j] = Scalar(0.9) * m5;
@@ -398,7 +396,7 @@ void step_batch(std::size_t n, const Scalar *m, const detail::NonDeducedT<Scalar
                - Scalar(0.09950124791926823) * u0 * a2 * m17);
         /* cos(theta)*sin(theta) */
         out[17 * n + j] = -Scalar(0.9801986733067553) * a3 * a3 * m17
-            + a2 * a3 * (Scalar(0.9801986733067553) * m10 - Scalar(0.9801986733067553) * m13)
+            + a2 * a3 * (Scalar(0.9801986733067553) * (m10 - m13))
             + Scalar(0.9801986733067553) * a2 * a2 * m17;
         /* px*v*sin(theta) */
         out[18 * n + j] = a3 * (Scalar(0.08955112312734141) * p3 + Scalar(0.895511231273414) * m11)
