@@ -210,11 +210,14 @@ void unicycle_propagate(const double *m0, size_t steps, const double *u, double 
 }
 
 /* '#pragma omp simd' lets the trajectories loop vectorise (under -fopenmp-simd or -fopenmp); other builds
-   ignore it, and the diagnostic push keeps them from warning about it. */
+   ignore it, and the diagnostic push keeps them from warning about it (and clang from warning when it
+   cannot vectorise, e.g. around cos/sin of inputs). */
 #if defined(__clang__)
 #pragma clang diagnostic push
+#pragma clang diagnostic ignored "-Wunknown-warning-option"
 #pragma clang diagnostic ignored "-Wunknown-pragmas"
 #pragma clang diagnostic ignored "-Wsource-uses-openmp"
+#pragma clang diagnostic ignored "-Wpass-failed"
 #elif defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunknown-pragmas"

@@ -278,13 +278,18 @@ void step_batch(std::size_t n, const Scalar *m, const detail::NonDeducedT<Scalar
 {
     using std::cos;
     using std::sin;
-/* The loop vectorises under '#pragma omp simd' (-fopenmp, -fopenmp-simd) or the compiler's own
-   no-dependence hint: g++ before 13 cannot silence -Wunknown-pragmas from a header, so the OpenMP pragma is
-   only used when OpenMP is on. */
-#if defined(_OPENMP)
+/* The loop vectorises under '#pragma omp simd' (-fopenmp-simd, -fopenmp) or a no-dependence hint. g++
+   before 13 cannot silence -Wunknown-pragmas from inside a header, so without OpenMP it gets
+   '#pragma GCC ivdep' (which gcc vectorises the same); clang's warnings are silenced as in the C source. */
+#if defined(__clang__)
+#pragma clang diagnostic push
+#pragma clang diagnostic ignored "-Wunknown-warning-option"
+#pragma clang diagnostic ignored "-Wunknown-pragmas"
+#pragma clang diagnostic ignored "-Wsource-uses-openmp"
+#pragma clang diagnostic ignored "-Wpass-failed"
 #pragma omp simd
-#elif defined(__clang__)
-#pragma clang loop vectorize(enable)
+#elif defined(_OPENMP)
+#pragma omp simd
 #elif defined(__GNUC__)
 #pragma GCC ivdep
 #endif
@@ -409,6 +414,9 @@ void step_batch(std::size_t n, const Scalar *m, const detail::NonDeducedT<Scalar
             - (Scalar(0.08955112312734141) * u0 * a3 * p1
                - Scalar(0.08955112312734141) * u0 * a2 * p2);
 }
+#if defined(__clang__)
+#pragma clang diagnostic pop
+#endif
 }
 
 }  // namespace unicycle
