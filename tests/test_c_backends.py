@@ -139,10 +139,17 @@ def test_c_under_sanitizers(tmp_path):
 
 # --- C++ ---------------------------------------------------------------------------------------------------
 
+# The C++ driver instantiates every function for four scalar types; for a large basis g++ -O2 would take
+# half a minute (the order-4 car: 33 s), so large systems are compiled without optimisation.
+LARGE_SYSTEM = 64
+
+
 @pytest.fixture(scope="module")
 def cpp_driver(case, tmp_path_factory):
     cxx = h.compiler("g++")
-    return h.build_cpp(case.system, case.problem, tmp_path_factory.mktemp(f"cpp_{case.path.stem}"), cxx)
+    level = "-O2" if case.system.n_moments <= LARGE_SYSTEM else "-O0"
+    return h.build_cpp(case.system, case.problem, tmp_path_factory.mktemp(f"cpp_{case.path.stem}"), cxx,
+                       extra=(level,))
 
 
 @pytest.mark.parametrize("scalar, tol", [("double", DOUBLE_TOL), ("long", DOUBLE_TOL), ("float", FLOAT_TOL)])
