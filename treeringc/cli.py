@@ -97,7 +97,8 @@ def main(debug: bool) -> None:
 STDOUT = "-"   # as -o: write the single output file to standard output
 
 
-@main.command("compile")
+@main.command("compile", epilog="Exit codes: 0 ok; 1 some output out of date (--check, --diff); 2 usage or spec "
+                                  "error; 3 internal error; 130 interrupted. Outputs are written together, and only when every SPEC compiled.")
 @click.argument("spec_paths", metavar="SPEC...", nargs=-1, required=True,
                 type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("--lang", "language", type=click.Choice(LANGUAGES), default="python", show_default=True,
