@@ -50,3 +50,12 @@ def test_only_changed_files_are_written(tmp_path):
     written = write([PlannedFile(tmp_path / "same.py", "same\n"), PlannedFile(tmp_path / "new.py", "new\n")])
     assert written == (tmp_path / "new.py",)
     assert (tmp_path / "same.py").stat().st_mtime == 1_000_000
+
+
+def test_a_directory_in_the_way_is_refused_before_anything_is_renamed(tmp_path):
+    (tmp_path / "a.py").write_text("old a\n")
+    (tmp_path / "b.py").mkdir()
+    before = files_below(tmp_path)
+    with pytest.raises(OutputError, match="is a directory"):
+        write([PlannedFile(tmp_path / "a.py", "new a\n"), PlannedFile(tmp_path / "b.py", "new b\n")])
+    assert files_below(tmp_path) == before and sorted(p.name for p in tmp_path.iterdir()) == ["a.py", "b.py"]

@@ -64,6 +64,8 @@ def check_plan(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> 
         if real in protected:
             raise OutputError(str(item.path), "output path is an input of this run (the spec or a template)",
                               "choose another -o")
+        if os.path.isdir(real):
+            raise OutputError(str(item.path), "output path is a directory", "remove it or choose another -o")
         if real in seen:
             raise OutputError(str(item.path), "two outputs of this run would be written to this path",
                               "give the specs different names, or compile them into different directories")
