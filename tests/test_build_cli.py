@@ -325,3 +325,19 @@ def test_comment_edits_do_not_change_the_output_but_parameters_do(tmp_path, dubi
     normalise = lambda data: data.replace(b"from comment.yaml", b"from dubins.yaml")  # noqa: E731
     assert normalise((tmp_path / "comment.py").read_bytes()) == dubins_py
     assert (tmp_path / "param.py").read_bytes() != dubins_py
+
+
+def test_templates_override_only_the_templates_given(tmp_path):
+    """A C header override keeps the built-in source; an undefined variable is a user error, nothing written."""
+    templates = tmp_path / "tpl"
+    (templates / "c").mkdir(parents=True)
+    (templates / "c" / "header.h.jinja").write_text("/* {{ stamp }} */\n/* team header of {{ prefix }} */\n")
+    reference, custom = tmp_path / "builtin", tmp_path / "custom"
+    assert run("compile", DUBINS, "--lang", "c", "-o", reference).exit_code == 0
+    assert run("compile", DUBINS, "--lang", "c", "-o", custom, "--templates", templates).exit_code == 0
+    assert (custom / "dubins.h").read_text().endswith("/* team header of dubins */\n")
+    assert (custom / "dubins.c").read_bytes() == (reference / "dubins.c").read_bytes()
+    (templates / "c" / "header.h.jinja").write_text("{{ no_such_variable }}\n")
+    broken = run("compile", DUBINS, "--lang", "c", "-o", tmp_path / "broken", "--templates", templates)
+    assert broken.exit_code == EXIT_USER_ERROR and "template error" in broken.stderr
+    assert not (tmp_path / "broken").exists()
