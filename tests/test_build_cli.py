@@ -341,3 +341,13 @@ def test_templates_override_only_the_templates_given(tmp_path):
     broken = run("compile", DUBINS, "--lang", "c", "-o", tmp_path / "broken", "--templates", templates)
     assert broken.exit_code == EXIT_USER_ERROR and "template error" in broken.stderr
     assert not (tmp_path / "broken").exists()
+
+
+def test_make_escape_follows_gcc():
+    from treeringc.buildmeta import make_escape
+    from treeringc.errors import OutputError
+    assert make_escape("a b$c#d:e") == "a\\ b$$c\\#d\\:e"
+    assert make_escape("dir\\ x") == "dir\\\\\\ x"        # backslashes before a space double, then escape it
+    assert make_escape("x\\") == "x\\\\"                  # a trailing backslash must not continue the line
+    with pytest.raises(OutputError):
+        make_escape("a\nb")

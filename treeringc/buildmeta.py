@@ -85,9 +85,8 @@ class OutputStatus:
         name = str(self.path)
         old_lines = [] if self.old is None else self.old.decode("utf-8", "replace").splitlines(keepends=True)
         new_lines = self.new.decode("utf-8").splitlines(keepends=True)
-        text = "".join(_terminated(difflib.unified_diff(
+        return "".join(_terminated(difflib.unified_diff(
             old_lines, new_lines, "/dev/null" if self.old is None else f"a/{name}", f"b/{name}")))
-        return text
 
 
 def _terminated(lines):
