@@ -1,7 +1,7 @@
 """The generated C99 and C++17 propagators agree with the generated Python module.
 
-Every spec in specs/ (and tests/data/unicycle_inputs.yaml, which has inputs, input atoms cos/sin(dt*u_w) and
-an uncertain heading) is compiled with the strict flags (-Wall -Wextra -Werror -pedantic), run by a driver
+Every spec in specs/ (and, from tests/data, unicycle_inputs.yaml, which has inputs, input atoms cos/sin(dt*u_w)
+and an uncertain heading, and edge_constant_updates.yaml, whose updates read no moment) is compiled with the strict flags (-Wall -Wextra -Werror -pedantic), run by a driver
 over a 200-step horizon, and compared with the Python target, itself checked against Monte Carlo and closed
 forms elsewhere. Each file is compiled once per module (module-scoped fixtures).
 
@@ -20,7 +20,7 @@ import c_harness as h
 from conftest import ROOT, SPECS, import_generated, system_of
 
 DATA = Path(__file__).resolve().parent / "data"
-SPEC_PATHS = list(SPECS) + [DATA / "unicycle_inputs.yaml"]
+SPEC_PATHS = list(SPECS) + [DATA / "unicycle_inputs.yaml", DATA / "edge_constant_updates.yaml"]
 STEPS = 200
 BATCH = 7            # odd: exercises the remainder of a vectorised loop
 DOUBLE_TOL = 1e-12

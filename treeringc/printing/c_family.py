@@ -210,11 +210,11 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
     locals_ = []
     for i, state in enumerate(system.initial_states):
         if i in needs_poly:
-            locals_.append({"name": f"s{i}", "value": f"x0[{i}]", "text": state.name})
+            locals_.append({"name": f"s{i}", "value": f"x0[{i}]", "text": comment_lines(state.name)[0]})
         if i in needs_cos:
-            locals_.append({"name": f"c{i}", "value": f"{function_name('cos')}(x0[{i}])", "text": f"cos({state.name})"})
+            locals_.append({"name": f"c{i}", "value": f"{function_name('cos')}(x0[{i}])", "text": comment_lines(f"cos({state.name})")[0]})
         if i in needs_sin:
-            locals_.append({"name": f"n{i}", "value": f"{function_name('sin')}(x0[{i}])", "text": f"sin({state.name})"})
+            locals_.append({"name": f"n{i}", "value": f"{function_name('sin')}(x0[{i}])", "text": comment_lines(f"sin({state.name})")[0]})
     values = []
     for factors in system.initial_factors:
         parts = []
@@ -236,7 +236,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     initial_locals, initial_values = point_start(system, printer, function_name)
     return {
         "system": system,
-        "stamp": stamp(system),
+        "stamp": comment_lines(stamp(system), 200),
         "description": comment_lines(system.description, 96),
         "prefix": system.name,
         "macro_prefix": system.name.upper(),
