@@ -69,10 +69,10 @@ static double now(void)
 static double measure_ghz(void)
 {{
     unsigned long x = 1;
-    long i, n = 20000000;
+    long i, n = 1000000;
     double best = 1e30;
     int trial;
-    for (trial = 0; trial < 9; ++trial) {{
+    for (trial = 0; trial < 300; ++trial) {{  /* short trials: on a shared machine some run undisturbed */
         double t0 = now(), t;
         for (i = 0; i < n; ++i) x = (x ^ (x >> 7)) + 0x9E3779B97F4A7C15UL;
         t = now() - t0;
@@ -272,6 +272,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--batch", type=int, default=1000)
     parser.add_argument("--trials", type=int, default=41)
+    parser.add_argument("--no-inline", action="store_true",
+                        help="experiment: drop the forced inlining of the step into propagate")
     parser.add_argument("--flops-per-cycle", type=float, default=4.0,
                         help="scalar floating-point operations per cycle at peak (2 add + 2 mul pipes)")
     parser.add_argument("--lanes", type=int, default=4, help="doubles per vector operation at peak (256-bit)")
@@ -281,6 +283,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_c_") as tmp:
         directory = Path(tmp)
         system = write_sources(args.spec, directory, args.steps, args.batch, args.trials)
+        directory_text = {"naive": (directory / "naive.c").read_text()}
+        if args.no_inline:
+            source = directory / f"{system.name}.c"
+            source.write_text(source.read_text().replace("static inline __attribute__((always_inline))",
+                                                         "static inline"))
         single = measure(build(cc, SINGLE_FLAGS, directory, system.name, "single"))
         batch = measure(build(cc, BATCH_FLAGS, directory, system.name, "batch"))
         vector = vectorised(cc, directory, system.name)
@@ -290,28 +297,39 @@ def main() -> None:
         _, seconds_o3, _ = compile_time(cc, args.large_spec, large_dir, BATCH_FLAGS)
     ops = StepLayout(system, CPrinter()).operations()
     ghz = single["ghz"]
-    scalar_floor = ops["arithmetic"] / args.flops_per_cycle / ghz
-    vector_floor = scalar_floor / args.lanes
+    scalar_floor = ops["arithmetic"] / args.flops_per_cycle          # cycles per step
+    vector_floor = scalar_floor / args.lanes                          # cycles per trajectory-step
+
+    def timing(ns: float) -> str:
+        return f"{ns:7.2f} ns ({ns * ghz:6.1f} cycles)"
+
     print(f"spec {args.spec.name}: {system.n_moments} moments; {version}; {ghz:.2f} GHz (measured)")
     print(f"agreement with the naive code: {single['agreement']:.2g} (propagate), "
           f"{batch['batch_agreement']:.2g} (batch), max relative")
     calls = f", {ops['transcendental']} cos/sin" if ops["transcendental"] else ""
-    print(f"arithmetic per step after folding: {ops['arithmetic']} operations{calls}")
+    print(f"arithmetic per step after folding: {ops['arithmetic']} operations{calls} "
+          f"(naive code as written: {naive_operations(directory_text['naive'])})")
     print(f"single trajectory, {args.steps}-step horizons, {' '.join(SINGLE_FLAGS)}:")
-    print(f"  naive step        {single['single_naive_ns']:7.2f} ns/step")
-    print(f"  generated         {single['single_generated_ns']:7.2f} ns/step   "
-          f"{single['single_naive_ns'] / single['single_generated_ns']:.2f}x faster  "
-          f"(floor at {args.flops_per_cycle:g} flop/cycle: {scalar_floor:.2f} ns)")
+    print(f"  naive step             {timing(single['single_naive_ns'])} per step")
+    print(f"  generated propagate    {timing(single['single_generated_ns'])} per step   "
+          f"{single['single_naive_ns'] / single['single_generated_ns']:.2f}x faster")
+    print(f"  floor at {args.flops_per_cycle:g} flop/cycle  {timing(scalar_floor / ghz)}")
     print(f"batch of {args.batch} trajectories, {' '.join(BATCH_FLAGS)}:")
-    print(f"  naive single steps     {batch['batch_naive_ns']:7.2f} ns/trajectory-step")
-    print(f"  generated single steps {batch['batch_generated_single_ns']:7.2f} ns/trajectory-step   "
+    print(f"  naive single steps     {timing(batch['batch_naive_ns'])} per trajectory-step")
+    print(f"  generated single steps {timing(batch['batch_generated_single_ns'])} per trajectory-step   "
           f"{batch['batch_naive_ns'] / batch['batch_generated_single_ns']:.2f}x")
-    print(f"  generated step_batch   {batch['batch_generated_ns']:7.2f} ns/trajectory-step   "
-          f"{batch['batch_naive_ns'] / batch['batch_generated_ns']:.2f}x faster  "
-          f"(floor at {args.lanes} lanes: {vector_floor:.2f} ns); vectorised: {vector}")
+    print(f"  generated step_batch   {timing(batch['batch_generated_ns'])} per trajectory-step   "
+          f"{batch['batch_naive_ns'] / batch['batch_generated_ns']:.2f}x faster; vectorised: {vector}")
+    print(f"  floor at {args.flops_per_cycle:g} flop/cycle x {args.lanes} lanes {timing(vector_floor / ghz)}")
     print(f"compile time of the generated C for {args.large_spec.name} ({large.n_moments} moments, {lines} lines): "
           f"{seconds_o2:.2f} s at {' '.join(SINGLE_FLAGS)}, {seconds_o3:.2f} s at {' '.join(BATCH_FLAGS)}")
 
+
+def naive_operations(source: str) -> int:
+    """Binary operators and pow calls in the naive step as printed (before the compiler's own CSE)."""
+    body = source[source.index("_step("):]
+    body = re.sub(r"\d+\.\d+/\d+\.\d+", "c", body)   # rational literals such as (1.0/10.0) are constants
+    return body.count("*") + body.count(" + ") + body.count(" - ") + body.count("pow(")
 
 if __name__ == "__main__":
     main()
