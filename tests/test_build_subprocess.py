@@ -1,0 +1,98 @@
+"""What needs real processes: byte-identical output across hash seeds and working directories, and a real
+SIGINT in the middle of a long compile."""
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = Path(__file__).resolve().parent / "data" / "build"
+SPECS = (ROOT / "specs" / "dubins.yaml", DATA / "unicycle.yaml")
+LANGUAGES = tuple(lang for lang in ("python", "c", "cpp")
+                  if importlib.util.find_spec(f"treeringc.printing.{lang}") is not None)
+
+# Build every spec in both forms and render it in every available language, inside one interpreter (the
+# pipeline's output is what must not vary; the CLI writes those bytes unchanged, see test_build_cli.py).
+DRIVER = f"""
+import pathlib, sys
+from treeringc import Options, build_system, load_spec, render
+out, specs = pathlib.Path(sys.argv[1]), sys.argv[2:]
+for form in ("reduced", "unreduced"):
+    for path in specs:
+        system = build_system(load_spec(path), Options(form=form))
+        for lang in {LANGUAGES!r}:
+            for generated in render(system, lang):
+                target = out / (lang + "-" + form) / generated.name
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(generated.content.encode("utf-8"))
+"""
+
+
+def _env(**extra):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [env.get("PYTHONPATH")] if p])
+    env.update(extra)
+    return env
+
+
+def _files(directory: Path):
+    return {str(p.relative_to(directory)): p.read_bytes() for p in sorted(directory.rglob("*")) if p.is_file()}
+
+
+def test_output_is_byte_identical_across_hash_seeds_and_working_directories(tmp_path):
+    here = tmp_path / "a"
+    (here / "specs").mkdir(parents=True)
+    for spec in SPECS:
+        shutil.copy(spec, here / "specs" / spec.name)
+    elsewhere = tmp_path / "b" / "deeper"
+    elsewhere.mkdir(parents=True)
+    processes = {}
+    for seed in ("0", "1", "2718281"):
+        for cwd, spec_args in ((here, [f"specs/{s.name}" for s in SPECS]),
+                               (elsewhere, [str(here / "specs" / s.name) for s in SPECS])):
+            out = tmp_path / f"out-{seed}-{cwd.name}"
+            processes[(seed, cwd.name)] = (out, subprocess.Popen(
+                [sys.executable, "-c", DRIVER, str(out), *spec_args], cwd=cwd, env=_env(PYTHONHASHSEED=seed)))
+    runs = {}
+    for key, (out, process) in processes.items():
+        assert process.wait(timeout=300) == 0
+        runs[key] = _files(out)
+    reference = next(iter(runs.values()))
+    assert len(reference) == len(SPECS) * 2 * sum({"c": 2}.get(lang, 1) for lang in LANGUAGES)
+    for key, files in runs.items():
+        assert files == reference, f"output differs for PYTHONHASHSEED, cwd = {key}"
+    for content in reference.values():
+        assert str(tmp_path).encode() not in content   # no absolute path leaks into generated code
+
+
+def test_sigint_mid_compile_leaves_every_output_as_it_was(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("dubins.py", "blowup.py", "build.d"):
+        (out / name).write_text(f"previous {name}\n")
+        os.utime(out / name, (1_000_000_000, 1_000_000_000))
+    before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns, p.stat().st_ino) for p in out.iterdir()}
+    # x' = x^2 + w has no finite closure: with huge budgets TreeRing keeps working until interrupted.
+    process = subprocess.Popen(
+        [sys.executable, "-m", "treeringc.cli", "compile", str(SPECS[0]), str(DATA / "blowup.yaml"), "-o", str(out),
+         "--depfile", str(out / "build.d"), "--max-degree", "1000000", "--max-moments", "1000000",
+         "--max-seconds", "120"], env=_env(), stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(3.0)   # imports and the car take about a second; then it is deep in TreeRing
+        assert process.poll() is None, "the compile ended before it could be interrupted"
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 130, stderr
+    assert "interrupted; no output was changed" in stderr and "Traceback" not in stderr
+    after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns, p.stat().st_ino) for p in out.iterdir()}
+    assert after == before
