@@ -213,8 +213,7 @@ def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, th
                    module_path, **budget) -> None:
     """Check SPEC's compiled moments against Monte Carlo of the original system (exit 1 on a mismatch)."""
     from . import verify
-    from .errors import OutputError
-    from .writer import PlannedFile, _atomic_write
+    from .writer import PlannedFile
 
     options = _options(**budget)
     if plot_path is not None:
@@ -238,13 +237,13 @@ def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, th
         else:
             report = verify.run(spec, system, scenario, samples, seed, threshold, module)
         click.echo(verify.format_report(report), nl=False)
+        outputs = []
         if json_path is not None:
-            write([PlannedFile(Path(json_path), verify.as_json(report))], protect=[Path(spec_path)])
+            outputs.append(PlannedFile(Path(json_path), verify.as_json(report)))
         if plot_path is not None:
             from .plot import png_bytes
-            if Path(plot_path).resolve() == Path(spec_path).resolve():
-                raise OutputError(plot_path, "output path is the spec itself", "choose another --plot")
-            _atomic_write(Path(plot_path), png_bytes(report))
+            outputs.append(PlannedFile(Path(plot_path), png_bytes(report)))
+        write(outputs, protect=[Path(spec_path)] if spec_path != "-" else [])
         return report.passed
 
     if not _run(ctx, action):

@@ -16,7 +16,7 @@ import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple, Union
 
 from .errors import OutputError
 from .render import GeneratedFile
@@ -25,11 +25,11 @@ from .render import GeneratedFile
 @dataclass(frozen=True)
 class PlannedFile:
     path: Path
-    content: str
+    content: Union[str, bytes]     # text (generated code, JSON) or bytes (a PNG)
 
     @property
     def data(self) -> bytes:
-        return self.content.encode("utf-8")
+        return self.content.encode("utf-8") if isinstance(self.content, str) else self.content
 
     def existing(self) -> Optional[bytes]:
         """The bytes on disk now, or None when there is no readable file."""
