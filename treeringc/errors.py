@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass
-from typing import Iterable, Optional, Sequence
+from typing import Dict, Iterable, List, Optional, Sequence
 
 EXIT_OK = 0
 EXIT_OUT_OF_DATE = 1
@@ -38,11 +38,34 @@ class Diagnostic:
     hint: Optional[str] = None
     severity: str = "error"
 
-    def format(self) -> str:
-        text = f"{self.location}: {self.severity}: {self.message}"
+    def format(self, source_lines: Optional[Sequence[str]] = None) -> str:
+        """GNU style first line; with the file's lines, the offending line and a caret under the column."""
+        text = f"{self.location}: {self.severity}: {printable(self.message)}"
+        if source_lines is not None and 1 <= self.location.line <= len(source_lines):
+            text += "\n" + excerpt(source_lines[self.location.line - 1], self.location.line, self.location.col)
         if self.hint:
-            text += f"\n{self.location}: note: {self.hint}"
+            text += f"\n{self.location}: note: {printable(self.hint)}"
         return text
+
+
+_EXCERPT_WIDTH = 100
+
+
+def printable(text: str) -> str:
+    """User text is echoed to a terminal: escape control, bidi and separator characters."""
+    return "".join(ch if ch.isprintable() or ch == " " else f"\\u{ord(ch):04x}" for ch in text)
+
+
+def excerpt(line: str, number: int, col: int) -> str:
+    """`  12 | text` and `     |    ^`, cut to a window around the column; tabs count as one column."""
+    line = "".join(ch if ch.isprintable() else " " for ch in line.rstrip("\r\n"))
+    start = max(0, col - 1 - _EXCERPT_WIDTH // 2) if len(line) > _EXCERPT_WIDTH else 0
+    shown = line[start:start + _EXCERPT_WIDTH]
+    prefix = "..." if start else ""
+    suffix = "..." if start + _EXCERPT_WIDTH < len(line) else ""
+    gutter = f"{number:5d} | "
+    caret = " " * (len(prefix) + max(0, col - 1 - start)) + "^"
+    return f"{gutter}{prefix}{shown}{suffix}\n{' ' * (len(gutter) - 2)}| {caret}"
 
 
 class TreeringcError(Exception):
@@ -50,10 +73,15 @@ class TreeringcError(Exception):
 
     def __init__(self, diagnostics: Sequence[Diagnostic]):
         self.diagnostics = tuple(diagnostics)
+        self.sources: Dict[str, List[str]] = {}
         super().__init__(self.format())
 
+    def attach_source(self, filename: str, text: str) -> None:
+        """Remember a file's text so that `format` can show the offending lines."""
+        self.sources[filename] = text.splitlines()
+
     def format(self) -> str:
-        return "\n".join(d.format() for d in self.diagnostics)
+        return "\n".join(d.format(self.sources.get(d.location.file)) for d in self.diagnostics)
 
 
 class SpecError(TreeringcError):

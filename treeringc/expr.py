@@ -13,8 +13,9 @@ Numbers are decimal literals read exactly (`0.1` is 1/10); `pi` is the only pred
 from __future__ import annotations
 
 import keyword
+import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import List, Mapping, Optional, Tuple
 
 import sympy
@@ -29,6 +30,9 @@ class Limits:
     max_length: int = 10_000
     max_depth: int = 64
     max_nodes: int = 10_000
+    max_terms: int = 100_000        # monomials the fully expanded expression may have (an upper bound)
+    max_digits: int = 400           # significant digits of one numeric literal
+    max_constant_bits: int = 1 << 16  # size of an exact constant such as 3^64^3
 
 
 DEFAULT_LIMITS = Limits()
@@ -43,6 +47,8 @@ _TOKEN = re.compile(
     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
     r"|(?P<op>\*\*|[-+*/^(),])"
 )
+_NON_FINITE = re.compile(r"\.(?:nan|inf)(?![A-Za-z0-9_])", re.IGNORECASE)
+_STRING_PREFIX = re.compile(r"[A-Za-z]{1,2}\Z")
 _NUMBER = re.compile(r"(?P<int>\d*)(?:\.(?P<frac>\d*))?(?:[eE](?P<exp>[+-]?\d+))?$")
 _EXPLAIN_CHAR = {
     ".": "attribute access is not allowed in expressions",
@@ -70,14 +76,36 @@ class _Token:
     offset: int
 
 
+@dataclass(frozen=True)
+class _BadToken(_Token):
+    """A character outside the grammar; reported only when the parser reaches it, so that an earlier
+    problem (a Python keyword, a call of an unknown function) is named first."""
+
+    message: str = ""
+
+
 def _tokenize(scalar: Scalar) -> List[_Token]:
     text, pos, tokens = scalar.value, 0, []
     while pos < len(text):
+        non_finite = _NON_FINITE.match(text, pos)
+        if non_finite:
+            tokens.append(_BadToken("bad", non_finite.group(), pos,
+                                    f"'{non_finite.group()}' is not a number here: NaN and infinity are not "
+                                    f"allowed in a spec"))
+            break
         match = _TOKEN.match(text, pos)
         if match is None:
             char = text[pos]
             message = _EXPLAIN_CHAR.get(char, f"unexpected character {char!r} in expression")
-            raise SpecError(scalar.at(pos), message)
+            previous = tokens[-1] if tokens else None
+            if (char in "'\"" and previous is not None and previous.kind == "name"
+                    and previous.offset + len(previous.text) == pos and _STRING_PREFIX.match(previous.text)):
+                # f'...', b"...", rb'...': name the whole prefixed string literal
+                tokens[-1] = _BadToken("bad", previous.text + char, previous.offset,
+                                       f"strings are not allowed in expressions (found a {previous.text}-string)")
+            else:
+                tokens.append(_BadToken("bad", char, pos, message))
+            break
         if match.lastgroup != "space":
             tokens.append(_Token(match.lastgroup, match.group(), pos))
         pos = match.end()
@@ -85,14 +113,24 @@ def _tokenize(scalar: Scalar) -> List[_Token]:
     return tokens
 
 
-def parse_number_literal(text: str, scalar: Scalar, offset: int) -> sympy.Rational:
+def _short(text: str, width: int = 24) -> str:
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def parse_number_literal(text: str, scalar: Scalar, offset: int,
+                         limits: Limits = DEFAULT_LIMITS) -> sympy.Rational:
     """An exact rational from a decimal literal; the formats YAML 1.1 would misread are errors."""
     where = scalar.at(offset)
     if "_" in text:
-        raise SpecError(where, f"digit separators are not allowed in numbers ('{text}')")
+        raise SpecError(where, f"digit separators are not allowed in numbers ('{_short(text)}')",
+                        f"write {_short(text.replace('_', ''))}")
     match = _NUMBER.match(text)
     if match is None or not (match.group("int") or match.group("frac")):
-        raise SpecError(where, f"malformed number '{text}'")
+        raise SpecError(where, f"malformed number '{_short(text)}'")
+    significant = ((match.group("int") or "") + (match.group("frac") or "")).lstrip("0")
+    if len(significant) > limits.max_digits or len(match.group("exp") or "") > 6:
+        raise SpecError(where, f"number '{_short(text)}' has more than {limits.max_digits} significant digits "
+                               f"or an exponent outside the range of a double")
     whole = match.group("int") or ""
     if len(whole) > 1 and whole[0] == "0" and match.group("frac") is None and match.group("exp") is None:
         raise SpecError(where, f"a number may not start with 0 ('{text}'): octal is not supported",
@@ -102,16 +140,18 @@ def parse_number_literal(text: str, scalar: Scalar, offset: int) -> sympy.Ration
     exponent -= len(match.group("frac") or "")
     mantissa = int(digits or "0")
     if mantissa and abs(exponent + len(str(mantissa))) > 330:
-        raise SpecError(where, f"number '{text}' is outside the range of a double")
+        raise SpecError(where, f"number '{_short(text)}' is outside the range of a double")
     value = sympy.Integer(mantissa) * sympy.Integer(10) ** exponent
     if value and not (_DOUBLE_MIN <= abs(value) <= _DOUBLE_MAX):
-        raise SpecError(where, f"number '{text}' is outside the range of a double")
+        raise SpecError(where, f"number '{_short(text)}' is outside the range of a double",
+                        "doubles reach from about 2.2e-308 to 1.8e308 in magnitude")
     return value
 
 
 class _Parser:
-    def __init__(self, scalar: Scalar, env: Mapping[str, sympy.Expr], limits: Limits, what: str):
-        self.scalar, self.env, self.limits, self.what = scalar, env, limits, what
+    def __init__(self, scalar: Scalar, env: Mapping[str, sympy.Expr], limits: Limits, what: str,
+                 scope: "Scope"):
+        self.scalar, self.env, self.limits, self.what, self.scope = scalar, env, limits, what, scope
         self.tokens = _tokenize(scalar)
         self.index = 0
         self.depth = 0
@@ -119,10 +159,13 @@ class _Parser:
 
     # token helpers
     def peek(self) -> _Token:
-        return self.tokens[self.index]
+        token = self.tokens[self.index]
+        if isinstance(token, _BadToken):
+            raise self.error(token, token.message)
+        return token
 
     def take(self) -> _Token:
-        token = self.tokens[self.index]
+        token = self.peek()
         self.index += 1
         return token
 
@@ -151,6 +194,11 @@ class _Parser:
         if token.kind != "end":
             raise self.error(token, f"unexpected '{token.text}' in {self.what}",
                              "operators are + - * / ^ (or **); multiplication needs an explicit '*'")
+        terms = estimated_terms(value, self.limits.max_terms)
+        if terms > self.limits.max_terms:
+            raise SpecError(self.scalar.location,
+                            f"{self.what} would expand to more than {self.limits.max_terms} terms",
+                            "split the model into smaller updates or lower its powers")
         return value
 
     def expr(self) -> sympy.Expr:
@@ -206,15 +254,36 @@ class _Parser:
         if exponent < 0:
             raise self.error(start, f"negative exponent {exponent} is not allowed")
         if exponent > self.limits.max_exponent:
-            raise self.error(start, f"exponent {_text(exponent)} is larger than the limit of {self.limits.max_exponent}",
-                             "raise it with --max-exponent")
-        return base ** exponent
+            raise self.error(start, f"exponent {_short(_text(exponent))} is larger than the limit of "
+                                    f"{self.limits.max_exponent}", "raise it with --max-exponent")
+        if base.is_Rational:
+            self.check_constant_power(base, int(exponent), op)
+        value = base ** exponent
+        # (x^64)^64 is x^4096: the limit holds for the combined exponent too
+        for factor in sympy.Mul.make_args(value):
+            combined = factor.as_base_exp()[1]
+            if combined.is_Integer and combined > self.limits.max_exponent:
+                raise self.error(op, f"exponent {combined} (nested powers multiply) is larger than the limit of "
+                                     f"{self.limits.max_exponent}", "raise it with --max-exponent")
+        return value
+
+    def check_constant_power(self, base: sympy.Rational, exponent: int, op: _Token) -> None:
+        """Refuse exact constants too large to compute quickly, or outside the range of a double."""
+        p, q = abs(int(base.p)), int(base.q)
+        if p == 0 or exponent == 0:
+            return
+        if (p.bit_length() + q.bit_length()) * exponent > self.limits.max_constant_bits:
+            raise self.error(op, f"the constant power would need more than {self.limits.max_constant_bits} bits "
+                                 f"exactly, far outside the range of a double")
+        log2 = exponent * (math.log2(p) - math.log2(q))
+        if not -1074 <= log2 <= 1024:
+            raise self.error(op, "the constant power is outside the range of a double")
 
     def primary(self) -> sympy.Expr:
         token = self.take()
         self.count(token)
         if token.kind == "number":
-            return parse_number_literal(token.text, self.scalar, token.offset)
+            return parse_number_literal(token.text, self.scalar, token.offset, self.limits)
         if token.text == "(":
             self.descend(token)
             value = self.expr()
@@ -222,16 +291,19 @@ class _Parser:
             self.expect(")", token)
             return value
         if token.kind == "name":
+            if keyword.iskeyword(token.text):
+                raise self.error(token, f"Python keyword '{token.text}' is not allowed in expressions",
+                                 "lambdas, comprehensions and conditionals are not part of the grammar")
             if self.peek().text == "(":
                 return self.call(token)
             return self.name(token)
         if token.kind == "end":
-            raise self.error(token, f"{self.what} ends too early")
-        raise self.error(token, f"unexpected '{token.text}' in {self.what}")
+            raise self.error(token, f"{self.what} ends too early", "expected a number, a name or '('")
+        raise self.error(token, f"unexpected '{token.text}' in {self.what}", "expected a number, a name or '('")
 
     def call(self, name: _Token) -> sympy.Expr:
         if name.text not in FUNCTIONS:
-            raise self.error(name, f"call of '{name.text}' is not allowed: the only functions are cos and sin")
+            raise self.error(name, f"call of '{_short(name.text)}' is not allowed: the only functions are cos and sin")
         open_paren = self.take()
         self.descend(open_paren)
         argument = self.expr()
@@ -247,12 +319,16 @@ class _Parser:
             return self.env[text]
         if text in PREDEFINED:
             return PREDEFINED[text]
-        if keyword.iskeyword(text):
-            raise self.error(token, f"Python keyword '{text}' is not allowed in expressions")
         if text in FUNCTIONS:
             raise self.error(token, f"'{text}' is a function: write {text}(...)")
+        kind = self.scope.other_kinds.get(text)
+        if kind is not None:
+            raise self.error(token, f"'{text}' is {kind}, but {self.what} may only use {self.scope.label}")
         declared = ", ".join(sorted(self.env)) or "none"
-        raise self.error(token, f"undeclared name '{text}'", f"declared names: {declared}")
+        hint = f"{self.scope.label}: {declared}"
+        if text.lower() in ("nan", "inf", "infinity"):
+            hint = "NaN and infinity are not allowed in a spec"
+        raise self.error(token, f"undeclared name '{_short(text)}' in {self.what}", hint)
 
     def expect(self, text: str, opener: _Token) -> None:
         token = self.peek()
@@ -266,16 +342,25 @@ def _text(expr: sympy.Expr) -> str:
     return str(expr).replace("**", "^")
 
 
+@dataclass(frozen=True)
+class Scope:
+    """How to explain a name that is not in the environment: what the environment holds (`label`) and the
+    kinds of declared names that are out of scope here (a disturbance in a moment, a state in a law)."""
+
+    label: str = "declared names"
+    other_kinds: Mapping[str, str] = field(default_factory=dict)
+
+
 def parse_expression(scalar: Scalar, env: Mapping[str, sympy.Expr], limits: Limits = DEFAULT_LIMITS,
-                     what: str = "expression") -> sympy.Expr:
+                     what: str = "expression", scope: Scope = Scope()) -> sympy.Expr:
     """Parse spec text into a SymPy expression over the symbols in `env`."""
-    return _Parser(scalar, env, limits, what).parse()
+    return _Parser(scalar, env, limits, what, scope).parse()
 
 
 def parse_number(scalar: Scalar, constants: Mapping[str, sympy.Expr], limits: Limits = DEFAULT_LIMITS,
-                 what: str = "number") -> sympy.Expr:
+                 what: str = "number", scope: Scope = Scope("numbers, pi and the declared constants")) -> sympy.Expr:
     """A numeric field: an expression of literals, `pi` and constants, exact."""
-    value = parse_expression(scalar, constants, limits, what)
+    value = parse_expression(scalar, constants, limits, what, scope)
     if value.free_symbols:
         raise SpecError(scalar.location, f"{what} must be a number, not '{_text(value)}'")
     if not value.is_real:
@@ -294,3 +379,38 @@ def monomial_factors(expr: sympy.Expr) -> Optional[Tuple[Tuple[sympy.Expr, int],
             return None
         factors.append((base, int(exponent)))
     return tuple(factors)
+
+
+def estimated_terms(expr: sympy.Expr, cap: int) -> int:
+    """An upper bound on the number of monomials of `expr` expanded (cos/sin lifted), saturating above `cap`,
+    computed on the unexpanded tree so that (x + y + z)^64 is refused before anything expands it."""
+    if expr.is_Atom:
+        return 1
+    if expr.is_Add:
+        return min(cap + 1, sum(estimated_terms(a, cap) for a in expr.args))
+    if expr.is_Mul:
+        total = 1
+        for a in expr.args:
+            total = min(cap + 1, total * estimated_terms(a, cap))
+        return total
+    if expr.is_Pow and expr.exp.is_Integer and expr.exp > 0:
+        base = estimated_terms(expr.base, cap)
+        if base == 1:
+            return 1
+        n = int(expr.exp)
+        # monomials of degree n in `base` symbols; stop early once past the cap
+        total = 1
+        for k in range(1, min(n, base - 1) + 1):
+            total = total * (n + k) // k
+            if total > cap:
+                return cap + 1
+        return total
+    if expr.func in (sympy.cos, sympy.sin):
+        # cos(sum of k terms c_i a_i) is a sum of 2^(k-1) products, each cos/sin(c_i a_i) up to |c_i| + 1 terms
+        total = 1
+        for term in sympy.Add.make_args(expr.args[0]):
+            coefficient = abs(term.as_coeff_Mul()[0])
+            width = int(coefficient) + 1 if coefficient.is_Integer else 2
+            total = min(cap + 1, total * 2 * width)
+        return total
+    return min(cap + 1, sum(estimated_terms(a, cap) for a in expr.args) or 1)

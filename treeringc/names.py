@@ -4,6 +4,7 @@ from __future__ import annotations
 import builtins
 import keyword
 import re
+import sys
 
 from .errors import Location, SpecError
 
@@ -35,6 +36,14 @@ PYTHON_NAMES = frozenset(dir(builtins)) | frozenset(keyword.kwlist) | frozenset(
 # User names only reach generated code inside string literals; these are the module-level names of the
 # generated Python that a state-named keyword argument must not shadow.
 GENERATED_NAMES = frozenset("np numpy math".split())
+# The spec's name names the output files: `{name}.py` must not shadow a module the generated code (or its
+# user) imports, and `{name}.h` must not shadow a standard C header.
+C_HEADERS = frozenset("""
+assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal stdalign stdarg
+stdatomic stdbool stddef stdint stdio stdlib stdnoreturn string tgmath threads time uchar wchar wctype
+""".split())
+PYTHON_MODULES = frozenset(getattr(sys, "stdlib_module_names", ())) | frozenset(
+    "numpy scipy sympy treeringc pytest hypothesis yaml jinja2 click mpmath matplotlib conftest".split())
 RESERVED = C_KEYWORDS | CPP_KEYWORDS | LIBC_NAMES | PYTHON_NAMES | GENERATED_NAMES
 
 
@@ -67,3 +76,9 @@ def check_spec_name(name: str, location: Location) -> None:
         raise SpecError(location, f"spec name '{name}' must be a lower-case identifier [a-z][a-z0-9_]*",
                         "it prefixes generated symbols and names the output files")
     check_identifier(name, location, "spec")
+    if name in PYTHON_MODULES:
+        raise SpecError(location, f"spec name '{name}' is the name of a Python module",
+                        f"the generated {name}.py would shadow it; choose another name")
+    if name in C_HEADERS:
+        raise SpecError(location, f"spec name '{name}' is the name of a standard C header",
+                        f"the generated {name}.h would shadow <{name}.h>; choose another name")

@@ -10,8 +10,8 @@ from typing import Dict, List, Optional, Tuple
 import sympy
 
 from .distributions import FAMILIES, Law, point_law
-from .errors import Location, SpecError, did_you_mean
-from .expr import DEFAULT_LIMITS, Limits, parse_expression, parse_number
+from .errors import Location, SpecError, TreeringcError, did_you_mean
+from .expr import DEFAULT_LIMITS, Limits, Scope, parse_expression, parse_number
 from .names import check_identifier, check_spec_name
 from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, kind_of, parse_yaml
 
@@ -97,9 +97,14 @@ def load_spec(path: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = 
 
 
 def load_spec_text(data: bytes, filename: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
-    root = parse_yaml(data, filename)
-    source = SpecSource(os.path.basename(filename), hashlib.sha256(data).hexdigest())
-    return _SpecReader(root, filename, limits, source, form).read()
+    try:
+        root = parse_yaml(data, filename)
+        source = SpecSource(os.path.basename(filename), hashlib.sha256(data).hexdigest())
+        return _SpecReader(root, filename, limits, source, form).read()
+    except TreeringcError as exc:
+        if len(data) <= MAX_SPEC_BYTES:
+            exc.attach_source(filename, data.decode("utf-8", errors="replace"))
+        raise
 
 
 class _SpecReader:
@@ -204,7 +209,19 @@ class _SpecReader:
                             f"first declared at line {other.line}, column {other.col}")
         if name == "pi":
             raise SpecError(location, "'pi' is predefined and cannot be declared")
+        # Backends may derive upper-case macro names, and files may land on case-insensitive file systems.
+        for other_name, (other_kind, other) in self.names.items():
+            if other_name.lower() == name.lower():
+                raise SpecError(location, f"{kind} '{name}' differs from {other_kind} '{other_name}' only in case",
+                                f"'{other_name}' is at line {other.line}, column {other.col}; names must differ "
+                                f"ignoring case")
         self.names[name] = (kind, location)
+
+    def scope(self, label: str, allowed_kinds) -> Scope:
+        """Explains names declared in the spec but not usable where they appear."""
+        article = {"state": "a state", "input": "an input", "disturbance": "a disturbance", "constant": "a constant"}
+        return Scope(label, {name: article[kind] for name, (kind, _) in self.names.items()
+                             if kind not in allowed_kinds})
 
     def constants(self, entry) -> Tuple[Tuple[str, sympy.Expr], ...]:
         if entry is None:
@@ -235,9 +252,13 @@ class _SpecReader:
         return Located(parse_expression(scalar, self.env, self.limits, what), scalar.location, scalar.value)
 
     def number(self, node: Node, what: str) -> sympy.Expr:
-        return parse_number(self.scalar(node, what), self.constant_env, self.limits, what)
+        return parse_number(self.scalar(node, what), self.constant_env, self.limits, what,
+                            self.scope("numbers, pi and the declared constants", ("constant",)))
 
     def law(self, node: Node, what: str) -> Law:
+        if isinstance(node, Scalar) and not node.quoted and node.value.strip().lower() in ("", "null", "~"):
+            raise SpecError(node.location, f"{what} has no law",
+                            "give one, e.g. {dist: normal, mean: 0, std: 1}, or a number for a point mass")
         if isinstance(node, Scalar):
             return point_law(self.number(node, what), node.location)
         mapping = self.mapping(node, f"the law of {what}")
@@ -305,7 +326,8 @@ class _SpecReader:
 
     def monomial(self, node: Node, env, what: str) -> Located:
         scalar = self.scalar(node, what)
-        return Located(parse_expression(scalar, env, self.limits, what), scalar.location, scalar.value)
+        return Located(parse_expression(scalar, env, self.limits, what, self.scope("states", ("state",))),
+                       scalar.location, scalar.value)
 
     def moments(self, node: Node, env) -> Tuple[Located, ...]:
         seq = self.sequence(node, "moments")

@@ -19,6 +19,9 @@ from yaml.scanner import Scanner
 from .errors import Location, SpecError
 
 MAX_SPEC_BYTES = 1 << 20
+# A spec is at most four levels deep (spec > disturbances > law > probs); PyYAML composes recursively, so a
+# file of 10**5 '[' would otherwise exhaust the stack.
+MAX_YAML_DEPTH = 16
 _STR = "tag:yaml.org,2002:str"
 _SEQ = "tag:yaml.org,2002:seq"
 _MAP = "tag:yaml.org,2002:map"
@@ -84,6 +87,16 @@ class _Loader(Reader, Scanner, Parser, Composer, _PlainResolver):
 
     def compose_node(self, parent, index):
         event = self.peek_event()
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise SpecError(_loc(self._filename, event.start_mark),
+                                f"YAML nests deeper than {MAX_YAML_DEPTH} levels")
+            return self._compose_checked(event, parent, index)
+        finally:
+            self._depth -= 1
+
+    def _compose_checked(self, event, parent, index):
         if isinstance(event, yaml.AliasEvent):
             raise SpecError(_loc(self._filename, event.start_mark),
                             "YAML aliases are not allowed in a spec", "write the value out in full")
@@ -91,11 +104,13 @@ class _Loader(Reader, Scanner, Parser, Composer, _PlainResolver):
             raise SpecError(_loc(self._filename, event.start_mark),
                             f"YAML anchors are not allowed in a spec (found '&{event.anchor}')")
         tag = getattr(event, "tag", None)
-        if tag is not None and tag not in ("!", _STR, _SEQ, _MAP, "tag:yaml.org,2002:str"):
+        if tag is not None and tag != "!":
+            # Even the standard tags (!!str, !!int, ...) are refused: one way to write each value.
+            shown = "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
             raise SpecError(_loc(self._filename, event.start_mark),
-                            f"YAML tag '{tag}' is not allowed in a spec",
-                            "specs are plain data: remove the tag")
-        return super().compose_node(parent, index)
+                            f"YAML tag '{shown}' is not allowed in a spec",
+                            "specs are plain data: remove the tag (quote the value if it must stay text)")
+        return Composer.compose_node(self, parent, index)
 
 
 def _loc(filename: str, mark) -> Location:
@@ -115,21 +130,49 @@ def parse_yaml(data: bytes, filename: str) -> Node:
         raise SpecError(Location(filename, line, col), "spec is not valid UTF-8") from None
     if text.startswith("\ufeff"):
         text = text[1:]
-    loader = _Loader(text, filename)
+    loader = None
     try:
+        loader = _Loader(text, filename)  # the reader checks for forbidden characters right here
         node = loader.get_single_node()
     except yaml.composer.ComposerError as exc:
         mark = exc.problem_mark or exc.context_mark
         raise SpecError(_loc(filename, mark), "a spec holds exactly one YAML document") from None
+    except yaml.reader.ReaderError as exc:
+        code = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        raise SpecError(_position(filename, text, exc.position),
+                        f"character U+{code:04X} is not allowed in a YAML file",
+                        "remove control characters from the spec") from None
     except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = _loc(filename, mark) if mark else origin
-        raise SpecError(where, f"YAML syntax: {exc.problem or exc.context}") from None
+        raise _syntax_error(exc, filename) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     if node is None:
         raise SpecError(origin, "spec is empty")
     return _convert(node, filename, text.splitlines())
+
+
+def _position(filename: str, text: str, offset: int) -> Location:
+    line = text.count("\n", 0, offset) + 1
+    return Location(filename, line, offset - (text.rfind("\n", 0, offset) + 1) + 1)
+
+
+def _syntax_error(exc, filename: str) -> SpecError:
+    """PyYAML's message at the most useful mark: where an unterminated construct started."""
+    problem = exc.problem or exc.context or "invalid YAML"
+    context = exc.context or ""
+    if exc.context_mark is not None and "end of stream" in problem and context.startswith("while scanning a quoted"):
+        return SpecError(_loc(filename, exc.context_mark), "YAML syntax: unterminated quoted string",
+                         f"the closing quote is missing (the file ends at line {exc.problem_mark.line + 1})")
+    mark = exc.problem_mark or exc.context_mark
+    where = _loc(filename, mark) if mark else Location(filename, 1, 1)
+    hint = None
+    if "'\\t'" in problem:
+        problem, hint = "a tab character cannot start a token", "indent YAML with spaces, not tabs"
+    elif exc.context_mark is not None and context.startswith("while "):
+        start = exc.context_mark
+        hint = f"{context[len('while '):]} that started at line {start.line + 1}, column {start.column + 1}"
+    return SpecError(where, f"YAML syntax: {problem}", hint)
 
 
 def _convert(node, filename: str, lines) -> Node:
