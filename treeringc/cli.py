@@ -42,16 +42,25 @@ def _run(ctx: click.Context, action):
     except TreeringcError as exc:
         raise UserError(exc.format()) from None
     except KeyboardInterrupt:
-        click.echo("treeringc: interrupted; no output was changed", err=True)
+        click.echo(INTERRUPTED_MESSAGE, err=True)
         ctx.exit(EXIT_INTERRUPTED)
     except (click.ClickException, click.exceptions.Exit):
         raise
     except Exception as exc:  # noqa: BLE001 - the one place internal errors are turned into a report
         if debug:
             traceback.print_exc()
-        click.echo(f"treeringc: internal error ({type(exc).__name__}: {exc}); please report it at "
-                   f"{REPORT_URL}{'' if debug else ' (rerun with --debug for a traceback)'}", err=True)
+        click.echo(internal_error_message(exc, debug), err=True)
         ctx.exit(EXIT_INTERNAL_ERROR)
+
+
+INTERRUPTED_MESSAGE = "treeringc: interrupted; no output was changed"
+
+
+def internal_error_message(exc: BaseException, debug: bool) -> str:
+    """One line: internal errors are bugs, so the message asks for a report."""
+    detail = " ".join(str(exc).split())[:200]
+    return (f"treeringc: internal error ({type(exc).__name__}: {detail}); please report it at {REPORT_URL}"
+            f"{'' if debug else ' (rerun with --debug for a traceback)'}")
 
 
 def budget_options(function):
@@ -132,6 +141,14 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
         click.echo(text, nl=False)
 
     _run(ctx, action)
+
+
+@main.command("schema")
+def schema_command() -> None:
+    """Print the JSON Schema (draft-07) of the spec format, for editors and CI checks."""
+    from .schema import schema_text
+
+    click.echo(schema_text(), nl=False)
 
 
 def run(argv: Optional[list] = None) -> int:

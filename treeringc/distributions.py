@@ -27,6 +27,7 @@ class Param:
     required: bool = True
     default: Optional[int] = None
     is_list: bool = False
+    positive: bool = False          # must be > 0 (checked by the loader, stated in the JSON Schema)
 
 
 @dataclass(frozen=True)
@@ -39,13 +40,13 @@ class Family:
 
 
 FAMILIES: Dict[str, Family] = {
-    "normal": Family("normal", (Param("mean", False, 0), Param("std", False), Param("var", False)),
+    "normal": Family("normal", (Param("mean", False, 0), Param("std", False, positive=True), Param("var", False, positive=True)),
                      "normal with mean and std or var", (("std", "var"),)),
     "uniform": Family("uniform", (Param("low"), Param("high")), "uniform on [low, high]"),
-    "beta": Family("beta", (Param("alpha"), Param("beta")), "beta(alpha, beta) on [0, 1]"),
-    "gamma": Family("gamma", (Param("shape"), Param("scale")), "gamma with shape and scale"),
-    "exponential": Family("exponential", (Param("rate"),), "exponential with rate"),
-    "laplace": Family("laplace", (Param("loc", False, 0), Param("scale")), "laplace with loc and scale"),
+    "beta": Family("beta", (Param("alpha", positive=True), Param("beta", positive=True)), "beta(alpha, beta) on [0, 1]"),
+    "gamma": Family("gamma", (Param("shape", positive=True), Param("scale", positive=True)), "gamma with shape and scale"),
+    "exponential": Family("exponential", (Param("rate", positive=True),), "exponential with rate"),
+    "laplace": Family("laplace", (Param("loc", False, 0), Param("scale", positive=True)), "laplace with loc and scale"),
     "discrete": Family("discrete", (Param("values", is_list=True), Param("probs", is_list=True)),
                        "finitely many values with probabilities"),
     "point": Family("point", (Param("value"),), "a point mass"),

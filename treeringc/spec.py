@@ -397,12 +397,12 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
         if not values[name] > 0:
             raise SpecError(at(name), f"{family} parameter '{name}' must be positive, not {values[name]}")
 
+    for param in FAMILIES[family].params:
+        if param.positive and param.name in values:
+            positive(param.name)
     if family == "normal":
         if "std" in values:
-            positive("std")
             values = {"mean": values["mean"], "var": values["std"] ** 2}
-        else:
-            positive("var")
         params = (("mean", values["mean"]), ("var", values["var"]))
     elif family == "uniform":
         if not values["low"] < values["high"]:
@@ -410,11 +410,8 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
         params = (("low", values["low"]), ("high", values["high"]))
     elif family in ("beta", "gamma", "exponential"):
         names = {"beta": ("alpha", "beta"), "gamma": ("shape", "scale"), "exponential": ("rate",)}[family]
-        for name in names:
-            positive(name)
         params = tuple((name, values[name]) for name in names)
     elif family == "laplace":
-        positive("scale")
         params = (("loc", values["loc"]), ("scale", values["scale"]))
     elif family == "discrete":
         vals, probs = values["values"], values["probs"]

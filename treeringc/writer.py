@@ -34,34 +34,63 @@ def plan(files: Sequence[GeneratedFile], output: str) -> Tuple[PlannedFile, ...]
 
 
 def write(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> Tuple[Path, ...]:
-    """Write every planned file that changed; returns the paths written. All or nothing per file."""
+    """Write every planned file that changed; returns the paths written.
+
+    Every changed file is first written in full to a temporary file next to its target; only when all of
+    them are on disk are they renamed into place, so a failure (disk full, permissions, Ctrl-C) leaves every
+    existing output as it was and no temporary file behind."""
     protected = {p.resolve() for p in protect}
     for item in planned:
         if item.path.resolve() in protected:
             raise OutputError(str(item.path), "output path is the spec itself", "choose another -o")
-    written = []
-    for item in planned:
-        if item.is_current():
-            continue
-        directory = item.path.parent
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise OutputError(str(directory), f"cannot create output directory: {exc.strerror}") from None
-        _atomic_write(item.path, item.content.encode("utf-8"))
-        written.append(item.path)
-    return tuple(written)
+    changed = [item for item in planned if not item.is_current()]
+    staged = []
+    try:
+        for item in changed:
+            _ensure_directory(item.path.parent)
+            staged.append((_stage(item.path, item.content.encode("utf-8")), item.path))
+        while staged:
+            temporary, path = staged[0]
+            try:
+                os.replace(temporary, path)
+            except OSError as exc:
+                raise OutputError(str(path), f"cannot write output: {exc.strerror}") from None
+            staged.pop(0)
+    finally:
+        for temporary, _ in staged:
+            _remove(temporary)
+    return tuple(item.path for item in changed)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
+def _ensure_directory(directory: Path) -> None:
+    if directory.is_dir():
+        return
+    if directory.exists() or directory.is_symlink():
+        raise OutputError(str(directory), "output directory is not a directory",
+                          "-o names a directory (or, for a single-file target, a file with its suffix)")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(str(directory), f"cannot create output directory: {exc.strerror}") from None
+
+
+def _remove(path: str) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def _stage(path: Path, data: bytes) -> str:
+    """Write `data` to a new temporary file beside `path` (same permissions as `path`); returns its name."""
     try:
         handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
     except OSError as exc:
-        raise OutputError(str(path), f"cannot write output: {exc.strerror}") from None
+        raise OutputError(str(path), f"cannot write output: {exc.strerror}",
+                          "check that the output directory is writable") from None
     try:
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)
-        mode = 0o644
         try:
             mode = os.stat(path).st_mode & 0o777
         except OSError:
@@ -69,12 +98,9 @@ def _atomic_write(path: Path, data: bytes) -> None:
             os.umask(umask)
             mode = 0o666 & ~umask
         os.chmod(temporary, mode)
-        os.replace(temporary, path)
     except BaseException as exc:
-        try:
-            os.unlink(temporary)
-        except OSError:
-            pass
+        _remove(temporary)
         if isinstance(exc, OSError):
             raise OutputError(str(path), f"cannot write output: {exc.strerror}") from None
         raise
+    return temporary

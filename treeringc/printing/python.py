@@ -64,7 +64,8 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
     return {
         "system": system,
         "stamp": stamp(system),
-        "description": comment_lines(system.description, 96),
+        # the description lands in the module docstring, where a backslash would start an escape
+        "description": [line.replace("\\", "\\\\") for line in comment_lines(system.description, 96)],
         "n_moments": system.n_moments,
         "atoms": atoms,
         "updates": updates,

@@ -1,0 +1,411 @@
+"""The catalogue of broken specs: one entry per user error the loader must report precisely.
+
+Each spec text marks the offending character with '§' (removed before loading): the error must point at
+that line and column. `schema` says what the JSON Schema (treeringc/schema.py) does with the same spec:
+"rejects" (it must reject it too), "unparsed" (the YAML layer refuses the file, so there is no data to
+validate) or a reason why the schema cannot see the problem (it must then accept the data, so that this
+table stays true when the schema changes).
+
+The table drives tests/test_error_catalog.py, tests/test_schema.py and docs/errors.md; regenerate the
+document with `PYTHONPATH=. python tests/error_catalog.py` (a test fails while it is stale).
+"""
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional, Tuple
+
+MARK = "§"
+FILENAME = "spec.yaml"
+REJECTS = "rejects"
+UNPARSED = "unparsed"
+
+BASE = {
+    "head": "treeringc: 1\nname: demo\n",
+    "states": "states:\n  x: x + w\n",
+    "disturbances": "disturbances:\n  w: {dist: normal, std: 1}\n",
+    "moments": "moments: [x]\n",
+    "extra": "",
+}
+
+
+def spec(**parts: str) -> str:
+    merged = dict(BASE, **parts)
+    return "".join(merged[k] for k in ("head", "states", "disturbances", "moments", "extra"))
+
+
+def law(text: str) -> str:
+    return spec(disturbances=f"disturbances:\n  w: {text}\n")
+
+
+def update(text: str) -> str:
+    return spec(states=f"states:\n  x: {text}\n")
+
+
+def extra_state(line: str) -> str:
+    return spec(states=f"states:\n  x: x + w\n  {line}\n")
+
+
+@dataclass(frozen=True)
+class Case:
+    id: str
+    group: str
+    what: str
+    text: str                       # with one MARK at the expected error location
+    message: str                    # must appear in the first line of the error
+    schema: str                     # REJECTS, UNPARSED, or why the schema cannot see it
+    note: Optional[str] = None      # must appear in the note line
+    raw: Tuple[Tuple[str, bytes], ...] = ()   # placeholders replaced by raw bytes after encoding
+    limits: dict = field(default_factory=dict)
+
+    @property
+    def data(self) -> bytes:
+        data = self.text.replace(MARK, "").encode("utf-8")
+        for placeholder, raw in self.raw:
+            data = data.replace(placeholder.encode(), raw)
+        return data
+
+    @property
+    def expected_location(self) -> Tuple[int, int]:
+        before = self.text[: self.text.index(MARK)]
+        return before.count("\n") + 1, len(before) - (before.rfind("\n") + 1) + 1
+
+
+_DEEP = "[" * 15 + MARK + "[" * 5 + "]" * 20
+_BIG = spec().replace("treeringc", MARK + "treeringc", 1) + "# padding\n" * (1 << 17)
+_LONG = "x" + " + x" * 2500 + " + w"
+_PARENS = "(" * 64 + MARK + "(" * 6 + "x" + ")" * 70 + " + w"
+
+CASES = (
+    # --- YAML -------------------------------------------------------------------------------------------
+    Case("yaml-python-tag", "YAML", "a !!python tag (PyYAML's unsafe loaders would run it)",
+         law(MARK + "!!python/object/apply:os.system ['touch marker']"),
+         "YAML tag '!!python/object/apply:os.system' is not allowed", UNPARSED, "remove the tag"),
+    Case("yaml-custom-tag", "YAML", "any other tag", update(MARK + "!expr x + w"),
+         "YAML tag '!expr' is not allowed", UNPARSED),
+    Case("yaml-standard-tag", "YAML", "even a standard tag", update(MARK + "!!float 1"),
+         "YAML tag '!!float' is not allowed", UNPARSED),
+    Case("yaml-duplicate-key", "YAML", "a duplicate key (YAML keeps the last one silently)",
+         spec(states="states:\n  x: x + w\n  " + MARK + "x: 2*x\n"),
+         "duplicate key 'x'", UNPARSED, "first given at line 4, column 3"),
+    Case("yaml-anchor", "YAML", "an anchor (aliases make billion-laughs bombs)",
+         law(MARK + "&law {dist: normal, std: 1}"), "YAML anchors are not allowed", UNPARSED),
+    Case("yaml-alias", "YAML", "an alias", spec(moments="moments: [" + MARK + "*m]\n"),
+         "YAML aliases are not allowed", UNPARSED),
+    Case("yaml-tab", "YAML", "a tab in the indentation", spec(states="states:\n" + MARK + "\tx: x + w\n"),
+         "tab character", UNPARSED, "spaces, not tabs"),
+    Case("yaml-unterminated-quote", "YAML", "an unterminated quoted string",
+         spec(head="treeringc: 1\nname: " + MARK + "'demo\n"), "unterminated quoted string", UNPARSED,
+         "closing quote is missing"),
+    Case("yaml-syntax", "YAML", "a YAML syntax error", update("x" + MARK + ": w"),
+         "YAML syntax: mapping values are not allowed here", UNPARSED),
+    Case("yaml-non-utf8", "YAML", "bytes that are not UTF-8",
+         spec(head="treeringc: 1\nname: de" + MARK + "<FF>mo\n"), "not valid UTF-8", UNPARSED,
+         raw=(("<FF>", b"\xff"),)),
+    Case("yaml-control-character", "YAML", "a control character (here NUL)",
+         spec(head="treeringc: 1\nname: de" + MARK + "<NUL>mo\n"), "character U+0000 is not allowed", UNPARSED,
+         raw=(("<NUL>", b"\x00"),)),
+    Case("yaml-several-documents", "YAML", "several YAML documents",
+         spec(extra=MARK + "---\nname: other\n"), "exactly one YAML document", UNPARSED),
+    Case("yaml-too-large", "YAML", "a file over 1 MiB", _BIG, "larger than the limit of 1048576 bytes",
+         UNPARSED),
+    Case("yaml-too-deep", "YAML", "nesting deeper than any spec needs (PyYAML recurses)",
+         spec(moments="moments: " + _DEEP + "\n"), "YAML nests deeper than 16 levels", UNPARSED),
+    Case("yaml-empty", "YAML", "an empty file", MARK + "# nothing here\n", "spec is empty", UNPARSED),
+    Case("yaml-complex-key", "YAML", "a key that is not a scalar",
+         spec(states="states:\n  ? " + MARK + "[x]\n  : x + w\n"), "mapping keys must be plain names", UNPARSED),
+
+    # --- numbers --------------------------------------------------------------------------------------
+    Case("number-octal", "Numbers", "a leading zero (YAML 1.1 reads 010 as 8)", law("{dist: normal, std: " + MARK + "010}"),
+         "may not start with 0", "YAML 1.2 (what editors use) reads 010 as the integer 10", "write 10"),
+    Case("number-hex", "Numbers", "a hexadecimal literal", law("{dist: normal, std: 0" + MARK + "x10}"),
+         "unexpected 'x10'", "YAML 1.2 reads 0x10 as the integer 16"),
+    Case("number-separator", "Numbers", "digit separators (YAML 1.1 reads 1_000 as 1000)",
+         law("{dist: normal, std: " + MARK + "1_000}"), "digit separators are not allowed", REJECTS, "write 1000"),
+    Case("number-sexagesimal", "Numbers", "a sexagesimal number (YAML 1.1 reads 1:30 as 90)",
+         law("{dist: normal, std: 1" + MARK + ":30}"), "':' is not allowed in expressions", REJECTS),
+    Case("number-nan", "Numbers", ".nan", law("{dist: normal, std: " + MARK + ".nan}"),
+         "NaN and infinity are not allowed", REJECTS),
+    Case("number-inf", "Numbers", ".inf", law("{dist: normal, std: " + MARK + ".inf}"),
+         "NaN and infinity are not allowed", REJECTS),
+    Case("number-negative-inf", "Numbers", "-.inf", law("{dist: normal, mean: -" + MARK + ".inf, std: 1}"),
+         "NaN and infinity are not allowed", REJECTS),
+    Case("number-overflow", "Numbers", "a literal above the double range", law("{dist: normal, std: " + MARK + "1e400}"),
+         "outside the range of a double", REJECTS),
+    Case("number-underflow", "Numbers", "a literal below the double range", update(MARK + "1e-400*x + w"),
+         "outside the range of a double", "inside an expression string"),
+    Case("number-too-many-digits", "Numbers", "a literal with thousands of digits",
+         update(MARK + "9" * 5000 + "*x + w"), "more than 400 significant digits", "inside an expression string"),
+    Case("number-not-a-number", "Numbers", "a parameter that is not a number", law("{dist: normal, std: " + MARK + "abc}"),
+         "undeclared name 'abc' in parameter 'std'", "names are allowed (constants)",
+         "numbers, pi and the declared constants"),
+    Case("number-state-in-parameter", "Numbers", "a state in a numeric field", law("{dist: normal, std: " + MARK + "x}"),
+         "'x' is a state, but parameter 'std' may only use numbers, pi and the declared constants",
+         "names are allowed (constants)"),
+
+    # --- structure ------------------------------------------------------------------------------------
+    Case("key-unknown", "Structure", "an unknown key", spec(extra=MARK + "moment: [x]\n"),
+         "unknown key 'moment' in the spec", REJECTS, "did you mean 'moments'?"),
+    Case("key-unknown-parameter", "Structure", "an unknown law parameter",
+         law("{dist: normal, std: 1, " + MARK + "sd: 2}"), "unknown key 'sd' in a normal law", REJECTS,
+         "did you mean 'std'?"),
+    Case("key-missing", "Structure", "a missing required key", spec(moments="").replace("treeringc", MARK + "treeringc", 1),
+         "the spec is missing the required key 'moments'", REJECTS),
+    Case("key-missing-parameter", "Structure", "a missing law parameter", law(MARK + "{dist: uniform, low: 0}"),
+         "uniform law of disturbance 'w' is missing 'high'", REJECTS),
+    Case("key-boolean-state", "Structure", "a state named 'on' (YAML 1.1 reads it as true)",
+         spec(states="states:\n  " + MARK + "on: on + w\n"), "read by YAML as a boolean or null",
+         "YAML 1.2 reads on as a string", 'quote it: "on"'),
+    Case("key-null-state", "Structure", "a state named 'null'", spec(states="states:\n  " + MARK + "null: 1\n"),
+         "read by YAML as a boolean or null", "the key is the string 'null' to a language server", 'quote it'),
+    Case("key-boolean-input", "Structure", "an input named 'no'",
+         spec(extra="inputs: [" + MARK + "no]\n"), "read by YAML as a boolean or null",
+         "YAML 1.2 reads no as a string", 'quote it: "no"'),
+    Case("type-states", "Structure", "states given as a list", spec(states="states: " + MARK + "[x]\n"),
+         "states must be a mapping, not a list", REJECTS),
+    Case("type-moments", "Structure", "moments given as a scalar", spec(moments="moments: " + MARK + "x\n"),
+         "moments must be a list, not a scalar", REJECTS),
+    Case("type-parameter", "Structure", "a list where a number belongs", law("{dist: normal, std: " + MARK + "[1]}"),
+         "parameter 'std' must be a single value, not a list", REJECTS),
+    Case("empty-states", "Structure", "no states", spec(states="states: " + MARK + "{}\n"),
+         "states must declare at least one state", REJECTS),
+    Case("empty-moments", "Structure", "no moments", spec(moments="moments: " + MARK + "[]\n"),
+         "moments must list at least one moment", REJECTS),
+    Case("moment-unknown-state", "Structure", "a moment of an unknown state", spec(moments="moments: [" + MARK + "y]\n"),
+         "undeclared name 'y' in a moment", "the schema does not cross-reference names", "states: x"),
+    Case("moment-of-disturbance", "Structure", "a moment of a disturbance", spec(moments="moments: [x*" + MARK + "w]\n"),
+         "'w' is a disturbance, but a moment may only use states", "the schema does not cross-reference names"),
+    Case("initial-unknown-state", "Structure", "an initial law for an unknown name",
+         spec(extra="initial:\n  " + MARK + "z: 0\n"), "initial law for 'z', which is not a state",
+         "the schema does not cross-reference names", "states: x"),
+    Case("declared-twice", "Structure", "a name declared twice", spec(disturbances="disturbances:\n  " + MARK + "x: 1\n"),
+         "'x' is already declared as state", "the schema does not cross-reference names", "first declared at line 4"),
+    Case("format-version", "Structure", "an unknown format version",
+         spec(head="treeringc: " + MARK + "2\nname: demo\n"), "unsupported spec format version '2'", REJECTS),
+    Case("form-unknown", "Structure", "an unknown form", spec(extra="form: " + MARK + "full\n"),
+         "unknown form 'full'", REJECTS, "forms: reduced, unreduced"),
+
+    # --- expressions ----------------------------------------------------------------------------------
+    Case("expr-call", "Expressions", "a call other than cos/sin", update("x + " + MARK + "exp(w)"),
+         "call of 'exp' is not allowed", "names and parentheses are valid tokens"),
+    Case("expr-import", "Expressions", "__import__('os').system(...)",
+         update(MARK + "__import__('os').system('touch marker')"), "call of '__import__' is not allowed", REJECTS),
+    Case("expr-open", "Expressions", "open(...)", update(MARK + "open('marker', 'w')"),
+         "call of 'open' is not allowed", REJECTS),
+    Case("expr-attribute", "Expressions", "an attribute", update("x" + MARK + ".real + w"),
+         "attribute access is not allowed", REJECTS),
+    Case("expr-dunder", "Expressions", "a dunder attribute", update("x" + MARK + ".__class__.__bases__ + w"),
+         "attribute access is not allowed", REJECTS),
+    Case("expr-subscript", "Expressions", "a subscript", update("x" + MARK + "[0] + w"),
+         "subscripts and lists are not allowed", REJECTS),
+    Case("expr-lambda", "Expressions", "a lambda", update("'(" + MARK + "lambda: x)() + w'"),
+         "Python keyword 'lambda' is not allowed", REJECTS),
+    Case("expr-comprehension", "Expressions", "a comprehension", update("'" + MARK + "[x for x in w]'"),
+         "subscripts and lists are not allowed", REJECTS),
+    Case("expr-fstring", "Expressions", "an f-string", update(MARK + "f'{x}' + w"),
+         "strings are not allowed in expressions (found a f-string)", REJECTS),
+    Case("expr-undeclared", "Expressions", "an undeclared name", update("x + " + MARK + "z + w"),
+         "undeclared name 'z' in update of state 'x'", "the schema does not cross-reference names",
+         "declared names: w, x"),
+    Case("expr-sympy-global", "Expressions", "SymPy's E is not predefined", update("x + " + MARK + "E*w"),
+         "undeclared name 'E'", "the schema does not cross-reference names"),
+    Case("expr-fractional-exponent", "Expressions", "a non-integer exponent", update("x**" + MARK + "0.5 + w"),
+         "exponents must be non-negative integers, not '1/2'", "exponents are inside expression strings"),
+    Case("expr-huge-exponent", "Expressions", "a huge exponent", update("x*2**" + MARK + "10**10 + w"),
+         "exponent 10000000000 is larger than the limit of 64", "exponents are inside expression strings",
+         "raise it with --max-exponent"),
+    Case("expr-nested-exponent", "Expressions", "nested powers past the limit", update("(x^8)" + MARK + "^16 + w"),
+         "exponent 128 (nested powers multiply) is larger than the limit of 64",
+         "exponents are inside expression strings", "--max-exponent"),
+    Case("expr-constant-power", "Expressions", "a constant power outside the double range",
+         update("x*(3^64)" + MARK + "^64 + w"), "the constant power is outside the range of a double",
+         "exponents are inside expression strings"),
+    Case("expr-nesting", "Expressions", "parentheses nested too deeply", update(_PARENS),
+         "expression nests deeper than 64 levels", "the schema does not parse expressions"),
+    Case("expr-length", "Expressions", "an expression over 10000 characters", update(MARK + _LONG),
+         "expression is longer than 10000 characters", "the schema does not bound expression length"),
+    Case("expr-nodes", "Expressions", "too many nodes (here with a limit of 50)",
+         update("x" + " + x" * 24 + " + " + MARK + "w + x"), "expression has more than 50 nodes",
+         "the schema does not parse expressions", limits={"max_nodes": 50}),
+    Case("expr-expansion", "Expressions", "an expression whose expansion explodes",
+         update(MARK + "(1 + x + w + x*w + x^2 + w^2)^64"), "would expand to more than 100000 terms",
+         "the schema does not parse expressions"),
+    Case("expr-syntax", "Expressions", "a syntax error", update("x + " + MARK + "* w"),
+         "unexpected '*' in update of state 'x'", "the schema checks tokens, not grammar",
+         "expected a number, a name or '('"),
+    Case("expr-unclosed", "Expressions", "an unclosed parenthesis", update("cos(x" + MARK),
+         "expected ')' to close the '(' at column 9", "the schema checks tokens, not grammar"),
+    Case("expr-division", "Expressions", "division by a state", update("x / " + MARK + "w"),
+         "division is only allowed by numbers or constants", "the schema checks tokens, not grammar"),
+    Case("expr-empty", "Expressions", "an empty expression", update("'" + MARK + "'"),
+         "empty update of state 'x'", REJECTS),
+
+    # --- distributions --------------------------------------------------------------------------------
+    Case("law-std-zero", "Distributions", "std = 0", law("{dist: normal, std: " + MARK + "0}"),
+         "normal parameter 'std' must be positive, not 0", REJECTS),
+    Case("law-std-negative", "Distributions", "std < 0", law("{dist: normal, std: " + MARK + "-1}"),
+         "normal parameter 'std' must be positive, not -1", REJECTS),
+    Case("law-alpha", "Distributions", "beta alpha <= 0", law("{dist: beta, alpha: " + MARK + "0, beta: 2}"),
+         "beta parameter 'alpha' must be positive", REJECTS),
+    Case("law-low-high", "Distributions", "uniform low >= high", law("{dist: uniform, low: 1, high: " + MARK + "1}"),
+         "uniform law needs low < high", "the schema cannot compare two fields"),
+    Case("law-probs-sum", "Distributions", "probabilities not summing to 1",
+         law("{dist: discrete, values: [0, 1], probs: " + MARK + "[0.5, 0.6]}"),
+         "discrete probabilities sum to 1.1, not 1", "the schema cannot sum a list"),
+    Case("law-probs-negative", "Distributions", "a negative probability",
+         law("{dist: discrete, values: [0, 1], probs: " + MARK + "[1.5, -0.5]}"),
+         "discrete probabilities must not be negative", REJECTS),
+    Case("law-probs-count", "Distributions", "values and probs of different lengths",
+         law("{dist: discrete, values: [0, 1], probs: " + MARK + "[1]}"),
+         "discrete law has 2 values but 1 probabilities", "the schema cannot compare two fields"),
+    Case("law-unknown-family", "Distributions", "an unknown family", law("{dist: " + MARK + "normall, std: 1}"),
+         "unknown distribution family 'normall'", REJECTS, "did you mean 'normal'?"),
+    Case("law-no-dist", "Distributions", "a law without 'dist'", law(MARK + "{std: 1}"),
+         "needs a 'dist' key", REJECTS, "families: normal, uniform"),
+    Case("law-missing", "Distributions", "a disturbance without a law",
+         spec(disturbances="disturbances:\n  w:" + MARK + "\n"), "disturbance 'w' has no law", REJECTS),
+    Case("law-std-and-var", "Distributions", "both std and var", law(MARK + "{dist: normal, std: 1, var: 1}"),
+         "needs exactly one of std or var", REJECTS),
+
+    # --- names ----------------------------------------------------------------------------------------
+    Case("name-libm", "Names", "a math.h name (y1 is a Bessel function)", extra_state(MARK + "y1: y1"),
+         "state name 'y1' is a C library or math.h name", REJECTS, "choose another name"),
+    Case("name-keyword", "Names", "a keyword", extra_state(MARK + "class: x"),
+         "state name 'class' is a C or C++ keyword", REJECTS),
+    Case("name-python-builtin", "Names", "a Python builtin", extra_state(MARK + "print: x"),
+         "state name 'print' is a Python keyword or builtin", REJECTS),
+    Case("name-generated", "Names", "a name the generated code uses", extra_state(MARK + "np: x"),
+         "state name 'np' is a name the generated code uses", REJECTS),
+    Case("name-non-ascii", "Names", "a non-ASCII name", extra_state(MARK + "é: x"),
+         "state name 'é' is not an ASCII identifier", REJECTS),
+    Case("name-too-long", "Names", "a name over 32 characters", extra_state(MARK + "a" * 33 + ": x"),
+         "is longer than 32 characters", REJECTS),
+    Case("name-double-underscore", "Names", "double underscores", extra_state(MARK + "a__b: x"),
+         "reserved (leading or double underscores)", REJECTS),
+    Case("name-case-collision", "Names", "two names equal but for case", extra_state(MARK + "X: x"),
+         "state 'X' differs from state 'x' only in case", "the schema does not cross-reference names",
+         "names must differ ignoring case"),
+    Case("spec-name-upper", "Names", "a spec name with capitals", spec(head="treeringc: 1\nname: " + MARK + "Demo\n"),
+         "must be a lower-case identifier", REJECTS),
+    Case("spec-name-module", "Names", "a spec name that shadows a Python module",
+         spec(head="treeringc: 1\nname: " + MARK + "random\n"), "is the name of a Python module", REJECTS,
+         "random.py would shadow it"),
+    Case("spec-name-header", "Names", "a spec name that shadows a C header",
+         spec(head="treeringc: 1\nname: " + MARK + "stdint\n"), "is the name of a standard C header", REJECTS),
+)
+
+
+def load(case: Case):
+    """Load a case's spec; returns the TreeringcError it raises (None if it loads)."""
+    from treeringc import TreeringcError, load_spec_text
+    from treeringc.expr import Limits
+
+    try:
+        load_spec_text(case.data, FILENAME, Limits(**case.limits))
+    except TreeringcError as exc:
+        return exc
+    return None
+
+
+def _example_output(case: Case) -> str:
+    error = load(case)
+    assert error is not None, case.id
+    return error.format()
+
+
+def _fence(text: str) -> str:
+    return "```\n" + text + "\n```\n"
+
+
+def render_errors_doc() -> str:
+    """docs/errors.md: every error class with an example message."""
+    lines = [
+        "# treeringc error messages",
+        "",
+        "<!-- Generated by `PYTHONPATH=. python tests/error_catalog.py` from the table in",
+        "     tests/error_catalog.py; tests/test_error_catalog.py fails when this file is stale. -->",
+        "",
+        "Every user error prints `FILE:LINE:COL: error: message` (1-based; inside an expression, the column",
+        "of the offending token), then the offending line with a caret under the column, then an optional",
+        "`note:` line with a hint. Exit codes: 0 success, 1 outputs out of date (`--check`), 2 spec, usage",
+        "or output error (nothing is written), 3 internal error (a bug: please report it; `--debug` shows",
+        "the traceback), 130 interrupted (nothing is written).",
+        "",
+        "The error classes (`treeringc.errors`): `SpecError` (a spec problem at one location; every entry",
+        "below), `NoClosureError` (a `SpecError`: TreeRing exhausted a budget), `OutputError` (an output",
+        "could not be written; nothing was changed) and their base `TreeringcError`. Anything else escaping",
+        "the compiler is an internal error.",
+        "",
+        "Each entry says whether the JSON Schema (`treeringc schema`, docs/spec.schema.json) reports the",
+        "same problem in an editor; docs/schema.md explains what a schema cannot see.",
+        "",
+    ]
+    group = None
+    for case in CASES:
+        if case.group != group:
+            group = case.group
+            lines += [f"## {group}", ""]
+        schema = {REJECTS: "schema: rejected too", UNPARSED: "schema: not applicable (no YAML data)"}.get(
+            case.schema, f"schema: not visible ({case.schema})")
+        lines += [f"### `{case.id}`: {case.what}", "", f"_{schema}_", "", _fence(_example_output(case))]
+    lines += ["## Beyond the loader", ""]
+    for title, text in extra_examples():
+        lines += [f"### {title}", "", _fence(text)]
+    return "\n".join(lines).rstrip("\n") + "\n"
+
+
+GROWING = spec(states="states:\n  x: x^2 + w\n")
+
+
+def extra_examples():
+    """(title, output) of the errors raised after loading: budgets, outputs, warnings, internal errors."""
+    import tempfile
+
+    from treeringc import NoClosureError, TreeringcError, build_system, load_spec_text, render
+    from treeringc.cli import INTERRUPTED_MESSAGE, internal_error_message
+    from treeringc.pipeline import Options
+    from treeringc.treering import Budget
+    from treeringc.writer import plan, write
+
+    examples = []
+    growing = load_spec_text(GROWING.encode(), FILENAME)
+    for title, budget in (("NoClosureError: the degree budget (x' = x^2 + w)", Budget()),
+                          ("NoClosureError: the moment budget (--max-moments 3)", Budget(max_moments=3))):
+        try:
+            build_system(growing, Options(budget=budget))
+        except NoClosureError as exc:
+            examples.append((title, exc.format()))
+    unused = load_spec_text(spec(extra="inputs: [u]\n").encode(), FILENAME)
+    examples.append(("Warning: an input that is never used (compilation goes on)", "\n".join(unused.warnings)))
+    files = render(build_system(load_spec_text(spec().encode(), FILENAME)), "python")
+    previous = os.getcwd()
+    with tempfile.TemporaryDirectory() as directory:
+        os.chdir(directory)
+        try:
+            Path("spec.yaml").write_text(spec())
+            Path("taken").write_text("a file, not a directory\n")
+            for title, output, protect in (
+                ("OutputError: the output is the spec itself (-o spec.yaml)", "demo.py", "demo.py"),
+                ("OutputError: the output directory is a file (-o taken)", "taken", None),
+            ):
+                if protect:
+                    Path(protect).write_text(spec())
+                try:
+                    write(plan(files, output), protect=[Path(protect)] if protect else [])
+                except TreeringcError as exc:
+                    examples.append((title, exc.format()))
+        finally:
+            os.chdir(previous)
+    examples.append(("Interrupted (Ctrl-C, exit code 130)", INTERRUPTED_MESSAGE))
+    examples.append(("Internal error (exit code 3)",
+                     internal_error_message(RuntimeError("example"), debug=False)))
+    return examples
+
+
+DOC_PATH = Path(__file__).resolve().parent.parent / "docs" / "errors.md"
+
+if __name__ == "__main__":
+    DOC_PATH.write_text(render_errors_doc())
+    print(f"wrote {DOC_PATH}")
