@@ -371,7 +371,7 @@ def extra_examples():
 
     examples = []
     growing = load_spec_text(GROWING.encode(), FILENAME)
-    for title, budget in (("NoClosureError: the degree budget (x' = x^2 + w)", Budget()),
+    for title, budget in (("NoClosureError: the degree budget (x' = x^2 + w, --max-degree 16)", Budget(max_degree=16)),
                           ("NoClosureError: the moment budget (--max-moments 3)", Budget(max_moments=3))):
         try:
             build_system(growing, Options(budget=budget))

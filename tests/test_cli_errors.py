@@ -1,0 +1,245 @@
+"""The error paths of the command line: budgets, Ctrl-C, internal errors, and outputs that cannot be
+written. Each leaves existing outputs exactly as they were and no temporary file behind."""
+from __future__ import annotations
+
+import errno
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from conftest import ROOT
+from error_catalog import GROWING, spec
+from treeringc import TreeringcError, build_system, load_spec_text, render
+from treeringc.cli import main
+from treeringc.writer import PlannedFile, plan, write
+
+OLD = "old contents\n"
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    """A spec.yaml and an out/demo.py holding old contents, with the working directory there."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "spec.yaml").write_text(spec())
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "demo.py").write_text(OLD)
+    return tmp_path
+
+
+def untouched(directory: Path, names=("demo.py",)) -> bool:
+    return sorted(p.name for p in directory.iterdir()) == sorted(names) and all(
+        (directory / name).read_text() == OLD for name in names)
+
+
+def run(*args):
+    return CliRunner().invoke(main, list(args))
+
+
+# --- no finite closure -------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("flags, limit", [
+    (("--max-moments", "3"), "within more than 3 moments"),
+    (("--max-degree", "10"), "within a moment of degree above 10"),
+    (("--max-seconds", "0.3", "--max-degree", "100000", "--max-moments", "100000"), "within 0.3 seconds"),
+])
+def test_no_closure_stops_on_each_budget_naming_the_growing_chain(workdir, flags, limit):
+    (workdir / "spec.yaml").write_text(GROWING)
+    started = time.monotonic()
+    result = run("compile", "spec.yaml", "-o", "out", *flags)
+    assert result.exit_code == 2, result.output
+    first = result.output.splitlines()[0]
+    assert first.startswith("spec.yaml:7:11: error: no finite moment closure found " + limit), first
+    assert "the degree keeps growing along x -> x^2 -> x^4" in first
+    assert "note: raise the limit with --max-" in result.output
+    assert "Traceback" not in result.output
+    assert untouched(workdir / "out")
+    if "--max-seconds" in flags:
+        # the time budget is checked after each moment, and one moment of this chain takes well under 5 s
+        assert time.monotonic() - started < 5
+
+
+# --- Ctrl-C ------------------------------------------------------------------------------------------------
+
+_DRIVER = """
+import sys
+from treeringc import cli
+print("ready", flush=True)
+sys.exit(cli.run(sys.argv[1:]))
+"""
+
+
+def test_sigint_during_a_long_completion_exits_130_with_outputs_untouched(workdir):
+    (workdir / "spec.yaml").write_text(GROWING)
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    process = subprocess.Popen(
+        [sys.executable, "-c", _DRIVER, "compile", "spec.yaml", "-o", "out", "--max-seconds", "600",
+         "--max-degree", "1000000", "--max-moments", "1000000"],
+        cwd=workdir, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout.readline().strip() == "ready"
+        time.sleep(1.5)  # imports are done; loading takes milliseconds; the completion runs for minutes
+        assert process.poll() is None, "the completion ended before the interrupt"
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130, stderr
+    assert "interrupted; no output was changed" in stderr
+    assert "Traceback" not in stderr
+    assert untouched(workdir / "out")
+
+
+# --- internal errors -----------------------------------------------------------------------------------------
+
+def _explode(*args, **kwargs):
+    raise RuntimeError("a bug\nspanning lines")
+
+
+def test_internal_error_is_one_line_asking_for_a_report_with_exit_3(workdir, monkeypatch):
+    monkeypatch.setattr("treeringc.cli.build_system", _explode)
+    result = run("compile", "spec.yaml", "-o", "out")
+    assert result.exit_code == 3
+    lines = result.output.splitlines()
+    assert len(lines) == 1, result.output
+    assert lines[0].startswith("treeringc: internal error (RuntimeError: a bug spanning lines); please report it")
+    assert "--debug" in lines[0]
+    assert untouched(workdir / "out")
+
+
+def test_debug_shows_the_traceback_of_an_internal_error(workdir, monkeypatch):
+    monkeypatch.setattr("treeringc.cli.build_system", _explode)
+    result = run("--debug", "compile", "spec.yaml", "-o", "out")
+    assert result.exit_code == 3
+    assert "Traceback (most recent call last)" in result.output
+    assert "RuntimeError: a bug" in result.output
+
+
+def test_user_errors_never_show_a_traceback_even_with_debug(workdir):
+    (workdir / "spec.yaml").write_text(spec(states="states:\n  x: x + z\n"))
+    result = run("--debug", "compile", "spec.yaml", "-o", "out")
+    assert result.exit_code == 2
+    assert "Traceback" not in result.output
+
+
+# --- outputs ---------------------------------------------------------------------------------------------------
+
+def test_output_equal_to_the_spec_is_refused(workdir):
+    (workdir / "demo.py").write_text(spec())  # a spec whose file name is the output's
+    result = run("compile", "demo.py", "-o", "demo.py")
+    assert result.exit_code == 2
+    assert result.output.startswith("demo.py:1:1: error: output path is the spec itself")
+    assert (workdir / "demo.py").read_text() == spec()
+    (workdir / "out" / "demo.py").write_text(spec())
+    result = run("compile", "out/demo.py", "-o", "out")
+    assert result.exit_code == 2 and "output path is the spec itself" in result.output
+    assert (workdir / "out" / "demo.py").read_text() == spec()
+
+
+def test_output_directory_that_is_a_file_is_refused(workdir):
+    (workdir / "taken").write_text(OLD)
+    result = run("compile", "spec.yaml", "-o", "taken")
+    assert result.exit_code == 2
+    assert result.output.startswith("taken:1:1: error: output directory is not a directory")
+    assert (workdir / "taken").read_text() == OLD
+
+
+def test_output_directory_under_a_file_cannot_be_created(workdir):
+    (workdir / "taken").write_text(OLD)
+    result = run("compile", "spec.yaml", "-o", "taken/sub")
+    assert result.exit_code == 2
+    assert result.output.startswith("taken/sub:1:1: error: cannot create output directory: Not a directory")
+
+
+def test_missing_output_directory_is_created(workdir):
+    result = run("compile", "spec.yaml", "-o", "new/dir")
+    assert result.exit_code == 0, result.output
+    assert (workdir / "new" / "dir" / "demo.py").read_text().startswith('"""Exact moment propagator')
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes into read-only directories")
+def test_read_only_output_directory(workdir):
+    os.chmod(workdir / "out", 0o555)
+    try:
+        result = run("compile", "spec.yaml", "-o", "out")
+    finally:
+        os.chmod(workdir / "out", 0o755)
+    assert result.exit_code == 2
+    assert "cannot write output: Permission denied" in result.output
+    assert untouched(workdir / "out")
+
+
+def test_unwritable_output_directory_simulated(workdir, monkeypatch):
+    """The same as above for any user (root ignores permissions): mkstemp fails as it would."""
+    def refuse(*args, **kwargs):
+        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES))
+
+    monkeypatch.setattr("treeringc.writer.tempfile.mkstemp", refuse)
+    result = run("compile", "spec.yaml", "-o", "out")
+    assert result.exit_code == 2
+    assert result.output.startswith("out/demo.py:1:1: error: cannot write output: Permission denied")
+    assert "note: check that the output directory is writable" in result.output
+    assert untouched(workdir / "out")
+
+
+class _FullDisk:
+    """A file object whose writes fail with ENOSPC after `allowed` successful opens."""
+
+    def __init__(self, real_fdopen, allowed: int):
+        self.real_fdopen, self.allowed = real_fdopen, allowed
+
+    def __call__(self, fd, *args, **kwargs):
+        stream = self.real_fdopen(fd, *args, **kwargs)
+        if self.allowed > 0:
+            self.allowed -= 1
+            return stream
+
+        class Full:
+            def __enter__(self):
+                return self
+
+            def __exit__(self, *exc):
+                stream.close()
+                return False
+
+            def write(self, data):
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+        return Full()
+
+
+def test_disk_full_leaves_old_output_and_no_temporary_file(workdir, monkeypatch):
+    monkeypatch.setattr("treeringc.writer.os.fdopen", _FullDisk(os.fdopen, 0))
+    result = run("compile", "spec.yaml", "-o", "out")
+    assert result.exit_code == 2
+    assert result.output.startswith("out/demo.py:1:1: error: cannot write output: No space left on device")
+    assert untouched(workdir / "out")
+
+
+def test_a_failure_on_the_second_file_leaves_the_first_untouched(workdir, monkeypatch):
+    """Multi-file targets (C: .h and .c) are replaced only once every file is written out."""
+    out = workdir / "out"
+    (out / "demo.h").write_text(OLD)
+    planned = (PlannedFile(out / "demo.py", "new python\n"), PlannedFile(out / "demo.h", "new header\n"))
+    monkeypatch.setattr("treeringc.writer.os.fdopen", _FullDisk(os.fdopen, 1))
+    with pytest.raises(TreeringcError, match="No space left on device"):
+        write(planned)
+    assert untouched(out, ("demo.py", "demo.h"))
+    monkeypatch.undo()
+    assert write(planned) == (out / "demo.py", out / "demo.h")
+    assert (out / "demo.h").read_text() == "new header\n"
+
+
+def test_unchanged_output_is_not_rewritten(workdir):
+    files = render(build_system(load_spec_text(spec().encode(), "spec.yaml")), "python")
+    planned = plan(files, "out")
+    assert write(planned) == (Path("out/demo.py"),)
+    before = os.stat("out/demo.py").st_mtime_ns
+    assert write(planned) == ()
+    assert os.stat("out/demo.py").st_mtime_ns == before
