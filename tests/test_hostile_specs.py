@@ -35,6 +35,13 @@ def test_numbers_yaml_11_would_misread_are_read_exactly(text, value):
     assert params["mean"] == value
 
 
+def test_parameters_that_are_expressions_compile(tmp_path):
+    """mean: pi/2 (an exact expression, not a literal) reaches the moment values: E[x_t] = t pi / 2."""
+    module = import_generated(system_of(law("{dist: normal, mean: pi/2, std: 0.1}") + "initial: {x: 0}\n"), tmp_path)
+    trajectory = module.propagate(module.initial_moments(), steps=3)
+    np.testing.assert_allclose(trajectory[:, 0], np.arange(4) * np.pi / 2, rtol=1e-14)
+
+
 def test_std_becomes_an_exact_variance():
     assert dict(law_params("{dist: normal, std: 1e-3}"))["var"] == sympy.Rational(1, 10**6)
 

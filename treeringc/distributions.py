@@ -81,6 +81,9 @@ def point_law(value, location: Location) -> Law:
 
 
 def _mp(value) -> mpmath.mpf:
+    # parameters may be exact expressions of constants such as pi/2, which sympy.Float does not take
+    if isinstance(value, sympy.Basic) and not value.is_Number:
+        value = value.evalf(WORKING_DIGITS + 10)
     return mpmath.mpf(sympy.Float(value, WORKING_DIGITS + 10)._mpf_)
 
 
