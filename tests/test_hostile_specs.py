@@ -167,13 +167,22 @@ def test_unused_input_is_a_warning_and_compilation_goes_on(tmp_path, monkeypatch
     assert (tmp_path / "out" / "demo.py").exists()
 
 
-def test_several_independent_problems_report_the_first_precisely():
-    """The loader stops at the first error (precision before quantity): later errors are not guessed."""
-    text = spec(states="states:\n  x: x + z\n  y: y + q\n")
+def test_independent_problems_are_reported_together_in_file_order():
+    text = spec(states="states:\n  x: x + z\n  y: y + q\n", disturbances="disturbances:\n  w: {dist: normal, std: 0}\n",
+                moments="moments: [x, v]\n")
     with pytest.raises(TreeringcError) as info:
         load(text)
-    assert len(info.value.diagnostics) == 1
-    assert info.value.format().startswith("spec.yaml:4:10: error: undeclared name 'z'")
+    locations = [(d.location.line, d.location.col) for d in info.value.diagnostics]
+    assert locations == [(4, 10), (5, 10), (7, 26), (8, 14)]
+    assert [d.message.split(" in ")[0] for d in info.value.diagnostics[:2]] == ["undeclared name 'z'",
+                                                                              "undeclared name 'q'"]
+
+
+def test_errors_before_every_name_is_known_stop_the_loader():
+    """An undeclarable name makes every later 'undeclared name' doubtful, so nothing more is reported."""
+    with pytest.raises(SpecError) as info:
+        load(spec(states="states:\n  x: x + y1\n  y1: x\n"))
+    assert len(info.value.diagnostics) == 1 and "'y1' is a C library" in info.value.format()
 
 
 # --- descriptions in generated code -----------------------------------------------------------------------

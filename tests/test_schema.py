@@ -44,6 +44,14 @@ def test_schema_command_prints_the_committed_schema():
     assert json.loads(result.output)["$schema"] == "http://json-schema.org/draft-07/schema#"
 
 
+def test_schema_does_not_depend_on_the_running_python():
+    """The schema lists fixed name tables; on this interpreter they are exactly the loader's."""
+    from treeringc.names import RESERVED, RESERVED_FIXED
+
+    assert RESERVED == RESERVED_FIXED
+    assert SCHEMA["definitions"]["name"]["not"]["enum"] == sorted(RESERVED_FIXED)
+
+
 def test_dubins_modeline_points_at_the_committed_schema():
     first = (ROOT / "specs" / "dubins.yaml").read_text().splitlines()[0]
     assert first == "# yaml-language-server: $schema=../docs/spec.schema.json"

@@ -4,7 +4,6 @@ from __future__ import annotations
 import builtins
 import keyword
 import re
-import sys
 
 from .errors import Location, SpecError
 
@@ -32,7 +31,30 @@ trunc j0 j1 jn y0 y1 yn errno NULL EOF M_PI M_E M_SQRT2 HUGE_VAL INFINITY NAN as
 calloc realloc memcpy memset printf size_t main signal stdin stdout stderr time clock div labs abs
 FILE isnan isinf isfinite signbit fpclassify
 """.split())
-PYTHON_NAMES = frozenset(dir(builtins)) | frozenset(keyword.kwlist) | frozenset(getattr(keyword, "softkwlist", []))
+# Python's keywords, soft keywords and builtins (3.11, plus `type` and PythonFinalizationError of later
+# versions), written out so that the rule and the JSON Schema are the same on every Python version; the
+# running interpreter's own lists are added, so no version can accept a name its Python reserves.
+PYTHON_NAMES_FIXED = frozenset("""
+ArithmeticError AssertionError AttributeError BaseException BaseExceptionGroup BlockingIOError BrokenPipeError
+BufferError BytesWarning ChildProcessError ConnectionAbortedError ConnectionError ConnectionRefusedError
+ConnectionResetError DeprecationWarning EOFError Ellipsis EncodingWarning EnvironmentError Exception
+ExceptionGroup False FileExistsError FileNotFoundError FloatingPointError FutureWarning GeneratorExit IOError
+ImportError ImportWarning IndentationError IndexError InterruptedError IsADirectoryError KeyError
+KeyboardInterrupt LookupError MemoryError ModuleNotFoundError NameError None NotADirectoryError NotImplemented
+NotImplementedError OSError OverflowError PendingDeprecationWarning PermissionError ProcessLookupError
+PythonFinalizationError RecursionError ReferenceError ResourceWarning RuntimeError RuntimeWarning
+StopAsyncIteration StopIteration SyntaxError SyntaxWarning SystemError SystemExit TabError TimeoutError True
+TypeError UnboundLocalError UnicodeDecodeError UnicodeEncodeError UnicodeError UnicodeTranslateError
+UnicodeWarning UserWarning ValueError Warning ZeroDivisionError abs aiter all and anext any as ascii assert
+async await bin bool break breakpoint bytearray bytes callable case chr class classmethod compile complex
+continue copyright credits def del delattr dict dir divmod elif else enumerate eval except exec exit filter
+finally float for format from frozenset getattr global globals hasattr hash help hex id if import in input int
+is isinstance issubclass iter lambda len license list locals map match max memoryview min next nonlocal not
+object oct open or ord pass pow print property quit raise range repr return reversed round set setattr slice
+sorted staticmethod str sum super try tuple type vars while with yield zip
+""".split())
+PYTHON_NAMES = PYTHON_NAMES_FIXED | frozenset(
+    n for n in dir(builtins) + keyword.kwlist + list(getattr(keyword, "softkwlist", ())) if not n.startswith("_"))
 # User names only reach generated code inside string literals; these are the module-level names of the
 # generated Python that a state-named keyword argument must not shadow.
 GENERATED_NAMES = frozenset("np numpy math".split())
@@ -42,9 +64,31 @@ C_HEADERS = frozenset("""
 assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal stdalign stdarg
 stdatomic stdbool stddef stdint stdio stdlib stdnoreturn string tgmath threads time uchar wchar wctype
 """.split())
-PYTHON_MODULES = frozenset(getattr(sys, "stdlib_module_names", ())) | frozenset(
+# Python 3.11's sys.stdlib_module_names without private modules, written out so that the rule (and the JSON
+# Schema that states it) is the same on every Python version.
+STDLIB_MODULES = frozenset("""
+abc aifc antigravity argparse array ast asynchat asyncio asyncore atexit audioop base64 bdb binascii bisect
+builtins bz2 cProfile calendar cgi cgitb chunk cmath cmd code codecs codeop collections colorsys compileall
+concurrent configparser contextlib contextvars copy copyreg crypt csv ctypes curses dataclasses datetime dbm
+decimal difflib dis distutils doctest email encodings ensurepip enum errno faulthandler fcntl filecmp
+fileinput fnmatch fractions ftplib functools gc genericpath getopt getpass gettext glob graphlib grp gzip
+hashlib heapq hmac html http idlelib imaplib imghdr imp importlib inspect io ipaddress itertools json keyword
+lib2to3 linecache locale logging lzma mailbox mailcap marshal math mimetypes mmap modulefinder msilib msvcrt
+multiprocessing netrc nis nntplib nt ntpath nturl2path numbers opcode operator optparse os ossaudiodev pathlib
+pdb pickle pickletools pipes pkgutil platform plistlib poplib posix posixpath pprint profile pstats pty pwd
+py_compile pyclbr pydoc pydoc_data pyexpat queue quopri random re readline reprlib resource rlcompleter runpy
+sched secrets select selectors shelve shlex shutil signal site smtpd smtplib sndhdr socket socketserver spwd
+sqlite3 sre_compile sre_constants sre_parse ssl stat statistics string stringprep struct subprocess sunau
+symtable sys sysconfig syslog tabnanny tarfile telnetlib tempfile termios textwrap this threading time timeit
+tkinter token tokenize tomllib trace traceback tracemalloc tty turtle turtledemo types typing unicodedata
+unittest urllib uu uuid venv warnings wave weakref webbrowser winreg winsound wsgiref xdrlib xml xmlrpc zipapp
+zipfile zipimport zlib zoneinfo
+""".split())
+PYTHON_MODULES = STDLIB_MODULES | frozenset(
     "numpy scipy sympy treeringc pytest hypothesis yaml jinja2 click mpmath matplotlib conftest".split())
 RESERVED = C_KEYWORDS | CPP_KEYWORDS | LIBC_NAMES | PYTHON_NAMES | GENERATED_NAMES
+# What the JSON Schema states: independent of the running Python (equal to RESERVED on 3.11 to 3.13).
+RESERVED_FIXED = C_KEYWORDS | CPP_KEYWORDS | LIBC_NAMES | PYTHON_NAMES_FIXED | GENERATED_NAMES
 
 
 def reserved_reason(name: str) -> str | None:

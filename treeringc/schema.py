@@ -14,7 +14,7 @@ import json
 from typing import Dict, List
 
 from .distributions import FAMILIES
-from .names import C_HEADERS, MAX_NAME_LENGTH, PYTHON_MODULES, RESERVED
+from .names import C_HEADERS, MAX_NAME_LENGTH, PYTHON_MODULES, RESERVED_FIXED
 from .spec import FORMAT_VERSION, FORMS, REQUIRED_KEYS, TOP_LEVEL_KEYS
 
 SCHEMA_ID = "https://treeringc.github.io/schema/spec-v1.json"
@@ -92,7 +92,7 @@ def _law() -> dict:
 
 def spec_schema() -> dict:
     """The JSON Schema (draft-07) of the spec format, as plain data."""
-    reserved: List[str] = sorted(RESERVED)
+    reserved: List[str] = sorted(RESERVED_FIXED)
     expression = {"anyOf": [{"type": "number"}, {"type": "string", "pattern": EXPRESSION_PATTERN}],
                   "description": "An expression: + - * / ^ (or **), parentheses, cos(...), sin(...), pi, "
                                  "numbers and declared names."}

@@ -181,17 +181,23 @@ class _SpecReader:
             env[name] = sympy.Symbol(name, real=True)
         self.env = env
 
+        # Once every name is declared, the sections below are independent of each other: each error is
+        # found precisely, so they are collected and reported together (sorted by position).
+        errors: List[SpecError] = []
+        attempt = _Attempts(errors)
         states = tuple(
-            StateDef(name, self.expression(value, f"update of state '{name}'"), key.location)
+            StateDef(name, attempt(self.expression, value, f"update of state '{name}'"), key.location)
             for (name, key), (_, value) in zip(state_keys, states_node.items)
         )
-        disturbances = tuple((name, self.law(value, f"disturbance '{name}'")) for name, _, value in disturbance_items)
-        initial = self.initial(found.get("initial"), [n for n, _ in state_keys])
-        dependent = self.dependent(found.get("dependent"), [n for n, _ in state_keys])
+        disturbances = tuple((name, attempt(self.law, value, f"disturbance '{name}'"))
+                             for name, _, value in disturbance_items)
+        initial = attempt(self.initial, found.get("initial"), [n for n, _ in state_keys])
+        dependent = attempt(self.dependent, found.get("dependent"), [n for n, _ in state_keys])
         state_env = {n: env[n] for n, _ in state_keys}
-        moments = self.moments(found["moments"][1], state_env)
-        outputs = self.outputs(found.get("outputs"), state_env)
-        form = self.form_override or self.form(found.get("form"))
+        moments = attempt(self.moments, found["moments"][1], state_env)
+        outputs = attempt(self.outputs, found.get("outputs"), state_env)
+        form = self.form_override or attempt(self.form, found.get("form"))
+        attempt.raise_collected()
         self.check_used(states, inputs, disturbances)
         return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
                     moments, outputs, form, self.source, top.location, tuple(self.warnings))
@@ -384,6 +390,29 @@ class _SpecReader:
             if name not in used:
                 kind, location = self.names[name]
                 self.warnings.append(f"{location}: warning: disturbance '{name}' is never used")
+
+
+class _Attempts:
+    """Run independent checks, keeping their SpecErrors (at most MAX_REPORTED) to raise together."""
+
+    MAX_REPORTED = 20
+
+    def __init__(self, errors: List[SpecError]):
+        self.errors = errors
+
+    def __call__(self, function, *args):
+        try:
+            return function(*args)
+        except SpecError as exc:
+            self.errors.append(exc)
+            return None
+
+    def raise_collected(self) -> None:
+        if len(self.errors) == 1:
+            raise self.errors[0]
+        if self.errors:
+            ordered = sorted(self.errors, key=lambda e: (e.location.line, e.location.col))
+            raise TreeringcError([d for e in ordered[:self.MAX_REPORTED] for d in e.diagnostics])
 
 
 def validate_law(family: str, values: Dict[str, object], location: Location,
