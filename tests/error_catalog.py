@@ -12,7 +12,6 @@ document with `PYTHONPATH=. python tests/error_catalog.py` (a test fails while i
 from __future__ import annotations
 
 import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Tuple
@@ -377,6 +376,11 @@ def extra_examples():
             build_system(growing, Options(budget=budget))
         except NoClosureError as exc:
             examples.append((title, exc.format()))
+    try:
+        load_spec_text(spec(states="states:\n  x: x + z\n  y: y^0.5\n",
+                            disturbances="disturbances:\n  w: {dist: normal, std: 0}\n").encode(), FILENAME)
+    except TreeringcError as exc:
+        examples.append(("Several independent errors are reported together (in file order)", exc.format()))
     unused = load_spec_text(spec(extra="inputs: [u]\n").encode(), FILENAME)
     examples.append(("Warning: an input that is never used (compilation goes on)", "\n".join(unused.warnings)))
     files = render(build_system(load_spec_text(spec().encode(), FILENAME)), "python")
@@ -387,7 +391,7 @@ def extra_examples():
             Path("spec.yaml").write_text(spec())
             Path("taken").write_text("a file, not a directory\n")
             for title, output, protect in (
-                ("OutputError: the output is the spec itself (-o spec.yaml)", "demo.py", "demo.py"),
+                ("OutputError: the output is the spec itself (compile demo.py -o demo.py)", "demo.py", "demo.py"),
                 ("OutputError: the output directory is a file (-o taken)", "taken", None),
             ):
                 if protect:
