@@ -64,6 +64,20 @@ def test_no_closure_stops_on_each_budget_naming_the_growing_chain(workdir, flags
         assert time.monotonic() - started < 5
 
 
+def test_time_budget_holds_inside_one_huge_moment(workdir):
+    """E[a^40] with a' = (a + b + c + d + e)^2 + w expands a polynomial of degree 80 in six variables: the
+    budget must stop that expansion itself, not wait for it to end."""
+    states = "states:\n  a: (a + b + c + d + e)^2 + w\n" + "".join(f"  {v}: {v} + w\n" for v in "bcde")
+    (workdir / "spec.yaml").write_text(spec(states=states, moments="moments: [a^40]\n"))
+    started = time.monotonic()
+    result = run("compile", "spec.yaml", "-o", "out", "--max-seconds", "0.5")
+    assert time.monotonic() - started < 10
+    assert result.exit_code == 2, result.output
+    assert result.output.startswith("spec.yaml:11:11: error: expanding the update of moment a^40 did not finish "
+                                    "within 0.5 seconds"), result.output
+    assert untouched(workdir / "out")
+
+
 # --- Ctrl-C ------------------------------------------------------------------------------------------------
 
 _DRIVER = """

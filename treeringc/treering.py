@@ -57,9 +57,10 @@ def _graded(exponents: Tuple[int, ...]):
 class _Powers:
     """f^alpha, memoised: f^alpha = f^(alpha - e_i) * f_i, with i the last variable in alpha."""
 
-    def __init__(self, ring, updates):
+    def __init__(self, ring, updates, check: Callable[[], None] = lambda: None):
         self.updates = updates
         self.cache = {tuple(0 for _ in updates): ring.one}
+        self.check = check    # called after every multiplication: one moment's expansion can be huge
 
     def __call__(self, alpha: Tuple[int, ...]):
         chain = []
@@ -73,6 +74,7 @@ class _Powers:
             current = current[:i] + (current[i] + 1,) + current[i + 1:]
             value = value * self.updates[i]
             self.cache[current] = value
+            self.check()
         return value
 
 
@@ -82,7 +84,18 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     n_dist = len(system.disturbance_atoms)
     n_inputs = len(system.input_atoms)
     constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
-    powers = _Powers(system.ring, system.updates)
+    started = time.monotonic()
+    position = 0
+
+    def check_time() -> None:
+        if time.monotonic() - started > budget.max_seconds:
+            raise NoClosureError(
+                _request_location(system, basis, parents, position),
+                f"expanding the update of moment {moment_name(basis[position], system.names)} did not finish "
+                f"within {budget.max_seconds:g} seconds", "raise the limit with --max-seconds, or lower the "
+                "degree of the model (the update is raised to the moment's powers and expanded)")
+
+    powers = _Powers(system.ring, system.updates, check_time)
     factor_cache: Dict[Tuple[int, ...], Tuple[Tuple[int, ...], ...]] = {}
     zero = tuple(0 for _ in range(n_vars))
 
@@ -106,13 +119,13 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             parents.append(-1)
     updates: List[Tuple[Term, ...]] = []
     used_disturbance: Dict[Tuple[int, ...], mpmath.mpf] = {}
-    started = time.monotonic()
-    position = 0
     with mpmath.workdps(50):
         while position < len(basis):
             alpha = basis[position]
             folded: Dict[tuple, List[mpmath.mpf]] = {}
-            for monomial, coefficient in powers(alpha).items():
+            for count, (monomial, coefficient) in enumerate(powers(alpha).items()):
+                if count % 1024 == 1023:
+                    check_time()
                 w = monomial[n_vars:n_vars + n_dist]
                 d = used_disturbance.get(w)
                 if d is None:
@@ -169,10 +182,16 @@ def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started:
     chain.reverse()
     names = [moment_name(basis[i], system.names) for i in chain]
     shown = names if len(names) <= 8 else names[:4] + ["..."] + names[-3:]
-    root = basis[chain[0]]
-    location = next(r.location for r in system.requests if r.exponents == root)
+    location = _request_location(system, basis, parents, chain[0])
     raise NoClosureError(location,
                          f"no finite moment closure found within {reason[0]}: the degree keeps growing along "
                          + " -> ".join(shown),
                          f"{reason[1]}, or change the model: an update of degree above 1 in a state raises "
                          f"the degree of every moment that contains it")
+
+
+def _request_location(system: LiftedSystem, basis, parents, index: int):
+    """Where the spec requested the moment whose completion needed basis[index]."""
+    while parents[index] >= 0:
+        index = parents[index]
+    return next(r.location for r in system.requests if r.exponents == basis[index])
