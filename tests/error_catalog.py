@@ -181,6 +181,10 @@ CASES = (
          "the schema does not cross-reference names", "states: x"),
     Case("declared-twice", "Structure", "a name declared twice", spec(disturbances="disturbances:\n  " + MARK + "x: 1\n"),
          "'x' is already declared as state", "the schema does not cross-reference names", "first declared at line 4"),
+    Case("moment-group-too-large", "Structure", "a moment group of astronomically many moments",
+         spec(states="states:\n  x: x + w\n" + "".join(f"  x{i}: x{i}\n" for i in range(2, 31)),
+              moments="moments: [" + MARK + "{order: 64, of: [" + ", ".join(["x"] + [f"x{i}" for i in range(2, 31)])
+              + "]}]\n"), "moment group asks for", "the schema does not count combinations"),
     Case("format-version", "Structure", "an unknown format version",
          spec(head="treeringc: " + MARK + "2\nname: demo\n"), "unsupported spec format version '2'", REJECTS),
     Case("form-unknown", "Structure", "an unknown form", spec(extra="form: " + MARK + "full\n"),

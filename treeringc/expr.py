@@ -33,6 +33,7 @@ class Limits:
     max_terms: int = 100_000        # monomials the fully expanded expression may have (an upper bound)
     max_digits: int = 400           # significant digits of one numeric literal
     max_constant_bits: int = 1 << 16  # size of an exact constant such as 3^64^3
+    max_requested_moments: int = 10_000  # moments a spec may list (order groups expand combinatorially)
 
 
 DEFAULT_LIMITS = Limits()

@@ -5,6 +5,7 @@ import hashlib
 import os
 from dataclasses import dataclass, field
 from itertools import combinations_with_replacement
+from math import comb
 from typing import Dict, List, Optional, Tuple
 
 import sympy
@@ -350,6 +351,10 @@ class _SpecReader:
                                     f"order must be an integer from 1 to {self.limits.max_exponent}")
                 variables = [self.monomial(v, env, "a moment variable")
                              for v in self.sequence(found["of"][1], "of").items]
+                count = comb(len(variables) + int(order), int(order)) - 1
+                if len(items) + count > self.limits.max_requested_moments:
+                    raise SpecError(item.location, f"moment group asks for {count} moments, more than the limit of "
+                                                   f"{self.limits.max_requested_moments} requested moments")
                 for degree in range(1, int(order) + 1):
                     for combo in combinations_with_replacement(variables, degree):
                         product = sympy.Mul(*[v.expr for v in combo])
