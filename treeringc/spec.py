@@ -217,18 +217,29 @@ class _SpecReader:
         if name == "pi":
             raise SpecError(location, "'pi' is predefined and cannot be declared")
         # Backends may derive upper-case macro names, and files may land on case-insensitive file systems.
-        for other_name, (other_kind, other) in self.names.items():
-            if other_name.lower() == name.lower():
-                raise SpecError(location, f"{kind} '{name}' differs from {other_kind} '{other_name}' only in case",
-                                f"'{other_name}' is at line {other.line}, column {other.col}; names must differ "
-                                f"ignoring case")
+        folded = getattr(self, "_folded", None)
+        if folded is None:
+            folded = self._folded = {}
+        other_name = folded.get(name.lower())
+        if other_name is not None:
+            other_kind, other = self.names[other_name]
+            raise SpecError(location, f"{kind} '{name}' differs from {other_kind} '{other_name}' only in case",
+                            f"'{other_name}' is at line {other.line}, column {other.col}; names must differ "
+                            f"ignoring case")
+        folded[name.lower()] = name
         self.names[name] = (kind, location)
 
     def scope(self, label: str, allowed_kinds) -> Scope:
-        """Explains names declared in the spec but not usable where they appear."""
-        article = {"state": "a state", "input": "an input", "disturbance": "a disturbance", "constant": "a constant"}
-        return Scope(label, {name: article[kind] for name, (kind, _) in self.names.items()
-                             if kind not in allowed_kinds})
+        """Explains names declared in the spec but not usable where they appear (built once per kind of
+        field, after every name is declared)."""
+        cache = self.__dict__.setdefault("_scopes", {})
+        key = (label, tuple(allowed_kinds))
+        if key not in cache:
+            article = {"state": "a state", "input": "an input", "disturbance": "a disturbance",
+                       "constant": "a constant"}
+            cache[key] = Scope(label, {name: article[kind] for name, (kind, _) in self.names.items()
+                                       if kind not in allowed_kinds})
+        return cache[key]
 
     def constants(self, entry) -> Tuple[Tuple[str, sympy.Expr], ...]:
         if entry is None:
