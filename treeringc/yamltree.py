@@ -113,6 +113,29 @@ class _Loader(Reader, Scanner, Parser, Composer, _PlainResolver):
         return Composer.compose_node(self, parent, index)
 
 
+    def compose_mapping_node(self, anchor):
+        """PyYAML's, checking each key as it arrives: a file of 10**5 repeated keys fails at the second one
+        instead of after composing them all."""
+        start_event = self.get_event()
+        node = yaml.MappingNode(_MAP, [], start_event.start_mark, None, flow_style=start_event.flow_style)
+        seen = {}
+        while not self.check_event(yaml.MappingEndEvent):
+            key = self.compose_node(node, None)
+            if isinstance(key, yaml.ScalarNode):
+                first = seen.get(key.value)
+                if first is not None:
+                    location = _loc(self._filename, key.start_mark)
+                    if key.style in ("'", '"'):
+                        location = location.shifted(1)
+                    raise SpecError(location, f"duplicate key '{key.value}'",
+                                    f"first given at line {first.line}, column {first.col}")
+                start = _loc(self._filename, key.start_mark)
+                seen[key.value] = start.shifted(1) if key.style in ("'", '"') else start
+            node.value.append((key, self.compose_node(node, key)))
+        node.end_mark = self.get_event().end_mark
+        return node
+
+
 def _loc(filename: str, mark) -> Location:
     return Location(filename, mark.line + 1, mark.column + 1)
 
