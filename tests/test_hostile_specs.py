@@ -220,3 +220,21 @@ def test_error_messages_escape_terminal_control_characters():
         load(spec(extra='"mom\\u001b[2Jent": [x]\n'))
     assert "\x1b" not in info.value.format()
     assert "mom\\u001b[2Jent" in info.value.format()
+
+
+def test_state_names_equal_to_generated_identifiers_do_not_clash(tmp_path):
+    """Generated code names everything by index (m0, a0, f0) and never uses a user name as an identifier,
+    so states named like its locals still give E[s_t] = t for s_{t+1} = s_t + w, w ~ N(1, 1), s_0 = 0."""
+    names = ["m", "u", "out", "batch", "step", "m0", "a0", "f0", "INDEX", "MOMENTS", "point", "factors", "t",
+             "trajectory", "value", "propagate", "covariance", "mean"]
+    states = "states:\n" + "".join(f"  {n}: {n} + w\n" for n in names)
+    text = spec(states=states, disturbances="disturbances:\n  w: {dist: normal, mean: 1, std: 1}\n",
+                moments="moments: [" + ", ".join(names) + ", m*u]\n",
+                extra="initial: {" + ", ".join(f"{n}: 0" for n in names) + "}\n"
+                      "dependent: [[" + ", ".join(names) + "]]\n")
+    module = import_generated(system_of(text), tmp_path)
+    trajectory = module.propagate(module.initial_moments(point=0.0, m=0.0), steps=3)
+    for name in names:
+        np.testing.assert_allclose(trajectory[:, module.INDEX[name]], np.arange(4.0), atol=1e-12)
+    # m and u share the disturbance: E[m u] = E[m^2] = Var + mean^2 = t + t^2
+    np.testing.assert_allclose(trajectory[:, module.INDEX["m*u"]], np.arange(4.0) + np.arange(4.0) ** 2, atol=1e-12)
