@@ -345,6 +345,7 @@ def render_errors_doc() -> str:
         "same problem in an editor; docs/schema.md explains what a schema cannot see.",
         "",
     ]
+    lines += _limits_table()
     group = None
     for case in CASES:
         if case.group != group:
@@ -357,6 +358,41 @@ def render_errors_doc() -> str:
     for title, text in extra_examples():
         lines += [f"### {title}", "", _fence(text)]
     return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def _limits_table():
+    """The limits that keep hostile specs from hanging the compiler, read from the code's defaults."""
+    import dataclasses
+
+    from treeringc.expr import Limits
+    from treeringc.treering import Budget
+    from treeringc.yamltree import MAX_SPEC_BYTES, MAX_YAML_DEPTH
+
+    flags = {"max_exponent": "--max-exponent", "max_moments": "--max-moments", "max_degree": "--max-degree",
+             "max_seconds": "--max-seconds"}
+    meaning = {
+        "max_exponent": "largest exponent in an expression (nested powers multiply)",
+        "max_length": "characters in one expression",
+        "max_depth": "nesting of parentheses, signs and powers in one expression",
+        "max_nodes": "operators and operands in one expression",
+        "max_terms": "monomials of one expression once expanded (an upper bound)",
+        "max_digits": "significant digits of one numeric literal",
+        "max_constant_bits": "bits of an exact constant such as 3^64",
+        "max_requested_moments": "moments a spec may list (order groups included)",
+        "max_moments": "moments in the completed basis (TreeRing)",
+        "max_degree": "total degree of a basis moment (TreeRing)",
+        "max_seconds": "seconds of TreeRing completion",
+    }
+    rows = [("spec size", f"{MAX_SPEC_BYTES} bytes", "", "bytes of a spec file"),
+            ("YAML depth", str(MAX_YAML_DEPTH), "", "nesting of YAML mappings and lists")]
+    for source in (Limits(), Budget()):
+        for f in dataclasses.fields(source):
+            value = getattr(source, f.name)
+            rows.append((f.name, f"{value:g}" if isinstance(value, float) else str(value), flags.get(f.name, ""),
+                         meaning[f.name]))
+    table = ["## Limits", "", "| limit | default | flag | bounds |", "|---|---|---|---|"]
+    table += [f"| {name} | {value} | {'`' + flag + '`' if flag else ''} | {text} |" for name, value, flag, text in rows]
+    return table + [""]
 
 
 GROWING = spec(states="states:\n  x: x^2 + w\n")
