@@ -7,7 +7,7 @@ construction code runs and no alias bomb expands.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Tuple, Union
+from typing import Optional, Tuple, Union
 
 import yaml
 from yaml.composer import Composer
@@ -37,8 +37,13 @@ class Scalar:
     quoted: bool
     # Where the text of `value` starts on its line, when it is single-line and maps 1:1 to the file.
     exact_columns: bool
+    # For a single-line quoted scalar with escapes ('' or \x..): the file column of each character of `value`.
+    columns: Optional[Tuple[int, ...]] = None
 
     def at(self, offset: int) -> Location:
+        if self.columns:
+            col = self.columns[offset] if offset < len(self.columns) else self.columns[-1] + 1
+            return Location(self.location.file, self.location.line, col)
         return self.location.shifted(offset) if self.exact_columns else self.location
 
     @property
@@ -203,13 +208,16 @@ def _convert(node, filename: str, lines) -> Node:
     if isinstance(node, yaml.ScalarNode):
         quoted = node.style in ("'", '"')
         exact = node.start_mark.line == node.end_mark.line and node.style in (None, "'", '"')
-        if exact and node.style == "'" and "''" in _source_span(lines, node):
-            exact = False
-        if exact and node.style == '"' and "\\" in _source_span(lines, node):
-            exact = False
+        columns = None
+        if exact and quoted:
+            span = _source_span(lines, node)
+            inner = span[1:-1]
+            if ("''" in inner if node.style == "'" else "\\" in inner):
+                exact = False
+                columns = _escaped_columns(span, node.style, node.start_mark.column + 1, node.value)
         if quoted:
             location = location.shifted(1)
-        return Scalar(node.value, location, quoted, exact)
+        return Scalar(node.value, location, quoted, exact, columns)
     if isinstance(node, yaml.SequenceNode):
         return Sequence(tuple(_convert(item, filename, lines) for item in node.value), location)
     items = []
@@ -225,6 +233,24 @@ def _convert(node, filename: str, lines) -> Node:
         seen[key.value] = key.location
         items.append((key, _convert(value_node, filename, lines)))
     return Mapping(tuple(items), location)
+
+
+_ESCAPE_LENGTH = {"x": 4, "u": 6, "U": 10}
+
+
+def _escaped_columns(span: str, style: str, first_col: int, value: str) -> Optional[Tuple[int, ...]]:
+    """The 1-based file column of each character of a quoted scalar's value; `span` starts at the quote at
+    column `first_col`. None if the escapes do not map one-to-one (then errors point at the scalar)."""
+    columns, i = [], 1
+    while i < len(span) - 1:
+        columns.append(first_col + i)
+        if style == "'":
+            i += 2 if span[i:i + 2] == "''" else 1
+        elif span[i] == "\\":
+            i += _ESCAPE_LENGTH.get(span[i + 1: i + 2], 2)
+        else:
+            i += 1
+    return tuple(columns) if columns and len(columns) == len(value) else None
 
 
 def _source_span(lines, node) -> str:
