@@ -64,6 +64,12 @@ def test_no_closure_stops_on_each_budget_naming_the_growing_chain(workdir, flags
         assert time.monotonic() - started < 5
 
 
+def test_no_closure_error_shows_the_requested_moment_line(workdir):
+    (workdir / "spec.yaml").write_text(GROWING)
+    result = run("basis", "spec.yaml", "--max-moments", "3")
+    assert result.output.splitlines()[1:3] == ["    7 | moments: [x]", "      |           ^"]
+
+
 def test_time_budget_holds_inside_one_huge_moment(workdir):
     """E[a^40] with a' = (a + b + c + d + e)^2 + w expands a polynomial of degree 80 in six variables: the
     budget must stop that expansion itself, not wait for it to end."""

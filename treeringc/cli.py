@@ -40,6 +40,7 @@ def _run(ctx: click.Context, action):
     try:
         return action()
     except TreeringcError as exc:
+        _attach_spec_sources(exc)
         raise UserError(exc.format()) from None
     except KeyboardInterrupt:
         click.echo(INTERRUPTED_MESSAGE, err=True)
@@ -51,6 +52,25 @@ def _run(ctx: click.Context, action):
             traceback.print_exc()
         click.echo(internal_error_message(exc, debug), err=True)
         ctx.exit(EXIT_INTERNAL_ERROR)
+
+
+def _attach_spec_sources(exc: TreeringcError) -> None:
+    """Errors raised after loading (no closure) point into the spec too: show those lines as well."""
+    from .errors import OutputError
+    from .yamltree import MAX_SPEC_BYTES
+
+    if isinstance(exc, OutputError):
+        return
+    for diagnostic in exc.diagnostics:
+        name = diagnostic.location.file
+        if name in exc.sources or name.startswith("<"):
+            continue
+        try:
+            path = Path(name)
+            if path.is_file() and path.stat().st_size <= MAX_SPEC_BYTES:
+                exc.attach_source(name, path.read_bytes().decode("utf-8", errors="replace"))
+        except OSError:
+            pass
 
 
 INTERRUPTED_MESSAGE = "treeringc: interrupted; no output was changed"
