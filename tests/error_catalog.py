@@ -208,7 +208,7 @@ CASES = (
     Case("expr-comprehension", "Expressions", "a comprehension", update("'" + MARK + "[x for x in w]'"),
          "subscripts and lists are not allowed", REJECTS),
     Case("expr-fstring", "Expressions", "an f-string", update(MARK + "f'{x}' + w"),
-         "strings are not allowed in expressions (found a f-string)", REJECTS),
+         "prefixed strings such as f'...' are not allowed in expressions", REJECTS),
     Case("expr-undeclared", "Expressions", "an undeclared name", update("x + " + MARK + "z + w"),
          "undeclared name 'z' in update of state 'x'", "the schema does not cross-reference names",
          "declared names: w, x"),

@@ -103,7 +103,7 @@ def _tokenize(scalar: Scalar) -> List[_Token]:
                     and previous.offset + len(previous.text) == pos and _STRING_PREFIX.match(previous.text)):
                 # f'...', b"...", rb'...': name the whole prefixed string literal
                 tokens[-1] = _BadToken("bad", previous.text + char, previous.offset,
-                                       f"strings are not allowed in expressions (found a {previous.text}-string)")
+                                       f"prefixed strings such as {previous.text}{char}...{char} are not allowed in expressions")
             else:
                 tokens.append(_BadToken("bad", char, pos, message))
             break
