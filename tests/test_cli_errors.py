@@ -17,7 +17,7 @@ from conftest import ROOT
 from error_catalog import GROWING, spec
 from treeringc import TreeringcError, build_system, load_spec_text, render
 from treeringc.cli import main
-from treeringc.writer import PlannedFile, plan, write
+from treeringc.writer import PlannedFile, check_distinct_targets, plan, write
 
 OLD = "old contents\n"
 
@@ -263,3 +263,13 @@ def test_unchanged_output_is_not_rewritten(workdir):
     before = os.stat("out/demo.py").st_mtime_ns
     assert write(planned) == ()
     assert os.stat("out/demo.py").st_mtime_ns == before
+
+
+def test_two_specs_writing_the_same_file_are_refused(tmp_path):
+    out = tmp_path / "out"
+    a = ("a.yaml", (PlannedFile(out / "demo.py", "a\n"),))
+    b = ("b.yaml", (PlannedFile(out / "Demo.py", "b\n"),))
+    c = ("c.yaml", (PlannedFile(out / "other.py", "c\n"),))
+    check_distinct_targets([a, c])
+    with pytest.raises(TreeringcError, match="b.yaml and a.yaml would both write"):
+        check_distinct_targets([a, c, b])

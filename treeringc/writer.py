@@ -33,6 +33,20 @@ def plan(files: Sequence[GeneratedFile], output: str) -> Tuple[PlannedFile, ...]
     return tuple(PlannedFile(target / f.name, f.content) for f in files)
 
 
+def check_distinct_targets(plans: Sequence[Tuple[str, Sequence[PlannedFile]]]) -> None:
+    """Several specs compiled into one directory must not write the same file (two specs with the same
+    `name`, or names equal but for case on a case-insensitive file system); `plans` pairs each spec path
+    with its planned files."""
+    owner = {}
+    for spec_path, planned in plans:
+        for item in planned:
+            key = str(item.path.resolve()).lower()
+            if key in owner and owner[key] != spec_path:
+                raise OutputError(spec_path, f"{spec_path} and {owner[key]} would both write {item.path}",
+                                  "give the specs different `name`s or compile them into different directories")
+            owner[key] = spec_path
+
+
 def write(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> Tuple[Path, ...]:
     """Write every planned file that changed; returns the paths written.
 
