@@ -21,7 +21,7 @@ def test_a_failure_while_staging_changes_nothing_and_leaves_no_temporaries(tmp_p
     (tmp_path / "blocker").write_text("a file where a directory would have to be\n")
     before = files_below(tmp_path)
     planned = [PlannedFile(tmp_path / "a.py", "new a\n"), PlannedFile(tmp_path / "blocker" / "b.py", "new b\n")]
-    with pytest.raises(OutputError, match="cannot create output directory"):
+    with pytest.raises(OutputError, match="cannot create output directory|output directory is not a directory"):
         write(planned)
     assert files_below(tmp_path) == before
 

@@ -42,21 +42,50 @@ def _run(ctx: click.Context, action):
     try:
         return action()
     except TreeringcError as exc:
+        _attach_spec_sources(exc)
         raise UserError(exc.format()) from None
     except InterruptedAfterCommit:
         click.echo("treeringc: interrupted; every output had already been written", err=True)
         ctx.exit(EXIT_INTERRUPTED)
     except KeyboardInterrupt:
-        click.echo("treeringc: interrupted; no output was changed", err=True)
+        click.echo(INTERRUPTED_MESSAGE, err=True)
         ctx.exit(EXIT_INTERRUPTED)
     except (click.ClickException, click.exceptions.Exit):
         raise
     except Exception as exc:  # noqa: BLE001 - the one place internal errors are turned into a report
         if debug:
             traceback.print_exc()
-        click.echo(f"treeringc: internal error ({type(exc).__name__}: {exc}); please report it at "
-                   f"{REPORT_URL}{'' if debug else ' (rerun with --debug for a traceback)'}", err=True)
+        click.echo(internal_error_message(exc, debug), err=True)
         ctx.exit(EXIT_INTERNAL_ERROR)
+
+
+def _attach_spec_sources(exc: TreeringcError) -> None:
+    """Errors raised after loading (no closure) point into the spec too: show those lines as well."""
+    from .errors import OutputError
+    from .yamltree import MAX_SPEC_BYTES
+
+    if isinstance(exc, OutputError):
+        return
+    for diagnostic in exc.diagnostics:
+        name = diagnostic.location.file
+        if name in exc.sources or name.startswith("<"):
+            continue
+        try:
+            path = Path(name)
+            if path.is_file() and path.stat().st_size <= MAX_SPEC_BYTES:
+                exc.attach_source(name, path.read_bytes().decode("utf-8", errors="replace"))
+        except OSError:
+            pass
+
+
+INTERRUPTED_MESSAGE = "treeringc: interrupted; no output was changed"
+
+
+def internal_error_message(exc: BaseException, debug: bool) -> str:
+    """One line: internal errors are bugs, so the message asks for a report."""
+    detail = " ".join(str(exc).split())[:200]
+    return (f"treeringc: internal error ({type(exc).__name__}: {detail}); please report it at {REPORT_URL}"
+            f"{'' if debug else ' (rerun with --debug for a traceback)'}")
 
 
 def budget_options(function):
@@ -248,6 +277,14 @@ def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, th
 
     if not _run(ctx, action):
         ctx.exit(verify.EXIT_MISMATCH)
+
+
+@main.command("schema")
+def schema_command() -> None:
+    """Print the JSON Schema (draft-07) of the spec format, for editors and CI checks."""
+    from .schema import schema_text
+
+    click.echo(schema_text(), nl=False)
 
 
 def run(argv: Optional[list] = None) -> int:

@@ -4,13 +4,14 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from itertools import combinations_with_replacement
+from math import comb
 from typing import Dict, List, Optional, Tuple
 
 import sympy
 
 from .distributions import FAMILIES, Law, point_law
-from .errors import Location, SpecError, did_you_mean
-from .expr import DEFAULT_LIMITS, Limits, parse_expression, parse_number
+from .errors import Location, SpecError, TreeringcError, did_you_mean
+from .expr import DEFAULT_LIMITS, Limits, Scope, parse_expression, parse_number
 from .names import check_identifier, check_spec_name
 from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, content_digest, kind_of, parse_yaml
 
@@ -96,10 +97,15 @@ def load_spec(path: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = 
 
 
 def load_spec_text(data: bytes, filename: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
-    root = parse_yaml(data, filename)
-    # The digest covers the content, not comments or layout (see yamltree.content_digest).
-    source = SpecSource(os.path.basename(filename), content_digest(root))
-    return _SpecReader(root, filename, limits, source, form).read()
+    try:
+        root = parse_yaml(data, filename)
+        # The digest covers the content, not comments or layout (see yamltree.content_digest).
+        source = SpecSource(os.path.basename(filename), content_digest(root))
+        return _SpecReader(root, filename, limits, source, form).read()
+    except TreeringcError as exc:
+        if len(data) <= MAX_SPEC_BYTES:
+            exc.attach_source(filename, data.decode("utf-8", errors="replace"))
+        raise
 
 
 class _SpecReader:
@@ -176,17 +182,23 @@ class _SpecReader:
             env[name] = sympy.Symbol(name, real=True)
         self.env = env
 
+        # Once every name is declared, the sections below are independent of each other: each error is
+        # found precisely, so they are collected and reported together (sorted by position).
+        errors: List[SpecError] = []
+        attempt = _Attempts(errors)
         states = tuple(
-            StateDef(name, self.expression(value, f"update of state '{name}'"), key.location)
+            StateDef(name, attempt(self.expression, value, f"update of state '{name}'"), key.location)
             for (name, key), (_, value) in zip(state_keys, states_node.items)
         )
-        disturbances = tuple((name, self.law(value, f"disturbance '{name}'")) for name, _, value in disturbance_items)
-        initial = self.initial(found.get("initial"), [n for n, _ in state_keys])
-        dependent = self.dependent(found.get("dependent"), [n for n, _ in state_keys])
+        disturbances = tuple((name, attempt(self.law, value, f"disturbance '{name}'"))
+                             for name, _, value in disturbance_items)
+        initial = attempt(self.initial, found.get("initial"), [n for n, _ in state_keys])
+        dependent = attempt(self.dependent, found.get("dependent"), [n for n, _ in state_keys])
         state_env = {n: env[n] for n, _ in state_keys}
-        moments = self.moments(found["moments"][1], state_env)
-        outputs = self.outputs(found.get("outputs"), state_env)
-        form = self.form_override or self.form(found.get("form"))
+        moments = attempt(self.moments, found["moments"][1], state_env)
+        outputs = attempt(self.outputs, found.get("outputs"), state_env)
+        form = self.form_override or attempt(self.form, found.get("form"))
+        attempt.raise_collected()
         self.check_used(states, inputs, disturbances)
         return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
                     moments, outputs, form, self.source, top.location, tuple(self.warnings))
@@ -204,7 +216,30 @@ class _SpecReader:
                             f"first declared at line {other.line}, column {other.col}")
         if name == "pi":
             raise SpecError(location, "'pi' is predefined and cannot be declared")
+        # Backends may derive upper-case macro names, and files may land on case-insensitive file systems.
+        folded = getattr(self, "_folded", None)
+        if folded is None:
+            folded = self._folded = {}
+        other_name = folded.get(name.lower())
+        if other_name is not None:
+            other_kind, other = self.names[other_name]
+            raise SpecError(location, f"{kind} '{name}' differs from {other_kind} '{other_name}' only in case",
+                            f"'{other_name}' is at line {other.line}, column {other.col}; names must differ "
+                            f"ignoring case")
+        folded[name.lower()] = name
         self.names[name] = (kind, location)
+
+    def scope(self, label: str, allowed_kinds) -> Scope:
+        """Explains names declared in the spec but not usable where they appear (built once per kind of
+        field, after every name is declared)."""
+        cache = self.__dict__.setdefault("_scopes", {})
+        key = (label, tuple(allowed_kinds))
+        if key not in cache:
+            article = {"state": "a state", "input": "an input", "disturbance": "a disturbance",
+                       "constant": "a constant"}
+            cache[key] = Scope(label, {name: article[kind] for name, (kind, _) in self.names.items()
+                                       if kind not in allowed_kinds})
+        return cache[key]
 
     def constants(self, entry) -> Tuple[Tuple[str, sympy.Expr], ...]:
         if entry is None:
@@ -235,9 +270,13 @@ class _SpecReader:
         return Located(parse_expression(scalar, self.env, self.limits, what), scalar.location, scalar.value)
 
     def number(self, node: Node, what: str) -> sympy.Expr:
-        return parse_number(self.scalar(node, what), self.constant_env, self.limits, what)
+        return parse_number(self.scalar(node, what), self.constant_env, self.limits, what,
+                            self.scope("numbers, pi and the declared constants", ("constant",)))
 
     def law(self, node: Node, what: str) -> Law:
+        if isinstance(node, Scalar) and not node.quoted and node.value.strip().lower() in ("", "null", "~"):
+            raise SpecError(node.location, f"{what} has no law",
+                            "give one, e.g. {dist: normal, mean: 0, std: 1}, or a number for a point mass")
         if isinstance(node, Scalar):
             return point_law(self.number(node, what), node.location)
         mapping = self.mapping(node, f"the law of {what}")
@@ -305,7 +344,8 @@ class _SpecReader:
 
     def monomial(self, node: Node, env, what: str) -> Located:
         scalar = self.scalar(node, what)
-        return Located(parse_expression(scalar, env, self.limits, what), scalar.location, scalar.value)
+        return Located(parse_expression(scalar, env, self.limits, what, self.scope("states", ("state",))),
+                       scalar.location, scalar.value)
 
     def moments(self, node: Node, env) -> Tuple[Located, ...]:
         seq = self.sequence(node, "moments")
@@ -322,6 +362,10 @@ class _SpecReader:
                                     f"order must be an integer from 1 to {self.limits.max_exponent}")
                 variables = [self.monomial(v, env, "a moment variable")
                              for v in self.sequence(found["of"][1], "of").items]
+                count = comb(len(variables) + int(order), int(order)) - 1
+                if len(items) + count > self.limits.max_requested_moments:
+                    raise SpecError(item.location, f"moment group asks for {count} moments, more than the limit of "
+                                                   f"{self.limits.max_requested_moments} requested moments")
                 for degree in range(1, int(order) + 1):
                     for combo in combinations_with_replacement(variables, degree):
                         product = sympy.Mul(*[v.expr for v in combo])
@@ -364,6 +408,29 @@ class _SpecReader:
                 self.warnings.append(f"{location}: warning: disturbance '{name}' is never used")
 
 
+class _Attempts:
+    """Run independent checks, keeping their SpecErrors (at most MAX_REPORTED) to raise together."""
+
+    MAX_REPORTED = 20
+
+    def __init__(self, errors: List[SpecError]):
+        self.errors = errors
+
+    def __call__(self, function, *args):
+        try:
+            return function(*args)
+        except SpecError as exc:
+            self.errors.append(exc)
+            return None
+
+    def raise_collected(self) -> None:
+        if len(self.errors) == 1:
+            raise self.errors[0]
+        if self.errors:
+            ordered = sorted(self.errors, key=lambda e: (e.location.line, e.location.col))
+            raise TreeringcError([d for e in ordered[:self.MAX_REPORTED] for d in e.diagnostics])
+
+
 def validate_law(family: str, values: Dict[str, object], location: Location,
                  where: Dict[str, Location]) -> Law:
     """Check a law's parameters and return it in canonical form (normal as mean and var)."""
@@ -375,12 +442,12 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
         if not values[name] > 0:
             raise SpecError(at(name), f"{family} parameter '{name}' must be positive, not {values[name]}")
 
+    for param in FAMILIES[family].params:
+        if param.positive and param.name in values:
+            positive(param.name)
     if family == "normal":
         if "std" in values:
-            positive("std")
             values = {"mean": values["mean"], "var": values["std"] ** 2}
-        else:
-            positive("var")
         params = (("mean", values["mean"]), ("var", values["var"]))
     elif family == "uniform":
         if not values["low"] < values["high"]:
@@ -388,11 +455,8 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
         params = (("low", values["low"]), ("high", values["high"]))
     elif family in ("beta", "gamma", "exponential"):
         names = {"beta": ("alpha", "beta"), "gamma": ("shape", "scale"), "exponential": ("rate",)}[family]
-        for name in names:
-            positive(name)
         params = tuple((name, values[name]) for name in names)
     elif family == "laplace":
-        positive("scale")
         params = (("loc", values["loc"]), ("scale", values["scale"]))
     elif family == "discrete":
         vals, probs = values["values"], values["probs"]

@@ -72,6 +72,20 @@ def check_plan(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> 
         seen[real] = item
 
 
+def check_distinct_targets(plans: Sequence[Tuple[str, Sequence[PlannedFile]]]) -> None:
+    """Several specs compiled into one directory must not write the same file (two specs with the same
+    `name`, or names equal but for case on a case-insensitive file system); `plans` pairs each spec path
+    with its planned files."""
+    owner = {}
+    for spec_path, planned in plans:
+        for item in planned:
+            key = str(item.path.resolve()).lower()
+            if key in owner and owner[key] != spec_path:
+                raise OutputError(spec_path, f"{spec_path} and {owner[key]} would both write {item.path}",
+                                  "give the specs different `name`s or compile them into different directories")
+            owner[key] = spec_path
+
+
 def write(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> Tuple[Path, ...]:
     """Write every planned file whose content changed, all or nothing; returns the paths written."""
     check_plan(planned, protect)
@@ -103,6 +117,9 @@ def write(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> Tuple
 def _stage(shown: Path, final: str, data: bytes) -> str:
     """Write `data` to a new temporary file beside `final` (same file system, so the rename is atomic)."""
     directory = os.path.dirname(final) or "."
+    if os.path.lexists(directory) and not os.path.isdir(directory):
+        raise OutputError(str(shown.parent), "output directory is not a directory",
+                          "-o names a directory (or, for a single-file target, a file with its suffix)")
     try:
         os.makedirs(directory, exist_ok=True)
     except OSError as exc:
@@ -110,7 +127,8 @@ def _stage(shown: Path, final: str, data: bytes) -> str:
     try:
         handle, temporary = tempfile.mkstemp(prefix=f".{os.path.basename(final)}.", suffix=".tmp", dir=directory)
     except OSError as exc:
-        raise OutputError(str(shown), f"cannot write output: {exc.strerror}") from None
+        raise OutputError(str(shown), f"cannot write output: {exc.strerror}",
+                          "check that the output directory is writable") from None
     try:
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)

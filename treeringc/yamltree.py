@@ -7,7 +7,7 @@ construction code runs and no alias bomb expands.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Tuple, Union
+from typing import Optional, Tuple, Union
 
 import yaml
 from yaml.composer import Composer
@@ -19,6 +19,9 @@ from yaml.scanner import Scanner
 from .errors import Location, SpecError
 
 MAX_SPEC_BYTES = 1 << 20
+# A spec is at most four levels deep (spec > disturbances > law > probs); PyYAML composes recursively, so a
+# file of 10**5 '[' would otherwise exhaust the stack.
+MAX_YAML_DEPTH = 16
 _STR = "tag:yaml.org,2002:str"
 _SEQ = "tag:yaml.org,2002:seq"
 _MAP = "tag:yaml.org,2002:map"
@@ -34,8 +37,13 @@ class Scalar:
     quoted: bool
     # Where the text of `value` starts on its line, when it is single-line and maps 1:1 to the file.
     exact_columns: bool
+    # For a single-line quoted scalar with escapes ('' or \x..): the file column of each character of `value`.
+    columns: Optional[Tuple[int, ...]] = None
 
     def at(self, offset: int) -> Location:
+        if self.columns:
+            col = self.columns[offset] if offset < len(self.columns) else self.columns[-1] + 1
+            return Location(self.location.file, self.location.line, col)
         return self.location.shifted(offset) if self.exact_columns else self.location
 
     @property
@@ -84,6 +92,16 @@ class _Loader(Reader, Scanner, Parser, Composer, _PlainResolver):
 
     def compose_node(self, parent, index):
         event = self.peek_event()
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise SpecError(_loc(self._filename, event.start_mark),
+                                f"YAML nests deeper than {MAX_YAML_DEPTH} levels")
+            return self._compose_checked(event, parent, index)
+        finally:
+            self._depth -= 1
+
+    def _compose_checked(self, event, parent, index):
         if isinstance(event, yaml.AliasEvent):
             raise SpecError(_loc(self._filename, event.start_mark),
                             "YAML aliases are not allowed in a spec", "write the value out in full")
@@ -91,11 +109,36 @@ class _Loader(Reader, Scanner, Parser, Composer, _PlainResolver):
             raise SpecError(_loc(self._filename, event.start_mark),
                             f"YAML anchors are not allowed in a spec (found '&{event.anchor}')")
         tag = getattr(event, "tag", None)
-        if tag is not None and tag not in ("!", _STR, _SEQ, _MAP, "tag:yaml.org,2002:str"):
+        if tag is not None and tag != "!":
+            # Even the standard tags (!!str, !!int, ...) are refused: one way to write each value.
+            shown = "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
             raise SpecError(_loc(self._filename, event.start_mark),
-                            f"YAML tag '{tag}' is not allowed in a spec",
-                            "specs are plain data: remove the tag")
-        return super().compose_node(parent, index)
+                            f"YAML tag '{shown}' is not allowed in a spec",
+                            "specs are plain data: remove the tag (quote the value if it must stay text)")
+        return Composer.compose_node(self, parent, index)
+
+
+    def compose_mapping_node(self, anchor):
+        """PyYAML's, checking each key as it arrives: a file of 10**5 repeated keys fails at the second one
+        instead of after composing them all."""
+        start_event = self.get_event()
+        node = yaml.MappingNode(_MAP, [], start_event.start_mark, None, flow_style=start_event.flow_style)
+        seen = {}
+        while not self.check_event(yaml.MappingEndEvent):
+            key = self.compose_node(node, None)
+            if isinstance(key, yaml.ScalarNode):
+                first = seen.get(key.value)
+                if first is not None:
+                    location = _loc(self._filename, key.start_mark)
+                    if key.style in ("'", '"'):
+                        location = location.shifted(1)
+                    raise SpecError(location, f"duplicate key '{key.value}'",
+                                    f"first given at line {first.line}, column {first.col}")
+                start = _loc(self._filename, key.start_mark)
+                seen[key.value] = start.shifted(1) if key.style in ("'", '"') else start
+            node.value.append((key, self.compose_node(node, key)))
+        node.end_mark = self.get_event().end_mark
+        return node
 
 
 def _loc(filename: str, mark) -> Location:
@@ -115,21 +158,49 @@ def parse_yaml(data: bytes, filename: str) -> Node:
         raise SpecError(Location(filename, line, col), "spec is not valid UTF-8") from None
     if text.startswith("\ufeff"):
         text = text[1:]
-    loader = _Loader(text, filename)
+    loader = None
     try:
+        loader = _Loader(text, filename)  # the reader checks for forbidden characters right here
         node = loader.get_single_node()
     except yaml.composer.ComposerError as exc:
         mark = exc.problem_mark or exc.context_mark
         raise SpecError(_loc(filename, mark), "a spec holds exactly one YAML document") from None
+    except yaml.reader.ReaderError as exc:
+        code = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        raise SpecError(_position(filename, text, exc.position),
+                        f"character U+{code:04X} is not allowed in a YAML file",
+                        "remove control characters from the spec") from None
     except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = _loc(filename, mark) if mark else origin
-        raise SpecError(where, f"YAML syntax: {exc.problem or exc.context}") from None
+        raise _syntax_error(exc, filename) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     if node is None:
         raise SpecError(origin, "spec is empty")
     return _convert(node, filename, text.splitlines())
+
+
+def _position(filename: str, text: str, offset: int) -> Location:
+    line = text.count("\n", 0, offset) + 1
+    return Location(filename, line, offset - (text.rfind("\n", 0, offset) + 1) + 1)
+
+
+def _syntax_error(exc, filename: str) -> SpecError:
+    """PyYAML's message at the most useful mark: where an unterminated construct started."""
+    problem = exc.problem or exc.context or "invalid YAML"
+    context = exc.context or ""
+    if exc.context_mark is not None and "end of stream" in problem and context.startswith("while scanning a quoted"):
+        return SpecError(_loc(filename, exc.context_mark), "YAML syntax: unterminated quoted string",
+                         f"the closing quote is missing (the file ends at line {exc.problem_mark.line + 1})")
+    mark = exc.problem_mark or exc.context_mark
+    where = _loc(filename, mark) if mark else Location(filename, 1, 1)
+    hint = None
+    if "'\\t'" in problem:
+        problem, hint = "a tab character cannot start a token", "indent YAML with spaces, not tabs"
+    elif exc.context_mark is not None and context.startswith("while "):
+        start = exc.context_mark
+        hint = f"{context[len('while '):]} that started at line {start.line + 1}, column {start.column + 1}"
+    return SpecError(where, f"YAML syntax: {problem}", hint)
 
 
 def _convert(node, filename: str, lines) -> Node:
@@ -137,13 +208,16 @@ def _convert(node, filename: str, lines) -> Node:
     if isinstance(node, yaml.ScalarNode):
         quoted = node.style in ("'", '"')
         exact = node.start_mark.line == node.end_mark.line and node.style in (None, "'", '"')
-        if exact and node.style == "'" and "''" in _source_span(lines, node):
-            exact = False
-        if exact and node.style == '"' and "\\" in _source_span(lines, node):
-            exact = False
+        columns = None
+        if exact and quoted:
+            span = _source_span(lines, node)
+            inner = span[1:-1]
+            if ("''" in inner if node.style == "'" else "\\" in inner):
+                exact = False
+                columns = _escaped_columns(span, node.style, node.start_mark.column + 1, node.value)
         if quoted:
             location = location.shifted(1)
-        return Scalar(node.value, location, quoted, exact)
+        return Scalar(node.value, location, quoted, exact, columns)
     if isinstance(node, yaml.SequenceNode):
         return Sequence(tuple(_convert(item, filename, lines) for item in node.value), location)
     items = []
@@ -159,6 +233,24 @@ def _convert(node, filename: str, lines) -> Node:
         seen[key.value] = key.location
         items.append((key, _convert(value_node, filename, lines)))
     return Mapping(tuple(items), location)
+
+
+_ESCAPE_LENGTH = {"x": 4, "u": 6, "U": 10}
+
+
+def _escaped_columns(span: str, style: str, first_col: int, value: str) -> Optional[Tuple[int, ...]]:
+    """The 1-based file column of each character of a quoted scalar's value; `span` starts at the quote at
+    column `first_col`. None if the escapes do not map one-to-one (then errors point at the scalar)."""
+    columns, i = [], 1
+    while i < len(span) - 1:
+        columns.append(first_col + i)
+        if style == "'":
+            i += 2 if span[i:i + 2] == "''" else 1
+        elif span[i] == "\\":
+            i += _ESCAPE_LENGTH.get(span[i + 1: i + 2], 2)
+        else:
+            i += 1
+    return tuple(columns) if columns and len(columns) == len(value) else None
 
 
 def _source_span(lines, node) -> str:
