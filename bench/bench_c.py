@@ -242,13 +242,18 @@ def vectorised(cc: str, directory: Path, name: str) -> str:
     source = (directory / f"{name}.c").read_text().splitlines()
     start = next(i for i, line in enumerate(source) if line.startswith(f"void {name}_step_batch")) + 1
     end = next(i for i in range(start, len(source)) if source[i] == "}") + 1
-    report = run([cc, *BATCH_FLAGS, "-fopt-info-vec", "-c", str(directory / f"{name}.c"), "-o", os.devnull])
+    clang = "clang" in run([cc, "--version"]).stdout
+    report = run([cc, *BATCH_FLAGS, "-Rpass=loop-vectorize" if clang else "-fopt-info-vec", "-c",
+                  str(directory / f"{name}.c"), "-o", os.devnull])
+    pattern = (r":(\d+):\d+: remark: vectorized loop \(vectorization width: (\d+)" if clang
+               else r":(\d+):\d+: optimized: loop vectorized using (\d+) byte")
     widths = set()
     for line in report.stderr.splitlines():
-        found = re.match(rf".*{re.escape(name)}\.c:(\d+):\d+: optimized: loop vectorized using (\d+) byte", line)
-        if found and start <= int(found.group(1)) <= end:
+        found = re.search(rf"{re.escape(name)}\.c" + pattern, line)
+        if found and start - 2 <= int(found.group(1)) <= end:
             widths.add(int(found.group(2)))
-    return f"yes ({'/'.join(map(str, sorted(widths)))}-byte vectors)" if widths else "NO"
+    unit = "doubles" if clang else "bytes"
+    return f"yes ({'/'.join(map(str, sorted(widths)))} {unit} per vector)" if widths else "NO"
 
 
 def compile_time(cc: str, spec_path: Path, directory: Path, flags) -> tuple:

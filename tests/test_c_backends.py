@@ -144,12 +144,14 @@ def test_c_under_sanitizers(tmp_path):
 LARGE_SYSTEM = 64
 
 
-@pytest.fixture(scope="module")
-def cpp_driver(case, tmp_path_factory):
-    cxx = h.compiler("g++")
+@pytest.fixture(scope="module", params=["g++", "clang++"])
+def cpp_driver(request, case, tmp_path_factory):
+    cxx = h.compiler(request.param)
+    if cxx is None:
+        pytest.skip(f"{request.param} is not installed")
     level = "-O2" if case.system.n_moments <= LARGE_SYSTEM else "-O0"
-    return h.build_cpp(case.system, case.problem, tmp_path_factory.mktemp(f"cpp_{case.path.stem}"), cxx,
-                       extra=(level,))
+    directory = tmp_path_factory.mktemp(f"cpp_{request.param.strip('+')}_{case.path.stem}")
+    return h.build_cpp(case.system, case.problem, directory, cxx, extra=(level,))
 
 
 @pytest.mark.parametrize("scalar, tol", [("double", DOUBLE_TOL), ("long", DOUBLE_TOL), ("float", FLOAT_TOL)])

@@ -272,23 +272,24 @@ void propagate(const Scalar *m0, std::size_t steps, const detail::NonDeducedT<Sc
 }
 
 /* One step of n trajectories stored as structure of arrays: m[k * n + j] is moment k of trajectory j,
-   u[i * n + j] input i of trajectory j. out may equal m (and must not overlap it otherwise). */
-template <class Scalar = double>
-void step_batch(std::size_t n, const Scalar *m, const detail::NonDeducedT<Scalar> *u, Scalar *out)
-{
-    using std::cos;
-    using std::sin;
-/* The loop vectorises under '#pragma omp simd' (-fopenmp-simd, -fopenmp) or a no-dependence hint. g++
+   u[i * n + j] input i of trajectory j. out may equal m (and must not overlap it otherwise).
+   The loop vectorises under '#pragma omp simd' (-fopenmp-simd, -fopenmp) or a no-dependence hint. g++
    before 13 cannot silence -Wunknown-pragmas from inside a header, so without OpenMP it gets
-   '#pragma GCC ivdep' (which gcc vectorises the same); clang's warnings are silenced as in the C source. */
+   '#pragma GCC ivdep' (which gcc vectorises the same); clang is kept from warning about the pragma, and about
+   loops it cannot vectorise (long double, cos/sin of inputs), as in the C source. */
 #if defined(__clang__)
 #pragma clang diagnostic push
 #pragma clang diagnostic ignored "-Wunknown-warning-option"
 #pragma clang diagnostic ignored "-Wunknown-pragmas"
 #pragma clang diagnostic ignored "-Wsource-uses-openmp"
 #pragma clang diagnostic ignored "-Wpass-failed"
-#pragma omp simd
-#elif defined(_OPENMP)
+#endif
+template <class Scalar = double>
+void step_batch(std::size_t n, const Scalar *m, const detail::NonDeducedT<Scalar> *u, Scalar *out)
+{
+    using std::cos;
+    using std::sin;
+#if defined(__clang__) || defined(_OPENMP)
 #pragma omp simd
 #elif defined(__GNUC__)
 #pragma GCC ivdep
@@ -414,10 +415,10 @@ void step_batch(std::size_t n, const Scalar *m, const detail::NonDeducedT<Scalar
             - (Scalar(0.08955112312734141) * u0 * a3 * p1
                - Scalar(0.08955112312734141) * u0 * a2 * p2);
 }
+}
 #if defined(__clang__)
 #pragma clang diagnostic pop
 #endif
-}
 
 }  // namespace unicycle
 
