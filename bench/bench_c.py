@@ -277,6 +277,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--batch", type=int, default=1000)
     parser.add_argument("--trials", type=int, default=41)
+    parser.add_argument("--single-flags", default=" ".join(SINGLE_FLAGS),
+                        help="flags of the single-trajectory build (default: %(default)s)")
     parser.add_argument("--no-inline", action="store_true",
                         help="experiment: drop the forced inlining of the step into propagate")
     parser.add_argument("--flops-per-cycle", type=float, default=4.0,
@@ -293,7 +295,8 @@ def main() -> None:
             source = directory / f"{system.name}.c"
             source.write_text(source.read_text().replace("static inline __attribute__((always_inline))",
                                                          "static inline"))
-        single = measure(build(cc, SINGLE_FLAGS, directory, system.name, "single"))
+        single_flags = args.single_flags.split()
+        single = measure(build(cc, single_flags, directory, system.name, "single"))
         batch = measure(build(cc, BATCH_FLAGS, directory, system.name, "batch"))
         vector = vectorised(cc, directory, system.name)
         large_dir = directory / "large"
@@ -314,7 +317,7 @@ def main() -> None:
     calls = f", {ops['transcendental']} cos/sin" if ops["transcendental"] else ""
     print(f"arithmetic per step after folding: {ops['arithmetic']} operations{calls} "
           f"(naive code as written: {naive_operations(directory_text['naive'])})")
-    print(f"single trajectory, {args.steps}-step horizons, {' '.join(SINGLE_FLAGS)}:")
+    print(f"single trajectory, {args.steps}-step horizons, {' '.join(single_flags)}:")
     print(f"  naive step             {timing(single['single_naive_ns'])} per step")
     print(f"  generated propagate    {timing(single['single_generated_ns'])} per step   "
           f"{single['single_naive_ns'] / single['single_generated_ns']:.2f}x faster")

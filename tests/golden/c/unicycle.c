@@ -5,7 +5,7 @@
 #include <math.h>
 
 /* The step is inlined into unicycle_step and unicycle_propagate, where the moment state then stays in
-   registers from one step to the next. */
+   registers from one step to the next (bench/bench_c.py --no-inline measures the difference). */
 #if defined(__GNUC__)
 #define UNICYCLE_INLINE_ static inline __attribute__((always_inline))
 #else
@@ -192,20 +192,54 @@ void unicycle_step(const double *m, const double *u, double *out)
     unicycle_advance_(m, u, out);
 }
 
+/* The copies are written out, not looped, so that the compiler keeps m in registers across the steps. */
 void unicycle_propagate(const double *m0, size_t steps, const double *u, double *traj)
 {
     double m[UNICYCLE_N_MOMENTS];
     size_t t;
-    int k;
-    for (k = 0; k < UNICYCLE_N_MOMENTS; ++k) {
-        m[k] = m0[k];
-        traj[k] = m[k];
-    }
+    traj[0] = m[0] = m0[0];
+    traj[1] = m[1] = m0[1];
+    traj[2] = m[2] = m0[2];
+    traj[3] = m[3] = m0[3];
+    traj[4] = m[4] = m0[4];
+    traj[5] = m[5] = m0[5];
+    traj[6] = m[6] = m0[6];
+    traj[7] = m[7] = m0[7];
+    traj[8] = m[8] = m0[8];
+    traj[9] = m[9] = m0[9];
+    traj[10] = m[10] = m0[10];
+    traj[11] = m[11] = m0[11];
+    traj[12] = m[12] = m0[12];
+    traj[13] = m[13] = m0[13];
+    traj[14] = m[14] = m0[14];
+    traj[15] = m[15] = m0[15];
+    traj[16] = m[16] = m0[16];
+    traj[17] = m[17] = m0[17];
+    traj[18] = m[18] = m0[18];
+    traj[19] = m[19] = m0[19];
     for (t = 0; t < steps; ++t) {
+        double *row = traj + (t + 1) * UNICYCLE_N_MOMENTS;
         unicycle_advance_(m, u + t * UNICYCLE_N_INPUTS, m);
-        for (k = 0; k < UNICYCLE_N_MOMENTS; ++k) {
-            traj[(t + 1) * UNICYCLE_N_MOMENTS + k] = m[k];
-        }
+        row[0] = m[0];
+        row[1] = m[1];
+        row[2] = m[2];
+        row[3] = m[3];
+        row[4] = m[4];
+        row[5] = m[5];
+        row[6] = m[6];
+        row[7] = m[7];
+        row[8] = m[8];
+        row[9] = m[9];
+        row[10] = m[10];
+        row[11] = m[11];
+        row[12] = m[12];
+        row[13] = m[13];
+        row[14] = m[14];
+        row[15] = m[15];
+        row[16] = m[16];
+        row[17] = m[17];
+        row[18] = m[18];
+        row[19] = m[19];
     }
 }
 

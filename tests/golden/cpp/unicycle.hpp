@@ -258,16 +258,51 @@ void step(const Scalar *m, const detail::NonDeducedT<Scalar> *u, Scalar *out)
 template <class Scalar = double>
 void propagate(const Scalar *m0, std::size_t steps, const detail::NonDeducedT<Scalar> *u, Scalar *traj)
 {
+    /* The copies are written out, not looped, so that the compiler keeps m in registers across the steps. */
     Scalar m[kNumMoments];
-    for (std::size_t k = 0; k < kNumMoments; ++k) {
-        m[k] = m0[k];
-        traj[k] = m[k];
-    }
+    traj[0] = m[0] = m0[0];
+    traj[1] = m[1] = m0[1];
+    traj[2] = m[2] = m0[2];
+    traj[3] = m[3] = m0[3];
+    traj[4] = m[4] = m0[4];
+    traj[5] = m[5] = m0[5];
+    traj[6] = m[6] = m0[6];
+    traj[7] = m[7] = m0[7];
+    traj[8] = m[8] = m0[8];
+    traj[9] = m[9] = m0[9];
+    traj[10] = m[10] = m0[10];
+    traj[11] = m[11] = m0[11];
+    traj[12] = m[12] = m0[12];
+    traj[13] = m[13] = m0[13];
+    traj[14] = m[14] = m0[14];
+    traj[15] = m[15] = m0[15];
+    traj[16] = m[16] = m0[16];
+    traj[17] = m[17] = m0[17];
+    traj[18] = m[18] = m0[18];
+    traj[19] = m[19] = m0[19];
     for (std::size_t t = 0; t < steps; ++t) {
+        Scalar *row = traj + (t + 1) * kNumMoments;
         detail::advance<Scalar>(m, u + t * kNumInputs, m);
-        for (std::size_t k = 0; k < kNumMoments; ++k) {
-            traj[(t + 1) * kNumMoments + k] = m[k];
-        }
+        row[0] = m[0];
+        row[1] = m[1];
+        row[2] = m[2];
+        row[3] = m[3];
+        row[4] = m[4];
+        row[5] = m[5];
+        row[6] = m[6];
+        row[7] = m[7];
+        row[8] = m[8];
+        row[9] = m[9];
+        row[10] = m[10];
+        row[11] = m[11];
+        row[12] = m[12];
+        row[13] = m[13];
+        row[14] = m[14];
+        row[15] = m[15];
+        row[16] = m[16];
+        row[17] = m[17];
+        row[18] = m[18];
+        row[19] = m[19];
     }
 }
 
