@@ -16,11 +16,11 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -262,10 +262,11 @@ def compile_time(cc: str, spec_path: Path, directory: Path, flags) -> tuple:
         (directory / generated.name).write_text(generated.content)
     source = directory / f"{system.name}.c"
     best = 1e30
-    for _ in range(2):
-        started = time.perf_counter()
+    for _ in range(2):   # CPU time of the compiler (user + system), robust to a busy machine
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         run([cc, *flags, *STRICT, "-c", str(source), "-o", os.devnull])
-        best = min(best, time.perf_counter() - started)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        best = min(best, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
     return system, best, len(source.read_text().splitlines())
 
 
@@ -330,7 +331,7 @@ def main() -> None:
           f"{batch['batch_naive_ns'] / batch['batch_generated_ns']:.2f}x faster; vectorised: {vector}")
     print(f"  floor at {args.flops_per_cycle:g} flop/cycle x {args.lanes} lanes {timing(vector_floor / ghz)}")
     print(f"compile time of the generated C for {args.large_spec.name} ({large.n_moments} moments, {lines} lines): "
-          f"{seconds_o2:.2f} s at {' '.join(SINGLE_FLAGS)}, {seconds_o3:.2f} s at {' '.join(BATCH_FLAGS)}")
+          f"{seconds_o2:.2f} s at {' '.join(SINGLE_FLAGS)}, {seconds_o3:.2f} s at {' '.join(BATCH_FLAGS)} (CPU time)")
 
 
 def naive_operations(source: str) -> int:

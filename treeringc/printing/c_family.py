@@ -77,9 +77,10 @@ class StepLayout:
         shared = [text for text, count in self._sum_uses.items() if count > 1]
         self.sums = {text: f"q{k}" for k, text in enumerate(shared)}
         self.updates = [self._sum(terms) for terms in system.updates]
-        used_inputs = {system.input_atoms[j].phase[0][0] for j in used_atoms if system.input_atoms[j].kind == "input"}
-        used_inputs |= {i for j in self.atoms for i, _ in system.input_atoms[j].phase}
-        self.inputs = sorted(used_inputs)
+        self.direct_inputs = sorted({system.input_atoms[j].phase[0][0] for j in used_atoms
+                                     if system.input_atoms[j].kind == "input"})
+        self.atom_inputs = sorted({i for j in self.atoms for i, _ in system.input_atoms[j].phase})
+        self.inputs = sorted(set(self.direct_inputs) | set(self.atom_inputs))
         read = {i for terms in system.updates for t in terms for i in t.factors}
         self.moments = sorted(read)
 
@@ -252,6 +253,11 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "input_rows": comment_lines("\n".join(f"{i:4d}  {name}" for i, name in enumerate(system.inputs)), 96),
         "loaded_moments": layout.moments,
         "loaded_inputs": layout.inputs,
+        "direct_inputs": layout.direct_inputs,     # read by the updates themselves
+        "atom_inputs": layout.atom_inputs,         # read only to compute cos/sin atoms
+        # step_batch computes cos/sin atoms for blocks of this many trajectories first, since a loop with
+        # calls to cos/sin does not vectorise
+        "atom_block": 64,
         "atoms": [{"name": printer.atom(j), "value": layout.atom_value(j, function_name),
                    "text": comment_lines(system.input_atoms[j].text)[0]} for j in layout.atoms],
         "products": [{"name": f"p{k}", "value": layout.product_value(f)} for f, k in layout.products.items()]

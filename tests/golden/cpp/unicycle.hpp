@@ -324,132 +324,143 @@ void step_batch(std::size_t n, const Scalar *m, const detail::NonDeducedT<Scalar
 {
     using std::cos;
     using std::sin;
+    /* Blocks of 64 trajectories: their cos/sin atoms first (a loop calling cos/sin does not
+       vectorise), then the arithmetic. */
+    for (std::size_t start = 0; start < n; start += 64) {
+        const std::size_t stop = n - start < 64 ? n : start + 64;
+        Scalar a2_block[64];
+        Scalar a3_block[64];
+        for (std::size_t j = start; j < stop; ++j) {
+            const Scalar u1 = u[1 * n + j];
+            a2_block[j - start] = cos(Scalar(0.1) * u1);  /* cos(0.1*u_w) */
+            a3_block[j - start] = sin(Scalar(0.1) * u1);  /* sin(0.1*u_w) */
+        }
 #if defined(__clang__) || defined(_OPENMP)
 #pragma omp simd
 #elif defined(__GNUC__)
 #pragma GCC ivdep
 #endif
-    for (std::size_t j = 0; j < n; ++j) {
-        const Scalar m0 = m[0 * n + j];
-        const Scalar m1 = m[1 * n + j];
-        const Scalar m2 = m[2 * n + j];
-        const Scalar m3 = m[3 * n + j];
-        const Scalar m4 = m[4 * n + j];
-        const Scalar m5 = m[5 * n + j];
-        const Scalar m6 = m[6 * n + j];
-        const Scalar m7 = m[7 * n + j];
-        const Scalar m8 = m[8 * n + j];
-        const Scalar m9 = m[9 * n + j];
-        const Scalar m10 = m[10 * n + j];
-        const Scalar m11 = m[11 * n + j];
-        const Scalar m12 = m[12 * n + j];
-        const Scalar m13 = m[13 * n + j];
-        const Scalar m14 = m[14 * n + j];
-        const Scalar m15 = m[15 * n + j];
-        const Scalar m16 = m[16 * n + j];
-        const Scalar m17 = m[17 * n + j];
-        const Scalar m18 = m[18 * n + j];
-        const Scalar m19 = m[19 * n + j];
-        const Scalar u0 = u[0 * n + j];
-        const Scalar u1 = u[1 * n + j];
-        const Scalar a2 = cos(Scalar(0.1) * u1);  /* cos(0.1*u_w) */
-        const Scalar a3 = sin(Scalar(0.1) * u1);  /* sin(0.1*u_w) */
-        const Scalar p0 = m5 * m10;
-        const Scalar p1 = m5 * m13;
-        const Scalar p2 = m5 * m17;
-        const Scalar p3 = m9 * m10;
-        const Scalar p4 = m9 * m13;
-        const Scalar p5 = m9 * m17;
-        /* px */
-        out[0 * n + j] = m0
-            + Scalar(0.1) * m5 * m6
-            + Scalar(0.1) * u0 * m6;
-        /* py */
-        out[1 * n + j] = m1
-            + Scalar(0.1) * m5 * m7
-            + Scalar(0.1) * u0 * m7;
-        /* px^2 */
-        out[2 * n + j] = m2
-            + Scalar(0.01) * p3
-            + Scalar(0.2) * m11
-            + (u0 * (Scalar(0.02) * p0 + Scalar(0.2) * m8)
-               + Scalar(0.01) * u0 * u0 * m10);
-        /* py^2 */
-        out[3 * n + j] = m3
-            + Scalar(0.01) * p4
-            + Scalar(0.2) * m14
-            + (u0 * (Scalar(0.02) * p1 + Scalar(0.2) * m12)
-               + Scalar(0.01) * u0 * u0 * m13);
-        /* px*py */
-        out[4 * n + j] = m4
-            + Scalar(0.01) * p5
-            + Scalar(0.1) * (m18 + m19)
-            + (u0 * (Scalar(0.02) * p2 + Scalar(0.1) * (m15 + m16))
-               + Scalar(0.01) * u0 * u0 * m17);
-        /* v */
-        out[5 * n + j] = Scalar(0.9) * m5;
-        /* cos(theta) */
-        out[6 * n + j] = -Scalar(0.9950124791926823) * a3 * m7
-            + Scalar(0.9950124791926823) * a2 * m6;
-        /* sin(theta) */
-        out[7 * n + j] = Scalar(0.9950124791926823) * a3 * m6
-            + Scalar(0.9950124791926823) * a2 * m7;
-        /* px*cos(theta) */
-        out[8 * n + j] = -a3 * (Scalar(0.09950124791926823) * p2 + Scalar(0.9950124791926823) * m15)
-            + a2 * (Scalar(0.09950124791926823) * p0 + Scalar(0.9950124791926823) * m8)
-            - (Scalar(0.09950124791926823) * u0 * a3 * m17
-               - Scalar(0.09950124791926823) * u0 * a2 * m10);
-        /* v^2 */
-        out[9 * n + j] = Scalar(0.0033333333333333327)
-            + Scalar(0.81) * m9;
-        /* cos(theta)^2 */
-        out[10 * n + j] = a3 * a3 * (Scalar(0.00990066334662235) * m10 + Scalar(0.9900993366533777) * m13)
-            - Scalar(1.9603973466135105) * a2 * a3 * m17
-            + a2 * a2 * (Scalar(0.9900993366533777) * m10 + Scalar(0.00990066334662235) * m13);
-        /* px*v*cos(theta) */
-        out[11 * n + j] = -a3 * (Scalar(0.08955112312734141) * p5 + Scalar(0.895511231273414) * m18)
-            + a2 * (Scalar(0.08955112312734141) * p3 + Scalar(0.895511231273414) * m11)
-            - (Scalar(0.08955112312734141) * u0 * a3 * p2
-               - Scalar(0.08955112312734141) * u0 * a2 * p0);
-        /* py*sin(theta) */
-        out[12 * n + j] = a3 * (Scalar(0.09950124791926823) * p2 + Scalar(0.9950124791926823) * m16)
-            + a2 * (Scalar(0.09950124791926823) * p1 + Scalar(0.9950124791926823) * m12)
-            + (Scalar(0.09950124791926823) * u0 * a3 * m17
-               + Scalar(0.09950124791926823) * u0 * a2 * m13);
-        /* sin(theta)^2 */
-        out[13 * n + j] = a3 * a3 * (Scalar(0.9900993366533777) * m10 + Scalar(0.00990066334662235) * m13)
-            + Scalar(1.9603973466135105) * a2 * a3 * m17
-            + a2 * a2 * (Scalar(0.00990066334662235) * m10 + Scalar(0.9900993366533777) * m13);
-        /* py*v*sin(theta) */
-        out[14 * n + j] = a3 * (Scalar(0.08955112312734141) * p5 + Scalar(0.895511231273414) * m19)
-            + a2 * (Scalar(0.08955112312734141) * p4 + Scalar(0.895511231273414) * m14)
-            + (Scalar(0.08955112312734141) * u0 * a3 * p2
-               + Scalar(0.08955112312734141) * u0 * a2 * p1);
-        /* px*sin(theta) */
-        out[15 * n + j] = a3 * (Scalar(0.09950124791926823) * p0 + Scalar(0.9950124791926823) * m8)
-            + a2 * (Scalar(0.09950124791926823) * p2 + Scalar(0.9950124791926823) * m15)
-            + (Scalar(0.09950124791926823) * u0 * a3 * m10
-               + Scalar(0.09950124791926823) * u0 * a2 * m17);
-        /* py*cos(theta) */
-        out[16 * n + j] = -a3 * (Scalar(0.09950124791926823) * p1 + Scalar(0.9950124791926823) * m12)
-            + a2 * (Scalar(0.09950124791926823) * p2 + Scalar(0.9950124791926823) * m16)
-            - (Scalar(0.09950124791926823) * u0 * a3 * m13
-               - Scalar(0.09950124791926823) * u0 * a2 * m17);
-        /* cos(theta)*sin(theta) */
-        out[17 * n + j] = -Scalar(0.9801986733067553) * a3 * a3 * m17
-            + a2 * a3 * (Scalar(0.9801986733067553) * (m10 - m13))
-            + Scalar(0.9801986733067553) * a2 * a2 * m17;
-        /* px*v*sin(theta) */
-        out[18 * n + j] = a3 * (Scalar(0.08955112312734141) * p3 + Scalar(0.895511231273414) * m11)
-            + a2 * (Scalar(0.08955112312734141) * p5 + Scalar(0.895511231273414) * m18)
-            + (Scalar(0.08955112312734141) * u0 * a3 * p0
-               + Scalar(0.08955112312734141) * u0 * a2 * p2);
-        /* py*v*cos(theta) */
-        out[19 * n + j] = -a3 * (Scalar(0.08955112312734141) * p4 + Scalar(0.895511231273414) * m14)
-            + a2 * (Scalar(0.08955112312734141) * p5 + Scalar(0.895511231273414) * m19)
-            - (Scalar(0.08955112312734141) * u0 * a3 * p1
-               - Scalar(0.08955112312734141) * u0 * a2 * p2);
-}
+        for (std::size_t j = start; j < stop; ++j) {
+            const Scalar m0 = m[0 * n + j];
+            const Scalar m1 = m[1 * n + j];
+            const Scalar m2 = m[2 * n + j];
+            const Scalar m3 = m[3 * n + j];
+            const Scalar m4 = m[4 * n + j];
+            const Scalar m5 = m[5 * n + j];
+            const Scalar m6 = m[6 * n + j];
+            const Scalar m7 = m[7 * n + j];
+            const Scalar m8 = m[8 * n + j];
+            const Scalar m9 = m[9 * n + j];
+            const Scalar m10 = m[10 * n + j];
+            const Scalar m11 = m[11 * n + j];
+            const Scalar m12 = m[12 * n + j];
+            const Scalar m13 = m[13 * n + j];
+            const Scalar m14 = m[14 * n + j];
+            const Scalar m15 = m[15 * n + j];
+            const Scalar m16 = m[16 * n + j];
+            const Scalar m17 = m[17 * n + j];
+            const Scalar m18 = m[18 * n + j];
+            const Scalar m19 = m[19 * n + j];
+            const Scalar u0 = u[0 * n + j];
+            const Scalar a2 = a2_block[j - start];  /* cos(0.1*u_w) */
+            const Scalar a3 = a3_block[j - start];  /* sin(0.1*u_w) */
+            const Scalar p0 = m5 * m10;
+            const Scalar p1 = m5 * m13;
+            const Scalar p2 = m5 * m17;
+            const Scalar p3 = m9 * m10;
+            const Scalar p4 = m9 * m13;
+            const Scalar p5 = m9 * m17;
+            /* px */
+            out[0 * n + j] = m0
+                + Scalar(0.1) * m5 * m6
+                + Scalar(0.1) * u0 * m6;
+            /* py */
+            out[1 * n + j] = m1
+                + Scalar(0.1) * m5 * m7
+                + Scalar(0.1) * u0 * m7;
+            /* px^2 */
+            out[2 * n + j] = m2
+                + Scalar(0.01) * p3
+                + Scalar(0.2) * m11
+                + (u0 * (Scalar(0.02) * p0 + Scalar(0.2) * m8)
+                   + Scalar(0.01) * u0 * u0 * m10);
+            /* py^2 */
+            out[3 * n + j] = m3
+                + Scalar(0.01) * p4
+                + Scalar(0.2) * m14
+                + (u0 * (Scalar(0.02) * p1 + Scalar(0.2) * m12)
+                   + Scalar(0.01) * u0 * u0 * m13);
+            /* px*py */
+            out[4 * n + j] = m4
+                + Scalar(0.01) * p5
+                + Scalar(0.1) * (m18 + m19)
+                + (u0 * (Scalar(0.02) * p2 + Scalar(0.1) * (m15 + m16))
+                   + Scalar(0.01) * u0 * u0 * m17);
+            /* v */
+            out[5 * n + j] = Scalar(0.9) * m5;
+            /* cos(theta) */
+            out[6 * n + j] = -Scalar(0.9950124791926823) * a3 * m7
+                + Scalar(0.9950124791926823) * a2 * m6;
+            /* sin(theta) */
+            out[7 * n + j] = Scalar(0.9950124791926823) * a3 * m6
+                + Scalar(0.9950124791926823) * a2 * m7;
+            /* px*cos(theta) */
+            out[8 * n + j] = -a3 * (Scalar(0.09950124791926823) * p2 + Scalar(0.9950124791926823) * m15)
+                + a2 * (Scalar(0.09950124791926823) * p0 + Scalar(0.9950124791926823) * m8)
+                - (Scalar(0.09950124791926823) * u0 * a3 * m17
+                   - Scalar(0.09950124791926823) * u0 * a2 * m10);
+            /* v^2 */
+            out[9 * n + j] = Scalar(0.0033333333333333327)
+                + Scalar(0.81) * m9;
+            /* cos(theta)^2 */
+            out[10 * n + j] = a3 * a3 * (Scalar(0.00990066334662235) * m10 + Scalar(0.9900993366533777) * m13)
+                - Scalar(1.9603973466135105) * a2 * a3 * m17
+                + a2 * a2 * (Scalar(0.9900993366533777) * m10 + Scalar(0.00990066334662235) * m13);
+            /* px*v*cos(theta) */
+            out[11 * n + j] = -a3 * (Scalar(0.08955112312734141) * p5 + Scalar(0.895511231273414) * m18)
+                + a2 * (Scalar(0.08955112312734141) * p3 + Scalar(0.895511231273414) * m11)
+                - (Scalar(0.08955112312734141) * u0 * a3 * p2
+                   - Scalar(0.08955112312734141) * u0 * a2 * p0);
+            /* py*sin(theta) */
+            out[12 * n + j] = a3 * (Scalar(0.09950124791926823) * p2 + Scalar(0.9950124791926823) * m16)
+                + a2 * (Scalar(0.09950124791926823) * p1 + Scalar(0.9950124791926823) * m12)
+                + (Scalar(0.09950124791926823) * u0 * a3 * m17
+                   + Scalar(0.09950124791926823) * u0 * a2 * m13);
+            /* sin(theta)^2 */
+            out[13 * n + j] = a3 * a3 * (Scalar(0.9900993366533777) * m10 + Scalar(0.00990066334662235) * m13)
+                + Scalar(1.9603973466135105) * a2 * a3 * m17
+                + a2 * a2 * (Scalar(0.00990066334662235) * m10 + Scalar(0.9900993366533777) * m13);
+            /* py*v*sin(theta) */
+            out[14 * n + j] = a3 * (Scalar(0.08955112312734141) * p5 + Scalar(0.895511231273414) * m19)
+                + a2 * (Scalar(0.08955112312734141) * p4 + Scalar(0.895511231273414) * m14)
+                + (Scalar(0.08955112312734141) * u0 * a3 * p2
+                   + Scalar(0.08955112312734141) * u0 * a2 * p1);
+            /* px*sin(theta) */
+            out[15 * n + j] = a3 * (Scalar(0.09950124791926823) * p0 + Scalar(0.9950124791926823) * m8)
+                + a2 * (Scalar(0.09950124791926823) * p2 + Scalar(0.9950124791926823) * m15)
+                + (Scalar(0.09950124791926823) * u0 * a3 * m10
+                   + Scalar(0.09950124791926823) * u0 * a2 * m17);
+            /* py*cos(theta) */
+            out[16 * n + j] = -a3 * (Scalar(0.09950124791926823) * p1 + Scalar(0.9950124791926823) * m12)
+                + a2 * (Scalar(0.09950124791926823) * p2 + Scalar(0.9950124791926823) * m16)
+                - (Scalar(0.09950124791926823) * u0 * a3 * m13
+                   - Scalar(0.09950124791926823) * u0 * a2 * m17);
+            /* cos(theta)*sin(theta) */
+            out[17 * n + j] = -Scalar(0.9801986733067553) * a3 * a3 * m17
+                + a2 * a3 * (Scalar(0.9801986733067553) * (m10 - m13))
+                + Scalar(0.9801986733067553) * a2 * a2 * m17;
+            /* px*v*sin(theta) */
+            out[18 * n + j] = a3 * (Scalar(0.08955112312734141) * p3 + Scalar(0.895511231273414) * m11)
+                + a2 * (Scalar(0.08955112312734141) * p5 + Scalar(0.895511231273414) * m18)
+                + (Scalar(0.08955112312734141) * u0 * a3 * p0
+                   + Scalar(0.08955112312734141) * u0 * a2 * p2);
+            /* py*v*cos(theta) */
+            out[19 * n + j] = -a3 * (Scalar(0.08955112312734141) * p4 + Scalar(0.895511231273414) * m14)
+                + a2 * (Scalar(0.08955112312734141) * p5 + Scalar(0.895511231273414) * m19)
+                - (Scalar(0.08955112312734141) * u0 * a3 * p1
+                   - Scalar(0.08955112312734141) * u0 * a2 * p2);
+        }
+    }
 }
 #if defined(__clang__)
 #pragma clang diagnostic pop
