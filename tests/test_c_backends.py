@@ -22,7 +22,7 @@ from conftest import ROOT, SPECS, import_generated, system_of
 DATA = Path(__file__).resolve().parent / "data"
 SPEC_PATHS = list(SPECS) + [DATA / "unicycle_inputs.yaml", DATA / "edge_constant_updates.yaml"]
 STEPS = 200
-BATCH = 7            # odd: exercises the remainder of a vectorised loop
+BATCH = 131          # odd and above 2 x 64: remainders of the vectorised loop and of the atom blocks
 DOUBLE_TOL = 1e-12
 FLOAT_TOL = 5e-5     # float32 arithmetic over 200 steps (eps = 6e-8): measured drift about 7e-6
 
