@@ -10,6 +10,7 @@ rows (a moment that passes near zero is compared against its own magnitude, not 
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,8 +120,11 @@ def test_c_float_precision(case, tmp_path_factory):
     cc = h.compiler("gcc")
     directory = tmp_path_factory.mktemp(f"c_float_{case.path.stem}")
     result = h.run(h.build_c(case.system, case.problem, directory, cc, precision="float"), case.problem)
-    source = (directory / f"{case.system.name}.c").read_text()
-    assert "double" not in source
+    for suffix in (".c", ".h"):
+        code = (directory / f"{case.system.name}{suffix}").read_text()
+        code = re.sub(r"/\*.*?\*/|\"(?:\\.|[^\"\\])*\"", " ", code, flags=re.S)  # comments, strings
+        assert not re.search(r"\bdouble\b", code), f"double left in the float {suffix} file"
+        assert not re.search(r"\b(cos|sin)\(", code), f"double-precision math call in the float {suffix} file"
     check_against_python(result, case, FLOAT_TOL, "C float")
     # float arithmetic really happened: the result is not the double one rounded at the end
     assert np.max(np.abs(result["propagate"] - case.reference)) > 0
