@@ -119,3 +119,42 @@ int main()
 """)
     _run(["g++", *h.CXX_FLAGS, "-O2", main, "-o", directory / "templates"], cwd=directory)
     _run([directory / "templates"])
+
+
+EXTRA_WARNINGS = ["-Wconversion", "-Wshadow", "-Wdouble-promotion", "-Wcast-qual", "-Wfloat-equal", "-Wundef"]
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_c_is_clean_under_stricter_warnings(tmp_path, precision):
+    """Users build with more than -Wall -Wextra: conversions, shadowing and float promotion stay clean."""
+    for path in (DUBINS, UNICYCLE, DATA / "edge_constant_updates.yaml"):
+        system = system_of(path)
+        h.write_generated(system, "c", tmp_path, precision)
+        for cc in filter(None, (h.compiler("gcc"), h.compiler("clang"))):
+            _run([cc, *h.C_FLAGS, *EXTRA_WARNINGS, "-Wstrict-prototypes", "-Wmissing-prototypes", "-O2", "-c",
+                  tmp_path / f"{system.name}.c", "-o", tmp_path / f"{system.name}.o"])
+
+
+def test_cpp_is_clean_under_stricter_warnings(generated):
+    directory, _ = generated
+    main = directory / "strict.cpp"
+    main.write_text("""
+#include "dubins.hpp"
+#include "unicycle.hpp"
+template <class S>
+static bool exercise()
+{
+    S m[unicycle::kNumMoments] = {}, u[unicycle::kNumInputs] = {S(0.5), S(0.1)}, traj[2 * unicycle::kNumMoments];
+    const S x0[unicycle::kNumStates] = {S(0), S(0), S(1), S(0.1)};
+    unicycle::initial_moments(x0, m);
+    unicycle::step_batch(1, m, u, m);
+    unicycle::propagate(m, 1, u, traj);
+    S d[dubins::kNumMoments] = {};
+    dubins::step(d, nullptr, d);
+    return traj[0] < S(0) && d[0] < S(0);
+}
+int main() { return exercise<double>() || exercise<float>() || exercise<long double>(); }
+""")
+    for cxx in filter(None, (h.compiler("g++"), h.compiler("clang++"))):
+        extra = ["-Wold-style-cast"] + (["-Wuseless-cast"] if "clang" not in cxx else [])
+        _run([cxx, *h.CXX_FLAGS, *EXTRA_WARNINGS, *extra, "-O2", "-c", main, "-o", directory / "strict.o"])
