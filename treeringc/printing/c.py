@@ -56,7 +56,9 @@ class CPrinter(C99CodePrinter, TermPrinter):
 
     def _print_Pow(self, expr):
         if expr.exp.is_Integer and expr.exp > 0:
-            return self.power(self.parenthesize(expr.base, 100), int(expr.exp))
+            # parenthesised: the product may land in a denominator (a / (x * x))
+            text = self.power(self.parenthesize(expr.base, 100), int(expr.exp))
+            return text if expr.exp == 1 else f"({text})"
         return super()._print_Pow(expr)
 
     def power(self, base: str, exponent: int) -> str:
