@@ -116,8 +116,15 @@ def test_c_in_place_step_is_the_step(c_result):
     np.testing.assert_array_equal(c_result["batch_inplace"], c_result["batch"])
 
 
-def test_c_float_precision(case, tmp_path_factory):
+def gcc():
     cc = h.compiler("gcc")
+    if cc is None:
+        pytest.skip("gcc is not installed")
+    return cc
+
+
+def test_c_float_precision(case, tmp_path_factory):
+    cc = gcc()
     directory = tmp_path_factory.mktemp(f"c_float_{case.path.stem}")
     result = h.run(h.build_c(case.system, case.problem, directory, cc, precision="float"), case.problem)
     for suffix in (".c", ".h"):
@@ -131,11 +138,16 @@ def test_c_float_precision(case, tmp_path_factory):
 
 
 def test_c_under_sanitizers(tmp_path):
-    cc = h.compiler("gcc")
+    cc = gcc()
     (tmp_path / "python").mkdir()
     the_case = _make_case(DATA / "unicycle_inputs.yaml", tmp_path / "python")
     flags = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer")
-    executable = h.build_c(the_case.system, the_case.problem, tmp_path / "c", cc, extra=flags)
+    try:
+        executable = h.build_c(the_case.system, the_case.problem, tmp_path / "c", cc, extra=flags)
+    except AssertionError as exc:   # the generated code is checked elsewhere; here a missing runtime skips
+        if "cannot find" in str(exc) and "san" in str(exc):
+            pytest.skip("the sanitizer runtimes (libasan, libubsan) are not installed")
+        raise
     result = h.run(executable, the_case.problem)
     assert "runtime error" not in result["stderr"] and "Sanitizer" not in result["stderr"], result["stderr"]
     check_against_python(result, the_case, DOUBLE_TOL, "C (sanitized)")
