@@ -26,6 +26,8 @@ def _run(command, **kwargs):
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
     """Both test systems rendered for C and C++ into one directory, C compiled to objects."""
+    if shutil.which("gcc") is None or shutil.which("g++") is None:
+        pytest.skip("gcc and g++ are needed")
     directory = tmp_path_factory.mktemp("interface")
     systems = {}
     for path in (DUBINS, UNICYCLE):
