@@ -16,11 +16,11 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -242,13 +242,18 @@ def vectorised(cc: str, directory: Path, name: str) -> str:
     source = (directory / f"{name}.c").read_text().splitlines()
     start = next(i for i, line in enumerate(source) if line.startswith(f"void {name}_step_batch")) + 1
     end = next(i for i in range(start, len(source)) if source[i] == "}") + 1
-    report = run([cc, *BATCH_FLAGS, "-fopt-info-vec", "-c", str(directory / f"{name}.c"), "-o", os.devnull])
+    clang = "clang" in run([cc, "--version"]).stdout
+    report = run([cc, *BATCH_FLAGS, "-Rpass=loop-vectorize" if clang else "-fopt-info-vec", "-c",
+                  str(directory / f"{name}.c"), "-o", os.devnull])
+    pattern = (r":(\d+):\d+: remark: vectorized loop \(vectorization width: (\d+)" if clang
+               else r":(\d+):\d+: optimized: loop vectorized using (\d+) byte")
     widths = set()
     for line in report.stderr.splitlines():
-        found = re.match(rf".*{re.escape(name)}\.c:(\d+):\d+: optimized: loop vectorized using (\d+) byte", line)
-        if found and start <= int(found.group(1)) <= end:
+        found = re.search(rf"{re.escape(name)}\.c" + pattern, line)
+        if found and start - 2 <= int(found.group(1)) <= end:
             widths.add(int(found.group(2)))
-    return f"yes ({'/'.join(map(str, sorted(widths)))}-byte vectors)" if widths else "NO"
+    unit = "doubles" if clang else "bytes"
+    return f"yes ({'/'.join(map(str, sorted(widths)))} {unit} per vector)" if widths else "NO"
 
 
 def compile_time(cc: str, spec_path: Path, directory: Path, flags) -> tuple:
@@ -257,10 +262,11 @@ def compile_time(cc: str, spec_path: Path, directory: Path, flags) -> tuple:
         (directory / generated.name).write_text(generated.content)
     source = directory / f"{system.name}.c"
     best = 1e30
-    for _ in range(2):
-        started = time.perf_counter()
+    for _ in range(2):   # CPU time of the compiler (user + system), robust to a busy machine
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         run([cc, *flags, *STRICT, "-c", str(source), "-o", os.devnull])
-        best = min(best, time.perf_counter() - started)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        best = min(best, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
     return system, best, len(source.read_text().splitlines())
 
 
@@ -272,6 +278,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--batch", type=int, default=1000)
     parser.add_argument("--trials", type=int, default=41)
+    parser.add_argument("--single-flags", default=" ".join(SINGLE_FLAGS),
+                        help="flags of the single-trajectory build (default: %(default)s)")
     parser.add_argument("--no-inline", action="store_true",
                         help="experiment: drop the forced inlining of the step into propagate")
     parser.add_argument("--flops-per-cycle", type=float, default=4.0,
@@ -288,7 +296,8 @@ def main() -> None:
             source = directory / f"{system.name}.c"
             source.write_text(source.read_text().replace("static inline __attribute__((always_inline))",
                                                          "static inline"))
-        single = measure(build(cc, SINGLE_FLAGS, directory, system.name, "single"))
+        single_flags = args.single_flags.split()
+        single = measure(build(cc, single_flags, directory, system.name, "single"))
         batch = measure(build(cc, BATCH_FLAGS, directory, system.name, "batch"))
         vector = vectorised(cc, directory, system.name)
         large_dir = directory / "large"
@@ -309,7 +318,7 @@ def main() -> None:
     calls = f", {ops['transcendental']} cos/sin" if ops["transcendental"] else ""
     print(f"arithmetic per step after folding: {ops['arithmetic']} operations{calls} "
           f"(naive code as written: {naive_operations(directory_text['naive'])})")
-    print(f"single trajectory, {args.steps}-step horizons, {' '.join(SINGLE_FLAGS)}:")
+    print(f"single trajectory, {args.steps}-step horizons, {' '.join(single_flags)}:")
     print(f"  naive step             {timing(single['single_naive_ns'])} per step")
     print(f"  generated propagate    {timing(single['single_generated_ns'])} per step   "
           f"{single['single_naive_ns'] / single['single_generated_ns']:.2f}x faster")
@@ -322,7 +331,7 @@ def main() -> None:
           f"{batch['batch_naive_ns'] / batch['batch_generated_ns']:.2f}x faster; vectorised: {vector}")
     print(f"  floor at {args.flops_per_cycle:g} flop/cycle x {args.lanes} lanes {timing(vector_floor / ghz)}")
     print(f"compile time of the generated C for {args.large_spec.name} ({large.n_moments} moments, {lines} lines): "
-          f"{seconds_o2:.2f} s at {' '.join(SINGLE_FLAGS)}, {seconds_o3:.2f} s at {' '.join(BATCH_FLAGS)}")
+          f"{seconds_o2:.2f} s at {' '.join(SINGLE_FLAGS)}, {seconds_o3:.2f} s at {' '.join(BATCH_FLAGS)} (CPU time)")
 
 
 def naive_operations(source: str) -> int:

@@ -10,6 +10,7 @@ rows (a moment that passes near zero is compared against its own magnitude, not 
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,7 +23,7 @@ from conftest import ROOT, SPECS, import_generated, system_of
 DATA = Path(__file__).resolve().parent / "data"
 SPEC_PATHS = list(SPECS) + [DATA / "unicycle_inputs.yaml", DATA / "edge_constant_updates.yaml"]
 STEPS = 200
-BATCH = 7            # odd: exercises the remainder of a vectorised loop
+BATCH = 131          # odd and above 2 x 64: remainders of the vectorised loop and of the atom blocks
 DOUBLE_TOL = 1e-12
 FLOAT_TOL = 5e-5     # float32 arithmetic over 200 steps (eps = 6e-8): measured drift about 7e-6
 
@@ -115,23 +116,38 @@ def test_c_in_place_step_is_the_step(c_result):
     np.testing.assert_array_equal(c_result["batch_inplace"], c_result["batch"])
 
 
-def test_c_float_precision(case, tmp_path_factory):
+def gcc():
     cc = h.compiler("gcc")
+    if cc is None:
+        pytest.skip("gcc is not installed")
+    return cc
+
+
+def test_c_float_precision(case, tmp_path_factory):
+    cc = gcc()
     directory = tmp_path_factory.mktemp(f"c_float_{case.path.stem}")
     result = h.run(h.build_c(case.system, case.problem, directory, cc, precision="float"), case.problem)
-    source = (directory / f"{case.system.name}.c").read_text()
-    assert "double" not in source
+    for suffix in (".c", ".h"):
+        code = (directory / f"{case.system.name}{suffix}").read_text()
+        code = re.sub(r"/\*.*?\*/|\"(?:\\.|[^\"\\])*\"", " ", code, flags=re.S)  # comments, strings
+        assert not re.search(r"\bdouble\b", code), f"double left in the float {suffix} file"
+        assert not re.search(r"\b(cos|sin)\(", code), f"double-precision math call in the float {suffix} file"
     check_against_python(result, case, FLOAT_TOL, "C float")
     # float arithmetic really happened: the result is not the double one rounded at the end
     assert np.max(np.abs(result["propagate"] - case.reference)) > 0
 
 
 def test_c_under_sanitizers(tmp_path):
-    cc = h.compiler("gcc")
+    cc = gcc()
     (tmp_path / "python").mkdir()
     the_case = _make_case(DATA / "unicycle_inputs.yaml", tmp_path / "python")
     flags = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer")
-    executable = h.build_c(the_case.system, the_case.problem, tmp_path / "c", cc, extra=flags)
+    try:
+        executable = h.build_c(the_case.system, the_case.problem, tmp_path / "c", cc, extra=flags)
+    except AssertionError as exc:   # the generated code is checked elsewhere; here a missing runtime skips
+        if "cannot find" in str(exc) and "san" in str(exc):
+            pytest.skip("the sanitizer runtimes (libasan, libubsan) are not installed")
+        raise
     result = h.run(executable, the_case.problem)
     assert "runtime error" not in result["stderr"] and "Sanitizer" not in result["stderr"], result["stderr"]
     check_against_python(result, the_case, DOUBLE_TOL, "C (sanitized)")
@@ -144,12 +160,14 @@ def test_c_under_sanitizers(tmp_path):
 LARGE_SYSTEM = 64
 
 
-@pytest.fixture(scope="module")
-def cpp_driver(case, tmp_path_factory):
-    cxx = h.compiler("g++")
+@pytest.fixture(scope="module", params=["g++", "clang++"])
+def cpp_driver(request, case, tmp_path_factory):
+    cxx = h.compiler(request.param)
+    if cxx is None:
+        pytest.skip(f"{request.param} is not installed")
     level = "-O2" if case.system.n_moments <= LARGE_SYSTEM else "-O0"
-    return h.build_cpp(case.system, case.problem, tmp_path_factory.mktemp(f"cpp_{case.path.stem}"), cxx,
-                       extra=(level,))
+    directory = tmp_path_factory.mktemp(f"cpp_{request.param.strip('+')}_{case.path.stem}")
+    return h.build_cpp(case.system, case.problem, directory, cxx, extra=(level,))
 
 
 @pytest.mark.parametrize("scalar, tol", [("double", DOUBLE_TOL), ("long", DOUBLE_TOL), ("float", FLOAT_TOL)])

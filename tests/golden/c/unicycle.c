@@ -5,7 +5,7 @@
 #include <math.h>
 
 /* The step is inlined into unicycle_step and unicycle_propagate, where the moment state then stays in
-   registers from one step to the next. */
+   registers from one step to the next (bench/bench_c.py --no-inline measures the difference). */
 #if defined(__GNUC__)
 #define UNICYCLE_INLINE_ static inline __attribute__((always_inline))
 #else
@@ -192,20 +192,54 @@ void unicycle_step(const double *m, const double *u, double *out)
     unicycle_advance_(m, u, out);
 }
 
+/* The copies are written out, not looped, so that the compiler keeps m in registers across the steps. */
 void unicycle_propagate(const double *m0, size_t steps, const double *u, double *traj)
 {
     double m[UNICYCLE_N_MOMENTS];
     size_t t;
-    int k;
-    for (k = 0; k < UNICYCLE_N_MOMENTS; ++k) {
-        m[k] = m0[k];
-        traj[k] = m[k];
-    }
+    traj[0] = m[0] = m0[0];
+    traj[1] = m[1] = m0[1];
+    traj[2] = m[2] = m0[2];
+    traj[3] = m[3] = m0[3];
+    traj[4] = m[4] = m0[4];
+    traj[5] = m[5] = m0[5];
+    traj[6] = m[6] = m0[6];
+    traj[7] = m[7] = m0[7];
+    traj[8] = m[8] = m0[8];
+    traj[9] = m[9] = m0[9];
+    traj[10] = m[10] = m0[10];
+    traj[11] = m[11] = m0[11];
+    traj[12] = m[12] = m0[12];
+    traj[13] = m[13] = m0[13];
+    traj[14] = m[14] = m0[14];
+    traj[15] = m[15] = m0[15];
+    traj[16] = m[16] = m0[16];
+    traj[17] = m[17] = m0[17];
+    traj[18] = m[18] = m0[18];
+    traj[19] = m[19] = m0[19];
     for (t = 0; t < steps; ++t) {
+        double *row = traj + (t + 1) * UNICYCLE_N_MOMENTS;
         unicycle_advance_(m, u + t * UNICYCLE_N_INPUTS, m);
-        for (k = 0; k < UNICYCLE_N_MOMENTS; ++k) {
-            traj[(t + 1) * UNICYCLE_N_MOMENTS + k] = m[k];
-        }
+        row[0] = m[0];
+        row[1] = m[1];
+        row[2] = m[2];
+        row[3] = m[3];
+        row[4] = m[4];
+        row[5] = m[5];
+        row[6] = m[6];
+        row[7] = m[7];
+        row[8] = m[8];
+        row[9] = m[9];
+        row[10] = m[10];
+        row[11] = m[11];
+        row[12] = m[12];
+        row[13] = m[13];
+        row[14] = m[14];
+        row[15] = m[15];
+        row[16] = m[16];
+        row[17] = m[17];
+        row[18] = m[18];
+        row[19] = m[19];
     }
 }
 
@@ -224,129 +258,140 @@ void unicycle_propagate(const double *m0, size_t steps, const double *u, double 
 #endif
 void unicycle_step_batch(size_t n, const double *m, const double *u, double *out)
 {
-    size_t j;
+    /* Blocks of 64 trajectories: their cos/sin atoms first (a loop calling cos/sin does not
+       vectorise), then the arithmetic. */
+    size_t start, j;
+    for (start = 0; start < n; start += 64) {
+        const size_t stop = n - start < 64 ? n : start + 64;
+        double a2_block[64];
+        double a3_block[64];
+        for (j = start; j < stop; ++j) {
+            const double u1 = u[1 * n + j];
+            a2_block[j - start] = cos(0.1 * u1);  /* cos(0.1*u_w) */
+            a3_block[j - start] = sin(0.1 * u1);  /* sin(0.1*u_w) */
+        }
 #pragma omp simd
-    for (j = 0; j < n; ++j) {
-        const double m0 = m[0 * n + j];
-        const double m1 = m[1 * n + j];
-        const double m2 = m[2 * n + j];
-        const double m3 = m[3 * n + j];
-        const double m4 = m[4 * n + j];
-        const double m5 = m[5 * n + j];
-        const double m6 = m[6 * n + j];
-        const double m7 = m[7 * n + j];
-        const double m8 = m[8 * n + j];
-        const double m9 = m[9 * n + j];
-        const double m10 = m[10 * n + j];
-        const double m11 = m[11 * n + j];
-        const double m12 = m[12 * n + j];
-        const double m13 = m[13 * n + j];
-        const double m14 = m[14 * n + j];
-        const double m15 = m[15 * n + j];
-        const double m16 = m[16 * n + j];
-        const double m17 = m[17 * n + j];
-        const double m18 = m[18 * n + j];
-        const double m19 = m[19 * n + j];
-        const double u0 = u[0 * n + j];
-        const double u1 = u[1 * n + j];
-        const double a2 = cos(0.1 * u1);  /* cos(0.1*u_w) */
-        const double a3 = sin(0.1 * u1);  /* sin(0.1*u_w) */
-        const double p0 = m5 * m10;
-        const double p1 = m5 * m13;
-        const double p2 = m5 * m17;
-        const double p3 = m9 * m10;
-        const double p4 = m9 * m13;
-        const double p5 = m9 * m17;
-        /* px */
-        out[0 * n + j] = m0
-            + 0.1 * m5 * m6
-            + 0.1 * u0 * m6;
-        /* py */
-        out[1 * n + j] = m1
-            + 0.1 * m5 * m7
-            + 0.1 * u0 * m7;
-        /* px^2 */
-        out[2 * n + j] = m2
-            + 0.01 * p3
-            + 0.2 * m11
-            + (u0 * (0.02 * p0 + 0.2 * m8)
-               + 0.01 * u0 * u0 * m10);
-        /* py^2 */
-        out[3 * n + j] = m3
-            + 0.01 * p4
-            + 0.2 * m14
-            + (u0 * (0.02 * p1 + 0.2 * m12)
-               + 0.01 * u0 * u0 * m13);
-        /* px*py */
-        out[4 * n + j] = m4
-            + 0.01 * p5
-            + 0.1 * (m18 + m19)
-            + (u0 * (0.02 * p2 + 0.1 * (m15 + m16))
-               + 0.01 * u0 * u0 * m17);
-        /* v */
-        out[5 * n + j] = 0.9 * m5;
-        /* cos(theta) */
-        out[6 * n + j] = -0.9950124791926823 * a3 * m7
-            + 0.9950124791926823 * a2 * m6;
-        /* sin(theta) */
-        out[7 * n + j] = 0.9950124791926823 * a3 * m6
-            + 0.9950124791926823 * a2 * m7;
-        /* px*cos(theta) */
-        out[8 * n + j] = -a3 * (0.09950124791926823 * p2 + 0.9950124791926823 * m15)
-            + a2 * (0.09950124791926823 * p0 + 0.9950124791926823 * m8)
-            - (0.09950124791926823 * u0 * a3 * m17
-               - 0.09950124791926823 * u0 * a2 * m10);
-        /* v^2 */
-        out[9 * n + j] = 0.0033333333333333327
-            + 0.81 * m9;
-        /* cos(theta)^2 */
-        out[10 * n + j] = a3 * a3 * (0.00990066334662235 * m10 + 0.9900993366533777 * m13)
-            - 1.9603973466135105 * a2 * a3 * m17
-            + a2 * a2 * (0.9900993366533777 * m10 + 0.00990066334662235 * m13);
-        /* px*v*cos(theta) */
-        out[11 * n + j] = -a3 * (0.08955112312734141 * p5 + 0.895511231273414 * m18)
-            + a2 * (0.08955112312734141 * p3 + 0.895511231273414 * m11)
-            - (0.08955112312734141 * u0 * a3 * p2
-               - 0.08955112312734141 * u0 * a2 * p0);
-        /* py*sin(theta) */
-        out[12 * n + j] = a3 * (0.09950124791926823 * p2 + 0.9950124791926823 * m16)
-            + a2 * (0.09950124791926823 * p1 + 0.9950124791926823 * m12)
-            + (0.09950124791926823 * u0 * a3 * m17
-               + 0.09950124791926823 * u0 * a2 * m13);
-        /* sin(theta)^2 */
-        out[13 * n + j] = a3 * a3 * (0.9900993366533777 * m10 + 0.00990066334662235 * m13)
-            + 1.9603973466135105 * a2 * a3 * m17
-            + a2 * a2 * (0.00990066334662235 * m10 + 0.9900993366533777 * m13);
-        /* py*v*sin(theta) */
-        out[14 * n + j] = a3 * (0.08955112312734141 * p5 + 0.895511231273414 * m19)
-            + a2 * (0.08955112312734141 * p4 + 0.895511231273414 * m14)
-            + (0.08955112312734141 * u0 * a3 * p2
-               + 0.08955112312734141 * u0 * a2 * p1);
-        /* px*sin(theta) */
-        out[15 * n + j] = a3 * (0.09950124791926823 * p0 + 0.9950124791926823 * m8)
-            + a2 * (0.09950124791926823 * p2 + 0.9950124791926823 * m15)
-            + (0.09950124791926823 * u0 * a3 * m10
-               + 0.09950124791926823 * u0 * a2 * m17);
-        /* py*cos(theta) */
-        out[16 * n + j] = -a3 * (0.09950124791926823 * p1 + 0.9950124791926823 * m12)
-            + a2 * (0.09950124791926823 * p2 + 0.9950124791926823 * m16)
-            - (0.09950124791926823 * u0 * a3 * m13
-               - 0.09950124791926823 * u0 * a2 * m17);
-        /* cos(theta)*sin(theta) */
-        out[17 * n + j] = -0.9801986733067553 * a3 * a3 * m17
-            + a2 * a3 * (0.9801986733067553 * (m10 - m13))
-            + 0.9801986733067553 * a2 * a2 * m17;
-        /* px*v*sin(theta) */
-        out[18 * n + j] = a3 * (0.08955112312734141 * p3 + 0.895511231273414 * m11)
-            + a2 * (0.08955112312734141 * p5 + 0.895511231273414 * m18)
-            + (0.08955112312734141 * u0 * a3 * p0
-               + 0.08955112312734141 * u0 * a2 * p2);
-        /* py*v*cos(theta) */
-        out[19 * n + j] = -a3 * (0.08955112312734141 * p4 + 0.895511231273414 * m14)
-            + a2 * (0.08955112312734141 * p5 + 0.895511231273414 * m19)
-            - (0.08955112312734141 * u0 * a3 * p1
-               - 0.08955112312734141 * u0 * a2 * p2);
-}
+        for (j = start; j < stop; ++j) {
+            const double m0 = m[0 * n + j];
+            const double m1 = m[1 * n + j];
+            const double m2 = m[2 * n + j];
+            const double m3 = m[3 * n + j];
+            const double m4 = m[4 * n + j];
+            const double m5 = m[5 * n + j];
+            const double m6 = m[6 * n + j];
+            const double m7 = m[7 * n + j];
+            const double m8 = m[8 * n + j];
+            const double m9 = m[9 * n + j];
+            const double m10 = m[10 * n + j];
+            const double m11 = m[11 * n + j];
+            const double m12 = m[12 * n + j];
+            const double m13 = m[13 * n + j];
+            const double m14 = m[14 * n + j];
+            const double m15 = m[15 * n + j];
+            const double m16 = m[16 * n + j];
+            const double m17 = m[17 * n + j];
+            const double m18 = m[18 * n + j];
+            const double m19 = m[19 * n + j];
+            const double u0 = u[0 * n + j];
+            const double a2 = a2_block[j - start];  /* cos(0.1*u_w) */
+            const double a3 = a3_block[j - start];  /* sin(0.1*u_w) */
+            const double p0 = m5 * m10;
+            const double p1 = m5 * m13;
+            const double p2 = m5 * m17;
+            const double p3 = m9 * m10;
+            const double p4 = m9 * m13;
+            const double p5 = m9 * m17;
+            /* px */
+            out[0 * n + j] = m0
+                + 0.1 * m5 * m6
+                + 0.1 * u0 * m6;
+            /* py */
+            out[1 * n + j] = m1
+                + 0.1 * m5 * m7
+                + 0.1 * u0 * m7;
+            /* px^2 */
+            out[2 * n + j] = m2
+                + 0.01 * p3
+                + 0.2 * m11
+                + (u0 * (0.02 * p0 + 0.2 * m8)
+                   + 0.01 * u0 * u0 * m10);
+            /* py^2 */
+            out[3 * n + j] = m3
+                + 0.01 * p4
+                + 0.2 * m14
+                + (u0 * (0.02 * p1 + 0.2 * m12)
+                   + 0.01 * u0 * u0 * m13);
+            /* px*py */
+            out[4 * n + j] = m4
+                + 0.01 * p5
+                + 0.1 * (m18 + m19)
+                + (u0 * (0.02 * p2 + 0.1 * (m15 + m16))
+                   + 0.01 * u0 * u0 * m17);
+            /* v */
+            out[5 * n + j] = 0.9 * m5;
+            /* cos(theta) */
+            out[6 * n + j] = -0.9950124791926823 * a3 * m7
+                + 0.9950124791926823 * a2 * m6;
+            /* sin(theta) */
+            out[7 * n + j] = 0.9950124791926823 * a3 * m6
+                + 0.9950124791926823 * a2 * m7;
+            /* px*cos(theta) */
+            out[8 * n + j] = -a3 * (0.09950124791926823 * p2 + 0.9950124791926823 * m15)
+                + a2 * (0.09950124791926823 * p0 + 0.9950124791926823 * m8)
+                - (0.09950124791926823 * u0 * a3 * m17
+                   - 0.09950124791926823 * u0 * a2 * m10);
+            /* v^2 */
+            out[9 * n + j] = 0.0033333333333333327
+                + 0.81 * m9;
+            /* cos(theta)^2 */
+            out[10 * n + j] = a3 * a3 * (0.00990066334662235 * m10 + 0.9900993366533777 * m13)
+                - 1.9603973466135105 * a2 * a3 * m17
+                + a2 * a2 * (0.9900993366533777 * m10 + 0.00990066334662235 * m13);
+            /* px*v*cos(theta) */
+            out[11 * n + j] = -a3 * (0.08955112312734141 * p5 + 0.895511231273414 * m18)
+                + a2 * (0.08955112312734141 * p3 + 0.895511231273414 * m11)
+                - (0.08955112312734141 * u0 * a3 * p2
+                   - 0.08955112312734141 * u0 * a2 * p0);
+            /* py*sin(theta) */
+            out[12 * n + j] = a3 * (0.09950124791926823 * p2 + 0.9950124791926823 * m16)
+                + a2 * (0.09950124791926823 * p1 + 0.9950124791926823 * m12)
+                + (0.09950124791926823 * u0 * a3 * m17
+                   + 0.09950124791926823 * u0 * a2 * m13);
+            /* sin(theta)^2 */
+            out[13 * n + j] = a3 * a3 * (0.9900993366533777 * m10 + 0.00990066334662235 * m13)
+                + 1.9603973466135105 * a2 * a3 * m17
+                + a2 * a2 * (0.00990066334662235 * m10 + 0.9900993366533777 * m13);
+            /* py*v*sin(theta) */
+            out[14 * n + j] = a3 * (0.08955112312734141 * p5 + 0.895511231273414 * m19)
+                + a2 * (0.08955112312734141 * p4 + 0.895511231273414 * m14)
+                + (0.08955112312734141 * u0 * a3 * p2
+                   + 0.08955112312734141 * u0 * a2 * p1);
+            /* px*sin(theta) */
+            out[15 * n + j] = a3 * (0.09950124791926823 * p0 + 0.9950124791926823 * m8)
+                + a2 * (0.09950124791926823 * p2 + 0.9950124791926823 * m15)
+                + (0.09950124791926823 * u0 * a3 * m10
+                   + 0.09950124791926823 * u0 * a2 * m17);
+            /* py*cos(theta) */
+            out[16 * n + j] = -a3 * (0.09950124791926823 * p1 + 0.9950124791926823 * m12)
+                + a2 * (0.09950124791926823 * p2 + 0.9950124791926823 * m16)
+                - (0.09950124791926823 * u0 * a3 * m13
+                   - 0.09950124791926823 * u0 * a2 * m17);
+            /* cos(theta)*sin(theta) */
+            out[17 * n + j] = -0.9801986733067553 * a3 * a3 * m17
+                + a2 * a3 * (0.9801986733067553 * (m10 - m13))
+                + 0.9801986733067553 * a2 * a2 * m17;
+            /* px*v*sin(theta) */
+            out[18 * n + j] = a3 * (0.08955112312734141 * p3 + 0.895511231273414 * m11)
+                + a2 * (0.08955112312734141 * p5 + 0.895511231273414 * m18)
+                + (0.08955112312734141 * u0 * a3 * p0
+                   + 0.08955112312734141 * u0 * a2 * p2);
+            /* py*v*cos(theta) */
+            out[19 * n + j] = -a3 * (0.08955112312734141 * p4 + 0.895511231273414 * m14)
+                + a2 * (0.08955112312734141 * p5 + 0.895511231273414 * m19)
+                - (0.08955112312734141 * u0 * a3 * p1
+                   - 0.08955112312734141 * u0 * a2 * p2);
+        }
+    }
 }
 #if defined(__clang__)
 #pragma clang diagnostic pop
