@@ -19,20 +19,20 @@ def run(module, simulate, inputs=None):
     return trajectory
 
 
+def dubins_car(rng):
+    """The paper's car: Beta(10, 1000) speed and N(0.04, var 0.03) heading increments."""
+    x, y, v = np.zeros(N), np.zeros(N), np.ones(N)
+    theta = rng.normal(0, 0.01, N)
+    for t in range(STEPS + 1):
+        yield t, lifted({"x": x, "y": y, "v": v, "theta": theta}, ["theta"])
+        x, y = x + v * np.cos(theta), y + v * np.sin(theta)
+        v = v + rng.beta(10, 1000, N)
+        theta = theta + rng.normal(0.04, np.sqrt(0.03), N)
+
+
 def test_dubins_car_of_the_paper(compile_python):
     module = compile_python(ROOT / "specs" / "dubins.yaml")
-    rng = np.random.default_rng(1)
-
-    def simulate():
-        x, y, v = np.zeros(N), np.zeros(N), np.ones(N)
-        theta = rng.normal(0, 0.01, N)
-        for t in range(STEPS + 1):
-            yield t, lifted({"x": x, "y": y, "v": v, "theta": theta}, ["theta"])
-            x, y = x + v * np.cos(theta), y + v * np.sin(theta)
-            v = v + rng.beta(10, 1000, N)
-            theta = theta + rng.normal(0.04, np.sqrt(0.03), N)
-
-    run(module, simulate)
+    run(module, lambda: dubins_car(np.random.default_rng(1)))
 
 
 def test_unicycle_with_inputs_and_uncertain_initial_angle(compile_python):
@@ -114,7 +114,6 @@ def test_one_noise_drives_a_position_polynomially_and_a_heading_inside_cos(compi
 def test_a_wrong_coefficient_is_caught(compile_python):
     """The oracle itself must be able to fail: perturb one folded coefficient by 1 %."""
     module = compile_python(ROOT / "specs" / "dubins.yaml")
-    rng = np.random.default_rng(1)
     original = module.step
 
     def perturbed(m, u=None):
@@ -123,15 +122,5 @@ def test_a_wrong_coefficient_is_caught(compile_python):
         return out
 
     module.step = perturbed
-
-    def simulate():
-        x, y, v = np.zeros(N), np.zeros(N), np.ones(N)
-        theta = rng.normal(0, 0.01, N)
-        for t in range(STEPS + 1):
-            yield t, lifted({"x": x, "y": y, "v": v, "theta": theta}, ["theta"])
-            x, y = x + v * np.cos(theta), y + v * np.sin(theta)
-            v = v + rng.beta(10, 1000, N)
-            theta = theta + rng.normal(0.04, np.sqrt(0.03), N)
-
     with pytest.raises(AssertionError, match="x\\^2"):
-        run(module, simulate)
+        run(module, lambda: dubins_car(np.random.default_rng(1)))

@@ -10,7 +10,7 @@ from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 
 from ..ir import MomentSystem
-from . import TermPrinter, c_family
+from . import c_family
 
 TEMPLATE_DIR = "c"
 TEMPLATES = (("header.h.jinja", "{name}.h"), ("source.c.jinja", "{name}.c"))
@@ -31,7 +31,7 @@ def _c_number(text: str) -> str:
     return text if "." in text or "e" in text else text + ".0"
 
 
-class CPrinter(C99CodePrinter, TermPrinter):
+class CPrinter(c_family.CFamilyTerms, C99CodePrinter):
     """C99 spelling: shortest round-trip literals (with an `f` suffix for float), integer powers as repeated
     multiplication (never pow), and the math functions of the chosen precision (cos or cosf)."""
 
@@ -50,25 +50,6 @@ class CPrinter(C99CodePrinter, TermPrinter):
                 raise ValueError(f"a coefficient of the moment system ({value!r}) overflows float")
             return _c_number(shortest_float32(value)) + "f"
         return _c_number(repr(value))
-
-    def _print_Float(self, expr):
-        return self.literal(float(expr))
-
-    def _print_Pow(self, expr):
-        if expr.exp.is_Integer and expr.exp > 0:
-            # parenthesised: the product may land in a denominator (a / (x * x))
-            text = self.power(self.parenthesize(expr.base, 100), int(expr.exp))
-            return text if expr.exp == 1 else f"({text})"
-        return super()._print_Pow(expr)
-
-    def power(self, base: str, exponent: int) -> str:
-        return " * ".join([base] * exponent)
-
-    def moment(self, index: int) -> str:
-        return f"m{index}"
-
-    def atom(self, index: int) -> str:
-        return f"a{index}"
 
     def function_name(self, kind: str) -> str:
         """cos/sin (or cosf/sinf) as SymPy's C99 printer spells them for this precision."""

@@ -60,6 +60,30 @@ def count_operations(text: str) -> int:
     return sum(text.count(f" {op} ") for op in "*+-")
 
 
+class CFamilyTerms(TermPrinter):
+    """What the C and C++ printers share: integer powers as products, index-based local names. Listed
+    before SymPy's printer in the bases, so these methods win."""
+
+    def _print_Float(self, expr):
+        return self.literal(float(expr))
+
+    def _print_Pow(self, expr):
+        if expr.exp.is_Integer and expr.exp > 0:
+            # parenthesised: the product may land in a denominator (a / (x * x))
+            text = self.power(self.parenthesize(expr.base, 100), int(expr.exp))
+            return text if expr.exp == 1 else f"({text})"
+        return super()._print_Pow(expr)
+
+    def power(self, base: str, exponent: int) -> str:
+        return " * ".join([base] * exponent)
+
+    def moment(self, index: int) -> str:
+        return f"m{index}"
+
+    def atom(self, index: int) -> str:
+        return f"a{index}"
+
+
 class StepLayout:
     """The locals and update expressions of one step of `system`, spelled by `printer`."""
 

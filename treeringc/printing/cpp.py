@@ -6,13 +6,13 @@ import math
 from sympy.printing.cxx import CXX17CodePrinter
 
 from ..ir import MomentSystem
-from . import TermPrinter, c_family
+from . import c_family
 
 TEMPLATE_DIR = "cpp"
 TEMPLATES = (("header.hpp.jinja", "{name}.hpp"),)
 
 
-class CppPrinter(CXX17CodePrinter, TermPrinter):
+class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
     """C++17 spelling for a generic `Scalar`: every literal converted explicitly (`Scalar(0.5)`), so float,
     long double and automatic-differentiation types see no mixed arithmetic; integer powers as repeated
     multiplication; cos/sin unqualified after `using std::cos`, so argument-dependent lookup finds the
@@ -23,25 +23,6 @@ class CppPrinter(CXX17CodePrinter, TermPrinter):
         if not math.isfinite(value):
             raise ValueError(f"a coefficient of the moment system is not finite ({value!r})")
         return f"Scalar({repr(value)})"
-
-    def _print_Float(self, expr):
-        return self.literal(float(expr))
-
-    def _print_Pow(self, expr):
-        if expr.exp.is_Integer and expr.exp > 0:
-            # parenthesised: the product may land in a denominator (a / (x * x))
-            text = self.power(self.parenthesize(expr.base, 100), int(expr.exp))
-            return text if expr.exp == 1 else f"({text})"
-        return super()._print_Pow(expr)
-
-    def power(self, base: str, exponent: int) -> str:
-        return " * ".join([base] * exponent)
-
-    def moment(self, index: int) -> str:
-        return f"m{index}"
-
-    def atom(self, index: int) -> str:
-        return f"a{index}"
 
     def function_name(self, kind: str) -> str:
         if kind not in ("cos", "sin"):
