@@ -7,11 +7,13 @@ yet in the basis joins it; the search ends when nothing new appears or a budget 
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Tuple
 
 import mpmath
+from mpmath import libmp
 
 from .dependence import Dependence
 from .errors import NoClosureError
@@ -55,13 +57,34 @@ def _graded(exponents: Tuple[int, ...]):
 
 
 class _Powers:
-    """f^alpha, memoised: f^alpha = f^(alpha - e_i) * f_i, with i the last variable in alpha."""
+    """f^alpha, memoised: f^alpha = f^(alpha - e_i) * f_i, with i the last variable in alpha.
+
+    Each update is kept as an integer polynomial g_i = D_i * f_i (a plain dict, exponent tuple -> int), so the
+    inner loop multiplies Python ints instead of rationals; `denominator(alpha)` is prod D_i^alpha_i. The
+    products visit monomials in the same order as `PolyElement.__mul__`, so sums downstream are unchanged.
+    """
 
     def __init__(self, ring, updates):
-        self.updates = updates
-        self.cache = {tuple(0 for _ in updates): ring.one}
+        self.monomial_mul = ring.monomial_mul
+        self.denominators = []
+        self.updates = []
+        for update in updates:
+            scale = 1
+            for coefficient in update.values():
+                scale = scale * int(coefficient.denominator) // math.gcd(scale, int(coefficient.denominator))
+            self.denominators.append(scale)
+            self.updates.append([(monomial, int(c.numerator) * (scale // int(c.denominator)))
+                                 for monomial, c in update.items()])
+        self.cache = {tuple(0 for _ in updates): {ring.zero_monom: 1}}
 
-    def __call__(self, alpha: Tuple[int, ...]):
+    def denominator(self, alpha: Tuple[int, ...]) -> int:
+        result = 1
+        for scale, e in zip(self.denominators, alpha):
+            if e and scale != 1:
+                result *= scale ** e
+        return result
+
+    def __call__(self, alpha: Tuple[int, ...]) -> Dict[tuple, int]:
         chain = []
         current = alpha
         while current not in self.cache:
@@ -71,9 +94,56 @@ class _Powers:
         value = self.cache[current]
         for i in reversed(chain):
             current = current[:i] + (current[i] + 1,) + current[i + 1:]
-            value = value * self.updates[i]
+            value = self._multiply(value, self.updates[i])
             self.cache[current] = value
         return value
+
+    def _multiply(self, left: Dict[tuple, int], right) -> Dict[tuple, int]:
+        product: Dict[tuple, int] = {}
+        get = product.get
+        monomial_mul = self.monomial_mul
+        for exp1, v1 in left.items():
+            for exp2, v2 in right:
+                exp = monomial_mul(exp1, exp2)
+                product[exp] = get(exp, 0) + v1 * v2
+        for exp in [exp for exp, v in product.items() if not v]:
+            del product[exp]
+        return product
+
+
+class _Folder:
+    """Folds exact rational coefficients, disturbance moments and constants into one high-precision number.
+
+    Works on mpmath's raw (sign, mantissa, exponent, bitcount) tuples with exactly the operations, precision
+    and rounding that mpf arithmetic would use, so every folded coefficient is bit for bit the same as
+    `mpf(p) / q * d * c**e`; products are cached because few distinct (coefficient, moment) pairs recur.
+    """
+
+    def __init__(self, constants):
+        self.prec, self.rounding = mpmath.mp._prec_rounding
+        self.constants = [c._mpf_ for c in constants]
+        self.cancellation = CANCELLATION._mpf_
+        self.cache: Dict[tuple, tuple] = {}
+
+    def product(self, numerator: int, denominator: int, disturbance, constant_powers) -> tuple:
+        key = (numerator, denominator, disturbance, constant_powers)
+        found = self.cache.get(key)
+        if found is None:
+            prec, rnd = self.prec, self.rounding
+            g = math.gcd(numerator, denominator)
+            p, q = numerator // g, denominator // g
+            value = libmp.mpf_div(libmp.mpf_pos(libmp.from_int(p), prec, rnd), libmp.from_int(q), prec, rnd)
+            value = libmp.mpf_mul(value, disturbance, prec, rnd)
+            for k, e in enumerate(constant_powers):
+                if e:
+                    value = libmp.mpf_mul(value, libmp.mpf_pow_int(self.constants[k], e, prec, rnd), prec, rnd)
+            found = self.cache[key] = (value, libmp.mpf_abs(value, prec, rnd))
+        return found
+
+    def significant(self, value, magnitude) -> bool:
+        """|value| > magnitude * CANCELLATION: otherwise the sum cancelled to (numerically) zero."""
+        prec, rnd = self.prec, self.rounding
+        return libmp.mpf_gt(libmp.mpf_abs(value, prec, rnd), libmp.mpf_mul(magnitude, self.cancellation, prec, rnd))
 
 
 def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceMoments, form: str,
@@ -81,6 +151,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     n_vars = len(system.variables)
     n_dist = len(system.disturbance_atoms)
     n_inputs = len(system.input_atoms)
+    state_end, dist_end, input_end = n_vars, n_vars + n_dist, n_vars + n_dist + n_inputs
     constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
     powers = _Powers(system.ring, system.updates)
     factor_cache: Dict[Tuple[int, ...], Tuple[Tuple[int, ...], ...]] = {}
@@ -104,46 +175,52 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             index[request.exponents] = len(basis)
             basis.append(request.exponents)
             parents.append(-1)
+    degree = max(sum(b) for b in basis)
     updates: List[Tuple[Term, ...]] = []
     used_disturbance: Dict[Tuple[int, ...], mpmath.mpf] = {}
+    raw_disturbance: Dict[Tuple[int, ...], Optional[tuple]] = {}   # None: the moment is 0
     started = time.monotonic()
     position = 0
     with mpmath.workdps(50):
+        folder = _Folder(constants)
+        prec, rnd = folder.prec, folder.rounding
+        mpf_add, mpf_abs = libmp.mpf_add, libmp.mpf_abs
+        make_mpf = mpmath.mp.make_mpf
         while position < len(basis):
             alpha = basis[position]
-            folded: Dict[tuple, List[mpmath.mpf]] = {}
+            denominator = powers.denominator(alpha)
+            folded: Dict[tuple, List[tuple]] = {}
             for monomial, coefficient in powers(alpha).items():
-                w = monomial[n_vars:n_vars + n_dist]
-                d = used_disturbance.get(w)
+                w = monomial[state_end:dist_end]
+                if w in raw_disturbance:
+                    d = raw_disturbance[w]
+                else:
+                    value = used_disturbance[w] = moments.value(w)
+                    d = raw_disturbance[w] = value._mpf_ if value else None
                 if d is None:
-                    d = used_disturbance[w] = moments.value(w)
-                if not d:
                     continue
-                value = mpmath.mpf(int(coefficient.numerator)) / int(coefficient.denominator) * d
-                for k, e in enumerate(monomial[n_vars + n_dist + n_inputs:]):
-                    if e:
-                        value *= constants[k] ** e
-                key = (monomial[n_vars + n_dist:n_vars + n_dist + n_inputs], factors_of(monomial[:n_vars]))
+                value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:])
+                key = (monomial[dist_end:input_end], factors_of(monomial[:state_end]))
                 slot = folded.get(key)
                 if slot is None:
-                    folded[key] = [value, abs(value)]
+                    folded[key] = [value, magnitude]
                 else:
-                    slot[0] += value
-                    slot[1] += abs(value)
-            new = sorted({f for (_, fs), (v, mag) in folded.items() if abs(v) > mag * CANCELLATION
-                          for f in fs if f not in index}, key=_graded)
+                    slot[0] = mpf_add(slot[0], value, prec, rnd)
+                    slot[1] = mpf_add(slot[1], magnitude, prec, rnd)
+            kept = [(key, v) for key, (v, mag) in folded.items() if folder.significant(v, mag)]
+            new = sorted({f for (_, fs), _ in kept for f in fs if f not in index}, key=_graded)
             for factor in new:
                 index[factor] = len(basis)
                 basis.append(factor)
                 parents.append(position)
-            terms = [Term(v, inputs, tuple(sorted(index[f] for f in fs)))
-                     for (inputs, fs), (v, mag) in folded.items() if abs(v) > mag * CANCELLATION]
+                degree = max(degree, sum(factor))
+            terms = [Term(make_mpf(v), inputs, tuple(sorted(index[f] for f in fs))) for (inputs, fs), v in kept]
             terms.sort(key=lambda t: (t.input_powers, t.factors))
             updates.append(tuple(terms))
             position += 1
             if progress is not None:
                 progress(position, len(basis))
-            _check_budget(system, basis, parents, budget, started)
+            _check_budget(system, basis, parents, budget, started, degree)
     used = tuple(sorted(((w, v) for w, v in used_disturbance.items() if v and any(w)), key=lambda item: item[0]))
     return Completion(form, tuple(basis), tuple(parents), tuple(updates), used)
 
@@ -152,11 +229,11 @@ def _evaluate(value):
     return value.evalf(60)
 
 
-def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started: float) -> None:
+def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started: float, degree: int) -> None:
     reason = None
     if len(basis) > budget.max_moments:
         reason = (f"more than {budget.max_moments} moments", "raise the limit with --max-moments")
-    elif max(sum(b) for b in basis) > budget.max_degree:
+    elif degree > budget.max_degree:
         reason = (f"a moment of degree above {budget.max_degree}", "raise the limit with --max-degree")
     elif time.monotonic() - started > budget.max_seconds:
         reason = (f"{budget.max_seconds:g} seconds", "raise the limit with --max-seconds")
