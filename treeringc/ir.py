@@ -87,10 +87,7 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
     spec = system.spec
     names = system.names
     input_atoms = tuple(_input_atom(atom, spec.inputs) for atom in system.input_atoms)
-    updates = tuple(
-        tuple(Term(float(t.coefficient), t.input_powers, t.factors) for t in terms if float(t.coefficient) != 0.0)
-        for terms in completion.updates
-    )
+    updates = tuple(_float_terms(terms) for terms in completion.updates)
     initial_states, initial_factors = _initial(system, completion.basis)
     index = {e: i for i, e in enumerate(completion.basis)}
 
@@ -124,6 +121,16 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
         covariance_mean_index=tuple(unit(i) for i in cov),
         covariance_index=tuple(tuple(unit(a, b) for b in cov) for a in cov),
     )
+
+
+def _float_terms(terms) -> Tuple[Term, ...]:
+    """Each coefficient rounded once to a float (terms that round to 0.0 are dropped)."""
+    rounded = []
+    for term in terms:
+        value = float(term.coefficient)
+        if value != 0.0:
+            rounded.append(Term(value, term.input_powers, term.factors))
+    return tuple(rounded)
 
 
 def _input_atom(atom, inputs) -> InputAtom:
