@@ -17,6 +17,7 @@ from ._version import __version__
 from .errors import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, TreeringcError
 from .expr import Limits
 from .pipeline import Options, build_system
+from .progress import completion_progress
 from .render import LANGUAGES, render
 from .spec import FORMS, load_spec
 from .treering import Budget
@@ -108,7 +109,9 @@ def compile_command(ctx, spec_path, language, output, precision, templates, **bu
     def action():
         spec = load_spec(spec_path, options.limits)
         _print_warnings(spec)
-        files = render(build_system(spec, options), language, options.templates, options.precision)
+        with completion_progress() as progress:
+            system = build_system(spec, options, progress)
+        files = render(system, language, options.templates, options.precision)
         planned = plan(files, output)
         write(planned, protect=[Path(spec_path)] if spec_path != "-" else [])
 
@@ -127,7 +130,8 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
     def action():
         spec = load_spec(spec_path, options.limits)
         _print_warnings(spec)
-        system = build_system(spec, options)
+        with completion_progress() as progress:
+            system = build_system(spec, options, progress)
         text = basis_report.as_json(system) if fmt == "json" else basis_report.as_text(system)
         click.echo(text, nl=False)
 
