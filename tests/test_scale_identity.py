@@ -131,3 +131,13 @@ def test_order4_car_fourth_moments_agree_with_monte_carlo(compile_python):
         assert abs(z) < 5.0, (a, b, exact, sample.mean(), z)
         checked += 1
     assert checked == 8
+
+
+def test_cached_double_factorial_is_mpmath_fac2_bit_for_bit():
+    import mpmath
+
+    from treeringc.distributions import WORKING_DIGITS, _double_factorial
+
+    with mpmath.workdps(WORKING_DIGITS):
+        for n in range(-1, 260, 2):
+            assert _double_factorial(n)._mpf_ == mpmath.fac2(n)._mpf_, n

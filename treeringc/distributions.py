@@ -95,8 +95,24 @@ def _normal_char(k: int, s):
     shift = 1j * s
     total = mpmath.mpc(0)
     for j in range(0, k + 1, 2):
-        total += comb(k, j) * shift ** (k - j) * mpmath.fac2(j - 1)
+        total += comb(k, j) * shift ** (k - j) * _double_factorial(j - 1)
     return mpmath.exp(-s * s / 2) * total
+
+
+_DOUBLE_FACTORIALS: Dict[Tuple[int, int], mpmath.mpf] = {}
+
+
+def _double_factorial(n: int) -> mpmath.mpf:
+    """n!! (1 for n <= 0) at the working precision: the exact integer, correctly rounded, which is what
+    mpmath.fac2 returns too, without its gamma-function evaluation on every call of the O(k^2) sums."""
+    key = (n, mpmath.mp.prec)
+    found = _DOUBLE_FACTORIALS.get(key)
+    if found is None:
+        exact = 1
+        for factor in range(n, 1, -2):
+            exact *= factor
+        found = _DOUBLE_FACTORIALS[key] = mpmath.mpf(exact)
+    return found
 
 
 def _beta_char(alpha, beta, k: int, s):

@@ -26,9 +26,12 @@ CANCELLATION = mpmath.mpf(10) ** -35
 
 @dataclass(frozen=True)
 class Budget:
+    """When TreeRing gives up. Measured (docs/scale.md): the car at order 10 closes with 4574 moments of
+    degree <= 19 in about 10 s; x' = x^2 + w doubles the degree each expansion and passes 64 within ~1 s."""
+
     max_moments: int = 5000
-    max_seconds: float = 300.0
-    max_degree: int = 128
+    max_seconds: float = 60.0
+    max_degree: int = 64
 
 
 @dataclass(frozen=True)
