@@ -98,6 +98,17 @@ def gcc_compile(family: str, order: int, directory: Path) -> str:
             f"{seconds:.1f} s, peak {memory}")
 
 
+def startup_seconds() -> float:
+    """Interpreter start plus imports (`treeringc --version`), the fixed part of every CLI run; median of 3."""
+    runs = []
+    for _ in range(3):
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "treeringc.cli", "--version"], check=True, env=_environment(),
+                       stdout=subprocess.DEVNULL)
+        runs.append(time.perf_counter() - start)
+    return sorted(runs)[1]
+
+
 def fit(points):
     """Slope and intercept of log(seconds) against log(moments)."""
     xs = [math.log(m) for m, _ in points]
@@ -136,8 +147,12 @@ def report(family: str, rows, languages) -> None:
         print()
         series = {"completion": lambda r: r["times"]["completion"],
                   "in-process total (all stages, all languages)": lambda r: sum(r["times"].values())}
-        series.update({f"CLI {lang}": (lambda r, lang=lang: r["cli"][lang]) for lang in languages})
+        startup = startup_seconds()
+        series.update({f"CLI {lang} minus {startup:.2f} s start-up": (lambda r, lang=lang: r["cli"][lang] - startup)
+                       for lang in languages})
         for label, value in series.items():
+            if min(value(r) for _, r in points) <= 0:
+                continue
             slope, intercept = fit([(m, value(r)) for m, r in points])
             print(f"- {label}: seconds ~ {math.exp(intercept):.3g} * moments^{slope:.2f} "
                   f"(fit over {len(points)} orders with >= {FIT_MIN_MOMENTS} moments)")
