@@ -141,3 +141,36 @@ def test_cached_double_factorial_is_mpmath_fac2_bit_for_bit():
     with mpmath.workdps(WORKING_DIGITS):
         for n in range(-1, 260, 2):
             assert _double_factorial(n)._mpf_ == mpmath.fac2(n)._mpf_, n
+
+
+CANCEL = """\
+treeringc: 1
+name: cancel
+states:
+  x: 0.5*x + (w1 - w2)*y + w1*w2*x
+  y: 0.9*y + w1 - w2 + 0.1*cos(theta)
+  theta: theta + w1 - w2
+disturbances:
+  w1: {dist: normal, mean: 0.3, var: 0.01}
+  w2: {dist: uniform, low: 0.1, high: 0.5}
+initial:
+  x: 0
+  y: 0
+  theta: 0
+moments: [x, y, x*y]
+"""
+
+
+def test_terms_that_cancel_between_disturbances_are_dropped():
+    """E[w1] = E[w2] = 0.3 (one from a normal law, one from a uniform law, so the two 50-digit values are
+    computed differently): every term carrying E[w1] - E[w2] must vanish, and only those."""
+    system = system_of(CANCEL)
+    updates = {system.moments[k]: {tuple(system.moments[i] for i in t.factors): t.coefficient for t in terms}
+               for k, terms in enumerate(system.updates)}
+    assert updates["x"] == {("x",): pytest.approx(0.5 + 0.3 * 0.3, rel=1e-15)}
+    assert updates["y"] == {("y",): pytest.approx(0.9, rel=1e-15), ("cos(theta)",): pytest.approx(0.1, rel=1e-15)}
+    # In E[x*y]', 0.9 (w1 - w2) y^2 cancels while (w1 - w2)^2 y stays: E[(w1 - w2)^2] = 0.01 + 0.4^2 / 12
+    xy = updates["x*y"]
+    assert ("y^2",) not in xy
+    assert xy[("y",)] == pytest.approx(0.01 + 0.16 / 12, rel=1e-13)
+    assert xy[("x*y",)] == pytest.approx(0.9 * (0.5 + 0.3 * 0.3), rel=1e-13)

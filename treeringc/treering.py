@@ -181,6 +181,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     degree = max(sum(b) for b in basis)
     updates: List[Tuple[Term, ...]] = []
     used_disturbance: Dict[Tuple[int, ...], mpmath.mpf] = {}
+    factor_indices: Dict[tuple, Tuple[int, ...]] = {}                # factor key -> sorted basis indices
     raw_disturbance: Dict[Tuple[int, ...], Optional[tuple]] = {}   # None: the moment is 0
     started = time.monotonic()
     position = 0
@@ -204,20 +205,34 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                     continue
                 value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:])
                 key = (monomial[dist_end:input_end], factors_of(monomial[:state_end]))
+                # slot: [sum, sum of magnitudes or None, sign]. While every term has one sign the rounded sum
+                # of magnitudes is |rounded sum| bit for bit (rounding to nearest is symmetric), so it is
+                # only accumulated from the first sign change on.
                 slot = folded.get(key)
                 if slot is None:
-                    folded[key] = [value, magnitude]
+                    folded[key] = [value, None, value[0]]
+                elif slot[1] is None and value[0] == slot[2]:
+                    slot[0] = mpf_add(slot[0], value, prec, rnd)
                 else:
+                    if slot[1] is None:
+                        slot[1] = mpf_abs(slot[0], prec, rnd)
                     slot[0] = mpf_add(slot[0], value, prec, rnd)
                     slot[1] = mpf_add(slot[1], magnitude, prec, rnd)
-            kept = [(key, v) for key, (v, mag) in folded.items() if folder.significant(v, mag)]
+            # One sign throughout: no cancellation, significant unless exactly 0 (mantissa 0).
+            kept = [(key, v) for key, (v, mag, _) in folded.items()
+                    if (v[1] != 0 if mag is None else folder.significant(v, mag))]
             new = sorted({f for (_, fs), _ in kept for f in fs if f not in index}, key=_graded)
             for factor in new:
                 index[factor] = len(basis)
                 basis.append(factor)
                 parents.append(position)
                 degree = max(degree, sum(factor))
-            terms = [Term(make_mpf(v), inputs, tuple(sorted(index[f] for f in fs))) for (inputs, fs), v in kept]
+            terms = []
+            for (inputs, fs), v in kept:
+                indices = factor_indices.get(fs)
+                if indices is None:
+                    indices = factor_indices[fs] = tuple(sorted(index[f] for f in fs))
+                terms.append(Term(make_mpf(v), inputs, indices))
             terms.sort(key=lambda t: (t.input_powers, t.factors))
             updates.append(tuple(terms))
             position += 1
