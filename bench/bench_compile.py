@@ -8,7 +8,8 @@ For every (family, order) a fresh interpreter runs the stages in process (load+l
 rendering per language) and reports its peak resident memory (ru_maxrss); then `treeringc compile --lang L`
 is timed end to end as a user runs it (interpreter start and imports included). The growth law is a
 least-squares line through log(seconds) against log(moments) over the orders with at least 100 moments,
-where fixed costs no longer dominate. Output: Markdown tables on stdout.
+where fixed costs no longer dominate; it is fitted to the in-process times (the CLI times carry 0.5-0.8 s
+of start-up and the machine's noise). On a shared machine times vary by tens of percent between runs. Output: Markdown tables on stdout.
 """
 from __future__ import annotations
 
@@ -98,17 +99,6 @@ def gcc_compile(family: str, order: int, directory: Path) -> str:
             f"{seconds:.1f} s, peak {memory}")
 
 
-def startup_seconds() -> float:
-    """Interpreter start plus imports (`treeringc --version`), the fixed part of every CLI run; median of 3."""
-    runs = []
-    for _ in range(3):
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "treeringc.cli", "--version"], check=True, env=_environment(),
-                       stdout=subprocess.DEVNULL)
-        runs.append(time.perf_counter() - start)
-    return sorted(runs)[1]
-
-
 def fit(points):
     """Slope and intercept of log(seconds) against log(moments)."""
     xs = [math.log(m) for m, _ in points]
@@ -147,12 +137,7 @@ def report(family: str, rows, languages) -> None:
         print()
         series = {"completion": lambda r: r["times"]["completion"],
                   "in-process total (all stages, all languages)": lambda r: sum(r["times"].values())}
-        startup = startup_seconds()
-        series.update({f"CLI {lang} minus {startup:.2f} s start-up": (lambda r, lang=lang: r["cli"][lang] - startup)
-                       for lang in languages})
         for label, value in series.items():
-            if min(value(r) for _, r in points) <= 0:
-                continue
             slope, intercept = fit([(m, value(r)) for m, r in points])
             print(f"- {label}: seconds ~ {math.exp(intercept):.3g} * moments^{slope:.2f} "
                   f"(fit over {len(points)} orders with >= {FIT_MIN_MOMENTS} moments)")

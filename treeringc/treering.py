@@ -123,7 +123,7 @@ class _Folder:
     """
 
     def __init__(self, constants):
-        self.prec, self.rounding = mpmath.mp._prec_rounding
+        self.prec, self.rounding = mpmath.mp._prec_rounding   # what the mpf operators read, e.g. [169, 'n']
         self.constants = [c._mpf_ for c in constants]
         self.cancellation = CANCELLATION._mpf_
         self.cache: Dict[tuple, tuple] = {}
@@ -178,7 +178,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             index[request.exponents] = len(basis)
             basis.append(request.exponents)
             parents.append(-1)
-    degree = max(sum(b) for b in basis)
+    degree = max((sum(b) for b in basis), default=0)
     updates: List[Tuple[Term, ...]] = []
     used_disturbance: Dict[Tuple[int, ...], mpmath.mpf] = {}
     factor_indices: Dict[tuple, Tuple[int, ...]] = {}                # factor key -> sorted basis indices
