@@ -1,6 +1,7 @@
 """Compile at scale: seconds, moments, generated sizes and peak memory versus moment order.
 
     PYTHONPATH=$PWD python bench/bench_compile.py                      # car and diffdrive, orders 2-8
+    PYTHONPATH=$PWD python bench/bench_compile.py --repeat 3           # best of 3 (what docs/scale.md shows)
     PYTHONPATH=$PWD python bench/bench_compile.py --family car --orders 2-10
     PYTHONPATH=$PWD python bench/bench_compile.py --family car --orders 6 --gcc   # + gcc -O2 of the C
 
@@ -62,21 +63,32 @@ def _environment():
     return env
 
 
-def measure(family: str, order: int, languages, directory: Path) -> dict:
+def measure(family: str, order: int, languages, directory: Path, repeat: int = 1) -> dict:
+    """The best of `repeat` fresh runs for every time (the least disturbed by other load), the largest
+    peak memory."""
     spec = directory / f"{family}_o{order}.yaml"
     spec.write_text(spec_text(family, order))
-    out = subprocess.run([sys.executable, __file__, "--worker", str(spec), *languages], check=True,
-                         capture_output=True, text=True, env=_environment())
-    row = json.loads(out.stdout)
+    row = None
+    for _ in range(repeat):
+        out = subprocess.run([sys.executable, __file__, "--worker", str(spec), *languages], check=True,
+                             capture_output=True, text=True, env=_environment())
+        run = json.loads(out.stdout)
+        if row is None:
+            row = run
+        else:
+            row["times"] = {k: min(v, run["times"][k]) for k, v in row["times"].items()}
+            row["peak_mib"] = max(row["peak_mib"], run["peak_mib"])
     row["cli"] = {}
     for language in languages:
         target = directory / f"{family}_o{order}_{language}"
-        shutil.rmtree(target, ignore_errors=True)
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "treeringc.cli", "compile", "--lang", language, str(spec),
-                        "-o", str(target)], check=True, env=_environment(), stdout=subprocess.DEVNULL)
-        row["cli"][language] = time.perf_counter() - start
-    row["spec"] = spec
+        runs = []
+        for _ in range(repeat):
+            shutil.rmtree(target, ignore_errors=True)
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "treeringc.cli", "compile", "--lang", language, str(spec),
+                            "-o", str(target)], check=True, env=_environment(), stdout=subprocess.DEVNULL)
+            runs.append(time.perf_counter() - start)
+        row["cli"][language] = min(runs)
     return row
 
 
@@ -154,6 +166,7 @@ def main() -> None:
     parser.add_argument("--languages", default=",".join(LANGUAGES))
     parser.add_argument("--gcc", action="store_true", help="also time gcc -O2 on the generated C of each "
                         "order >= 4 (slow: minutes at order 6)")
+    parser.add_argument("--repeat", type=int, default=1, help="runs per measurement; the best time is kept")
     parser.add_argument("--keep", type=Path, help="keep the specs and generated files in this directory")
     args = parser.parse_args()
     languages = tuple(args.languages.split(","))
@@ -165,7 +178,7 @@ def main() -> None:
     for family in families:
         rows = []
         for order in parse_orders(args.orders or DEFAULT_ORDERS[family]):
-            rows.append((order, measure(family, order, languages, directory)))
+            rows.append((order, measure(family, order, languages, directory, args.repeat)))
             print(f"  {family} order {order}: {rows[-1][1]['moments']} moments", file=sys.stderr)
             if args.gcc and "c" in languages and order >= 4:
                 gcc_lines.append(gcc_compile(family, order, directory))
