@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, List, Sequence, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 from .buildmeta import Rule, depfile_text, template_inputs
 from .errors import TreeringcError
@@ -46,7 +46,8 @@ def is_single_file(language: str) -> bool:
 
 
 def compile_batch(spec_paths: Sequence[str], language: str, output: str, options: Options,
-                  names_only: bool = False, warn: Callable[[str], None] = lambda text: None) -> Batch:
+                  names_only: bool = False, warn: Callable[[str], None] = lambda text: None,
+                  progress: Optional[Callable[[int, int], None]] = None) -> Batch:
     """Compile (or, with `names_only`, only load and name) every spec; raise every spec error found together."""
     planned: List[PlannedFile] = []
     rules: List[Rule] = []
@@ -60,7 +61,7 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
             if names_only:
                 files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
             else:
-                files = render(build_system(spec, options), language, options.templates, options.precision)
+                files = render(build_system(spec, options, progress), language, options.templates, options.precision)
         except TreeringcError as exc:
             diagnostics += exc.diagnostics
             continue

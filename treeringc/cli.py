@@ -17,6 +17,7 @@ from ._version import __version__
 from .errors import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, TreeringcError
 from .expr import Limits
 from .pipeline import Options, build_system
+from .progress import completion_progress
 from .render import LANGUAGES
 from .spec import FORMS, load_spec
 from .treering import Budget
@@ -155,8 +156,9 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, che
     _check_compile_usage(spec_paths, language, output, check or diff, depfile, depfile_targets, list_outputs)
 
     def action():
-        batch = compile_batch(spec_paths, language, output, options, names_only=list_outputs,
-                              warn=lambda text: click.echo(text, err=True))
+        with completion_progress() as progress:
+            batch = compile_batch(spec_paths, language, output, options, names_only=list_outputs,
+                                  warn=lambda text: click.echo(text, err=True), progress=progress)
         if list_outputs:
             for item in batch.planned:
                 click.echo(str(item.path))
@@ -209,7 +211,8 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
     def action():
         spec = load_spec(spec_path, options.limits)
         _print_warnings(spec)
-        system = build_system(spec, options)
+        with completion_progress() as progress:
+            system = build_system(spec, options, progress)
         text = basis_report.as_json(system) if fmt == "json" else basis_report.as_text(system)
         click.echo(text, nl=False)
 
