@@ -13,6 +13,7 @@ The printer decides every spelling (literals, powers, function names, the scalar
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem, Term
@@ -84,6 +85,20 @@ class CFamilyTerms(TermPrinter):
         return f"a{index}"
 
 
+@dataclass(frozen=True)
+class StepPart:
+    """The updates of one chunk of a step (or of the whole step) and the locals they read."""
+
+    updates: List[int]
+    moments: List[int]
+    direct_inputs: List[int]      # inputs read by the updates themselves
+    atom_inputs: List[int]        # inputs read only to compute cos/sin atoms
+    inputs: List[int]
+    atoms: List[int]              # input atoms other than plain inputs (cos/sin)
+    products: List[Tuple[int, ...]]
+    sums: List[str]
+
+
 class StepLayout:
     """The locals and update expressions of one step of `system`, spelled by `printer`."""
 
@@ -96,17 +111,39 @@ class StepLayout:
         # Two passes: the first finds the factored sums (x + y) used more than once, the second names them.
         self.sums: Dict[str, str] = {}
         self._sum_uses: Dict[str, int] = {}
+        self._reading: List[str] = []
         for terms in system.updates:
             self._sum(terms)
         shared = [text for text, count in self._sum_uses.items() if count > 1]
         self.sums = {text: f"q{k}" for k, text in enumerate(shared)}
-        self.updates = [self._sum(terms) for terms in system.updates]
-        self.direct_inputs = sorted({system.input_atoms[j].phase[0][0] for j in used_atoms
-                                     if system.input_atoms[j].kind == "input"})
-        self.atom_inputs = sorted({i for j in self.atoms for i, _ in system.input_atoms[j].phase})
-        self.inputs = sorted(set(self.direct_inputs) | set(self.atom_inputs))
-        read = {i for terms in system.updates for t in terms for i in t.factors}
-        self.moments = sorted(read)
+        self.update_sums: List[List[str]] = []    # the shared sums each update reads
+        self.updates = []
+        for terms in system.updates:
+            self._reading: List[str] = []
+            self.updates.append(self._sum(terms))
+            self.update_sums.append(self._reading)
+        whole = self.part(range(len(system.updates)))
+        self.direct_inputs, self.atom_inputs, self.inputs = whole.direct_inputs, whole.atom_inputs, whole.inputs
+        self.moments = whole.moments
+
+    def part(self, indices: Sequence[int]) -> "StepPart":
+        """What the updates `indices` read, in the order the whole step defines it: a chunk of a split step
+        loads and computes only these (every other local would be unused, an error under -Werror)."""
+        system = self.system
+        terms = [t for k in indices for t in system.updates[k]]
+        used_atoms = sorted({j for t in terms for j, p in enumerate(t.input_powers) if p})
+        atoms = [j for j in self.atoms if j in used_atoms]
+        direct = sorted({system.input_atoms[j].phase[0][0] for j in used_atoms if system.input_atoms[j].kind == "input"})
+        atom_inputs = sorted({i for j in atoms for i, _ in system.input_atoms[j].phase})
+        factors = {t.factors for t in terms}
+        read_sums = {text for k in indices for text in self.update_sums[k]}
+        return StepPart(
+            updates=list(indices),
+            moments=sorted({i for t in terms for i in t.factors}),
+            direct_inputs=direct, atom_inputs=atom_inputs, inputs=sorted(set(direct) | set(atom_inputs)),
+            atoms=atoms,
+            products=[f for f in self.products if f in factors],
+            sums=[text for text in self.sums if text in read_sums])
 
     def _shared_products(self) -> Dict[Tuple[int, ...], int]:
         uses: Dict[Tuple[int, ...], int] = {}
@@ -155,6 +192,8 @@ class StepLayout:
             text = inline_sum(inner)
             self._sum_uses[text] = self._sum_uses.get(text, 0) + 1
             shared = self.sums.get(text)
+            if shared:
+                self._reading.append(text)
             signed.append((sign, f"{self.printer.literal(key)} * {shared if shared else '(' + text + ')'}"))
         return signed
 
@@ -255,10 +294,44 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
     return locals_, values
 
 
+# A step of more than CHUNK_SIZE moments is emitted as chunk functions of CHUNK_SIZE updates each: one
+# straight-line function of thousands of terms costs gcc minutes and gigabytes in register allocation (the
+# order-6 car, 607 moments: 102 s, 1.2 GiB at -O2); see docs/c-cpp.md for the measurements. A module
+# constant so that tests can force splitting on a small system.
+CHUNK_SIZE = 32
+# step_batch of a split step runs every chunk over blocks of this many trajectories into a scratch block
+# on the stack (N_MOMENTS * BATCH_BLOCK scalars), copied to `out` at the end, so `out == m` stays correct.
+BATCH_BLOCK = 8
+
+
+def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, function_name) -> dict:
+    """The template data of one part of the step: what step_body loops over."""
+    system = layout.system
+    slots = {j: slot for slot, j in enumerate(layout.atoms)}
+    return {
+        "loaded_moments": part.moments,
+        "loaded_inputs": part.inputs,
+        "direct_inputs": part.direct_inputs,     # read by the updates themselves
+        "atom_inputs": part.atom_inputs,         # read only to compute cos/sin atoms
+        "atoms": [{"name": printer.atom(j), "value": layout.atom_value(j, function_name), "slot": slots[j],
+                   "text": comment_lines(system.input_atoms[j].text)[0]} for j in part.atoms],
+        "products": [{"name": f"p{layout.products[f]}", "value": layout.product_value(f)} for f in part.products]
+        + [{"name": layout.sums[text], "value": text} for text in part.sums],
+        "updates": [{"index": k, "text": comment_lines(system.moments[k])[0], "lines": layout.updates[k]}
+                    for k in part.updates],
+    }
+
+
 def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin."""
     layout = StepLayout(system, printer)
     initial_locals, initial_values = point_start(system, printer, function_name)
+    whole = _part_data(layout, layout.part(range(system.n_moments)), printer, function_name)
+    chunks = []
+    if system.n_moments > CHUNK_SIZE:
+        for number, first in enumerate(range(0, system.n_moments, CHUNK_SIZE)):
+            indices = range(first, min(first + CHUNK_SIZE, system.n_moments))
+            chunks.append(dict(_part_data(layout, layout.part(indices), printer, function_name), number=number))
     return {
         "system": system,
         "stamp": comment_lines(stamp(system), 200),
@@ -275,19 +348,15 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
                                               for i, (name, s) in enumerate(zip(system.declared_states,
                                                                                  system.initial_states))), 96),
         "input_rows": comment_lines("\n".join(f"{i:4d}  {name}" for i, name in enumerate(system.inputs)), 96),
-        "loaded_moments": layout.moments,
-        "loaded_inputs": layout.inputs,
-        "direct_inputs": layout.direct_inputs,     # read by the updates themselves
-        "atom_inputs": layout.atom_inputs,         # read only to compute cos/sin atoms
+        **whole,
+        "whole": whole,
+        # the split step (empty below CHUNK_SIZE moments, where the step is one function)
+        "chunks": chunks,
+        "chunk_size": CHUNK_SIZE,
+        "batch_block": BATCH_BLOCK,
         # step_batch computes cos/sin atoms for blocks of this many trajectories first, since a loop with
         # calls to cos/sin does not vectorise
         "atom_block": 64,
-        "atoms": [{"name": printer.atom(j), "value": layout.atom_value(j, function_name),
-                   "text": comment_lines(system.input_atoms[j].text)[0]} for j in layout.atoms],
-        "products": [{"name": f"p{k}", "value": layout.product_value(f)} for f, k in layout.products.items()]
-        + [{"name": name, "value": text} for text, name in layout.sums.items()],
-        "updates": [{"index": k, "text": comment_lines(name)[0], "lines": lines}
-                    for k, (name, lines) in enumerate(zip(system.moments, layout.updates))],
         "initial_locals": initial_locals,
         "initial_values": initial_values,
         "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states),

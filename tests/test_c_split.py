@@ -1,0 +1,79 @@
+"""A step larger than the chunk size is emitted as chunk functions (c_family.CHUNK_SIZE); the split C and C++
+agree with the generated Python module like the unsplit ones.
+
+Splitting is forced on small systems by lowering the chunk size: the car (no inputs, 20 moments in chunks
+of 7, the last one shorter) and the unicycle with inputs and cos/sin input atoms (20 moments in chunks of 6,
+so the atoms are computed once and read by chunks that need them, and some chunks read none)."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import c_harness as h
+from conftest import SPECS
+from test_c_backends import DOUBLE_TOL, FLOAT_TOL, _make_case, check_against_python
+from treeringc.printing import c_family
+
+DATA = Path(__file__).resolve().parent / "data"
+FORCED = [(next(p for p in SPECS if p.stem == "dubins"), 7), (DATA / "unicycle_inputs.yaml", 6)]
+
+
+@pytest.fixture(scope="module", params=FORCED, ids=lambda p: f"{p[0].stem}_chunk{p[1]}")
+def split_case(request, tmp_path_factory):
+    path, chunk_size = request.param
+    case = _make_case(path, tmp_path_factory.mktemp(f"split_python_{path.stem}"))
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(c_family, "CHUNK_SIZE", chunk_size)
+        c_dir, cpp_dir = tmp_path_factory.mktemp("split_c"), tmp_path_factory.mktemp("split_cpp")
+        h.write_generated(case.system, "c", c_dir)
+        h.write_generated(case.system, "cpp", cpp_dir)
+    return case, chunk_size, c_dir, cpp_dir
+
+
+def test_large_steps_are_split_into_chunks_of_the_chunk_size(split_case):
+    case, chunk_size, c_dir, cpp_dir = split_case
+    source = (c_dir / f"{case.system.name}.c").read_text()
+    chunks = re.findall(rf"^static \w+ void {case.system.name}_chunk\d+_\(.*?^}}", source, flags=re.S | re.M)
+    expected = -(-case.system.n_moments // chunk_size)
+    assert len(chunks) == expected
+    written = [sorted(int(k) for k in re.findall(r"^    next\[(\d+)\] =", chunk, flags=re.M)) for chunk in chunks]
+    assert sum(written, []) == list(range(case.system.n_moments))
+    assert max(len(w) for w in written) == chunk_size
+    assert "_advance_" not in source
+    header = (cpp_dir / f"{case.system.name}.hpp").read_text()
+    assert len(re.findall(r"void batch_chunk\d+<?", header)) == expected
+
+
+@pytest.mark.parametrize("kind", ["gcc", "clang"])
+def test_split_c_agrees_with_python(split_case, kind, tmp_path):
+    case, chunk_size, c_dir, _ = split_case
+    cc = h.compiler(kind)
+    if cc is None:
+        pytest.skip(f"{kind} is not installed")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(c_family, "CHUNK_SIZE", chunk_size)
+        result = h.run(h.build_c(case.system, case.problem, tmp_path, cc, extra=("-O2", "-fopenmp-simd")),
+                       case.problem)
+    assert "_chunk" in (tmp_path / f"{case.system.name}.c").read_text()
+    check_against_python(result, case, DOUBLE_TOL, f"split C ({kind})")
+    np.testing.assert_array_equal(result["inplace"], result["step"])
+    np.testing.assert_array_equal(result["batch_inplace"], result["batch"])
+
+
+@pytest.mark.parametrize("kind", ["g++", "clang++"])
+def test_split_cpp_agrees_with_python(split_case, kind, tmp_path):
+    case, chunk_size, _, _ = split_case
+    cxx = h.compiler(kind)
+    if cxx is None:
+        pytest.skip(f"{kind} is not installed")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(c_family, "CHUNK_SIZE", chunk_size)
+        driver = h.build_cpp(case.system, case.problem, tmp_path, cxx)
+    assert "batch_chunk" in (tmp_path / f"{case.system.name}.hpp").read_text()
+    for scalar, tol in (("double", DOUBLE_TOL), ("long", DOUBLE_TOL), ("float", FLOAT_TOL), ("dual", DOUBLE_TOL)):
+        result = h.run(driver, case.problem, scalar)
+        check_against_python(result, case, tol, f"split C++ <{scalar}> ({kind})")
+        np.testing.assert_array_equal(result["inplace"], result["step"])
