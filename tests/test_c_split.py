@@ -1,9 +1,10 @@
-"""A step larger than the chunk size is emitted as chunk functions (c_family.CHUNK_SIZE); the split C and C++
-agree with the generated Python module like the unsplit ones.
+"""A step of more than c_family.SPLIT_ABOVE moments is emitted as chunk functions of c_family.CHUNK_SIZE
+updates; the split C and C++ agree with the generated Python module like the unsplit ones.
 
-Splitting is forced on small systems by lowering the chunk size: the car (no inputs, 20 moments in chunks
-of 7, the last one shorter) and the unicycle with inputs and cos/sin input atoms (20 moments in chunks of 6,
-so the atoms are computed once and read by chunks that need them, and some chunks read none)."""
+Splitting is forced on small systems by lowering both constants: the car (no inputs, 20 moments in chunks
+of 7, the last one shorter), the unicycle with inputs and cos/sin input atoms (20 moments in chunks of 6, so
+the atoms are computed once and read by the chunks that need them, and some chunks read none), and a
+system whose updates read no moment (chunks of 1)."""
 from __future__ import annotations
 
 import re
@@ -18,7 +19,13 @@ from test_c_backends import DOUBLE_TOL, FLOAT_TOL, _make_case, check_against_pyt
 from treeringc.printing import c_family
 
 DATA = Path(__file__).resolve().parent / "data"
-FORCED = [(next(p for p in SPECS if p.stem == "dubins"), 7), (DATA / "unicycle_inputs.yaml", 6)]
+FORCED = [(next(p for p in SPECS if p.stem == "dubins"), 7), (DATA / "unicycle_inputs.yaml", 6),
+          (DATA / "edge_constant_updates.yaml", 1)]
+
+
+def forced(patch, chunk_size):
+    patch.setattr(c_family, "SPLIT_ABOVE", chunk_size)
+    patch.setattr(c_family, "CHUNK_SIZE", chunk_size)
 
 
 @pytest.fixture(scope="module", params=FORCED, ids=lambda p: f"{p[0].stem}_chunk{p[1]}")
@@ -26,7 +33,7 @@ def split_case(request, tmp_path_factory):
     path, chunk_size = request.param
     case = _make_case(path, tmp_path_factory.mktemp(f"split_python_{path.stem}"))
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(c_family, "CHUNK_SIZE", chunk_size)
+        forced(patch, chunk_size)
         c_dir, cpp_dir = tmp_path_factory.mktemp("split_c"), tmp_path_factory.mktemp("split_cpp")
         h.write_generated(case.system, "c", c_dir)
         h.write_generated(case.system, "cpp", cpp_dir)
@@ -54,7 +61,7 @@ def test_split_c_agrees_with_python(split_case, kind, tmp_path):
     if cc is None:
         pytest.skip(f"{kind} is not installed")
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(c_family, "CHUNK_SIZE", chunk_size)
+        forced(patch, chunk_size)
         result = h.run(h.build_c(case.system, case.problem, tmp_path, cc, extra=("-O2", "-fopenmp-simd")),
                        case.problem)
     assert "_chunk" in (tmp_path / f"{case.system.name}.c").read_text()
@@ -70,7 +77,7 @@ def test_split_cpp_agrees_with_python(split_case, kind, tmp_path):
     if cxx is None:
         pytest.skip(f"{kind} is not installed")
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(c_family, "CHUNK_SIZE", chunk_size)
+        forced(patch, chunk_size)
         driver = h.build_cpp(case.system, case.problem, tmp_path, cxx)
     assert "batch_chunk" in (tmp_path / f"{case.system.name}.hpp").read_text()
     for scalar, tol in (("double", DOUBLE_TOL), ("long", DOUBLE_TOL), ("float", FLOAT_TOL), ("dual", DOUBLE_TOL)):

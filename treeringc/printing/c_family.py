@@ -294,14 +294,24 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
     return locals_, values
 
 
-# A step of more than CHUNK_SIZE moments is emitted as chunk functions of CHUNK_SIZE updates each: one
+# A step of more than SPLIT_ABOVE moments is emitted as chunk functions of CHUNK_SIZE updates each: one
 # straight-line function of thousands of terms costs gcc minutes and gigabytes in register allocation (the
-# order-6 car, 607 moments: 102 s, 1.2 GiB at -O2); see docs/c-cpp.md for the measurements. A module
-# constant so that tests can force splitting on a small system.
+# order-6 car, 607 moments: about 100 s and 1.2 GiB at -O2, split: 12 s and 0.3 GiB), while below a few
+# hundred moments one function compiles in seconds and runs faster (bench/bench_c_compile.py and
+# docs/c-cpp.md give the figures). Module constants, so that tests can force splitting on a small system.
+SPLIT_ABOVE = 256
 CHUNK_SIZE = 32
-# step_batch of a split step runs every chunk over blocks of this many trajectories into a scratch block
-# on the stack (N_MOMENTS * BATCH_BLOCK scalars), copied to `out` at the end, so `out == m` stays correct.
-BATCH_BLOCK = 8
+# step_batch of a split step runs every chunk over blocks of trajectories into a scratch block on the stack
+# of N_MOMENTS x block scalars, copied to `out` at the end, so that `out == m` stays correct: blocks of 64
+# trajectories, fewer (down to 8) when N_MOMENTS x 64 would exceed BATCH_SCRATCH scalars.
+BATCH_SCRATCH = 16384
+
+
+def batch_block(n_moments: int) -> int:
+    block = 64
+    while block > 8 and n_moments * block > BATCH_SCRATCH:
+        block //= 2
+    return block
 
 
 def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, function_name) -> dict:
@@ -328,7 +338,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     initial_locals, initial_values = point_start(system, printer, function_name)
     whole = _part_data(layout, layout.part(range(system.n_moments)), printer, function_name)
     chunks = []
-    if system.n_moments > CHUNK_SIZE:
+    if system.n_moments > SPLIT_ABOVE:
         for number, first in enumerate(range(0, system.n_moments, CHUNK_SIZE)):
             indices = range(first, min(first + CHUNK_SIZE, system.n_moments))
             chunks.append(dict(_part_data(layout, layout.part(indices), printer, function_name), number=number))
@@ -353,7 +363,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         # the split step (empty below CHUNK_SIZE moments, where the step is one function)
         "chunks": chunks,
         "chunk_size": CHUNK_SIZE,
-        "batch_block": BATCH_BLOCK,
+        "batch_block": batch_block(system.n_moments),
         # step_batch computes cos/sin atoms for blocks of this many trajectories first, since a loop with
         # calls to cos/sin does not vectorise
         "atom_block": 64,
