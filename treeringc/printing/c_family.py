@@ -9,6 +9,8 @@ The step is printed for speed as well as for reading:
 - terms sharing a run-time input factor share one multiplication by it (`a2 * (...)`);
 - each sum is a balanced tree ((a + b) + (c + d) ...), one term per line, so its dependency chain has
   depth log2(terms) instead of terms, which matters when `propagate` chains steps.
+Above SPLIT_ABOVE moments the step is split into chunks of CHUNK_SIZE updates (`StepLayout.part`: what a
+chunk reads), each a function of its own, which keeps compile time and memory of large bases in check.
 The printer decides every spelling (literals, powers, function names, the scalar type).
 """
 from __future__ import annotations
