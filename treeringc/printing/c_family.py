@@ -135,7 +135,8 @@ class StepLayout:
         terms = [t for k in indices for t in system.updates[k]]
         used_atoms = sorted({j for t in terms for j, p in enumerate(t.input_powers) if p})
         atoms = [j for j in self.atoms if j in used_atoms]
-        direct = sorted({system.input_atoms[j].phase[0][0] for j in used_atoms if system.input_atoms[j].kind == "input"})
+        direct = sorted({system.input_atoms[j].phase[0][0] for j in used_atoms
+                         if system.input_atoms[j].kind == "input"})
         atom_inputs = sorted({i for j in atoms for i, _ in system.input_atoms[j].phase})
         factors = {t.factors for t in terms}
         read_sums = {text for k in indices for text in self.update_sums[k]}
