@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import c_harness as h
-from conftest import ROOT, SPECS, import_generated, system_of
+from conftest import SPECS, import_generated, system_of
 
 DATA = Path(__file__).resolve().parent / "data"
 SPEC_PATHS = list(SPECS) + [DATA / "unicycle_inputs.yaml", DATA / "edge_constant_updates.yaml"]
