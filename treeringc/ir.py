@@ -11,6 +11,8 @@ from typing import Optional, Tuple
 from ._version import __version__
 from .lift import LiftedSystem
 from .moment_values import DisturbanceMoments, law_moment
+from .central import CentralAlgebra, central_law_moment, central_name, from_raw_polynomials, to_raw_polynomials
+from .dependence import Dependence
 from .treering import Completion, moment_name
 
 
@@ -65,7 +67,18 @@ class MomentSystem:
     mean_index: Tuple[int, ...]
     covariance_vars: Tuple[str, ...]
     covariance_mean_index: Tuple[int, ...]
-    covariance_index: Tuple[Tuple[int, ...], ...]  # E[p_a p_b]
+    covariance_index: Tuple[Tuple[int, ...], ...]  # E[p_a p_b] (central: C[p_a p_b])
+    # "raw": E[x^alpha] throughout. "central": order-1 entries are means, the others central moments
+    # (treeringc/central.py), with the raw moments of the same exponents reached through to_raw/from_raw.
+    coordinates: str = "raw"
+    raw_moments: Tuple[str, ...] = ()              # central: the raw name of each entry
+    to_raw: Tuple[Tuple[Term, ...], ...] = ()       # central: raw entry k as a polynomial of the central state
+    from_raw: Tuple[Tuple[Term, ...], ...] = ()     # central: central entry k as a polynomial of the raw state
+    initial_zero: Tuple[bool, ...] = ()            # central: entries that vanish under independent initial laws
+
+    @property
+    def central(self) -> bool:
+        return self.coordinates == "central"
 
     @property
     def n_moments(self) -> int:
@@ -78,18 +91,24 @@ class MomentSystem:
             factors = [repr(term.coefficient)]
             factors += [a.text if p == 1 else f"{a.text}^{p}"
                         for a, p in zip(self.input_atoms, term.input_powers) if p]
-            factors += [f"E[{self.moments[i]}]" for i in term.factors]
+            factors += [self.moments[i] if self.central else f"E[{self.moments[i]}]" for i in term.factors]
             parts.append("*".join(factors))
         return " + ".join(parts) if parts else "0"
 
 
-def build_ir(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments) -> MomentSystem:
+def build_ir(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments,
+             dependence: Optional[Dependence] = None) -> MomentSystem:
     spec = system.spec
     names = system.names
     input_atoms = tuple(_input_atom(atom, spec.inputs) for atom in system.input_atoms)
     updates = tuple(_float_terms(terms) for terms in completion.updates)
-    initial_states, initial_factors = _initial(system, completion.basis)
+    central = completion.coordinates == "central"
+    initial_states, initial_factors = _initial(system, completion.basis, central)
     index = {e: i for i, e in enumerate(completion.basis)}
+    extra = {}
+    if central:
+        extra = _central_fields(system, completion, dependence, initial_factors)
+        initial_factors = tuple(() if factors is None else factors for factors in initial_factors)
 
     def unit(*positions):
         e = [0] * len(names)
@@ -108,7 +127,7 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
         declared_states=spec.state_names,
         states=names,
         inputs=spec.inputs,
-        moments=tuple(moment_name(e, names) for e in completion.basis),
+        moments=tuple((central_name if central else moment_name)(e, names) for e in completion.basis),
         exponents=completion.basis,
         input_atoms=input_atoms,
         updates=updates,
@@ -120,7 +139,23 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
         covariance_vars=tuple(names[i] for i in cov),
         covariance_mean_index=tuple(unit(i) for i in cov),
         covariance_index=tuple(tuple(unit(a, b) for b in cov) for a in cov),
+        **extra,
     )
+
+
+def _central_fields(system: LiftedSystem, completion: Completion, dependence: Dependence, initial_factors) -> dict:
+    algebra = CentralAlgebra(dependence, completion.form)
+
+    def terms(polynomials):
+        return tuple(tuple(Term(float(c), (), factors) for c, factors in polynomial) for polynomial in polynomials)
+
+    return {
+        "coordinates": "central",
+        "raw_moments": tuple(moment_name(e, system.names) for e in completion.basis),
+        "to_raw": terms(to_raw_polynomials(completion.basis, algebra)),
+        "from_raw": terms(from_raw_polynomials(completion.basis, algebra)),
+        "initial_zero": tuple(factors is None for factors in initial_factors),
+    }
 
 
 def _float_terms(terms) -> Tuple[Term, ...]:
@@ -144,7 +179,7 @@ def _input_atom(atom, inputs) -> InputAtom:
     return InputAtom(atom.kind, phase, offset, f"{atom.kind}({' + '.join(parts)})")
 
 
-def _initial(system: LiftedSystem, basis):
+def _initial(system: LiftedSystem, basis, central: bool = False):
     spec = system.spec
     laws = dict(spec.initial)
     per_state = {name: [] for name in spec.state_names}
@@ -171,11 +206,17 @@ def _initial(system: LiftedSystem, basis):
         needed = tuple(sorted(per_state[name]))
         law = laws.get(name)
         kind = "angle" if name in system.angles else "poly"
-        values = tuple(law_moment(law, kind, key) for key in needed) if law is not None else None
+        moment = central_law_moment if central else law_moment
+        values = tuple(moment(law, kind, key) for key in needed) if law is not None else None
         states.append(InitialState(name, name in system.angles, needed, law.describe() if law else None, values))
     position = {name: i for i, name in enumerate(spec.state_names)}
     initial_factors = tuple(
         tuple((position[s], states[position[s]].needed.index(key)) for s, key in
               sorted(f.items(), key=lambda item: position[item[0]]))
         for f in raw_factors)
+    if central:
+        # A central entry of order >= 2 with one state's part of order 1 vanishes (states start independent).
+        initial_factors = tuple(
+            None if sum(e) > 1 and any(sum(states[i].needed[j]) == 1 for i, j in factors) else factors
+            for e, factors in zip(basis, initial_factors))
     return tuple(states), initial_factors

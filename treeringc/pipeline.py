@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional, Tuple
 
+from .central import central_shape
 from .dependence import infer_dependence
 from .expr import DEFAULT_LIMITS, Limits
 from .ir import MomentSystem, build_ir
@@ -19,6 +20,7 @@ from .treering import Budget, complete
 @dataclass(frozen=True)
 class Options:
     form: Optional[str] = None            # overrides the spec's form
+    central: Optional[bool] = None        # overrides the spec's `central` (moment coordinates)
     limits: Limits = DEFAULT_LIMITS
     budget: Budget = Budget()
     precision: str = "double"             # C/C++ scalar type of generated literals ("double" or "float")
@@ -31,8 +33,11 @@ def build_system(spec: Spec, options: Options = Options(),
     lifted = lift(spec)
     dependence = infer_dependence(lifted)
     values = disturbance_moments(lifted)
-    completion = complete(lifted, dependence, values, options.form or spec.form, options.budget, progress)
-    return build_ir(lifted, completion, values)
+    form = options.form or spec.form
+    central = spec.central if options.central is None else options.central
+    shape = central_shape(lifted, dependence, values, form) if central else None
+    completion = complete(lifted, dependence, values, form, options.budget, progress, shape)
+    return build_ir(lifted, completion, values, dependence)
 
 
 def compile_spec(path: str, language: str = "python", options: Options = Options(),

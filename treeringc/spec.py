@@ -17,7 +17,7 @@ from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, content_d
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "inputs", "states", "disturbances",
-                  "initial", "dependent", "moments", "outputs", "form")
+                  "initial", "dependent", "moments", "outputs", "form", "central")
 REQUIRED_KEYS = ("treeringc", "name", "states", "moments")
 FORMS = ("reduced", "unreduced")
 
@@ -68,6 +68,7 @@ class Spec:
     source: SpecSource
     location: Location
     warnings: Tuple[str, ...] = field(default=())
+    central: bool = False           # propagate means and central moments (treeringc/central.py)
 
     @property
     def state_names(self) -> Tuple[str, ...]:
@@ -198,10 +199,11 @@ class _SpecReader:
         moments = attempt(self.moments, found["moments"][1], state_env)
         outputs = attempt(self.outputs, found.get("outputs"), state_env)
         form = self.form_override or attempt(self.form, found.get("form"))
+        central = attempt(self.central, found.get("central"))
         attempt.raise_collected()
         self.check_used(states, inputs, disturbances)
         return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
-                    moments, outputs, form, self.source, top.location, tuple(self.warnings))
+                    moments, outputs, form, self.source, top.location, tuple(self.warnings), bool(central))
 
     def version(self, node: Node) -> None:
         scalar = self.scalar(node, "treeringc (the format version)")
@@ -393,6 +395,16 @@ class _SpecReader:
         if scalar.value not in FORMS:
             raise SpecError(scalar.location, f"unknown form '{scalar.value}'", "forms: reduced, unreduced")
         return scalar.value
+
+    def central(self, entry) -> bool:
+        if entry is None:
+            return False
+        scalar = self.scalar(entry[1], "central")
+        value = scalar.value.strip().lower()
+        if scalar.quoted or value not in ("true", "false"):
+            raise SpecError(scalar.location, f"central must be true or false, not '{scalar.value}'",
+                            "central: true propagates means and central moments (exact far from the origin)")
+        return value == "true"
 
     def check_used(self, states, inputs, disturbances) -> None:
         used = set()

@@ -48,6 +48,7 @@ class Completion:
     parents: Tuple[int, ...]              # which moment's update first needed each moment (-1: requested)
     updates: Tuple[Tuple[Term, ...], ...]
     disturbance_moments: Tuple[Tuple[Tuple[int, ...], mpmath.mpf], ...]   # every one used, canonical order
+    coordinates: str = "raw"              # "central": order-1 entries are means, the others central moments
 
 
 def moment_name(exponents: Tuple[int, ...], names: Tuple[str, ...]) -> str:
@@ -151,14 +152,61 @@ class _Folder:
         return libmp.mpf_gt(libmp.mpf_abs(value, prec, rnd), libmp.mpf_mul(magnitude, self.cancellation, prec, rnd))
 
 
+@dataclass(frozen=True)
+class Shape:
+    """What `complete` expands, and how a ring monomial maps to a moment product.
+
+    The raw form expands prod f_i^alpha_i over the ring [states | disturbances | inputs | constants]. The
+    central form (treeringc/central.py) expands the shifted updates over a longer ring and supplies
+    `factors`, which maps a monomial to its moment factors (None when it is a structural zero),
+    `mean_updates` (used for moments of order 1) and `closure` (the moments that must join the basis with
+    a factor)."""
+
+    ring: object
+    updates: Tuple[object, ...]
+    constants: Tuple[mpmath.mpf, ...]
+    constant_end: Optional[int] = None                # constants are monomial[input_end:constant_end]
+    factors: Optional[Callable[[tuple], Optional[tuple]]] = None
+    mean_updates: Optional[Tuple[object, ...]] = None
+    closure: Optional[Callable[[Tuple[int, ...]], Tuple[Tuple[int, ...], ...]]] = None
+    coordinates: str = "raw"
+
+
+def raw_shape(system: LiftedSystem) -> Shape:
+    with mpmath.workdps(50):   # constant atoms (pi, cos(1/10)) enter the folding at full precision
+        constants = tuple(mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms)
+    return Shape(system.ring, system.updates, constants)
+
+
+class _ShapePowers:
+    """Moments of order 1 expand `mean_updates`, every other one `updates` (the central form)."""
+
+    def __init__(self, shape: Shape, check: Callable[[], None]):
+        self.general = _Powers(shape.ring, shape.updates, check)
+        self.means = _Powers(shape.ring, shape.mean_updates, check)
+
+    def _pick(self, alpha):
+        return self.means if sum(alpha) == 1 else self.general
+
+    def denominator(self, alpha):
+        return self._pick(alpha).denominator(alpha)
+
+    def __call__(self, alpha):
+        return self._pick(alpha)(alpha)
+
+
 def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceMoments, form: str,
-             budget: Budget = Budget(), progress: Optional[Callable[[int, int], None]] = None) -> Completion:
+             budget: Budget = Budget(), progress: Optional[Callable[[int, int], None]] = None,
+             shape: Optional[Shape] = None) -> Completion:
+    shape = shape or raw_shape(system)
     n_vars = len(system.variables)
     n_dist = len(system.disturbance_atoms)
     n_inputs = len(system.input_atoms)
     state_end, dist_end, input_end = n_vars, n_vars + n_dist, n_vars + n_dist + n_inputs
-    with mpmath.workdps(50):   # constant atoms (pi, cos(1/10)) enter the folding at full precision
-        constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
+    constant_end = shape.constant_end
+    constants = list(shape.constants)
+    key_factors = shape.factors
+    closure = shape.closure or (lambda exponents: ())
     started = time.monotonic()
     position = 0
 
@@ -170,7 +218,10 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 f"within {budget.max_seconds:g} seconds", "raise the limit with --max-seconds, or lower the "
                 "degree of the model (the update is raised to the moment's powers and expanded)")
 
-    powers = _Powers(system.ring, system.updates, check_time)
+    if shape.mean_updates is None:
+        powers = _Powers(shape.ring, shape.updates, check_time)
+    else:
+        powers = _ShapePowers(shape, check_time)
     factor_cache: Dict[Tuple[int, ...], Tuple[Tuple[int, ...], ...]] = {}
     zero = tuple(0 for _ in range(n_vars))
 
@@ -192,6 +243,12 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             index[request.exponents] = len(basis)
             basis.append(request.exponents)
             parents.append(-1)
+    for request in system.requests:
+        for exponents in closure(request.exponents):
+            if exponents not in index:
+                index[exponents] = len(basis)
+                basis.append(exponents)
+                parents.append(index[request.exponents])
     degree = max((sum(b) for b in basis), default=0)
     updates: List[Tuple[Term, ...]] = []
     used_disturbance: Dict[Tuple[int, ...], mpmath.mpf] = {}
@@ -217,8 +274,14 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                     d = raw_disturbance[w] = value._mpf_ if value else None
                 if d is None:
                     continue
-                value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:])
-                key = (monomial[dist_end:input_end], factors_of(monomial[:state_end]))
+                if key_factors is None:
+                    fs = factors_of(monomial[:state_end])
+                else:
+                    fs = key_factors(monomial)
+                    if fs is None:
+                        continue
+                value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:constant_end])
+                key = (monomial[dist_end:input_end], fs)
                 # slot: [sum, sum of magnitudes or None, sign]. While every term has one sign the rounded sum
                 # of magnitudes is |rounded sum| bit for bit (rounding to nearest is symmetric), so it is
                 # only accumulated from the first sign change on.
@@ -235,7 +298,8 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             # One sign throughout: no cancellation, significant unless exactly 0 (mantissa 0).
             kept = [(key, v) for key, (v, mag, _) in folded.items()
                     if (v[1] != 0 if mag is None else folder.significant(v, mag))]
-            new = sorted({f for (_, fs), _ in kept for f in fs if f not in index}, key=_graded)
+            new = {f for (_, fs), _ in kept for f in fs if f not in index}
+            new = sorted(new | {c for f in new for c in closure(f) if c not in index}, key=_graded)
             for factor in new:
                 index[factor] = len(basis)
                 basis.append(factor)
@@ -254,7 +318,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 progress(position, len(basis))
             _check_budget(system, basis, parents, budget, started, degree)
     used = tuple(sorted(((w, v) for w, v in used_disturbance.items() if v and any(w)), key=lambda item: item[0]))
-    return Completion(form, tuple(basis), tuple(parents), tuple(updates), used)
+    return Completion(form, tuple(basis), tuple(parents), tuple(updates), used, shape.coordinates)
 
 
 def _evaluate(value):

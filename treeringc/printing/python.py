@@ -60,7 +60,15 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
     initial = []
     for k, factors in enumerate(system.initial_factors):
         parts = [f"f{i}[{_key(system.initial_states[i].needed[j])}]" for i, j in factors]
-        initial.append(" * ".join(parts) if parts else "1.0")
+        initial.append("0.0" if system.central and system.initial_zero[k] else " * ".join(parts) if parts else "1.0")
+    conversions = {}
+    if system.central:
+        conversions = {
+            "to_raw": [{"index": k, "name": system.raw_moments[k], "lines": sum_lines(terms, printer)}
+                       for k, terms in enumerate(system.to_raw)],
+            "from_raw": [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
+                         for k, terms in enumerate(system.from_raw)],
+        }
     return {
         "system": system,
         "stamp": stamp(system),
@@ -73,4 +81,5 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         "initial_states": states,
         "initial": initial,
         "used_states": sorted({i for factors in system.initial_factors for i, _ in factors}),
+        "conversions": conversions,
     }

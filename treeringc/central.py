@@ -1,0 +1,322 @@
+"""The central moment coordinates: means and central moments, exact far from the origin.
+
+Raw moments E[x^2] of a state near 5e6 with a millimetre spread carry the covariance in their last digits:
+E[x^2] - E[x]^2 cancels all of them. The central form propagates instead the means mu_i = E[x_i] of the
+lifted variables (cos/sin of an angle included) and the central moments C[alpha] = E[delta^alpha],
+delta = x - mu, of order >= 2; first-order central moments are structural zeros.
+
+TreeRing runs over the shifted system. With x = mu + delta, each update expands as
+
+    f_i(mu + delta, w, u) = sum over (beta, gamma) of a_{beta,gamma}(mu, u) delta^beta w^gamma,
+
+so the new mean is mu_i' = sum a_{beta,gamma} E[w^gamma] C[beta] (C[0] = 1, C[e_j] = 0) and the new
+deviation is
+
+    delta_i' = sum a_{beta,gamma}(mu, u) (delta^beta w^gamma - E[w^gamma] C[beta]).
+
+The term with beta = gamma = 0 (f_i at the means, which holds the large offsets) cancels symbolically, so
+no coefficient of delta_i' carries a large number unless the dynamics multiply by one (x' = x*w does). The
+new means therefore never enter as run-time values: they are eliminated exactly, which keeps every step
+free of the subtraction mu_i' - f_i(mu) that a new-mean atom would need (catastrophic at 5e6).
+
+Ring layout of the shifted system (one monomial per term):
+
+    [delta (n) | disturbances | inputs | constants, then E[w^gamma] (folded) | mu (n) | C[beta] (K)]
+
+The means mu and the central moments C[beta] are entries of the state vector, so a monomial's mu part
+and C part become moment factors of the term (a mean is the order-1 entry of the basis): the step stays a
+polynomial map of the state vector, printed by every backend exactly like the raw form's products of
+moments. Independence still factors: the central moment of independent groups is the product of their
+central moments, and a group of order 1 makes it zero.
+
+The basis is closed downwards (every sub-multi-index of an entry, split into its independent components,
+is an entry too), so that `to_raw` and `from_raw` are polynomial maps over the same exponents.
+"""
+from __future__ import annotations
+
+from fractions import Fraction
+from itertools import product
+from math import comb
+from typing import Callable, Dict, List, Optional, Tuple
+
+import mpmath
+import sympy
+from sympy.polys.domains import QQ
+from sympy.polys.rings import ring as make_ring
+
+from .dependence import Dependence
+from .distributions import WORKING_DIGITS, Law, _mp, mixed_moment
+from .lift import LiftedSystem
+from .moment_values import DisturbanceMoments
+from .treering import Shape, raw_shape
+
+
+def mean_name(variable: str) -> str:
+    return f"mean({variable})"
+
+
+def central_name(exponents: Tuple[int, ...], names: Tuple[str, ...]) -> str:
+    """'mean(x)' for order 1, 'C[x^2*y]' above: brackets and parentheses cannot occur in a state name."""
+    parts = [name if e == 1 else f"{name}^{e}" for name, e in zip(names, exponents) if e]
+    if sum(exponents) == 1:
+        return mean_name(parts[0])
+    return "C[" + "*".join(parts) + "]"
+
+
+def sub_indices(alpha: Tuple[int, ...]):
+    """Every beta <= alpha (componentwise), alpha itself and 0 included."""
+    return product(*(range(e + 1) for e in alpha))
+
+
+class CentralAlgebra:
+    """Splitting of exponents into independent components, and the downward closure of the basis."""
+
+    def __init__(self, dependence: Dependence, form: str):
+        self.dependence = dependence
+        self.form = form
+        self._components: Dict[tuple, tuple] = {}
+
+    def components(self, exponents: Tuple[int, ...]) -> Tuple[Tuple[int, ...], ...]:
+        found = self._components.get(exponents)
+        if found is None:
+            if not any(exponents):
+                found = ()
+            elif self.form == "unreduced":
+                found = (exponents,)
+            else:
+                found = self.dependence.components(exponents)
+            self._components[exponents] = found
+        return found
+
+    def central_factors(self, exponents: Tuple[int, ...]) -> Optional[Tuple[Tuple[int, ...], ...]]:
+        """C[exponents] as a product of basis entries; None when it is structurally zero."""
+        factors = self.components(exponents)
+        if any(sum(f) == 1 for f in factors):
+            return None
+        return factors
+
+    def closure(self, alpha: Tuple[int, ...]) -> Tuple[Tuple[int, ...], ...]:
+        """The entries that `to_raw`/`from_raw` of alpha read: components of every nonzero beta <= alpha."""
+        found = set()
+        for beta in sub_indices(alpha):
+            if any(beta) and beta != alpha:
+                found.update(self.components(beta))
+        found.update(f for f in self.components(alpha) if f != alpha)
+        return tuple(sorted(found, key=lambda e: (sum(e), tuple(-x for x in e))))
+
+
+def central_shape(system: LiftedSystem, dependence: Dependence, moments: DisturbanceMoments, form: str) -> Shape:
+    n = len(system.variables)
+    n_dist = len(system.disturbance_atoms)
+    n_inputs = len(system.input_atoms)
+    raw = raw_shape(system)
+    n_const = len(raw.constants)
+    dist_end, input_end = n + n_dist, n + n_dist + n_inputs
+    algebra = CentralAlgebra(dependence, form)
+
+    # 1. f_i(mu + delta, ...) as dicts over [delta | dist | inputs | constants | mu].
+    shifted: List[Dict[tuple, object]] = []
+    for update in system.updates:
+        terms: Dict[tuple, object] = {}
+        for monomial, coefficient in update.items():
+            state, rest = monomial[:n], monomial[n:]
+            for ks in product(*(range(e + 1) for e in state)):
+                scale = 1
+                for e, k in zip(state, ks):
+                    scale *= comb(e, k)
+                key = tuple(ks) + rest + tuple(e - k for e, k in zip(state, ks))
+                terms[key] = terms.get(key, QQ(0)) + coefficient * scale
+        shifted.append({k: v for k, v in terms.items() if v})
+
+    # 2. The disturbance moments E[w^gamma] and central moments C[beta] the subtracted means need.
+    gammas: Dict[tuple, int] = {}
+    betas: Dict[tuple, int] = {}
+    for terms in shifted:
+        for key in terms:
+            beta, gamma = key[:n], key[n:dist_end]
+            if sum(beta) == 1:
+                continue
+            if any(gamma) and moments.value(gamma) and gamma not in gammas:
+                gammas[gamma] = len(gammas)
+            if sum(beta) >= 2 and beta not in betas:
+                betas[beta] = len(betas)
+    gamma_list = sorted(gammas, key=lambda g: g)
+    gammas = {g: i for i, g in enumerate(gamma_list)}
+    beta_list = sorted(betas, key=lambda b: (sum(b), tuple(-e for e in b)))
+    betas = {b: i for i, b in enumerate(beta_list)}
+    n_ew, n_beta = len(gamma_list), len(beta_list)
+    constant_end = input_end + n_const + n_ew
+    mean_start = constant_end
+    beta_start = mean_start + n
+    n_gens = beta_start + n_beta
+    ring = make_ring([f"g{i}" for i in range(n_gens)], QQ)[0]
+
+    def widen(key: tuple) -> tuple:
+        """[delta|dist|inputs|const|mu] to the full layout (no E[w] constants, no C[beta])."""
+        return key[:input_end + n_const] + (0,) * n_ew + key[input_end + n_const:] + (0,) * n_beta
+
+    mean_updates, updates = [], []
+    for terms in shifted:
+        mean_updates.append(ring({widen(k): v for k, v in terms.items()}))
+        g: Dict[tuple, object] = {}
+        for key, coefficient in terms.items():
+            wide = widen(key)
+            g[wide] = g.get(wide, QQ(0)) + coefficient
+            beta, gamma = key[:n], key[n:dist_end]
+            if sum(beta) == 1 or (any(gamma) and not moments.value(gamma)):
+                continue
+            sub = list(wide)
+            sub[:dist_end] = [0] * dist_end
+            if any(gamma):
+                sub[input_end + n_const + gammas[gamma]] += 1
+            if any(beta):
+                sub[beta_start + betas[beta]] += 1
+            sub = tuple(sub)
+            g[sub] = g.get(sub, QQ(0)) - coefficient
+        updates.append(ring({k: v for k, v in g.items() if v}))
+
+    with mpmath.workdps(50):
+        constants = raw.constants + tuple(moments.value(g) for g in gamma_list)
+
+    def factors(monomial: tuple):
+        state = algebra.central_factors(monomial[:n])
+        if state is None:
+            return None
+        found = list(state)
+        for j in range(n):
+            p = monomial[mean_start + j]
+            if p:
+                unit = tuple(1 if i == j else 0 for i in range(n))
+                found += [unit] * p
+        for k in range(n_beta):
+            p = monomial[beta_start + k]
+            if p:
+                parts = algebra.central_factors(beta_list[k])
+                if parts is None:
+                    return None
+                found += list(parts) * p
+        return tuple(sorted(found))
+
+    return Shape(ring, tuple(updates), constants, constant_end, factors, tuple(mean_updates),
+                 algebra.closure, "central")
+
+
+# --- conversions between the central and the raw coordinates of the same exponents ------------------
+
+def _binomial(alpha, beta) -> int:
+    result = 1
+    for a, b in zip(alpha, beta):
+        result *= comb(a, b)
+    return result
+
+
+def to_raw_polynomials(basis: Tuple[Tuple[int, ...], ...], algebra: CentralAlgebra):
+    """Per entry: E[x^alpha] = sum_beta binom(alpha, beta) mu^(alpha - beta) C[beta], as (coefficient,
+    factor indices) pairs over the central state."""
+    return _conversion(basis, algebra, sign=1, central=True)
+
+
+def from_raw_polynomials(basis: Tuple[Tuple[int, ...], ...], algebra: CentralAlgebra):
+    """Per entry: C[alpha] = sum_beta binom(alpha, beta) (-mu)^(alpha - beta) E[x^beta], over the raw
+    state of the same exponents (E[x^beta] of independent components is their product)."""
+    return _conversion(basis, algebra, sign=-1, central=False)
+
+
+def _conversion(basis, algebra: CentralAlgebra, sign: int, central: bool):
+    index = {e: i for i, e in enumerate(basis)}
+    n = len(basis[0]) if basis else 0
+    out = []
+    for alpha in basis:
+        if sum(alpha) == 1:
+            out.append(((1, (index[alpha],)),))
+            continue
+        terms: Dict[tuple, int] = {}
+        for beta in sub_indices(alpha):
+            if beta == alpha:
+                parts = (alpha,)
+            elif central:
+                parts = algebra.central_factors(beta)
+                if parts is None:
+                    continue
+            else:
+                parts = algebra.components(beta)
+            rest = [a - b for a, b in zip(alpha, beta)]
+            factors = [index[p] for p in parts]
+            for j in range(n):
+                unit = tuple(1 if i == j else 0 for i in range(n))
+                factors += [index[unit]] * rest[j]
+            coefficient = _binomial(alpha, beta) * (sign ** sum(rest))
+            key = tuple(sorted(factors))
+            terms[key] = terms.get(key, 0) + coefficient
+        out.append(tuple((c, key) for key, c in sorted(terms.items()) if c))
+    return tuple(out)
+
+
+# --- initial laws in central coordinates ------------------------------------------------------------
+
+def _law_mean(law: Law):
+    """E[x] exactly (a SymPy number) for the families whose location `_centred_law` removes."""
+    if law.family == "normal":
+        return law["mean"]
+    if law.family == "uniform":
+        return (law["low"] + law["high"]) / 2
+    if law.family == "laplace":
+        return law["loc"]
+    if law.family == "point":
+        return law["value"]
+    if law.family == "discrete":
+        return sum(v * p for v, p in zip(law["values"], law["probs"]))
+    return None
+
+
+def _centred_law(law: Law) -> Optional[Law]:
+    """The law of x - E[x] for location families (exact parameters), so that their central moments are
+    computed without the cancellation E[x^k] - ... that a large location would cost even at 50 digits."""
+    mean = _law_mean(law)
+    if mean is None:
+        return None
+    if law.family == "normal":
+        params = (("mean", 0), ("var", law["var"]))
+    elif law.family == "uniform":
+        half = (law["high"] - law["low"]) / 2
+        params = (("low", -half), ("high", half))
+    elif law.family == "laplace":
+        params = (("loc", 0), ("scale", law["scale"]))
+    elif law.family == "point":
+        params = (("value", 0),)
+    else:
+        params = (("values", tuple(v - mean for v in law["values"])), ("probs", law["probs"]))
+    return Law(law.family, tuple((k, sympy.sympify(v) if not isinstance(v, tuple) else v) for k, v in params),
+               law.location)
+
+
+def central_law_moment(law: Law, kind: str, key: Tuple[int, ...]) -> float:
+    """What a central state holds at t = 0 under `law`: the mean for a key of order 1, else the central
+    moment (for an angle, of the pair cos, sin), computed at 50 digits and rounded once."""
+    with mpmath.workdps(WORKING_DIGITS):
+        if kind == "poly":
+            (k,) = key
+            if k == 1:
+                return float(mixed_moment(law, 1))
+            if law.family == "normal":   # closed form: var^(k/2) (k - 1)!! for even k
+                if k % 2:
+                    return 0.0
+                var = _mp(law["var"])
+                return float(var ** (k // 2) * mpmath.fac2(k - 1))
+            centred = _centred_law(law)
+            if centred is not None:
+                return float(mixed_moment(centred, k))
+            mu = mixed_moment(law, 1)
+            return float(sum(comb(k, j) * mixed_moment(law, j) * (-mu) ** (k - j) for j in range(k + 1)))
+        m, n = key
+        unit = Fraction(1)
+        if m + n == 1:
+            return float(mixed_moment(law, 0, ((unit, m, n),)))
+        mc = mixed_moment(law, 0, ((unit, 1, 0),))
+        ms = mixed_moment(law, 0, ((unit, 0, 1),))
+        total = mpmath.mpf(0)
+        for a in range(m + 1):
+            for b in range(n + 1):
+                raw = mixed_moment(law, 0, ((unit, a, b),)) if a + b else mpmath.mpf(1)
+                total += comb(m, a) * comb(n, b) * raw * (-mc) ** (m - a) * (-ms) ** (n - b)
+        return float(total)
