@@ -10,6 +10,7 @@ def as_dict(system: MomentSystem) -> dict:
     return {
         "name": system.name,
         "form": system.form,
+        "coordinates": system.coordinates,
         "states": list(system.states),
         "declared_states": list(system.declared_states),
         "inputs": list(system.inputs),
@@ -25,11 +26,13 @@ def as_json(system: MomentSystem) -> str:
 
 
 def as_text(system: MomentSystem) -> str:
-    lines = [f"{system.name}: {len(system.moments)} moments ({system.form} form) over "
+    coordinates = ", central coordinates" if system.central else ""
+    lines = [f"{system.name}: {len(system.moments)} moments ({system.form} form{coordinates}) over "
              f"{', '.join(system.states)}"]
     width = len(str(len(system.moments) - 1))
     for k, name in enumerate(system.moments):
-        lines.append(f"  {k:>{width}}  E[{name}]' = {system.update_text(k)}")
+        shown = name if system.central else f"E[{name}]"
+        lines.append(f"  {k:>{width}}  {shown}' = {system.update_text(k)}")
     if system.disturbance_moments:
         lines.append("disturbance moments:")
         lines += [f"  {name} = {value!r}" for name, value in system.disturbance_moments]

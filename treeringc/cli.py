@@ -93,6 +93,10 @@ def budget_options(function):
     options = [
         click.option("--form", type=click.Choice(FORMS), default=None,
                      help="Moment update form (overrides the spec's `form`)."),
+        click.option("--central/--raw", "central", default=None,
+                     help="Moment coordinates (overrides the spec's `central`): --central propagates means and "
+                          "central moments, exact far from the origin; --raw the raw moments E[x^a...] "
+                          "(the default)."),
         click.option("--max-moments", type=click.IntRange(1), default=Budget.max_moments, show_default=True,
                      help="Stop TreeRing when the basis grows past this many moments."),
         click.option("--max-seconds", type=click.FloatRange(0, min_open=True), default=Budget.max_seconds,
@@ -107,8 +111,8 @@ def budget_options(function):
     return function
 
 
-def _options(form, max_moments, max_seconds, max_degree, max_exponent, **extra) -> Options:
-    return Options(form=form, limits=Limits(max_exponent=max_exponent),
+def _options(form, central, max_moments, max_seconds, max_degree, max_exponent, **extra) -> Options:
+    return Options(form=form, central=central, limits=Limits(max_exponent=max_exponent),
                    budget=Budget(max_moments, max_seconds, max_degree), **extra)
 
 

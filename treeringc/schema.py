@@ -41,6 +41,8 @@ _DESCRIPTIONS = {
     "moments": "The moments to propagate: monomials of states, or {order: k, of: [...]} for all up to order k.",
     "outputs": "Variables whose mean and covariance the generated code returns.",
     "form": "reduced (factor independent parts, the default) or unreduced.",
+    "central": "true: propagate means and central moments, exact far from the origin (default false: raw "
+               "moments). The CLI's --central/--raw overrides it.",
 }
 
 
@@ -123,6 +125,7 @@ def spec_schema() -> dict:
             "covariance": {"type": "array", "items": {"$ref": "#/definitions/expression"}},
         }},
         "form": {"enum": list(FORMS)},
+        "central": {"type": "boolean"},
     }
     assert tuple(properties) == TOP_LEVEL_KEYS, "every top-level key of the loader has a schema"
     for key, text in _DESCRIPTIONS.items():

@@ -274,6 +274,10 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
                     needs_sin.add(i)
             else:
                 needs_poly.add(i)
+    if system.central:   # a point start: only the means are nonzero
+        needs_poly = {i for i in needs_poly if (1,) in system.initial_states[i].needed}
+        needs_cos = {i for i in needs_cos if (1, 0) in system.initial_states[i].needed}
+        needs_sin = {i for i in needs_sin if (0, 1) in system.initial_states[i].needed}
     locals_ = []
     for i, state in enumerate(system.initial_states):
         if i in needs_poly:
@@ -282,6 +286,8 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
             locals_.append({"name": f"c{i}", "value": f"{function_name('cos')}(x0[{i}])", "text": comment_lines(f"cos({state.name})")[0]})
         if i in needs_sin:
             locals_.append({"name": f"n{i}", "value": f"{function_name('sin')}(x0[{i}])", "text": comment_lines(f"sin({state.name})")[0]})
+    if system.central:
+        return locals_, _central_point_values(system, printer)
     values = []
     for factors in system.initial_factors:
         parts = []
@@ -295,6 +301,49 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
                 parts.append(printer.power(f"s{i}", key[0]))
         values.append(" * ".join(parts) if parts else printer.literal(1.0))
     return locals_, values
+
+
+def _central_point_values(system: MomentSystem, printer: TermPrinter) -> list:
+    """A point start in central coordinates: each mean is the state (or its cos/sin), every central moment 0."""
+    values = []
+    for k, factors in enumerate(system.initial_factors):
+        value = printer.literal(0.0)
+        if sum(system.exponents[k]) == 1:
+            ((i, j),) = factors
+            state = system.initial_states[i]
+            key = state.needed[j]
+            value = (f"c{i}" if key == (1, 0) else f"n{i}") if state.is_angle else f"s{i}"
+        values.append(value)
+    return values
+
+
+def conversions(system: MomentSystem, printer: TermPrinter) -> dict:
+    """to_raw / from_raw of a central system: the entries each reads, and one balanced sum per entry."""
+    if not system.central:
+        return {}
+
+    def lines(polynomials, names):
+        out = []
+        for k, terms in enumerate(polynomials):
+            signed = []
+            for term in terms:
+                parts = [printer.moment(i) for i in term.factors]
+                magnitude = abs(term.coefficient)
+                if magnitude != 1.0 or not parts:
+                    parts.insert(0, printer.literal(magnitude))
+                signed.append(("-" if term.coefficient < 0 else "+", " * ".join(parts)))
+            out.append({"index": k, "text": comment_lines(names[k])[0],
+                        "lines": balanced_lines(signed) if signed else [printer.literal(0.0)]})
+        return out
+
+    def reads(polynomials):
+        return sorted({i for polynomial in polynomials for term in polynomial for i in term.factors})
+
+    return {
+        "raw_moment_names": [c_string(name) for name in system.raw_moments],
+        "to_raw": {"lines": lines(system.to_raw, system.raw_moments), "reads": reads(system.to_raw)},
+        "from_raw": {"lines": lines(system.from_raw, system.moments), "reads": reads(system.from_raw)},
+    }
 
 
 # A step of more than SPLIT_ABOVE moments is emitted as chunk functions of CHUNK_SIZE updates each: one
@@ -374,4 +423,6 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "initial_values": initial_values,
         "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states),
         "operations": layout.operations(),
+        "central": system.central,
+        **conversions(system, printer),
     }
