@@ -19,9 +19,13 @@ import pytest
 
 import c_harness as h
 from conftest import SPECS, import_generated, system_of
+from treeringc.pipeline import Options
 
 DATA = Path(__file__).resolve().parent / "data"
 SPEC_PATHS = list(SPECS) + [DATA / "unicycle_inputs.yaml", DATA / "edge_constant_updates.yaml"]
+# The central form (means and central moments) of the three systems of tests/test_central.py.
+CENTRAL_PATHS = [SPECS[0].parent / f"{name}.yaml" for name in ("dubins", "linear_gaussian", "unicycle_inputs")]
+CASES = [(path, False) for path in SPEC_PATHS] + [(path, True) for path in CENTRAL_PATHS]
 STEPS = 200
 BATCH = 131          # odd and above 2 x 64: remainders of the vectorised loop and of the atom blocks
 DOUBLE_TOL = 1e-12
@@ -49,8 +53,8 @@ def _python_traj(python, system, m0, u):
     return python.propagate(m0, STEPS)
 
 
-def _make_case(path: Path, directory: Path) -> Case:
-    system = system_of(path)
+def _make_case(path: Path, directory: Path, central: bool = False) -> Case:
+    system = system_of(path, Options(central=central))
     python = import_generated(system, directory)
     rng = np.random.default_rng(20240611)
     n_states, n_inputs = len(system.declared_states), len(system.inputs)
@@ -68,9 +72,15 @@ def _make_case(path: Path, directory: Path) -> Case:
     return Case(path, system, python, problem, reference, point, batch_reference)
 
 
-@pytest.fixture(scope="module", params=SPEC_PATHS, ids=lambda p: p.stem)
+def _case_id(param) -> str:
+    path, central = param
+    return path.stem + ("-central" if central else "")
+
+
+@pytest.fixture(scope="module", params=CASES, ids=_case_id)
 def case(request, tmp_path_factory) -> Case:
-    return _make_case(request.param, tmp_path_factory.mktemp(f"python_{request.param.stem}"))
+    path, central = request.param
+    return _make_case(path, tmp_path_factory.mktemp(f"python_{_case_id(request.param)}"), central)
 
 
 def assert_close(actual, expected, tol, what):
@@ -103,7 +113,7 @@ def c_result(request, case, tmp_path_factory):
     cc = h.compiler(request.param)
     if cc is None:
         pytest.skip(f"{request.param} is not installed")
-    directory = tmp_path_factory.mktemp(f"c_{request.param}_{case.path.stem}")
+    directory = tmp_path_factory.mktemp(f"c_{request.param}_{case.path.stem}_{case.system.coordinates}")
     return h.run(h.build_c(case.system, case.problem, directory, cc), case.problem)
 
 
@@ -125,7 +135,7 @@ def gcc():
 
 def test_c_float_precision(case, tmp_path_factory):
     cc = gcc()
-    directory = tmp_path_factory.mktemp(f"c_float_{case.path.stem}")
+    directory = tmp_path_factory.mktemp(f"c_float_{case.path.stem}_{case.system.coordinates}")
     result = h.run(h.build_c(case.system, case.problem, directory, cc, precision="float"), case.problem)
     for suffix in (".c", ".h"):
         code = (directory / f"{case.system.name}{suffix}").read_text()
@@ -166,7 +176,7 @@ def cpp_driver(request, case, tmp_path_factory):
     if cxx is None:
         pytest.skip(f"{request.param} is not installed")
     level = "-O2" if case.system.n_moments <= LARGE_SYSTEM else "-O0"
-    directory = tmp_path_factory.mktemp(f"cpp_{request.param.strip('+')}_{case.path.stem}")
+    directory = tmp_path_factory.mktemp(f"cpp_{request.param.strip('+')}_{case.path.stem}_{case.system.coordinates}")
     return h.build_cpp(case.system, case.problem, directory, cxx, extra=(level,))
 
 
