@@ -52,3 +52,34 @@ def lifted(variables: dict, angles=()) -> dict:
         out[f"cos({angle})"] = np.cos(variables[angle])
         out[f"sin({angle})"] = np.sin(variables[angle])
     return out
+
+
+def central_samples(name: str, variables: dict, means: dict) -> np.ndarray:
+    """Per-sample value of a central-coordinates entry: 'mean(x)' is x, 'C[x^2*y]' is (x - E x)^2 (y - E y),
+    centred about the exact means `means` (so that the sample mean is an unbiased estimate of C[...] with
+    the usual standard error, whereas centring about the sample mean would bias it and change its error)."""
+    if name.startswith("mean(") and name.endswith(")"):
+        return variables[name[5:-1]]
+    assert name.startswith("C[") and name.endswith("]"), f"cannot read central name {name!r}"
+    centred = {key: value - means[key] for key, value in variables.items() if key in means}
+    return moment_values(name[2:-1], centred)
+
+
+def worst_z_central(module, trajectory: np.ndarray, sample_path) -> tuple:
+    """Largest |z| over every entry of a central-coordinates trajectory and every step."""
+    worst = (0.0, None, None)
+    mean_columns = {name[5:-1]: k for k, name in enumerate(module.MOMENTS) if name.startswith("mean(")}
+    for t, variables in sample_path:
+        means = {variable: trajectory[t, k] for variable, k in mean_columns.items()}
+        for k, name in enumerate(module.MOMENTS):
+            samples = central_samples(name, variables, means)
+            estimate = samples.mean()
+            error = samples.std(ddof=1) / np.sqrt(samples.size)
+            exact = trajectory[t, k]
+            if error == 0:
+                z = 0.0 if abs(exact - estimate) <= 1e-9 * max(1.0, abs(exact)) else np.inf
+            else:
+                z = abs(exact - estimate) / error
+            if z > worst[0]:
+                worst = (z, name, t)
+    return worst
