@@ -330,8 +330,41 @@ def test_plot_is_a_png_with_two_panels_per_output(tmp_path):
     report = verify.run(load_spec(str(DUBINS)), system_of(DUBINS), Scenario(10), 2000, SEED)
     fig = figure(report)
     assert [v.name for v in report.variables] == ["x", "y"]
-    assert len(fig.axes) == 4
-    assert [ax.get_title() for ax in fig.axes] == ["E[x] ± 2σ", "Var[x]", "E[y] ± 2σ", "Var[y]"]
+    assert len(fig.axes) == 6
+    assert [ax.get_title() for ax in fig.axes][:4] == ["E[x] ± 2σ", "Var[x]", "E[y] ± 2σ", "Var[y]"]
+    assert fig.axes[4].get_title().startswith("worst |z|")
+    assert fig.axes[5].get_title().startswith("significant digits of the covariance")
+    assert len(fig.axes[4].get_lines()) == 3 and len(fig.axes[5].get_lines()) == 2
+
+
+# --- far from the origin ------------------------------------------------------------------------------
+
+def _far_dubins(tmp_path, offset=1e5):
+    text = DUBINS.read_text().replace("  x: 0\n", f"  x: {offset}\n").replace("  y: 0\n", f"  y: {offset}\n")
+    assert f"x: {offset}" in text
+    path = tmp_path / "far.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_verify_fails_the_raw_form_far_from_the_origin_and_names_the_central_form(tmp_path):
+    path = _far_dubins(tmp_path)
+    result = run_cli("verify", path, "--steps", 10, "--samples", 2000, "--json", tmp_path / "raw.json")
+    assert result.exit_code == verify.EXIT_MISMATCH, result.output
+    assert "significant digits" in result.output and "central: true" in result.output
+    data = json.loads((tmp_path / "raw.json").read_text())
+    assert min(data["raw_significant_digits"]) < verify.MIN_RAW_DIGITS
+    assert data["derived"]["names"] == ["Var[x]", "Cov[x,y]", "Var[y]"]
+    central = run_cli("verify", path, "--steps", 10, "--samples", 2000, "--central")
+    assert central.exit_code == 0, central.output
+    assert "the raw form would keep" in central.output
+
+
+def test_derived_comparisons_pass_at_the_origin_and_digits_are_measured():
+    report = verify.run(load_spec(str(DUBINS)), system_of(DUBINS), Scenario(8), 4000, SEED)
+    assert report.derived is not None and report.worst_derived[0] < report.threshold
+    digits = verify.significant_digits(np.eye(2)[None] * (1 + 1e-7), np.eye(2)[None])
+    assert digits[0] == pytest.approx(7.0)
 
 
 def test_plot_without_matplotlib_says_how_to_get_it(tmp_path, monkeypatch):

@@ -7,6 +7,8 @@ import io
 
 import numpy as np
 
+from .verify import MIN_RAW_DIGITS as MIN_DIGITS
+
 INSTALL_HINT = "pip install 'treeringc[plot]'  (or: pip install matplotlib)"
 
 # (label, colour, line style, filled band): the exact band is shaded, the others are drawn as edges.
@@ -30,8 +32,8 @@ def figure(report):
     from matplotlib.figure import Figure   # the object API: no pyplot state, no GUI backend
 
     rows = max(len(report.variables), 1)
-    fig = Figure(figsize=(10, 0.6 + 3.0 * rows), layout="constrained")   # layout=: matplotlib >= 3.5
-    axes = fig.subplots(rows, 2, squeeze=False)
+    fig = Figure(figsize=(10, 0.6 + 3.0 * (rows + 1)), layout="constrained")   # layout=: matplotlib >= 3.5
+    axes = fig.subplots(rows + 1, 2, squeeze=False)
     t = np.arange(report.steps + 1)
     handles = []
     for row, var in enumerate(report.variables):
@@ -55,11 +57,37 @@ def figure(report):
         for ax in (left, right):
             ax.set_xlabel("t")
             ax.grid(True, alpha=0.3)
+    _error_panels(report, axes[rows][0], axes[rows][1], t)
     fig.suptitle(f"{report.spec_name}: exact moments vs Monte Carlo ({report.samples} samples) "
                  f"vs linearisation")
     if handles:   # one legend for the figure, in the variance panel (whose upper left stays empty)
         axes[0][1].legend(handles=handles, loc="upper left", fontsize=8)
     return fig
+
+
+def _error_panels(report, z_axis, digits_axis, t) -> None:
+    """The numbers behind the verdict: |z| per step (moments, and variances/covariances) against the
+    threshold, and the significant digits the raw covariance keeps against the floor verify demands."""
+    z_axis.semilogy(t, np.maximum(np.max(np.abs(report.z), axis=1), 1e-3), "-", color="#1f4e9c",
+                    linewidth=1.5, label="moments")
+    if report.derived is not None and report.derived.z.size:
+        z_axis.semilogy(t, np.maximum(np.max(np.abs(report.derived.z), axis=1), 1e-3), "--", color="#e07b00",
+                        linewidth=1.5, label="variances, covariances")
+    z_axis.axhline(report.threshold, color="#b00020", linewidth=1.0, label=f"threshold {report.threshold:.2f}")
+    z_axis.set_title("worst |z| = |exact − MC| / std err")
+    z_axis.legend(loc="upper left", fontsize=8)
+    if report.raw_digits is not None and report.raw_digits.size:
+        digits_axis.plot(t, report.raw_digits, "-", color="#1f4e9c", linewidth=1.5, label="raw form")
+        digits_axis.axhline(MIN_DIGITS, color="#b00020", linewidth=1.0, label=f"floor {MIN_DIGITS}")
+        digits_axis.set_ylim(0, 16.5)
+        digits_axis.legend(loc="lower right", fontsize=8)
+    else:
+        digits_axis.text(0.5, 0.5, "no covariance output", ha="center", va="center", transform=digits_axis.transAxes)
+    kind = "this (raw) form" if report.coordinates == "raw" else "the raw form (central used)"
+    digits_axis.set_title(f"significant digits of the covariance, {kind}")
+    for ax in (z_axis, digits_axis):
+        ax.set_xlabel("t")
+        ax.grid(True, alpha=0.3)
 
 
 def png_bytes(report) -> bytes:

@@ -44,6 +44,7 @@ FAMILY_WISE_RATE = 1e-3
 RELATIVE_ERROR_TARGET = 0.01
 SE_FLOOR = 1e-9
 TABLE_ROWS = 8
+MIN_RAW_DIGITS = 6           # verify fails when the raw form keeps fewer significant digits of a variance
 EXACT_REPEATS = 3
 
 
@@ -213,6 +214,21 @@ class Variable:
 
 
 @dataclass(frozen=True)
+class Derived:
+    """Variances and covariances of the output variables over t: exact against Monte Carlo.
+
+    The Monte Carlo estimate is the sample mean of (x_a - m_a)(x_b - m_b), centred about the exact means
+    m (so that it is unbiased when the exact means are right, which their own z-scores check), with the
+    standard error of that sample mean."""
+
+    names: Tuple[str, ...]      # "Var[x]", "Cov[x,y]"
+    exact: np.ndarray           # (steps + 1, pairs)
+    mc: np.ndarray
+    se: np.ndarray
+    z: np.ndarray
+
+
+@dataclass(frozen=True)
 class Report:
     spec_name: str
     moments: Tuple[str, ...]
@@ -228,10 +244,28 @@ class Report:
     variables: Tuple[Variable, ...]
     linearised: Linearised
     timing: Dict[str, float] = field(default_factory=dict)
+    coordinates: str = "raw"
+    derived: Optional[Derived] = None
+    # Significant digits of the raw form's variances and covariances at each step, against the central
+    # form of the same system (None when there is no covariance output or the central form did not close).
+    raw_digits: Optional[np.ndarray] = None
 
     @property
     def comparisons(self) -> int:
-        return int(self.z.size)
+        return int(self.z.size) + (int(self.derived.z.size) if self.derived is not None else 0)
+
+    @property
+    def worst_derived(self) -> Tuple[float, Optional[str], Optional[int]]:
+        if self.derived is None or not self.derived.z.size:
+            return 0.0, None, None
+        t, j = divmod(int(np.argmax(np.abs(self.derived.z))), self.derived.z.shape[1])
+        return float(abs(self.derived.z[t, j])), self.derived.names[j], t
+
+    @property
+    def digits_lost(self) -> bool:
+        """The raw form kept fewer than MIN_RAW_DIGITS significant digits of a variance at some step."""
+        return (self.coordinates == "raw" and self.raw_digits is not None and self.raw_digits.size > 0
+                and float(np.min(self.raw_digits)) < MIN_RAW_DIGITS)
 
     @property
     def worst(self) -> Tuple[int, int]:
@@ -246,7 +280,7 @@ class Report:
 
     @property
     def passed(self) -> bool:
-        return self.worst_z < self.threshold
+        return self.worst_z < self.threshold and self.worst_derived[0] < self.threshold and not self.digits_lost
 
     def table(self, rows: int = TABLE_ROWS) -> List[Tuple[str, int, float, float, float, float]]:
         """The `rows` worst comparisons: (moment, t, exact, MC mean, SE, z)."""
@@ -318,6 +352,10 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
 
     variables = lift(spec).variables
     chosen = _plot_variables(system, variables)
+    covariance = [system.states.index(n) for n in system.covariance_vars]
+    pairs = [(covariance[a], covariance[b]) for a in range(len(covariance)) for b in range(a, len(covariance))]
+    derived_mc = np.empty((scenario.steps + 1, len(pairs)))
+    derived_sd = np.empty_like(derived_mc)
     n_moments = system.n_moments
     mc_mean = np.empty((scenario.steps + 1, n_moments))
     mc_sd = np.empty_like(mc_mean)
@@ -329,10 +367,16 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
         for i, var in enumerate(variables):
             value = state[var.state]
             lifted[i] = value if var.kind == "poly" else (np.cos(value) if var.kind == "cos" else np.sin(value))
+        centre = _exact_means(system, exact[t]) if system.central else None
         for k, exponents in enumerate(system.exponents):
-            value = _monomial(lifted, exponents)
+            value = _monomial(lifted if centre is None or sum(exponents) == 1 else lifted - centre, exponents)
             mc_mean[t, k] = value.mean()
             mc_sd[t, k] = value.std(ddof=1) if samples > 1 else 0.0
+        for j, (a, b) in enumerate(pairs):
+            means = _exact_means(system, exact[t])
+            value = (lifted[a] - means[a]) * (lifted[b] - means[b])
+            derived_mc[t, j] = value.mean()
+            derived_sd[t, j] = value.std(ddof=1) if samples > 1 else 0.0
         for j, i in enumerate(chosen):
             centred = lifted[i] - lifted[i].mean()
             m2 = float(np.mean(centred ** 2))
@@ -347,7 +391,23 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
         z = (exact - mc_mean) / se
     z = np.where(np.isfinite(z), z, np.inf)           # a NaN from a broken system counts as a failure
 
-    comparisons = int(z.size)
+    derived = None
+    if pairs:
+        exact_cov = _covariances(module, exact)
+        names = []
+        values = np.empty((scenario.steps + 1, len(pairs)))
+        for j, (a, b) in enumerate(pairs):
+            i, k = covariance.index(a), covariance.index(b)
+            values[:, j] = exact_cov[:, i, k]
+            names.append(f"Var[{system.states[a]}]" if a == b else f"Cov[{system.states[a]},{system.states[b]}]")
+        floor = SE_FLOOR * np.maximum(1.0, np.abs(values))
+        derived_se = np.sqrt(derived_sd ** 2 / samples + floor ** 2)
+        with np.errstate(invalid="ignore"):
+            derived_z = (values - derived_mc) / derived_se
+        derived = Derived(tuple(names), values, derived_mc, derived_se,
+                          np.where(np.isfinite(derived_z), derived_z, np.inf))
+
+    comparisons = int(z.size) + (int(derived.z.size) if derived is not None else 0)
     if threshold is None:
         bound = bonferroni_threshold(comparisons)
         threshold = max(DEFAULT_THRESHOLD, bound)
@@ -366,11 +426,61 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
         e2[i] = 2
         index = {e: k for k, e in enumerate(system.exponents)}
         mean = exact[:, index[tuple(e1)]]
+        second = exact[:, index[tuple(e2)]]
         lin_mean, lin_var = lifted_mean_variance(lin, var.state, var.kind)
-        report_vars.append(Variable(var.name, mean, exact[:, index[tuple(e2)]] - mean ** 2,
+        report_vars.append(Variable(var.name, mean, second if system.central else second - mean ** 2,
                                     var_stats[:, j, 0], var_stats[:, j, 1], var_stats[:, j, 2], lin_mean, lin_var))
+    raw_digits = _raw_digits(spec, system, scenario, module, exact) if pairs else None
     return Report(spec.name, system.moments, scenario.steps, samples, seed, exact, mc_mean, se, z,
-                  float(threshold), rule, tuple(report_vars), lin, timing)
+                  float(threshold), rule, tuple(report_vars), lin, timing, system.coordinates, derived, raw_digits)
+
+
+def _exact_means(system: MomentSystem, row: np.ndarray) -> np.ndarray:
+    """E[x_i] of every lifted variable whose mean the state holds (0 for the others), as a column."""
+    means = np.zeros((len(system.states), 1))
+    for k, exponents in enumerate(system.exponents):
+        if sum(exponents) == 1:
+            means[exponents.index(1), 0] = row[k]
+    return means
+
+
+def _covariances(module: types.ModuleType, trajectory: np.ndarray) -> np.ndarray:
+    """The module's covariance output without its cancellation warning (verify reports digits itself)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return module.covariance(trajectory)
+
+
+def significant_digits(value: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Per step: the fewest significant digits of the covariance matrices `value` against `reference`,
+    each entry measured against sqrt(Var_a Var_b) of the reference (16 where they agree exactly)."""
+    variance = np.diagonal(reference, axis1=-2, axis2=-1)
+    scale = np.sqrt(np.maximum(variance[..., :, None] * variance[..., None, :], 0.0))
+    error = np.abs(value - reference)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        relative = np.where(scale > 0, error / np.where(scale > 0, scale, 1.0), np.where(error > 0, np.inf, 0.0))
+    worst = np.max(relative.reshape(relative.shape[0], -1), axis=1)
+    return np.clip(-np.log10(np.maximum(worst, 1e-16)), 0.0, 16.0)
+
+
+def _raw_digits(spec: Spec, system: MomentSystem, scenario: Scenario, module, exact) -> Optional[np.ndarray]:
+    """Digits of the raw form's covariance at each step, against the central form of the same system."""
+    from .errors import TreeringcError
+    from .pipeline import Options, build_system
+
+    inputs = scenario.inputs if system.inputs else None
+    other_central = not system.central
+    try:
+        other = build_system(spec, Options(form=system.form, central=other_central))
+    except TreeringcError:
+        return None
+    twin = load_module(generated_source(other), f"{system.name}_twin")
+    twin_exact = twin.propagate(twin.initial_moments(**dict(scenario.point)), scenario.steps, inputs)
+    raw, central = (module, twin) if other_central else (twin, module)
+    raw_exact, central_exact = (exact, twin_exact) if other_central else (twin_exact, exact)
+    return significant_digits(_covariances(raw, raw_exact), _covariances(central, central_exact))
 
 
 # --- text and JSON ------------------------------------------------------------------------------------
@@ -385,10 +495,18 @@ def _seconds(value: float) -> str:
 
 def verdict(report: Report) -> str:
     t, k = report.worst
+    z, name = report.worst_z, report.moments[k]
+    z_derived, derived_name, derived_t = report.worst_derived
+    if z_derived > z:
+        z, name, t = z_derived, derived_name, derived_t
+    passed = z < report.threshold
     word = "PASS" if report.passed else "FAIL"
-    relation = "<" if report.passed else ">="
-    return (f"{word}: worst |z| = {report.worst_z:.2f} ({report.moments[k]} at t = {t}) {relation} threshold "
+    relation = "<" if passed else ">="
+    text = (f"{word}: worst |z| = {z:.2f} ({name} at t = {t}) {relation} threshold "
             f"{report.threshold:.2f} over {report.comparisons} comparisons")
+    if report.digits_lost:
+        text += f"; the raw covariance keeps fewer than {MIN_RAW_DIGITS} digits (use the central form)"
+    return text
 
 
 def format_report(report: Report) -> str:
@@ -410,8 +528,30 @@ def format_report(report: Report) -> str:
                  f"error r = {cost['relative_error_target']:.0%} on every output variance (kurtosis up to "
                  f"{cost['kurtosis_max']:.3g}; ~{_seconds(mc * cost['samples_needed'] / report.samples)}); "
                  f"this run: r = {cost['achieved_relative_error']:.2%}")
+    z_derived, name, t = report.worst_derived
+    if name is not None:
+        lines.append(f"variances and covariances: worst |z| = {z_derived:.2f} ({name} at t = {t}); "
+                     f"exact {report.derived.exact[t, report.derived.names.index(name)]:.6g}, "
+                     f"MC {report.derived.mc[t, report.derived.names.index(name)]:.6g}")
+    if report.raw_digits is not None and report.raw_digits.size:
+        worst = int(np.argmin(report.raw_digits))
+        digits = float(report.raw_digits[worst])
+        form = "this (raw) form keeps" if report.coordinates == "raw" else "the raw form would keep"
+        lines.append(f"significant digits of the covariance: {form} at least {digits:.1f} (fewest at t = {worst}; "
+                     f"at t = 0..{report.steps}: " + " ".join(f"{d:.0f}" for d in _sampled(report.raw_digits)) + ")")
+        if report.digits_lost:
+            lines.append(f"FAIL: the raw form keeps only {digits:.1f} significant digits of a variance or covariance at t = {worst} "
+                         f"(fewer than {MIN_RAW_DIGITS}): E[x^2] - E[x]^2 cancels far from the origin. Compile "
+                         f"with `central: true` in the spec (or --central) for the central form, which stays exact.")
     lines.append(verdict(report))
     return "\n".join(lines) + "\n"
+
+
+def _sampled(values: np.ndarray, count: int = 11) -> np.ndarray:
+    """At most `count` values spread over the steps (all of them for short runs)."""
+    if values.size <= count:
+        return values
+    return values[np.linspace(0, values.size - 1, count).astype(int)]
 
 
 def _clean(value):
@@ -455,7 +595,15 @@ def as_json(report: Report, include_timing: bool = True) -> str:
         "linearised": {"states": list(report.linearised.states), "mean": _clean(report.linearised.mean),
                        "covariance": _clean(report.linearised.covariance)},
         "cost": _clean(report.cost()),
+        "coordinates": report.coordinates,
     }
+    if report.derived is not None:
+        data["derived"] = {"names": list(report.derived.names), "exact": _clean(report.derived.exact),
+                           "monte_carlo": _clean(report.derived.mc), "standard_error": _clean(report.derived.se),
+                           "z": _clean(report.derived.z)}
+    if report.raw_digits is not None:
+        data["raw_significant_digits"] = _clean(report.raw_digits)
+        data["raw_digits_minimum"] = MIN_RAW_DIGITS
     if include_timing:
         data["timing"] = _clean(dict(sorted(report.timing.items())))
     return json.dumps(data, indent=1, sort_keys=False) + "\n"
