@@ -106,6 +106,12 @@ class CentralAlgebra:
 
 
 def central_shape(system: LiftedSystem, dependence: Dependence, moments: DisturbanceMoments, form: str) -> Shape:
+    # DisturbanceMoments caches what it computes at the caller's precision: 50 digits, as in `complete`.
+    with mpmath.workdps(50):
+        return _central_shape(system, dependence, moments, form)
+
+
+def _central_shape(system: LiftedSystem, dependence: Dependence, moments: DisturbanceMoments, form: str) -> Shape:
     n = len(system.variables)
     n_dist = len(system.disturbance_atoms)
     n_inputs = len(system.input_atoms)
@@ -175,8 +181,7 @@ def central_shape(system: LiftedSystem, dependence: Dependence, moments: Disturb
             g[sub] = g.get(sub, QQ(0)) - coefficient
         updates.append(ring({k: v for k, v in g.items() if v}))
 
-    with mpmath.workdps(50):
-        constants = raw.constants + tuple(moments.value(g) for g in gamma_list)
+    constants = raw.constants + tuple(moments.value(g) for g in gamma_list)
 
     def factors(monomial: tuple):
         state = algebra.central_factors(monomial[:n])
