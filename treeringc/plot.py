@@ -68,14 +68,14 @@ def figure(report):
 def _error_panels(report, z_axis, digits_axis, t) -> None:
     """The numbers behind the verdict: |z| per step (moments, and variances/covariances) against the
     threshold, and the significant digits the raw covariance keeps against the floor verify demands."""
-    z_axis.semilogy(t, np.maximum(np.max(np.abs(report.z), axis=1), 1e-3), "-", color="#1f4e9c",
+    z_axis.semilogy(t, np.maximum(np.max(np.abs(report.z), axis=1), 1e-2), "-", color="#1f4e9c",
                     linewidth=1.5, label="moments")
     if report.derived is not None and report.derived.z.size:
-        z_axis.semilogy(t, np.maximum(np.max(np.abs(report.derived.z), axis=1), 1e-3), "--", color="#e07b00",
+        z_axis.semilogy(t, np.maximum(np.max(np.abs(report.derived.z), axis=1), 1e-2), "--", color="#e07b00",
                         linewidth=1.5, label="variances, covariances")
     z_axis.axhline(report.threshold, color="#b00020", linewidth=1.0, label=f"threshold {report.threshold:.2f}")
     z_axis.set_title("worst |z| = |exact − MC| / std err")
-    z_axis.legend(loc="upper left", fontsize=8)
+    z_axis.legend(loc="lower right", fontsize=8)
     if report.raw_digits is not None and report.raw_digits.size:
         digits_axis.plot(t, report.raw_digits, "-", color="#1f4e9c", linewidth=1.5, label="raw form")
         digits_axis.axhline(MIN_DIGITS, color="#b00020", linewidth=1.0, label=f"floor {MIN_DIGITS}")
