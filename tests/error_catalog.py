@@ -189,6 +189,9 @@ CASES = (
          spec(head="treeringc: " + MARK + "2\nname: demo\n"), "unsupported spec format version '2'", REJECTS),
     Case("form-unknown", "Structure", "an unknown form", spec(extra="form: " + MARK + "full\n"),
          "unknown form 'full'", REJECTS, "forms: reduced, unreduced"),
+    Case("central-not-boolean", "Structure", "`central` that is not true or false",
+         spec(extra="central: " + MARK + "yes\n"), "central must be true or false, not 'yes'", REJECTS,
+         "central: true propagates means and central moments"),
 
     # --- expressions ----------------------------------------------------------------------------------
     Case("expr-call", "Expressions", "a call other than cos/sin", update("x + " + MARK + "exp(w)"),
