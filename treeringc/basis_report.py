@@ -17,6 +17,8 @@ def as_dict(system: MomentSystem) -> dict:
         "disturbance_moments": [{"moment": name, "value": value} for name, value in system.disturbance_moments],
         "input_atoms": [atom.text for atom in system.input_atoms],
         "updates": [{"moment": name, "update": system.update_text(k)} for k, name in enumerate(system.moments)],
+        "constraints": [{"name": c.name, "violated_if": c.condition, "args": list(c.args), "added": list(c.added)}
+                        for c in system.constraints],
     }
 
 
@@ -33,4 +35,7 @@ def as_text(system: MomentSystem) -> str:
     if system.disturbance_moments:
         lines.append("disturbance moments:")
         lines += [f"  {name} = {value!r}" for name, value in system.disturbance_moments]
+    for c in system.constraints:
+        added = ", ".join(f"E[{name}]" for name in c.added) or "nothing (the basis had every moment)"
+        lines.append(f"constraint {c.name} (violated if {c.condition}): added {added}")
     return "\n".join(lines) + "\n"

@@ -15,7 +15,7 @@ from __future__ import annotations
 import keyword
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import List, Mapping, Optional, Tuple
 
 import sympy
@@ -356,6 +356,33 @@ def parse_expression(scalar: Scalar, env: Mapping[str, sympy.Expr], limits: Limi
                      what: str = "expression", scope: Scope = Scope()) -> sympy.Expr:
     """Parse spec text into a SymPy expression over the symbols in `env`."""
     return _Parser(scalar, env, limits, what, scope).parse()
+
+
+def parse_condition(scalar: Scalar, env: Mapping[str, sympy.Expr], limits: Limits = DEFAULT_LIMITS,
+                    what: str = "condition", scope: Scope = Scope()) -> Tuple[sympy.Expr, str, sympy.Expr]:
+    """`LEFT > RIGHT` or `LEFT < RIGHT` as (left, operator, right); each side is an expression of the grammar,
+    and errors point into the side they are in."""
+    text = scalar.value
+    positions = [i for i, ch in enumerate(text) if ch in "<>"]
+    if not positions:
+        raise SpecError(scalar.location, f"{what} must be a comparison 'EXPR > 0' or 'EXPR < 0'",
+                        "write the condition under which the constraint is violated, e.g. 'r^2 - x^2 - y^2 > 0'")
+    if len(positions) > 1:
+        raise SpecError(scalar.at(positions[1]), f"{what} may compare only once ('<' or '>' appears twice)")
+    cut = positions[0]
+    operator = text[cut]
+    if text[cut + 1:cut + 2] == "=":
+        raise SpecError(scalar.at(cut), f"'{operator}=' in {what}: write '{operator}'",
+                        "for the moment bounds of a constraint, '>=' and '>' are the same event up to P(g = 0)")
+
+    def side(start: int, end: int, label: str) -> sympy.Expr:
+        columns = scalar.columns[start:end] if scalar.columns else None
+        part = replace(scalar, value=text[start:end], location=scalar.at(start), columns=columns)
+        if not part.value.strip():
+            raise SpecError(part.location, f"{what} has nothing on the {label} of '{operator}'")
+        return parse_expression(part, env, limits, f"{label} side of {what}", scope)
+
+    return side(0, cut, "left"), operator, side(cut + 1, len(text), "right")
 
 
 def parse_number(scalar: Scalar, constants: Mapping[str, sympy.Expr], limits: Limits = DEFAULT_LIMITS,

@@ -8,7 +8,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
+import sympy
+
 from ._version import __version__
+from .constraints import Constraints, factors
+from .dependence import Dependence
 from .lift import LiftedSystem
 from .moment_values import DisturbanceMoments, law_moment
 from .treering import Completion, moment_name
@@ -43,6 +47,23 @@ class InitialState:
 
 
 @dataclass(frozen=True)
+class ConstraintMoments:
+    """E[g] and E[g^2] of a constraint's violation g as sums of coefficient(args) * product of moments.
+
+    Coefficients are SymPy polynomials of the symbols `arg_symbols` (named `arg0`, `arg1`, ... in the order of
+    `args`) with float coefficients, which each printer spells in its language."""
+
+    name: str
+    condition: str
+    description: str
+    args: Tuple[str, ...]
+    arg_symbols: Tuple[object, ...]
+    mean: Tuple[Tuple[object, Tuple[int, ...]], ...]
+    second: Tuple[Tuple[object, Tuple[int, ...]], ...]
+    added: Tuple[str, ...]                       # basis moments the constraint added
+
+
+@dataclass(frozen=True)
 class MomentSystem:
     name: str
     description: str
@@ -66,6 +87,7 @@ class MomentSystem:
     covariance_vars: Tuple[str, ...]
     covariance_mean_index: Tuple[int, ...]
     covariance_index: Tuple[Tuple[int, ...], ...]  # E[p_a p_b]
+    constraints: Tuple[ConstraintMoments, ...] = ()
 
     @property
     def n_moments(self) -> int:
@@ -83,7 +105,8 @@ class MomentSystem:
         return " + ".join(parts) if parts else "0"
 
 
-def build_ir(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments) -> MomentSystem:
+def build_ir(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments,
+             constraints: Optional[Constraints] = None, dependence: Optional[Dependence] = None) -> MomentSystem:
     spec = system.spec
     names = system.names
     input_atoms = tuple(_input_atom(atom, spec.inputs) for atom in system.input_atoms)
@@ -120,7 +143,47 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
         covariance_vars=tuple(names[i] for i in cov),
         covariance_mean_index=tuple(unit(i) for i in cov),
         covariance_index=tuple(tuple(unit(a, b) for b in cov) for a in cov),
+        constraints=_constraints(constraints, dependence, completion, names),
     )
+
+
+def _constraints(constraints: Optional[Constraints], dependence, completion: Completion, names):
+    if constraints is None:
+        return ()
+    index = {e: i for i, e in enumerate(completion.basis)}
+    result = []
+    for constraint, added in zip(constraints.constraints, constraints.added):
+        symbols = tuple(sympy.Symbol(f"arg{i}", real=True) for i in range(len(constraint.arg_symbols)))
+        rename = dict(zip(constraint.arg_symbols, symbols))
+
+        def terms(polynomial):
+            out = []
+            for monomial, coefficient in polynomial:
+                moments = tuple(sorted(index[f] for f in factors(monomial, dependence, completion.form)))
+                out.append((_float_polynomial(coefficient.xreplace(rename), symbols), moments))
+            return tuple(out)
+
+        result.append(ConstraintMoments(
+            constraint.name, constraint.definition.condition, constraint.definition.description,
+            constraint.definition.args, symbols, terms(constraint.violation), terms(constraint.square),
+            tuple(moment_name(e, names) for e in added)))
+    return tuple(result)
+
+
+def _float_polynomial(expr, symbols):
+    """A polynomial of the args with each coefficient rounded once to a float (from 60 digits)."""
+    if not symbols:
+        return sympy.Float(float(expr.evalf(60)))
+    poly = sympy.Poly(expr, *symbols)
+    total = sympy.Integer(0)
+    for monomial, coefficient in poly.terms():
+        value = float(sympy.N(coefficient, 60))
+        power = sympy.Mul(*[s ** e for s, e in zip(symbols, monomial)])
+        if value in (1.0, -1.0):
+            total += power if value > 0 else -power    # no 1.0* in the printed code
+        elif value:
+            total += sympy.Float(value) * power
+    return total
 
 
 def _float_terms(terms) -> Tuple[Term, ...]:

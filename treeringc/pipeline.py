@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional, Tuple
 
+from .constraints import lift_constraints, with_constraint_moments
 from .dependence import infer_dependence
 from .expr import DEFAULT_LIMITS, Limits
 from .ir import MomentSystem, build_ir
@@ -28,11 +29,13 @@ class Options:
 def build_system(spec: Spec, options: Options = Options(),
                  progress: Optional[Callable[[int, int], None]] = None) -> MomentSystem:
     """Spec to moment-system IR."""
+    form = options.form or spec.form
     lifted = lift(spec)
     dependence = infer_dependence(lifted)
+    lifted, constraints = with_constraint_moments(lifted, dependence, form, lift_constraints(lifted))
     values = disturbance_moments(lifted)
-    completion = complete(lifted, dependence, values, options.form or spec.form, options.budget, progress)
-    return build_ir(lifted, completion, values)
+    completion = complete(lifted, dependence, values, form, options.budget, progress)
+    return build_ir(lifted, completion, values, constraints, dependence)
 
 
 def compile_spec(path: str, language: str = "python", options: Options = Options(),

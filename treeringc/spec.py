@@ -11,13 +11,13 @@ import sympy
 
 from .distributions import FAMILIES, Law, point_law
 from .errors import Location, SpecError, TreeringcError, did_you_mean
-from .expr import DEFAULT_LIMITS, Limits, Scope, parse_expression, parse_number
+from .expr import DEFAULT_LIMITS, Limits, Scope, parse_condition, parse_expression, parse_number
 from .names import check_identifier, check_spec_name
 from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, content_digest, kind_of, parse_yaml
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "inputs", "states", "disturbances",
-                  "initial", "dependent", "moments", "outputs", "form")
+                  "initial", "dependent", "moments", "outputs", "constraints", "form")
 REQUIRED_KEYS = ("treeringc", "name", "states", "moments")
 FORMS = ("reduced", "unreduced")
 
@@ -45,6 +45,18 @@ class Outputs:
 
 
 @dataclass(frozen=True)
+class ConstraintDef:
+    """A chance constraint: violated when `violation` > 0 (a polynomial of the states and the `args`)."""
+
+    name: str
+    violation: Located          # g, normalised so that the condition reads g > 0
+    condition: str              # the spec's text, e.g. "r^2 - (x - ox)^2 - (y - oy)^2 > 0"
+    args: Tuple[str, ...]
+    description: str
+    location: Location
+
+
+@dataclass(frozen=True)
 class SpecSource:
     """Where a spec came from: only the base name and hash ever reach generated files."""
 
@@ -68,6 +80,7 @@ class Spec:
     source: SpecSource
     location: Location
     warnings: Tuple[str, ...] = field(default=())
+    constraints: Tuple[ConstraintDef, ...] = field(default=())
 
     @property
     def state_names(self) -> Tuple[str, ...]:
@@ -197,11 +210,12 @@ class _SpecReader:
         state_env = {n: env[n] for n, _ in state_keys}
         moments = attempt(self.moments, found["moments"][1], state_env)
         outputs = attempt(self.outputs, found.get("outputs"), state_env)
+        constraints = attempt(self.constraints, found.get("constraints"), state_env)
         form = self.form_override or attempt(self.form, found.get("form"))
         attempt.raise_collected()
         self.check_used(states, inputs, disturbances)
         return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
-                    moments, outputs, form, self.source, top.location, tuple(self.warnings))
+                    moments, outputs, form, self.source, top.location, tuple(self.warnings), constraints)
 
     def version(self, node: Node) -> None:
         scalar = self.scalar(node, "treeringc (the format version)")
@@ -385,6 +399,42 @@ class _SpecReader:
                 lists[key] = tuple(self.monomial(v, env, f"an outputs.{key} variable")
                                    for v in self.sequence(found[key][1], f"outputs.{key}").items)
         return Outputs(lists.get("mean", ()), lists.get("covariance", ()))
+
+    def constraints(self, entry, state_env) -> Tuple[ConstraintDef, ...]:
+        if entry is None:
+            return ()
+        node = self.mapping(entry[1], "constraints")
+        result = []
+        seen: Dict[str, Location] = {}
+        for key, value in node.items:
+            name = self.declared_name(key, "constraint")
+            if name in seen:
+                raise SpecError(key.location, f"constraint '{name}' is declared twice")
+            seen[name] = key.location
+            what = f"constraint '{name}'"
+            found = self.keys(self.mapping(value, what), ("violated_if", "args", "description"), what,
+                              ("violated_if",))
+            args: List[str] = []
+            env = {**self.constant_env, **state_env}
+            if "args" in found:
+                for item in self.sequence(found["args"][1], f"the args of {what}").items:
+                    scalar = self.scalar(item, "an argument name")
+                    arg = self.declared_name(scalar, "constraint argument")
+                    if arg in self.names or arg in args:
+                        raise SpecError(scalar.location, f"argument '{arg}' of {what} is already declared",
+                                        "arguments need names of their own")
+                    args.append(arg)
+                    env[arg] = sympy.Symbol(arg, real=True)
+            description = ""
+            if "description" in found:
+                description = self.scalar(found["description"][1], "description").value
+            scalar = self.scalar(found["violated_if"][1], f"violated_if of {what}")
+            scope = self.scope("states, constants and the constraint's args", ("state", "constant"))
+            left, operator, right = parse_condition(scalar, env, self.limits, f"violated_if of {what}", scope)
+            violation = left - right if operator == ">" else right - left
+            result.append(ConstraintDef(name, Located(violation, scalar.location, scalar.value), scalar.value,
+                                        tuple(args), description, key.location))
+        return tuple(result)
 
     def form(self, entry) -> str:
         if entry is None:

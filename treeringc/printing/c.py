@@ -62,4 +62,6 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
     scalar = "float" if precision == "float" else "double"
     data = c_family.context(system, printer, scalar, printer.function_name)
     data["header_name"] = f"{system.name}.h"
+    data.update(erfc=printer.function_name("erfc"), sqrt=printer.function_name("sqrt"),
+                c_half=printer.literal(0.5), c_two=printer.literal(2.0), c_third=printer.literal(1.0 / 3.0))
     return data

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem, Term
-from . import TermPrinter, comment_lines, phase_text, stamp
+from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -372,6 +372,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
-        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states),
+        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or bool(system.constraints),
+        "constraints": constraint_data(system, printer),
+        "constraint_names": [c_string(c.name) for c in system.constraints],
         "operations": layout.operations(),
     }

@@ -4,7 +4,7 @@ from __future__ import annotations
 from sympy.printing.pycode import PythonCodePrinter
 
 from ..ir import MomentSystem
-from . import TermPrinter, comment_lines, phase_text, stamp, sum_lines
+from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp, sum_lines
 
 TEMPLATE_DIR = "python"
 TEMPLATES = (("module.py.jinja", "{name}.py"),)
@@ -73,4 +73,5 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         "initial_states": states,
         "initial": initial,
         "used_states": sorted({i for factors in system.initial_factors for i, _ in factors}),
+        "constraints": constraint_data(system, printer),
     }
