@@ -40,6 +40,8 @@ _DESCRIPTIONS = {
     "dependent": "Groups of states that are not independent at t = 0 (the others are).",
     "moments": "The moments to propagate: monomials of states, or {order: k, of: [...]} for all up to order k.",
     "outputs": "Variables whose mean and covariance the generated code returns.",
+    "constraints": "Chance constraints: each a polynomial condition 'EXPR > 0' or 'EXPR < 0' under which it is "
+                   "violated, of the states and its run-time args; the generated code bounds its risk.",
     "form": "reduced (factor independent parts, the default) or unreduced.",
 }
 
@@ -122,6 +124,18 @@ def spec_schema() -> dict:
             "mean": {"type": "array", "items": {"$ref": "#/definitions/expression"}},
             "covariance": {"type": "array", "items": {"$ref": "#/definitions/expression"}},
         }},
+        "constraints": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
+                        "additionalProperties": {
+                            "type": "object", "required": ["violated_if"], "additionalProperties": False,
+                            "properties": {
+                                "violated_if": {"type": "string", "pattern": "^[^<>]*[<>][^<>=][^<>]*$",
+                                                "description": "EXPR > 0 or EXPR < 0: when the constraint is "
+                                                               "violated."},
+                                "args": {"type": "array", "items": {"$ref": "#/definitions/name"},
+                                         "uniqueItems": True,
+                                         "description": "Run-time arguments (obstacle centres, radii...), "
+                                                        "entering polynomially."},
+                                "description": {"type": "string"}}}},
         "form": {"enum": list(FORMS)},
     }
     assert tuple(properties) == TOP_LEVEL_KEYS, "every top-level key of the loader has a schema"
