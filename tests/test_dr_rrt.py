@@ -17,7 +17,7 @@ sys.path.insert(0, str(EXAMPLE))
 import dubins  # noqa: E402
 from car_model import load_car  # noqa: E402
 from planner import CantelliRule, FixedAllocationRule, obstacle_risks, path_risk_cantelli, plan, steer  # noqa: E402
-from scene import SCENE  # noqa: E402
+from scene import DISC_SCENE, SCENE  # noqa: E402
 
 EPSILON = 0.1
 SAMPLES = 10_000
@@ -292,3 +292,40 @@ def test_plan_command_draws_the_tree(tmp_path, capsys):
     argv = ["--iterations", "30", "--no-compare", "--plot", str(plot), "--generated-dir", str(tmp_path)]
     assert plan_script.main(argv) == 0
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# --- round obstacles through the spec's polynomial constraint ---------------------------------------------
+@pytest.fixture(scope="module")
+def disc_car(tmp_path_factory):
+    return load_car(EXAMPLE / "car_discs.yaml", generated_dir=tmp_path_factory.mktemp("dr_rrt_discs"))
+
+
+@pytest.fixture(scope="module")
+def disc_planned(disc_car):
+    return plan(disc_car, DISC_SCENE, CantelliRule(EPSILON), iterations=300, seed=0, stop_at_goal=True)
+
+
+def test_disc_scene_path_reaches_the_goal_below_epsilon(disc_car, disc_planned):
+    assert disc_planned.goal_node is not None
+    claimed = disc_planned.nodes[disc_planned.goal_node].bound
+    assert 0 < claimed < EPSILON
+    assert path_risk_cantelli(disc_car, DISC_SCENE, disc_planned) == pytest.approx(claimed, rel=1e-9)
+
+
+def test_disc_scene_monte_carlo_collision_frequency_is_below_the_bound(disc_car, disc_planned):
+    """The un-lifted car simulated along the planned inputs: collisions with the discs (any step) happen less
+    often than the summed Cantelli bounds of the disc constraint claim, and so does each step and disc."""
+    inputs = disc_planned.path_inputs()
+    claimed = disc_planned.nodes[disc_planned.goal_node].bound
+    positions = simulate(DISC_SCENE.start, inputs, 40_000, seed=3)[1:]
+    hit = np.zeros(positions.shape[1], dtype=bool)
+    start = np.asarray(DISC_SCENE.start)
+    moments = disc_car.moments.propagate(disc_car.moments.initial_moments(x=start[0], y=start[1], theta=start[2]),
+                                         inputs=inputs[:, None])[1:]
+    for disc in DISC_SCENE.obstacles:
+        inside = disc.contains(positions)
+        hit |= inside.any(axis=0)
+        frequency = inside.mean(axis=1)
+        bound = disc.risk(disc_car, moments)
+        assert np.all(bound >= frequency - 5.5 * np.sqrt(np.maximum(frequency, 1 / 40_000) / 40_000))
+    assert hit.mean() <= claimed

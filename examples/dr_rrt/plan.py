@@ -18,7 +18,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from car_model import load_car  # noqa: E402
 from planner import CantelliRule, FixedAllocationRule, coverage, path_risk_cantelli, plan  # noqa: E402
-from scene import SCENE  # noqa: E402
+from car_model import HERE  # noqa: E402
+from scene import DISC_SCENE, SCENE  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -30,17 +31,22 @@ def main(argv=None) -> int:
     parser.add_argument("--horizon", type=int, default=50, help="longest path in steps (default 50)")
     parser.add_argument("--no-compare", action="store_true", help="skip the fixed-allocation planner")
     parser.add_argument("--plot", metavar="PNG", help="draw the tree(s) into this file (needs matplotlib)")
+    parser.add_argument("--scene", choices=("walls", "discs"), default="walls",
+                        help="walls: the documented polygons (half-space bounds); discs: round obstacles bounded "
+                             "through the polynomial constraint of car_discs.yaml (implies --no-compare)")
     parser.add_argument("--generated-dir", metavar="DIR", help="where the generated car.py goes "
                         "(default: generated/ next to this script)")
     args = parser.parse_args(argv)
     if not 0.0 < args.epsilon < 1.0:
         parser.error("--epsilon must lie strictly between 0 and 1")
 
-    car = load_car(generated_dir=args.generated_dir)
+    scene = DISC_SCENE if args.scene == "discs" else SCENE
+    spec = HERE / ("car_discs.yaml" if args.scene == "discs" else "car.yaml")
+    car = load_car(spec, generated_dir=args.generated_dir)
     rules = [CantelliRule(args.epsilon)]
-    if not args.no_compare:
-        rules.append(FixedAllocationRule(args.epsilon, args.horizon, len(SCENE.obstacles)))
-    trees = [plan(car, SCENE, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
+    if not args.no_compare and args.scene == "walls":
+        rules.append(FixedAllocationRule(args.epsilon, args.horizon, len(scene.obstacles)))
+    trees = [plan(car, scene, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
                   horizon=args.horizon) for rule in rules]
 
     first = trees[0]
@@ -51,10 +57,10 @@ def main(argv=None) -> int:
     else:
         goal = first.nodes[first.goal_node]
         print(f"path: {goal.steps} steps, length {first.path_length(car):.2f} m, "
-              f"risk bound {path_risk_cantelli(car, SCENE, first):.4f} (chance constraint {args.epsilon})")
+              f"risk bound {path_risk_cantelli(car, scene, first):.4f} (chance constraint {args.epsilon})")
     if len(trees) > 1:
         print(f"\nSection V-C: the same samples with each risk rule (fixed allocation: epsilon / "
-              f"({args.horizon} steps x {len(SCENE.obstacles)} obstacles) = {rules[1].per_step:.2e} per step)")
+              f"({args.horizon} steps x {len(scene.obstacles)} obstacles) = {rules[1].per_step:.2e} per step)")
         print(f"  {'rule':26s} {'nodes':>6s} {'rejected':>9s} {'coverage':>9s} {'goal':>5s} {'length':>8s} "
               f"{'bound':>7s}")
         for tree in trees:
@@ -62,17 +68,17 @@ def main(argv=None) -> int:
             length = f"{tree.path_length(car):.2f}" if reached else "-"
             bound = f"{tree.nodes[tree.goal_node].bound:.4f}" if reached else "-"
             print(f"  {tree.rule.name:26s} {len(tree.nodes):6d} {tree.rejected_for_risk:9d} "
-                  f"{100 * coverage(tree, SCENE):8.1f}% "
+                  f"{100 * coverage(tree, scene):8.1f}% "
                   f"{'yes' if reached else 'no':>5s} {length:>8s} {bound:>7s}")
         print("  (rejected: samples for which every steerable candidate edge failed the risk rule; coverage: share\n"
               "   of the free 0.5 m grid cells holding a node; bound: the rule's bound on the path's collision risk)")
     if args.plot:
-        draw(car, trees, args.plot, args.epsilon)
+        draw(car, scene, trees, args.plot, args.epsilon)
         print(f"wrote {args.plot}")
     return 0
 
 
-def draw(car, trees, filename: str, epsilon: float) -> None:
+def draw(car, scene, trees, filename: str, epsilon: float) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -80,9 +86,12 @@ def draw(car, trees, filename: str, epsilon: float) -> None:
 
     figure, axes = plt.subplots(1, len(trees), figsize=(6.2 * len(trees), 6.2), squeeze=False)
     for ax, p in zip(axes[0], trees):
-        for obstacle in SCENE.obstacles:
-            ax.add_patch(Polygon(obstacle.vertices, closed=True, color="0.35"))
-        ax.add_patch(Circle(SCENE.goal, SCENE.goal_radius, color="tab:green", alpha=0.3))
+        for obstacle in scene.obstacles:
+            if hasattr(obstacle, "vertices"):
+                ax.add_patch(Polygon(obstacle.vertices, closed=True, color="0.35"))
+            else:
+                ax.add_patch(Circle(obstacle.centre, obstacle.radius, color="0.35"))
+        ax.add_patch(Circle(scene.goal, scene.goal_radius, color="tab:green", alpha=0.3))
         for node in p.nodes[1:]:
             ax.plot(node.edge_poses[:, 0], node.edge_poses[:, 1], color="tab:blue", lw=0.5, alpha=0.6)
         path = set(p.path_nodes()) if p.goal_node is not None else set()
@@ -94,8 +103,8 @@ def draw(car, trees, filename: str, epsilon: float) -> None:
             angle = math.degrees(math.atan2(vectors[1, 1], vectors[0, 1]))
             width, height = 2 * np.sqrt(np.maximum(values[::-1], 0.0))
             ax.add_patch(Ellipse(mu, width, height, angle=angle, fill=False, color="black", lw=0.6))
-        ax.plot(*SCENE.start[:2], marker="o", color="tab:red")
-        x_min, x_max, y_min, y_max = SCENE.bounds
+        ax.plot(*scene.start[:2], marker="o", color="tab:red")
+        x_min, x_max, y_min, y_max = scene.bounds
         ax.set(xlim=(x_min, x_max), ylim=(y_min, y_max), aspect="equal", xlabel="x [m]", ylabel="y [m]")
         ax.set_title(f"{p.rule.name}: {len(p.nodes)} nodes, epsilon {epsilon}")
     figure.tight_layout()

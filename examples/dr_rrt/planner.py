@@ -7,8 +7,10 @@ the moments along them (all candidate edges in one batched call), bound the coll
 and keep the cheapest candidate whose accumulated bound stays below epsilon.
 
 Two risk rules share the planner:
-- `CantelliRule` (the paper's): per step and obstacle, Cantelli's bound on the least risky half-space,
-  summed over the edge by Boole's inequality and added to the parent's bound; accept while it is < epsilon.
+- `CantelliRule` (the paper's): per step and obstacle, Cantelli's bound on the least risky half-space of a
+  polygon (or, for a `Disc`, on the polynomial constraint r^2 - |p - c|^2 > 0 that the spec declares and the
+  generated module bounds), summed over the edge by Boole's inequality and added to the parent's bound;
+  accept while it is < epsilon.
 - `FixedAllocationRule` (the prior DR-RRT): epsilon split evenly over `horizon` steps and the obstacles
   beforehand; every step must meet the sufficient condition E[g] >= sqrt(a'Sa) sqrt((1 - e)/e).
 """
@@ -50,6 +52,28 @@ class Obstacle:
         """Which points (..., 2) lie inside (boundary included)."""
         return np.all(points @ self.a.T + self.b <= 0.0, axis=-1)
 
+    def risk(self, car: Car, moments: np.ndarray) -> np.ndarray:
+        """Cantelli bound on P(p inside) for moments (..., n): the least risky of the half-spaces."""
+        return car.moments.halfspace_risk(moments[..., None, :], self.a, self.b).min(axis=-1)
+
+
+@dataclass(frozen=True)
+class Disc:
+    """A round obstacle {p : |p - centre| < radius}, bounded through the spec's polynomial constraint `disc`
+    (violated if r^2 - (x - ox)^2 - (y - oy)^2 > 0): Cantelli on E[g] and Var[g], which need the position's
+    moments up to order 4 (the compiler adds them to the basis)."""
+
+    centre: Tuple[float, float]
+    radius: float
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        return np.sum((points - np.asarray(self.centre)) ** 2, axis=-1) <= self.radius ** 2
+
+    def risk(self, car: Car, moments: np.ndarray) -> np.ndarray:
+        if "disc" not in getattr(car.moments, "CONSTRAINTS", ()):
+            raise ValueError("disc obstacles need the 'disc' constraint of car_discs.yaml in the car's spec")
+        return car.moments.risk(moments, "disc", ox=self.centre[0], oy=self.centre[1], r=self.radius)
+
 
 @dataclass(frozen=True)
 class Scene:
@@ -67,9 +91,8 @@ class Scene:
 
 # --- risk ---------------------------------------------------------------------------------------------
 def obstacle_risks(car: Car, moments: np.ndarray, obstacles: Sequence[Obstacle]) -> np.ndarray:
-    """Cantelli bound on P(p in obstacle i) for moments (..., n): the least risky half-space; (..., n_o)."""
-    per_obstacle = [car.moments.halfspace_risk(moments[..., None, :], o.a, o.b).min(axis=-1) for o in obstacles]
-    return np.stack(per_obstacle, axis=-1)
+    """Cantelli bound on P(p in obstacle i) for moments (..., n), one per obstacle; (..., n_o)."""
+    return np.stack([o.risk(car, moments) for o in obstacles], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -109,6 +132,8 @@ class FixedAllocationRule:
         factor = math.sqrt((1.0 - self.per_step) / self.per_step)
         passes = []
         for o in obstacles:
+            if not isinstance(o, Obstacle):
+                raise ValueError("the fixed-allocation rule handles polygons only")
             g_mean = mu @ o.a.T + o.b
             g_std = np.sqrt(np.maximum(np.einsum("ji,...ik,jk->...j", o.a, sigma, o.a), 0.0))
             passes.append(np.any(g_mean >= g_std * factor, axis=-1))
