@@ -7,7 +7,9 @@ from pathlib import Path
 from typing import Callable, Optional, Tuple
 
 from .central import central_shape
+from .constraints import lift_constraints, with_constraint_moments
 from .dependence import infer_dependence
+from .errors import SpecError
 from .expr import DEFAULT_LIMITS, Limits
 from .ir import MomentSystem, build_ir
 from .lift import lift
@@ -30,14 +32,19 @@ class Options:
 def build_system(spec: Spec, options: Options = Options(),
                  progress: Optional[Callable[[int, int], None]] = None) -> MomentSystem:
     """Spec to moment-system IR."""
+    form = options.form or spec.form
     lifted = lift(spec)
     dependence = infer_dependence(lifted)
+    lifted, constraints = with_constraint_moments(lifted, dependence, form, lift_constraints(lifted))
     values = disturbance_moments(lifted)
-    form = options.form or spec.form
     central = spec.central if options.central is None else options.central
+    if central and spec.constraints:
+        raise SpecError(spec.constraints[0].location, "chance constraints are not available in central "
+                        "coordinates yet", "their E[g] and Var[g] are sums of raw moments, which cancel far from "
+                        "the origin; compile this spec with --raw (or central: false)")
     shape = central_shape(lifted, dependence, values, form) if central else None
     completion = complete(lifted, dependence, values, form, options.budget, progress, shape)
-    return build_ir(lifted, completion, values, dependence)
+    return build_ir(lifted, completion, values, constraints, dependence)
 
 
 def compile_spec(path: str, language: str = "python", options: Options = Options(),
