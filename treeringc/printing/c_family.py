@@ -320,7 +320,7 @@ def _central_point_values(system: MomentSystem, printer: TermPrinter) -> list:
 def conversions(system: MomentSystem, printer: TermPrinter) -> dict:
     """to_raw / from_raw of a central system: the entries each reads, and one balanced sum per entry."""
     if not system.central:
-        return {}
+        return {"raw_moment_names": [], "to_raw": None, "from_raw": None}
 
     def lines(polynomials, names):
         out = []
