@@ -3,6 +3,7 @@ standard input and output, several specs, custom templates. In-process through c
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -31,6 +32,12 @@ def dubins_py(tmp_path_factory) -> bytes:
     out = tmp_path_factory.mktemp("reference")
     assert run("compile", DUBINS, "-o", out).exit_code == 0
     return (out / "dubins.py").read_bytes()
+
+
+def unsealed(data: bytes) -> bytes:
+    """`data` without the digests in its stamp (of the options and of the file itself): what remains must
+    be equal when only the stamp's source name, or an option that does not reach this file, differ."""
+    return re.sub(rb"(, options [0-9a-f]{16})?, body [0-9a-f]{16}\)", b")", data, count=1)
 
 
 def snapshot(directory: Path):
@@ -275,7 +282,8 @@ def test_spec_from_stdin(tmp_path, dubins_py):
     result = run("compile", "-", "-o", tmp_path, input=DUBINS.read_bytes())
     assert result.exit_code == 0
     # Only the stamp names the source: a file's base name, or <stdin>.
-    assert (tmp_path / "dubins.py").read_bytes() == dubins_py.replace(b"from dubins.yaml", b"from <stdin>", 1)
+    assert unsealed((tmp_path / "dubins.py").read_bytes()) == unsealed(
+        dubins_py.replace(b"from dubins.yaml", b"from <stdin>", 1))
 
 
 def test_output_to_stdout_writes_no_file(tmp_path, monkeypatch, dubins_py):
@@ -322,8 +330,8 @@ def test_comment_edits_do_not_change_the_output_but_parameters_do(tmp_path, dubi
     (tmp_path / "param.yaml").write_text(text.replace("var: 0.03", "var: 0.05"))
     for name in ("comment", "param"):
         assert run("compile", tmp_path / f"{name}.yaml", "-o", tmp_path / f"{name}.py").exit_code == 0
-    normalise = lambda data: data.replace(b"from comment.yaml", b"from dubins.yaml")  # noqa: E731
-    assert normalise((tmp_path / "comment.py").read_bytes()) == dubins_py
+    normalise = lambda data: unsealed(data.replace(b"from comment.yaml", b"from dubins.yaml"))  # noqa: E731
+    assert normalise((tmp_path / "comment.py").read_bytes()) == unsealed(dubins_py)
     assert (tmp_path / "param.py").read_bytes() != dubins_py
 
 
@@ -336,7 +344,8 @@ def test_templates_override_only_the_templates_given(tmp_path):
     assert run("compile", DUBINS, "--lang", "c", "-o", reference).exit_code == 0
     assert run("compile", DUBINS, "--lang", "c", "-o", custom, "--templates", templates).exit_code == 0
     assert (custom / "dubins.h").read_text().endswith("/* team header of dubins */\n")
-    assert (custom / "dubins.c").read_bytes() == (reference / "dubins.c").read_bytes()
+    assert unsealed((custom / "dubins.c").read_bytes()) == unsealed((reference / "dubins.c").read_bytes())
+    assert b", options " in (custom / "dubins.c").read_bytes()[:300]      # the stamp names the templates used
     (templates / "c" / "header.h.jinja").write_text("{{ no_such_variable }}\n")
     broken = run("compile", DUBINS, "--lang", "c", "-o", tmp_path / "broken", "--templates", templates)
     assert broken.exit_code == EXIT_USER_ERROR and "template error" in broken.stderr

@@ -38,7 +38,7 @@ def systems():
 
 
 def _keys(language: str, systems) -> set:
-    return {key for system in systems for key in backend(language).context(system, "double")}
+    return {key for system in systems for key in backend(language).context(system)}
 
 
 def test_python_template_variables_are_documented(systems):

@@ -6,43 +6,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, List, Optional, Sequence, Tuple
 
-from .buildmeta import Rule, depfile_text, template_inputs
+from .buildmeta import Batch, Rule, template_inputs
 from .errors import TreeringcError
-from .pipeline import Options, build_system
-from .render import GeneratedFile, backend, render
+from .options import TARGETS, Options
+from .pipeline import build_system
+from .render import GeneratedFile, render
 from .spec import load_spec
+from .uptodate import output_names
 from .writer import PlannedFile, check_plan, plan
 
 STDIN = "-"
 
 
-@dataclass(frozen=True)
-class Batch:
-    planned: Tuple[PlannedFile, ...]       # every output of every spec, in command-line order
-    rules: Tuple[Rule, ...]                # one depfile rule per spec
-    template_files: Tuple[str, ...]        # --templates and the files below it (inputs of every rule)
-
-    def depfile(self, path: str, targets: Sequence[str] = ()) -> PlannedFile:
-        """The Make rules of this run; `targets` (like `cc -MT`) replaces the outputs as the targets."""
-        rules = self.rules
-        if targets:
-            prerequisites = tuple(dict.fromkeys(p for rule in self.rules for p in rule.prerequisites))
-            rules = (Rule(tuple(targets), prerequisites),)
-        return PlannedFile(Path(path), depfile_text(rules, self.template_files[1:]))
-
-    def protected(self) -> Tuple[Path, ...]:
-        """Inputs that no output may overwrite."""
-        specs = [p for rule in self.rules for p in rule.prerequisites]
-        return tuple(Path(p) for p in specs) + tuple(Path(p) for p in self.template_files)
-
-
-def output_names(spec_name: str, language: str) -> Tuple[str, ...]:
-    """The file names `render` gives the outputs of a spec called `spec_name`, without compiling it."""
-    return tuple(pattern.format(name=spec_name) for _, pattern in backend(language).TEMPLATES)
-
-
 def is_single_file(language: str) -> bool:
-    return len(backend(language).TEMPLATES) == 1
+    return len(TARGETS[language]) == 1
 
 
 def compile_batch(spec_paths: Sequence[str], language: str, output: str, options: Options,
@@ -61,7 +38,7 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
             if names_only:
                 files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
             else:
-                files = render(build_system(spec, options, progress), language, options.templates, options.precision)
+                files = render(build_system(spec, options, progress), language, options=options)
         except TreeringcError as exc:
             diagnostics += exc.diagnostics
             continue

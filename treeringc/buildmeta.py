@@ -69,6 +69,27 @@ def depfile_text(rules: Sequence[Rule], phony: Sequence[str] = ()) -> str:
     return "\n".join(lines) + "\n"
 
 
+# --- one run over several specs ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Batch:
+    planned: Tuple[PlannedFile, ...]       # every output of every spec, in command-line order
+    rules: Tuple[Rule, ...]                # one depfile rule per spec
+    template_files: Tuple[str, ...]        # --templates and the files below it (inputs of every rule)
+
+    def depfile(self, path: str, targets: Sequence[str] = ()) -> PlannedFile:
+        """The Make rules of this run; `targets` (like `cc -MT`) replaces the outputs as the targets."""
+        rules = self.rules
+        if targets:
+            prerequisites = tuple(dict.fromkeys(p for rule in self.rules for p in rule.prerequisites))
+            rules = (Rule(tuple(targets), prerequisites),)
+        return PlannedFile(Path(path), depfile_text(rules, self.template_files[1:]))
+
+    def protected(self) -> Tuple[Path, ...]:
+        """Inputs that no output may overwrite."""
+        specs = [p for rule in self.rules for p in rule.prerequisites]
+        return tuple(Path(p) for p in specs) + tuple(Path(p) for p in self.template_files)
+
+
 # --- check / diff report --------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class OutputStatus:

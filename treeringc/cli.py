@@ -2,6 +2,10 @@
 
 Exit codes: 0 success; 1 outputs out of date (--check); 2 usage or spec error; 3 internal error;
 130 interrupted.
+
+Start-up matters (Makefiles with many specs, --check in CI): this module imports only what every command
+needs; the compiler (SymPy, numpy, Jinja) is imported by the commands that use it, and not at all by a
+compile whose outputs are already current (treeringc.uptodate).
 """
 from __future__ import annotations
 
@@ -12,18 +16,14 @@ from typing import Optional
 
 import click
 
-from . import basis_report
 from ._version import __version__
 from .errors import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, TreeringcError
-from .expr import Limits
-from .pipeline import Options, build_system
+from .options import FORMS, LANGUAGES, STEP_STYLES, TARGETS, Budget, Limits, Options
 from .progress import completion_progress
-from .render import LANGUAGES
-from .spec import FORMS, load_spec
-from .treering import Budget
-from .batch import STDIN, compile_batch, is_single_file
 from .buildmeta import Report
 from .writer import InterruptedAfterCommit, write
+
+STDIN = "-"
 
 REPORT_URL = "https://github.com/treeringc/treeringc/issues"
 
@@ -139,6 +139,11 @@ STDOUT = "-"   # as -o: write the single output file to standard output
               help="Scalar type of generated C code.")
 @click.option("--templates", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
               help="Directory overriding the built-in templates (same names).")
+@click.option("--step-style", type=click.Choice(STEP_STYLES), default="auto", show_default=True,
+              help="C/C++ step: straight-line code, coefficient tables driven by a loop (compiles fast at any "
+                   "size), or chosen by basis size.")
+@click.option("--force", is_flag=True, help="Compile even when every output already carries the stamp of this "
+                                           "spec content, treeringc version and options.")
 @click.option("--check", is_flag=True,
               help="Write nothing; exit 1 if any output would change (naming it), 0 if all are up to date.")
 @click.option("--diff", is_flag=True, help="Like --check, and print a unified diff of what would change.")
@@ -149,16 +154,24 @@ STDOUT = "-"   # as -o: write the single output file to standard output
 @click.option("--list-outputs", is_flag=True, help="Print the paths a compile would write, one a line; write nothing.")
 @budget_options
 @click.pass_context
-def compile_command(ctx, spec_paths, language, output, precision, templates, check, diff, depfile,
-                    depfile_targets, list_outputs, **budget) -> None:
+def compile_command(ctx, spec_paths, language, output, precision, templates, step_style, force, check, diff,
+                    depfile, depfile_targets, list_outputs, **budget) -> None:
     """Compile each SPEC ('-' reads standard input) into a moment propagator."""
-    options = _options(**budget, precision=precision, templates=templates)
+    options = _options(**budget, precision=precision, templates=templates, step_style=step_style)
     _check_compile_usage(spec_paths, language, output, check or diff, depfile, depfile_targets, list_outputs)
 
     def action():
-        with completion_progress() as progress:
-            batch = compile_batch(spec_paths, language, output, options, names_only=list_outputs,
-                                  warn=lambda text: click.echo(text, err=True), progress=progress)
+        from .uptodate import current_batch
+
+        batch = None
+        if not (force or list_outputs or output == STDOUT):
+            batch = current_batch(spec_paths, language, output, options)
+        if batch is None:
+            from .batch import compile_batch
+
+            with completion_progress() as progress:
+                batch = compile_batch(spec_paths, language, output, options, names_only=list_outputs,
+                                      warn=lambda text: click.echo(text, err=True), progress=progress)
         if list_outputs:
             for item in batch.planned:
                 click.echo(str(item.path))
@@ -189,7 +202,7 @@ def _check_compile_usage(spec_paths, language, output, checking, depfile, depfil
     if output == STDOUT:
         if len(spec_paths) != 1:
             raise click.UsageError("-o - writes one spec to standard output; give exactly one SPEC")
-        if not is_single_file(language):
+        if len(TARGETS[language]) != 1:
             raise click.UsageError(f"the {language} target is more than one file; give an output directory")
         if checking or depfile or list_outputs:
             raise click.UsageError("-o - cannot be combined with --check, --diff, --depfile or --list-outputs")
@@ -209,6 +222,10 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
     options = _options(**budget)
 
     def action():
+        from . import basis_report
+        from .pipeline import build_system
+        from .spec import load_spec
+
         spec = load_spec(spec_path, options.limits)
         _print_warnings(spec)
         with completion_progress() as progress:
@@ -245,6 +262,8 @@ def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, th
                    module_path, **budget) -> None:
     """Check SPEC's compiled moments against Monte Carlo of the original system (exit 1 on a mismatch)."""
     from . import verify
+    from .pipeline import build_system
+    from .spec import load_spec
     from .writer import PlannedFile
 
     options = _options(**budget)

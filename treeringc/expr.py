@@ -21,22 +21,10 @@ from typing import List, Mapping, Optional, Tuple
 import sympy
 
 from .errors import SpecError
+from .options import DEFAULT_LIMITS, Limits  # noqa: F401 - re-exported
 from .yamltree import Scalar
 
 
-@dataclass(frozen=True)
-class Limits:
-    max_exponent: int = 64
-    max_length: int = 10_000
-    max_depth: int = 64
-    max_nodes: int = 10_000
-    max_terms: int = 100_000        # monomials the fully expanded expression may have (an upper bound)
-    max_digits: int = 400           # significant digits of one numeric literal
-    max_constant_bits: int = 1 << 16  # size of an exact constant such as 3^64^3
-    max_requested_moments: int = 10_000  # moments a spec may list (order groups expand combinatorially)
-
-
-DEFAULT_LIMITS = Limits()
 FUNCTIONS = {"cos": sympy.cos, "sin": sympy.sin}
 PREDEFINED = {"pi": sympy.pi}
 _DOUBLE_MAX = sympy.Float("1.7976931348623157e308", 30)

@@ -2,27 +2,18 @@
 TreeRing completion -> IR -> rendered files. Each stage lives in its own module."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable, Optional, Tuple
 
 from .dependence import infer_dependence
-from .expr import DEFAULT_LIMITS, Limits
 from .ir import MomentSystem, build_ir
 from .lift import lift
 from .moment_values import disturbance_moments
+from .options import Options
 from .render import GeneratedFile, render
 from .spec import Spec, load_spec
-from .treering import Budget, complete
+from .treering import complete
 
-
-@dataclass(frozen=True)
-class Options:
-    form: Optional[str] = None            # overrides the spec's form
-    limits: Limits = DEFAULT_LIMITS
-    budget: Budget = Budget()
-    precision: str = "double"             # C/C++ scalar type of generated literals ("double" or "float")
-    templates: Optional[Path] = None
+__all__ = ["Options", "build_system", "compile_spec"]
 
 
 def build_system(spec: Spec, options: Options = Options(),
@@ -40,4 +31,4 @@ def compile_spec(path: str, language: str = "python", options: Options = Options
     """Read the spec at `path` and return the generated files of `language` (nothing is written)."""
     spec = load_spec(path, options.limits)
     system = build_system(spec, options, progress)
-    return render(system, language, options.templates, options.precision)
+    return render(system, language, options=options)

@@ -1,17 +1,20 @@
 """Stage 8: template rendering. One strict Jinja environment; templates only loop over prepared data."""
 from __future__ import annotations
 
+import functools
 import importlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Tuple
-
-import jinja2
+from typing import TYPE_CHECKING, Optional, Tuple
 
 from .errors import Location, SpecError
-from .ir import MomentSystem
+from .options import LANGUAGES, Options  # noqa: F401 - LANGUAGES re-exported
+from .uptodate import body_placeholder, options_key, seal
 
-LANGUAGES = ("python", "c", "cpp")
+if TYPE_CHECKING:
+    import jinja2
+
+    from .ir import MomentSystem
 
 
 @dataclass(frozen=True)
@@ -37,9 +40,15 @@ def _python_tuple(values) -> str:
     return repr(values)
 
 
-def environment(directories) -> jinja2.Environment:
+@functools.lru_cache(maxsize=16)
+def environment(directories: Tuple[str, ...]) -> jinja2.Environment:
+    """One environment per template search path, kept for the process, so each template is compiled once
+    (Jinja reloads a template whose file changed on disk). Jinja is imported here, on first use: the
+    package imports this module, and an up-to-date compile never renders."""
+    import jinja2
+
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader([str(d) for d in directories]),
+        loader=jinja2.FileSystemLoader(list(directories)),
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
         lstrip_blocks=True,
@@ -53,16 +62,23 @@ def environment(directories) -> jinja2.Environment:
 
 
 def render(system: MomentSystem, language: str, templates: Optional[Path] = None,
-           precision: str = "double") -> Tuple[GeneratedFile, ...]:
+           precision: str = "double", options: Optional[Options] = None) -> Tuple[GeneratedFile, ...]:
+    """The files of `language` for `system`; `options` (which then replaces `templates` and `precision`)
+    carries every option a generated file depends on, and is named in its stamp."""
+    import jinja2
+
+    if options is None:
+        options = Options(precision=precision, templates=templates)
     module = backend(language)
     directories = []
-    if templates is not None:
-        directories.append(Path(templates) / module.TEMPLATE_DIR)
-        directories.append(Path(templates))
+    if options.templates is not None:
+        directories.append(Path(options.templates) / module.TEMPLATE_DIR)
+        directories.append(Path(options.templates))
     directories.append(builtin_template_dir() / module.TEMPLATE_DIR)
     directories.append(builtin_template_dir())   # templates shared between languages, e.g. shared/*.jinja
-    env = environment(directories)
-    context = module.context(system, precision)
+    env = environment(tuple(str(d) for d in directories))
+    context = module.context(system, options)
+    placeholder = body_placeholder(system.source_sha256, options_key(options))
     files = []
     for template_name, pattern in module.TEMPLATES:
         try:
@@ -71,5 +87,5 @@ def render(system: MomentSystem, language: str, templates: Optional[Path] = None
             where = getattr(exc, "filename", None) or template_name
             line = getattr(exc, "lineno", None) or 1
             raise SpecError(Location(str(where), line, 1), f"template error: {exc.message}") from None
-        files.append(GeneratedFile(pattern.format(name=system.name), text))
+        files.append(GeneratedFile(pattern.format(name=system.name), seal(text, placeholder)))
     return tuple(files)

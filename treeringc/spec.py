@@ -13,13 +13,13 @@ from .distributions import FAMILIES, Law, point_law
 from .errors import Location, SpecError, TreeringcError, did_you_mean
 from .expr import DEFAULT_LIMITS, Limits, Scope, parse_expression, parse_number
 from .names import check_identifier, check_spec_name
+from .options import FORMS  # noqa: F401 - re-exported
 from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, content_digest, kind_of, parse_yaml
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "inputs", "states", "disturbances",
                   "initial", "dependent", "moments", "outputs", "form")
 REQUIRED_KEYS = ("treeringc", "name", "states", "moments")
-FORMS = ("reduced", "unreduced")
 
 
 @dataclass(frozen=True)

@@ -19,19 +19,10 @@ from .dependence import Dependence
 from .errors import NoClosureError
 from .lift import LiftedSystem
 from .moment_values import DisturbanceMoments
+from .options import Budget  # noqa: F401 - re-exported
 
 # A folded coefficient smaller than this fraction of the magnitudes that produced it is a cancellation to 0.
 CANCELLATION = mpmath.mpf(10) ** -35
-
-
-@dataclass(frozen=True)
-class Budget:
-    """When TreeRing gives up. Measured (docs/scale.md): the car at order 10 closes with 4574 moments of
-    degree <= 19 in about 10 s; x' = x^2 + w doubles the degree each expansion and passes 64 within ~1 s."""
-
-    max_moments: int = 5000
-    max_seconds: float = 60.0
-    max_degree: int = 64
 
 
 @dataclass(frozen=True)

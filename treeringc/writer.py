@@ -16,10 +16,12 @@ import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, List, Optional, Sequence, Tuple, Union
 
 from .errors import OutputError
-from .render import GeneratedFile
+
+if TYPE_CHECKING:
+    from .render import GeneratedFile
 
 
 @dataclass(frozen=True)
@@ -46,13 +48,18 @@ class InterruptedAfterCommit(KeyboardInterrupt):
     """Ctrl-C arrived while outputs were being renamed into place; they were all renamed first."""
 
 
-def plan(files: Sequence[GeneratedFile], output: str) -> Tuple[PlannedFile, ...]:
-    """Where each file goes: `output` is a directory, or a file path when there is a single .py/.hpp file."""
+def target_paths(names: Sequence[str], output: str) -> Tuple[Path, ...]:
+    """Where files called `names` go: `output` is a directory, or a file path when there is a single
+    .py/.hpp file."""
     target = Path(output)
-    single_file = len(files) == 1 and target.suffix == Path(files[0].name).suffix and not target.is_dir()
-    if single_file:
-        return (PlannedFile(target, files[0].content),)
-    return tuple(PlannedFile(target / f.name, f.content) for f in files)
+    if len(names) == 1 and target.suffix == Path(names[0]).suffix and not target.is_dir():
+        return (target,)
+    return tuple(target / name for name in names)
+
+
+def plan(files: Sequence[GeneratedFile], output: str) -> Tuple[PlannedFile, ...]:
+    paths = target_paths([f.name for f in files], output)
+    return tuple(PlannedFile(path, f.content) for path, f in zip(paths, files))
 
 
 def check_plan(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> None:

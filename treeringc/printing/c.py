@@ -2,28 +2,40 @@
 from __future__ import annotations
 
 import math
-
-import numpy
+import struct
 
 import sympy
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 
 from ..ir import MomentSystem
+from ..options import TARGETS, Options
 from . import c_family
 
 TEMPLATE_DIR = "c"
-TEMPLATES = (("header.h.jinja", "{name}.h"), ("source.c.jinja", "{name}.c"))
+TEMPLATES = TARGETS["c"]
+
+
+FLOAT32_MAX = struct.unpack("<f", b"\xff\xff\x7f\x7f")[0]
+
+
+def to_float32(value: float) -> float:
+    """`value` rounded to the nearest float32 (ties to even, as a C cast), back as a Python float; struct
+    does this without numpy, which the compiler otherwise does not need."""
+    try:
+        return struct.unpack("<f", struct.pack("<f", value))[0]
+    except OverflowError:   # beyond float32 range: a C cast gives infinity
+        return math.copysign(math.inf, value)
 
 
 def shortest_float32(value: float) -> str:
     """The shortest decimal that rounds to the same float32 as `value`."""
-    target = numpy.float32(value)
+    target = to_float32(value)
     for digits in range(1, 10):
-        text = f"{float(target):.{digits}g}"
-        if numpy.float32(float(text)) == target:
+        text = f"{target:.{digits}g}"
+        if to_float32(float(text)) == target:
             return text
-    return f"{float(target):.9g}"
+    return f"{target:.9g}"
 
 
 def _c_number(text: str) -> str:
@@ -46,7 +58,7 @@ class CPrinter(c_family.CFamilyTerms, C99CodePrinter):
         if not math.isfinite(value):
             raise ValueError(f"a coefficient of the moment system is not finite ({value!r})")
         if self.precision == "float":
-            if abs(value) > float(numpy.finfo(numpy.float32).max):
+            if abs(value) > FLOAT32_MAX:
                 raise ValueError(f"a coefficient of the moment system ({value!r}) overflows float")
             return _c_number(shortest_float32(value)) + "f"
         return _c_number(repr(value))
@@ -57,9 +69,9 @@ class CPrinter(c_family.CFamilyTerms, C99CodePrinter):
         return call[:call.index("(")]
 
 
-def context(system: MomentSystem, precision: str = "double") -> dict:
-    printer = CPrinter(precision)
-    scalar = "float" if precision == "float" else "double"
-    data = c_family.context(system, printer, scalar, printer.function_name)
+def context(system: MomentSystem, options: Options = Options()) -> dict:
+    printer = CPrinter(options.precision)
+    scalar = "float" if options.precision == "float" else "double"
+    data = c_family.context(system, printer, scalar, printer.function_name, options)
     data["header_name"] = f"{system.name}.h"
     return data

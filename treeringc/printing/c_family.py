@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem, Term
+from ..options import Options
 from . import TermPrinter, comment_lines, phase_text, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
@@ -335,7 +336,7 @@ def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, functio
     }
 
 
-def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name) -> dict:
+def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin."""
     layout = StepLayout(system, printer)
     initial_locals, initial_values = point_start(system, printer, function_name)
@@ -347,7 +348,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
             chunks.append(dict(_part_data(layout, layout.part(indices), printer, function_name), number=number))
     return {
         "system": system,
-        "stamp": comment_lines(stamp(system), 200),
+        "stamp": comment_lines(stamp(system, options), 200),
         "description": comment_lines(system.description, 96),
         "prefix": system.name,
         "macro_prefix": system.name.upper(),

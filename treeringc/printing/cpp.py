@@ -6,10 +6,11 @@ import math
 from sympy.printing.cxx import CXX17CodePrinter
 
 from ..ir import MomentSystem
+from ..options import TARGETS, Options
 from . import c_family
 
 TEMPLATE_DIR = "cpp"
-TEMPLATES = (("header.hpp.jinja", "{name}.hpp"),)
+TEMPLATES = TARGETS["cpp"]
 
 
 class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
@@ -30,9 +31,8 @@ class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
         return kind
 
 
-def context(system: MomentSystem, precision: str = "double") -> dict:
-    del precision  # the C++ header is generic over the scalar type
-    printer = CppPrinter()
-    data = c_family.context(system, printer, "Scalar", printer.function_name)
+def context(system: MomentSystem, options: Options = Options()) -> dict:
+    printer = CppPrinter()   # the C++ header is generic over the scalar type: options.precision is not read
+    data = c_family.context(system, printer, "Scalar", printer.function_name, options)
     data["uses_trig_in_step"] = bool(data["atoms"])
     return data

@@ -4,10 +4,11 @@ from __future__ import annotations
 from sympy.printing.pycode import PythonCodePrinter
 
 from ..ir import MomentSystem
+from ..options import TARGETS, Options
 from . import TermPrinter, comment_lines, phase_text, stamp, sum_lines
 
 TEMPLATE_DIR = "python"
-TEMPLATES = (("module.py.jinja", "{name}.py"),)
+TEMPLATES = TARGETS["python"]
 
 
 class PythonPrinter(PythonCodePrinter, TermPrinter):
@@ -38,8 +39,7 @@ def _key(needed) -> str:
     return repr(needed[0]) if len(needed) == 1 else repr(tuple(needed))
 
 
-def context(system: MomentSystem, precision: str = "double") -> dict:
-    del precision  # Python computes in float64
+def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = PythonPrinter()
     atoms = []
     for j, atom in enumerate(system.input_atoms):
@@ -63,7 +63,7 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         initial.append(" * ".join(parts) if parts else "1.0")
     return {
         "system": system,
-        "stamp": stamp(system),
+        "stamp": stamp(system, options),
         # the description lands in the module docstring, where a backslash would start an escape
         "description": [line.replace("\\", "\\\\") for line in comment_lines(system.description, 96)],
         "n_moments": system.n_moments,

@@ -1,0 +1,56 @@
+"""What a compile is asked to do, apart from the spec: the options, their defaults and the targets.
+
+This module imports nothing heavy (no SymPy, numpy or Jinja), so that the command line can decide that the
+outputs are already current (treeringc.uptodate) without loading the compiler.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+LANGUAGES = ("python", "c", "cpp")
+# (template, output file name) of each target; the backends read their TEMPLATES from here
+TARGETS = {
+    "python": (("module.py.jinja", "{name}.py"),),
+    "c": (("header.h.jinja", "{name}.h"), ("source.c.jinja", "{name}.c")),
+    "cpp": (("header.hpp.jinja", "{name}.hpp"),),
+}
+FORMS = ("reduced", "unreduced")
+# How C and C++ steps are emitted: straight-line code, coefficient tables driven by a loop, or chosen by size
+STEP_STYLES = ("auto", "straight", "table")
+
+
+@dataclass(frozen=True)
+class Limits:
+    max_exponent: int = 64
+    max_length: int = 10_000
+    max_depth: int = 64
+    max_nodes: int = 10_000
+    max_terms: int = 100_000        # monomials the fully expanded expression may have (an upper bound)
+    max_digits: int = 400           # significant digits of one numeric literal
+    max_constant_bits: int = 1 << 16  # size of an exact constant such as 3^64^3
+    max_requested_moments: int = 10_000  # moments a spec may list (order groups expand combinatorially)
+
+
+DEFAULT_LIMITS = Limits()
+
+
+@dataclass(frozen=True)
+class Budget:
+    """When TreeRing gives up. Measured (docs/scale.md): the car at order 10 closes with 4574 moments of
+    degree <= 19 in about 10 s; x' = x^2 + w doubles the degree each expansion and passes 64 within ~1 s."""
+
+    max_moments: int = 5000
+    max_seconds: float = 60.0
+    max_degree: int = 64
+
+
+@dataclass(frozen=True)
+class Options:
+    form: Optional[str] = None            # overrides the spec's form
+    limits: Limits = DEFAULT_LIMITS
+    budget: Budget = Budget()
+    precision: str = "double"             # C/C++ scalar type of generated literals ("double" or "float")
+    templates: Optional[Path] = None
+    step_style: str = "auto"              # C/C++ step emission (STEP_STYLES)
