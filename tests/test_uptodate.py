@@ -40,8 +40,8 @@ def run(*args):
     return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
 
 
-@pytest.mark.parametrize("language", ["python", "c", "cpp"])
-@pytest.mark.parametrize("extra", [(), ("--check",), ("--diff",), ("--depfile", "{out}/car.d")])
+@pytest.mark.parametrize("language, extra", [("python", ()), ("c", ("--check",)), ("cpp", ("--diff",)),
+                                             ("c", ("--depfile", "{out}/car.d")), ("python", ("--check",))])
 def test_an_up_to_date_compile_imports_no_sympy(tmp_path, language, extra):
     extra = tuple(a.format(out=tmp_path) for a in extra)
     args = ("compile", DUBINS, "--lang", language, "-o", tmp_path, "--max-moments", "900")

@@ -1,0 +1,94 @@
+"""Start-up of `treeringc compile` as a process: a fresh compile, an up-to-date compile and `--check`, against
+the old path measured in the same run (`--force`: compile everything, as every run did before the stamp check).
+
+Run: python bench/bench_startup.py [--repeat N] [--spec FILE]
+Prints, per target language, the median wall and CPU time of each case over N fresh processes, the ratio of
+the old path to the new one, and which of SymPy / numpy / Jinja each case imported. Goal (issue 17): an
+up-to-date compile and --check under 0.3 s, without SymPy.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+HEAVY = ("sympy", "numpy", "jinja2")
+PROBE = ("import json, sys\nfrom treeringc.cli import run\ncode = run(sys.argv[1:])\n"
+         f"sys.stderr.write(json.dumps(sorted(m for m in {HEAVY!r} if m in sys.modules)) + '\\n')\n"
+         "sys.exit(code)\n")
+
+
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def timed(args) -> tuple:
+    """(wall seconds, CPU seconds, heavy modules imported) of one fresh process."""
+    cpu, started = _children_cpu(), time.perf_counter()
+    result = subprocess.run([sys.executable, "-c", PROBE, *args], capture_output=True, text=True,
+                            env=dict(os.environ, PYTHONHASHSEED="0"))
+    elapsed, cpu = time.perf_counter() - started, _children_cpu() - cpu
+    if result.returncode not in (0, 1):
+        raise SystemExit(f"failed: {' '.join(args)}\n{result.stderr}")
+    return elapsed, cpu, json.loads(result.stderr.strip().splitlines()[-1])
+
+
+def measure(args, repeat: int, before=None) -> dict:
+    """Median wall time and median CPU time (user + system: what the process costs, less sensitive than
+    wall time to other load on the machine)."""
+    walls, cpus, imported = [], [], []
+    for _ in range(repeat):
+        if before:
+            before()
+        wall, cpu, imported = timed(args)
+        walls.append(wall)
+        cpus.append(cpu)
+    return {"median": statistics.median(walls), "cpu": statistics.median(cpus), "imported": imported}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--spec", default=str(ROOT / "specs" / "dubins.yaml"))
+    args = parser.parse_args()
+    baseline = measure(["--version"], args.repeat)
+    print(f"floor, interpreter + click (treeringc --version): {baseline['median']:.3f} s wall, "
+          f"{baseline['cpu']:.3f} s CPU (medians of {args.repeat})")
+    print(f"{'target':8s} {'case':34s} {'wall':>8s} {'CPU':>8s}  imports")
+    for language in ("python", "c", "cpp"):
+        with tempfile.TemporaryDirectory() as out:
+            base = ["compile", args.spec, "--lang", language, "-o", out]
+
+            def clear():
+                for name in os.listdir(out):
+                    os.unlink(os.path.join(out, name))
+
+            cases = {
+                "fresh compile (no outputs)": measure(base, args.repeat, clear),
+                "up-to-date compile": measure(base, args.repeat),
+                "--check (up to date)": measure(base + ["--check"], args.repeat),
+                "old path: compile --force": measure(base + ["--force"], args.repeat),
+                "old path: --check --force": measure(base + ["--check", "--force"], args.repeat),
+            }
+            for name, figures in cases.items():
+                print(f"{language:8s} {name:34s} {figures['median']:7.3f}s {figures['cpu']:7.3f}s  "
+                      f"{','.join(figures['imported']) or '-'}")
+            for clock in ("median", "cpu"):
+                old, new = cases["old path: compile --force"][clock], cases["up-to-date compile"][clock]
+                old_check, check = cases["old path: --check --force"][clock], cases["--check (up to date)"][clock]
+                print(f"{language:8s} {'wall' if clock == 'median' else 'CPU'}: up-to-date compile {old / new:.1f}x "
+                      f"faster than the old path, --check {old_check / check:.1f}x; goal < 0.3 s: "
+                      f"{'met' if max(new, check) < 0.3 else 'MISSED'}")
+
+
+if __name__ == "__main__":
+    main()
