@@ -41,13 +41,18 @@ def _key(needed) -> str:
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = PythonPrinter()
-    atoms = []
+    atoms, scalar_atoms = [], []   # in numpy (batches) and in Python floats (one trajectory)
     for j, atom in enumerate(system.input_atoms):
         if atom.kind == "input":
             value = f"u[..., {atom.phase[0][0]}]"
         else:
             value = f"np.{atom.kind}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]')})"
         atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
+        if atom.kind == "input":
+            scalar = f"u[{atom.phase[0][0]}]"
+        else:
+            scalar = f"math.{atom.kind}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[{i}]')})"
+        scalar_atoms.append({"name": printer.atom(j), "value": scalar, "text": atom.text})
     updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.updates)]
     states = []
@@ -68,6 +73,8 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
         "description": [line.replace("\\", "\\\\") for line in comment_lines(system.description, 96)],
         "n_moments": system.n_moments,
         "atoms": atoms,
+        "scalar_atoms": scalar_atoms,
+        "uses_math": any(atom.kind != "input" for atom in system.input_atoms),
         "updates": updates,
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
         "initial_states": states,
