@@ -114,13 +114,18 @@ def test_one_noise_drives_a_position_polynomially_and_a_heading_inside_cos(compi
 def test_a_wrong_coefficient_is_caught(compile_python):
     """The oracle itself must be able to fail: perturb one folded coefficient by 1 %."""
     module = compile_python(ROOT / "specs" / "dubins.yaml")
-    original = module.step
+    original, original_one = module.step, module._step_one
 
     def perturbed(m, u=None):
         out = original(m, u)
         out[..., module.INDEX["x^2"]] *= 1.01
         return out
 
-    module.step = perturbed
+    def perturbed_one(m):      # one trajectory: propagate steps on Python floats
+        out = original_one(m)
+        out[module.INDEX["x^2"]] *= 1.01
+        return out
+
+    module.step, module._step_one = perturbed, perturbed_one
     with pytest.raises(AssertionError, match="x\\^2"):
         run(module, lambda: dubins_car(np.random.default_rng(1)))

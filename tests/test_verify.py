@@ -119,12 +119,15 @@ def test_cli_reads_inputs_csv_and_points(tmp_path):
 # --- a wrong system fails, naming the moment -------------------------------------------------------------
 
 def perturb_first_coefficient(source: str, moment: str, factor: float) -> str:
-    """Multiply the first literal of `moment`'s update in generated Python by `factor`."""
-    block = re.search(rf"    # {re.escape(moment)}\n    out\[\.\.\., \d+\] = \(\n", source)
-    assert block, f"no update block for {moment}"
-    literal = re.compile(r"\d+\.\d+(?:e[-+]?\d+)?").search(source, block.end())
-    value = float(literal.group()) * factor
-    return source[:literal.start()] + repr(value) + source[literal.end():]
+    """Multiply the first literal of `moment`'s update in generated Python by `factor`, in both copies of
+    the update (`step` on batches, `_step_one` on one trajectory)."""
+    blocks = list(re.finditer(rf"\n *# {re.escape(moment)}\n *(?:out\[\.\.\., \d+\] = )?\(\n", source))
+    assert len(blocks) == 2, f"no update blocks for {moment}"
+    for block in reversed(blocks):
+        literal = re.compile(r"\d+\.\d+(?:e[-+]?\d+)?").search(source, block.end())
+        value = float(literal.group()) * factor
+        source = source[:literal.start()] + repr(value) + source[literal.end():]
+    return source
 
 
 def test_perturbed_module_fails_and_names_the_moment():
