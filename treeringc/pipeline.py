@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Callable, Optional, Tuple
 
+from .constraints import lift_constraints, with_constraint_moments
 from .dependence import infer_dependence
 from .ir import MomentSystem, build_ir
 from .lift import lift
@@ -19,11 +20,13 @@ __all__ = ["Options", "build_system", "compile_spec"]
 def build_system(spec: Spec, options: Options = Options(),
                  progress: Optional[Callable[[int, int], None]] = None) -> MomentSystem:
     """Spec to moment-system IR."""
+    form = options.form or spec.form
     lifted = lift(spec)
     dependence = infer_dependence(lifted)
+    lifted, constraints = with_constraint_moments(lifted, dependence, form, lift_constraints(lifted))
     values = disturbance_moments(lifted)
-    completion = complete(lifted, dependence, values, options.form or spec.form, options.budget, progress)
-    return build_ir(lifted, completion, values)
+    completion = complete(lifted, dependence, values, form, options.budget, progress)
+    return build_ir(lifted, completion, values, constraints, dependence)
 
 
 def compile_spec(path: str, language: str = "python", options: Options = Options(),

@@ -103,3 +103,33 @@ def comment_lines(text: str, width: int = 100) -> List[str]:
 def stamp(system, options) -> str:
     """The first comment of every generated file (treeringc.uptodate compares it to skip needless work)."""
     return stamp_text(system.version, system.source_name, system.source_sha256, options_key(options))
+
+
+def constraint_data(system, printer) -> list:
+    """Per constraint: the moments and args it reads and E[g], E[g^2] as CSE'd assignments in the printer's
+    spelling (moments as m{index}, args as arg{i}, temporaries as t{k})."""
+    import sympy
+
+    out = []
+    for constraint in system.constraints:
+        def total(terms):
+            return sympy.Add(*[coefficient * sympy.Mul(*[sympy.Symbol(printer.moment(i)) for i in factors])
+                               for coefficient, factors in terms])
+
+        temporaries, (mean, second) = sympy.cse([total(constraint.mean), total(constraint.second)],
+                                                symbols=sympy.numbered_symbols("t"))
+        moments = sorted({i for _, factors in constraint.mean + constraint.second for i in factors})
+        read = set().union(*[e.free_symbols for e in [mean, second] + [v for _, v in temporaries]])
+        out.append({
+            "name": constraint.name,
+            "args": list(constraint.args),
+            "arg_names": [str(s) for s in constraint.arg_symbols],
+            "unused_args": [str(s) for s in constraint.arg_symbols if s not in read],
+            "text": comment_lines(constraint.condition)[0] if comment_lines(constraint.condition) else "",
+            "description": comment_lines(constraint.description, 96),
+            "moments": moments,
+            "temporaries": [(str(name), printer.doprint(value)) for name, value in temporaries],
+            "mean": printer.doprint(mean),
+            "second": printer.doprint(second),
+        })
+    return out

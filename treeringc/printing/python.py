@@ -5,7 +5,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from ..ir import MomentSystem
 from ..options import TARGETS, Options
-from . import TermPrinter, comment_lines, phase_text, stamp, sum_lines
+from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp, sum_lines
 
 TEMPLATE_DIR = "python"
 TEMPLATES = TARGETS["python"]
@@ -80,4 +80,5 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
         "initial_states": states,
         "initial": initial,
         "used_states": sorted({i for factors in system.initial_factors for i, _ in factors}),
+        "constraints": constraint_data(system, printer),
     }
