@@ -322,3 +322,39 @@ def test_bad_constraints_are_errors_at_their_position(block, message, col):
     diagnostic = caught.value.diagnostics[0]
     assert message in diagnostic.message, diagnostic.message
     assert (diagnostic.location.line, diagnostic.location.col) == (line, col), diagnostic.format(None)
+
+
+# --- treeringc verify ------------------------------------------------------------------------------------
+def test_verify_checks_constraints_and_catches_a_wrong_one(tmp_path):
+    """verify compares E[g], Var[g] and the Cantelli bound with the simulated g; a module whose E[g] is off
+    by a little fails on the constraint (and only there: every moment still matches)."""
+    from click.testing import CliRunner
+
+    from treeringc import load_spec_text, verify
+    from treeringc.cli import main
+    from treeringc.simulate import Scenario
+
+    spec = load_spec_text(CAR.encode(), "car.yaml")
+    system = system_of(CAR)
+    constraints = verify.parse_constraints(["disc:ox=6,oy=1,r=1.5", "heading:c=0.9"], spec)
+    assert [name for name, _ in constraints] == ["disc", "heading"]
+    report = verify.run(spec, system, Scenario(12, None, ()), 20_000, 0, constraints=constraints)
+    assert report.passed and len(report.constraints) == 2
+    source = verify.generated_source(system)
+    wrong = source.replace("    return mean, second - mean * mean\n", "    return mean * 1.02, second - mean * mean\n", 1)
+    assert wrong != source
+    bad = verify.run(spec, system, Scenario(12, None, ()), 20_000, 0, module=verify.load_module(wrong, "dubins"),
+                     constraints=constraints)
+    assert bad.worst_z < bad.threshold and not bad.passed
+    assert "constraint disc (ox=6, oy=1, r=1.5)" in verify.format_report(bad)
+
+    path = tmp_path / "car.yaml"
+    path.write_text(CAR)
+    runner = CliRunner()
+    ok = runner.invoke(main, ["verify", str(path), "--steps", "5", "--samples", "2000",
+                              "--constraint", "disc:ox=6,oy=1,r=1.5"], catch_exceptions=False)
+    assert ok.exit_code == 0 and "constraint disc (ox=6, oy=1, r=1.5): worst |z|" in ok.output, ok.output
+    for item, message in (("nope", "'nope' is not a constraint"), ("disc:ox=1", "gives no value for oy, r"),
+                          ("disc:q=1,ox=1,oy=1,r=1", "'q=1'"), ("disc:ox=a,oy=1,r=1", "'a' (for ox) is not a number")):
+        result = runner.invoke(main, ["verify", str(path), "--steps", "2", "--constraint", item])
+        assert result.exit_code == 2 and message in result.output, (item, result.output)

@@ -230,6 +230,9 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
               help="Input values: a header row of input names, then one row per step.")
 @click.option("--point", "points", multiple=True, metavar="NAME=VALUE",
               help="Start state NAME at VALUE instead of its initial law (repeatable).")
+@click.option("--constraint", "constraint_items", multiple=True, metavar="NAME[:ARG=VALUE,...]",
+              help="Also check this chance constraint's E[g], Var[g] and Cantelli bound at these args "
+              "(repeatable; constraints without args are always checked).")
 @click.option("--threshold", type=click.FloatRange(0, min_open=True), default=None,
               help="Fail when the worst |z| reaches this (default: max(5, Bonferroni bound)).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
@@ -241,8 +244,8 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
               "compiling SPEC afresh; it must have SPEC's basis.")
 @budget_options
 @click.pass_context
-def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, threshold, plot_path, json_path,
-                   module_path, **budget) -> None:
+def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, constraint_items, threshold, plot_path,
+                   json_path, module_path, **budget) -> None:
     """Check SPEC's compiled moments against Monte Carlo of the original system (exit 1 on a mismatch)."""
     from . import verify
     from .writer import PlannedFile
@@ -259,15 +262,17 @@ def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, th
         _print_warnings(spec)
         try:
             scenario = verify.scenario_of(spec, steps, inputs_path, points)
+            constraints = verify.parse_constraints(constraint_items, spec)
         except verify.OptionError as exc:
             raise click.BadParameter(str(exc), param_hint=f"'{exc.option}'") from None
         system = build_system(spec, options)
         module = verify.load_module_file(module_path, system) if module_path is not None else None
         if sys.stderr.isatty() and scenario.steps:
             with click.progressbar(length=scenario.steps, label="Monte Carlo", file=sys.stderr) as bar:
-                report = verify.run(spec, system, scenario, samples, seed, threshold, module, bar.update)
+                report = verify.run(spec, system, scenario, samples, seed, threshold, module, bar.update,
+                                    constraints)
         else:
-            report = verify.run(spec, system, scenario, samples, seed, threshold, module)
+            report = verify.run(spec, system, scenario, samples, seed, threshold, module, constraints=constraints)
         click.echo(verify.format_report(report), nl=False)
         outputs = []
         if json_path is not None:

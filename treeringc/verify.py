@@ -28,6 +28,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
+from .constraints import lift_constraints
 from .ir import MomentSystem
 from .lift import lift
 from .linearise import Linearised, lifted_mean_variance, linearise
@@ -124,6 +125,39 @@ def parse_points(items, spec: Spec) -> Tuple[Tuple[str, float], ...]:
     return tuple((name, point[name]) for name in spec.state_names if name in point)
 
 
+def parse_constraints(items, spec: Spec) -> Tuple[Tuple[str, Tuple[Tuple[str, float], ...]], ...]:
+    """--constraint NAME or NAME:ARG=VALUE,... items, plus every constraint without args (always checked)."""
+    declared = {c.name: c for c in spec.constraints}
+    chosen: Dict[str, Tuple[Tuple[str, float], ...]] = {}
+    for item in items:
+        name, _, rest = item.partition(":")
+        name = name.strip()
+        if name not in declared:
+            hint = did_you_mean(name, declared) or "constraints: " + (", ".join(declared) or "none")
+            raise OptionError("--constraint", f"'{name}' is not a constraint of {spec.name} ({hint})")
+        values = {}
+        for pair in filter(None, (p.strip() for p in rest.split(","))):
+            arg, sep, text = pair.partition("=")
+            arg = arg.strip()
+            if not sep or arg not in declared[name].args:
+                raise OptionError("--constraint", f"'{pair}' in '{item}' is not ARG=VALUE for an argument of "
+                                                  f"{name} ({', '.join(declared[name].args) or 'none'})")
+            try:
+                values[arg] = float(text)
+            except ValueError:
+                raise OptionError("--constraint", f"'{text.strip()}' (for {arg}) is not a number") from None
+            if not math.isfinite(values[arg]):
+                raise OptionError("--constraint", f"the value of {arg} is not finite")
+        missing = [a for a in declared[name].args if a not in values]
+        if missing:
+            raise OptionError("--constraint", f"'{item}' gives no value for {', '.join(missing)}",)
+        chosen[name] = tuple((a, values[a]) for a in declared[name].args)
+    for c in spec.constraints:
+        if not c.args:
+            chosen.setdefault(c.name, ())
+    return tuple((c.name, chosen[c.name]) for c in spec.constraints if c.name in chosen)
+
+
 def scenario_of(spec: Spec, steps: Optional[int], inputs_path: Optional[str], points=()) -> Scenario:
     point = parse_points(points, spec)
     check_point(spec, dict(point))
@@ -213,6 +247,30 @@ class Variable:
 
 
 @dataclass(frozen=True)
+class ConstraintCheck:
+    """E[g], Var[g] and the Cantelli bound of one constraint at given args, against the simulated g."""
+
+    name: str
+    args: Tuple[Tuple[str, float], ...]
+    exact_mean: np.ndarray
+    exact_variance: np.ndarray
+    mc_mean: np.ndarray
+    mc_variance: np.ndarray
+    z_mean: np.ndarray
+    z_variance: np.ndarray
+    bound: np.ndarray              # Cantelli upper bound on P(g > 0)
+    frequency: np.ndarray          # Monte Carlo frequency of g > 0
+    frequency_se: np.ndarray
+
+    @property
+    def worst_z(self) -> float:
+        return float(max(np.max(np.abs(self.z_mean)), np.max(np.abs(self.z_variance))))
+
+    def bound_holds(self, threshold: float) -> bool:
+        return bool(np.all(self.bound >= self.frequency - threshold * self.frequency_se))
+
+
+@dataclass(frozen=True)
 class Report:
     spec_name: str
     moments: Tuple[str, ...]
@@ -228,6 +286,7 @@ class Report:
     variables: Tuple[Variable, ...]
     linearised: Linearised
     timing: Dict[str, float] = field(default_factory=dict)
+    constraints: Tuple[ConstraintCheck, ...] = ()
 
     @property
     def comparisons(self) -> int:
@@ -246,7 +305,8 @@ class Report:
 
     @property
     def passed(self) -> bool:
-        return self.worst_z < self.threshold
+        return self.worst_z < self.threshold and all(
+            c.worst_z < self.threshold and c.bound_holds(self.threshold) for c in self.constraints)
 
     def table(self, rows: int = TABLE_ROWS) -> List[Tuple[str, int, float, float, float, float]]:
         """The `rows` worst comparisons: (moment, t, exact, MC mean, SE, z)."""
@@ -296,7 +356,7 @@ def _monomial(lifted: np.ndarray, exponents) -> np.ndarray:
 
 def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed: int,
         threshold: Optional[float] = None, module: Optional[types.ModuleType] = None,
-        progress: Optional[Callable[[int], None]] = None) -> Report:
+        progress: Optional[Callable[[int], None]] = None, constraints=()) -> Report:
     """Compare `system` (or `module`, its generated Python, possibly altered by a test) with Monte Carlo.
 
     `module` is the seam for checking that verify catches a wrong system: pass a module built by
@@ -316,7 +376,10 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
         best = min(best, time.perf_counter() - started)
     timing["exact_seconds"] = best
 
-    variables = lift(spec).variables
+    lifted_system = lift(spec)
+    variables = lifted_system.variables
+    polynomials = {c.name: c for c in lift_constraints(lifted_system)}
+    g_stats = np.empty((scenario.steps + 1, len(constraints), 5))   # mean, variance, SE of both, P(g > 0)
     chosen = _plot_variables(system, variables)
     n_moments = system.n_moments
     mc_mean = np.empty((scenario.steps + 1, n_moments))
@@ -333,6 +396,12 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
             value = _monomial(lifted, exponents)
             mc_mean[t, k] = value.mean()
             mc_sd[t, k] = value.std(ddof=1) if samples > 1 else 0.0
+        for c, (name, args) in enumerate(constraints):
+            g = _constraint_samples(polynomials[name], dict(args), lifted)
+            centred = g - g.mean()
+            second, fourth = float(np.mean(centred ** 2)), float(np.mean(centred ** 4))
+            g_stats[t, c] = (g.mean(), g.var(ddof=1) if samples > 1 else 0.0, math.sqrt(second / samples),
+                             math.sqrt(max(fourth - second ** 2, 0.0) / samples), float(np.mean(g > 0)))
         for j, i in enumerate(chosen):
             centred = lifted[i] - lifted[i].mean()
             m2 = float(np.mean(centred ** 2))
@@ -369,8 +438,32 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
         lin_mean, lin_var = lifted_mean_variance(lin, var.state, var.kind)
         report_vars.append(Variable(var.name, mean, exact[:, index[tuple(e2)]] - mean ** 2,
                                     var_stats[:, j, 0], var_stats[:, j, 1], var_stats[:, j, 2], lin_mean, lin_var))
+    checks = []
+    for c, (name, args) in enumerate(constraints):
+        mean, variance = module.constraint_moments(exact, name, **dict(args))
+        bound = module.risk(exact, name, "cantelli", **dict(args))
+        stats = g_stats[:, c]
+        floor_mean = SE_FLOOR * np.maximum(1.0, np.abs(mean))
+        floor_var = SE_FLOOR * np.maximum(1.0, np.abs(mean)) ** 2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z_mean = (mean - stats[:, 0]) / np.sqrt(stats[:, 2] ** 2 + floor_mean ** 2)
+            z_var = (variance - stats[:, 1]) / np.sqrt(stats[:, 3] ** 2 + floor_var ** 2)
+        frequency = stats[:, 4]
+        checks.append(ConstraintCheck(
+            name, tuple(args), mean, variance, stats[:, 0], stats[:, 1],
+            np.where(np.isfinite(z_mean), z_mean, np.inf), np.where(np.isfinite(z_var), z_var, np.inf),
+            bound, frequency, np.sqrt(np.maximum(frequency * (1 - frequency), 1.0 / samples) / samples)))
     return Report(spec.name, system.moments, scenario.steps, samples, seed, exact, mc_mean, se, z,
-                  float(threshold), rule, tuple(report_vars), lin, timing)
+                  float(threshold), rule, tuple(report_vars), lin, timing, tuple(checks))
+
+
+def _constraint_samples(constraint, args: Dict[str, float], lifted: np.ndarray) -> np.ndarray:
+    """g per sample, from the lifted samples (cos/sin of the simulated angles) and the args' values."""
+    values = {symbol: args[symbol.name] for symbol in constraint.arg_symbols}
+    total = np.zeros(lifted.shape[1])
+    for monomial, coefficient in constraint.violation:
+        total = total + float(coefficient.xreplace(values)) * _monomial(lifted, monomial)
+    return total
 
 
 # --- text and JSON ------------------------------------------------------------------------------------
@@ -410,6 +503,13 @@ def format_report(report: Report) -> str:
                  f"error r = {cost['relative_error_target']:.0%} on every output variance (kurtosis up to "
                  f"{cost['kurtosis_max']:.3g}; ~{_seconds(mc * cost['samples_needed'] / report.samples)}); "
                  f"this run: r = {cost['achieved_relative_error']:.2%}")
+    for check in report.constraints:
+        given = ", ".join(f"{a}={v:g}" for a, v in check.args)
+        t = int(np.argmax(check.frequency))
+        lines.append(f"constraint {check.name}{' (' + given + ')' if given else ''}: worst |z| of E[g], Var[g] = "
+                     f"{check.worst_z:.2f}; Cantelli bound "
+                     + ("holds" if check.bound_holds(report.threshold) else "is BELOW the Monte Carlo frequency")
+                     + f" (at the highest frequency, t = {t}: bound {check.bound[t]:.4g}, frequency {check.frequency[t]:.4g})")
     lines.append(verdict(report))
     return "\n".join(lines) + "\n"
 
@@ -455,6 +555,13 @@ def as_json(report: Report, include_timing: bool = True) -> str:
         "linearised": {"states": list(report.linearised.states), "mean": _clean(report.linearised.mean),
                        "covariance": _clean(report.linearised.covariance)},
         "cost": _clean(report.cost()),
+        "constraints": [{
+            "name": c.name, "args": dict(c.args), "worst_z": _clean(c.worst_z),
+            "bound_holds": c.bound_holds(report.threshold),
+            "exact": {"mean": _clean(c.exact_mean), "variance": _clean(c.exact_variance), "cantelli": _clean(c.bound)},
+            "monte_carlo": {"mean": _clean(c.mc_mean), "variance": _clean(c.mc_variance),
+                            "frequency": _clean(c.frequency)},
+        } for c in report.constraints],
     }
     if include_timing:
         data["timing"] = _clean(dict(sorted(report.timing.items())))
