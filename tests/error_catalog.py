@@ -246,7 +246,7 @@ CASES = (
     Case("expr-unclosed", "Expressions", "an unclosed parenthesis", update("cos(x" + MARK),
          "expected ')' to close the '(' at column 9", "the schema checks tokens, not grammar"),
     Case("expr-division", "Expressions", "division by a state", update("x / " + MARK + "w"),
-         "division is only allowed by numbers or constants", "the schema checks tokens, not grammar"),
+         "division is only allowed by numbers, constants or parameters", "the schema checks tokens, not grammar"),
     Case("expr-empty", "Expressions", "an empty expression", update("'" + MARK + "'"),
          "empty update of state 'x'", REJECTS),
 

@@ -70,6 +70,26 @@ _EXPLAIN_CHAR = {
 }
 
 
+class Parameter(sympy.Symbol):
+    """A run-time parameter of the spec (`parameters:`): a real symbol that stays symbolic through the
+    compiler and is evaluated in the generated code. Wherever a constant may appear, a parameter may."""
+
+    def __new__(cls, name: str):
+        return super().__new__(cls, name, real=True)
+
+
+def is_parametric(expr) -> bool:
+    """Whether `expr` depends on a run-time parameter."""
+    return isinstance(expr, sympy.Basic) and any(isinstance(s, Parameter) for s in expr.free_symbols)
+
+
+def parameters_of(expr) -> Tuple[str, ...]:
+    """Names of the parameters `expr` depends on, sorted."""
+    if not isinstance(expr, sympy.Basic):
+        return ()
+    return tuple(sorted(s.name for s in expr.free_symbols if isinstance(s, Parameter)))
+
+
 @dataclass(frozen=True)
 class _Token:
     kind: str
@@ -221,8 +241,8 @@ class _Parser:
             if op.text == "*":
                 value = value * right
                 continue
-            if right.free_symbols:
-                raise self.error(start, "division is only allowed by numbers or constants",
+            if any(not isinstance(s, Parameter) for s in right.free_symbols):
+                raise self.error(start, "division is only allowed by numbers, constants or parameters",
                                  f"'{_text(right)}' depends on a state, input or disturbance")
             if right == 0:
                 raise self.error(start, "division by zero")
@@ -250,6 +270,10 @@ class _Parser:
         self.descend(op)
         exponent = self.factor()
         self.depth -= 1
+        if is_parametric(exponent):
+            raise self.error(start, f"exponents must be non-negative integers, not '{_text(exponent)}'",
+                             "a parameter is a run-time value and cannot be an exponent (the moment basis "
+                             "depends on the powers)")
         if exponent.free_symbols or not exponent.is_Integer:
             raise self.error(start, f"exponents must be non-negative integers, not '{_text(exponent)}'")
         if exponent < 0:
@@ -362,6 +386,8 @@ def parse_number(scalar: Scalar, constants: Mapping[str, sympy.Expr], limits: Li
                  what: str = "number", scope: Scope = Scope("numbers, pi and the declared constants")) -> sympy.Expr:
     """A numeric field: an expression of literals, `pi` and constants, exact."""
     value = parse_expression(scalar, constants, limits, what, scope)
+    if value.free_symbols and all(isinstance(s, Parameter) for s in value.free_symbols):
+        return value   # a run-time value: checked at run time (and at its default by the loader)
     if value.free_symbols:
         raise SpecError(scalar.location, f"{what} must be a number, not '{_text(value)}'")
     if not value.is_real:

@@ -6,22 +6,58 @@ Backends never see SymPy rings, laws or the spec's YAML.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Dict, List, Optional, Tuple
+
+import sympy
 
 from ._version import __version__
+from .distributions import NoRunTimeClosedForm, symbolic_mixed_moment
+from .errors import SpecError
+from .expr import is_parametric, parameters_of
 from .lift import LiftedSystem
-from .moment_values import DisturbanceMoments, law_moment
+from .moment_values import DisturbanceMoments, law_is_parametric, law_moment
+from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .treering import Completion, moment_name
 
 
 @dataclass(frozen=True)
 class InputAtom:
-    """A run-time quantity: an input itself, or cos/sin of a linear phase of inputs."""
+    """A run-time atom: a quantity multiplying terms of the updates, with the stage at which it is known.
 
-    kind: str                                   # "input", "cos" or "sin"
+    Stage "step" (per step, from the inputs): an input itself (kind "input"), or cos/sin of a linear phase
+    of inputs (kind "cos"/"sin"; a phase coefficient may be scaled by a prepared atom, `scales`).
+    Stage "prepare" (kind "prepared", once per call, from the parameters): its value is the output
+    `a<index>` of `MomentSystem.prepare`."""
+
+    kind: str                                   # "input", "cos", "sin" or "prepared"
     phase: Tuple[Tuple[int, float], ...]        # (input index, coefficient)
     offset: float
     text: str                                   # for comments and JSON, e.g. "cos(0.1*u_theta)"
+    stage: str = "step"
+    scales: Tuple[Optional[int], ...] = ()      # per phase entry: a prepared atom multiplying its coefficient
+    parameters: Tuple[str, ...] = ()            # the parameters its value depends on
+
+
+RuntimeAtom = InputAtom
+
+
+@dataclass(frozen=True)
+class ParameterInfo:
+    name: str
+    default: float
+    description: str
+
+
+@dataclass(frozen=True)
+class ParameterCheck:
+    """A condition on the parameters the generated code checks before anything else: output `name` of
+    `MomentSystem.checks` must be > 0 (relation ">") or >= 0 (">="); otherwise the parameters are invalid and
+    `parameter` (an index into `parameters`, the first the condition depends on) is reported."""
+
+    name: str
+    relation: str
+    parameter: int
+    message: str
 
 
 @dataclass(frozen=True)
@@ -39,7 +75,8 @@ class InitialState:
     is_angle: bool
     needed: Tuple[Tuple[int, ...], ...]          # (k,) for E[x^k]; (m, n) for E[cos^m sin^n]
     law: Optional[str]                          # description of the spec's law, None when there is none
-    law_values: Optional[Tuple[float, ...]]     # the needed moments under that law
+    law_values: Optional[Tuple[float, ...]]     # the needed moments under that law (None if parametric)
+    law_outputs: Tuple[str, ...] = ()           # when the law depends on parameters: outputs of `initial_laws`
 
 
 @dataclass(frozen=True)
@@ -66,10 +103,23 @@ class MomentSystem:
     covariance_vars: Tuple[str, ...]
     covariance_mean_index: Tuple[int, ...]
     covariance_index: Tuple[Tuple[int, ...], ...]  # E[p_a p_b]
+    # run-time parameters (empty: everything is folded, the generated code is today's)
+    parameters: Tuple[ParameterInfo, ...] = ()
+    checks: RuntimeProgram = EMPTY                 # values the parameter checks test, over p0, p1, ...
+    parameter_checks: Tuple[ParameterCheck, ...] = ()
+    prepare: RuntimeProgram = EMPTY                # the prepared atoms a<j>, over p0, p1, ...
+    initial_laws: RuntimeProgram = EMPTY           # parametric initial-law moments, over p0, p1, ...
 
     @property
     def n_moments(self) -> int:
         return len(self.moments)
+
+    @property
+    def prepared_atoms(self) -> Tuple[int, ...]:
+        return tuple(j for j, atom in enumerate(self.input_atoms) if atom.stage == "prepare")
+
+    def parameter_local(self, i: int) -> str:
+        return f"p{i}"
 
     def update_text(self, k: int) -> str:
         """The update of moment k, readable: folded coefficients times run-time atoms times moments."""
@@ -86,9 +136,18 @@ class MomentSystem:
 def build_ir(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments) -> MomentSystem:
     spec = system.spec
     names = system.names
+    if spec.parameters:
+        return _with_parameters(system, completion, disturbances)
     input_atoms = tuple(_input_atom(atom, spec.inputs) for atom in system.input_atoms)
     updates = tuple(_float_terms(terms) for terms in completion.updates)
-    initial_states, initial_factors = _initial(system, completion.basis)
+    initial_states, initial_factors, _ = _initial(system, completion.basis)
+    return build_ir_folded(system, completion, disturbances, input_atoms, updates, initial_states, initial_factors)
+
+
+def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments, input_atoms,
+                    updates, initial_states, initial_factors) -> MomentSystem:
+    spec = system.spec
+    names = system.names
     index = {e: i for i, e in enumerate(completion.basis)}
 
     def unit(*positions):
@@ -144,8 +203,9 @@ def _input_atom(atom, inputs) -> InputAtom:
     return InputAtom(atom.kind, phase, offset, f"{atom.kind}({' + '.join(parts)})")
 
 
-def _initial(system: LiftedSystem, basis):
+def _initial(system: LiftedSystem, basis, parametric: bool = False):
     spec = system.spec
+    outputs: List[Tuple[str, sympy.Expr]] = []
     laws = dict(spec.initial)
     per_state = {name: [] for name in spec.state_names}
     raw_factors = []
@@ -171,6 +231,14 @@ def _initial(system: LiftedSystem, basis):
         needed = tuple(sorted(per_state[name]))
         law = laws.get(name)
         kind = "angle" if name in system.angles else "poly"
+        if parametric and law is not None and law_is_parametric(law):
+            names_out = []
+            for key in needed:
+                names_out.append(f"l{len(outputs)}")
+                outputs.append((names_out[-1], _symbolic_law_moment(law, kind, key, name)))
+            states.append(InitialState(name, name in system.angles, needed, _describe(law), None,
+                                       tuple(names_out)))
+            continue
         values = tuple(law_moment(law, kind, key) for key in needed) if law is not None else None
         states.append(InitialState(name, name in system.angles, needed, law.describe() if law else None, values))
     position = {name: i for i, name in enumerate(spec.state_names)}
@@ -178,4 +246,107 @@ def _initial(system: LiftedSystem, basis):
         tuple((position[s], states[position[s]].needed.index(key)) for s, key in
               sorted(f.items(), key=lambda item: position[item[0]]))
         for f in raw_factors)
-    return tuple(states), initial_factors
+    return tuple(states), initial_factors, tuple(outputs)
+
+
+def _describe(law) -> str:
+    return law.describe().replace("**", "^")
+
+
+def _symbolic_law_moment(law, kind: str, key, state: str) -> sympy.Expr:
+    from fractions import Fraction
+    try:
+        if kind == "poly":
+            return symbolic_mixed_moment(law, key[0])
+        return symbolic_mixed_moment(law, 0, ((Fraction(1), key[0], key[1]),))
+    except NoRunTimeClosedForm as exc:
+        raise SpecError(law.location, f"{exc.family} initial law of '{state}': {exc.reason}, so '{exc.key}' "
+                        f"cannot depend on a parameter here", "give numbers for this law") from None
+
+
+# --- run-time parameters -----------------------------------------------------------------------------
+
+def _text(expr) -> str:
+    return str(expr).replace("**", "^")
+
+
+def _with_parameters(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments):
+    """The IR of a spec with parameters: parameter-dependent coefficients and disturbance moments become
+    prepared atoms, computed by the `prepare` program; everything else is folded as without parameters."""
+    spec = system.spec
+    parameters = spec.parameters
+    inputs = [(f"p{i}", p.symbol) for i, p in enumerate(parameters)]
+    position = {p.name: i for i, p in enumerate(parameters)}
+    atoms: List[InputAtom] = []
+    values: List[Tuple[str, sympy.Expr]] = []
+
+    def prepared(value, text) -> int:
+        j = len(atoms)
+        atoms.append(InputAtom("prepared", (), 0.0, text, "prepare", (), parameters_of(value)))
+        values.append((f"a{j}", value))
+        return j
+
+    n_inputs = len(system.input_atoms)
+    atoms += [None] * n_inputs        # filled below: input atoms may be scaled by prepared atoms
+    for atom in system.parameter_atoms:
+        prepared(atom.value, _text(atom.value))
+    for j, atom in enumerate(system.input_atoms):
+        scales = []
+        phase = []
+        for i, c in atom.phase:
+            if is_parametric(c):
+                scales.append(prepared(c, _text(c)))
+                phase.append((i, 1.0))
+            else:
+                scales.append(None)
+                phase.append((i, float(c)))
+        base = _input_atom(atom, spec.inputs) if not any(s is not None for s in scales) else None
+        if base is None:
+            parts = [(spec.inputs[i] if c == 1.0 else f"{c!r}*{spec.inputs[i]}") if scale is None
+                     else f"({atoms[scale].text})*{spec.inputs[i]}" for (i, c), scale in zip(phase, scales)]
+            offset = float(atom.offset)
+            if offset:
+                parts.append(repr(offset))
+            base = InputAtom(atom.kind, tuple(phase), offset, f"{atom.kind}({' + '.join(parts)})", "step",
+                             tuple(scales), tuple(sorted({p for s in scales if s is not None
+                                                          for p in atoms[s].parameters})))
+        atoms[j] = base
+    first_moment = len(atoms)
+    for moment in completion.runtime_moments:
+        prepared(moment.value, moment.name)
+    n_powers = len(atoms)
+    n_lifted = n_inputs + len(system.parameter_atoms)
+    updates = []
+    for terms in completion.updates:
+        rounded = []
+        for term in terms:
+            value = float(term.coefficient)
+            if value == 0.0:
+                continue
+            powers = list(term.input_powers[:n_lifted]) + [0] * (n_powers - n_lifted)
+            for r in term.runtime_moments:
+                powers[first_moment + r] += 1
+            rounded.append(Term(value, tuple(powers), term.factors))
+        updates.append(tuple(rounded))
+    checks, check_values = [], []
+    for owner, laws in (("disturbance", spec.disturbances), ("initial", spec.initial)):
+        for _, law in laws:
+            for key, value, relation, message in law.checks:
+                k = len(check_values)
+                check_values.append((f"k{k}", value))
+                first = min(position[name] for name in parameters_of(value))
+                checks.append(ParameterCheck(f"k{k}", relation, first, message))
+    initial_states, initial_factors, initial_outputs = _initial(system, completion.basis, parametric=True)
+    base = build_ir_folded(system, completion, disturbances, tuple(atoms), tuple(updates), initial_states,
+                           initial_factors)
+    return _replace(base, parameters=tuple(ParameterInfo(p.name, float(p.default), p.description)
+                                           for p in parameters),
+                    checks=runtime_program(inputs, check_values, "s"),
+                    parameter_checks=tuple(checks),
+                    prepare=runtime_program(inputs, values),
+                    initial_laws=runtime_program(inputs, initial_outputs, "r"))
+
+
+def _replace(system, **changes):
+    from dataclasses import replace
+    return replace(system, **changes)

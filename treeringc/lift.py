@@ -16,6 +16,7 @@ from sympy.polys.rings import PolyRing, ring as make_ring
 from sympy.polys.domains import QQ
 
 from .errors import Location, SpecError
+from .expr import Parameter, is_parametric
 from .spec import Located, Spec
 
 
@@ -30,13 +31,18 @@ class LiftedVar:
 class DisturbanceAtom:
     disturbance: str
     kind: str        # "pow" (w itself), "cos" or "sin" (of freq * w)
-    freq: Fraction = Fraction(1)
+    # a Fraction, or a SymPy expression of parameters (theta + sigma*w: the frequency of w is sigma)
+    freq: object = Fraction(1)
 
     @property
     def name(self) -> str:
         if self.kind == "pow":
             return self.disturbance
-        arg = self.disturbance if self.freq == 1 else f"{_fraction_text(self.freq)}*{self.disturbance}"
+        if isinstance(self.freq, Fraction):
+            arg = self.disturbance if self.freq == 1 else f"{_fraction_text(self.freq)}*{self.disturbance}"
+        else:
+            text = _show(self.freq)
+            arg = f"({text})*{self.disturbance}" if isinstance(self.freq, sympy.Add) else f"{text}*{self.disturbance}"
         return f"{self.kind}({arg})"
 
 
@@ -49,6 +55,14 @@ class InputAtom:
 
 @dataclass(frozen=True)
 class ConstantAtom:
+    value: sympy.Expr
+
+
+@dataclass(frozen=True)
+class ParameterAtom:
+    """A coefficient that depends on run-time parameters (dt, 1 - dt*k, cos(phi)): a ring generator whose
+    value the generated code computes once per call from the parameters."""
+
     value: sympy.Expr
 
 
@@ -71,6 +85,8 @@ class LiftedSystem:
     requests: Tuple[MomentRequest, ...]  # the spec's moments, then those the outputs need
     mean_vars: Tuple[int, ...]
     covariance_vars: Tuple[int, ...]
+    # ring generators after the constant atoms: parameter-dependent coefficients
+    parameter_atoms: Tuple[ParameterAtom, ...] = ()
 
     @property
     def names(self) -> Tuple[str, ...]:
@@ -124,21 +140,28 @@ class _Lifter:
         coefficients: Dict[str, sympy.Expr] = {}
         offset = sympy.Integer(0)
         for term in sympy.Add.make_args(arg):
-            symbols = [s for s in term.free_symbols]
+            symbols = sorted((s for s in term.free_symbols if not isinstance(s, Parameter)), key=str)
             if not symbols:
                 offset += term
                 continue
-            if len(symbols) > 1 or not term.is_polynomial(*symbols) or sympy.degree(term, symbols[0]) != 1:
+            if len(symbols) > 1 or not term.is_polynomial(symbols[0]) or sympy.degree(term, symbols[0]) != 1:
                 raise self.nonlinear(located, what, term)
             name = symbols[0].name
             coefficients[name] = coefficients.get(name, 0) + term / symbols[0]
+        # a parameter in the offset (cos(theta + phi)) is split off: cos(a + phi) = cos a cos phi - sin a sin phi
+        parametric_offset = sympy.Add(*[t for t in sympy.Add.make_args(offset) if is_parametric(t)])
+        offset = offset - parametric_offset
         pair = (sympy.Integer(1), sympy.Integer(0))
         input_phase = []
         for name in self.states + tuple(sorted(self.disturbances)) + self.spec.inputs:
             if name not in coefficients or coefficients[name] == 0:
                 continue
-            coefficient = coefficients[name]
+            coefficient = sympy.expand(coefficients[name])
             if name in self.states:
+                if is_parametric(coefficient):
+                    raise SpecError(located.location, f"angle '{name}' appears in {what} multiplied by the "
+                                    f"parameter expression {_show(coefficient)}",
+                                    "angles may only be combined with integer multiples")
                 if name not in angles:
                     raise SpecError(located.location, f"state '{name}' inside {what} is not an angle",
                                     "a state inside cos/sin must appear nowhere else polynomially")
@@ -148,6 +171,14 @@ class _Lifter:
                 pair = _multiply(pair, _power_pair((self.sym[f"\0cos:{name}"], self.sym[f"\0sin:{name}"]),
                                                    int(coefficient)))
             elif name in self.disturbances:
+                if is_parametric(coefficient):
+                    # the frequency is a run-time value: its sign is fixed by the expression's form
+                    negative = coefficient.could_extract_minus_sign()
+                    freq = -coefficient if negative else coefficient
+                    cos_atom = self.dist_atom(DisturbanceAtom(name, "cos", freq))
+                    sin_atom = self.dist_atom(DisturbanceAtom(name, "sin", freq))
+                    pair = _multiply(pair, (cos_atom, -sin_atom if negative else sin_atom))
+                    continue
                 if not coefficient.is_Rational:
                     raise SpecError(located.location, f"disturbance '{name}' appears in {what} with the "
                                     f"irrational frequency {coefficient}", "frequencies of disturbances must be rational")
@@ -158,13 +189,17 @@ class _Lifter:
             else:
                 input_phase.append((self.input_index[name], coefficient))
         if input_phase:
-            sign = 1 if input_phase[0][1] > 0 else -1
+            first = input_phase[0][1]
+            sign = (-1 if first.could_extract_minus_sign() else 1) if is_parametric(first) else \
+                (1 if first > 0 else -1)
             phase = tuple((i, sign * c) for i, c in input_phase)
             cos_atom = self.input_atom(InputAtom("cos", phase, sign * offset))
             sin_atom = self.input_atom(InputAtom("sin", phase, sign * offset))
             pair = _multiply(pair, (cos_atom, sign * sin_atom))
         elif offset != 0:
             pair = _multiply(pair, (sympy.cos(offset), sympy.sin(offset)))
+        if parametric_offset != 0:
+            pair = _multiply(pair, (sympy.cos(parametric_offset), sympy.sin(parametric_offset)))
         return sympy.expand(pair[0]), sympy.expand(pair[1])
 
     def nonlinear(self, located: Located, what: str, term) -> SpecError:
@@ -218,14 +253,14 @@ class _Lifter:
         updates = [u.xreplace(substitutions) for u in updates]
         dist_atoms = self.ordered_dist_atoms(updates)
         generator_symbols = var_symbols + [self.dist_atoms[a] for a in dist_atoms] + [s for _, s in input_list]
-        constant_atoms, polys = self.to_ring(updates, generator_symbols)
-        n_gens = len(generator_symbols) + len(constant_atoms)
+        constant_atoms, parameter_atoms, polys = self.to_ring(updates, generator_symbols)
+        n_gens = len(generator_symbols) + len(constant_atoms) + len(parameter_atoms)
         ring = make_ring([f"g{i}" for i in range(n_gens)], QQ)[0]
         ring_updates = tuple(_to_element(ring, terms) for terms in polys)
         requests, mean_vars, cov_vars = _requests(self.spec, variables, angles, self.sym)
         return LiftedSystem(self.spec, tuple(variables), angles, tuple(dist_atoms),
                             tuple(a for a, _ in input_list), tuple(constant_atoms), ring, ring_updates,
-                            requests, mean_vars, cov_vars)
+                            requests, mean_vars, cov_vars, tuple(parameter_atoms))
 
     def ordered_dist_atoms(self, updates) -> List[DisturbanceAtom]:
         used = set()
@@ -233,11 +268,14 @@ class _Lifter:
             used |= update.free_symbols
         order = {name: i for i, name in enumerate(self.spec.disturbance_names)}
         atoms = [a for a, s in self.dist_atoms.items() if s in used]
-        return sorted(atoms, key=lambda a: (order[a.disturbance], a.kind != "pow", a.freq, a.kind))
+        return sorted(atoms, key=lambda a: (order[a.disturbance], a.kind != "pow", not isinstance(a.freq, Fraction),
+                                            a.freq if isinstance(a.freq, Fraction) else _sort_key(a.freq), a.kind))
 
     def to_ring(self, updates, generators):
-        """Exact terms of each update; non-rational coefficients become constant atoms."""
+        """Exact terms of each update; non-rational coefficients become constant atoms, coefficients that
+        depend on parameters parameter atoms (a rational factor is kept: 2*dt is 2 times the atom dt)."""
         constants: Dict[str, Tuple[int, ConstantAtom]] = {}
+        parametric: Dict[str, Tuple[int, ParameterAtom]] = {}
         polys = []
         n = len(generators)
         for update in updates:
@@ -245,25 +283,33 @@ class _Lifter:
             terms = poly.terms() if poly is not None else [((), update)]
             converted = []
             for monomial, coefficient in terms:
+                coefficient = sympy.sympify(coefficient)
                 if coefficient.is_Rational:
                     converted.append((tuple(monomial), None, coefficient))
+                elif is_parametric(coefficient):
+                    rational, rest = sympy.factor_terms(coefficient).as_coeff_Mul()
+                    key = _sort_key(rest)
+                    if key not in parametric:
+                        parametric[key] = (len(parametric), ParameterAtom(rest))
+                    converted.append((tuple(monomial), ("parameter", parametric[key][0]), rational))
                 else:
                     key = _sort_key(coefficient)
                     if key not in constants:
                         constants[key] = (len(constants), ConstantAtom(coefficient))
-                    converted.append((tuple(monomial), constants[key][0], sympy.Integer(1)))
+                    converted.append((tuple(monomial), ("constant", constants[key][0]), sympy.Integer(1)))
             polys.append((n, converted))
         atoms = [atom for _, atom in sorted(constants.values(), key=lambda item: item[0])]
-        return atoms, [(n, len(atoms), terms) for n, terms in polys]
+        parameter_atoms = [atom for _, atom in sorted(parametric.values(), key=lambda item: item[0])]
+        return atoms, parameter_atoms, [(n, len(atoms), len(parameter_atoms), terms) for n, terms in polys]
 
 
 def _to_element(ring, packed):
-    (n, n_constants, terms) = packed
+    (n, n_constants, n_parameters, terms) = packed
     element = ring.zero
-    for monomial, constant, coefficient in terms:
-        extra = [0] * n_constants
-        if constant is not None:
-            extra[constant] = 1
+    for monomial, atom, coefficient in terms:
+        extra = [0] * (n_constants + n_parameters)
+        if atom is not None:
+            extra[atom[1] + (n_constants if atom[0] == "parameter" else 0)] = 1
         element += ring({tuple(monomial) + tuple(extra): QQ(int(coefficient.p), int(coefficient.q))})
     return element
 

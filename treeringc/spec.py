@@ -11,12 +11,12 @@ import sympy
 
 from .distributions import FAMILIES, Law, point_law
 from .errors import Location, SpecError, TreeringcError, did_you_mean
-from .expr import DEFAULT_LIMITS, Limits, Scope, parse_expression, parse_number
+from .expr import DEFAULT_LIMITS, Limits, Parameter, Scope, is_parametric, parse_expression, parse_number
 from .names import check_identifier, check_spec_name
 from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, content_digest, kind_of, parse_yaml
 
 FORMAT_VERSION = 1
-TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "inputs", "states", "disturbances",
+TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "parameters", "inputs", "states", "disturbances",
                   "initial", "dependent", "moments", "outputs", "form")
 REQUIRED_KEYS = ("treeringc", "name", "states", "moments")
 FORMS = ("reduced", "unreduced")
@@ -45,6 +45,20 @@ class Outputs:
 
 
 @dataclass(frozen=True)
+class ParameterDef:
+    """A run-time parameter: a name, its default value (exact) and an optional description."""
+
+    name: str
+    default: sympy.Expr
+    description: str
+    location: Location
+
+    @property
+    def symbol(self) -> Parameter:
+        return Parameter(self.name)
+
+
+@dataclass(frozen=True)
 class SpecSource:
     """Where a spec came from: only the base name and hash ever reach generated files."""
 
@@ -68,6 +82,15 @@ class Spec:
     source: SpecSource
     location: Location
     warnings: Tuple[str, ...] = field(default=())
+    parameters: Tuple[ParameterDef, ...] = field(default=())
+
+    @property
+    def parameter_names(self) -> Tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    def defaults(self) -> Dict[sympy.Symbol, sympy.Expr]:
+        """Each parameter symbol mapped to its default value (substituting it gives the folded spec)."""
+        return {p.symbol: p.default for p in self.parameters}
 
     @property
     def state_names(self) -> Tuple[str, ...]:
@@ -161,6 +184,7 @@ class _SpecReader:
 
         self.names: Dict[str, Tuple[str, Location]] = {}
         constants = self.constants(found.get("constants"))
+        parameters = self.parameters(found.get("parameters"), dict(constants))
         inputs = self.name_list(found.get("inputs"), "input")
         states_node = self.mapping(found["states"][1], "states")
         if not states_node.items:
@@ -177,6 +201,8 @@ class _SpecReader:
                 disturbance_items.append((name, key, value))
 
         self.constant_env = {name: value for name, value in constants}
+        self.constant_env.update({p.name: p.symbol for p in parameters})
+        self.parameter_defaults = {p.symbol: p.default for p in parameters}
         env = dict(self.constant_env)
         for name in [n for n, _ in state_keys] + list(inputs) + [n for n, _, _ in disturbance_items]:
             env[name] = sympy.Symbol(name, real=True)
@@ -201,7 +227,7 @@ class _SpecReader:
         attempt.raise_collected()
         self.check_used(states, inputs, disturbances)
         return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
-                    moments, outputs, form, self.source, top.location, tuple(self.warnings))
+                    moments, outputs, form, self.source, top.location, tuple(self.warnings), parameters)
 
     def version(self, node: Node) -> None:
         scalar = self.scalar(node, "treeringc (the format version)")
@@ -237,6 +263,7 @@ class _SpecReader:
         if key not in cache:
             article = {"state": "a state", "input": "an input", "disturbance": "a disturbance",
                        "constant": "a constant"}
+            article["parameter"] = "a parameter"
             cache[key] = Scope(label, {name: article[kind] for name, (kind, _) in self.names.items()
                                        if kind not in allowed_kinds})
         return cache[key]
@@ -252,6 +279,27 @@ class _SpecReader:
             values[name] = parse_number(self.scalar(value, f"constant '{name}'"), values, self.limits,
                                         f"constant '{name}'")
         return tuple(values.items())
+
+    def parameters(self, entry, numbers) -> Tuple[ParameterDef, ...]:
+        """`parameters:`, a mapping of names to a default (a number) or {default: ..., description: ...}."""
+        if entry is None:
+            return ()
+        node = self.mapping(entry[1], "parameters")
+        result = []
+        for key, value in node.items:
+            name = self.declared_name(key, "parameter")
+            what = f"the default of parameter '{name}'"
+            description = ""
+            if isinstance(value, Mapping):
+                found = self.keys(value, ("default", "description"), f"parameter '{name}'", ("default",))
+                if "description" in found:
+                    description = self.scalar(found["description"][1], "description").value
+                value = found["default"][1]
+            default = parse_number(self.scalar(value, what), numbers, self.limits, what,
+                                   Scope("numbers, pi and the declared constants"))
+            self.declare(name, "parameter", key.location)
+            result.append(ParameterDef(name, default, description, key.location))
+        return tuple(result)
 
     def name_list(self, entry, kind: str) -> Tuple[str, ...]:
         if entry is None:
@@ -271,7 +319,8 @@ class _SpecReader:
 
     def number(self, node: Node, what: str) -> sympy.Expr:
         return parse_number(self.scalar(node, what), self.constant_env, self.limits, what,
-                            self.scope("numbers, pi and the declared constants", ("constant",)))
+                            self.scope("numbers, pi, the declared constants and parameters",
+                                       ("constant", "parameter")))
 
     def law(self, node: Node, what: str) -> Law:
         if isinstance(node, Scalar) and not node.quoted and node.value.strip().lower() in ("", "null", "~"):
@@ -310,7 +359,8 @@ class _SpecReader:
             if len(given) != 1:
                 raise SpecError(mapping.location,
                                 f"{family.name} law of {what} needs exactly one of " + " or ".join(group))
-        return validate_law(family.name, values, mapping.location, {k: v[1].location for k, v in found.items()})
+        return validate_law(family.name, values, mapping.location, {k: v[1].location for k, v in found.items()},
+                            self.parameter_defaults, what)
 
     def initial(self, entry, state_names) -> Tuple[Tuple[str, Law], ...]:
         if entry is None:
@@ -431,16 +481,40 @@ class _Attempts:
             raise TreeringcError([d for e in ordered[:self.MAX_REPORTED] for d in e.diagnostics])
 
 
+# Law keys that may be 0 at run time (the law degenerates to a point mass, its closed forms stay finite);
+# the compile-time check still asks for a positive number, the other positive keys stay > 0 at run time.
+MAY_VANISH_AT_RUN_TIME = {("normal", "std"), ("normal", "var"), ("laplace", "scale"), ("gamma", "scale")}
+# |sum of probs - 1| allowed for a discrete law whose probabilities are parameters
+PROBABILITY_SUM_TOLERANCE = sympy.Rational(1, 10**12)
+
+
 def validate_law(family: str, values: Dict[str, object], location: Location,
-                 where: Dict[str, Location]) -> Law:
-    """Check a law's parameters and return it in canonical form (normal as mean and var)."""
+                 where: Dict[str, Location], defaults: Optional[Dict[sympy.Symbol, sympy.Expr]] = None,
+                 subject: str = "the law") -> Law:
+    """Check a law's parameters and return it in canonical form (normal as mean and var).
+
+    A value that depends on run-time parameters is checked at the parameters' defaults here, and the same
+    condition becomes a run-time check of the law (`Law.checks`)."""
+    defaults = defaults or {}
+    checks = []
 
     def at(name):
         return where.get(name, location)
 
+    def now(value):
+        return value.xreplace(defaults) if is_parametric(value) else value
+
+    def require(key, value, relation, text):
+        if is_parametric(value):
+            checks.append((key, value, relation, text))
+
     def positive(name):
-        if not values[name] > 0:
-            raise SpecError(at(name), f"{family} parameter '{name}' must be positive, not {values[name]}")
+        value = values[name]
+        if not now(value) > 0:
+            shown = now(value) if not is_parametric(value) else f"{now(value)} (the default of '{value}')"
+            raise SpecError(at(name), f"{family} parameter '{name}' must be positive, not {shown}")
+        relation = ">=" if (family, name) in MAY_VANISH_AT_RUN_TIME else ">"
+        require(name, value, relation, f"'{name}' of {subject} ({family}) must be {relation} 0")
 
     for param in FAMILIES[family].params:
         if param.positive and param.name in values:
@@ -450,8 +524,10 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
             values = {"mean": values["mean"], "var": values["std"] ** 2}
         params = (("mean", values["mean"]), ("var", values["var"]))
     elif family == "uniform":
-        if not values["low"] < values["high"]:
-            raise SpecError(at("high"), f"uniform law needs low < high (got low={values['low']}, high={values['high']})")
+        if not now(values["low"]) < now(values["high"]):
+            raise SpecError(at("high"), f"uniform law needs low < high (got low={now(values['low'])}, "
+                                        f"high={now(values['high'])})")
+        require("high", values["high"] - values["low"], ">", f"{subject} (uniform) needs low < high")
         params = (("low", values["low"]), ("high", values["high"]))
     elif family in ("beta", "gamma", "exponential"):
         names = {"beta": ("alpha", "beta"), "gamma": ("shape", "scale"), "exponential": ("rate",)}[family]
@@ -464,13 +540,17 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
             raise SpecError(at("values"), "discrete law needs at least one value")
         if len(vals) != len(probs):
             raise SpecError(at("probs"), f"discrete law has {len(vals)} values but {len(probs)} probabilities")
-        if any(p < 0 for p in probs):
+        if any(now(p) < 0 for p in probs):
             raise SpecError(at("probs"), "discrete probabilities must not be negative")
         total = sum(probs)
-        if abs(float(total) - 1.0) > 1e-12:
-            raise SpecError(at("probs"), f"discrete probabilities sum to {float(total):g}, not 1")
+        if abs(float(now(total)) - 1.0) > 1e-12:
+            raise SpecError(at("probs"), f"discrete probabilities sum to {float(now(total)):g}, not 1")
+        for p in probs:
+            require("probs", p, ">=", f"the probabilities of {subject} (discrete) must be >= 0")
+        require("probs", PROBABILITY_SUM_TOLERANCE - abs(total - 1), ">=",
+                f"the probabilities of {subject} (discrete) must sum to 1")
         params = (("values", tuple(vals)), ("probs", tuple(p / total for p in probs)))
     else:
         params = (("value", values["value"]),)
-    return Law(family, params, location)
+    return Law(family, params, location, tuple(checks))
 

@@ -37,8 +37,9 @@ class Budget:
 @dataclass(frozen=True)
 class Term:
     coefficient: mpmath.mpf               # disturbance and constant moments folded in, high precision
-    input_powers: Tuple[int, ...]         # exponents of the input atoms (evaluated at run time)
+    input_powers: Tuple[int, ...]         # exponents of the input atoms, then of the parameter atoms
     factors: Tuple[int, ...]              # basis indices whose product is the state part
+    runtime_moments: Tuple[int, ...] = () # indices of the run-time disturbance moments multiplying it
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,7 @@ class Completion:
     parents: Tuple[int, ...]              # which moment's update first needed each moment (-1: requested)
     updates: Tuple[Tuple[Term, ...], ...]
     disturbance_moments: Tuple[Tuple[Tuple[int, ...], mpmath.mpf], ...]   # every one used, canonical order
+    runtime_moments: Tuple[object, ...] = ()   # moment_values.RuntimeMoment, indexed by Term.runtime_moments
 
 
 def moment_name(exponents: Tuple[int, ...], names: Tuple[str, ...]) -> str:
@@ -157,6 +159,8 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     n_dist = len(system.disturbance_atoms)
     n_inputs = len(system.input_atoms)
     state_end, dist_end, input_end = n_vars, n_vars + n_dist, n_vars + n_dist + n_inputs
+    constant_end = input_end + len(system.constant_atoms)   # then the parameter atoms
+    parametric = any(moments.parametric)
     with mpmath.workdps(50):   # constant atoms (pi, cos(1/10)) enter the folding at full precision
         constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
     started = time.monotonic()
@@ -211,14 +215,20 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                     check_time()
                 w = monomial[state_end:dist_end]
                 if w in raw_disturbance:
-                    d = raw_disturbance[w]
+                    d, runtime = raw_disturbance[w]
                 else:
-                    value = used_disturbance[w] = moments.value(w)
-                    d = raw_disturbance[w] = value._mpf_ if value else None
+                    if parametric:
+                        value, runtime = moments.split_value(w)
+                        if value and not runtime:
+                            used_disturbance[w] = value
+                    else:
+                        value, runtime = used_disturbance.setdefault(w, moments.value(w)), ()
+                    d, _ = raw_disturbance[w] = (value._mpf_ if value else None, runtime)
                 if d is None:
                     continue
-                value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:])
-                key = (monomial[dist_end:input_end], factors_of(monomial[:state_end]))
+                value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:constant_end])
+                key = (monomial[dist_end:input_end] + monomial[constant_end:], factors_of(monomial[:state_end]),
+                       runtime)
                 # slot: [sum, sum of magnitudes or None, sign]. While every term has one sign the rounded sum
                 # of magnitudes is |rounded sum| bit for bit (rounding to nearest is symmetric), so it is
                 # only accumulated from the first sign change on.
@@ -235,26 +245,27 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             # One sign throughout: no cancellation, significant unless exactly 0 (mantissa 0).
             kept = [(key, v) for key, (v, mag, _) in folded.items()
                     if (v[1] != 0 if mag is None else folder.significant(v, mag))]
-            new = sorted({f for (_, fs), _ in kept for f in fs if f not in index}, key=_graded)
+            new = sorted({f for (_, fs, _), _ in kept for f in fs if f not in index}, key=_graded)
             for factor in new:
                 index[factor] = len(basis)
                 basis.append(factor)
                 parents.append(position)
                 degree = max(degree, sum(factor))
             terms = []
-            for (inputs, fs), v in kept:
+            for (inputs, fs, runtime), v in kept:
                 indices = factor_indices.get(fs)
                 if indices is None:
                     indices = factor_indices[fs] = tuple(sorted(index[f] for f in fs))
-                terms.append(Term(make_mpf(v), inputs, indices))
-            terms.sort(key=lambda t: (t.input_powers, t.factors))
+                terms.append(Term(make_mpf(v), inputs, indices, runtime))
+            terms.sort(key=lambda t: (t.input_powers, t.runtime_moments, t.factors) if parametric
+                       else (t.input_powers, t.factors))
             updates.append(tuple(terms))
             position += 1
             if progress is not None:
                 progress(position, len(basis))
             _check_budget(system, basis, parents, budget, started, degree)
     used = tuple(sorted(((w, v) for w, v in used_disturbance.items() if v and any(w)), key=lambda item: item[0]))
-    return Completion(form, tuple(basis), tuple(parents), tuple(updates), used)
+    return Completion(form, tuple(basis), tuple(parents), tuple(updates), used, tuple(moments.runtime))
 
 
 def _evaluate(value):

@@ -1,10 +1,11 @@
 """The Python backend: a standalone numpy module."""
 from __future__ import annotations
 
+from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
 from ..ir import MomentSystem
-from . import TermPrinter, comment_lines, phase_text, stamp, sum_lines
+from . import TermPrinter, comment_lines, phase_text, program_lines, stamp, sum_lines
 
 TEMPLATE_DIR = "python"
 TEMPLATES = (("module.py.jinja", "{name}.py"),)
@@ -34,6 +35,29 @@ class PythonPrinter(PythonCodePrinter, TermPrinter):
         return f"a{index}"
 
 
+class NumPyProgramPrinter(NumPyPrinter):
+    """Run-time programs (parameters, which may be arrays): numpy functions as `np.cos`, literals as the
+    shortest round-trip repr."""
+
+    def _module_format(self, fqn, register=True):
+        if fqn.startswith("numpy."):
+            fqn = "np." + fqn[len("numpy."):]
+        return super()._module_format(fqn, register)
+
+    def _print_Float(self, expr):
+        return repr(float(expr))
+
+    def _print_Pow(self, expr, rational=False):
+        if expr.exp.is_Integer and expr.exp > 0:
+            return f"{self.parenthesize(expr.base, 100)}**{int(expr.exp)}"
+        if expr.exp.is_Integer:
+            return f"1.0/{self.parenthesize(expr.base, 100)}**{-int(expr.exp)}"
+        return super()._print_Pow(expr, rational)
+
+    def atom(self, index: int) -> str:
+        return f"a{index}"
+
+
 def _key(needed) -> str:
     return repr(needed[0]) if len(needed) == 1 else repr(tuple(needed))
 
@@ -43,10 +67,13 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
     printer = PythonPrinter()
     atoms = []
     for j, atom in enumerate(system.input_atoms):
+        if atom.stage == "prepare":
+            continue
         if atom.kind == "input":
             value = f"u[..., {atom.phase[0][0]}]"
         else:
-            value = f"np.{atom.kind}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]')})"
+            value = (f"np.{atom.kind}("
+                     f"{phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]', atom.scales)})")
         atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
     updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.updates)]
@@ -55,7 +82,11 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         law = None
         if s.law_values is not None:
             law = ", ".join(f"{_key(key)}: {printer.literal(v)}" for key, v in zip(s.needed, s.law_values))
+        parametric_law = None
+        if s.law_outputs:
+            parametric_law = ", ".join(f"{_key(key)}: {name}" for key, name in zip(s.needed, s.law_outputs))
         states.append({"name": s.name, "is_angle": s.is_angle, "law": law, "law_text": s.law,
+                       "parametric_law": parametric_law,
                        "needed": ", ".join(_key(k) for k in s.needed) + ("," if len(s.needed) == 1 else "")})
     initial = []
     for k, factors in enumerate(system.initial_factors):
@@ -73,4 +104,27 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         "initial_states": states,
         "initial": initial,
         "used_states": sorted({i for factors in system.initial_factors for i, _ in factors}),
+        **_parameter_context(system),
+    }
+
+
+def _parameter_context(system: MomentSystem) -> dict:
+    """What the templates need for run-time parameters (nothing of it is used when there are none)."""
+    program_printer = NumPyProgramPrinter()
+    prepared = system.prepared_atoms
+    return {
+        "parameters": [{"name": p.name, "default": repr(p.default), "local": system.parameter_local(i),
+                        "description": comment_lines(p.description, 90)}
+                       for i, p in enumerate(system.parameters)],
+        "checks": program_lines(system.checks, program_printer),
+        "parameter_checks": [{"name": c.name, "relation": c.relation,
+                              "parameter": system.parameters[c.parameter].name,
+                              "message": c.message} for c in system.parameter_checks],
+        "prepare": program_lines(system.prepare, program_printer),
+        "prepared": [{"name": f"a{j}", "text": system.input_atoms[j].text,
+                      "parameter": system.input_atoms[j].parameters[0] if system.input_atoms[j].parameters
+                      else system.parameters[0].name}
+                     for j in prepared] if system.parameters else [],
+        "initial_laws": program_lines(system.initial_laws, program_printer),
+        "has_parametric_laws": any(s.law_outputs for s in system.initial_states),
     }
