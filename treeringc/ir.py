@@ -280,15 +280,20 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
     atoms: List[InputAtom] = []
     values: List[Tuple[str, sympy.Expr]] = []
 
+    known: Dict[str, int] = {}
+
     def prepared(value, text) -> int:
-        j = len(atoms)
+        key = sympy.srepr(value)
+        if key in known:
+            return known[key]
+        j = known[key] = len(atoms)
         atoms.append(InputAtom("prepared", (), 0.0, text, "prepare", (), parameters_of(value)))
         values.append((f"a{j}", value))
         return j
 
     n_inputs = len(system.input_atoms)
     atoms += [None] * n_inputs        # filled below: input atoms may be scaled by prepared atoms
-    for atom in system.parameter_atoms:
+    for atom in system.parameter_atoms:   # distinct ring generators: one prepared atom each, in order
         prepared(atom.value, _text(atom.value))
     for j, atom in enumerate(system.input_atoms):
         scales = []
@@ -311,9 +316,7 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
                              tuple(scales), tuple(sorted({p for s in scales if s is not None
                                                           for p in atoms[s].parameters})))
         atoms[j] = base
-    first_moment = len(atoms)
-    for moment in completion.runtime_moments:
-        prepared(moment.value, moment.name)
+    moment_atoms = [prepared(moment.value, moment.name) for moment in completion.runtime_moments]
     n_powers = len(atoms)
     n_lifted = n_inputs + len(system.parameter_atoms)
     updates = []
@@ -325,7 +328,7 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
                 continue
             powers = list(term.input_powers[:n_lifted]) + [0] * (n_powers - n_lifted)
             for r in term.runtime_moments:
-                powers[first_moment + r] += 1
+                powers[moment_atoms[r]] += 1
             rounded.append(Term(value, tuple(powers), term.factors))
         updates.append(tuple(rounded))
     checks, check_values = [], []
