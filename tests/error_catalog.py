@@ -72,6 +72,7 @@ class Case:
         return before.count("\n") + 1, len(before) - (before.rfind("\n") + 1) + 1
 
 
+_PARAMS = "treeringc: 1\nname: demo\nparameters: {n: 2}\n"
 _DEEP = "[" * 15 + MARK + "[" * 5 + "]" * 20
 _BIG = spec().replace("treeringc", MARK + "treeringc", 1) + "# padding\n" * (1 << 17)
 _LONG = "x" + " + x" * 2500 + " + w"
@@ -139,9 +140,9 @@ CASES = (
          update(MARK + "9" * 5000 + "*x + w"), "more than 400 significant digits", "inside an expression string"),
     Case("number-not-a-number", "Numbers", "a parameter that is not a number", law("{dist: normal, std: " + MARK + "abc}"),
          "undeclared name 'abc' in parameter 'std'", "names are allowed (constants)",
-         "numbers, pi and the declared constants"),
+         "numbers, pi, the declared constants and parameters"),
     Case("number-state-in-parameter", "Numbers", "a state in a numeric field", law("{dist: normal, std: " + MARK + "x}"),
-         "'x' is a state, but parameter 'std' may only use numbers, pi and the declared constants",
+         "'x' is a state, but parameter 'std' may only use numbers, pi, the declared constants and parameters",
          "names are allowed (constants)"),
 
     # --- structure ------------------------------------------------------------------------------------
@@ -302,6 +303,17 @@ CASES = (
          "random.py would shadow it"),
     Case("spec-name-header", "Names", "a spec name that shadows a C header",
          spec(head="treeringc: 1\nname: " + MARK + "stdint\n"), "is the name of a standard C header", REJECTS),
+    Case("param-exponent", "Parameters", "a parameter as an exponent",
+         spec(head=_PARAMS, states="states:\n  x: x^" + MARK + "n + w\n"),
+         "exponents must be non-negative integers, not 'n'", "exponents are inside expression strings",
+         "a parameter is a run-time value and cannot be an exponent"),
+    Case("param-default-invalid", "Parameters", "a default that makes a law invalid",
+         spec(head=_PARAMS, disturbances="disturbances:\n  w: {dist: normal, std: " + MARK + "-n}\n"),
+         "normal parameter 'std' must be positive, not -2 (the default of '-n')",
+         "the schema cannot evaluate expressions"),
+    Case("param-default-not-number", "Parameters", "a default that is not a number",
+         spec(head="treeringc: 1\nname: demo\nparameters: {n: " + MARK + "x}\n"),
+         "undeclared name 'x' in the default of parameter 'n'", "the schema does not cross-reference names"),
 )
 
 

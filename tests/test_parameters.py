@@ -55,3 +55,169 @@ def test_parameterised_equals_substituted_constants(name, compile_python):
         actual = (parametric.propagate(m0, STEPS, u, params=values) if u is not None
                   else parametric.propagate(m0, STEPS, params=values))
         assert_close(actual, expected)
+
+
+# --- the closed forms against the numeric moments the compiler folds -------------------------------------
+
+def _laws():
+    import sympy
+    from treeringc.distributions import Law
+    R = sympy.Rational
+    return [
+        Law("normal", (("mean", R(1, 3)), ("var", R(1, 4))), None),
+        Law("uniform", (("low", R(-1, 5)), ("high", R(7, 10))), None),
+        Law("beta", (("alpha", R(2)), ("beta", R(5))), None),
+        Law("gamma", (("shape", R(5, 2)), ("scale", R(3, 10))), None),
+        Law("gamma", (("shape", R(3)), ("scale", R(1, 5))), None),
+        Law("exponential", (("rate", R(4)),), None),
+        Law("laplace", (("loc", R(1, 10)), ("scale", R(1, 4))), None),
+        Law("discrete", (("values", (R(-1, 10), R(0), R(1, 5))), ("probs", (R(3, 10), R(1, 2), R(1, 5)))), None),
+        Law("point", (("value", R(3, 7)),), None),
+    ]
+
+
+@pytest.mark.parametrize("law", _laws(), ids=lambda law: law.describe())
+def test_closed_forms_equal_the_folded_moments(law):
+    import mpmath
+    from fractions import Fraction
+    from treeringc.distributions import NoRunTimeClosedForm, mixed_moment, symbolic_mixed_moment
+    cases = [(k, ()) for k in range(6)]
+    cases += [(k, ((Fraction(1), 1, 0),)) for k in range(4)] + [(k, ((Fraction(3, 2), 0, 1),)) for k in range(4)]
+    cases += [(1, ((Fraction(1), 2, 1), (Fraction(2), 0, 1)))]
+    checked = 0
+    for power, trig in cases:
+        try:
+            symbolic = symbolic_mixed_moment(law, power, trig)
+        except NoRunTimeClosedForm:
+            assert law.family in ("beta", "uniform") and trig
+            continue
+        with mpmath.workdps(50):
+            folded = mixed_moment(law, power, trig)
+            value = mpmath.mpf(symbolic.evalf(60)) if symbolic != 0 else mpmath.mpf(0)
+            assert abs(value - folded) <= mpmath.mpf(10) ** -40 * max(1, abs(folded)), (power, trig, value, folded)
+        checked += 1
+    assert checked >= 6
+
+
+def test_closed_forms_against_numerical_integration():
+    """E[w^2 cos(f w)] of a gamma law and E[cos(f w)] of a uniform law by scipy quadrature."""
+    import sympy
+    from scipy import integrate, stats
+    from treeringc.distributions import Law, symbolic_mixed_moment
+    from treeringc.expr import Parameter
+    k, sc, f, h = Parameter("k"), Parameter("sc"), Parameter("f"), Parameter("h")
+    gamma = symbolic_mixed_moment(Law("gamma", (("shape", k), ("scale", sc)), None), 2, ((f, 1, 0),))
+    uniform = symbolic_mixed_moment(Law("uniform", (("low", -h), ("high", 2 * h)), None), 0, ((f, 0, 2),))
+    for shape, scale, freq in [(2.5, 0.2, 1.5), (0.7, 1.3, 0.4)]:
+        exact = float(gamma.subs({k: shape, sc: scale, f: freq}))
+        law = stats.gamma(shape, scale=scale)
+        numeric = integrate.quad(lambda w: w**2 * np.cos(freq * w) * law.pdf(w), 0, np.inf, limit=200)[0]
+        assert abs(exact - numeric) <= 1e-9 * abs(numeric)
+        half = scale
+        exact = float(uniform.subs({h: half, f: freq}))
+        numeric = integrate.quad(lambda w: np.sin(freq * w) ** 2 / (3 * half), -half, 2 * half)[0]
+        assert abs(exact - numeric) <= 1e-12
+
+
+# --- the basis is generic in the parameters, structural zeros stay -----------------------------------
+
+def test_basis_does_not_depend_on_a_default_of_zero():
+    base = "treeringc: 1\nname: g\nparameters: {c: C}\nstates:\n  x: x + c*y + w\n  y: y + w\n" \
+           "disturbances:\n  w: {dist: normal, std: 1}\nmoments: [x]\n"
+    zero, one = system_of(base.replace("C", "0")), system_of(base.replace("C", "1"))
+    assert zero.moments == one.moments and "y" in ",".join(zero.moments)
+    folded = system_of(base.replace("parameters: {c: C}", "constants: {c: 0}"))
+    assert len(folded.moments) < len(zero.moments)     # folding a constant 0 does prune
+
+
+def test_a_fixed_zero_centre_keeps_odd_moments_zero():
+    text = ("treeringc: 1\nname: z\nparameters: {s: 0.5}\nstates:\n  x: x + w\ndisturbances:\n"
+            "  w: {dist: normal, mean: 0, std: s}\nmoments: [x, x^2, x^3, x^4]\n")
+    system = system_of(text)
+    texts = [system.input_atoms[j].text for j in system.prepared_atoms]
+    assert texts == ["E[w^2]", "E[w^4]"]
+    shifted = system_of(text.replace("mean: 0", "mean: s"))
+    assert [shifted.input_atoms[j].text for j in shifted.prepared_atoms] == \
+        ["E[w]", "E[w^2]", "E[w^3]", "E[w^4]"]
+
+
+# --- the Python interface ----------------------------------------------------------------------------
+
+def test_parameters_broadcast_with_the_batch_axes(compile_python):
+    module = compile_python(SPECS["car"])
+    m0 = module.initial_moments()
+    u = np.full((20, 1), 0.3)
+    sigmas = np.array([0.0, 0.05, 0.2])
+    batch = dict(module.DEFAULT_PARAMETERS, sigma_th=sigmas)
+    together = module.propagate(m0, 20, u[:, None, :], params=batch)
+    assert together.shape == (21, 3, module.N if hasattr(module, "N") else len(module.MOMENTS))
+    for i, sigma in enumerate(sigmas):
+        alone = module.propagate(m0, 20, u, params=dict(module.DEFAULT_PARAMETERS, sigma_th=sigma))
+        np.testing.assert_array_equal(together[:, i], alone)
+    starts = module.initial_moments(params=batch)
+    assert starts.shape == (3, len(module.MOMENTS))
+
+
+def test_parameters_are_prepared_once_per_call(compile_python):
+    module = compile_python(SPECS["car"])
+    calls = []
+    prepare = module._prepare
+    module._prepare = lambda params: calls.append(1) or prepare(params)
+    module.propagate(module.initial_moments(), 50, np.zeros((50, 1)))
+    assert len(calls) == 1
+
+
+def test_defaults_and_names(compile_python):
+    module = compile_python(SPECS["car"])
+    assert module.PARAMETERS == ("dt", "sigma_th", "sigma_v", "v_max", "phi")
+    assert module.DEFAULT_PARAMETERS == {"dt": 0.1, "sigma_th": 0.05, "sigma_v": 0.02, "v_max": 1.2, "phi": 0.01}
+    m0 = module.initial_moments()
+    np.testing.assert_array_equal(module.step(m0, [0.1]), module.step(m0, [0.1], module.DEFAULT_PARAMETERS))
+
+
+@pytest.mark.parametrize("params, message", [
+    ({"dt": 0.1}, "missing parameters"),
+    ({"nope": 1.0}, "unknown parameters ['nope']"),
+    ("dt=0.1", "must be a mapping"),
+    ({"sigma_th": np.nan}, "parameter 'sigma_th' must be finite"),
+    ({"sigma_th": -0.1}, "parameter 'sigma_th': 'std' of the initial value of 'theta' (normal) must be >= 0"),
+    ({"v_max": 0.5}, "parameter 'v_max': the initial value of 'v' (uniform) needs low < high"),
+])
+def test_bad_parameters_are_value_errors_naming_the_parameter(params, message, compile_python):
+    module = compile_python(SPECS["car"])
+    if isinstance(params, dict) and message != "missing parameters" and "nope" not in params:
+        params = dict(module.DEFAULT_PARAMETERS, **params)
+    elif isinstance(params, dict) and "nope" in params:
+        params = dict(module.DEFAULT_PARAMETERS, **params)
+    m0 = np.zeros(len(module.MOMENTS))
+    for call in (lambda: module.step(m0, [0.0], params), lambda: module.propagate(m0, 3, np.zeros((3, 1)), params),
+                 lambda: module.initial_moments(params=params)):
+        with pytest.raises(ValueError, match=None) as info:
+            call()
+        assert message in str(info.value)
+
+
+def test_discrete_probabilities_are_checked_at_run_time(compile_python):
+    module = compile_python(SPECS["families"])
+    params = dict(module.DEFAULT_PARAMETERS, p=0.7)
+    with pytest.raises(ValueError, match="parameter 'p': the probabilities of disturbance 'w_d'"):
+        module.step(module.initial_moments(), params=params)
+
+
+@pytest.mark.parametrize("states, laws, message", [
+    ("  x: x + cos(th)\n  th: th + n*th + w\n", "  w: {dist: normal, std: 1}\n", "multiplied by the parameter"),
+    ("  x: x + cos(th)\n  th: th + w\n", "  w: {dist: beta, alpha: n, beta: 2}\n",
+     "beta law of disturbance 'w': the characteristic function of a beta law has no elementary closed form"),
+    ("  x: x + w*cos(th + w)\n  th: th + w\n", "  w: {dist: uniform, low: 0, high: n}\n", "uniform law of disturbance 'w'"),
+])
+def test_unsupported_parameters_are_compile_errors(states, laws, message, tmp_path):
+    import subprocess
+    import sys
+    text = f"treeringc: 1\nname: bad\nparameters: {{n: 2}}\nstates:\n{states}disturbances:\n{laws}moments: [x]\n"
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    run = subprocess.run([sys.executable, "-m", "treeringc.cli", "compile", str(path), "-o", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert run.returncode == 2, run.stderr
+    assert message in run.stderr and "Traceback" not in run.stderr
+    assert not (tmp_path / "bad.py").exists()

@@ -17,7 +17,34 @@ def as_dict(system: MomentSystem) -> dict:
         "disturbance_moments": [{"moment": name, "value": value} for name, value in system.disturbance_moments],
         "input_atoms": [atom.text for atom in system.input_atoms],
         "updates": [{"moment": name, "update": system.update_text(k)} for k, name in enumerate(system.moments)],
+        **_parameters(system),
     }
+
+
+def _parameters(system: MomentSystem) -> dict:
+    """Only for specs with parameters (the report of the others is unchanged)."""
+    if not system.parameters:
+        return {}
+    return {
+        "parameters": [{"name": p.name, "default": p.default, "description": p.description}
+                       for p in system.parameters],
+        "runtime_coefficients": [{"coefficient": system.input_atoms[j].text,
+                                  "formula": system.input_atoms[j].formula,
+                                  "parameters": list(system.input_atoms[j].parameters)}
+                                 for j in system.prepared_atoms],
+        "parameter_dependence": [{"moment": name, "parameters": list(_depends(system, k))}
+                                 for k, name in enumerate(system.moments)],
+    }
+
+
+def _depends(system: MomentSystem, k: int):
+    """The parameters the update of moment k depends on."""
+    names = set()
+    for term in system.updates[k]:
+        for atom, power in zip(system.input_atoms, term.input_powers):
+            if power:
+                names |= set(atom.parameters)
+    return tuple(p.name for p in system.parameters if p.name in names)
 
 
 def as_json(system: MomentSystem) -> str:
@@ -33,4 +60,16 @@ def as_text(system: MomentSystem) -> str:
     if system.disturbance_moments:
         lines.append("disturbance moments:")
         lines += [f"  {name} = {value!r}" for name, value in system.disturbance_moments]
+    if system.parameters:
+        lines.append("parameters (default): " + ", ".join(f"{p.name} ({p.default!r})" for p in system.parameters))
+        lines.append("run-time coefficients (computed once per call from the parameters):")
+        for j in system.prepared_atoms:
+            atom = system.input_atoms[j]
+            formula = f" = {atom.formula}" if atom.formula != atom.text else ""
+            lines.append(f"  {atom.text}{formula}  <- {', '.join(atom.parameters)}")
+        lines.append("updates depending on parameters:")
+        for k, name in enumerate(system.moments):
+            depends = _depends(system, k)
+            if depends:
+                lines.append(f"  E[{name}]' <- {', '.join(depends)}")
     return "\n".join(lines) + "\n"

@@ -36,6 +36,7 @@ class InputAtom:
     stage: str = "step"
     scales: Tuple[Optional[int], ...] = ()      # per phase entry: a prepared atom multiplying its coefficient
     parameters: Tuple[str, ...] = ()            # the parameters its value depends on
+    formula: str = ""                           # a prepared atom's closed form, readable (for reports)
 
 
 RuntimeAtom = InputAtom
@@ -287,7 +288,7 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
         if key in known:
             return known[key]
         j = known[key] = len(atoms)
-        atoms.append(InputAtom("prepared", (), 0.0, text, "prepare", (), parameters_of(value)))
+        atoms.append(InputAtom("prepared", (), 0.0, text, "prepare", (), parameters_of(value), _text(value)))
         values.append((f"a{j}", value))
         return j
 

@@ -33,6 +33,9 @@ _DESCRIPTIONS = {
     "name": "Lower-case identifier: prefixes generated symbols and names the output files.",
     "description": "Free text, copied into comments of the generated code (made safe there).",
     "constants": "Named numbers usable in every numeric field and expression.",
+    "parameters": "Run-time parameters: names with default values (a number, or {default, description}). "
+                  "Usable wherever a constant is (updates, laws), except in exponents; the generated code takes "
+                  "their values at run time.",
     "inputs": "Names of the run-time inputs u (known at each step, not random).",
     "states": "Each state's update x_{t+1} = f(x_t, w_t, u_t): a polynomial expression, cos/sin allowed.",
     "disturbances": "Each disturbance w_t (independent across steps) and its law.",
@@ -46,13 +49,15 @@ _DESCRIPTIONS = {
 
 def _number() -> dict:
     return {"anyOf": [{"type": "number"}, {"type": "string", "pattern": EXPRESSION_PATTERN}],
-            "description": "A number, or an expression of numbers, pi and constants (e.g. pi/2, 1e-3)."}
+            "description": "A number, or an expression of numbers, pi, constants and parameters "
+                           "(e.g. pi/2, 1e-3, 2*sigma)."}
 
 
 def _positive() -> dict:
     return {"anyOf": [{"type": "number", "exclusiveMinimum": 0},
                       {"type": "string", "pattern": EXPRESSION_PATTERN}],
-            "description": "A positive number (or an expression of numbers, pi and constants)."}
+            "description": "A positive number (or an expression of numbers, pi, constants and parameters, "
+                           "positive at the parameters' defaults and checked at run time)."}
 
 
 def _family_schema(family) -> dict:
@@ -103,6 +108,12 @@ def spec_schema() -> dict:
         "description": {"type": "string"},
         "constants": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
                       "additionalProperties": {"$ref": "#/definitions/number"}},
+        "parameters": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
+                       "additionalProperties": {"anyOf": [
+                           {"$ref": "#/definitions/number"},
+                           {"type": "object", "required": ["default"], "additionalProperties": False,
+                            "properties": {"default": {"$ref": "#/definitions/number"},
+                                           "description": {"type": "string"}}}]}},
         "inputs": {"type": "array", "items": {"$ref": "#/definitions/name"}, "uniqueItems": True},
         "states": {"type": "object", "minProperties": 1, "propertyNames": {"$ref": "#/definitions/name"},
                    "additionalProperties": {"$ref": "#/definitions/expression"}},
