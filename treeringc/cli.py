@@ -230,6 +230,8 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
               help="Input values: a header row of input names, then one row per step.")
 @click.option("--point", "points", multiple=True, metavar="NAME=VALUE",
               help="Start state NAME at VALUE instead of its initial law (repeatable).")
+@click.option("--param", "params", multiple=True, metavar="NAME=VALUE",
+              help="Value of a run-time parameter of SPEC (repeatable; the others keep their defaults).")
 @click.option("--threshold", type=click.FloatRange(0, min_open=True), default=None,
               help="Fail when the worst |z| reaches this (default: max(5, Bonferroni bound)).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
@@ -241,8 +243,8 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
               "compiling SPEC afresh; it must have SPEC's basis.")
 @budget_options
 @click.pass_context
-def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, threshold, plot_path, json_path,
-                   module_path, **budget) -> None:
+def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, params, threshold, plot_path,
+                   json_path, module_path, **budget) -> None:
     """Check SPEC's compiled moments against Monte Carlo of the original system (exit 1 on a mismatch)."""
     from . import verify
     from .writer import PlannedFile
@@ -258,16 +260,19 @@ def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, th
         spec = load_spec(spec_path, options.limits)
         _print_warnings(spec)
         try:
-            scenario = verify.scenario_of(spec, steps, inputs_path, points)
+            scenario = verify.scenario_of(spec, steps, inputs_path, points, params)
         except verify.OptionError as exc:
             raise click.BadParameter(str(exc), param_hint=f"'{exc.option}'") from None
         system = build_system(spec, options)
         module = verify.load_module_file(module_path, system) if module_path is not None else None
-        if sys.stderr.isatty() and scenario.steps:
-            with click.progressbar(length=scenario.steps, label="Monte Carlo", file=sys.stderr) as bar:
-                report = verify.run(spec, system, scenario, samples, seed, threshold, module, bar.update)
-        else:
-            report = verify.run(spec, system, scenario, samples, seed, threshold, module)
+        try:
+            if sys.stderr.isatty() and scenario.steps:
+                with click.progressbar(length=scenario.steps, label="Monte Carlo", file=sys.stderr) as bar:
+                    report = verify.run(spec, system, scenario, samples, seed, threshold, module, bar.update)
+            else:
+                report = verify.run(spec, system, scenario, samples, seed, threshold, module)
+        except verify.OptionError as exc:
+            raise click.BadParameter(str(exc), param_hint=f"'{exc.option}'") from None
         click.echo(verify.format_report(report), nl=False)
         outputs = []
         if json_path is not None:

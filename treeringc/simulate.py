@@ -25,6 +25,7 @@ class Scenario:
     steps: int
     inputs: Optional[np.ndarray] = None                 # shape (steps, len(spec.inputs)), or None
     point: Tuple[Tuple[str, float], ...] = ()           # state name -> fixed initial value
+    parameters: Tuple[Tuple[str, float], ...] = ()      # every run-time parameter -> its value
 
     def input_row(self, spec: Spec, t: int) -> Dict[str, float]:
         if not spec.inputs:

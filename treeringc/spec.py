@@ -554,3 +554,23 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
         params = (("value", values["value"]),)
     return Law(family, params, location, tuple(checks))
 
+
+
+def substitute_parameters(spec: Spec, values: Dict[str, float]) -> Spec:
+    """`spec` with each parameter replaced by its value in `values` (or its default) as an exact number: the
+    folded spec, which a simulation of the original system reads."""
+    if not spec.parameters:
+        return spec
+    from dataclasses import replace
+
+    mapping = {p.symbol: sympy.Rational(values[p.name]) if p.name in values else p.default for p in spec.parameters}
+
+    def law_at(law: Law) -> Law:
+        params = tuple((key, tuple(v.xreplace(mapping) for v in value) if isinstance(value, tuple)
+                        else sympy.sympify(value).xreplace(mapping)) for key, value in law.params)
+        return Law(law.family, params, law.location)
+
+    states = tuple(replace(s, update=replace(s.update, expr=s.update.expr.xreplace(mapping))) for s in spec.states)
+    return replace(spec, states=states, parameters=(),
+                   disturbances=tuple((name, law_at(law)) for name, law in spec.disturbances),
+                   initial=tuple((name, law_at(law)) for name, law in spec.initial))

@@ -34,7 +34,7 @@ from .linearise import Linearised, lifted_mean_variance, linearise
 from .render import render
 from .errors import Location, SpecError, did_you_mean
 from .simulate import Scenario, check_point, sample_paths
-from .spec import Spec
+from .spec import Spec, substitute_parameters
 
 EXIT_MISMATCH = 1            # the exit code of a failed verification
 DEFAULT_STEPS = 50
@@ -103,29 +103,33 @@ class OptionError(ValueError):
         super().__init__(message)
 
 
-def parse_points(items, spec: Spec) -> Tuple[Tuple[str, float], ...]:
-    """--point name=value pairs, in the spec's state order."""
+def parse_points(items, spec: Spec, option: str = "--point") -> Tuple[Tuple[str, float], ...]:
+    """--point name=value pairs (or --param ones), in the spec's state (parameter) order."""
+    names = spec.state_names if option == "--point" else spec.parameter_names
+    kind = "state" if option == "--point" else "parameter"
     point = {}
     for item in items:
         name, sep, text = item.partition("=")
         name = name.strip()
         if not sep or not name:
-            raise OptionError("--point", f"'{item}' is not of the form NAME=VALUE")
-        if name not in spec.state_names:
-            hint = did_you_mean(name, spec.state_names) or "states: " + ", ".join(spec.state_names)
-            raise OptionError("--point", f"'{name}' is not a state of {spec.name} ({hint})")
+            raise OptionError(option, f"'{item}' is not of the form NAME=VALUE")
+        if name not in names:
+            hint = did_you_mean(name, names) or f"{kind}s: " + (", ".join(names) or "none")
+            raise OptionError(option, f"'{name}' is not a {kind} of {spec.name} ({hint})")
         try:
             value = float(text)
         except ValueError:
-            raise OptionError("--point", f"'{text.strip()}' (for {name}) is not a number") from None
+            raise OptionError(option, f"'{text.strip()}' (for {name}) is not a number") from None
         if not math.isfinite(value):
-            raise OptionError("--point", f"the value of {name} is not finite")
+            raise OptionError(option, f"the value of {name} is not finite")
         point[name] = value
-    return tuple((name, point[name]) for name in spec.state_names if name in point)
+    return tuple((name, point[name]) for name in names if name in point)
 
 
-def scenario_of(spec: Spec, steps: Optional[int], inputs_path: Optional[str], points=()) -> Scenario:
+def scenario_of(spec: Spec, steps: Optional[int], inputs_path: Optional[str], points=(), params=()) -> Scenario:
     point = parse_points(points, spec)
+    given = dict(parse_points(params, spec, "--param"))
+    parameters = tuple((p.name, given.get(p.name, float(p.default))) for p in spec.parameters)
     check_point(spec, dict(point))
     inputs = None
     if spec.inputs:
@@ -136,7 +140,7 @@ def scenario_of(spec: Spec, steps: Optional[int], inputs_path: Optional[str], po
         steps = inputs.shape[0] if steps is None else steps
     elif inputs_path is not None:
         raise OptionError("--inputs", f"{spec.name} has no inputs, so there is nothing to feed")
-    return Scenario(DEFAULT_STEPS if steps is None else steps, inputs, point)
+    return Scenario(DEFAULT_STEPS if steps is None else steps, inputs, point, parameters)
 
 
 # --- the exact side: the generated Python module, in process -----------------------------------------
@@ -309,11 +313,20 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
     timing["load_seconds"] = time.perf_counter() - started
 
     inputs = scenario.inputs if system.inputs else None
+    params = {"params": dict(scenario.parameters)} if system.parameters else {}
     best = math.inf
     for _ in range(EXACT_REPEATS):   # the best of a few runs: the exact side is cheap, timing noise is not
         started = time.perf_counter()
-        exact = module.propagate(module.initial_moments(**dict(scenario.point)), scenario.steps, inputs)
+        try:
+            exact = module.propagate(module.initial_moments(**dict(scenario.point), **params), scenario.steps,
+                                     inputs, **params)
+        except ValueError as exc:
+            if not params:
+                raise
+            raise OptionError("--param", str(exc)) from None
         best = min(best, time.perf_counter() - started)
+    # the simulation and the linearisation see the spec with the parameter values as numbers
+    spec = substitute_parameters(spec, dict(scenario.parameters))
     timing["exact_seconds"] = best
 
     variables = lift(spec).variables

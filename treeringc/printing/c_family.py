@@ -337,6 +337,10 @@ def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, functio
 
 def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin."""
+    if system.parameters:
+        from ..errors import Location, SpecError
+        raise SpecError(Location(system.source_name, 1, 1), "the C and C++ targets do not take run-time "
+                        "parameters yet", "compile for Python, or move the parameters to constants")
     layout = StepLayout(system, printer)
     initial_locals, initial_values = point_start(system, printer, function_name)
     whole = _part_data(layout, layout.part(range(system.n_moments)), printer, function_name)
