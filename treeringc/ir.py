@@ -10,10 +10,14 @@ from typing import Dict, List, Optional, Tuple
 
 import sympy
 
+import sympy
+
 from ._version import __version__
 from .distributions import NoRunTimeClosedForm, symbolic_mixed_moment
 from .errors import SpecError
 from .expr import is_parametric, parameters_of
+from .constraints import Constraints, factors
+from .dependence import Dependence
 from .lift import LiftedSystem
 from .moment_values import DisturbanceMoments, law_is_parametric, law_moment
 from .runtime import EMPTY, RuntimeProgram, runtime_program
@@ -81,6 +85,23 @@ class InitialState:
 
 
 @dataclass(frozen=True)
+class ConstraintMoments:
+    """E[g] and E[g^2] of a constraint's violation g as sums of coefficient(args) * product of moments.
+
+    Coefficients are SymPy polynomials of the symbols `arg_symbols` (named `arg0`, `arg1`, ... in the order of
+    `args`) with float coefficients, which each printer spells in its language."""
+
+    name: str
+    condition: str
+    description: str
+    args: Tuple[str, ...]
+    arg_symbols: Tuple[object, ...]
+    mean: Tuple[Tuple[object, Tuple[int, ...]], ...]
+    second: Tuple[Tuple[object, Tuple[int, ...]], ...]
+    added: Tuple[str, ...]                       # basis moments the constraint added
+
+
+@dataclass(frozen=True)
 class MomentSystem:
     name: str
     description: str
@@ -110,6 +131,7 @@ class MomentSystem:
     parameter_checks: Tuple[ParameterCheck, ...] = ()
     prepare: RuntimeProgram = EMPTY                # the prepared atoms a<j>, over p0, p1, ...
     initial_laws: RuntimeProgram = EMPTY           # parametric initial-law moments, over p0, p1, ...
+    constraints: Tuple[ConstraintMoments, ...] = ()
 
     @property
     def n_moments(self) -> int:
@@ -134,19 +156,22 @@ class MomentSystem:
         return " + ".join(parts) if parts else "0"
 
 
-def build_ir(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments) -> MomentSystem:
+def build_ir(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments,
+             constraints: Optional[Constraints] = None, dependence: Optional[Dependence] = None) -> MomentSystem:
     spec = system.spec
     names = system.names
     if spec.parameters:
-        return _with_parameters(system, completion, disturbances)
+        return _with_parameters(system, completion, disturbances, constraints, dependence)
     input_atoms = tuple(_input_atom(atom, spec.inputs) for atom in system.input_atoms)
     updates = tuple(_float_terms(terms) for terms in completion.updates)
     initial_states, initial_factors, _ = _initial(system, completion.basis)
-    return build_ir_folded(system, completion, disturbances, input_atoms, updates, initial_states, initial_factors)
+    return build_ir_folded(system, completion, disturbances, input_atoms, updates, initial_states, initial_factors,
+                           constraints, dependence)
 
 
 def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments, input_atoms,
-                    updates, initial_states, initial_factors) -> MomentSystem:
+                    updates, initial_states, initial_factors, constraints: Optional[Constraints] = None,
+                    dependence: Optional[Dependence] = None) -> MomentSystem:
     spec = system.spec
     names = system.names
     index = {e: i for i, e in enumerate(completion.basis)}
@@ -180,7 +205,47 @@ def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: 
         covariance_vars=tuple(names[i] for i in cov),
         covariance_mean_index=tuple(unit(i) for i in cov),
         covariance_index=tuple(tuple(unit(a, b) for b in cov) for a in cov),
+        constraints=_constraints(constraints, dependence, completion, names),
     )
+
+
+def _constraints(constraints: Optional[Constraints], dependence, completion: Completion, names):
+    if constraints is None:
+        return ()
+    index = {e: i for i, e in enumerate(completion.basis)}
+    result = []
+    for constraint, added in zip(constraints.constraints, constraints.added):
+        symbols = tuple(sympy.Symbol(f"arg{i}", real=True) for i in range(len(constraint.arg_symbols)))
+        rename = dict(zip(constraint.arg_symbols, symbols))
+
+        def terms(polynomial):
+            out = []
+            for monomial, coefficient in polynomial:
+                moments = tuple(sorted(index[f] for f in factors(monomial, dependence, completion.form)))
+                out.append((_float_polynomial(coefficient.xreplace(rename), symbols), moments))
+            return tuple(out)
+
+        result.append(ConstraintMoments(
+            constraint.name, constraint.definition.condition, constraint.definition.description,
+            constraint.definition.args, symbols, terms(constraint.violation), terms(constraint.square),
+            tuple(moment_name(e, names) for e in added)))
+    return tuple(result)
+
+
+def _float_polynomial(expr, symbols):
+    """A polynomial of the args with each coefficient rounded once to a float (from 60 digits)."""
+    if not symbols:
+        return sympy.Float(float(expr.evalf(60)))
+    poly = sympy.Poly(expr, *symbols)
+    total = sympy.Integer(0)
+    for monomial, coefficient in poly.terms():
+        value = float(sympy.N(coefficient, 60))
+        power = sympy.Mul(*[s ** e for s, e in zip(symbols, monomial)])
+        if value in (1.0, -1.0):
+            total += power if value > 0 else -power    # no 1.0* in the printed code
+        elif value:
+            total += sympy.Float(value) * power
+    return total
 
 
 def _float_terms(terms) -> Tuple[Term, ...]:
@@ -271,7 +336,8 @@ def _text(expr) -> str:
     return str(expr).replace("**", "^")
 
 
-def _with_parameters(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments):
+def _with_parameters(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments,
+                     constraints: Optional[Constraints], dependence: Optional[Dependence]):
     """The IR of a spec with parameters: parameter-dependent coefficients and disturbance moments become
     prepared atoms, computed by the `prepare` program; everything else is folded as without parameters."""
     spec = system.spec
@@ -342,7 +408,7 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
                 checks.append(ParameterCheck(f"k{k}", relation, first, message))
     initial_states, initial_factors, initial_outputs = _initial(system, completion.basis, parametric=True)
     base = build_ir_folded(system, completion, disturbances, tuple(atoms), tuple(updates), initial_states,
-                           initial_factors)
+                           initial_factors, constraints, dependence)
     return _replace(base, parameters=tuple(ParameterInfo(p.name, float(p.default), p.description)
                                            for p in parameters),
                     checks=runtime_program(inputs, check_values, "s"),

@@ -5,7 +5,7 @@ from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
 from ..ir import MomentSystem
-from . import TermPrinter, comment_lines, phase_text, program_lines, stamp, sum_lines
+from . import TermPrinter, comment_lines, constraint_data, phase_text, program_lines, stamp, sum_lines
 
 TEMPLATE_DIR = "python"
 TEMPLATES = (("module.py.jinja", "{name}.py"),)
@@ -104,6 +104,7 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         "initial_states": states,
         "initial": initial,
         "used_states": sorted({i for factors in system.initial_factors for i, _ in factors}),
+        "constraints": constraint_data(system, printer),
         **_parameter_context(system),
     }
 
