@@ -401,3 +401,14 @@ def test_constraints_in_central_coordinates_are_refused_with_a_reason():
     with pytest.raises(SpecError, match="not available in central coordinates") as caught:
         system_of(ROOT / "examples" / "dr_rrt" / "car_discs.yaml", CENTRAL)
     assert "--raw" in caught.value.format()
+
+
+def test_parameters_in_central_coordinates_are_refused_with_a_reason():
+    from treeringc.errors import SpecError
+
+    text = spec_text("linear_gaussian").replace("constants:\n", "parameters:\n  k: 0.98\nconstants:\n", 1)
+    text = text.replace("0.98*vel", "k*vel")
+    assert "k*vel" in text and "parameters" in text
+    with pytest.raises(SpecError, match="parameters are not available in central coordinates"):
+        system_of(text)
+    assert system_of(text, Options(central=False)).parameters

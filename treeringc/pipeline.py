@@ -32,6 +32,10 @@ def build_system(spec: Spec, options: Options = Options(),
         raise SpecError(spec.constraints[0].location, "chance constraints are not available in central "
                         "coordinates yet", "their E[g] and Var[g] are sums of raw moments, which cancel far from "
                         "the origin; compile this spec with --raw (or central: false)")
+    if central and spec.parameters:
+        raise SpecError(spec.parameters[0].location, "parameters are not available in central coordinates yet",
+                        "compile this spec with --raw (or central: false), or give the parameters' values as "
+                        "constants")
     shape = central_shape(lifted, dependence, values, form) if central else None
     completion = complete(lifted, dependence, values, form, options.budget, progress, shape)
     return build_ir(lifted, completion, values, constraints, dependence)

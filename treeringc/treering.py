@@ -28,8 +28,9 @@ CANCELLATION = mpmath.mpf(10) ** -35
 @dataclass(frozen=True)
 class Term:
     coefficient: mpmath.mpf               # disturbance and constant moments folded in, high precision
-    input_powers: Tuple[int, ...]         # exponents of the input atoms (evaluated at run time)
+    input_powers: Tuple[int, ...]         # exponents of the input atoms, then of the parameter atoms
     factors: Tuple[int, ...]              # basis indices whose product is the state part
+    runtime_moments: Tuple[int, ...] = () # indices of the run-time disturbance moments multiplying it
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,7 @@ class Completion:
     parents: Tuple[int, ...]              # which moment's update first needed each moment (-1: requested)
     updates: Tuple[Tuple[Term, ...], ...]
     disturbance_moments: Tuple[Tuple[Tuple[int, ...], mpmath.mpf], ...]   # every one used, canonical order
+    runtime_moments: Tuple[object, ...] = ()   # moment_values.RuntimeMoment, indexed by Term.runtime_moments
     coordinates: str = "raw"              # "central": order-1 entries are means, the others central moments
 
 
@@ -156,7 +158,7 @@ class Shape:
     ring: object
     updates: Tuple[object, ...]
     constants: Tuple[mpmath.mpf, ...]
-    constant_end: Optional[int] = None                # constants are monomial[input_end:constant_end]
+    constant_end: int = 0                             # constants are monomial[input_end:constant_end]
     factors: Optional[Callable[[tuple], Optional[tuple]]] = None
     mean_updates: Optional[Tuple[object, ...]] = None
     closure: Optional[Callable[[Tuple[int, ...]], Tuple[Tuple[int, ...], ...]]] = None
@@ -166,7 +168,8 @@ class Shape:
 def raw_shape(system: LiftedSystem) -> Shape:
     with mpmath.workdps(50):   # constant atoms (pi, cos(1/10)) enter the folding at full precision
         constants = tuple(mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms)
-    return Shape(system.ring, system.updates, constants)
+    constant_end = len(system.variables) + len(system.disturbance_atoms) + len(system.input_atoms) + len(constants)
+    return Shape(system.ring, system.updates, constants, constant_end)
 
 
 class _ShapePowers:
@@ -194,10 +197,11 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     n_dist = len(system.disturbance_atoms)
     n_inputs = len(system.input_atoms)
     state_end, dist_end, input_end = n_vars, n_vars + n_dist, n_vars + n_dist + n_inputs
-    constant_end = shape.constant_end
+    constant_end = shape.constant_end   # raw: then the parameter atoms; central: the means and C[beta]
     constants = list(shape.constants)
     key_factors = shape.factors
     closure = shape.closure or (lambda exponents: ())
+    parametric = any(moments.parametric)
     started = time.monotonic()
     position = 0
 
@@ -259,20 +263,27 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                     check_time()
                 w = monomial[state_end:dist_end]
                 if w in raw_disturbance:
-                    d = raw_disturbance[w]
+                    d, runtime = raw_disturbance[w]
                 else:
-                    value = used_disturbance[w] = moments.value(w)
-                    d = raw_disturbance[w] = value._mpf_ if value else None
+                    if parametric:
+                        value, runtime = moments.split_value(w)
+                        if value and not runtime:
+                            used_disturbance[w] = value
+                    else:
+                        value, runtime = used_disturbance.setdefault(w, moments.value(w)), ()
+                    d, _ = raw_disturbance[w] = (value._mpf_ if value else None, runtime)
                 if d is None:
                     continue
                 if key_factors is None:
                     fs = factors_of(monomial[:state_end])
+                    atoms = monomial[dist_end:input_end] + monomial[constant_end:]
                 else:
                     fs = key_factors(monomial)
                     if fs is None:
                         continue
+                    atoms = monomial[dist_end:input_end]
                 value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:constant_end])
-                key = (monomial[dist_end:input_end], fs)
+                key = (atoms, fs, runtime)
                 # slot: [sum, sum of magnitudes or None, sign]. While every term has one sign the rounded sum
                 # of magnitudes is |rounded sum| bit for bit (rounding to nearest is symmetric), so it is
                 # only accumulated from the first sign change on.
@@ -289,7 +300,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             # One sign throughout: no cancellation, significant unless exactly 0 (mantissa 0).
             kept = [(key, v) for key, (v, mag, _) in folded.items()
                     if (v[1] != 0 if mag is None else folder.significant(v, mag))]
-            new = {f for (_, fs), _ in kept for f in fs if f not in index}
+            new = {f for (_, fs, _), _ in kept for f in fs if f not in index}
             new = sorted(new | {c for f in new for c in closure(f) if c not in index}, key=_graded)
             for factor in new:
                 index[factor] = len(basis)
@@ -297,19 +308,21 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 parents.append(position)
                 degree = max(degree, sum(factor))
             terms = []
-            for (inputs, fs), v in kept:
+            for (inputs, fs, runtime), v in kept:
                 indices = factor_indices.get(fs)
                 if indices is None:
                     indices = factor_indices[fs] = tuple(sorted(index[f] for f in fs))
-                terms.append(Term(make_mpf(v), inputs, indices))
-            terms.sort(key=lambda t: (t.input_powers, t.factors))
+                terms.append(Term(make_mpf(v), inputs, indices, runtime))
+            terms.sort(key=lambda t: (t.input_powers, t.runtime_moments, t.factors) if parametric
+                       else (t.input_powers, t.factors))
             updates.append(tuple(terms))
             position += 1
             if progress is not None:
                 progress(position, len(basis))
             _check_budget(system, basis, parents, budget, started, degree)
     used = tuple(sorted(((w, v) for w, v in used_disturbance.items() if v and any(w)), key=lambda item: item[0]))
-    return Completion(form, tuple(basis), tuple(parents), tuple(updates), used, shape.coordinates)
+    return Completion(form, tuple(basis), tuple(parents), tuple(updates), used, tuple(moments.runtime),
+                      shape.coordinates)
 
 
 def _evaluate(value):
