@@ -66,6 +66,11 @@ class MomentSystem:
     covariance_vars: Tuple[str, ...]
     covariance_mean_index: Tuple[int, ...]
     covariance_index: Tuple[Tuple[int, ...], ...]  # E[p_a p_b]
+    # Continuous-time specs: what one step is (for docstrings), its length, and (discretise: exact) the moment
+    # ODE dm/dt as terms over the same basis.
+    notes: Tuple[str, ...] = ()
+    time_step: Optional[float] = None
+    rhs: Optional[Tuple[Tuple[Term, ...], ...]] = None
 
     @property
     def n_moments(self) -> int:
@@ -73,8 +78,15 @@ class MomentSystem:
 
     def update_text(self, k: int) -> str:
         """The update of moment k, readable: folded coefficients times run-time atoms times moments."""
+        return self.terms_text(self.updates[k])
+
+    def rhs_text(self, k: int) -> str:
+        """d/dt E[moment k] of the moment ODE."""
+        return self.terms_text(self.rhs[k])
+
+    def terms_text(self, terms) -> str:
         parts = []
-        for term in self.updates[k]:
+        for term in terms:
             factors = [repr(term.coefficient)]
             factors += [a.text if p == 1 else f"{a.text}^{p}"
                         for a, p in zip(self.input_atoms, term.input_powers) if p]
@@ -121,6 +133,18 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
         covariance_mean_index=tuple(unit(i) for i in cov),
         covariance_index=tuple(tuple(unit(a, b) for b in cov) for a in cov),
     )
+
+
+def time_notes(spec, discretise: str) -> Tuple[str, ...]:
+    """What `step` computes for a continuous-time spec (None for a discrete one)."""
+    dt = repr(float(spec.time.dt))
+    if discretise == "exact":
+        return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
+                "moment ODE dm/dt = A m + b(u) over one step with the inputs held constant, the matrix exponential "
+                "taken at compile time at 50 digits and rounded once to double.",)
+    return (f"Continuous-time model (Ito SDE), discretised by Euler-Maruyama with dt = {dt}: `step` is exact for "
+            "the discrete system x + f dt + g dW (dW ~ normal(0, dt)), which is an APPROXIMATION of the SDE whose "
+            "moments are off by O(dt); use `discretise: exact` for the SDE's own moments.",)
 
 
 def _float_terms(terms) -> Tuple[Term, ...]:

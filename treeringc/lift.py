@@ -97,24 +97,29 @@ class _Lifter:
 
     # --- angle detection -------------------------------------------------------------------------
     def find_angles(self) -> Tuple[str, ...]:
+        return self.angles_in([(s.update, f"the update of '{s.name}'", s.name) for s in self.spec.states])
+
+    def angles_in(self, items) -> Tuple[str, ...]:
+        """States inside cos/sin of the (located, where, owner) expressions; an owner angle's own update
+        may hold it polynomially (owner None: nowhere)."""
         inside = set()
-        for state in self.spec.states:
-            for call in sorted(state.update.expr.atoms(sympy.cos, sympy.sin), key=_sort_key):
+        for located, where, _ in items:
+            for call in sorted(located.expr.atoms(sympy.cos, sympy.sin), key=_sort_key):
                 if call.args[0].atoms(sympy.cos, sympy.sin):
-                    raise SpecError(state.update.location, f"nested trigonometric call '{_show(call)}' "
-                                    f"in the update of '{state.name}' cannot be lifted")
+                    raise SpecError(located.location, f"nested trigonometric call '{_show(call)}' "
+                                    f"in {where} cannot be lifted")
                 inside |= {s.name for s in call.args[0].free_symbols if s.name in self.states}
         angles = tuple(name for name in self.states if name in inside)
-        for state in self.spec.states:
-            polynomial_part = state.update.expr.replace(
+        for located, where, owner in items:
+            polynomial_part = located.expr.replace(
                 lambda e: isinstance(e, (sympy.cos, sympy.sin)), lambda e: sympy.Integer(0))
-            if state.name in angles:
+            if owner in angles:
                 continue
             for name in angles:
                 if self.sym[name] in polynomial_part.free_symbols:
-                    raise SpecError(state.update.location,
-                                    f"state '{name}' appears inside cos/sin and also polynomially in the update "
-                                    f"of '{state.name}'", "an angle may only appear inside cos(...) and sin(...)")
+                    raise SpecError(located.location,
+                                    f"state '{name}' appears inside cos/sin and also polynomially in {where}",
+                                    "an angle may only appear inside cos(...) and sin(...)")
         return angles
 
     # --- trigonometric expansion -------------------------------------------------------------------
@@ -189,8 +194,7 @@ class _Lifter:
         return expr
 
     # --- the whole system --------------------------------------------------------------------------
-    def lift(self) -> LiftedSystem:
-        angles = self.find_angles()
+    def lifted_variables(self, angles) -> List[LiftedVar]:
         variables: List[LiftedVar] = []
         for name in self.states:
             if name in angles:
@@ -199,6 +203,51 @@ class _Lifter:
                 self.sym[f"\0sin:{name}"] = sympy.Symbol(f"\0sin:{name}")
             else:
                 variables.append(LiftedVar(name, name, "poly"))
+        return variables
+
+    def variable_symbols(self, variables) -> List[sympy.Symbol]:
+        return [self.sym[f"\0{v.kind}:{v.state}"] if v.kind != "poly" else self.sym[v.name] for v in variables]
+
+    def input_list(self):
+        """(atom, symbol) of every run-time quantity: the inputs, then cos/sin of input phases."""
+        atoms = [(InputAtom("input", ((i, sympy.Integer(1)),)), self.sym[name])
+                 for i, name in enumerate(self.spec.inputs)]
+        return atoms + sorted(self.input_atoms.items(), key=lambda item: _sort_key(
+            (item[0].kind, item[0].phase, item[0].offset)))
+
+    def lift_sde(self) -> "LiftedSDE":
+        """The drift and diffusion of a continuous-time spec as polynomials in the lifted variables."""
+        items = []
+        for state in self.spec.states:
+            if state.drift is not None:
+                items.append((state.drift, f"the drift of '{state.name}'", None))
+            items += [(located, f"the diffusion of '{state.name}' on {w}", None) for w, located in state.diffusion]
+        angles = self.angles_in(items)
+        variables = self.lifted_variables(angles)
+        wiener = tuple(name for name, _ in self.spec.time.wiener)
+        expressions = []
+        for state in self.spec.states:
+            expressions.append(self.replace_trig(state.drift, angles, state.name) if state.drift is not None
+                               else sympy.Integer(0))
+            by_process = {w: located for w, located in state.diffusion}
+            expressions += [self.replace_trig(by_process[w], angles, state.name) if w in by_process
+                            else sympy.Integer(0) for w in wiener]
+        input_list = self.input_list()
+        generator_symbols = self.variable_symbols(variables) + [s for _, s in input_list]
+        constant_atoms, polys = self.to_ring(expressions, generator_symbols)
+        ring = make_ring([f"g{i}" for i in range(len(generator_symbols) + len(constant_atoms))], QQ)[0]
+        elements = [_to_element(ring, terms) for terms in polys]
+        width = 1 + len(wiener)
+        drift = tuple(elements[k * width] for k in range(len(self.states)))
+        diffusion = tuple(tuple(elements[k * width + 1: (k + 1) * width]) for k in range(len(self.states)))
+        requests, mean_vars, cov_vars = _requests(self.spec, variables, angles, self.sym)
+        lifted = LiftedSystem(self.spec, tuple(variables), angles, (), tuple(a for a, _ in input_list),
+                              tuple(constant_atoms), ring, (), requests, mean_vars, cov_vars)
+        return LiftedSDE(lifted, wiener, drift, diffusion)
+
+    def lift(self) -> LiftedSystem:
+        angles = self.find_angles()
+        variables = self.lifted_variables(angles)
         updates = []
         for state in self.spec.states:
             if state.name in angles:
@@ -208,12 +257,8 @@ class _Lifter:
             else:
                 updates.append(self.replace_trig(state.update, angles, state.name))
 
-        var_symbols = [self.sym[f"\0{v.kind}:{v.state}"] if v.kind != "poly" else self.sym[v.name]
-                       for v in variables]
-        input_list = [(InputAtom("input", ((i, sympy.Integer(1)),)), self.sym[name])
-                      for i, name in enumerate(self.spec.inputs)]
-        input_list += sorted(self.input_atoms.items(), key=lambda item: _sort_key(
-            (item[0].kind, item[0].phase, item[0].offset)))
+        var_symbols = self.variable_symbols(variables)
+        input_list = self.input_list()
         substitutions = {self.sym[d]: self.dist_atom(DisturbanceAtom(d, "pow")) for d in sorted(self.disturbances)}
         updates = [u.xreplace(substitutions) for u in updates]
         dist_atoms = self.ordered_dist_atoms(updates)
@@ -332,3 +377,18 @@ def _requests(spec: Spec, variables, angles, sym):
 
 def lift(spec: Spec) -> LiftedSystem:
     return _Lifter(spec).lift()
+
+
+@dataclass(frozen=True)
+class LiftedSDE:
+    """dX_i = drift_i dt + sum_k diffusion_i[k] dW_k per declared state i, over `lifted.ring` (whose
+    generators are the lifted variables, the input atoms and the constant atoms; there are no disturbances)."""
+
+    lifted: LiftedSystem
+    wiener: Tuple[str, ...]
+    drift: Tuple[object, ...]
+    diffusion: Tuple[Tuple[object, ...], ...]
+
+
+def lift_sde(spec: Spec) -> LiftedSDE:
+    return _Lifter(spec).lift_sde()

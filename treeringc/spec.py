@@ -16,10 +16,12 @@ from .names import check_identifier, check_spec_name
 from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, content_digest, kind_of, parse_yaml
 
 FORMAT_VERSION = 1
-TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "inputs", "states", "disturbances",
-                  "initial", "dependent", "moments", "outputs", "form")
+TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "inputs", "time", "wiener", "states",
+                  "disturbances", "initial", "dependent", "moments", "outputs", "form")
 REQUIRED_KEYS = ("treeringc", "name", "states", "moments")
 FORMS = ("reduced", "unreduced")
+DISCRETISATIONS = ("exact", "euler-maruyama")
+TIME_KEYS = ("continuous", "dt", "discretise")
 
 
 @dataclass(frozen=True)
@@ -33,9 +35,24 @@ class Located:
 
 @dataclass(frozen=True)
 class StateDef:
+    """A state and its update. In a continuous-time spec `update` is the Euler-Maruyama step
+    x + drift*dt + sum_k diffusion_k*W_k (W_k the Wiener increment over dt) and `drift`/`diffusion` are the SDE."""
+
     name: str
     update: Located
     name_location: Location
+    drift: Optional[Located] = None
+    diffusion: Tuple[Tuple[str, Located], ...] = ()
+
+
+@dataclass(frozen=True)
+class ContinuousTime:
+    """`time: {continuous: true, dt: ..., discretise: ...}` and the spec's Wiener processes."""
+
+    dt: sympy.Expr
+    discretise: str                              # "exact" or "euler-maruyama"
+    wiener: Tuple[Tuple[str, Location], ...]
+    location: Location
 
 
 @dataclass(frozen=True)
@@ -68,6 +85,7 @@ class Spec:
     source: SpecSource
     location: Location
     warnings: Tuple[str, ...] = field(default=())
+    time: Optional[ContinuousTime] = None       # None: a discrete-time spec
 
     @property
     def state_names(self) -> Tuple[str, ...]:
@@ -168,7 +186,13 @@ class _SpecReader:
         state_keys = [(self.declared_name(k, "state"), k) for k, _ in states_node.items]
         for name, key in state_keys:
             self.declare(name, "state", key.location)
+        self.constant_env = {name: value for name, value in constants}
+        time = self.time(found.get("time"), found.get("wiener"))
         disturbance_items = []
+        if "disturbances" in found and time is not None:
+            raise SpecError(found["disturbances"][0].location, "a continuous-time spec has no disturbances",
+                            "noise enters through the Wiener processes: list them under `wiener:` and give each "
+                            "state a diffusion, e.g. theta: {drift: u_w, diffusion: {W_theta: 0.1}}")
         if "disturbances" in found:
             dnode = self.mapping(found["disturbances"][1], "disturbances")
             for key, value in dnode.items:
@@ -176,7 +200,6 @@ class _SpecReader:
                 self.declare(name, "disturbance", key.location)
                 disturbance_items.append((name, key, value))
 
-        self.constant_env = {name: value for name, value in constants}
         env = dict(self.constant_env)
         for name in [n for n, _ in state_keys] + list(inputs) + [n for n, _, _ in disturbance_items]:
             env[name] = sympy.Symbol(name, real=True)
@@ -186,12 +209,18 @@ class _SpecReader:
         # found precisely, so they are collected and reported together (sorted by position).
         errors: List[SpecError] = []
         attempt = _Attempts(errors)
-        states = tuple(
-            StateDef(name, attempt(self.expression, value, f"update of state '{name}'"), key.location)
-            for (name, key), (_, value) in zip(state_keys, states_node.items)
-        )
-        disturbances = tuple((name, attempt(self.law, value, f"disturbance '{name}'"))
-                             for name, _, value in disturbance_items)
+        if time is None:
+            states = tuple(
+                StateDef(name, attempt(self.discrete_update, value, name), key.location)
+                for (name, key), (_, value) in zip(state_keys, states_node.items)
+            )
+            disturbances = tuple((name, attempt(self.law, value, f"disturbance '{name}'"))
+                                 for name, _, value in disturbance_items)
+        else:
+            states = tuple(attempt(self.sde_state, name, key, value, time)
+                           for (name, key), (_, value) in zip(state_keys, states_node.items))
+            disturbances = tuple((name, Law("normal", (("mean", sympy.Integer(0)), ("var", time.dt)), location))
+                                 for name, location in time.wiener)
         initial = attempt(self.initial, found.get("initial"), [n for n, _ in state_keys])
         dependent = attempt(self.dependent, found.get("dependent"), [n for n, _ in state_keys])
         state_env = {n: env[n] for n, _ in state_keys}
@@ -199,9 +228,76 @@ class _SpecReader:
         outputs = attempt(self.outputs, found.get("outputs"), state_env)
         form = self.form_override or attempt(self.form, found.get("form"))
         attempt.raise_collected()
-        self.check_used(states, inputs, disturbances)
+        self.check_used(states, inputs, disturbances, "Wiener process" if time is not None else "disturbance")
         return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
-                    moments, outputs, form, self.source, top.location, tuple(self.warnings))
+                    moments, outputs, form, self.source, top.location, tuple(self.warnings), time)
+
+    # --- continuous time ---------------------------------------------------------------------------
+    def time(self, entry, wiener_entry) -> Optional[ContinuousTime]:
+        if entry is None:
+            if wiener_entry is not None:
+                raise SpecError(wiener_entry[0].location, "Wiener processes need a continuous-time spec",
+                                "add time: {continuous: true, dt: 0.1, discretise: exact}")
+            return None
+        node = self.mapping(entry[1], "time")
+        found = self.keys(node, TIME_KEYS, "time", TIME_KEYS)
+        flag = self.scalar(found["continuous"][1], "time.continuous")
+        if flag.quoted or flag.value.lower() not in ("true", "false"):
+            raise SpecError(flag.location, f"time.continuous must be true or false, not '{flag.value}'")
+        if flag.value.lower() == "false":
+            raise SpecError(flag.location, "only continuous time is configured under `time`",
+                            "a discrete-time spec has no time section: remove it")
+        dt_node = self.scalar(found["dt"][1], "time.dt")
+        dt = self.number(dt_node, "time.dt")
+        if not dt > 0:
+            raise SpecError(dt_node.location, f"time.dt must be positive, not {dt}")
+        method = self.scalar(found["discretise"][1], "time.discretise")
+        if method.value not in DISCRETISATIONS:
+            hint = did_you_mean(method.value, DISCRETISATIONS) or "discretisations: " + ", ".join(DISCRETISATIONS)
+            raise SpecError(method.location, f"unknown discretisation '{method.value}'", hint)
+        wiener = []
+        if wiener_entry is not None:
+            for item in self.sequence(wiener_entry[1], "wiener").items:
+                scalar = self.scalar(item, "a Wiener process name")
+                name = self.declared_name(scalar, "Wiener process")
+                self.declare(name, "Wiener process", scalar.location)
+                wiener.append((name, scalar.location))
+        return ContinuousTime(dt, method.value, tuple(wiener), node.location)
+
+    def sde_state(self, name: str, key: Scalar, node: Node, time: ContinuousTime) -> StateDef:
+        """{drift: f, diffusion: {W: g, ...}}, kept as the SDE and as its Euler-Maruyama step."""
+        if not isinstance(node, Mapping):
+            raise SpecError(node.location, f"state '{name}' of a continuous-time spec must be a mapping, not "
+                            f"{kind_of(node)}", f"write {name}: {{drift: EXPR, diffusion: {{W: EXPR}}}}")
+        found = self.keys(node, ("drift", "diffusion"), f"state '{name}'")
+        scope = self.scope("states, inputs and constants", ("state", "input", "constant"))
+        drift = diffusion_node = None
+        if "drift" in found:
+            scalar = self.scalar(found["drift"][1], f"the drift of '{name}'")
+            drift = Located(parse_expression(scalar, self.env, self.limits, f"the drift of '{name}'", scope),
+                            scalar.location, scalar.value)
+        diffusion = []
+        if "diffusion" in found:
+            diffusion_node = self.mapping(found["diffusion"][1], f"the diffusion of '{name}'")
+            wiener = [w for w, _ in time.wiener]
+            for w_key, value in diffusion_node.items:
+                if w_key.value not in wiener:
+                    hint = did_you_mean(w_key.value, wiener) or (
+                        "Wiener processes: " + ", ".join(wiener) if wiener else "declare it under `wiener:`")
+                    raise SpecError(w_key.location, f"'{w_key.value}' in the diffusion of '{name}' is not a "
+                                    "Wiener process", hint)
+                what = f"the diffusion of '{name}' on {w_key.value}"
+                scalar = self.scalar(value, what)
+                diffusion.append((w_key.value, Located(parse_expression(scalar, self.env, self.limits, what, scope),
+                                                       scalar.location, scalar.value)))
+        step = self.env[name] + (drift.expr * time.dt if drift is not None else 0)
+        for w, located in diffusion:
+            step += located.expr * sympy.Symbol(w, real=True)
+        where = diffusion[0][1] if diffusion else drift if drift is not None else None
+        location = where.location if where is not None else node.location
+        text = where.text if where is not None else name
+        return StateDef(name, Located(step, location, text), key.location, drift, tuple(diffusion))
+
 
     def version(self, node: Node) -> None:
         scalar = self.scalar(node, "treeringc (the format version)")
@@ -236,7 +332,7 @@ class _SpecReader:
         key = (label, tuple(allowed_kinds))
         if key not in cache:
             article = {"state": "a state", "input": "an input", "disturbance": "a disturbance",
-                       "constant": "a constant"}
+                       "constant": "a constant", "Wiener process": "a Wiener process"}
             cache[key] = Scope(label, {name: article[kind] for name, (kind, _) in self.names.items()
                                        if kind not in allowed_kinds})
         return cache[key]
@@ -268,6 +364,13 @@ class _SpecReader:
     def expression(self, node: Node, what: str) -> Located:
         scalar = self.scalar(node, what)
         return Located(parse_expression(scalar, self.env, self.limits, what), scalar.location, scalar.value)
+
+    def discrete_update(self, node: Node, name: str) -> Located:
+        if isinstance(node, Mapping) and any(k.value in ("drift", "diffusion") for k, _ in node.items):
+            raise SpecError(node.location, f"state '{name}' has a drift/diffusion, which needs a continuous-time "
+                            "spec", "add time: {continuous: true, dt: 0.1, discretise: exact} (or "
+                            "euler-maruyama), or write the update x_{t+1} as one expression")
+        return self.expression(node, f"update of state '{name}'")
 
     def number(self, node: Node, what: str) -> sympy.Expr:
         return parse_number(self.scalar(node, what), self.constant_env, self.limits, what,
@@ -394,7 +497,7 @@ class _SpecReader:
             raise SpecError(scalar.location, f"unknown form '{scalar.value}'", "forms: reduced, unreduced")
         return scalar.value
 
-    def check_used(self, states, inputs, disturbances) -> None:
+    def check_used(self, states, inputs, disturbances, noise_kind: str = "disturbance") -> None:
         used = set()
         for state in states:
             used |= {s.name for s in state.update.expr.free_symbols}
@@ -405,7 +508,7 @@ class _SpecReader:
         for name, law in disturbances:
             if name not in used:
                 kind, location = self.names[name]
-                self.warnings.append(f"{location}: warning: disturbance '{name}' is never used")
+                self.warnings.append(f"{location}: warning: {noise_kind} '{name}' is never used")
 
 
 class _Attempts:

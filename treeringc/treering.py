@@ -261,7 +261,11 @@ def _evaluate(value):
     return value.evalf(60)
 
 
-def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started: float, degree: int) -> None:
+UPDATE_GROWTH_HINT = "an update of degree above 1 in a state raises the degree of every moment that contains it"
+
+
+def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started: float, degree: int,
+                  growth_hint: str = UPDATE_GROWTH_HINT) -> None:
     reason = None
     if len(basis) > budget.max_moments:
         reason = (f"more than {budget.max_moments} moments", "raise the limit with --max-moments")
@@ -282,8 +286,7 @@ def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started:
     raise NoClosureError(location,
                          f"no finite moment closure found within {reason[0]}: the degree keeps growing along "
                          + " -> ".join(shown),
-                         f"{reason[1]}, or change the model: an update of degree above 1 in a state raises "
-                         f"the degree of every moment that contains it")
+                         f"{reason[1]}, or change the model: {growth_hint}")
 
 
 def _request_location(system: LiftedSystem, basis, parents, index: int):
