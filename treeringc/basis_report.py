@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 
 from .ir import MomentSystem
+from .printing import comment_lines
 
 
 def as_dict(system: MomentSystem) -> dict:
@@ -17,7 +18,17 @@ def as_dict(system: MomentSystem) -> dict:
         "disturbance_moments": [{"moment": name, "value": value} for name, value in system.disturbance_moments],
         "input_atoms": [atom.text for atom in system.input_atoms],
         "updates": [{"moment": name, "update": system.update_text(k)} for k, name in enumerate(system.moments)],
+        **_continuous(system),
     }
+
+
+def _continuous(system: MomentSystem) -> dict:
+    if system.time_step is None:
+        return {}
+    found = {"time_step": system.time_step, "notes": list(system.notes)}
+    if system.rhs is not None:
+        found["rhs"] = [{"moment": name, "rhs": system.rhs_text(k)} for k, name in enumerate(system.moments)]
+    return found
 
 
 def as_json(system: MomentSystem) -> str:
@@ -28,6 +39,13 @@ def as_text(system: MomentSystem) -> str:
     lines = [f"{system.name}: {len(system.moments)} moments ({system.form} form) over "
              f"{', '.join(system.states)}"]
     width = len(str(len(system.moments) - 1))
+    lines += [f"  {line}" for note in system.notes for line in comment_lines(note, 96)]
+    if system.rhs is not None:
+        lines.append("moment ODE (Ito):")
+        lines += [f"  {k:>{width}}  d/dt E[{name}] = {system.rhs_text(k)}" for k, name in enumerate(system.moments)]
+        lines.append(f"exact step over dt = {system.time_step!r}:")
+    elif system.time_step is not None:
+        lines.append(f"Euler-Maruyama step over dt = {system.time_step!r}:")
     for k, name in enumerate(system.moments):
         lines.append(f"  {k:>{width}}  E[{name}]' = {system.update_text(k)}")
     if system.disturbance_moments:

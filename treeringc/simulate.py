@@ -149,12 +149,20 @@ def initial_samples(spec: Spec, point: Mapping[str, float], samples: int,
     return values
 
 
+# Euler-Maruyama substeps per step when the spec's SDE is discretised exactly: the oracle integrates the SDE
+# itself, with a bias of O(dt / SDE_SUBSTEPS) that is far below the sampling error of verify's sample sizes.
+SDE_SUBSTEPS = 200
+
+
 def sample_paths(spec: Spec, scenario: Scenario, samples: int, rng: np.random.Generator,
                  progress: Optional[Callable[[int], None]] = None) -> Iterator[Tuple[int, Dict[str, np.ndarray]]]:
     """Yield (t, {state: samples at t}) for t = 0..steps; all states update simultaneously from time t."""
     constants = {name: float(value) for name, value in spec.constants}
     state = initial_samples(spec, dict(scenario.point), samples, rng)
     yield 0, state
+    if spec.time is not None and spec.time.discretise == "exact":
+        yield from _sde_paths(spec, scenario, state, constants, rng, progress)
+        return
     for t in range(scenario.steps):
         env = dict(constants)
         env.update(state)
@@ -163,6 +171,32 @@ def sample_paths(spec: Spec, scenario: Scenario, samples: int, rng: np.random.Ge
             env[name] = sample_law(law, rng, samples)
         state = {s.name: np.broadcast_to(evaluate(s.update.expr, env), (samples,)).astype(np.float64)
                  for s in spec.states}
+        if progress is not None:
+            progress(1)
+        yield t + 1, state
+
+
+def _sde_paths(spec: Spec, scenario: Scenario, state, constants, rng: np.random.Generator, progress,
+               substeps: int = SDE_SUBSTEPS):
+    """The SDE's own paths: Euler-Maruyama with `substeps` substeps per step, inputs held over each step."""
+    samples = len(next(iter(state.values())))
+    h = float(spec.time.dt) / substeps
+    wiener = [name for name, _ in spec.time.wiener]
+    for t in range(scenario.steps):
+        for _ in range(substeps):
+            env = dict(constants)
+            env.update(state)
+            env.update(scenario.input_row(spec, t))
+            increments = {name: rng.standard_normal(samples) * np.sqrt(h) for name in wiener}
+            new = {}
+            for s in spec.states:
+                value = state[s.name]
+                if s.drift is not None:
+                    value = value + evaluate(s.drift.expr, env) * h
+                for name, located in s.diffusion:
+                    value = value + evaluate(located.expr, env) * increments[name]
+                new[s.name] = np.broadcast_to(value, (samples,)).astype(np.float64)
+            state = new
         if progress is not None:
             progress(1)
         yield t + 1, state

@@ -348,7 +348,9 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     return {
         "system": system,
         "stamp": comment_lines(stamp(system), 200),
-        "description": comment_lines(system.description, 96),
+        "description": comment_lines("\n\n".join((system.description,) + system.notes)
+                                     if system.description else "\n\n".join(system.notes), 96),
+        "time_step": None if system.time_step is None else repr(float(system.time_step)),
         "prefix": system.name,
         "macro_prefix": system.name.upper(),
         "scalar": scalar,

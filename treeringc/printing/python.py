@@ -50,6 +50,10 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
     updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.updates)]
+    rhs = None
+    if system.rhs is not None:
+        rhs = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
+               for k, terms in enumerate(system.rhs)]
     states = []
     for s in system.initial_states:
         law = None
@@ -66,9 +70,11 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         "stamp": stamp(system),
         # the description lands in the module docstring, where a backslash would start an escape
         "description": [line.replace("\\", "\\\\") for line in comment_lines(system.description, 96)],
+        "notes": [line.replace("\\", "\\\\") for note in system.notes for line in comment_lines(note, 96)],
         "n_moments": system.n_moments,
         "atoms": atoms,
         "updates": updates,
+        "rhs": rhs,
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
         "initial_states": states,
         "initial": initial,
