@@ -47,6 +47,15 @@ def extra_state(line: str) -> str:
     return spec(states=f"states:\n  x: x + w\n  {line}\n")
 
 
+SDE_TIME = "time: {continuous: true, dt: 0.1, discretise: exact}\n"
+
+
+def sde(time: str = SDE_TIME, wiener: str = "wiener: [W]\n",
+        states: str = "states:\n  x: {drift: -x, diffusion: {W: 0.5}}\n", extra: str = "") -> str:
+    """A continuous-time spec (an Ornstein-Uhlenbeck process) with one part replaced."""
+    return "treeringc: 1\nname: demo\n" + time + wiener + states + "moments: [x]\n" + extra
+
+
 @dataclass(frozen=True)
 class Case:
     id: str
@@ -302,6 +311,43 @@ CASES = (
          "random.py would shadow it"),
     Case("spec-name-header", "Names", "a spec name that shadows a C header",
          spec(head="treeringc: 1\nname: " + MARK + "stdint\n"), "is the name of a standard C header", REJECTS),
+
+    # --- continuous time --------------------------------------------------------------------------------
+    Case("sde-disturbances", "Continuous time", "disturbances in a continuous-time spec",
+         sde(extra=MARK + "disturbances:\n  w: {dist: normal, std: 1}\n"),
+         "a continuous-time spec has no disturbances", REJECTS, "list them under `wiener:`"),
+    Case("sde-state-expression", "Continuous time", "a state given as an update in a continuous-time spec",
+         sde(states="states:\n  x: " + MARK + "x + 1\n"), "must be a mapping, not a scalar", REJECTS,
+         "{drift: EXPR, diffusion: {W: EXPR}}"),
+    Case("sde-drift-in-discrete", "Continuous time", "a drift in a discrete-time spec",
+         spec(states="states:\n  x: " + MARK + "{drift: -x}\n", disturbances=""),
+         "needs a continuous-time spec", REJECTS, "time: {continuous: true"),
+    Case("sde-wiener-without-time", "Continuous time", "Wiener processes without `time`",
+         sde(time="", states="states:\n  x: x\n").replace("wiener:", MARK + "wiener:"),
+         "Wiener processes need a continuous-time spec", REJECTS),
+    Case("sde-unknown-discretisation", "Continuous time", "a misspelt discretisation",
+         sde(time="time: {continuous: true, dt: 0.1, discretise: " + MARK + "euler}\n"),
+         "unknown discretisation 'euler'", REJECTS, "euler-maruyama"),
+    Case("sde-continuous-false", "Continuous time", "`continuous: false`",
+         sde(time="time: {continuous: " + MARK + "false, dt: 0.1, discretise: exact}\n"),
+         "only continuous time is configured", REJECTS, "remove it"),
+    Case("sde-missing-dt", "Continuous time", "a time section without dt",
+         sde(time="time: " + MARK + "{continuous: true, discretise: exact}\n"),
+         "time is missing the required key 'dt'", REJECTS),
+    Case("sde-dt-not-positive", "Continuous time", "a step that is not positive",
+         sde(time="time: {continuous: true, dt: " + MARK + "-0.1, discretise: exact}\n"),
+         "time.dt must be positive", REJECTS),
+    Case("sde-unknown-process", "Continuous time", "a diffusion on an undeclared Wiener process",
+         sde(states="states:\n  x: {drift: -x, diffusion: {" + MARK + "V: 0.5}}\n"),
+         "'V' in the diffusion of 'x' is not a Wiener process", "the schema does not cross-reference names",
+         "Wiener processes: W"),
+    Case("sde-wiener-in-drift", "Continuous time", "a Wiener process inside an expression",
+         sde(states="states:\n  x: {drift: -x + " + MARK + "W}\n"),
+         "'W' is a Wiener process, but the drift of 'x' may only use states, inputs and constants",
+         "the schema does not cross-reference names"),
+    Case("sde-unknown-key", "Continuous time", "a misspelt key of an SDE state",
+         sde(states="states:\n  x: {drift: -x, " + MARK + "difusion: {W: 0.5}}\n"),
+         "unknown key 'difusion' in state 'x'", REJECTS, "diffusion"),
 )
 
 
@@ -420,6 +466,15 @@ def extra_examples():
         try:
             build_system(growing, Options(budget=budget))
         except NoClosureError as exc:
+            examples.append((title, exc.format()))
+    for title, text in (
+            ("NoClosureError: an SDE without a finite closure under the generator (dx = x^2 dt + dW)",
+             sde(states="states:\n  x: {drift: x^2, diffusion: {W: 1}}\n")),
+            ("SpecError: an input multiplies a moment in the moment ODE of `discretise: exact`",
+             sde(states="states:\n  x: {drift: -u*x, diffusion: {W: 0.5}}\n").replace("wiener:", "inputs: [u]\nwiener:"))):
+        try:
+            build_system(load_spec_text(text.encode(), FILENAME), Options(budget=Budget(max_degree=16)))
+        except TreeringcError as exc:
             examples.append((title, exc.format()))
     try:
         load_spec_text(spec(states="states:\n  x: x + z\n  y: y^0.5\n",

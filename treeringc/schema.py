@@ -15,7 +15,7 @@ from typing import Dict, List
 
 from .distributions import FAMILIES
 from .names import C_HEADERS, MAX_NAME_LENGTH, PYTHON_MODULES, RESERVED_FIXED
-from .spec import FORMAT_VERSION, FORMS, REQUIRED_KEYS, TOP_LEVEL_KEYS
+from .spec import DISCRETISATIONS, FORMAT_VERSION, FORMS, REQUIRED_KEYS, TIME_KEYS, TOP_LEVEL_KEYS
 
 SCHEMA_ID = "https://treeringc.github.io/schema/spec-v1.json"
 
@@ -34,7 +34,11 @@ _DESCRIPTIONS = {
     "description": "Free text, copied into comments of the generated code (made safe there).",
     "constants": "Named numbers usable in every numeric field and expression.",
     "inputs": "Names of the run-time inputs u (known at each step, not random).",
-    "states": "Each state's update x_{t+1} = f(x_t, w_t, u_t): a polynomial expression, cos/sin allowed.",
+    "time": "Continuous time: {continuous: true, dt: STEP, discretise: exact | euler-maruyama}; the states "
+            "are then an Ito SDE.",
+    "wiener": "Names of independent standard Wiener processes (continuous-time specs only).",
+    "states": "Each state's update x_{t+1} = f(x_t, w_t, u_t): a polynomial expression, cos/sin allowed. In a "
+              "continuous-time spec: {drift: f, diffusion: {W: g, ...}} for dx = f dt + sum g dW.",
     "disturbances": "Each disturbance w_t (independent across steps) and its law.",
     "initial": "Initial law of each state (a number is a point mass).",
     "dependent": "Groups of states that are not independent at t = 0 (the others are).",
@@ -104,8 +108,13 @@ def spec_schema() -> dict:
         "constants": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
                       "additionalProperties": {"$ref": "#/definitions/number"}},
         "inputs": {"type": "array", "items": {"$ref": "#/definitions/name"}, "uniqueItems": True},
+        "time": {"type": "object", "required": list(TIME_KEYS), "additionalProperties": False, "properties": {
+            "continuous": {"const": True}, "dt": {"$ref": "#/definitions/positive"},
+            "discretise": {"enum": list(DISCRETISATIONS)}}},
+        "wiener": {"type": "array", "items": {"$ref": "#/definitions/name"}, "uniqueItems": True},
         "states": {"type": "object", "minProperties": 1, "propertyNames": {"$ref": "#/definitions/name"},
-                   "additionalProperties": {"$ref": "#/definitions/expression"}},
+                   "additionalProperties": {"anyOf": [{"$ref": "#/definitions/expression"},
+                                                      {"$ref": "#/definitions/sde_state"}]}},
         "disturbances": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
                          "additionalProperties": {"$ref": "#/definitions/law"}},
         "initial": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
@@ -137,6 +146,12 @@ def spec_schema() -> dict:
         "required": list(REQUIRED_KEYS),
         "additionalProperties": False,
         "properties": properties,
+        # continuous time: drift/diffusion states, Wiener processes and no disturbances; discrete: the opposite
+        "if": {"required": ["time"]},
+        "then": {"not": {"required": ["disturbances"]},
+                 "properties": {"states": {"additionalProperties": {"$ref": "#/definitions/sde_state"}}}},
+        "else": {"not": {"required": ["wiener"]},
+                 "properties": {"states": {"additionalProperties": {"$ref": "#/definitions/expression"}}}},
         "definitions": {
             "name": {"type": "string", "pattern": NAME_PATTERN, "maxLength": MAX_NAME_LENGTH,
                      "not": {"enum": reserved},
@@ -146,6 +161,12 @@ def spec_schema() -> dict:
             "positive": _positive(),
             "expression": expression,
             "law": _law(),
+            "sde_state": {"type": "object", "additionalProperties": False,
+                          "description": "dx = drift dt + sum over W of diffusion[W] dW (Ito).",
+                          "properties": {"drift": {"$ref": "#/definitions/expression"},
+                                         "diffusion": {"type": "object",
+                                                       "propertyNames": {"$ref": "#/definitions/name"},
+                                                       "additionalProperties": {"$ref": "#/definitions/expression"}}}},
         },
     }
 
