@@ -151,7 +151,7 @@ def initial_samples(spec: Spec, point: Mapping[str, float], samples: int,
 
 # Euler-Maruyama substeps per step when the spec's SDE is discretised exactly: the oracle integrates the SDE
 # itself, with a bias of O(dt / SDE_SUBSTEPS) that is far below the sampling error of verify's sample sizes.
-SDE_SUBSTEPS = 200
+SDE_SUBSTEPS = 100
 
 
 def sample_paths(spec: Spec, scenario: Scenario, samples: int, rng: np.random.Generator,
