@@ -276,3 +276,66 @@ def test_verify_integrates_the_sde(tmp_path):
                                        "--samples", "5000"])
     assert result.exit_code == 0, result.output
     assert "PASS" in result.output
+
+
+RHS_C_DRIVER = r"""
+#include <stdio.h>
+#include "{name}.h"
+int main(void)
+{{
+    double m[{P}_N_MOMENTS], u[{P}_N_INPUTS > 0 ? {P}_N_INPUTS : 1], d[{P}_N_MOMENTS];
+    size_t k;
+    for (k = 0; k < {P}_N_MOMENTS; ++k) if (scanf("%lf", &m[k]) != 1) return 2;
+    for (k = 0; k < {P}_N_INPUTS; ++k) if (scanf("%lf", &u[k]) != 1) return 2;
+    {name}_rhs(m, u, d);
+    for (k = 0; k < {P}_N_MOMENTS; ++k) printf("%.17g\n", d[k]);
+    printf("%.17g\n", {P}_DT);
+    return 0;
+}}
+"""
+
+RHS_CPP_DRIVER = r"""
+#include <cstdio>
+#include "{name}.hpp"
+int main()
+{{
+    double m[{name}::kNumMoments], u[{name}::kNumInputs > 0 ? {name}::kNumInputs : 1], d[{name}::kNumMoments];
+    for (auto &v : m) if (std::scanf("%lf", &v) != 1) return 2;
+    for (std::size_t k = 0; k < {name}::kNumInputs; ++k) if (std::scanf("%lf", &u[k]) != 1) return 2;
+    {name}::rhs(m, u, d);
+    for (double v : d) std::printf("%.17g\n", v);
+    std::printf("%.17g\n", {name}::kTimeStep);
+    return 0;
+}}
+"""
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+def test_rhs_in_c_and_cpp_is_the_python_rhs(language, tmp_path, compile_python):
+    import subprocess
+
+    from c_harness import C_FLAGS, CXX_FLAGS, compiler, write_generated
+
+    tool = compiler("gcc" if language == "c" else "g++")
+    if tool is None:
+        pytest.skip("no compiler")
+    # inputs in b only (d/dt E[y] = E[sin(theta)] + u + cos(u)), the most a moment ODE of an exact step may hold
+    text = sde_spec("  x: {drift: cos(theta)}\n  y: {drift: sin(theta) + u + cos(u)}\n"
+                    "  theta: {drift: 0.5, diffusion: {W: 0.5}}\n", "[x, y, cos(theta)^2]", extra="inputs: [u]\n")
+    system = system_of(text)
+    module = compile_python(text)
+    write_generated(system, language, tmp_path)
+    if language == "c":
+        (tmp_path / "driver.c").write_text(RHS_C_DRIVER.format(name=system.name, P=system.name.upper()))
+        command = [tool, *C_FLAGS, "-I", str(tmp_path), str(tmp_path / "sde.c"), str(tmp_path / "driver.c"), "-lm"]
+    else:
+        (tmp_path / "driver.cpp").write_text(RHS_CPP_DRIVER.format(name=system.name))
+        command = [tool, *CXX_FLAGS, "-I", str(tmp_path), str(tmp_path / "driver.cpp")]
+    subprocess.run(command + ["-o", str(tmp_path / "driver")], check=True, capture_output=True)
+    rng = np.random.default_rng(3)
+    m, u = rng.normal(size=system.n_moments), np.array([0.7])
+    result = subprocess.run([str(tmp_path / "driver")], input=" ".join(f"{v:.17g}" for v in [*m, *u]),
+                            capture_output=True, text=True, check=True)
+    values = np.array([float(v) for v in result.stdout.split()])
+    np.testing.assert_allclose(values[:-1], module.rhs(m, u), rtol=1e-15, atol=1e-15)
+    assert values[-1] == 0.1

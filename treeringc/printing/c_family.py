@@ -15,7 +15,7 @@ The printer decides every spelling (literals, powers, function names, the scalar
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem, Term
@@ -345,7 +345,12 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         for number, first in enumerate(range(0, system.n_moments, CHUNK_SIZE)):
             indices = range(first, min(first + CHUNK_SIZE, system.n_moments))
             chunks.append(dict(_part_data(layout, layout.part(indices), printer, function_name), number=number))
+    rhs = None
+    if system.rhs is not None:   # dm/dt of the moment ODE: laid out like a step over the rhs terms
+        rhs_layout = StepLayout(replace(system, updates=system.rhs), printer)
+        rhs = _part_data(rhs_layout, rhs_layout.part(range(system.n_moments)), printer, function_name)
     return {
+        "rhs": rhs,
         "system": system,
         "stamp": comment_lines(stamp(system), 200),
         "description": comment_lines("\n\n".join((system.description,) + system.notes)
