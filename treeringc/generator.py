@@ -167,29 +167,81 @@ def exact_step(sde: LiftedSDE, ode: MomentODE, dt) -> Completion:
     size = n + len(columns)
     with mpmath.workdps(PRECISION_DIGITS + 10):
         step = mpmath.mpf(_evaluate(dt))
-        augmented = mpmath.zeros(size, size)
+        entries: Dict[Tuple[int, int], mpmath.mpf] = {}
         reach = [[False] * size for _ in range(size)]
         for k, terms in enumerate(ode.rhs):
             reach[k][k] = True
             for term in terms:
                 j = term.factors[0] if term.factors else columns[term.input_powers]
-                augmented[k, j] += term.coefficient * step
+                entries[k, j] = entries.get((k, j), mpmath.mpf(0)) + term.coefficient * step
                 reach[k][j] = True
         for j in range(n, size):
             reach[j][j] = True
-        exponential = mpmath.expm(augmented) if size else augmented
+        exponential = _expm(entries, size)
         reach = _closure(reach)
+    with mpmath.workdps(PRECISION_DIGITS):
+        scale = mpmath.mpf(2) ** FIXED_BITS
         updates = []
         for k in range(n):
-            terms = [Term(+exponential[k, j], no_inputs, (j,)) for j in range(n)
-                     if reach[k][j] and exponential[k, j] != 0]
-            terms += [Term(+exponential[k, columns[p]], p, ()) for p in order
-                      if reach[k][columns[p]] and exponential[k, columns[p]] != 0]
+            row = exponential[k]
+            terms = [Term(mpmath.mpf(int(row[j])) / scale, no_inputs, (j,)) for j in range(n)
+                     if reach[k][j] and row[j]]
+            terms += [Term(mpmath.mpf(int(row[columns[p]])) / scale, p, ()) for p in order
+                      if reach[k][columns[p]] and row[columns[p]]]
             terms.sort(key=lambda t: (t.input_powers, t.factors))
             updates.append(tuple(terms))
-    with mpmath.workdps(PRECISION_DIGITS):
-        updates = [tuple(Term(+t.coefficient, t.input_powers, t.factors) for t in terms) for terms in updates]
     return Completion("unreduced", ode.basis, ode.parents, tuple(updates), ())
+
+
+# The compile-time exponential works on integers scaled by 2^FIXED_BITS (about 72 digits): exact integer
+# products in C instead of mpf arithmetic in Python, which makes a basis of 100 moments take a second, not
+# a minute. Each entry carries an absolute error of a few units of 2^-FIXED_BITS per operation.
+FIXED_BITS = 240
+
+
+def _expm(entries: Dict[Tuple[int, int], object], size: int):
+    """expm of the sparse matrix `entries` as an object array of integers scaled by 2^FIXED_BITS: the Taylor
+    series of X / 2^q (infinity norm at most 1/2, summed until a term vanishes at this precision, at most
+    ~50 terms), then q squarings."""
+    import numpy as np
+
+    one = 1 << FIXED_BITS
+    norm = max((sum(abs(v) for (i, _), v in entries.items() if i == row) for row in range(size)), default=0)
+    q = max(0, int(mpmath.ceil(mpmath.log(norm * 2, 2)))) if norm else 0
+    rows: Dict[int, List[Tuple[int, int]]] = {}
+    for (i, j), value in sorted(entries.items()):
+        fixed = int(mpmath.nint(value * mpmath.mpf(2) ** (FIXED_BITS - q)))
+        if fixed:
+            rows.setdefault(i, []).append((j, fixed))
+    identity = np.zeros((size, size), dtype=object)
+    for i in range(size):
+        identity[i, i] = one
+    total, term = identity.copy(), identity
+    k = 0
+    while True:
+        k += 1
+        product = np.zeros((size, size), dtype=object)
+        for i, row in rows.items():
+            accumulated = 0
+            for j, value in row:
+                accumulated = accumulated + value * term[j]
+            product[i] = accumulated
+        term = _shift_divide(product, FIXED_BITS, k)
+        if not term.any():
+            break
+        total = total + term
+    for _ in range(q):
+        total = _shift_divide(total.dot(total), FIXED_BITS, 1)
+    return total
+
+
+def _shift_divide(values, bits: int, divisor: int):
+    """values / (2^bits * divisor), rounded to nearest (floor would make -1 a fixed point of the series)."""
+    import numpy as np
+
+    scale = divisor << bits
+    half = scale >> 1
+    return np.vectorize(lambda v: (v + half) // scale if v >= 0 else -((half - v) // scale), otypes=[object])(values)
 
 
 def _closure(reach: List[List[bool]]) -> List[List[bool]]:
