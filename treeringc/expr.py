@@ -15,28 +15,16 @@ from __future__ import annotations
 import keyword
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import List, Mapping, Optional, Tuple
 
 import sympy
 
 from .errors import SpecError
+from .options import DEFAULT_LIMITS, Limits  # noqa: F401 - re-exported
 from .yamltree import Scalar
 
 
-@dataclass(frozen=True)
-class Limits:
-    max_exponent: int = 64
-    max_length: int = 10_000
-    max_depth: int = 64
-    max_nodes: int = 10_000
-    max_terms: int = 100_000        # monomials the fully expanded expression may have (an upper bound)
-    max_digits: int = 400           # significant digits of one numeric literal
-    max_constant_bits: int = 1 << 16  # size of an exact constant such as 3^64^3
-    max_requested_moments: int = 10_000  # moments a spec may list (order groups expand combinatorially)
-
-
-DEFAULT_LIMITS = Limits()
 FUNCTIONS = {"cos": sympy.cos, "sin": sympy.sin}
 PREDEFINED = {"pi": sympy.pi}
 _DOUBLE_MAX = sympy.Float("1.7976931348623157e308", 30)
@@ -356,6 +344,33 @@ def parse_expression(scalar: Scalar, env: Mapping[str, sympy.Expr], limits: Limi
                      what: str = "expression", scope: Scope = Scope()) -> sympy.Expr:
     """Parse spec text into a SymPy expression over the symbols in `env`."""
     return _Parser(scalar, env, limits, what, scope).parse()
+
+
+def parse_condition(scalar: Scalar, env: Mapping[str, sympy.Expr], limits: Limits = DEFAULT_LIMITS,
+                    what: str = "condition", scope: Scope = Scope()) -> Tuple[sympy.Expr, str, sympy.Expr]:
+    """`LEFT > RIGHT` or `LEFT < RIGHT` as (left, operator, right); each side is an expression of the grammar,
+    and errors point into the side they are in."""
+    text = scalar.value
+    positions = [i for i, ch in enumerate(text) if ch in "<>"]
+    if not positions:
+        raise SpecError(scalar.location, f"{what} must be a comparison 'EXPR > 0' or 'EXPR < 0'",
+                        "write the condition under which the constraint is violated, e.g. 'r^2 - x^2 - y^2 > 0'")
+    if len(positions) > 1:
+        raise SpecError(scalar.at(positions[1]), f"{what} may compare only once ('<' or '>' appears twice)")
+    cut = positions[0]
+    operator = text[cut]
+    if text[cut + 1:cut + 2] == "=":
+        raise SpecError(scalar.at(cut), f"'{operator}=' in {what}: write '{operator}'",
+                        "for the moment bounds of a constraint, '>=' and '>' are the same event up to P(g = 0)")
+
+    def side(start: int, end: int, label: str) -> sympy.Expr:
+        columns = scalar.columns[start:end] if scalar.columns else None
+        part = replace(scalar, value=text[start:end], location=scalar.at(start), columns=columns)
+        if not part.value.strip():
+            raise SpecError(part.location, f"{what} has nothing on the {label} of '{operator}'")
+        return parse_expression(part, env, limits, f"{label} side of {what}", scope)
+
+    return side(0, cut, "left"), operator, side(cut + 1, len(text), "right")
 
 
 def parse_number(scalar: Scalar, constants: Mapping[str, sympy.Expr], limits: Limits = DEFAULT_LIMITS,

@@ -19,7 +19,8 @@ from dataclasses import dataclass, replace
 from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem, Term
-from . import TermPrinter, comment_lines, phase_text, stamp
+from ..options import Options
+from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -335,7 +336,7 @@ def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, functio
     }
 
 
-def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name) -> dict:
+def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin."""
     layout = StepLayout(system, printer)
     initial_locals, initial_values = point_start(system, printer, function_name)
@@ -352,7 +353,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     return {
         "rhs": rhs,
         "system": system,
-        "stamp": comment_lines(stamp(system), 200),
+        "stamp": comment_lines(stamp(system, options), 200),
         "description": comment_lines("\n\n".join((system.description,) + system.notes)
                                      if system.description else "\n\n".join(system.notes), 96),
         "time_step": None if system.time_step is None else repr(float(system.time_step)),
@@ -379,6 +380,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
-        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states),
+        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or bool(system.constraints),
+        "constraints": constraint_data(system, printer),
+        "constraint_names": [c_string(c.name) for c in system.constraints],
         "operations": layout.operations(),
     }
