@@ -339,3 +339,15 @@ def test_rhs_in_c_and_cpp_is_the_python_rhs(language, tmp_path, compile_python):
     values = np.array([float(v) for v in result.stdout.split()])
     np.testing.assert_allclose(values[:-1], module.rhs(m, u), rtol=1e-15, atol=1e-15)
     assert values[-1] == 0.1
+
+
+def test_a_parameter_in_an_exact_spec_is_refused_and_euler_maruyama_takes_it(compile_python):
+    text = sde_spec("  x: {drift: -k*x, diffusion: {W: 0.5}}\n", "[x, x^2]", extra="parameters: {k: 0.7}\n")
+    with pytest.raises(TreeringcError) as info:
+        system_of(text)
+    assert info.value.format().startswith("test.yaml:5:14: error: run-time parameter 'k' in the drift of 'x'")
+    module = compile_python(text.replace("discretise: exact", "discretise: euler-maruyama"))
+    m = np.array([1.0, 1.5])
+    out = module.step(m, params={"k": 0.5})
+    assert abs(out[0] - (1 - 0.05) * 1.0) < 1e-15
+    assert abs(out[1] - ((1 - 0.05) ** 2 * 1.5 + 0.25 * 0.1)) < 1e-15
