@@ -372,7 +372,7 @@ CASES = (
          "Wiener processes: W"),
     Case("sde-wiener-in-drift", "Continuous time", "a Wiener process inside an expression",
          sde(states="states:\n  x: {drift: -x + " + MARK + "W}\n"),
-         "'W' is a Wiener process, but the drift of 'x' may only use states, inputs and constants",
+         "'W' is a Wiener process, but the drift of 'x' may only use states, inputs, constants and parameters",
          "the schema does not cross-reference names"),
     Case("sde-dt-parameter", "Continuous time", "a run-time parameter as the step",
          sde(time="parameters: {h: 0.1}\ntime: {continuous: true, dt: " + MARK + "h, discretise: exact}\n"),

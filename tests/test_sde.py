@@ -345,7 +345,7 @@ def test_a_parameter_in_an_exact_spec_is_refused_and_euler_maruyama_takes_it(com
     text = sde_spec("  x: {drift: -k*x, diffusion: {W: 0.5}}\n", "[x, x^2]", extra="parameters: {k: 0.7}\n")
     with pytest.raises(TreeringcError) as info:
         system_of(text)
-    assert info.value.format().startswith("test.yaml:5:14: error: run-time parameter 'k' in the drift of 'x'")
+    assert info.value.format().startswith("test.yaml:6:14: error: run-time parameter 'k' in the drift of 'x'")
     module = compile_python(text.replace("discretise: exact", "discretise: euler-maruyama"))
     m = np.array([1.0, 1.5])
     out = module.step(m, params={"k": 0.5})
