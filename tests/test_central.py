@@ -412,3 +412,19 @@ def test_parameters_in_central_coordinates_are_refused_with_a_reason():
     with pytest.raises(SpecError, match="parameters are not available in central coordinates"):
         system_of(text)
     assert system_of(text, Options(central=False)).parameters
+
+
+def test_exact_continuous_time_in_central_coordinates_is_refused():
+    from treeringc.errors import SpecError
+
+    with pytest.raises(SpecError, match="not available with `discretise: exact`"):
+        system_of(ROOT / "specs" / "car_sde.yaml", CENTRAL)
+
+
+def test_euler_maruyama_in_central_coordinates_equals_raw_at_the_origin(compile_python):
+    text = (ROOT / "specs" / "car_sde.yaml").read_text().replace("discretise: exact", "discretise: euler-maruyama")
+    assert "euler-maruyama" in text
+    raw, central = compile_python(text), compile_python(text, CENTRAL)
+    raw_traj, central_traj = run(raw, 30), run(central, 30)
+    converted = central.to_raw(central_traj)[:, [central.RAW_MOMENTS.index(n) for n in raw.MOMENTS]]
+    np.testing.assert_allclose(converted, raw_traj, rtol=1e-10, atol=1e-12)
