@@ -11,8 +11,9 @@ variables) come out of the same formula, and L maps polynomials to polynomials. 
 needs joins the basis (the continuous-time TreeRing, with TreeRing's budgets and diagnosis of a growing
 chain), giving the linear moment ODE dm/dt = A m + b(u). Its flow over a step of dt with piecewise-constant
 inputs is exact: m(t + dt) = Phi m(t) + Gamma b(u), where [[Phi, Gamma], [0, I]] = expm(dt [[A, B], [0, 0]])
-and B has one column per input monomial of b. The exponential is taken at compile time at 50 significant
-digits (mpmath) and rounded once to double. Inputs inside A would need a run-time exponential: refused.
+and B has one column per input monomial of b. The exponential is taken at compile time (the coefficients
+of A dt to 50 digits, the exponential in 240-bit fixed point: Taylor series of A dt / 2^q, then q squarings)
+and rounded once to double. Inputs inside A would need a run-time exponential: refused.
 """
 from __future__ import annotations
 

@@ -222,12 +222,12 @@ def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: 
 
 
 def time_notes(spec, discretise: str) -> Tuple[str, ...]:
-    """What `step` computes for a continuous-time spec (None for a discrete one)."""
+    """What `step` computes for a continuous-time spec (for docstrings and header comments)."""
     dt = repr(float(spec.time.dt))
     if discretise == "exact":
         return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
                 "moment ODE dm/dt = A m + b(u) over one step with the inputs held constant, the matrix exponential "
-                "taken at compile time at 50 digits and rounded once to double.",)
+                "taken at compile time to about 70 digits and rounded once to double.",)
     return (f"Continuous-time model (Ito SDE), discretised by Euler-Maruyama with dt = {dt}: `step` is exact for "
             "the discrete system x + f dt + g dW (dW ~ normal(0, dt)), which is an APPROXIMATION of the SDE whose "
             "moments are off by O(dt); use `discretise: exact` for the SDE's own moments.",)
