@@ -358,3 +358,59 @@ def test_verify_checks_constraints_and_catches_a_wrong_one(tmp_path):
                           ("disc:q=1,ox=1,oy=1,r=1", "'q=1'"), ("disc:ox=a,oy=1,r=1", "'a' (for ox) is not a number")):
         result = runner.invoke(main, ["verify", str(path), "--steps", "2", "--constraint", item])
         assert result.exit_code == 2 and message in result.output, (item, result.output)
+
+
+# --- run-time parameters inside constraints --------------------------------------------------------------
+PARAMETRIC = """\
+treeringc: 1
+name: pcar
+parameters: {sigma: 0.05, margin: {default: 0.2, description: safety margin}, k: 1.5}
+states:
+  x: x + v*cos(theta)
+  y: y + v*sin(theta)
+  v: v + w_v
+  theta: theta + w_theta
+disturbances:
+  w_v: {dist: normal, mean: 0, std: 0.01}
+  w_theta: {dist: normal, mean: 0.04, std: sigma}
+initial: {x: 0, y: 0, v: 1, theta: {dist: normal, mean: 0, std: 0.01}}
+moments: [x, y]
+constraints:
+  disc: {violated_if: "(r + margin)^2 - (x - ox)^2 - k*(y - oy)^2 > 0", args: [ox, oy, r]}
+  lane: {violated_if: "y*cos(theta) > margin"}
+"""
+
+
+def test_parameters_in_constraints_equal_substituted_constants(tmp_path):
+    """For random parameter values, E[g] and Var[g] of the parameterised module equal those of a module
+    compiled with the values as constants (the same trajectory fed to both)."""
+    from treeringc import load_spec_text
+    from treeringc.pipeline import build_system
+    from treeringc.spec import substitute_parameters
+
+    spec = load_spec_text(PARAMETRIC.encode(), "pcar.yaml")
+    module = import_generated(build_system(spec), tmp_path)
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        values = {"sigma": float(rng.uniform(0.01, 0.2)), "margin": float(rng.uniform(0, 1)),
+                  "k": float(rng.uniform(0.5, 3))}
+        folded = import_generated(build_system(substitute_parameters(spec, values)), tmp_path)
+        assert folded.MOMENTS == module.MOMENTS
+        trajectory = module.propagate(module.initial_moments(params=values), 30, params=values)
+        args = {"ox": rng.uniform(0, 20, 7), "oy": rng.uniform(-2, 2, 7), "r": rng.uniform(0.2, 2, 7)}
+        for name, given in (("disc", args), ("lane", {})):
+            got = module.constraint_moments(trajectory[:, None], name, params=values, **given)
+            want = folded.constraint_moments(trajectory[:, None], name, **given)
+            for a, b in zip(got, want):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)))
+            np.testing.assert_array_equal(module.risk(trajectory[:, None], name, params=values, **given),
+                                          module.risk(trajectory[:, None], name, "cantelli", values, **given))
+    with pytest.raises(ValueError, match="unknown parameters"):
+        module.risk(trajectory[1], "lane", params={"sigma": 1, "margin": 0, "k": 1, "q": 0})
+    broadcast = module.risk(trajectory[5], "lane", params={"sigma": 0.05, "margin": np.linspace(0, 1, 4), "k": 1})
+    assert broadcast.shape == (4,) and np.all(np.diff(broadcast) <= 0)
+
+
+def test_constraint_args_cannot_take_the_generated_keywords():
+    with pytest.raises(TreeringcError, match="keyword of the generated constraint functions"):
+        system_of(with_constraints("dubins.yaml", '  c: {violated_if: "x > method", args: [method]}\n'))

@@ -99,6 +99,7 @@ class ConstraintMoments:
     mean: Tuple[Tuple[object, Tuple[int, ...]], ...]
     second: Tuple[Tuple[object, Tuple[int, ...]], ...]
     added: Tuple[str, ...]                       # basis moments the constraint added
+    parameters: Tuple[str, ...] = ()             # the run-time parameters its coefficients depend on
 
 
 @dataclass(frozen=True)
@@ -205,18 +206,22 @@ def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: 
         covariance_vars=tuple(names[i] for i in cov),
         covariance_mean_index=tuple(unit(i) for i in cov),
         covariance_index=tuple(tuple(unit(a, b) for b in cov) for a in cov),
-        constraints=_constraints(constraints, dependence, completion, names),
+        constraints=_constraints(constraints, dependence, completion, names, spec.parameters),
     )
 
 
-def _constraints(constraints: Optional[Constraints], dependence, completion: Completion, names):
+def _constraints(constraints: Optional[Constraints], dependence, completion: Completion, names, parameters=()):
+    """The constraints' E[g] and E[g^2] terms over the basis: coefficients are polynomials of the args `arg<i>`
+    whose coefficients are numbers (rounded once to doubles) or expressions of the parameters `p<i>`."""
     if constraints is None:
         return ()
     index = {e: i for i, e in enumerate(completion.basis)}
+    locals_ = {p.symbol: sympy.Symbol(f"p{i}", real=True) for i, p in enumerate(parameters)}
     result = []
     for constraint, added in zip(constraints.constraints, constraints.added):
         symbols = tuple(sympy.Symbol(f"arg{i}", real=True) for i in range(len(constraint.arg_symbols)))
         rename = dict(zip(constraint.arg_symbols, symbols))
+        rename.update(locals_)
 
         def terms(polynomial):
             out = []
@@ -228,19 +233,23 @@ def _constraints(constraints: Optional[Constraints], dependence, completion: Com
         result.append(ConstraintMoments(
             constraint.name, constraint.definition.condition, constraint.definition.description,
             constraint.definition.args, symbols, terms(constraint.violation), terms(constraint.square),
-            tuple(moment_name(e, names) for e in added)))
+            tuple(moment_name(e, names) for e in added),
+            parameters_of(constraint.definition.violation.expr)))
     return tuple(result)
 
 
 def _float_polynomial(expr, symbols):
-    """A polynomial of the args with each coefficient rounded once to a float (from 60 digits)."""
-    if not symbols:
-        return sympy.Float(float(expr.evalf(60)))
-    poly = sympy.Poly(expr, *symbols)
+    """A polynomial of the args with each numeric coefficient rounded once to a float (from 60 digits);
+    coefficients that depend on parameters stay expressions (the printer's program evaluates them)."""
+    poly = sympy.Poly(expr, *symbols) if symbols else None
+    terms = poly.terms() if poly is not None else [((), expr)]
     total = sympy.Integer(0)
-    for monomial, coefficient in poly.terms():
-        value = float(sympy.N(coefficient, 60))
+    for monomial, coefficient in terms:
         power = sympy.Mul(*[s ** e for s, e in zip(symbols, monomial)])
+        if coefficient.free_symbols:
+            total += coefficient * power
+            continue
+        value = float(sympy.N(coefficient, 60))
         if value in (1.0, -1.0):
             total += power if value > 0 else -power    # no 1.0* in the printed code
         elif value:

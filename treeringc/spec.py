@@ -21,6 +21,8 @@ FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "parameters", "inputs", "states",
                   "disturbances", "initial", "dependent", "moments", "outputs", "constraints", "form")
 REQUIRED_KEYS = ("treeringc", "name", "states", "moments")
+# keyword arguments of the generated constraint_moments(m, name, params=None, **args) and risk(..., method=...)
+CONSTRAINT_KEYWORDS = ("m", "name", "method", "params")
 
 
 @dataclass(frozen=True)
@@ -467,8 +469,7 @@ class _SpecReader:
             found = self.keys(self.mapping(value, what), ("violated_if", "args", "description"), what,
                               ("violated_if",))
             args: List[str] = []
-            # parameters are not (yet) arguments of the risk bounds: a constraint takes run-time values as args
-            env = {**{k: v for k, v in self.constant_env.items() if not isinstance(v, Parameter)}, **state_env}
+            env = {**self.constant_env, **state_env}
             if "args" in found:
                 for item in self.sequence(found["args"][1], f"the args of {what}").items:
                     scalar = self.scalar(item, "an argument name")
@@ -476,6 +477,9 @@ class _SpecReader:
                     if arg in self.names or arg in args:
                         raise SpecError(scalar.location, f"argument '{arg}' of {what} is already declared",
                                         "arguments need names of their own")
+                    if arg in CONSTRAINT_KEYWORDS:
+                        raise SpecError(scalar.location, f"argument name '{arg}' is a keyword of the generated "
+                                        f"constraint functions", "choose another name")
                     args.append(arg)
                     env[arg] = sympy.Symbol(arg, real=True)
             description = ""
@@ -624,6 +628,8 @@ def substitute_parameters(spec: Spec, values: Dict[str, float]) -> Spec:
         return Law(law.family, params, law.location)
 
     states = tuple(replace(s, update=replace(s.update, expr=s.update.expr.xreplace(mapping))) for s in spec.states)
-    return replace(spec, states=states, parameters=(),
+    constraints = tuple(replace(c, violation=replace(c.violation, expr=c.violation.expr.xreplace(mapping)))
+                        for c in spec.constraints)
+    return replace(spec, states=states, parameters=(), constraints=constraints,
                    disturbances=tuple((name, law_at(law)) for name, law in spec.disturbances),
                    initial=tuple((name, law_at(law)) for name, law in spec.initial))

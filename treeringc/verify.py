@@ -453,8 +453,8 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
                                     var_stats[:, j, 0], var_stats[:, j, 1], var_stats[:, j, 2], lin_mean, lin_var))
     checks = []
     for c, (name, args) in enumerate(constraints):
-        mean, variance = module.constraint_moments(exact, name, **dict(args))
-        bound = module.risk(exact, name, "cantelli", **dict(args))
+        mean, variance = module.constraint_moments(exact, name, **params, **dict(args))
+        bound = module.risk(exact, name, "cantelli", **params, **dict(args))
         stats = g_stats[:, c]
         floor_mean = SE_FLOOR * np.maximum(1.0, np.abs(mean))
         floor_var = SE_FLOOR * np.maximum(1.0, np.abs(mean)) ** 2

@@ -118,30 +118,39 @@ def stamp(system, options) -> str:
 
 
 def constraint_data(system, printer) -> list:
-    """Per constraint: the moments and args it reads and E[g], E[g^2] as CSE'd assignments in the printer's
-    spelling (moments as m{index}, args as arg{i}, temporaries as t{k})."""
+    """Per constraint: the moments, args and parameters it reads and E[g], E[g^2] as a RuntimeProgram in the
+    printer's spelling (moments m{index}, args arg{i}, parameters p{i}, temporaries t{k})."""
     import sympy
+
+    from ..runtime import runtime_program
 
     out = []
     for constraint in system.constraints:
-        def total(terms):
-            return sympy.Add(*[coefficient * sympy.Mul(*[sympy.Symbol(printer.moment(i)) for i in factors])
-                               for coefficient, factors in terms])
-
-        temporaries, (mean, second) = sympy.cse([total(constraint.mean), total(constraint.second)],
-                                                symbols=sympy.numbered_symbols("t"))
         moments = sorted({i for _, factors in constraint.mean + constraint.second for i in factors})
-        read = set().union(*[e.free_symbols for e in [mean, second] + [v for _, v in temporaries]])
+        symbols = {i: sympy.Symbol(printer.moment(i), real=True) for i in moments}
+
+        def total(terms):
+            return sympy.Add(*[coefficient * sympy.Mul(*[symbols[i] for i in factors]) for coefficient, factors in terms])
+
+        parameters = [f"p{i}" for i, p in enumerate(system.parameters) if p.name in constraint.parameters]
+        inputs = [(str(s), s) for s in constraint.arg_symbols] + [(name, sympy.Symbol(name, real=True))
+                                                                  for name in parameters]
+        inputs += [(str(s), s) for s in symbols.values()]
+        program = runtime_program(inputs, [("g_mean", total(constraint.mean)), ("g_second", total(constraint.second))])
+        read = set().union(*[e.free_symbols for _, e in program.assignments])
+        lines = program_lines(program, printer)
+        text = comment_lines(constraint.condition)
         out.append({
             "name": constraint.name,
             "args": list(constraint.args),
             "arg_names": [str(s) for s in constraint.arg_symbols],
             "unused_args": [str(s) for s in constraint.arg_symbols if s not in read],
-            "text": comment_lines(constraint.condition)[0] if comment_lines(constraint.condition) else "",
+            "parameters": parameters,
+            "text": text[0] if text else "",
             "description": comment_lines(constraint.description, 96),
             "moments": moments,
-            "temporaries": [(str(name), printer.doprint(value)) for name, value in temporaries],
-            "mean": printer.doprint(mean),
-            "second": printer.doprint(second),
+            "temporaries": lines[:-2],
+            "mean": lines[-2][1],
+            "second": lines[-1][1],
         })
     return out
