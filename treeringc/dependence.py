@@ -1,7 +1,7 @@
 """Stage 3: infer which lifted variables may be dependent, instead of asking for a dependence graph.
 
 Each declared state carries the set of independent sources that can reach it: its own initial law (or its
-`dependent` group's) and every disturbance in its update, closed under the updates to a fixed point. Since
+initial group's, see `initial_groups`) and every disturbance in its update, closed under the updates to a fixed point. Since
 disturbances are fresh each step, one label per disturbance over-approximates every time step, which keeps
 the result sound. Groups of variables with disjoint source sets are functions of disjoint sets of
 independent sources, hence mutually (not just pairwise) independent.
@@ -12,6 +12,31 @@ from dataclasses import dataclass
 from typing import Dict, FrozenSet, Tuple
 
 from .lift import LiftedSystem
+from .spec import Spec
+
+
+def initial_groups(spec: Spec) -> Tuple[Tuple[str, ...], ...]:
+    """The declared states partitioned into groups that are mutually independent at t = 0: the `dependent`
+    groups and the states of each joint initial law (mvnormal, mixture), overlapping groups merged, every
+    other state alone. States in declared order within a group, groups by their first state."""
+    order = {name: i for i, name in enumerate(spec.state_names)}
+    parent = {name: name for name in spec.state_names}
+
+    def find(name):
+        while parent[name] != name:
+            parent[name] = parent[parent[name]]
+            name = parent[name]
+        return name
+
+    for group in list(spec.dependent) + [law.states for law in spec.initial_groups]:
+        for name in group[1:]:
+            a, b = find(group[0]), find(name)
+            if a != b:
+                parent[max(a, b, key=order.get)] = min(a, b, key=order.get)
+    members: Dict[str, list] = {}
+    for name in spec.state_names:
+        members.setdefault(find(name), []).append(name)
+    return tuple(tuple(group) for group in sorted(members.values(), key=lambda g: order[g[0]]))
 
 
 @dataclass(frozen=True)
@@ -48,8 +73,8 @@ class Dependence:
 
 def infer_dependence(system: LiftedSystem) -> Dependence:
     spec = system.spec
-    group_of = {name: f"initial:{'+'.join(group)}" for group in spec.dependent for name in group}
-    sources = {s.name: {group_of.get(s.name, f"initial:{s.name}")} for s in spec.states}
+    group_of = {name: f"initial:{'+'.join(group)}" for group in initial_groups(spec) for name in group}
+    sources = {s.name: {group_of[s.name]} for s in spec.states}
     reads = {}
     n_vars = len(system.variables)
     dist_offset = n_vars

@@ -8,9 +8,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
+import mpmath
+import sympy
+
 from ._version import __version__
+from .dependence import initial_groups
+from .distributions import Law, WORKING_DIGITS
+from .gaussian import JointLaw, closed_form, joint_moment
 from .lift import LiftedSystem
-from .moment_values import DisturbanceMoments, law_moment
+from .moment_values import DisturbanceMoments, law_moment, law_moment_mp
 from .treering import Completion, moment_name
 
 
@@ -43,6 +49,34 @@ class InitialState:
 
 
 @dataclass(frozen=True)
+class InitialLaw:
+    """One independent initial law of the spec: a state's own law (or none), or a joint law of a group.
+
+    Keys are flattened over `states` (declared order): (k,) per polynomial state, (m, n) per angle."""
+
+    states: Tuple[int, ...]                      # declared-state indices, in declared order
+    name: Optional[str]                          # the joint law's group name, None for a state's own law
+    law: Optional[str]                           # description of the law, None when there is none
+    needed: Tuple[Tuple[int, ...], ...]
+    values: Optional[Tuple[float, ...]]          # the needed moments under the law
+    # the law as a normal, when it is one (normal, point, mvnormal): mean and covariance over `states`
+    gaussian: Optional[Tuple[Tuple[float, ...], Tuple[Tuple[float, ...], ...]]]
+
+
+@dataclass(frozen=True)
+class InitialGroup:
+    """Declared states whose initial moments factor from every other group's (dependence.initial_groups):
+    the closed forms of their moments under a multivariate normal, in `mean{i}` and `cov{i}_{j}` (i <= j,
+    group-local indices), one per needed key (flattened as in InitialLaw)."""
+
+    states: Tuple[int, ...]
+    kinds: Tuple[str, ...]                       # "poly" or "angle" per state
+    needed: Tuple[Tuple[int, ...], ...]
+    laws: Tuple[int, ...]                        # the InitialLaws inside the group
+    closed_forms: Tuple[sympy.Expr, ...]
+
+
+@dataclass(frozen=True)
 class MomentSystem:
     name: str
     description: str
@@ -61,6 +95,13 @@ class MomentSystem:
     initial_states: Tuple[InitialState, ...]
     # per moment: (declared state index, index into that state's `needed`) factors of the initial value
     initial_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
+    initial_laws: Tuple[InitialLaw, ...]
+    # per moment: (law index, index into its `needed`), and (group index, index into its `needed`)
+    initial_law_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
+    initial_groups: Tuple[InitialGroup, ...]
+    initial_group_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
+    # the initial moments under the spec's own laws (each rounded once), None when a state has no law
+    initial_default: Optional[Tuple[float, ...]]
     mean_vars: Tuple[str, ...]
     mean_index: Tuple[int, ...]
     covariance_vars: Tuple[str, ...]
@@ -89,6 +130,7 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
     input_atoms = tuple(_input_atom(atom, spec.inputs) for atom in system.input_atoms)
     updates = tuple(_float_terms(terms) for terms in completion.updates)
     initial_states, initial_factors = _initial(system, completion.basis)
+    laws, law_factors, groups, group_factors, default = _initial_joint(system, completion.basis)
     index = {e: i for i, e in enumerate(completion.basis)}
 
     def unit(*positions):
@@ -115,6 +157,11 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
         disturbance_moments=tuple((disturbances.name(system, w), float(v)) for w, v in completion.disturbance_moments),
         initial_states=initial_states,
         initial_factors=initial_factors,
+        initial_laws=laws,
+        initial_law_factors=law_factors,
+        initial_groups=groups,
+        initial_group_factors=group_factors,
+        initial_default=default,
         mean_vars=tuple(names[i] for i in system.mean_vars),
         mean_index=tuple(unit(i) for i in system.mean_vars),
         covariance_vars=tuple(names[i] for i in cov),
@@ -146,7 +193,6 @@ def _input_atom(atom, inputs) -> InputAtom:
 
 def _initial(system: LiftedSystem, basis):
     spec = system.spec
-    laws = dict(spec.initial)
     per_state = {name: [] for name in spec.state_names}
     raw_factors = []
     for exponents in basis:
@@ -169,9 +215,15 @@ def _initial(system: LiftedSystem, basis):
     states = []
     for name in spec.state_names:
         needed = tuple(sorted(per_state[name]))
-        law = laws.get(name)
+        law = spec.initial_law_of(name)
         kind = "angle" if name in system.angles else "poly"
-        values = tuple(law_moment(law, kind, key) for key in needed) if law is not None else None
+        if isinstance(law, JointLaw):
+            # the marginal of the joint law: the joint moment with every other state's exponent 0
+            kinds, order = _joint_order(law, spec, system)
+            values = tuple(float(joint_moment(*_declared(law, order), kinds, _embed(key, name, order, kinds)))
+                           for key in needed)
+        else:
+            values = tuple(law_moment(law, kind, key) for key in needed) if law is not None else None
         states.append(InitialState(name, name in system.angles, needed, law.describe() if law else None, values))
     position = {name: i for i, name in enumerate(spec.state_names)}
     initial_factors = tuple(
@@ -179,3 +231,119 @@ def _initial(system: LiftedSystem, basis):
               sorted(f.items(), key=lambda item: position[item[0]]))
         for f in raw_factors)
     return tuple(states), initial_factors
+
+
+def _kinds(system: LiftedSystem, names) -> Tuple[str, ...]:
+    return tuple("angle" if name in system.angles else "poly" for name in names)
+
+
+def _joint_order(law: JointLaw, spec, system: LiftedSystem):
+    """The joint law's states in declared order, and their kinds."""
+    order = tuple(name for name in spec.state_names if name in law.states)
+    return _kinds(system, order), order
+
+
+def _declared(law: JointLaw, order):
+    """The law with its states permuted from `of` order into declared order (`order`)."""
+    permutation = [law.states.index(name) for name in order]
+    components = tuple(type(c)(c.weight, tuple(c.mean[i] for i in permutation),
+                               tuple(tuple(c.cov[i][j] for j in permutation) for i in permutation))
+                       for c in law.components)
+    return (JointLaw(law.name, law.family, tuple(order), components, law.location),)
+
+
+def _embed(key, name, order, kinds):
+    """A single state's key as a key over the states `order` (zeros elsewhere)."""
+    out = []
+    for other, kind in zip(order, kinds):
+        width = 2 if kind == "angle" else 1
+        out += list(key) if other == name else [0] * width
+    return tuple(out)
+
+
+def _state_key(system: LiftedSystem, exponents, name: str) -> Tuple[int, ...]:
+    """The part of a basis monomial on one declared state: (k,) or (m, n)."""
+    key = [0, 0] if name in system.angles else [0]
+    for var, e in zip(system.variables, exponents):
+        if e and var.state == name:
+            key[{"poly": 0, "cos": 0, "sin": 1}[var.kind]] = e
+    return tuple(key)
+
+
+def _law_gaussian(law, kinds):
+    """A law as (mean, covariance) when it is a normal (a point is one with covariance 0)."""
+    if isinstance(law, JointLaw):
+        if law.family != "mvnormal":
+            return None
+        c = law.components[0]
+        return tuple(float(v) for v in c.mean), tuple(tuple(float(v) for v in row) for row in c.cov)
+    if law is None or law.family not in ("normal", "point"):
+        return None
+    if law.family == "point":
+        return (float(law["value"]),), ((0.0,),)
+    return (float(law["mean"]),), ((float(law["var"]),),)
+
+
+def _initial_joint(system: LiftedSystem, basis):
+    """The initial moments factored over the spec's independent laws (for its own laws and points) and over
+    the independent groups (for a normal start given at run time), with the closed forms of the latter."""
+    spec = system.spec
+    position = {name: i for i, name in enumerate(spec.state_names)}
+    groups = initial_groups(spec)
+    units, unit_laws = [], []
+    for name in spec.state_names:
+        law = spec.initial_law_of(name)
+        if isinstance(law, JointLaw):
+            if name == next(n for n in spec.state_names if n in law.states):
+                order = tuple(n for n in spec.state_names if n in law.states)
+                units.append(order)
+                unit_laws.append(_declared(law, order)[0])
+        else:
+            units.append((name,))
+            unit_laws.append(law)
+
+    def project(exponents, names):
+        return tuple(v for name in names for v in _state_key(system, exponents, name))
+
+    def factorise(parts):
+        needed = [[] for _ in parts]
+        factors = []
+        for exponents in basis:
+            row = []
+            for u, names in enumerate(parts):
+                key = project(exponents, names)
+                if any(key):
+                    if key not in needed[u]:
+                        needed[u].append(key)
+                    row.append((u, key))
+            factors.append(row)
+        needed = [tuple(sorted(n)) for n in needed]
+        return needed, tuple(tuple((u, needed[u].index(key)) for u, key in row) for row in factors)
+
+    unit_needed, law_factors = factorise(units)
+    group_needed, group_factors = factorise(groups)
+    laws, exact = [], []
+    for names, law, needed in zip(units, unit_laws, unit_needed):
+        kinds = _kinds(system, names)
+        values = None
+        if law is not None:
+            if isinstance(law, JointLaw):
+                values = tuple(joint_moment(law, kinds, key) for key in needed)
+            else:
+                values = tuple(law_moment_mp(law, kinds[0], key) for key in needed)
+        exact.append(values)
+        laws.append(InitialLaw(tuple(position[n] for n in names), law.name if isinstance(law, JointLaw) else None,
+                               law.describe() if law is not None else None, needed,
+                               tuple(float(v) for v in values) if values is not None else None,
+                               _law_gaussian(law, kinds)))
+    group_records = []
+    for names, needed in zip(groups, group_needed):
+        kinds = _kinds(system, names)
+        inside = tuple(u for u, unit in enumerate(units) if unit[0] in names)
+        group_records.append(InitialGroup(tuple(position[n] for n in names), kinds, needed, inside,
+                                          tuple(closed_form(kinds, key) for key in needed)))
+    default = None
+    if all(exact[u] is not None for row in law_factors for u, _ in row):
+        with mpmath.workdps(WORKING_DIGITS):
+            default = tuple(float(mpmath.fprod([exact[u][j] for u, j in row])) for row in law_factors)
+    return tuple(laws), law_factors, tuple(group_records), group_factors, default

@@ -66,7 +66,12 @@ def disturbance_moments(system: LiftedSystem) -> DisturbanceMoments:
 
 def law_moment(law: Law, kind: str, exponents: Tuple[int, ...]) -> float:
     """E[x^k] of a polynomial state (kind 'poly', exponents (k,)) or E[cos^m sin^n] of an angle."""
+    return float(law_moment_mp(law, kind, exponents))
+
+
+def law_moment_mp(law: Law, kind: str, exponents: Tuple[int, ...]) -> mpmath.mpf:
+    """law_moment at the working precision."""
     if kind == "poly":
-        return float(mixed_moment(law, exponents[0]))
+        return mixed_moment(law, exponents[0])
     m, n = exponents
-    return float(mixed_moment(law, 0, ((Fraction(1), m, n),)))
+    return mixed_moment(law, 0, ((Fraction(1), m, n),))

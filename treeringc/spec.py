@@ -11,6 +11,7 @@ import sympy
 
 from .distributions import FAMILIES, Law, point_law
 from .errors import Location, SpecError, TreeringcError, did_you_mean
+from .gaussian import GaussianComponent, JointLaw, is_positive_semidefinite
 from .expr import DEFAULT_LIMITS, Limits, Scope, parse_expression, parse_number
 from .names import check_identifier, check_spec_name
 from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, content_digest, kind_of, parse_yaml
@@ -68,6 +69,15 @@ class Spec:
     source: SpecSource
     location: Location
     warnings: Tuple[str, ...] = field(default=())
+    # joint initial laws of groups of states (mvnormal, mixture); their states have no entry in `initial`
+    initial_groups: Tuple[JointLaw, ...] = field(default=())
+
+    def initial_law_of(self, name: str):
+        """The state's own Law, the JointLaw of its group, or None."""
+        for group in self.initial_groups:
+            if name in group.states:
+                return group
+        return dict(self.initial).get(name)
 
     @property
     def state_names(self) -> Tuple[str, ...]:
@@ -192,7 +202,8 @@ class _SpecReader:
         )
         disturbances = tuple((name, attempt(self.law, value, f"disturbance '{name}'"))
                              for name, _, value in disturbance_items)
-        initial = attempt(self.initial, found.get("initial"), [n for n, _ in state_keys])
+        initial, initial_groups = attempt(self.initial, found.get("initial"), [n for n, _ in state_keys]) \
+            or ((), ())
         dependent = attempt(self.dependent, found.get("dependent"), [n for n, _ in state_keys])
         state_env = {n: env[n] for n, _ in state_keys}
         moments = attempt(self.moments, found["moments"][1], state_env)
@@ -201,7 +212,7 @@ class _SpecReader:
         attempt.raise_collected()
         self.check_used(states, inputs, disturbances)
         return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
-                    moments, outputs, form, self.source, top.location, tuple(self.warnings))
+                    moments, outputs, form, self.source, top.location, tuple(self.warnings), initial_groups)
 
     def version(self, node: Node) -> None:
         scalar = self.scalar(node, "treeringc (the format version)")
@@ -312,17 +323,106 @@ class _SpecReader:
                                 f"{family.name} law of {what} needs exactly one of " + " or ".join(group))
         return validate_law(family.name, values, mapping.location, {k: v[1].location for k, v in found.items()})
 
-    def initial(self, entry, state_names) -> Tuple[Tuple[str, Law], ...]:
+    def initial(self, entry, state_names):
+        """The per-state laws and the joint laws of groups (see `joint_law`)."""
         if entry is None:
-            return ()
+            return (), ()
         node = self.mapping(entry[1], "initial")
-        laws = {}
+        laws, groups, owner = {}, [], {}
         for key, value in node.items:
+            if _is_joint(value):
+                if key.value in state_names:
+                    raise SpecError(key.location, f"a joint law is keyed by a group name, and '{key.value}' is a "
+                                    "state", f"e.g. pose: {{dist: mvnormal, of: [{key.value}, ...], ...}}")
+                group = self.joint_law(self.declared_name(key, "initial group"), value, state_names)
+                for name, item in zip(group.states, self.sequence(_value_of(value, "of"), "of").items):
+                    if name in owner:
+                        raise SpecError(item.location, f"state '{name}' already has an initial law",
+                                        f"given at line {owner[name].line}, column {owner[name].col}")
+                    owner[name] = item.location
+                groups.append(group)
+                continue
             if key.value not in state_names:
                 hint = did_you_mean(key.value, state_names) or "states: " + ", ".join(state_names)
                 raise SpecError(key.location, f"initial law for '{key.value}', which is not a state", hint)
+            if key.value in owner:
+                raise SpecError(key.location, f"state '{key.value}' already has an initial law",
+                                f"given at line {owner[key.value].line}, column {owner[key.value].col}")
+            owner[key.value] = key.location
             laws[key.value] = self.law(value, f"the initial value of '{key.value}'")
-        return tuple((name, laws[name]) for name in state_names if name in laws)
+        return tuple((name, laws[name]) for name in state_names if name in laws), tuple(groups)
+
+    def joint_law(self, name: str, node: Node, state_names) -> JointLaw:
+        """`{dist: mvnormal, of: [x, y], mean: [..], cov: [[..], ..]}` or
+        `{dist: mixture, of: [x, y], components: [{weight: .., mean: .., cov: ..}, ..]}`."""
+        mapping = self.mapping(node, "a joint law")
+        family = _value_of(mapping, "dist").value
+        if family == "mvnormal":
+            found = self.keys(mapping, ("dist", "of", "mean", "cov"), "an mvnormal law", ("of", "mean", "cov"))
+        else:
+            found = self.keys(mapping, ("dist", "of", "components"), "a mixture law", ("of", "components"))
+        of = self.sequence(found["of"][1], "of")
+        if not of.items:
+            raise SpecError(of.location, f"the joint law '{name}' must name at least one state")
+        states = []
+        for item in of.items:
+            scalar = self.scalar(item, "a state name")
+            if scalar.value not in state_names:
+                hint = did_you_mean(scalar.value, state_names) or "states: " + ", ".join(state_names)
+                raise SpecError(scalar.location, f"'{scalar.value}' in the joint law '{name}' is not a state", hint)
+            if scalar.value in states:
+                raise SpecError(scalar.location, f"state '{scalar.value}' is named twice in the joint law '{name}'")
+            states.append(scalar.value)
+        if family == "mvnormal":
+            components = (self.gaussian_component(found, len(states), None),)
+        else:
+            items = self.sequence(found["components"][1], "components")
+            if not items.items:
+                raise SpecError(items.location, "a mixture needs at least one component")
+            components = []
+            for item in items.items:
+                parts = self.keys(self.mapping(item, "a mixture component"), ("weight", "mean", "cov"),
+                                  "a mixture component", ("weight", "mean", "cov"))
+                components.append(self.gaussian_component(parts, len(states), parts["weight"][1]))
+            total = sum(c.weight for c in components)
+            if abs(float(total) - 1.0) > 1e-12:
+                raise SpecError(items.location, f"mixture weights sum to {float(total):g}, not 1")
+            components = tuple(GaussianComponent(c.weight / total, c.mean, c.cov) for c in components)
+        return JointLaw(name, family, tuple(states), tuple(components), mapping.location)
+
+    def gaussian_component(self, found, k: int, weight_node) -> GaussianComponent:
+        weight = sympy.Integer(1)
+        if weight_node is not None:
+            weight = self.number(weight_node, "a mixture weight")
+            if not weight > 0:
+                raise SpecError(weight_node.location, f"mixture weights must be positive, not {weight}")
+        mean_node = self.sequence(found["mean"][1], "mean")
+        if len(mean_node.items) != k:
+            raise SpecError(mean_node.location, f"mean has {len(mean_node.items)} entries for {k} states")
+        mean = tuple(self.number(v, "an entry of mean") for v in mean_node.items)
+        cov_node = self.sequence(found["cov"][1], "cov")
+        rows = []
+        for row_node in cov_node.items:
+            row = self.sequence(row_node, "a row of cov")
+            if len(row.items) != k:
+                raise SpecError(row.location, f"a row of cov has {len(row.items)} entries for {k} states",
+                                f"cov is the {k} x {k} covariance matrix of the states in `of`, row by row")
+            rows.append(tuple(self.number(v, "an entry of cov") for v in row.items))
+        if len(rows) != k:
+            raise SpecError(cov_node.location, f"cov has {len(rows)} rows for {k} states",
+                            f"cov is the {k} x {k} covariance matrix of the states in `of`, row by row")
+        symmetric, semidefinite, smallest = is_positive_semidefinite(rows)
+        if not symmetric:
+            i, j = next((i, j) for i in range(k) for j in range(i + 1, k) if rows[i][j] != rows[j][i])
+            raise SpecError(cov_node.items[j].items[i].location,
+                            f"cov is not symmetric: entry ({j + 1}, {i + 1}) is {rows[j][i]} but entry "
+                            f"({i + 1}, {j + 1}) is {rows[i][j]}")
+        if not semidefinite:
+            raise SpecError(cov_node.location, "cov is not positive semi-definite "
+                            f"(its smallest eigenvalue is {float(smallest):.6g})",
+                            "a covariance matrix has no negative eigenvalues; check the signs and sizes of "
+                            "the off-diagonal entries")
+        return GaussianComponent(weight, mean, tuple(rows))
 
     def dependent(self, entry, state_names) -> Tuple[Tuple[str, ...], ...]:
         if entry is None:
@@ -406,6 +506,20 @@ class _SpecReader:
             if name not in used:
                 kind, location = self.names[name]
                 self.warnings.append(f"{location}: warning: disturbance '{name}' is never used")
+
+
+JOINT_FAMILIES = ("mvnormal", "mixture")
+
+
+def _value_of(node: Mapping, key: str) -> Optional[Node]:
+    return next((value for k, value in node.items if k.value == key), None)
+
+
+def _is_joint(node: Node) -> bool:
+    if not isinstance(node, Mapping):
+        return False
+    dist = _value_of(node, "dist")
+    return isinstance(dist, Scalar) and dist.value in JOINT_FAMILIES
 
 
 class _Attempts:

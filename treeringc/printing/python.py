@@ -5,6 +5,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from ..ir import MomentSystem
 from . import TermPrinter, comment_lines, phase_text, stamp, sum_lines
+from .closed_forms import program_lines
 
 TEMPLATE_DIR = "python"
 TEMPLATES = (("module.py.jinja", "{name}.py"),)
@@ -24,6 +25,17 @@ class PythonPrinter(PythonCodePrinter, TermPrinter):
             return f"{self.parenthesize(expr.base, 100)}**{int(expr.exp)}"
         return super()._print_Pow(expr, rational)
 
+    def _print_Rational(self, expr):
+        return self.literal(float(expr))
+
+    def _print_Integer(self, expr):
+        return self.literal(float(expr))
+
+    def _numpy_call(self, expr):
+        return f"np.{type(expr).__name__}({self._print(expr.args[0])})"
+
+    _print_exp = _print_cos = _print_sin = _numpy_call
+
     def power(self, base: str, exponent: int) -> str:
         return f"{base}**{exponent}"
 
@@ -32,10 +44,6 @@ class PythonPrinter(PythonCodePrinter, TermPrinter):
 
     def atom(self, index: int) -> str:
         return f"a{index}"
-
-
-def _key(needed) -> str:
-    return repr(needed[0]) if len(needed) == 1 else repr(tuple(needed))
 
 
 def context(system: MomentSystem, precision: str = "double") -> dict:
@@ -50,17 +58,36 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
     updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.updates)]
-    states = []
-    for s in system.initial_states:
-        law = None
-        if s.law_values is not None:
-            law = ", ".join(f"{_key(key)}: {printer.literal(v)}" for key, v in zip(s.needed, s.law_values))
-        states.append({"name": s.name, "is_angle": s.is_angle, "law": law, "law_text": s.law,
-                       "needed": ", ".join(_key(k) for k in s.needed) + ("," if len(s.needed) == 1 else "")})
-    initial = []
-    for k, factors in enumerate(system.initial_factors):
-        parts = [f"f{i}[{_key(system.initial_states[i].needed[j])}]" for i, j in factors]
-        initial.append(" * ".join(parts) if parts else "1.0")
+    laws = []
+    for law in system.initial_laws:
+        names = tuple(system.declared_states[i] for i in law.states)
+        values = None
+        if law.values is not None:
+            values = "{" + ", ".join(f"{key!r}: {printer.literal(v)}" for key, v in zip(law.needed, law.values)) + "}"
+        gaussian = None
+        if law.gaussian is not None:
+            mean, cov = law.gaussian
+            gaussian = repr((tuple(float(v) for v in mean), tuple(tuple(float(v) for v in row) for row in cov)))
+        laws.append({"states": repr(names), "name": repr(law.name), "moments": values, "gaussian": gaussian,
+                     "text": comment_lines(law.law or "no law", 1000)[0]})
+    groups = []
+    for g, group in enumerate(system.initial_groups):
+        assignments, outputs = program_lines(group.closed_forms, printer)
+        k = len(group.states)
+        groups.append({
+            "index": g,
+            "states": repr(tuple(system.declared_states[i] for i in group.states)),
+            "laws": repr(group.laws),
+            "needed": repr(group.needed),
+            "means": [f"mean{i}" for i in range(k)],
+            "covs": [(f"cov{i}_{j}", i, j) for i in range(k) for j in range(i, k)],
+            "assignments": assignments,
+            "outputs": outputs,
+        })
+
+    def rows(factors, records):
+        return [repr(tuple((u, records[u].needed[j]) for u, j in row)) for row in factors]
+
     return {
         "system": system,
         "stamp": stamp(system),
@@ -70,7 +97,9 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         "atoms": atoms,
         "updates": updates,
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
-        "initial_states": states,
-        "initial": initial,
-        "used_states": sorted({i for factors in system.initial_factors for i, _ in factors}),
+        "initial_laws": laws,
+        "initial_groups": groups,
+        "law_rows": rows(system.initial_law_factors, system.initial_laws),
+        "group_rows": rows(system.initial_group_factors, system.initial_groups),
+        "angles": repr(tuple(s.name for s in system.initial_states if s.is_angle)),
     }
