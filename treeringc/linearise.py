@@ -37,9 +37,21 @@ def linearise(spec: Spec, scenario: Scenario) -> Linearised:
     laws = dict(spec.initial)
     mu, var = [], []
     for name in names:
-        m, v = (float(point[name]), 0.0) if name in point else law_mean_variance(laws[name])
+        # states of joint laws get their mean and covariance below
+        m, v = (float(point.get(name, 0.0)), 0.0) if name not in laws or name in point \
+            else law_mean_variance(laws[name])
         mu.append(m)
         var.append(v)
+    initial_cov = np.diag(var)
+    for group in spec.initial_groups:
+        if group.states[0] in point:
+            continue
+        indices = [names.index(name) for name in group.states]
+        group_mean, group_cov = group.mean_covariance()
+        for a, i in enumerate(indices):
+            mu[i] = group_mean[a]
+            for b, j in enumerate(indices):
+                initial_cov[i, j] = group_cov[a][b]
     dist_mean, dist_var = zip(*(law_mean_variance(law) for _, law in spec.disturbances)) if spec.disturbances \
         else ((), ())
     q = np.diag(np.array(dist_var, dtype=float))
@@ -52,7 +64,7 @@ def linearise(spec: Spec, scenario: Scenario) -> Linearised:
 
     mean = np.empty((scenario.steps + 1, len(names)))
     cov = np.empty((scenario.steps + 1, len(names), len(names)))
-    mean[0], cov[0] = mu, np.diag(var)
+    mean[0], cov[0] = mu, initial_cov
     for t in range(scenario.steps):
         env = dict(zip(names, mean[t]))
         env.update(zip(spec.disturbance_names, dist_mean))

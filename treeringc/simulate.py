@@ -15,6 +15,7 @@ import sympy
 
 from .distributions import Law
 from .errors import SpecError
+from .gaussian import JointLaw
 from .spec import Spec
 
 
@@ -120,8 +121,7 @@ def evaluate(expr: sympy.Expr, env: Mapping[str, object]):
 
 
 def missing_initial(spec: Spec, point: Mapping[str, float]) -> Tuple[str, ...]:
-    laws = dict(spec.initial)
-    return tuple(name for name in spec.state_names if name not in laws and name not in point)
+    return tuple(name for name in spec.state_names if spec.initial_law_of(name) is None and name not in point)
 
 
 def check_point(spec: Spec, point: Mapping[str, float]) -> None:
@@ -129,6 +129,11 @@ def check_point(spec: Spec, point: Mapping[str, float]) -> None:
         if name not in spec.state_names:
             raise SpecError(spec.location, f"--point names '{name}', which is not a state",
                             "states: " + ", ".join(spec.state_names))
+    for group in spec.initial_groups:
+        given = [name for name in group.states if name in point]
+        if given and len(given) < len(group.states):
+            raise SpecError(spec.location, f"--point gives {', '.join(given)} of the joint initial law "
+                            f"'{group.name}'", f"give all of {', '.join(group.states)} or none")
     missing = missing_initial(spec, point)
     if missing:
         raise SpecError(spec.location, f"state '{missing[0]}' has no initial law in the spec",
@@ -137,16 +142,32 @@ def check_point(spec: Spec, point: Mapping[str, float]) -> None:
 
 def initial_samples(spec: Spec, point: Mapping[str, float], samples: int,
                     rng: np.random.Generator) -> Dict[str, np.ndarray]:
-    """One array of `samples` initial values per declared state (independent across states)."""
+    """One array of `samples` initial values per declared state (independent across the spec's laws)."""
     check_point(spec, point)
     laws = dict(spec.initial)
     values = {}
     for name in spec.state_names:
         if name in point:
             values[name] = np.full(samples, float(point[name]))
-        else:
+        elif name in laws:
             values[name] = sample_law(laws[name], rng, samples)
-    return values
+    for group in spec.initial_groups:
+        if group.states[0] not in point:
+            values.update(zip(group.states, sample_joint(group, rng, samples).T))
+    return {name: values[name] for name in spec.state_names}
+
+
+def sample_joint(law: JointLaw, rng: np.random.Generator, size: int) -> np.ndarray:
+    """`size` draws (rows) from a joint normal law or mixture of normals, columns in `law.states` order."""
+    weights = np.array([float(c.weight) for c in law.components])
+    choice = rng.choice(len(weights), size=size, p=weights / weights.sum())
+    out = np.empty((size, len(law.states)))
+    for k, component in enumerate(law.components):
+        rows = choice == k
+        mean = np.array([float(v) for v in component.mean])
+        cov = np.array([[float(v) for v in row] for row in component.cov])
+        out[rows] = rng.multivariate_normal(mean, cov, int(rows.sum()), method="eigh")
+    return out
 
 
 def sample_paths(spec: Spec, scenario: Scenario, samples: int, rng: np.random.Generator,
