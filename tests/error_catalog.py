@@ -190,6 +190,47 @@ CASES = (
     Case("form-unknown", "Structure", "an unknown form", spec(extra="form: " + MARK + "full\n"),
          "unknown form 'full'", REJECTS, "forms: reduced, unreduced"),
 
+    # --- joint initial laws ------------------------------------------------------------------------
+    Case("joint-not-a-state", "Joint initial laws", "a joint law over a name that is not a state",
+         spec(extra="initial:\n  pose: {dist: mvnormal, of: [x, " + MARK + "q], mean: [0, 0], cov: [[1, 0], [0, 1]]}\n"),
+         "'q' in the joint law 'pose' is not a state", "the schema does not cross-reference names", "states: x"),
+    Case("joint-keyed-by-state", "Joint initial laws", "a joint law keyed by a state instead of a group name",
+         spec(extra="initial:\n  " + MARK + "x: {dist: mvnormal, of: [x], mean: [0], cov: [[1]]}\n"),
+         "a joint law is keyed by a group name, and 'x' is a state", "the schema does not cross-reference names"),
+    Case("joint-state-twice", "Joint initial laws", "a state with its own law and a joint one",
+         spec(extra="initial:\n  x: 0\n  pose: {dist: mvnormal, of: [" + MARK + "x], mean: [0], cov: [[1]]}\n"),
+         "state 'x' already has an initial law", "the schema does not cross-reference names", "given at line 9"),
+    Case("joint-mean-length", "Joint initial laws", "a mean of the wrong length",
+         spec(states="states:\n  x: x + w\n  y: y\n",
+              extra="initial:\n  pose: {dist: mvnormal, of: [x, y], mean: " + MARK + "[0], cov: [[1, 0], [0, 1]]}\n"),
+         "mean has 1 entries for 2 states", "the schema does not compare lengths"),
+    Case("joint-cov-shape", "Joint initial laws", "a covariance row of the wrong length",
+         spec(states="states:\n  x: x + w\n  y: y\n",
+              extra="initial:\n  pose: {dist: mvnormal, of: [x, y], mean: [0, 0], cov: [[1, 0], " + MARK + "[0]]}\n"),
+         "a row of cov has 1 entries for 2 states", "the schema does not compare lengths"),
+    Case("joint-cov-asymmetric", "Joint initial laws", "a covariance that is not symmetric",
+         spec(states="states:\n  x: x + w\n  y: y\n",
+              extra="initial:\n  pose: {dist: mvnormal, of: [x, y], mean: [0, 0], cov: [[1, 0.5], [" + MARK
+                    + "0.4, 1]]}\n"),
+         "cov is not symmetric: entry (2, 1) is 2/5 but entry (1, 2) is 1/2", "the schema does not do linear algebra"),
+    Case("joint-cov-indefinite", "Joint initial laws", "a covariance with a negative eigenvalue",
+         spec(states="states:\n  x: x + w\n  y: y\n",
+              extra="initial:\n  pose: {dist: mvnormal, of: [x, y], mean: [0, 0], cov: " + MARK
+                    + "[[1, 1.0000000001], [1.0000000001, 1]]}\n"),
+         "cov is not positive semi-definite (its smallest eigenvalue is -1e-10)",
+         "the schema does not do linear algebra", "a covariance matrix has no negative eigenvalues"),
+    Case("mixture-weight-sum", "Joint initial laws", "mixture weights that do not sum to 1",
+         spec(extra="initial:\n  pose:\n    dist: mixture\n    of: [x]\n    components:\n      " + MARK
+                    + "- {weight: 0.5, mean: [0], cov: [[1]]}\n      - {weight: 0.25, mean: [1], cov: [[1]]}\n"),
+         "mixture weights sum to 0.75, not 1", "the schema does not add numbers"),
+    Case("mixture-weight-negative", "Joint initial laws", "a mixture weight that is not positive",
+         spec(extra="initial:\n  pose:\n    dist: mixture\n    of: [x]\n    components:\n"
+                    "      - {weight: " + MARK + "-0.5, mean: [0], cov: [[1]]}\n      - {weight: 1.5, mean: [1], cov: [[1]]}\n"),
+         "mixture weights must be positive, not -1/2", REJECTS),
+    Case("joint-unknown-key", "Joint initial laws", "an unknown key in an mvnormal law",
+         spec(extra="initial:\n  pose: {dist: mvnormal, of: [x], mean: [0], " + MARK + "var: [[1]]}\n"),
+         "unknown key 'var' in an mvnormal law", REJECTS),
+
     # --- expressions ----------------------------------------------------------------------------------
     Case("expr-call", "Expressions", "a call other than cos/sin", update("x + " + MARK + "exp(w)"),
          "call of 'exp' is not allowed", "names and parentheses are valid tokens"),

@@ -18,6 +18,11 @@ SCHEMA = spec_schema()
 SCHEMA_FILE = ROOT / "docs" / "spec.schema.json"
 
 VALID = {
+    "joint-laws": spec(states="states:\n  x: x + w\n  y: y + x\n  a: a\n  b: b + cos(a)\n",
+                       extra="initial:\n  xy: {dist: mvnormal, of: [y, x], mean: [0, pi], cov: [[1, 0.5], [0.5, 1]]}\n"
+                             "  ab:\n    dist: mixture\n    of: [a, b]\n    components:\n"
+                             "      - {weight: 0.25, mean: [0, 1], cov: [[1, 0], [0, 0]]}\n"
+                             "      - {weight: 0.75, mean: [1, 0], cov: [[0.5, -0.1], [-0.1, 0.2]]}\n"),
     "numbers": law("{dist: normal, mean: -0.5, std: 1e-3}"),
     "exponent-number": law("{dist: normal, mean: 2.5E+4, var: .5}"),
     "expression-number": law("{dist: normal, mean: pi/2, std: '2*0.1'}"),

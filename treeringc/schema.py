@@ -36,7 +36,9 @@ _DESCRIPTIONS = {
     "inputs": "Names of the run-time inputs u (known at each step, not random).",
     "states": "Each state's update x_{t+1} = f(x_t, w_t, u_t): a polynomial expression, cos/sin allowed.",
     "disturbances": "Each disturbance w_t (independent across steps) and its law.",
-    "initial": "Initial law of each state (a number is a point mass).",
+    "initial": "Initial law of each state (a number is a point mass), or, under a group name, a joint law of "
+               "several states: {dist: mvnormal, of: [...], mean: [...], cov: [[...], ...]} or {dist: mixture, "
+               "of: [...], components: [{weight: , mean: , cov: }, ...]}.",
     "dependent": "Groups of states that are not independent at t = 0 (the others are).",
     "moments": "The moments to propagate: monomials of states, or {order: k, of: [...]} for all up to order k.",
     "outputs": "Variables whose mean and covariance the generated code returns.",
@@ -90,6 +92,29 @@ def _law() -> dict:
     }
 
 
+def _joint_law() -> dict:
+    vector = {"type": "array", "items": {"$ref": "#/definitions/number"}, "minItems": 1}
+    matrix = {"type": "array", "items": vector, "minItems": 1,
+              "description": "The covariance matrix of the states in `of`, row by row: symmetric and positive "
+                             "semi-definite (checked by the loader)."}
+    of = {"type": "array", "items": {"$ref": "#/definitions/name"}, "minItems": 1, "uniqueItems": True,
+          "description": "The states the law is over, in the order of mean and cov."}
+    return {
+        "description": "A joint initial law of the states in `of`: a multivariate normal, or a mixture of them "
+                       "(weights positive, summing to 1).",
+        "oneOf": [
+            {"type": "object", "additionalProperties": False, "required": ["dist", "of", "mean", "cov"],
+             "properties": {"dist": {"const": "mvnormal"}, "of": of, "mean": vector, "cov": matrix}},
+            {"type": "object", "additionalProperties": False, "required": ["dist", "of", "components"],
+             "properties": {"dist": {"const": "mixture"}, "of": of, "components": {
+                 "type": "array", "minItems": 1, "items": {
+                     "type": "object", "additionalProperties": False, "required": ["weight", "mean", "cov"],
+                     "properties": {"weight": {"$ref": "#/definitions/positive"}, "mean": vector,
+                                    "cov": matrix}}}}},
+        ],
+    }
+
+
 def spec_schema() -> dict:
     """The JSON Schema (draft-07) of the spec format, as plain data."""
     reserved: List[str] = sorted(RESERVED_FIXED)
@@ -109,7 +134,8 @@ def spec_schema() -> dict:
         "disturbances": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
                          "additionalProperties": {"$ref": "#/definitions/law"}},
         "initial": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
-                    "additionalProperties": {"$ref": "#/definitions/law"}},
+                    "additionalProperties": {"anyOf": [{"$ref": "#/definitions/law"},
+                                                       {"$ref": "#/definitions/joint_law"}]}},
         "dependent": {"type": "array", "items": {"type": "array", "items": {"$ref": "#/definitions/name"},
                                                   "uniqueItems": True}},
         "moments": {"type": "array", "minItems": 1, "items": {"anyOf": [
@@ -146,6 +172,7 @@ def spec_schema() -> dict:
             "positive": _positive(),
             "expression": expression,
             "law": _law(),
+            "joint_law": _joint_law(),
         },
     }
 
