@@ -14,9 +14,10 @@ import sympy
 from ._version import __version__
 from .dependence import initial_groups
 from .distributions import Law, WORKING_DIGITS
-from .gaussian import JointLaw, closed_form, joint_moment
+from .gaussian import JointLaw, closed_form, cov_symbol, joint_moment, mean_symbol
 from .lift import LiftedSystem
 from .moment_values import DisturbanceMoments, law_moment, law_moment_mp
+from .runtime import RuntimeProgram, runtime_program
 from .treering import Completion, moment_name
 
 
@@ -49,7 +50,7 @@ class InitialState:
 
 
 @dataclass(frozen=True)
-class InitialLaw:
+class InitialUnit:
     """One independent initial law of the spec: a state's own law (or none), or a joint law of a group.
 
     Keys are flattened over `states` (declared order): (k,) per polynomial state, (m, n) per angle."""
@@ -66,14 +67,14 @@ class InitialLaw:
 @dataclass(frozen=True)
 class InitialGroup:
     """Declared states whose initial moments factor from every other group's (dependence.initial_groups):
-    the closed forms of their moments under a multivariate normal, in `mean{i}` and `cov{i}_{j}` (i <= j,
-    group-local indices), one per needed key (flattened as in InitialLaw)."""
+    `program` computes their moments under a multivariate normal in closed form, output `e<j>` for needed key
+    j (flattened as in InitialUnit), from inputs `mean<i>` and `cov<i>_<j>` (i <= j, group-local indices)."""
 
     states: Tuple[int, ...]
     kinds: Tuple[str, ...]                       # "poly" or "angle" per state
     needed: Tuple[Tuple[int, ...], ...]
-    laws: Tuple[int, ...]                        # the InitialLaws inside the group
-    closed_forms: Tuple[sympy.Expr, ...]
+    laws: Tuple[int, ...]                        # the InitialUnits inside the group
+    program: RuntimeProgram
 
 
 @dataclass(frozen=True)
@@ -95,9 +96,9 @@ class MomentSystem:
     initial_states: Tuple[InitialState, ...]
     # per moment: (declared state index, index into that state's `needed`) factors of the initial value
     initial_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
-    initial_laws: Tuple[InitialLaw, ...]
+    initial_units: Tuple[InitialUnit, ...]
     # per moment: (law index, index into its `needed`), and (group index, index into its `needed`)
-    initial_law_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
+    initial_unit_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
     initial_groups: Tuple[InitialGroup, ...]
     initial_group_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
     # the initial moments under the spec's own laws (each rounded once), None when a state has no law
@@ -157,8 +158,8 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
         disturbance_moments=tuple((disturbances.name(system, w), float(v)) for w, v in completion.disturbance_moments),
         initial_states=initial_states,
         initial_factors=initial_factors,
-        initial_laws=laws,
-        initial_law_factors=law_factors,
+        initial_units=laws,
+        initial_unit_factors=law_factors,
         initial_groups=groups,
         initial_group_factors=group_factors,
         initial_default=default,
@@ -332,7 +333,7 @@ def _initial_joint(system: LiftedSystem, basis):
             else:
                 values = tuple(law_moment_mp(law, kinds[0], key) for key in needed)
         exact.append(values)
-        laws.append(InitialLaw(tuple(position[n] for n in names), law.name if isinstance(law, JointLaw) else None,
+        laws.append(InitialUnit(tuple(position[n] for n in names), law.name if isinstance(law, JointLaw) else None,
                                law.describe() if law is not None else None, needed,
                                tuple(float(v) for v in values) if values is not None else None,
                                _law_gaussian(law, kinds)))
@@ -340,8 +341,11 @@ def _initial_joint(system: LiftedSystem, basis):
     for names, needed in zip(groups, group_needed):
         kinds = _kinds(system, names)
         inside = tuple(u for u, unit in enumerate(units) if unit[0] in names)
-        group_records.append(InitialGroup(tuple(position[n] for n in names), kinds, needed, inside,
-                                          tuple(closed_form(kinds, key) for key in needed)))
+        k = len(names)
+        inputs = [(f"mean{i}", mean_symbol(i)) for i in range(k)]
+        inputs += [(f"cov{i}_{j}", cov_symbol(i, j)) for i in range(k) for j in range(i, k)]
+        program = runtime_program(inputs, [(f"e{j}", closed_form(kinds, key)) for j, key in enumerate(needed)])
+        group_records.append(InitialGroup(tuple(position[n] for n in names), kinds, needed, inside, program))
     default = None
     if all(exact[u] is not None for row in law_factors for u, _ in row):
         with mpmath.workdps(WORKING_DIGITS):

@@ -5,9 +5,10 @@ input factor, and asks the language's printer for literals, powers and variable 
 """
 from __future__ import annotations
 
-from typing import Callable, List, Sequence
+from typing import Callable, List, Sequence, Tuple
 
 from ..ir import Term
+from ..runtime import RuntimeProgram
 
 
 class TermPrinter:
@@ -65,6 +66,12 @@ def sum_lines(terms: Sequence[Term], printer: TermPrinter) -> List[str]:
         else:
             out.append(f"{sign} {text}")
     return out
+
+
+def program_lines(program: RuntimeProgram, printer) -> List[Tuple[str, str]]:
+    """(target, expression text) of every assignment of `program`, in order, spelled by `printer` (a SymPy code
+    printer of the target language); templates only declare them (`t0 = ...`, `const double t0 = ...;`)."""
+    return [(name, printer.doprint(value)) for name, value in program.assignments]
 
 
 def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[[int], str]) -> str:

@@ -1,11 +1,11 @@
 """The Python backend: a standalone numpy module."""
 from __future__ import annotations
 
+from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
 from ..ir import MomentSystem
-from . import TermPrinter, comment_lines, phase_text, stamp, sum_lines
-from .closed_forms import program_lines
+from . import TermPrinter, comment_lines, phase_text, program_lines, stamp, sum_lines
 
 TEMPLATE_DIR = "python"
 TEMPLATES = (("module.py.jinja", "{name}.py"),)
@@ -25,22 +25,34 @@ class PythonPrinter(PythonCodePrinter, TermPrinter):
             return f"{self.parenthesize(expr.base, 100)}**{int(expr.exp)}"
         return super()._print_Pow(expr, rational)
 
-    def _print_Rational(self, expr):
-        return self.literal(float(expr))
-
-    def _print_Integer(self, expr):
-        return self.literal(float(expr))
-
-    def _numpy_call(self, expr):
-        return f"np.{type(expr).__name__}({self._print(expr.args[0])})"
-
-    _print_exp = _print_cos = _print_sin = _numpy_call
-
     def power(self, base: str, exponent: int) -> str:
         return f"{base}**{exponent}"
 
     def moment(self, index: int) -> str:
         return f"m{index}"
+
+    def atom(self, index: int) -> str:
+        return f"a{index}"
+
+
+class NumPyProgramPrinter(NumPyPrinter):
+    """Run-time programs (parameters, which may be arrays): numpy functions as `np.cos`, literals as the
+    shortest round-trip repr."""
+
+    def _module_format(self, fqn, register=True):
+        if fqn.startswith("numpy."):
+            fqn = "np." + fqn[len("numpy."):]
+        return super()._module_format(fqn, register)
+
+    def _print_Float(self, expr):
+        return repr(float(expr))
+
+    def _print_Pow(self, expr, rational=False):
+        if expr.exp.is_Integer and expr.exp > 0:
+            return f"{self.parenthesize(expr.base, 100)}**{int(expr.exp)}"
+        if expr.exp.is_Integer:
+            return f"1.0/{self.parenthesize(expr.base, 100)}**{-int(expr.exp)}"
+        return super()._print_Pow(expr, rational)
 
     def atom(self, index: int) -> str:
         return f"a{index}"
@@ -58,8 +70,9 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
     updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.updates)]
+    program_printer = NumPyProgramPrinter()
     laws = []
-    for law in system.initial_laws:
+    for law in system.initial_units:
         names = tuple(system.declared_states[i] for i in law.states)
         values = None
         if law.values is not None:
@@ -72,7 +85,7 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
                      "text": comment_lines(law.law or "no law", 1000)[0]})
     groups = []
     for g, group in enumerate(system.initial_groups):
-        assignments, outputs = program_lines(group.closed_forms, printer)
+        lines = program_lines(group.program, program_printer)
         k = len(group.states)
         groups.append({
             "index": g,
@@ -81,8 +94,8 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
             "needed": repr(group.needed),
             "means": [f"mean{i}" for i in range(k)],
             "covs": [(f"cov{i}_{j}", i, j) for i in range(k) for j in range(i, k)],
-            "assignments": assignments,
-            "outputs": outputs,
+            "assignments": lines,
+            "outputs": list(group.program.output_names),
         })
 
     def rows(factors, records):
@@ -97,9 +110,9 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         "atoms": atoms,
         "updates": updates,
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
-        "initial_laws": laws,
+        "law_units": laws,
         "initial_groups": groups,
-        "law_rows": rows(system.initial_law_factors, system.initial_laws),
+        "law_rows": rows(system.initial_unit_factors, system.initial_units),
         "group_rows": rows(system.initial_group_factors, system.initial_groups),
         "angles": repr(tuple(s.name for s in system.initial_states if s.is_angle)),
     }
