@@ -18,8 +18,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Dict, List, Sequence, Tuple
 
+import sympy
+
 from ..ir import MomentSystem, Term
-from . import TermPrinter, comment_lines, phase_text, stamp
+from . import TermPrinter, comment_lines, phase_text, program_lines, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -297,6 +299,47 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
     return locals_, values
 
 
+def gaussian_start(system: MomentSystem, printer) -> dict:
+    """Template data of `initial_moments_gaussian`: the array reads its program needs (mean[a], the upper
+    triangle cov[a * k + b], rest[i]), the covariance entries that must be zero, and the program's lines."""
+    start = system.gaussian_start
+    k = len(start.states)
+    lines = program_lines(start.program, printer)
+    outputs = set(start.program.output_names)
+    used = {symbol.name for _, value in start.program.assignments for symbol in value.free_symbols}
+    reads = [(f"mean{a}", f"mean[{a}]") for a in range(k) if f"mean{a}" in used]
+    reads += [(f"cov{a}_{b}", f"cov[{a * k + b}]") for a in range(k) for b in range(a, k) if f"cov{a}_{b}" in used]
+    reads += [(f"rest{i}", f"rest[{i}]") for i in range(len(start.rest)) if f"rest{i}" in used]
+    zero = printer.literal(0.0)
+    checks = [f"cov[{a * k + b}] != {zero} || cov[{b * k + a}] != {zero}" for a, b in start.independent]
+    return {
+        "n_gaussian": k,
+        "n_rest": len(start.rest),
+        "reads": reads,
+        "reads_mean": any(name.startswith("mean") for name, _ in reads),
+        "reads_cov": any(name.startswith("cov") for name, _ in reads) or bool(checks),
+        "reads_rest": any(name.startswith("rest") for name, _ in reads),
+        "checks": checks,
+        "temporaries": [(name, text) for name, text in lines if name not in outputs],
+        "outputs": [(int(name[1:]), text) for name, text in lines if name in outputs],
+        "state_rows": _state_rows(system, start.states),
+        "rest_rows": _state_rows(system, start.rest),
+        "uses_math": any(value.atoms(*_FUNCTIONS) for _, value in start.program.assignments),
+    }
+
+
+_FUNCTIONS = (sympy.exp, sympy.cos, sympy.sin)
+
+
+def _state_rows(system: MomentSystem, indices: Sequence[int]) -> List[str]:
+    """(position, name) comment rows of some declared states, angles marked."""
+    rows = []
+    for position, i in enumerate(indices):
+        angle = " (angle, in radians)" if system.initial_states[i].is_angle else ""
+        rows.append(f"{position:4d}  {system.declared_states[i]}{angle}")
+    return comment_lines("\n".join(rows), 96)
+
+
 # A step of more than SPLIT_ABOVE moments is emitted as chunk functions of CHUNK_SIZE updates each: one
 # straight-line function of thousands of terms costs gcc minutes and gigabytes in register allocation (the
 # order-6 car, 607 moments: about 100 s and 1.2 GiB at -O2, split: 12 s and 0.3 GiB), while below a few
@@ -339,6 +382,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin."""
     layout = StepLayout(system, printer)
     initial_locals, initial_values = point_start(system, printer, function_name)
+    gaussian = gaussian_start(system, printer)
     whole = _part_data(layout, layout.part(range(system.n_moments)), printer, function_name)
     chunks = []
     if system.n_moments > SPLIT_ABOVE:
@@ -372,6 +416,9 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
-        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states),
+        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or gaussian["uses_math"],
+        "gaussian": gaussian,
+        "initial_default": None if system.initial_default is None
+        else [printer.literal(v) for v in system.initial_default],
         "operations": layout.operations(),
     }

@@ -24,6 +24,17 @@ class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
             raise ValueError(f"a coefficient of the moment system is not finite ({value!r})")
         return f"Scalar({repr(value)})"
 
+    def _print_Integer(self, expr):
+        return self.literal(float(expr))
+
+    _print_Rational = _print_Integer
+
+    def _unqualified(self, expr):
+        return f"{type(expr).__name__}({self._print(expr.args[0])})"
+
+    # found by argument-dependent lookup after `using std::exp` (and cos, sin), as the step's cos/sin
+    _print_exp = _print_cos = _print_sin = _unqualified
+
     def function_name(self, kind: str) -> str:
         if kind not in ("cos", "sin"):
             raise ValueError(f"no C++ spelling for {kind!r}")
