@@ -64,6 +64,82 @@ void unicycle_initial_moments(const double *x0, double *m)
     m[19] = s1 * s2 * c3;
 }
 
+int unicycle_initial_moments_gaussian(const double *mean, const double *cov, const double *rest, double *m)
+{
+    (void)rest;
+    if (cov[1] != 0.0 || cov[4] != 0.0 ||
+        cov[2] != 0.0 || cov[8] != 0.0 ||
+        cov[3] != 0.0 || cov[12] != 0.0 ||
+        cov[6] != 0.0 || cov[9] != 0.0 ||
+        cov[7] != 0.0 || cov[13] != 0.0 ||
+        cov[11] != 0.0 || cov[14] != 0.0) {
+        return 1;
+    }
+    const double mean0 = mean[0];
+    const double mean1 = mean[1];
+    const double mean2 = mean[2];
+    const double mean3 = mean[3];
+    const double cov0_0 = cov[0];
+    const double cov1_1 = cov[5];
+    const double cov2_2 = cov[10];
+    const double cov3_3 = cov[15];
+    const double t0 = exp(-1.0/2.0*cov3_3);
+    const double t1 = t0*cos(mean3);
+    const double t2 = t0*sin(mean3);
+    const double t3 = mean0*t1;
+    const double t4 = 2*mean3;
+    const double t5 = (1.0/2.0)*exp(-2*cov3_3);
+    const double t6 = t5*cos(t4);
+    const double t7 = mean1*t2;
+    const double t8 = mean0*t2;
+    const double t9 = mean1*t1;
+    m[0] = mean0;
+    m[1] = mean1;
+    m[2] = cov0_0 + (mean0 * mean0);
+    m[3] = cov1_1 + (mean1 * mean1);
+    m[4] = mean0*mean1;
+    m[5] = mean2;
+    m[6] = t1;
+    m[7] = t2;
+    m[8] = t3;
+    m[9] = cov2_2 + (mean2 * mean2);
+    m[10] = t6 + 1.0/2.0;
+    m[11] = mean2*t3;
+    m[12] = t7;
+    m[13] = 1.0/2.0 - t6;
+    m[14] = mean2*t7;
+    m[15] = t8;
+    m[16] = t9;
+    m[17] = t5*sin(t4);
+    m[18] = mean2*t8;
+    m[19] = mean2*t9;
+    return 0;
+}
+
+void unicycle_initial_moments_default(double *m)
+{
+    m[0] = 1.0;
+    m[1] = 0.0;
+    m[2] = 1.04;
+    m[3] = 0.0;
+    m[4] = 0.0;
+    m[5] = 1.0;
+    m[6] = 0.9364195592024525;
+    m[7] = 0.2896685145047832;
+    m[8] = 0.9364195592024525;
+    m[9] = 1.0833333333333333;
+    m[10] = 0.8809403986890948;
+    m[11] = 0.9364195592024525;
+    m[12] = 0.0;
+    m[13] = 0.11905960131090518;
+    m[14] = 0.0;
+    m[15] = 0.2896685145047832;
+    m[16] = 0.0;
+    m[17] = 0.2606153485275691;
+    m[18] = 0.2896685145047832;
+    m[19] = 0.0;
+}
+
 UNICYCLE_INLINE_ void unicycle_advance_(const double *m, const double *u, double *out)
 {
     const double m0 = m[0];

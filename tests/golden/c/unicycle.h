@@ -44,6 +44,9 @@
 #define UNICYCLE_N_STATES 4
 #define UNICYCLE_N_INPUTS 2
 #define UNICYCLE_N_MOMENTS 20
+/* the states of mean and cov, and of rest, in unicycle_initial_moments_gaussian */
+#define UNICYCLE_N_GAUSSIAN 4
+#define UNICYCLE_N_REST 0
 
 #ifdef __cplusplus
 extern "C" {
@@ -54,6 +57,17 @@ extern const char *const unicycle_moment_names[UNICYCLE_N_MOMENTS];
 
 /* The moments of a point start: x0 holds the UNICYCLE_N_STATES declared states (angles as angles). */
 void unicycle_initial_moments(const double *x0, double *m);
+
+/* The moments of a normal start: the UNICYCLE_N_GAUSSIAN states listed as the states of x0 are jointly normal
+   with mean `mean` and covariance `cov` (UNICYCLE_N_GAUSSIAN x UNICYCLE_N_GAUSSIAN, row-major; only its upper
+   triangle is read; angles in radians), polynomial and angle states alike. rest holds the values of the
+   other UNICYCLE_N_REST declared states, in declared order, each started at that point (NULL when there are none).
+   Returns 0; or 1, with m untouched, when cov correlates two states that the moment system treats as
+   independent at t = 0 (not in one `dependent` group or joint law): it factors their moments. */
+int unicycle_initial_moments_gaussian(const double *mean, const double *cov, const double *rest, double *m);
+
+/* The moments under the spec's own initial laws (folded at compile time). */
+void unicycle_initial_moments_default(double *m);
 
 /* One step: out = moments at t+1 from the moments m and the inputs u at t. out may equal m. */
 void unicycle_step(const double *m, const double *u, double *out);

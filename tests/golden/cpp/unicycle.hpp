@@ -49,6 +49,9 @@ namespace unicycle {
 inline constexpr std::size_t kNumStates = 4;
 inline constexpr std::size_t kNumInputs = 2;
 inline constexpr std::size_t kNumMoments = 20;
+/* the states of mean and cov, and of rest, in initial_moments_gaussian */
+inline constexpr std::size_t kNumGaussian = 4;
+inline constexpr std::size_t kNumRest = 0;
 
 /* Canonical moment names, in moment-vector order. */
 inline constexpr const char *kMomentNames[kNumMoments] = {
@@ -244,6 +247,94 @@ void initial_moments(const Scalar *x0, Scalar *m)
     m[17] = c3 * n3;
     m[18] = s0 * s2 * n3;
     m[19] = s1 * s2 * c3;
+}
+
+/* The moments of a normal start: the kNumGaussian states listed as the states of x0 are jointly normal with mean
+   `mean` and covariance `cov` (kNumGaussian x kNumGaussian, row-major; only its upper triangle is read;
+   angles in radians), polynomial and angle states alike. rest holds the values of the other kNumRest
+   declared states, in declared order, each started at that point (nullptr when there are none). Returns 0;
+   or 1, with m untouched, when cov correlates two states that the moment system treats as independent at
+   t = 0 (not in one `dependent` group or joint law): it factors their moments. */
+template <class Scalar = double>
+int initial_moments_gaussian(const Scalar *mean, const Scalar *cov, const detail::NonDeducedT<Scalar> *rest, Scalar *m)
+{
+    using std::cos;
+    using std::exp;
+    using std::sin;
+    (void)rest;
+    if (cov[1] != Scalar(0.0) || cov[4] != Scalar(0.0) ||
+        cov[2] != Scalar(0.0) || cov[8] != Scalar(0.0) ||
+        cov[3] != Scalar(0.0) || cov[12] != Scalar(0.0) ||
+        cov[6] != Scalar(0.0) || cov[9] != Scalar(0.0) ||
+        cov[7] != Scalar(0.0) || cov[13] != Scalar(0.0) ||
+        cov[11] != Scalar(0.0) || cov[14] != Scalar(0.0)) {
+        return 1;
+    }
+    const Scalar mean0 = mean[0];
+    const Scalar mean1 = mean[1];
+    const Scalar mean2 = mean[2];
+    const Scalar mean3 = mean[3];
+    const Scalar cov0_0 = cov[0];
+    const Scalar cov1_1 = cov[5];
+    const Scalar cov2_2 = cov[10];
+    const Scalar cov3_3 = cov[15];
+    const Scalar t0 = exp(-Scalar(0.5)*cov3_3);
+    const Scalar t1 = t0*cos(mean3);
+    const Scalar t2 = t0*sin(mean3);
+    const Scalar t3 = mean0*t1;
+    const Scalar t4 = Scalar(2.0)*mean3;
+    const Scalar t5 = (Scalar(0.5))*exp(-Scalar(2.0)*cov3_3);
+    const Scalar t6 = t5*cos(t4);
+    const Scalar t7 = mean1*t2;
+    const Scalar t8 = mean0*t2;
+    const Scalar t9 = mean1*t1;
+    m[0] = mean0;
+    m[1] = mean1;
+    m[2] = cov0_0 + (mean0 * mean0);
+    m[3] = cov1_1 + (mean1 * mean1);
+    m[4] = mean0*mean1;
+    m[5] = mean2;
+    m[6] = t1;
+    m[7] = t2;
+    m[8] = t3;
+    m[9] = cov2_2 + (mean2 * mean2);
+    m[10] = t6 + Scalar(0.5);
+    m[11] = mean2*t3;
+    m[12] = t7;
+    m[13] = Scalar(0.5) - t6;
+    m[14] = mean2*t7;
+    m[15] = t8;
+    m[16] = t9;
+    m[17] = t5*sin(t4);
+    m[18] = mean2*t8;
+    m[19] = mean2*t9;
+    return 0;
+}
+
+/* The moments under the spec's own initial laws (folded at compile time). */
+template <class Scalar = double>
+void initial_moments_default(Scalar *m)
+{
+    m[0] = Scalar(1.0);
+    m[1] = Scalar(0.0);
+    m[2] = Scalar(1.04);
+    m[3] = Scalar(0.0);
+    m[4] = Scalar(0.0);
+    m[5] = Scalar(1.0);
+    m[6] = Scalar(0.9364195592024525);
+    m[7] = Scalar(0.2896685145047832);
+    m[8] = Scalar(0.9364195592024525);
+    m[9] = Scalar(1.0833333333333333);
+    m[10] = Scalar(0.8809403986890948);
+    m[11] = Scalar(0.9364195592024525);
+    m[12] = Scalar(0.0);
+    m[13] = Scalar(0.11905960131090518);
+    m[14] = Scalar(0.0);
+    m[15] = Scalar(0.2896685145047832);
+    m[16] = Scalar(0.0);
+    m[17] = Scalar(0.2606153485275691);
+    m[18] = Scalar(0.2896685145047832);
+    m[19] = Scalar(0.0);
 }
 
 /* One step: out = moments at t+1 from the moments m and the inputs u at t. out may equal m. */
