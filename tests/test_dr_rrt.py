@@ -16,7 +16,8 @@ sys.path.insert(0, str(EXAMPLE))
 
 import dubins  # noqa: E402
 from car_model import load_car  # noqa: E402
-from planner import CantelliRule, FixedAllocationRule, obstacle_risks, path_risk_cantelli, plan, steer  # noqa: E402
+from planner import (CantelliRule, FixedAllocationRule, obstacle_risks, path_risk_cantelli, plan,  # noqa: E402
+                     start_moments, steer)
 from scene import SCENE  # noqa: E402
 
 EPSILON = 0.1
@@ -44,12 +45,16 @@ def car_parameters():
     return constants, {name: (float(law["mean"]), math.sqrt(float(law["var"]))) for name, law in laws.items()}
 
 
-def simulate(start, inputs, samples, seed):
+def simulate(start, inputs, samples, seed, start_cov=None):
     """Positions (steps + 1, samples, 2) of x += dt v cos(theta), y += dt v sin(theta), v += w_v,
-    theta += u + w_theta from the start pose at the nominal speed."""
+    theta += u + w_theta from the start pose (numpy's multivariate normal samples about it when start_cov is
+    given) at the nominal speed."""
     constants, noise = car_parameters()
     rng = np.random.default_rng(seed)
-    x, y, theta = (np.full(samples, float(c)) for c in start)
+    if start_cov is None:
+        x, y, theta = (np.full(samples, float(c)) for c in start)
+    else:
+        x, y, theta = rng.multivariate_normal(np.asarray(start, dtype=float), np.asarray(start_cov), samples).T
     v = np.full(samples, constants["speed"])
     out = [np.stack([x, y], axis=-1)]
     for u in inputs:
@@ -292,3 +297,59 @@ def test_plan_command_draws_the_tree(tmp_path, capsys):
     argv = ["--iterations", "30", "--no-compare", "--plot", str(plot), "--generated-dir", str(tmp_path)]
     assert plan_script.main(argv) == 0
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# --- a start from an estimator's mean and covariance --------------------------------------------------
+# position uncertain by 1 cm, heading by 0.001 rad, the heading correlated with the cross-track position
+# (larger spreads leave no path through the gap within the chance constraint)
+START_COV = ((0.01**2, 2e-5, 0.0), (2e-5, 0.01**2, 5e-6), (0.0, 5e-6, 0.001**2))
+
+
+@pytest.fixture(scope="module")
+def uncertain(car):
+    import dataclasses
+    scene = dataclasses.replace(SCENE, start_cov=START_COV)
+    return scene, plan(car, scene, CantelliRule(EPSILON), iterations=300, seed=2, stop_at_goal=True)
+
+
+def test_an_uncertain_start_is_planned_from_its_mean_and_covariance(car, uncertain):
+    scene, tree = uncertain
+    root = tree.nodes[0].moments
+    np.testing.assert_allclose(car.moments.mean(root), SCENE.start[:2], atol=1e-15)
+    np.testing.assert_allclose(car.moments.covariance(root), np.asarray(START_COV)[:2, :2], atol=1e-15)
+    assert np.array_equal(root, start_moments(car, scene))
+    assert tree.goal_node is not None
+    claimed = tree.nodes[tree.goal_node].bound
+    assert claimed < EPSILON
+    assert path_risk_cantelli(car, scene, tree) == pytest.approx(claimed, rel=1e-9)
+    # the start's spread costs risk: the same inputs from the known start claim less
+    known = car.moments.propagate(start_moments(car, SCENE), inputs=tree.path_inputs()[:, None])
+    assert obstacle_risks(car, known[1:], SCENE.obstacles).sum() < claimed
+
+
+def test_uncertain_start_collisions_and_moments_against_monte_carlo(car, uncertain):
+    scene, tree = uncertain
+    inputs = tree.path_inputs()
+    positions = simulate(SCENE.start, inputs, SAMPLES, seed=4, start_cov=START_COV)
+    hit = np.zeros(SAMPLES, dtype=bool)
+    for obstacle in SCENE.obstacles:
+        hit |= inside_convex(obstacle.vertices, positions[1:]).any(axis=0)
+    assert hit.mean() <= tree.nodes[tree.goal_node].bound
+    m = car.moments.propagate(start_moments(car, scene), inputs=inputs[:, None])
+    for t in (0, len(inputs) // 2, len(inputs)):
+        mu, sigma, sample = car.moments.mean(m[t]), car.moments.covariance(m[t]), positions[t]
+        for direction in ([1, 0], [0, 1], [1, 1], [1, -1]):
+            a = np.array(direction, dtype=float) / np.linalg.norm(direction)
+            g = sample @ a
+            variance = a @ sigma @ a
+            assert abs(g.mean() - a @ mu) / math.sqrt(variance / SAMPLES) < 5
+            centred = g - a @ mu
+            assert abs(np.mean(centred**2) - variance) / math.sqrt(np.var(centred**2) / SAMPLES) < 5
+
+
+def test_plan_command_takes_a_start_covariance(tmp_path, capsys):
+    import plan as plan_script
+    flat = [str(v) for row in START_COV for v in row]
+    argv = ["--iterations", "60", "--no-compare", "--start-cov", *flat, "--generated-dir", str(tmp_path)]
+    assert plan_script.main(argv) == 0
+    assert "DR-RRT" in capsys.readouterr().out

@@ -26,5 +26,8 @@ initial:
   y: 5
   v: speed
   theta: 0
+# The start pose may come from an estimator as a mean and a full covariance (Scene.start_cov): position and
+# heading correlated, which the moment system must not factor at t = 0.
+dependent: [[x, y, theta]]
 moments: [x, y, x*y, x^2, y^2]
 outputs: {mean: [x, y], covariance: [x, y]}

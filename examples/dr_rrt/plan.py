@@ -8,6 +8,7 @@ matplotlib (the [plot] extra).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -29,6 +30,9 @@ def main(argv=None) -> int:
     parser.add_argument("--candidates", type=int, default=4, help="nearest nodes steered from per sample")
     parser.add_argument("--horizon", type=int, default=50, help="longest path in steps (default 50)")
     parser.add_argument("--no-compare", action="store_true", help="skip the fixed-allocation planner")
+    parser.add_argument("--start-cov", type=float, nargs=9, metavar="C",
+                        help="start from the scene's start pose as a mean with this covariance of (x, y, heading), "
+                             "9 numbers row by row (e.g. from an estimator); default: a known start")
     parser.add_argument("--plot", metavar="PNG", help="draw the tree(s) into this file (needs matplotlib)")
     parser.add_argument("--generated-dir", metavar="DIR", help="where the generated car.py goes "
                         "(default: generated/ next to this script)")
@@ -36,11 +40,18 @@ def main(argv=None) -> int:
     if not 0.0 < args.epsilon < 1.0:
         parser.error("--epsilon must lie strictly between 0 and 1")
 
+    scene = SCENE
+    if args.start_cov is not None:
+        cov = np.array(args.start_cov).reshape(3, 3)
+        if not np.allclose(cov, cov.T) or np.linalg.eigvalsh(cov).min() < -1e-12:
+            parser.error("--start-cov must be a symmetric positive semi-definite 3 x 3 matrix")
+        scene = dataclasses.replace(SCENE, start_cov=tuple(map(tuple, cov)))
+
     car = load_car(generated_dir=args.generated_dir)
     rules = [CantelliRule(args.epsilon)]
     if not args.no_compare:
-        rules.append(FixedAllocationRule(args.epsilon, args.horizon, len(SCENE.obstacles)))
-    trees = [plan(car, SCENE, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
+        rules.append(FixedAllocationRule(args.epsilon, args.horizon, len(scene.obstacles)))
+    trees = [plan(car, scene, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
                   horizon=args.horizon) for rule in rules]
 
     first = trees[0]
@@ -51,10 +62,10 @@ def main(argv=None) -> int:
     else:
         goal = first.nodes[first.goal_node]
         print(f"path: {goal.steps} steps, length {first.path_length(car):.2f} m, "
-              f"risk bound {path_risk_cantelli(car, SCENE, first):.4f} (chance constraint {args.epsilon})")
+              f"risk bound {path_risk_cantelli(car, scene, first):.4f} (chance constraint {args.epsilon})")
     if len(trees) > 1:
         print(f"\nSection V-C: the same samples with each risk rule (fixed allocation: epsilon / "
-              f"({args.horizon} steps x {len(SCENE.obstacles)} obstacles) = {rules[1].per_step:.2e} per step)")
+              f"({args.horizon} steps x {len(scene.obstacles)} obstacles) = {rules[1].per_step:.2e} per step)")
         print(f"  {'rule':26s} {'nodes':>6s} {'rejected':>9s} {'coverage':>9s} {'goal':>5s} {'length':>8s} "
               f"{'bound':>7s}")
         for tree in trees:
@@ -62,7 +73,7 @@ def main(argv=None) -> int:
             length = f"{tree.path_length(car):.2f}" if reached else "-"
             bound = f"{tree.nodes[tree.goal_node].bound:.4f}" if reached else "-"
             print(f"  {tree.rule.name:26s} {len(tree.nodes):6d} {tree.rejected_for_risk:9d} "
-                  f"{100 * coverage(tree, SCENE):8.1f}% "
+                  f"{100 * coverage(tree, scene):8.1f}% "
                   f"{'yes' if reached else 'no':>5s} {length:>8s} {bound:>7s}")
         print("  (rejected: samples for which every steerable candidate edge failed the risk rule; coverage: share\n"
               "   of the free 0.5 m grid cells holding a node; bound: the rule's bound on the path's collision risk)")

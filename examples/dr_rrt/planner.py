@@ -54,10 +54,12 @@ class Obstacle:
 @dataclass(frozen=True)
 class Scene:
     bounds: Tuple[float, float, float, float]   # x_min, x_max, y_min, y_max of the workspace
-    start: Tuple[float, float, float]           # x, y, heading
+    start: Tuple[float, float, float]           # x, y, heading (the mean, when start_cov is given)
     goal: Tuple[float, float]
     goal_radius: float
     obstacles: Tuple[Obstacle, ...]
+    # covariance of (x, y, heading) at the start, e.g. from a Kalman filter; None: the start is known exactly
+    start_cov: Optional[Tuple[Tuple[float, float, float], ...]] = None
 
     def in_bounds(self, points: np.ndarray) -> np.ndarray:
         x_min, x_max, y_min, y_max = self.bounds
@@ -217,6 +219,16 @@ class Tree:
         return self.nodes[self.path_nodes(node)[-1]].steps * car.step_length
 
 
+def start_moments(car: Car, scene: Scene) -> np.ndarray:
+    """The root's moments: a point start, or a normal one from the start's mean and covariance (the speed
+    from the spec's initial law)."""
+    start = np.asarray(scene.start, dtype=float)
+    if scene.start_cov is None:
+        return car.moments.initial_moments(x=start[0], y=start[1], theta=start[2])
+    return car.moments.initial_moments_gaussian(start, np.asarray(scene.start_cov, dtype=float),
+                                                states=("x", "y", "theta"))
+
+
 def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, candidates: int = 4,
          max_edge_steps: int = 8, horizon: int = 50, goal_bias: float = 0.1, stop_at_goal: bool = False) -> Tree:
     """Grow a DR-RRT for `iterations` samples (Algorithm 2 of the paper, risk rule pluggable).
@@ -228,7 +240,7 @@ def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, can
     began = time.perf_counter()
     rng = np.random.default_rng(seed)
     start = np.asarray(scene.start, dtype=float)
-    m0 = car.moments.initial_moments(x=start[0], y=start[1], theta=start[2])
+    m0 = start_moments(car, scene)
     nodes = [Node(start, m0, -1, 0.0, 0, np.zeros(0), start[None, :])]
     tree = Tree(nodes, None, rule)
     x_min, x_max, y_min, y_max = scene.bounds
@@ -275,9 +287,7 @@ def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, can
 def path_risk_cantelli(car: Car, scene: Scene, tree: Tree, node: Optional[int] = None) -> float:
     """The Cantelli-sum bound of the whole open-loop path to `node`, recomputed from the root in one go."""
     inputs = tree.path_inputs(node)
-    start = np.asarray(scene.start, dtype=float)
-    m0 = car.moments.initial_moments(x=start[0], y=start[1], theta=start[2])
-    moments = car.moments.propagate(m0, inputs=inputs[:, None])
+    moments = car.moments.propagate(start_moments(car, scene), inputs=inputs[:, None])
     return float(obstacle_risks(car, moments[1:], scene.obstacles).sum())
 
 
