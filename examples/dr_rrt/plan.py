@@ -19,7 +19,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from car_model import load_car  # noqa: E402
 from planner import CantelliRule, FixedAllocationRule, coverage, path_risk_cantelli, plan  # noqa: E402
-from scene import SCENE  # noqa: E402
+from car_model import HERE  # noqa: E402
+from scene import DISC_SCENE, SCENE  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -34,22 +35,25 @@ def main(argv=None) -> int:
                         help="start from the scene's start pose as a mean with this covariance of (x, y, heading), "
                              "9 numbers row by row (e.g. from an estimator); default: a known start")
     parser.add_argument("--plot", metavar="PNG", help="draw the tree(s) into this file (needs matplotlib)")
+    parser.add_argument("--scene", choices=("walls", "discs"), default="walls",
+                        help="walls: the documented polygons (half-space bounds); discs: round obstacles bounded "
+                             "through the polynomial constraint of car_discs.yaml (implies --no-compare)")
     parser.add_argument("--generated-dir", metavar="DIR", help="where the generated car.py goes "
                         "(default: generated/ next to this script)")
     args = parser.parse_args(argv)
     if not 0.0 < args.epsilon < 1.0:
         parser.error("--epsilon must lie strictly between 0 and 1")
 
-    scene = SCENE
+    scene = DISC_SCENE if args.scene == "discs" else SCENE
     if args.start_cov is not None:
         cov = np.array(args.start_cov).reshape(3, 3)
         if not np.allclose(cov, cov.T) or np.linalg.eigvalsh(cov).min() < -1e-12:
             parser.error("--start-cov must be a symmetric positive semi-definite 3 x 3 matrix")
-        scene = dataclasses.replace(SCENE, start_cov=tuple(map(tuple, cov)))
-
-    car = load_car(generated_dir=args.generated_dir)
+        scene = dataclasses.replace(scene, start_cov=tuple(map(tuple, cov)))
+    spec = HERE / ("car_discs.yaml" if args.scene == "discs" else "car.yaml")
+    car = load_car(spec, generated_dir=args.generated_dir)
     rules = [CantelliRule(args.epsilon)]
-    if not args.no_compare:
+    if not args.no_compare and args.scene == "walls":
         rules.append(FixedAllocationRule(args.epsilon, args.horizon, len(scene.obstacles)))
     trees = [plan(car, scene, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
                   horizon=args.horizon) for rule in rules]
@@ -78,12 +82,12 @@ def main(argv=None) -> int:
         print("  (rejected: samples for which every steerable candidate edge failed the risk rule; coverage: share\n"
               "   of the free 0.5 m grid cells holding a node; bound: the rule's bound on the path's collision risk)")
     if args.plot:
-        draw(car, trees, args.plot, args.epsilon)
+        draw(car, scene, trees, args.plot, args.epsilon)
         print(f"wrote {args.plot}")
     return 0
 
 
-def draw(car, trees, filename: str, epsilon: float) -> None:
+def draw(car, scene, trees, filename: str, epsilon: float) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -91,9 +95,12 @@ def draw(car, trees, filename: str, epsilon: float) -> None:
 
     figure, axes = plt.subplots(1, len(trees), figsize=(6.2 * len(trees), 6.2), squeeze=False)
     for ax, p in zip(axes[0], trees):
-        for obstacle in SCENE.obstacles:
-            ax.add_patch(Polygon(obstacle.vertices, closed=True, color="0.35"))
-        ax.add_patch(Circle(SCENE.goal, SCENE.goal_radius, color="tab:green", alpha=0.3))
+        for obstacle in scene.obstacles:
+            if hasattr(obstacle, "vertices"):
+                ax.add_patch(Polygon(obstacle.vertices, closed=True, color="0.35"))
+            else:
+                ax.add_patch(Circle(obstacle.centre, obstacle.radius, color="0.35"))
+        ax.add_patch(Circle(scene.goal, scene.goal_radius, color="tab:green", alpha=0.3))
         for node in p.nodes[1:]:
             ax.plot(node.edge_poses[:, 0], node.edge_poses[:, 1], color="tab:blue", lw=0.5, alpha=0.6)
         path = set(p.path_nodes()) if p.goal_node is not None else set()
@@ -105,8 +112,8 @@ def draw(car, trees, filename: str, epsilon: float) -> None:
             angle = math.degrees(math.atan2(vectors[1, 1], vectors[0, 1]))
             width, height = 2 * np.sqrt(np.maximum(values[::-1], 0.0))
             ax.add_patch(Ellipse(mu, width, height, angle=angle, fill=False, color="black", lw=0.6))
-        ax.plot(*SCENE.start[:2], marker="o", color="tab:red")
-        x_min, x_max, y_min, y_max = SCENE.bounds
+        ax.plot(*scene.start[:2], marker="o", color="tab:red")
+        x_min, x_max, y_min, y_max = scene.bounds
         ax.set(xlim=(x_min, x_max), ylim=(y_min, y_max), aspect="equal", xlabel="x [m]", ylabel="y [m]")
         ax.set_title(f"{p.rule.name}: {len(p.nodes)} nodes, epsilon {epsilon}")
     figure.tight_layout()

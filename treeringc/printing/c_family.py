@@ -21,7 +21,7 @@ from typing import Dict, List, Sequence, Tuple
 import sympy
 
 from ..ir import MomentSystem, Term
-from . import TermPrinter, comment_lines, phase_text, program_lines, stamp
+from . import TermPrinter, comment_lines, constraint_data, phase_text, program_lines, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -416,9 +416,12 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
-        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or gaussian["uses_math"],
+        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or gaussian["uses_math"]
+        or bool(system.constraints),
         "gaussian": gaussian,
         "initial_default": None if system.initial_default is None
         else [printer.literal(v) for v in system.initial_default],
+        "constraints": constraint_data(system, printer),
+        "constraint_names": [c_string(c.name) for c in system.constraints],
         "operations": layout.operations(),
     }

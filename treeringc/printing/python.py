@@ -5,7 +5,7 @@ from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
 from ..ir import MomentSystem
-from . import TermPrinter, comment_lines, phase_text, program_lines, stamp, sum_lines
+from . import TermPrinter, comment_lines, constraint_data, phase_text, program_lines, stamp, sum_lines
 
 TEMPLATE_DIR = "python"
 TEMPLATES = (("module.py.jinja", "{name}.py"),)
@@ -115,4 +115,5 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
         "law_rows": rows(system.initial_unit_factors, system.initial_units),
         "group_rows": rows(system.initial_group_factors, system.initial_groups),
         "angles": repr(tuple(s.name for s in system.initial_states if s.is_angle)),
+        "constraints": constraint_data(system, printer),
     }
