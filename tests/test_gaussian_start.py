@@ -294,3 +294,41 @@ def test_a_non_normal_law_in_a_group_with_normal_states_needs_a_value(compile_py
     module = compile_python(CORRELATED_DUBINS)
     np.testing.assert_allclose(module.initial_moments_gaussian([0.0, 0.0], np.zeros((2, 2)), states=["x", "y"]),
                                module.initial_moments(), rtol=1e-14, atol=1e-17)
+
+
+# --- floating point: how many digits survive where users run it -----------------------------------------
+@pytest.mark.parametrize("mean, sd, rho, relative", [
+    ((0.0, 0.0, 0.1), (0.2, 0.1, 0.1), 0.5, 1e-14),
+    ((1e3, -1e3, 2.0), (1e-3, 1e-3, 1e-4), 0.9, 1e-14),      # far from the origin, tiny spreads
+    ((1e5, 3e4, 50.0), (1.0, 2.0, 0.5), -0.7, 1e-14),         # very far, heading wound many times
+])
+def test_closed_forms_in_double_against_50_digits(compile_python, mean, sd, rho, relative):
+    """The run-time closed forms, evaluated in double, against the same moments at 50 digits (mpmath) from
+    the exact mean and covariance: relative errors of a few ulps, also far from the origin."""
+    import sympy
+    from treeringc.gaussian import component_moment
+    module = compile_python(CORRELATED_DUBINS)
+    corr = np.array([[1, rho, rho / 2], [rho, 1, -rho / 3], [rho / 2, -rho / 3, 1]])
+    cov = corr * np.outer(sd, sd)
+    m = module.initial_moments_gaussian(np.array(mean), cov, states=["x", "y", "theta"], v=1.0)
+    exact_mean = [sympy.Rational(repr(float(v))) for v in mean]
+    exact_cov = [[sympy.Rational(repr(float(v))) for v in row] for row in cov]
+    kinds = ("poly", "poly", "angle")
+    for k, name in enumerate(module.MOMENTS):
+        group, key = module._GROUP_FACTORS[k][0]       # (x, y, theta) is group 0, v (a point: 1) group 1
+        if group != 0:
+            continue
+        exact = float(component_moment(kinds, key, exact_mean, exact_cov))
+        assert m[k] == pytest.approx(exact, rel=relative, abs=1e-300), name
+
+
+def test_tiny_heading_spread_keeps_absolute_accuracy(compile_python):
+    """E[sin(theta)^2] = (1 - e^{-2 var} cos(2 mu)) / 2 at mu = 0 and var = 1e-18 cancels in double: the
+    closed forms keep an absolute accuracy of about 1e-16 (the moment vector's own rounding: E[cos^2] = 1),
+    not a relative one, for moments below 1e-16."""
+    module = compile_python(CORRELATED_DUBINS)
+    cov = np.diag([1e-16, 1e-16, 1e-18])
+    m = module.initial_moments_gaussian(np.zeros(3), cov, states=["x", "y", "theta"], v=1.0)
+    assert m[module.INDEX["sin(theta)^2"]] == pytest.approx(1e-18, abs=1e-16)
+    assert m[module.INDEX["cos(theta)^2"]] == pytest.approx(1.0, abs=1e-16)
+    assert m[module.INDEX["x^2"]] == pytest.approx(1e-16, rel=1e-15)
