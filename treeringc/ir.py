@@ -82,14 +82,16 @@ class InitialGroup:
 class GaussianStart:
     """The normal start of the C and C++ targets (`NAME_initial_moments_gaussian`): the states `states` are
     jointly normal with a mean and covariance given at run time (the states of the spec's joint laws, or every
-    state when it has none), the others (`rest`) are points. `program` computes output `v<k>` (moment k) from
-    inputs `mean<a>`, `cov<a>_<b>` (a <= b, indices into `states`) and `rest<i>` (indices into `rest`)."""
+    state when it has none), the others (`rest`) are points. Each initial group's program runs with its inputs
+    bound by `bindings` (per group, per program input: ("mean", a), ("cov", a, b) with a <= b indices into
+    `states`, ("rest", r) an index into `rest`, or ("zero",)); moment k is the product of its group factors
+    (`MomentSystem.initial_group_factors`)."""
 
     states: Tuple[int, ...]                      # declared-state indices, declared order
     rest: Tuple[int, ...]
     # (a, b), a < b: states in different initial groups, whose covariance the moment system assumes zero
     independent: Tuple[Tuple[int, int], ...]
-    program: RuntimeProgram
+    bindings: Tuple[Tuple[Tuple[str, Tuple], ...], ...]
 
 
 @dataclass(frozen=True)
@@ -413,17 +415,16 @@ def _initial_joint(system: LiftedSystem, basis):
                                law.describe() if law is not None else None, needed,
                                tuple(float(v) for v in values) if values is not None else None,
                                _law_gaussian(law, kinds)))
-    group_records, forms = [], []
+    group_records = []
     for names, needed in zip(groups, group_needed):
         kinds = _kinds(system, names)
         inside = tuple(u for u, unit in enumerate(units) if unit[0] in names)
         k = len(names)
         inputs = [(f"mean{i}", mean_symbol(i)) for i in range(k)]
         inputs += [(f"cov{i}_{j}", cov_symbol(i, j)) for i in range(k) for j in range(i, k)]
-        forms.append([closed_form(kinds, key) for key in needed])
-        program = runtime_program(inputs, [(f"e{j}", form) for j, form in enumerate(forms[-1])])
+        program = runtime_program(inputs, [(f"e{j}", closed_form(kinds, key)) for j, key in enumerate(needed)])
         group_records.append(InitialGroup(tuple(position[n] for n in names), kinds, needed, inside, program))
-    gaussian = _gaussian_start(spec, groups, forms, group_factors)
+    gaussian = _gaussian_start(spec, groups)
     default = None
     if all(exact[u] is not None for row in law_factors for u, _ in row):
         with mpmath.workdps(WORKING_DIGITS):
@@ -431,38 +432,28 @@ def _initial_joint(system: LiftedSystem, basis):
     return tuple(laws), law_factors, tuple(group_records), group_factors, default, gaussian
 
 
-def _gaussian_start(spec, groups, forms, group_factors) -> GaussianStart:
-    """Every moment as one closed form over the fixed normal states of the C and C++ targets: each group's
-    closed forms with its normal states' entries of mean and cov, and the points of the other states (mean
-    the point, covariance 0)."""
+def _gaussian_start(spec, groups) -> GaussianStart:
+    """How the C and C++ normal start binds each group's closed forms: its normal states' entries of mean and
+    cov, and for the other states the point (mean the value, covariance 0)."""
     joint = {name for law in spec.initial_groups for name in law.states}
     normal = tuple(name for name in spec.state_names if name in joint or not joint)
     rest = tuple(name for name in spec.state_names if name not in normal)
     where = {name: a for a, name in enumerate(normal)}
     group_of = {name: g for g, names in enumerate(groups) for name in names}
-    substitutions = []
+    bindings = []
     for names in groups:
-        mapping = {}
+        binding = []
         for i, name in enumerate(names):
-            mapping[mean_symbol(i)] = (sympy.Symbol(f"mean{where[name]}", real=True) if name in where
-                                       else sympy.Symbol(f"rest{rest.index(name)}", real=True))
+            binding.append((f"mean{i}", ("mean", where[name]) if name in where else ("rest", rest.index(name))))
+        for i, name in enumerate(names):
             for j, other in enumerate(names[i:], i):
-                both = name in where and other in where
-                a, b = sorted((where.get(name, 0), where.get(other, 0)))
-                mapping[cov_symbol(i, j)] = sympy.Symbol(f"cov{a}_{b}", real=True) if both else sympy.Integer(0)
-        substitutions.append(mapping)
-    outputs = []
-    for k, row in enumerate(group_factors):
-        value = sympy.Integer(1)
-        for g, j in row:
-            value *= forms[g][j].xreplace(substitutions[g])
-        outputs.append((f"v{k}", value))
-    inputs = [(f"mean{a}", sympy.Symbol(f"mean{a}", real=True)) for a in range(len(normal))]
-    inputs += [(f"cov{a}_{b}", sympy.Symbol(f"cov{a}_{b}", real=True))
-               for a in range(len(normal)) for b in range(a, len(normal))]
-    inputs += [(f"rest{i}", sympy.Symbol(f"rest{i}", real=True)) for i in range(len(rest))]
+                if name in where and other in where:
+                    binding.append((f"cov{i}_{j}", ("cov",) + tuple(sorted((where[name], where[other])))))
+                else:
+                    binding.append((f"cov{i}_{j}", ("zero",)))
+        bindings.append(tuple(binding))
     independent = tuple((a, b) for a in range(len(normal)) for b in range(a + 1, len(normal))
                         if group_of[normal[a]] != group_of[normal[b]])
     position = {name: i for i, name in enumerate(spec.state_names)}
     return GaussianStart(tuple(position[n] for n in normal), tuple(position[n] for n in rest), independent,
-                         runtime_program(inputs, outputs, "t"))
+                         tuple(bindings))

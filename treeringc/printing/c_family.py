@@ -300,31 +300,53 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
 
 
 def gaussian_start(system: MomentSystem, printer) -> dict:
-    """Template data of `initial_moments_gaussian`: the array reads its program needs (mean[a], the upper
-    triangle cov[a * k + b], rest[i]), the covariance entries that must be zero, and the program's lines."""
+    """Template data of `initial_moments_gaussian`: per initial group, the array reads binding its program's
+    inputs (mean[a], the upper triangle cov[a * k + b], rest[r], or 0) and the program's lines, filling the
+    group's moments g<group>[j]; then each moment as a product of those; and the covariance entries that
+    must be zero."""
     start = system.gaussian_start
     k = len(start.states)
-    lines = program_lines(start.program, printer)
-    outputs = set(start.program.output_names)
-    used = {symbol.name for _, value in start.program.assignments for symbol in value.free_symbols}
-    reads = [(f"mean{a}", f"mean[{a}]") for a in range(k) if f"mean{a}" in used]
-    reads += [(f"cov{a}_{b}", f"cov[{a * k + b}]") for a in range(k) for b in range(a, k) if f"cov{a}_{b}" in used]
-    reads += [(f"rest{i}", f"rest[{i}]") for i in range(len(start.rest)) if f"rest{i}" in used]
     zero = printer.literal(0.0)
+
+    def read(binding):
+        kind = binding[0]
+        if kind == "mean":
+            return f"mean[{binding[1]}]"
+        if kind == "cov":
+            return f"cov[{binding[1] * k + binding[2]}]"
+        if kind == "rest":
+            return f"rest[{binding[1]}]"
+        return zero
+
+    groups, read_kinds, uses_math = [], set(), False
+    for g, (group, bindings) in enumerate(zip(system.initial_groups, start.bindings)):
+        if not group.needed:
+            continue
+        program = group.program
+        used = {symbol.name for _, value in program.assignments for symbol in value.free_symbols}
+        reads = [(name, read(binding)) for name, binding in bindings if name in used]
+        read_kinds |= {binding[0] for name, binding in bindings if name in used}
+        lines = program_lines(program, printer)
+        outputs = set(program.output_names)
+        uses_math = uses_math or any(value.atoms(*_FUNCTIONS) for _, value in program.assignments)
+        groups.append({"index": g, "size": len(group.needed), "reads": reads,
+                       "temporaries": [(name, text) for name, text in lines if name not in outputs],
+                       "outputs": [(int(name[1:]), text) for name, text in lines if name in outputs]})
     checks = [f"cov[{a * k + b}] != {zero} || cov[{b * k + a}] != {zero}" for a, b in start.independent]
+    values = [" * ".join(f"g{g}[{j}]" for g, j in row) if row else printer.literal(1.0)
+              for row in system.initial_group_factors]
     return {
         "n_gaussian": k,
         "n_rest": len(start.rest),
-        "reads": reads,
-        "reads_mean": any(name.startswith("mean") for name, _ in reads),
-        "reads_cov": any(name.startswith("cov") for name, _ in reads) or bool(checks),
-        "reads_rest": any(name.startswith("rest") for name, _ in reads),
+        "groups": groups,
+        "moment_values": values,
+        "reads_mean": "mean" in read_kinds,
+        "reads_cov": "cov" in read_kinds or bool(checks),
+        "reads_rest": "rest" in read_kinds,
         "checks": checks,
-        "temporaries": [(name, text) for name, text in lines if name not in outputs],
-        "outputs": [(int(name[1:]), text) for name, text in lines if name in outputs],
         "state_rows": _state_rows(system, start.states),
         "rest_rows": _state_rows(system, start.rest),
-        "uses_math": any(value.atoms(*_FUNCTIONS) for _, value in start.program.assignments),
+        "uses_math": uses_math,
     }
 
 

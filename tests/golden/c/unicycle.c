@@ -75,44 +75,61 @@ int unicycle_initial_moments_gaussian(const double *mean, const double *cov, con
         cov[11] != 0.0 || cov[14] != 0.0) {
         return 1;
     }
-    const double mean0 = mean[0];
-    const double mean1 = mean[1];
-    const double mean2 = mean[2];
-    const double mean3 = mean[3];
-    const double cov0_0 = cov[0];
-    const double cov1_1 = cov[5];
-    const double cov2_2 = cov[10];
-    const double cov3_3 = cov[15];
-    const double t0 = exp(-1.0/2.0*cov3_3);
-    const double t1 = t0*cos(mean3);
-    const double t2 = t0*sin(mean3);
-    const double t3 = mean0*t1;
-    const double t4 = 2*mean3;
-    const double t5 = (1.0/2.0)*exp(-2*cov3_3);
-    const double t6 = t5*cos(t4);
-    const double t7 = mean1*t2;
-    const double t8 = mean0*t2;
-    const double t9 = mean1*t1;
-    m[0] = mean0;
-    m[1] = mean1;
-    m[2] = cov0_0 + (mean0 * mean0);
-    m[3] = cov1_1 + (mean1 * mean1);
-    m[4] = mean0*mean1;
-    m[5] = mean2;
-    m[6] = t1;
-    m[7] = t2;
-    m[8] = t3;
-    m[9] = cov2_2 + (mean2 * mean2);
-    m[10] = t6 + 1.0/2.0;
-    m[11] = mean2*t3;
-    m[12] = t7;
-    m[13] = 1.0/2.0 - t6;
-    m[14] = mean2*t7;
-    m[15] = t8;
-    m[16] = t9;
-    m[17] = t5*sin(t4);
-    m[18] = mean2*t8;
-    m[19] = mean2*t9;
+    double g0[2];
+    double g1[2];
+    double g2[2];
+    double g3[5];
+    {
+        const double mean0 = mean[0];
+        const double cov0_0 = cov[0];
+        g0[0] = mean0;
+        g0[1] = cov0_0 + (mean0 * mean0);
+    }
+    {
+        const double mean0 = mean[1];
+        const double cov0_0 = cov[5];
+        g1[0] = mean0;
+        g1[1] = cov0_0 + (mean0 * mean0);
+    }
+    {
+        const double mean0 = mean[2];
+        const double cov0_0 = cov[10];
+        g2[0] = mean0;
+        g2[1] = cov0_0 + (mean0 * mean0);
+    }
+    {
+        const double mean0 = mean[3];
+        const double cov0_0 = cov[15];
+        const double t0 = exp(-1.0/2.0*cov0_0);
+        const double t1 = 2*mean0;
+        const double t2 = (1.0/2.0)*exp(-2*cov0_0);
+        const double t3 = t2*cos(t1);
+        g3[0] = t0*sin(mean0);
+        g3[1] = 1.0/2.0 - t3;
+        g3[2] = t0*cos(mean0);
+        g3[3] = t2*sin(t1);
+        g3[4] = t3 + 1.0/2.0;
+    }
+    m[0] = g0[0];
+    m[1] = g1[0];
+    m[2] = g0[1];
+    m[3] = g1[1];
+    m[4] = g0[0] * g1[0];
+    m[5] = g2[0];
+    m[6] = g3[2];
+    m[7] = g3[0];
+    m[8] = g0[0] * g3[2];
+    m[9] = g2[1];
+    m[10] = g3[4];
+    m[11] = g0[0] * g2[0] * g3[2];
+    m[12] = g1[0] * g3[0];
+    m[13] = g3[1];
+    m[14] = g1[0] * g2[0] * g3[0];
+    m[15] = g0[0] * g3[0];
+    m[16] = g1[0] * g3[2];
+    m[17] = g3[3];
+    m[18] = g0[0] * g2[0] * g3[0];
+    m[19] = g1[0] * g2[0] * g3[2];
     return 0;
 }
 
