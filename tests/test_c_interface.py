@@ -60,7 +60,8 @@ def test_symbols_are_prefixed_read_only_and_use_no_allocation(generated):
             assert symbol.startswith(f"{name}_"), f"unprefixed external symbol {symbol}"
             assert section in (".text", ".rodata", ".data.rel.ro", ".data.rel.ro.local"), \
                 f"{symbol} lives in writable section {section}"
-        assert set(undefined) <= {"cos", "sin", "sincos"}, f"unexpected external references {undefined}"
+        # exp: the normal start (initial_moments_gaussian) damps each frequency by exp(-t'S t / 2)
+        assert set(undefined) <= {"cos", "sin", "sincos", "exp"}, f"unexpected external references {undefined}"
 
 
 def test_two_systems_link_into_one_c_program_and_the_c_header_works_from_cpp(generated):

@@ -333,7 +333,8 @@ def gaussian_start(system: MomentSystem, printer) -> dict:
         groups.append({"index": g, "size": len(group.needed), "reads": reads,
                        "temporaries": [(name, text) for name, text in lines if name not in outputs],
                        "outputs": [(int(name[1:]), text) for name, text in lines if name in outputs]})
-    checks = [f"cov[{a * k + b}] != {zero} || cov[{b * k + a}] != {zero}" for a, b in start.independent]
+    # x < 0 || x > 0 rather than x != 0, which -Wfloat-equal flags
+    checks = [f"cov[{i}] < {zero} || cov[{i}] > {zero}" for a, b in start.independent for i in (a * k + b, b * k + a)]
     values = [" * ".join(f"g{g}[{j}]" for g, j in row) if row else printer.literal(1.0)
               for row in system.initial_group_factors]
     return {
