@@ -72,6 +72,7 @@ class Case:
         return before.count("\n") + 1, len(before) - (before.rfind("\n") + 1) + 1
 
 
+_PARAMS = "treeringc: 1\nname: demo\nparameters: {n: 2}\n"
 _DEEP = "[" * 15 + MARK + "[" * 5 + "]" * 20
 _BIG = spec().replace("treeringc", MARK + "treeringc", 1) + "# padding\n" * (1 << 17)
 _LONG = "x" + " + x" * 2500 + " + w"
@@ -139,9 +140,9 @@ CASES = (
          update(MARK + "9" * 5000 + "*x + w"), "more than 400 significant digits", "inside an expression string"),
     Case("number-not-a-number", "Numbers", "a parameter that is not a number", law("{dist: normal, std: " + MARK + "abc}"),
          "undeclared name 'abc' in parameter 'std'", "names are allowed (constants)",
-         "numbers, pi and the declared constants"),
+         "numbers, pi, the declared constants and parameters"),
     Case("number-state-in-parameter", "Numbers", "a state in a numeric field", law("{dist: normal, std: " + MARK + "x}"),
-         "'x' is a state, but parameter 'std' may only use numbers, pi and the declared constants",
+         "'x' is a state, but parameter 'std' may only use numbers, pi, the declared constants and parameters",
          "names are allowed (constants)"),
 
     # --- structure ------------------------------------------------------------------------------------
@@ -227,6 +228,11 @@ CASES = (
          spec(extra="initial:\n  pose:\n    dist: mixture\n    of: [x]\n    components:\n"
                     "      - {weight: " + MARK + "-0.5, mean: [0], cov: [[1]]}\n      - {weight: 1.5, mean: [1], cov: [[1]]}\n"),
          "mixture weights must be positive, not -1/2", REJECTS),
+    Case("joint-parametric", "Joint initial laws", "a parameter in a joint law",
+         spec(head="treeringc: 1\nname: demo\nparameters: {s: 1}\n",
+              extra="initial:\n  pose: {dist: mvnormal, of: [x], mean: [0], cov: [[" + MARK + "s]]}\n"),
+         "an entry of cov of a joint initial law depends on a parameter", "the schema does not cross-reference names",
+         "joint laws (mvnormal, mixture) take numbers"),
     Case("joint-unknown-key", "Joint initial laws", "an unknown key in an mvnormal law",
          spec(extra="initial:\n  pose: {dist: mvnormal, of: [x], mean: [0], " + MARK + "var: [[1]]}\n"),
          "unknown key 'var' in an mvnormal law", REJECTS),
@@ -287,7 +293,7 @@ CASES = (
     Case("expr-unclosed", "Expressions", "an unclosed parenthesis", update("cos(x" + MARK),
          "expected ')' to close the '(' at column 9", "the schema checks tokens, not grammar"),
     Case("expr-division", "Expressions", "division by a state", update("x / " + MARK + "w"),
-         "division is only allowed by numbers or constants", "the schema checks tokens, not grammar"),
+         "division is only allowed by numbers, constants or parameters", "the schema checks tokens, not grammar"),
     Case("expr-empty", "Expressions", "an empty expression", update("'" + MARK + "'"),
          "empty update of state 'x'", REJECTS),
 
@@ -360,6 +366,17 @@ CASES = (
          "the schema does not parse expressions"),
     Case("spec-name-header", "Names", "a spec name that shadows a C header",
          spec(head="treeringc: 1\nname: " + MARK + "stdint\n"), "is the name of a standard C header", REJECTS),
+    Case("param-exponent", "Parameters", "a parameter as an exponent",
+         spec(head=_PARAMS, states="states:\n  x: x^" + MARK + "n + w\n"),
+         "exponents must be non-negative integers, not 'n'", "exponents are inside expression strings",
+         "a parameter is a run-time value and cannot be an exponent"),
+    Case("param-default-invalid", "Parameters", "a default that makes a law invalid",
+         spec(head=_PARAMS, disturbances="disturbances:\n  w: {dist: normal, std: " + MARK + "-n}\n"),
+         "normal parameter 'std' must be positive, not -2 (the default of '-n')",
+         "the schema cannot evaluate expressions"),
+    Case("param-default-not-number", "Parameters", "a default that is not a number",
+         spec(head="treeringc: 1\nname: demo\nparameters: {n: " + MARK + "x}\n"),
+         "undeclared name 'x' in the default of parameter 'n'", "the schema does not cross-reference names"),
 )
 
 

@@ -247,6 +247,8 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
               help="Input values: a header row of input names, then one row per step.")
 @click.option("--point", "points", multiple=True, metavar="NAME=VALUE",
               help="Start state NAME at VALUE instead of its initial law (repeatable).")
+@click.option("--param", "params", multiple=True, metavar="NAME=VALUE",
+              help="Value of a run-time parameter of SPEC (repeatable; the others keep their defaults).")
 @click.option("--constraint", "constraint_items", multiple=True, metavar="NAME[:ARG=VALUE,...]",
               help="Also check this chance constraint's E[g], Var[g] and Cantelli bound at these args "
               "(repeatable; constraints without args are always checked).")
@@ -261,8 +263,8 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
               "compiling SPEC afresh; it must have SPEC's basis.")
 @budget_options
 @click.pass_context
-def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, constraint_items, threshold, plot_path,
-                   json_path, module_path, **budget) -> None:
+def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, params, constraint_items, threshold,
+                   plot_path, json_path, module_path, **budget) -> None:
     """Check SPEC's compiled moments against Monte Carlo of the original system (exit 1 on a mismatch)."""
     from . import verify
     from .pipeline import build_system
@@ -280,18 +282,22 @@ def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, co
         spec = load_spec(spec_path, options.limits)
         _print_warnings(spec)
         try:
-            scenario = verify.scenario_of(spec, steps, inputs_path, points)
+            scenario = verify.scenario_of(spec, steps, inputs_path, points, params)
             constraints = verify.parse_constraints(constraint_items, spec)
         except verify.OptionError as exc:
             raise click.BadParameter(str(exc), param_hint=f"'{exc.option}'") from None
         system = build_system(spec, options)
         module = verify.load_module_file(module_path, system) if module_path is not None else None
-        if sys.stderr.isatty() and scenario.steps:
-            with click.progressbar(length=scenario.steps, label="Monte Carlo", file=sys.stderr) as bar:
-                report = verify.run(spec, system, scenario, samples, seed, threshold, module, bar.update,
-                                    constraints)
-        else:
-            report = verify.run(spec, system, scenario, samples, seed, threshold, module, constraints=constraints)
+        try:
+            if sys.stderr.isatty() and scenario.steps:
+                with click.progressbar(length=scenario.steps, label="Monte Carlo", file=sys.stderr) as bar:
+                    report = verify.run(spec, system, scenario, samples, seed, threshold, module, bar.update,
+                                        constraints)
+            else:
+                report = verify.run(spec, system, scenario, samples, seed, threshold, module,
+                                    constraints=constraints)
+        except verify.OptionError as exc:
+            raise click.BadParameter(str(exc), param_hint=f"'{exc.option}'") from None
         click.echo(verify.format_report(report), nl=False)
         outputs = []
         if json_path is not None:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Callable, List, Sequence, Tuple
 
+from ..runtime import RuntimeProgram
 from ..uptodate import options_key, stamp_text
 
 from ..runtime import RuntimeProgram
@@ -78,9 +79,14 @@ def program_lines(program: RuntimeProgram, printer) -> List[Tuple[str, str]]:
     return [(name, printer.doprint(value)) for name, value in program.assignments]
 
 
-def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[[int], str]) -> str:
+def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[[int], str],
+               scales: Sequence = ()) -> str:
     parts = []
-    for i, c in phase:
+    for position, (i, c) in enumerate(phase):
+        scale = scales[position] if position < len(scales) else None
+        if scale is not None:
+            parts.append(f"{printer.atom(scale)} * {input_name(i)}")
+            continue
         parts.append(input_name(i) if c == 1.0 else f"{printer.literal(c)} * {input_name(i)}")
     text = " + ".join(parts)
     if offset:

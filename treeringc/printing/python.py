@@ -63,15 +63,18 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = PythonPrinter()
     atoms, scalar_atoms = [], []   # in numpy (batches) and in Python floats (one trajectory)
     for j, atom in enumerate(system.input_atoms):
+        if atom.stage == "prepare":
+            continue
         if atom.kind == "input":
             value = f"u[..., {atom.phase[0][0]}]"
         else:
-            value = f"np.{atom.kind}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]')})"
+            value = (f"np.{atom.kind}("
+                     f"{phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]', atom.scales)})")
         atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
         if atom.kind == "input":
             scalar = f"u[{atom.phase[0][0]}]"
         else:
-            scalar = f"math.{atom.kind}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[{i}]')})"
+            scalar = f"math.{atom.kind}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[{i}]', atom.scales)})"
         scalar_atoms.append({"name": printer.atom(j), "value": scalar, "text": atom.text})
     updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.updates)]
@@ -86,8 +89,11 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
         if law.gaussian is not None:
             mean, cov = law.gaussian
             gaussian = repr((tuple(float(v) for v in mean), tuple(tuple(float(v) for v in row) for row in cov)))
+        parametric = None
+        if law.outputs:
+            parametric = ", ".join(f"{key!r}: {name}" for key, name in zip(law.needed, law.outputs))
         laws.append({"states": repr(names), "name": repr(law.name), "moments": values, "gaussian": gaussian,
-                     "text": comment_lines(law.law or "no law", 1000)[0]})
+                     "parametric": parametric, "text": comment_lines(law.law or "no law", 1000)[0]})
     groups = []
     for g, group in enumerate(system.initial_groups):
         lines = program_lines(group.program, program_printer)
@@ -114,7 +120,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
         "n_moments": system.n_moments,
         "atoms": atoms,
         "scalar_atoms": scalar_atoms,
-        "uses_math": any(atom.kind != "input" for atom in system.input_atoms),
+        "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms),
         "updates": updates,
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
         "law_units": laws,
@@ -123,4 +129,27 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
         "group_rows": rows(system.initial_group_factors, system.initial_groups),
         "angles": repr(tuple(s.name for s in system.initial_states if s.is_angle)),
         "constraints": constraint_data(system, printer),
+        **_parameter_context(system),
+    }
+
+
+def _parameter_context(system: MomentSystem) -> dict:
+    """What the templates need for run-time parameters (nothing of it is used when there are none)."""
+    program_printer = NumPyProgramPrinter()
+    prepared = system.prepared_atoms
+    return {
+        "parameters": [{"name": p.name, "default": repr(p.default), "local": system.parameter_local(i),
+                        "description": comment_lines(p.description, 90)}
+                       for i, p in enumerate(system.parameters)],
+        "checks": program_lines(system.checks, program_printer),
+        "parameter_checks": [{"name": c.name, "relation": c.relation,
+                              "parameter": system.parameters[c.parameter].name,
+                              "message": c.message} for c in system.parameter_checks],
+        "prepare": program_lines(system.prepare, program_printer),
+        "prepared": [{"name": f"a{j}", "text": system.input_atoms[j].text,
+                      "parameter": system.input_atoms[j].parameters[0] if system.input_atoms[j].parameters
+                      else system.parameters[0].name}
+                     for j in prepared] if system.parameters else [],
+        "initial_laws": program_lines(system.initial_laws, program_printer),
+        "has_parametric_laws": any(s.law_outputs for s in system.initial_states),
     }
