@@ -287,7 +287,7 @@ def test_bad_calls(compile_python):
 def test_a_non_normal_law_in_a_group_with_normal_states_needs_a_value(compile_python):
     text = DUBINS.replace("theta: {dist: normal, mean: 0, std: 0.01}", "theta: {dist: uniform, low: -0.1, high: 0.1}")
     module = compile_python(text + "dependent: [[x, theta]]\n")
-    with pytest.raises(ValueError, match="not normal"):
+    with pytest.raises(ValueError, match="not a normal one"):
         module.initial_moments_gaussian([0.0], [[1.0]], states=["x"])
     module.initial_moments_gaussian([0.0], [[1.0]], states=["x"], theta=0.1)
     # a normal law outside `states` enters the normal start with its mean and variance
@@ -332,3 +332,42 @@ def test_tiny_heading_spread_keeps_absolute_accuracy(compile_python):
     assert m[module.INDEX["sin(theta)^2"]] == pytest.approx(1e-18, abs=1e-16)
     assert m[module.INDEX["cos(theta)^2"]] == pytest.approx(1.0, abs=1e-16)
     assert m[module.INDEX["x^2"]] == pytest.approx(1e-16, rel=1e-15)
+
+
+# --- with run-time parameters ---------------------------------------------------------------------
+def test_normal_start_of_a_parametric_system_follows_kalman(compile_python):
+    """The process noise depends on a parameter; the start is a correlated normal given at run time, and
+    the other laws (none here) and `propagate` take the same params."""
+    text = (ROOT / "specs" / "linear_gaussian.yaml").read_text().replace(
+        "w_vel: {dist: normal, mean: 0.01, std: 0.05}", "w_vel: {dist: normal, mean: 0.01, std: sigma}")
+    text = text.replace("constants: {dt: 0.1}", "constants: {dt: 0.1}\nparameters: {sigma: 0.05}")
+    module = compile_python(text)
+    inputs = np.cos(np.arange(40) / 3.0)[:, None]
+    params = {"sigma": 0.2}
+    m0 = module.initial_moments_gaussian(MU0, P0, params=params)
+    trajectory = module.propagate(m0, inputs=inputs, params=params)
+    from test_kalman import A, B, NOISE_MEAN
+    mu, P, means, covs = MU0, P0, [MU0], [P0]
+    for u in inputs[:, 0]:
+        mu, P = A @ mu + B * u + NOISE_MEAN, A @ P @ A.T + np.diag([1e-4, 0.2**2])
+        means.append(mu)
+        covs.append(P)
+    np.testing.assert_allclose(module.mean(trajectory), means, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(module.covariance(trajectory), covs, rtol=1e-9, atol=1e-12)
+
+
+def test_a_parametric_law_in_a_group_with_normal_states(compile_python):
+    """A state of the group outside `states` whose normal law depends on a parameter is not embedded in the
+    normal start (its mean and variance are not numbers at compile time): it must be given as a point."""
+    text = CORRELATED_DUBINS.replace("theta: {dist: normal, mean: 0, std: 0.01}",
+                                     "theta: {dist: normal, mean: 0, std: s}")
+    text = text.replace("disturbances:", "parameters: {s: 0.01}\ndisturbances:")
+    module = compile_python(text)
+    with pytest.raises(ValueError, match="not a normal one of fixed parameters"):
+        module.initial_moments_gaussian([0.0, 0.0], np.eye(2), states=["x", "y"], params={"s": 0.1})
+    point = module.initial_moments_gaussian([0.0, 0.0], np.eye(2), states=["x", "y"], theta=0.2,
+                                            params={"s": 0.1})
+    np.testing.assert_allclose(point[module.INDEX["cos(theta)"]], np.cos(0.2), rtol=1e-15)
+    # the parametric law itself, for initial_moments: E[cos(theta)] = exp(-s^2 / 2)
+    m0 = module.initial_moments(params={"s": 0.1})
+    np.testing.assert_allclose(m0[module.INDEX["cos(theta)"]], np.exp(-0.005), rtol=1e-14)

@@ -21,13 +21,14 @@ def inputs_for(module, rng):
     return rng.uniform(-1, 1, (STEPS, len(module.INPUTS))) if module.INPUTS else None
 
 
+def lawless(module, params=None):
+    """The declared states without an initial law in the module's spec (they need a point start)."""
+    tables = module._law_tables(params) if hasattr(module, "_law_tables") else module._TABLES
+    return [state for (states, *_), table in zip(module._LAWS, tables) if table is None for state in states]
+
+
 def start(module, params=None):
-    point = {}
-    laws = module._NEEDED
-    for name in module.DECLARED_STATES:
-        if name not in module._LAWS and name not in (module._laws(params) if params is not None else {}):
-            point[name] = 0.3
-    del laws
+    point = {name: 0.3 for name in lawless(module, params)}
     return module.initial_moments(params=params, **point) if params is not None else module.initial_moments(**point)
 
 
@@ -47,9 +48,8 @@ def test_parameterised_equals_substituted_constants(name, compile_python):
         folded = compile_python(substituted(text, values))
         assert folded.MOMENTS == parametric.MOMENTS
         u = inputs_for(parametric, rng)
-        m0 = folded.initial_moments(**{n: 0.3 for n in folded.DECLARED_STATES if n not in folded._LAWS})
-        p0 = parametric.initial_moments(params=values, **{n: 0.3 for n in parametric.DECLARED_STATES
-                                                           if n not in parametric._laws(values)})
+        m0 = folded.initial_moments(**{n: 0.3 for n in lawless(folded)})
+        p0 = parametric.initial_moments(params=values, **{n: 0.3 for n in lawless(parametric, values)})
         assert_close(p0, m0)
         expected = folded.propagate(m0, STEPS, u) if u is not None else folded.propagate(m0, STEPS)
         actual = (parametric.propagate(m0, STEPS, u, params=values) if u is not None
