@@ -428,3 +428,10 @@ def test_euler_maruyama_in_central_coordinates_equals_raw_at_the_origin(compile_
     raw_traj, central_traj = run(raw, 30), run(central, 30)
     converted = central.to_raw(central_traj)[:, [central.RAW_MOMENTS.index(n) for n in raw.MOMENTS]]
     np.testing.assert_allclose(converted, raw_traj, rtol=1e-10, atol=1e-12)
+
+
+def test_joint_initial_laws_in_central_coordinates_are_refused():
+    from treeringc.errors import SpecError
+
+    with pytest.raises(SpecError, match="joint initial laws are not available in central coordinates"):
+        system_of(ROOT / "specs" / "dubins_gaussian.yaml", CENTRAL)
