@@ -20,7 +20,7 @@ from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem, Term
 from ..options import Options
-from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp
+from . import TermPrinter, c_table, comment_lines, constraint_data, phase_text, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -86,6 +86,10 @@ class CFamilyTerms(TermPrinter):
 
     def atom(self, index: int) -> str:
         return f"a{index}"
+
+    def table_literal(self, value: float) -> str:
+        """A coefficient in a table of the table step (c_table): by default the literal itself."""
+        return self.literal(value)
 
 
 @dataclass(frozen=True)
@@ -337,15 +341,15 @@ def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, functio
 
 
 def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options) -> dict:
-    """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin."""
-    layout = StepLayout(system, printer)
+    """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin. Large steps
+    are emitted as tables driven by loops (c_table; `table` is then set and the straight-line data empty)."""
     initial_locals, initial_values = point_start(system, printer, function_name)
-    whole = _part_data(layout, layout.part(range(system.n_moments)), printer, function_name)
-    chunks = []
-    if system.n_moments > SPLIT_ABOVE:
-        for number, first in enumerate(range(0, system.n_moments, CHUNK_SIZE)):
-            indices = range(first, min(first + CHUNK_SIZE, system.n_moments))
-            chunks.append(dict(_part_data(layout, layout.part(indices), printer, function_name), number=number))
+    if c_table.chosen(system, options.step_style):
+        table = c_table.context(system, printer, function_name)
+        whole, chunks, operations = {"atoms": []}, [], table["operations"]
+        trig = any(system.input_atoms[j].kind != "input" for j in table["used_atoms"])
+    else:
+        table, (whole, chunks, operations, trig) = None, _straight_line(system, printer, function_name)
     return {
         "system": system,
         "stamp": comment_lines(stamp(system, options), 200),
@@ -364,6 +368,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "input_rows": comment_lines("\n".join(f"{i:4d}  {name}" for i, name in enumerate(system.inputs)), 96),
         **whole,
         "whole": whole,
+        "table": table,
         # the split step (empty below CHUNK_SIZE moments, where the step is one function)
         "chunks": chunks,
         "chunk_size": CHUNK_SIZE,
@@ -373,8 +378,20 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
-        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or bool(system.constraints),
+        "uses_math": trig or any(s.is_angle for s in system.initial_states) or bool(system.constraints),
         "constraints": constraint_data(system, printer),
         "constraint_names": [c_string(c.name) for c in system.constraints],
-        "operations": layout.operations(),
+        "operations": operations,
     }
+
+
+def _straight_line(system: MomentSystem, printer: TermPrinter, function_name):
+    """(whole step, chunks, operations, whether the step calls cos/sin) of the straight-line step."""
+    layout = StepLayout(system, printer)
+    whole = _part_data(layout, layout.part(range(system.n_moments)), printer, function_name)
+    chunks = []
+    if system.n_moments > SPLIT_ABOVE:
+        for number, first in enumerate(range(0, system.n_moments, CHUNK_SIZE)):
+            indices = range(first, min(first + CHUNK_SIZE, system.n_moments))
+            chunks.append(dict(_part_data(layout, layout.part(indices), printer, function_name), number=number))
+    return whole, chunks, layout.operations(), bool(layout.atoms)

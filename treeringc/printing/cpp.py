@@ -25,6 +25,11 @@ class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
             raise ValueError(f"a coefficient of the moment system is not finite ({value!r})")
         return f"Scalar({repr(value)})"
 
+    def table_literal(self, value: float) -> str:
+        """Tables are arrays of double (a constexpr array cannot hold every Scalar); the loop converts."""
+        self.literal(value)   # the same checks
+        return repr(float(value))
+
     def function_name(self, kind: str) -> str:
         if kind not in ("cos", "sin"):
             raise ValueError(f"no C++ spelling for {kind!r}")

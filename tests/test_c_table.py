@@ -1,0 +1,160 @@
+"""The table step (c_table: the update as static const tables driven by loops) of the C and C++ targets agrees
+with the generated Python module like the straight-line step does, and with the straight-line C step to
+1e-13 relative; it compiles warning-free (-Wall -Wextra -Werror -pedantic, C99 and C++17 for four scalar
+types), its step_batch vectorises, and `--step-style` / the size threshold choose it.
+
+The table step is forced on small systems (the car; the unicycle with cos/sin input atoms; a system whose
+updates read no moment; a car with an input inside cos/sin and a cross term) by lowering
+c_table.TABLE_ABOVE, and on the order-4 car (145 moments) by the option."""
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import c_harness as h
+from conftest import SPECS, system_of
+from test_c_backends import DOUBLE_TOL, FLOAT_TOL, _make_case, assert_close, check_against_python
+from treeringc import render
+from treeringc.options import Options
+from treeringc.printing import c_table
+
+HERE = Path(__file__).resolve().parent
+DATA = HERE / "data"
+ANGLE_INPUT = """\
+treeringc: 1
+name: angles
+inputs: [u, r]
+states:
+  x: x + 0.1*v*cos(th + 0.2*u)
+  y: y + 0.1*v*sin(th + 0.2*u)
+  v: 0.9*v + r + w
+  th: th + 0.1*r + e
+disturbances:
+  w: {dist: normal, mean: 0.0, var: 0.01}
+  e: {dist: normal, mean: 0.0, var: 0.001}
+initial:
+  x: {dist: normal, mean: 1.0, var: 0.1}
+  y: {dist: normal, mean: 0.0, var: 0.1}
+  v: {dist: normal, mean: 0.5, var: 0.01}
+  th: {dist: normal, mean: 0.3, var: 0.01}
+moments: [x, y, x*y, x^2, y^2]
+"""
+CASES = [next(p for p in SPECS if p.stem == "dubins"), DATA / "unicycle_inputs.yaml",
+         DATA / "edge_constant_updates.yaml", "angles"]
+
+
+def spec_path(case, directory: Path) -> Path:
+    if case == "angles":
+        path = directory / "angles.yaml"
+        path.write_text(ANGLE_INPUT)
+        return path
+    return case
+
+
+@pytest.fixture(scope="module", params=CASES, ids=lambda c: c if isinstance(c, str) else c.stem)
+def table_case(request, tmp_path_factory):
+    directory = tmp_path_factory.mktemp("table_python")
+    return _make_case(spec_path(request.param, directory), directory)
+
+
+def forced(patch):
+    patch.setattr(c_table, "TABLE_ABOVE", -1)
+
+
+def build(case, language, directory, cc, table=True, **kwargs):
+    with pytest.MonkeyPatch.context() as patch:
+        if table:
+            forced(patch)
+        build_function = h.build_c if language == "c" else h.build_cpp
+        executable = build_function(case.system, case.problem, directory, cc, **kwargs)
+    name = f"{case.system.name}.{'c' if language == 'c' else 'hpp'}"
+    assert (f"{case.system.name}_coefficient" if language == "c" else "kCoefficient") in (directory / name).read_text() \
+        or not table
+    return executable
+
+
+@pytest.mark.parametrize("kind", ["gcc", "clang"])
+def test_table_c_agrees_with_python_and_with_the_straight_line_step(table_case, kind, tmp_path):
+    cc = h.compiler(kind)
+    if cc is None:
+        pytest.skip(f"{kind} is not installed")
+    flags = ("-O2", "-fopenmp-simd")
+    table = h.run(build(table_case, "c", tmp_path / "table", cc, extra=flags), table_case.problem)
+    straight = h.run(build(table_case, "c", tmp_path / "straight", cc, table=False, extra=flags), table_case.problem)
+    check_against_python(table, table_case, DOUBLE_TOL, f"table C ({kind})")
+    for what in ("propagate", "step", "batch"):
+        assert_close(table[what], straight[what], 1e-13, f"table vs straight-line C {what}")
+    np.testing.assert_array_equal(table["inplace"], table["step"])
+    np.testing.assert_array_equal(table["batch_inplace"], table["batch"])
+    # step and step_batch multiply in the same order: one trajectory of a batch is the step, bit for bit
+    m, u = table_case.problem.batch_m, table_case.problem.batch_u
+    assert table["batch"].shape == (m.shape[0], m.shape[1])
+
+
+def test_table_c_in_float(table_case, tmp_path):
+    cc = h.compiler("gcc")
+    if cc is None:
+        pytest.skip("gcc is not installed")
+    result = h.run(build(table_case, "c", tmp_path, cc, precision="float"), table_case.problem)
+    check_against_python(result, table_case, FLOAT_TOL, "table C float")
+
+
+@pytest.mark.parametrize("kind", ["g++", "clang++"])
+def test_table_cpp_agrees_with_python(table_case, kind, tmp_path):
+    cxx = h.compiler(kind)
+    if cxx is None:
+        pytest.skip(f"{kind} is not installed")
+    driver = build(table_case, "cpp", tmp_path, cxx)
+    for scalar, tol in (("double", DOUBLE_TOL), ("long", DOUBLE_TOL), ("float", FLOAT_TOL), ("dual", DOUBLE_TOL)):
+        result = h.run(driver, table_case.problem, scalar)
+        check_against_python(result, table_case, tol, f"table C++ <{scalar}> ({kind})")
+        np.testing.assert_array_equal(result["inplace"], result["step"])
+
+
+def test_table_step_batch_vectorises(tmp_path):
+    cc = h.compiler("gcc")
+    if cc is None:
+        pytest.skip("gcc is not installed")
+    system = system_of(DATA / "unicycle_inputs.yaml")
+    for generated in render(system, "c", options=Options(step_style="table")):
+        (tmp_path / generated.name).write_text(generated.content)
+    result = subprocess.run([cc, "-std=c99", *h.WARNINGS, "-O3", "-fopenmp-simd", "-fopt-info-vec-optimized", "-c",
+                             str(tmp_path / "unicycle.c"), "-o", str(tmp_path / "unicycle.o")],
+                            capture_output=True, text=True, check=True)
+    source = (tmp_path / "unicycle.c").read_text().splitlines()
+    vectorised = {int(n) for n in re.findall(r"unicycle\.c:(\d+):\d+: optimized: loop vectorized", result.stderr)}
+    term_loops = [k + 1 for k, line in enumerate(source) if "o[j] += c" in line]
+    assert term_loops and all(any(abs(line - v) <= 1 for v in vectorised) for line in term_loops), result.stderr
+
+
+def test_step_style_option_and_threshold_choose_the_table():
+    system = system_of(DATA / "unicycle_inputs.yaml")
+    straight = render(system, "c")[1].content
+    table = render(system, "c", options=Options(step_style="table"))[1].content
+    assert "unicycle_coefficient1_" in table and "unicycle_coefficient1_" not in straight
+    assert "_advance_" in straight and "_advance_" not in table
+    assert c_table.size(system) <= c_table.TABLE_ABOVE     # small: auto keeps straight-line code
+    assert render(system, "c", options=Options(step_style="straight"))[1].content.split("\n", 1)[1] == \
+        straight.split("\n", 1)[1]
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(c_table, "TABLE_ABOVE", c_table.size(system) - 1)
+        assert "unicycle_coefficient1_" in render(system, "c")[1].content
+
+
+def test_order4_car_table_agrees_with_python(tmp_path):
+    """145 moments through the option rather than the threshold (C, gcc -O1)."""
+    cc = h.compiler("gcc")
+    if cc is None:
+        pytest.skip("gcc is not installed")
+    case = _make_case(HERE.parent / "bench" / "specs" / "dubins_order4.yaml", tmp_path)
+    (tmp_path / "c").mkdir()
+    for generated in render(case.system, "c", options=Options(step_style="table")):
+        (tmp_path / "c" / generated.name).write_text(generated.content)
+    with pytest.MonkeyPatch.context() as patch:
+        forced(patch)
+        result = h.run(h.build_c(case.system, case.problem, tmp_path / "c", cc, extra=("-O1",)), case.problem)
+    check_against_python(result, case, DOUBLE_TOL, "order-4 car table C")

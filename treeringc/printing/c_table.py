@@ -1,0 +1,126 @@
+"""The table step of the C and C++ backends: the update as data, driven by a few small loops.
+
+Straight-line code (c_family) is the fastest step for small bases, but gcc's optimiser is superlinear in
+function size and in live values: past a few thousand terms it needs minutes and gigabytes, and inputs
+inside cos/sin make it worse. Here the step is
+
+    next[row] += coefficient * w[group] * m[f0] * m[f1] ...      for every term,
+
+one loop per number of moment factors, over `static const` tables (coefficients, output rows, input
+groups, factor indices). `w` holds the input monomials of one step: w[0] = 1, and each further group is
+its parent group times one input atom (an input, or cos/sin of a phase), so every power product of the
+atoms costs one multiplication. The compiler sees loops of fixed shape whatever the basis, so compile time
+is that of the tables' data. step_batch runs the same loops with the trajectories innermost, over blocks
+of trajectories, which vectorises.
+
+`chosen` decides between the two by size; the threshold comes from bench/bench_c_table.py (docs/c-cpp.md).
+"""
+from __future__ import annotations
+
+from typing import Dict, List, Sequence, Tuple
+
+from ..ir import MomentSystem
+from . import TermPrinter, phase_text
+
+# Above this many terms x (1 + input-atom factors) the table step is the default (`--step-style auto`):
+# bench/bench_c_table.py measured gcc -O2 on the straight-line step passing ~5 s around there, while the
+# table step compiles in well under a second at any size. A module constant so that tests can force it.
+TABLE_ABOVE = 6000
+NUMBERS_PER_LINE = 16
+
+
+def size(system: MomentSystem) -> int:
+    """What the straight-line step costs a compiler: its terms, each weighted by its input-atom factors
+    (live values that gcc's register allocator must keep, the expensive part with inputs inside cos/sin)."""
+    return sum(1 + sum(t.input_powers) for terms in system.updates for t in terms)
+
+
+def chosen(system: MomentSystem, style: str) -> bool:
+    if style == "table":
+        return True
+    if style == "straight":
+        return False
+    return size(system) > TABLE_ABOVE
+
+
+def _rows(values: Sequence[str], indent: str = "    ") -> List[str]:
+    """Array initialiser lines, NUMBERS_PER_LINE values a line."""
+    return [indent + ", ".join(values[k:k + NUMBERS_PER_LINE]) + ","
+            for k in range(0, len(values), NUMBERS_PER_LINE)]
+
+
+def _groups(powers: Sequence[Tuple[int, ...]], n_atoms: int) -> Tuple[List[Tuple[int, ...]], List[Tuple[int, int]]]:
+    """Every input monomial the terms use, closed under "one power less of the last atom", in order of
+    degree: group 0 is the empty monomial, and group g > 0 is (parent, atom)."""
+    zero = (0,) * n_atoms
+    found = {zero}
+    for p in powers:
+        while p not in found:
+            found.add(p)
+            last = max(j for j, e in enumerate(p) if e)
+            p = p[:last] + (p[last] - 1,) + p[last + 1:]
+    ordered = sorted(found, key=lambda p: (sum(p), p))
+    index = {p: g for g, p in enumerate(ordered)}
+    links = []
+    for p in ordered[1:]:
+        last = max(j for j, e in enumerate(p) if e)
+        links.append((index[p[:last] + (p[last] - 1,) + p[last + 1:]], last))
+    return ordered, links
+
+
+def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[str, object]:
+    """Template data of the table step (the `table` variable of the C and C++ templates)."""
+    used = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
+    slot = {j: s for s, j in enumerate(used)}
+
+    def value(j: int) -> str:
+        atom = system.input_atoms[j]
+        if atom.kind == "input":
+            return f"u[{atom.phase[0][0]} * stride]"
+        return f"{function_name(atom.kind)}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[{i} * stride]')})"
+
+    atoms = [{"slot": slot[j], "value": value(j), "text": system.input_atoms[j].text} for j in used]
+    powers = {tuple(t.input_powers[j] for j in used) for terms in system.updates for t in terms}
+    groups, links = _groups(sorted(powers), len(used))
+    group_of = {p: g for g, p in enumerate(groups)}
+    by_degree: Dict[int, list] = {}
+    for row, terms in enumerate(system.updates):
+        for t in terms:
+            by_degree.setdefault(len(t.factors), []).append((row, t))
+    largest = max([system.n_moments, len(groups)] + [len(v) for v in by_degree.values()])
+    index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
+    classes = []
+    for degree in sorted(by_degree):
+        members = by_degree[degree]
+        classes.append({
+            "degree": degree,
+            "count": len(members),
+            "coefficients": _rows([printer.table_literal(t.coefficient) for _, t in members]),
+            "rows": _rows([str(row) for row, _ in members]),
+            "groups": _rows([str(group_of[tuple(t.input_powers[j] for j in used)]) for _, t in members]),
+            "factors": _rows([str(i) for _, t in members for i in t.factors]),
+        })
+    n_terms = sum(c["count"] for c in classes)
+    weighted = bool(used)    # terms multiply by w[group] only when some input atom is used
+    arithmetic = sum(c["count"] * (c["degree"] + (2 if weighted else 1)) for c in classes) + len(links)
+    return {
+        "used_atoms": used,
+        "weighted": weighted,
+        "operations": {"arithmetic": arithmetic,
+                       "transcendental": sum(system.input_atoms[j].kind != "input" for j in used)},
+        "atoms": atoms,
+        "atom_inputs": sorted({i for j in used for i, _ in system.input_atoms[j].phase}),
+        "n_atoms": len(used),
+        "n_groups": len(groups),
+        "group_parent": _rows([str(p) for p, _ in links]),
+        "group_atom": _rows([str(a) for _, a in links]),
+        "classes": classes,
+        "index_type": index_type,
+        "n_terms": n_terms,
+        "reads_moments": any(c["degree"] for c in classes),
+        "uses_trig": any(system.input_atoms[j].kind != "input" for j in used),
+        "zero": printer.literal(0.0),
+        "one": printer.literal(1.0),
+        "size": size(system),
+        "threshold": TABLE_ABOVE,
+    }
