@@ -8,7 +8,8 @@ car whose heading input sits inside cos/sin (`angles`: x' = x + v cos(th + 0.2 u
 term), the case that costs gcc most per moment. For each: the basis size, c_table.size (terms weighted by
 their input-atom factors, what the threshold compares), gcc -O2 CPU time of NAME.c (`-std=c99 -Wall -Wextra
 -Werror -pedantic -c`, straight-line above 256 moments means the chunked step; "timeout" past --timeout),
-ns per step of propagate (100 steps, -O2), and the largest relative difference between the two steps.
+ns per step of propagate (100 steps, -O2, from m0[k] = 1/(1+k)), and the difference between the results of the
+two steps after 100 steps: largest elementwise relative, and normwise (max |diff| / max |value|).
 Goals: gcc -O2 on the order-6 car <= 5 s; no file of <= 2000 moments over 10 s; table within 2x at run time.
 """
 from __future__ import annotations
@@ -119,7 +120,7 @@ def main() -> None:
         cases = [("car", 2), ("angles", 2), ("car", 6)]
     print(f"threshold: table step above c_table.TABLE_ABOVE = {c_table.TABLE_ABOVE} weighted terms")
     print(f"{'spec':10s} {'moments':>7s} {'size':>7s} {'gcc straight':>12s} {'gcc table':>10s} "
-          f"{'ns/step straight':>16s} {'ns/step table':>13s} {'table/straight':>14s} {'max rel diff':>12s}  auto")
+          f"{'ns/step straight':>16s} {'ns/step table':>13s} {'table/straight':>14s} {'rel diff':>8s} {'normwise':>8s}  auto")
     with tempfile.TemporaryDirectory() as scratch:
         for kind, order in cases:
             directory = Path(scratch) / f"{kind}{order}"
@@ -136,15 +137,16 @@ def main() -> None:
             straight = build(args.cc, system, "straight", directory / "straight", args.timeout)
             table = build(args.cc, system, "table", directory / "table", args.timeout)
             fmt = lambda v, spec: "timeout" if v is None else format(v, spec)  # noqa: E731
-            ratio = diff = "-"
+            ratio = diff = normwise = "-"
             if straight[1] is not None and table[1] is not None:
                 ratio = f"{table[1] / straight[1]:.2f}x"
                 scale = np.maximum(np.abs(straight[2]), 1e-300)
                 diff = f"{np.max(np.abs(table[2] - straight[2]) / scale):.1e}"
+                normwise = f"{np.max(np.abs(table[2] - straight[2])) / np.max(np.abs(straight[2])):.1e}"
             chosen = "table" if c_table.chosen(system, "auto") else "straight"
             print(f"{system.name:10s} {system.n_moments:7d} {c_table.size(system):7d} {fmt(straight[0], '11.2f')}s "
                   f"{fmt(table[0], '9.2f')}s {fmt(straight[1], '16.1f')} {fmt(table[1], '13.1f')} {ratio:>14s} "
-                  f"{diff:>12s}  {chosen}", flush=True)
+                  f"{diff:>8s} {normwise:>8s}  {chosen}", flush=True)
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ import pytest
 
 from conftest import system_of
 from treeringc import render
+from treeringc.options import Options
 
 HERE = Path(__file__).resolve().parent
 SPEC = HERE / "data" / "unicycle_inputs.yaml"
@@ -21,12 +22,13 @@ GOLDEN = HERE / "golden"
 UPDATE = os.environ.get("TREERINGC_UPDATE_GOLDEN") == "1"
 
 
-@pytest.mark.parametrize("language", ["c", "cpp"])
-def test_generated_code_matches_golden(language):
-    files = render(system_of(SPEC), language)
+@pytest.mark.parametrize("language, step_style", [("c", "auto"), ("cpp", "auto"), ("c", "table"), ("cpp", "table")])
+def test_generated_code_matches_golden(language, step_style):
+    """The default step (straight-line code for this small system) and the table step, forced."""
+    files = render(system_of(SPEC), language, options=Options(step_style=step_style))
     assert files, "no files rendered"
     for generated in files:
-        path = GOLDEN / language / generated.name
+        path = GOLDEN / (language if step_style == "auto" else f"{language}-{step_style}") / generated.name
         if UPDATE:
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(generated.content, encoding="utf-8")

@@ -158,3 +158,7 @@ def test_order4_car_table_agrees_with_python(tmp_path):
         forced(patch)
         result = h.run(h.build_c(case.system, case.problem, tmp_path / "c", cc, extra=("-O1",)), case.problem)
     check_against_python(result, case, DOUBLE_TOL, "order-4 car table C")
+    straight = h.run(h.build_c(case.system, case.problem, tmp_path / "straight", cc, extra=("-O1",)), case.problem)
+    assert "_advance_" in (tmp_path / "straight" / f"{case.system.name}.c").read_text()
+    for what in ("propagate", "step", "batch"):
+        assert_close(result[what], straight[what], 1e-13, f"order-4 car: table vs straight-line C {what}")

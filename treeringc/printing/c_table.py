@@ -36,6 +36,8 @@ def size(system: MomentSystem) -> int:
 
 
 def chosen(system: MomentSystem, style: str) -> bool:
+    if not any(system.updates):
+        return False   # no term at all: nothing to tabulate (C has no empty arrays)
     if style == "table":
         return True
     if style == "straight":
@@ -68,6 +70,20 @@ def _groups(powers: Sequence[Tuple[int, ...]], n_atoms: int) -> Tuple[List[Tuple
     return ordered, links
 
 
+def _products(factors, n_moments: int):
+    """The values a term reads, as (every moment, then 1.0, then each product of two or more moments closed
+    under dropping its last factor): (factor tuples in value order, (parent value, moment) of each product)."""
+    found = set()
+    for f in factors:
+        while len(f) >= 2 and f not in found:
+            found.add(f)
+            f = f[:-1]
+    ordered = [(i,) for i in range(n_moments)] + [()] + sorted(found, key=lambda f: (len(f), f))
+    index = {f: k for k, f in enumerate(ordered)}
+    links = [(index[f[:-1]], f[-1]) for f in ordered[n_moments + 1:]]
+    return ordered, links
+
+
 def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[str, object]:
     """Template data of the table step (the `table` variable of the C and C++ templates)."""
     used = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
@@ -87,7 +103,17 @@ def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[s
     for row, terms in enumerate(system.updates):
         for t in terms:
             by_degree.setdefault(len(t.factors), []).append((row, t))
-    largest = max([system.n_moments, len(groups)] + [len(v) for v in by_degree.values()])
+    products, product_links = _products({t.factors for terms in system.updates for t in terms}, system.n_moments)
+    column = {f: k for k, f in enumerate(products)}
+    starts, columns, coefficients, term_groups = [0], [], [], []
+    for row, terms in enumerate(system.updates):
+        for t in terms:
+            columns.append(column[t.factors])
+            coefficients.append(printer.table_literal(t.coefficient))
+            term_groups.append(group_of[tuple(t.input_powers[j] for j in used)])
+        starts.append(len(columns))
+    largest = max([system.n_moments, len(groups), len(products), len(columns)]
+                  + [len(v) for v in by_degree.values()])
     index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
     classes = []
     for degree in sorted(by_degree):
@@ -104,6 +130,15 @@ def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[s
     weighted = bool(used)    # terms multiply by w[group] only when some input atom is used
     arithmetic = sum(c["count"] * (c["degree"] + (2 if weighted else 1)) for c in classes) + len(links)
     return {
+        # step: values v = (m, 1, products), then each row a sum over its terms coefficient * w[group] * v[column]
+        "n_values": len(products),
+        "n_products": len(product_links),
+        "product_parent": _rows([str(p) for p, _ in product_links]),
+        "product_factor": _rows([str(f) for _, f in product_links]),
+        "row_start": _rows([str(s) for s in starts]),
+        "columns": _rows([str(c) for c in columns]),
+        "coefficients": _rows(coefficients),
+        "term_groups": _rows([str(g) for g in term_groups]),
         "used_atoms": used,
         "weighted": weighted,
         "operations": {"arithmetic": arithmetic,
