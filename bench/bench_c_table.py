@@ -144,8 +144,9 @@ def main() -> None:
                 diff = f"{np.max(np.abs(table[2] - straight[2]) / scale):.1e}"
                 normwise = f"{np.max(np.abs(table[2] - straight[2])) / np.max(np.abs(straight[2])):.1e}"
             chosen = "table" if c_table.chosen(system, "auto") else "straight"
-            print(f"{system.name:10s} {system.n_moments:7d} {c_table.size(system):7d} {fmt(straight[0], '11.2f')}s "
-                  f"{fmt(table[0], '9.2f')}s {fmt(straight[1], '16.1f')} {fmt(table[1], '13.1f')} {ratio:>14s} "
+            seconds = lambda v, width: f"{'timeout' if v is None else format(v, '.2f') + 's':>{width}s}"  # noqa: E731
+            print(f"{system.name:10s} {system.n_moments:7d} {c_table.size(system):7d} {seconds(straight[0], 12)} "
+                  f"{seconds(table[0], 10)} {fmt(straight[1], '16.1f'):>16s} {fmt(table[1], '13.1f'):>13s} {ratio:>14s} "
                   f"{diff:>8s} {normwise:>8s}  {chosen}", flush=True)
 
 
