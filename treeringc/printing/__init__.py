@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING, Callable, List, Sequence, Tuple
 from ..runtime import RuntimeProgram
 from ..uptodate import options_key, stamp_text
 
+from ..runtime import RuntimeProgram
+
 if TYPE_CHECKING:
     from ..ir import Term
 
