@@ -2,7 +2,8 @@
 
 A driver per target reads mean (N_GAUSSIAN), cov (N_GAUSSIAN^2, row-major) and rest (N_REST), and prints the
 return code and the moments of initial_moments_gaussian, then those of initial_moments_default. Every
-file is compiled with the strict flags (-Wall -Wextra -Werror -pedantic); C also in float.
+file is compiled with the strict flags (-Wall -Wextra -Werror -pedantic) by gcc and g++ (two specs also by
+clang and clang++); C also in float.
 """
 from __future__ import annotations
 
@@ -93,7 +94,7 @@ SPECS = {
 }
 
 
-def build(system, language, directory: Path, precision="double") -> Path:
+def build(system, language, directory: Path, precision="double", family="gnu") -> Path:
     h.write_generated(system, language, directory, precision)
     has_default = system.initial_default is not None
     if language == "c":
@@ -101,12 +102,12 @@ def build(system, language, directory: Path, precision="double") -> Path:
         source = C_DRIVER.format(name=system.name, P=system.name.upper(), scalar=scalar,
                                  default=C_DEFAULT.format(name=system.name) if has_default else "")
         driver = directory / "driver.c"
-        command = [h.compiler("gcc"), *h.C_FLAGS, "-O2", "-I", str(directory), str(directory / f"{system.name}.c"),
+        command = [h.compiler("gcc" if family == "gnu" else "clang"), *h.C_FLAGS, "-O2", "-I", str(directory), str(directory / f"{system.name}.c"),
                    str(driver)]
     else:
         source = CXX_DRIVER.format(name=system.name, default=CXX_DEFAULT if has_default else "")
         driver = directory / "driver.cpp"
-        command = [h.compiler("g++"), *h.CXX_FLAGS, "-O2", "-I", str(directory), str(driver)]
+        command = [h.compiler("g++" if family == "gnu" else "clang++"), *h.CXX_FLAGS, "-O2", "-I", str(directory), str(driver)]
     if command[0] is None:
         pytest.skip("no compiler")
     driver.write_text(source)
@@ -165,6 +166,18 @@ def test_gaussian_start_agrees_with_python(tmp_path, name, language):
         if system.initial_default is not None:
             assert_close(rows["default"], python.initial_moments(), 1e-12, f"{language} default {name}")
     assert ("default" in rows) == (system.initial_default is not None)
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+@pytest.mark.parametrize("name", ["dubins_gaussian", "two_angles"])
+def test_gaussian_start_with_clang(tmp_path, name, language):
+    system = system_of(SPECS[name])
+    python = import_generated(system, tmp_path)
+    executable = build(system, language, tmp_path / language, family="clang")
+    mean, cov, rest = a_start(system, np.random.default_rng(11))
+    rows = run(executable, mean, cov, rest)
+    assert rows["code"][0] == 0
+    assert_close(rows["gaussian"], python_reference(system, python, mean, cov, rest), 1e-12, f"clang {language}")
 
 
 @pytest.mark.parametrize("language", ["c", "cpp"])
