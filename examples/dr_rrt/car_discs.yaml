@@ -29,6 +29,8 @@ initial:
   y: 5
   v: speed
   theta: 0
+# the start pose may come from an estimator's mean and covariance (plan.py --start-cov)
+dependent: [[x, y, theta]]
 moments: [x, y, x*y, x^2, y^2]
 outputs: {mean: [x, y], covariance: [x, y]}
 constraints:
