@@ -32,7 +32,10 @@ def start(module, params=None):
 
 
 def assert_close(actual, expected, rtol=1e-12):
-    scale = np.maximum(np.abs(expected), np.abs(expected).max(axis=0, keepdims=True) * 1e-3)
+    """Relative error <= rtol at every step and moment, relative to max(|value|, 1% of the largest magnitude
+    of that moment over the horizon): a pointwise relative error means nothing where an oscillating moment
+    (E[z cos(theta)]) crosses 0, and rounding differences of 1e-16 of its size show up there as 1e-12."""
+    scale = np.maximum(np.abs(expected), np.abs(expected).max(axis=0, keepdims=True) * 1e-2)
     error = np.abs(actual - expected) / scale
     assert error.max() <= rtol, f"relative error {error.max():.2e} at {np.unravel_index(error.argmax(), error.shape)}"
 

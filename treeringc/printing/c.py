@@ -69,11 +69,25 @@ class CPrinter(c_family.CFamilyTerms, C99CodePrinter):
         return call[:call.index("(")]
 
 
+class CProgramPrinter(c_family.ProgramPrinting, CPrinter):
+    """Run-time programs (NAME_prepare) in C: computed in double whatever the precision of the step."""
+
+    def __init__(self):
+        super().__init__("double")
+
+    def math_function(self, name: str) -> str:
+        return name
+
+
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CPrinter(options.precision)
     scalar = "float" if options.precision == "float" else "double"
     data = c_family.context(system, printer, scalar, printer.function_name, options)
     data["header_name"] = f"{system.name}.h"
+    data.update(c_family.parameter_data(system, CProgramPrinter(), "double"))
+    data["coeffs_param"] = f"const {system.name}_coeffs *c, " if system.parameters else ""
+    data["coeffs_arg"] = "c, " if system.parameters else ""
+    data["uses_math"] = data["uses_math"] or bool(system.parameters)
     data.update(erfc=printer.function_name("erfc"), sqrt=printer.function_name("sqrt"),
                 c_half=printer.literal(0.5), c_two=printer.literal(2.0), c_third=printer.literal(1.0 / 3.0))
     return data

@@ -15,12 +15,14 @@ The printer decides every spelling (literals, powers, function names, the scalar
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Dict, List, Sequence, Tuple
+
+import sympy
 
 from ..ir import MomentSystem, Term
 from ..options import Options
-from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp
+from . import TermPrinter, comment_lines, constraint_data, phase_text, program_lines, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -100,6 +102,7 @@ class StepPart:
     atoms: List[int]              # input atoms other than plain inputs (cos/sin)
     products: List[Tuple[int, ...]]
     sums: List[str]
+    prepared: List[int] = field(default_factory=list)   # prepared atoms read (loaded from the coefficients)
 
 
 class StepLayout:
@@ -110,7 +113,7 @@ class StepLayout:
         self.printer = printer
         self.products = self._shared_products()
         used_atoms = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
-        self.atoms = [j for j in used_atoms if system.input_atoms[j].kind != "input"]
+        self.atoms = [j for j in used_atoms if system.input_atoms[j].kind in ("cos", "sin")]
         # Two passes: the first finds the factored sums (x + y) used more than once, the second names them.
         self.sums: Dict[str, str] = {}
         self._sum_uses: Dict[str, int] = {}
@@ -147,7 +150,8 @@ class StepLayout:
             direct_inputs=direct, atom_inputs=atom_inputs, inputs=sorted(set(direct) | set(atom_inputs)),
             atoms=atoms,
             products=[f for f in self.products if f in factors],
-            sums=[text for text in self.sums if text in read_sums])
+            sums=[text for text in self.sums if text in read_sums],
+            prepared=[j for j in used_atoms if system.input_atoms[j].stage == "prepare"])
 
     def _shared_products(self) -> Dict[Tuple[int, ...], int]:
         uses: Dict[Tuple[int, ...], int] = {}
@@ -227,7 +231,10 @@ class StepLayout:
 
     def atom_value(self, j: int, function_name) -> str:
         atom = self.system.input_atoms[j]
-        return f"{function_name(atom.kind)}({phase_text(atom.phase, atom.offset, self.printer, self.input_name)})"
+        # a phase coefficient that is a parameter is read from the coefficients (c->a3 * u0)
+        scaled = _CoefficientNames(self.printer) if any(s is not None for s in atom.scales) else self.printer
+        phase = phase_text(atom.phase, atom.offset, scaled, self.input_name, atom.scales)
+        return f"{function_name(atom.kind)}({phase})"
 
     def product_value(self, factors: Tuple[int, ...]) -> str:
         return " * ".join(self.printer.moment(i) for i in factors)
@@ -239,6 +246,86 @@ class StepLayout:
                                                  self.printer, self.input_name)) for j in self.atoms)
         updates = sum(count_operations(" ".join(lines)) for lines in self.updates)
         return {"arithmetic": products + phases + updates, "transcendental": len(self.atoms)}
+
+
+class _CoefficientNames:
+    """A printer whose atoms are members of the coefficient struct: c->a3."""
+
+    def __init__(self, printer):
+        self.printer = printer
+
+    def literal(self, value: float) -> str:
+        return self.printer.literal(value)
+
+    def atom(self, index: int) -> str:
+        return f"c->{self.printer.atom(index)}"
+
+
+class ProgramPrinting:
+    """How the C and C++ printers spell a RuntimeProgram (mixed in before the language's printer): every number
+    a literal of the language (2 is 2.0, Scalar(2.0) in C++), 1/3 a division of literals, integer powers as
+    products (a negative one as 1 over the product), sinc on one line."""
+
+    def _print_Integer(self, expr):
+        return self.literal(float(expr))
+
+    def _print_Rational(self, expr):
+        return f"({self.literal(float(expr.p))} / {self.literal(float(expr.q))})"
+
+    def _print_Pow(self, expr):
+        if expr.exp.is_Integer and expr.exp < 0:
+            positive = self._print(expr.base ** -expr.exp)
+            return f"({self.literal(1.0)} / ({positive}))"
+        if expr.exp == sympy.Rational(1, 2):
+            return f"{self.math_function('sqrt')}({self._print(expr.base)})"
+        if expr.exp.is_Integer:
+            return super()._print_Pow(expr)
+        exponent = self.literal(float(expr.exp)) if expr.exp.is_Number else self._print(expr.exp)
+        return f"{self.math_function('pow')}({self._print(expr.base)}, {exponent})"
+
+    def _print_sinc(self, expr):
+        x = self._print(expr.args[0])
+        return (f"(({x}) != {self.literal(0.0)} ? {self.math_function('sin')}({x}) / ({x}) "
+                f": {self.literal(1.0)})")
+
+
+def program_locals(program, printer, scalar: str) -> List[dict]:
+    """`const <scalar> name = value;` data of every assignment of a RuntimeProgram."""
+    return [{"name": name, "value": text} for name, text in program_lines(program, printer)]
+
+
+def parameter_data(system: MomentSystem, printer, scalar: str) -> dict:
+    """Template data of the coefficient struct and NAME_prepare (empty lists when there are no parameters).
+
+    NAME_prepare returns 0, or 1 + the index of the first bad parameter: one that is not finite, that makes
+    a law invalid (the parameter reported is the first the failed condition depends on), or that makes a
+    prepared coefficient non-finite (the first parameter that coefficient depends on)."""
+    if not system.parameters:
+        return {"parameters": [], "prepared": []}
+    position = {p.name: i for i, p in enumerate(system.parameters)}
+    prepared = []
+    for j in system.prepared_atoms:
+        atom = system.input_atoms[j]
+        prepared.append({"name": printer.atom(j), "text": comment_lines(atom.text)[0],
+                         "code": 1 + (position[atom.parameters[0]] if atom.parameters else 0)})
+    return {
+        "parameters": [{"name": p.name, "c_name": c_string(p.name), "default": _c_double(p.default),
+                        "local": system.parameter_local(i), "code": i + 1,
+                        "text": comment_lines(p.name + (": " + p.description if p.description else ""))[0]}
+                       for i, p in enumerate(system.parameters)],
+        "check_locals": program_locals(system.checks, printer, scalar),
+        "parameter_checks": [{"name": c.name, "relation": c.relation, "code": c.parameter + 1,
+                              "text": comment_lines(system.parameters[c.parameter].name + ": " + c.message)[0]}
+                             for c in system.parameter_checks],
+        "prepare_locals": program_locals(system.prepare, printer, scalar),
+        "prepared": prepared,
+        "n_params": len(system.parameters),
+    }
+
+
+def _c_double(value: float) -> str:
+    text = repr(float(value))
+    return text if "." in text or "e" in text or "n" in text else text + ".0"
 
 
 def c_string(text: str) -> str:
@@ -323,6 +410,8 @@ def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, functio
     system = layout.system
     slots = {j: slot for slot, j in enumerate(layout.atoms)}
     return {
+        "prepared_atoms": [{"name": printer.atom(j), "text": comment_lines(system.input_atoms[j].text)[0]}
+                           for j in part.prepared],
         "loaded_moments": part.moments,
         "loaded_inputs": part.inputs,
         "direct_inputs": part.direct_inputs,     # read by the updates themselves
@@ -338,10 +427,6 @@ def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, functio
 
 def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin."""
-    if system.parameters:
-        from ..errors import Location, SpecError
-        raise SpecError(Location(system.source_name, 1, 1), "the C and C++ targets do not take run-time "
-                        "parameters yet", "compile for Python, or move the parameters to constants")
     layout = StepLayout(system, printer)
     initial_locals, initial_values = point_start(system, printer, function_name)
     whole = _part_data(layout, layout.part(range(system.n_moments)), printer, function_name)

@@ -31,8 +31,29 @@ class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
         return kind
 
 
+class CppProgramPrinter(c_family.ProgramPrinting, CppPrinter):
+    """Run-time programs (prepare) over Scalar: math functions unqualified (`using std::exp` brings the standard
+    ones, argument-dependent lookup those of automatic-differentiation types), |x| as abs."""
+
+    _ns = ""
+
+    def math_function(self, name: str) -> str:
+        return name
+
+    def _print_Abs(self, expr):
+        return f"abs({self._print(expr.args[0])})"
+
+
+# the functions a prepare body may call, brought in by using-declarations
+PROGRAM_FUNCTIONS = ("abs", "atan", "cos", "exp", "log", "pow", "sin", "sqrt")
+
+
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CppPrinter()   # the C++ header is generic over the scalar type: options.precision is not read
     data = c_family.context(system, printer, "Scalar", printer.function_name, options)
     data["uses_trig_in_step"] = bool(data["atoms"])
+    data.update(c_family.parameter_data(system, CppProgramPrinter(), "Scalar"))
+    data["coeffs_param"] = "const coeffs<Scalar> *c, " if system.parameters else ""
+    data["coeffs_arg"] = "c, " if system.parameters else ""
+    data["program_functions"] = PROGRAM_FUNCTIONS
     return data
