@@ -36,7 +36,8 @@ def worst_z(module, trajectory: np.ndarray, sample_path) -> tuple:
             estimate = samples.mean()
             error = samples.std(ddof=1) / np.sqrt(samples.size)
             exact = trajectory[t, k]
-            if error == 0:
+            # a deterministic moment: the samples are equal, up to the rounding of computing them
+            if error <= 1e-13 * max(1.0, abs(estimate)):
                 z = 0.0 if abs(exact - estimate) <= 1e-9 * max(1.0, abs(exact)) else np.inf
             else:
                 z = abs(exact - estimate) / error

@@ -125,7 +125,7 @@ disturbances:
 initial:
   x: {dist: exponential, rate: r}
   theta: {dist: point, value: c}
-  z: 1
+  z: {dist: uniform, low: 0.5, high: 1.5}
 moments: [x, x^2, z, z^2, x*z]
 form: unreduced
 """

@@ -317,3 +317,22 @@ def test_float_precision_compiles_and_tracks_double(tmp_path):
     m0, expected = _reference(text, values, tmp_path, None)
     rows = _run(binary, list(values.values()), m0, None)
     np.testing.assert_allclose(_floats(rows, "propagate")[:20], expected[:20], atol=1e-4)
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+def test_split_steps_take_the_coefficients_too(language, tmp_path, monkeypatch):
+    """A step split into chunk functions (forced on a small system) equals the unsplit one."""
+    from treeringc.printing import c_family
+    text = SPECS["car"]
+    system = system_of(text)
+    whole = _compile(tmp_path / "whole", system, language) if (tmp_path / "whole").mkdir() is None else None
+    monkeypatch.setattr(c_family, "SPLIT_ABOVE", 4)
+    monkeypatch.setattr(c_family, "CHUNK_SIZE", 5)
+    split = _compile(tmp_path / "split", system, language) if (tmp_path / "split").mkdir() is None else None
+    assert "chunk" in next(iter((tmp_path / "split").glob("*/pcar.*"))).read_text()
+    values = draw(text, np.random.default_rng(5))
+    u = np.random.default_rng(6).uniform(-1, 1, (STEPS, 1))
+    m0 = import_generated(system, tmp_path).initial_moments(params=values)
+    a, b = _run(whole, list(values.values()), m0, u), _run(split, list(values.values()), m0, u)
+    assert_close(_floats(a, "propagate"), _floats(b, "propagate"), rtol=1e-14)
+    assert_close(_floats(a, "batch"), _floats(b, "batch"), rtol=1e-14)
