@@ -224,3 +224,38 @@ def test_unsupported_parameters_are_compile_errors(states, laws, message, tmp_pa
     assert run.returncode == 2, run.stderr
     assert message in run.stderr and "Traceback" not in run.stderr
     assert not (tmp_path / "bad.py").exists()
+
+
+# --- floating point: run-time closed forms at tiny and large spreads ---------------------------------
+
+@pytest.mark.parametrize("family, law, laws_at", [
+    ("normal", "{dist: normal, mean: 0, std: s}", lambda v: ("normal", (("mean", 0), ("var", v * v)))),
+    ("discrete", "{dist: discrete, values: [0, s], probs: [0.5, 0.5]}",
+     lambda v: ("discrete", (("values", (0, v)), ("probs", (0.5, 0.5))))),
+    ("point", "{dist: point, value: s}", lambda v: ("point", (("value", v),))),
+])
+def test_trigonometric_coefficients_keep_their_digits_at_small_spreads(family, law, laws_at, compile_python):
+    """E[cos(w)], E[cos(w)^2], E[sin(w)^2] evaluated by the generated code against 50-digit values, for spreads
+    from 1e-6 to 3: 1 - cos and 1 - exp cancel in the naive closed forms (1/2 - exp(-2 s^2)/2 loses all its
+    digits at s = 1e-8); the printed forms (expm1, sin^2) keep them."""
+    import sympy
+    from fractions import Fraction
+    from treeringc.distributions import Law, mixed_moment
+    text = (f"treeringc: 1\nname: tiny\nparameters: {{s: 0.1}}\nstates:\n  x: x + cos(th)\n  th: th + w\n"
+            f"disturbances:\n  w: {law}\nmoments: [x, x^2]\n")
+    module = compile_python(text)
+    wanted = {"E[cos(w)]": (1, 0), "E[cos(w)^2]": (2, 0), "E[sin(w)^2]": (0, 2)}
+    checked = 0
+    for spread in (1e-6, 1e-4, 1e-2, 0.3, 3.0):
+        prepared = module._prepare({"s": spread})
+        name, params = laws_at(sympy.Rational(spread))
+        reference = Law(name, tuple((k, tuple(sympy.Rational(x) for x in v) if isinstance(v, tuple)
+                                     else sympy.Rational(v)) for k, v in params), None)
+        for text_, value in zip(module._PREPARED_TEXT, prepared):
+            if text_ not in wanted:
+                continue
+            m, n = wanted[text_]
+            exact = float(mixed_moment(reference, 0, ((Fraction(1), m, n),)))
+            assert abs(float(value) - exact) <= 1e-14 * abs(exact), (spread, text_, float(value), exact)
+            checked += 1
+    assert checked >= 10

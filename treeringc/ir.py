@@ -41,6 +41,7 @@ class InputAtom:
     scales: Tuple[Optional[int], ...] = ()      # per phase entry: a prepared atom multiplying its coefficient
     parameters: Tuple[str, ...] = ()            # the parameters its value depends on
     formula: str = ""                           # a prepared atom's closed form, readable (for reports)
+    offset_atom: Optional[int] = None           # a prepared atom added to the phase (cos(dt*u + bias))
 
 
 RuntimeAtom = InputAtom
@@ -346,10 +347,10 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
     position = {p.name: i for i, p in enumerate(parameters)}
     atoms: List[InputAtom] = []
     values: List[Tuple[str, sympy.Expr]] = []
-
     known: Dict[str, int] = {}
 
     def prepared(value, text) -> int:
+        """The prepared atom of value `value` (one per distinct expression)."""
         key = sympy.srepr(value)
         if key in known:
             return known[key]
@@ -359,9 +360,7 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
         return j
 
     n_inputs = len(system.input_atoms)
-    atoms += [None] * n_inputs        # filled below: input atoms may be scaled by prepared atoms
-    for atom in system.parameter_atoms:   # distinct ring generators: one prepared atom each, in order
-        prepared(atom.value, _text(atom.value))
+    atoms += [None] * n_inputs        # the step atoms keep their places: inputs first, as without parameters
     for j, atom in enumerate(system.input_atoms):
         scales = []
         phase = []
@@ -372,32 +371,33 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
             else:
                 scales.append(None)
                 phase.append((i, float(c)))
-        base = _input_atom(atom, spec.inputs) if not any(s is not None for s in scales) else None
+        offset = sympy.sympify(atom.offset)
+        parametric_offset = sympy.Add(*[t for t in sympy.Add.make_args(offset) if is_parametric(t)])
+        offset_atom = prepared(parametric_offset, _text(parametric_offset)) if parametric_offset != 0 else None
+        offset = offset - parametric_offset
+        base = None
+        if offset_atom is None and not any(s is not None for s in scales):
+            base = _input_atom(atom, spec.inputs)
         if base is None:
             parts = [(spec.inputs[i] if c == 1.0 else f"{c!r}*{spec.inputs[i]}") if scale is None
                      else f"({atoms[scale].text})*{spec.inputs[i]}" for (i, c), scale in zip(phase, scales)]
-            offset = float(atom.offset)
             if offset:
-                parts.append(repr(offset))
-            base = InputAtom(atom.kind, tuple(phase), offset, f"{atom.kind}({' + '.join(parts)})", "step",
-                             tuple(scales), tuple(sorted({p for s in scales if s is not None
-                                                          for p in atoms[s].parameters})))
+                parts.append(repr(float(offset)))
+            if offset_atom is not None:
+                parts.append(atoms[offset_atom].text)
+            uses = [s for s in scales if s is not None] + ([offset_atom] if offset_atom is not None else [])
+            base = InputAtom(atom.kind, tuple(phase), float(offset), f"{atom.kind}({' + '.join(parts)})", "step",
+                             tuple(scales), tuple(sorted({p for s in uses for p in atoms[s].parameters})),
+                             offset_atom=offset_atom)
         atoms[j] = base
-    moment_atoms = [prepared(moment.value, moment.name) for moment in completion.runtime_moments]
-    n_powers = len(atoms)
-    n_lifted = n_inputs + len(system.parameter_atoms)
-    updates = []
-    for terms in completion.updates:
-        rounded = []
-        for term in terms:
-            value = float(term.coefficient)
-            if value == 0.0:
-                continue
-            powers = list(term.input_powers[:n_lifted]) + [0] * (n_powers - n_lifted)
-            for r in term.runtime_moments:
-                powers[moment_atoms[r]] += 1
-            rounded.append(Term(value, tuple(powers), term.factors))
-        updates.append(tuple(rounded))
+    # What multiplies a term at run time besides the step atoms: parameter coefficients of the lift and
+    # disturbance moments of parametric laws, each (value, text).
+    lifted = [(a.value, _text(a.value)) for a in system.parameter_atoms]
+    moments = [(m.value, m.name) for m in completion.runtime_moments]
+    updates = [_parametric_terms(terms, n_inputs, lifted, moments, prepared) for terms in completion.updates]
+    n_atoms = len(atoms)
+    updates = tuple(tuple(Term(t.coefficient, t.input_powers + (0,) * (n_atoms - len(t.input_powers)), t.factors)
+                          for t in terms) for terms in updates)
     checks, check_values = [], []
     for owner, laws in (("disturbance", spec.disturbances), ("initial", spec.initial)):
         for _, law in laws:
@@ -415,6 +415,43 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
                     parameter_checks=tuple(checks),
                     prepare=runtime_program(inputs, values),
                     initial_laws=runtime_program(inputs, initial_outputs, "r"))
+
+
+def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared) -> List[Term]:
+    """The terms of one update with parameter-dependent factors merged: the terms that share their step atoms
+    and moments make one term whose coefficient is one prepared atom (sum of coefficient x parameter factors),
+    so that the step does the arithmetic of the folded system. A lone term times a single parameter factor
+    keeps it as its atom (2.0 * dt * E[v]), and terms without parameter factors stay folded."""
+    groups: Dict[tuple, list] = {}
+    for term in terms:
+        factors = [(lifted[k], p) for k, p in enumerate(term.input_powers[n_inputs:]) if p]
+        factors += [(moments[r], 1) for r in term.runtime_moments]
+        groups.setdefault((term.input_powers[:n_inputs], term.factors), []).append((term.coefficient, factors))
+    result = []
+    for (step_powers, moment_factors), members in groups.items():
+        if len(members) == 1 and len(members[0][1]) <= 1 and all(p == 1 for _, p in members[0][1]):
+            coefficient, factors = members[0]
+            value = float(coefficient)
+            if value == 0.0:
+                continue
+            powers = list(step_powers)
+            for (expr, text), _ in factors:
+                j = prepared(expr, text)
+                powers += [0] * (j + 1 - len(powers))
+                powers[j] += 1
+            result.append(Term(value, tuple(powers), moment_factors))
+            continue
+        expr = sympy.Add(*[sympy.Float(coefficient, 30) * sympy.Mul(*[value ** p for (value, _), p in factors])
+                           for coefficient, factors in members])
+        if expr == 0:
+            continue
+        text = " + ".join("*".join(([] if float(c) == 1.0 else [repr(float(c))])
+                                   + [t if p == 1 else f"{t}^{p}" for (_, t), p in factors]) for c, factors in members)
+        j = prepared(expr, text)
+        powers = list(step_powers) + [0] * (j + 1 - len(step_powers))
+        powers[j] = 1
+        result.append(Term(1.0, tuple(powers), moment_factors))
+    return result
 
 
 def _replace(system, **changes):

@@ -193,9 +193,11 @@ class _Lifter:
             sign = (-1 if first.could_extract_minus_sign() else 1) if is_parametric(first) else \
                 (1 if first > 0 else -1)
             phase = tuple((i, sign * c) for i, c in input_phase)
-            cos_atom = self.input_atom(InputAtom("cos", phase, sign * offset))
-            sin_atom = self.input_atom(InputAtom("sin", phase, sign * offset))
+            # a parametric offset stays inside the input atom: cos(dt*u + bias), computed per step
+            cos_atom = self.input_atom(InputAtom("cos", phase, sign * (offset + parametric_offset)))
+            sin_atom = self.input_atom(InputAtom("sin", phase, sign * (offset + parametric_offset)))
             pair = _multiply(pair, (cos_atom, sign * sin_atom))
+            parametric_offset = sympy.Integer(0)
         elif offset != 0:
             pair = _multiply(pair, (sympy.cos(offset), sympy.sin(offset)))
         if parametric_offset != 0:

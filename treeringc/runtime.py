@@ -8,6 +8,10 @@ the same temporaries, names and order, so generated files stay reproducible byte
 
 Numbers that are not rational (pi, cos(1/10)) are rounded to doubles when the program is built (at 30
 digits, then by the printer's shortest round-trip literal); rationals stay exact divisions p/q.
+
+Closed forms are rewritten where floating point would cancel (`stable_form`): 1/2 - exp(-2 s^2)/2
+(E[sin(s w)^2] of a standard normal w) becomes -expm1(-2 s^2)/2 and 1/2 - cos(2 z)/2 becomes sin(z)^2, accurate
+to a few ulps at any spread instead of losing digits as s -> 0 (tests/test_parameters.py measures it).
 """
 from __future__ import annotations
 
@@ -15,9 +19,41 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence, Tuple
 
 import sympy
+from sympy.codegen.cfunctions import expm1
 
 # functions a program may call; every printer spells each of them (tests/test_runtime.py)
-FUNCTIONS = (sympy.exp, sympy.log, sympy.cos, sympy.sin, sympy.atan, sympy.sinc, sympy.Abs)
+FUNCTIONS = (sympy.exp, expm1, sympy.log, sympy.cos, sympy.sin, sympy.atan, sympy.sinc, sympy.Abs)
+
+
+def stable_form(expr: sympy.Expr) -> sympy.Expr:
+    """`expr` with every sum a*exp(x) - a (in any order, at any depth) written a*expm1(x), and a*cos(x) - a
+    written -2a*sin(x/2)^2: the constant cancels exactly in SymPy instead of in floating point. Nothing else
+    changes (1 + expm1(x) would lose everything for large negative x, so lone exponentials stay)."""
+    if expr.is_Atom or not expr.has(sympy.exp, sympy.cos):
+        return expr
+    expr = expr.func(*[stable_form(arg) for arg in expr.args])
+    if not expr.is_Add:
+        return expr
+    terms = list(expr.args)
+    found = True
+    while found:
+        found = False
+        for i, term in enumerate(terms):
+            for factor in sympy.Mul.make_args(term):
+                if not (isinstance(factor, (sympy.exp, sympy.cos)) and factor.args[0].free_symbols):
+                    continue
+                rest = term / factor
+                partner = next((k for k, other in enumerate(terms) if k != i and other + rest == 0), None)
+                if partner is None:
+                    continue
+                x = factor.args[0]
+                merged = rest * expm1(x) if isinstance(factor, sympy.exp) else -2 * rest * sympy.sin(x / 2) ** 2
+                terms = [t for k, t in enumerate(terms) if k not in (i, partner)] + [merged]
+                found = True
+                break
+            if found:
+                break
+    return sympy.Add(*terms)
 
 
 @dataclass(frozen=True)
@@ -64,7 +100,7 @@ def runtime_program(inputs: Sequence[Tuple[str, sympy.Symbol]], outputs: Iterabl
     locals_ = {symbol: sympy.Symbol(name, real=True) for name, symbol in inputs}
     expressions = []
     for name, expr in outputs:
-        expr = _numeric_leaves(sympy.sympify(expr).xreplace(locals_))
+        expr = _numeric_leaves(stable_form(sympy.sympify(expr)).xreplace(locals_))
         unknown = expr.free_symbols - set(locals_.values())
         if unknown:
             raise ValueError(f"run-time output {name} reads {sorted(map(str, unknown))}, which are not inputs")

@@ -78,7 +78,7 @@ def program_lines(program: RuntimeProgram, printer) -> List[Tuple[str, str]]:
 
 
 def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[[int], str],
-               scales: Sequence = ()) -> str:
+               scales: Sequence = (), offset_atom=None) -> str:
     parts = []
     for position, (i, c) in enumerate(phase):
         scale = scales[position] if position < len(scales) else None
@@ -89,6 +89,8 @@ def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[
     text = " + ".join(parts)
     if offset:
         text += f" {'+' if offset > 0 else '-'} {printer.literal(abs(offset))}"
+    if offset_atom is not None:
+        text += f" + {printer.atom(offset_atom)}"
     return text
 
 

@@ -232,8 +232,9 @@ class StepLayout:
     def atom_value(self, j: int, function_name) -> str:
         atom = self.system.input_atoms[j]
         # a phase coefficient that is a parameter is read from the coefficients (c->a3 * u0)
-        scaled = _CoefficientNames(self.printer) if any(s is not None for s in atom.scales) else self.printer
-        phase = phase_text(atom.phase, atom.offset, scaled, self.input_name, atom.scales)
+        reads = any(s is not None for s in atom.scales) or atom.offset_atom is not None
+        scaled = _CoefficientNames(self.printer) if reads else self.printer
+        phase = phase_text(atom.phase, atom.offset, scaled, self.input_name, atom.scales, atom.offset_atom)
         return f"{function_name(atom.kind)}({phase})"
 
     def product_value(self, factors: Tuple[int, ...]) -> str:

@@ -45,7 +45,7 @@ class CppProgramPrinter(c_family.ProgramPrinting, CppPrinter):
 
 
 # the functions a prepare body may call, brought in by using-declarations
-PROGRAM_FUNCTIONS = ("abs", "atan", "cos", "exp", "log", "pow", "sin", "sqrt")
+PROGRAM_FUNCTIONS = ("abs", "atan", "cos", "exp", "expm1", "log", "pow", "sin", "sqrt")
 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:

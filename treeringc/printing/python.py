@@ -73,12 +73,13 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
             value = f"u[..., {atom.phase[0][0]}]"
         else:
             value = (f"np.{atom.kind}("
-                     f"{phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]', atom.scales)})")
+                     f"{phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]', atom.scales, atom.offset_atom)})")
         atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
         if atom.kind == "input":
             scalar = f"u[{atom.phase[0][0]}]"
         else:
-            scalar = f"math.{atom.kind}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[{i}]', atom.scales)})"
+            phase = phase_text(atom.phase, atom.offset, printer, lambda i: f"u[{i}]", atom.scales, atom.offset_atom)
+            scalar = f"math.{atom.kind}({phase})"
         scalar_atoms.append({"name": printer.atom(j), "value": scalar, "text": atom.text})
     updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.updates)]
