@@ -83,6 +83,10 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
         scalar_atoms.append({"name": printer.atom(j), "value": scalar, "text": atom.text})
     updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.updates)]
+    rhs = None
+    if system.rhs is not None:
+        rhs = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
+               for k, terms in enumerate(system.rhs)]
     states = []
     for s in system.initial_states:
         law = None
@@ -103,11 +107,13 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
         "stamp": stamp(system, options),
         # the description lands in the module docstring, where a backslash would start an escape
         "description": [line.replace("\\", "\\\\") for line in comment_lines(system.description, 96)],
+        "notes": [line.replace("\\", "\\\\") for note in system.notes for line in comment_lines(note, 96)],
         "n_moments": system.n_moments,
         "atoms": atoms,
         "scalar_atoms": scalar_atoms,
         "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms),
         "updates": updates,
+        "rhs": rhs,
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
         "initial_states": states,
         "initial": initial,
