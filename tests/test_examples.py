@@ -163,3 +163,40 @@ def test_cmake_example(tmp_path, generator):
     objects_dir = build_dir / "CMakeFiles" / "car.dir"
     Scenario(source / "dubins.yaml", generated, lambda: sorted(objects_dir.rglob("*.o")), build_dir / "car",
              tmp_path, build, "treeringc: moment propagator", "Building C object", age_outputs=False).run()
+
+
+def test_noise_sweep_example(capsys):
+    """examples/noise_sweep: the batched sweep equals one call per value, and its spread of y matches a
+    Monte Carlo simulation of the unicycle at one noise level."""
+    import importlib.util
+    import tempfile
+
+    import numpy as np
+
+    path = ROOT / "examples" / "noise_sweep" / "sweep.py"
+    spec = importlib.util.spec_from_file_location("noise_sweep", path)
+    sweep = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sweep)
+    steps = 30
+    result = sweep.main(["--steps", str(steps), "--points", "4"])
+    assert "risk bound" in capsys.readouterr().out
+    assert np.all(np.diff(result["y_std"]) > 0) and np.all(np.diff(result["risk"]) >= 0)
+    with tempfile.TemporaryDirectory() as directory:
+        module = sweep.load_module(Path(directory))
+        for i, sigma in enumerate(result["sigma_th"]):
+            alone = sweep.sweep(module, np.array([sigma]), steps)
+            np.testing.assert_allclose(alone["trajectory"][:, 0], result["trajectory"][:, i], rtol=1e-13, atol=1e-15)
+    defaults = module.DEFAULT_PARAMETERS
+    sigma, n = result["sigma_th"][2], 200_000
+    rng = np.random.default_rng(7)
+    x, y = np.zeros(n), np.zeros(n)
+    v, theta = rng.normal(1, 0.1, n), rng.normal(0, 0.01, n)
+    dt, steer = defaults["dt"], -defaults["bias"] / defaults["dt"]
+    for _ in range(steps):
+        x, y = x + dt * v * np.cos(theta), y + dt * v * np.sin(theta)
+        v = v + rng.normal(0, defaults["sigma_v"], n)
+        theta = theta + dt * steer + defaults["bias"] + dt * rng.normal(0, sigma, n)
+    sd = y.std(ddof=1)
+    # the sample standard deviation has a standard error of about sd * sqrt((kurtosis - 1) / (4 n))
+    kurtosis = np.mean((y - y.mean()) ** 4) / sd ** 4
+    assert abs(result["y_std"][2] - sd) < 5 * sd * np.sqrt((kurtosis - 1) / (4 * n))

@@ -259,3 +259,36 @@ def test_trigonometric_coefficients_keep_their_digits_at_small_spreads(family, l
             assert abs(float(value) - exact) <= 1e-14 * abs(exact), (spread, text_, float(value), exact)
             checked += 1
     assert checked >= 10
+
+
+def test_verify_takes_parameters(tmp_path):
+    """`treeringc verify --param`: the module runs at the values, the simulation sees them as numbers."""
+    import subprocess
+    import sys
+    path = tmp_path / "car.yaml"
+    path.write_text(SPECS["misc"])
+    inputs = tmp_path / "u.csv"
+    inputs.write_text("u\n" + "\n".join(str(0.1 * k) for k in range(10)) + "\n")
+    base = [sys.executable, "-m", "treeringc.cli", "verify", str(path), "--inputs", str(inputs), "--samples", "4000"]
+    good = subprocess.run(base + ["--param", "tau=3", "--param", "c=-0.3"], capture_output=True, text=True)
+    assert good.returncode == 0, good.stdout + good.stderr
+    assert "PASS" in good.stdout
+    bad = subprocess.run(base + ["--param", "r=-1"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "parameter 'r'" in bad.stderr and "Traceback" not in bad.stderr
+    unknown = subprocess.run(base + ["--param", "rr=1"], capture_output=True, text=True)
+    assert unknown.returncode == 2 and "did you mean 'r'" in unknown.stderr
+
+
+def test_verify_catches_moments_at_other_parameter_values():
+    """verify.run with the simulation at r = 1.5 and moments computed at the default r = 3 fails."""
+    from treeringc import verify
+    from treeringc.simulate import Scenario
+    from conftest import load_spec_text, build_system
+    spec = load_spec_text(SPECS["misc"].encode(), "misc.yaml")
+    system = build_system(spec)
+    module = verify.load_module(verify.generated_source(system), system.name)
+    scenario = Scenario(10, np.full((10, 1), 0.2), (), (("tau", 2.0), ("r", 1.5), ("c", 0.2), ("g", 0.5)))
+    assert verify.run(spec, system, scenario, 4000, 1).passed
+    propagate = module.propagate
+    module.propagate = lambda m0, steps, inputs, params: propagate(m0, steps, inputs, params=dict(params, r=3.0))
+    assert not verify.run(spec, system, scenario, 4000, 1, module=module).passed

@@ -302,7 +302,8 @@ def parameter_data(system: MomentSystem, printer, scalar: str) -> dict:
     a law invalid (the parameter reported is the first the failed condition depends on), or that makes a
     prepared coefficient non-finite (the first parameter that coefficient depends on)."""
     if not system.parameters:
-        return {"parameters": [], "prepared": []}
+        return {"parameters": [], "prepared": [], "check_locals": [], "parameter_checks": [], "prepare_locals": [],
+                "n_params": 0}
     position = {p.name: i for i, p in enumerate(system.parameters)}
     prepared = []
     for j in system.prepared_atoms:
