@@ -59,10 +59,6 @@ class NumPyProgramPrinter(NumPyPrinter):
         return f"a{index}"
 
 
-def _key(needed) -> str:
-    return repr(needed[0]) if len(needed) == 1 else repr(tuple(needed))
-
-
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = PythonPrinter()
     atoms, scalar_atoms = [], []   # in numpy (batches) and in Python floats (one trajectory)
@@ -87,21 +83,40 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     if system.rhs is not None:
         rhs = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.rhs)]
-    states = []
-    for s in system.initial_states:
-        law = None
-        if s.law_values is not None:
-            law = ", ".join(f"{_key(key)}: {printer.literal(v)}" for key, v in zip(s.needed, s.law_values))
-        parametric_law = None
-        if s.law_outputs:
-            parametric_law = ", ".join(f"{_key(key)}: {name}" for key, name in zip(s.needed, s.law_outputs))
-        states.append({"name": s.name, "is_angle": s.is_angle, "law": law, "law_text": s.law,
-                       "parametric_law": parametric_law,
-                       "needed": ", ".join(_key(k) for k in s.needed) + ("," if len(s.needed) == 1 else "")})
-    initial = []
-    for k, factors in enumerate(system.initial_factors):
-        parts = [f"f{i}[{_key(system.initial_states[i].needed[j])}]" for i, j in factors]
-        initial.append(" * ".join(parts) if parts else "1.0")
+    program_printer = NumPyProgramPrinter()
+    laws = []
+    for law in system.initial_units:
+        names = tuple(system.declared_states[i] for i in law.states)
+        values = None
+        if law.values is not None:
+            values = "{" + ", ".join(f"{key!r}: {printer.literal(v)}" for key, v in zip(law.needed, law.values)) + "}"
+        gaussian = None
+        if law.gaussian is not None:
+            mean, cov = law.gaussian
+            gaussian = repr((tuple(float(v) for v in mean), tuple(tuple(float(v) for v in row) for row in cov)))
+        parametric = None
+        if law.outputs:
+            parametric = ", ".join(f"{key!r}: {name}" for key, name in zip(law.needed, law.outputs))
+        laws.append({"states": repr(names), "name": repr(law.name), "moments": values, "gaussian": gaussian,
+                     "parametric": parametric, "text": comment_lines(law.law or "no law", 1000)[0]})
+    groups = []
+    for g, group in enumerate(system.initial_groups):
+        lines = program_lines(group.program, program_printer)
+        k = len(group.states)
+        groups.append({
+            "index": g,
+            "states": repr(tuple(system.declared_states[i] for i in group.states)),
+            "laws": repr(group.laws),
+            "needed": repr(group.needed),
+            "means": [f"mean{i}" for i in range(k)],
+            "covs": [(f"cov{i}_{j}", i, j) for i in range(k) for j in range(i, k)],
+            "assignments": lines,
+            "outputs": list(group.program.output_names),
+        })
+
+    def rows(factors, records):
+        return [repr(tuple((u, records[u].needed[j]) for u, j in row)) for row in factors]
+
     return {
         "system": system,
         "stamp": stamp(system, options),
@@ -115,9 +130,11 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
         "updates": updates,
         "rhs": rhs,
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
-        "initial_states": states,
-        "initial": initial,
-        "used_states": sorted({i for factors in system.initial_factors for i, _ in factors}),
+        "law_units": laws,
+        "initial_groups": groups,
+        "law_rows": rows(system.initial_unit_factors, system.initial_units),
+        "group_rows": rows(system.initial_group_factors, system.initial_groups),
+        "angles": repr(tuple(s.name for s in system.initial_states if s.is_angle)),
         "constraints": constraint_data(system, printer),
         **_parameter_context(system),
     }
