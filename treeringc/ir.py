@@ -695,7 +695,7 @@ def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared) -> List[T
                 powers[j] += 1
             result.append(Term(value, tuple(powers), moment_factors))
             continue
-        expr = sympy.Add(*[sympy.Float(coefficient, 30) * sympy.Mul(*[value ** p for (value, _), p in factors])
+        expr = sympy.Add(*[_exact_or_float(coefficient) * sympy.Mul(*[value ** p for (value, _), p in factors])
                            for coefficient, factors in members])
         if expr == 0:
             continue
@@ -706,6 +706,11 @@ def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared) -> List[T
         powers[j] = 1
         result.append(Term(1.0, tuple(powers), moment_factors))
     return result
+
+
+def _exact_or_float(value) -> sympy.Expr:
+    """A folded coefficient for a run-time program: an integer stays exact (1, -2), others keep 30 digits."""
+    return sympy.Integer(int(value)) if value == int(value) else sympy.Float(value, 30)
 
 
 def _replace(system, **changes):

@@ -5,7 +5,7 @@ import math
 import struct
 
 import sympy
-from sympy.codegen.ast import float32, float64, real
+from sympy.codegen.ast import float32, float64, float80, real
 from sympy.printing.c import C99CodePrinter
 
 from ..ir import MomentSystem
@@ -70,13 +70,25 @@ class CPrinter(c_family.CFamilyTerms, C99CodePrinter):
 
 
 class CProgramPrinter(c_family.ProgramPrinting, CPrinter):
-    """Run-time programs (NAME_prepare) in C: computed in double whatever the precision of the step."""
+    """Run-time programs (NAME_prepare) in C, computed in long double whatever the precision of the step:
+    the coefficients are then rounded once to the step's type, correctly rounded but for about one in a
+    thousand (where long double is wider than double, as with gcc and clang on x86), which keeps a
+    parameterised propagator within rounding of the folded one over long horizons. Functions with the `l`
+    suffix (expl, expm1l), literals with `L` (0.1L) and irrational constants to 21 digits."""
 
     def __init__(self):
-        super().__init__("double")
+        super().__init__("double", {"type_aliases": {real: float80}})
+
+    def literal(self, value: float) -> str:
+        return super().literal(value) + "L"
+
+    def _print_Float(self, expr):
+        digits = sympy.Float(expr, 21)
+        text = f"{digits:.21e}" if digits != 0 else "0.0"
+        return (text if "." in text or "e" in text else text + ".0") + "L"
 
     def math_function(self, name: str) -> str:
-        return name
+        return name + "l"
 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
@@ -84,7 +96,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     scalar = "float" if options.precision == "float" else "double"
     data = c_family.context(system, printer, scalar, printer.function_name, options)
     data["header_name"] = f"{system.name}.h"
-    data.update(c_family.parameter_data(system, CProgramPrinter(), "double"))
+    data.update(c_family.parameter_data(system, CProgramPrinter(), "long double"))
     data["coeffs_param"] = f"const {system.name}_coeffs *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""
     data["uses_math"] = data["uses_math"] or bool(system.parameters)

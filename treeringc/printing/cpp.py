@@ -48,6 +48,12 @@ class CppProgramPrinter(c_family.ProgramPrinting, CppPrinter):
 
     _ns = ""
 
+    def literal(self, value: float) -> str:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"a coefficient of the moment system is not finite ({value!r})")
+        return f"Work({value!r})"   # the type prepare computes in (long double for built-in types)
+
     def math_function(self, name: str) -> str:
         return name
 
