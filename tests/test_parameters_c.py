@@ -337,3 +337,13 @@ def test_split_steps_take_the_coefficients_too(language, tmp_path, monkeypatch):
     a, b = _run(whole, list(values.values()), m0, u), _run(split, list(values.values()), m0, u)
     assert_close(_floats(a, "propagate"), _floats(b, "propagate"), rtol=1e-14)
     assert_close(_floats(a, "batch"), _floats(b, "batch"), rtol=1e-14)
+
+
+def test_table_step_style_is_refused_with_parameters_and_auto_stays_straight():
+    from treeringc import TreeringcError
+    from treeringc.options import Options
+    system = system_of(SPECS["car"])
+    with pytest.raises(TreeringcError, match="--step-style table does not take run-time parameters"):
+        render(system, "c", options=Options(step_style="table"))
+    (header, source) = render(system, "c", options=Options(step_style="auto"))
+    assert "pcar_prepare" in source.content and "static const" not in source.content.split("pcar_prepare")[0]
