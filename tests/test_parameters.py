@@ -33,7 +33,10 @@ def start(module, params=None):
 
 
 def assert_close(actual, expected, rtol=1e-12):
-    scale = np.maximum(np.abs(expected), np.abs(expected).max(axis=0, keepdims=True) * 1e-3)
+    """Relative error <= rtol at every step and moment, relative to max(|value|, 1% of the largest magnitude
+    of that moment over the horizon): a pointwise relative error means nothing where an oscillating moment
+    (E[z cos(theta)]) crosses 0, and rounding differences of 1e-16 of its size show up there as 1e-12."""
+    scale = np.maximum(np.abs(expected), np.abs(expected).max(axis=0, keepdims=True) * 1e-2)
     error = np.abs(actual - expected) / scale
     assert error.max() <= rtol, f"relative error {error.max():.2e} at {np.unravel_index(error.argmax(), error.shape)}"
 
@@ -221,3 +224,71 @@ def test_unsupported_parameters_are_compile_errors(states, laws, message, tmp_pa
     assert run.returncode == 2, run.stderr
     assert message in run.stderr and "Traceback" not in run.stderr
     assert not (tmp_path / "bad.py").exists()
+
+
+# --- floating point: run-time closed forms at tiny and large spreads ---------------------------------
+
+@pytest.mark.parametrize("family, law, laws_at", [
+    ("normal", "{dist: normal, mean: 0, std: s}", lambda v: ("normal", (("mean", 0), ("var", v * v)))),
+    ("discrete", "{dist: discrete, values: [0, s], probs: [0.5, 0.5]}",
+     lambda v: ("discrete", (("values", (0, v)), ("probs", (0.5, 0.5))))),
+    ("point", "{dist: point, value: s}", lambda v: ("point", (("value", v),))),
+])
+def test_trigonometric_coefficients_keep_their_digits_at_small_spreads(family, law, laws_at, compile_python):
+    """E[cos(w)], E[cos(w)^2], E[sin(w)^2] evaluated by the generated code against 50-digit values, for spreads
+    from 1e-6 to 3: 1 - cos and 1 - exp cancel in the naive closed forms (1/2 - exp(-2 s^2)/2 loses all its
+    digits at s = 1e-8); the printed forms (expm1, sin^2) keep them."""
+    import sympy
+    from fractions import Fraction
+    from treeringc.distributions import Law, mixed_moment
+    text = (f"treeringc: 1\nname: tiny\nparameters: {{s: 0.1}}\nstates:\n  x: x + cos(th)\n  th: th + w\n"
+            f"disturbances:\n  w: {law}\nmoments: [x, x^2]\n")
+    module = compile_python(text)
+    wanted = {"E[cos(w)]": (1, 0), "E[cos(w)^2]": (2, 0), "E[sin(w)^2]": (0, 2)}
+    checked = 0
+    for spread in (1e-6, 1e-4, 1e-2, 0.3, 3.0):
+        prepared = module._prepare({"s": spread})
+        name, params = laws_at(sympy.Rational(spread))
+        reference = Law(name, tuple((k, tuple(sympy.Rational(x) for x in v) if isinstance(v, tuple)
+                                     else sympy.Rational(v)) for k, v in params), None)
+        for text_, value in zip(module._PREPARED_TEXT, prepared):
+            if text_ not in wanted:
+                continue
+            m, n = wanted[text_]
+            exact = float(mixed_moment(reference, 0, ((Fraction(1), m, n),)))
+            assert abs(float(value) - exact) <= 1e-14 * abs(exact), (spread, text_, float(value), exact)
+            checked += 1
+    assert checked >= 10
+
+
+def test_verify_takes_parameters(tmp_path):
+    """`treeringc verify --param`: the module runs at the values, the simulation sees them as numbers."""
+    import subprocess
+    import sys
+    path = tmp_path / "car.yaml"
+    path.write_text(SPECS["misc"])
+    inputs = tmp_path / "u.csv"
+    inputs.write_text("u\n" + "\n".join(str(0.1 * k) for k in range(10)) + "\n")
+    base = [sys.executable, "-m", "treeringc.cli", "verify", str(path), "--inputs", str(inputs), "--samples", "4000"]
+    good = subprocess.run(base + ["--param", "tau=3", "--param", "c=-0.3"], capture_output=True, text=True)
+    assert good.returncode == 0, good.stdout + good.stderr
+    assert "PASS" in good.stdout
+    bad = subprocess.run(base + ["--param", "r=-1"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "parameter 'r'" in bad.stderr and "Traceback" not in bad.stderr
+    unknown = subprocess.run(base + ["--param", "rr=1"], capture_output=True, text=True)
+    assert unknown.returncode == 2 and "did you mean 'r'" in unknown.stderr
+
+
+def test_verify_catches_moments_at_other_parameter_values():
+    """verify.run with the simulation at r = 1.5 and moments computed at the default r = 3 fails."""
+    from treeringc import verify
+    from treeringc.simulate import Scenario
+    from conftest import load_spec_text, build_system
+    spec = load_spec_text(SPECS["misc"].encode(), "misc.yaml")
+    system = build_system(spec)
+    module = verify.load_module(verify.generated_source(system), system.name)
+    scenario = Scenario(10, np.full((10, 1), 0.2), (), (("tau", 2.0), ("r", 1.5), ("c", 0.2), ("g", 0.5)))
+    assert verify.run(spec, system, scenario, 4000, 1).passed
+    propagate = module.propagate
+    module.propagate = lambda m0, steps, inputs, params: propagate(m0, steps, inputs, params=dict(params, r=3.0))
+    assert not verify.run(spec, system, scenario, 4000, 1, module=module).passed
