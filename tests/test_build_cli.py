@@ -331,7 +331,7 @@ def test_templates_override_only_the_templates_given(tmp_path):
     """A C header override keeps the built-in source; an undefined variable is a user error, nothing written."""
     templates = tmp_path / "tpl"
     (templates / "c").mkdir(parents=True)
-    (templates / "c" / "header.h.jinja").write_text("/* {{ stamp }} */\n/* team header of {{ prefix }} */\n")
+    (templates / "c" / "header.h.jinja").write_text("/* {{ stamp|c_comment }} */\n/* team header of {{ prefix }} */\n")
     reference, custom = tmp_path / "builtin", tmp_path / "custom"
     assert run("compile", DUBINS, "--lang", "c", "-o", reference).exit_code == 0
     assert run("compile", DUBINS, "--lang", "c", "-o", custom, "--templates", templates).exit_code == 0

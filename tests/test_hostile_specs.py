@@ -13,6 +13,7 @@ from treeringc import SpecError, TreeringcError, load_spec_text
 from treeringc.cli import main
 from treeringc.expr import Limits
 from treeringc.printing import comment_lines
+from treeringc.printing.escape import c_comment, py_doc
 
 
 def load(text: str, limits: Limits = Limits()):
@@ -193,10 +194,10 @@ HOSTILE_DESCRIPTION = ('ends a C comment */ and opens /* one; """ closes a docst
 
 def test_hostile_description_is_made_safe_in_comments_and_docstrings(tmp_path):
     lines = comment_lines(HOSTILE_DESCRIPTION, 60)
-    joined = "\n".join(lines)
-    assert "*/" not in joined and "/*" not in joined and '"""' not in joined
-    assert all(not line.endswith("\\") for line in lines)
-    assert not any(ch in joined for ch in "\u202e\u202c\u2028\x1b")
+    assert not any(ch in "".join(lines) for ch in "\u202e\u202c\u2028\x1b")
+    in_c = [c_comment(line) for line in lines]
+    assert not any("*/" in line or "/*" in line or "??" in line or line.endswith("\\") for line in in_c)
+    assert not any('"' in line.replace('\\"', "") for line in map(py_doc, lines))
     description = "description: " + _yaml_double_quoted(HOSTILE_DESCRIPTION) + "\n"
     module = import_generated(system_of(spec(head="treeringc: 1\nname: demo\n" + description)), tmp_path)
     assert "C:\\Newton \\x41 \\u0041" in module.__doc__      # backslashes survive, escaped

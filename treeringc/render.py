@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Tuple
@@ -10,6 +11,7 @@ import jinja2
 
 from .errors import Location, SpecError
 from .ir import MomentSystem
+from .printing.escape import FILTERS, refuse_raw_user_text
 
 LANGUAGES = ("python", "c", "cpp")
 
@@ -45,11 +47,48 @@ def environment(directories) -> jinja2.Environment:
         lstrip_blocks=True,
         keep_trailing_newline=True,
         autoescape=False,
+        finalize=refuse_raw_user_text,
     )
     env.filters["tojson_tuple"] = _python_tuple
-    env.filters["pystr"] = lambda value: repr(str(value))
+    env.filters.update(FILTERS)
+    env.filters["pystr"] = FILTERS["py_str"]   # its older name
     env.filters["pyfloat"] = lambda value: repr(float(value))
     return env
+
+
+def _template_path(directories, template_name: str) -> str:
+    """The file the loader reads for `template_name` (the first directory that has it)."""
+    for directory in directories:
+        candidate = Path(directory) / template_name
+        if candidate.is_file():
+            return str(candidate)
+    return template_name
+
+
+def template_error(exc: BaseException, directories, template_name: str) -> SpecError:
+    """Any failure while loading or rendering a template, at the template file and line that caused it: Jinja
+    errors carry them; a Python error raised by a template expression ({{ 1/0 }}) is found in the traceback,
+    whose frames Jinja rewrites to template lines; undecodable bytes are counted to their line."""
+    if isinstance(exc, UnicodeDecodeError):
+        where = _template_path(directories, template_name)
+        try:
+            line = Path(where).read_bytes()[:exc.start].count(b"\n") + 1
+        except OSError:
+            line = 1
+        return SpecError(Location(where, line, 1), "template error: the template is not valid UTF-8")
+    where, line = None, None
+    if isinstance(exc, jinja2.TemplateError):
+        where, line = getattr(exc, "filename", None), getattr(exc, "lineno", None)
+    if where is None:
+        known = {str(Path(d).resolve()) for d in directories}
+        for frame in reversed(traceback.extract_tb(exc.__traceback__)):
+            if str(Path(frame.filename).resolve().parent) in known or any(
+                    str(Path(frame.filename).resolve()).startswith(k + "/") for k in known):
+                where, line = frame.filename, frame.lineno
+                break
+    message = exc.message if isinstance(exc, jinja2.TemplateError) and exc.message else f"{type(exc).__name__}: {exc}"
+    return SpecError(Location(str(where or _template_path(directories, template_name)), line or 1, 1),
+                     f"template error: {message}")
 
 
 def render(system: MomentSystem, language: str, templates: Optional[Path] = None,
@@ -67,9 +106,9 @@ def render(system: MomentSystem, language: str, templates: Optional[Path] = None
     for template_name, pattern in module.TEMPLATES:
         try:
             text = env.get_template(template_name).render(**context)
-        except jinja2.TemplateError as exc:
-            where = getattr(exc, "filename", None) or template_name
-            line = getattr(exc, "lineno", None) or 1
-            raise SpecError(Location(str(where), line, 1), f"template error: {exc.message}") from None
+        except RecursionError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - whatever a (custom) template does wrong is the template's error
+            raise template_error(exc, directories, template_name) from None
         files.append(GeneratedFile(pattern.format(name=system.name), text))
     return tuple(files)

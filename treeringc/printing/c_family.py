@@ -20,6 +20,7 @@ from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem, Term
 from . import TermPrinter, comment_lines, phase_text, stamp
+from .escape import c_str as c_string
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -240,23 +241,6 @@ class StepLayout:
         return {"arithmetic": products + phases + updates, "transcendental": len(self.atoms)}
 
 
-def c_string(text: str) -> str:
-    """A C/C++ string literal for any text: printable ASCII kept, '?' escaped (no trigraphs), everything
-    else (quotes, backslashes, control and non-ASCII bytes of the UTF-8 encoding) as 3-digit octal."""
-    out = []
-    for byte in text.encode("utf-8"):
-        ch = chr(byte)
-        if ch in '"\\':
-            out.append("\\" + ch)
-        elif ch == "?":
-            out.append("\\?")
-        elif 0x20 <= byte < 0x7F:
-            out.append(ch)
-        else:
-            out.append(f"\\{byte:03o}")
-    return '"' + "".join(out) + '"'
-
-
 def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tuple[list, list]:
     """Locals and per-moment products for `initial_moments` from a point x0 (angles as angles).
 
@@ -347,7 +331,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
             chunks.append(dict(_part_data(layout, layout.part(indices), printer, function_name), number=number))
     return {
         "system": system,
-        "stamp": comment_lines(stamp(system), 200),
+        "stamp": stamp(system),
         "description": comment_lines(system.description, 96),
         "prefix": system.name,
         "macro_prefix": system.name.upper(),

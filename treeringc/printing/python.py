@@ -64,8 +64,7 @@ def context(system: MomentSystem, precision: str = "double") -> dict:
     return {
         "system": system,
         "stamp": stamp(system),
-        # the description lands in the module docstring, where a backslash would start an escape
-        "description": [line.replace("\\", "\\\\") for line in comment_lines(system.description, 96)],
+        "description": comment_lines(system.description, 96),
         "n_moments": system.n_moments,
         "atoms": atoms,
         "updates": updates,
