@@ -182,15 +182,15 @@ def test_keyboard_interrupt_exits_130(tmp_path, monkeypatch):
 
 
 # --- depfiles and --list-outputs ----------------------------------------------------------------------------
-def test_depfile_escapes_space_dollar_hash_and_colon(tmp_path):
+def test_depfile_escapes_space_hash_and_colon(tmp_path):
     spec_dir = tmp_path / "my specs"
     spec_dir.mkdir()
-    shutil.copy(DUBINS, spec_dir / "car $1.yaml")
+    shutil.copy(DUBINS, spec_dir / "car #1.yaml")
     out = tmp_path / "gen#1:x"
-    result = run("compile", spec_dir / "car $1.yaml", "-o", out, "--depfile", tmp_path / "car.d")
+    result = run("compile", spec_dir / "car #1.yaml", "-o", out, "--depfile", tmp_path / "car.d")
     assert result.exit_code == 0
     expected = (f"{tmp_path}/gen\\#1\\:x/dubins.py: \\\n"
-                f"  {tmp_path}/my\\ specs/car\\ $$1.yaml\n")
+                f"  {tmp_path}/my\\ specs/car\\ \\#1.yaml\n")
     assert (tmp_path / "car.d").read_text() == expected
 
 
@@ -203,10 +203,10 @@ def _make_question(directory: Path) -> int:
 def test_make_reads_the_escaped_depfile(tmp_path, monkeypatch):
     """The oracle for escaping is Make itself: it must find the odd spec name and see it change."""
     monkeypatch.chdir(tmp_path)
-    spec = tmp_path / "car $1#x:y.yaml"
+    spec = tmp_path / "car 1#x:y.yaml"
     shutil.copy(DUBINS, spec)
     assert run("compile", spec.name, "-o", "out dir", "--depfile", "car.d").exit_code == 0
-    assert (tmp_path / "car.d").read_text() == "out\\ dir/dubins.py: \\\n  car\\ $$1\\#x\\:y.yaml\n"
+    assert (tmp_path / "car.d").read_text() == "out\\ dir/dubins.py: \\\n  car\\ 1\\#x\\:y.yaml\n"
     (tmp_path / "Makefile").write_text("all: out\\ dir/dubins.py\nout\\ dir/dubins.py:\n\ttouch '$@'\n"
                                        "include car.d\n")
     age(spec)
@@ -346,8 +346,8 @@ def test_templates_override_only_the_templates_given(tmp_path):
 def test_make_escape_follows_gcc():
     from treeringc.buildmeta import make_escape
     from treeringc.errors import OutputError
-    assert make_escape("a b$c#d:e") == "a\\ b$$c\\#d\\:e"
+    assert make_escape("a b#d:e") == "a\\ b\\#d\\:e"
     assert make_escape("dir\\ x") == "dir\\\\\\ x"        # backslashes before a space double, then escape it
-    assert make_escape("x\\") == "x\\\\"                  # a trailing backslash must not continue the line
-    with pytest.raises(OutputError):
-        make_escape("a\nb")
+    for refused in ("x\\", "a\nb", "a$b", "a;b"):          # tests/test_depfile_make.py has them all, against make
+        with pytest.raises(OutputError):
+            make_escape(refused)

@@ -13,12 +13,47 @@ from .writer import PlannedFile
 
 
 # --- depfiles -----------------------------------------------------------------------------------------
+# What Make cannot be told to take literally, and why: refused with a reason rather than written wrong.
+_MAKE_REFUSED = {
+    ";": "';' would start a recipe that Make runs",
+    "=": "'=' would make the line a variable assignment",
+    "%": "'%' would make the rule a pattern rule",
+    "|": "'|' starts the order-only prerequisites",
+    "(": "'(' is Make's archive-member syntax, lib(member)",
+    ")": "')' is Make's archive-member syntax, lib(member)",
+    "*": "'*' is a Make wildcard (Ninja reads no escape for it)",
+    "?": "'?' is a Make wildcard (Ninja reads no escape for it)",
+    "[": "'[' is a Make wildcard (Ninja reads no escape for it)",
+    "]": "']' is a Make wildcard (Ninja reads no escape for it)",
+    "$": "'$' would be expanded again by a Makefile that uses .SECONDEXPANSION",
+    "`": "'`' is command substitution in the shell Make hands recipes to",
+}
+
+
 def make_escape(path: str) -> str:
-    """`path` as one word of a Make rule, the way GCC's -MD writes it (GNU Make and Ninja both read it):
-    `$` doubles, space, tab and `#` get a backslash (and the backslashes before them double), `:` gets a
-    backslash. A newline cannot be written at all."""
-    if "\n" in path or "\r" in path:
-        raise OutputError(path, "a depfile cannot name a path containing a newline", "rename the file")
+    """`path` as one word of a Make rule that GNU Make and Ninja read as exactly `path`, or an OutputError.
+
+    Space and `#` get a backslash (and the backslashes before them double), `:` gets a backslash, a leading
+    `~` (tilde expansion) gets `./`. Characters that no escape makes literal
+    in both tools (`_MAKE_REFUSED`: `;` would even smuggle in a recipe), control characters, a trailing backslash or space and special
+    target names (`.PHONY`, `.SECONDEXPANSION`, ...) are refused."""
+    for ch in path:
+        if ch in _MAKE_REFUSED:
+            raise OutputError(path, f"a depfile cannot name this path: {_MAKE_REFUSED[ch]}", "rename the file")
+        if ord(ch) < 0x20 or ord(ch) == 0x7F:
+            raise OutputError(path, f"a depfile cannot name a path containing the control character "
+                              f"U+{ord(ch):04X}", "rename the file")
+    if path.startswith(".") and path[1:] and all(c.isupper() or c == "_" for c in path[1:]):
+        raise OutputError(path, "a depfile cannot name this path: Make reads it as a special target",
+                          "rename the file")
+    if path.endswith(("\\", " ")):
+        raise OutputError(path, "a depfile cannot name this path: Make reads no trailing backslash or space "
+                          "literally (a backslash would continue the line)", "rename the file")
+    if path.endswith("&"):
+        raise OutputError(path, "a depfile cannot name this path: a trailing '&' before ':' makes grouped targets",
+                          "rename the file")
+    if path.startswith("~"):
+        path = "./" + path
     out: List[str] = []
     backslashes = 0
     for ch in path:
@@ -26,17 +61,13 @@ def make_escape(path: str) -> str:
             backslashes += 1
             out.append(ch)
             continue
-        if ch in " \t#":
+        if ch in " #":
             out.append("\\" * backslashes + "\\" + ch)
-        elif ch == "$":
-            out.append("$$")
         elif ch == ":":
             out.append("\\:")
         else:
             out.append(ch)
         backslashes = 0
-    if backslashes:   # a trailing backslash would continue the line
-        out.append("\\" * backslashes)
     return "".join(out)
 
 
@@ -84,7 +115,7 @@ class OutputStatus:
         """A unified diff from the file on disk to the file treeringc would write."""
         name = str(self.path)
         old_lines = [] if self.old is None else self.old.decode("utf-8", "replace").splitlines(keepends=True)
-        new_lines = self.new.decode("utf-8").splitlines(keepends=True)
+        new_lines = self.new.decode("utf-8", "replace").splitlines(keepends=True)
         return "".join(_terminated(difflib.unified_diff(
             old_lines, new_lines, "/dev/null" if self.old is None else f"a/{name}", f"b/{name}")))
 

@@ -167,7 +167,9 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, che
             stream.write(batch.planned[0].data)
             stream.flush()
         elif check or diff:
-            report = Report.of(batch.planned)
+            # the depfile is an output too: a missing or stale one is reported like any other
+            extra = (batch.depfile(depfile, depfile_targets),) if depfile else ()
+            report = Report.of(batch.planned + extra)
             if diff:
                 click.echo(report.diff(), nl=False)
             for line in report.summary():

@@ -29,7 +29,9 @@ class PlannedFile:
 
     @property
     def data(self) -> bytes:
-        return self.content.encode("utf-8") if isinstance(self.content, str) else self.content
+        # surrogateescape: a depfile names paths as the bytes they are, UTF-8 or not (generated code is
+        # always plain UTF-8, see printing/escape.py)
+        return self.content.encode("utf-8", "surrogateescape") if isinstance(self.content, str) else self.content
 
     def existing(self) -> Optional[bytes]:
         """The bytes on disk now, or None when there is no readable file."""
