@@ -9,6 +9,8 @@ import signal
 import subprocess
 import sys
 import time
+
+import pytest
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -96,3 +98,50 @@ def test_sigint_mid_compile_leaves_every_output_as_it_was(tmp_path):
     assert "interrupted; no output was changed" in stderr and "Traceback" not in stderr
     after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns, p.stat().st_ino) for p in out.iterdir()}
     assert after == before
+
+
+TREERINGC = Path(sys.executable).with_name("treeringc")
+
+
+def _signal_after(seconds: float, signum: int, args, **popen):
+    process = subprocess.Popen(args, stderr=subprocess.PIPE, text=True, **popen)
+    try:
+        time.sleep(seconds)
+        process.send_signal(signum)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return process.returncode, stderr
+
+
+@pytest.mark.skipif(not TREERINGC.exists(), reason="needs the installed console script")
+def test_ctrl_c_while_importing_gives_the_message_and_130(tmp_path):
+    """The console script catches Ctrl-C from its first import on (SymPy and NumPy take most of a second).
+    Python's own start-up (site) comes before any of treeringc runs, so the delays start after it."""
+    interrupted = 0
+    for delay in (0.15, 0.25, 0.4):
+        out = tmp_path / str(delay)
+        code, stderr = _signal_after(delay, signal.SIGINT, [str(TREERINGC), "compile", str(SPECS[0]), "-o", str(out)])
+        if code == 0 or "init_import_site" in stderr:
+            continue   # the signal came after the compile, or before Python ran any program
+        assert code == 130, stderr
+        assert "interrupted; no output was changed" in stderr and "Traceback" not in stderr
+        assert not out.exists()
+        interrupted += 1
+    assert interrupted, "no signal arrived while treeringc was importing"
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_and_sighup_mid_compile_are_handled_like_ctrl_c(tmp_path, signum):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "dubins.py").write_text("previous\n")
+    code, stderr = _signal_after(3.0, signum, [
+        sys.executable, "-m", "treeringc.cli", "compile", str(SPECS[0]), str(DATA / "blowup.yaml"), "-o", str(out),
+        "--max-degree", "1000000", "--max-moments", "1000000", "--max-seconds", "120"], env=_env())
+    assert code == 128 + signum, stderr
+    assert f"terminated by {signal.Signals(signum).name}; no output was changed" in stderr
+    assert "Traceback" not in stderr
+    assert sorted(p.name for p in out.iterdir()) == ["dubins.py"] and (out / "dubins.py").read_text() == "previous\n"

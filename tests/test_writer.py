@@ -59,3 +59,45 @@ def test_a_directory_in_the_way_is_refused_before_anything_is_renamed(tmp_path):
     with pytest.raises(OutputError, match="is a directory"):
         write([PlannedFile(tmp_path / "a.py", "new a\n"), PlannedFile(tmp_path / "b.py", "new b\n")])
     assert files_below(tmp_path) == before and sorted(p.name for p in tmp_path.iterdir()) == ["a.py", "b.py"]
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_while_staging_leaves_no_temporary_file(tmp_path, monkeypatch, signum):
+    from treeringc.errors import Terminated, handle_termination_signals
+
+    previous = signal.getsignal(signum)
+    signal.signal(signum, signal.SIG_DFL)
+    handle_termination_signals()
+    real_fsync = os.fsync
+    calls = []
+
+    def fsync_and_terminate(fd):
+        calls.append(fd)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signum)    # while the second temporary file is being written
+        real_fsync(fd)
+
+    monkeypatch.setattr(writer.os, "fsync", fsync_and_terminate)
+    try:
+        with pytest.raises(Terminated):
+            write([PlannedFile(tmp_path / f"{name}.c", f"new {name}\n") for name in ("a", "b", "c")])
+    finally:
+        signal.signal(signum, previous)
+    assert files_below(tmp_path) == {}
+
+
+def test_sigterm_during_the_renames_is_held_until_all_are_done(tmp_path, monkeypatch):
+    real_replace = os.replace
+    calls = []
+
+    def replace_and_terminate(source, target):
+        if not calls:
+            os.kill(os.getpid(), signal.SIGTERM)
+        calls.append(target)
+        real_replace(source, target)
+
+    monkeypatch.setattr(writer.os, "replace", replace_and_terminate)
+    with pytest.raises(InterruptedAfterCommit) as info:
+        write([PlannedFile(tmp_path / f"{name}.c", f"new {name}\n") for name in ("a", "b")])
+    assert info.value.signum == signal.SIGTERM
+    assert files_below(tmp_path) == {f"{n}.c": f"new {n}\n".encode() for n in ("a", "b")}

@@ -5,6 +5,7 @@ Exit codes: 0 success; 1 outputs out of date (--check); 2 usage or spec error; 3
 """
 from __future__ import annotations
 
+import signal
 import sys
 import traceback
 from pathlib import Path
@@ -14,7 +15,8 @@ import click
 
 from . import basis_report
 from ._version import __version__
-from .errors import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, TreeringcError
+from .errors import (EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, INTERRUPTED_MESSAGE, Terminated,
+                     TreeringcError, handle_termination_signals)
 from .expr import Limits
 from .pipeline import Options, build_system
 from .progress import completion_progress
@@ -45,9 +47,12 @@ def _run(ctx: click.Context, action):
     except TreeringcError as exc:
         _attach_spec_sources(exc)
         raise UserError(exc.format()) from None
-    except InterruptedAfterCommit:
+    except InterruptedAfterCommit as exc:
         click.echo("treeringc: interrupted; every output had already been written", err=True)
-        ctx.exit(EXIT_INTERRUPTED)
+        ctx.exit(EXIT_INTERRUPTED if exc.signum == signal.SIGINT else 128 + exc.signum)
+    except Terminated as exc:
+        click.echo(exc.message, err=True)
+        ctx.exit(exc.exit_code)
     except KeyboardInterrupt:
         click.echo(INTERRUPTED_MESSAGE, err=True)
         ctx.exit(EXIT_INTERRUPTED)
@@ -77,9 +82,6 @@ def _attach_spec_sources(exc: TreeringcError) -> None:
                 exc.attach_source(name, path.read_bytes().decode("utf-8", errors="replace"))
         except OSError:
             pass
-
-
-INTERRUPTED_MESSAGE = "treeringc: interrupted; no output was changed"
 
 
 def internal_error_message(exc: BaseException, debug: bool) -> str:
@@ -293,6 +295,7 @@ def schema_command() -> None:
 
 
 def run(argv: Optional[list] = None) -> int:
+    handle_termination_signals()
     try:
         main.main(args=argv, prog_name="treeringc", standalone_mode=True)
     except SystemExit as exc:

@@ -14,6 +14,43 @@ EXIT_OUT_OF_DATE = 1
 EXIT_USER_ERROR = 2
 EXIT_INTERNAL_ERROR = 3
 EXIT_INTERRUPTED = 130
+INTERRUPTED_MESSAGE = "treeringc: interrupted; no output was changed"
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (make -j, ninja, CI time-outs, a closed terminal): handled like Ctrl-C, so that the
+    same clean-up runs; the exit code is 128 + the signal number, as a shell reports a signal."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+    @property
+    def message(self) -> str:
+        import signal
+
+        return f"treeringc: terminated by {signal.Signals(self.signum).name}; no output was changed"
+
+
+def raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+def handle_termination_signals() -> None:
+    """Turn SIGTERM and SIGHUP into `Terminated` (the main thread only, where handlers can be installed)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for name in ("SIGTERM", "SIGHUP"):
+        number = getattr(signal, name, None)
+        if number is not None and signal.getsignal(number) in (signal.SIG_DFL, None):
+            signal.signal(number, raise_terminated)
 
 
 @dataclass(frozen=True)

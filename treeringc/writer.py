@@ -45,7 +45,12 @@ class PlannedFile:
 
 
 class InterruptedAfterCommit(KeyboardInterrupt):
-    """Ctrl-C arrived while outputs were being renamed into place; they were all renamed first."""
+    """Ctrl-C (or SIGTERM, SIGHUP) arrived while outputs were being renamed into place; they were all renamed
+    first. `signum` is the signal that arrived."""
+
+    def __init__(self, signum: int = signal.SIGINT):
+        super().__init__(signum)
+        self.signum = signum
 
 
 def plan(files: Sequence[GeneratedFile], output: str) -> Tuple[PlannedFile, ...]:
@@ -112,7 +117,7 @@ def write(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> Tuple
                 _remove(temporary)
             raise OutputError(staged[done][1], f"cannot write output: {exc.strerror}") from None
     if interrupted:
-        raise InterruptedAfterCommit()
+        raise InterruptedAfterCommit(interrupted[0])
     return tuple(item.path for item in changed)
 
 
@@ -162,15 +167,21 @@ def _remove(path: str) -> None:
         pass
 
 
+# The signals held back while outputs are renamed into place: Ctrl-C, and what build tools and terminals send.
+DEFERRED_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
 @contextmanager
 def _sigint_deferred():
-    """Hold SIGINT back for the block; yields a list that is non-empty afterwards if one arrived."""
+    """Hold SIGINT, SIGTERM and SIGHUP back for the block; yields a list of those that arrived."""
     received: List[int] = []
     if threading.current_thread() is not threading.main_thread():
         yield received
         return
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    previous = {number: signal.signal(number, lambda signum, frame: received.append(signum))
+                for number in DEFERRED_SIGNALS}
     try:
         yield received
     finally:
-        signal.signal(signal.SIGINT, previous if previous is not None else signal.SIG_DFL)
+        for number, handler in previous.items():
+            signal.signal(number, handler if handler is not None else signal.SIG_DFL)
