@@ -172,6 +172,9 @@ CASES = (
          "states must declare at least one state", REJECTS),
     Case("empty-moments", "Structure", "no moments", spec(moments="moments: " + MARK + "[]\n"),
          "moments must list at least one moment", REJECTS),
+    Case("moment-group-empty", "Structure", "a moment group of no variables",
+         spec(moments="moments: [{order: 2, of: " + MARK + "[]}]\n"), "must list at least one variable in 'of'",
+         REJECTS),
     Case("moment-unknown-state", "Structure", "a moment of an unknown state", spec(moments="moments: [" + MARK + "y]\n"),
          "undeclared name 'y' in a moment", "the schema does not cross-reference names", "states: x"),
     Case("moment-of-disturbance", "Structure", "a moment of a disturbance", spec(moments="moments: [x*" + MARK + "w]\n"),
@@ -300,8 +303,17 @@ CASES = (
     Case("spec-name-module", "Names", "a spec name that shadows a Python module",
          spec(head="treeringc: 1\nname: " + MARK + "random\n"), "is the name of a Python module", REJECTS,
          "random.py would shadow it"),
+    Case("spec-name-posix-header", "Names", "a spec name that shadows a POSIX header",
+         spec(head="treeringc: 1\nname: " + MARK + "unistd\n"), "is the name of a standard C or POSIX header",
+         REJECTS, "unistd.h would shadow <unistd.h>"),
+    Case("spec-name-macro", "Names", "a spec name that compilers predefine as a macro",
+         spec(head="treeringc: 1\nname: " + MARK + "linux\n"), "is a macro that C and C++ compilers predefine",
+         REJECTS, "namespace linux"),
+    Case("spec-name-typedef", "Names", "a spec name that <cmath> declares (a typedef)",
+         spec(head="treeringc: 1\nname: " + MARK + "double_t\n"), "is declared at global scope by <cmath>",
+         REJECTS, "namespace double_t"),
     Case("spec-name-header", "Names", "a spec name that shadows a C header",
-         spec(head="treeringc: 1\nname: " + MARK + "stdint\n"), "is the name of a standard C header", REJECTS),
+         spec(head="treeringc: 1\nname: " + MARK + "stdint\n"), "is the name of a standard C or POSIX header", REJECTS),
 )
 
 

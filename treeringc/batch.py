@@ -52,6 +52,7 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
     planned: List[PlannedFile] = []
     rules: List[Rule] = []
     diagnostics = []
+    sources = {}
     templates = template_inputs(options.templates)
     for path in spec_paths:
         try:
@@ -64,12 +65,15 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
                 files = render(build_system(spec, options, progress), language, options.templates, options.precision)
         except TreeringcError as exc:
             diagnostics += exc.diagnostics
+            sources.update(exc.sources)   # the text of a spec read from '-' cannot be read again later
             continue
         outputs = plan(files, output)
         planned += outputs
         rules.append(Rule(tuple(str(p.path) for p in outputs), ((path,) if path != STDIN else ()) + templates))
     if diagnostics:
-        raise TreeringcError(diagnostics)
+        error = TreeringcError(diagnostics)
+        error.sources.update(sources)
+        raise error
     batch = Batch(tuple(planned), tuple(rules), templates)
     check_plan(batch.planned, batch.protected())
     return batch

@@ -5,6 +5,8 @@ Exit codes: 0 success; 1 outputs out of date (--check); 2 usage or spec error; 3
 """
 from __future__ import annotations
 
+import errno
+import os
 import signal
 import sys
 import traceback
@@ -15,8 +17,8 @@ import click
 
 from . import basis_report
 from ._version import __version__
-from .errors import (EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, INTERRUPTED_MESSAGE, Terminated,
-                     TreeringcError, handle_termination_signals)
+from .errors import (EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, INTERRUPTED_MESSAGE, OutputError,
+                     Terminated, TreeringcError, handle_termination_signals)
 from .expr import Limits
 from .pipeline import Options, build_system
 from .progress import completion_progress
@@ -58,11 +60,48 @@ def _run(ctx: click.Context, action):
         ctx.exit(EXIT_INTERRUPTED)
     except (click.ClickException, click.exceptions.Exit):
         raise
+    except OSError as exc:
+        if exc.errno not in _STREAM_ERRORS:
+            raise _internal(ctx, exc, debug)
+        # click.echo to a full disk or a closed pipe (treeringc basis > /dev/full, ... | head)
+        _silence_stdout()
+        raise UserError(OutputError("<stdout>", f"cannot write to standard output: {exc.strerror}").format()) from None
     except Exception as exc:  # noqa: BLE001 - the one place internal errors are turned into a report
-        if debug:
-            traceback.print_exc()
-        click.echo(internal_error_message(exc, debug), err=True)
-        ctx.exit(EXIT_INTERNAL_ERROR)
+        raise _internal(ctx, exc, debug)
+
+
+def _internal(ctx: click.Context, exc: BaseException, debug: bool):
+    if debug:
+        traceback.print_exception(exc)
+    click.echo(internal_error_message(exc, debug), err=True)
+    return click.exceptions.Exit(EXIT_INTERNAL_ERROR)
+
+
+_STREAM_ERRORS = (errno.EPIPE, errno.ENOSPC, errno.EIO, errno.EBADF, errno.EDQUOT)
+
+
+def write_stdout(data: bytes) -> None:
+    """`-o -`: the bytes to standard output; a closed or full one is an output error, not an internal one."""
+    stream = getattr(sys.stdout, "buffer", None)
+    if stream is None:
+        raise OutputError("<stdout>", "cannot write to standard output: it is closed")
+    try:
+        stream.write(data)
+        stream.flush()
+    except OSError as exc:
+        _silence_stdout()
+        raise OutputError("<stdout>", f"cannot write to standard output: {exc.strerror}") from None
+
+
+def _silence_stdout() -> None:
+    """After a failed write, point descriptor 1 at /dev/null, so that the interpreter's final flush of what
+    is still buffered neither fails again nor prints 'Exception ignored'."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        os.close(null)
+    except OSError:
+        pass
 
 
 def _attach_spec_sources(exc: TreeringcError) -> None:
@@ -165,9 +204,7 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, che
             for item in batch.planned:
                 click.echo(str(item.path))
         elif output == STDOUT:
-            stream = click.get_binary_stream("stdout")
-            stream.write(batch.planned[0].data)
-            stream.flush()
+            write_stdout(batch.planned[0].data)
         elif check or diff:
             # the depfile is an output too: a missing or stale one is reported like any other
             extra = (batch.depfile(depfile, depfile_targets),) if depfile else ()

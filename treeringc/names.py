@@ -5,6 +5,7 @@ import builtins
 import keyword
 import re
 
+from ._cxx_globals import CXX_GLOBAL_NAMES
 from .errors import Location, SpecError
 
 MAX_NAME_LENGTH = 32
@@ -62,7 +63,20 @@ GENERATED_NAMES = frozenset("np numpy math".split())
 # user) imports, and `{name}.h` must not shadow a standard C header.
 C_HEADERS = frozenset("""
 assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal stdalign stdarg
-stdatomic stdbool stddef stdint stdio stdlib stdnoreturn string tgmath threads time uchar wchar wctype
+stdatomic stdbit stdbool stdckdint stddef stdint stdio stdlib stdnoreturn string tgmath threads time uchar
+wchar wctype
+""".split())
+# POSIX headers without a directory: with -Igen, `#include <unistd.h>` anywhere in a build would find the
+# generated unistd.h first.
+POSIX_HEADERS = frozenset("""
+aio cpio dirent dlfcn fcntl fmtmsg fnmatch ftw glob grp iconv langinfo libgen monetary mqueue ndbm netdb
+nl_types poll pthread pwd regex sched search semaphore spawn strings stropts syslog tar termios trace ulimit
+unistd utime utmpx wordexp alloca malloc memory features endian byteswap
+""".split())
+# Macros that compilers predefine without an underscore in their default (GNU) modes on some platform:
+# `namespace linux` reads `namespace 1` under g++.
+PREDEFINED_MACROS = frozenset("""
+linux unix i386 i486 i586 i686 sun sparc mips vax hppa hp9000 m68k mc68000 ppc powerpc alpha sgi
 """.split())
 # Python 3.11's sys.stdlib_module_names without private modules, written out so that the rule (and the JSON
 # Schema that states it) is the same on every Python version.
@@ -123,6 +137,12 @@ def check_spec_name(name: str, location: Location) -> None:
     if name in PYTHON_MODULES:
         raise SpecError(location, f"spec name '{name}' is the name of a Python module",
                         f"the generated {name}.py would shadow it; choose another name")
-    if name in C_HEADERS:
-        raise SpecError(location, f"spec name '{name}' is the name of a standard C header",
+    if name in C_HEADERS or name in POSIX_HEADERS:
+        raise SpecError(location, f"spec name '{name}' is the name of a standard C or POSIX header",
                         f"the generated {name}.h would shadow <{name}.h>; choose another name")
+    if name in PREDEFINED_MACROS:
+        raise SpecError(location, f"spec name '{name}' is a macro that C and C++ compilers predefine",
+                        f"the C++ header's `namespace {name}` would not compile; choose another name")
+    if name in CXX_GLOBAL_NAMES:
+        raise SpecError(location, f"spec name '{name}' is declared at global scope by <cmath> or <cstddef>",
+                        f"the C++ header's `namespace {name}` would clash with it; choose another name")

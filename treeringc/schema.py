@@ -14,7 +14,7 @@ import json
 from typing import Dict, List
 
 from .distributions import FAMILIES
-from .names import C_HEADERS, MAX_NAME_LENGTH, PYTHON_MODULES, RESERVED_FIXED
+from .names import C_HEADERS, CXX_GLOBAL_NAMES, MAX_NAME_LENGTH, POSIX_HEADERS, PREDEFINED_MACROS, PYTHON_MODULES, RESERVED_FIXED
 from .spec import FORMAT_VERSION, FORMS, REQUIRED_KEYS, TOP_LEVEL_KEYS
 
 SCHEMA_ID = "https://treeringc.github.io/schema/spec-v1.json"
@@ -99,7 +99,8 @@ def spec_schema() -> dict:
     properties = {
         "treeringc": {"enum": [FORMAT_VERSION, str(FORMAT_VERSION)]},
         "name": {"type": "string", "pattern": SPEC_NAME_PATTERN, "maxLength": MAX_NAME_LENGTH,
-                 "not": {"enum": sorted(set(reserved) | PYTHON_MODULES | C_HEADERS)}},
+                 "not": {"enum": sorted(set(reserved) | PYTHON_MODULES | C_HEADERS | POSIX_HEADERS
+                                                    | PREDEFINED_MACROS | CXX_GLOBAL_NAMES)}},
         "description": {"type": "string"},
         "constants": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
                       "additionalProperties": {"$ref": "#/definitions/number"}},
@@ -116,7 +117,7 @@ def spec_schema() -> dict:
             {"$ref": "#/definitions/expression"},
             {"type": "object", "required": ["order", "of"], "additionalProperties": False,
              "properties": {"order": {"type": "integer", "minimum": 1},
-                            "of": {"type": "array", "items": {"$ref": "#/definitions/expression"}}}},
+                            "of": {"type": "array", "minItems": 1, "items": {"$ref": "#/definitions/expression"}}}},
         ]}},
         "outputs": {"type": "object", "additionalProperties": False, "properties": {
             "mean": {"type": "array", "items": {"$ref": "#/definitions/expression"}},

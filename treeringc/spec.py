@@ -84,8 +84,7 @@ class Spec:
 def load_spec(path: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
     """Read and validate the spec at `path` ('-' is standard input)."""
     if path == "-":
-        import sys
-        data, display = sys.stdin.buffer.read(), "<stdin>"
+        data, display = _read_stdin(), "<stdin>"
     else:
         display = path
         try:
@@ -94,6 +93,20 @@ def load_spec(path: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = 
         except OSError as exc:
             raise SpecError(Location(path, 1, 1), f"cannot read spec: {exc.strerror}") from None
     return load_spec_text(data, display, limits, form)
+
+
+def _read_stdin() -> bytes:
+    """At most the size limit + 1 bytes of standard input (closed or unreadable: a user error)."""
+    import sys
+
+    stream = getattr(sys.stdin, "buffer", None)
+    try:
+        if stream is None:
+            raise OSError(0, "it is closed")
+        return stream.read(MAX_SPEC_BYTES + 1)
+    except (OSError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else "it is closed"
+        raise SpecError(Location("<stdin>", 1, 1), f"cannot read the spec from standard input: {reason}") from None
 
 
 def load_spec_text(data: bytes, filename: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
@@ -360,8 +373,11 @@ class _SpecReader:
                 if not order.is_Integer or not 1 <= order <= self.limits.max_exponent:
                     raise SpecError(order_node.location,
                                     f"order must be an integer from 1 to {self.limits.max_exponent}")
-                variables = [self.monomial(v, env, "a moment variable")
-                             for v in self.sequence(found["of"][1], "of").items]
+                of = self.sequence(found["of"][1], "of")
+                if not of.items:
+                    raise SpecError(of.location, "a moment group must list at least one variable in 'of'",
+                                    "e.g. {order: 2, of: [x, y]}")
+                variables = [self.monomial(v, env, "a moment variable") for v in of.items]
                 count = comb(len(variables) + int(order), int(order)) - 1
                 if len(items) + count > self.limits.max_requested_moments:
                     raise SpecError(item.location, f"moment group asks for {count} moments, more than the limit of "

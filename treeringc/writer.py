@@ -132,7 +132,7 @@ def _stage(shown: Path, final: str, data: bytes) -> str:
     except OSError as exc:
         raise OutputError(str(shown.parent), f"cannot create output directory: {exc.strerror}") from None
     try:
-        handle, temporary = tempfile.mkstemp(prefix=f".{os.path.basename(final)}.", suffix=".tmp", dir=directory)
+        handle, temporary = tempfile.mkstemp(prefix=_temporary_prefix(final, directory), suffix=".tmp", dir=directory)
     except OSError as exc:
         raise OutputError(str(shown), f"cannot write output: {exc.strerror}",
                           "check that the output directory is writable") from None
@@ -148,6 +148,24 @@ def _stage(shown: Path, final: str, data: bytes) -> str:
             raise OutputError(str(shown), f"cannot write output: {exc.strerror}") from None
         raise
     return temporary
+
+
+# mkstemp adds 8 random characters between the prefix and the suffix ".tmp"
+_TEMPORARY_EXTRA = 8 + len(".tmp")
+
+
+def _temporary_prefix(final: str, directory: str) -> str:
+    """`.NAME.`, with NAME cut (at a character boundary) so that the temporary name is no longer than the file
+    system allows: an output name of 244 to 255 bytes is legal, `.NAME.XXXXXXXX.tmp` would not be."""
+    try:
+        limit = os.pathconf(directory, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        limit = 255
+    room = limit - _TEMPORARY_EXTRA - 2
+    name = os.path.basename(final)
+    while len(os.fsencode(name)) > room:
+        name = name[:-1]
+    return f".{name}."
 
 
 def _mode_for(path: str) -> int:

@@ -1,0 +1,84 @@
+"""Faults of the surroundings are user errors (exit 2, a message, nothing written), not internal errors: a full
+or closed standard output, a closed standard input, a broken custom template, very long output names."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from conftest import ROOT
+from treeringc.cli import main
+
+DUBINS = ROOT / "specs" / "dubins.yaml"
+TREERINGC = [sys.executable, "-m", "treeringc.cli"]
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+@pytest.mark.parametrize("args", [["compile", str(DUBINS), "-o", "-"], ["basis", str(DUBINS)]])
+def test_a_full_standard_output_is_an_output_error(args):
+    with open("/dev/full", "wb") as full:
+        result = subprocess.run(TREERINGC + args, stdout=full, stderr=subprocess.PIPE, text=True)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr == "<stdout>:1:1: error: cannot write to standard output: No space left on device\n"
+
+
+def test_a_closed_standard_input_is_a_user_error(tmp_path):
+    result = subprocess.run(TREERINGC + ["compile", "-", "-o", str(tmp_path / "x.py")], stdin=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, close_fds=True, preexec_fn=lambda: os.close(0))
+    assert result.returncode == 2, result.stderr
+    assert "<stdin>:1:1: error: cannot read the spec from standard input" in result.stderr
+    assert "Traceback" not in result.stderr and list(tmp_path.iterdir()) == []
+
+
+def test_errors_in_a_spec_from_stdin_show_the_line_and_caret(tmp_path):
+    text = "treeringc: 1\nname: x\nstates:\n  x: x + z\nmoments: [x]\n"
+    result = CliRunner().invoke(main, ["compile", "-", "-o", str(tmp_path / "x.py")], input=text)
+    assert result.exit_code == 2
+    assert result.stderr.splitlines()[:3] == ["<stdin>:4:10: error: undeclared name 'z' in update of state 'x'",
+                                              "    4 |   x: x + z", "      |          ^"]
+
+
+@pytest.mark.parametrize("body, line, message", [
+    ("ok\n{{ 1/0 }}\n", 2, "ZeroDivisionError"),
+    ("ok\nok\n{{ undefined_thing }}\n", 3, "'undefined_thing' is undefined"),
+    ("{% for x in %}\n", 1, "Expected an expression"),
+    ("{{ stamp }}\n", 1, "filter of its context"),
+])
+def test_a_failing_custom_template_is_reported_at_its_file_and_line(tmp_path, body, line, message):
+    (tmp_path / "templates" / "python").mkdir(parents=True)
+    template = tmp_path / "templates" / "python" / "module.py.jinja"
+    template.write_text(body)
+    result = CliRunner().invoke(main, ["compile", str(DUBINS), "-o", str(tmp_path / "out"),
+                                       "--templates", str(tmp_path / "templates")])
+    assert result.exit_code == 2, result.output
+    first = result.stderr.splitlines()[0]
+    assert first.startswith(f"{template}:{line}:1: error: template error: ") and message in first
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_template_that_is_not_utf8_is_reported_at_the_bad_line(tmp_path):
+    (tmp_path / "templates" / "c").mkdir(parents=True)
+    template = tmp_path / "templates" / "c" / "source.c.jinja"
+    template.write_bytes(b"/* fine */\n/* \xff */\n")
+    result = CliRunner().invoke(main, ["compile", str(DUBINS), "--lang", "c", "-o", str(tmp_path / "out"),
+                                       "--templates", str(tmp_path / "templates")])
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith(f"{template}:2:1: error: template error: the template is not valid UTF-8")
+
+
+@pytest.mark.parametrize("length", [243, 244, 250, 255])
+def test_output_names_up_to_the_file_system_limit_are_written(tmp_path, length):
+    target = tmp_path / ("a" * (length - 3) + ".py")
+    result = CliRunner().invoke(main, ["compile", str(DUBINS), "-o", str(target)])
+    assert result.exit_code == 0, result.output
+    assert [p.name for p in tmp_path.iterdir()] == [target.name]
+
+
+def test_long_non_ascii_output_names_are_cut_at_a_character(tmp_path):
+    target = tmp_path / ("é" * 126 + ".py")     # 252 + 3 bytes
+    assert CliRunner().invoke(main, ["compile", str(DUBINS), "-o", str(target)]).exit_code == 0
+    assert [p.name for p in tmp_path.iterdir()] == [target.name]
