@@ -281,14 +281,10 @@ CASES = (
          "needs exactly one of std or var", REJECTS),
 
     # --- names ----------------------------------------------------------------------------------------
-    Case("name-libm", "Names", "a math.h name (y1 is a Bessel function)", extra_state(MARK + "y1: y1"),
-         "state name 'y1' is a C library or math.h name", REJECTS, "choose another name"),
-    Case("name-keyword", "Names", "a keyword", extra_state(MARK + "class: x"),
-         "state name 'class' is a C or C++ keyword", REJECTS),
-    Case("name-python-builtin", "Names", "a Python builtin", extra_state(MARK + "print: x"),
-         "state name 'print' is a Python keyword or builtin", REJECTS),
-    Case("name-generated", "Names", "a name the generated code uses", extra_state(MARK + "np: x"),
-         "state name 'np' is a name the generated code uses", REJECTS),
+    Case("name-grammar", "Names", "a name of the expression grammar", extra_state(MARK + "cos: x"),
+         "state name 'cos' is a function or constant of the expression grammar", REJECTS, "choose another name"),
+    Case("name-keyword", "Names", "a state named like a Python keyword", extra_state(MARK + "class: x"),
+         "state name 'class' is a Python keyword (initial_moments(NAME=...)", REJECTS),
     Case("name-non-ascii", "Names", "a non-ASCII name", extra_state(MARK + "é: x"),
          "state name 'é' is not an ASCII identifier", REJECTS),
     Case("name-too-long", "Names", "a name over 32 characters", extra_state(MARK + "a" * 33 + ": x"),

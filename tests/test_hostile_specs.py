@@ -129,20 +129,29 @@ def test_python_yaml_tag_is_rejected_without_side_effect(tmp_path):
 
 # --- reserved names ---------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", ["y1", "j0", "jn", "errno", "NULL", "M_PI", "math", "np", "numpy", "int",
-                                  "for", "class", "printf", "main", "lambda", "None", "True", "std", "nullptr",
-                                  "restrict", "sqrt", "INFINITY", "isnan", "len", "match"])
-@pytest.mark.parametrize("kind", ["state", "disturbance", "input", "constant"])
-def test_reserved_names_are_refused_for_every_kind_of_name(name, kind):
+def _declaring(kind: str, name: str) -> str:
     quoted = f'"{name}"'  # quoted, so that NULL and True reach the name rules as text
-    line = {
+    return {
         "state": spec(states=f"states:\n  x: x + w\n  {quoted}: x\n"),
         "disturbance": spec(disturbances=f"disturbances:\n  w: 1\n  {quoted}: 1\n"),
         "input": spec(extra=f"inputs: [{quoted}]\n"),
         "constant": spec(head=f"treeringc: 1\nname: demo\nconstants: {{{quoted}: 1}}\n"),
     }[kind]
+
+
+@pytest.mark.parametrize("name", ["cos", "sin", "pi", "a__b"])
+@pytest.mark.parametrize("kind", ["state", "disturbance", "input", "constant"])
+def test_reserved_names_are_refused_for_every_kind_of_name(name, kind):
     with pytest.raises(SpecError, match=f"{kind} name '{name}' is "):
-        load(line)
+        load(_declaring(kind, name))
+
+
+@pytest.mark.parametrize("name", ["lambda", "class", "None", "True", "for", "import"])
+def test_python_keywords_are_refused_for_states_only(name):
+    with pytest.raises(SpecError, match=f"state name '{name}' is a Python keyword"):
+        load(_declaring("state", name))
+    for kind in ("disturbance", "input", "constant"):
+        load(_declaring(kind, name))
 
 
 def test_max_exponent_limit_is_64_by_default_and_can_be_raised(tmp_path, monkeypatch):
@@ -182,8 +191,8 @@ def test_independent_problems_are_reported_together_in_file_order():
 def test_errors_before_every_name_is_known_stop_the_loader():
     """An undeclarable name makes every later 'undeclared name' doubtful, so nothing more is reported."""
     with pytest.raises(SpecError) as info:
-        load(spec(states="states:\n  x: x + y1\n  y1: x\n"))
-    assert len(info.value.diagnostics) == 1 and "'y1' is a C library" in info.value.format()
+        load(spec(states="states:\n  x: x + a__b\n  a__b: x\n"))
+    assert len(info.value.diagnostics) == 1 and "'a__b' is reserved" in info.value.format()
 
 
 # --- descriptions in generated code -----------------------------------------------------------------------

@@ -49,7 +49,7 @@ def test_schema_does_not_depend_on_the_running_python():
     from treeringc.names import RESERVED, RESERVED_FIXED
 
     assert RESERVED == RESERVED_FIXED
-    assert SCHEMA["definitions"]["name"]["not"]["enum"] == sorted(RESERVED_FIXED)
+    assert set(SCHEMA["properties"]["name"]["not"]["enum"]) >= RESERVED_FIXED
 
 
 def test_dubins_modeline_points_at_the_committed_schema():

@@ -292,7 +292,8 @@ class _Parser:
             self.expect(")", token)
             return value
         if token.kind == "name":
-            if keyword.iskeyword(token.text):
+            # a declared name may be a Python keyword (a rate `lambda`): names are only ever strings downstream
+            if keyword.iskeyword(token.text) and token.text not in self.env and token.text not in self.scope.other_kinds:
                 raise self.error(token, f"Python keyword '{token.text}' is not allowed in expressions",
                                  "lambdas, comprehensions and conditionals are not part of the grammar")
             if self.peek().text == "(":

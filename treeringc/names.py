@@ -1,4 +1,17 @@
-"""Rules for user-chosen names, so that they can never clash with generated code in any target language."""
+"""Rules for user-chosen names: reserve only what can clash, and say why.
+
+State, input, disturbance and constant names reach generated code only inside string literals and comments
+(every local, parameter and function of the generated Python, C and C++ is named by index or fixed: m3, a0,
+s1, step), and constants are substituted at compile time, so C, C++ and math.h names (`y1`, `time`, `len`,
+`lambda`) are free to use. What is reserved, with its reason (`reserved_reason`):
+- `cos`, `sin`, `pi`: the expression grammar's own names;
+- for states, Python's hard keywords: `initial_moments(NAME=value)` takes states as keyword arguments;
+- names with leading or double underscores (C and C++ reserve them; kept so names stay portable).
+The spec's `name` *is* an identifier in every target (the C prefix, the C++ namespace, the Python module
+name, the header file names), so it is checked against every keyword, builtin and library name
+(`check_spec_name`). tests/test_names_build.py builds every target for names drawn from C, C++, Python and
+math.h that these rules accept.
+"""
 from __future__ import annotations
 
 import builtins
@@ -100,12 +113,33 @@ zipfile zipimport zlib zoneinfo
 """.split())
 PYTHON_MODULES = STDLIB_MODULES | frozenset(
     "numpy scipy sympy treeringc pytest hypothesis yaml jinja2 click mpmath matplotlib conftest".split())
+# The names of the expression grammar (treeringc/expr.py): a constant `pi` or a state `cos` could not be read.
+GRAMMAR_NAMES = frozenset(("cos", "sin", "pi"))
+# Python's hard keywords (3.11; soft keywords such as `match` work as keyword arguments).
+PYTHON_KEYWORDS = frozenset("""
+False None True and as assert async await break class continue def del elif else except finally for from
+global if import in is lambda nonlocal not or pass raise return try while with yield
+""".split()) | frozenset(keyword.kwlist)
+STATE_RESERVED = GRAMMAR_NAMES | PYTHON_KEYWORDS
+# Spec names are identifiers in generated code: everything below is reserved for them.
 RESERVED = C_KEYWORDS | CPP_KEYWORDS | LIBC_NAMES | PYTHON_NAMES | GENERATED_NAMES
 # What the JSON Schema states: independent of the running Python (equal to RESERVED on 3.11 to 3.13).
 RESERVED_FIXED = C_KEYWORDS | CPP_KEYWORDS | LIBC_NAMES | PYTHON_NAMES_FIXED | GENERATED_NAMES
 
 
-def reserved_reason(name: str) -> str | None:
+def reserved_reason(name: str, what: str = "state") -> str | None:
+    """Why the user name `name` (of a state, input, disturbance or constant: `what`) is reserved, or None."""
+    if name in GRAMMAR_NAMES:
+        return "a function or constant of the expression grammar"
+    if what == "state" and name in PYTHON_KEYWORDS:
+        return "a Python keyword (initial_moments(NAME=...) of the generated module takes states as keywords)"
+    if name.startswith("_") or "__" in name:
+        return "reserved (leading or double underscores)"
+    return None
+
+
+def _spec_reason(name: str) -> str | None:
+    """Why a spec name is reserved: it is an identifier in every target."""
     if name in C_KEYWORDS or name in CPP_KEYWORDS:
         return "a C or C++ keyword"
     if name in PYTHON_NAMES:
@@ -114,17 +148,19 @@ def reserved_reason(name: str) -> str | None:
         return "a C library or math.h name"
     if name in GENERATED_NAMES:
         return "a name the generated code uses"
-    if name.startswith("_") or "__" in name:
-        return "reserved (leading or double underscores)"
-    return None
+    return reserved_reason(name, "spec")
 
 
-def check_identifier(name: str, location: Location, what: str) -> None:
+def _check_form(name: str, location: Location, what: str) -> None:
     if not _IDENTIFIER.match(name):
         raise SpecError(location, f"{what} name '{name}' is not an ASCII identifier [A-Za-z][A-Za-z0-9_]*")
     if len(name) > MAX_NAME_LENGTH:
         raise SpecError(location, f"{what} name '{name}' is longer than {MAX_NAME_LENGTH} characters")
-    reason = reserved_reason(name)
+
+
+def check_identifier(name: str, location: Location, what: str) -> None:
+    _check_form(name, location, what)
+    reason = reserved_reason(name, what)
     if reason:
         raise SpecError(location, f"{what} name '{name}' is {reason}", "choose another name")
 
@@ -133,7 +169,11 @@ def check_spec_name(name: str, location: Location) -> None:
     if not _SPEC_NAME.match(name):
         raise SpecError(location, f"spec name '{name}' must be a lower-case identifier [a-z][a-z0-9_]*",
                         "it prefixes generated symbols and names the output files")
-    check_identifier(name, location, "spec")
+    _check_form(name, location, "spec")
+    reason = _spec_reason(name)
+    if reason:
+        raise SpecError(location, f"spec name '{name}' is {reason}", "it names generated symbols and files; "
+                        "choose another name")
     if name in PYTHON_MODULES:
         raise SpecError(location, f"spec name '{name}' is the name of a Python module",
                         f"the generated {name}.py would shadow it; choose another name")

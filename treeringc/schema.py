@@ -14,7 +14,8 @@ import json
 from typing import Dict, List
 
 from .distributions import FAMILIES
-from .names import C_HEADERS, CXX_GLOBAL_NAMES, MAX_NAME_LENGTH, POSIX_HEADERS, PREDEFINED_MACROS, PYTHON_MODULES, RESERVED_FIXED
+from .names import (C_HEADERS, CXX_GLOBAL_NAMES, GRAMMAR_NAMES, MAX_NAME_LENGTH, POSIX_HEADERS, PREDEFINED_MACROS,
+                    PYTHON_MODULES, RESERVED_FIXED, STATE_RESERVED)
 from .spec import FORMAT_VERSION, FORMS, REQUIRED_KEYS, TOP_LEVEL_KEYS
 
 SCHEMA_ID = "https://treeringc.github.io/schema/spec-v1.json"
@@ -105,7 +106,7 @@ def spec_schema() -> dict:
         "constants": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
                       "additionalProperties": {"$ref": "#/definitions/number"}},
         "inputs": {"type": "array", "items": {"$ref": "#/definitions/name"}, "uniqueItems": True},
-        "states": {"type": "object", "minProperties": 1, "propertyNames": {"$ref": "#/definitions/name"},
+        "states": {"type": "object", "minProperties": 1, "propertyNames": {"$ref": "#/definitions/state_name"},
                    "additionalProperties": {"$ref": "#/definitions/expression"}},
         "disturbances": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
                          "additionalProperties": {"$ref": "#/definitions/law"}},
@@ -140,9 +141,13 @@ def spec_schema() -> dict:
         "properties": properties,
         "definitions": {
             "name": {"type": "string", "pattern": NAME_PATTERN, "maxLength": MAX_NAME_LENGTH,
-                     "not": {"enum": reserved},
-                     "description": "An ASCII identifier of at most 32 characters that is no C, C++ or Python "
-                                    "keyword, builtin or libc/math.h name."},
+                     "not": {"enum": sorted(GRAMMAR_NAMES)},
+                     "description": "An ASCII identifier of at most 32 characters other than cos, sin and pi "
+                                    "(and without leading or double underscores)."},
+            "state_name": {"type": "string", "pattern": NAME_PATTERN, "maxLength": MAX_NAME_LENGTH,
+                           "not": {"enum": sorted(STATE_RESERVED)},
+                           "description": "A name (see `name`) that is no Python keyword either: the generated "
+                                          "initial_moments takes states as keyword arguments."},
             "number": _number(),
             "positive": _positive(),
             "expression": expression,
