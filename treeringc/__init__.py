@@ -8,12 +8,13 @@ import types
 
 from ._version import __version__
 
-# Names load lazily (PEP 562): the console script (treeringc._entry) must be able to catch a Ctrl-C that
-# arrives while SymPy and NumPy are still importing, which it cannot once an import has run at package level.
+# Every name loads on first use (PEP 562): the console script (treeringc._entry) must be able to catch a
+# Ctrl-C that arrives while modules are still importing, which it cannot once an import runs at package
+# level; and `treeringc.cli` and `treeringc.uptodate` start without SymPy.
 _EXPORTS = {
-    "NoClosureError": "errors", "SpecError": "errors", "TreeringcError": "errors", "MomentSystem": "ir",
-    "Options": "pipeline", "build_system": "pipeline", "compile_spec": "pipeline", "GeneratedFile": "render",
-    "render": "render", "Spec": "spec", "load_spec": "spec", "load_spec_text": "spec",
+    "NoClosureError": "errors", "SpecError": "errors", "TreeringcError": "errors", "Options": "options",
+    "GeneratedFile": "render", "render": "render", "MomentSystem": "ir", "build_system": "pipeline",
+    "compile_spec": "pipeline", "Spec": "spec", "load_spec": "spec", "load_spec_text": "spec",
 }
 __all__ = ["__version__", *_EXPORTS]
 
