@@ -82,3 +82,46 @@ def test_long_non_ascii_output_names_are_cut_at_a_character(tmp_path):
     target = tmp_path / ("é" * 126 + ".py")     # 252 + 3 bytes
     assert CliRunner().invoke(main, ["compile", str(DUBINS), "-o", str(target)]).exit_code == 0
     assert [p.name for p in tmp_path.iterdir()] == [target.name]
+
+
+@pytest.mark.parametrize("body, message", [
+    ("import sys\nsys.exit(0)\n", "cannot load module: SystemExit"),
+    ("STATES = 5\nMOMENTS = 3\n", "module's STATES differ"),
+    ("raise RuntimeError('boom')\n", "cannot load module: RuntimeError: boom"),
+])
+def test_verify_module_that_exits_or_has_the_wrong_shape_is_a_user_error(tmp_path, body, message):
+    module = tmp_path / "bad.py"
+    module.write_text(body)
+    result = CliRunner().invoke(main, ["verify", str(DUBINS), "--module", str(module), "--samples", "100",
+                                       "--steps", "1"])
+    assert result.exit_code == 2, result.output
+    assert f"{module}:1:1: error: {message}" in result.stderr
+
+
+def test_verify_module_whose_functions_misbehave_is_a_user_error(tmp_path):
+    from conftest import system_of
+    from treeringc import render
+
+    (generated,) = render(system_of(DUBINS), "python")
+    module = tmp_path / "wrong.py"
+    module.write_text(generated.content + "\n\ndef propagate(m0, steps=None, inputs=None):\n    raise SystemExit(0)\n")
+    result = CliRunner().invoke(main, ["verify", str(DUBINS), "--module", str(module), "--samples", "100",
+                                       "--steps", "1"])
+    assert result.exit_code == 2, result.output
+    assert "the module failed: SystemExit" in result.stderr
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", "0"])
+def test_budgets_and_thresholds_must_be_positive_finite_numbers(value):
+    result = CliRunner().invoke(main, ["basis", str(DUBINS), "--max-seconds", value])
+    assert result.exit_code == 2 and "--max-seconds" in result.output
+
+
+def test_a_request_larger_than_max_moments_is_reported_as_such(tmp_path):
+    spec = tmp_path / "lin.yaml"
+    spec.write_text("treeringc: 1\nname: lin\nstates:\n  x: x + w\n  y: y + x\n  z: z + y\ndisturbances:\n"
+                    "  w: {dist: normal, std: 1}\nmoments: [{order: 6, of: [x, y, z]}]\n")
+    result = CliRunner().invoke(main, ["basis", str(spec), "--max-moments", "50"])
+    assert result.exit_code == 2
+    assert result.stderr.startswith(f"{spec}:9:27: error: the spec requests 83 moments, more than the limit of 50")
+    assert "closure" not in result.stderr.splitlines()[0]

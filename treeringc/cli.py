@@ -10,6 +10,7 @@ compile whose outputs are already current (treeringc.uptodate).
 from __future__ import annotations
 
 import errno
+import math
 import os
 import signal
 import sys
@@ -130,13 +131,29 @@ def internal_error_message(exc: BaseException, debug: bool) -> str:
             f"{'' if debug else ' (rerun with --debug for a traceback)'}")
 
 
+class PositiveFinite(click.FloatRange):
+    """A positive, finite float: NaN passes every comparison of a plain range (and would switch a budget
+    off), infinity is no budget at all."""
+
+    name = "positive number"
+
+    def __init__(self):
+        super().__init__(0, min_open=True)
+
+    def convert(self, value, param, ctx):
+        result = super().convert(value, param, ctx)
+        if not math.isfinite(result):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return result
+
+
 def budget_options(function):
     options = [
         click.option("--form", type=click.Choice(FORMS), default=None,
                      help="Moment update form (overrides the spec's `form`)."),
         click.option("--max-moments", type=click.IntRange(1), default=Budget.max_moments, show_default=True,
                      help="Stop TreeRing when the basis grows past this many moments."),
-        click.option("--max-seconds", type=click.FloatRange(0, min_open=True), default=Budget.max_seconds,
+        click.option("--max-seconds", type=PositiveFinite(), default=Budget.max_seconds,
                      show_default=True, help="Stop TreeRing after this many seconds."),
         click.option("--max-degree", type=click.IntRange(1), default=Budget.max_degree, show_default=True,
                      help="Stop TreeRing when a moment's total degree exceeds this."),
@@ -291,7 +308,7 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
 @click.option("--constraint", "constraint_items", multiple=True, metavar="NAME[:ARG=VALUE,...]",
               help="Also check this chance constraint's E[g], Var[g] and Cantelli bound at these args "
               "(repeatable; constraints without args are always checked).")
-@click.option("--threshold", type=click.FloatRange(0, min_open=True), default=None,
+@click.option("--threshold", type=PositiveFinite(), default=None,
               help="Fail when the worst |z| reaches this (default: max(5, Bonferroni bound)).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
               help="Draw mean +/- 2 sigma and variance of the outputs (needs matplotlib).")

@@ -115,7 +115,8 @@ class TreeringcError(Exception):
 
     def attach_source(self, filename: str, text: str) -> None:
         """Remember a file's text so that `format` can show the offending lines."""
-        self.sources[filename] = text.splitlines()
+        # lines as YAML 1.2 counts them: U+2028 and U+0085 do not break lines (yamltree.source_lines)
+        self.sources[filename] = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
 
     def format(self) -> str:
         return "\n".join(d.format(self.sources.get(d.location.file)) for d in self.diagnostics)

@@ -32,13 +32,14 @@ _DOUBLE_MIN = sympy.Float("2.2250738585072014e-308", 30)
 
 _TOKEN = re.compile(
     r"(?P<space>\s+)"
-    r"|(?P<number>(?:\d[\d_]*(?:\.[\d_]*)?|\.\d[\d_]*)(?:[eE][+-]?[\d_]*)?)"
+    r"|(?P<number>(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)(?:[eE][+-]?[0-9_]*)?)"
     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
     r"|(?P<op>\*\*|[-+*/^(),])"
 )
 _NON_FINITE = re.compile(r"\.(?:nan|inf)(?![A-Za-z0-9_])", re.IGNORECASE)
 _STRING_PREFIX = re.compile(r"[A-Za-z]{1,2}\Z")
-_NUMBER = re.compile(r"(?P<int>\d*)(?:\.(?P<frac>\d*))?(?:[eE](?P<exp>[+-]?\d+))?$")
+# ASCII digits only: \d would read fullwidth and Arabic-Indic digits (and int() would accept them too)
+_NUMBER = re.compile(r"(?P<int>[0-9]*)(?:\.(?P<frac>[0-9]*))?(?:[eE](?P<exp>[+-]?[0-9]+))?\Z")
 _EXPLAIN_CHAR = {
     ".": "attribute access is not allowed in expressions",
     "[": "subscripts and lists are not allowed in expressions",
@@ -86,6 +87,8 @@ def _tokenize(scalar: Scalar) -> List[_Token]:
         if match is None:
             char = text[pos]
             message = _EXPLAIN_CHAR.get(char, f"unexpected character {char!r} in expression")
+            if char.isdigit() or char.isnumeric():
+                message = (f"'{char}' (U+{ord(char):04X}) is not an ASCII digit: only 0-9 are read as numbers")
             previous = tokens[-1] if tokens else None
             if (char in "'\"" and previous is not None and previous.kind == "name"
                     and previous.offset + len(previous.text) == pos and _STRING_PREFIX.match(previous.text)):

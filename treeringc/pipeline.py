@@ -6,6 +6,7 @@ from typing import Callable, Optional, Tuple
 
 from .constraints import lift_constraints, with_constraint_moments
 from .dependence import infer_dependence
+from .errors import NoClosureError
 from .ir import MomentSystem, build_ir
 from .lift import lift
 from .moment_values import disturbance_moments
@@ -25,8 +26,21 @@ def build_system(spec: Spec, options: Options = Options(),
     dependence = infer_dependence(lifted)
     lifted, constraints = with_constraint_moments(lifted, dependence, form, lift_constraints(lifted))
     values = disturbance_moments(lifted)
+    _check_request_size(lifted, options)
     completion = complete(lifted, dependence, values, form, options.budget, progress)
     return build_ir(lifted, completion, values, constraints, dependence)
+
+
+def _check_request_size(lifted, options: Options) -> None:
+    """A spec that itself asks for more moments than --max-moments is told so, not "no finite closure"."""
+    requested = {}
+    for request in lifted.requests:
+        requested.setdefault(request.exponents, request.location)
+    limit = options.budget.max_moments
+    if len(requested) > limit:
+        first = next(iter(requested.values()))
+        raise NoClosureError(first, f"the spec requests {len(requested)} moments, more than the limit of {limit}",
+                             "raise the limit with --max-moments (the closure has at least as many moments)")
 
 
 def compile_spec(path: str, language: str = "python", options: Options = Options(),

@@ -196,12 +196,22 @@ def load_module_file(path: str, system: MomentSystem) -> types.ModuleType:
         raise SpecError(Location(path), f"cannot read module: {getattr(exc, 'strerror', None) or exc}") from None
     try:
         module = load_module(source, system.name)
-    except Exception as exc:  # noqa: BLE001 - any failure of a user-supplied file is a user error
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - any failure of a user-supplied file is a user error
+        # SystemExit too: a module that calls sys.exit(0) must not end verify as a success
         raise SpecError(Location(path), f"cannot load module: {type(exc).__name__}: {exc}") from None
     for attribute, expected in (("STATES", system.states), ("MOMENTS", system.moments)):
-        if tuple(getattr(module, attribute, ())) != tuple(expected):
+        try:
+            found = tuple(getattr(module, attribute, ()))
+        except TypeError:
+            found = None
+        if found != tuple(expected):
             raise SpecError(Location(path), f"module's {attribute} differ from the spec's compiled system",
                             "regenerate it with `treeringc compile` (and the same --form)")
+    module._treeringc_user_file = path
+    missing = [name for name in ("step", "propagate", "initial_moments") if not callable(getattr(module, name, None))]
+    if missing:
+        raise SpecError(Location(path), f"module is not a generated treeringc module: it has no function "
+                        f"{', '.join(missing)}", "regenerate it with `treeringc compile`")
     return module
 
 
@@ -372,7 +382,17 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
     best = math.inf
     for _ in range(EXACT_REPEATS):   # the best of a few runs: the exact side is cheap, timing noise is not
         started = time.perf_counter()
-        exact = module.propagate(module.initial_moments(**dict(scenario.point)), scenario.steps, inputs)
+        try:
+            exact = np.asarray(module.propagate(module.initial_moments(**dict(scenario.point)), scenario.steps,
+                                                inputs), dtype=np.float64)
+            if exact.shape != (scenario.steps + 1, system.n_moments):
+                raise ValueError(f"propagate returned shape {exact.shape}, not "
+                                 f"{(scenario.steps + 1, system.n_moments)}")
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a --module file that misbehaves is a user error
+            where = getattr(module, "_treeringc_user_file", None)   # set by load_module_file for --module
+            if where is None:
+                raise
+            raise SpecError(Location(str(where)), f"the module failed: {type(exc).__name__}: {exc}") from None
         best = min(best, time.perf_counter() - started)
     timing["exact_seconds"] = best
 

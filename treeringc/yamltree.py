@@ -39,8 +39,13 @@ class Scalar:
     exact_columns: bool
     # For a single-line quoted scalar with escapes ('' or \x..): the file column of each character of `value`.
     columns: Optional[Tuple[int, ...]] = None
+    # For a scalar over several lines (plain, | or >): the (line, column) of each character of `value`.
+    positions: Optional[Tuple[Tuple[int, int], ...]] = None
 
     def at(self, offset: int) -> Location:
+        if self.positions:
+            line, col = self.positions[min(offset, len(self.positions) - 1)]
+            return Location(self.location.file, line, col + (1 if offset >= len(self.positions) else 0))
         if self.columns:
             col = self.columns[offset] if offset < len(self.columns) else self.columns[-1] + 1
             return Location(self.location.file, self.location.line, col)
@@ -158,6 +163,7 @@ def parse_yaml(data: bytes, filename: str) -> Node:
         raise SpecError(Location(filename, line, col), "spec is not valid UTF-8") from None
     if text.startswith("\ufeff"):
         text = text[1:]
+    text, restore = _yaml12_breaks(text)
     loader = None
     try:
         loader = _Loader(text, filename)  # the reader checks for forbidden characters right here
@@ -177,7 +183,24 @@ def parse_yaml(data: bytes, filename: str) -> Node:
             loader.dispose()
     if node is None:
         raise SpecError(origin, "spec is empty")
-    return _convert(node, filename, text.splitlines())
+    return _convert(node, filename, source_lines(text), text, restore)
+
+
+# PyYAML reads YAML 1.1, where NEL, LINE SEPARATOR and PARAGRAPH SEPARATOR break lines; YAML 1.2 (what
+# editors and every other tool count) does not. They are handed to PyYAML as private-use stand-ins, so that
+# its line numbers are the file's, and put back in scalar values.
+_NOT_BREAKS = {"\u0085": "\ue085", "\u2028": "\ue028", "\u2029": "\ue029"}
+
+
+def _yaml12_breaks(text: str):
+    if not any(ch in text for ch in _NOT_BREAKS) or any(ch in text for ch in _NOT_BREAKS.values()):
+        return text, None
+    return text.translate(str.maketrans(_NOT_BREAKS)), str.maketrans({v: k for k, v in _NOT_BREAKS.items()})
+
+
+def source_lines(text: str):
+    """The file's lines as YAML 1.2 counts them: broken at LF, CRLF and CR only (not at U+2028 or U+0085)."""
+    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
 
 
 def _position(filename: str, text: str, offset: int) -> Location:
@@ -203,27 +226,30 @@ def _syntax_error(exc, filename: str) -> SpecError:
     return SpecError(where, f"YAML syntax: {problem}", hint)
 
 
-def _convert(node, filename: str, lines) -> Node:
+def _convert(node, filename: str, lines, text: str = "", restore=None) -> Node:
     location = _loc(filename, node.start_mark)
     if isinstance(node, yaml.ScalarNode):
+        value = node.value if restore is None else node.value.translate(restore)
         quoted = node.style in ("'", '"')
         exact = node.start_mark.line == node.end_mark.line and node.style in (None, "'", '"')
-        columns = None
+        columns = positions = None
         if exact and quoted:
             span = _source_span(lines, node)
             inner = span[1:-1]
             if ("''" in inner if node.style == "'" else "\\" in inner):
                 exact = False
-                columns = _escaped_columns(span, node.style, node.start_mark.column + 1, node.value)
+                columns = _escaped_columns(span, node.style, node.start_mark.column + 1, value)
+        elif node.start_mark.line != node.end_mark.line and node.style in (None, "|", ">") and text:
+            positions = _multiline_positions(text, node, value)
         if quoted:
             location = location.shifted(1)
-        return Scalar(node.value, location, quoted, exact, columns)
+        return Scalar(value, location, quoted, exact, columns, positions)
     if isinstance(node, yaml.SequenceNode):
-        return Sequence(tuple(_convert(item, filename, lines) for item in node.value), location)
+        return Sequence(tuple(_convert(item, filename, lines, text, restore) for item in node.value), location)
     items = []
     seen = {}
     for key_node, value_node in node.value:
-        key = _convert(key_node, filename, lines)
+        key = _convert(key_node, filename, lines, text, restore)
         if not isinstance(key, Scalar):
             raise SpecError(key.location, "mapping keys must be plain names")
         if key.value in seen:
@@ -231,8 +257,45 @@ def _convert(node, filename: str, lines) -> Node:
             raise SpecError(key.location, f"duplicate key '{key.value}'",
                             f"first given at line {first.line}, column {first.col}")
         seen[key.value] = key.location
-        items.append((key, _convert(value_node, filename, lines)))
+        items.append((key, _convert(value_node, filename, lines, text, restore)))
     return Mapping(tuple(items), location)
+
+
+def _multiline_positions(text: str, node, value: str) -> Optional[Tuple[Tuple[int, int], ...]]:
+    """(line, column) in the file of each character of a plain, literal or folded scalar over several lines.
+
+    Such a scalar's value holds its non-blank characters in file order; only the whitespace between them
+    (indentation, line breaks, folding) differs. Each non-blank character is matched to the next one in the
+    file, skipping whitespace only; a blank takes the position after the previous character. None when the
+    characters do not line up (then errors point at the scalar's start)."""
+    start, end = node.start_mark.index, node.end_mark.index
+    line, col = node.start_mark.line + 1, node.start_mark.column + 1
+    i = start
+    if node.style in ("|", ">"):                 # skip the header line (| or > and its indicators)
+        while i < end and text[i] != "\n":
+            i += 1
+            col += 1
+    positions: list = []
+    previous = (line, col)
+    for ch in value:
+        if ch in " \t\n":
+            positions.append(previous)
+            continue
+        while i < end and text[i] != ch:
+            if text[i] not in " \t\r\n":
+                return None
+            if text[i] == "\n":
+                line, col = line + 1, 1
+            else:
+                col += 1
+            i += 1
+        if i >= end:
+            return None
+        positions.append((line, col))
+        previous = (line, col + 1)
+        i += 1
+        col += 1
+    return tuple(positions) if positions else None
 
 
 _ESCAPE_LENGTH = {"x": 4, "u": 6, "U": 10}
