@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from conftest import import_generated, system_of
 
@@ -134,7 +135,25 @@ def test_make_example(tmp_path):
     generated = [work / "generated" / name for name in ("dubins.h", "dubins.c")]
     Scenario(work / "dubins.yaml", generated, lambda: [work / "car.o", work / "generated" / "dubins.o"], work / "car",
              tmp_path, build, "treeringc.cli compile", " -c ", age_outputs=True).run()
-    assert subprocess.run(["make", "-q", "car", "SPEC=dubins.yaml"], cwd=work).returncode == 0
+    assert subprocess.run(["make", "-q", "car", "SPEC=dubins.yaml", f"TREERINGC={treeringc}"], cwd=work,
+                          env=_env()).returncode == 0
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs GNU make")
+def test_make_example_builds_any_spec(tmp_path):
+    """`make SPEC=my.yaml`: the outputs are named after the spec's `name` (here unicycle), not dubins."""
+    work = tmp_path / "make"
+    shutil.copytree(EXAMPLES / "make", work, ignore=shutil.ignore_patterns("generated", "car", "*.o"))
+    shutil.copy(ROOT / "specs" / "unicycle_inputs.yaml", work / "my.yaml")
+    treeringc = f"{shlex.quote(sys.executable)} -m treeringc.cli"
+    done = subprocess.run(["make", "SPEC=my.yaml", f"TREERINGC={treeringc}"], cwd=work, env=_env(),
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    name = yaml.safe_load((work / "my.yaml").read_text())["name"]
+    assert name != "dubins"
+    assert sorted(p.name for p in (work / "generated").iterdir()) == sorted(f"{name}.{ext}" for ext in "chdo")
+    again = subprocess.run(["make", "-q", "SPEC=my.yaml", f"TREERINGC={treeringc}"], cwd=work, env=_env())
+    assert again.returncode == 0       # up to date: the depfile names the spec
 
 
 # One generator keeps the suite fast: Ninja where installed, else Makefiles (both were checked by hand to
