@@ -20,7 +20,7 @@ from typing import List, Mapping, Optional, Tuple
 
 import sympy
 
-from .errors import SpecError
+from .errors import SpecError, did_you_mean
 from .options import DEFAULT_LIMITS, Limits  # noqa: F401 - re-exported
 from .yamltree import Scalar
 
@@ -319,6 +319,9 @@ class _Parser:
             raise self.error(token, f"'{text}' is {kind}, but {self.what} may only use {self.scope.label}")
         declared = ", ".join(sorted(self.env)) or "none"
         hint = f"{self.scope.label}: {declared}"
+        suggestion = did_you_mean(text, list(self.env) + list(self.scope.other_kinds))
+        if suggestion:
+            hint = f"{suggestion} ({hint})"
         if text.lower() in ("nan", "inf", "infinity"):
             hint = "NaN and infinity are not allowed in a spec"
         raise self.error(token, f"undeclared name '{_short(text)}' in {self.what}", hint)

@@ -168,6 +168,9 @@ class _SpecReader:
         return found
 
     def declared_name(self, key: Scalar, what: str) -> str:
+        if what == "state" and key.value.endswith("'") and key.value[:-1].isidentifier():
+            raise SpecError(key.location, f"state name '{key.value}' has a prime",
+                            f"drop the prime: `{key.value[:-1]}: ...` gives the state's next value")
         if key.looks_boolean_or_null:
             raise SpecError(key.location, f"'{key.value}' as {what} name is read by YAML as a boolean or null",
                             f"quote it: \"{key.value}\"")
@@ -371,6 +374,10 @@ class _SpecReader:
 
     def monomial(self, node: Node, env, what: str) -> Located:
         scalar = self.scalar(node, what)
+        text = scalar.value.strip()
+        if text.startswith("E[") and text.endswith("]"):
+            raise SpecError(scalar.location, f"write the moment {text} as {text[2:-1].strip()}",
+                            "moments list products of states; E[...] is implied")
         return Located(parse_expression(scalar, env, self.limits, what, self.scope("states", ("state",))),
                        scalar.location, scalar.value)
 
