@@ -475,6 +475,8 @@ def extra_examples():
         examples.append(("Several independent errors are reported together (in file order)", exc.format()))
     unused = load_spec_text(spec(extra="inputs: [u]\n").encode(), FILENAME)
     examples.append(("Warning: an input that is never used (compilation goes on)", "\n".join(unused.warnings)))
+    examples.append(("Note: states without an initial law (printed after a successful compile)",
+                     "\n".join(unused.notes)))
     files = render(build_system(load_spec_text(spec().encode(), FILENAME)), "python")
     previous = os.getcwd()
     with tempfile.TemporaryDirectory() as directory:

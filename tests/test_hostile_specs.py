@@ -154,6 +154,19 @@ def test_python_keywords_are_refused_for_states_only(name):
         load(_declaring(kind, name))
 
 
+def test_states_without_initial_laws_get_a_note_that_only_point_starts_work(tmp_path, monkeypatch):
+    (note,) = load(spec()).notes
+    assert note.startswith("spec.yaml:4:3: note: no initial law for x: the generated code starts only from points")
+    assert load(spec(extra="initial: {x: 0}\n")).notes == ()
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "spec.yaml").write_text(spec())
+    result = CliRunner().invoke(main, ["compile", "spec.yaml", "-o", "out"])
+    assert result.exit_code == 0 and result.stderr == note + "\n"
+    (tmp_path / "bad.yaml").write_text(spec(states="states:\n  x: x + z\n"))
+    failed = CliRunner().invoke(main, ["compile", "spec.yaml", "bad.yaml", "-o", "out2"])
+    assert failed.exit_code == 2 and "note:" not in failed.stderr.split("error:")[0]
+
+
 def test_max_exponent_limit_is_64_by_default_and_can_be_raised(tmp_path, monkeypatch):
     load(spec(states="states:\n  x: x^64 + w\n"))
     with pytest.raises(SpecError, match="larger than the limit of 64"):
@@ -168,7 +181,7 @@ def test_max_exponent_limit_is_64_by_default_and_can_be_raised(tmp_path, monkeyp
 
 def test_unused_input_is_a_warning_and_compilation_goes_on(tmp_path, monkeypatch):
     text = spec(extra="inputs: [u]\n")
-    assert load(text).warnings == ("spec.yaml:8:10: warning: input 'u' is never used",)
+    assert "spec.yaml:8:10: warning: input 'u' is never used" in load(text).warnings
     monkeypatch.chdir(tmp_path)
     (tmp_path / "spec.yaml").write_text(text)
     result = CliRunner().invoke(main, ["compile", "spec.yaml", "-o", "out"])

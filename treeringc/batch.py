@@ -29,6 +29,7 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
     planned: List[PlannedFile] = []
     rules: List[Rule] = []
     diagnostics = []
+    notes = []      # said only when every spec compiled: an error should not come after a note
     sources = {}
     templates = template_inputs(options.templates)
     for path in spec_paths:
@@ -36,6 +37,7 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
             spec = load_spec(path, options.limits)
             for warning in spec.warnings:
                 warn(warning)
+            notes += spec.notes
             if names_only:
                 files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
             else:
@@ -51,7 +53,7 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
         error = TreeringcError(diagnostics)
         error.sources.update(sources)
         raise error
-    batch = Batch(tuple(planned), tuple(rules), templates)
+    batch = Batch(tuple(planned), tuple(rules), templates, tuple(notes))
     check_plan(batch.planned, batch.protected())
     return batch
 

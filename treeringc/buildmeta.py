@@ -106,6 +106,7 @@ class Batch:
     planned: Tuple[PlannedFile, ...]       # every output of every spec, in command-line order
     rules: Tuple[Rule, ...]                # one depfile rule per spec
     template_files: Tuple[str, ...]        # --templates and the files below it (inputs of every rule)
+    notes: Tuple[str, ...] = ()            # said after a successful run (spec.notes)
 
     def depfile(self, path: str, targets: Sequence[str] = ()) -> PlannedFile:
         """The Make rules of this run; `targets` (like `cc -MT`) replaces the outputs as the targets."""

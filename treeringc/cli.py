@@ -247,6 +247,8 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, ste
         else:
             extra = (batch.depfile(depfile, depfile_targets),) if depfile else ()
             write(batch.planned + extra, batch.protected())
+            for note in batch.notes:     # after the outputs, so that no error follows a note
+                click.echo(note, err=True)
 
     _run(ctx, action)
 

@@ -87,6 +87,19 @@ class Spec:
         return tuple(s.name for s in self.states)
 
     @property
+    def notes(self) -> Tuple[str, ...]:
+        """What `compile` says after a successful run: states without an initial law can start only from a
+        point given at run time."""
+        with_law = {name for name, _ in self.initial}
+        lacking = [state for state in self.states if state.name not in with_law]
+        if not lacking:
+            return ()
+        names = ", ".join(state.name for state in lacking)
+        call = ", ".join(f"{state.name}=..." for state in lacking[:3]) + (", ..." if len(lacking) > 3 else "")
+        return (f"{lacking[0].name_location}: note: no initial law for {names}: the generated code starts only "
+                f"from points (initial_moments({call})); give laws under `initial:` to start from distributions",)
+
+    @property
     def disturbance_names(self) -> Tuple[str, ...]:
         return tuple(name for name, _ in self.disturbances)
 
