@@ -100,3 +100,16 @@ def test_basis_json_holds_the_contract_fields():
     values = {d["moment"]: d["value"] for d in data["disturbance_moments"]}
     assert values["E[w_v]"] == pytest.approx(10 / 1010, rel=1e-15)
     assert len(data["updates"]) == 20 and data["updates"][0]["moment"] == "x"
+
+
+def test_basis_text_writes_coefficients_as_a_person_would():
+    """x' = x + v cos(theta) gives E[x^2]' = E[x^2] + 2 E[x v cos] + E[v^2 cos^2] (v, theta independent
+    of the noise): no 1.0*, no 2.0, no '+ -'."""
+    from click.testing import CliRunner
+
+    from treeringc.cli import main
+
+    text = CliRunner().invoke(main, ["basis", str(ROOT / "specs" / "dubins.yaml")]).output
+    assert "E[x^2]' = E[x^2] + E[v^2]*E[cos(theta)^2] + 2*E[x*v*cos(theta)]" in text
+    assert "1.0*" not in text and "+ -" not in text and ".0*" not in text
+    assert "- 0.03939397056403024*E[sin(theta)]" in text

@@ -94,15 +94,27 @@ class MomentSystem:
         return len(self.moments)
 
     def update_text(self, k: int) -> str:
-        """The update of moment k, readable: folded coefficients times run-time atoms times moments."""
+        """The update of moment k as a person writes it: `E[x] + 0.5*u*E[v] - 2*E[y]` (no coefficient 1,
+        integers without '.0', subtraction for negative terms); each coefficient is the shortest decimal
+        that reads back as the same double."""
         parts = []
         for term in self.updates[k]:
-            factors = [repr(term.coefficient)]
-            factors += [a.text if p == 1 else f"{a.text}^{p}"
-                        for a, p in zip(self.input_atoms, term.input_powers) if p]
+            factors = [a.text if p == 1 else f"{a.text}^{p}"
+                       for a, p in zip(self.input_atoms, term.input_powers) if p]
             factors += [f"E[{self.moments[i]}]" for i in term.factors]
-            parts.append("*".join(factors))
-        return " + ".join(parts) if parts else "0"
+            magnitude = abs(term.coefficient)
+            if magnitude != 1.0 or not factors:
+                factors.insert(0, _number_text(magnitude))
+            parts.append(("-" if term.coefficient < 0 else "+", "*".join(factors)))
+        if not parts:
+            return "0"
+        text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
+        return text + "".join(f" {sign} {body}" for sign, body in parts[1:])
+
+
+def _number_text(value: float) -> str:
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
 
 
 def build_ir(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments,
