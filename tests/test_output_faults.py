@@ -125,3 +125,11 @@ def test_a_request_larger_than_max_moments_is_reported_as_such(tmp_path):
     assert result.exit_code == 2
     assert result.stderr.startswith(f"{spec}:9:27: error: the spec requests 83 moments, more than the limit of 50")
     assert "closure" not in result.stderr.splitlines()[0]
+
+
+def test_writing_to_stdout_raises_no_deprecation_warning(tmp_path):
+    """click.get_binary_stream is deprecated: `-o -` writes through sys.stdout.buffer."""
+    result = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-m", "treeringc.cli", "compile",
+                             str(DUBINS), "-o", "-"], capture_output=True, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith(b'"""Exact moment propagator') and not result.stderr
