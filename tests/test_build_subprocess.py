@@ -119,13 +119,17 @@ def _signal_after(seconds: float, signum: int, args, **popen):
 @pytest.mark.skipif(not TREERINGC.exists(), reason="needs the installed console script")
 def test_ctrl_c_while_importing_gives_the_message_and_130(tmp_path):
     """The console script catches Ctrl-C from its first import on (SymPy and NumPy take most of a second).
-    Python's own start-up (site) comes before any of treeringc runs, so the delays start after it."""
+    Python's start-up and the import system's search for treeringc._entry (pip's wrapper) come before any
+    line of treeringc runs: a signal there is Python's own (-2 and a traceback without a treeringc frame)."""
+    package = str(ROOT / "treeringc")
     interrupted = 0
-    for delay in (0.15, 0.25, 0.4):
+    for delay in (0.15, 0.3, 0.5, 0.8):
         out = tmp_path / str(delay)
         code, stderr = _signal_after(delay, signal.SIGINT, [str(TREERINGC), "compile", str(SPECS[0]), "-o", str(out)])
-        if code == 0 or "init_import_site" in stderr:
-            continue   # the signal came after the compile, or before Python ran any program
+        if code == 0:
+            continue   # the signal came after the compile
+        if code == -signal.SIGINT and package not in stderr:
+            continue   # before any of treeringc ran
         assert code == 130, stderr
         assert "interrupted; no output was changed" in stderr and "Traceback" not in stderr
         assert not out.exists()

@@ -30,11 +30,15 @@ def _accepted(kind: str):
 
 
 STATES = _accepted("state")
-OTHERS = [n for n in _accepted("constant") if n.lower() not in {s.lower() for s in STATES}]
+# names a state may not take (Python keywords) but every other kind may
+KEYWORDS = [n for n in _accepted("constant") if n.lower() not in {s.lower() for s in STATES}]
 BATCH = 40
-BATCHES = [(STATES[i:i + BATCH], OTHERS[(i // BATCH) * 12:(i // BATCH) * 12 + 12]) for i in range(0, len(STATES), BATCH)]
-# names the rules refuse never reach this test; the keywords among the others are covered as inputs etc.
-LEFTOVER = OTHERS[len(BATCHES) * 12:]
+CHUNKS = [STATES[i:i + BATCH] for i in range(0, len(STATES), BATCH)]
+# batch k: the states of chunk k; as constants, inputs and disturbances 9 names of the next chunk (a name
+# is never two things in one spec) and 3 keywords, so every kind meets C, C++, Python and math.h names
+BATCHES = [(chunk, CHUNKS[(k + 1) % len(CHUNKS)][:9] + [KEYWORDS[(3 * k + j) % len(KEYWORDS)] for j in range(3)])
+           for k, chunk in enumerate(CHUNKS)]
+OTHERS = sorted({name for _, others in BATCHES for name in others})
 
 
 def _spec(states, others, index):
@@ -53,17 +57,15 @@ def _spec(states, others, index):
 
 
 def test_the_pool_covers_the_names_the_issue_names():
-    accepted = set(STATES) | set(OTHERS)
+    accepted = set(STATES) | set(KEYWORDS)
     assert {"y1", "len", "lambda", "time", "printf", "int", "class", "np", "double_t", "linux"} <= accepted
-    assert "lambda" not in STATES and "lambda" in OTHERS      # a state cannot be a Python keyword
-    assert len(STATES) > 300
+    assert "lambda" not in STATES and "lambda" in KEYWORDS    # a state cannot be a Python keyword
+    assert len(STATES) > 300 and len(OTHERS) > 100
 
 
 @pytest.mark.parametrize("index", range(len(BATCHES)))
 def test_accepted_names_build_and_run_in_every_target(tmp_path, index):
     states, others = BATCHES[index]
-    if len(others) < 3:
-        others = (others + LEFTOVER + OTHERS)[:3]
     text, inputs, expected = _spec(states, others, index)
     try:
         system = system_of(text)
@@ -86,7 +88,7 @@ def test_accepted_names_build_and_run_in_every_target(tmp_path, index):
                         "-o", str(tmp_path / "use.o")], check=True)
 
 
-def test_others_are_accepted_as_every_non_state_kind():
-    for name in LEFTOVER[:50]:
+def test_every_keyword_is_accepted_as_every_non_state_kind():
+    for name in KEYWORDS:
         for kind in ("constant", "input", "disturbance"):
             names.check_identifier(name, None, kind)

@@ -9,12 +9,12 @@ import difflib
 from dataclasses import dataclass
 from typing import Dict, Iterable, List, Optional, Sequence
 
+from ._interrupt import EXIT_INTERRUPTED, INTERRUPTED_MESSAGE  # noqa: F401 - re-exported
+
 EXIT_OK = 0
 EXIT_OUT_OF_DATE = 1
 EXIT_USER_ERROR = 2
 EXIT_INTERNAL_ERROR = 3
-EXIT_INTERRUPTED = 130
-INTERRUPTED_MESSAGE = "treeringc: interrupted; no output was changed"
 
 
 class Terminated(KeyboardInterrupt):
