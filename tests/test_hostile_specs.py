@@ -13,7 +13,7 @@ from treeringc import SpecError, TreeringcError, load_spec_text
 from treeringc.cli import main
 from treeringc.expr import Limits
 from treeringc.printing import comment_lines
-from treeringc.printing.escape import c_comment, py_doc
+from treeringc.escape import c_comment, py_doc
 
 
 def load(text: str, limits: Limits = Limits()):

@@ -1,5 +1,5 @@
 """User text cannot inject code: the spec's file name and description reach every generated file only
-through treeringc/printing/escape.py, whatever bytes they hold.
+through treeringc/escape.py, whatever bytes they hold.
 
 The fuzzer renders a fixed system under arbitrary file names (any bytes a Linux file name may hold, so not
 always UTF-8) and descriptions, and checks that the code did not change: the Python module's syntax tree
@@ -23,7 +23,7 @@ from c_harness import C_FLAGS, CXX_FLAGS, compiler
 from conftest import ROOT, system_of
 from treeringc import render
 from treeringc.cli import main
-from treeringc.printing.escape import UserText, c_comment, c_str, py_doc, visible
+from treeringc.escape import UserText, c_comment, c_str, py_doc, visible
 
 SPEC = """treeringc: 1
 name: inject

@@ -92,11 +92,11 @@ def test_template_content_counts_not_the_template_directory(tmp_path):
     templates = tmp_path / "tpl"
     (templates / "python").mkdir(parents=True)
     module = templates / "python" / "module.py.jinja"
-    module.write_text("# {{ stamp }}\n# one\n")
+    module.write_text("# {{ stamp|py_comment }}\n# one\n")
     args = ("compile", DUBINS, "-o", tmp_path / "out", "--templates", templates)
     assert run(*args).exit_code == EXIT_OK
     assert probe(*args, "--check")[0] == {"code": EXIT_OK, "imported": []}
-    module.write_text("# {{ stamp }}\n# two\n")
+    module.write_text("# {{ stamp|py_comment }}\n# two\n")
     assert run(*args, "--check").exit_code == EXIT_OUT_OF_DATE
     assert run(*args).exit_code == EXIT_OK and (tmp_path / "out" / "dubins.py").read_text().endswith("# two\n")
     moved = tmp_path / "elsewhere"

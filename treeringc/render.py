@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Optional, Tuple
 
 from .errors import Location, SpecError
 from .options import LANGUAGES, Options  # noqa: F401 - LANGUAGES re-exported
-from .printing.escape import FILTERS, refuse_raw_user_text
+from .escape import FILTERS, refuse_raw_user_text
 from .uptodate import body_placeholder, options_key, seal
 
 if TYPE_CHECKING:

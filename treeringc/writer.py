@@ -32,7 +32,7 @@ class PlannedFile:
     @property
     def data(self) -> bytes:
         # surrogateescape: a depfile names paths as the bytes they are, UTF-8 or not (generated code is
-        # always plain UTF-8, see printing/escape.py)
+        # always plain UTF-8, see treeringc/escape.py)
         return self.content.encode("utf-8", "surrogateescape") if isinstance(self.content, str) else self.content
 
     def existing(self) -> Optional[bytes]:

@@ -8,7 +8,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Callable, List, Sequence, Tuple
 
 from ..runtime import RuntimeProgram
-from .escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
+from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
 from ..uptodate import options_key, stamp_text
 
 if TYPE_CHECKING:

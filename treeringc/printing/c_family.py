@@ -21,7 +21,7 @@ from typing import Dict, List, Sequence, Tuple
 from ..ir import MomentSystem, Term
 from ..options import Options
 from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp
-from .escape import c_str as c_string
+from ..escape import c_str as c_string
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
