@@ -99,6 +99,7 @@ class ConstraintMoments:
     mean: Tuple[Tuple[object, Tuple[int, ...]], ...]
     second: Tuple[Tuple[object, Tuple[int, ...]], ...]
     added: Tuple[str, ...]                       # basis moments the constraint added
+    parameters: Tuple[str, ...] = ()             # the run-time parameters its coefficients depend on
 
 
 @dataclass(frozen=True)
@@ -132,6 +133,11 @@ class MomentSystem:
     prepare: RuntimeProgram = EMPTY                # the prepared atoms a<j>, over p0, p1, ...
     initial_laws: RuntimeProgram = EMPTY           # parametric initial-law moments, over p0, p1, ...
     constraints: Tuple[ConstraintMoments, ...] = ()
+    # Continuous-time specs: what one step is (for docstrings), its length, and (discretise: exact) the moment
+    # ODE dm/dt as terms over the same basis.
+    notes: Tuple[str, ...] = ()
+    time_step: Optional[float] = None
+    rhs: Optional[Tuple[Tuple[Term, ...], ...]] = None
 
     @property
     def n_moments(self) -> int:
@@ -145,11 +151,19 @@ class MomentSystem:
         return f"p{i}"
 
     def update_text(self, k: int) -> str:
-        """The update of moment k as a person writes it: `E[x] + 0.5*u*E[v] - 2*E[y]` (no coefficient 1,
-        integers without '.0', subtraction for negative terms); each coefficient is the shortest decimal
-        that reads back as the same double."""
+        """The update of moment k, as a person writes it (see `terms_text`)."""
+        return self.terms_text(self.updates[k])
+
+    def rhs_text(self, k: int) -> str:
+        """d/dt E[moment k] of the moment ODE."""
+        return self.terms_text(self.rhs[k])
+
+    def terms_text(self, terms) -> str:
+        """Terms as a person writes them: `E[x] + 0.5*u*E[v] - 2*E[y]` (no coefficient 1, integers without
+        '.0', subtraction for negative terms); each coefficient is the shortest decimal that reads back as
+        the same double."""
         parts = []
-        for term in self.updates[k]:
+        for term in terms:
             factors = [a.text if p == 1 else f"{a.text}^{p}"
                        for a, p in zip(self.input_atoms, term.input_powers) if p]
             factors += [f"E[{self.moments[i]}]" for i in term.factors]
@@ -217,18 +231,34 @@ def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: 
         covariance_vars=tuple(names[i] for i in cov),
         covariance_mean_index=tuple(unit(i) for i in cov),
         covariance_index=tuple(tuple(unit(a, b) for b in cov) for a in cov),
-        constraints=_constraints(constraints, dependence, completion, names),
+        constraints=_constraints(constraints, dependence, completion, names, spec.parameters),
     )
 
 
-def _constraints(constraints: Optional[Constraints], dependence, completion: Completion, names):
+def time_notes(spec, discretise: str) -> Tuple[str, ...]:
+    """What `step` computes for a continuous-time spec (for docstrings and header comments)."""
+    dt = repr(float(spec.time.dt))
+    if discretise == "exact":
+        return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
+                "moment ODE dm/dt = A m + b(u) over one step with the inputs held constant, the matrix exponential "
+                "taken at compile time to about 70 digits and rounded once to double.",)
+    return (f"Continuous-time model (Ito SDE), discretised by Euler-Maruyama with dt = {dt}: `step` is exact for "
+            "the discrete system x + f dt + g dW (dW ~ normal(0, dt)), which is an APPROXIMATION of the SDE whose "
+            "moments are off by O(dt); use `discretise: exact` for the SDE's own moments.",)
+
+
+def _constraints(constraints: Optional[Constraints], dependence, completion: Completion, names, parameters=()):
+    """The constraints' E[g] and E[g^2] terms over the basis: coefficients are polynomials of the args `arg<i>`
+    whose coefficients are numbers (rounded once to doubles) or expressions of the parameters `p<i>`."""
     if constraints is None:
         return ()
     index = {e: i for i, e in enumerate(completion.basis)}
+    locals_ = {p.symbol: sympy.Symbol(f"p{i}", real=True) for i, p in enumerate(parameters)}
     result = []
     for constraint, added in zip(constraints.constraints, constraints.added):
         symbols = tuple(sympy.Symbol(f"arg{i}", real=True) for i in range(len(constraint.arg_symbols)))
         rename = dict(zip(constraint.arg_symbols, symbols))
+        rename.update(locals_)
 
         def terms(polynomial):
             out = []
@@ -240,19 +270,23 @@ def _constraints(constraints: Optional[Constraints], dependence, completion: Com
         result.append(ConstraintMoments(
             constraint.name, constraint.definition.condition, constraint.definition.description,
             constraint.definition.args, symbols, terms(constraint.violation), terms(constraint.square),
-            tuple(moment_name(e, names) for e in added)))
+            tuple(moment_name(e, names) for e in added),
+            parameters_of(constraint.definition.violation.expr)))
     return tuple(result)
 
 
 def _float_polynomial(expr, symbols):
-    """A polynomial of the args with each coefficient rounded once to a float (from 60 digits)."""
-    if not symbols:
-        return sympy.Float(float(expr.evalf(60)))
-    poly = sympy.Poly(expr, *symbols)
+    """A polynomial of the args with each numeric coefficient rounded once to a float (from 60 digits);
+    coefficients that depend on parameters stay expressions (the printer's program evaluates them)."""
+    poly = sympy.Poly(expr, *symbols) if symbols else None
+    terms = poly.terms() if poly is not None else [((), expr)]
     total = sympy.Integer(0)
-    for monomial, coefficient in poly.terms():
-        value = float(sympy.N(coefficient, 60))
+    for monomial, coefficient in terms:
         power = sympy.Mul(*[s ** e for s, e in zip(symbols, monomial)])
+        if coefficient.free_symbols:
+            total += coefficient * power
+            continue
+        value = float(sympy.N(coefficient, 60))
         if value in (1.0, -1.0):
             total += power if value > 0 else -power    # no 1.0* in the printed code
         elif value:
