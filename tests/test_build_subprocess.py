@@ -116,25 +116,33 @@ def _signal_after(seconds: float, signum: int, args, **popen):
     return process.returncode, stderr
 
 
-@pytest.mark.skipif(not TREERINGC.exists(), reason="needs the installed console script")
-def test_ctrl_c_while_importing_gives_the_message_and_130(tmp_path):
-    """The console script catches Ctrl-C from its first import on (SymPy and NumPy take most of a second).
-    Python's start-up and the import system's search for treeringc._entry (pip's wrapper) come before any
-    line of treeringc runs: a signal there is Python's own (-2 and a traceback without a treeringc frame)."""
-    package = str(ROOT / "treeringc")
-    interrupted = 0
-    for delay in (0.15, 0.3, 0.5, 0.8):
-        out = tmp_path / str(delay)
-        code, stderr = _signal_after(delay, signal.SIGINT, [str(TREERINGC), "compile", str(SPECS[0]), "-o", str(out)])
-        if code == 0:
-            continue   # the signal came after the compile
-        if code == -signal.SIGINT and package not in stderr:
-            continue   # before any of treeringc ran
-        assert code == 130, stderr
-        assert "interrupted; no output was changed" in stderr and "Traceback" not in stderr
-        assert not out.exists()
-        interrupted += 1
-    assert interrupted, "no signal arrived while treeringc was importing"
+# The console script's main, run with an import hook that sends SIGINT to the process the moment a given
+# module starts importing: a Ctrl-C at exactly that point, on a machine of any speed.
+INTERRUPTING_LAUNCHER = """
+import os, signal, sys
+MODULE = sys.argv[1]
+class Interrupt:
+    def find_spec(self, name, path=None, target=None):
+        if name == MODULE:
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+sys.meta_path.insert(0, Interrupt())
+from treeringc._entry import main
+sys.argv = ["treeringc"] + sys.argv[2:]
+main()
+"""
+
+
+@pytest.mark.parametrize("module", ["treeringc.errors", "treeringc.cli", "click", "yaml", "sympy", "jinja2"])
+def test_ctrl_c_while_importing_gives_the_message_and_130(tmp_path, module):
+    """Ctrl-C while any module loads, from treeringc's first import to SymPy's (most of a second)."""
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-c", INTERRUPTING_LAUNCHER, module, "compile", str(SPECS[0]),
+                             "-o", str(out)], env=_env(), capture_output=True, text=True, timeout=120)
+    assert result.returncode == 130, result.stderr
+    assert result.stderr == "treeringc: interrupted; no output was changed\n"
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
