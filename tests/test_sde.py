@@ -266,7 +266,7 @@ def test_basis_prints_the_moment_ode(tmp_path):
     result = CliRunner().invoke(main, ["basis", str(path)])
     assert result.exit_code == 0, result.output
     assert "d/dt E[x] = 0.5 - 0.7*E[x]" in result.output   # the basis prints as a person writes
-    assert "d/dt E[x^2] = 0.09 + 1.0*E[x] + -1.4*E[x^2]" in result.output
+    assert "d/dt E[x^2] = 0.09 + E[x] - 1.4*E[x^2]" in result.output
     result = CliRunner().invoke(main, ["basis", str(path), "--format", "json"])
     assert '"rhs"' in result.output and '"time_step": 0.25' in result.output
 
