@@ -10,6 +10,7 @@ from typing import Dict, List, Optional, Tuple
 
 import sympy
 
+import mpmath
 import sympy
 
 from ._version import __version__
@@ -17,9 +18,11 @@ from .distributions import NoRunTimeClosedForm, symbolic_mixed_moment
 from .errors import SpecError
 from .expr import is_parametric, parameters_of
 from .constraints import Constraints, factors
-from .dependence import Dependence
+from .dependence import Dependence, initial_groups
+from .distributions import WORKING_DIGITS
+from .gaussian import JointLaw, closed_form, cov_symbol, joint_moment, mean_symbol
 from .lift import LiftedSystem
-from .moment_values import DisturbanceMoments, law_is_parametric, law_moment
+from .moment_values import DisturbanceMoments, law_is_parametric, law_moment, law_moment_mp
 from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .treering import Completion, moment_name
 
@@ -85,6 +88,52 @@ class InitialState:
 
 
 @dataclass(frozen=True)
+class InitialUnit:
+    """One independent initial law of the spec: a state's own law (or none), or a joint law of a group.
+
+    Keys are flattened over `states` (declared order): (k,) per polynomial state, (m, n) per angle."""
+
+    states: Tuple[int, ...]                      # declared-state indices, in declared order
+    name: Optional[str]                          # the joint law's group name, None for a state's own law
+    law: Optional[str]                           # description of the law, None when there is none
+    needed: Tuple[Tuple[int, ...], ...]
+    values: Optional[Tuple[float, ...]]          # the needed moments under the law
+    # the law as a normal, when it is one (normal, point, mvnormal): mean and covariance over `states`
+    gaussian: Optional[Tuple[Tuple[float, ...], Tuple[Tuple[float, ...], ...]]]
+    # a law that depends on parameters: per needed key, the output of `MomentSystem.initial_laws` giving it
+    outputs: Tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class InitialGroup:
+    """Declared states whose initial moments factor from every other group's (dependence.initial_groups):
+    `program` computes their moments under a multivariate normal in closed form, output `e<j>` for needed key
+    j (flattened as in InitialUnit), from inputs `mean<i>` and `cov<i>_<j>` (i <= j, group-local indices)."""
+
+    states: Tuple[int, ...]
+    kinds: Tuple[str, ...]                       # "poly" or "angle" per state
+    needed: Tuple[Tuple[int, ...], ...]
+    laws: Tuple[int, ...]                        # the InitialUnits inside the group
+    program: RuntimeProgram
+
+
+@dataclass(frozen=True)
+class GaussianStart:
+    """The normal start of the C and C++ targets (`NAME_initial_moments_gaussian`): the states `states` are
+    jointly normal with a mean and covariance given at run time (the states of the spec's joint laws, or every
+    state when it has none), the others (`rest`) are points. Each initial group's program runs with its inputs
+    bound by `bindings` (per group, per program input: ("mean", a), ("cov", a, b) with a <= b indices into
+    `states`, ("rest", r) an index into `rest`, or ("zero",)); moment k is the product of its group factors
+    (`MomentSystem.initial_group_factors`)."""
+
+    states: Tuple[int, ...]                      # declared-state indices, declared order
+    rest: Tuple[int, ...]
+    # (a, b), a < b: states in different initial groups, whose covariance the moment system assumes zero
+    independent: Tuple[Tuple[int, int], ...]
+    bindings: Tuple[Tuple[Tuple[str, Tuple], ...], ...]
+
+
+@dataclass(frozen=True)
 class ConstraintMoments:
     """E[g] and E[g^2] of a constraint's violation g as sums of coefficient(args) * product of moments.
 
@@ -121,6 +170,14 @@ class MomentSystem:
     initial_states: Tuple[InitialState, ...]
     # per moment: (declared state index, index into that state's `needed`) factors of the initial value
     initial_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
+    initial_units: Tuple[InitialUnit, ...]
+    # per moment: (law index, index into its `needed`), and (group index, index into its `needed`)
+    initial_unit_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
+    initial_groups: Tuple[InitialGroup, ...]
+    initial_group_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
+    # the initial moments under the spec's own laws (each rounded once), None when a state has no law
+    initial_default: Optional[Tuple[float, ...]]
+    gaussian_start: GaussianStart
     mean_vars: Tuple[str, ...]
     mean_index: Tuple[int, ...]
     covariance_vars: Tuple[str, ...]
@@ -200,6 +257,8 @@ def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: 
                     dependence: Optional[Dependence] = None) -> MomentSystem:
     spec = system.spec
     names = system.names
+    laws, law_factors, groups, group_factors, default, gaussian = _initial_joint(system, completion.basis,
+                                                                                 initial_states)
     index = {e: i for i, e in enumerate(completion.basis)}
 
     def unit(*positions):
@@ -226,6 +285,12 @@ def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: 
         disturbance_moments=tuple((disturbances.name(system, w), float(v)) for w, v in completion.disturbance_moments),
         initial_states=initial_states,
         initial_factors=initial_factors,
+        initial_units=laws,
+        initial_unit_factors=law_factors,
+        initial_groups=groups,
+        initial_group_factors=group_factors,
+        initial_default=default,
+        gaussian_start=gaussian,
         mean_vars=tuple(names[i] for i in system.mean_vars),
         mean_index=tuple(unit(i) for i in system.mean_vars),
         covariance_vars=tuple(names[i] for i in cov),
@@ -318,7 +383,6 @@ def _input_atom(atom, inputs) -> InputAtom:
 def _initial(system: LiftedSystem, basis, parametric: bool = False):
     spec = system.spec
     outputs: List[Tuple[str, sympy.Expr]] = []
-    laws = dict(spec.initial)
     per_state = {name: [] for name in spec.state_names}
     raw_factors = []
     for exponents in basis:
@@ -341,9 +405,14 @@ def _initial(system: LiftedSystem, basis, parametric: bool = False):
     states = []
     for name in spec.state_names:
         needed = tuple(sorted(per_state[name]))
-        law = laws.get(name)
+        law = spec.initial_law_of(name)
         kind = "angle" if name in system.angles else "poly"
-        if parametric and law is not None and law_is_parametric(law):
+        if isinstance(law, JointLaw):
+            # the marginal of the joint law: the joint moment with every other state's exponent 0
+            kinds, order = _joint_order(law, spec, system)
+            values = tuple(float(joint_moment(*_declared(law, order), kinds, _embed(key, name, order, kinds)))
+                           for key in needed)
+        elif parametric and law is not None and law_is_parametric(law):
             names_out = []
             for key in needed:
                 names_out.append(f"l{len(outputs)}")
@@ -351,7 +420,8 @@ def _initial(system: LiftedSystem, basis, parametric: bool = False):
             states.append(InitialState(name, name in system.angles, needed, _describe(law), None,
                                        tuple(names_out)))
             continue
-        values = tuple(law_moment(law, kind, key) for key in needed) if law is not None else None
+        else:
+            values = tuple(law_moment(law, kind, key) for key in needed) if law is not None else None
         states.append(InitialState(name, name in system.angles, needed, law.describe() if law else None, values))
     position = {name: i for i, name in enumerate(spec.state_names)}
     initial_factors = tuple(
@@ -359,6 +429,157 @@ def _initial(system: LiftedSystem, basis, parametric: bool = False):
               sorted(f.items(), key=lambda item: position[item[0]]))
         for f in raw_factors)
     return tuple(states), initial_factors, tuple(outputs)
+
+
+def _kinds(system: LiftedSystem, names) -> Tuple[str, ...]:
+    return tuple("angle" if name in system.angles else "poly" for name in names)
+
+
+def _joint_order(law: JointLaw, spec, system: LiftedSystem):
+    """The joint law's states in declared order, and their kinds."""
+    order = tuple(name for name in spec.state_names if name in law.states)
+    return _kinds(system, order), order
+
+
+def _declared(law: JointLaw, order):
+    """The law with its states permuted from `of` order into declared order (`order`)."""
+    permutation = [law.states.index(name) for name in order]
+    components = tuple(type(c)(c.weight, tuple(c.mean[i] for i in permutation),
+                               tuple(tuple(c.cov[i][j] for j in permutation) for i in permutation))
+                       for c in law.components)
+    return (JointLaw(law.name, law.family, tuple(order), components, law.location),)
+
+
+def _embed(key, name, order, kinds):
+    """A single state's key as a key over the states `order` (zeros elsewhere)."""
+    out = []
+    for other, kind in zip(order, kinds):
+        width = 2 if kind == "angle" else 1
+        out += list(key) if other == name else [0] * width
+    return tuple(out)
+
+
+def _state_key(system: LiftedSystem, exponents, name: str) -> Tuple[int, ...]:
+    """The part of a basis monomial on one declared state: (k,) or (m, n)."""
+    key = [0, 0] if name in system.angles else [0]
+    for var, e in zip(system.variables, exponents):
+        if e and var.state == name:
+            key[{"poly": 0, "cos": 0, "sin": 1}[var.kind]] = e
+    return tuple(key)
+
+
+def _law_gaussian(law, kinds):
+    """A law as (mean, covariance) when it is a normal (a point is one with covariance 0)."""
+    if isinstance(law, JointLaw):
+        if law.family != "mvnormal":
+            return None
+        c = law.components[0]
+        return tuple(float(v) for v in c.mean), tuple(tuple(float(v) for v in row) for row in c.cov)
+    if law is None or law.family not in ("normal", "point"):
+        return None
+    if law.family == "point":
+        return (float(law["value"]),), ((0.0,),)
+    return (float(law["mean"]),), ((float(law["var"]),),)
+
+
+def _initial_joint(system: LiftedSystem, basis, initial_states):
+    """The initial moments factored over the spec's independent laws (for its own laws and points) and over
+    the independent groups (for a normal start given at run time), with the closed forms of the latter."""
+    spec = system.spec
+    position = {name: i for i, name in enumerate(spec.state_names)}
+    groups = initial_groups(spec)
+    units, unit_laws = [], []
+    for name in spec.state_names:
+        law = spec.initial_law_of(name)
+        if isinstance(law, JointLaw):
+            if name == next(n for n in spec.state_names if n in law.states):
+                order = tuple(n for n in spec.state_names if n in law.states)
+                units.append(order)
+                unit_laws.append(_declared(law, order)[0])
+        else:
+            units.append((name,))
+            unit_laws.append(law)
+
+    def project(exponents, names):
+        return tuple(v for name in names for v in _state_key(system, exponents, name))
+
+    def factorise(parts):
+        needed = [[] for _ in parts]
+        factors = []
+        for exponents in basis:
+            row = []
+            for u, names in enumerate(parts):
+                key = project(exponents, names)
+                if any(key):
+                    if key not in needed[u]:
+                        needed[u].append(key)
+                    row.append((u, key))
+            factors.append(row)
+        needed = [tuple(sorted(n)) for n in needed]
+        return needed, tuple(tuple((u, needed[u].index(key)) for u, key in row) for row in factors)
+
+    unit_needed, law_factors = factorise(units)
+    group_needed, group_factors = factorise(groups)
+    laws, exact = [], []
+    for names, law, needed in zip(units, unit_laws, unit_needed):
+        kinds = _kinds(system, names)
+        values, outputs = None, ()
+        state = initial_states[position[names[0]]]
+        if state.law_outputs:          # a state's own law that depends on parameters
+            assert state.needed == needed
+            outputs = state.law_outputs
+        elif law is not None:
+            if isinstance(law, JointLaw):
+                values = tuple(joint_moment(law, kinds, key) for key in needed)
+            else:
+                values = tuple(law_moment_mp(law, kinds[0], key) for key in needed)
+        exact.append(values)
+        laws.append(InitialUnit(tuple(position[n] for n in names), law.name if isinstance(law, JointLaw) else None,
+                               law.describe() if law is not None else None, needed,
+                               tuple(float(v) for v in values) if values is not None else None,
+                               None if outputs else _law_gaussian(law, kinds), outputs))
+    group_records = []
+    for names, needed in zip(groups, group_needed):
+        kinds = _kinds(system, names)
+        inside = tuple(u for u, unit in enumerate(units) if unit[0] in names)
+        k = len(names)
+        inputs = [(f"mean{i}", mean_symbol(i)) for i in range(k)]
+        inputs += [(f"cov{i}_{j}", cov_symbol(i, j)) for i in range(k) for j in range(i, k)]
+        program = runtime_program(inputs, [(f"e{j}", closed_form(kinds, key)) for j, key in enumerate(needed)])
+        group_records.append(InitialGroup(tuple(position[n] for n in names), kinds, needed, inside, program))
+    gaussian = _gaussian_start(spec, groups)
+    default = None
+    if all(exact[u] is not None for row in law_factors for u, _ in row):
+        with mpmath.workdps(WORKING_DIGITS):
+            default = tuple(float(mpmath.fprod([exact[u][j] for u, j in row])) for row in law_factors)
+    return tuple(laws), law_factors, tuple(group_records), group_factors, default, gaussian
+
+
+def _gaussian_start(spec, groups) -> GaussianStart:
+    """How the C and C++ normal start binds each group's closed forms: its normal states' entries of mean and
+    cov, and for the other states the point (mean the value, covariance 0)."""
+    joint = {name for law in spec.initial_groups for name in law.states}
+    normal = tuple(name for name in spec.state_names if name in joint or not joint)
+    rest = tuple(name for name in spec.state_names if name not in normal)
+    where = {name: a for a, name in enumerate(normal)}
+    group_of = {name: g for g, names in enumerate(groups) for name in names}
+    bindings = []
+    for names in groups:
+        binding = []
+        for i, name in enumerate(names):
+            binding.append((f"mean{i}", ("mean", where[name]) if name in where else ("rest", rest.index(name))))
+        for i, name in enumerate(names):
+            for j, other in enumerate(names[i:], i):
+                if name in where and other in where:
+                    binding.append((f"cov{i}_{j}", ("cov",) + tuple(sorted((where[name], where[other])))))
+                else:
+                    binding.append((f"cov{i}_{j}", ("zero",)))
+        bindings.append(tuple(binding))
+    independent = tuple((a, b) for a in range(len(normal)) for b in range(a + 1, len(normal))
+                        if group_of[normal[a]] != group_of[normal[b]])
+    position = {name: i for i, name in enumerate(spec.state_names)}
+    return GaussianStart(tuple(position[n] for n in normal), tuple(position[n] for n in rest), independent,
+                         tuple(bindings))
 
 
 def _describe(law) -> str:

@@ -11,6 +11,8 @@ from ..runtime import RuntimeProgram
 from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
 from ..uptodate import options_key, stamp_text
 
+from ..runtime import RuntimeProgram
+
 if TYPE_CHECKING:
     from ..ir import Term
 
