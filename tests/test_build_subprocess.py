@@ -9,6 +9,8 @@ import signal
 import subprocess
 import sys
 import time
+
+import pytest
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -96,3 +98,62 @@ def test_sigint_mid_compile_leaves_every_output_as_it_was(tmp_path):
     assert "interrupted; no output was changed" in stderr and "Traceback" not in stderr
     after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns, p.stat().st_ino) for p in out.iterdir()}
     assert after == before
+
+
+TREERINGC = Path(sys.executable).with_name("treeringc")
+
+
+def _signal_after(seconds: float, signum: int, args, **popen):
+    process = subprocess.Popen(args, stderr=subprocess.PIPE, text=True, **popen)
+    try:
+        time.sleep(seconds)
+        process.send_signal(signum)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return process.returncode, stderr
+
+
+# The console script's main, run with an import hook that sends SIGINT to the process the moment a given
+# module starts importing: a Ctrl-C at exactly that point, on a machine of any speed.
+INTERRUPTING_LAUNCHER = """
+import os, signal, sys
+MODULE = sys.argv[1]
+class Interrupt:
+    def find_spec(self, name, path=None, target=None):
+        if name == MODULE:
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+sys.meta_path.insert(0, Interrupt())
+from treeringc._entry import main
+sys.argv = ["treeringc"] + sys.argv[2:]
+main()
+"""
+
+
+@pytest.mark.parametrize("module", ["treeringc.errors", "treeringc.cli", "click", "yaml", "sympy", "jinja2"])
+def test_ctrl_c_while_importing_gives_the_message_and_130(tmp_path, module):
+    """Ctrl-C while any module loads, from treeringc's first import to SymPy's (most of a second)."""
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-c", INTERRUPTING_LAUNCHER, module, "compile", str(SPECS[0]),
+                             "-o", str(out)], env=_env(), capture_output=True, text=True, timeout=120)
+    assert result.returncode == 130, result.stderr
+    assert result.stderr == "treeringc: interrupted; no output was changed\n"
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_and_sighup_mid_compile_are_handled_like_ctrl_c(tmp_path, signum):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "dubins.py").write_text("previous\n")
+    code, stderr = _signal_after(3.0, signum, [
+        sys.executable, "-m", "treeringc.cli", "compile", str(SPECS[0]), str(DATA / "blowup.yaml"), "-o", str(out),
+        "--max-degree", "1000000", "--max-moments", "1000000", "--max-seconds", "120"], env=_env())
+    assert code == 128 + signum, stderr
+    assert f"terminated by {signal.Signals(signum).name}; no output was changed" in stderr
+    assert "Traceback" not in stderr
+    assert sorted(p.name for p in out.iterdir()) == ["dubins.py"] and (out / "dubins.py").read_text() == "previous\n"

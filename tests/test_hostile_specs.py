@@ -13,6 +13,7 @@ from treeringc import SpecError, TreeringcError, load_spec_text
 from treeringc.cli import main
 from treeringc.expr import Limits
 from treeringc.printing import comment_lines
+from treeringc.escape import c_comment, py_doc
 
 
 def load(text: str, limits: Limits = Limits()):
@@ -128,20 +129,42 @@ def test_python_yaml_tag_is_rejected_without_side_effect(tmp_path):
 
 # --- reserved names ---------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", ["y1", "j0", "jn", "errno", "NULL", "M_PI", "math", "np", "numpy", "int",
-                                  "for", "class", "printf", "main", "lambda", "None", "True", "std", "nullptr",
-                                  "restrict", "sqrt", "INFINITY", "isnan", "len", "match"])
-@pytest.mark.parametrize("kind", ["state", "disturbance", "input", "constant"])
-def test_reserved_names_are_refused_for_every_kind_of_name(name, kind):
+def _declaring(kind: str, name: str) -> str:
     quoted = f'"{name}"'  # quoted, so that NULL and True reach the name rules as text
-    line = {
+    return {
         "state": spec(states=f"states:\n  x: x + w\n  {quoted}: x\n"),
         "disturbance": spec(disturbances=f"disturbances:\n  w: 1\n  {quoted}: 1\n"),
         "input": spec(extra=f"inputs: [{quoted}]\n"),
         "constant": spec(head=f"treeringc: 1\nname: demo\nconstants: {{{quoted}: 1}}\n"),
     }[kind]
+
+
+@pytest.mark.parametrize("name", ["cos", "sin", "pi", "a__b"])
+@pytest.mark.parametrize("kind", ["state", "disturbance", "input", "constant"])
+def test_reserved_names_are_refused_for_every_kind_of_name(name, kind):
     with pytest.raises(SpecError, match=f"{kind} name '{name}' is "):
-        load(line)
+        load(_declaring(kind, name))
+
+
+@pytest.mark.parametrize("name", ["lambda", "class", "None", "True", "for", "import"])
+def test_python_keywords_are_refused_for_states_only(name):
+    with pytest.raises(SpecError, match=f"state name '{name}' is a Python keyword"):
+        load(_declaring("state", name))
+    for kind in ("disturbance", "input", "constant"):
+        load(_declaring(kind, name))
+
+
+def test_states_without_initial_laws_get_a_note_that_only_point_starts_work(tmp_path, monkeypatch):
+    (note,) = load(spec()).notes
+    assert note.startswith("spec.yaml:4:3: note: no initial law for x: the generated code starts only from points")
+    assert load(spec(extra="initial: {x: 0}\n")).notes == ()
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "spec.yaml").write_text(spec())
+    result = CliRunner().invoke(main, ["compile", "spec.yaml", "-o", "out"])
+    assert result.exit_code == 0 and result.stderr == note + "\n"
+    (tmp_path / "bad.yaml").write_text(spec(states="states:\n  x: x + z\n"))
+    failed = CliRunner().invoke(main, ["compile", "spec.yaml", "bad.yaml", "-o", "out2"])
+    assert failed.exit_code == 2 and "note:" not in failed.stderr.split("error:")[0]
 
 
 def test_max_exponent_limit_is_64_by_default_and_can_be_raised(tmp_path, monkeypatch):
@@ -158,7 +181,7 @@ def test_max_exponent_limit_is_64_by_default_and_can_be_raised(tmp_path, monkeyp
 
 def test_unused_input_is_a_warning_and_compilation_goes_on(tmp_path, monkeypatch):
     text = spec(extra="inputs: [u]\n")
-    assert load(text).warnings == ("spec.yaml:8:10: warning: input 'u' is never used",)
+    assert "spec.yaml:8:10: warning: input 'u' is never used" in load(text).warnings
     monkeypatch.chdir(tmp_path)
     (tmp_path / "spec.yaml").write_text(text)
     result = CliRunner().invoke(main, ["compile", "spec.yaml", "-o", "out"])
@@ -181,8 +204,8 @@ def test_independent_problems_are_reported_together_in_file_order():
 def test_errors_before_every_name_is_known_stop_the_loader():
     """An undeclarable name makes every later 'undeclared name' doubtful, so nothing more is reported."""
     with pytest.raises(SpecError) as info:
-        load(spec(states="states:\n  x: x + y1\n  y1: x\n"))
-    assert len(info.value.diagnostics) == 1 and "'y1' is a C library" in info.value.format()
+        load(spec(states="states:\n  x: x + a__b\n  a__b: x\n"))
+    assert len(info.value.diagnostics) == 1 and "'a__b' is reserved" in info.value.format()
 
 
 # --- descriptions in generated code -----------------------------------------------------------------------
@@ -193,10 +216,10 @@ HOSTILE_DESCRIPTION = ('ends a C comment */ and opens /* one; """ closes a docst
 
 def test_hostile_description_is_made_safe_in_comments_and_docstrings(tmp_path):
     lines = comment_lines(HOSTILE_DESCRIPTION, 60)
-    joined = "\n".join(lines)
-    assert "*/" not in joined and "/*" not in joined and '"""' not in joined
-    assert all(not line.endswith("\\") for line in lines)
-    assert not any(ch in joined for ch in "\u202e\u202c\u2028\x1b")
+    assert not any(ch in "".join(lines) for ch in "\u202e\u202c\u2028\x1b")
+    in_c = [c_comment(line) for line in lines]
+    assert not any("*/" in line or "/*" in line or "??" in line or line.endswith("\\") for line in in_c)
+    assert not any('"' in line.replace('\\"', "") for line in map(py_doc, lines))
     description = "description: " + _yaml_double_quoted(HOSTILE_DESCRIPTION) + "\n"
     module = import_generated(system_of(spec(head="treeringc: 1\nname: demo\n" + description)), tmp_path)
     assert "C:\\Newton \\x41 \\u0041" in module.__doc__      # backslashes survive, escaped

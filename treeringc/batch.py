@@ -29,25 +29,31 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
     planned: List[PlannedFile] = []
     rules: List[Rule] = []
     diagnostics = []
+    notes = []      # said only when every spec compiled: an error should not come after a note
+    sources = {}
     templates = template_inputs(options.templates)
     for path in spec_paths:
         try:
             spec = load_spec(path, options.limits)
             for warning in spec.warnings:
                 warn(warning)
+            notes += spec.notes
             if names_only:
                 files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
             else:
                 files = render(build_system(spec, options, progress), language, options=options)
         except TreeringcError as exc:
             diagnostics += exc.diagnostics
+            sources.update(exc.sources)   # the text of a spec read from '-' cannot be read again later
             continue
         outputs = plan(files, output)
         planned += outputs
         rules.append(Rule(tuple(str(p.path) for p in outputs), ((path,) if path != STDIN else ()) + templates))
     if diagnostics:
-        raise TreeringcError(diagnostics)
-    batch = Batch(tuple(planned), tuple(rules), templates)
+        error = TreeringcError(diagnostics)
+        error.sources.update(sources)
+        raise error
+    batch = Batch(tuple(planned), tuple(rules), templates, tuple(notes))
     check_plan(batch.planned, batch.protected())
     return batch
 

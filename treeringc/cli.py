@@ -9,6 +9,10 @@ compile whose outputs are already current (treeringc.uptodate).
 """
 from __future__ import annotations
 
+import errno
+import math
+import os
+import signal
 import sys
 import traceback
 from pathlib import Path
@@ -17,7 +21,8 @@ from typing import Optional
 import click
 
 from ._version import __version__
-from .errors import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, TreeringcError
+from .errors import (EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, INTERRUPTED_MESSAGE, OutputError,
+                     Terminated, TreeringcError, handle_termination_signals)
 from .options import FORMS, LANGUAGES, STEP_STYLES, TARGETS, Budget, Limits, Options
 from .progress import completion_progress
 from .buildmeta import Report
@@ -45,19 +50,59 @@ def _run(ctx: click.Context, action):
     except TreeringcError as exc:
         _attach_spec_sources(exc)
         raise UserError(exc.format()) from None
-    except InterruptedAfterCommit:
+    except InterruptedAfterCommit as exc:
         click.echo("treeringc: interrupted; every output had already been written", err=True)
-        ctx.exit(EXIT_INTERRUPTED)
+        ctx.exit(EXIT_INTERRUPTED if exc.signum == signal.SIGINT else 128 + exc.signum)
+    except Terminated as exc:
+        click.echo(exc.message, err=True)
+        ctx.exit(exc.exit_code)
     except KeyboardInterrupt:
         click.echo(INTERRUPTED_MESSAGE, err=True)
         ctx.exit(EXIT_INTERRUPTED)
     except (click.ClickException, click.exceptions.Exit):
         raise
+    except OSError as exc:
+        if exc.errno not in _STREAM_ERRORS:
+            raise _internal(ctx, exc, debug)
+        # click.echo to a full disk or a closed pipe (treeringc basis > /dev/full, ... | head)
+        _silence_stdout()
+        raise UserError(OutputError("<stdout>", f"cannot write to standard output: {exc.strerror}").format()) from None
     except Exception as exc:  # noqa: BLE001 - the one place internal errors are turned into a report
-        if debug:
-            traceback.print_exc()
-        click.echo(internal_error_message(exc, debug), err=True)
-        ctx.exit(EXIT_INTERNAL_ERROR)
+        raise _internal(ctx, exc, debug)
+
+
+def _internal(ctx: click.Context, exc: BaseException, debug: bool):
+    if debug:
+        traceback.print_exception(exc)
+    click.echo(internal_error_message(exc, debug), err=True)
+    return click.exceptions.Exit(EXIT_INTERNAL_ERROR)
+
+
+_STREAM_ERRORS = (errno.EPIPE, errno.ENOSPC, errno.EIO, errno.EBADF, errno.EDQUOT)
+
+
+def write_stdout(data: bytes) -> None:
+    """`-o -`: the bytes to standard output; a closed or full one is an output error, not an internal one."""
+    stream = getattr(sys.stdout, "buffer", None)
+    if stream is None:
+        raise OutputError("<stdout>", "cannot write to standard output: it is closed")
+    try:
+        stream.write(data)
+        stream.flush()
+    except OSError as exc:
+        _silence_stdout()
+        raise OutputError("<stdout>", f"cannot write to standard output: {exc.strerror}") from None
+
+
+def _silence_stdout() -> None:
+    """After a failed write, point descriptor 1 at /dev/null, so that the interpreter's final flush of what
+    is still buffered neither fails again nor prints 'Exception ignored'."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        os.close(null)
+    except OSError:
+        pass
 
 
 def _attach_spec_sources(exc: TreeringcError) -> None:
@@ -79,14 +124,27 @@ def _attach_spec_sources(exc: TreeringcError) -> None:
             pass
 
 
-INTERRUPTED_MESSAGE = "treeringc: interrupted; no output was changed"
-
-
 def internal_error_message(exc: BaseException, debug: bool) -> str:
     """One line: internal errors are bugs, so the message asks for a report."""
     detail = " ".join(str(exc).split())[:200]
     return (f"treeringc: internal error ({type(exc).__name__}: {detail}); please report it at {REPORT_URL}"
             f"{'' if debug else ' (rerun with --debug for a traceback)'}")
+
+
+class PositiveFinite(click.FloatRange):
+    """A positive, finite float: NaN passes every comparison of a plain range (and would switch a budget
+    off), infinity is no budget at all."""
+
+    name = "positive number"
+
+    def __init__(self):
+        super().__init__(0, min_open=True)
+
+    def convert(self, value, param, ctx):
+        result = super().convert(value, param, ctx)
+        if not math.isfinite(result):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return result
 
 
 def budget_options(function):
@@ -99,7 +157,7 @@ def budget_options(function):
                           "(the default)."),
         click.option("--max-moments", type=click.IntRange(1), default=Budget.max_moments, show_default=True,
                      help="Stop TreeRing when the basis grows past this many moments."),
-        click.option("--max-seconds", type=click.FloatRange(0, min_open=True), default=Budget.max_seconds,
+        click.option("--max-seconds", type=PositiveFinite(), default=Budget.max_seconds,
                      show_default=True, help="Stop TreeRing after this many seconds."),
         click.option("--max-degree", type=click.IntRange(1), default=Budget.max_degree, show_default=True,
                      help="Stop TreeRing when a moment's total degree exceeds this."),
@@ -180,11 +238,11 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, ste
             for item in batch.planned:
                 click.echo(str(item.path))
         elif output == STDOUT:
-            stream = click.get_binary_stream("stdout")
-            stream.write(batch.planned[0].data)
-            stream.flush()
+            write_stdout(batch.planned[0].data)
         elif check or diff:
-            report = Report.of(batch.planned)
+            # the depfile is an output too: a missing or stale one is reported like any other
+            extra = (batch.depfile(depfile, depfile_targets),) if depfile else ()
+            report = Report.of(batch.planned + extra)
             if diff:
                 click.echo(report.diff(), nl=False)
             for line in report.summary():
@@ -193,6 +251,8 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, ste
         else:
             extra = (batch.depfile(depfile, depfile_targets),) if depfile else ()
             write(batch.planned + extra, batch.protected())
+            for note in batch.notes:     # after the outputs, so that no error follows a note
+                click.echo(note, err=True)
 
     _run(ctx, action)
 
@@ -256,7 +316,7 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
 @click.option("--constraint", "constraint_items", multiple=True, metavar="NAME[:ARG=VALUE,...]",
               help="Also check this chance constraint's E[g], Var[g] and Cantelli bound at these args "
               "(repeatable; constraints without args are always checked).")
-@click.option("--threshold", type=click.FloatRange(0, min_open=True), default=None,
+@click.option("--threshold", type=PositiveFinite(), default=None,
               help="Fail when the worst |z| reaches this (default: max(5, Bonferroni bound)).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
               help="Draw mean +/- 2 sigma and variance of the outputs (needs matplotlib).")
@@ -325,6 +385,7 @@ def schema_command() -> None:
 
 
 def run(argv: Optional[list] = None) -> int:
+    handle_termination_signals()
     try:
         main.main(args=argv, prog_name="treeringc", standalone_mode=True)
     except SystemExit as exc:

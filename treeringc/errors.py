@@ -9,11 +9,48 @@ import difflib
 from dataclasses import dataclass
 from typing import Dict, Iterable, List, Optional, Sequence
 
+from ._interrupt import EXIT_INTERRUPTED, INTERRUPTED_MESSAGE  # noqa: F401 - re-exported
+
 EXIT_OK = 0
 EXIT_OUT_OF_DATE = 1
 EXIT_USER_ERROR = 2
 EXIT_INTERNAL_ERROR = 3
-EXIT_INTERRUPTED = 130
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (make -j, ninja, CI time-outs, a closed terminal): handled like Ctrl-C, so that the
+    same clean-up runs; the exit code is 128 + the signal number, as a shell reports a signal."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+    @property
+    def message(self) -> str:
+        import signal
+
+        return f"treeringc: terminated by {signal.Signals(self.signum).name}; no output was changed"
+
+
+def raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+def handle_termination_signals() -> None:
+    """Turn SIGTERM and SIGHUP into `Terminated` (the main thread only, where handlers can be installed)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for name in ("SIGTERM", "SIGHUP"):
+        number = getattr(signal, name, None)
+        if number is not None and signal.getsignal(number) in (signal.SIG_DFL, None):
+            signal.signal(number, raise_terminated)
 
 
 @dataclass(frozen=True)
@@ -78,7 +115,8 @@ class TreeringcError(Exception):
 
     def attach_source(self, filename: str, text: str) -> None:
         """Remember a file's text so that `format` can show the offending lines."""
-        self.sources[filename] = text.splitlines()
+        # lines as YAML 1.2 counts them: U+2028 and U+0085 do not break lines (yamltree.source_lines)
+        self.sources[filename] = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
 
     def format(self) -> str:
         return "\n".join(d.format(self.sources.get(d.location.file)) for d in self.diagnostics)

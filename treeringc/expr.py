@@ -20,7 +20,7 @@ from typing import List, Mapping, Optional, Tuple
 
 import sympy
 
-from .errors import SpecError
+from .errors import SpecError, did_you_mean
 from .options import DEFAULT_LIMITS, Limits  # noqa: F401 - re-exported
 from .yamltree import Scalar
 
@@ -32,13 +32,14 @@ _DOUBLE_MIN = sympy.Float("2.2250738585072014e-308", 30)
 
 _TOKEN = re.compile(
     r"(?P<space>\s+)"
-    r"|(?P<number>(?:\d[\d_]*(?:\.[\d_]*)?|\.\d[\d_]*)(?:[eE][+-]?[\d_]*)?)"
+    r"|(?P<number>(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)(?:[eE][+-]?[0-9_]*)?)"
     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
     r"|(?P<op>\*\*|[-+*/^(),])"
 )
 _NON_FINITE = re.compile(r"\.(?:nan|inf)(?![A-Za-z0-9_])", re.IGNORECASE)
 _STRING_PREFIX = re.compile(r"[A-Za-z]{1,2}\Z")
-_NUMBER = re.compile(r"(?P<int>\d*)(?:\.(?P<frac>\d*))?(?:[eE](?P<exp>[+-]?\d+))?$")
+# ASCII digits only: \d would read fullwidth and Arabic-Indic digits (and int() would accept them too)
+_NUMBER = re.compile(r"(?P<int>[0-9]*)(?:\.(?P<frac>[0-9]*))?(?:[eE](?P<exp>[+-]?[0-9]+))?\Z")
 _EXPLAIN_CHAR = {
     ".": "attribute access is not allowed in expressions",
     "[": "subscripts and lists are not allowed in expressions",
@@ -106,6 +107,8 @@ def _tokenize(scalar: Scalar) -> List[_Token]:
         if match is None:
             char = text[pos]
             message = _EXPLAIN_CHAR.get(char, f"unexpected character {char!r} in expression")
+            if char.isdigit() or char.isnumeric():
+                message = (f"'{char}' (U+{ord(char):04X}) is not an ASCII digit: only 0-9 are read as numbers")
             previous = tokens[-1] if tokens else None
             if (char in "'\"" and previous is not None and previous.kind == "name"
                     and previous.offset + len(previous.text) == pos and _STRING_PREFIX.match(previous.text)):
@@ -304,7 +307,8 @@ class _Parser:
             self.expect(")", token)
             return value
         if token.kind == "name":
-            if keyword.iskeyword(token.text):
+            # a declared name may be a Python keyword (a rate `lambda`): names are only ever strings downstream
+            if keyword.iskeyword(token.text) and token.text not in self.env and token.text not in self.scope.other_kinds:
                 raise self.error(token, f"Python keyword '{token.text}' is not allowed in expressions",
                                  "lambdas, comprehensions and conditionals are not part of the grammar")
             if self.peek().text == "(":
@@ -339,6 +343,9 @@ class _Parser:
             raise self.error(token, f"'{text}' is {kind}, but {self.what} may only use {self.scope.label}")
         declared = ", ".join(sorted(self.env)) or "none"
         hint = f"{self.scope.label}: {declared}"
+        suggestion = did_you_mean(text, list(self.env) + list(self.scope.other_kinds))
+        if suggestion:
+            hint = f"{suggestion} ({hint})"
         if text.lower() in ("nan", "inf", "infinity"):
             hint = "NaN and infinity are not allowed in a spec"
         raise self.error(token, f"undeclared name '{_short(text)}' in {self.what}", hint)

@@ -221,7 +221,7 @@ class MomentSystem:
         return f"p{i}"
 
     def update_text(self, k: int) -> str:
-        """The update of moment k, readable: folded coefficients times run-time atoms times moments."""
+        """The update of moment k, as a person writes it (see `terms_text`)."""
         return self.terms_text(self.updates[k])
 
     def rhs_text(self, k: int) -> str:
@@ -229,14 +229,27 @@ class MomentSystem:
         return self.terms_text(self.rhs[k])
 
     def terms_text(self, terms) -> str:
+        """Terms as a person writes them: `E[x] + 0.5*u*E[v] - 2*E[y]` (no coefficient 1, integers without
+        '.0', subtraction for negative terms); each coefficient is the shortest decimal that reads back as
+        the same double."""
         parts = []
         for term in terms:
-            factors = [repr(term.coefficient)]
-            factors += [a.text if p == 1 else f"{a.text}^{p}"
-                        for a, p in zip(self.input_atoms, term.input_powers) if p]
+            factors = [a.text if p == 1 else f"{a.text}^{p}"
+                       for a, p in zip(self.input_atoms, term.input_powers) if p]
             factors += [self.moments[i] if self.central else f"E[{self.moments[i]}]" for i in term.factors]
-            parts.append("*".join(factors))
-        return " + ".join(parts) if parts else "0"
+            magnitude = abs(term.coefficient)
+            if magnitude != 1.0 or not factors:
+                factors.insert(0, _number_text(magnitude))
+            parts.append(("-" if term.coefficient < 0 else "+", "*".join(factors)))
+        if not parts:
+            return "0"
+        text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
+        return text + "".join(f" {sign} {body}" for sign, body in parts[1:])
+
+
+def _number_text(value: float) -> str:
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
 
 
 def build_ir(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments,

@@ -8,7 +8,7 @@ from typing import Callable, Optional, Tuple
 from .central import central_shape
 from .constraints import lift_constraints, with_constraint_moments
 from .dependence import infer_dependence
-from .errors import SpecError
+from .errors import NoClosureError, SpecError
 from .generator import exact_step, moment_ode
 from .ir import MomentSystem, _float_terms, build_ir, time_notes
 from .lift import lift, lift_sde
@@ -48,6 +48,7 @@ def build_system(spec: Spec, options: Options = Options(),
         raise SpecError(spec.parameters[0].location, "parameters are not available in central coordinates yet",
                         "compile this spec with --raw (or central: false), or give the parameters' values as "
                         "constants")
+    _check_request_size(lifted, options)
     shape = central_shape(lifted, dependence, values, form) if central else None
     completion = complete(lifted, dependence, values, form, options.budget, progress, shape)
     system = build_ir(lifted, completion, values, constraints, dependence)
@@ -63,11 +64,24 @@ def _exact_system(spec: Spec, options: Options, progress) -> MomentSystem:
     dependence = infer_dependence(sde.lifted)     # only read by the constraints; the basis is unreduced
     lifted, constraints = with_constraint_moments(sde.lifted, dependence, "unreduced", lift_constraints(sde.lifted))
     sde = replace(sde, lifted=lifted)
+    _check_request_size(sde.lifted, options)
     ode = moment_ode(sde, options.budget, progress)
     completion = exact_step(sde, ode, spec.time.dt)
     system = build_ir(sde.lifted, completion, disturbance_moments(sde.lifted), constraints, dependence)
     return replace(system, notes=time_notes(spec, "exact"), time_step=float(spec.time.dt),
                    rhs=tuple(_float_terms(terms) for terms in ode.rhs))
+
+
+def _check_request_size(lifted, options: Options) -> None:
+    """A spec that itself asks for more moments than --max-moments is told so, not "no finite closure"."""
+    requested = {}
+    for request in lifted.requests:
+        requested.setdefault(request.exponents, request.location)
+    limit = options.budget.max_moments
+    if len(requested) > limit:
+        first = next(iter(requested.values()))
+        raise NoClosureError(first, f"the spec requests {len(requested)} moments, more than the limit of {limit}",
+                             "raise the limit with --max-moments (the closure has at least as many moments)")
 
 
 def compile_spec(path: str, language: str = "python", options: Options = Options(),

@@ -14,7 +14,8 @@ import json
 from typing import Dict, List
 
 from .distributions import FAMILIES
-from .names import C_HEADERS, MAX_NAME_LENGTH, PYTHON_MODULES, RESERVED_FIXED
+from .names import (C_HEADERS, CXX_GLOBAL_NAMES, GRAMMAR_NAMES, MAX_NAME_LENGTH, POSIX_HEADERS, PREDEFINED_MACROS,
+                    PYTHON_MODULES, RESERVED_FIXED, STATE_RESERVED)
 from .spec import DISCRETISATIONS, FORMAT_VERSION, FORMS, REQUIRED_KEYS, TIME_KEYS, TOP_LEVEL_KEYS
 
 SCHEMA_ID = "https://treeringc.github.io/schema/spec-v1.json"
@@ -137,7 +138,8 @@ def spec_schema() -> dict:
     properties = {
         "treeringc": {"enum": [FORMAT_VERSION, str(FORMAT_VERSION)]},
         "name": {"type": "string", "pattern": SPEC_NAME_PATTERN, "maxLength": MAX_NAME_LENGTH,
-                 "not": {"enum": sorted(set(reserved) | PYTHON_MODULES | C_HEADERS)}},
+                 "not": {"enum": sorted(set(reserved) | PYTHON_MODULES | C_HEADERS | POSIX_HEADERS
+                                                    | PREDEFINED_MACROS | CXX_GLOBAL_NAMES)}},
         "description": {"type": "string"},
         "constants": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
                       "additionalProperties": {"$ref": "#/definitions/number"}},
@@ -152,7 +154,7 @@ def spec_schema() -> dict:
             "continuous": {"const": True}, "dt": {"$ref": "#/definitions/positive"},
             "discretise": {"enum": list(DISCRETISATIONS)}}},
         "wiener": {"type": "array", "items": {"$ref": "#/definitions/name"}, "uniqueItems": True},
-        "states": {"type": "object", "minProperties": 1, "propertyNames": {"$ref": "#/definitions/name"},
+        "states": {"type": "object", "minProperties": 1, "propertyNames": {"$ref": "#/definitions/state_name"},
                    "additionalProperties": {"anyOf": [{"$ref": "#/definitions/expression"},
                                                       {"$ref": "#/definitions/sde_state"}]}},
         "disturbances": {"type": "object", "propertyNames": {"$ref": "#/definitions/name"},
@@ -166,7 +168,7 @@ def spec_schema() -> dict:
             {"$ref": "#/definitions/expression"},
             {"type": "object", "required": ["order", "of"], "additionalProperties": False,
              "properties": {"order": {"type": "integer", "minimum": 1},
-                            "of": {"type": "array", "items": {"$ref": "#/definitions/expression"}}}},
+                            "of": {"type": "array", "minItems": 1, "items": {"$ref": "#/definitions/expression"}}}},
         ]}},
         "outputs": {"type": "object", "additionalProperties": False, "properties": {
             "mean": {"type": "array", "items": {"$ref": "#/definitions/expression"}},
@@ -208,9 +210,13 @@ def spec_schema() -> dict:
                  "properties": {"states": {"additionalProperties": {"$ref": "#/definitions/expression"}}}},
         "definitions": {
             "name": {"type": "string", "pattern": NAME_PATTERN, "maxLength": MAX_NAME_LENGTH,
-                     "not": {"enum": reserved},
-                     "description": "An ASCII identifier of at most 32 characters that is no C, C++ or Python "
-                                    "keyword, builtin or libc/math.h name."},
+                     "not": {"enum": sorted(GRAMMAR_NAMES)},
+                     "description": "An ASCII identifier of at most 32 characters other than cos, sin and pi "
+                                    "(and without leading or double underscores)."},
+            "state_name": {"type": "string", "pattern": NAME_PATTERN, "maxLength": MAX_NAME_LENGTH,
+                           "not": {"enum": sorted(STATE_RESERVED)},
+                           "description": "A name (see `name`) that is no Python keyword either: the generated "
+                                          "initial_moments takes states as keyword arguments."},
             "number": _number(),
             "positive": _positive(),
             "expression": expression,

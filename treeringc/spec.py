@@ -143,6 +143,19 @@ class Spec:
         return tuple(s.name for s in self.states)
 
     @property
+    def notes(self) -> Tuple[str, ...]:
+        """What `compile` says after a successful run: states without an initial law can start only from a
+        point given at run time."""
+        with_law = {name for name, _ in self.initial}
+        lacking = [state for state in self.states if state.name not in with_law]
+        if not lacking:
+            return ()
+        names = ", ".join(state.name for state in lacking)
+        call = ", ".join(f"{state.name}=..." for state in lacking[:3]) + (", ..." if len(lacking) > 3 else "")
+        return (f"{lacking[0].name_location}: note: no initial law for {names}: the generated code starts only "
+                f"from points (initial_moments({call})); give laws under `initial:` to start from distributions",)
+
+    @property
     def disturbance_names(self) -> Tuple[str, ...]:
         return tuple(name for name, _ in self.disturbances)
 
@@ -153,8 +166,7 @@ class Spec:
 def load_spec(path: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
     """Read and validate the spec at `path` ('-' is standard input)."""
     if path == "-":
-        import sys
-        data, display = sys.stdin.buffer.read(), "<stdin>"
+        data, display = _read_stdin(), "<stdin>"
     else:
         display = path
         try:
@@ -163,6 +175,20 @@ def load_spec(path: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = 
         except OSError as exc:
             raise SpecError(Location(path, 1, 1), f"cannot read spec: {exc.strerror}") from None
     return load_spec_text(data, display, limits, form)
+
+
+def _read_stdin() -> bytes:
+    """At most the size limit + 1 bytes of standard input (closed or unreadable: a user error)."""
+    import sys
+
+    stream = getattr(sys.stdin, "buffer", None)
+    try:
+        if stream is None:
+            raise OSError(0, "it is closed")
+        return stream.read(MAX_SPEC_BYTES + 1)
+    except (OSError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else "it is closed"
+        raise SpecError(Location("<stdin>", 1, 1), f"cannot read the spec from standard input: {reason}") from None
 
 
 def load_spec_text(data: bytes, filename: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
@@ -211,6 +237,9 @@ class _SpecReader:
         return found
 
     def declared_name(self, key: Scalar, what: str) -> str:
+        if what == "state" and key.value.endswith("'") and key.value[:-1].isidentifier():
+            raise SpecError(key.location, f"state name '{key.value}' has a prime",
+                            f"drop the prime: `{key.value[:-1]}: ...` gives the state's next value")
         if key.looks_boolean_or_null:
             raise SpecError(key.location, f"'{key.value}' as {what} name is read by YAML as a boolean or null",
                             f"quote it: \"{key.value}\"")
@@ -632,6 +661,10 @@ class _SpecReader:
 
     def monomial(self, node: Node, env, what: str) -> Located:
         scalar = self.scalar(node, what)
+        text = scalar.value.strip()
+        if text.startswith("E[") and text.endswith("]"):
+            raise SpecError(scalar.location, f"write the moment {text} as {text[2:-1].strip()}",
+                            "moments list products of states; E[...] is implied")
         return Located(parse_expression(scalar, env, self.limits, what, self.scope("states", ("state",))),
                        scalar.location, scalar.value)
 
@@ -648,8 +681,11 @@ class _SpecReader:
                 if not order.is_Integer or not 1 <= order <= self.limits.max_exponent:
                     raise SpecError(order_node.location,
                                     f"order must be an integer from 1 to {self.limits.max_exponent}")
-                variables = [self.monomial(v, env, "a moment variable")
-                             for v in self.sequence(found["of"][1], "of").items]
+                of = self.sequence(found["of"][1], "of")
+                if not of.items:
+                    raise SpecError(of.location, "a moment group must list at least one variable in 'of'",
+                                    "e.g. {order: 2, of: [x, y]}")
+                variables = [self.monomial(v, env, "a moment variable") for v in of.items]
                 count = comb(len(variables) + int(order), int(order)) - 1
                 if len(items) + count > self.limits.max_requested_moments:
                     raise SpecError(item.location, f"moment group asks for {count} moments, more than the limit of "

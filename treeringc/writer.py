@@ -31,7 +31,9 @@ class PlannedFile:
 
     @property
     def data(self) -> bytes:
-        return self.content.encode("utf-8") if isinstance(self.content, str) else self.content
+        # surrogateescape: a depfile names paths as the bytes they are, UTF-8 or not (generated code is
+        # always plain UTF-8, see treeringc/escape.py)
+        return self.content.encode("utf-8", "surrogateescape") if isinstance(self.content, str) else self.content
 
     def existing(self) -> Optional[bytes]:
         """The bytes on disk now, or None when there is no readable file."""
@@ -45,7 +47,12 @@ class PlannedFile:
 
 
 class InterruptedAfterCommit(KeyboardInterrupt):
-    """Ctrl-C arrived while outputs were being renamed into place; they were all renamed first."""
+    """Ctrl-C (or SIGTERM, SIGHUP) arrived while outputs were being renamed into place; they were all renamed
+    first. `signum` is the signal that arrived."""
+
+    def __init__(self, signum: int = signal.SIGINT):
+        super().__init__(signum)
+        self.signum = signum
 
 
 def target_paths(names: Sequence[str], output: str) -> Tuple[Path, ...]:
@@ -117,7 +124,7 @@ def write(planned: Sequence[PlannedFile], protect: Sequence[Path] = ()) -> Tuple
                 _remove(temporary)
             raise OutputError(staged[done][1], f"cannot write output: {exc.strerror}") from None
     if interrupted:
-        raise InterruptedAfterCommit()
+        raise InterruptedAfterCommit(interrupted[0])
     return tuple(item.path for item in changed)
 
 
@@ -132,7 +139,7 @@ def _stage(shown: Path, final: str, data: bytes) -> str:
     except OSError as exc:
         raise OutputError(str(shown.parent), f"cannot create output directory: {exc.strerror}") from None
     try:
-        handle, temporary = tempfile.mkstemp(prefix=f".{os.path.basename(final)}.", suffix=".tmp", dir=directory)
+        handle, temporary = tempfile.mkstemp(prefix=_temporary_prefix(final, directory), suffix=".tmp", dir=directory)
     except OSError as exc:
         raise OutputError(str(shown), f"cannot write output: {exc.strerror}",
                           "check that the output directory is writable") from None
@@ -148,6 +155,24 @@ def _stage(shown: Path, final: str, data: bytes) -> str:
             raise OutputError(str(shown), f"cannot write output: {exc.strerror}") from None
         raise
     return temporary
+
+
+# mkstemp adds 8 random characters between the prefix and the suffix ".tmp"
+_TEMPORARY_EXTRA = 8 + len(".tmp")
+
+
+def _temporary_prefix(final: str, directory: str) -> str:
+    """`.NAME.`, with NAME cut (at a character boundary) so that the temporary name is no longer than the file
+    system allows: an output name of 244 to 255 bytes is legal, `.NAME.XXXXXXXX.tmp` would not be."""
+    try:
+        limit = os.pathconf(directory, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        limit = 255
+    room = limit - _TEMPORARY_EXTRA - 2
+    name = os.path.basename(final)
+    while len(os.fsencode(name)) > room:
+        name = name[:-1]
+    return f".{name}."
 
 
 def _mode_for(path: str) -> int:
@@ -167,15 +192,21 @@ def _remove(path: str) -> None:
         pass
 
 
+# The signals held back while outputs are renamed into place: Ctrl-C, and what build tools and terminals send.
+DEFERRED_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
 @contextmanager
 def _sigint_deferred():
-    """Hold SIGINT back for the block; yields a list that is non-empty afterwards if one arrived."""
+    """Hold SIGINT, SIGTERM and SIGHUP back for the block; yields a list of those that arrived."""
     received: List[int] = []
     if threading.current_thread() is not threading.main_thread():
         yield received
         return
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    previous = {number: signal.signal(number, lambda signum, frame: received.append(signum))
+                for number in DEFERRED_SIGNALS}
     try:
         yield received
     finally:
-        signal.signal(signal.SIGINT, previous if previous is not None else signal.SIG_DFL)
+        for number, handler in previous.items():
+            signal.signal(number, handler if handler is not None else signal.SIG_DFL)

@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Callable, List, Sequence, Tuple
 
 from ..runtime import RuntimeProgram
+from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
 from ..uptodate import options_key, stamp_text
 
 from ..runtime import RuntimeProgram
@@ -96,29 +97,10 @@ def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[
     return text
 
 
-_UNSAFE = {chr(c) for c in range(0x20) if c not in (0x0A,)} | {"\x7f", "\u2028", "\u2029", "\u0085"} | {
-    chr(c) for c in (0x200E, 0x200F, 0x202A, 0x202B, 0x202C, 0x202D, 0x202E, 0x2066, 0x2067, 0x2068, 0x2069)}
-
-
-def comment_lines(text: str, width: int = 100) -> List[str]:
-    """Free text made safe for any comment or docstring: no control, bidi or separator characters, no
-    comment terminators, no trailing backslashes; wrapped to `width`."""
-    import textwrap
-
-    cleaned = "".join(" " if ch in _UNSAFE else ch for ch in text)
-    cleaned = cleaned.replace("*/", "* /").replace("/*", "/ *").replace('"""', "'''")
-    lines = []
-    for paragraph in cleaned.split("\n"):
-        wrapped = textwrap.wrap(paragraph, width) or [""]
-        lines += [line.rstrip().rstrip("\\").rstrip() for line in wrapped]
-    while lines and not lines[-1]:
-        lines.pop()
-    return lines
-
-
-def stamp(system, options) -> str:
-    """The first comment of every generated file (treeringc.uptodate compares it to skip needless work)."""
-    return stamp_text(system.version, system.source_name, system.source_sha256, options_key(options))
+def stamp(system, options) -> UserText:
+    """The first comment of every generated file (treeringc.uptodate compares it to skip needless work). It
+    names the spec file, so it is user text: templates print it through their context's filter."""
+    return user_text(stamp_text(system.version, system.source_name, system.source_sha256, options_key(options)))
 
 
 def constraint_data(system, printer) -> list:

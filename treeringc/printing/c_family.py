@@ -23,6 +23,7 @@ import sympy
 from ..ir import MomentSystem, Term
 from ..options import Options
 from . import TermPrinter, c_table, comment_lines, constraint_data, phase_text, program_lines, stamp
+from ..escape import c_str as c_string
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -334,23 +335,6 @@ def _c_double(value: float) -> str:
     return text if "." in text or "e" in text or "n" in text else text + ".0"
 
 
-def c_string(text: str) -> str:
-    """A C/C++ string literal for any text: printable ASCII kept, '?' escaped (no trigraphs), everything
-    else (quotes, backslashes, control and non-ASCII bytes of the UTF-8 encoding) as 3-digit octal."""
-    out = []
-    for byte in text.encode("utf-8"):
-        ch = chr(byte)
-        if ch in '"\\':
-            out.append("\\" + ch)
-        elif ch == "?":
-            out.append("\\?")
-        elif 0x20 <= byte < 0x7F:
-            out.append(ch)
-        else:
-            out.append(f"\\{byte:03o}")
-    return '"' + "".join(out) + '"'
-
-
 def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tuple[list, list]:
     """Locals and per-moment products for `initial_moments` from a point x0 (angles as angles).
 
@@ -569,7 +553,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     return {
         "rhs": rhs,
         "system": system,
-        "stamp": comment_lines(stamp(system, options), 200),
+        "stamp": stamp(system, options),
         "description": comment_lines("\n\n".join((system.description,) + system.notes)
                                      if system.description else "\n\n".join(system.notes), 96),
         "time_step": None if system.time_step is None else repr(float(system.time_step)),

@@ -152,9 +152,8 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     return {
         "system": system,
         "stamp": stamp(system, options),
-        # the description lands in the module docstring, where a backslash would start an escape
-        "description": [line.replace("\\", "\\\\") for line in comment_lines(system.description, 96)],
-        "notes": [line.replace("\\", "\\\\") for note in system.notes for line in comment_lines(note, 96)],
+        "description": comment_lines(system.description, 96),
+        "notes": [line for note in system.notes for line in comment_lines(note, 96)],
         "n_moments": system.n_moments,
         "atoms": atoms,
         "scalar_atoms": scalar_atoms,
