@@ -15,6 +15,8 @@ from __future__ import annotations
 import keyword
 import math
 import re
+import sys
+from functools import lru_cache
 from dataclasses import dataclass, field
 from typing import List, Mapping, Optional, Tuple
 
@@ -40,6 +42,7 @@ DEFAULT_LIMITS = Limits()
 FUNCTIONS = {"cos": sympy.cos, "sin": sympy.sin}
 PREDEFINED = {"pi": sympy.pi}
 _DOUBLE_MAX = sympy.Float("1.7976931348623157e308", 30)
+_DOUBLE_MAX_INT = int(sys.float_info.max)   # the largest double, exactly
 _DOUBLE_MIN = sympy.Float("2.2250738585072014e-308", 30)
 
 _TOKEN = re.compile(
@@ -209,6 +212,7 @@ class _Parser:
             self.count(op)
             right = self.term()
             value = value + right if op.text == "+" else value - right
+            self.check_exact(value, op)
         return value
 
     def term(self) -> sympy.Expr:
@@ -220,13 +224,15 @@ class _Parser:
             right = self.factor()
             if op.text == "*":
                 value = value * right
+                self.check_exact(value, op)
                 continue
             if right.free_symbols:
                 raise self.error(start, "division is only allowed by numbers or constants",
                                  f"'{_text(right)}' depends on a state, input or disturbance")
-            if right == 0:
+            if decide_sign(right) == 0:
                 raise self.error(start, "division by zero")
             value = value / right
+            self.check_exact(value, op)
         return value
 
     def factor(self) -> sympy.Expr:
@@ -267,6 +273,14 @@ class _Parser:
                 raise self.error(op, f"exponent {combined} (nested powers multiply) is larger than the limit of "
                                      f"{self.limits.max_exponent}", "raise it with --max-exponent")
         return value
+
+    def check_exact(self, value: sympy.Expr, op: _Token) -> None:
+        """Every exact rational stays within max_constant_bits, however it was built: constants that
+        multiply each other (c1: c0*c0, c2: c1*c1, ...) double their size each time."""
+        if value.is_Rational and _bits(value) > self.limits.max_constant_bits:
+            raise self.error(op, f"the exact number would need more than {self.limits.max_constant_bits} bits",
+                             "constants built from constants add up their sizes; round a constant to a "
+                             "decimal literal")
 
     def check_constant_power(self, base: sympy.Rational, exponent: int, op: _Token) -> None:
         """Refuse exact constants too large to compute quickly, or outside the range of a double."""
@@ -339,6 +353,10 @@ class _Parser:
         self.take()
 
 
+def _bits(value: sympy.Rational) -> int:
+    return abs(int(value.p)).bit_length() + int(value.q).bit_length()
+
+
 def _text(expr: sympy.Expr) -> str:
     return str(expr).replace("**", "^")
 
@@ -364,11 +382,51 @@ def parse_number(scalar: Scalar, constants: Mapping[str, sympy.Expr], limits: Li
     value = parse_expression(scalar, constants, limits, what, scope)
     if value.free_symbols:
         raise SpecError(scalar.location, f"{what} must be a number, not '{_text(value)}'")
+    if value.is_Rational:
+        # exact integer comparison: float() of a rational of thousands of bits is slow
+        if abs(int(value.p)) > _DOUBLE_MAX_INT * int(value.q):
+            raise SpecError(scalar.location, f"{what} is outside the range of a double")
+        return value
+    nodes, depth = _exact_size(value)
+    if nodes > limits.max_nodes or depth > limits.max_depth:
+        # constants that use constants nest: c1: cos(c0), c2: cos(c1), ... would grow without bound
+        raise SpecError(scalar.location, f"{what} is an exact expression of more than "
+                        + (f"{limits.max_nodes} nodes" if nodes > limits.max_nodes else
+                           f"{limits.max_depth} levels of nesting"),
+                        "constants built from constants add up their sizes; round a constant to a decimal literal")
     if not value.is_real:
         raise SpecError(scalar.location, f"{what} must be a real number")
     if abs(float(value)) > float(_DOUBLE_MAX):
         raise SpecError(scalar.location, f"{what} is outside the range of a double")
     return value
+
+
+DECIDING_DIGITS = (30, 300, 1000)
+
+
+def decide_sign(value: sympy.Expr) -> int:
+    """The sign (-1, 0, 1) of an exact real number, decided numerically where SymPy cannot decide it
+    (cos(1)^2 + sin(1)^2 - 1 is exactly 0, but `> 0` on it raises). evalf reports how many bits of its result
+    are right; a number with no right bit at 1000 digits (|value| < 1e-1000) counts as 0."""
+    if value.is_Rational:
+        return int(sympy.sign(value))
+    for digits in DECIDING_DIGITS:
+        approx = value.evalf(digits)
+        if approx.is_Rational:
+            return int(sympy.sign(approx))
+        if approx.is_Float and approx._prec >= 16:
+            return 1 if approx > 0 else -1
+    return 0
+
+
+@lru_cache(maxsize=1 << 16)
+def _exact_size(expr: sympy.Expr) -> Tuple[int, int]:
+    """(nodes, depth) of an exact number's tree, memoised so that a chain of constants, each measured when it
+    is declared, costs one step per constant (its arguments are already known)."""
+    if not expr.args:
+        return 1, 1
+    sizes = [_exact_size(a) for a in expr.args]
+    return 1 + sum(n for n, _ in sizes), 1 + max(d for _, d in sizes)
 
 
 def monomial_factors(expr: sympy.Expr) -> Optional[Tuple[Tuple[sympy.Expr, int], ...]]:

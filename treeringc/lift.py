@@ -16,6 +16,7 @@ from sympy.polys.rings import PolyRing, ring as make_ring
 from sympy.polys.domains import QQ
 
 from .errors import Location, SpecError
+from .expr import decide_sign
 from .spec import Located, Spec
 
 
@@ -158,7 +159,7 @@ class _Lifter:
             else:
                 input_phase.append((self.input_index[name], coefficient))
         if input_phase:
-            sign = 1 if input_phase[0][1] > 0 else -1
+            sign = 1 if decide_sign(input_phase[0][1]) > 0 else -1
             phase = tuple((i, sign * c) for i, c in input_phase)
             cos_atom = self.input_atom(InputAtom("cos", phase, sign * offset))
             sin_atom = self.input_atom(InputAtom("sin", phase, sign * offset))

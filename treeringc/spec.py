@@ -11,7 +11,7 @@ import sympy
 
 from .distributions import FAMILIES, Law, point_law
 from .errors import Location, SpecError, TreeringcError, did_you_mean
-from .expr import DEFAULT_LIMITS, Limits, Scope, parse_expression, parse_number
+from .expr import DEFAULT_LIMITS, Limits, Scope, decide_sign, parse_expression, parse_number
 from .names import check_identifier, check_spec_name
 from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, content_digest, kind_of, parse_yaml
 
@@ -85,7 +85,8 @@ def load_spec(path: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = 
     """Read and validate the spec at `path` ('-' is standard input)."""
     if path == "-":
         import sys
-        data, display = sys.stdin.buffer.read(), "<stdin>"
+        # never more than the limit + 1 byte: standard input may be endless (/dev/zero)
+        data, display = sys.stdin.buffer.read(MAX_SPEC_BYTES + 1), "<stdin>"
     else:
         display = path
         try:
@@ -439,8 +440,13 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
         return where.get(name, location)
 
     def positive(name):
-        if not values[name] > 0:
-            raise SpecError(at(name), f"{family} parameter '{name}' must be positive, not {values[name]}")
+        sign = decide_sign(values[name])
+        if sign <= 0:
+            value = values[name]
+            shown = str(value).replace("**", "^")
+            if not value.is_Rational:
+                shown += " (which is 0 to 1000 digits)" if sign == 0 else f" (= {value.evalf(6)})"
+            raise SpecError(at(name), f"{family} parameter '{name}' must be positive, not {shown}")
 
     for param in FAMILIES[family].params:
         if param.positive and param.name in values:
@@ -450,7 +456,7 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
             values = {"mean": values["mean"], "var": values["std"] ** 2}
         params = (("mean", values["mean"]), ("var", values["var"]))
     elif family == "uniform":
-        if not values["low"] < values["high"]:
+        if decide_sign(values["high"] - values["low"]) <= 0:
             raise SpecError(at("high"), f"uniform law needs low < high (got low={values['low']}, high={values['high']})")
         params = (("low", values["low"]), ("high", values["high"]))
     elif family in ("beta", "gamma", "exponential"):
@@ -464,7 +470,7 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
             raise SpecError(at("values"), "discrete law needs at least one value")
         if len(vals) != len(probs):
             raise SpecError(at("probs"), f"discrete law has {len(vals)} values but {len(probs)} probabilities")
-        if any(p < 0 for p in probs):
+        if any(decide_sign(p) < 0 for p in probs):
             raise SpecError(at("probs"), "discrete probabilities must not be negative")
         total = sum(probs)
         if abs(float(total) - 1.0) > 1e-12:

@@ -149,7 +149,7 @@ def parse_yaml(data: bytes, filename: str) -> Node:
     """Parse one YAML document into located nodes; every problem is a SpecError."""
     origin = Location(filename, 1, 1)
     if len(data) > MAX_SPEC_BYTES:
-        raise SpecError(origin, f"spec is {len(data)} bytes, larger than the limit of {MAX_SPEC_BYTES} bytes")
+        raise SpecError(origin, f"spec is larger than the limit of {MAX_SPEC_BYTES} bytes")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
