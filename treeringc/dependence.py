@@ -8,6 +8,7 @@ independent sources, hence mutually (not just pairwise) independent.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import Dict, FrozenSet, Tuple
 
@@ -49,27 +50,35 @@ class Dependence:
 def infer_dependence(system: LiftedSystem) -> Dependence:
     spec = system.spec
     group_of = {name: f"initial:{'+'.join(group)}" for group in spec.dependent for name in group}
-    sources = {s.name: {group_of.get(s.name, f"initial:{s.name}")} for s in spec.states}
-    reads = {}
+    labels = {s.name: {group_of.get(s.name, f"initial:{s.name}")} for s in spec.states}
+    readers: Dict[str, set] = {s.name: set() for s in spec.states}    # state -> the states whose update reads it
     n_vars = len(system.variables)
     dist_offset = n_vars
     for var, update in zip(system.variables, system.updates):
-        needs = reads.setdefault(var.state, set())
         for monomial in update.itermonoms():
             for i in range(n_vars):
                 if monomial[i]:
-                    needs.add(("state", system.variables[i].state))
+                    readers[system.variables[i].state].add(var.state)
             for j, atom in enumerate(system.disturbance_atoms):
                 if monomial[dist_offset + j]:
-                    needs.add(("disturbance", atom.disturbance))
-    changed = True
-    while changed:
-        changed = False
-        for state, needs in reads.items():
-            before = len(sources[state])
-            for kind, name in needs:
-                sources[state] |= sources[name] if kind == "state" else {f"disturbance:{name}"}
-            changed |= len(sources[state]) != before
-    per_var = tuple(frozenset(sources[v.state]) for v in system.variables)
-    matrix = tuple(tuple(bool(a & b) for b in per_var) for a in per_var)
+                    labels[var.state].add(f"disturbance:{atom.disturbance}")
+    # Sources as bit masks (one bit per label), closed under "reads" by a FIFO work list: a state is queued
+    # again only when a state it reads gained a source, so a chain x1 <- x0, x2 <- x1, ... takes one pass.
+    names = sorted(set().union(*labels.values()))
+    bit = {label: 1 << k for k, label in enumerate(names)}
+    masks = {state: sum(bit[label] for label in found) for state, found in labels.items()}
+    pending = deque(spec.state_names)
+    queued = set(pending)
+    while pending:
+        name = pending.popleft()
+        queued.discard(name)
+        for reader in readers[name]:
+            if masks[name] & ~masks[reader]:
+                masks[reader] |= masks[name]
+                if reader not in queued:
+                    queued.add(reader)
+                    pending.append(reader)
+    per_var_masks = [masks[v.state] for v in system.variables]
+    per_var = tuple(frozenset(label for label in names if bit[label] & m) for m in per_var_masks)
+    matrix = tuple(tuple(bool(a & b) for b in per_var_masks) for a in per_var_masks)
     return Dependence(per_var, matrix)

@@ -17,6 +17,7 @@ import mpmath
 import sympy
 
 from .errors import Location
+from .expr import decide_sign
 
 WORKING_DIGITS = 50
 
@@ -81,26 +82,32 @@ def point_law(value, location: Location) -> Law:
 
 
 def _mp(value) -> mpmath.mpf:
-    # parameters may be exact expressions of constants such as pi/2, which sympy.Float does not take
-    if isinstance(value, sympy.Basic) and not value.is_Number:
-        value = value.evalf(WORKING_DIGITS + 10)
-    return mpmath.mpf(sympy.Float(value, WORKING_DIGITS + 10)._mpf_)
+    """An exact parameter at the current working precision (parameters may be expressions such as pi/2)."""
+    if isinstance(value, sympy.Rational) or isinstance(value, int):
+        value = sympy.Rational(value)
+        return mpmath.mpf(int(value.p)) / int(value.q)
+    return mpmath.mpf(sympy.Float(value.evalf(mpmath.mp.dps + 10), mpmath.mp.dps + 10)._mpf_)
 
 
-# --- E[X^k e^{i s X}] for the standard variable of each family -------------------------------------
+# --- E[X^k e^{i s X}] for each family ---------------------------------------------------------------
+#
+# Each family returns (value, magnitude, scale): `magnitude` bounds the terms the computation added (so
+# magnitude * 10^-digits bounds its rounding error) and `scale` is a lower bound on E[|X|^k], the natural
+# size of the result. `_char_moment` reruns at a higher precision until the rounding error is below
+# 10^-(WORKING_DIGITS + GUARD_DIGITS) * scale: wide laws and high frequencies cancel many digits.
 
-def _gamma_char(shape, k: int, s):
-    """Gamma(shape, scale 1): (shape)_k (1 - i s)^-(shape + k)."""
-    return mpmath.rf(shape, k) * mpmath.power(1 - 1j * s, -(shape + k))
+GUARD_DIGITS = 5
+FIRST_DIGITS = WORKING_DIGITS + 20
+MAX_DIGITS = 20_000
+UNIFORM_SERIES_BELOW = 20       # |t| below which E[V^j e^{itV}] of V uniform on [-1, 1] is a power series
 
 
-def _normal_char(k: int, s):
-    """Standard normal: Phi(s) E[(i s + Z)^k]."""
-    shift = 1j * s
-    total = mpmath.mpc(0)
-    for j in range(0, k + 1, 2):
-        total += comb(k, j) * shift ** (k - j) * _double_factorial(j - 1)
-    return mpmath.exp(-s * s / 2) * total
+def _rising(a, k: int):
+    """(a)_k as a product: mpmath.rf(1e120, 1) is 1.0."""
+    result = mpmath.mpf(1)
+    for r in range(k):
+        result *= a + r
+    return result
 
 
 _DOUBLE_FACTORIALS: Dict[Tuple[int, int], mpmath.mpf] = {}
@@ -119,66 +126,189 @@ def _double_factorial(n: int) -> mpmath.mpf:
     return found
 
 
-def _beta_char(alpha, beta, k: int, s):
-    """Beta on [0, 1]: sum_n (i s)^n / n! E[B^(k+n)], entire and fast since 0 <= B <= 1."""
-    alpha, beta = mpmath.mpf(alpha), mpmath.mpf(beta)
+def _exp_i(x):
+    return mpmath.mpc(mpmath.cos(x), mpmath.sin(x))
+
+
+def _point(p, k: int, s):
+    v = _mp(p["value"])
+    size = abs(v) ** k
+    return v ** k * _exp_i(s * v), size, size
+
+
+def _discrete(p, k: int, s):
+    total, size = mpmath.mpc(0), mpmath.mpf(0)
+    for v, pr in zip(p["values"], p["probs"]):
+        v, pr = _mp(v), _mp(pr)
+        total += pr * v ** k * _exp_i(s * v)
+        size += pr * abs(v) ** k
+    return total, size, size
+
+
+def _normal(p, k: int, s):
+    """E[(mu + sigma Z)^k e^{is(mu + sigma Z)}] = e^{is mu - s^2 var / 2} E[(c + sigma Z)^k], c = mu + i s var."""
+    mu, var = _mp(p["mean"]), _mp(p["var"])
+    sigma = mpmath.sqrt(var)
+    c = mpmath.mpc(mu, s * var)
+    damping = mpmath.exp(-s * s * var / 2)
+    total, magnitude = mpmath.mpc(0), mpmath.mpf(0)
+    for j in range(0, k + 1, 2):
+        term = comb(k, j) * c ** (k - j) * sigma ** j * _double_factorial(j - 1)
+        total += term
+        magnitude += abs(term)
+    # Anderson's inequality: E|mu + sigma Z|^k >= max(|mu|^k, sigma^k E|Z|^k)
+    absolute_z = 2 ** mpmath.mpf(k / 2) * mpmath.gamma(mpmath.mpf(k + 1) / 2) / mpmath.sqrt(mpmath.pi)
+    scale = max(abs(mu) ** k, sigma ** k * absolute_z)
+    return _exp_i(s * mu) * damping * total, damping * magnitude, scale
+
+
+def _uniform_unit(j: int, t):
+    """E[V^j e^{itV}] for V uniform on [-1, 1], with the magnitude of its terms."""
+    if abs(t) < UNIFORM_SERIES_BELOW:
+        # sum_n (it)^n / n! E[V^(j+n)], E[V^m] = 1/(m+1) for even m, 0 for odd m
+        total, magnitude, power = mpmath.mpc(0), mpmath.mpf(0), mpmath.mpc(1)
+        eps = mpmath.mpf(10) ** (-mpmath.mp.dps - 5)
+        n = 0
+        while True:
+            if (j + n) % 2 == 0:
+                term = power / (j + n + 1)
+                total += term
+                magnitude += abs(term)
+                if n > abs(t) and abs(term) < eps:
+                    return total, magnitude
+            n += 1
+            power *= 1j * t / n
+    # by parts: (1/2) [e^{itv} sum_i (-1)^i j!/(j-i)! v^(j-i) / (it)^(i+1)] from v = -1 to 1
+    total, magnitude = mpmath.mpc(0), mpmath.mpf(0)
+    falling, inverse = mpmath.mpf(1), 1 / mpmath.mpc(0, t)
+    ends = (_exp_i(t), _exp_i(-t))
+    for i in range(j + 1):
+        sign_minus = -1 if (j - i) % 2 else 1        # (-1)^(j-i): v^(j-i) at v = -1
+        term = (-1) ** i * falling * inverse ** (i + 1) * (ends[0] - sign_minus * ends[1]) / 2
+        total += term
+        magnitude += falling * abs(inverse) ** (i + 1)
+        falling *= j - i
+    return total, magnitude
+
+
+def _uniform(p, k: int, s):
+    """U = c + h V, c the midpoint and h the half-width (both exact), V uniform on [-1, 1]."""
+    low, high = p["low"], p["high"]
+    c, h = _mp((low + high) / 2), _mp((high - low) / 2)
+    t = s * h
+    total, magnitude = mpmath.mpc(0), mpmath.mpf(0)
+    for j in range(k + 1):
+        unit, unit_magnitude = _uniform_unit(j, t)
+        factor = comb(k, j) * c ** (k - j) * h ** j
+        total += factor * unit
+        magnitude += abs(factor) * unit_magnitude
+    a, b = abs(_mp(low)), abs(_mp(high))
+    if decide_sign(low) * decide_sign(high) < 0:
+        scale = (a ** (k + 1) + b ** (k + 1)) / ((k + 1) * (a + b))
+    else:   # (b^(k+1) - a^(k+1)) / ((k+1)(b-a)) as a sum of positive terms
+        scale = sum((a ** r * b ** (k - r) for r in range(k + 1)), mpmath.mpf(0)) / (k + 1)
+    return _exp_i(s * c) * total, magnitude, scale
+
+
+def _beta(p, k: int, s):
+    """E[B^k e^{isB}] = (alpha)_k / (alpha + beta)_k 1F1(alpha + k; alpha + beta + k; is)."""
+    alpha, beta = _mp(p["alpha"]), _mp(p["beta"])
     raw = mpmath.mpf(1)
     for r in range(k):
         raw *= (alpha + r) / (alpha + beta + r)
-    total = mpmath.mpc(0)
-    term_scale = mpmath.mpc(1)
-    eps = mpmath.mpf(10) ** (-mpmath.mp.dps - 5)
-    n = 0
-    while True:
-        term = term_scale * raw
-        total += term
-        if n > abs(s) and abs(term) < eps * (abs(total) + eps):
-            return total
-        raw *= (alpha + k + n) / (alpha + beta + k + n)
-        n += 1
-        term_scale *= 1j * s / n
+    if not s:
+        return mpmath.mpc(raw), raw, raw
+    # mpmath raises the precision of the hypergeometric sum itself as far as its cancellation needs
+    value = raw * mpmath.hyp1f1(alpha + k, alpha + beta + k, mpmath.mpc(0, s))
+    return value, abs(value), raw
 
 
-def _laplace_char(k: int, s):
-    """Standard Laplace L = E1 - E2 with E1, E2 independent exponentials of rate 1."""
-    total = mpmath.mpc(0)
-    for r in range(k + 1):
-        total += comb(k, r) * (-1) ** (k - r) * _gamma_char(1, r, s) * _gamma_char(1, k - r, -s)
-    return total
+def _gamma_standard(shape, k: int, s):
+    """Gamma(shape, scale 1): (shape)_k (1 - is)^-(shape + k), the power as modulus and phase so that huge
+    shapes keep their digits: |1 - is|^-(a) = exp(-a/2 log1p(s^2)), arg = a atan(s)."""
+    exponent = shape + k
+    extra = int(mpmath.log10(max(mpmath.mpf(1), abs(exponent * s)))) + 5
+    with mpmath.extradps(extra):
+        modulus = mpmath.exp(-exponent / 2 * mpmath.log1p(s * s))
+        phase = exponent * mpmath.atan(s)
+        value = _rising(shape, k) * modulus * _exp_i(phase)
+    return +value
 
 
-def _affine(loc, scale, k: int, omega, standard: Callable):
-    """E[(loc + scale X)^k e^{i omega (loc + scale X)}] from the standard variable's E[X^j e^{i s X}]."""
-    total = mpmath.mpc(0)
+def _gamma(p, k: int, s):
+    shape, scale = _mp(p["shape"]), _mp(p["scale"])
+    moment = _rising(shape, k) * scale ** k
+    return scale ** k * _gamma_standard(shape, k, s * scale), moment, moment
+
+
+def _exponential(p, k: int, s):
+    scale = 1 / _mp(p["rate"])
+    moment = mpmath.factorial(k) * scale ** k
+    return scale ** k * _gamma_standard(mpmath.mpf(1), k, s * scale), moment, moment
+
+
+def _laplace(p, k: int, s):
+    """loc + b L, L = +-E with E ~ Exp(1) and a fair sign: E[L^j e^{itL}] = j!/2 ((1-it)^-(j+1) + (-1)^j (1+it)^-(j+1))."""
+    mu, b = _mp(p["loc"]), _mp(p["scale"])
+    t = s * b
+    total, magnitude = mpmath.mpc(0), mpmath.mpf(0)
     for j in range(k + 1):
-        total += comb(k, j) * loc ** (k - j) * scale ** j * standard(j, omega * scale)
-    return mpmath.exp(1j * omega * loc) * total if loc else total
+        unit = mpmath.factorial(j) / 2 * ((1 - 1j * t) ** -(j + 1) + (-1) ** j * (1 + 1j * t) ** -(j + 1))
+        factor = comb(k, j) * mu ** (k - j) * b ** j
+        total += factor * unit
+        magnitude += abs(factor) * mpmath.factorial(j) * abs(1 - 1j * t) ** -(j + 1)
+    scale = max(abs(mu) ** k, b ** k * mpmath.factorial(k))
+    return _exp_i(s * mu) * total, magnitude, scale
 
 
-def _char_moment(family: str, params, k: int, omega):
-    p = dict(params)
+_FAMILY_MOMENTS = {"point": _point, "discrete": _discrete, "normal": _normal, "uniform": _uniform,
+                   "beta": _beta, "gamma": _gamma, "exponential": _exponential, "laplace": _laplace}
+
+
+def _reach(family: str, p) -> mpmath.mpf:
+    """A typical |w| (a bound for bounded laws): phases omega * w need log10(omega * reach) more digits."""
     if family == "point":
-        v = _mp(p["value"])
-        return v ** k * mpmath.exp(1j * omega * v)
+        return abs(_mp(p["value"]))
     if family == "discrete":
-        return sum((_mp(pr) * _mp(v) ** k * mpmath.exp(1j * omega * _mp(v))
-                    for v, pr in zip(p["values"], p["probs"])), mpmath.mpc(0))
-    if family == "normal":
-        return _affine(_mp(p["mean"]), mpmath.sqrt(_mp(p["var"])), k, omega, _normal_char)
+        return max(abs(_mp(v)) for v in p["values"])
     if family == "uniform":
-        low, high = _mp(p["low"]), _mp(p["high"])
-        return _affine(low, high - low, k, omega, lambda j, s: _beta_char(1, 1, j, s))
-    if family == "beta":
-        a, b = _mp(p["alpha"]), _mp(p["beta"])
-        return _beta_char(a, b, k, omega)
-    if family == "gamma":
-        shape = _mp(p["shape"])
-        return _affine(0, _mp(p["scale"]), k, omega, lambda j, s: _gamma_char(shape, j, s))
-    if family == "exponential":
-        return _affine(0, 1 / _mp(p["rate"]), k, omega, lambda j, s: _gamma_char(1, j, s))
+        return max(abs(_mp(p["low"])), abs(_mp(p["high"])))
+    if family == "normal":
+        return abs(_mp(p["mean"])) + mpmath.sqrt(_mp(p["var"]))
     if family == "laplace":
-        return _affine(_mp(p["loc"]), _mp(p["scale"]), k, omega, _laplace_char)
-    raise AssertionError(f"unknown family {family}")
+        return abs(_mp(p["loc"])) + _mp(p["scale"])
+    if family == "gamma":
+        return (_mp(p["shape"]) + 1) * _mp(p["scale"])
+    if family == "exponential":
+        return 1 / _mp(p["rate"])
+    return mpmath.mpf(1)
+
+
+def _char_moment(family: str, params, k: int, omega: Fraction):
+    """E[w^k e^{i omega w}] to WORKING_DIGITS digits relative to E|w|^k, at the precision that needs."""
+    p = dict(params)
+    compute = _FAMILY_MOMENTS[family]
+    phase_digits = 0
+    if omega:
+        with mpmath.workdps(20):
+            phase = abs(mpmath.mpf(omega.numerator) / omega.denominator) * _reach(family, p)
+        if phase > 1:
+            phase_digits = int(mpmath.log10(phase)) + 1
+    digits = FIRST_DIGITS + phase_digits
+    while True:
+        with mpmath.workdps(digits):
+            s = mpmath.mpf(omega.numerator) / omega.denominator
+            value, magnitude, scale = compute(p, k, s)
+            needed = WORKING_DIGITS + GUARD_DIGITS + phase_digits
+            if magnitude > scale and scale > 0:
+                needed += int(mpmath.ceil(mpmath.log10(magnitude / scale)))
+        if needed <= digits:
+            with mpmath.workdps(WORKING_DIGITS):
+                return +value, +scale
+        if needed > MAX_DIGITS:
+            raise AssertionError(f"E[w^{k} exp({omega} i w)] of {family}{tuple(p.items())} would need "
+                                 f"{needed} digits")
+        digits = needed + 10
 
 
 # --- mixed moments ---------------------------------------------------------------------------------
@@ -204,22 +334,34 @@ def _trig_expansion(trig: Tuple[Tuple[Fraction, int, int], ...]) -> Dict[Fractio
 
 @lru_cache(maxsize=None)
 def _char_moment_cached(family: str, params, k: int, omega: Fraction):
-    with mpmath.workdps(WORKING_DIGITS):
-        return _char_moment(family, params, k, mpmath.mpf(omega.numerator) / omega.denominator)
+    return _char_moment(family, params, k, omega)
 
 
 def mixed_moment(law: Law, power: int, trig: Tuple[Tuple[Fraction, int, int], ...] = ()) -> mpmath.mpf:
     """E[w^power * prod cos(freq w)^m sin(freq w)^n] for w ~ law, to WORKING_DIGITS digits."""
-    total, magnitude = mpmath.mpc(0), mpmath.mpf(0)
+    total, magnitude, bound = mpmath.mpc(0), mpmath.mpf(0), mpmath.mpf(0)
     with mpmath.workdps(WORKING_DIGITS):
         for omega, (re, im) in sorted(_trig_expansion(trig).items()):
             coefficient = mpmath.mpc(mpmath.mpf(re.numerator) / re.denominator,
                                      mpmath.mpf(im.numerator) / im.denominator)
-            term = coefficient * _char_moment_cached(law.family, law.params, power, omega)
+            value, bound = _char_moment_cached(law.family, law.params, power, omega)
+            term = coefficient * value
             total += term
             magnitude += abs(term)
         value = mpmath.re(total)
         # Exact zeros (odd moments of symmetric laws, E[sin w] at mean 0) come out as rounding noise.
         if abs(value) <= magnitude * mpmath.mpf(10) ** (-WORKING_DIGITS + 10):
             return mpmath.mpf(0)
+        # |E[w^k cos^m sin^n]| <= E|w|^k (<= 1 without a power): a moment past it is a bug, never output
+        if power == 0 and abs(value) > 1 + mpmath.mpf(10) ** -30:
+            raise AssertionError(f"E[{_show_trig(trig)}] of {law.describe()} is {mpmath.nstr(value, 10)}, "
+                                 f"outside [-1, 1]")
         return +value
+
+
+def _show_trig(trig) -> str:
+    parts = []
+    for freq, m, n in trig:
+        arg = "w" if freq == 1 else f"{freq}*w"
+        parts += [f"cos({arg})^{m}"] * bool(m) + [f"sin({arg})^{n}"] * bool(n)
+    return "*".join(parts) or "1"

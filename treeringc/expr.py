@@ -193,6 +193,14 @@ class _Parser:
                             f"expression is longer than {self.limits.max_length} characters")
         if self.peek().kind == "end":
             raise self.error(self.peek(), f"empty {self.what}")
+        try:
+            return self.parse_checked()
+        except RecursionError:
+            # only with a max_depth raised far past the default: Python's stack ends before the limit
+            raise SpecError(self.scalar.location, f"{self.what} nests too deeply to parse",
+                            f"lower max_depth (now {self.limits.max_depth})") from None
+
+    def parse_checked(self) -> sympy.Expr:
         value = self.expr()
         token = self.peek()
         if token.kind != "end":

@@ -5,10 +5,14 @@ Backends never see SymPy rings, laws or the spec's YAML.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
+import mpmath
+
 from ._version import __version__
+from .errors import SpecError
 from .lift import LiftedSystem
 from .moment_values import DisturbanceMoments, law_moment
 from .treering import Completion, moment_name
@@ -112,7 +116,9 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
         exponents=completion.basis,
         input_atoms=input_atoms,
         updates=updates,
-        disturbance_moments=tuple((disturbances.name(system, w), float(v)) for w, v in completion.disturbance_moments),
+        disturbance_moments=tuple((disturbances.name(system, w),
+                                   _double(v, disturbances.law_of(w), "the disturbance moment " + disturbances.name(system, w)))
+                                  for w, v in completion.disturbance_moments),
         initial_states=initial_states,
         initial_factors=initial_factors,
         mean_vars=tuple(names[i] for i in system.mean_vars),
@@ -121,6 +127,22 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
         covariance_mean_index=tuple(unit(i) for i in cov),
         covariance_index=tuple(tuple(unit(a, b) for b in cov) for a in cov),
     )
+
+
+def _double(value, law, what: str) -> float:
+    """A law's moment as a double, or an error at the law when no double holds it."""
+    result = float(value)
+    if not math.isfinite(result):
+        raise SpecError(law.location, f"{what} is {mpmath.nstr(mpmath.mpf(value), 3)}, "
+                        f"outside the range of a double", "rescale the model (choose units in which its numbers "
+                        "are moderate)")
+    return result
+
+
+def _initial_name(state: str, kind: str, key) -> str:
+    if kind == "poly":
+        return f"the initial moment E[{state}^{key[0]}]"
+    return f"the initial moment E[cos({state})^{key[0]}*sin({state})^{key[1]}]"
 
 
 def _float_terms(terms) -> Tuple[Term, ...]:
@@ -171,7 +193,9 @@ def _initial(system: LiftedSystem, basis):
         needed = tuple(sorted(per_state[name]))
         law = laws.get(name)
         kind = "angle" if name in system.angles else "poly"
-        values = tuple(law_moment(law, kind, key) for key in needed) if law is not None else None
+        values = None
+        if law is not None:
+            values = tuple(_double(law_moment(law, kind, key), law, _initial_name(name, kind, key)) for key in needed)
         states.append(InitialState(name, name in system.angles, needed, law.describe() if law else None, values))
     position = {name: i for i, name in enumerate(spec.state_names)}
     initial_factors = tuple(

@@ -7,15 +7,17 @@ not rational (pi, cos(1/10)) become constant atoms whose values are folded in wh
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Dict, List, Tuple
+from math import comb
+from typing import Dict, List, Optional, Tuple
 
 import sympy
 from sympy.polys.rings import PolyRing, ring as make_ring
 from sympy.polys.domains import QQ
 
-from .errors import Location, SpecError
+from .errors import Location, NoClosureError, SpecError
 from .expr import decide_sign
 from .spec import Located, Spec
 
@@ -87,8 +89,9 @@ def _sort_key(expr) -> str:
 
 
 class _Lifter:
-    def __init__(self, spec: Spec):
+    def __init__(self, spec: Spec, deadline: Optional[float] = None):
         self.spec = spec
+        self.deadline = deadline
         self.sym = {name: spec.symbol(name) for name in spec.state_names + spec.inputs + spec.disturbance_names}
         self.states = spec.state_names
         self.input_index = {name: i for i, name in enumerate(spec.inputs)}
@@ -202,6 +205,10 @@ class _Lifter:
                 variables.append(LiftedVar(name, name, "poly"))
         updates = []
         for state in self.spec.states:
+            if self.deadline is not None and time.monotonic() > self.deadline:
+                raise NoClosureError(state.update.location, f"lifting the model did not finish within the time "
+                                     f"budget (stopped before the update of '{state.name}')",
+                                     "raise the limit with --max-seconds")
             if state.name in angles:
                 what = f"the update of angle state '{state.name}'"
                 cos_part, sin_part = self.phase_pair(state.update.expr, angles, state.update, what)
@@ -237,49 +244,88 @@ class _Lifter:
         return sorted(atoms, key=lambda a: (order[a.disturbance], a.kind != "pow", a.freq, a.kind))
 
     def to_ring(self, updates, generators):
-        """Exact terms of each update; non-rational coefficients become constant atoms."""
+        """Exact terms of each update; non-rational coefficients become constant atoms.
+
+        Read straight off the expanded expression (sparse): sympy.Poly's dense recursive representation costs
+        O(generators) per update and recurses once per generator (RecursionError at ~1000 states)."""
         constants: Dict[str, Tuple[int, ConstantAtom]] = {}
         polys = []
         n = len(generators)
+        position = {g: i for i, g in enumerate(generators)}
         for update in updates:
-            poly = sympy.Poly(update, *generators) if generators else None
-            terms = poly.terms() if poly is not None else [((), update)]
             converted = []
-            for monomial, coefficient in terms:
+            for monomial, coefficient in _sparse_terms(update, position, n):
                 if coefficient.is_Rational:
-                    converted.append((tuple(monomial), None, coefficient))
+                    converted.append((monomial, None, coefficient))
                 else:
                     key = _sort_key(coefficient)
                     if key not in constants:
                         constants[key] = (len(constants), ConstantAtom(coefficient))
-                    converted.append((tuple(monomial), constants[key][0], sympy.Integer(1)))
+                    converted.append((monomial, constants[key][0], sympy.Integer(1)))
             polys.append((n, converted))
         atoms = [atom for _, atom in sorted(constants.values(), key=lambda item: item[0])]
         return atoms, [(n, len(atoms), terms) for n, terms in polys]
 
 
+def _sparse_terms(update: sympy.Expr, position: Dict[sympy.Symbol, int], n: int):
+    """(exponent tuple, coefficient) of an update over the generators, in sympy.Poly's order (lex,
+    descending), coefficients collected per monomial; zero coefficients dropped as Poly drops them."""
+    collected: Dict[Tuple[int, ...], sympy.Expr] = {}
+    for term in sympy.Add.make_args(sympy.expand(update)):
+        exponents: Dict[int, int] = {}
+        others = []
+        for factor in sympy.Mul.make_args(term):
+            base, power = factor.as_base_exp()
+            index = position.get(base)
+            if index is not None and power.is_Integer and power > 0:
+                exponents[index] = exponents.get(index, 0) + int(power)
+            else:
+                others.append(factor)
+        monomial = [0] * n
+        for index, power in exponents.items():
+            monomial[index] = power
+        key = tuple(monomial)
+        collected[key] = collected.get(key, sympy.Integer(0)) + sympy.Mul(*others)
+    terms = []
+    for monomial in sorted(collected, reverse=True):
+        coefficient = collected[monomial]
+        if not coefficient.is_Rational:
+            coefficient = sympy.expand(coefficient)
+        if coefficient != 0:
+            terms.append((monomial, coefficient))
+    return terms
+
+
 def _to_element(ring, packed):
     (n, n_constants, terms) = packed
-    element = ring.zero
+    # one dict in the terms' order: the same insertion order as adding them one by one, in linear time
+    entries = {}
     for monomial, constant, coefficient in terms:
         extra = [0] * n_constants
         if constant is not None:
             extra[constant] = 1
-        element += ring({tuple(monomial) + tuple(extra): QQ(int(coefficient.p), int(coefficient.q))})
-    return element
+        entries[tuple(monomial) + tuple(extra)] = QQ(int(coefficient.p), int(coefficient.q))
+    return ring(entries) if entries else ring.zero
 
 
 def _multiply(a, b):
-    return (a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0])
+    return (sympy.expand(a[0] * b[0] - a[1] * b[1]), sympy.expand(a[0] * b[1] + a[1] * b[0]))
 
 
 def _power_pair(pair, n: int):
+    """(cos(n t), sin(n t)) from (cos t, sin t) by de Moivre, (c + i s)^n = sum_k C(n, k) c^(n-k) (i s)^k:
+    n + 1 terms (repeated multiplication doubles the unexpanded tree with every factor)."""
+    c, s = pair
     if n < 0:
-        pair, n = (pair[0], -pair[1]), -n
-    result = (sympy.Integer(1), sympy.Integer(0))
-    for _ in range(n):
-        result = _multiply(result, pair)
-    return tuple(sympy.expand(x) for x in result)
+        s, n = -s, -n
+    real, imag = [], []
+    for k in range(n + 1):
+        term = comb(n, k) * c ** (n - k) * s ** k
+        if k % 2 == 0:
+            real.append(term if k % 4 == 0 else -term)
+        else:
+            imag.append(term if k % 4 == 1 else -term)
+    return sympy.expand(sympy.Add(*real)), sympy.expand(sympy.Add(*imag))
 
 
 def _show(expr) -> str:
@@ -331,5 +377,6 @@ def _requests(spec: Spec, variables, angles, sym):
     return tuple(requests), mean_vars, cov_vars
 
 
-def lift(spec: Spec) -> LiftedSystem:
-    return _Lifter(spec).lift()
+def lift(spec: Spec, deadline: Optional[float] = None) -> LiftedSystem:
+    """`deadline` (time.monotonic()): give up (NoClosureError) once it has passed."""
+    return _Lifter(spec, deadline).lift()

@@ -48,6 +48,11 @@ class DisturbanceMoments:
             self._cache[key] = cached
         return cached
 
+    def law_of(self, exponents: Tuple[int, ...]) -> Law:
+        """The law of the (first) disturbance a moment of disturbance atoms involves."""
+        return next(law for (_, law), (_, positions) in zip(self.laws, self.atoms)
+                    if any(exponents[pos] for pos, _, _ in positions))
+
     def name(self, system: LiftedSystem, exponents: Tuple[int, ...]) -> str:
         factors = []
         for atom, e in zip(system.disturbance_atoms, exponents):
@@ -64,9 +69,9 @@ def disturbance_moments(system: LiftedSystem) -> DisturbanceMoments:
     return DisturbanceMoments(tuple((name, laws[name]) for name in names), atoms)
 
 
-def law_moment(law: Law, kind: str, exponents: Tuple[int, ...]) -> float:
+def law_moment(law: Law, kind: str, exponents: Tuple[int, ...]) -> mpmath.mpf:
     """E[x^k] of a polynomial state (kind 'poly', exponents (k,)) or E[cos^m sin^n] of an angle."""
     if kind == "poly":
-        return float(mixed_moment(law, exponents[0]))
+        return mixed_moment(law, exponents[0])
     m, n = exponents
-    return float(mixed_moment(law, 0, ((Fraction(1), m, n),)))
+    return mixed_moment(law, 0, ((Fraction(1), m, n),))

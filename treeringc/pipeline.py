@@ -2,6 +2,7 @@
 TreeRing completion -> IR -> rendered files. Each stage lives in its own module."""
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional, Tuple
@@ -28,10 +29,11 @@ class Options:
 def build_system(spec: Spec, options: Options = Options(),
                  progress: Optional[Callable[[int, int], None]] = None) -> MomentSystem:
     """Spec to moment-system IR."""
-    lifted = lift(spec)
+    started = time.monotonic()     # --max-seconds covers lifting as well as TreeRing
+    lifted = lift(spec, started + options.budget.max_seconds)
     dependence = infer_dependence(lifted)
     values = disturbance_moments(lifted)
-    completion = complete(lifted, dependence, values, options.form or spec.form, options.budget, progress)
+    completion = complete(lifted, dependence, values, options.form or spec.form, options.budget, progress, started)
     return build_ir(lifted, completion, values)
 
 

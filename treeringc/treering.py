@@ -8,6 +8,7 @@ yet in the basis joins it; the search ends when nothing new appears or a budget 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Tuple
@@ -16,7 +17,7 @@ import mpmath
 from mpmath import libmp
 
 from .dependence import Dependence
-from .errors import NoClosureError
+from .errors import NoClosureError, SpecError
 from .lift import LiftedSystem
 from .moment_values import DisturbanceMoments
 
@@ -152,14 +153,16 @@ class _Folder:
 
 
 def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceMoments, form: str,
-             budget: Budget = Budget(), progress: Optional[Callable[[int, int], None]] = None) -> Completion:
+             budget: Budget = Budget(), progress: Optional[Callable[[int, int], None]] = None,
+             started: Optional[float] = None) -> Completion:
+    """TreeRing; `started` (time.monotonic()) is when the budget's seconds began (the pipeline's start)."""
     n_vars = len(system.variables)
     n_dist = len(system.disturbance_atoms)
     n_inputs = len(system.input_atoms)
     state_end, dist_end, input_end = n_vars, n_vars + n_dist, n_vars + n_dist + n_inputs
     with mpmath.workdps(50):   # constant atoms (pi, cos(1/10)) enter the folding at full precision
         constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
-    started = time.monotonic()
+    started = time.monotonic() if started is None else started
     position = 0
 
     def check_time() -> None:
@@ -241,6 +244,9 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 basis.append(factor)
                 parents.append(position)
                 degree = max(degree, sum(factor))
+            for _, v in kept:
+                if libmp.mpf_gt(mpf_abs(v, prec, rnd), _DOUBLE_MAX):
+                    raise _out_of_range(system, moments, basis, parents, position, make_mpf(v))
             terms = []
             for (inputs, fs), v in kept:
                 indices = factor_indices.get(fs)
@@ -255,6 +261,34 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             _check_budget(system, basis, parents, budget, started, degree)
     used = tuple(sorted(((w, v) for w, v in used_disturbance.items() if v and any(w)), key=lambda item: item[0]))
     return Completion(form, tuple(basis), tuple(parents), tuple(updates), used)
+
+
+_DOUBLE_MAX = mpmath.mpf(sys.float_info.max)._mpf_
+
+
+def _out_of_range(system: LiftedSystem, moments: DisturbanceMoments, basis, parents, position: int, value):
+    """A folded coefficient no double can hold: blame the disturbance law whose moment is out of range, or
+    else the update of the state with the largest coefficient in the moment."""
+    alpha = basis[position]
+    shown = mpmath.nstr(value, 3)
+    for w, v in list(moments._cache.items()):
+        if isinstance(w, tuple) and all(isinstance(e, int) for e in w) and v and abs(v) > _DOUBLE_MAX_MP:
+            law = moments.law_of(w)
+            return SpecError(law.location, f"the disturbance moment {moments.name(system, w)} is "
+                                  f"{mpmath.nstr(v, 3)}, outside the range of a double",
+                                  "rescale the model (choose units in which its numbers are moderate)")
+    states = {v.state for v, e in zip(system.variables, alpha) if e}
+    updates = {s.name: s for s in system.spec.states}
+    worst = max(sorted(states), key=lambda name: max(
+        (abs(c) for var, u in zip(system.variables, system.updates) if var.state == name for c in u.values()),
+        default=0))
+    return SpecError(updates[worst].update.location,
+                          f"a coefficient of the update of moment {moment_name(alpha, system.names)} is {shown}, "
+                          f"outside the range of a double", "rescale the model (choose units in which its numbers "
+                          "are moderate): this update raised to the moment's powers overflows")
+
+
+_DOUBLE_MAX_MP = mpmath.mpf(sys.float_info.max)
 
 
 def _evaluate(value):

@@ -1,0 +1,190 @@
+"""Every law family at the extremes of its parameters and at high frequencies, against references computed
+independently: SymPy's exact integration (uniform, integer beta), mpmath quadrature at high precision with
+the oscillations split into pieces, and exact closed forms of the raw moments (rationals)."""
+from __future__ import annotations
+
+from fractions import Fraction
+
+import mpmath
+import pytest
+import sympy
+
+from treeringc.distributions import WORKING_DIGITS, Law, mixed_moment
+from treeringc.errors import Location
+
+R = sympy.Rational
+HERE = Location("test.yaml")
+W = sympy.Symbol("w", real=True)
+
+
+def law(family, **params):
+    return Law(family, tuple(params.items()), HERE)
+
+
+def trig_integrand(power, trig, omega_scale=1):
+    expr = W ** power
+    for freq, m, n in trig:
+        expr *= sympy.cos(sympy.Rational(freq.numerator, freq.denominator) * W) ** m
+        expr *= sympy.sin(sympy.Rational(freq.numerator, freq.denominator) * W) ** n
+    return expr
+
+
+def to_mp(expr, digits: int = 80) -> mpmath.mpf:
+    with mpmath.workdps(digits):
+        return mpmath.mpf(sympy.Float(sympy.N(expr, digits), digits)._mpf_) if expr != 0 else mpmath.mpf(0)
+
+
+def close(value, reference, scale, digits=30):
+    """Agreement to `digits` digits relative to the moment's natural size (E|w|^k, 1 for trig moments)."""
+    with mpmath.workdps(100):
+        return abs(mpmath.mpf(value) - reference) <= mpmath.mpf(10) ** -digits * max(scale, abs(reference))
+
+
+# --- uniform: exact integrals by SymPy, omega * width up to 1e4 ------------------------------------------
+
+UNIFORM_CASES = [
+    (0, 150, 0, ((Fraction(1), 1, 0),)), (0, 120, 0, ((Fraction(1), 1, 0),)), (14, 175, 0, ((Fraction(1), 1, 0),)),
+    (0, 1000, 0, ((Fraction(1), 1, 0),)), (0, 10000, 0, ((Fraction(1), 0, 1),)), (-5000, 5000, 2, ((Fraction(1), 1, 0),)),
+    (0, 92, 0, ((Fraction(1), 3, 0),)), (0, 400, 1, ((Fraction(1), 1, 1),)), (3, 5, 4, ((Fraction(2000), 1, 0),)),
+    (-1, 2, 3, ()), (10**6, 10**6 + 1, 3, ((Fraction(1), 1, 0),)), (0, 2000, 2, ((Fraction(5, 2), 2, 1),)),
+]
+
+
+@pytest.mark.parametrize("low, high, power, trig", UNIFORM_CASES)
+def test_uniform_against_exact_integration(low, high, power, trig):
+    exact = sympy.integrate(trig_integrand(power, trig), (W, low, high)) / (high - low)
+    reference = to_mp(exact)
+    scale = max(abs(low), abs(high)) ** power / (power + 1)
+    with mpmath.workdps(80):
+        assert close(mixed_moment(law("uniform", low=R(low), high=R(high)), power, trig), reference, scale)
+
+
+def test_uniform_of_astronomical_width_is_its_closed_form_and_fast():
+    value = mixed_moment(law("uniform", low=R(0), high=R(10) ** 300), 0, ((Fraction(1), 1, 0),))
+    with mpmath.workdps(400):
+        reference = mpmath.sin(mpmath.mpf(10) ** 300) / mpmath.mpf(10) ** 300
+    assert close(value, reference, 0, digits=40)
+
+
+# --- beta: exact integration for integer parameters, split quadrature otherwise ---------------------------
+
+@pytest.mark.parametrize("alpha, beta, power, trig", [
+    (2, 2, 0, ((Fraction(150), 1, 0),)), (2, 2, 0, ((Fraction(10000), 1, 0),)), (1, 1, 2, ((Fraction(3000), 0, 1),)),
+    (3, 1, 1, ((Fraction(500), 2, 1),)), (2, 5, 3, ()), (1, 30, 0, ((Fraction(800), 1, 0),)),
+])
+def test_beta_with_integer_parameters_against_exact_integration(alpha, beta, power, trig):
+    density = W ** (alpha - 1) * (1 - W) ** (beta - 1) / sympy.beta(alpha, beta)
+    exact = sympy.integrate(sympy.expand(density * trig_integrand(power, trig)), (W, 0, 1))
+    reference = to_mp(exact)
+    with mpmath.workdps(60):
+        assert close(mixed_moment(law("beta", alpha=R(alpha), beta=R(beta)), power, trig), reference, 1e-3)
+
+
+def split_quad(f, low, high, pieces):
+    edges = mpmath.linspace(low, high, pieces + 1)
+    return mpmath.fsum(mpmath.quad(f, [edges[i], edges[i + 1]]) for i in range(pieces))
+
+
+@pytest.mark.parametrize("alpha, beta, omega, power", [
+    (R(1, 2), R(5, 2), 150, 0), (R(1, 2), R(1, 2), 200, 1), (R(7, 3), R(1, 10), 120, 2),
+])
+def test_beta_with_fractional_parameters_against_split_quadrature(alpha, beta, omega, power):
+    with mpmath.workdps(40):
+        a, b = mpmath.mpf(alpha.p) / alpha.q, mpmath.mpf(beta.p) / beta.q
+        norm = mpmath.beta(a, b)
+        f = lambda x: x ** power * mpmath.cos(omega * x) * x ** (a - 1) * (1 - x) ** (b - 1) / norm
+        # tanh-sinh copes with the endpoint singularities of each piece
+        reference = split_quad(f, 0, 1, omega)
+        value = mixed_moment(law("beta", alpha=alpha, beta=beta), power, ((Fraction(omega), 1, 0),))
+        assert close(value, reference, 1, digits=25)
+
+
+# --- normal: quadrature in the standardised variable ------------------------------------------------------
+
+@pytest.mark.parametrize("mean, std, omega, power", [
+    (R(0), R(1), 30, 0), (R(10) ** 6, R(1, 10) ** 6, 1, 2), (R(-3), R(2), 7, 3), (R(10) ** 100, R(1), 0, 1),
+    (R(0), R(10) ** 200, 0, 2), (R(1, 10) ** 200, R(1, 10) ** 250, 10 ** 240, 0),
+])
+def test_normal_against_quadrature(mean, std, omega, power):
+    with mpmath.workdps(60):
+        mu, sigma = mpmath.mpf(mean.p) / mean.q, mpmath.mpf(std.p) / std.q
+        f = lambda z: (mu + sigma * z) ** power * mpmath.cos(omega * (mu + sigma * z)) * mpmath.npdf(z)
+        reference = split_quad(f, -40, 40, max(16, int(omega * sigma * 30)))
+        value = mixed_moment(law("normal", mean=mean, var=std ** 2), power,
+                             ((Fraction(omega), 1, 0),) if omega else ())
+        scale = max(abs(mu), sigma) ** power
+        assert close(value, reference, scale, digits=30)
+
+
+# --- gamma, exponential, laplace: exact raw moments and closed forms at extreme parameters -----------------
+
+@pytest.mark.parametrize("shape, scale", [
+    (R(10) ** 120, R(1, 10) ** 120), (R(10) ** 101, R(1)), (R(1, 10) ** 300, R(10) ** 5), (R(1, 10) ** 10, R(10) ** 250),
+    (R(10) ** 300, R(1, 10) ** 299),
+])
+@pytest.mark.parametrize("power", [1, 2, 5])
+def test_gamma_raw_moments_are_the_exact_rising_factorial(shape, scale, power):
+    exact = scale ** power * sympy.rf(shape, power)
+    value = mixed_moment(law("gamma", shape=shape, scale=scale), power)
+    with mpmath.workdps(80):
+        assert close(value, to_mp(exact), 0, digits=WORKING_DIGITS - 5)
+
+
+@pytest.mark.parametrize("shape, scale, omega", [
+    (R(10) ** 120, R(1, 10) ** 120, 1), (R(10) ** 60, R(1, 10) ** 50, 1), (R(1, 10) ** 300, R(1), 3), (R(5, 2), R(3), 1000),
+])
+def test_gamma_characteristic_function_at_extremes(shape, scale, omega):
+    """Re (1 - i omega scale)^-shape evaluated directly at 400 digits (where nothing cancels)."""
+    with mpmath.workdps(400):
+        a, t = mpmath.mpf(shape.p) / shape.q, omega * mpmath.mpf(scale.p) / scale.q
+        reference = mpmath.re(mpmath.exp(-a * mpmath.log(1 - 1j * t)))
+    value = mixed_moment(law("gamma", shape=shape, scale=scale), 0, ((Fraction(omega), 1, 0),))
+    assert close(value, reference, 1, digits=40)
+
+
+@pytest.mark.parametrize("rate", [R(1, 10) ** 300, R(10) ** 300, R(3)])
+def test_exponential_moments_at_extreme_rates(rate):
+    for power in (1, 3):
+        value = mixed_moment(law("exponential", rate=rate), power)
+        with mpmath.workdps(80):
+            assert close(value, to_mp(sympy.factorial(power) / rate ** power), 0, digits=45)
+    with mpmath.workdps(100):
+        t = 1 / (mpmath.mpf(rate.p) / rate.q)
+        reference = mpmath.re(1 / (1 - 1j * t))
+    assert close(mixed_moment(law("exponential", rate=rate), 0, ((Fraction(1), 1, 0),)), reference, 1, digits=40)
+
+
+@pytest.mark.parametrize("loc, scale, omega, power", [
+    (R(10) ** 8, R(1, 10) ** 8, 1, 2), (R(0), R(10) ** 200, 0, 2), (R(1, 3), R(1, 2), 200, 1), (R(-2), R(3), 5, 3),
+])
+def test_laplace_against_quadrature(loc, scale, omega, power):
+    with mpmath.workdps(60):
+        mu, b = mpmath.mpf(loc.p) / loc.q, mpmath.mpf(scale.p) / scale.q
+        f = lambda z: (mu + b * z) ** power * mpmath.cos(omega * (mu + b * z)) * mpmath.exp(-abs(z)) / 2
+        pieces = max(8, int(omega * b * 40))
+        reference = split_quad(f, -150, 0, pieces) + split_quad(f, 0, 150, pieces)
+        value = mixed_moment(law("laplace", loc=loc, scale=scale), power, ((Fraction(omega), 1, 0),) if omega else ())
+        assert close(value, reference, max(abs(mu), b) ** power, digits=30)
+
+
+@pytest.mark.parametrize("value, omega", [(R(10) ** 300, 1), (R(1, 10) ** 300, 10 ** 300), (R(-7, 3), 10 ** 6)])
+def test_point_and_discrete_laws_at_huge_arguments(value, omega):
+    with mpmath.workdps(700):
+        v = mpmath.mpf(value.p) / value.q
+        reference = mpmath.cos(omega * v)
+    assert close(mixed_moment(law("point", value=value), 0, ((Fraction(omega), 1, 0),)), reference, 1, digits=40)
+    mixed = law("discrete", values=(value, R(0)), probs=(R(1, 4), R(3, 4)))
+    assert close(mixed_moment(mixed, 0, ((Fraction(omega), 1, 0),)), reference / 4 + mpmath.mpf(3) / 4, 1, digits=40)
+
+
+# --- the invariant ------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("family, params", [
+    ("uniform", dict(low=R(0), high=R(10) ** 5)), ("beta", dict(alpha=R(2), beta=R(2))),
+    ("normal", dict(mean=R(0), var=R(10) ** 4)), ("laplace", dict(loc=R(0), scale=R(100))),
+    ("gamma", dict(shape=R(10) ** 150, scale=R(1, 10) ** 150)),
+])
+def test_trigonometric_moments_are_bounded_by_one_at_every_frequency(family, params):
+    for omega in (Fraction(1), Fraction(115), Fraction(150), Fraction(1000), Fraction(10 ** 4)):
+        for m, n in ((1, 0), (0, 1), (3, 0), (2, 2)):
+            assert abs(mixed_moment(law(family, **params), 0, ((omega, m, n),))) <= 1
