@@ -58,6 +58,7 @@ class Case:
     note: Optional[str] = None      # must appear in the note line
     raw: Tuple[Tuple[str, bytes], ...] = ()   # placeholders replaced by raw bytes after encoding
     limits: dict = field(default_factory=dict)
+    compiled: bool = False          # found after loading, by the compiler (lifting, TreeRing, folding)
 
     @property
     def data(self) -> bytes:
@@ -297,6 +298,32 @@ CASES = (
     Case("law-std-and-var", "Distributions", "both std and var", law(MARK + "{dist: normal, std: 1, var: 1}"),
          "needs exactly one of std or var", REJECTS),
 
+    # --- the model (found by the compiler) --------------------------------------------------------------
+    Case("closure-pendulum", "Model", "an angle driven by a polynomial state (the pendulum)",
+         spec(states="states:\n  theta: theta + 0.1*" + MARK + "omega\n  omega: omega - 0.1*sin(theta) + w\n",
+              moments="moments: [omega]\n"),
+         "'omega' is a polynomial state inside the update of angle state 'theta'",
+         "the schema cannot see the model's structure", "exact closure needs angles driven only by angles",
+         compiled=True),
+    Case("closure-lotka-volterra", "Model", "predator and prey (Lotka-Volterra): no finite closure, said early",
+         spec(states="states:\n  x: 1.1*x - 0.02*x*y\n  y: " + MARK + "0.9*y + 0.01*x*y + w\n"),
+         "the model has no finite moment closure: the update of 'y' contains x*y",
+         "the schema cannot see the model's structure", "needs an approximate closure", compiled=True),
+    Case("closure-square", "Model", "a state that squares itself", update(MARK + "x^2 + w"),
+         "the model has no finite moment closure: the update of 'x' contains x^2",
+         "the schema cannot see the model's structure", compiled=True),
+    Case("range-coefficient", "Model", "a folded coefficient outside the range of a double",
+         update(MARK + "1e300*1e300*x + w"), "a coefficient of the update of moment x is 1.0e+600, outside the range",
+         "the schema does not evaluate expressions", "rescale the model", compiled=True),
+    Case("range-disturbance-moment", "Model", "a disturbance moment outside the range of a double",
+         spec(disturbances="disturbances:\n  w: " + MARK + "{dist: normal, std: 1e200}\n", moments="moments: [x^2]\n"),
+         "the disturbance moment E[w^2] is 1.0e+400, outside the range of a double",
+         "the schema does not evaluate moments", compiled=True),
+    Case("range-initial-moment", "Model", "an initial moment outside the range of a double",
+         spec(moments="moments: [x^2]\n", extra="initial:\n  x: " + MARK + "{dist: normal, mean: 1e200, std: 1}\n"),
+         "the initial moment E[x^2] is 1.0e+400, outside the range of a double",
+         "the schema does not evaluate moments", compiled=True),
+
     # --- names ----------------------------------------------------------------------------------------
     Case("name-libm", "Names", "a math.h name (y1 is a Bessel function)", extra_state(MARK + "y1: y1"),
          "state name 'y1' is a C library or math.h name", REJECTS, "choose another name"),
@@ -330,8 +357,16 @@ def load(case: Case):
     from treeringc import TreeringcError, load_spec_text
     from treeringc.expr import Limits
 
+    from treeringc import build_system
+
     try:
-        load_spec_text(case.data, FILENAME, Limits(**case.limits))
+        loaded = load_spec_text(case.data, FILENAME, Limits(**case.limits))
+        if case.compiled:
+            try:
+                build_system(loaded)
+            except TreeringcError as exc:
+                exc.attach_source(FILENAME, case.data.decode("utf-8"))
+                raise
     except TreeringcError as exc:
         return exc
     return None

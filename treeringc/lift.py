@@ -7,6 +7,7 @@ not rational (pi, cos(1/10)) become constant atoms whose values are folded in wh
 """
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass
 from fractions import Fraction
@@ -144,8 +145,7 @@ class _Lifter:
             coefficient = coefficients[name]
             if name in self.states:
                 if name not in angles:
-                    raise SpecError(located.location, f"state '{name}' inside {what} is not an angle",
-                                    "a state inside cos/sin must appear nowhere else polynomially")
+                    raise _driven_by_polynomial_state(located, name, what)
                 if not coefficient.is_Integer:
                     raise SpecError(located.location, f"angle '{name}' appears in {what} with the non-integer "
                                     f"multiple {coefficient}", "angles may only be combined with integer multiples")
@@ -326,6 +326,17 @@ def _power_pair(pair, n: int):
         else:
             imag.append(term if k % 4 == 1 else -term)
     return sympy.expand(sympy.Add(*real)), sympy.expand(sympy.Add(*imag))
+
+
+def _driven_by_polynomial_state(located: Located, name: str, what: str) -> SpecError:
+    """theta: theta + omega with omega: omega - sin(theta) (the pendulum): the caret on the state."""
+    found = re.search(rf"(?<![A-Za-z0-9_]){re.escape(name)}(?![A-Za-z0-9_])", located.text)
+    where = located.at(found.start()) if found else located.location
+    return SpecError(where, f"'{name}' is a polynomial state inside {what}: an angle or a cos/sin driven by a "
+                     f"polynomial state is outside exact moment closure",
+                     f"E[cos(...)] would need E[cos(k*{name})] and E[{name}^j*cos(k*{name})] for ever more k, "
+                     f"which no finite set of moments holds; exact closure needs angles driven only by angles, "
+                     f"disturbances and inputs (theta: theta + w, or theta + u)")
 
 
 def _show(expr) -> str:

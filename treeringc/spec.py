@@ -29,6 +29,11 @@ class Located:
     expr: sympy.Expr
     location: Location
     text: str
+    scalar: Optional[Scalar] = field(default=None, compare=False, repr=False)
+
+    def at(self, offset: int) -> Location:
+        """The file position of character `offset` of the text."""
+        return self.scalar.at(offset) if self.scalar is not None else self.location
 
 
 @dataclass(frozen=True)
@@ -268,7 +273,7 @@ class _SpecReader:
 
     def expression(self, node: Node, what: str) -> Located:
         scalar = self.scalar(node, what)
-        return Located(parse_expression(scalar, self.env, self.limits, what), scalar.location, scalar.value)
+        return Located(parse_expression(scalar, self.env, self.limits, what), scalar.location, scalar.value, scalar)
 
     def number(self, node: Node, what: str) -> sympy.Expr:
         return parse_number(self.scalar(node, what), self.constant_env, self.limits, what,

@@ -16,6 +16,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 import mpmath
 from mpmath import libmp
 
+from .closure import growth_witness
 from .dependence import Dependence
 from .errors import NoClosureError, SpecError
 from .lift import LiftedSystem
@@ -295,7 +296,14 @@ def _evaluate(value):
     return value.evalf(60)
 
 
+# Past this degree (and twice the requested one) a chain that the updates' structure keeps raising is
+# reported as having no closure, instead of being followed to the degree budget (Lotka-Volterra: 21 s).
+EARLY_DEGREE = 16
+
+
 def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started: float, degree: int) -> None:
+    if degree > max(EARLY_DEGREE, 2 * _requested_degree(system)) and budget.max_degree <= Budget.max_degree:
+        _explain_growth(system, basis, parents)
     reason = None
     if len(basis) > budget.max_moments:
         reason = (f"more than {budget.max_moments} moments", "raise the limit with --max-moments")
@@ -305,6 +313,16 @@ def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started:
         reason = (f"{budget.max_seconds:g} seconds", "raise the limit with --max-seconds")
     if reason is None:
         return
+    shown, location = _growing_chain(system, basis, parents)
+    raise NoClosureError(location,
+                         f"no finite moment closure found within {reason[0]}: the degree keeps growing along "
+                         + " -> ".join(shown),
+                         f"{reason[1]}, or change the model: an update of degree above 1 in a state raises "
+                         f"the degree of every moment that contains it")
+
+
+def _growing_chain(system: LiftedSystem, basis, parents):
+    """The chain of moments that led to the deepest one (shortened), and where its root was requested."""
     deepest = max(range(len(basis)), key=lambda i: (sum(basis[i]), -i))
     chain = [deepest]
     while parents[chain[-1]] >= 0:
@@ -312,12 +330,36 @@ def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started:
     chain.reverse()
     names = [moment_name(basis[i], system.names) for i in chain]
     shown = names if len(names) <= 8 else names[:4] + ["..."] + names[-3:]
-    location = _request_location(system, basis, parents, chain[0])
-    raise NoClosureError(location,
-                         f"no finite moment closure found within {reason[0]}: the degree keeps growing along "
-                         + " -> ".join(shown),
-                         f"{reason[1]}, or change the model: an update of degree above 1 in a state raises "
-                         f"the degree of every moment that contains it")
+    return shown, _request_location(system, basis, parents, chain[0])
+
+
+_EXPLAINED = "_growth_explained"
+
+
+def _requested_degree(system: LiftedSystem) -> int:
+    return max((sum(r.exponents) for r in system.requests), default=1)
+
+
+def _explain_growth(system: LiftedSystem, basis, parents) -> None:
+    """Raise the plain no-closure error if the updates' structure forces the growth (once per system)."""
+    if getattr(system, _EXPLAINED, False):
+        return
+    object.__setattr__(system, _EXPLAINED, True)
+    witness = growth_witness(system)
+    if witness is None:
+        return
+    i, term = witness
+    variable = system.variables[i]
+    state = next(s for s in system.spec.states if s.name == variable.state)
+    shown, _ = _growing_chain(system, basis, parents)
+    raise NoClosureError(
+        state.update.location,
+        f"the model has no finite moment closure: the update of '{variable.name}' contains "
+        f"{moment_name(term, system.names)}, which raises the degree of every moment of '{variable.name}' "
+        f"(the basis grows along " + " -> ".join(shown) + ")",
+        "exact closure needs a degree no update raises: a state's update may be nonlinear only in states it "
+        "does not feed back into (y: y + x^2 with x: x + w closes); this model needs an approximate closure, "
+        "which treeringc does not make")
 
 
 def _request_location(system: LiftedSystem, basis, parents, index: int):

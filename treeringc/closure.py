@@ -1,0 +1,40 @@
+"""Why a model has no finite moment closure: degree weights that its updates cannot satisfy.
+
+If every lifted variable i can be given a weight d_i >= 1 such that each monomial prod x_j^a_j of its update
+has sum_j a_j d_j <= d_i, the weighted degree of a moment never grows, so TreeRing closes. When the weights
+must grow without bound (x' = x^2, or x' = x - x*y with y feeding back), the monomial that forces the growth
+explains why the basis keeps growing. Vanishing disturbance moments can still cut such a chain (x' = x*y with
+y' = y*w, E[w] = 0, closes), so the witness explains growth that TreeRing has observed; it decides nothing alone.
+"""
+from __future__ import annotations
+
+from typing import Optional, Tuple
+
+from .lift import LiftedSystem
+
+
+def growth_witness(system: LiftedSystem) -> Optional[Tuple[int, Tuple[int, ...]]]:
+    """(lifted variable, state part of one monomial of its update) that raises the weighted degree each
+    round, or None when degree weights exist (then the closure is finite)."""
+    n = len(system.variables)
+    monomials = []
+    for update in system.updates:
+        monomials.append([tuple((j, m[j]) for j in range(n) if m[j]) for m in update.itermonoms()])
+    weights = [1] * n
+    culprit = None
+    for _ in range(n + 2):     # without a growing cycle the weights settle within n rounds (longest paths)
+        changed = False
+        for i, terms in enumerate(monomials):
+            for term in terms:
+                weight = sum(e * weights[j] for j, e in term)
+                if weight > weights[i]:
+                    weights[i] = weight
+                    changed = True
+                    culprit = (i, term)
+        if not changed:
+            return None
+    i, term = culprit
+    exponents = [0] * n
+    for j, e in term:
+        exponents[j] = e
+    return i, tuple(exponents)
