@@ -47,6 +47,15 @@ def extra_state(line: str) -> str:
     return spec(states=f"states:\n  x: x + w\n  {line}\n")
 
 
+SDE_TIME = "time: {continuous: true, dt: 0.1, discretise: exact}\n"
+
+
+def sde(time: str = SDE_TIME, wiener: str = "wiener: [W]\n",
+        states: str = "states:\n  x: {drift: -x, diffusion: {W: 0.5}}\n", extra: str = "") -> str:
+    """A continuous-time spec (an Ornstein-Uhlenbeck process) with one part replaced."""
+    return "treeringc: 1\nname: demo\n" + time + wiener + states + "moments: [x]\n" + extra
+
+
 @dataclass(frozen=True)
 class Case:
     id: str
@@ -73,6 +82,7 @@ class Case:
         return before.count("\n") + 1, len(before) - (before.rfind("\n") + 1) + 1
 
 
+_PARAMS = "treeringc: 1\nname: demo\nparameters: {n: 2}\n"
 _DEEP = "[" * 15 + MARK + "[" * 5 + "]" * 20
 _BIG = spec().replace("treeringc", MARK + "treeringc", 1) + "# padding\n" * (1 << 17)
 _LONG = "x" + " + x" * 2500 + " + w"
@@ -153,9 +163,9 @@ CASES = (
          "the schema does not evaluate expressions"),
     Case("number-not-a-number", "Numbers", "a parameter that is not a number", law("{dist: normal, std: " + MARK + "abc}"),
          "undeclared name 'abc' in parameter 'std'", "names are allowed (constants)",
-         "numbers, pi and the declared constants"),
+         "numbers, pi, the declared constants and parameters"),
     Case("number-state-in-parameter", "Numbers", "a state in a numeric field", law("{dist: normal, std: " + MARK + "x}"),
-         "'x' is a state, but parameter 'std' may only use numbers, pi and the declared constants",
+         "'x' is a state, but parameter 'std' may only use numbers, pi, the declared constants and parameters",
          "names are allowed (constants)"),
 
     # --- structure ------------------------------------------------------------------------------------
@@ -260,7 +270,7 @@ CASES = (
     Case("expr-unclosed", "Expressions", "an unclosed parenthesis", update("cos(x" + MARK),
          "expected ')' to close the '(' at column 9", "the schema checks tokens, not grammar"),
     Case("expr-division", "Expressions", "division by a state", update("x / " + MARK + "w"),
-         "division is only allowed by numbers or constants", "the schema checks tokens, not grammar"),
+         "division is only allowed by numbers, constants or parameters", "the schema checks tokens, not grammar"),
     Case("expr-empty", "Expressions", "an empty expression", update("'" + MARK + "'"),
          "empty update of state 'x'", REJECTS),
 
@@ -347,8 +357,76 @@ CASES = (
     Case("spec-name-module", "Names", "a spec name that shadows a Python module",
          spec(head="treeringc: 1\nname: " + MARK + "random\n"), "is the name of a Python module", REJECTS,
          "random.py would shadow it"),
+    # --- constraints ----------------------------------------------------------------------------------
+    Case("constraint-no-comparison", "Constraints", "a violated_if that is no comparison",
+         spec(extra='constraints:\n  c: {violated_if: "' + MARK + 'x + 1"}\n'), "must be a comparison", REJECTS,
+         "write the condition under which the constraint is violated"),
+    Case("constraint-two-comparisons", "Constraints", "a chained comparison",
+         spec(extra='constraints:\n  c: {violated_if: "x > 1 ' + MARK + '> 0"}\n'), "may compare only once", REJECTS),
+    Case("constraint-or-equal", "Constraints", "'>=' instead of '>'",
+         spec(extra='constraints:\n  c: {violated_if: "x ' + MARK + '>= 1"}\n'), "'>=' in violated_if", REJECTS),
+    Case("constraint-arg-clash", "Constraints", "an argument named like a state",
+         spec(extra='constraints:\n  c: {violated_if: "x > 1", args: [' + MARK + 'x]}\n'), "is already declared",
+         "the schema does not cross-reference names", "arguments need names of their own"),
+    Case("constraint-unknown-key", "Constraints", "a misspelt key",
+         spec(extra='constraints:\n  c: {violated_if: "x > 1", ' + MARK + 'arg: [r]}\n'), "unknown key 'arg'", REJECTS,
+         "did you mean 'args'"),
+    Case("constraint-undeclared", "Constraints", "a name neither state, constant nor argument",
+         spec(extra='constraints:\n  c: {violated_if: "x > ' + MARK + 'r"}\n'), "undeclared name 'r'",
+         "the schema does not parse expressions"),
     Case("spec-name-header", "Names", "a spec name that shadows a C header",
          spec(head="treeringc: 1\nname: " + MARK + "stdint\n"), "is the name of a standard C header", REJECTS),
+    Case("param-exponent", "Parameters", "a parameter as an exponent",
+         spec(head=_PARAMS, states="states:\n  x: x^" + MARK + "n + w\n"),
+         "exponents must be non-negative integers, not 'n'", "exponents are inside expression strings",
+         "a parameter is a run-time value and cannot be an exponent"),
+    Case("param-default-invalid", "Parameters", "a default that makes a law invalid",
+         spec(head=_PARAMS, disturbances="disturbances:\n  w: {dist: normal, std: " + MARK + "-n}\n"),
+         "normal parameter 'std' must be positive, not -2 (the default of '-n')",
+         "the schema cannot evaluate expressions"),
+    Case("param-default-not-number", "Parameters", "a default that is not a number",
+         spec(head="treeringc: 1\nname: demo\nparameters: {n: " + MARK + "x}\n"),
+         "undeclared name 'x' in the default of parameter 'n'", "the schema does not cross-reference names"),
+
+    # --- continuous time --------------------------------------------------------------------------------
+    Case("sde-disturbances", "Continuous time", "disturbances in a continuous-time spec",
+         sde(extra=MARK + "disturbances:\n  w: {dist: normal, std: 1}\n"),
+         "a continuous-time spec has no disturbances", REJECTS, "list them under `wiener:`"),
+    Case("sde-state-expression", "Continuous time", "a state given as an update in a continuous-time spec",
+         sde(states="states:\n  x: " + MARK + "x + 1\n"), "must be a mapping, not a scalar", REJECTS,
+         "{drift: EXPR, diffusion: {W: EXPR}}"),
+    Case("sde-drift-in-discrete", "Continuous time", "a drift in a discrete-time spec",
+         spec(states="states:\n  x: " + MARK + "{drift: -x}\n", disturbances=""),
+         "needs a continuous-time spec", REJECTS, "time: {continuous: true"),
+    Case("sde-wiener-without-time", "Continuous time", "Wiener processes without `time`",
+         sde(time="", states="states:\n  x: x\n").replace("wiener:", MARK + "wiener:"),
+         "Wiener processes need a continuous-time spec", REJECTS),
+    Case("sde-unknown-discretisation", "Continuous time", "a misspelt discretisation",
+         sde(time="time: {continuous: true, dt: 0.1, discretise: " + MARK + "euler}\n"),
+         "unknown discretisation 'euler'", REJECTS, "euler-maruyama"),
+    Case("sde-continuous-false", "Continuous time", "`continuous: false`",
+         sde(time="time: {continuous: " + MARK + "false, dt: 0.1, discretise: exact}\n"),
+         "only continuous time is configured", REJECTS, "remove it"),
+    Case("sde-missing-dt", "Continuous time", "a time section without dt",
+         sde(time="time: " + MARK + "{continuous: true, discretise: exact}\n"),
+         "time is missing the required key 'dt'", REJECTS),
+    Case("sde-dt-not-positive", "Continuous time", "a step that is not positive",
+         sde(time="time: {continuous: true, dt: " + MARK + "-0.1, discretise: exact}\n"),
+         "time.dt must be positive", REJECTS),
+    Case("sde-unknown-process", "Continuous time", "a diffusion on an undeclared Wiener process",
+         sde(states="states:\n  x: {drift: -x, diffusion: {" + MARK + "V: 0.5}}\n"),
+         "'V' in the diffusion of 'x' is not a Wiener process", "the schema does not cross-reference names",
+         "Wiener processes: W"),
+    Case("sde-wiener-in-drift", "Continuous time", "a Wiener process inside an expression",
+         sde(states="states:\n  x: {drift: -x + " + MARK + "W}\n"),
+         "'W' is a Wiener process, but the drift of 'x' may only use states, inputs, constants and parameters",
+         "the schema does not cross-reference names"),
+    Case("sde-dt-parameter", "Continuous time", "a run-time parameter as the step",
+         sde(time="parameters: {h: 0.1}\ntime: {continuous: true, dt: " + MARK + "h, discretise: exact}\n"),
+         "time.dt must be fixed at compile time, not a run-time parameter", "the schema does not cross-reference names"),
+    Case("sde-unknown-key", "Continuous time", "a misspelt key of an SDE state",
+         sde(states="states:\n  x: {drift: -x, " + MARK + "difusion: {W: 0.5}}\n"),
+         "unknown key 'difusion' in state 'x'", REJECTS, "diffusion"),
 )
 
 
@@ -475,6 +553,15 @@ def extra_examples():
         try:
             build_system(growing, Options(budget=budget))
         except NoClosureError as exc:
+            examples.append((title, exc.format()))
+    for title, text in (
+            ("NoClosureError: an SDE without a finite closure under the generator (dx = x^2 dt + dW)",
+             sde(states="states:\n  x: {drift: x^2, diffusion: {W: 1}}\n")),
+            ("SpecError: an input multiplies a moment in the moment ODE of `discretise: exact`",
+             sde(states="states:\n  x: {drift: -u*x, diffusion: {W: 0.5}}\n").replace("wiener:", "inputs: [u]\nwiener:"))):
+        try:
+            build_system(load_spec_text(text.encode(), FILENAME), Options(budget=Budget(max_degree=16)))
+        except TreeringcError as exc:
             examples.append((title, exc.format()))
     try:
         load_spec_text(spec(states="states:\n  x: x + z\n  y: y^0.5\n",

@@ -17,28 +17,16 @@ import math
 import re
 import sys
 from functools import lru_cache
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import List, Mapping, Optional, Tuple
 
 import sympy
 
 from .errors import SpecError
+from .options import DEFAULT_LIMITS, Limits  # noqa: F401 - re-exported
 from .yamltree import Scalar
 
 
-@dataclass(frozen=True)
-class Limits:
-    max_exponent: int = 64
-    max_length: int = 10_000
-    max_depth: int = 64
-    max_nodes: int = 10_000
-    max_terms: int = 100_000        # monomials the fully expanded expression may have (an upper bound)
-    max_digits: int = 400           # significant digits of one numeric literal
-    max_constant_bits: int = 1 << 16  # size of an exact constant such as 3^64^3
-    max_requested_moments: int = 10_000  # moments a spec may list (order groups expand combinatorially)
-
-
-DEFAULT_LIMITS = Limits()
 FUNCTIONS = {"cos": sympy.cos, "sin": sympy.sin}
 PREDEFINED = {"pi": sympy.pi}
 _DOUBLE_MAX = sympy.Float("1.7976931348623157e308", 30)
@@ -71,6 +59,26 @@ _EXPLAIN_CHAR = {
     "&": "'&' is not allowed in expressions",
     "~": "'~' is not allowed in expressions",
 }
+
+
+class Parameter(sympy.Symbol):
+    """A run-time parameter of the spec (`parameters:`): a real symbol that stays symbolic through the
+    compiler and is evaluated in the generated code. Wherever a constant may appear, a parameter may."""
+
+    def __new__(cls, name: str):
+        return super().__new__(cls, name, real=True)
+
+
+def is_parametric(expr) -> bool:
+    """Whether `expr` depends on a run-time parameter."""
+    return isinstance(expr, sympy.Basic) and any(isinstance(s, Parameter) for s in expr.free_symbols)
+
+
+def parameters_of(expr) -> Tuple[str, ...]:
+    """Names of the parameters `expr` depends on, sorted."""
+    if not isinstance(expr, sympy.Basic):
+        return ()
+    return tuple(sorted(s.name for s in expr.free_symbols if isinstance(s, Parameter)))
 
 
 @dataclass(frozen=True)
@@ -234,8 +242,8 @@ class _Parser:
                 value = value * right
                 self.check_exact(value, op)
                 continue
-            if right.free_symbols:
-                raise self.error(start, "division is only allowed by numbers or constants",
+            if any(not isinstance(s, Parameter) for s in right.free_symbols):
+                raise self.error(start, "division is only allowed by numbers, constants or parameters",
                                  f"'{_text(right)}' depends on a state, input or disturbance")
             if decide_sign(right) == 0:
                 raise self.error(start, "division by zero")
@@ -264,6 +272,10 @@ class _Parser:
         self.descend(op)
         exponent = self.factor()
         self.depth -= 1
+        if is_parametric(exponent):
+            raise self.error(start, f"exponents must be non-negative integers, not '{_text(exponent)}'",
+                             "a parameter is a run-time value and cannot be an exponent (the moment basis "
+                             "depends on the powers)")
         if exponent.free_symbols or not exponent.is_Integer:
             raise self.error(start, f"exponents must be non-negative integers, not '{_text(exponent)}'")
         if exponent < 0:
@@ -384,10 +396,39 @@ def parse_expression(scalar: Scalar, env: Mapping[str, sympy.Expr], limits: Limi
     return _Parser(scalar, env, limits, what, scope).parse()
 
 
+def parse_condition(scalar: Scalar, env: Mapping[str, sympy.Expr], limits: Limits = DEFAULT_LIMITS,
+                    what: str = "condition", scope: Scope = Scope()) -> Tuple[sympy.Expr, str, sympy.Expr]:
+    """`LEFT > RIGHT` or `LEFT < RIGHT` as (left, operator, right); each side is an expression of the grammar,
+    and errors point into the side they are in."""
+    text = scalar.value
+    positions = [i for i, ch in enumerate(text) if ch in "<>"]
+    if not positions:
+        raise SpecError(scalar.location, f"{what} must be a comparison 'EXPR > 0' or 'EXPR < 0'",
+                        "write the condition under which the constraint is violated, e.g. 'r^2 - x^2 - y^2 > 0'")
+    if len(positions) > 1:
+        raise SpecError(scalar.at(positions[1]), f"{what} may compare only once ('<' or '>' appears twice)")
+    cut = positions[0]
+    operator = text[cut]
+    if text[cut + 1:cut + 2] == "=":
+        raise SpecError(scalar.at(cut), f"'{operator}=' in {what}: write '{operator}'",
+                        "for the moment bounds of a constraint, '>=' and '>' are the same event up to P(g = 0)")
+
+    def side(start: int, end: int, label: str) -> sympy.Expr:
+        columns = scalar.columns[start:end] if scalar.columns else None
+        part = replace(scalar, value=text[start:end], location=scalar.at(start), columns=columns)
+        if not part.value.strip():
+            raise SpecError(part.location, f"{what} has nothing on the {label} of '{operator}'")
+        return parse_expression(part, env, limits, f"{label} side of {what}", scope)
+
+    return side(0, cut, "left"), operator, side(cut + 1, len(text), "right")
+
+
 def parse_number(scalar: Scalar, constants: Mapping[str, sympy.Expr], limits: Limits = DEFAULT_LIMITS,
                  what: str = "number", scope: Scope = Scope("numbers, pi and the declared constants")) -> sympy.Expr:
     """A numeric field: an expression of literals, `pi` and constants, exact."""
     value = parse_expression(scalar, constants, limits, what, scope)
+    if value.free_symbols and all(isinstance(s, Parameter) for s in value.free_symbols):
+        return value   # a run-time value: checked at run time (and at its default by the loader)
     if value.free_symbols:
         raise SpecError(scalar.location, f"{what} must be a number, not '{_text(value)}'")
     if value.is_Rational:

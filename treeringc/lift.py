@@ -19,7 +19,7 @@ from sympy.polys.rings import PolyRing, ring as make_ring
 from sympy.polys.domains import QQ
 
 from .errors import Location, NoClosureError, SpecError
-from .expr import decide_sign
+from .expr import Parameter, decide_sign, is_parametric, parameters_of
 from .spec import Located, Spec
 
 
@@ -34,13 +34,18 @@ class LiftedVar:
 class DisturbanceAtom:
     disturbance: str
     kind: str        # "pow" (w itself), "cos" or "sin" (of freq * w)
-    freq: Fraction = Fraction(1)
+    # a Fraction, or a SymPy expression of parameters (theta + sigma*w: the frequency of w is sigma)
+    freq: object = Fraction(1)
 
     @property
     def name(self) -> str:
         if self.kind == "pow":
             return self.disturbance
-        arg = self.disturbance if self.freq == 1 else f"{_fraction_text(self.freq)}*{self.disturbance}"
+        if isinstance(self.freq, Fraction):
+            arg = self.disturbance if self.freq == 1 else f"{_fraction_text(self.freq)}*{self.disturbance}"
+        else:
+            text = _show(self.freq)
+            arg = f"({text})*{self.disturbance}" if isinstance(self.freq, sympy.Add) else f"{text}*{self.disturbance}"
         return f"{self.kind}({arg})"
 
 
@@ -53,6 +58,14 @@ class InputAtom:
 
 @dataclass(frozen=True)
 class ConstantAtom:
+    value: sympy.Expr
+
+
+@dataclass(frozen=True)
+class ParameterAtom:
+    """A coefficient that depends on run-time parameters (dt, 1 - dt*k, cos(phi)): a ring generator whose
+    value the generated code computes once per call from the parameters."""
+
     value: sympy.Expr
 
 
@@ -75,6 +88,8 @@ class LiftedSystem:
     requests: Tuple[MomentRequest, ...]  # the spec's moments, then those the outputs need
     mean_vars: Tuple[int, ...]
     covariance_vars: Tuple[int, ...]
+    # ring generators after the constant atoms: parameter-dependent coefficients
+    parameter_atoms: Tuple[ParameterAtom, ...] = ()
 
     @property
     def names(self) -> Tuple[str, ...]:
@@ -102,24 +117,29 @@ class _Lifter:
 
     # --- angle detection -------------------------------------------------------------------------
     def find_angles(self) -> Tuple[str, ...]:
+        return self.angles_in([(s.update, f"the update of '{s.name}'", s.name) for s in self.spec.states])
+
+    def angles_in(self, items) -> Tuple[str, ...]:
+        """States inside cos/sin of the (located, where, owner) expressions; an owner angle's own update
+        may hold it polynomially (owner None: nowhere)."""
         inside = set()
-        for state in self.spec.states:
-            for call in sorted(state.update.expr.atoms(sympy.cos, sympy.sin), key=_sort_key):
+        for located, where, _ in items:
+            for call in sorted(located.expr.atoms(sympy.cos, sympy.sin), key=_sort_key):
                 if call.args[0].atoms(sympy.cos, sympy.sin):
-                    raise SpecError(state.update.location, f"nested trigonometric call '{_show(call)}' "
-                                    f"in the update of '{state.name}' cannot be lifted")
+                    raise SpecError(located.location, f"nested trigonometric call '{_show(call)}' "
+                                    f"in {where} cannot be lifted")
                 inside |= {s.name for s in call.args[0].free_symbols if s.name in self.states}
         angles = tuple(name for name in self.states if name in inside)
-        for state in self.spec.states:
-            polynomial_part = state.update.expr.replace(
+        for located, where, owner in items:
+            polynomial_part = located.expr.replace(
                 lambda e: isinstance(e, (sympy.cos, sympy.sin)), lambda e: sympy.Integer(0))
-            if state.name in angles:
+            if owner in angles:
                 continue
             for name in angles:
                 if self.sym[name] in polynomial_part.free_symbols:
-                    raise SpecError(state.update.location,
-                                    f"state '{name}' appears inside cos/sin and also polynomially in the update "
-                                    f"of '{state.name}'", "an angle may only appear inside cos(...) and sin(...)")
+                    raise SpecError(located.location,
+                                    f"state '{name}' appears inside cos/sin and also polynomially in {where}",
+                                    "an angle may only appear inside cos(...) and sin(...)")
         return angles
 
     # --- trigonometric expansion -------------------------------------------------------------------
@@ -129,21 +149,28 @@ class _Lifter:
         coefficients: Dict[str, sympy.Expr] = {}
         offset = sympy.Integer(0)
         for term in sympy.Add.make_args(arg):
-            symbols = [s for s in term.free_symbols]
+            symbols = sorted((s for s in term.free_symbols if not isinstance(s, Parameter)), key=str)
             if not symbols:
                 offset += term
                 continue
-            if len(symbols) > 1 or not term.is_polynomial(*symbols) or sympy.degree(term, symbols[0]) != 1:
+            if len(symbols) > 1 or not term.is_polynomial(symbols[0]) or sympy.degree(term, symbols[0]) != 1:
                 raise self.nonlinear(located, what, term)
             name = symbols[0].name
             coefficients[name] = coefficients.get(name, 0) + term / symbols[0]
+        # a parameter in the offset (cos(theta + phi)) is split off: cos(a + phi) = cos a cos phi - sin a sin phi
+        parametric_offset = sympy.Add(*[t for t in sympy.Add.make_args(offset) if is_parametric(t)])
+        offset = offset - parametric_offset
         pair = (sympy.Integer(1), sympy.Integer(0))
         input_phase = []
         for name in self.states + tuple(sorted(self.disturbances)) + self.spec.inputs:
             if name not in coefficients or coefficients[name] == 0:
                 continue
-            coefficient = coefficients[name]
+            coefficient = sympy.expand(coefficients[name])
             if name in self.states:
+                if is_parametric(coefficient):
+                    raise SpecError(located.location, f"angle '{name}' appears in {what} multiplied by the "
+                                    f"parameter expression {_show(coefficient)}",
+                                    "angles may only be combined with integer multiples")
                 if name not in angles:
                     raise _driven_by_polynomial_state(located, name, what)
                 if not coefficient.is_Integer:
@@ -152,6 +179,14 @@ class _Lifter:
                 pair = _multiply(pair, _power_pair((self.sym[f"\0cos:{name}"], self.sym[f"\0sin:{name}"]),
                                                    int(coefficient)))
             elif name in self.disturbances:
+                if is_parametric(coefficient):
+                    # the frequency is a run-time value: its sign is fixed by the expression's form
+                    negative = coefficient.could_extract_minus_sign()
+                    freq = -coefficient if negative else coefficient
+                    cos_atom = self.dist_atom(DisturbanceAtom(name, "cos", freq))
+                    sin_atom = self.dist_atom(DisturbanceAtom(name, "sin", freq))
+                    pair = _multiply(pair, (cos_atom, -sin_atom if negative else sin_atom))
+                    continue
                 if not coefficient.is_Rational:
                     raise SpecError(located.location, f"disturbance '{name}' appears in {what} with the "
                                     f"irrational frequency {coefficient}", "frequencies of disturbances must be rational")
@@ -162,13 +197,17 @@ class _Lifter:
             else:
                 input_phase.append((self.input_index[name], coefficient))
         if input_phase:
-            sign = 1 if decide_sign(input_phase[0][1]) > 0 else -1
+            first = input_phase[0][1]
+            sign = (-1 if first.could_extract_minus_sign() else 1) if is_parametric(first) else \
+                (1 if decide_sign(first) > 0 else -1)
             phase = tuple((i, sign * c) for i, c in input_phase)
             cos_atom = self.input_atom(InputAtom("cos", phase, sign * offset))
             sin_atom = self.input_atom(InputAtom("sin", phase, sign * offset))
             pair = _multiply(pair, (cos_atom, sign * sin_atom))
         elif offset != 0:
             pair = _multiply(pair, (sympy.cos(offset), sympy.sin(offset)))
+        if parametric_offset != 0:
+            pair = _multiply(pair, (sympy.cos(parametric_offset), sympy.sin(parametric_offset)))
         return sympy.expand(pair[0]), sympy.expand(pair[1])
 
     def nonlinear(self, located: Located, what: str, term) -> SpecError:
@@ -193,8 +232,7 @@ class _Lifter:
         return expr
 
     # --- the whole system --------------------------------------------------------------------------
-    def lift(self) -> LiftedSystem:
-        angles = self.find_angles()
+    def lifted_variables(self, angles) -> List[LiftedVar]:
         variables: List[LiftedVar] = []
         for name in self.states:
             if name in angles:
@@ -203,6 +241,56 @@ class _Lifter:
                 self.sym[f"\0sin:{name}"] = sympy.Symbol(f"\0sin:{name}")
             else:
                 variables.append(LiftedVar(name, name, "poly"))
+        return variables
+
+    def variable_symbols(self, variables) -> List[sympy.Symbol]:
+        return [self.sym[f"\0{v.kind}:{v.state}"] if v.kind != "poly" else self.sym[v.name] for v in variables]
+
+    def input_list(self):
+        """(atom, symbol) of every run-time quantity: the inputs, then cos/sin of input phases."""
+        atoms = [(InputAtom("input", ((i, sympy.Integer(1)),)), self.sym[name])
+                 for i, name in enumerate(self.spec.inputs)]
+        return atoms + sorted(self.input_atoms.items(), key=lambda item: _sort_key(
+            (item[0].kind, item[0].phase, item[0].offset)))
+
+    def lift_sde(self) -> "LiftedSDE":
+        """The drift and diffusion of a continuous-time spec as polynomials in the lifted variables."""
+        items = []
+        for state in self.spec.states:
+            if state.drift is not None:
+                items.append((state.drift, f"the drift of '{state.name}'", None))
+            items += [(located, f"the diffusion of '{state.name}' on {w}", None) for w, located in state.diffusion]
+        for located, where, _ in items:
+            if is_parametric(located.expr):
+                raise SpecError(located.location, f"run-time parameter '{parameters_of(located.expr)[0]}' in {where}: "
+                                "the exact step is a matrix exponential taken at compile time",
+                                "make it a constant, or use `discretise: euler-maruyama`")
+        angles = self.angles_in(items)
+        variables = self.lifted_variables(angles)
+        wiener = tuple(name for name, _ in self.spec.time.wiener)
+        expressions = []
+        for state in self.spec.states:
+            expressions.append(self.replace_trig(state.drift, angles, state.name) if state.drift is not None
+                               else sympy.Integer(0))
+            by_process = {w: located for w, located in state.diffusion}
+            expressions += [self.replace_trig(by_process[w], angles, state.name) if w in by_process
+                            else sympy.Integer(0) for w in wiener]
+        input_list = self.input_list()
+        generator_symbols = self.variable_symbols(variables) + [s for _, s in input_list]
+        constant_atoms, _, polys = self.to_ring(expressions, generator_symbols)   # no parameter atoms (above)
+        ring = make_ring([f"g{i}" for i in range(len(generator_symbols) + len(constant_atoms))], QQ)[0]
+        elements = [_to_element(ring, terms) for terms in polys]
+        width = 1 + len(wiener)
+        drift = tuple(elements[k * width] for k in range(len(self.states)))
+        diffusion = tuple(tuple(elements[k * width + 1: (k + 1) * width]) for k in range(len(self.states)))
+        requests, mean_vars, cov_vars = _requests(self.spec, variables, angles, self.sym)
+        lifted = LiftedSystem(self.spec, tuple(variables), angles, (), tuple(a for a, _ in input_list),
+                              tuple(constant_atoms), ring, (), requests, mean_vars, cov_vars)
+        return LiftedSDE(lifted, wiener, drift, diffusion)
+
+    def lift(self) -> LiftedSystem:
+        angles = self.find_angles()
+        variables = self.lifted_variables(angles)
         updates = []
         for state in self.spec.states:
             if self.deadline is not None and time.monotonic() > self.deadline:
@@ -216,24 +304,20 @@ class _Lifter:
             else:
                 updates.append(self.replace_trig(state.update, angles, state.name))
 
-        var_symbols = [self.sym[f"\0{v.kind}:{v.state}"] if v.kind != "poly" else self.sym[v.name]
-                       for v in variables]
-        input_list = [(InputAtom("input", ((i, sympy.Integer(1)),)), self.sym[name])
-                      for i, name in enumerate(self.spec.inputs)]
-        input_list += sorted(self.input_atoms.items(), key=lambda item: _sort_key(
-            (item[0].kind, item[0].phase, item[0].offset)))
+        var_symbols = self.variable_symbols(variables)
+        input_list = self.input_list()
         substitutions = {self.sym[d]: self.dist_atom(DisturbanceAtom(d, "pow")) for d in sorted(self.disturbances)}
         updates = [u.xreplace(substitutions) for u in updates]
         dist_atoms = self.ordered_dist_atoms(updates)
         generator_symbols = var_symbols + [self.dist_atoms[a] for a in dist_atoms] + [s for _, s in input_list]
-        constant_atoms, polys = self.to_ring(updates, generator_symbols)
-        n_gens = len(generator_symbols) + len(constant_atoms)
+        constant_atoms, parameter_atoms, polys = self.to_ring(updates, generator_symbols)
+        n_gens = len(generator_symbols) + len(constant_atoms) + len(parameter_atoms)
         ring = make_ring([f"g{i}" for i in range(n_gens)], QQ)[0]
         ring_updates = tuple(_to_element(ring, terms) for terms in polys)
         requests, mean_vars, cov_vars = _requests(self.spec, variables, angles, self.sym)
         return LiftedSystem(self.spec, tuple(variables), angles, tuple(dist_atoms),
                             tuple(a for a, _ in input_list), tuple(constant_atoms), ring, ring_updates,
-                            requests, mean_vars, cov_vars)
+                            requests, mean_vars, cov_vars, tuple(parameter_atoms))
 
     def ordered_dist_atoms(self, updates) -> List[DisturbanceAtom]:
         used = set()
@@ -241,14 +325,17 @@ class _Lifter:
             used |= update.free_symbols
         order = {name: i for i, name in enumerate(self.spec.disturbance_names)}
         atoms = [a for a, s in self.dist_atoms.items() if s in used]
-        return sorted(atoms, key=lambda a: (order[a.disturbance], a.kind != "pow", a.freq, a.kind))
+        return sorted(atoms, key=lambda a: (order[a.disturbance], a.kind != "pow", not isinstance(a.freq, Fraction),
+                                            a.freq if isinstance(a.freq, Fraction) else _sort_key(a.freq), a.kind))
 
     def to_ring(self, updates, generators):
-        """Exact terms of each update; non-rational coefficients become constant atoms.
+        """Exact terms of each update; non-rational coefficients become constant atoms, coefficients that
+        depend on parameters parameter atoms (a rational factor is kept: 2*dt is 2 times the atom dt).
 
         Read straight off the expanded expression (sparse): sympy.Poly's dense recursive representation costs
         O(generators) per update and recurses once per generator (RecursionError at ~1000 states)."""
         constants: Dict[str, Tuple[int, ConstantAtom]] = {}
+        parametric: Dict[str, Tuple[int, ParameterAtom]] = {}
         polys = []
         n = len(generators)
         position = {g: i for i, g in enumerate(generators)}
@@ -257,14 +344,21 @@ class _Lifter:
             for monomial, coefficient in _sparse_terms(update, position, n):
                 if coefficient.is_Rational:
                     converted.append((monomial, None, coefficient))
+                elif is_parametric(coefficient):
+                    rational, rest = sympy.factor_terms(coefficient).as_coeff_Mul()
+                    key = _sort_key(rest)
+                    if key not in parametric:
+                        parametric[key] = (len(parametric), ParameterAtom(rest))
+                    converted.append((monomial, ("parameter", parametric[key][0]), rational))
                 else:
                     key = _sort_key(coefficient)
                     if key not in constants:
                         constants[key] = (len(constants), ConstantAtom(coefficient))
-                    converted.append((monomial, constants[key][0], sympy.Integer(1)))
+                    converted.append((monomial, ("constant", constants[key][0]), sympy.Integer(1)))
             polys.append((n, converted))
         atoms = [atom for _, atom in sorted(constants.values(), key=lambda item: item[0])]
-        return atoms, [(n, len(atoms), terms) for n, terms in polys]
+        parameter_atoms = [atom for _, atom in sorted(parametric.values(), key=lambda item: item[0])]
+        return atoms, parameter_atoms, [(n, len(atoms), len(parameter_atoms), terms) for n, terms in polys]
 
 
 def _sparse_terms(update: sympy.Expr, position: Dict[sympy.Symbol, int], n: int):
@@ -297,13 +391,13 @@ def _sparse_terms(update: sympy.Expr, position: Dict[sympy.Symbol, int], n: int)
 
 
 def _to_element(ring, packed):
-    (n, n_constants, terms) = packed
+    (n, n_constants, n_parameters, terms) = packed
     # one dict in the terms' order: the same insertion order as adding them one by one, in linear time
     entries = {}
-    for monomial, constant, coefficient in terms:
-        extra = [0] * n_constants
-        if constant is not None:
-            extra[constant] = 1
+    for monomial, atom, coefficient in terms:
+        extra = [0] * (n_constants + n_parameters)
+        if atom is not None:
+            extra[atom[1] + (n_constants if atom[0] == "parameter" else 0)] = 1
         entries[tuple(monomial) + tuple(extra)] = QQ(int(coefficient.p), int(coefficient.q))
     return ring(entries) if entries else ring.zero
 
@@ -391,3 +485,18 @@ def _requests(spec: Spec, variables, angles, sym):
 def lift(spec: Spec, deadline: Optional[float] = None) -> LiftedSystem:
     """`deadline` (time.monotonic()): give up (NoClosureError) once it has passed."""
     return _Lifter(spec, deadline).lift()
+
+
+@dataclass(frozen=True)
+class LiftedSDE:
+    """dX_i = drift_i dt + sum_k diffusion_i[k] dW_k per declared state i, over `lifted.ring` (whose
+    generators are the lifted variables, the input atoms and the constant atoms; there are no disturbances)."""
+
+    lifted: LiftedSystem
+    wiener: Tuple[str, ...]
+    drift: Tuple[object, ...]
+    diffusion: Tuple[Tuple[object, ...], ...]
+
+
+def lift_sde(spec: Spec) -> LiftedSDE:
+    return _Lifter(spec).lift_sde()

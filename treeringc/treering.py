@@ -21,26 +21,18 @@ from .dependence import Dependence
 from .errors import NoClosureError, SpecError
 from .lift import LiftedSystem
 from .moment_values import DisturbanceMoments
+from .options import Budget  # noqa: F401 - re-exported
 
 # A folded coefficient smaller than this fraction of the magnitudes that produced it is a cancellation to 0.
 CANCELLATION = mpmath.mpf(10) ** -35
 
 
 @dataclass(frozen=True)
-class Budget:
-    """When TreeRing gives up. Measured (docs/scale.md): the car at order 10 closes with 4574 moments of
-    degree <= 19 in about 10 s; x' = x^2 + w doubles the degree each expansion and passes 64 within ~1 s."""
-
-    max_moments: int = 5000
-    max_seconds: float = 60.0
-    max_degree: int = 64
-
-
-@dataclass(frozen=True)
 class Term:
     coefficient: mpmath.mpf               # disturbance and constant moments folded in, high precision
-    input_powers: Tuple[int, ...]         # exponents of the input atoms (evaluated at run time)
+    input_powers: Tuple[int, ...]         # exponents of the input atoms, then of the parameter atoms
     factors: Tuple[int, ...]              # basis indices whose product is the state part
+    runtime_moments: Tuple[int, ...] = () # indices of the run-time disturbance moments multiplying it
 
 
 @dataclass(frozen=True)
@@ -50,6 +42,7 @@ class Completion:
     parents: Tuple[int, ...]              # which moment's update first needed each moment (-1: requested)
     updates: Tuple[Tuple[Term, ...], ...]
     disturbance_moments: Tuple[Tuple[Tuple[int, ...], mpmath.mpf], ...]   # every one used, canonical order
+    runtime_moments: Tuple[object, ...] = ()   # moment_values.RuntimeMoment, indexed by Term.runtime_moments
 
 
 def moment_name(exponents: Tuple[int, ...], names: Tuple[str, ...]) -> str:
@@ -161,6 +154,8 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     n_dist = len(system.disturbance_atoms)
     n_inputs = len(system.input_atoms)
     state_end, dist_end, input_end = n_vars, n_vars + n_dist, n_vars + n_dist + n_inputs
+    constant_end = input_end + len(system.constant_atoms)   # then the parameter atoms
+    parametric = any(moments.parametric)
     with mpmath.workdps(50):   # constant atoms (pi, cos(1/10)) enter the folding at full precision
         constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
     started = time.monotonic() if started is None else started
@@ -215,14 +210,20 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                     check_time()
                 w = monomial[state_end:dist_end]
                 if w in raw_disturbance:
-                    d = raw_disturbance[w]
+                    d, runtime = raw_disturbance[w]
                 else:
-                    value = used_disturbance[w] = moments.value(w)
-                    d = raw_disturbance[w] = value._mpf_ if value else None
+                    if parametric:
+                        value, runtime = moments.split_value(w)
+                        if value and not runtime:
+                            used_disturbance[w] = value
+                    else:
+                        value, runtime = used_disturbance.setdefault(w, moments.value(w)), ()
+                    d, _ = raw_disturbance[w] = (value._mpf_ if value else None, runtime)
                 if d is None:
                     continue
-                value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:])
-                key = (monomial[dist_end:input_end], factors_of(monomial[:state_end]))
+                value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:constant_end])
+                key = (monomial[dist_end:input_end] + monomial[constant_end:], factors_of(monomial[:state_end]),
+                       runtime)
                 # slot: [sum, sum of magnitudes or None, sign]. While every term has one sign the rounded sum
                 # of magnitudes is |rounded sum| bit for bit (rounding to nearest is symmetric), so it is
                 # only accumulated from the first sign change on.
@@ -239,7 +240,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             # One sign throughout: no cancellation, significant unless exactly 0 (mantissa 0).
             kept = [(key, v) for key, (v, mag, _) in folded.items()
                     if (v[1] != 0 if mag is None else folder.significant(v, mag))]
-            new = sorted({f for (_, fs), _ in kept for f in fs if f not in index}, key=_graded)
+            new = sorted({f for (_, fs, _), _ in kept for f in fs if f not in index}, key=_graded)
             for factor in new:
                 index[factor] = len(basis)
                 basis.append(factor)
@@ -249,19 +250,20 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 if libmp.mpf_gt(mpf_abs(v, prec, rnd), _DOUBLE_MAX):
                     raise _out_of_range(system, moments, basis, parents, position, make_mpf(v))
             terms = []
-            for (inputs, fs), v in kept:
+            for (inputs, fs, runtime), v in kept:
                 indices = factor_indices.get(fs)
                 if indices is None:
                     indices = factor_indices[fs] = tuple(sorted(index[f] for f in fs))
-                terms.append(Term(make_mpf(v), inputs, indices))
-            terms.sort(key=lambda t: (t.input_powers, t.factors))
+                terms.append(Term(make_mpf(v), inputs, indices, runtime))
+            terms.sort(key=lambda t: (t.input_powers, t.runtime_moments, t.factors) if parametric
+                       else (t.input_powers, t.factors))
             updates.append(tuple(terms))
             position += 1
             if progress is not None:
                 progress(position, len(basis))
-            _check_budget(system, basis, parents, budget, started, degree)
+            _check_budget(system, basis, parents, budget, started, degree, early=True)
     used = tuple(sorted(((w, v) for w, v in used_disturbance.items() if v and any(w)), key=lambda item: item[0]))
-    return Completion(form, tuple(basis), tuple(parents), tuple(updates), used)
+    return Completion(form, tuple(basis), tuple(parents), tuple(updates), used, tuple(moments.runtime))
 
 
 _DOUBLE_MAX = mpmath.mpf(sys.float_info.max)._mpf_
@@ -299,10 +301,13 @@ def _evaluate(value):
 # Past this degree (and twice the requested one) a chain that the updates' structure keeps raising is
 # reported as having no closure, instead of being followed to the degree budget (Lotka-Volterra: 21 s).
 EARLY_DEGREE = 16
+UPDATE_GROWTH_HINT = "an update of degree above 1 in a state raises the degree of every moment that contains it"
 
 
-def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started: float, degree: int) -> None:
-    if degree > max(EARLY_DEGREE, 2 * _requested_degree(system)) and budget.max_degree <= Budget.max_degree:
+def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started: float, degree: int,
+                  growth_hint: str = UPDATE_GROWTH_HINT, early: bool = False) -> None:
+    """`early`: explain structural growth before the budget runs out (the discrete updates' TreeRing)."""
+    if early and degree > max(EARLY_DEGREE, 2 * _requested_degree(system)) and budget.max_degree <= Budget.max_degree:
         _explain_growth(system, basis, parents)
     reason = None
     if len(basis) > budget.max_moments:
@@ -317,8 +322,7 @@ def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started:
     raise NoClosureError(location,
                          f"no finite moment closure found within {reason[0]}: the degree keeps growing along "
                          + " -> ".join(shown),
-                         f"{reason[1]}, or change the model: an update of degree above 1 in a state raises "
-                         f"the degree of every moment that contains it")
+                         f"{reason[1]}, or change the model: {growth_hint}")
 
 
 def _growing_chain(system: LiftedSystem, basis, parents):

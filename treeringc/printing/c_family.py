@@ -15,11 +15,12 @@ The printer decides every spelling (literals, powers, function names, the scalar
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem, Term
-from . import TermPrinter, comment_lines, phase_text, stamp
+from ..options import Options
+from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -335,8 +336,12 @@ def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, functio
     }
 
 
-def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name) -> dict:
+def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin."""
+    if system.parameters:
+        from ..errors import Location, SpecError
+        raise SpecError(Location(system.source_name, 1, 1), "the C and C++ targets do not take run-time "
+                        "parameters yet", "compile for Python, or move the parameters to constants")
     layout = StepLayout(system, printer)
     initial_locals, initial_values = point_start(system, printer, function_name)
     whole = _part_data(layout, layout.part(range(system.n_moments)), printer, function_name)
@@ -345,10 +350,17 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         for number, first in enumerate(range(0, system.n_moments, CHUNK_SIZE)):
             indices = range(first, min(first + CHUNK_SIZE, system.n_moments))
             chunks.append(dict(_part_data(layout, layout.part(indices), printer, function_name), number=number))
+    rhs = None
+    if system.rhs is not None:   # dm/dt of the moment ODE: laid out like a step over the rhs terms
+        rhs_layout = StepLayout(replace(system, updates=system.rhs), printer)
+        rhs = _part_data(rhs_layout, rhs_layout.part(range(system.n_moments)), printer, function_name)
     return {
+        "rhs": rhs,
         "system": system,
-        "stamp": comment_lines(stamp(system), 200),
-        "description": comment_lines(system.description, 96),
+        "stamp": comment_lines(stamp(system, options), 200),
+        "description": comment_lines("\n\n".join((system.description,) + system.notes)
+                                     if system.description else "\n\n".join(system.notes), 96),
+        "time_step": None if system.time_step is None else repr(float(system.time_step)),
         "prefix": system.name,
         "macro_prefix": system.name.upper(),
         "scalar": scalar,
@@ -372,6 +384,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
-        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states),
+        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or bool(system.constraints),
+        "constraints": constraint_data(system, printer),
+        "constraint_names": [c_string(c.name) for c in system.constraints],
         "operations": layout.operations(),
     }
