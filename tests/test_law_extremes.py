@@ -188,3 +188,12 @@ def test_trigonometric_moments_are_bounded_by_one_at_every_frequency(family, par
     for omega in (Fraction(1), Fraction(115), Fraction(150), Fraction(1000), Fraction(10 ** 4)):
         for m, n in ((1, 0), (0, 1), (3, 0), (2, 2)):
             assert abs(mixed_moment(law(family, **params), 0, ((omega, m, n),))) <= 1
+
+
+def test_a_trigonometric_moment_past_one_is_an_internal_error_not_output(monkeypatch):
+    from treeringc import distributions
+
+    distributions._char_moment_cached.cache_clear()
+    monkeypatch.setattr(distributions, "_char_moment_cached", lambda *args: (mpmath.mpc(3), mpmath.mpf(1)))
+    with pytest.raises(AssertionError, match=r"E\[cos\(w\)\^1\] of uniform\(low=0, high=1\) is 3.0, outside \[-1, 1\]"):
+        mixed_moment(law("uniform", low=R(0), high=R(1)), 0, ((Fraction(1), 1, 0),))

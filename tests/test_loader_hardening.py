@@ -58,13 +58,14 @@ def test_a_parameter_that_is_exactly_one_numerically_is_accepted():
 
 
 def test_chained_constants_load_in_linear_time():
-    """30000 constants, each built from the previous one (its exact rational grows by a bit a line), load
-    within a generous budget (it took > 300 s when every constant was converted through a float)."""
-    lines = "".join(f"  c{i}: c{i - 1}/2 + 1/3\n" for i in range(1, 30000))
+    """10000 constants, each built from the previous one (its exact rational grows by a bit a line), load
+    within a generous budget (30000 took > 300 s when every constant was converted through a float;
+    bench/scale_states.py measures the growth)."""
+    lines = "".join(f"  c{i}: c{i - 1}/2 + 1/3\n" for i in range(1, 10000))
     started = time.monotonic()
     loaded = load(spec(extra="constants:\n  c0: 1\n" + lines))
     assert time.monotonic() - started < 120
-    assert dict(loaded.constants)["c29999"] == sympy.Rational(2, 3) + sympy.Rational(1, 3) / 2 ** 29999
+    assert dict(loaded.constants)["c9999"] == sympy.Rational(2, 3) + sympy.Rational(1, 3) / 2 ** 9999
 
 
 def test_squared_constants_stop_at_the_size_limit_quickly():

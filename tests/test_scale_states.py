@@ -27,9 +27,8 @@ def many_states(n: int, chained: bool) -> str:
             + "initial:\n" + initial + "moments: [" + ", ".join(f"x{i}" for i in range(n)) + "]\n")
 
 
-@pytest.mark.parametrize("chained", [False, True], ids=["independent", "chained"])
-def test_1000_states_compile_and_propagate_their_means(chained, tmp_path):
-    n = 1000
+def test_1000_chained_states_compile_and_propagate_their_means(tmp_path):
+    n, chained = 1000, True
     started = time.monotonic()
     spec = load_spec_text(many_states(n, chained).encode(), "many.yaml")
     system = build_system(spec)

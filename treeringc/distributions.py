@@ -2,8 +2,9 @@
 
 Every moment E[w^k prod cos(a w)^m sin(b w)^n] is a finite sum of E[w^k e^{i omega w}] (expand cos and sin
 into exponentials), and E[w^k e^{i omega w}] = (-i)^k Phi^(k)(omega) is known in closed form for each family
-(a convergent series for the bounded beta and uniform laws). Everything runs in mpmath at WORKING_DIGITS
-digits and is rounded to a double only when the moment system is emitted.
+(uniform: by parts about the midpoint; beta: 1F1). Each is correct to WORKING_DIGITS digits relative to
+E|w|^k, at a working precision chosen from the magnitudes of its terms and phases, and is rounded to a double
+only when the moment system is emitted.
 """
 from __future__ import annotations
 
@@ -341,12 +342,12 @@ def _char_moment_cached(family: str, params, k: int, omega: Fraction):
 
 def mixed_moment(law: Law, power: int, trig: Tuple[Tuple[Fraction, int, int], ...] = ()) -> mpmath.mpf:
     """E[w^power * prod cos(freq w)^m sin(freq w)^n] for w ~ law, to WORKING_DIGITS digits."""
-    total, magnitude, bound = mpmath.mpc(0), mpmath.mpf(0), mpmath.mpf(0)
+    total, magnitude = mpmath.mpc(0), mpmath.mpf(0)
     with mpmath.workdps(WORKING_DIGITS):
         for omega, (re, im) in sorted(_trig_expansion(trig).items()):
             coefficient = mpmath.mpc(mpmath.mpf(re.numerator) / re.denominator,
                                      mpmath.mpf(im.numerator) / im.denominator)
-            value, bound = _char_moment_cached(law.family, law.params, power, omega)
+            value, _ = _char_moment_cached(law.family, law.params, power, omega)
             term = coefficient * value
             total += term
             magnitude += abs(term)
