@@ -85,18 +85,34 @@ def split_quad(f, low, high, pieces):
     return mpmath.fsum(mpmath.quad(f, [edges[i], edges[i + 1]]) for i in range(pieces))
 
 
+def beta_series(a, b, k: int, s, digits: int = 250):
+    """E[B^k e^{isB}] = sum_n (is)^n / n! E[B^(k+n)] summed directly at `digits` digits (the terms reach
+    e^|s|, so 250 digits leave well over 100 for |s| <= 200)."""
+    with mpmath.workdps(digits):
+        moment = mpmath.mpf(1)
+        for r in range(k):
+            moment *= (a + r) / (a + b + r)
+        total, term, n = mpmath.mpc(0), mpmath.mpc(1), 0
+        while n < 10 * abs(s) + 200:
+            total += term * moment
+            moment *= (a + k + n) / (a + b + k + n)
+            n += 1
+            term *= mpmath.mpc(0, s) / n
+        return total
+
+
 @pytest.mark.parametrize("alpha, beta, omega, power", [
-    (R(1, 2), R(5, 2), 150, 0), (R(1, 2), R(1, 2), 200, 1), (R(7, 3), R(1, 10), 120, 2),
+    (R(1, 2), R(5, 2), 150, 0), (R(1, 2), R(1, 2), 200, 1), (R(7, 3), R(1, 10), 120, 2), (R(10), R(1000), 200, 3),
 ])
-def test_beta_with_fractional_parameters_against_split_quadrature(alpha, beta, omega, power):
-    with mpmath.workdps(40):
+def test_beta_with_fractional_parameters_against_a_direct_high_precision_series(alpha, beta, omega, power):
+    """Independent of the implementation's 1F1: the defining series, summed at 250 digits. (Split quadrature
+    agrees to 1e-23 where the density is mildly singular, and only to 1e-5 for beta = 1/10, whose
+    (1 - x)^-0.9 defeats it; the series has no such trouble.)"""
+    with mpmath.workdps(260):
         a, b = mpmath.mpf(alpha.p) / alpha.q, mpmath.mpf(beta.p) / beta.q
-        norm = mpmath.beta(a, b)
-        f = lambda x: x ** power * mpmath.cos(omega * x) * x ** (a - 1) * (1 - x) ** (b - 1) / norm
-        # tanh-sinh copes with the endpoint singularities of each piece
-        reference = split_quad(f, 0, 1, omega)
-        value = mixed_moment(law("beta", alpha=alpha, beta=beta), power, ((Fraction(omega), 1, 0),))
-        assert close(value, reference, 1, digits=20)
+        reference = mpmath.re(beta_series(a, b, power, omega))
+    value = mixed_moment(law("beta", alpha=alpha, beta=beta), power, ((Fraction(omega), 1, 0),))
+    assert close(value, reference, 1e-3, digits=40)
 
 
 # --- normal: quadrature in the standardised variable ------------------------------------------------------
