@@ -122,10 +122,11 @@ def test_beta_with_fractional_parameters_against_a_direct_high_precision_series(
     (R(0), R(10) ** 200, 0, 2), (R(1, 10) ** 200, R(1, 10) ** 250, 10 ** 240, 0),
 ])
 def test_normal_against_quadrature(mean, std, omega, power):
-    with mpmath.workdps(60):
+    # a phase omega * mean of 1e40 needs 40 more digits on top of the 30 compared
+    with mpmath.workdps(45 + max(0, len(str(int(abs(omega * mean)))))):
         mu, sigma = mpmath.mpf(mean.p) / mean.q, mpmath.mpf(std.p) / std.q
         f = lambda z: (mu + sigma * z) ** power * mpmath.cos(omega * (mu + sigma * z)) * mpmath.npdf(z)
-        reference = split_quad(f, -40, 40, max(16, int(omega * sigma * 30)))
+        reference = split_quad(f, -14, 14, max(16, int(omega * sigma * 5)))
         value = mixed_moment(law("normal", mean=mean, var=std ** 2), power,
                              ((Fraction(omega), 1, 0),) if omega else ())
         scale = max(abs(mu), sigma) ** power
@@ -188,9 +189,10 @@ def test_point_and_discrete_laws_at_huge_arguments(value, omega):
     with mpmath.workdps(700):
         v = mpmath.mpf(value.p) / value.q
         reference = mpmath.cos(omega * v)
+        mixed_reference = reference / 4 + mpmath.mpf(3) / 4
     assert close(mixed_moment(law("point", value=value), 0, ((Fraction(omega), 1, 0),)), reference, 1, digits=40)
     mixed = law("discrete", values=(value, R(0)), probs=(R(1, 4), R(3, 4)))
-    assert close(mixed_moment(mixed, 0, ((Fraction(omega), 1, 0),)), reference / 4 + mpmath.mpf(3) / 4, 1, digits=40)
+    assert close(mixed_moment(mixed, 0, ((Fraction(omega), 1, 0),)), mixed_reference, 1, digits=40)
 
 
 # --- the invariant ------------------------------------------------------------------------------------------

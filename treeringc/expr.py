@@ -245,7 +245,7 @@ class _Parser:
             if any(not isinstance(s, Parameter) for s in right.free_symbols):
                 raise self.error(start, "division is only allowed by numbers, constants or parameters",
                                  f"'{_text(right)}' depends on a state, input or disturbance")
-            if decide_sign(right) == 0:
+            if right == 0 or (not right.free_symbols and decide_sign(right) == 0):
                 raise self.error(start, "division by zero")
             value = value / right
             self.check_exact(value, op)
@@ -459,6 +459,8 @@ def decide_sign(value: sympy.Expr) -> int:
     are right; a number with no right bit at 1000 digits (|value| < 1e-1000) counts as 0."""
     if value.is_Rational:
         return int(sympy.sign(value))
+    if value.free_symbols:
+        raise ValueError(f"decide_sign needs a number, not {value}")
     for digits in DECIDING_DIGITS:
         approx = value.evalf(digits)
         if approx.is_Rational:
