@@ -157,6 +157,11 @@ def _freq_text(freq) -> str:
 
 def law_moment(law: Law, kind: str, exponents: Tuple[int, ...]) -> mpmath.mpf:
     """E[x^k] of a polynomial state (kind 'poly', exponents (k,)) or E[cos^m sin^n] of an angle."""
+    return float(law_moment_mp(law, kind, exponents))
+
+
+def law_moment_mp(law: Law, kind: str, exponents: Tuple[int, ...]) -> mpmath.mpf:
+    """law_moment at the working precision."""
     if kind == "poly":
         return mixed_moment(law, exponents[0])
     m, n = exponents

@@ -18,9 +18,11 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Dict, List, Sequence, Tuple
 
+import sympy
+
 from ..ir import MomentSystem, Term
 from ..options import Options
-from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp
+from . import TermPrinter, comment_lines, constraint_data, phase_text, program_lines, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -298,6 +300,70 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
     return locals_, values
 
 
+def gaussian_start(system: MomentSystem, printer) -> dict:
+    """Template data of `initial_moments_gaussian`: per initial group, the array reads binding its program's
+    inputs (mean[a], the upper triangle cov[a * k + b], rest[r], or 0) and the program's lines, filling the
+    group's moments g<group>[j]; then each moment as a product of those; and the covariance entries that
+    must be zero."""
+    start = system.gaussian_start
+    k = len(start.states)
+    zero = printer.literal(0.0)
+
+    def read(binding):
+        kind = binding[0]
+        if kind == "mean":
+            return f"mean[{binding[1]}]"
+        if kind == "cov":
+            return f"cov[{binding[1] * k + binding[2]}]"
+        if kind == "rest":
+            return f"rest[{binding[1]}]"
+        return zero
+
+    groups, read_kinds, uses_math = [], set(), False
+    for g, (group, bindings) in enumerate(zip(system.initial_groups, start.bindings)):
+        if not group.needed:
+            continue
+        program = group.program
+        used = {symbol.name for _, value in program.assignments for symbol in value.free_symbols}
+        reads = [(name, read(binding)) for name, binding in bindings if name in used]
+        read_kinds |= {binding[0] for name, binding in bindings if name in used}
+        lines = program_lines(program, printer)
+        outputs = set(program.output_names)
+        uses_math = uses_math or any(value.atoms(*_FUNCTIONS) for _, value in program.assignments)
+        groups.append({"index": g, "size": len(group.needed), "reads": reads,
+                       "temporaries": [(name, text) for name, text in lines if name not in outputs],
+                       "outputs": [(int(name[1:]), text) for name, text in lines if name in outputs]})
+    # x < 0 || x > 0 rather than x != 0, which -Wfloat-equal flags
+    checks = [f"cov[{i}] < {zero} || cov[{i}] > {zero}" for a, b in start.independent for i in (a * k + b, b * k + a)]
+    values = [" * ".join(f"g{g}[{j}]" for g, j in row) if row else printer.literal(1.0)
+              for row in system.initial_group_factors]
+    return {
+        "n_gaussian": k,
+        "n_rest": len(start.rest),
+        "groups": groups,
+        "moment_values": values,
+        "reads_mean": "mean" in read_kinds,
+        "reads_cov": "cov" in read_kinds or bool(checks),
+        "reads_rest": "rest" in read_kinds,
+        "checks": checks,
+        "state_rows": _state_rows(system, start.states),
+        "rest_rows": _state_rows(system, start.rest),
+        "uses_math": uses_math,
+    }
+
+
+_FUNCTIONS = (sympy.exp, sympy.cos, sympy.sin)
+
+
+def _state_rows(system: MomentSystem, indices: Sequence[int]) -> List[str]:
+    """(position, name) comment rows of some declared states, angles marked."""
+    rows = []
+    for position, i in enumerate(indices):
+        angle = " (angle, in radians)" if system.initial_states[i].is_angle else ""
+        rows.append(f"{position:4d}  {system.declared_states[i]}{angle}")
+    return comment_lines("\n".join(rows), 96)
+
+
 # A step of more than SPLIT_ABOVE moments is emitted as chunk functions of CHUNK_SIZE updates each: one
 # straight-line function of thousands of terms costs gcc minutes and gigabytes in register allocation (the
 # order-6 car, 607 moments: about 100 s and 1.2 GiB at -O2, split: 12 s and 0.3 GiB), while below a few
@@ -344,6 +410,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
                         "parameters yet", "compile for Python, or move the parameters to constants")
     layout = StepLayout(system, printer)
     initial_locals, initial_values = point_start(system, printer, function_name)
+    gaussian = gaussian_start(system, printer)
     whole = _part_data(layout, layout.part(range(system.n_moments)), printer, function_name)
     chunks = []
     if system.n_moments > SPLIT_ABOVE:
@@ -384,7 +451,11 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
-        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or bool(system.constraints),
+        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or gaussian["uses_math"]
+        or bool(system.constraints),
+        "gaussian": gaussian,
+        "initial_default": None if system.initial_default is None
+        else [printer.literal(v) for v in system.initial_default],
         "constraints": constraint_data(system, printer),
         "constraint_names": [c_string(c.name) for c in system.constraints],
         "operations": layout.operations(),
