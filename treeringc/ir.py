@@ -25,7 +25,7 @@ from .dependence import Dependence, initial_groups
 from .distributions import WORKING_DIGITS
 from .gaussian import JointLaw, closed_form, cov_symbol, joint_moment, mean_symbol
 from .lift import LiftedSystem
-from .moment_values import DisturbanceMoments, law_is_parametric, law_moment, law_moment_mp
+from .moment_values import DisturbanceMoments, law_is_parametric, law_moment_mp
 from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .treering import Completion, moment_name
 
@@ -431,7 +431,7 @@ def _initial(system: LiftedSystem, basis, parametric: bool = False):
         else:
             values = None
             if law is not None:
-                values = tuple(_double(law_moment(law, kind, key), law, _initial_name(name, kind, key))
+                values = tuple(_double(law_moment_mp(law, kind, key), law, _initial_name(name, kind, key))
                                for key in needed)
         states.append(InitialState(name, name in system.angles, needed, law.describe() if law else None, values))
     position = {name: i for i, name in enumerate(spec.state_names)}

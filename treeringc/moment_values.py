@@ -155,7 +155,7 @@ def _freq_text(freq) -> str:
     return f"({text})" if isinstance(freq, sympy.Add) else text
 
 
-def law_moment(law: Law, kind: str, exponents: Tuple[int, ...]) -> mpmath.mpf:
+def law_moment(law: Law, kind: str, exponents: Tuple[int, ...]) -> float:
     """E[x^k] of a polynomial state (kind 'poly', exponents (k,)) or E[cos^m sin^n] of an angle."""
     return float(law_moment_mp(law, kind, exponents))
 
