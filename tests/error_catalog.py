@@ -67,6 +67,7 @@ class Case:
     note: Optional[str] = None      # must appear in the note line
     raw: Tuple[Tuple[str, bytes], ...] = ()   # placeholders replaced by raw bytes after encoding
     limits: dict = field(default_factory=dict)
+    compiled: bool = False          # found after loading, by the compiler (lifting, TreeRing, folding)
 
     @property
     def data(self) -> bytes:
@@ -151,6 +152,19 @@ CASES = (
          "outside the range of a double", "inside an expression string"),
     Case("number-too-many-digits", "Numbers", "a literal with thousands of digits",
          update(MARK + "9" * 5000 + "*x + w"), "more than 400 significant digits", "inside an expression string"),
+    Case("number-constant-bits", "Numbers", "constants that square each other (exact rationals of 2^k bits)",
+         spec(extra="constants:\n  c0: 1.0000001\n" + "".join(f"  c{i}: c{i - 1}*c{i - 1}\n" for i in range(1, 11))
+              + "  c11: c10" + MARK + "*c10\n"),
+         "the exact number would need more than 65536 bits", "the schema does not evaluate expressions",
+         "round a constant to a decimal literal"),
+    Case("number-constant-nesting", "Numbers", "constants nested in constants without bound",
+         spec(extra="constants:\n  c0: 1\n" + "".join(f"  c{i}: cos(c{i - 1})\n" for i in range(1, 64))
+              + "  c64: " + MARK + "cos(c63)\n"),
+         "constant 'c64' is an exact expression of more than 64 levels of nesting",
+         "the schema does not evaluate expressions"),
+    Case("number-undecidable-division", "Numbers", "division by a number that is exactly 0 but not visibly so",
+         update("x/" + MARK + "(cos(1)^2 + sin(1)^2 - 1) + w"), "division by zero",
+         "the schema does not evaluate expressions"),
     Case("number-not-a-number", "Numbers", "a parameter that is not a number", law("{dist: normal, std: " + MARK + "abc}"),
          "undeclared name 'abc' in parameter 'std'", "names are allowed (constants)",
          "numbers, pi, the declared constants and parameters"),
@@ -339,6 +353,13 @@ CASES = (
          "normal parameter 'std' must be positive, not 0", REJECTS),
     Case("law-std-negative", "Distributions", "std < 0", law("{dist: normal, std: " + MARK + "-1}"),
          "normal parameter 'std' must be positive, not -1", REJECTS),
+    Case("law-std-exactly-zero", "Distributions", "std that SymPy cannot decide (exactly 0), decided numerically",
+         law("{dist: normal, std: " + MARK + "cos(1)^2 + sin(1)^2 - 1}"),
+         "normal parameter 'std' must be positive, not -1 + cos(1)^2 + sin(1)^2 (which is 0 to 1000 digits)",
+         "the schema does not evaluate expressions"),
+    Case("law-low-high-undecidable", "Distributions", "uniform low = high, not visibly so",
+         law("{dist: uniform, low: 1, high: " + MARK + "cos(1)^2 + sin(1)^2}"),
+         "uniform law needs low < high", "the schema cannot compare two fields"),
     Case("law-alpha", "Distributions", "beta alpha <= 0", law("{dist: beta, alpha: " + MARK + "0, beta: 2}"),
          "beta parameter 'alpha' must be positive", REJECTS),
     Case("law-low-high", "Distributions", "uniform low >= high", law("{dist: uniform, low: 1, high: " + MARK + "1}"),
@@ -360,6 +381,32 @@ CASES = (
          spec(disturbances="disturbances:\n  w:" + MARK + "\n"), "disturbance 'w' has no law", REJECTS),
     Case("law-std-and-var", "Distributions", "both std and var", law(MARK + "{dist: normal, std: 1, var: 1}"),
          "needs exactly one of std or var", REJECTS),
+
+    # --- the model (found by the compiler) --------------------------------------------------------------
+    Case("closure-pendulum", "Model", "an angle driven by a polynomial state (the pendulum)",
+         spec(states="states:\n  theta: theta + 0.1*" + MARK + "omega\n  omega: omega - 0.1*sin(theta) + w\n",
+              moments="moments: [omega]\n"),
+         "'omega' is a polynomial state inside the update of angle state 'theta'",
+         "the schema cannot see the model's structure", "exact closure needs angles driven only by angles",
+         compiled=True),
+    Case("closure-lotka-volterra", "Model", "predator and prey (Lotka-Volterra): no finite closure, said early",
+         spec(states="states:\n  x: 1.1*x - 0.02*x*y\n  y: " + MARK + "0.9*y + 0.01*x*y + w\n"),
+         "the model has no finite moment closure: the update of 'y' contains x*y",
+         "the schema cannot see the model's structure", "needs an approximate closure", compiled=True),
+    Case("closure-square", "Model", "a state that squares itself", update(MARK + "x^2 + w"),
+         "the model has no finite moment closure: the update of 'x' contains x^2",
+         "the schema cannot see the model's structure", compiled=True),
+    Case("range-coefficient", "Model", "a folded coefficient outside the range of a double",
+         update(MARK + "1e300*1e300*x + w"), "a coefficient of the update of moment x is 1.0e+600, outside the range",
+         "the schema does not evaluate expressions", "rescale the model", compiled=True),
+    Case("range-disturbance-moment", "Model", "a disturbance moment outside the range of a double",
+         spec(disturbances="disturbances:\n  w: " + MARK + "{dist: normal, std: 1e200}\n", moments="moments: [x^2]\n"),
+         "the disturbance moment E[w^2] is 1.0e+400, outside the range of a double",
+         "the schema does not evaluate moments", compiled=True),
+    Case("range-initial-moment", "Model", "an initial moment outside the range of a double",
+         spec(moments="moments: [x^2]\n", extra="initial:\n  x: " + MARK + "{dist: normal, mean: 1e200, std: 1}\n"),
+         "the initial moment E[x^2] is 1.0e+400, outside the range of a double",
+         "the schema does not evaluate moments", compiled=True),
 
     # --- names ----------------------------------------------------------------------------------------
     Case("name-grammar", "Names", "a name of the expression grammar", extra_state(MARK + "cos: x"),
@@ -467,8 +514,16 @@ def load(case: Case):
     from treeringc import TreeringcError, load_spec_text
     from treeringc.expr import Limits
 
+    from treeringc import build_system
+
     try:
-        load_spec_text(case.data, FILENAME, Limits(**case.limits))
+        loaded = load_spec_text(case.data, FILENAME, Limits(**case.limits))
+        if case.compiled:
+            try:
+                build_system(loaded)
+            except TreeringcError as exc:
+                exc.attach_source(FILENAME, case.data.decode("utf-8"))
+                raise
     except TreeringcError as exc:
         return exc
     return None

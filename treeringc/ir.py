@@ -5,10 +5,10 @@ Backends never see SymPy rings, laws or the spec's YAML.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Tuple
 
-import sympy
 
 import mpmath
 import sympy
@@ -23,7 +23,7 @@ from .dependence import Dependence, initial_groups
 from .distributions import WORKING_DIGITS
 from .gaussian import JointLaw, closed_form, cov_symbol, joint_moment, mean_symbol
 from .lift import LiftedSystem
-from .moment_values import DisturbanceMoments, law_is_parametric, law_moment, law_moment_mp
+from .moment_values import DisturbanceMoments, law_is_parametric, law_moment_mp
 from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .treering import Completion, moment_name
 
@@ -306,7 +306,9 @@ def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: 
         exponents=completion.basis,
         input_atoms=input_atoms,
         updates=updates,
-        disturbance_moments=tuple((disturbances.name(system, w), float(v)) for w, v in completion.disturbance_moments),
+        disturbance_moments=tuple((disturbances.name(system, w),
+                                   _double(v, disturbances.law_of(w), "the disturbance moment " + disturbances.name(system, w)))
+                                  for w, v in completion.disturbance_moments),
         initial_states=initial_states,
         initial_factors=initial_factors,
         initial_units=laws,
@@ -338,6 +340,22 @@ def _central_fields(system: LiftedSystem, completion: Completion, dependence: De
         "from_raw": terms(from_raw_polynomials(completion.basis, algebra)),
         "initial_zero": tuple(factors is None for factors in initial_factors),
     }
+
+
+def _double(value, law, what: str) -> float:
+    """A law's moment as a double, or an error at the law when no double holds it."""
+    result = float(value)
+    if not math.isfinite(result):
+        raise SpecError(law.location, f"{what} is {mpmath.nstr(mpmath.mpf(value), 3)}, "
+                        f"outside the range of a double", "rescale the model (choose units in which its numbers "
+                        "are moderate)")
+    return result
+
+
+def _initial_name(state: str, kind: str, key) -> str:
+    if kind == "poly":
+        return f"the initial moment E[{state}^{key[0]}]"
+    return f"the initial moment E[cos({state})^{key[0]}*sin({state})^{key[1]}]"
 
 
 def time_notes(spec, discretise: str) -> Tuple[str, ...]:
@@ -461,8 +479,10 @@ def _initial(system: LiftedSystem, basis, parametric: bool = False, central: boo
                                        tuple(names_out)))
             continue
         else:
-            moment = central_law_moment if central else law_moment
-            values = tuple(moment(law, kind, key) for key in needed) if law is not None else None
+            values = None
+            if law is not None:
+                moment = (lambda law_, kind_, key_: central_law_moment(law_, kind_, key_)) if central else law_moment_mp
+                values = tuple(_double(moment(law, kind, key), law, _initial_name(name, kind, key)) for key in needed)
         states.append(InitialState(name, name in system.angles, needed, law.describe() if law else None, values))
     position = {name: i for i, name in enumerate(spec.state_names)}
     initial_factors = tuple(

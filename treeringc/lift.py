@@ -7,16 +7,19 @@ not rational (pi, cos(1/10)) become constant atoms whose values are folded in wh
 """
 from __future__ import annotations
 
+import re
+import time
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Dict, List, Tuple
+from math import comb
+from typing import Dict, List, Optional, Tuple
 
 import sympy
 from sympy.polys.rings import PolyRing, ring as make_ring
 from sympy.polys.domains import QQ
 
-from .errors import Location, SpecError
-from .expr import Parameter, is_parametric, parameters_of
+from .errors import Location, NoClosureError, SpecError
+from .expr import Parameter, decide_sign, is_parametric, parameters_of
 from .spec import Located, Spec
 
 
@@ -102,8 +105,9 @@ def _sort_key(expr) -> str:
 
 
 class _Lifter:
-    def __init__(self, spec: Spec):
+    def __init__(self, spec: Spec, deadline: Optional[float] = None):
         self.spec = spec
+        self.deadline = deadline
         self.sym = {name: spec.symbol(name) for name in spec.state_names + spec.inputs + spec.disturbance_names}
         self.states = spec.state_names
         self.input_index = {name: i for i, name in enumerate(spec.inputs)}
@@ -168,8 +172,7 @@ class _Lifter:
                                     f"parameter expression {_show(coefficient)}",
                                     "angles may only be combined with integer multiples")
                 if name not in angles:
-                    raise SpecError(located.location, f"state '{name}' inside {what} is not an angle",
-                                    "a state inside cos/sin must appear nowhere else polynomially")
+                    raise _driven_by_polynomial_state(located, name, what)
                 if not coefficient.is_Integer:
                     raise SpecError(located.location, f"angle '{name}' appears in {what} with the non-integer "
                                     f"multiple {coefficient}", "angles may only be combined with integer multiples")
@@ -196,7 +199,7 @@ class _Lifter:
         if input_phase:
             first = input_phase[0][1]
             sign = (-1 if first.could_extract_minus_sign() else 1) if is_parametric(first) else \
-                (1 if first > 0 else -1)
+                (1 if decide_sign(first) > 0 else -1)
             phase = tuple((i, sign * c) for i, c in input_phase)
             # a parametric offset stays inside the input atom: cos(dt*u + bias), computed per step
             cos_atom = self.input_atom(InputAtom("cos", phase, sign * (offset + parametric_offset)))
@@ -292,6 +295,10 @@ class _Lifter:
         variables = self.lifted_variables(angles)
         updates = []
         for state in self.spec.states:
+            if self.deadline is not None and time.monotonic() > self.deadline:
+                raise NoClosureError(state.update.location, f"lifting the model did not finish within the time "
+                                     f"budget (stopped before the update of '{state.name}')",
+                                     "raise the limit with --max-seconds")
             if state.name in angles:
                 what = f"the update of angle state '{state.name}'"
                 cos_part, sin_part = self.phase_pair(state.update.expr, angles, state.update, what)
@@ -325,58 +332,107 @@ class _Lifter:
 
     def to_ring(self, updates, generators):
         """Exact terms of each update; non-rational coefficients become constant atoms, coefficients that
-        depend on parameters parameter atoms (a rational factor is kept: 2*dt is 2 times the atom dt)."""
+        depend on parameters parameter atoms (a rational factor is kept: 2*dt is 2 times the atom dt).
+
+        Read straight off the expanded expression (sparse): sympy.Poly's dense recursive representation costs
+        O(generators) per update and recurses once per generator (RecursionError at ~1000 states)."""
         constants: Dict[str, Tuple[int, ConstantAtom]] = {}
         parametric: Dict[str, Tuple[int, ParameterAtom]] = {}
         polys = []
         n = len(generators)
+        position = {g: i for i, g in enumerate(generators)}
         for update in updates:
-            poly = sympy.Poly(update, *generators) if generators else None
-            terms = poly.terms() if poly is not None else [((), update)]
             converted = []
-            for monomial, coefficient in terms:
-                coefficient = sympy.sympify(coefficient)
+            for monomial, coefficient in _sparse_terms(update, position, n):
                 if coefficient.is_Rational:
-                    converted.append((tuple(monomial), None, coefficient))
+                    converted.append((monomial, None, coefficient))
                 elif is_parametric(coefficient):
                     rational, rest = sympy.factor_terms(coefficient).as_coeff_Mul()
                     key = _sort_key(rest)
                     if key not in parametric:
                         parametric[key] = (len(parametric), ParameterAtom(rest))
-                    converted.append((tuple(monomial), ("parameter", parametric[key][0]), rational))
+                    converted.append((monomial, ("parameter", parametric[key][0]), rational))
                 else:
                     key = _sort_key(coefficient)
                     if key not in constants:
                         constants[key] = (len(constants), ConstantAtom(coefficient))
-                    converted.append((tuple(monomial), ("constant", constants[key][0]), sympy.Integer(1)))
+                    converted.append((monomial, ("constant", constants[key][0]), sympy.Integer(1)))
             polys.append((n, converted))
         atoms = [atom for _, atom in sorted(constants.values(), key=lambda item: item[0])]
         parameter_atoms = [atom for _, atom in sorted(parametric.values(), key=lambda item: item[0])]
         return atoms, parameter_atoms, [(n, len(atoms), len(parameter_atoms), terms) for n, terms in polys]
 
 
+def _sparse_terms(update: sympy.Expr, position: Dict[sympy.Symbol, int], n: int):
+    """(exponent tuple, coefficient) of an update over the generators, in sympy.Poly's order (lex,
+    descending), coefficients collected per monomial; zero coefficients dropped as Poly drops them."""
+    collected: Dict[Tuple[int, ...], sympy.Expr] = {}
+    for term in sympy.Add.make_args(sympy.expand(update)):
+        exponents: Dict[int, int] = {}
+        others = []
+        for factor in sympy.Mul.make_args(term):
+            base, power = factor.as_base_exp()
+            index = position.get(base)
+            if index is not None and power.is_Integer and power > 0:
+                exponents[index] = exponents.get(index, 0) + int(power)
+            else:
+                others.append(factor)
+        monomial = [0] * n
+        for index, power in exponents.items():
+            monomial[index] = power
+        key = tuple(monomial)
+        collected[key] = collected.get(key, sympy.Integer(0)) + sympy.Mul(*others)
+    terms = []
+    for monomial in sorted(collected, reverse=True):
+        coefficient = collected[monomial]
+        if not coefficient.is_Rational:
+            coefficient = sympy.expand(coefficient)
+        if coefficient != 0:
+            terms.append((monomial, coefficient))
+    return terms
+
+
 def _to_element(ring, packed):
     (n, n_constants, n_parameters, terms) = packed
-    element = ring.zero
+    # one dict in the terms' order: the same insertion order as adding them one by one, in linear time
+    entries = {}
     for monomial, atom, coefficient in terms:
         extra = [0] * (n_constants + n_parameters)
         if atom is not None:
             extra[atom[1] + (n_constants if atom[0] == "parameter" else 0)] = 1
-        element += ring({tuple(monomial) + tuple(extra): QQ(int(coefficient.p), int(coefficient.q))})
-    return element
+        entries[tuple(monomial) + tuple(extra)] = QQ(int(coefficient.p), int(coefficient.q))
+    return ring(entries) if entries else ring.zero
 
 
 def _multiply(a, b):
-    return (a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0])
+    return (sympy.expand(a[0] * b[0] - a[1] * b[1]), sympy.expand(a[0] * b[1] + a[1] * b[0]))
 
 
 def _power_pair(pair, n: int):
+    """(cos(n t), sin(n t)) from (cos t, sin t) by de Moivre, (c + i s)^n = sum_k C(n, k) c^(n-k) (i s)^k:
+    n + 1 terms (repeated multiplication doubles the unexpanded tree with every factor)."""
+    c, s = pair
     if n < 0:
-        pair, n = (pair[0], -pair[1]), -n
-    result = (sympy.Integer(1), sympy.Integer(0))
-    for _ in range(n):
-        result = _multiply(result, pair)
-    return tuple(sympy.expand(x) for x in result)
+        s, n = -s, -n
+    real, imag = [], []
+    for k in range(n + 1):
+        term = comb(n, k) * c ** (n - k) * s ** k
+        if k % 2 == 0:
+            real.append(term if k % 4 == 0 else -term)
+        else:
+            imag.append(term if k % 4 == 1 else -term)
+    return sympy.expand(sympy.Add(*real)), sympy.expand(sympy.Add(*imag))
+
+
+def _driven_by_polynomial_state(located: Located, name: str, what: str) -> SpecError:
+    """theta: theta + omega with omega: omega - sin(theta) (the pendulum): the caret on the state."""
+    found = re.search(rf"(?<![A-Za-z0-9_]){re.escape(name)}(?![A-Za-z0-9_])", located.text)
+    where = located.at(found.start()) if found else located.location
+    return SpecError(where, f"'{name}' is a polynomial state inside {what}: an angle or a cos/sin driven by a "
+                     f"polynomial state is outside exact moment closure",
+                     f"E[cos(...)] would need E[cos(k*{name})] and E[{name}^j*cos(k*{name})] for ever more k, "
+                     f"which no finite set of moments holds; exact closure needs angles driven only by angles, "
+                     f"disturbances and inputs (theta: theta + w, or theta + u)")
 
 
 def _show(expr) -> str:
@@ -428,8 +484,9 @@ def _requests(spec: Spec, variables, angles, sym):
     return tuple(requests), mean_vars, cov_vars
 
 
-def lift(spec: Spec) -> LiftedSystem:
-    return _Lifter(spec).lift()
+def lift(spec: Spec, deadline: Optional[float] = None) -> LiftedSystem:
+    """`deadline` (time.monotonic()): give up (NoClosureError) once it has passed."""
+    return _Lifter(spec, deadline).lift()
 
 
 @dataclass(frozen=True)

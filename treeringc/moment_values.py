@@ -127,6 +127,11 @@ class DisturbanceMoments:
             self._cache[key] = cached
         return cached
 
+    def law_of(self, exponents: Tuple[int, ...]) -> Law:
+        """The law of the (first) disturbance a moment of disturbance atoms involves."""
+        return next(law for (_, law), (_, positions) in zip(self.laws, self.atoms)
+                    if any(exponents[pos] for pos, _, _ in positions))
+
     def name(self, system: LiftedSystem, exponents: Tuple[int, ...]) -> str:
         factors = []
         for atom, e in zip(system.disturbance_atoms, exponents):

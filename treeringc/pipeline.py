@@ -2,6 +2,7 @@
 TreeRing completion -> IR -> rendered files. Each stage lives in its own module."""
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from typing import Callable, Optional, Tuple
 
@@ -32,7 +33,8 @@ def build_system(spec: Spec, options: Options = Options(),
         return _exact_system(spec, options, progress)
     # A discrete spec, or the Euler-Maruyama step the spec reader wrote for a continuous one.
     form = options.form or spec.form
-    lifted = lift(spec)
+    started = time.monotonic()     # --max-seconds covers lifting as well as TreeRing
+    lifted = lift(spec, started + options.budget.max_seconds)
     dependence = infer_dependence(lifted)
     lifted, constraints = with_constraint_moments(lifted, dependence, form, lift_constraints(lifted))
     values = disturbance_moments(lifted)
@@ -50,7 +52,7 @@ def build_system(spec: Spec, options: Options = Options(),
                         "constants")
     _check_request_size(lifted, options)
     shape = central_shape(lifted, dependence, values, form) if central else None
-    completion = complete(lifted, dependence, values, form, options.budget, progress, shape)
+    completion = complete(lifted, dependence, values, form, options.budget, progress, shape, started)
     system = build_ir(lifted, completion, values, constraints, dependence)
     if spec.time is not None:
         system = replace(system, notes=time_notes(spec, spec.time.discretise), time_step=float(spec.time.dt))

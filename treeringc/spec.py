@@ -12,8 +12,8 @@ import sympy
 from .distributions import FAMILIES, Law, point_law
 from .errors import Location, SpecError, TreeringcError, did_you_mean
 from .gaussian import GaussianComponent, JointLaw, is_positive_semidefinite
-from .expr import (DEFAULT_LIMITS, Limits, Parameter, Scope, is_parametric, parse_condition, parse_expression,
-                   parse_number)
+from .expr import (DEFAULT_LIMITS, Limits, Parameter, Scope, decide_sign, is_parametric, parse_condition,
+                   parse_expression, parse_number)
 from .names import check_identifier, check_spec_name
 from .options import FORMS  # noqa: F401 - re-exported
 from .yamltree import MAX_SPEC_BYTES, Mapping, Node, Scalar, Sequence, content_digest, kind_of, parse_yaml
@@ -36,6 +36,11 @@ class Located:
     expr: sympy.Expr
     location: Location
     text: str
+    scalar: Optional[Scalar] = field(default=None, compare=False, repr=False)
+
+    def at(self, offset: int) -> Location:
+        """The file position of character `offset` of the text."""
+        return self.scalar.at(offset) if self.scalar is not None else self.location
 
 
 @dataclass(frozen=True)
@@ -476,7 +481,7 @@ class _SpecReader:
 
     def expression(self, node: Node, what: str) -> Located:
         scalar = self.scalar(node, what)
-        return Located(parse_expression(scalar, self.env, self.limits, what), scalar.location, scalar.value)
+        return Located(parse_expression(scalar, self.env, self.limits, what), scalar.location, scalar.value, scalar)
 
     def discrete_update(self, node: Node, name: str) -> Located:
         if isinstance(node, Mapping) and any(k.value in ("drift", "diffusion") for k, _ in node.items):
@@ -847,8 +852,12 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
 
     def positive(name):
         value = values[name]
-        if not now(value) > 0:
+        sign = decide_sign(now(value))
+        if sign <= 0:
             shown = now(value) if not is_parametric(value) else f"{now(value)} (the default of '{value}')"
+            shown = str(shown).replace("**", "^")
+            if not is_parametric(value) and not value.is_Rational:
+                shown += " (which is 0 to 1000 digits)" if sign == 0 else f" (= {value.evalf(6)})"
             raise SpecError(at(name), f"{family} parameter '{name}' must be positive, not {shown}")
         relation = ">=" if (family, name) in MAY_VANISH_AT_RUN_TIME else ">"
         require(name, value, relation, f"'{name}' of {subject} ({family}) must be {relation} 0")
@@ -861,7 +870,7 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
             values = {"mean": values["mean"], "var": values["std"] ** 2}
         params = (("mean", values["mean"]), ("var", values["var"]))
     elif family == "uniform":
-        if not now(values["low"]) < now(values["high"]):
+        if decide_sign(now(values["high"]) - now(values["low"])) <= 0:
             raise SpecError(at("high"), f"uniform law needs low < high (got low={now(values['low'])}, "
                                         f"high={now(values['high'])})")
         require("high", values["high"] - values["low"], ">", f"{subject} (uniform) needs low < high")
@@ -877,7 +886,7 @@ def validate_law(family: str, values: Dict[str, object], location: Location,
             raise SpecError(at("values"), "discrete law needs at least one value")
         if len(vals) != len(probs):
             raise SpecError(at("probs"), f"discrete law has {len(vals)} values but {len(probs)} probabilities")
-        if any(now(p) < 0 for p in probs):
+        if any(decide_sign(now(p)) < 0 for p in probs):
             raise SpecError(at("probs"), "discrete probabilities must not be negative")
         total = sum(probs)
         if abs(float(now(total)) - 1.0) > 1e-12:

@@ -8,6 +8,7 @@ yet in the basis joins it; the search ends when nothing new appears or a budget 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Tuple
@@ -15,8 +16,9 @@ from typing import Callable, Dict, List, Optional, Tuple
 import mpmath
 from mpmath import libmp
 
+from .closure import growth_witness
 from .dependence import Dependence
-from .errors import NoClosureError
+from .errors import NoClosureError, SpecError
 from .lift import LiftedSystem
 from .moment_values import DisturbanceMoments
 from .options import Budget  # noqa: F401 - re-exported
@@ -191,7 +193,8 @@ class _ShapePowers:
 
 def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceMoments, form: str,
              budget: Budget = Budget(), progress: Optional[Callable[[int, int], None]] = None,
-             shape: Optional[Shape] = None) -> Completion:
+             shape: Optional[Shape] = None, started: Optional[float] = None) -> Completion:
+    """TreeRing; `started` (time.monotonic()) is when the budget's seconds began (the pipeline's start)."""
     shape = shape or raw_shape(system)
     n_vars = len(system.variables)
     n_dist = len(system.disturbance_atoms)
@@ -202,7 +205,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     key_factors = shape.factors
     closure = shape.closure or (lambda exponents: ())
     parametric = any(moments.parametric)
-    started = time.monotonic()
+    started = time.monotonic() if started is None else started
     position = 0
 
     def check_time() -> None:
@@ -307,6 +310,9 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 basis.append(factor)
                 parents.append(position)
                 degree = max(degree, sum(factor))
+            for _, v in kept:
+                if libmp.mpf_gt(mpf_abs(v, prec, rnd), _DOUBLE_MAX):
+                    raise _out_of_range(system, moments, basis, parents, position, make_mpf(v))
             terms = []
             for (inputs, fs, runtime), v in kept:
                 indices = factor_indices.get(fs)
@@ -319,21 +325,55 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             position += 1
             if progress is not None:
                 progress(position, len(basis))
-            _check_budget(system, basis, parents, budget, started, degree)
+            _check_budget(system, basis, parents, budget, started, degree, early=True)
     used = tuple(sorted(((w, v) for w, v in used_disturbance.items() if v and any(w)), key=lambda item: item[0]))
     return Completion(form, tuple(basis), tuple(parents), tuple(updates), used, tuple(moments.runtime),
                       shape.coordinates)
+
+
+_DOUBLE_MAX = mpmath.mpf(sys.float_info.max)._mpf_
+
+
+def _out_of_range(system: LiftedSystem, moments: DisturbanceMoments, basis, parents, position: int, value):
+    """A folded coefficient no double can hold: blame the disturbance law whose moment is out of range, or
+    else the update of the state with the largest coefficient in the moment."""
+    alpha = basis[position]
+    shown = mpmath.nstr(value, 3)
+    for w, v in list(moments._cache.items()):
+        if isinstance(w, tuple) and all(isinstance(e, int) for e in w) and v and abs(v) > _DOUBLE_MAX_MP:
+            law = moments.law_of(w)
+            return SpecError(law.location, f"the disturbance moment {moments.name(system, w)} is "
+                                  f"{mpmath.nstr(v, 3)}, outside the range of a double",
+                                  "rescale the model (choose units in which its numbers are moderate)")
+    states = {v.state for v, e in zip(system.variables, alpha) if e}
+    updates = {s.name: s for s in system.spec.states}
+    worst = max(sorted(states), key=lambda name: max(
+        (abs(c) for var, u in zip(system.variables, system.updates) if var.state == name for c in u.values()),
+        default=0))
+    return SpecError(updates[worst].update.location,
+                          f"a coefficient of the update of moment {moment_name(alpha, system.names)} is {shown}, "
+                          f"outside the range of a double", "rescale the model (choose units in which its numbers "
+                          "are moderate): this update raised to the moment's powers overflows")
+
+
+_DOUBLE_MAX_MP = mpmath.mpf(sys.float_info.max)
 
 
 def _evaluate(value):
     return value.evalf(60)
 
 
+# Past this degree (and twice the requested one) a chain that the updates' structure keeps raising is
+# reported as having no closure, instead of being followed to the degree budget (Lotka-Volterra: 21 s).
+EARLY_DEGREE = 16
 UPDATE_GROWTH_HINT = "an update of degree above 1 in a state raises the degree of every moment that contains it"
 
 
 def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started: float, degree: int,
-                  growth_hint: str = UPDATE_GROWTH_HINT) -> None:
+                  growth_hint: str = UPDATE_GROWTH_HINT, early: bool = False) -> None:
+    """`early`: explain structural growth before the budget runs out (the discrete updates' TreeRing)."""
+    if early and degree > max(EARLY_DEGREE, 2 * _requested_degree(system)) and budget.max_degree <= Budget.max_degree:
+        _explain_growth(system, basis, parents)
     reason = None
     if len(basis) > budget.max_moments:
         reason = (f"more than {budget.max_moments} moments", "raise the limit with --max-moments")
@@ -343,6 +383,15 @@ def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started:
         reason = (f"{budget.max_seconds:g} seconds", "raise the limit with --max-seconds")
     if reason is None:
         return
+    shown, location = _growing_chain(system, basis, parents)
+    raise NoClosureError(location,
+                         f"no finite moment closure found within {reason[0]}: the degree keeps growing along "
+                         + " -> ".join(shown),
+                         f"{reason[1]}, or change the model: {growth_hint}")
+
+
+def _growing_chain(system: LiftedSystem, basis, parents):
+    """The chain of moments that led to the deepest one (shortened), and where its root was requested."""
     deepest = max(range(len(basis)), key=lambda i: (sum(basis[i]), -i))
     chain = [deepest]
     while parents[chain[-1]] >= 0:
@@ -350,11 +399,36 @@ def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started:
     chain.reverse()
     names = [moment_name(basis[i], system.names) for i in chain]
     shown = names if len(names) <= 8 else names[:4] + ["..."] + names[-3:]
-    location = _request_location(system, basis, parents, chain[0])
-    raise NoClosureError(location,
-                         f"no finite moment closure found within {reason[0]}: the degree keeps growing along "
-                         + " -> ".join(shown),
-                         f"{reason[1]}, or change the model: {growth_hint}")
+    return shown, _request_location(system, basis, parents, chain[0])
+
+
+_EXPLAINED = "_growth_explained"
+
+
+def _requested_degree(system: LiftedSystem) -> int:
+    return max((sum(r.exponents) for r in system.requests), default=1)
+
+
+def _explain_growth(system: LiftedSystem, basis, parents) -> None:
+    """Raise the plain no-closure error if the updates' structure forces the growth (once per system)."""
+    if getattr(system, _EXPLAINED, False):
+        return
+    object.__setattr__(system, _EXPLAINED, True)
+    witness = growth_witness(system)
+    if witness is None:
+        return
+    i, term = witness
+    variable = system.variables[i]
+    state = next(s for s in system.spec.states if s.name == variable.state)
+    shown, _ = _growing_chain(system, basis, parents)
+    raise NoClosureError(
+        state.update.location,
+        f"the model has no finite moment closure: the update of '{variable.name}' contains "
+        f"{moment_name(term, system.names)}, which raises the degree of every moment of '{variable.name}' "
+        f"(the basis grows along " + " -> ".join(shown) + ")",
+        "exact closure needs a degree no update raises: a state's update may be nonlinear only in states it "
+        "does not feed back into (y: y + x^2 with x: x + w closes); this model needs an approximate closure, "
+        "which treeringc does not make")
 
 
 def _request_location(system: LiftedSystem, basis, parents, index: int):
