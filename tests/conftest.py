@@ -23,9 +23,9 @@ def system_of(spec_or_text, options: Options = Options()):
     return build_system(spec, options)
 
 
-def import_generated(system, directory: Path):
-    """Render the Python target of `system` into `directory` and import it under a unique name."""
-    (generated,) = render(system, "python")
+def import_generated(system, directory: Path, language: str = "python"):
+    """Render the Python (or JAX) target of `system` into `directory` and import it under a unique name."""
+    (generated,) = render(system, language)
     path = directory / generated.name
     path.write_text(generated.content)
     spec = importlib.util.spec_from_file_location(f"generated_{system.name}_{next(_counter)}", path)

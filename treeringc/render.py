@@ -11,7 +11,7 @@ import jinja2
 from .errors import Location, SpecError
 from .ir import MomentSystem
 
-LANGUAGES = ("python", "c", "cpp")
+LANGUAGES = ("python", "c", "cpp", "jax")
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,9 @@ TEMPLATES = (("module.py.jinja", "{name}.py"),)
 
 
 class PythonPrinter(PythonCodePrinter, TermPrinter):
-    """Literals print as the shortest round-trip repr; integer powers as `**`."""
+    """Literals print as the shortest round-trip repr; integer powers as `**`; array functions as `np.cos`."""
+
+    array_module = "np"    # the name the generated module imports its array library as
 
     def literal(self, value: float) -> str:
         return repr(float(value))
@@ -33,20 +35,24 @@ class PythonPrinter(PythonCodePrinter, TermPrinter):
     def atom(self, index: int) -> str:
         return f"a{index}"
 
+    def function_name(self, kind: str) -> str:
+        return f"{self.array_module}.{kind}"
+
 
 def _key(needed) -> str:
     return repr(needed[0]) if len(needed) == 1 else repr(tuple(needed))
 
 
-def context(system: MomentSystem, precision: str = "double") -> dict:
+def context(system: MomentSystem, precision: str = "double", printer: PythonPrinter = None) -> dict:
+    """What the module template reads; `printer` spells the array calls (the JAX backend passes its own)."""
     del precision  # Python computes in float64
-    printer = PythonPrinter()
+    printer = printer or PythonPrinter()
     atoms = []
     for j, atom in enumerate(system.input_atoms):
         if atom.kind == "input":
             value = f"u[..., {atom.phase[0][0]}]"
         else:
-            value = f"np.{atom.kind}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]')})"
+            value = f"{printer.function_name(atom.kind)}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]')})"
         atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
     updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.updates)]
