@@ -240,7 +240,8 @@ def test_depfile_is_written_quietly_too(tmp_path):
 
 @pytest.mark.parametrize("language, specs, output, n_files", [
     ("python", (DUBINS,), "out", 1), ("python", (DUBINS,), "out/car.py", 1), ("python", (DUBINS, UNICYCLE), "out", 2),
-    ("python", (DUBINS, UNICYCLE), ".", 2), ("c", (DUBINS, UNICYCLE), "out", 4), ("cpp", (DUBINS,), "car.hpp", 1)])
+    ("python", (DUBINS, UNICYCLE), ".", 2), ("c", (DUBINS, UNICYCLE), "out", 4), ("cpp", (DUBINS,), "car.hpp", 1),
+    ("jax", (DUBINS, UNICYCLE), "gen", 2), ("jax", (DUBINS,), "gen/dubins_jax.py", 1)])
 def test_list_outputs_is_what_compile_writes(tmp_path, monkeypatch, language, specs, output, n_files):
     monkeypatch.chdir(tmp_path)
     listed = run("compile", *specs, "--lang", language, "-o", output, "--list-outputs")
@@ -294,6 +295,19 @@ def test_single_file_targets_go_to_stdout_but_c_is_two_files(tmp_path, monkeypat
     assert result.stdout_bytes == Path("car.hpp").read_bytes()
     c = run("compile", DUBINS, "--lang", "c", "-o", "-")
     assert c.exit_code == EXIT_USER_ERROR and "more than one file" in c.stderr and c.stdout == ""
+
+
+def test_jax_target_writes_one_module_with_depfile_stdout_and_check(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(DUBINS, "car.yaml")
+    assert run("compile", "car.yaml", "--lang", "jax", "-o", "gen", "--depfile", "gen/car.d").exit_code == 0
+    assert sorted(p.name for p in Path("gen").iterdir()) == ["car.d", "dubins.py"]
+    assert Path("gen/car.d").read_text() == "gen/dubins.py: \\\n  car.yaml\n"
+    module = Path("gen/dubins.py").read_text()
+    assert "import jax.numpy as jnp" in module and "import numpy" not in module
+    assert run("compile", "car.yaml", "--lang", "jax", "-o", "-").stdout == module
+    assert run("compile", "car.yaml", "--lang", "jax", "-o", "gen", "--check").exit_code == 0
+    assert run("compile", "car.yaml", "--lang", "python", "-o", "gen", "--check").exit_code == 1
 
 
 @pytest.mark.parametrize("shell, marker", [("bash", "complete -o"), ("zsh", "#compdef treeringc"),

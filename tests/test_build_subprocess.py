@@ -14,7 +14,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data" / "build"
 SPECS = (ROOT / "specs" / "dubins.yaml", DATA / "unicycle.yaml")
-LANGUAGES = tuple(lang for lang in ("python", "c", "cpp")
+LANGUAGES = tuple(lang for lang in ("python", "c", "cpp", "jax")
                   if importlib.util.find_spec(f"treeringc.printing.{lang}") is not None)
 
 # Build every spec in both forms and render it in every available language, inside one interpreter (the

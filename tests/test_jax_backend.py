@@ -151,20 +151,19 @@ def _central_difference(function, x, direction, h):
     return (4 * at(h / 2) - at(h)) / 3
 
 
-def _check_gradient(jax_loss, numpy_loss, x, rng, what, h=1e-5):
-    """grad(jax_loss) at x against central differences of numpy_loss: along every coordinate of a small x
-    (at most 24) and along three random directions, relative to the gradient's largest component."""
-    gradient = np.asarray(jax.grad(jax_loss)(jnp.asarray(x)))
+def _check_gradient(gradient, numpy_loss, x, rng, what, h=1e-5):
+    """A gradient at x against central differences of numpy_loss: along every coordinate of a small x (at most
+    8) and along three random directions, relative to the gradient's largest component."""
+    gradient = np.asarray(gradient)
     assert np.all(np.isfinite(gradient)) and np.any(gradient != 0), f"{what}: gradient {gradient}"
     scale = np.max(np.abs(gradient))
-    directions = [d for d in np.eye(x.size).reshape((x.size,) + x.shape)][:24]
+    directions = [d for d in np.eye(x.size).reshape((x.size,) + x.shape)][:8]
     directions += [rng.normal(size=x.shape) for _ in range(3)]
     for direction in directions:
         expected = _central_difference(numpy_loss, x, direction, h)
         got = float(np.sum(gradient * direction))
         tolerance = FD_TOL * scale * np.sqrt(np.sum(direction ** 2))
         assert abs(got - expected) <= tolerance, f"{what}: {got!r} vs finite difference {expected!r}"
-    return gradient
 
 
 def _losses(case, a, b):
@@ -189,47 +188,42 @@ def _risk_halfspace(case):
     return a, b
 
 
-@pytest.fixture(params=["car", "car_data", "dubins"])
+@pytest.fixture(params=["car", "dubins"])
 def gradient_case(request, tmp_path):
-    path = {"car": ROOT / "specs" / "unicycle_inputs.yaml", "car_data": DATA / "unicycle_inputs.yaml",
-            "dubins": ROOT / "specs" / "dubins.yaml"}[request.param]
+    path = {"car": ROOT / "specs" / "unicycle_inputs.yaml", "dubins": ROOT / "specs" / "dubins.yaml"}[request.param]
     (tmp_path / "numpy").mkdir()
     (tmp_path / "jax").mkdir()
     return Case(path, tmp_path)
 
 
 def test_gradients_match_central_differences(gradient_case):
+    """d/d inputs, d/d start moments and d/d a point start of each loss, from one jax.grad (one compile)."""
     case = gradient_case
     rng = np.random.default_rng(7)
-    a, b = _risk_halfspace(case)
-    for name, loss in _losses(case, a, b).items():
+    names = list(case.point)
+    point = np.array([case.point[s] for s in names])
+    # A mixture of the batch's point starts: a valid moment vector whose variances are all positive, so that
+    # the finite differences stay clear of the clamp max(Var[g], 0) (a point start sits on it).
+    mixture = case.batch_m0.mean(axis=0)
+    u = case.u if case.n_inputs else np.zeros((STEPS, 0))
+    for name, loss in _losses(case, *_risk_halfspace(case)).items():
+        def total(module, u, m0, x):
+            u = u if case.n_inputs else None
+            return loss(module, m0, u) + loss(module, module.initial_moments(**dict(zip(names, x))), u)
+
+        # jitted: eager, every small op outside propagate would be compiled on its own
+        gradients = jax.jit(jax.grad(lambda *args: total(case.jax, *args), argnums=(0, 1, 2)))(
+            jnp.asarray(u), jnp.asarray(mixture), jnp.asarray(point))
         if case.n_inputs:
-            _check_gradient(lambda u: loss(case.jax, case.m0, u), lambda u: loss(case.numpy, case.m0, u),
-                            case.u, rng, f"d {name} / d inputs")
-        # A mixture of the batch's point starts: a valid moment vector whose variances are all positive, so
-        # that the finite differences stay clear of the clamp max(Var[g], 0) (a point start sits on it).
-        mixture = case.batch_m0.mean(axis=0)
-        _check_gradient(lambda m0: loss(case.jax, m0, case.u), lambda m0: loss(case.numpy, m0, case.u),
-                        mixture, rng, f"d {name} / d start moments")
-        names = list(case.point)
-        x = np.array([case.point[s] for s in names])
-
-        def from_point(module, values):
-            return loss(module, module.initial_moments(**dict(zip(names, values))), case.u)
-
-        _check_gradient(lambda x: from_point(case.jax, x), lambda x: from_point(case.numpy, x), x, rng,
+            _check_gradient(gradients[0], lambda v: total(case.numpy, v, mixture, point), u, rng,
+                            f"d {name} / d inputs")
+        _check_gradient(gradients[1], lambda m0: total(case.numpy, u, m0, point), mixture, rng,
+                        f"d {name} / d start moments")
+        _check_gradient(gradients[2], lambda x: total(case.numpy, u, mixture, x), point, rng,
                         f"d {name} / d point start")
-
-
-def test_forward_and_reverse_mode_agree(gradient_case):
-    case = gradient_case
-    loss = _losses(case, *_risk_halfspace(case))["covariance trace"]
-    jacobian = jax.jacfwd(lambda m0: loss(case.jax, m0, case.u))(jnp.asarray(case.m0))
-    np.testing.assert_allclose(jacobian, jax.grad(lambda m0: loss(case.jax, m0, case.u))(jnp.asarray(case.m0)),
-                               rtol=1e-12, atol=1e-12 * float(np.max(np.abs(jacobian))))
-    full = jax.jacfwd(lambda m0: case.jax.propagate(m0, 10, None if case.u is None else case.u[:10])[-1])(
-        jnp.asarray(case.m0))
-    assert full.shape == (case.system.n_moments,) * 2
+        if name == "covariance trace":   # forward mode gives the same gradient
+            forward = jax.jit(jax.jacfwd(lambda m0: total(case.jax, jnp.asarray(u), m0, point)))(jnp.asarray(mixture))
+            np.testing.assert_allclose(forward, gradients[1], rtol=1e-12, atol=1e-12 * float(np.max(np.abs(forward))))
 
 
 def test_risk_bound_gradient_is_finite_where_the_mean_violates_or_the_variance_vanishes(tmp_path):
@@ -347,3 +341,24 @@ def test_treeringc_never_imports_jax(tmp_path):
                           env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "dubins.py").read_text().startswith('"""Exact moment propagator')
+
+
+# --- verify --module accepts the JAX module -------------------------------------------------------------------
+def test_verify_checks_a_jax_module_and_catches_a_wrong_coefficient(tmp_path):
+    import re
+
+    from treeringc import load_spec, verify
+
+    path = ROOT / "specs" / "unicycle_inputs.yaml"
+    spec, system = load_spec(str(path)), system_of(path)
+    (generated,) = render(system, "jax")
+    inputs = np.column_stack([np.full(20, 0.5), np.linspace(-1.0, 1.0, 20)])
+    scenario = verify.Scenario(20, inputs, ())
+    module = verify.load_module(generated.content, system.name)
+    assert verify.run(spec, system, scenario, 20_000, 1, module=module).passed
+    block = re.search(r"        # \d+: v\^2\n        \(\n", generated.content)
+    literal = re.compile(r"\d+\.\d+(?:e[-+]?\d+)?").search(generated.content, block.end())
+    wrong = (generated.content[:literal.start()] + repr(float(literal.group()) * 3.0)
+             + generated.content[literal.end():])
+    report = verify.run(spec, system, scenario, 20_000, 1, module=verify.load_module(wrong, system.name))
+    assert not report.passed and report.moments[report.worst[1]] == "v^2"

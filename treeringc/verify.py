@@ -312,7 +312,9 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
     best = math.inf
     for _ in range(EXACT_REPEATS):   # the best of a few runs: the exact side is cheap, timing noise is not
         started = time.perf_counter()
-        exact = module.propagate(module.initial_moments(**dict(scenario.point)), scenario.steps, inputs)
+        # np.asarray: a JAX module (--lang jax) returns device arrays
+        exact = np.asarray(module.propagate(module.initial_moments(**dict(scenario.point)), scenario.steps, inputs),
+                           dtype=np.float64)
         best = min(best, time.perf_counter() - started)
     timing["exact_seconds"] = best
 
