@@ -1,0 +1,211 @@
+"""Chance-constrained trajectory optimisation with jax.grad through the exact moments of a steered car.
+
+    pip install -e '.[jax]'
+    python examples/jax_trajopt/trajopt.py [--epsilon 0.05] [--samples 100000] [--seed 0] [--plot FILE.png]
+
+The car is car.yaml beside this file (acceleration and turn-rate inputs, noisy actuation, uncertain start).
+It must reach GOAL after STEPS steps while staying below the wall y = WALL, which runs just above the goal:
+the probability of touching the wall at any step 1..STEPS must stay below epsilon. The chance constraint is bounded by Boole's inequality over
+steps and Cantelli's inequality per step, both exact functions of the propagated moments:
+
+    P(any violation) <= sum_t Var[g_t] / (Var[g_t] + E[g_t]^2) =: R(u),   g_t = WALL - y_t,
+
+so R(u) <= epsilon guarantees the chance constraint for any noise law with these moments. The control
+sequence u (STEPS x 2) minimises |E[p_T] - GOAL|^2 + EFFORT * mean(u^2) subject to R(u) <= epsilon by a
+quadratic penalty rho * max(0, R(u) - TARGET * epsilon)^2, rho increased in stages until the bound holds. A
+stage is ITERATIONS steps of Adam on jax.grad of the whole objective in one jitted jax.lax.fori_loop:
+propagate, risk, gradient and update compile once. The result is
+checked by Monte Carlo of the original, un-lifted car (`simulate`, hand-written numpy), which knows nothing
+of moments.
+"""
+from __future__ import annotations
+
+import argparse
+import functools
+import importlib.util
+import itertools
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import Optional
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+SPEC = HERE / "car.yaml"
+STEPS = 20                         # 5 s at dt = 0.25
+GOAL = np.array([4.0, 1.0])        # just below the wall: the chance constraint is active
+WALL = 1.2
+WALL_A = np.array([0.0, -1.0])     # violation when a . p + b <= 0, i.e. y >= WALL
+WALL_B = WALL
+EFFORT = 0.02
+TARGET = 0.95                      # the penalty aims a little inside the constraint
+PENALTIES = (10.0, 100.0, 1e3, 1e4, 1e5)
+ITERATIONS = 400                   # Adam steps per penalty stage
+RATE = 0.05
+_imports = itertools.count()
+
+
+def load_car(generated_dir: Optional[Path] = None) -> ModuleType:
+    """Compile the spec to JAX with the treeringc API and import the module (written to generated/)."""
+    import treeringc
+    from treeringc.writer import plan, write
+
+    (generated,) = treeringc.render(treeringc.build_system(treeringc.load_spec(str(SPEC))), "jax")
+    directory = Path(generated_dir) if generated_dir is not None else HERE / "generated"
+    write(plan([generated], str(directory)))
+    module_spec = importlib.util.spec_from_file_location(f"trajopt_car_{next(_imports)}", directory / generated.name)
+    module = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(module)
+    return module
+
+
+@dataclass(frozen=True)
+class Plan:
+    inputs: np.ndarray          # (STEPS, 2): u_a, u_w per step
+    risk_bound: float           # R(u): Boole sum of the Cantelli bounds
+    mean: np.ndarray            # (STEPS + 1, 2) E[x], E[y]
+    covariance: np.ndarray      # (STEPS + 1, 2, 2)
+    miss: float                 # |E[p_T] - GOAL|
+    iterations: int
+
+
+@functools.lru_cache(maxsize=4)
+def _functions(car):
+    """The jitted pieces for one car module (cached: a second optimisation of the same car compiles nothing)."""
+    import jax
+    import jax.numpy as jnp
+
+    m0 = car.initial_moments()
+
+    def pieces(u):
+        trajectory = car.propagate(m0, inputs=u)
+        risks = car.halfspace_risk(trajectory[1:], jnp.asarray(WALL_A), WALL_B)
+        miss = jnp.sum((car.mean(trajectory[-1]) - GOAL) ** 2)
+        return miss, jnp.sum(risks), trajectory
+
+    def objective(u, rho, target):
+        miss, risk, _ = pieces(u)
+        return miss + EFFORT * jnp.mean(u ** 2) + rho * jnp.maximum(risk - target, 0.0) ** 2
+
+    def adam_step(k, state, rho, target, rate):
+        u, moment1, moment2 = state
+        gradient = jax.grad(objective)(u, rho, target)
+        moment1 = 0.9 * moment1 + 0.1 * gradient
+        moment2 = 0.999 * moment2 + 0.001 * gradient ** 2
+        count = k + 1.0
+        step = (moment1 / (1 - 0.9 ** count)) / (jnp.sqrt(moment2 / (1 - 0.999 ** count)) + 1e-12)
+        return u - rate * step, moment1, moment2
+
+    @jax.jit
+    def run(u, rho, target, rate):
+        """One penalty stage: ITERATIONS Adam steps in one jax.lax.fori_loop (compiled once)."""
+        state = (u, jnp.zeros_like(u), jnp.zeros_like(u))
+        return jax.lax.fori_loop(0, ITERATIONS, lambda k, s: adam_step(k, s, rho, target, rate), state)[0]
+
+    return jax.jit(pieces), run
+
+
+def optimise(car, epsilon: float) -> Plan:
+    """Penalty stages from u = 0 (driving straight): each stiffer than the last, with a smaller Adam rate (Adam's
+    steps do not shrink by themselves), until the bound holds."""
+    import jax.numpy as jnp
+
+    pieces, run = _functions(car)
+    u = jnp.zeros((STEPS, 2))
+    stages = 0
+    for stage, rho in enumerate(PENALTIES):
+        u = run(u, rho, TARGET * epsilon, RATE / (1 + stage))
+        stages += 1
+        if float(pieces(u)[1]) <= epsilon:
+            break
+    miss, risk, trajectory = pieces(u)
+    return Plan(np.asarray(u), float(risk), np.asarray(car.mean(trajectory)), np.asarray(car.covariance(trajectory)),
+                float(np.sqrt(miss)), ITERATIONS * stages)
+
+
+def simulate(inputs: np.ndarray, samples: int, seed: int) -> dict:
+    """The original car, sampled: states (STEPS + 1, samples) each. The laws are those of car.yaml, written
+    out by hand (the test checks them against every propagated moment)."""
+    rng = np.random.default_rng(seed)
+    dt = 0.25
+    x = rng.normal(0.0, 0.02, samples)
+    y = rng.normal(0.0, 0.02, samples)
+    v = np.ones(samples)
+    theta = rng.normal(0.0, 0.01, samples)
+    path = {name: [value] for name, value in (("x", x), ("y", y), ("v", v), ("theta", theta))}
+    for u_a, u_w in inputs:
+        x, y = x + dt * v * np.cos(theta), y + dt * v * np.sin(theta)
+        v = v + dt * u_a + rng.normal(0.0, 0.01, samples)
+        theta = theta + dt * u_w + rng.normal(0.0, 0.01, samples)
+        for name, value in (("x", x), ("y", y), ("v", v), ("theta", theta)):
+            path[name].append(value)
+    return {name: np.array(values) for name, values in path.items()}
+
+
+def violation_frequency(paths: dict) -> float:
+    """Fraction of sample paths that touch the wall at some step 1..STEPS."""
+    touched = np.any(paths["y"][1:] >= WALL, axis=0)
+    return float(np.mean(touched))
+
+
+def _plot(plan: Plan, paths: dict, path: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(8, 3.2))
+    for k in range(min(60, paths["x"].shape[1])):
+        axes.plot(paths["x"][:, k], paths["y"][:, k], color="0.75", linewidth=0.5)
+    axes.plot(plan.mean[:, 0], plan.mean[:, 1], color="C0", label="mean (moments)")
+    angles = np.linspace(0, 2 * np.pi, 60)
+    circle = np.stack([np.cos(angles), np.sin(angles)])
+    for t in range(0, STEPS + 1, 5):
+        values, vectors = np.linalg.eigh(plan.covariance[t])
+        ellipse = vectors @ (2 * np.sqrt(np.maximum(values, 0))[:, None] * circle)
+        axes.plot(plan.mean[t, 0] + ellipse[0], plan.mean[t, 1] + ellipse[1], color="C0", linewidth=0.7)
+    axes.axhline(WALL, color="k", linewidth=1.5)
+    axes.plot(*GOAL, "*", color="C3", markersize=12, label="goal")
+    axes.set_aspect("equal")
+    axes.set_xlabel("x")
+    axes.set_ylabel("y")
+    axes.legend(loc="lower right", fontsize=8)
+    axes.set_title(f"risk bound {plan.risk_bound:.3f}; grey: 60 Monte Carlo paths; ellipses: 2 sigma")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--epsilon", type=float, default=0.05, help="chance constraint (default 0.05)")
+    parser.add_argument("--samples", type=int, default=100_000, help="Monte Carlo sample paths")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--plot", metavar="FILE.png", default=None)
+    parser.add_argument("--generated", type=Path, default=None, help="where to write the generated module")
+    args = parser.parse_args(argv)
+
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    car = load_car(args.generated)
+    plan = optimise(car, args.epsilon)
+    paths = simulate(plan.inputs, args.samples, args.seed)
+    frequency = violation_frequency(paths)
+    error = np.sqrt(max(frequency * (1 - frequency), 1.0 / args.samples) / args.samples)
+    final = np.stack([paths["x"][-1], paths["y"][-1]])
+    print(f"optimised {STEPS} steps in {plan.iterations} Adam iterations: |E[p_T] - goal| = {plan.miss:.3f}")
+    print(f"chance constraint: bound R(u) = {plan.risk_bound:.4f} <= epsilon = {args.epsilon}")
+    print(f"Monte Carlo ({args.samples} paths of the un-lifted car): P(touch the wall) = {frequency:.4f} "
+          f"+- {error:.4f}")
+    print(f"final mean: moments ({plan.mean[-1, 0]:.4f}, {plan.mean[-1, 1]:.4f}), Monte Carlo "
+          f"({final[0].mean():.4f}, {final[1].mean():.4f})")
+    if args.plot:
+        _plot(plan, paths, args.plot)
+    ok = plan.risk_bound <= args.epsilon and frequency <= plan.risk_bound + 3 * error
+    print("OK" if ok else "FAILED: the bound or the Monte Carlo check does not hold")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,62 @@
+"""The JAX trajectory-optimisation example (examples/jax_trajopt): the optimised plan keeps its Boole-Cantelli
+bound below epsilon, the Monte Carlo violation frequency of the un-lifted car stays below that bound within
+sampling error, and the example's hand-written simulator is the spec's car (z-scores over every moment and
+step against the JAX moments)."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from montecarlo import Z_LIMIT, lifted, worst_z
+
+jax = pytest.importorskip("jax")   # CI installs the jax extra
+jax.config.update("jax_enable_x64", True)
+
+EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "jax_trajopt"
+sys.path.insert(0, str(EXAMPLE))
+
+import trajopt  # noqa: E402
+
+EPSILON = 0.05
+SAMPLES = 20_000
+
+
+@pytest.fixture(scope="module")
+def car(tmp_path_factory):
+    return trajopt.load_car(tmp_path_factory.mktemp("trajopt_generated"))
+
+
+@pytest.fixture(scope="module")
+def plan(car):
+    return trajopt.optimise(car, EPSILON)
+
+
+def test_plan_meets_the_bound_and_gets_closer_to_the_goal(plan):
+    assert plan.risk_bound <= EPSILON
+    assert plan.miss < 0.5 * float(np.linalg.norm(trajopt.GOAL))   # driving straight misses by about 1.0
+    assert np.all(np.isfinite(plan.inputs))
+
+
+def test_monte_carlo_violations_stay_below_the_bound(plan):
+    paths = trajopt.simulate(plan.inputs, SAMPLES, seed=3)
+    frequency = trajopt.violation_frequency(paths)
+    error = np.sqrt(max(plan.risk_bound * (1 - plan.risk_bound), 1e-12) / SAMPLES)
+    assert frequency <= plan.risk_bound + 3 * error
+
+
+def test_simulator_is_the_specs_car(car, plan):
+    trajectory = np.asarray(car.propagate(car.initial_moments(), inputs=plan.inputs))
+    paths = trajopt.simulate(plan.inputs, SAMPLES, seed=4)
+    samples = ((t, lifted({name: values[t] for name, values in paths.items()}, ("theta",)))
+               for t in range(trajopt.STEPS + 1))
+    z, name, t = worst_z(car, trajectory, samples)
+    assert z < Z_LIMIT, f"|z| = {z:.1f} for {name} at t = {t}"
+
+
+def test_script_runs_and_says_ok(car, plan, monkeypatch, capsys):
+    monkeypatch.setattr(trajopt, "load_car", lambda directory=None: car)   # the compiled functions are reused
+    assert trajopt.main(["--samples", "2000"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "OK"
