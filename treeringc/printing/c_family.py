@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem, Term
-from . import TermPrinter, comment_lines, phase_text, stamp
+from ..options import Options
+from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -335,8 +336,12 @@ def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, functio
     }
 
 
-def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name) -> dict:
+def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin."""
+    if system.parameters:
+        from ..errors import Location, SpecError
+        raise SpecError(Location(system.source_name, 1, 1), "the C and C++ targets do not take run-time "
+                        "parameters yet", "compile for Python, or move the parameters to constants")
     layout = StepLayout(system, printer)
     initial_locals, initial_values = point_start(system, printer, function_name)
     whole = _part_data(layout, layout.part(range(system.n_moments)), printer, function_name)
@@ -347,7 +352,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
             chunks.append(dict(_part_data(layout, layout.part(indices), printer, function_name), number=number))
     return {
         "system": system,
-        "stamp": comment_lines(stamp(system), 200),
+        "stamp": comment_lines(stamp(system, options), 200),
         "description": comment_lines(system.description, 96),
         "prefix": system.name,
         "macro_prefix": system.name.upper(),
@@ -372,6 +377,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
-        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states),
+        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or bool(system.constraints),
+        "constraints": constraint_data(system, printer),
+        "constraint_names": [c_string(c.name) for c in system.constraints],
         "operations": layout.operations(),
     }

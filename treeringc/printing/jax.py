@@ -1,17 +1,19 @@
 """The JAX backend: one standalone module of pure functions (no in-place writes), so that `jax.jit`,
 `jax.vmap`, `jax.grad` and `jax.jacfwd` trace through every step.
 
-The update expressions are the Python backend's (`sum_lines` with Python literals and `**` powers); only the
-array library changes, and the template assembles each step with `jnp.stack` and `propagate` with
-`jax.lax.scan`. treeringc never imports jax: the generated module does.
+The update expressions are the Python backend's (`sum_lines` with Python literals and `**` powers, the same
+context); only the array library changes, and the template assembles each step with `jnp.stack` and
+`propagate` with `jax.lax.scan`. treeringc never imports jax: the generated module does.
 """
 from __future__ import annotations
 
+from ..errors import Location, SpecError
 from ..ir import MomentSystem
+from ..options import TARGETS, Options
 from . import python
 
 TEMPLATE_DIR = "jax"
-TEMPLATES = (("module.py.jinja", "{name}.py"),)
+TEMPLATES = TARGETS["jax"]
 
 
 class JaxPrinter(python.PythonPrinter):
@@ -20,6 +22,9 @@ class JaxPrinter(python.PythonPrinter):
     array_module = "jnp"
 
 
-def context(system: MomentSystem, precision: str = "double") -> dict:
-    del precision  # the dtype follows the arrays passed in and jax_enable_x64, not the generated text
-    return python.context(system, printer=JaxPrinter())
+def context(system: MomentSystem, options: Options = Options()) -> dict:
+    # the dtype follows the arrays passed in and jax_enable_x64, not the generated text (no --precision)
+    if system.parameters:
+        raise SpecError(Location(system.source_name), "the jax target does not support run-time parameters yet",
+                        "compile to python, c or cpp, or give the parameters as constants")
+    return python.context(system, options, printer=JaxPrinter())
