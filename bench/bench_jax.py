@@ -2,8 +2,9 @@
 
     PYTHONPATH=$PWD python bench/bench_jax.py [--batch 10000] [--steps 100] [--trials 5] [--spec PATH ...]
 
-For each spec (default: the car without inputs, specs/dubins.yaml; the car with inputs,
-specs/unicycle_inputs.yaml; the car with every moment of x, y up to order 4, bench/specs/dubins_order4.yaml)
+For each spec (default: the car without inputs, specs/dubins.yaml, and the car with inputs,
+specs/unicycle_inputs.yaml; `--spec bench/specs/dubins_order4.yaml` adds a 145-moment basis, whose XLA
+compiles take minutes)
 both modules are generated into a temporary directory and propagate BATCH trajectories (leading batch axis,
 each from its own point start, each with its own inputs) over STEPS steps:
 - numpy: the numpy module's `propagate` (one vectorised step per time step);
@@ -33,8 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec, render  # noqa: E402
 
-DEFAULT_SPECS = (ROOT / "specs" / "dubins.yaml", ROOT / "specs" / "unicycle_inputs.yaml",
-                 ROOT / "bench" / "specs" / "dubins_order4.yaml")
+DEFAULT_SPECS = (ROOT / "specs" / "dubins.yaml", ROOT / "specs" / "unicycle_inputs.yaml")
 
 
 def _import(system, language: str, directory: Path):

@@ -45,6 +45,11 @@ def test_python_template_variables_are_documented(systems):
     assert _keys("python", systems) == _documented("Python") | COMMON
 
 
+def test_jax_template_receives_the_python_variables(systems):
+    assert _keys("jax", systems) == _keys("python", systems)
+    assert "exactly the Python template's variables" in _section("JAX")
+
+
 def test_c_family_template_variables_are_documented(systems):
     assert _keys("c", systems) | _keys("cpp", systems) == _documented("C and C++") | COMMON
 

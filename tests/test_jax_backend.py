@@ -362,3 +362,44 @@ def test_verify_checks_a_jax_module_and_catches_a_wrong_coefficient(tmp_path):
              + generated.content[literal.end():])
     report = verify.run(spec, system, scenario, 20_000, 1, module=verify.load_module(wrong, system.name))
     assert not report.passed and report.moments[report.worst[1]] == "v^2"
+
+
+# --- chance constraints ---------------------------------------------------------------------------------------
+def test_constraint_api_matches_numpy_and_differentiates(tmp_path):
+    system = system_of(ROOT / "examples" / "dr_rrt" / "car_discs.yaml")
+    (tmp_path / "numpy").mkdir()
+    (tmp_path / "jax").mkdir()
+    numpy_module = import_generated(system, tmp_path / "numpy")
+    jax_module = import_generated(system, tmp_path / "jax", "jax")
+    assert jax_module.CONSTRAINTS == numpy_module.CONSTRAINTS
+    assert jax_module.CONSTRAINT_ARGS == numpy_module.CONSTRAINT_ARGS
+    u = np.random.default_rng(1).uniform(-0.2, 0.2, (30, len(system.inputs)))
+    trajectory = numpy_module.propagate(numpy_module.initial_moments(), 30, u)
+    args = {"ox": np.array([1.0, 2.0, 5.0]), "oy": np.array([0.5, -1.0, 0.0]), "r": np.array([0.3, 0.5, 1.0])}
+    expected = numpy_module.constraint_moments(trajectory[:, None], "disc", **args)
+    got = jax_module.constraint_moments(jnp.asarray(trajectory)[:, None], "disc", **args)
+    for a, b in zip(got, expected):
+        assert_close(a, b, TOL, "constraint_moments")
+    for method in ("cantelli", "vp", "gauss"):
+        np.testing.assert_allclose(jax_module.risk(trajectory[:, None], "disc", method, **args),
+                                   numpy_module.risk(trajectory[:, None], "disc", method, **args), rtol=1e-12,
+                                   atol=1e-15)
+    np.testing.assert_allclose(jax_module.boole_bound(jax_module.risk(trajectory[:, None], "disc", **args)),
+                               numpy_module.boole_bound(numpy_module.risk(trajectory[:, None], "disc", **args)))
+
+    def total_risk(module, inputs, method):
+        path = module.propagate(module.initial_moments(), 30, inputs)
+        return module.risk(path[:, None], "disc", method, **args).sum()
+
+    for method in ("cantelli", "vp", "gauss"):
+        gradient = jax.jit(jax.grad(lambda v: total_risk(jax_module, v, method)))(jnp.asarray(u))
+        _check_gradient(gradient, lambda v: total_risk(numpy_module, v, method), u, np.random.default_rng(2),
+                        f"d {method} risk / d inputs")
+
+
+def test_parameter_specs_are_refused_with_a_spec_error():
+    from parametric_specs import CAR
+    from treeringc.errors import SpecError
+
+    with pytest.raises(SpecError, match="does not support run-time parameters"):
+        render(system_of(CAR), "jax")
