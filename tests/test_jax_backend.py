@@ -366,7 +366,11 @@ def test_verify_checks_a_jax_module_and_catches_a_wrong_coefficient(tmp_path):
 
 # --- chance constraints ---------------------------------------------------------------------------------------
 def test_constraint_api_matches_numpy_and_differentiates(tmp_path):
-    system = system_of(ROOT / "examples" / "dr_rrt" / "car_discs.yaml")
+    # the car with inputs and a linear constraint with three run-time arguments: E[g^2] reads x^2, x*y, y^2,
+    # already in the basis, so the system stays at 20 moments (XLA compiles a 143-moment gradient for minutes)
+    text = (ROOT / "specs" / "unicycle_inputs.yaml").read_text()
+    text += 'constraints:\n  line: {violated_if: "ox*x + oy*y - r > 0", args: [ox, oy, r]}\n'
+    system = system_of(text)
     (tmp_path / "numpy").mkdir()
     (tmp_path / "jax").mkdir()
     numpy_module = import_generated(system, tmp_path / "numpy")
@@ -375,21 +379,21 @@ def test_constraint_api_matches_numpy_and_differentiates(tmp_path):
     assert jax_module.CONSTRAINT_ARGS == numpy_module.CONSTRAINT_ARGS
     u = np.random.default_rng(1).uniform(-0.2, 0.2, (30, len(system.inputs)))
     trajectory = numpy_module.propagate(numpy_module.initial_moments(), 30, u)
-    args = {"ox": np.array([1.0, 2.0, 5.0]), "oy": np.array([0.5, -1.0, 0.0]), "r": np.array([0.3, 0.5, 1.0])}
-    expected = numpy_module.constraint_moments(trajectory[:, None], "disc", **args)
-    got = jax_module.constraint_moments(jnp.asarray(trajectory)[:, None], "disc", **args)
+    args = {"ox": np.array([0.0, 1.0, -0.5]), "oy": np.array([1.0, 0.2, 1.0]), "r": np.array([1.5, 2.5, 1.0])}
+    expected = numpy_module.constraint_moments(trajectory[:, None], "line", **args)
+    got = jax_module.constraint_moments(jnp.asarray(trajectory)[:, None], "line", **args)
     for a, b in zip(got, expected):
         assert_close(a, b, TOL, "constraint_moments")
     for method in ("cantelli", "vp", "gauss"):
-        np.testing.assert_allclose(jax_module.risk(trajectory[:, None], "disc", method, **args),
-                                   numpy_module.risk(trajectory[:, None], "disc", method, **args), rtol=1e-12,
+        np.testing.assert_allclose(jax_module.risk(trajectory[:, None], "line", method, **args),
+                                   numpy_module.risk(trajectory[:, None], "line", method, **args), rtol=1e-12,
                                    atol=1e-15)
-    np.testing.assert_allclose(jax_module.boole_bound(jax_module.risk(trajectory[:, None], "disc", **args)),
-                               numpy_module.boole_bound(numpy_module.risk(trajectory[:, None], "disc", **args)))
+    np.testing.assert_allclose(jax_module.boole_bound(jax_module.risk(trajectory[:, None], "line", **args)),
+                               numpy_module.boole_bound(numpy_module.risk(trajectory[:, None], "line", **args)))
 
     def total_risk(module, inputs, method):
         path = module.propagate(module.initial_moments(), 30, inputs)
-        return module.risk(path[:, None], "disc", method, **args).sum()
+        return module.risk(path[:, None], "line", method, **args).sum()
 
     for method in ("cantelli", "vp", "gauss"):
         gradient = jax.jit(jax.grad(lambda v: total_risk(jax_module, v, method)))(jnp.asarray(u))
