@@ -315,7 +315,11 @@ def test_jax_target_writes_one_module_with_depfile_stdout_and_check(tmp_path, mo
     assert "import jax.numpy as jnp" in module and "import numpy" not in module
     assert run("compile", "car.yaml", "--lang", "jax", "-o", "-").stdout == module
     assert run("compile", "car.yaml", "--lang", "jax", "-o", "gen", "--check").exit_code == 0
+    # the numpy module has the same file name: neither target's up-to-date check accepts the other's file
     assert run("compile", "car.yaml", "--lang", "python", "-o", "gen", "--check").exit_code == 1
+    assert run("compile", "car.yaml", "--lang", "python", "-o", "gen").exit_code == 0
+    assert "import numpy as np" in Path("gen/dubins.py").read_text()
+    assert run("compile", "car.yaml", "--lang", "jax", "-o", "gen", "--check").exit_code == 1
 
 
 @pytest.mark.parametrize("shell, marker", [("bash", "complete -o"), ("zsh", "#compdef treeringc"),

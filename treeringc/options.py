@@ -17,6 +17,9 @@ TARGETS = {
     "cpp": (("header.hpp.jinja", "{name}.hpp"),),
     "jax": (("module.py.jinja", "{name}.py"),),
 }
+# Targets whose output file name another target also writes (the JAX module is NAME.py, like the numpy one)
+# name themselves in the stamp, so that an up-to-date check never takes one target's file for the other's.
+STAMP_TAGS = {"jax": "jax"}
 FORMS = ("reduced", "unreduced")
 # How C and C++ steps are emitted: straight-line code, coefficient tables driven by a loop, or chosen by size
 STEP_STYLES = ("auto", "straight", "table")

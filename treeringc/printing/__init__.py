@@ -112,9 +112,9 @@ def comment_lines(text: str, width: int = 100) -> List[str]:
     return lines
 
 
-def stamp(system, options) -> str:
+def stamp(system, options, tag=None) -> str:
     """The first comment of every generated file (treeringc.uptodate compares it to skip needless work)."""
-    return stamp_text(system.version, system.source_name, system.source_sha256, options_key(options))
+    return stamp_text(system.version, system.source_name, system.source_sha256, options_key(options), tag=tag)
 
 
 def constraint_data(system, printer) -> list:

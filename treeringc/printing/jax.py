@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from ..errors import Location, SpecError
 from ..ir import MomentSystem
-from ..options import TARGETS, Options
-from . import python
+from ..options import STAMP_TAGS, TARGETS, Options
+from . import python, stamp
 
 TEMPLATE_DIR = "jax"
 TEMPLATES = TARGETS["jax"]
@@ -27,4 +27,6 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     if system.parameters:
         raise SpecError(Location(system.source_name), "the jax target does not support run-time parameters yet",
                         "compile to python, c or cpp, or give the parameters as constants")
-    return python.context(system, options, printer=JaxPrinter())
+    data = python.context(system, options, printer=JaxPrinter())
+    data["stamp"] = stamp(system, options, tag=STAMP_TAGS["jax"])
+    return data
