@@ -9,7 +9,6 @@ import math
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Tuple
 
-
 import mpmath
 import sympy
 

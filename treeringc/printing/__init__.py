@@ -97,10 +97,12 @@ def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[
     return text
 
 
-def stamp(system, options) -> UserText:
+def stamp(system, options, tag=None) -> UserText:
     """The first comment of every generated file (treeringc.uptodate compares it to skip needless work). It
-    names the spec file, so it is user text: templates print it through their context's filter."""
-    return user_text(stamp_text(system.version, system.source_name, system.source_sha256, options_key(options)))
+    names the spec file, so it is user text: templates print it through their context's filter; `tag` names
+    the target (options.STAMP_TAGS)."""
+    return user_text(stamp_text(system.version, system.source_name, system.source_sha256, options_key(options),
+                                tag=tag))
 
 
 def constraint_data(system, printer) -> list:

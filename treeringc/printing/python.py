@@ -13,7 +13,9 @@ TEMPLATES = TARGETS["python"]
 
 
 class PythonPrinter(PythonCodePrinter, TermPrinter):
-    """Literals print as the shortest round-trip repr; integer powers as `**`."""
+    """Literals print as the shortest round-trip repr; integer powers as `**`; array functions as `np.cos`."""
+
+    array_module = "np"    # the name the generated module imports its array library as
 
     def literal(self, value: float) -> str:
         return repr(float(value))
@@ -34,6 +36,9 @@ class PythonPrinter(PythonCodePrinter, TermPrinter):
 
     def atom(self, index: int) -> str:
         return f"a{index}"
+
+    def function_name(self, kind: str) -> str:
+        return f"{self.array_module}.{kind}"
 
 
 class NumPyProgramPrinter(NumPyPrinter):
@@ -80,8 +85,9 @@ def _central_initial(system: MomentSystem, printer) -> dict:
     return {"states": states, "initial": initial}
 
 
-def context(system: MomentSystem, options: Options = Options()) -> dict:
-    printer = PythonPrinter()
+def context(system: MomentSystem, options: Options = Options(), printer: PythonPrinter = None) -> dict:
+    """What the module template reads; `printer` spells the array calls (the JAX backend passes its own)."""
+    printer = printer or PythonPrinter()
     atoms, scalar_atoms = [], []   # in numpy (batches) and in Python floats (one trajectory)
     for j, atom in enumerate(system.input_atoms):
         if atom.stage == "prepare":
@@ -89,7 +95,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
         if atom.kind == "input":
             value = f"u[..., {atom.phase[0][0]}]"
         else:
-            value = (f"np.{atom.kind}("
+            value = (f"{printer.function_name(atom.kind)}("
                      f"{phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]', atom.scales, atom.offset_atom)})")
         atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
         if atom.kind == "input":
