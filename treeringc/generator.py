@@ -13,7 +13,8 @@ chain), giving the linear moment ODE dm/dt = A m + b(u). Its flow over a step of
 inputs is exact: m(t + dt) = Phi m(t) + Gamma b(u), where [[Phi, Gamma], [0, I]] = expm(dt [[A, B], [0, 0]])
 and B has one column per input monomial of b. The exponential is taken at compile time (the coefficients
 of A dt to 50 digits, the exponential in 240-bit fixed point: Taylor series of A dt / 2^q, then q squarings)
-and rounded once to double. Inputs inside A would need a run-time exponential: refused.
+and rounded once to double. When inputs enter A, the exponential depends on them and is applied at run time
+(ir.RuntimeExponential: Taylor substeps of the augmented operator, spelled by every printer).
 """
 from __future__ import annotations
 
@@ -143,24 +144,22 @@ def moment_ode(sde: LiftedSDE, budget: Budget = Budget(),
     return MomentODE(tuple(basis), tuple(parents), tuple(rhs), tuple(blame.items()))
 
 
+def inputs_in_matrix(sde: LiftedSDE, ode: MomentODE) -> bool:
+    """Whether an input multiplies a moment in the moment ODE (A depends on u)."""
+    no_inputs = (0,) * len(sde.lifted.input_atoms)
+    return any(term.factors and term.input_powers != no_inputs for terms in ode.rhs for term in terms)
+
+
 def exact_step(sde: LiftedSDE, ode: MomentODE, dt) -> Completion:
     """The flow of the moment ODE over dt (inputs held constant), as a linear update m' = Phi m + Gamma b(u)."""
     system = sde.lifted
     n = len(ode.basis)
     no_inputs = (0,) * len(system.input_atoms)
-    blame = dict(ode.blame)
     columns: Dict[Tuple[int, ...], int] = {}
+    if inputs_in_matrix(sde, ode):
+        raise ValueError("inputs inside A: the step is a run-time exponential (ir.runtime_exponential)")
     for k, terms in enumerate(ode.rhs):
         for term in terms:
-            if term.factors and term.input_powers != no_inputs:
-                atom = next(a for a, p in zip(system.input_atoms, term.input_powers) if p)
-                name = system.spec.inputs[atom.phase[0][0]]
-                raise SpecError(blame[(term.input_powers, ode.basis[term.factors[0]])],
-                                f"input '{name}' multiplies a moment in the moment ODE (d/dt E["
-                                f"{moment_name(ode.basis[k], system.names)}] has a term in E["
-                                f"{moment_name(ode.basis[term.factors[0]], system.names)}]): the exact step "
-                                "would need a matrix exponential at run time, which treeringc does not generate",
-                                "make the input a constant, or use `discretise: euler-maruyama`")
             if not term.factors:
                 columns.setdefault(term.input_powers, len(columns))
     order = sorted(columns)

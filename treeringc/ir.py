@@ -103,6 +103,24 @@ class ConstraintMoments:
 
 
 @dataclass(frozen=True)
+class RuntimeExponential:
+    """The exact step of a moment ODE dm/dt = A(u) m + b(u) whose matrix A depends on the inputs, taken at run
+    time as the action of the exponential of the augmented operator on [m; 1]: over s substeps of h = dt / s,
+    m <- m + sum_{k=1..order} h^k / k! w_k with w_1 = A m + b and w_{k+1} = A w_k (`linear` spells A(u) m,
+    `forcing` b(u)). s = max(1, ceil(dt * bound(u) / theta)), where bound(u) = sum of `norm_bound` terms
+    coefficient * prod |u_i|^p is an upper bound of the infinity norm of A(u) (cos/sin atoms bounded by 1), so
+    ||A h|| <= theta and the truncation leaves at most theta^order / (order + 1)! e^theta of the increment.
+    An input whose substep count is not finite or exceeds max_substeps gives NaN."""
+
+    linear: Tuple[Tuple[Term, ...], ...]
+    forcing: Tuple[Tuple[Term, ...], ...]
+    norm_bound: Tuple[Tuple[Tuple[int, ...], float], ...]   # (power of |u_i| per input, coefficient)
+    order: int = 18
+    theta: float = 1.0
+    max_substeps: int = 1 << 20
+
+
+@dataclass(frozen=True)
 class MomentSystem:
     name: str
     description: str
@@ -138,6 +156,8 @@ class MomentSystem:
     notes: Tuple[str, ...] = ()
     time_step: Optional[float] = None
     rhs: Optional[Tuple[Tuple[Term, ...], ...]] = None
+    # discretise: exact with inputs inside A: the step is a run-time exponential (`updates` then holds A(u) m)
+    exponential: Optional[RuntimeExponential] = None
 
     @property
     def n_moments(self) -> int:
@@ -222,9 +242,39 @@ def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: 
     )
 
 
-def time_notes(spec, discretise: str) -> Tuple[str, ...]:
+def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[InputAtom, ...],
+                        n_inputs: int) -> RuntimeExponential:
+    """The run-time step of dm/dt = A(u) m + b(u) (float terms `rhs`): A's rows, b's rows, and the bound
+    ||A(u)||_inf <= sum_nu |u|^nu max_k (sum of |coefficient| of row k's terms whose atoms bound to |u|^nu),
+    which holds by the triangle inequality with |cos|, |sin| <= 1."""
+    by_power: Dict[Tuple[int, ...], Dict[int, float]] = {}
+    for k, terms in enumerate(rhs):
+        for term in terms:
+            if not term.factors:
+                continue
+            powers = [0] * n_inputs
+            for atom, p in zip(input_atoms, term.input_powers):
+                if p and atom.kind == "input":
+                    powers[atom.phase[0][0]] += p
+            rows = by_power.setdefault(tuple(powers), {})
+            rows[k] = rows.get(k, 0.0) + abs(term.coefficient)
+    bound = tuple((powers, max(rows.values())) for powers, rows in sorted(by_power.items()))
+    linear = tuple(tuple(t for t in terms if t.factors) for terms in rhs)
+    forcing = tuple(tuple(t for t in terms if not t.factors) for terms in rhs)
+    return RuntimeExponential(linear, forcing, bound)
+
+
+def time_notes(spec, discretise: str, runtime: bool = False) -> Tuple[str, ...]:
     """What `step` computes for a continuous-time spec (for docstrings and header comments)."""
     dt = repr(float(spec.time.dt))
+    if discretise == "exact" and runtime:
+        return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
+                "moment ODE dm/dt = A(u) m + b(u) over one step with the inputs held constant. A depends on the "
+                "inputs, so the exponential is applied at run time: s = max(1, ceil(dt ||A(u)||)) substeps "
+                "(||A(u)|| bounded from |u|), each a Taylor sum of 18 terms of the augmented operator, whose "
+                "truncation leaves at most 2.2e-17 of the substep's increment; rounding adds about s "
+                "units in the last place. An input that would need more than 2^20 substeps, or is not finite, "
+                "gives NaN.",)
     if discretise == "exact":
         return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
                 "moment ODE dm/dt = A m + b(u) over one step with the inputs held constant, the matrix exponential "

@@ -7,14 +7,14 @@ from typing import Callable, Optional, Tuple
 
 from .constraints import lift_constraints, with_constraint_moments
 from .dependence import infer_dependence
-from .generator import exact_step, moment_ode
-from .ir import MomentSystem, _float_terms, build_ir, time_notes
+from .generator import exact_step, inputs_in_matrix, moment_ode
+from .ir import MomentSystem, _float_terms, build_ir, runtime_exponential, time_notes
 from .lift import lift, lift_sde
 from .moment_values import disturbance_moments
 from .options import Options
 from .render import GeneratedFile, render
 from .spec import Spec, load_spec
-from .treering import complete
+from .treering import Completion, complete
 
 __all__ = ["Options", "build_system", "compile_spec"]
 
@@ -45,10 +45,16 @@ def _exact_system(spec: Spec, options: Options, progress) -> MomentSystem:
     lifted, constraints = with_constraint_moments(sde.lifted, dependence, "unreduced", lift_constraints(sde.lifted))
     sde = replace(sde, lifted=lifted)
     ode = moment_ode(sde, options.budget, progress)
+    rhs = tuple(_float_terms(terms) for terms in ode.rhs)
+    if inputs_in_matrix(sde, ode):     # the exponential depends on the inputs: taken at run time
+        completion = Completion("unreduced", ode.basis, ode.parents,
+                                tuple(tuple(t for t in terms if t.factors) for terms in ode.rhs), ())
+        system = build_ir(sde.lifted, completion, disturbance_moments(sde.lifted), constraints, dependence)
+        return replace(system, notes=time_notes(spec, "exact", runtime=True), time_step=float(spec.time.dt),
+                       rhs=rhs, exponential=runtime_exponential(rhs, system.input_atoms, len(system.inputs)))
     completion = exact_step(sde, ode, spec.time.dt)
     system = build_ir(sde.lifted, completion, disturbance_moments(sde.lifted), constraints, dependence)
-    return replace(system, notes=time_notes(spec, "exact"), time_step=float(spec.time.dt),
-                   rhs=tuple(_float_terms(terms) for terms in ode.rhs))
+    return replace(system, notes=time_notes(spec, "exact"), time_step=float(spec.time.dt), rhs=rhs)
 
 
 def compile_spec(path: str, language: str = "python", options: Options = Options(),

@@ -71,6 +71,27 @@ def sum_lines(terms: Sequence[Term], printer: TermPrinter) -> List[str]:
     return out
 
 
+def exponential_data(system, printer: TermPrinter):
+    """The template data of a run-time exponential (None without one): A(u) m and b(u) row by row, spelled by
+    `printer`, and the norm bound as text over locals r<i> = |u_i| (double literals, valid in every target)."""
+    exponential = system.exponential
+    if exponential is None:
+        return None
+
+    def rows(terms_by_row):
+        return [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
+                for k, terms in enumerate(terms_by_row)]
+
+    parts = []
+    for powers, coefficient in exponential.norm_bound:
+        parts.append(" * ".join([repr(float(coefficient))] + [f"r{i}" for i, p in enumerate(powers) for _ in range(p)]))
+    return {"linear": rows(exponential.linear), "forcing": rows(exponential.forcing),
+            "norm": " + ".join(parts) if parts else "0.0",
+            "norm_inputs": sorted({i for powers, _ in exponential.norm_bound for i, p in enumerate(powers) if p}),
+            "order": exponential.order, "theta": repr(float(exponential.theta)),
+            "max_substeps": exponential.max_substeps}
+
+
 def program_lines(program: RuntimeProgram, printer) -> List[Tuple[str, str]]:
     """(target, expression text) of every assignment of `program`, in order, spelled by `printer` (a SymPy code
     printer of the target language); templates only declare them (`t0 = ...`, `const double t0 = ...;`)."""

@@ -6,7 +6,8 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from ..ir import MomentSystem
 from ..options import TARGETS, Options
-from . import TermPrinter, comment_lines, constraint_data, phase_text, program_lines, stamp, sum_lines
+from . import (TermPrinter, comment_lines, constraint_data, exponential_data, phase_text, program_lines, stamp,
+               sum_lines)
 
 TEMPLATE_DIR = "python"
 TEMPLATES = TARGETS["python"]
@@ -110,7 +111,8 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
         "n_moments": system.n_moments,
         "atoms": atoms,
         "scalar_atoms": scalar_atoms,
-        "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms),
+        "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms) or bool(system.exponential),
+        "exponential": exponential_data(system, printer),
         "updates": updates,
         "rhs": rhs,
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
