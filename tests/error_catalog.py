@@ -501,9 +501,7 @@ def extra_examples():
             examples.append((title, exc.format()))
     for title, text in (
             ("NoClosureError: an SDE without a finite closure under the generator (dx = x^2 dt + dW)",
-             sde(states="states:\n  x: {drift: x^2, diffusion: {W: 1}}\n")),
-            ("SpecError: an input multiplies a moment in the moment ODE of `discretise: exact`",
-             sde(states="states:\n  x: {drift: -u*x, diffusion: {W: 0.5}}\n").replace("wiener:", "inputs: [u]\nwiener:"))):
+             sde(states="states:\n  x: {drift: x^2, diffusion: {W: 1}}\n")),):
         try:
             build_system(load_spec_text(text.encode(), FILENAME), Options(budget=Budget(max_degree=16)))
         except TreeringcError as exc:

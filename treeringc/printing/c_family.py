@@ -20,7 +20,7 @@ from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem, Term
 from ..options import Options
-from . import TermPrinter, comment_lines, constraint_data, phase_text, stamp
+from . import TermPrinter, comment_lines, constraint_data, exponential_data, phase_text, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -354,8 +354,15 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     if system.rhs is not None:   # dm/dt of the moment ODE: laid out like a step over the rhs terms
         rhs_layout = StepLayout(replace(system, updates=system.rhs), printer)
         rhs = _part_data(rhs_layout, rhs_layout.part(range(system.n_moments)), printer, function_name)
+    exponential = exponential_data(system, printer)
+    if exponential is not None:   # A(u) m and b(u) of the run-time exponential, laid out like steps
+        for key in ("linear", "forcing"):
+            part_layout = StepLayout(replace(system, updates=getattr(system.exponential, key)), printer)
+            exponential[key + "_part"] = _part_data(part_layout, part_layout.part(range(system.n_moments)), printer,
+                                                   function_name)
     return {
         "rhs": rhs,
+        "exponential": exponential,
         "system": system,
         "stamp": comment_lines(stamp(system, options), 200),
         "description": comment_lines("\n\n".join((system.description,) + system.notes)
@@ -384,7 +391,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
-        "uses_math": bool(layout.atoms) or any(s.is_angle for s in system.initial_states) or bool(system.constraints),
+        "uses_math": bool(layout.atoms) or bool(exponential) or any(s.is_angle for s in system.initial_states) or bool(system.constraints),
         "constraints": constraint_data(system, printer),
         "constraint_names": [c_string(c.name) for c in system.constraints],
         "operations": layout.operations(),
