@@ -240,17 +240,6 @@ def test_an_input_in_b_only_is_exact(compile_python):
     assert abs(out[0] - (np.exp(-0.3) * 2.0 + (1 - np.exp(-0.3)) * 5.0)) < 1e-14
 
 
-def test_an_input_in_the_matrix_is_refused_at_its_position():
-    text = sde_spec("  x: {drift: -u*x, diffusion: {W: 0.5}}\n", "[x]", extra="inputs: [u]\n")
-    with pytest.raises(TreeringcError) as info:
-        system_of(text)
-    first = info.value.format().splitlines()[0]
-    assert first.startswith("test.yaml:6:14: error: input 'u' multiplies a moment"), first
-    assert "euler-maruyama" in info.value.format()
-    # the same model with Euler-Maruyama compiles
-    system_of(text.replace("discretise: exact", "discretise: euler-maruyama"))
-
-
 def test_no_finite_closure_under_the_generator_names_the_growing_chain():
     text = sde_spec("  x: {drift: x^2, diffusion: {W: 1}}\n", "[x]")
     with pytest.raises(NoClosureError) as info:
@@ -319,7 +308,7 @@ def test_rhs_in_c_and_cpp_is_the_python_rhs(language, tmp_path, compile_python):
     tool = compiler("gcc" if language == "c" else "g++")
     if tool is None:
         pytest.skip("no compiler")
-    # inputs in b only (d/dt E[y] = E[sin(theta)] + u + cos(u)), the most a moment ODE of an exact step may hold
+    # inputs in b (d/dt E[y] = E[sin(theta)] + u + cos(u)); inputs in A: tests/test_sde_runtime_expm.py
     text = sde_spec("  x: {drift: cos(theta)}\n  y: {drift: sin(theta) + u + cos(u)}\n"
                     "  theta: {drift: 0.5, diffusion: {W: 0.5}}\n", "[x, y, cos(theta)^2]", extra="inputs: [u]\n")
     system = system_of(text)

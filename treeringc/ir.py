@@ -106,7 +106,7 @@ class ConstraintMoments:
 class RuntimeExponential:
     """The exact step of a moment ODE dm/dt = A(u) m + b(u) whose matrix A depends on the inputs, taken at run
     time as the action of the exponential of the augmented operator on [m; 1]: over s substeps of h = dt / s,
-    m <- m + sum_{k=1..order} h^k / k! w_k with w_1 = A m + b and w_{k+1} = A w_k (`linear` spells A(u) m,
+    m <- m + sum_{k=1..order} w_k with w_1 = h (A m + b) and w_{k+1} = h / (k + 1) A w_k (`linear` spells A(u) m,
     `forcing` b(u)). s = max(1, ceil(dt * bound(u) / theta)), where bound(u) = sum of `norm_bound` terms
     coefficient * prod |u_i|^p is an upper bound of the infinity norm of A(u) (cos/sin atoms bounded by 1), so
     ||A h|| <= theta and the truncation leaves at most theta^order / (order + 1)! e^theta of the increment.
