@@ -8,6 +8,7 @@ matplotlib (the [plot] extra).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -30,6 +31,9 @@ def main(argv=None) -> int:
     parser.add_argument("--candidates", type=int, default=4, help="nearest nodes steered from per sample")
     parser.add_argument("--horizon", type=int, default=50, help="longest path in steps (default 50)")
     parser.add_argument("--no-compare", action="store_true", help="skip the fixed-allocation planner")
+    parser.add_argument("--start-cov", type=float, nargs=9, metavar="C",
+                        help="start from the scene's start pose as a mean with this covariance of (x, y, heading), "
+                             "9 numbers row by row (e.g. from an estimator); default: a known start")
     parser.add_argument("--plot", metavar="PNG", help="draw the tree(s) into this file (needs matplotlib)")
     parser.add_argument("--scene", choices=("walls", "discs"), default="walls",
                         help="walls: the documented polygons (half-space bounds); discs: round obstacles bounded "
@@ -41,6 +45,11 @@ def main(argv=None) -> int:
         parser.error("--epsilon must lie strictly between 0 and 1")
 
     scene = DISC_SCENE if args.scene == "discs" else SCENE
+    if args.start_cov is not None:
+        cov = np.array(args.start_cov).reshape(3, 3)
+        if not np.allclose(cov, cov.T) or np.linalg.eigvalsh(cov).min() < -1e-12:
+            parser.error("--start-cov must be a symmetric positive semi-definite 3 x 3 matrix")
+        scene = dataclasses.replace(scene, start_cov=tuple(map(tuple, cov)))
     spec = HERE / ("car_discs.yaml" if args.scene == "discs" else "car.yaml")
     car = load_car(spec, generated_dir=args.generated_dir)
     rules = [CantelliRule(args.epsilon)]
