@@ -10,6 +10,10 @@ In one run it prints
 - digits: the double integrator with white acceleration noise, stepped exactly for 1000 steps, against Van
   Loan's recursion in double (scipy), near the origin and far from it (p = 1e4, 1e6): the relative error of
   the raw moments and of the covariance recovered from them.
+- the run-time exponential (inputs inside A): time per step of a unicycle whose speed and turn rate are inputs,
+  in Python (one trajectory, Python floats) and C (-O2, one trajectory), at input sizes needing s = 1, 10, 100
+  substeps, against the same model with the inputs made constants (compile-time exponential, same basis) as
+  baseline; and the error against scipy.linalg.expm of the augmented matrix probed from `rhs`.
 Times are the minimum over --repeat runs.
 """
 from __future__ import annotations
@@ -121,12 +125,104 @@ def digits() -> None:
         print(f"{p0:>8.0e} {raw:>20.2e} {cov_err:>19.2e} {-np.log10(max(cov_err, 1e-17)):>18.1f}")
 
 
+UNICYCLE = """treeringc: 1
+name: uni
+{constants}time: {{continuous: true, dt: 0.1, discretise: exact}}
+wiener: [W]
+{inputs}states:
+  x: {{drift: u_v*cos(theta)}}
+  y: {{drift: u_v*sin(theta), diffusion: {{W: 0.05}}}}
+  theta: {{drift: u_w + 0.1, diffusion: {{W: 0.3}}}}
+moments: [{{order: 2, of: [x, y]}}]
+"""
+
+
+def _load(system, directory: Path):
+    import importlib.util
+
+    from treeringc import render
+
+    (generated,) = render(system, "python")
+    path = directory / f"{system.name}_{abs(hash(generated.content))}.py"
+    path.write_text(generated.content)
+    loader = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(loader)
+    loader.loader.exec_module(module)
+    return module
+
+
+def _c_step_seconds(system, directory: Path, u, repeat: int, steps: int) -> float:
+    """Seconds per step of NAME_propagate in C (-O2), through ctypes."""
+    import ctypes
+    import subprocess
+
+    from treeringc import render
+
+    files = render(system, "c")
+    directory = directory / f"c{abs(hash(files[-1].content))}"   # dlopen caches by path: one per system
+    directory.mkdir(exist_ok=True)
+    for generated in files:
+        (directory / generated.name).write_text(generated.content)
+    library = directory / f"lib{system.name}.so"
+    subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-o", str(library), str(directory / f"{system.name}.c"), "-lm"],
+                   check=True)
+    lib = ctypes.CDLL(str(library))
+    n = system.n_moments
+    m0 = (ctypes.c_double * n)(*([0.5] * n))
+    inputs = (ctypes.c_double * max(1, steps * len(u)))(*(list(u) * steps))
+    traj = (ctypes.c_double * ((steps + 1) * n))()
+    propagate = getattr(lib, f"{system.name}_propagate")
+    propagate.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_void_p]
+    seconds, _ = best(lambda: propagate(m0, steps, inputs if u else None, traj), repeat)
+    return seconds / steps
+
+
+def runtime_exponential(repeat: int) -> None:
+    import tempfile
+
+    from scipy.linalg import expm
+
+    runtime = build_system(load_spec_text(UNICYCLE.format(constants="", inputs="inputs: [u_v, u_w]\n").encode(),
+                                          "uni.yaml"))
+    print(f"\nrun-time exponential: unicycle, speed and turn rate as inputs ({runtime.n_moments} moments), "
+          "time per step, one trajectory")
+    print(f"{'|u|':>6} {'s':>4} {'Python us':>10} {'const Py us':>12} {'ratio':>6} {'C us':>8} {'const C us':>11} "
+          f"{'ratio':>6} {'err vs expm':>12}")
+    with tempfile.TemporaryDirectory() as name:
+        directory = Path(name)
+        module = _load(runtime, directory)
+        n = runtime.n_moments
+        for size in (1.0, 20.0, 240.0):
+            u = [size, size / 4]
+            constant = build_system(load_spec_text(UNICYCLE.format(
+                constants=f"constants: {{u_v: {u[0]}, u_w: {u[1]}}}\n", inputs="").encode(), "uni.yaml"))
+            baseline = _load(constant, directory)
+            m = module.initial_moments(x=0.3, y=-0.2, theta=0.4)
+            substeps = max(1, int(np.ceil(module.DT * module._norm_bound(u))))
+            steps = 2000 if substeps < 50 else 200
+            inputs = np.tile(u, (steps, 1))
+            t_py, _ = best(lambda: module.propagate(m, inputs=inputs), repeat)
+            t_const, _ = best(lambda: baseline.propagate(m, steps), repeat)
+            t_c = _c_step_seconds(runtime, directory, u, repeat, steps)
+            t_c_const = _c_step_seconds(constant, directory, [], repeat, 20 * steps)
+            b = module.rhs(np.zeros(n), u)
+            a = np.stack([module.rhs(np.eye(n)[j], u) - b for j in range(n)], axis=1)
+            augmented = np.zeros((n + 1, n + 1))
+            augmented[:n, :n], augmented[:n, n] = a, b
+            reference = (expm(augmented * module.DT) @ np.append(m, 1.0))[:n]
+            error = float(np.max(np.abs(module.step(m, u) - reference)) / np.max(np.abs(reference)))
+            print(f"{size:>6.0f} {substeps:>4} {t_py / steps * 1e6:>10.1f} {t_const / steps * 1e6:>12.1f} "
+                  f"{t_py / t_const:>6.0f} {t_c * 1e6:>8.2f} {t_c_const * 1e6:>11.3f} {t_c / t_c_const:>6.0f} "
+                  f"{error:>12.1e}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     compile_cost(args.repeat)
     digits()
+    runtime_exponential(args.repeat)
 
 
 if __name__ == "__main__":

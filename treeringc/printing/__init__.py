@@ -86,7 +86,8 @@ def exponential_data(system, printer: TermPrinter):
 
     parts = []
     for powers, coefficient in exponential.norm_bound:
-        parts.append(" * ".join([repr(float(coefficient))] + [f"r{i}" for i, p in enumerate(powers) for _ in range(p)]))
+        factors = [f"r{i}" for i, p in enumerate(powers) for _ in range(p)]
+        parts.append(" * ".join([repr(float(coefficient))] + factors))
     return {"linear": rows(exponential.linear), "forcing": rows(exponential.forcing),
             "norm": " + ".join(parts) if parts else "0.0",
             "norm_inputs": sorted({i for powers, _ in exponential.norm_bound for i, p in enumerate(powers) if p}),

@@ -415,7 +415,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
                         "parameters yet", "compile for Python, or move the parameters to constants")
     initial_locals, initial_values = point_start(system, printer, function_name)
     gaussian = gaussian_start(system, printer)
-    if system.exponential is None and c_table.chosen(system, options.step_style):   # a run-time exponential has no table step
+    # a run-time exponential has no table step
+    if system.exponential is None and c_table.chosen(system, options.step_style):
         table = c_table.context(system, printer, function_name)
         whole, chunks, operations = {"atoms": []}, [], table["operations"]
         trig = any(system.input_atoms[j].kind != "input" for j in table["used_atoms"])
