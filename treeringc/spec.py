@@ -151,8 +151,7 @@ class Spec:
     def notes(self) -> Tuple[str, ...]:
         """What `compile` says after a successful run: states without an initial law can start only from a
         point given at run time."""
-        with_law = {name for name, _ in self.initial}
-        lacking = [state for state in self.states if state.name not in with_law]
+        lacking = [state for state in self.states if self.initial_law_of(state.name) is None]
         if not lacking:
             return ()
         names = ", ".join(state.name for state in lacking)
