@@ -540,8 +540,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
                         "parameters yet", "use --step-style straight (or auto) for a spec with parameters")
     initial_locals, initial_values = point_start(system, printer, function_name)
     gaussian = gaussian_start(system, printer)
-    # a run-time exponential has no table step
-    if system.exponential is None and c_table.chosen(system, options.step_style) and not system.parameters:
+    # a run-time exponential has no table step, nor (yet) a spec with parameters
+    if system.exponential is None and not system.parameters and c_table.chosen(system, options.step_style):
         table = c_table.context(system, printer, function_name)
         whole, chunks, operations = {"atoms": []}, [], table["operations"]
         trig = any(system.input_atoms[j].kind != "input" for j in table["used_atoms"])
