@@ -13,7 +13,8 @@ In one run it prints
 - the run-time exponential (inputs inside A): time per step of a unicycle whose speed and turn rate are inputs,
   in Python (one trajectory, Python floats) and C (-O2, one trajectory), at input sizes needing s = 1, 10, 100
   substeps, against the same model with the inputs made constants (compile-time exponential, same basis) as
-  baseline; and the error against scipy.linalg.expm of the augmented matrix probed from `rhs`.
+  baseline; and the relative error of the step, and of scipy.linalg.expm, against the exponential of the
+  augmented matrix (probed from `rhs`) taken by mpmath at 40 digits.
 Times are the minimum over --repeat runs.
 """
 from __future__ import annotations
@@ -180,6 +181,7 @@ def _c_step_seconds(system, directory: Path, u, repeat: int, steps: int) -> floa
 def runtime_exponential(repeat: int) -> None:
     import tempfile
 
+    import mpmath
     from scipy.linalg import expm
 
     runtime = build_system(load_spec_text(UNICYCLE.format(constants="", inputs="inputs: [u_v, u_w]\n").encode(),
@@ -187,7 +189,7 @@ def runtime_exponential(repeat: int) -> None:
     print(f"\nrun-time exponential: unicycle, speed and turn rate as inputs ({runtime.n_moments} moments), "
           "time per step, one trajectory")
     print(f"{'|u|':>6} {'s':>4} {'Python us':>10} {'const Py us':>12} {'ratio':>6} {'C us':>8} {'const C us':>11} "
-          f"{'ratio':>6} {'err vs expm':>12}")
+          f"{'ratio':>6} {'error':>8} {'scipy error':>12}")
     with tempfile.TemporaryDirectory() as name:
         directory = Path(name)
         module = _load(runtime, directory)
@@ -209,11 +211,17 @@ def runtime_exponential(repeat: int) -> None:
             a = np.stack([module.rhs(np.eye(n)[j], u) - b for j in range(n)], axis=1)
             augmented = np.zeros((n + 1, n + 1))
             augmented[:n, :n], augmented[:n, n] = a, b
-            reference = (expm(augmented * module.DT) @ np.append(m, 1.0))[:n]
-            error = float(np.max(np.abs(module.step(m, u) - reference)) / np.max(np.abs(reference)))
+            start = np.append(m, 1.0)
+            with mpmath.workdps(40):   # the exponential of the same (double) matrix to 40 digits
+                high = mpmath.expm(mpmath.matrix(augmented.tolist()) * mpmath.mpf(module.DT))
+                reference = np.array([float(mpmath.fsum(high[i, j] * mpmath.mpf(float(v)) for j, v in enumerate(start)))
+                                      for i in range(n)])
+            scale = np.max(np.abs(reference))
+            error = float(np.max(np.abs(module.step(m, u) - reference)) / scale)
+            scipy_error = float(np.max(np.abs((expm(augmented * module.DT) @ start)[:n] - reference)) / scale)
             print(f"{size:>6.0f} {substeps:>4} {t_py / steps * 1e6:>10.1f} {t_const / steps * 1e6:>12.1f} "
                   f"{t_py / t_const:>6.0f} {t_c * 1e6:>8.2f} {t_c_const * 1e6:>11.3f} {t_c / t_c_const:>6.0f} "
-                  f"{error:>12.1e}")
+                  f"{error:>8.1e} {scipy_error:>12.1e}")
 
 
 def main() -> None:
