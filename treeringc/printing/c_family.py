@@ -22,7 +22,7 @@ import sympy
 
 from ..ir import MomentSystem, Term
 from ..options import Options
-from . import TermPrinter, c_table, comment_lines, constraint_data, phase_text, program_lines, stamp
+from . import TermPrinter, c_table, comment_lines, constraint_data, exponential_data, phase_text, program_lines, stamp
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -415,7 +415,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
                         "parameters yet", "compile for Python, or move the parameters to constants")
     initial_locals, initial_values = point_start(system, printer, function_name)
     gaussian = gaussian_start(system, printer)
-    if c_table.chosen(system, options.step_style):
+    # a run-time exponential has no table step
+    if system.exponential is None and c_table.chosen(system, options.step_style):
         table = c_table.context(system, printer, function_name)
         whole, chunks, operations = {"atoms": []}, [], table["operations"]
         trig = any(system.input_atoms[j].kind != "input" for j in table["used_atoms"])
@@ -425,8 +426,15 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     if system.rhs is not None:   # dm/dt of the moment ODE: laid out like a step over the rhs terms
         rhs_layout = StepLayout(replace(system, updates=system.rhs), printer)
         rhs = _part_data(rhs_layout, rhs_layout.part(range(system.n_moments)), printer, function_name)
+    exponential = exponential_data(system, printer)
+    if exponential is not None:   # A(u) m and b(u) of the run-time exponential, laid out like steps
+        for key in ("linear", "forcing"):
+            part_layout = StepLayout(replace(system, updates=getattr(system.exponential, key)), printer)
+            exponential[key + "_part"] = _part_data(part_layout, part_layout.part(range(system.n_moments)), printer,
+                                                   function_name)
     return {
         "rhs": rhs,
+        "exponential": exponential,
         "system": system,
         "stamp": comment_lines(stamp(system, options), 200),
         "description": comment_lines("\n\n".join((system.description,) + system.notes)
@@ -456,8 +464,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
-        "uses_math": trig or any(s.is_angle for s in system.initial_states) or gaussian["uses_math"]
-        or bool(system.constraints),
+        "uses_math": trig or bool(exponential) or any(s.is_angle for s in system.initial_states)
+        or gaussian["uses_math"] or bool(system.constraints),
         "gaussian": gaussian,
         "initial_default": None if system.initial_default is None
         else [printer.literal(v) for v in system.initial_default],
