@@ -27,6 +27,9 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     if system.parameters:
         raise SpecError(Location(system.source_name), "the jax target does not support run-time parameters yet",
                         "compile to python, c or cpp, or give the parameters as constants")
+    if system.exponential is not None:
+        raise SpecError(Location(system.source_name), "the jax target does not support run-time exponentials "
+                        "(discretise: exact with inputs inside A) yet", "compile to python, c or cpp")
     data = python.context(system, options, printer=JaxPrinter())
     data["stamp"] = stamp(system, options, tag=STAMP_TAGS["jax"])
     return data
