@@ -9,13 +9,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-LANGUAGES = ("python", "c", "cpp")
+LANGUAGES = ("python", "c", "cpp", "jax")
 # (template, output file name) of each target; the backends read their TEMPLATES from here
 TARGETS = {
     "python": (("module.py.jinja", "{name}.py"),),
     "c": (("header.h.jinja", "{name}.h"), ("source.c.jinja", "{name}.c")),
     "cpp": (("header.hpp.jinja", "{name}.hpp"),),
+    "jax": (("module.py.jinja", "{name}.py"),),
 }
+# Targets whose output file name another target also writes (the JAX module is NAME.py, like the numpy one)
+# name themselves in the stamp, so that an up-to-date check never takes one target's file for the other's.
+STAMP_TAGS = {"jax": "jax"}
 FORMS = ("reduced", "unreduced")
 # How C and C++ steps are emitted: straight-line code, coefficient tables driven by a loop, or chosen by size
 STEP_STYLES = ("auto", "straight", "table")

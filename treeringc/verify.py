@@ -378,8 +378,9 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
     for _ in range(EXACT_REPEATS):   # the best of a few runs: the exact side is cheap, timing noise is not
         started = time.perf_counter()
         try:
-            exact = module.propagate(module.initial_moments(**dict(scenario.point), **params), scenario.steps,
-                                     inputs, **params)
+            # np.asarray: a JAX module (--lang jax) returns device arrays
+            exact = np.asarray(module.propagate(module.initial_moments(**dict(scenario.point), **params),
+                                                scenario.steps, inputs, **params), dtype=np.float64)
         except ValueError as exc:
             if not params:
                 raise
