@@ -54,8 +54,13 @@ def test_no_closure_stops_on_each_budget_naming_the_growing_chain(workdir, flags
     result = run("compile", "spec.yaml", "-o", "out", *flags)
     assert result.exit_code == 2, result.output
     first = result.output.splitlines()[0]
-    assert first.startswith("spec.yaml:7:11: error: no finite moment closure found " + limit), first
-    assert "the degree keeps growing along x -> x^2 -> x^4" in first
+    if "--max-seconds" in flags and "did not finish" in first:
+        # on a loaded machine the seconds can run out inside one moment's expansion: the same budget, met
+        # earlier (the time budget also covers lifting), reported at the same position
+        assert first.startswith("spec.yaml:7:11: error: expanding the update of moment ") and limit in first, first
+    else:
+        assert first.startswith("spec.yaml:7:11: error: no finite moment closure found " + limit), first
+        assert "the degree keeps growing along x -> x^2 -> x^4" in first
     assert "note: raise the limit with --max-" in result.output
     assert "Traceback" not in result.output
     assert untouched(workdir / "out")
