@@ -414,3 +414,14 @@ def test_parameters_in_constraints_equal_substituted_constants(tmp_path):
 def test_constraint_args_cannot_take_the_generated_keywords():
     with pytest.raises(TreeringcError, match="keyword of the generated constraint functions"):
         system_of(with_constraints("dubins.yaml", '  c: {violated_if: "x > method", args: [method]}\n'))
+
+
+def test_c_and_cpp_refuse_parameters_inside_constraints_for_now():
+    """C/C++ constraint functions read no coefficient struct yet: a parametric constraint is a clear error there,
+    while a spec with parameters elsewhere and plain constraints compiles."""
+    system = system_of(PARAMETRIC)
+    for language in ("c", "cpp"):
+        with pytest.raises(TreeringcError, match="parameters inside chance constraints"):
+            render(system, language)
+    plain = PARAMETRIC.replace("(r + margin)^2", "r^2").replace("k*(y", "(y").replace('"y*cos(theta) > margin"', '"y*cos(theta) > 0.2"')
+    assert render(system_of(plain), "c") and render(system_of(plain), "cpp")
