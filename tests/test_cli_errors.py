@@ -100,7 +100,9 @@ sys.exit(cli.run(sys.argv[1:]))
 
 
 def test_sigint_during_a_long_completion_exits_130_with_outputs_untouched(workdir):
-    (workdir / "spec.yaml").write_text(GROWING)
+    # a small bounded noise keeps every coefficient of the endless chain inside the range of a double, so the
+    # compile works until interrupted (a unit-variance noise overflows at x^300, which the compiler reports)
+    (workdir / "spec.yaml").write_text(GROWING.replace("{dist: normal, std: 1}", "{dist: uniform, low: -0.01, high: 0.01}"))
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     process = subprocess.Popen(
         [sys.executable, "-c", _DRIVER, "compile", "spec.yaml", "-o", "out", "--max-seconds", "600",
