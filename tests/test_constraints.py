@@ -416,12 +416,84 @@ def test_constraint_args_cannot_take_the_generated_keywords():
         system_of(with_constraints("dubins.yaml", '  c: {violated_if: "x > method", args: [method]}\n'))
 
 
-def test_c_and_cpp_refuse_parameters_inside_constraints_for_now():
-    """C/C++ constraint functions read no coefficient struct yet: a parametric constraint is a clear error there,
-    while a spec with parameters elsewhere and plain constraints compiles."""
+PARAMETRIC_WRAPPER = {"c": """#include "pcar.h"
+int wrap_{name}(const double *params, const double *m, const double *args, double *out)
+{{
+    pcar_coeffs c;
+    int k, code = pcar_prepare(params, &c);
+    if (code) return code;
+    pcar_constraint_moments_{name}(&c, m, args, &out[0], &out[1]);
+    for (k = 0; k < 3; ++k) out[2 + k] = pcar_risk_{name}(&c, m, args, k);
+    return 0;
+}}
+""", "cpp": """#include "pcar.hpp"
+extern "C" int wrap_{name}(const double *params, const double *m, const double *args, double *out)
+{{
+    pcar::coeffs<double> c;
+    int code = pcar::prepare(params, &c);
+    if (code) return code;
+    pcar::constraint_moments_{name}(&c, m, args, &out[0], &out[1]);
+    for (int k = 0; k < 3; ++k) out[2 + k] = pcar::risk_{name}(&c, m, args, k);
+    return 0;
+}}
+"""}
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("g++") is None, reason="needs gcc and g++")
+def test_c_and_cpp_parameters_inside_constraints_equal_python(tmp_path):
+    """The C/C++ constraint functions of a spec with parameters take the prepared coefficients first (like the
+    step) and read the parameters from them: E[g], Var[g] and every bound equal Python's to 1e-12 at
+    non-default parameter values, for a constraint reading parameters and one (lane) reading them through
+    cos(theta); warning-free under -Wall -Wextra -Werror -pedantic."""
     system = system_of(PARAMETRIC)
-    for language in ("c", "cpp"):
-        with pytest.raises(TreeringcError, match="parameters inside chance constraints"):
-            render(system, language)
-    plain = PARAMETRIC.replace("(r + margin)^2", "r^2").replace("k*(y", "(y").replace('"y*cos(theta) > margin"', '"y*cos(theta) > 0.2"')
-    assert render(system_of(plain), "c") and render(system_of(plain), "cpp")
+    module = import_generated(system, tmp_path)
+    for generated in render(system, "c") + render(system, "cpp"):
+        (tmp_path / generated.name).write_text(generated.content)
+    names = ("disc", "lane")
+    (tmp_path / "wrap.c").write_text("".join(PARAMETRIC_WRAPPER["c"].format(name=n) for n in names))
+    (tmp_path / "wrap.cpp").write_text("".join(PARAMETRIC_WRAPPER["cpp"].format(name=n) for n in names))
+    libraries = {"c": _compile_shared(tmp_path, [tmp_path / "pcar.c", tmp_path / "wrap.c"], "gcc",
+                                      ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]),
+                 "cpp": _compile_shared(tmp_path, [tmp_path / "wrap.cpp"], "g++",
+                                        ["-std=c++17", "-Wall", "-Wextra", "-Werror", "-pedantic"])}
+    doubles = ctypes.POINTER(ctypes.c_double)
+    rng = np.random.default_rng(21)
+    checked = 0
+    for _ in range(3):
+        values = {"sigma": float(rng.uniform(0.01, 0.2)), "margin": float(rng.uniform(0.3, 1)),
+                  "k": float(rng.uniform(0.5, 3))}
+        params = np.array([values[name] for name in module.PARAMETERS])
+        trajectory = module.propagate(module.initial_moments(params=values), 20, params=values)
+        for t in (1, 9, 20):
+            m = np.ascontiguousarray(trajectory[t])
+            for name in names:
+                given = {"ox": float(rng.uniform(0, 20)), "oy": float(rng.uniform(-2, 2)),
+                         "r": float(rng.uniform(0.2, 2))} if name == "disc" else {}
+                args = np.array(list(given.values()) or [0.0])
+                want = list(module.constraint_moments(m, name, params=values, **given))
+                want += [module.risk(m, name, method, params=values, **given) for method in module.RISK_METHODS]
+                for language, lib in libraries.items():
+                    out = np.zeros(5)
+                    code = getattr(lib, f"wrap_{name}")(params.ctypes.data_as(doubles), m.ctypes.data_as(doubles),
+                                                        args.ctypes.data_as(doubles), out.ctypes.data_as(doubles))
+                    assert code == 0
+                    np.testing.assert_allclose(out, np.array(want, dtype=float), rtol=1e-12, atol=1e-15,
+                                               err_msg=f"{language} {name} {values}")
+                    checked += 1
+    assert checked == 3 * 3 * 2 * 2
+    # margin changes lane's E[g]: a C function that ignored the parameter would have failed above
+    assert module.constraint_moments(trajectory[5], "lane", params=dict(values, margin=0.0))[0] != \
+        module.constraint_moments(trajectory[5], "lane", params=values)[0]
+
+
+def test_constraint_functions_take_coefficients_only_with_parameters():
+    """Specs without parameters keep today's signatures; with parameters every constraint function takes the
+    coefficient struct first, even one that reads no parameter (then it is unused, (void)c)."""
+    plain = system_of(CAR)
+    header = render(plain, "c")[0].content
+    assert "void dubins_constraint_moments_disc(const double *m, const double *args," in header
+    parametric = PARAMETRIC.replace('"y*cos(theta) > margin"', '"y*cos(theta) > 0.2"')
+    source = {f.name: f.content for f in render(system_of(parametric), "c")}
+    assert "void pcar_constraint_moments_lane(const pcar_coeffs *c, const double *m, const double *args," in \
+        source["pcar.h"]
+    assert "(void)c;" in source["pcar.c"]

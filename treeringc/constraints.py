@@ -5,14 +5,28 @@ updates) whose coefficients are polynomials of run-time arguments (an obstacle's
 bounds read E[g] and E[g^2]: sums over the monomials of g and of g^2 with coefficients in the arguments. Every
 such monomial, for every value of the arguments, becomes a requested moment of the completion (split into
 independent factors in the reduced form, since the basis carries factors, not products).
+
+In central coordinates (treeringc/central.py) g is expanded about the current means instead: with
+delta = x - mu, g(mu + delta) = sum_gamma d_gamma delta^gamma, d_gamma = (d^gamma g)(mu) / gamma!, where the
+derivatives are taken of the lifted g as the spec wrote it (unexpanded, so that (x - ox) stays a difference
+of two close numbers at run time). Then
+
+    E[g]   = d_0 + sum_{|gamma| >= 2} d_gamma C[gamma]
+    Var[g] = sum_{gamma, gamma' != 0} d_gamma d_gamma' (C[gamma + gamma'] - C[gamma] C[gamma'])
+
+with C of order 1 zero: the large offset d_0 never enters Var[g], so nothing cancels far from the origin.
+The requests are the means g reads and every C[gamma], C[gamma + gamma'] of g's Taylor support.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Dict, List, Tuple
+from itertools import product
+from math import comb, factorial
+from typing import List, Tuple
 
 import sympy
 
+from .central import CentralAlgebra
 from .dependence import Dependence
 from .errors import SpecError
 from .lift import LiftedSystem, MomentRequest, _multiply, _power_pair
@@ -28,6 +42,9 @@ class LiftedConstraint:
     # (monomial of the lifted variables, coefficient: an expression of the args and numbers)
     violation: Tuple[Tuple[Monomial, sympy.Expr], ...]
     square: Tuple[Tuple[Monomial, sympy.Expr], ...]
+    # g over `generators` (one per lifted variable) before expansion, for the central Taylor coefficients
+    lifted: sympy.Expr = sympy.Integer(0)
+    generators: Tuple[sympy.Symbol, ...] = ()
 
     @property
     def name(self) -> str:
@@ -94,7 +111,7 @@ def _lift_one(system: LiftedSystem, definition: ConstraintDef) -> LiftedConstrai
     if not any(any(m) for m, _ in violation):
         raise SpecError(location, f"constraint '{definition.name}' does not depend on the state")
     square = _terms(poly * poly)
-    return LiftedConstraint(definition, arg_symbols, violation, square)
+    return LiftedConstraint(definition, arg_symbols, violation, square, expr, tuple(generators))
 
 
 def _terms(poly) -> Tuple[Tuple[Monomial, sympy.Expr], ...]:
@@ -109,20 +126,68 @@ def factors(monomial: Monomial, dependence: Dependence, form: str) -> Tuple[Mono
     return (monomial,) if form == "unreduced" else dependence.components(monomial)
 
 
+def taylor(constraint: LiftedConstraint) -> Tuple[Tuple[Monomial, sympy.Expr], ...]:
+    """(gamma, d_gamma) of every Taylor coefficient of g about x = mu that is not identically zero, gamma = 0
+    first: d_gamma = (d^gamma g) / gamma! of the unexpanded lifted g, over the generators (read as the means)."""
+    support = {gamma for monomial, _ in constraint.violation for gamma in _sub_indices(monomial)}
+    out = []
+    for gamma in sorted(support, key=lambda e: (sum(e), tuple(-x for x in e))):
+        expanded = sympy.Integer(0)
+        for monomial, coefficient in constraint.violation:
+            if all(g <= m for g, m in zip(gamma, monomial)):
+                scale = 1
+                for g, m in zip(gamma, monomial):
+                    scale *= comb(m, g)
+                expanded += scale * coefficient * sympy.Mul(*[x ** (m - g) for x, g, m in
+                                                                zip(constraint.generators, gamma, monomial)])
+        if sympy.expand(expanded) == 0:
+            continue
+        derivative = constraint.lifted
+        for x, g in zip(constraint.generators, gamma):
+            if g:
+                derivative = sympy.diff(derivative, x, g) / factorial(g)
+        out.append((gamma, derivative))
+    return tuple(out)
+
+
+def _sub_indices(monomial: Monomial):
+    return product(*(range(e + 1) for e in monomial))
+
+
+def central_requests(constraint: LiftedConstraint, algebra: CentralAlgebra) -> Tuple[Monomial, ...]:
+    """The central entries E[g] and Var[g] read: the means of g's variables, and the factors of C[gamma] and
+    C[gamma + gamma'] over g's Taylor support (none for a structurally zero one)."""
+    support = [gamma for gamma, _ in taylor(constraint) if any(gamma)]
+    n = len(constraint.generators)
+    needed = [tuple(1 if j == i else 0 for j in range(n)) for i in range(n) if any(g[i] for g in support)]
+    sums = [gamma for gamma in support if sum(gamma) >= 2]
+    sums += [tuple(a + b for a, b in zip(g, h)) for k, g in enumerate(support) for h in support[k:]]
+    for alpha in sums:
+        needed += list(algebra.central_factors(alpha) or ())
+    return tuple(needed)
+
+
 def with_constraint_moments(system: LiftedSystem, dependence: Dependence, form: str,
-                            constraints: Tuple[LiftedConstraint, ...]) -> Tuple[LiftedSystem, Constraints]:
-    """The system with every moment that the constraints' bounds read added to its requests."""
+                            constraints: Tuple[LiftedConstraint, ...],
+                            central: bool = False) -> Tuple[LiftedSystem, Constraints]:
+    """The system with every moment that the constraints' bounds read added to its requests (in central
+    coordinates: the means and central moments `central_requests` names)."""
     requested = {r.exponents for r in system.requests}
     requests: List[MomentRequest] = list(system.requests)
     added: List[Tuple[Monomial, ...]] = []
+    algebra = CentralAlgebra(dependence, form)
     for constraint in constraints:
         mine: List[Monomial] = []
-        for monomial, _ in constraint.violation + constraint.square:
-            for factor in factors(monomial, dependence, form):
-                if factor not in requested:
-                    requested.add(factor)
-                    mine.append(factor)
-                    requests.append(MomentRequest(factor, constraint.definition.location))
+        if central:
+            wanted = central_requests(constraint, algebra)
+        else:
+            wanted = [f for monomial, _ in constraint.violation + constraint.square
+                      for f in factors(monomial, dependence, form)]
+        for factor in wanted:
+            if factor not in requested:
+                requested.add(factor)
+                mine.append(factor)
+                requests.append(MomentRequest(factor, constraint.definition.location))
         added.append(tuple(mine))
     return replace(system, requests=tuple(requests)), Constraints(constraints, tuple(added))
 

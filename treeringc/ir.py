@@ -17,7 +17,7 @@ from .central import CentralAlgebra, central_law_moment, central_name, from_raw_
 from .distributions import NoRunTimeClosedForm, symbolic_mixed_moment
 from .errors import SpecError
 from .expr import is_parametric, parameters_of
-from .constraints import Constraints, factors
+from .constraints import Constraints, factors, taylor
 from .dependence import Dependence, initial_groups
 from .distributions import WORKING_DIGITS
 from .gaussian import JointLaw, closed_form, cov_symbol, joint_moment, mean_symbol
@@ -150,6 +150,11 @@ class ConstraintMoments:
     second: Tuple[Tuple[object, Tuple[int, ...]], ...]
     added: Tuple[str, ...]                       # basis moments the constraint added
     parameters: Tuple[str, ...] = ()             # the run-time parameters its coefficients depend on
+    # Central coordinates: `second` is empty and `variance` holds Var[g] as terms like `mean`'s, whose
+    # coefficients (the Taylor coefficients of g at the means, treeringc/constraints.py) are expressions of the
+    # args, the parameters and the means: `means` pairs each mean's symbol with its basis index.
+    variance: Tuple[Tuple[object, Tuple[int, ...]], ...] = ()
+    means: Tuple[Tuple[object, int], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -426,11 +431,20 @@ def _constraints(constraints: Optional[Constraints], dependence, completion: Com
         return ()
     index = {e: i for i, e in enumerate(completion.basis)}
     locals_ = {p.symbol: sympy.Symbol(f"p{i}", real=True) for i, p in enumerate(parameters)}
+    central = completion.coordinates == "central"
     result = []
     for constraint, added in zip(constraints.constraints, constraints.added):
         symbols = tuple(sympy.Symbol(f"arg{i}", real=True) for i in range(len(constraint.arg_symbols)))
         rename = dict(zip(constraint.arg_symbols, symbols))
         rename.update(locals_)
+        if central:
+            mean, variance, means = _central_constraint_terms(constraint, CentralAlgebra(dependence, completion.form),
+                                                              index, rename)
+            result.append(ConstraintMoments(
+                constraint.name, constraint.definition.condition, constraint.definition.description,
+                constraint.definition.args, symbols, mean, (), tuple(central_name(e, names) for e in added),
+                parameters_of(constraint.definition.violation.expr), variance, means))
+            continue
 
         def terms(polynomial):
             out = []
@@ -445,6 +459,52 @@ def _constraints(constraints: Optional[Constraints], dependence, completion: Com
             tuple(moment_name(e, names) for e in added),
             parameters_of(constraint.definition.violation.expr)))
     return tuple(result)
+
+
+def _central_constraint_terms(constraint, algebra: CentralAlgebra, index, rename):
+    """E[g] and Var[g] of a constraint in central coordinates (treeringc/constraints.py gives the formulas):
+    terms (coefficient, factor indices), grouped by their factors, whose coefficients are sums of Taylor
+    coefficients d_gamma (and products of two) over the symbols `arg<i>`, `p<i>` and `mu<k>` (the mean in
+    basis entry k); and those (mean symbol, k) pairs."""
+    n = len(constraint.generators)
+    means = {}
+    for i, x in enumerate(constraint.generators):
+        k = index.get(tuple(1 if j == i else 0 for j in range(n)))
+        if k is not None:
+            means[x] = sympy.Symbol(f"mu{k}", real=True)
+    coefficients = [(gamma, d.xreplace(rename).xreplace(means)) for gamma, d in taylor(constraint)]
+    assert not any(d.free_symbols & set(constraint.generators) for _, d in coefficients), "a mean is missing"
+
+    def entries(alpha):
+        """C[alpha] as a product of basis entries (indices), None when it is structurally zero."""
+        parts = algebra.central_factors(alpha)
+        return None if parts is None else tuple(sorted(index[p] for p in parts))
+
+    mean: Dict[tuple, sympy.Expr] = {}
+    for gamma, d in coefficients:
+        factors_ = () if not any(gamma) else entries(gamma) if sum(gamma) >= 2 else None
+        if factors_ is not None:
+            mean[factors_] = mean.get(factors_, 0) + d
+    variance: Dict[tuple, sympy.Expr] = {}
+    support = [(gamma, d) for gamma, d in coefficients if any(gamma)]
+    for a, (alpha, d_alpha) in enumerate(support):
+        for beta, d_beta in support[a:]:
+            weight = (1 if alpha == beta else 2) * d_alpha * d_beta
+            joint = entries(tuple(x + y for x, y in zip(alpha, beta)))
+            if joint is not None:
+                variance[joint] = variance.get(joint, 0) + weight
+            if sum(alpha) >= 2 and sum(beta) >= 2:
+                left, right = entries(alpha), entries(beta)
+                if left is not None and right is not None:
+                    product_ = tuple(sorted(left + right))
+                    variance[product_] = variance.get(product_, 0) - weight
+
+    def terms(grouped):
+        return tuple((c, f) for f, c in grouped.items() if c != 0)
+
+    used = set().union(*[c.free_symbols for c, _ in terms(mean) + terms(variance)])
+    return terms(mean), terms(variance), tuple((symbol, int(symbol.name[2:])) for symbol in
+                                               sorted(means.values(), key=lambda s: int(s.name[2:])) if symbol in used)
 
 
 def _float_polynomial(expr, symbols):

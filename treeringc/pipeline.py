@@ -36,12 +36,8 @@ def build_system(spec: Spec, options: Options = Options(),
     started = time.monotonic()     # --max-seconds covers lifting as well as TreeRing
     lifted = lift(spec, started + options.budget.max_seconds)
     dependence = infer_dependence(lifted)
-    lifted, constraints = with_constraint_moments(lifted, dependence, form, lift_constraints(lifted))
+    lifted, constraints = with_constraint_moments(lifted, dependence, form, lift_constraints(lifted), central)
     values = disturbance_moments(lifted)
-    if central and spec.constraints:
-        raise SpecError(spec.constraints[0].location, "chance constraints are not available in central "
-                        "coordinates yet", "their E[g] and Var[g] are sums of raw moments, which cancel far from "
-                        "the origin; compile this spec with --raw (or central: false)")
     if central and spec.initial_groups:
         raise SpecError(spec.initial_groups[0].location, "joint initial laws are not available in central "
                         "coordinates yet", "compile this spec with --raw (or central: false), or give each state "

@@ -128,25 +128,31 @@ def stamp(system, options, tag=None) -> UserText:
 
 
 def constraint_data(system, printer) -> list:
-    """Per constraint: the moments, args and parameters it reads and E[g], E[g^2] as a RuntimeProgram in the
-    printer's spelling (moments m{index}, args arg{i}, parameters p{i}, temporaries t{k})."""
+    """Per constraint: the moments, args and parameters it reads and E[g], E[g^2] (central coordinates: E[g],
+    Var[g]) as a RuntimeProgram in the printer's spelling (moments m{index}, args arg{i}, parameters p{i},
+    temporaries t{k}); `var` is set in central coordinates, `second` otherwise."""
     import sympy
 
     from ..runtime import runtime_program
 
     out = []
     for constraint in system.constraints:
-        moments = sorted({i for _, factors in constraint.mean + constraint.second for i in factors})
+        moments = sorted({i for _, factors in constraint.mean + constraint.second + constraint.variance
+                          for i in factors} | {k for _, k in constraint.means})
         symbols = {i: sympy.Symbol(printer.moment(i), real=True) for i in moments}
+        means = {symbol: symbols[k] for symbol, k in constraint.means}
 
         def total(terms):
-            return sympy.Add(*[coefficient * sympy.Mul(*[symbols[i] for i in factors]) for coefficient, factors in terms])
+            return sympy.Add(*[(coefficient.xreplace(means) if means else coefficient)
+                               * sympy.Mul(*[symbols[i] for i in factors]) for coefficient, factors in terms])
 
         parameters = [f"p{i}" for i, p in enumerate(system.parameters) if p.name in constraint.parameters]
         inputs = [(str(s), s) for s in constraint.arg_symbols] + [(name, sympy.Symbol(name, real=True))
                                                                   for name in parameters]
         inputs += [(str(s), s) for s in symbols.values()]
-        program = runtime_program(inputs, [("g_mean", total(constraint.mean)), ("g_second", total(constraint.second))])
+        central = system.central
+        last = ("g_var", total(constraint.variance)) if central else ("g_second", total(constraint.second))
+        program = runtime_program(inputs, [("g_mean", total(constraint.mean)), last])
         read = set().union(*[e.free_symbols for _, e in program.assignments])
         lines = program_lines(program, printer)
         text = comment_lines(constraint.condition)
@@ -161,6 +167,7 @@ def constraint_data(system, printer) -> list:
             "moments": moments,
             "temporaries": lines[:-2],
             "mean": lines[-2][1],
-            "second": lines[-1][1],
+            "second": None if central else lines[-1][1],
+            "var": lines[-1][1] if central else None,
         })
     return out

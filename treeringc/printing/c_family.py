@@ -538,11 +538,6 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         from ..errors import Location, SpecError
         raise SpecError(Location(system.source_name, 1, 1), "--step-style table does not take run-time "
                         "parameters yet", "use --step-style straight (or auto) for a spec with parameters")
-    if any(c.parameters for c in system.constraints):
-        from ..errors import Location, SpecError
-        raise SpecError(Location(system.source_name, 1, 1), "the C and C++ targets do not take run-time "
-                        "parameters inside chance constraints yet", "compile for Python, or give those "
-                        "parameters' values as constants in the constraints")
     initial_locals, initial_values = point_start(system, printer, function_name)
     gaussian = gaussian_start(system, printer)
     # a run-time exponential has no table step, nor (yet) a spec with parameters

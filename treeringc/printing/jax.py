@@ -30,6 +30,10 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     if system.exponential is not None:
         raise SpecError(Location(system.source_name), "the jax target does not support run-time exponentials "
                         "(discretise: exact with inputs inside A) yet", "compile to python, c or cpp")
+    if system.central and system.constraints:
+        raise SpecError(Location(system.source_name),
+                        "the jax target does not support chance constraints in central coordinates yet",
+                        "compile to python, c or cpp, or compile for jax with --raw (or central: false)")
     data = python.context(system, options, printer=JaxPrinter())
     data["stamp"] = stamp(system, options, tag=STAMP_TAGS["jax"])
     return data
