@@ -20,6 +20,7 @@ The requests are the means g reads and every C[gamma], C[gamma + gamma'] of g's 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from itertools import product
 from math import comb, factorial
 from typing import List, Tuple
@@ -126,6 +127,7 @@ def factors(monomial: Monomial, dependence: Dependence, form: str) -> Tuple[Mono
     return (monomial,) if form == "unreduced" else dependence.components(monomial)
 
 
+@lru_cache(maxsize=None)
 def taylor(constraint: LiftedConstraint) -> Tuple[Tuple[Monomial, sympy.Expr], ...]:
     """(gamma, d_gamma) of every Taylor coefficient of g about x = mu that is not identically zero, gamma = 0
     first: d_gamma = (d^gamma g) / gamma! of the unexpanded lifted g, over the generators (read as the means)."""

@@ -28,7 +28,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from .constraints import lift_constraints
+from .constraints import lift_constraints, taylor
 from .ir import MomentSystem
 from .lift import lift
 from .linearise import Linearised, lifted_mean_variance, linearise
@@ -470,7 +470,7 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
             derived_mc[t, j] = value.mean()
             derived_sd[t, j] = value.std(ddof=1) if samples > 1 else 0.0
         for c, (name, args) in enumerate(constraints):
-            g = _constraint_samples(polynomials[name], dict(args), lifted)
+            g = _constraint_samples(polynomials[name], dict(args), lifted, centre)
             centred = g - g.mean()
             second, fourth = float(np.mean(centred ** 2)), float(np.mean(centred ** 4))
             g_stats[t, c] = (g.mean(), g.var(ddof=1) if samples > 1 else 0.0, math.sqrt(second / samples),
@@ -597,16 +597,32 @@ def _raw_digits(spec: Spec, system: MomentSystem, scenario: Scenario, module, ex
     return significant_digits(_covariances(raw, raw_exact), _covariances(central, central_exact))
 
 
-def _constraint_samples(constraint, args: Dict[str, float], lifted: np.ndarray) -> np.ndarray:
-    """g per sample, from the lifted samples (cos/sin of the simulated angles) and the args' values."""
+def _constraint_samples(constraint, args: Dict[str, float], lifted: np.ndarray,
+                        centre: Optional[np.ndarray] = None) -> np.ndarray:
+    """g per sample, from the lifted samples (cos/sin of the simulated angles) and the args' values. With the
+    exact means `centre` (central coordinates), g is summed as its Taylor expansion about them, so that far
+    from the origin the samples of g keep the digits the expanded polynomial (x^2 at 5e6) would cancel."""
     values = {symbol: args[symbol.name] for symbol in constraint.arg_symbols}
     total = np.zeros(lifted.shape[1])
+    if centre is not None:
+        point = dict(values)
+        point.update({x: float(centre[i, 0]) for i, x in enumerate(constraint.generators)})
+        deviations = lifted - centre
+        for gamma, coefficient in taylor(constraint):
+            total = total + float(coefficient.xreplace(point)) * _monomial(deviations, gamma)
+        return total
     for monomial, coefficient in constraint.violation:
         total = total + float(coefficient.xreplace(values)) * _monomial(lifted, monomial)
     return total
 
 
 # --- text and JSON ------------------------------------------------------------------------------------
+
+def _number(value: float) -> str:
+    """The shortest text that reads back as `value` (5000002.0 stays 5000002, not 5e+06)."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
+
 
 def _seconds(value: float) -> str:
     if value < 1e-3:
@@ -652,7 +668,7 @@ def format_report(report: Report) -> str:
                  f"{cost['kurtosis_max']:.3g}; ~{_seconds(mc * cost['samples_needed'] / report.samples)}); "
                  f"this run: r = {cost['achieved_relative_error']:.2%}")
     for check in report.constraints:
-        given = ", ".join(f"{a}={v:g}" for a, v in check.args)
+        given = ", ".join(f"{a}={_number(v)}" for a, v in check.args)
         t = int(np.argmax(check.frequency))
         lines.append(f"constraint {check.name}{' (' + given + ')' if given else ''}: worst |z| of E[g], Var[g] = "
                      f"{check.worst_z:.2f}; Cantelli bound "
