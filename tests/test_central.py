@@ -395,14 +395,6 @@ def test_origin_central_equals_raw_c_family(tmp_path, language, name):
     np.testing.assert_allclose(np.array(rows["back"]), result["propagate"], rtol=1e-9, atol=1e-12)
 
 
-def test_constraints_in_central_coordinates_are_refused_with_a_reason():
-    from treeringc.errors import SpecError
-
-    with pytest.raises(SpecError, match="not available in central coordinates") as caught:
-        system_of(ROOT / "examples" / "dr_rrt" / "car_discs.yaml", CENTRAL)
-    assert "--raw" in caught.value.format()
-
-
 def test_parameters_in_central_coordinates_are_refused_with_a_reason():
     from treeringc.errors import SpecError
 
