@@ -497,3 +497,20 @@ def test_constraint_functions_take_coefficients_only_with_parameters():
     assert "void pcar_constraint_moments_lane(const pcar_coeffs *c, const double *m, const double *args," in \
         source["pcar.h"]
     assert "(void)c;" in source["pcar.c"]
+
+
+def test_verify_constraints_with_parameters(tmp_path):
+    """verify --param with --constraint: the module's E[g], Var[g] under the given parameter values against
+    the simulation of the spec with those values substituted (the lane constraint reads margin)."""
+    from click.testing import CliRunner
+
+    from treeringc.cli import main
+
+    path = tmp_path / "pcar.yaml"
+    path.write_text(PARAMETRIC)
+    result = CliRunner().invoke(main, ["verify", str(path), "--steps", "8", "--samples", "4000",
+                                       "--param", "sigma=0.1", "--param", "margin=0.6",
+                                       "--constraint", "disc:ox=4,oy=0.5,r=1"], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    assert "constraint disc (ox=4, oy=0.5, r=1): worst |z|" in result.output
+    assert "constraint lane: worst |z|" in result.output
