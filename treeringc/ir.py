@@ -574,15 +574,6 @@ def _embed(key, name, order, kinds):
     return tuple(out)
 
 
-def _state_key(system: LiftedSystem, exponents, name: str) -> Tuple[int, ...]:
-    """The part of a basis monomial on one declared state: (k,) or (m, n)."""
-    key = [0, 0] if name in system.angles else [0]
-    for var, e in zip(system.variables, exponents):
-        if e and var.state == name:
-            key[{"poly": 0, "cos": 0, "sin": 1}[var.kind]] = e
-    return tuple(key)
-
-
 def _law_gaussian(law, kinds):
     """A law as (mean, covariance) when it is a normal (a point is one with covariance 0)."""
     if isinstance(law, JointLaw):
@@ -615,23 +606,33 @@ def _initial_joint(system: LiftedSystem, basis, initial_states):
             units.append((name,))
             unit_laws.append(law)
 
-    def project(exponents, names):
-        return tuple(v for name in names for v in _state_key(system, exponents, name))
+    slot = {"poly": 0, "cos": 0, "sin": 1}
+    variables = system.variables
+
+    def blank(name):
+        return [0, 0] if name in system.angles else [0]
 
     def factorise(parts):
-        needed = [[] for _ in parts]
-        factors = []
+        """Per basis moment, its nonzero keys on each part (only its nonzero exponents are visited: a
+        thousand chained states would otherwise cost basis x parts x variables)."""
+        part_of = {name: u for u, names in enumerate(parts) for name in names}
+        seen = [set() for _ in parts]
+        rows = []
         for exponents in basis:
+            touched: Dict[int, Dict[str, list]] = {}
+            for var, e in zip(variables, exponents):
+                u = part_of.get(var.state) if e else None
+                if u is not None:
+                    touched.setdefault(u, {}).setdefault(var.state, blank(var.state))[slot[var.kind]] = e
             row = []
-            for u, names in enumerate(parts):
-                key = project(exponents, names)
-                if any(key):
-                    if key not in needed[u]:
-                        needed[u].append(key)
-                    row.append((u, key))
-            factors.append(row)
-        needed = [tuple(sorted(n)) for n in needed]
-        return needed, tuple(tuple((u, needed[u].index(key)) for u, key in row) for row in factors)
+            for u in sorted(touched):
+                key = tuple(v for name in parts[u] for v in touched[u].get(name, blank(name)))
+                seen[u].add(key)
+                row.append((u, key))
+            rows.append(row)
+        needed = [tuple(sorted(keys)) for keys in seen]
+        where = [{key: i for i, key in enumerate(keys)} for keys in needed]
+        return needed, tuple(tuple((u, where[u][key]) for u, key in row) for row in rows)
 
     unit_needed, law_factors = factorise(units)
     group_needed, group_factors = factorise(groups)

@@ -372,7 +372,9 @@ UPDATE_GROWTH_HINT = "an update of degree above 1 in a state raises the degree o
 def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started: float, degree: int,
                   growth_hint: str = UPDATE_GROWTH_HINT, early: bool = False) -> None:
     """`early`: explain structural growth before the budget runs out (the discrete updates' TreeRing)."""
-    if early and degree > max(EARLY_DEGREE, 2 * _requested_degree(system)) and budget.max_degree <= Budget.max_degree:
+    # The requested degree is read only past EARLY_DEGREE: computing it per moment would be quadratic.
+    if (early and degree > EARLY_DEGREE and degree > 2 * _requested_degree(system)
+            and budget.max_degree <= Budget.max_degree):
         _explain_growth(system, basis, parents)
     reason = None
     if len(basis) > budget.max_moments:
