@@ -333,3 +333,19 @@ def test_verify_checks_central_constraints_far_from_origin():
     assert report.passed and check.worst_z < report.threshold, verify.format_report(report)
     assert np.all(check.exact_variance[1:] > 0) and np.max(check.exact_variance) < 1e-3
     assert "constraint disc (ox=5000002, oy=5000001.25, r=1.5)" in verify.format_report(report)
+
+
+def test_numbers_that_are_not_powers_of_two_multiply_differences(compile_python):
+    """(x - ox)^2/3: SymPy distributes 2/3 over x - ox (2*x/3 rounds at 5e6); the generated code keeps the
+    difference, so at 5e6 E[g] and Var[g] equal the translated system's to 1e-10 (4e-9 when distributed)."""
+    block = 'constraints:\n  oval: {violated_if: "r - (x - ox)^2/3 - (y - oy)^2/5 > 0", args: [ox, oy, r]}\n'
+    far = compile_python(spec_text("dubins", FAR, 1e-3) + block)
+    origin = compile_python(spec_text("dubins", 0.0, 1e-3) + block)
+    far_traj = run(far)
+    back = back_to_origin(far, far_traj, FAR)
+    rng = np.random.default_rng(3)
+    args = {"ox": dyadic(rng.uniform(0, 30, 6)), "oy": dyadic(rng.uniform(-5, 5, 6)), "r": rng.uniform(0.5, 3, 6)}
+    mean, var = far.constraint_moments(far_traj[1:, None], "oval", **translated(args, FAR))
+    ref_mean, ref_var = origin.constraint_moments(back[1:, None], "oval", **args)
+    assert relative(mean, ref_mean) <= 1e-10 and relative(var, ref_var) <= 1e-10
+    assert "k0 = 1/3" in render(system_of(spec_text("dubins") + block), "python")[0].content

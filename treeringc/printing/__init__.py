@@ -5,6 +5,8 @@ input factor, and asks the language's printer for literals, powers and variable 
 """
 from __future__ import annotations
 
+import math
+from dataclasses import replace
 from typing import TYPE_CHECKING, Callable, List, Sequence, Tuple
 
 from ..runtime import RuntimeProgram
@@ -152,7 +154,14 @@ def constraint_data(system, printer) -> list:
         inputs += [(str(s), s) for s in symbols.values()]
         central = system.central
         last = ("g_var", total(constraint.variance)) if central else ("g_second", total(constraint.second))
-        program = runtime_program(inputs, [("g_mean", total(constraint.mean)), last])
+        outputs = [("g_mean", total(constraint.mean)), last]
+        constants = ()
+        if central:
+            outputs, constants = _keep_differences(outputs)
+            inputs += [(name, sympy.Symbol(name, real=True)) for name, _ in constants]
+        program = runtime_program(inputs, outputs)
+        if constants:      # the named numbers come first, as temporaries of the program
+            program = replace(program, temporaries=tuple(constants) + program.temporaries)
         read = set().union(*[e.free_symbols for _, e in program.assignments])
         lines = program_lines(program, printer)
         text = comment_lines(constraint.condition)
@@ -171,3 +180,41 @@ def constraint_data(system, printer) -> list:
             "var": lines[-1][1] if central else None,
         })
     return out
+
+
+def _keep_differences(outputs):
+    """Central constraints: the outputs with their sums un-distributed (2*x/3 - 2*ox/3 becomes 2*(x - ox)/3) and
+    every numeric factor that is not a power of two named (k0, k1, ...: (name, number) pairs returned), because
+    SymPy multiplies a number into a sum whenever it rebuilds their product: c*mu - c*ox rounds c*mu, which far
+    from the origin is large, where c*(mu - ox) multiplies a difference that is exact. Powers of two stay
+    numbers: multiplying by them is exact, distributed or not."""
+    import sympy
+
+    names = {}
+
+    def exact(number) -> bool:
+        if number.is_Rational:
+            p, q = abs(int(number.p)), int(number.q)
+            return p & (p - 1) == 0 and q & (q - 1) == 0
+        return math.frexp(abs(float(number)))[0] == 0.5
+
+    def protect(expr):
+        if expr.is_Atom:
+            return expr
+        if expr.is_Pow:
+            return sympy.Pow(protect(expr.base), expr.exp)
+        if expr.is_Mul:
+            coefficient, rest = expr.as_coeff_Mul()
+            rest = sympy.Mul(*[protect(factor) for factor in sympy.Mul.make_args(rest)])
+            if coefficient.is_Number and not exact(coefficient):
+                magnitude = abs(coefficient)
+                key = sympy.srepr(magnitude)
+                if key not in names:
+                    names[key] = (f"k{len(names)}", magnitude)
+                symbol = sympy.Symbol(names[key][0], real=True)
+                return (-symbol if coefficient < 0 else symbol) * rest
+            return coefficient * rest
+        return expr.func(*[protect(arg) for arg in expr.args])
+
+    protected = [(name, protect(sympy.factor_terms(expr))) for name, expr in outputs]
+    return protected, tuple(names.values())
