@@ -94,6 +94,16 @@ class CFamilyTerms(TermPrinter):
         """A coefficient in a table of the table step (c_table): by default the literal itself."""
         return self.literal(value)
 
+    def table_coefficient(self, text: str) -> str:
+        """A coefficient read from a table, as the step multiplies by it."""
+        return text
+
+    def table_term(self, offset: int, weighted: bool) -> str:
+        """Term `offset` of a row of the table step: the row's coefficients `cf`, input groups `gr` and value
+        columns `cl` start at its first term."""
+        weight = f" * w[gr[{offset}]]" if weighted else ""
+        return f"{self.table_coefficient(f'cf[{offset}]')}{weight} * v[cl[{offset}]]"
+
 
 @dataclass(frozen=True)
 class StepPart:

@@ -27,6 +27,14 @@ from . import TermPrinter, phase_text
 # table step compiles in well under a second at any size. A module constant so that tests can force it.
 TABLE_ABOVE = 6000
 NUMBERS_PER_LINE = 16
+# step: rows of up to SHORT_ROW terms are grouped by their number of terms, one loop per number with the
+# row's sum written out (a fixed trip count: no branch to mispredict per row); longer rows are padded with
+# zero terms to a multiple of LONG_STRIDE and summed by one loop into LONG_STRIDE partial sums. Short rows of
+# one length go ROW_LANES at a time, their terms interleaved, so the sums proceed side by side
+# (bench/bench_c_table.py: 1.4x faster than one row at a time on the order-4 car).
+SHORT_ROW = 16
+LONG_STRIDE = 4
+ROW_LANES = 2
 
 
 def size(system: MomentSystem) -> int:
@@ -84,6 +92,17 @@ def _products(factors, n_moments: int):
     return ordered, links
 
 
+def _sum_text(terms: Sequence[str], printer: TermPrinter) -> str:
+    """A balanced sum of `terms` on one line ((a + b) + (c + d) ...): dependency depth log2(terms)."""
+    if not terms:
+        return printer.literal(0.0)
+    if len(terms) == 1:
+        return terms[0]
+    half = (len(terms) + 1) // 2
+    left, right = _sum_text(terms[:half], printer), _sum_text(terms[half:], printer)
+    return f"{left} + {right if len(terms) - half == 1 else '(' + right + ')'}"
+
+
 def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[str, object]:
     """Template data of the table step (the `table` variable of the C and C++ templates)."""
     used = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
@@ -105,13 +124,56 @@ def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[s
             by_degree.setdefault(len(t.factors), []).append((row, t))
     products, product_links = _products({t.factors for terms in system.updates for t in terms}, system.n_moments)
     column = {f: k for k, f in enumerate(products)}
-    starts, columns, coefficients, term_groups = [0], [], [], []
-    for row, terms in enumerate(system.updates):
-        for t in terms:
-            columns.append(column[t.factors])
-            coefficients.append(printer.table_literal(t.coefficient))
-            term_groups.append(group_of[tuple(t.input_powers[j] for j in used)])
-        starts.append(len(columns))
+    weighted = bool(used)    # terms multiply by w[group] only when some input atom is used
+    n_updates = len(system.updates)
+    by_length: Dict[int, List[int]] = {}
+    for row in range(n_updates):
+        by_length.setdefault(min(len(system.updates[row]), SHORT_ROW + 1), []).append(row)
+    order: List[int] = []
+    columns, coefficients, term_groups, long_ends = [], [], [], []
+    row_classes: List[dict] = []
+
+    def add(term):
+        columns.append(column[term.factors])
+        coefficients.append(printer.table_literal(term.coefficient))
+        term_groups.append(group_of[tuple(term.input_powers[j] for j in used)])
+
+    for length in sorted(by_length):
+        rows = by_length[length]
+        if length > SHORT_ROW:
+            for row in rows:
+                terms = system.updates[row]
+                order.append(row)
+                for t in terms:
+                    add(t)
+                padding = -len(terms) % LONG_STRIDE
+                columns.extend([system.n_moments] * padding)   # the value 1.0, times a zero coefficient
+                coefficients.extend([printer.table_literal(0.0)] * padding)
+                term_groups.extend([0] * padding)
+                long_ends.append(len(columns))
+            continue
+        # rows in pairs, their terms interleaved (term i of the pair's first row, then of its second), so that
+        # the two sums proceed side by side on neighbouring coefficients
+        width = ROW_LANES if len(rows) >= ROW_LANES else 1
+        paired = len(rows) - len(rows) % width
+        for first in range(0, paired, width):
+            lanes = rows[first:first + width]
+            order.extend(lanes)
+            for i in range(length):
+                for row in lanes:
+                    add(system.updates[row][i])
+        if paired:
+            row_classes.append({"length": length, "count": paired // width, "lanes": width, "step": length * width,
+                                "sums": [_sum_text([printer.table_term(width * i + lane, weighted)
+                                                    for i in range(length)], printer) for lane in range(width)]})
+        for row in rows[paired:]:
+            order.append(row)
+            for t in system.updates[row]:
+                add(t)
+        if len(rows) > paired:
+            row_classes.append({"length": length, "count": len(rows) - paired, "lanes": 1, "step": length,
+                                "sums": [_sum_text([printer.table_term(i, weighted) for i in range(length)],
+                                                   printer)]})
     largest = max([system.n_moments, len(groups), len(products), len(columns)]
                   + [len(v) for v in by_degree.values()])
     index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
@@ -127,7 +189,6 @@ def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[s
             "factors": _rows([str(i) for _, t in members for i in t.factors]),
         })
     n_terms = sum(c["count"] for c in classes)
-    weighted = bool(used)    # terms multiply by w[group] only when some input atom is used
     arithmetic = sum(c["count"] * (c["degree"] + (2 if weighted else 1)) for c in classes) + len(links)
     return {
         # step: values v = (m, 1, products), then each row a sum over its terms coefficient * w[group] * v[column]
@@ -135,7 +196,16 @@ def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[s
         "n_products": len(product_links),
         "product_parent": _rows([str(p) for p, _ in product_links]),
         "product_factor": _rows([str(f) for _, f in product_links]),
-        "row_start": _rows([str(s) for s in starts]),
+        "row_order": _rows([str(row) for row in order]),
+        "row_classes": row_classes,
+        "long_ends": _rows([str(end) for end in long_ends]),
+        "n_long": len(long_ends),
+        "long_stride": LONG_STRIDE,
+        "short_row": SHORT_ROW,
+        "row_lanes": ROW_LANES,
+        "long_terms": [printer.table_term(i, weighted) for i in range(LONG_STRIDE)],
+        "long_sum": _sum_text([f"s{i}" for i in range(LONG_STRIDE)], printer),
+        "n_entries": len(columns),
         "columns": _rows([str(c) for c in columns]),
         "coefficients": _rows(coefficients),
         "term_groups": _rows([str(g) for g in term_groups]),

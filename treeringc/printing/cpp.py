@@ -30,6 +30,9 @@ class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
         self.literal(value)   # the same checks
         return repr(float(value))
 
+    def table_coefficient(self, text: str) -> str:
+        return f"Scalar({text})"
+
     def _print_Integer(self, expr):
         return self.literal(float(expr))
 
