@@ -339,11 +339,35 @@ def test_split_steps_take_the_coefficients_too(language, tmp_path, monkeypatch):
     assert_close(_floats(a, "batch"), _floats(b, "batch"), rtol=1e-14)
 
 
-def test_table_step_style_is_refused_with_parameters_and_auto_stays_straight():
-    from treeringc import TreeringcError
+@pytest.mark.parametrize("name", sorted(SPECS))
+@pytest.mark.parametrize("language", ["c", "cpp"])
+def test_table_step_reads_the_coefficients(name, language, tmp_path, monkeypatch):
+    """The table step (forced) with parameters at drawn, non-default values equals the straight-line step to
+    1e-13: prepared atoms, phase coefficients scaled by a parameter (pcar: cos(theta + dt*u)) and a
+    parameter times an input (pmisc) are read from the coefficient struct."""
+    from treeringc.printing import c_table
+    text = SPECS[name]
+    system = system_of(text)
+    straight = _compile(tmp_path / "straight", system, language) if (tmp_path / "straight").mkdir() is None else None
+    monkeypatch.setattr(c_table, "TABLE_ABOVE", -1)
+    table = _compile(tmp_path / "table", system, language) if (tmp_path / "table").mkdir() is None else None
+    generated = next(iter((tmp_path / "table").glob(f"*/{system.name}.{'c' if language == 'c' else 'hpp'}"))).read_text()
+    assert ("_coefficient_[" if language == "c" else "kCoefficient[") in generated
+    rng = np.random.default_rng(sum(map(ord, "table" + name + language)))
+    values = draw(text, rng)
+    assert values != defaults(text)
+    u = rng.uniform(-1, 1, (STEPS, len(system.inputs))) if system.inputs else None
+    m0 = import_generated(system, tmp_path).initial_moments(
+        params=values, **{n: 0.3 for n in system.declared_states if n not in import_generated(system, tmp_path)._LAWS})
+    numbers = [values[p.name] for p in system.parameters]
+    a, b = _run(straight, numbers, m0, u), _run(table, numbers, m0, u)
+    assert a["code"][0] == b["code"][0] == ["0"]
+    for tag in ("propagate", "batch") + (("step",) if language == "c" else ()):
+        assert_close(_floats(b, tag), _floats(a, tag), rtol=1e-13)
+
+
+def test_auto_stays_straight_for_small_systems_with_parameters():
     from treeringc.options import Options
     system = system_of(SPECS["car"])
-    with pytest.raises(TreeringcError, match="--step-style table does not take run-time parameters"):
-        render(system, "c", options=Options(step_style="table"))
     (header, source) = render(system, "c", options=Options(step_style="auto"))
     assert "pcar_prepare" in source.content and "static const" not in source.content.split("pcar_prepare")[0]

@@ -542,12 +542,8 @@ def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, functio
 def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin. Large steps
     are emitted as tables driven by loops (c_table; `table` is then set and the straight-line data empty).
-    A spec with run-time parameters always gets the straight-line step (the tables do not read the
-    coefficient struct yet)."""
-    if system.parameters and options.step_style == "table":
-        from ..errors import Location, SpecError
-        raise SpecError(Location(system.source_name, 1, 1), "--step-style table does not take run-time "
-                        "parameters yet", "use --step-style straight (or auto) for a spec with parameters")
+    The table step reads prepared atoms (run-time parameters) from the coefficient struct as it reads
+    input atoms."""
     if any(c.parameters for c in system.constraints):
         from ..errors import Location, SpecError
         raise SpecError(Location(system.source_name, 1, 1), "the C and C++ targets do not take run-time "
@@ -555,11 +551,10 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
                         "parameters' values as constants in the constraints")
     initial_locals, initial_values = point_start(system, printer, function_name)
     gaussian = gaussian_start(system, printer)
-    # a run-time exponential has no table step, nor (yet) a spec with parameters
-    if system.exponential is None and not system.parameters and c_table.chosen(system, options.step_style):
-        table = c_table.context(system, printer, function_name)
-        whole, chunks, operations = {"atoms": []}, [], table["operations"]
-        trig = any(system.input_atoms[j].kind != "input" for j in table["used_atoms"])
+    # a run-time exponential has no table step
+    if system.exponential is None and c_table.chosen(system, options.step_style):
+        table = c_table.context(system, printer, function_name, _CoefficientNames)
+        whole, chunks, operations, trig = {"atoms": []}, [], table["operations"], table["uses_trig"]
     else:
         table, (whole, chunks, operations, trig) = None, _straight_line(system, printer, function_name)
     rhs = None

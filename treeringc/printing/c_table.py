@@ -103,8 +103,9 @@ def _sum_text(terms: Sequence[str], printer: TermPrinter) -> str:
     return f"{left} + {right if len(terms) - half == 1 else '(' + right + ')'}"
 
 
-def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[str, object]:
-    """Template data of the table step (the `table` variable of the C and C++ templates)."""
+def context(system: MomentSystem, printer: TermPrinter, function_name, coefficient_names) -> Dict[str, object]:
+    """Template data of the table step (the `table` variable of the C and C++ templates); `coefficient_names`
+    wraps the printer so that prepared atoms are spelled as members of the coefficient struct (c->a3)."""
     used = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
     slot = {j: s for s, j in enumerate(used)}
 
@@ -112,7 +113,13 @@ def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[s
         atom = system.input_atoms[j]
         if atom.kind == "input":
             return f"u[{atom.phase[0][0]} * stride]"
-        return f"{function_name(atom.kind)}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[{i} * stride]')})"
+        if atom.stage == "prepare":   # computed once per call by NAME_prepare, read from the coefficients
+            return f"c->{printer.atom(j)}"
+        # a phase coefficient that is a parameter is read from the coefficients (c->a3 * u[0 * stride])
+        reads = any(scale is not None for scale in atom.scales) or atom.offset_atom is not None
+        phase = phase_text(atom.phase, atom.offset, coefficient_names(printer) if reads else printer,
+                           lambda i: f"u[{i} * stride]", atom.scales, atom.offset_atom)
+        return f"{function_name(atom.kind)}({phase})"
 
     atoms = [{"slot": slot[j], "value": value(j), "text": system.input_atoms[j].text} for j in used]
     powers = {tuple(t.input_powers[j] for j in used) for terms in system.updates for t in terms}
@@ -212,7 +219,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[s
         "used_atoms": used,
         "weighted": weighted,
         "operations": {"arithmetic": arithmetic,
-                       "transcendental": sum(system.input_atoms[j].kind != "input" for j in used)},
+                       "transcendental": sum(system.input_atoms[j].kind in ("cos", "sin") for j in used)},
         "atoms": atoms,
         "atom_inputs": sorted({i for j in used for i, _ in system.input_atoms[j].phase}),
         "n_atoms": len(used),
@@ -223,7 +230,10 @@ def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[s
         "index_type": index_type,
         "n_terms": n_terms,
         "reads_moments": any(c["degree"] for c in classes),
-        "uses_trig": any(system.input_atoms[j].kind != "input" for j in used),
+        "uses_trig": any(system.input_atoms[j].kind in ("cos", "sin") for j in used),
+        # some input monomial reads the coefficient struct (a prepared atom, or one inside a phase)
+        "reads_coefficients": any("c->" in atom["value"] for atom in atoms),
+        "reads_inputs": any(system.input_atoms[j].stage != "prepare" for j in used),
         "zero": printer.literal(0.0),
         "one": printer.literal(1.0),
         "size": size(system),
