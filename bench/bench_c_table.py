@@ -1,16 +1,21 @@
 """The table step against the straight-line step (issue 17): gcc -O2 time and run time for bases of 20 to
 2000 moments, in one run.
 
-    python bench/bench_c_table.py [--cc gcc] [--timeout 120] [--quick]
+    python bench/bench_c_table.py [--cc gcc] [--timeout 120] [--quick] [--cases car6 stress1 ...]
 
-Specs: the paper's car with every moment of x, y up to order k (20, 145, 607 moments at k = 2, 4, 6), and a
-car whose heading input sits inside cos/sin (`angles`: x' = x + v cos(th + 0.2 u), two inputs, a cross
-term), the case that costs gcc most per moment. For each: the basis size, c_table.size (terms weighted by
-their input-atom factors, what the threshold compares), gcc -O2 CPU time of NAME.c (`-std=c99 -Wall -Wextra
--Werror -pedantic -c`, straight-line above 256 moments means the chunked step; "timeout" past --timeout),
-ns per step of propagate (100 steps, -O2, from m0[k] = 1/(1+k)), and the difference between the results of the
-two steps after 100 steps: largest elementwise relative, and normwise (max |diff| / max |value|).
-Goals: gcc -O2 on the order-6 car <= 5 s; no file of <= 2000 moments over 10 s; table within 2x at run time.
+Specs: the paper's car with every moment of x, y up to order k (`car2`..`car8`: 20, 145, 607, 1846 moments),
+a car whose heading input sits inside cos/sin (`angles2`..`angles4`: x' = x + v cos(th + 0.2 u), two inputs,
+a cross term), a linear Gaussian chain with an additive input (`linear3`..`linear10`: p, q, a, every moment up
+to the order), and issue 17's stress cases, fixed files in bench/specs/ (`stress1`: 5 states, one input inside
+cos, 82 moments; `stress2`: two inputs, 196 moments; `stress3`: two angles and two inputs, 228 moments).
+For each: the basis size, c_table.size (terms weighted by their input-atom factors, what the threshold
+compares), gcc -O2 CPU time of NAME.c (`-std=c99 -Wall -Wextra -Werror -pedantic -c`; straight-line above 256
+moments means the chunked step; "timeout" past --timeout), ns per step of propagate (one trajectory, 100
+steps, -O2, from m0[k] = 1/(1+k), best of 20), ns per trajectory-step of step_batch (256 trajectories, -O2,
+best of 20), table/straight ratios of both, the difference between the two steps' results after 100 steps
+(largest elementwise relative, and normwise: max |diff| / max |value|), and what `--step-style auto` picks
+with its gcc time. Goals: gcc -O2 on the order-6 car <= 5 s; no file of <= 2000 moments over 10 s; table
+within 2x of straight at run time.
 """
 from __future__ import annotations
 
@@ -51,6 +56,25 @@ initial:
   th: {{dist: normal, mean: 0.3, var: 0.01}}
 moments: [{{order: {order}, of: [x, y]}}]
 """
+LINEAR = """\
+treeringc: 1
+name: linear{order}
+inputs: [f]
+states:
+  p: p + 0.1*q + 0.005*f + w1
+  q: 0.98*q + 0.1*a + w2
+  a: 0.9*a + 0.1*f + w3
+disturbances:
+  w1: {{dist: normal, mean: 0, var: 0.0001}}
+  w2: {{dist: normal, mean: 0.01, var: 0.0025}}
+  w3: {{dist: normal, mean: 0, var: 0.01}}
+initial:
+  p: {{dist: normal, mean: 0, std: 1}}
+  q: {{dist: normal, mean: 2, std: 0.5}}
+  a: {{dist: normal, mean: 0, std: 0.1}}
+moments: [{{order: {order}, of: [p, q, a]}}]
+"""
+STRESS = {"stress1": "stress_one_input.yaml", "stress2": "stress_two_inputs.yaml", "stress3": "stress_two_angles.yaml"}
 MAIN = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -59,7 +83,8 @@ MAIN = r"""
 #define NM {P}_N_MOMENTS
 #define NI ({P}_N_INPUTS > 0 ? {P}_N_INPUTS : 1)
 #define STEPS 100
-static double traj[(STEPS + 1) * NM], u[STEPS * NI], m0[NM];
+#define BATCH 256
+static double traj[(STEPS + 1) * NM], u[STEPS * NI], m0[NM], mb[NM * BATCH], ub[NI * BATCH];
 static double now(void)
 {{
     struct timespec ts;
@@ -78,6 +103,15 @@ int main(void)
         if (now() - t0 < best) best = now() - t0;
     }}
     printf("%.3f\n", 1e9 * best / STEPS);
+    for (k = 0; k < NM * BATCH; ++k) mb[k] = 1.0 / (1.0 + k / BATCH) + 1e-3 * (k % BATCH);
+    for (k = 0; k < NI * BATCH; ++k) ub[k] = 0.01 * (k % 7);
+    best = 1e30;
+    for (trial = 0; trial < 20; ++trial) {{
+        double t0 = now();
+        {name}_step_batch(BATCH, mb, {P}_N_INPUTS > 0 ? ub : NULL, mb);
+        if (now() - t0 < best) best = now() - t0;
+    }}
+    printf("%.3f\n", 1e9 * best / BATCH);
     for (k = 0; k < NM; ++k) printf("%.17g\n", traj[STEPS * NM + k]);
     return 0;
 }}
@@ -101,53 +135,67 @@ def build(cc, system, style, directory: Path, timeout):
     source = directory / f"{system.name}.c"
     seconds = cpu_of([cc, *STRICT, "-O2", "-c", str(source), "-o", str(directory / "step.o")], timeout)
     if seconds is None:
-        return None, None, None, source.stat().st_size
+        return None, None, None, None
     (directory / "main.c").write_text(MAIN.format(name=system.name, P=system.name.upper()))
     subprocess.run([cc, "-std=c99", "-O2", "-I", str(directory), str(directory / "main.c"), str(directory / "step.o"),
                     "-o", str(directory / "run"), "-lm"], check=True, capture_output=True)
     lines = subprocess.run([str(directory / "run")], check=True, capture_output=True, text=True).stdout.split()
-    return seconds, float(lines[0]), np.array([float(v) for v in lines[1:]]), source.stat().st_size
+    return seconds, float(lines[0]), float(lines[1]), np.array([float(v) for v in lines[2:]])
+
+
+def spec_text(case: str) -> str:
+    if case in STRESS:
+        return (ROOT / "bench" / "specs" / STRESS[case]).read_text()
+    kind, order = re.fullmatch(r"([a-z]+)(\d+)", case).groups()
+    if kind == "car":
+        text = (ROOT / "specs" / "dubins.yaml").read_text()
+        text = re.sub(r"^name: dubins$", f"name: car{order}", text, flags=re.M)
+        return re.sub(r"^moments: .*$", f"moments: [{{order: {order}, of: [x, y]}}]", text, flags=re.M)
+    return {"angles": ANGLES, "linear": LINEAR}[kind].format(order=order)
+
+
+FULL = ["car2", "car3", "car4", "car6", "car8", "angles2", "angles3", "angles4", "linear3", "linear6", "linear8",
+        "linear10", "stress1", "stress2", "stress3"]
+QUICK = ["car2", "car4", "angles3", "stress1"]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cc", default="gcc")
     parser.add_argument("--timeout", type=float, default=120.0)
-    parser.add_argument("--quick", action="store_true", help="only the small and the order-6 cases")
+    parser.add_argument("--quick", action="store_true", help=f"only {', '.join(QUICK)}")
+    parser.add_argument("--cases", nargs="+", help=f"any of {', '.join(FULL)} (default: all)")
     args = parser.parse_args()
-    cases = [("car", 2), ("car", 4), ("car", 6), ("angles", 2), ("angles", 3), ("angles", 4), ("car", 8)]
-    if args.quick:
-        cases = [("car", 2), ("angles", 2), ("car", 6)]
-    print(f"threshold: table step above c_table.TABLE_ABOVE = {c_table.TABLE_ABOVE} weighted terms")
-    print(f"{'spec':10s} {'moments':>7s} {'size':>7s} {'gcc straight':>12s} {'gcc table':>10s} "
-          f"{'ns/step straight':>16s} {'ns/step table':>13s} {'table/straight':>14s} {'rel diff':>8s} {'normwise':>8s}  auto")
+    cases = args.cases or (QUICK if args.quick else FULL)
+    print(f"threshold: table step above c_table.TABLE_ABOVE = {c_table.TABLE_ABOVE} weighted terms; gcc -O2 CPU "
+          f"seconds; run time ns per step (propagate, one trajectory) and per trajectory-step (step_batch, 256)")
+    print(f"{'spec':9s} {'moments':>7s} {'size':>7s} {'gcc straight':>12s} {'gcc table':>9s} {'ns straight':>11s} "
+          f"{'ns table':>9s} {'ratio':>6s} {'batch straight':>14s} {'batch table':>11s} {'ratio':>6s} "
+          f"{'rel diff':>8s} {'normwise':>8s}  auto (gcc)")
+    fmt = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+    seconds = lambda v: "timeout" if v is None else f"{v:.2f}s"  # noqa: E731
     with tempfile.TemporaryDirectory() as scratch:
-        for kind, order in cases:
-            directory = Path(scratch) / f"{kind}{order}"
+        for case in cases:
+            directory = Path(scratch) / case
             directory.mkdir()
-            if kind == "car":
-                text = (ROOT / "specs" / "dubins.yaml").read_text()
-                text = re.sub(r"^name: dubins$", f"name: car{order}", text, flags=re.M)
-                text = re.sub(r"^moments: .*$", f"moments: [{{order: {order}, of: [x, y]}}]", text, flags=re.M)
-            else:
-                text = ANGLES.format(order=order)
             spec = directory / "spec.yaml"
-            spec.write_text(text)
+            spec.write_text(spec_text(case))
             system = build_system(load_spec(str(spec)), Options(budget=Budget(max_seconds=600)))
             straight = build(args.cc, system, "straight", directory / "straight", args.timeout)
             table = build(args.cc, system, "table", directory / "table", args.timeout)
-            fmt = lambda v, spec: "timeout" if v is None else format(v, spec)  # noqa: E731
-            ratio = diff = normwise = "-"
+            ratio = batch_ratio = diff = normwise = "-"
             if straight[1] is not None and table[1] is not None:
                 ratio = f"{table[1] / straight[1]:.2f}x"
-                scale = np.maximum(np.abs(straight[2]), 1e-300)
-                diff = f"{np.max(np.abs(table[2] - straight[2]) / scale):.1e}"
-                normwise = f"{np.max(np.abs(table[2] - straight[2])) / np.max(np.abs(straight[2])):.1e}"
-            chosen = "table" if c_table.chosen(system, "auto") else "straight"
-            seconds = lambda v, width: f"{'timeout' if v is None else format(v, '.2f') + 's':>{width}s}"  # noqa: E731
-            print(f"{system.name:10s} {system.n_moments:7d} {c_table.size(system):7d} {seconds(straight[0], 12)} "
-                  f"{seconds(table[0], 10)} {fmt(straight[1], '16.1f'):>16s} {fmt(table[1], '13.1f'):>13s} {ratio:>14s} "
-                  f"{diff:>8s} {normwise:>8s}  {chosen}", flush=True)
+                batch_ratio = f"{table[2] / straight[2]:.2f}x"
+                scale = np.maximum(np.abs(straight[3]), 1e-300)
+                diff = f"{np.max(np.abs(table[3] - straight[3]) / scale):.1e}"
+                normwise = f"{np.max(np.abs(table[3] - straight[3])) / np.max(np.abs(straight[3])):.1e}"
+            auto = c_table.chosen(system, "auto")
+            print(f"{case:9s} {system.n_moments:7d} {c_table.size(system):7d} {seconds(straight[0]):>12s} "
+                  f"{seconds(table[0]):>9s} {fmt(straight[1], '.1f'):>11s} {fmt(table[1], '.1f'):>9s} {ratio:>6s} "
+                  f"{fmt(straight[2], '.1f'):>14s} {fmt(table[2], '.1f'):>11s} {batch_ratio:>6s} {diff:>8s} "
+                  f"{normwise:>8s}  {'table' if auto else 'straight'} ({seconds((table if auto else straight)[0])})",
+                  flush=True)
 
 
 if __name__ == "__main__":

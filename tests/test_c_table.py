@@ -127,7 +127,7 @@ def test_table_step_batch_vectorises(tmp_path):
                             capture_output=True, text=True, check=True)
     source = (tmp_path / "unicycle.c").read_text().splitlines()
     vectorised = {int(n) for n in re.findall(r"unicycle\.c:(\d+):\d+: optimized: loop vectorized", result.stderr)}
-    term_loops = [k + 1 for k, line in enumerate(source) if "o[j] += c" in line]
+    term_loops = [k + 1 for k, line in enumerate(source) if "; ++j) o[j] " in line]
     assert term_loops and all(any(abs(line - v) <= 1 for v in vectorised) for line in term_loops), result.stderr
 
 
@@ -135,14 +135,14 @@ def test_step_style_option_and_threshold_choose_the_table():
     system = system_of(DATA / "unicycle_inputs.yaml")
     straight = render(system, "c")[1].content
     table = render(system, "c", options=Options(step_style="table"))[1].content
-    assert "unicycle_coefficient1_" in table and "unicycle_coefficient1_" not in straight
+    assert "unicycle_batch_coefficient_" in table and "unicycle_batch_coefficient_" not in straight
     assert "_advance_" in straight and "_advance_" not in table
     assert c_table.size(system) <= c_table.TABLE_ABOVE     # small: auto keeps straight-line code
     assert render(system, "c", options=Options(step_style="straight"))[1].content.split("\n", 1)[1] == \
         straight.split("\n", 1)[1]
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(c_table, "TABLE_ABOVE", c_table.size(system) - 1)
-        assert "unicycle_coefficient1_" in render(system, "c")[1].content
+        assert "unicycle_batch_coefficient_" in render(system, "c")[1].content
 
 
 def test_order4_car_table_agrees_with_python(tmp_path):

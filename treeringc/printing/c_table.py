@@ -125,10 +125,6 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     powers = {tuple(t.input_powers[j] for j in used) for terms in system.updates for t in terms}
     groups, links = _groups(sorted(powers), len(used))
     group_of = {p: g for g, p in enumerate(groups)}
-    by_degree: Dict[int, list] = {}
-    for row, terms in enumerate(system.updates):
-        for t in terms:
-            by_degree.setdefault(len(t.factors), []).append((row, t))
     products, product_links = _products({t.factors for terms in system.updates for t in terms}, system.n_moments)
     column = {f: k for k, f in enumerate(products)}
     weighted = bool(used)    # terms multiply by w[group] only when some input atom is used
@@ -181,22 +177,18 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
             row_classes.append({"length": length, "count": len(rows) - paired, "lanes": 1, "step": length,
                                 "sums": [_sum_text([printer.table_term(i, weighted) for i in range(length)],
                                                    printer)]})
-    largest = max([system.n_moments, len(groups), len(products), len(columns)]
-                  + [len(v) for v in by_degree.values()])
+    largest = max([system.n_moments, len(groups), len(products), len(columns)])
     index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
-    classes = []
-    for degree in sorted(by_degree):
-        members = by_degree[degree]
-        classes.append({
-            "degree": degree,
-            "count": len(members),
-            "coefficients": _rows([printer.table_literal(t.coefficient) for _, t in members]),
-            "rows": _rows([str(row) for row, _ in members]),
-            "groups": _rows([str(group_of[tuple(t.input_powers[j] for j in used)]) for _, t in members]),
-            "factors": _rows([str(i) for _, t in members for i in t.factors]),
-        })
-    n_terms = sum(c["count"] for c in classes)
-    arithmetic = sum(c["count"] * (c["degree"] + (2 if weighted else 1)) for c in classes) + len(links)
+    # step_batch: every term in row order, trajectories innermost
+    batch_terms = [(row, t) for row, terms in enumerate(system.updates) for t in terms]
+    n_terms = len(batch_terms)
+    arithmetic = n_terms * (3 if weighted else 2) + len(product_links) + len(links)
+    batch = {
+        "coefficients": _rows([printer.table_literal(t.coefficient) for _, t in batch_terms]),
+        "rows": _rows([str(row) for row, _ in batch_terms]),
+        "groups": _rows([str(group_of[tuple(t.input_powers[j] for j in used)]) for _, t in batch_terms]),
+        "columns": _rows([str(column[t.factors]) for _, t in batch_terms]),
+    }
     return {
         # step: values v = (m, 1, products), then each row a sum over its terms coefficient * w[group] * v[column]
         "n_values": len(products),
@@ -226,10 +218,10 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "n_groups": len(groups),
         "group_parent": _rows([str(p) for p, _ in links]),
         "group_atom": _rows([str(a) for _, a in links]),
-        "classes": classes,
+        "batch": batch,
         "index_type": index_type,
         "n_terms": n_terms,
-        "reads_moments": any(c["degree"] for c in classes),
+        "reads_moments": any(t.factors for _, t in batch_terms),
         "uses_trig": any(system.input_atoms[j].kind in ("cos", "sin") for j in used),
         # some input monomial reads the coefficient struct (a prepared atom, or one inside a phase)
         "reads_coefficients": any("c->" in atom["value"] for atom in atoms),
