@@ -162,3 +162,39 @@ def test_order4_car_table_agrees_with_python(tmp_path):
     assert "_advance_" in (tmp_path / "straight" / f"{case.system.name}.c").read_text()
     for what in ("propagate", "step", "batch"):
         assert_close(result[what], straight[what], 1e-13, f"order-4 car: table vs straight-line C {what}")
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+def test_table_default_moments_equal_the_straight_ones(language, tmp_path):
+    """With the table step, initial_moments_default is a table too; its moments are the straight-line ones,
+    bit for bit (the same literals)."""
+    cc = h.compiler("gcc" if language == "c" else "g++")
+    if cc is None:
+        pytest.skip("no gcc/g++")
+    system = system_of(next(p for p in SPECS if p.stem == "dubins"))
+    assert system.initial_default is not None
+    printed = {}
+    for style in ("straight", "table"):
+        directory = tmp_path / style
+        directory.mkdir()
+        for generated in render(system, language, options=Options(step_style=style)):
+            (directory / generated.name).write_text(generated.content)
+        if language == "c":
+            assert ("dubins_default_moments_" in (directory / "dubins.c").read_text()) == (style == "table")
+            (directory / "main.c").write_text(
+                '#include <stdio.h>\n#include "dubins.h"\nint main(void)\n{\n    double m[DUBINS_N_MOMENTS];\n'
+                '    int k;\n    dubins_initial_moments_default(m);\n'
+                '    for (k = 0; k < DUBINS_N_MOMENTS; ++k) printf("%.17g\\n", m[k]);\n    return 0;\n}\n')
+            sources, flags = [str(directory / "main.c"), str(directory / "dubins.c")], h.C_FLAGS
+        else:
+            (directory / "main.cpp").write_text(
+                '#include <cstdio>\n#include "dubins.hpp"\nint main()\n{\n    double m[dubins::kNumMoments];\n'
+                '    float f[dubins::kNumMoments];\n    dubins::initial_moments_default(m);\n'
+                '    dubins::initial_moments_default<float>(f);\n'
+                '    for (double v : m) std::printf("%.17g\\n", v);\n'
+                '    for (float v : f) std::printf("%.9g\\n", static_cast<double>(v));\n    return 0;\n}\n')
+            sources, flags = [str(directory / "main.cpp")], h.CXX_FLAGS
+        subprocess.run([cc, *flags, "-O1", "-I", str(directory), *sources, "-o", str(directory / "run"), "-lm"],
+                       check=True, capture_output=True)
+        printed[style] = subprocess.run([str(directory / "run")], check=True, capture_output=True, text=True).stdout
+    assert printed["table"] == printed["straight"] and len(printed["table"].split()) >= system.n_moments

@@ -554,6 +554,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     # a run-time exponential has no table step
     if system.exponential is None and c_table.chosen(system, options.step_style):
         table = c_table.context(system, printer, function_name, _CoefficientNames)
+        if system.initial_default is not None:
+            table["initial_default"] = c_table.number_rows([printer.table_literal(v) for v in system.initial_default])
         whole, chunks, operations, trig = {"atoms": []}, [], table["operations"], table["uses_trig"]
     else:
         table, (whole, chunks, operations, trig) = None, _straight_line(system, printer, function_name)

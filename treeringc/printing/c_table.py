@@ -25,7 +25,7 @@ from . import TermPrinter, phase_text
 # Above this many terms x (1 + input-atom factors) the table step is the default (`--step-style auto`):
 # bench/bench_c_table.py measured gcc -O2 on the straight-line step passing ~5 s around there, while the
 # table step compiles in well under a second at any size. A module constant so that tests can force it.
-TABLE_ABOVE = 6000
+TABLE_ABOVE = 5000
 NUMBERS_PER_LINE = 16
 # step: rows of up to SHORT_ROW terms are grouped by their number of terms, one loop per number with the
 # row's sum written out (a fixed trip count: no branch to mispredict per row); longer rows are padded with
@@ -53,7 +53,7 @@ def chosen(system: MomentSystem, style: str) -> bool:
     return size(system) > TABLE_ABOVE
 
 
-def _rows(values: Sequence[str], indent: str = "    ") -> List[str]:
+def number_rows(values: Sequence[str], indent: str = "    ") -> List[str]:
     """Array initialiser lines, NUMBERS_PER_LINE values a line."""
     return [indent + ", ".join(values[k:k + NUMBERS_PER_LINE]) + ","
             for k in range(0, len(values), NUMBERS_PER_LINE)]
@@ -184,20 +184,20 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     n_terms = len(batch_terms)
     arithmetic = n_terms * (3 if weighted else 2) + len(product_links) + len(links)
     batch = {
-        "coefficients": _rows([printer.table_literal(t.coefficient) for _, t in batch_terms]),
-        "rows": _rows([str(row) for row, _ in batch_terms]),
-        "groups": _rows([str(group_of[tuple(t.input_powers[j] for j in used)]) for _, t in batch_terms]),
-        "columns": _rows([str(column[t.factors]) for _, t in batch_terms]),
+        "coefficients": number_rows([printer.table_literal(t.coefficient) for _, t in batch_terms]),
+        "rows": number_rows([str(row) for row, _ in batch_terms]),
+        "groups": number_rows([str(group_of[tuple(t.input_powers[j] for j in used)]) for _, t in batch_terms]),
+        "columns": number_rows([str(column[t.factors]) for _, t in batch_terms]),
     }
     return {
         # step: values v = (m, 1, products), then each row a sum over its terms coefficient * w[group] * v[column]
         "n_values": len(products),
         "n_products": len(product_links),
-        "product_parent": _rows([str(p) for p, _ in product_links]),
-        "product_factor": _rows([str(f) for _, f in product_links]),
-        "row_order": _rows([str(row) for row in order]),
+        "product_parent": number_rows([str(p) for p, _ in product_links]),
+        "product_factor": number_rows([str(f) for _, f in product_links]),
+        "row_order": number_rows([str(row) for row in order]),
         "row_classes": row_classes,
-        "long_ends": _rows([str(end) for end in long_ends]),
+        "long_ends": number_rows([str(end) for end in long_ends]),
         "n_long": len(long_ends),
         "long_stride": LONG_STRIDE,
         "short_row": SHORT_ROW,
@@ -205,9 +205,9 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "long_terms": [printer.table_term(i, weighted) for i in range(LONG_STRIDE)],
         "long_sum": _sum_text([f"s{i}" for i in range(LONG_STRIDE)], printer),
         "n_entries": len(columns),
-        "columns": _rows([str(c) for c in columns]),
-        "coefficients": _rows(coefficients),
-        "term_groups": _rows([str(g) for g in term_groups]),
+        "columns": number_rows([str(c) for c in columns]),
+        "coefficients": number_rows(coefficients),
+        "term_groups": number_rows([str(g) for g in term_groups]),
         "used_atoms": used,
         "weighted": weighted,
         "operations": {"arithmetic": arithmetic,
@@ -216,8 +216,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "atom_inputs": sorted({i for j in used for i, _ in system.input_atoms[j].phase}),
         "n_atoms": len(used),
         "n_groups": len(groups),
-        "group_parent": _rows([str(p) for p, _ in links]),
-        "group_atom": _rows([str(a) for _, a in links]),
+        "group_parent": number_rows([str(p) for p, _ in links]),
+        "group_atom": number_rows([str(a) for _, a in links]),
         "batch": batch,
         "index_type": index_type,
         "n_terms": n_terms,
