@@ -165,9 +165,9 @@ def test_order4_car_table_agrees_with_python(tmp_path):
 
 
 @pytest.mark.parametrize("language", ["c", "cpp"])
-def test_table_default_moments_equal_the_straight_ones(language, tmp_path):
-    """With the table step, initial_moments_default is a table too; its moments are the straight-line ones,
-    bit for bit (the same literals)."""
+def test_table_initial_moments_equal_the_straight_ones(language, tmp_path):
+    """With the table step, initial_moments_default and initial_moments (a point start) are tables too; their
+    moments are the straight-line ones bit for bit (the same literals; the same products, left to right)."""
     cc = h.compiler("gcc" if language == "c" else "g++")
     if cc is None:
         pytest.skip("no gcc/g++")
@@ -180,10 +180,13 @@ def test_table_default_moments_equal_the_straight_ones(language, tmp_path):
         for generated in render(system, language, options=Options(step_style=style)):
             (directory / generated.name).write_text(generated.content)
         if language == "c":
-            assert ("dubins_default_moments_" in (directory / "dubins.c").read_text()) == (style == "table")
+            text = (directory / "dubins.c").read_text()
+            assert ("dubins_default_moments_" in text) == ("dubins_point_factor_" in text) == (style == "table")
             (directory / "main.c").write_text(
                 '#include <stdio.h>\n#include "dubins.h"\nint main(void)\n{\n    double m[DUBINS_N_MOMENTS];\n'
-                '    int k;\n    dubins_initial_moments_default(m);\n'
+                '    const double x0[4] = {0.3, -1.7, 1.1, 0.7};\n    int k;\n    dubins_initial_moments_default(m);\n'
+                '    for (k = 0; k < DUBINS_N_MOMENTS; ++k) printf("%.17g\\n", m[k]);\n'
+                '    dubins_initial_moments(x0, m);\n'
                 '    for (k = 0; k < DUBINS_N_MOMENTS; ++k) printf("%.17g\\n", m[k]);\n    return 0;\n}\n')
             sources, flags = [str(directory / "main.c"), str(directory / "dubins.c")], h.C_FLAGS
         else:
@@ -192,9 +195,12 @@ def test_table_default_moments_equal_the_straight_ones(language, tmp_path):
                 '    float f[dubins::kNumMoments];\n    dubins::initial_moments_default(m);\n'
                 '    dubins::initial_moments_default<float>(f);\n'
                 '    for (double v : m) std::printf("%.17g\\n", v);\n'
+                '    const double x0[4] = {0.3, -1.7, 1.1, 0.7};\n    dubins::initial_moments(x0, m);\n'
+                '    for (double v : m) std::printf("%.17g\\n", v);\n'
                 '    for (float v : f) std::printf("%.9g\\n", static_cast<double>(v));\n    return 0;\n}\n')
             sources, flags = [str(directory / "main.cpp")], h.CXX_FLAGS
         subprocess.run([cc, *flags, "-O1", "-I", str(directory), *sources, "-o", str(directory / "run"), "-lm"],
                        check=True, capture_output=True)
         printed[style] = subprocess.run([str(directory / "run")], check=True, capture_output=True, text=True).stdout
-    assert printed["table"] == printed["straight"] and len(printed["table"].split()) >= system.n_moments
+    assert printed["table"] == printed["straight"] and len(printed["table"].split()) >= 2 * system.n_moments
+    assert len(set(printed["table"].split()[system.n_moments:2 * system.n_moments])) > system.n_moments // 2

@@ -376,19 +376,38 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
             locals_.append({"name": f"n{i}", "value": f"{function_name('sin')}(x0[{i}])", "text": comment_lines(f"sin({state.name})")[0]})
     if system.central:
         return locals_, _central_point_values(system, printer)
-    values = []
+    values = [" * ".join(names) if names else printer.literal(1.0) for names in point_factors(system)]
+    return locals_, values
+
+
+def point_factors(system: MomentSystem) -> List[List[str]]:
+    """Per moment of a point start (not central), the locals it multiplies, a power as repeated names."""
+    rows = []
     for factors in system.initial_factors:
-        parts = []
+        names: List[str] = []
         for i, j in factors:
             state = system.initial_states[i]
             key = state.needed[j]
             if state.is_angle:
-                parts += [printer.power(f"c{i}", key[0])] if key[0] else []
-                parts += [printer.power(f"n{i}", key[1])] if key[1] else []
+                names += [f"c{i}"] * key[0] + [f"n{i}"] * key[1]
             else:
-                parts.append(printer.power(f"s{i}", key[0]))
-        values.append(" * ".join(parts) if parts else printer.literal(1.0))
-    return locals_, values
+                names += [f"s{i}"] * key[0]
+        rows.append(names)
+    return rows
+
+
+def point_start_table(system: MomentSystem, locals_: list) -> dict:
+    """initial_moments as tables (with the table step): the locals into x (x[last] = 1), and each moment the
+    product of its row of x, left to right as the straight-line product (so bit for bit the same)."""
+    slot = {local["name"]: k for k, local in enumerate(locals_)}
+    starts, indices = [0], []
+    for names in point_factors(system):
+        indices += [slot[name] for name in names] or [len(locals_)]
+        starts.append(len(indices))
+    index_type = "unsigned short" if max(len(indices), len(locals_) + 1) <= 0xFFFF else "unsigned int"
+    return {"n_locals": len(locals_), "starts": c_table.number_rows([str(v) for v in starts]),
+            "factors": c_table.number_rows([str(v) for v in indices]), "n_factors": len(indices),
+            "index_type": index_type}
 
 
 def _central_point_values(system: MomentSystem, printer: TermPrinter) -> list:
@@ -556,6 +575,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         table = c_table.context(system, printer, function_name, _CoefficientNames)
         if system.initial_default is not None:
             table["initial_default"] = c_table.number_rows([printer.table_literal(v) for v in system.initial_default])
+        table["point_start"] = None if system.central else point_start_table(system, initial_locals)
         whole, chunks, operations, trig = {"atoms": []}, [], table["operations"], table["uses_trig"]
     else:
         table, (whole, chunks, operations, trig) = None, _straight_line(system, printer, function_name)
