@@ -127,7 +127,7 @@ def test_table_step_batch_vectorises(tmp_path):
                             capture_output=True, text=True, check=True)
     source = (tmp_path / "unicycle.c").read_text().splitlines()
     vectorised = {int(n) for n in re.findall(r"unicycle\.c:(\d+):\d+: optimized: loop vectorized", result.stderr)}
-    term_loops = [k + 1 for k, line in enumerate(source) if "o[j] += c" in line]
+    term_loops = [k + 1 for k, line in enumerate(source) if "; ++j) o[j] " in line]
     assert term_loops and all(any(abs(line - v) <= 1 for v in vectorised) for line in term_loops), result.stderr
 
 
@@ -135,14 +135,14 @@ def test_step_style_option_and_threshold_choose_the_table():
     system = system_of(DATA / "unicycle_inputs.yaml")
     straight = render(system, "c")[1].content
     table = render(system, "c", options=Options(step_style="table"))[1].content
-    assert "unicycle_coefficient1_" in table and "unicycle_coefficient1_" not in straight
+    assert "unicycle_batch_coefficient_" in table and "unicycle_batch_coefficient_" not in straight
     assert "_advance_" in straight and "_advance_" not in table
     assert c_table.size(system) <= c_table.TABLE_ABOVE     # small: auto keeps straight-line code
     assert render(system, "c", options=Options(step_style="straight"))[1].content.split("\n", 1)[1] == \
         straight.split("\n", 1)[1]
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(c_table, "TABLE_ABOVE", c_table.size(system) - 1)
-        assert "unicycle_coefficient1_" in render(system, "c")[1].content
+        assert "unicycle_batch_coefficient_" in render(system, "c")[1].content
 
 
 def test_order4_car_table_agrees_with_python(tmp_path):
@@ -162,3 +162,45 @@ def test_order4_car_table_agrees_with_python(tmp_path):
     assert "_advance_" in (tmp_path / "straight" / f"{case.system.name}.c").read_text()
     for what in ("propagate", "step", "batch"):
         assert_close(result[what], straight[what], 1e-13, f"order-4 car: table vs straight-line C {what}")
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+def test_table_initial_moments_equal_the_straight_ones(language, tmp_path):
+    """With the table step, initial_moments_default and initial_moments (a point start) are tables too; their
+    moments are the straight-line ones bit for bit (the same literals; the same products, left to right)."""
+    cc = h.compiler("gcc" if language == "c" else "g++")
+    if cc is None:
+        pytest.skip("no gcc/g++")
+    system = system_of(next(p for p in SPECS if p.stem == "dubins"))
+    assert system.initial_default is not None
+    printed = {}
+    for style in ("straight", "table"):
+        directory = tmp_path / style
+        directory.mkdir()
+        for generated in render(system, language, options=Options(step_style=style)):
+            (directory / generated.name).write_text(generated.content)
+        if language == "c":
+            text = (directory / "dubins.c").read_text()
+            assert ("dubins_default_moments_" in text) == ("dubins_point_factor_" in text) == (style == "table")
+            (directory / "main.c").write_text(
+                '#include <stdio.h>\n#include "dubins.h"\nint main(void)\n{\n    double m[DUBINS_N_MOMENTS];\n'
+                '    const double x0[4] = {0.3, -1.7, 1.1, 0.7};\n    int k;\n    dubins_initial_moments_default(m);\n'
+                '    for (k = 0; k < DUBINS_N_MOMENTS; ++k) printf("%.17g\\n", m[k]);\n'
+                '    dubins_initial_moments(x0, m);\n'
+                '    for (k = 0; k < DUBINS_N_MOMENTS; ++k) printf("%.17g\\n", m[k]);\n    return 0;\n}\n')
+            sources, flags = [str(directory / "main.c"), str(directory / "dubins.c")], h.C_FLAGS
+        else:
+            (directory / "main.cpp").write_text(
+                '#include <cstdio>\n#include "dubins.hpp"\nint main()\n{\n    double m[dubins::kNumMoments];\n'
+                '    float f[dubins::kNumMoments];\n    dubins::initial_moments_default(m);\n'
+                '    dubins::initial_moments_default<float>(f);\n'
+                '    for (double v : m) std::printf("%.17g\\n", v);\n'
+                '    const double x0[4] = {0.3, -1.7, 1.1, 0.7};\n    dubins::initial_moments(x0, m);\n'
+                '    for (double v : m) std::printf("%.17g\\n", v);\n'
+                '    for (float v : f) std::printf("%.9g\\n", static_cast<double>(v));\n    return 0;\n}\n')
+            sources, flags = [str(directory / "main.cpp")], h.CXX_FLAGS
+        subprocess.run([cc, *flags, "-O1", "-I", str(directory), *sources, "-o", str(directory / "run"), "-lm"],
+                       check=True, capture_output=True)
+        printed[style] = subprocess.run([str(directory / "run")], check=True, capture_output=True, text=True).stdout
+    assert printed["table"] == printed["straight"] and len(printed["table"].split()) >= 2 * system.n_moments
+    assert len(set(printed["table"].split()[system.n_moments:2 * system.n_moments])) > system.n_moments // 2

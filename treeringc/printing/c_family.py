@@ -94,6 +94,16 @@ class CFamilyTerms(TermPrinter):
         """A coefficient in a table of the table step (c_table): by default the literal itself."""
         return self.literal(value)
 
+    def table_coefficient(self, text: str) -> str:
+        """A coefficient read from a table, as the step multiplies by it."""
+        return text
+
+    def table_term(self, offset: int, weighted: bool) -> str:
+        """Term `offset` of a row of the table step: the row's coefficients `cf`, input groups `gr` and value
+        columns `cl` start at its first term."""
+        weight = f" * w[gr[{offset}]]" if weighted else ""
+        return f"{self.table_coefficient(f'cf[{offset}]')}{weight} * v[cl[{offset}]]"
+
 
 @dataclass(frozen=True)
 class StepPart:
@@ -366,19 +376,38 @@ def point_start(system: MomentSystem, printer: TermPrinter, function_name) -> Tu
             locals_.append({"name": f"n{i}", "value": f"{function_name('sin')}(x0[{i}])", "text": comment_lines(f"sin({state.name})")[0]})
     if system.central:
         return locals_, _central_point_values(system, printer)
-    values = []
+    values = [" * ".join(names) if names else printer.literal(1.0) for names in point_factors(system)]
+    return locals_, values
+
+
+def point_factors(system: MomentSystem) -> List[List[str]]:
+    """Per moment of a point start (not central), the locals it multiplies, a power as repeated names."""
+    rows = []
     for factors in system.initial_factors:
-        parts = []
+        names: List[str] = []
         for i, j in factors:
             state = system.initial_states[i]
             key = state.needed[j]
             if state.is_angle:
-                parts += [printer.power(f"c{i}", key[0])] if key[0] else []
-                parts += [printer.power(f"n{i}", key[1])] if key[1] else []
+                names += [f"c{i}"] * key[0] + [f"n{i}"] * key[1]
             else:
-                parts.append(printer.power(f"s{i}", key[0]))
-        values.append(" * ".join(parts) if parts else printer.literal(1.0))
-    return locals_, values
+                names += [f"s{i}"] * key[0]
+        rows.append(names)
+    return rows
+
+
+def point_start_table(system: MomentSystem, locals_: list) -> dict:
+    """initial_moments as tables (with the table step): the locals into x (x[last] = 1), and each moment the
+    product of its row of x, left to right as the straight-line product (so bit for bit the same)."""
+    slot = {local["name"]: k for k, local in enumerate(locals_)}
+    starts, indices = [0], []
+    for names in point_factors(system):
+        indices += [slot[name] for name in names] or [len(locals_)]
+        starts.append(len(indices))
+    index_type = "unsigned short" if max(len(indices), len(locals_) + 1) <= 0xFFFF else "unsigned int"
+    return {"n_locals": len(locals_), "starts": c_table.number_rows([str(v) for v in starts]),
+            "factors": c_table.number_rows([str(v) for v in indices]), "n_factors": len(indices),
+            "index_type": index_type}
 
 
 def _central_point_values(system: MomentSystem, printer: TermPrinter) -> list:
@@ -532,19 +561,17 @@ def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, functio
 def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin. Large steps
     are emitted as tables driven by loops (c_table; `table` is then set and the straight-line data empty).
-    A spec with run-time parameters always gets the straight-line step (the tables do not read the
-    coefficient struct yet)."""
-    if system.parameters and options.step_style == "table":
-        from ..errors import Location, SpecError
-        raise SpecError(Location(system.source_name, 1, 1), "--step-style table does not take run-time "
-                        "parameters yet", "use --step-style straight (or auto) for a spec with parameters")
+    The table step reads prepared atoms (run-time parameters) from the coefficient struct as it reads
+    input atoms."""
     initial_locals, initial_values = point_start(system, printer, function_name)
     gaussian = gaussian_start(system, printer)
-    # a run-time exponential has no table step, nor (yet) a spec with parameters
-    if system.exponential is None and not system.parameters and c_table.chosen(system, options.step_style):
-        table = c_table.context(system, printer, function_name)
-        whole, chunks, operations = {"atoms": []}, [], table["operations"]
-        trig = any(system.input_atoms[j].kind != "input" for j in table["used_atoms"])
+    # a run-time exponential has no table step
+    if system.exponential is None and c_table.chosen(system, options.step_style):
+        table = c_table.context(system, printer, function_name, _CoefficientNames)
+        if system.initial_default is not None:
+            table["initial_default"] = c_table.number_rows([printer.table_literal(v) for v in system.initial_default])
+        table["point_start"] = None if system.central else point_start_table(system, initial_locals)
+        whole, chunks, operations, trig = {"atoms": []}, [], table["operations"], table["uses_trig"]
     else:
         table, (whole, chunks, operations, trig) = None, _straight_line(system, printer, function_name)
     rhs = None

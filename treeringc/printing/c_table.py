@@ -25,8 +25,16 @@ from . import TermPrinter, phase_text
 # Above this many terms x (1 + input-atom factors) the table step is the default (`--step-style auto`):
 # bench/bench_c_table.py measured gcc -O2 on the straight-line step passing ~5 s around there, while the
 # table step compiles in well under a second at any size. A module constant so that tests can force it.
-TABLE_ABOVE = 6000
+TABLE_ABOVE = 5000
 NUMBERS_PER_LINE = 16
+# step: rows of up to SHORT_ROW terms are grouped by their number of terms, one loop per number with the
+# row's sum written out (a fixed trip count: no branch to mispredict per row); longer rows are padded with
+# zero terms to a multiple of LONG_STRIDE and summed by one loop into LONG_STRIDE partial sums. Short rows of
+# one length go ROW_LANES at a time, their terms interleaved, so the sums proceed side by side
+# (bench/bench_c_table.py: 1.4x faster than one row at a time on the order-4 car).
+SHORT_ROW = 16
+LONG_STRIDE = 4
+ROW_LANES = 2
 
 
 def size(system: MomentSystem) -> int:
@@ -45,7 +53,7 @@ def chosen(system: MomentSystem, style: str) -> bool:
     return size(system) > TABLE_ABOVE
 
 
-def _rows(values: Sequence[str], indent: str = "    ") -> List[str]:
+def number_rows(values: Sequence[str], indent: str = "    ") -> List[str]:
     """Array initialiser lines, NUMBERS_PER_LINE values a line."""
     return [indent + ", ".join(values[k:k + NUMBERS_PER_LINE]) + ","
             for k in range(0, len(values), NUMBERS_PER_LINE)]
@@ -84,8 +92,20 @@ def _products(factors, n_moments: int):
     return ordered, links
 
 
-def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[str, object]:
-    """Template data of the table step (the `table` variable of the C and C++ templates)."""
+def _sum_text(terms: Sequence[str], printer: TermPrinter) -> str:
+    """A balanced sum of `terms` on one line ((a + b) + (c + d) ...): dependency depth log2(terms)."""
+    if not terms:
+        return printer.literal(0.0)
+    if len(terms) == 1:
+        return terms[0]
+    half = (len(terms) + 1) // 2
+    left, right = _sum_text(terms[:half], printer), _sum_text(terms[half:], printer)
+    return f"{left} + {right if len(terms) - half == 1 else '(' + right + ')'}"
+
+
+def context(system: MomentSystem, printer: TermPrinter, function_name, coefficient_names) -> Dict[str, object]:
+    """Template data of the table step (the `table` variable of the C and C++ templates); `coefficient_names`
+    wraps the printer so that prepared atoms are spelled as members of the coefficient struct (c->a3)."""
     used = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
     slot = {j: s for s, j in enumerate(used)}
 
@@ -93,67 +113,119 @@ def context(system: MomentSystem, printer: TermPrinter, function_name) -> Dict[s
         atom = system.input_atoms[j]
         if atom.kind == "input":
             return f"u[{atom.phase[0][0]} * stride]"
-        return f"{function_name(atom.kind)}({phase_text(atom.phase, atom.offset, printer, lambda i: f'u[{i} * stride]')})"
+        if atom.stage == "prepare":   # computed once per call by NAME_prepare, read from the coefficients
+            return f"c->{printer.atom(j)}"
+        # a phase coefficient that is a parameter is read from the coefficients (c->a3 * u[0 * stride])
+        reads = any(scale is not None for scale in atom.scales) or atom.offset_atom is not None
+        phase = phase_text(atom.phase, atom.offset, coefficient_names(printer) if reads else printer,
+                           lambda i: f"u[{i} * stride]", atom.scales, atom.offset_atom)
+        return f"{function_name(atom.kind)}({phase})"
 
     atoms = [{"slot": slot[j], "value": value(j), "text": system.input_atoms[j].text} for j in used]
     powers = {tuple(t.input_powers[j] for j in used) for terms in system.updates for t in terms}
     groups, links = _groups(sorted(powers), len(used))
     group_of = {p: g for g, p in enumerate(groups)}
-    by_degree: Dict[int, list] = {}
-    for row, terms in enumerate(system.updates):
-        for t in terms:
-            by_degree.setdefault(len(t.factors), []).append((row, t))
     products, product_links = _products({t.factors for terms in system.updates for t in terms}, system.n_moments)
     column = {f: k for k, f in enumerate(products)}
-    starts, columns, coefficients, term_groups = [0], [], [], []
-    for row, terms in enumerate(system.updates):
-        for t in terms:
-            columns.append(column[t.factors])
-            coefficients.append(printer.table_literal(t.coefficient))
-            term_groups.append(group_of[tuple(t.input_powers[j] for j in used)])
-        starts.append(len(columns))
-    largest = max([system.n_moments, len(groups), len(products), len(columns)]
-                  + [len(v) for v in by_degree.values()])
-    index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
-    classes = []
-    for degree in sorted(by_degree):
-        members = by_degree[degree]
-        classes.append({
-            "degree": degree,
-            "count": len(members),
-            "coefficients": _rows([printer.table_literal(t.coefficient) for _, t in members]),
-            "rows": _rows([str(row) for row, _ in members]),
-            "groups": _rows([str(group_of[tuple(t.input_powers[j] for j in used)]) for _, t in members]),
-            "factors": _rows([str(i) for _, t in members for i in t.factors]),
-        })
-    n_terms = sum(c["count"] for c in classes)
     weighted = bool(used)    # terms multiply by w[group] only when some input atom is used
-    arithmetic = sum(c["count"] * (c["degree"] + (2 if weighted else 1)) for c in classes) + len(links)
+    n_updates = len(system.updates)
+    by_length: Dict[int, List[int]] = {}
+    for row in range(n_updates):
+        by_length.setdefault(min(len(system.updates[row]), SHORT_ROW + 1), []).append(row)
+    order: List[int] = []
+    columns, coefficients, term_groups, long_ends = [], [], [], []
+    row_classes: List[dict] = []
+
+    def add(term):
+        columns.append(column[term.factors])
+        coefficients.append(printer.table_literal(term.coefficient))
+        term_groups.append(group_of[tuple(term.input_powers[j] for j in used)])
+
+    for length in sorted(by_length):
+        rows = by_length[length]
+        if length > SHORT_ROW:
+            for row in rows:
+                terms = system.updates[row]
+                order.append(row)
+                for t in terms:
+                    add(t)
+                padding = -len(terms) % LONG_STRIDE
+                columns.extend([system.n_moments] * padding)   # the value 1.0, times a zero coefficient
+                coefficients.extend([printer.table_literal(0.0)] * padding)
+                term_groups.extend([0] * padding)
+                long_ends.append(len(columns))
+            continue
+        # rows in pairs, their terms interleaved (term i of the pair's first row, then of its second), so that
+        # the two sums proceed side by side on neighbouring coefficients
+        width = ROW_LANES if len(rows) >= ROW_LANES else 1
+        paired = len(rows) - len(rows) % width
+        for first in range(0, paired, width):
+            lanes = rows[first:first + width]
+            order.extend(lanes)
+            for i in range(length):
+                for row in lanes:
+                    add(system.updates[row][i])
+        if paired:
+            row_classes.append({"length": length, "count": paired // width, "lanes": width, "step": length * width,
+                                "sums": [_sum_text([printer.table_term(width * i + lane, weighted)
+                                                    for i in range(length)], printer) for lane in range(width)]})
+        for row in rows[paired:]:
+            order.append(row)
+            for t in system.updates[row]:
+                add(t)
+        if len(rows) > paired:
+            row_classes.append({"length": length, "count": len(rows) - paired, "lanes": 1, "step": length,
+                                "sums": [_sum_text([printer.table_term(i, weighted) for i in range(length)],
+                                                   printer)]})
+    largest = max([system.n_moments, len(groups), len(products), len(columns)])
+    index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
+    # step_batch: every term in row order, trajectories innermost
+    batch_terms = [(row, t) for row, terms in enumerate(system.updates) for t in terms]
+    n_terms = len(batch_terms)
+    arithmetic = n_terms * (3 if weighted else 2) + len(product_links) + len(links)
+    batch = {
+        "coefficients": number_rows([printer.table_literal(t.coefficient) for _, t in batch_terms]),
+        "rows": number_rows([str(row) for row, _ in batch_terms]),
+        "groups": number_rows([str(group_of[tuple(t.input_powers[j] for j in used)]) for _, t in batch_terms]),
+        "columns": number_rows([str(column[t.factors]) for _, t in batch_terms]),
+    }
     return {
         # step: values v = (m, 1, products), then each row a sum over its terms coefficient * w[group] * v[column]
         "n_values": len(products),
         "n_products": len(product_links),
-        "product_parent": _rows([str(p) for p, _ in product_links]),
-        "product_factor": _rows([str(f) for _, f in product_links]),
-        "row_start": _rows([str(s) for s in starts]),
-        "columns": _rows([str(c) for c in columns]),
-        "coefficients": _rows(coefficients),
-        "term_groups": _rows([str(g) for g in term_groups]),
+        "product_parent": number_rows([str(p) for p, _ in product_links]),
+        "product_factor": number_rows([str(f) for _, f in product_links]),
+        "row_order": number_rows([str(row) for row in order]),
+        "row_classes": row_classes,
+        "long_ends": number_rows([str(end) for end in long_ends]),
+        "n_long": len(long_ends),
+        "long_stride": LONG_STRIDE,
+        "short_row": SHORT_ROW,
+        "row_lanes": ROW_LANES,
+        "long_terms": [printer.table_term(i, weighted) for i in range(LONG_STRIDE)],
+        "long_sum": _sum_text([f"s{i}" for i in range(LONG_STRIDE)], printer),
+        "n_entries": len(columns),
+        "columns": number_rows([str(c) for c in columns]),
+        "coefficients": number_rows(coefficients),
+        "term_groups": number_rows([str(g) for g in term_groups]),
         "used_atoms": used,
         "weighted": weighted,
         "operations": {"arithmetic": arithmetic,
-                       "transcendental": sum(system.input_atoms[j].kind != "input" for j in used)},
+                       "transcendental": sum(system.input_atoms[j].kind in ("cos", "sin") for j in used)},
         "atoms": atoms,
         "atom_inputs": sorted({i for j in used for i, _ in system.input_atoms[j].phase}),
         "n_atoms": len(used),
         "n_groups": len(groups),
-        "group_parent": _rows([str(p) for p, _ in links]),
-        "group_atom": _rows([str(a) for _, a in links]),
-        "classes": classes,
+        "group_parent": number_rows([str(p) for p, _ in links]),
+        "group_atom": number_rows([str(a) for _, a in links]),
+        "batch": batch,
         "index_type": index_type,
         "n_terms": n_terms,
-        "reads_moments": any(c["degree"] for c in classes),
-        "uses_trig": any(system.input_atoms[j].kind != "input" for j in used),
+        "reads_moments": any(t.factors for _, t in batch_terms),
+        "uses_trig": any(system.input_atoms[j].kind in ("cos", "sin") for j in used),
+        # some input monomial reads the coefficient struct (a prepared atom, or one inside a phase)
+        "reads_coefficients": any("c->" in atom["value"] for atom in atoms),
+        "reads_inputs": any(system.input_atoms[j].stage != "prepare" for j in used),
         "zero": printer.literal(0.0),
         "one": printer.literal(1.0),
         "size": size(system),
