@@ -13,15 +13,11 @@ import pytest
 from conftest import import_generated, system_of
 
 ROOT = Path(__file__).resolve().parent.parent
-# Issue 17's stress specs (bench/specs/stress_two_*.yaml, added for the C table step) are the first where the
-# two paths differ: by 1.2e-13 and 1.2e-14 relative after 40 steps from a start far from the origin. A known,
-# open discrepancy of the Python fast path, kept visible here: strict, so that a fix shows up as XPASS.
-DIFFER = {"stress_two_angles", "stress_two_inputs"}
-SPECS = [pytest.param(path, marks=pytest.mark.xfail(strict=True, reason="the single-trajectory path differs from "
-                                                     "the batched one by up to 1.2e-13 relative on this spec"))
-         if path.stem in DIFFER else path
-         for path in sorted((ROOT / "specs").glob("*.yaml")) + sorted((ROOT / "tests" / "data").glob("*.yaml"))
-         + sorted((ROOT / "bench" / "specs").glob("*.yaml"))]
+# Issue 17's stress specs (bench/specs/stress_*.yaml) are included: their powers of input atoms showed that
+# Python's float ** rounds differently from numpy's power (1.2e-13 apart after 40 steps until the fast path
+# took its powers from numpy).
+SPECS = (sorted((ROOT / "specs").glob("*.yaml")) + sorted((ROOT / "tests" / "data").glob("*.yaml"))
+         + sorted((ROOT / "bench" / "specs").glob("*.yaml")))
 
 
 def agree(single, batched):

@@ -42,6 +42,15 @@ class PythonPrinter(PythonCodePrinter, TermPrinter):
         return f"{self.array_module}.{kind}"
 
 
+class ScalarPowerPrinter(PythonPrinter):
+    """The single-trajectory step's spelling: a power of an atom reads a local that numpy computes once per
+    step, because Python's `float ** int` rounds differently from numpy's `power` (which the batched step
+    uses) in about 3 % of cases, and those last bits grow along a trajectory."""
+
+    def power(self, base: str, exponent: int) -> str:
+        return f"{base}p{exponent}"
+
+
 class NumPyProgramPrinter(NumPyPrinter):
     """Run-time programs (parameters, which may be arrays): numpy functions as `np.cos`, literals as the
     shortest round-trip repr."""
@@ -107,6 +116,13 @@ def context(system: MomentSystem, options: Options = Options(), printer: PythonP
         scalar_atoms.append({"name": printer.atom(j), "value": scalar, "text": atom.text})
     updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.updates)]
+    atom_powers = sorted({(j, p) for terms in system.updates for t in terms for j, p in enumerate(t.input_powers)
+                          if p > 1}) if printer.array_module == "np" else []
+    scalar_updates = updates
+    if atom_powers:
+        scalar_printer = ScalarPowerPrinter()
+        scalar_updates = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, scalar_printer)}
+                          for k, terms in enumerate(system.updates)]
     rhs = None
     if system.rhs is not None:
         rhs = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
@@ -167,6 +183,9 @@ def context(system: MomentSystem, options: Options = Options(), printer: PythonP
         "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms) or bool(system.exponential),
         "exponential": exponential_data(system, printer),
         "updates": updates,
+        "scalar_updates": scalar_updates,
+        "atom_powers": [{"name": f"{printer.atom(j)}p{p}", "atom": printer.atom(j), "exponent": p}
+                        for j, p in atom_powers],
         "rhs": rhs,
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
         "law_units": laws,
