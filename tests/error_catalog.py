@@ -407,6 +407,13 @@ CASES = (
          spec(moments="moments: [x^2]\n", extra="initial:\n  x: " + MARK + "{dist: normal, mean: 1e200, std: 1}\n"),
          "the initial moment E[x^2] is 1.0e+400, outside the range of a double",
          "the schema does not evaluate moments", compiled=True),
+    Case("central-angle-spread-parameter", "Model", "central coordinates with an angle's initial spread a "
+         "parameter", spec(head="treeringc: 1\nname: demo\ncentral: true\nparameters: {s: 0.1}\n",
+                           states="states:\n  x: x + cos(theta)\n  theta: theta + w\n",
+                           extra="initial:\n  theta: " + MARK + "{dist: normal, mean: 0, std: s}\n"),
+         "the normal initial law of angle 'theta' depends on parameters in its spread",
+         "the schema cannot see the model's structure", "only the location of an angle's law may be a parameter",
+         compiled=True),
 
     # --- names ----------------------------------------------------------------------------------------
     Case("name-grammar", "Names", "a name of the expression grammar", extra_state(MARK + "cos: x"),

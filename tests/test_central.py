@@ -403,15 +403,18 @@ def test_constraints_in_central_coordinates_are_refused_with_a_reason():
     assert "--raw" in caught.value.format()
 
 
-def test_parameters_in_central_coordinates_are_refused_with_a_reason():
-    from treeringc.errors import SpecError
-
+def test_parameters_in_central_coordinates(compile_python):
+    """A parameter inside the dynamics (tests/test_central_params.py has the full checks)."""
     text = spec_text("linear_gaussian").replace("constants:\n", "parameters:\n  k: 0.98\nconstants:\n", 1)
     text = text.replace("0.98*vel", "k*vel")
     assert "k*vel" in text and "parameters" in text
-    with pytest.raises(SpecError, match="parameters are not available in central coordinates"):
-        system_of(text)
-    assert system_of(text, Options(central=False)).parameters
+    central = compile_python(text)
+    raw = compile_python(text, Options(central=False))
+    u = inputs_for(raw, 30)
+    converted = central.to_raw(central.propagate(central.initial_moments(), 30, u, params={"k": 0.9}))
+    expected = raw.propagate(raw.initial_moments(), 30, u, params={"k": 0.9})
+    np.testing.assert_allclose(converted[:, [central.RAW_MOMENTS.index(n) for n in raw.MOMENTS]], expected,
+                               rtol=1e-12, atol=1e-300)
 
 
 def test_exact_continuous_time_in_central_coordinates_is_refused():
@@ -428,10 +431,3 @@ def test_euler_maruyama_in_central_coordinates_equals_raw_at_the_origin(compile_
     raw_traj, central_traj = run(raw, 30), run(central, 30)
     converted = central.to_raw(central_traj)[:, [central.RAW_MOMENTS.index(n) for n in raw.MOMENTS]]
     np.testing.assert_allclose(converted, raw_traj, rtol=1e-10, atol=1e-12)
-
-
-def test_joint_initial_laws_in_central_coordinates_are_refused():
-    from treeringc.errors import SpecError
-
-    with pytest.raises(SpecError, match="joint initial laws are not available in central coordinates"):
-        system_of(ROOT / "specs" / "dubins_gaussian.yaml", CENTRAL)

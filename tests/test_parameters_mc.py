@@ -18,48 +18,50 @@ def check(module, params, simulate, inputs=None, **point):
     assert z < Z_LIMIT, f"moment {name} at step {t} is off by {z:.1f} standard errors"
 
 
+def simulate_car(p, rng, inputs, x, y, theta, v=None):
+    """Sample paths of SPECS["car"] under the parameter values p from the initial samples x, y, theta (v from
+    its law): (t, lifted states) for t = 0..len(inputs)."""
+    v = rng.uniform(0.8, p["v_max"], x.size) if v is None else v
+    for t in range(len(inputs) + 1):
+        yield t, lifted({"x": x, "y": y, "v": v, "theta": theta}, ["theta"])
+        if t == len(inputs):
+            return
+        x, y = x + p["dt"] * v * np.cos(theta + p["phi"]), y + p["dt"] * v * np.sin(theta)
+        v = v + p["sigma_v"] * rng.normal(0, 1, x.size)
+        theta = theta + p["dt"] * inputs[t, 0] + p["sigma_th"] * rng.normal(0, 1, x.size)
+
+
 def test_car_with_wider_noise_and_another_time_step(compile_python):
     module = compile_python(SPECS["car"])
     params = {"dt": 0.2, "sigma_th": 0.3, "sigma_v": 0.1, "v_max": 1.5, "phi": -0.2}
     inputs = np.column_stack([np.sin(np.arange(STEPS))])
     rng = np.random.default_rng(11)
+    check(module, params, lambda: simulate_car(params, rng, inputs, np.zeros(N), np.zeros(N),
+                                               rng.normal(0.1, params["sigma_th"], N)), inputs)
 
-    def simulate():
-        p = params
-        x, y = np.zeros(N), np.zeros(N)
-        v = rng.uniform(0.8, p["v_max"], N)
-        theta = rng.normal(0.1, p["sigma_th"], N)
-        for t in range(STEPS + 1):
-            yield t, lifted({"x": x, "y": y, "v": v, "theta": theta}, ["theta"])
-            if t == STEPS:
-                return
-            x, y = x + p["dt"] * v * np.cos(theta + p["phi"]), y + p["dt"] * v * np.sin(theta)
-            v = v + p["sigma_v"] * rng.normal(0, 1, N)
-            theta = theta + p["dt"] * inputs[t, 0] + p["sigma_th"] * rng.normal(0, 1, N)
 
-    check(module, params, simulate, inputs)
+FAMILY_PARAMS = {"a": 0.8, "mu": -0.2, "s": 0.3, "lo": -0.5, "hi": 0.2, "al": 3.0, "be": 2.0, "k": 0.8, "sc": 0.5,
+                 "r": 2.0, "l": -0.1, "b": 0.2, "p": 0.1, "v1": 0.4, "c0": 0.05}
+
+
+def simulate_families(p, rng, steps=STEPS, n=N):
+    """Sample paths of SPECS["families"] under the parameter values p: (t, states) for t = 0..steps."""
+    x = rng.normal(p["mu"], p["s"], n)
+    y = rng.gamma(p["k"], p["sc"], n)
+    for t in range(steps + 1):
+        yield t, {"x": x, "y": y}
+        w_n = rng.normal(p["mu"], p["s"], n)
+        x_next = p["a"] * x + w_n + rng.uniform(p["lo"], p["hi"], n) + rng.beta(p["al"], p["be"], n)
+        y = (p["a"] * y + rng.gamma(p["k"], p["sc"], n) + rng.exponential(1 / p["r"], n)
+             + rng.laplace(p["l"], p["b"], n) + rng.choice([-0.1, 0.0, p["v1"]], n, p=[p["p"], 0.5, 0.5 - p["p"]])
+             + p["c0"] + x * w_n)
+        x = x_next
 
 
 def test_every_family_with_parameters(compile_python):
     module = compile_python(SPECS["families"])
-    params = {"a": 0.8, "mu": -0.2, "s": 0.3, "lo": -0.5, "hi": 0.2, "al": 3.0, "be": 2.0, "k": 0.8, "sc": 0.5,
-              "r": 2.0, "l": -0.1, "b": 0.2, "p": 0.1, "v1": 0.4, "c0": 0.05}
     rng = np.random.default_rng(12)
-
-    def simulate():
-        p = params
-        x = rng.normal(p["mu"], p["s"], N)
-        y = rng.gamma(p["k"], p["sc"], N)
-        for t in range(STEPS + 1):
-            yield t, {"x": x, "y": y}
-            w_n = rng.normal(p["mu"], p["s"], N)
-            x_next = p["a"] * x + w_n + rng.uniform(p["lo"], p["hi"], N) + rng.beta(p["al"], p["be"], N)
-            y = (p["a"] * y + rng.gamma(p["k"], p["sc"], N) + rng.exponential(1 / p["r"], N)
-                 + rng.laplace(p["l"], p["b"], N) + rng.choice([-0.1, 0.0, p["v1"]], N, p=[p["p"], 0.5, 0.5 - p["p"]])
-                 + p["c0"] + x * w_n)
-            x = x_next
-
-    check(module, params, simulate)
+    check(module, FAMILY_PARAMS, lambda: simulate_families(FAMILY_PARAMS, rng))
 
 
 def test_trigonometric_moments_of_parametric_laws(compile_python):

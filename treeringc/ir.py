@@ -13,7 +13,8 @@ import mpmath
 import sympy
 
 from ._version import __version__
-from .central import CentralAlgebra, central_law_moment, central_name, from_raw_polynomials, to_raw_polynomials
+from .central import (CentralAlgebra, central_closed_form, central_law_moment, central_name, from_raw_polynomials,
+                      joint_central_moment, symbolic_central_law_moment, to_raw_polynomials)
 from .distributions import NoRunTimeClosedForm, symbolic_mixed_moment
 from .errors import SpecError
 from .expr import is_parametric, parameters_of
@@ -208,7 +209,6 @@ class MomentSystem:
     raw_moments: Tuple[str, ...] = ()              # central: the raw name of each entry
     to_raw: Tuple[Tuple[Term, ...], ...] = ()       # central: raw entry k as a polynomial of the central state
     from_raw: Tuple[Tuple[Term, ...], ...] = ()     # central: central entry k as a polynomial of the raw state
-    initial_zero: Tuple[bool, ...] = ()            # central: entries that vanish under independent initial laws
     # run-time parameters (empty: everything is folded, the generated code is today's)
     parameters: Tuple[ParameterInfo, ...] = ()
     checks: RuntimeProgram = EMPTY                 # values the parameter checks test, over p0, p1, ...
@@ -292,12 +292,7 @@ def build_ir_folded(system: LiftedSystem, completion: Completion, disturbances: 
     names = system.names
     central = completion.coordinates == "central"
     laws, law_factors, groups, group_factors, default, gaussian = _initial_joint(system, completion.basis,
-                                                                                 initial_states)
-    if central:   # the raw default is of no use: each entry is the product of its states' central values
-        default = None
-        if all(s.law_values is not None for s in initial_states if s.needed):
-            default = tuple(0.0 if factors is None else float(mpmath.fprod(
-                [initial_states[i].law_values[j] for i, j in factors])) for factors in initial_factors)
+                                                                                 initial_states, central)
     index = {e: i for i, e in enumerate(completion.basis)}
     extra = {}
     if central:
@@ -357,7 +352,6 @@ def _central_fields(system: LiftedSystem, completion: Completion, dependence: De
         "raw_moments": tuple(moment_name(e, system.names) for e in completion.basis),
         "to_raw": terms(to_raw_polynomials(completion.basis, algebra)),
         "from_raw": terms(from_raw_polynomials(completion.basis, algebra)),
-        "initial_zero": tuple(factors is None for factors in initial_factors),
     }
 
 
@@ -517,13 +511,16 @@ def _initial(system: LiftedSystem, basis, parametric: bool = False, central: boo
         if isinstance(law, JointLaw):
             # the marginal of the joint law: the joint moment with every other state's exponent 0
             kinds, order = _joint_order(law, spec, system)
-            values = tuple(float(joint_moment(*_declared(law, order), kinds, _embed(key, name, order, kinds)))
+            moment = joint_central_moment if central else joint_moment
+            values = tuple(float(moment(*_declared(law, order), kinds, _embed(key, name, order, kinds)))
                            for key in needed)
         elif parametric and law is not None and law_is_parametric(law):
             names_out = []
             for key in needed:
                 names_out.append(f"l{len(outputs)}")
-                outputs.append((names_out[-1], _symbolic_law_moment(law, kind, key, name)))
+                value = (symbolic_central_law_moment(law, kind, key, name) if central
+                         else _symbolic_law_moment(law, kind, key, name))
+                outputs.append((names_out[-1], value))
             states.append(InitialState(name, name in system.angles, needed, _describe(law), None,
                                        tuple(names_out)))
             continue
@@ -597,9 +594,17 @@ def _law_gaussian(law, kinds):
     return (float(law["mean"]),), ((float(law["var"]),),)
 
 
-def _initial_joint(system: LiftedSystem, basis, initial_states):
+def central_zero(exponents, keys) -> bool:
+    """In central coordinates, whether an entry of order >= 2 whose independent factors have the keys
+    `keys` vanishes: one factor of order 1 is a first central moment, 0."""
+    return sum(exponents) > 1 and any(sum(key) == 1 for key in keys)
+
+
+def _initial_joint(system: LiftedSystem, basis, initial_states, central: bool = False):
     """The initial moments factored over the spec's independent laws (for its own laws and points) and over
-    the independent groups (for a normal start given at run time), with the closed forms of the latter."""
+    the independent groups (for a normal start given at run time), with the closed forms of the latter. In
+    central coordinates the values are means (keys of order 1) and central moments, and an entry with a
+    factor of order 1 is 0 (`central_zero`)."""
     spec = system.spec
     position = {name: i for i, name in enumerate(spec.state_names)}
     groups = initial_groups(spec)
@@ -645,9 +650,11 @@ def _initial_joint(system: LiftedSystem, basis, initial_states):
             outputs = state.law_outputs
         elif law is not None:
             if isinstance(law, JointLaw):
-                values = tuple(joint_moment(law, kinds, key) for key in needed)
+                moment = joint_central_moment if central else joint_moment
+                values = tuple(moment(law, kinds, key) for key in needed)
             else:
-                values = tuple(law_moment_mp(law, kinds[0], key) for key in needed)
+                moment = central_law_moment if central else law_moment_mp
+                values = tuple(moment(law, kinds[0], key) for key in needed)
         exact.append(values)
         laws.append(InitialUnit(tuple(position[n] for n in names), law.name if isinstance(law, JointLaw) else None,
                                law.describe() if law is not None else None, needed,
@@ -660,13 +667,16 @@ def _initial_joint(system: LiftedSystem, basis, initial_states):
         k = len(names)
         inputs = [(f"mean{i}", mean_symbol(i)) for i in range(k)]
         inputs += [(f"cov{i}_{j}", cov_symbol(i, j)) for i in range(k) for j in range(i, k)]
-        program = runtime_program(inputs, [(f"e{j}", closed_form(kinds, key)) for j, key in enumerate(needed)])
+        form = central_closed_form if central else closed_form
+        program = runtime_program(inputs, [(f"e{j}", form(kinds, key)) for j, key in enumerate(needed)])
         group_records.append(InitialGroup(tuple(position[n] for n in names), kinds, needed, inside, program))
     gaussian = _gaussian_start(spec, groups)
     default = None
     if all(exact[u] is not None for row in law_factors for u, _ in row):
         with mpmath.workdps(WORKING_DIGITS):
-            default = tuple(float(mpmath.fprod([exact[u][j] for u, j in row])) for row in law_factors)
+            default = tuple(0.0 if central and central_zero(e, [unit_needed[u][j] for u, j in row])
+                            else float(mpmath.fprod([exact[u][j] for u, j in row]))
+                            for e, row in zip(basis, law_factors))
     return tuple(laws), law_factors, tuple(group_records), group_factors, default, gaussian
 
 
@@ -775,7 +785,9 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
     # disturbance moments of parametric laws, each (value, text).
     lifted = [(a.value, _text(a.value)) for a in system.parameter_atoms]
     moments = [(m.value, m.name) for m in completion.runtime_moments]
-    updates = [_parametric_terms(terms, n_inputs, lifted, moments, prepared) for terms in completion.updates]
+    central = completion.coordinates == "central"
+    updates = [_parametric_terms(terms, n_inputs, lifted, moments, prepared, central)
+               for terms in completion.updates]
     n_atoms = len(atoms)
     updates = tuple(tuple(Term(t.coefficient, t.input_powers + (0,) * (n_atoms - len(t.input_powers)), t.factors)
                           for t in terms) for terms in updates)
@@ -787,7 +799,8 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
                 check_values.append((f"k{k}", value))
                 first = min(position[name] for name in parameters_of(value))
                 checks.append(ParameterCheck(f"k{k}", relation, first, message))
-    initial_states, initial_factors, initial_outputs = _initial(system, completion.basis, parametric=True)
+    initial_states, initial_factors, initial_outputs = _initial(system, completion.basis, parametric=True,
+                                                                central=completion.coordinates == "central")
     base = build_ir_folded(system, completion, disturbances, tuple(atoms), tuple(updates), initial_states,
                            initial_factors, constraints, dependence)
     return _replace(base, parameters=tuple(ParameterInfo(p.name, float(p.default), p.description)
@@ -798,7 +811,7 @@ def _with_parameters(system: LiftedSystem, completion: Completion, disturbances:
                     initial_laws=runtime_program(inputs, initial_outputs, "r"))
 
 
-def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared) -> List[Term]:
+def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared, central: bool = False) -> List[Term]:
     """The terms of one update with parameter-dependent factors merged: the terms that share their step atoms
     and moments make one term whose coefficient is one prepared atom (sum of coefficient x parameter factors),
     so that the step does the arithmetic of the folded system. A lone term times a single parameter factor
@@ -824,6 +837,8 @@ def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared) -> List[T
             continue
         expr = sympy.Add(*[_exact_or_float(coefficient) * sympy.Mul(*[value ** p for (value, _), p in factors])
                            for coefficient, factors in members])
+        if central:
+            expr = _cancelled(expr)
         if expr == 0:
             continue
         text = " + ".join("*".join(([] if float(c) == 1.0 else [repr(float(c))])
@@ -833,6 +848,19 @@ def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared) -> List[T
         powers[j] = 1
         result.append(Term(1.0, tuple(powers), moment_factors))
     return result
+
+
+def _cancelled(expr: sympy.Expr) -> sympy.Expr:
+    """A merged central-form coefficient with its cancellations done exactly: the subtracted means make
+    sums such as E[w^2] - E[w]^2 of a parametric law ((mu^2 + s^2) - mu^2 for a normal, k (k + 1) theta^2 -
+    k^2 theta^2 for a gamma), which expand to s^2 and k theta^2 instead of cancelling in floating point.
+    Rational functions of the parameters with exact coefficients are expanded (not factored: one fraction over
+    a common denominator would mix the independent disturbances' terms); anything else (exp, cos, rounded
+    numbers) is kept."""
+    symbols = sorted(expr.free_symbols, key=str)
+    if not symbols or expr.has(sympy.Float) or not expr.is_rational_function(*symbols):
+        return expr
+    return sympy.expand(expr)
 
 
 def _exact_or_float(value) -> sympy.Expr:

@@ -42,14 +42,6 @@ def build_system(spec: Spec, options: Options = Options(),
         raise SpecError(spec.constraints[0].location, "chance constraints are not available in central "
                         "coordinates yet", "their E[g] and Var[g] are sums of raw moments, which cancel far from "
                         "the origin; compile this spec with --raw (or central: false)")
-    if central and spec.initial_groups:
-        raise SpecError(spec.initial_groups[0].location, "joint initial laws are not available in central "
-                        "coordinates yet", "compile this spec with --raw (or central: false), or give each state "
-                        "its own law")
-    if central and spec.parameters:
-        raise SpecError(spec.parameters[0].location, "parameters are not available in central coordinates yet",
-                        "compile this spec with --raw (or central: false), or give the parameters' values as "
-                        "constants")
     _check_request_size(lifted, options)
     shape = central_shape(lifted, dependence, values, form) if central else None
     completion = complete(lifted, dependence, values, form, options.budget, progress, shape, started)

@@ -165,6 +165,12 @@ class Shape:
     mean_updates: Optional[Tuple[object, ...]] = None
     closure: Optional[Callable[[Tuple[int, ...]], Tuple[Tuple[int, ...], ...]]] = None
     coordinates: str = "raw"
+    # The atoms of a term are monomial[dist_end:input_end] (inputs) + monomial[constant_end:atom_end] (the
+    # parameter atoms; None: to the end). Generator runtime_start + k is the run-time disturbance moment
+    # runtime_slots[k] (an index into DisturbanceMoments.runtime), multiplying the term at run time.
+    atom_end: Optional[int] = None
+    runtime_start: int = 0
+    runtime_slots: Tuple[int, ...] = ()
 
 
 def raw_shape(system: LiftedSystem) -> Shape:
@@ -200,9 +206,10 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     n_dist = len(system.disturbance_atoms)
     n_inputs = len(system.input_atoms)
     state_end, dist_end, input_end = n_vars, n_vars + n_dist, n_vars + n_dist + n_inputs
-    constant_end = shape.constant_end   # raw: then the parameter atoms; central: the means and C[beta]
+    constant_end = shape.constant_end   # then the parameter atoms (central: then run-time moments, means, C)
     constants = list(shape.constants)
     key_factors = shape.factors
+    atom_end, runtime_start, runtime_slots = shape.atom_end, shape.runtime_start, shape.runtime_slots
     closure = shape.closure or (lambda exponents: ())
     parametric = any(moments.parametric)
     started = time.monotonic() if started is None else started
@@ -279,12 +286,15 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                     continue
                 if key_factors is None:
                     fs = factors_of(monomial[:state_end])
-                    atoms = monomial[dist_end:input_end] + monomial[constant_end:]
                 else:
                     fs = key_factors(monomial)
                     if fs is None:
                         continue
-                    atoms = monomial[dist_end:input_end]
+                atoms = monomial[dist_end:input_end] + monomial[constant_end:atom_end]
+                if runtime_slots:
+                    extra = tuple(r for k, r in enumerate(runtime_slots) for _ in range(monomial[runtime_start + k]))
+                    if extra:
+                        runtime = tuple(sorted(runtime + extra))
                 value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:constant_end])
                 key = (atoms, fs, runtime)
                 # slot: [sum, sum of magnitudes or None, sign]. While every term has one sign the rounded sum

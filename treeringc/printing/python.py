@@ -65,27 +65,6 @@ class NumPyProgramPrinter(NumPyPrinter):
         return f"a{index}"
 
 
-def _key(needed) -> str:
-    return repr(needed[0]) if len(needed) == 1 else repr(tuple(needed))
-
-
-def _central_initial(system: MomentSystem, printer) -> dict:
-    """Per declared state its central law values (means, central moments) and per entry its initial value
-    as a product of per-state factors `f<state>[key]` (0.0 where independence makes it vanish)."""
-    states = []
-    for s in system.initial_states:
-        law = None
-        if s.law_values is not None:
-            law = ", ".join(f"{_key(key)}: {printer.literal(v)}" for key, v in zip(s.needed, s.law_values))
-        states.append({"name": s.name, "law": law, "law_text": s.law,
-                       "needed": ", ".join(_key(k) for k in s.needed) + ("," if len(s.needed) == 1 else "")})
-    initial = []
-    for k, factors in enumerate(system.initial_factors):
-        parts = [f"f{i}[{_key(system.initial_states[i].needed[j])}]" for i, j in factors]
-        initial.append("0.0" if system.initial_zero[k] else " * ".join(parts) if parts else "1.0")
-    return {"states": states, "initial": initial}
-
-
 def context(system: MomentSystem, options: Options = Options(), printer: PythonPrinter = None) -> dict:
     """What the module template reads; `printer` spells the array calls (the JAX backend passes its own)."""
     printer = printer or PythonPrinter()
@@ -146,10 +125,8 @@ def context(system: MomentSystem, options: Options = Options(), printer: PythonP
         return [repr(tuple((u, records[u].needed[j]) for u, j in row)) for row in factors]
 
 
-    central_initial = None
     conversions = {}
     if system.central:
-        central_initial = _central_initial(system, printer)
         conversions = {
             "to_raw": [{"index": k, "name": system.raw_moments[k], "lines": sum_lines(terms, printer)}
                        for k, terms in enumerate(system.to_raw)],
@@ -175,7 +152,7 @@ def context(system: MomentSystem, options: Options = Options(), printer: PythonP
         "group_rows": rows(system.initial_group_factors, system.initial_groups),
         "angles": repr(tuple(s.name for s in system.initial_states if s.is_angle)),
         "conversions": conversions,
-        "central_initial": central_initial,
+        "orders": repr(tuple(sum(e) for e in system.exponents)),
         "constraints": constraint_data(system, printer),
         **_parameter_context(system),
     }
