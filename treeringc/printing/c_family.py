@@ -20,7 +20,7 @@ from typing import Dict, List, Sequence, Tuple
 
 import sympy
 
-from ..ir import MomentSystem, Term
+from ..ir import MomentSystem, Term, central_zero
 from ..options import Options
 from . import TermPrinter, c_table, comment_lines, constraint_data, exponential_data, phase_text, program_lines, stamp
 from ..escape import c_str as c_string
@@ -460,8 +460,9 @@ def gaussian_start(system: MomentSystem, printer) -> dict:
                        "outputs": [(int(name[1:]), text) for name, text in lines if name in outputs]})
     # x < 0 || x > 0 rather than x != 0, which -Wfloat-equal flags
     checks = [f"cov[{i}] < {zero} || cov[{i}] > {zero}" for a, b in start.independent for i in (a * k + b, b * k + a)]
-    values = [" * ".join(f"g{g}[{j}]" for g, j in row) if row else printer.literal(1.0)
-              for row in system.initial_group_factors]
+    values = [zero if system.central and central_zero(exponents, [system.initial_groups[g].needed[j] for g, j in row])
+              else " * ".join(f"g{g}[{j}]" for g, j in row) if row else printer.literal(1.0)
+              for exponents, row in zip(system.exponents, system.initial_group_factors)]
     return {
         "n_gaussian": k,
         "n_rest": len(start.rest),
