@@ -414,6 +414,13 @@ CASES = (
          "the normal initial law of angle 'theta' depends on parameters in its spread",
          "the schema cannot see the model's structure", "only the location of an angle's law may be a parameter",
          compiled=True),
+    Case("central-exact-inputs-in-matrix", "Model", "central coordinates with `discretise: exact` and an "
+         "input that multiplies moments", sde(time="time: " + MARK + "{continuous: true, dt: 0.1, discretise: "
+                                             "exact}\n", states="states:\n  x: {drift: u - x, diffusion: {W: 0.5}}\n",
+                                             extra="inputs: [u]\ncentral: true\n").replace("moments: [x]",
+                                                                                             "moments: [x, x^2]"),
+         "central coordinates are not available with `discretise: exact` when inputs multiply moments",
+         "the schema cannot see the model's structure", "discretise: euler-maruyama", compiled=True),
 
     # --- names ----------------------------------------------------------------------------------------
     Case("name-grammar", "Names", "a name of the expression grammar", extra_state(MARK + "cos: x"),

@@ -417,13 +417,6 @@ def test_parameters_in_central_coordinates(compile_python):
                                rtol=1e-12, atol=1e-300)
 
 
-def test_exact_continuous_time_in_central_coordinates_is_refused():
-    from treeringc.errors import SpecError
-
-    with pytest.raises(SpecError, match="not available with `discretise: exact`"):
-        system_of(ROOT / "specs" / "car_sde.yaml", CENTRAL)
-
-
 def test_euler_maruyama_in_central_coordinates_equals_raw_at_the_origin(compile_python):
     text = (ROOT / "specs" / "car_sde.yaml").read_text().replace("discretise: exact", "discretise: euler-maruyama")
     assert "euler-maruyama" in text

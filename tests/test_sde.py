@@ -149,35 +149,34 @@ def car(dt: float, discretise: str) -> str:
                     "  y: 0\n  theta: {dist: normal, mean: 0.2, std: 0.1}\n")
 
 
+def car_paths(rng, steps, substeps, samples, dt, offset=0.0):
+    """Fine Euler-Maruyama sample paths of car(dt, ...) with x started at offset (t, lifted states)."""
+    h = dt / substeps
+    x = rng.normal(0.0, 0.1, samples) + offset
+    y = np.zeros(samples)
+    theta = rng.normal(0.2, 0.1, samples)
+    yield 0, lifted({"x": x, "y": y, "theta": theta}, ("theta",))
+    c, s, dw = np.empty(samples), np.empty(samples), np.empty(samples)
+    for t in range(steps):
+        for _ in range(substeps):      # in place: x += cos(theta) h, y += sin(theta) h, theta += ...
+            np.cos(theta, out=c)
+            np.sin(theta, out=s)
+            c *= h
+            s *= h
+            x += c
+            y += s
+            rng.standard_normal(out=dw)
+            dw *= 0.5 * np.sqrt(h)
+            theta += dw
+            theta += 0.5 * h
+        yield t + 1, lifted({"x": x.copy(), "y": y.copy(), "theta": theta.copy()}, ("theta",))
+
+
 def test_car_exact_step_matches_a_fine_euler_maruyama_monte_carlo(compile_python):
     """1e5 paths, dt/1000 substeps: every moment at every step within sampling error."""
     module = compile_python(car(0.2, "exact"))
-    steps, substeps, samples = 2, 1000, 100_000
-    trajectory = module.propagate(module.initial_moments(), steps)
-    rng = np.random.default_rng(20261215)
-    h = 0.2 / substeps
-
-    def paths():
-        x = rng.normal(0.0, 0.1, samples)
-        y = np.zeros(samples)
-        theta = rng.normal(0.2, 0.1, samples)
-        yield 0, lifted({"x": x, "y": y, "theta": theta}, ("theta",))
-        c, s, dw = np.empty(samples), np.empty(samples), np.empty(samples)
-        for t in range(steps):
-            for _ in range(substeps):      # in place: x += cos(theta) h, y += sin(theta) h, theta += ...
-                np.cos(theta, out=c)
-                np.sin(theta, out=s)
-                c *= h
-                s *= h
-                x += c
-                y += s
-                rng.standard_normal(out=dw)
-                dw *= 0.5 * np.sqrt(h)
-                theta += dw
-                theta += 0.5 * h
-            yield t + 1, lifted({"x": x.copy(), "y": y.copy(), "theta": theta.copy()}, ("theta",))
-
-    z, name, t = worst_z(module, trajectory, paths())
+    trajectory = module.propagate(module.initial_moments(), 2)
+    z, name, t = worst_z(module, trajectory, car_paths(np.random.default_rng(20261215), 2, 1000, 100_000, 0.2))
     assert z < Z_LIMIT, f"{name} at t={t}: z={z:.2f}"
 
 

@@ -393,9 +393,15 @@ def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[In
     return RuntimeExponential(linear, forcing, bound)
 
 
-def time_notes(spec, discretise: str, runtime: bool = False) -> Tuple[str, ...]:
+def time_notes(spec, discretise: str, runtime: bool = False, central: bool = False) -> Tuple[str, ...]:
     """What `step` computes for a continuous-time spec (for docstrings and header comments)."""
     dt = repr(float(spec.time.dt))
+    if discretise == "exact" and central:
+        return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}, in central coordinates: "
+                "`step` is the flow of the raw moment ODE dm/dt = A m + b(u) over one step with the inputs held "
+                "constant (the matrix exponential taken at compile time to about 70 digits), composed with the "
+                "conversions to and from the central state and expanded at compile time into one polynomial "
+                "map of the means and central moments, whose terms carrying the large offsets cancel there.",)
     if discretise == "exact" and runtime:
         return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
                 "moment ODE dm/dt = A(u) m + b(u) over one step with the inputs held constant. A depends on the "

@@ -7,6 +7,7 @@ from dataclasses import replace
 from typing import Callable, Optional, Tuple
 
 from .central import central_shape
+from .central_exact import central_exact_step, closed_requests
 from .constraints import lift_constraints, with_constraint_moments
 from .dependence import infer_dependence
 from .errors import NoClosureError, SpecError
@@ -27,10 +28,7 @@ def build_system(spec: Spec, options: Options = Options(),
     """Spec to moment-system IR."""
     central = spec.central if options.central is None else options.central
     if spec.time is not None and spec.time.discretise == "exact":
-        if central:
-            raise SpecError(spec.time.location, "central coordinates are not available with `discretise: exact` "
-                            "yet", "use --raw (or central: false), or discretise: euler-maruyama")
-        return _exact_system(spec, options, progress)
+        return _exact_system(spec, options, progress, central)
     # A discrete spec, or the Euler-Maruyama step the spec reader wrote for a continuous one.
     form = options.form or spec.form
     started = time.monotonic()     # --max-seconds covers lifting as well as TreeRing
@@ -51,15 +49,30 @@ def build_system(spec: Spec, options: Options = Options(),
     return system
 
 
-def _exact_system(spec: Spec, options: Options, progress) -> MomentSystem:
+def _exact_system(spec: Spec, options: Options, progress, central: bool = False) -> MomentSystem:
     """Continuous time, discretised exactly: lift the SDE, complete the moment ODE under the generator, take
-    its flow over dt. The basis is unreduced: a product of moments would make the moment ODE nonlinear."""
+    its flow over dt. The basis is unreduced: a product of moments would make the moment ODE nonlinear. In
+    central coordinates the flow is composed with the conversions (treeringc/central_exact.py)."""
     sde = lift_sde(spec)
     dependence = infer_dependence(sde.lifted)     # only read by the constraints; the basis is unreduced
     lifted, constraints = with_constraint_moments(sde.lifted, dependence, "unreduced", lift_constraints(sde.lifted))
     sde = replace(sde, lifted=lifted)
     _check_request_size(sde.lifted, options)
     ode = moment_ode(sde, options.budget, progress)
+    if central:
+        closed = closed_requests(sde, ode.basis)
+        if closed is not None:     # the conversions need every sub-monomial, with its own rows
+            sde = closed
+            ode = moment_ode(sde, options.budget, progress)
+        if inputs_in_matrix(sde, ode):
+            raise SpecError(spec.time.location, "central coordinates are not available with `discretise: exact` "
+                            "when inputs multiply moments in the moment ODE", "the exponential is then taken at "
+                            "run time, where the offsets would not cancel; use --raw (or central: false), or "
+                            "discretise: euler-maruyama")
+        raw = exact_step(sde, ode, spec.time.dt)
+        completion = central_exact_step(raw, dependence, len(sde.lifted.input_atoms))
+        system = build_ir(sde.lifted, completion, disturbance_moments(sde.lifted), constraints, dependence)
+        return replace(system, notes=time_notes(spec, "exact", central=True), time_step=float(spec.time.dt))
     rhs = tuple(_float_terms(terms) for terms in ode.rhs)
     if inputs_in_matrix(sde, ode):     # the exponential depends on the inputs: taken at run time
         completion = Completion("unreduced", ode.basis, ode.parents,
