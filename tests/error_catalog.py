@@ -410,9 +410,9 @@ CASES = (
     Case("central-angle-spread-parameter", "Model", "central coordinates with an angle's initial spread a "
          "parameter", spec(head="treeringc: 1\nname: demo\ncentral: true\nparameters: {s: 0.1}\n",
                            states="states:\n  x: x + cos(theta)\n  theta: theta + w\n",
-                           extra="initial:\n  theta: " + MARK + "{dist: normal, mean: 0, std: s}\n"),
-         "the normal initial law of angle 'theta' depends on parameters in its spread",
-         "the schema cannot see the model's structure", "only the location of an angle's law may be a parameter",
+                           extra="initial:\n  theta: " + MARK + "{dist: uniform, low: -s, high: s}\n"),
+         "the uniform initial law of angle 'theta' depends on parameters in its spread",
+         "the schema cannot see the model's structure", "may have a parametric spread only when it is a normal",
          compiled=True),
     Case("central-exact-inputs-in-matrix", "Model", "central coordinates with `discretise: exact` and an "
          "input that multiplies moments", sde(time="time: " + MARK + "{continuous: true, dt: 0.1, discretise: "

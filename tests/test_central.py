@@ -424,3 +424,20 @@ def test_euler_maruyama_in_central_coordinates_equals_raw_at_the_origin(compile_
     raw_traj, central_traj = run(raw, 30), run(central, 30)
     converted = central.to_raw(central_traj)[:, [central.RAW_MOMENTS.index(n) for n in raw.MOMENTS]]
     np.testing.assert_allclose(converted, raw_traj, rtol=1e-10, atol=1e-12)
+
+
+def test_an_entry_without_every_lifted_variable(compile_python):
+    """cos(theta)^3 alone: sin(theta) has no mean in the basis, which the conversions must not read."""
+    text = """
+treeringc: 1
+name: cube
+states: {theta: theta, z: z + cos(theta) + w}
+disturbances: {w: {dist: normal, mean: 0.1, std: 0.2}}
+initial: {theta: {dist: normal, mean: 0.7, std: 0.1}, z: 0}
+moments: ["cos(theta)^3"]
+"""
+    raw, central = compile_python(text), compile_python(text, CENTRAL)
+    assert central.MOMENTS == ("C[cos(theta)^3]", "mean(cos(theta))", "C[cos(theta)^2]")
+    converted = central.to_raw(central.propagate(central.initial_moments(), 20))
+    np.testing.assert_allclose(converted[:, [central.RAW_MOMENTS.index(n) for n in raw.MOMENTS]],
+                               raw.propagate(raw.initial_moments(), 20), rtol=1e-12, atol=1e-15)

@@ -26,10 +26,9 @@ STEPS = 100
 
 
 def central_variant(text: str) -> str:
-    """The spec with its angles' initial spreads as numbers: in central coordinates only the location of an
-    angle's law may be a parameter (test_angle_spread_parameter_is_refused)."""
-    return (text.replace("theta: {dist: normal, mean: 0.1, std: sigma_th}", "theta: {dist: normal, mean: phi, std: 0.05}")
-                .replace("theta: {dist: uniform, low: -h, high: h}", "theta: {dist: uniform, low: -0.4, high: 0.4}"))
+    """The spec with a uniform angle's initial width as a number: in central coordinates only a normal angle
+    law may have a parametric spread (test_angle_spread_parameter_is_refused)."""
+    return text.replace("theta: {dist: uniform, low: -h, high: h}", "theta: {dist: uniform, low: -0.4, high: 0.4}")
 
 
 TEXTS = {name: central_variant(text) for name, text in SPECS.items()}
@@ -137,7 +136,7 @@ def test_monte_carlo_car_with_parameters_far_from_origin(compile_python):
     trajectory = module.propagate(module.initial_moments(params=PARAMS), steps, u, params=PARAMS)
     rng = np.random.default_rng(21)
     paths = simulate_car(PARAMS, rng, u, rng.normal(1e5, 1e-3, n), rng.normal(1e5, 1e-3, n),
-                         rng.normal(PARAMS["phi"], 0.05, n))
+                         rng.normal(0.1, PARAMS["sigma_th"], n))
     z, name, t = worst_z_central(module, trajectory, paths)
     assert z < Z_LIMIT, f"{name} at step {t} is off by {z:.1f} standard errors"
 
@@ -163,15 +162,17 @@ parameters:
   loc: 100000.0
   bl: 0.002
   phase: 0.7
-states: {a: a, b: b, c: c, d: d, theta: theta}
+  spread: 0.01
+states: {a: a, b: b, c: c, d: d, theta: theta, phi: phi, z: z + cos(theta) + sin(phi)}
 initial:
   a: {dist: normal, mean: m, std: s}
   b: {dist: uniform, low: lo, high: hi}
   c: {dist: gamma, shape: k, scale: th}
   d: {dist: laplace, loc: loc, scale: bl}
   theta: {dist: normal, mean: phase, std: 0.1}
+  phi: {dist: normal, mean: phase, std: spread}
 moments: [{order: 4, of: [a]}, {order: 4, of: [b]}, {order: 4, of: [c]}, {order: 4, of: [d]},
-          {order: 3, of: [theta]}]
+          "cos(theta)^3", "cos(theta)*sin(theta)^2", "cos(phi)^4", "cos(phi)^2*sin(phi)^2", "sin(phi)^4"]
 """
 
 
@@ -180,21 +181,22 @@ def test_parametric_initial_laws_give_central_moments_without_subtraction(compil
     spec with the values as numbers (central moments folded at 50 digits at compile time)."""
     module = compile_python(LAWS)
     values = {"m": 4e6, "s": 0.003, "lo": 3999999.25, "hi": 4000000.5, "k": 3.5, "th": 0.2, "loc": -2e5,
-              "bl": 0.004, "phase": -1.1}
+              "bl": 0.004, "phase": -1.1, "spread": 1e-4}
     folded = compile_python(substituted(LAWS, values))
-    actual, expected = module.initial_moments(params=values), folded.initial_moments()
+    actual, expected = module.initial_moments(params=values, z=0.0), folded.initial_moments(z=0.0)
     np.testing.assert_allclose(actual, expected, rtol=1e-13, atol=0)
     assert actual[module.INDEX["C[a^2]"]] == pytest.approx(0.003 ** 2, rel=1e-15)
     assert actual[module.INDEX["C[b^2]"]] == pytest.approx(1.25 ** 2 / 12, rel=1e-15)
     assert actual[module.INDEX["C[c^2]"]] == pytest.approx(3.5 * 0.2 ** 2, rel=1e-15)   # k theta^2
-    batch = module.initial_moments(params=dict(values, s=np.array([0.001, 0.002])))
+    assert module.INDEX["C[cos(phi)^2*sin(phi)^2]"] and module.INDEX["C[cos(theta)^3]"]
+    batch = module.initial_moments(params=dict(values, s=np.array([0.001, 0.002])), z=0.0)
     assert batch.shape == (2, len(module.MOMENTS))
     assert batch[1, module.INDEX["C[a^2]"]] == pytest.approx(4e-6, rel=1e-15)
 
 
 def test_angle_spread_parameter_is_refused():
-    with pytest.raises(TreeringcError, match="depends on parameters in its spread"):
-        system_of(SPECS["car"], CENTRAL)
+    with pytest.raises(TreeringcError, match="uniform initial law of angle 'theta' depends on parameters in its"):
+        system_of(SPECS["trig"], CENTRAL)
 
 
 def test_verify_central_with_parameters(tmp_path):

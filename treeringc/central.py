@@ -48,6 +48,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import mpmath
 import sympy
+from sympy.codegen.cfunctions import expm1
 from sympy.polys.domains import QQ
 from sympy.polys.rings import ring as make_ring
 
@@ -275,8 +276,8 @@ def _conversion(basis, algebra: CentralAlgebra, sign: int, central: bool):
             rest = [a - b for a, b in zip(alpha, beta)]
             factors = [index[p] for p in parts]
             for j in range(n):
-                unit = tuple(1 if i == j else 0 for i in range(n))
-                factors += [index[unit]] * rest[j]
+                if rest[j]:     # the means of variables the entry does not contain need not be entries
+                    factors += [index[tuple(1 if i == j else 0 for i in range(n))]] * rest[j]
             coefficient = _binomial(alpha, beta) * (sign ** sum(rest))
             key = tuple(sorted(factors))
             terms[key] = terms.get(key, 0) + coefficient
@@ -356,8 +357,9 @@ def symbolic_central_law_moment(law: Law, kind: str, key: Tuple[int, ...], state
     - an angle whose law is a location (normal, uniform, laplace, point) with only the location a
       parameter: theta = L + eps, so (cos theta - E cos, sin theta - E sin) is the rotation by L of the
       centred (cos eps, sin eps), whose central moments are numbers computed at 50 digits; the run time
-      only rotates. A spread that is a parameter would make those moments differences of O(1) terms that
-      cancel at small spreads, and is refused."""
+      only rotates. A normal with a parametric spread takes `central_closed_form` (its zero at a zero spread
+      factored out exactly); another family's parametric spread would make those moments differences of
+      O(1) terms that cancel at small spreads, and is refused."""
     if kind == "poly":
         (k,) = key
         if k == 1:
@@ -369,13 +371,18 @@ def symbolic_central_law_moment(law: Law, kind: str, key: Tuple[int, ...], state
         total = sum(comb(k, j) * symbolic_mixed_moment(law, j) * (-mu) ** (k - j) for j in range(k + 1))
         return sympy.cancel(sympy.expand(total))
     centred = _centred_law(law) if law.family != "discrete" else None
-    if centred is None or any(is_parametric(v) for _, value in centred.params
-                              for v in (value if isinstance(value, tuple) else (value,))):
+    parametric_spread = centred is None or any(is_parametric(v) for _, value in centred.params
+                                               for v in (value if isinstance(value, tuple) else (value,)))
+    if parametric_spread and law.family == "normal":    # the normal closed form, stable at small spreads
+        return central_closed_form(("angle",), key).xreplace({mean_symbol(0): law["mean"],
+                                                             cov_symbol(0, 0): law["var"]})
+    if parametric_spread:
         raise SpecError(law.location, f"the {law.family} initial law of angle '{state}' depends on parameters "
                         "in its spread, which central coordinates do not take yet",
-                        "only the location of an angle's law may be a parameter in central coordinates (the "
-                        "run-time central moments of cos/sin would cancel digits at small spreads); give its "
-                        "spread as a number, or compile with --raw (central: false)")
+                        "in central coordinates an angle's law may have a parametric spread only when it is a "
+                        "normal (whose central moments of cos/sin have a closed form stable at small spreads); "
+                        "for other laws only the location may be a parameter: give the spread as a number, or "
+                        "compile with --raw (central: false)")
     location = sympy.sympify(_law_mean(law))
     c, s = sympy.cos(location), sympy.sin(location)
     m, n = key
@@ -479,8 +486,43 @@ def central_closed_form(kinds: Tuple[str, ...], key: Tuple[int, ...]) -> sympy.E
             for j, i in enumerate(angles):
                 value *= comb(p[j], r[j]) * (-sympy.exp(-cov_symbol(i, i) / 2)) ** (p[j] - r[j])
             inner += value
+        if len(angles) == 1:
+            inner = _stable_in_spread(inner, cov_symbol(angles[0], angles[0]))
         total += coefficient * inner
     return total
+
+
+def _stable_in_spread(expr: sympy.Expr, variance: sympy.Symbol) -> sympy.Expr:
+    """A centred moment E[(x - E x)^a A^p B^q] of one angle's deviation, with the zero it has at a zero
+    angle spread taken out exactly. Its exponentials are powers of u = exp(-S/2) (S the angle's variance), so
+    it is a polynomial P(u) with coefficients in the other covariance entries; P(u) = (u - 1)^k Q(u) exactly,
+    and (u - 1)^k = expm1(-S/2)^k is evaluated without cancellation, where P(u) itself would be a difference
+    of numbers near 1 (Var[cos eps] = (1 - exp(-S))^2 / 2, about S^2 / 2, computed from 1/2 + exp(-2S)/2 -
+    exp(-S) keeps no digit at S = 1e-8)."""
+    u = sympy.Dummy("u")
+
+    def power(e):
+        ratio = sympy.nsimplify(e.args[0] / variance)
+        if not (ratio.is_Rational and (-2 * ratio).is_Integer and -2 * ratio >= 0):
+            raise ValueError
+        return u ** int(-2 * ratio)
+
+    try:
+        replaced = expr.replace(lambda e: isinstance(e, sympy.exp), power)
+    except ValueError:
+        return expr
+    if replaced.has(sympy.exp) or variance in replaced.free_symbols and not replaced.is_polynomial(u):
+        return expr
+    polynomial = sympy.Poly(sympy.expand(replaced), u)
+    order = 0
+    while polynomial.degree() > 0:
+        quotient, remainder = sympy.div(polynomial, sympy.Poly(u - 1, u))
+        if not remainder.is_zero:
+            break
+        polynomial, order = quotient, order + 1
+    if order == 0:
+        return expr
+    return expm1(-variance / 2) ** order * polynomial.as_expr().xreplace({u: sympy.exp(-variance / 2)})
 
 
 def joint_central_moment(law, kinds: Tuple[str, ...], key: Tuple[int, ...]) -> mpmath.mpf:
