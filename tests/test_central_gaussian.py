@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import sympy
 
+import c_harness as h
 from conftest import ROOT, import_generated, system_of
 from montecarlo import Z_LIMIT, worst_z_central
 from test_gaussian_c import SPECS as C_SPECS, a_start, build, python_reference, run
@@ -171,3 +172,79 @@ def test_c_and_cpp_central_gaussian_start_agrees_with_python(tmp_path, name, lan
     far = run(executable, mean + shift, cov, rest)["gaussian"]
     columns = [k for k, n in enumerate(system.moments) if n.startswith("C[")]
     np.testing.assert_array_equal(far[columns], rows["gaussian"][columns])
+
+
+DUAL_DRIVER = r"""
+#include <cmath>
+#include <cstdio>
+#include "{name}.hpp"
+namespace ad {{
+struct Dual {{
+    double v, d;
+    Dual(double value = 0.0, double derivative = 0.0) : v(value), d(derivative) {{}}
+}};
+inline Dual operator+(Dual a, Dual b) {{ return Dual(a.v + b.v, a.d + b.d); }}
+inline Dual operator-(Dual a, Dual b) {{ return Dual(a.v - b.v, a.d - b.d); }}
+inline Dual operator-(Dual a) {{ return Dual(-a.v, -a.d); }}
+inline Dual operator*(Dual a, Dual b) {{ return Dual(a.v * b.v, a.d * b.v + a.v * b.d); }}
+inline Dual operator/(Dual a, Dual b) {{ return Dual(a.v / b.v, (a.d * b.v - a.v * b.d) / (b.v * b.v)); }}
+inline bool operator<(Dual a, Dual b) {{ return a.v < b.v; }}
+inline bool operator>(Dual a, Dual b) {{ return a.v > b.v; }}
+inline Dual cos(Dual a) {{ return Dual(std::cos(a.v), -std::sin(a.v) * a.d); }}
+inline Dual sin(Dual a) {{ return Dual(std::sin(a.v), std::cos(a.v) * a.d); }}
+inline Dual exp(Dual a) {{ return Dual(std::exp(a.v), std::exp(a.v) * a.d); }}
+inline Dual expm1(Dual a) {{ return Dual(std::expm1(a.v), std::exp(a.v) * a.d); }}
+}}  // namespace ad
+namespace P = {name};
+
+int main()
+{{
+    const std::size_t k = P::kNumGaussian;
+    ad::Dual mean[16], cov[256], m[P::kNumMoments];
+    ad::Dual rest[4] = {{1.0, 1.0, 1.0, 1.0}};
+    for (std::size_t i = 0; i < k; ++i) {{ double x; if (std::scanf("%lf", &x) != 1) return 2; mean[i] = x; }}
+    for (std::size_t i = 0; i < k * k; ++i) {{ double x; if (std::scanf("%lf", &x) != 1) return 2; cov[i] = x; }}
+    cov[k * k - 1].d = 1.0;     /* d / d Var[last state] */
+    const int code = P::initial_moments_gaussian<ad::Dual>(mean, cov, P::kNumRest ? rest : nullptr, m);
+    std::printf("code %d\nvalue", code);
+    for (const auto &x : m) std::printf(" %.17g", x.v);
+    std::printf("\nderivative");
+    for (const auto &x : m) std::printf(" %.17g", x.d);
+    std::printf("\n");
+    return 0;
+}}
+"""
+
+
+def test_cpp_central_gaussian_start_with_dual_numbers(tmp_path, compile_python):
+    """The C++ start is generic over the scalar: d/d Var[theta] of every central entry through the closed
+    forms (expm1 found by argument-dependent lookup), against central differences of the Python module."""
+    import subprocess
+    system = system_of(SPECS["dubins_gaussian"], CENTRAL)
+    python = import_generated(system, tmp_path)
+    h.write_generated(system, "cpp", tmp_path)
+    (tmp_path / "driver.cpp").write_text(DUAL_DRIVER.format(name=system.name))
+    tool = h.compiler("g++")
+    if tool is None:
+        pytest.skip("no g++")
+    h._run([tool, *h.CXX_FLAGS, "-O1", "-I", str(tmp_path), str(tmp_path / "driver.cpp"), "-o",
+            str(tmp_path / "driver")])
+    names = [system.declared_states[i] for i in system.gaussian_start.states]
+    assert names == list(POSE) and [system.declared_states[i] for i in system.gaussian_start.rest] == ["v"]
+    mean, cov = np.array([5e6, -3e6, 0.7]), COV
+    text = " ".join(repr(float(v)) for v in np.concatenate([mean, cov.ravel()]))
+    out = subprocess.run([str(tmp_path / "driver")], input=text, capture_output=True, text=True, check=True).stdout
+    rows = {line.split()[0]: np.array([float(v) for v in line.split()[1:]]) for line in out.splitlines()}
+    assert rows["code"][0] == 0
+    assert relative(rows["value"], python.initial_moments_gaussian(mean, cov, names, v=1.0)) <= 1e-12
+    step = 1e-6
+    up, down = cov.copy(), cov.copy()
+    up[-1, -1] += step
+    down[-1, -1] -= step
+    difference = (python.initial_moments_gaussian(mean, up, names, v=1.0)
+                  - python.initial_moments_gaussian(mean, down, names, v=1.0)) / (2 * step)
+    central_columns = [k for k, n in enumerate(system.moments) if n.startswith("C[")]
+    scale = np.abs(difference[central_columns]).max()
+    assert scale > 1e-3
+    np.testing.assert_allclose(rows["derivative"][central_columns], difference[central_columns],
+                               atol=1e-7 * scale, rtol=1e-6)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 from typing import Dict, List, Sequence, Tuple
 
 import sympy
+from sympy.codegen.cfunctions import expm1
 
 from ..ir import MomentSystem, Term, central_zero
 from ..options import Options
@@ -444,7 +445,7 @@ def gaussian_start(system: MomentSystem, printer) -> dict:
             return f"rest[{binding[1]}]"
         return zero
 
-    groups, read_kinds, uses_math = [], set(), False
+    groups, read_kinds, uses_math, uses_expm1 = [], set(), False, False
     for g, (group, bindings) in enumerate(zip(system.initial_groups, start.bindings)):
         if not group.needed:
             continue
@@ -455,6 +456,7 @@ def gaussian_start(system: MomentSystem, printer) -> dict:
         lines = program_lines(program, printer)
         outputs = set(program.output_names)
         uses_math = uses_math or any(value.atoms(*_FUNCTIONS) for _, value in program.assignments)
+        uses_expm1 = uses_expm1 or any(value.has(expm1) for _, value in program.assignments)
         groups.append({"index": g, "size": len(group.needed), "reads": reads,
                        "temporaries": [(name, text) for name, text in lines if name not in outputs],
                        "outputs": [(int(name[1:]), text) for name, text in lines if name in outputs]})
@@ -475,6 +477,7 @@ def gaussian_start(system: MomentSystem, printer) -> dict:
         "state_rows": _state_rows(system, start.states),
         "rest_rows": _state_rows(system, start.rest),
         "uses_math": uses_math,
+        "uses_expm1": uses_expm1,      # central coordinates: the angles' closed forms factor out expm1
     }
 
 

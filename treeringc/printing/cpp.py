@@ -38,8 +38,8 @@ class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
     def _unqualified(self, expr):
         return f"{type(expr).__name__}({self._print(expr.args[0])})"
 
-    # found by argument-dependent lookup after `using std::exp` (and cos, sin), as the step's cos/sin
-    _print_exp = _print_cos = _print_sin = _unqualified
+    # found by argument-dependent lookup after `using std::exp` (and cos, sin, expm1), as the step's cos/sin
+    _print_exp = _print_cos = _print_sin = _print_expm1 = _unqualified
 
     def function_name(self, kind: str) -> str:
         if kind not in ("cos", "sin"):
