@@ -377,3 +377,12 @@ def test_plot_without_matplotlib_says_how_to_get_it(tmp_path, monkeypatch):
     result = run_cli("verify", DUBINS, "--plot", out)
     assert result.exit_code == 2
     assert "pip install 'treeringc[plot]'" in result.output and not out.exists()
+
+
+def test_significant_digits_of_deterministic_variables():
+    """A point start before any noise reaches it: E[x^2] - E[x]^2 is a rounding residue of 0, not a lost
+    digit; one deterministic variable next to a spread one is measured against that spread."""
+    residue = np.array([[[2e-17, 0.0], [0.0, -1e-17]]])
+    assert verify.significant_digits(residue, np.zeros((1, 2, 2)))[0] == 16.0
+    digits = verify.significant_digits(np.diag([1.0, 1e-10])[None], np.diag([1.0, 0.0])[None])
+    assert digits[0] == pytest.approx(10.0)

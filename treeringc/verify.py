@@ -569,12 +569,18 @@ def _covariances(module: types.ModuleType, trajectory: np.ndarray) -> np.ndarray
 
 def significant_digits(value: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """Per step: the fewest significant digits of the covariance matrices `value` against `reference`,
-    each entry measured against sqrt(Var_a Var_b) of the reference (16 where they agree exactly)."""
+    each entry measured against sqrt(Var_a Var_b) of the reference (16 where they agree exactly). An entry of
+    a deterministic variable (reference variance 0) is measured against the largest such scale of the step,
+    and a step where every variable is deterministic (a point start, before any noise has reached them) has
+    no digits to lose: E[x^2] - E[x]^2 of a point is a rounding residue of 0 there, which the comparison of
+    the variances with Monte Carlo judges."""
     variance = np.diagonal(reference, axis1=-2, axis2=-1)
     scale = np.sqrt(np.maximum(variance[..., :, None] * variance[..., None, :], 0.0))
+    largest = np.max(scale.reshape(scale.shape[0], -1), axis=1)[:, None, None] if scale.size else scale
+    scale = np.where(scale > 0, scale, largest)
     error = np.abs(value - reference)
     with np.errstate(divide="ignore", invalid="ignore"):
-        relative = np.where(scale > 0, error / np.where(scale > 0, scale, 1.0), np.where(error > 0, np.inf, 0.0))
+        relative = np.where(scale > 0, error / np.where(scale > 0, scale, 1.0), 0.0)
     worst = np.max(relative.reshape(relative.shape[0], -1), axis=1)
     return np.clip(-np.log10(np.maximum(worst, 1e-16)), 0.0, 16.0)
 
