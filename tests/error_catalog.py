@@ -407,6 +407,20 @@ CASES = (
          spec(moments="moments: [x^2]\n", extra="initial:\n  x: " + MARK + "{dist: normal, mean: 1e200, std: 1}\n"),
          "the initial moment E[x^2] is 1.0e+400, outside the range of a double",
          "the schema does not evaluate moments", compiled=True),
+    Case("central-angle-spread-parameter", "Model", "central coordinates with an angle's initial spread a "
+         "parameter", spec(head="treeringc: 1\nname: demo\ncentral: true\nparameters: {s: 0.1}\n",
+                           states="states:\n  x: x + cos(theta)\n  theta: theta + w\n",
+                           extra="initial:\n  theta: " + MARK + "{dist: uniform, low: -s, high: s}\n"),
+         "the uniform initial law of angle 'theta' depends on parameters in its spread",
+         "the schema cannot see the model's structure", "may have a parametric spread only when it is a normal",
+         compiled=True),
+    Case("central-exact-inputs-in-matrix", "Model", "central coordinates with `discretise: exact` and an "
+         "input that multiplies moments", sde(time="time: " + MARK + "{continuous: true, dt: 0.1, discretise: "
+                                             "exact}\n", states="states:\n  x: {drift: u - x, diffusion: {W: 0.5}}\n",
+                                             extra="inputs: [u]\ncentral: true\n").replace("moments: [x]",
+                                                                                             "moments: [x, x^2]"),
+         "central coordinates are not available with `discretise: exact` when inputs multiply moments",
+         "the schema cannot see the model's structure", "discretise: euler-maruyama", compiled=True),
 
     # --- names ----------------------------------------------------------------------------------------
     Case("name-grammar", "Names", "a name of the expression grammar", extra_state(MARK + "cos: x"),

@@ -395,22 +395,18 @@ def test_origin_central_equals_raw_c_family(tmp_path, language, name):
     np.testing.assert_allclose(np.array(rows["back"]), result["propagate"], rtol=1e-9, atol=1e-12)
 
 
-def test_parameters_in_central_coordinates_are_refused_with_a_reason():
-    from treeringc.errors import SpecError
-
+def test_parameters_in_central_coordinates(compile_python):
+    """A parameter inside the dynamics (tests/test_central_params.py has the full checks)."""
     text = spec_text("linear_gaussian").replace("constants:\n", "parameters:\n  k: 0.98\nconstants:\n", 1)
     text = text.replace("0.98*vel", "k*vel")
     assert "k*vel" in text and "parameters" in text
-    with pytest.raises(SpecError, match="parameters are not available in central coordinates"):
-        system_of(text)
-    assert system_of(text, Options(central=False)).parameters
-
-
-def test_exact_continuous_time_in_central_coordinates_is_refused():
-    from treeringc.errors import SpecError
-
-    with pytest.raises(SpecError, match="not available with `discretise: exact`"):
-        system_of(ROOT / "specs" / "car_sde.yaml", CENTRAL)
+    central = compile_python(text)
+    raw = compile_python(text, Options(central=False))
+    u = inputs_for(raw, 30)
+    converted = central.to_raw(central.propagate(central.initial_moments(), 30, u, params={"k": 0.9}))
+    expected = raw.propagate(raw.initial_moments(), 30, u, params={"k": 0.9})
+    np.testing.assert_allclose(converted[:, [central.RAW_MOMENTS.index(n) for n in raw.MOMENTS]], expected,
+                               rtol=1e-12, atol=1e-300)
 
 
 def test_euler_maruyama_in_central_coordinates_equals_raw_at_the_origin(compile_python):
@@ -422,8 +418,18 @@ def test_euler_maruyama_in_central_coordinates_equals_raw_at_the_origin(compile_
     np.testing.assert_allclose(converted, raw_traj, rtol=1e-10, atol=1e-12)
 
 
-def test_joint_initial_laws_in_central_coordinates_are_refused():
-    from treeringc.errors import SpecError
-
-    with pytest.raises(SpecError, match="joint initial laws are not available in central coordinates"):
-        system_of(ROOT / "specs" / "dubins_gaussian.yaml", CENTRAL)
+def test_an_entry_without_every_lifted_variable(compile_python):
+    """cos(theta)^3 alone: sin(theta) has no mean in the basis, which the conversions must not read."""
+    text = """
+treeringc: 1
+name: cube
+states: {theta: theta, z: z + cos(theta) + w}
+disturbances: {w: {dist: normal, mean: 0.1, std: 0.2}}
+initial: {theta: {dist: normal, mean: 0.7, std: 0.1}, z: 0}
+moments: ["cos(theta)^3"]
+"""
+    raw, central = compile_python(text), compile_python(text, CENTRAL)
+    assert central.MOMENTS == ("C[cos(theta)^3]", "mean(cos(theta))", "C[cos(theta)^2]")
+    converted = central.to_raw(central.propagate(central.initial_moments(), 20))
+    np.testing.assert_allclose(converted[:, [central.RAW_MOMENTS.index(n) for n in raw.MOMENTS]],
+                               raw.propagate(raw.initial_moments(), 20), rtol=1e-12, atol=1e-15)

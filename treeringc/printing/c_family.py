@@ -19,8 +19,9 @@ from dataclasses import dataclass, field, replace
 from typing import Dict, List, Sequence, Tuple
 
 import sympy
+from sympy.codegen.cfunctions import expm1
 
-from ..ir import MomentSystem, Term
+from ..ir import MomentSystem, Term, central_zero
 from ..options import Options
 from . import TermPrinter, c_table, comment_lines, constraint_data, exponential_data, phase_text, program_lines, stamp
 from ..escape import c_str as c_string
@@ -473,7 +474,7 @@ def gaussian_start(system: MomentSystem, printer) -> dict:
             return f"rest[{binding[1]}]"
         return zero
 
-    groups, read_kinds, uses_math = [], set(), False
+    groups, read_kinds, uses_math, uses_expm1 = [], set(), False, False
     for g, (group, bindings) in enumerate(zip(system.initial_groups, start.bindings)):
         if not group.needed:
             continue
@@ -484,13 +485,15 @@ def gaussian_start(system: MomentSystem, printer) -> dict:
         lines = program_lines(program, printer)
         outputs = set(program.output_names)
         uses_math = uses_math or any(value.atoms(*_FUNCTIONS) for _, value in program.assignments)
+        uses_expm1 = uses_expm1 or any(value.has(expm1) for _, value in program.assignments)
         groups.append({"index": g, "size": len(group.needed), "reads": reads,
                        "temporaries": [(name, text) for name, text in lines if name not in outputs],
                        "outputs": [(int(name[1:]), text) for name, text in lines if name in outputs]})
     # x < 0 || x > 0 rather than x != 0, which -Wfloat-equal flags
     checks = [f"cov[{i}] < {zero} || cov[{i}] > {zero}" for a, b in start.independent for i in (a * k + b, b * k + a)]
-    values = [" * ".join(f"g{g}[{j}]" for g, j in row) if row else printer.literal(1.0)
-              for row in system.initial_group_factors]
+    values = [zero if system.central and central_zero(exponents, [system.initial_groups[g].needed[j] for g, j in row])
+              else " * ".join(f"g{g}[{j}]" for g, j in row) if row else printer.literal(1.0)
+              for exponents, row in zip(system.exponents, system.initial_group_factors)]
     return {
         "n_gaussian": k,
         "n_rest": len(start.rest),
@@ -503,6 +506,7 @@ def gaussian_start(system: MomentSystem, printer) -> dict:
         "state_rows": _state_rows(system, start.states),
         "rest_rows": _state_rows(system, start.rest),
         "uses_math": uses_math,
+        "uses_expm1": uses_expm1,      # central coordinates: the angles' closed forms factor out expm1
     }
 
 
