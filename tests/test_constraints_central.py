@@ -349,3 +349,30 @@ def test_numbers_that_are_not_powers_of_two_multiply_differences(compile_python)
     ref_mean, ref_var = origin.constraint_moments(back[1:, None], "oval", **args)
     assert relative(mean, ref_mean) <= 1e-10 and relative(var, ref_var) <= 1e-10
     assert "k0 = 1/3" in render(system_of(spec_text("dubins") + block), "python")[0].content
+
+
+SDE_DISC = "constraints:\n  disc: {violated_if: \"(x - ox)^2 + (y - oy)^2 - r^2 < 0\", args: [ox, oy, r]}\n"
+
+
+def test_exactly_discretised_sde_with_a_constraint_in_central_coordinates(tmp_path):
+    """`discretise: exact` in central coordinates carries the constraint's central requests too: at the
+    origin its E[g] and Var[g] equal the raw form's, and at 5e6 (obstacle translated by the same dyadic
+    amount) they equal the origin's up to the rounding of the far means themselves."""
+    base = (ROOT / "specs" / "car_sde.yaml").read_text() + SDE_DISC
+    far_text = base.replace("  x: 0\n", f"  x: {FAR:.0f}\n", 1)
+    assert far_text != base
+    near = import_generated(system_of(base, CENTRAL), tmp_path)
+    raw = import_generated(system_of(base, Options(central=False)), tmp_path)
+    far = import_generated(system_of(far_text, CENTRAL), tmp_path)
+    args = {"ox": 1.5, "oy": 0.5, "r": 0.5}
+    steps = 60
+    near_traj = near.propagate(near.initial_moments(), steps)
+    mean, var = near.constraint_moments(near_traj, "disc", **args)
+    raw_mean, raw_var = raw.constraint_moments(raw.propagate(raw.initial_moments(), steps), "disc", **args)
+    np.testing.assert_allclose(mean, raw_mean, rtol=1e-10)
+    np.testing.assert_allclose(var, raw_var, rtol=1e-8)
+    assert np.all(var[1:] > 0)
+    far_mean, far_var = far.constraint_moments(far.propagate(far.initial_moments(), steps), "disc",
+                                               **dict(args, ox=FAR + args["ox"]))
+    np.testing.assert_allclose(far_mean, mean, rtol=0, atol=1e-8)   # E[g] crosses 0; ~1e-9 from the far means
+    np.testing.assert_allclose(far_var, var, rtol=1e-6)

@@ -51,7 +51,8 @@ def _exact_system(spec: Spec, options: Options, progress, central: bool = False)
     central coordinates the flow is composed with the conversions (treeringc/central_exact.py)."""
     sde = lift_sde(spec)
     dependence = infer_dependence(sde.lifted)     # only read by the constraints; the basis is unreduced
-    lifted, constraints = with_constraint_moments(sde.lifted, dependence, "unreduced", lift_constraints(sde.lifted))
+    lifted, constraints = with_constraint_moments(sde.lifted, dependence, "unreduced", lift_constraints(sde.lifted),
+                                                  central)
     sde = replace(sde, lifted=lifted)
     _check_request_size(sde.lifted, options)
     ode = moment_ode(sde, options.budget, progress)
