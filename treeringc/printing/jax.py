@@ -7,10 +7,9 @@ context); only the array library changes, and the template assembles each step w
 """
 from __future__ import annotations
 
-from ..errors import Location, SpecError
-from ..ir import MomentSystem
+from ..ir import MomentSystem, Term
 from ..options import STAMP_TAGS, TARGETS, Options
-from . import python, stamp
+from . import python, stamp, sum_lines
 
 TEMPLATE_DIR = "jax"
 TEMPLATES = TARGETS["jax"]
@@ -22,14 +21,35 @@ class JaxPrinter(python.PythonPrinter):
     array_module = "jnp"
 
 
+class JaxProgramPrinter(python.NumPyProgramPrinter):
+    """Run-time programs (parameters, normal starts) with jax.numpy's functions as `jnp.exp`."""
+
+    def _module_format(self, fqn, register=True):
+        if fqn.startswith("numpy."):
+            fqn = "jnp." + fqn[len("numpy."):]
+        return super()._module_format(fqn, register)
+
+
+def generator_entries(system: MomentSystem, printer) -> list:
+    """The non-zero entries (row, column, lines) of the augmented generator [[A(u), b(u)], [0, 0]] of a run-time
+    exponential (column n_moments is b(u)), spelled by `printer`: the step is expm(DT * G) applied to [m; 1]."""
+    entries = []
+    n = system.n_moments
+    for k, (linear, forcing) in enumerate(zip(system.exponential.linear, system.exponential.forcing)):
+        columns: dict = {}
+        for term in linear:
+            (j,) = term.factors   # A(u) m is linear in m
+            columns.setdefault(j, []).append(Term(term.coefficient, term.input_powers, ()))
+        if forcing:
+            columns[n] = list(forcing)
+        entries += [(k, j, sum_lines(columns[j], printer)) for j in sorted(columns)]
+    return entries
+
+
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     # the dtype follows the arrays passed in and jax_enable_x64, not the generated text (no --precision)
-    if system.parameters:
-        raise SpecError(Location(system.source_name), "the jax target does not support run-time parameters yet",
-                        "compile to python, c or cpp, or give the parameters as constants")
-    if system.exponential is not None:
-        raise SpecError(Location(system.source_name), "the jax target does not support run-time exponentials "
-                        "(discretise: exact with inputs inside A) yet", "compile to python, c or cpp")
-    data = python.context(system, options, printer=JaxPrinter())
+    printer = JaxPrinter()
+    data = python.context(system, options, printer=printer, program_printer=JaxProgramPrinter())
     data["stamp"] = stamp(system, options, tag=STAMP_TAGS["jax"])
+    data["generator"] = generator_entries(system, printer) if system.exponential is not None else []
     return data

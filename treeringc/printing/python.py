@@ -86,9 +86,12 @@ def _central_initial(system: MomentSystem, printer) -> dict:
     return {"states": states, "initial": initial}
 
 
-def context(system: MomentSystem, options: Options = Options(), printer: PythonPrinter = None) -> dict:
-    """What the module template reads; `printer` spells the array calls (the JAX backend passes its own)."""
+def context(system: MomentSystem, options: Options = Options(), printer: PythonPrinter = None,
+            program_printer: NumPyProgramPrinter = None) -> dict:
+    """What the module template reads; `printer` spells the array calls in updates and `program_printer` the
+    run-time programs (the JAX backend passes its own of both)."""
     printer = printer or PythonPrinter()
+    program_printer = program_printer or NumPyProgramPrinter()
     atoms, scalar_atoms = [], []   # in numpy (batches) and in Python floats (one trajectory)
     for j, atom in enumerate(system.input_atoms):
         if atom.stage == "prepare":
@@ -111,7 +114,6 @@ def context(system: MomentSystem, options: Options = Options(), printer: PythonP
     if system.rhs is not None:
         rhs = [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                for k, terms in enumerate(system.rhs)]
-    program_printer = NumPyProgramPrinter()
     laws = []
     for law in system.initial_units:
         names = tuple(system.declared_states[i] for i in law.states)
@@ -177,13 +179,12 @@ def context(system: MomentSystem, options: Options = Options(), printer: PythonP
         "conversions": conversions,
         "central_initial": central_initial,
         "constraints": constraint_data(system, printer),
-        **_parameter_context(system),
+        **_parameter_context(system, program_printer),
     }
 
 
-def _parameter_context(system: MomentSystem) -> dict:
+def _parameter_context(system: MomentSystem, program_printer) -> dict:
     """What the templates need for run-time parameters (nothing of it is used when there are none)."""
-    program_printer = NumPyProgramPrinter()
     prepared = system.prepared_atoms
     return {
         "parameters": [{"name": p.name, "default": repr(p.default), "local": system.parameter_local(i),
