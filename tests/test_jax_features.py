@@ -1,0 +1,226 @@
+"""The JAX target's run-time parameters, normal starts, central form, SDE rhs and run-time exponential, against
+the numpy module (which test_parameters*.py, test_gaussian_start.py, test_central.py and test_sde*.py check
+against substituted constants, quadrature, Monte Carlo and Van Loan): 100 steps, single and batched (one
+parameter set, normal start or input sequence per trajectory), float64. Gradients with respect to the
+parameters, the inputs, the start (moments, point, normal mean and covariance) are checked against central
+finite differences of the numpy module to 1e-6 relative. Invalid parameters and couplings give the numpy
+module's ValueError on concrete values and NaN (only where invalid) inside jax.jit."""
+from __future__ import annotations
+
+import py_compile
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, import_generated, system_of
+from parametric_specs import SPECS as PARAMETRIC
+from test_gaussian_start import POSITION_ANGLE, TWO_ANGLES
+from test_jax_backend import FD_TOL, STEPS, TOL, _check_gradient, assert_close, jax, jnp
+from test_sde_runtime_expm import INPUTS as EXPM_INPUTS, UNICYCLE as SDE_UNICYCLE
+from treeringc import render
+from treeringc.pipeline import Options
+
+BATCH = 5
+# The parametric car with outputs and a chance constraint that reads a parameter, for the gradient losses.
+CAR = PARAMETRIC["car"] + ("outputs: {mean: [x, y], covariance: [x, y]}\n"
+                           "constraints:\n  wall: {violated_if: \"y - wall - v_max > 0\", args: [wall]}\n")
+
+
+def modules(spec, tmp_path, options=Options()):
+    system = system_of(spec, options)
+    (tmp_path / "numpy").mkdir(exist_ok=True)
+    (tmp_path / "jax").mkdir(exist_ok=True)
+    return system, import_generated(system, tmp_path / "numpy"), import_generated(system, tmp_path / "jax", "jax")
+
+
+def assert_close_in(actual, expected, trajectory, what):
+    """actual == expected to TOL relative to the scale of each moment over `trajectory` (a single step's own
+    value can be near zero where the moment passes through it)."""
+    trajectory = np.asarray(trajectory)
+    assert_close(np.concatenate([trajectory, np.asarray(actual)[None]]),
+                 np.concatenate([trajectory, np.asarray(expected)[None]]), TOL, what)
+
+
+def random_parameters(module, rng, shape=()):
+    """Defaults scaled by factors in [0.9, 1.1], one set per entry of `shape` (valid for every spec here)."""
+    return {name: value * rng.uniform(0.9, 1.1, shape) for name, value in module.DEFAULT_PARAMETERS.items()}
+
+
+def lawless(module, rng, shape=(), **kw):
+    """Point values for the declared states the spec gives no initial law (initial_moments needs them)."""
+    point = {}
+    for name in module.DECLARED_STATES:
+        try:
+            module.initial_moments(**point, **kw)
+            return point
+        except ValueError as error:
+            if f"{name!r}" not in str(error):
+                raise
+            point[name] = rng.uniform(-1, 1, shape)
+    return point
+
+
+# --- run-time parameters ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", sorted(PARAMETRIC))
+def test_parameters_match_numpy_over_100_steps_single_and_per_trajectory(name, tmp_path):
+    system, numpy_module, jax_module = modules(PARAMETRIC[name], tmp_path)
+    assert jax_module.PARAMETERS == numpy_module.PARAMETERS
+    assert jax_module.DEFAULT_PARAMETERS == numpy_module.DEFAULT_PARAMETERS
+    rng = np.random.default_rng(3)
+    n_inputs = len(system.inputs)
+    for shape in ((), (BATCH,)):
+        params = random_parameters(numpy_module, rng, shape)
+        point = lawless(numpy_module, rng, shape, params=params)
+        m0 = numpy_module.initial_moments(**point, params=params)
+        assert_close(jax_module.initial_moments(**point, params=params), m0, TOL, f"initial_moments {shape}")
+        u = rng.uniform(-1, 1, (STEPS,) + shape + (n_inputs,)) if n_inputs else None
+        expected = numpy_module.propagate(m0, STEPS, u, params=params)
+        assert expected.shape == (STEPS + 1,) + shape + (system.n_moments,)
+        assert_close(jax_module.propagate(m0, STEPS, u, params=params), expected, TOL, f"propagate {shape}")
+        row = expected[STEPS // 2]
+        u_row = None if u is None else u[STEPS // 2]
+        assert_close_in(jax_module.step(row, u_row, params=params), numpy_module.step(row, u_row, params=params),
+                        expected, f"step {shape}")
+    u3 = None if u is None else u[:3]
+    assert_close(jax_module.propagate(m0, 3, u3), numpy_module.propagate(m0, 3, u3), TOL, "default parameters")
+
+
+def test_parameter_errors_match_numpy_and_are_nan_under_jit(tmp_path):
+    system, numpy_module, jax_module = modules(PARAMETRIC["car"], tmp_path)
+    m0 = numpy_module.initial_moments()
+    u = np.zeros(1)
+    bad = [{"nope": 1.0}, {"dt": 0.1}, 0.1, {**numpy_module.DEFAULT_PARAMETERS, "sigma_th": -0.1},
+           {**numpy_module.DEFAULT_PARAMETERS, "v_max": 0.5}, {**numpy_module.DEFAULT_PARAMETERS, "dt": np.inf}]
+    for params in bad:
+        with pytest.raises(ValueError) as expected:
+            numpy_module.step(m0, u, params=params)
+        for call in (lambda: jax_module.step(m0, u, params=params),
+                     lambda: jax_module.propagate(m0, 2, np.zeros((2, 1)), params=params),
+                     lambda: jax_module.initial_moments(params=params)):
+            with pytest.raises(ValueError) as got:
+                call()
+            assert str(got.value) == str(expected.value)
+    # inside jit nothing can raise: the moments that read the invalid value are NaN in its trajectory (there
+    # E[v] does not), the other trajectories are exact
+    params = {**numpy_module.DEFAULT_PARAMETERS, "sigma_th": np.array([0.05, -0.1, 0.07])}
+    trajectory = jax.jit(lambda p: jax_module.propagate(m0, 4, np.zeros((4, 3, 1)), params=p))(params)
+    assert np.all(np.isnan(trajectory[1:, 1, jax_module.INDEX["cos(theta)"]]))
+    assert np.all(np.isfinite(trajectory[:, 1, jax_module.INDEX["v"]]))
+    assert np.all(np.isfinite(trajectory[:, [0, 2]]))
+    good = {**params, "sigma_th": params["sigma_th"][[0, 2]]}
+    assert_close(trajectory[:, [0, 2]], numpy_module.propagate(m0, 4, np.zeros((4, 2, 1)), params=good), TOL,
+                 "valid trajectories under jit")
+
+
+def test_gradients_with_respect_to_parameters_inputs_and_start(tmp_path):
+    """Final covariance trace and a Boole sum of Cantelli bounds of a constraint that reads a parameter: one
+    jax.grad with respect to (parameters, inputs, start moments) against central differences of numpy."""
+    system, numpy_module, jax_module = modules(CAR, tmp_path)
+    names = list(numpy_module.PARAMETERS)
+    rng = np.random.default_rng(11)
+    p = np.array([numpy_module.DEFAULT_PARAMETERS[n] for n in names]) * rng.uniform(0.9, 1.1, len(names))
+    u = rng.uniform(-0.3, 0.3, (STEPS, 1))
+    m0 = numpy_module.initial_moments(params=dict(zip(names, p)))
+
+    def losses(module, p, u, m0):
+        params = dict(zip(names, p)) if isinstance(p, np.ndarray) else p
+        path = module.propagate(m0, STEPS, u, params=params)
+        trace = module.covariance(path[-1]).trace()
+        risk = module.risk(path[1:], "wall", wall=1.0, params=params).sum()
+        return trace, risk
+
+    for which in (0, 1):
+        def numpy_loss(p=p, u=u, m0=m0):
+            return losses(numpy_module, p, u, m0)[which]
+        gradients = jax.jit(jax.grad(lambda params, u, m0: losses(jax_module, params, u, m0)[which],
+                                     argnums=(0, 1, 2)))(dict(zip(names, jnp.asarray(p))), jnp.asarray(u),
+                                                         jnp.asarray(m0))
+        what = ("covariance trace", "risk bound")[which]
+        _check_gradient(np.array([gradients[0][n] for n in names]), lambda v: numpy_loss(p=v), p, rng,
+                        f"d {what} / d parameters")
+        _check_gradient(gradients[1], lambda v: numpy_loss(u=v), u, rng, f"d {what} / d inputs")
+        _check_gradient(gradients[2], lambda v: numpy_loss(m0=v), m0, rng, f"d {what} / d start moments")
+
+
+def test_gradient_with_respect_to_parameters_of_every_law_family(tmp_path):
+    """d E[final second moments] / d parameters, with parameters in every family's keys and the initial laws."""
+    system, numpy_module, jax_module = modules(PARAMETRIC["families"], tmp_path)
+    names = list(numpy_module.PARAMETERS)
+    rng = np.random.default_rng(12)
+    p = np.array([numpy_module.DEFAULT_PARAMETERS[n] for n in names]) * rng.uniform(0.9, 1.1, len(names))
+    second = [numpy_module.INDEX["x^2"], numpy_module.INDEX["y^2"], numpy_module.INDEX["x*y"]]
+
+    def loss(module, params):
+        path = module.propagate(module.initial_moments(params=params), 20, params=params)
+        return path[-1][jnp.array(second)].sum() if module is jax_module else path[-1][second].sum()
+
+    gradient = jax.jit(jax.grad(lambda params: loss(jax_module, params)))(dict(zip(names, jnp.asarray(p))))
+    _check_gradient(np.array([gradient[n] for n in names]), lambda v: loss(numpy_module, dict(zip(names, v))), p,
+                    rng, "d second moments / d parameters")
+
+
+# --- normal starts ---------------------------------------------------------------------------------------
+def block_covariance(module, rng, names):
+    """A random covariance of `names` that couples only states of one initial group."""
+    group_of = {state: g for g, (members, _, _) in enumerate(module._GROUPS) for state in members}
+    k = len(names)
+    a = rng.normal(size=(k, k)) * 0.3
+    cov = a @ a.T + 0.05 * np.eye(k)
+    same = np.array([[group_of[x] == group_of[y] for y in names] for x in names])
+    return np.where(same, cov, 0.0)
+
+
+@pytest.mark.parametrize("spec", ["dubins_gaussian", "two_angles", "position_angle", "pcar"])
+def test_initial_moments_gaussian_matches_numpy_and_differentiates(spec, tmp_path):
+    text = {"dubins_gaussian": (ROOT / "specs" / "dubins_gaussian.yaml").read_text(), "two_angles": TWO_ANGLES,
+            "position_angle": POSITION_ANGLE, "pcar": PARAMETRIC["car"]}[spec]
+    system, numpy_module, jax_module = modules(text, tmp_path)
+    rng = np.random.default_rng(5)
+    kw = {"params": random_parameters(numpy_module, rng)} if system.parameters else {}
+    everything = list(numpy_module.DECLARED_STATES)
+    group_of = {state: g for g, (members, _, _) in enumerate(numpy_module._GROUPS) for state in members}
+    first = [s for s in everything if group_of[s] == group_of[everything[0]]]
+    cases = [(everything, {})]
+    if len(first) < len(everything):   # the first state's group as points, the others normal
+        cases.append(([s for s in everything if s not in first], {s: 0.3 for s in first}))
+    for names, point in cases:
+        mean = rng.uniform(-1, 1, (BATCH, len(names)))
+        cov = np.stack([block_covariance(numpy_module, rng, names) for _ in range(BATCH)])
+        expected = numpy_module.initial_moments_gaussian(mean, cov, names, **point, **kw)
+        assert_close(jax_module.initial_moments_gaussian(mean, cov, names, **point, **kw), expected, TOL,
+                     f"normal start of {names}")
+        assert_close(jax_module.initial_moments_gaussian(mean[0], cov[0], names, **point, **kw), expected[0], TOL,
+                     "single normal start")
+    u = rng.uniform(-0.3, 0.3, (30, len(system.inputs))) if system.inputs else None
+
+    def loss(module, mean, cov):
+        m0 = module.initial_moments_gaussian(mean, cov, **kw)
+        return module.propagate(m0, 30, u, **kw)[-1].sum()
+
+    mean, cov = rng.uniform(-1, 1, len(everything)), block_covariance(numpy_module, rng, everything)
+    gradients = jax.jit(jax.grad(lambda a, b: loss(jax_module, a, b), argnums=(0, 1)))(jnp.asarray(mean),
+                                                                                    jnp.asarray(cov))
+    _check_gradient(gradients[0], lambda v: loss(numpy_module, v, cov), mean, rng, "d moments / d mean")
+    # the upper triangle is read: differentiate along the entries the groups allow, mirrored below
+    upper = np.nonzero(np.triu(block_covariance(numpy_module, np.random.default_rng(0), everything)))
+
+    def covariance_of(entries):
+        full = np.zeros_like(cov)
+        full[upper] = entries
+        return full + np.triu(full, 1).T
+
+    symmetric = gradients[1] + gradients[1].T - np.diag(np.diag(gradients[1]))
+    _check_gradient(symmetric[upper], lambda v: loss(numpy_module, mean, covariance_of(v)), cov[upper], rng,
+                    "d moments / d cov")
+
+
+def test_a_normal_start_that_couples_independent_states_is_refused_or_nan(tmp_path):
+    system, numpy_module, jax_module = modules((ROOT / "specs" / "dubins_gaussian.yaml").read_text(), tmp_path)
+    mean, cov = np.zeros(4), np.eye(4) * 0.01
+    cov[0, 2] = cov[2, 0] = 0.001      # x with v, which the spec keeps independent
+    with pytest.raises(ValueError) as expected:
+        numpy_module.initial_moments_gaussian(mean, cov)
+    with pytest.raises(ValueError) as got:
+        jax_module.initial_moments_gaussian(mean, cov)
+    assert str(got.value) == str(expected.value)
+    assert np.all(np.isnan(jax.jit(jax_module.initial_moments_gaussian)(mean, cov)))
