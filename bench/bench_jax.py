@@ -2,9 +2,10 @@
 
     PYTHONPATH=$PWD python bench/bench_jax.py [--batch 10000] [--steps 100] [--trials 5] [--spec PATH ...]
 
-For each spec (default: the car without inputs, specs/dubins.yaml, and the car with inputs,
-specs/unicycle_inputs.yaml; `--spec bench/specs/dubins_order4.yaml` adds a 145-moment basis, whose XLA
-compiles take minutes)
+For each spec (default: the car without inputs, specs/dubins.yaml, the car with inputs,
+specs/unicycle_inputs.yaml, and the car with run-time parameters, examples/noise_sweep/unicycle.yaml, with
+its own parameter set per trajectory; `--spec bench/specs/dubins_order4.yaml` adds a 145-moment basis, whose
+XLA compiles take minutes)
 both modules are generated into a temporary directory and propagate BATCH trajectories (leading batch axis,
 each from its own point start, each with its own inputs) over STEPS steps:
 - numpy: the numpy module's `propagate` (one vectorised step per time step);
@@ -12,7 +13,8 @@ each from its own point start, each with its own inputs) over STEPS steps:
   in float32. Tracing + lowering (`.lower`) and XLA compilation (`.compile`) are timed separately and once;
   the run time is that of the compiled executable (inputs already on the device, `block_until_ready`);
 - grad: one jitted reverse-mode gradient of the summed final covariance traces with respect to every input
-  (what a trajectory optimiser calls), compile and run time.
+  (what a trajectory optimiser calls), or to every trajectory's parameters for a spec with parameters,
+  compile and run time.
 Run times are the minimum over TRIALS. The float64 result is checked against numpy (max relative
 difference per moment scale). Output: a Markdown table on stdout.
 """
@@ -34,7 +36,8 @@ sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec, render  # noqa: E402
 
-DEFAULT_SPECS = (ROOT / "specs" / "dubins.yaml", ROOT / "specs" / "unicycle_inputs.yaml")
+DEFAULT_SPECS = (ROOT / "specs" / "dubins.yaml", ROOT / "specs" / "unicycle_inputs.yaml",
+                 ROOT / "examples" / "noise_sweep" / "unicycle.yaml")
 
 
 def _import(system, language: str, directory: Path):
@@ -61,42 +64,57 @@ def _problem(numpy_module, system, batch: int, steps: int):
     point = {}
     for state in system.initial_states:
         point[state.name] = rng.uniform(-0.5, 0.5, batch) + (1.0 if state.name == "v" else 0.0)
-    m0 = numpy_module.initial_moments(**point)
+    params = None
+    if system.parameters:   # one parameter set per trajectory, the defaults scaled by 0.8..1.2
+        params = {p.name: p.default * rng.uniform(0.8, 1.2, batch) for p in system.parameters}
+    m0 = numpy_module.initial_moments(**point, **({"params": params} if params else {}))
     u = rng.uniform(-1.0, 1.0, (steps, batch, len(system.inputs))) if system.inputs else None
-    return m0, u
+    return m0, u, params
 
 
-def _jax_figures(jax, module, m0, u, steps: int, trials: int, dtype):
+def _jax_figures(jax, module, m0, u, params, steps: int, trials: int, dtype):
     jnp = jax.numpy
     m0, u = jnp.asarray(m0, dtype), (None if u is None else jnp.asarray(u, dtype))
+    if params is None:
+        function, arguments = module.propagate, (m0, steps, u)
+    else:   # the jitted propagate behind the parameter check (which runs once, eagerly)
+        function = module._propagate
+        arguments = (m0, steps, u, module._checked({k: jnp.asarray(v, dtype) for k, v in params.items()}))
     started = time.perf_counter()
-    lowered = module.propagate.lower(m0, steps, u)
+    lowered = function.lower(*arguments)
     trace = time.perf_counter() - started
     started = time.perf_counter()
     compiled = lowered.compile()
     compile_seconds = time.perf_counter() - started
-    result = compiled(m0, u)
-    run = _best(lambda: compiled(m0, u).block_until_ready(), trials)
+    dynamic = [a for a in arguments if not isinstance(a, int)]
+    result = compiled(*dynamic)
+    run = _best(lambda: compiled(*dynamic).block_until_ready(), trials)
     return result, trace, compile_seconds, run
 
 
-def _grad_figures(jax, module, m0, u, steps: int, trials: int):
+def _grad_figures(jax, module, m0, u, params, steps: int, trials: int):
     jnp = jax.numpy
     m0 = jnp.asarray(m0)
-    wrt_inputs = u is not None
+    wrt = "parameters" if params is not None else "inputs" if u is not None else "start"
 
     def loss(x):
-        start, inputs = (m0, x) if wrt_inputs else (x, None)
-        final = module.propagate(start, steps, inputs)[-1]
+        start, inputs, values = m0, u, params
+        if wrt == "parameters":
+            values = x
+        elif wrt == "inputs":
+            inputs = x
+        else:
+            start = x
+        final = module.propagate(start, steps, inputs, **({"params": values} if values is not None else {}))[-1]
         return jnp.trace(module.covariance(final), axis1=-2, axis2=-1).sum()
 
-    x = jnp.asarray(u) if wrt_inputs else m0
+    x = {k: jnp.asarray(v) for k, v in params.items()} if wrt == "parameters" else jnp.asarray(u) if u is not None else m0
     gradient = jax.jit(jax.grad(loss))
     started = time.perf_counter()
     compiled = gradient.lower(x).compile()
     compile_seconds = time.perf_counter() - started
-    run = _best(lambda: compiled(x).block_until_ready(), trials)
-    return compile_seconds, run, "inputs" if wrt_inputs else "start"
+    run = _best(lambda: jax.block_until_ready(compiled(x)), trials)
+    return compile_seconds, run, wrt
 
 
 def main(argv=None) -> int:
@@ -122,15 +140,16 @@ def main(argv=None) -> int:
             system = build_system(load_spec(str(path)))
             numpy_module = _import(system, "python", Path(tmp))
             jax_module = _import(system, "jax", Path(tmp))
-            m0, u = _problem(numpy_module, system, args.batch, args.steps)
-            expected = numpy_module.propagate(m0, args.steps, u)
-            numpy_seconds = _best(lambda: numpy_module.propagate(m0, args.steps, u), args.trials)
-            result, trace, compile_seconds, f64 = _jax_figures(jax, jax_module, m0, u, args.steps, args.trials,
-                                                               jnp.float64)
+            m0, u, params = _problem(numpy_module, system, args.batch, args.steps)
+            given = {"params": params} if params else {}
+            expected = numpy_module.propagate(m0, args.steps, u, **given)
+            numpy_seconds = _best(lambda: numpy_module.propagate(m0, args.steps, u, **given), args.trials)
+            result, trace, compile_seconds, f64 = _jax_figures(jax, jax_module, m0, u, params, args.steps,
+                                                               args.trials, jnp.float64)
             scale = np.max(np.abs(expected.reshape(-1, system.n_moments)), axis=0)
             difference = float(np.max(np.abs(np.asarray(result) - expected) / scale))
-            _, _, _, f32 = _jax_figures(jax, jax_module, m0, u, args.steps, args.trials, jnp.float32)
-            grad_compile, grad_run, wrt = _grad_figures(jax, jax_module, m0, u, args.steps, args.trials)
+            _, _, _, f32 = _jax_figures(jax, jax_module, m0, u, params, args.steps, args.trials, jnp.float32)
+            grad_compile, grad_run, wrt = _grad_figures(jax, jax_module, m0, u, params, args.steps, args.trials)
             print(f"| {path.name} | {system.n_moments} | {numpy_seconds:.3f} | {f64:.3f} | "
                   f"{numpy_seconds / f64:.1f}x | {f32:.3f} | {numpy_seconds / f32:.1f}x | {trace:.2f} | "
                   f"{compile_seconds:.2f} | {difference:.1e} | {grad_compile:.2f} | {grad_run:.3f} (d/d {wrt}) |")

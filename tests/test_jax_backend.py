@@ -27,7 +27,10 @@ jax.config.update("jax_enable_x64", True)
 jnp = jax.numpy
 
 DATA = Path(__file__).resolve().parent / "data"
-SPEC_PATHS = list(SPECS) + [DATA / "unicycle_inputs.yaml", DATA / "edge_constant_updates.yaml"]
+# every spec that ships (specs/, examples/: parametric ones at their defaults here, test_jax_features.py varies
+# them) and the backend test specs
+SPEC_PATHS = (list(SPECS) + sorted(ROOT.glob("examples/*/*.yaml"))
+              + [DATA / "unicycle_inputs.yaml", DATA / "edge_constant_updates.yaml"])
 STEPS = 100
 BATCH = 7
 TOL = 1e-12
@@ -66,7 +69,8 @@ class Case:
         return module.propagate(m0, STEPS, u)
 
 
-@pytest.fixture(scope="module", params=SPEC_PATHS, ids=lambda p: p.stem)
+@pytest.fixture(scope="module", params=SPEC_PATHS,
+                ids=lambda p: p.stem if p.parent.name in ("specs", "data") else f"{p.parent.name}_{p.stem}")
 def case(request, tmp_path_factory) -> Case:
     directory = tmp_path_factory.mktemp(f"jax_{request.param.stem}")
     (directory / "numpy").mkdir()
@@ -76,8 +80,9 @@ def case(request, tmp_path_factory) -> Case:
 
 # --- values --------------------------------------------------------------------------------------------------
 def test_constants_are_the_numpy_modules(case):
-    for name in ("STATES", "INPUTS", "DECLARED_STATES", "MOMENTS", "INDEX", "DISTURBANCE_MOMENTS",
-                 "MEAN_VARIABLES", "COVARIANCE_VARIABLES"):
+    for name in ("COORDINATES", "STATES", "INPUTS", "DECLARED_STATES", "MOMENTS", "INDEX", "DISTURBANCE_MOMENTS",
+                 "MEAN_VARIABLES", "COVARIANCE_VARIABLES", "PARAMETERS", "DEFAULT_PARAMETERS", "CONSTRAINTS",
+                 "CONSTRAINT_ARGS", "DT"):
         assert getattr(case.jax, name, None) == getattr(case.numpy, name, None), name
 
 
@@ -125,22 +130,27 @@ def test_vmap_matches_the_batch(case):
 
 
 def test_outputs_match_eagerly_and_under_jit(case):
-    for name in ("mean", "covariance", "halfspace_risk"):
+    for name in ("mean", "covariance", "halfspace_risk", "initial_moments_gaussian", "rhs", "to_raw", "from_raw",
+                 "constraint_moments", "risk", "risk_bound", "boole_bound"):
         assert hasattr(case.jax, name) == hasattr(case.numpy, name), name
     if not case.system.covariance_vars:
         return   # nothing more to compare: the spec declares no outputs
     n = len(case.system.covariance_vars)
     a, b = np.linspace(1.0, -0.5, n), 0.7
 
-    def outputs(module, m0, u):
-        trajectory = module.propagate(m0, STEPS, u)
+    def outputs(module, trajectory):
         return (module.mean(trajectory), module.covariance(trajectory), module.halfspace_risk(trajectory, a, b))
 
-    expected = outputs(case.numpy, case.batch_m0, case.batch_u)
+    # on the same trajectory (the propagated ones agree to ~1e-15 of each moment's scale, above; a raw
+    # covariance cancels digits of E[x^2], which a risk near its boundary amplifies past 1e-12)
+    trajectory = case.propagate(case.numpy, case.batch_m0, case.batch_u)
+    expected = outputs(case.numpy, trajectory)
     for label, function in (("eager", outputs), ("jit", jax.jit(outputs, static_argnums=0))):
-        for name, got, want in zip(("mean", "covariance", "halfspace_risk"),
-                                   function(case.jax, case.batch_m0, case.batch_u), expected):
+        for name, got, want in zip(("mean", "covariance", "halfspace_risk"), function(case.jax, trajectory),
+                                   expected):
             assert_close(got, want, TOL, f"{label} {name}")
+    propagated = outputs(case.jax, case.propagate(case.jax, case.batch_m0, case.batch_u))
+    assert_close(propagated[1], expected[1], TOL, "covariance of the JAX trajectory")
 
 
 # --- gradients against central finite differences of the numpy module ----------------------------------------
@@ -399,11 +409,3 @@ def test_constraint_api_matches_numpy_and_differentiates(tmp_path):
         gradient = jax.jit(jax.grad(lambda v: total_risk(jax_module, v, method)))(jnp.asarray(u))
         _check_gradient(gradient, lambda v: total_risk(numpy_module, v, method), u, np.random.default_rng(2),
                         f"d {method} risk / d inputs")
-
-
-def test_parameter_specs_are_refused_with_a_spec_error():
-    from parametric_specs import CAR
-    from treeringc.errors import SpecError
-
-    with pytest.raises(SpecError, match="does not support run-time parameters"):
-        render(system_of(CAR), "jax")

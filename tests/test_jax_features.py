@@ -224,3 +224,112 @@ def test_a_normal_start_that_couples_independent_states_is_refused_or_nan(tmp_pa
         jax_module.initial_moments_gaussian(mean, cov)
     assert str(got.value) == str(expected.value)
     assert np.all(np.isnan(jax.jit(jax_module.initial_moments_gaussian)(mean, cov)))
+
+
+# --- the central form -------------------------------------------------------------------------------------
+CENTRAL = ["dubins", "linear_gaussian", "polynomial_chain", "unicycle_inputs"]
+
+
+@pytest.mark.parametrize("spec", CENTRAL)
+def test_central_form_matches_numpy_near_and_far_from_the_origin(spec, tmp_path):
+    system, numpy_module, jax_module = modules(ROOT / "specs" / f"{spec}.yaml", tmp_path, Options(central=True))
+    assert jax_module.COORDINATES == "central" and jax_module.RAW_MOMENTS == numpy_module.RAW_MOMENTS
+    rng = np.random.default_rng(8)
+    n_inputs = len(system.inputs)
+    # positions started at 5e6, where the raw form keeps no digit of a covariance (the chain's p^2 would overflow)
+    for offset in (0.0, 5e6) if spec != "polynomial_chain" else (0.0,):
+        point = {s.name: rng.uniform(-1, 1, BATCH) + (offset if s.name in ("x", "y", "pos") else 0.0)
+                 for s in system.initial_states if s.name in ("x", "y", "pos") or (s.law_values is None and s.needed)}
+        m0 = numpy_module.initial_moments(**point)
+        assert_close(jax_module.initial_moments(**point), m0, TOL, "initial_moments")
+        u = rng.uniform(-1, 1, (STEPS, BATCH, n_inputs)) if n_inputs else None
+        expected = numpy_module.propagate(m0, STEPS, u)
+        got = jax_module.propagate(m0, STEPS, u)
+        assert_close(got, expected, TOL, f"propagate at {offset:g}")
+        if m0.ndim == 2:
+            assert_close(jax_module.propagate(m0[0], STEPS, None if u is None else u[:, 0]), expected[:, 0], TOL,
+                         "single trajectory")
+        if system.covariance_vars:
+            assert_close(jax_module.covariance(got), numpy_module.covariance(expected), TOL, "covariance")
+            a, b = np.linspace(1.0, -0.5, len(system.covariance_vars)), 0.7 - offset
+            np.testing.assert_allclose(jax_module.halfspace_risk(got, a, b), numpy_module.halfspace_risk(expected, a, b),
+                                       rtol=1e-12, atol=1e-14)
+        if offset == 0.0:
+            raw = numpy_module.to_raw(expected)
+            assert_close(jax_module.to_raw(got), raw, TOL, "to_raw")
+            assert_close(jax_module.from_raw(raw), numpy_module.from_raw(raw), TOL, "from_raw")
+
+
+def test_central_gradients_match_central_differences(tmp_path):
+    """d (final covariance trace + a Cantelli bound on x at the end) / d (inputs, point start) of the central car
+    started far from the origin."""
+    system, numpy_module, jax_module = modules(ROOT / "specs" / "unicycle_inputs.yaml", tmp_path,
+                                               Options(central=True))
+    rng = np.random.default_rng(9)
+    u = rng.uniform(-0.5, 0.5, (STEPS, 2))
+    point = np.array([1e5, -2e5, 0.3])
+    final = numpy_module.propagate(numpy_module.initial_moments(x=point[0], y=point[1], theta=point[2]), STEPS, u)[-1]
+    wall = numpy_module.mean(final)[0] + 2.0 * np.sqrt(numpy_module.covariance(final)[0, 0])
+
+    def loss(module, u, x):
+        m = module.propagate(module.initial_moments(x=x[0], y=x[1], theta=x[2]), STEPS, u)[-1]
+        return module.covariance(m).trace() + module.halfspace_risk(m, np.array([-1.0, 0.0]), wall)
+
+    gradients = jax.jit(jax.grad(lambda u, x: loss(jax_module, u, x), argnums=(0, 1)))(jnp.asarray(u),
+                                                                                     jnp.asarray(point))
+    # E[g] = wall - E[x] cancels 5 digits (|E[x]| ~ 1e5): steps of 1e-3 keep the differences' rounding below
+    # 1e-8 while Richardson's O(h^4) truncation stays near 1e-12
+    _check_gradient(gradients[0], lambda v: loss(numpy_module, v, point), u, rng, "d loss / d inputs", h=1e-3)
+    _check_gradient(gradients[1], lambda v: loss(numpy_module, u, v), point, rng, "d loss / d point start", h=1e-3)
+
+
+# --- continuous-time SDEs ---------------------------------------------------------------------------------
+def test_runtime_exponential_and_rhs_match_numpy(tmp_path):
+    system, numpy_module, jax_module = modules(SDE_UNICYCLE, tmp_path)
+    assert jax_module.DT == numpy_module.DT
+    m = numpy_module.initial_moments(x=0.3, y=-0.2, theta=0.4)
+    for u in EXPM_INPUTS:   # up to 900 rad/s: many squarings
+        assert_close_in(jax_module.step(m, u), numpy_module.step(m, u), m[None], f"step at u = {u}")
+        assert_close_in(jax_module.rhs(m, u), numpy_module.rhs(m, u), numpy_module.rhs(m, u)[None], f"rhs at u = {u}")
+    assert_close(jax_module.step(np.stack([m] * 6), EXPM_INPUTS), numpy_module.step(np.stack([m] * 6), EXPM_INPUTS),
+                 TOL, "batched step")
+    # beyond the numpy module's substep limit both give NaN
+    assert np.all(np.isnan(jax_module.step(m, np.array([1e8, 0.0])))) and np.all(np.isnan(numpy_module.step(m, np.array([1e8, 0.0]))))
+    rng = np.random.default_rng(10)
+    u = rng.uniform(-1, 1, (STEPS, BATCH, 2))
+    m0 = numpy_module.initial_moments()
+    assert_close(jax_module.propagate(m0, inputs=u), numpy_module.propagate(m0, inputs=u), TOL, "propagate")
+
+    def loss(module, u):   # Var[x] + Var[y] at the end (the spec declares no outputs)
+        m = module.propagate(m0, inputs=u)[-1]
+        x, y, xx, yy = (m[module.INDEX[name]] for name in ("x", "y", "x^2", "y^2"))
+        return xx - x * x + yy - y * y
+
+    gradient = jax.jit(jax.grad(lambda v: loss(jax_module, v)))(jnp.asarray(u[:, 0]))
+    _check_gradient(gradient, lambda v: loss(numpy_module, v), u[:, 0], rng, "d trace / d inputs (expm)")
+
+
+def test_rhs_of_the_shipped_sde_matches_numpy(tmp_path):
+    system, numpy_module, jax_module = modules(ROOT / "specs" / "car_sde.yaml", tmp_path)
+    trajectory = numpy_module.propagate(numpy_module.initial_moments(), 20)
+    rates = numpy_module.rhs(trajectory)
+    assert_close(jax_module.rhs(trajectory), rates, TOL, "rhs")
+    assert_close(jax.vmap(jax_module.rhs)(trajectory), rates, TOL, "rhs under vmap")
+
+
+# --- the generated files ------------------------------------------------------------------------------------
+FEATURE_SPECS = [PARAMETRIC[name] for name in sorted(PARAMETRIC)] + [CAR, SDE_UNICYCLE, TWO_ANGLES]
+
+
+@pytest.mark.parametrize("index", range(len(FEATURE_SPECS) + len(CENTRAL)))
+def test_feature_modules_compile_and_are_reproducible(index, tmp_path):
+    if index < len(FEATURE_SPECS):
+        system = system_of(FEATURE_SPECS[index])
+    else:
+        system = system_of(ROOT / "specs" / f"{CENTRAL[index - len(FEATURE_SPECS)]}.yaml", Options(central=True))
+    (first,) = render(system, "jax")
+    (second,) = render(system_of(FEATURE_SPECS[index]) if index < len(FEATURE_SPECS) else system, "jax")
+    assert first.content == second.content
+    target = tmp_path / first.name
+    target.write_text(first.content)
+    py_compile.compile(str(target), doraise=True)
