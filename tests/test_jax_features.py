@@ -333,3 +333,47 @@ def test_feature_modules_compile_and_are_reproducible(index, tmp_path):
     target = tmp_path / first.name
     target.write_text(first.content)
     py_compile.compile(str(target), doraise=True)
+
+
+FLOAT32_FAR = """
+import json, sys
+import numpy as np
+import jax
+sys.path[:0] = sys.argv[1:3]
+import {name}_raw as R, {name}_central as C
+assert not jax.config.jax_enable_x64
+u = np.random.default_rng(0).uniform(-1, 1, (100, 2))
+errors = {{}}
+for label, module in (("raw", R), ("central", C)):
+    reference = np.load(sys.argv[3 if label == "raw" else 4])
+    m = module.propagate(module.initial_moments(x=1e5, y=1e5), 100, u)
+    assert m.dtype == np.float32
+    errors[label] = float(np.max(np.abs(np.asarray(module.covariance(m), float)[1:] - reference[1:])
+                                 / np.max(np.abs(reference[1:]), axis=0)))
+print(json.dumps(errors))
+"""
+
+
+def test_float32_central_form_keeps_its_digits_far_from_the_origin(tmp_path):
+    """docs/jax.md's table: at x = y = 1e5 a float32 raw covariance has no digit left, the central one ~5."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    u = np.random.default_rng(0).uniform(-1, 1, (100, 2))
+    for label, options in (("raw", Options()), ("central", Options(central=True))):
+        system = system_of(ROOT / "specs" / "unicycle_inputs.yaml", options)
+        numpy_module = import_generated(system, tmp_path)
+        trajectory = numpy_module.propagate(numpy_module.initial_moments(x=1e5, y=1e5), 100, u)
+        np.save(tmp_path / f"{label}.npy", numpy_module.covariance(trajectory))
+        (generated,) = render(system, "jax")
+        (tmp_path / f"{system.name}_{label}.py").write_text(generated.content)
+    env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    done = subprocess.run([sys.executable, "-c", FLOAT32_FAR.format(name=system.name), str(tmp_path), str(tmp_path),
+                           str(tmp_path / "raw.npy"), str(tmp_path / "central.npy")],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    errors = json.loads(done.stdout)
+    assert errors["raw"] > 1.0            # measured 7.7e2: cancellation leaves nothing
+    assert errors["central"] < 3e-5       # measured 2.6e-6
