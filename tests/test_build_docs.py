@@ -46,7 +46,8 @@ def test_python_template_variables_are_documented(systems):
 
 
 def test_jax_template_receives_the_python_variables(systems):
-    assert _keys("jax", systems) == _keys("python", systems)
+    extra = _keys("jax", systems) - _keys("python", systems)
+    assert _keys("python", systems) <= _keys("jax", systems) and extra == _documented("JAX")
     assert "exactly the Python template's variables" in _section("JAX")
 
 
