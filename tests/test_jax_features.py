@@ -305,8 +305,14 @@ def test_runtime_exponential_and_rhs_match_numpy(tmp_path):
         x, y, xx, yy = (m[module.INDEX[name]] for name in ("x", "y", "x^2", "y^2"))
         return xx - x * x + yy - y * y
 
+    # small inputs take the Taylor substeps (as numpy), turn rates near 100 rad/s jax.scipy.linalg.expm
     gradient = jax.jit(jax.grad(lambda v: loss(jax_module, v)))(jnp.asarray(u[:, 0]))
-    _check_gradient(gradient, lambda v: loss(numpy_module, v), u[:, 0], rng, "d trace / d inputs (expm)")
+    _check_gradient(gradient, lambda v: loss(numpy_module, v), u[:, 0], rng, "d trace / d inputs (Taylor)")
+    fast = np.column_stack([rng.uniform(-1, 1, STEPS), rng.uniform(90, 110, STEPS)])
+    assert np.all(np.ceil(numpy_module.DT * numpy_module._norm_bound(fast.T)) > jax_module._FAST_SUBSTEPS)
+    assert_close(jax_module.propagate(m0, inputs=fast), numpy_module.propagate(m0, inputs=fast), TOL, "expm propagate")
+    gradient = jax.jit(jax.grad(lambda v: loss(jax_module, v)))(jnp.asarray(fast))
+    _check_gradient(gradient, lambda v: loss(numpy_module, v), fast, rng, "d trace / d inputs (expm)")
 
 
 def test_rhs_of_the_shipped_sde_matches_numpy(tmp_path):
