@@ -49,7 +49,9 @@ def run(*args):
     (("--max-seconds", "0.3", "--max-degree", "100000", "--max-moments", "100000"), "within 0.3 seconds"),
 ])
 def test_no_closure_stops_on_each_budget_naming_the_growing_chain(workdir, flags, limit):
-    (workdir / "spec.yaml").write_text(GROWING)
+    # a small bounded noise keeps the chain's coefficients inside the double range for the whole time
+    # budget (with a unit normal, x^300 overflows before 0.3 s on a fast run)
+    (workdir / "spec.yaml").write_text(GROWING.replace("{dist: normal, std: 1}", "{dist: uniform, low: -0.01, high: 0.01}"))
     started = time.monotonic()
     result = run("compile", "spec.yaml", "-o", "out", *flags)
     assert result.exit_code == 2, result.output
