@@ -290,13 +290,6 @@ def test_basis_reports_the_central_moments_a_constraint_added():
     assert "constraint disc" in as_text(system) and "C[x^4]" in as_text(system)
 
 
-def test_jax_refuses_central_constraints_with_a_reason():
-    system = system_of(with_constraints("dubins"))
-    with pytest.raises(TreeringcError, match="chance constraints in central coordinates"):
-        render(system, "jax")
-    assert render(system_of(with_constraints("dubins", central=False)), "jax")
-
-
 def test_verify_checks_central_constraints(tmp_path):
     """verify --constraint on a central spec: E[g], Var[g] and the bound against the simulated g, and a module
     whose Var[g] is off by 15 % fails on the constraint."""

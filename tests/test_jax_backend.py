@@ -21,6 +21,7 @@ import pytest
 
 from conftest import ROOT, SPECS, import_generated, system_of
 from treeringc import render
+from treeringc.pipeline import Options
 
 jax = pytest.importorskip("jax")   # CI installs the jax extra (.ci/run): there this never skips
 jax.config.update("jax_enable_x64", True)
@@ -375,12 +376,15 @@ def test_verify_checks_a_jax_module_and_catches_a_wrong_coefficient(tmp_path):
 
 
 # --- chance constraints ---------------------------------------------------------------------------------------
-def test_constraint_api_matches_numpy_and_differentiates(tmp_path):
+@pytest.mark.parametrize("central", [False, True], ids=["raw", "central"])
+def test_constraint_api_matches_numpy_and_differentiates(tmp_path, central):
     # the car with inputs and a linear constraint with three run-time arguments: E[g^2] reads x^2, x*y, y^2,
-    # already in the basis, so the system stays at 20 moments (XLA compiles a 143-moment gradient for minutes)
+    # already in the basis, so the system stays at 20 moments (XLA compiles a 143-moment gradient for minutes);
+    # in central coordinates Var[g] reads C[x^2], C[x*y], C[y^2] about the means
     text = (ROOT / "specs" / "unicycle_inputs.yaml").read_text()
     text += 'constraints:\n  line: {violated_if: "ox*x + oy*y - r > 0", args: [ox, oy, r]}\n'
-    system = system_of(text)
+    system = system_of(text, Options(central=central))
+    assert system.central == central
     (tmp_path / "numpy").mkdir()
     (tmp_path / "jax").mkdir()
     numpy_module = import_generated(system, tmp_path / "numpy")

@@ -49,10 +49,6 @@ def generator_entries(system: MomentSystem, printer) -> list:
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     # the dtype follows the arrays passed in and jax_enable_x64, not the generated text (no --precision)
-    if system.central and system.constraints:
-        raise SpecError(Location(system.source_name),
-                        "the jax target does not support chance constraints in central coordinates yet",
-                        "compile to python, c or cpp, or compile for jax with --raw (or central: false)")
     printer = JaxPrinter()
     data = python.context(system, options, printer=printer, program_printer=JaxProgramPrinter())
     data["stamp"] = stamp(system, options, tag=STAMP_TAGS["jax"])
