@@ -107,18 +107,9 @@ int main(void)
 }}
 """
 
-# The C++ driver runs the same protocol once per scalar type named on its command line. `ad::Dual` is a
-# minimal forward-mode automatic-differentiation number: for it, the derivative part of x0[seed] is 1 and
-# the driver prints the derivative parts of `propagate` as rows tagged `dpropagate`.
-CXX_DRIVER = r"""
-#include <cmath>
-#include <cstdio>
-#include <cstdlib>
-#include <cstring>
-#include <vector>
-#include "{name}.hpp"
-
-namespace ad {{
+# A minimal forward-mode dual number for the C++ drivers (str.format syntax, inside `namespace ad`): only
+# +, -, * and cos/sin, so that a driver adding nothing to it checks that the code needs nothing else.
+DUAL_CORE = r"""
 struct Dual {{
     double v, d;
     Dual() : v(0.0), d(0.0) {{}}
@@ -131,7 +122,21 @@ inline Dual operator-(Dual a) {{ return Dual(-a.v, -a.d); }}
 inline Dual operator*(Dual a, Dual b) {{ return Dual(a.v * b.v, a.d * b.v + a.v * b.d); }}
 inline Dual cos(Dual a) {{ return Dual(std::cos(a.v), -std::sin(a.v) * a.d); }}
 inline Dual sin(Dual a) {{ return Dual(std::sin(a.v), std::cos(a.v) * a.d); }}
-inline double value(Dual a) {{ return a.v; }}
+"""
+
+# The C++ driver runs the same protocol once per scalar type named on its command line. `ad::Dual` is a
+# minimal forward-mode automatic-differentiation number: for it, the derivative part of x0[seed] is 1 and
+# the driver prints the derivative parts of `propagate` as rows tagged `dpropagate`.
+CXX_DRIVER = r"""
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <vector>
+#include "{name}.hpp"
+
+namespace ad {{
+""" + DUAL_CORE + r"""inline double value(Dual a) {{ return a.v; }}
 inline double derivative(Dual a) {{ return a.d; }}
 }}  // namespace ad
 

@@ -179,19 +179,9 @@ DUAL_DRIVER = r"""
 #include <cstdio>
 #include "{name}.hpp"
 namespace ad {{
-struct Dual {{
-    double v, d;
-    Dual(double value = 0.0, double derivative = 0.0) : v(value), d(derivative) {{}}
-}};
-inline Dual operator+(Dual a, Dual b) {{ return Dual(a.v + b.v, a.d + b.d); }}
-inline Dual operator-(Dual a, Dual b) {{ return Dual(a.v - b.v, a.d - b.d); }}
-inline Dual operator-(Dual a) {{ return Dual(-a.v, -a.d); }}
-inline Dual operator*(Dual a, Dual b) {{ return Dual(a.v * b.v, a.d * b.v + a.v * b.d); }}
-inline Dual operator/(Dual a, Dual b) {{ return Dual(a.v / b.v, (a.d * b.v - a.v * b.d) / (b.v * b.v)); }}
+""" + h.DUAL_CORE + r"""inline Dual operator/(Dual a, Dual b) {{ return Dual(a.v / b.v, (a.d * b.v - a.v * b.d) / (b.v * b.v)); }}
 inline bool operator<(Dual a, Dual b) {{ return a.v < b.v; }}
 inline bool operator>(Dual a, Dual b) {{ return a.v > b.v; }}
-inline Dual cos(Dual a) {{ return Dual(std::cos(a.v), -std::sin(a.v) * a.d); }}
-inline Dual sin(Dual a) {{ return Dual(std::sin(a.v), std::cos(a.v) * a.d); }}
 inline Dual exp(Dual a) {{ return Dual(std::exp(a.v), std::exp(a.v) * a.d); }}
 inline Dual expm1(Dual a) {{ return Dual(std::expm1(a.v), std::exp(a.v) * a.d); }}
 }}  // namespace ad

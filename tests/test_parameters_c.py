@@ -8,7 +8,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from c_harness import CXX_FLAGS, C_FLAGS
+from c_harness import CXX_FLAGS, C_FLAGS, DUAL_CORE
 from conftest import import_generated, system_of
 from parametric_specs import SPECS, defaults, substituted
 from test_parameters import assert_close, draw
@@ -92,23 +92,11 @@ CXX_DRIVER = r"""
 #include "{name}.hpp"
 
 namespace ad {{
-struct Dual {{
-    double v, d;
-    Dual() : v(0.0), d(0.0) {{}}
-    Dual(double value) : v(value), d(0.0) {{}}
-    Dual(double value, double derivative) : v(value), d(derivative) {{}}
-}};
-inline Dual operator+(Dual a, Dual b) {{ return Dual(a.v + b.v, a.d + b.d); }}
-inline Dual operator-(Dual a, Dual b) {{ return Dual(a.v - b.v, a.d - b.d); }}
-inline Dual operator-(Dual a) {{ return Dual(-a.v, -a.d); }}
-inline Dual operator*(Dual a, Dual b) {{ return Dual(a.v * b.v, a.d * b.v + a.v * b.d); }}
-inline Dual operator/(Dual a, Dual b) {{ return Dual(a.v / b.v, (a.d * b.v - a.v * b.d) / (b.v * b.v)); }}
+""" + DUAL_CORE + r"""inline Dual operator/(Dual a, Dual b) {{ return Dual(a.v / b.v, (a.d * b.v - a.v * b.d) / (b.v * b.v)); }}
 inline bool operator>(Dual a, Dual b) {{ return a.v > b.v; }}
 inline bool operator>=(Dual a, Dual b) {{ return a.v >= b.v; }}
 inline bool operator==(Dual a, Dual b) {{ return a.v == b.v; }}
 inline bool operator!=(Dual a, Dual b) {{ return a.v != b.v; }}
-inline Dual cos(Dual a) {{ return Dual(std::cos(a.v), -std::sin(a.v) * a.d); }}
-inline Dual sin(Dual a) {{ return Dual(std::sin(a.v), std::cos(a.v) * a.d); }}
 inline Dual exp(Dual a) {{ return Dual(std::exp(a.v), std::exp(a.v) * a.d); }}
 inline Dual expm1(Dual a) {{ return Dual(std::expm1(a.v), std::exp(a.v) * a.d); }}
 inline Dual log(Dual a) {{ return Dual(std::log(a.v), a.d / a.v); }}
