@@ -99,9 +99,11 @@ class CFamilyTerms(TermPrinter):
         """A coefficient read from a table, as the step multiplies by it."""
         return text
 
-    def table_term(self, offset: int, weighted: bool) -> str:
+    def table_term(self, offset: int, weighted: bool, packed: bool = False) -> str:
         """Term `offset` of a row of the table step: the row's coefficients `cf`, input groups `gr` and value
-        columns `cl` start at its first term."""
+        columns `cl` start at its first term; `packed`: `cl` holds column + 65536 x group in one word."""
+        if packed:
+            return f"{self.table_coefficient(f'cf[{offset}]')} * w[cl[{offset}] >> 16] * v[cl[{offset}] & 0xFFFFu]"
         weight = f" * w[gr[{offset}]]" if weighted else ""
         return f"{self.table_coefficient(f'cf[{offset}]')}{weight} * v[cl[{offset}]]"
 

@@ -35,6 +35,9 @@ NUMBERS_PER_LINE = 16
 SHORT_ROW = 16
 LONG_STRIDE = 4
 ROW_LANES = 2
+# step's value array (moments, products, weighted values, shared sums) lives on the stack: weighted values are
+# given up (the terms multiply by w[group] themselves) rather than let it pass this many scalars
+VALUES_ON_STACK = 8192
 
 
 def size(system: MomentSystem) -> int:
@@ -103,6 +106,70 @@ def _sum_text(terms: Sequence[str], printer: TermPrinter) -> str:
     return f"{left} + {right if len(terms) - half == 1 else '(' + right + ')'}"
 
 
+def _weighted_values(rows, first: int):
+    """Each (input monomial, value) pair the weighted terms read, as a value of its own, w[group] * v[column]
+    computed once per step, when that pays: at most a third as many pairs as weighted terms (a pair costs two
+    index loads, two loads, a multiplication and a store; a term it serves saves a load and a multiplication)
+    and the value array staying below VALUES_ON_STACK. `rows` holds (coefficient, group, value) per term;
+    returns the pairs (group, column) in order of group, and the rows with the pairs' terms reading them
+    (group 0, value `first` + the pair's position)."""
+    pairs = sorted({(group, value) for terms in rows for _, group, value in terms if group})
+    weighted_terms = sum(1 for terms in rows for _, group, _ in terms if group)
+    if not pairs or 3 * len(pairs) > weighted_terms or first + len(pairs) > VALUES_ON_STACK:
+        return [], rows
+    position = {pair: first + k for k, pair in enumerate(pairs)}
+    return pairs, [[(c, 0, position[(g, v)]) if g else (c, g, v) for c, g, v in terms] for terms in rows]
+
+
+def _shared_sums(rows, n_values: int):
+    """The straight-line printer's shared factoring, as data. Terms of one row with the same input monomial
+    and |coefficient| are summed first, c * w * (x + y - z); a signed sum that two or more rows (or input
+    monomials) read is computed once per step (the car's cos/sin rotations give the same sums to many rows),
+    the others stay terms. `rows` holds (coefficient, group, value) per term; returns the shared sums as
+    member tuples ((+1 or -1, value), ...), the plus members first, in order of shape (plus members, length),
+    and every row as units (coefficient, group, value), a sum's value being n_values + its position."""
+    def classes(terms):
+        by_key: Dict[Tuple[int, float], List[Tuple[int, int]]] = {}
+        for coefficient, group, value in terms:
+            by_key.setdefault((group, abs(coefficient)), []).append((1 if coefficient > 0 else -1, value))
+        for (group, magnitude), members in by_key.items():
+            sign = max(members)[0]     # +1 when any member is positive: the sum's plus members come first
+            key = tuple(sorted(((s * sign, v) for s, v in members), key=lambda m: (-m[0], m[1])))
+            yield group, magnitude * sign, members, key
+
+    uses: Dict[tuple, int] = {}
+    for terms in rows:
+        for _, _, members, key in classes(terms):
+            if len(members) > 1:
+                uses[key] = uses.get(key, 0) + 1
+    shared = sorted((key for key, count in uses.items() if count > 1),
+                    key=lambda key: (sum(s > 0 for s, _ in key), len(key), key))
+    position = {key: n_values + k for k, key in enumerate(shared)}
+    units_of = []
+    for terms in rows:
+        units = []
+        for group, coefficient, members, key in classes(terms):
+            if key in position:
+                units.append((coefficient, group, position[key]))
+            else:
+                units.extend((abs(coefficient) * s, group, v) for s, v in members)
+        units_of.append(units)
+    return shared, units_of
+
+
+def _sum_classes(sums) -> List[dict]:
+    """The step's loops over the shared sums: one per shape, its sum written out v[sm[0]] + v[sm[1]] - v[sm[2]]
+    (left to right)."""
+    shapes: Dict[Tuple[int, int], int] = {}
+    for key in sums:
+        shape = (sum(s > 0 for s, _ in key), len(key))
+        shapes[shape] = shapes.get(shape, 0) + 1
+    return [{"count": count, "length": length,
+             "text": " + ".join(f"v[sm[{q}]]" for q in range(n_plus))
+             + "".join(f" - v[sm[{q}]]" for q in range(n_plus, length))}
+            for (n_plus, length), count in shapes.items()]
+
+
 def context(system: MomentSystem, printer: TermPrinter, function_name, coefficient_names) -> Dict[str, object]:
     """Template data of the table step (the `table` variable of the C and C++ templates); `coefficient_names`
     wraps the printer so that prepared atoms are spelled as members of the coefficient struct (c->a3)."""
@@ -127,25 +194,33 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     group_of = {p: g for g, p in enumerate(groups)}
     products, product_links = _products({t.factors for terms in system.updates for t in terms}, system.n_moments)
     column = {f: k for k, f in enumerate(products)}
-    weighted = bool(used)    # terms multiply by w[group] only when some input atom is used
+    weighted = bool(used)    # some term has an input factor: the weights w are computed
+    rows = [[(t.coefficient, group_of[tuple(t.input_powers[j] for j in used)], column[t.factors]) for t in terms]
+            for terms in system.updates]
+    pairs, rows = _weighted_values(rows, len(products))
+    sums, units_of = _shared_sums(rows, len(products) + len(pairs))
+    n_values = len(products) + len(pairs) + len(sums)
+    step_weighted = any(group for units in units_of for _, group, _ in units)   # step's terms multiply by w[group]
+    # a weighted term's column and group in one 32-bit word: one index load instead of two
+    packed = step_weighted and max(n_values, len(groups)) <= 0xFFFF
     n_updates = len(system.updates)
     by_length: Dict[int, List[int]] = {}
     for row in range(n_updates):
-        by_length.setdefault(min(len(system.updates[row]), SHORT_ROW + 1), []).append(row)
+        by_length.setdefault(min(len(units_of[row]), SHORT_ROW + 1), []).append(row)
     order: List[int] = []
     columns, coefficients, term_groups, long_ends = [], [], [], []
     row_classes: List[dict] = []
 
-    def add(term):
-        columns.append(column[term.factors])
-        coefficients.append(printer.table_literal(term.coefficient))
-        term_groups.append(group_of[tuple(term.input_powers[j] for j in used)])
+    def add(unit):
+        coefficients.append(printer.table_literal(unit[0]))
+        term_groups.append(unit[1])
+        columns.append(unit[2] + (unit[1] << 16 if packed else 0))
 
     for length in sorted(by_length):
         rows = by_length[length]
         if length > SHORT_ROW:
             for row in rows:
-                terms = system.updates[row]
+                terms = units_of[row]
                 order.append(row)
                 for t in terms:
                     add(t)
@@ -164,25 +239,28 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
             order.extend(lanes)
             for i in range(length):
                 for row in lanes:
-                    add(system.updates[row][i])
+                    add(units_of[row][i])
         if paired:
             row_classes.append({"length": length, "count": paired // width, "lanes": width, "step": length * width,
-                                "sums": [_sum_text([printer.table_term(width * i + lane, weighted)
+                                "sums": [_sum_text([printer.table_term(width * i + lane, step_weighted, packed)
                                                     for i in range(length)], printer) for lane in range(width)]})
         for row in rows[paired:]:
             order.append(row)
-            for t in system.updates[row]:
+            for t in units_of[row]:
                 add(t)
         if len(rows) > paired:
             row_classes.append({"length": length, "count": len(rows) - paired, "lanes": 1, "step": length,
-                                "sums": [_sum_text([printer.table_term(i, weighted) for i in range(length)],
+                                "sums": [_sum_text([printer.table_term(i, step_weighted, packed) for i in range(length)],
                                                    printer)]})
-    largest = max([system.n_moments, len(groups), len(products), len(columns)])
+    sum_members = [v for key in sums for _, v in key]
+    largest = max([system.n_moments, len(groups), n_values, len(term_groups), len(sum_members), len(pairs)])
     index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
     # step_batch: every term in row order, trajectories innermost
     batch_terms = [(row, t) for row, terms in enumerate(system.updates) for t in terms]
     n_terms = len(batch_terms)
-    arithmetic = n_terms * (3 if weighted else 2) + len(product_links) + len(links)
+    n_units = sum(map(len, units_of))
+    arithmetic = (n_units * (3 if weighted else 2) + len(sum_members) - len(sums) + len(product_links)
+                  + len(links))
     batch = {
         "coefficients": number_rows([printer.table_literal(t.coefficient) for _, t in batch_terms]),
         "rows": number_rows([str(row) for row, _ in batch_terms]),
@@ -190,8 +268,15 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "columns": number_rows([str(column[t.factors]) for _, t in batch_terms]),
     }
     return {
-        # step: values v = (m, 1, products), then each row a sum over its terms coefficient * w[group] * v[column]
-        "n_values": len(products),
+        # step: values v = (m, 1, products, shared sums), then each row a sum over its units
+        # coefficient * w[group] * v[column]
+        "n_values": n_values,
+        "n_plain_values": len(products) + len(pairs),
+        "n_sums": len(sums),
+        "n_sum_members": len(sum_members),
+        "sum_members": number_rows([str(v) for v in sum_members]),
+        "sum_classes": _sum_classes(sums),
+        "n_units": n_units,
         "n_products": len(product_links),
         "product_parent": number_rows([str(p) for p, _ in product_links]),
         "product_factor": number_rows([str(f) for _, f in product_links]),
@@ -202,10 +287,17 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "long_stride": LONG_STRIDE,
         "short_row": SHORT_ROW,
         "row_lanes": ROW_LANES,
-        "long_terms": [printer.table_term(i, weighted) for i in range(LONG_STRIDE)],
+        "long_terms": [printer.table_term(i, step_weighted, packed) for i in range(LONG_STRIDE)],
         "long_sum": _sum_text([f"s{i}" for i in range(LONG_STRIDE)], printer),
         "n_entries": len(columns),
         "columns": number_rows([str(c) for c in columns]),
+        "column_type": "uint_least32_t" if packed else index_type,
+        "packed": packed,
+        "separate_groups": step_weighted and not packed,
+        "n_weighted": len(pairs),
+        "first_weighted": len(products),
+        "weighted_group": number_rows([str(g) for g, _ in pairs]),
+        "weighted_column": number_rows([str(c) for _, c in pairs]),
         "coefficients": number_rows(coefficients),
         "term_groups": number_rows([str(g) for g in term_groups]),
         "used_atoms": used,
