@@ -4,7 +4,7 @@ with the generated Python module like the straight-line step does, and with the 
 types), its step_batch vectorises, and `--step-style` / the size threshold choose it.
 
 The table step is forced on small systems (the car; the unicycle with cos/sin input atoms; a system whose
-updates read no moment; a car with an input inside cos/sin and a cross term) by lowering
+updates read no moment; a car with an input inside cos/sin and a cross term, also in central coordinates) by lowering
 c_table.TABLE_ABOVE, and on the order-4 car (145 moments) by the option."""
 from __future__ import annotations
 
@@ -44,11 +44,11 @@ initial:
 moments: [x, y, x*y, x^2, y^2]
 """
 CASES = [next(p for p in SPECS if p.stem == "dubins"), DATA / "unicycle_inputs.yaml",
-         DATA / "edge_constant_updates.yaml", "angles"]
+         DATA / "edge_constant_updates.yaml", "angles", "angles-central"]
 
 
 def spec_path(case, directory: Path) -> Path:
-    if case == "angles":
+    if case in ("angles", "angles-central"):
         path = directory / "angles.yaml"
         path.write_text(ANGLE_INPUT)
         return path
@@ -57,8 +57,10 @@ def spec_path(case, directory: Path) -> Path:
 
 @pytest.fixture(scope="module", params=CASES, ids=lambda c: c if isinstance(c, str) else c.stem)
 def table_case(request, tmp_path_factory):
+    """Each case in raw coordinates; the angle car also in central ones (means and central moments, whose
+    table step reads the same kind of terms)."""
     directory = tmp_path_factory.mktemp("table_python")
-    return _make_case(spec_path(request.param, directory), directory)
+    return _make_case(spec_path(request.param, directory), directory, central=request.param == "angles-central")
 
 
 def forced(patch):

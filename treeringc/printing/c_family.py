@@ -99,13 +99,18 @@ class CFamilyTerms(TermPrinter):
         """A coefficient read from a table, as the step multiplies by it."""
         return text
 
-    def table_term(self, offset: int, weighted: bool, packed: bool = False) -> str:
+    def table_term(self, offset: int, weighted: bool, packing=None) -> str:
         """Term `offset` of a row of the table step: the row's coefficients `cf`, input groups `gr` and value
-        columns `cl` start at its first term; `packed`: `cl` holds column + 65536 x group in one word."""
-        if packed:
-            return f"{self.table_coefficient(f'cf[{offset}]')} * w[cl[{offset}] >> 16] * v[cl[{offset}] & 0xFFFFu]"
+        columns `cl` start at its first term. `packing` "group": `cl` holds column + 65536 x group in one
+        word; "pair": the columns of terms 2k and 2k + 1 in word k (low half first)."""
+        coefficient = self.table_coefficient(f"cf[{offset}]")
+        if packing == "group":
+            return f"{coefficient} * w[cl[{offset}] >> 16] * v[cl[{offset}] & 0xFFFFu]"
+        if packing == "pair":
+            word = f"cl[{offset // 2}]"
+            return f"{coefficient} * v[{word} & 0xFFFFu]" if offset % 2 == 0 else f"{coefficient} * v[{word} >> 16]"
         weight = f" * w[gr[{offset}]]" if weighted else ""
-        return f"{self.table_coefficient(f'cf[{offset}]')}{weight} * v[cl[{offset}]]"
+        return f"{coefficient}{weight} * v[cl[{offset}]]"
 
 
 @dataclass(frozen=True)

@@ -121,6 +121,11 @@ def _weighted_values(rows, first: int):
     return pairs, [[(c, 0, position[(g, v)]) if g else (c, g, v) for c, g, v in terms] for terms in rows]
 
 
+def _words(entries: int, packing) -> int:
+    """Column words that `entries` terms take: half as many (rounded up) with two columns a word."""
+    return (entries + 1) // 2 if packing == "pair" else entries
+
+
 def _shared_sums(rows, n_values: int):
     """The straight-line printer's shared factoring, as data. Terms of one row with the same input monomial
     and |coefficient| are summed first, c * w * (x + y - z); a signed sum that two or more rows (or input
@@ -201,8 +206,9 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     sums, units_of = _shared_sums(rows, len(products) + len(pairs))
     n_values = len(products) + len(pairs) + len(sums)
     step_weighted = any(group for units in units_of for _, group, _ in units)   # step's terms multiply by w[group]
-    # a weighted term's column and group in one 32-bit word: one index load instead of two
-    packed = step_weighted and max(n_values, len(groups)) <= 0xFFFF
+    # two 16-bit indices in one 32-bit word, one load instead of two: a weighted term's column and group
+    # ("group"), or the columns of two neighbouring terms ("pair")
+    packing = ("group" if step_weighted else "pair") if max(n_values, len(groups)) <= 0xFFFF else None
     n_updates = len(system.updates)
     by_length: Dict[int, List[int]] = {}
     for row in range(n_updates):
@@ -214,7 +220,10 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     def add(unit):
         coefficients.append(printer.table_literal(unit[0]))
         term_groups.append(unit[1])
-        columns.append(unit[2] + (unit[1] << 16 if packed else 0))
+        columns.append(unit[2] + (unit[1] << 16 if packing == "group" else 0))
+
+    def term(offset: int) -> str:
+        return printer.table_term(offset, step_weighted, packing)
 
     for length in sorted(by_length):
         rows = by_length[length]
@@ -228,7 +237,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
                 columns.extend([system.n_moments] * padding)   # the value 1.0, times a zero coefficient
                 coefficients.extend([printer.table_literal(0.0)] * padding)
                 term_groups.extend([0] * padding)
-                long_ends.append(len(columns))
+                long_ends.append(len(coefficients))
             continue
         # rows in pairs, their terms interleaved (term i of the pair's first row, then of its second), so that
         # the two sums proceed side by side on neighbouring coefficients
@@ -240,19 +249,25 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
             for i in range(length):
                 for row in lanes:
                     add(units_of[row][i])
+            if packing == "pair" and length * width % 2:
+                columns.append(system.n_moments)   # so that each row's columns start a word (never read)
         if paired:
             row_classes.append({"length": length, "count": paired // width, "lanes": width, "step": length * width,
-                                "sums": [_sum_text([printer.table_term(width * i + lane, step_weighted, packed)
-                                                    for i in range(length)], printer) for lane in range(width)]})
+                                "column_step": _words(length * width, packing),
+                                "sums": [_sum_text([term(width * i + lane) for i in range(length)], printer)
+                                         for lane in range(width)]})
         for row in rows[paired:]:
             order.append(row)
             for t in units_of[row]:
                 add(t)
+            if packing == "pair" and length % 2:
+                columns.append(system.n_moments)   # so that each row's columns start a word (never read)
         if len(rows) > paired:
             row_classes.append({"length": length, "count": len(rows) - paired, "lanes": 1, "step": length,
-                                "sums": [_sum_text([printer.table_term(i, step_weighted, packed) for i in range(length)],
-                                                   printer)]})
+                                "column_step": _words(length, packing),
+                                "sums": [_sum_text([term(i) for i in range(length)], printer)]})
     sum_members = [v for key in sums for _, v in key]
+    words = [columns[k] | columns[k + 1] << 16 for k in range(0, len(columns), 2)] if packing == "pair" else columns
     largest = max([system.n_moments, len(groups), n_values, len(term_groups), len(sum_members), len(pairs)])
     index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
     # step_batch: every term in row order, trajectories innermost
@@ -287,13 +302,16 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "long_stride": LONG_STRIDE,
         "short_row": SHORT_ROW,
         "row_lanes": ROW_LANES,
-        "long_terms": [printer.table_term(i, step_weighted, packed) for i in range(LONG_STRIDE)],
+        "long_terms": [term(i) for i in range(LONG_STRIDE)],
+        "long_column_step": _words(LONG_STRIDE, packing),
         "long_sum": _sum_text([f"s{i}" for i in range(LONG_STRIDE)], printer),
         "n_entries": len(columns),
-        "columns": number_rows([str(c) for c in columns]),
-        "column_type": "uint_least32_t" if packed else index_type,
-        "packed": packed,
-        "separate_groups": step_weighted and not packed,
+        "columns": number_rows([str(c) for c in words]),
+        "column_type": "uint_least32_t" if packing else index_type,
+        "packed": bool(packing),
+        "packing": packing,
+        "n_column_words": len(words),
+        "separate_groups": step_weighted and not packing,
         "n_weighted": len(pairs),
         "first_weighted": len(products),
         "weighted_group": number_rows([str(g) for g, _ in pairs]),
