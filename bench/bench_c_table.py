@@ -1,7 +1,7 @@
 """The table step against the straight-line step (issue 17): gcc -O2 time and run time for bases of 20 to
 2000 moments, in one run.
 
-    python bench/bench_c_table.py [--cc gcc] [--timeout 120] [--quick] [--cases car6 stress1 ...]
+    python bench/bench_c_table.py [--cc gcc] [--timeout 120] [--rounds 3] [--quick] [--cases car6 stress1 ...]
 
 Specs: the paper's car with every moment of x, y up to order k (`car2`..`car8`: 20, 145, 607, 1846 moments),
 a car whose heading input sits inside cos/sin (`angles2`..`angles4`: x' = x + v cos(th + 0.2 u), two inputs,
@@ -11,8 +11,8 @@ cos, 82 moments; `stress2`: two inputs, 196 moments; `stress3`: two angles and t
 For each: the basis size, c_table.size (terms weighted by their input-atom factors, what the threshold
 compares), gcc -O2 CPU time of NAME.c (`-std=c99 -Wall -Wextra -Werror -pedantic -c`; straight-line above 256
 moments means the chunked step; "timeout" past --timeout), ns per step of propagate (one trajectory, 100
-steps, -O2, from m0[k] = 1/(1+k), best of 20), ns per trajectory-step of step_batch (256 trajectories, -O2,
-best of 20), table/straight ratios of both, the difference between the two steps' results after 100 steps
+steps, -O2, from m0[k] = 1/(1+k), best of 20 in each of --rounds runs, the two steps' runs in turn), ns per
+trajectory-step of step_batch (256 trajectories, -O2, likewise), table/straight ratios of both, the difference between the two steps' results after 100 steps
 (largest elementwise relative, and normwise: max |diff| / max |value|), and what `--step-style auto` picks
 with its gcc time. Goals: gcc -O2 on the order-6 car <= 5 s; no file of <= 2000 moments over 10 s; table
 within 2x of straight at run time.
@@ -129,18 +129,33 @@ def cpu_of(command, timeout):
 
 
 def build(cc, system, style, directory: Path, timeout):
+    """(gcc -O2 CPU seconds of NAME.c, the timing executable), or (None, None) past the timeout."""
     directory.mkdir(parents=True)
     for generated in render(system, "c", options=Options(step_style=style)):
         (directory / generated.name).write_text(generated.content)
     source = directory / f"{system.name}.c"
     seconds = cpu_of([cc, *STRICT, "-O2", "-c", str(source), "-o", str(directory / "step.o")], timeout)
     if seconds is None:
-        return None, None, None, None
+        return None, None
     (directory / "main.c").write_text(MAIN.format(name=system.name, P=system.name.upper()))
     subprocess.run([cc, "-std=c99", "-O2", "-I", str(directory), str(directory / "main.c"), str(directory / "step.o"),
                     "-o", str(directory / "run"), "-lm"], check=True, capture_output=True)
-    lines = subprocess.run([str(directory / "run")], check=True, capture_output=True, text=True).stdout.split()
-    return seconds, float(lines[0]), float(lines[1]), np.array([float(v) for v in lines[2:]])
+    return seconds, directory / "run"
+
+
+def timings(executables, rounds: int):
+    """Per executable (None for a timeout): best ns per step, best ns per trajectory-step of step_batch, and
+    the moments after 100 steps; the executables run in turn, `rounds` times, so that both steps see the
+    same drift of the shared machine's load."""
+    best = [None if e is None else [float("inf"), float("inf"), None] for e in executables]
+    for _ in range(rounds):
+        for executable, figures in zip(executables, best):
+            if executable is None:
+                continue
+            lines = subprocess.run([str(executable)], check=True, capture_output=True, text=True).stdout.split()
+            figures[0], figures[1] = min(figures[0], float(lines[0])), min(figures[1], float(lines[1]))
+            figures[2] = np.array([float(v) for v in lines[2:]])
+    return [(None, None, None) if figures is None else tuple(figures) for figures in best]
 
 
 def spec_text(case: str) -> str:
@@ -163,6 +178,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cc", default="gcc")
     parser.add_argument("--timeout", type=float, default=120.0)
+    parser.add_argument("--rounds", type=int, default=3, help="runs of each timing executable, in turn (best kept)")
     parser.add_argument("--quick", action="store_true", help=f"only {', '.join(QUICK)}")
     parser.add_argument("--cases", nargs="+", help=f"any of {', '.join(FULL)} (default: all)")
     args = parser.parse_args()
@@ -181,8 +197,9 @@ def main() -> None:
             spec = directory / "spec.yaml"
             spec.write_text(spec_text(case))
             system = build_system(load_spec(str(spec)), Options(budget=Budget(max_seconds=600)))
-            straight = build(args.cc, system, "straight", directory / "straight", args.timeout)
-            table = build(args.cc, system, "table", directory / "table", args.timeout)
+            built = [build(args.cc, system, style, directory / style, args.timeout) for style in ("straight", "table")]
+            straight, table = [(seconds,) + figures for (seconds, _), figures in
+                               zip(built, timings([executable for _, executable in built], args.rounds))]
             ratio = batch_ratio = diff = normwise = "-"
             if straight[1] is not None and table[1] is not None:
                 ratio = f"{table[1] / straight[1]:.2f}x"

@@ -4,8 +4,9 @@ with the generated Python module like the straight-line step does, and with the 
 types), its step_batch vectorises, and `--step-style` / the size threshold choose it.
 
 The table step is forced on small systems (the car; the unicycle with cos/sin input atoms; a system whose
-updates read no moment; a car with an input inside cos/sin and a cross term, also in central coordinates) by lowering
-c_table.TABLE_ABOVE, and on the order-4 car (145 moments) by the option."""
+updates read no moment; a car with an input inside cos/sin and a cross term, also in central coordinates; a
+linear chain with an additive input, also with the large-base paths forced) by lowering c_table.TABLE_ABOVE,
+and on the order-4 car (145 moments) by the option."""
 from __future__ import annotations
 
 import re
@@ -43,14 +44,36 @@ initial:
   th: {dist: normal, mean: 0.3, var: 0.01}
 moments: [x, y, x*y, x^2, y^2]
 """
+# A linear chain with an additive input: few (input monomial, value) pairs against many weighted terms, so that
+# step and step_batch compute the weighted values w[g] * v[c] once ("linear"); "linear-terms" forbids that and the
+# batch's value rows (c_table.VALUES_ON_STACK, RICH_BLOCK), the paths of the largest bases.
+LINEAR = """\
+treeringc: 1
+name: linear
+inputs: [f]
+states:
+  p: p + 0.1*q + 0.005*f + w1
+  q: 0.98*q + 0.1*a + w2
+  a: 0.9*a + 0.1*f + w3
+disturbances:
+  w1: {dist: normal, mean: 0, var: 0.0001}
+  w2: {dist: normal, mean: 0.01, var: 0.0025}
+  w3: {dist: normal, mean: 0, var: 0.01}
+initial:
+  p: {dist: normal, mean: 0, std: 1}
+  q: {dist: normal, mean: 2, std: 0.5}
+  a: {dist: normal, mean: 0, std: 0.1}
+moments: [{order: 3, of: [p, q, a]}]
+"""
+LARGE_BASE_PATHS = {"VALUES_ON_STACK": 0, "RICH_BLOCK": 128}
 CASES = [next(p for p in SPECS if p.stem == "dubins"), DATA / "unicycle_inputs.yaml",
-         DATA / "edge_constant_updates.yaml", "angles", "angles-central"]
+         DATA / "edge_constant_updates.yaml", "angles", "angles-central", "linear", "linear-terms"]
 
 
 def spec_path(case, directory: Path) -> Path:
-    if case in ("angles", "angles-central"):
-        path = directory / "angles.yaml"
-        path.write_text(ANGLE_INPUT)
+    if case in ("angles", "angles-central", "linear", "linear-terms"):
+        path = directory / f"{case}.yaml"
+        path.write_text(ANGLE_INPUT if case.startswith("angles") else LINEAR)
         return path
     return case
 
@@ -71,11 +94,17 @@ def build(case, language, directory, cc, table=True, **kwargs):
     with pytest.MonkeyPatch.context() as patch:
         if table:
             forced(patch)
+        if case.path.stem == "linear-terms":
+            for name, value in LARGE_BASE_PATHS.items():
+                patch.setattr(c_table, name, value)
         build_function = h.build_c if language == "c" else h.build_cpp
         executable = build_function(case.system, case.problem, directory, cc, **kwargs)
     name = f"{case.system.name}.{'c' if language == 'c' else 'hpp'}"
-    assert (f"{case.system.name}_coefficient" if language == "c" else "kCoefficient") in (directory / name).read_text() \
-        or not table
+    text = (directory / name).read_text()
+    assert (f"{case.system.name}_coefficient" if language == "c" else "kCoefficient") in text or not table
+    if table and case.path.stem.startswith("linear"):   # the path each linear case is there for
+        weighted_values = ("linear_weighted_column_" if language == "c" else "kWeightedColumn") in text
+        assert weighted_values == (case.path.stem == "linear")
     return executable
 
 

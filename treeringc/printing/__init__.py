@@ -35,6 +35,19 @@ class TermPrinter:
         raise NotImplementedError
 
 
+# step_batch of a split (or table) step runs over blocks of trajectories into a scratch block on the stack
+# of N_MOMENTS (plus the table step's value rows) x block scalars, copied to `out` at the end, so that `out == m` stays correct: blocks of 64
+# trajectories, fewer (down to 8) when N_MOMENTS x 64 would exceed BATCH_SCRATCH scalars.
+BATCH_SCRATCH = 16384
+
+
+def batch_block(n_moments: int) -> int:
+    block = 64
+    while block > 8 and n_moments * block > BATCH_SCRATCH:
+        block //= 2
+    return block
+
+
 def _product(coefficient: float, factors: Sequence[str], printer: TermPrinter) -> tuple:
     """(sign, text) of coefficient * factors with the sign pulled out."""
     sign = "-" if coefficient < 0 else "+"

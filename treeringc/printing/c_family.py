@@ -23,7 +23,8 @@ from sympy.codegen.cfunctions import expm1
 
 from ..ir import MomentSystem, Term, central_zero
 from ..options import Options
-from . import TermPrinter, c_table, comment_lines, constraint_data, exponential_data, phase_text, program_lines, stamp
+from . import (TermPrinter, batch_block, c_table, comment_lines, constraint_data, exponential_data, phase_text,
+               program_lines, stamp)
 from ..escape import c_str as c_string
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
@@ -536,19 +537,6 @@ def _state_rows(system: MomentSystem, indices: Sequence[int]) -> List[str]:
 # docs/c-cpp.md give the figures). Module constants, so that tests can force splitting on a small system.
 SPLIT_ABOVE = 256
 CHUNK_SIZE = 32
-# step_batch of a split step runs every chunk over blocks of trajectories into a scratch block on the stack
-# of N_MOMENTS x block scalars, copied to `out` at the end, so that `out == m` stays correct: blocks of 64
-# trajectories, fewer (down to 8) when N_MOMENTS x 64 would exceed BATCH_SCRATCH scalars.
-BATCH_SCRATCH = 16384
-
-
-def batch_block(n_moments: int) -> int:
-    block = 64
-    while block > 8 and n_moments * block > BATCH_SCRATCH:
-        block //= 2
-    return block
-
-
 def _part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, function_name) -> dict:
     """The template data of one part of the step: what step_body loops over."""
     system = layout.system
@@ -621,7 +609,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         # the split step (empty below CHUNK_SIZE moments, where the step is one function)
         "chunks": chunks,
         "chunk_size": CHUNK_SIZE,
-        "batch_block": batch_block(system.n_moments),
+        "batch_block": table["batch_block"] if table else batch_block(system.n_moments),
         # step_batch computes cos/sin atoms for blocks of this many trajectories first, since a loop with
         # calls to cos/sin does not vectorise
         "atom_block": 64,

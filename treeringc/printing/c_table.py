@@ -20,7 +20,7 @@ from __future__ import annotations
 from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem
-from . import TermPrinter, phase_text
+from . import TermPrinter, batch_block, phase_text
 
 # Above this many terms x (1 + input-atom factors) the table step is the default (`--step-style auto`):
 # bench/bench_c_table.py measured gcc -O2 on the straight-line step passing ~5 s around there, while the
@@ -38,6 +38,9 @@ ROW_LANES = 2
 # step's value array (moments, products, weighted values, shared sums) lives on the stack: weighted values are
 # given up (the terms multiply by w[group] themselves) rather than let it pass this many scalars
 VALUES_ON_STACK = 8192
+# step_batch takes the step's values (weighted values, shared sums) as rows of its scratch only while that
+# leaves blocks of at least this many trajectories (fewer would cost more in per-row overhead than they save)
+RICH_BLOCK = 16
 
 
 def size(system: MomentSystem) -> int:
@@ -163,16 +166,20 @@ def _shared_sums(rows, n_values: int):
 
 
 def _sum_classes(sums) -> List[dict]:
-    """The step's loops over the shared sums: one per shape, its sum written out v[sm[0]] + v[sm[1]] - v[sm[2]]
-    (left to right)."""
+    """The loops over the shared sums: one per shape, its sum written out v[sm[0]] + v[sm[1]] - v[sm[2]] (left to
+    right; in step_batch over rows a0[j] + a1[j] - a2[j], the same order)."""
     shapes: Dict[Tuple[int, int], int] = {}
     for key in sums:
         shape = (sum(s > 0 for s, _ in key), len(key))
         shapes[shape] = shapes.get(shape, 0) + 1
-    return [{"count": count, "length": length,
-             "text": " + ".join(f"v[sm[{q}]]" for q in range(n_plus))
-             + "".join(f" - v[sm[{q}]]" for q in range(n_plus, length))}
-            for (n_plus, length), count in shapes.items()]
+    def spelled(term) -> str:
+        return " + ".join(term(q) for q in range(n_plus)) + "".join(f" - {term(q)}" for q in range(n_plus, length))
+
+    classes = []
+    for (n_plus, length), count in shapes.items():
+        classes.append({"count": count, "length": length, "text": spelled(lambda q: f"v[sm[{q}]]"),
+                        "batch_text": spelled(lambda q: f"a{q}[j]")})
+    return classes
 
 
 def context(system: MomentSystem, printer: TermPrinter, function_name, coefficient_names) -> Dict[str, object]:
@@ -270,17 +277,33 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     words = [columns[k] | columns[k + 1] << 16 for k in range(0, len(columns), 2)] if packing == "pair" else columns
     largest = max([system.n_moments, len(groups), n_values, len(term_groups), len(sum_members), len(pairs)])
     index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
-    # step_batch: every term in row order, trajectories innermost
-    batch_terms = [(row, t) for row, terms in enumerate(system.updates) for t in terms]
-    n_terms = len(batch_terms)
+    n_terms = sum(len(terms) for terms in system.updates)
     n_units = sum(map(len, units_of))
-    arithmetic = (n_units * (3 if weighted else 2) + len(sum_members) - len(sums) + len(product_links)
-                  + len(links))
+    arithmetic = (n_units * (3 if step_weighted else 2) + len(sum_members) - len(sums) + len(pairs)
+                  + len(product_links) + len(links))
+    # step_batch: rows of p for the step's values above the moments, computed once per block, and the step's
+    # units, trajectories innermost, when the scratch still holds blocks of RICH_BLOCK trajectories; beyond,
+    # every term over p = (1, products) as they come (the weights multiplied in per term)
+    weight_rows = len(groups) if weighted else 0
+    rich = batch_block(n_values + weight_rows) >= RICH_BLOCK
+    if rich:
+        batch_units = [(row, c, g, v) for row, units in enumerate(units_of) for c, g, v in units]
+    else:
+        batch_units = [(row, t.coefficient, group_of[tuple(t.input_powers[j] for j in used)], column[t.factors])
+                       for row, terms in enumerate(system.updates) for t in terms]
+    p_rows = (n_values if rich else len(products)) - system.n_moments
     batch = {
-        "coefficients": number_rows([printer.table_literal(t.coefficient) for _, t in batch_terms]),
-        "rows": number_rows([str(row) for row, _ in batch_terms]),
-        "groups": number_rows([str(group_of[tuple(t.input_powers[j] for j in used)]) for _, t in batch_terms]),
-        "columns": number_rows([str(column[t.factors]) for _, t in batch_terms]),
+        "coefficients": number_rows([printer.table_literal(c) for _, c, _, _ in batch_units]),
+        "rows": number_rows([str(row) for row, _, _, _ in batch_units]),
+        "groups": number_rows([str(g) for _, _, g, _ in batch_units]),
+        "columns": number_rows([str(v) for _, _, _, v in batch_units]),
+        "n_units": len(batch_units),
+        "weighted": any(g for _, _, g, _ in batch_units),
+        "p_rows": p_rows,
+        "n_weighted": len(pairs) if rich else 0,
+        "n_sums": len(sums) if rich else 0,
+        "first_sum_row": len(products) + len(pairs) - system.n_moments,
+        "sum_classes": _sum_classes(sums) if rich else [],
     }
     return {
         # step: values v = (m, 1, products, shared sums), then each row a sum over its units
@@ -331,7 +354,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "batch": batch,
         "index_type": index_type,
         "n_terms": n_terms,
-        "reads_moments": any(t.factors for _, t in batch_terms),
+        "reads_moments": any(t.factors for terms in system.updates for t in terms),
         "uses_trig": any(system.input_atoms[j].kind in ("cos", "sin") for j in used),
         # some input monomial reads the coefficient struct (a prepared atom, or one inside a phase)
         "reads_coefficients": any("c->" in atom["value"] for atom in atoms),
@@ -340,4 +363,5 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "one": printer.literal(1.0),
         "size": size(system),
         "threshold": TABLE_ABOVE,
+        "batch_block": batch_block(system.n_moments + p_rows + weight_rows),
     }
