@@ -46,7 +46,7 @@ moments: [x, y, x*y, x^2, y^2]
 """
 # A linear chain with an additive input: few (input monomial, value) pairs against many weighted terms, so that
 # step and step_batch compute the weighted values w[g] * v[c] once ("linear"); "linear-terms" forbids that and the
-# batch's value rows (c_table.VALUES_ON_STACK, RICH_BLOCK), the paths of the largest bases.
+# batch's value rows (c_table.VALUES_ON_STACK, RICH_SCRATCH), the paths of the largest bases.
 LINEAR = """\
 treeringc: 1
 name: linear
@@ -65,7 +65,7 @@ initial:
   a: {dist: normal, mean: 0, std: 0.1}
 moments: [{order: 3, of: [p, q, a]}]
 """
-LARGE_BASE_PATHS = {"VALUES_ON_STACK": 0, "RICH_BLOCK": 128}
+LARGE_BASE_PATHS = {"VALUES_ON_STACK": 0, "RICH_SCRATCH": 0}
 CASES = [next(p for p in SPECS if p.stem == "dubins"), DATA / "unicycle_inputs.yaml",
          DATA / "edge_constant_updates.yaml", "angles", "angles-central", "linear", "linear-terms"]
 

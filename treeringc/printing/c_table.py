@@ -20,7 +20,7 @@ from __future__ import annotations
 from typing import Dict, List, Sequence, Tuple
 
 from ..ir import MomentSystem
-from . import TermPrinter, batch_block, phase_text
+from . import BATCH_SCRATCH, TermPrinter, batch_block, phase_text
 
 # Above this many terms x (1 + input-atom factors) the table step is the default (`--step-style auto`):
 # bench/bench_c_table.py measured gcc -O2 on the straight-line step passing ~5 s around there, while the
@@ -38,9 +38,11 @@ ROW_LANES = 2
 # step's value array (moments, products, weighted values, shared sums) lives on the stack: weighted values are
 # given up (the terms multiply by w[group] themselves) rather than let it pass this many scalars
 VALUES_ON_STACK = 8192
-# step_batch takes the step's values (weighted values, shared sums) as rows of its scratch only while that
-# leaves blocks of at least this many trajectories (fewer would cost more in per-row overhead than they save)
-RICH_BLOCK = 16
+# step_batch takes the step's values (weighted values, shared sums) as rows of its scratch while the scratch
+# stays within this many scalars (128 KiB of doubles: BATCH_SCRATCH); beyond, it runs the terms themselves
+# (bench: car6's batch 5.5 against 8.2 us per trajectory-step at blocks of 8 with the value rows against 16
+# without)
+RICH_SCRATCH = BATCH_SCRATCH
 
 
 def size(system: MomentSystem) -> int:
@@ -282,10 +284,10 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     arithmetic = (n_units * (3 if step_weighted else 2) + len(sum_members) - len(sums) + len(pairs)
                   + len(product_links) + len(links))
     # step_batch: rows of p for the step's values above the moments, computed once per block, and the step's
-    # units, trajectories innermost, when the scratch still holds blocks of RICH_BLOCK trajectories; beyond,
-    # every term over p = (1, products) as they come (the weights multiplied in per term)
+    # units, trajectories innermost, while the scratch stays within RICH_SCRATCH; beyond, every term over
+    # p = (1, products) as they come (the weights multiplied in per term)
     weight_rows = len(groups) if weighted else 0
-    rich = batch_block(n_values + weight_rows) >= RICH_BLOCK
+    rich = (n_values + weight_rows) * batch_block(n_values + weight_rows) <= RICH_SCRATCH
     if rich:
         batch_units = [(row, c, g, v) for row, units in enumerate(units_of) for c, g, v in units]
     else:
