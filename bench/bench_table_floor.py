@@ -1,13 +1,14 @@
 """How close can any data-driven step get to the straight-line step on small bases? (issue 17's "table
 within 2x where both exist").
 
-    python bench/bench_table_floor.py [--cases car2 car3 car4 angles3 linear3 stress1] [--trials 30]
+    python bench/bench_table_floor.py [--cases car2 car3 car4 angles3 linear3 stress1] [--trials 30] [--rounds 5]
 
-bench_c_table.py measures the shipped table step against the straight-line step; below c_table.TABLE_ABOVE
-(where `auto` keeps straight-line code) a forced table step runs 2-4x slower. This script asks whether a
-different table layout would close that gap. For each case it builds, with the same harness (100 steps of
-`step` from m0[k] = 1/(1+k), best of --trials, gcc -O2, one executable per step), the shipped straight-line
-and table steps and these layouts of the same terms:
+bench_c_table.py measures the shipped table step against the straight-line step; on the smallest bases (20
+to 60 moments, where `auto` keeps straight-line code) a forced table step still runs 2-2.5x slower. This
+script asks whether a different table layout would close that gap. For each case it builds, with the same
+harness (100 steps of `step` from m0[k] = 1/(1+k), best of --trials, gcc -O2, one executable per step, the
+executables run in turn --rounds times), the shipped straight-line and table steps and these layouts of the
+same terms:
 
 - `csr`: each row one written-out sum of coefficient * x[index] per row shape (no input-group loads: every
   (input monomial, value) pair a term reads is computed once per step into x, so a term is one coefficient,
@@ -15,13 +16,17 @@ and table steps and these layouts of the same terms:
 - `paired`: as csr, but terms of one row with the same |coefficient| share it, c * (x[i] +- x[j]) (the
   straight-line printer's factoring: fewer multiplications and coefficient loads);
 - `paired+packed`: as paired, two 16-bit indices per 32-bit word (half the index loads);
+- `shared sums` and `shared sums+packed`: a row's terms of one |coefficient| summed first, each signed sum
+  computed once for every row that reads it (the shipped step's factoring, without its interleaved rows and
+  its loop over long rows);
 - `unrolled` versions of csr and paired+packed: no row loops at all, every row one statement, the tables read
   through a volatile pointer so that gcc cannot fold them back into straight-line code (what remains is the
   cost of the data itself: an index and a coefficient per term).
 
-It prints ns per step, the ratio to the straight-line step, and the normwise difference of the trajectories
-after 100 steps (max |diff| / max |value|, against the straight-line step). Every layout is checked: a
-difference above 1e-12 is reported as an error.
+(`csr` writes rows of up to 40 terms as one expression, which falls off a cliff on the larger bases: the
+reason the shipped step caps written-out rows at c_table.SHORT_ROW units.) It prints ns per step, the ratio
+to the straight-line step, and the normwise difference of the trajectories after 100 steps (max |diff| /
+max |value|, against the straight-line step). Every layout is checked: a difference above 1e-12 is an error.
 """
 from __future__ import annotations
 

@@ -2,16 +2,19 @@
 
 Straight-line code (c_family) is the fastest step for small bases, but gcc's optimiser is superlinear in
 function size and in live values: past a few thousand terms it needs minutes and gigabytes, and inputs
-inside cos/sin make it worse. Here the step is
+inside cos/sin make it worse. Here the step first fills a value array
 
-    next[row] += coefficient * w[group] * m[f0] * m[f1] ...      for every term,
+    v = (moments, 1, products of moments, weighted values w[group] * v[column], shared sums +-v[i] +- ...)
 
-one loop per number of moment factors, over `static const` tables (coefficients, output rows, input
-groups, factor indices). `w` holds the input monomials of one step: w[0] = 1, and each further group is
-its parent group times one input atom (an input, or cos/sin of a phase), so every power product of the
-atoms costs one multiplication. The compiler sees loops of fixed shape whatever the basis, so compile time
-is that of the tables' data. step_batch runs the same loops with the trajectories innermost, over blocks
-of trajectories, which vectorises.
+and then computes every row as a sum of coefficient * w[group] * v[column] over its units, in loops of
+fixed shape over `static const` tables. `w` holds the input monomials of one step: w[0] = 1, and each
+further group is its parent group times one input atom (an input, cos/sin of a phase, a prepared atom), so
+every power product of the atoms costs one multiplication. The shared sums are the straight-line printer's
+factoring as data (terms of one row with the same monomial and |coefficient| summed first, each such sum
+computed once for every row that reads it); the weighted values take the weights out of the terms when few
+pairs serve many terms. The compiler sees loops of fixed shape whatever the basis, so compile time is that
+of the tables' data. step_batch computes the same values and units with the trajectories innermost, over
+blocks of trajectories, which vectorises.
 
 `chosen` decides between the two by size; the threshold comes from bench/bench_c_table.py (docs/c-cpp.md).
 """
@@ -35,8 +38,9 @@ NUMBERS_PER_LINE = 16
 SHORT_ROW = 16
 LONG_STRIDE = 4
 ROW_LANES = 2
-# step's value array (moments, products, weighted values, shared sums) lives on the stack: weighted values are
-# given up (the terms multiply by w[group] themselves) rather than let it pass this many scalars
+# step's value array (moments, products, weighted values, shared sums) lives on the stack: weighted values and
+# then shared sums are given up (the terms multiply by w[group] and their coefficients themselves) rather than
+# let it pass this many scalars
 VALUES_ON_STACK = 8192
 # step_batch takes the step's values (weighted values, shared sums) as rows of its scratch while the scratch
 # stays within this many scalars (128 KiB of doubles: BATCH_SCRATCH); beyond, it runs the terms themselves
@@ -154,6 +158,8 @@ def _shared_sums(rows, n_values: int):
                 uses[key] = uses.get(key, 0) + 1
     shared = sorted((key for key, count in uses.items() if count > 1),
                     key=lambda key: (sum(s > 0 for s, _ in key), len(key), key))
+    if n_values + len(shared) > VALUES_ON_STACK:
+        shared = []
     position = {key: n_values + k for k, key in enumerate(shared)}
     units_of = []
     for terms in rows:
