@@ -75,22 +75,24 @@ initial:
 moments: [{{order: {order}, of: [p, q, a]}}]
 """
 STRESS = {"stress1": "stress_one_input.yaml", "stress2": "stress_two_inputs.yaml", "stress3": "stress_two_angles.yaml"}
-MAIN = r"""
+# the head of a timing program for system {name}: its header, NM and NI, and now() in seconds
+TIMING_HEAD = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <time.h>
 #include "{name}.h"
 #define NM {P}_N_MOMENTS
 #define NI ({P}_N_INPUTS > 0 ? {P}_N_INPUTS : 1)
-#define STEPS 100
-#define BATCH 256
-static double traj[(STEPS + 1) * NM], u[STEPS * NI], m0[NM], mb[NM * BATCH], ub[NI * BATCH];
 static double now(void)
 {{
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }}
+"""
+MAIN = TIMING_HEAD + r"""#define STEPS 100
+#define BATCH 256
+static double traj[(STEPS + 1) * NM], u[STEPS * NI], m0[NM], mb[NM * BATCH], ub[NI * BATCH];
 int main(void)
 {{
     double best = 1e30;

@@ -43,7 +43,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_c_table import spec_text  # noqa: E402
+from bench_c_table import TIMING_HEAD, spec_text  # noqa: E402
 from treeringc import build_system, load_spec, render  # noqa: E402
 from treeringc.options import Options  # noqa: E402
 from treeringc.printing import c_table  # noqa: E402
@@ -51,20 +51,7 @@ from treeringc.printing.c import CPrinter  # noqa: E402
 from treeringc.printing.c_family import _CoefficientNames  # noqa: E402
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
-HARNESS = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <time.h>
-#include "{name}.h"
-#define NM {P}_N_MOMENTS
-#define NI ({P}_N_INPUTS > 0 ? {P}_N_INPUTS : 1)
-static double traj[101 * NM], u[100 * NI];
-static double now(void)
-{{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}}
+HARNESS = TIMING_HEAD + r"""static double traj[101 * NM], u[100 * NI];
 int main(void)
 {{
     double best = 1e30;

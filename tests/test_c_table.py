@@ -44,27 +44,10 @@ initial:
   th: {dist: normal, mean: 0.3, var: 0.01}
 moments: [x, y, x*y, x^2, y^2]
 """
-# A linear chain with an additive input: few (input monomial, value) pairs against many weighted terms, so that
-# step and step_batch compute the weighted values w[g] * v[c] once ("linear"); "linear-terms" forbids that and the
-# batch's value rows (c_table.VALUES_ON_STACK, RICH_SCRATCH), the paths of the largest bases.
-LINEAR = """\
-treeringc: 1
-name: linear
-inputs: [f]
-states:
-  p: p + 0.1*q + 0.005*f + w1
-  q: 0.98*q + 0.1*a + w2
-  a: 0.9*a + 0.1*f + w3
-disturbances:
-  w1: {dist: normal, mean: 0, var: 0.0001}
-  w2: {dist: normal, mean: 0.01, var: 0.0025}
-  w3: {dist: normal, mean: 0, var: 0.01}
-initial:
-  p: {dist: normal, mean: 0, std: 1}
-  q: {dist: normal, mean: 2, std: 0.5}
-  a: {dist: normal, mean: 0, std: 0.1}
-moments: [{order: 3, of: [p, q, a]}]
-"""
+# tests/data/linear_chain.yaml, a linear chain with an additive input: few (input monomial, value) pairs against
+# many weighted terms, so that step and step_batch compute the weighted values w[g] * v[c] once ("linear");
+# "linear-terms" forbids that and the batch's value rows (c_table.VALUES_ON_STACK, RICH_SCRATCH), the paths of
+# the largest bases.
 LARGE_BASE_PATHS = {"VALUES_ON_STACK": 0, "RICH_SCRATCH": 0}
 CASES = [next(p for p in SPECS if p.stem == "dubins"), DATA / "unicycle_inputs.yaml",
          DATA / "edge_constant_updates.yaml", "angles", "angles-central", "linear", "linear-terms"]
@@ -73,7 +56,7 @@ CASES = [next(p for p in SPECS if p.stem == "dubins"), DATA / "unicycle_inputs.y
 def spec_path(case, directory: Path) -> Path:
     if case in ("angles", "angles-central", "linear", "linear-terms"):
         path = directory / f"{case}.yaml"
-        path.write_text(ANGLE_INPUT if case.startswith("angles") else LINEAR)
+        path.write_text(ANGLE_INPUT if case.startswith("angles") else (DATA / "linear_chain.yaml").read_text())
         return path
     return case
 
