@@ -36,6 +36,23 @@ SINGLE_FLAGS = ["-std=c99", "-O2"]
 BATCH_FLAGS = ["-std=c99", "-O3", "-march=native", "-fopenmp-simd"]
 STRICT = ["-Wall", "-Wextra", "-Werror", "-pedantic"]
 
+TIME2 = r"""/* Minimum over TRIALS of the time per call of `reps` calls; the two codes compared alternate trial by
+   trial, so that a busy machine slows both alike. */
+#define TIME2(result_a, call_a, result_b, call_b, reps) do {{ \
+        int trial_; long rep_; double t0_, t_; \
+        (result_a) = (result_b) = 1e30; \
+        for (trial_ = 0; trial_ < TRIALS; ++trial_) {{ \
+            t0_ = now(); \
+            for (rep_ = 0; rep_ < (reps); ++rep_) {{ call_a; }} \
+            t_ = (now() - t0_) / (double)(reps); \
+            if (t_ < (result_a)) (result_a) = t_; \
+            t0_ = now(); \
+            for (rep_ = 0; rep_ < (reps); ++rep_) {{ call_b; }} \
+            t_ = (now() - t0_) / (double)(reps); \
+            if (t_ < (result_b)) (result_b) = t_; \
+        }} \
+    }} while (0)
+"""
 MAIN = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -122,23 +139,7 @@ static void batch_naive(void)
     sink = from[0];
 }}
 
-/* Minimum over TRIALS of the time per call of `reps` calls; the two codes compared alternate trial by
-   trial, so that a busy machine slows both alike. */
-#define TIME2(result_a, call_a, result_b, call_b, reps) do {{ \
-        int trial_; long rep_; double t0_, t_; \
-        (result_a) = (result_b) = 1e30; \
-        for (trial_ = 0; trial_ < TRIALS; ++trial_) {{ \
-            t0_ = now(); \
-            for (rep_ = 0; rep_ < (reps); ++rep_) {{ call_a; }} \
-            t_ = (now() - t0_) / (double)(reps); \
-            if (t_ < (result_a)) (result_a) = t_; \
-            t0_ = now(); \
-            for (rep_ = 0; rep_ < (reps); ++rep_) {{ call_b; }} \
-            t_ = (now() - t0_) / (double)(reps); \
-            if (t_ < (result_b)) (result_b) = t_; \
-        }} \
-    }} while (0)
-
+""" + TIME2 + r"""
 /* Largest |a - b| relative to the largest |b| of the same moment, over `rows` moment vectors. */
 static double max_relative(const double *a, const double *b, size_t rows)
 {{

@@ -21,7 +21,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
+from bench_c import TIME2  # noqa: E402
 from treeringc import build_system, load_spec, render  # noqa: E402
 from treeringc.pipeline import Options  # noqa: E402
 from treeringc.printing.c import CPrinter  # noqa: E402
@@ -76,21 +78,7 @@ static void batch_central(void)
     sink = soa_central[0];
 }}
 
-#define TIME2(result_a, call_a, result_b, call_b, reps) do {{ \
-        int trial_; long rep_; double t0_, t_; \
-        (result_a) = (result_b) = 1e30; \
-        for (trial_ = 0; trial_ < TRIALS; ++trial_) {{ \
-            t0_ = now(); \
-            for (rep_ = 0; rep_ < (reps); ++rep_) {{ call_a; }} \
-            t_ = (now() - t0_) / (double)(reps); \
-            if (t_ < (result_a)) (result_a) = t_; \
-            t0_ = now(); \
-            for (rep_ = 0; rep_ < (reps); ++rep_) {{ call_b; }} \
-            t_ = (now() - t0_) / (double)(reps); \
-            if (t_ < (result_b)) (result_b) = t_; \
-        }} \
-    }} while (0)
-
+""" + TIME2 + r"""
 int main(void)
 {{
     double x0[{RAW}_N_STATES] = {{ {x0} }}, m_raw[NR], m_central[NC], a, b;
