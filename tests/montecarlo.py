@@ -27,23 +27,31 @@ def moment_values(name: str, variables: dict) -> np.ndarray:
     return value
 
 
-def worst_z(module, trajectory: np.ndarray, sample_path) -> tuple:
-    """Largest |z| over all moments and steps; sample_path yields (t, variables) for t = 0..T."""
+def _worst_z(module, trajectory: np.ndarray, sample_path, samples_at, deterministic) -> tuple:
+    """Largest |z| over all entries and steps: `samples_at(t, variables)` gives the per-sample values of an
+    entry by name, `deterministic(error, estimate)` says when the samples are all one value."""
     worst = (0.0, None, None)
     for t, variables in sample_path:
+        samples_of = samples_at(t, variables)
         for k, name in enumerate(module.MOMENTS):
-            samples = moment_values(name, variables)
+            samples = samples_of(name)
             estimate = samples.mean()
             error = samples.std(ddof=1) / np.sqrt(samples.size)
             exact = trajectory[t, k]
-            # a deterministic moment: the samples are equal, up to the rounding of computing them
-            if error <= 1e-13 * max(1.0, abs(estimate)):
+            if deterministic(error, estimate):
                 z = 0.0 if abs(exact - estimate) <= 1e-9 * max(1.0, abs(exact)) else np.inf
             else:
                 z = abs(exact - estimate) / error
             if z > worst[0]:
                 worst = (z, name, t)
     return worst
+
+
+def worst_z(module, trajectory: np.ndarray, sample_path) -> tuple:
+    """Largest |z| over all moments and steps; sample_path yields (t, variables) for t = 0..T."""
+    # a deterministic moment: the samples are equal, up to the rounding of computing them
+    return _worst_z(module, trajectory, sample_path, lambda t, variables: lambda name: moment_values(name, variables),
+                    lambda error, estimate: error <= 1e-13 * max(1.0, abs(estimate)))
 
 
 def lifted(variables: dict, angles=()) -> dict:
@@ -68,19 +76,12 @@ def central_samples(name: str, variables: dict, means: dict) -> np.ndarray:
 
 def worst_z_central(module, trajectory: np.ndarray, sample_path) -> tuple:
     """Largest |z| over every entry of a central-coordinates trajectory and every step."""
-    worst = (0.0, None, None)
     mean_columns = {name[5:-1]: k for k, name in enumerate(module.MOMENTS) if name.startswith("mean(")}
-    for t, variables in sample_path:
+
+    def samples_at(t, variables):
         means = {variable: trajectory[t, k] for variable, k in mean_columns.items()}
-        for k, name in enumerate(module.MOMENTS):
-            samples = central_samples(name, variables, means)
-            estimate = samples.mean()
-            error = samples.std(ddof=1) / np.sqrt(samples.size)
-            exact = trajectory[t, k]
-            if error == 0:
-                z = 0.0 if abs(exact - estimate) <= 1e-9 * max(1.0, abs(exact)) else np.inf
-            else:
-                z = abs(exact - estimate) / error
-            if z > worst[0]:
-                worst = (z, name, t)
-    return worst
+        return lambda name: central_samples(name, variables, means)
+
+    # exactly zero only: a central moment of a tiny spread has a tiny standard error, and a relative test
+    # like worst_z's would wave it through
+    return _worst_z(module, trajectory, sample_path, samples_at, lambda error, estimate: error == 0)

@@ -189,6 +189,31 @@ def test_monte_carlo_dubins_far_from_origin(compile_python):
     assert z < Z_LIMIT, f"{name} at step {t} is off by {z:.1f} standard errors"
 
 
+def test_the_central_oracle_catches_a_wrong_entry(compile_python):
+    """worst_z_central must be able to fail: Var[y] 10 % off at step 1, far from the origin (1e5 m; 1e-4 m^2,
+    from the heading's 0.01 rad spread), which must stand out against the Monte Carlo error (1 % would not:
+    that is within the noise of 40000 samples)."""
+    module = compile_python(spec_text("dubins", 1e5, 1e-3))
+    trajectory = module.propagate(module.initial_moments(), 3)
+    rng = np.random.default_rng(13)
+
+    def simulate():
+        x, y = rng.normal(1e5, 1e-3, N), rng.normal(1e5, 1e-3, N)
+        v, theta = np.ones(N), rng.normal(0, 0.01, N)
+        for t in range(4):
+            yield t, lifted({"x": x, "y": y, "v": v, "theta": theta}, ["theta"])
+            x, y = x + v * np.cos(theta), y + v * np.sin(theta)
+            v = v + rng.beta(10, 1000, N)
+            theta = theta + rng.normal(0.04, np.sqrt(0.03), N)
+
+    wrong = trajectory.copy()
+    wrong[1, module.INDEX["C[y^2]"]] *= 1.1
+    z, name, t = worst_z_central(module, wrong, simulate())
+    assert z > 2 * Z_LIMIT and (name, t) == ("C[y^2]", 1), (z, name, t)
+    z, _, _ = worst_z_central(module, trajectory, simulate())
+    assert z < Z_LIMIT
+
+
 def test_monte_carlo_unicycle_with_inputs(compile_python):
     module = compile_python(ROOT / "specs" / "unicycle_inputs.yaml", CENTRAL)
     inputs = np.column_stack([np.linspace(-1, 1, MC_STEPS), np.sin(np.arange(MC_STEPS))])
