@@ -299,7 +299,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     else:
         batch_units = [(row, t.coefficient, group_of[tuple(t.input_powers[j] for j in used)], column[t.factors])
                        for row, terms in enumerate(system.updates) for t in terms]
-    p_rows = (n_values if rich else len(products)) - system.n_moments
+    p_rows = len(products) - system.n_moments    # 1 and the products; the weighted values and sums in arrays
+    # of their own, so that gcc sees each sweep writing one array and reading others (vectorised at -O2)
     batch = {
         "coefficients": number_rows([printer.table_literal(c) for _, c, _, _ in batch_units]),
         "rows": number_rows([str(row) for row, _, _, _ in batch_units]),
@@ -310,7 +311,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "p_rows": p_rows,
         "n_weighted": len(pairs) if rich else 0,
         "n_sums": len(sums) if rich else 0,
-        "first_sum_row": len(products) + len(pairs) - system.n_moments,
+        "first_weighted": len(products),
+        "first_sum": len(products) + len(pairs),
         "sum_classes": _sum_classes(sums) if rich else [],
     }
     return {
@@ -371,5 +373,5 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "one": printer.literal(1.0),
         "size": size(system),
         "threshold": TABLE_ABOVE,
-        "batch_block": batch_block(system.n_moments + p_rows + weight_rows),
+        "batch_block": batch_block((n_values if rich else len(products)) + weight_rows),
     }
