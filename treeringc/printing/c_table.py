@@ -47,6 +47,11 @@ VALUES_ON_STACK = 8192
 # (bench: car6's batch 5.5 against 8.2 us per trajectory-step at blocks of 8 with the value rows against 16
 # without)
 RICH_SCRATCH = BATCH_SCRATCH
+# step's loops are unrolled (#pragma GCC unroll, which gcc and clang honour) while they run at most this many
+# units, sum members, products, weighted values and groups: the compilers then fold the constant tables into
+# the code, as fast as straight-line code or nearly, and still compile in about a second (bench_c_table.py);
+# larger tables keep their loops, the point of the table step
+UNROLL_BELOW = 2000
 
 
 def size(system: MomentSystem) -> int:
@@ -225,9 +230,14 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     # ("group"), or the columns of two neighbouring terms ("pair")
     packing = ("group" if step_weighted else "pair") if max(n_values, len(groups)) <= 0xFFFF else None
     n_updates = len(system.updates)
+    n_units = sum(map(len, units_of))
+    unrolled = n_units + sum(map(len, sums)) + len(product_links) + len(pairs) + len(groups) <= UNROLL_BELOW
+    # unrolled, every row is written out (the compiler folds it into straight-line code); else rows longer than
+    # SHORT_ROW go through the loop over partial sums
+    short_row = max([SHORT_ROW] + [len(units) for units in units_of]) if unrolled else SHORT_ROW
     by_length: Dict[int, List[int]] = {}
     for row in range(n_updates):
-        by_length.setdefault(min(len(units_of[row]), SHORT_ROW + 1), []).append(row)
+        by_length.setdefault(min(len(units_of[row]), short_row + 1), []).append(row)
     order: List[int] = []
     columns, coefficients, term_groups, long_ends = [], [], [], []
     row_classes: List[dict] = []
@@ -242,7 +252,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
 
     for length in sorted(by_length):
         rows = by_length[length]
-        if length > SHORT_ROW:
+        if length > short_row:
             for row in rows:
                 terms = units_of[row]
                 order.append(row)
@@ -286,7 +296,6 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     largest = max([system.n_moments, len(groups), n_values, len(term_groups), len(sum_members), len(pairs)])
     index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
     n_terms = sum(len(terms) for terms in system.updates)
-    n_units = sum(map(len, units_of))
     arithmetic = (n_units * (3 if step_weighted else 2) + len(sum_members) - len(sums) + len(pairs)
                   + len(product_links) + len(links))
     # step_batch: rows of p for the step's values above the moments, computed once per block, and the step's
@@ -333,7 +342,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "long_ends": number_rows([str(end) for end in long_ends]),
         "n_long": len(long_ends),
         "long_stride": LONG_STRIDE,
-        "short_row": SHORT_ROW,
+        "short_row": short_row,
         "row_lanes": ROW_LANES,
         "long_terms": [term(i) for i in range(LONG_STRIDE)],
         "long_column_step": _words(LONG_STRIDE, packing),
@@ -374,4 +383,5 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "size": size(system),
         "threshold": TABLE_ABOVE,
         "batch_block": batch_block((n_values if rich else len(products)) + weight_rows),
+        "unrolled": unrolled,
     }
