@@ -5,8 +5,8 @@ types), its step_batch vectorises, and `--step-style` / the size threshold choos
 
 The table step is forced on small systems (the car; the unicycle with cos/sin input atoms; a system whose
 updates read no moment; a car with an input inside cos/sin and a cross term, also in central coordinates; a
-linear chain with an additive input, also with the large-base paths forced) by lowering c_table.TABLE_ABOVE,
-and on the order-4 car (145 moments) by the option."""
+linear chain with an additive input, unrolled, with its loops and with the large-base paths forced) by lowering
+c_table.TABLE_ABOVE, and on the order-4 car (145 moments, its loops kept) by the option."""
 from __future__ import annotations
 
 import re
@@ -45,16 +45,18 @@ initial:
 moments: [x, y, x*y, x^2, y^2]
 """
 # tests/data/linear_chain.yaml, a linear chain with an additive input: few (input monomial, value) pairs against
-# many weighted terms, so that step and step_batch compute the weighted values w[g] * v[c] once ("linear");
-# "linear-terms" forbids that and the batch's value rows (c_table.VALUES_ON_STACK, RICH_SCRATCH), the paths of
-# the largest bases.
-LARGE_BASE_PATHS = {"VALUES_ON_STACK": 0, "RICH_SCRATCH": 0}
+# many weighted terms, so that step and step_batch compute the weighted values w[g] * v[c] once. Small, its
+# table is unrolled and step_batch runs step per trajectory ("linear"); "linear-loops" keeps the loops
+# (c_table.UNROLL_BELOW) and so the batch's sweeps over value rows; "linear-terms" also forbids weighted values,
+# shared sums and the batch's value rows (VALUES_ON_STACK, RICH_SCRATCH): the paths of the largest bases.
+LOOPS = {"UNROLL_BELOW": -1}
+PATCHES = {"linear-loops": LOOPS, "linear-terms": dict(LOOPS, VALUES_ON_STACK=0, RICH_SCRATCH=0)}
 CASES = [next(p for p in SPECS if p.stem == "dubins"), DATA / "unicycle_inputs.yaml",
-         DATA / "edge_constant_updates.yaml", "angles", "angles-central", "linear", "linear-terms"]
+         DATA / "edge_constant_updates.yaml", "angles", "angles-central", "linear", "linear-loops", "linear-terms"]
 
 
 def spec_path(case, directory: Path) -> Path:
-    if case in ("angles", "angles-central", "linear", "linear-terms"):
+    if case in ("angles", "angles-central", "linear", "linear-loops", "linear-terms"):
         path = directory / f"{case}.yaml"
         path.write_text(ANGLE_INPUT if case.startswith("angles") else (DATA / "linear_chain.yaml").read_text())
         return path
@@ -77,9 +79,8 @@ def build(case, language, directory, cc, table=True, **kwargs):
     with pytest.MonkeyPatch.context() as patch:
         if table:
             forced(patch)
-        if case.path.stem == "linear-terms":
-            for name, value in LARGE_BASE_PATHS.items():
-                patch.setattr(c_table, name, value)
+        for name, value in PATCHES.get(case.path.stem, {}).items():
+            patch.setattr(c_table, name, value)
         build_function = h.build_c if language == "c" else h.build_cpp
         executable = build_function(case.system, case.problem, directory, cc, **kwargs)
     name = f"{case.system.name}.{'c' if language == 'c' else 'hpp'}"
@@ -87,7 +88,8 @@ def build(case, language, directory, cc, table=True, **kwargs):
     assert (f"{case.system.name}_coefficient" if language == "c" else "kCoefficient") in text or not table
     if table and case.path.stem.startswith("linear"):   # the path each linear case is there for
         weighted_values = ("linear_weighted_column_" if language == "c" else "kWeightedColumn") in text
-        assert weighted_values == (case.path.stem == "linear")
+        assert weighted_values == (case.path.stem != "linear-terms")
+        assert ("_UNROLL_" in text) == (case.path.stem == "linear")
     return executable
 
 
@@ -134,7 +136,10 @@ def test_table_step_batch_vectorises(tmp_path):
     if cc is None:
         pytest.skip("gcc is not installed")
     system = system_of(DATA / "unicycle_inputs.yaml")
-    for generated in render(system, "c", options=Options(step_style="table")):
+    with pytest.MonkeyPatch.context() as patch:   # the sweeps over blocks of a large table, not unrolled
+        patch.setattr(c_table, "UNROLL_BELOW", -1)
+        generated_files = render(system, "c", options=Options(step_style="table"))
+    for generated in generated_files:
         (tmp_path / generated.name).write_text(generated.content)
     result = subprocess.run([cc, "-std=c99", *h.WARNINGS, "-O3", "-fopenmp-simd", "-fopt-info-vec-optimized", "-c",
                              str(tmp_path / "unicycle.c"), "-o", str(tmp_path / "unicycle.o")],
@@ -149,14 +154,14 @@ def test_step_style_option_and_threshold_choose_the_table():
     system = system_of(DATA / "unicycle_inputs.yaml")
     straight = render(system, "c")[1].content
     table = render(system, "c", options=Options(step_style="table"))[1].content
-    assert "unicycle_batch_coefficient_" in table and "unicycle_batch_coefficient_" not in straight
+    assert "unicycle_coefficient_" in table and "unicycle_coefficient_" not in straight
     assert "_advance_" in straight and "_advance_" not in table
     assert c_table.size(system) <= c_table.TABLE_ABOVE     # small: auto keeps straight-line code
     assert render(system, "c", options=Options(step_style="straight"))[1].content.split("\n", 1)[1] == \
         straight.split("\n", 1)[1]
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(c_table, "TABLE_ABOVE", c_table.size(system) - 1)
-        assert "unicycle_batch_coefficient_" in render(system, "c")[1].content
+        assert "unicycle_coefficient_" in render(system, "c")[1].content
 
 
 def test_order4_car_table_agrees_with_python(tmp_path):
@@ -165,12 +170,12 @@ def test_order4_car_table_agrees_with_python(tmp_path):
     if cc is None:
         pytest.skip("gcc is not installed")
     case = _make_case(HERE.parent / "bench" / "specs" / "dubins_order4.yaml", tmp_path)
-    (tmp_path / "c").mkdir()
-    for generated in render(case.system, "c", options=Options(step_style="table")):
-        (tmp_path / "c" / generated.name).write_text(generated.content)
-    with pytest.MonkeyPatch.context() as patch:
+    with pytest.MonkeyPatch.context() as patch:   # its loops, shared sums and batch sweeps (not unrolled)
         forced(patch)
+        patch.setattr(c_table, "UNROLL_BELOW", -1)
         result = h.run(h.build_c(case.system, case.problem, tmp_path / "c", cc, extra=("-O1",)), case.problem)
+    text = (tmp_path / "c" / f"{case.system.name}.c").read_text()
+    assert "_UNROLL_" not in text and "dubins4_sum_member_" in text and "dubins4_batch_row_" in text
     check_against_python(result, case, DOUBLE_TOL, "order-4 car table C")
     straight = h.run(h.build_c(case.system, case.problem, tmp_path / "straight", cc, extra=("-O1",)), case.problem)
     assert "_advance_" in (tmp_path / "straight" / f"{case.system.name}.c").read_text()

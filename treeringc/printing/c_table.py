@@ -14,7 +14,9 @@ factoring as data (terms of one row with the same monomial and |coefficient| sum
 computed once for every row that reads it); the weighted values take the weights out of the terms when few
 pairs serve many terms. The compiler sees loops of fixed shape whatever the basis, so compile time is that
 of the tables' data. step_batch computes the same values and units with the trajectories innermost, over
-blocks of trajectories, which vectorises.
+blocks of trajectories, which vectorises. Small tables (UNROLL_BELOW) ask the compiler to unroll the step's
+loops: it then folds the constant tables into the code, so that a table step forced on a small base runs
+about as fast as straight-line code, while large ones keep the loops that make them quick to compile.
 
 `chosen` decides between the two by size; the threshold comes from bench/bench_c_table.py (docs/c-cpp.md).
 """
@@ -323,6 +325,9 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "first_weighted": len(products),
         "first_sum": len(products) + len(pairs),
         "sum_classes": _sum_classes(sums) if rich else [],
+        # a small table's step is unrolled into about straight-line code: step_batch then runs it trajectory by
+        # trajectory, as the straight-line step_batch does (its sweeps over blocks cost 2-2.5x there)
+        "per_trajectory": unrolled,
     }
     return {
         # step: values v = (m, 1, products, shared sums), then each row a sum over its units
