@@ -46,17 +46,20 @@ moments: [x, y, x*y, x^2, y^2]
 """
 # tests/data/linear_chain.yaml, a linear chain with an additive input: few (input monomial, value) pairs against
 # many weighted terms, so that step and step_batch compute the weighted values w[g] * v[c] once. Small, its
-# table is unrolled and step_batch runs step per trajectory ("linear"); "linear-loops" keeps the loops
-# (c_table.UNROLL_BELOW) and so the batch's sweeps over value rows; "linear-terms" also forbids weighted values,
-# shared sums and the batch's value rows (VALUES_ON_STACK, RICH_SCRATCH): the paths of the largest bases.
+# table is unrolled and step_batch runs step per trajectory ("linear"); "linear-sweeps" keeps the unrolled step
+# but sweeps over blocks in step_batch (c_table.PER_TRAJECTORY_MOMENTS, the path of medium bases); "linear-loops"
+# keeps the step's loops (UNROLL_BELOW); "linear-terms" also forbids weighted values, shared sums and the
+# batch's value rows (VALUES_ON_STACK, RICH_SCRATCH): the paths of the largest bases.
 LOOPS = {"UNROLL_BELOW": -1}
-PATCHES = {"linear-loops": LOOPS, "linear-terms": dict(LOOPS, VALUES_ON_STACK=0, RICH_SCRATCH=0)}
+PATCHES = {"linear-sweeps": {"PER_TRAJECTORY_MOMENTS": 0}, "linear-loops": LOOPS,
+           "linear-terms": dict(LOOPS, VALUES_ON_STACK=0, RICH_SCRATCH=0)}
 CASES = [next(p for p in SPECS if p.stem == "dubins"), DATA / "unicycle_inputs.yaml",
-         DATA / "edge_constant_updates.yaml", "angles", "angles-central", "linear", "linear-loops", "linear-terms"]
+         DATA / "edge_constant_updates.yaml", "angles", "angles-central", "linear", "linear-sweeps", "linear-loops",
+         "linear-terms"]
 
 
 def spec_path(case, directory: Path) -> Path:
-    if case in ("angles", "angles-central", "linear", "linear-loops", "linear-terms"):
+    if case in ("angles", "angles-central", "linear", "linear-sweeps", "linear-loops", "linear-terms"):
         path = directory / f"{case}.yaml"
         path.write_text(ANGLE_INPUT if case.startswith("angles") else (DATA / "linear_chain.yaml").read_text())
         return path
@@ -89,7 +92,8 @@ def build(case, language, directory, cc, table=True, **kwargs):
     if table and case.path.stem.startswith("linear"):   # the path each linear case is there for
         weighted_values = ("linear_weighted_column_" if language == "c" else "kWeightedColumn") in text
         assert weighted_values == (case.path.stem != "linear-terms")
-        assert ("_UNROLL_" in text) == (case.path.stem == "linear")
+        assert ("_UNROLL_" in text) == (case.path.stem in ("linear", "linear-sweeps"))
+        assert ("linear_batch_row_" in text or "kBatchRow" in text) == (case.path.stem != "linear")
     return executable
 
 

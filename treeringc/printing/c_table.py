@@ -54,6 +54,8 @@ RICH_SCRATCH = BATCH_SCRATCH
 # the code, as fast as straight-line code or nearly, and still compile in about a second (bench_c_table.py);
 # larger tables keep their loops, the point of the table step
 UNROLL_BELOW = 2000
+# ... and an unrolled step of at most this many moments serves step_batch trajectory by trajectory
+PER_TRAJECTORY_MOMENTS = 32
 
 
 def size(system: MomentSystem) -> int:
@@ -325,9 +327,10 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "first_weighted": len(products),
         "first_sum": len(products) + len(pairs),
         "sum_classes": _sum_classes(sums) if rich else [],
-        # a small table's step is unrolled into about straight-line code: step_batch then runs it trajectory by
-        # trajectory, as the straight-line step_batch does (its sweeps over blocks cost 2-2.5x there)
-        "per_trajectory": unrolled,
+        # a tiny system's unrolled step is about straight-line code: step_batch then runs it trajectory by
+        # trajectory, as the straight-line step_batch does (bench_c_table.py: at 20 moments the sweeps over
+        # blocks cost 2-2.5x the straight-line batch and this 1.3-1.9x; at 59 and more the sweeps win)
+        "per_trajectory": unrolled and system.n_moments <= PER_TRAJECTORY_MOMENTS,
     }
     return {
         # step: values v = (m, 1, products, shared sums), then each row a sum over its units
