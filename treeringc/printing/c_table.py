@@ -189,13 +189,14 @@ def _sum_classes(sums) -> List[dict]:
     for key in sums:
         shape = (sum(s > 0 for s, _ in key), len(key))
         shapes[shape] = shapes.get(shape, 0) + 1
-    def spelled(term) -> str:
-        return " + ".join(term(q) for q in range(n_plus)) + "".join(f" - {term(q)}" for q in range(n_plus, length))
+
+    def spelled(n_plus: int, length: int, member) -> str:
+        return " + ".join(member(q) for q in range(n_plus)) + "".join(f" - {member(q)}" for q in range(n_plus, length))
 
     classes = []
     for (n_plus, length), count in shapes.items():
-        classes.append({"count": count, "length": length, "text": spelled(lambda q: f"v[sm[{q}]]"),
-                        "batch_text": spelled(lambda q: f"a{q}[j]")})
+        classes.append({"count": count, "length": length, "text": spelled(n_plus, length, lambda q: f"v[sm[{q}]]"),
+                        "batch_text": spelled(n_plus, length, lambda q: f"a{q}[j]")})
     return classes
 
 
@@ -358,7 +359,6 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "n_entries": len(columns),
         "columns": number_rows([str(c) for c in words]),
         "column_type": "uint_least32_t" if packing else index_type,
-        "packed": bool(packing),
         "packing": packing,
         "n_column_words": len(words),
         "separate_groups": step_weighted and not packing,
