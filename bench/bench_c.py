@@ -28,9 +28,10 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from naive_c import naive_c  # noqa: E402
-from treeringc import build_system, load_spec, render  # noqa: E402
-from treeringc.printing.c import CPrinter  # noqa: E402
-from treeringc.printing.c_family import StepLayout  # noqa: E402
+from treeringc import build_system, load_spec
+from treeringc.backends import render  # noqa: E402
+from treeringc.backends.c.printer import CPrinter  # noqa: E402
+from treeringc.backends.shared.c_family import StepLayout  # noqa: E402
 
 SINGLE_FLAGS = ["-std=c99", "-O2"]
 BATCH_FLAGS = ["-std=c99", "-O3", "-march=native", "-fopenmp-simd"]

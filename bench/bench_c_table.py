@@ -32,9 +32,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from treeringc import build_system, load_spec, render  # noqa: E402
+from treeringc import build_system, load_spec
+
+from treeringc.backends import render  # noqa: E402
 from treeringc.options import Budget, Options  # noqa: E402
-from treeringc.printing import c_table  # noqa: E402
+from treeringc.backends.shared.terms import c_table  # noqa: E402
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 ANGLES = """\

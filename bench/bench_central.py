@@ -24,10 +24,11 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from bench_c import TIME2  # noqa: E402
-from treeringc import build_system, load_spec, render  # noqa: E402
+from treeringc import build_system, load_spec
+from treeringc.backends import render  # noqa: E402
 from treeringc.pipeline import Options  # noqa: E402
-from treeringc.printing.c import CPrinter  # noqa: E402
-from treeringc.printing.c_family import StepLayout  # noqa: E402
+from treeringc.backends.c.printer import CPrinter  # noqa: E402
+from treeringc.backends.shared.c_family import StepLayout  # noqa: E402
 
 FLAGS = ["-std=c99", "-O2"]
 STEPS = 100

@@ -19,7 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from treeringc import Options, build_system, load_spec, render
+from treeringc import Options, build_system, load_spec
+
+from treeringc import render
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_SPECS = [ROOT / "specs" / "dubins.yaml", ROOT / "specs" / "unicycle_inputs.yaml",

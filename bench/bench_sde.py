@@ -30,8 +30,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec_text  # noqa: E402
-from treeringc.generator import exact_step, moment_ode  # noqa: E402
-from treeringc.lift import lift_sde  # noqa: E402
+from treeringc.algebra.generator import exact_step, moment_ode  # noqa: E402
+from treeringc.algebra.lift import lift_sde  # noqa: E402
 
 CAR = """treeringc: 1
 name: car

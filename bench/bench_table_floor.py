@@ -44,11 +44,12 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from bench_c_table import TIMING_HEAD, spec_text  # noqa: E402
-from treeringc import build_system, load_spec, render  # noqa: E402
+from treeringc import build_system, load_spec
+from treeringc.backends import render  # noqa: E402
 from treeringc.options import Options  # noqa: E402
-from treeringc.printing import c_table  # noqa: E402
-from treeringc.printing.c import CPrinter  # noqa: E402
-from treeringc.printing.c_family import _CoefficientNames  # noqa: E402
+from treeringc.backends.shared.terms import c_table  # noqa: E402
+from treeringc.backends.c.printer import CPrinter  # noqa: E402
+from treeringc.backends.shared.c_family import _CoefficientNames  # noqa: E402
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 HARNESS = TIMING_HEAD + r"""static double traj[101 * NM], u[100 * NI];

@@ -5,7 +5,7 @@
 `initial_moments_gaussian` of the central form evaluates closed forms in double precision. For a pose
 (x, y, theta) at 5e6 with centimetre positions and a heading spread from 0.1 to 1e-4 rad, and for a group of two
 correlated angles, it prints the largest error of a central entry relative to its value, against the same
-closed forms evaluated at 50 digits by the compiler (treeringc.central.joint_central_moment). With one angle in
+closed forms evaluated at 50 digits by the compiler (treeringc.algebra.central.joint_central_moment). With one angle in
 the group the zero at a zero spread is factored out exactly (expm1), so every entry keeps every digit; with
 two angles the cross terms prevent that and small entries keep only an absolute accuracy near 1e-17.
 """
@@ -22,12 +22,12 @@ import sympy
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from treeringc import render  # noqa: E402
-from treeringc.central import joint_central_moment  # noqa: E402
-from treeringc.gaussian import GaussianComponent, JointLaw  # noqa: E402
+from treeringc.backends import render  # noqa: E402
+from treeringc.algebra.central import joint_central_moment  # noqa: E402
+from treeringc.laws.gaussian import GaussianComponent, JointLaw  # noqa: E402
 from treeringc.options import Options  # noqa: E402
 from treeringc.pipeline import build_system  # noqa: E402
-from treeringc.spec import load_spec_text  # noqa: E402
+from treeringc.frontend.spec import load_spec_text  # noqa: E402
 
 POSE = (ROOT / "specs" / "dubins.yaml").read_text() + "dependent: [[x, y, theta]]\n"
 TWO_ANGLES = """

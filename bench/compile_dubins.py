@@ -16,7 +16,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from treeringc import build_system, distributions, load_spec, render
+from treeringc import build_system, load_spec
+
+from treeringc.laws import distributions
+
+from treeringc import render
 
 SPEC = Path(__file__).resolve().parent.parent / "specs" / "dubins.yaml"
 

@@ -28,8 +28,10 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from treeringc import build_system, load_spec_text, render  # noqa: E402
-from treeringc.verify import significant_digits  # noqa: E402
+from treeringc import build_system, load_spec_text
+
+from treeringc.backends import render  # noqa: E402
+from treeringc.tools.verify import significant_digits  # noqa: E402
 
 SYSTEMS = ("dubins", "unicycle_inputs", "linear_gaussian")
 OFFSETS = (0.0, 1e3, 1e5, 5e6)

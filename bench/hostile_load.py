@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 
 from treeringc import TreeringcError, load_spec_text
-from treeringc.yamltree import MAX_SPEC_BYTES
+from treeringc.frontend.yamltree import MAX_SPEC_BYTES
 
 
 def many_states(n: int) -> bytes:

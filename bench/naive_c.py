@@ -14,11 +14,11 @@ from typing import Dict, List, Tuple
 
 import sympy
 
-from treeringc.dependence import infer_dependence
-from treeringc.lift import lift
-from treeringc.moment_values import disturbance_moments
-from treeringc.spec import load_spec
-from treeringc.treering import _Powers, complete
+from treeringc.algebra.dependence import infer_dependence
+from treeringc.algebra.lift import lift
+from treeringc.laws.moment_values import disturbance_moments
+from treeringc.frontend.spec import load_spec
+from treeringc.algebra.treering import _Powers, complete
 
 
 def naive_c(spec_path: str, prefix: str = "naive") -> Tuple[str, str, List[Tuple[str, float]]]:

@@ -4,13 +4,13 @@ from __future__ import annotations
 import sys
 import time
 
-from treeringc.dependence import infer_dependence
-from treeringc.ir import build_ir
-from treeringc.lift import lift
-from treeringc.moment_values import disturbance_moments
-from treeringc.render import render
-from treeringc.spec import load_spec
-from treeringc.treering import complete
+from treeringc.algebra.dependence import infer_dependence
+from treeringc.ir.system import build_ir
+from treeringc.algebra.lift import lift
+from treeringc.laws.moment_values import disturbance_moments
+from treeringc.backends.render import render
+from treeringc.frontend.spec import load_spec
+from treeringc.algebra.treering import complete
 
 
 def run_stages(path: str, languages=("python",), form=None):

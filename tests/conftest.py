@@ -7,7 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from treeringc import build_system, load_spec, load_spec_text, render
+from treeringc import build_system, load_spec, load_spec_text
+
+from treeringc import render
 from treeringc.pipeline import Options
 
 ROOT = Path(__file__).resolve().parent.parent

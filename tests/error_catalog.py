@@ -526,7 +526,7 @@ CASES = (
 def load(case: Case):
     """Load a case's spec; returns the TreeringcError it raises (None if it loads)."""
     from treeringc import TreeringcError, load_spec_text
-    from treeringc.expr import Limits
+    from treeringc.frontend.expr import Limits
 
     from treeringc import build_system
 
@@ -595,9 +595,9 @@ def _limits_table():
     """The limits that keep hostile specs from hanging the compiler, read from the code's defaults."""
     import dataclasses
 
-    from treeringc.expr import Limits
-    from treeringc.treering import Budget
-    from treeringc.yamltree import MAX_SPEC_BYTES, MAX_YAML_DEPTH
+    from treeringc.frontend.expr import Limits
+    from treeringc.algebra.treering import Budget
+    from treeringc.frontend.yamltree import MAX_SPEC_BYTES, MAX_YAML_DEPTH
 
     flags = {"max_exponent": "--max-exponent", "max_moments": "--max-moments", "max_degree": "--max-degree",
              "max_seconds": "--max-seconds"}
@@ -633,11 +633,13 @@ def extra_examples():
     """(title, output) of the errors raised after loading: budgets, outputs, warnings, internal errors."""
     import tempfile
 
-    from treeringc import NoClosureError, TreeringcError, build_system, load_spec_text, render
+    from treeringc import NoClosureError, TreeringcError, build_system, load_spec_text
+
+    from treeringc import render
     from treeringc.cli import INTERRUPTED_MESSAGE, internal_error_message
     from treeringc.pipeline import Options
-    from treeringc.treering import Budget
-    from treeringc.writer import plan, write
+    from treeringc.algebra.treering import Budget
+    from treeringc.build.writer import plan, write
 
     examples = []
     growing = load_spec_text(GROWING.encode(), FILENAME)

@@ -10,7 +10,7 @@ import math
 import re
 from typing import Any, Iterator, List
 
-from treeringc.yamltree import Mapping, Scalar, Sequence
+from treeringc.frontend.yamltree import Mapping, Scalar, Sequence
 
 _ANNOTATIONS = {"$schema", "$id", "title", "description", "definitions", "default", "examples"}
 _IMPLEMENTED = {

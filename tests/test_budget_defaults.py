@@ -7,7 +7,7 @@ import pytest
 from conftest import system_of
 from treeringc.errors import NoClosureError
 from treeringc.pipeline import Options
-from treeringc.treering import Budget
+from treeringc.algebra.treering import Budget
 
 SQUARE = """\
 treeringc: 1

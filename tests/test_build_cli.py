@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from treeringc import batch
+from treeringc.build import batch
 from treeringc.cli import main
 from treeringc.errors import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_OK, EXIT_OUT_OF_DATE, EXIT_USER_ERROR
 
@@ -371,7 +371,7 @@ def test_templates_override_only_the_templates_given(tmp_path):
 
 
 def test_make_escape_follows_gcc():
-    from treeringc.buildmeta import make_escape
+    from treeringc.build.buildmeta import make_escape
     from treeringc.errors import OutputError
     assert make_escape("a b#d:e") == "a\\ b\\#d\\:e"
     assert make_escape("dir\\ x") == "dir\\\\\\ x"        # backslashes before a space double, then escape it

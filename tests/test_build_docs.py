@@ -12,7 +12,7 @@ from click.testing import CliRunner
 
 from conftest import system_of
 from treeringc.cli import main
-from treeringc.render import backend
+from treeringc.backends.render import backend
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = (ROOT / "specs" / "dubins.yaml", Path(__file__).parent / "data" / "build" / "unicycle.yaml")
@@ -58,7 +58,7 @@ def test_c_family_template_variables_are_documented(systems):
 def test_ir_attributes_are_documented():
     from dataclasses import fields
 
-    from treeringc.ir import MomentSystem
+    from treeringc.ir.system import MomentSystem
     documented = set(re.findall(r"`system\.(\w+)`", _section("Variables every template receives")))
     assert documented == {f.name for f in fields(MomentSystem)} | {"n_moments"}
 

@@ -17,13 +17,14 @@ ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data" / "build"
 SPECS = (ROOT / "specs" / "dubins.yaml", DATA / "unicycle.yaml")
 LANGUAGES = tuple(lang for lang in ("python", "c", "cpp", "jax")
-                  if importlib.util.find_spec(f"treeringc.printing.{lang}") is not None)
+                  if importlib.util.find_spec(f"treeringc.backends.{lang}") is not None)
 
 # Build every spec in both forms and render it in every available language, inside one interpreter (the
 # pipeline's output is what must not vary; the CLI writes those bytes unchanged, see test_build_cli.py).
 DRIVER = f"""
 import pathlib, sys
-from treeringc import Options, build_system, load_spec, render
+from treeringc import Options, build_system, load_spec
+from treeringc import render
 out, specs = pathlib.Path(sys.argv[1]), sys.argv[2:]
 for form in ("reduced", "unreduced"):
     for path in specs:

@@ -6,9 +6,9 @@ import math
 import numpy as np
 from hypothesis import given, strategies as st
 
-from treeringc.printing.c import CPrinter
-from treeringc.printing.c_family import balanced_lines, c_string
-from treeringc.printing.cpp import CppPrinter
+from treeringc.backends.c.printer import CPrinter
+from treeringc.backends.shared.c_family import balanced_lines, c_string
+from treeringc.backends.cpp.printer import CppPrinter
 
 
 def test_literals():

@@ -16,8 +16,7 @@ import pytest
 import c_harness as h
 from conftest import SPECS
 from test_c_backends import DOUBLE_TOL, FLOAT_TOL, _make_case, check_against_python
-from treeringc.printing import c_family
-
+from treeringc.backends.shared import c_family
 DATA = Path(__file__).resolve().parent / "data"
 FORCED = [(next(p for p in SPECS if p.stem == "dubins"), 7), (DATA / "unicycle_inputs.yaml", 6),
           (DATA / "edge_constant_updates.yaml", 1)]

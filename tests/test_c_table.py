@@ -21,8 +21,7 @@ from conftest import SPECS, system_of
 from test_c_backends import DOUBLE_TOL, FLOAT_TOL, _make_case, assert_close, check_against_python
 from treeringc import render
 from treeringc.options import Options
-from treeringc.printing import c_table
-
+from treeringc.backends.shared import c_table
 HERE = Path(__file__).resolve().parent
 DATA = HERE / "data"
 ANGLE_INPUT = """\

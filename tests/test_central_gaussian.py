@@ -106,8 +106,8 @@ def test_mixture_far_from_the_origin_keeps_its_spread(compile_python):
 def test_compile_time_central_moments_against_the_binomial_expansion():
     """joint_central_moment (rotation by the mean angle, exact mixture offsets) against the binomial
     expansion over raw joint moments at 50 digits, where nothing is large (means near 0)."""
-    from treeringc.central import joint_central_moment, sub_indices
-    from treeringc.gaussian import GaussianComponent, JointLaw, joint_moment, keys_of
+    from treeringc.algebra.central import joint_central_moment, sub_indices
+    from treeringc.laws.gaussian import GaussianComponent, JointLaw, joint_moment, keys_of
     R = sympy.Rational
     kinds = ("poly", "angle", "poly")
     cov = ((R(2, 10), R(5, 100), R(1, 100)), (R(5, 100), R(1, 10), R(-2, 100)), (R(1, 100), R(-2, 100), R(3, 10)))

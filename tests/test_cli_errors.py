@@ -15,9 +15,10 @@ from click.testing import CliRunner
 
 from conftest import ROOT
 from error_catalog import GROWING, spec
-from treeringc import TreeringcError, build_system, load_spec_text, render
+from treeringc import TreeringcError, build_system, load_spec_text
+from treeringc import render
 from treeringc.cli import main
-from treeringc.writer import PlannedFile, check_distinct_targets, plan, write
+from treeringc.build.writer import PlannedFile, check_distinct_targets, plan, write
 
 OLD = "old contents\n"
 
@@ -132,7 +133,7 @@ def _explode(*args, **kwargs):
 
 
 def test_internal_error_is_one_line_asking_for_a_report_with_exit_3(workdir, monkeypatch):
-    monkeypatch.setattr("treeringc.batch.build_system", _explode)
+    monkeypatch.setattr("treeringc.build.batch.build_system", _explode)
     result = run("compile", "spec.yaml", "-o", "out")
     assert result.exit_code == 3
     lines = result.output.splitlines()
@@ -143,7 +144,7 @@ def test_internal_error_is_one_line_asking_for_a_report_with_exit_3(workdir, mon
 
 
 def test_debug_shows_the_traceback_of_an_internal_error(workdir, monkeypatch):
-    monkeypatch.setattr("treeringc.batch.build_system", _explode)
+    monkeypatch.setattr("treeringc.build.batch.build_system", _explode)
     result = run("--debug", "compile", "spec.yaml", "-o", "out")
     assert result.exit_code == 3
     assert "Traceback (most recent call last)" in result.output
@@ -209,7 +210,7 @@ def test_unwritable_output_directory_simulated(workdir, monkeypatch):
     def refuse(*args, **kwargs):
         raise PermissionError(errno.EACCES, os.strerror(errno.EACCES))
 
-    monkeypatch.setattr("treeringc.writer.tempfile.mkstemp", refuse)
+    monkeypatch.setattr("treeringc.build.writer.tempfile.mkstemp", refuse)
     result = run("compile", "spec.yaml", "-o", "out")
     assert result.exit_code == 2
     assert result.output.startswith("out/demo.py:1:1: error: cannot write output: Permission denied")
@@ -244,7 +245,7 @@ class _FullDisk:
 
 
 def test_disk_full_leaves_old_output_and_no_temporary_file(workdir, monkeypatch):
-    monkeypatch.setattr("treeringc.writer.os.fdopen", _FullDisk(os.fdopen, 0))
+    monkeypatch.setattr("treeringc.build.writer.os.fdopen", _FullDisk(os.fdopen, 0))
     result = run("compile", "spec.yaml", "-o", "out")
     assert result.exit_code == 2
     assert result.output.startswith("out/demo.py:1:1: error: cannot write output: No space left on device")
@@ -256,7 +257,7 @@ def test_a_failure_on_the_second_file_leaves_the_first_untouched(workdir, monkey
     out = workdir / "out"
     (out / "demo.h").write_text(OLD)
     planned = (PlannedFile(out / "demo.py", "new python\n"), PlannedFile(out / "demo.h", "new header\n"))
-    monkeypatch.setattr("treeringc.writer.os.fdopen", _FullDisk(os.fdopen, 1))
+    monkeypatch.setattr("treeringc.build.writer.os.fdopen", _FullDisk(os.fdopen, 1))
     with pytest.raises(TreeringcError, match="No space left on device"):
         write(planned)
     assert untouched(out, ("demo.py", "demo.h"))

@@ -297,7 +297,7 @@ def test_constraints_add_their_moments_and_basis_reports_them():
     (disc, heading) = system.constraints
     assert set(disc.added) == {"x^3", "x^2*y", "x*y^2", "y^3", "x^4", "x^2*y^2", "y^4"}
     assert heading.added == ("cos(theta)^2",) or "cos(theta)^2" in system.moments
-    from treeringc.basis_report import as_dict, as_text
+    from treeringc.tools.basis_report import as_dict, as_text
     assert "constraint disc" in as_text(system)
     assert as_dict(system)["constraints"][0]["added"] == list(disc.added)
 
@@ -330,9 +330,11 @@ def test_verify_checks_constraints_and_catches_a_wrong_one(tmp_path):
     by a little fails on the constraint (and only there: every moment still matches)."""
     from click.testing import CliRunner
 
-    from treeringc import load_spec_text, verify
+    from treeringc import load_spec_text
+
+    from treeringc.tools import verify
     from treeringc.cli import main
-    from treeringc.simulate import Scenario
+    from treeringc.tools.simulate import Scenario
 
     spec = load_spec_text(CAR.encode(), "car.yaml")
     system = system_of(CAR)
@@ -386,7 +388,7 @@ def test_parameters_in_constraints_equal_substituted_constants(tmp_path):
     compiled with the values as constants (the same trajectory fed to both)."""
     from treeringc import load_spec_text
     from treeringc.pipeline import build_system
-    from treeringc.spec import substitute_parameters
+    from treeringc.frontend.spec import substitute_parameters
 
     spec = load_spec_text(PARAMETRIC.encode(), "pcar.yaml")
     module = import_generated(build_system(spec), tmp_path)

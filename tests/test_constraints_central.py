@@ -280,7 +280,7 @@ def test_c_and_cpp_central_constraints_equal_python_far_from_origin(tmp_path):
 
 
 def test_basis_reports_the_central_moments_a_constraint_added():
-    from treeringc.basis_report import as_text
+    from treeringc.tools.basis_report import as_text
 
     system = system_of(with_constraints("dubins"))
     disc, heading = system.constraints
@@ -293,8 +293,9 @@ def test_basis_reports_the_central_moments_a_constraint_added():
 def test_verify_checks_central_constraints(tmp_path):
     """verify --constraint on a central spec: E[g], Var[g] and the bound against the simulated g, and a module
     whose Var[g] is off by 15 % fails on the constraint."""
-    from treeringc import load_spec_text, verify
-    from treeringc.simulate import Scenario
+    from treeringc import load_spec_text
+    from treeringc.tools import verify
+    from treeringc.tools.simulate import Scenario
 
     text = with_constraints("dubins")
     spec = load_spec_text(text.encode(), "car.yaml")
@@ -313,8 +314,9 @@ def test_verify_checks_central_constraints(tmp_path):
 def test_verify_checks_central_constraints_far_from_origin():
     """At 5e6 with millimetre spreads, verify's simulated g is summed about the exact means (the expanded
     polynomial would cancel x^2 ~ 2.5e13 down to its rounding): E[g], Var[g] and the bound pass."""
-    from treeringc import load_spec_text, verify
-    from treeringc.simulate import Scenario
+    from treeringc import load_spec_text
+    from treeringc.tools import verify
+    from treeringc.tools.simulate import Scenario
 
     text = SURVEY.replace("inputs: [u_v, u_theta]\n", "").replace("dt*u_v + ", "").replace("dt*u_theta + ", "0.03 + ")
     assert "u_v" not in text

@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import ROOT
-from treeringc.buildmeta import _MAKE_REFUSED, Rule, depfile_text, make_escape
+from treeringc.build.buildmeta import _MAKE_REFUSED, Rule, depfile_text, make_escape
 from treeringc.cli import main
 from treeringc.errors import OutputError
 

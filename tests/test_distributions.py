@@ -10,7 +10,7 @@ from scipy import integrate, stats
 
 pytestmark = pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")
 
-from treeringc.distributions import Law, mixed_moment
+from treeringc.laws.distributions import Law, mixed_moment
 from treeringc.errors import Location
 
 R = sympy.Rational

@@ -13,8 +13,8 @@ from test_schema import VALID
 from treeringc import Spec, TreeringcError, build_system, load_spec_text
 from treeringc.errors import SpecError
 from treeringc.pipeline import Options
-from treeringc.treering import Budget
-from treeringc.yamltree import Mapping, Scalar, Sequence, parse_yaml
+from treeringc.algebra.treering import Budget
+from treeringc.frontend.yamltree import Mapping, Scalar, Sequence, parse_yaml
 
 # TREERINGC_FUZZ_EXAMPLES=5000 for a long local run
 EXAMPLES = int(os.environ.get("TREERINGC_FUZZ_EXAMPLES", "120"))

@@ -306,7 +306,7 @@ def test_closed_forms_in_double_against_50_digits(compile_python, mean, sd, rho,
     """The run-time closed forms, evaluated in double, against the same moments at 50 digits (mpmath) from
     the exact mean and covariance: relative errors of a few ulps, also far from the origin."""
     import sympy
-    from treeringc.gaussian import component_moment
+    from treeringc.laws.gaussian import component_moment
     module = compile_python(CORRELATED_DUBINS)
     corr = np.array([[1, rho, rho / 2], [rho, 1, -rho / 3], [rho / 2, -rho / 3, 1]])
     cov = corr * np.outer(sd, sd)

@@ -11,9 +11,9 @@ from conftest import import_generated, system_of
 from error_catalog import law, spec
 from treeringc import SpecError, TreeringcError, load_spec_text
 from treeringc.cli import main
-from treeringc.expr import Limits
-from treeringc.printing import comment_lines
-from treeringc.escape import c_comment, py_doc
+from treeringc.frontend.expr import Limits
+from treeringc.backends.shared.terms import comment_lines
+from treeringc.backends.escape import c_comment, py_doc
 
 
 def load(text: str, limits: Limits = Limits()):

@@ -23,7 +23,7 @@ from c_harness import C_FLAGS, CXX_FLAGS, compiler
 from conftest import ROOT, system_of
 from treeringc import render
 from treeringc.cli import main
-from treeringc.escape import UserText, c_comment, c_str, py_doc, visible
+from treeringc.backends.escape import UserText, c_comment, c_str, py_doc, visible
 
 SPEC = """treeringc: 1
 name: inject

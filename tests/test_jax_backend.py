@@ -358,7 +358,9 @@ def test_treeringc_never_imports_jax(tmp_path):
 def test_verify_checks_a_jax_module_and_catches_a_wrong_coefficient(tmp_path):
     import re
 
-    from treeringc import load_spec, verify
+    from treeringc import load_spec
+
+    from treeringc.tools import verify
 
     path = ROOT / "specs" / "unicycle_inputs.yaml"
     spec, system = load_spec(str(path)), system_of(path)

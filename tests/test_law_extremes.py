@@ -9,7 +9,7 @@ import mpmath
 import pytest
 import sympy
 
-from treeringc.distributions import WORKING_DIGITS, Law, mixed_moment
+from treeringc.laws.distributions import WORKING_DIGITS, Law, mixed_moment
 from treeringc.errors import Location
 
 R = sympy.Rational
@@ -212,7 +212,7 @@ def test_trigonometric_moments_are_bounded_by_one_at_every_frequency(family, par
 
 
 def test_a_trigonometric_moment_past_one_is_an_internal_error_not_output(monkeypatch):
-    from treeringc import distributions
+    from treeringc.laws import distributions
 
     distributions._char_moment_cached.cache_clear()
     monkeypatch.setattr(distributions, "_char_moment_cached", lambda *args: (mpmath.mpc(3), mpmath.mpf(1)))

@@ -11,8 +11,8 @@ import sympy
 
 from error_catalog import law, spec
 from treeringc import SpecError, load_spec, load_spec_text
-from treeringc.expr import decide_sign
-from treeringc.yamltree import MAX_SPEC_BYTES
+from treeringc.frontend.expr import decide_sign
+from treeringc.frontend.yamltree import MAX_SPEC_BYTES
 
 
 def load(text: str):
@@ -45,8 +45,8 @@ def test_standard_input_is_read_no_further_than_the_limit(monkeypatch):
     ("314159265358979/10^14 - pi", -1), ("-(cos(2)^2 + sin(2)^2)", -1), ("0", 0), ("-1/3", -1),
 ])
 def test_signs_sympy_cannot_decide_are_decided_numerically(text, sign):
-    from treeringc.expr import parse_number
-    from treeringc.yamltree import parse_yaml
+    from treeringc.frontend.expr import parse_number
+    from treeringc.frontend.yamltree import parse_yaml
 
     scalar = parse_yaml(f"v: {text}\n".encode(), "spec.yaml").items[0][1]
     assert decide_sign(parse_number(scalar, {})) == sign

@@ -10,7 +10,7 @@ import pytest
 
 from c_harness import C_FLAGS, CXX_FLAGS, compiler, write_generated
 from conftest import import_generated, system_of
-from treeringc import names
+from treeringc.frontend import names
 from treeringc.errors import SpecError
 
 POOL = sorted(names.C_KEYWORDS | names.CPP_KEYWORDS | names.LIBC_NAMES | names.PYTHON_NAMES_FIXED

@@ -64,7 +64,7 @@ def test_parameterised_equals_substituted_constants(name, compile_python):
 
 def _laws():
     import sympy
-    from treeringc.distributions import Law
+    from treeringc.laws.distributions import Law
     R = sympy.Rational
     return [
         Law("normal", (("mean", R(1, 3)), ("var", R(1, 4))), None),
@@ -83,7 +83,7 @@ def _laws():
 def test_closed_forms_equal_the_folded_moments(law):
     import mpmath
     from fractions import Fraction
-    from treeringc.distributions import NoRunTimeClosedForm, mixed_moment, symbolic_mixed_moment
+    from treeringc.laws.distributions import NoRunTimeClosedForm, mixed_moment, symbolic_mixed_moment
     cases = [(k, ()) for k in range(6)]
     cases += [(k, ((Fraction(1), 1, 0),)) for k in range(4)] + [(k, ((Fraction(3, 2), 0, 1),)) for k in range(4)]
     cases += [(1, ((Fraction(1), 2, 1), (Fraction(2), 0, 1)))]
@@ -106,8 +106,8 @@ def test_closed_forms_against_numerical_integration():
     """E[w^2 cos(f w)] of a gamma law and E[cos(f w)] of a uniform law by scipy quadrature."""
     import sympy
     from scipy import integrate, stats
-    from treeringc.distributions import Law, symbolic_mixed_moment
-    from treeringc.expr import Parameter
+    from treeringc.laws.distributions import Law, symbolic_mixed_moment
+    from treeringc.frontend.expr import Parameter
     k, sc, f, h = Parameter("k"), Parameter("sc"), Parameter("f"), Parameter("h")
     gamma = symbolic_mixed_moment(Law("gamma", (("shape", k), ("scale", sc)), None), 2, ((f, 1, 0),))
     uniform = symbolic_mixed_moment(Law("uniform", (("low", -h), ("high", 2 * h)), None), 0, ((f, 0, 2),))
@@ -240,7 +240,7 @@ def test_trigonometric_coefficients_keep_their_digits_at_small_spreads(family, l
     digits at s = 1e-8); the printed forms (expm1, sin^2) keep them."""
     import sympy
     from fractions import Fraction
-    from treeringc.distributions import Law, mixed_moment
+    from treeringc.laws.distributions import Law, mixed_moment
     text = (f"treeringc: 1\nname: tiny\nparameters: {{s: 0.1}}\nstates:\n  x: x + cos(th)\n  th: th + w\n"
             f"disturbances:\n  w: {law}\nmoments: [x, x^2]\n")
     module = compile_python(text)
@@ -281,8 +281,8 @@ def test_verify_takes_parameters(tmp_path):
 
 def test_verify_catches_moments_at_other_parameter_values():
     """verify.run with the simulation at r = 1.5 and moments computed at the default r = 3 fails."""
-    from treeringc import verify
-    from treeringc.simulate import Scenario
+    from treeringc.tools import verify
+    from treeringc.tools.simulate import Scenario
     from conftest import load_spec_text, build_system
     spec = load_spec_text(SPECS["misc"].encode(), "misc.yaml")
     system = build_system(spec)

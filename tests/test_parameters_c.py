@@ -311,7 +311,7 @@ def test_float_precision_compiles_and_tracks_double(tmp_path):
 @pytest.mark.parametrize("language", ["c", "cpp"])
 def test_split_steps_take_the_coefficients_too(language, tmp_path, monkeypatch):
     """A step split into chunk functions (forced on a small system) equals the unsplit one."""
-    from treeringc.printing import c_family
+    from treeringc.backends.shared import c_family
     text = SPECS["car"]
     system = system_of(text)
     whole = _compile(tmp_path / "whole", system, language) if (tmp_path / "whole").mkdir() is None else None
@@ -333,7 +333,7 @@ def test_table_step_reads_the_coefficients(name, language, tmp_path, monkeypatch
     """The table step (forced) with parameters at drawn, non-default values equals the straight-line step to
     1e-13: prepared atoms, phase coefficients scaled by a parameter (pcar: cos(theta + dt*u)) and a
     parameter times an input (pmisc) are read from the coefficient struct."""
-    from treeringc.printing import c_table
+    from treeringc.backends.shared import c_table
     text = SPECS[name]
     system = system_of(text)
     straight = _compile(tmp_path / "straight", system, language) if (tmp_path / "straight").mkdir() is None else None

@@ -136,7 +136,7 @@ def test_order4_car_fourth_moments_agree_with_monte_carlo(compile_python):
 def test_cached_double_factorial_is_mpmath_fac2_bit_for_bit():
     import mpmath
 
-    from treeringc.distributions import WORKING_DIGITS, _double_factorial
+    from treeringc.laws.distributions import WORKING_DIGITS, _double_factorial
 
     with mpmath.workdps(WORKING_DIGITS):
         for n in range(-1, 260, 2):

@@ -10,8 +10,8 @@ import pytest
 
 from conftest import import_generated
 from treeringc import SpecError, build_system, load_spec_text
-from treeringc.expr import Limits, parse_expression
-from treeringc.yamltree import parse_yaml
+from treeringc.frontend.expr import Limits, parse_expression
+from treeringc.frontend.yamltree import parse_yaml
 
 GENEROUS_SECONDS = 240
 

@@ -11,8 +11,8 @@ from error_catalog import CASES, REJECTS, UNPARSED, law, spec
 from schema_validator import schema_errors, yaml12_data
 from treeringc import TreeringcError, load_spec_text
 from treeringc.cli import main
-from treeringc.schema import schema_text, spec_schema
-from treeringc.yamltree import parse_yaml
+from treeringc.frontend.schema import schema_text, spec_schema
+from treeringc.frontend.yamltree import parse_yaml
 
 SCHEMA = spec_schema()
 SCHEMA_FILE = ROOT / "docs" / "spec.schema.json"
@@ -51,7 +51,7 @@ def test_schema_command_prints_the_committed_schema():
 
 def test_schema_does_not_depend_on_the_running_python():
     """The schema lists fixed name tables; on this interpreter they are exactly the loader's."""
-    from treeringc.names import RESERVED, RESERVED_FIXED
+    from treeringc.frontend.names import RESERVED, RESERVED_FIXED
 
     assert RESERVED == RESERVED_FIXED
     assert set(SCHEMA["properties"]["name"]["not"]["enum"]) >= RESERVED_FIXED

@@ -11,7 +11,7 @@ from montecarlo import Z_LIMIT, lifted, worst_z
 from treeringc import NoClosureError, TreeringcError
 from treeringc.cli import main
 from treeringc.pipeline import Options
-from treeringc.treering import Budget
+from treeringc.algebra.treering import Budget
 
 scipy_linalg = pytest.importorskip("scipy.linalg")
 scipy_integrate = pytest.importorskip("scipy.integrate")

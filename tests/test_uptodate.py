@@ -1,5 +1,5 @@
 """A compile whose outputs already carry the stamp it would write is a no-op that imports neither SymPy nor
-numpy nor Jinja (treeringc.uptodate); anything else that reaches the outputs (spec content, version, every
+numpy nor Jinja (treeringc.build.uptodate); anything else that reaches the outputs (spec content, version, every
 option, the files themselves) makes it compile."""
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from treeringc import uptodate
+from treeringc.build import uptodate
 from treeringc.cli import main
 from treeringc.errors import EXIT_OK, EXIT_OUT_OF_DATE
 from treeringc.options import Budget, Options

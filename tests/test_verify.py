@@ -17,12 +17,12 @@ from click.testing import CliRunner
 
 from conftest import SPECS, system_of
 from treeringc import load_spec, load_spec_text
-from treeringc import verify
+from treeringc.tools import verify
 from treeringc.cli import main
-from treeringc.distributions import mixed_moment
-from treeringc.linearise import linearise
+from treeringc.laws.distributions import mixed_moment
+from treeringc.tools.linearise import linearise
 from treeringc.pipeline import Options
-from treeringc.simulate import Scenario, evaluate, law_mean_variance, sample_law
+from treeringc.tools.simulate import Scenario, evaluate, law_mean_variance, sample_law
 
 SAMPLES, STEPS, SEED = 20_000, 20, 1
 DUBINS = next(p for p in SPECS if p.name == "dubins.yaml")
@@ -325,7 +325,7 @@ def test_missing_initial_law_and_inputs(tmp_path):
 
 def test_plot_is_a_png_with_two_panels_per_output(tmp_path):
     pytest.importorskip("matplotlib")
-    from treeringc.plot import figure
+    from treeringc.tools.plot import figure
     out = tmp_path / "dubins.png"
     result = run_cli("verify", DUBINS, "--steps", 10, "--samples", 2000, "--plot", out)
     assert result.exit_code == 0, result.output
@@ -371,8 +371,8 @@ def test_derived_comparisons_pass_at_the_origin_and_digits_are_measured():
 
 
 def test_plot_without_matplotlib_says_how_to_get_it(tmp_path, monkeypatch):
-    import treeringc.plot
-    monkeypatch.setattr(treeringc.plot, "have_matplotlib", lambda: False)
+    import treeringc.tools.plot
+    monkeypatch.setattr(treeringc.tools.plot, "have_matplotlib", lambda: False)
     out = tmp_path / "x.png"
     result = run_cli("verify", DUBINS, "--plot", out)
     assert result.exit_code == 2

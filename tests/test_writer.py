@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from treeringc import writer
+from treeringc.build import writer
 from treeringc.errors import OutputError
-from treeringc.writer import InterruptedAfterCommit, PlannedFile, write
+from treeringc.build.writer import InterruptedAfterCommit, PlannedFile, write
 
 
 def files_below(directory: Path):

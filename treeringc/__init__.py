@@ -3,9 +3,6 @@
 The Python API mirrors the pipeline: `load_spec` -> `build_system` (lift, dependence, moment values,
 TreeRing, IR) -> `render` -> `writer.write`; `compile_spec` runs it all and returns the generated files.
 """
-import sys
-import types
-
 from ._version import __version__
 
 # Every name loads on first use (PEP 562): the console script (treeringc._entry) must be able to catch a
@@ -13,8 +10,8 @@ from ._version import __version__
 # level; and `treeringc.cli` and `treeringc.uptodate` start without SymPy.
 _EXPORTS = {
     "NoClosureError": "errors", "SpecError": "errors", "TreeringcError": "errors", "Options": "options",
-    "GeneratedFile": "render", "render": "render", "MomentSystem": "ir", "build_system": "pipeline",
-    "compile_spec": "pipeline", "Spec": "spec", "load_spec": "spec", "load_spec_text": "spec",
+    "GeneratedFile": "backends.stamps", "render": "backends.render", "MomentSystem": "ir.system",
+    "build_system": "pipeline", "compile_spec": "pipeline", "Spec": "frontend.spec", "load_spec": "frontend.spec", "load_spec_text": "frontend.spec",
 }
 __all__ = ["__version__", *_EXPORTS]
 
@@ -31,16 +28,3 @@ def __getattr__(name: str):
 
 def __dir__():
     return sorted(set(globals()) | set(_EXPORTS))
-
-
-class _Package(types.ModuleType):
-    """Importing a submodule binds it as an attribute of its package; `treeringc.render` is the function
-    `render` (as when this file imported it eagerly), not the module of the same name."""
-
-    def __setattr__(self, name, value):
-        if name in _EXPORTS and isinstance(value, types.ModuleType):
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

@@ -25,8 +25,8 @@ from .errors import (EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, INT
                      Terminated, TreeringcError, handle_termination_signals)
 from .options import FORMS, LANGUAGES, STEP_STYLES, TARGETS, Budget, Limits, Options
 from .progress import completion_progress
-from .buildmeta import Report
-from .writer import InterruptedAfterCommit, write
+from .build.buildmeta import Report
+from .build.writer import InterruptedAfterCommit, write
 
 STDIN = "-"
 
@@ -108,7 +108,7 @@ def _silence_stdout() -> None:
 def _attach_spec_sources(exc: TreeringcError) -> None:
     """Errors raised after loading (no closure) point into the spec too: show those lines as well."""
     from .errors import OutputError
-    from .yamltree import MAX_SPEC_BYTES
+    from .frontend.yamltree import MAX_SPEC_BYTES
 
     if isinstance(exc, OutputError):
         return
@@ -223,13 +223,13 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, ste
     _check_compile_usage(spec_paths, language, output, check or diff, depfile, depfile_targets, list_outputs)
 
     def action():
-        from .uptodate import current_batch
+        from .build.uptodate import current_batch
 
         batch = None
         if not (force or list_outputs or output == STDOUT):
             batch = current_batch(spec_paths, language, output, options)
         if batch is None:
-            from .batch import compile_batch
+            from .build.batch import compile_batch
 
             with completion_progress() as progress:
                 batch = compile_batch(spec_paths, language, output, options, names_only=list_outputs,
@@ -286,9 +286,9 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
     options = _options(**budget)
 
     def action():
-        from . import basis_report
+        from .tools import basis_report
         from .pipeline import build_system
-        from .spec import load_spec
+        from .frontend.spec import load_spec
 
         spec = load_spec(spec_path, options.limits)
         _print_warnings(spec)
@@ -330,14 +330,14 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
 def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, params, constraint_items, threshold,
                    plot_path, json_path, module_path, **budget) -> None:
     """Check SPEC's compiled moments against Monte Carlo of the original system (exit 1 on a mismatch)."""
-    from . import verify
+    from .tools import verify
     from .pipeline import build_system
-    from .spec import load_spec
-    from .writer import PlannedFile
+    from .frontend.spec import load_spec
+    from .build.writer import PlannedFile
 
     options = _options(**budget)
     if plot_path is not None:
-        from .plot import INSTALL_HINT, have_matplotlib
+        from .tools.plot import INSTALL_HINT, have_matplotlib
         if not have_matplotlib():
             raise UserError(f"treeringc: error: --plot needs matplotlib, which is not installed\n"
                             f"treeringc: note: {INSTALL_HINT}")
@@ -367,7 +367,7 @@ def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, pa
         if json_path is not None:
             outputs.append(PlannedFile(Path(json_path), verify.as_json(report)))
         if plot_path is not None:
-            from .plot import png_bytes
+            from .tools.plot import png_bytes
             outputs.append(PlannedFile(Path(plot_path), png_bytes(report)))
         write(outputs, protect=[Path(spec_path)] if spec_path != "-" else [])
         return report.passed
@@ -379,7 +379,7 @@ def verify_command(ctx, spec_path, steps, samples, seed, inputs_path, points, pa
 @main.command("schema")
 def schema_command() -> None:
     """Print the JSON Schema (draft-07) of the spec format, for editors and CI checks."""
-    from .schema import schema_text
+    from .frontend.schema import schema_text
 
     click.echo(schema_text(), nl=False)
 

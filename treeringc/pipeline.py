@@ -6,19 +6,19 @@ import time
 from dataclasses import replace
 from typing import Callable, Optional, Tuple
 
-from .central import central_shape
-from .central_exact import central_exact_step, closed_requests
-from .constraints import lift_constraints, with_constraint_moments
-from .dependence import infer_dependence
+from .algebra.central import central_shape
+from .algebra.central_exact import central_exact_step, closed_requests
+from .algebra.constraints import lift_constraints, with_constraint_moments
+from .algebra.dependence import infer_dependence
 from .errors import NoClosureError, SpecError
-from .generator import exact_step, inputs_in_matrix, moment_ode
-from .ir import MomentSystem, _float_terms, build_ir, runtime_exponential, time_notes
-from .lift import lift, lift_sde
-from .moment_values import disturbance_moments
+from .algebra.generator import exact_step, inputs_in_matrix, moment_ode
+from .ir.system import MomentSystem, _float_terms, build_ir, runtime_exponential, time_notes
+from .algebra.lift import lift, lift_sde
+from .laws.moment_values import disturbance_moments
 from .options import Options
-from .render import GeneratedFile, render
-from .spec import Spec, load_spec
-from .treering import Completion, complete
+from .backends.render import GeneratedFile, render
+from .frontend.spec import Spec, load_spec
+from .algebra.treering import Completion, complete
 
 __all__ = ["Options", "build_system", "compile_spec"]
 

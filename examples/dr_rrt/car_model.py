@@ -16,7 +16,7 @@ from types import ModuleType
 from typing import Optional, Union
 
 import treeringc
-from treeringc.writer import plan as plan_files, write as write_files
+from treeringc.build.writer import plan as plan_files, write as write_files
 
 HERE = Path(__file__).resolve().parent
 SPEC = HERE / "car.yaml"

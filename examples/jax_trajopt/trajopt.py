@@ -51,7 +51,7 @@ _imports = itertools.count()
 def load_car(generated_dir: Optional[Path] = None) -> ModuleType:
     """Compile the spec to JAX with the treeringc API and import the module (written to generated/)."""
     import treeringc
-    from treeringc.writer import plan, write
+    from treeringc.build.writer import plan, write
 
     (generated,) = treeringc.render(treeringc.build_system(treeringc.load_spec(str(SPEC))), "jax")
     directory = Path(generated_dir) if generated_dir is not None else HERE / "generated"

@@ -1,0 +1,258 @@
+"""Stage 5 for continuous time: the moment ODE of a polynomial SDE and its exact step over dt.
+
+For dX = f(X, u) dt + g(X, u) dW (Ito) and a monomial phi of the lifted variables, Ito's formula gives
+d E[phi] / dt = E[L phi] with the generator
+
+    L phi = sum_i f_i D_i phi + 1/2 sum_ij (g g^T)_ij D_i D_j phi.
+
+D_i is d/dX_i; for an angle theta, lifted to c = cos(theta) and s = sin(theta), D_theta = -s d/dc + c d/ds,
+so D_theta^2 c = -c and the Ito term -1/2 sigma^2 cos(theta) dt (and the cross terms of products of lifted
+variables) come out of the same formula, and L maps polynomials to polynomials. Every monomial that E[L phi]
+needs joins the basis (the continuous-time TreeRing, with TreeRing's budgets and diagnosis of a growing
+chain), giving the linear moment ODE dm/dt = A m + b(u). Its flow over a step of dt with piecewise-constant
+inputs is exact: m(t + dt) = Phi m(t) + Gamma b(u), where [[Phi, Gamma], [0, I]] = expm(dt [[A, B], [0, 0]])
+and B has one column per input monomial of b. The exponential is taken at compile time (the coefficients
+of A dt to 50 digits, the exponential in 240-bit fixed point: Taylor series of A dt / 2^q, then q squarings)
+and rounded once to double. When inputs enter A, the exponential depends on them and is applied at run time
+(ir.RuntimeExponential: Taylor substeps of the augmented operator, spelled by every printer).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Dict, List, Optional, Tuple
+
+import mpmath
+
+from ..errors import SpecError
+from .lift import LiftedSDE
+from .treering import CANCELLATION, Budget, Completion, Term, _check_budget, _evaluate, _graded, moment_name
+
+PRECISION_DIGITS = 50
+GROWTH_HINT = ("a drift of degree above 1, or a diffusion of degree above 1 in the states, raises the degree of "
+               "every moment that contains them")
+
+
+@dataclass(frozen=True)
+class MomentODE:
+    """dm_k/dt = sum of terms: coefficient * input atoms^input_powers * m[factors] (factors () is the 1)."""
+
+    basis: Tuple[Tuple[int, ...], ...]
+    parents: Tuple[int, ...]
+    rhs: Tuple[Tuple[Term, ...], ...]
+    blame: Tuple[Tuple[Tuple[Tuple[int, ...], Tuple[int, ...]], object], ...]   # term key -> spec location
+
+
+class _Generator:
+    """L applied to ring elements of the lifted SDE."""
+
+    def __init__(self, sde: LiftedSDE):
+        system = sde.lifted
+        self.sde, self.system = sde, system
+        gens = system.ring.gens
+        self.n_vars = len(system.variables)
+        self.n_inputs = len(system.input_atoms)
+        self.derivations = []          # per declared state: (kind, generator indices)
+        for name in system.spec.state_names:
+            indices = [k for k, v in enumerate(system.variables) if v.state == name]
+            self.derivations.append(indices)
+        self.gens = gens
+        states = system.spec.states
+        # (g g^T)_ij and where each part comes from, only the nonzero entries
+        self.drift = [(i, f, states[i].drift.location) for i, f in enumerate(sde.drift) if f]
+        self.covariance = []
+        for i in range(len(states)):
+            for j in range(i, len(states)):
+                q = sum((a * b for a, b in zip(sde.diffusion[i], sde.diffusion[j])), system.ring.zero)
+                if q:
+                    location = states[i].diffusion[0][1].location if states[i].diffusion else states[i].name_location
+                    self.covariance.append((i, j, q if i == j else 2 * q, location))
+
+    def derivative(self, i: int, p):
+        indices = self.derivations[i]
+        if len(indices) == 1:
+            return p.diff(self.gens[indices[0]])
+        c, s = (self.gens[k] for k in indices)
+        return c * p.diff(s) - s * p.diff(c)
+
+    def parts(self, monomial) -> List[Tuple[object, object]]:
+        """(location, polynomial) whose sum is L monomial."""
+        phi = self.system.ring({monomial + (0,) * (self.system.ring.ngens - self.n_vars): 1})
+        first = {}
+        out = []
+        for i, f, location in self.drift:
+            first[i] = self.derivative(i, phi)
+            if first[i]:
+                out.append((location, f * first[i]))
+        for i, j, q, location in self.covariance:
+            d_i = first[i] if i in first else self.derivative(i, phi)
+            second = self.derivative(j, d_i)
+            if second:
+                out.append((location, q * second / 2))
+        return out
+
+
+def moment_ode(sde: LiftedSDE, budget: Budget = Budget(),
+               progress: Optional[Callable[[int, int], None]] = None) -> MomentODE:
+    system = sde.lifted
+    generator = _Generator(sde)
+    n_vars, n_inputs = generator.n_vars, generator.n_inputs
+    with mpmath.workdps(PRECISION_DIGITS):
+        constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
+    started = time.monotonic()
+    basis: List[Tuple[int, ...]] = []
+    index: Dict[Tuple[int, ...], int] = {}
+    parents: List[int] = []
+    for request in system.requests:
+        if request.exponents not in index:
+            index[request.exponents] = len(basis)
+            basis.append(request.exponents)
+            parents.append(-1)
+    degree = max((sum(b) for b in basis), default=0)
+    zero = (0,) * n_vars
+    rhs: List[Tuple[Term, ...]] = []
+    blame: Dict[tuple, object] = {}
+    position = 0
+    with mpmath.workdps(PRECISION_DIGITS):
+        while position < len(basis):
+            folded: Dict[tuple, List] = {}
+            for location, part in generator.parts(basis[position]):
+                for monomial, coefficient in part.items():
+                    value = mpmath.mpf(int(coefficient.numerator)) / int(coefficient.denominator)
+                    for c, e in zip(constants, monomial[n_vars + n_inputs:]):
+                        if e:
+                            value *= c ** e
+                    key = (tuple(monomial[n_vars:n_vars + n_inputs]), tuple(monomial[:n_vars]))
+                    slot = folded.setdefault(key, [mpmath.mpf(0), mpmath.mpf(0)])
+                    slot[0] += value
+                    slot[1] += abs(value)
+                    blame.setdefault(key, location)
+            kept = [(key, v) for key, (v, magnitude) in folded.items() if abs(v) > magnitude * CANCELLATION]
+            for state in sorted({state for (_, state), _ in kept if state != zero and state not in index},
+                                key=_graded):
+                index[state] = len(basis)
+                basis.append(state)
+                parents.append(position)
+                degree = max(degree, sum(state))
+            terms = [Term(v, inputs, () if state == zero else (index[state],)) for (inputs, state), v in kept]
+            terms.sort(key=lambda t: (t.input_powers, t.factors))
+            rhs.append(tuple(terms))
+            position += 1
+            if progress is not None:
+                progress(position, len(basis))
+            _check_budget(system, basis, parents, budget, started, degree, GROWTH_HINT)
+    return MomentODE(tuple(basis), tuple(parents), tuple(rhs), tuple(blame.items()))
+
+
+def inputs_in_matrix(sde: LiftedSDE, ode: MomentODE) -> bool:
+    """Whether an input multiplies a moment in the moment ODE (A depends on u)."""
+    no_inputs = (0,) * len(sde.lifted.input_atoms)
+    return any(term.factors and term.input_powers != no_inputs for terms in ode.rhs for term in terms)
+
+
+def exact_step(sde: LiftedSDE, ode: MomentODE, dt) -> Completion:
+    """The flow of the moment ODE over dt (inputs held constant), as a linear update m' = Phi m + Gamma b(u)."""
+    system = sde.lifted
+    n = len(ode.basis)
+    no_inputs = (0,) * len(system.input_atoms)
+    columns: Dict[Tuple[int, ...], int] = {}
+    if inputs_in_matrix(sde, ode):
+        raise ValueError("inputs inside A: the step is a run-time exponential (ir.runtime_exponential)")
+    for k, terms in enumerate(ode.rhs):
+        for term in terms:
+            if not term.factors:
+                columns.setdefault(term.input_powers, len(columns))
+    order = sorted(columns)
+    columns = {powers: n + c for c, powers in enumerate(order)}
+    size = n + len(columns)
+    with mpmath.workdps(PRECISION_DIGITS + 10):
+        step = mpmath.mpf(_evaluate(dt))
+        entries: Dict[Tuple[int, int], mpmath.mpf] = {}
+        reach = [[False] * size for _ in range(size)]
+        for k, terms in enumerate(ode.rhs):
+            reach[k][k] = True
+            for term in terms:
+                j = term.factors[0] if term.factors else columns[term.input_powers]
+                entries[k, j] = entries.get((k, j), mpmath.mpf(0)) + term.coefficient * step
+                reach[k][j] = True
+        for j in range(n, size):
+            reach[j][j] = True
+        exponential = _expm(entries, size)
+        reach = _closure(reach)
+    with mpmath.workdps(PRECISION_DIGITS):
+        scale = mpmath.mpf(2) ** FIXED_BITS
+        updates = []
+        for k in range(n):
+            row = exponential[k]
+            terms = [Term(mpmath.mpf(int(row[j])) / scale, no_inputs, (j,)) for j in range(n)
+                     if reach[k][j] and row[j]]
+            terms += [Term(mpmath.mpf(int(row[columns[p]])) / scale, p, ()) for p in order
+                      if reach[k][columns[p]] and row[columns[p]]]
+            terms.sort(key=lambda t: (t.input_powers, t.factors))
+            updates.append(tuple(terms))
+    return Completion("unreduced", ode.basis, ode.parents, tuple(updates), ())
+
+
+# The compile-time exponential works on integers scaled by 2^FIXED_BITS (about 72 digits): exact integer
+# products in C instead of mpf arithmetic in Python, which makes a basis of 100 moments take a second, not
+# a minute. Each entry carries an absolute error of a few units of 2^-FIXED_BITS per operation.
+FIXED_BITS = 240
+
+
+def _expm(entries: Dict[Tuple[int, int], object], size: int):
+    """expm of the sparse matrix `entries` as an object array of integers scaled by 2^FIXED_BITS: the Taylor
+    series of X / 2^q (infinity norm at most 1/2, summed until a term vanishes at this precision, at most
+    ~50 terms), then q squarings."""
+    import numpy as np
+
+    one = 1 << FIXED_BITS
+    norm = max((sum(abs(v) for (i, _), v in entries.items() if i == row) for row in range(size)), default=0)
+    q = max(0, int(mpmath.ceil(mpmath.log(norm * 2, 2)))) if norm else 0
+    rows: Dict[int, List[Tuple[int, int]]] = {}
+    for (i, j), value in sorted(entries.items()):
+        fixed = int(mpmath.nint(value * mpmath.mpf(2) ** (FIXED_BITS - q)))
+        if fixed:
+            rows.setdefault(i, []).append((j, fixed))
+    identity = np.zeros((size, size), dtype=object)
+    for i in range(size):
+        identity[i, i] = one
+    total, term = identity.copy(), identity
+    k = 0
+    while True:
+        k += 1
+        product = np.zeros((size, size), dtype=object)
+        for i, row in rows.items():
+            accumulated = 0
+            for j, value in row:
+                accumulated = accumulated + value * term[j]
+            product[i] = accumulated
+        term = _shift_divide(product, FIXED_BITS, k)
+        if not term.any():
+            break
+        total = total + term
+    for _ in range(q):
+        total = _shift_divide(total.dot(total), FIXED_BITS, 1)
+    return total
+
+
+def _shift_divide(values, bits: int, divisor: int):
+    """values / (2^bits * divisor), rounded to nearest (floor would make -1 a fixed point of the series)."""
+    import numpy as np
+
+    scale = divisor << bits
+    half = scale >> 1
+    return np.vectorize(lambda v: (v + half) // scale if v >= 0 else -((half - v) // scale), otypes=[object])(values)
+
+
+def _closure(reach: List[List[bool]]) -> List[List[bool]]:
+    """Which entries of expm(A) can be nonzero: those reachable in the graph of A (the rest are exactly 0)."""
+    size = len(reach)
+    rows = [{j for j in range(size) if reach[i][j]} for i in range(size)]
+    changed = True
+    while changed:
+        changed = False
+        for i in range(size):
+            grown = set().union(*(rows[j] for j in rows[i]))
+            if len(grown) > len(rows[i]):
+                rows[i], changed = grown, True
+    return [[j in rows[i] for j in range(size)] for i in range(size)]

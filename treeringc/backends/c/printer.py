@@ -1,0 +1,105 @@
+"""The C99 backend: `NAME.h` (declarations) and `NAME.c` (definitions), in double or float."""
+from __future__ import annotations
+
+import math
+import struct
+
+import sympy
+from sympy.codegen.ast import float32, float64, float80, real
+from sympy.printing.c import C99CodePrinter
+
+from ...ir.system import MomentSystem
+from ...options import TARGETS, Options
+from ..shared import c_family
+
+TEMPLATE_DIR = "c"
+TEMPLATES = TARGETS["c"]
+
+
+FLOAT32_MAX = struct.unpack("<f", b"\xff\xff\x7f\x7f")[0]
+
+
+def to_float32(value: float) -> float:
+    """`value` rounded to the nearest float32 (ties to even, as a C cast), back as a Python float; struct
+    does this without numpy, which the compiler otherwise does not need."""
+    try:
+        return struct.unpack("<f", struct.pack("<f", value))[0]
+    except OverflowError:   # beyond float32 range: a C cast gives infinity
+        return math.copysign(math.inf, value)
+
+
+def shortest_float32(value: float) -> str:
+    """The shortest decimal that rounds to the same float32 as `value`."""
+    target = to_float32(value)
+    for digits in range(1, 10):
+        text = f"{target:.{digits}g}"
+        if to_float32(float(text)) == target:
+            return text
+    return f"{target:.9g}"
+
+
+def _c_number(text: str) -> str:
+    """A decimal text made a C floating literal (never an integer literal)."""
+    return text if "." in text or "e" in text else text + ".0"
+
+
+class CPrinter(c_family.CFamilyTerms, C99CodePrinter):
+    """C99 spelling: shortest round-trip literals (with an `f` suffix for float), integer powers as repeated
+    multiplication (never pow), and the math functions of the chosen precision (cos or cosf)."""
+
+    def __init__(self, precision: str = "double", settings=None):
+        settings = dict(settings or {})
+        settings.setdefault("type_aliases", {real: float32 if precision == "float" else float64})
+        super().__init__(settings)
+        self.precision = precision
+
+    def literal(self, value: float) -> str:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"a coefficient of the moment system is not finite ({value!r})")
+        if self.precision == "float":
+            if abs(value) > FLOAT32_MAX:
+                raise ValueError(f"a coefficient of the moment system ({value!r}) overflows float")
+            return _c_number(shortest_float32(value)) + "f"
+        return _c_number(repr(value))
+
+    def function_name(self, kind: str) -> str:
+        """cos/sin (or cosf/sinf) as SymPy's C99 printer spells them for this precision."""
+        call = self._print(getattr(sympy, kind)(sympy.Symbol("x")))
+        return call[:call.index("(")]
+
+
+class CProgramPrinter(c_family.ProgramPrinting, CPrinter):
+    """Run-time programs (NAME_prepare) in C, computed in long double whatever the precision of the step:
+    the coefficients are then rounded once to the step's type, correctly rounded but for about one in a
+    thousand (where long double is wider than double, as with gcc and clang on x86), which keeps a
+    parameterised propagator within rounding of the folded one over long horizons. Functions with the `l`
+    suffix (expl, expm1l), literals with `L` (0.1L) and irrational constants to 21 digits."""
+
+    def __init__(self):
+        super().__init__("double", {"type_aliases": {real: float80}})
+
+    def literal(self, value: float) -> str:
+        return super().literal(value) + "L"
+
+    def _print_Float(self, expr):
+        digits = sympy.Float(expr, 21)
+        text = f"{digits:.21e}" if digits != 0 else "0.0"
+        return (text if "." in text or "e" in text else text + ".0") + "L"
+
+    def math_function(self, name: str) -> str:
+        return name + "l"
+
+
+def context(system: MomentSystem, options: Options = Options()) -> dict:
+    printer = CPrinter(options.precision)
+    scalar = "float" if options.precision == "float" else "double"
+    data = c_family.context(system, printer, scalar, printer.function_name, options)
+    data["header_name"] = f"{system.name}.h"
+    data.update(c_family.parameter_data(system, CProgramPrinter(), "long double"))
+    data["coeffs_param"] = f"const {system.name}_coeffs *c, " if system.parameters else ""
+    data["coeffs_arg"] = "c, " if system.parameters else ""
+    data["uses_math"] = data["uses_math"] or bool(system.parameters)
+    data.update(erfc=printer.function_name("erfc"), sqrt=printer.function_name("sqrt"),
+                c_half=printer.literal(0.5), c_two=printer.literal(2.0), c_third=printer.literal(1.0 / 3.0))
+    return data

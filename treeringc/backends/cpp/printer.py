@@ -1,0 +1,84 @@
+"""The C++17 backend: one header-only `NAME.hpp`, templates over the scalar type."""
+from __future__ import annotations
+
+import math
+
+from sympy.printing.cxx import CXX17CodePrinter
+
+from ...ir.system import MomentSystem
+from ...options import TARGETS, Options
+from ..shared import c_family
+
+TEMPLATE_DIR = "cpp"
+TEMPLATES = TARGETS["cpp"]
+
+
+class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
+    """C++17 spelling for a generic `Scalar`: every literal converted explicitly (`Scalar(0.5)`), so float,
+    long double and automatic-differentiation types see no mixed arithmetic; integer powers as repeated
+    multiplication; cos/sin unqualified after `using std::cos`, so argument-dependent lookup finds the
+    overloads of user scalar types."""
+
+    def literal(self, value: float) -> str:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"a coefficient of the moment system is not finite ({value!r})")
+        return f"Scalar({repr(value)})"
+
+    def table_literal(self, value: float) -> str:
+        """Tables are arrays of double (a constexpr array cannot hold every Scalar); the loop converts."""
+        self.literal(value)   # the same checks
+        return repr(float(value))
+
+    def table_coefficient(self, text: str) -> str:
+        return f"Scalar({text})"
+
+    def _print_Integer(self, expr):
+        return self.literal(float(expr))
+
+    _print_Rational = _print_Integer
+
+    def _unqualified(self, expr):
+        return f"{type(expr).__name__}({self._print(expr.args[0])})"
+
+    # found by argument-dependent lookup after `using std::exp` (and cos, sin, expm1), as the step's cos/sin
+    _print_exp = _print_cos = _print_sin = _print_expm1 = _unqualified
+
+    def function_name(self, kind: str) -> str:
+        if kind not in ("cos", "sin"):
+            raise ValueError(f"no C++ spelling for {kind!r}")
+        return kind
+
+
+class CppProgramPrinter(c_family.ProgramPrinting, CppPrinter):
+    """Run-time programs (prepare) over Scalar: math functions unqualified (`using std::exp` brings the standard
+    ones, argument-dependent lookup those of automatic-differentiation types), |x| as abs."""
+
+    _ns = ""
+
+    def literal(self, value: float) -> str:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"a coefficient of the moment system is not finite ({value!r})")
+        return f"Work({value!r})"   # the type prepare computes in (long double for built-in types)
+
+    def math_function(self, name: str) -> str:
+        return name
+
+    def _print_Abs(self, expr):
+        return f"abs({self._print(expr.args[0])})"
+
+
+# the functions a prepare body may call, brought in by using-declarations
+PROGRAM_FUNCTIONS = ("abs", "atan", "cos", "exp", "expm1", "log", "pow", "sin", "sqrt")
+
+
+def context(system: MomentSystem, options: Options = Options()) -> dict:
+    printer = CppPrinter()   # the C++ header is generic over the scalar type: options.precision is not read
+    data = c_family.context(system, printer, "Scalar", printer.function_name, options)
+    data["uses_trig_in_step"] = bool(data["atoms"])
+    data.update(c_family.parameter_data(system, CppProgramPrinter(), "Scalar"))
+    data["coeffs_param"] = "const coeffs<Scalar> *c, " if system.parameters else ""
+    data["coeffs_arg"] = "c, " if system.parameters else ""
+    data["program_functions"] = PROGRAM_FUNCTIONS
+    return data

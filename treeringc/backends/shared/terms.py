@@ -1,0 +1,233 @@
+"""Stage 7: per-language printing. Each backend turns the IR into strings for its templates.
+
+`sum_lines` is shared: it lays out one update as signed terms, grouping terms that share a run-time
+input factor, and asks the language's printer for literals, powers and variable names.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import TYPE_CHECKING, Callable, List, Sequence, Tuple
+
+from ...ir.runtime import RuntimeProgram
+from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
+from ..stamps import options_key, stamp_text
+
+from ...ir.runtime import RuntimeProgram
+
+if TYPE_CHECKING:
+    from ...ir.system import Term
+
+
+class TermPrinter:
+    """What a language printer provides to `sum_lines`."""
+
+    def literal(self, value: float) -> str:
+        raise NotImplementedError
+
+    def power(self, base: str, exponent: int) -> str:
+        raise NotImplementedError
+
+    def moment(self, index: int) -> str:
+        raise NotImplementedError
+
+    def atom(self, index: int) -> str:
+        raise NotImplementedError
+
+
+# step_batch of a split (or table) step runs over blocks of trajectories into a scratch block on the stack
+# of N_MOMENTS (plus the table step's value rows) x block scalars, copied to `out` at the end, so that `out == m` stays correct: blocks of 64
+# trajectories, fewer (down to 8) when N_MOMENTS x 64 would exceed BATCH_SCRATCH scalars.
+BATCH_SCRATCH = 16384
+
+
+def batch_block(n_moments: int) -> int:
+    block = 64
+    while block > 8 and n_moments * block > BATCH_SCRATCH:
+        block //= 2
+    return block
+
+
+def _product(coefficient: float, factors: Sequence[str], printer: TermPrinter) -> tuple:
+    """(sign, text) of coefficient * factors with the sign pulled out."""
+    sign = "-" if coefficient < 0 else "+"
+    magnitude = abs(coefficient)
+    parts = list(factors)
+    if magnitude != 1.0 or not parts:
+        parts.insert(0, printer.literal(magnitude))
+    return sign, " * ".join(parts)
+
+
+def sum_lines(terms: Sequence[Term], printer: TermPrinter) -> List[str]:
+    """Signed lines ('+ 2.0 * m3', '- a0 * (m1 + m2)'), first line unsigned when positive."""
+    groups: dict = {}
+    for term in terms:
+        groups.setdefault(term.input_powers, []).append(term)
+    lines = []
+    for powers, members in groups.items():
+        atoms = [printer.atom(j) if p == 1 else printer.power(printer.atom(j), p)
+                 for j, p in enumerate(powers) if p]
+        if atoms and len(members) > 1:
+            inner = []
+            for t in members:
+                sign, text = _product(t.coefficient, [printer.moment(i) for i in t.factors], printer)
+                inner.append(text if not inner and sign == "+" else f"{sign} {text}")
+            if inner[0].startswith("- "):
+                inner[0] = "-" + inner[0][2:]
+            lines.append(("+", " * ".join(atoms) + " * (" + " ".join(inner) + ")"))
+        else:
+            for t in members:
+                lines.append(_product(t.coefficient, atoms + [printer.moment(i) for i in t.factors], printer))
+    if not lines:
+        return [printer.literal(0.0)]
+    out = []
+    for position, (sign, text) in enumerate(lines):
+        if position == 0:
+            out.append(text if sign == "+" else f"-{text}")
+        else:
+            out.append(f"{sign} {text}")
+    return out
+
+
+def exponential_data(system, printer: TermPrinter):
+    """The template data of a run-time exponential (None without one): A(u) m and b(u) row by row, spelled by
+    `printer`, and the norm bound as text over locals r<i> = |u_i| (double literals, valid in every target)."""
+    exponential = system.exponential
+    if exponential is None:
+        return None
+
+    def rows(terms_by_row):
+        return [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
+                for k, terms in enumerate(terms_by_row)]
+
+    parts = []
+    for powers, coefficient in exponential.norm_bound:
+        factors = [f"r{i}" for i, p in enumerate(powers) for _ in range(p)]
+        parts.append(" * ".join([repr(float(coefficient))] + factors))
+    return {"linear": rows(exponential.linear), "forcing": rows(exponential.forcing),
+            "norm": " + ".join(parts) if parts else "0.0",
+            "norm_inputs": sorted({i for powers, _ in exponential.norm_bound for i, p in enumerate(powers) if p}),
+            "order": exponential.order, "theta": repr(float(exponential.theta)),
+            "max_substeps": exponential.max_substeps}
+
+
+def program_lines(program: RuntimeProgram, printer) -> List[Tuple[str, str]]:
+    """(target, expression text) of every assignment of `program`, in order, spelled by `printer` (a SymPy code
+    printer of the target language); templates only declare them (`t0 = ...`, `const double t0 = ...;`)."""
+    return [(name, printer.doprint(value)) for name, value in program.assignments]
+
+
+def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[[int], str],
+               scales: Sequence = (), offset_atom=None) -> str:
+    parts = []
+    for position, (i, c) in enumerate(phase):
+        scale = scales[position] if position < len(scales) else None
+        if scale is not None:
+            parts.append(f"{printer.atom(scale)} * {input_name(i)}")
+            continue
+        parts.append(input_name(i) if c == 1.0 else f"{printer.literal(c)} * {input_name(i)}")
+    text = " + ".join(parts)
+    if offset:
+        text += f" {'+' if offset > 0 else '-'} {printer.literal(abs(offset))}"
+    if offset_atom is not None:
+        text += f" + {printer.atom(offset_atom)}"
+    return text
+
+
+def stamp(system, options, tag=None) -> UserText:
+    """The first comment of every generated file (treeringc.uptodate compares it to skip needless work). It
+    names the spec file, so it is user text: templates print it through their context's filter; `tag` names
+    the target (options.STAMP_TAGS)."""
+    return user_text(stamp_text(system.version, system.source_name, system.source_sha256, options_key(options),
+                                tag=tag))
+
+
+def constraint_data(system, printer) -> list:
+    """Per constraint: the moments, args and parameters it reads and E[g], E[g^2] (central coordinates: E[g],
+    Var[g]) as a RuntimeProgram in the printer's spelling (moments m{index}, args arg{i}, parameters p{i},
+    temporaries t{k}); `var` is set in central coordinates, `second` otherwise."""
+    import sympy
+
+    from ...ir.runtime import runtime_program
+
+    out = []
+    for constraint in system.constraints:
+        moments = sorted({i for _, factors in constraint.mean + constraint.second + constraint.variance
+                          for i in factors} | {k for _, k in constraint.means})
+        symbols = {i: sympy.Symbol(printer.moment(i), real=True) for i in moments}
+        means = {symbol: symbols[k] for symbol, k in constraint.means}
+
+        def total(terms):
+            return sympy.Add(*[(coefficient.xreplace(means) if means else coefficient)
+                               * sympy.Mul(*[symbols[i] for i in factors]) for coefficient, factors in terms])
+
+        parameters = [f"p{i}" for i, p in enumerate(system.parameters) if p.name in constraint.parameters]
+        inputs = [(str(s), s) for s in constraint.arg_symbols] + [(name, sympy.Symbol(name, real=True))
+                                                                  for name in parameters]
+        inputs += [(str(s), s) for s in symbols.values()]
+        central = system.central
+        last = ("g_var", total(constraint.variance)) if central else ("g_second", total(constraint.second))
+        outputs = [("g_mean", total(constraint.mean)), last]
+        constants = ()
+        if central:
+            outputs, constants = _keep_differences(outputs)
+            inputs += [(name, sympy.Symbol(name, real=True)) for name, _ in constants]
+        program = runtime_program(inputs, outputs)
+        if constants:      # the named numbers come first, as temporaries of the program
+            program = replace(program, temporaries=tuple(constants) + program.temporaries)
+        read = set().union(*[e.free_symbols for _, e in program.assignments])
+        lines = program_lines(program, printer)
+        text = comment_lines(constraint.condition)
+        out.append({
+            "name": constraint.name,
+            "args": list(constraint.args),
+            "arg_names": [str(s) for s in constraint.arg_symbols],
+            "unused_args": [str(s) for s in constraint.arg_symbols if s not in read],
+            "parameters": parameters,
+            "text": text[0] if text else "",
+            "description": comment_lines(constraint.description, 96),
+            "moments": moments,
+            "temporaries": lines[:-2],
+            "mean": lines[-2][1],
+            "second": None if central else lines[-1][1],
+            "var": lines[-1][1] if central else None,
+        })
+    return out
+
+
+def _keep_differences(outputs):
+    """Central constraints: the outputs with their sums un-distributed (2*x/3 - 2*ox/3 becomes 2*(x - ox)/3) and
+    every numeric factor that is not a power of two named (k0, k1, ...: (name, number) pairs returned), because
+    SymPy multiplies a number into a sum whenever it rebuilds their product: c*mu - c*ox rounds c*mu, which far
+    from the origin is large, where c*(mu - ox) multiplies a difference that is exact. Powers of two stay
+    numbers: multiplying by them is exact, distributed or not."""
+    import sympy
+
+    names = {}
+
+    def exact(number) -> bool:
+        if number.is_Rational:
+            p, q = abs(int(number.p)), int(number.q)
+            return p & (p - 1) == 0 and q & (q - 1) == 0
+        return math.frexp(abs(float(number)))[0] == 0.5
+
+    def protect(expr):
+        if expr.is_Atom:
+            return expr
+        if expr.is_Pow:
+            return sympy.Pow(protect(expr.base), expr.exp)
+        if expr.is_Mul:
+            coefficient, rest = expr.as_coeff_Mul()
+            rest = sympy.Mul(*[protect(factor) for factor in sympy.Mul.make_args(rest)])
+            if coefficient.is_Number and not exact(coefficient):
+                magnitude = abs(coefficient)
+                key = sympy.srepr(magnitude)
+                if key not in names:
+                    names[key] = (f"k{len(names)}", magnitude)
+                symbol = sympy.Symbol(names[key][0], real=True)
+                return (-symbol if coefficient < 0 else symbol) * rest
+            return coefficient * rest
+        return expr.func(*[protect(arg) for arg in expr.args])
+
+    protected = [(name, protect(sympy.factor_terms(expr))) for name, expr in outputs]
+    return protected, tuple(names.values())

@@ -1,0 +1,59 @@
+"""One `treeringc compile` run over several specs: every spec is compiled in memory first, and only when all of
+them succeeded is anything written, so a failing spec leaves every existing output (of every spec) as it was."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, List, Optional, Sequence, Tuple
+
+from .buildmeta import Batch, Rule, template_inputs
+from ..errors import TreeringcError
+from ..options import TARGETS, Options
+from ..pipeline import build_system
+from ..backends.render import GeneratedFile, render
+from ..frontend.spec import load_spec
+from .uptodate import output_names
+from .writer import PlannedFile, check_plan, plan
+
+STDIN = "-"
+
+
+def is_single_file(language: str) -> bool:
+    return len(TARGETS[language]) == 1
+
+
+def compile_batch(spec_paths: Sequence[str], language: str, output: str, options: Options,
+                  names_only: bool = False, warn: Callable[[str], None] = lambda text: None,
+                  progress: Optional[Callable[[int, int], None]] = None) -> Batch:
+    """Compile (or, with `names_only`, only load and name) every spec; raise every spec error found together."""
+    planned: List[PlannedFile] = []
+    rules: List[Rule] = []
+    diagnostics = []
+    notes = []      # said only when every spec compiled: an error should not come after a note
+    sources = {}
+    templates = template_inputs(options.templates)
+    for path in spec_paths:
+        try:
+            spec = load_spec(path, options.limits)
+            for warning in spec.warnings:
+                warn(warning)
+            notes += spec.notes
+            if names_only:
+                files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
+            else:
+                files = render(build_system(spec, options, progress), language, options=options)
+        except TreeringcError as exc:
+            diagnostics += exc.diagnostics
+            sources.update(exc.sources)   # the text of a spec read from '-' cannot be read again later
+            continue
+        outputs = plan(files, output)
+        planned += outputs
+        rules.append(Rule(tuple(str(p.path) for p in outputs), ((path,) if path != STDIN else ()) + templates))
+    if diagnostics:
+        error = TreeringcError(diagnostics)
+        error.sources.update(sources)
+        raise error
+    batch = Batch(tuple(planned), tuple(rules), templates, tuple(notes))
+    check_plan(batch.planned, batch.protected())
+    return batch
+

@@ -1,0 +1,168 @@
+"""Stage 4: the numbers that enter the moment system: disturbance moments and initial-law moments."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Dict, List, Optional, Tuple
+
+import mpmath
+import sympy
+
+from .distributions import WORKING_DIGITS, Law, NoRunTimeClosedForm, mixed_moment, symbolic_mixed_moment
+from ..errors import SpecError
+from ..frontend.expr import is_parametric
+from ..algebra.lift import LiftedSystem
+
+
+def law_is_parametric(law: Law) -> bool:
+    return any(is_parametric(v) for _, value in law.params
+               for v in (value if isinstance(value, tuple) else (value,)))
+
+
+@dataclass(frozen=True)
+class RuntimeMoment:
+    """A disturbance moment that depends on parameters: evaluated by the generated code from `value`."""
+
+    name: str
+    value: sympy.Expr
+
+
+@dataclass(frozen=True)
+class DisturbanceMoments:
+    """E[prod of disturbance atoms], factored over the mutually independent disturbances."""
+
+    laws: Tuple[Tuple[str, Law], ...]
+    # per disturbance: the positions of its atoms in the disturbance part of a ring monomial
+    atoms: Tuple[Tuple[str, Tuple[Tuple[int, str, Fraction], ...]], ...]
+    # per disturbance: whether its moments depend on parameters (its law, or a frequency such as sigma*w)
+    parametric: Tuple[bool, ...] = ()
+    _cache: Dict = field(default_factory=dict, compare=False, repr=False, hash=False)
+    # the run-time moments met so far, in the order the completion first needed them
+    runtime: List[RuntimeMoment] = field(default_factory=list, compare=False, repr=False, hash=False)
+    _runtime_index: Dict = field(default_factory=dict, compare=False, repr=False, hash=False)
+
+    def split_value(self, exponents: Tuple[int, ...]) -> Tuple[mpmath.mpf, Tuple[int, ...]]:
+        """E[prod of atoms] as (folded number, indices into `runtime` of the run-time factors); a number 0
+        means the moment is structurally 0."""
+        key = ("split", exponents)
+        cached = self._cache.get(key)
+        if cached is not None:
+            return cached
+        total, runtime = mpmath.mpf(1), []
+        for (name, law), (_, positions), parametric in zip(self.laws, self.atoms, self.parametric):
+            parts = tuple((kind, freq, exponents[pos]) for pos, kind, freq in positions if exponents[pos])
+            if not parts:
+                continue
+            if parametric:
+                factor = self.runtime_factor(name, law, parts)
+                if isinstance(factor, int):
+                    runtime.append(factor)
+                    continue
+            else:
+                factor = self.single(law, parts)
+            if not factor:
+                total, runtime = mpmath.mpf(0), []
+                break
+            total *= factor
+        cached = self._cache[key] = (total, tuple(sorted(runtime)))
+        return cached
+
+    def runtime_factor(self, name: str, law: Law, parts):
+        """The moment of one parametric disturbance: an index into `runtime`, or a number when the closed form
+        does not depend on the parameters after all (0 when it vanishes structurally)."""
+        key = (name, parts)
+        found = self._runtime_index.get(key)
+        if found is not None:
+            return found
+        power = sum(e for kind, _, e in parts if kind == "pow")
+        trig: Dict[object, list] = {}
+        for kind, freq, e in parts:
+            if kind != "pow":
+                trig.setdefault(freq, [0, 0])[0 if kind == "cos" else 1] += e
+        try:
+            value = symbolic_mixed_moment(law, power, tuple((f, m, n) for f, (m, n) in trig.items()))
+        except NoRunTimeClosedForm as exc:
+            raise SpecError(law.location, f"{exc.family} law of disturbance '{name}': {exc.reason}, so "
+                            f"'{exc.key}' (or the frequency of {name} inside cos/sin) cannot depend on a "
+                            f"parameter here", "give numbers for this law, or use a family with a closed-form "
+                            "characteristic function (normal, gamma, exponential, laplace, discrete)") from None
+        if not is_parametric(value):
+            with mpmath.workdps(WORKING_DIGITS):
+                number = mpmath.mpf(sympy.Float(value, WORKING_DIGITS + 10)._mpf_) if value != 0 else mpmath.mpf(0)
+            self._runtime_index[key] = number
+            return number
+        factors = []
+        for kind, freq, e in parts:
+            atom = name if kind == "pow" else f"{kind}({name})" if freq == 1 else f"{kind}({_freq_text(freq)}*{name})"
+            factors.append(atom if e == 1 else f"{atom}^{e}")
+        self.runtime.append(RuntimeMoment("E[" + "*".join(factors) + "]", value))
+        found = self._runtime_index[key] = len(self.runtime) - 1
+        return found
+
+    def value(self, exponents: Tuple[int, ...]) -> mpmath.mpf:
+        cached = self._cache.get(exponents)
+        if cached is not None:
+            return cached
+        total = mpmath.mpf(1)
+        for (name, law), (_, positions) in zip(self.laws, self.atoms):
+            factor = self.single(law, tuple((kind, freq, exponents[pos]) for pos, kind, freq in positions
+                                            if exponents[pos]))
+            if not factor:
+                total = mpmath.mpf(0)
+                break
+            total *= factor
+        self._cache[exponents] = total
+        return total
+
+    def single(self, law: Law, parts) -> mpmath.mpf:
+        key = (law.key, parts)
+        cached = self._cache.get(key)
+        if cached is None:
+            power = sum(e for kind, _, e in parts if kind == "pow")
+            trig: Dict[Fraction, list] = {}
+            for kind, freq, e in parts:
+                if kind != "pow":
+                    trig.setdefault(freq, [0, 0])[0 if kind == "cos" else 1] += e
+            cached = mixed_moment(law, power, tuple((f, m, n) for f, (m, n) in sorted(trig.items())))
+            self._cache[key] = cached
+        return cached
+
+    def law_of(self, exponents: Tuple[int, ...]) -> Law:
+        """The law of the (first) disturbance a moment of disturbance atoms involves."""
+        return next(law for (_, law), (_, positions) in zip(self.laws, self.atoms)
+                    if any(exponents[pos] for pos, _, _ in positions))
+
+    def name(self, system: LiftedSystem, exponents: Tuple[int, ...]) -> str:
+        factors = []
+        for atom, e in zip(system.disturbance_atoms, exponents):
+            if e:
+                factors.append(atom.name if e == 1 else f"{atom.name}^{e}")
+        return "E[" + "*".join(factors) + "]"
+
+
+def disturbance_moments(system: LiftedSystem) -> DisturbanceMoments:
+    laws = dict(system.spec.disturbances)
+    names = [n for n in system.spec.disturbance_names if any(a.disturbance == n for a in system.disturbance_atoms)]
+    atoms = tuple((name, tuple((i, a.kind, a.freq) for i, a in enumerate(system.disturbance_atoms)
+                               if a.disturbance == name)) for name in names)
+    parametric = tuple(law_is_parametric(laws[name]) or any(not isinstance(freq, Fraction) for _, _, freq in positions)
+                       for name, (_, positions) in zip(names, atoms))
+    return DisturbanceMoments(tuple((name, laws[name]) for name in names), atoms, parametric)
+
+
+def _freq_text(freq) -> str:
+    text = str(freq).replace("**", "^")
+    return f"({text})" if isinstance(freq, sympy.Add) else text
+
+
+def law_moment(law: Law, kind: str, exponents: Tuple[int, ...]) -> float:
+    """E[x^k] of a polynomial state (kind 'poly', exponents (k,)) or E[cos^m sin^n] of an angle."""
+    return float(law_moment_mp(law, kind, exponents))
+
+
+def law_moment_mp(law: Law, kind: str, exponents: Tuple[int, ...]) -> mpmath.mpf:
+    """law_moment at the working precision."""
+    if kind == "poly":
+        return mixed_moment(law, exponents[0])
+    m, n = exponents
+    return mixed_moment(law, 0, ((Fraction(1), m, n),))

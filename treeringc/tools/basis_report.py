@@ -1,0 +1,101 @@
+"""`treeringc basis`: the completed basis as text or JSON."""
+from __future__ import annotations
+
+import json
+
+from ..ir.system import MomentSystem
+from ..backends.shared.terms import comment_lines
+
+
+def as_dict(system: MomentSystem) -> dict:
+    return {
+        "name": system.name,
+        "form": system.form,
+        "coordinates": system.coordinates,
+        "states": list(system.states),
+        "declared_states": list(system.declared_states),
+        "inputs": list(system.inputs),
+        "moments": list(system.moments),
+        "disturbance_moments": [{"moment": name, "value": value} for name, value in system.disturbance_moments],
+        "input_atoms": [atom.text for atom in system.input_atoms],
+        "updates": [{"moment": name, "update": system.update_text(k)} for k, name in enumerate(system.moments)],
+        "constraints": [{"name": c.name, "violated_if": c.condition, "args": list(c.args), "added": list(c.added)}
+                        for c in system.constraints],
+        **_parameters(system),
+        **_continuous(system),
+    }
+
+
+def _parameters(system: MomentSystem) -> dict:
+    """Only for specs with parameters (the report of the others is unchanged)."""
+    if not system.parameters:
+        return {}
+    return {
+        "parameters": [{"name": p.name, "default": p.default, "description": p.description}
+                       for p in system.parameters],
+        "runtime_coefficients": [{"coefficient": system.input_atoms[j].text,
+                                  "formula": system.input_atoms[j].formula,
+                                  "parameters": list(system.input_atoms[j].parameters)}
+                                 for j in system.prepared_atoms],
+        "parameter_dependence": [{"moment": name, "parameters": list(_depends(system, k))}
+                                 for k, name in enumerate(system.moments)],
+    }
+
+
+def _depends(system: MomentSystem, k: int):
+    """The parameters the update of moment k depends on."""
+    names = set()
+    for term in system.updates[k]:
+        for atom, power in zip(system.input_atoms, term.input_powers):
+            if power:
+                names |= set(atom.parameters)
+    return tuple(p.name for p in system.parameters if p.name in names)
+
+
+def _continuous(system: MomentSystem) -> dict:
+    if system.time_step is None:
+        return {}
+    found = {"time_step": system.time_step, "notes": list(system.notes)}
+    if system.rhs is not None:
+        found["rhs"] = [{"moment": name, "rhs": system.rhs_text(k)} for k, name in enumerate(system.moments)]
+    return found
+
+
+def as_json(system: MomentSystem) -> str:
+    return json.dumps(as_dict(system), indent=2) + "\n"
+
+
+def as_text(system: MomentSystem) -> str:
+    coordinates = ", central coordinates" if system.central else ""
+    lines = [f"{system.name}: {len(system.moments)} moments ({system.form} form{coordinates}) over "
+             f"{', '.join(system.states)}"]
+    width = len(str(len(system.moments) - 1))
+    lines += [f"  {line}" for note in system.notes for line in comment_lines(note, 96)]
+    if system.rhs is not None:
+        lines.append("moment ODE (Ito):")
+        lines += [f"  {k:>{width}}  d/dt E[{name}] = {system.rhs_text(k)}" for k, name in enumerate(system.moments)]
+        lines.append(f"exact step over dt = {system.time_step!r}:")
+    elif system.time_step is not None:
+        lines.append(f"Euler-Maruyama step over dt = {system.time_step!r}:")
+    for k, name in enumerate(system.moments):
+        shown = name if system.central else f"E[{name}]"
+        lines.append(f"  {k:>{width}}  {shown}' = {system.update_text(k)}")
+    if system.disturbance_moments:
+        lines.append("disturbance moments:")
+        lines += [f"  {name} = {value!r}" for name, value in system.disturbance_moments]
+    for c in system.constraints:
+        added = ", ".join(f"E[{name}]" for name in c.added) or "nothing (the basis had every moment)"
+        lines.append(f"constraint {c.name} (violated if {c.condition}): added {added}")
+    if system.parameters:
+        lines.append("parameters (default): " + ", ".join(f"{p.name} ({p.default!r})" for p in system.parameters))
+        lines.append("run-time coefficients (computed once per call from the parameters):")
+        for j in system.prepared_atoms:
+            atom = system.input_atoms[j]
+            formula = f" = {atom.formula}" if atom.formula != atom.text else ""
+            lines.append(f"  {atom.text}{formula}  <- {', '.join(atom.parameters)}")
+        lines.append("updates depending on parameters:")
+        for k, name in enumerate(system.moments):
+            depends = _depends(system, k)
+            if depends:
+                lines.append(f"  E[{name}]' <- {', '.join(depends)}")
+    return "\n".join(lines) + "\n"
