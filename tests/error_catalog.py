@@ -1,7 +1,7 @@
 """The catalogue of broken specs: one entry per user error the loader must report precisely.
 
 Each spec text marks the offending character with '§' (removed before loading): the error must point at
-that line and column. `schema` says what the JSON Schema (treeringc/schema.py) does with the same spec:
+that line and column. `schema` says what the JSON Schema (treeringc/frontend/schema.py) does with the same spec:
 "rejects" (it must reject it too), "unparsed" (the YAML layer refuses the file, so there is no data to
 validate) or a reason why the schema cannot see the problem (it must then accept the data, so that this
 table stays true when the schema changes).

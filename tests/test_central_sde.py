@@ -1,5 +1,5 @@
 """`discretise: exact` in central coordinates: the raw flow composed with the conversions
-(treeringc/central_exact.py), against Van Loan's closed form far from the origin, against the raw exact step at
+(treeringc/algebra/central_exact.py), against Van Loan's closed form far from the origin, against the raw exact step at
 the origin, against a fine Euler-Maruyama Monte Carlo, in Python, C and C++.
 """
 from __future__ import annotations
@@ -92,7 +92,7 @@ def test_car_sde_central_in_c_and_cpp(language, tmp_path, compile_python):
 
 def test_inputs_inside_the_moment_matrix_are_refused():
     """An input in the drift, dx = (u - x) dt, multiplies E[x] in d/dt E[x^2]: the raw form then takes the
-    exponential at run time, and the central form refuses (treeringc/central_exact.py says why and what
+    exponential at run time, and the central form refuses (treeringc/algebra/central_exact.py says why and what
     would lift it)."""
     text = sde_spec("  x: {drift: u - x, diffusion: {W: 0.5}}\n", "[x, x^2]", extra="inputs: [u]\n")
     with pytest.raises(TreeringcError, match="not available with `discretise: exact` when inputs multiply"):

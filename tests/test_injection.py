@@ -1,5 +1,5 @@
 """User text cannot inject code: the spec's file name and description reach every generated file only
-through treeringc/escape.py, whatever bytes they hold.
+through treeringc/backends/escape.py, whatever bytes they hold.
 
 The fuzzer renders a fixed system under arbitrary file names (any bytes a Linux file name may hold, so not
 always UTF-8) and descriptions, and checks that the code did not change: the Python module's syntax tree

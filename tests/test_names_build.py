@@ -1,4 +1,4 @@
-"""Reserve only what can clash (treeringc/names.py): every name drawn from C, C++, Python and math.h that the
+"""Reserve only what can clash (treeringc/frontend/names.py): every name drawn from C, C++, Python and math.h that the
 rules accept works as a state, input, disturbance or constant in every target. Each spec below uses a batch
 of such names; its Python module is imported and checked against the exact means, and its C and C++ outputs
 are compiled warning-free (C into an object, C++ as a translation unit)."""
