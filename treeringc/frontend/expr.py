@@ -226,9 +226,7 @@ class _Parser:
 
     def expr(self) -> sympy.Expr:
         value = self.term()
-        while self.peek().text in ("+", "-"):
-            op = self.take()
-            self.count(op)
+        while (op := self.operator(("+", "-"))) is not None:
             right = self.term()
             value = value + right if op.text == "+" else value - right
             self.check_exact(value, op)
@@ -236,23 +234,31 @@ class _Parser:
 
     def term(self) -> sympy.Expr:
         value = self.factor()
-        while self.peek().text in ("*", "/"):
-            op = self.take()
-            self.count(op)
+        while (op := self.operator(("*", "/"))) is not None:
             start = self.peek()
             right = self.factor()
-            if op.text == "*":
-                value = value * right
-                self.check_exact(value, op)
-                continue
-            if any(not isinstance(s, Parameter) for s in right.free_symbols):
-                raise self.error(start, "division is only allowed by numbers, constants or parameters",
-                                 f"'{_text(right)}' depends on a state, input or disturbance")
-            if right == 0 or (not right.free_symbols and decide_sign(right) == 0):
-                raise self.error(start, "division by zero")
-            value = value / right
+            if op.text == "/":
+                self.check_divisor(right, start)
+            value = value * right if op.text == "*" else value / right
             self.check_exact(value, op)
         return value
+
+    def operator(self, operators) -> Optional[_Token]:
+        """The next token, taken and counted, if it is one of the binary `operators`; otherwise None.
+        (The loops of expr and term call it rather than a shared loop: one more frame per nesting level
+        would bring Python's recursion limit closer.)"""
+        if self.peek().text not in operators:
+            return None
+        op = self.take()
+        self.count(op)
+        return op
+
+    def check_divisor(self, right: sympy.Expr, start: _Token) -> None:
+        if any(not isinstance(s, Parameter) for s in right.free_symbols):
+            raise self.error(start, "division is only allowed by numbers, constants or parameters",
+                             f"'{_text(right)}' depends on a state, input or disturbance")
+        if right == 0 or (not right.free_symbols and decide_sign(right) == 0):
+            raise self.error(start, "division by zero")
 
     def factor(self) -> sympy.Expr:
         token = self.peek()
