@@ -16,6 +16,7 @@ import sympy
 
 from ..errors import SpecError, TreeringcError
 from ..laws.distributions import Law
+from ..options import FORMS
 from .expr import Limits, Scope, parse_number
 from .names import check_spec_name
 from .read_dynamics import read_discrete_update, read_sde_state, read_time
@@ -23,8 +24,7 @@ from .read_laws import read_dependent, read_initial, read_law
 from .read_nodes import (Declarations, ReadContext, as_mapping, as_scalar, as_sequence, declared_name,
                          description_of, entries)
 from .read_requests import read_constraints, read_moments, read_outputs
-from .spec_types import (FORMAT_VERSION, FORMS, REQUIRED_KEYS, TOP_LEVEL_KEYS, ParameterDef, Spec, SpecSource,
-                         StateDef)
+from .spec_types import FORMAT_VERSION, REQUIRED_KEYS, TOP_LEVEL_KEYS, ParameterDef, Spec, SpecSource, StateDef
 from .yamltree import Mapping, Node
 
 

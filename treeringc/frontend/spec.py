@@ -15,11 +15,13 @@ import sympy
 
 from ..errors import Location, SpecError, TreeringcError
 from ..laws.distributions import Law
+from ..options import FORMS  # noqa: F401 - re-exported
 from .expr import DEFAULT_LIMITS, Limits
 from .reader import read_spec
-from .spec_types import (CONSTRAINT_KEYWORDS, DISCRETISATIONS, FORMAT_VERSION, FORMS, REQUIRED_KEYS,  # noqa: F401
-                         TIME_KEYS, TOP_LEVEL_KEYS, ConstraintDef, ContinuousTime, Located, Outputs, ParameterDef,
-                         Spec, SpecSource, StateDef)
+# re-exported: the rest of treeringc, the tests and the benchmarks import the types from here
+from .spec_types import (CONSTRAINT_KEYWORDS, DISCRETISATIONS, FORMAT_VERSION, REQUIRED_KEYS, TIME_KEYS,  # noqa: F401
+                         TOP_LEVEL_KEYS, ConstraintDef, ContinuousTime, Located, Outputs, ParameterDef, Spec,
+                         SpecSource, StateDef)
 from .yamltree import MAX_SPEC_BYTES, content_digest, parse_yaml
 
 

@@ -15,7 +15,6 @@ import sympy
 from ..errors import Location
 from ..laws.distributions import Law
 from ..laws.gaussian import JointLaw
-from ..options import FORMS  # noqa: F401 - re-exported
 from .expr import Parameter
 from .yamltree import Scalar
 
