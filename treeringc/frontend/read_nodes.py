@@ -1,9 +1,10 @@
 """What every section reader of a spec shares: typed access to YAML nodes and the context of declared names.
 
-Takes nodes of treeringc.frontend.yamltree; gives them checked for kind (`as_mapping`, `as_sequence`, `as_scalar`,
-`entries`, `declared_name`), a `Declarations` registry that refuses a name declared twice (or twice but for case), and a
-`ReadContext` (limits, declarations, constant values, parameter defaults, the expression environment) through
-which the readers parse numbers and expressions. Every failure is a SpecError at the node's FILE:LINE:COL.
+Takes nodes of treeringc.frontend.yamltree; gives them checked for kind (`as_mapping`, `as_sequence`,
+`as_scalar`, `entries`, `declared_name`, `description_of`), a `Declarations` registry that refuses a name
+declared twice (or twice but for case), and a `ReadContext` (limits, declarations, constant values, parameter
+defaults, the expression environment) through which the readers parse numbers and expressions. Every failure is
+a SpecError at the node's FILE:LINE:COL.
 """
 from __future__ import annotations
 
