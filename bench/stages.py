@@ -5,7 +5,7 @@ import sys
 import time
 
 from treeringc.algebra.dependence import infer_dependence
-from treeringc.ir.system import build_ir
+from treeringc.ir import build_ir
 from treeringc.algebra.lift import lift
 from treeringc.laws.moment_values import disturbance_moments
 from treeringc.backends.render import render

@@ -58,7 +58,7 @@ def test_c_family_template_variables_are_documented(systems):
 def test_ir_attributes_are_documented():
     from dataclasses import fields
 
-    from treeringc.ir.system import MomentSystem
+    from treeringc.ir import MomentSystem
     documented = set(re.findall(r"`system\.(\w+)`", _section("Variables every template receives")))
     assert documented == {f.name for f in fields(MomentSystem)} | {"n_moments"}
 

@@ -10,7 +10,7 @@ from ._version import __version__
 # level; and `treeringc.cli` and `treeringc.uptodate` start without SymPy.
 _EXPORTS = {
     "NoClosureError": "errors", "SpecError": "errors", "TreeringcError": "errors", "Options": "options",
-    "GeneratedFile": "backends.stamps", "render": "backends.render", "MomentSystem": "ir.system",
+    "GeneratedFile": "backends.stamps", "render": "backends.render", "MomentSystem": "ir.types",
     "build_system": "pipeline", "compile_spec": "pipeline", "Spec": "frontend.spec", "load_spec": "frontend.spec", "load_spec_text": "frontend.spec",
 }
 __all__ = ["__version__", *_EXPORTS]

@@ -1,97 +1,206 @@
-"""The compiler as a chain of pure stages: spec -> lifted system -> dependence -> moment values ->
-TreeRing completion -> IR -> rendered files. Each stage lives in its own module."""
+"""The compiler as an ordered sequence of passes: spec -> lifted system -> dependence -> constraint moments ->
+law moments -> TreeRing completion -> IR -> rendered files.
+
+Each pass is a pure function from one `Compilation` (the frozen state of a compilation: what the spec and the
+options ask for, and what the passes before have made) to the next. `build_system` runs DISCRETE_PASSES for a
+discrete spec (or the Euler-Maruyama step the spec reader wrote for a continuous one) and EXACT_SDE_PASSES for
+`discretise: exact`. The passes call the phases' packages: algebra (lifting, dependence, constraints, central
+coordinates, TreeRing, the SDE generator), laws (moment values), ir (the assembly); backends render the IR.
+"""
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Callable, Optional, Tuple
 
 from .algebra.central import central_shape
 from .algebra.central_exact import central_exact_step, closed_requests
-from .algebra.constraints import lift_constraints, with_constraint_moments
-from .algebra.dependence import infer_dependence
-from .errors import NoClosureError, SpecError
-from .algebra.generator import exact_step, inputs_in_matrix, moment_ode
-from .ir.system import MomentSystem, _float_terms, build_ir, runtime_exponential, time_notes
-from .algebra.lift import lift, lift_sde
-from .laws.moment_values import disturbance_moments
-from .options import Options
+from .algebra.constraints import Constraints, lift_constraints, with_constraint_moments
+from .algebra.dependence import Dependence, infer_dependence
+from .algebra.generator import MomentODE, exact_step, inputs_in_matrix, moment_ode
+from .algebra.lift import LiftedSDE, LiftedSystem, lift, lift_sde
+from .algebra.treering import Completion, Shape, complete
 from .backends.render import GeneratedFile, render
+from .errors import NoClosureError, SpecError
 from .frontend.spec import Spec, load_spec
-from .algebra.treering import Completion, complete
+from .ir import MomentSystem, build_ir, float_terms, runtime_exponential, time_notes
+from .laws.moment_values import DisturbanceMoments, disturbance_moments
+from .options import Options
 
 __all__ = ["Options", "build_system", "compile_spec"]
 
-
-def build_system(spec: Spec, options: Options = Options(),
-                 progress: Optional[Callable[[int, int], None]] = None) -> MomentSystem:
-    """Spec to moment-system IR."""
-    central = spec.central if options.central is None else options.central
-    if spec.time is not None and spec.time.discretise == "exact":
-        return _exact_system(spec, options, progress, central)
-    # A discrete spec, or the Euler-Maruyama step the spec reader wrote for a continuous one.
-    form = options.form or spec.form
-    started = time.monotonic()     # --max-seconds covers lifting as well as TreeRing
-    lifted = lift(spec, started + options.budget.max_seconds)
-    dependence = infer_dependence(lifted)
-    lifted, constraints = with_constraint_moments(lifted, dependence, form, lift_constraints(lifted), central)
-    values = disturbance_moments(lifted)
-    _check_request_size(lifted, options)
-    shape = central_shape(lifted, dependence, values, form) if central else None
-    completion = complete(lifted, dependence, values, form, options.budget, progress, shape, started)
-    system = build_ir(lifted, completion, values, constraints, dependence)
-    if spec.time is not None:
-        system = replace(system, notes=time_notes(spec, spec.time.discretise), time_step=float(spec.time.dt))
-    return system
+Progress = Optional[Callable[[int, int], None]]
 
 
-def _exact_system(spec: Spec, options: Options, progress, central: bool = False) -> MomentSystem:
-    """Continuous time, discretised exactly: lift the SDE, complete the moment ODE under the generator, take
-    its flow over dt. The basis is unreduced: a product of moments would make the moment ODE nonlinear. In
-    central coordinates the flow is composed with the conversions (treeringc/central_exact.py)."""
-    sde = lift_sde(spec)
-    dependence = infer_dependence(sde.lifted)     # only read by the constraints; the basis is unreduced
-    lifted, constraints = with_constraint_moments(sde.lifted, dependence, "unreduced", lift_constraints(sde.lifted),
-                                                  central)
-    sde = replace(sde, lifted=lifted)
-    _check_request_size(sde.lifted, options)
-    ode = moment_ode(sde, options.budget, progress)
-    if central:
-        closed = closed_requests(sde, ode.basis)
-        if closed is not None:     # the conversions need every sub-monomial, with its own rows
-            sde = closed
-            ode = moment_ode(sde, options.budget, progress)
+@dataclass(frozen=True)
+class Compilation:
+    """What the spec and options ask for, and what each pass has made so far (None: not yet, or not made
+    on this path)."""
+
+    spec: Spec
+    options: Options
+    progress: Progress
+    started: float                  # time.monotonic() at the start: --max-seconds covers lifting and TreeRing
+    central: bool                   # central coordinates: the spec's choice unless the options override it
+    form: str                       # the basis's form ("unreduced" for an exact step: see EXACT_SDE_PASSES)
+    exact: bool                     # continuous time, discretised exactly
+    lifted: Optional[LiftedSystem] = None
+    sde: Optional[LiftedSDE] = None            # exact: the lifted SDE, whose `lifted` is `lifted`
+    dependence: Optional[Dependence] = None
+    constraints: Optional[Constraints] = None
+    values: Optional[DisturbanceMoments] = None
+    shape: Optional[Shape] = None              # central coordinates: the shape TreeRing completes in
+    ode: Optional[MomentODE] = None            # exact: the moment ODE dm/dt = A(u) m + b(u)
+    step: str = ""                             # exact: "compile time", "run time" (inputs inside A) or "central"
+    completion: Optional[Completion] = None
+    system: Optional[MomentSystem] = None
+
+    @classmethod
+    def start(cls, spec: Spec, options: Options, progress: Progress) -> "Compilation":
+        exact = spec.time is not None and spec.time.discretise == "exact"
+        return cls(spec, options, progress, time.monotonic(),
+                   spec.central if options.central is None else options.central,
+                   "unreduced" if exact else options.form or spec.form, exact)
+
+    def with_lifted(self, lifted: LiftedSystem) -> "Compilation":
+        """The state with a new lifted system (and the SDE over it, on the exact path)."""
+        return replace(self, lifted=lifted, sde=None if self.sde is None else replace(self.sde, lifted=lifted))
+
+
+# --- the passes of both paths --------------------------------------------------------------------------
+
+def find_dependence(state: Compilation) -> Compilation:
+    return replace(state, dependence=infer_dependence(state.lifted))
+
+
+def add_constraint_moments(state: Compilation) -> Compilation:
+    """The moments the constraints' E[g] and E[g^2] (central: Var[g]) read join the requests."""
+    lifted, constraints = with_constraint_moments(state.lifted, state.dependence, state.form,
+                                                  lift_constraints(state.lifted), state.central)
+    return replace(state.with_lifted(lifted), constraints=constraints)
+
+
+def check_request_size(state: Compilation) -> Compilation:
+    """A spec that itself asks for more moments than --max-moments is told so, not "no finite closure"."""
+    requested = {}
+    for request in state.lifted.requests:
+        requested.setdefault(request.exponents, request.location)
+    limit = state.options.budget.max_moments
+    if len(requested) > limit:
+        first = next(iter(requested.values()))
+        raise NoClosureError(first, f"the spec requests {len(requested)} moments, more than the limit of {limit}",
+                             "raise the limit with --max-moments (the closure has at least as many moments)")
+    return state
+
+
+def compute_law_moments(state: Compilation) -> Compilation:
+    return replace(state, values=disturbance_moments(state.lifted))
+
+
+def assemble_ir(state: Compilation) -> Compilation:
+    return replace(state, system=build_ir(state.lifted, state.completion, state.values, state.constraints,
+                                          state.dependence))
+
+
+# --- discrete time -----------------------------------------------------------------------------------
+
+def lift_discrete(state: Compilation) -> Compilation:
+    return replace(state, lifted=lift(state.spec, state.started + state.options.budget.max_seconds))
+
+
+def plan_central_shape(state: Compilation) -> Compilation:
+    if not state.central:
+        return state
+    return replace(state, shape=central_shape(state.lifted, state.dependence, state.values, state.form))
+
+
+def run_treering(state: Compilation) -> Compilation:
+    return replace(state, completion=complete(state.lifted, state.dependence, state.values, state.form,
+                                              state.options.budget, state.progress, state.shape, state.started))
+
+
+def note_time_step(state: Compilation) -> Compilation:
+    """A continuous-time spec's Euler-Maruyama step says what it approximates."""
+    spec = state.spec
+    if spec.time is None:
+        return state
+    return replace(state, system=replace(state.system, notes=time_notes(spec, spec.time.discretise),
+                                         time_step=float(spec.time.dt)))
+
+
+DISCRETE_PASSES = (lift_discrete, find_dependence, add_constraint_moments, compute_law_moments, check_request_size,
+                   plan_central_shape, run_treering, assemble_ir, note_time_step)
+
+
+# --- continuous time, discretised exactly --------------------------------------------------------------
+# Lift the SDE, complete the moment ODE under the generator, take its flow over dt. The basis is unreduced:
+# a product of moments would make the moment ODE nonlinear (the dependence is only read by the constraints).
+# In central coordinates the flow is composed with the conversions (treeringc/algebra/central_exact.py).
+
+def lift_continuous(state: Compilation) -> Compilation:
+    sde = lift_sde(state.spec)
+    return replace(state, sde=sde, lifted=sde.lifted)
+
+
+def derive_moment_ode(state: Compilation) -> Compilation:
+    return replace(state, ode=moment_ode(state.sde, state.options.budget, state.progress))
+
+
+def close_central_requests(state: Compilation) -> Compilation:
+    """Central coordinates: the conversions need every sub-monomial, with its own rows."""
+    closed = closed_requests(state.sde, state.ode.basis) if state.central else None
+    if closed is None:
+        return state
+    return replace(state, sde=closed, lifted=closed.lifted,
+                   ode=moment_ode(closed, state.options.budget, state.progress))
+
+
+def take_exact_step(state: Compilation) -> Compilation:
+    """The flow over dt: the matrix exponential at compile time (composed with the conversions in central
+    coordinates), or, when inputs multiply moments in the moment ODE, A(u) m + b(u) for a run-time exponential."""
+    spec, sde, ode = state.spec, state.sde, state.ode
+    if state.central:
         if inputs_in_matrix(sde, ode):
             raise SpecError(spec.time.location, "central coordinates are not available with `discretise: exact` "
                             "when inputs multiply moments in the moment ODE", "the exponential is then taken at "
                             "run time, where the offsets would not cancel; use --raw (or central: false), or "
                             "discretise: euler-maruyama")
-        raw = exact_step(sde, ode, spec.time.dt)
-        completion = central_exact_step(raw, dependence, len(sde.lifted.input_atoms))
-        system = build_ir(sde.lifted, completion, disturbance_moments(sde.lifted), constraints, dependence)
-        return replace(system, notes=time_notes(spec, "exact", central=True), time_step=float(spec.time.dt))
-    rhs = tuple(_float_terms(terms) for terms in ode.rhs)
-    if inputs_in_matrix(sde, ode):     # the exponential depends on the inputs: taken at run time
+        completion = central_exact_step(exact_step(sde, ode, spec.time.dt), state.dependence,
+                                        len(sde.lifted.input_atoms))
+        return replace(state, step="central", completion=completion)
+    if inputs_in_matrix(sde, ode):
         completion = Completion("unreduced", ode.basis, ode.parents,
                                 tuple(tuple(t for t in terms if t.factors) for terms in ode.rhs), ())
-        system = build_ir(sde.lifted, completion, disturbance_moments(sde.lifted), constraints, dependence)
-        return replace(system, notes=time_notes(spec, "exact", runtime=True), time_step=float(spec.time.dt),
-                       rhs=rhs, exponential=runtime_exponential(rhs, system.input_atoms, len(system.inputs)))
-    completion = exact_step(sde, ode, spec.time.dt)
-    system = build_ir(sde.lifted, completion, disturbance_moments(sde.lifted), constraints, dependence)
-    return replace(system, notes=time_notes(spec, "exact"), time_step=float(spec.time.dt), rhs=rhs)
+        return replace(state, step="run time", completion=completion)
+    return replace(state, step="compile time", completion=exact_step(sde, ode, spec.time.dt))
 
 
-def _check_request_size(lifted, options: Options) -> None:
-    """A spec that itself asks for more moments than --max-moments is told so, not "no finite closure"."""
-    requested = {}
-    for request in lifted.requests:
-        requested.setdefault(request.exponents, request.location)
-    limit = options.budget.max_moments
-    if len(requested) > limit:
-        first = next(iter(requested.values()))
-        raise NoClosureError(first, f"the spec requests {len(requested)} moments, more than the limit of {limit}",
-                             "raise the limit with --max-moments (the closure has at least as many moments)")
+def note_exact_flow(state: Compilation) -> Compilation:
+    """What the step is, its length and (raw coordinates) the moment ODE; with inputs inside A, the run-time
+    exponential of the updates (which then hold A(u) m)."""
+    spec, system = state.spec, state.system
+    system = replace(system, notes=time_notes(spec, "exact", runtime=state.step == "run time",
+                                              central=state.step == "central"), time_step=float(spec.time.dt))
+    if state.step == "central":
+        return replace(state, system=system)
+    rhs = tuple(float_terms(terms) for terms in state.ode.rhs)
+    exponential = None
+    if state.step == "run time":
+        exponential = runtime_exponential(rhs, system.input_atoms, len(system.inputs))
+    return replace(state, system=replace(system, rhs=rhs, exponential=exponential))
+
+
+EXACT_SDE_PASSES = (lift_continuous, find_dependence, add_constraint_moments, check_request_size, derive_moment_ode,
+                    close_central_requests, take_exact_step, compute_law_moments, assemble_ir, note_exact_flow)
+
+
+def build_system(spec: Spec, options: Options = Options(),
+                 progress: Optional[Callable[[int, int], None]] = None) -> MomentSystem:
+    """Spec to moment-system IR: the passes of its time model, in order."""
+    state = Compilation.start(spec, options, progress)
+    for compile_pass in EXACT_SDE_PASSES if state.exact else DISCRETE_PASSES:
+        state = compile_pass(state)
+    return state.system
 
 
 def compile_spec(path: str, language: str = "python", options: Options = Options(),

@@ -15,7 +15,7 @@ from .stamps import GeneratedFile, body_placeholder, options_key, seal
 if TYPE_CHECKING:
     import jinja2
 
-    from ..ir.system import MomentSystem
+    from ..ir.types import MomentSystem
 
 
 def builtin_template_dir() -> Path:

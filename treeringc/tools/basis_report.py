@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from ..ir.system import MomentSystem
+from ..ir.types import MomentSystem
 from ..backends.shared.terms import comment_lines
 
 

@@ -29,7 +29,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from ..algebra.constraints import lift_constraints, taylor
-from ..ir.system import MomentSystem
+from ..ir.types import MomentSystem
 from ..algebra.lift import lift
 from .linearise import Linearised, lifted_mean_variance, linearise
 from ..backends.render import render

@@ -8,7 +8,7 @@ import sympy
 from sympy.codegen.ast import float32, float64, float80, real
 from sympy.printing.c import C99CodePrinter
 
-from ...ir.system import MomentSystem
+from ...ir.types import MomentSystem
 from ...options import TARGETS, Options
 from ..shared import c_family
 

@@ -5,7 +5,7 @@ import math
 
 from sympy.printing.cxx import CXX17CodePrinter
 
-from ...ir.system import MomentSystem
+from ...ir.types import MomentSystem
 from ...options import TARGETS, Options
 from ..shared import c_family
 

@@ -8,7 +8,7 @@ context); only the array library changes, and the template assembles each step w
 from __future__ import annotations
 
 from ...errors import Location, SpecError
-from ...ir.system import MomentSystem, Term
+from ...ir.types import MomentSystem, Term
 from ...options import STAMP_TAGS, TARGETS, Options
 from ..python import printer as python
 from ..shared.terms import stamp, sum_lines

@@ -4,7 +4,7 @@ from __future__ import annotations
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from ...ir.system import MomentSystem
+from ...ir.types import MomentSystem
 from ...options import TARGETS, Options
 from ..shared.terms import (TermPrinter, comment_lines, constraint_data, exponential_data, phase_text, program_lines,
                             stamp, sum_lines)

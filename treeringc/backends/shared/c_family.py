@@ -21,7 +21,7 @@ from typing import Dict, List, Sequence, Tuple
 import sympy
 from sympy.codegen.cfunctions import expm1
 
-from ...ir.system import MomentSystem, Term, central_zero
+from ...ir.types import MomentSystem, Term, central_zero
 from ...options import Options
 from .terms import (TermPrinter, batch_block, comment_lines, constraint_data, exponential_data, phase_text,
                     program_lines, stamp)

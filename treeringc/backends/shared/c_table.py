@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from typing import Dict, List, Sequence, Tuple
 
-from ...ir.system import MomentSystem
+from ...ir.types import MomentSystem
 from .terms import BATCH_SCRATCH, TermPrinter, batch_block, phase_text
 
 # Above this many terms x (1 + input-atom factors) the table step is the default (`--step-style auto`):

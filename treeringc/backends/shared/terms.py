@@ -16,7 +16,7 @@ from ..stamps import options_key, stamp_text
 from ...ir.runtime import RuntimeProgram
 
 if TYPE_CHECKING:
-    from ...ir.system import Term
+    from ...ir.types import Term
 
 
 class TermPrinter:

@@ -1,0 +1,121 @@
+"""The IR's constraint terms: E[g] and E[g^2] (raw) or E[g] and Var[g] (central) over the basis.
+
+Takes the lifted constraints (treeringc.algebra.constraints: each violation g as a polynomial of the lifted
+variables, its square, its Taylor coefficients) and the completion; gives one `ConstraintMoments` per
+constraint, whose coefficients are SymPy polynomials of the args `arg<i>` with numbers rounded once to doubles
+or expressions of the parameters `p<i>` (and, in central coordinates, of the means `mu<k>`).
+"""
+from __future__ import annotations
+
+from typing import Dict, Optional
+
+import sympy
+
+from ..algebra.central import CentralAlgebra, central_name
+from ..algebra.constraints import Constraints, factors, taylor
+from ..algebra.treering import Completion, moment_name
+from ..frontend.expr import parameters_of
+from .types import ConstraintMoments
+
+
+def constraint_moments(constraints: Optional[Constraints], dependence, completion: Completion, names,
+                       parameters=()):
+    """The constraints' E[g] and E[g^2] terms over the basis: coefficients are polynomials of the args `arg<i>`
+    whose coefficients are numbers (rounded once to doubles) or expressions of the parameters `p<i>`."""
+    if constraints is None:
+        return ()
+    index = {e: i for i, e in enumerate(completion.basis)}
+    locals_ = {p.symbol: sympy.Symbol(f"p{i}", real=True) for i, p in enumerate(parameters)}
+    central = completion.coordinates == "central"
+    result = []
+    for constraint, added in zip(constraints.constraints, constraints.added):
+        symbols = tuple(sympy.Symbol(f"arg{i}", real=True) for i in range(len(constraint.arg_symbols)))
+        rename = dict(zip(constraint.arg_symbols, symbols))
+        rename.update(locals_)
+        if central:
+            mean, variance, means = _central_constraint_terms(constraint, CentralAlgebra(dependence, completion.form),
+                                                              index, rename)
+            result.append(ConstraintMoments(
+                constraint.name, constraint.definition.condition, constraint.definition.description,
+                constraint.definition.args, symbols, mean, (), tuple(central_name(e, names) for e in added),
+                parameters_of(constraint.definition.violation.expr), variance, means))
+            continue
+
+        def terms(polynomial):
+            out = []
+            for monomial, coefficient in polynomial:
+                moments = tuple(sorted(index[f] for f in factors(monomial, dependence, completion.form)))
+                out.append((_float_polynomial(coefficient.xreplace(rename), symbols), moments))
+            return tuple(out)
+
+        result.append(ConstraintMoments(
+            constraint.name, constraint.definition.condition, constraint.definition.description,
+            constraint.definition.args, symbols, terms(constraint.violation), terms(constraint.square),
+            tuple(moment_name(e, names) for e in added),
+            parameters_of(constraint.definition.violation.expr)))
+    return tuple(result)
+
+
+def _central_constraint_terms(constraint, algebra: CentralAlgebra, index, rename):
+    """E[g] and Var[g] of a constraint in central coordinates (treeringc/algebra/constraints.py gives the formulas):
+    terms (coefficient, factor indices), grouped by their factors, whose coefficients are sums of Taylor
+    coefficients d_gamma (and products of two) over the symbols `arg<i>`, `p<i>` and `mu<k>` (the mean in
+    basis entry k); and those (mean symbol, k) pairs."""
+    n = len(constraint.generators)
+    means = {}
+    for i, x in enumerate(constraint.generators):
+        k = index.get(tuple(1 if j == i else 0 for j in range(n)))
+        if k is not None:
+            means[x] = sympy.Symbol(f"mu{k}", real=True)
+    coefficients = [(gamma, d.xreplace(rename).xreplace(means)) for gamma, d in taylor(constraint)]
+    assert not any(d.free_symbols & set(constraint.generators) for _, d in coefficients), "a mean is missing"
+
+    def entries(alpha):
+        """C[alpha] as a product of basis entries (indices), None when it is structurally zero."""
+        parts = algebra.central_factors(alpha)
+        return None if parts is None else tuple(sorted(index[p] for p in parts))
+
+    mean: Dict[tuple, sympy.Expr] = {}
+    for gamma, d in coefficients:
+        factors_ = () if not any(gamma) else entries(gamma) if sum(gamma) >= 2 else None
+        if factors_ is not None:
+            mean[factors_] = mean.get(factors_, 0) + d
+    variance: Dict[tuple, sympy.Expr] = {}
+    support = [(gamma, d) for gamma, d in coefficients if any(gamma)]
+    for a, (alpha, d_alpha) in enumerate(support):
+        for beta, d_beta in support[a:]:
+            weight = (1 if alpha == beta else 2) * d_alpha * d_beta
+            joint = entries(tuple(x + y for x, y in zip(alpha, beta)))
+            if joint is not None:
+                variance[joint] = variance.get(joint, 0) + weight
+            if sum(alpha) >= 2 and sum(beta) >= 2:
+                left, right = entries(alpha), entries(beta)
+                if left is not None and right is not None:
+                    product_ = tuple(sorted(left + right))
+                    variance[product_] = variance.get(product_, 0) - weight
+
+    def terms(grouped):
+        return tuple((c, f) for f, c in grouped.items() if c != 0)
+
+    used = set().union(*[c.free_symbols for c, _ in terms(mean) + terms(variance)])
+    return terms(mean), terms(variance), tuple((symbol, int(symbol.name[2:])) for symbol in
+                                               sorted(means.values(), key=lambda s: int(s.name[2:])) if symbol in used)
+
+
+def _float_polynomial(expr, symbols):
+    """A polynomial of the args with each numeric coefficient rounded once to a float (from 60 digits);
+    coefficients that depend on parameters stay expressions (the printer's program evaluates them)."""
+    poly = sympy.Poly(expr, *symbols) if symbols else None
+    terms = poly.terms() if poly is not None else [((), expr)]
+    total = sympy.Integer(0)
+    for monomial, coefficient in terms:
+        power = sympy.Mul(*[s ** e for s, e in zip(symbols, monomial)])
+        if coefficient.free_symbols:
+            total += coefficient * power
+            continue
+        value = float(sympy.N(coefficient, 60))
+        if value in (1.0, -1.0):
+            total += power if value > 0 else -power    # no 1.0* in the printed code
+        elif value:
+            total += sympy.Float(value) * power
+    return total

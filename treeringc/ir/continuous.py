@@ -1,0 +1,59 @@
+"""The IR of a continuous-time spec: the run-time exponential and the notes that say what one step is.
+
+Takes the moment ODE's float terms (for `discretise: exact` with inputs inside A) and the spec's time section;
+gives `RuntimeExponential` (A(u)'s rows, b(u)'s rows and a bound of ||A(u)||_inf) and the step's notes for
+docstrings and header comments (`time_notes`).
+"""
+from __future__ import annotations
+
+from typing import Dict, Tuple
+
+from .types import InputAtom, RuntimeExponential, Term
+
+
+def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[InputAtom, ...],
+                        n_inputs: int) -> RuntimeExponential:
+    """The run-time step of dm/dt = A(u) m + b(u) (float terms `rhs`): A's rows, b's rows, and the bound
+    ||A(u)||_inf <= sum_nu |u|^nu max_k (sum of |coefficient| of row k's terms whose atoms bound to |u|^nu),
+    which holds by the triangle inequality with |cos|, |sin| <= 1."""
+    by_power: Dict[Tuple[int, ...], Dict[int, float]] = {}
+    for k, terms in enumerate(rhs):
+        for term in terms:
+            if not term.factors:
+                continue
+            powers = [0] * n_inputs
+            for atom, p in zip(input_atoms, term.input_powers):
+                if p and atom.kind == "input":
+                    powers[atom.phase[0][0]] += p
+            rows = by_power.setdefault(tuple(powers), {})
+            rows[k] = rows.get(k, 0.0) + abs(term.coefficient)
+    bound = tuple((powers, max(rows.values())) for powers, rows in sorted(by_power.items()))
+    linear = tuple(tuple(t for t in terms if t.factors) for terms in rhs)
+    forcing = tuple(tuple(t for t in terms if not t.factors) for terms in rhs)
+    return RuntimeExponential(linear, forcing, bound)
+
+
+def time_notes(spec, discretise: str, runtime: bool = False, central: bool = False) -> Tuple[str, ...]:
+    """What `step` computes for a continuous-time spec (for docstrings and header comments)."""
+    dt = repr(float(spec.time.dt))
+    if discretise == "exact" and central:
+        return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}, in central coordinates: "
+                "`step` is the flow of the raw moment ODE dm/dt = A m + b(u) over one step with the inputs held "
+                "constant (the matrix exponential taken at compile time to about 70 digits), composed with the "
+                "conversions to and from the central state and expanded at compile time into one polynomial "
+                "map of the means and central moments, whose terms carrying the large offsets cancel there.",)
+    if discretise == "exact" and runtime:
+        return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
+                "moment ODE dm/dt = A(u) m + b(u) over one step with the inputs held constant. A depends on the "
+                "inputs, so the exponential is applied at run time: s = max(1, ceil(dt ||A(u)||)) substeps "
+                "(||A(u)|| bounded from |u|), each a Taylor sum of 18 terms of the augmented operator, whose "
+                "truncation leaves at most 2.2e-17 of the substep's increment; rounding adds about s "
+                "units in the last place. An input that would need more than 2^20 substeps, or is not finite, "
+                "gives NaN.",)
+    if discretise == "exact":
+        return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
+                "moment ODE dm/dt = A m + b(u) over one step with the inputs held constant, the matrix exponential "
+                "taken at compile time to about 70 digits and rounded once to double.",)
+    return (f"Continuous-time model (Ito SDE), discretised by Euler-Maruyama with dt = {dt}: `step` is exact for "
+            "the discrete system x + f dt + g dW (dW ~ normal(0, dt)), which is an APPROXIMATION of the SDE whose "
+            "moments are off by O(dt); use `discretise: exact` for the SDE's own moments.",)

@@ -1,0 +1,276 @@
+"""The moment-system IR: the frozen data every backend reads, and nothing that builds it.
+
+Takes nothing (plain data types); gives `MomentSystem` (the basis, its update terms, the initial moments,
+parameters, constraints, coordinates and notes: the same data for every language) and its parts: `Term`,
+`InputAtom`, `InitialState`, `InitialUnit`, `InitialGroup`, `GaussianStart`, `ConstraintMoments`,
+`RuntimeExponential`, `ParameterInfo`, `ParameterCheck`. Everything is names, float coefficients (rounded once,
+from high precision), index tuples and run-time programs (treeringc.ir.runtime): backends never see SymPy
+rings, laws or the spec's YAML. The builders live beside it (initial, parameters, constraints, time, build).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Tuple
+
+from .runtime import EMPTY, RuntimeProgram
+
+
+@dataclass(frozen=True)
+class InputAtom:
+    """A run-time atom: a quantity multiplying terms of the updates, with the stage at which it is known.
+
+    Stage "step" (per step, from the inputs): an input itself (kind "input"), or cos/sin of a linear phase
+    of inputs (kind "cos"/"sin"; a phase coefficient may be scaled by a prepared atom, `scales`).
+    Stage "prepare" (kind "prepared", once per call, from the parameters): its value is the output
+    `a<index>` of `MomentSystem.prepare`."""
+
+    kind: str                                   # "input", "cos", "sin" or "prepared"
+    phase: Tuple[Tuple[int, float], ...]        # (input index, coefficient)
+    offset: float
+    text: str                                   # for comments and JSON, e.g. "cos(0.1*u_theta)"
+    stage: str = "step"
+    scales: Tuple[Optional[int], ...] = ()      # per phase entry: a prepared atom multiplying its coefficient
+    parameters: Tuple[str, ...] = ()            # the parameters its value depends on
+    formula: str = ""                           # a prepared atom's closed form, readable (for reports)
+    offset_atom: Optional[int] = None           # a prepared atom added to the phase (cos(dt*u + bias))
+
+
+RuntimeAtom = InputAtom
+
+
+@dataclass(frozen=True)
+class ParameterInfo:
+    """A run-time parameter of the spec as the generated code declares it: `p<i>` is bound from the
+    argument `name` (in `MomentSystem.parameters` order), `default` when the caller gives none."""
+
+    name: str
+    default: float
+    description: str
+
+
+@dataclass(frozen=True)
+class ParameterCheck:
+    """A condition on the parameters the generated code checks before anything else: output `name` of
+    `MomentSystem.checks` must be > 0 (relation ">") or >= 0 (">="); otherwise the parameters are invalid and
+    `parameter` (an index into `parameters`, the first the condition depends on) is reported."""
+
+    name: str
+    relation: str
+    parameter: int
+    message: str
+
+
+@dataclass(frozen=True)
+class Term:
+    """coefficient * prod(input atom j ^ input_powers[j]) * prod(moment k for k in factors): one term of an
+    update, a moment ODE's right-hand side or a coordinate change (factors () is the 1)."""
+
+    coefficient: float
+    input_powers: Tuple[int, ...]               # per entry of `MomentSystem.input_atoms`
+    factors: Tuple[int, ...]                    # basis indices of the moments multiplied
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """How one declared state enters the initial moments."""
+
+    name: str
+    is_angle: bool
+    needed: Tuple[Tuple[int, ...], ...]          # (k,) for E[x^k]; (m, n) for E[cos^m sin^n]
+    law: Optional[str]                          # description of the spec's law, None when there is none
+    law_values: Optional[Tuple[float, ...]]     # the needed moments under that law (None if parametric)
+    law_outputs: Tuple[str, ...] = ()           # when the law depends on parameters: outputs of `initial_laws`
+
+
+@dataclass(frozen=True)
+class InitialUnit:
+    """One independent initial law of the spec: a state's own law (or none), or a joint law of a group.
+
+    Keys are flattened over `states` (declared order): (k,) per polynomial state, (m, n) per angle."""
+
+    states: Tuple[int, ...]                      # declared-state indices, in declared order
+    name: Optional[str]                          # the joint law's group name, None for a state's own law
+    law: Optional[str]                           # description of the law, None when there is none
+    needed: Tuple[Tuple[int, ...], ...]
+    values: Optional[Tuple[float, ...]]          # the needed moments under the law
+    # the law as a normal, when it is one (normal, point, mvnormal): mean and covariance over `states`
+    gaussian: Optional[Tuple[Tuple[float, ...], Tuple[Tuple[float, ...], ...]]]
+    # a law that depends on parameters: per needed key, the output of `MomentSystem.initial_laws` giving it
+    outputs: Tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class InitialGroup:
+    """Declared states whose initial moments factor from every other group's (dependence.initial_groups):
+    `program` computes their moments under a multivariate normal in closed form, output `e<j>` for needed key
+    j (flattened as in InitialUnit), from inputs `mean<i>` and `cov<i>_<j>` (i <= j, group-local indices)."""
+
+    states: Tuple[int, ...]
+    kinds: Tuple[str, ...]                       # "poly" or "angle" per state
+    needed: Tuple[Tuple[int, ...], ...]
+    laws: Tuple[int, ...]                        # the InitialUnits inside the group
+    program: RuntimeProgram
+
+
+@dataclass(frozen=True)
+class GaussianStart:
+    """The normal start of the C and C++ targets (`NAME_initial_moments_gaussian`): the states `states` are
+    jointly normal with a mean and covariance given at run time (the states of the spec's joint laws, or every
+    state when it has none), the others (`rest`) are points. Each initial group's program runs with its inputs
+    bound by `bindings` (per group, per program input: ("mean", a), ("cov", a, b) with a <= b indices into
+    `states`, ("rest", r) an index into `rest`, or ("zero",)); moment k is the product of its group factors
+    (`MomentSystem.initial_group_factors`)."""
+
+    states: Tuple[int, ...]                      # declared-state indices, declared order
+    rest: Tuple[int, ...]
+    # (a, b), a < b: states in different initial groups, whose covariance the moment system assumes zero
+    independent: Tuple[Tuple[int, int], ...]
+    bindings: Tuple[Tuple[Tuple[str, Tuple], ...], ...]
+
+
+@dataclass(frozen=True)
+class ConstraintMoments:
+    """E[g] and E[g^2] of a constraint's violation g as sums of coefficient(args) * product of moments.
+
+    Coefficients are SymPy polynomials of the symbols `arg_symbols` (named `arg0`, `arg1`, ... in the order of
+    `args`) with float coefficients, which each printer spells in its language."""
+
+    name: str
+    condition: str
+    description: str
+    args: Tuple[str, ...]
+    arg_symbols: Tuple[object, ...]
+    mean: Tuple[Tuple[object, Tuple[int, ...]], ...]
+    second: Tuple[Tuple[object, Tuple[int, ...]], ...]
+    added: Tuple[str, ...]                       # basis moments the constraint added
+    parameters: Tuple[str, ...] = ()             # the run-time parameters its coefficients depend on
+    # Central coordinates: `second` is empty and `variance` holds Var[g] as terms like `mean`'s, whose
+    # coefficients (the Taylor coefficients of g at the means, treeringc/algebra/constraints.py) are
+    # expressions of the args, the parameters and the means: `means` pairs each mean's symbol with its basis index.
+    variance: Tuple[Tuple[object, Tuple[int, ...]], ...] = ()
+    means: Tuple[Tuple[object, int], ...] = ()
+
+
+@dataclass(frozen=True)
+class RuntimeExponential:
+    """The exact step of a moment ODE dm/dt = A(u) m + b(u) whose matrix A depends on the inputs, taken at run
+    time as the action of the exponential of the augmented operator on [m; 1]: over s substeps of h = dt / s,
+    m <- m + sum_{k=1..order} w_k with w_1 = h (A m + b) and w_{k+1} = h / (k + 1) A w_k (`linear` spells A(u) m,
+    `forcing` b(u)). s = max(1, ceil(dt * bound(u) / theta)), where bound(u) = sum of `norm_bound` terms
+    coefficient * prod |u_i|^p is an upper bound of the infinity norm of A(u) (cos/sin atoms bounded by 1), so
+    ||A h|| <= theta and the truncation leaves at most theta^order / (order + 1)! e^theta of the increment.
+    An input whose substep count is not finite or exceeds max_substeps gives NaN."""
+
+    linear: Tuple[Tuple[Term, ...], ...]
+    forcing: Tuple[Tuple[Term, ...], ...]
+    norm_bound: Tuple[Tuple[Tuple[int, ...], float], ...]   # (power of |u_i| per input, coefficient)
+    order: int = 18
+    theta: float = 1.0
+    max_substeps: int = 1 << 20
+
+
+@dataclass(frozen=True)
+class MomentSystem:
+    name: str
+    description: str
+    version: str
+    source_name: str
+    source_sha256: str
+    form: str
+    declared_states: Tuple[str, ...]
+    states: Tuple[str, ...]                      # lifted
+    inputs: Tuple[str, ...]
+    moments: Tuple[str, ...]
+    exponents: Tuple[Tuple[int, ...], ...]
+    input_atoms: Tuple[InputAtom, ...]
+    updates: Tuple[Tuple[Term, ...], ...]
+    disturbance_moments: Tuple[Tuple[str, float], ...]
+    initial_states: Tuple[InitialState, ...]
+    # per moment: (declared state index, index into that state's `needed`) factors of the initial value
+    initial_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
+    initial_units: Tuple[InitialUnit, ...]
+    # per moment: (law index, index into its `needed`), and (group index, index into its `needed`)
+    initial_unit_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
+    initial_groups: Tuple[InitialGroup, ...]
+    initial_group_factors: Tuple[Tuple[Tuple[int, int], ...], ...]
+    # the initial moments under the spec's own laws (each rounded once), None when a state has no law
+    initial_default: Optional[Tuple[float, ...]]
+    gaussian_start: GaussianStart
+    mean_vars: Tuple[str, ...]
+    mean_index: Tuple[int, ...]
+    covariance_vars: Tuple[str, ...]
+    covariance_mean_index: Tuple[int, ...]
+    covariance_index: Tuple[Tuple[int, ...], ...]  # E[p_a p_b] (central: C[p_a p_b])
+    # "raw": E[x^alpha] throughout. "central": order-1 entries are means, the others central moments
+    # (treeringc/algebra/central.py), with the raw moments of the same exponents reached through to_raw/from_raw.
+    coordinates: str = "raw"
+    raw_moments: Tuple[str, ...] = ()              # central: the raw name of each entry
+    to_raw: Tuple[Tuple[Term, ...], ...] = ()       # central: raw entry k as a polynomial of the central state
+    from_raw: Tuple[Tuple[Term, ...], ...] = ()     # central: central entry k as a polynomial of the raw state
+    # run-time parameters (empty: everything is folded, the generated code is today's)
+    parameters: Tuple[ParameterInfo, ...] = ()
+    checks: RuntimeProgram = EMPTY                 # values the parameter checks test, over p0, p1, ...
+    parameter_checks: Tuple[ParameterCheck, ...] = ()
+    prepare: RuntimeProgram = EMPTY                # the prepared atoms a<j>, over p0, p1, ...
+    initial_laws: RuntimeProgram = EMPTY           # parametric initial-law moments, over p0, p1, ...
+    constraints: Tuple[ConstraintMoments, ...] = ()
+    # Continuous-time specs: what one step is (for docstrings), its length, and (discretise: exact) the moment
+    # ODE dm/dt as terms over the same basis.
+    notes: Tuple[str, ...] = ()
+    time_step: Optional[float] = None
+    rhs: Optional[Tuple[Tuple[Term, ...], ...]] = None
+    # discretise: exact with inputs inside A: the step is a run-time exponential (`updates` then holds A(u) m)
+    exponential: Optional[RuntimeExponential] = None
+
+    @property
+    def central(self) -> bool:
+        return self.coordinates == "central"
+
+    @property
+    def n_moments(self) -> int:
+        return len(self.moments)
+
+    @property
+    def prepared_atoms(self) -> Tuple[int, ...]:
+        return tuple(j for j, atom in enumerate(self.input_atoms) if atom.stage == "prepare")
+
+    def parameter_local(self, i: int) -> str:
+        return f"p{i}"
+
+    def update_text(self, k: int) -> str:
+        """The update of moment k, as a person writes it (see `terms_text`)."""
+        return self.terms_text(self.updates[k])
+
+    def rhs_text(self, k: int) -> str:
+        """d/dt E[moment k] of the moment ODE."""
+        return self.terms_text(self.rhs[k])
+
+    def terms_text(self, terms) -> str:
+        """Terms as a person writes them: `E[x] + 0.5*u*E[v] - 2*E[y]` (no coefficient 1, integers without
+        '.0', subtraction for negative terms); each coefficient is the shortest decimal that reads back as
+        the same double."""
+        parts = []
+        for term in terms:
+            factors = [a.text if p == 1 else f"{a.text}^{p}"
+                       for a, p in zip(self.input_atoms, term.input_powers) if p]
+            factors += [self.moments[i] if self.central else f"E[{self.moments[i]}]" for i in term.factors]
+            magnitude = abs(term.coefficient)
+            if magnitude != 1.0 or not factors:
+                factors.insert(0, _number_text(magnitude))
+            parts.append(("-" if term.coefficient < 0 else "+", "*".join(factors)))
+        if not parts:
+            return "0"
+        text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
+        return text + "".join(f" {sign} {body}" for sign, body in parts[1:])
+
+
+def _number_text(value: float) -> str:
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def central_zero(exponents, keys) -> bool:
+    """In central coordinates, whether an entry of order >= 2 whose independent factors have the keys
+    `keys` vanishes: one factor of order 1 is a first central moment, 0."""
+    return sum(exponents) > 1 and any(sum(key) == 1 for key in keys)
+
