@@ -26,7 +26,8 @@ import mpmath
 
 from ..errors import SpecError
 from .lift import LiftedSDE
-from .treering import CANCELLATION, Budget, Completion, Term, _check_budget, _evaluate, _graded, moment_name
+from .treering import (CANCELLATION, Budget, Completion, Term, _check_budget, _evaluate, _graded, moment_name,
+                       requested_basis)
 
 PRECISION_DIGITS = 50
 GROWTH_HINT = ("a drift of degree above 1, or a diffusion of degree above 1 in the states, raises the degree of "
@@ -100,14 +101,7 @@ def moment_ode(sde: LiftedSDE, budget: Budget = Budget(),
     with mpmath.workdps(PRECISION_DIGITS):
         constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
     started = time.monotonic()
-    basis: List[Tuple[int, ...]] = []
-    index: Dict[Tuple[int, ...], int] = {}
-    parents: List[int] = []
-    for request in system.requests:
-        if request.exponents not in index:
-            index[request.exponents] = len(basis)
-            basis.append(request.exponents)
-            parents.append(-1)
+    basis, index, parents = requested_basis(system)
     degree = max((sum(b) for b in basis), default=0)
     zero = (0,) * n_vars
     rhs: List[Tuple[Term, ...]] = []

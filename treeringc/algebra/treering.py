@@ -197,6 +197,20 @@ class _ShapePowers:
         return self._pick(alpha)(alpha)
 
 
+def requested_basis(system: LiftedSystem) -> Tuple[List[Tuple[int, ...]], Dict[Tuple[int, ...], int], List[int]]:
+    """The start of a basis: the requested moments once each, in the spec's order, as (basis, index of each
+    exponent tuple, parent of each entry), every parent -1 (a root); TreeRing and the moment ODE grow it."""
+    basis: List[Tuple[int, ...]] = []
+    index: Dict[Tuple[int, ...], int] = {}
+    parents: List[int] = []
+    for request in system.requests:
+        if request.exponents not in index:
+            index[request.exponents] = len(basis)
+            basis.append(request.exponents)
+            parents.append(-1)
+    return basis, index, parents
+
+
 def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceMoments, form: str,
              budget: Budget = Budget(), progress: Optional[Callable[[int, int], None]] = None,
              shape: Optional[Shape] = None, started: Optional[float] = None) -> Completion:
@@ -240,14 +254,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             found = factor_cache[state] = dependence.components(state)
         return found
 
-    basis: List[Tuple[int, ...]] = []
-    index: Dict[Tuple[int, ...], int] = {}
-    parents: List[int] = []
-    for request in system.requests:
-        if request.exponents not in index:
-            index[request.exponents] = len(basis)
-            basis.append(request.exponents)
-            parents.append(-1)
+    basis, index, parents = requested_basis(system)
     for request in system.requests:
         for exponents in closure(request.exponents):
             if exponents not in index:
