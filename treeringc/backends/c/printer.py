@@ -10,7 +10,7 @@ from sympy.printing.c import C99CodePrinter
 
 from ...ir.system import MomentSystem
 from ...options import TARGETS, Options
-from ..shared import c_family
+from ..shared import c_family, c_parameters
 
 TEMPLATE_DIR = "c"
 TEMPLATES = TARGETS["c"]
@@ -69,7 +69,7 @@ class CPrinter(c_family.CFamilyTerms, C99CodePrinter):
         return call[:call.index("(")]
 
 
-class CProgramPrinter(c_family.ProgramPrinting, CPrinter):
+class CProgramPrinter(c_parameters.ProgramPrinting, CPrinter):
     """Run-time programs (NAME_prepare) in C, computed in long double whatever the precision of the step:
     the coefficients are then rounded once to the step's type, correctly rounded but for about one in a
     thousand (where long double is wider than double, as with gcc and clang on x86), which keeps a
@@ -96,7 +96,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     scalar = "float" if options.precision == "float" else "double"
     data = c_family.context(system, printer, scalar, printer.function_name, options)
     data["header_name"] = f"{system.name}.h"
-    data.update(c_family.parameter_data(system, CProgramPrinter(), "long double"))
+    data.update(c_parameters.parameter_data(system, CProgramPrinter(), "long double"))
     data["coeffs_param"] = f"const {system.name}_coeffs *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""
     data["uses_math"] = data["uses_math"] or bool(system.parameters)

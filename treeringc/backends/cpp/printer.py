@@ -7,7 +7,7 @@ from sympy.printing.cxx import CXX17CodePrinter
 
 from ...ir.system import MomentSystem
 from ...options import TARGETS, Options
-from ..shared import c_family
+from ..shared import c_family, c_parameters
 
 TEMPLATE_DIR = "cpp"
 TEMPLATES = TARGETS["cpp"]
@@ -50,7 +50,7 @@ class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
         return kind
 
 
-class CppProgramPrinter(c_family.ProgramPrinting, CppPrinter):
+class CppProgramPrinter(c_parameters.ProgramPrinting, CppPrinter):
     """Run-time programs (prepare) over Scalar: math functions unqualified (`using std::exp` brings the standard
     ones, argument-dependent lookup those of automatic-differentiation types), |x| as abs."""
 
@@ -77,7 +77,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CppPrinter()   # the C++ header is generic over the scalar type: options.precision is not read
     data = c_family.context(system, printer, "Scalar", printer.function_name, options)
     data["uses_trig_in_step"] = bool(data["atoms"])
-    data.update(c_family.parameter_data(system, CppProgramPrinter(), "Scalar"))
+    data.update(c_parameters.parameter_data(system, CppProgramPrinter(), "Scalar"))
     data["coeffs_param"] = "const coeffs<Scalar> *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""
     data["program_functions"] = PROGRAM_FUNCTIONS
