@@ -36,7 +36,7 @@ from treeringc import build_system, load_spec
 
 from treeringc.backends import render  # noqa: E402
 from treeringc.options import Budget, Options  # noqa: E402
-from treeringc.backends.shared.terms import c_table  # noqa: E402
+from treeringc.backends.shared import c_table  # noqa: E402
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 ANGLES = """\

@@ -47,7 +47,7 @@ from bench_c_table import TIMING_HEAD, spec_text  # noqa: E402
 from treeringc import build_system, load_spec
 from treeringc.backends import render  # noqa: E402
 from treeringc.options import Options  # noqa: E402
-from treeringc.backends.shared.terms import c_table  # noqa: E402
+from treeringc.backends.shared import c_table  # noqa: E402
 from treeringc.backends.c.printer import CPrinter  # noqa: E402
 from treeringc.backends.shared.c_family import _CoefficientNames  # noqa: E402
 
