@@ -62,29 +62,43 @@ def _exp_i(x):
     return mpmath.mpc(mpmath.cos(x), mpmath.sin(x))
 
 
+# --- complex values of either arithmetic -----------------------------------------------------------
+
+class _TwoParts:
+    """Two numbers that add componentwise (a complex value's parts, or a value and its size); the subclass
+    says how they multiply."""
+
+    __slots__ = ("first", "second")
+
+    def __init__(self, first, second):
+        self.first, self.second = first, second
+
+    def __add__(self, other):
+        return type(self)(self.first + other.first, self.second + other.second)
+
+    def __mul__(self, other):
+        """By another value of the same kind, or by a real of the arithmetic (on the right)."""
+        return self._times(other) if isinstance(other, _TwoParts) else self._scaled(other)
+
+
 # --- numbers: mpmath at the working precision, with the size of the computation ---------------------
 
-class Sized:
+class Sized(_TwoParts):
     """An mpmath complex value and the size of the terms that made it (>= |value|)."""
 
-    __slots__ = ("value", "size")
+    __slots__ = ()
+    value = property(lambda self: self.first)
+    size = property(lambda self: self.second)
 
-    def __init__(self, value, size):
-        self.value, self.size = value, size
+    def _times(self, other: "Sized") -> "Sized":
+        return Sized(self.value * other.value, self.size * other.size)
 
-    def __add__(self, other: "Sized") -> "Sized":
-        return Sized(self.value + other.value, self.size + other.size)
-
-    def __mul__(self, other) -> "Sized":
-        if isinstance(other, Sized):
-            return Sized(self.value * other.value, self.size * other.size)
-        return Sized(self.value * other, self.size * abs(other))
+    def _scaled(self, real) -> "Sized":
+        return Sized(self.value * real, self.size * abs(real))
 
 
 class Numeric:
     """mpmath numbers at the current working precision (mpmath.workdps of the caller)."""
-
-    name = "numeric"
 
     @property
     def zero(self) -> Sized:
@@ -173,27 +187,23 @@ class Numeric:
 _ZERO, _ONE = sympy.Integer(0), sympy.Integer(1)
 
 
-class Pair:
+class Pair(_TwoParts):
     """A complex SymPy value as real and imaginary parts, both real expressions of the parameters."""
 
-    __slots__ = ("re", "im")
+    __slots__ = ()
+    re = property(lambda self: self.first)
+    im = property(lambda self: self.second)
 
-    def __init__(self, re, im):
-        self.re, self.im = re, im
+    def _times(self, other: "Pair") -> "Pair":
+        return Pair(self.re * other.re - self.im * other.im, self.re * other.im + self.im * other.re)
 
-    def __add__(self, other: "Pair") -> "Pair":
-        return Pair(self.re + other.re, self.im + other.im)
-
-    def __mul__(self, other) -> "Pair":
-        if isinstance(other, Pair):
-            return Pair(self.re * other.re - self.im * other.im, self.re * other.im + self.im * other.re)
-        return Pair(self.re * other, self.im * other)
+    def _scaled(self, real) -> "Pair":
+        return Pair(self.re * real, self.im * real)
 
 
 class Symbolic:
     """SymPy expressions of the run-time parameters, which the generated code evaluates."""
 
-    name = "symbolic"
     zero = Pair(_ZERO, _ZERO)
 
     def real(self, value):
