@@ -1,35 +1,40 @@
 """The JAX backend: one standalone module of pure functions (no in-place writes), so that `jax.jit`,
 `jax.vmap`, `jax.grad` and `jax.jacfwd` trace through every step.
 
-The update expressions are the Python backend's (`sum_lines` with Python literals and `**` powers, the same
-context); only the array library changes, and the template assembles each step with `jnp.stack` and
-`propagate` with `jax.lax.scan`. treeringc never imports jax: the generated module does.
+Takes a MomentSystem and the Options; gives the dict jax/module.py.jinja renders: the Python family's context
+(shared/python_family.py: the same update expressions, Python literals and `**` powers) with `jnp` as the
+array library, and the generator of a run-time exponential. The template assembles each step with
+`jnp.stack` and `propagate` with `jax.lax.scan`. treeringc never imports jax: the generated module does.
 """
 from __future__ import annotations
 
-from ...errors import Location, SpecError
 from ...ir.system import MomentSystem, Term
 from ...options import STAMP_TAGS, TARGETS, Options
-from ..python import printer as python
-from ..shared.terms import stamp, sum_lines
+from ..shared.python_family import ArrayLibrary, ProgramPrinter, PythonPrinter
+from ..shared.python_family import context as family_context
+from ..shared.terms import sum_lines
 
 TEMPLATE_DIR = "jax"
 TEMPLATES = TARGETS["jax"]
 
 
-class JaxPrinter(python.PythonPrinter):
+class JaxPrinter(PythonPrinter):
     """The Python spelling with `jnp.cos` / `jnp.sin` for the run-time atoms."""
 
     array_module = "jnp"
 
 
-class JaxProgramPrinter(python.NumPyProgramPrinter):
+class JaxProgramPrinter(ProgramPrinter):
     """Run-time programs (parameters, normal starts) with jax.numpy's functions as `jnp.exp`."""
 
-    def _module_format(self, fqn, register=True):
-        if fqn.startswith("numpy."):
-            fqn = "jnp." + fqn[len("numpy."):]
-        return super()._module_format(fqn, register)
+    array_module = "jnp"
+
+
+def library() -> ArrayLibrary:
+    """JAX: no fast path on Python floats (everything traces), and parameters are checked before a trace,
+    so `_law_tables` takes checked values."""
+    return ArrayLibrary(printer=JaxPrinter(), program_printer=JaxProgramPrinter(), stamp_tag=STAMP_TAGS["jax"],
+                        scalar_fast_path=False, tables_check_params=False)
 
 
 def generator_entries(system: MomentSystem, printer) -> list:
@@ -50,8 +55,7 @@ def generator_entries(system: MomentSystem, printer) -> list:
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     # the dtype follows the arrays passed in and jax_enable_x64, not the generated text (no --precision)
-    printer = JaxPrinter()
-    data = python.context(system, options, printer=printer, program_printer=JaxProgramPrinter())
-    data["stamp"] = stamp(system, options, tag=STAMP_TAGS["jax"])
-    data["generator"] = generator_entries(system, printer) if system.exponential is not None else []
+    jax = library()
+    data = family_context(system, options, jax)
+    data["generator"] = generator_entries(system, jax.printer) if system.exponential is not None else []
     return data

@@ -1,0 +1,233 @@
+"""The Python family (numpy and JAX modules): term printers and the one context both module templates read.
+
+Takes a MomentSystem, the Options and an `ArrayLibrary` (what the target's array library changes: its
+printers, whether the module has a single-trajectory fast path on Python floats, where parameters are
+checked); gives the dict shared/python_module.jinja and its entry templates (python/, jax/) render.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+from sympy.printing.numpy import NumPyPrinter
+from sympy.printing.pycode import PythonCodePrinter
+
+from ...ir.system import MomentSystem
+from ...options import Options
+from .terms import (TermPrinter, comment_lines, constraint_data, exponential_data, phase_text, program_lines, stamp,
+                    sum_lines)
+
+
+class PythonPrinter(PythonCodePrinter, TermPrinter):
+    """Literals print as the shortest round-trip repr; integer powers as `**`; array functions as `np.cos`."""
+
+    array_module = "np"    # the name the generated module imports its array library as
+
+    def literal(self, value: float) -> str:
+        return repr(float(value))
+
+    def _print_Float(self, expr):
+        return self.literal(float(expr))
+
+    def _print_Pow(self, expr, rational=False):
+        if expr.exp.is_Integer and expr.exp > 0:
+            return f"{self.parenthesize(expr.base, 100)}**{int(expr.exp)}"
+        return super()._print_Pow(expr, rational)
+
+    def power(self, base: str, exponent: int) -> str:
+        return f"{base}**{exponent}"
+
+    def moment(self, index: int) -> str:
+        return f"m{index}"
+
+    def atom(self, index: int) -> str:
+        return f"a{index}"
+
+    def function_name(self, kind: str) -> str:
+        return f"{self.array_module}.{kind}"
+
+
+class ScalarPowerPrinter(PythonPrinter):
+    """The single-trajectory step's spelling: a power of an atom reads a local that numpy computes once per
+    step, because Python's `float ** int` rounds differently from numpy's `power` (which the batched step
+    uses) in about 3 % of cases, and those last bits grow along a trajectory."""
+
+    def power(self, base: str, exponent: int) -> str:
+        return f"{base}p{exponent}"
+
+
+class ProgramPrinter(NumPyPrinter):
+    """Run-time programs (parameters, which may be arrays): numpy's functions under the module's name for
+    its array library (`np.cos`, `jnp.cos`), literals as the shortest round-trip repr."""
+
+    array_module = "np"
+
+    def _module_format(self, fqn, register=True):
+        if fqn.startswith("numpy."):
+            fqn = f"{self.array_module}." + fqn[len("numpy."):]
+        return super()._module_format(fqn, register)
+
+    def _print_Float(self, expr):
+        return repr(float(expr))
+
+    def _print_Pow(self, expr, rational=False):
+        if expr.exp.is_Integer and expr.exp > 0:
+            return f"{self.parenthesize(expr.base, 100)}**{int(expr.exp)}"
+        if expr.exp.is_Integer:
+            return f"1.0/{self.parenthesize(expr.base, 100)}**{-int(expr.exp)}"
+        return super()._print_Pow(expr, rational)
+
+    def atom(self, index: int) -> str:
+        return f"a{index}"
+
+
+@dataclass(frozen=True)
+class ArrayLibrary:
+    """What a Python-family target's array library changes in the context. `scalar_fast_path`: the module
+    steps one trajectory on Python floats (numpy), so powers of atoms there are rounded as numpy rounds them.
+    `tables_check_params`: `_law_tables` takes `params` and checks them itself (numpy); otherwise it takes
+    values its callers checked (JAX checks outside the trace)."""
+
+    printer: PythonPrinter
+    program_printer: ProgramPrinter
+    stamp_tag: Optional[str]
+    scalar_fast_path: bool
+    tables_check_params: bool
+
+
+def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> dict:
+    """What the module templates read; `library.printer` spells the array calls in updates and
+    `library.program_printer` the run-time programs."""
+    printer = library.printer
+    atoms, scalar_atoms = [], []   # in arrays (batches) and in Python floats (one trajectory)
+    for j, atom in enumerate(system.input_atoms):
+        if atom.stage == "prepare":
+            continue
+        if atom.kind == "input":
+            value = f"u[..., {atom.phase[0][0]}]"
+        else:
+            value = (f"{printer.function_name(atom.kind)}("
+                     f"{phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]', atom.scales, atom.offset_atom)})")
+        atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
+        if atom.kind == "input":
+            scalar = f"u[{atom.phase[0][0]}]"
+        else:
+            phase = phase_text(atom.phase, atom.offset, printer, lambda i: f"u[{i}]", atom.scales, atom.offset_atom)
+            scalar = f"math.{atom.kind}({phase})"
+        scalar_atoms.append({"name": printer.atom(j), "value": scalar, "text": atom.text})
+    updates = _columns(system.moments, system.updates, printer)
+    atom_powers = sorted({(j, p) for terms in system.updates for t in terms for j, p in enumerate(t.input_powers)
+                          if p > 1}) if library.scalar_fast_path else []
+    scalar_updates = _columns(system.moments, system.updates, ScalarPowerPrinter()) if atom_powers else updates
+    conversions = {}
+    if system.central:
+        conversions = {"to_raw": _columns(system.raw_moments, system.to_raw, printer),
+                       "from_raw": _columns(system.moments, system.from_raw, printer)}
+    return {
+        "system": system,
+        "stamp": stamp(system, options, tag=library.stamp_tag),
+        "description": comment_lines(system.description, 96),
+        "notes": [line for note in system.notes for line in comment_lines(note, 96)],
+        "n_moments": system.n_moments,
+        "array_module": printer.array_module,
+        "atoms": atoms,
+        "scalar_atoms": scalar_atoms,
+        "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms) or bool(system.exponential),
+        "exponential": exponential_data(system, printer),
+        "updates": updates,
+        "scalar_updates": scalar_updates,
+        "atom_powers": [{"name": f"{printer.atom(j)}p{p}", "atom": printer.atom(j), "exponent": p}
+                        for j, p in atom_powers],
+        "rhs": _columns(system.moments, system.rhs, printer) if system.rhs is not None else None,
+        "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
+        "law_units": _law_units(system, printer),
+        "initial_groups": _initial_groups(system, library.program_printer),
+        "law_rows": _factor_rows(system.initial_unit_factors, system.initial_units),
+        "group_rows": _factor_rows(system.initial_group_factors, system.initial_groups),
+        "angles": repr(tuple(s.name for s in system.initial_states if s.is_angle)),
+        "conversions": conversions,
+        "orders": repr(tuple(sum(e) for e in system.exponents)),
+        "constraints": constraint_data(system, printer),
+        **_parameter_context(system, library),
+    }
+
+
+def _columns(names, sums, printer) -> list:
+    """Per column of a function that returns one value per moment: `index`, `name`, the lines of its sum."""
+    return [{"index": k, "name": names[k], "lines": sum_lines(terms, printer)} for k, terms in enumerate(sums)]
+
+
+def _law_units(system: MomentSystem, printer) -> list:
+    laws = []
+    for law in system.initial_units:
+        names = tuple(system.declared_states[i] for i in law.states)
+        values = None
+        if law.values is not None:
+            values = "{" + ", ".join(f"{key!r}: {printer.literal(v)}" for key, v in zip(law.needed, law.values)) + "}"
+        gaussian = None
+        if law.gaussian is not None:
+            mean, cov = law.gaussian
+            gaussian = repr((tuple(float(v) for v in mean), tuple(tuple(float(v) for v in row) for row in cov)))
+        parametric = None
+        if law.outputs:
+            parametric = ", ".join(f"{key!r}: {name}" for key, name in zip(law.needed, law.outputs))
+        laws.append({"states": repr(names), "name": repr(law.name), "moments": values, "gaussian": gaussian,
+                     "parametric": parametric, "text": comment_lines(law.law or "no law", 1000)[0]})
+    return laws
+
+
+def _initial_groups(system: MomentSystem, program_printer) -> list:
+    groups = []
+    for g, group in enumerate(system.initial_groups):
+        k = len(group.states)
+        groups.append({
+            "index": g,
+            "states": repr(tuple(system.declared_states[i] for i in group.states)),
+            "laws": repr(group.laws),
+            "needed": repr(group.needed),
+            "means": [f"mean{i}" for i in range(k)],
+            "covs": [(f"cov{i}_{j}", i, j) for i in range(k) for j in range(i, k)],
+            "assignments": program_lines(group.program, program_printer),
+            "outputs": list(group.program.output_names),
+        })
+    return groups
+
+
+def _factor_rows(factors, records) -> list:
+    return [repr(tuple((u, records[u].needed[j]) for u, j in row)) for row in factors]
+
+
+def _parameter_context(system: MomentSystem, library: ArrayLibrary) -> dict:
+    """What the templates need for run-time parameters (nothing of it is used when there are none)."""
+    program_printer = library.program_printer
+    prepared = system.prepared_atoms
+    if not system.parameters:
+        initial_tables = "_TABLES"
+    elif library.tables_check_params:
+        initial_tables = "_law_tables(params)"
+    else:
+        initial_tables = "_law_tables(_checked(params))"
+    if library.tables_check_params:
+        law_tables = {"argument": "params", "values": "_checked(params)", "check": True}
+    else:
+        law_tables = {"argument": "values", "values": "values", "check": False}
+    return {
+        "parameters": [{"name": p.name, "default": repr(p.default), "local": system.parameter_local(i),
+                        "description": comment_lines(p.description, 90)}
+                       for i, p in enumerate(system.parameters)],
+        "params_note": " params is checked like everywhere else; the moments already carry it."
+                       if system.parameters else "",
+        "checks": program_lines(system.checks, program_printer),
+        "parameter_checks": [{"name": c.name, "relation": c.relation,
+                              "parameter": system.parameters[c.parameter].name,
+                              "message": c.message} for c in system.parameter_checks],
+        "prepare": program_lines(system.prepare, program_printer),
+        "prepared": [{"name": f"a{j}", "text": system.input_atoms[j].text,
+                      "parameter": system.input_atoms[j].parameters[0] if system.input_atoms[j].parameters
+                      else system.parameters[0].name}
+                     for j in prepared] if system.parameters else [],
+        "initial_laws": program_lines(system.initial_laws, program_printer),
+        "has_parametric_laws": any(s.law_outputs for s in system.initial_states),
+        "law_tables": law_tables,
+        "initial_tables": initial_tables,
+    }
