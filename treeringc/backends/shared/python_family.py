@@ -208,9 +208,9 @@ def _parameter_context(system: MomentSystem, library: ArrayLibrary) -> dict:
     else:
         initial_tables = "_law_tables(_checked(params))"
     if library.tables_check_params:
-        law_tables = {"argument": "params", "values": "_checked(params)", "check": True}
+        law_tables = {"argument": "params", "unpack": "_checked(params)", "check": True}
     else:
-        law_tables = {"argument": "values", "values": "values", "check": False}
+        law_tables = {"argument": "values", "unpack": "values", "check": False}
     return {
         "parameters": [{"name": p.name, "default": repr(p.default), "local": system.parameter_local(i),
                         "description": comment_lines(p.description, 90)}
