@@ -1,4 +1,5 @@
-"""Shared test helpers: compile a spec (a path or YAML text) and import the generated Python module."""
+"""Shared test helpers: compile a spec (a path or YAML text) and import the generated Python module; a child
+process that blocks inside TreeRing until a test signals it."""
 from __future__ import annotations
 
 import importlib.util
@@ -41,3 +42,30 @@ def compile_python(tmp_path):
     def build(spec_or_text, options: Options = Options()):
         return import_generated(system_of(spec_or_text, options), tmp_path)
     return build
+
+
+# The CLI in a child process, as `python -m treeringc.cli` runs it (argv[1] is taken off first: a spec's name),
+# with TreeRing made to block before the fourth moment of that spec: the child prints "blocked" and waits, so a
+# test's signal is sure to arrive mid-completion, on a machine of any speed.
+BLOCKING_CLI = """
+import sys, time
+from treeringc.algebra import treering
+NAME = sys.argv.pop(1)
+def block(system, position):
+    if system.spec.name == NAME and position == 3:
+        print("blocked", flush=True)
+        while True:
+            time.sleep(60)
+treering.before_each_moment = block
+from treeringc import cli
+print("ready", flush=True)
+sys.exit(cli.run(sys.argv[1:]))
+"""
+
+
+def wait_until_blocked(process) -> None:
+    """Read the child's stdout (BLOCKING_CLI) until it says it is blocked inside TreeRing."""
+    for line in process.stdout:
+        if line.strip() == "blocked":
+            break
+    assert process.poll() is None, "the compile ended before it could be interrupted"

@@ -1,5 +1,5 @@
 """What needs real processes: byte-identical output across hash seeds and working directories, and a real
-SIGINT in the middle of a long compile."""
+SIGINT in the middle of a long compile (TreeRing made to block there, conftest.BLOCKING_CLI)."""
 from __future__ import annotations
 
 import importlib.util
@@ -8,10 +8,11 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 from pathlib import Path
+
+from conftest import BLOCKING_CLI, wait_until_blocked
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data" / "build"
@@ -83,12 +84,11 @@ def test_sigint_mid_compile_leaves_every_output_as_it_was(tmp_path):
     before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns, p.stat().st_ino) for p in out.iterdir()}
     # x' = x^2 + w has no finite closure: with huge budgets TreeRing keeps working until interrupted.
     process = subprocess.Popen(
-        [sys.executable, "-m", "treeringc.cli", "compile", str(SPECS[0]), str(DATA / "blowup.yaml"), "-o", str(out),
-         "--depfile", str(out / "build.d"), "--max-degree", "1000000", "--max-moments", "1000000",
-         "--max-seconds", "120"], env=_env(), stderr=subprocess.PIPE, text=True)
+        [sys.executable, "-c", BLOCKING_CLI, "blowup", "compile", str(SPECS[0]), str(DATA / "blowup.yaml"), "-o",
+         str(out), "--depfile", str(out / "build.d"), "--max-degree", "1000000", "--max-moments", "1000000",
+         "--max-seconds", "120"], env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(3.0)   # imports and the car take about a second; then it is deep in TreeRing
-        assert process.poll() is None, "the compile ended before it could be interrupted"
+        wait_until_blocked(process)   # the car is done; the blow-up is deep in TreeRing
         process.send_signal(signal.SIGINT)
         _, stderr = process.communicate(timeout=60)
     finally:
@@ -104,10 +104,10 @@ def test_sigint_mid_compile_leaves_every_output_as_it_was(tmp_path):
 TREERINGC = Path(sys.executable).with_name("treeringc")
 
 
-def _signal_after(seconds: float, signum: int, args, **popen):
-    process = subprocess.Popen(args, stderr=subprocess.PIPE, text=True, **popen)
+def _signal_when_blocked(signum: int, args, **popen):
+    process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
     try:
-        time.sleep(seconds)
+        wait_until_blocked(process)
         process.send_signal(signum)
         _, stderr = process.communicate(timeout=60)
     finally:
@@ -151,9 +151,9 @@ def test_sigterm_and_sighup_mid_compile_are_handled_like_ctrl_c(tmp_path, signum
     out = tmp_path / "out"
     out.mkdir()
     (out / "dubins.py").write_text("previous\n")
-    code, stderr = _signal_after(3.0, signum, [
-        sys.executable, "-m", "treeringc.cli", "compile", str(SPECS[0]), str(DATA / "blowup.yaml"), "-o", str(out),
-        "--max-degree", "1000000", "--max-moments", "1000000", "--max-seconds", "120"], env=_env())
+    code, stderr = _signal_when_blocked(signum, [
+        sys.executable, "-c", BLOCKING_CLI, "blowup", "compile", str(SPECS[0]), str(DATA / "blowup.yaml"), "-o",
+        str(out), "--max-degree", "1000000", "--max-moments", "1000000", "--max-seconds", "120"], env=_env())
     assert code == 128 + signum, stderr
     assert f"terminated by {signal.Signals(signum).name}; no output was changed" in stderr
     assert "Traceback" not in stderr

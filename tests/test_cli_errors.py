@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from conftest import ROOT
+from conftest import BLOCKING_CLI, ROOT, wait_until_blocked
 from error_catalog import GROWING, spec
 from treeringc import TreeringcError, build_system, load_spec_text
 from treeringc import render
@@ -94,26 +94,18 @@ def test_time_budget_holds_inside_one_huge_moment(workdir):
 
 # --- Ctrl-C ------------------------------------------------------------------------------------------------
 
-_DRIVER = """
-import sys
-from treeringc import cli
-print("ready", flush=True)
-sys.exit(cli.run(sys.argv[1:]))
-"""
-
-
 def test_sigint_during_a_long_completion_exits_130_with_outputs_untouched(workdir):
     # a small bounded noise keeps every coefficient of the endless chain inside the range of a double, so the
     # compile works until interrupted (a unit-variance noise overflows at x^300, which the compiler reports)
     (workdir / "spec.yaml").write_text(GROWING.replace("{dist: normal, std: 1}", "{dist: uniform, low: -0.01, high: 0.01}"))
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     process = subprocess.Popen(
-        [sys.executable, "-c", _DRIVER, "compile", "spec.yaml", "-o", "out", "--max-seconds", "600",
+        [sys.executable, "-c", BLOCKING_CLI, "demo", "compile", "spec.yaml", "-o", "out", "--max-seconds", "600",
          "--max-degree", "1000000", "--max-moments", "1000000"],
         cwd=workdir, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert process.stdout.readline().strip() == "ready"
-        time.sleep(1.5)  # imports are done; loading takes milliseconds; the completion runs for minutes
+        wait_until_blocked(process)  # TreeRing waits inside the completion (the chain has no end)
         assert process.poll() is None, "the completion ended before the interrupt"
         process.send_signal(signal.SIGINT)
         _, stderr = process.communicate(timeout=30)

@@ -26,6 +26,11 @@ from ..options import Budget  # noqa: F401 - re-exported
 # A folded coefficient smaller than this fraction of the magnitudes that produced it is a cancellation to 0.
 CANCELLATION = mpmath.mpf(10) ** -35
 
+# A test hook, None in use: called as before_each_moment(system, position) before the update of each moment is
+# expanded, so that a test can block inside TreeRing and signal a process sure to be mid-completion (a sleep
+# long enough for the imports would depend on the machine's speed).
+before_each_moment: Optional[Callable[[LiftedSystem, int], None]] = None
+
 
 @dataclass(frozen=True)
 class Term:
@@ -265,6 +270,8 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
         mpf_add, mpf_abs = libmp.mpf_add, libmp.mpf_abs
         make_mpf = mpmath.mp.make_mpf
         while position < len(basis):
+            if before_each_moment is not None:
+                before_each_moment(system, position)
             alpha = basis[position]
             denominator = powers.denominator(alpha)
             folded: Dict[tuple, List[tuple]] = {}
