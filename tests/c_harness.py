@@ -5,14 +5,23 @@ A driver reads, whitespace separated: x0 (N_STATES), m0 (N_MOMENTS), the inputs 
 `names`, `initial` (point start at x0), `propagate` (STEPS + 1 rows), `step` (out-of-place steps chained
 from m0), `inplace` (the same with out == m), `batch` and `batch_inplace` (one step_batch of the BATCH
 vectors, laid out as structure of arrays, printed one trajectory per row).
+
+Compiling is the suite's largest cost, and many tests build the same program: `compile_cached` keeps each output in
+a session directory under the digest of what made it (the compiler, its flags, and the contents of the sources
+and of the headers beside them or in an -I directory), and an identical command later links that output.
 """
 from __future__ import annotations
 
+import hashlib
+import os
 import shutil
 import subprocess
+import tempfile
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -275,33 +284,144 @@ def write_generated(system, language: str, directory: Path, precision: str = "do
         (directory / generated.name).write_text(generated.content, encoding="utf-8")
 
 
-def build_c(system, problem: Problem, directory: Path, cc: str, precision: str = "double",
-            extra: Sequence[str] = ("-O2",)) -> Path:
+def prepare_c(system, problem: Problem, directory: Path, cc: str, precision: str = "double",
+              extra: Sequence[str] = ("-O2",)) -> List[str]:
+    """Write the C target and its driver into `directory`; the command that builds `directory/driver`."""
     write_generated(system, "c", directory, precision)
     scalar = "float" if precision == "float" else "double"
     driver = directory / "driver.c"
     driver.write_text(encoding="utf-8", data=C_DRIVER.format(name=system.name, P=system.name.upper(), steps=problem.steps,
                                       batch=problem.batch, scalar=scalar))
-    executable = directory / "driver"
-    _run([cc, *C_FLAGS, *extra, "-I", str(directory), str(directory / f"{system.name}.c"), str(driver),
-          "-o", str(executable), "-lm"])
-    return executable
+    return [cc, *C_FLAGS, *extra, "-I", str(directory), str(directory / f"{system.name}.c"), str(driver),
+            "-o", str(directory / "driver"), "-lm"]
 
 
-def build_cpp(system, problem: Problem, directory: Path, cxx: str, extra: Sequence[str] = ("-O2",)) -> Path:
+def prepare_cpp(system, problem: Problem, directory: Path, cxx: str, extra: Sequence[str] = ("-O2",)) -> List[str]:
+    """Write the C++ target and its driver into `directory`; the command that builds `directory/driver`."""
     write_generated(system, "cpp", directory)
     driver = directory / "driver.cpp"
     driver.write_text(encoding="utf-8", data=CXX_DRIVER.format(name=system.name, steps=problem.steps, batch=problem.batch,
                                         seed=problem.seed))
-    executable = directory / "driver"
-    _run([cxx, *CXX_FLAGS, *extra, "-I", str(directory), str(driver), "-o", str(executable)])
-    return executable
+    return [cxx, *CXX_FLAGS, *extra, "-I", str(directory), str(driver), "-o", str(directory / "driver")]
+
+
+def build_c(system, problem: Problem, directory: Path, cc: str, precision: str = "double",
+            extra: Sequence[str] = ("-O2",)) -> Path:
+    return submit(prepare_c(system, problem, directory, cc, precision, extra)).result()
+
+
+def build_cpp(system, problem: Problem, directory: Path, cxx: str, extra: Sequence[str] = ("-O2",)) -> Path:
+    return submit(prepare_cpp(system, problem, directory, cxx, extra)).result()
+
+
+# Where compiled outputs are kept, one file per digest; conftest points it into pytest's session directory.
+CACHE: Optional[Path] = None
+HEADER_SUFFIXES = (".h", ".hpp")
+# Compilers run beside the tests, one per core: a module can submit all its builds at its start and run its
+# first tests while the others compile (the builds are subprocesses, so threads suffice).
+_POOL: Optional[ThreadPoolExecutor] = None
+_BUILDS: Dict[str, Future] = {}    # digest -> the build that makes CACHE / digest
+_LOCK = threading.Lock()
+
+
+def _cache() -> Path:
+    global CACHE
+    if CACHE is None:
+        CACHE = Path(tempfile.mkdtemp(prefix="treeringc-compiled-"))
+    return CACHE
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(max_workers=os.cpu_count() or 1, thread_name_prefix="compile")
+    return _POOL
+
+
+def _digest_of(command: Sequence[object], cwd: Optional[Path]) -> Tuple[str, Path]:
+    """The digest of what a compiler command's output depends on, and the output's path: each file argument
+    counts by its contents (not its path, which differs between tests), and so does every header in the
+    folders the sources sit in or that -I names. The output path is left out."""
+    digest = hashlib.sha256()
+    base = Path(cwd) if cwd is not None else Path.cwd()
+    args = [str(a) for a in command]
+    folders: List[Path] = []
+    output = None
+    k = 0
+    while k < len(args):
+        arg = args[k]
+        if arg in ("-o", "-I"):
+            if arg == "-o":
+                output = base / args[k + 1]
+            else:
+                folders.append(base / args[k + 1])
+                digest.update(b"-I\0")
+            k += 2
+            continue
+        path = base / arg
+        if k > 0 and not arg.startswith("-") and path.is_file():
+            digest.update(b"file\0" + hashlib.sha256(path.read_bytes()).digest())
+            folders.append(path.parent)
+        else:
+            digest.update(arg.encode() + b"\0")
+        k += 1
+    assert output is not None, f"no -o in {args}"
+    for folder in folders:
+        for header in sorted(folder.iterdir()):
+            if header.suffix in HEADER_SUFFIXES and header.is_file():
+                digest.update(header.name.encode() + b"\0" + hashlib.sha256(header.read_bytes()).digest())
+    return digest.hexdigest(), output
+
+
+def _build(command: List[str], cwd: Optional[Path], kept: Path) -> None:
+    at = command.index("-o")
+    building = kept.with_name(kept.name + ".part")
+    result = subprocess.run(command[:at + 1] + [str(building)] + command[at + 2:], capture_output=True,
+                            text=True, cwd=cwd)
+    if result.returncode != 0:
+        raise AssertionError(f"compilation failed: {' '.join(command)}\n{result.stdout}{result.stderr}")
+    os.replace(building, kept)
+
+
+@dataclass(frozen=True)
+class Pending:
+    """A submitted compile: `result()` waits for it and puts its output at the path the command named."""
+
+    build: Future
+    kept: Path
+    target: Path
+
+    def result(self) -> Path:
+        self.build.result()
+        if self.target.exists() or self.target.is_symlink():
+            self.target.unlink()
+        try:
+            os.link(self.kept, self.target)
+        except OSError:
+            shutil.copy2(self.kept, self.target)
+        return self.target
+
+
+def submit(command: Sequence[object], cwd: Optional[Path] = None) -> Pending:
+    """Start a compiler command that writes one output (-o), after its inputs are written; a command
+    identical to one submitted before in this session (same compiler, flags and input contents) shares that
+    build. A failure raises AssertionError, with the compiler's messages, from `result()`."""
+    key, target = _digest_of(command, cwd)
+    kept = _cache() / key
+    with _LOCK:
+        build = _BUILDS.get(key)
+        if build is None:
+            build = _BUILDS[key] = _pool().submit(_build, [str(a) for a in command], cwd, kept)
+    return Pending(build, kept, target)
+
+
+def compile_cached(command: Sequence[object], cwd: Optional[Path] = None) -> Path:
+    """Run a compiler command (see `submit`) and wait for it; the path of its output."""
+    return submit(command, cwd).result()
 
 
 def _run(command: List[str]) -> None:
-    result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode != 0:
-        raise AssertionError(f"compilation failed: {' '.join(command)}\n{result.stdout}{result.stderr}")
+    compile_cached(command)
 
 
 def run(executable: Path, problem: Problem, *args: str) -> Dict[str, object]:

@@ -37,6 +37,42 @@ def import_generated(system, directory: Path, language: str = "python"):
     return module
 
 
+class Ahead:
+    """Things made once each and kept by key: `make(key)` on first use. A module fixture calls `ahead` for
+    every key its selected tests need, in their order, so that the builds `make` submits (c_harness.submit)
+    compile on both cores while the first tests run; a test then calls the object for its key."""
+
+    def __init__(self, make):
+        self.make = make
+        self.made = {}
+
+    def ahead(self, key):
+        if key not in self.made:
+            self.made[key] = self.make(key)
+        return self.made[key]
+
+    __call__ = ahead
+
+
+def selected_params(request):
+    """The parameters (fixture or argument name -> value) of each selected test of the requesting module, in
+    run order, with the test's name under "test"."""
+    for item in request.session.items:
+        if getattr(item, "module", None) is request.module:
+            callspec = getattr(item, "callspec", None)
+            yield dict(callspec.params if callspec else {}, test=item.originalname)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_outputs(tmp_path_factory):
+    """c_harness keeps what it compiles in this session's directory (pytest removes old ones)."""
+    import c_harness
+
+    c_harness.CACHE = tmp_path_factory.mktemp("compiled")
+    yield c_harness.CACHE
+    c_harness.CACHE = None
+
+
 @pytest.fixture
 def compile_python(tmp_path):
     def build(spec_or_text, options: Options = Options()):

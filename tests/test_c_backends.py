@@ -3,7 +3,8 @@
 Every spec in specs/ (and, from tests/data, unicycle_inputs.yaml, which has inputs, input atoms cos/sin(dt*u_w)
 and an uncertain heading, and edge_constant_updates.yaml, whose updates read no moment) is compiled with the strict flags (-Wall -Wextra -Werror -pedantic), run by a driver
 over a 200-step horizon, and compared with the Python target, itself checked against Monte Carlo and closed
-forms elsewhere. Each file is compiled once per module (module-scoped fixtures).
+forms elsewhere. Each file is compiled once, all of them submitted when the module starts (the `builds`
+fixture), so that the compilers run on both cores beside the tests.
 
 Agreement is relative: |c - p| <= tol * scale_k, with scale_k the largest |p| of moment k over the compared
 rows (a moment that passes near zero is compared against its own magnitude, not against 0).
@@ -18,7 +19,7 @@ import numpy as np
 import pytest
 
 import c_harness as h
-from conftest import SPECS, import_generated, system_of
+from conftest import SPECS, Ahead, import_generated, selected_params, system_of
 from treeringc.pipeline import Options
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -72,15 +73,67 @@ def _make_case(path: Path, directory: Path, central: bool = False) -> Case:
     return Case(path, system, python, problem, reference, point, batch_reference)
 
 
+def _param_of(case: Case):
+    return case.path, case.system.coordinates == "central"
+
+
 def _case_id(param) -> str:
     path, central = param
     return path.stem + ("-central" if central else "")
 
 
+# The C build (gcc, clang; "float": gcc in float) or C++ driver (g++, clang++) of a case that a test needs.
+C_BUILDS, CPP_BUILDS = ("gcc", "clang"), ("g++", "clang++")
+# The C++ driver instantiates every function for four scalar types; for a large basis g++ -O2 would take
+# half a minute (the order-4 car: 33 s), so large systems are compiled without optimisation.
+LARGE_SYSTEM = 64
+
+
+def _needed(params):
+    """The (case, build) pairs a selected test uses."""
+    if "case" not in params:
+        return []
+    float_build = "float" if params["test"] == "test_c_float_precision" else None
+    build = params.get("c_result") or params.get("cpp_driver") or float_build
+    return [(params["case"], build)] if build else []
+
+
+@pytest.fixture(scope="module")
+def cases(tmp_path_factory):
+    def make(param):
+        path, central = param
+        return _make_case(path, tmp_path_factory.mktemp(f"python_{_case_id(param)}"), central)
+    return Ahead(make)
+
+
+@pytest.fixture(scope="module")
+def builds(request, cases, tmp_path_factory):
+    """(directory, c_harness.Pending) of each case's builds, all submitted when the module starts (in the order
+    of its selected tests) so that they compile beside the tests; None when the compiler is missing."""
+    def make(key):
+        param, build = key
+        case = cases(param)
+        tool = h.compiler("gcc" if build == "float" else build)
+        if tool is None:
+            return None
+        stem = f"{case.path.stem}_{case.system.coordinates}"
+        if build in CPP_BUILDS:
+            level = "-O2" if case.system.n_moments <= LARGE_SYSTEM else "-O0"
+            directory = tmp_path_factory.mktemp(f"cpp_{build.strip('+')}_{stem}")
+            return directory, h.submit(h.prepare_cpp(case.system, case.problem, directory, tool, extra=(level,)))
+        directory = tmp_path_factory.mktemp(f"c_{build}_{stem}")
+        precision = "float" if build == "float" else "double"
+        return directory, h.submit(h.prepare_c(case.system, case.problem, directory, tool, precision=precision))
+    made = Ahead(make)
+    for params in selected_params(request):
+        for key in _needed(params):
+            made.ahead(key)
+    return made
+
+
 @pytest.fixture(scope="module", params=CASES, ids=_case_id)
-def case(request, tmp_path_factory) -> Case:
-    path, central = request.param
-    return _make_case(path, tmp_path_factory.mktemp(f"python_{_case_id(request.param)}"), central)
+def case(request, cases) -> Case:
+    return cases(request.param)
 
 
 def assert_close(actual, expected, tol, what):
@@ -108,13 +161,12 @@ def check_against_python(result, case: Case, tol: float, label: str) -> None:
 
 # --- C -----------------------------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module", params=["gcc", "clang"])
-def c_result(request, case, tmp_path_factory):
-    cc = h.compiler(request.param)
-    if cc is None:
+@pytest.fixture(scope="module", params=C_BUILDS)
+def c_result(request, case, builds):
+    built = builds((_param_of(case), request.param))
+    if built is None:
         pytest.skip(f"{request.param} is not installed")
-    directory = tmp_path_factory.mktemp(f"c_{request.param}_{case.path.stem}_{case.system.coordinates}")
-    return h.run(h.build_c(case.system, case.problem, directory, cc), case.problem)
+    return h.run(built[1].result(), case.problem)
 
 
 def test_c_agrees_with_python(c_result, case):
@@ -133,10 +185,10 @@ def gcc():
     return cc
 
 
-def test_c_float_precision(case, tmp_path_factory):
-    cc = gcc()
-    directory = tmp_path_factory.mktemp(f"c_float_{case.path.stem}_{case.system.coordinates}")
-    result = h.run(h.build_c(case.system, case.problem, directory, cc, precision="float"), case.problem)
+def test_c_float_precision(case, builds):
+    gcc()
+    directory, built = builds((_param_of(case), "float"))
+    result = h.run(built.result(), case.problem)
     for suffix in (".c", ".h"):
         code = (directory / f"{case.system.name}{suffix}").read_text()
         code = re.sub(r"/\*.*?\*/|\"(?:\\.|[^\"\\])*\"", " ", code, flags=re.S)  # comments, strings
@@ -165,19 +217,12 @@ def test_c_under_sanitizers(tmp_path):
 
 # --- C++ ---------------------------------------------------------------------------------------------------
 
-# The C++ driver instantiates every function for four scalar types; for a large basis g++ -O2 would take
-# half a minute (the order-4 car: 33 s), so large systems are compiled without optimisation.
-LARGE_SYSTEM = 64
-
-
-@pytest.fixture(scope="module", params=["g++", "clang++"])
-def cpp_driver(request, case, tmp_path_factory):
-    cxx = h.compiler(request.param)
-    if cxx is None:
+@pytest.fixture(scope="module", params=CPP_BUILDS)
+def cpp_driver(request, case, builds):
+    built = builds((_param_of(case), request.param))
+    if built is None:
         pytest.skip(f"{request.param} is not installed")
-    level = "-O2" if case.system.n_moments <= LARGE_SYSTEM else "-O0"
-    directory = tmp_path_factory.mktemp(f"cpp_{request.param.strip('+')}_{case.path.stem}_{case.system.coordinates}")
-    return h.build_cpp(case.system, case.problem, directory, cxx, extra=(level,))
+    return built[1].result()
 
 
 @pytest.mark.parametrize("scalar, tol", [("double", DOUBLE_TOL), ("long", DOUBLE_TOL), ("float", FLOAT_TOL)])

@@ -221,8 +221,7 @@ def test_table_initial_moments_equal_the_straight_ones(language, tmp_path):
                 '    for (double v : m) std::printf("%.17g\\n", v);\n'
                 '    for (float v : f) std::printf("%.9g\\n", static_cast<double>(v));\n    return 0;\n}\n')
             sources, flags = [str(directory / "main.cpp")], h.CXX_FLAGS
-        subprocess.run([cc, *flags, "-O1", "-I", str(directory), *sources, "-o", str(directory / "run"), "-lm"],
-                       check=True, capture_output=True)
+        h.compile_cached([cc, *flags, "-O1", "-I", str(directory), *sources, "-o", str(directory / "run"), "-lm"])
         printed[style] = subprocess.run([str(directory / "run")], check=True, capture_output=True, text=True).stdout
     assert printed["table"] == printed["straight"] and len(printed["table"].split()) >= 2 * system.n_moments
     assert len(set(printed["table"].split()[system.n_moments:2 * system.n_moments])) > system.n_moments // 2

@@ -404,8 +404,7 @@ def test_origin_central_equals_raw_c_family(tmp_path, language, name):
     source.write_text(driver.format(name=central_system.name, P=central_system.name.upper()))
     files = [str(source)] + ([str(directory / f"{central_system.name}.c")] if language == "c" else [])
     flags = h.C_FLAGS if language == "c" else h.CXX_FLAGS
-    subprocess.run([tool, *flags, "-O2", "-I", str(directory), *files, "-o", str(directory / "convert"), "-lm"],
-                   check=True, capture_output=True)
+    h.compile_cached([tool, *flags, "-O2", "-I", str(directory), *files, "-o", str(directory / "convert"), "-lm"])
     text = " ".join(repr(float(v)) for v in result["propagate"].ravel())
     output = subprocess.run([str(directory / "convert")], input=text, capture_output=True, text=True, check=True)
     rows = {"raw": [], "back": []}

@@ -12,12 +12,12 @@ from __future__ import annotations
 import ctypes
 import itertools
 import shutil
-import subprocess
 
 import numpy as np
 import pytest
 import sympy
 
+from c_harness import compile_cached
 from conftest import ROOT, import_generated, system_of
 from montecarlo import Z_LIMIT
 from treeringc import render
@@ -241,8 +241,7 @@ def test_risk_bounds_by_formula():
 
 def _compile_shared(tmp_path, sources, compiler, flags):
     library = tmp_path / f"lib{compiler}.so"   # one path per library: ctypes caches by path
-    subprocess.run([compiler, *flags, "-shared", "-fPIC", "-O1", *map(str, sources), "-o", str(library)],
-                   check=True, capture_output=True, text=True)
+    compile_cached([compiler, *flags, "-shared", "-fPIC", "-O1", *map(str, sources), "-o", str(library)])
     return ctypes.CDLL(str(library))
 
 

@@ -8,7 +8,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from c_harness import CXX_FLAGS, C_FLAGS, DUAL_CORE
+from c_harness import CXX_FLAGS, C_FLAGS, DUAL_CORE, compile_cached
 from conftest import import_generated, system_of
 from parametric_specs import SPECS, defaults, substituted
 from test_parameters import assert_close, draw
@@ -194,9 +194,7 @@ def _compile(tmp_path, system, language, precision="double", seed=0, n_params=No
                                                                  n_params=n_params))
         sources, flags = ["driver.cpp"], CXX_FLAGS
     binary = tmp_path / f"driver_{language}_{precision}"
-    built = subprocess.run([compiler, *flags, f"-DHAVE_PARAMS={int(have)}", "-O1", "-o", str(binary), *sources, "-lm"], cwd=tmp_path,
-                           capture_output=True, text=True)
-    assert built.returncode == 0, built.stderr
+    compile_cached([compiler, *flags, f"-DHAVE_PARAMS={int(have)}", "-O1", "-o", str(binary), *sources, "-lm"], cwd=tmp_path)
     return binary
 
 

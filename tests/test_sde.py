@@ -302,7 +302,7 @@ int main()
 def test_rhs_in_c_and_cpp_is_the_python_rhs(language, tmp_path, compile_python):
     import subprocess
 
-    from c_harness import C_FLAGS, CXX_FLAGS, compiler, write_generated
+    from c_harness import C_FLAGS, CXX_FLAGS, compile_cached, compiler, write_generated
 
     tool = compiler("gcc" if language == "c" else "g++")
     if tool is None:
@@ -319,7 +319,7 @@ def test_rhs_in_c_and_cpp_is_the_python_rhs(language, tmp_path, compile_python):
     else:
         (tmp_path / "driver.cpp").write_text(RHS_CPP_DRIVER.format(name=system.name))
         command = [tool, *CXX_FLAGS, "-I", str(tmp_path), str(tmp_path / "driver.cpp")]
-    subprocess.run(command + ["-o", str(tmp_path / "driver")], check=True, capture_output=True)
+    compile_cached(command + ["-o", str(tmp_path / "driver")])
     rng = np.random.default_rng(3)
     m, u = rng.normal(size=system.n_moments), np.array([0.7])
     result = subprocess.run([str(tmp_path / "driver")], input=" ".join(f"{v:.17g}" for v in [*m, *u]),
