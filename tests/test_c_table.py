@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import c_harness as h
-from conftest import SPECS, system_of
+from conftest import SPECS, Ahead, selected_params, system_of
 from test_c_backends import DOUBLE_TOL, FLOAT_TOL, _make_case, assert_close, check_against_python
 from treeringc import render
 from treeringc.options import Options
@@ -65,26 +65,37 @@ def spec_path(case, directory: Path) -> Path:
     return case
 
 
+@pytest.fixture(scope="module")
+def cases(tmp_path_factory):
+    def make(param):
+        directory = tmp_path_factory.mktemp("table_python")
+        return _make_case(spec_path(param, directory), directory, central=param == "angles-central")
+    return Ahead(make)
+
+
 @pytest.fixture(scope="module", params=CASES, ids=lambda c: c if isinstance(c, str) else c.stem)
-def table_case(request, tmp_path_factory):
+def table_case(request, cases):
     """Each case in raw coordinates; the angle car also in central ones (means and central moments, whose
     table step reads the same kind of terms)."""
-    directory = tmp_path_factory.mktemp("table_python")
-    return _make_case(spec_path(request.param, directory), directory, central=request.param == "angles-central")
+    return cases(request.param)
 
 
 def forced(patch):
     patch.setattr(c_table, "TABLE_ABOVE", -1)
 
 
-def build(case, language, directory, cc, table=True, **kwargs):
+def prepare(case, language, directory, cc, table=True, **kwargs):
+    """Write the case's C or C++ (the table step, or the straight-line one) and submit its build."""
     with pytest.MonkeyPatch.context() as patch:
         if table:
             forced(patch)
         for name, value in PATCHES.get(case.path.stem, {}).items():
             patch.setattr(c_table, name, value)
-        build_function = h.build_c if language == "c" else h.build_cpp
-        executable = build_function(case.system, case.problem, directory, cc, **kwargs)
+        prepare_function = h.prepare_c if language == "c" else h.prepare_cpp
+        return h.submit(prepare_function(case.system, case.problem, directory, cc, **kwargs))
+
+
+def check_text(case, language, directory, table=True):
     name = f"{case.system.name}.{'c' if language == 'c' else 'hpp'}"
     text = (directory / name).read_text()
     assert (f"{case.system.name}_coefficient" if language == "c" else "kCoefficient") in text or not table
@@ -93,17 +104,62 @@ def build(case, language, directory, cc, table=True, **kwargs):
         assert weighted_values == (case.path.stem != "linear-terms")
         assert ("_UNROLL_" in text) == (case.path.stem in ("linear", "linear-sweeps"))
         assert ("linear_batch_row_" in text or "kBatchRow" in text) == (case.path.stem != "linear")
+
+
+SIMD_FLAGS = ("-O2", "-fopenmp-simd")
+
+
+def _needed(params):
+    """The builds a selected test uses: (case, language, compiler, step style)."""
+    case, test = params.get("table_case"), params["test"]
+    if test == "test_table_c_agrees_with_python_and_with_the_straight_line_step":
+        return [(case, "c", params["kind"], style) for style in ("table", "straight")]
+    if test == "test_table_c_in_float":
+        return [(case, "c", "gcc", "float")]
+    if test == "test_table_cpp_agrees_with_python":
+        return [(case, "cpp", params["kind"], "table")]
+    return []
+
+
+@pytest.fixture(scope="module")
+def built(request, cases, tmp_path_factory):
+    """(directory, c_harness.Pending) of each build the module's selected tests use, all submitted when the
+    module starts (in the order of its tests), so that they compile beside the tests; None without the
+    compiler."""
+    def make(key):
+        param, language, kind, style = key
+        cc = h.compiler(kind)
+        if cc is None:
+            return None
+        directory = tmp_path_factory.mktemp(f"table_{language}_{kind.strip('+')}_{style}")
+        case = cases(param)
+        if language == "cpp":
+            return directory, prepare(case, "cpp", directory, cc)
+        if style == "float":
+            return directory, prepare(case, "c", directory, cc, precision="float")
+        return directory, prepare(case, "c", directory, cc, table=style == "table", extra=SIMD_FLAGS)
+    made = Ahead(make)
+    for params in selected_params(request):
+        for key in _needed(params):
+            made.ahead(key)
+    return made
+
+
+def _result(request, built, case, language, kind, style):
+    """Wait for the build of the test's case, with the checks of its generated text."""
+    made = built((request.node.callspec.params["table_case"], language, kind, style))
+    if made is None:
+        pytest.skip(f"{kind} is not installed")
+    directory, pending = made
+    executable = pending.result()
+    check_text(case, language, directory, table=style != "straight")
     return executable
 
 
 @pytest.mark.parametrize("kind", ["gcc", "clang"])
-def test_table_c_agrees_with_python_and_with_the_straight_line_step(table_case, kind, tmp_path):
-    cc = h.compiler(kind)
-    if cc is None:
-        pytest.skip(f"{kind} is not installed")
-    flags = ("-O2", "-fopenmp-simd")
-    table = h.run(build(table_case, "c", tmp_path / "table", cc, extra=flags), table_case.problem)
-    straight = h.run(build(table_case, "c", tmp_path / "straight", cc, table=False, extra=flags), table_case.problem)
+def test_table_c_agrees_with_python_and_with_the_straight_line_step(request, table_case, kind, built):
+    table = h.run(_result(request, built, table_case, "c", kind, "table"), table_case.problem)
+    straight = h.run(_result(request, built, table_case, "c", kind, "straight"), table_case.problem)
     check_against_python(table, table_case, DOUBLE_TOL, f"table C ({kind})")
     for what in ("propagate", "step", "batch"):
         assert_close(table[what], straight[what], 1e-13, f"table vs straight-line C {what}")
@@ -114,20 +170,14 @@ def test_table_c_agrees_with_python_and_with_the_straight_line_step(table_case, 
     assert table["batch"].shape == (m.shape[0], m.shape[1])
 
 
-def test_table_c_in_float(table_case, tmp_path):
-    cc = h.compiler("gcc")
-    if cc is None:
-        pytest.skip("gcc is not installed")
-    result = h.run(build(table_case, "c", tmp_path, cc, precision="float"), table_case.problem)
+def test_table_c_in_float(request, table_case, built):
+    result = h.run(_result(request, built, table_case, "c", "gcc", "float"), table_case.problem)
     check_against_python(result, table_case, FLOAT_TOL, "table C float")
 
 
 @pytest.mark.parametrize("kind", ["g++", "clang++"])
-def test_table_cpp_agrees_with_python(table_case, kind, tmp_path):
-    cxx = h.compiler(kind)
-    if cxx is None:
-        pytest.skip(f"{kind} is not installed")
-    driver = build(table_case, "cpp", tmp_path, cxx)
+def test_table_cpp_agrees_with_python(request, table_case, kind, built):
+    driver = _result(request, built, table_case, "cpp", kind, "table")
     for scalar, tol in (("double", DOUBLE_TOL), ("long", DOUBLE_TOL), ("float", FLOAT_TOL), ("dual", DOUBLE_TOL)):
         result = h.run(driver, table_case.problem, scalar)
         check_against_python(result, table_case, tol, f"table C++ <{scalar}> ({kind})")
@@ -176,11 +226,13 @@ def test_order4_car_table_agrees_with_python(tmp_path):
     with pytest.MonkeyPatch.context() as patch:   # its loops, shared sums and batch sweeps (not unrolled)
         forced(patch)
         patch.setattr(c_table, "UNROLL_BELOW", -1)
-        result = h.run(h.build_c(case.system, case.problem, tmp_path / "c", cc, extra=("-O1",)), case.problem)
+        table_build = h.submit(h.prepare_c(case.system, case.problem, tmp_path / "c", cc, extra=("-O1",)))
+    straight_build = h.submit(h.prepare_c(case.system, case.problem, tmp_path / "straight", cc, extra=("-O1",)))
+    result = h.run(table_build.result(), case.problem)
     text = (tmp_path / "c" / f"{case.system.name}.c").read_text()
     assert "_UNROLL_" not in text and "dubins4_sum_member_" in text and "dubins4_batch_row_" in text
     check_against_python(result, case, DOUBLE_TOL, "order-4 car table C")
-    straight = h.run(h.build_c(case.system, case.problem, tmp_path / "straight", cc, extra=("-O1",)), case.problem)
+    straight = h.run(straight_build.result(), case.problem)
     assert "_advance_" in (tmp_path / "straight" / f"{case.system.name}.c").read_text()
     for what in ("propagate", "step", "batch"):
         assert_close(result[what], straight[what], 1e-13, f"order-4 car: table vs straight-line C {what}")
