@@ -63,6 +63,24 @@ def selected_params(request):
             yield dict(callspec.params if callspec else {}, test=item.originalname)
 
 
+# The modules whose tests compile C or C++, build through make or cmake, or run long Monte Carlo or JAX work:
+# marked `slow`, so that `-m "not slow"` gives a subset for an edit loop.
+SLOW_MODULES = frozenset(
+    {"test_c_backends", "test_c_split", "test_c_table", "test_c_interface", "test_gaussian_c", "test_parameters_c",
+     "test_constraints", "test_constraints_central", "test_examples", "test_build_subprocess", "test_names_build",
+     "test_monte_carlo", "test_parameters_mc", "test_fuzz", "test_jax_backend", "test_jax_features",
+     "test_jax_trajopt", "test_dr_rrt", "test_sde_runtime_expm", "test_central_gaussian", "test_injection"})
+# Tests elsewhere that compile C or C++ (by name).
+SLOW_NAMES = ("c_family", "c_and_cpp", "in_c_and_cpp", "_c_", "cpp")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = item.module.__name__ if getattr(item, "module", None) else ""
+        if module in SLOW_MODULES or any(part in item.originalname for part in SLOW_NAMES):
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def compiled_outputs(tmp_path_factory):
     """c_harness keeps what it compiles in this session's directory (pytest removes old ones)."""

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import c_harness as h
-from conftest import ROOT, import_generated, system_of
+from conftest import ROOT, import_generated, selected_params, system_of
 from test_gaussian_start import CORRELATED_DUBINS, MIXTURE, TWO_ANGLES, random_covariance
 
 C_DRIVER = r"""
@@ -95,6 +95,11 @@ SPECS = {
 
 
 def build(system, language, directory: Path, precision="double", family="gnu") -> Path:
+    return h.compile_cached(prepare(system, language, directory, precision, family))
+
+
+def prepare(system, language, directory: Path, precision="double", family="gnu") -> list:
+    """Write the target and its driver; the command that builds `directory/driver`."""
     h.write_generated(system, language, directory, precision)
     has_default = system.initial_default is not None
     if language == "c":
@@ -111,9 +116,37 @@ def build(system, language, directory: Path, precision="double", family="gnu") -
     if command[0] is None:
         pytest.skip("no compiler")
     driver.write_text(source)
-    executable = directory / "driver"
-    h._run(command + ["-o", str(executable), "-lm"])
-    return executable
+    return command + ["-o", str(directory / "driver"), "-lm"]
+
+
+# What each test builds (spec, language, precision, compiler family), from its name and parameters.
+def _builds_of(params):
+    test, name, language = params["test"], params.get("name"), params.get("language")
+    if test == "test_gaussian_start_agrees_with_python":
+        return [(name, language, "double", "gnu")]
+    if test == "test_gaussian_start_with_clang":
+        return [(name, language, "double", "clang")]
+    if test == "test_correlating_independent_states_returns_1":
+        return [("dubins", language, "double", "gnu")]
+    if test == "test_c_float_gaussian_start":
+        return [("dubins_gaussian", "c", "float", "gnu")]
+    return []
+
+
+@pytest.fixture(scope="module", autouse=True)
+def builds_ahead(request, tmp_path_factory):
+    """Submit every build the selected tests make (c_harness.submit), when the module starts: they compile on
+    both cores beside the tests, and each test's own identical build then waits for that one."""
+    systems = {}
+    for params in selected_params(request):
+        for name, language, precision, family in _builds_of(params):
+            if name not in systems:
+                systems[name] = system_of(SPECS[name])
+            try:
+                command = prepare(systems[name], language, tmp_path_factory.mktemp("ahead"), precision, family)
+            except pytest.skip.Exception:
+                continue
+            h.submit(command)
 
 
 def run(executable, mean, cov, rest):
