@@ -415,6 +415,15 @@ def submit(command: Sequence[object], cwd: Optional[Path] = None) -> Pending:
     return Pending(build, kept, target)
 
 
+def shutdown() -> None:
+    """Drop the builds not started yet and wait for those running (the end of the session)."""
+    global _POOL
+    if _POOL is not None:
+        _POOL.shutdown(wait=True, cancel_futures=True)
+        _POOL = None
+    _BUILDS.clear()
+
+
 def compile_cached(command: Sequence[object], cwd: Optional[Path] = None) -> Path:
     """Run a compiler command (see `submit`) and wait for it; the path of its output."""
     return submit(command, cwd).result()

@@ -88,6 +88,7 @@ def compiled_outputs(tmp_path_factory):
 
     c_harness.CACHE = tmp_path_factory.mktemp("compiled")
     yield c_harness.CACHE
+    c_harness.shutdown()
     c_harness.CACHE = None
 
 
