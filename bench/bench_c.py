@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from naive_c import naive_c  # noqa: E402
 from treeringc import build_system, load_spec
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 from treeringc.backends.c.printer import CPrinter  # noqa: E402
 from treeringc.backends.shared.c_family import StepLayout  # noqa: E402
 
@@ -287,7 +287,10 @@ def main() -> None:
     parser.add_argument("--flops-per-cycle", type=float, default=4.0,
                         help="scalar floating-point operations per cycle at peak (2 add + 2 mul pipes)")
     parser.add_argument("--lanes", type=int, default=4, help="doubles per vector operation at peak (256-bit)")
+    parser.add_argument("--smoke", action="store_true", help="tiny sizes: only checks that the script runs (tests/test_bench_smoke.py)")
     args = parser.parse_args()
+    if args.smoke:
+        args.steps, args.batch, args.trials, args.large_spec = 4, 8, 1, args.spec
     cc = shutil.which(args.cc) or sys.exit(f"{args.cc} not found")
     version = run([cc, "--version"]).stdout.splitlines()[0]
     with tempfile.TemporaryDirectory(prefix="bench_c_") as tmp:

@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec
 
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 from treeringc.backends.shared import c_family  # noqa: E402
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]

@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec
 
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 from treeringc.options import Budget, Options  # noqa: E402
 from treeringc.backends.shared import c_table  # noqa: E402
 

@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from bench_c import TIME2  # noqa: E402
 from treeringc import build_system, load_spec
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 from treeringc.pipeline import Options  # noqa: E402
 from treeringc.backends.c.printer import CPrinter  # noqa: E402
 from treeringc.backends.shared.c_family import StepLayout  # noqa: E402

@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec_text
 
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 
 CONSTRAINT = """constraints:
   disc: {violated_if: "r^2 - (x - ox)^2 - (y - oy)^2 > 0", args: [ox, oy, r]}

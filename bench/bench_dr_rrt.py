@@ -37,16 +37,19 @@ def best_of(repeats, function):
 
 
 def main() -> None:
+    # --smoke: tiny sizes, only to check that the script runs (tests/test_bench_smoke.py)
+    smoke = "--smoke" in sys.argv[1:]
+    samples, edges, batches, repeats = (20, 8, (1, 4), 1) if smoke else (200, EDGES, (1, 4, 16, 64, 256), 5)
     car = load_car()
     rule = CantelliRule(0.1)
-    tree = plan(car, SCENE, rule, iterations=200, seed=0)
+    tree = plan(car, SCENE, rule, iterations=samples, seed=0)
     rng = np.random.default_rng(1)
-    parents = rng.choice(len(tree.nodes), size=EDGES)
+    parents = rng.choice(len(tree.nodes), size=edges)
     moments = np.stack([tree.nodes[i].moments for i in parents])
     poses = np.stack([tree.nodes[i].pose for i in parents])
-    targets = np.array([(*rng.uniform(0, 10, 2), rng.uniform(-math.pi, math.pi)) for _ in range(EDGES)])
-    inputs = rng.uniform(-car.max_turn, car.max_turn, size=(STEPS, EDGES, 1))
-    active = np.ones((STEPS, EDGES), dtype=bool)
+    targets = np.array([(*rng.uniform(0, 10, 2), rng.uniform(-math.pi, math.pi)) for _ in range(edges)])
+    inputs = rng.uniform(-car.max_turn, car.max_turn, size=(STEPS, edges, 1))
+    active = np.ones((STEPS, edges), dtype=bool)
 
     def moments_and_risk(sl):
         trajectory = car.moments.propagate(moments[sl], inputs=inputs[:, sl])
@@ -55,18 +58,18 @@ def main() -> None:
     print(f"DR-RRT edge throughput, generated Python propagator ({len(car.moments.MOMENTS)} moments), "
           f"{STEPS} steps per edge, {len(SCENE.obstacles)} obstacles")
     print(f"  {'batch':>6s} {'moments + risk':>16s} {'with steering':>15s}   (edges per second)")
-    for batch in (1, 4, 16, 64, 256):
-        groups = [slice(k, k + batch) for k in range(0, EDGES, batch)]
-        core = best_of(5, lambda: [moments_and_risk(sl) for sl in groups])
+    for batch in batches:
+        groups = [slice(k, k + batch) for k in range(0, edges, batch)]
+        core = best_of(repeats, lambda: [moments_and_risk(sl) for sl in groups])
 
         def steered():
             for sl in groups:
                 edges = steer(car, moments[sl], poses[sl], targets[sl], STEPS)
                 rule.edge_bounds(car, edges.moments[1:], edges.active, SCENE.obstacles)
 
-        full = best_of(5, steered)
-        print(f"  {batch:6d} {EDGES / core:16.0f} {EDGES / full:15.0f}")
-    print(f"  planner (200 samples, 4 candidate parents per sample): "
+        full = best_of(repeats, steered)
+        print(f"  {batch:6d} {edges / core:16.0f} {edges / full:15.0f}")
+    print(f"  planner ({samples} samples, 4 candidate parents per sample): "
           f"{tree.edges_steered / tree.seconds:.0f} edges per second including tree bookkeeping")
 
 

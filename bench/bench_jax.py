@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec
 
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 
 DEFAULT_SPECS = (ROOT / "specs" / "dubins.yaml", ROOT / "specs" / "unicycle_inputs.yaml",
                  ROOT / "examples" / "noise_sweep" / "unicycle.yaml")

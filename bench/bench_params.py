@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 from parametric_specs import substituted  # noqa: E402
 from treeringc import build_system, load_spec, load_spec_text
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 STEPS = 100

@@ -2,8 +2,10 @@
 the template of an earlier revision, measured in the same run; plus the other fast path considered, the
 update as dense matrix products on precomputed moment products.
 
-Run: python bench/bench_python_step.py [--baseline REV] [--spec FILE ...] [--steps T]
-Prints microseconds per step for `step` on one moment vector, `propagate` of one trajectory (per step),
+Run: python bench/bench_python_step.py [--baseline REV] [--spec FILE ...] [--steps T] [--smoke]
+The baseline module is written by the baseline revision's own compiler (its code and templates, taken out
+of git with `git archive`, run in a child process), in raw coordinates as then; today's module is rendered
+in raw coordinates too, so that both run the same moment system. Prints microseconds per step for `step` on one moment vector, `propagate` of one trajectory (per step),
 and `step` on a batch of 1000 (per call), old and new, with ratios. Goal (issue 17): >= 4x on one
 trajectory of the paper's car, batches no slower.
 """
@@ -11,8 +13,11 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import io
+import os
 import subprocess
 import sys
+import tarfile
 import tempfile
 import timeit
 from pathlib import Path
@@ -28,23 +33,41 @@ DEFAULT_SPECS = [ROOT / "specs" / "dubins.yaml", ROOT / "specs" / "unicycle_inpu
                  ROOT / "bench" / "specs" / "dubins_order4.yaml"]
 
 
-def load_module(system, directory: Path, label: str, templates=None):
-    (generated,) = render(system, "python", options=Options(templates=templates))
-    path = directory / f"{label}_{generated.name}"
-    path.write_text(generated.content)
-    spec = importlib.util.spec_from_file_location(f"{label}_{system.name}", path)
+RAW = Options(central=False)
+
+
+def import_path(path: Path, label: str):
+    spec = importlib.util.spec_from_file_location(f"{label}_{path.stem}", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
-def old_templates(directory: Path, revision: str) -> Path:
-    target = directory / "old_templates" / "python"
-    target.mkdir(parents=True)
-    text = subprocess.run(["git", "-C", str(ROOT), "show", f"{revision}:templates/python/module.py.jinja"],
-                          capture_output=True, text=True, check=True).stdout
-    (target / "module.py.jinja").write_text(text)
-    return target.parent
+def load_module(system, directory: Path, label: str):
+    (generated,) = render(system, "python", options=RAW)
+    path = directory / f"{label}_{generated.name}"
+    path.write_text(generated.content)
+    return import_path(path, label)
+
+
+def old_compiler(directory: Path, revision: str) -> Path:
+    """The tree of `revision` (its treeringc and its templates), unpacked into `directory`: a template alone no
+    longer fits today's printer, as each revision's templates go with its own printer."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", revision], capture_output=True, check=True).stdout
+    target = directory / f"treeringc_{revision}"
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(target)
+    return target
+
+
+def load_old_module(compiler: Path, spec_path: Path, directory: Path, label: str):
+    """The spec compiled to Python by the old compiler in a child process, then imported here."""
+    out = directory / f"{label}_{spec_path.stem}"
+    command = [sys.executable, "-c", "import sys; from treeringc.cli import run; sys.exit(run(sys.argv[1:]))",
+               "compile", str(spec_path), "--lang", "python", "-o", str(out)]
+    subprocess.run(command, check=True, capture_output=True, env={**os.environ, "PYTHONPATH": str(compiler)})
+    (path,) = out.glob("*.py")
+    return import_path(path, label)
 
 
 class MatrixStep:
@@ -102,30 +125,36 @@ def main() -> None:
     parser.add_argument("--baseline", default="1d90324", help="revision whose Python template is the baseline")
     parser.add_argument("--spec", action="append", type=Path, help="spec(s) to measure (default: three)")
     parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--smoke", action="store_true",
+                        help="tiny sizes: only checks that the script runs (tests/test_bench_smoke.py)")
     args = parser.parse_args()
+    calls, batch_size = (2000, 5, 50), 1000         # per timing repeat: step, propagate, batch step
+    if args.smoke:
+        args.spec, args.steps, calls, batch_size = args.spec or DEFAULT_SPECS[:1], 5, (5, 1, 1), 10
     rng = np.random.default_rng(0)
-    print(f"baseline template: {args.baseline}; microseconds, best of 5")
+    print(f"baseline: the compiler of {args.baseline}; microseconds, best of 5")
     print(f"{'spec':16s} {'moments':>7s} {'case':28s} {'old':>9s} {'new':>9s} {'ratio':>6s}")
     with tempfile.TemporaryDirectory() as scratch:
         directory = Path(scratch)
-        baseline = old_templates(directory, args.baseline)
+        compiler = old_compiler(directory, args.baseline)
         for spec_path in args.spec or DEFAULT_SPECS:
-            system = build_system(load_spec(str(spec_path)))
-            old = load_module(system, directory, "old", baseline)
+            system = build_system(load_spec(str(spec_path)), RAW)
+            old = load_old_module(compiler, Path(spec_path).resolve(), directory, "old")
             new = load_module(system, directory, "new")
+            assert list(old.MOMENTS) == list(new.MOMENTS), "the baseline's basis differs: not the same system"
             matrix = MatrixStep(system)
             m = new.initial_moments() if all(s.law is not None for s in system.initial_states) else \
                 new.initial_moments(**{name: 0.5 for name in system.declared_states})
             n_inputs = len(system.inputs)
             u = rng.normal(size=n_inputs) * 0.1 if n_inputs else None
             inputs = rng.normal(size=(args.steps, n_inputs)) * 0.1 if n_inputs else None
-            batch_m = np.broadcast_to(m, (1000, m.shape[-1])).copy()
-            batch_u = rng.normal(size=(1000, n_inputs)) * 0.1 if n_inputs else None
+            batch_m = np.broadcast_to(m, (batch_size, m.shape[-1])).copy()
+            batch_u = rng.normal(size=(batch_size, n_inputs)) * 0.1 if n_inputs else None
             cases = [
-                ("step, one trajectory", lambda mod: (lambda: mod.step(m, u)), 2000),
+                ("step, one trajectory", lambda mod: (lambda: mod.step(m, u)), calls[0]),
                 (f"propagate T={args.steps}, per step",
-                 lambda mod: (lambda: mod.propagate(m, args.steps, inputs)), 5),
-                ("step, batch of 1000 (call)", lambda mod: (lambda: mod.step(batch_m, batch_u)), 50),
+                 lambda mod: (lambda: mod.propagate(m, args.steps, inputs)), calls[1]),
+                (f"step, batch of {batch_size} (call)", lambda mod: (lambda: mod.step(batch_m, batch_u)), calls[2]),
             ]
             for name, make, number in cases:
                 t_old, t_new = per_call(make(old), number), per_call(make(new), number)
@@ -133,8 +162,8 @@ def main() -> None:
                     t_old, t_new = t_old / args.steps, t_new / args.steps
                 print(f"{system.name:16s} {system.n_moments:7d} {name:28s} {t_old:9.2f} {t_new:9.2f} "
                       f"{t_old / t_new:5.1f}x")
-            t_matrix = per_call(lambda: matrix.step(m, u), 2000)
-            t_old = per_call(lambda: old.step(m, u), 2000)
+            t_matrix = per_call(lambda: matrix.step(m, u), calls[0])
+            t_old = per_call(lambda: old.step(m, u), calls[0])
             print(f"{system.name:16s} {system.n_moments:7d} {'(option) matrix-product step':28s} {t_old:9.2f} "
                   f"{t_matrix:9.2f} {t_old / t_matrix:5.1f}x")
             assert np.allclose(matrix.step(m, u), new.step(m, u), rtol=1e-12, atol=1e-12)

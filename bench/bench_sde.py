@@ -66,11 +66,11 @@ def best(function, repeat):
     return min(times), result
 
 
-def compile_cost(repeat: int) -> None:
+def compile_cost(repeat: int, orders=(1, 2, 3, 4)) -> None:
     print("compile time, car with heading diffusion, moments of x, y up to order K")
     print(f"{'K':>2} {'moments':>8} {'moment ODE s':>13} {'expm s':>8} {'exact total s':>14} "
           f"{'EM moments':>11} {'EM s':>7} {'ratio':>6}")
-    for order in (1, 2, 3, 4):
+    for order in orders:
         spec = load_spec_text(CAR.format(method="exact", order=order).encode(), "car.yaml")
         sde = lift_sde(spec)
         t_ode, ode = best(lambda: moment_ode(sde), repeat)
@@ -178,7 +178,7 @@ def _c_step_seconds(system, directory: Path, u, repeat: int, steps: int) -> floa
     return seconds / steps
 
 
-def runtime_exponential(repeat: int) -> None:
+def runtime_exponential(repeat: int, sizes=(1.0, 20.0, 240.0), steps=None) -> None:
     import tempfile
 
     import mpmath
@@ -194,14 +194,14 @@ def runtime_exponential(repeat: int) -> None:
         directory = Path(name)
         module = _load(runtime, directory)
         n = runtime.n_moments
-        for size in (1.0, 20.0, 240.0):
+        for size in sizes:
             u = [size, size / 4]
             constant = build_system(load_spec_text(UNICYCLE.format(
                 constants=f"constants: {{u_v: {u[0]}, u_w: {u[1]}}}\n", inputs="").encode(), "uni.yaml"))
             baseline = _load(constant, directory)
             m = module.initial_moments(x=0.3, y=-0.2, theta=0.4)
             substeps = max(1, int(np.ceil(module.DT * module._norm_bound(u))))
-            steps = 2000 if substeps < 50 else 200
+            steps = steps or (2000 if substeps < 50 else 200)
             inputs = np.tile(u, (steps, 1))
             t_py, _ = best(lambda: module.propagate(m, inputs=inputs), repeat)
             t_const, _ = best(lambda: baseline.propagate(m, steps), repeat)
@@ -227,7 +227,14 @@ def runtime_exponential(repeat: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--smoke", action="store_true",
+                        help="tiny sizes: only checks that the script runs (tests/test_bench_smoke.py)")
     args = parser.parse_args()
+    if args.smoke:
+        compile_cost(1, orders=(1,))
+        digits()
+        runtime_exponential(1, sizes=(1.0,), steps=10)
+        return
     compile_cost(args.repeat)
     digits()
     runtime_exponential(args.repeat)

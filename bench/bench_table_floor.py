@@ -45,7 +45,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from bench_c_table import TIMING_HEAD, spec_text  # noqa: E402
 from treeringc import build_system, load_spec
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 from treeringc.options import Options  # noqa: E402
 from treeringc.backends.shared import c_table  # noqa: E402
 from treeringc.backends.c.printer import CPrinter  # noqa: E402

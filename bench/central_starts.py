@@ -22,7 +22,7 @@ import sympy
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 from treeringc.algebra.central import joint_central_moment  # noqa: E402
 from treeringc.laws.gaussian import GaussianComponent, JointLaw  # noqa: E402
 from treeringc.options import Options  # noqa: E402

@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec_text
 
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 from treeringc.tools.verify import significant_digits  # noqa: E402
 
 SYSTEMS = ("dubins", "unicycle_inputs", "linear_gaussian")

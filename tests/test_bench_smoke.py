@@ -1,0 +1,84 @@
+"""Every benchmark script runs: each bench/*.py that is a script (it has a `__main__` block) is run here at a
+tiny size (its `--smoke` flag or small arguments) so that a change of the compiler's API cannot leave a
+script broken unnoticed (issue 29). A new script without an entry in SMOKE fails
+`test_every_bench_script_has_a_smoke_entry`.
+
+The scripts run in this process (runpy, as `__main__`), so that the compiler's imports are paid once; their
+own subprocesses (compilers, fresh interpreters) see this tree first on PYTHONPATH. The figures they print
+at these sizes mean nothing; only that they run to the end is checked."""
+from __future__ import annotations
+
+import importlib.util
+import os
+import runpy
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+
+BENCH = ROOT / "bench"
+
+# script -> (arguments, packages it needs beyond the core, whether it needs gcc). "{tmp}" is a fresh directory.
+SMOKE = {
+    "bench_c.py": (["--smoke"], (), True),
+    "bench_c_compile.py": (["--orders", "2", "--chunk-sizes", "0", "8", "--runtime-orders", "2", "--rounds", "1"],
+                           (), True),
+    "bench_c_table.py": (["--cases", "car2", "--rounds", "1", "--timeout", "60"], (), True),
+    "bench_central.py": (["--trials", "1"], (), True),
+    "bench_compile.py": (["--family", "car", "--orders", "2"], (), False),
+    "bench_constraints.py": (["--obstacles", "3", "--steps", "3", "--trials", "1"], (), True),
+    "bench_dr_rrt.py": (["--smoke"], ("scipy",), False),
+    "bench_jax.py": (["--spec", str(ROOT / "specs" / "dubins.yaml"), "--batch", "8", "--steps", "3", "--trials", "1"],
+                    ("jax",), False),
+    "bench_params.py": (["--trials", "1", "--repeats", "10"], (), True),
+    "bench_python_step.py": (["--smoke"], (), False),
+    "bench_sde.py": (["--smoke"], ("scipy", "mpmath"), True),
+    "bench_startup.py": (["--repeat", "1"], (), False),
+    "bench_table_floor.py": (["--cases", "car2", "--trials", "1", "--rounds", "1"], (), True),
+    "c_split_experiment.py": (["{tmp}/dubins.c", "8", "{tmp}/split.c"], (), False),
+    "central_starts.py": (["--smoke"], (), False),
+    "compile_dubins.py": (["--repeat", "1"], (), False),
+    "far_constraints.py": (["--steps", "2"], (), False),
+    "far_from_origin.py": (["--smoke"], (), False),
+    "hostile_load.py": (["--smoke"], (), False),
+    "scale_states.py": (["--smoke"], (), False),
+    "stages.py": ([str(ROOT / "specs" / "dubins.yaml"), "python", "c"], (), False),
+}
+
+
+def _scripts():
+    return sorted(p.name for p in BENCH.glob("*.py") if "__main__" in p.read_text())
+
+
+def test_every_bench_script_has_a_smoke_entry():
+    assert _scripts() == sorted(SMOKE), "give each bench script a tiny-size entry in SMOKE"
+
+
+def _prepare(name: str, tmp: Path) -> None:
+    """What a script reads besides the repository: c_split_experiment splits a generated C file."""
+    if name == "c_split_experiment.py":
+        from treeringc import build_system, load_spec, render
+        for generated in render(build_system(load_spec(str(ROOT / "specs" / "dubins.yaml"))), "c"):
+            (tmp / generated.name).write_text(generated.content)
+
+
+@pytest.mark.parametrize("name", sorted(SMOKE))
+def test_bench_script_runs_at_a_tiny_size(name, tmp_path, monkeypatch, capsys):
+    arguments, packages, needs_gcc = SMOKE[name]
+    for package in packages:
+        if importlib.util.find_spec(package) is None:
+            pytest.skip(f"needs {package} (an extra that CI installs)")
+    if needs_gcc and shutil.which("gcc") is None:
+        pytest.skip("needs gcc")
+    _prepare(name, tmp_path)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
+    monkeypatch.setattr(sys, "argv", [str(BENCH / name)] + [a.replace("{tmp}", str(tmp_path)) for a in arguments])
+    monkeypatch.setattr(sys, "path", [str(BENCH)] + sys.path)
+    try:
+        runpy.run_path(str(BENCH / name), run_name="__main__")
+    except SystemExit as stop:
+        assert stop.code in (None, 0), f"{name} exited with {stop.code!r}"
+    assert capsys.readouterr().out.strip(), f"{name} printed nothing"
