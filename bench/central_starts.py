@@ -80,7 +80,8 @@ def main() -> None:
         two, two_module = module_of(TWO_ANGLES, Path(directory))
         print("heading spread (rad) | pose (x, y, theta) at 5e6, 1 cm | two correlated angles")
         print("---|---:|---:")
-        for spread in ("0.1", "0.01", "0.001", "0.0001"):
+        # --smoke: one spread, only to check that the script runs (tests/test_bench_smoke.py)
+        for spread in ("0.1",) if "--smoke" in sys.argv[1:] else ("0.1", "0.01", "0.001", "0.0001"):
             v = R(spread) ** 2
             one = worst(pose, pose_module, ("x", "y", "theta"), ("poly", "poly", "angle"),
                         [R(5000000), R(-3000000), R(7, 10)],

@@ -1,6 +1,6 @@
 """Significant digits of the covariance kept by the raw and the central form, far from the origin (issue 11).
 
-    PYTHONPATH=$PWD python bench/far_from_origin.py [--steps 100] [--markdown]
+    PYTHONPATH=$PWD python bench/far_from_origin.py [--steps 100] [--markdown] [--smoke]
 
 For each system (the paper's car, the unicycle with inputs, the double integrator) the positions start at
 an offset (0 to 5e6, a UTM northing) with either the spec's own start or a normal position spread of 1 cm or
@@ -119,14 +119,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table (for the README)")
+    parser.add_argument("--smoke", action="store_true",
+                        help="tiny sizes: only checks that the script runs (tests/test_bench_smoke.py)")
     args = parser.parse_args()
+    systems, noises, offsets = (SYSTEMS[:1], NOISES[:1], OFFSETS[::3]) if args.smoke else (SYSTEMS, NOISES, OFFSETS)
+    if args.smoke:
+        args.steps = 3
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
         counter = 0
-        for name in SYSTEMS:
-            for noise in NOISES:
-                for offset in OFFSETS:
+        for name in systems:
+            for noise in noises:
+                for offset in offsets:
                     figures = {}
                     for central in (True, False):
                         counter += 1
@@ -142,12 +147,12 @@ def main() -> None:
                     rows.append((name, f"{offset:g}", spread, digits[False], digits[True]))
     header = ("system", "offset", "position spread", "raw digits", "central digits")
     if args.markdown:   # one row per system and spread, one column per offset: "raw / central"
-        offsets = [f"{o:g}" for o in OFFSETS]
+        offsets = [f"{o:g}" for o in offsets]
         print("| system | position spread | " + " | ".join(f"at {o}" for o in offsets) + " |")
         print("|---|---|" + "|".join(["---:"] * len(offsets)) + "|")
         cells = {(r[0], r[2], r[1]): f"{r[3]:.1f} / {r[4]:.1f}" for r in rows}
-        for name in SYSTEMS:
-            for noise in NOISES:
+        for name in systems:
+            for noise in noises:
                 spread = "spec" if noise is None else f"{noise * 1e3:g} mm"
                 print(f"| {name} | {spread} | " + " | ".join(cells[(name, spread, o)] for o in offsets) + " |")
     else:

@@ -1,12 +1,13 @@
 """How long the loader takes on the largest and most hostile inputs it accepts or refuses.
 
-    PYTHONPATH=. python bench/hostile_load.py
+    PYTHONPATH=. python bench/hostile_load.py [--smoke]
 
 Prints one line per input: its size, the outcome (loaded, or the first line of the error) and the time.
 Every input is at most MAX_SPEC_BYTES (1 MiB); the loader is linear in the input size.
 """
 from __future__ import annotations
 
+import sys
 import time
 
 from treeringc import TreeringcError, load_spec_text
@@ -35,7 +36,9 @@ INPUTS = {
 }
 
 if __name__ == "__main__":
-    for title, data in INPUTS.items():
+    # --smoke: only the small inputs, to check that the script runs (tests/test_bench_smoke.py)
+    chosen = {k: v for k, v in INPUTS.items() if len(v) < 50_000} if "--smoke" in sys.argv[1:] else INPUTS
+    for title, data in chosen.items():
         started = time.perf_counter()
         try:
             spec = load_spec_text(data, "bench.yaml")

@@ -1,6 +1,6 @@
 """How compile time grows with the number of states, and with wide laws and high angle multiples.
 
-    PYTHONPATH=. python bench/scale_states.py [--quick]
+    PYTHONPATH=. python bench/scale_states.py [--quick | --smoke]
 
 Part 1 builds the moment system (lift, dependence, TreeRing, IR) for N independent and N chained linear
 states (x_i: 0.5*x_i [+ 0.1*x_{i-1}] + w) and prints seconds per N and the ratio t(N) / t(N/2): about 2 is
@@ -48,7 +48,9 @@ def chained_constants(n: int) -> bytes:
 
 
 if __name__ == "__main__":
-    sizes = (125, 250, 500) if "--quick" in sys.argv else (125, 250, 500, 1000, 2000)
+    # --smoke: tiny sizes, only to check that the script runs (tests/test_bench_smoke.py)
+    smoke = "--smoke" in sys.argv
+    sizes = (8, 16) if smoke else (125, 250, 500) if "--quick" in sys.argv else (125, 250, 500, 1000, 2000)
     for chained in (False, True):
         print(f"{'chained' if chained else 'independent'} states: N, seconds, ratio to N/2")
         previous = None
@@ -58,14 +60,14 @@ if __name__ == "__main__":
             print(f"  {n:5d}  {seconds:7.2f}  {ratio}")
             previous = seconds
     print("angle multiples (x: x + cos(k*theta), moments [x]): k, seconds")
-    for k in (16, 32, 64):
+    for k in (4,) if smoke else (16, 32, 64):
         print(f"  {k:5d}  {timed(angle_multiple(k)):7.2f}")
     print("wide uniform laws (x: cos(w), w uniform on [0, high]): high, seconds")
-    for high in ("150", "1e5", "1e300"):
+    for high in ("150",) if smoke else ("150", "1e5", "1e300"):
         print(f"  {high:>5}  {timed(wide_uniform(high)):7.2f}")
     print("chained constants (loading only): N, seconds, ratio to N/2")
     previous = None
-    for n in (7500, 15000, 30000):
+    for n in (100, 200) if smoke else (7500, 15000, 30000):
         started = time.perf_counter()
         load_spec_text(chained_constants(n), "bench.yaml")
         seconds = time.perf_counter() - started
