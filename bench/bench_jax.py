@@ -1,6 +1,6 @@
 """Jitted batched propagation in JAX (`--lang jax`) against the numpy module, in one run, on the CPU.
 
-    PYTHONPATH=$PWD python bench/bench_jax.py [--batch 10000] [--steps 100] [--trials 5] [--spec PATH ...]
+    PYTHONPATH=$PWD python bench/bench_jax.py [--batch 10000] [--steps 100] [--trials 5] [--spec PATH ...] [--smoke]
 
 For each spec (default: the car without inputs, specs/dubins.yaml, the car with inputs,
 specs/unicycle_inputs.yaml, and the car with run-time parameters, examples/noise_sweep/unicycle.yaml, with
@@ -125,7 +125,11 @@ def main(argv=None) -> int:
     parser.add_argument("--batch", type=int, default=10_000)
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--trials", type=int, default=5)
+    parser.add_argument("--smoke", action="store_true", help="tiny sizes, one spec, no float32 run: only checks "
+                        "that the script runs (tests/test_bench_smoke.py)")
     args = parser.parse_args(argv)
+    if args.smoke:
+        args.spec, args.batch, args.steps, args.trials = args.spec or DEFAULT_SPECS[:1], 4, 3, 1
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     import jax
 
@@ -150,7 +154,8 @@ def main(argv=None) -> int:
                                                                args.trials, jnp.float64)
             scale = np.max(np.abs(expected.reshape(-1, system.n_moments)), axis=0)
             difference = float(np.max(np.abs(np.asarray(result) - expected) / scale))
-            _, _, _, f32 = _jax_figures(jax, jax_module, m0, u, params, args.steps, args.trials, jnp.float32)
+            f32 = f64 if args.smoke else _jax_figures(jax, jax_module, m0, u, params, args.steps, args.trials,
+                                                      jnp.float32)[3]
             grad_compile, grad_run, wrt = _grad_figures(jax, jax_module, m0, u, params, args.steps, args.trials)
             print(f"| {path.name} | {system.n_moments} | {numpy_seconds:.3f} | {f64:.3f} | "
                   f"{numpy_seconds / f64:.1f}x | {f32:.3f} | {numpy_seconds / f32:.1f}x | {trace:.2f} | "

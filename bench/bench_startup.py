@@ -1,7 +1,7 @@
 """Start-up of `treeringc compile` as a process: a fresh compile, an up-to-date compile and `--check`, against
 the old path measured in the same run (`--force`: compile everything, as every run did before the stamp check).
 
-Run: python bench/bench_startup.py [--repeat N] [--spec FILE]
+Run: python bench/bench_startup.py [--repeat N] [--spec FILE] [--smoke]
 Prints, per target language, the median wall and CPU time of each case over N fresh processes, the ratio of
 the old path to the new one, and which of SymPy / numpy / Jinja each case imported. Goal (issue 17): an
 up-to-date compile and --check under 0.3 s, without SymPy.
@@ -59,12 +59,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--spec", default=str(ROOT / "specs" / "dubins.yaml"))
+    parser.add_argument("--smoke", action="store_true",
+                        help="tiny sizes: only checks that the script runs (tests/test_bench_smoke.py)")
     args = parser.parse_args()
+    languages = ("c",) if args.smoke else ("python", "c", "cpp")
+    if args.smoke:
+        args.repeat = 1
     baseline = measure(["--version"], args.repeat)
     print(f"floor, interpreter + click (treeringc --version): {baseline['median']:.3f} s wall, "
           f"{baseline['cpu']:.3f} s CPU (medians of {args.repeat})")
     print(f"{'target':8s} {'case':34s} {'wall':>8s} {'CPU':>8s}  imports")
-    for language in ("python", "c", "cpp"):
+    for language in languages:
         with tempfile.TemporaryDirectory() as out:
             base = ["compile", args.spec, "--lang", language, "-o", out]
 

@@ -1,6 +1,6 @@
 """Compile time of the paper's Dubins spec, end to end (load, lift, TreeRing, IR, Python rendering).
 
-Run: python bench/compile_dubins.py [--repeat N]
+Run: python bench/compile_dubins.py [--repeat N] [--smoke]
 Prints (1) the in-process compile time, median and best over N runs with every cache cleared, against a
 baseline measured in the same process: merely loading and parsing the spec; (2) the wall time of the
 `treeringc compile` command in a fresh process (interpreter start and imports included), against the
@@ -47,7 +47,12 @@ def fresh_process(command) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--smoke", action="store_true",
+                        help="tiny sizes: only checks that the script runs (tests/test_bench_smoke.py)")
     args = parser.parse_args()
+    processes = 1 if args.smoke else 3
+    if args.smoke:
+        args.repeat = 1
     once()  # imports and first-use caches are not what a user pays per compile
     times = [once() for _ in range(args.repeat)]
     baseline = statistics.median(load_only() for _ in range(args.repeat))
@@ -57,8 +62,8 @@ def main() -> None:
           f"(compile/load ratio {median / baseline:.0f}x)")
     with tempfile.TemporaryDirectory() as out:
         cli = [sys.executable, "-m", "treeringc.cli", "compile", str(SPEC), "-o", out]
-        command = statistics.median(fresh_process(cli) for _ in range(3))
-    imports = statistics.median(fresh_process([sys.executable, "-c", "import sympy"]) for _ in range(3))
+        command = statistics.median(fresh_process(cli) for _ in range(processes))
+    imports = statistics.median(fresh_process([sys.executable, "-c", "import sympy"]) for _ in range(processes))
     print(f"treeringc compile in a fresh process: {command * 1000:.0f} ms; `import sympy` alone: "
           f"{imports * 1000:.0f} ms (ratio {command / imports:.1f}x)")
 

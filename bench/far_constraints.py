@@ -1,6 +1,6 @@
 """Significant digits of a chance constraint's E[g] and Var[g] kept far from the origin, raw and central form.
 
-    PYTHONPATH=$PWD python bench/far_constraints.py [--steps 100] [--markdown]
+    PYTHONPATH=$PWD python bench/far_constraints.py [--steps 100] [--markdown] [--smoke]
 
 For the paper's car (disc), the unicycle with inputs (ellipse) and the double integrator (anchored
 half-space), the positions start at an offset with a normal position spread of 1 mm, both forms are
@@ -75,15 +75,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--markdown", action="store_true")
+    parser.add_argument("--smoke", action="store_true",
+                        help="tiny sizes: only checks that the script runs (tests/test_bench_smoke.py)")
     options = parser.parse_args()
+    systems, offsets = (dict(list(SYSTEMS.items())[-1:]), OFFSETS[-1:]) if options.smoke else (SYSTEMS, OFFSETS)
+    if options.smoke:
+        options.steps = 2
     rows = []
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         directory = Path(tmp)
-        for name, (constraint, _, _, positions) in SYSTEMS.items():
+        for name, (constraint, _, _, positions) in systems.items():
             origin = module_of(spec_text(name, 0.0, True), directory, f"{name}_origin")
             started = run(origin, options.steps)
-            for offset in OFFSETS:
+            for offset in offsets:
                 args = obstacles(name, np.random.default_rng(1))
                 far_args = {k: v + offset if k in POSITION_ARGS else v for k, v in args.items()}
                 central = module_of(spec_text(name, offset, True), directory, f"{name}_c{int(offset)}")

@@ -3,15 +3,18 @@ tiny size (its `--smoke` flag or small arguments) so that a change of the compil
 script broken unnoticed (issue 29). A new script without an entry in SMOKE fails
 `test_every_bench_script_has_a_smoke_entry`.
 
-The scripts run in this process (runpy, as `__main__`), so that the compiler's imports are paid once; their
+The scripts run in this process (runpy, as `__main__`), so that the compiler's imports are paid once, except
+those that import jax, which run in a fresh interpreter (they switch JAX's global precision to float64); their
 own subprocesses (compilers, fresh interpreters) see this tree first on PYTHONPATH. The figures they print
-at these sizes mean nothing; only that they run to the end is checked."""
+at these sizes mean nothing; only that they run to the end (and print, or write what they are asked to) is
+checked."""
 from __future__ import annotations
 
 import importlib.util
 import os
 import runpy
 import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -28,20 +31,19 @@ SMOKE = {
                            (), True),
     "bench_c_table.py": (["--cases", "car2", "--rounds", "1", "--timeout", "60"], (), True),
     "bench_central.py": (["--trials", "1"], (), True),
-    "bench_compile.py": (["--family", "car", "--orders", "2"], (), False),
+    "bench_compile.py": (["--family", "car", "--orders", "2", "--languages", "python"], (), False),
     "bench_constraints.py": (["--obstacles", "3", "--steps", "3", "--trials", "1"], (), True),
     "bench_dr_rrt.py": (["--smoke"], ("scipy",), False),
-    "bench_jax.py": (["--spec", str(ROOT / "specs" / "dubins.yaml"), "--batch", "8", "--steps", "3", "--trials", "1"],
-                    ("jax",), False),
+    "bench_jax.py": (["--smoke"], ("jax",), False),
     "bench_params.py": (["--trials", "1", "--repeats", "10"], (), True),
     "bench_python_step.py": (["--smoke"], (), False),
     "bench_sde.py": (["--smoke"], ("scipy", "mpmath"), True),
-    "bench_startup.py": (["--repeat", "1"], (), False),
+    "bench_startup.py": (["--smoke"], (), False),
     "bench_table_floor.py": (["--cases", "car2", "--trials", "1", "--rounds", "1"], (), True),
     "c_split_experiment.py": (["{tmp}/dubins.c", "8", "{tmp}/split.c"], (), False),
     "central_starts.py": (["--smoke"], (), False),
-    "compile_dubins.py": (["--repeat", "1"], (), False),
-    "far_constraints.py": (["--steps", "2"], (), False),
+    "compile_dubins.py": (["--smoke"], (), False),
+    "far_constraints.py": (["--smoke"], (), False),
     "far_from_origin.py": (["--smoke"], (), False),
     "hostile_load.py": (["--smoke"], (), False),
     "scale_states.py": (["--smoke"], (), False),
@@ -74,11 +76,19 @@ def test_bench_script_runs_at_a_tiny_size(name, tmp_path, monkeypatch, capsys):
     if needs_gcc and shutil.which("gcc") is None:
         pytest.skip("needs gcc")
     _prepare(name, tmp_path)
+    before = set(tmp_path.iterdir())
+    argv = [str(BENCH / name)] + [a.replace("{tmp}", str(tmp_path)) for a in arguments]
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
-    monkeypatch.setattr(sys, "argv", [str(BENCH / name)] + [a.replace("{tmp}", str(tmp_path)) for a in arguments])
-    monkeypatch.setattr(sys, "path", [str(BENCH)] + sys.path)
-    try:
-        runpy.run_path(str(BENCH / name), run_name="__main__")
-    except SystemExit as stop:
-        assert stop.code in (None, 0), f"{name} exited with {stop.code!r}"
-    assert capsys.readouterr().out.strip(), f"{name} printed nothing"
+    if "jax" in packages:
+        done = subprocess.run([sys.executable, *argv], capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, f"{name} exited with {done.returncode}\n{done.stderr}"
+        printed = done.stdout
+    else:
+        monkeypatch.setattr(sys, "argv", argv)
+        monkeypatch.setattr(sys, "path", [str(BENCH)] + sys.path)
+        try:
+            runpy.run_path(str(BENCH / name), run_name="__main__")
+        except SystemExit as stop:
+            assert stop.code in (None, 0), f"{name} exited with {stop.code!r}"
+        printed = capsys.readouterr().out
+    assert printed.strip() or set(tmp_path.iterdir()) - before, f"{name} printed and wrote nothing"
