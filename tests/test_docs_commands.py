@@ -370,7 +370,12 @@ def test_c_block_compiles(block, tmp_path):
         for struct in ELIDED_STRUCT.finditer(text):   # an abbreviated struct cannot be declared again
             assert f"typedef struct {struct.group(1)} {{" in header_text, f"{block}: no struct {struct.group(1)}"
         text = ELIDED_STRUCT.sub("", text)
-        if cxx:   # a default template argument may not be repeated
+        if cxx:   # C++ would take a differing declaration for an overload: each must be the header's own
+            flat = " ".join(header_text.split())
+            for declaration in re.split(r";\s*", re.sub(r"/\*.*?\*/", "", block.text, flags=re.S)):
+                declaration = " ".join(declaration.split())
+                assert not declaration or declaration in flat, f"{block}: not in {header}: {declaration}"
+            # ... and compiles again after it, but a default template argument may not be repeated
             text = f"namespace {system.name} {{\n" + text.replace("template <class Scalar = double>",
                                                                   "template <class Scalar>") + "}\n"
         text = f'#include "{header}"\n' + text
