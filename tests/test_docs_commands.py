@@ -50,7 +50,6 @@ LOOKS_LIKE_A_COMMAND = re.compile(r"^\s*(\$ |pip |python3? |PYTHONPATH=|treering
 MAPPED = {
     "python -m pytest": "the test suite itself (.ci/run runs it; tests/test_readme.py checks the README's form)",
     "python examples/jax_trajopt/trajopt.py": "tests/test_jax_trajopt.py",
-    "make -C examples/make": "tests/test_examples.py",
 }
 # Example scripts run here: the documented command with these arguments appended (later options win).
 EXAMPLE_SIZES = {
@@ -170,8 +169,7 @@ def test_every_mapping_is_used_and_names_a_test():
     for key, target in MAPPED.items():
         name = re.search(r"tests/\w+\.py", target)
         assert name is None or (ROOT / name.group(0)).is_file(), target
-        assert any(u == key or u.startswith(key + " ") for u in used) or key == "make -C examples/make", \
-            f"MAPPED entry {key!r} matches no documented command"
+        assert any(u == key or u.startswith(key + " ") for u in used), f"MAPPED entry {key!r} matches no command"
 
 
 def test_pip_commands_install_from_a_clone_or_a_wheel():
@@ -209,6 +207,12 @@ def workspaces(tmp_path_factory):
     return workspace
 
 
+def _env(**extra) -> dict:
+    """The environment of a child process: this tree first on the path."""
+    path = os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p])
+    return dict(os.environ, PYTHONPATH=path, **extra)
+
+
 def _run_treeringc(tokens, cwd: Path):
     tokens = _without_assignments(tokens)
     args = tokens[3:] if tokens[0] == "python" else tokens[1:]
@@ -236,8 +240,7 @@ def _shell_cases():
 def test_documented_commands_run(doc, workspaces, monkeypatch):
     cwd = workspaces(doc)
     monkeypatch.chdir(cwd)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p]),
-               MPLBACKEND="Agg")
+    env = _env(MPLBACKEND="Agg")
     for block, tokens in [(b, t) for b, t in _shell_cases() if b.doc == doc]:
         kind, shown = _kind(tokens), f"{block}: {' '.join(tokens)}"
         if kind == "treeringc":
@@ -262,7 +265,7 @@ def test_documented_commands_run(doc, workspaces, monkeypatch):
 
 
 def test_inline_python_c_commands_run():
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
+    env = _env()
     for doc, tokens in _inline_python_c():
         done = subprocess.run([sys.executable, *tokens[1:]], env=env, capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, f"{doc}: {' '.join(tokens)}\n{done.stderr}"
