@@ -49,7 +49,7 @@ from treeringc import render  # noqa: E402
 from treeringc.options import Options  # noqa: E402
 from treeringc.backends.shared import c_table  # noqa: E402
 from treeringc.backends.c.printer import CPrinter  # noqa: E402
-from treeringc.backends.shared.c_family import _CoefficientNames  # noqa: E402
+from treeringc.backends.shared.c_step import CoefficientNames  # noqa: E402
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 HARNESS = TIMING_HEAD + r"""static double traj[101 * NM], u[100 * NI];
@@ -124,7 +124,7 @@ SUM_BASE = 1 << 20
 def variant_source(system, paired: bool, pack: int, unrolled: bool, shared: bool = False) -> str:
     """A C step NAME_step(m, u, out) over the layout described in the module docstring."""
     printer = CPrinter()
-    table = c_table.context(system, printer, printer.function_name, _CoefficientNames)
+    table = c_table.context(system, printer, printer.function_name, CoefficientNames)
     n = system.n_moments
     used = table["used_atoms"]
     powers = {tuple(t.input_powers[j] for j in used) for terms in system.updates for t in terms}
