@@ -22,7 +22,7 @@ import sympy
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from treeringc.backends import render  # noqa: E402
+from treeringc import render  # noqa: E402
 from treeringc.algebra.central import joint_central_moment  # noqa: E402
 from treeringc.laws.gaussian import GaussianComponent, JointLaw  # noqa: E402
 from treeringc.options import Options  # noqa: E402
@@ -80,7 +80,8 @@ def main() -> None:
         two, two_module = module_of(TWO_ANGLES, Path(directory))
         print("heading spread (rad) | pose (x, y, theta) at 5e6, 1 cm | two correlated angles")
         print("---|---:|---:")
-        for spread in ("0.1", "0.01", "0.001", "0.0001"):
+        # --smoke: one spread, only to check that the script runs (tests/test_bench_smoke.py)
+        for spread in ("0.1",) if "--smoke" in sys.argv[1:] else ("0.1", "0.01", "0.001", "0.0001"):
             v = R(spread) ** 2
             one = worst(pose, pose_module, ("x", "y", "theta"), ("poly", "poly", "angle"),
                         [R(5000000), R(-3000000), R(7, 10)],
