@@ -12,7 +12,7 @@ from typing import Optional
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from ...ir.system import MomentSystem
+from ...ir.types import MomentSystem
 from ...options import Options
 from .terms import (TermPrinter, comment_lines, constraint_data, exponential_data, phase_text, program_lines, stamp,
                     sum_lines)
