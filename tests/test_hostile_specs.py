@@ -161,7 +161,9 @@ def test_states_without_initial_laws_get_a_note_that_only_point_starts_work(tmp_
     monkeypatch.chdir(tmp_path)
     (tmp_path / "spec.yaml").write_text(spec())
     result = CliRunner().invoke(main, ["compile", "spec.yaml", "-o", "out"])
-    assert result.exit_code == 0 and result.stderr == note + "\n"
+    assert result.exit_code == 0 and result.stderr.startswith(note + "\ntreeringc: wrote out/")
+    quiet = CliRunner().invoke(main, ["compile", "spec.yaml", "-o", "out", "-q", "--force"])
+    assert quiet.exit_code == 0 and quiet.stderr == note + "\n"
     (tmp_path / "bad.yaml").write_text(spec(states="states:\n  x: x + z\n"))
     failed = CliRunner().invoke(main, ["compile", "spec.yaml", "bad.yaml", "-o", "out2"])
     assert failed.exit_code == 2 and "note:" not in failed.stderr.split("error:")[0]

@@ -13,6 +13,7 @@ import errno
 import math
 import os
 import signal
+import time
 import sys
 import traceback
 from pathlib import Path
@@ -214,11 +215,13 @@ STDOUT = "-"   # as -o: write the single output file to standard output
 @click.option("--depfile-target", "depfile_targets", multiple=True, metavar="TARGET",
               help="Name TARGET instead of the outputs as the depfile rule's target (repeatable; like cc -MT).")
 @click.option("--list-outputs", is_flag=True, help="Print the paths a compile would write, one a line; write nothing.")
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing on success (no summary line).")
 @budget_options
 @click.pass_context
 def compile_command(ctx, spec_paths, language, output, precision, templates, step_style, force, check, diff,
-                    depfile, depfile_targets, list_outputs, **budget) -> None:
+                    depfile, depfile_targets, list_outputs, quiet, **budget) -> None:
     """Compile each SPEC ('-' reads standard input) into a moment propagator."""
+    started = time.monotonic()
     options = _options(**budget, precision=precision, templates=templates, step_style=step_style)
     _check_compile_usage(spec_paths, language, output, check or diff, depfile, depfile_targets, list_outputs)
 
@@ -250,9 +253,11 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, ste
             ctx.exit(report.exit_code)
         else:
             extra = (batch.depfile(depfile, depfile_targets),) if depfile else ()
-            write(batch.planned + extra, batch.protected())
+            written = write(batch.planned + extra, batch.protected())
             for note in batch.notes:     # after the outputs, so that no error follows a note
                 click.echo(note, err=True)
+            if not quiet:
+                click.echo(batch.summary_line(written, time.monotonic() - started), err=True)
 
     _run(ctx, action)
 

@@ -30,6 +30,7 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
     rules: List[Rule] = []
     diagnostics = []
     notes = []      # said only when every spec compiled: an error should not come after a note
+    summaries = []  # one phrase per compiled spec, for the line a successful compile prints
     sources = {}
     templates = template_inputs(options.templates)
     for path in spec_paths:
@@ -41,7 +42,9 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
             if names_only:
                 files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
             else:
-                files = render(build_system(spec, options, progress), language, options=options)
+                system = build_system(spec, options, progress)
+                files = render(system, language, options=options)
+                summaries.append(f"{system.name}: {system.n_moments} moments, {system.coordinates}, {system.form}")
         except TreeringcError as exc:
             diagnostics += exc.diagnostics
             sources.update(exc.sources)   # the text of a spec read from '-' cannot be read again later
@@ -53,7 +56,7 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
         error = TreeringcError(diagnostics)
         error.sources.update(sources)
         raise error
-    batch = Batch(tuple(planned), tuple(rules), templates, tuple(notes))
+    batch = Batch(tuple(planned), tuple(rules), templates, tuple(notes), tuple(summaries))
     check_plan(batch.planned, batch.protected())
     return batch
 

@@ -107,6 +107,20 @@ class Batch:
     rules: Tuple[Rule, ...]                # one depfile rule per spec
     template_files: Tuple[str, ...]        # --templates and the files below it (inputs of every rule)
     notes: Tuple[str, ...] = ()            # said after a successful run (spec.notes)
+    summaries: Tuple[str, ...] = ()        # per compiled spec: "name: N moments, coordinates, form"
+
+    def summary_line(self, written: Sequence[Path], seconds: float) -> str:
+        """The one line a successful compile prints: what was written (or that all was current), the
+        basis of each spec compiled, and the time taken."""
+        outputs = [str(item.path) for item in self.planned]
+        if not self.summaries:
+            return f"treeringc: up to date: {', '.join(outputs)}"
+        changed = {str(path) for path in written}
+        unchanged = len(outputs) - len(changed)
+        what = f"wrote {', '.join(o for o in outputs if o in changed)}" if changed else "nothing to write"
+        if changed and unchanged:
+            what += f" ({unchanged} unchanged)"
+        return f"treeringc: {what} ({'; '.join(self.summaries)}) in {seconds:.2f} s"
 
     def depfile(self, path: str, targets: Sequence[str] = ()) -> PlannedFile:
         """The Make rules of this run; `targets` (like `cc -MT`) replaces the outputs as the targets."""

@@ -1,0 +1,33 @@
+"""The one line a successful `treeringc compile` prints (unless -q): what it wrote, each spec's basis
+(moments, coordinates, form) and the time; an up-to-date run says so."""
+import re
+from pathlib import Path
+
+from click.testing import CliRunner
+
+from treeringc.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+DUBINS = ROOT / "specs" / "dubins.yaml"
+
+
+def compile_(*args):
+    return CliRunner().invoke(main, ["compile", *map(str, args)], catch_exceptions=False)
+
+
+def test_a_compile_says_what_it_wrote_and_the_basis(tmp_path):
+    result = compile_(DUBINS, "--lang", "c", "-o", tmp_path)
+    assert result.exit_code == 0 and result.stdout == ""
+    (line,) = result.stderr.splitlines()
+    assert re.fullmatch(rf"treeringc: wrote {tmp_path}/dubins\.h, {tmp_path}/dubins\.c "
+                        r"\(dubins: 20 moments, raw, reduced\) in [0-9]+\.[0-9]{2} s", line), line
+
+
+def test_an_up_to_date_compile_says_so_and_quiet_says_nothing(tmp_path):
+    assert compile_(DUBINS, "-o", tmp_path).exit_code == 0
+    again = compile_(DUBINS, "-o", tmp_path)
+    assert again.exit_code == 0 and again.stderr == f"treeringc: up to date: {tmp_path}/dubins.py\n"
+    forced = compile_(DUBINS, "-o", tmp_path, "--force")
+    assert "nothing to write (dubins: 20 moments" in forced.stderr
+    assert compile_(DUBINS, "-o", tmp_path, "--force", "-q").stderr == ""
+    assert compile_(DUBINS, "-o", tmp_path, "-q").stderr == ""
