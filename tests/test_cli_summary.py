@@ -31,3 +31,12 @@ def test_an_up_to_date_compile_says_so_and_quiet_says_nothing(tmp_path):
     assert "nothing to write (dubins: 20 moments" in forced.stderr
     assert compile_(DUBINS, "-o", tmp_path, "--force", "-q").stderr == ""
     assert compile_(DUBINS, "-o", tmp_path, "-q").stderr == ""
+
+
+def test_precision_float_is_refused_where_it_would_do_nothing(tmp_path):
+    for language, hint in (("cpp", "NAME::step<float>"), ("python", "float64"), ("jax", "jax_enable_x64")):
+        result = compile_(DUBINS, "--lang", language, "--precision", "float", "-o", tmp_path)
+        assert result.exit_code == 2 and "--precision applies to --lang c only" in result.stderr, result.stderr
+        assert hint in result.stderr
+    assert list(tmp_path.iterdir()) == []
+    assert compile_(DUBINS, "--lang", "c", "--precision", "float", "-o", tmp_path).exit_code == 0

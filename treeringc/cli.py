@@ -224,6 +224,11 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, ste
     started = time.monotonic()
     options = _options(**budget, precision=precision, templates=templates, step_style=step_style)
     _check_compile_usage(spec_paths, language, output, check or diff, depfile, depfile_targets, list_outputs)
+    if precision != "double" and language != "c":
+        hint = {"cpp": "the C++ header is a template over its scalar type: call NAME::step<float>(...) instead",
+                "python": "the numpy module computes in float64", "jax": "the JAX module computes in the dtype "
+                "JAX is configured for (float32 unless jax_enable_x64 is set)"}.get(language, "")
+        raise click.UsageError(f"--precision applies to --lang c only; {hint}")
 
     def action():
         from .build.uptodate import current_batch
