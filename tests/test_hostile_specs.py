@@ -263,3 +263,14 @@ def test_state_names_equal_to_generated_identifiers_do_not_clash(tmp_path):
         np.testing.assert_allclose(trajectory[:, module.INDEX[name]], np.arange(4.0), atol=1e-12)
     # m and u share the disturbance: E[m u] = E[m^2] = Var + mean^2 = t + t^2
     np.testing.assert_allclose(trajectory[:, module.INDEX["m*u"]], np.arange(4.0) + np.arange(4.0) ** 2, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["states", "params"])
+def test_states_named_like_the_start_functions_keywords_are_refused(name):
+    """initial_moments(*, params=None, **point) and initial_moments_gaussian(mean, cov, /, states=None, *,
+    params=None, **point) take states as keywords: a state of one of their keyword names could not be passed."""
+    with pytest.raises(SpecError, match=f"state name '{name}' is a keyword argument of the generated "
+                                        "initial_moments"):
+        load(_declaring("state", name))
+    for kind in ("disturbance", "input", "constant"):
+        load(_declaring(kind, name))

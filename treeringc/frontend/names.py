@@ -5,7 +5,7 @@ State, input, disturbance and constant names reach generated code only inside st
 s1, step), and constants are substituted at compile time, so C, C++ and math.h names (`y1`, `time`, `len`,
 `lambda`) are free to use. What is reserved, with its reason (`reserved_reason`):
 - `cos`, `sin`, `pi`: the expression grammar's own names;
-- for states, Python's hard keywords: `initial_moments(NAME=value)` takes states as keyword arguments;
+- for states, Python's hard keywords and the start functions' own keyword arguments (`states`, `params`): `initial_moments(NAME=value)` takes states as keyword arguments;
 - names with leading or double underscores (C and C++ reserve them; kept so names stay portable).
 The spec's `name` *is* an identifier in every target (the C prefix, the C++ namespace, the Python module
 name, the header file names), so it is checked against every keyword, builtin and library name
@@ -120,7 +120,12 @@ PYTHON_KEYWORDS = frozenset("""
 False None True and as assert async await break class continue def del elif else except finally for from
 global if import in is lambda nonlocal not or pass raise return try while with yield
 """.split()) | frozenset(keyword.kwlist)
-STATE_RESERVED = GRAMMAR_NAMES | PYTHON_KEYWORDS
+# The generated Python and JAX modules take states as keyword arguments beside these keyword arguments of
+# their own (initial_moments(*, params=None, **point), initial_moments_gaussian(mean, cov, /, states=None, *,
+# params=None, **point)): a state of one of these names could not be passed. (`mean` and `cov` are
+# positional-only, so states may take those names.)
+START_KEYWORDS = frozenset(("states", "params"))
+STATE_RESERVED = GRAMMAR_NAMES | PYTHON_KEYWORDS | START_KEYWORDS
 # Spec names are identifiers in generated code: everything below is reserved for them.
 RESERVED = C_KEYWORDS | CPP_KEYWORDS | LIBC_NAMES | PYTHON_NAMES | GENERATED_NAMES
 # What the JSON Schema states: independent of the running Python (equal to RESERVED on 3.11 to 3.13).
@@ -133,6 +138,9 @@ def reserved_reason(name: str, what: str = "state") -> str | None:
         return "a function or constant of the expression grammar"
     if what == "state" and name in PYTHON_KEYWORDS:
         return "a Python keyword (initial_moments(NAME=...) of the generated module takes states as keywords)"
+    if what == "state" and name in START_KEYWORDS:
+        return ("a keyword argument of the generated initial_moments / initial_moments_gaussian, which also take "
+                "states as keywords")
     if name.startswith("_") or "__" in name:
         return "reserved (leading or double underscores)"
     return None

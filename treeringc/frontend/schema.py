@@ -216,7 +216,7 @@ def spec_schema() -> dict:
             "state_name": {"type": "string", "pattern": NAME_PATTERN, "maxLength": MAX_NAME_LENGTH,
                            "not": {"enum": sorted(STATE_RESERVED)},
                            "description": "A name (see `name`) that is no Python keyword either: the generated "
-                                          "initial_moments takes states as keyword arguments."},
+                                          "initial_moments takes states as keyword arguments (beside its own `states` and `params`)."},
             "number": _number(),
             "positive": _positive(),
             "expression": expression,
