@@ -40,3 +40,14 @@ def test_precision_float_is_refused_where_it_would_do_nothing(tmp_path):
         assert hint in result.stderr
     assert list(tmp_path.iterdir()) == []
     assert compile_(DUBINS, "--lang", "c", "--precision", "float", "-o", tmp_path).exit_code == 0
+
+
+def test_a_file_name_with_an_escape_sequence_reaches_the_terminal_escaped(tmp_path, monkeypatch):
+    """An OSC sequence (set the terminal title) in a spec's file name, in an error message."""
+    monkeypatch.chdir(tmp_path)
+    name = "bad\x1b]0;owned\x07.yaml"
+    Path(name).write_text("treeringc: 1\nname: demo\nstates: {x: x + y}\nmoments: [x]\n")
+    result = compile_(name, "-o", "out")
+    assert result.exit_code == 2
+    assert "\x1b" not in result.stderr and "\x07" not in result.stderr
+    assert result.stderr.startswith("bad\\u001b]0;owned\\u0007.yaml:3:"), result.stderr

@@ -65,7 +65,8 @@ class Location:
         return Location(self.file, self.line, self.col + columns)
 
     def __str__(self) -> str:
-        return f"{self.file}:{self.line}:{self.col}"
+        # a file name is user text too: an escape sequence in it must not reach the terminal
+        return f"{printable(self.file)}:{self.line}:{self.col}"
 
 
 @dataclass(frozen=True)
