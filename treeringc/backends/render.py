@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Optional, Tuple
 from ..errors import Location, SpecError
 from ..options import LANGUAGES, Options  # noqa: F401 - LANGUAGES re-exported
 from .escape import FILTERS, refuse_raw_user_text
-from .stamps import GeneratedFile, body_placeholder, options_key, seal
+from .stamps import GeneratedFile, body_placeholder, checked_template_file, options_key, seal
 
 if TYPE_CHECKING:
     import jinja2
@@ -35,6 +35,22 @@ def _python_tuple(values) -> str:
     return repr(values)
 
 
+def _checked_loader(directories):
+    """A FileSystemLoader that reads only regular files of a sane size (stamps.checked_template_file)."""
+    import jinja2
+
+    class CheckedLoader(jinja2.FileSystemLoader):
+        def get_source(self, environment, template):
+            for directory in self.searchpath:
+                path = Path(directory) / template
+                if path.exists() or path.is_symlink():
+                    checked_template_file(path)
+                    break
+            return super().get_source(environment, template)
+
+    return CheckedLoader(list(directories))
+
+
 @functools.lru_cache(maxsize=16)
 def environment(directories: Tuple[str, ...]) -> jinja2.Environment:
     """One environment per template search path, kept for the process, so each template is compiled once
@@ -43,7 +59,7 @@ def environment(directories: Tuple[str, ...]) -> jinja2.Environment:
     import jinja2
 
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(list(directories)),
+        loader=_checked_loader(directories),
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
         lstrip_blocks=True,

@@ -25,6 +25,22 @@ class GeneratedFile:
     content: str
 
 
+MAX_TEMPLATE_BYTES = 16 << 20   # the largest built-in template is ~40 KB; anything near this is a mistake
+
+
+def checked_template_file(path: Path) -> int:
+    """The size of the custom template file at `path`, which must be a regular file of a sane size: a
+    device (a link to /dev/zero) or a huge file would otherwise be read whole into memory."""
+    from ..errors import Location, SpecError
+
+    if not path.is_file():
+        raise SpecError(Location(str(path)), "template error: not a regular file")
+    size = path.stat().st_size
+    if size > MAX_TEMPLATE_BYTES:
+        raise SpecError(Location(str(path)), f"template error: larger than {MAX_TEMPLATE_BYTES >> 20} MiB")
+    return size
+
+
 def templates_digest(templates: Optional[Path]) -> str:
     """sha256 over the relative path and content of every file below `templates` (hidden ones skipped,
     as in depfiles); the directory's own location does not count, so a checkout anywhere gives one key."""
@@ -35,6 +51,7 @@ def templates_digest(templates: Optional[Path]) -> str:
         for name in sorted(f for f in files if not f.startswith(".")):
             path = Path(directory) / name
             relative = path.relative_to(root).as_posix().encode("utf-8", "surrogateescape")
+            checked_template_file(path)
             data = path.read_bytes()
             digest.update(b"%d:%s%d:" % (len(relative), relative, len(data)) + data)
     return digest.hexdigest()

@@ -1,5 +1,5 @@
-"""The one line a successful `treeringc compile` prints (unless -q): what it wrote, each spec's basis
-(moments, coordinates, form) and the time; an up-to-date run says so."""
+"""Issue 30 at the command line: the one line a successful `treeringc compile` prints (unless -q), options that
+would do nothing, user text that reaches the terminal, templates that are not files."""
 import re
 from pathlib import Path
 
@@ -51,3 +51,13 @@ def test_a_file_name_with_an_escape_sequence_reaches_the_terminal_escaped(tmp_pa
     assert result.exit_code == 2
     assert "\x1b" not in result.stderr and "\x07" not in result.stderr
     assert result.stderr.startswith("bad\\u001b]0;owned\\u0007.yaml:3:"), result.stderr
+
+
+def test_a_custom_template_that_is_a_device_is_a_template_error(tmp_path):
+    templates = tmp_path / "templates" / "python"
+    templates.mkdir(parents=True)
+    (templates / "module.py.jinja").symlink_to("/dev/zero")
+    result = compile_(DUBINS, "--templates", tmp_path / "templates", "-o", tmp_path / "out")
+    assert result.exit_code == 2, result.stderr
+    assert result.stderr == f"{templates}/module.py.jinja:1:1: error: template error: not a regular file\n"
+    assert not (tmp_path / "out").exists()
