@@ -245,7 +245,9 @@ def test_no_finite_closure_under_the_generator_names_the_growing_chain():
         system_of(text, Options(budget=Budget(max_degree=20, max_seconds=20)))
     message = info.value.format()
     assert "x -> x^2 -> x^3" in message and "degree above 20" in message
-    assert message.startswith("test.yaml:7:11: error:"), message   # where x was requested
+    # at the drift that raises the degree (issue 30), no longer where x was requested
+    assert message.startswith("test.yaml:6:14: error: the model has no finite moment closure: the drift of 'x' "
+                              "contains x^2"), message
 
 
 def test_basis_prints_the_moment_ode(tmp_path):

@@ -16,9 +16,25 @@ from .lift import LiftedSystem
 def growth_witness(system: LiftedSystem) -> Optional[Tuple[int, Tuple[int, ...]]]:
     """(lifted variable, state part of one monomial of its update) that raises the weighted degree each
     round, or None when degree weights exist (then the closure is finite)."""
-    n = len(system.variables)
+    return _witness(len(system.variables), system.updates)
+
+
+def sde_growth_witness(sde) -> Optional[Tuple[int, Tuple[int, ...]]]:
+    """The same for an SDE (a LiftedSDE): the generator takes x^a to terms x^(a - e_i) f_i of the drift and
+    x^(a - e_i - e_j) g_i g_j of the diffusion, so the weights must bound f_i like an update and g_i^2 like
+    an update of twice the weight; f_i + sum_k g_ik^2 stands for both."""
+    updates = []
+    for drift, diffusion in zip(sde.drift, sde.diffusion):
+        pseudo = drift
+        for g in diffusion:
+            pseudo = pseudo + g * g
+        updates.append(pseudo)
+    return _witness(len(sde.lifted.variables), updates)
+
+
+def _witness(n: int, updates) -> Optional[Tuple[int, Tuple[int, ...]]]:
     monomials = []
-    for update in system.updates:
+    for update in updates:
         monomials.append([tuple((j, m[j]) for j in range(n) if m[j]) for m in update.itermonoms()])
     weights = [1] * n
     culprit = None

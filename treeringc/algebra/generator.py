@@ -24,9 +24,11 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import mpmath
 
-from ..errors import SpecError
+from ..errors import NoClosureError, SpecError
 from .lift import LiftedSDE
-from .treering import CANCELLATION, Budget, Completion, Term, _check_budget, _evaluate, _graded, moment_name
+from .closure import sde_growth_witness
+from .treering import (CANCELLATION, Budget, Completion, Term, _check_budget, _evaluate, _graded, _growing_chain,
+                       moment_name)
 
 PRECISION_DIGITS = 50
 GROWTH_HINT = ("a drift of degree above 1, or a diffusion of degree above 1 in the states, raises the degree of "
@@ -140,7 +142,8 @@ def moment_ode(sde: LiftedSDE, budget: Budget = Budget(),
             position += 1
             if progress is not None:
                 progress(position, len(basis))
-            _check_budget(system, basis, parents, budget, started, degree, GROWTH_HINT)
+            _check_budget(system, basis, parents, budget, started, degree, GROWTH_HINT,
+                          witness=lambda reason: _explain_sde_growth(sde, basis, parents, reason))
     return MomentODE(tuple(basis), tuple(parents), tuple(rhs), tuple(blame.items()))
 
 
@@ -256,3 +259,27 @@ def _closure(reach: List[List[bool]]) -> List[List[bool]]:
             if len(grown) > len(rows[i]):
                 rows[i], changed = grown, True
     return [[j in rows[i] for j in range(size)] for i in range(size)]
+
+
+def _explain_sde_growth(sde: LiftedSDE, basis, parents, stopped_at: str):
+    """At a budget stop: if the drift or diffusion forces the degree up, say so at the drift (or the
+    diffusion) that does, as the discrete diagnosis names the update; else None (the stop is the budget's)."""
+    witness = sde_growth_witness(sde)
+    if witness is None:
+        return None
+    system = sde.lifted
+    i, term = witness
+    variable = system.variables[i]
+    state = next(s for s in system.spec.states if s.name == variable.state)
+    drift_has_it = state.drift is not None and any(
+        tuple(m[:len(system.variables)]) == term for m in sde.drift[i].itermonoms())
+    where = state.drift if drift_has_it or not state.diffusion else state.diffusion[0][1]
+    part = "drift" if where is state.drift else "diffusion"
+    shown, _ = _growing_chain(system, basis, parents)
+    raise NoClosureError(
+        where.location,
+        f"the model has no finite moment closure: the {part} of '{variable.name}' contains "
+        f"{moment_name(term, system.names)}, which raises the degree of every moment of '{variable.name}' under "
+        f"the generator (the basis grows along " + " -> ".join(shown) + f"; stopped at {stopped_at})",
+        "exact closure needs a drift of degree at most 1 and a diffusion of degree at most 1 in the states they "
+        "feed back into; this model needs an approximate closure, which treeringc does not make")

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Tuple
 
 import mpmath
+import sympy
 from mpmath import libmp
 
 from .closure import growth_witness
@@ -380,26 +381,39 @@ UPDATE_GROWTH_HINT = "an update of degree above 1 in a state raises the degree o
 
 
 def _check_budget(system: LiftedSystem, basis, parents, budget: Budget, started: float, degree: int,
-                  growth_hint: str = UPDATE_GROWTH_HINT, early: bool = False) -> None:
-    """`early`: explain structural growth before the budget runs out (the discrete updates' TreeRing)."""
+                  growth_hint: str = UPDATE_GROWTH_HINT, early: bool = False, witness=None) -> None:
+    """`early`: explain structural growth before the budget runs out (the discrete updates' TreeRing).
+    `witness`: a function of the budget reached returning what closure.growth_witness says of the system
+    (by default, of its discrete updates), or raising its own diagnosis: a budget stop says the degree keeps growing only when the model's structure forces it."""
     # The requested degree is read only past EARLY_DEGREE: computing it per moment would be quadratic.
     if (early and degree > EARLY_DEGREE and degree > 2 * _requested_degree(system)
             and budget.max_degree <= Budget.max_degree):
         _explain_growth(system, basis, parents)
     reason = None
     if len(basis) > budget.max_moments:
-        reason = (f"more than {budget.max_moments} moments", "raise the limit with --max-moments")
+        reason = (f"more than {budget.max_moments} moments", "raise the limit with --max-moments",
+                  f"--max-moments limit ({budget.max_moments})")
     elif degree > budget.max_degree:
-        reason = (f"a moment of degree above {budget.max_degree}", "raise the limit with --max-degree")
+        reason = (f"a moment of degree above {budget.max_degree}", "raise the limit with --max-degree",
+                  f"--max-degree limit ({budget.max_degree})")
     elif time.monotonic() - started > budget.max_seconds:
-        reason = (f"{budget.max_seconds:g} seconds", "raise the limit with --max-seconds")
+        reason = (f"{budget.max_seconds:g} seconds", "raise the limit with --max-seconds",
+                  f"time budget ({budget.max_seconds:g} s, --max-seconds)")
     if reason is None:
         return
     shown, location = _growing_chain(system, basis, parents)
+    if (witness or (lambda _: growth_witness(system)))(reason[0]):
+        raise NoClosureError(location,
+                             f"no finite moment closure found within {reason[0]}: the degree keeps growing along "
+                             + " -> ".join(shown),
+                             f"{reason[1]}, or change the model: {growth_hint}")
+    # No structural growth: the model may close beyond the budget, so say only where the search stopped.
     raise NoClosureError(location,
-                         f"no finite moment closure found within {reason[0]}: the degree keeps growing along "
-                         + " -> ".join(shown),
-                         f"{reason[1]}, or change the model: {growth_hint}")
+                         f"the completion stopped at the {reason[2]} before the basis closed "
+                         f"({len(basis)} moments so far, up to degree {degree}; the deepest came along "
+                         + " -> ".join(shown) + ")",
+                         f"{reason[1]}: the model's updates do not force the degree to grow, so a larger budget "
+                         "may close it")
 
 
 def _growing_chain(system: LiftedSystem, basis, parents):
@@ -434,13 +448,26 @@ def _explain_growth(system: LiftedSystem, basis, parents) -> None:
     state = next(s for s in system.spec.states if s.name == variable.state)
     shown, _ = _growing_chain(system, basis, parents)
     raise NoClosureError(
-        state.update.location,
+        _culprit_location(state, system, term),
         f"the model has no finite moment closure: the update of '{variable.name}' contains "
         f"{moment_name(term, system.names)}, which raises the degree of every moment of '{variable.name}' "
         f"(the basis grows along " + " -> ".join(shown) + ")",
         "exact closure needs a degree no update raises: a state's update may be nonlinear only in states it "
         "does not feed back into (y: y + x^2 with x: x + w closes); this model needs an approximate closure, "
         "which treeringc does not make")
+
+
+def _culprit_location(state, system: LiftedSystem, term) -> object:
+    """Where the monomial `term` of a state's update was written: the update itself, or, for the
+    Euler-Maruyama step of an SDE, the drift when the drift has that degree (else the diffusion)."""
+    if state.drift is None:
+        return state.update.location
+    symbols = [system.spec.symbol(name) for name in system.spec.state_names]
+    try:
+        drift_degree = sympy.Poly(state.drift.expr, *symbols).total_degree()
+    except sympy.PolynomialError:     # cos/sin of an angle: not a polynomial in the states
+        return state.drift.location
+    return state.drift.location if drift_degree >= sum(term) else state.update.location
 
 
 def _request_location(system: LiftedSystem, basis, parents, index: int):
