@@ -24,6 +24,7 @@ from .backends.render import GeneratedFile, render
 from .errors import NoClosureError, SpecError
 from .frontend.spec import Spec, load_spec
 from .ir import MomentSystem, build_ir, float_terms, runtime_exponential, time_notes
+from .ir.validate import check_finite
 from .laws.moment_values import DisturbanceMoments, disturbance_moments
 from .options import Options
 
@@ -200,6 +201,7 @@ def build_system(spec: Spec, options: Options = Options(),
     state = Compilation.start(spec, options, progress)
     for compile_pass in EXACT_SDE_PASSES if state.exact else DISCRETE_PASSES:
         state = compile_pass(state)
+    check_finite(spec, state.system)     # no backend can print an overflow: each is the spec's error
     return state.system
 
 
