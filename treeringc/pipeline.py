@@ -24,7 +24,7 @@ from .backends.render import GeneratedFile, render
 from .errors import NoClosureError, SpecError
 from .frontend.spec import Spec, load_spec
 from .ir import MomentSystem, build_ir, float_terms, runtime_exponential, time_notes
-from .laws.moment_values import DisturbanceMoments, disturbance_moments
+from .laws.moment_values import DisturbanceMoments, centred_moments, disturbance_moments
 from .options import Options
 
 __all__ = ["Options", "build_system", "compile_spec"]
@@ -111,7 +111,8 @@ def lift_discrete(state: Compilation) -> Compilation:
 def plan_central_shape(state: Compilation) -> Compilation:
     if not state.central:
         return state
-    return replace(state, shape=central_shape(state.lifted, state.dependence, state.values, state.form))
+    values = centred_moments(state.values)     # disturbances enter as E[w] + (w - E[w])
+    return replace(state, values=values, shape=central_shape(state.lifted, state.dependence, values, state.form))
 
 
 def run_treering(state: Compilation) -> Compilation:

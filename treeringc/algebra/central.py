@@ -54,6 +54,7 @@ from ..laws.central_moments import _binomial, sub_indices
 # the initial laws' central moments are law moments (laws.central_moments); named here too for the IR
 from ..laws.central_moments import (central_closed_form, central_law_moment,  # noqa: F401
                                     joint_central_moment, symbolic_central_law_moment)
+from ..laws.central_moments import disturbance_mean
 from ..laws.moment_values import DisturbanceMoments
 from .treering import Shape, raw_shape
 
@@ -128,17 +129,23 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
         """E[w^gamma] as (folded number, run-time moment indices); a number 0: structurally zero."""
         return moments.split_value(gamma) if parametric else (moments.value(gamma), ())
 
-    # 1. f_i(mu + delta, ...) as dicts over [delta | dist | inputs | constants | parameters | mu].
+    # 1. f_i(mu + delta, E[w] + (w - E[w]), ...) as dicts over [delta | dist | inputs | constants | parameters
+    # | mu | run-time means]: a disturbance with a mean enters centred (`moments` gives the central moments
+    # of its pow atom), its mean a number in the coefficient or a run-time factor.
+    mean_of = _disturbance_means(system, moments)
+    runtime_means = sorted({r for kind, r in mean_of.values() if kind == "runtime"})
+    mean_slot = {r: k for k, r in enumerate(runtime_means)}
     shifted: List[Dict[tuple, object]] = []
     for update in system.updates:
         terms: Dict[tuple, object] = {}
-        for monomial, coefficient in update.items():
+        for monomial, coefficient in _centred_disturbances(update.items(), n, mean_of, mean_slot):
             state, rest = monomial[:n], monomial[n:]
             for ks in product(*(range(e + 1) for e in state)):
                 scale = 1
                 for e, k in zip(state, ks):
                     scale *= comb(e, k)
-                key = tuple(ks) + rest + tuple(e - k for e, k in zip(state, ks))
+                key = tuple(ks) + rest[:-len(mean_slot) or None] + tuple(e - k for e, k in zip(state, ks))
+                key += rest[len(rest) - len(mean_slot):] if mean_slot else ()
                 terms[key] = terms.get(key, QQ(0)) + coefficient * scale
         shifted.append({k: v for k, v in terms.items() if v})
 
@@ -146,7 +153,7 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
     # central moments C[beta] that the subtracted means need.
     gammas: Dict[tuple, int] = {}
     betas: Dict[tuple, int] = {}
-    runtime: Dict[int, int] = {}
+    runtime: Dict[int, int] = {r: 0 for r in runtime_means}
     for terms in shifted:
         for key in terms:
             beta, gamma = key[:n], key[n:dist_end]
@@ -166,6 +173,7 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
     runtime_list = sorted(runtime)
     runtime = {r: i for i, r in enumerate(runtime_list)}
     n_ew, n_beta, n_rt = len(gamma_list), len(beta_list), len(runtime_list)
+    mean_end = input_end + n_const + n_par + n
     constant_end = input_end + n_const + n_ew
     parameter_end = constant_end + n_par
     mean_start = parameter_end + n_rt
@@ -174,9 +182,12 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
     ring = make_ring([f"g{i}" for i in range(n_gens)], QQ)[0]
 
     def widen(key: tuple) -> tuple:
-        """[delta|dist|inputs|const|params|mu] to the full layout (no E[w] constants, run-time moments, C[beta])."""
+        """[delta|dist|inputs|const|params|mu|run-time means] to the full layout (no E[w] constants, C[beta])."""
+        slots = [0] * n_rt
+        for r, k in mean_slot.items():
+            slots[runtime[r]] = key[mean_end + k]
         return (key[:input_end + n_const] + (0,) * n_ew + key[input_end + n_const:input_end + n_const + n_par]
-                + (0,) * n_rt + key[input_end + n_const + n_par:] + (0,) * n_beta)
+                + tuple(slots) + key[input_end + n_const + n_par:mean_end] + (0,) * n_beta)
 
     mean_updates, updates = [], []
     for terms in shifted:
@@ -223,6 +234,55 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
 
     return Shape(ring, tuple(updates), constants, constant_end, factors, tuple(mean_updates),
                  algebra.closure, "central", parameter_end, parameter_end, tuple(runtime_list))
+
+
+def _disturbance_means(system: LiftedSystem, moments: DisturbanceMoments) -> Dict[int, tuple]:
+    """Per pow atom (its position among the disturbance atoms) of a disturbance with a mean: ("number", the
+    mean as an exact rational) or ("runtime", its index in `moments.runtime`)."""
+    found = {}
+    for i, atom in enumerate(system.disturbance_atoms):
+        if atom.kind != "pow" or not moments.shifted(atom.disturbance):
+            continue
+        mean = moments.mean(atom.disturbance)
+        if isinstance(mean, int):
+            found[i] = ("runtime", mean)
+        else:      # an mpf is a binary fraction: exactly a rational (the mean to 50 digits, or exactly)
+            found[i] = ("number", _exact_rational(mean, moments.laws, atom.disturbance))
+    return found
+
+
+def _exact_rational(value: mpmath.mpf, laws, name: str):
+    exact = disturbance_mean(dict(laws)[name])
+    if exact.is_Rational:
+        return QQ(int(exact.p), int(exact.q))
+    mantissa, exponent = mpmath.mpf(value).man_exp
+    return QQ(int(mantissa) * 2 ** exponent) if exponent >= 0 else QQ(int(mantissa), 2 ** -exponent)
+
+
+def _centred_disturbances(items, n: int, mean_of: Dict[int, tuple], mean_slot: Dict[int, int]):
+    """The monomials of an update with each shifted w^e written sum_k C(e, k) E[w]^(e - k) (w - E w)^k: a
+    numeric mean joins the coefficient, a run-time one the trailing run-time mean exponents."""
+    extra = (0,) * len(mean_slot)
+    for monomial, coefficient in items:
+        expansions = [(tuple(monomial) + extra, coefficient)]
+        for i, (kind, mean) in mean_of.items():
+            e = monomial[n + i]
+            if not e:
+                continue
+            grown = []
+            for key, c in expansions:
+                for k in range(e + 1):
+                    new = list(key)
+                    new[n + i] = k
+                    factor = c * comb(e, k)
+                    if kind == "number":
+                        factor *= mean ** (e - k)
+                    else:
+                        new[len(monomial) + mean_slot[mean]] += e - k
+                    if factor:
+                        grown.append((tuple(new), factor))
+            expansions = grown
+        yield from expansions
 
 
 # --- conversions between the central and the raw coordinates of the same exponents ------------------

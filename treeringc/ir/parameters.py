@@ -152,10 +152,23 @@ def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared, central: 
                 powers[j] += 1
             result.append(Term(value, tuple(powers), moment_factors))
             continue
-        expr = sympy.Add(*[_exact_or_float(coefficient) * sympy.Mul(*[value ** p for (value, _), p in factors])
+        # a run-time disturbance moment is a closed form stable as it stands ((hi - lo)^2/12): a placeholder
+        # while the merged sum is cancelled, so that its expansion never multiplies it out
+        held: Dict[sympy.Symbol, sympy.Expr] = {}
+        law_moments = {value for value, _ in moments}
+
+        def atom(value):
+            if value not in law_moments:
+                return value
+            symbol = next((s for s, v in held.items() if v == value), None) or sympy.Dummy(f"moment{len(held)}")
+            held[symbol] = value
+            return symbol
+
+        expr = sympy.Add(*[_exact_or_float(coefficient) * sympy.Mul(*[atom(value) ** p for (value, _), p in factors])
                            for coefficient, factors in members])
         if central:
             expr = _cancelled(expr)
+        expr = expr.xreplace(held)
         if expr == 0:
             continue
         text = " + ".join("*".join(([] if float(c) == 1.0 else [repr(float(c))])
@@ -169,8 +182,8 @@ def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared, central: 
 
 def _cancelled(expr: sympy.Expr) -> sympy.Expr:
     """A merged central-form coefficient with its cancellations done exactly: the subtracted means make
-    sums such as E[w^2] - E[w]^2 of a parametric law ((mu^2 + s^2) - mu^2 for a normal, k (k + 1) theta^2 -
-    k^2 theta^2 for a gamma), which expand to s^2 and k theta^2 instead of cancelling in floating point.
+    sums of parameter coefficients, expanded instead of cancelling in floating point (a disturbance's moments
+    are central moments from its spread, laws.central_moments, held as placeholders here).
     Rational functions of the parameters with exact coefficients are expanded (not factored: one fraction over
     a common denominator would mix the independent disturbances' terms); anything else (exp, cos, rounded
     numbers) is kept."""

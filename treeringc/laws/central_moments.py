@@ -23,7 +23,8 @@ from sympy.codegen.cfunctions import expm1
 from ..errors import SpecError
 from ..frontend.expr import is_parametric
 from .arithmetic import _mp
-from .distributions import WORKING_DIGITS, Law, mixed_moment, symbolic_mixed_moment
+from .distributions import (WORKING_DIGITS, Law, _char_moment_cached, _trig_expansion, mixed_moment,
+                            symbolic_mixed_moment)
 from .gaussian import closed_form, cov_symbol, mean_symbol, split_key
 
 
@@ -195,6 +196,101 @@ def _central_angle(law: Law, m: int, n: int):
             raw = mixed_moment(law, 0, ((unit, a, b),)) if a + b else mpmath.mpf(1)
             total += comb(m, a) * comb(n, b) * raw * (-mc) ** (m - a) * (-ms) ** (n - b)
     return total
+
+
+# --- disturbances in central coordinates: moments of w - E[w] -----------------------------------------
+#
+# The central form writes a disturbance as E[w] + (w - E[w]) (treeringc.algebra.central), so the moments its
+# updates need are E[(w - E w)^k T(w)] (T a product of cos/sin of w). They come from the law's spread, never
+# from E[w^k] - ...: a difference of raw moments keeps no digit of a variance far below the mean squared.
+
+def disturbance_mean(law: Law) -> sympy.Expr:
+    """E[w] exactly (a SymPy number, or an expression of the parameters)."""
+    if law.family == "discrete" and law_has_parameters(law):
+        total = sum(law["probs"], sympy.Integer(0))     # parametric probabilities are normalised (arithmetic)
+        return sum(v * p for v, p in zip(law["values"], law["probs"])) / total
+    mean = _law_mean(law)
+    if mean is not None:
+        return sympy.sympify(mean)
+    if law.family == "gamma":
+        return law["shape"] * law["scale"]
+    if law.family == "exponential":
+        return 1 / law["rate"]
+    if law.family == "beta":
+        return law["alpha"] / (law["alpha"] + law["beta"])
+    raise AssertionError(f"unknown family {law.family}")
+
+
+def law_has_parameters(law: Law) -> bool:
+    return any(is_parametric(v) for _, value in law.params
+               for v in (value if isinstance(value, tuple) else (value,)))
+
+
+def symbolic_central_mixed_moment(law: Law, power: int, trig=()) -> sympy.Expr:
+    """E[(w - E w)^power prod cos(f w)^m sin(f w)^n] as a SymPy expression (exact for a law of numbers)
+    that floating point evaluates without cancellation at any spread:
+    - power 0: the raw trigonometric moment;
+    - a location family (normal, uniform, Laplace, point): the moments of the centred law, its spread a
+      placeholder so that (hi - lo)^k of a uniform is never multiplied out;
+    - discrete: sum q_i d_i^k over the deviations d_i = sum_l q_l (v_i - v_l), which hold no large number;
+    - gamma, exponential, beta: the binomial expansion with the cancellation done by SymPy (gamma: k theta^2,
+      2 k theta^3, 3 k (k + 2) theta^4, ...: positive terms);
+    - a power times cos/sin: the binomial expansion, the location's terms cancelled by SymPy."""
+    if power == 0:
+        return symbolic_mixed_moment(law, 0, trig)
+    if not trig:
+        if law.family in ("normal", "uniform", "laplace", "point"):
+            return _placeholder_moment(_centred_law(law), power)
+        if law.family == "discrete":
+            return _discrete_central(law, power)
+    mean = disturbance_mean(law)
+    total = sum(comb(power, j) * (-mean) ** (power - j) * symbolic_mixed_moment(law, j, trig)
+                for j in range(power + 1))
+    return sympy.expand(total) if trig else sympy.factor(sympy.expand(total))
+
+
+def _discrete_central(law: Law, power: int) -> sympy.Expr:
+    probs = law["probs"]
+    total = sum(probs, sympy.Integer(0))
+    q = [p / total for p in probs]
+    values = law["values"]
+    deviations = [sum((ql * (vi - vl) for ql, vl in zip(q, values) if vi != vl), sympy.Integer(0))
+                  for vi in values]
+    return sum((qi * d ** power for qi, d in zip(q, deviations)), sympy.Integer(0))
+
+
+def central_mixed_moment(law: Law, power: int, trig=()) -> mpmath.mpf:
+    """`symbolic_central_mixed_moment` of a law of numbers at WORKING_DIGITS digits: without cos/sin, its exact
+    value rounded once; with them, the centred law's E[(w - m)^k e^{i omega (w - m)}] rotated by e^{i omega m}
+    (location families and discrete), else the binomial expansion over 50-digit raw moments."""
+    with mpmath.workdps(WORKING_DIGITS):
+        if power == 0:
+            return mixed_moment(law, 0, trig)
+        if not trig:
+            exact = symbolic_central_mixed_moment(law, power)
+            return mpmath.mpf(0) if exact == 0 else _mp(exact)
+        centred = _centred_law(law)
+        mean = disturbance_mean(law)
+        if centred is None:
+            m = _mp(mean)
+            return mpmath.fsum(comb(power, j) * (-m) ** (power - j) * mixed_moment(law, j, trig)
+                               for j in range(power + 1))
+        total, magnitude = mpmath.mpc(0), mpmath.mpf(0)
+        for omega, (re, im) in sorted(_trig_expansion(trig).items()):
+            shift = sympy.Rational(omega.numerator, omega.denominator) * mean
+            with mpmath.workdps(WORKING_DIGITS + 10 + int(mpmath.log10(abs(_mp(shift)) + 1))):
+                phase = _mp(shift)
+                rotation = mpmath.mpc(mpmath.cos(phase), mpmath.sin(phase))
+            coefficient = mpmath.mpc(mpmath.mpf(re.numerator) / re.denominator,
+                                     mpmath.mpf(im.numerator) / im.denominator)
+            value, _ = _char_moment_cached(centred.family, centred.params, power, omega)
+            term = coefficient * rotation * value
+            total += term
+            magnitude += abs(term)
+        value = mpmath.re(total)
+        if abs(value) <= magnitude * mpmath.mpf(10) ** (-WORKING_DIGITS + 10):
+            return mpmath.mpf(0)
+        return +value
 
 
 # --- joint normal laws in central coordinates --------------------------------------------------------

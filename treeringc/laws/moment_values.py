@@ -8,6 +8,8 @@ from typing import Dict, List, Optional, Tuple
 import mpmath
 import sympy
 
+from .arithmetic import _mp
+from .central_moments import central_mixed_moment, disturbance_mean, symbolic_central_mixed_moment
 from .distributions import WORKING_DIGITS, Law, NoRunTimeClosedForm, mixed_moment, symbolic_mixed_moment
 from ..errors import SpecError
 from ..frontend.expr import is_parametric
@@ -29,7 +31,9 @@ class RuntimeMoment:
 
 @dataclass(frozen=True)
 class DisturbanceMoments:
-    """E[prod of disturbance atoms], factored over the mutually independent disturbances."""
+    """E[prod of disturbance atoms], factored over the mutually independent disturbances. `centred` (the
+    central coordinates, `centred_moments`): the "pow" atom of a disturbance whose mean is not 0 stands for
+    w - E[w], so its moments are the law's central moments, computed from its spread."""
 
     laws: Tuple[Tuple[str, Law], ...]
     # per disturbance: the positions of its atoms in the disturbance part of a ring monomial
@@ -40,6 +44,27 @@ class DisturbanceMoments:
     # the run-time moments met so far, in the order the completion first needed them
     runtime: List[RuntimeMoment] = field(default_factory=list, compare=False, repr=False, hash=False)
     _runtime_index: Dict = field(default_factory=dict, compare=False, repr=False, hash=False)
+    centred: bool = False
+
+    def shifted(self, name: str) -> bool:
+        """Whether the pow atom of disturbance `name` stands for w - E[w] (centred, and E[w] is not 0)."""
+        return self.centred and disturbance_mean(dict(self.laws)[name]) != 0
+
+    def mean(self, name: str):
+        """E[w] of a shifted disturbance: a number (mpf, 50 digits) or an index into `runtime`."""
+        law = dict(self.laws)[name]
+        value = disturbance_mean(law)
+        if not is_parametric(value):
+            with mpmath.workdps(WORKING_DIGITS):
+                return _mp(value)
+        return self._register((name, "mean"), f"E[{name}]", value)
+
+    def _register(self, key, text: str, value: sympy.Expr) -> int:
+        found = self._runtime_index.get(key)
+        if found is None:
+            self.runtime.append(RuntimeMoment(text, value))
+            found = self._runtime_index[key] = len(self.runtime) - 1
+        return found
 
     def split_value(self, exponents: Tuple[int, ...]) -> Tuple[mpmath.mpf, Tuple[int, ...]]:
         """E[prod of atoms] as (folded number, indices into `runtime` of the run-time factors); a number 0
@@ -79,25 +104,31 @@ class DisturbanceMoments:
         for kind, freq, e in parts:
             if kind != "pow":
                 trig.setdefault(freq, [0, 0])[0 if kind == "cos" else 1] += e
+        centred = power and self.shifted(name)
+        moment = symbolic_central_mixed_moment if centred else symbolic_mixed_moment
         try:
-            value = symbolic_mixed_moment(law, power, tuple((f, m, n) for f, (m, n) in trig.items()))
+            value = moment(law, power, tuple((f, m, n) for f, (m, n) in trig.items()))
         except NoRunTimeClosedForm as exc:
             raise SpecError(law.location, f"{exc.family} law of disturbance '{name}': {exc.reason}, so "
                             f"'{exc.key}' (or the frequency of {name} inside cos/sin) cannot depend on a "
                             f"parameter here", "give numbers for this law, or use a family with a closed-form "
                             "characteristic function (normal, gamma, exponential, laplace, discrete)") from None
         if not is_parametric(value):
-            with mpmath.workdps(WORKING_DIGITS):
-                number = mpmath.mpf(sympy.Float(value, WORKING_DIGITS + 10)._mpf_) if value != 0 else mpmath.mpf(0)
+            with mpmath.workdps(WORKING_DIGITS):     # a number such as cos(1/2) once the parameters cancel
+                number = _mp(value) if value != 0 else mpmath.mpf(0)
             self._runtime_index[key] = number
             return number
+        return self._register(key, self._moment_text(name, parts), value)
+
+    def _moment_text(self, name: str, parts) -> str:
         factors = []
         for kind, freq, e in parts:
-            atom = name if kind == "pow" else f"{kind}({name})" if freq == 1 else f"{kind}({_freq_text(freq)}*{name})"
+            if kind == "pow":
+                atom = f"({name}-E[{name}])" if self.shifted(name) else name
+            else:
+                atom = f"{kind}({name})" if freq == 1 else f"{kind}({_freq_text(freq)}*{name})"
             factors.append(atom if e == 1 else f"{atom}^{e}")
-        self.runtime.append(RuntimeMoment("E[" + "*".join(factors) + "]", value))
-        found = self._runtime_index[key] = len(self.runtime) - 1
-        return found
+        return "E[" + "*".join(factors) + "]"
 
     def value(self, exponents: Tuple[int, ...]) -> mpmath.mpf:
         cached = self._cache.get(exponents)
@@ -123,7 +154,11 @@ class DisturbanceMoments:
             for kind, freq, e in parts:
                 if kind != "pow":
                     trig.setdefault(freq, [0, 0])[0 if kind == "cos" else 1] += e
-            cached = mixed_moment(law, power, tuple((f, m, n) for f, (m, n) in sorted(trig.items())))
+            trig = tuple((f, m, n) for f, (m, n) in sorted(trig.items()))
+            if power and self.centred and disturbance_mean(law) != 0:
+                cached = central_mixed_moment(law, power, trig)
+            else:
+                cached = mixed_moment(law, power, trig)
             self._cache[key] = cached
         return cached
 
@@ -136,7 +171,10 @@ class DisturbanceMoments:
         factors = []
         for atom, e in zip(system.disturbance_atoms, exponents):
             if e:
-                factors.append(atom.name if e == 1 else f"{atom.name}^{e}")
+                text = atom.name
+                if atom.kind == "pow" and self.shifted(atom.disturbance):
+                    text = f"({text}-E[{text}])"
+                factors.append(text if e == 1 else f"{text}^{e}")
         return "E[" + "*".join(factors) + "]"
 
 
@@ -148,6 +186,11 @@ def disturbance_moments(system: LiftedSystem) -> DisturbanceMoments:
     parametric = tuple(law_is_parametric(laws[name]) or any(not isinstance(freq, Fraction) for _, _, freq in positions)
                        for name, (_, positions) in zip(names, atoms))
     return DisturbanceMoments(tuple((name, laws[name]) for name in names), atoms, parametric)
+
+
+def centred_moments(moments: DisturbanceMoments) -> DisturbanceMoments:
+    """The same disturbances for the central coordinates: pow atoms of laws with a mean stand for w - E[w]."""
+    return DisturbanceMoments(moments.laws, moments.atoms, moments.parametric, centred=True)
 
 
 def _freq_text(freq) -> str:
