@@ -78,9 +78,15 @@ PARAMETRIC = [
 ]
 
 
-def _spec(law: str, parameters: dict) -> str:
-    params = "".join(f"  {name}: {value!r}\n" for name, value in parameters.items())
-    return (f"treeringc: 1\nname: spread\nparameters:\n  c: 1.5\n{params}states:\n  v: 0.5*v + c*w\n"
+def _spec(law: str, parameters: dict = None) -> str:
+    """One step of v: 0.5*v + c*w adds c^k E[(w - E w)^k] to C[v^k]; c is a parameter unless `parameters` is
+    None (then the spec has none, and c = 1.5 is folded)."""
+    if parameters is None:
+        head, gain = "", "1.5"
+    else:
+        params = "".join(f"  {name}: {value!r}\n" for name, value in parameters.items())
+        head, gain = f"parameters:\n  c: 1.5\n{params}", "c"
+    return (f"treeringc: 1\nname: spread\n{head}states:\n  v: 0.5*v + {gain}*w\n"
             f"disturbances:\n  w: {law}\ninitial:\n  v: 0\nmoments: [v, v^2, v^3, v^4]\n")
 
 
@@ -112,3 +118,122 @@ def test_parametric_law_far_from_zero_python(family, law, values, tmp_path):
     params = {"c": 1.5, **params}
     row = module.propagate(module.initial_moments(params=params), 1, params=params)[1]
     _check(row, _expected(family, values, set(values) - set(params)), f"{family} {law}")
+
+
+# laws of numbers whose variance is far below their mean squared: (family, law text, oracle values)
+CONSTANT = [
+    ("normal", "{dist: normal, mean: 1, std: 1.0e-18}", {"mu": "1", "b": "1e-18"}),
+    ("uniform", "{dist: uniform, low: 0.999999999999999999, high: 1.000000000000000001}",
+     {"lo": "0.999999999999999999", "hi": "1.000000000000000001"}),
+    ("laplace", "{dist: laplace, loc: 1, scale: 1.0e-18}", {"mu": "1", "b": "1e-18"}),
+    ("gamma", "{dist: gamma, shape: 1.0e36, scale: 1.0e-18}", {"k": "1e36", "th": "1e-18"}),
+    ("beta", "{dist: beta, alpha: 1.0e30, beta: 3.0e30}", {"al": "1e30", "be": "3e30"}),
+    ("discrete", "{dist: discrete, values: [1, 1.000000000000000002], probs: [0.3, 0.7]}",
+     {"v1": "1", "v2": "1.000000000000000002", "p": "0.3"}),
+]
+
+
+@pytest.mark.parametrize("gain", ["folded", "parameter"])
+@pytest.mark.parametrize("family, law, values", CONSTANT, ids=[f for f, _, _ in CONSTANT])
+def test_law_of_numbers_with_a_tiny_spread_adds_its_variance(family, law, values, gain, tmp_path):
+    module = import_generated(system_of(_spec(law, None if gain == "folded" else {}), CENTRAL), tmp_path)
+    params = {"params": {"c": 1.5}} if gain == "parameter" else {}
+    row = module.propagate(module.initial_moments(**params), 1, **params)[1]
+    expected = _expected(family, values, set(values))
+    assert expected[1] > 0
+    _check(row, expected, f"{family} {law}")
+
+
+# A symmetric discrete law with parametric probabilities inside cos: E[cos(w)] = cos(1/2) whatever p is, a
+# number the completion folds (it crashed: "cannot create mpf from cos(1/2)"), next to moments that depend on p.
+DISCRETE_COS = """
+treeringc: 1
+name: dcos
+parameters:
+  p: 0.3
+states:
+  x: x + cos(th)
+  th: th + w
+disturbances:
+  w: {dist: discrete, values: [-0.5, 0.5], probs: [p, 1 - p]}
+initial:
+  x: 0
+  th: 0.1
+moments: [x, x^2]
+"""
+DCOS_STEPS = 6
+
+
+def _discrete_cos_oracle(p: float, steps: int = DCOS_STEPS):
+    """mean(x) and C[x^2] at t = 0..steps by enumerating the 2^t paths at 60 digits."""
+    from itertools import product
+    with mpmath.workdps(60):
+        p = mp(p)
+        rows = []
+        for t in range(steps + 1):
+            paths = []
+            for signs in product((-1, 1), repeat=t):
+                th, x, weight = mp("0.1"), mp(0), mp(1)
+                for s in signs:
+                    x += mpmath.cos(th)
+                    th += s * mp("0.5")
+                    weight *= p if s < 0 else 1 - p
+                paths.append((x, weight))
+            mean, central = _moments(paths)
+            rows.append((float(mean), float(central[0])))
+    return np.array(rows)
+
+
+def test_discrete_parametric_probabilities_inside_cos_python(tmp_path):
+    module = import_generated(system_of(DISCRETE_COS, CENTRAL), tmp_path)
+    raw = import_generated(system_of(DISCRETE_COS), tmp_path)
+    for p in (0.3, 0.8):
+        expected = _discrete_cos_oracle(p)
+        trajectory = module.propagate(module.initial_moments(params={"p": p}), DCOS_STEPS, params={"p": p})
+        got = trajectory[:, [module.INDEX["mean(x)"], module.INDEX["C[x^2]"]]]
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15)
+        raw_trajectory = raw.propagate(raw.initial_moments(params={"p": p}), DCOS_STEPS, params={"p": p})
+        np.testing.assert_allclose(raw_trajectory[:, raw.INDEX["x"]], expected[:, 0], rtol=1e-12, atol=1e-15)
+
+
+# --- the same in C, C++ and JAX --------------------------------------------------------------------------
+
+TARGET_CASES = [PARAMETRIC[0], PARAMETRIC[2], PARAMETRIC[3], PARAMETRIC[5], PARAMETRIC[7], PARAMETRIC[9]]
+
+
+def _jax_module(system, tmp_path):
+    jax = pytest.importorskip("jax")    # CI installs the jax extra
+    jax.config.update("jax_enable_x64", True)
+    (tmp_path / "jax").mkdir(exist_ok=True)
+    return import_generated(system, tmp_path / "jax", "jax")
+
+
+def _trajectory(language, system, params: dict, m0, tmp_path):
+    """propagate's rows (100 steps in C/C++, as the drivers of test_parameters_c run)."""
+    values = [params[name] for name in (p.name for p in system.parameters)]
+    if language == "jax":
+        module = _jax_module(system, tmp_path)
+        return np.asarray(module.propagate(np.asarray(m0), 3, params=params))
+    binary = _compile(tmp_path, system, language)
+    return _floats(_run(binary, values, m0, None), "propagate")
+
+
+@pytest.mark.parametrize("language", ["c", "cpp", "jax"])
+@pytest.mark.parametrize("family, law, values", TARGET_CASES, ids=[f for f, _, _ in TARGET_CASES])
+def test_parametric_law_far_from_zero_every_target(family, law, values, language, tmp_path):
+    params = _used(law, values)
+    system = system_of(_spec(law, params), CENTRAL)
+    params = {"c": 1.5, **params}
+    m0 = import_generated(system, tmp_path).initial_moments(params=params)
+    row = _trajectory(language, system, params, m0, tmp_path)[1]
+    _check(row, _expected(family, values, set(values) - set(params)), f"{language}: {family} {law}")
+
+
+@pytest.mark.parametrize("language", ["c", "cpp", "jax"])
+def test_discrete_parametric_probabilities_inside_cos_every_target(language, tmp_path):
+    system = system_of(DISCRETE_COS, CENTRAL)
+    module = import_generated(system, tmp_path)
+    m0 = module.initial_moments(params={"p": 0.8})
+    rows = _trajectory(language, system, {"p": 0.8}, m0, tmp_path)[:4]
+    got = rows[:, [module.INDEX["mean(x)"], module.INDEX["C[x^2]"]]]
+    np.testing.assert_allclose(got, _discrete_cos_oracle(0.8, 3), rtol=1e-12, atol=1e-15)
