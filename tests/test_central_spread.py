@@ -237,3 +237,51 @@ def test_discrete_parametric_probabilities_inside_cos_every_target(language, tmp
     rows = _trajectory(language, system, {"p": 0.8}, m0, tmp_path)[:4]
     got = rows[:, [module.INDEX["mean(x)"], module.INDEX["C[x^2]"]]]
     np.testing.assert_allclose(got, _discrete_cos_oracle(0.8, 3), rtol=1e-12, atol=1e-15)
+
+
+# --- a parametric gamma inside cos/sin at large shapes: (1 - i s)^-k through log1p and atan -------------------
+
+GAMMA_COS = """
+treeringc: 1
+name: gcos
+parameters:
+  k: 2.5
+  th: 0.3
+states:
+  x: x + cos(w) + sin(w)
+disturbances:
+  w: {dist: gamma, shape: k, scale: th}
+initial:
+  x: 0
+moments: [x]
+"""
+GAMMA_CASES = [(2.5, 0.3), (1e8, 1e-4), (1e12, 1e-7), (1e20, 1e-10)]
+
+
+def _gamma_cos_oracle(k: float, th: float):
+    """E[cos w + sin w] = Re + Im of (1 - i th)^-k at 60 digits, and the size of its modulus."""
+    with mpmath.workdps(60):
+        z = (1 - 1j * mp(th)) ** (-mp(k))
+        return float(z.real + z.imag), float(abs(z))
+
+
+def _assert_gamma_cos(values, k, th):
+    """The angle k atan(th) carries the rounding of the inputs times k th: the bound is that conditioning."""
+    expected, modulus = _gamma_cos_oracle(k, th)
+    bound = 64 * np.finfo(float).eps * (1 + k * th) * modulus
+    assert abs(values - expected) <= bound, (k, th, values, expected, abs(values - expected) / modulus)
+
+
+@pytest.mark.parametrize("language", ["python", "c", "cpp", "jax"])
+def test_parametric_gamma_inside_cos_keeps_its_digits_at_large_shapes(language, tmp_path):
+    system = system_of(GAMMA_COS)
+    for i, (k, th) in enumerate(GAMMA_CASES):
+        params = {"k": k, "th": th}
+        if language == "python":
+            module = import_generated(system, tmp_path)
+            value = module.propagate(module.initial_moments(params=params), 1, params=params)[1, 0]
+        else:
+            case = tmp_path / f"case{i}"
+            case.mkdir()
+            value = _trajectory(language, system, params, [0.0], case)[1, 0]
+        _assert_gamma_cos(value, k, th)

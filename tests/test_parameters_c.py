@@ -100,6 +100,7 @@ inline bool operator!=(Dual a, Dual b) {{ return a.v != b.v; }}
 inline Dual exp(Dual a) {{ return Dual(std::exp(a.v), std::exp(a.v) * a.d); }}
 inline Dual expm1(Dual a) {{ return Dual(std::expm1(a.v), std::exp(a.v) * a.d); }}
 inline Dual log(Dual a) {{ return Dual(std::log(a.v), a.d / a.v); }}
+inline Dual log1p(Dual a) {{ return Dual(std::log1p(a.v), a.d / (1.0 + a.v)); }}
 inline Dual sqrt(Dual a) {{ return Dual(std::sqrt(a.v), a.d / (2.0 * std::sqrt(a.v))); }}
 inline Dual atan(Dual a) {{ return Dual(std::atan(a.v), a.d / (1.0 + a.v * a.v)); }}
 inline Dual abs(Dual a) {{ return a.v < 0 ? -a : a; }}

@@ -19,10 +19,10 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence, Tuple
 
 import sympy
-from sympy.codegen.cfunctions import expm1
+from sympy.codegen.cfunctions import expm1, log1p
 
 # functions a program may call; every printer spells each of them (tests/test_runtime.py)
-FUNCTIONS = (sympy.exp, expm1, sympy.log, sympy.cos, sympy.sin, sympy.atan, sympy.sinc, sympy.Abs)
+FUNCTIONS = (sympy.exp, expm1, log1p, sympy.log, sympy.cos, sympy.sin, sympy.atan, sympy.sinc, sympy.Abs)
 
 
 def stable_form(expr: sympy.Expr) -> sympy.Expr:

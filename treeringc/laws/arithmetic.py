@@ -22,6 +22,7 @@ from typing import Dict, Tuple
 
 import mpmath
 import sympy
+from sympy.codegen.cfunctions import log1p
 
 UNIFORM_SERIES_BELOW = 20       # |t| below which E[V^j e^{itV}] of V uniform on [-1, 1] is a power series
 
@@ -250,7 +251,14 @@ class Symbolic:
             for j in range(n + 1):
                 total = total + self.i_power(j) * (comb(n, j) * s ** j)
             return total * (1 + s ** 2) ** -n
-        modulus = (1 + s ** 2) ** (-exponent / 2)
+        # |1 - is|^-a = exp(-a/2 log1p(s^2)): (1 + s^2)^(-a/2) would carry the rounding of 1 + s^2 times a/2
+        # (3e-9 relative at a = 1e8, nothing left where s^2 is below an ulp of 1 and a s^2 is not)
+        if s.free_symbols:
+            logarithm = log1p(s ** 2)
+        else:     # a number: log1p at 60 digits (SymPy's evalf of log1p(1e-40) is 0)
+            with mpmath.workdps(60):
+                logarithm = sympy.Float(mpmath.log1p(_mp(s) ** 2), 40)
+        modulus = sympy.exp(-exponent / 2 * logarithm)
         angle = exponent * sympy.atan(s)
         return Pair(modulus * sympy.cos(angle), modulus * sympy.sin(angle))
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 
+from sympy.codegen.cfunctions import log1p
 from sympy.printing.cxx import CXX17CodePrinter
 
 from ...ir.types import MomentSystem
@@ -41,8 +42,8 @@ class CppPrinter(c_family.CFamilyTerms, CXX17CodePrinter):
     def _unqualified(self, expr):
         return f"{type(expr).__name__}({self._print(expr.args[0])})"
 
-    # found by argument-dependent lookup after `using std::exp` (and cos, sin, expm1), as the step's cos/sin
-    _print_exp = _print_cos = _print_sin = _print_expm1 = _unqualified
+    # found by argument-dependent lookup after `using std::exp` (and cos, sin, expm1, log1p), as the step's cos/sin
+    _print_exp = _print_cos = _print_sin = _print_expm1 = _print_log1p = _unqualified
 
     def function_name(self, kind: str) -> str:
         if kind not in ("cos", "sin"):
@@ -80,5 +81,8 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     data.update(c_parameters.parameter_data(system, CppProgramPrinter(), "Scalar"))
     data["coeffs_param"] = "const coeffs<Scalar> *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""
-    data["program_functions"] = PROGRAM_FUNCTIONS
+    # log1p (a gamma law's |1 - is|^-k inside cos/sin) only where a program calls it
+    uses_log1p = any(value.has(log1p) for program in (system.prepare, system.initial_laws, system.checks)
+                     for _, value in program.assignments)
+    data["program_functions"] = PROGRAM_FUNCTIONS + (("log1p",) if uses_log1p else ())
     return data
