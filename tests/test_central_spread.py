@@ -285,3 +285,17 @@ def test_parametric_gamma_inside_cos_keeps_its_digits_at_large_shapes(language, 
             case.mkdir()
             value = _trajectory(language, system, params, [0.0], case)[1, 0]
         _assert_gamma_cos(value, k, th)
+
+
+def test_irrational_mean_and_a_square_of_the_disturbance(tmp_path):
+    """w ~ normal(pi/4, 1e-9), v' = 0.5 v + w + w^2: w - E w = s z, so v1 - E v1 = (1 + 2m) s z + s^2 (z^2 - 1)
+    (C[v^2] = a^2 + 2 b^2, C[v^3] = 6 a^2 b + 8 b^3 with a = (1 + 2m) s, b = s^2)."""
+    text = ("treeringc: 1\nname: irr\nstates:\n  v: 0.5*v + w + w^2\ndisturbances:\n"
+            "  w: {dist: normal, mean: pi/4, std: 1.0e-9}\ninitial:\n  v: 0\nmoments: [v, v^2, v^3]\n")
+    module = import_generated(system_of(text, CENTRAL), tmp_path)
+    row = module.propagate(module.initial_moments(), 1)[1]
+    with mpmath.workdps(60):
+        m, s = mpmath.pi / 4, mp("1e-9")
+        a, b = (1 + 2 * m) * s, s ** 2
+        expected = np.array([float(m + m ** 2 + b), float(a ** 2 + 2 * b ** 2), float(6 * a ** 2 * b + 8 * b ** 3)])
+    np.testing.assert_allclose(row, expected, rtol=1e-13, atol=0)

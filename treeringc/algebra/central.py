@@ -30,6 +30,11 @@ polynomial map of the state vector, printed by every backend exactly like the ra
 moments. Independence still factors: the central moment of independent groups is the product of their
 central moments, and a group of order 1 makes it zero.
 
+A disturbance with a mean enters the same way, w = E[w] + (w - E[w]): its pow atom stands for the deviation,
+whose moments are the law's central moments from its spread (laws.central_moments, DisturbanceMoments in
+centred mode), so that no E[w^2] - E[w]^2 is ever formed (a normal of mean 1 and std 1e-18 keeps its
+variance); its mean multiplies the coefficients, a number or (a parametric law) a run-time moment E[w].
+
 Run-time parameters (issue 12) ride along as in the raw form: parameter atoms of the lift are atoms of the
 term (like inputs), and a parametric law's E[w^gamma] that a subtracted mean carries is a ring generator
 standing for that run-time moment, so that `complete` multiplies the term by it at run time instead of
@@ -139,13 +144,13 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
     for update in system.updates:
         terms: Dict[tuple, object] = {}
         for monomial, coefficient in _centred_disturbances(update.items(), n, mean_of, mean_slot):
-            state, rest = monomial[:n], monomial[n:]
+            split = len(monomial) - len(mean_slot)
+            state, rest, means = monomial[:n], monomial[n:split], monomial[split:]
             for ks in product(*(range(e + 1) for e in state)):
                 scale = 1
                 for e, k in zip(state, ks):
                     scale *= comb(e, k)
-                key = tuple(ks) + rest[:-len(mean_slot) or None] + tuple(e - k for e, k in zip(state, ks))
-                key += rest[len(rest) - len(mean_slot):] if mean_slot else ()
+                key = tuple(ks) + rest + tuple(e - k for e, k in zip(state, ks)) + means
                 terms[key] = terms.get(key, QQ(0)) + coefficient * scale
         shifted.append({k: v for k, v in terms.items() if v})
 
@@ -238,25 +243,22 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
 
 def _disturbance_means(system: LiftedSystem, moments: DisturbanceMoments) -> Dict[int, tuple]:
     """Per pow atom (its position among the disturbance atoms) of a disturbance with a mean: ("number", the
-    mean as an exact rational) or ("runtime", its index in `moments.runtime`)."""
+    mean as a rational: exact, or the 50-digit binary fraction of an irrational one) or ("runtime", its index
+    in `moments.runtime`)."""
     found = {}
     for i, atom in enumerate(system.disturbance_atoms):
         if atom.kind != "pow" or not moments.shifted(atom.disturbance):
             continue
         mean = moments.mean(atom.disturbance)
+        exact = disturbance_mean(dict(moments.laws)[atom.disturbance])
         if isinstance(mean, int):
             found[i] = ("runtime", mean)
-        else:      # an mpf is a binary fraction: exactly a rational (the mean to 50 digits, or exactly)
-            found[i] = ("number", _exact_rational(mean, moments.laws, atom.disturbance))
+        elif exact.is_Rational:
+            found[i] = ("number", QQ(int(exact.p), int(exact.q)))
+        else:
+            mantissa, exponent = mean.man_exp
+            found[i] = ("number", QQ(int(mantissa)) * QQ(2) ** exponent)
     return found
-
-
-def _exact_rational(value: mpmath.mpf, laws, name: str):
-    exact = disturbance_mean(dict(laws)[name])
-    if exact.is_Rational:
-        return QQ(int(exact.p), int(exact.q))
-    mantissa, exponent = mpmath.mpf(value).man_exp
-    return QQ(int(mantissa) * 2 ** exponent) if exponent >= 0 else QQ(int(mantissa), 2 ** -exponent)
 
 
 def _centred_disturbances(items, n: int, mean_of: Dict[int, tuple], mean_slot: Dict[int, int]):
