@@ -299,3 +299,22 @@ def test_irrational_mean_and_a_square_of_the_disturbance(tmp_path):
         a, b = (1 + 2 * m) * s, s ** 2
         expected = np.array([float(m + m ** 2 + b), float(a ** 2 + 2 * b ** 2), float(6 * a ** 2 * b + 8 * b ** 3)])
     np.testing.assert_allclose(row, expected, rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("parametric", [False, True])
+def test_power_times_cos_of_one_disturbance(parametric, tmp_path):
+    """v' = 0.5 v + w cos(w), w ~ normal(3, 0.1): E[(w - E w)^k cos^m sin^n(w)] of the shifted atoms, against
+    mpmath quadrature of the normal density (mean and variance of w cos w)."""
+    law = "{dist: normal, mean: mu, std: b}" if parametric else "{dist: normal, mean: 3, std: 0.1}"
+    head = "parameters:\n  mu: 3\n  b: 0.1\n" if parametric else ""
+    text = (f"treeringc: 1\nname: wcos\n{head}states:\n  v: 0.5*v + w*cos(w)\ndisturbances:\n  w: {law}\n"
+            "initial:\n  v: 0\nmoments: [v, v^2]\n")
+    module = import_generated(system_of(text, CENTRAL), tmp_path)
+    kwargs = {"params": {"mu": 3.0, "b": 0.1}} if parametric else {}
+    row = module.propagate(module.initial_moments(**kwargs), 1, **kwargs)[1]
+    with mpmath.workdps(40):
+        def expect(g):
+            return mpmath.quad(lambda z: g(3 + z / 10) * mpmath.npdf(z), [-mpmath.inf, 0, mpmath.inf])
+        mean = expect(lambda w: w * mpmath.cos(w))
+        variance = expect(lambda w: (w * mpmath.cos(w) - mean) ** 2)
+    np.testing.assert_allclose(row, [float(mean), float(variance)], rtol=1e-13, atol=0)

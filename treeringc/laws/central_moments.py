@@ -275,22 +275,19 @@ def central_mixed_moment(law: Law, power: int, trig=()) -> mpmath.mpf:
             m = _mp(mean)
             return mpmath.fsum(comb(power, j) * (-m) ** (power - j) * mixed_moment(law, j, trig)
                                for j in range(power + 1))
-        total, magnitude = mpmath.mpc(0), mpmath.mpf(0)
+        terms = []
         for omega, (re, im) in sorted(_trig_expansion(trig).items()):
             shift = sympy.Rational(omega.numerator, omega.denominator) * mean
             with mpmath.workdps(WORKING_DIGITS + 10 + int(mpmath.log10(abs(_mp(shift)) + 1))):
                 phase = _mp(shift)
                 rotation = mpmath.mpc(mpmath.cos(phase), mpmath.sin(phase))
-            coefficient = mpmath.mpc(mpmath.mpf(re.numerator) / re.denominator,
-                                     mpmath.mpf(im.numerator) / im.denominator)
             value, _ = _char_moment_cached(centred.family, centred.params, power, omega)
-            term = coefficient * rotation * value
-            total += term
-            magnitude += abs(term)
-        value = mpmath.re(total)
-        if abs(value) <= magnitude * mpmath.mpf(10) ** (-WORKING_DIGITS + 10):
-            return mpmath.mpf(0)
-        return +value
+            terms.append(mpmath.mpc(_mp(sympy.Rational(re.numerator, re.denominator)),
+                                    _mp(sympy.Rational(im.numerator, im.denominator))) * rotation * value)
+        real = mpmath.re(mpmath.fsum(terms))
+        # an exact zero (an odd moment of a symmetric law) comes out as rounding noise of the terms
+        noise = mpmath.fsum(abs(t) for t in terms) * mpmath.mpf(10) ** (10 - WORKING_DIGITS)
+        return mpmath.mpf(0) if abs(real) <= noise else +real
 
 
 # --- joint normal laws in central coordinates --------------------------------------------------------
