@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass, replace
 from typing import Callable, Optional, Tuple
 
+from . import budget
 from .algebra.central import central_shape
 from .algebra.central_exact import central_exact_step, closed_requests
 from .algebra.constraints import Constraints, lift_constraints, with_constraint_moments
@@ -28,7 +29,7 @@ from .ir.validate import check_finite
 from .laws.moment_values import DisturbanceMoments, disturbance_moments
 from .options import Options
 
-__all__ = ["Options", "build_system", "compile_spec"]
+__all__ = ["Options", "build_system", "compile_loaded", "compile_spec"]
 
 Progress = Optional[Callable[[int, int], None]]
 
@@ -59,7 +60,8 @@ class Compilation:
     @classmethod
     def start(cls, spec: Spec, options: Options, progress: Progress) -> "Compilation":
         exact = spec.time is not None and spec.time.discretise == "exact"
-        return cls(spec, options, progress, time.monotonic(),
+        started = budget.started()
+        return cls(spec, options, progress, time.monotonic() if started is None else started,
                    spec.central if options.central is None else options.central,
                    "unreduced" if exact else options.form or spec.form, exact)
 
@@ -195,19 +197,40 @@ EXACT_SDE_PASSES = (lift_continuous, find_dependence, add_constraint_moments, ch
                     close_central_requests, take_exact_step, compute_law_moments, assemble_ir, note_exact_flow)
 
 
+# What a progress display shows while each pass runs (a pass not named is part of the one before).
+PHASES = {lift_discrete: "lifting the model", lift_continuous: "lifting the SDE", find_dependence: "finding the "
+          "dependence", add_constraint_moments: "expanding the constraints", compute_law_moments: "computing the "
+          "laws' moments", run_treering: "completing the basis (TreeRing)", derive_moment_ode: "deriving the moment "
+          "ODE", take_exact_step: "taking the exact step (matrix exponential)", assemble_ir: "assembling the IR "
+          "(initial-moment tables)"}
+
+
 def build_system(spec: Spec, options: Options = Options(),
                  progress: Optional[Callable[[int, int], None]] = None) -> MomentSystem:
-    """Spec to moment-system IR: the passes of its time model, in order."""
-    state = Compilation.start(spec, options, progress)
-    for compile_pass in EXACT_SDE_PASSES if state.exact else DISCRETE_PASSES:
-        state = compile_pass(state)
-    check_finite(spec, state.system)     # no backend can print an overflow: each is the spec's error
-    return state.system
+    """Spec to moment-system IR: the passes of its time model, in order, within the --max-seconds budget."""
+    with budget.running(options.budget.max_seconds, progress):
+        budget.locate(spec.location)
+        state = Compilation.start(spec, options, progress)
+        for compile_pass in EXACT_SDE_PASSES if state.exact else DISCRETE_PASSES:
+            if compile_pass in PHASES:
+                budget.phase(PHASES[compile_pass])
+            state = compile_pass(state)
+        check_finite(spec, state.system)     # no backend can print an overflow: each is the spec's error
+        return state.system
+
+
+def compile_loaded(spec: Spec, language: str, options: Options = Options(),
+                   progress: Optional[Callable[[int, int], None]] = None
+                   ) -> Tuple[MomentSystem, Tuple[GeneratedFile, ...]]:
+    """A read spec's IR and its generated files; the budget covers the rendering too."""
+    with budget.running(options.budget.max_seconds, progress):
+        system = build_system(spec, options, progress)
+        budget.phase("rendering the code")
+        return system, render(system, language, options=options)
 
 
 def compile_spec(path: str, language: str = "python", options: Options = Options(),
                  progress: Optional[Callable[[int, int], None]] = None) -> Tuple[GeneratedFile, ...]:
     """Read the spec at `path` and return the generated files of `language` (nothing is written)."""
     spec = load_spec(path, options.limits)
-    system = build_system(spec, options, progress)
-    return render(system, language, options=options)
+    return compile_loaded(spec, language, options, progress)[1]

@@ -29,8 +29,10 @@ import sympy
 
 from .central import CentralAlgebra
 from .dependence import Dependence
+from .. import budget
 from ..errors import SpecError
 from .lift import LiftedSystem, MomentRequest, _multiply, _power_pair
+from ..frontend.expr import Parameter
 from ..frontend.spec import ConstraintDef
 
 Monomial = Tuple[int, ...]
@@ -72,12 +74,17 @@ def _lift_one(system: LiftedSystem, definition: ConstraintDef) -> LiftedConstrai
     expr = definition.violation.expr
 
     def lift_call(call):
+        budget.check(f"lifting constraint '{definition.name}'", location)
+        if call.args[0].has(sympy.cos, sympy.sin):
+            raise SpecError(location, f"constraint '{definition.name}' has a nested trigonometric call "
+                            f"{_show(call)}", "cos and sin take an integer multiple of an angle state plus a "
+                            "constant or parameter offset, such as cos(2*theta + 0.5)")
         arg = sympy.expand(call.args[0])
         pair = (sympy.Integer(1), sympy.Integer(0))
         offset = sympy.Integer(0)
         for term in sympy.Add.make_args(arg):
             symbols = term.free_symbols
-            if not symbols:
+            if all(isinstance(s, Parameter) for s in symbols):   # a constant or parameter offset
                 offset += term
                 continue
             (symbol,) = symbols if len(symbols) == 1 else (None,)
@@ -111,6 +118,7 @@ def _lift_one(system: LiftedSystem, definition: ConstraintDef) -> LiftedConstrai
     violation = _terms(poly)
     if not any(any(m) for m, _ in violation):
         raise SpecError(location, f"constraint '{definition.name}' does not depend on the state")
+    budget.check(f"squaring constraint '{definition.name}'", location)
     square = _terms(poly * poly)
     return LiftedConstraint(definition, arg_symbols, violation, square, expr, tuple(generators))
 
@@ -134,6 +142,8 @@ def taylor(constraint: LiftedConstraint) -> Tuple[Tuple[Monomial, sympy.Expr], .
     support = {gamma for monomial, _ in constraint.violation for gamma in _sub_indices(monomial)}
     out = []
     for gamma in sorted(support, key=lambda e: (sum(e), tuple(-x for x in e))):
+        budget.check(f"taking the Taylor coefficients of constraint '{constraint.name}'",
+                     constraint.definition.violation.location)
         expanded = sympy.Integer(0)
         for monomial, coefficient in constraint.violation:
             if all(g <= m for g, m in zip(gamma, monomial)):

@@ -12,6 +12,8 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Dict, FrozenSet, Tuple
 
+from .. import budget
+from ..budget import watched as _watched
 from .lift import LiftedSystem
 from ..frontend.spec import Spec
 
@@ -80,6 +82,7 @@ def infer_dependence(system: LiftedSystem) -> Dependence:
     n_vars = len(system.variables)
     dist_offset = n_vars
     for var, update in zip(system.variables, system.updates):
+        budget.check(f"finding what the update of '{var.name}' reads")
         for monomial in update.itermonoms():
             for i in range(n_vars):
                 if monomial[i]:
@@ -105,5 +108,6 @@ def infer_dependence(system: LiftedSystem) -> Dependence:
                     pending.append(reader)
     per_var_masks = [masks[v.state] for v in system.variables]
     per_var = tuple(frozenset(label for label in names if bit[label] & m) for m in per_var_masks)
-    matrix = tuple(tuple(bool(a & b) for b in per_var_masks) for a in per_var_masks)
+    matrix = tuple(tuple(bool(a & b) for b in per_var_masks)
+                   for a in _watched(per_var_masks, "tabulating which variables depend on each other"))
     return Dependence(per_var, matrix)

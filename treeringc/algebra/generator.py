@@ -24,11 +24,12 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import mpmath
 
+from .. import budget as time_budget
 from ..errors import NoClosureError, SpecError
 from .lift import LiftedSDE
 from .closure import sde_growth_witness
 from .treering import (CANCELLATION, Budget, Completion, Term, _check_budget, _evaluate, _graded, _growing_chain,
-                       moment_name, requested_basis)
+                       _request_location, moment_name, requested_basis)
 
 PRECISION_DIGITS = 50
 GROWTH_HINT = ("a drift of degree above 1, or a diffusion of degree above 1 in the states, raises the degree of "
@@ -101,7 +102,7 @@ def moment_ode(sde: LiftedSDE, budget: Budget = Budget(),
     n_vars, n_inputs = generator.n_vars, generator.n_inputs
     with mpmath.workdps(PRECISION_DIGITS):
         constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
-    started = time.monotonic()
+    started = time_budget.started() or time.monotonic()
     basis, index, parents = requested_basis(system)
     degree = max((sum(b) for b in basis), default=0)
     zero = (0,) * n_vars
@@ -111,6 +112,8 @@ def moment_ode(sde: LiftedSDE, budget: Budget = Budget(),
     with mpmath.workdps(PRECISION_DIGITS):
         while position < len(basis):
             folded: Dict[tuple, List] = {}
+            time_budget.check(f"deriving the moment ODE of {moment_name(basis[position], system.names)}",
+                         _request_location(system, basis, parents, position))
             for location, part in generator.parts(basis[position]):
                 for monomial, coefficient in part.items():
                     value = mpmath.mpf(int(coefficient.numerator)) / int(coefficient.denominator)
@@ -173,7 +176,7 @@ def exact_step(sde: LiftedSDE, ode: MomentODE, dt) -> Completion:
                 reach[k][j] = True
         for j in range(n, size):
             reach[j][j] = True
-        exponential = _expm(entries, size)
+        exponential = _expm(entries, size, system.spec.time.location)
         reach = _closure(reach)
     with mpmath.workdps(PRECISION_DIGITS):
         scale = mpmath.mpf(2) ** FIXED_BITS
@@ -195,10 +198,12 @@ def exact_step(sde: LiftedSDE, ode: MomentODE, dt) -> Completion:
 FIXED_BITS = 240
 
 
-def _expm(entries: Dict[Tuple[int, int], object], size: int):
+def _expm(entries: Dict[Tuple[int, int], object], size: int, location=None):
     """expm of the sparse matrix `entries` as an object array of integers scaled by 2^FIXED_BITS: the Taylor
     series of X / 2^q (infinity norm at most 1/2, summed until a term vanishes at this precision, at most
-    ~50 terms), then q squarings."""
+    ~50 terms), then q squarings. Every product is taken a row at a time, with a budget check between rows:
+    one numpy product of two object matrices is a single C call that neither the budget nor a signal handler
+    (SIGTERM, Ctrl-C: Python runs them between bytecodes) could interrupt, for minutes at a large basis."""
     import numpy as np
 
     one = 1 << FIXED_BITS
@@ -214,10 +219,12 @@ def _expm(entries: Dict[Tuple[int, int], object], size: int):
         identity[i, i] = one
     total, term = identity.copy(), identity
     k = 0
+    what = f"taking the matrix exponential of the {size}x{size} moment ODE"
     while True:
         k += 1
         product = np.zeros((size, size), dtype=object)
         for i, row in rows.items():
+            time_budget.check(f"{what} (Taylor term {k})", location)
             accumulated = 0
             for j, value in row:
                 accumulated = accumulated + value * term[j]
@@ -226,9 +233,25 @@ def _expm(entries: Dict[Tuple[int, int], object], size: int):
         if not term.any():
             break
         total = total + term
-    for _ in range(q):
-        total = _shift_divide(total.dot(total), FIXED_BITS, 1)
+    for squaring in range(q):
+        total = _shift_divide(_square(total, f"{what} (squaring {squaring + 1} of {q})", location), FIXED_BITS, 1)
     return total
+
+
+def _square(matrix, what: str, location):
+    """matrix @ matrix a row at a time (and over the nonzero entries of each row: the flow of a moment ODE is
+    block-triangular), checking the budget between rows."""
+    import numpy as np
+
+    size = matrix.shape[0]
+    product = np.zeros((size, size), dtype=object)
+    for i in range(size):
+        time_budget.check(what, location)
+        accumulated = 0
+        for j in np.flatnonzero(matrix[i]):
+            accumulated = accumulated + matrix[i, j] * matrix[j]
+        product[i] = accumulated
+    return product
 
 
 def _shift_divide(values, bits: int, divisor: int):

@@ -18,6 +18,7 @@ import sympy
 from sympy.polys.rings import PolyRing, ring as make_ring
 from sympy.polys.domains import QQ
 
+from .. import budget
 from ..errors import Location, NoClosureError, SpecError
 from ..frontend.expr import Parameter, decide_sign, is_parametric, parameters_of
 from ..frontend.spec import Located, Spec
@@ -342,6 +343,7 @@ class _Lifter:
         n = len(generators)
         position = {g: i for i, g in enumerate(generators)}
         for update in updates:
+            budget.check("collecting the terms of the updates")
             converted = []
             for monomial, coefficient in _sparse_terms(update, position, n):
                 if coefficient.is_Rational:

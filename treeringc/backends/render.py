@@ -7,6 +7,7 @@ import traceback
 from pathlib import Path
 from typing import TYPE_CHECKING, Optional, Tuple
 
+from .. import budget
 from ..errors import Location, SpecError
 from ..options import LANGUAGES, Options  # noqa: F401 - LANGUAGES re-exported
 from .escape import FILTERS, refuse_raw_user_text
@@ -127,13 +128,15 @@ def render(system: MomentSystem, language: str, templates: Optional[Path] = None
     directories.append(builtin_template_dir() / module.TEMPLATE_DIR)
     directories.append(builtin_template_dir())   # templates shared between languages, e.g. shared/*.jinja
     env = environment(tuple(str(d) for d in directories))
+    budget.check(f"rendering the {language} code")
     context = module.context(system, options)
     placeholder = body_placeholder(system.source_sha256, options_key(options))
     files = []
     for template_name, pattern in module.TEMPLATES:
+        budget.check(f"rendering {template_name}")
         try:
             text = env.get_template(template_name).render(**context)
-        except RecursionError:
+        except (RecursionError, budget.BudgetExceeded):
             raise
         except Exception as exc:  # noqa: BLE001 - whatever a (custom) template does wrong is the template's error
             raise template_error(exc, directories, template_name) from None

@@ -7,10 +7,11 @@ from pathlib import Path
 from typing import Callable, List, Optional, Sequence, Tuple
 
 from .buildmeta import Batch, Rule, template_inputs
+from .. import budget
 from ..errors import TreeringcError
 from ..options import TARGETS, Options
-from ..pipeline import build_system
-from ..backends.render import GeneratedFile, render
+from ..pipeline import compile_loaded
+from ..backends.render import GeneratedFile
 from ..frontend.spec import load_spec
 from .uptodate import output_names
 from .writer import PlannedFile, check_plan, plan
@@ -35,16 +36,17 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
     templates = template_inputs(options.templates)
     for path in spec_paths:
         try:
-            spec = load_spec(path, options.limits)
-            for warning in spec.warnings:
-                warn(warning)
-            notes += spec.notes
-            if names_only:
-                files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
-            else:
-                system = build_system(spec, options, progress)
-                files = render(system, language, options=options)
-                summaries.append(f"{system.name}: {system.n_moments} moments, {system.coordinates}, {system.form}")
+            with budget.running(options.budget.max_seconds, progress):   # the budget covers the reading too
+                spec = load_spec(path, options.limits)
+                for warning in spec.warnings:
+                    warn(warning)
+                notes += spec.notes
+                if names_only:
+                    files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
+                else:
+                    system, files = compile_loaded(spec, language, options, progress)
+                    summaries.append(f"{system.name}: {system.n_moments} moments, {system.coordinates}, "
+                                     f"{system.form}")
         except TreeringcError as exc:
             diagnostics += exc.diagnostics
             sources.update(exc.sources)   # the text of a spec read from '-' cannot be read again later

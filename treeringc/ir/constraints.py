@@ -11,6 +11,7 @@ from typing import Dict, Optional
 
 import sympy
 
+from .. import budget
 from ..algebra.central import CentralAlgebra, central_name
 from ..algebra.constraints import Constraints, factors, taylor
 from ..algebra.treering import Completion, moment_name
@@ -44,6 +45,8 @@ def constraint_moments(constraints: Optional[Constraints], dependence, completio
         def terms(polynomial):
             out = []
             for monomial, coefficient in polynomial:
+                budget.check(f"collecting the moments of constraint '{constraint.name}'",
+                             constraint.definition.violation.location)
                 moments = tuple(sorted(index[f] for f in factors(monomial, dependence, completion.form)))
                 out.append((_float_polynomial(coefficient.xreplace(rename), symbols), moments))
             return tuple(out)
@@ -83,6 +86,8 @@ def _central_constraint_terms(constraint, algebra: CentralAlgebra, index, rename
     variance: Dict[tuple, sympy.Expr] = {}
     support = [(gamma, d) for gamma, d in coefficients if any(gamma)]
     for a, (alpha, d_alpha) in enumerate(support):
+        budget.check(f"collecting the variance of constraint '{constraint.name}'",
+                     constraint.definition.violation.location)
         for beta, d_beta in support[a:]:
             weight = (1 if alpha == beta else 2) * d_alpha * d_beta
             joint = entries(tuple(x + y for x, y in zip(alpha, beta)))

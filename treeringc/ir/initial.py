@@ -16,6 +16,7 @@ from typing import Dict, List, Tuple
 import mpmath
 import sympy
 
+from ..budget import watched as _watched
 from ..algebra.central import (central_closed_form, central_law_moment, joint_central_moment,
                                symbolic_central_law_moment)
 from ..algebra.dependence import initial_groups
@@ -66,10 +67,10 @@ def initial_states(system: LiftedSystem, completion: Completion):
             kinds, order = _joint_order(law, spec, system)
             moment = joint_central_moment if central else joint_moment
             values = tuple(float(moment(*_declared(law, order), kinds, _embed(key, name, order, kinds)))
-                           for key in needed)
+                           for key in _watched(needed, f"computing the initial moments of '{name}'"))
         elif parametric and law is not None and law_is_parametric(law):
             names_out = []
-            for key in needed:
+            for key in _watched(needed, f"computing the initial moments of '{name}'"):
                 names_out.append(f"l{len(outputs)}")
                 value = (symbolic_central_law_moment(law, kind, key, name) if central
                          else _symbolic_law_moment(law, kind, key, name))
@@ -82,7 +83,7 @@ def initial_states(system: LiftedSystem, completion: Completion):
             if law is not None:
                 moment = (lambda law_, kind_, key_: central_law_moment(law_, kind_, key_)) if central else law_moment_mp
                 values = tuple(law_double(moment(law, kind, key), law, _initial_name(name, kind, key))
-                               for key in needed)
+                               for key in _watched(needed, f"computing the initial moments of '{name}'"))
         states.append(InitialState(name, name in system.angles, needed, law.describe() if law else None, values))
     position = {name: i for i, name in enumerate(spec.state_names)}
     initial_factors = tuple(
@@ -131,7 +132,7 @@ def initial_units_and_groups(system: LiftedSystem, completion: Completion, state
         part_of = {name: u for u, names in enumerate(parts) for name in names}
         seen = [set() for _ in parts]
         rows = []
-        for exponents in basis:
+        for exponents in _watched(basis, "factoring the initial moments over the independent laws"):
             touched: Dict[int, Dict[str, list]] = {}
             for var, e in zip(variables, exponents):
                 u = part_of.get(var.state) if e else None
@@ -160,10 +161,12 @@ def initial_units_and_groups(system: LiftedSystem, completion: Completion, state
         elif law is not None:
             if isinstance(law, JointLaw):
                 moment = joint_central_moment if central else joint_moment
-                values = tuple(moment(law, kinds, key) for key in needed)
+                values = tuple(moment(law, kinds, key) for key in _watched(needed, f"computing the initial "
+                                                                            f"moments of '{law.name}'"))
             else:
                 moment = central_law_moment if central else law_moment_mp
-                values = tuple(moment(law, kinds[0], key) for key in needed)
+                values = tuple(moment(law, kinds[0], key) for key in _watched(needed, f"computing the initial "
+                                                                               f"moments of '{names[0]}'"))
         exact.append(values)
         laws.append(InitialUnit(tuple(position[n] for n in names), law.name if isinstance(law, JointLaw) else None,
                                law.describe() if law is not None else None, needed,
@@ -177,7 +180,9 @@ def initial_units_and_groups(system: LiftedSystem, completion: Completion, state
         inputs = [(f"mean{i}", mean_symbol(i)) for i in range(k)]
         inputs += [(f"cov{i}_{j}", cov_symbol(i, j)) for i in range(k) for j in range(i, k)]
         form = central_closed_form if central else closed_form
-        program = runtime_program(inputs, [(f"e{j}", form(kinds, key)) for j, key in enumerate(needed)])
+        what = f"deriving the normal start's closed forms over {', '.join(names)}"
+        program = runtime_program(inputs, [(f"e{j}", form(kinds, key)) for j, key in
+                                           enumerate(_watched(needed, what))])
         group_records.append(InitialGroup(tuple(position[n] for n in names), kinds, needed, inside, program))
     gaussian = _gaussian_start(spec, groups)
     default = None
@@ -185,7 +190,7 @@ def initial_units_and_groups(system: LiftedSystem, completion: Completion, state
         with mpmath.workdps(WORKING_DIGITS):
             default = tuple(0.0 if central and central_zero(e, [unit_needed[u][j] for u, j in row])
                             else float(mpmath.fprod([exact[u][j] for u, j in row]))
-                            for e, row in zip(basis, law_factors))
+                            for e, row in _watched(zip(basis, law_factors), "multiplying the default start"))
     return tuple(laws), law_factors, tuple(group_records), group_factors, default, gaussian
 
 
@@ -269,8 +274,8 @@ def _gaussian_start(spec, groups) -> GaussianStart:
                 else:
                     binding.append((f"cov{i}_{j}", ("zero",)))
         bindings.append(tuple(binding))
-    independent = tuple((a, b) for a in range(len(normal)) for b in range(a + 1, len(normal))
-                        if group_of[normal[a]] != group_of[normal[b]])
+    independent = tuple((a, b) for a in _watched(range(len(normal)), "pairing the normal start's independent states")
+                        for b in range(a + 1, len(normal)) if group_of[normal[a]] != group_of[normal[b]])
     position = {name: i for i, name in enumerate(spec.state_names)}
     return GaussianStart(tuple(position[n] for n in normal), tuple(position[n] for n in rest), independent,
                          tuple(bindings))

@@ -14,11 +14,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import lru_cache
+from math import comb
 from typing import Dict, Optional, Tuple
 
 import mpmath
 import sympy
 
+from ..budget import check
 from ..errors import Location
 from ..frontend.expr import decide_sign
 from .arithmetic import NUMERIC, SYMBOLIC, NoRunTimeClosedForm, _double_factorial, _mp  # noqa: F401 (API)
@@ -183,20 +185,34 @@ def _trig_expansion(trig, zero=Fraction(0), add=lambda omega, shift: omega + shi
     frequencies are Fractions, or SymPy expressions with `zero` = 0 and an `add` that keeps the keys in
     one form (expanded), so that the terms of one frequency meet."""
     terms: Dict[object, Tuple[Fraction, Fraction]] = {zero: (Fraction(1), Fraction(0))}
-    half = Fraction(1, 2)
     for freq, m, n in trig:
-        # cos = (e^{ia} + e^{-ia}) / 2 ; sin = (-i/2) e^{ia} + (i/2) e^{-ia}
-        factors = [((freq, (half, Fraction(0))), (-freq, (half, Fraction(0))))] * m
-        factors += [((freq, (Fraction(0), -half)), (-freq, (Fraction(0), half)))] * n
-        for factor in factors:
-            product: Dict[object, Tuple[Fraction, Fraction]] = {}
+        check(f"expanding cos({freq}*w)^{m}*sin({freq}*w)^{n}")
+        product: Dict[object, Tuple[Fraction, Fraction]] = {}
+        for multiple, (fre, fim) in _power_expansion(m, n).items():
+            shift = freq * multiple
             for omega, (re, im) in terms.items():
-                for shift, (fre, fim) in factor:
-                    key = add(omega, shift)
-                    ore, oim = product.get(key, (Fraction(0), Fraction(0)))
-                    product[key] = (ore + re * fre - im * fim, oim + re * fim + im * fre)
-            terms = {k: v for k, v in product.items() if v != (0, 0)}
+                key = add(omega, shift)
+                ore, oim = product.get(key, (Fraction(0), Fraction(0)))
+                product[key] = (ore + re * fre - im * fim, oim + re * fim + im * fre)
+        terms = {k: v for k, v in product.items() if v != (0, 0)}
     return terms
+
+
+@lru_cache(maxsize=256)
+def _power_expansion(m: int, n: int) -> Dict[int, Tuple[Fraction, Fraction]]:
+    """cos(a)^m sin(a)^n = sum_k c_k e^{i k a}, in closed form: with cos = (e^{ia} + e^{-ia}) / 2 and
+    sin = (e^{ia} - e^{-ia}) / 2i, the term e^{i (2s - m - n) a} has the coefficient
+    (-i)^n / 2^(m+n) * sum_j C(m, j) C(n, s - j) (-1)^(n - s + j). (A product of m + n binomials, convolved
+    one at a time, took seconds at cos(64*theta).)"""
+    unit = ((1, 0), (0, -1), (-1, 0), (0, 1))[n % 4]      # (-i)^n as (re, im)
+    scale = 2 ** (m + n)
+    out: Dict[int, Tuple[Fraction, Fraction]] = {}
+    for s in range(m + n + 1):
+        total = sum(comb(m, j) * comb(n, s - j) * (-1) ** (n - s + j)
+                    for j in range(max(0, s - n), min(m, s) + 1))
+        if total:
+            out[2 * s - m - n] = (Fraction(unit[0] * total, scale), Fraction(unit[1] * total, scale))
+    return out
 
 
 @lru_cache(maxsize=None)

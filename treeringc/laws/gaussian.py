@@ -27,6 +27,7 @@ from sympy.polys.domains import QQ_I
 from sympy.polys.rings import ring as make_ring
 
 from .distributions import WORKING_DIGITS
+from ..budget import check, watched
 from ..errors import Location
 
 Complex = Tuple[Fraction, Fraction]   # exact re, im
@@ -54,7 +55,7 @@ class JointLaw:
             return "[" + ", ".join(str(v) for v in values) + "]"
 
         def matrix(rows):
-            return "[" + ", ".join(vector(r) for r in rows) + "]"
+            return "[" + ", ".join(vector(r) for r in watched(rows, f"describing the joint law '{self.name}'")) + "]"
 
         parts = [f"{c.weight} * N({vector(c.mean)}, {matrix(c.cov)})" for c in self.components]
         if self.family == "mvnormal":
@@ -143,6 +144,14 @@ def _mp(value) -> mpmath.mpf:
     return mpmath.mpf(sympy.Float(value, WORKING_DIGITS + 10)._mpf_)
 
 
+@lru_cache(maxsize=16)
+def _mp_law(mean, cov):
+    """A component's mean and covariance as mpf, converted once per law (a 60-state law has 3600 entries,
+    and every one of its moments reads them)."""
+    with mpmath.workdps(WORKING_DIGITS):
+        return [_mp(v) for v in mean], [[_mp(v) for v in row] for row in watched(cov, "reading a normal law")]
+
+
 def split_key(kinds: Sequence[str], key: Sequence[int]):
     """A flattened initial-moment key ((k,) per polynomial state, (m, n) per angle) as (powers, trig)."""
     powers, trig, position = [], [], 0
@@ -162,11 +171,11 @@ def component_moment(kinds: Sequence[str], key: Sequence[int], mean, cov) -> mpm
     angle = [i for i, kind in enumerate(kinds) if kind == "angle"]
     powers, trig = split_key(kinds, key)
     with mpmath.workdps(WORKING_DIGITS):
-        mu = [_mp(v) for v in mean]
-        s = [[_mp(v) for v in row] for row in cov]
+        mu, s = _mp_law(tuple(mean), tuple(map(tuple, cov)))
         s_xx = [[s[a][b] for b in poly] for a in poly]
         total, magnitude = mpmath.mpc(0), mpmath.mpf(0)
         for t, (re, im), multiplicity in _half_expansion(trig):
+            check("computing a moment of a normal law")
             shift = [sum(s[a][angle[j]] * t[j] for j in range(len(t))) for a in poly]
             shifted = [mpmath.mpc(mu[a], sh) for a, sh in zip(poly, shift)]
             phase = sum((mu[angle[j]] * t[j] for j in range(len(t))), mpmath.mpf(0))

@@ -9,6 +9,7 @@ import math
 from dataclasses import replace
 from typing import TYPE_CHECKING, Callable, List, Sequence, Tuple
 
+from ... import budget
 from ...ir.runtime import RuntimeProgram
 from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
 from ..stamps import options_key, stamp_text
@@ -61,6 +62,7 @@ def _product(coefficient: float, factors: Sequence[str], printer: TermPrinter) -
 def sum_lines(terms: Sequence[Term], printer: TermPrinter) -> List[str]:
     """Signed lines ('+ 2.0 * m3', '- a0 * (m1 + m2)'), first line unsigned when positive."""
     groups: dict = {}
+    budget.check("printing the moment updates")
     for term in terms:
         groups.setdefault(term.input_powers, []).append(term)
     lines = []
@@ -114,7 +116,11 @@ def exponential_data(system, printer: TermPrinter):
 def program_lines(program: RuntimeProgram, printer) -> List[Tuple[str, str]]:
     """(target, expression text) of every assignment of `program`, in order, spelled by `printer` (a SymPy code
     printer of the target language); templates only declare them (`t0 = ...`, `const double t0 = ...;`)."""
-    return [(name, printer.doprint(value)) for name, value in program.assignments]
+    lines = []
+    for name, value in program.assignments:
+        budget.check("printing the run-time programs")
+        lines.append((name, printer.doprint(value)))
+    return lines
 
 
 def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[[int], str],
@@ -152,6 +158,7 @@ def constraint_data(system, printer) -> list:
 
     out = []
     for constraint in system.constraints:
+        budget.check(f"printing constraint '{constraint.name}'")
         moments = sorted({i for _, factors in constraint.mean + constraint.second + constraint.variance
                           for i in factors} | {k for _, k in constraint.means})
         symbols = {i: sympy.Symbol(printer.moment(i), real=True) for i in moments}
