@@ -66,9 +66,9 @@ def started() -> Optional[float]:
 
 
 def locate(location: Location) -> None:
-    """Where a budget stop that names no location of its own points (the spec's top)."""
+    """Where a budget stop that names no location of its own points (the spec's file, then its top)."""
     run = _CURRENT.get()
-    if run is not None and run.location is None:
+    if run is not None:
         run.location = location
 
 

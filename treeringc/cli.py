@@ -236,12 +236,17 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, ste
         batch = None
         if not (force or list_outputs or output == STDOUT):
             batch = current_batch(spec_paths, language, output, options)
+        writing, written = not (list_outputs or check or diff or output == STDOUT), None
         if batch is None:
             from .build.batch import compile_batch
 
-            with completion_progress() as progress:
+            with completion_progress() as progress:   # the line covers every phase, writing included
                 batch = compile_batch(spec_paths, language, output, options, names_only=list_outputs,
                                       warn=lambda text: click.echo(text, err=True), progress=progress)
+                if writing:
+                    written = _write_outputs(batch, depfile, depfile_targets, progress)
+        elif writing:
+            written = _write_outputs(batch, depfile, depfile_targets, None)
         if list_outputs:
             for item in batch.planned:
                 click.echo(str(item.path))
@@ -257,14 +262,20 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, ste
                 click.echo(line, err=True)
             ctx.exit(report.exit_code)
         else:
-            extra = (batch.depfile(depfile, depfile_targets),) if depfile else ()
-            written = write(batch.planned + extra, batch.protected())
             for note in batch.notes:     # after the outputs, so that no error follows a note
                 click.echo(note, err=True)
             if not quiet:
                 click.echo(batch.summary_line(written, time.monotonic() - started), err=True)
 
     _run(ctx, action)
+
+
+def _write_outputs(batch, depfile, depfile_targets, progress):
+    """Write the batch's outputs (and the depfile), under the progress line's last phase."""
+    if progress is not None:
+        progress.phase("writing the outputs")
+    extra = (batch.depfile(depfile, depfile_targets),) if depfile else ()
+    return write(batch.planned + extra, batch.protected())
 
 
 def _check_compile_usage(spec_paths, language, output, checking, depfile, depfile_targets, list_outputs) -> None:

@@ -8,7 +8,7 @@ from typing import Callable, List, Optional, Sequence, Tuple
 
 from .buildmeta import Batch, Rule, template_inputs
 from .. import budget
-from ..errors import TreeringcError
+from ..errors import Location, TreeringcError
 from ..options import TARGETS, Options
 from ..pipeline import compile_loaded
 from ..backends.render import GeneratedFile
@@ -37,6 +37,8 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
     for path in spec_paths:
         try:
             with budget.running(options.budget.max_seconds, progress):   # the budget covers the reading too
+                budget.locate(Location(path if path != STDIN else "<stdin>"))
+                budget.phase("reading the spec")
                 spec = load_spec(path, options.limits)
                 for warning in spec.warnings:
                     warn(warning)

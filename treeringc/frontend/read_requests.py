@@ -86,6 +86,13 @@ def read_constraints(ctx: ReadContext, entry, state_env) -> Tuple[ConstraintDef,
         name = declared_name(key, "constraint")
         if name in seen:
             raise SpecError(key.location, f"constraint '{name}' is declared twice")
+        # C derives upper-case macro names (NAME_DISC_N_ARGS): 'disc' and 'Disc' would define one twice
+        folded = next((other for other in seen if other.lower() == name.lower()), None)
+        if folded is not None:
+            other = seen[folded]
+            raise SpecError(key.location, f"constraint '{name}' differs from constraint '{folded}' only in case",
+                            f"'{folded}' is at line {other.line}, column {other.col}; constraint names must "
+                            f"differ ignoring case (the C target derives upper-case macro names from them)")
         seen[name] = key.location
         what = f"constraint '{name}'"
         found = entries(as_mapping(value, what), ("violated_if", "args", "description"), what, ("violated_if",))

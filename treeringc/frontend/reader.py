@@ -97,7 +97,7 @@ def read_spec(root: Node, limits: Limits, source: SpecSource, form_override: Opt
     return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
                 moments, outputs, form, source, top.location, warnings, constraints,
                 parameters, time, initial_groups=initial_groups,
-                central=bool(central))
+                central=bool(central), inputs_location=found["inputs"][0].location if "inputs" in found else None)
 
 
 class _Attempts:

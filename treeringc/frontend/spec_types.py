@@ -125,6 +125,7 @@ class Spec:
     parameters: Tuple[ParameterDef, ...] = field(default=())
     time: Optional[ContinuousTime] = None       # None: a discrete-time spec
     central: bool = False           # propagate means and central moments (treeringc/algebra/central.py)
+    inputs_location: Optional[Location] = None    # the `inputs:` key (verify without --inputs points there)
 
     @property
     def parameter_names(self) -> Tuple[str, ...]:

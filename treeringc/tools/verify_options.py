@@ -137,7 +137,7 @@ def scenario_of(spec: Spec, steps: Optional[int], inputs_path: Optional[str], po
     inputs = None
     if spec.inputs:
         if inputs_path is None:
-            raise SpecError(spec.location, "the spec has inputs (" + ", ".join(spec.inputs) + ")",
+            raise SpecError(spec.inputs_location or spec.location, "the spec has inputs (" + ", ".join(spec.inputs) + ")",
                             "pass --inputs FILE.csv: a header row of input names, then one row per step")
         inputs = read_inputs(inputs_path, spec, steps)
         steps = inputs.shape[0] if steps is None else steps
