@@ -12,6 +12,7 @@ document with `PYTHONPATH=. python tests/error_catalog.py` (a test fails while i
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Tuple
@@ -464,6 +465,15 @@ CASES = (
     Case("constraint-unknown-key", "Constraints", "a misspelt key",
          spec(extra='constraints:\n  c: {violated_if: "x > 1", ' + MARK + 'arg: [r]}\n'), "unknown key 'arg'", REJECTS,
          "did you mean 'args'"),
+    Case("constraint-name-case", "Constraints", "two constraint names that differ only in case",
+         spec(extra='constraints:\n  disc: {violated_if: "x > 1"}\n  ' + MARK + 'Disc: {violated_if: "x > 2"}\n'),
+         "constraint 'Disc' differs from constraint 'disc' only in case", "the schema does not cross-reference names",
+         "the C target derives upper-case macro names from them"),
+    Case("constraint-nested-trig", "Constraints", "a trigonometric call inside another",
+         spec(states="states:\n  x: x + cos(th)\n  th: th + w\n",
+              extra='constraints:\n  c: {violated_if: "' + MARK + 'cos(cos(th)) > 0"}\n'),
+         "constraint 'c' has a nested trigonometric call cos(cos(th))", "the schema does not parse expressions",
+         "an integer multiple of an angle state plus a constant or parameter offset", compiled=True),
     Case("constraint-undeclared", "Constraints", "a name neither state, constant nor argument",
          spec(extra='constraints:\n  c: {violated_if: "x > ' + MARK + 'r"}\n'), "undeclared name 'r'",
          "the schema does not parse expressions"),
@@ -612,7 +622,8 @@ def _limits_table():
         "max_requested_moments": "moments a spec may list (order groups included)",
         "max_moments": "moments in the completed basis (TreeRing)",
         "max_degree": "total degree of a basis moment (TreeRing)",
-        "max_seconds": "seconds of TreeRing completion",
+        "max_seconds": "seconds of the whole compile (reading, lifting, laws, TreeRing, exponential, tables, "
+                       "rendering)",
     }
     rows = [("spec size", f"{MAX_SPEC_BYTES} bytes", "", "bytes of a spec file"),
             ("YAML depth", str(MAX_YAML_DEPTH), "", "nesting of YAML mappings and lists")]
@@ -649,6 +660,14 @@ def extra_examples():
             build_system(growing, Options(budget=budget))
         except NoClosureError as exc:
             examples.append((title, exc.format()))
+    from treeringc import budget as time_budget
+    with time_budget.running(0.001):     # spent before the first phase: the stop is the same on every machine
+        time.sleep(0.01)
+        try:
+            build_system(growing)
+        except time_budget.BudgetExceeded as exc:
+            examples.append(("BudgetExceeded: the time budget ran out (--max-seconds; every phase checks it)",
+                             exc.format()))
     for title, text in (
             ("NoClosureError: an SDE without a finite closure under the generator (dx = x^2 dt + dW)",
              sde(states="states:\n  x: {drift: x^2, diffusion: {W: 1}}\n")),):

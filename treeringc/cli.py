@@ -159,7 +159,7 @@ def budget_options(function):
         click.option("--max-moments", type=click.IntRange(1), default=Budget.max_moments, show_default=True,
                      help="Stop TreeRing when the basis grows past this many moments."),
         click.option("--max-seconds", type=PositiveFinite(), default=Budget.max_seconds,
-                     show_default=True, help="Stop TreeRing after this many seconds."),
+                     show_default=True, help="Stop the compile after this many seconds (every phase counts)."),
         click.option("--max-degree", type=click.IntRange(1), default=Budget.max_degree, show_default=True,
                      help="Stop TreeRing when a moment's total degree exceeds this."),
         click.option("--max-exponent", type=click.IntRange(1), default=Limits.max_exponent, show_default=True,
