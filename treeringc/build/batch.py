@@ -10,8 +10,8 @@ from .buildmeta import Batch, Rule, template_inputs
 from .. import budget
 from ..errors import Location, TreeringcError
 from ..options import TARGETS, Options
-from ..pipeline import compile_loaded
-from ..backends.render import GeneratedFile
+from ..pipeline import build_system
+from ..backends.render import GeneratedFile, render
 from ..frontend.spec import load_spec
 from .uptodate import output_names
 from .writer import PlannedFile, check_plan, plan
@@ -46,7 +46,9 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
                 if names_only:
                     files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
                 else:
-                    system, files = compile_loaded(spec, language, options, progress)
+                    system = build_system(spec, options, progress)
+                    budget.phase("rendering the code")
+                    files = render(system, language, options=options)
                     summaries.append(f"{system.name}: {system.n_moments} moments, {system.coordinates}, "
                                      f"{system.form}")
         except TreeringcError as exc:
