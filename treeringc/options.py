@@ -46,7 +46,7 @@ class Budget:
     degree <= 19 in about 10 s; x' = x^2 + w doubles the degree each expansion and passes 64 within ~1 s."""
 
     max_moments: int = 5000
-    max_seconds: float = 60.0
+    max_seconds: float = 60.0        # the whole compile, every phase (treeringc/budget.py)
     max_degree: int = 64
 
 

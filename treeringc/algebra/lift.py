@@ -296,7 +296,8 @@ class _Lifter:
         variables = self.lifted_variables(angles)
         updates = []
         for state in self.spec.states:
-            if self.deadline is not None and time.monotonic() > self.deadline:
+            budget.check(f"lifting the update of '{state.name}'", state.update.location)   # a compile's clock
+            if self.deadline is not None and time.monotonic() > self.deadline:              # a caller's own
                 raise NoClosureError(state.update.location, f"lifting the model did not finish within the time "
                                      f"budget (stopped before the update of '{state.name}')",
                                      "raise the limit with --max-seconds")
