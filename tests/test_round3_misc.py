@@ -17,7 +17,6 @@ import sys
 import time
 from fractions import Fraction
 from math import comb
-from pathlib import Path
 
 import mpmath
 import numpy as np
