@@ -18,6 +18,7 @@ import sympy
 from sympy.polys.rings import PolyRing, ring as make_ring
 from sympy.polys.domains import QQ
 
+from .. import budget
 from ..errors import Location, NoClosureError, SpecError
 from ..frontend.expr import Parameter, decide_sign, is_parametric, parameters_of
 from ..frontend.spec import Located, Spec
@@ -295,7 +296,8 @@ class _Lifter:
         variables = self.lifted_variables(angles)
         updates = []
         for state in self.spec.states:
-            if self.deadline is not None and time.monotonic() > self.deadline:
+            budget.check(f"lifting the update of '{state.name}'", state.update.location)   # a compile's clock
+            if self.deadline is not None and time.monotonic() > self.deadline:              # a caller's own
                 raise NoClosureError(state.update.location, f"lifting the model did not finish within the time "
                                      f"budget (stopped before the update of '{state.name}')",
                                      "raise the limit with --max-seconds")
@@ -342,6 +344,7 @@ class _Lifter:
         n = len(generators)
         position = {g: i for i, g in enumerate(generators)}
         for update in updates:
+            budget.check("collecting the terms of the updates")
             converted = []
             for monomial, coefficient in _sparse_terms(update, position, n):
                 if coefficient.is_Rational:
