@@ -51,9 +51,15 @@ class DisturbanceAtom:
 
 @dataclass(frozen=True)
 class InputAtom:
-    kind: str                                  # "input", "cos" or "sin"
+    """A ring generator whose value is known when the step runs. "input": an input itself; "cos"/"sin" of a
+    linear phase of inputs (`phase`, `offset`); with `expr` (a run-time coefficient: an expression of inputs,
+    parameters and constants that is not a linear phase, e.g. dt*speed*kappa or tan(delta)), "cos"/"sin"
+    of it or its "value" itself."""
+
+    kind: str                                  # "input", "cos", "sin" or "value"
     phase: Tuple[Tuple[int, sympy.Expr], ...]  # (input index, coefficient): the input itself or the trig phase
     offset: sympy.Expr = sympy.Integer(0)
+    expr: Optional[sympy.Expr] = None          # a computed atom's run-time coefficient
 
 
 @dataclass(frozen=True)
@@ -112,6 +118,10 @@ class _Lifter:
         self.states = spec.state_names
         self.input_index = {name: i for i, name in enumerate(spec.inputs)}
         self.disturbances = set(spec.disturbance_names)
+        # what is random in an expression; everything else (inputs, parameters, constants) is a run-time
+        # coefficient, a known number when the step runs
+        self.random = set(self.states) | self.disturbances | {w for w, _ in (spec.time.wiener if spec.time else ())}
+        self.input_names = set(spec.inputs)
         self.dist_atoms: Dict[DisturbanceAtom, sympy.Symbol] = {}
         self.input_atoms: Dict[InputAtom, sympy.Symbol] = {}
 
@@ -144,12 +154,14 @@ class _Lifter:
 
     # --- trigonometric expansion -------------------------------------------------------------------
     def phase_pair(self, arg: sympy.Expr, angles, located: Located, what: str):
-        """(cos(arg), sin(arg)) as polynomials in lifted variables and atoms."""
+        """(cos(arg), sin(arg)) as polynomials in lifted variables and atoms. `arg` is an integer combination
+        of angles, plus disturbances times run-time frequencies, plus a run-time phase (any expression of
+        inputs, parameters and constants): cos(theta + dt*v*kappa) = cos(theta) cos(c) - sin(theta) sin(c)."""
         arg = sympy.expand(arg)
         coefficients: Dict[str, sympy.Expr] = {}
         offset = sympy.Integer(0)
         for term in sympy.Add.make_args(arg):
-            symbols = sorted((s for s in term.free_symbols if not isinstance(s, Parameter)), key=str)
+            symbols = sorted((s for s in term.free_symbols if s.name in self.random), key=str)
             if not symbols:
                 offset += term
                 continue
@@ -157,20 +169,21 @@ class _Lifter:
                 raise self.nonlinear(located, what, term)
             name = symbols[0].name
             coefficients[name] = coefficients.get(name, 0) + term / symbols[0]
+        offset, input_phase, computed = self.split_phase(offset)
         # a parameter in the offset (cos(theta + phi)) is split off: cos(a + phi) = cos a cos phi - sin a sin phi
         parametric_offset = sympy.Add(*[t for t in sympy.Add.make_args(offset) if is_parametric(t)])
         offset = offset - parametric_offset
         pair = (sympy.Integer(1), sympy.Integer(0))
-        input_phase = []
-        for name in self.states + tuple(sorted(self.disturbances)) + self.spec.inputs:
+        for name in self.states + tuple(sorted(self.disturbances)):
             if name not in coefficients or coefficients[name] == 0:
                 continue
             coefficient = sympy.expand(coefficients[name])
             if name in self.states:
-                if is_parametric(coefficient):
+                if coefficient.free_symbols:
                     raise SpecError(located.location, f"angle '{name}' appears in {what} multiplied by the "
-                                    f"parameter expression {_show(coefficient)}",
-                                    "angles may only be combined with integer multiples")
+                                    f"run-time coefficient {_show(coefficient)}",
+                                    "angles may only be combined with integer multiples; a run-time rate belongs "
+                                    f"in the increment ({name} + dt*u), not in the multiple of {name}")
                 if name not in angles:
                     raise _driven_by_polynomial_state(located, name, what)
                 if not coefficient.is_Integer:
@@ -178,9 +191,10 @@ class _Lifter:
                                     f"multiple {coefficient}", "angles may only be combined with integer multiples")
                 pair = _multiply(pair, _power_pair((self.sym[f"\0cos:{name}"], self.sym[f"\0sin:{name}"]),
                                                    int(coefficient)))
-            elif name in self.disturbances:
-                if is_parametric(coefficient):
-                    # the frequency is a run-time value: its sign is fixed by the expression's form
+            else:
+                if coefficient.free_symbols:
+                    # the frequency is a run-time value (sigma*w, dt*speed*w): its sign is fixed by the
+                    # expression's form; E[cos(c w)] is the characteristic function of w at c, at run time
                     negative = coefficient.could_extract_minus_sign()
                     freq = -coefficient if negative else coefficient
                     cos_atom = self.dist_atom(DisturbanceAtom(name, "cos", freq))
@@ -194,9 +208,13 @@ class _Lifter:
                 cos_atom = self.dist_atom(DisturbanceAtom(name, "cos", abs(freq)))
                 sin_atom = self.dist_atom(DisturbanceAtom(name, "sin", abs(freq)))
                 pair = _multiply(pair, (cos_atom, sin_atom if freq > 0 else -sin_atom))
-            else:
-                input_phase.append((self.input_index[name], coefficient))
-        if input_phase:
+        if computed is not None:
+            # the whole run-time phase, computed once per step: cos(c) and sin(c) are atoms
+            phase = computed + offset + parametric_offset
+            cos_atom = self.input_atom(InputAtom("cos", (), sympy.Integer(0), phase))
+            sin_atom = self.input_atom(InputAtom("sin", (), sympy.Integer(0), phase))
+            pair = _multiply(pair, (cos_atom, sin_atom))
+        elif input_phase:
             first = input_phase[0][1]
             sign = (-1 if first.could_extract_minus_sign() else 1) if is_parametric(first) else \
                 (1 if decide_sign(first) > 0 else -1)
@@ -208,14 +226,41 @@ class _Lifter:
             parametric_offset = sympy.Integer(0)
         elif offset != 0:
             pair = _multiply(pair, (sympy.cos(offset), sympy.sin(offset)))
-        if parametric_offset != 0:
+        if parametric_offset != 0 and computed is None:
             pair = _multiply(pair, (sympy.cos(parametric_offset), sympy.sin(parametric_offset)))
         return sympy.expand(pair[0]), sympy.expand(pair[1])
 
+    def split_phase(self, offset: sympy.Expr):
+        """The run-time part of a cos/sin argument as (what depends on no input, the linear phase of inputs
+        [(input index, coefficient free of inputs)], or None when the inputs enter otherwise: the input part
+        that then makes one computed atom)."""
+        rest, linear, other = sympy.Integer(0), {}, sympy.Integer(0)
+        for term in sympy.Add.make_args(offset):
+            inputs = [s for s in term.free_symbols if s.name in self.input_names]
+            if not inputs:
+                rest += term
+            elif (len(inputs) == 1 and term.is_polynomial(inputs[0]) and sympy.degree(term, inputs[0]) == 1
+                  and not (term / inputs[0]).has(sympy.cos, sympy.sin)):
+                name = inputs[0].name
+                linear[name] = linear.get(name, 0) + term / inputs[0]
+            else:
+                other += term
+        if other != 0:
+            return rest, [], other + sum((c * self.sym[n] for n, c in linear.items()), sympy.Integer(0))
+        phase = [(self.input_index[name], sympy.expand(linear[name])) for name in self.spec.inputs
+                 if name in linear and sympy.expand(linear[name]) != 0]
+        return rest, phase, None
+
     def nonlinear(self, located: Located, what: str, term) -> SpecError:
-        return SpecError(located.location, f"{what} is not liftable: offending term '{_show(term)}'",
-                         "arguments of cos/sin must be integer combinations of angle states plus a linear "
-                         "combination of disturbances, inputs and constants")
+        random = sorted(s.name for s in term.free_symbols if s.name in self.random)
+        angle_rate = [n for n in random if n in self.states]
+        hint = ("arguments of cos/sin must be integer combinations of angle states, plus disturbances times "
+                "run-time coefficients, plus any expression of inputs, parameters and constants")
+        if angle_rate:
+            hint += (f"; here '{_show(term)}' multiplies random quantities ({', '.join(random)}): make the rate an "
+                     "input (theta + dt*u) if it is commanded or measured, or, if it must stay a random state, the "
+                     "model has no finite exact closure")
+        return SpecError(located.location, f"{what} is not liftable: offending term '{_show(term)}'", hint)
 
     def dist_atom(self, atom: DisturbanceAtom) -> sympy.Symbol:
         return self.dist_atoms.setdefault(atom, sympy.Symbol(f"\0d{len(self.dist_atoms)}"))
@@ -228,10 +273,23 @@ class _Lifter:
             what = f"{_show(call)} in the update of '{owner}'"
             cos_part, sin_part = self.phase_pair(call.args[0], angles, located, what)
             return cos_part if isinstance(call, sympy.cos) else sin_part
-        expr = located.expr
+        expr = self.computed_values(located.expr)
         for call in sorted(expr.atoms(sympy.cos, sympy.sin), key=_sort_key):
             expr = expr.xreplace({call: lift(call)})
         return expr
+
+    def computed_values(self, expr: sympy.Expr) -> sympy.Expr:
+        """`expr` with every run-time coefficient that reads an input and is not a polynomial in the inputs
+        (tan(delta), sqrt(u), u^1.5, 1/u; not cos/sin, which lift) replaced by a computed atom: the ring then
+        sees a generator whose value the step computes once. Coefficients of parameters alone stay (they
+        become prepared atoms in to_ring)."""
+        if expr.is_Atom or not any(s.name in self.input_names for s in expr.free_symbols):
+            return expr
+        runtime = not any(s.name in self.random for s in expr.free_symbols)
+        if runtime and not isinstance(expr, (sympy.cos, sympy.sin)) and (
+                isinstance(expr, sympy.Function) or (expr.is_Pow and not (expr.exp.is_Integer and expr.exp > 0))):
+            return self.input_atom(InputAtom("value", (), sympy.Integer(0), expr))
+        return expr.func(*[self.computed_values(arg) for arg in expr.args])
 
     # --- the whole system --------------------------------------------------------------------------
     def lifted_variables(self, angles) -> List[LiftedVar]:

@@ -18,7 +18,7 @@ import re
 import sys
 from functools import lru_cache
 from dataclasses import dataclass, field, replace
-from typing import List, Mapping, Optional, Tuple
+from typing import FrozenSet, List, Mapping, Optional, Tuple
 
 import sympy
 
@@ -28,6 +28,14 @@ from .yamltree import Scalar
 
 
 FUNCTIONS = {"cos": sympy.cos, "sin": sympy.sin}
+# Smooth functions of run-time coefficients (issue 24): allowed on expressions of inputs, parameters and
+# constants alone, which are known numbers when the step runs; on states and disturbances they would need
+# moments of tan(theta) or sqrt(w), which have no finite closure. name -> (SymPy function, arity)
+RUNTIME_FUNCTIONS = {
+    "tan": (sympy.tan, 1), "atan": (sympy.atan, 1), "atan2": (sympy.atan2, 2), "exp": (sympy.exp, 1),
+    "log": (sympy.log, 1), "sqrt": (sympy.sqrt, 1), "tanh": (sympy.tanh, 1), "abs": (sympy.Abs, 1),
+    "min": (sympy.Min, 2), "max": (sympy.Max, 2),
+}
 PREDEFINED = {"pi": sympy.pi}
 _DOUBLE_MAX = sympy.Float("1.7976931348623157e308", 30)
 _DOUBLE_MAX_INT = int(sys.float_info.max)   # the largest double, exactly
@@ -217,7 +225,7 @@ class _Parser:
         if token.kind != "end":
             raise self.error(token, f"unexpected '{token.text}' in {self.what}",
                              "operators are + - * / ^ (or **); multiplication needs an explicit '*'")
-        terms = estimated_terms(value, self.limits.max_terms)
+        terms = estimated_terms(value, self.limits.max_terms, self.scope.states)
         if terms > self.limits.max_terms:
             raise SpecError(self.scalar.location,
                             f"{self.what} would expand to more than {self.limits.max_terms} terms",
@@ -254,9 +262,9 @@ class _Parser:
         return op
 
     def check_divisor(self, right: sympy.Expr, start: _Token) -> None:
-        if any(not isinstance(s, Parameter) for s in right.free_symbols):
-            raise self.error(start, "division is only allowed by numbers, constants or parameters",
-                             f"'{_text(right)}' depends on a state, input or disturbance")
+        if not self.scope.is_runtime(right):
+            raise self.error(start, "division is only allowed by run-time coefficients (numbers, constants, "
+                             "parameters, inputs)", f"'{_text(right)}' depends on a state or disturbance")
         if right == 0 or (not right.free_symbols and decide_sign(right) == 0):
             raise self.error(start, "division by zero")
 
@@ -281,6 +289,13 @@ class _Parser:
         self.descend(op)
         exponent = self.factor()
         self.depth -= 1
+        if (base.free_symbols and self.scope.is_runtime(base) and self.scope.is_runtime(exponent)
+                and not (exponent.is_Integer and exponent >= 0)):
+            # a real power of a run-time coefficient (u^1.5, 1/u): a number when the step runs
+            if exponent.is_number and abs(exponent) > self.limits.max_exponent:
+                raise self.error(start, f"exponent {_short(_text(exponent))} is larger than the limit of "
+                                        f"{self.limits.max_exponent}", "raise it with --max-exponent")
+            return base ** exponent
         if is_parametric(exponent):
             raise self.error(start, f"exponents must be non-negative integers, not '{_text(exponent)}'",
                              "a parameter is a run-time value and cannot be an exponent (the moment basis "
@@ -347,16 +362,36 @@ class _Parser:
         raise self.error(token, f"unexpected '{token.text}' in {self.what}", "expected a number, a name or '('")
 
     def call(self, name: _Token) -> sympy.Expr:
-        if name.text not in FUNCTIONS:
-            raise self.error(name, f"call of '{_short(name.text)}' is not allowed: the only functions are cos and sin")
+        if name.text not in FUNCTIONS and name.text not in RUNTIME_FUNCTIONS:
+            raise self.error(name, f"call of '{_short(name.text)}' is not allowed: the functions are cos and sin, "
+                                   f"and {', '.join(RUNTIME_FUNCTIONS)} of run-time coefficients")
+        function, arity = RUNTIME_FUNCTIONS.get(name.text, (FUNCTIONS.get(name.text), 1))
         open_paren = self.take()
         self.descend(open_paren)
-        argument = self.expr()
+        arguments = [(self.peek(), self.expr())]
+        while self.peek().text == "," and len(arguments) < arity:
+            self.take()
+            arguments.append((self.peek(), self.expr()))
         self.depth -= 1
-        if self.peek().text == ",":
-            raise self.error(self.peek(), f"{name.text} takes exactly one argument")
+        if self.peek().text == "," or len(arguments) != arity:
+            raise self.error(self.peek(), f"{name.text} takes exactly {'one argument' if arity == 1 else f'{arity} arguments'}")
         self.expect(")", open_paren)
-        return FUNCTIONS[name.text](argument)
+        if name.text in RUNTIME_FUNCTIONS:
+            for start, argument in arguments:
+                self.check_runtime(name.text, argument, start)
+        return function(*(argument for _, argument in arguments))
+
+    def check_runtime(self, function: str, argument: sympy.Expr, start: _Token) -> None:
+        """`function` of anything but a run-time coefficient is refused, with what would work."""
+        random = sorted(s.name for s in argument.free_symbols
+                        if not isinstance(s, Parameter) and s.name not in self.scope.runtime)
+        if not random:
+            return
+        raise self.error(start, f"{function}({_text(argument)}) depends on '{random[0]}', which is random: "
+                                f"{function} applies only to run-time coefficients (inputs, parameters, constants)",
+                         "the moments of a smooth function of a random state or disturbance have no finite "
+                         "closure; make the quantity an input (a commanded steering angle, a measured speed), or "
+                         "keep the random part inside cos/sin, or polynomial")
 
     def name(self, token: _Token) -> sympy.Expr:
         text = token.text
@@ -401,6 +436,14 @@ class Scope:
 
     label: str = "declared names"
     other_kinds: Mapping[str, str] = field(default_factory=dict)
+    # names whose values are known when the step runs (inputs; parameters are known by their symbols' class),
+    # and the states (whose integer multiples inside cos/sin expand into many terms)
+    runtime: FrozenSet[str] = frozenset()
+    states: Optional[FrozenSet[str]] = None
+
+    def is_runtime(self, expr: sympy.Expr) -> bool:
+        """Whether `expr` is a run-time coefficient: an expression of inputs, parameters and constants."""
+        return all(isinstance(s, Parameter) or s.name in self.runtime for s in expr.free_symbols)
 
 
 def parse_expression(scalar: Scalar, env: Mapping[str, sympy.Expr], limits: Limits = DEFAULT_LIMITS,
@@ -504,20 +547,23 @@ def monomial_factors(expr: sympy.Expr) -> Optional[Tuple[Tuple[sympy.Expr, int],
     return tuple(factors)
 
 
-def estimated_terms(expr: sympy.Expr, cap: int) -> int:
+def estimated_terms(expr: sympy.Expr, cap: int, expanding: Optional[FrozenSet[str]] = None) -> int:
     """An upper bound on the number of monomials of `expr` expanded (cos/sin lifted), saturating above `cap`,
-    computed on the unexpanded tree so that (x + y + z)^64 is refused before anything expands it."""
+    computed on the unexpanded tree so that (x + y + z)^64 is refused before anything expands it.
+    `expanding`: the names whose integer multiples inside cos/sin expand (the states: cos(64 theta) is a
+    polynomial of degree 64 in cos(theta), sin(theta)); None counts every name so. A disturbance's
+    frequency (cos(1000000 w)) is one atom, whatever its size."""
     if expr.is_Atom:
         return 1
     if expr.is_Add:
-        return min(cap + 1, sum(estimated_terms(a, cap) for a in expr.args))
+        return min(cap + 1, sum(estimated_terms(a, cap, expanding) for a in expr.args))
     if expr.is_Mul:
         total = 1
         for a in expr.args:
-            total = min(cap + 1, total * estimated_terms(a, cap))
+            total = min(cap + 1, total * estimated_terms(a, cap, expanding))
         return total
     if expr.is_Pow and expr.exp.is_Integer and expr.exp > 0:
-        base = estimated_terms(expr.base, cap)
+        base = estimated_terms(expr.base, cap, expanding)
         if base == 1:
             return 1
         n = int(expr.exp)
@@ -532,8 +578,11 @@ def estimated_terms(expr: sympy.Expr, cap: int) -> int:
         # cos(sum of k terms c_i a_i) is a sum of 2^(k-1) products, each cos/sin(c_i a_i) up to |c_i| + 1 terms
         total = 1
         for term in sympy.Add.make_args(expr.args[0]):
-            coefficient = abs(term.as_coeff_Mul()[0])
-            width = int(coefficient) + 1 if coefficient.is_Integer else 2
+            coefficient, rest = term.as_coeff_Mul()
+            coefficient = abs(coefficient)
+            multiplied = rest.free_symbols if expanding is None else {
+                s for s in rest.free_symbols if s.name in expanding}
+            width = int(coefficient) + 1 if coefficient.is_Integer and multiplied else 2
             total = min(cap + 1, total * 2 * width)
         return total
-    return min(cap + 1, sum(estimated_terms(a, cap) for a in expr.args) or 1)
+    return min(cap + 1, sum(estimated_terms(a, cap, expanding) for a in expr.args) or 1)

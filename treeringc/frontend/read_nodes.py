@@ -107,8 +107,16 @@ class Declarations:
         key = (label, tuple(allowed_kinds))
         if key not in self._scopes:
             self._scopes[key] = Scope(label, {name: ARTICLES[kind] for name, (kind, _) in self.names.items()
-                                              if kind not in allowed_kinds})
+                                              if kind not in allowed_kinds},
+                                      runtime=self.runtime_names(), states=self.state_names())
         return self._scopes[key]
+
+    def runtime_names(self) -> frozenset:
+        """Names known when the step runs: inputs and parameters (run-time coefficients are built of them)."""
+        return frozenset(name for name, (kind, _) in self.names.items() if kind in ("input", "parameter"))
+
+    def state_names(self) -> frozenset:
+        return frozenset(name for name, (kind, _) in self.names.items() if kind == "state")
 
 
 @dataclass(frozen=True)
@@ -135,4 +143,6 @@ class ReadContext:
 
     def expression(self, node: Node, what: str) -> Located:
         value = as_scalar(node, what)
-        return Located(parse_expression(value, self.env, self.limits, what), value.location, value.value, value)
+        scope = Scope(runtime=self.declarations.runtime_names(), states=self.declarations.state_names())
+        return Located(parse_expression(value, self.env, self.limits, what, scope), value.location, value.value,
+                       value)

@@ -21,7 +21,7 @@ from ..algebra.treering import Completion, moment_name
 from ..laws.moment_values import DisturbanceMoments
 from .constraints import constraint_moments
 from .initial import initial_states, initial_units_and_groups, law_double
-from .parameters import runtime_parameters
+from .parameters import needs_runtime_coefficients, runtime_parameters
 from .step import float_terms, folded_atom
 from .types import MomentSystem, Term
 
@@ -31,7 +31,7 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
     """The IR of a completion. With run-time parameters, parameter-dependent coefficients and disturbance
     moments become prepared atoms, computed by the `prepare` program; everything else is folded as without."""
     spec = system.spec
-    parameters = runtime_parameters(system, completion) if spec.parameters else None
+    parameters = runtime_parameters(system, completion) if needs_runtime_coefficients(system, completion) else None
     if parameters is None:
         input_atoms = tuple(folded_atom(atom, spec.inputs) for atom in system.input_atoms)
         updates = tuple(float_terms(terms) for terms in completion.updates)

@@ -33,6 +33,8 @@ class RuntimeParameters:
     prepared: Tuple[Tuple[str, sympy.Expr], ...]       # (a<j>, its value)
     check_values: Tuple[Tuple[str, sympy.Expr], ...]   # (k<c>, the value check c tests)
     parameter_checks: Tuple[ParameterCheck, ...]
+    step_inputs: Tuple[Tuple[str, sympy.Symbol], ...] = ()      # (u<i>, the input's symbol)
+    computed: Tuple[Tuple[str, sympy.Expr], ...] = ()           # (b<k>, a computed atom's value)
 
     def fields(self, initial_laws: Tuple[Tuple[str, sympy.Expr], ...]) -> dict:
         """The MomentSystem fields of the parameters; `initial_laws` are the (output, closed form) pairs of the
@@ -41,30 +43,58 @@ class RuntimeParameters:
                     checks=runtime_program(self.inputs, self.check_values, "s"),
                     parameter_checks=self.parameter_checks,
                     prepare=runtime_program(self.inputs, self.prepared),
-                    initial_laws=runtime_program(self.inputs, initial_laws, "r"))
+                    initial_laws=runtime_program(self.inputs, initial_laws, "r"),
+                    step_coefficients=runtime_program(self.step_inputs + self.inputs, self.computed, "q"))
+
+
+def needs_runtime_coefficients(system: LiftedSystem, completion: Completion) -> bool:
+    """Whether the step reads run-time coefficients beyond inputs and linear phases of inputs: parameters,
+    computed atoms (treeringc.algebra.lift.InputAtom.expr), or disturbance moments at run-time frequencies."""
+    return bool(system.spec.parameters or any(a.expr is not None for a in system.input_atoms)
+                or completion.runtime_moments)
 
 
 def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeParameters:
-    """Parameter-dependent coefficients and disturbance moments as prepared atoms (one per distinct
-    expression), the step atoms keeping their places first."""
+    """Run-time coefficients as atoms, one per distinct expression: those that depend on parameters alone
+    are prepared atoms (once per call), those that read inputs computed atoms (once per step, shared by
+    every term); the lift's step atoms keep their places first."""
     spec = system.spec
     atoms: List[InputAtom] = []
     values: List[Tuple[str, sympy.Expr]] = []
+    computed: List[Tuple[str, sympy.Expr]] = []
     known: Dict[str, int] = {}
+    input_symbols = {spec.symbol(name): name for name in spec.inputs}
 
     def prepared(value, text) -> int:
-        """The prepared atom of value `value` (one per distinct expression)."""
+        """The atom of run-time coefficient `value`: prepared, or computed when it reads an input."""
         key = sympy.srepr(value)
         if key in known:
             return known[key]
         j = known[key] = len(atoms)
-        atoms.append(InputAtom("prepared", (), 0.0, text, "prepare", (), parameters_of(value), _text(value)))
-        values.append((f"a{j}", value))
+        read = tuple(name for symbol, name in input_symbols.items() if symbol in value.free_symbols)
+        if read:
+            output = f"b{len(computed)}"
+            atoms.append(InputAtom("computed", (), 0.0, text, "step", (), parameters_of(value), _text(value),
+                                   output=output, inputs_read=read))
+            computed.append((output, value))
+        else:
+            atoms.append(InputAtom("prepared", (), 0.0, text, "prepare", (), parameters_of(value), _text(value)))
+            values.append((f"a{j}", value))
         return j
 
     n_inputs = len(system.input_atoms)
     atoms += [None] * n_inputs        # the step atoms keep their places: inputs first, as without parameters
     for j, atom in enumerate(system.input_atoms):
+        if atom.expr is not None:
+            value = atom.expr if atom.kind == "value" else getattr(sympy, atom.kind)(atom.expr)
+            text = _text(value)
+            key = sympy.srepr(value)
+            output = f"b{len(computed)}"
+            computed.append((output, value))
+            atoms[j] = InputAtom("computed", (), 0.0, text, "step", (), parameters_of(value), text, output=output,
+                                 inputs_read=tuple(n for s, n in input_symbols.items() if s in value.free_symbols))
+            known[key] = j
+            continue
         scales = []
         phase = []
         for i, c in atom.phase:
@@ -107,7 +137,9 @@ def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeP
     return RuntimeParameters(tuple(atoms), updates,
                              tuple(ParameterInfo(p.name, float(p.default), p.description) for p in spec.parameters),
                              tuple((f"p{i}", p.symbol) for i, p in enumerate(spec.parameters)), tuple(values),
-                             check_values, checks)
+                             check_values, checks,
+                             tuple((f"u{i}", spec.symbol(name)) for i, name in enumerate(spec.inputs)),
+                             tuple(computed))
 
 
 def _parameter_checks(spec):

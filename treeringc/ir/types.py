@@ -22,7 +22,11 @@ class InputAtom:
     Stage "step" (per step, from the inputs): an input itself (kind "input"), or cos/sin of a linear phase
     of inputs (kind "cos"/"sin"; a phase coefficient may be scaled by a prepared atom, `scales`).
     Stage "prepare" (kind "prepared", once per call, from the parameters): its value is the output
-    `a<index>` of `MomentSystem.prepare`."""
+    `a<index>` of `MomentSystem.prepare`.
+    Kind "computed" (stage "step"): a run-time coefficient that is not a linear phase of inputs (dt*v*kappa,
+    tan(delta), cos(dt*v*tan(delta)/L), a disturbance moment at an input-dependent frequency): its value is
+    the output `output` of `MomentSystem.step_coefficients`, computed once per step from the inputs and the
+    parameters and shared by every term that reads it."""
 
     kind: str                                   # "input", "cos", "sin" or "prepared"
     phase: Tuple[Tuple[int, float], ...]        # (input index, coefficient)
@@ -33,6 +37,8 @@ class InputAtom:
     parameters: Tuple[str, ...] = ()            # the parameters its value depends on
     formula: str = ""                           # a prepared atom's closed form, readable (for reports)
     offset_atom: Optional[int] = None           # a prepared atom added to the phase (cos(dt*u + bias))
+    output: str = ""                            # a computed atom: its output of `step_coefficients`
+    inputs_read: Tuple[str, ...] = ()           # a computed atom: the inputs its value depends on
 
 
 RuntimeAtom = InputAtom
@@ -213,6 +219,8 @@ class MomentSystem:
     parameter_checks: Tuple[ParameterCheck, ...] = ()
     prepare: RuntimeProgram = EMPTY                # the prepared atoms a<j>, over p0, p1, ...
     initial_laws: RuntimeProgram = EMPTY           # parametric initial-law moments, over p0, p1, ...
+    # run-time coefficients computed once per step (the computed atoms b<j>), over u0, u1, ... and p0, p1, ...
+    step_coefficients: RuntimeProgram = EMPTY
     constraints: Tuple[ConstraintMoments, ...] = ()
     # Continuous-time specs: what one step is (for docstrings), its length, and (discretise: exact) the moment
     # ODE dm/dt as terms over the same basis.
@@ -229,6 +237,10 @@ class MomentSystem:
     @property
     def n_moments(self) -> int:
         return len(self.moments)
+
+    @property
+    def computed_atoms(self) -> Tuple[int, ...]:
+        return tuple(j for j, atom in enumerate(self.input_atoms) if atom.kind == "computed")
 
     @property
     def prepared_atoms(self) -> Tuple[int, ...]:

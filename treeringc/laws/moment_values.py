@@ -86,7 +86,7 @@ class DisturbanceMoments:
                             f"'{exc.key}' (or the frequency of {name} inside cos/sin) cannot depend on a "
                             f"parameter here", "give numbers for this law, or use a family with a closed-form "
                             "characteristic function (normal, gamma, exponential, laplace, discrete)") from None
-        if not is_parametric(value):
+        if not sympy.sympify(value).free_symbols:    # no parameter nor input left: a number after all
             with mpmath.workdps(WORKING_DIGITS):
                 number = mpmath.mpf(sympy.Float(value, WORKING_DIGITS + 10)._mpf_) if value != 0 else mpmath.mpf(0)
             self._runtime_index[key] = number
