@@ -7,6 +7,7 @@ spec, evaluated by a small recursive numpy interpreter over the SymPy trees our 
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Callable, Dict, Iterator, Mapping, Optional, Tuple
 
@@ -91,7 +92,7 @@ def law_mean_variance(law: Law) -> Tuple[float, float]:
 
 
 def evaluate(expr: sympy.Expr, env: Mapping[str, object]):
-    """Evaluate a SymPy tree built by `treeringc.expr` with numpy: numbers, symbols, +, *, ^, cos, sin.
+    """Evaluate a SymPy tree built by `treeringc.frontend.expr` with numpy: numbers, symbols, +, *, ^, its functions.
 
     No code is generated or evaluated; anything outside that grammar is an internal error.
     """
@@ -114,11 +115,21 @@ def evaluate(expr: sympy.Expr, env: Mapping[str, object]):
         if expr.exp.is_Integer:
             return base ** int(expr.exp) if int(expr.exp) >= 0 else 1.0 / base ** (-int(expr.exp))
         return np.power(base, evaluate(expr.exp, env))
-    if isinstance(expr, sympy.cos):
-        return np.cos(evaluate(expr.args[0], env))
-    if isinstance(expr, sympy.sin):
-        return np.sin(evaluate(expr.args[0], env))
+    function = _NUMPY_FUNCTIONS.get(type(expr))
+    if function is not None:
+        values = [evaluate(arg, env) for arg in expr.args]
+        if isinstance(expr, (sympy.Min, sympy.Max)):      # SymPy flattens min(min(a, b), c) to Min(a, b, c)
+            return functools.reduce(function, values)
+        return function(*values)
     raise AssertionError(f"cannot evaluate {type(expr).__name__} node {expr}")
+
+
+# the expression language's functions (treeringc.frontend.expr: cos, sin, and those of run-time coefficients)
+_NUMPY_FUNCTIONS = {
+    sympy.cos: np.cos, sympy.sin: np.sin, sympy.tan: np.tan, sympy.atan: np.arctan, sympy.atan2: np.arctan2,
+    sympy.exp: np.exp, sympy.log: np.log, sympy.tanh: np.tanh, sympy.Abs: np.abs, sympy.Min: np.minimum,
+    sympy.Max: np.maximum,
+}
 
 
 def missing_initial(spec: Spec, point: Mapping[str, float]) -> Tuple[str, ...]:
