@@ -1,4 +1,5 @@
-"""Shared test helpers: compile a spec (a path or YAML text) and import the generated Python module."""
+"""Shared test helpers: compile a spec (a path or YAML text) and import the generated Python module; a child
+process that blocks inside TreeRing until a test signals it."""
 from __future__ import annotations
 
 import importlib.util
@@ -36,8 +37,90 @@ def import_generated(system, directory: Path, language: str = "python"):
     return module
 
 
+class Ahead:
+    """Things made once each and kept by key: `make(key)` on first use. A module fixture calls `ahead` for
+    every key its selected tests need, in their order, so that the builds `make` submits (c_harness.submit)
+    compile on both cores while the first tests run; a test then calls the object for its key."""
+
+    def __init__(self, make):
+        self.make = make
+        self.made = {}
+
+    def ahead(self, key):
+        if key not in self.made:
+            self.made[key] = self.make(key)
+        return self.made[key]
+
+    __call__ = ahead
+
+
+def selected_params(request):
+    """The parameters (fixture or argument name -> value) of each selected test of the requesting module, in
+    run order, with the test's name under "test"."""
+    for item in request.session.items:
+        if getattr(item, "module", None) is request.module:
+            callspec = getattr(item, "callspec", None)
+            yield dict(callspec.params if callspec else {}, test=item.originalname)
+
+
+# The modules whose tests compile C or C++, build through make or cmake, or run long Monte Carlo or JAX work:
+# marked `slow`, so that `-m "not slow"` gives a subset for an edit loop.
+SLOW_MODULES = frozenset(
+    {"test_c_backends", "test_c_split", "test_c_table", "test_c_interface", "test_gaussian_c", "test_parameters_c",
+     "test_constraints", "test_constraints_central", "test_examples", "test_build_subprocess", "test_names_build",
+     "test_monte_carlo", "test_parameters_mc", "test_fuzz", "test_jax_backend", "test_jax_features",
+     "test_jax_trajopt", "test_dr_rrt", "test_sde_runtime_expm", "test_central_gaussian", "test_injection"})
+# Tests elsewhere that compile C or C++ (by name).
+SLOW_NAMES = ("c_family", "c_and_cpp", "in_c_and_cpp", "_c_", "cpp")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = item.module.__name__ if getattr(item, "module", None) else ""
+        if module in SLOW_MODULES or any(part in item.originalname for part in SLOW_NAMES):
+            item.add_marker(pytest.mark.slow)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_outputs(tmp_path_factory):
+    """c_harness keeps what it compiles in this session's directory (pytest removes old ones)."""
+    import c_harness
+
+    c_harness.CACHE = tmp_path_factory.mktemp("compiled")
+    yield c_harness.CACHE
+    c_harness.shutdown()
+    c_harness.CACHE = None
+
+
 @pytest.fixture
 def compile_python(tmp_path):
     def build(spec_or_text, options: Options = Options()):
         return import_generated(system_of(spec_or_text, options), tmp_path)
     return build
+
+
+# The CLI in a child process, as `python -m treeringc.cli` runs it (argv[1] is taken off first: a spec's name),
+# with TreeRing made to block before the fourth moment of that spec: the child prints "blocked" and waits, so a
+# test's signal is sure to arrive mid-completion, on a machine of any speed.
+BLOCKING_CLI = """
+import sys, time
+from treeringc.algebra import treering
+NAME = sys.argv.pop(1)
+def block(system, position):
+    if system.spec.name == NAME and position == 3:
+        print("blocked", flush=True)
+        while True:
+            time.sleep(60)
+treering.before_each_moment = block
+from treeringc import cli
+print("ready", flush=True)
+sys.exit(cli.run(sys.argv[1:]))
+"""
+
+
+def wait_until_blocked(process) -> None:
+    """Read the child's stdout (BLOCKING_CLI) until it says it is blocked inside TreeRing."""
+    for line in process.stdout:
+        if line.strip() == "blocked":
+            break
+    assert process.poll() is None, "the compile ended before it could be interrupted"

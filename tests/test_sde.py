@@ -245,7 +245,9 @@ def test_no_finite_closure_under_the_generator_names_the_growing_chain():
         system_of(text, Options(budget=Budget(max_degree=20, max_seconds=20)))
     message = info.value.format()
     assert "x -> x^2 -> x^3" in message and "degree above 20" in message
-    assert message.startswith("test.yaml:7:11: error:"), message   # where x was requested
+    # at the drift that raises the degree (issue 30), no longer where x was requested
+    assert message.startswith("test.yaml:6:14: error: the model has no finite moment closure: the drift of 'x' "
+                              "contains x^2"), message
 
 
 def test_basis_prints_the_moment_ode(tmp_path):
@@ -302,7 +304,7 @@ int main()
 def test_rhs_in_c_and_cpp_is_the_python_rhs(language, tmp_path, compile_python):
     import subprocess
 
-    from c_harness import C_FLAGS, CXX_FLAGS, compiler, write_generated
+    from c_harness import C_FLAGS, CXX_FLAGS, compile_cached, compiler, write_generated
 
     tool = compiler("gcc" if language == "c" else "g++")
     if tool is None:
@@ -319,7 +321,7 @@ def test_rhs_in_c_and_cpp_is_the_python_rhs(language, tmp_path, compile_python):
     else:
         (tmp_path / "driver.cpp").write_text(RHS_CPP_DRIVER.format(name=system.name))
         command = [tool, *CXX_FLAGS, "-I", str(tmp_path), str(tmp_path / "driver.cpp")]
-    subprocess.run(command + ["-o", str(tmp_path / "driver")], check=True, capture_output=True)
+    compile_cached(command + ["-o", str(tmp_path / "driver")])
     rng = np.random.default_rng(3)
     m, u = rng.normal(size=system.n_moments), np.array([0.7])
     result = subprocess.run([str(tmp_path / "driver")], input=" ".join(f"{v:.17g}" for v in [*m, *u]),
