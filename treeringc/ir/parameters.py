@@ -12,10 +12,11 @@ from dataclasses import dataclass
 from typing import Dict, List, Tuple
 
 import sympy
+from sympy.codegen.cfunctions import expm1
 
 from ..algebra.lift import LiftedSystem
 from ..algebra.treering import Completion
-from ..frontend.expr import is_parametric, parameters_of
+from ..frontend.expr import Parameter, is_parametric, parameters_of
 from .runtime import runtime_program
 from .step import folded_atom
 from .types import InputAtom, ParameterCheck, ParameterInfo, Term
@@ -33,7 +34,8 @@ class RuntimeParameters:
     prepared: Tuple[Tuple[str, sympy.Expr], ...]       # (a<j>, its value)
     check_values: Tuple[Tuple[str, sympy.Expr], ...]   # (k<c>, the value check c tests)
     parameter_checks: Tuple[ParameterCheck, ...]
-    step_inputs: Tuple[Tuple[str, sympy.Symbol], ...] = ()      # (u<i>, the input's symbol)
+    # the step program's inputs: (u<i>, an input's symbol), then (a<j>, the symbol standing for prepared atom j)
+    step_inputs: Tuple[Tuple[str, sympy.Symbol], ...] = ()
     computed: Tuple[Tuple[str, sympy.Expr], ...] = ()           # (b<k>, a computed atom's value)
 
     def fields(self, initial_laws: Tuple[Tuple[str, sympy.Expr], ...]) -> dict:
@@ -44,7 +46,7 @@ class RuntimeParameters:
                     parameter_checks=self.parameter_checks,
                     prepare=runtime_program(self.inputs, self.prepared),
                     initial_laws=runtime_program(self.inputs, initial_laws, "r"),
-                    step_coefficients=runtime_program(self.step_inputs + self.inputs, self.computed, "q"))
+                    step_coefficients=runtime_program(self.step_inputs, self.computed, "q"))
 
 
 def needs_runtime_coefficients(system: LiftedSystem, completion: Completion) -> bool:
@@ -64,22 +66,38 @@ def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeP
     computed: List[Tuple[str, sympy.Expr]] = []
     known: Dict[str, int] = {}
     input_symbols = {spec.symbol(name): name for name in spec.inputs}
+    atom_symbol = _AtomSymbols()
 
     def prepared(value, text) -> int:
         """The atom of run-time coefficient `value`: prepared, or computed when it reads an input."""
         key = sympy.srepr(value)
         if key in known:
             return known[key]
+        if any(symbol in value.free_symbols for symbol in input_symbols):
+            return computed_atom(value, text)
         j = known[key] = len(atoms)
-        read = tuple(name for symbol, name in input_symbols.items() if symbol in value.free_symbols)
-        if read:
-            output = f"b{len(computed)}"
-            atoms.append(InputAtom("computed", (), 0.0, text, "step", (), parameters_of(value), _text(value),
-                                   output=output, inputs_read=read))
-            computed.append((output, value))
-        else:
-            atoms.append(InputAtom("prepared", (), 0.0, text, "prepare", (), parameters_of(value), _text(value)))
-            values.append((f"a{j}", value))
+        atoms.append(InputAtom("prepared", (), 0.0, text, "prepare", (), parameters_of(value), _text(value)))
+        values.append((f"a{j}", value))
+        return j
+
+    def computed_atom(value, text, j=None) -> int:
+        """A computed atom (at index j, or appended): its value joins the step's program, with each parameter
+        read through the prepared atom of that parameter, so the step needs no more than the prepared atoms
+        and the inputs (every target already has both at hand)."""
+        key = sympy.srepr(value)
+        through = {}
+        for symbol in sorted(value.free_symbols, key=str):
+            if isinstance(symbol, Parameter):
+                through[symbol] = atom_symbol[prepared(symbol, symbol.name)]
+        if j is None:
+            j = len(atoms)
+            atoms.append(None)
+        known[key] = j
+        output = f"b{len(computed)}"
+        computed.append((output, value.xreplace(through)))
+        atoms[j] = InputAtom("computed", (), 0.0, text, "step", (), parameters_of(value), _text(value),
+                             output=output, inputs_read=tuple(n for s, n in input_symbols.items()
+                                                              if s in value.free_symbols))
         return j
 
     n_inputs = len(system.input_atoms)
@@ -87,13 +105,7 @@ def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeP
     for j, atom in enumerate(system.input_atoms):
         if atom.expr is not None:
             value = atom.expr if atom.kind == "value" else getattr(sympy, atom.kind)(atom.expr)
-            text = _text(value)
-            key = sympy.srepr(value)
-            output = f"b{len(computed)}"
-            computed.append((output, value))
-            atoms[j] = InputAtom("computed", (), 0.0, text, "step", (), parameters_of(value), text, output=output,
-                                 inputs_read=tuple(n for s, n in input_symbols.items() if s in value.free_symbols))
-            known[key] = j
+            computed_atom(value, _text(value), j)
             continue
         scales = []
         phase = []
@@ -138,7 +150,8 @@ def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeP
                              tuple(ParameterInfo(p.name, float(p.default), p.description) for p in spec.parameters),
                              tuple((f"p{i}", p.symbol) for i, p in enumerate(spec.parameters)), tuple(values),
                              check_values, checks,
-                             tuple((f"u{i}", spec.symbol(name)) for i, name in enumerate(spec.inputs)),
+                             tuple((f"u{i}", spec.symbol(name)) for i, name in enumerate(spec.inputs))
+                             + tuple((f"a{j}", symbol) for j, symbol in atom_symbol.items()),
                              tuple(computed))
 
 
@@ -187,7 +200,7 @@ def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared, central: 
         expr = sympy.Add(*[_exact_or_float(coefficient) * sympy.Mul(*[value ** p for (value, _), p in factors])
                            for coefficient, factors in members])
         if central:
-            expr = _cancelled(expr)
+            expr = _in_expm1(_cancelled(expr))
         if expr == 0:
             continue
         text = " + ".join("*".join(([] if float(c) == 1.0 else [repr(float(c))])
@@ -212,6 +225,37 @@ def _cancelled(expr: sympy.Expr) -> sympy.Expr:
     return sympy.expand(expr)
 
 
+def _in_expm1(expr: sympy.Expr) -> sympy.Expr:
+    """A merged central coefficient whose exponentials share one base, rewritten so its constant terms cancel
+    in SymPy: with e^(n b) = (1 + E)^n and E = expm1(b), the sum is a polynomial in E whose constant term
+    cancels exactly. The variance of cos(c w) for w ~ N(0, s^2), (1 + e^(-2 c^2 s^2))/2 - e^(-c^2 s^2),
+    becomes expm1(-c^2 s^2)^2 / 2: every digit at any spread, where the differences lose them as c s -> 0.
+    Anything else is returned as it is."""
+    exponentials = sorted(expr.atoms(sympy.exp), key=sympy.default_sort_key)
+    if not exponentials or expr.has(sympy.cos, sympy.sin):
+        return expr
+    first = exponentials[0].args[0]
+    ratios = [sympy.nsimplify(e.args[0] / first) for e in exponentials]
+    if not all(r.is_Rational and r > 0 for r in ratios):
+        return expr
+    scale = sympy.ilcm(1, *[r.q for r in ratios])
+    multiples = [int(r * scale) for r in ratios]
+    base = first / scale
+    step = sympy.Dummy("E")
+    rewritten = sympy.expand(expr.xreplace({e: (1 + step) ** n for e, n in zip(exponentials, multiples)}))
+    if rewritten.has(sympy.exp) or not rewritten.is_polynomial(step):
+        return expr
+    return rewritten.xreplace({step: expm1(base)})
+
+
 def _exact_or_float(value) -> sympy.Expr:
     """A folded coefficient for a run-time program: an integer stays exact (1, -2), others keep 30 digits."""
     return sympy.Integer(int(value)) if value == int(value) else sympy.Float(value, 30)
+
+
+class _AtomSymbols(dict):
+    """Prepared atom index -> a symbol standing for its value inside the step program (made on first use)."""
+
+    def __missing__(self, j: int) -> sympy.Symbol:
+        symbol = self[j] = sympy.Dummy(f"a{j}", real=True)
+        return symbol

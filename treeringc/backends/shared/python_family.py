@@ -99,9 +99,14 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
     """What the module templates read; `library.printer` spells the array calls in updates and
     `library.program_printer` the run-time programs."""
     printer = library.printer
-    atoms, scalar_atoms = [], []   # in arrays (batches) and in Python floats (one trajectory)
+    # in arrays (batches) and in Python floats (one trajectory): the step program first, then the atoms
+    atoms, scalar_atoms = _step_program(system, library, "u[..., {}]"), _step_program(system, library, "u[{}]")
     for j, atom in enumerate(system.input_atoms):
         if atom.stage == "prepare":
+            continue
+        if atom.kind == "computed":
+            atoms.append({"name": printer.atom(j), "value": atom.output, "text": atom.text})
+            scalar_atoms.append({"name": printer.atom(j), "value": atom.output, "text": atom.text})
             continue
         if atom.kind == "input":
             value = f"u[..., {atom.phase[0][0]}]"
@@ -136,6 +141,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "exponential": exponential_data(system, printer),
         "updates": updates,
         "scalar_updates": scalar_updates,
+        "computed_atoms": bool(system.computed_atoms),
         "atom_powers": [{"name": f"{printer.atom(j)}p{p}", "atom": printer.atom(j), "exponent": p}
                         for j, p in atom_powers],
         "rhs": _columns(system.moments, system.rhs, printer) if system.rhs is not None else None,
@@ -150,6 +156,26 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "constraints": constraint_data(system, printer),
         **_parameter_context(system, library),
     }
+
+
+def _step_program(system: MomentSystem, library: ArrayLibrary, input_at: str) -> list:
+    """The run-time coefficients computed once per step (MomentSystem.step_coefficients) as assignments the
+    step's atom list carries before the atoms: its inputs bound, its temporaries, its outputs, each output
+    checked (`_finite`: a NaN or infinite coefficient is an error, never a moment)."""
+    program = system.step_coefficients
+    if not program:
+        return []
+    lines = []
+    for name in program.inputs:
+        if name.startswith("u"):
+            index = int(name[1:])
+            lines.append({"name": name, "value": input_at.format(index), "text": f"input {system.inputs[index]}"})
+    texts = {a.output: a.text for a in system.input_atoms if a.kind == "computed"}
+    for name, value in program_lines(program, library.program_printer):
+        if name in texts:
+            value = f"_finite({value}, {texts[name]!r})"
+        lines.append({"name": name, "value": value, "text": texts.get(name, "shared by the coefficients below")})
+    return lines
 
 
 def _columns(names, sums, printer) -> list:
