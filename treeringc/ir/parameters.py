@@ -203,13 +203,24 @@ def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared, central: 
             expr = _in_expm1(_cancelled(expr))
         if expr == 0:
             continue
-        text = " + ".join("*".join(([] if float(c) == 1.0 else [repr(float(c))])
-                                   + [t if p == 1 else f"{t}^{p}" for (_, t), p in factors]) for c, factors in members)
-        j = prepared(expr, text)
+        j = prepared(expr, _sum_text(members))
         powers = list(step_powers) + [0] * (j + 1 - len(step_powers))
         powers[j] = 1
         result.append(Term(1.0, tuple(powers), moment_factors))
     return result
+
+
+def _sum_text(members) -> str:
+    """A merged coefficient as a person writes it: 0.5*dt - 2*E[cos(w)], not 0.5*dt + -2.0*E[cos(w)]."""
+    parts = []
+    for c, factors in members:
+        magnitude = abs(float(c))
+        body = "*".join(([] if magnitude == 1.0 else [f"{magnitude:.17g}".rstrip("0").rstrip(".")
+                                                       if magnitude == int(magnitude) else repr(magnitude)])
+                        + [t if p == 1 else f"{t}^{p}" for (_, t), p in factors])
+        parts.append(("-" if float(c) < 0 else "+", body or "1"))
+    text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
+    return text + "".join(f" {sign} {body}" for sign, body in parts[1:])
 
 
 def _cancelled(expr: sympy.Expr) -> sympy.Expr:

@@ -83,9 +83,10 @@ class DisturbanceMoments:
             value = symbolic_mixed_moment(law, power, tuple((f, m, n) for f, (m, n) in trig.items()))
         except NoRunTimeClosedForm as exc:
             raise SpecError(law.location, f"{exc.family} law of disturbance '{name}': {exc.reason}, so "
-                            f"'{exc.key}' (or the frequency of {name} inside cos/sin) cannot depend on a "
-                            f"parameter here", "give numbers for this law, or use a family with a closed-form "
-                            "characteristic function (normal, gamma, exponential, laplace, discrete)") from None
+                            f"'{exc.key}' (or the frequency of {name} inside cos/sin) cannot be a run-time "
+                            f"coefficient (a parameter or an input) here", "give numbers for this law and a "
+                            "constant frequency, or use a family with a closed-form characteristic function "
+                            "(normal, gamma, exponential, laplace, discrete)") from None
         if not sympy.sympify(value).free_symbols:    # no parameter nor input left: a number after all
             with mpmath.workdps(WORKING_DIGITS):
                 number = mpmath.mpf(sympy.Float(value, WORKING_DIGITS + 10)._mpf_) if value != 0 else mpmath.mpf(0)

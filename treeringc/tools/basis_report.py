@@ -22,6 +22,7 @@ def as_dict(system: MomentSystem) -> dict:
         "constraints": [{"name": c.name, "violated_if": c.condition, "args": list(c.args), "added": list(c.added)}
                         for c in system.constraints],
         **_parameters(system),
+        **_computed(system),
         **_continuous(system),
     }
 
@@ -40,6 +41,16 @@ def _parameters(system: MomentSystem) -> dict:
         "parameter_dependence": [{"moment": name, "parameters": list(_depends(system, k))}
                                  for k, name in enumerate(system.moments)],
     }
+
+
+def _computed(system: MomentSystem) -> dict:
+    """Only for specs with run-time coefficients computed per step from the inputs (issue 24)."""
+    if not system.computed_atoms:
+        return {}
+    return {"step_coefficients": [{"coefficient": system.input_atoms[j].text,
+                                   "inputs": list(system.input_atoms[j].inputs_read),
+                                   "parameters": list(system.input_atoms[j].parameters)}
+                                  for j in system.computed_atoms]}
 
 
 def _depends(system: MomentSystem, k: int):
@@ -86,9 +97,15 @@ def as_text(system: MomentSystem) -> str:
     for c in system.constraints:
         added = ", ".join(f"E[{name}]" for name in c.added) or "nothing (the basis had every moment)"
         lines.append(f"constraint {c.name} (violated if {c.condition}): added {added}")
+    if system.computed_atoms:
+        lines.append("run-time coefficients (computed once per step from the inputs, shared by every term):")
+        for j in system.computed_atoms:
+            atom = system.input_atoms[j]
+            lines.append(f"  {atom.text}  <- {', '.join(atom.inputs_read + atom.parameters)}")
     if system.parameters:
         lines.append("parameters (default): " + ", ".join(f"{p.name} ({p.default!r})" for p in system.parameters))
-        lines.append("run-time coefficients (computed once per call from the parameters):")
+        lines.append("run-time coefficients (computed once per call from the parameters):" if system.prepared_atoms
+                     else "run-time coefficients computed once per call: none")
         for j in system.prepared_atoms:
             atom = system.input_atoms[j]
             formula = f" = {atom.formula}" if atom.formula != atom.text else ""
