@@ -271,8 +271,11 @@ CASES = (
          "unknown key 'var' in an mvnormal law", REJECTS),
 
     # --- expressions ----------------------------------------------------------------------------------
-    Case("expr-call", "Expressions", "a call other than cos/sin", update("x + " + MARK + "exp(w)"),
-         "call of 'exp' is not allowed", "names and parentheses are valid tokens"),
+    Case("expr-call", "Expressions", "a call other than cos/sin", update("x + " + MARK + "floor(x)"),
+         "call of 'floor' is not allowed", "names and parentheses are valid tokens"),
+    Case("expr-runtime-function", "Expressions", "a function of run-time coefficients on a disturbance",
+         update("x + " + MARK + "exp(w)"), "exp(w) depends on 'w', which is random: exp applies only to run-time "
+         "coefficients", "names and parentheses are valid tokens"),
     Case("expr-import", "Expressions", "__import__('os').system(...)",
          update(MARK + "__import__('os').system('touch marker')"), "call of '__import__' is not allowed", REJECTS),
     Case("expr-open", "Expressions", "open(...)", update(MARK + "open('marker', 'w')"),
@@ -344,7 +347,8 @@ CASES = (
     Case("expr-unclosed", "Expressions", "an unclosed parenthesis", update("cos(x" + MARK),
          "expected ')' to close the '(' at column 9", "the schema checks tokens, not grammar"),
     Case("expr-division", "Expressions", "division by a state", update("x / " + MARK + "w"),
-         "division is only allowed by numbers, constants or parameters", "the schema checks tokens, not grammar"),
+         "division is only allowed by run-time coefficients (numbers, constants, parameters, inputs)",
+         "the schema checks tokens, not grammar"),
     Case("expr-empty", "Expressions", "an empty expression", update("'" + MARK + "'"),
          "empty update of state 'x'", REJECTS),
 

@@ -377,8 +377,8 @@ class _Parser:
             raise self.error(self.peek(), f"{name.text} takes exactly {'one argument' if arity == 1 else f'{arity} arguments'}")
         self.expect(")", open_paren)
         if name.text in RUNTIME_FUNCTIONS:
-            for start, argument in arguments:
-                self.check_runtime(name.text, argument, start)
+            for _, argument in arguments:
+                self.check_runtime(name.text, argument, name)
         return function(*(argument for _, argument in arguments))
 
     def check_runtime(self, function: str, argument: sympy.Expr, start: _Token) -> None:
