@@ -91,10 +91,23 @@ class CProgramPrinter(c_parameters.ProgramPrinting, CPrinter):
         return name + "l"
 
 
+class CStepProgramPrinter(c_parameters.ProgramPrinting, CPrinter):
+    """The step program of run-time coefficients (computed atoms) in C, in the step's precision: the math
+    functions of that precision (tanf for float), parameters read from the coefficient struct."""
+
+    def math_function(self, name: str) -> str:
+        return name + ("f" if self.precision == "float" else "")
+
+    def parameter(self, index: int) -> str:
+        # the struct holds doubles: a float step converts once, so no expression mixes the two
+        return f"(float)c->p[{index}]" if self.precision == "float" else f"c->p[{index}]"
+
+
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CPrinter(options.precision)
     scalar = "float" if options.precision == "float" else "double"
-    data = c_family.context(system, printer, scalar, printer.function_name, options)
+    data = c_family.context(system, printer, scalar, printer.function_name, options,
+                            CStepProgramPrinter(options.precision))
     data["header_name"] = f"{system.name}.h"
     data.update(c_parameters.parameter_data(system, CProgramPrinter(), "long double"))
     data["coeffs_param"] = f"const {system.name}_coeffs *c, " if system.parameters else ""

@@ -69,13 +69,45 @@ class CppProgramPrinter(c_parameters.ProgramPrinting, CppPrinter):
         return f"abs({self._print(expr.args[0])})"
 
 
+class CppStepProgramPrinter(c_parameters.ProgramPrinting, CppPrinter):
+    """The step program of run-time coefficients (computed atoms) over Scalar: every function unqualified, found
+    after the using-declarations of c_coefficients.CXX_FUNCTIONS (or by argument-dependent lookup), min and max
+    of two arguments at a time, parameters read from the coefficient struct."""
+
+    def math_function(self, name: str) -> str:
+        return name
+
+    _print_tan = _print_atan = _print_tanh = _print_log = CppPrinter._unqualified
+
+    def _print_Abs(self, expr):
+        return f"abs({self._print(expr.args[0])})"
+
+    def _print_atan2(self, expr):
+        return f"atan2({self._print(expr.args[0])}, {self._print(expr.args[1])})"
+
+    def _nested(self, name, args):
+        text = self._print(args[0])
+        for arg in args[1:]:
+            text = f"{name}({text}, {self._print(arg)})"
+        return text
+
+    def _print_Min(self, expr):
+        return self._nested("min", expr.args)
+
+    def _print_Max(self, expr):
+        return self._nested("max", expr.args)
+
+    def parameter(self, index: int) -> str:
+        return f"c->p[{index}]"
+
+
 # the functions a prepare body may call, brought in by using-declarations
 PROGRAM_FUNCTIONS = ("abs", "atan", "cos", "exp", "expm1", "log", "pow", "sin", "sqrt")
 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CppPrinter()   # the C++ header is generic over the scalar type: options.precision is not read
-    data = c_family.context(system, printer, "Scalar", printer.function_name, options)
+    data = c_family.context(system, printer, "Scalar", printer.function_name, options, CppStepProgramPrinter())
     data["uses_trig_in_step"] = bool(data["atoms"])
     data.update(c_parameters.parameter_data(system, CppProgramPrinter(), "Scalar"))
     data["coeffs_param"] = "const coeffs<Scalar> *c, " if system.parameters else ""

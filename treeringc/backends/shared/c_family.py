@@ -18,7 +18,7 @@ from dataclasses import replace
 from ...ir.types import MomentSystem
 from ...options import Options
 from ..escape import c_str as c_string
-from . import c_table
+from . import c_coefficients, c_table
 from .c_starts import conversions, gaussian_start, point_start, point_start_table
 from .c_step import CoefficientNames, StepLayout, balanced_lines, part_data  # noqa: F401 - balanced_lines for tests
 from .terms import TermPrinter, batch_block, comment_lines, constraint_data, exponential_data, stamp
@@ -78,22 +78,25 @@ SPLIT_ABOVE = 256
 CHUNK_SIZE = 32
 
 
-def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options) -> dict:
+def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options,
+            program_printer=None) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin. Large steps
     are emitted as tables driven by loops (c_table; `table` is then set and the straight-line data empty).
     The table step reads prepared atoms (run-time parameters) from the coefficient struct as it reads
-    input atoms."""
+    input atoms. `program_printer` spells the step program of the computed atoms (c_coefficients), and
+    `parameter(i)` the parameters it reads."""
     initial_locals, initial_values = point_start(system, printer, function_name)
     gaussian = gaussian_start(system, printer)
     # a run-time exponential has no table step
     if system.exponential is None and c_table.chosen(system, options.step_style):
-        table = c_table.context(system, printer, function_name, CoefficientNames)
+        table = c_table.context(system, printer, function_name, CoefficientNames, program_printer)
         if system.initial_default is not None:
             table["initial_default"] = c_table.number_rows([printer.table_literal(v) for v in system.initial_default])
         table["point_start"] = None if system.central else point_start_table(system, initial_locals)
         whole, chunks, operations, trig = {"atoms": []}, [], table["operations"], table["uses_trig"]
     else:
-        table, (whole, chunks, operations, trig) = None, _straight_line(system, printer, function_name)
+        table, (whole, chunks, operations, trig) = None, _straight_line(system, printer, function_name,
+                                                                        program_printer)
     rhs = None
     if system.rhs is not None:   # dm/dt of the moment ODE: laid out like a step over the rhs terms
         rhs_layout = StepLayout(replace(system, updates=system.rhs), printer)
@@ -136,6 +139,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "atom_block": 64,
         "initial_locals": initial_locals,
         "initial_values": initial_values,
+        **c_coefficients.coefficient_data(system, printer, scalar == "Scalar"),
         "uses_math": trig or bool(exponential) or any(s.is_angle for s in system.initial_states)
         or gaussian["uses_math"] or bool(system.constraints),
         "gaussian": gaussian,
@@ -149,13 +153,14 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     }
 
 
-def _straight_line(system: MomentSystem, printer: TermPrinter, function_name):
+def _straight_line(system: MomentSystem, printer: TermPrinter, function_name, program_printer):
     """(whole step, chunks, operations, whether the step calls cos/sin) of the straight-line step."""
     layout = StepLayout(system, printer)
-    whole = part_data(layout, layout.part(range(system.n_moments)), printer, function_name)
+    whole = part_data(layout, layout.part(range(system.n_moments)), printer, function_name, program_printer)
     chunks = []
     if system.n_moments > SPLIT_ABOVE:
         for number, first in enumerate(range(0, system.n_moments, CHUNK_SIZE)):
             indices = range(first, min(first + CHUNK_SIZE, system.n_moments))
-            chunks.append(dict(part_data(layout, layout.part(indices), printer, function_name), number=number))
+            chunks.append(dict(part_data(layout, layout.part(indices), printer, function_name, program_printer),
+                               number=number))
     return whole, chunks, layout.operations(), bool(layout.atoms)

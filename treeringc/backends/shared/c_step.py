@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Dict, List, Sequence, Tuple
 
 from ...ir.types import MomentSystem, Term
+from . import c_coefficients
 from .terms import TermPrinter, comment_lines, phase_text
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
@@ -74,7 +75,7 @@ class StepPart:
     direct_inputs: List[int]      # inputs read by the updates themselves
     atom_inputs: List[int]        # inputs read only to compute cos/sin atoms
     inputs: List[int]
-    atoms: List[int]              # input atoms other than plain inputs (cos/sin)
+    atoms: List[int]              # input atoms other than plain inputs (cos/sin, computed coefficients)
     products: List[Tuple[int, ...]]
     sums: List[str]
     prepared: List[int] = field(default_factory=list)   # prepared atoms read (loaded from the coefficients)
@@ -88,7 +89,7 @@ class StepLayout:
         self.printer = printer
         self.products = self._shared_products()
         used_atoms = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
-        self.atoms = [j for j in used_atoms if system.input_atoms[j].kind in ("cos", "sin")]
+        self.atoms = [j for j in used_atoms if system.input_atoms[j].kind in ("cos", "sin", "computed")]
         # Two passes: the first finds the factored sums (x + y) used more than once, the second names them.
         self.sums: Dict[str, str] = {}
         self._sum_uses: Dict[str, int] = {}
@@ -116,7 +117,8 @@ class StepLayout:
         atoms = [j for j in self.atoms if j in used_atoms]
         direct = sorted({system.input_atoms[j].phase[0][0] for j in used_atoms
                          if system.input_atoms[j].kind == "input"})
-        atom_inputs = sorted({i for j in atoms for i, _ in system.input_atoms[j].phase})
+        atom_inputs = sorted({i for j in atoms for i, _ in system.input_atoms[j].phase}
+                             | set(c_coefficients.program_inputs(system, atoms)))
         factors = {t.factors for t in terms}
         read_sums = {text for k in indices for text in self.update_sums[k]}
         return StepPart(
@@ -206,6 +208,8 @@ class StepLayout:
 
     def atom_value(self, j: int, function_name) -> str:
         atom = self.system.input_atoms[j]
+        if atom.kind == "computed":   # a local of the step program (c_coefficients.step_program)
+            return self.printer.atom(j)
         # a phase coefficient that is a parameter is read from the coefficients (c->a3 * u0)
         reads = any(s is not None for s in atom.scales) or atom.offset_atom is not None
         scaled = CoefficientNames(self.printer) if reads else self.printer
@@ -237,12 +241,18 @@ class CoefficientNames:
         return f"c->{self.printer.atom(index)}"
 
 
-def part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, function_name) -> dict:
+def part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, function_name,
+              program_printer=None) -> dict:
     """The template data of one part of the step (the whole step, a chunk, the rhs or a term of the run-time
-    exponential): what the part_body macro of c_family.jinja loops over."""
+    exponential): what the part_body macro of c_family.jinja loops over. `program_printer` spells the step
+    program of the computed atoms (`coefficients`: its locals; `coefficient_checks`: their tests)."""
     system = layout.system
     slots = {j: slot for slot, j in enumerate(layout.atoms)}
+    coefficients = [] if program_printer is None else c_coefficients.step_program(
+        system, part.atoms, program_printer, layout.input_name, program_printer.parameter)
     return {
+        "coefficients": coefficients,
+        "coefficient_checks": c_coefficients.checks(system, part.atoms, printer) if coefficients else [],
         "prepared_atoms": [{"name": printer.atom(j), "text": comment_lines(system.input_atoms[j].text)[0]}
                            for j in part.prepared],
         "loaded_moments": part.moments,
@@ -250,6 +260,7 @@ def part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, function
         "direct_inputs": part.direct_inputs,     # read by the updates themselves
         "atom_inputs": part.atom_inputs,         # read only to compute cos/sin atoms
         "atoms": [{"name": printer.atom(j), "value": layout.atom_value(j, function_name), "slot": slots[j],
+                   "computed": system.input_atoms[j].kind == "computed",
                    "text": comment_lines(system.input_atoms[j].text)[0]} for j in part.atoms],
         "products": [{"name": f"p{layout.products[f]}", "value": layout.product_value(f)} for f in part.products]
         + [{"name": layout.sums[text], "value": text} for text in part.sums],

@@ -25,6 +25,7 @@ from __future__ import annotations
 from typing import Dict, List, Sequence, Tuple
 
 from ...ir.types import MomentSystem
+from . import c_coefficients
 from .terms import BATCH_SCRATCH, TermPrinter, batch_block, phase_text
 
 # Above this many terms x (1 + input-atom factors) the table step is the default (`--step-style auto`):
@@ -200,9 +201,12 @@ def _sum_classes(sums) -> List[dict]:
     return classes
 
 
-def context(system: MomentSystem, printer: TermPrinter, function_name, coefficient_names) -> Dict[str, object]:
+def context(system: MomentSystem, printer: TermPrinter, function_name, coefficient_names,
+            program_printer=None) -> Dict[str, object]:
     """Template data of the table step (the `table` variable of the C and C++ templates); `coefficient_names`
-    wraps the printer so that prepared atoms are spelled as members of the coefficient struct (c->a3)."""
+    wraps the printer so that prepared atoms are spelled as members of the coefficient struct (c->a3);
+    `program_printer` spells the step program of the computed atoms (`step_program`, `coefficient_checks`:
+    computed in NAME_weights_, which then returns their error code)."""
     used = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
     slot = {j: s for s, j in enumerate(used)}
 
@@ -212,6 +216,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
             return f"u[{atom.phase[0][0]} * stride]"
         if atom.stage == "prepare":   # computed once per call by NAME_prepare, read from the coefficients
             return f"c->{printer.atom(j)}"
+        if atom.kind == "computed":   # a local of the step program
+            return printer.atom(j)
         # a phase coefficient that is a parameter is read from the coefficients (c->a3 * u[0 * stride])
         reads = any(scale is not None for scale in atom.scales) or atom.offset_atom is not None
         phase = phase_text(atom.phase, atom.offset, coefficient_names(printer) if reads else printer,
@@ -219,6 +225,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         return f"{function_name(atom.kind)}({phase})"
 
     atoms = [{"slot": slot[j], "value": value(j), "text": system.input_atoms[j].text} for j in used]
+    program = [] if program_printer is None else c_coefficients.step_program(
+        system, used, program_printer, lambda i: f"u[{i} * stride]", program_printer.parameter)
     powers = {tuple(t.input_powers[j] for j in used) for terms in system.updates for t in terms}
     groups, links = _groups(sorted(powers), len(used))
     group_of = {p: g for g, p in enumerate(groups)}
@@ -382,9 +390,11 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "index_type": index_type,
         "n_terms": n_terms,
         "reads_moments": any(t.factors for terms in system.updates for t in terms),
-        "uses_trig": any(system.input_atoms[j].kind in ("cos", "sin") for j in used),
+        "uses_trig": any(system.input_atoms[j].kind in ("cos", "sin", "computed") for j in used),
         # some input monomial reads the coefficient struct (a prepared atom, or one inside a phase)
-        "reads_coefficients": any("c->" in atom["value"] for atom in atoms),
+        "reads_coefficients": any("c->" in atom["value"] for atom in atoms + program),
+        "step_program": program,
+        "coefficient_checks": c_coefficients.checks(system, used, printer) if program else [],
         "reads_inputs": any(system.input_atoms[j].stage != "prepare" for j in used),
         "zero": printer.literal(0.0),
         "one": printer.literal(1.0),
