@@ -342,3 +342,52 @@ def test_specs_without_run_time_coefficients_keep_void_steps():
     system = system_of(Path(__file__).parent / "data" / "unicycle_inputs.yaml", Options())
     header = {f.name: f.content for f in render(system, "c")}["unicycle.h"]
     assert "void unicycle_step(" in header and "N_COEFFICIENTS" not in header
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+def test_split_step_computes_the_coefficients_once_for_every_chunk(language, tmp_path, monkeypatch):
+    """Above SPLIT_ABOVE moments the step is split into chunks: the coefficients go into the atoms array
+    (checked there), and the chunks read them; the same numbers as the one-function step."""
+    from treeringc.backends.shared import c_family
+
+    options = Options(step_style="straight")
+    system = system_of(DATA / "bike_rtc_params.yaml", options)
+    u = varying_inputs()
+    whole = run(build(system, options, language, COMPILERS[language][0], tmp_path / "whole"), u)
+    monkeypatch.setattr(c_family, "SPLIT_ABOVE", 4)
+    monkeypatch.setattr(c_family, "CHUNK_SIZE", 4)
+    executable = build(system, options, language, COMPILERS[language][0], tmp_path / "split")
+    source = (tmp_path / "split" / (f"{system.name}.c" if language == "c" else f"{system.name}.hpp")).read_text()
+    assert "chunk2" in source
+    split = run(executable, u)
+    close(split["propagate"], whole["propagate"], 1e-14)
+    close(split["batch"], whole["batch"], 1e-14)
+    u[2, 0] = -1.0
+    out = run(executable, u)
+    code = expected_code(system, "sqrt(v)")
+    assert out["propagate_code"] == [(code, "sqrt(v)")] and out["step_code"][-1] == (code, "sqrt(v)")
+    assert np.all(np.isfinite(out["propagate"][:3])) and np.all(np.isnan(out["propagate"][3:]))
+    assert out["batch_code"] == [(code, "sqrt(v)")]
+    close(out["batch"][:2], whole["batch"][:2], 1e-14)
+
+
+def test_program_printers_spell_every_function():
+    """What the step program may call, in C (double and float) and C++: C math functions of the precision,
+    integer powers as products, real powers through pow; C++ unqualified (argument-dependent lookup)."""
+    import sympy
+
+    from treeringc.backends.c.printer import CStepProgramPrinter
+    from treeringc.backends.cpp.printer import CppStepProgramPrinter
+
+    x, y = sympy.symbols("u0 u1", real=True)
+    expressions = [sympy.tan(x), sympy.atan2(x, y), sympy.Min(x, y), sympy.Max(x, y), sympy.tanh(x),
+                   sympy.Abs(x), x ** sympy.Rational(3, 2), x ** 3, sympy.sqrt(x), sympy.log(x)]
+    double = [CStepProgramPrinter("double").doprint(e) for e in expressions]
+    single = [CStepProgramPrinter("float").doprint(e) for e in expressions]
+    cxx = [CppStepProgramPrinter().doprint(e) for e in expressions]
+    assert double == ["tan(u0)", "atan2(u0, u1)", "fmin(u0, u1)", "fmax(u0, u1)", "tanh(u0)", "fabs(u0)",
+                      "pow(u0, 1.5)", "(u0 * u0 * u0)", "sqrt(u0)", "log(u0)"]
+    assert single == ["tanf(u0)", "atan2f(u0, u1)", "fminf(u0, u1)", "fmaxf(u0, u1)", "tanhf(u0)", "fabsf(u0)",
+                      "powf(u0, 1.5f)", "(u0 * u0 * u0)", "sqrtf(u0)", "logf(u0)"]
+    assert cxx == ["tan(u0)", "atan2(u0, u1)", "min(u0, u1)", "max(u0, u1)", "tanh(u0)", "abs(u0)",
+                   "pow(u0, Scalar(1.5))", "(u0 * u0 * u0)", "sqrt(u0)", "log(u0)"]
