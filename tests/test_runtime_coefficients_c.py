@@ -164,6 +164,7 @@ def system_of(path: Path, options: Options):
 def constant_spec(source: str, values: dict, tmp: Path) -> Path:
     """The spec with its inputs' values written in as constants (no inputs left)."""
     text = source.replace("constants: {", "constants: {" + ", ".join(f"{k}: {v!r}" for k, v in values.items()) + ", ")
+    assert text != source, "the spec needs a constants: {...} line"
     text = re.sub(r"^inputs: .*\n", "", text, flags=re.M)
     text = text.replace("name: ", "name: k_", 1)
     path = tmp / f"constant_{abs(hash(tuple(values.items())))}.yaml"
@@ -391,3 +392,26 @@ def test_program_printers_spell_every_function():
                       "powf(u0, 1.5f)", "(u0 * u0 * u0)", "sqrtf(u0)", "logf(u0)"]
     assert cxx == ["tan(u0)", "atan2(u0, u1)", "min(u0, u1)", "max(u0, u1)", "tanh(u0)", "abs(u0)",
                    "pow(u0, Scalar(1.5))", "(u0 * u0 * u0)", "sqrt(u0)", "log(u0)"]
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+def test_run_time_exponential_computes_the_coefficients_once_per_step(language, tmp_path):
+    """An exact SDE with tan(u) in its drift and sqrt(u) in its diffusion: against the spec with u written in
+    (whose exponential is folded), and the error path (sqrt of a negative input)."""
+    source = (DATA / "sde_rtc.yaml").read_text(encoding="utf-8")
+    system = system_of(DATA / "sde_rtc.yaml", Options())
+    assert system.exponential is not None and system.computed_atoms
+    executable = build(system, Options(), language, COMPILERS[language][0], tmp_path / "rtc")
+    for number, value in enumerate([0.4, 1.1]):
+        oracle_system = system_of(constant_spec(source, {"u": value}, tmp_path), Options())
+        oracle = run(build(oracle_system, Options(), "c", "gcc", tmp_path / f"oracle{number}"), np.zeros(0))
+        out = run(executable, np.full((STEPS, 1), value))
+        assert [c for c, _ in out["propagate_code"]] == [0]
+        close(out["propagate"], oracle["propagate"], 1e-12)
+        close(out["batch"], out["propagate"][1:BATCH + 1], 1e-12)
+    u = np.full((STEPS, 1), 0.4)
+    u[2, 0] = -0.1
+    out = run(executable, u)
+    code = expected_code(system, "sqrt(u)")
+    assert out["propagate_code"] == [(code, "sqrt(u)")] and np.all(np.isnan(out["propagate"][3:]))
+    assert out["batch_code"] == [(code, "sqrt(u)")]

@@ -75,6 +75,25 @@ def checks(system: MomentSystem, atoms: Sequence[int], printer) -> List[dict]:
             for j in atoms if system.input_atoms[j].kind == "computed"]
 
 
+def loaded(system: MomentSystem, atoms: Sequence[int], printer, array: str = "coef") -> List[dict]:
+    """The computed atoms of `atoms` as loads from `array` (indexed by code - 1): the run-time exponential
+    computes them once per step and its A(u) m and b(u) functions, called once per Taylor term, read them."""
+    code = codes(system)
+    return [{"name": printer.atom(j), "value": f"{array}[{code[j] - 1}]"}
+            for j in atoms if system.input_atoms[j].kind == "computed"]
+
+
+def exponential_data(system: MomentSystem, printer, program_printer) -> dict:
+    """The run-time exponential's step program (over `u[i]`), its tests and the stores `coef[slot] = a<j>`."""
+    if program_printer is None or not system.computed_atoms:
+        return {"coefficients": [], "coefficient_checks": [], "coefficient_slots": []}
+    atoms = system.computed_atoms
+    return {"coefficients": step_program(system, atoms, program_printer, lambda i: f"u[{i}]",
+                                         program_printer.parameter),
+            "coefficient_checks": checks(system, atoms, printer),
+            "coefficient_slots": [{"name": printer.atom(j), "slot": k} for k, j in enumerate(atoms)]}
+
+
 def coefficient_data(system: MomentSystem, printer, cxx: bool) -> dict:
     """Template variables of the error path (the same names in C and C++): `coefficient_texts` (C strings of
     the computed coefficients, in code order), `step_type` ("int" with computed atoms, else "void"),

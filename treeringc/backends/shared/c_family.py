@@ -100,13 +100,14 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     rhs = None
     if system.rhs is not None:   # dm/dt of the moment ODE: laid out like a step over the rhs terms
         rhs_layout = StepLayout(replace(system, updates=system.rhs), printer)
-        rhs = part_data(rhs_layout, rhs_layout.part(range(system.n_moments)), printer, function_name)
+        rhs = part_data(rhs_layout, rhs_layout.part(range(system.n_moments)), printer, function_name,
+                        program_printer)
     exponential = exponential_data(system, printer)
     if exponential is not None:   # A(u) m and b(u) of the run-time exponential, laid out like steps
         for key in ("linear", "forcing"):
             part_layout = StepLayout(replace(system, updates=getattr(system.exponential, key)), printer)
-            exponential[key + "_part"] = part_data(part_layout, part_layout.part(range(system.n_moments)), printer,
-                                                   function_name)
+            exponential[key + "_part"] = _exponential_part(part_layout, printer, function_name)
+        exponential.update(c_coefficients.exponential_data(system, printer, program_printer))
     return {
         "rhs": rhs,
         "exponential": exponential,
@@ -151,6 +152,18 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "central": system.central,
         **conversions(system, printer),
     }
+
+
+def _exponential_part(layout: StepLayout, printer: TermPrinter, function_name) -> dict:
+    """A(u) m or b(u) of the run-time exponential: computed atoms loaded from `coef` (the step computes them
+    once), so the inputs they read are not loaded."""
+    system = layout.system
+    part = layout.part(range(system.n_moments))
+    data = part_data(layout, part, printer, function_name)
+    data["coefficients"] = c_coefficients.loaded(system, part.atoms, printer)
+    phase_inputs = {i for j in part.atoms for i, _ in system.input_atoms[j].phase}
+    data["loaded_inputs"] = sorted(set(part.direct_inputs) | phase_inputs)
+    return data
 
 
 def _straight_line(system: MomentSystem, printer: TermPrinter, function_name, program_printer):
