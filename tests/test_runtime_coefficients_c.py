@@ -227,12 +227,7 @@ def close(actual: np.ndarray, expected: np.ndarray, rtol: float) -> None:
 CONSTANT_INPUTS = [{"v": 1.3, "delta": 0.2}, {"v": 0.35, "delta": -0.45}]
 
 
-# Central coordinates: the run-time IR has several atom products per product of moments where the folded spec
-# has one coefficient (rounded once), and some of them cancel (a variance like E[cos(c w)^2] - E[cos(c w)]^2
-# times a mean); evaluated in double that costs up to 3.5e-12 relative over the 100 steps, while the same IR
-# evaluated in 40 digits equals the folded spec to 4e-15 (measured on bike_rtc, v = 0.35, delta = -0.45).
-# The printing adds nothing to it: raw coordinates meet 1e-12.
-TOLERANCE = {False: 1e-12, True: 1e-11}
+TOLERANCE = 1e-12   # raw and central (central merged coefficients are rewritten in expm1: ir.parameters)
 
 
 @pytest.mark.parametrize("spec", ["bike_rtc.yaml", "bike_rtc_params.yaml"])
@@ -254,8 +249,8 @@ def test_constant_inputs_equal_the_spec_with_them_written_in(spec, central, tmp_
                 out = run(build(system, options, language, COMPILERS[language][0],
                                 tmp_path / f"{number}_{style}_{language}"), u)
                 assert [c for c, _ in out["propagate_code"]] == [0]
-                close(out["propagate"], oracle["propagate"], TOLERANCE[central])
-                close(out["step"], oracle["propagate"][1:], TOLERANCE[central])
+                close(out["propagate"], oracle["propagate"], TOLERANCE)
+                close(out["step"], oracle["propagate"][1:], TOLERANCE)
                 close(out["batch"], out["propagate"][1:BATCH + 1], 1e-12)
 
 

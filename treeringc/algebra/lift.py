@@ -287,7 +287,8 @@ class _Lifter:
             return expr
         runtime = not any(s.name in self.random for s in expr.free_symbols)
         if runtime and not isinstance(expr, (sympy.cos, sympy.sin)) and (
-                isinstance(expr, sympy.Function) or (expr.is_Pow and not (expr.exp.is_Integer and expr.exp > 0))):
+                isinstance(expr, (sympy.Function, sympy.Min, sympy.Max))
+                or (expr.is_Pow and not (expr.exp.is_Integer and expr.exp > 0))):
             return self.input_atom(InputAtom("value", (), sympy.Integer(0), expr))
         return expr.func(*[self.computed_values(arg) for arg in expr.args])
 

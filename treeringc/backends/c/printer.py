@@ -102,6 +102,10 @@ class CStepProgramPrinter(c_parameters.ProgramPrinting, CPrinter):
         # the struct holds doubles: a float step converts once, so no expression mixes the two
         return f"(float)c->p[{index}]" if self.precision == "float" else f"c->p[{index}]"
 
+    def prepared(self, index: int) -> str:
+        """Prepared atom `index` as the step program reads it: from the coefficient struct."""
+        return f"(float)c->a{index}" if self.precision == "float" else f"c->a{index}"
+
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CPrinter(options.precision)

@@ -100,6 +100,10 @@ class CppStepProgramPrinter(c_parameters.ProgramPrinting, CppPrinter):
     def parameter(self, index: int) -> str:
         return f"c->p[{index}]"
 
+    def prepared(self, index: int) -> str:
+        """Prepared atom `index` as the step program reads it: from the coefficient struct."""
+        return f"c->a{index}"
+
 
 # the functions a prepare body may call, brought in by using-declarations
 PROGRAM_FUNCTIONS = ("abs", "atan", "cos", "exp", "expm1", "log", "pow", "sin", "sqrt")

@@ -28,11 +28,11 @@ def codes(system: MomentSystem) -> Dict[int, int]:
     return {j: k + 1 for k, j in enumerate(system.computed_atoms)}
 
 
-def step_program(system: MomentSystem, atoms: Sequence[int], printer, input_name: Callable[[int], str],
-                 parameter_name: Callable[[int], str]) -> List[dict]:
+def step_program(system: MomentSystem, atoms: Sequence[int], printer, input_name: Callable[[int], str]) -> List[dict]:
     """`{"name", "value"}` of the assignments computing the computed atoms `atoms` (indices into input_atoms;
     others are ignored): the temporaries they need, in program order, then each atom as `printer.atom(j)`.
-    Inputs are spelled `input_name(i)`, parameters `parameter_name(i)`."""
+    Inputs are spelled `input_name(i)`; the prepared atoms the program reads (a<j>: a parameter, or a
+    coefficient of parameters alone) as the program printer's `prepared(j)`, from the coefficient struct."""
     program = system.step_coefficients
     wanted = {system.input_atoms[j].output: j for j in atoms if system.input_atoms[j].kind == "computed"}
     if not wanted:
@@ -40,7 +40,7 @@ def step_program(system: MomentSystem, atoms: Sequence[int], printer, input_name
     names = {}
     for name in program.inputs:
         index = int(name[1:])
-        names[name] = input_name(index) if name[0] == "u" else parameter_name(index)
+        names[name] = input_name(index) if name[0] == "u" else printer.prepared(index)
     temporaries = dict(program.temporaries)
     for position, (name, _) in enumerate(program.temporaries):
         names[name] = f"rc{position}"
@@ -88,8 +88,7 @@ def exponential_data(system: MomentSystem, printer, program_printer) -> dict:
     if program_printer is None or not system.computed_atoms:
         return {"coefficients": [], "coefficient_checks": [], "coefficient_slots": []}
     atoms = system.computed_atoms
-    return {"coefficients": step_program(system, atoms, program_printer, lambda i: f"u[{i}]",
-                                         program_printer.parameter),
+    return {"coefficients": step_program(system, atoms, program_printer, lambda i: f"u[{i}]"),
             "coefficient_checks": checks(system, atoms, printer),
             "coefficient_slots": [{"name": printer.atom(j), "slot": k} for k, j in enumerate(atoms)]}
 

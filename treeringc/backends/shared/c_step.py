@@ -249,7 +249,7 @@ def part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, function
     system = layout.system
     slots = {j: slot for slot, j in enumerate(layout.atoms)}
     coefficients = [] if program_printer is None else c_coefficients.step_program(
-        system, part.atoms, program_printer, layout.input_name, program_printer.parameter)
+        system, part.atoms, program_printer, layout.input_name)
     return {
         "coefficients": coefficients,
         "coefficient_checks": c_coefficients.checks(system, part.atoms, printer) if coefficients else [],

@@ -226,7 +226,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
 
     atoms = [{"slot": slot[j], "value": value(j), "text": system.input_atoms[j].text} for j in used]
     program = [] if program_printer is None else c_coefficients.step_program(
-        system, used, program_printer, lambda i: f"u[{i} * stride]", program_printer.parameter)
+        system, used, program_printer, lambda i: f"u[{i} * stride]")
     powers = {tuple(t.input_powers[j] for j in used) for terms in system.updates for t in terms}
     groups, links = _groups(sorted(powers), len(used))
     group_of = {p: g for g, p in enumerate(groups)}
