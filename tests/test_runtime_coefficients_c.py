@@ -17,6 +17,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from treeringc.errors import SpecError
+
 from c_harness import CXX_FLAGS, C_FLAGS, compiler
 from montecarlo import Z_LIMIT, lifted, worst_z
 from treeringc import Options, build_system, load_spec, render
@@ -391,8 +393,8 @@ def test_program_printers_spell_every_function():
 
 @pytest.mark.parametrize("language", ["c", "cpp"])
 def test_run_time_exponential_computes_the_coefficients_once_per_step(language, tmp_path):
-    """An exact SDE with tan(u) in its drift and sqrt(u) in its diffusion: against the spec with u written in
-    (whose exponential is folded), and the error path (sqrt of a negative input)."""
+    """An exact SDE with u in A(u), tan(u) and sqrt(u) in b(u): against the spec with u written in (whose
+    exponential is folded), and the error path (sqrt of a negative input); tan(u) inside A is refused."""
     source = (DATA / "sde_rtc.yaml").read_text(encoding="utf-8")
     system = system_of(DATA / "sde_rtc.yaml", Options())
     assert system.exponential is not None and system.computed_atoms
@@ -410,3 +412,7 @@ def test_run_time_exponential_computes_the_coefficients_once_per_step(language, 
     code = expected_code(system, "sqrt(u)")
     assert out["propagate_code"] == [(code, "sqrt(u)")] and np.all(np.isnan(out["propagate"][3:]))
     assert out["batch_code"] == [(code, "sqrt(u)")]
+    inside = source.replace("drift: -u*x + tan(u) + s*sqrt(u)", "drift: -tan(u)*x + s*sqrt(u)")
+    (tmp_path / "inside.yaml").write_text(inside, encoding="utf-8")
+    with pytest.raises(SpecError, match=r"run-time coefficient tan\(u\) multiplying moments"):
+        system_of(tmp_path / "inside.yaml", Options())

@@ -24,6 +24,7 @@ from .backends.render import GeneratedFile, render
 from .errors import NoClosureError, SpecError
 from .frontend.spec import Spec, load_spec
 from .ir import MomentSystem, build_ir, float_terms, runtime_exponential, time_notes
+from .ir.continuous import UnboundedMatrix
 from .ir.validate import check_finite
 from .laws.moment_values import DisturbanceMoments, disturbance_moments
 from .options import Options
@@ -187,7 +188,14 @@ def note_exact_flow(state: Compilation) -> Compilation:
     rhs = tuple(float_terms(terms) for terms in state.ode.rhs)
     exponential = None
     if state.step == "run time":
-        exponential = runtime_exponential(rhs, system.input_atoms, len(system.inputs))
+        try:
+            exponential = runtime_exponential(rhs, system.input_atoms, len(system.inputs))
+        except UnboundedMatrix as exc:
+            raise SpecError(spec.time.location, f"discretise: exact with the run-time coefficient {exc.text} "
+                            "multiplying moments in the moment ODE: the run-time exponential chooses its substeps "
+                            "from a bound of ||A(u)|| in |u|, which this coefficient has not",
+                            "use discretise: euler-maruyama, or keep such coefficients in terms without "
+                            "moments (the forcing b(u))") from None
     return replace(state, system=replace(system, rhs=rhs, exponential=exponential))
 
 

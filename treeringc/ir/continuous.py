@@ -11,6 +11,14 @@ from typing import Dict, Tuple
 from .types import InputAtom, RuntimeExponential, Term
 
 
+class UnboundedMatrix(ValueError):
+    """A run-time coefficient other than an input, cos/sin of inputs or a parameter inside A(u)."""
+
+    def __init__(self, text: str):
+        self.text = text
+        super().__init__(text)
+
+
 def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[InputAtom, ...],
                         n_inputs: int) -> RuntimeExponential:
     """The run-time step of dm/dt = A(u) m + b(u) (float terms `rhs`): A's rows, b's rows, and the bound
@@ -21,6 +29,11 @@ def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[In
         for term in terms:
             if not term.factors:
                 continue
+            unbounded = [atom.text for atom, p in zip(input_atoms, term.input_powers)
+                         if p and atom.kind not in ("input", "cos", "sin", "prepared")]
+            if unbounded:
+                # tan(u), sqrt(u): no bound of ||A(u)|| from |u|, so the substep count could not be chosen
+                raise UnboundedMatrix(unbounded[0])
             powers = [0] * n_inputs
             for atom, p in zip(input_atoms, term.input_powers):
                 if p and atom.kind == "input":
