@@ -12,10 +12,11 @@ from dataclasses import dataclass
 from typing import Dict, List, Tuple
 
 import sympy
+from sympy.codegen.cfunctions import expm1
 
 from ..algebra.lift import LiftedSystem
 from ..algebra.treering import Completion
-from ..frontend.expr import is_parametric, parameters_of
+from ..frontend.expr import Parameter, is_parametric, parameters_of
 from .runtime import runtime_program
 from .step import folded_atom
 from .types import InputAtom, ParameterCheck, ParameterInfo, Term
@@ -33,6 +34,9 @@ class RuntimeParameters:
     prepared: Tuple[Tuple[str, sympy.Expr], ...]       # (a<j>, its value)
     check_values: Tuple[Tuple[str, sympy.Expr], ...]   # (k<c>, the value check c tests)
     parameter_checks: Tuple[ParameterCheck, ...]
+    # the step program's inputs: (u<i>, an input's symbol), then (a<j>, the symbol standing for prepared atom j)
+    step_inputs: Tuple[Tuple[str, sympy.Symbol], ...] = ()
+    computed: Tuple[Tuple[str, sympy.Expr], ...] = ()           # (b<k>, a computed atom's value)
 
     def fields(self, initial_laws: Tuple[Tuple[str, sympy.Expr], ...]) -> dict:
         """The MomentSystem fields of the parameters; `initial_laws` are the (output, closed form) pairs of the
@@ -41,30 +45,68 @@ class RuntimeParameters:
                     checks=runtime_program(self.inputs, self.check_values, "s"),
                     parameter_checks=self.parameter_checks,
                     prepare=runtime_program(self.inputs, self.prepared),
-                    initial_laws=runtime_program(self.inputs, initial_laws, "r"))
+                    initial_laws=runtime_program(self.inputs, initial_laws, "r"),
+                    step_coefficients=runtime_program(self.step_inputs, self.computed, "q"))
+
+
+def needs_runtime_coefficients(system: LiftedSystem, completion: Completion) -> bool:
+    """Whether the step reads run-time coefficients beyond inputs and linear phases of inputs: parameters,
+    computed atoms (treeringc.algebra.lift.InputAtom.expr), or disturbance moments at run-time frequencies."""
+    return bool(system.spec.parameters or any(a.expr is not None for a in system.input_atoms)
+                or completion.runtime_moments)
 
 
 def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeParameters:
-    """Parameter-dependent coefficients and disturbance moments as prepared atoms (one per distinct
-    expression), the step atoms keeping their places first."""
+    """Run-time coefficients as atoms, one per distinct expression: those that depend on parameters alone
+    are prepared atoms (once per call), those that read inputs computed atoms (once per step, shared by
+    every term); the lift's step atoms keep their places first."""
     spec = system.spec
     atoms: List[InputAtom] = []
     values: List[Tuple[str, sympy.Expr]] = []
+    computed: List[Tuple[str, sympy.Expr]] = []
     known: Dict[str, int] = {}
+    input_symbols = {spec.symbol(name): name for name in spec.inputs}
+    atom_symbol = _AtomSymbols()
 
     def prepared(value, text) -> int:
-        """The prepared atom of value `value` (one per distinct expression)."""
+        """The atom of run-time coefficient `value`: prepared, or computed when it reads an input."""
         key = sympy.srepr(value)
         if key in known:
             return known[key]
+        if any(symbol in value.free_symbols for symbol in input_symbols):
+            return computed_atom(value, text)
         j = known[key] = len(atoms)
         atoms.append(InputAtom("prepared", (), 0.0, text, "prepare", (), parameters_of(value), _text(value)))
         values.append((f"a{j}", value))
         return j
 
+    def computed_atom(value, text, j=None) -> int:
+        """A computed atom (at index j, or appended): its value joins the step's program, with each parameter
+        read through the prepared atom of that parameter, so the step needs no more than the prepared atoms
+        and the inputs (every target already has both at hand)."""
+        key = sympy.srepr(value)
+        through = {}
+        for symbol in sorted(value.free_symbols, key=str):
+            if isinstance(symbol, Parameter):
+                through[symbol] = atom_symbol[prepared(symbol, symbol.name)]
+        if j is None:
+            j = len(atoms)
+            atoms.append(None)
+        known[key] = j
+        output = f"b{len(computed)}"
+        computed.append((output, value.xreplace(through)))
+        atoms[j] = InputAtom("computed", (), 0.0, text, "step", (), parameters_of(value), _text(value),
+                             output=output, inputs_read=tuple(n for s, n in input_symbols.items()
+                                                              if s in value.free_symbols))
+        return j
+
     n_inputs = len(system.input_atoms)
     atoms += [None] * n_inputs        # the step atoms keep their places: inputs first, as without parameters
     for j, atom in enumerate(system.input_atoms):
+        if atom.expr is not None:
+            value = atom.expr if atom.kind == "value" else getattr(sympy, atom.kind)(atom.expr)
+            computed_atom(value, _text(value), j)
+            continue
         scales = []
         phase = []
         for i, c in atom.phase:
@@ -107,7 +149,10 @@ def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeP
     return RuntimeParameters(tuple(atoms), updates,
                              tuple(ParameterInfo(p.name, float(p.default), p.description) for p in spec.parameters),
                              tuple((f"p{i}", p.symbol) for i, p in enumerate(spec.parameters)), tuple(values),
-                             check_values, checks)
+                             check_values, checks,
+                             tuple((f"u{i}", spec.symbol(name)) for i, name in enumerate(spec.inputs))
+                             + tuple((f"a{j}", symbol) for j, symbol in atom_symbol.items()),
+                             tuple(computed))
 
 
 def _parameter_checks(spec):
@@ -169,15 +214,28 @@ def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared, central: 
         if central:
             expr = _cancelled(expr)
         expr = expr.xreplace(held)
+        if central:
+            expr = _in_expm1(expr)
         if expr == 0:
             continue
-        text = " + ".join("*".join(([] if float(c) == 1.0 else [repr(float(c))])
-                                   + [t if p == 1 else f"{t}^{p}" for (_, t), p in factors]) for c, factors in members)
-        j = prepared(expr, text)
+        j = prepared(expr, _sum_text(members))
         powers = list(step_powers) + [0] * (j + 1 - len(step_powers))
         powers[j] = 1
         result.append(Term(1.0, tuple(powers), moment_factors))
     return result
+
+
+def _sum_text(members) -> str:
+    """A merged coefficient as a person writes it: 0.5*dt - 2*E[cos(w)], not 0.5*dt + -2.0*E[cos(w)]."""
+    parts = []
+    for c, factors in members:
+        magnitude = abs(float(c))
+        body = "*".join(([] if magnitude == 1.0 else [f"{magnitude:.17g}".rstrip("0").rstrip(".")
+                                                       if magnitude == int(magnitude) else repr(magnitude)])
+                        + [t if p == 1 else f"{t}^{p}" for (_, t), p in factors])
+        parts.append(("-" if float(c) < 0 else "+", body or "1"))
+    text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
+    return text + "".join(f" {sign} {body}" for sign, body in parts[1:])
 
 
 def _cancelled(expr: sympy.Expr) -> sympy.Expr:
@@ -193,6 +251,37 @@ def _cancelled(expr: sympy.Expr) -> sympy.Expr:
     return sympy.expand(expr)
 
 
+def _in_expm1(expr: sympy.Expr) -> sympy.Expr:
+    """A merged central coefficient whose exponentials share one base, rewritten so its constant terms cancel
+    in SymPy: with e^(n b) = (1 + E)^n and E = expm1(b), the sum is a polynomial in E whose constant term
+    cancels exactly. The variance of cos(c w) for w ~ N(0, s^2), (1 + e^(-2 c^2 s^2))/2 - e^(-c^2 s^2),
+    becomes expm1(-c^2 s^2)^2 / 2: every digit at any spread, where the differences lose them as c s -> 0.
+    Anything else is returned as it is."""
+    exponentials = sorted(expr.atoms(sympy.exp), key=sympy.default_sort_key)
+    if not exponentials or expr.has(sympy.cos, sympy.sin):
+        return expr
+    first = exponentials[0].args[0]
+    ratios = [sympy.nsimplify(e.args[0] / first) for e in exponentials]
+    if not all(r.is_Rational and r > 0 for r in ratios):
+        return expr
+    scale = sympy.ilcm(1, *[r.q for r in ratios])
+    multiples = [int(r * scale) for r in ratios]
+    base = first / scale
+    step = sympy.Dummy("E")
+    rewritten = sympy.expand(expr.xreplace({e: (1 + step) ** n for e, n in zip(exponentials, multiples)}))
+    if rewritten.has(sympy.exp) or not rewritten.is_polynomial(step):
+        return expr
+    return rewritten.xreplace({step: expm1(base)})
+
+
 def _exact_or_float(value) -> sympy.Expr:
     """A folded coefficient for a run-time program: an integer stays exact (1, -2), others keep 30 digits."""
     return sympy.Integer(int(value)) if value == int(value) else sympy.Float(value, 30)
+
+
+class _AtomSymbols(dict):
+    """Prepared atom index -> a symbol standing for its value inside the step program (made on first use)."""
+
+    def __missing__(self, j: int) -> sympy.Symbol:
+        symbol = self[j] = sympy.Dummy(f"a{j}", real=True)
+        return symbol

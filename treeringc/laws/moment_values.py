@@ -110,11 +110,12 @@ class DisturbanceMoments:
             value = moment(law, power, tuple((f, m, n) for f, (m, n) in trig.items()))
         except NoRunTimeClosedForm as exc:
             raise SpecError(law.location, f"{exc.family} law of disturbance '{name}': {exc.reason}, so "
-                            f"'{exc.key}' (or the frequency of {name} inside cos/sin) cannot depend on a "
-                            f"parameter here", "give numbers for this law, or use a family with a closed-form "
-                            "characteristic function (normal, gamma, exponential, laplace, discrete)") from None
-        if not is_parametric(value):
-            with mpmath.workdps(WORKING_DIGITS):     # a number such as cos(1/2) once the parameters cancel
+                            f"'{exc.key}' (or the frequency of {name} inside cos/sin) cannot be a run-time "
+                            f"coefficient (a parameter or an input) here", "give numbers for this law and a "
+                            "constant frequency, or use a family with a closed-form characteristic function "
+                            "(normal, gamma, exponential, laplace, discrete)") from None
+        if not sympy.sympify(value).free_symbols:    # no parameter nor input left: a number after all
+            with mpmath.workdps(WORKING_DIGITS):     # (such as cos(1/2) once the parameters cancel)
                 number = _mp(value) if value != 0 else mpmath.mpf(0)
             self._runtime_index[key] = number
             return number
