@@ -131,6 +131,26 @@ inline Dual operator-(Dual a) {{ return Dual(-a.v, -a.d); }}
 inline Dual operator*(Dual a, Dual b) {{ return Dual(a.v * b.v, a.d * b.v + a.v * b.d); }}
 inline Dual cos(Dual a) {{ return Dual(std::cos(a.v), -std::sin(a.v) * a.d); }}
 inline Dual sin(Dual a) {{ return Dual(std::sin(a.v), std::cos(a.v) * a.d); }}
+// what run-time coefficients of the inputs may call (tan(delta), sqrt(v), v^1.5, ...)
+inline Dual operator/(Dual a, Dual b) {{ return Dual(a.v / b.v, (a.d * b.v - a.v * b.d) / (b.v * b.v)); }}
+inline bool operator<(Dual a, Dual b) {{ return a.v < b.v; }}
+inline bool operator==(Dual a, Dual b) {{ return a.v == b.v && a.d == b.d; }}
+inline Dual tan(Dual a) {{ double t = std::tan(a.v); return Dual(t, (1.0 + t * t) * a.d); }}
+inline Dual atan(Dual a) {{ return Dual(std::atan(a.v), a.d / (1.0 + a.v * a.v)); }}
+inline Dual atan2(Dual y, Dual x) {{
+    double r = x.v * x.v + y.v * y.v;
+    return Dual(std::atan2(y.v, x.v), (x.v * y.d - y.v * x.d) / r);
+}}
+inline Dual sqrt(Dual a) {{ double s = std::sqrt(a.v); return Dual(s, a.d / (2.0 * s)); }}
+inline Dual exp(Dual a) {{ double e = std::exp(a.v); return Dual(e, e * a.d); }}
+inline Dual expm1(Dual a) {{ return Dual(std::expm1(a.v), std::exp(a.v) * a.d); }}
+inline Dual log(Dual a) {{ return Dual(std::log(a.v), a.d / a.v); }}
+inline Dual log1p(Dual a) {{ return Dual(std::log1p(a.v), a.d / (1.0 + a.v)); }}
+inline Dual tanh(Dual a) {{ double t = std::tanh(a.v); return Dual(t, (1.0 - t * t) * a.d); }}
+inline Dual abs(Dual a) {{ return a.v < 0 ? -a : a; }}
+inline Dual pow(Dual a, Dual b) {{ double p = std::pow(a.v, b.v); return Dual(p, b.v * std::pow(a.v, b.v - 1.0) * a.d); }}
+inline Dual min(Dual a, Dual b) {{ return b < a ? b : a; }}
+inline Dual max(Dual a, Dual b) {{ return a < b ? b : a; }}
 """
 
 # The C++ driver runs the same protocol once per scalar type named on its command line. `ad::Dual` is a
