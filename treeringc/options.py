@@ -15,10 +15,10 @@ TARGETS = {
     "python": (("module.py.jinja", "{name}.py"),),
     "c": (("header.h.jinja", "{name}.h"), ("source.c.jinja", "{name}.c")),
     "cpp": (("header.hpp.jinja", "{name}.hpp"),),
-    "jax": (("module.py.jinja", "{name}.py"),),
+    "jax": (("module.py.jinja", "{name}_jax.py"),),   # not NAME.py: --lang python and --lang jax share -o
 }
-# Targets whose output file name another target also writes (the JAX module is NAME.py, like the numpy one)
-# name themselves in the stamp, so that an up-to-date check never takes one target's file for the other's.
+# Targets that name themselves in the stamp, so that an up-to-date check never takes one target's file for
+# another's (an output named by -o may hold either Python module).
 STAMP_TAGS = {"jax": "jax"}
 FORMS = ("reduced", "unreduced")
 # How C and C++ steps are emitted: straight-line code, coefficient tables driven by a loop, or chosen by size

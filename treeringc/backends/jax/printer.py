@@ -34,7 +34,8 @@ def library() -> ArrayLibrary:
     """JAX: no fast path on Python floats (everything traces), and parameters are checked before a trace,
     so `_law_tables` takes checked values."""
     return ArrayLibrary(printer=JaxPrinter(), program_printer=JaxProgramPrinter(), stamp_tag=STAMP_TAGS["jax"],
-                        scalar_fast_path=False, tables_check_params=False)
+                        scalar_fast_path=False, tables_check_params=False, array_type="jax.Array",
+                        file_name=TEMPLATES[0][1], cancellation_warning=False)
 
 
 def generator_entries(system: MomentSystem, printer) -> list:

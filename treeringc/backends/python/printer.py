@@ -15,7 +15,8 @@ TEMPLATES = TARGETS["python"]
 def library() -> ArrayLibrary:
     """numpy: a single-trajectory fast path on Python floats, and `_law_tables` checks its own params."""
     return ArrayLibrary(printer=PythonPrinter(), program_printer=ProgramPrinter(), stamp_tag=None,
-                        scalar_fast_path=True, tables_check_params=True)
+                        scalar_fast_path=True, tables_check_params=True, array_type="np.ndarray",
+                        file_name=TEMPLATES[0][1], cancellation_warning=True)
 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:

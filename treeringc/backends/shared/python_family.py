@@ -86,13 +86,19 @@ class ArrayLibrary:
     """What a Python-family target's array library changes in the context. `scalar_fast_path`: the module
     steps one trajectory on Python floats (numpy), so powers of atoms there are rounded as numpy rounds them.
     `tables_check_params`: `_law_tables` takes `params` and checks them itself (numpy); otherwise it takes
-    values its callers checked (JAX checks outside the trace)."""
+    values its callers checked (JAX checks outside the trace). `array_type`: what the public functions return
+    (their type hints). `file_name`: the module's file name (options.TARGETS), whose stem the docstring's
+    example imports. `cancellation_warning`: the raw covariance warns when it cancels digits (numpy; JAX
+    runs traced and cannot), which makes CANCELLATION_LIMIT public."""
 
     printer: PythonPrinter
     program_printer: ProgramPrinter
     stamp_tag: Optional[str]
     scalar_fast_path: bool
     tables_check_params: bool
+    array_type: str
+    file_name: str
+    cancellation_warning: bool
 
 
 def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> dict:
@@ -148,8 +154,38 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "conversions": conversions,
         "orders": repr(tuple(sum(e) for e in system.exponents)),
         "constraints": constraint_data(system, printer),
+        "array_type": library.array_type,
+        "module_name": library.file_name.format(name=system.name).rsplit(".", 1)[0],
+        "example_start": _example_start(system),
+        "exports": _exports(system, library),
         **_parameter_context(system, library),
     }
+
+
+def _example_start(system: MomentSystem) -> str:
+    """The start of the docstring's example: the spec's laws, with a point 0.0 for each state that has none."""
+    lawless = [system.declared_states[i] for law in system.initial_units if law.law is None for i in law.states]
+    return f"initial_moments({', '.join(f'{name}=0.0' for name in lawless)})"
+
+
+def _exports(system: MomentSystem, library: ArrayLibrary) -> list:
+    """`__all__`: the public constants and functions the module templates write for this system."""
+    names = ["COORDINATES", "STATES", "INPUTS", "DECLARED_STATES", "MOMENTS", "INDEX"]
+    names += ["RAW_MOMENTS"] if system.central else []
+    names += ["DISTURBANCE_MOMENTS"] if system.disturbance_moments else []
+    names += ["PARAMETERS", "DEFAULT_PARAMETERS"] if system.parameters else []
+    names += ["DT"] if system.time_step is not None else []
+    names += ["step", "propagate"] + (["rhs"] if system.rhs is not None else [])
+    names += ["initial_moments", "initial_moments_gaussian"]
+    names += ["MEAN_VARIABLES", "mean"] if system.mean_vars else []
+    if system.covariance_vars:
+        names += ["COVARIANCE_VARIABLES", "covariance", "halfspace_risk"]
+        names += ["CANCELLATION_LIMIT"] if library.cancellation_warning and not system.central else []
+    names += ["to_raw", "from_raw"] if system.central else []
+    if system.constraints:
+        names += ["CONSTRAINTS", "CONSTRAINT_ARGS", "RISK_METHODS", "constraint_moments", "risk_bound", "risk",
+                  "boole_bound"]
+    return names
 
 
 def _columns(names, sums, printer) -> list:
