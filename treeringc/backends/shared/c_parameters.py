@@ -3,7 +3,8 @@ the coefficient struct and of NAME_prepare.
 
 Takes a MomentSystem (its parameters, checks, prepare program and prepared atoms) and a program printer (the
 language's printer with ProgramPrinting mixed in); gives `parameter_data`, the variables the templates'
-coefficient struct and `prepare_body` macro loop over (empty lists without parameters).
+coefficient struct and `prepare_body` macro loop over (empty lists without parameters), with
+`parametric_default`, the body of NAME_initial_moments_default when the spec's initial laws depend on them.
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from typing import List
 
 import sympy
 
-from ...ir.types import MomentSystem
+from ...ir.types import MomentSystem, central_zero
 from ..escape import c_str as c_string
 from .terms import comment_lines, program_lines
 
@@ -57,7 +58,7 @@ def parameter_data(system: MomentSystem, printer, scalar: str) -> dict:
     prepared coefficient non-finite (the first parameter that coefficient depends on)."""
     if not system.parameters:
         return {"parameters": [], "prepared": [], "check_locals": [], "parameter_checks": [], "prepare_locals": [],
-                "n_params": 0}
+                "n_params": 0, "parametric_default": None}
     position = {p.name: i for i, p in enumerate(system.parameters)}
     prepared = []
     for j in system.prepared_atoms:
@@ -76,7 +77,36 @@ def parameter_data(system: MomentSystem, printer, scalar: str) -> dict:
         "prepare_locals": program_locals(system.prepare, printer, scalar),
         "prepared": prepared,
         "n_params": len(system.parameters),
+        "parametric_default": parametric_default(system, printer),
     }
+
+
+def parametric_default(system: MomentSystem, printer):
+    """NAME_initial_moments_default of a spec whose initial laws depend on the parameters (None otherwise, and
+    when a state the moments need has no law): the parameters the program `initial_laws` reads (from
+    c->p), its lines, the outputs no moment multiplies (cast to void), and each moment as the product of its
+    laws' moments (a numeric law's a literal, a parametric one's an output), 0 where central coordinates
+    make it a first central moment."""
+    units = system.initial_units
+    rows = system.initial_unit_factors
+    if system.initial_default is not None or not system.initial_laws or any(
+            units[u].values is None and not units[u].outputs for row in rows for u, _ in row):
+        return None
+    program = system.initial_laws
+    used = {symbol.name for _, value in program.assignments for symbol in value.free_symbols}
+    values, read = [], set()
+    for exponents, row in zip(system.exponents, rows):
+        if system.central and central_zero(exponents, [units[u].needed[j] for u, j in row]):
+            values.append(printer.literal(0.0))
+            continue
+        factors = [units[u].outputs[j] if units[u].outputs else printer.literal(units[u].values[j]) for u, j in row]
+        read |= {units[u].outputs[j] for u, j in row if units[u].outputs}
+        values.append(" * ".join(factors) if factors else printer.literal(1.0))
+    return {"reads": [(system.parameter_local(i), i) for i in range(len(system.parameters))
+                      if system.parameter_local(i) in used],
+            "locals": program_locals(program, printer, ""),
+            "unused": [name for name in program.output_names if name not in read],
+            "moments": values}
 
 
 def _c_double(value: float) -> str:

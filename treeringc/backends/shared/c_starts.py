@@ -168,6 +168,7 @@ def gaussian_start(system: MomentSystem, printer) -> dict:
               for exponents, row in zip(system.exponents, system.initial_group_factors)]
     return {
         "n_gaussian": k,
+        "zero": zero,
         "n_rest": len(start.rest),
         "groups": groups,
         "moment_values": values,
