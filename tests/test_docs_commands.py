@@ -296,8 +296,9 @@ PYTHON_BLOCKS = {
     ("README.md", "initial_moments_gaussian([0.1"): {"dubins_gaussian": ("specs/dubins_gaussian.yaml", "python", "")},
     ("README.md", '"disc"'): {"dubins": ("specs/dubins.yaml", "python", "README.md")},
     ("README.md", "import unicycle_params"): {"unicycle_params": ("bench/specs/unicycle_params.yaml", "python", "")},
-    ("docs/jax.md", "import unicycle as car"): {"unicycle": ("specs/unicycle_inputs.yaml", "jax", "")},
-    ("docs/jax.md", "import unicycle_sweep"): {"unicycle_sweep": ("examples/noise_sweep/unicycle.yaml", "jax", "")},
+    ("docs/jax.md", "import unicycle_jax as car"): {"unicycle_jax": ("specs/unicycle_inputs.yaml", "jax", "")},
+    ("docs/jax.md", "import unicycle_sweep_jax"): {"unicycle_sweep_jax": ("examples/noise_sweep/unicycle.yaml", "jax",
+                                                                          "")},
 }
 
 
@@ -344,6 +345,7 @@ C_BLOCKS = {
     ("docs/c-cpp.md", "template <class Scalar = double> void initial_moments"): ("specs/dubins.yaml", None,
                                                                                   "dubins.hpp"),
     ("docs/c-cpp.md", "unicycle_params_prepare"): ("bench/specs/unicycle_params.yaml", None, "unicycle_params.h"),
+    ("docs/c-cpp.md", "dubins_initial_moments_gaussian"): ("specs/dubins.yaml", None, "dubins.h"),
 }
 ELIDED_STRUCT = re.compile(r"^typedef struct (\w+) \{\n.*?/\* \.\.\. \*/.*?\n\} \1;\n", re.M | re.S)
 

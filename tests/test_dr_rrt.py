@@ -133,10 +133,10 @@ def test_halfspace_risk_bounds_monte_carlo_where_it_is_tight(car, planned):
     for angle in np.linspace(0, 2 * math.pi, 8, endpoint=False):
         a = np.array([math.cos(angle), math.sin(angle)])
         for k in (0.5, 1.0, 2.0):
-            b = -(a @ mu) + k * math.sqrt(a @ sigma @ a)     # E[a.p + b] = k sd
+            b = -(a @ mu) - k * math.sqrt(a @ sigma @ a)     # E[a.p + b] = -k sd; violated when a.p + b > 0
             bound = float(car.moments.halfspace_risk(m_end, a, b))
             assert bound == pytest.approx(1 / (1 + k * k))
-            frequency = np.mean(end @ a + b <= 0)
+            frequency = np.mean(end @ a + b > 0)
             assert frequency <= bound + 3 * math.sqrt(bound * (1 - bound) / SAMPLES)
 
 

@@ -61,9 +61,9 @@ def test_outputs_and_cantelli_bound(car):
     mu, sigma = car.mean(m), car.covariance(m)
     assert sigma.shape == (2, 2) and np.allclose(sigma, sigma.T) and np.all(np.linalg.eigvalsh(sigma) > 0)
     a = np.array([1.0, 0.0])
-    b = 0.5 - mu[0]  # a.p + b <= 0 is the half-space x <= mu_x - 0.5
+    b = -(mu[0] + 0.5)  # violated when a.p + b > 0: x > mu_x + 0.5
     g_mean, g_var = a @ mu + b, a @ sigma @ a
     assert car.halfspace_risk(m, a, b) == pytest.approx(g_var / (g_var + g_mean**2))
-    assert car.halfspace_risk(m, a, -(mu[0] + 0.5)) == 1.0  # x <= mu_x + 0.5 holds at the mean
+    assert car.halfspace_risk(m, a, -(mu[0] - 0.5)) == 1.0  # x > mu_x - 0.5 holds at the mean
     bounds = car.halfspace_risk(np.stack([m, m]), np.stack([a, -a]), np.array([b, b]))
     assert bounds.shape == (2,)

@@ -189,13 +189,14 @@ def _losses(case, a, b):
 
 
 def _risk_halfspace(case):
-    """A half-space a.p + b <= 0 whose risk bound is strictly between 0 and 1 along the trajectory."""
+    """A half-space constraint, violated when a.p + b > 0, whose risk bound is strictly between 0 and 1 along
+    the trajectory."""
     trajectory = case.propagate(case.numpy, case.m0, case.u)
     mu = case.numpy.mean(trajectory) if case.system.mean_vars == case.system.covariance_vars else \
         trajectory[..., list(case.system.covariance_mean_index)]
     a = np.zeros(len(case.system.covariance_vars))
-    a[0] = -1.0
-    b = float(np.max(mu[:, 0])) + 2.0 * float(np.sqrt(np.max(case.numpy.covariance(trajectory)[:, 0, 0]))) + 0.5
+    a[0] = 1.0
+    b = -(float(np.max(mu[:, 0])) + 2.0 * float(np.sqrt(np.max(case.numpy.covariance(trajectory)[:, 0, 0]))) + 0.5)
     return a, b
 
 
@@ -339,7 +340,7 @@ def test_module_depends_on_jax_only_and_compiles(tmp_path):
                 imported |= {alias.name.split(".")[0] for alias in node.names}
             elif isinstance(node, ast.ImportFrom):
                 imported.add(node.module.split(".")[0])
-        assert imported <= {"jax", "functools", "operator"}, imported
+        assert imported <= {"jax", "functools", "operator", "warnings", "typing"}, imported
         assert "[...," not in generated.content.split("def step", 1)[1].split("def propagate")[0].replace(
             "u[..., ", ""), "step must not index-assign"
 
@@ -351,7 +352,7 @@ def test_treeringc_never_imports_jax(tmp_path):
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
                           env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert done.returncode == 0, done.stderr
-    assert (tmp_path / "dubins.py").read_text().startswith('"""Exact moment propagator')
+    assert (tmp_path / "dubins_jax.py").read_text().startswith('"""Exact moment propagator')
 
 
 # --- verify --module accepts the JAX module -------------------------------------------------------------------

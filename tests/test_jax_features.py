@@ -273,7 +273,7 @@ def test_central_gradients_match_central_differences(tmp_path):
 
     def loss(module, u, x):
         m = module.propagate(module.initial_moments(x=x[0], y=x[1], theta=x[2]), STEPS, u)[-1]
-        return module.covariance(m).trace() + module.halfspace_risk(m, np.array([-1.0, 0.0]), wall)
+        return module.covariance(m).trace() + module.halfspace_risk(m, np.array([1.0, 0.0]), -wall)
 
     gradients = jax.jit(jax.grad(lambda u, x: loss(jax_module, u, x), argnums=(0, 1)))(jnp.asarray(u),
                                                                                      jnp.asarray(point))

@@ -54,7 +54,8 @@ class Obstacle:
 
     def risk(self, car: Car, moments: np.ndarray) -> np.ndarray:
         """Cantelli bound on P(p inside) for moments (..., n): the least risky of the half-spaces."""
-        return car.moments.halfspace_risk(moments[..., None, :], self.a, self.b).min(axis=-1)
+        # inside is a_j . p + b_j <= 0 for every face j: the old convention, kept as violation="<="
+        return car.moments.halfspace_risk(moments[..., None, :], self.a, self.b, violation="<=").min(axis=-1)
 
 
 @dataclass(frozen=True)

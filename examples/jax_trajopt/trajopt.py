@@ -38,8 +38,8 @@ SPEC = HERE / "car.yaml"
 STEPS = 20                         # 5 s at dt = 0.25
 GOAL = np.array([4.0, 1.0])        # just below the wall: the chance constraint is active
 WALL = 1.2
-WALL_A = np.array([0.0, -1.0])     # violation when a . p + b <= 0, i.e. y >= WALL
-WALL_B = WALL
+WALL_A = np.array([0.0, 1.0])      # violation when a . p + b > 0, i.e. y > WALL
+WALL_B = -WALL
 EFFORT = 0.02
 TARGET = 0.95                      # the penalty aims a little inside the constraint
 PENALTIES = (10.0, 100.0, 1e3, 1e4, 1e5)

@@ -47,9 +47,9 @@ def sweep(module, sigmas: np.ndarray, steps: int) -> dict:
     trajectory = module.propagate(m0, steps, u, params=params)                  # (steps + 1, points, moments)
     final = trajectory[-1]
     mean, cov = module.mean(final, params=params), module.covariance(final, params=params)
-    # P(y >= c) and P(y <= -c), each bounded by Cantelli's inequality: a . p + b <= 0 with p = (x, y)
-    above = module.halfspace_risk(final, np.array([0.0, -1.0]), CORRIDOR, params=params)
-    below = module.halfspace_risk(final, np.array([0.0, 1.0]), CORRIDOR, params=params)
+    # P(y > c) and P(y < -c), each bounded by Cantelli's inequality: violated when a . p + b > 0, p = (x, y)
+    above = module.halfspace_risk(final, np.array([0.0, 1.0]), -CORRIDOR, params=params)
+    below = module.halfspace_risk(final, np.array([0.0, -1.0]), -CORRIDOR, params=params)
     return {"sigma_th": sigmas, "y_mean": mean[:, 1], "y_std": np.sqrt(cov[:, 1, 1]),
             "risk": np.minimum(1.0, above + below), "trajectory": trajectory}
 
