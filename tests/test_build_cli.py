@@ -309,17 +309,20 @@ def test_jax_target_writes_one_module_with_depfile_stdout_and_check(tmp_path, mo
     monkeypatch.chdir(tmp_path)
     shutil.copy(DUBINS, "car.yaml")
     assert run("compile", "car.yaml", "--lang", "jax", "-o", "gen", "--depfile", "gen/car.d").exit_code == 0
-    assert sorted(p.name for p in Path("gen").iterdir()) == ["car.d", "dubins.py"]
-    assert Path("gen/car.d").read_text() == "gen/dubins.py: \\\n  car.yaml\n"
-    module = Path("gen/dubins.py").read_text()
+    assert sorted(p.name for p in Path("gen").iterdir()) == ["car.d", "dubins_jax.py"]
+    assert Path("gen/car.d").read_text() == "gen/dubins_jax.py: \\\n  car.yaml\n"
+    module = Path("gen/dubins_jax.py").read_text()
     assert "import jax.numpy as jnp" in module and "import numpy" not in module
     assert run("compile", "car.yaml", "--lang", "jax", "-o", "-").stdout == module
     assert run("compile", "car.yaml", "--lang", "jax", "-o", "gen", "--check").exit_code == 0
-    # the numpy module has the same file name: neither target's up-to-date check accepts the other's file
-    assert run("compile", "car.yaml", "--lang", "python", "-o", "gen", "--check").exit_code == 1
+    # the numpy module is dubins.py, beside it: compiling both into one folder keeps both
     assert run("compile", "car.yaml", "--lang", "python", "-o", "gen").exit_code == 0
+    assert sorted(p.name for p in Path("gen").iterdir()) == ["car.d", "dubins.py", "dubins_jax.py"]
     assert "import numpy as np" in Path("gen/dubins.py").read_text()
-    assert run("compile", "car.yaml", "--lang", "jax", "-o", "gen", "--check").exit_code == 1
+    assert run("compile", "car.yaml", "--lang", "jax", "-o", "gen", "--check").exit_code == 0
+    # one file named by -o for both targets: neither target's up-to-date check accepts the other's file
+    assert run("compile", "car.yaml", "--lang", "python", "-o", "gen/dubins_jax.py", "--check").exit_code == 1
+    assert run("compile", "car.yaml", "--lang", "jax", "-o", "gen/dubins.py", "--check").exit_code == 1
 
 
 @pytest.mark.parametrize("shell, marker", [("bash", "complete -o"), ("zsh", "#compdef treeringc"),
