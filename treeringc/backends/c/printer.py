@@ -99,10 +99,9 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     data.update(c_parameters.parameter_data(system, CProgramPrinter(), "long double"))
     data["coeffs_param"] = f"const {system.name}_coeffs *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""
-    # sqrt checks the correlations of a normal start
-    data["uses_math"] = data["uses_math"] or bool(system.parameters) or data["gaussian"]["n_gaussian"] > 0
-    # a correlation within rounding of +-1 (|cov| <= sqrt(var) sqrt(var) (1 + 16 eps)) is a perfect one
-    data["gaussian_tolerance"] = printer.literal(1.0 + 16 * (2.0 ** -23 if options.precision == "float" else 2.0 ** -52))
+    data["uses_math"] = data["uses_math"] or bool(system.parameters)
+    # a correlation within rounding of +-1 (cov^2 <= var var (1 + 32 eps)) is a perfect one
+    data["gaussian_tolerance"] = printer.literal(1.0 + 32 * (2.0 ** -23 if options.precision == "float" else 2.0 ** -52))
     data.update(erfc=printer.function_name("erfc"), sqrt=printer.function_name("sqrt"),
                 c_half=printer.literal(0.5), c_two=printer.literal(2.0), c_third=printer.literal(1.0 / 3.0))
     return data
