@@ -169,6 +169,7 @@ def gaussian_start(system: MomentSystem, printer) -> dict:
     return {
         "n_gaussian": k,
         "zero": zero,
+        "one": printer.literal(1.0),
         "n_rest": len(start.rest),
         "groups": groups,
         "moment_values": values,
