@@ -5,10 +5,8 @@
 treeringc: 1
 name: unicycle_curvature
 description: Unicycle with speed and curvature inputs; curvature noise scaled by the speed.
-constants: {dt: 0.1}
 inputs: [speed, kappa]
-parameters:
-  sigma_kappa: {default: 0.05, description: standard deviation of the curvature error (1/m)}
+constants: {dt: 0.1, sigma_kappa: 0.05}     # sigma_kappa: the standard deviation of the curvature error (1/m)
 states:
   x: x + dt*speed*cos(theta)
   y: y + dt*speed*sin(theta)

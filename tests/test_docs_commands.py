@@ -346,6 +346,7 @@ C_BLOCKS = {
                                                                                   "dubins.hpp"),
     ("docs/c-cpp.md", "unicycle_params_prepare"): ("bench/specs/unicycle_params.yaml", None, "unicycle_params.h"),
     ("docs/c-cpp.md", "dubins_initial_moments_gaussian"): ("specs/dubins.yaml", None, "dubins.h"),
+    ("docs/c-cpp.md", "bicycle_coefficient_text"): ("specs/bicycle.yaml", None, None),
 }
 ELIDED_STRUCT = re.compile(r"^typedef struct (\w+) \{\n.*?/\* \.\.\. \*/.*?\n\} \1;\n", re.M | re.S)
 

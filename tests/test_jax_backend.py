@@ -151,7 +151,11 @@ def test_outputs_match_eagerly_and_under_jit(case):
                                    expected):
             assert_close(got, want, TOL, f"{label} {name}")
     propagated = outputs(case.jax, case.propagate(case.jax, case.batch_m0, case.batch_u))
-    assert_close(propagated[1], expected[1], TOL, "covariance of the JAX trajectory")
+    # run-time coefficients (cos(v*tan(delta)/L)) come from XLA's transcendental functions in JAX and libm's in
+    # numpy, one ulp apart at times; the raw covariance of the bicycle (E[x^2] ~ 100, Var[x] ~ 0.02) cancels
+    # four digits of that
+    tol = 1e-9 if case.system.computed_atoms else TOL
+    assert_close(propagated[1], expected[1], tol, "covariance of the JAX trajectory")
 
 
 # --- gradients against central finite differences of the numpy module ----------------------------------------

@@ -181,8 +181,10 @@ class _Lifter:
             coefficient = sympy.expand(coefficients[name])
             if name in self.states:
                 if coefficient.free_symbols:
+                    kind = ("run-time coefficient" if any(s.name in self.input_names for s in coefficient.free_symbols)
+                            else "parameter expression")
                     raise SpecError(located.location, f"angle '{name}' appears in {what} multiplied by the "
-                                    f"run-time coefficient {_show(coefficient)}",
+                                    f"{kind} {_show(coefficient)}",
                                     "angles may only be combined with integer multiples; a run-time rate belongs "
                                     f"in the increment ({name} + dt*u), not in the multiple of {name}")
                 if name not in angles:

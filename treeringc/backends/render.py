@@ -103,6 +103,8 @@ def template_error(exc: BaseException, directories, template_name: str) -> SpecE
     if where is None:
         known = {str(Path(d).resolve()) for d in directories}
         for frame in reversed(traceback.extract_tb(exc.__traceback__)):
+            if frame.filename.endswith(".py"):
+                continue    # the built-in template folders hold the backends' Python too (escape.py, printers)
             if str(Path(frame.filename).resolve().parent) in known or any(
                     str(Path(frame.filename).resolve()).startswith(k + "/") for k in known):
                 where, line = frame.filename, frame.lineno
