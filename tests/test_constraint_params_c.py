@@ -20,6 +20,7 @@ import pytest
 from conftest import import_generated, system_of
 from treeringc import render
 from treeringc.pipeline import Options
+from test_constraints import PARAMETRIC_WRAPPER
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("g++") is None,
                                 reason="needs gcc and g++")
@@ -43,27 +44,9 @@ constraints:
 NAMES = ("disc", "lane")
 FLAGS = ["-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"]
 
-# out = E[g], Var[g], then the bound of every method; returns prepare's code
-WRAPPER = {"c": """#include "plin.h"
-int wrap_{name}(const double *params, const double *m, const double *args, double *out)
-{{
-    plin_coeffs c;
-    int k, code = plin_prepare(params, &c);
-    if (code) return code;
-    plin_constraint_moments_{name}(&c, m, args, &out[0], &out[1]);
-    for (k = 0; k < 3; ++k) out[2 + k] = plin_risk_{name}(&c, m, args, k);
-    return 0;
-}}
-""", "cpp": """#include "plin.hpp"
-extern "C" int wrap_{name}(const double *params, const double *m, const double *args, double *out)
-{{
-    plin::coeffs<double> c;
-    if (const int code = plin::prepare(params, &c)) return code;
-    plin::constraint_moments_{name}(&c, m, args, &out[0], &out[1]);
-    for (int k = 0; k < 3; ++k) out[2 + k] = plin::risk_{name}(&c, m, args, k);
-    return 0;
-}}
-"""}
+# out = E[g], Var[g], then the bound of every method; returns prepare's code (test_constraints' wrapper for
+# this spec's name)
+WRAPPER = {language: text.replace("pcar", "plin") for language, text in PARAMETRIC_WRAPPER.items()}
 
 # prepare's return code deliberately ignored: g++ -O2 inlines risk_lane here and must see no uninitialised read
 UNCHECKED = """#include <cstdio>
