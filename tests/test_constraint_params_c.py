@@ -20,7 +20,7 @@ import pytest
 from conftest import import_generated, system_of
 from treeringc import render
 from treeringc.pipeline import Options
-from test_constraints import PARAMETRIC_WRAPPER
+from test_constraints import PARAMETRIC_WRAPPER, check_wrapped
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("g++") is None,
                                 reason="needs gcc and g++")
@@ -96,7 +96,6 @@ def _values(rng):
 
 def test_constraint_functions_equal_python(built):
     module, libraries, _ = built
-    doubles = ctypes.POINTER(ctypes.c_double)
     rng = np.random.default_rng(23)
     checked = 0
     for _ in range(3):
@@ -109,17 +108,7 @@ def test_constraint_functions_equal_python(built):
             for name in NAMES:
                 given = {"ox": float(rng.uniform(-1, 3)), "oy": float(rng.uniform(0, 2)),
                          "r": float(rng.uniform(0.2, 2))} if name == "disc" else {}
-                args = np.array(list(given.values()) or [0.0])
-                want = list(module.constraint_moments(m, name, params=values, **given))
-                want += [module.risk(m, name, method, params=values, **given) for method in module.RISK_METHODS]
-                for language, lib in libraries.items():
-                    out = np.zeros(5)
-                    code = getattr(lib, f"wrap_{name}")(params.ctypes.data_as(doubles), m.ctypes.data_as(doubles),
-                                                        args.ctypes.data_as(doubles), out.ctypes.data_as(doubles))
-                    assert code == 0
-                    np.testing.assert_allclose(out, np.array(want, dtype=float), rtol=1e-12, atol=1e-15,
-                                               err_msg=f"{language} {name} {values}")
-                    checked += 1
+                checked += check_wrapped(module, libraries, m, name, params, values, given)
     assert checked == 3 * 3 * 2 * 2
     # the parameters matter: a C function that ignored one would have failed above
     m = trajectory[12]

@@ -440,6 +440,23 @@ extern "C" int wrap_{name}(const double *params, const double *m, const double *
 """}
 
 
+def check_wrapped(module, libraries, m, name, params, values, given) -> int:
+    """E[g], Var[g] and every risk bound of constraint `name` from each library's wrap_<name> (PARAMETRIC_WRAPPER)
+    against the Python module at the same parameters; returns how many libraries were compared."""
+    doubles = ctypes.POINTER(ctypes.c_double)
+    args = np.array(list(given.values()) or [0.0])
+    want = list(module.constraint_moments(m, name, params=values, **given))
+    want += [module.risk(m, name, method, params=values, **given) for method in module.RISK_METHODS]
+    for language, lib in libraries.items():
+        out = np.zeros(5)
+        code = getattr(lib, f"wrap_{name}")(params.ctypes.data_as(doubles), m.ctypes.data_as(doubles),
+                                            args.ctypes.data_as(doubles), out.ctypes.data_as(doubles))
+        assert code == 0
+        np.testing.assert_allclose(out, np.array(want, dtype=float), rtol=1e-12, atol=1e-15,
+                                   err_msg=f"{language} {name} {values}")
+    return len(libraries)
+
+
 @pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("g++") is None, reason="needs gcc and g++")
 def test_c_and_cpp_parameters_inside_constraints_equal_python(tmp_path):
     """The C/C++ constraint functions of a spec with parameters take the prepared coefficients first (like the
@@ -457,7 +474,6 @@ def test_c_and_cpp_parameters_inside_constraints_equal_python(tmp_path):
                                       ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]),
                  "cpp": _compile_shared(tmp_path, [tmp_path / "wrap.cpp"], "g++",
                                         ["-std=c++17", "-Wall", "-Wextra", "-Werror", "-pedantic"])}
-    doubles = ctypes.POINTER(ctypes.c_double)
     rng = np.random.default_rng(21)
     checked = 0
     for _ in range(3):
@@ -470,17 +486,7 @@ def test_c_and_cpp_parameters_inside_constraints_equal_python(tmp_path):
             for name in names:
                 given = {"ox": float(rng.uniform(0, 20)), "oy": float(rng.uniform(-2, 2)),
                          "r": float(rng.uniform(0.2, 2))} if name == "disc" else {}
-                args = np.array(list(given.values()) or [0.0])
-                want = list(module.constraint_moments(m, name, params=values, **given))
-                want += [module.risk(m, name, method, params=values, **given) for method in module.RISK_METHODS]
-                for language, lib in libraries.items():
-                    out = np.zeros(5)
-                    code = getattr(lib, f"wrap_{name}")(params.ctypes.data_as(doubles), m.ctypes.data_as(doubles),
-                                                        args.ctypes.data_as(doubles), out.ctypes.data_as(doubles))
-                    assert code == 0
-                    np.testing.assert_allclose(out, np.array(want, dtype=float), rtol=1e-12, atol=1e-15,
-                                               err_msg=f"{language} {name} {values}")
-                    checked += 1
+                checked += check_wrapped(module, libraries, m, name, params, values, given)
     assert checked == 3 * 3 * 2 * 2
     # margin changes lane's E[g]: a C function that ignored the parameter would have failed above
     assert module.constraint_moments(trajectory[5], "lane", params=dict(values, margin=0.0))[0] != \
