@@ -16,9 +16,13 @@ from treeringc.pipeline import Options
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = sorted((ROOT / "specs").glob("*.yaml"))
 _counter = itertools.count()
+# The shared helpers compile in raw moments unless a test says otherwise: most tests were written about the
+# raw form, the paper's, and state their subject; central coordinates (the compiler's default) have their own
+# tests, which pass Options(central=True) or rely on the default explicitly (tests/test_central.py).
+RAW = Options(central=False)
 
 
-def system_of(spec_or_text, options: Options = Options()):
+def system_of(spec_or_text, options: Options = RAW):
     if isinstance(spec_or_text, Path):
         spec = load_spec(str(spec_or_text), options.limits)
     else:
@@ -94,7 +98,7 @@ def compiled_outputs(tmp_path_factory):
 
 @pytest.fixture
 def compile_python(tmp_path):
-    def build(spec_or_text, options: Options = Options()):
+    def build(spec_or_text, options: Options = RAW):
         return import_generated(system_of(spec_or_text, options), tmp_path)
     return build
 

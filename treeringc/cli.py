@@ -153,9 +153,9 @@ def budget_options(function):
         click.option("--form", type=click.Choice(FORMS), default=None,
                      help="Moment update form (overrides the spec's `form`)."),
         click.option("--central/--raw", "central", default=None,
-                     help="Moment coordinates (overrides the spec's `central`): --central propagates means and "
-                          "central moments, exact far from the origin; --raw the raw moments E[x^a...] "
-                          "(the default)."),
+                     help="Moment coordinates (overrides the spec's `central`): --central (the default "
+                          "wherever available) propagates means and central moments, exact far from the origin; "
+                          "--raw the raw moments E[x^a...] of the paper."),
         click.option("--max-moments", type=click.IntRange(1), default=Budget.max_moments, show_default=True,
                      help="Stop TreeRing when the basis grows past this many moments."),
         click.option("--max-seconds", type=PositiveFinite(), default=Budget.max_seconds,

@@ -137,6 +137,15 @@ class NoClosureError(SpecError):
     """TreeRing hit its moment or time budget: the system has no finite moment closure (or a large one)."""
 
 
+class CentralUnavailable(SpecError):
+    """Central coordinates cannot express this spec. Asked for (`central: true`, --central), an error; by
+    default the pipeline compiles the spec in raw moments instead and says why in a note (`as_note`)."""
+
+    def as_note(self) -> str:
+        return (f"{self.location}: note: compiled in raw moments: {self.message} (`central: false` or --raw "
+                "chooses raw moments and silences this note)")
+
+
 class OutputError(TreeringcError):
     """An output could not be written; nothing was changed."""
 

@@ -22,7 +22,7 @@ from .algebra.generator import MomentODE, exact_step, inputs_in_matrix, moment_o
 from .algebra.lift import LiftedSDE, LiftedSystem, lift, lift_sde
 from .algebra.treering import Completion, Shape, complete
 from .backends.render import GeneratedFile, render
-from .errors import NoClosureError, SpecError
+from .errors import CentralUnavailable, NoClosureError, SpecError
 from .frontend.spec import Spec, load_spec
 from .ir import MomentSystem, build_ir, float_terms, runtime_exponential, time_notes
 from .ir.continuous import UnboundedMatrix
@@ -44,7 +44,7 @@ class Compilation:
     options: Options
     progress: Progress
     started: float                  # time.monotonic() at the start: --max-seconds covers lifting and TreeRing
-    central: bool                   # central coordinates: the spec's choice unless the options override it
+    central: bool                   # central coordinates: the options', else the spec's, else where available
     form: str                       # the basis's form ("unreduced" for an exact step: see EXACT_SDE_PASSES)
     exact: bool                     # continuous time, discretised exactly
     lifted: Optional[LiftedSystem] = None
@@ -57,14 +57,15 @@ class Compilation:
     step: str = ""                             # exact: "compile time", "run time" (inputs inside A) or "central"
     completion: Optional[Completion] = None
     system: Optional[MomentSystem] = None
+    compile_notes: Tuple[str, ...] = ()        # what `compile` says after a successful run
 
     @classmethod
     def start(cls, spec: Spec, options: Options, progress: Progress) -> "Compilation":
         exact = spec.time is not None and spec.time.discretise == "exact"
         started = budget.started()
         return cls(spec, options, progress, time.monotonic() if started is None else started,
-                   spec.central if options.central is None else options.central,
-                   "unreduced" if exact else options.form or spec.form, exact)
+                   _central_said(spec, options) is not False, "unreduced" if exact else options.form or spec.form,
+                   exact)
 
     def with_lifted(self, lifted: LiftedSystem) -> "Compilation":
         """The state with a new lifted system (and the SDE over it, on the exact path)."""
@@ -102,8 +103,8 @@ def compute_law_moments(state: Compilation) -> Compilation:
 
 
 def assemble_ir(state: Compilation) -> Compilation:
-    return replace(state, system=build_ir(state.lifted, state.completion, state.values, state.constraints,
-                                          state.dependence))
+    system = build_ir(state.lifted, state.completion, state.values, state.constraints, state.dependence)
+    return replace(state, system=replace(system, compile_notes=system.compile_notes + state.compile_notes))
 
 
 # --- discrete time -----------------------------------------------------------------------------------
@@ -166,10 +167,10 @@ def take_exact_step(state: Compilation) -> Compilation:
     spec, sde, ode = state.spec, state.sde, state.ode
     if state.central:
         if inputs_in_matrix(sde, ode):
-            raise SpecError(spec.time.location, "central coordinates are not available with `discretise: exact` "
-                            "when inputs multiply moments in the moment ODE", "the exponential is then taken at "
-                            "run time, where the offsets would not cancel; use --raw (or central: false), or "
-                            "discretise: euler-maruyama")
+            raise CentralUnavailable(spec.time.location, "central coordinates are not available with "
+                                     "`discretise: exact` when inputs multiply moments in the moment ODE",
+                                     "the exponential is then taken at run time, where the offsets would not "
+                                     "cancel; use --raw (or central: false), or discretise: euler-maruyama")
         completion = central_exact_step(exact_step(sde, ode, spec.time.dt), state.dependence,
                                         len(sde.lifted.input_atoms))
         return replace(state, step="central", completion=completion)
@@ -219,13 +220,28 @@ def build_system(spec: Spec, options: Options = Options(),
     """Spec to moment-system IR: the passes of its time model, in order, within the --max-seconds budget."""
     with budget.running(options.budget.max_seconds, progress):
         budget.locate(spec.location)
-        state = Compilation.start(spec, options, progress)
-        for compile_pass in EXACT_SDE_PASSES if state.exact else DISCRETE_PASSES:
-            if compile_pass in PHASES:
-                budget.phase(PHASES[compile_pass])
-            state = compile_pass(state)
+        try:
+            state = _run_passes(Compilation.start(spec, options, progress))
+        except CentralUnavailable as unavailable:    # central by default, where available: here it is not
+            if _central_said(spec, options):
+                raise
+            state = _run_passes(replace(Compilation.start(spec, replace(options, central=False), progress),
+                                        compile_notes=(unavailable.as_note(),)))
         check_finite(spec, state.system)     # no backend can print an overflow: each is the spec's error
         return state.system
+
+
+def _central_said(spec: Spec, options: Options) -> Optional[bool]:
+    """The coordinates the options, else the spec, ask for; None: not said (central, where available)."""
+    return spec.central if options.central is None else options.central
+
+
+def _run_passes(state: Compilation) -> Compilation:
+    for compile_pass in EXACT_SDE_PASSES if state.exact else DISCRETE_PASSES:
+        if compile_pass in PHASES:
+            budget.phase(PHASES[compile_pass])
+        state = compile_pass(state)
+    return state
 
 
 def compile_loaded(spec: Spec, language: str, options: Options = Options(),

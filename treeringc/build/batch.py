@@ -49,6 +49,7 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
                     system = build_system(spec, options, progress)
                     budget.phase("rendering the code")
                     files = render(system, language, options=options)
+                    notes += system.compile_notes
                     summaries.append(f"{system.name}: {system.n_moments} moments, {system.coordinates}, "
                                      f"{system.form}")
         except TreeringcError as exc:

@@ -97,7 +97,7 @@ def read_spec(root: Node, limits: Limits, source: SpecSource, form_override: Opt
     return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
                 moments, outputs, form, source, top.location, warnings, constraints,
                 parameters, time, initial_groups=initial_groups,
-                central=bool(central), inputs_location=found["inputs"][0].location if "inputs" in found else None)
+                central=central, inputs_location=found["inputs"][0].location if "inputs" in found else None)
 
 
 class _Attempts:
@@ -187,9 +187,9 @@ def _read_form(entry) -> str:
     return scalar.value
 
 
-def _read_central(entry) -> bool:
+def _read_central(entry) -> Optional[bool]:
     if entry is None:
-        return False
+        return None     # not said: central coordinates wherever available
     scalar = as_scalar(entry[1], "central")
     value = scalar.value.strip().lower()
     if scalar.quoted or value not in ("true", "false"):

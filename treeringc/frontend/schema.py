@@ -53,8 +53,9 @@ _DESCRIPTIONS = {
     "constraints": "Chance constraints: each a polynomial condition 'EXPR > 0' or 'EXPR < 0' under which it is "
                    "violated, of the states and its run-time args; the generated code bounds its risk.",
     "form": "reduced (factor independent parts, the default) or unreduced.",
-    "central": "true: propagate means and central moments, exact far from the origin (default false: raw "
-               "moments). The CLI's --central/--raw overrides it.",
+    "central": "true: propagate means and central moments, exact far from the origin; false: raw moments "
+               "E[x^a...] (the paper's form). Not given: central wherever available (raw, with a note, for an "
+               "exact SDE step with inputs inside its matrix). The CLI's --central/--raw overrides it.",
 }
 
 

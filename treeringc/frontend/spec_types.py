@@ -124,7 +124,9 @@ class Spec:
     constraints: Tuple[ConstraintDef, ...] = field(default=())
     parameters: Tuple[ParameterDef, ...] = field(default=())
     time: Optional[ContinuousTime] = None       # None: a discrete-time spec
-    central: bool = False           # propagate means and central moments (treeringc/algebra/central.py)
+    # means and central moments (treeringc/algebra/central.py): True, False (raw moments E[x^a...]) or None, not
+    # said: central wherever the composition allows it (the pipeline's choose_coordinates decides)
+    central: Optional[bool] = None
     inputs_location: Optional[Location] = None    # the `inputs:` key (verify without --inputs points there)
 
     @property

@@ -225,6 +225,8 @@ class MomentSystem:
     # Continuous-time specs: what one step is (for docstrings), its length, and (discretise: exact) the moment
     # ODE dm/dt as terms over the same basis.
     notes: Tuple[str, ...] = ()
+    # located notes `compile` prints after a successful run (a choice the compiler made for the spec)
+    compile_notes: Tuple[str, ...] = ()
     time_step: Optional[float] = None
     rhs: Optional[Tuple[Tuple[Term, ...], ...]] = None
     # discretise: exact with inputs inside A: the step is a run-time exponential (`updates` then holds A(u) m)

@@ -20,7 +20,7 @@ import mpmath
 import sympy
 from sympy.codegen.cfunctions import expm1
 
-from ..errors import SpecError
+from ..errors import CentralUnavailable, SpecError
 from ..frontend.expr import is_parametric
 from .arithmetic import _mp
 from .distributions import (WORKING_DIGITS, Law, _char_moment_cached, _trig_expansion, mixed_moment,
@@ -133,12 +133,12 @@ def symbolic_central_law_moment(law: Law, kind: str, key: Tuple[int, ...], state
         return central_closed_form(("angle",), key).xreplace({mean_symbol(0): law["mean"],
                                                              cov_symbol(0, 0): law["var"]})
     if parametric_spread:
-        raise SpecError(law.location, f"the {law.family} initial law of angle '{state}' depends on parameters "
-                        "in its spread, which central coordinates do not take yet",
-                        "in central coordinates an angle's law may have a parametric spread only when it is a "
-                        "normal (whose central moments of cos/sin have a closed form stable at small spreads); "
-                        "for other laws only the location may be a parameter: give the spread as a number, or "
-                        "compile with --raw (central: false)")
+        raise CentralUnavailable(law.location, f"the {law.family} initial law of angle '{state}' depends on "
+                                 "parameters in its spread, which central coordinates do not take yet",
+                                 "in central coordinates an angle's law may have a parametric spread only when it is a "
+                                 "normal (whose central moments of cos/sin have a closed form stable at small "
+                                 "spreads); for other laws only the location may be a parameter: give the spread "
+                                 "as a number, or compile with --raw (central: false)")
     location = sympy.sympify(_law_mean(law))
     c, s = sympy.cos(location), sympy.sin(location)
     m, n = key
