@@ -64,7 +64,7 @@ def load_old_module(compiler: Path, spec_path: Path, directory: Path, label: str
     """The spec compiled to Python by the old compiler in a child process, then imported here."""
     out = directory / f"{label}_{spec_path.stem}"
     command = [sys.executable, "-c", "import sys; from treeringc.cli import run; sys.exit(run(sys.argv[1:]))",
-               "compile", str(spec_path), "--lang", "python", "-o", str(out)]
+               "compile", str(spec_path), "--lang", "python", "--raw", "-o", str(out)]
     subprocess.run(command, check=True, capture_output=True, env={**os.environ, "PYTHONPATH": str(compiler)})
     (path,) = out.glob("*.py")
     return import_path(path, label)

@@ -30,6 +30,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec_text  # noqa: E402
+from treeringc.options import Options  # noqa: E402
+
+RAW = Options(central=False)     # the figures below are of the raw moments (the README's table)
 from treeringc.algebra.generator import exact_step, moment_ode  # noqa: E402
 from treeringc.algebra.lift import lift_sde  # noqa: E402
 
@@ -75,9 +78,9 @@ def compile_cost(repeat: int, orders=(1, 2, 3, 4)) -> None:
         sde = lift_sde(spec)
         t_ode, ode = best(lambda: moment_ode(sde), repeat)
         t_expm, _ = best(lambda: exact_step(sde, ode, spec.time.dt), repeat)
-        t_total, system = best(lambda: build_system(spec), repeat)
+        t_total, system = best(lambda: build_system(spec, RAW), repeat)
         em_spec = load_spec_text(CAR.format(method="euler-maruyama", order=order).encode(), "car.yaml")
-        t_em, em = best(lambda: build_system(em_spec), repeat)
+        t_em, em = best(lambda: build_system(em_spec, RAW), repeat)
         print(f"{order:>2} {system.n_moments:>8} {t_ode:>13.3f} {t_expm:>8.3f} {t_total:>14.3f} "
               f"{em.n_moments:>11} {t_em:>7.3f} {t_total / t_em:>6.1f}")
 
@@ -90,7 +93,7 @@ def digits() -> None:
 
     from treeringc import render
 
-    system = build_system(load_spec_text(INTEGRATOR.encode(), "di.yaml"))
+    system = build_system(load_spec_text(INTEGRATOR.encode(), "di.yaml"), RAW)
     with tempfile.TemporaryDirectory() as directory:
         (generated,) = render(system, "python")
         path = Path(directory) / generated.name

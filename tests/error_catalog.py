@@ -409,7 +409,8 @@ CASES = (
          "the disturbance moment E[w^2] is 1.0e+400, outside the range of a double",
          "the schema does not evaluate moments", compiled=True),
     Case("range-initial-moment", "Model", "an initial moment outside the range of a double",
-         spec(moments="moments: [x^2]\n", extra="initial:\n  x: " + MARK + "{dist: normal, mean: 1e200, std: 1}\n"),
+         spec(moments="moments: [x^2]\n", extra="central: false\ninitial:\n  x: " + MARK
+              + "{dist: normal, mean: 1e200, std: 1}\n"),     # raw moments: central ones hold 1e200 and 1
          "the initial moment E[x^2] is 1.0e+400, outside the range of a double",
          "the schema does not evaluate moments", compiled=True),
     Case("central-angle-spread-parameter", "Model", "central coordinates with an angle's initial spread a "

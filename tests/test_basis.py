@@ -36,7 +36,7 @@ def test_reduced_completion_is_the_papers_20_moments():
 
 
 def test_unreduced_completion_is_larger():
-    system = system_of(DUBINS, Options(form="unreduced"))
+    system = system_of(DUBINS, Options(form="unreduced", central=False))
     assert set(system.moments) == HAND_UNREDUCED
     assert len(system.moments) == 26
 
@@ -91,7 +91,7 @@ moments: [x]
 
 
 def test_basis_json_holds_the_contract_fields():
-    result = CliRunner().invoke(main, ["basis", str(DUBINS), "--format", "json"])
+    result = CliRunner().invoke(main, ["basis", str(DUBINS), "--format", "json", "--raw"])
     assert result.exit_code == 0, result.output
     data = json.loads(result.output)
     assert data["moments"][:5] == REQUESTED
@@ -109,7 +109,7 @@ def test_basis_text_writes_coefficients_as_a_person_would():
 
     from treeringc.cli import main
 
-    text = CliRunner().invoke(main, ["basis", str(ROOT / "specs" / "dubins.yaml")]).output
+    text = CliRunner().invoke(main, ["basis", str(ROOT / "specs" / "dubins.yaml"), "--raw"]).output
     assert "E[x^2]' = E[x^2] + E[v^2]*E[cos(theta)^2] + 2*E[x*v*cos(theta)]" in text
     assert "1.0*" not in text and "+ -" not in text and ".0*" not in text
     assert "- 0.03939397056403024*E[sin(theta)]" in text

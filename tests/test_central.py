@@ -295,11 +295,15 @@ def test_no_warning_where_nothing_cancels(compile_python):
 # --- selecting the form -----------------------------------------------------------------------------------
 
 def test_spec_key_and_flag_override():
+    """`central:` in the spec chooses; the options override it; said by neither, the default is central."""
     text = spec_text("linear_gaussian")
-    assert system_of(text).central
+    assert system_of(text, Options()).central
     assert not system_of(text, Options(central=False)).central
-    assert system_of(ROOT / "specs" / "linear_gaussian.yaml", CENTRAL).central
-    assert not system_of(ROOT / "specs" / "linear_gaussian.yaml").central
+    raw_spec = spec_text("linear_gaussian", central=False)
+    assert "central: false" in raw_spec and not system_of(raw_spec, Options()).central
+    assert system_of(raw_spec, CENTRAL).central
+    assert system_of(ROOT / "specs" / "linear_gaussian.yaml", Options()).central     # no `central:` key
+    assert not system_of(ROOT / "specs" / "linear_gaussian.yaml", Options(central=False)).central
 
 
 def test_central_names_cannot_collide_with_raw_names():

@@ -90,6 +90,32 @@ def test_car_sde_central_in_c_and_cpp(language, tmp_path, compile_python):
     assert _covariance_error(python.covariance(trajectories[5e6]), python.covariance(trajectories[0.0])) <= 1e-10
 
 
+def test_by_default_inputs_inside_the_moment_matrix_compile_in_raw_moments_with_a_note(tmp_path):
+    """Said by neither spec nor flag, the coordinates are central where available; here they are not, so
+    `compile` writes the raw form and says why at the `time:` key; --central makes it the error it was."""
+    from click.testing import CliRunner
+    from treeringc.cli import main
+
+    text = sde_spec("  x: {drift: u - x, diffusion: {W: 0.5}}\n", "[x, x^2]", extra="inputs: [u]\n")
+    assert "central" not in text
+    system = system_of(text, Options())
+    assert not system.central and system.exponential is not None
+    (note,) = system.compile_notes
+    assert "note: compiled in raw moments: central coordinates are not available" in note
+    path = tmp_path / "sde.yaml"
+    path.write_text(text)
+    result = CliRunner().invoke(main, ["compile", str(path), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    line = next(line for line in result.output.splitlines() if "note: compiled in raw moments" in line)
+    assert line.startswith(f"{path}:") and ", raw, unreduced)" in result.output
+    refused = CliRunner().invoke(main, ["compile", str(path), "--central", "-o", str(tmp_path / "c")])
+    assert refused.exit_code == 2 and "error: central coordinates are not available" in refused.output
+    assert not (tmp_path / "c").exists()
+    # where central coordinates are available, the default takes them and says nothing
+    first = sde_spec("  x: {drift: u - x, diffusion: {W: 0.5}}\n", "[x]", dt=0.3, extra="inputs: [u]\n")
+    assert system_of(first, Options()).central and not system_of(first, Options()).compile_notes
+
+
 def test_inputs_inside_the_moment_matrix_are_refused():
     """An input in the drift, dx = (u - x) dt, multiplies E[x] in d/dt E[x^2]: the raw form then takes the
     exponential at run time, and the central form refuses (treeringc/algebra/central_exact.py says why and what

@@ -54,7 +54,7 @@ def test_no_closure_stops_on_each_budget_naming_the_growing_chain(workdir, flags
     # budget (with a unit normal, x^300 overflows before 0.3 s on a fast run)
     (workdir / "spec.yaml").write_text(GROWING.replace("{dist: normal, std: 1}", "{dist: uniform, low: -0.01, high: 0.01}"))
     started = time.monotonic()
-    result = run("compile", "spec.yaml", "-o", "out", *flags)
+    result = run("compile", "spec.yaml", "-o", "out", "--raw", *flags)   # the raw chain x -> x^2 -> x^4
     assert result.exit_code == 2, result.output
     first = result.output.splitlines()[0]
     if "--max-seconds" in flags and "did not finish" in first:

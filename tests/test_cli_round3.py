@@ -20,7 +20,7 @@ def test_a_compile_says_what_it_wrote_and_the_basis(tmp_path):
     assert result.exit_code == 0 and result.stdout == ""
     (line,) = result.stderr.splitlines()
     assert re.fullmatch(rf"treeringc: wrote {tmp_path}/dubins\.h, {tmp_path}/dubins\.c "
-                        r"\(dubins: 20 moments, raw, reduced\) in [0-9]+\.[0-9]{2} s", line), line
+                        r"\(dubins: 22 moments, central, reduced\) in [0-9]+\.[0-9]{2} s", line), line
 
 
 def test_an_up_to_date_compile_says_so_and_quiet_says_nothing(tmp_path):
@@ -28,7 +28,7 @@ def test_an_up_to_date_compile_says_so_and_quiet_says_nothing(tmp_path):
     again = compile_(DUBINS, "-o", tmp_path)
     assert again.exit_code == 0 and again.stderr == f"treeringc: up to date: {tmp_path}/dubins.py\n"
     forced = compile_(DUBINS, "-o", tmp_path, "--force")
-    assert "nothing to write (dubins: 20 moments" in forced.stderr
+    assert "nothing to write (dubins: 22 moments, central" in forced.stderr
     assert compile_(DUBINS, "-o", tmp_path, "--force", "-q").stderr == ""
     assert compile_(DUBINS, "-o", tmp_path, "-q").stderr == ""
 

@@ -29,8 +29,9 @@ moments: [x, x^2]
 
 
 def error_of(text, **budget):
+    """The diagnosis of a raw-moment compile (the counts below are of the raw basis)."""
     with pytest.raises(NoClosureError) as info:
-        build_system(load_spec_text(text.encode(), "spec.yaml"), Options(budget=Budget(**budget)))
+        build_system(load_spec_text(text.encode(), "spec.yaml"), Options(central=False, budget=Budget(**budget)))
     return info.value.diagnostics[0]
 
 
@@ -54,5 +55,6 @@ def test_a_degree_budget_stop_on_a_model_that_closes_says_it_was_the_budget():
     diagnostic = error_of(MULTIPLE, max_degree=10)
     assert diagnostic.message.startswith("the completion stopped at the --max-degree limit (10)")
     assert "cos(theta)^16" in diagnostic.message
-    system = build_system(load_spec_text(MULTIPLE.encode(), "spec.yaml"), Options(budget=Budget(max_degree=16)))
+    system = build_system(load_spec_text(MULTIPLE.encode(), "spec.yaml"),
+                          Options(central=False, budget=Budget(max_degree=16)))
     assert "cos(theta)^16" in system.moments      # it closes just above the degree that stopped it

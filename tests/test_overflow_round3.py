@@ -7,13 +7,18 @@ from treeringc.cli import main
 
 BASE = "treeringc: 1\nname: ovf\n"
 CASES = {
-    "joint start far out": (BASE + "states:\n  x: x + w\ndisturbances:\n  w: {dist: normal, mean: 0, std: 1}\n"
+    # raw moments: E[x^2] of a start at 1e155 is 1e310 (central coordinates hold 1e155 and 1: no overflow)
+    "joint start far out": (BASE + "central: false\nstates:\n  x: x + w\ndisturbances:\n  w: {dist: normal, mean: 0, std: 1}\n"
                             "initial:\n  pose: {dist: mvnormal, of: [x], mean: [1e155], cov: [[1]]}\n"
                             "moments: [x, x^2, x^3, x^4]\n", "ovf.yaml:8:9: error: the initial moment x^2 under the "
                             "spec's initial laws is inf"),
     "exact step too long": (BASE + "time: {continuous: true, dt: 100, discretise: exact}\nwiener: [W]\nstates:\n"
-                            "  x: {drift: 5*x, diffusion: {W: 1}}\ninitial: {x: 0}\nmoments: [x, x^2]\n",
+                            "  x: {drift: 5*x, diffusion: {W: 1}}\ninitial: {x: 0}\nmoments: [x, x^2]\ncentral: false\n",
                             "ovf.yaml:3:7: error: a coefficient of the update of x^2 is inf"),
+    "exact step too long, central": (BASE + "time: {continuous: true, dt: 100, discretise: exact}\nwiener: [W]\n"
+                                     "states:\n  x: {drift: 5*x, diffusion: {W: 1}}\ninitial: {x: 0}\n"
+                                     "moments: [x, x^2]\n",
+                                     "ovf.yaml:3:7: error: a coefficient of the update of C[x^2] is inf"),
     "default divides by zero": (BASE + "parameters: {tau: 0}\nstates:\n  x: x + x/tau + w\n"
                                 "disturbances:\n  w: {dist: normal, mean: 0, std: 1}\ninitial: {x: 0}\nmoments: [x]\n",
                                 "ovf.yaml:3:14: error: at the parameters' defaults (tau = 0) the run-time coefficient "

@@ -71,4 +71,4 @@ def test_cli_stderr_stays_empty_off_a_terminal(tmp_path):
     result = CliRunner().invoke(main, ["basis", str(spec)])
     assert result.exit_code == 0
     assert result.stderr == ""
-    assert result.stdout.startswith("dubins: 20 moments")
+    assert result.stdout.startswith("dubins: 22 moments (reduced form, central coordinates)")

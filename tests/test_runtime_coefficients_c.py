@@ -279,7 +279,7 @@ def simulate(u: np.ndarray, samples: int, seed: int):
 
 @pytest.mark.parametrize("style", ["straight", "table"])
 def test_varying_inputs_match_monte_carlo(style, tmp_path):
-    options = Options(step_style=style)
+    options = Options(step_style=style, central=False)     # worst_z reads raw moments
     system = system_of(DATA / "bike_rtc.yaml", options)
     u = varying_inputs()
     for language in ("c", "cpp"):

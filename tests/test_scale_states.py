@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import import_generated
+from conftest import RAW, import_generated
 from treeringc import SpecError, build_system, load_spec_text
 from treeringc.frontend.expr import Limits, parse_expression
 from treeringc.frontend.yamltree import parse_yaml
@@ -31,7 +31,7 @@ def test_1000_chained_states_compile_and_propagate_their_means(tmp_path):
     n, chained = 1000, True
     started = time.monotonic()
     spec = load_spec_text(many_states(n, chained).encode(), "many.yaml")
-    system = build_system(spec)
+    system = build_system(spec, RAW)      # raw moments: the columns below are named x<i>
     assert time.monotonic() - started < GENEROUS_SECONDS
     assert len(system.moments) == n
     module = import_generated(system, tmp_path)

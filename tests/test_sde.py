@@ -253,11 +253,11 @@ def test_no_finite_closure_under_the_generator_names_the_growing_chain():
 def test_basis_prints_the_moment_ode(tmp_path):
     path = tmp_path / "ou.yaml"
     path.write_text(OU)
-    result = CliRunner().invoke(main, ["basis", str(path)])
+    result = CliRunner().invoke(main, ["basis", str(path), "--raw"])     # the raw moments' ODE
     assert result.exit_code == 0, result.output
     assert "d/dt E[x] = 0.5 - 0.7*E[x]" in result.output   # the basis prints as a person writes
     assert "d/dt E[x^2] = 0.09 + E[x] - 1.4*E[x^2]" in result.output
-    result = CliRunner().invoke(main, ["basis", str(path), "--format", "json"])
+    result = CliRunner().invoke(main, ["basis", str(path), "--format", "json", "--raw"])
     assert '"rhs"' in result.output and '"time_step": 0.25' in result.output
 
 

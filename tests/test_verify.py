@@ -108,7 +108,7 @@ def test_cli_reads_inputs_csv_and_points(tmp_path):
     spec = load_spec(str(spec_path))
     csv_path = write_inputs(tmp_path / "u.csv", spec, STEPS)
     out = tmp_path / "r.json"
-    result = run_cli("verify", spec_path, "--inputs", csv_path, "--point", "c=0.5", "--samples", 5000,
+    result = run_cli("verify", spec_path, "--raw", "--inputs", csv_path, "--point", "c=0.5", "--samples", 5000,
                      "--json", out)
     assert result.exit_code == 0, result.output
     data = json.loads(out.read_text())
@@ -152,8 +152,8 @@ def test_cli_module_option_exits_1_on_a_wrong_file(tmp_path):
     good.write_text(verify.generated_source(system))
     bad = tmp_path / "bad.py"
     bad.write_text(perturb_first_coefficient(verify.generated_source(system), "v^2", 3.0))
-    assert run_cli("verify", DUBINS, "--module", good, "--steps", STEPS).exit_code == 0
-    result = run_cli("verify", DUBINS, "--module", bad, "--steps", STEPS)
+    assert run_cli("verify", DUBINS, "--raw", "--module", good, "--steps", STEPS).exit_code == 0
+    result = run_cli("verify", DUBINS, "--raw", "--module", bad, "--steps", STEPS)
     assert result.exit_code == 1, result.output
     verdict_line = result.output.splitlines()[-1]
     assert verdict_line.startswith("FAIL: worst |z|") and "(v^2 at t = " in verdict_line
@@ -352,7 +352,7 @@ def _far_dubins(tmp_path, offset=1e5):
 
 def test_verify_fails_the_raw_form_far_from_the_origin_and_names_the_central_form(tmp_path):
     path = _far_dubins(tmp_path)
-    result = run_cli("verify", path, "--steps", 10, "--samples", 2000, "--json", tmp_path / "raw.json")
+    result = run_cli("verify", path, "--raw", "--steps", 10, "--samples", 2000, "--json", tmp_path / "raw.json")
     assert result.exit_code == verify.EXIT_MISMATCH, result.output
     assert "significant digits" in result.output and "central: true" in result.output
     data = json.loads((tmp_path / "raw.json").read_text())

@@ -9,6 +9,8 @@ Everything else is folded as without parameters (treeringc.ir.step).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
+from math import comb
 from typing import Dict, List, Tuple
 
 import sympy
@@ -70,7 +72,7 @@ def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeP
 
     def prepared(value, text) -> int:
         """The atom of run-time coefficient `value`: prepared, or computed when it reads an input."""
-        key = sympy.srepr(value)
+        key = value     # structural equality (srepr as a key printed every coefficient: seconds per spec)
         if key in known:
             return known[key]
         if any(symbol in value.free_symbols for symbol in input_symbols):
@@ -84,7 +86,7 @@ def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeP
         """A computed atom (at index j, or appended): its value joins the step's program, with each parameter
         read through the prepared atom of that parameter, so the step needs no more than the prepared atoms
         and the inputs (every target already has both at hand)."""
-        key = sympy.srepr(value)
+        key = value
         through = {}
         for symbol in sorted(value.free_symbols, key=str):
             if isinstance(symbol, Parameter):
@@ -251,6 +253,7 @@ def _cancelled(expr: sympy.Expr) -> sympy.Expr:
     return sympy.expand(expr)
 
 
+@lru_cache(maxsize=4096)     # the same merged coefficient recurs across updates (1267 calls, 300 distinct: bicycle)
 def _in_expm1(expr: sympy.Expr) -> sympy.Expr:
     """A merged central coefficient whose exponentials share one base, rewritten so its constant terms cancel
     in SymPy: with e^(n b) = (1 + E)^n and E = expm1(b), the sum is a polynomial in E whose constant term
@@ -261,17 +264,62 @@ def _in_expm1(expr: sympy.Expr) -> sympy.Expr:
     if not exponentials or expr.has(sympy.cos, sympy.sin):
         return expr
     first = exponentials[0].args[0]
-    ratios = [sympy.nsimplify(e.args[0] / first) for e in exponentials]
+    ratios = [e.args[0] / first for e in exponentials]
+    ratios = [r if r.is_Rational else sympy.nsimplify(r) for r in ratios]
     if not all(r.is_Rational and r > 0 for r in ratios):
         return expr
     scale = sympy.ilcm(1, *[r.q for r in ratios])
-    multiples = [int(r * scale) for r in ratios]
-    base = first / scale
-    step = sympy.Dummy("E")
-    rewritten = sympy.expand(expr.xreplace({e: (1 + step) ** n for e, n in zip(exponentials, multiples)}))
-    if rewritten.has(sympy.exp) or not rewritten.is_polynomial(step):
+    binomials = {e: {k: sympy.Integer(comb(int(r * scale), k)) for k in range(int(r * scale) + 1)}
+                 for e, r in zip(exponentials, ratios)}
+    try:
+        coefficients = _polynomial_in_step(expr, binomials)
+    except _NotPolynomial:
         return expr
-    return rewritten.xreplace({step: expm1(base)})
+    step = sympy.Dummy("E")
+    rewritten = sympy.Add(*[sympy.expand(c * step ** k) for k, c in coefficients.items()])
+    return rewritten.xreplace({step: expm1(first / scale)})
+
+
+class _NotPolynomial(Exception):
+    pass
+
+
+def _polynomial_in_step(expr: sympy.Expr, binomials) -> Dict[int, sympy.Expr]:
+    """`expr` as {k: coefficient of E^k} with each exponential of `binomials` (its {k: C(n, k)}) standing
+    for (1 + E)^n: the expansion of _in_expm1 done on coefficient lists (SymPy's expand of the substituted
+    expression took 0.1 s per coefficient, minutes for the central bicycle)."""
+    if expr in binomials:
+        return binomials[expr]
+    if not expr.has(sympy.exp):
+        return {0: expr}
+    if expr.is_Add or expr.is_Mul:
+        combine = _plus if expr.is_Add else _times
+        parts = [_polynomial_in_step(arg, binomials) for arg in expr.args]
+        result = parts[0]
+        for part in parts[1:]:
+            result = combine(result, part)
+        return result
+    if expr.is_Pow and expr.exp.is_Integer and expr.exp > 0:
+        base, result = _polynomial_in_step(expr.base, binomials), {0: sympy.Integer(1)}
+        for _ in range(int(expr.exp)):
+            result = _times(result, base)
+        return result
+    raise _NotPolynomial
+
+
+def _plus(a: Dict[int, sympy.Expr], b: Dict[int, sympy.Expr]) -> Dict[int, sympy.Expr]:
+    total = dict(a)
+    for k, c in b.items():
+        total[k] = total[k] + c if k in total else c
+    return total
+
+
+def _times(a: Dict[int, sympy.Expr], b: Dict[int, sympy.Expr]) -> Dict[int, sympy.Expr]:
+    product: Dict[int, sympy.Expr] = {}
+    for i, c in a.items():
+        for j, d in b.items():
+            product[i + j] = product[i + j] + c * d if i + j in product else c * d
+    return product
 
 
 def _exact_or_float(value) -> sympy.Expr:
