@@ -14,7 +14,9 @@ from dataclasses import dataclass, replace
 from typing import Callable, Optional, Tuple
 
 from . import budget
-from .algebra.central import central_shape
+from .algebra.approximate import POLYNOMIAL_METHODS, ClosureRule, negative_state
+from .algebra.central import CentralAlgebra, central_shape
+from .algebra.closure import growth_witness
 from .algebra.central_exact import central_exact_step, closed_requests
 from .algebra.constraints import Constraints, lift_constraints, with_constraint_moments
 from .algebra.dependence import Dependence, infer_dependence
@@ -24,7 +26,7 @@ from .algebra.treering import Completion, Shape, complete
 from .backends.render import GeneratedFile, render
 from .errors import NoClosureError, SpecError
 from .frontend.spec import Spec, load_spec
-from .ir import MomentSystem, build_ir, float_terms, runtime_exponential, time_notes
+from .ir import MomentSystem, build_ir, closure_info, float_terms, runtime_exponential, time_notes
 from .ir.continuous import UnboundedMatrix
 from .ir.validate import check_finite
 from .laws.moment_values import DisturbanceMoments, centred_moments, disturbance_moments
@@ -57,6 +59,7 @@ class Compilation:
     step: str = ""                             # exact: "compile time", "run time" (inputs inside A) or "central"
     completion: Optional[Completion] = None
     system: Optional[MomentSystem] = None
+    closes_exactly: bool = False               # a `closure:` setting the system does not need
 
     @classmethod
     def start(cls, spec: Spec, options: Options, progress: Progress) -> "Compilation":
@@ -119,6 +122,45 @@ def plan_central_shape(state: Compilation) -> Compilation:
     return replace(state, values=values, shape=central_shape(state.lifted, state.dependence, values, state.form))
 
 
+def plan_closure(state: Compilation) -> Compilation:
+    """An approximate `closure:` (algebra/approximate.py): refused where it cannot apply; unused when the
+    updates admit degree weights (closure.growth_witness finds none: the exact basis is finite); otherwise
+    TreeRing closes the central moments above the order as the method says."""
+    closure = state.spec.closure
+    if closure is None:
+        return state
+    if state.exact:
+        raise SpecError(closure.location, "an approximate closure is not available with `discretise: exact`",
+                        "the closed moment ODE is nonlinear, which the exact step (a matrix exponential) "
+                        "cannot integrate; use discretise: euler-maruyama")
+    if not state.central:
+        raise SpecError(closure.location, "an approximate closure works in central coordinates, and this "
+                        "compile is in raw coordinates", "set `central: true` in the spec (and do not pass "
+                        "--raw): the closure replaces central moments above its order")
+    if closure.method not in POLYNOMIAL_METHODS:
+        negative = negative_state(state.spec)
+        if negative is not None:
+            raise SpecError(negative[0], f"the {closure.method} closure needs positive states: {negative[1]}",
+                            "use method: normal or zero, which apply to states of any sign")
+        raise SpecError(closure.method_location, f"the {closure.method} closure is not built yet: its closed "
+                        "moments are rational functions of the kept ones, which the step's polynomial terms "
+                        "cannot hold", "use method: normal or zero")
+    if growth_witness(state.lifted) is None:
+        return replace(state, closes_exactly=True)
+    rule = ClosureRule(closure.method, closure.order, (r.exponents for r in state.lifted.requests),
+                       CentralAlgebra(state.dependence, state.form).central_factors)
+    return replace(state, shape=replace(state.shape, approximate=rule))
+
+
+def label_closure(state: Compilation) -> Compilation:
+    """The IR says what the closure did (ir/closure.py): every backend, `basis` and `verify` read it."""
+    closure = state.spec.closure
+    if closure is None:
+        return state
+    info = closure_info(closure, state.completion, state.lifted.names, state.closes_exactly)
+    return replace(state, system=replace(state.system, closure=info))
+
+
 def run_treering(state: Compilation) -> Compilation:
     return replace(state, completion=complete(state.lifted, state.dependence, state.values, state.form,
                                               state.options.budget, state.progress, state.shape, state.started))
@@ -134,7 +176,7 @@ def note_time_step(state: Compilation) -> Compilation:
 
 
 DISCRETE_PASSES = (lift_discrete, find_dependence, add_constraint_moments, compute_law_moments, check_request_size,
-                   plan_central_shape, run_treering, assemble_ir, note_time_step)
+                   plan_central_shape, plan_closure, run_treering, assemble_ir, note_time_step, label_closure)
 
 
 # --- continuous time, discretised exactly --------------------------------------------------------------
@@ -202,7 +244,7 @@ def note_exact_flow(state: Compilation) -> Compilation:
     return replace(state, system=replace(system, rhs=rhs, exponential=exponential))
 
 
-EXACT_SDE_PASSES = (lift_continuous, find_dependence, add_constraint_moments, check_request_size, derive_moment_ode,
+EXACT_SDE_PASSES = (lift_continuous, plan_closure, find_dependence, add_constraint_moments, check_request_size, derive_moment_ode,
                     close_central_requests, take_exact_step, compute_law_moments, assemble_ir, note_exact_flow)
 
 

@@ -50,6 +50,8 @@ class Completion:
     disturbance_moments: Tuple[Tuple[Tuple[int, ...], mpmath.mpf], ...]   # every one used, canonical order
     runtime_moments: Tuple[object, ...] = ()   # moment_values.RuntimeMoment, indexed by Term.runtime_moments
     coordinates: str = "raw"              # "central": order-1 entries are means, the others central moments
+    # an approximate closure (algebra/approximate.py): (exponents, expression) of each central moment closed
+    closed: Tuple[Tuple[Tuple[int, ...], tuple], ...] = ()
 
 
 def moment_name(exponents: Tuple[int, ...], names: Tuple[str, ...]) -> str:
@@ -177,6 +179,9 @@ class Shape:
     atom_end: Optional[int] = None
     runtime_start: int = 0
     runtime_slots: Tuple[int, ...] = ()
+    # an approximate closure (algebra/approximate.ClosureRule): a term's factors -> the kept products replacing
+    # them (None: unchanged)
+    approximate: Optional[Callable[[tuple], Optional[list]]] = None
 
 
 def raw_shape(system: LiftedSystem) -> Shape:
@@ -231,6 +236,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     key_factors = shape.factors
     atom_end, runtime_start, runtime_slots = shape.atom_end, shape.runtime_start, shape.runtime_slots
     closure = shape.closure or (lambda exponents: ())
+    approximate = shape.approximate
     parametric = any(moments.parametric)
     started = time.monotonic() if started is None else started
     position = 0
@@ -311,20 +317,23 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                     if extra:
                         runtime = tuple(sorted(runtime + extra))
                 value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:constant_end])
-                key = (atoms, fs, runtime)
-                # slot: [sum, sum of magnitudes or None, sign]. While every term has one sign the rounded sum
-                # of magnitudes is |rounded sum| bit for bit (rounding to nearest is symmetric), so it is
-                # only accumulated from the first sign change on.
-                slot = folded.get(key)
-                if slot is None:
-                    folded[key] = [value, None, value[0]]
-                elif slot[1] is None and value[0] == slot[2]:
-                    slot[0] = mpf_add(slot[0], value, prec, rnd)
-                else:
-                    if slot[1] is None:
-                        slot[1] = mpf_abs(slot[0], prec, rnd)
-                    slot[0] = mpf_add(slot[0], value, prec, rnd)
-                    slot[1] = mpf_add(slot[1], magnitude, prec, rnd)
+                items = (((atoms, fs, runtime), value, magnitude),)
+                if approximate is not None:
+                    items = _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, folder)
+                for key, value, magnitude in items:
+                    # slot: [sum, sum of magnitudes or None, sign]. While every term has one sign the rounded
+                    # sum of magnitudes is |rounded sum| bit for bit (rounding to nearest is symmetric), so it
+                    # is only accumulated from the first sign change on.
+                    slot = folded.get(key)
+                    if slot is None:
+                        folded[key] = [value, None, value[0]]
+                    elif slot[1] is None and value[0] == slot[2]:
+                        slot[0] = mpf_add(slot[0], value, prec, rnd)
+                    else:
+                        if slot[1] is None:
+                            slot[1] = mpf_abs(slot[0], prec, rnd)
+                        slot[0] = mpf_add(slot[0], value, prec, rnd)
+                        slot[1] = mpf_add(slot[1], magnitude, prec, rnd)
             # One sign throughout: no cancellation, significant unless exactly 0 (mantissa 0).
             kept = [(key, v) for key, (v, mag, _) in folded.items()
                     if (v[1] != 0 if mag is None else folder.significant(v, mag))]
@@ -353,7 +362,22 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             _check_budget(system, basis, parents, budget, started, degree, early=True)
     used = tuple(sorted(((w, v) for w, v in used_disturbance.items() if v and any(w)), key=lambda item: item[0]))
     return Completion(form, tuple(basis), tuple(parents), tuple(updates), used, tuple(moments.runtime),
-                      shape.coordinates)
+                      shape.coordinates, approximate.closed if approximate is not None else ())
+
+
+def _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, folder):
+    """A term's (key, value, magnitude) with its closed factors replaced by the closure's products."""
+    replaced = approximate(fs)
+    if replaced is None:
+        return items
+    prec, rnd = folder.prec, folder.rounding
+    out = []
+    for multiplier, kept in replaced:
+        scale = libmp.mpf_div(libmp.from_int(multiplier.numerator), libmp.from_int(multiplier.denominator),
+                              prec, rnd)
+        out.append(((atoms, kept, runtime), libmp.mpf_mul(value, scale, prec, rnd),
+                    libmp.mpf_mul(magnitude, libmp.mpf_abs(scale, prec, rnd), prec, rnd)))
+    return out
 
 
 _DOUBLE_MAX = mpmath.mpf(sys.float_info.max)._mpf_

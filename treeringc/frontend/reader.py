@@ -4,7 +4,7 @@ Takes the YAML tree of a spec (treeringc.frontend.yamltree), the limits, the spe
 form that overrides the spec's own; gives the frozen `Spec` (treeringc.frontend.spec_types), or raises the
 SpecErrors found. The header and every declaration (constants, parameters, inputs, states, time and Wiener
 processes, disturbances) are read first, stopping at the first error; the sections after them (read_dynamics,
-read_laws, read_requests, form, central) are independent, so their errors are collected and reported together,
+read_laws, read_requests, form, central, closure) are independent, so their errors are collected and reported together,
 sorted by position.
 """
 from __future__ import annotations
@@ -19,6 +19,7 @@ from ..laws.distributions import Law
 from ..options import FORMS
 from .expr import Limits, Scope, parse_number
 from .names import check_spec_name
+from .read_closure import read_closure
 from .read_dynamics import read_discrete_update, read_sde_state, read_time
 from .read_laws import read_dependent, read_initial, read_law
 from .read_nodes import (Declarations, ReadContext, as_mapping, as_scalar, as_sequence, declared_name,
@@ -91,13 +92,15 @@ def read_spec(root: Node, limits: Limits, source: SpecSource, form_override: Opt
     constraints = attempt(read_constraints, ctx, found.get("constraints"), state_env)
     form = form_override or attempt(_read_form, found.get("form"))
     central = attempt(_read_central, found.get("central"))
+    closure = attempt(read_closure, found.get("closure"))
     attempt.raise_collected()
     warnings = _unused(declarations, states, inputs, disturbances,
                        "Wiener process" if time is not None else "disturbance")
     return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
                 moments, outputs, form, source, top.location, warnings, constraints,
                 parameters, time, initial_groups=initial_groups,
-                central=bool(central), inputs_location=found["inputs"][0].location if "inputs" in found else None)
+                central=bool(central), inputs_location=found["inputs"][0].location if "inputs" in found else None,
+                closure=closure)
 
 
 class _Attempts:

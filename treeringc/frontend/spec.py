@@ -19,9 +19,9 @@ from ..options import FORMS  # noqa: F401 - re-exported
 from .expr import DEFAULT_LIMITS, Limits
 from .reader import read_spec
 # re-exported: the rest of treeringc, the tests and the benchmarks import the types from here
-from .spec_types import (CONSTRAINT_KEYWORDS, DISCRETISATIONS, FORMAT_VERSION, REQUIRED_KEYS, TIME_KEYS,  # noqa: F401
+from .spec_types import (CLOSURE_METHODS, CONSTRAINT_KEYWORDS, DISCRETISATIONS, FORMAT_VERSION, REQUIRED_KEYS, TIME_KEYS,  # noqa: F401
                          TOP_LEVEL_KEYS, ConstraintDef, ContinuousTime, Located, Outputs, ParameterDef, Spec,
-                         SpecSource, StateDef)
+                         SpecSource, StateDef, ClosureDef)
 from .yamltree import MAX_SPEC_BYTES, content_digest, parse_yaml
 
 

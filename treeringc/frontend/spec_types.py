@@ -21,12 +21,15 @@ from .yamltree import Scalar
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = ("treeringc", "name", "description", "constants", "parameters", "inputs", "time", "wiener",
                   "states", "disturbances", "initial", "dependent", "moments", "outputs", "constraints", "form",
-                  "central")
+                  "central", "closure")
 REQUIRED_KEYS = ("treeringc", "name", "states", "moments")
 # keyword arguments of the generated constraint_moments(m, name, params=None, **args) and risk(..., method=...)
 CONSTRAINT_KEYWORDS = ("m", "name", "method", "params")
 DISCRETISATIONS = ("exact", "euler-maruyama")
 TIME_KEYS = ("continuous", "dt", "discretise")
+CLOSURE_KEYS = ("method", "order")
+# exact: TreeRing's complete basis or a refusal; the others close central moments above the order
+CLOSURE_METHODS = ("exact", "zero", "normal", "lognormal", "gamma")
 
 
 @dataclass(frozen=True)
@@ -98,6 +101,16 @@ class ConstraintDef:
 
 
 @dataclass(frozen=True)
+class ClosureDef:
+    """`closure: {method: ..., order: K}` with an approximate method (exact is no ClosureDef: None)."""
+
+    method: str                 # "zero", "normal", "lognormal" or "gamma"
+    order: int                  # K >= 2: central moments up to order K are propagated
+    location: Location          # the `closure:` mapping
+    method_location: Location
+
+
+@dataclass(frozen=True)
 class SpecSource:
     """Where a spec came from: only the base name and hash ever reach generated files."""
 
@@ -126,6 +139,7 @@ class Spec:
     time: Optional[ContinuousTime] = None       # None: a discrete-time spec
     central: bool = False           # propagate means and central moments (treeringc/algebra/central.py)
     inputs_location: Optional[Location] = None    # the `inputs:` key (verify without --inputs points there)
+    closure: Optional[ClosureDef] = None          # an approximate closure; None: exact (the default)
 
     @property
     def parameter_names(self) -> Tuple[str, ...]:

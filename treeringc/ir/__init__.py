@@ -10,17 +10,19 @@ data for every language.
   initial      initial moments: laws, joint laws, points, the normal start
   constraints  E[g] and E[g^2] (raw) or Var[g] (central) of each constraint over the basis
   continuous   a continuous-time spec's run-time exponential and notes
+  closure      the label of an approximate closure (`closure_info`)
   build        the assembly (`build_ir`)
 """
 from .build import build_ir
+from .closure import closure_info
 from .continuous import runtime_exponential, time_notes
 from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .step import float_terms
-from .types import (ConstraintMoments, GaussianStart, InitialGroup, InitialState, InitialUnit, InputAtom,
+from .types import (ClosureInfo, ConstraintMoments, GaussianStart, InitialGroup, InitialState, InitialUnit, InputAtom,
                     MomentSystem, ParameterCheck, ParameterInfo, RuntimeAtom, RuntimeExponential, Term,
                     central_zero)
 
-__all__ = ["ConstraintMoments", "EMPTY", "GaussianStart", "InitialGroup", "InitialState", "InitialUnit", "InputAtom",
+__all__ = ["ClosureInfo", "closure_info", "ConstraintMoments", "EMPTY", "GaussianStart", "InitialGroup", "InitialState", "InitialUnit", "InputAtom",
            "MomentSystem", "ParameterCheck", "ParameterInfo", "RuntimeAtom", "RuntimeExponential", "RuntimeProgram",
            "Term", "build_ir", "central_zero", "float_terms", "runtime_exponential", "runtime_program",
            "time_notes"]

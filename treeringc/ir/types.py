@@ -176,6 +176,38 @@ class RuntimeExponential:
 
 
 @dataclass(frozen=True)
+class ClosureInfo:
+    """The spec's approximate closure (`closure:`), as every printer, `basis` and `verify` say it: `method`
+    at `order`; `exact` when the system closed exactly (the setting is then unused and the step is exact);
+    otherwise `closed` lists each central moment above the order that the step replaced, with the expression
+    it was replaced by, and `variances` the basis indices of the variances C[x^2] the generated code checks
+    (a negative one, or a NaN anywhere, means the closure broke down)."""
+
+    method: str
+    order: int
+    exact: bool
+    closed: Tuple[Tuple[str, str], ...] = ()
+    variances: Tuple[int, ...] = ()
+
+    @property
+    def approximate(self) -> bool:
+        return not self.exact
+
+    @property
+    def summary(self) -> str:
+        """One line: what the closure did."""
+        if self.exact:
+            return f"closes exactly; the closure setting ({self.method}, order {self.order}) is unused"
+        return (f"approximate: {self.method} closure at order {self.order}, {len(self.closed)} central "
+                f"moment{'s' if len(self.closed) != 1 else ''} above order {self.order} expressed through "
+                f"those up to it ({DESCRIPTIONS[self.method]})")
+
+
+DESCRIPTIONS = {"zero": "central moments above the order are 0",
+                "normal": "cumulants above the order are 0; at order 2, Isserlis from the covariance"}
+
+
+@dataclass(frozen=True)
 class MomentSystem:
     name: str
     description: str
@@ -229,6 +261,12 @@ class MomentSystem:
     rhs: Optional[Tuple[Tuple[Term, ...], ...]] = None
     # discretise: exact with inputs inside A: the step is a run-time exponential (`updates` then holds A(u) m)
     exponential: Optional[RuntimeExponential] = None
+    # the spec's `closure:` (None: exact, no setting); approximate when `closure.approximate`
+    closure: Optional[ClosureInfo] = None
+
+    @property
+    def approximate(self) -> bool:
+        return self.closure is not None and self.closure.approximate
 
     @property
     def central(self) -> bool:

@@ -1,0 +1,39 @@
+"""The IR's label of an approximate closure: what the completion closed, as every printer says it.
+
+Takes the spec's `ClosureDef`, the completion (its basis and `closed` moments) and the lifted names; gives the
+`ClosureInfo` of the MomentSystem (method, order, whether the system closed exactly, each closed central moment
+with the expression that replaced it, the variances the generated code checks).
+"""
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Tuple
+
+from ..algebra.central import central_name
+from .types import ClosureInfo
+
+
+def closure_info(closure, completion, names: Tuple[str, ...], exact: bool) -> ClosureInfo:
+    if exact:
+        return ClosureInfo(closure.method, closure.order, True)
+    closed = tuple((central_name(e, names), expression_text(x, names)) for e, x in completion.closed)
+    variances = tuple(k for k, e in enumerate(completion.basis) if sum(e) == 2 and max(e) == 2)
+    return ClosureInfo(closure.method, closure.order, False, closed, variances)
+
+
+def expression_text(expression, names: Tuple[str, ...]) -> str:
+    """`3*C[x^2]^2 - 2*C[x^2]*C[y^2]`; `0` for a moment closed to zero."""
+    parts = []
+    for coefficient, factors in expression:
+        counted = {}
+        for f in factors:
+            counted[f] = counted.get(f, 0) + 1
+        shown = [central_name(f, names) + (f"^{p}" if p > 1 else "") for f, p in counted.items()]
+        magnitude = abs(Fraction(coefficient))
+        if magnitude != 1 or not shown:
+            shown.insert(0, str(magnitude))
+        parts.append(("-" if coefficient < 0 else "+", "*".join(shown)))
+    if not parts:
+        return "0"
+    text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
+    return text + "".join(f" {sign} {body}" for sign, body in parts[1:])
