@@ -47,6 +47,8 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
                     files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
                 else:
                     system = build_system(spec, options, progress)
+                    if system.closure is not None:      # an approximation is never silent
+                        notes.append(f"{spec.closure.location}: note: {system.closure.summary}")
                     budget.phase("rendering the code")
                     files = render(system, language, options=options)
                     summaries.append(f"{system.name}: {system.n_moments} moments, {system.coordinates}, "

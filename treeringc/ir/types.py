@@ -198,9 +198,9 @@ class ClosureInfo:
         """One line: what the closure did."""
         if self.exact:
             return f"closes exactly; the closure setting ({self.method}, order {self.order}) is unused"
-        return (f"approximate: {self.method} closure at order {self.order}, {len(self.closed)} central "
-                f"moment{'s' if len(self.closed) != 1 else ''} above order {self.order} expressed through "
-                f"those up to it ({DESCRIPTIONS[self.method]})")
+        return (f"approximate: the {self.method} closure at order {self.order} expresses {len(self.closed)} central "
+                f"moment{'s' if len(self.closed) != 1 else ''} above order {self.order} through those up to "
+                f"it ({DESCRIPTIONS[self.method]})")
 
 
 DESCRIPTIONS = {"zero": "central moments above the order are 0",

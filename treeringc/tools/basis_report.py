@@ -24,7 +24,17 @@ def as_dict(system: MomentSystem) -> dict:
         **_parameters(system),
         **_computed(system),
         **_continuous(system),
+        **_closure(system),
     }
+
+
+def _closure(system: MomentSystem) -> dict:
+    """Only for specs with a `closure:` setting: what it did, and each closed moment's replacement."""
+    if system.closure is None:
+        return {}
+    c = system.closure
+    return {"closure": {"method": c.method, "order": c.order, "exact": c.exact, "summary": c.summary,
+                        "closed": [{"moment": name, "replaced_by": text} for name, text in c.closed]}}
 
 
 def _parameters(system: MomentSystem) -> dict:
@@ -82,6 +92,11 @@ def as_text(system: MomentSystem) -> str:
              f"{', '.join(system.states)}"]
     width = len(str(len(system.moments) - 1))
     lines += [f"  {line}" for note in system.notes for line in comment_lines(note, 96)]
+    if system.closure is not None:
+        lines += [f"  {line}" for line in comment_lines(system.closure.summary, 96)]
+        if system.closure.closed:
+            lines.append("closed moments (replaced in every update by the kept moments):")
+            lines += [f"  {name} = {text}" for name, text in system.closure.closed]
     if system.rhs is not None:
         lines.append("moment ODE (Ito):")
         lines += [f"  {k:>{width}}  d/dt E[{name}] = {system.rhs_text(k)}" for k, name in enumerate(system.moments)]

@@ -35,7 +35,7 @@ def library() -> ArrayLibrary:
     so `_law_tables` takes checked values."""
     return ArrayLibrary(printer=JaxPrinter(), program_printer=JaxProgramPrinter(), stamp_tag=STAMP_TAGS["jax"],
                         scalar_fast_path=False, tables_check_params=False, array_type="jax.Array",
-                        file_name=TEMPLATES[0][1], cancellation_warning=False)
+                        file_name=TEMPLATES[0][1], cancellation_warning=False, propagate_checks_closure=False)
 
 
 def generator_entries(system: MomentSystem, printer) -> list:

@@ -16,7 +16,7 @@ def library() -> ArrayLibrary:
     """numpy: a single-trajectory fast path on Python floats, and `_law_tables` checks its own params."""
     return ArrayLibrary(printer=PythonPrinter(), program_printer=ProgramPrinter(), stamp_tag=None,
                         scalar_fast_path=True, tables_check_params=True, array_type="np.ndarray",
-                        file_name=TEMPLATES[0][1], cancellation_warning=True)
+                        file_name=TEMPLATES[0][1], cancellation_warning=True, propagate_checks_closure=True)
 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:

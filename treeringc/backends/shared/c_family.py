@@ -14,6 +14,7 @@ The printer decides every spelling (literals, powers, function names, the scalar
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Optional
 
 from ...ir.types import MomentSystem
 from ...options import Options
@@ -150,8 +151,22 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "constraint_names": [c_string(c.name) for c in system.constraints],
         "operations": operations,
         "central": system.central,
+        "closure": _closure_data(system),
         **conversions(system, printer),
     }
+
+
+def _closure_data(system: MomentSystem) -> Optional[dict]:
+    """An approximate closure's label (the header comment, NAME_CLOSURE) and what check_closure checks."""
+    if not system.approximate:
+        return None
+    closure = system.closure
+    rows = [f"  {name} = {text}" for name, text in closure.closed] or ["  (none: no term read a moment above it)"]
+    text = (closure.summary[0].upper() + closure.summary[1:] + ". The moments are an approximation, not exact: "
+            "check a trajectory with the check_closure function. The central moments closed, and what replaced them in the step:")
+    return {"method": closure.method, "order": closure.order, "paragraph": comment_lines(text, 96),
+            "rows": [line for row in rows for line in comment_lines(row, 96)],
+            "variances": list(closure.variances), "count": system.n_moments}
 
 
 def _exponential_part(layout: StepLayout, printer: TermPrinter, function_name) -> dict:

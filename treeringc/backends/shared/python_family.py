@@ -89,7 +89,9 @@ class ArrayLibrary:
     values its callers checked (JAX checks outside the trace). `array_type`: what the public functions return
     (their type hints). `file_name`: the module's file name (options.TARGETS), whose stem the docstring's
     example imports. `cancellation_warning`: the raw covariance warns when it cancels digits (numpy; JAX
-    runs traced and cannot), which makes CANCELLATION_LIMIT public."""
+    runs traced and cannot), which makes CANCELLATION_LIMIT public. `propagate_checks_closure`: an approximate
+    system's `propagate` raises where the closure broke down (numpy; JAX's is traced, so the caller calls
+    check_closure on the result)."""
 
     printer: PythonPrinter
     program_printer: ProgramPrinter
@@ -99,6 +101,7 @@ class ArrayLibrary:
     array_type: str
     file_name: str
     cancellation_warning: bool
+    propagate_checks_closure: bool = False
 
 
 def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> dict:
@@ -139,6 +142,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "stamp": stamp(system, options, tag=library.stamp_tag),
         "description": comment_lines(system.description, 96),
         "notes": [line for note in system.notes for line in comment_lines(note, 96)],
+        "closure": _closure_data(system, library.propagate_checks_closure),
         "n_moments": system.n_moments,
         "array_module": printer.array_module,
         "atoms": atoms,
@@ -188,6 +192,23 @@ def _step_program(system: MomentSystem, library: ArrayLibrary, input_at: str) ->
     return lines
 
 
+def _closure_data(system: MomentSystem, checked: bool) -> Optional[dict]:
+    """An approximate closure's label (docstring, CLOSURE, check_closure); None for an exact system."""
+    if not system.approximate:
+        return None
+    closure = system.closure
+    rows = [f"    {name} = {text}" for name, text in closure.closed] or ["    (none: no term read a moment above it)"]
+    paragraph = (closure.summary[0].upper() + closure.summary[1:] + ". The moments are an approximation, not "
+                 + ("exact: `propagate` checks every step with `check_closure`" if checked else "exact: call "
+                    "`check_closure(trajectory)` on what `propagate` returns (outside jax.jit)")
+                 + ", which raises a ValueError naming the step and moment where a variance turns negative or a "
+                 "moment is not finite. The central moments "
+                 "closed, and what replaced them in the step (CLOSURE):")
+    return {"method": closure.method, "order": closure.order, "closed": closure.closed,
+            "paragraph": comment_lines(paragraph, 96), "variances": list(closure.variances),
+            "rows": [line for row in rows for line in comment_lines(row, 96)]}
+
+
 def _example_start(system: MomentSystem) -> str:
     """The start of the docstring's example: the spec's laws, with a point 0.0 for each state that has none."""
     lawless = [system.declared_states[i] for law in system.initial_units if law.law is None for i in law.states]
@@ -198,6 +219,7 @@ def _exports(system: MomentSystem, library: ArrayLibrary) -> list:
     """`__all__`: the public constants and functions the module templates write for this system."""
     names = ["COORDINATES", "STATES", "INPUTS", "DECLARED_STATES", "MOMENTS", "INDEX"]
     names += ["RAW_MOMENTS"] if system.central else []
+    names += ["CLOSURE", "check_closure"] if system.approximate else []
     names += ["DISTURBANCE_MOMENTS"] if system.disturbance_moments else []
     names += ["PARAMETERS", "DEFAULT_PARAMETERS"] if system.parameters else []
     names += ["DT"] if system.time_step is not None else []
