@@ -224,6 +224,15 @@ CASES = (
     Case("central-not-boolean", "Structure", "`central` that is not true or false",
          spec(extra="central: " + MARK + "yes\n"), "central must be true or false, not 'yes'", REJECTS,
          "central: true propagates means and central moments"),
+    Case("closure-order-below-2", "Structure", "an approximate closure of order below 2",
+         spec(extra="closure: {method: normal, order: " + MARK + "1}\n"), "closure order 1 is below 2", REJECTS,
+         "keeps at least the covariance"),
+    Case("closure-unknown-method", "Structure", "an unknown closure method",
+         spec(extra="closure: {method: " + MARK + "gaussian, order: 2}\n"), "unknown closure method 'gaussian'",
+         REJECTS, "methods: exact, zero, normal, lognormal, gamma"),
+    Case("closure-no-order", "Structure", "an approximate closure without an order",
+         spec(extra="closure: " + MARK + "{method: zero}\n"), "closure method 'zero' needs an order",
+         "the schema does not tie the order to the method (exact needs none)", "add `order: K` (K >= 2"),
 
     # --- joint initial laws ------------------------------------------------------------------------
     Case("joint-not-a-state", "Joint initial laws", "a joint law over a name that is not a state",
@@ -426,6 +435,22 @@ CASES = (
                                                                                              "moments: [x, x^2]"),
          "central coordinates are not available with `discretise: exact` when inputs multiply moments",
          "the schema cannot see the model's structure", "discretise: euler-maruyama", compiled=True),
+
+    Case("closure-raw-coordinates", "Model", "an approximate closure in raw coordinates",
+         update("x - 0.1*x^3 + w").replace("moments: [x]", "central: false\nclosure: " + MARK
+                                          + "{method: normal, order: 2}\nmoments: [x]"),
+         "an approximate closure works in central coordinates", "the schema cannot see the model's structure",
+         "set `central: true`", compiled=True),
+    Case("closure-lognormal-negative", "Model", "a log-normal closure of a state that can be negative",
+         spec(states="states:\n  x: x - 0.1*x^3 + w\n", extra="central: true\nclosure: {method: lognormal, "
+              "order: 2}\ninitial:\n  x: " + MARK + "{dist: normal, mean: 1, std: 0.1}\n"),
+         "the lognormal closure needs positive states: state 'x' starts from normal(", "the schema cannot see "
+         "the model's structure", "use method: normal or zero", compiled=True),
+    Case("closure-exact-sde", "Model", "an approximate closure with `discretise: exact` on a system that does "
+         "not close", sde(states="states:\n  x: {drift: -x^3, diffusion: {W: 0.5}}\n",
+                          extra="central: true\nclosure: " + MARK + "{method: normal, order: 2}\n"),
+         "an approximate closure is not available with `discretise: exact`", "the schema cannot see the model's "
+         "structure", "use discretise: euler-maruyama", compiled=True),
 
     # --- names ----------------------------------------------------------------------------------------
     Case("name-grammar", "Names", "a name of the expression grammar", extra_state(MARK + "cos: x"),

@@ -16,7 +16,7 @@ from typing import Callable, Optional, Tuple
 from . import budget
 from .algebra.approximate import POLYNOMIAL_METHODS, ClosureRule, negative_state
 from .algebra.central import CentralAlgebra, central_shape
-from .algebra.closure import growth_witness
+from .algebra.closure import growth_witness, sde_growth_witness
 from .algebra.central_exact import central_exact_step, closed_requests
 from .algebra.constraints import Constraints, lift_constraints, with_constraint_moments
 from .algebra.dependence import Dependence, infer_dependence
@@ -129,14 +129,6 @@ def plan_closure(state: Compilation) -> Compilation:
     closure = state.spec.closure
     if closure is None:
         return state
-    if state.exact:
-        raise SpecError(closure.location, "an approximate closure is not available with `discretise: exact`",
-                        "the closed moment ODE is nonlinear, which the exact step (a matrix exponential) "
-                        "cannot integrate; use discretise: euler-maruyama")
-    if not state.central:
-        raise SpecError(closure.location, "an approximate closure works in central coordinates, and this "
-                        "compile is in raw coordinates", "set `central: true` in the spec (and do not pass "
-                        "--raw): the closure replaces central moments above its order")
     if closure.method not in POLYNOMIAL_METHODS:
         negative = negative_state(state.spec)
         if negative is not None:
@@ -145,8 +137,16 @@ def plan_closure(state: Compilation) -> Compilation:
         raise SpecError(closure.method_location, f"the {closure.method} closure is not built yet: its closed "
                         "moments are rational functions of the kept ones, which the step's polynomial terms "
                         "cannot hold", "use method: normal or zero")
-    if growth_witness(state.lifted) is None:
+    if (sde_growth_witness(state.sde) if state.exact else growth_witness(state.lifted)) is None:
         return replace(state, closes_exactly=True)
+    if state.exact:
+        raise SpecError(closure.location, "an approximate closure is not available with `discretise: exact`",
+                        "the closed moment ODE is nonlinear, which the exact step (a matrix exponential) "
+                        "cannot integrate; use discretise: euler-maruyama")
+    if not state.central:
+        raise SpecError(closure.location, "an approximate closure works in central coordinates, and this "
+                        "compile is in raw coordinates", "set `central: true` in the spec (and do not pass "
+                        "--raw): the closure replaces central moments above its order")
     rule = ClosureRule(closure.method, closure.order, (r.exponents for r in state.lifted.requests),
                        CentralAlgebra(state.dependence, state.form).central_factors)
     return replace(state, shape=replace(state.shape, approximate=rule))
@@ -244,8 +244,9 @@ def note_exact_flow(state: Compilation) -> Compilation:
     return replace(state, system=replace(system, rhs=rhs, exponential=exponential))
 
 
-EXACT_SDE_PASSES = (lift_continuous, plan_closure, find_dependence, add_constraint_moments, check_request_size, derive_moment_ode,
-                    close_central_requests, take_exact_step, compute_law_moments, assemble_ir, note_exact_flow)
+EXACT_SDE_PASSES = (lift_continuous, plan_closure, find_dependence, add_constraint_moments, check_request_size,
+                    derive_moment_ode, close_central_requests, take_exact_step, compute_law_moments, assemble_ir,
+                    note_exact_flow, label_closure)
 
 
 # What a progress display shows while each pass runs (a pass not named is part of the one before).
