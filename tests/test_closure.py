@@ -1,0 +1,277 @@
+"""Approximate closures (issue 25): labels, refusals, exact systems untouched, the normal closure against an
+independent derivation, Monte Carlo agreement within stated relative errors, and every target equal.
+
+Every spec here states its coordinates (`central: true` / `false`) explicitly: the default is changing.
+"""
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+import sympy
+import sympy.stats
+from click.testing import CliRunner
+
+import c_harness as h
+from conftest import ROOT, import_generated, system_of
+from treeringc import render
+from treeringc.algebra.approximate import normal_closure
+from treeringc.cli import main
+from treeringc.errors import SpecError
+from treeringc.pipeline import Options
+from treeringc.tools.basis_report import as_dict, as_text
+from treeringc.tools.simulate import Scenario, sample_paths
+
+LOGISTIC = """treeringc: 1
+name: logistic
+central: true
+closure: {method: METHOD, order: ORDER}
+states:
+  x: x + 0.1*x*(1 - x) + w
+disturbances:
+  w: {dist: normal, std: 0.02}
+initial:
+  x: {dist: normal, mean: 0.3, std: 0.03}
+moments: [x, x^2]
+"""
+
+LINEAR = """treeringc: 1
+name: linear
+central: true
+CLOSURE
+states:
+  x: 0.9*x + 0.1*y + w
+  y: 0.8*y + w
+disturbances:
+  w: {dist: normal, std: 0.1}
+initial:
+  x: {dist: normal, mean: 1, std: 0.2}
+  y: 0
+moments: [x, y, x^2, x*y, y^2]
+"""
+
+
+def logistic(method: str = "normal", order: int = 2) -> str:
+    return LOGISTIC.replace("METHOD", method).replace("ORDER", str(order))
+
+
+# --- labels ------------------------------------------------------------------------------------------
+
+def test_every_target_says_the_system_is_approximate():
+    system = system_of(logistic())
+    assert system.approximate and system.closure.method == "normal" and system.closure.order == 2
+    assert dict(system.closure.closed) == {"C[x^3]": "0", "C[x^4]": "3*C[x^2]^2"}
+    python, = render(system, "python")
+    assert python.content.startswith('"""Approximate moment propagator')
+    assert "CLOSURE = {" in python.content and "'C[x^4]': '3*C[x^2]^2'" in python.content
+    jax, = render(system, "jax")
+    assert jax.content.startswith('"""Approximate moment propagator') and "check_closure" in jax.content
+    header, source = render(system, "c")
+    assert '#define LOGISTIC_CLOSURE "normal"' in header.content
+    assert "#define LOGISTIC_CLOSURE_ORDER 2" in header.content and "Approximate (see LOGISTIC_CLOSURE)" in header.content
+    assert "int logistic_check_closure(" in source.content
+    cpp, = render(system, "cpp")
+    assert '#define LOGISTIC_CLOSURE "normal"' in cpp.content and "inline constexpr const char *kClosure" in cpp.content
+
+
+def test_basis_lists_the_closed_moments_and_compile_notes_it(tmp_path):
+    system = system_of(logistic())
+    text = as_text(system)
+    assert "approximate: the normal closure at order 2" in text
+    assert "  C[x^4] = 3*C[x^2]^2" in text and "  C[x^3] = 0" in text
+    assert as_dict(system)["closure"]["closed"] == [{"moment": "C[x^3]", "replaced_by": "0"},
+                                                   {"moment": "C[x^4]", "replaced_by": "3*C[x^2]^2"}]
+    spec = tmp_path / "logistic.yaml"
+    spec.write_text(logistic())
+    result = CliRunner().invoke(main, ["compile", str(spec), "-o", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    notes = [line for line in result.output.splitlines() if ": note: " in line]
+    assert notes == [f"{spec}:4:10: note: {system.closure.summary}"]
+
+
+# --- refusals --------------------------------------------------------------------------------------------
+
+def test_raw_coordinates_are_refused_with_the_reason():
+    with pytest.raises(SpecError, match="works in central coordinates"):
+        system_of(logistic().replace("central: true", "central: false"))
+    with pytest.raises(SpecError, match="works in central coordinates"):
+        system_of(logistic(), Options(central=False))
+
+
+def test_positive_closures_on_positive_states_are_refused_as_not_built():
+    text = logistic("gamma").replace("{dist: normal, std: 0.02}", "{dist: uniform, low: 0, high: 0.01}")
+    text = text.replace("{dist: normal, mean: 0.3, std: 0.03}", "{dist: uniform, low: 0.2, high: 0.4}")
+    with pytest.raises(SpecError, match="the gamma closure is not built yet"):
+        system_of(text)
+    with pytest.raises(SpecError, match="needs positive states: the update of state 'x' reads the disturbance"):
+        system_of(logistic("lognormal").replace("{dist: normal, mean: 0.3, std: 0.03}",
+                                                "{dist: uniform, low: 0.2, high: 0.4}"))
+
+
+# --- exact systems untouched ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("central", [True, False])
+def test_a_system_that_closes_exactly_keeps_its_exact_output(central):
+    plain = LINEAR.replace("CLOSURE\n", "").replace("central: true", f"central: {str(central).lower()}")
+    closed = LINEAR.replace("CLOSURE", "closure: {method: normal, order: 2}").replace(
+        "central: true", f"central: {str(central).lower()}")
+    exact, labelled = system_of(plain), system_of(closed)
+    assert labelled.closure.exact and not labelled.approximate
+    assert labelled.closure.summary.startswith("closes exactly; the closure setting (normal, order 2) is unused")
+    def body(system, language):    # the stamp names the spec's own hash, which differs by the closure line
+        return [[line for line in f.content.splitlines() if "sha256" not in line] for f in render(system, language)]
+    for language in ("python", "jax", "c", "cpp"):
+        assert body(exact, language) == body(labelled, language)
+
+
+def test_method_exact_is_the_default():
+    assert system_of(LINEAR.replace("CLOSURE", "closure: {method: exact}")).closure is None
+
+
+# --- the closure against an independent derivation ------------------------------------------------
+
+def test_normal_closure_at_order_2_is_the_gaussian_step_of_the_logistic_map(tmp_path):
+    """E[f(x)] and Var[f(x)] for x ~ N(mu, s), f the logistic update, from the normal law's moment generating
+    function exp(mu t + s t^2 / 2) (E[x^k] = k! [t^k]): the normal closure at order 2 is this Gaussian map."""
+    mu, s, t, x = sympy.Symbol("mu"), sympy.Symbol("s"), sympy.Symbol("t"), sympy.Symbol("x")
+    generating = sympy.series(sympy.exp(mu * t + s * t ** 2 / 2), t, 0, 5).removeO()
+
+    def expectation(polynomial):
+        poly = sympy.Poly(sympy.expand(polynomial), x)
+        return sum(c * sympy.factorial(k) * generating.coeff(t, k) for (k,), c in poly.terms())
+
+    f = x + sympy.Rational(1, 10) * x * (1 - x)
+    mean = expectation(f)
+    variance = expectation(f ** 2) - mean ** 2 + sympy.Rational(1, 50) ** 2
+    module = import_generated(system_of(logistic()), tmp_path)
+    rng = np.random.default_rng(3)
+    for m, v in zip(rng.uniform(-2, 2, 5), rng.uniform(0, 0.5, 5)):
+        expected = [float(mean.subs({mu: m, s: v})), float(variance.subs({mu: m, s: v}))]
+        assert np.allclose(module.step([m, v]), expected, rtol=1e-13, atol=1e-16)
+
+
+@pytest.mark.parametrize("order", [2, 3, 4, 5])
+def test_cumulant_neglect_matches_the_cumulant_series(order):
+    """C[x^n] with cumulants above `order` zero, from sympy's series of exp(sum k_j t^j / j!), with the kept
+    cumulants k_j written through the central moments (themselves from the same series inverted)."""
+    t = sympy.Symbol("t")
+    C = {j: sympy.Symbol(f"C{j}") for j in range(2, order + 1)}
+    k = {j: sympy.Symbol(f"k{j}") for j in range(2, order + 1)}
+    series = sympy.series(sympy.exp(sum(k[j] * t ** j / sympy.factorial(j) for j in k)), t, 0, 2 * order + 3).removeO()
+    moment = {n: sympy.expand(series.coeff(t, n) * sympy.factorial(n)) for n in range(2, 2 * order + 3)}
+    solved = sympy.solve([moment[j] - C[j] for j in k], list(k.values()), dict=True)[0]
+    for n in range(order + 1, 2 * order + 3):
+        expected = sympy.expand(moment[n].subs(solved))
+        found = sum(sympy.Integer(c.numerator) / c.denominator * sympy.Mul(*[C[sum(a)] for a in product])
+                    for product, c in normal_closure((n,), order).items())
+        assert sympy.expand(found - expected) == 0, n
+
+
+def test_bivariate_isserlis():
+    """C[x^2*y^2] = C[x^2] C[y^2] + 2 C[x*y]^2 under a normal law (sympy.stats, a bivariate normal)."""
+    a, b, r = sympy.symbols("a b r", positive=True)
+    z1, z2 = sympy.stats.Normal("z1", 0, 1), sympy.stats.Normal("z2", 0, 1)
+    x, y = a * z1, b * (r * z1 + sympy.sqrt(1 - r ** 2) * z2)
+    expected = sympy.expand(sympy.stats.E(x ** 2 * y ** 2))
+    cov = {(2, 0): a ** 2, (0, 2): b ** 2, (1, 1): a * b * r}
+    found = sum(sympy.Integer(c.numerator) * sympy.Mul(*[cov[f] for f in product])
+                for product, c in normal_closure((2, 2), 2).items())
+    assert sympy.simplify(found - expected) == 0
+
+
+# --- Monte Carlo ------------------------------------------------------------------------------------------
+
+SAMPLES = 40_000
+STEPS = 50
+
+
+def _monte_carlo(spec_path, states):
+    from treeringc import load_spec
+    spec = load_spec(str(spec_path))
+    for _, final in sample_paths(spec, Scenario(STEPS), SAMPLES, np.random.default_rng(11)):
+        pass
+    return {name: (final[name].mean(), final[name].var(ddof=1)) for name in states}
+
+
+@pytest.mark.parametrize("name, states, tolerance", [
+    # order 4: relative errors measured below 1 % (bench/bench_closure.py); the Monte Carlo's own relative
+    # standard error of a variance at 40 000 samples is sqrt(2 / 40 000) = 0.7 %, so 3 % is > 4 sigma away
+    ("logistic_growth", ("x",), 0.03),
+    ("duffing", ("x", "v"), 0.03),
+])
+def test_order_4_closure_agrees_with_monte_carlo(tmp_path, name, states, tolerance):
+    path = ROOT / "specs" / f"{name}.yaml"
+    system = system_of(path)
+    assert system.approximate and system.closure.order == 4
+    module = import_generated(system, tmp_path)
+    final = module.propagate(module.initial_moments(), steps=STEPS)[-1]
+    sampled = _monte_carlo(path, states)
+    for state in states:
+        mean, variance = final[system.moments.index(f"mean({state})")], final[system.moments.index(f"C[{state}^2]")]
+        mc_mean, mc_variance = sampled[state]
+        assert abs(variance / mc_variance - 1) < tolerance, (state, variance, mc_variance)
+        # the mean's sampling error is sqrt(variance / SAMPLES): allow 5 of those plus 1 % of the spread
+        assert abs(mean - mc_mean) < 5 * np.sqrt(mc_variance / SAMPLES) + 0.01 * np.sqrt(mc_variance), state
+
+
+# --- run-time breakdown ----------------------------------------------------------------------------
+
+def test_a_negative_variance_names_the_step_and_moment(tmp_path):
+    module = import_generated(system_of(logistic()), tmp_path)
+    with pytest.raises(ValueError, match=r"broke down at step 0: C\[x\^2\] is -0.1 \(a negative variance\)"):
+        module.propagate([0.3, -0.1], steps=2)
+    with pytest.raises(ValueError, match=r"broke down at step \d+: (mean\(x\)|C\[x\^2\]) is (-?inf|nan)"):
+        module.propagate([30.0, 0.01], steps=40)      # the logistic map diverges from far above 1
+    assert module.propagate([0.3, 0.001], steps=3).shape == (4, 2)
+
+
+# --- every target equal ---------------------------------------------------------------------------
+
+def test_python_jax_c_and_cpp_agree_on_the_closed_step(tmp_path):
+    system = system_of(logistic(order=4))
+    module = import_generated(system, tmp_path)
+    m0 = module.initial_moments()
+    expected = module.propagate(m0, steps=20)
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    jax_module = import_generated(system, tmp_path, "jax")
+    assert np.allclose(np.asarray(jax_module.propagate(m0, steps=20)), expected, rtol=1e-12, atol=1e-15)
+    problem = h.Problem(np.zeros(1), m0, np.zeros((20, 0)), np.tile(m0, (2, 1)), np.zeros((2, 0)))
+    for kind, build in (("cc", h.build_c), ("c++", h.build_cpp)):
+        if h.compiler(kind) is None:
+            pytest.skip(f"no {kind}")
+        out = h.run(build(system, problem, tmp_path / kind.replace("+", "p"), h.compiler(kind)), problem)
+        assert np.allclose(out["propagate"], expected, rtol=1e-12, atol=1e-15), kind
+
+
+CHECK_DRIVER_C = """#include <stdio.h>
+#include "logistic.h"
+int main(void)
+{
+    double traj[6] = {0.3, 0.001, 0.31, 0.002, 0.32, -0.5};
+    size_t step = 99;
+    int good = logistic_check_closure(traj, 2, &step);
+    int bad = logistic_check_closure(traj, 3, &step);
+    printf("%d %d %zu\\n", good, bad, step);
+    return 0;
+}
+"""
+
+
+def test_c_and_cpp_check_closure_return_the_moment_and_step(tmp_path):
+    system = system_of(logistic())
+    if h.compiler("cc") is None or h.compiler("c++") is None:
+        pytest.skip("no C or C++ compiler")
+    h.write_generated(system, "c", tmp_path)
+    (tmp_path / "check.c").write_text(CHECK_DRIVER_C)
+    c = h.compile_cached([h.compiler("cc"), *h.C_FLAGS, "-I", str(tmp_path), str(tmp_path / "logistic.c"),
+                          str(tmp_path / "check.c"), "-o", str(tmp_path / "check_c")])
+    h.write_generated(system, "cpp", tmp_path)
+    (tmp_path / "check.cpp").write_text(CHECK_DRIVER_C.replace('"logistic.h"', '"logistic.hpp"').replace(
+        "logistic_check_closure", "logistic::check_closure").replace("#include <stdio.h>", "#include <cstdio>"))
+    cpp = h.compile_cached([h.compiler("c++"), *h.CXX_FLAGS, "-I", str(tmp_path), str(tmp_path / "check.cpp"),
+                            "-o", str(tmp_path / "check_cpp")])
+    for program in (c, cpp):
+        assert subprocess.run([str(program)], capture_output=True, text=True, check=True).stdout.split() == \
+            ["0", "2", "2"]
