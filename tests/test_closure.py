@@ -163,7 +163,7 @@ def test_cumulant_neglect_matches_the_cumulant_series(order):
     solved = sympy.solve([moment[j] - C[j] for j in k], list(k.values()), dict=True)[0]
     for n in range(order + 1, 2 * order + 3):
         expected = sympy.expand(moment[n].subs(solved))
-        found = sum(sympy.Integer(c.numerator) / c.denominator * sympy.Mul(*[C[sum(a)] for a in product])
+        found = sum(sympy.Integer(c) * sympy.Mul(*[C[sum(a)] for a in product])
                     for product, c in normal_closure((n,), order).items())
         assert sympy.expand(found - expected) == 0, n
 
@@ -175,7 +175,7 @@ def test_bivariate_isserlis():
     x, y = a * z1, b * (r * z1 + sympy.sqrt(1 - r ** 2) * z2)
     expected = sympy.expand(sympy.stats.E(x ** 2 * y ** 2))
     cov = {(2, 0): a ** 2, (0, 2): b ** 2, (1, 1): a * b * r}
-    found = sum(sympy.Integer(c.numerator) * sympy.Mul(*[cov[f] for f in product])
+    found = sum(sympy.Integer(c) * sympy.Mul(*[cov[f] for f in product])
                 for product, c in normal_closure((2, 2), 2).items())
     assert sympy.simplify(found - expected) == 0
 

@@ -11,7 +11,8 @@ so the closed step is still a sum of coefficient * product of moments, which eve
 - zero (central-moment neglect): C[beta] = 0 for |beta| > K.
 - normal (cumulant neglect, MomentClosure.jl's "normal" at order K): every joint cumulant of order > K is 0,
   and C[beta] is the moment of that truncated cumulant series: C[beta] = beta! [t^beta] exp(kappa_K(t)),
-  kappa_K(t) = log(1 + sum_{2 <= |a| <= K} C[a] t^a / a!) truncated at total order K. At K = 2 this is
+  kappa_K(t) = log(1 + sum_{2 <= |a| <= K} C[a] t^a / a!) truncated at total order K (computed by the
+  moment-cumulant recursion, in integers). At K = 2 this is
   Isserlis' theorem from the covariance (C[x^4] = 3 C[x^2]^2, odd orders 0).
 - lognormal, gamma: their closed moments are rational functions of the kept ones (ratios E[x^2]/E[x]^2),
   which a polynomial step cannot hold; they are refused (treeringc/pipeline.py says why).
@@ -20,12 +21,11 @@ The rule is a cache over the exponent tuples it has seen, so that `closed` lists
 """
 from __future__ import annotations
 
-from fractions import Fraction
-from math import factorial
+from math import comb
 from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
 Exponents = Tuple[int, ...]
-Expression = Tuple[Tuple[Fraction, Tuple[Exponents, ...]], ...]   # sum of coefficient * product of C[a]
+Expression = Tuple[Tuple[int, Tuple[Exponents, ...]], ...]   # sum of integer * product of C[a]
 POLYNOMIAL_METHODS = ("zero", "normal")
 
 
@@ -40,6 +40,7 @@ class ClosureRule:
         self.requested = frozenset(requested)
         self.central_factors = central_factors
         self._cache: Dict[Exponents, Optional[Expression]] = {}
+        self._cumulants = _Cumulants(order)
         self._products: Dict[tuple, Optional[list]] = {}
 
     def closes(self, exponents: Exponents) -> bool:
@@ -55,23 +56,23 @@ class ClosureRule:
             found = self._cache[exponents] = self._derive(exponents)
         return found
 
-    def __call__(self, factors: Tuple[Exponents, ...]) -> Optional[List[Tuple[Fraction, Tuple[Exponents, ...]]]]:
+    def __call__(self, factors: Tuple[Exponents, ...]) -> Optional[List[Tuple[int, Tuple[Exponents, ...]]]]:
         """A term's moment factors (sorted) replaced: [(multiplier, sorted kept factors)], [] when the product
         closes to 0; None when no factor is closed."""
         if factors in self._products:
             return self._products[factors]
         result = None
         if any(self.closes(f) for f in factors):
-            result = [(Fraction(1), ())]
+            result = [(1, ())]
             for f in factors:
                 parts = self.expression(f)
                 if parts is None:
-                    parts = ((Fraction(1), (f,)),)
+                    parts = ((1, (f,)),)
                 result = [(c * d, kept + more) for c, kept in result for d, more in parts]
-            merged: Dict[tuple, Fraction] = {}
+            merged: Dict[tuple, int] = {}
             for c, kept in result:
                 key = tuple(sorted(kept))
-                merged[key] = merged.get(key, Fraction(0)) + c
+                merged[key] = merged.get(key, 0) + c
             result = [(c, key) for key, c in merged.items() if c]
         self._products[factors] = result
         return result
@@ -85,8 +86,8 @@ class ClosureRule:
     def _derive(self, beta: Exponents) -> Expression:
         if self.method == "zero":
             return ()
-        merged: Dict[tuple, Fraction] = {}
-        for product, c in normal_closure(beta, self.order).items():
+        merged: Dict[tuple, int] = {}
+        for product, c in self._cumulants.moment(beta).items():
             kept: List[Exponents] = []
             for a in product:
                 parts = self.central_factors(a)
@@ -95,44 +96,74 @@ class ClosureRule:
                 kept += parts
             else:
                 key = tuple(sorted(kept))
-                merged[key] = merged.get(key, Fraction(0)) + c
+                merged[key] = merged.get(key, 0) + c
         return tuple((c, key) for key, c in sorted(merged.items()) if c)
 
 
-# --- the cumulant-neglect expression, on truncated power series ------------------------------------------
-# A series is {t-exponent: {product of central moments (sorted tuple of exponents): Fraction}}.
+# --- the cumulant-neglect expression, by the moment-cumulant recursion ---------------------------------
+# A polynomial in the central moments is {product (sorted tuple of exponents): int}; with M = exp(kappa),
+# d_i M = M d_i kappa gives mu_b = sum_{g <= b - e_i} binom(b - e_i, g) kappa_{g + e_i} mu_{b - e_i - g}
+# (i any index of b), integer throughout; central: kappa and mu of order 1 are 0.
 
-def normal_closure(beta: Exponents, order: int) -> Dict[Tuple[Exponents, ...], Fraction]:
+def normal_closure(beta: Exponents, order: int) -> Dict[Tuple[Exponents, ...], int]:
     """C[beta] with every cumulant of order > `order` (and every first one) zero, as {product of central
-    moments C[a] (2 <= |a| <= order, a <= beta): coefficient}."""
-    support = [i for i, e in enumerate(beta) if e]
-    bound = tuple(beta[i] for i in support)
+    moments C[a] (2 <= |a| <= order, a <= beta): integer coefficient}."""
+    return dict(_Cumulants(order).moment(tuple(beta)))
 
-    def full(a: Tuple[int, ...]) -> Exponents:
-        out = [0] * len(beta)
-        for i, e in zip(support, a):
-            out[i] = e
-        return tuple(out)
 
-    # X = M(t) - 1 truncated at order K
-    x_series = {}
-    for a in _below(bound):
-        if 2 <= sum(a) <= order:
-            x_series[a] = {(full(a),): Fraction(1, _multifactorial(a))}
-    # kappa_K = log(1 + X), kept to total order K
-    kappa: Dict[tuple, Dict[tuple, Fraction]] = {}
-    power = {tuple(0 for _ in bound): {(): Fraction(1)}}
-    for m in range(1, order // 2 + 1):
-        power = _multiply(power, x_series, bound, order)
-        _add(kappa, power, Fraction((-1) ** (m + 1), m))
-    # exp(kappa_K): the coefficient of t^beta
-    total: Dict[tuple, Dict[tuple, Fraction]] = {}
-    power = {tuple(0 for _ in bound): {(): Fraction(1)}}
-    for m in range(1, sum(bound) // 2 + 1):
-        power = _multiply(power, kappa, bound, sum(bound))
-        _add(total, power, Fraction(1, factorial(m)))
-    scale = _multifactorial(bound)
-    return {p: c * scale for p, c in total.get(bound, {}).items() if c}
+class _Cumulants:
+    def __init__(self, order: int):
+        self.order = order
+        self.moments: Dict[Exponents, Dict[tuple, int]] = {}
+        self.cumulants: Dict[Exponents, Dict[tuple, int]] = {}
+
+    def moment(self, b: Exponents) -> Dict[tuple, int]:
+        total = sum(b)
+        if total == 0:
+            return {(): 1}
+        if total == 1:
+            return {}
+        if total <= self.order:
+            return {(b,): 1}
+        found = self.moments.get(b)
+        if found is None:
+            found = self.moments[b] = self._recursion(b, self.cumulant, include_last=True)
+        return found
+
+    def cumulant(self, a: Exponents) -> Dict[tuple, int]:
+        if not 2 <= sum(a) <= self.order:
+            return {}
+        found = self.cumulants.get(a)
+        if found is None:
+            # kappa_a = mu_a - (the recursion's terms other than kappa_a * mu_0)
+            found = {(a,): 1}
+            for key, c in self._recursion(a, self.cumulant, include_last=False).items():
+                found[key] = found.get(key, 0) - c
+            found = self.cumulants[a] = {k: c for k, c in found.items() if c}
+        return found
+
+    def _recursion(self, b: Exponents, cumulant, include_last: bool) -> Dict[tuple, int]:
+        i = next(k for k, e in enumerate(b) if e)
+        rest = b[:i] + (b[i] - 1,) + b[i + 1:]
+        out: Dict[tuple, int] = {}
+        for g in _below(rest):
+            if g == rest and not include_last:
+                continue
+            a = g[:i] + (g[i] + 1,) + g[i + 1:]
+            kappa = cumulant(a)
+            if not kappa:
+                continue
+            mu = self.moment(tuple(r - x for r, x in zip(rest, g)))
+            if not mu:
+                continue
+            scale = 1
+            for r, x in zip(rest, g):
+                scale *= comb(r, x)
+            for ka, ca in kappa.items():
+                for kb, cb in mu.items():
+                    key = tuple(sorted(ka + kb))
+                    out[key] = out.get(key, 0) + scale * ca * cb
+        return {k: c for k, c in out.items() if c}
 
 
 def _below(bound):
@@ -142,35 +173,6 @@ def _below(bound):
     for e in range(bound[0] + 1):
         for rest in _below(bound[1:]):
             yield (e,) + rest
-
-
-def _multifactorial(a) -> int:
-    result = 1
-    for e in a:
-        result *= factorial(e)
-    return result
-
-
-def _multiply(left, right, bound, order):
-    out: Dict[tuple, Dict[tuple, Fraction]] = {}
-    for ea, pa in left.items():
-        for eb, pb in right.items():
-            e = tuple(x + y for x, y in zip(ea, eb))
-            if sum(e) > order or any(x > b for x, b in zip(e, bound)):
-                continue
-            slot = out.setdefault(e, {})
-            for ka, ca in pa.items():
-                for kb, cb in pb.items():
-                    k = tuple(sorted(ka + kb))
-                    slot[k] = slot.get(k, Fraction(0)) + ca * cb
-    return out
-
-
-def _add(target, series, scale: Fraction) -> None:
-    for e, poly in series.items():
-        slot = target.setdefault(e, {})
-        for k, c in poly.items():
-            slot[k] = slot.get(k, Fraction(0)) + c * scale
 
 
 # --- what the positive-state closures would need -------------------------------------------------------

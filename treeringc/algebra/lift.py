@@ -22,6 +22,7 @@ from .. import budget
 from ..errors import Location, NoClosureError, SpecError
 from ..frontend.expr import Parameter, decide_sign, is_parametric, parameters_of
 from ..frontend.spec import Located, Spec
+from .taylor import increment_degree, is_increment_term, taylor_pair, truncation_label
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,8 @@ class LiftedSystem:
     covariance_vars: Tuple[int, ...]
     # ring generators after the constant atoms: parameter-dependent coefficients
     parameter_atoms: Tuple[ParameterAtom, ...] = ()
+    # an approximate closure's Taylor truncations of random angle increments (algebra/taylor.py), as labels
+    truncations: Tuple[str, ...] = ()
 
     @property
     def names(self) -> Tuple[str, ...]:
@@ -125,6 +128,9 @@ class _Lifter:
         self.input_names = set(spec.inputs)
         self.dist_atoms: Dict[DisturbanceAtom, sympy.Symbol] = {}
         self.input_atoms: Dict[InputAtom, sympy.Symbol] = {}
+        # an approximate closure expands random angle increments (None: exact, which refuses them)
+        self.taylor_degree = increment_degree(spec.closure.order) if spec.closure is not None else None
+        self.truncations: List[str] = []
 
     # --- angle detection -------------------------------------------------------------------------
     def find_angles(self) -> Tuple[str, ...]:
@@ -160,11 +166,14 @@ class _Lifter:
         inputs, parameters and constants): cos(theta + dt*v*kappa) = cos(theta) cos(c) - sin(theta) sin(c)."""
         arg = sympy.expand(arg)
         coefficients: Dict[str, sympy.Expr] = {}
-        offset = sympy.Integer(0)
+        offset = increment = sympy.Integer(0)
         for term in sympy.Add.make_args(arg):
             symbols = sorted((s for s in term.free_symbols if s.name in self.random), key=str)
             if not symbols:
                 offset += term
+                continue
+            if self.taylor_degree is not None and is_increment_term(term, symbols, angles, self.states):
+                increment += term
                 continue
             if len(symbols) > 1 or not term.is_polynomial(symbols[0]) or sympy.degree(term, symbols[0]) != 1:
                 raise self.nonlinear(located, what, term)
@@ -231,6 +240,9 @@ class _Lifter:
             pair = _multiply(pair, (sympy.cos(offset), sympy.sin(offset)))
         if parametric_offset != 0 and computed is None:
             pair = _multiply(pair, (sympy.cos(parametric_offset), sympy.sin(parametric_offset)))
+        if increment != 0:      # a random increment, truncated (an approximate closure's Taylor polynomials)
+            self.truncations.append(truncation_label(increment, self.taylor_degree, what))
+            pair = _multiply(pair, taylor_pair(self.computed_values(increment), self.taylor_degree))
         return sympy.expand(pair[0]), sympy.expand(pair[1])
 
     def split_phase(self, offset: sympy.Expr):
@@ -382,7 +394,7 @@ class _Lifter:
         requests, mean_vars, cov_vars = _requests(self.spec, variables, angles, self.sym)
         return LiftedSystem(self.spec, tuple(variables), angles, tuple(dist_atoms),
                             tuple(a for a, _ in input_list), tuple(constant_atoms), ring, ring_updates,
-                            requests, mean_vars, cov_vars, tuple(parameter_atoms))
+                            requests, mean_vars, cov_vars, tuple(parameter_atoms), tuple(self.truncations))
 
     def ordered_dist_atoms(self, updates) -> List[DisturbanceAtom]:
         used = set()

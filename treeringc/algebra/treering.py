@@ -372,9 +372,8 @@ def _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, fold
         return items
     prec, rnd = folder.prec, folder.rounding
     out = []
-    for multiplier, kept in replaced:
-        scale = libmp.mpf_div(libmp.from_int(multiplier.numerator), libmp.from_int(multiplier.denominator),
-                              prec, rnd)
+    for multiplier, kept in replaced:      # integers (algebra/approximate.py)
+        scale = libmp.from_int(multiplier)
         out.append(((atoms, kept, runtime), libmp.mpf_mul(value, scale, prec, rnd),
                     libmp.mpf_mul(magnitude, libmp.mpf_abs(scale, prec, rnd), prec, rnd)))
     return out

@@ -6,7 +6,6 @@ with the expression that replaced it, the variances the generated code checks).
 """
 from __future__ import annotations
 
-from fractions import Fraction
 from typing import Tuple
 
 from ..algebra.central import central_name
@@ -29,7 +28,7 @@ def expression_text(expression, names: Tuple[str, ...]) -> str:
         for f in factors:
             counted[f] = counted.get(f, 0) + 1
         shown = [central_name(f, names) + (f"^{p}" if p > 1 else "") for f, p in counted.items()]
-        magnitude = abs(Fraction(coefficient))
+        magnitude = abs(coefficient)
         if magnitude != 1 or not shown:
             shown.insert(0, str(magnitude))
         parts.append(("-" if coefficient < 0 else "+", "*".join(shown)))
