@@ -157,7 +157,7 @@ def label_closure(state: Compilation) -> Compilation:
     closure = state.spec.closure
     if closure is None:
         return state
-    info = closure_info(closure, state.completion, state.lifted.names, state.closes_exactly)
+    info = closure_info(closure, state.completion, state.lifted.names, state.closes_exactly, state.lifted.truncations)
     return replace(state, system=replace(state.system, closure=info))
 
 

@@ -4,7 +4,7 @@ An angle driven by a random polynomial state (the pendulum's theta: theta + dt*o
 theta + dt*v*tan(delta)/L with a random speed v) has no finite exact closure: cos(theta + dt*omega) =
 cos(theta) cos(dt*omega) - sin(theta) sin(dt*omega), and cos(dt*omega) is no polynomial in omega. With an
 approximate closure (`closure:` in the spec, order K) the lift writes cos(r) and sin(r) of that random
-increment r as their Taylor polynomials of degree N = min(K, 3) about r = 0,
+increment r as their Taylor polynomials of degree N = min(K, 2) about r = 0,
 
     cos(r) ~ sum_{j even <= N} (-1)^(j/2) r^j / j!,    sin(r) ~ sum_{j odd <= N} (-1)^((j-1)/2) r^j / j!,
 
@@ -21,9 +21,10 @@ import sympy
 
 
 # The Taylor degree: the closure's order, at most MAX_DEGREE. Each degree multiplies the terms of every
-# power of the angle's update TreeRing expands (degree 4 at closure order 4 takes minutes for the pendulum,
-# degree 3 seconds), while the remainder |r|^4/24 of a per-step increment r = dt*omega ~ 0.05 is ~3e-7.
-MAX_DEGREE = 3
+# power of the angle's update that TreeRing expands (the pendulum at closure order 4: degree 4 takes over a
+# minute, 3 about 13 s, 2 about 5 s of CPU), while the remainder |r|^3/6 of a per-step increment
+# r = dt*omega ~ 0.05 is ~2e-5 of r.
+MAX_DEGREE = 2
 
 
 def increment_degree(order: int) -> int:

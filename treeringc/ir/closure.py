@@ -12,12 +12,12 @@ from ..algebra.central import central_name
 from .types import ClosureInfo
 
 
-def closure_info(closure, completion, names: Tuple[str, ...], exact: bool) -> ClosureInfo:
+def closure_info(closure, completion, names: Tuple[str, ...], exact: bool, truncations=()) -> ClosureInfo:
     if exact:
         return ClosureInfo(closure.method, closure.order, True)
     closed = tuple((central_name(e, names), expression_text(x, names)) for e, x in completion.closed)
     variances = tuple(k for k, e in enumerate(completion.basis) if sum(e) == 2 and max(e) == 2)
-    return ClosureInfo(closure.method, closure.order, False, closed, variances)
+    return ClosureInfo(closure.method, closure.order, False, closed, variances, tuple(truncations))
 
 
 def expression_text(expression, names: Tuple[str, ...]) -> str:

@@ -188,6 +188,7 @@ class ClosureInfo:
     exact: bool
     closed: Tuple[Tuple[str, str], ...] = ()
     variances: Tuple[int, ...] = ()
+    truncations: Tuple[str, ...] = ()      # Taylor truncations of random angle increments (algebra/taylor.py)
 
     @property
     def approximate(self) -> bool:
@@ -200,7 +201,8 @@ class ClosureInfo:
             return f"closes exactly; the closure setting ({self.method}, order {self.order}) is unused"
         return (f"approximate: the {self.method} closure at order {self.order} expresses {len(self.closed)} central "
                 f"moment{'s' if len(self.closed) != 1 else ''} above order {self.order} through those up to "
-                f"it ({DESCRIPTIONS[self.method]})")
+                f"it ({DESCRIPTIONS[self.method]})" + (f", and {len(self.truncations)} cos/sin of a random angle "
+                f"increment Taylor-truncated" if self.truncations else ""))
 
 
 DESCRIPTIONS = {"zero": "central moments above the order are 0",

@@ -34,7 +34,8 @@ def _closure(system: MomentSystem) -> dict:
         return {}
     c = system.closure
     return {"closure": {"method": c.method, "order": c.order, "exact": c.exact, "summary": c.summary,
-                        "closed": [{"moment": name, "replaced_by": text} for name, text in c.closed]}}
+                        "closed": [{"moment": name, "replaced_by": text} for name, text in c.closed],
+                        "truncations": list(c.truncations)}}
 
 
 def _parameters(system: MomentSystem) -> dict:
@@ -97,6 +98,7 @@ def as_text(system: MomentSystem) -> str:
         if system.closure.closed:
             lines.append("closed moments (replaced in every update by the kept moments):")
             lines += [f"  {name} = {text}" for name, text in system.closure.closed]
+        lines += [f"  truncated: {text}" for text in system.closure.truncations]
     if system.rhs is not None:
         lines.append("moment ODE (Ito):")
         lines += [f"  {k:>{width}}  d/dt E[{name}] = {system.rhs_text(k)}" for k, name in enumerate(system.moments)]

@@ -162,6 +162,7 @@ def _closure_data(system: MomentSystem) -> Optional[dict]:
         return None
     closure = system.closure
     rows = [f"  {name} = {text}" for name, text in closure.closed] or ["  (none: no term read a moment above it)"]
+    rows += [f"  truncated: {text}" for text in closure.truncations]
     text = (closure.summary[0].upper() + closure.summary[1:] + ". The moments are an approximation, not exact: "
             "check a trajectory with the check_closure function. The central moments closed, and what replaced them in the step:")
     return {"method": closure.method, "order": closure.order, "paragraph": comment_lines(text, 96),

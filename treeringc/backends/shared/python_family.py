@@ -198,6 +198,7 @@ def _closure_data(system: MomentSystem, checked: bool) -> Optional[dict]:
         return None
     closure = system.closure
     rows = [f"    {name} = {text}" for name, text in closure.closed] or ["    (none: no term read a moment above it)"]
+    rows += [f"    truncated: {text}" for text in closure.truncations]
     paragraph = (closure.summary[0].upper() + closure.summary[1:] + ". The moments are an approximation, not "
                  + ("exact: `propagate` checks every step with `check_closure`" if checked else "exact: call "
                     "`check_closure(trajectory)` on what `propagate` returns (outside jax.jit)")
@@ -236,9 +237,28 @@ def _exports(system: MomentSystem, library: ArrayLibrary) -> list:
     return names
 
 
+# Python compiles `a + b + c + ...` as a left-nested tree, and past about a thousand terms its compiler
+# recurses too deep (an approximate closure's updates reach thousands): longer sums are parenthesised in
+# chunks. Shorter sums, every exact system's so far, print as before.
+LONGEST_SUM = 1000
+SUM_CHUNK = 400
+
+
 def _columns(names, sums, printer) -> list:
     """Per column of a function that returns one value per moment: `index`, `name`, the lines of its sum."""
-    return [{"index": k, "name": names[k], "lines": sum_lines(terms, printer)} for k, terms in enumerate(sums)]
+    return [{"index": k, "name": names[k], "lines": _chunked(sum_lines(terms, printer))}
+            for k, terms in enumerate(sums)]
+
+
+def _chunked(lines: list) -> list:
+    if len(lines) <= LONGEST_SUM:
+        return lines
+    out = []
+    for start in range(0, len(lines), SUM_CHUNK):
+        out.append("(" if start == 0 else "+ (")
+        out += [f"    {line}" for line in lines[start:start + SUM_CHUNK]]
+        out.append(")")
+    return out
 
 
 def _law_units(system: MomentSystem, printer) -> list:
