@@ -41,6 +41,7 @@ from ..frontend.spec import Spec, substitute_parameters
 # the parts of verify, re-exported: the command line, plot.py, the tests and docs/verify.md use them from here
 from .verify_options import (DEFAULT_STEPS, OptionError, parse_constraints, parse_points,  # noqa: F401
                              read_inputs, scenario_of)
+from .verify_closure import closure_check
 from .verify_report import (MIN_RAW_DIGITS, TABLE_ROWS, ConstraintCheck, Derived, Report, Variable,  # noqa: F401
                             as_json, format_report, verdict)
 from .verify_stats import (FAMILY_WISE_RATE, RELATIVE_ERROR_TARGET, bonferroni_threshold,  # noqa: F401
@@ -139,6 +140,7 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
     inputs = scenario.inputs if system.inputs else None
     params = {"params": dict(scenario.parameters)} if system.parameters else {}
     best = math.inf
+    breakdown = None
     for _ in range(EXACT_REPEATS):   # the best of a few runs: the exact side is cheap, timing noise is not
         started = time.perf_counter()
         try:
@@ -148,6 +150,10 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
                 raise ValueError(f"propagate returned shape {exact.shape}, not "
                                  f"{(scenario.steps + 1, system.n_moments)}")
         except (Exception, SystemExit) as exc:  # noqa: BLE001 - a --module file that misbehaves is a user error
+            if system.approximate and isinstance(exc, ValueError) and "broke down" in str(exc):
+                breakdown = str(exc)    # the closed step broke down: verify flags it, on the unchecked steps
+                exact = _stepped(module, scenario, inputs, params)
+                break
             where = getattr(module, "_treeringc_user_file", None)   # set by load_module_file for --module
             if where is not None:
                 raise SpecError(Location(str(where)), f"the module failed: {type(exc).__name__}: {exc}") from None
@@ -264,9 +270,20 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
             np.where(np.isfinite(z_mean), z_mean, np.inf), np.where(np.isfinite(z_var), z_var, np.inf),
             bound, frequency, np.sqrt(np.maximum(frequency * (1 - frequency), 1.0 / samples) / samples)))
     raw_digits = _raw_digits(spec, system, scenario, module, exact) if pairs else None
+    closure = closure_check(system.closure.summary, report_vars, breakdown) if system.approximate else None
     return Report(spec.name, system.moments, scenario.steps, samples, seed, exact, mc_mean, se, z,
                   float(threshold), rule, tuple(report_vars), lin, timing, coordinates=system.coordinates,
-                  derived=derived, raw_digits=raw_digits, constraints=tuple(checks))
+                  derived=derived, raw_digits=raw_digits, constraints=tuple(checks), closure=closure)
+
+
+def _stepped(module, scenario: Scenario, inputs, params) -> np.ndarray:
+    """The trajectory step by step, without propagate's closure check (NaN and all, for the report)."""
+    rows = [np.asarray(module.initial_moments(**dict(scenario.point), **params), dtype=np.float64)]
+    with np.errstate(all="ignore"):
+        for t in range(scenario.steps):
+            step_args = (inputs[t],) if inputs is not None else ()
+            rows.append(np.asarray(module.step(rows[-1], *step_args, **params), dtype=np.float64))
+    return np.array(rows)
 
 
 def _exact_means(system: MomentSystem, row: np.ndarray) -> np.ndarray:

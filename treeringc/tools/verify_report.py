@@ -15,6 +15,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from .linearise import Linearised
+from .verify_closure import ClosureCheck, closure_verdict, format_closure
 from .verify_stats import RELATIVE_ERROR_TARGET, samples_needed
 
 TABLE_ROWS = 8
@@ -96,6 +97,8 @@ class Report:
     # form of the same system (None when there is no covariance output or the central form did not close).
     raw_digits: Optional[np.ndarray] = None
     constraints: Tuple[ConstraintCheck, ...] = ()
+    # an approximate closure: judged by relative errors (verify_closure.py), its z-scores shown for reference
+    closure: Optional[ClosureCheck] = None
 
     @property
     def comparisons(self) -> int:
@@ -127,6 +130,8 @@ class Report:
 
     @property
     def passed(self) -> bool:
+        if self.closure is not None:
+            return self.closure.passed and all(c.bound_holds(self.threshold) for c in self.constraints)
         return (self.worst_z < self.threshold and self.worst_derived[0] < self.threshold and not self.digits_lost
                 and all(c.worst_z < self.threshold and c.bound_holds(self.threshold) for c in self.constraints))
 
@@ -164,6 +169,8 @@ def _seconds(value: float) -> str:
 
 
 def verdict(report: Report) -> str:
+    if report.closure is not None:
+        return closure_verdict(report.closure)
     t, k = report.worst
     z, name = report.worst_z, report.moments[k]
     z_derived, derived_name, derived_t = report.worst_derived
@@ -220,6 +227,8 @@ def format_report(report: Report) -> str:
             lines.append(f"FAIL: the raw form keeps only {digits:.1f} significant digits of a variance or covariance at t = {worst} "
                          f"(fewer than {MIN_RAW_DIGITS}): E[x^2] - E[x]^2 cancels far from the origin. Compile "
                          f"with `central: true` in the spec (or --central) for the central form, which stays exact.")
+    if report.closure is not None:
+        lines += format_closure(report.closure)
     lines.append(verdict(report))
     return "\n".join(lines) + "\n"
 
@@ -288,6 +297,12 @@ def as_json(report: Report, include_timing: bool = True) -> str:
     if report.raw_digits is not None:
         data["raw_significant_digits"] = _clean(report.raw_digits)
         data["raw_digits_minimum"] = MIN_RAW_DIGITS
+    if report.closure is not None:
+        error, name, t = report.closure.worst
+        data["closure"] = {"label": report.closure.label, "threshold": report.closure.threshold,
+                           "breakdown": report.closure.breakdown, "worst": {"moment": name, "t": t,
+                                                                           "relative_error": _clean(error)},
+                           "relative_error": {n: _clean(e) for n, e, _ in report.closure.per_moment()}}
     if include_timing:
         data["timing"] = _clean(dict(sorted(report.timing.items())))
     return json.dumps(data, indent=1, sort_keys=False) + "\n"
