@@ -31,6 +31,7 @@ SMOKE = {
                            (), True),
     "bench_c_table.py": (["--cases", "car2", "--rounds", "1", "--timeout", "60"], (), True),
     "bench_central.py": (["--trials", "1"], (), True),
+    "bench_closure.py": (["--samples", "200", "--systems", "logistic_growth", "--orders", "2"], (), False),
     "bench_compile.py": (["--family", "car", "--orders", "2", "--languages", "python"], (), False),
     "bench_constraints.py": (["--obstacles", "3", "--steps", "3", "--trials", "1"], (), True),
     "bench_dr_rrt.py": (["--smoke"], ("scipy",), False),

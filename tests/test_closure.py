@@ -201,7 +201,7 @@ def _monte_carlo(spec_path, states):
     ("duffing", ("x", "v"), 0.03),
 ])
 def test_order_4_closure_agrees_with_monte_carlo(tmp_path, name, states, tolerance):
-    path = ROOT / "specs" / f"{name}.yaml"
+    path = ROOT / "specs" / "approximate" / f"{name}.yaml"
     system = system_of(path)
     assert system.approximate and system.closure.order == 4
     module = import_generated(system, tmp_path)
@@ -275,3 +275,71 @@ def test_c_and_cpp_check_closure_return_the_moment_and_step(tmp_path):
     for program in (c, cpp):
         assert subprocess.run([str(program)], capture_output=True, text=True, check=True).stdout.split() == \
             ["0", "2", "2"]
+
+
+# --- the examples -----------------------------------------------------------------------------------
+
+APPROXIMATE_SPECS = sorted((ROOT / "specs" / "approximate").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", APPROXIMATE_SPECS, ids=[p.stem for p in APPROXIMATE_SPECS])
+def test_every_example_validates_and_says_what_it_approximates(path):
+    from schema_validator import schema_errors, yaml12_data
+    from treeringc.frontend.schema import spec_schema
+    from treeringc.frontend.yamltree import parse_yaml
+    data = path.read_bytes()
+    assert schema_errors(spec_schema(), yaml12_data(parse_yaml(data, path.name))) == []
+    text = data.decode().replace("order: 4}", "order: 2}")      # order 2 keeps this test fast
+    system = system_of(text)
+    assert system.approximate and system.closure.closed
+    angles_driven_by_states = ("pendulum_noisy", "bicycle_random_speed", "planar_quadrotor")
+    assert bool(system.closure.truncations) == (path.stem in angles_driven_by_states)
+    for truncation in system.closure.truncations:
+        assert "Taylor polynomials of degree 2 in the random increment about 0" in truncation
+        assert truncation in as_text(system)
+        python, = render(system, "python")
+        assert "truncated: cos/sin(" in python.content
+
+
+def test_a_random_angle_increment_is_refused_without_a_closure():
+    text = (ROOT / "specs" / "approximate" / "pendulum_noisy.yaml").read_text()
+    with pytest.raises(SpecError, match="'omega' is a polynomial state inside the update of angle state 'theta'"):
+        system_of(text.replace("closure: {method: normal, order: 4}\n", ""))
+
+
+def test_the_taylor_truncation_is_the_series_of_cos_and_sin():
+    """One step of cos(theta') from a point start (every central moment 0) is cos(theta + r) to the truncation."""
+    text = (ROOT / "specs" / "approximate" / "pendulum_noisy.yaml").read_text().replace("order: 4}", "order: 2}")
+    system = system_of(text)
+    from treeringc.tools.verify import generated_source, load_module
+    module = load_module(generated_source(system), "pendulum_taylor")
+    theta, omega = 0.7, 1.3
+    after = module.step(module.initial_moments(theta=theta, omega=omega))
+    r = 0.05 * omega
+    cos_r, sin_r = 1 - r ** 2 / 2, r            # degree 2
+    assert after[system.moments.index("mean(cos(theta))")] == pytest.approx(
+        np.cos(theta) * cos_r - np.sin(theta) * sin_r, rel=1e-14)
+    assert abs(after[system.moments.index("mean(cos(theta))")] - np.cos(theta + r)) < r ** 3 / 6
+
+
+# --- verify --------------------------------------------------------------------------------------------
+
+def test_verify_reports_relative_errors_and_flags_a_breakdown():
+    from treeringc import load_spec_text
+    from treeringc.tools import verify
+    text = logistic(order=4)
+    spec = load_spec_text(text.encode(), "logistic.yaml")
+    report = verify.run(spec, system_of(text), Scenario(30), 20_000, 5)
+    assert report.closure is not None and report.passed, verify.format_report(report)
+    assert [name for name, _, _ in report.closure.per_moment()] == ["mean(x)", "Var[x]"]
+    assert "relative error against Monte Carlo" in verify.format_report(report)
+    assert verify.format_report(report).rstrip().splitlines()[-1].startswith("PASS: approximate closure, worst")
+    # a closed step that breaks down: the generated module, started from a negative variance
+    system = system_of(text)
+    module = verify.load_module(verify.generated_source(system), "logistic_broken")
+    start = module.initial_moments()
+    start[system.moments.index("C[x^2]")] = -1e-4
+    module.initial_moments = lambda **_: start
+    broken = verify.run(spec, system, Scenario(30), 2_000, 5, module=module)
+    assert not broken.passed and "broke down at step 0: C[x^2] is -0.0001" in broken.closure.breakdown
+    assert "FAIL: the approximate closure broke down" in verify.format_report(broken)

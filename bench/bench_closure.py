@@ -1,0 +1,230 @@
+"""Approximate closures (issue 25) against Monte Carlo, linearisation (EKF) and the unscented transform (UKF).
+
+For each example of specs/ that has no finite exact closure (the noisy pendulum, the bicycle with a random
+speed, logistic growth, Duffing, the planar quadrotor with a rate state), one run: a Monte Carlo of the spec as
+written (treeringc.tools.simulate, N paths), then the relative error of each output variable's variance at
+t = STEPS, and the worst over t = 1..STEPS, of
+
+  - the normal closure at orders K = 2, 4, 6 (the spec's closure with its order replaced; the generated numpy
+    module's propagate),
+  - linearisation about the running mean (treeringc.tools.linearise, the EKF's prediction step),
+  - the unscented transform (below, written here from its textbook definition),
+
+and the ratios the issue's goals name: the order-4 closure's worst relative error on the angle/position
+variances over linearisation's and over the unscented transform's (goal: <= 1/5 and <= 1/2), and whether
+the order-4 closure stays within 2 % on every variance over the horizon where linearisation does not. The
+Monte Carlo's own relative standard error of a variance, about sqrt((kurtosis - 1) / N), is printed beside
+it: an error below it is not resolved. Each system's compile time is printed too.
+
+The unscented transform (Julier and Uhlmann 1997; scaled form of Wan and van der Merwe 2000): the state x
+(mean m, covariance P) is augmented with the step's disturbances w (mean E[w], covariance diag Var[w]); the
+2n + 1 sigma points m_a, m_a +- columns of sqrt((n + lambda) P_a) (the symmetric root), lambda = alpha^2 (n + kappa) - n,
+go through the update, and the new mean and covariance are the weighted sums with W0m = lambda / (n +
+lambda), W0c = W0m + 1 - alpha^2 + beta, Wi = 1 / (2 (n + lambda)); alpha = 1, beta = 2, kappa = 0. An output
+cos(theta) or sin(theta) is read by one more transform of the final (m, P).
+
+    PYTHONPATH=. python bench/bench_closure.py                 # N = 1e6 paths (about a minute per system here)
+    PYTHONPATH=. python bench/bench_closure.py --samples 200000 --systems pendulum_noisy
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from treeringc import build_system, load_spec  # noqa: E402
+from treeringc.options import Budget, Options  # noqa: E402
+from treeringc.tools.linearise import lifted_mean_variance, linearise  # noqa: E402
+from treeringc.tools.simulate import Scenario, evaluate, law_mean_variance, sample_paths  # noqa: E402
+from treeringc.tools.verify import generated_source, load_module  # noqa: E402
+
+STEPS = 50
+# system -> (the inputs held over the run, the output variables, whether the goal is the 1/5 and 1/2 ratio
+# on the angle or position variances (True) or 2 % on every variance (False)). The pendulum at K = 6 (83
+# moments of cos, sin and omega, their updates raised to the 6th power) did not compile within two minutes
+# and 1.3 GB here, so its orders stop at 4 (ORDER_LIMIT).
+SYSTEMS = {
+    "pendulum_noisy": ({}, ("cos(theta)", "sin(theta)", "omega"), True),
+    "bicycle_random_speed": ({"v_ref": 5.0, "delta": 0.4}, ("x", "y", "v"), True),
+    "logistic_growth": ({}, ("x",), False),
+    "duffing": ({}, ("x", "v"), False),
+    "planar_quadrotor": ({"T": 9.81}, ("x", "z"), False),
+}
+ORDERS = (2, 4, 6)
+ORDER_LIMIT = {"pendulum_noisy": 4}
+
+
+def lifted_value(samples, name: str) -> np.ndarray:
+    if name.startswith(("cos(", "sin(")):
+        return (np.cos if name.startswith("cos") else np.sin)(samples[name[4:-1]])
+    return samples[name]
+
+
+def monte_carlo(spec, scenario, outputs, samples: int, seed: int):
+    """Per output: the variance at every t, and the relative standard error of the variance at t = STEPS."""
+    variance = np.empty((scenario.steps + 1, len(outputs)))
+    for t, state in sample_paths(spec, scenario, samples, np.random.default_rng(seed)):
+        for j, name in enumerate(outputs):
+            variance[t, j] = np.var(lifted_value(state, name))
+    kurtosis = []
+    for name in outputs:
+        x = lifted_value(state, name)
+        centred = x - x.mean()
+        kurtosis.append(float(np.mean(centred ** 4) / np.mean(centred ** 2) ** 2))
+    return variance, [math.sqrt(max(k - 1, 0) / samples) for k in kurtosis]
+
+
+def closure_variances(spec, scenario, outputs, order: int):
+    """(variances over t, compile seconds), or (None, reason) when the order does not compile in budget."""
+    started = time.perf_counter()
+    try:
+        system = build_system(replace(spec, closure=replace(spec.closure, order=order)),
+                              Options(budget=Budget(max_seconds=240, max_moments=20000)))
+    except Exception as exc:  # noqa: BLE001 - a budget stop is a figure of the run, not a crash
+        return None, f"{type(exc).__name__}: {str(exc).splitlines()[0][:80]}"
+    seconds = time.perf_counter() - started
+    module = load_module(generated_source(system), f"closure_{order}")
+    inputs = scenario.inputs if system.inputs else None
+    trajectory = module.propagate(module.initial_moments(), scenario.steps, inputs)
+    columns = [system.moments.index(f"C[{name}^2]") for name in outputs]
+    return trajectory[:, columns], (seconds, system.n_moments)
+
+
+def linearised_variances(spec, scenario, outputs):
+    lin = linearise(spec, scenario)
+    columns = []
+    for name in outputs:
+        kind, state = (name[:3], name[4:-1]) if name.startswith(("cos(", "sin(")) else ("poly", name)
+        columns.append(lifted_mean_variance(lin, state, kind)[1])
+    return np.stack(columns, axis=1)
+
+
+def _sigma_points(mean, cov, alpha=1.0, beta=2.0, kappa=0.0):
+    n = len(mean)
+    lam = alpha ** 2 * (n + kappa) - n
+    # a symmetric square root (a point start's covariance is singular, where Cholesky fails)
+    values, vectors = np.linalg.eigh((n + lam) * (cov + cov.T) / 2)
+    root = (vectors * np.sqrt(np.clip(values, 0.0, None))) @ vectors.T
+    points = np.vstack([mean, mean + root.T, mean - root.T])
+    wm = np.full(2 * n + 1, 1.0 / (2 * (n + lam)))
+    wc = wm.copy()
+    wm[0] = lam / (n + lam)
+    wc[0] = wm[0] + 1 - alpha ** 2 + beta
+    return points, wm, wc
+
+
+def unscented_variances(spec, scenario, outputs):
+    """The unscented transform's covariance of the state at every t, read through each output."""
+    names = spec.state_names
+    laws = dict(spec.initial)
+    mean = np.array([law_mean_variance(laws[n])[0] if n in laws else 0.0 for n in names])
+    cov = np.diag([law_mean_variance(laws[n])[1] if n in laws else 0.0 for n in names])
+    noise = [law_mean_variance(law) for _, law in spec.disturbances]
+    n, d = len(names), len(noise)
+    constants = {name: float(value) for name, value in spec.constants}
+    variance = np.empty((scenario.steps + 1, len(outputs)))
+
+    def read(mean, cov):
+        points, wm, wc = _sigma_points(mean, cov)
+        state = {name: points[:, i] for i, name in enumerate(names)}
+        out = []
+        for name in outputs:
+            y = lifted_value(state, name)
+            mu = wm @ y
+            out.append(wc @ (y - mu) ** 2)
+        return out
+
+    variance[0] = read(mean, cov)
+    for t in range(scenario.steps):
+        augmented_mean = np.concatenate([mean, [m for m, _ in noise]])
+        augmented_cov = np.zeros((n + d, n + d))
+        augmented_cov[:n, :n] = cov
+        augmented_cov[n:, n:] = np.diag([v for _, v in noise])
+        points, wm, wc = _sigma_points(augmented_mean, augmented_cov)
+        env = dict(constants)
+        env.update({name: points[:, i] for i, name in enumerate(names)})
+        env.update({name: points[:, n + k] for k, name in enumerate(spec.disturbance_names)})
+        env.update(scenario.input_row(spec, t))
+        moved = np.stack([np.broadcast_to(evaluate(s.update.expr, env), (len(points),)) for s in spec.states],
+                         axis=1)
+        mean = wm @ moved
+        centred = moved - mean
+        cov = (wc[:, None] * centred).T @ centred
+        variance[t + 1] = read(mean, cov)
+    return variance
+
+
+def relative(estimate, reference):
+    with np.errstate(divide="ignore", invalid="ignore"):     # a variance 0 at t = 1 (a point start) is skipped
+        return np.where(reference > 0, np.abs(estimate / np.where(reference > 0, reference, 1.0) - 1), np.nan)
+
+
+def run_system(name: str, samples: int, seed: int, orders=ORDERS) -> dict:
+    inputs, outputs, ratio_goal = SYSTEMS[name]
+    spec = load_spec(str(ROOT / "specs" / "approximate" / f"{name}.yaml"))
+    rows = np.array([[inputs[i] for i in spec.inputs]] * STEPS) if spec.inputs else None
+    scenario = Scenario(STEPS, rows)
+    started = time.perf_counter()
+    mc, mc_error = monte_carlo(spec, scenario, outputs, samples, seed)
+    print(f"\n{name}: outputs {', '.join(outputs)}; Monte Carlo {samples} paths in {time.perf_counter() - started:.1f} s "
+          f"(relative standard error of the variances at t = {STEPS}: "
+          + ", ".join(f"{e:.2%}" for e in mc_error) + ")")
+    methods = {}
+    for order in orders:
+        if order > ORDER_LIMIT.get(name, order):
+            print(f"  normal closure K = {order}: skipped (above this system's ORDER_LIMIT, see the source)")
+            continue
+        variances, info = closure_variances(spec, scenario, outputs, order)
+        if variances is None:
+            print(f"  normal closure K = {order}: not compiled ({info})")
+            continue
+        seconds, size = info
+        print(f"  normal closure K = {order}: {size} moments, compiled in {seconds:.2f} s")
+        methods[f"closure K={order}"] = variances
+    methods["linearisation"] = linearised_variances(spec, scenario, outputs)
+    methods["unscented"] = unscented_variances(spec, scenario, outputs)
+    print(f"  relative error of the variances, at t = {STEPS} | worst over t = 1..{STEPS}:")
+    worst = {}
+    for label, variances in methods.items():
+        at_end = relative(variances[-1], mc[-1])
+        over = np.nanmax(relative(variances[1:], mc[1:]), axis=0)
+        over = np.where(np.isfinite(over), over, np.inf)
+        worst[label] = (at_end, over)
+        cells = "  ".join(f"{o}: {e:8.3%} | {w:8.3%}" for o, e, w in zip(outputs, at_end, over))
+        print(f"    {label:<16} {cells}")
+    result = {"name": name, "worst": worst, "ratio_goal": ratio_goal, "outputs": outputs}
+    if "closure K=4" in worst:
+        k4 = float(np.max(worst["closure K=4"][1]))
+        lin = float(np.max(worst["linearisation"][1]))
+        ukf = float(np.max(worst["unscented"][1]))
+        if ratio_goal:
+            print(f"  goal: K = 4 worst / linearisation worst = {k4 / lin:.3f} (goal <= 0.2), "
+                  f"K = 4 worst / unscented worst = {k4 / ukf:.3f} (goal <= 0.5)")
+        else:
+            print(f"  goal: K = 4 worst over 50 steps = {k4:.3%} (goal <= 2 %), linearisation {lin:.3%}, "
+                  f"unscented {ukf:.3%}")
+    return result
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=1_000_000)
+    parser.add_argument("--seed", type=int, default=2026)
+    parser.add_argument("--systems", nargs="+", default=list(SYSTEMS), choices=list(SYSTEMS))
+    parser.add_argument("--orders", nargs="+", type=int, default=list(ORDERS))
+    args = parser.parse_args(argv)
+    print(f"bench_closure: {args.samples} Monte Carlo paths, {STEPS} steps, orders {', '.join(map(str, args.orders))}")
+    for name in args.systems:
+        run_system(name, args.samples, args.seed, tuple(args.orders))
+
+
+if __name__ == "__main__":
+    main()
