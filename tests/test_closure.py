@@ -289,7 +289,7 @@ def test_every_example_validates_and_says_what_it_approximates(path):
     from treeringc.frontend.yamltree import parse_yaml
     data = path.read_bytes()
     assert schema_errors(spec_schema(), yaml12_data(parse_yaml(data, path.name))) == []
-    text = data.decode().replace("order: 4}", "order: 2}")      # order 2 keeps this test fast
+    text = data.decode().replace("order: 4", "order: 2")      # order 2 keeps this test fast
     system = system_of(text)
     assert system.approximate and system.closure.closed
     angles_driven_by_states = ("pendulum_noisy", "bicycle_random_speed", "planar_quadrotor")
@@ -304,12 +304,12 @@ def test_every_example_validates_and_says_what_it_approximates(path):
 def test_a_random_angle_increment_is_refused_without_a_closure():
     text = (ROOT / "specs" / "approximate" / "pendulum_noisy.yaml").read_text()
     with pytest.raises(SpecError, match="'omega' is a polynomial state inside the update of angle state 'theta'"):
-        system_of(text.replace("closure: {method: normal, order: 4}\n", ""))
+        system_of("\n".join(line for line in text.splitlines() if not line.startswith("closure:")))
 
 
 def test_the_taylor_truncation_is_the_series_of_cos_and_sin():
     """One step of cos(theta') from a point start (every central moment 0) is cos(theta + r) to the truncation."""
-    text = (ROOT / "specs" / "approximate" / "pendulum_noisy.yaml").read_text().replace("order: 4}", "order: 2}")
+    text = (ROOT / "specs" / "approximate" / "pendulum_noisy.yaml").read_text().replace("order: 4", "order: 2")
     system = system_of(text)
     from treeringc.tools.verify import generated_source, load_module
     module = load_module(generated_source(system), "pendulum_taylor")

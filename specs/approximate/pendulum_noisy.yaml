@@ -3,9 +3,9 @@ name: pendulum_noisy
 description: >
   A damped pendulum with a noisy torque, Euler-stepped with dt = 0.05 (g/L = 9.81/1): the angle's increment
   dt*omega depends on the random rate omega, which no finite moment set closes exactly. It opts in to the normal
-  closure at order 4; cos/sin of the increment are Taylor polynomials of degree 4 (the angle itself is exact).
+  closure at order 4; cos/sin of the increment are Taylor polynomials of degree 2 (the angle itself is exact).
 central: true
-closure: {method: normal, order: 4}
+closure: {method: normal, order: 4, taylor: 2}   # taylor 2: the degree-4 expansion takes minutes to compile
 states:
   theta: theta + 0.05*omega
   omega: omega - 0.05*9.81*sin(theta) - 0.05*0.1*omega + w

@@ -129,7 +129,7 @@ class _Lifter:
         self.dist_atoms: Dict[DisturbanceAtom, sympy.Symbol] = {}
         self.input_atoms: Dict[InputAtom, sympy.Symbol] = {}
         # an approximate closure expands random angle increments (None: exact, which refuses them)
-        self.taylor_degree = increment_degree(spec.closure.order) if spec.closure is not None else None
+        self.taylor_degree = increment_degree(spec.closure) if spec.closure is not None else None
         self.truncations: List[str] = []
 
     # --- angle detection -------------------------------------------------------------------------

@@ -4,7 +4,7 @@ An angle driven by a random polynomial state (the pendulum's theta: theta + dt*o
 theta + dt*v*tan(delta)/L with a random speed v) has no finite exact closure: cos(theta + dt*omega) =
 cos(theta) cos(dt*omega) - sin(theta) sin(dt*omega), and cos(dt*omega) is no polynomial in omega. With an
 approximate closure (`closure:` in the spec, order K) the lift writes cos(r) and sin(r) of that random
-increment r as their Taylor polynomials of degree N = min(K, 2) about r = 0,
+increment r as their Taylor polynomials of degree N (`taylor: N`, by default K) about r = 0,
 
     cos(r) ~ sum_{j even <= N} (-1)^(j/2) r^j / j!,    sin(r) ~ sum_{j odd <= N} (-1)^((j-1)/2) r^j / j!,
 
@@ -20,15 +20,13 @@ from typing import Iterable, Tuple
 import sympy
 
 
-# The Taylor degree: the closure's order, at most MAX_DEGREE. Each degree multiplies the terms of every
-# power of the angle's update that TreeRing expands (the pendulum at closure order 4: degree 4 takes over a
-# minute, 3 about 13 s, 2 about 5 s of CPU), while the remainder |r|^3/6 of a per-step increment
-# r = dt*omega ~ 0.05 is ~2e-5 of r.
-MAX_DEGREE = 2
-
-
-def increment_degree(order: int) -> int:
-    return min(order, MAX_DEGREE)
+def increment_degree(closure) -> int:
+    """The Taylor degree: the spec's `taylor: N`, by default the closure's order K. Each degree multiplies the
+    terms of every power of the angle's update that TreeRing expands (the pendulum at K = 4: N = 4 takes
+    over a minute, 3 about 13 s, 2 about 5 s of CPU), while a low degree's remainder accumulates over the steps
+    (the random-speed bicycle at K = 4: N = 2 misses the position variances by up to 4.5 %, N = 4 by 0.4 %,
+    within the Monte Carlo's noise; bench/bench_closure.py)."""
+    return closure.taylor if closure.taylor is not None else closure.order
 
 
 def is_increment_term(term: sympy.Expr, random_symbols: Iterable[sympy.Symbol], angles, states) -> bool:

@@ -15,7 +15,8 @@ from .spec_types import CLOSURE_KEYS, CLOSURE_METHODS, ClosureDef
 
 
 def read_closure(entry) -> Optional[ClosureDef]:
-    """`closure: {method: M, order: K}`; None for no key or `method: exact` (then `order` is not read)."""
+    """`closure: {method: M, order: K, taylor: N}` (N optional); None for no key or `method: exact` (then the
+    other keys are not read)."""
     if entry is None:
         return None
     node = as_mapping(entry[1], "closure")
@@ -31,13 +32,22 @@ def read_closure(entry) -> Optional[ClosureDef]:
         raise SpecError(node.location, f"closure method '{method}' needs an order",
                         "add `order: K` (K >= 2: central moments up to order K are propagated, those above "
                         "are expressed through them)")
-    order_node = as_scalar(found["order"][1], "the closure order")
-    text = order_node.value.strip()
-    if order_node.quoted or not text.isdigit():
-        raise SpecError(order_node.location, f"the closure order must be an integer, not '{order_node.value}'",
-                        "order: K with K >= 2")
-    order = int(text)
+    order = _integer(found["order"][1], "the closure order", "order: K with K >= 2")
     if order < 2:
-        raise SpecError(order_node.location, f"closure order {order} is below 2",
+        raise SpecError(found["order"][1].location, f"closure order {order} is below 2",
                         "an approximate closure keeps at least the covariance: order >= 2")
-    return ClosureDef(method, order, node.location, method_node.location)
+    taylor = None
+    if "taylor" in found:
+        taylor = _integer(found["taylor"][1], "the Taylor degree", "taylor: N with N >= 1")
+        if taylor < 1:
+            raise SpecError(found["taylor"][1].location, f"Taylor degree {taylor} is below 1",
+                            "taylor: N >= 1 (the degree of cos/sin of a random angle increment)")
+    return ClosureDef(method, order, node.location, method_node.location, taylor)
+
+
+def _integer(node, what: str, hint: str) -> int:
+    scalar = as_scalar(node, what)
+    text = scalar.value.strip()
+    if scalar.quoted or not text.isdigit():
+        raise SpecError(scalar.location, f"{what} must be an integer, not '{scalar.value}'", hint)
+    return int(text)

@@ -16,7 +16,8 @@ from typing import Dict, List
 from ..laws.distributions import FAMILIES
 from .names import (C_HEADERS, CXX_GLOBAL_NAMES, GRAMMAR_NAMES, MAX_NAME_LENGTH, POSIX_HEADERS, PREDEFINED_MACROS,
                     PYTHON_MODULES, RESERVED_FIXED, STATE_RESERVED)
-from .spec import CLOSURE_METHODS, DISCRETISATIONS, FORMAT_VERSION, FORMS, REQUIRED_KEYS, TIME_KEYS, TOP_LEVEL_KEYS
+from .spec import (CLOSURE_METHODS, DISCRETISATIONS, FORMAT_VERSION, FORMS, REQUIRED_KEYS, TIME_KEYS,
+                   TOP_LEVEL_KEYS)
 
 SCHEMA_ID = "https://treeringc.github.io/schema/spec-v1.json"
 
@@ -56,7 +57,7 @@ _DESCRIPTIONS = {
     "central": "true: propagate means and central moments, exact far from the origin (default false: raw "
                "moments). The CLI's --central/--raw overrides it.",
     "closure": "An opt-in approximate moment closure (docs/closure.md): {method: exact | zero | normal | "
-               "lognormal | gamma, order: K}. exact (the default) completes the basis or refuses; the others "
+               "lognormal | gamma, order: K, taylor: N}. exact (the default) completes the basis or refuses; the others "
                "propagate central moments up to order K and express those above through them, labelled in "
                "every output.",
 }
@@ -193,7 +194,8 @@ def spec_schema() -> dict:
         "form": {"enum": list(FORMS)},
         "central": {"type": "boolean"},
         "closure": {"type": "object", "required": ["method"], "additionalProperties": False, "properties": {
-            "method": {"enum": list(CLOSURE_METHODS)}, "order": {"type": "integer", "minimum": 2}}},
+            "method": {"enum": list(CLOSURE_METHODS)}, "order": {"type": "integer", "minimum": 2},
+            "taylor": {"type": "integer", "minimum": 1}}},
     }
     assert tuple(properties) == TOP_LEVEL_KEYS, "every top-level key of the loader has a schema"
     for key, text in _DESCRIPTIONS.items():

@@ -27,7 +27,7 @@ REQUIRED_KEYS = ("treeringc", "name", "states", "moments")
 CONSTRAINT_KEYWORDS = ("m", "name", "method", "params")
 DISCRETISATIONS = ("exact", "euler-maruyama")
 TIME_KEYS = ("continuous", "dt", "discretise")
-CLOSURE_KEYS = ("method", "order")
+CLOSURE_KEYS = ("method", "order", "taylor")
 # exact: TreeRing's complete basis or a refusal; the others close central moments above the order
 CLOSURE_METHODS = ("exact", "zero", "normal", "lognormal", "gamma")
 
@@ -108,6 +108,7 @@ class ClosureDef:
     order: int                  # K >= 2: central moments up to order K are propagated
     location: Location          # the `closure:` mapping
     method_location: Location
+    taylor: Optional[int] = None  # the degree of random angle increments' Taylor polynomials (None: the order)
 
 
 @dataclass(frozen=True)
