@@ -22,7 +22,8 @@ from ..escape import c_str as c_string
 from . import c_coefficients, c_table
 from .c_starts import conversions, gaussian_start, point_start, point_start_table
 from .c_step import CoefficientNames, StepLayout, balanced_lines, part_data  # noqa: F401 - balanced_lines for tests
-from .terms import TermPrinter, batch_block, comment_lines, constraint_data, exponential_data, stamp
+from .terms import (TermPrinter, batch_block, closure_label, comment_lines, constraint_data, exponential_data,
+                    stamp)
 
 
 class CFamilyTerms(TermPrinter):
@@ -161,12 +162,8 @@ def _closure_data(system: MomentSystem) -> Optional[dict]:
     if not system.approximate:
         return None
     closure = system.closure
-    rows = [f"  {name} = {text}" for name, text in closure.closed] or ["  (none: no term read a moment above it)"]
-    rows += [f"  truncated: {text}" for text in closure.truncations]
-    text = (closure.summary[0].upper() + closure.summary[1:] + ". The moments are an approximation, not exact: "
-            "check a trajectory with the check_closure function. The central moments closed, and what replaced them in the step:")
-    return {"method": closure.method, "order": closure.order, "paragraph": comment_lines(text, 96),
-            "rows": [line for row in rows for line in comment_lines(row, 96)],
+    paragraph, rows = closure_label(closure, "  ", "check a trajectory with the check_closure function")
+    return {"method": closure.method, "order": closure.order, "paragraph": paragraph, "rows": rows,
             "variances": list(closure.variances), "count": system.n_moments}
 
 

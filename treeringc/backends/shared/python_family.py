@@ -14,8 +14,8 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from ...ir.types import MomentSystem
 from ...options import Options
-from .terms import (TermPrinter, comment_lines, constraint_data, exponential_data, phase_text, program_lines, stamp,
-                    sum_lines)
+from .terms import (TermPrinter, closure_label, comment_lines, constraint_data, exponential_data, phase_text,
+                    program_lines, stamp, sum_lines)
 
 
 class PythonPrinter(PythonCodePrinter, TermPrinter):
@@ -197,17 +197,12 @@ def _closure_data(system: MomentSystem, checked: bool) -> Optional[dict]:
     if not system.approximate:
         return None
     closure = system.closure
-    rows = [f"    {name} = {text}" for name, text in closure.closed] or ["    (none: no term read a moment above it)"]
-    rows += [f"    truncated: {text}" for text in closure.truncations]
-    paragraph = (closure.summary[0].upper() + closure.summary[1:] + ". The moments are an approximation, not "
-                 + ("exact: `propagate` checks every step with `check_closure`" if checked else "exact: call "
-                    "`check_closure(trajectory)` on what `propagate` returns (outside jax.jit)")
-                 + ", which raises a ValueError naming the step and moment where a variance turns negative or a "
-                 "moment is not finite. The central moments "
-                 "closed, and what replaced them in the step (CLOSURE):")
-    return {"method": closure.method, "order": closure.order, "closed": closure.closed,
-            "paragraph": comment_lines(paragraph, 96), "variances": list(closure.variances),
-            "rows": [line for row in rows for line in comment_lines(row, 96)]}
+    how = ("`propagate` checks every step with `check_closure`" if checked else "call `check_closure(trajectory)` "
+           "on what `propagate` returns (outside jax.jit)")
+    paragraph, rows = closure_label(closure, "    ", how + ", which raises a ValueError naming the step and moment "
+                                    "where a variance turns negative or a moment is not finite (CLOSURE lists them)")
+    return {"method": closure.method, "order": closure.order, "closed": closure.closed, "paragraph": paragraph,
+            "variances": list(closure.variances), "rows": rows}
 
 
 def _example_start(system: MomentSystem) -> str:

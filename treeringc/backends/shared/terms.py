@@ -238,3 +238,14 @@ def _keep_differences(outputs):
 
     protected = [(name, protect(sympy.factor_terms(expr))) for name, expr in outputs]
     return protected, tuple(names.values())
+
+
+def closure_label(closure, indent: str, how_to_check: str):
+    """An approximate closure's label as comment lines (96 columns): the paragraph (what it closed and how a
+    trajectory is checked, `how_to_check`) and one row per closed moment and per Taylor truncation."""
+    rows = [f"{indent}{name} = {text}" for name, text in closure.closed] or [
+        f"{indent}(none: no term read a moment above it)"]
+    rows += [f"{indent}truncated: {text}" for text in closure.truncations]
+    paragraph = (closure.summary[0].upper() + closure.summary[1:] + ". The moments are an approximation, not "
+                 f"exact: {how_to_check}. The central moments closed, and what replaced them in the step:")
+    return comment_lines(paragraph, 96), [line for row in rows for line in comment_lines(row, 96)]
