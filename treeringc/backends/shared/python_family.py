@@ -241,17 +241,18 @@ SUM_CHUNK = 400
 
 def _columns(names, sums, printer) -> list:
     """Per column of a function that returns one value per moment: `index`, `name`, the lines of its sum."""
-    return [{"index": k, "name": names[k], "lines": _chunked(sum_lines(terms, printer))}
-            for k, terms in enumerate(sums)]
+    return [{"index": k, "name": names[k], "lines": _sum_lines(terms, printer)} for k, terms in enumerate(sums)]
 
 
-def _chunked(lines: list) -> list:
-    if len(lines) <= LONGEST_SUM:
-        return lines
+def _sum_lines(terms, printer) -> list:
+    """sum_lines, with a sum of more than LONGEST_SUM terms printed as parenthesised sums of SUM_CHUNK terms
+    each (a chunk's terms grouped by their atoms as sum_lines groups them, so no group grows past a chunk)."""
+    if len(terms) <= LONGEST_SUM:
+        return sum_lines(terms, printer)
     out = []
-    for start in range(0, len(lines), SUM_CHUNK):
+    for start in range(0, len(terms), SUM_CHUNK):
         out.append("(" if start == 0 else "+ (")
-        out += [f"    {line}" for line in lines[start:start + SUM_CHUNK]]
+        out += [f"    {line}" for line in sum_lines(terms[start:start + SUM_CHUNK], printer)]
         out.append(")")
     return out
 
