@@ -1,13 +1,13 @@
 # yaml-language-server: $schema=../../docs/spec.schema.json
 # The kinematic bicycle with its speed a random state (a noisy speed loop, not a commanded input): the heading
 # increment dt*v*tan(delta)/L then depends on a random state, which no finite moment set closes exactly. It
-# opts in to the normal closure at order 2; cos/sin of the increment are Taylor polynomials (the heading
+# opts in to the normal closure at order 4; cos/sin of the increment are Taylor polynomials (the heading
 # itself stays exact through its cos/sin).
 treeringc: 1
 name: bicycle_random_speed
 description: Kinematic bicycle whose speed is a noisy state tracking a commanded speed; steering commanded.
 central: true
-closure: {method: normal, order: 2}
+closure: {method: normal, order: 4}
 constants: {dt: 0.1, L: 2.7}
 inputs: [v_ref, delta]
 states:

@@ -1,13 +1,13 @@
 # yaml-language-server: $schema=../../docs/spec.schema.json
 # A planar quadrotor whose pitch phi moves with a random angular-rate state om (a noisy, damped rate loop):
 # phi: phi + dt*om depends on a random state, which no finite moment set closes exactly. The thrust acts
-# through sin/cos(phi). It opts in to the normal closure at order 2; cos/sin of the pitch increment are Taylor
+# through sin/cos(phi). It opts in to the normal closure at order 4; cos/sin of the pitch increment are Taylor
 # polynomials (the pitch itself stays exact through its cos/sin).
 treeringc: 1
 name: planar_quadrotor
 description: Planar quadrotor, thrust T through the pitch phi, pitch rate om a damped noisy state.
 central: true
-closure: {method: normal, order: 2}
+closure: {method: normal, order: 4}
 constants: {dt: 0.05, g: 9.81}
 inputs: [T]
 states:
