@@ -343,3 +343,23 @@ def test_verify_reports_relative_errors_and_flags_a_breakdown():
     broken = verify.run(spec, system, Scenario(30), 2_000, 5, module=module)
     assert not broken.passed and "broke down at step 0: C[x^2] is -0.0001" in broken.closure.breakdown
     assert "FAIL: the approximate closure broke down" in verify.format_report(broken)
+
+
+# --- composition -----------------------------------------------------------------------------------------
+
+def test_parameters_constraints_and_gaussian_starts_compose(tmp_path):
+    """Run-time parameters give the folded system's numbers; a constraint and the normal start read the closed
+    moments like any others."""
+    parametric = (logistic(order=4).replace("x: x + 0.1*x*(1 - x) + w", "x: x + r*x*(1 - x) + w")
+                  .replace("{dist: normal, std: 0.02}", "{dist: normal, std: s}")
+                  .replace("central: true\n", "central: true\nparameters: {r: 0.1, s: 0.02}\n")
+                  + "constraints:\n  high: {violated_if: \"x - 1.1 > 0\"}\n")
+    folded = import_generated(system_of(logistic(order=4)), tmp_path)
+    module = import_generated(system_of(parametric), tmp_path)
+    expected = folded.propagate(folded.initial_moments(), 20)
+    assert np.allclose(module.propagate(module.initial_moments(), 20), expected, rtol=1e-13, atol=1e-17)
+    wider = module.propagate(module.initial_moments(), 20, params={"r": 0.1, "s": 0.04})
+    assert wider[-1, 1] > expected[-1, 1]
+    assert np.allclose(module.initial_moments_gaussian([0.3], [[0.03 ** 2]]), folded.initial_moments())
+    mean, variance = module.constraint_moments(expected[-1], "high")
+    assert mean == pytest.approx(expected[-1, 0] - 1.1) and variance == pytest.approx(expected[-1, 1])
