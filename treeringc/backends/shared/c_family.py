@@ -14,6 +14,7 @@ The printer decides every spelling (literals, powers, function names, the scalar
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Optional
 
 from ...ir.types import MomentSystem
 from ...options import Options
@@ -21,7 +22,8 @@ from ..escape import c_str as c_string
 from . import c_coefficients, c_table
 from .c_starts import conversions, gaussian_start, point_start, point_start_table
 from .c_step import CoefficientNames, StepLayout, balanced_lines, part_data  # noqa: F401 - balanced_lines for tests
-from .terms import TermPrinter, batch_block, comment_lines, constraint_data, exponential_data, stamp
+from .terms import (TermPrinter, batch_block, closure_label, comment_lines, constraint_data, exponential_data,
+                    stamp)
 
 
 class CFamilyTerms(TermPrinter):
@@ -150,8 +152,19 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "constraint_names": [c_string(c.name) for c in system.constraints],
         "operations": operations,
         "central": system.central,
+        "closure": _closure_data(system),
         **conversions(system, printer),
     }
+
+
+def _closure_data(system: MomentSystem) -> Optional[dict]:
+    """An approximate closure's label (the header comment, NAME_CLOSURE) and what check_closure checks."""
+    if not system.approximate:
+        return None
+    closure = system.closure
+    paragraph, rows = closure_label(closure, "  ", "check a trajectory with the check_closure function")
+    return {"method": closure.method, "order": closure.order, "paragraph": paragraph, "rows": rows,
+            "variances": list(closure.variances), "count": system.n_moments}
 
 
 def _exponential_part(layout: StepLayout, printer: TermPrinter, function_name) -> dict:

@@ -14,8 +14,8 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from ...ir.types import MomentSystem
 from ...options import Options
-from .terms import (TermPrinter, comment_lines, constraint_data, exponential_data, phase_text, program_lines, stamp,
-                    sum_lines)
+from .terms import (TermPrinter, closure_label, comment_lines, constraint_data, exponential_data, phase_text,
+                    program_lines, stamp, sum_lines)
 
 
 class PythonPrinter(PythonCodePrinter, TermPrinter):
@@ -89,7 +89,9 @@ class ArrayLibrary:
     values its callers checked (JAX checks outside the trace). `array_type`: what the public functions return
     (their type hints). `file_name`: the module's file name (options.TARGETS), whose stem the docstring's
     example imports. `cancellation_warning`: the raw covariance warns when it cancels digits (numpy; JAX
-    runs traced and cannot), which makes CANCELLATION_LIMIT public."""
+    runs traced and cannot), which makes CANCELLATION_LIMIT public. `propagate_checks_closure`: an approximate
+    system's `propagate` raises where the closure broke down (numpy; JAX's is traced, so the caller calls
+    check_closure on the result)."""
 
     printer: PythonPrinter
     program_printer: ProgramPrinter
@@ -99,6 +101,7 @@ class ArrayLibrary:
     array_type: str
     file_name: str
     cancellation_warning: bool
+    propagate_checks_closure: bool = False
 
 
 def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> dict:
@@ -139,6 +142,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "stamp": stamp(system, options, tag=library.stamp_tag),
         "description": comment_lines(system.description, 96),
         "notes": [line for note in system.notes for line in comment_lines(note, 96)],
+        "closure": _closure_data(system, library.propagate_checks_closure),
         "n_moments": system.n_moments,
         "array_module": printer.array_module,
         "atoms": atoms,
@@ -188,6 +192,19 @@ def _step_program(system: MomentSystem, library: ArrayLibrary, input_at: str) ->
     return lines
 
 
+def _closure_data(system: MomentSystem, checked: bool) -> Optional[dict]:
+    """An approximate closure's label (docstring, CLOSURE, check_closure); None for an exact system."""
+    if not system.approximate:
+        return None
+    closure = system.closure
+    how = ("`propagate` checks every step with `check_closure`" if checked else "call `check_closure(trajectory)` "
+           "on what `propagate` returns (outside jax.jit)")
+    paragraph, rows = closure_label(closure, "    ", how + ", which raises a ValueError naming the step and moment "
+                                    "where a variance turns negative or a moment is not finite (CLOSURE lists them)")
+    return {"method": closure.method, "order": closure.order, "closed": closure.closed, "paragraph": paragraph,
+            "variances": list(closure.variances), "rows": rows}
+
+
 def _example_start(system: MomentSystem) -> str:
     """The start of the docstring's example: the spec's laws, with a point 0.0 for each state that has none."""
     lawless = [system.declared_states[i] for law in system.initial_units if law.law is None for i in law.states]
@@ -198,6 +215,7 @@ def _exports(system: MomentSystem, library: ArrayLibrary) -> list:
     """`__all__`: the public constants and functions the module templates write for this system."""
     names = ["COORDINATES", "STATES", "INPUTS", "DECLARED_STATES", "MOMENTS", "INDEX"]
     names += ["RAW_MOMENTS"] if system.central else []
+    names += ["CLOSURE", "check_closure"] if system.approximate else []
     names += ["DISTURBANCE_MOMENTS"] if system.disturbance_moments else []
     names += ["PARAMETERS", "DEFAULT_PARAMETERS"] if system.parameters else []
     names += ["DT"] if system.time_step is not None else []
@@ -214,9 +232,29 @@ def _exports(system: MomentSystem, library: ArrayLibrary) -> list:
     return names
 
 
+# Python compiles `a + b + c + ...` as a left-nested tree, and past about a thousand terms its compiler
+# recurses too deep (an approximate closure's updates reach thousands): longer sums are parenthesised in
+# chunks. Shorter sums, every exact system's so far, print as before.
+LONGEST_SUM = 1000
+SUM_CHUNK = 400
+
+
 def _columns(names, sums, printer) -> list:
     """Per column of a function that returns one value per moment: `index`, `name`, the lines of its sum."""
-    return [{"index": k, "name": names[k], "lines": sum_lines(terms, printer)} for k, terms in enumerate(sums)]
+    return [{"index": k, "name": names[k], "lines": _sum_lines(terms, printer)} for k, terms in enumerate(sums)]
+
+
+def _sum_lines(terms, printer) -> list:
+    """sum_lines, with a sum of more than LONGEST_SUM terms printed as parenthesised sums of SUM_CHUNK terms
+    each (a chunk's terms grouped by their atoms as sum_lines groups them, so no group grows past a chunk)."""
+    if len(terms) <= LONGEST_SUM:
+        return sum_lines(terms, printer)
+    out = []
+    for start in range(0, len(terms), SUM_CHUNK):
+        out.append("(" if start == 0 else "+ (")
+        out += [f"    {line}" for line in sum_lines(terms[start:start + SUM_CHUNK], printer)]
+        out.append(")")
+    return out
 
 
 def _law_units(system: MomentSystem, printer) -> list:

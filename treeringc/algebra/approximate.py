@@ -1,0 +1,210 @@
+"""Approximate moment closures (opt-in, `closure:` in the spec): central moments above an order K expressed
+through the central moments up to K.
+
+Takes the method and order of the spec's `ClosureDef`, the requested moments (never closed) and the central
+algebra (which splits a central moment into independent factors, or finds it structurally zero); gives a
+`ClosureRule`, which TreeRing (treeringc/algebra/treering.py, `Shape.approximate`) asks for each product of
+moment factors of a term: either None (every factor is kept, or joins the basis as in an exact completion),
+or the sum of products of kept factors that replaces it. Every rule is polynomial in the kept central moments,
+so the closed step is still a sum of coefficient * product of moments, which every printer renders as today.
+
+- zero (central-moment neglect): C[beta] = 0 for |beta| > K.
+- normal (cumulant neglect, MomentClosure.jl's "normal" at order K): every joint cumulant of order > K is 0,
+  and C[beta] is the moment of that truncated cumulant series: C[beta] = beta! [t^beta] exp(kappa_K(t)),
+  kappa_K(t) = log(1 + sum_{2 <= |a| <= K} C[a] t^a / a!) truncated at total order K (computed by the
+  moment-cumulant recursion, in integers). At K = 2 this is
+  Isserlis' theorem from the covariance (C[x^4] = 3 C[x^2]^2, odd orders 0).
+- lognormal, gamma: their closed moments are rational functions of the kept ones (ratios E[x^2]/E[x]^2),
+  which a polynomial step cannot hold; they are refused (treeringc/pipeline.py says why).
+
+The rule is a cache over the exponent tuples it has seen, so that `closed` lists what the completion closed.
+"""
+from __future__ import annotations
+
+from math import comb
+from typing import Callable, Dict, Iterable, List, Optional, Tuple
+
+Exponents = Tuple[int, ...]
+Expression = Tuple[Tuple[int, Tuple[Exponents, ...]], ...]   # sum of integer * product of C[a]
+POLYNOMIAL_METHODS = ("zero", "normal")
+
+
+class ClosureRule:
+    """Which central moments an approximate closure replaces, and by what."""
+
+    def __init__(self, method: str, order: int, requested: Iterable[Exponents],
+                 central_factors: Callable[[Exponents], Optional[Tuple[Exponents, ...]]]):
+        if method not in POLYNOMIAL_METHODS:
+            raise ValueError(f"closure method {method!r} is not polynomial")
+        self.method, self.order = method, order
+        self.requested = frozenset(requested)
+        self.central_factors = central_factors
+        self._cache: Dict[Exponents, Optional[Expression]] = {}
+        self._cumulants = _Cumulants(order)
+        self._products: Dict[tuple, Optional[list]] = {}
+
+    def closes(self, exponents: Exponents) -> bool:
+        return sum(exponents) > self.order and exponents not in self.requested
+
+    def expression(self, exponents: Exponents) -> Optional[Expression]:
+        """C[exponents] as a sum of products of kept central moments (each split into independent factors);
+        None when the moment is kept."""
+        if not self.closes(exponents):
+            return None
+        found = self._cache.get(exponents, False)
+        if found is False:
+            found = self._cache[exponents] = self._derive(exponents)
+        return found
+
+    def __call__(self, factors: Tuple[Exponents, ...]) -> Optional[List[Tuple[int, Tuple[Exponents, ...]]]]:
+        """A term's moment factors (sorted) replaced: [(multiplier, sorted kept factors)], [] when the product
+        closes to 0; None when no factor is closed."""
+        if factors in self._products:
+            return self._products[factors]
+        result = None
+        if any(self.closes(f) for f in factors):
+            result = [(1, ())]
+            for f in factors:
+                parts = self.expression(f)
+                if parts is None:
+                    parts = ((1, (f,)),)
+                result = [(c * d, kept + more) for c, kept in result for d, more in parts]
+            merged: Dict[tuple, int] = {}
+            for c, kept in result:
+                key = tuple(sorted(kept))
+                merged[key] = merged.get(key, 0) + c
+            result = [(c, key) for key, c in merged.items() if c]
+        self._products[factors] = result
+        return result
+
+    @property
+    def closed(self) -> Tuple[Tuple[Exponents, Expression], ...]:
+        """Every central moment the completion closed, and its expression, in graded order."""
+        items = [(e, x) for e, x in self._cache.items() if x is not None]
+        return tuple(sorted(items, key=lambda item: (sum(item[0]), tuple(-v for v in item[0]))))
+
+    def _derive(self, beta: Exponents) -> Expression:
+        if self.method == "zero":
+            return ()
+        merged: Dict[tuple, int] = {}
+        for product, c in self._cumulants.moment(beta).items():
+            kept: List[Exponents] = []
+            for a in product:
+                parts = self.central_factors(a)
+                if parts is None:       # an independent component of order 1: a structural zero
+                    break
+                kept += parts
+            else:
+                key = tuple(sorted(kept))
+                merged[key] = merged.get(key, 0) + c
+        return tuple((c, key) for key, c in sorted(merged.items()) if c)
+
+
+# --- the cumulant-neglect expression, by the moment-cumulant recursion ---------------------------------
+# A polynomial in the central moments is {product (sorted tuple of exponents): int}; with M = exp(kappa),
+# d_i M = M d_i kappa gives mu_b = sum_{g <= b - e_i} binom(b - e_i, g) kappa_{g + e_i} mu_{b - e_i - g}
+# (i any index of b), integer throughout; central: kappa and mu of order 1 are 0.
+
+def normal_closure(beta: Exponents, order: int) -> Dict[Tuple[Exponents, ...], int]:
+    """C[beta] with every cumulant of order > `order` (and every first one) zero, as {product of central
+    moments C[a] (2 <= |a| <= order, a <= beta): integer coefficient}."""
+    return dict(_Cumulants(order).moment(tuple(beta)))
+
+
+class _Cumulants:
+    def __init__(self, order: int):
+        self.order = order
+        self.moments: Dict[Exponents, Dict[tuple, int]] = {}
+        self.cumulants: Dict[Exponents, Dict[tuple, int]] = {}
+
+    def moment(self, b: Exponents) -> Dict[tuple, int]:
+        total = sum(b)
+        if total == 0:
+            return {(): 1}
+        if total == 1:
+            return {}
+        if total <= self.order:
+            return {(b,): 1}
+        found = self.moments.get(b)
+        if found is None:
+            found = self.moments[b] = self._recursion(b, self.cumulant, include_last=True)
+        return found
+
+    def cumulant(self, a: Exponents) -> Dict[tuple, int]:
+        if not 2 <= sum(a) <= self.order:
+            return {}
+        found = self.cumulants.get(a)
+        if found is None:
+            # kappa_a = mu_a - (the recursion's terms other than kappa_a * mu_0)
+            found = {(a,): 1}
+            for key, c in self._recursion(a, self.cumulant, include_last=False).items():
+                found[key] = found.get(key, 0) - c
+            found = self.cumulants[a] = {k: c for k, c in found.items() if c}
+        return found
+
+    def _recursion(self, b: Exponents, cumulant, include_last: bool) -> Dict[tuple, int]:
+        i = next(k for k, e in enumerate(b) if e)
+        rest = b[:i] + (b[i] - 1,) + b[i + 1:]
+        out: Dict[tuple, int] = {}
+        for g in _below(rest):
+            if g == rest and not include_last:
+                continue
+            a = g[:i] + (g[i] + 1,) + g[i + 1:]
+            kappa = cumulant(a)
+            if not kappa:
+                continue
+            mu = self.moment(tuple(r - x for r, x in zip(rest, g)))
+            if not mu:
+                continue
+            scale = 1
+            for r, x in zip(rest, g):
+                scale *= comb(r, x)
+            for ka, ca in kappa.items():
+                for kb, cb in mu.items():
+                    key = tuple(sorted(ka + kb))
+                    out[key] = out.get(key, 0) + scale * ca * cb
+        return {k: c for k, c in out.items() if c}
+
+
+def _below(bound):
+    if not bound:
+        yield ()
+        return
+    for e in range(bound[0] + 1):
+        for rest in _below(bound[1:]):
+            yield (e,) + rest
+
+
+# --- what the positive-state closures would need -------------------------------------------------------
+
+SIGNED_FAMILIES = ("normal", "laplace")
+
+
+def negative_state(spec) -> Optional[Tuple[object, str]]:
+    """(location, reason) of a state the log-normal and gamma closures cannot describe because it can be
+    negative: no initial law, a law or a disturbance in its update with support below 0; None if none found."""
+    for state in spec.states:
+        law = spec.initial_law_of(state.name)
+        if law is None:
+            return state.name_location, f"state '{state.name}' has no initial law, so it may start negative"
+        if not hasattr(law, "family"):
+            return law.location, f"state '{state.name}' starts from a joint normal law, which reaches below 0"
+        if _reaches_below_zero(law):
+            return law.location, f"state '{state.name}' starts from {law.describe()}, which reaches below 0"
+        for name, noise in spec.disturbances:
+            if state.update.expr.has(spec.symbol(name)) and _reaches_below_zero(noise):
+                return state.update.location, (f"the update of state '{state.name}' reads the disturbance "
+                                               f"'{name}' ({noise.describe()}), which reaches below 0")
+    return None
+
+
+def _reaches_below_zero(law) -> bool:
+    if law.family in SIGNED_FAMILIES:
+        return True
+    if law.family == "uniform":
+        return bool(law["low"] < 0)
+    if law.family == "point":
+        return bool(law["value"] < 0)
+    if law.family == "discrete":
+        return any(bool(v < 0) for v in law["values"])
+    return False

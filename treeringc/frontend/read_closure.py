@@ -1,0 +1,53 @@
+"""The `closure:` key of a spec: an opt-in approximate moment closure.
+
+Takes the YAML entry of `closure:` (or None); gives a `ClosureDef` (method, order, where it was written), or
+raises a SpecError at the offending node. `exact` (the default, also when the key is absent) is today's
+behaviour: TreeRing completes the basis or refuses. The other methods are carried out by
+treeringc/algebra/approximate.py.
+"""
+from __future__ import annotations
+
+from typing import Optional
+
+from ..errors import SpecError, did_you_mean
+from .read_nodes import as_mapping, as_scalar, entries
+from .spec_types import CLOSURE_KEYS, CLOSURE_METHODS, ClosureDef
+
+
+def read_closure(entry) -> Optional[ClosureDef]:
+    """`closure: {method: M, order: K, taylor: N}` (N optional); None for no key or `method: exact` (then the
+    other keys are not read)."""
+    if entry is None:
+        return None
+    node = as_mapping(entry[1], "closure")
+    found = entries(node, CLOSURE_KEYS, "closure", ("method",))
+    method_node = as_scalar(found["method"][1], "the closure method")
+    method = method_node.value.strip()
+    if method not in CLOSURE_METHODS:
+        hint = did_you_mean(method, CLOSURE_METHODS) or "methods: " + ", ".join(CLOSURE_METHODS)
+        raise SpecError(method_node.location, f"unknown closure method '{method}'", hint)
+    if method == "exact":
+        return None
+    if "order" not in found:
+        raise SpecError(node.location, f"closure method '{method}' needs an order",
+                        "add `order: K` (K >= 2: central moments up to order K are propagated, those above "
+                        "are expressed through them)")
+    order = _integer(found["order"][1], "the closure order", "order: K with K >= 2")
+    if order < 2:
+        raise SpecError(found["order"][1].location, f"closure order {order} is below 2",
+                        "an approximate closure keeps at least the covariance: order >= 2")
+    taylor = None
+    if "taylor" in found:
+        taylor = _integer(found["taylor"][1], "the Taylor degree", "taylor: N with N >= 1")
+        if taylor < 1:
+            raise SpecError(found["taylor"][1].location, f"Taylor degree {taylor} is below 1",
+                            "taylor: N >= 1 (the degree of cos/sin of a random angle increment)")
+    return ClosureDef(method, order, node.location, method_node.location, taylor)
+
+
+def _integer(node, what: str, hint: str) -> int:
+    scalar = as_scalar(node, what)
+    text = scalar.value.strip()
+    if scalar.quoted or not text.isdigit():
+        raise SpecError(scalar.location, f"{what} must be an integer, not '{scalar.value}'", hint)
+    return int(text)
