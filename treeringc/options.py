@@ -9,17 +9,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-LANGUAGES = ("python", "c", "cpp", "jax")
+LANGUAGES = ("python", "c", "cpp", "jax", "casadi")
 # (template, output file name) of each target; the backends read their TEMPLATES from here
 TARGETS = {
     "python": (("module.py.jinja", "{name}.py"),),
     "c": (("header.h.jinja", "{name}.h"), ("source.c.jinja", "{name}.c")),
     "cpp": (("header.hpp.jinja", "{name}.hpp"),),
     "jax": (("module.py.jinja", "{name}_jax.py"),),   # not NAME.py: --lang python and --lang jax share -o
+    "casadi": (("module.py.jinja", "{name}_casadi.py"),),
 }
 # Targets that name themselves in the stamp, so that an up-to-date check never takes one target's file for
 # another's (an output named by -o may hold either Python module).
-STAMP_TAGS = {"jax": "jax"}
+STAMP_TAGS = {"jax": "jax", "casadi": "casadi"}
 FORMS = ("reduced", "unreduced")
 # How C and C++ steps are emitted: straight-line code, coefficient tables driven by a loop, or chosen by size
 STEP_STYLES = ("auto", "straight", "table")

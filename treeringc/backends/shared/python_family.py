@@ -106,26 +106,8 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
     `library.program_printer` the run-time programs."""
     printer = library.printer
     # in arrays (batches) and in Python floats (one trajectory): the step program first, then the atoms
-    atoms, scalar_atoms = _step_program(system, library, "u[..., {}]"), _step_program(system, library, "u[{}]")
-    for j, atom in enumerate(system.input_atoms):
-        if atom.stage == "prepare":
-            continue
-        if atom.kind == "computed":
-            atoms.append({"name": printer.atom(j), "value": atom.output, "text": atom.text})
-            scalar_atoms.append({"name": printer.atom(j), "value": atom.output, "text": atom.text})
-            continue
-        if atom.kind == "input":
-            value = f"u[..., {atom.phase[0][0]}]"
-        else:
-            value = (f"{printer.function_name(atom.kind)}("
-                     f"{phase_text(atom.phase, atom.offset, printer, lambda i: f'u[..., {i}]', atom.scales, atom.offset_atom)})")
-        atoms.append({"name": printer.atom(j), "value": value, "text": atom.text})
-        if atom.kind == "input":
-            scalar = f"u[{atom.phase[0][0]}]"
-        else:
-            phase = phase_text(atom.phase, atom.offset, printer, lambda i: f"u[{i}]", atom.scales, atom.offset_atom)
-            scalar = f"math.{atom.kind}({phase})"
-        scalar_atoms.append({"name": printer.atom(j), "value": scalar, "text": atom.text})
+    atoms = step_atoms(system, library, "u[..., {}]", printer.function_name)
+    scalar_atoms = step_atoms(system, library, "u[{}]", lambda kind: f"math.{kind}")
     updates = _columns(system.moments, system.updates, printer)
     atom_powers = sorted({(j, p) for terms in system.updates for t in terms for j, p in enumerate(t.input_powers)
                           if p > 1}) if library.scalar_fast_path else []
@@ -166,6 +148,25 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "exports": _exports(system, library),
         **_parameter_context(system, library),
     }
+
+
+def step_atoms(system: MomentSystem, library: ArrayLibrary, input_at: str, function) -> list:
+    """The assignments of the step's run-time atoms (name, value, text), its step program first: input i read as
+    `input_at.format(i)`, cos/sin called as `function(kind)` (np.cos, math.cos, ca.cos)."""
+    printer = library.printer
+    lines = _step_program(system, library, input_at)
+    for j, atom in enumerate(system.input_atoms):
+        if atom.stage == "prepare":
+            continue
+        if atom.kind == "computed":
+            value = atom.output
+        elif atom.kind == "input":
+            value = input_at.format(atom.phase[0][0])
+        else:
+            phase = phase_text(atom.phase, atom.offset, printer, input_at.format, atom.scales, atom.offset_atom)
+            value = f"{function(atom.kind)}({phase})"
+        lines.append({"name": printer.atom(j), "value": value, "text": atom.text})
+    return lines
 
 
 def _step_program(system: MomentSystem, library: ArrayLibrary, input_at: str) -> list:

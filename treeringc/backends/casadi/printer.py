@@ -1,0 +1,123 @@
+"""The CasADi backend: one module NAME_casadi.py whose functions build CasADi expressions and `casadi.Function`s
+(SX or MX alike), for nonlinear programs (casadi.Opti, nlpsol('ipopt')) and CasADi's own C code generation.
+
+Takes a MomentSystem and the Options; gives the dict casadi/module.py.jinja renders: the Python family's context
+(shared/python_family.py: the same update sums, constraint and start programs) spelled by `CasadiPrinter`
+(`ca.cos`, `ca.fmin`, `ca.if_else`, scalar entries `u[1]` instead of numpy's `u[..., 1]`). treeringc never imports
+casadi: the generated module does. A spec whose step CasADi cannot express as one symbolic expression is refused
+here, at compile time (`unsupported`).
+"""
+from __future__ import annotations
+
+from ...errors import Location, SpecError
+from ...ir.types import MomentSystem
+from ...options import STAMP_TAGS, TARGETS, Options
+from ..shared.python_family import ArrayLibrary, PythonPrinter, step_atoms
+from ..shared.python_family import context as family_context
+
+TEMPLATE_DIR = "casadi"
+TEMPLATES = TARGETS["casadi"]
+
+
+class CasadiPrinter(PythonPrinter):
+    """Updates and run-time programs over CasADi scalars (SX, MX or DM): every function from the `ca` namespace,
+    branches as `ca.if_else` (a symbolic condition has no Python truth value), |x| as `ca.fabs`."""
+
+    array_module = "ca"
+
+    def _module_format(self, fqn, register=True):
+        # PythonCodePrinter spells math.exp, math.expm1, math.atan2, math.sqrt ...: CasADi has each under its name
+        if fqn.startswith("math."):
+            fqn = "ca." + fqn[len("math."):]
+        return super()._module_format(fqn, register)
+
+    def _print_Abs(self, expr):
+        return f"ca.fabs({self._print(expr.args[0])})"
+
+    def _nested(self, name, args):
+        text = self._print(args[0])
+        for arg in args[1:]:
+            text = f"{name}({text}, {self._print(arg)})"
+        return text
+
+    def _print_Min(self, expr):
+        return self._nested("ca.fmin", expr.args)
+
+    def _print_Max(self, expr):
+        return self._nested("ca.fmax", expr.args)
+
+    def _print_sign(self, expr):
+        return f"ca.sign({self._print(expr.args[0])})"
+
+    def _print_sinc(self, expr):
+        # sin(x)/x with its limit 1 at 0; the divisor is made safe so the untaken branch is finite too
+        x = self._print(expr.args[0])
+        return f"ca.if_else({x} == 0, 1.0, ca.sin({x}) / ca.if_else({x} == 0, 1.0, {x}))"
+
+    def _print_Piecewise(self, expr):
+        text = None
+        for value, condition in reversed(expr.args):
+            if text is None:
+                text = self._print(value)   # the last branch is the `otherwise` (SymPy's condition True)
+                continue
+            text = f"ca.if_else({self._print(condition)}, {self._print(value)}, {text})"
+        return text
+
+    def _print_Exp1(self, expr):
+        return self.literal(2.718281828459045)
+
+    def _print_Pi(self, expr):
+        return self.literal(3.141592653589793)
+
+
+def library() -> ArrayLibrary:
+    """CasADi: no batch axes and no fast path; parameters are one column `p` (or a mapping), checked where they
+    are numbers."""
+    printer = CasadiPrinter()
+    return ArrayLibrary(printer=printer, program_printer=printer, stamp_tag=STAMP_TAGS["casadi"],
+                        scalar_fast_path=False, tables_check_params=False, array_type="ca.GenericMatrixCommon",
+                        file_name=TEMPLATES[0][1], cancellation_warning=False)
+
+
+def unsupported(system: MomentSystem) -> None:
+    """Refuse, at compile time, what the CasADi target cannot express, saying which feature and why."""
+    if system.exponential is not None:
+        raise SpecError(
+            Location(system.source_name, 1, 1),
+            "--lang casadi cannot express this spec's step: with `discretise: exact` and inputs inside the moment "
+            "ODE's matrix, the step is a matrix exponential taken at run time with a number of Taylor substeps "
+            "that depends on the inputs' size, which is no fixed symbolic expression",
+            hint="use --lang python, c, cpp or jax for this spec, or `discretise: euler`, or make the inputs enter "
+                 "the drift additively only (the exponential is then taken at compile time)")
+
+
+def context(system: MomentSystem, options: Options = Options()) -> dict:
+    """What casadi/module.py.jinja reads: the Python family's context with CasADi's spelling of the atoms."""
+    unsupported(system)
+    casadi = library()
+    data = family_context(system, options, casadi)
+    data["atoms"] = step_atoms(system, casadi, "u[{}]", casadi.printer.function_name)
+    data["n_inputs"] = len(system.inputs)
+    data["n_parameters"] = len(system.parameters)
+    data["casadi_exports"] = _exports(system)
+    return data
+
+
+def _exports(system: MomentSystem) -> list:
+    """`__all__` of the CasADi module."""
+    names = ["COORDINATES", "STATES", "INPUTS", "DECLARED_STATES", "MOMENTS", "INDEX", "N_MOMENTS", "N_INPUTS",
+             "N_PARAMETERS"]
+    names += ["RAW_MOMENTS"] if system.central else []
+    names += ["DISTURBANCE_MOMENTS"] if system.disturbance_moments else []
+    names += ["PARAMETERS", "DEFAULT_PARAMETERS", "parameter_vector"] if system.parameters else []
+    names += ["DT"] if system.time_step is not None else []
+    names += ["step_function", "step", "propagate_function", "propagate"]
+    names += ["rhs"] if system.rhs is not None else []
+    names += ["initial_moments", "initial_moments_gaussian"]
+    names += ["MEAN_VARIABLES", "mean"] if system.mean_vars else []
+    names += ["COVARIANCE_VARIABLES", "covariance", "halfspace_risk"] if system.covariance_vars else []
+    names += ["to_raw", "from_raw"] if system.central else []
+    if system.constraints:
+        names += ["CONSTRAINTS", "CONSTRAINT_ARGS", "RISK_METHODS", "constraint_moments", "risk_bound", "risk",
+                  "boole_bound"]
+    return names
