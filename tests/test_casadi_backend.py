@@ -9,17 +9,16 @@ Agreement is relative to each moment's scale over the compared steps (as in test
 from __future__ import annotations
 
 import ast
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
 import c_harness
 from conftest import ROOT, import_generated, system_of
 from parametric_specs import CAR as PCAR
 from treeringc import render
+from treeringc.cli import main
 from treeringc.errors import SpecError
 from treeringc.pipeline import Options
 
@@ -166,7 +165,52 @@ def _wall_risk(module, trajectory_columns):
     return sum(module.halfspace_risk(trajectory_columns[:, t], [0.0, 1.0], -1.2) for t in range(1, 21))
 
 
-def test_jacobians_equal_jax_gradients_and_finite_differences(tmp_path_factory):
+def _numpy_objective(nm, m0, u):
+    """The example's objective: the Boole sum of the wall's Cantelli bounds, plus the final covariance trace."""
+    trajectory = nm.propagate(m0, inputs=u)
+    return np.sum(nm.halfspace_risk(trajectory[1:], np.array([0.0, 1.0]), -1.2)) + np.trace(nm.covariance(trajectory[-1]))
+
+
+def _casadi_gradient(cm, m0, u0):
+    u = ca.MX.sym("u", 2, 20)
+    trajectory = cm.propagate(m0, inputs=u)
+    objective = _wall_risk(cm, trajectory) + ca.trace(cm.covariance(trajectory[:, -1]))
+    value, gradient = ca.Function("objective", [u], [objective, ca.gradient(objective, u)])(u0.T)
+    return float(value), np.asarray(gradient).T
+
+
+def test_jacobians_equal_finite_differences(tmp_path_factory):
+    cm, nm, system = modules("car-raw", tmp_path_factory)
+    u0 = inputs_of(system, 20, seed=3) * 0.5
+    m0 = nm.initial_moments()
+    value, gradient = _casadi_gradient(cm, m0, u0)
+    assert value == pytest.approx(_numpy_objective(nm, m0, u0), rel=1e-12)
+    fd = np.zeros_like(u0)
+    for index in np.ndindex(*u0.shape):
+        h = 1e-6
+        up, down = u0.copy(), u0.copy()
+        up[index] += h
+        down[index] -= h
+        fd[index] = (_numpy_objective(nm, m0, up) - _numpy_objective(nm, m0, down)) / (2 * h)
+    np.testing.assert_allclose(gradient, fd, rtol=FD_TOL, atol=FD_TOL * np.max(np.abs(fd)))
+    # the Jacobian of one step in the moments and the inputs, column by column
+    m, u = ca.SX.sym("m", system.n_moments), ca.SX.sym("u", 2)
+    step = cm.step(m, u)
+    jacobian_m, jacobian_u = ca.Function("J", [m, u], [ca.jacobian(step, m), ca.jacobian(step, u)])(m0, u0[0])
+    h = 1e-6
+    for j in range(2):
+        e = h * np.eye(2)[j]
+        fd = (nm.step(m0, u0[0] + e) - nm.step(m0, u0[0] - e)) / (2 * h)
+        np.testing.assert_allclose(np.asarray(jacobian_u)[:, j], fd, rtol=FD_TOL, atol=FD_TOL)
+    # the step is at most quadratic in the moments, so a central difference along any direction is its
+    # Jacobian times the direction, to rounding
+    direction = np.random.default_rng(5).standard_normal(system.n_moments)
+    fd = (nm.step(m0 + h * direction, u0[0]) - nm.step(m0 - h * direction, u0[0])) / (2 * h)
+    np.testing.assert_allclose(np.asarray(jacobian_m) @ direction, fd, rtol=1e-8, atol=1e-9)
+
+
+@pytest.mark.slow   # JAX traces and compiles the gradient: tens of seconds on a loaded machine
+def test_jacobians_equal_jax_gradients(tmp_path_factory):
     cm, nm, system = modules("car-raw", tmp_path_factory)
     jax = pytest.importorskip("jax")
     jax.config.update("jax_enable_x64", True)
@@ -174,32 +218,13 @@ def test_jacobians_equal_jax_gradients_and_finite_differences(tmp_path_factory):
     u0 = inputs_of(system, 20, seed=3) * 0.5
     m0 = nm.initial_moments()
 
-    # the example's objective: the Boole sum of the wall's Cantelli bounds, and the final covariance trace
     def jax_objective(u):
         trajectory = jm.propagate(m0, inputs=u)
         return (jax.numpy.sum(jm.halfspace_risk(trajectory[1:], jax.numpy.array([0.0, 1.0]), -1.2))
                 + jax.numpy.trace(jm.covariance(trajectory[-1])))
 
-    def numpy_objective(u):
-        trajectory = nm.propagate(m0, inputs=u)
-        return (np.sum(nm.halfspace_risk(trajectory[1:], np.array([0.0, 1.0]), -1.2))
-                + np.trace(nm.covariance(trajectory[-1])))
-
-    u = ca.MX.sym("u", 2, 20)
-    trajectory = cm.propagate(m0, inputs=u)
-    objective = _wall_risk(cm, trajectory) + ca.trace(cm.covariance(trajectory[:, -1]))
-    value, gradient = ca.Function("objective", [u], [objective, ca.gradient(objective, u)])(u0.T)
-    assert float(value) == pytest.approx(numpy_objective(u0), rel=1e-12)
-    gradient = np.asarray(gradient).T
-    np.testing.assert_allclose(gradient, np.asarray(jax.grad(jax_objective)(u0)), rtol=1e-10, atol=1e-14)
-    fd = np.zeros_like(u0)
-    for index in np.ndindex(*u0.shape):
-        h = 1e-6
-        up, down = u0.copy(), u0.copy()
-        up[index] += h
-        down[index] -= h
-        fd[index] = (numpy_objective(up) - numpy_objective(down)) / (2 * h)
-    np.testing.assert_allclose(gradient, fd, rtol=FD_TOL, atol=FD_TOL * np.max(np.abs(fd)))
+    _, gradient = _casadi_gradient(cm, m0, u0)
+    np.testing.assert_allclose(gradient, np.asarray(jax.jit(jax.grad(jax_objective))(u0)), rtol=1e-10, atol=1e-14)
 
 
 @pytest.mark.parametrize("case", ["car-raw", "pcar-central"])
@@ -298,10 +323,9 @@ def test_a_spec_the_target_cannot_express_is_refused_at_compile_time(tmp_path):
         render(system, "casadi")
     spec = tmp_path / "unicycle.yaml"
     spec.write_text(RUNTIME_EXPONENTIAL)
-    result = subprocess.run([sys.executable, "-m", "treeringc.cli", "compile", "--raw", "--lang", "casadi", str(spec),
-                             "-o", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
-    assert result.returncode == 2, result.stderr
-    assert "unicycle.yaml:1:1: error: --lang casadi cannot express" in result.stderr
+    result = CliRunner().invoke(main, ["compile", "--raw", "--lang", "casadi", str(spec), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    assert "unicycle.yaml:1:1: error: --lang casadi cannot express" in result.output
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
