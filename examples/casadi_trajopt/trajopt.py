@@ -1,0 +1,299 @@
+"""Chance-constrained trajectory optimisation with IPOPT (through CasADi) on the exact moments of a steered car.
+
+    pip install -e '.[casadi]'
+    python examples/casadi_trajopt/trajopt.py [--epsilon 0.05] [--samples 100000] [--seed 0] [--no-discs] [--no-mpc]
+
+The car is examples/jax_trajopt/car.yaml (the same car, goal, wall, epsilon and horizon as the JAX example),
+compiled with `--lang casadi`: its `propagate` is a Function.mapaccum over the exact moment step, and its
+`halfspace_risk` the Cantelli bound of each step. The plan minimises
+
+    |E[p_T] - GOAL|^2 + EFFORT * mean(u^2)   subject to   sum_t Cantelli_t(u) <= epsilon   (Boole over steps)
+
+as one nonlinear program solved by IPOPT with exact derivatives: the risk bound is an inequality constraint,
+not a penalty, so it holds at the optimum to IPOPT's tolerance (1e-10 here). A second problem plans around
+a disc obstacle with the polynomial constraint of car_discs.yaml (r^2 - |p - o|^2 > 0 is a violation; its
+mean and variance come from moments up to order 4). A receding-horizon run re-solves the wall problem from
+the propagated moments at every step, warm-started from the previous solution, and reports each solve's
+time. Every plan is checked by Monte Carlo of the original, un-lifted car (treeringc.tools.simulate, which
+samples the spec's own laws and applies its updates as written).
+"""
+from __future__ import annotations
+
+import argparse
+import functools
+import importlib.util
+import itertools
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+CAR_SPEC = ROOT / "examples" / "jax_trajopt" / "car.yaml"
+DISC_SPEC = HERE / "car_discs.yaml"
+STEPS = 20                         # 5 s at dt = 0.25, as in the JAX example
+GOAL = (4.0, 1.0)                  # just below the wall: the chance constraint is active
+WALL = 1.2                         # violation when y > WALL (a . p + b > 0 with a = (0, 1), b = -WALL)
+EFFORT = 0.02
+DISC_STEPS = 12                    # 3 s: the disc problem's 143 moments make each step 40x the wall's
+DISC_GOAL = (3.0, 0.0)             # straight ahead, behind the disc
+DISCS = ((1.5, 0.0, 0.4),)         # (ox, oy, r): a disc on the straight line to DISC_GOAL
+INPUT_BOUND = (1.0, 2.0)           # |u_a| <= 1 m/s^2, |u_w| <= 2 rad/s for the disc problem
+IPOPT = {"print_level": 0, "sb": "yes", "tol": 1e-10, "constr_viol_tol": 1e-10, "max_iter": 500}
+_imports = itertools.count()
+
+
+def load_model(spec: Path = CAR_SPEC, generated_dir: Optional[Path] = None) -> ModuleType:
+    """Compile `spec` to CasADi with the treeringc API (raw moments, as the JAX example runs them) and import it."""
+    import treeringc
+    from treeringc.build.writer import plan, write
+
+    options = treeringc.Options(central=False)
+    (generated,) = treeringc.render(treeringc.build_system(treeringc.load_spec(str(spec)), options), "casadi",
+                                    options=options)
+    directory = Path(generated_dir) if generated_dir is not None else HERE / "generated"
+    write(plan([generated], str(directory)))
+    module_spec = importlib.util.spec_from_file_location(f"casadi_trajopt_{next(_imports)}", directory / generated.name)
+    module = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(module)
+    return module
+
+
+@dataclass(frozen=True)
+class Plan:
+    inputs: np.ndarray          # (steps, 2): u_a, u_w per step
+    risk_bound: float           # the Boole sum of the per-step bounds
+    miss: float                 # |E[p_T] - goal|
+    objective: float
+    seconds: float              # IPOPT's wall time for this solve
+    iterations: int
+    status: str
+    mean: np.ndarray            # (steps + 1, 2) E[x], E[y]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One chance-constrained NLP, built once: decision u (2 x steps); parameters the start moments, the risk
+    budget and two masks over the steps (`active`: steps still to plan; `final`: one-hot at the last of them),
+    so the receding-horizon run re-uses the solver for every shorter remaining horizon."""
+
+    solver: object
+    plan_of: object             # casadi.Function: (u, parameters) -> (risk bound, means)
+    goal: Tuple[float, float]
+    steps: int
+    seconds_to_build: float
+
+
+def _risks_wall(car, trajectory):
+    import casadi as ca
+
+    return ca.horzcat(*[car.halfspace_risk(trajectory[:, t], [0.0, 1.0], -WALL)
+                        for t in range(1, trajectory.shape[1])])
+
+
+def _risks_discs(car, trajectory):
+    """Per step, the Boole sum over the discs of the Cantelli bound of the disc constraint, mapped over steps."""
+    import casadi as ca
+
+    m = ca.SX.sym("m", car.N_MOMENTS)
+    per_step = ca.Function("disc_risk", [m], [sum(car.risk(m, "disc", ox=ox, oy=oy, r=r) for ox, oy, r in DISCS)])
+    return per_step.map(trajectory.shape[1] - 1)(trajectory[:, 1:])
+
+
+def build_problem(car, risks_of, goal, steps: int, expand: bool) -> Problem:
+    """The NLP of `car` over `steps` towards `goal` with the per-step risks `risks_of(car, trajectory)` summed
+    into the bound. `expand` turns the whole NLP into one SX graph, which evaluates fastest but whose exact
+    Hessian takes long to build for a large basis; otherwise IPOPT's derivatives run through the mapaccum."""
+    import casadi as ca
+
+    started = time.perf_counter()
+    u = ca.MX.sym("u", 2, steps)
+    m0, budget = ca.MX.sym("m0", car.N_MOMENTS), ca.MX.sym("budget")
+    active, final = ca.MX.sym("active", 1, steps), ca.MX.sym("final", 1, steps)
+    trajectory = car.propagate(m0, inputs=u)
+    means = ca.horzcat(*[car.mean(trajectory[:, t]) for t in range(steps + 1)])
+    bound = ca.dot(active, risks_of(car, trajectory))
+    miss = ca.dot(final, ca.sum1((means[:, 1:] - ca.DM(goal)) ** 2))
+    objective = miss + EFFORT * ca.dot(active, ca.sum1(u ** 2)) / (2 * steps)
+    parameters = ca.vertcat(m0, budget, active.T, final.T)
+    nlp = {"x": ca.vec(u), "p": parameters, "f": objective, "g": bound - budget}
+    solver = ca.nlpsol("trajopt", "ipopt", nlp, {"expand": expand, "print_time": False, "ipopt": IPOPT})
+    plan_of = ca.Function("plan_of", [ca.vec(u), parameters], [bound, means, objective])
+    return Problem(solver, plan_of, goal, steps, time.perf_counter() - started)
+
+
+@functools.lru_cache(maxsize=4)
+def wall_problem(car) -> Problem:
+    return build_problem(car, _risks_wall, GOAL, STEPS, expand=True)
+
+
+@functools.lru_cache(maxsize=4)
+def disc_problem(car) -> Problem:
+    return build_problem(car, _risks_discs, DISC_GOAL, DISC_STEPS, expand=False)
+
+
+def solve(problem: Problem, m0, epsilon: float, first: int = 0, guess=None, duals=None,
+          bounds: Optional[Sequence[float]] = None):
+    """Solve for the steps first..steps-1 from the moments m0 at step `first` (the last `first` columns of u are
+    fixed to 0 and masked out); returns (Plan of the remaining steps, the solution for warm starts)."""
+    import casadi as ca
+
+    steps = problem.steps
+    remaining = steps - first          # the remaining horizon runs in the first `remaining` columns of u
+    active = np.r_[np.ones(remaining), np.zeros(first)]
+    final = np.zeros(steps)
+    final[remaining - 1] = 1.0
+    parameters = ca.vertcat(m0, epsilon, active, final)
+    limit = np.full((2, steps), np.inf) if bounds is None else np.array(bounds, dtype=float)[:, None] * np.ones(steps)
+    limit[:, remaining:] = 0.0          # the masked steps are fixed (IPOPT removes fixed variables)
+    arguments = {"p": parameters, "ubg": 0.0, "lbx": ca.vec(ca.DM(-limit)), "ubx": ca.vec(ca.DM(limit)),
+                 "x0": 0.0 if guess is None else guess}
+    if duals is not None:
+        arguments.update(lam_x0=duals[0], lam_g0=duals[1])
+    started = time.perf_counter()
+    solution = problem.solver(**arguments)
+    seconds = time.perf_counter() - started
+    stats = problem.solver.stats()
+    bound, means, objective = problem.plan_of(solution["x"], parameters)
+    inputs = np.asarray(ca.reshape(solution["x"], 2, steps)).T[:remaining]
+    means = np.asarray(means).T[:remaining + 1]
+    plan = Plan(inputs, float(bound), float(np.linalg.norm(means[-1] - np.asarray(problem.goal))), float(objective),
+                seconds, int(stats["iter_count"]), str(stats["return_status"]), means)
+    return plan, solution
+
+
+def optimise_wall(car, epsilon: float) -> Plan:
+    return solve(wall_problem(car), car.initial_moments(), epsilon)[0]
+
+
+def optimise_discs(car, epsilon: float) -> Plan:
+    """From a detour that passes above the disc (turn left, right, left): IPOPT needs a start whose mean
+    path stays out of the disc, where the bound of a step is 1 and flat."""
+    import casadi as ca
+
+    guess = np.zeros((2, DISC_STEPS))
+    guess[1] = np.r_[[1.0] * 3, [-1.0] * 6, [1.0] * 3]
+
+    return solve(disc_problem(car), car.initial_moments(), epsilon, guess=ca.vec(ca.DM(guess)),
+                 bounds=INPUT_BOUND)[0]
+
+
+@dataclass(frozen=True)
+class RecedingHorizon:
+    inputs: np.ndarray          # (STEPS, 2): the first input of each solve, applied
+    risk_bound: float           # the Boole sum over the applied steps, from the propagated moments
+    miss: float
+    seconds: Tuple[float, ...]  # per solve
+    iterations: Tuple[int, ...]
+
+
+def receding_horizon(car, epsilon: float) -> RecedingHorizon:
+    """Re-solve the wall problem at every step from the propagated moments (no measurements: the moments are
+    the state), with the risk budget left (epsilon minus the bounds of the steps taken), warm-started from
+    the previous solution shifted by one step, and apply its first input."""
+    import casadi as ca
+
+    problem = wall_problem(car)
+    m = car.initial_moments()
+    spent, applied, seconds, iterations = 0.0, [], [], []
+    guess, duals = None, None
+    for k in range(STEPS):
+        plan, solution = solve(problem, m, epsilon - spent, first=k, guess=guess, duals=duals)
+        seconds.append(plan.seconds)
+        iterations.append(plan.iterations)
+        u = plan.inputs[0]
+        applied.append(u)
+        m = car.step(m, u)
+        spent += float(car.halfspace_risk(m, [0.0, 1.0], -WALL))
+        x = np.asarray(ca.reshape(solution["x"], 2, STEPS))
+        guess = ca.vec(ca.DM(np.c_[x[:, 1:], np.zeros((2, 1))]))       # shifted: the first input is spent
+        lam_x = np.asarray(ca.reshape(solution["lam_x"], 2, STEPS))
+        duals = (ca.vec(ca.DM(np.c_[lam_x[:, 1:], np.zeros((2, 1))])), solution["lam_g"])
+    inputs = np.array(applied)
+    trajectory = car.propagate(car.initial_moments(), inputs=inputs.T)
+    risk = float(sum(car.halfspace_risk(trajectory[:, t], [0.0, 1.0], -WALL) for t in range(1, STEPS + 1)))
+    miss = float(np.linalg.norm(np.asarray(car.mean(trajectory[:, -1])).ravel() - np.asarray(GOAL)))
+    return RecedingHorizon(inputs, risk, miss, tuple(seconds), tuple(iterations))
+
+
+def simulate(spec_path: Path, inputs: np.ndarray, samples: int, seed: int) -> dict:
+    """Monte Carlo of the spec's un-lifted car (treeringc.tools.simulate): {state: (steps + 1, samples)}."""
+    import treeringc
+    from treeringc.tools.simulate import Scenario, sample_paths
+
+    spec = treeringc.load_spec(str(spec_path))
+    paths = sample_paths(spec, Scenario(steps=len(inputs), inputs=np.asarray(inputs)), samples,
+                         np.random.default_rng(seed))
+    rows = [state for _, state in paths]
+    return {name: np.array([row[name] for row in rows]) for name in rows[0]}
+
+
+def wall_frequency(paths: dict) -> float:
+    """Fraction of sample paths that touch the wall at some step 1..STEPS."""
+    return float(np.mean(np.any(paths["y"][1:] >= WALL, axis=0)))
+
+
+def disc_frequency(paths: dict) -> float:
+    """Fraction of sample paths inside some disc at some step 1..STEPS."""
+    inside = np.zeros(paths["x"].shape[1], bool)
+    for ox, oy, r in DISCS:
+        inside |= np.any((paths["x"][1:] - ox) ** 2 + (paths["y"][1:] - oy) ** 2 < r * r, axis=0)
+    return float(np.mean(inside))
+
+
+def _checked(plan_bound: float, frequency: float, samples: int, epsilon: float) -> bool:
+    error = np.sqrt(max(frequency * (1 - frequency), 1.0 / samples) / samples)
+    print(f"  Monte Carlo ({samples} paths of the un-lifted car): P(violation) = {frequency:.4f} +- {error:.4f}")
+    return plan_bound <= epsilon + 1e-8 and frequency <= plan_bound + 3 * error
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--epsilon", type=float, default=0.05, help="chance constraint (default 0.05)")
+    parser.add_argument("--samples", type=int, default=100_000, help="Monte Carlo sample paths")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-discs", action="store_true", help="skip the disc-obstacle problem")
+    parser.add_argument("--no-mpc", action="store_true", help="skip the receding-horizon run")
+    parser.add_argument("--generated", type=Path, default=None, help="where to write the generated modules")
+    args = parser.parse_args(argv)
+
+    car = load_model(CAR_SPEC, args.generated)
+    problem = wall_problem(car)
+    plan = optimise_wall(car, args.epsilon)
+    print(f"wall: IPOPT {plan.status} in {plan.iterations} iterations, {plan.seconds:.2f} s "
+          f"(NLP built in {problem.seconds_to_build:.2f} s): |E[p_T] - goal| = {plan.miss:.3f}, "
+          f"objective {plan.objective:.4f}")
+    print(f"  chance constraint: bound {plan.risk_bound:.10f} <= epsilon = {args.epsilon}")
+    ok = plan.status == "Solve_Succeeded" and _checked(
+        plan.risk_bound, wall_frequency(simulate(CAR_SPEC, plan.inputs, args.samples, args.seed)),
+        args.samples, args.epsilon)
+    if not args.no_discs:
+        discs = load_model(DISC_SPEC, args.generated)
+        disc_plan = optimise_discs(discs, args.epsilon)
+        print(f"disc: IPOPT {disc_plan.status} in {disc_plan.iterations} iterations, {disc_plan.seconds:.2f} s "
+              f"(NLP built in {disc_problem(discs).seconds_to_build:.2f} s, {discs.N_MOMENTS} moments): "
+              f"|E[p_T] - goal| = {disc_plan.miss:.3f}")
+        print(f"  chance constraint: bound {disc_plan.risk_bound:.10f} <= epsilon = {args.epsilon}")
+        ok &= disc_plan.status == "Solve_Succeeded" and _checked(
+            disc_plan.risk_bound,
+            disc_frequency(simulate(DISC_SPEC, disc_plan.inputs, args.samples, args.seed + 1)), args.samples,
+            args.epsilon)
+    if not args.no_mpc:
+        run = receding_horizon(car, args.epsilon)
+        times = np.array(run.seconds)
+        print(f"receding horizon: {len(times)} warm-started solves, per solve median {1e3 * np.median(times):.1f} ms, "
+              f"max {1e3 * times.max():.1f} ms (first {1e3 * times[0]:.1f} ms), iterations {list(run.iterations)}")
+        print(f"  applied plan: bound {run.risk_bound:.10f}, |E[p_T] - goal| = {run.miss:.3f}; "
+              f"largest input change from the one-shot plan {np.max(np.abs(run.inputs - plan.inputs)):.1e}")
+        ok &= run.risk_bound <= args.epsilon + 1e-8
+    print("OK" if ok else "FAILED: a bound or a Monte Carlo check does not hold")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,86 @@
+"""The CasADi trajectory-optimisation example (examples/casadi_trajopt): IPOPT's wall plan meets its Boole-Cantelli
+bound as an inequality to 1e-8 with the constraint active, and is a KKT point by the model's own gradients
+(the objective's and the bound's are opposite); the disc plan keeps its bound; the Monte Carlo violation frequencies of the
+un-lifted car stay below the bounds within sampling error; the receding-horizon run, warm-started from the
+propagated moments, applies the one-shot plan again (the problem is time-consistent); the script says OK."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ca = pytest.importorskip("casadi")   # CI installs the casadi extra
+
+EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "casadi_trajopt"
+sys.path.insert(0, str(EXAMPLE))
+
+import trajopt  # noqa: E402
+
+EPSILON = 0.05
+SAMPLES = 20_000
+
+
+@pytest.fixture(scope="module")
+def car(tmp_path_factory):
+    return trajopt.load_model(trajopt.CAR_SPEC, tmp_path_factory.mktemp("casadi_trajopt"))
+
+
+@pytest.fixture(scope="module")
+def plan(car):
+    return trajopt.optimise_wall(car, EPSILON)
+
+
+def _gradients(car, plan):
+    """The gradients of the objective and of the risk bound at the plan, from CasADi's derivatives of the model
+    (not from IPOPT): at a KKT point with the bound active they are opposite (grad f = -lambda grad g)."""
+    problem = trajopt.wall_problem(car)
+    x = ca.MX.sym("x", 2 * trajopt.STEPS)
+    parameters = ca.vertcat(car.initial_moments(), EPSILON, np.ones(trajopt.STEPS), np.eye(trajopt.STEPS)[-1])
+    bound, _, objective = problem.plan_of(x, parameters)
+    gradients = ca.Function("gradients", [x], [ca.gradient(objective, x), ca.gradient(bound, x)])
+    return [np.asarray(g).ravel() for g in gradients(ca.vec(ca.DM(plan.inputs.T)))]
+
+
+def test_wall_plan_meets_the_bound_as_an_inequality(plan, car):
+    assert plan.status == "Solve_Succeeded"
+    assert plan.risk_bound <= EPSILON + 1e-8
+    assert plan.risk_bound >= EPSILON - 1e-6          # active: the goal is just below the wall
+    # re-evaluated from the module's own propagate, outside the NLP
+    trajectory = car.propagate(car.initial_moments(), inputs=plan.inputs.T)
+    bound = sum(float(car.halfspace_risk(trajectory[:, t], [0.0, 1.0], -trajopt.WALL))
+                for t in range(1, trajopt.STEPS + 1))
+    assert bound == pytest.approx(plan.risk_bound, rel=1e-12)
+    # first-order optimality, checked outside IPOPT: the objective cannot decrease along the constraint
+    objective_gradient, bound_gradient = _gradients(car, plan)
+    cosine = -objective_gradient @ bound_gradient / (np.linalg.norm(objective_gradient) * np.linalg.norm(bound_gradient))
+    assert cosine > 1 - 1e-6
+
+
+def test_monte_carlo_violations_stay_below_the_bounds(plan):
+    paths = trajopt.simulate(trajopt.CAR_SPEC, plan.inputs, SAMPLES, seed=3)
+    frequency = trajopt.wall_frequency(paths)
+    assert frequency <= plan.risk_bound + 3 * np.sqrt(plan.risk_bound * (1 - plan.risk_bound) / SAMPLES)
+    # the simulator is the spec's car: its final mean position is the moments' within 5 standard errors
+    final = np.stack([paths["x"][-1], paths["y"][-1]])
+    error = final.std(axis=1, ddof=1) / np.sqrt(SAMPLES)
+    assert np.all(np.abs(final.mean(axis=1) - plan.mean[-1]) < 5 * error)
+
+
+def test_receding_horizon_reapplies_the_one_shot_plan(car, plan):
+    run = trajopt.receding_horizon(car, EPSILON)
+    assert run.risk_bound <= EPSILON + 1e-8
+    np.testing.assert_allclose(run.inputs, plan.inputs, atol=1e-6)
+    assert len(run.seconds) == trajopt.STEPS and max(run.iterations[1:]) < run.iterations[0]   # warm starts
+
+
+def test_script_runs_and_says_ok(car, monkeypatch, capsys, tmp_path):
+    models = {trajopt.CAR_SPEC: car}
+    original = trajopt.load_model
+    monkeypatch.setattr(trajopt, "load_model", lambda spec=trajopt.CAR_SPEC, directory=None:
+                        models.get(spec) or original(spec, tmp_path))
+    assert trajopt.main(["--samples", "2000"]) == 0
+    out = capsys.readouterr().out
+    assert "disc: IPOPT Solve_Succeeded" in out and "receding horizon: 20 warm-started solves" in out
+    assert out.splitlines()[-1] == "OK"
