@@ -29,6 +29,7 @@ SMOKE = {
     "bench_c.py": (["--smoke"], (), True),
     "bench_c_compile.py": (["--orders", "2", "--chunk-sizes", "0", "8", "--runtime-orders", "2", "--rounds", "1"],
                            (), True),
+    "bench_casadi.py": (["--smoke"], ("casadi", "jax"), True),
     "bench_c_table.py": (["--cases", "car2", "--rounds", "1", "--timeout", "60"], (), True),
     "bench_central.py": (["--trials", "1"], (), True),
     "bench_compile.py": (["--family", "car", "--orders", "2", "--languages", "python"], (), False),

@@ -50,6 +50,7 @@ LOOKS_LIKE_A_COMMAND = re.compile(r"^\s*(\$ |pip |python3? |PYTHONPATH=|treering
 MAPPED = {
     "python -m pytest": "the test suite itself (.ci/run runs it; tests/test_readme.py checks the README's form)",
     "python examples/jax_trajopt/trajopt.py": "tests/test_jax_trajopt.py",
+    "python examples/casadi_trajopt/trajopt.py": "tests/test_casadi_trajopt.py",
 }
 # Example scripts run here: the documented command with these arguments appended (later options win).
 EXAMPLE_SIZES = {

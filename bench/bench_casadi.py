@@ -1,0 +1,223 @@
+"""The CasADi target (issue 27), in one run: build time, IPOPT against the JAX example, C step speed.
+
+    PYTHONPATH=$PWD python bench/bench_casadi.py [--trials 5] [--steps 200000] [--smoke]
+
+- Build: the CasADi Functions of the order-2 car (examples/jax_trajopt/car.yaml, 20 moments): step_function()
+  and propagate_function(20), from a freshly imported module (goal: under 1 s), and the wall NLP of
+  examples/casadi_trajopt (IPOPT with the expanded exact Hessian).
+- Solve: IPOPT on the wall problem against the JAX example's penalty-Adam optimise() on the same car, goal,
+  wall, epsilon and horizon, in this process: wall time (JAX's first call, which compiles, and a second,
+  compiled one), the objective |E[p_T] - goal|^2 + 0.02 mean(u^2) and the Boole-Cantelli bound of each plan
+  (goals: the bound within 1e-8 of epsilon or below, the objective no worse than JAX's, at most 1/5 of its time).
+- Step: the C that Function.generate writes for the step, against treeringc's own C step (`--lang c`), both
+  gcc -O2, chained over `--steps` steps with varying inputs, trials alternating (minimum per step; goal:
+  CasADi's within 3x).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from treeringc import Options, build_system, load_spec, render  # noqa: E402
+
+CAR = ROOT / "examples" / "jax_trajopt" / "car.yaml"
+EPSILON = 0.05
+
+DRIVER = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <math.h>
+#include <time.h>
+#include "car.h"
+#include "casadi_step.h"
+
+static double now(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+int main(int argc, char **argv) {
+    long steps = argc > 1 ? atol(argv[1]) : 1000, t;
+    int trials = argc > 2 ? atoi(argv[2]) : 3, trial, k;
+    double start[CAR_N_MOMENTS], a[CAR_N_MOMENTS], b[CAR_N_MOMENTS], next[CAR_N_MOMENTS], u[2];
+    double best_treeringc = 1e30, best_casadi = 1e30, t0, spent, worst = 0.0;
+    casadi_int n_arg, n_res, n_iw, n_w;
+    const double **arg;
+    double **res, *w;
+    casadi_int *iw;
+    casadi_step_work(&n_arg, &n_res, &n_iw, &n_w);
+    arg = malloc(sizeof(*arg) * (size_t)n_arg);
+    res = malloc(sizeof(*res) * (size_t)n_res);
+    iw = malloc(sizeof(*iw) * (size_t)(n_iw + 1));
+    w = malloc(sizeof(*w) * (size_t)(n_w + 1));
+    for (k = 0; k < CAR_N_MOMENTS; ++k) {
+        if (scanf("%lf", &start[k]) != 1) return 1;
+    }
+    for (k = 1; k < n_arg; ++k) arg[k] = 0;
+    for (k = 1; k < n_res; ++k) res[k] = 0;
+    for (trial = 0; trial < trials; ++trial) {
+        for (k = 0; k < CAR_N_MOMENTS; ++k) a[k] = b[k] = start[k];
+        t0 = now();
+        for (t = 0; t < steps; ++t) {
+            u[0] = 0.1 * (double)(t % 7) - 0.3;
+            u[1] = 0.05 * (double)(t % 11) - 0.25;
+            car_step(a, u, next);
+            for (k = 0; k < CAR_N_MOMENTS; ++k) a[k] = (t % 20 == 19) ? start[k] : next[k];
+        }
+        spent = (now() - t0) / (double)steps;
+        if (spent < best_treeringc) best_treeringc = spent;
+        t0 = now();
+        for (t = 0; t < steps; ++t) {
+            u[0] = 0.1 * (double)(t % 7) - 0.3;
+            u[1] = 0.05 * (double)(t % 11) - 0.25;
+            arg[0] = b;
+            arg[1] = u;
+            res[0] = next;
+            casadi_step(arg, res, iw, w, 0);
+            for (k = 0; k < CAR_N_MOMENTS; ++k) b[k] = (t % 20 == 19) ? start[k] : next[k];
+        }
+        spent = (now() - t0) / (double)steps;
+        if (spent < best_casadi) best_casadi = spent;
+        for (k = 0; k < CAR_N_MOMENTS; ++k) {
+            double d = fabs(a[k] - b[k]) / (fabs(a[k]) + 1e-300);
+            if (d > worst) worst = d;
+        }
+    }
+    printf("%.3f %.3f %.3e\n", 1e9 * best_treeringc, 1e9 * best_casadi, worst);
+    free(arg);
+    free(res);
+    free(iw);
+    free(w);
+    return 0;
+}
+"""
+
+
+def _import(path: Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def build_times(directory: Path) -> dict:
+    """Seconds to import the generated module and build its Functions (first calls, nothing cached)."""
+    system = build_system(load_spec(str(CAR)), Options(central=False))
+    (generated,) = render(system, "casadi", options=Options(central=False))
+    path = directory / generated.name
+    path.write_text(generated.content)
+    started = time.perf_counter()
+    car = _import(path, "bench_car_casadi")
+    imported = time.perf_counter()
+    car.step_function()
+    stepped = time.perf_counter()
+    car.propagate_function(20)
+    done = time.perf_counter()
+    return {"import": imported - started, "step": stepped - imported, "propagate": done - stepped,
+            "total": done - started, "module": car}
+
+
+def solve_casadi(smoke: bool) -> dict:
+    trajopt = _import(ROOT / "examples" / "casadi_trajopt" / "trajopt.py", "casadi_trajopt_bench")
+    with tempfile.TemporaryDirectory() as directory:
+        car = trajopt.load_model(trajopt.CAR_SPEC, Path(directory))
+    started = time.perf_counter()
+    problem = trajopt.wall_problem(car)
+    plan = trajopt.optimise_wall(car, EPSILON)
+    total = time.perf_counter() - started
+    return {"build": problem.seconds_to_build, "solve": plan.seconds, "total": total, "bound": plan.risk_bound,
+            "objective": plan.objective, "iterations": plan.iterations, "status": plan.status}
+
+
+def solve_jax(smoke: bool) -> dict:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    trajopt = _import(ROOT / "examples" / "jax_trajopt" / "trajopt.py", "jax_trajopt_bench")
+    if smoke:
+        trajopt.ITERATIONS, trajopt.PENALTIES = 2, (10.0,)
+    with tempfile.TemporaryDirectory() as directory:
+        car = trajopt.load_car(Path(directory))
+    times = []
+    for _ in range(2):     # the first call traces and compiles, the second runs compiled
+        started = time.perf_counter()
+        plan = trajopt.optimise(car, EPSILON)
+        times.append(time.perf_counter() - started)
+    objective = plan.miss ** 2 + trajopt.EFFORT * float(np.mean(plan.inputs ** 2))
+    return {"first": times[0], "compiled": times[1], "bound": plan.risk_bound, "objective": objective,
+            "iterations": plan.iterations}
+
+
+def step_speed(car_casadi, directory: Path, steps: int, trials: int) -> tuple:
+    """(treeringc's C ns/step, CasADi's generated C ns/step, their largest relative difference)."""
+    import casadi as ca
+
+    system = build_system(load_spec(str(CAR)), Options(central=False))
+    for generated in render(system, "c", options=Options(central=False)):
+        (directory / generated.name).write_text(generated.content)
+    m, u, p = ca.SX.sym("m", car_casadi.N_MOMENTS), ca.SX.sym("u", 2), ca.SX.sym("p", 0)
+    renamed = ca.Function("casadi_step", [m, u, p], [car_casadi.step_function()(m, u, p)])
+    generator = ca.CodeGenerator("casadi_step.c", {"with_header": True})
+    generator.add(renamed)
+    generator.generate(str(directory) + "/")
+    (directory / "driver.c").write_text(DRIVER)
+    program = directory / "bench_step"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Werror", "-I", str(directory), str(directory / "driver.c"),
+                    str(directory / "car.c"), str(directory / "casadi_step.c"), "-o", str(program), "-lm"],
+                   check=True)
+    start = " ".join(repr(float(v)) for v in np.asarray(car_casadi.initial_moments()).ravel())
+    result = subprocess.run([str(program), str(steps), str(trials)], input=start, capture_output=True, text=True,
+                            check=True)
+    ours, theirs, difference = (float(v) for v in result.stdout.split())
+    return ours, theirs, difference
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--trials", type=int, default=5, help="C timing trials (minimum reported)")
+    parser.add_argument("--steps", type=int, default=200_000, help="steps per C timing trial")
+    parser.add_argument("--smoke", action="store_true", help="tiny sizes: check that the script runs")
+    args = parser.parse_args(argv)
+    if args.smoke:
+        args.trials, args.steps = 1, 1000
+
+    with tempfile.TemporaryDirectory() as name:
+        directory = Path(name)
+        built = build_times(directory)
+        print(f"build (order-2 car, {built['module'].N_MOMENTS} moments): import {built['import']:.3f} s, "
+              f"step_function {built['step']:.3f} s, propagate_function(20) {built['propagate']:.3f} s, "
+              f"total {built['total']:.3f} s (goal < 1 s)")
+        ours, theirs, difference = step_speed(built["module"], directory, args.steps, args.trials)
+    ipopt = solve_casadi(args.smoke)
+    jax = solve_jax(args.smoke)
+    print(f"IPOPT wall problem: {ipopt['status']} in {ipopt['iterations']} iterations; NLP built in "
+          f"{ipopt['build']:.2f} s, solved in {ipopt['solve']:.2f} s (total {ipopt['total']:.2f} s)")
+    print(f"JAX example (penalty + Adam, {jax['iterations']} iterations): first call {jax['first']:.2f} s "
+          f"(compiles), compiled {jax['compiled']:.2f} s")
+    print(f"  objective: IPOPT {ipopt['objective']:.6f}, JAX {jax['objective']:.6f} "
+          f"(ratio {ipopt['objective'] / jax['objective']:.3f}; goal <= 1)")
+    print(f"  risk bound: IPOPT {ipopt['bound']:.12f}, JAX {jax['bound']:.12f}, epsilon {EPSILON} "
+          f"(IPOPT excess {max(ipopt['bound'] - EPSILON, 0.0):.1e}; goal <= 1e-8)")
+    print(f"  time: IPOPT build + solve / JAX first call = {ipopt['total'] / jax['first']:.3f}, "
+          f"IPOPT solve / JAX compiled = {ipopt['solve'] / jax['compiled']:.3f} (goal <= 0.2)")
+    print(f"step in C (gcc -O2, {args.steps} chained steps, min of {args.trials}): treeringc {ours:.1f} ns, "
+          f"CasADi Function.generate {theirs:.1f} ns, ratio {theirs / ours:.2f} (goal <= 3); "
+          f"largest relative difference {difference:.1e}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
