@@ -1,6 +1,6 @@
 """The CasADi target (issue 27), in one run: build time, IPOPT against the JAX example, C step speed.
 
-    PYTHONPATH=$PWD python bench/bench_casadi.py [--trials 5] [--steps 200000] [--smoke]
+    PYTHONPATH=$PWD python bench/bench_casadi.py [--trials 5] [--steps 200000] [--jit] [--smoke]
 
 - Build: the CasADi Functions of the order-2 car (examples/jax_trajopt/car.yaml, 20 moments): step_function()
   and propagate_function(20), from a freshly imported module (goal: under 1 s), and the wall NLP of
@@ -130,13 +130,13 @@ def build_times(directory: Path) -> dict:
             "total": done - started, "module": car}
 
 
-def solve_casadi(smoke: bool) -> dict:
+def solve_casadi(jit: bool = False) -> dict:
     trajopt = _import(ROOT / "examples" / "casadi_trajopt" / "trajopt.py", "casadi_trajopt_bench")
     with tempfile.TemporaryDirectory() as directory:
         car = trajopt.load_model(trajopt.CAR_SPEC, Path(directory))
     started = time.perf_counter()
-    problem = trajopt.wall_problem(car)
-    plan = trajopt.optimise_wall(car, EPSILON)
+    problem = trajopt.wall_problem(car, jit)
+    plan = trajopt.optimise_wall(car, EPSILON, jit)
     total = time.perf_counter() - started
     return {"build": problem.seconds_to_build, "solve": plan.seconds, "total": total, "bound": plan.risk_bound,
             "objective": plan.objective, "iterations": plan.iterations, "status": plan.status}
@@ -189,6 +189,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=5, help="C timing trials (minimum reported)")
     parser.add_argument("--steps", type=int, default=200_000, help="steps per C timing trial")
+    parser.add_argument("--jit", action="store_true", help="also solve with the NLP compiled to C by CasADi's jit "
+                        "(minutes of gcc)")
     parser.add_argument("--smoke", action="store_true", help="tiny sizes: check that the script runs")
     args = parser.parse_args(argv)
     if args.smoke:
@@ -201,7 +203,7 @@ def main(argv=None) -> int:
               f"step_function {built['step']:.3f} s, propagate_function(20) {built['propagate']:.3f} s, "
               f"total {built['total']:.3f} s (goal < 1 s)")
         ours, theirs, difference = step_speed(built["module"], directory, args.steps, args.trials)
-    ipopt = solve_casadi(args.smoke)
+    ipopt = solve_casadi()
     jax = solve_jax(args.smoke)
     print(f"IPOPT wall problem: {ipopt['status']} in {ipopt['iterations']} iterations; NLP built in "
           f"{ipopt['build']:.2f} s, solved in {ipopt['solve']:.2f} s (total {ipopt['total']:.2f} s)")
@@ -213,6 +215,11 @@ def main(argv=None) -> int:
           f"(IPOPT excess {max(ipopt['bound'] - EPSILON, 0.0):.1e}; goal <= 1e-8)")
     print(f"  time: IPOPT build + solve / JAX first call = {ipopt['total'] / jax['first']:.3f}, "
           f"IPOPT solve / JAX compiled = {ipopt['solve'] / jax['compiled']:.3f} (goal <= 0.2)")
+    if args.jit:
+        compiled = solve_casadi(jit=True)
+        print(f"IPOPT with jit-compiled NLP functions: built (gcc) in {compiled['build']:.1f} s, solved in "
+              f"{compiled['solve']:.3f} s ({compiled['iterations']} iterations); solve / JAX compiled = "
+              f"{compiled['solve'] / jax['compiled']:.3f}")
     print(f"step in C (gcc -O2, {args.steps} chained steps, min of {args.trials}): treeringc {ours:.1f} ns, "
           f"CasADi Function.generate {theirs:.1f} ns, ratio {theirs / ours:.2f} (goal <= 3); "
           f"largest relative difference {difference:.1e}")

@@ -51,6 +51,12 @@ def test_jax_template_receives_the_python_variables(systems):
     assert "exactly the Python template's variables" in _section("JAX")
 
 
+def test_casadi_template_receives_the_python_variables(systems):
+    extra = _keys("casadi", systems) - _keys("python", systems)
+    assert _keys("python", systems) <= _keys("casadi", systems) and extra == _documented("CasADi")
+    assert "exactly the Python template's variables" in _section("CasADi")
+
+
 def test_c_family_template_variables_are_documented(systems):
     assert _keys("c", systems) | _keys("cpp", systems) == _documented("C and C++") | COMMON
 

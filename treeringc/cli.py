@@ -227,7 +227,8 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, ste
     if precision != "double" and language != "c":
         hint = {"cpp": "the C++ header is a template over its scalar type: call NAME::step<float>(...) instead",
                 "python": "the numpy module computes in float64", "jax": "the JAX module computes in the dtype "
-                "JAX is configured for (float32 unless jax_enable_x64 is set)"}.get(language, "")
+                "JAX is configured for (float32 unless jax_enable_x64 is set)",
+                "casadi": "CasADi computes in double; Function.generate writes casadi_real C"}.get(language, "")
         raise click.UsageError(f"--precision applies to --lang c only; {hint}")
 
     def action():

@@ -105,10 +105,12 @@ def _risks_discs(car, trajectory):
     return per_step.map(trajectory.shape[1] - 1)(trajectory[:, 1:])
 
 
-def build_problem(car, risks_of, goal, steps: int, expand: bool) -> Problem:
+def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = False) -> Problem:
     """The NLP of `car` over `steps` towards `goal` with the per-step risks `risks_of(car, trajectory)` summed
     into the bound. `expand` turns the whole NLP into one SX graph, which evaluates fastest but whose exact
-    Hessian takes long to build for a large basis; otherwise IPOPT's derivatives run through the mapaccum."""
+    Hessian takes long to build for a large basis; otherwise IPOPT's derivatives run through the mapaccum.
+    `jit` compiles the NLP's functions to C with the system's compiler first (minutes of gcc for the wall
+    problem's Hessian, then each IPOPT iteration runs compiled code)."""
     import casadi as ca
 
     started = time.perf_counter()
@@ -122,14 +124,17 @@ def build_problem(car, risks_of, goal, steps: int, expand: bool) -> Problem:
     objective = miss + EFFORT * ca.dot(active, ca.sum1(u ** 2)) / (2 * steps)
     parameters = ca.vertcat(m0, budget, active.T, final.T)
     nlp = {"x": ca.vec(u), "p": parameters, "f": objective, "g": bound - budget}
-    solver = ca.nlpsol("trajopt", "ipopt", nlp, {"expand": expand, "print_time": False, "ipopt": IPOPT})
+    options = {"expand": expand, "print_time": False, "ipopt": IPOPT}
+    if jit:
+        options.update(jit=True, compiler="shell", jit_options={"flags": ["-O1"], "verbose": False})
+    solver = ca.nlpsol("trajopt", "ipopt", nlp, options)
     plan_of = ca.Function("plan_of", [ca.vec(u), parameters], [bound, means, objective])
     return Problem(solver, plan_of, goal, steps, time.perf_counter() - started)
 
 
 @functools.lru_cache(maxsize=4)
-def wall_problem(car) -> Problem:
-    return build_problem(car, _risks_wall, GOAL, STEPS, expand=True)
+def wall_problem(car, jit: bool = False) -> Problem:
+    return build_problem(car, _risks_wall, GOAL, STEPS, expand=True, jit=jit)
 
 
 @functools.lru_cache(maxsize=4)
@@ -167,8 +172,8 @@ def solve(problem: Problem, m0, epsilon: float, first: int = 0, guess=None, dual
     return plan, solution
 
 
-def optimise_wall(car, epsilon: float) -> Plan:
-    return solve(wall_problem(car), car.initial_moments(), epsilon)[0]
+def optimise_wall(car, epsilon: float, jit: bool = False) -> Plan:
+    return solve(wall_problem(car, jit), car.initial_moments(), epsilon)[0]
 
 
 def optimise_discs(car, epsilon: float) -> Plan:
