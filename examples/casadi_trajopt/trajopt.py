@@ -132,8 +132,12 @@ def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = Fal
     return Problem(solver, plan_of, goal, steps, time.perf_counter() - started)
 
 
-@functools.lru_cache(maxsize=4)
 def wall_problem(car, jit: bool = False) -> Problem:
+    return _wall_problem(car, jit)
+
+
+@functools.lru_cache(maxsize=4)
+def _wall_problem(car, jit: bool) -> Problem:   # one cache key per (car, jit), however it is called
     return build_problem(car, _risks_wall, GOAL, STEPS, expand=True, jit=jit)
 
 
