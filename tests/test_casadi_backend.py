@@ -30,10 +30,12 @@ FD_TOL = 1e-6
 CAR = ROOT / "examples" / "jax_trajopt" / "car.yaml"
 DUBINS = ROOT / "specs" / "dubins.yaml"
 DISCS = ROOT / "examples" / "dr_rrt" / "car_discs.yaml"
-# (spec, central) of the comparisons: no inputs (dubins), inputs (car), parameters (pcar), constraints (discs)
+CURVATURE = ROOT / "specs" / "unicycle_curvature.yaml"
+# (spec, central) of the comparisons: no inputs (dubins), inputs (car), parameters (pcar), constraints (discs),
+# run-time coefficients computed from the inputs each step (curvature: dt*v*kappa inside cos/sin)
 CASES = {"dubins-raw": (DUBINS, False), "dubins-central": (DUBINS, True), "car-raw": (CAR, False),
          "car-central": (CAR, True), "pcar-raw": (PCAR, False), "pcar-central": (PCAR, True),
-         "discs-raw": (DISCS, False)}
+         "discs-raw": (DISCS, False), "curvature-raw": (CURVATURE, False), "curvature-central": (CURVATURE, True)}
 _modules: dict = {}
 
 
@@ -249,6 +251,29 @@ def test_generated_c_of_function_generate_equals_the_module(case, tmp_path_facto
     np.testing.assert_array_equal(np.asarray(step(start, u[0], p)), np.asarray(cm.step(start, u[0], p)))
     close(np.asarray(propagate(start, u.T, p)).T, np.asarray(cm.propagate(start, inputs=u.T, p=p)).T, 1e-14)
     close(np.asarray(propagate(start, u.T, p)).T, nm.propagate(np.asarray(start).ravel(), inputs=u))
+
+
+def test_the_printer_spells_every_function_casadi_evaluates():
+    """Each function a run-time program or a step coefficient may call, printed for CasADi and evaluated on SX,
+    equals SymPy's value (sinc at 0 included, where sin(x)/x is 0/0)."""
+    import sympy
+    from sympy.codegen.cfunctions import expm1, log1p
+
+    from treeringc.backends.casadi.printer import CasadiPrinter
+
+    x, y = sympy.symbols("u0 u1", real=True)
+    expressions = [sympy.exp(x), expm1(x), log1p(x), sympy.log(x), sympy.cos(x), sympy.sin(x), sympy.atan(x),
+                   sympy.sinc(x), sympy.Abs(x - 1), sympy.tan(x), sympy.atan2(x, y), sympy.Min(x, y, 0.3),
+                   sympy.Max(x, y), sympy.tanh(x), x ** sympy.Rational(3, 2), x ** -2, sympy.sqrt(x),
+                   sympy.Piecewise((x, x > 0.5), (y, True)), sympy.pi * x]
+    u0, u1 = ca.SX.sym("u0"), ca.SX.sym("u1")
+    for expression in expressions:
+        text = CasadiPrinter().doprint(expression)
+        function = ca.Function("f", [u0, u1], [eval(text, {"ca": ca, "u0": u0, "u1": u1})])  # noqa: S307 - our own text
+        for a, b in ((0.7, -0.4), (0.2, 1.3)):
+            assert float(function(a, b)) == pytest.approx(float(expression.subs({x: a, y: b})), rel=1e-14), text
+    sinc = CasadiPrinter().doprint(sympy.sinc(x))
+    assert float(ca.Function("s", [u0], [eval(sinc, {"ca": ca, "u0": u0})])(0.0)) == 1.0  # noqa: S307
 
 
 def test_the_module_imports_casadi_only_and_renders_reproducibly(tmp_path_factory):

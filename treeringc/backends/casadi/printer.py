@@ -14,16 +14,19 @@ from ...ir.types import MomentSystem
 from ...options import STAMP_TAGS, TARGETS, Options
 from ..shared.python_family import ArrayLibrary, PythonPrinter, step_atoms
 from ..shared.python_family import context as family_context
+from ..shared.terms import PairwiseMinMax
 
 TEMPLATE_DIR = "casadi"
 TEMPLATES = TARGETS["casadi"]
 
 
-class CasadiPrinter(PythonPrinter):
+class CasadiPrinter(PairwiseMinMax, PythonPrinter):
     """Updates and run-time programs over CasADi scalars (SX, MX or DM): every function from the `ca` namespace,
     branches as `ca.if_else` (a symbolic condition has no Python truth value), |x| as `ca.fabs`."""
 
     array_module = "ca"
+    min_function = "ca.fmin"
+    max_function = "ca.fmax"
 
     def _module_format(self, fqn, register=True):
         # PythonCodePrinter spells math.exp, math.expm1, math.atan2, math.sqrt ...: CasADi has each under its name
@@ -33,18 +36,6 @@ class CasadiPrinter(PythonPrinter):
 
     def _print_Abs(self, expr):
         return f"ca.fabs({self._print(expr.args[0])})"
-
-    def _nested(self, name, args):
-        text = self._print(args[0])
-        for arg in args[1:]:
-            text = f"{name}({text}, {self._print(arg)})"
-        return text
-
-    def _print_Min(self, expr):
-        return self._nested("ca.fmin", expr.args)
-
-    def _print_Max(self, expr):
-        return self._nested("ca.fmax", expr.args)
 
     def _print_sign(self, expr):
         return f"ca.sign({self._print(expr.args[0])})"

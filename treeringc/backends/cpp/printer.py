@@ -9,6 +9,7 @@ from sympy.printing.cxx import CXX17CodePrinter
 from ...ir.types import MomentSystem
 from ...options import TARGETS, Options
 from ..shared import c_family, c_parameters
+from ..shared.terms import PairwiseMinMax
 
 TEMPLATE_DIR = "cpp"
 TEMPLATES = TARGETS["cpp"]
@@ -70,7 +71,7 @@ class CppProgramPrinter(c_parameters.ProgramPrinting, CppPrinter):
         return f"abs({self._print(expr.args[0])})"
 
 
-class CppStepProgramPrinter(c_parameters.ProgramPrinting, CppPrinter):
+class CppStepProgramPrinter(PairwiseMinMax, c_parameters.ProgramPrinting, CppPrinter):
     """The step program of run-time coefficients (computed atoms) over Scalar: every function unqualified, found
     after the using-declarations of c_coefficients.CXX_FUNCTIONS (or by argument-dependent lookup), min and max
     of two arguments at a time, parameters read from the coefficient struct."""
@@ -85,18 +86,6 @@ class CppStepProgramPrinter(c_parameters.ProgramPrinting, CppPrinter):
 
     def _print_atan2(self, expr):
         return f"atan2({self._print(expr.args[0])}, {self._print(expr.args[1])})"
-
-    def _nested(self, name, args):
-        text = self._print(args[0])
-        for arg in args[1:]:
-            text = f"{name}({text}, {self._print(arg)})"
-        return text
-
-    def _print_Min(self, expr):
-        return self._nested("min", expr.args)
-
-    def _print_Max(self, expr):
-        return self._nested("max", expr.args)
 
     def parameter(self, index: int) -> str:
         return f"c->p[{index}]"

@@ -36,6 +36,26 @@ class TermPrinter:
         raise NotImplementedError
 
 
+class PairwiseMinMax:
+    """min and max of several arguments as nested calls of two (C++'s std::min, CasADi's fmin take two): a mixin
+    for a SymPy code printer, placed before it in the bases; `min_function`/`max_function` name the calls."""
+
+    min_function = "min"
+    max_function = "max"
+
+    def _nested(self, name, args):
+        text = self._print(args[0])
+        for arg in args[1:]:
+            text = f"{name}({text}, {self._print(arg)})"
+        return text
+
+    def _print_Min(self, expr):
+        return self._nested(self.min_function, expr.args)
+
+    def _print_Max(self, expr):
+        return self._nested(self.max_function, expr.args)
+
+
 # step_batch of a split (or table) step runs over blocks of trajectories into a scratch block on the stack
 # of N_MOMENTS (plus the table step's value rows) x block scalars, copied to `out` at the end, so that `out == m` stays correct: blocks of 64
 # trajectories, fewer (down to 8) when N_MOMENTS x 64 would exceed BATCH_SCRATCH scalars.
