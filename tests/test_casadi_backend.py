@@ -325,6 +325,24 @@ def test_parameter_and_risk_errors(tmp_path_factory):
         discs.risk(m, "wall", ox=1.0)
 
 
+@pytest.mark.parametrize("central", [False, True])
+def test_the_moment_ode_of_a_continuous_time_spec(central, tmp_path):
+    """specs/car_sde.yaml (discretise: exact, the exponential taken at compile time): `step` and, in raw
+    coordinates, `rhs` equal the numpy module's, and zero steps give the start back."""
+    system = system_of(ROOT / "specs" / "car_sde.yaml", Options(central=central))
+    cm, nm = import_generated(system, tmp_path, "casadi"), import_generated(system, tmp_path)
+    assert cm.DT == nm.DT
+    assert not system.inputs
+    m = nm.propagate(nm.initial_moments(), steps=10)[-1]
+    if system.rhs is not None:     # central coordinates compose the flow at compile time: no ODE to expose
+        close(np.asarray(cm.rhs(m)).T, nm.rhs(m)[None])
+    assert hasattr(cm, "rhs") == hasattr(nm, "rhs") == (system.rhs is not None)
+    close(np.asarray(cm.step(m)).T, nm.step(m)[None])
+    np.testing.assert_array_equal(np.asarray(cm.propagate(m, steps=0)).ravel(), m)
+    with pytest.raises(ValueError, match="this system has no inputs"):
+        cm.step(m, [0.5])
+
+
 RUNTIME_EXPONENTIAL = """treeringc: 1
 name: unicycle
 time: {continuous: true, dt: 0.1, discretise: exact}
