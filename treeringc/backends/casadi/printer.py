@@ -14,7 +14,7 @@ from ...ir.types import MomentSystem
 from ...options import STAMP_TAGS, TARGETS, Options
 from ..shared.python_family import ArrayLibrary, PythonPrinter, step_atoms
 from ..shared.python_family import context as family_context
-from ..shared.terms import PairwiseMinMax
+from ..shared.terms import PairwiseMinMax, closure_label
 
 TEMPLATE_DIR = "casadi"
 TEMPLATES = TARGETS["casadi"]
@@ -91,6 +91,11 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     data["n_inputs"] = len(system.inputs)
     data["n_parameters"] = len(system.parameters)
     data["casadi_exports"] = _exports(system)
+    if data["closure"] is not None:     # symbolic values cannot be checked here: say where they can be
+        paragraph, rows = closure_label(system.closure, "    ", "symbolic trajectories cannot be checked; give "
+                                        "numeric ones to the numpy module's check_closure, which raises where a "
+                                        "variance turns negative or a moment is not finite (CLOSURE lists them)")
+        data["closure"] = dict(data["closure"], paragraph=paragraph, rows=rows)
     return data
 
 
@@ -99,6 +104,7 @@ def _exports(system: MomentSystem) -> list:
     names = ["COORDINATES", "STATES", "INPUTS", "DECLARED_STATES", "MOMENTS", "INDEX", "N_MOMENTS", "N_INPUTS",
              "N_PARAMETERS"]
     names += ["RAW_MOMENTS"] if system.central else []
+    names += ["CLOSURE"] if system.approximate else []
     names += ["DISTURBANCE_MOMENTS"] if system.disturbance_moments else []
     names += ["PARAMETERS", "DEFAULT_PARAMETERS", "parameter_vector"] if system.parameters else []
     names += ["DT"] if system.time_step is not None else []
