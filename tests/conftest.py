@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import itertools
 from pathlib import Path
+from typing import Optional
 
 import pytest
 
@@ -16,17 +17,21 @@ from treeringc.pipeline import Options
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = sorted((ROOT / "specs").glob("*.yaml"))
 _counter = itertools.count()
-# The shared helpers compile in raw moments unless a test says otherwise: most tests were written about the
-# raw form, the paper's, and state their subject; central coordinates (the compiler's default) have their own
-# tests, which pass Options(central=True) or rely on the default explicitly (tests/test_central.py).
+# The shared helpers compile in raw moments unless the spec or the test says otherwise: most tests were
+# written about the raw form, the paper's, and say so by not saying; central coordinates (the compiler's
+# default) have their own tests, which say `central: true` in the spec or pass Options(central=True).
 RAW = Options(central=False)
 
 
-def system_of(spec_or_text, options: Options = RAW):
+def system_of(spec_or_text, options: Optional[Options] = None):
+    """The IR of a spec (a path or YAML text); without options, the spec's own `central:`, else raw moments."""
+    limits = (options or Options()).limits
     if isinstance(spec_or_text, Path):
-        spec = load_spec(str(spec_or_text), options.limits)
+        spec = load_spec(str(spec_or_text), limits)
     else:
-        spec = load_spec_text(spec_or_text.encode(), "test.yaml", options.limits)
+        spec = load_spec_text(spec_or_text.encode(), "test.yaml", limits)
+    if options is None:
+        options = Options() if spec.central is not None else RAW
     return build_system(spec, options)
 
 
@@ -98,7 +103,7 @@ def compiled_outputs(tmp_path_factory):
 
 @pytest.fixture
 def compile_python(tmp_path):
-    def build(spec_or_text, options: Options = RAW):
+    def build(spec_or_text, options: Optional[Options] = None):
         return import_generated(system_of(spec_or_text, options), tmp_path)
     return build
 

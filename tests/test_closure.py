@@ -245,6 +245,18 @@ def test_python_jax_c_and_cpp_agree_on_the_closed_step(tmp_path):
         assert np.allclose(out["propagate"], expected, rtol=1e-12, atol=1e-15), kind
 
 
+def test_the_casadi_module_is_labelled_and_equal_to_the_numpy_module(tmp_path):
+    pytest.importorskip("casadi")
+    system = system_of(logistic(order=4))
+    module = import_generated(system, tmp_path)
+    casadi_module = import_generated(system, tmp_path, "casadi")
+    assert casadi_module.__doc__.startswith("Approximate moment propagator")
+    assert casadi_module.CLOSURE == module.CLOSURE and "CLOSURE" in casadi_module.__all__
+    m0 = module.initial_moments()
+    trajectory = np.array(casadi_module.propagate(m0, 20)).T
+    assert np.allclose(trajectory, module.propagate(m0, steps=20), rtol=1e-13, atol=1e-16)
+
+
 CHECK_DRIVER_C = """#include <stdio.h>
 #include "logistic.h"
 int main(void)
