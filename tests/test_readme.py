@@ -32,9 +32,9 @@ def test_the_main_job_writes_outside_setuptools_build_directory(tmp_path, monkey
 
 def test_the_test_extra_holds_every_optional_test_dependency():
     test_extra = " ".join(PYPROJECT["project"]["optional-dependencies"]["test"])
-    for package in ("pytest", "hypothesis", "scipy", "matplotlib", "jsonschema"):
+    for package in ("pytest", "pytest-xdist", "hypothesis", "scipy", "matplotlib", "jsonschema"):
         assert package in test_extra
-    assert "pip install -e '.[test]' && python -m pytest -q" in README
+    assert "pip install -e '.[test]' && python -m pytest -q -n auto" in README
 
 
 def test_ci_installs_every_extra(monkeypatch):
