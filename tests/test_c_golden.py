@@ -22,13 +22,18 @@ GOLDEN = HERE / "golden"
 UPDATE = os.environ.get("TREERINGC_UPDATE_GOLDEN") == "1"
 
 
-@pytest.mark.parametrize("language, step_style", [("c", "auto"), ("cpp", "auto"), ("c", "table"), ("cpp", "table")])
-def test_generated_code_matches_golden(language, step_style):
-    """The default step (straight-line code for this small system) and the table step, forced."""
-    files = render(system_of(SPEC), language, options=Options(step_style=step_style))
+@pytest.mark.parametrize("language, step_style, central", [
+    ("c", "auto", None), ("cpp", "auto", None), ("c", "table", None), ("cpp", "table", None),
+    ("c", "auto", False), ("cpp", "auto", False)])
+def test_generated_code_matches_golden(language, step_style, central):
+    """The default compile (central coordinates; straight-line code for this small system), the table step,
+    forced, and the raw moments (--raw) of the paper."""
+    options = Options(step_style=step_style, central=central)
+    files = render(system_of(SPEC, options), language, options=options)
     assert files, "no files rendered"
+    folder = language + ("" if step_style == "auto" else f"-{step_style}") + ("-raw" if central is False else "")
     for generated in files:
-        path = GOLDEN / (language if step_style == "auto" else f"{language}-{step_style}") / generated.name
+        path = GOLDEN / folder / generated.name
         if UPDATE:
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(generated.content, encoding="utf-8")
