@@ -128,9 +128,9 @@ def variant_source(system, paired: bool, pack: int, unrolled: bool, shared: bool
     n = system.n_moments
     used = table["used_atoms"]
     powers = {tuple(t.input_powers[j] for j in used) for terms in system.updates for t in terms}
-    groups, group_links = c_table._groups(sorted(powers), len(used))
+    groups, group_links = c_table.input_monomials(sorted(powers), len(used))
     group_of = {p: g for g, p in enumerate(groups)}
-    values, product_links = c_table._products({t.factors for terms in system.updates for t in terms}, n)
+    values, product_links = c_table.moment_products({t.factors for terms in system.updates for t in terms}, n)
     column = {f: k for k, f in enumerate(values)}
     weighted_pairs = {}
 

@@ -16,6 +16,9 @@ from ..shared.terms import sum_lines
 
 TEMPLATE_DIR = "jax"
 TEMPLATES = TARGETS["jax"]
+# Above this many terms a function is printed as data (shared/python_table.py), which XLA compiles in a time
+# that does not grow with the terms: bench/bench_jax.py measured the crossing (README, "JAX speed").
+TABLE_ABOVE = 1000
 
 
 class JaxPrinter(PythonPrinter):
@@ -35,7 +38,7 @@ def library() -> ArrayLibrary:
     so `_law_tables` takes checked values."""
     return ArrayLibrary(printer=JaxPrinter(), program_printer=JaxProgramPrinter(), stamp_tag=STAMP_TAGS["jax"],
                         scalar_fast_path=False, tables_check_params=False, array_type="jax.Array",
-                        file_name=TEMPLATES[0][1], cancellation_warning=False)
+                        file_name=TEMPLATES[0][1], cancellation_warning=False, table_above=TABLE_ABOVE)
 
 
 def generator_entries(system: MomentSystem, printer) -> list:
@@ -58,5 +61,6 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     # the dtype follows the arrays passed in and jax_enable_x64, not the generated text (no --precision)
     jax = library()
     data = family_context(system, options, jax)
-    data["generator"] = generator_entries(system, jax.printer) if system.exponential is not None else []
+    tabled = data["tables"]["step"] is not None   # the generator is then built from its table
+    data["generator"] = generator_entries(system, jax.printer) if system.exponential is not None and not tabled else []
     return data

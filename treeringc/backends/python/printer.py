@@ -10,13 +10,16 @@ from ..shared.python_family import context as family_context
 
 TEMPLATE_DIR = "python"
 TEMPLATES = TARGETS["python"]
+# Above this many terms a function is printed as data (shared/python_table.py): bench/bench_python_step.py
+# measured the straight-line module's import and the table's run time (README, "Python speed").
+TABLE_ABOVE = 5000
 
 
 def library() -> ArrayLibrary:
     """numpy: a single-trajectory fast path on Python floats, and `_law_tables` checks its own params."""
     return ArrayLibrary(printer=PythonPrinter(), program_printer=ProgramPrinter(), stamp_tag=None,
                         scalar_fast_path=True, tables_check_params=True, array_type="np.ndarray",
-                        file_name=TEMPLATES[0][1], cancellation_warning=True)
+                        file_name=TEMPLATES[0][1], cancellation_warning=True, table_above=TABLE_ABOVE)
 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:

@@ -81,7 +81,8 @@ def number_rows(values: Sequence[str], indent: str = "    ") -> List[str]:
             for k in range(0, len(values), NUMBERS_PER_LINE)]
 
 
-def _groups(powers: Sequence[Tuple[int, ...]], n_atoms: int) -> Tuple[List[Tuple[int, ...]], List[Tuple[int, int]]]:
+def input_monomials(powers: Sequence[Tuple[int, ...]],
+                    n_atoms: int) -> Tuple[List[Tuple[int, ...]], List[Tuple[int, int]]]:
     """Every input monomial the terms use, closed under "one power less of the last atom", in order of
     degree: group 0 is the empty monomial, and group g > 0 is (parent, atom)."""
     zero = (0,) * n_atoms
@@ -100,7 +101,7 @@ def _groups(powers: Sequence[Tuple[int, ...]], n_atoms: int) -> Tuple[List[Tuple
     return ordered, links
 
 
-def _products(factors, n_moments: int):
+def moment_products(factors, n_moments: int):
     """The values a term reads, as (every moment, then 1.0, then each product of two or more moments closed
     under dropping its last factor): (factor tuples in value order, (parent value, moment) of each product)."""
     found = set()
@@ -228,9 +229,9 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     program = [] if program_printer is None else c_coefficients.step_program(
         system, used, program_printer, lambda i: f"u[{i} * stride]")
     powers = {tuple(t.input_powers[j] for j in used) for terms in system.updates for t in terms}
-    groups, links = _groups(sorted(powers), len(used))
+    groups, links = input_monomials(sorted(powers), len(used))
     group_of = {p: g for g, p in enumerate(groups)}
-    products, product_links = _products({t.factors for terms in system.updates for t in terms}, system.n_moments)
+    products, product_links = moment_products({t.factors for terms in system.updates for t in terms}, system.n_moments)
     column = {f: k for k, f in enumerate(products)}
     weighted = bool(used)    # some term has an input factor: the weights w are computed
     rows = [[(t.coefficient, group_of[tuple(t.input_powers[j] for j in used)], column[t.factors]) for t in terms]

@@ -14,6 +14,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from ...ir.types import MomentSystem
 from ...options import Options
+from . import python_table
 from .terms import (TermPrinter, comment_lines, constraint_data, exponential_data, phase_text, program_lines, stamp,
                     sum_lines)
 
@@ -89,7 +90,8 @@ class ArrayLibrary:
     values its callers checked (JAX checks outside the trace). `array_type`: what the public functions return
     (their type hints). `file_name`: the module's file name (options.TARGETS), whose stem the docstring's
     example imports. `cancellation_warning`: the raw covariance warns when it cancels digits (numpy; JAX
-    runs traced and cannot), which makes CANCELLATION_LIMIT public."""
+    runs traced and cannot), which makes CANCELLATION_LIMIT public. `table_above`: functions of more terms
+    than this are printed as data (python_table; `--step-style auto`)."""
 
     printer: PythonPrinter
     program_printer: ProgramPrinter
@@ -99,6 +101,7 @@ class ArrayLibrary:
     array_type: str
     file_name: str
     cancellation_warning: bool
+    table_above: int
 
 
 def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> dict:
@@ -126,14 +129,16 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
             phase = phase_text(atom.phase, atom.offset, printer, lambda i: f"u[{i}]", atom.scales, atom.offset_atom)
             scalar = f"math.{atom.kind}({phase})"
         scalar_atoms.append({"name": printer.atom(j), "value": scalar, "text": atom.text})
-    updates = _columns(system.moments, system.updates, printer)
+    # a function printed as data (python_table) has no straight-line columns
+    tables = python_table.tables(system, options.step_style, library.table_above, printer.atom)
+    updates = [] if tables["step"] else _columns(system.moments, system.updates, printer)
     atom_powers = sorted({(j, p) for terms in system.updates for t in terms for j, p in enumerate(t.input_powers)
-                          if p > 1}) if library.scalar_fast_path else []
+                          if p > 1}) if library.scalar_fast_path and not tables["step"] else []
     scalar_updates = _columns(system.moments, system.updates, ScalarPowerPrinter()) if atom_powers else updates
     conversions = {}
     if system.central:
-        conversions = {"to_raw": _columns(system.raw_moments, system.to_raw, printer),
-                       "from_raw": _columns(system.moments, system.from_raw, printer)}
+        conversions = {"to_raw": [] if tables["to_raw"] else _columns(system.raw_moments, system.to_raw, printer),
+                       "from_raw": [] if tables["from_raw"] else _columns(system.moments, system.from_raw, printer)}
     return {
         "system": system,
         "stamp": stamp(system, options, tag=library.stamp_tag),
@@ -150,7 +155,10 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "computed_atoms": bool(system.computed_atoms),
         "atom_powers": [{"name": f"{printer.atom(j)}p{p}", "atom": printer.atom(j), "exponent": p}
                         for j, p in atom_powers],
-        "rhs": _columns(system.moments, system.rhs, printer) if system.rhs is not None else None,
+        "rhs": _columns(system.moments, system.rhs, printer) if system.rhs is not None and not tables["rhs"]
+        else system.rhs,
+        "tables": tables,
+        "table_constants": [t for t in tables.values() if t is not None],
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
         "law_units": _law_units(system, printer),
         "initial_groups": _initial_groups(system, library.program_printer),

@@ -1,0 +1,160 @@
+"""The Python family's functions as data: a sum of terms (the step, the moment ODE, the conversions to and
+from raw moments, the run-time exponential's generator) as index and coefficient arrays that a few lines of
+numpy or JAX evaluate, instead of one line of code per term.
+
+Takes rows of `Term`s (ir.types.Term) and the input atoms they read; gives a `TermTable`, what the module
+templates print as one constant (`_STEP = _table(...)`). The layout is the C table step's (c_table): a value
+array v = (the moments read, 1.0, each product of two or more moments closed under dropping its last factor,
+c_table.moment_products) and a weight array w = (1, each input monomial closed under "one power less of the
+last atom", c_table.input_monomials); a row is the sum over its terms of coefficient * w[group] * v[column].
+The products and monomials are computed level by level (all of one degree at once: one gather and one
+multiplication per degree), the terms by a gather, a multiplication and a segmented sum (numpy
+`np.add.reduceat`, JAX `jax.ops.segment_sum`). So the generated text grows only by the tables' bytes, which
+Python decodes in microseconds (`import` of the order-8 car: docs in README), and the graph JAX traces and XLA
+compiles has a fixed number of operations whatever the basis.
+
+The arrays are printed as base64 of their little-endian bytes (struct, no numpy at compile time), wrapped in
+lines of B64_LINE characters: compact, exact (a float64 coefficient is its 8 bytes) and reproducible byte for
+byte. `chosen` decides between the straight-line and the table forms by the number of terms of a function
+against the library's threshold (python_family.ArrayLibrary.table_above, measured by bench/bench_jax.py and
+bench/bench_python_step.py); `--step-style table|straight` forces either for every such function.
+"""
+from __future__ import annotations
+
+import base64
+import struct
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Sequence, Tuple
+
+from ...ir.types import MomentSystem, Term
+from .c_table import input_monomials, moment_products
+
+B64_LINE = 100   # characters of base64 per line of a table literal (75 bytes)
+
+
+@dataclass(frozen=True)
+class TableArray:
+    """One array of a table: its keyword in `_table(...)`, its numpy dtype code and its base64 lines."""
+
+    name: str
+    dtype: str
+    lines: Tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class TermTable:
+    """A function's sum of terms as data (see the module docstring). `atoms` names the input atoms the
+    terms read, in the order of the weight links' atom slots; `product_ends` and `group_ends` end each
+    degree's level of products (in the value array) and of monomials (in the weight array)."""
+
+    constant: str                        # the module constant, e.g. "_STEP"
+    n_rows: int
+    n_moments: int                       # moments read (the value array's first entries)
+    n_values: int
+    n_groups: int
+    n_terms: int
+    atoms: Tuple[str, ...]
+    product_ends: Tuple[int, ...]
+    group_ends: Tuple[int, ...]
+    arrays: Tuple[TableArray, ...]
+
+    @property
+    def atom_tuple(self) -> str:
+        """The atoms as a Python tuple display, the argument the module's table functions take."""
+        return "(" + "".join(f"{name}, " for name in self.atoms) + ")"
+
+
+def function_size(rows: Sequence[Sequence[Term]]) -> int:
+    """The terms of a function: what its straight-line form costs to import, trace and compile."""
+    return sum(len(terms) for terms in rows)
+
+
+def chosen(rows: Sequence[Sequence[Term]], style: str, above: int) -> bool:
+    """Whether the function of these rows is printed as a table: forced by `style` ("table", "straight"),
+    else ("auto") when it has more than `above` terms."""
+    if style == "table":
+        return True
+    if style == "straight":
+        return False
+    return function_size(rows) > above
+
+
+def _index_dtype(largest: int) -> str:
+    return "u2" if largest <= 0xFFFF else "u4"
+
+
+def _encoded(name: str, dtype: str, values: Sequence) -> TableArray:
+    code = {"f8": "d", "u2": "H", "u4": "I"}[dtype]
+    data = base64.b64encode(struct.pack(f"<{len(values)}{code}", *values)).decode("ascii")
+    return TableArray(name, dtype, tuple(data[k:k + B64_LINE] for k in range(0, len(data), B64_LINE)) or ("",))
+
+
+def _level_ends(degrees: Sequence[int], first: int) -> Tuple[int, ...]:
+    """Where each run of equal degree ends, as positions counted from `first`."""
+    return tuple(first + k + 1 for k in range(len(degrees)) if k + 1 == len(degrees) or degrees[k + 1] != degrees[k])
+
+
+def table(constant: str, rows: Sequence[Sequence[Term]], n_moments: int, system: MomentSystem,
+          atom_name) -> TermTable:
+    """The TermTable of `rows` (one sum of Terms per output), reading `n_moments` moments and the input
+    atoms of `system` (spelled by `atom_name(j)`)."""
+    used = sorted({j for terms in rows for t in terms for j, p in enumerate(t.input_powers) if p})
+    powers = {tuple(t.input_powers[j] for j in used) for terms in rows for t in terms}
+    monomials, group_links = input_monomials(sorted(powers), len(used))
+    group_of = {p: g for g, p in enumerate(monomials)}
+    products, product_links = moment_products({t.factors for terms in rows for t in terms}, n_moments)
+    column = {f: k for k, f in enumerate(products)}
+    coefficients: List[float] = []
+    columns: List[int] = []
+    groups: List[int] = []
+    row_ends: List[int] = []
+    for terms in rows:
+        for t in terms:
+            coefficients.append(float(t.coefficient))
+            columns.append(column[t.factors])
+            groups.append(group_of[tuple(t.input_powers[j] for j in used)])
+        row_ends.append(len(coefficients))
+    index = _index_dtype(max(len(products), len(monomials), len(coefficients), 1))
+    arrays = [_encoded("coefficients", "f8", coefficients), _encoded("columns", index, columns),
+              _encoded("row_ends", index, row_ends)]
+    if used:
+        arrays.append(_encoded("groups", index, groups))
+    if product_links:
+        arrays += [_encoded("product_parent", index, [p for p, _ in product_links]),
+                   _encoded("product_factor", index, [f for _, f in product_links])]
+    if group_links:
+        arrays += [_encoded("group_parent", index, [p for p, _ in group_links]),
+                   _encoded("group_atom", index, [a for _, a in group_links])]
+    return TermTable(
+        constant=constant, n_rows=len(rows), n_moments=n_moments, n_values=len(products),
+        n_groups=len(monomials), n_terms=len(coefficients), atoms=tuple(atom_name(j) for j in used),
+        product_ends=_level_ends([len(f) for f in products[n_moments + 1:]], n_moments + 1),
+        group_ends=_level_ends([sum(p) for p in monomials[1:]], 1), arrays=tuple(arrays))
+
+
+def generator_rows(system: MomentSystem) -> List[List[Term]]:
+    """The run-time exponential's augmented generator [A(u), b(u)] as rows of Terms over (m, 1): A(u) m is
+    linear in m (each term one factor), b(u) the terms of no factor, which read the value 1.0 in column
+    n_moments, so that the table's (row, column) is the entry of the augmented matrix."""
+    exponential = system.exponential
+    return [list(linear) + list(forcing) for linear, forcing in zip(exponential.linear, exponential.forcing)]
+
+
+def tables(system: MomentSystem, style: str, above: int, atom_name) -> Dict[str, Optional[TermTable]]:
+    """The functions of the module printed as tables (None: straight-line code): `step` (the updates, or the
+    run-time exponential's generator), `rhs`, `to_raw`, `from_raw`."""
+    out: Dict[str, Optional[TermTable]] = {"step": None, "rhs": None, "to_raw": None, "from_raw": None}
+    if system.exponential is not None:
+        rows = generator_rows(system)
+        if chosen(rows, style, above):
+            out["step"] = table("_GENERATOR", rows, system.n_moments, system, atom_name)
+    elif chosen(system.updates, style, above):
+        out["step"] = table("_STEP", system.updates, system.n_moments, system, atom_name)
+    if system.rhs is not None and chosen(system.rhs, style, above):
+        out["rhs"] = table("_RHS", system.rhs, system.n_moments, system, atom_name)
+    if system.central:
+        if chosen(system.to_raw, style, above):
+            out["to_raw"] = table("_TO_RAW", system.to_raw, system.n_moments, system, atom_name)
+        if chosen(system.from_raw, style, above):
+            out["from_raw"] = table("_FROM_RAW", system.from_raw, system.n_moments, system, atom_name)
+    return out
