@@ -1,0 +1,193 @@
+"""The Python family's functions as data (backends/shared/python_table.py, `--step-style table`) against the
+straight-line modules of the same system (`--step-style straight`), which test_generated_python.py,
+test_jax_*.py, test_sde*.py and test_runtime_coefficients.py check against Monte Carlo, quadrature and
+substituted constants: 100 steps, one trajectory and a batch, raw and central, with inputs, run-time
+parameters (one set per trajectory), run-time coefficients, constraints, normal starts and the run-time
+exponential; the conversions to and from raw moments. Agreement to 1e-14 relative to each moment's scale
+over the trajectory (the two forms sum the same terms in another order). The JAX table step's jit(grad) is
+checked against central finite differences of the numpy module, and vmap against the batched call."""
+from __future__ import annotations
+
+import importlib.util
+import itertools
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, system_of
+from parametric_specs import SPECS as PARAMETRIC
+from test_sde_runtime_expm import UNICYCLE as SDE_UNICYCLE
+from treeringc import render
+from treeringc.backends.shared import python_table
+from treeringc.options import Options
+
+TOL = 1e-14
+STEPS = 100
+BATCH = 4
+_names = itertools.count()
+CAR = PARAMETRIC["car"] + ("outputs: {mean: [x, y], covariance: [x, y]}\n"
+                           "constraints:\n  wall: {violated_if: \"y - wall - v_max > 0\", args: [wall]}\n")
+SPECS = {
+    "dubins": (ROOT / "specs" / "dubins.yaml").read_text(),
+    "unicycle_inputs": (ROOT / "specs" / "unicycle_inputs.yaml").read_text(),
+    "dubins_gaussian": (ROOT / "specs" / "dubins_gaussian.yaml").read_text(),
+    "car_params_constraint": CAR,
+    "runtime_coefficients": (ROOT / "tests" / "data" / "runtime_coefficients" / "bike_rtc_params.yaml").read_text(),
+    "sde_exponential": SDE_UNICYCLE,
+    "sde_rhs": (ROOT / "specs" / "car_sde.yaml").read_text(),
+}
+
+
+def generated(system, directory, language, style):
+    """The module of `system` in `language`, its functions printed in `style` (--step-style)."""
+    options = Options(central=system.central, step_style=style)
+    (file,) = render(system, language, options=options)
+    path = directory / f"{style}_{file.name}"
+    path.write_text(file.content)
+    spec = importlib.util.spec_from_file_location(f"step_data_{next(_names)}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module, file.content
+
+
+def assert_agree(got, want, what, scale=None):
+    """got == want to TOL relative to each column's largest |want| (or to `scale`: from_raw subtracts raw
+    moments, so its rounding is that of the raw moments it reads, not of its small results)."""
+    got, want = np.asarray(got), np.asarray(want)
+    assert got.shape == want.shape, what
+    if scale is None:
+        scale = np.abs(want).reshape(-1, want.shape[-1]).max(axis=0)
+    error = np.max(np.abs(got - want) / np.where(scale > 0, scale, 1.0))
+    assert error <= TOL, f"{what}: {error:.3g} relative"
+
+
+def problem(module, rng, batch):
+    """A start (point values for lawless states, spread per trajectory), inputs and parameters."""
+    shape = () if batch is None else (batch,)
+    params = {}
+    if getattr(module, "PARAMETERS", ()):
+        params = {"params": {k: v * rng.uniform(0.9, 1.1, shape) for k, v in module.DEFAULT_PARAMETERS.items()}}
+    point = {}
+    for name in module.DECLARED_STATES:
+        try:
+            m0 = module.initial_moments(**point, **params)
+            break
+        except ValueError as error:
+            if f"{name!r}" not in str(error):
+                raise
+            point[name] = rng.uniform(-0.5, 0.5, shape)
+    else:
+        m0 = module.initial_moments(**point, **params)
+    m0 = np.asarray(m0)
+    if batch is not None and m0.ndim == 1:
+        m0 = np.broadcast_to(m0, (batch,) + m0.shape)
+    inputs = {}
+    if module.INPUTS:
+        # positive: the run-time coefficients' spec reads sqrt(v)
+        inputs = {"inputs": rng.uniform(0.2, 1.0, (STEPS,) + shape + (len(module.INPUTS),))}
+    else:
+        inputs = {"steps": STEPS}
+    return m0, inputs, params
+
+
+# (spec, central) pairs: the run-time exponential exists in raw coordinates only (the compiler refuses central)
+CASES = [(name, central) for name in sorted(SPECS) for central in (False, True)
+         if not (central and name == "sde_exponential")]
+CASE_IDS = [f"{name}-{'central' if central else 'raw'}" for name, central in CASES]
+
+
+@pytest.mark.parametrize("name, central", CASES, ids=CASE_IDS)
+def test_numpy_table_equals_straight_line(name, central, tmp_path):
+    system = system_of(SPECS[name], Options(central=central))
+    table, text = generated(system, tmp_path, "python", "table")
+    straight, straight_text = generated(system, tmp_path, "python", "straight")
+    assert "_Table(" in text and "_Table(" not in straight_text
+    rng = np.random.default_rng(3)
+    for batch in (None, BATCH):
+        m0, inputs, params = problem(straight, rng, batch)
+        want = straight.propagate(m0, **inputs, **params)
+        assert_agree(table.propagate(m0, **inputs, **params), want, f"{name} propagate, batch {batch}")
+        u = () if not straight.INPUTS else (inputs["inputs"][0],)
+        assert_agree(table.step(want[5], *u, **params), straight.step(want[5], *u, **params), f"{name} step")
+        if system.central:
+            raw = straight.to_raw(want)
+            assert_agree(table.to_raw(want), raw, f"{name} to_raw")
+            assert_agree(table.from_raw(raw), straight.from_raw(raw), f"{name} from_raw", np.abs(raw).max())
+        if system.rhs is not None:
+            assert_agree(table.rhs(want[3], *u), straight.rhs(want[3], *u), f"{name} rhs")
+    if "constraint" in name:
+        m = want[-1]
+        assert_agree(np.stack(table.constraint_moments(m, "wall", wall=1.5, **params)),
+                     np.stack(straight.constraint_moments(m, "wall", wall=1.5, **params)), "constraint")
+    if "gaussian" in name:
+        mean, cov = np.array([0.1, -0.2, 0.05]), np.diag([0.04, 0.02, 0.01])
+        start = straight.initial_moments_gaussian(mean, cov, states=("x", "y", "theta"))
+        assert_agree(table.propagate(start, steps=STEPS), straight.propagate(start, steps=STEPS), "normal start")
+
+
+@pytest.mark.parametrize("name, central", CASES, ids=CASE_IDS)
+def test_jax_table_equals_straight_line(name, central, tmp_path):
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    system = system_of(SPECS[name], Options(central=central))
+    table, _ = generated(system, tmp_path, "jax", "table")
+    straight, _ = generated(system, tmp_path, "python", "straight")
+    rng = np.random.default_rng(4)
+    for batch in (None, BATCH):
+        m0, inputs, params = problem(straight, rng, batch)
+        want = straight.propagate(m0, **inputs, **params)
+        assert_agree(table.propagate(m0, **inputs, **params), want, f"{name} propagate, batch {batch}")
+        if system.central:
+            raw = straight.to_raw(want)
+            assert_agree(table.to_raw(want), raw, f"{name} to_raw")
+            assert_agree(table.from_raw(raw), straight.from_raw(raw), f"{name} from_raw", np.abs(raw).max())
+        if system.rhs is not None:
+            u = () if not straight.INPUTS else (inputs["inputs"][0],)
+            assert_agree(table.rhs(want[3], *u), straight.rhs(want[3], *u), f"{name} rhs")
+    # vmap over trajectories gives the batched call's result (one trace for the whole batch)
+    if not params and straight.INPUTS:
+        m0, inputs, _ = problem(straight, rng, BATCH)
+        mapped = jax.vmap(lambda m, u: table.propagate(m, inputs=u), in_axes=(0, 1), out_axes=1)
+        assert_agree(mapped(m0, inputs["inputs"]), straight.propagate(m0, **inputs), f"{name} vmap")
+
+
+@pytest.mark.parametrize("name, central", [("unicycle_inputs", False), ("unicycle_inputs", True),
+                                           ("sde_exponential", False)])
+def test_jax_table_gradient_matches_finite_differences(name, central, tmp_path):
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    system = system_of(SPECS[name], Options(central=central))
+    table, _ = generated(system, tmp_path, "jax", "table")
+    straight, _ = generated(system, tmp_path, "python", "straight")
+    rng = np.random.default_rng(5)
+    m0, inputs, _ = problem(straight, rng, None)
+    u = inputs["inputs"][:20]
+    column = straight.INDEX["x^2"] if "x^2" in straight.INDEX else straight.INDEX["C[x^2]"]
+
+    def loss(module, v):
+        return module.propagate(m0, inputs=v)[-1, column]
+
+    gradient = np.asarray(jax.jit(jax.grad(lambda v: loss(table, v)))(u))
+    h = 1e-5
+    for t, i in [(0, 0), (7, 1), (19, 0)]:
+        up, down = u.copy(), u.copy()
+        up[t, i] += h
+        down[t, i] -= h
+        difference = (loss(straight, up) - loss(straight, down)) / (2 * h)
+        assert abs(gradient[t, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (t, i)
+
+
+def test_the_choice_follows_the_threshold_and_the_option():
+    system = system_of(SPECS["dubins"], Options(central=False))
+    size = python_table.function_size(system.updates)
+    assert python_table.chosen(system.updates, "auto", size - 1)
+    assert not python_table.chosen(system.updates, "auto", size)
+    assert python_table.chosen(system.updates, "table", 10 ** 9)
+    assert not python_table.chosen(system.updates, "straight", 0)
+
+
+def test_tables_are_reproducible_byte_for_byte():
+    system = system_of(SPECS["runtime_coefficients"], Options(central=True))
+    options = Options(central=True, step_style="table")
+    first, second = render(system, "python", options=options), render(system, "python", options=options)
+    assert first[0].content == second[0].content
