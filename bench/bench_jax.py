@@ -1,29 +1,33 @@
-"""Jitted batched propagation in JAX (`--lang jax`) against the numpy module, in one run, on the CPU.
+"""The JAX module's compile and run times, straight-line against the step as data (issue 28), in one run, on the
+CPU, against the numpy module and the C step_batch of the same system.
 
-    PYTHONPATH=$PWD python bench/bench_jax.py [--batch 10000] [--steps 100] [--trials 5] [--spec PATH ...] [--smoke]
+    PYTHONPATH=$PWD python bench/bench_jax.py [--cases car2 bicycle car4 car6] [--forms raw central]
+        [--batch 1000] [--steps 100] [--batch-steps 10] [--straight-max 2500] [--trials 3] [--smoke]
 
-For each spec (default: the car without inputs, specs/dubins.yaml, the car with inputs,
-specs/unicycle_inputs.yaml, and the car with run-time parameters, examples/noise_sweep/unicycle.yaml, with
-its own parameter set per trajectory; `--spec bench/specs/dubins_order4.yaml` adds a 145-moment basis, whose
-XLA compiles take minutes)
-both modules are generated into a temporary directory and propagate BATCH trajectories (leading batch axis,
-each from its own point start, each with its own inputs) over STEPS steps:
-- numpy: the numpy module's `propagate` (one vectorised step per time step);
-- jax: the JAX module's `propagate` (already `jax.jit`-ed, one `lax.scan`), in float64 (jax_enable_x64) and
-  in float32. Tracing + lowering (`.lower`) and XLA compilation (`.compile`) are timed separately and once;
-  the run time is that of the compiled executable (inputs already on the device, `block_until_ready`);
-- grad: one jitted reverse-mode gradient of the summed final covariance traces with respect to every input
-  (what a trajectory optimiser calls), or to every trajectory's parameters for a spec with parameters,
-  compile and run time.
-Run times are the minimum over TRIALS. The float64 result is checked against numpy (max relative
-difference per moment scale). Output: a Markdown table on stdout.
+Cases: `car2` the paper's car (specs/dubins.yaml, 20 moments raw), `bicycle` specs/bicycle.yaml (67), `car4`
+and `car6` the car with every moment of x, y up to order 4 and 6 (145 and 607 moments raw), each in raw and
+central coordinates. For each, the JAX module is rendered with `--step-style straight` (only while the step
+has at most STRAIGHT_MAX terms: XLA needs minutes beyond) and `--step-style table`, and measured:
+- trace + XLA compile (CPU seconds of this process, all threads) of jit(propagate) over STEPS steps, and of
+  jit(grad(loss)), loss the final covariance trace (or the sum of the final moments) as a function of every
+  input (or of the start without inputs);
+- run time per step of the compiled propagate on one trajectory, and per trajectory-step of
+  jit(vmap(propagate)) over BATCH trajectories (each its own start and inputs) for BATCH_STEPS steps;
+- the float64 result against the numpy module (max difference relative to each moment's scale).
+Beside them: treeringc's own compile of the spec (CPU seconds, the ratio the issue's goal names), the numpy
+module (`--step-style auto`) batched over the same BATCH trajectories, and the C step_batch (gcc -O2
+-march=native, `--step-style auto`) over them, per trajectory-step. Run times are the best of TRIALS.
 """
 from __future__ import annotations
 
 import argparse
+import ctypes
 import importlib.util
+import itertools
 import os
 import platform
+import re
+import subprocess
 import sys
 import tempfile
 import time
@@ -34,17 +38,28 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from treeringc import build_system, load_spec
+from treeringc import Options, build_system, load_spec, render  # noqa: E402
+from treeringc.options import Budget  # noqa: E402
 
-from treeringc import render  # noqa: E402
+CASES = ("car2", "bicycle", "car4", "car6")
+STRAIGHT_MAX = 2500
+_names = itertools.count()
 
-DEFAULT_SPECS = (ROOT / "specs" / "dubins.yaml", ROOT / "specs" / "unicycle_inputs.yaml",
-                 ROOT / "examples" / "noise_sweep" / "unicycle.yaml")
+
+def spec_text(case: str) -> str:
+    if case == "bicycle":
+        return (ROOT / "specs" / "bicycle.yaml").read_text()
+    order = int(case[3:])
+    text = (ROOT / "specs" / "dubins.yaml").read_text()
+    if order == 2:
+        return text
+    text = re.sub(r"^name: dubins$", f"name: car{order}", text, flags=re.M)
+    return re.sub(r"^moments: .*$", f"moments: [{{order: {order}, of: [x, y]}}]", text, flags=re.M)
 
 
-def _import(system, language: str, directory: Path):
-    (generated,) = render(system, language)
-    path = directory / f"{system.name}_{language}.py"
+def load(system, language: str, style: str, directory: Path):
+    (generated,) = render(system, language, options=Options(central=system.central, step_style=style))
+    path = directory / f"{style}_{next(_names)}_{generated.name}"
     path.write_text(generated.content)
     spec = importlib.util.spec_from_file_location(path.stem, path)
     module = importlib.util.module_from_spec(spec)
@@ -52,115 +67,148 @@ def _import(system, language: str, directory: Path):
     return module
 
 
-def _best(function, trials: int) -> float:
-    best = float("inf")
+def best(function, trials: int) -> float:
+    times = []
     for _ in range(trials):
         started = time.perf_counter()
         function()
-        best = min(best, time.perf_counter() - started)
-    return best
+        times.append(time.perf_counter() - started)
+    return min(times)
 
 
-def _problem(numpy_module, system, batch: int, steps: int):
-    rng = np.random.default_rng(0)
+def cpu(function):
+    started = time.process_time()
+    value = function()
+    return value, time.process_time() - started
+
+
+def problem(numpy_module, system, batch: int, steps: int, rng):
+    """Starts (one point per trajectory, shape (batch, n)) and inputs (steps, batch, inputs) or None."""
     point = {}
-    for state in system.initial_states:
-        point[state.name] = rng.uniform(-0.5, 0.5, batch) + (1.0 if state.name == "v" else 0.0)
-    params = None
-    if system.parameters:   # one parameter set per trajectory, the defaults scaled by 0.8..1.2
-        params = {p.name: p.default * rng.uniform(0.8, 1.2, batch) for p in system.parameters}
-    m0 = numpy_module.initial_moments(**point, **({"params": params} if params else {}))
-    u = rng.uniform(-1.0, 1.0, (steps, batch, len(system.inputs))) if system.inputs else None
-    return m0, u, params
+    for name in numpy_module.DECLARED_STATES:
+        try:
+            numpy_module.initial_moments(**point)
+            break
+        except ValueError:
+            point[name] = rng.uniform(-0.5, 0.5, batch)
+    m0 = np.asarray(numpy_module.initial_moments(**point))
+    m0 = np.ascontiguousarray(np.broadcast_to(m0, (batch, system.n_moments)))
+    u = rng.uniform(-0.5, 0.5, (steps, batch, len(system.inputs))) if system.inputs else None
+    return m0, u
 
 
-def _jax_figures(jax, module, m0, u, params, steps: int, trials: int, dtype):
+def jax_figures(jax, module, m0, u, steps: int, batch_steps: int, trials: int):
     jnp = jax.numpy
-    m0, u = jnp.asarray(m0, dtype), (None if u is None else jnp.asarray(u, dtype))
-    if params is None:
-        function, arguments = module.propagate, (m0, steps, u)
-    else:   # the jitted propagate behind the parameter check (which runs once, eagerly)
-        function = module._propagate
-        arguments = (m0, steps, u, module._checked({k: jnp.asarray(v, dtype) for k, v in params.items()}))
-    started = time.perf_counter()
-    lowered = function.lower(*arguments)
-    trace = time.perf_counter() - started
-    started = time.perf_counter()
-    compiled = lowered.compile()
-    compile_seconds = time.perf_counter() - started
-    dynamic = [a for a in arguments if not isinstance(a, int)]
-    result = compiled(*dynamic)
-    run = _best(lambda: compiled(*dynamic).block_until_ready(), trials)
-    return result, trace, compile_seconds, run
+    single, inputs = jnp.asarray(m0[0]), None if u is None else jnp.asarray(u[:, 0])
+    propagate = jax.jit(lambda m, v: module.propagate(m, steps, v))
+    compiled, compile_cpu = cpu(lambda: propagate.lower(single, inputs).compile())
+    result = np.asarray(compiled(single, inputs))
+    run = best(lambda: jax.block_until_ready(compiled(single, inputs)), trials) / steps
+
+    def loss(m, v):
+        final = module.propagate(m, steps, v)[-1]
+        if hasattr(module, "covariance"):
+            return jnp.trace(module.covariance(final))
+        return jnp.sum(final)
+
+    wrt = 1 if u is not None else 0
+    gradient = jax.jit(jax.grad(loss, argnums=wrt))
+    grad_compiled, grad_cpu = cpu(lambda: gradient.lower(single, inputs).compile())
+    grad_run = best(lambda: jax.block_until_ready(grad_compiled(single, inputs)), trials)
+    mapped = jax.jit(jax.vmap(lambda m, v: module.propagate(m, batch_steps, v), in_axes=(0, None if u is None else 1)))
+    starts, batch_inputs = jnp.asarray(m0), None if u is None else jnp.asarray(u[:batch_steps])
+    vmapped = mapped.lower(starts, batch_inputs).compile()
+    per_trajectory_step = best(lambda: jax.block_until_ready(vmapped(starts, batch_inputs)), trials)
+    return {"compile": compile_cpu, "grad_compile": grad_cpu, "step_us": run * 1e6, "grad_run": grad_run,
+            "vmap_us": per_trajectory_step / (len(m0) * batch_steps) * 1e6, "result": result}
 
 
-def _grad_figures(jax, module, m0, u, params, steps: int, trials: int):
-    jnp = jax.numpy
-    m0 = jnp.asarray(m0)
-    wrt = "parameters" if params is not None else "inputs" if u is not None else "start"
+def c_batch(system, directory: Path, m0, u, batch_steps: int, trials: int):
+    """us per trajectory-step of the C step_batch (gcc -O2 -march=native, --step-style auto)."""
+    files = render(system, "c", options=Options(central=system.central))
+    for generated in files:
+        (directory / generated.name).write_text(generated.content)
+    source = directory / f"{system.name}.c"
+    library = directory / f"lib{system.name}_{next(_names)}.so"
+    subprocess.run(["gcc", "-O2", "-march=native", "-shared", "-fPIC", str(source), "-o", str(library), "-lm"],
+                   check=True, capture_output=True)
+    step_batch = getattr(ctypes.CDLL(str(library)), f"{system.name}_step_batch")
+    n = len(m0)
+    soa = np.ascontiguousarray(m0.T)
+    inputs = None if u is None else [np.ascontiguousarray(u[t].T) for t in range(batch_steps)]
+    pointer = ctypes.POINTER(ctypes.c_double)
 
-    def loss(x):
-        start, inputs, values = m0, u, params
-        if wrt == "parameters":
-            values = x
-        elif wrt == "inputs":
-            inputs = x
-        else:
-            start = x
-        final = module.propagate(start, steps, inputs, **({"params": values} if values is not None else {}))[-1]
-        return jnp.trace(module.covariance(final), axis1=-2, axis2=-1).sum()
+    def run():
+        m = soa.copy()
+        for t in range(batch_steps):
+            step_batch(ctypes.c_size_t(n), m.ctypes.data_as(pointer),
+                       None if inputs is None else inputs[t].ctypes.data_as(pointer), m.ctypes.data_as(pointer))
 
-    x = {k: jnp.asarray(v) for k, v in params.items()} if wrt == "parameters" else jnp.asarray(u) if u is not None else m0
-    gradient = jax.jit(jax.grad(loss))
-    started = time.perf_counter()
-    compiled = gradient.lower(x).compile()
-    compile_seconds = time.perf_counter() - started
-    run = _best(lambda: jax.block_until_ready(compiled(x)), trials)
-    return compile_seconds, run, wrt
+    return best(run, trials) / (n * batch_steps) * 1e6
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--spec", action="append", type=Path, help="spec(s) to run (repeatable)")
-    parser.add_argument("--batch", type=int, default=10_000)
+    parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
+    parser.add_argument("--forms", nargs="+", choices=("raw", "central"), default=["raw", "central"])
+    parser.add_argument("--batch", type=int, default=1000)
     parser.add_argument("--steps", type=int, default=100)
-    parser.add_argument("--trials", type=int, default=5)
-    parser.add_argument("--smoke", action="store_true", help="tiny sizes, one spec, no float32 run: only checks "
-                        "that the script runs (tests/test_bench_smoke.py)")
+    parser.add_argument("--batch-steps", type=int, default=10)
+    parser.add_argument("--straight-max", type=int, default=STRAIGHT_MAX,
+                        help="straight-line JAX modules only up to this many step terms")
+    parser.add_argument("--trials", type=int, default=3)
+    parser.add_argument("--no-c", action="store_true", help="skip the C step_batch")
+    parser.add_argument("--smoke", action="store_true", help="car2 raw, tiny sizes: only checks that the script runs")
     args = parser.parse_args(argv)
     if args.smoke:
-        args.spec, args.batch, args.steps, args.trials = args.spec or DEFAULT_SPECS[:1], 4, 3, 1
+        args.cases, args.forms, args.batch, args.steps, args.batch_steps, args.trials = ["car2"], ["raw"], 4, 3, 2, 1
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    jnp = jax.numpy
     print(f"# JAX {jax.__version__} on {jax.devices()[0].platform} ({platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} cores), numpy {np.__version__}; batch {args.batch}, {args.steps} steps, "
-          f"best of {args.trials}\n")
-    print("| spec | moments | numpy s | jax f64 s | speed-up | jax f32 s | speed-up | trace s | XLA compile s "
-          "| max rel diff f64 | grad compile s | grad run s |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          f"{os.cpu_count()} cores), numpy {np.__version__}; propagate over {args.steps} steps; batches of "
+          f"{args.batch} trajectories over {args.batch_steps} steps; best of {args.trials}; float64\n")
+    print("| case | form | moments | terms | style | treeringc s | jit s | grad jit s | grad / treeringc "
+          "| step us | grad run s | vmap us/traj-step | numpy us/traj-step | C us/traj-step | jax / numpy "
+          "| max rel diff |")
+    print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
-        for path in args.spec or DEFAULT_SPECS:
-            system = build_system(load_spec(str(path)))
-            numpy_module = _import(system, "python", Path(tmp))
-            jax_module = _import(system, "jax", Path(tmp))
-            m0, u, params = _problem(numpy_module, system, args.batch, args.steps)
-            given = {"params": params} if params else {}
-            expected = numpy_module.propagate(m0, args.steps, u, **given)
-            numpy_seconds = _best(lambda: numpy_module.propagate(m0, args.steps, u, **given), args.trials)
-            result, trace, compile_seconds, f64 = _jax_figures(jax, jax_module, m0, u, params, args.steps,
-                                                               args.trials, jnp.float64)
-            scale = np.max(np.abs(expected.reshape(-1, system.n_moments)), axis=0)
-            difference = float(np.max(np.abs(np.asarray(result) - expected) / scale))
-            f32 = f64 if args.smoke else _jax_figures(jax, jax_module, m0, u, params, args.steps, args.trials,
-                                                      jnp.float32)[3]
-            grad_compile, grad_run, wrt = _grad_figures(jax, jax_module, m0, u, params, args.steps, args.trials)
-            print(f"| {path.name} | {system.n_moments} | {numpy_seconds:.3f} | {f64:.3f} | "
-                  f"{numpy_seconds / f64:.1f}x | {f32:.3f} | {numpy_seconds / f32:.1f}x | {trace:.2f} | "
-                  f"{compile_seconds:.2f} | {difference:.1e} | {grad_compile:.2f} | {grad_run:.3f} (d/d {wrt}) |")
-            sys.stdout.flush()
+        directory = Path(tmp)
+        for case, form in itertools.product(args.cases, args.forms):
+            path = directory / f"{case}.yaml"
+            path.write_text(spec_text(case))
+            options = Options(central=form == "central", budget=Budget(max_seconds=1200.0))
+
+            def compile_spec():
+                system = build_system(load_spec(str(path)), options)
+                render(system, "jax", options=options)
+                return system
+
+            system, treeringc_cpu = cpu(compile_spec)
+            terms = sum(map(len, system.updates))
+            numpy_module = load(system, "python", "auto", directory)
+            m0, u = problem(numpy_module, system, args.batch, args.steps, rng)
+            expected = numpy_module.propagate(m0[0], args.steps, None if u is None else u[:, 0])
+            scale = np.max(np.abs(expected), axis=0)
+            scale[scale == 0] = 1.0
+            batch_inputs = None if u is None else u[:args.batch_steps]
+            numpy_us = best(lambda: numpy_module.propagate(m0, args.batch_steps, batch_inputs),
+                            args.trials) / (args.batch * args.batch_steps) * 1e6
+            c_us = float("nan") if args.no_c else c_batch(system, directory, m0, u, args.batch_steps, args.trials)
+            for style in ("straight", "table"):
+                if style == "straight" and terms > args.straight_max:
+                    continue
+                module = load(system, "jax", style, directory)
+                figures = jax_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials)
+                difference = float(np.max(np.abs(figures["result"] - expected) / scale))
+                print(f"| {case} | {form} | {system.n_moments} | {terms} | {style} | {treeringc_cpu:.2f} | "
+                      f"{figures['compile']:.2f} | {figures['grad_compile']:.2f} | "
+                      f"{figures['grad_compile'] / treeringc_cpu:.1f}x | {figures['step_us']:.1f} | "
+                      f"{figures['grad_run']:.3f} | {figures['vmap_us']:.2f} | {numpy_us:.2f} | {c_us:.2f} | "
+                      f"{figures['vmap_us'] / numpy_us:.2f}x | {difference:.1e} |")
+                sys.stdout.flush()
     return 0
 
 
