@@ -125,7 +125,14 @@ def test_numpy_table_equals_straight_line(name, central, tmp_path):
         assert_agree(table.propagate(start, steps=STEPS), straight.propagate(start, steps=STEPS), "normal start")
 
 
-@pytest.mark.parametrize("name, central", CASES, ids=CASE_IDS)
+# XLA's compiles of the run-time exponential (expm behind lax.switch) and of the parametric car's several
+# batch shapes take a minute or more on a loaded 2-core machine: those cases run with the slow tests
+JAX_SLOW = {"sde_exponential", "car_params_constraint"}
+JAX_CASES = [pytest.param(name, central, marks=[pytest.mark.slow] if name in JAX_SLOW else [])
+             for name, central in CASES]
+
+
+@pytest.mark.parametrize("name, central", JAX_CASES, ids=CASE_IDS)
 def test_jax_table_equals_straight_line(name, central, tmp_path):
     jax = pytest.importorskip("jax")
     jax.config.update("jax_enable_x64", True)
@@ -152,7 +159,7 @@ def test_jax_table_equals_straight_line(name, central, tmp_path):
 
 
 @pytest.mark.parametrize("name, central", [("unicycle_inputs", False), ("unicycle_inputs", True),
-                                           ("sde_exponential", False)])
+                                           pytest.param("sde_exponential", False, marks=pytest.mark.slow)])
 def test_jax_table_gradient_matches_finite_differences(name, central, tmp_path):
     jax = pytest.importorskip("jax")
     jax.config.update("jax_enable_x64", True)

@@ -203,8 +203,8 @@ STDOUT = "-"   # as -o: write the single output file to standard output
 @click.option("--templates", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
               help="Directory overriding the built-in templates (same names).")
 @click.option("--step-style", type=click.Choice(STEP_STYLES), default="auto", show_default=True,
-              help="C/C++ step: straight-line code, coefficient tables driven by a loop (compiles fast at any "
-                   "size), or chosen by basis size.")
+              help="The step (and, in Python and JAX, the other sums of terms): straight-line code, coefficient "
+                   "tables driven by a loop (compiles and imports fast at any size), or chosen by size.")
 @click.option("--force", is_flag=True, help="Compile even when every output already carries the stamp of this "
                                            "spec content, treeringc version and options.")
 @click.option("--check", is_flag=True,

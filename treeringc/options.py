@@ -58,4 +58,4 @@ class Options:
     budget: Budget = Budget()
     precision: str = "double"             # C/C++ scalar type of generated literals ("double" or "float")
     templates: Optional[Path] = None
-    step_style: str = "auto"              # C/C++ step emission (STEP_STYLES)
+    step_style: str = "auto"              # straight-line or table step, every target (STEP_STYLES)

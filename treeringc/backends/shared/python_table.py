@@ -8,8 +8,8 @@ array v = (the moments read, 1.0, each product of two or more moments closed und
 c_table.moment_products) and a weight array w = (1, each input monomial closed under "one power less of the
 last atom", c_table.input_monomials); a row is the sum over its terms of coefficient * w[group] * v[column].
 The products and monomials are computed level by level (all of one degree at once: one gather and one
-multiplication per degree), the terms by a gather, a multiplication and a segmented sum (numpy
-`np.add.reduceat`, JAX `jax.ops.segment_sum`). So the generated text grows only by the tables' bytes, which
+multiplication per degree), the terms by a gather and a multiplication, and the rows' sums block by block,
+the rows of one number of terms at once (a reshape and a sum). So the generated text grows only by the tables' bytes, which
 Python decodes in microseconds (`import` of the order-8 car: docs in README), and the graph JAX traces and XLA
 compiles has a fixed number of operations whatever the basis.
 
@@ -45,7 +45,10 @@ class TableArray:
 class TermTable:
     """A function's sum of terms as data (see the module docstring). `atoms` names the input atoms the
     terms read, in the order of the weight links' atom slots; `product_ends` and `group_ends` end each
-    degree's level of products (in the value array) and of monomials (in the weight array)."""
+    degree's level of products (in the value array) and of monomials (in the weight array). The rows are
+    stored by their number of terms (`lengths`; `row_order` the output row of each stored row): a segmented
+    sum along the term axis (np.add.reduceat, segment_sum) is some 20x slower in numpy than summing each
+    (rows, length) block at once."""
 
     constant: str                        # the module constant, e.g. "_STEP"
     n_rows: int
@@ -54,6 +57,7 @@ class TermTable:
     n_groups: int
     n_terms: int
     atoms: Tuple[str, ...]
+    lengths: Tuple[Tuple[int, int], ...]   # (terms per row, rows of that many), the rows stored in this order
     product_ends: Tuple[int, ...]
     group_ends: Tuple[int, ...]
     arrays: Tuple[TableArray, ...]
@@ -104,19 +108,21 @@ def table(constant: str, rows: Sequence[Sequence[Term]], n_moments: int, system:
     group_of = {p: g for g, p in enumerate(monomials)}
     products, product_links = moment_products({t.factors for terms in rows for t in terms}, n_moments)
     column = {f: k for k, f in enumerate(products)}
+    # rows stored by their number of terms, so that rows of one length sum as one (rows, length) block
+    order = sorted(range(len(rows)), key=lambda r: (len(rows[r]), r))
+    lengths: Dict[int, int] = {}
     coefficients: List[float] = []
     columns: List[int] = []
     groups: List[int] = []
-    row_ends: List[int] = []
-    for terms in rows:
-        for t in terms:
+    for r in order:
+        lengths[len(rows[r])] = lengths.get(len(rows[r]), 0) + 1
+        for t in rows[r]:
             coefficients.append(float(t.coefficient))
             columns.append(column[t.factors])
             groups.append(group_of[tuple(t.input_powers[j] for j in used)])
-        row_ends.append(len(coefficients))
-    index = _index_dtype(max(len(products), len(monomials), len(coefficients), 1))
+    index = _index_dtype(max(len(products), len(monomials), len(coefficients), len(rows), 1))
     arrays = [_encoded("coefficients", "f8", coefficients), _encoded("columns", index, columns),
-              _encoded("row_ends", index, row_ends)]
+              _encoded("row_order", index, order)]
     if used:
         arrays.append(_encoded("groups", index, groups))
     if product_links:
@@ -128,6 +134,7 @@ def table(constant: str, rows: Sequence[Sequence[Term]], n_moments: int, system:
     return TermTable(
         constant=constant, n_rows=len(rows), n_moments=n_moments, n_values=len(products),
         n_groups=len(monomials), n_terms=len(coefficients), atoms=tuple(atom_name(j) for j in used),
+        lengths=tuple(sorted(lengths.items())),
         product_ends=_level_ends([len(f) for f in products[n_moments + 1:]], n_moments + 1),
         group_ends=_level_ends([sum(p) for p in monomials[1:]], 1), arrays=tuple(arrays))
 

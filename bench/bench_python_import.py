@@ -1,0 +1,116 @@
+"""Large numpy modules (issue 29): the straight-line module against the one whose functions are data
+(`--step-style table`, backends/shared/python_table.py), in one run: file size, import time and memory, and
+the batched step against the C step_batch of the same system.
+
+    PYTHONPATH=$PWD python bench/bench_python_import.py [--cases car4 car6 car8] [--forms raw]
+        [--batch 1000] [--steps 5] [--trials 3] [--smoke]
+
+Cases: the paper's car with every moment of x, y up to order k (`car2`..`car8`: 20, 145, 607, 1846 moments
+raw). Per module: its size in MB; the CPU seconds and the growth of the peak resident memory (MB) of
+importing it in a fresh interpreter after numpy (`python -c "import numpy; ...; import module"`, best of
+TRIALS, Python's bytecode cache off, so every import compiles the source as a first import does); microseconds
+per trajectory-step of `propagate` over BATCH trajectories (each its own start) for STEPS steps and of one
+trajectory; and the C step_batch (gcc -O2 -march=native, `--step-style auto`) over the same batch. Goals
+(issue 29): import of the order-8 module under 0.3 s and 50 MB; the batched numpy step within 3x of C.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from bench_jax import c_batch, load, problem, spec_text  # noqa: E402
+from treeringc import Options, build_system, load_spec, render  # noqa: E402
+from treeringc.options import Budget  # noqa: E402
+
+IMPORT = """import resource, sys, time
+import numpy
+before = resource.getrusage(resource.RUSAGE_SELF)
+started = time.process_time()
+sys.path.insert(0, {directory!r})
+import {module}
+seconds = time.process_time() - started
+after = resource.getrusage(resource.RUSAGE_SELF)
+print({{"seconds": seconds, "mb": (after.ru_maxrss - before.ru_maxrss) / 1024.0}})
+"""
+
+
+def import_figures(path: Path, trials: int) -> dict:
+    """Best CPU seconds and peak-memory growth of importing `path` in a fresh interpreter (no bytecode cache)."""
+    runs = []
+    for _ in range(trials):
+        code = IMPORT.format(directory=str(path.parent), module=path.stem)
+        out = subprocess.run([sys.executable, "-B", "-c", code], check=True, capture_output=True, text=True)
+        runs.append(json.loads(out.stdout.strip().replace("'", '"')))
+    return {"seconds": min(r["seconds"] for r in runs), "mb": min(r["mb"] for r in runs)}
+
+
+def best(function, trials: int) -> float:
+    times = []
+    for _ in range(trials):
+        started = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - started)
+    return min(times)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--cases", nargs="+", default=["car4", "car6", "car8"])
+    parser.add_argument("--forms", nargs="+", choices=("raw", "central"), default=["raw"])
+    parser.add_argument("--batch", type=int, default=1000)
+    parser.add_argument("--steps", type=int, default=5)
+    parser.add_argument("--trials", type=int, default=3)
+    parser.add_argument("--styles", nargs="+", default=["straight", "table"])
+    parser.add_argument("--smoke", action="store_true", help="car2 raw, tiny sizes: only checks that the script runs")
+    args = parser.parse_args(argv)
+    if args.smoke:
+        args.cases, args.forms, args.batch, args.steps, args.trials = ["car2"], ["raw"], 4, 2, 1
+    print(f"# numpy {np.__version__}; batches of {args.batch} trajectories over {args.steps} steps; best of "
+          f"{args.trials}; import in a fresh interpreter after numpy, no bytecode cache\n")
+    print("| case | form | moments | terms | style | MB | import s | import MB | one trajectory us/step "
+          "| batch us/traj-step | C step_batch us/traj-step | numpy / C |")
+    print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|")
+    rng = np.random.default_rng(0)
+    with tempfile.TemporaryDirectory() as tmp:
+        directory = Path(tmp)
+        for case, form in itertools.product(args.cases, args.forms):
+            path = directory / f"{case}.yaml"
+            path.write_text(spec_text(case))
+            options = Options(central=form == "central", budget=Budget(max_seconds=1800.0))
+            system = build_system(load_spec(str(path)), options)
+            terms = sum(map(len, system.updates))
+            m0, u = None, None
+            c_us = None
+            for style in args.styles:
+                (generated,) = render(system, "python", options=Options(central=system.central, step_style=style))
+                module_path = directory / f"{case}_{form}_{style}.py"
+                module_path.write_text(generated.content)
+                imported = import_figures(module_path, args.trials)
+                module = load(system, "python", style, directory)
+                if m0 is None:
+                    m0, u = problem(module, system, args.batch, args.steps, rng)
+                    c_us = c_batch(system, directory, m0, u, args.steps, args.trials)
+                one_us = best(lambda: module.propagate(m0[0], args.steps, None if u is None else u[:, 0]),
+                              args.trials) / args.steps * 1e6
+                batch_us = best(lambda: module.propagate(m0, args.steps, u), args.trials) / (args.batch * args.steps) * 1e6
+                print(f"| {case} | {form} | {system.n_moments} | {terms} | {style} | "
+                      f"{len(generated.content) / 1e6:.2f} | {imported['seconds']:.3f} | {imported['mb']:.0f} | "
+                      f"{one_us:.0f} | {batch_us:.2f} | {c_us:.2f} | {batch_us / c_us:.1f}x |")
+                sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
