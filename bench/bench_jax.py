@@ -1,12 +1,13 @@
 """The JAX module's compile and run times, straight-line against the step as data (issue 28), in one run, on the
 CPU, against the numpy module and the C step_batch of the same system.
 
-    PYTHONPATH=$PWD python bench/bench_jax.py [--cases car2 bicycle car4 car6] [--forms raw central]
+    PYTHONPATH=$PWD python bench/bench_jax.py [--cases car2 bicycle car4 car6] [--spec PATH ...] [--forms raw central]
         [--batch 1000] [--steps 100] [--batch-steps 10] [--straight-max 2500] [--trials 3] [--smoke]
 
 Cases: `car2` the paper's car (specs/dubins.yaml, 20 moments raw), `bicycle` specs/bicycle.yaml (67), `car4`
 and `car6` the car with every moment of x, y up to order 4 and 6 (145 and 607 moments raw), each in raw and
-central coordinates. For each, the JAX module is rendered with `--step-style straight` (only while the step
+central coordinates (`--spec PATH` adds a spec file; without --cases it replaces the default cases). For
+each, the JAX module is rendered with `--step-style straight` (only while the step
 has at most STRAIGHT_MAX terms: XLA needs minutes beyond) and `--step-style table`, and measured:
 - trace + XLA compile (CPU seconds of this process, all threads) of jit(propagate) over STEPS steps, and of
   jit(grad(loss)), loss the final covariance trace (or the sum of the final moments) as a function of every
@@ -47,6 +48,8 @@ _names = itertools.count()
 
 
 def spec_text(case: str) -> str:
+    if case.endswith(".yaml"):   # a spec given with --spec
+        return Path(case).read_text()
     if case == "bicycle":
         return (ROOT / "specs" / "bicycle.yaml").read_text()
     order = int(case[3:])
@@ -150,6 +153,7 @@ def c_batch(system, directory: Path, m0, u, batch_steps: int, trials: int):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
+    parser.add_argument("--spec", action="append", default=[], help="a spec file to measure as a case (repeatable)")
     parser.add_argument("--forms", nargs="+", choices=("raw", "central"), default=["raw", "central"])
     parser.add_argument("--batch", type=int, default=1000)
     parser.add_argument("--steps", type=int, default=100)
@@ -160,6 +164,9 @@ def main(argv=None) -> int:
     parser.add_argument("--no-c", action="store_true", help="skip the C step_batch")
     parser.add_argument("--smoke", action="store_true", help="car2 raw, tiny sizes: only checks that the script runs")
     args = parser.parse_args(argv)
+    if args.spec:
+        args.cases = [case for case in args.cases if case not in CASES or "--cases" in (argv or sys.argv)]
+        args.cases += [str(Path(path).resolve()) for path in args.spec]
     if args.smoke:
         args.cases, args.forms, args.batch, args.steps, args.batch_steps, args.trials = ["car2"], ["raw"], 4, 3, 2, 1
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
@@ -177,7 +184,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
         for case, form in itertools.product(args.cases, args.forms):
-            path = directory / f"{case}.yaml"
+            path = directory / f"{Path(case).stem}.yaml"
             path.write_text(spec_text(case))
             options = Options(central=form == "central", budget=Budget(max_seconds=1200.0))
 
@@ -203,7 +210,7 @@ def main(argv=None) -> int:
                 module = load(system, "jax", style, directory)
                 figures = jax_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials)
                 difference = float(np.max(np.abs(figures["result"] - expected) / scale))
-                print(f"| {case} | {form} | {system.n_moments} | {terms} | {style} | {treeringc_cpu:.2f} | "
+                print(f"| {Path(case).stem} | {form} | {system.n_moments} | {terms} | {style} | {treeringc_cpu:.2f} | "
                       f"{figures['compile']:.2f} | {figures['grad_compile']:.2f} | "
                       f"{figures['grad_compile'] / treeringc_cpu:.1f}x | {figures['step_us']:.1f} | "
                       f"{figures['grad_run']:.3f} | {figures['vmap_us']:.2f} | {numpy_us:.2f} | {c_us:.2f} | "

@@ -104,7 +104,8 @@ def main(argv=None) -> int:
                     c_us = c_batch(system, directory, m0, u, args.steps, args.trials)
                 one_us = best(lambda: module.propagate(m0[0], args.steps, None if u is None else u[:, 0]),
                               args.trials) / args.steps * 1e6
-                batch_us = best(lambda: module.propagate(m0, args.steps, u), args.trials) / (args.batch * args.steps) * 1e6
+                batch_us = best(lambda: module.propagate(m0, args.steps, u),
+                                args.trials) / (args.batch * args.steps) * 1e6
                 print(f"| {case} | {form} | {system.n_moments} | {terms} | {style} | "
                       f"{len(generated.content) / 1e6:.2f} | {imported['seconds']:.3f} | {imported['mb']:.0f} | "
                       f"{one_us:.0f} | {batch_us:.2f} | {c_us:.2f} | {batch_us / c_us:.1f}x |")

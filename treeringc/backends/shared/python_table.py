@@ -3,21 +3,23 @@ from raw moments, the run-time exponential's generator) as index and coefficient
 numpy or JAX evaluate, instead of one line of code per term.
 
 Takes rows of `Term`s (ir.types.Term) and the input atoms they read; gives a `TermTable`, what the module
-templates print as one constant (`_STEP = _table(...)`). The layout is the C table step's (c_table): a value
-array v = (the moments read, 1.0, each product of two or more moments closed under dropping its last factor,
-c_table.moment_products) and a weight array w = (1, each input monomial closed under "one power less of the
-last atom", c_table.input_monomials); a row is the sum over its terms of coefficient * w[group] * v[column].
-The products and monomials are computed level by level (all of one degree at once: one gather and one
-multiplication per degree), the terms by a gather and a multiplication, and the rows' sums block by block,
-the rows of one number of terms at once (a reshape and a sum). So the generated text grows only by the tables' bytes, which
-Python decodes in microseconds (`import` of the order-8 car: docs in README), and the graph JAX traces and XLA
-compiles has a fixed number of operations whatever the basis.
+templates print as one constant (`_STEP = _Table(...)`, shared/python_table.jinja). The layout is the C table
+step's (c_table): a value array v = (the moments read, 1.0, each product of two or more moments closed under
+dropping its last factor, c_table.moment_products) and a weight array w = (1, each input monomial closed
+under "one power less of the last atom", c_table.input_monomials); a row is the sum over its terms of
+coefficient * w[group] * v[column]. The products and monomials are computed level by level (all of one
+degree at once: one gather and one multiplication per degree), the terms by a gather and a multiplication,
+and the rows' sums block by block, the rows of one number of terms at once (a reshape and a sum). So the
+generated text grows only by the tables' bytes, which Python decodes in microseconds, and the graph JAX
+traces and XLA compiles has a fixed number of operations whatever the basis (one per degree and per row
+length).
 
 The arrays are printed as base64 of their little-endian bytes (struct, no numpy at compile time), wrapped in
-lines of B64_LINE characters: compact, exact (a float64 coefficient is its 8 bytes) and reproducible byte for
-byte. `chosen` decides between the straight-line and the table forms by the number of terms of a function
-against the library's threshold (python_family.ArrayLibrary.table_above, measured by bench/bench_jax.py and
-bench/bench_python_step.py); `--step-style table|straight` forces either for every such function.
+lines of B64_LINE characters, inside the module (no sidecar file): compact, exact (a float64 coefficient is
+its 8 bytes) and reproducible byte for byte. `chosen` decides between the straight-line and the table forms
+by the number of terms of a function against the library's threshold (ArrayLibrary.table_above, measured by
+bench/bench_jax.py and bench/bench_python_import.py); `--step-style table|straight` forces either for every
+such function.
 """
 from __future__ import annotations
 
