@@ -198,3 +198,21 @@ def test_tables_are_reproducible_byte_for_byte():
     options = Options(central=True, step_style="table")
     first, second = render(system, "python", options=options), render(system, "python", options=options)
     assert first[0].content == second[0].content
+
+
+@pytest.mark.parametrize("name, central", [("unicycle_inputs", False), ("runtime_coefficients", True),
+                                           ("sde_exponential", False)])
+def test_numpy_table_one_trajectory_equals_a_batch_bit_for_bit(name, central, tmp_path):
+    """As the straight-line module's Python-float path does (test_python_fast_path.py): a batch adds each
+    row's terms in the order one trajectory does."""
+    system = system_of(SPECS[name], Options(central=central))
+    table, _ = generated(system, tmp_path, "python", "table")
+    m0, inputs, params = problem(table, np.random.default_rng(6), None)
+    single = table.propagate(m0, **inputs, **params)
+    batched_inputs = {"inputs": inputs["inputs"][:, None]} if "inputs" in inputs else inputs
+    for batch in (1, 3):
+        starts = np.broadcast_to(m0, (batch,) + m0.shape)
+        if batch > 1 and "inputs" in inputs:
+            batched_inputs = {"inputs": np.broadcast_to(inputs["inputs"][:, None], (STEPS, batch, len(table.INPUTS)))}
+        batched = table.propagate(starts, **batched_inputs, **params)
+        assert np.array_equal(batched[:, 0], single), f"batch of {batch}"

@@ -18,7 +18,7 @@ TEMPLATE_DIR = "jax"
 TEMPLATES = TARGETS["jax"]
 # Above this many terms a function is printed as data (shared/python_table.py), which XLA compiles in a time
 # that does not grow with the terms: bench/bench_jax.py measured the crossing (README, "JAX speed").
-TABLE_ABOVE = 1000
+TABLE_ABOVE = 200
 
 
 class JaxPrinter(PythonPrinter):

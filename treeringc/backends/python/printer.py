@@ -12,7 +12,7 @@ TEMPLATE_DIR = "python"
 TEMPLATES = TARGETS["python"]
 # Above this many terms a function is printed as data (shared/python_table.py): bench/bench_python_step.py
 # measured the straight-line module's import and the table's run time (README, "Python speed").
-TABLE_ABOVE = 5000
+TABLE_ABOVE = 1000
 
 
 def library() -> ArrayLibrary:
