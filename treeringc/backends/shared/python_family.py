@@ -155,6 +155,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "computed_atoms": bool(system.computed_atoms),
         "atom_powers": [{"name": f"{printer.atom(j)}p{p}", "atom": printer.atom(j), "exponent": p}
                         for j, p in atom_powers],
+        # a tabled rhs keeps the IR's rows here, so that `{% if rhs %}` still writes the function
         "rhs": _columns(system.moments, system.rhs, printer) if system.rhs is not None and not tables["rhs"]
         else system.rhs,
         "tables": tables,
