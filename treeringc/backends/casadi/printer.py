@@ -9,6 +9,8 @@ here, at compile time (`unsupported`).
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 from ...errors import Location, SpecError
 from ...ir.types import MomentSystem
 from ...options import STAMP_TAGS, TARGETS, Options
@@ -67,7 +69,7 @@ def library() -> ArrayLibrary:
     printer = CasadiPrinter()
     return ArrayLibrary(printer=printer, program_printer=printer, stamp_tag=STAMP_TAGS["casadi"],
                         scalar_fast_path=False, tables_check_params=False, array_type="ca.GenericMatrixCommon",
-                        file_name=TEMPLATES[0][1], cancellation_warning=False)
+                        file_name=TEMPLATES[0][1], cancellation_warning=False, table_above=0)
 
 
 def unsupported(system: MomentSystem) -> None:
@@ -86,7 +88,9 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     """What casadi/module.py.jinja reads: the Python family's context with CasADi's spelling of the atoms."""
     unsupported(system)
     casadi = library()
-    data = family_context(system, options, casadi)
+    # the step is a graph built once from SX symbols (its size is CasADi's concern, not a compile time of
+    # ours): always written out, whatever --step-style says
+    data = family_context(system, replace(options, step_style="straight"), casadi)
     data["atoms"] = step_atoms(system, casadi, "u[{}]", casadi.printer.function_name)
     data["n_inputs"] = len(system.inputs)
     data["n_parameters"] = len(system.parameters)
