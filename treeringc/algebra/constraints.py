@@ -2,7 +2,8 @@
 
 A constraint is violated when g > 0, g a polynomial of the states (angles through cos/sin, lifted like the
 updates) whose coefficients are polynomials of run-time arguments (an obstacle's centre and radius). Its risk
-bounds read E[g] and E[g^2]: sums over the monomials of g and of g^2 with coefficients in the arguments. Every
+bounds read E[g] and E[g^2] (and, for a constraint of `order: 4`, E[g^3] and E[g^4]): sums over the monomials of g
+and of its powers with coefficients in the arguments. Every
 such monomial, for every value of the arguments, becomes a requested moment of the completion (split into
 independent factors in the reduced form, since the basis carries factors, not products).
 
@@ -15,13 +16,16 @@ of two close numbers at run time). Then
     Var[g] = sum_{gamma, gamma' != 0} d_gamma d_gamma' (C[gamma + gamma'] - C[gamma] C[gamma'])
 
 with C of order 1 zero: the large offset d_0 never enters Var[g], so nothing cancels far from the origin.
-The requests are the means g reads and every C[gamma], C[gamma + gamma'] of g's Taylor support.
+The requests are the means g reads and every C[gamma], C[gamma + gamma'] of g's Taylor support. At order 4,
+with h = g - d_0 and e = E[h], the central moments of g are mu_3 = E[h^3] - 3 e E[h^2] + 2 e^3 and
+mu_4 = E[h^4] - 4 e E[h^3] + 6 e^2 E[h^2] - 3 e^4, where E[h^k] sums d_gamma1 ... d_gammak C[gamma1 + ... + gammak]:
+so the C of every sum of three and four support indices is requested too.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from itertools import product
+from itertools import combinations_with_replacement, product
 from math import comb, factorial
 from typing import List, Tuple
 
@@ -48,6 +52,8 @@ class LiftedConstraint:
     # g over `generators` (one per lifted variable) before expansion, for the central Taylor coefficients
     lifted: sympy.Expr = sympy.Integer(0)
     generators: Tuple[sympy.Symbol, ...] = ()
+    # order 4 (raw coordinates): the terms of g^3 and g^4, like `square`'s; empty at order 2
+    higher: Tuple[Tuple[Tuple[Monomial, sympy.Expr], ...], ...] = ()
 
     @property
     def name(self) -> str:
@@ -120,7 +126,12 @@ def _lift_one(system: LiftedSystem, definition: ConstraintDef) -> LiftedConstrai
         raise SpecError(location, f"constraint '{definition.name}' does not depend on the state")
     budget.check(f"squaring constraint '{definition.name}'", location)
     square = _terms(poly * poly)
-    return LiftedConstraint(definition, arg_symbols, violation, square, expr, tuple(generators))
+    higher = ()
+    if definition.order == 4:
+        budget.check(f"raising constraint '{definition.name}' to the fourth power", location)
+        cube = poly * poly * poly
+        higher = (_terms(cube), _terms(cube * poly))
+    return LiftedConstraint(definition, arg_symbols, violation, square, expr, tuple(generators), higher)
 
 
 def _terms(poly) -> Tuple[Tuple[Monomial, sympy.Expr], ...]:
@@ -168,7 +179,8 @@ def _sub_indices(monomial: Monomial):
 
 def central_requests(constraint: LiftedConstraint, algebra: CentralAlgebra) -> Tuple[Monomial, ...]:
     """The central entries E[g] and Var[g] read: the means of g's variables, and the factors of C[gamma] and
-    C[gamma + gamma'] over g's Taylor support (none for a structurally zero one)."""
+    C[gamma + gamma'] over g's Taylor support (none for a structurally zero one); at order 4 also those of the
+    sums of three and four support indices, which the third and fourth central moments of g read."""
     support = [gamma for gamma, _ in taylor(constraint) if any(gamma)]
     n = len(constraint.generators)
     needed = [tuple(1 if j == i else 0 for j in range(n)) for i in range(n) if any(g[i] for g in support)]
@@ -176,6 +188,12 @@ def central_requests(constraint: LiftedConstraint, algebra: CentralAlgebra) -> T
     sums += [tuple(a + b for a, b in zip(g, h)) for k, g in enumerate(support) for h in support[k:]]
     for alpha in sums:
         needed += list(algebra.central_factors(alpha) or ())
+    for count in range(3, constraint.definition.order + 1):
+        for group in combinations_with_replacement(range(len(support)), count):
+            budget.check(f"collecting the higher moments of constraint '{constraint.name}'",
+                         constraint.definition.violation.location)
+            alpha = tuple(sum(support[k][i] for k in group) for i in range(n))
+            needed += list(algebra.central_factors(alpha) or ())
     return tuple(needed)
 
 
@@ -193,7 +211,7 @@ def with_constraint_moments(system: LiftedSystem, dependence: Dependence, form: 
         if central:
             wanted = central_requests(constraint, algebra)
         else:
-            wanted = [f for monomial, _ in constraint.violation + constraint.square
+            wanted = [f for monomial, _ in constraint.violation + constraint.square + sum(constraint.higher, ())
                       for f in factors(monomial, dependence, form)]
         for factor in wanted:
             if factor not in requested:

@@ -75,8 +75,24 @@ def read_outputs(ctx: ReadContext, entry, env) -> Outputs:
     return Outputs(lists.get("mean", ()), lists.get("covariance", ()))
 
 
+CONSTRAINT_ORDERS = (2, 4)
+
+
+def _constraint_order(found, what: str) -> int:
+    """The `order:` of a constraint: the highest moment of g its bounds read (2 by default)."""
+    if "order" not in found:
+        return 2
+    scalar = as_scalar(found["order"][1], f"the order of {what}")
+    text = str(scalar.value).strip()
+    if scalar.quoted or text not in {str(o) for o in CONSTRAINT_ORDERS}:
+        raise SpecError(scalar.location, f"the order of {what} must be 2 or 4, not '{scalar.value}'",
+                        "order 2 gives E[g] and Var[g] (Cantelli); order 4 adds E[g^3] and E[g^4] for the "
+                        "order-4 bounds")
+    return int(text)
+
+
 def read_constraints(ctx: ReadContext, entry, state_env) -> Tuple[ConstraintDef, ...]:
-    """name: {violated_if: CONDITION, args: [...], description: ...} for each chance constraint."""
+    """name: {violated_if: CONDITION, args: [...], description: ..., order: 2 or 4} for each chance constraint."""
     if entry is None:
         return ()
     node = as_mapping(entry[1], "constraints")
@@ -95,7 +111,8 @@ def read_constraints(ctx: ReadContext, entry, state_env) -> Tuple[ConstraintDef,
                             f"differ ignoring case (the C target derives upper-case macro names from them)")
         seen[name] = key.location
         what = f"constraint '{name}'"
-        found = entries(as_mapping(value, what), ("violated_if", "args", "description"), what, ("violated_if",))
+        found = entries(as_mapping(value, what), ("violated_if", "args", "description", "order"), what,
+                        ("violated_if",))
         args: List[str] = []
         env = {**ctx.constant_env, **state_env}
         if "args" in found:
@@ -116,5 +133,5 @@ def read_constraints(ctx: ReadContext, entry, state_env) -> Tuple[ConstraintDef,
         left, operator, right = parse_condition(scalar, env, ctx.limits, f"violated_if of {what}", scope)
         violation = left - right if operator == ">" else right - left
         result.append(ConstraintDef(name, Located(violation, scalar.location, scalar.value), scalar.value,
-                                    tuple(args), description, key.location))
+                                    tuple(args), description, key.location, _constraint_order(found, what)))
     return tuple(result)

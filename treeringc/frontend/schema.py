@@ -185,6 +185,10 @@ def spec_schema() -> dict:
                                          "uniqueItems": True,
                                          "description": "Run-time arguments (obstacle centres, radii...), "
                                                         "entering polynomially."},
+                                "order": {"enum": [2, 4],
+                                          "description": "The highest moment of g the risk bounds read: 2 "
+                                                         "(Cantelli) or 4 (adds E[g^3], E[g^4] for the "
+                                                         "order-4 bounds)."},
                                 "description": {"type": "string"}}}},
         "form": {"enum": list(FORMS)},
         "central": {"type": "boolean"},

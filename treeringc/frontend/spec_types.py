@@ -95,6 +95,8 @@ class ConstraintDef:
     args: Tuple[str, ...]
     description: str
     location: Location
+    # the highest moment of g the bounds read: 2 (E[g], E[g^2]) or 4 (also E[g^3], E[g^4], for the order-4 bounds)
+    order: int = 2
 
 
 @dataclass(frozen=True)

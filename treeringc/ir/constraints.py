@@ -1,4 +1,5 @@
-"""The IR's constraint terms: E[g] and E[g^2] (raw) or E[g] and Var[g] (central) over the basis.
+"""The IR's constraint terms: E[g] and E[g^2] (raw) or E[g] and Var[g] (central) over the basis, and at order 4
+E[g^3], E[g^4] (raw) or the third and fourth central moments of g (central).
 
 Takes the lifted constraints (treeringc.algebra.constraints: each violation g as a polynomial of the lifted
 variables, its square, its Taylor coefficients) and the completion; gives one `ConstraintMoments` per
@@ -7,6 +8,8 @@ or expressions of the parameters `p<i>` (and, in central coordinates, of the mea
 """
 from __future__ import annotations
 
+from itertools import combinations_with_replacement
+from math import factorial
 from typing import Dict, Optional
 
 import sympy
@@ -33,13 +36,14 @@ def constraint_moments(constraints: Optional[Constraints], dependence, completio
         symbols = tuple(sympy.Symbol(f"arg{i}", real=True) for i in range(len(constraint.arg_symbols)))
         rename = dict(zip(constraint.arg_symbols, symbols))
         rename.update(locals_)
+        order = constraint.definition.order
         if central:
-            mean, variance, means = _central_constraint_terms(constraint, CentralAlgebra(dependence, completion.form),
-                                                              index, rename)
+            mean, variance, means, higher = _central_constraint_terms(
+                constraint, CentralAlgebra(dependence, completion.form), index, rename)
             result.append(ConstraintMoments(
                 constraint.name, constraint.definition.condition, constraint.definition.description,
                 constraint.definition.args, symbols, mean, (), tuple(central_name(e, names) for e in added),
-                parameters_of(constraint.definition.violation.expr), variance, means))
+                parameters_of(constraint.definition.violation.expr), variance, means, order, higher))
             continue
 
         def terms(polynomial):
@@ -55,7 +59,8 @@ def constraint_moments(constraints: Optional[Constraints], dependence, completio
             constraint.name, constraint.definition.condition, constraint.definition.description,
             constraint.definition.args, symbols, terms(constraint.violation), terms(constraint.square),
             tuple(moment_name(e, names) for e in added),
-            parameters_of(constraint.definition.violation.expr)))
+            parameters_of(constraint.definition.violation.expr), order=order,
+            higher=tuple(terms(power) for power in constraint.higher)))
     return tuple(result)
 
 
@@ -102,9 +107,59 @@ def _central_constraint_terms(constraint, algebra: CentralAlgebra, index, rename
     def terms(grouped):
         return tuple((c, f) for f, c in grouped.items() if c != 0)
 
-    used = set().union(*[c.free_symbols for c, _ in terms(mean) + terms(variance)])
+    higher = tuple(terms(grouped) for grouped in _central_higher(constraint, support, entries, mean))
+    used = set().union(*[c.free_symbols for c, _ in terms(mean) + terms(variance) + sum(higher, ())])
     return terms(mean), terms(variance), tuple((symbol, int(symbol.name[2:])) for symbol in
-                                               sorted(means.values(), key=lambda s: int(s.name[2:])) if symbol in used)
+                                               sorted(means.values(), key=lambda s: int(s.name[2:])) if symbol in used), higher
+
+
+def _central_higher(constraint, support, entries, mean):
+    """At order 4, the third and fourth central moments of g as {factor indices: coefficient} (the formulas are in
+    treeringc/algebra/constraints.py): h = g - d_0 over the Taylor support, e = E[h] (the mean's terms without
+    the constant), and E[h^k] = sum over k-multisets of support indices of multinomial * prod d * C[sum]."""
+    if constraint.definition.order < 4:
+        return ()
+    n = len(constraint.generators)
+    e = {f: c for f, c in mean.items() if f}
+
+    def power_mean(k):
+        out: Dict[tuple, sympy.Expr] = {}
+        for group in combinations_with_replacement(range(len(support)), k):
+            budget.check(f"collecting the higher moments of constraint '{constraint.name}'",
+                         constraint.definition.violation.location)
+            joint = entries(tuple(sum(support[j][0][i] for j in group) for i in range(n)))
+            if joint is None:
+                continue
+            weight = factorial(k)
+            for j in set(group):
+                weight //= factorial(group.count(j))
+            out[joint] = out.get(joint, 0) + weight * sympy.Mul(*[support[j][1] for j in group])
+        return out
+
+    h2, h3, h4 = power_mean(2), power_mean(3), power_mean(4)
+    e2 = _product(e, e)
+    third = _combine((1, h3), (-3, _product(e, h2)), (2, _product(e2, e)))
+    fourth = _combine((1, h4), (-4, _product(e, h3)), (6, _product(e2, h2)), (-3, _product(e2, e2)))
+    return third, fourth
+
+
+def _product(left, right):
+    """The product of two sums {sorted factor indices: coefficient}."""
+    out: Dict[tuple, sympy.Expr] = {}
+    for f, c in left.items():
+        for g, d in right.items():
+            key = tuple(sorted(f + g))
+            out[key] = out.get(key, 0) + c * d
+    return out
+
+
+def _combine(*weighted):
+    """sum of weight * sum, each sum {factor indices: coefficient}."""
+    out: Dict[tuple, sympy.Expr] = {}
+    for weight, grouped in weighted:
+        for f, c in grouped.items():
+            out[f] = out.get(f, 0) + weight * c
+    return out
 
 
 def _float_polynomial(expr, symbols):

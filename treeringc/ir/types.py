@@ -155,6 +155,10 @@ class ConstraintMoments:
     # expressions of the args, the parameters and the means: `means` pairs each mean's symbol with its basis index.
     variance: Tuple[Tuple[object, Tuple[int, ...]], ...] = ()
     means: Tuple[Tuple[object, int], ...] = ()
+    # `order: 4`: terms like `mean`'s of E[g^3] and E[g^4] (raw), or of the third and fourth central moments
+    # of g (central); empty at order 2
+    order: int = 2
+    higher: Tuple[Tuple[Tuple[object, Tuple[int, ...]], ...], ...] = ()
 
 
 @dataclass(frozen=True)

@@ -160,6 +160,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "conversions": conversions,
         "orders": repr(tuple(sum(e) for e in system.exponents)),
         "constraints": constraint_data(system, printer),
+        "risk4": any(c.order == 4 for c in system.constraints),
         "array_type": library.array_type,
         "module_name": library.file_name.format(name=system.name).rsplit(".", 1)[0],
         "example_start": _example_start(system),
@@ -211,6 +212,7 @@ def _exports(system: MomentSystem, library: ArrayLibrary) -> list:
     if system.constraints:
         names += ["CONSTRAINTS", "CONSTRAINT_ARGS", "RISK_METHODS", "constraint_moments", "risk_bound", "risk",
                   "boole_bound"]
+        names += ["constraint_central_moments"] if any(c.order == 4 for c in system.constraints) else []
     return names
 
 

@@ -151,7 +151,9 @@ def stamp(system, options, tag=None) -> UserText:
 def constraint_data(system, printer) -> list:
     """Per constraint: the moments, args and parameters it reads and E[g], E[g^2] (central coordinates: E[g],
     Var[g]) as a RuntimeProgram in the printer's spelling (moments m{index}, args arg{i}, parameters p{i},
-    temporaries t{k}); `var` is set in central coordinates, `second` otherwise."""
+    temporaries t{k}); `var` is set in central coordinates, `second` otherwise. At order 4, `higher` holds a
+    second program whose four `values` are E[g], E[g^2], E[g^3], E[g^4] (raw) or E[g], Var[g] and the third and
+    fourth central moments of g (central), after its `temporaries`; None at order 2."""
     import sympy
 
     from ...ir.runtime import runtime_program
@@ -161,7 +163,8 @@ def constraint_data(system, printer) -> list:
         budget.check(f"printing constraint '{constraint.name}'")
         moments = sorted({i for _, factors in constraint.mean + constraint.second + constraint.variance
                           for i in factors} | {k for _, k in constraint.means})
-        symbols = {i: sympy.Symbol(printer.moment(i), real=True) for i in moments}
+        every_moment = sorted(set(moments) | {i for _, factors in sum(constraint.higher, ()) for i in factors})
+        symbols = {i: sympy.Symbol(printer.moment(i), real=True) for i in every_moment}
         means = {symbol: symbols[k] for symbol, k in constraint.means}
 
         def total(terms):
@@ -175,15 +178,26 @@ def constraint_data(system, printer) -> list:
         central = system.central
         last = ("g_var", total(constraint.variance)) if central else ("g_second", total(constraint.second))
         outputs = [("g_mean", total(constraint.mean)), last]
-        constants = ()
-        if central:
-            outputs, constants = _keep_differences(outputs)
-            inputs += [(name, sympy.Symbol(name, real=True)) for name, _ in constants]
-        program = runtime_program(inputs, outputs)
-        if constants:      # the named numbers come first, as temporaries of the program
-            program = replace(program, temporaries=tuple(constants) + program.temporaries)
-        read = set().union(*[e.free_symbols for _, e in program.assignments])
-        lines = program_lines(program, printer)
+
+        def lines_of(outputs):
+            """The program of `outputs` as (target, text) lines, and the symbols it reads."""
+            constants = ()
+            names = list(inputs)
+            if central:
+                outputs, constants = _keep_differences(outputs)
+                names += [(name, sympy.Symbol(name, real=True)) for name, _ in constants]
+            program = runtime_program(names, outputs)
+            if constants:      # the named numbers come first, as temporaries of the program
+                program = replace(program, temporaries=tuple(constants) + program.temporaries)
+            return (program_lines(program, printer),
+                    set().union(*[e.free_symbols for _, e in program.assignments]))
+
+        lines, read = lines_of(outputs)
+        higher = None
+        if constraint.order == 4:    # E[g]..E[g^4] (raw) or E[g], Var[g], mu_3, mu_4 (central): one program
+            every, _ = lines_of(outputs + [("g_third", total(constraint.higher[0])),
+                                           ("g_fourth", total(constraint.higher[1]))])
+            higher = {"moments": every_moment, "temporaries": every[:-4], "values": [text for _, text in every[-4:]]}
         text = comment_lines(constraint.condition)
         out.append({
             "name": constraint.name,
@@ -198,6 +212,8 @@ def constraint_data(system, printer) -> list:
             "mean": lines[-2][1],
             "second": None if central else lines[-1][1],
             "var": lines[-1][1] if central else None,
+            "order": constraint.order,
+            "higher": higher,
         })
     return out
 
