@@ -120,5 +120,8 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     # a correlation within rounding of +-1 (cov^2 <= var var (1 + 32 eps)) is a perfect one
     data["gaussian_tolerance"] = printer.literal(1.0 + 32 * (2.0 ** -23 if options.precision == "float" else 2.0 ** -52))
     data.update(erfc=printer.function_name("erfc"), sqrt=printer.function_name("sqrt"),
-                c_half=printer.literal(0.5), c_two=printer.literal(2.0), c_third=printer.literal(1.0 / 3.0))
+                c_half=printer.literal(0.5), c_two=printer.literal(2.0), c_third=printer.literal(1.0 / 3.0),
+                # the slack rounding leaves the order-4 bounds' consistency tests (relative): the moments come
+                # in the step's precision
+                risk4_tolerance="3e-4" if options.precision == "float" else "1e-8")
     return data

@@ -148,6 +148,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         else [printer.literal(v) for v in system.initial_default],
         "constraints": constraint_data(system, printer),
         "constraint_names": [c_string(c.name) for c in system.constraints],
+        "risk4": any(c.order == 4 for c in system.constraints),
         "operations": operations,
         "central": system.central,
         **conversions(system, printer),
