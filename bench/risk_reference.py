@@ -34,12 +34,22 @@ def moment_problem_lp(mean, var, third, fourth, points: int = 8001, rounds: int 
     grid = np.union1d(coarse, [0.0])
     spacing = coarse[1] - coarse[0]
     value = 0.0
-    for _ in range(rounds):
+    done = widened = 0
+    while done < rounds:
         powers = np.vstack([grid ** k for k in range(5)])
         result = linprog(-(grid >= 0).astype(float), A_eq=powers, b_eq=s, bounds=(0, None), method="highs",
                          options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
         if not result.success:
-            raise RuntimeError(f"the reference LP failed: {result.message}")
+            if done or widened > 8:
+                raise RuntimeError(f"the reference LP failed: {result.message}")
+            # no law on this grid has the moments (an atom lies beyond it): widen, and start again
+            widened += 1
+            reach *= 2.0
+            coarse = np.linspace(-reach, reach, points)
+            grid = np.union1d(coarse, [0.0])
+            spacing = coarse[1] - coarse[0]
+            continue
+        done += 1
         value = -result.fun
         support = grid[result.x > 1e-13]
         if np.max(np.abs(support)) > 0.9 * reach:     # an atom at the edge: widen
