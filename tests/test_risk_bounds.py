@@ -345,3 +345,30 @@ def test_c_and_cpp_equal_numpy(tmp_path, tiny, central):
                 assert np.isnan(out[16]), "moments no law has give NaN"
                 compared += 1
     assert compared == 2 * 6 * (STEPS + 1)
+
+
+@pytest.mark.parametrize("central", COORDINATES)
+def test_verify_prints_every_bound_beside_the_frequency(central):
+    """verify --constraint on an order-4 constraint: each bound per step beside the simulated frequency, all
+    of them checked (a module whose moment4 is halved fails on the constraint)."""
+    from treeringc import load_spec_text
+    from treeringc.tools import verify
+    from treeringc.tools.simulate import Scenario
+    from treeringc.tools.verify_report import format_report
+
+    spec = load_spec_text(CONTINUOUS.encode(), "lin4.yaml")
+    system = system_of(CONTINUOUS, Options(central=central))
+    constraints = verify.parse_constraints(["quad:a=1,b=0.5,c=2"], spec)
+    report = verify.run(spec, system, Scenario(8, None, ()), 20_000, 0, constraints=constraints)
+    (check,) = report.constraints
+    assert [name for name, _ in check.bounds] == ["cantelli", "markov4", "moment4", "best"]
+    assert report.passed and check.bound_holds(report.threshold)
+    text = format_report(report)
+    assert "every bound holds" in text and " moment4 " in text
+    header = next(line for line in text.splitlines() if "frequency" in line and "markov4" in line)
+    assert header.split() == ["t", "frequency", "cantelli", "markov4", "moment4", "best"]
+    broken = verify.ConstraintCheck(*[getattr(check, f) for f in ("name", "args", "exact_mean", "exact_variance",
+                                                                   "mc_mean", "mc_variance", "z_mean", "z_variance",
+                                                                   "bound", "frequency", "frequency_se")],
+                                    bounds=tuple((m, b * (0.0 if m == "moment4" else 1.0)) for m, b in check.bounds))
+    assert not broken.bound_holds(report.threshold), "a bound below the frequency must fail"

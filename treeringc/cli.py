@@ -335,7 +335,7 @@ def basis_command(ctx, spec_path, fmt, **budget) -> None:
 @click.option("--param", "params", multiple=True, metavar="NAME=VALUE",
               help="Value of a run-time parameter of SPEC (repeatable; the others keep their defaults).")
 @click.option("--constraint", "constraint_items", multiple=True, metavar="NAME[:ARG=VALUE,...]",
-              help="Also check this chance constraint's E[g], Var[g] and Cantelli bound at these args "
+              help="Also check this chance constraint's E[g], Var[g] and risk bounds (Cantelli; at `order: 4` also markov4, moment4, best) at these args "
               "(repeatable; constraints without args are always checked).")
 @click.option("--threshold", type=PositiveFinite(), default=None,
               help="Fail when the worst |z| reaches this (default: max(5, Bonferroni bound)).")

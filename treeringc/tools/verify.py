@@ -252,6 +252,10 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
     for c, (name, args) in enumerate(constraints):
         mean, variance = module.constraint_moments(exact, name, **params, **dict(args))
         bound = module.risk(exact, name, "cantelli", **params, **dict(args))
+        # the bounds for every law: Cantelli, and at `order: 4` the order-4 ones
+        order4 = polynomials[name].definition.order == 4
+        bounds = tuple((method, module.risk(exact, name, method, **params, **dict(args)))
+                       for method in ("cantelli",) + (("markov4", "moment4", "best") if order4 else ()))
         stats = g_stats[:, c]
         floor_mean = SE_FLOOR * np.maximum(1.0, np.abs(mean))
         floor_var = SE_FLOOR * np.maximum(1.0, np.abs(mean)) ** 2
@@ -262,7 +266,7 @@ def run(spec: Spec, system: MomentSystem, scenario: Scenario, samples: int, seed
         checks.append(ConstraintCheck(
             name, tuple(args), mean, variance, stats[:, 0], stats[:, 1],
             np.where(np.isfinite(z_mean), z_mean, np.inf), np.where(np.isfinite(z_var), z_var, np.inf),
-            bound, frequency, np.sqrt(np.maximum(frequency * (1 - frequency), 1.0 / samples) / samples)))
+            bound, frequency, np.sqrt(np.maximum(frequency * (1 - frequency), 1.0 / samples) / samples), bounds))
     raw_digits = _raw_digits(spec, system, scenario, module, exact) if pairs else None
     return Report(spec.name, system.moments, scenario.steps, samples, seed, exact, mc_mean, se, z,
                   float(threshold), rule, tuple(report_vars), lin, timing, coordinates=system.coordinates,

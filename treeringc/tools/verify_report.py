@@ -65,13 +65,27 @@ class ConstraintCheck:
     bound: np.ndarray              # Cantelli upper bound on P(g > 0)
     frequency: np.ndarray          # Monte Carlo frequency of g > 0
     frequency_se: np.ndarray
+    # every bound for every law the constraint has, (method, values over t): Cantelli, and at `order: 4` the
+    # order-4 ones (markov4, moment4, best)
+    bounds: Tuple[Tuple[str, np.ndarray], ...] = ()
 
     @property
     def worst_z(self) -> float:
         return float(max(np.max(np.abs(self.z_mean)), np.max(np.abs(self.z_variance))))
 
     def bound_holds(self, threshold: float) -> bool:
-        return bool(np.all(self.bound >= self.frequency - threshold * self.frequency_se))
+        floor = self.frequency - threshold * self.frequency_se
+        return bool(np.all(self.bound >= floor) and all(np.all(b >= floor) for _, b in self.bounds))
+
+    def bound_rows(self) -> List[str]:
+        """Each bound beside the simulated frequency at (at most 11) steps spread over the run."""
+        methods = [name for name, _ in self.bounds] or ["cantelli"]
+        values = [b for _, b in self.bounds] or [self.bound]
+        steps = _sampled(np.arange(self.frequency.size))
+        rows = ["    t  frequency " + " ".join(f"{m:>10}" for m in methods)]
+        for t in steps:
+            rows.append(f"  {int(t):3d}  {self.frequency[t]:9.4g} " + " ".join(f"{v[t]:10.4g}" for v in values))
+        return rows
 
 
 @dataclass(frozen=True)
@@ -202,9 +216,12 @@ def format_report(report: Report) -> str:
         given = ", ".join(f"{a}={_number(v)}" for a, v in check.args)
         t = int(np.argmax(check.frequency))
         lines.append(f"constraint {check.name}{' (' + given + ')' if given else ''}: worst |z| of E[g], Var[g] = "
-                     f"{check.worst_z:.2f}; Cantelli bound "
-                     + ("holds" if check.bound_holds(report.threshold) else "is BELOW the Monte Carlo frequency")
+                     f"{check.worst_z:.2f}; " + ("Cantelli bound " if len(check.bounds) <= 1 else "every bound ")
+                     + ("holds" if check.bound_holds(report.threshold)
+                        else "is BELOW the Monte Carlo frequency" if len(check.bounds) <= 1
+                        else "does not hold: one is BELOW the Monte Carlo frequency")
                      + f" (at the highest frequency, t = {t}: bound {check.bound[t]:.4g}, frequency {check.frequency[t]:.4g})")
+        lines += ["  " + row for row in check.bound_rows()]
     z_derived, name, t = report.worst_derived
     if name is not None:
         lines.append(f"variances and covariances: worst |z| = {z_derived:.2f} ({name} at t = {t}); "
@@ -276,7 +293,8 @@ def as_json(report: Report, include_timing: bool = True) -> str:
         "constraints": [{
             "name": c.name, "args": dict(c.args), "worst_z": _clean(c.worst_z),
             "bound_holds": c.bound_holds(report.threshold),
-            "exact": {"mean": _clean(c.exact_mean), "variance": _clean(c.exact_variance), "cantelli": _clean(c.bound)},
+            "exact": {"mean": _clean(c.exact_mean), "variance": _clean(c.exact_variance), "cantelli": _clean(c.bound),
+                      "bounds": {name: _clean(b) for name, b in c.bounds}},
             "monte_carlo": {"mean": _clean(c.mc_mean), "variance": _clean(c.mc_variance),
                             "frequency": _clean(c.frequency)},
         } for c in report.constraints],
