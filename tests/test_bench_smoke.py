@@ -37,6 +37,7 @@ SMOKE = {
     "bench_jax.py": (["--smoke"], ("jax",), False),
     "bench_params.py": (["--trials", "1", "--repeats", "10"], (), True),
     "bench_python_step.py": (["--smoke"], (), False),
+    "bench_risk.py": (["--smoke"], ("scipy",), True),
     "bench_sde.py": (["--smoke"], ("scipy", "mpmath"), True),
     "bench_startup.py": (["--smoke"], (), False),
     "bench_table_floor.py": (["--cases", "car2", "--trials", "1", "--rounds", "1"], (), True),
