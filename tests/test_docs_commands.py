@@ -295,6 +295,7 @@ PYTHON_BLOCKS = {
     ("README.md", "dubins.propagate(m0, steps=100)"): {"dubins": ("specs/dubins.yaml", "python", "")},
     ("README.md", "initial_moments_gaussian([0.1"): {"dubins_gaussian": ("specs/dubins_gaussian.yaml", "python", "")},
     ("README.md", '"disc"'): {"dubins": ("specs/dubins.yaml", "python", "README.md")},
+    ("README.md", "import linear"): {"linear": ("specs/linear_gaussian.yaml", "python", "docs/risk-bounds.md")},
     ("README.md", "import unicycle_params"): {"unicycle_params": ("bench/specs/unicycle_params.yaml", "python", "")},
     ("docs/jax.md", "import unicycle_jax as car"): {"unicycle_jax": ("specs/unicycle_inputs.yaml", "jax", "")},
     ("docs/jax.md", "import unicycle_sweep_jax"): {"unicycle_sweep_jax": ("examples/noise_sweep/unicycle.yaml", "jax",
