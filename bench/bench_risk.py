@@ -34,14 +34,16 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from risk_reference import moment_problem_lp  # noqa: E402
 from treeringc import build_system, load_spec_text, render  # noqa: E402
+from treeringc.errors import TreeringcError  # noqa: E402
 from treeringc.options import Budget, Options  # noqa: E402
 from treeringc.tools.simulate import Scenario, sample_paths  # noqa: E402
 
 METHODS = ("cantelli", "markov4", "moment4", "best")
 DISC = 'constraints:\n  disc: {{violated_if: "r^2 - ({x} - ox)^2 - ({y} - oy)^2 > 0", args: [ox, oy, r]{order}}}\n'
-# spec, the disc's two states, coordinates (the car's central order-4 completion does not close in budget)
+# spec, the disc's two states, coordinates (central=True): the central order-4 completions of the car and the
+# unicycle did not close within 600 s on the development machine, so those two run in raw coordinates
 SYSTEMS = {
-    "unicycle": ("unicycle_inputs.yaml", "x", "y", True),
+    "unicycle": ("unicycle_inputs.yaml", "x", "y", False),
     "double_integrator": ("linear_gaussian.yaml", "pos", "vel", True),
     "car": ("dubins.yaml", "x", "y", False),
 }
@@ -238,7 +240,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as directory:
         for label in args.systems:
             spec_name, x, y, central = SYSTEMS[label]
-            results.append(run_system(label, spec_name, x, y, central, args, Path(directory), rng))
+            try:
+                results.append(run_system(label, spec_name, x, y, central, args, Path(directory), rng))
+            except TreeringcError as exc:      # a completion over budget: said, and the other systems still run
+                print(f"{label}: not compiled: {str(exc).splitlines()[0]}")
     print(f"{'system':18s} {'coords':8s} {'moments':>13s} {'compile':>8s} "
           + " ".join(f"{'below:' + m:>14s}" for m in METHODS) + f" {'pairs<1e-2':>10s} "
           f"{'markov4/C':>9s} {'best/C':>7s} {'LP cases':>8s} {'|moment4-LP|':>12s}")
