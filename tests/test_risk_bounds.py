@@ -372,3 +372,14 @@ def test_verify_prints_every_bound_beside_the_frequency(central):
                                                                    "bound", "frequency", "frequency_se")],
                                     bounds=tuple((m, b * (0.0 if m == "moment4" else 1.0)) for m, b in check.bounds))
     assert not broken.bound_holds(report.threshold), "a bound below the frequency must fail"
+
+
+def test_basis_report_names_the_order_four_moments():
+    from treeringc.tools.basis_report import as_dict, as_text
+    system = system_of(CONTINUOUS, Options(central=True))
+    (quad,) = system.constraints
+    assert quad.order == 4 and "C[pos^8]" in quad.added and "C[pos^4*vel^4]" in quad.added
+    assert f"added {len(quad.added)} requested moments for E[g]..E[g^4] (order 4)" in as_text(system)
+    assert as_dict(system)["constraints"][0]["order"] == 4
+    order2 = system_of(CONTINUOUS.replace(", order: 4", ""), Options(central=True))
+    assert not any("pos^8" in name for name in order2.moments), "order 2 needs moments up to degree 4 only"

@@ -19,7 +19,8 @@ def as_dict(system: MomentSystem) -> dict:
         "disturbance_moments": [{"moment": name, "value": value} for name, value in system.disturbance_moments],
         "input_atoms": [atom.text for atom in system.input_atoms],
         "updates": [{"moment": name, "update": system.update_text(k)} for k, name in enumerate(system.moments)],
-        "constraints": [{"name": c.name, "violated_if": c.condition, "args": list(c.args), "added": list(c.added)}
+        "constraints": [{"name": c.name, "violated_if": c.condition, "args": list(c.args), "added": list(c.added),
+                         "order": c.order}
                         for c in system.constraints],
         **_parameters(system),
         **_computed(system),
@@ -96,6 +97,8 @@ def as_text(system: MomentSystem) -> str:
         lines += [f"  {name} = {value!r}" for name, value in system.disturbance_moments]
     for c in system.constraints:
         added = ", ".join(f"E[{name}]" for name in c.added) or "nothing (the basis had every moment)"
+        if c.order == 4:    # the order-4 requests: their count, since the closure they pull in is the cost
+            added = f"{len(c.added)} requested moments for E[g]..E[g^4] (order 4): {added}"
         lines.append(f"constraint {c.name} (violated if {c.condition}): added {added}")
     if system.computed_atoms:
         lines.append("run-time coefficients (computed once per step from the inputs, shared by every term):")
