@@ -18,7 +18,7 @@ from dataclasses import replace
 from ...ir.types import MomentSystem
 from ...options import Options
 from ..escape import c_str as c_string
-from . import c_coefficients, c_table
+from . import c_coefficients, c_start_tables, c_table
 from .c_starts import conversions, gaussian_start, point_start, point_start_table
 from .c_step import CoefficientNames, StepLayout, balanced_lines, part_data  # noqa: F401 - balanced_lines for tests
 from .terms import TermPrinter, batch_block, comment_lines, constraint_data, exponential_data, stamp
@@ -97,6 +97,10 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     else:
         table, (whole, chunks, operations, trig) = None, _straight_line(system, printer, function_name,
                                                                         program_printer)
+    # the start functions as data (c_start_tables) with the table step or past STARTS_AS_DATA_ABOVE moments
+    starts_as_data = c_start_tables.chosen(system, options.step_style, table is not None)
+    point_table = (None if system.central or not starts_as_data
+                   else table["point_start"] if table else point_start_table(system, initial_locals))
     rhs = None
     if system.rhs is not None:   # dm/dt of the moment ODE: laid out like a step over the rhs terms
         rhs_layout = StepLayout(replace(system, updates=system.rhs), printer)
@@ -144,6 +148,9 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "uses_math": trig or bool(exponential) or any(s.is_angle for s in system.initial_states)
         or gaussian["uses_math"] or bool(system.constraints),
         "gaussian": gaussian,
+        "gaussian_table": c_start_tables.gaussian_table(system, printer) if starts_as_data else None,
+        "point_table": point_table,
+        "conversion_tables": c_start_tables.conversion_tables(system, printer) if starts_as_data else None,
         "initial_default": None if system.initial_default is None
         else [printer.literal(v) for v in system.initial_default],
         "constraints": constraint_data(system, printer),

@@ -15,7 +15,7 @@ from sympy.codegen.cfunctions import expm1
 
 from ...ir.types import MomentSystem, central_zero
 from ..escape import c_str as c_string
-from . import c_table
+from .c_start_tables import product_rows
 from .c_step import balanced_lines
 from .terms import TermPrinter, comment_lines, program_lines
 
@@ -75,14 +75,8 @@ def point_start_table(system: MomentSystem, locals_: list) -> dict:
     """initial_moments as tables (with the table step): the locals into x (x[last] = 1), and each moment the
     product of its row of x, left to right as the straight-line product (so bit for bit the same)."""
     slot = {local["name"]: k for k, local in enumerate(locals_)}
-    starts, indices = [0], []
-    for names in point_factors(system):
-        indices += [slot[name] for name in names] or [len(locals_)]
-        starts.append(len(indices))
-    index_type = "unsigned short" if max(len(indices), len(locals_) + 1) <= 0xFFFF else "unsigned int"
-    return {"n_locals": len(locals_), "starts": c_table.number_rows([str(v) for v in starts]),
-            "factors": c_table.number_rows([str(v) for v in indices]), "n_factors": len(indices),
-            "index_type": index_type}
+    return {"n_locals": len(locals_),
+            **product_rows([[slot[name] for name in names] for names in point_factors(system)], len(locals_))}
 
 
 def _central_point_values(system: MomentSystem, printer: TermPrinter) -> list:
