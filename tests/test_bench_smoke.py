@@ -33,6 +33,7 @@ SMOKE = {
     "bench_central.py": (["--trials", "1"], (), True),
     "bench_compile.py": (["--family", "car", "--orders", "2", "--languages", "python"], (), False),
     "bench_constraints.py": (["--obstacles", "3", "--steps", "3", "--trials", "1"], (), True),
+    "bench_gcc.py": (["--smoke"], (), True),
     "bench_dr_rrt.py": (["--smoke"], ("scipy",), False),
     "bench_jax.py": (["--smoke"], ("jax",), False),
     "bench_params.py": (["--trials", "1", "--repeats", "10"], (), True),

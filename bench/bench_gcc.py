@@ -1,0 +1,113 @@
+"""gcc -O2 on large generated C files: CPU seconds and peak memory against the issue-29 goal (10 s, 1 GiB).
+
+    PYTHONPATH=$PWD python bench/bench_gcc.py [--cases chain96 car9] [--baseline] [--smoke]
+
+Cases: `chain96`, a 96-state linear chain x_i: 0.5 x_i + 0.1 x_{i-1} + w with normal initial laws and every
+moment of order <= 2 (4752 moments), raw and central; `car9`, the paper's car (specs/dubins.yaml) with every
+moment of x, y up to order 9 (2967 moments, raw). Each generated .c is compiled by `gcc -O2 -std=c99 -Wall
+-Wextra -Werror -pedantic -c` in a child that reports its own child's CPU time (user + system) and peak
+resident memory (getrusage), so each figure is one compile's. `--baseline` also compiles the same file with
+the start functions straight-line (c_start_tables off, as before issue 29) in the same run and prints the
+ratio; it costs about a minute of gcc for chain96. `--smoke` runs an 8-chain and the order-2 car only.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from treeringc import build_system, load_spec_text, render
+from treeringc.backends.shared import c_start_tables
+from treeringc.options import Budget, Options
+
+ROOT = Path(__file__).resolve().parent.parent
+GOAL_SECONDS, GOAL_MIB = 10.0, 1024.0
+MEASURE = ("import json, resource, subprocess, sys\n"
+           "subprocess.run(sys.argv[1:], check=True)\n"
+           "usage = resource.getrusage(resource.RUSAGE_CHILDREN)\n"
+           "print(json.dumps([usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024]))\n")
+
+
+def chain(n: int) -> str:
+    lines = "".join(f"  x{i}: 0.5*x{i}{f' + 0.1*x{i - 1}' if i else ''} + w\n" for i in range(n))
+    laws = "".join(f"  x{i}: {{dist: normal, mean: 0.1, std: 0.5}}\n" for i in range(n))
+    names = ", ".join(f"x{i}" for i in range(n))
+    return (f"treeringc: 1\nname: chain{n}\nstates:\n{lines}disturbances:\n  w: {{dist: normal, std: 1}}\n"
+            f"initial:\n{laws}moments: [{{order: 2, of: [{names}]}}]\n")
+
+
+def car(order: int) -> str:
+    text = (ROOT / "specs" / "dubins.yaml").read_text()
+    text = re.sub(r"^moments:.*$", f"moments: [{{order: {order}, of: [x, y]}}]", text, flags=re.M)
+    return re.sub(r"^name: .*$", f"name: car_o{order}", text, flags=re.M)
+
+
+# name -> (spec text, coordinates compiled)
+CASES = {"chain96": (lambda: chain(96), (False, True)), "car9": (lambda: car(9), (False,)),
+         "chain8": (lambda: chain(8), (False, True)), "car2": (lambda: car(2), (False, True))}
+
+
+def gcc(source: Path) -> tuple:
+    """(CPU seconds, peak MiB) of gcc -O2 on `source`."""
+    command = [shutil.which("gcc"), "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c",
+               source.name, "-o", "/dev/null"]
+    result = subprocess.run([sys.executable, "-c", MEASURE, *command], cwd=source.parent, check=True,
+                            capture_output=True, text=True)
+    return tuple(json.loads(result.stdout))
+
+
+def write_c(system, options: Options, directory: Path, straight_starts: bool) -> Path:
+    directory.mkdir(parents=True, exist_ok=True)
+    chosen = c_start_tables.chosen
+    if straight_starts:   # the start functions as they were before issue 29
+        c_start_tables.chosen = lambda *args: False
+    try:
+        files = render(system, "c", options=options)
+    finally:
+        c_start_tables.chosen = chosen
+    for generated in files:
+        (directory / generated.name).write_text(generated.content)
+    return directory / f"{system.name}.c"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", nargs="+", default=["chain96", "car9"], choices=sorted(CASES))
+    parser.add_argument("--baseline", action="store_true", help="also compile straight-line starts (slow)")
+    parser.add_argument("--smoke", action="store_true", help="tiny cases only (tests/test_bench_smoke.py)")
+    args = parser.parse_args()
+    if shutil.which("gcc") is None:
+        raise SystemExit("gcc not found")
+    cases = ["chain8", "car2"] if args.smoke else args.cases
+    print(f"gcc -O2 -c, CPU seconds (user + system) and peak MiB; goal <= {GOAL_SECONDS:g} s and {GOAL_MIB:g} MiB")
+    print("| case | form | moments | treeringc s | .c MB | gcc s | peak MiB | goal | straight-line starts s | MiB | ratio |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as scratch:
+        for name in cases:
+            text, coordinates = CASES[name]
+            for central in coordinates:
+                options = Options(central=central, budget=Budget(max_seconds=600))
+                started = time.process_time()
+                system = build_system(load_spec_text(text().encode(), f"{name}.yaml"), options)
+                source = write_c(system, options, Path(scratch) / f"{name}_{central}", straight_starts=False)
+                compile_seconds = time.process_time() - started
+                seconds, mib = gcc(source)
+                verdict = "ok" if seconds <= GOAL_SECONDS and mib <= GOAL_MIB else "MISSED"
+                baseline = ["-", "-", "-"]
+                if args.baseline:
+                    old = write_c(system, options, Path(scratch) / f"{name}_{central}_straight", straight_starts=True)
+                    old_seconds, old_mib = gcc(old)
+                    baseline = [f"{old_seconds:.1f}", f"{old_mib:.0f}", f"{old_seconds / seconds:.1f}x"]
+                print(f"| {name} | {'central' if central else 'raw'} | {system.n_moments} | {compile_seconds:.1f} | "
+                      f"{source.stat().st_size / 1e6:.1f} | {seconds:.1f} | {mib:.0f} | {verdict} | "
+                      + " | ".join(baseline) + " |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
