@@ -611,10 +611,12 @@ def _limits_table():
 
     from treeringc.frontend.expr import Limits
     from treeringc.algebra.treering import Budget
-    from treeringc.frontend.yamltree import MAX_SPEC_BYTES, MAX_YAML_DEPTH
+    from treeringc.frontend.yamltree import MAX_YAML_DEPTH
 
-    flags = {"max_exponent": "--max-exponent", "max_moments": "--max-moments", "max_degree": "--max-degree",
-             "max_seconds": "--max-seconds"}
+    from treeringc.options import LIMIT_HELP, limit_flag
+
+    flags = {"max_moments": "--max-moments", "max_degree": "--max-degree", "max_seconds": "--max-seconds",
+             **{name: limit_flag(name) for name in LIMIT_HELP}}
     meaning = {
         "max_exponent": "largest exponent in an expression (nested powers multiply)",
         "max_length": "characters in one expression",
@@ -624,13 +626,14 @@ def _limits_table():
         "max_digits": "significant digits of one numeric literal",
         "max_constant_bits": "bits of an exact constant such as 3^64",
         "max_requested_moments": "moments a spec may list (order groups included)",
+        "max_spec_bytes": "bytes of a spec file",
         "max_moments": "moments in the completed basis (TreeRing)",
         "max_degree": "total degree of a basis moment (TreeRing)",
         "max_seconds": "seconds of the whole compile (reading, lifting, laws, TreeRing, exponential, tables, "
                        "rendering)",
     }
-    rows = [("spec size", f"{MAX_SPEC_BYTES} bytes", "", "bytes of a spec file"),
-            ("YAML depth", str(MAX_YAML_DEPTH), "", "nesting of YAML mappings and lists")]
+    rows = [("YAML depth", str(MAX_YAML_DEPTH), "", "nesting of YAML mappings and lists (fixed: PyYAML composes "
+             "recursively, and a spec is at most four levels deep)")]
     for source in (Limits(), Budget()):
         for f in dataclasses.fields(source):
             value = getattr(source, f.name)

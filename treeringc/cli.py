@@ -9,6 +9,7 @@ compile whose outputs are already current (treeringc.uptodate).
 """
 from __future__ import annotations
 
+import dataclasses
 import errno
 import math
 import os
@@ -24,7 +25,7 @@ import click
 from ._version import __version__
 from .errors import (EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, INTERRUPTED_MESSAGE, OutputError,
                      Terminated, TreeringcError, handle_termination_signals)
-from .options import FORMS, LANGUAGES, STEP_STYLES, TARGETS, Budget, Limits, Options
+from .options import FORMS, LANGUAGES, LIMIT_HELP, STEP_STYLES, TARGETS, Budget, Limits, Options, limit_flag
 from .progress import completion_progress
 from .build.buildmeta import Report
 from .build.writer import InterruptedAfterCommit, write
@@ -162,17 +163,17 @@ def budget_options(function):
                      show_default=True, help="Stop the compile after this many seconds (every phase counts)."),
         click.option("--max-degree", type=click.IntRange(1), default=Budget.max_degree, show_default=True,
                      help="Stop TreeRing when a moment's total degree exceeds this."),
-        click.option("--max-exponent", type=click.IntRange(1), default=Limits.max_exponent, show_default=True,
-                     help="Largest exponent allowed in spec expressions."),
-    ]
+    ] + [click.option(limit_flag(f.name), f.name, type=click.IntRange(1), default=f.default, show_default=True,
+                      help=LIMIT_HELP[f.name]) for f in dataclasses.fields(Limits)]
     for option in reversed(options):
         function = option(function)
     return function
 
 
-def _options(form, central, max_moments, max_seconds, max_degree, max_exponent, **extra) -> Options:
-    return Options(form=form, central=central, limits=Limits(max_exponent=max_exponent),
-                   budget=Budget(max_moments, max_seconds, max_degree), **extra)
+def _options(form, central, max_moments, max_seconds, max_degree, **extra) -> Options:
+    limits = Limits(**{f.name: extra.pop(f.name) for f in dataclasses.fields(Limits)})
+    return Options(form=form, central=central, limits=limits, budget=Budget(max_moments, max_seconds, max_degree),
+                   **extra)
 
 
 def _print_warnings(spec) -> None:

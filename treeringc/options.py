@@ -27,6 +27,9 @@ STEP_STYLES = ("auto", "straight", "table")
 
 @dataclass(frozen=True)
 class Limits:
+    """What the spec reader accepts, so that a hostile spec cannot hang the compiler; each is a flag of its
+    own (`limit_flag`), which its error message names."""
+
     max_exponent: int = 64
     max_length: int = 10_000
     max_depth: int = 64
@@ -35,6 +38,31 @@ class Limits:
     max_digits: int = 400           # significant digits of one numeric literal
     max_constant_bits: int = 1 << 16  # size of an exact constant such as 3^64^3
     max_requested_moments: int = 10_000  # moments a spec may list (order groups expand combinatorially)
+    max_spec_bytes: int = 1 << 20   # bytes of a spec file
+
+
+# what each limit bounds: the command line's help and docs/errors.md read these
+LIMIT_HELP = {
+    "max_exponent": "Largest exponent allowed in spec expressions (nested powers multiply).",
+    "max_length": "Most characters in one spec expression.",
+    "max_depth": "Deepest nesting of parentheses, signs and powers in one expression.",
+    "max_nodes": "Most operators and operands in one expression.",
+    "max_terms": "Most monomials one expression may expand to (an upper bound).",
+    "max_digits": "Most significant digits of one numeric literal.",
+    "max_constant_bits": "Most bits of an exact constant such as 3^64.",
+    "max_requested_moments": "Most moments a spec may list under `moments` (order groups included).",
+    "max_spec_bytes": "Largest spec file, in bytes.",
+}
+
+
+def limit_flag(name: str) -> str:
+    """The command-line flag of a Limits field (max_nodes -> --max-nodes)."""
+    return "--" + name.replace("_", "-")
+
+
+def raise_hint(name: str) -> str:
+    """The note of an error that a limit stopped: the flag that raises it."""
+    return f"raise it with {limit_flag(name)}"
 
 
 DEFAULT_LIMITS = Limits()

@@ -23,7 +23,7 @@ from typing import FrozenSet, List, Mapping, Optional, Tuple
 import sympy
 
 from ..errors import SpecError, did_you_mean
-from ..options import DEFAULT_LIMITS, Limits  # noqa: F401 - re-exported
+from ..options import DEFAULT_LIMITS, Limits, limit_flag, raise_hint  # noqa: F401 - Limits re-exported
 from .yamltree import Scalar
 
 
@@ -153,7 +153,7 @@ def parse_number_literal(text: str, scalar: Scalar, offset: int,
     significant = ((match.group("int") or "") + (match.group("frac") or "")).lstrip("0")
     if len(significant) > limits.max_digits or len(match.group("exp") or "") > 6:
         raise SpecError(where, f"number '{_short(text)}' has more than {limits.max_digits} significant digits "
-                               f"or an exponent outside the range of a double")
+                               f"or an exponent outside the range of a double", raise_hint("max_digits"))
     whole = match.group("int") or ""
     if len(whole) > 1 and whole[0] == "0" and match.group("frac") is None and match.group("exp") is None:
         raise SpecError(where, f"a number may not start with 0 ('{text}'): octal is not supported",
@@ -198,18 +198,19 @@ class _Parser:
     def count(self, token: _Token) -> None:
         self.nodes += 1
         if self.nodes > self.limits.max_nodes:
-            raise self.error(token, f"expression has more than {self.limits.max_nodes} nodes")
+            raise self.error(token, f"expression has more than {self.limits.max_nodes} nodes", raise_hint("max_nodes"))
 
     def descend(self, token: _Token) -> None:
         self.depth += 1
         if self.depth > self.limits.max_depth:
-            raise self.error(token, f"expression nests deeper than {self.limits.max_depth} levels")
+            raise self.error(token, f"expression nests deeper than {self.limits.max_depth} levels",
+                             raise_hint("max_depth"))
 
     # grammar
     def parse(self) -> sympy.Expr:
         if len(self.scalar.value) > self.limits.max_length:
             raise SpecError(self.scalar.location,
-                            f"expression is longer than {self.limits.max_length} characters")
+                            f"expression is longer than {self.limits.max_length} characters", raise_hint("max_length"))
         if self.peek().kind == "end":
             raise self.error(self.peek(), f"empty {self.what}")
         try:
@@ -217,7 +218,7 @@ class _Parser:
         except RecursionError:
             # only with a max_depth raised far past the default: Python's stack ends before the limit
             raise SpecError(self.scalar.location, f"{self.what} nests too deeply to parse",
-                            f"lower max_depth (now {self.limits.max_depth})") from None
+                            f"lower {limit_flag('max_depth')} (now {self.limits.max_depth})") from None
 
     def parse_checked(self) -> sympy.Expr:
         value = self.expr()
@@ -229,7 +230,7 @@ class _Parser:
         if terms > self.limits.max_terms:
             raise SpecError(self.scalar.location,
                             f"{self.what} would expand to more than {self.limits.max_terms} terms",
-                            "split the model into smaller updates or lower its powers")
+                            "split the model into smaller updates or lower its powers, or " + raise_hint("max_terms"))
         return value
 
     def expr(self) -> sympy.Expr:
@@ -294,7 +295,7 @@ class _Parser:
             # a real power of a run-time coefficient (u^1.5, 1/u): a number when the step runs
             if exponent.is_number and abs(exponent) > self.limits.max_exponent:
                 raise self.error(start, f"exponent {_short(_text(exponent))} is larger than the limit of "
-                                        f"{self.limits.max_exponent}", "raise it with --max-exponent")
+                                        f"{self.limits.max_exponent}", raise_hint("max_exponent"))
             return base ** exponent
         if is_parametric(exponent):
             raise self.error(start, f"exponents must be non-negative integers, not '{_text(exponent)}'",
@@ -306,7 +307,7 @@ class _Parser:
             raise self.error(start, f"negative exponent {exponent} is not allowed")
         if exponent > self.limits.max_exponent:
             raise self.error(start, f"exponent {_short(_text(exponent))} is larger than the limit of "
-                                    f"{self.limits.max_exponent}", "raise it with --max-exponent")
+                                    f"{self.limits.max_exponent}", raise_hint("max_exponent"))
         if base.is_Rational:
             self.check_constant_power(base, int(exponent), op)
         value = base ** exponent
@@ -315,7 +316,7 @@ class _Parser:
             combined = factor.as_base_exp()[1]
             if combined.is_Integer and combined > self.limits.max_exponent:
                 raise self.error(op, f"exponent {combined} (nested powers multiply) is larger than the limit of "
-                                     f"{self.limits.max_exponent}", "raise it with --max-exponent")
+                                     f"{self.limits.max_exponent}", raise_hint("max_exponent"))
         return value
 
     def check_exact(self, value: sympy.Expr, op: _Token) -> None:
@@ -324,7 +325,7 @@ class _Parser:
         if value.is_Rational and _bits(value) > self.limits.max_constant_bits:
             raise self.error(op, f"the exact number would need more than {self.limits.max_constant_bits} bits",
                              "constants built from constants add up their sizes; round a constant to a "
-                             "decimal literal")
+                             "decimal literal, or " + raise_hint("max_constant_bits"))
 
     def check_constant_power(self, base: sympy.Rational, exponent: int, op: _Token) -> None:
         """Refuse exact constants too large to compute quickly, or outside the range of a double."""
@@ -333,7 +334,7 @@ class _Parser:
             return
         if (p.bit_length() + q.bit_length()) * exponent > self.limits.max_constant_bits:
             raise self.error(op, f"the constant power would need more than {self.limits.max_constant_bits} bits "
-                                 f"exactly, far outside the range of a double")
+                                 f"exactly, far outside the range of a double", raise_hint("max_constant_bits"))
         log2 = exponent * (math.log2(p) - math.log2(q))
         if not -1074 <= log2 <= 1024:
             raise self.error(op, "the constant power is outside the range of a double")

@@ -13,6 +13,7 @@ from typing import Dict, List, Tuple
 import sympy
 
 from ..errors import Location, SpecError
+from ..options import raise_hint
 from .expr import parse_condition, parse_expression, parse_number
 from .read_nodes import ReadContext, as_mapping, as_scalar, as_sequence, declared_name, description_of, entries
 from .spec_types import CONSTRAINT_KEYWORDS, ConstraintDef, Located, Outputs
@@ -52,7 +53,8 @@ def read_moments(ctx: ReadContext, node: Node, env) -> Tuple[Located, ...]:
             count = comb(len(variables) + int(order), int(order)) - 1
             if len(items) + count > ctx.limits.max_requested_moments:
                 raise SpecError(item.location, f"moment group asks for {count} moments, more than the limit of "
-                                               f"{ctx.limits.max_requested_moments} requested moments")
+                                               f"{ctx.limits.max_requested_moments} requested moments",
+                                raise_hint("max_requested_moments"))
             for degree in range(1, int(order) + 1):
                 for combo in combinations_with_replacement(variables, degree):
                     product = sympy.Mul(*[v.expr for v in combo])

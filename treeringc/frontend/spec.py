@@ -22,24 +22,24 @@ from .reader import read_spec
 from .spec_types import (CONSTRAINT_KEYWORDS, DISCRETISATIONS, FORMAT_VERSION, REQUIRED_KEYS, TIME_KEYS,  # noqa: F401
                          TOP_LEVEL_KEYS, ConstraintDef, ContinuousTime, Located, Outputs, ParameterDef, Spec,
                          SpecSource, StateDef)
-from .yamltree import MAX_SPEC_BYTES, content_digest, parse_yaml
+from .yamltree import MAX_SPEC_BYTES, content_digest, parse_yaml  # noqa: F401 - MAX_SPEC_BYTES re-exported
 
 
 def load_spec(path: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
     """Read and validate the spec at `path` ('-' is standard input)."""
     if path == "-":
-        data, display = _read_stdin(), "<stdin>"
+        data, display = _read_stdin(limits.max_spec_bytes), "<stdin>"
     else:
         display = path
         try:
             with open(path, "rb") as handle:
-                data = handle.read(MAX_SPEC_BYTES + 1)
+                data = handle.read(limits.max_spec_bytes + 1)
         except OSError as exc:
             raise SpecError(Location(path, 1, 1), f"cannot read spec: {exc.strerror}") from None
     return load_spec_text(data, display, limits, form)
 
 
-def _read_stdin() -> bytes:
+def _read_stdin(max_bytes: int) -> bytes:
     """At most the size limit + 1 bytes of standard input (closed or unreadable: a user error)."""
     import sys
 
@@ -47,7 +47,7 @@ def _read_stdin() -> bytes:
     try:
         if stream is None:
             raise OSError(0, "it is closed")
-        return stream.read(MAX_SPEC_BYTES + 1)
+        return stream.read(max_bytes + 1)
     except (OSError, ValueError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else "it is closed"
         raise SpecError(Location("<stdin>", 1, 1), f"cannot read the spec from standard input: {reason}") from None
@@ -55,12 +55,12 @@ def _read_stdin() -> bytes:
 
 def load_spec_text(data: bytes, filename: str, limits: Limits = DEFAULT_LIMITS, form: Optional[str] = None) -> Spec:
     try:
-        root = parse_yaml(data, filename)
+        root = parse_yaml(data, filename, limits.max_spec_bytes)
         # The digest covers the content, not comments or layout (see yamltree.content_digest).
         source = SpecSource(os.path.basename(filename), content_digest(root))
         return read_spec(root, limits, source, form)
     except TreeringcError as exc:
-        if len(data) <= MAX_SPEC_BYTES:
+        if len(data) <= limits.max_spec_bytes:
             exc.attach_source(filename, data.decode("utf-8", errors="replace"))
         raise
 

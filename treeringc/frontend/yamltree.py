@@ -17,8 +17,9 @@ from yaml.resolver import BaseResolver
 from yaml.scanner import Scanner
 
 from ..errors import Location, SpecError
+from ..options import Limits, raise_hint
 
-MAX_SPEC_BYTES = 1 << 20
+MAX_SPEC_BYTES = Limits.max_spec_bytes   # the default; --max-spec-bytes raises it
 # A spec is at most four levels deep (spec > disturbances > law > probs); PyYAML composes recursively, so a
 # file of 10**5 '[' would otherwise exhaust the stack.
 MAX_YAML_DEPTH = 16
@@ -150,11 +151,11 @@ def _loc(filename: str, mark) -> Location:
     return Location(filename, mark.line + 1, mark.column + 1)
 
 
-def parse_yaml(data: bytes, filename: str) -> Node:
-    """Parse one YAML document into located nodes; every problem is a SpecError."""
+def parse_yaml(data: bytes, filename: str, max_bytes: int = MAX_SPEC_BYTES) -> Node:
+    """Parse one YAML document (at most `max_bytes` long) into located nodes; every problem is a SpecError."""
     origin = Location(filename, 1, 1)
-    if len(data) > MAX_SPEC_BYTES:
-        raise SpecError(origin, f"spec is larger than the limit of {MAX_SPEC_BYTES} bytes")
+    if len(data) > max_bytes:
+        raise SpecError(origin, f"spec is larger than the limit of {max_bytes} bytes", raise_hint("max_spec_bytes"))
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
