@@ -4,7 +4,8 @@ the old path measured in the same run (`--force`: compile everything, as every r
 Run: python bench/bench_startup.py [--repeat N] [--spec FILE] [--smoke]
 Prints, per target language, the median wall and CPU time of each case over N fresh processes, the ratio of
 the old path to the new one, and which of SymPy / numpy / Jinja each case imported. Goal (issue 17): an
-up-to-date compile and --check under 0.3 s, without SymPy.
+up-to-date compile and --check under 0.3 s, without SymPy. First it prints a forced compile's CPU time against
+`import sympy` (issue 29: at most 1.2x), with Jinja's compiled templates cached and without.
 """
 from __future__ import annotations
 
@@ -31,28 +32,46 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def timed(args) -> tuple:
+def timed(args, environment=None, probe=PROBE) -> tuple:
     """(wall seconds, CPU seconds, heavy modules imported) of one fresh process."""
     cpu, started = _children_cpu(), time.perf_counter()
-    result = subprocess.run([sys.executable, "-c", PROBE, *args], capture_output=True, text=True,
-                            env=dict(os.environ, PYTHONHASHSEED="0"))
+    result = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True,
+                            env=dict(os.environ, PYTHONHASHSEED="0", **(environment or {})))
     elapsed, cpu = time.perf_counter() - started, _children_cpu() - cpu
     if result.returncode not in (0, 1):
         raise SystemExit(f"failed: {' '.join(args)}\n{result.stderr}")
+    if probe is not PROBE:
+        return elapsed, cpu, []
     return elapsed, cpu, json.loads(result.stderr.strip().splitlines()[-1])
 
 
-def measure(args, repeat: int, before=None) -> dict:
+def measure(args, repeat: int, before=None, environment=None, probe=PROBE) -> dict:
     """Median wall time and median CPU time (user + system: what the process costs, less sensitive than
     wall time to other load on the machine)."""
     walls, cpus, imported = [], [], []
     for _ in range(repeat):
         if before:
             before()
-        wall, cpu, imported = timed(args)
+        wall, cpu, imported = timed(args, environment, probe)
         walls.append(wall)
         cpus.append(cpu)
     return {"median": statistics.median(walls), "cpu": statistics.median(cpus), "imported": imported}
+
+
+def forced_against_sympy(args) -> None:
+    """Issue 29's goal: a forced compile (C) at most 1.2x the CPU of `import sympy`, with Jinja's compiled
+    templates cached from an earlier run (the warm case, every run after the first) and without the cache."""
+    sympy = measure([], args.repeat, probe="import sympy")
+    print(f"import sympy: {sympy['cpu']:.3f} s CPU (median of {args.repeat})")
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
+        command = ["compile", args.spec, "--lang", "c", "-o", out, "--force", "-q"]
+        for label, environment in (("template cache warm", {"TREERINGC_CACHE_DIR": cache}),
+                                   ("no template cache", {"TREERINGC_CACHE_DIR": ""})):
+            timed(command, environment)   # fills the cache (warm case)
+            figures = measure(command, args.repeat, environment=environment)
+            ratio = figures["cpu"] / sympy["cpu"]
+            print(f"compile --force --lang c ({label}): {figures['cpu']:.3f} s CPU = {ratio:.2f}x import sympy; "
+                  f"goal <= 1.2x: {'met' if ratio <= 1.2 else 'MISSED'}")
 
 
 def main() -> None:
@@ -65,6 +84,7 @@ def main() -> None:
     languages = ("c",) if args.smoke else ("python", "c", "cpp")
     if args.smoke:
         args.repeat = 1
+    forced_against_sympy(args)
     baseline = measure(["--version"], args.repeat)
     print(f"floor, interpreter + click (treeringc --version): {baseline['median']:.3f} s wall, "
           f"{baseline['cpu']:.3f} s CPU (medians of {args.repeat})")

@@ -26,6 +26,7 @@ BENCH = ROOT / "bench"
 
 # script -> (arguments, packages it needs beyond the core, whether it needs gcc). "{tmp}" is a fresh directory.
 SMOKE = {
+    "bench_batch.py": (["--smoke"], (), True),
     "bench_c.py": (["--smoke"], (), True),
     "bench_c_compile.py": (["--orders", "2", "--chunk-sizes", "0", "8", "--runtime-orders", "2", "--rounds", "1"],
                            (), True),
@@ -33,8 +34,8 @@ SMOKE = {
     "bench_central.py": (["--trials", "1"], (), True),
     "bench_compile.py": (["--family", "car", "--orders", "2", "--languages", "python"], (), False),
     "bench_constraints.py": (["--obstacles", "3", "--steps", "3", "--trials", "1"], (), True),
-    "bench_gcc.py": (["--smoke"], (), True),
     "bench_dr_rrt.py": (["--smoke"], ("scipy",), False),
+    "bench_gcc.py": (["--smoke"], (), True),
     "bench_jax.py": (["--smoke"], ("jax",), False),
     "bench_params.py": (["--trials", "1", "--repeats", "10"], (), True),
     "bench_python_step.py": (["--smoke"], (), False),

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import os
 import traceback
 from pathlib import Path
 from typing import TYPE_CHECKING, Optional, Tuple
@@ -52,6 +53,38 @@ def _checked_loader(directories):
     return CheckedLoader(list(directories))
 
 
+def _bytecode_cache():
+    """Jinja's compiled templates kept between runs (parsing and compiling the templates was most of a small
+    compile's time after its imports, issue 29): in $TREERINGC_CACHE_DIR, else $XDG_CACHE_HOME/treeringc or
+    ~/.cache/treeringc; TREERINGC_CACHE_DIR set to "" turns it off. An entry is used only while the template's
+    source is unchanged (Jinja compares checksums), so the output never depends on it; a directory that cannot
+    be written means no cache, not an error."""
+    import jinja2
+
+    directory = os.environ.get("TREERINGC_CACHE_DIR")
+    if directory is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        directory = os.path.join(base, "treeringc")
+    if not directory:
+        return None
+
+    class QuietCache(jinja2.FileSystemBytecodeCache):
+        def load_bytecode(self, bucket):
+            try:
+                super().load_bytecode(bucket)
+            except Exception:   # a damaged or foreign entry: compile afresh
+                bucket.reset()
+
+        def dump_bytecode(self, bucket):
+            try:
+                os.makedirs(self.directory, exist_ok=True)
+                super().dump_bytecode(bucket)
+            except OSError:
+                pass
+
+    return QuietCache(os.path.join(directory, "templates"), "%s.jinja-cache")
+
+
 @functools.lru_cache(maxsize=16)
 def environment(directories: Tuple[str, ...]) -> jinja2.Environment:
     """One environment per template search path, kept for the process, so each template is compiled once
@@ -67,6 +100,7 @@ def environment(directories: Tuple[str, ...]) -> jinja2.Environment:
         keep_trailing_newline=True,
         autoescape=False,
         finalize=refuse_raw_user_text,
+        bytecode_cache=_bytecode_cache(),
     )
     env.filters["tojson_tuple"] = _python_tuple
     env.filters.update(FILTERS)

@@ -1,0 +1,231 @@
+"""C step_batch against a naive structure-of-arrays loop, and the table step's batch against one-trajectory
+propagate (issue 29).
+
+    PYTHONPATH=$PWD python bench/bench_batch.py [--orders 2 4 6 8] [--batch 1000] [--steps 20] [--smoke]
+
+For the paper's car (specs/dubins.yaml) with every moment of x, y up to each order (20, 145, 607 and 1846
+moments at orders 2, 4, 6, 8; raw coordinates, as the naive code), one run measures at -O3 -march=native:
+- `step_batch` (the style `--step-style auto` picks) over BATCH trajectories laid out as structure of arrays,
+  against the loop a user would write without treeringc's emitter: for each trajectory j, every update
+  relation as SymPy prints it (bench/naive_c.py: each basis moment's update expanded monomial by monomial from
+  the lifted ring, disturbance moments in a struct), reading m[k * n + j];
+- with `--step-style table`: `step_batch` over TABLE_BATCH trajectories against `propagate` of one trajectory,
+  per trajectory-step;
+and prints ns per trajectory-step and the ratios naive / step_batch and propagate / table step_batch (>= 1.0:
+the goal). Both sides of a ratio alternate trial by trial; each figure is the minimum over the trials. Both
+codes are checked to give the same moments (relative difference printed). `--naive-max-moments` skips the
+naive loop above that size (gcc needs minutes for one straight-line function of that many terms).
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from naive_c import naive_c  # noqa: E402
+from treeringc import build_system, load_spec_text, render  # noqa: E402
+from treeringc.options import Budget, Options  # noqa: E402
+
+FLAGS = ["-std=c99", "-O3", "-march=native"]
+TABLE_BATCH = 256
+
+MAIN = r"""#define _POSIX_C_SOURCE 199309L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "{name}.h"
+#include "naive.h"
+#define NM {P}_N_MOMENTS
+#define N {batch}
+#define STEPS {steps}
+#define TRIALS {trials}
+
+static double now(void)
+{{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}}
+
+/* the naive loop: every update relation per trajectory, over structure of arrays */
+static void naive_batch(size_t n, const double *m, const naive_disturbance_moments *d, double *out)
+{{
+    size_t j;
+    for (j = 0; j < n; ++j) {{
+{naive_body}
+    }}
+}}
+
+static double *a, *b, *c, *traj;
+
+static void start(double *soa, size_t n)
+{{
+    double x0[{P}_N_STATES], m[NM];
+    size_t j, k, i;
+    for (j = 0; j < n; ++j) {{
+        for (i = 0; i < {P}_N_STATES; ++i) x0[i] = 0.1 + 0.01 * (double)((j * 7 + i) % 13);
+        {name}_initial_moments(x0, m);
+        for (k = 0; k < NM; ++k) soa[k * n + j] = m[k];
+    }}
+}}
+
+int main(int argc, char **argv)
+{{
+    naive_disturbance_moments d;
+    double best_gen = 1e30, best_naive = 1e30, worst = 0.0, t0;
+    int trial, s;
+    const int table = argc > 1;
+    const size_t n = table ? {table_batch} : N;
+    naive_init(&d);
+    a = malloc(sizeof(double) * NM * N);
+    b = malloc(sizeof(double) * NM * N);
+    c = malloc(sizeof(double) * NM * N);
+    traj = malloc(sizeof(double) * NM * (STEPS + 1));
+    start(a, n);
+    {{
+        size_t k;
+        {name}_step_batch(n, a, NULL, b);
+        if (!table) naive_batch(n, a, &d, c);
+        else {{
+            double m0[NM];
+            for (k = 0; k < NM; ++k) m0[k] = a[k * n];
+            {name}_propagate(m0, 1, NULL, traj);
+            for (k = 0; k < NM; ++k) c[k * n] = traj[NM + k];
+        }}
+        for (k = 0; k < NM; ++k) {{
+            const double x = b[k * n], y = c[k * n];
+            const double e = fabs(x - y) / (fabs(y) > 1.0 ? fabs(y) : 1.0);
+            if (e > worst) worst = e;
+        }}
+    }}
+    for (trial = 0; trial < TRIALS; ++trial) {{
+        start(a, n);
+        t0 = now();
+        for (s = 0; s < STEPS; s += 2) {{
+            {name}_step_batch(n, a, NULL, b);
+            {name}_step_batch(n, b, NULL, a);
+        }}
+        t0 = (now() - t0) / ((double)STEPS * (double)n);
+        if (t0 < best_gen) best_gen = t0;
+        start(a, n);
+        t0 = now();
+        if (!table) {{
+            for (s = 0; s < STEPS; s += 2) {{
+                naive_batch(n, a, &d, b);
+                naive_batch(n, b, &d, a);
+            }}
+        }} else {{
+            size_t j, k;
+            double m0[NM];
+            for (j = 0; j < n; ++j) {{
+                for (k = 0; k < NM; ++k) m0[k] = a[k * n + j];
+                {name}_propagate(m0, STEPS, NULL, traj);
+                a[j] = traj[STEPS * NM];
+            }}
+        }}
+        t0 = (now() - t0) / ((double)STEPS * (double)n);
+        if (t0 < best_naive) best_naive = t0;
+    }}
+    printf("generated %.6g\nbaseline %.6g\ndifference %.3g\nsink %g\n", best_gen * 1e9, best_naive * 1e9, worst, a[0]);
+    return 0;
+}}
+"""
+
+
+def car(order: int) -> str:
+    text = (HERE.parent / "specs" / "dubins.yaml").read_text()
+    text = re.sub(r"^moments:.*$", f"moments: [{{order: {order}, of: [x, y]}}]", text, flags=re.M)
+    return re.sub(r"^name: .*$", f"name: car_o{order}", text, flags=re.M)
+
+
+def naive_body(source: str) -> str:
+    """The naive step's update lines, reading and writing column j of structure-of-arrays."""
+    body = source[source.index("    (void)d;\n") + len("    (void)d;\n"):source.rindex("}")]
+    return re.sub(r"\b(m|out)\[(\d+)\]", r"\1[\2 * n + j]", body).replace("    ", "        ", 1) \
+        .replace("\n    ", "\n        ")
+
+
+def run(command, **kwargs) -> str:
+    result = subprocess.run(command, capture_output=True, text=True, **kwargs)
+    if result.returncode != 0:
+        raise SystemExit(f"failed: {' '.join(map(str, command))}\n{result.stdout}{result.stderr}")
+    return result.stdout
+
+
+def measure(order: int, style: str, directory: Path, args, with_naive: bool) -> dict:
+    directory.mkdir(parents=True, exist_ok=True)
+    spec_path = directory / f"car_o{order}.yaml"
+    spec_path.write_text(car(order))
+    options = Options(central=False, step_style=style, budget=Budget(max_seconds=900))
+    system = build_system(load_spec_text(spec_path.read_bytes(), str(spec_path)), options)
+    for generated in render(system, "c", options=options):
+        (directory / generated.name).write_text(generated.content)
+    if with_naive:
+        header, source, _ = naive_c(str(spec_path))
+        body = naive_body(source)
+        source = source[:source.index("void naive_step")]   # its relations are in main.c's loop
+    else:
+        header, source, body = ("typedef struct { double unused; } naive_disturbance_moments;\n"
+                                "void naive_init(naive_disturbance_moments *d);\n"), \
+            "#include \"naive.h\"\nvoid naive_init(naive_disturbance_moments *d) { d->unused = 0.0; }\n", \
+            "        (void)m; (void)d; (void)out;"
+    (directory / "naive.h").write_text(header)
+    (directory / "naive.c").write_text(source)
+    (directory / "main.c").write_text(MAIN.format(
+        name=system.name, P=system.name.upper(), batch=args.batch, steps=args.steps, trials=args.trials,
+        table_batch=min(TABLE_BATCH, args.batch), naive_body=body))
+    executable = directory / "bench"
+    run([args.cc, *FLAGS, "-I", str(directory), str(directory / f"{system.name}.c"), str(directory / "naive.c"),
+         str(directory / "main.c"), "-o", str(executable), "-lm"])
+    table = style == "table"
+    figures = {}
+    for line in run([str(executable)] + (["table"] if table else [])).splitlines():
+        key, value = line.split()
+        figures[key] = float(value)
+    figures["moments"] = system.n_moments
+    return figures
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--orders", type=int, nargs="+", default=[2, 4, 6, 8])
+    parser.add_argument("--batch", type=int, default=1000)
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--trials", type=int, default=5)
+    parser.add_argument("--naive-max-moments", type=int, default=700)
+    parser.add_argument("--cc", default=shutil.which("gcc") or "gcc")
+    parser.add_argument("--smoke", action="store_true", help="order 2, 16 trajectories, 2 steps, 1 trial")
+    args = parser.parse_args()
+    if args.smoke:
+        args.orders, args.batch, args.steps, args.trials = [2], 16, 2, 1
+    print(f"car, raw, {' '.join(FLAGS)}; ns per trajectory-step (minimum over {args.trials} trials)")
+    print("| order | moments | step_batch (auto) | naive SoA loop | naive / step_batch | table step_batch "
+          f"({min(TABLE_BATCH, args.batch)}) | one-trajectory propagate | propagate / table batch |")
+    print("|---|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as scratch:
+        for order in args.orders:
+            auto = measure(order, "auto", Path(scratch) / f"o{order}_auto", args, with_naive=True) \
+                if order <= 6 or args.naive_max_moments > 1000 else None
+            if auto is not None and auto["moments"] > args.naive_max_moments:
+                auto = None
+            table = measure(order, "table", Path(scratch) / f"o{order}_table", args, with_naive=False)
+            for figures in filter(None, (auto, table)):
+                if figures["difference"] > 1e-12:
+                    raise SystemExit(f"order {order}: the codes differ by {figures['difference']:.3g}")
+            cells = ([f"{auto['generated']:.1f}", f"{auto['baseline']:.1f}",
+                      f"{auto['baseline'] / auto['generated']:.2f}x"] if auto else
+                     ["-", f"skipped (> {args.naive_max_moments} moments)", "-"])
+            print(f"| {order} | {table['moments']} | " + " | ".join(cells) + f" | {table['generated']:.1f} | "
+                  f"{table['baseline']:.1f} | {table['baseline'] / table['generated']:.2f}x |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
