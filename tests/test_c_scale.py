@@ -250,3 +250,108 @@ def test_starts_become_data_past_the_threshold_and_not_when_forced_straight():
     assert "_gaussian_start_" in source.content and "_to_raw_order_" in source.content
     (header, source) = render(system, "c", options=Options(central=True, step_style="straight"))
     assert "_gaussian_start_" not in source.content and "_to_raw_order_" not in source.content
+
+
+BATCH_C = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "{name}.h"
+#define NM {P}_N_MOMENTS
+#define N {n}
+static double aos[N * NM], soa[N * NM], out[N * NM], one[NM];
+
+int main(void)
+{{
+    size_t j, k;
+    for (j = 0; j < N; ++j) {{
+        for (k = 0; k < NM; ++k) {{
+            if (scanf("%lf", &aos[j * NM + k]) != 1) return 2;
+            soa[k * N + j] = aos[j * NM + k];
+        }}
+    }}
+    {name}_step_batch(N, soa, NULL, out);
+    {name}_step_batch(N, soa, NULL, soa);   /* in place */
+    for (j = 0; j < N; ++j) {{
+        {name}_step(aos + j * NM, NULL, one);
+        printf("step");
+        for (k = 0; k < NM; ++k) printf(" %.17g", one[k]);
+        printf("\nbatch");
+        for (k = 0; k < NM; ++k) printf(" %.17g", out[k * N + j]);
+        printf("\ninplace");
+        for (k = 0; k < NM; ++k) printf(" %.17g", soa[k * N + j]);
+        printf("\n");
+    }}
+    return 0;
+}}
+"""
+
+BATCH_CXX = r"""
+#include <cstdio>
+#include <vector>
+#include "{name}.hpp"
+namespace P = {name};
+
+int main()
+{{
+    const std::size_t n = {n}, nm = P::kNumMoments;
+    std::vector<double> aos(n * nm), soa(n * nm), out(n * nm), one(nm);
+    for (std::size_t j = 0; j < n; ++j)
+        for (std::size_t k = 0; k < nm; ++k) {{
+            if (std::scanf("%lf", &aos[j * nm + k]) != 1) return 2;
+            soa[k * n + j] = aos[j * nm + k];
+        }}
+    P::step_batch(n, soa.data(), static_cast<const double *>(nullptr), out.data());
+    P::step_batch(n, soa.data(), static_cast<const double *>(nullptr), soa.data());
+    for (std::size_t j = 0; j < n; ++j) {{
+        P::step(aos.data() + j * nm, static_cast<const double *>(nullptr), one.data());
+        std::printf("step");
+        for (std::size_t k = 0; k < nm; ++k) std::printf(" %.17g", one[k]);
+        std::printf("\nbatch");
+        for (std::size_t k = 0; k < nm; ++k) std::printf(" %.17g", out[k * n + j]);
+        std::printf("\ninplace");
+        for (std::size_t k = 0; k < nm; ++k) std::printf(" %.17g", soa[k * n + j]);
+        std::printf("\n");
+    }}
+    return 0;
+}}
+"""
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+@pytest.mark.parametrize("coordinates", sorted(COORDINATES))
+def test_tiled_table_step_batch_equals_the_step_trajectory_by_trajectory(tmp_path, coordinates, language):
+    """The car's forced table step is small enough to run step_batch trajectory by trajectory, in tiles of
+    c_table.PER_TRAJECTORY_TILE: 19 trajectories (two whole tiles and a part) give the step's moments bit for
+    bit, out of place and in place."""
+    from treeringc.backends.shared import c_table
+
+    system = system_of(ROOT / "specs" / "dubins.yaml", Options(central=COORDINATES[coordinates]))
+    options = Options(central=system.central, step_style="table")
+    assert system.n_moments <= c_table.PER_TRAJECTORY_MOMENTS
+    n = 2 * c_table.PER_TRAJECTORY_TILE + 3
+    for generated in render(system, language, options=options):
+        (tmp_path / generated.name).write_text(generated.content, encoding="utf-8")
+        if generated.name.endswith((".c", ".hpp")):
+            assert "tiles of" in generated.content
+    if language == "c":
+        (tmp_path / "driver.c").write_text(BATCH_C.format(name=system.name, P=system.name.upper(), n=n))
+        command = [h.compiler("gcc"), *h.C_FLAGS, "-O2", "-I", str(tmp_path), str(tmp_path / f"{system.name}.c"),
+                   str(tmp_path / "driver.c")]
+    else:
+        (tmp_path / "driver.cpp").write_text(BATCH_CXX.format(name=system.name, n=n))
+        command = [h.compiler("g++"), *h.CXX_FLAGS, "-O2", "-I", str(tmp_path), str(tmp_path / "driver.cpp")]
+    if command[0] is None:
+        pytest.skip("no compiler")
+    executable = h.compile_cached(command + ["-o", str(tmp_path / "driver"), "-lm"])
+    rng = np.random.default_rng(3)
+    values = rng.uniform(0.2, 1.2, (n, system.n_moments))
+    result = subprocess.run([str(executable)], input=" ".join(map(repr, values.ravel().tolist())) + "\n",
+                            capture_output=True, text=True, timeout=60, check=True)
+    rows = {"step": [], "batch": [], "inplace": []}
+    for line in result.stdout.splitlines():
+        tag, _, rest = line.partition(" ")
+        rows[tag].append([float(x) for x in rest.split()])
+    step = np.array(rows["step"])
+    assert step.shape == (n, system.n_moments)
+    np.testing.assert_array_equal(np.array(rows["batch"]), step)
+    np.testing.assert_array_equal(np.array(rows["inplace"]), step)

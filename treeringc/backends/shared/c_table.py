@@ -55,8 +55,11 @@ RICH_SCRATCH = BATCH_SCRATCH
 # the code, as fast as straight-line code or nearly, and still compile in about a second (bench_c_table.py);
 # larger tables keep their loops, the point of the table step
 UNROLL_BELOW = 2000
-# ... and an unrolled step of at most this many moments serves step_batch trajectory by trajectory
+# ... and an unrolled step of at most this many moments serves step_batch trajectory by trajectory, in tiles of
+# PER_TRAJECTORY_TILE trajectories gathered a cache line of each column at a time (bench/bench_batch.py: one
+# trajectory at a time, the strided gathers made the car's batch 4x slower than one-trajectory propagate)
 PER_TRAJECTORY_MOMENTS = 32
+PER_TRAJECTORY_TILE = 8
 
 
 def size(system: MomentSystem) -> int:
@@ -340,6 +343,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         # trajectory, as the straight-line step_batch does (bench_c_table.py: at 20 moments the sweeps over
         # blocks cost 2-2.5x the straight-line batch and this 1.3-1.9x; at 59 and more the sweeps win)
         "per_trajectory": unrolled and system.n_moments <= PER_TRAJECTORY_MOMENTS,
+        "tile": PER_TRAJECTORY_TILE,
     }
     return {
         # step: values v = (m, 1, products, shared sums), then each row a sum over its units
