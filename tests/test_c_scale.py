@@ -1,13 +1,13 @@
 """The C/C++ start functions as data (backends/shared/c_start_tables, issue 29) against their straight-line form
-and the numpy module.
+and the numpy module, and the table step's tiled step_batch against its step.
 
-Each spec is rendered twice in C and in C++, `--step-style straight` (straight-line starts) and `table` (the
-starts as tables), with the Gaussian groups' programs cut into parts of a few assignments so that several
+Each spec is rendered twice in C (and two in C++), `--step-style straight` (straight-line starts) and `table`
+(the starts as tables), with the Gaussian groups' programs cut into parts of three assignments so that several
 parts are exercised; every file compiles with -Wall -Wextra -Werror -pedantic. A driver reads a normal start
-(mean, cov, rest) and a moment vector v and prints initial_moments_gaussian's code and moments and, in central
-coordinates, to_raw(v), from_raw(v) and both in place (out == in). The table form equals the straight-line
-form to 1e-14 relative (the products are the same, the sums run in another order) and the numpy module's
-initial_moments_gaussian / to_raw / from_raw to 1e-12.
+(mean, cov, rest), a moment vector v and a point x0, and prints initial_moments_gaussian's code and moments,
+initial_moments(x0) and, in central coordinates, to_raw(v), from_raw(v) and both in place (out == in). The
+table form equals the straight-line form to 1e-14 relative (the products are the same, the sums run in
+another order) and the numpy module's initial_moments_gaussian / initial_moments / to_raw / from_raw to 1e-12.
 """
 from __future__ import annotations
 
@@ -55,6 +55,7 @@ C_DRIVER = r"""
 #define NR {P}_N_REST
 #define NM {P}_N_MOMENTS
 static double mean[NG > 0 ? NG : 1], cov[NG * NG > 0 ? NG * NG : 1], rest[NR > 0 ? NR : 1], v[NM], m[NM];
+static double x0[{P}_N_STATES];
 
 static void read_into(double *x, int n)
 {{
@@ -79,9 +80,12 @@ int main(void)
     read_into(cov, NG * NG);
     read_into(rest, NR);
     read_into(v, NM);
+    read_into(x0, {P}_N_STATES);
     code = {name}_initial_moments_gaussian(mean, cov, NR ? rest : NULL, m);
     printf("code %d\n", code);
     row("gaussian", m);
+    {name}_initial_moments(x0, m);
+    row("point", m);
 {conversions}
     return 0;
 }}
@@ -113,14 +117,16 @@ static void row(const char *tag, const std::vector<double> &x)
 int main()
 {{
     std::vector<double> mean(P::kNumGaussian), cov(P::kNumGaussian * P::kNumGaussian), rest(P::kNumRest);
-    std::vector<double> v(P::kNumMoments), m(P::kNumMoments);
-    for (auto *x : {{&mean, &cov, &rest, &v}})
+    std::vector<double> v(P::kNumMoments), m(P::kNumMoments), x0(P::kNumStates);
+    for (auto *x : {{&mean, &cov, &rest, &v, &x0}})
         for (double &value : *x)
             if (std::scanf("%lf", &value) != 1) return 2;
     const int code = P::initial_moments_gaussian(mean.data(), cov.data(), P::kNumRest ? rest.data() : nullptr,
                                                  m.data());
     std::printf("code %d\n", code);
     row("gaussian", m);
+    P::initial_moments(x0.data(), m.data());
+    row("point", m);
 {conversions}
     return 0;
 }}
@@ -210,7 +216,8 @@ def test_table_starts_equal_straight_line_starts_and_the_numpy_module(builds, tm
     for _ in range(2):
         mean, cov, rest = a_start(system, rng)
         v = rng.uniform(0.5, 1.5, system.n_moments)
-        inputs = np.concatenate([np.ravel(mean), np.ravel(cov), np.ravel(rest), v])
+        x0 = rng.uniform(-1.0, 1.0, len(system.declared_states))
+        inputs = np.concatenate([np.ravel(mean), np.ravel(cov), np.ravel(rest), v, x0])
         straight, table = (_run(executables[style], inputs) for style in ("straight", "table"))
         assert table["code"][0] == straight["code"][0] == 0
         assert set(table) == set(straight)
@@ -218,6 +225,9 @@ def test_table_starts_equal_straight_line_starts_and_the_numpy_module(builds, tm
             assert _relative(table[tag], straight[tag]) <= 1e-14, f"{tag}: table against straight-line"
         expected = python_reference(system, python, mean, cov, rest)
         assert _relative(table["gaussian"], expected) <= 1e-12
+        assert np.array_equal(table["point"], straight["point"])   # the same products, left to right
+        point = python.initial_moments(**dict(zip(system.declared_states, x0)))
+        assert _relative(table["point"], point) <= 1e-12
         if system.central:
             assert _relative(table["to_raw"], python.to_raw(v)) <= 1e-12
             assert _relative(table["from_raw"], python.from_raw(v)) <= 1e-12

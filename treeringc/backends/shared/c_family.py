@@ -92,15 +92,15 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         table = c_table.context(system, printer, function_name, CoefficientNames, program_printer)
         if system.initial_default is not None:
             table["initial_default"] = c_table.number_rows([printer.table_literal(v) for v in system.initial_default])
-        table["point_start"] = None if system.central else point_start_table(system, initial_locals)
+        table["point_start"] = None if system.central else point_start_table(system, initial_locals, printer)
         whole, chunks, operations, trig = {"atoms": []}, [], table["operations"], table["uses_trig"]
     else:
         table, (whole, chunks, operations, trig) = None, _straight_line(system, printer, function_name,
                                                                         program_printer)
     # the start functions as data (c_start_tables) with the table step or past STARTS_AS_DATA_ABOVE moments
     starts_as_data = c_start_tables.chosen(system, options.step_style, table is not None)
-    point_table = (None if system.central or not starts_as_data
-                   else table["point_start"] if table else point_start_table(system, initial_locals))
+    point_table = (None if not starts_as_data else table["point_start"] if table and not system.central
+                   else point_start_table(system, initial_locals, printer))
     rhs = None
     if system.rhs is not None:   # dm/dt of the moment ODE: laid out like a step over the rhs terms
         rhs_layout = StepLayout(replace(system, updates=system.rhs), printer)

@@ -71,12 +71,18 @@ def point_factors(system: MomentSystem) -> List[List[str]]:
     return rows
 
 
-def point_start_table(system: MomentSystem, locals_: list) -> dict:
-    """initial_moments as tables (with the table step): the locals into x (x[last] = 1), and each moment the
-    product of its row of x, left to right as the straight-line product (so bit for bit the same)."""
+def point_start_table(system: MomentSystem, locals_: list, printer: TermPrinter) -> dict:
+    """initial_moments as tables (with the table step, or past c_start_tables.STARTS_AS_DATA_ABOVE moments):
+    the locals into x (x[n_locals] = 1), and each moment the product of its row of x, left to right as the
+    straight-line product (so bit for bit the same); in central coordinates each row is one local or
+    x[zero_slot] = 0."""
     slot = {local["name"]: k for k, local in enumerate(locals_)}
-    return {"n_locals": len(locals_),
-            **product_rows([[slot[name] for name in names] for names in point_factors(system)], len(locals_))}
+    n = len(locals_)
+    if system.central:
+        rows = [[slot[value]] if value in slot else [n + 1] for value in _central_point_values(system, printer)]
+        return {"n_locals": n, "zero_slot": n + 1, **product_rows(rows, n)}
+    return {"n_locals": n, "zero_slot": None,
+            **product_rows([[slot[name] for name in names] for names in point_factors(system)], n)}
 
 
 def _central_point_values(system: MomentSystem, printer: TermPrinter) -> list:
