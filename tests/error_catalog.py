@@ -444,7 +444,7 @@ CASES = (
          update("x - 0.1*x^3 + w").replace("moments: [x]", "central: false\nclosure: " + MARK
                                           + "{method: normal, order: 2}\nmoments: [x]"),
          "an approximate closure works in central coordinates", "the schema cannot see the model's structure",
-         "set `central: true`", compiled=True),
+         "drop `central: false`", compiled=True),
     Case("closure-lognormal-negative", "Model", "a log-normal closure of a state that can be negative",
          spec(states="states:\n  x: x - 0.1*x^3 + w\n", extra="central: true\nclosure: {method: lognormal, "
               "order: 2}\ninitial:\n  x: " + MARK + "{dist: normal, mean: 1, std: 0.1}\n"),
