@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import importlib.util
 import itertools
+from dataclasses import replace
 from pathlib import Path
-from typing import Optional
 
 import pytest
 
@@ -17,21 +17,20 @@ from treeringc.pipeline import Options
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = sorted((ROOT / "specs").glob("*.yaml"))
 _counter = itertools.count()
-# The shared helpers compile in raw moments unless the spec or the test says otherwise: most tests were
-# written about the raw form, the paper's, and say so by not saying; central coordinates (the compiler's
-# default) have their own tests, which say `central: true` in the spec or pass Options(central=True).
+# The shared helpers compile in raw moments unless the spec or the test chooses: most tests were written
+# when raw moments were the default, and say so by not saying. Tests of the compiler's own default (central
+# coordinates where available) call build_system directly (tests/test_central.py, tests/test_central_sde.py).
 RAW = Options(central=False)
 
 
-def system_of(spec_or_text, options: Optional[Options] = None):
-    """The IR of a spec (a path or YAML text); without options, the spec's own `central:`, else raw moments."""
-    limits = (options or Options()).limits
+def system_of(spec_or_text, options: Options = Options()):
+    """The IR of a spec (a path or YAML text): the options' coordinates, else the spec's, else raw moments."""
     if isinstance(spec_or_text, Path):
-        spec = load_spec(str(spec_or_text), limits)
+        spec = load_spec(str(spec_or_text), options.limits)
     else:
-        spec = load_spec_text(spec_or_text.encode(), "test.yaml", limits)
-    if options is None:
-        options = Options() if spec.central is not None else RAW
+        spec = load_spec_text(spec_or_text.encode(), "test.yaml", options.limits)
+    if options.central is None and spec.central is None:
+        options = replace(options, central=False)
     return build_system(spec, options)
 
 
@@ -103,7 +102,7 @@ def compiled_outputs(tmp_path_factory):
 
 @pytest.fixture
 def compile_python(tmp_path):
-    def build(spec_or_text, options: Optional[Options] = None):
+    def build(spec_or_text, options: Options = Options()):
         return import_generated(system_of(spec_or_text, options), tmp_path)
     return build
 

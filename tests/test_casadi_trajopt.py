@@ -5,6 +5,7 @@ un-lifted car stay below the bounds within sampling error; the receding-horizon 
 propagated moments, applies the one-shot plan again (the problem is time-consistent); the script says OK."""
 from __future__ import annotations
 
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -14,9 +15,19 @@ import pytest
 ca = pytest.importorskip("casadi")   # CI installs the casadi extra
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "casadi_trajopt"
-sys.path.insert(0, str(EXAMPLE))
 
-import trajopt  # noqa: E402
+
+def _load_example():
+    """examples/casadi_trajopt/trajopt.py under its own module name: the JAX example's file is also called
+    trajopt.py, and both tests run in one process."""
+    spec = importlib.util.spec_from_file_location("casadi_trajopt_example", EXAMPLE / "trajopt.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module        # dataclasses look their module up while the file runs
+    spec.loader.exec_module(module)
+    return module
+
+
+trajopt = _load_example()
 
 EPSILON = 0.05
 SAMPLES = 20_000

@@ -18,6 +18,7 @@ import yaml
 import c_harness as h
 from conftest import ROOT, import_generated, system_of
 from montecarlo import Z_LIMIT, lifted, worst_z_central
+from treeringc import build_system, load_spec
 from treeringc.pipeline import Options
 
 STEPS = 100
@@ -302,7 +303,8 @@ def test_spec_key_and_flag_override():
     raw_spec = spec_text("linear_gaussian", central=False)
     assert "central: false" in raw_spec and not system_of(raw_spec, Options()).central
     assert system_of(raw_spec, CENTRAL).central
-    assert system_of(ROOT / "specs" / "linear_gaussian.yaml", Options()).central     # no `central:` key
+    default = build_system(load_spec(str(ROOT / "specs" / "linear_gaussian.yaml")))     # no `central:` key
+    assert default.central
     assert not system_of(ROOT / "specs" / "linear_gaussian.yaml", Options(central=False)).central
 
 

@@ -12,7 +12,7 @@ from conftest import ROOT, system_of
 from montecarlo import Z_LIMIT, worst_z_central
 from test_central import _build
 from test_sde import DOUBLE_INTEGRATOR, car, car_paths, sde_spec, van_loan
-from treeringc import TreeringcError
+from treeringc import TreeringcError, build_system, load_spec_text
 from treeringc.pipeline import Options
 
 CENTRAL = Options(central=True)
@@ -98,7 +98,7 @@ def test_by_default_inputs_inside_the_moment_matrix_compile_in_raw_moments_with_
 
     text = sde_spec("  x: {drift: u - x, diffusion: {W: 0.5}}\n", "[x, x^2]", extra="inputs: [u]\n")
     assert "central" not in text
-    system = system_of(text, Options())
+    system = build_system(load_spec_text(text.encode(), "sde.yaml"))     # the default: central where available
     assert not system.central and system.exponential is not None
     (note,) = system.compile_notes
     assert "note: compiled in raw moments: central coordinates are not available" in note
@@ -113,7 +113,8 @@ def test_by_default_inputs_inside_the_moment_matrix_compile_in_raw_moments_with_
     assert not (tmp_path / "c").exists()
     # where central coordinates are available, the default takes them and says nothing
     first = sde_spec("  x: {drift: u - x, diffusion: {W: 0.5}}\n", "[x]", dt=0.3, extra="inputs: [u]\n")
-    assert system_of(first, Options()).central and not system_of(first, Options()).compile_notes
+    default = build_system(load_spec_text(first.encode(), "sde.yaml"))
+    assert default.central and not default.compile_notes
 
 
 def test_inputs_inside_the_moment_matrix_are_refused():

@@ -344,7 +344,8 @@ def test_module_depends_on_jax_only_and_compiles(tmp_path):
                 imported |= {alias.name.split(".")[0] for alias in node.names}
             elif isinstance(node, ast.ImportFrom):
                 imported.add(node.module.split(".")[0])
-        assert imported <= {"jax", "functools", "operator", "warnings", "typing"}, imported
+        # numpy (a dependency of jax itself) and base64 decode the tables of a step printed as data
+        assert imported <= {"jax", "numpy", "base64", "functools", "operator", "warnings", "typing"}, imported
         assert "[...," not in generated.content.split("def step", 1)[1].split("def propagate")[0].replace(
             "u[..., ", ""), "step must not index-assign"
 

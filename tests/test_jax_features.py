@@ -368,7 +368,7 @@ def test_float32_central_form_keeps_its_digits_far_from_the_origin(tmp_path):
     import sys
 
     u = np.random.default_rng(0).uniform(-1, 1, (100, 2))
-    for label, options in (("raw", Options()), ("central", Options(central=True))):
+    for label, options in (("raw", Options(central=False)), ("central", Options(central=True))):
         system = system_of(ROOT / "specs" / "unicycle_inputs.yaml", options)
         numpy_module = import_generated(system, tmp_path)
         trajectory = numpy_module.propagate(numpy_module.initial_moments(x=1e5, y=1e5), 100, u)

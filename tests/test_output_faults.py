@@ -105,7 +105,7 @@ def test_verify_module_whose_functions_misbehave_is_a_user_error(tmp_path):
     (generated,) = render(system_of(DUBINS), "python")
     module = tmp_path / "wrong.py"
     module.write_text(generated.content + "\n\ndef propagate(m0, steps=None, inputs=None):\n    raise SystemExit(0)\n")
-    result = CliRunner().invoke(main, ["verify", str(DUBINS), "--module", str(module), "--samples", "100",
+    result = CliRunner().invoke(main, ["verify", str(DUBINS), "--raw", "--module", str(module), "--samples", "100",
                                        "--steps", "1"])
     assert result.exit_code == 2, result.output
     assert "the module failed: SystemExit" in result.stderr

@@ -10,7 +10,7 @@ CASES = {
     # raw moments: E[x^2] of a start at 1e155 is 1e310 (central coordinates hold 1e155 and 1: no overflow)
     "joint start far out": (BASE + "central: false\nstates:\n  x: x + w\ndisturbances:\n  w: {dist: normal, mean: 0, std: 1}\n"
                             "initial:\n  pose: {dist: mvnormal, of: [x], mean: [1e155], cov: [[1]]}\n"
-                            "moments: [x, x^2, x^3, x^4]\n", "ovf.yaml:8:9: error: the initial moment x^2 under the "
+                            "moments: [x, x^2, x^3, x^4]\n", "ovf.yaml:9:9: error: the initial moment x^2 under the "
                             "spec's initial laws is inf"),
     "exact step too long": (BASE + "time: {continuous: true, dt: 100, discretise: exact}\nwiener: [W]\nstates:\n"
                             "  x: {drift: 5*x, diffusion: {W: 1}}\ninitial: {x: 0}\nmoments: [x, x^2]\ncentral: false\n",

@@ -16,7 +16,7 @@ import sympy
 from click.testing import CliRunner
 
 from conftest import SPECS, system_of
-from treeringc import load_spec, load_spec_text
+from treeringc import build_system, load_spec, load_spec_text
 from treeringc.tools import verify
 from treeringc.cli import main
 from treeringc.laws.distributions import mixed_moment
@@ -185,7 +185,7 @@ def test_same_seed_same_json_and_another_seed_differs(tmp_path):
     assert first == second
     assert first["monte_carlo"] != other["monte_carlo"] and first["exact"] == other["exact"]
     spec = load_spec(str(DUBINS))
-    report = verify.run(spec, system_of(DUBINS), Scenario(10), 2000, 7)
+    report = verify.run(spec, build_system(spec), Scenario(10), 2000, 7)     # the CLI's default coordinates
     assert json.loads(verify.as_json(report, include_timing=False)) == first
 
 

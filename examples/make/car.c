@@ -1,6 +1,7 @@
 /* Mean and covariance of the Dubins car's position after 50 steps, from the exact moment propagator that
-   treeringc generates (dubins.h, dubins.c). Moments are looked up by name, so the program does not depend
-   on the order TreeRing gives the basis. */
+   treeringc generates (dubins.h, dubins.c) in central coordinates (the default): the state holds the means
+   mean(x) and the central moments C[x^2] = E[(x - E x)^2], ..., so the covariance is read, not subtracted.
+   Moments are looked up by name, so the program does not depend on the order TreeRing gives the basis. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -29,9 +30,7 @@ int main(void)
     for (int t = 0; t < STEPS; ++t) {
         dubins_step(m, NULL, m);
     }
-    const double mx = m[moment("x")], my = m[moment("y")];
-    printf("mean after %d steps: %.12g %.12g\n", STEPS, mx, my);
-    printf("covariance: %.12g %.12g %.12g\n",
-           m[moment("x^2")] - mx * mx, m[moment("x*y")] - mx * my, m[moment("y^2")] - my * my);
+    printf("mean after %d steps: %.12g %.12g\n", STEPS, m[moment("mean(x)")], m[moment("mean(y)")]);
+    printf("covariance: %.12g %.12g %.12g\n", m[moment("C[x^2]")], m[moment("C[x*y]")], m[moment("C[y^2]")]);
     return 0;
 }

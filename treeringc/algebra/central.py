@@ -53,6 +53,7 @@ import mpmath
 from sympy.polys.domains import QQ
 from sympy.polys.rings import ring as make_ring
 
+from .. import budget
 from .dependence import Dependence
 from .lift import LiftedSystem
 from ..laws.central_moments import _binomial, sub_indices
@@ -113,6 +114,9 @@ class CentralAlgebra:
         return tuple(sorted(found, key=lambda e: (sum(e), tuple(-x for x in e))))
 
 
+PLANNING = "shifting the updates to central coordinates"
+
+
 def central_shape(system: LiftedSystem, dependence: Dependence, moments: DisturbanceMoments, form: str) -> Shape:
     # DisturbanceMoments caches what it computes at the caller's precision: 50 digits, as in `complete`.
     with mpmath.workdps(50):
@@ -144,6 +148,7 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
     for update in system.updates:
         terms: Dict[tuple, object] = {}
         for monomial, coefficient in _centred_disturbances(update.items(), n, mean_of, mean_slot):
+            budget.check(PLANNING)      # cos(64*theta) shifts into ~50,000 terms: seconds, within --max-seconds
             split = len(monomial) - len(mean_slot)
             state, rest, means = monomial[:n], monomial[n:split], monomial[split:]
             for ks in product(*(range(e + 1) for e in state)):
@@ -160,6 +165,7 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
     betas: Dict[tuple, int] = {}
     runtime: Dict[int, int] = {r: 0 for r in runtime_means}
     for terms in shifted:
+        budget.check(PLANNING)
         for key in terms:
             beta, gamma = key[:n], key[n:dist_end]
             if sum(beta) == 1:
@@ -196,6 +202,7 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
 
     mean_updates, updates = [], []
     for terms in shifted:
+        budget.check(PLANNING)
         mean_updates.append(ring({widen(k): v for k, v in terms.items()}))
         g: Dict[tuple, object] = {}
         for key, coefficient in terms.items():
