@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from montecarlo import Z_LIMIT, lifted, worst_z
+from montecarlo import Z_LIMIT, lifted, worst_z, worst_z_central
 
 jax = pytest.importorskip("jax")   # CI installs the jax extra
 jax.config.update("jax_enable_x64", True)
@@ -52,7 +52,8 @@ def test_simulator_is_the_specs_car(car, plan):
     paths = trajopt.simulate(plan.inputs, SAMPLES, seed=4)
     samples = ((t, lifted({name: values[t] for name, values in paths.items()}, ("theta",)))
                for t in range(trajopt.STEPS + 1))
-    z, name, t = worst_z(car, trajectory, samples)
+    compare = worst_z_central if car.COORDINATES == "central" else worst_z     # the example compiles the default
+    z, name, t = compare(car, trajectory, samples)
     assert z < Z_LIMIT, f"|z| = {z:.1f} for {name} at t = {t}"
 
 
