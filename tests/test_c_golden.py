@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from conftest import system_of
-from treeringc import render
+from treeringc import build_system, load_spec, render
 from treeringc.options import Options
 
 HERE = Path(__file__).resolve().parent
@@ -29,7 +29,7 @@ def test_generated_code_matches_golden(language, step_style, central):
     """The default compile (central coordinates; straight-line code for this small system), the table step,
     forced, and the raw moments (--raw) of the paper."""
     options = Options(step_style=step_style, central=central)
-    files = render(system_of(SPEC, options), language, options=options)
+    files = render(build_system(load_spec(str(SPEC)), options), language, options=options)   # the CLI's default
     assert files, "no files rendered"
     folder = language + ("" if step_style == "auto" else f"-{step_style}") + ("-raw" if central is False else "")
     for generated in files:
