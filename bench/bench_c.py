@@ -29,9 +29,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from naive_c import naive_c  # noqa: E402
 from treeringc import build_system, load_spec
+from treeringc.options import Options
 from treeringc import render  # noqa: E402
 from treeringc.backends.c.printer import CPrinter  # noqa: E402
 from treeringc.backends.shared.c_family import StepLayout  # noqa: E402
+
+RAW = Options(central=False)     # the README's figures of this script are of raw moments
 
 SINGLE_FLAGS = ["-std=c99", "-O2"]
 BATCH_FLAGS = ["-std=c99", "-O3", "-march=native", "-fopenmp-simd"]
@@ -202,7 +205,7 @@ def run(command, **kwargs):
 
 def write_sources(spec_path: Path, directory: Path, steps: int, batch: int, trials: int):
     spec = load_spec(str(spec_path))
-    system = build_system(spec)
+    system = build_system(spec, RAW)
     for generated in render(system, "c"):
         (directory / generated.name).write_text(generated.content)
     header, source, _ = naive_c(str(spec_path))
@@ -259,7 +262,7 @@ def vectorised(cc: str, directory: Path, name: str) -> str:
 
 
 def compile_time(cc: str, spec_path: Path, directory: Path, flags) -> tuple:
-    system = build_system(load_spec(str(spec_path)))
+    system = build_system(load_spec(str(spec_path)), RAW)
     for generated in render(system, "c"):
         (directory / generated.name).write_text(generated.content)
     source = directory / f"{system.name}.c"

@@ -30,9 +30,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec
+from treeringc.options import Options
 
 from treeringc import render  # noqa: E402
 from treeringc.backends.shared import c_family  # noqa: E402
+
+RAW = Options(central=False)     # the README's figures of this script are of raw moments
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 SINGLE_FLAGS = ["-O2"]
@@ -109,7 +112,7 @@ def generate(spec_path: Path, chunk_size: int, directory: Path):
     else:
         c_family.SPLIT_ABOVE = 1 << 30                               # never split
     try:
-        system = build_system(load_spec(str(spec_path)))
+        system = build_system(load_spec(str(spec_path)), RAW)
         for generated in render(system, "c"):
             (directory / generated.name).write_text(generated.content)
     finally:

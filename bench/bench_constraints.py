@@ -27,8 +27,11 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec_text
+from treeringc.options import Options
 
 from treeringc import render  # noqa: E402
+
+RAW = Options(central=False)     # the README's figures of this script are of raw moments
 
 CONSTRAINT = """constraints:
   disc: {violated_if: "r^2 - (x - ox)^2 - (y - oy)^2 > 0", args: [ox, oy, r]}
@@ -96,7 +99,7 @@ def main() -> None:
     args = parser.parse_args()
 
     text = (ROOT / "specs" / "dubins.yaml").read_text() + CONSTRAINT
-    system = build_system(load_spec_text(text.encode(), "dubins.yaml"))
+    system = build_system(load_spec_text(text.encode(), "dubins.yaml"), RAW)
     with tempfile.TemporaryDirectory() as directory:
         work = Path(directory)
         for generated in render(system, "python") + render(system, "c"):

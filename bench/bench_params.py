@@ -30,7 +30,10 @@ import numpy as np  # noqa: E402
 
 from parametric_specs import substituted  # noqa: E402
 from treeringc import build_system, load_spec, load_spec_text
+from treeringc.options import Options
 from treeringc import render  # noqa: E402
+
+RAW = Options(central=False)     # the README's figures of this script are of raw moments
 
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 STEPS = 100
@@ -132,10 +135,10 @@ def main() -> None:
         sys.exit(f"bench_params: no compiler {args.cc!r}")
     text = Path(args.spec).read_text()
     spec = load_spec(args.spec)
-    parametric = build_system(spec)
+    parametric = build_system(spec, RAW)
     values = {p.name: float(p.default) for p in spec.parameters}
     folded_text = re.sub(r"^name: .*$", "name: folded", substituted(text, values), count=1, flags=re.M)
-    folded = build_system(load_spec_text(folded_text.encode(), "folded.yaml"))
+    folded = build_system(load_spec_text(folded_text.encode(), "folded.yaml"), RAW)
     with tempfile.TemporaryDirectory() as directory:
         work = Path(directory)
         for system in (parametric, folded):

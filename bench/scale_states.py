@@ -14,6 +14,9 @@ import sys
 import time
 
 from treeringc import NoClosureError, build_system, load_spec_text
+from treeringc.options import Options
+
+RAW = Options(central=False)     # the README's figures of this script are of raw moments
 
 
 def many_states(n: int, chained: bool) -> bytes:
@@ -25,7 +28,7 @@ def many_states(n: int, chained: bool) -> bytes:
 def timed(data: bytes) -> float:
     started = time.perf_counter()
     try:
-        build_system(load_spec_text(data, "bench.yaml"))
+        build_system(load_spec_text(data, "bench.yaml"), RAW)
     except NoClosureError as exc:
         print("   ", str(exc).splitlines()[0][:110])
     return time.perf_counter() - started
