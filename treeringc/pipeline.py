@@ -107,7 +107,7 @@ def compute_law_moments(state: Compilation) -> Compilation:
 
 def assemble_ir(state: Compilation) -> Compilation:
     system = build_ir(state.lifted, state.completion, state.values, state.constraints, state.dependence)
-    return replace(state, system=replace(system, compile_notes=system.compile_notes + state.compile_notes))
+    return replace(state, system=replace(system, compile_notes=state.compile_notes))     # build_ir makes none
 
 
 # --- discrete time -----------------------------------------------------------------------------------
