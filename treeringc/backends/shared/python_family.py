@@ -156,12 +156,20 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "orders": repr(tuple(sum(e) for e in system.exponents)),
         "constraints": constraint_data(system, printer),
         "risk4": any(c.order == 4 for c in system.constraints),
+        "risk4_spelling": risk4_spelling(printer.array_module),
         "array_type": library.array_type,
         "module_name": library.file_name.format(name=system.name).rsplit(".", 1)[0],
         "example_start": _example_start(system),
         "exports": _exports(system, library),
         **_parameter_context(system, library),
     }
+
+
+def risk4_spelling(array_module: str) -> dict:
+    """How shared/python_risk4.jinja spells its array operations: numpy's names under the module's name for its
+    array library (np, jnp), and `|` / `&` between boolean arrays (`either`, `both`)."""
+    names = ("where", "abs", "sqrt", "maximum", "minimum", "clip", "isnan", "isfinite", "arccos", "cbrt", "cos")
+    return {**{name: f"{array_module}.{name}" for name in names}, "either": " | ", "both": " & "}
 
 
 def step_atoms(system: MomentSystem, library: ArrayLibrary, input_at: str, function) -> list:
