@@ -20,6 +20,12 @@ from ..shared.terms import PairwiseMinMax, closure_label
 
 TEMPLATE_DIR = "casadi"
 TEMPLATES = TARGETS["casadi"]
+# shared/python_risk4.jinja's array operations over CasADi scalars: the module's own _sqrt, _cbrt, _arccos,
+# _clip, _isfinite, _isnan (numpy's values, derivatives finite everywhere); truth values (0 or 1) are combined
+# arithmetically, since SX and MX have no `|` or `&` (if_else reads any non-zero as true)
+RISK4_SPELLING = {"where": "ca.if_else", "abs": "ca.fabs", "sqrt": "_sqrt", "maximum": "ca.fmax", "minimum": "ca.fmin",
+                  "clip": "_clip", "isnan": "_isnan", "isfinite": "_isfinite", "arccos": "_arccos", "cbrt": "_cbrt",
+                  "cos": "ca.cos", "either": " + ", "both": " * "}
 
 
 class CasadiPrinter(PairwiseMinMax, PythonPrinter):
@@ -95,6 +101,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     data["n_inputs"] = len(system.inputs)
     data["n_parameters"] = len(system.parameters)
     data["casadi_exports"] = _exports(system)
+    data["risk4_spelling"] = RISK4_SPELLING
     if data["closure"] is not None:     # symbolic values cannot be checked here: say where they can be
         paragraph, rows = closure_label(system.closure, "    ", "symbolic trajectories cannot be checked; give "
                                         "numeric ones to the numpy module's check_closure, which raises where a "
@@ -121,4 +128,5 @@ def _exports(system: MomentSystem) -> list:
     if system.constraints:
         names += ["CONSTRAINTS", "CONSTRAINT_ARGS", "RISK_METHODS", "constraint_moments", "risk_bound", "risk",
                   "boole_bound"]
+        names += ["constraint_central_moments"] if any(c.order == 4 for c in system.constraints) else []
     return names
