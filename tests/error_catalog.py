@@ -69,6 +69,7 @@ class Case:
     raw: Tuple[Tuple[str, bytes], ...] = ()   # placeholders replaced by raw bytes after encoding
     limits: dict = field(default_factory=dict)
     compiled: bool = False          # found after loading, by the compiler (lifting, TreeRing, folding)
+    language: Optional[str] = None  # found by this target's printer (`--lang`): what it cannot express
 
     @property
     def data(self) -> bytes:
@@ -455,6 +456,12 @@ CASES = (
                           extra="central: true\nclosure: " + MARK + "{method: normal, order: 2}\n"),
          "an approximate closure is not available with `discretise: exact`", "the schema cannot see the model's "
          "structure", "use discretise: euler-maruyama", compiled=True),
+    Case("casadi-runtime-exponential", "Model", "`--lang casadi` with `discretise: exact` and an input that "
+         "multiplies moments (the step is a run-time matrix exponential)",
+         sde(time="time: {continuous: true, dt: 0.1, discretise: " + MARK + "exact}\n",
+             states="states:\n  x: {drift: -u*x, diffusion: {W: 0.5}}\n", extra="inputs: [u]\ncentral: false\n"),
+         "--lang casadi cannot express this spec's step", "the schema does not know the target",
+         "or `discretise: euler-maruyama`", compiled=True, language="casadi"),
 
     # --- names ----------------------------------------------------------------------------------------
     Case("name-grammar", "Names", "a name of the expression grammar", extra_state(MARK + "cos: x"),
@@ -574,13 +581,15 @@ def load(case: Case):
     from treeringc import TreeringcError, load_spec_text
     from treeringc.frontend.expr import Limits
 
-    from treeringc import build_system
+    from treeringc import build_system, render
 
     try:
         loaded = load_spec_text(case.data, FILENAME, Limits(**case.limits))
         if case.compiled:
             try:
-                build_system(loaded)
+                system = build_system(loaded)
+                if case.language is not None:
+                    render(system, case.language)
             except TreeringcError as exc:
                 exc.attach_source(FILENAME, case.data.decode("utf-8"))
                 raise

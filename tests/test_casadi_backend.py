@@ -368,7 +368,8 @@ def test_a_spec_the_target_cannot_express_is_refused_at_compile_time(tmp_path):
     spec.write_text(RUNTIME_EXPONENTIAL)
     result = CliRunner().invoke(main, ["compile", "--raw", "--lang", "casadi", str(spec), "-o", str(tmp_path / "out")])
     assert result.exit_code == 2, result.output
-    assert "unicycle.yaml:1:1: error: --lang casadi cannot express" in result.output
+    # at the `discretise: exact` that asks for the run-time exponential (line 3, column 47)
+    assert "unicycle.yaml:3:47: error: --lang casadi cannot express" in result.output
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 

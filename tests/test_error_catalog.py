@@ -34,7 +34,7 @@ def test_cli_exits_2_without_traceback_and_writes_nothing(case, tmp_path, monkey
     out = tmp_path / "out"
     out.mkdir()
     (out / "demo.py").write_text("old contents\n")
-    args = ["compile", FILENAME, "-o", "out"]
+    args = ["compile", FILENAME, "-o", "out"] + (["--lang", case.language] if case.language else [])
     if case.limits.get("max_nodes"):
         pytest.skip("the node limit has no command-line flag")
     result = CliRunner().invoke(main, args)

@@ -238,7 +238,8 @@ def note_exact_flow(state: Compilation) -> Compilation:
     exponential = None
     if state.step == "run time":
         try:
-            exponential = runtime_exponential(rhs, system.input_atoms, len(system.inputs))
+            exponential = replace(runtime_exponential(rhs, system.input_atoms, len(system.inputs)),
+                                  origin=spec.time.discretise_location or spec.time.location)
         except UnboundedMatrix as exc:
             raise SpecError(spec.time.location, f"discretise: exact with the run-time coefficient {exc.text} "
                             "multiplying moments in the moment ODE: the run-time exponential chooses its substeps "

@@ -52,7 +52,7 @@ def read_time(ctx: ReadContext, entry, wiener_entry) -> Optional[ContinuousTime]
             name = declared_name(scalar, "Wiener process")
             ctx.declare(name, "Wiener process", scalar.location)
             wiener.append((name, scalar.location))
-    return ContinuousTime(dt, method.value, tuple(wiener), node.location)
+    return ContinuousTime(dt, method.value, tuple(wiener), node.location, method.location)
 
 
 def read_sde_state(ctx: ReadContext, name: str, key: Scalar, node: Node, time: ContinuousTime) -> StateDef:

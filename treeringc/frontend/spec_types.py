@@ -66,6 +66,7 @@ class ContinuousTime:
     discretise: str                              # "exact" or "euler-maruyama"
     wiener: Tuple[Tuple[str, Location], ...]
     location: Location
+    discretise_location: Optional[Location] = None   # the `discretise:` value (what an exact-step refusal points at)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
+from ..errors import Location
 from .runtime import EMPTY, RuntimeProgram
 
 
@@ -177,6 +178,8 @@ class RuntimeExponential:
     order: int = 18
     theta: float = 1.0
     max_substeps: int = 1 << 20
+    # the spec's `discretise: exact`, which asked for it: where a target that cannot take it points its refusal
+    origin: Optional[Location] = None
 
 
 @dataclass(frozen=True)

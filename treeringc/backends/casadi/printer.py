@@ -79,15 +79,16 @@ def library() -> ArrayLibrary:
 
 
 def unsupported(system: MomentSystem) -> None:
-    """Refuse, at compile time, what the CasADi target cannot express, saying which feature and why."""
+    """Refuse, at compile time, what the CasADi target cannot express, saying which feature and why, at the spec
+    key that asked for it (the run-time exponential's `discretise: exact`, which the IR keeps as its origin)."""
     if system.exponential is not None:
         raise SpecError(
-            Location(system.source_name, 1, 1),
+            system.exponential.origin or Location(system.source_name, 1, 1),
             "--lang casadi cannot express this spec's step: with `discretise: exact` and inputs inside the moment "
             "ODE's matrix, the step is a matrix exponential taken at run time with a number of Taylor substeps "
             "that depends on the inputs' size, which is no fixed symbolic expression",
-            hint="use --lang python, c, cpp or jax for this spec, or `discretise: euler`, or make the inputs enter "
-                 "the drift additively only (the exponential is then taken at compile time)")
+            hint="use --lang python, c, cpp or jax for this spec, or `discretise: euler-maruyama`, or make the "
+                 "inputs enter the drift additively only (the exponential is then taken at compile time)")
 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
