@@ -9,6 +9,8 @@ Agreement is relative to each moment's scale over the compared steps (as in test
 from __future__ import annotations
 
 import ast
+import re
+import subprocess
 
 import numpy as np
 import pytest
@@ -231,8 +233,10 @@ def test_jacobians_equal_jax_gradients(tmp_path_factory):
 
 @pytest.mark.parametrize("case", ["car-raw", "pcar-central"])
 def test_generated_c_of_function_generate_equals_the_module(case, tmp_path_factory):
-    """Function.generate's C (gcc -Wall -Wextra -Werror -pedantic, but for CasADi's unused arguments), built as
-    a shared library and called through casadi.external, gives the module's step and trajectory."""
+    """Function.generate's C, built as a shared library with the flags issue 27 states (gcc -std=c99 -Wall
+    -Werror) and called through casadi.external, gives the module's step and trajectory. Under -Wextra
+    -pedantic its only warnings are unused parameters of CasADi's own calling convention (iw, w, mem: the
+    work arrays and memory every generated function takes), so -Wextra needs -Wno-unused-parameter."""
     cm, nm, system = modules(case, tmp_path_factory)
     directory = tmp_path_factory.mktemp(f"casadi_c_{case}")
     source = f"{system.name}_generated.c"
@@ -241,8 +245,12 @@ def test_generated_c_of_function_generate_equals_the_module(case, tmp_path_facto
     generator.add(cm.propagate_function(20))
     generator.generate(str(directory) + "/")
     library = directory / f"lib{system.name}_generated.so"
-    c_harness.compile_cached(["gcc", "-std=c99", *c_harness.WARNINGS, "-Wno-unused-parameter", "-O2", "-fPIC",
-                              "-shared", str(directory / source), "-o", str(library), "-lm"])
+    c_harness.compile_cached(["gcc", "-std=c99", "-Wall", "-Werror", "-O2", "-fPIC", "-shared",
+                              str(directory / source), "-o", str(library), "-lm"])
+    strict = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-pedantic", "-fsyntax-only",
+                             str(directory / source)], capture_output=True, text=True, check=True).stderr
+    warnings = re.findall(r"warning: unused parameter .(\w+). \[-Wunused-parameter\]", strict)
+    assert strict.count("warning:") == len(warnings) and set(warnings) <= {"arg", "res", "iw", "w", "mem"}, strict
     u = inputs_of(system, 20, seed=4)
     p = cm.parameter_vector()
     start = cm.initial_moments()
