@@ -6,9 +6,11 @@
   and propagate_function(20), from a freshly imported module (goal: under 1 s), and the wall NLP of
   examples/casadi_trajopt (IPOPT with the expanded exact Hessian).
 - Solve: IPOPT on the wall problem against the JAX example's penalty-Adam optimise() on the same car, goal,
-  wall, epsilon and horizon, in this process: wall time (JAX's first call, which compiles, and a second,
-  compiled one), the objective |E[p_T] - goal|^2 + 0.02 mean(u^2) and the Boole-Cantelli bound of each plan
-  (goals: the bound within 1e-8 of epsilon or below, the objective no worse than JAX's, at most 1/5 of its time).
+  wall, epsilon and horizon, in this process: wall time (JAX's first call, which compiles, and the faster of
+  two compiled ones; IPOPT's fastest of three solves from the same cold start), and the process's CPU time
+  beside it (a machine shared with other jobs inflates wall times, unevenly: XLA runs on both cores, IPOPT on
+  one), the objective |E[p_T] - goal|^2 + 0.02 mean(u^2) and the Boole-Cantelli bound of each plan (goals: the
+  bound within 1e-8 of epsilon or below, the objective no worse than JAX's, at most 1/5 of its time).
 - Step: the C that Function.generate writes for the step, against treeringc's own C step (`--lang c`), both
   gcc -O2, chained over `--steps` steps with varying inputs, trials alternating (minimum per step; goal:
   CasADi's within 3x).
@@ -130,16 +132,21 @@ def build_times(directory: Path) -> dict:
             "total": done - started, "module": car}
 
 
-def solve_casadi(jit: bool = False) -> dict:
+def solve_casadi(jit: bool = False, repeats: int = 3) -> dict:
+    """The wall problem: NLP built once, then solved `repeats` times from the same cold start (IPOPT is
+    deterministic: the same iterations each time); the fastest solve's wall and CPU time."""
     trajopt = _import(ROOT / "examples" / "casadi_trajopt" / "trajopt.py", "casadi_trajopt_bench")
     with tempfile.TemporaryDirectory() as directory:
         car = trajopt.load_model(trajopt.CAR_SPEC, Path(directory))
     started = time.perf_counter()
     problem = trajopt.wall_problem(car, jit)
-    plan = trajopt.optimise_wall(car, EPSILON, jit)
-    total = time.perf_counter() - started
-    return {"build": problem.seconds_to_build, "solve": plan.seconds, "total": total, "bound": plan.risk_bound,
-            "objective": plan.objective, "iterations": plan.iterations, "status": plan.status}
+    plans = [trajopt.optimise_wall(car, EPSILON, jit) for _ in range(repeats)]
+    first = problem.seconds_to_build + plans[0].seconds
+    plan = plans[-1]
+    return {"build": problem.seconds_to_build, "solve": min(p.seconds for p in plans),
+            "cpu": min(p.cpu_seconds for p in plans), "total": first, "bound": plan.risk_bound,
+            "objective": plan.objective, "iterations": plan.iterations, "status": plan.status,
+            "elapsed": time.perf_counter() - started}
 
 
 def solve_jax(smoke: bool) -> dict:
@@ -151,14 +158,15 @@ def solve_jax(smoke: bool) -> dict:
         trajopt.ITERATIONS, trajopt.PENALTIES = 2, (10.0,)
     with tempfile.TemporaryDirectory() as directory:
         car = trajopt.load_car(Path(directory))
-    times = []
-    for _ in range(2):     # the first call traces and compiles, the second runs compiled
-        started = time.perf_counter()
+    times, cpu = [], []
+    for _ in range(3):     # the first call traces and compiles, the others run compiled
+        started, cpu_started = time.perf_counter(), time.process_time()
         plan = trajopt.optimise(car, EPSILON)
         times.append(time.perf_counter() - started)
+        cpu.append(time.process_time() - cpu_started)
     objective = plan.miss ** 2 + trajopt.EFFORT * float(np.mean(plan.inputs ** 2))
-    return {"first": times[0], "compiled": times[1], "bound": plan.risk_bound, "objective": objective,
-            "iterations": plan.iterations}
+    return {"first": times[0], "compiled": min(times[1:]), "compiled_cpu": min(cpu[1:]), "bound": plan.risk_bound,
+            "objective": objective, "iterations": plan.iterations}
 
 
 def step_speed(car_casadi, directory: Path, steps: int, trials: int) -> tuple:
@@ -206,20 +214,23 @@ def main(argv=None) -> int:
     ipopt = solve_casadi()
     jax = solve_jax(args.smoke)
     print(f"IPOPT wall problem: {ipopt['status']} in {ipopt['iterations']} iterations; NLP built in "
-          f"{ipopt['build']:.2f} s, solved in {ipopt['solve']:.2f} s (total {ipopt['total']:.2f} s)")
+          f"{ipopt['build']:.2f} s, solved in {ipopt['solve']:.3f} s wall, {ipopt['cpu']:.3f} s CPU (fastest of "
+          f"3 solves; build + first solve {ipopt['total']:.2f} s)")
     print(f"JAX example (penalty + Adam, {jax['iterations']} iterations): first call {jax['first']:.2f} s "
-          f"(compiles), compiled {jax['compiled']:.2f} s")
+          f"(compiles), compiled {jax['compiled']:.3f} s wall, {jax['compiled_cpu']:.3f} s CPU (fastest of 2)")
     print(f"  objective: IPOPT {ipopt['objective']:.6f}, JAX {jax['objective']:.6f} "
           f"(ratio {ipopt['objective'] / jax['objective']:.3f}; goal <= 1)")
     print(f"  risk bound: IPOPT {ipopt['bound']:.12f}, JAX {jax['bound']:.12f}, epsilon {EPSILON} "
           f"(IPOPT excess {max(ipopt['bound'] - EPSILON, 0.0):.1e}; goal <= 1e-8)")
     print(f"  time: IPOPT build + solve / JAX first call = {ipopt['total'] / jax['first']:.3f}, "
-          f"IPOPT solve / JAX compiled = {ipopt['solve'] / jax['compiled']:.3f} (goal <= 0.2)")
+          f"IPOPT solve / JAX compiled = {ipopt['solve'] / jax['compiled']:.3f} wall (goal <= 0.2), "
+          f"{ipopt['cpu'] / jax['compiled_cpu']:.3f} CPU")
     if args.jit:
         compiled = solve_casadi(jit=True)
         print(f"IPOPT with jit-compiled NLP functions: built (gcc) in {compiled['build']:.1f} s, solved in "
-              f"{compiled['solve']:.3f} s ({compiled['iterations']} iterations); solve / JAX compiled = "
-              f"{compiled['solve'] / jax['compiled']:.3f}")
+              f"{compiled['solve']:.3f} s wall, {compiled['cpu']:.3f} s CPU ({compiled['iterations']} iterations); "
+              f"solve / JAX compiled = {compiled['solve'] / jax['compiled']:.3f} wall, "
+              f"{compiled['cpu'] / jax['compiled_cpu']:.3f} CPU")
     print(f"step in C (gcc -O2, {args.steps} chained steps, min of {args.trials}): treeringc {ours:.1f} ns, "
           f"CasADi Function.generate {theirs:.1f} ns, ratio {theirs / ours:.2f} (goal <= 3); "
           f"largest relative difference {difference:.1e}")

@@ -86,12 +86,27 @@ def test_receding_horizon_reapplies_the_one_shot_plan(car, plan):
     assert len(run.seconds) == trajopt.STEPS and max(run.iterations[1:]) < run.iterations[0]   # warm starts
 
 
-def test_script_runs_and_says_ok(car, monkeypatch, capsys, tmp_path):
+def _run_script(car, monkeypatch, capsys, tmp_path, *argv):
     models = {trajopt.CAR_SPEC: car}
     original = trajopt.load_model
     monkeypatch.setattr(trajopt, "load_model", lambda spec=trajopt.CAR_SPEC, directory=None:
                         models.get(spec) or original(spec, tmp_path))
-    assert trajopt.main(["--samples", "2000"]) == 0
+    assert trajopt.main(["--samples", "2000", *argv]) == 0
     out = capsys.readouterr().out
-    assert "disc: IPOPT Solve_Succeeded" in out and "receding horizon: 20 warm-started solves" in out
     assert out.splitlines()[-1] == "OK"
+    return out
+
+
+def test_script_runs_and_says_ok(car, monkeypatch, capsys, tmp_path):
+    """The script with the disc problem over 8 steps (the default 20 run in the slow test below)."""
+    out = _run_script(car, monkeypatch, capsys, tmp_path, "--disc-steps", "8")
+    assert "disc: IPOPT Solve_Succeeded" in out and "143 moments x 8 steps" in out
+    assert "receding horizon: 20 warm-started solves" in out
+
+
+@pytest.mark.slow
+def test_the_disc_problem_over_the_full_horizon(car, monkeypatch, capsys, tmp_path):
+    """The disc problem over the wall problem's 20 steps (exact Hessian through the mapaccum): solved, its
+    bound met and the Monte Carlo frequency of the un-lifted car below it (the script's OK)."""
+    out = _run_script(car, monkeypatch, capsys, tmp_path, "--no-mpc")
+    assert "disc: IPOPT Solve_Succeeded" in out and "143 moments x 20 steps" in out

@@ -2,6 +2,7 @@
 
     pip install -e '.[casadi]'
     python examples/casadi_trajopt/trajopt.py [--epsilon 0.05] [--samples 100000] [--seed 0] [--no-discs] [--no-mpc]
+                                              [--disc-steps 20]
 
 The car is examples/jax_trajopt/car.yaml (the same car, goal, wall, epsilon and horizon as the JAX example),
 compiled with `--lang casadi`: its `propagate` is a Function.mapaccum over the exact moment step, and its
@@ -40,7 +41,7 @@ STEPS = 20                         # 5 s at dt = 0.25, as in the JAX example
 GOAL = (4.0, 1.0)                  # just below the wall: the chance constraint is active
 WALL = 1.2                         # violation when y > WALL (a . p + b > 0 with a = (0, 1), b = -WALL)
 EFFORT = 0.02
-DISC_STEPS = 12                    # 3 s: the disc problem's 143 moments make each step 40x the wall's
+DISC_STEPS = STEPS                 # 5 s, as the wall problem (its 143 moments make each step 40x the wall's)
 DISC_GOAL = (3.0, 0.0)             # straight ahead, behind the disc
 DISCS = ((1.5, 0.0, 0.4),)         # (ox, oy, r): a disc on the straight line to DISC_GOAL
 INPUT_BOUND = (1.0, 2.0)           # |u_a| <= 1 m/s^2, |u_w| <= 2 rad/s for the disc problem
@@ -71,6 +72,7 @@ class Plan:
     miss: float                 # |E[p_T] - goal|
     objective: float
     seconds: float              # IPOPT's wall time for this solve
+    cpu_seconds: float          # and the process's CPU time in it (what a loaded machine does not inflate)
     iterations: int
     status: str
     mean: np.ndarray            # (steps + 1, 2) E[x], E[y]
@@ -142,8 +144,11 @@ def _wall_problem(car, jit: bool) -> Problem:   # one cache key per (car, jit), 
 
 
 @functools.lru_cache(maxsize=4)
-def disc_problem(car) -> Problem:
-    return build_problem(car, _risks_discs, DISC_GOAL, DISC_STEPS, expand=False)
+def disc_problem(car, steps: int = DISC_STEPS) -> Problem:
+    """An MX graph over the mapaccum, not expanded: IPOPT's exact Hessian then runs through the mapped step's
+    own (SX) derivatives, built in seconds, where the Hessian of the expanded SX graph of 143 moments x 20
+    steps takes a minute to build."""
+    return build_problem(car, _risks_discs, DISC_GOAL, steps, expand=False)
 
 
 def solve(problem: Problem, m0, epsilon: float, first: int = 0, guess=None, duals=None,
@@ -164,15 +169,15 @@ def solve(problem: Problem, m0, epsilon: float, first: int = 0, guess=None, dual
                  "x0": 0.0 if guess is None else guess}
     if duals is not None:
         arguments.update(lam_x0=duals[0], lam_g0=duals[1])
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     solution = problem.solver(**arguments)
-    seconds = time.perf_counter() - started
+    seconds, cpu_seconds = time.perf_counter() - started, time.process_time() - cpu_started
     stats = problem.solver.stats()
     bound, means, objective = problem.plan_of(solution["x"], parameters)
     inputs = np.asarray(ca.reshape(solution["x"], 2, steps)).T[:remaining]
     means = np.asarray(means).T[:remaining + 1]
     plan = Plan(inputs, float(bound), float(np.linalg.norm(means[-1] - np.asarray(problem.goal))), float(objective),
-                seconds, int(stats["iter_count"]), str(stats["return_status"]), means)
+                seconds, cpu_seconds, int(stats["iter_count"]), str(stats["return_status"]), means)
     return plan, solution
 
 
@@ -180,15 +185,16 @@ def optimise_wall(car, epsilon: float, jit: bool = False) -> Plan:
     return solve(wall_problem(car, jit), car.initial_moments(), epsilon)[0]
 
 
-def optimise_discs(car, epsilon: float) -> Plan:
-    """From a detour that passes above the disc (turn left, right, left): IPOPT needs a start whose mean
-    path stays out of the disc, where the bound of a step is 1 and flat."""
+def optimise_discs(car, epsilon: float, steps: int = DISC_STEPS) -> Plan:
+    """From a detour that passes above the disc (turn left for the first quarter of the steps, right for the
+    middle half, left again): IPOPT needs a start whose mean path stays out of the disc, where the bound of
+    a step is 1 and flat."""
     import casadi as ca
 
-    guess = np.zeros((2, DISC_STEPS))
-    guess[1] = np.r_[[1.0] * 3, [-1.0] * 6, [1.0] * 3]
-
-    return solve(disc_problem(car), car.initial_moments(), epsilon, guess=ca.vec(ca.DM(guess)),
+    quarter = steps // 4
+    guess = np.zeros((2, steps))
+    guess[1] = np.r_[[1.0] * quarter, [-1.0] * (steps - 2 * quarter), [1.0] * quarter]
+    return solve(disc_problem(car, steps), car.initial_moments(), epsilon, guess=ca.vec(ca.DM(guess)),
                  bounds=INPUT_BOUND)[0]
 
 
@@ -268,6 +274,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-discs", action="store_true", help="skip the disc-obstacle problem")
     parser.add_argument("--no-mpc", action="store_true", help="skip the receding-horizon run")
+    parser.add_argument("--disc-steps", type=int, default=DISC_STEPS,
+                        help=f"horizon of the disc problem (default {DISC_STEPS})")
     parser.add_argument("--generated", type=Path, default=None, help="where to write the generated modules")
     args = parser.parse_args(argv)
 
@@ -283,10 +291,10 @@ def main(argv=None) -> int:
         args.samples, args.epsilon)
     if not args.no_discs:
         discs = load_model(DISC_SPEC, args.generated)
-        disc_plan = optimise_discs(discs, args.epsilon)
+        disc_plan = optimise_discs(discs, args.epsilon, args.disc_steps)
         print(f"disc: IPOPT {disc_plan.status} in {disc_plan.iterations} iterations, {disc_plan.seconds:.2f} s "
-              f"(NLP built in {disc_problem(discs).seconds_to_build:.2f} s, {discs.N_MOMENTS} moments): "
-              f"|E[p_T] - goal| = {disc_plan.miss:.3f}")
+              f"(NLP built in {disc_problem(discs, args.disc_steps).seconds_to_build:.2f} s, {discs.N_MOMENTS} "
+              f"moments x {args.disc_steps} steps): |E[p_T] - goal| = {disc_plan.miss:.3f}")
         print(f"  chance constraint: bound {disc_plan.risk_bound:.10f} <= epsilon = {args.epsilon}")
         ok &= disc_plan.status == "Solve_Succeeded" and _checked(
             disc_plan.risk_bound,
