@@ -2,7 +2,8 @@
 bound as an inequality to 1e-8 with the constraint active, and is a KKT point by the model's own gradients
 (the objective's and the bound's are opposite); the disc plan keeps its bound; the Monte Carlo violation frequencies of the
 un-lifted car stay below the bounds within sampling error; the receding-horizon run, warm-started from the
-propagated moments, applies the one-shot plan again (the problem is time-consistent); the script says OK."""
+propagated moments, applies the one-shot plan again (the problem is time-consistent); the script says OK, with
+the disc problem over 8 steps, and (slow) over its full 20 steps."""
 from __future__ import annotations
 
 import importlib.util

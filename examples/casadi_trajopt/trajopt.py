@@ -283,7 +283,8 @@ def main(argv=None) -> int:
     problem = wall_problem(car)
     plan = optimise_wall(car, args.epsilon)
     print(f"wall: IPOPT {plan.status} in {plan.iterations} iterations, {plan.seconds:.2f} s "
-          f"(NLP built in {problem.seconds_to_build:.2f} s): |E[p_T] - goal| = {plan.miss:.3f}, "
+          f"({plan.cpu_seconds:.2f} s CPU) (NLP built in {problem.seconds_to_build:.2f} s): "
+          f"|E[p_T] - goal| = {plan.miss:.3f}, "
           f"objective {plan.objective:.4f}")
     print(f"  chance constraint: bound {plan.risk_bound:.10f} <= epsilon = {args.epsilon}")
     ok = plan.status == "Solve_Succeeded" and _checked(
@@ -293,6 +294,7 @@ def main(argv=None) -> int:
         discs = load_model(DISC_SPEC, args.generated)
         disc_plan = optimise_discs(discs, args.epsilon, args.disc_steps)
         print(f"disc: IPOPT {disc_plan.status} in {disc_plan.iterations} iterations, {disc_plan.seconds:.2f} s "
+              f"({disc_plan.cpu_seconds:.2f} s CPU) "
               f"(NLP built in {disc_problem(discs, args.disc_steps).seconds_to_build:.2f} s, {discs.N_MOMENTS} "
               f"moments x {args.disc_steps} steps): |E[p_T] - goal| = {disc_plan.miss:.3f}")
         print(f"  chance constraint: bound {disc_plan.risk_bound:.10f} <= epsilon = {args.epsilon}")
