@@ -10,33 +10,15 @@ import numpy as np
 import pytest
 
 from conftest import import_generated, system_of
+from test_risk_bounds import CONTINUOUS, COORDINATES, ORDER4
 from treeringc.pipeline import Options
 
 ca = pytest.importorskip("casadi")   # CI installs the casadi extra: there this never skips
 
-ORDER4 = ("markov4", "moment4", "best")
-COORDINATES = [pytest.param(True, id="central"), pytest.param(False, id="raw")]
 STEPS = 30
 TOL = 1e-12
 # test_risk_bounds.py's continuous system (normal and uniform disturbances), with an order-2 constraint beside
-SPEC = """\
-treeringc: 1
-name: lin4c
-constants: {dt: 0.1}
-states:
-  pos: pos + dt*vel + w_pos
-  vel: 0.98*vel + w_vel
-disturbances:
-  w_pos: {dist: normal, mean: 0, var: 0.0001}
-  w_vel: {dist: uniform, low: -0.1, high: 0.12}
-initial:
-  pos: {dist: normal, mean: 0, std: 0.3}
-  vel: {dist: normal, mean: 1, std: 0.2}
-moments: [pos]
-constraints:
-  quad: {violated_if: "a*pos^2 + b*pos*vel > c", args: [a, b, c], order: 4}
-  plain: {violated_if: "pos > c", args: [c]}
-"""
+SPEC = CONTINUOUS.replace("name: lin4", "name: lin4c") + '  plain: {violated_if: "pos > c", args: [c]}\n'
 ARGS = {"a": 1.0, "b": 0.3, "c": 2.5}
 _made: dict = {}
 
