@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 from typing import Callable, Optional, Tuple
 
 from . import budget
-from .algebra.approximate import POLYNOMIAL_METHODS, ClosureRule, negative_state
+from .algebra.approximate import BUILT_METHODS, POSITIVE_METHODS, ClosureRule, negative_state
 from .algebra.central import CentralAlgebra, central_shape
 from .algebra.closure import growth_witness, sde_growth_witness
 from .algebra.central_exact import central_exact_step, closed_requests
@@ -26,7 +26,7 @@ from .algebra.treering import Completion, Shape, complete
 from .backends.render import GeneratedFile, render
 from .errors import CentralUnavailable, NoClosureError, SpecError
 from .frontend.spec import Spec, load_spec
-from .ir import MomentSystem, build_ir, closure_info, float_terms, runtime_exponential, time_notes
+from .ir import MomentSystem, build_ir, closure_info, closure_program, float_terms, runtime_exponential, time_notes
 from .ir.continuous import UnboundedMatrix
 from .ir.validate import check_finite
 from .laws.moment_values import DisturbanceMoments, centred_moments, disturbance_moments
@@ -130,14 +130,16 @@ def plan_closure(state: Compilation) -> Compilation:
     closure = state.spec.closure
     if closure is None:
         return state
-    if closure.method not in POLYNOMIAL_METHODS:
+    if closure.method in POSITIVE_METHODS:
         negative = negative_state(state.spec)
         if negative is not None:
             raise SpecError(negative[0], f"the {closure.method} closure needs positive states: {negative[1]}",
                             "use method: normal or zero, which apply to states of any sign")
-        raise SpecError(closure.method_location, f"the {closure.method} closure is not built yet: its closed "
-                        "moments are rational functions of the kept ones, which the step's polynomial terms "
-                        "cannot hold", "use method: normal or zero")
+    if closure.method not in BUILT_METHODS:
+        raise SpecError(closure.method_location, f"the {closure.method} closure is not built yet: the "
+                        "multivariate gamma law's moments are not determined by the means and covariances alone "
+                        "(MomentClosure.jl needs extra assumptions on the shape)", "use method: lognormal (positive "
+                        "states), normal or zero")
     if (sde_growth_witness(state.sde) if state.exact else growth_witness(state.lifted)) is None:
         return replace(state, closes_exactly=True)
     if state.exact:
@@ -161,7 +163,10 @@ def label_closure(state: Compilation) -> Compilation:
         return state
     info = closure_info(closure, state.completion, state.lifted.names, state.closes_exactly, state.lifted.truncations)
     note = f"{closure.location}: note: {info.summary}"      # an approximation is never silent
-    return replace(state, system=replace(state.system, closure=info,
+    derived, program = closure_program(state.completion, CentralAlgebra(state.dependence, state.form).central_factors,
+                                       state.lifted.names)
+    return replace(state, system=replace(state.system, closure=replace(info, derived=derived),
+                                         derived_moments=tuple(name for name, _ in derived), closure_program=program,
                                          compile_notes=state.system.compile_notes + (note,)))
 
 

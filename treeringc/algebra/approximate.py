@@ -15,7 +15,9 @@ so the closed step is still a sum of coefficient * product of moments, which eve
   moment-cumulant recursion, in integers). At K = 2 this is
   Isserlis' theorem from the covariance (C[x^4] = 3 C[x^2]^2, odd orders 0).
 - lognormal, gamma: their closed moments are rational functions of the kept ones (ratios E[x^2]/E[x]^2),
-  which a polynomial step cannot hold; they are refused (treeringc/pipeline.py says why).
+  which a polynomial step cannot hold. The log-normal closure (algebra/lognormal.py) replaces a closed moment
+  by a derived moment (computed at run time from the means and covariances by the IR's closure
+  program: its central moment C_LN[x^b] of the means and covariances); gamma is refused (treeringc/pipeline.py says why).
 
 The rule is a cache over the exponent tuples it has seen, so that `closed` lists what the completion closed.
 """
@@ -24,9 +26,13 @@ from __future__ import annotations
 from math import comb
 from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
+from .lognormal import derived_inputs, is_derived, lognormal_expression
+
 Exponents = Tuple[int, ...]
 Expression = Tuple[Tuple[int, Tuple[Exponents, ...]], ...]   # sum of integer * product of C[a]
 POLYNOMIAL_METHODS = ("zero", "normal")
+BUILT_METHODS = POLYNOMIAL_METHODS + ("lognormal",)      # gamma: not built
+POSITIVE_METHODS = ("lognormal", "gamma")                # they assume positive states
 
 
 class ClosureRule:
@@ -34,8 +40,8 @@ class ClosureRule:
 
     def __init__(self, method: str, order: int, requested: Iterable[Exponents],
                  central_factors: Callable[[Exponents], Optional[Tuple[Exponents, ...]]]):
-        if method not in POLYNOMIAL_METHODS:
-            raise ValueError(f"closure method {method!r} is not polynomial")
+        if method not in BUILT_METHODS:
+            raise ValueError(f"closure method {method!r} is not built")
         self.method, self.order = method, order
         self.requested = frozenset(requested)
         self.central_factors = central_factors
@@ -83,9 +89,21 @@ class ClosureRule:
         items = [(e, x) for e, x in self._cache.items() if x is not None]
         return tuple(sorted(items, key=lambda item: (sum(item[0]), tuple(-v for v in item[0]))))
 
+    def derived_inputs(self, factor: Exponents) -> Optional[Tuple[Exponents, ...]]:
+        """The basis entries a derived moment (a factor LN[x^b] of a closed product) reads; None for a moment."""
+        return derived_inputs(factor, self.central_factors) if is_derived(factor) else None
+
+    @property
+    def derived(self) -> Tuple[Exponents, ...]:
+        """Every derived moment the closed expressions read, in graded order."""
+        found = {f for _, x in self.closed for _, factors in x for f in factors if is_derived(f)}
+        return tuple(sorted(found, key=lambda key: (sum(key[1:]), tuple(-v for v in key[1:]))))
+
     def _derive(self, beta: Exponents) -> Expression:
         if self.method == "zero":
             return ()
+        if self.method == "lognormal":
+            return lognormal_expression(beta)
         merged: Dict[tuple, int] = {}
         for product, c in self._cumulants.moment(beta).items():
             kept: List[Exponents] = []

@@ -52,6 +52,9 @@ class Completion:
     coordinates: str = "raw"              # "central": order-1 entries are means, the others central moments
     # an approximate closure (algebra/approximate.py): (exponents, expression) of each central moment closed
     closed: Tuple[Tuple[Tuple[int, ...], tuple], ...] = ()
+    # the derived moments the closed terms read (algebra/lognormal.py keys): factor index len(basis) + j of a
+    # term is derived moment j, computed from the moments before each step (the IR's closure program)
+    derived: Tuple[Tuple[int, ...], ...] = ()
 
 
 def moment_name(exponents: Tuple[int, ...], names: Tuple[str, ...]) -> str:
@@ -278,6 +281,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     used_disturbance: Dict[Tuple[int, ...], mpmath.mpf] = {}
     factor_indices: Dict[tuple, Tuple[int, ...]] = {}                # factor key -> sorted basis indices
     raw_disturbance: Dict[Tuple[int, ...], Optional[tuple]] = {}   # None: the moment is 0
+    derived: Dict[Tuple[int, ...], int] = {}     # derived moment -> j; its factor index is -1 - j until the end
     with mpmath.workdps(50):
         folder = _Folder(constants)
         prec, rnd = folder.prec, folder.rounding
@@ -337,7 +341,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             # One sign throughout: no cancellation, significant unless exactly 0 (mantissa 0).
             kept = [(key, v) for key, (v, mag, _) in folded.items()
                     if (v[1] != 0 if mag is None else folder.significant(v, mag))]
-            new = {f for (_, fs, _), _ in kept for f in fs if f not in index}
+            new = {f for (_, fs, _), _ in kept for f in _basis_factors(fs, approximate) if f not in index}
             new = sorted(new | {c for f in new for c in closure(f) if c not in index}, key=_graded)
             for factor in new:
                 index[factor] = len(basis)
@@ -351,7 +355,8 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             for (inputs, fs, runtime), v in kept:
                 indices = factor_indices.get(fs)
                 if indices is None:
-                    indices = factor_indices[fs] = tuple(sorted(index[f] for f in fs))
+                    indices = factor_indices[fs] = tuple(sorted(index[f] if f in index else
+                                                                -1 - derived.setdefault(f, len(derived)) for f in fs))
                 terms.append(Term(make_mpf(v), inputs, indices, runtime))
             terms.sort(key=lambda t: (t.input_powers, t.runtime_moments, t.factors) if parametric
                        else (t.input_powers, t.factors))
@@ -361,8 +366,19 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 progress(position, len(basis))
             _check_budget(system, basis, parents, budget, started, degree, early=True)
     used = tuple(sorted(((w, v) for w, v in used_disturbance.items() if v and any(w)), key=lambda item: item[0]))
+    if derived:
+        updates = [tuple(Term(t.coefficient, t.input_powers, tuple(sorted(len(basis) - 1 - k if k < 0 else k
+                                                                        for k in t.factors)), t.runtime_moments)
+                         for t in terms) for terms in updates]
     return Completion(form, tuple(basis), tuple(parents), tuple(updates), used, tuple(moments.runtime),
-                      shape.coordinates, approximate.closed if approximate is not None else ())
+                      shape.coordinates, approximate.closed if approximate is not None else (), tuple(derived))
+
+
+def _basis_factors(fs, approximate):
+    """A term's factors as basis entries: a derived moment of a closure stands for the entries it reads."""
+    for f in fs:
+        found = approximate.derived_inputs(f) if approximate is not None else None
+        yield from (f,) if found is None else found
 
 
 def _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, folder):

@@ -14,7 +14,7 @@ data for every language.
   build        the assembly (`build_ir`)
 """
 from .build import build_ir
-from .closure import closure_info
+from .closure import closure_info, closure_program
 from .continuous import runtime_exponential, time_notes
 from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .step import float_terms
@@ -22,7 +22,7 @@ from .types import (ClosureInfo, ConstraintMoments, GaussianStart, InitialGroup,
                     MomentSystem, ParameterCheck, ParameterInfo, RuntimeAtom, RuntimeExponential, Term,
                     central_zero)
 
-__all__ = ["ClosureInfo", "closure_info", "ConstraintMoments", "EMPTY", "GaussianStart", "InitialGroup", "InitialState", "InitialUnit", "InputAtom",
+__all__ = ["ClosureInfo", "closure_info", "closure_program", "ConstraintMoments", "EMPTY", "GaussianStart", "InitialGroup", "InitialState", "InitialUnit", "InputAtom",
            "MomentSystem", "ParameterCheck", "ParameterInfo", "RuntimeAtom", "RuntimeExponential", "RuntimeProgram",
            "Term", "build_ir", "central_zero", "float_terms", "runtime_exponential", "runtime_program",
            "time_notes"]

@@ -2,13 +2,19 @@
 
 Takes the spec's `ClosureDef`, the completion (its basis and `closed` moments) and the lifted names; gives the
 `ClosureInfo` of the MomentSystem (method, order, whether the system closed exactly, each closed central moment
-with the expression that replaced it, the variances the generated code checks).
+with the expression that replaced it, the variances the generated code checks), and, for a closure whose
+closed moments are not polynomial (log-normal), the closure program computing its derived moments LN[x^b]
+from the moments before each step (`closure_program`).
 """
 from __future__ import annotations
 
 from typing import Tuple
 
+import sympy
+
 from ..algebra.central import central_name
+from ..algebra.lognormal import derived_name, derived_value, is_derived
+from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .types import ClosureInfo
 
 
@@ -27,7 +33,7 @@ def expression_text(expression, names: Tuple[str, ...]) -> str:
         counted = {}
         for f in factors:
             counted[f] = counted.get(f, 0) + 1
-        shown = [central_name(f, names) + (f"^{p}" if p > 1 else "") for f, p in counted.items()]
+        shown = [_factor_name(f, names) + (f"^{p}" if p > 1 else "") for f, p in counted.items()]
         magnitude = abs(coefficient)
         if magnitude != 1 or not shown:
             shown.insert(0, str(magnitude))
@@ -36,3 +42,30 @@ def expression_text(expression, names: Tuple[str, ...]) -> str:
         return "0"
     text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
     return text + "".join(f" {sign} {body}" for sign, body in parts[1:])
+
+
+def _factor_name(factor, names: Tuple[str, ...]) -> str:
+    return derived_name(factor, names) if is_derived(factor) else central_name(factor, names)
+
+
+def closure_program(completion, central_factors, names: Tuple[str, ...]
+                    ) -> Tuple[Tuple[Tuple[str, str], ...], RuntimeProgram]:
+    """(name, formula) of each of the completion's derived moments, and the program computing them (output z<j>)
+    from the basis entries (input m<k>), in the printers' own spelling of run-time programs."""
+    if not completion.derived:
+        return (), EMPTY
+    index = {e: k for k, e in enumerate(completion.basis)}
+    symbols, shown = {}, {}
+
+    def symbol(exponents):
+        k = index[exponents]
+        return symbols.setdefault(k, sympy.Symbol(f"m{k}", real=True))
+
+    def readable(exponents):
+        return shown.setdefault(exponents, sympy.Symbol(central_name(exponents, names)))
+
+    outputs = [(f"z{j}", derived_value(key, central_factors, symbol)) for j, key in enumerate(completion.derived)]
+    rows = tuple((derived_name(key, names), str(derived_value(key, central_factors, readable)).replace("**", "^"))
+                 for key in completion.derived)
+    inputs = [(f"m{k}", symbols[k]) for k in sorted(symbols)]
+    return rows, runtime_program(inputs, outputs, "zt")

@@ -90,7 +90,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     initial_locals, initial_values = point_start(system, printer, function_name)
     gaussian = gaussian_start(system, printer)
     # a run-time exponential has no table step
-    if system.exponential is None and c_table.chosen(system, options.step_style):
+    # a closure program (derived moments computed before the updates) is read by the straight-line step alone
+    if system.exponential is None and not system.closure_program and c_table.chosen(system, options.step_style):
         table = c_table.context(system, printer, function_name, CoefficientNames, program_printer)
         if system.initial_default is not None:
             table["initial_default"] = c_table.number_rows([printer.table_literal(v) for v in system.initial_default])
@@ -192,7 +193,7 @@ def _straight_line(system: MomentSystem, printer: TermPrinter, function_name, pr
     layout = StepLayout(system, printer)
     whole = part_data(layout, layout.part(range(system.n_moments)), printer, function_name, program_printer)
     chunks = []
-    if system.n_moments > SPLIT_ABOVE:
+    if system.n_moments > SPLIT_ABOVE and not system.closure_program:
         for number, first in enumerate(range(0, system.n_moments, CHUNK_SIZE)):
             indices = range(first, min(first + CHUNK_SIZE, system.n_moments))
             chunks.append(dict(part_data(layout, layout.part(indices), printer, function_name, program_printer),

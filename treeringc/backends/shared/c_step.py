@@ -21,7 +21,7 @@ from typing import Dict, List, Sequence, Tuple
 
 from ...ir.types import MomentSystem, Term
 from . import c_coefficients
-from .terms import TermPrinter, comment_lines, phase_text
+from .terms import TermPrinter, closure_lines, comment_lines, phase_text
 
 SignedTerm = Tuple[str, str]   # ("+" or "-", text of the magnitude)
 
@@ -250,12 +250,19 @@ def part_data(layout: StepLayout, part: StepPart, printer: TermPrinter, function
     slots = {j: slot for slot, j in enumerate(layout.atoms)}
     coefficients = [] if program_printer is None else c_coefficients.step_program(
         system, part.atoms, program_printer, layout.input_name)
+    moments, derived = part.moments, []
+    if any(k >= system.n_moments for k in moments) and program_printer is not None:
+        derived = [{"name": name, "value": value} for name, value in closure_lines(system, program_printer,
+                                                                                   printer.moment)]
+        read = {int(name[1:]) for name in system.closure_program.inputs}
+        moments = sorted({k for k in moments if k < system.n_moments} | read)
     return {
+        "derived": derived,                      # the closure program's derived moments (before the updates)
         "coefficients": coefficients,
         "coefficient_checks": c_coefficients.checks(system, part.atoms, printer) if coefficients else [],
         "prepared_atoms": [{"name": printer.atom(j), "text": comment_lines(system.input_atoms[j].text)[0]}
                            for j in part.prepared],
-        "loaded_moments": part.moments,
+        "loaded_moments": moments,
         "loaded_inputs": part.inputs,
         "direct_inputs": part.direct_inputs,     # read by the updates themselves
         "atom_inputs": part.atom_inputs,         # read only to compute cos/sin atoms

@@ -15,7 +15,7 @@ from sympy.printing.pycode import PythonCodePrinter
 from ...ir.types import MomentSystem
 from ...options import Options
 from . import python_table
-from .terms import (TermPrinter, closure_label, comment_lines, constraint_data, exponential_data, phase_text,
+from .terms import (TermPrinter, closure_label, closure_lines, comment_lines, constraint_data, exponential_data, phase_text,
                     program_lines, stamp, sum_lines)
 
 
@@ -115,7 +115,9 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
     atoms = step_atoms(system, library, "u[..., {}]", printer.function_name)
     scalar_atoms = step_atoms(system, library, "u[{}]", lambda kind: f"math.{kind}")
     # a function printed as data (python_table) has no straight-line columns
-    tables = python_table.tables(system, options.step_style, library.table_above, printer.atom)
+    # (a closure program's derived moments are read by the straight-line step alone)
+    tables = python_table.tables(system, "straight" if system.closure_program else options.step_style,
+                                 library.table_above, printer.atom)
     updates = [] if tables["step"] else _columns(system.moments, system.updates, printer)
     atom_powers = sorted({(j, p) for terms in system.updates for t in terms for j, p in enumerate(t.input_powers)
                           if p > 1}) if library.scalar_fast_path and not tables["step"] else []
@@ -137,6 +139,9 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms) or bool(system.exponential),
         "exponential": exponential_data(system, printer),
         "updates": updates,
+        # a log-normal closure's derived moments, computed from the unpacked moments before the updates
+        "closure_locals": [{"name": n, "value": v} for n, v in closure_lines(system, library.program_printer,
+                                                                              printer.moment)],
         "scalar_updates": scalar_updates,
         "computed_atoms": bool(system.computed_atoms),
         "atom_powers": [{"name": f"{printer.atom(j)}p{p}", "atom": printer.atom(j), "exponent": p}
@@ -212,7 +217,8 @@ def _closure_data(system: MomentSystem, checked: bool) -> Optional[dict]:
            "on what `propagate` returns (outside jax.jit)")
     paragraph, rows = closure_label(closure, "    ", how + ", which raises a ValueError naming the step and moment "
                                     "where a variance turns negative or a moment is not finite (CLOSURE lists them)")
-    return {"method": closure.method, "order": closure.order, "closed": closure.closed, "paragraph": paragraph,
+    return {"method": closure.method, "order": closure.order, "closed": closure.closed, "derived": closure.derived,
+            "paragraph": paragraph,
             "variances": list(closure.variances), "rows": rows}
 
 

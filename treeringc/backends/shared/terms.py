@@ -9,6 +9,8 @@ import math
 from dataclasses import replace
 from typing import TYPE_CHECKING, Callable, List, Sequence, Tuple
 
+import sympy
+
 from ... import budget
 from ...ir.runtime import RuntimeProgram
 from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
@@ -141,6 +143,20 @@ def program_lines(program: RuntimeProgram, printer) -> List[Tuple[str, str]]:
         budget.check("printing the run-time programs")
         lines.append((name, printer.doprint(value)))
     return lines
+
+
+def closure_lines(system, printer, moment: Callable[[int], str]) -> List[Tuple[str, str]]:
+    """The closure program (MomentSystem.closure_program, a log-normal closure's derived moments) as assignments
+    before the step's updates: its inputs m<k> are the moment locals `moment(k)`, its outputs z<j> become the
+    locals `moment(n_moments + j)` that the terms read as factors, its temporaries keep their names (zt<k>).
+    Empty for every other system."""
+    program = system.closure_program
+    if not program:
+        return []
+    names = {name: moment(int(name[1:])) for name in program.inputs}
+    names.update({name: moment(system.n_moments + int(name[1:])) for name in program.output_names})
+    renamed = {sympy.Symbol(name, real=True): sympy.Symbol(spelled, real=True) for name, spelled in names.items()}
+    return [(names.get(name, name), printer.doprint(value.xreplace(renamed))) for name, value in program.assignments]
 
 
 def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[[int], str],
@@ -282,6 +298,7 @@ def closure_label(closure, indent: str, how_to_check: str):
     rows = [f"{indent}{name} = {text}" for name, text in closure.closed] or [
         f"{indent}(none: no term read a moment above it)"]
     rows += [f"{indent}truncated: {text}" for text in closure.truncations]
+    rows += [f"{indent}{name} = {text} (derived: computed before each step)" for name, text in closure.derived]
     paragraph = (closure.summary[0].upper() + closure.summary[1:] + ". The moments are an approximation, not "
                  f"exact: {how_to_check}. The central moments closed, and what replaced them in the step:")
     return comment_lines(paragraph, 96), [line for row in rows for line in comment_lines(row, 96)]
