@@ -86,10 +86,10 @@ def derived_value(key: Exponents, central_factors, symbol: Callable[[Exponents],
     """C_LN[x^beta] over the symbols of its inputs (`symbol(exponents)`)."""
     beta = key[1:]
     n = len(beta)
-    ratios = {}
-    for i, j, _ in _pairs(beta):
-        if central_factors(_pair(i, j, n)) is not None:
-            ratios[i, j] = 1 + symbol(_pair(i, j, n)) / (symbol(_unit(i, n)) * symbol(_unit(j, n)))
+    # R_ij = 1 + r_ij: the sum is expanded as a polynomial in the r_ij (each C_ij / (mu_i mu_j)), whose terms of
+    # low degree cancel exactly here rather than in floating point (the sum is of order r^(|beta|/2))
+    ratios = {(i, j): sympy.Dummy(f"r{i}_{j}") for i, j, _ in _pairs(beta)
+              if central_factors(_pair(i, j, n)) is not None}
     total = sympy.Integer(0)
     for g in _below(beta):
         term = sympy.Integer((-1) ** (sum(beta) - sum(g)))
@@ -97,9 +97,10 @@ def derived_value(key: Exponents, central_factors, symbol: Callable[[Exponents],
             term *= comb(b, e)
         for (i, j, power) in _pairs(g):
             if (i, j) in ratios:
-                term *= ratios[i, j] ** power
+                term *= (1 + ratios[i, j]) ** power
         total += term
-    value = total
+    value = sympy.expand(total).xreplace({r: symbol(_pair(i, j, n)) / (symbol(_unit(i, n)) * symbol(_unit(j, n)))
+                                          for (i, j), r in ratios.items()})
     for i, e in enumerate(beta):
         if e:
             value *= symbol(_unit(i, n)) ** e

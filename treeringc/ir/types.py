@@ -321,7 +321,8 @@ class MomentSystem:
         for term in terms:
             factors = [a.text if p == 1 else f"{a.text}^{p}"
                        for a, p in zip(self.input_atoms, term.input_powers) if p]
-            factors += [self.moments[i] if self.central else f"E[{self.moments[i]}]" for i in term.factors]
+            names = self.moments + self.derived_moments       # a derived moment of a closure after the basis
+            factors += [names[i] if self.central else f"E[{names[i]}]" for i in term.factors]
             magnitude = abs(term.coefficient)
             if magnitude != 1.0 or not factors:
                 factors.insert(0, _number_text(magnitude))

@@ -36,7 +36,9 @@ def _closure(system: MomentSystem) -> dict:
     c = system.closure
     return {"closure": {"method": c.method, "order": c.order, "exact": c.exact, "summary": c.summary,
                         "closed": [{"moment": name, "replaced_by": text} for name, text in c.closed],
-                        "truncations": list(c.truncations)}}
+                        "truncations": list(c.truncations),
+                        **({"derived": [{"moment": name, "formula": text} for name, text in c.derived]}
+                           if c.derived else {})}}
 
 
 def _parameters(system: MomentSystem) -> dict:
@@ -100,6 +102,9 @@ def as_text(system: MomentSystem) -> str:
             lines.append("closed moments (replaced in every update by the kept moments):")
             lines += [f"  {name} = {text}" for name, text in system.closure.closed]
         lines += [f"  truncated: {text}" for text in system.closure.truncations]
+        if system.closure.derived:
+            lines.append("derived moments (computed from the moments before each step):")
+            lines += [f"  {name} = {text}" for name, text in system.closure.derived]
     if system.rhs is not None:
         lines.append("moment ODE (Ito):")
         lines += [f"  {k:>{width}}  d/dt E[{name}] = {system.rhs_text(k)}" for k, name in enumerate(system.moments)]
