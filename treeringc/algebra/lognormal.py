@@ -87,7 +87,8 @@ def derived_value(key: Exponents, central_factors, symbol: Callable[[Exponents],
     beta = key[1:]
     n = len(beta)
     # R_ij = 1 + r_ij: the sum is expanded as a polynomial in the r_ij (each C_ij / (mu_i mu_j)), whose terms of
-    # low degree cancel exactly here rather than in floating point (the sum is of order r^(|beta|/2))
+    # low degree cancel exactly here rather than in floating point (the sum is of order r^(|beta|/2)), and
+    # printed in Horner form
     ratios = {(i, j): sympy.Dummy(f"r{i}_{j}") for i, j, _ in _pairs(beta)
               if central_factors(_pair(i, j, n)) is not None}
     total = sympy.Integer(0)
@@ -99,7 +100,10 @@ def derived_value(key: Exponents, central_factors, symbol: Callable[[Exponents],
             if (i, j) in ratios:
                 term *= (1 + ratios[i, j]) ** power
         total += term
-    value = sympy.expand(total).xreplace({r: symbol(_pair(i, j, n)) / (symbol(_unit(i, n)) * symbol(_unit(j, n)))
+    expanded = sympy.expand(total)
+    if ratios and expanded != 0:       # Horner form: no r^28 to overflow, one multiplication a degree
+        expanded = sympy.horner(expanded, *ratios.values())
+    value = expanded.xreplace({r: symbol(_pair(i, j, n)) / (symbol(_unit(i, n)) * symbol(_unit(j, n)))
                                           for (i, j), r in ratios.items()})
     for i, e in enumerate(beta):
         if e:
