@@ -1,12 +1,13 @@
 """Approximate closures (issue 25) against Monte Carlo, linearisation (EKF) and the unscented transform (UKF).
 
 For each example of specs/ that has no finite exact closure (the noisy pendulum, the bicycle with a random
-speed, logistic growth, Duffing, the planar quadrotor with a rate state), one run: a Monte Carlo of the spec as
+speed, logistic growth, Duffing, the planar quadrotor with a rate state, logistic growth with multiplicative
+noise under the log-normal closure, beside the normal closure of the same orders), one run: a Monte Carlo of the spec as
 written (treeringc.tools.simulate, N paths), then the relative error of each output variable's variance at
 t = STEPS, and the worst over t = 1..STEPS, of
 
-  - the normal closure at orders K = 2, 4, 6 (the spec's closure with its order replaced; the generated numpy
-    module's propagate),
+  - the spec's closure (normal; log-normal for logistic_lognormal) at orders K = 2, 4, 6 (its order replaced;
+    the generated numpy module's propagate),
   - linearisation about the running mean (treeringc.tools.linearise, the EKF's prediction step),
   - the unscented transform (below, written here from its textbook definition),
 
@@ -57,7 +58,10 @@ SYSTEMS = {
     "logistic_growth": ({}, ("x",), False),
     "duffing": ({}, ("x", "v"), False),
     "planar_quadrotor": ({"T": 9.81}, ("x", "z"), False),
+    "logistic_lognormal": ({}, ("x",), False),      # multiplicative gamma noise: positive, log-normal closure
 }
+# systems whose closure is also run with other methods at the same orders, for comparison
+ALSO_METHODS = {"logistic_lognormal": ("normal",)}
 ORDERS = (2, 4, 6)
 ORDER_LIMIT = {"pendulum_noisy": 4}
 
@@ -82,11 +86,12 @@ def monte_carlo(spec, scenario, outputs, samples: int, seed: int):
     return variance, [math.sqrt(max(k - 1, 0) / samples) for k in kurtosis]
 
 
-def closure_variances(spec, scenario, outputs, order: int):
+def closure_variances(spec, scenario, outputs, order: int, method=None):
     """(variances over t, compile seconds), or (None, reason) when the order does not compile in budget."""
     started = time.perf_counter()
+    closure = replace(spec.closure, order=order, method=method or spec.closure.method)
     try:
-        system = build_system(replace(spec, closure=replace(spec.closure, order=order)),
+        system = build_system(replace(spec, closure=closure),
                               Options(budget=Budget(max_seconds=240, max_moments=20000)))
     except Exception as exc:  # noqa: BLE001 - a budget stop is a figure of the run, not a crash
         return None, f"{type(exc).__name__}: {str(exc).splitlines()[0][:80]}"
@@ -178,17 +183,19 @@ def run_system(name: str, samples: int, seed: int, orders=ORDERS) -> dict:
           f"(relative standard error of the variances at t = {STEPS}: "
           + ", ".join(f"{e:.2%}" for e in mc_error) + ")")
     methods = {}
-    for order in orders:
-        if order > ORDER_LIMIT.get(name, order):
-            print(f"  normal closure K = {order}: skipped (above this system's ORDER_LIMIT, see the source)")
-            continue
-        variances, info = closure_variances(spec, scenario, outputs, order)
-        if variances is None:
-            print(f"  normal closure K = {order}: not compiled ({info})")
-            continue
-        seconds, size = info
-        print(f"  normal closure K = {order}: {size} moments, compiled in {seconds:.2f} s")
-        methods[f"closure K={order}"] = variances
+    for method in (spec.closure.method,) + ALSO_METHODS.get(name, ()):
+        label = "closure" if method == spec.closure.method else method
+        for order in orders:
+            if order > ORDER_LIMIT.get(name, order):
+                print(f"  {method} closure K = {order}: skipped (above this system's ORDER_LIMIT, see the source)")
+                continue
+            variances, info = closure_variances(spec, scenario, outputs, order, method)
+            if variances is None:
+                print(f"  {method} closure K = {order}: not compiled ({info})")
+                continue
+            seconds, size = info
+            print(f"  {method} closure K = {order}: {size} moments, compiled in {seconds:.2f} s")
+            methods[f"{label} K={order}"] = variances
     methods["linearisation"] = linearised_variances(spec, scenario, outputs)
     methods["unscented"] = unscented_variances(spec, scenario, outputs)
     print(f"  relative error of the variances, at t = {STEPS} | worst over t = 1..{STEPS}:")
@@ -211,6 +218,10 @@ def run_system(name: str, samples: int, seed: int, orders=ORDERS) -> dict:
         else:
             print(f"  goal: K = 4 worst over 50 steps = {k4:.3%} (goal <= 2 %), linearisation {lin:.3%}, "
                   f"unscented {ukf:.3%}")
+        for method in ALSO_METHODS.get(name, ()):
+            if f"{method} K=4" in worst:
+                other = float(np.max(worst[f"{method} K=4"][1]))
+                print(f"  {spec.closure.method} K = 4 worst / {method} K = 4 worst = {k4 / other:.3f}")
     return result
 
 

@@ -29,7 +29,7 @@ that reaches 0 at run time makes R infinite, which the generated code reports as
 from __future__ import annotations
 
 from math import comb
-from typing import Callable, Iterable, Tuple
+from typing import Callable, Dict, Iterable, Tuple
 
 import sympy
 
@@ -86,28 +86,53 @@ def derived_value(key: Exponents, central_factors, symbol: Callable[[Exponents],
     """C_LN[x^beta] over the symbols of its inputs (`symbol(exponents)`)."""
     beta = key[1:]
     n = len(beta)
-    # R_ij = 1 + r_ij: the sum is expanded as a polynomial in the r_ij (each C_ij / (mu_i mu_j)), whose terms of
-    # low degree cancel exactly here rather than in floating point (the sum is of order r^(|beta|/2)), and
-    # printed in Horner form
-    ratios = {(i, j): sympy.Dummy(f"r{i}_{j}") for i, j, _ in _pairs(beta)
-              if central_factors(_pair(i, j, n)) is not None}
-    total = sympy.Integer(0)
+    # R_ij = 1 + r_ij: the sum is a polynomial in the r_ij (each C_ij / (mu_i mu_j)) with integer coefficients,
+    # expanded exactly (its terms of low degree cancel here rather than in floating point: the sum is of order
+    # r^(|beta|/2)) and printed in Horner form (no r^28 to overflow, one multiplication a degree)
+    pairs = [(i, j) for i, j, _ in _pairs(beta) if central_factors(_pair(i, j, n)) is not None]
+    total: Dict[Exponents, int] = {}
     for g in _below(beta):
-        term = sympy.Integer((-1) ** (sum(beta) - sum(g)))
+        sign = (-1) ** (sum(beta) - sum(g))
+        scale = 1
         for b, e in zip(beta, g):
-            term *= comb(b, e)
-        for (i, j, power) in _pairs(g):
-            if (i, j) in ratios:
-                term *= (1 + ratios[i, j]) ** power
-        total += term
-    expanded = sympy.expand(total)
-    if ratios and expanded != 0:       # Horner form: no r^28 to overflow, one multiplication a degree
-        expanded = sympy.horner(expanded, *ratios.values())
-    value = expanded.xreplace({r: symbol(_pair(i, j, n)) / (symbol(_unit(i, n)) * symbol(_unit(j, n)))
-                                          for (i, j), r in ratios.items()})
+            scale *= comb(b, e)
+        powers = {(i, j): power for i, j, power in _pairs(g)}
+        term = {(0,) * len(pairs): sign * scale}
+        for k, pair in enumerate(pairs):
+            term = _times_binomial(term, k, powers.get(pair, 0))
+        for exponents, c in term.items():
+            total[exponents] = total.get(exponents, 0) + c
+    ratios = [symbol(_pair(i, j, n)) / (symbol(_unit(i, n)) * symbol(_unit(j, n))) for i, j in pairs]
+    value = _horner({e: c for e, c in total.items() if c}, ratios)
     for i, e in enumerate(beta):
         if e:
             value *= symbol(_unit(i, n)) ** e
+    return value
+
+
+def _times_binomial(poly: Dict[Exponents, int], k: int, power: int) -> Dict[Exponents, int]:
+    """poly * (1 + r_k)^power, polynomials as {exponents: integer}."""
+    if not power:
+        return poly
+    out: Dict[Exponents, int] = {}
+    for exponents, c in poly.items():
+        for a in range(power + 1):
+            shifted = exponents[:k] + (exponents[k] + a,) + exponents[k + 1:]
+            out[shifted] = out.get(shifted, 0) + c * comb(power, a)
+    return out
+
+
+def _horner(poly: Dict[Exponents, int], variables) -> sympy.Expr:
+    """A polynomial {exponents: integer} in `variables` in Horner form, first variable outermost."""
+    if not variables:
+        return sympy.Integer(sum(poly.values()))
+    by_power: Dict[int, Dict[Exponents, int]] = {}
+    for exponents, c in poly.items():
+        by_power.setdefault(exponents[0], {})[exponents[1:]] = c
+    value = sympy.Integer(0)
+    top = max(by_power, default=0)
+    for power in range(top, -1, -1):
+        value = value * variables[0] + (_horner(by_power[power], variables[1:]) if power in by_power else 0)
     return value
 
 
