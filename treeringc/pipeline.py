@@ -143,9 +143,11 @@ def plan_closure(state: Compilation) -> Compilation:
     if (sde_growth_witness(state.sde) if state.exact else growth_witness(state.lifted)) is None:
         return replace(state, closes_exactly=True)
     if state.exact:
-        raise SpecError(closure.location, "an approximate closure is not available with `discretise: exact`",
-                        "the closed moment ODE is nonlinear, which the exact step (a matrix exponential) "
-                        "cannot integrate; use discretise: euler-maruyama")
+        raise SpecError(closure.location, "an approximate closure is not available with `discretise: exact`: "
+                        "the closed moment ODE is nonlinear (products of moments; ratios under log-normal), so its "
+                        "flow over dt is no matrix exponential, and a numerical integrator of it (RK4 with substeps) "
+                        "is not built", "use discretise: euler-maruyama: the closure then closes the Euler-Maruyama "
+                        "step, and both approximations are labelled")
     if not state.central:
         raise SpecError(closure.location, "an approximate closure works in central coordinates, and this "
                         "compile is in raw coordinates", "central coordinates are the default: drop `central: "
