@@ -133,9 +133,9 @@ inline Dual cos(Dual a) {{ return Dual(std::cos(a.v), -std::sin(a.v) * a.d); }}
 inline Dual sin(Dual a) {{ return Dual(std::sin(a.v), std::cos(a.v) * a.d); }}
 """
 
-# What the run-time coefficients of the inputs may call (tan(delta), sqrt(v), v^1.5, ...), and the division a
-# log-normal closure's derived moments need: this harness's driver adds it only for systems that compute such
-# coefficients or derived moments, so that the others still show they need
+# What the run-time coefficients of the inputs may call (tan(delta), sqrt(v), v^1.5, ...), the division a
+# log-normal closure's derived moments need and the comparisons of an approximate propagate's closure check:
+# this harness's driver adds it only for such systems, so that the others still show they need
 # nothing beyond DUAL_CORE (the other drivers add what their own code needs).
 DUAL_RUNTIME = r"""// what run-time coefficients of the inputs may call (tan(delta), sqrt(v), v^1.5, ...)
 inline Dual operator/(Dual a, Dual b) {{ return Dual(a.v / b.v, (a.d * b.v - a.v * b.d) / (b.v * b.v)); }}
@@ -326,7 +326,7 @@ def prepare_cpp(system, problem: Problem, directory: Path, cxx: str, extra: Sequ
     """Write the C++ target and its driver into `directory`; the command that builds `directory/driver`."""
     write_generated(system, "cpp", directory)
     driver = directory / "driver.cpp"
-    dual_runtime = DUAL_RUNTIME.format() if system.computed_atoms or system.closure_program else ""
+    dual_runtime = DUAL_RUNTIME.format() if system.computed_atoms or system.approximate else ""
     driver.write_text(encoding="utf-8", data=CXX_DRIVER.format(dual_runtime=dual_runtime, name=system.name, steps=problem.steps, batch=problem.batch,
                                         seed=problem.seed))
     return [cxx, *CXX_FLAGS, *extra, "-I", str(directory), str(driver), "-o", str(directory / "driver")]

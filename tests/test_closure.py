@@ -289,6 +289,46 @@ def test_c_and_cpp_check_closure_return_the_moment_and_step(tmp_path):
             ["0", "2", "2"]
 
 
+PROPAGATE_DRIVER_C = """#include <math.h>
+#include <stdio.h>
+#include "logistic.h"
+int main(void)
+{
+    const double good[2] = {0.3, 0.001}, bad[2] = {0.3, -0.5};
+    double traj[4 * 2];
+    long held = logistic_propagate(good, 3, NULL, traj);
+    long broke = logistic_propagate(bad, 3, NULL, traj);
+    printf("%ld %ld %zu %d %d %d\\n", held, broke, LOGISTIC_CLOSURE_ROW(broke), LOGISTIC_CLOSURE_MOMENT(broke),
+           traj[3] < 0, isnan(traj[2 * 2]) && isnan(traj[3 * 2 + 1]));
+    return 0;
+}
+"""
+
+
+def test_c_and_cpp_propagate_return_the_step_and_moment_where_the_closure_broke_down(tmp_path):
+    """From a negative variance the first written row (t = 1) breaks down in C[x^2]: -(1 + 1 + 2 * 1), the rows
+    after it NaN; a start that holds returns 0."""
+    system = system_of(logistic())
+    if h.compiler("cc") is None or h.compiler("c++") is None:
+        pytest.skip("no C or C++ compiler")
+    h.write_generated(system, "c", tmp_path)
+    (tmp_path / "propagate.c").write_text(PROPAGATE_DRIVER_C)
+    c = h.compile_cached([h.compiler("cc"), *h.C_FLAGS, "-I", str(tmp_path), str(tmp_path / "logistic.c"),
+                          str(tmp_path / "propagate.c"), "-o", str(tmp_path / "propagate_c"), "-lm"])
+    h.write_generated(system, "cpp", tmp_path)
+    cxx = (PROPAGATE_DRIVER_C.replace('"logistic.h"', '"logistic.hpp"').replace("#include <math.h>", "#include <cmath>")
+           .replace("#include <stdio.h>", "#include <cstdio>").replace("logistic_propagate", "logistic::propagate")
+           .replace("LOGISTIC_CLOSURE_ROW(broke)", "logistic::closure_row(broke)")
+           .replace("LOGISTIC_CLOSURE_MOMENT(broke)", "logistic::closure_moment(broke)")
+           .replace("isnan(", "std::isnan("))
+    (tmp_path / "propagate.cpp").write_text(cxx)
+    cpp = h.compile_cached([h.compiler("c++"), *h.CXX_FLAGS, "-I", str(tmp_path), str(tmp_path / "propagate.cpp"),
+                            "-o", str(tmp_path / "propagate_cpp")])
+    for program in (c, cpp):
+        assert subprocess.run([str(program)], capture_output=True, text=True, check=True).stdout.split() == \
+            ["0", "-4", "1", "1", "1", "1"]
+
+
 # --- the examples -----------------------------------------------------------------------------------
 
 APPROXIMATE_SPECS = sorted((ROOT / "specs" / "approximate").glob("*.yaml"))

@@ -148,7 +148,10 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "initial_locals": initial_locals,
         "initial_values": initial_values,
         **c_coefficients.coefficient_data(system, printer, scalar == "Scalar"),
-        "uses_math": trig or bool(exponential) or any(s.is_angle for s in system.initial_states)
+        # an approximate system's propagate returns the closure's breakdown (negative codes) besides these
+        "propagate_type": "long" if system.approximate else c_coefficients.coefficient_data(
+            system, printer, False)["step_type"],
+        "uses_math": trig or bool(exponential) or system.approximate or any(s.is_angle for s in system.initial_states)
         or gaussian["uses_math"] or bool(system.constraints),
         "gaussian": gaussian,
         "gaussian_table": c_start_tables.gaussian_table(system, printer) if starts_as_data else None,
