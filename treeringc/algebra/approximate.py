@@ -26,7 +26,7 @@ from __future__ import annotations
 from math import comb
 from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
-from .lognormal import derived_inputs, is_derived, lognormal_expression
+from .lognormal import below, derived_inputs, is_derived, lognormal_expression
 
 Exponents = Tuple[int, ...]
 Expression = Tuple[Tuple[int, Tuple[Exponents, ...]], ...]   # sum of integer * product of C[a]
@@ -164,7 +164,7 @@ class _Cumulants:
         i = next(k for k, e in enumerate(b) if e)
         rest = b[:i] + (b[i] - 1,) + b[i + 1:]
         out: Dict[tuple, int] = {}
-        for g in _below(rest):
+        for g in below(rest):
             if g == rest and not include_last:
                 continue
             a = g[:i] + (g[i] + 1,) + g[i + 1:]
@@ -182,15 +182,6 @@ class _Cumulants:
                     key = tuple(sorted(ka + kb))
                     out[key] = out.get(key, 0) + scale * ca * cb
         return {k: c for k, c in out.items() if c}
-
-
-def _below(bound):
-    if not bound:
-        yield ()
-        return
-    for e in range(bound[0] + 1):
-        for rest in _below(bound[1:]):
-            yield (e,) + rest
 
 
 # --- what the positive-state closures would need -------------------------------------------------------

@@ -91,7 +91,7 @@ def derived_value(key: Exponents, central_factors, symbol: Callable[[Exponents],
     # r^(|beta|/2)) and printed in Horner form (no r^28 to overflow, one multiplication a degree)
     pairs = [(i, j) for i, j, _ in _pairs(beta) if central_factors(_pair(i, j, n)) is not None]
     total: Dict[Exponents, int] = {}
-    for g in _below(beta):
+    for g in below(beta):
         sign = (-1) ** (sum(beta) - sum(g))
         scale = 1
         for b, e in zip(beta, g):
@@ -141,10 +141,11 @@ def lognormal_expression(beta: Exponents) -> Tuple[Tuple[int, Tuple[Exponents, .
     return ((1, (derived_key(beta),)),)
 
 
-def _below(bound: Exponents):
+def below(bound: Exponents):
+    """Every exponent tuple g <= bound (componentwise), the last index fastest."""
     if not bound:
         yield ()
         return
     for e in range(bound[0] + 1):
-        for rest in _below(bound[1:]):
+        for rest in below(bound[1:]):
             yield (e,) + rest
