@@ -123,6 +123,9 @@ def test_python_jax_casadi_c_and_cpp_agree_on_the_log_normal_step(tmp_path):
             pytest.skip(f"no {kind}")
         out = h.run(build(system, problem, tmp_path / kind.replace("+", "p"), h.compiler(kind)), problem)
         assert np.allclose(out["propagate"], expected, rtol=1e-12, atol=1e-15), kind
+        batch = module.step(np.tile(m0, (2, 1)))          # step_batch reads the derived moments too
+        assert np.allclose(out["batch"], batch, rtol=1e-12, atol=1e-15), kind
+        assert np.allclose(out["batch_inplace"], batch, rtol=1e-12, atol=1e-15), kind
 
 
 def test_jax_gradients_flow_through_the_derived_moments(tmp_path):
