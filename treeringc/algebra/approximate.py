@@ -89,9 +89,17 @@ class ClosureRule:
         items = [(e, x) for e, x in self._cache.items() if x is not None]
         return tuple(sorted(items, key=lambda item: (sum(item[0]), tuple(-v for v in item[0]))))
 
-    def derived_inputs(self, factor: Exponents) -> Optional[Tuple[Exponents, ...]]:
-        """The basis entries a derived moment (a factor LN[x^b] of a closed product) reads; None for a moment."""
-        return derived_inputs(factor, self.central_factors) if is_derived(factor) else None
+    @property
+    def derives(self) -> bool:
+        """Whether closed products may hold derived moments (log-normal), which are no basis entries."""
+        return self.method == "lognormal"
+
+    def basis_factors(self, factors: Tuple[Exponents, ...]) -> List[Exponents]:
+        """A term's factors as basis entries: a derived moment stands for the entries its value reads."""
+        out: List[Exponents] = []
+        for f in factors:
+            out += derived_inputs(f, self.central_factors) if is_derived(f) else (f,)
+        return out
 
     @property
     def derived(self) -> Tuple[Exponents, ...]:

@@ -240,6 +240,8 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     atom_end, runtime_start, runtime_slots = shape.atom_end, shape.runtime_start, shape.runtime_slots
     closure = shape.closure or (lambda exponents: ())
     approximate = shape.approximate
+    # a closure with derived moments (log-normal): a term's factors as the basis entries they read
+    derives = approximate.basis_factors if approximate is not None and approximate.derives else None
     parametric = any(moments.parametric)
     started = time.monotonic() if started is None else started
     position = 0
@@ -341,7 +343,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             # One sign throughout: no cancellation, significant unless exactly 0 (mantissa 0).
             kept = [(key, v) for key, (v, mag, _) in folded.items()
                     if (v[1] != 0 if mag is None else folder.significant(v, mag))]
-            new = {f for (_, fs, _), _ in kept for f in _basis_factors(fs, approximate) if f not in index}
+            new = {f for (_, fs, _), _ in kept for f in (fs if derives is None else derives(fs)) if f not in index}
             new = sorted(new | {c for f in new for c in closure(f) if c not in index}, key=_graded)
             for factor in new:
                 index[factor] = len(basis)
@@ -374,12 +376,6 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                       shape.coordinates, approximate.closed if approximate is not None else (), tuple(derived))
 
 
-def _basis_factors(fs, approximate):
-    """A term's factors as basis entries: a derived moment of a closure stands for the entries it reads."""
-    for f in fs:
-        found = approximate.derived_inputs(f) if approximate is not None else None
-        yield from (f,) if found is None else found
-
 
 def _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, folder):
     """A term's (key, value, magnitude) with its closed factors replaced by the closure's products."""
@@ -389,6 +385,9 @@ def _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, fold
     prec, rnd = folder.prec, folder.rounding
     out = []
     for multiplier, kept in replaced:      # integers (algebra/approximate.py)
+        if multiplier == 1:
+            out.append(((atoms, kept, runtime), value, magnitude))
+            continue
         scale = libmp.from_int(multiplier)
         out.append(((atoms, kept, runtime), libmp.mpf_mul(value, scale, prec, rnd),
                     libmp.mpf_mul(magnitude, libmp.mpf_abs(scale, prec, rnd), prec, rnd)))
