@@ -5,8 +5,10 @@ Takes the method and order of the spec's `ClosureDef`, the requested moments (ne
 algebra (which splits a central moment into independent factors, or finds it structurally zero); gives a
 `ClosureRule`, which TreeRing (treeringc/algebra/treering.py, `Shape.approximate`) asks for each product of
 moment factors of a term: either None (every factor is kept, or joins the basis as in an exact completion),
-or the sum of products of kept factors that replaces it. Every rule is polynomial in the kept central moments,
-so the closed step is still a sum of coefficient * product of moments, which every printer renders as today.
+or the sum of products of kept factors that replaces it. The zero and normal rules are polynomial in the kept
+central moments, so the closed step is still a sum of coefficient * product of moments, which every printer
+renders as today; the log-normal rule's factor is a derived moment (below), which `basis_factors` turns into
+the basis entries it reads.
 
 - zero (central-moment neglect): C[beta] = 0 for |beta| > K.
 - normal (cumulant neglect, MomentClosure.jl's "normal" at order K): every joint cumulant of order > K is 0,
@@ -16,8 +18,8 @@ so the closed step is still a sum of coefficient * product of moments, which eve
   Isserlis' theorem from the covariance (C[x^4] = 3 C[x^2]^2, odd orders 0).
 - lognormal, gamma: their closed moments are rational functions of the kept ones (ratios E[x^2]/E[x]^2),
   which a polynomial step cannot hold. The log-normal closure (algebra/lognormal.py) replaces a closed moment
-  by a derived moment (computed at run time from the means and covariances by the IR's closure
-  program: its central moment C_LN[x^b] of the means and covariances); gamma is refused (treeringc/pipeline.py says why).
+  by a derived moment, the log-normal law's central moment C_LN[x^b] of the current means and covariances,
+  computed at run time by the IR's closure program; gamma is refused (treeringc/pipeline.py says why).
 
 The rule is a cache over the exponent tuples it has seen, so that `closed` lists what the completion closed.
 """
