@@ -5,8 +5,10 @@ Takes the method and order of the spec's `ClosureDef`, the requested moments (ne
 algebra (which splits a central moment into independent factors, or finds it structurally zero); gives a
 `ClosureRule`, which TreeRing (treeringc/algebra/treering.py, `Shape.approximate`) asks for each product of
 moment factors of a term: either None (every factor is kept, or joins the basis as in an exact completion),
-or the sum of products of kept factors that replaces it. Every rule is polynomial in the kept central moments,
-so the closed step is still a sum of coefficient * product of moments, which every printer renders as today.
+or the sum of products of kept factors that replaces it. The zero and normal rules are polynomial in the kept
+central moments, so the closed step is still a sum of coefficient * product of moments, which every printer
+renders as today; the log-normal rule's factor is a derived moment (below), which `basis_factors` turns into
+the basis entries it reads.
 
 - zero (central-moment neglect): C[beta] = 0 for |beta| > K.
 - normal (cumulant neglect, MomentClosure.jl's "normal" at order K): every joint cumulant of order > K is 0,
@@ -15,7 +17,9 @@ so the closed step is still a sum of coefficient * product of moments, which eve
   moment-cumulant recursion, in integers). At K = 2 this is
   Isserlis' theorem from the covariance (C[x^4] = 3 C[x^2]^2, odd orders 0).
 - lognormal, gamma: their closed moments are rational functions of the kept ones (ratios E[x^2]/E[x]^2),
-  which a polynomial step cannot hold; they are refused (treeringc/pipeline.py says why).
+  which a polynomial step cannot hold. The log-normal closure (algebra/lognormal.py) replaces a closed moment
+  by a derived moment, the log-normal law's central moment C_LN[x^b] of the current means and covariances,
+  computed at run time by the IR's closure program; gamma is refused (treeringc/pipeline.py says why).
 
 The rule is a cache over the exponent tuples it has seen, so that `closed` lists what the completion closed.
 """
@@ -24,9 +28,13 @@ from __future__ import annotations
 from math import comb
 from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
+from .lognormal import below, derived_inputs, is_derived, lognormal_expression
+
 Exponents = Tuple[int, ...]
 Expression = Tuple[Tuple[int, Tuple[Exponents, ...]], ...]   # sum of integer * product of C[a]
 POLYNOMIAL_METHODS = ("zero", "normal")
+BUILT_METHODS = POLYNOMIAL_METHODS + ("lognormal",)      # gamma: not built
+POSITIVE_METHODS = ("lognormal", "gamma")                # they assume positive states
 
 
 class ClosureRule:
@@ -34,8 +42,8 @@ class ClosureRule:
 
     def __init__(self, method: str, order: int, requested: Iterable[Exponents],
                  central_factors: Callable[[Exponents], Optional[Tuple[Exponents, ...]]]):
-        if method not in POLYNOMIAL_METHODS:
-            raise ValueError(f"closure method {method!r} is not polynomial")
+        if method not in BUILT_METHODS:
+            raise ValueError(f"closure method {method!r} is not built")
         self.method, self.order = method, order
         self.requested = frozenset(requested)
         self.central_factors = central_factors
@@ -83,9 +91,29 @@ class ClosureRule:
         items = [(e, x) for e, x in self._cache.items() if x is not None]
         return tuple(sorted(items, key=lambda item: (sum(item[0]), tuple(-v for v in item[0]))))
 
+    @property
+    def derives(self) -> bool:
+        """Whether closed products may hold derived moments (log-normal), which are no basis entries."""
+        return self.method == "lognormal"
+
+    def basis_factors(self, factors: Tuple[Exponents, ...]) -> List[Exponents]:
+        """A term's factors as basis entries: a derived moment stands for the entries its value reads."""
+        out: List[Exponents] = []
+        for f in factors:
+            out += derived_inputs(f, self.central_factors) if is_derived(f) else (f,)
+        return out
+
+    @property
+    def derived(self) -> Tuple[Exponents, ...]:
+        """Every derived moment the closed expressions read, in graded order."""
+        found = {f for _, x in self.closed for _, factors in x for f in factors if is_derived(f)}
+        return tuple(sorted(found, key=lambda key: (sum(key[1:]), tuple(-v for v in key[1:]))))
+
     def _derive(self, beta: Exponents) -> Expression:
         if self.method == "zero":
             return ()
+        if self.method == "lognormal":
+            return lognormal_expression(beta)
         merged: Dict[tuple, int] = {}
         for product, c in self._cumulants.moment(beta).items():
             kept: List[Exponents] = []
@@ -146,7 +174,7 @@ class _Cumulants:
         i = next(k for k, e in enumerate(b) if e)
         rest = b[:i] + (b[i] - 1,) + b[i + 1:]
         out: Dict[tuple, int] = {}
-        for g in _below(rest):
+        for g in below(rest):
             if g == rest and not include_last:
                 continue
             a = g[:i] + (g[i] + 1,) + g[i + 1:]
@@ -164,15 +192,6 @@ class _Cumulants:
                     key = tuple(sorted(ka + kb))
                     out[key] = out.get(key, 0) + scale * ca * cb
         return {k: c for k, c in out.items() if c}
-
-
-def _below(bound):
-    if not bound:
-        yield ()
-        return
-    for e in range(bound[0] + 1):
-        for rest in _below(bound[1:]):
-            yield (e,) + rest
 
 
 # --- what the positive-state closures would need -------------------------------------------------------

@@ -52,6 +52,9 @@ class Completion:
     coordinates: str = "raw"              # "central": order-1 entries are means, the others central moments
     # an approximate closure (algebra/approximate.py): (exponents, expression) of each central moment closed
     closed: Tuple[Tuple[Tuple[int, ...], tuple], ...] = ()
+    # the derived moments the closed terms read (algebra/lognormal.py keys): factor index len(basis) + j of a
+    # term is derived moment j, computed from the moments before each step (the IR's closure program)
+    derived: Tuple[Tuple[int, ...], ...] = ()
 
 
 def moment_name(exponents: Tuple[int, ...], names: Tuple[str, ...]) -> str:
@@ -237,6 +240,8 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     atom_end, runtime_start, runtime_slots = shape.atom_end, shape.runtime_start, shape.runtime_slots
     closure = shape.closure or (lambda exponents: ())
     approximate = shape.approximate
+    # a closure with derived moments (log-normal): a term's factors as the basis entries they read
+    derives = approximate.basis_factors if approximate is not None and approximate.derives else None
     parametric = any(moments.parametric)
     started = time.monotonic() if started is None else started
     position = 0
@@ -278,6 +283,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     used_disturbance: Dict[Tuple[int, ...], mpmath.mpf] = {}
     factor_indices: Dict[tuple, Tuple[int, ...]] = {}                # factor key -> sorted basis indices
     raw_disturbance: Dict[Tuple[int, ...], Optional[tuple]] = {}   # None: the moment is 0
+    derived: Dict[Tuple[int, ...], int] = {}     # derived moment -> j; its factor index is -1 - j until the end
     with mpmath.workdps(50):
         folder = _Folder(constants)
         prec, rnd = folder.prec, folder.rounding
@@ -337,7 +343,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             # One sign throughout: no cancellation, significant unless exactly 0 (mantissa 0).
             kept = [(key, v) for key, (v, mag, _) in folded.items()
                     if (v[1] != 0 if mag is None else folder.significant(v, mag))]
-            new = {f for (_, fs, _), _ in kept for f in fs if f not in index}
+            new = {f for (_, fs, _), _ in kept for f in (fs if derives is None else derives(fs)) if f not in index}
             new = sorted(new | {c for f in new for c in closure(f) if c not in index}, key=_graded)
             for factor in new:
                 index[factor] = len(basis)
@@ -351,7 +357,8 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             for (inputs, fs, runtime), v in kept:
                 indices = factor_indices.get(fs)
                 if indices is None:
-                    indices = factor_indices[fs] = tuple(sorted(index[f] for f in fs))
+                    indices = factor_indices[fs] = tuple(sorted(index[f] if f in index else
+                                                                -1 - derived.setdefault(f, len(derived)) for f in fs))
                 terms.append(Term(make_mpf(v), inputs, indices, runtime))
             terms.sort(key=lambda t: (t.input_powers, t.runtime_moments, t.factors) if parametric
                        else (t.input_powers, t.factors))
@@ -361,8 +368,13 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 progress(position, len(basis))
             _check_budget(system, basis, parents, budget, started, degree, early=True)
     used = tuple(sorted(((w, v) for w, v in used_disturbance.items() if v and any(w)), key=lambda item: item[0]))
+    if derived:
+        updates = [tuple(Term(t.coefficient, t.input_powers, tuple(sorted(len(basis) - 1 - k if k < 0 else k
+                                                                        for k in t.factors)), t.runtime_moments)
+                         for t in terms) for terms in updates]
     return Completion(form, tuple(basis), tuple(parents), tuple(updates), used, tuple(moments.runtime),
-                      shape.coordinates, approximate.closed if approximate is not None else ())
+                      shape.coordinates, approximate.closed if approximate is not None else (), tuple(derived))
+
 
 
 def _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, folder):
@@ -373,6 +385,9 @@ def _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, fold
     prec, rnd = folder.prec, folder.rounding
     out = []
     for multiplier, kept in replaced:      # integers (algebra/approximate.py)
+        if multiplier == 1:
+            out.append(((atoms, kept, runtime), value, magnitude))
+            continue
         scale = libmp.from_int(multiplier)
         out.append(((atoms, kept, runtime), libmp.mpf_mul(value, scale, prec, rnd),
                     libmp.mpf_mul(magnitude, libmp.mpf_abs(scale, prec, rnd), prec, rnd)))

@@ -196,6 +196,9 @@ class ClosureInfo:
     closed: Tuple[Tuple[str, str], ...] = ()
     variances: Tuple[int, ...] = ()
     truncations: Tuple[str, ...] = ()      # Taylor truncations of random angle increments (algebra/taylor.py)
+    # a closure that is no polynomial (log-normal): (name, formula) of each derived moment the step reads,
+    # computed before every step by MomentSystem.closure_program
+    derived: Tuple[Tuple[str, str], ...] = ()
 
     @property
     def approximate(self) -> bool:
@@ -213,7 +216,9 @@ class ClosureInfo:
 
 
 DESCRIPTIONS = {"zero": "central moments above the order are 0",
-                "normal": "cumulants above the order are 0; at order 2, Isserlis from the covariance"}
+                "normal": "cumulants above the order are 0; at order 2, Isserlis from the covariance",
+                "lognormal": "the central moments of the log-normal law of the current means and covariances, "
+                             "C_LN[x^b], computed before each step"}
 
 
 @dataclass(frozen=True)
@@ -274,6 +279,11 @@ class MomentSystem:
     exponential: Optional[RuntimeExponential] = None
     # the spec's `closure:` (None: exact, no setting); approximate when `closure.approximate`
     closure: Optional[ClosureInfo] = None
+    # A closure whose closed moments are no polynomial of the kept ones (log-normal): the derived moments, each
+    # computed before every step from the current moments by `closure_program` (inputs m<k>: basis entry k;
+    # outputs z<j>: derived moment j), and read by the step's terms as factor index n_moments + j.
+    derived_moments: Tuple[str, ...] = ()
+    closure_program: RuntimeProgram = EMPTY
 
     @property
     def approximate(self) -> bool:
@@ -314,7 +324,8 @@ class MomentSystem:
         for term in terms:
             factors = [a.text if p == 1 else f"{a.text}^{p}"
                        for a, p in zip(self.input_atoms, term.input_powers) if p]
-            factors += [self.moments[i] if self.central else f"E[{self.moments[i]}]" for i in term.factors]
+            names = self.moments + self.derived_moments       # a derived moment of a closure after the basis
+            factors += [names[i] if self.central else f"E[{names[i]}]" for i in term.factors]
             magnitude = abs(term.coefficient)
             if magnitude != 1.0 or not factors:
                 factors.insert(0, _number_text(magnitude))
