@@ -181,14 +181,19 @@ def test_a_high_degree_constraint_stops_at_the_budget():
     assert took < 8
 
 
-SLOW_EXPONENTIAL = """
+HEAVY_EXPONENTIAL = """
 import sys
+import numpy as np
 from treeringc.algebra import generator
 original = generator._square
-def announce(*args):
+def heavy(matrix, what, location):
+    # The first squaring is handed a matrix of its shape with 2^16-bit entries: the whole product then runs for
+    # many seconds on any machine (one numpy call over object arrays would run all of it in C, where Python
+    # runs no signal handler), one row entry for milliseconds. Whatever the machine, SIGTERM arrives inside it.
     print("blocked", flush=True)
-    return original(*args)
-generator._square = announce
+    original(np.full(matrix.shape, (1 << 65536) - 1, dtype=object), what, location)
+    return original(matrix, what, location)
+generator._square = heavy
 from treeringc import cli
 print("ready", flush=True)
 sys.exit(cli.run(sys.argv[1:]))
@@ -197,12 +202,12 @@ sys.exit(cli.run(sys.argv[1:]))
 
 def test_sigterm_during_the_exact_sde_exponential_acts_within_seconds(tmp_path):
     """The squarings of the exponential were one numpy product of object matrices: a C call of minutes, in
-    which Python runs no signal handler. A row at a time, SIGTERM acts at once."""
+    which Python runs no signal handler. A row at a time, SIGTERM acts at once. (dt = 20 makes the exponential
+    of the car's small moment ODE take squarings; the hook makes the first one long, not the compile.)"""
     spec = tmp_path / "car.yaml"
-    spec.write_text((ROOT / "specs" / "car_sde.yaml").read_text().replace("moments: [x, y, x*y, x^2, y^2]",
-                                                                          "moments: [x^8, y^8]"))
+    spec.write_text((ROOT / "specs" / "car_sde.yaml").read_text().replace("dt: 0.1", "dt: 20"))
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    process = subprocess.Popen([sys.executable, "-c", SLOW_EXPONENTIAL, "compile", str(spec), "-o",
+    process = subprocess.Popen([sys.executable, "-c", HEAVY_EXPONENTIAL, "compile", str(spec), "-o",
                                 str(tmp_path / "out"), "--max-seconds", "600"], env=env, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     try:
@@ -213,7 +218,7 @@ def test_sigterm_during_the_exact_sde_exponential_acts_within_seconds(tmp_path):
         assert process.poll() is None, "the compile ended before the exponential"
         sent = time.monotonic()
         process.send_signal(signal.SIGTERM)
-        _, stderr = process.communicate(timeout=60)
+        _, stderr = process.communicate(timeout=120)
         took = time.monotonic() - sent
     finally:
         if process.poll() is None:
