@@ -74,7 +74,7 @@ int main(void)
     double sink = 0;
     for (k = 0; k < {rows} * NM; ++k) traj[k] = given_traj[k];
     for (k = 0; k < {discs} * 3; ++k) args[k] = given_args[k];
-    for (method = 0; method <= 5; ++method) {{
+{given}    for (method = 0; method <= 5; ++method) {{
         double best = 1e30;
         if (method == 1 || method == 2) continue;   /* vp, gauss: not bounds for every law */
         for (k = 0; k < {trials}; ++k) {{
@@ -102,6 +102,37 @@ int main(void)
     fprintf(stderr, "%g\n", sink);
     return 0;
 }}
+"""
+
+# the order-4 module only: each bound from given moments of g (E[g], Var[g], mu_3, mu_4, formed once beforehand)
+GIVEN = r"""
+    {{
+    static double given[{rows} * {discs} * 4];
+    /* the bound from given moments of g (E[g], Var[g], mu_3, mu_4), apart from forming them from m */
+    for (t = 0; t < {rows}; ++t)
+        for (j = 0; j < {discs}; ++j)
+            {name}_constraint_central_moments_disc(traj + t * NM, args + 3 * j, given + 4 * ({discs} * t + j));
+    for (method = 0; method <= 5; ++method) {{
+        double best = 1e30;
+        if (method == 1 || method == 2) continue;
+        for (k = 0; k < {trials}; ++k) {{
+            const double start = now();
+            double elapsed;
+            int again;
+            for (again = 0; again < 20; ++again) {{   /* 20 passes: a trial well above the clock's resolution */
+                const double *g = given;
+                if (method == 0)
+                    for (j = 0; j < {rows} * {discs}; ++j, g += 4) sink += {name}_chance_bound(g[0], g[1], method);
+                else
+                    for (j = 0; j < {rows} * {discs}; ++j, g += 4)
+                        sink += {name}_chance_bound4(g[0], g[1], g[2], g[3], method);
+            }}
+            elapsed = now() - start;
+            if (elapsed < best) best = elapsed;
+        }}
+        printf("given%d %.9f\n", method, best / (20.0 * {rows} * {discs}));
+    }}
+    }}
 """
 
 
@@ -203,7 +234,9 @@ def c_cost(system, system2, trajectory, discs, inputs, args, work: Path, label: 
         driver = DRIVER.format(name=name, macro=name.upper(), rows=module_trajectory.shape[0], discs=len(arg_rows),
                                traj=", ".join(repr(float(v)) for v in module_trajectory.ravel()),
                                args=", ".join(repr(float(v)) for v in arg_rows.ravel()), trials=args.trials,
-                               inputs=input_text)
+                               inputs=input_text,
+                               given=GIVEN.format(name=name, rows=module_trajectory.shape[0], discs=len(arg_rows),
+                                                  trials=args.trials) if tag == "order4" else "")
         if inputs is not None:
             driver = driver.replace("int main(void)\n{", "static const double u[] = {"
                                     + ", ".join(repr(float(v)) for v in inputs[0]) + "};\n\nint main(void)\n{", 1)
@@ -264,8 +297,12 @@ def main() -> None:
         parts = [f"{names[k]} {cost[('order4', str(k))] * 1e9:.1f} ns ({cost[('order4', str(k))] / base:.2f}x)"
                  for k in (0, 3, 4, 5)]
         step4, step2 = cost[("order4", "step")], cost[("order2", "step")]
-        print(f"  {r['label']}: " + ", ".join(parts)
+        print(f"  {r['label']}: whole call " + ", ".join(parts)
               + f"; step {step2 * 1e6:.2f} us -> {step4 * 1e6:.2f} us ({step4 / step2:.1f}x)")
+        base = cost[("order4", "given0")]
+        parts = [f"{names[k]} {cost[('order4', f'given{k}')] * 1e9:.1f} ns ({cost[('order4', f'given{k}')] / base:.2f}x)"
+                 for k in (0, 3, 4, 5)]
+        print(f"  {r['label']}: from given moments of g (NAME_chance_bound / NAME_chance_bound4) " + ", ".join(parts))
     failures = sum(sum(r["sound"].values()) for r in results)
     print("soundness: " + ("every bound >= frequency - 4 SE everywhere" if not failures
                            else f"{failures} (step, disc, method) triples BELOW the frequency"))

@@ -192,6 +192,33 @@ def test_bounds_against_independent_references(tiny):
         assert markov == pytest.approx(min(markov4_grid(mean, var, third, fourth), cantelli), rel=1e-6)
 
 
+def test_moment4_dominates_markov4_and_holds_on_two_points(tiny):
+    """`best` evaluates markov4 only where moment4 falls back, because moment4 <= markov4 (docs/risk-bounds.md):
+    checked on random laws of 2 to 6 atoms (two atoms: the moment matrix is singular, the canonical law
+    degenerates, and moment4 must still be >= the law's own P(g > 0))."""
+    bound = tiny[True].risk_bound
+    rng = np.random.default_rng(26)
+    checked = 0
+    while checked < 400:
+        k = rng.integers(2, 7)
+        x = rng.normal(-2, 1.5, k) * 10.0 ** rng.uniform(-2, 2)
+        x[0] = abs(x[0])
+        w = rng.dirichlet(np.ones(k))
+        if not w @ x < 0:
+            continue
+        mean, var, third, fourth = central_of(x, w)
+        truth = w @ (x > 0)
+        got = {m: float(bound(mean, var, m, third, fourth)) for m in ORDER4}
+        cantelli = float(bound(mean, var, "cantelli"))
+        assert got["moment4"] >= truth - 1e-9, (x, w, got)
+        assert got["moment4"] <= got["markov4"] * (1 + 1e-9) + 1e-15, (x, w, got)
+        assert got["best"] == pytest.approx(min(got["moment4"], got["markov4"], cantelli), rel=1e-9, abs=1e-15)
+        checked += 1
+    # the law on {-2, 1} (P(1) = 1/3): G at the second atom is 0, the mass there is 1/3 all the same
+    for method in ("moment4", "best"):
+        assert float(bound(-1.0, 2.0, method, 2.0, 6.0)) == pytest.approx(1 / 3, rel=1e-12)
+
+
 def test_inconsistent_moments_are_refused_and_results_stay_probabilities(tiny):
     bound = tiny[True].risk_bound
     for method in ORDER4:
