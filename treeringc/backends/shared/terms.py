@@ -215,9 +215,13 @@ def constraint_data(system, printer) -> list:
         lines, read = lines_of(outputs)
         higher = None
         if constraint.order == 4:    # E[g]..E[g^4] (raw) or E[g], Var[g], mu_3, mu_4 (central): one program
-            every, _ = lines_of(outputs + [("g_third", total(constraint.higher[0])),
-                                           ("g_fourth", total(constraint.higher[1]))])
-            higher = {"moments": every_moment, "temporaries": every[:-4], "values": [text for _, text in every[-4:]]}
+            parts = {target: _partial_sums(target, total(terms))
+                     for target, terms in (("g_third", constraint.higher[0]), ("g_fourth", constraint.higher[1]))}
+            every, _ = lines_of(outputs + [part for target in parts for part in parts[target]])
+            split = len(every) - sum(len(p) for p in parts.values())
+            higher = {"moments": every_moment, "temporaries": every[:split - 2] + every[split:],
+                      "values": [every[split - 2][1], every[split - 1][1]]
+                      + [" + ".join(name for name, _ in parts[target]) for target in parts]}
         text = comment_lines(constraint.condition)
         out.append({
             "name": constraint.name,
@@ -236,6 +240,21 @@ def constraint_data(system, printer) -> list:
             "higher": higher,
         })
     return out
+
+
+# terms per partial sum of E[g^3], E[g^4]: a sum of a hundred terms is a chain of a hundred dependent additions
+# (C may not reassociate them), which cost the order-4 disc of the double integrator 3x its arithmetic
+PARTIAL_SUM = 12
+
+
+def _partial_sums(target: str, expression) -> list:
+    """`expression`, a sum, as (target_k, partial sum) pairs of at most PARTIAL_SUM terms each, in SymPy's order:
+    independent chains that the processor overlaps; their sum is the value."""
+    import sympy
+
+    terms = list(sympy.Add.make_args(expression))
+    return [(f"{target}_{k}", sympy.Add(*terms[start:start + PARTIAL_SUM]))
+            for k, start in enumerate(range(0, len(terms), PARTIAL_SUM))]
 
 
 def _keep_differences(outputs):
