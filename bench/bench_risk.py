@@ -210,7 +210,7 @@ def run_system(label, spec_name, x, y, central, args, work: Path, rng):
             "coordinates": system.coordinates, "compile": compile_seconds, "sound": sound, "pairs": frequency.size,
             "small": int(small.sum()), "ratios": ratios, "lp": (len(candidates) and min(args.lp_cases,
                                                                                          len(candidates)), lp_worst,
-                                                                   lp_seconds), "cost": cost}
+                                                                   lp_seconds), "cost": cost, "module": module}
 
 
 def c_cost(system, system2, trajectory, discs, inputs, args, work: Path, label: str):
@@ -249,6 +249,21 @@ def c_cost(system, system2, trajectory, discs, inputs, args, work: Path, label: 
                 key, value = line.split()
                 out[(tag, key)] = float(value)
     return out
+
+
+def gaussian_reference(module) -> None:
+    """What four moments can do at best for a normal g at a given true risk: the sharp moment bound (moment4 of
+    the moments of N(-k, 1), third 0 and fourth 3) against Cantelli's 1 / (1 + k^2), k = the normal quantile.
+    Beside no true law: the analytic reference for the tightness medians above."""
+    from statistics import NormalDist
+
+    print("normal g, the bound from its exact first four moments (the sharpest any method of order 4 can give):")
+    print(f"  {'true risk':>10s} {'k sigma':>8s} {'cantelli':>9s} {'best':>9s} {'best/C':>7s}")
+    for risk in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6):
+        k = -NormalDist().inv_cdf(risk)
+        cantelli = float(module.risk_bound(-k, 1.0, "cantelli"))
+        best = float(module.risk_bound(-k, 1.0, "best", 0.0, 3.0))
+        print(f"  {risk:10.0e} {k:8.2f} {cantelli:9.4f} {best:9.5f} {best / cantelli:7.3f}")
 
 
 def main() -> None:
@@ -303,6 +318,8 @@ def main() -> None:
         parts = [f"{names[k]} {cost[('order4', f'given{k}')] * 1e9:.1f} ns ({cost[('order4', f'given{k}')] / base:.2f}x)"
                  for k in (0, 3, 4, 5)]
         print(f"  {r['label']}: from given moments of g (NAME_chance_bound / NAME_chance_bound4) " + ", ".join(parts))
+    if results:
+        gaussian_reference(results[0]["module"])
     failures = sum(sum(r["sound"].values()) for r in results)
     print("soundness: " + ("every bound >= frequency - 4 SE everywhere" if not failures
                            else f"{failures} (step, disc, method) triples BELOW the frequency"))

@@ -41,11 +41,16 @@ class Car:
         return self.step_length / self.max_turn
 
 
-def load_car(spec_path: Union[str, Path] = SPEC, generated_dir: Optional[Union[str, Path]] = None) -> Car:
-    """Compile `spec_path` to Python with treeringc, import it and read the planner's constants."""
+def load_car(spec_path: Union[str, Path] = SPEC, generated_dir: Optional[Union[str, Path]] = None,
+             max_seconds: Optional[float] = None) -> Car:
+    """Compile `spec_path` to Python with treeringc (within `max_seconds`, default the compiler's budget),
+    import it and read the planner's constants."""
+    from treeringc.options import Budget, Options
+
     spec = treeringc.load_spec(str(spec_path))
     constants = {name: float(value) for name, value in spec.constants}
-    (generated,) = treeringc.render(treeringc.build_system(spec), "python")
+    options = Options(budget=Budget(max_seconds=max_seconds)) if max_seconds is not None else Options()
+    (generated,) = treeringc.render(treeringc.build_system(spec, options), "python")
     directory = Path(generated_dir) if generated_dir is not None else HERE / "generated"
     directory.mkdir(parents=True, exist_ok=True)
     write_files(plan_files([generated], str(directory)))

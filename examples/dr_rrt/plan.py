@@ -1,6 +1,7 @@
 """Plan with the DR-RRT in the documented scene, compare with the fixed-allocation rule, draw the trees.
 
     python examples/dr_rrt/plan.py --epsilon 0.1 --seed 0 --plot tree.png
+    python examples/dr_rrt/plan.py --scene discs --risk best --epsilon 0.1 --seed 0
 
 Needs treeringc (the car's moment propagator is generated from car.yaml at start-up) and, for --plot,
 matplotlib (the [plot] extra).
@@ -38,18 +39,29 @@ def main(argv=None) -> int:
     parser.add_argument("--scene", choices=("walls", "discs"), default="walls",
                         help="walls: the documented polygons (half-space bounds); discs: round obstacles bounded "
                              "through the polynomial constraint of car_discs.yaml (implies --no-compare)")
+    parser.add_argument("--risk", choices=("cantelli", "best"), default="cantelli",
+                        help="best (needs --scene discs): plan the car of car_discs4.yaml, whose disc "
+                             "constraint has order 4, twice on the same samples, with Cantelli and with the least of "
+                             "Cantelli and the order-4 moment bounds, and check each plan by Monte Carlo")
+    parser.add_argument("--monte-carlo", type=int, default=100_000, metavar="N",
+                        help="simulated cars per plan checked with --risk best (default 100000)")
     parser.add_argument("--generated-dir", metavar="DIR", help="where the generated car.py goes "
                         "(default: generated/ next to this script)")
     args = parser.parse_args(argv)
     if not 0.0 < args.epsilon < 1.0:
         parser.error("--epsilon must lie strictly between 0 and 1")
 
+    if args.risk != "cantelli" and args.scene != "discs":
+        parser.error("--risk best needs --scene discs (polygons are bounded by Cantelli's half-spaces)")
     scene = DISC_SCENE if args.scene == "discs" else SCENE
     if args.start_cov is not None:
         cov = np.array(args.start_cov).reshape(3, 3)
         if not np.allclose(cov, cov.T) or np.linalg.eigvalsh(cov).min() < -1e-12:
             parser.error("--start-cov must be a symmetric positive semi-definite 3 x 3 matrix")
         scene = dataclasses.replace(scene, start_cov=tuple(map(tuple, cov)))
+    if args.risk != "cantelli":
+        compare_bounds(args, scene)
+        return 0
     spec = HERE / ("car_discs.yaml" if args.scene == "discs" else "car.yaml")
     car = load_car(spec, generated_dir=args.generated_dir)
     rules = [CantelliRule(args.epsilon)]
@@ -85,6 +97,49 @@ def main(argv=None) -> int:
         draw(car, scene, trees, args.plot, args.epsilon)
         print(f"wrote {args.plot}")
     return 0
+
+
+def compare_bounds(args, scene) -> None:
+    """Cantelli against `args.risk` on the same samples, both on car_discs4.yaml; each plan's collision frequency
+    by Monte Carlo of the un-lifted car (treeringc's simulator of the spec, which knows nothing of moments)."""
+    spec = HERE / "car_discs4.yaml"
+    car = load_car(spec, generated_dir=args.generated_dir, max_seconds=1800)   # minutes on a loaded machine
+    rules = [CantelliRule(args.epsilon), CantelliRule(args.epsilon, method=args.risk)]
+    trees = [plan(car, scene, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
+                  horizon=args.horizon) for rule in rules]
+    print(f"DR-RRT among discs, epsilon {args.epsilon}, seed {args.seed}, {args.iterations} samples, "
+          f"{spec.name} ({len(car.moments.MOMENTS)} moments); Monte Carlo {args.monte_carlo} cars per plan")
+    print(f"  {'rule':26s} {'nodes':>6s} {'rejected':>9s} {'coverage':>9s} {'goal':>5s} {'length':>8s} "
+          f"{'bound':>7s} {'MC P(hit)':>10s} {'seconds':>8s}")
+    for rule, tree in zip(rules, trees):
+        reached = tree.goal_node is not None
+        length = f"{tree.path_length(car):.2f}" if reached else "-"
+        bound = f"{path_risk_cantelli(car, scene, tree, method=rule.method):.4f}" if reached else "-"
+        hit = f"{collision_frequency(spec, scene, tree.path_inputs(), args.monte_carlo, args.seed):.5f}" \
+            if reached else "-"
+        print(f"  {rule.name:26s} {len(tree.nodes):6d} {tree.rejected_for_risk:9d} "
+              f"{100 * coverage(tree, scene):8.1f}% {'yes' if reached else 'no':>5s} {length:>8s} {bound:>7s} "
+              f"{hit:>10s} {tree.seconds:8.1f}")
+    if args.plot:
+        draw(car, scene, trees, args.plot, args.epsilon)
+        print(f"wrote {args.plot}")
+
+
+def collision_frequency(spec_path, scene, inputs, samples: int, seed: int) -> float:
+    """The share of `samples` simulated cars (the spec's own laws, no moments) driven open loop along `inputs`
+    from the scene's start that are inside some obstacle at some step 1..len(inputs)."""
+    from treeringc import load_spec
+    from treeringc.tools.simulate import Scenario, sample_paths
+
+    spec = load_spec(str(spec_path))
+    point = tuple(zip(("x", "y", "theta"), map(float, scene.start)))
+    hit = np.zeros(samples, dtype=bool)
+    for t, state in sample_paths(spec, Scenario(len(inputs), np.asarray(inputs)[:, None], point), samples,
+                                 np.random.default_rng(seed + 1)):
+        if t:
+            positions = np.stack([state["x"], state["y"]], axis=-1)
+            hit |= np.any([o.contains(positions) for o in scene.obstacles], axis=0)
+    return float(hit.mean())
 
 
 def draw(car, scene, trees, filename: str, epsilon: float) -> None:

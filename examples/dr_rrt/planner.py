@@ -52,8 +52,10 @@ class Obstacle:
         """Which points (..., 2) lie inside (boundary included)."""
         return np.all(points @ self.a.T + self.b <= 0.0, axis=-1)
 
-    def risk(self, car: Car, moments: np.ndarray) -> np.ndarray:
+    def risk(self, car: Car, moments: np.ndarray, method: str = "cantelli") -> np.ndarray:
         """Cantelli bound on P(p inside) for moments (..., n): the least risky of the half-spaces."""
+        if method != "cantelli":
+            raise ValueError(f"polygon obstacles are bounded by Cantelli only, not {method!r}: use disc obstacles")
         # inside is a_j . p + b_j <= 0 for every face j: the old convention, kept as violation="<="
         return car.moments.halfspace_risk(moments[..., None, :], self.a, self.b, violation="<=").min(axis=-1)
 
@@ -62,7 +64,8 @@ class Obstacle:
 class Disc:
     """A round obstacle {p : |p - centre| < radius}, bounded through the spec's polynomial constraint `disc`
     (violated if r^2 - (x - ox)^2 - (y - oy)^2 > 0): Cantelli on E[g] and Var[g], which need the position's
-    moments up to order 4 (the compiler adds them to the basis)."""
+    moments up to order 4 (the compiler adds them to the basis); or, with `method="best"` and a constraint of
+    `order: 4`, the least of Cantelli and the order-4 moment bounds (docs/risk-bounds.md)."""
 
     centre: Tuple[float, float]
     radius: float
@@ -70,10 +73,10 @@ class Disc:
     def contains(self, points: np.ndarray) -> np.ndarray:
         return np.sum((points - np.asarray(self.centre)) ** 2, axis=-1) <= self.radius ** 2
 
-    def risk(self, car: Car, moments: np.ndarray) -> np.ndarray:
+    def risk(self, car: Car, moments: np.ndarray, method: str = "cantelli") -> np.ndarray:
         if "disc" not in getattr(car.moments, "CONSTRAINTS", ()):
             raise ValueError("disc obstacles need the 'disc' constraint of car_discs.yaml in the car's spec")
-        return car.moments.risk(moments, "disc", ox=self.centre[0], oy=self.centre[1], r=self.radius)
+        return car.moments.risk(moments, "disc", method, ox=self.centre[0], oy=self.centre[1], r=self.radius)
 
 
 @dataclass(frozen=True)
@@ -93,21 +96,27 @@ class Scene:
 
 
 # --- risk ---------------------------------------------------------------------------------------------
-def obstacle_risks(car: Car, moments: np.ndarray, obstacles: Sequence[Obstacle]) -> np.ndarray:
-    """Cantelli bound on P(p in obstacle i) for moments (..., n), one per obstacle; (..., n_o)."""
-    return np.stack([o.risk(car, moments) for o in obstacles], axis=-1)
+def obstacle_risks(car: Car, moments: np.ndarray, obstacles: Sequence[Obstacle], method: str = "cantelli") -> np.ndarray:
+    """The bound `method` (Cantelli by default) on P(p in obstacle i) for moments (..., n), per obstacle; (..., n_o)."""
+    return np.stack([o.risk(car, moments, method) for o in obstacles], axis=-1)
 
 
 @dataclass(frozen=True)
 class CantelliRule:
-    """The paper's rule: sum the per-step, per-obstacle Cantelli bounds (Boole) and compare with epsilon."""
+    """The paper's rule: sum the per-step, per-obstacle Cantelli bounds (Boole) and compare with epsilon; with
+    `method="best"` (disc obstacles of an `order: 4` constraint) the per-step bound is the least of Cantelli and
+    the order-4 moment bounds instead, never larger."""
 
     epsilon: float
-    name: str = "Cantelli sum (new)"
+    method: str = "cantelli"
+
+    @property
+    def name(self) -> str:
+        return "Cantelli sum (new)" if self.method == "cantelli" else f"{self.method} sum (order 4)"
 
     def edge_bounds(self, car, moments, active, obstacles):
         """Risk bound of each edge: moments (K, B, n) after each step, active (K, B) marks real steps."""
-        risks = obstacle_risks(car, moments, obstacles).sum(axis=-1)
+        risks = obstacle_risks(car, moments, obstacles, self.method).sum(axis=-1)
         return np.where(active, risks, 0.0).sum(axis=0)
 
     def accepts(self, parent_bound, edge_bound, steps):
@@ -310,11 +319,13 @@ def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, can
     return tree
 
 
-def path_risk_cantelli(car: Car, scene: Scene, tree: Tree, node: Optional[int] = None) -> float:
-    """The Cantelli-sum bound of the whole open-loop path to `node`, recomputed from the root in one go."""
+def path_risk_cantelli(car: Car, scene: Scene, tree: Tree, node: Optional[int] = None,
+                       method: str = "cantelli") -> float:
+    """The Cantelli-sum bound (or that of `method`) of the whole open-loop path to `node`, recomputed from the
+    root in one go."""
     inputs = tree.path_inputs(node)
     moments = car.moments.propagate(start_moments(car, scene), inputs=inputs[:, None])
-    return float(obstacle_risks(car, moments[1:], scene.obstacles).sum())
+    return float(obstacle_risks(car, moments[1:], scene.obstacles, method).sum())
 
 
 def coverage(tree: Tree, scene: Scene, cell: float = 0.5) -> float:

@@ -2,6 +2,7 @@
 
     pip install -e '.[jax]'
     python examples/jax_trajopt/trajopt.py [--epsilon 0.05] [--samples 100000] [--seed 0] [--plot FILE.png]
+    python examples/jax_trajopt/trajopt.py --risk best      # the order-4 bound, against Cantelli
 
 The car is car.yaml beside this file (acceleration and turn-rate inputs, noisy actuation, uncertain start).
 It must reach GOAL after STEPS steps while staying below the wall y = WALL, which runs just above the goal:
@@ -10,7 +11,10 @@ steps and Cantelli's inequality per step, both exact functions of the propagated
 
     P(any violation) <= sum_t Var[g_t] / (Var[g_t] + E[g_t]^2) =: R(u),   g_t = WALL - y_t,
 
-so R(u) <= epsilon guarantees the chance constraint for any noise law with these moments. The control
+so R(u) <= epsilon guarantees the chance constraint for any noise law with these moments. With --risk best
+the per-step term is the least of Cantelli and the order-4 moment bounds of the constraint `wall` of
+car_wall4.yaml (the same car; its basis also carries E[g^3], E[g^4]), never larger, and the script plans with
+both and prints the change in the objective at the same epsilon. The control
 sequence u (STEPS x 2) minimises |E[p_T] - GOAL|^2 + EFFORT * mean(u^2) subject to R(u) <= epsilon by a
 quadratic penalty rho * max(0, R(u) - TARGET * epsilon)^2, rho increased in stages until the bound holds. A
 stage is ITERATIONS steps of Adam on jax.grad of the whole objective in one jitted jax.lax.fori_loop:
@@ -35,6 +39,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 SPEC = HERE / "car.yaml"
+SPEC4 = HERE / "car_wall4.yaml"     # the same car with the wall as a constraint of order 4 (--risk best)
 STEPS = 20                         # 5 s at dt = 0.25
 GOAL = np.array([4.0, 1.0])        # just below the wall: the chance constraint is active
 WALL = 1.2
@@ -48,12 +53,12 @@ RATE = 0.05
 _imports = itertools.count()
 
 
-def load_car(generated_dir: Optional[Path] = None) -> ModuleType:
+def load_car(generated_dir: Optional[Path] = None, spec: Path = SPEC) -> ModuleType:
     """Compile the spec to JAX with the treeringc API and import the module (written to generated/)."""
     import treeringc
     from treeringc.build.writer import plan, write
 
-    (generated,) = treeringc.render(treeringc.build_system(treeringc.load_spec(str(SPEC))), "jax")
+    (generated,) = treeringc.render(treeringc.build_system(treeringc.load_spec(str(spec))), "jax")
     directory = Path(generated_dir) if generated_dir is not None else HERE / "generated"
     write(plan([generated], str(directory)))
     module_spec = importlib.util.spec_from_file_location(f"trajopt_car_{next(_imports)}", directory / generated.name)
@@ -65,16 +70,17 @@ def load_car(generated_dir: Optional[Path] = None) -> ModuleType:
 @dataclass(frozen=True)
 class Plan:
     inputs: np.ndarray          # (STEPS, 2): u_a, u_w per step
-    risk_bound: float           # R(u): Boole sum of the Cantelli bounds
+    risk_bound: float           # R(u): Boole sum of the per-step bounds (Cantelli, or the method asked)
     mean: np.ndarray            # (STEPS + 1, 2) E[x], E[y]
     covariance: np.ndarray      # (STEPS + 1, 2, 2)
     miss: float                 # |E[p_T] - GOAL|
     iterations: int
+    objective: float            # |E[p_T] - GOAL|^2 + EFFORT mean(u^2), without the penalty
 
 
 @functools.lru_cache(maxsize=4)
-def _functions(car):
-    """The jitted pieces for one car module (cached: a second optimisation of the same car compiles nothing)."""
+def _functions(car, method: str = "cantelli"):
+    """The jitted pieces for one car module and risk method (cached: a second optimisation compiles nothing)."""
     import jax
     import jax.numpy as jnp
 
@@ -82,7 +88,10 @@ def _functions(car):
 
     def pieces(u):
         trajectory = car.propagate(m0, inputs=u)
-        risks = car.halfspace_risk(trajectory[1:], jnp.asarray(WALL_A), WALL_B)
+        if method == "cantelli":
+            risks = car.halfspace_risk(trajectory[1:], jnp.asarray(WALL_A), WALL_B)
+        else:     # g = y - WALL > 0, the wall constraint of car_wall4.yaml
+            risks = car.risk(trajectory[1:], "wall", method, wall=WALL)
         miss = jnp.sum((car.mean(trajectory[-1]) - GOAL) ** 2)
         return miss, jnp.sum(risks), trajectory
 
@@ -108,12 +117,12 @@ def _functions(car):
     return jax.jit(pieces), run
 
 
-def optimise(car, epsilon: float) -> Plan:
+def optimise(car, epsilon: float, method: str = "cantelli") -> Plan:
     """Penalty stages from u = 0 (driving straight): each stiffer than the last, with a smaller Adam rate (Adam's
     steps do not shrink by themselves), until the bound holds."""
     import jax.numpy as jnp
 
-    pieces, run = _functions(car)
+    pieces, run = _functions(car, method)
     u = jnp.zeros((STEPS, 2))
     stages = 0
     for stage, rho in enumerate(PENALTIES):
@@ -123,7 +132,7 @@ def optimise(car, epsilon: float) -> Plan:
             break
     miss, risk, trajectory = pieces(u)
     return Plan(np.asarray(u), float(risk), np.asarray(car.mean(trajectory)), np.asarray(car.covariance(trajectory)),
-                float(np.sqrt(miss)), ITERATIONS * stages)
+                float(np.sqrt(miss)), ITERATIONS * stages, float(miss + EFFORT * jnp.mean(u ** 2)))
 
 
 def simulate(inputs: np.ndarray, samples: int, seed: int) -> dict:
@@ -184,25 +193,39 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--plot", metavar="FILE.png", default=None)
     parser.add_argument("--generated", type=Path, default=None, help="where to write the generated module")
+    parser.add_argument("--risk", choices=("cantelli", "best"), default="cantelli",
+                        help="best: plan also with the order-4 bound of car_wall4.yaml and compare with Cantelli")
     args = parser.parse_args(argv)
 
     import jax
     jax.config.update("jax_enable_x64", True)
-    car = load_car(args.generated)
-    plan = optimise(car, args.epsilon)
-    paths = simulate(plan.inputs, args.samples, args.seed)
-    frequency = violation_frequency(paths)
-    error = np.sqrt(max(frequency * (1 - frequency), 1.0 / args.samples) / args.samples)
-    final = np.stack([paths["x"][-1], paths["y"][-1]])
-    print(f"optimised {STEPS} steps in {plan.iterations} Adam iterations: |E[p_T] - goal| = {plan.miss:.3f}")
-    print(f"chance constraint: bound R(u) = {plan.risk_bound:.4f} <= epsilon = {args.epsilon}")
-    print(f"Monte Carlo ({args.samples} paths of the un-lifted car): P(touch the wall) = {frequency:.4f} "
-          f"+- {error:.4f}")
-    print(f"final mean: moments ({plan.mean[-1, 0]:.4f}, {plan.mean[-1, 1]:.4f}), Monte Carlo "
-          f"({final[0].mean():.4f}, {final[1].mean():.4f})")
+    cars = [("cantelli", load_car(args.generated))]
+    if args.risk != "cantelli":
+        cars.append((args.risk, load_car(args.generated, SPEC4)))
+    ok, plans = True, []
+    for method, car in cars:
+        plan = optimise(car, args.epsilon, method)
+        paths = simulate(plan.inputs, args.samples, args.seed)
+        frequency = violation_frequency(paths)
+        error = np.sqrt(max(frequency * (1 - frequency), 1.0 / args.samples) / args.samples)
+        final = np.stack([paths["x"][-1], paths["y"][-1]])
+        if len(cars) > 1:
+            print(f"--- risk {method}: {len(car.MOMENTS)} moments")
+        print(f"optimised {STEPS} steps in {plan.iterations} Adam iterations: |E[p_T] - goal| = {plan.miss:.3f}")
+        print(f"chance constraint: bound R(u) = {plan.risk_bound:.4f} <= epsilon = {args.epsilon}")
+        print(f"Monte Carlo ({args.samples} paths of the un-lifted car): P(touch the wall) = {frequency:.4f} "
+              f"+- {error:.4f}")
+        print(f"final mean: moments ({plan.mean[-1, 0]:.4f}, {plan.mean[-1, 1]:.4f}), Monte Carlo "
+              f"({final[0].mean():.4f}, {final[1].mean():.4f})")
+        ok = ok and plan.risk_bound <= args.epsilon and frequency <= plan.risk_bound + 3 * error
+        plans.append((method, plan, paths))
+    if len(plans) > 1:
+        (_, base, _), (method, other, _) = plans
+        print(f"objective |E[p_T] - goal|^2 + {EFFORT} mean(u^2) at epsilon {args.epsilon}: cantelli "
+              f"{base.objective:.4f}, {method} {other.objective:.4f} ({other.objective / base.objective:.2f}x); "
+              f"miss {base.miss:.3f} -> {other.miss:.3f}")
     if args.plot:
-        _plot(plan, paths, args.plot)
-    ok = plan.risk_bound <= args.epsilon and frequency <= plan.risk_bound + 3 * error
+        _plot(plans[-1][1], plans[-1][2], args.plot)
     print("OK" if ok else "FAILED: the bound or the Monte Carlo check does not hold")
     return 0 if ok else 1
 
