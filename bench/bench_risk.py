@@ -86,7 +86,7 @@ int main(void)
             elapsed = now() - start;
             if (elapsed < best) best = elapsed;
         }}
-        printf("%d %.9f\n", method, best / ({rows} * {discs}));
+        printf("%d %.12e\n", method, best / ({rows} * {discs}));
     }}
     {{
         double best = 1e30;
@@ -97,7 +97,7 @@ int main(void)
             elapsed = now() - start;
             if (elapsed < best) best = elapsed;
         }}
-        printf("step %.9f\n", best / ({rows} - 1));
+        printf("step %.12e\n", best / ({rows} - 1));
     }}
     fprintf(stderr, "%g\n", sink);
     return 0;
@@ -130,7 +130,7 @@ GIVEN = r"""
             elapsed = now() - start;
             if (elapsed < best) best = elapsed;
         }}
-        printf("given%d %.9f\n", method, best / (20.0 * {rows} * {discs}));
+        printf("given%d %.12e\n", method, best / (20.0 * {rows} * {discs}));
     }}
     }}
 """

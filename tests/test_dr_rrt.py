@@ -390,3 +390,43 @@ def test_plan_command_takes_a_start_covariance(tmp_path, capsys):
     argv = ["--iterations", "60", "--no-compare", "--start-cov", *flat, "--generated-dir", str(tmp_path)]
     assert plan_script.main(argv) == 0
     assert "DR-RRT" in capsys.readouterr().out
+
+
+# --- the order-4 bound (plan.py --risk best) --------------------------------------------------------------
+def test_risk_method_reaches_the_generated_bound(disc_car, disc_planned):
+    """The rule's method is the generated `risk`'s: `best` of the order-2 disc constraint is Cantelli (the same
+    tree), and polygons refuse anything but Cantelli."""
+    inputs = disc_planned.path_inputs()
+    moments = disc_car.moments.propagate(start_moments(disc_car, DISC_SCENE), inputs=inputs[:, None])[1:]
+    assert np.array_equal(obstacle_risks(disc_car, moments, DISC_SCENE.obstacles, "best"),
+                          obstacle_risks(disc_car, moments, DISC_SCENE.obstacles))
+    assert CantelliRule(EPSILON, method="best").name != CantelliRule(EPSILON).name
+    with pytest.raises(ValueError, match="Cantelli only"):
+        SCENE.obstacles[0].risk(disc_car, moments, "best")
+
+
+@pytest.mark.slow
+def test_order_four_bound_keeps_more_nodes_and_no_longer_path(tmp_path):
+    """car_discs4.yaml (the disc of order 4, 1060 raw moments; minutes to compile): on the same samples at
+    epsilon 0.1, `best` keeps at least as many nodes as Cantelli and reaches the goal no later; its path's
+    bound is below epsilon and above the collision frequency of the simulated un-lifted car."""
+    import plan as plan_script
+
+    car4 = load_car(EXAMPLE / "car_discs4.yaml", generated_dir=tmp_path, max_seconds=1800)
+    trees = [plan(car4, DISC_SCENE, CantelliRule(EPSILON, method=m), iterations=150, seed=0) for m in
+             ("cantelli", "best")]
+    cantelli, best = trees
+    assert len(best.nodes) >= len(cantelli.nodes)
+    assert best.goal_node is not None
+    if cantelli.goal_node is not None:
+        assert best.path_length(car4) <= cantelli.path_length(car4)
+    bound = path_risk_cantelli(car4, DISC_SCENE, best, method="best")
+    assert bound == pytest.approx(best.nodes[best.goal_node].bound, rel=1e-9, abs=1e-15)
+    assert bound < EPSILON
+    samples = 20_000
+    frequency = plan_script.collision_frequency(EXAMPLE / "car_discs4.yaml", DISC_SCENE, best.path_inputs(),
+                                                samples, seed=5)
+    assert frequency <= bound + Z_SLACK * np.sqrt(max(bound, 1 / samples) / samples)
+
+
+Z_SLACK = 5.0    # sampling slack of the Monte Carlo frequency, in standard errors

@@ -61,3 +61,16 @@ def test_script_runs_and_says_ok(car, plan, monkeypatch, capsys):
     monkeypatch.setattr(trajopt, "load_car", lambda directory=None: car)   # the compiled functions are reused
     assert trajopt.main(["--samples", "2000"]) == 0
     assert capsys.readouterr().out.splitlines()[-1] == "OK"
+
+
+@pytest.mark.slow
+def test_order_four_bound_plans_no_worse_than_cantelli(tmp_path, plan):
+    """--risk best (car_wall4.yaml, the wall as a constraint of order 4): at the same epsilon the objective is
+    no worse than Cantelli's plan's, the bound holds and the Monte Carlo frequency of the un-lifted car (the
+    same dynamics) stays below it within sampling error."""
+    car4 = trajopt.load_car(tmp_path, trajopt.SPEC4)
+    best = trajopt.optimise(car4, EPSILON, "best")
+    assert best.risk_bound <= EPSILON
+    assert best.objective <= plan.objective * (1 + 1e-3)
+    frequency = trajopt.violation_frequency(trajopt.simulate(best.inputs, SAMPLES, seed=4))
+    assert frequency <= best.risk_bound + Z_LIMIT * np.sqrt(max(best.risk_bound, 1 / SAMPLES) / SAMPLES)
