@@ -292,6 +292,8 @@ def main() -> None:
                 results.append(run_system(label, spec_name, x, y, central, args, Path(directory), rng))
             except TreeringcError as exc:      # a completion over budget: said, and the other systems still run
                 print(f"{label}: not compiled: {str(exc).splitlines()[0]}")
+            except ValueError as exc:          # moments the bounds refuse (rounding of raw coordinates): said too
+                print(f"{label}: REFUSED: {str(exc).splitlines()[0]}")
     print(f"{'system':18s} {'coords':8s} {'moments':>13s} {'compile':>8s} "
           + " ".join(f"{'below:' + m:>14s}" for m in METHODS) + f" {'pairs<1e-2':>10s} "
           f"{'markov4/C':>9s} {'best/C':>7s} {'LP cases':>8s} {'|moment4-LP|':>12s}")
