@@ -395,38 +395,56 @@ def test_plan_command_takes_a_start_covariance(tmp_path, capsys):
 # --- the order-4 bound (plan.py --risk best) --------------------------------------------------------------
 def test_risk_method_reaches_the_generated_bound(disc_car, disc_planned):
     """The rule's method is the generated `risk`'s: `best` of the order-2 disc constraint is Cantelli (the same
-    tree), and polygons refuse anything but Cantelli."""
+    bounds), and a polygon asks for the order-4 `face` constraint its car lacks."""
     inputs = disc_planned.path_inputs()
     moments = disc_car.moments.propagate(start_moments(disc_car, DISC_SCENE), inputs=inputs[:, None])[1:]
     assert np.array_equal(obstacle_risks(disc_car, moments, DISC_SCENE.obstacles, "best"),
                           obstacle_risks(disc_car, moments, DISC_SCENE.obstacles))
     assert CantelliRule(EPSILON, method="best").name != CantelliRule(EPSILON).name
-    with pytest.raises(ValueError, match="Cantelli only"):
+    with pytest.raises(ValueError, match="'face' constraint"):
         SCENE.obstacles[0].risk(disc_car, moments, "best")
 
 
+@pytest.fixture(scope="module")
+def faces_car(tmp_path_factory):
+    """car_faces4.yaml: the walls scene's car with a half-plane constraint of order 4 (181 central moments)."""
+    return load_car(EXAMPLE / "car_faces4.yaml", generated_dir=tmp_path_factory.mktemp("dr_rrt_faces"),
+                    max_seconds=600)
+
+
 @pytest.mark.slow
-def test_order_four_bound_keeps_more_nodes_and_no_longer_path(tmp_path):
-    """car_discs4.yaml (the disc of order 4, 1060 raw moments; minutes to compile): on the same samples at
-    epsilon 0.1, `best` keeps at least as many nodes as Cantelli and reaches the goal no later; its path's
-    bound is below epsilon and above the collision frequency of the simulated un-lifted car."""
+def test_order_four_half_planes_are_cantelli_there_and_bound_the_frequency(faces_car, car, planned):
+    """Along the planned path: the order-4 car's Cantelli equals the order-2 car's (the same E[g], Var[g] of each
+    face), `best` is never above it, and each obstacle's `best` bound is >= the simulated frequency."""
+    inputs = planned.path_inputs()
+    order2 = car.moments.propagate(start_moments(car, SCENE), inputs=inputs[:, None])[1:]
+    order4 = faces_car.moments.propagate(start_moments(faces_car, SCENE), inputs=inputs[:, None])[1:]
+    cantelli = obstacle_risks(faces_car, order4, SCENE.obstacles)
+    best = obstacle_risks(faces_car, order4, SCENE.obstacles, "best")
+    np.testing.assert_allclose(cantelli, obstacle_risks(car, order2, SCENE.obstacles), rtol=1e-9, atol=1e-15)
+    assert np.all(best <= cantelli * (1 + 1e-12))
+    positions = simulate(SCENE.start, inputs, SAMPLES, seed=6)[1:]
+    for k, obstacle in enumerate(SCENE.obstacles):
+        frequency = obstacle.contains(positions).mean(axis=1)
+        assert np.all(best[:, k] >= frequency - 5.5 * np.sqrt(np.maximum(frequency, 1 / SAMPLES) / SAMPLES))
+
+
+@pytest.mark.slow
+def test_order_four_bound_keeps_more_nodes_and_no_longer_path(faces_car):
+    """On the same samples at epsilon 0.1, `best` keeps at least as many nodes as Cantelli and reaches the goal
+    with a path no longer; its path's bound is below epsilon and above the collision frequency of the car
+    simulated by treeringc's own simulator of the spec (no moments)."""
     import plan as plan_script
 
-    car4 = load_car(EXAMPLE / "car_discs4.yaml", generated_dir=tmp_path, max_seconds=1800)
-    trees = [plan(car4, DISC_SCENE, CantelliRule(EPSILON, method=m), iterations=150, seed=0) for m in
-             ("cantelli", "best")]
-    cantelli, best = trees
+    cantelli, best = (plan(faces_car, SCENE, CantelliRule(EPSILON, method=m), iterations=200, seed=0)
+                      for m in ("cantelli", "best"))
     assert len(best.nodes) >= len(cantelli.nodes)
     assert best.goal_node is not None
     if cantelli.goal_node is not None:
-        assert best.path_length(car4) <= cantelli.path_length(car4)
-    bound = path_risk_cantelli(car4, DISC_SCENE, best, method="best")
+        assert best.path_length(faces_car) <= cantelli.path_length(faces_car)
+    bound = path_risk_cantelli(faces_car, SCENE, best, method="best")
     assert bound == pytest.approx(best.nodes[best.goal_node].bound, rel=1e-9, abs=1e-15)
     assert bound < EPSILON
-    samples = 20_000
-    frequency = plan_script.collision_frequency(EXAMPLE / "car_discs4.yaml", DISC_SCENE, best.path_inputs(),
-                                                samples, seed=5)
-    assert frequency <= bound + Z_SLACK * np.sqrt(max(bound, 1 / samples) / samples)
-
-
-Z_SLACK = 5.0    # sampling slack of the Monte Carlo frequency, in standard errors
+    frequency = plan_script.collision_frequency(EXAMPLE / "car_faces4.yaml", SCENE, best.path_inputs(), SAMPLES,
+                                                seed=5)
+    assert frequency <= bound + 5.0 * np.sqrt(max(bound, 1 / SAMPLES) / SAMPLES)

@@ -1,7 +1,7 @@
 """Plan with the DR-RRT in the documented scene, compare with the fixed-allocation rule, draw the trees.
 
     python examples/dr_rrt/plan.py --epsilon 0.1 --seed 0 --plot tree.png
-    python examples/dr_rrt/plan.py --scene discs --risk best --epsilon 0.1 --seed 0
+    python examples/dr_rrt/plan.py --risk best --epsilon 0.1 --seed 0
 
 Needs treeringc (the car's moment propagator is generated from car.yaml at start-up) and, for --plot,
 matplotlib (the [plot] extra).
@@ -40,9 +40,9 @@ def main(argv=None) -> int:
                         help="walls: the documented polygons (half-space bounds); discs: round obstacles bounded "
                              "through the polynomial constraint of car_discs.yaml (implies --no-compare)")
     parser.add_argument("--risk", choices=("cantelli", "best"), default="cantelli",
-                        help="best (needs --scene discs): plan the car of car_discs4.yaml, whose disc "
-                             "constraint has order 4, twice on the same samples, with Cantelli and with the least of "
-                             "Cantelli and the order-4 moment bounds, and check each plan by Monte Carlo")
+                        help="best (the walls scene): plan the car of car_faces4.yaml, whose half-plane constraint "
+                             "has order 4, twice on the same samples, with Cantelli and with the least of Cantelli "
+                             "and the order-4 moment bounds, and check each plan by Monte Carlo")
     parser.add_argument("--monte-carlo", type=int, default=100_000, metavar="N",
                         help="simulated cars per plan checked with --risk best (default 100000)")
     parser.add_argument("--generated-dir", metavar="DIR", help="where the generated car.py goes "
@@ -51,8 +51,9 @@ def main(argv=None) -> int:
     if not 0.0 < args.epsilon < 1.0:
         parser.error("--epsilon must lie strictly between 0 and 1")
 
-    if args.risk != "cantelli" and args.scene != "discs":
-        parser.error("--risk best needs --scene discs (polygons are bounded by Cantelli's half-spaces)")
+    if args.risk != "cantelli" and args.scene != "walls":
+        parser.error("--risk best plans the walls scene: the disc car's order-4 basis is raw, where mu_4 is "
+                     "rounding (examples/dr_rrt/README.md)")
     scene = DISC_SCENE if args.scene == "discs" else SCENE
     if args.start_cov is not None:
         cov = np.array(args.start_cov).reshape(3, 3)
@@ -100,14 +101,14 @@ def main(argv=None) -> int:
 
 
 def compare_bounds(args, scene) -> None:
-    """Cantelli against `args.risk` on the same samples, both on car_discs4.yaml; each plan's collision frequency
+    """Cantelli against `args.risk` on the same samples, both on car_faces4.yaml; each plan's collision frequency
     by Monte Carlo of the un-lifted car (treeringc's simulator of the spec, which knows nothing of moments)."""
-    spec = HERE / "car_discs4.yaml"
-    car = load_car(spec, generated_dir=args.generated_dir, max_seconds=1800)   # minutes on a loaded machine
+    spec = HERE / "car_faces4.yaml"
+    car = load_car(spec, generated_dir=args.generated_dir, max_seconds=600)   # about 30 s on a loaded machine
     rules = [CantelliRule(args.epsilon), CantelliRule(args.epsilon, method=args.risk)]
     trees = [plan(car, scene, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
                   horizon=args.horizon) for rule in rules]
-    print(f"DR-RRT among discs, epsilon {args.epsilon}, seed {args.seed}, {args.iterations} samples, "
+    print(f"DR-RRT, epsilon {args.epsilon}, seed {args.seed}, {args.iterations} samples, "
           f"{spec.name} ({len(car.moments.MOMENTS)} moments); Monte Carlo {args.monte_carlo} cars per plan")
     print(f"  {'rule':26s} {'nodes':>6s} {'rejected':>9s} {'coverage':>9s} {'goal':>5s} {'length':>8s} "
           f"{'bound':>7s} {'MC P(hit)':>10s} {'seconds':>8s}")

@@ -10,7 +10,8 @@ Two risk rules share the planner:
 - `CantelliRule` (the paper's): per step and obstacle, Cantelli's bound on the least risky half-space of a
   polygon (or, for a `Disc`, on the polynomial constraint r^2 - |p - c|^2 > 0 that the spec declares and the
   generated module bounds), summed over the edge by Boole's inequality and added to the parent's bound;
-  accept while it is < epsilon.
+  accept while it is < epsilon. `CantelliRule(epsilon, method="best")` takes the order-4 bound instead (a
+  constraint of `order: 4`: car_faces4.yaml for polygons), never larger.
 - `FixedAllocationRule` (the prior DR-RRT): epsilon split evenly over `horizon` steps and the obstacles
   beforehand; every step must meet the sufficient condition E[g] >= sqrt(a'Sa) sqrt((1 - e)/e).
 """
@@ -53,11 +54,15 @@ class Obstacle:
         return np.all(points @ self.a.T + self.b <= 0.0, axis=-1)
 
     def risk(self, car: Car, moments: np.ndarray, method: str = "cantelli") -> np.ndarray:
-        """Cantelli bound on P(p inside) for moments (..., n): the least risky of the half-spaces."""
-        if method != "cantelli":
-            raise ValueError(f"polygon obstacles are bounded by Cantelli only, not {method!r}: use disc obstacles")
-        # inside is a_j . p + b_j <= 0 for every face j: the old convention, kept as violation="<="
-        return car.moments.halfspace_risk(moments[..., None, :], self.a, self.b, violation="<=").min(axis=-1)
+        """Cantelli bound on P(p inside) for moments (..., n): the least risky of the half-spaces; another
+        `method` ('best') bounds each half-space through the order-4 constraint `face` of car_faces4.yaml."""
+        if method == "cantelli":
+            # inside is a_j . p + b_j <= 0 for every face j: the old convention, kept as violation="<="
+            return car.moments.halfspace_risk(moments[..., None, :], self.a, self.b, violation="<=").min(axis=-1)
+        if "face" not in getattr(car.moments, "CONSTRAINTS", ()):
+            raise ValueError(f"the {method!r} bound of a polygon needs the 'face' constraint of car_faces4.yaml")
+        return car.moments.risk(moments[..., None, :], "face", method, ax=self.a[:, 0], ay=self.a[:, 1],
+                                b=self.b).min(axis=-1)
 
 
 @dataclass(frozen=True)
@@ -104,8 +109,8 @@ def obstacle_risks(car: Car, moments: np.ndarray, obstacles: Sequence[Obstacle],
 @dataclass(frozen=True)
 class CantelliRule:
     """The paper's rule: sum the per-step, per-obstacle Cantelli bounds (Boole) and compare with epsilon; with
-    `method="best"` (disc obstacles of an `order: 4` constraint) the per-step bound is the least of Cantelli and
-    the order-4 moment bounds instead, never larger."""
+    `method="best"` (a car whose obstacle constraint has `order: 4`) the per-step bound is the least of Cantelli
+    and the order-4 moment bounds instead, never larger."""
 
     epsilon: float
     method: str = "cantelli"

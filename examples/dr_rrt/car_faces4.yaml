@@ -1,14 +1,13 @@
-# The car of car_discs.yaml with its disc constraint of order 4 (plan.py --scene discs --risk best): the
-# compiler adds the moments E[g^3] and E[g^4] need (the position's up to order 8: 1060 moments instead of 94).
-# Raw coordinates: the central completion of this basis does not close in minutes (docs/risk-bounds.md).
+# The car of car.yaml with a face of a polygon as a chance constraint of order 4 (plan.py --risk best): the
+# planner bounds P(inside a face's half-plane) by the least of Cantelli and the order-4 moment bounds. g is
+# linear in the position, so the basis gains the position's central moments up to order 4 only.
 # The stochastic Dubins car steered by the DR-RRT example (paper, Section V).
 # One step moves the car dt*v along its heading, then turns it by the commanded u_theta plus noise.
 # The noise is far larger than the paper figure's N(0, 1e-8) so that the uncertainty ellipses and the
 # risk bounds are visible at the scale of the 10 m scene (after 40 steps the position's standard
 # deviation is about 0.1 m).
 treeringc: 1
-name: car_discs4
-central: false
+name: car_faces4
 description: >
   Dubins car with a heading input: each step x, y move dt*v along theta, the speed v takes a
   random increment w_v and the heading turns by the input u_theta plus the noise w_theta.
@@ -30,9 +29,10 @@ initial:
   y: 5
   v: speed
   theta: 0
-# the start pose may come from an estimator's mean and covariance (plan.py --start-cov)
+# The start pose may come from an estimator as a mean and a full covariance (Scene.start_cov): position and
+# heading correlated, which the moment system must not factor at t = 0.
 dependent: [[x, y, theta]]
 moments: [x, y, x*y, x^2, y^2]
 outputs: {mean: [x, y], covariance: [x, y]}
 constraints:
-  disc: {violated_if: "r^2 - (x - ox)^2 - (y - oy)^2 > 0", args: [ox, oy, r], order: 4}
+  face: {violated_if: "ax*x + ay*y + b < 0", args: [ax, ay, b], order: 4}
