@@ -394,12 +394,12 @@ def test_plan_command_takes_a_start_covariance(tmp_path, capsys):
 
 # --- the order-4 bound (plan.py --risk best) --------------------------------------------------------------
 def test_risk_method_reaches_the_generated_bound(disc_car, disc_planned):
-    """The rule's method is the generated `risk`'s: `best` of the order-2 disc constraint is Cantelli (the same
-    bounds), and a polygon asks for the order-4 `face` constraint its car lacks."""
+    """The rule's method reaches the generated `risk`: a disc car compiled without `order: 4` refuses `best`
+    (naming the key), and a polygon asks for the order-4 `face` constraint its car lacks."""
     inputs = disc_planned.path_inputs()
     moments = disc_car.moments.propagate(start_moments(disc_car, DISC_SCENE), inputs=inputs[:, None])[1:]
-    assert np.array_equal(obstacle_risks(disc_car, moments, DISC_SCENE.obstacles, "best"),
-                          obstacle_risks(disc_car, moments, DISC_SCENE.obstacles))
+    with pytest.raises(ValueError, match="`order: 4`"):
+        obstacle_risks(disc_car, moments, DISC_SCENE.obstacles, "best")
     assert CantelliRule(EPSILON, method="best").name != CantelliRule(EPSILON).name
     with pytest.raises(ValueError, match="'face' constraint"):
         SCENE.obstacles[0].risk(disc_car, moments, "best")
