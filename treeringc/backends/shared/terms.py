@@ -215,7 +215,10 @@ def constraint_data(system, printer) -> list:
         lines, read = lines_of(outputs)
         higher = None
         if constraint.order == 4:    # E[g]..E[g^4] (raw) or E[g], Var[g], mu_3, mu_4 (central): one program
-            parts = {target: _partial_sums(target, total(terms))
+            # central only: raw E[g^3], E[g^4] cancel terms far larger than themselves, and their rounding is
+            # left as it was (the raw order-4 car of bench_risk.py passes its consistency tests that way)
+            chunk = PARTIAL_SUM if central else None
+            parts = {target: _partial_sums(target, total(terms), chunk)
                      for target, terms in (("g_third", constraint.higher[0]), ("g_fourth", constraint.higher[1]))}
             every, _ = lines_of(outputs + [part for target in parts for part in parts[target]])
             split = len(every) - sum(len(p) for p in parts.values())
@@ -247,14 +250,15 @@ def constraint_data(system, printer) -> list:
 PARTIAL_SUM = 12
 
 
-def _partial_sums(target: str, expression) -> list:
-    """`expression`, a sum, as (target_k, partial sum) pairs of at most PARTIAL_SUM terms each, in SymPy's order:
-    independent chains that the processor overlaps; their sum is the value."""
+def _partial_sums(target: str, expression, chunk) -> list:
+    """`expression`, a sum, as (target_k, partial sum) pairs of at most `chunk` terms each (None: one), in SymPy's
+    order: independent chains that the processor overlaps; their sum is the value."""
     import sympy
 
     terms = list(sympy.Add.make_args(expression))
-    return [(f"{target}_{k}", sympy.Add(*terms[start:start + PARTIAL_SUM]))
-            for k, start in enumerate(range(0, len(terms), PARTIAL_SUM))]
+    chunk = chunk or max(len(terms), 1)
+    return [(f"{target}_{k}", sympy.Add(*terms[start:start + chunk]))
+            for k, start in enumerate(range(0, len(terms), chunk))]
 
 
 def _keep_differences(outputs):
