@@ -12,8 +12,11 @@ Three systems (the unicycle with inputs, the double integrator in its phase plan
   below 1e-2 (and Cantelli above 1e-12);
 - the moment-problem bound against an LP over a refined grid of support points (bench/risk_reference.py,
   scipy.optimize.linprog) on --lp-cases of those moment sets: the largest difference;
-- cost in C (-O2): ns per NAME_risk_disc call by method, and the ratio to Cantelli; and the step cost of the
-  order-4 basis against the order-2 one of the same system.
+- cost in C (-O2), by method and as a ratio to Cantelli: ns per bound from given moments of g
+  (NAME_chance_bound4 against NAME_chance_bound: like with like) and per whole NAME_risk_disc call (which also
+  forms the moments of g from the moment vector); and the step cost of the order-4 basis against the order-2
+  one of the same system;
+- the analytic reference: the sharp order-4 bound of a normal g against Cantelli at true risks 1e-2..1e-6.
 """
 from __future__ import annotations
 
