@@ -12,8 +12,11 @@ Three systems (the unicycle with inputs, the double integrator in its phase plan
   below 1e-2 (and Cantelli above 1e-12);
 - the moment-problem bound against an LP over a refined grid of support points (bench/risk_reference.py,
   scipy.optimize.linprog) on --lp-cases of those moment sets: the largest difference;
-- cost in C (-O2): ns per NAME_risk_disc call by method, and the ratio to Cantelli; and the step cost of the
-  order-4 basis against the order-2 one of the same system.
+- cost in C (-O2), by method and as a ratio to Cantelli: ns per bound from given moments of g
+  (NAME_chance_bound4 against NAME_chance_bound: like with like) and per whole NAME_risk_disc call (which also
+  forms the moments of g from the moment vector); and the step cost of the order-4 basis against the order-2
+  one of the same system;
+- the analytic reference: the sharp order-4 bound of a normal g against Cantelli at true risks 1e-2..1e-6.
 """
 from __future__ import annotations
 
@@ -74,7 +77,7 @@ int main(void)
     double sink = 0;
     for (k = 0; k < {rows} * NM; ++k) traj[k] = given_traj[k];
     for (k = 0; k < {discs} * 3; ++k) args[k] = given_args[k];
-    for (method = 0; method <= 5; ++method) {{
+{given}    for (method = 0; method <= 5; ++method) {{
         double best = 1e30;
         if (method == 1 || method == 2) continue;   /* vp, gauss: not bounds for every law */
         for (k = 0; k < {trials}; ++k) {{
@@ -86,7 +89,7 @@ int main(void)
             elapsed = now() - start;
             if (elapsed < best) best = elapsed;
         }}
-        printf("%d %.9f\n", method, best / ({rows} * {discs}));
+        printf("%d %.12e\n", method, best / ({rows} * {discs}));
     }}
     {{
         double best = 1e30;
@@ -97,11 +100,42 @@ int main(void)
             elapsed = now() - start;
             if (elapsed < best) best = elapsed;
         }}
-        printf("step %.9f\n", best / ({rows} - 1));
+        printf("step %.12e\n", best / ({rows} - 1));
     }}
     fprintf(stderr, "%g\n", sink);
     return 0;
 }}
+"""
+
+# the order-4 module only: each bound from given moments of g (E[g], Var[g], mu_3, mu_4, formed once beforehand)
+GIVEN = r"""
+    {{
+    static double given[{rows} * {discs} * 4];
+    /* the bound from given moments of g (E[g], Var[g], mu_3, mu_4), apart from forming them from m */
+    for (t = 0; t < {rows}; ++t)
+        for (j = 0; j < {discs}; ++j)
+            {name}_constraint_central_moments_disc(traj + t * NM, args + 3 * j, given + 4 * ({discs} * t + j));
+    for (method = 0; method <= 5; ++method) {{
+        double best = 1e30;
+        if (method == 1 || method == 2) continue;
+        for (k = 0; k < {trials}; ++k) {{
+            const double start = now();
+            double elapsed;
+            int again;
+            for (again = 0; again < 20; ++again) {{   /* 20 passes: a trial well above the clock's resolution */
+                const double *g = given;
+                if (method == 0)
+                    for (j = 0; j < {rows} * {discs}; ++j, g += 4) sink += {name}_chance_bound(g[0], g[1], method);
+                else
+                    for (j = 0; j < {rows} * {discs}; ++j, g += 4)
+                        sink += {name}_chance_bound4(g[0], g[1], g[2], g[3], method);
+            }}
+            elapsed = now() - start;
+            if (elapsed < best) best = elapsed;
+        }}
+        printf("given%d %.12e\n", method, best / (20.0 * {rows} * {discs}));
+    }}
+    }}
 """
 
 
@@ -179,7 +213,7 @@ def run_system(label, spec_name, x, y, central, args, work: Path, rng):
             "coordinates": system.coordinates, "compile": compile_seconds, "sound": sound, "pairs": frequency.size,
             "small": int(small.sum()), "ratios": ratios, "lp": (len(candidates) and min(args.lp_cases,
                                                                                          len(candidates)), lp_worst,
-                                                                   lp_seconds), "cost": cost}
+                                                                   lp_seconds), "cost": cost, "module": module}
 
 
 def c_cost(system, system2, trajectory, discs, inputs, args, work: Path, label: str):
@@ -203,7 +237,9 @@ def c_cost(system, system2, trajectory, discs, inputs, args, work: Path, label: 
         driver = DRIVER.format(name=name, macro=name.upper(), rows=module_trajectory.shape[0], discs=len(arg_rows),
                                traj=", ".join(repr(float(v)) for v in module_trajectory.ravel()),
                                args=", ".join(repr(float(v)) for v in arg_rows.ravel()), trials=args.trials,
-                               inputs=input_text)
+                               inputs=input_text,
+                               given=GIVEN.format(name=name, rows=module_trajectory.shape[0], discs=len(arg_rows),
+                                                  trials=args.trials) if tag == "order4" else "")
         if inputs is not None:
             driver = driver.replace("int main(void)\n{", "static const double u[] = {"
                                     + ", ".join(repr(float(v)) for v in inputs[0]) + "};\n\nint main(void)\n{", 1)
@@ -216,6 +252,21 @@ def c_cost(system, system2, trajectory, discs, inputs, args, work: Path, label: 
                 key, value = line.split()
                 out[(tag, key)] = float(value)
     return out
+
+
+def gaussian_reference(module) -> None:
+    """What four moments can do at best for a normal g at a given true risk: the sharp moment bound (moment4 of
+    the moments of N(-k, 1), third 0 and fourth 3) against Cantelli's 1 / (1 + k^2), k = the normal quantile.
+    Beside no true law: the analytic reference for the tightness medians above."""
+    from statistics import NormalDist
+
+    print("normal g, the bound from its exact first four moments (the sharpest any method of order 4 can give):")
+    print(f"  {'true risk':>10s} {'k sigma':>8s} {'cantelli':>9s} {'best':>9s} {'best/C':>7s}")
+    for risk in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6):
+        k = -NormalDist().inv_cdf(risk)
+        cantelli = float(module.risk_bound(-k, 1.0, "cantelli"))
+        best = float(module.risk_bound(-k, 1.0, "best", 0.0, 3.0))
+        print(f"  {risk:10.0e} {k:8.2f} {cantelli:9.4f} {best:9.5f} {best / cantelli:7.3f}")
 
 
 def main() -> None:
@@ -244,6 +295,8 @@ def main() -> None:
                 results.append(run_system(label, spec_name, x, y, central, args, Path(directory), rng))
             except TreeringcError as exc:      # a completion over budget: said, and the other systems still run
                 print(f"{label}: not compiled: {str(exc).splitlines()[0]}")
+            except ValueError as exc:          # moments the bounds refuse (rounding of raw coordinates): said too
+                print(f"{label}: REFUSED: {str(exc).splitlines()[0]}")
     print(f"{'system':18s} {'coords':8s} {'moments':>13s} {'compile':>8s} "
           + " ".join(f"{'below:' + m:>14s}" for m in METHODS) + f" {'pairs<1e-2':>10s} "
           f"{'markov4/C':>9s} {'best/C':>7s} {'LP cases':>8s} {'|moment4-LP|':>12s}")
@@ -264,8 +317,14 @@ def main() -> None:
         parts = [f"{names[k]} {cost[('order4', str(k))] * 1e9:.1f} ns ({cost[('order4', str(k))] / base:.2f}x)"
                  for k in (0, 3, 4, 5)]
         step4, step2 = cost[("order4", "step")], cost[("order2", "step")]
-        print(f"  {r['label']}: " + ", ".join(parts)
+        print(f"  {r['label']}: whole call " + ", ".join(parts)
               + f"; step {step2 * 1e6:.2f} us -> {step4 * 1e6:.2f} us ({step4 / step2:.1f}x)")
+        base = cost[("order4", "given0")]
+        parts = [f"{names[k]} {cost[('order4', f'given{k}')] * 1e9:.1f} ns ({cost[('order4', f'given{k}')] / base:.2f}x)"
+                 for k in (0, 3, 4, 5)]
+        print(f"  {r['label']}: from given moments of g (NAME_chance_bound / NAME_chance_bound4) " + ", ".join(parts))
+    if results:
+        gaussian_reference(results[0]["module"])
     failures = sum(sum(r["sound"].values()) for r in results)
     print("soundness: " + ("every bound >= frequency - 4 SE everywhere" if not failures
                            else f"{failures} (step, disc, method) triples BELOW the frequency"))
