@@ -7,6 +7,7 @@ parameters checked at compile time and, where they depend on run-time parameters
 """
 from __future__ import annotations
 
+from itertools import combinations
 from typing import Dict, Optional, Tuple
 
 import sympy
@@ -115,8 +116,10 @@ def read_joint_law(ctx: ReadContext, name: str, node: Node, state_names) -> Join
         if scalar.value in states:
             raise SpecError(scalar.location, f"state '{scalar.value}' is named twice in the joint law '{name}'")
         states.append(scalar.value)
+    checks = ()
     if family == "mvnormal":
-        components = (read_gaussian_component(ctx, found, len(states), None),)
+        component = read_gaussian_component(ctx, found, len(states), None, parametric=True)
+        components, checks = (component,), covariance_checks(component.cov, name, found["cov"][1].location)
     else:
         items = as_sequence(found["components"][1], "components")
         if not items.items:
@@ -130,21 +133,59 @@ def read_joint_law(ctx: ReadContext, name: str, node: Node, state_names) -> Join
         if abs(float(total) - 1.0) > 1e-12:
             raise SpecError(items.location, f"mixture weights sum to {float(total):g}, not 1")
         components = tuple(GaussianComponent(c.weight / total, c.mean, c.cov) for c in components)
-    return JointLaw(name, family, tuple(states), tuple(components), mapping.location)
+    return JointLaw(name, family, tuple(states), tuple(components), mapping.location, checks)
 
 
 def read_fixed_number(ctx: ReadContext, node: Node, what: str) -> sympy.Expr:
-    """A number of a joint law: no parameters (the covariance is checked, and its moments folded, at
-    compile time)."""
+    """A number of a mixture: no parameters (its weights are checked, and its moments folded, at compile
+    time; an mvnormal's entries may be parameters)."""
     value = ctx.number(node, what)
     if is_parametric(value):
-        raise SpecError(node.location, f"{what} of a joint initial law depends on a parameter",
-                        "joint laws (mvnormal, mixture) take numbers; for a start chosen at run time use "
-                        "initial_moments_gaussian(mean, cov)")
+        raise SpecError(node.location, f"{what} of a mixture initial law depends on a parameter",
+                        "mixtures take numbers (an mvnormal's mean and cov may hold parameters); for a start "
+                        "chosen at run time use initial_moments_gaussian(mean, cov)")
     return value
 
 
-def read_gaussian_component(ctx: ReadContext, found, k: int, weight_node) -> GaussianComponent:
+# An mvnormal with parameters in cov is checked at run time through the principal minors that read them (at
+# most 2^9 - 1 of them): a parametric covariance over more states is refused at compile time.
+MOST_PARAMETRIC_COVARIANCE_STATES = 9
+# A principal minor of a covariance may round below 0 when the matrix is singular: det(S_I) >= -tol prod(S_ii)
+# (Hadamard: det(S_I) <= prod(S_ii) for a semi-definite S) is the run-time condition.
+MINOR_TOLERANCE = sympy.Rational(1, 10**12)
+
+
+def covariance_checks(cov, name: str, location: Location):
+    """The run-time conditions that keep a parametric covariance positive semi-definite: every principal minor
+    that reads a parameter is >= 0 (within MINOR_TOLERANCE of the product of its diagonal); the others were
+    checked at compile time with the whole matrix."""
+    k = len(cov)
+    parametric = [(i, j) for i in range(k) for j in range(i, k) if is_parametric(cov[i][j])]
+    if not parametric:
+        return ()
+    if k > MOST_PARAMETRIC_COVARIANCE_STATES:
+        raise SpecError(location, f"the covariance of the joint law '{name}' depends on parameters over {k} "
+                        f"states, more than the {MOST_PARAMETRIC_COVARIANCE_STATES} whose principal minors are "
+                        "checked at run time", "give numbers, or split the law into smaller groups")
+    subsets = [s for size in range(1, k + 1) for s in combinations(range(k), size)
+               if any(i in s and j in s for i, j in parametric)]
+    checks = []
+    for subset in subsets:
+        block = sympy.Matrix([[cov[i][j] for j in subset] for i in subset])
+        minor = sympy.expand(block.det(method="berkowitz")) if len(subset) > 1 else block[0, 0]
+        scale = sympy.Mul(*[cov[i][i] for i in subset])
+        value = minor + MINOR_TOLERANCE * scale if len(subset) > 1 else minor
+        states = ", ".join(str(i + 1) for i in subset)
+        checks.append(("cov", value, ">=", f"the covariance of '{name}' must be positive semi-definite (the "
+                       f"principal minor of rows {states} is negative)"))
+    return tuple(checks)
+
+
+def read_gaussian_component(ctx: ReadContext, found, k: int, weight_node, parametric: bool = False
+                            ) -> GaussianComponent:
+    """A normal's weight, mean and cov; with `parametric` (an mvnormal) entries may be parameters, the
+    covariance then checked at the parameters' defaults here."""
+    number = ctx.number if parametric else read_fixed_number
     weight = sympy.Integer(1)
     if weight_node is not None:
         weight = read_fixed_number(ctx, weight_node, "a mixture weight")
@@ -153,7 +194,7 @@ def read_gaussian_component(ctx: ReadContext, found, k: int, weight_node) -> Gau
     mean_node = as_sequence(found["mean"][1], "mean")
     if len(mean_node.items) != k:
         raise SpecError(mean_node.location, f"mean has {len(mean_node.items)} entries for {k} states")
-    mean = tuple(read_fixed_number(ctx, v, "an entry of mean") for v in mean_node.items)
+    mean = tuple(number(v, "an entry of mean") for v in mean_node.items)
     cov_node = as_sequence(found["cov"][1], "cov")
     rows = []
     for row_node in cov_node.items:
@@ -161,18 +202,21 @@ def read_gaussian_component(ctx: ReadContext, found, k: int, weight_node) -> Gau
         if len(row.items) != k:
             raise SpecError(row.location, f"a row of cov has {len(row.items)} entries for {k} states",
                             f"cov is the {k} x {k} covariance matrix of the states in `of`, row by row")
-        rows.append(tuple(read_fixed_number(ctx, v, "an entry of cov") for v in row.items))
+        rows.append(tuple(number(v, "an entry of cov") for v in row.items))
     if len(rows) != k:
         raise SpecError(cov_node.location, f"cov has {len(rows)} rows for {k} states",
                         f"cov is the {k} x {k} covariance matrix of the states in `of`, row by row")
-    symmetric, semidefinite, smallest = is_positive_semidefinite(rows)
-    if not symmetric:
+    defaults = ctx.parameter_defaults
+    symmetric, semidefinite, smallest = is_positive_semidefinite([[v.xreplace(defaults) for v in row]
+                                                                  for row in rows])
+    if not symmetric or any(rows[i][j] != rows[j][i] for i in range(k) for j in range(i + 1, k)):
         i, j = next((i, j) for i in range(k) for j in range(i + 1, k) if rows[i][j] != rows[j][i])
         raise SpecError(cov_node.items[j].items[i].location,
                         f"cov is not symmetric: entry ({j + 1}, {i + 1}) is {rows[j][i]} but entry "
                         f"({i + 1}, {j + 1}) is {rows[i][j]}")
     if not semidefinite:
-        raise SpecError(cov_node.location, "cov is not positive semi-definite "
+        at = " at the parameters' defaults" if any(is_parametric(v) for row in rows for v in row) else ""
+        raise SpecError(cov_node.location, f"cov is not positive semi-definite{at} "
                         f"(its smallest eigenvalue is {float(smallest):.6g})",
                         "a covariance matrix has no negative eigenvalues; check the signs and sizes of "
                         "the off-diagonal entries")

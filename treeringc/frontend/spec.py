@@ -15,6 +15,7 @@ import sympy
 
 from ..errors import Location, SpecError, TreeringcError
 from ..laws.distributions import Law
+from ..laws.gaussian import GaussianComponent, JointLaw
 from ..options import FORMS  # noqa: F401 - re-exported
 from .expr import DEFAULT_LIMITS, Limits
 from .reader import read_spec
@@ -79,9 +80,16 @@ def substitute_parameters(spec: Spec, values: Dict[str, float]) -> Spec:
                         else sympy.sympify(value).xreplace(mapping)) for key, value in law.params)
         return Law(law.family, params, law.location)
 
+    def joint_at(law: JointLaw) -> JointLaw:
+        components = tuple(GaussianComponent(c.weight, tuple(v.xreplace(mapping) for v in c.mean),
+                                             tuple(tuple(v.xreplace(mapping) for v in row) for row in c.cov))
+                           for c in law.components)
+        return JointLaw(law.name, law.family, law.states, components, law.location)
+
     states = tuple(replace(s, update=replace(s.update, expr=s.update.expr.xreplace(mapping))) for s in spec.states)
     constraints = tuple(replace(c, violation=replace(c.violation, expr=c.violation.expr.xreplace(mapping)))
                         for c in spec.constraints)
     return replace(spec, states=states, parameters=(), constraints=constraints,
                    disturbances=tuple((name, law_at(law)) for name, law in spec.disturbances),
-                   initial=tuple((name, law_at(law)) for name, law in spec.initial))
+                   initial=tuple((name, law_at(law)) for name, law in spec.initial),
+                   initial_groups=tuple(joint_at(law) for law in spec.initial_groups))

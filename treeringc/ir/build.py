@@ -38,19 +38,21 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
     else:
         input_atoms, updates = parameters.input_atoms, parameters.updates
     states, factors, parametric_laws = initial_states(system, completion)
-    ir = _assemble(system, completion, disturbances, input_atoms, updates, states, factors, constraints, dependence)
+    *starts, parametric_laws = initial_units_and_groups(system, completion, states, parametric_laws)
+    ir = _assemble(system, completion, disturbances, input_atoms, updates, states, factors, starts, constraints,
+                   dependence)
     return ir if parameters is None else replace(ir, **parameters.fields(parametric_laws))
 
 
 def _assemble(system: LiftedSystem, completion: Completion, disturbances: DisturbanceMoments, input_atoms, updates,
-              initial_states, initial_factors, constraints: Optional[Constraints],
+              initial_states, initial_factors, starts, constraints: Optional[Constraints],
               dependence: Optional[Dependence]) -> MomentSystem:
-    """The MomentSystem of a step (`input_atoms`, `updates`) and the initial states' records and factors."""
+    """The MomentSystem of a step (`input_atoms`, `updates`), the initial states' records and factors, and the
+    starts' units and groups (`initial_units_and_groups`)."""
     spec = system.spec
     names = system.names
     central = completion.coordinates == "central"
-    laws, law_factors, groups, group_factors, default, gaussian = initial_units_and_groups(system, completion,
-                                                                                           initial_states)
+    laws, law_factors, groups, group_factors, default, gaussian = starts
     index = {e: i for i, e in enumerate(completion.basis)}
     extra = {}
     if central:

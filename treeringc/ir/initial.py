@@ -23,6 +23,7 @@ from ..algebra.dependence import initial_groups
 from ..algebra.lift import LiftedSystem
 from ..algebra.treering import Completion
 from ..errors import SpecError
+from ..frontend.expr import parameters_of
 from ..laws.distributions import WORKING_DIGITS, NoRunTimeClosedForm, symbolic_mixed_moment
 from ..laws.gaussian import JointLaw, closed_form, cov_symbol, joint_moment, mean_symbol
 from ..laws.moment_values import law_is_parametric, law_moment_mp
@@ -62,6 +63,10 @@ def initial_states(system: LiftedSystem, completion: Completion):
         needed = tuple(sorted(per_state[name]))
         law = spec.initial_law_of(name)
         kind = "angle" if name in system.angles else "poly"
+        if isinstance(law, JointLaw) and law.is_parametric:
+            # its moments are closed forms of its unit (initial_units_and_groups), read by no state's record
+            states.append(InitialState(name, name in system.angles, needed, law.describe(), None))
+            continue
         if isinstance(law, JointLaw):
             # the marginal of the joint law: the joint moment with every other state's exponent 0
             kinds, order = _joint_order(law, spec, system)
@@ -99,11 +104,14 @@ def initial_states(system: LiftedSystem, completion: Completion):
 
 
 
-def initial_units_and_groups(system: LiftedSystem, completion: Completion, states):
+def initial_units_and_groups(system: LiftedSystem, completion: Completion, states, law_outputs):
     """The initial moments factored over the spec's independent laws (for its own laws and points) and over
     the independent groups (for a normal start given at run time), with the closed forms of the latter. In
     central coordinates the values are means (keys of order 1) and central moments, and an entry with a
-    factor of order 1 is 0 (`central_zero`). `states` are the records of `initial_states`."""
+    factor of order 1 is 0 (`central_zero`). `states` and `law_outputs` are what `initial_states` gives; the
+    closed forms of the joint laws that depend on parameters are appended to the latter, which is returned
+    last."""
+    law_outputs = list(law_outputs)
     spec = system.spec
     basis, central = completion.basis, completion.coordinates == "central"
     position = {name: i for i, name in enumerate(spec.state_names)}
@@ -158,6 +166,9 @@ def initial_units_and_groups(system: LiftedSystem, completion: Completion, state
         if state.law_outputs:          # a state's own law that depends on parameters
             assert state.needed == needed
             outputs = state.law_outputs
+        elif isinstance(law, JointLaw) and law.is_parametric:
+            outputs = tuple(f"l{len(law_outputs) + j}" for j in range(len(needed)))
+            law_outputs += zip(outputs, joint_closed_forms(law, kinds, needed, central))
         elif law is not None:
             if isinstance(law, JointLaw):
                 moment = joint_central_moment if central else joint_moment
@@ -171,7 +182,8 @@ def initial_units_and_groups(system: LiftedSystem, completion: Completion, state
         laws.append(InitialUnit(tuple(position[n] for n in names), law.name if isinstance(law, JointLaw) else None,
                                law.describe() if law is not None else None, needed,
                                tuple(float(v) for v in values) if values is not None else None,
-                               None if outputs else _law_gaussian(law, kinds), outputs))
+                               None if outputs else _law_gaussian(law, kinds), outputs,
+                               _parameters_read(law_outputs, outputs)))
     group_records = []
     for names, needed in zip(groups, group_needed):
         kinds = _kinds(system, names)
@@ -191,7 +203,26 @@ def initial_units_and_groups(system: LiftedSystem, completion: Completion, state
             default = tuple(0.0 if central and central_zero(e, [unit_needed[u][j] for u, j in row])
                             else float(mpmath.fprod([exact[u][j] for u, j in row]))
                             for e, row in _watched(zip(basis, law_factors), "multiplying the default start"))
-    return tuple(laws), law_factors, tuple(group_records), group_factors, default, gaussian
+    return tuple(laws), law_factors, tuple(group_records), group_factors, default, gaussian, tuple(law_outputs)
+
+
+def _parameters_read(law_outputs, outputs) -> Tuple[str, ...]:
+    """The parameters the closed forms `outputs` (names in `law_outputs`) read, sorted."""
+    wanted = set(outputs)
+    return tuple(sorted({p for name, value in law_outputs if name in wanted for p in parameters_of(value)}))
+
+
+def joint_closed_forms(law: JointLaw, kinds, needed, central: bool):
+    """The moments `needed` of an mvnormal whose entries depend on parameters (its states in declared order):
+    the closed forms of the normal start (raw, or central without subtracting large numbers) with the law's
+    mean and covariance written in."""
+    (component,) = law.components
+    k = len(kinds)
+    entries = {mean_symbol(i): component.mean[i] for i in range(k)}
+    entries.update({cov_symbol(i, j): component.cov[i][j] for i in range(k) for j in range(i, k)})
+    form = central_closed_form if central else closed_form
+    return [form(kinds, key).xreplace(entries)
+            for key in _watched(needed, f"deriving the closed forms of the joint law '{law.name}'")]
 
 
 
@@ -242,7 +273,7 @@ def _embed(key, name, order, kinds):
 def _law_gaussian(law, kinds):
     """A law as (mean, covariance) when it is a normal (a point is one with covariance 0)."""
     if isinstance(law, JointLaw):
-        if law.family != "mvnormal":
+        if law.family != "mvnormal" or law.is_parametric:
             return None
         c = law.components[0]
         return tuple(float(v) for v in c.mean), tuple(tuple(float(v) for v in row) for row in c.cov)

@@ -158,10 +158,11 @@ def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeP
 
 
 def _parameter_checks(spec):
-    """The laws' conditions on their parameters (a variance > 0, ...): (k<c>, value) pairs and their records."""
+    """The laws' conditions on their parameters (a variance > 0, a joint law's principal minors >= 0, ...):
+    (k<c>, value) pairs and their records."""
     position = {p.name: i for i, p in enumerate(spec.parameters)}
     checks, check_values = [], []
-    for laws in (spec.disturbances, spec.initial):
+    for laws in (spec.disturbances, spec.initial, tuple((group.name, group) for group in spec.initial_groups)):
         for _, law in laws:
             for _, value, relation, message in law.checks:
                 k = len(check_values)

@@ -103,6 +103,7 @@ class InitialUnit:
     gaussian: Optional[Tuple[Tuple[float, ...], Tuple[Tuple[float, ...], ...]]]
     # a law that depends on parameters: per needed key, the output of `MomentSystem.initial_laws` giving it
     outputs: Tuple[str, ...] = ()
+    parameters: Tuple[str, ...] = ()             # the parameters those outputs read, sorted
 
 
 @dataclass(frozen=True)

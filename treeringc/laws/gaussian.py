@@ -15,7 +15,7 @@ generated code evaluates at run time (`closed_form`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import lru_cache
 from itertools import product
@@ -29,6 +29,7 @@ from sympy.polys.rings import ring as make_ring
 from .distributions import WORKING_DIGITS
 from ..budget import check, watched
 from ..errors import Location
+from ..frontend.expr import is_parametric
 
 Complex = Tuple[Fraction, Fraction]   # exact re, im
 
@@ -49,6 +50,8 @@ class JointLaw:
     states: Tuple[str, ...]
     components: Tuple[GaussianComponent, ...]
     location: Location
+    # run-time conditions when entries depend on parameters (as Law.checks): the covariance's principal minors
+    checks: Tuple[Tuple[str, object, str, str], ...] = field(default=(), compare=False)
 
     def describe(self) -> str:
         def vector(values):
@@ -60,7 +63,14 @@ class JointLaw:
         parts = [f"{c.weight} * N({vector(c.mean)}, {matrix(c.cov)})" for c in self.components]
         if self.family == "mvnormal":
             parts = [parts[0].split(" * ", 1)[1]]
-        return f"{self.name}: ({', '.join(self.states)}) ~ " + " + ".join(parts)
+        text = f"{self.name}: ({', '.join(self.states)}) ~ " + " + ".join(parts)
+        return text.replace("**", "^") if self.is_parametric else text
+
+    @property
+    def is_parametric(self) -> bool:
+        """Whether an entry of a mean or covariance depends on a run-time parameter."""
+        return any(is_parametric(v) for c in self.components for v in (c.weight, *c.mean, *(x for row in c.cov
+                                                                                              for x in row)))
 
     @property
     def key(self):

@@ -52,7 +52,14 @@ def _parameters(system: MomentSystem) -> dict:
                                  for j in system.prepared_atoms],
         "parameter_dependence": [{"moment": name, "parameters": list(_depends(system, k))}
                                  for k, name in enumerate(system.moments)],
+        **_initial_laws(system),
     }
+
+
+def _initial_laws(system: MomentSystem) -> dict:
+    """The initial laws whose moments are closed forms of the parameters (absent when none is)."""
+    laws = [{"law": unit.law, "parameters": list(unit.parameters)} for unit in system.initial_units if unit.outputs]
+    return {"initial_law_parameters": laws} if laws else {}
 
 
 def _computed(system: MomentSystem) -> dict:
@@ -135,4 +142,7 @@ def as_text(system: MomentSystem) -> str:
             depends = _depends(system, k)
             if depends:
                 lines.append(f"  E[{name}]' <- {', '.join(depends)}")
+        laws = _initial_laws(system).get("initial_law_parameters", [])
+        lines += ["initial laws depending on parameters (their moments computed once per call):"] if laws else []
+        lines += [f"  {law['law']}  <- {', '.join(law['parameters'])}" for law in laws]
     return "\n".join(lines) + "\n"

@@ -339,7 +339,7 @@ def _parameter_context(system: MomentSystem, library: ArrayLibrary) -> dict:
                       else system.parameters[0].name}
                      for j in prepared] if system.parameters else [],
         "initial_laws": program_lines(system.initial_laws, program_printer),
-        "has_parametric_laws": any(s.law_outputs for s in system.initial_states),
+        "has_parametric_laws": any(unit.outputs for unit in system.initial_units),
         "law_tables": law_tables,
         "initial_tables": initial_tables,
     }
