@@ -274,11 +274,23 @@ CASES = (
          spec(extra="initial:\n  pose:\n    dist: mixture\n    of: [x]\n    components:\n"
                     "      - {weight: " + MARK + "-0.5, mean: [0], cov: [[1]]}\n      - {weight: 1.5, mean: [1], cov: [[1]]}\n"),
          "mixture weights must be positive, not -1/2", REJECTS),
-    Case("joint-parametric", "Joint initial laws", "a parameter in a joint law",
+    Case("joint-parametric", "Joint initial laws", "a parameter in a mixture (an mvnormal may have them)",
          spec(head="treeringc: 1\nname: demo\nparameters: {s: 1}\n",
-              extra="initial:\n  pose: {dist: mvnormal, of: [x], mean: [0], cov: [[" + MARK + "s]]}\n"),
-         "an entry of cov of a joint initial law depends on a parameter", "the schema does not cross-reference names",
-         "joint laws (mvnormal, mixture) take numbers"),
+              extra="initial:\n  pose: {dist: mixture, of: [x], components: [{weight: 1, mean: [0], cov: [["
+                    + MARK + "s]]}]}\n"),
+         "an entry of cov of a mixture initial law depends on a parameter", "the schema does not cross-reference names",
+         "an mvnormal's mean and cov may hold parameters"),
+    Case("joint-parametric-indefinite", "Joint initial laws", "a parametric covariance indefinite at the defaults",
+         spec(head="treeringc: 1\nname: demo\nparameters: {s: 1, r: 2}\n", states="states:\n  x: x + w\n  y: y\n",
+              extra="initial:\n  pose: {dist: mvnormal, of: [x, y], mean: [0, 0], cov: " + MARK
+                    + "[[s, r], [r, s]]}\n"),
+         "cov is not positive semi-definite at the parameters' defaults (its smallest eigenvalue is -1)",
+         "the schema does not do linear algebra"),
+    Case("joint-parametric-asymmetric", "Joint initial laws", "a parametric covariance that is not symmetric",
+         spec(head="treeringc: 1\nname: demo\nparameters: {r: 0.1}\n", states="states:\n  x: x + w\n  y: y\n",
+              extra="initial:\n  pose: {dist: mvnormal, of: [x, y], mean: [0, 0], cov: [[1, r], [" + MARK
+                    + "2*r, 1]]}\n"),
+         "cov is not symmetric: entry (2, 1) is 2*r but entry (1, 2) is r", "the schema does not do linear algebra"),
     Case("joint-unknown-key", "Joint initial laws", "an unknown key in an mvnormal law",
          spec(extra="initial:\n  pose: {dist: mvnormal, of: [x], mean: [0], " + MARK + "var: [[1]]}\n"),
          "unknown key 'var' in an mvnormal law", REJECTS),

@@ -185,7 +185,9 @@ def read_gaussian_component(ctx: ReadContext, found, k: int, weight_node, parame
                             ) -> GaussianComponent:
     """A normal's weight, mean and cov; with `parametric` (an mvnormal) entries may be parameters, the
     covariance then checked at the parameters' defaults here."""
-    number = ctx.number if parametric else read_fixed_number
+    def number(node, what):
+        return ctx.number(node, what) if parametric else read_fixed_number(ctx, node, what)
+
     weight = sympy.Integer(1)
     if weight_node is not None:
         weight = read_fixed_number(ctx, weight_node, "a mixture weight")

@@ -116,12 +116,14 @@ def _joint_law() -> dict:
     vector = {"type": "array", "items": {"$ref": "#/definitions/number"}, "minItems": 1}
     matrix = {"type": "array", "items": vector, "minItems": 1,
               "description": "The covariance matrix of the states in `of`, row by row: symmetric and positive "
-                             "semi-definite (checked by the loader)."}
+                             "semi-definite (checked by the loader; entries of an mvnormal may be parameters, "
+                             "then checked at the defaults and at run time)."}
     of = {"type": "array", "items": {"$ref": "#/definitions/name"}, "minItems": 1, "uniqueItems": True,
           "description": "The states the law is over, in the order of mean and cov."}
     return {
-        "description": "A joint initial law of the states in `of`: a multivariate normal, or a mixture of them "
-                       "(weights positive, summing to 1).",
+        "description": "A joint initial law of the states in `of`: a multivariate normal (mean and cov entries "
+                       "may be run-time parameters), or a mixture of them (numbers only; weights positive, "
+                       "summing to 1).",
         "oneOf": [
             {"type": "object", "additionalProperties": False, "required": ["dist", "of", "mean", "cov"],
              "properties": {"dist": {"const": "mvnormal"}, "of": of, "mean": vector, "cov": matrix}},
