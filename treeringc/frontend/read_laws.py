@@ -15,7 +15,7 @@ import sympy
 from ..errors import Location, SpecError, did_you_mean
 from ..laws.distributions import FAMILIES, Law, point_law
 from ..laws.gaussian import GaussianComponent, JointLaw, is_positive_semidefinite
-from .expr import decide_sign, is_parametric
+from .expr import Parameter, decide_sign, is_parametric
 from .read_nodes import ReadContext, as_mapping, as_scalar, as_sequence, declared_name, entries
 from .yamltree import Mapping, Node, Scalar
 
@@ -28,11 +28,45 @@ PROBABILITY_SUM_TOLERANCE = sympy.Rational(1, 10**12)
 
 
 def read_law(ctx: ReadContext, node: Node, what: str) -> Law:
+    law, shift = _read_law(ctx, node, what, False)
+    return law
+
+
+# The families whose keys may read inputs: each is location + scale x its standard law, so a disturbance
+# w ~ F(keys(u)) is w = loc(u) + scale(u) z with z ~ F(standard), and the updates are rewritten in z (a
+# run-time coefficient times a disturbance, which every target computes exactly). A negative scale gives the
+# same law (the families are symmetric), and a negative var a NaN coefficient (an error when the step runs).
+STANDARD_LAWS = {
+    "normal": ((("mean", sympy.Integer(0)), ("var", sympy.Integer(1))),
+               lambda v: (v["mean"], v["std"] if "std" in v else sympy.sqrt(v["var"]))),
+    "laplace": ((("loc", sympy.Integer(0)), ("scale", sympy.Integer(1))), lambda v: (v["loc"], v["scale"])),
+    "uniform": ((("low", sympy.Integer(-1)), ("high", sympy.Integer(1))),
+                lambda v: ((v["low"] + v["high"]) / 2, (v["high"] - v["low"]) / 2)),
+    "point": ((("value", sympy.Integer(0)),), lambda v: (v["value"], sympy.Integer(0))),
+}
+
+
+def read_disturbance(ctx: ReadContext, node: Node, what: str):
+    """A disturbance's law, and (location, scale) when its keys read inputs: the law is then the family's
+    standard one (STANDARD_LAWS) and the disturbance w stands for location + scale * w in the updates."""
+    return _read_law(ctx, node, what, True)
+
+
+def _reads_inputs(value) -> bool:
+    values = value if isinstance(value, tuple) else (value,)
+    return any(isinstance(v, sympy.Basic) and any(not isinstance(s, Parameter) for s in v.free_symbols)
+               for v in values)
+
+
+def _read_law(ctx: ReadContext, node: Node, what: str, inputs: bool):
     if isinstance(node, Scalar) and not node.quoted and node.value.strip().lower() in ("", "null", "~"):
         raise SpecError(node.location, f"{what} has no law",
                         "give one, e.g. {dist: normal, mean: 0, std: 1}, or a number for a point mass")
     if isinstance(node, Scalar):
-        return point_law(ctx.number(node, what), node.location)
+        value = (ctx.input_number if inputs else ctx.number)(node, what)
+        if _reads_inputs(value):
+            return point_law(sympy.Integer(0), node.location), (value, sympy.Integer(0))
+        return point_law(value, node.location), None
     mapping = as_mapping(node, f"the law of {what}")
     found = {key.value: (key, value) for key, value in mapping.items}
     if "dist" not in found:
@@ -58,14 +92,22 @@ def read_law(ctx: ReadContext, node: Node, what: str) -> Law:
             seq = as_sequence(value, f"'{param.name}'")
             values[param.name] = tuple(ctx.number(v, f"an entry of '{param.name}'") for v in seq.items)
         else:
-            values[param.name] = ctx.number(value, f"parameter '{param.name}'")
+            values[param.name] = (ctx.input_number if inputs else ctx.number)(value, f"parameter '{param.name}'")
+            if _reads_inputs(values[param.name]) and family.name not in STANDARD_LAWS:
+                raise SpecError(value.location, f"{family.name} parameter '{param.name}' of {what} reads an input",
+                                "only the keys of normal, laplace, uniform and point laws may read inputs (they "
+                                "are a location and a scale); write the input into the update instead, e.g. "
+                                "x + v*w with w ~ " + family.name + " of fixed parameters")
     for group in family.alternatives:
         given = [g for g in group if g in values]
         if len(given) != 1:
             raise SpecError(mapping.location,
                             f"{family.name} law of {what} needs exactly one of " + " or ".join(group))
+    if any(_reads_inputs(v) for v in values.values()):
+        standard, transform = STANDARD_LAWS[family.name]
+        return Law(family.name, standard, mapping.location), transform(values)
     return validate_law(family.name, values, mapping.location, {k: v[1].location for k, v in found.items()},
-                        ctx.parameter_defaults, what)
+                        ctx.parameter_defaults, what), None
 
 
 def read_initial(ctx: ReadContext, entry, state_names):

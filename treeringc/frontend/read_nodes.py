@@ -141,6 +141,20 @@ class ReadContext:
                             self.scope("numbers, pi, the declared constants and parameters",
                                        ("constant", "parameter")))
 
+    def input_number(self, node: Node, what: str) -> sympy.Expr:
+        """A law key of a disturbance: a number, or a run-time coefficient that may read inputs (then the
+        law is rewritten as location + scale x a standard one, treeringc.frontend.read_laws.standardised)."""
+        inputs = {name: symbol for name, symbol in (self.env or {}).items()
+                  if self.declarations.names.get(name, ("",))[0] == "input"}
+        if not inputs:
+            return self.number(node, what)
+        scope = self.scope("numbers, pi, the declared constants, parameters and inputs",
+                           ("constant", "parameter", "input"))
+        value = parse_expression(as_scalar(node, what), {**self.constant_env, **inputs}, self.limits, what, scope)
+        if value.free_symbols & set(inputs.values()):
+            return value
+        return self.number(node, what)
+
     def expression(self, node: Node, what: str) -> Located:
         value = as_scalar(node, what)
         scope = Scope(runtime=self.declarations.runtime_names(), states=self.declarations.state_names())

@@ -21,7 +21,7 @@ from .expr import Limits, Scope, parse_number
 from .names import check_spec_name
 from .read_closure import read_closure
 from .read_dynamics import read_discrete_update, read_sde_state, read_time
-from .read_laws import read_dependent, read_initial, read_law
+from .read_laws import read_dependent, read_disturbance, read_initial, read_law
 from .read_nodes import (Declarations, ReadContext, as_mapping, as_scalar, as_sequence, declared_name,
                          description_of, entries)
 from .read_requests import read_constraints, read_moments, read_outputs
@@ -76,8 +76,10 @@ def read_spec(root: Node, limits: Limits, source: SpecSource, form_override: Opt
             StateDef(name, attempt(read_discrete_update, ctx, value, name), key.location)
             for (name, key), (_, value) in zip(state_keys, states_node.items)
         )
-        disturbances = tuple((name, attempt(read_law, ctx, value, f"disturbance '{name}'"))
-                             for name, _, value in disturbance_items)
+        read = [(name, attempt(read_disturbance, ctx, value, f"disturbance '{name}'") or (None, None))
+                for name, _, value in disturbance_items]
+        disturbances = tuple((name, law) for name, (law, _) in read)
+        states = _standardised(states, {env[name]: shift for name, (_, shift) in read if shift is not None})
     else:
         states = tuple(attempt(read_sde_state, ctx, name, key, value, time)
                        for (name, key), (_, value) in zip(state_keys, states_node.items))
@@ -101,6 +103,17 @@ def read_spec(root: Node, limits: Limits, source: SpecSource, form_override: Opt
                 parameters, time, initial_groups=initial_groups,
                 central=central, inputs_location=found["inputs"][0].location if "inputs" in found else None,
                 closure=closure)
+
+
+def _standardised(states, shifts):
+    """The updates with each disturbance w whose law reads inputs replaced by location + scale * w (w then
+    has the family's standard law: read_laws.STANDARD_LAWS)."""
+    if not shifts:
+        return states
+    mapping = {w: location + scale * w for w, (location, scale) in shifts.items()}
+    return tuple(state if state.update is None else
+                 replace(state, update=replace(state.update, expr=state.update.expr.xreplace(mapping)))
+                 for state in states)
 
 
 class _Attempts:

@@ -44,7 +44,8 @@ _DESCRIPTIONS = {
     "wiener": "Names of independent standard Wiener processes (continuous-time specs only).",
     "states": "Each state's update x_{t+1} = f(x_t, w_t, u_t): a polynomial expression, cos/sin allowed. In a "
               "continuous-time spec: {drift: f, diffusion: {W: g, ...}} for dx = f dt + sum g dW.",
-    "disturbances": "Each disturbance w_t (independent across steps) and its law.",
+    "disturbances": "Each disturbance w_t (independent across steps) and its law. The keys of a normal, laplace, "
+                     "uniform or point law may read inputs (location + scale x the standard law).",
     "initial": "Initial law of each state (a number is a point mass), or, under a group name, a joint law of "
                "several states: {dist: mvnormal, of: [...], mean: [...], cov: [[...], ...]} or {dist: mixture, "
                "of: [...], components: [{weight: , mean: , cov: }, ...]}.",
