@@ -217,3 +217,11 @@ def test_a_gamma_scale_reading_an_input_is_refused_at_the_key():
     with pytest.raises(SpecError, match="gamma parameter 'scale' of disturbance 'w' reads an input") as raised:
         load_spec_text(text.encode(), "bad.yaml")
     assert (raised.value.location.line, raised.value.location.col) == (8, 37)   # the text opens with a newline
+
+
+def test_the_rewritten_spec_warns_of_nothing_and_names_the_standard_laws():
+    spec = load_spec_text(SPEC.encode(), "lawin.yaml")
+    assert spec.warnings == ()     # w_p leaves the updates (a point), steer and v enter them: all are used
+    laws = dict(spec.disturbances)
+    assert (laws["w_x"].family, dict(laws["w_x"].params)) == ("normal", {"mean": 0, "var": 1})
+    assert dict(laws["w_th"].params) == {"low": -1, "high": 1}

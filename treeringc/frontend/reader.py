@@ -79,6 +79,7 @@ def read_spec(root: Node, limits: Limits, source: SpecSource, form_override: Opt
         read = [(name, attempt(read_disturbance, ctx, value, f"disturbance '{name}'") or (None, None))
                 for name, _, value in disturbance_items]
         disturbances = tuple((name, law) for name, (law, _) in read)
+        written = states    # a point law's w leaves the updates; its input enters them: both are used
         states = _standardised(states, {env[name]: shift for name, (_, shift) in read if shift is not None})
     else:
         states = tuple(attempt(read_sde_state, ctx, name, key, value, time)
@@ -96,7 +97,7 @@ def read_spec(root: Node, limits: Limits, source: SpecSource, form_override: Opt
     central = attempt(_read_central, found.get("central"))
     closure = attempt(read_closure, found.get("closure"))
     attempt.raise_collected()
-    warnings = _unused(declarations, states, inputs, disturbances,
+    warnings = _unused(declarations, states + (written if time is None else ()), inputs, disturbances,
                        "Wiener process" if time is not None else "disturbance")
     return Spec(name_node.value, description, constants, inputs, states, disturbances, initial, dependent,
                 moments, outputs, form, source, top.location, warnings, constraints,
