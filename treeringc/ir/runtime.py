@@ -23,6 +23,7 @@ from sympy.codegen.cfunctions import expm1, log1p
 
 # functions a program may call; every printer spells each of them (tests/test_runtime.py)
 FUNCTIONS = (sympy.exp, expm1, log1p, sympy.log, sympy.cos, sympy.sin, sympy.atan, sympy.sinc, sympy.Abs)
+# and sympy.Piecewise((series, Abs(t) < switch), (closed form, True)): the uniform law's E[w^k e^{i c w}]
 
 
 def stable_form(expr: sympy.Expr) -> sympy.Expr:
@@ -79,9 +80,9 @@ EMPTY = RuntimeProgram((), (), ())
 
 def _numeric_leaves(expr: sympy.Expr) -> sympy.Expr:
     """Sub-expressions without symbols that are not rational become floats (pi -> 3.14159...)."""
-    if not isinstance(expr, sympy.Basic) or expr.is_Rational:
+    if not isinstance(expr, sympy.Basic) or expr.is_Rational or isinstance(expr, sympy.logic.boolalg.BooleanAtom):
         return expr
-    if not expr.free_symbols:
+    if not expr.free_symbols and isinstance(expr, sympy.Expr):
         return sympy.Float(expr.evalf(30), 30)
     if not expr.args:
         return expr

@@ -267,14 +267,59 @@ class Symbolic:
                                   "elementary closed form")
 
     def uniform_unit(self, j: int, t) -> Pair:
-        """E[V^j e^{itV}] for V uniform on [-1, 1] where it is stable in floating point: at t = 0, and the
-        sinc of j = 0; for j >= 1 it cancels catastrophically at small t."""
+        """E[V^j e^{itV}] for V uniform on [-1, 1], in a form stable in floating point: at t = 0 a number, for
+        j = 0 the sinc, for 1 <= j <= UNIFORM_RUNTIME_MOST_POWER the integral's power series below
+        |t| = uniform_switch(j) and its closed form (integration by parts, which cancels as t -> 0) above."""
         if t == 0:
             return Pair(sympy.Rational(1, j + 1) if j % 2 == 0 else _ZERO, _ZERO)
         if j == 0:
             return Pair(sympy.sinc(t), _ZERO)
-        raise NoRunTimeClosedForm("uniform", "low/high", "E[w^k cos/sin(...)] with k >= 1 has no closed form "
-                                  "that is accurate in floating point for small spreads")
+        if j > UNIFORM_RUNTIME_MOST_POWER:
+            raise NoRunTimeClosedForm("uniform", "low/high", f"E[w^k cos/sin(...)] at a run-time frequency is "
+                                      f"built for k <= {UNIFORM_RUNTIME_MOST_POWER} (here k = {j})")
+        value = uniform_half_integral(j, t)
+        return Pair(value, _ZERO) if j % 2 == 0 else Pair(_ZERO, value)
+
+
+# E[V^j e^{itV}] at a run-time t: j up to this power (the switch and the series length are tested up to it)
+UNIFORM_RUNTIME_MOST_POWER = 8
+
+
+def uniform_switch(j: int) -> int:
+    """|t| below which int_0^1 v^j cos/sin(t v) dv is summed as its power series at run time: above, the
+    closed form loses at most a few units in the last place (tests/test_uniform_runtime.py), below, the
+    series' alternating terms stay under 4 times its value's scale."""
+    return 3 if j <= 6 else 4
+
+
+def uniform_series_terms(j: int) -> int:
+    """Terms of the power series so that the first one left out is below 2^-60 of the value at the switch."""
+    bound, n = uniform_switch(j), 0
+    while sympy.Integer(bound) ** (2 * n + 1) / sympy.factorial(2 * n + 1) / (j + 2 * n + 2) > sympy.Rational(
+            1, (j + 1) * 2 ** 60):
+        n += 1
+    return n + 1
+
+
+def uniform_half_integral(j: int, t) -> sympy.Expr:
+    """int_0^1 v^j cos(t v) dv for even j, int_0^1 v^j sin(t v) dv for odd j (= E[V^j cos(tV)], E[V^j
+    sin(tV)]), as Piecewise(series at small |t|, closed form elsewhere). The closed form reads t through a
+    safe t (the switch where the series is taken), so it never divides by 0 and its derivative in the untaken
+    branch stays finite (JAX differentiates both). The series is a polynomial of degree < 32 in t, finite in
+    the untaken branch up to |t| ~ 1e9 (beyond, numpy warns and JAX's derivative is NaN; the value is right)."""
+    switch = uniform_switch(j)
+    small = sympy.Abs(t) < switch
+    series = _ZERO
+    for n in reversed(range(uniform_series_terms(j))):
+        power = 2 * n + j % 2
+        series += (-1) ** n * t ** power / (sympy.factorial(power) * (j + power + 1))
+    # t where the closed form is taken, about the switch elsewhere; a sum, since SymPy folds powers (1/t^2)
+    # into a Piecewise and would divide by t in both branches
+    safe = t + sympy.Piecewise((switch - t, small), (_ZERO, True))
+    cosine, sine = sympy.sin(safe) / safe, (1 - sympy.cos(safe)) / safe
+    for i in range(1, j + 1):
+        cosine, sine = sympy.sin(safe) / safe - i * sine / safe, -sympy.cos(safe) / safe + i * cosine / safe
+    return sympy.Piecewise((series, small), (cosine if j % 2 == 0 else sine, True))
 
 
 NUMERIC = Numeric()

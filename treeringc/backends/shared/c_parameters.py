@@ -44,6 +44,22 @@ class ProgramPrinting:
         return (f"(({x}) != {self.literal(0.0)} ? {self.math_function('sin')}({x}) / ({x}) "
                 f": {self.literal(1.0)})")
 
+    # The uniform law's switch between its series and closed form (laws.arithmetic.uniform_half_integral):
+    # a condition is a number 1 or 0 (a program's temporaries are numbers), tested with `>` only, which is
+    # all C++ asks of a Scalar type (automatic differentiation types compare through their values).
+    def _print_StrictLessThan(self, expr):
+        return (f"({self._print(expr.rhs)} > {self._print(expr.lhs)} ? {self.literal(1.0)} "
+                f": {self.literal(0.0)})")
+
+    def _print_Piecewise(self, expr):
+        text = None
+        for value, condition in reversed(expr.args):
+            if text is None:
+                text = self._print(value)      # the last branch is the `otherwise` (condition True)
+                continue
+            text = f"({self._print(condition)} > {self.literal(0.0)} ? {self._print(value)} : {text})"
+        return text
+
 
 def program_locals(program, printer, scalar: str) -> List[dict]:
     """`const <scalar> name = value;` data of every assignment of a RuntimeProgram."""
