@@ -211,7 +211,9 @@ def test_discrete_probabilities_are_checked_at_run_time(compile_python):
     ("  x: x + cos(th)\n  th: th + n*th + w\n", "  w: {dist: normal, std: 1}\n", "multiplied by the parameter"),
     ("  x: x + cos(th)\n  th: th + w\n", "  w: {dist: beta, alpha: n, beta: 2}\n",
      "beta law of disturbance 'w': the characteristic function of a beta law has no elementary closed form"),
-    ("  x: x + w*cos(th + w)\n  th: th + w\n", "  w: {dist: uniform, low: 0, high: n}\n", "uniform law of disturbance 'w'"),
+    # E[w^k cos(...)] of a parametric uniform: built for k <= 8 (issue 24), refused above
+    ("  x: x + w^9*cos(th + w)\n  th: th + w\n", "  w: {dist: uniform, low: 0, high: n}\n",
+     "uniform law of disturbance 'w'"),
 ])
 def test_unsupported_parameters_are_compile_errors(states, laws, message, tmp_path):
     import subprocess

@@ -58,7 +58,8 @@ def test_run_time_form_within_the_stated_accuracy(k):
     switch = uniform_switch(k)
     for x in GRID + [switch * (1 - 1e-15), switch * (1 + 1e-15)]:
         for value in (x, -x):
-            got = float(eval(text, {"np": np, "t": value}))    # our own printed formula, not spec text
+            with np.errstate(over="ignore", invalid="ignore"):   # the untaken series at |t| = 1e8 overflows
+                got = float(eval(text, {"np": np, "t": np.float64(value)}))   # our own printed formula
             exact = float(_reference(k, value))
             scale = max(abs(exact), 1.0 / ((k + 1) * max(1.0, abs(value))))
             assert abs(got - exact) <= ACCURACY * scale, (k, value, got, exact)

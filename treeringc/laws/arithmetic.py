@@ -293,10 +293,11 @@ def uniform_switch(j: int) -> int:
 
 
 def uniform_series_terms(j: int) -> int:
-    """Terms of the power series so that the first one left out is below 2^-60 of the value at the switch."""
+    """Terms of the power series so that the first one left out is below 2^-150 of the value's scale at the
+    switch: the series is then as exact as the compile-time moments (40 digits), not only in double."""
     bound, n = uniform_switch(j), 0
     while sympy.Integer(bound) ** (2 * n + 1) / sympy.factorial(2 * n + 1) / (j + 2 * n + 2) > sympy.Rational(
-            1, (j + 1) * 2 ** 60):
+            1, (j + 1) * 2 ** 150):
         n += 1
     return n + 1
 
@@ -304,9 +305,10 @@ def uniform_series_terms(j: int) -> int:
 def uniform_half_integral(j: int, t) -> sympy.Expr:
     """int_0^1 v^j cos(t v) dv for even j, int_0^1 v^j sin(t v) dv for odd j (= E[V^j cos(tV)], E[V^j
     sin(tV)]), as Piecewise(series at small |t|, closed form elsewhere). The closed form reads t through a
-    safe t (the switch where the series is taken), so it never divides by 0 and its derivative in the untaken
-    branch stays finite (JAX differentiates both). The series is a polynomial of degree < 32 in t, finite in
-    the untaken branch up to |t| ~ 1e9 (beyond, numpy warns and JAX's derivative is NaN; the value is right)."""
+    safe t (about the switch where the series is taken), so it never divides by 0 and its derivative in the
+    untaken branch stays finite (JAX differentiates both). The series (degree < 62 in t; a safe t there
+    would be a sum whose powers SymPy expands, slowing the compile 20-fold) overflows in its untaken branch
+    beyond |t| ~ 1e5: the value stays right (numpy warns), JAX's derivative is NaN there."""
     switch = uniform_switch(j)
     small = sympy.Abs(t) < switch
     series = _ZERO
