@@ -44,7 +44,8 @@ _DESCRIPTIONS = {
     "wiener": "Names of independent standard Wiener processes (continuous-time specs only).",
     "states": "Each state's update x_{t+1} = f(x_t, w_t, u_t): a polynomial expression, cos/sin allowed. In a "
               "continuous-time spec: {drift: f, diffusion: {W: g, ...}} for dx = f dt + sum g dW.",
-    "disturbances": "Each disturbance w_t (independent across steps) and its law.",
+    "disturbances": "Each disturbance w_t (independent across steps) and its law. The keys of a normal, laplace, "
+                     "uniform or point law may read inputs (location + scale x the standard law).",
     "initial": "Initial law of each state (a number is a point mass), or, under a group name, a joint law of "
                "several states: {dist: mvnormal, of: [...], mean: [...], cov: [[...], ...]} or {dist: mixture, "
                "of: [...], components: [{weight: , mean: , cov: }, ...]}.",
@@ -116,12 +117,14 @@ def _joint_law() -> dict:
     vector = {"type": "array", "items": {"$ref": "#/definitions/number"}, "minItems": 1}
     matrix = {"type": "array", "items": vector, "minItems": 1,
               "description": "The covariance matrix of the states in `of`, row by row: symmetric and positive "
-                             "semi-definite (checked by the loader)."}
+                             "semi-definite (checked by the loader; entries of an mvnormal may be parameters, "
+                             "then checked at the defaults and at run time)."}
     of = {"type": "array", "items": {"$ref": "#/definitions/name"}, "minItems": 1, "uniqueItems": True,
           "description": "The states the law is over, in the order of mean and cov."}
     return {
-        "description": "A joint initial law of the states in `of`: a multivariate normal, or a mixture of them "
-                       "(weights positive, summing to 1).",
+        "description": "A joint initial law of the states in `of`: a multivariate normal (mean and cov entries "
+                       "may be run-time parameters), or a mixture of them (numbers only; weights positive, "
+                       "summing to 1).",
         "oneOf": [
             {"type": "object", "additionalProperties": False, "required": ["dist", "of", "mean", "cov"],
              "properties": {"dist": {"const": "mvnormal"}, "of": of, "mean": vector, "cov": matrix}},
