@@ -23,8 +23,23 @@ _counter = itertools.count()
 RAW = Options(central=False)
 
 
+# Each worker builds a system once per (spec, options): build_system is a pure function of the two (frozen
+# dataclasses in, a frozen IR out), and many tests read the same system. Errors are not kept (each call raises).
+_SYSTEMS: dict = {}
+
+
 def system_of(spec_or_text, options: Options = Options()):
     """The IR of a spec (a path or YAML text): the options' coordinates, else the spec's, else raw moments."""
+    if isinstance(spec_or_text, Path):
+        key = (str(spec_or_text), spec_or_text.read_bytes(), options)
+    else:
+        key = ("test.yaml", spec_or_text.encode(), options)
+    if key not in _SYSTEMS:
+        _SYSTEMS[key] = _build(spec_or_text, options)
+    return _SYSTEMS[key]
+
+
+def _build(spec_or_text, options: Options):
     if isinstance(spec_or_text, Path):
         spec = load_spec(str(spec_or_text), options.limits)
     else:
