@@ -12,6 +12,7 @@ from ...ir.types import MomentSystem, Term
 from ...options import STAMP_TAGS, TARGETS, Options
 from ..shared.python_family import ArrayLibrary, ProgramPrinter, PythonPrinter
 from ..shared.python_family import context as family_context
+from ..shared.python_program import PROGRAM_ABOVE
 from ..shared.terms import sum_lines
 
 TEMPLATE_DIR = "jax"
@@ -39,7 +40,7 @@ def library() -> ArrayLibrary:
     return ArrayLibrary(printer=JaxPrinter(), program_printer=JaxProgramPrinter(), stamp_tag=STAMP_TAGS["jax"],
                         scalar_fast_path=False, tables_check_params=False, array_type="jax.Array",
                         file_name=TEMPLATES[0][1], cancellation_warning=False, propagate_checks_closure=False,
-                        table_above=TABLE_ABOVE)
+                        table_above=TABLE_ABOVE, program_above=PROGRAM_ABOVE)
 
 
 def generator_entries(system: MomentSystem, printer) -> list:

@@ -6,7 +6,7 @@ checked); gives the dict shared/python_module.jinja and its entry templates (pyt
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Optional
 
 from sympy.printing.numpy import NumPyPrinter
@@ -14,7 +14,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from ...ir.types import MomentSystem
 from ...options import Options
-from . import python_table
+from . import python_program, python_table
 from .terms import (TermPrinter, closure_label, comment_lines, constraint_data, exponential_data, phase_text,
                     program_lines, stamp, sum_lines)
 
@@ -93,7 +93,8 @@ class ArrayLibrary:
     runs traced and cannot), which makes CANCELLATION_LIMIT public. `table_above`: functions of more terms
     than this are printed as data (python_table; `--step-style auto`). `propagate_checks_closure`: an
     approximate system's `propagate` raises where the closure broke down (numpy; JAX's is traced, so the
-    caller calls check_closure on the result)."""
+    caller calls check_closure on the result). `program_above`: a step program (run-time coefficients) of more
+    operations than this is printed as data (python_program; None: always straight-line code)."""
 
     printer: PythonPrinter
     program_printer: ProgramPrinter
@@ -105,17 +106,25 @@ class ArrayLibrary:
     cancellation_warning: bool
     table_above: int
     propagate_checks_closure: bool = False
+    program_above: Optional[int] = None
 
 
 def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> dict:
     """What the module templates read; `library.printer` spells the array calls in updates and
     `library.program_printer` the run-time programs."""
     printer = library.printer
+    program = None
+    if library.program_above is not None and python_program.chosen(system.step_coefficients, options.step_style,
+                                                                   library.program_above):
+        program = python_program.program_table("_COEFFICIENTS", system.step_coefficients, library.program_printer)
     # in arrays (batches) and in Python floats (one trajectory): the step program first, then the atoms
-    atoms = step_atoms(system, library, "u[..., {}]", printer.function_name)
+    atoms = step_atoms(system, library, "u[..., {}]", printer.function_name, program)
     scalar_atoms = step_atoms(system, library, "u[{}]", lambda kind: f"math.{kind}")
     # a function printed as data (python_table) has no straight-line columns
     tables = python_table.tables(system, options.step_style, library.table_above, printer.atom)
+    if program is not None and tables["step"] is not None and system.exponential is None:
+        argument = python_program.atom_rows(tables["step"].atom_indices, system, program, printer.atom)
+        tables["step"] = replace(tables["step"], argument=argument)
     updates = [] if tables["step"] else _columns(system.moments, system.updates, printer)
     atom_powers = sorted({(j, p) for terms in system.updates for t in terms for j, p in enumerate(t.input_powers)
                           if p > 1}) if library.scalar_fast_path and not tables["step"] else []
@@ -146,6 +155,8 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         else system.rhs,
         "tables": tables,
         "table_constants": [t for t in tables.values() if t is not None],
+        "program_table": program,
+        "data_tables": program is not None or any(t is not None for t in tables.values()),
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
         "law_units": _law_units(system, printer),
         "initial_groups": _initial_groups(system, library.program_printer),
@@ -164,15 +175,19 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
     }
 
 
-def step_atoms(system: MomentSystem, library: ArrayLibrary, input_at: str, function) -> list:
+def step_atoms(system: MomentSystem, library: ArrayLibrary, input_at: str, function,
+               program: Optional[python_program.ProgramTable] = None) -> list:
     """The assignments of the step's run-time atoms (name, value, text), its step program first: input i read as
-    `input_at.format(i)`, cos/sin called as `function(kind)` (np.cos, math.cos, ca.cos)."""
+    `input_at.format(i)`, cos/sin called as `function(kind)` (np.cos, math.cos, ca.cos); with `program` (the
+    step program as data) the computed atoms are rows of its values."""
     printer = library.printer
-    lines = _step_program(system, library, input_at)
+    lines = _step_program(system, library, input_at, program)
     for j, atom in enumerate(system.input_atoms):
         if atom.stage == "prepare":
             continue
-        if atom.kind == "computed":
+        if atom.kind == "computed" and program is not None:
+            value = f"coefficients[{program.output_index(atom.output)}]"
+        elif atom.kind == "computed":
             value = atom.output
         elif atom.kind == "input":
             value = input_at.format(atom.phase[0][0])
@@ -183,10 +198,12 @@ def step_atoms(system: MomentSystem, library: ArrayLibrary, input_at: str, funct
     return lines
 
 
-def _step_program(system: MomentSystem, library: ArrayLibrary, input_at: str) -> list:
+def _step_program(system: MomentSystem, library: ArrayLibrary, input_at: str,
+                  table: Optional[python_program.ProgramTable] = None) -> list:
     """The run-time coefficients computed once per step (MomentSystem.step_coefficients) as assignments the
     step's atom list carries before the atoms: its inputs bound, its temporaries, its outputs, each output
-    checked (`_finite`: a NaN or infinite coefficient is an error, never a moment)."""
+    checked (`_finite`: a NaN or infinite coefficient is an error, never a moment); as data (`program`), its
+    inputs bound and one array of its outputs (`table`: JAX, whose `_finite` checks nothing)."""
     program = system.step_coefficients
     if not program:
         return []
@@ -195,6 +212,10 @@ def _step_program(system: MomentSystem, library: ArrayLibrary, input_at: str) ->
         if name.startswith("u"):
             index = int(name[1:])
             lines.append({"name": name, "value": input_at.format(index), "text": f"input {system.inputs[index]}"})
+    if table is not None:
+        lines.append({"name": "coefficients", "value": f"_program_values({table.constant}, {table.input_tuple}, "
+                      "batch, dtype)", "text": f"the {len(table.output_names)} run-time coefficients, as data"})
+        return lines
     texts = {a.output: a.text for a in system.input_atoms if a.kind == "computed"}
     for name, value in program_lines(program, library.program_printer):
         if name in texts:

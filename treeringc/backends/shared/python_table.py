@@ -63,11 +63,13 @@ class TermTable:
     product_ends: Tuple[int, ...]
     group_ends: Tuple[int, ...]
     arrays: Tuple[TableArray, ...]
+    atom_indices: Tuple[int, ...] = ()   # each atom's index in MomentSystem.input_atoms
+    argument: str = ""                   # the atoms' argument when not `atom_tuple` (python_program.atom_rows)
 
     @property
     def atom_tuple(self) -> str:
         """The atoms as a Python tuple display, the argument the module's table functions take."""
-        return "(" + "".join(f"{name}, " for name in self.atoms) + ")"
+        return self.argument or "(" + "".join(f"{name}, " for name in self.atoms) + ")"
 
 
 def function_size(rows: Sequence[Sequence[Term]]) -> int:
@@ -138,7 +140,7 @@ def table(constant: str, rows: Sequence[Sequence[Term]], n_moments: int, system:
         n_groups=len(monomials), n_terms=len(coefficients), atoms=tuple(atom_name(j) for j in used),
         lengths=tuple(sorted(lengths.items())),
         product_ends=_level_ends([len(f) for f in products[n_moments + 1:]], n_moments + 1),
-        group_ends=_level_ends([sum(p) for p in monomials[1:]], 1), arrays=tuple(arrays))
+        group_ends=_level_ends([sum(p) for p in monomials[1:]], 1), arrays=tuple(arrays), atom_indices=tuple(used))
 
 
 def generator_rows(system: MomentSystem) -> List[List[Term]]:

@@ -1,0 +1,242 @@
+"""A run-time program as data: the step's run-time coefficients (MomentSystem.step_coefficients, a CSE'd
+straight-line program of the inputs and prepared atoms) as index and coefficient arrays that a loop of a few
+array operations per level evaluates, instead of one operation per node (issue 28: the central bicycle's
+556-line program took XLA 14 s to compile as straight-line jnp, 32 s under jax.grad).
+
+Takes a RuntimeProgram and the program printer of the target; gives a `ProgramTable`, which the JAX module
+prints as one constant (`_COEFFICIENTS = _Program(...)`, jax/program_data.jinja) and evaluates with
+`_program_values` (jax/table_evaluation.jinja).
+
+The program becomes a register file: register 0 holds 1.0, registers 1.. the program's inputs, and every
+distinct node of its expressions one register, computed level by level (a node's level is one more than its
+operands' highest; inputs are level 0). A node is either
+- a polynomial node: a sum of terms, each a coefficient times a product of distinct registers (an Add of
+  Muls, a lone Mul, a number), stored as one row of `width` factor indices per term (padded with register
+  0) and the node each term adds into; a level's polynomial nodes are one gather, one product along the
+  factor axis and one segment sum;
+- a unary node: a function of one register (tan, exp, expm1, ..., an integer power x**n, a reciprocal, a
+  square root), one operation per distinct function (its `kind`, spelled by the target's program printer
+  exactly as the straight-line program spells it, so both compute the same function).
+The graph's size therefore grows with the program's depth and its distinct functions, not its length. The
+CSE structure is kept (no expansion of products of sums), so the floating point operations are the
+straight-line program's up to the order of each sum's terms and of a product's factors.
+
+`chosen` decides between the straight-line and the data forms by the number of operations against a threshold
+(PROGRAM_ABOVE) or `--step-style`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Tuple
+
+import sympy
+
+from ...ir.runtime import FUNCTIONS, RuntimeProgram
+from .python_table import TableArray, _encoded, _index_dtype
+
+# Above this many operations (sympy.count_ops over the assignments) the JAX module computes the step's
+# run-time coefficients as data: the paper-size programs (tens of operations) stay straight-line, where XLA
+# compiles them in milliseconds; bench/bench_jax.py measures the central bicycle (1936 operations).
+PROGRAM_ABOVE = 300
+_UNARY = tuple(FUNCTIONS) + (sympy.tan,)
+
+
+@dataclass(frozen=True)
+class ProgramLevel:
+    """One level's nodes, in register order: `groups` of polynomial nodes (nodes, terms per node, factors per
+    term; shorter nodes padded with terms of coefficient 0), then `unary` (kind, count) runs of unary nodes.
+    The level reads all its operands with one gather (`reads`: each group's factors, then the unary operands)."""
+
+    groups: Tuple[Tuple[int, int, int], ...]
+    unary: Tuple[Tuple[int, int], ...]
+
+
+@dataclass(frozen=True)
+class ProgramTable:
+    """A run-time program as data (see the module docstring). `inputs` names the locals the evaluation reads
+    (in register order from 1), `kinds` spells each unary function as an expression of `x`, `outputs` the
+    register of each of the program's outputs (in its order), `output_names` their names."""
+
+    constant: str
+    inputs: Tuple[str, ...]
+    kinds: Tuple[str, ...]
+    levels: Tuple[ProgramLevel, ...]
+    n_registers: int
+    output_names: Tuple[str, ...]
+    arrays: Tuple[TableArray, ...]
+
+    @property
+    def input_tuple(self) -> str:
+        return "(" + "".join(f"{name}, " for name in self.inputs) + ")"
+
+    @property
+    def level_rows(self) -> str:
+        """The levels as the Python list display `_Program` takes: (terms, width, nodes, ((kind, count), ...))."""
+        return repr([(level.groups, level.unary) for level in self.levels])
+
+    def output_index(self, name: str) -> int:
+        return self.output_names.index(name)
+
+
+def program_size(program: RuntimeProgram) -> int:
+    return sum(int(sympy.count_ops(value)) for _, value in program.assignments)
+
+
+def chosen(program: RuntimeProgram, style: str, above: int = PROGRAM_ABOVE) -> bool:
+    """Whether `program` is printed as data: forced by `style` ("table", "straight"), else ("auto") when it
+    has more than `above` operations; never when a node is not one the data form evaluates (_Nodes)."""
+    if not program or style == "straight":
+        return False
+    if style != "table" and program_size(program) <= above:
+        return False
+    try:
+        _Nodes(program, lambda expr: "").build()
+    except _Unsupported:
+        return False
+    return True
+
+
+class _Unsupported(Exception):
+    """A node the data form does not evaluate (a function of several arguments): the program stays code."""
+
+
+@dataclass
+class _Node:
+    level: int
+    terms: Optional[List[Tuple[float, Tuple[int, ...]]]] = None   # a polynomial node: (coefficient, node ids)
+    kind: Optional[str] = None                                     # a unary node: its function and operand
+    operand: int = 0
+    register: int = -1
+
+
+class _Nodes:
+    """The program's distinct nodes (deduplicated by expression), each with its level."""
+
+    def __init__(self, program: RuntimeProgram, spell):
+        self.program, self.spell = program, spell
+        self.nodes: List[_Node] = [_Node(0)] + [_Node(0) for _ in program.inputs]   # 1.0, then the inputs
+        self.named: Dict[str, int] = {name: k + 1 for k, name in enumerate(program.inputs)}
+        self.seen: Dict[sympy.Expr, int] = {}
+        self.kinds: List[str] = []
+
+    def build(self) -> List[int]:
+        """The node of each output, having added every node of the program's assignments."""
+        for name, value in self.program.assignments:
+            self.named[name] = self.node(value)
+        return [self.named[name] for name in self.program.output_names]
+
+    def add(self, node: _Node, key: sympy.Expr) -> int:
+        self.nodes.append(node)
+        self.seen[key] = len(self.nodes) - 1
+        return len(self.nodes) - 1
+
+    def node(self, expr: sympy.Expr) -> int:
+        if expr.is_Symbol:
+            return self.named[expr.name]
+        if expr in self.seen:
+            return self.seen[expr]
+        if expr.is_Add:
+            return self.polynomial([self.term(arg) for arg in expr.args], expr)
+        if expr.is_Pow and expr.exp.is_Number:
+            return self.unary(sympy.Pow(sympy.Symbol("x", real=True), expr.exp), expr.base, expr)
+        if isinstance(expr, _UNARY) and len(expr.args) == 1:
+            return self.unary(expr.func(sympy.Symbol("x", real=True)), expr.args[0], expr)
+        if expr.is_Number or expr.is_Mul:
+            coefficient, factors = self.term(expr)
+            if coefficient == 1.0 and len(factors) == 1:
+                return factors[0]
+            return self.polynomial([(coefficient, factors)], expr)
+        raise _Unsupported(str(expr.func))
+
+    def term(self, expr: sympy.Expr) -> Tuple[float, Tuple[int, ...]]:
+        """(coefficient, factor nodes) of one term of a sum: its numbers multiplied, each other factor a node."""
+        numbers = [arg for arg in sympy.Mul.make_args(expr) if arg.is_Number]
+        factors = tuple(self.node(arg) for arg in sympy.Mul.make_args(expr) if not arg.is_Number)
+        return float(sympy.Mul(*numbers)), factors
+
+    def polynomial(self, terms, key) -> int:
+        level = 1 + max([self.nodes[f].level for _, factors in terms for f in factors] + [0])
+        return self.add(_Node(level, terms=terms), key)
+
+    def unary(self, function: sympy.Expr, argument: sympy.Expr, key) -> int:
+        kind = self.spell(function)
+        if kind not in self.kinds:
+            self.kinds.append(kind)
+        operand = self.node(argument)
+        return self.add(_Node(self.nodes[operand].level + 1, kind=kind, operand=operand), key)
+
+
+def atom_rows(indices, system, table: ProgramTable, atom_name) -> str:
+    """The argument a step table takes for its atoms `indices` (of system.input_atoms) when the run-time
+    coefficients are the array `coefficients` (the values of `table`): `_atom_rows((parts), batch, dtype)`,
+    each part a tuple of atoms by name or a slice of `coefficients` (a run of consecutive outputs), so that
+    the atoms reach the table as one array, not one slice and one stack entry per atom (a graph that grows
+    with the coefficients: 300 slices were a third of the central bicycle's jit(grad) graph)."""
+    parts: List[list] = []
+    for j in indices:
+        atom = system.input_atoms[j]
+        row = table.output_index(atom.output) if atom.kind == "computed" else None
+        last = parts[-1] if parts else None
+        if row is None:
+            if last is not None and last[0] is None:
+                last[1].append(atom_name(j))
+            else:
+                parts.append([None, [atom_name(j)]])
+        elif last is not None and last[0] is not None and last[1] == row:
+            last[1] += 1
+        else:
+            parts.append([row, row + 1])
+    text = "".join(f"({''.join(name + ', ' for name in names)}), " if start is None
+                   else f"coefficients[{start}:{names}], " for start, names in parts)
+    return f"_atom_rows(({text}), batch, dtype)"
+
+
+def _groups(polynomials: List[_Node]) -> List[List[_Node]]:
+    """A level's polynomial nodes in groups summed as one (nodes, terms) block each: by decreasing number of
+    terms, a new group where a node has under a quarter of its group's longest (so padding at most 4x)."""
+    groups: List[List[_Node]] = []
+    for node in sorted(polynomials, key=lambda n: -len(n.terms)):
+        if not groups or 4 * len(node.terms) < len(groups[-1][0].terms):
+            groups.append([])
+        groups[-1].append(node)
+    return groups
+
+
+def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTable:
+    """The ProgramTable of `program`, its unary functions spelled by `printer` (the target's program printer)."""
+    nodes = _Nodes(program, printer.doprint)
+    outputs = nodes.build()
+    kind_order = sorted(nodes.kinds)   # a node's kind index, independent of the order of first use
+    register = 1 + len(program.inputs)
+    for k in range(register):
+        nodes.nodes[k].register = k
+    by_level: Dict[int, List[_Node]] = {}
+    for node in nodes.nodes[register:]:
+        by_level.setdefault(node.level, []).append(node)
+    levels, reads, coefficients = [], [], []
+    for level in sorted(by_level):
+        groups = []
+        for group in _groups([n for n in by_level[level] if n.terms is not None]):
+            length = len(group[0].terms)
+            width = max([len(f) for n in group for _, f in n.terms] + [1])
+            for node in group:
+                padded = list(node.terms) + [(0.0, ())] * (length - len(node.terms))
+                for coefficient, factors in padded:
+                    reads += [nodes.nodes[f].register for f in factors] + [0] * (width - len(factors))
+                    coefficients.append(coefficient)
+                node.register, register = register, register + 1
+            groups.append((len(group), length, width))
+        unary = []
+        for kind in kind_order:
+            run = [n for n in by_level[level] if n.kind == kind]
+            for node in run:
+                reads.append(nodes.nodes[node.operand].register)
+                node.register, register = register, register + 1
+            if run:
+                unary.append((kind_order.index(kind), len(run)))
+        levels.append(ProgramLevel(tuple(groups), tuple(unary)))
+    index = _index_dtype(max(register, 1))
+    arrays = (_encoded("coefficients", "f8", coefficients), _encoded("reads", index, reads),
+              _encoded("outputs", index, [nodes.nodes[k].register for k in outputs]))
+    return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), tuple(levels), register,
+                        program.output_names, arrays)
