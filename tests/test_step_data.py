@@ -13,12 +13,15 @@ import itertools
 
 import numpy as np
 import pytest
+import sympy
+from sympy.codegen.cfunctions import expm1, log1p
 
 from conftest import ROOT, system_of
 from parametric_specs import SPECS as PARAMETRIC
 from test_sde_runtime_expm import UNICYCLE as SDE_UNICYCLE
 from treeringc import render
-from treeringc.backends.shared import python_table
+from treeringc.backends.shared import python_program, python_table
+from treeringc.ir.runtime import runtime_program
 from treeringc.options import Options
 
 TOL = 1e-14
@@ -159,6 +162,7 @@ def test_jax_table_equals_straight_line(name, central, tmp_path):
 
 
 @pytest.mark.parametrize("name, central", [("unicycle_inputs", False), ("unicycle_inputs", True),
+                                           ("runtime_coefficients", True),
                                            pytest.param("sde_exponential", False, marks=pytest.mark.slow)])
 def test_jax_table_gradient_matches_finite_differences(name, central, tmp_path):
     jax = pytest.importorskip("jax")
@@ -216,3 +220,78 @@ def test_numpy_table_one_trajectory_equals_a_batch_bit_for_bit(name, central, tm
             batched_inputs = {"inputs": np.broadcast_to(inputs["inputs"][:, None], (STEPS, batch, len(table.INPUTS)))}
         batched = table.propagate(starts, **batched_inputs, **params)
         assert np.array_equal(batched[:, 0], single), f"batch of {batch}"
+
+
+# The step's run-time coefficients as data (backends/shared/python_program.py): a register program whose
+# outputs are checked against SymPy's evaluation of the same expressions at 30 digits (independent of both
+# printers), with every function the data form evaluates: the program's own, divisions, roots, powers.
+_PROGRAM_FUNCTIONS_SPEC = (
+    lambda u, v, p: sympy.tan(u) * v / p + sympy.exp(-u ** 2 / 7) - expm1(v * p) ** 3,
+    lambda u, v, p: sympy.sqrt(p + u ** 2) * sympy.sin(v) ** 2 - 3 * sympy.cos(u * v) / (1 + v ** 2),
+    lambda u, v, p: sympy.atan(u - v) + log1p(v ** 2) * sympy.Abs(u - 0.75) + sympy.log(p) * sympy.sinc(u),
+    lambda u, v, p: (u + v) ** 5 - u ** 5 - 5 * u ** 4 * v + sympy.Rational(1, 3) * p ** -2 + 0.1,
+    lambda u, v, p: sympy.Integer(2),
+)
+
+
+def _program_module(program, tmp_path):
+    """The JAX module text's program pieces (jax/program_data.jinja) for `program`, imported alone."""
+    from treeringc.backends.jax.printer import JaxProgramPrinter
+    from treeringc.backends.render import builtin_template_dir, environment
+    table = python_program.program_table("_COEFFICIENTS", program, JaxProgramPrinter())
+    env = environment((str(builtin_template_dir()),))
+    text = ("import base64\nimport jax\nimport jax.numpy as jnp\nimport numpy as np\n\n\n"
+            + env.get_template("shared/python_table.jinja").render(table_constants=[]) + "\n\n"
+            + env.get_template("jax/program_data.jinja").render(program_table=table))
+    path = tmp_path / f"program_{next(_names)}.py"
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module, table
+
+
+def test_jax_program_as_data_equals_sympy(tmp_path):
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    u, v, p = sympy.symbols("u v p", real=True)
+    program = runtime_program([("u0", u), ("u1", v), ("a3", p)],
+                              [(f"b{k}", f(u, v, p)) for k, f in enumerate(_PROGRAM_FUNCTIONS_SPEC)])
+    module, table = _program_module(program, tmp_path)
+    assert len(table.levels) < len(program.assignments)
+    rng = np.random.default_rng(7)
+    points = np.stack([rng.uniform(-1, 1, 5), rng.uniform(-1, 1, 5), rng.uniform(0.5, 2, 5)])
+    got = np.asarray(module._program_values(module._COEFFICIENTS, tuple(points), (5,), jax.numpy.float64))
+    for k, (_, expr) in enumerate(zip(program.output_names, _PROGRAM_FUNCTIONS_SPEC)):
+        for j in range(5):
+            want = float(expr(u, v, p).evalf(30, subs={u: points[0, j], v: points[1, j], p: points[2, j]}))
+            assert abs(got[k, j] - want) <= 1e-14 * max(1.0, abs(want)), (k, j, got[k, j], want)
+    # reverse mode through the levels against central differences of SymPy's values
+    first = jax.grad(lambda x: module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), (),
+                                                        jax.numpy.float64)[0])(points[:, 0])
+    h = 1e-6
+    for i, symbol in enumerate((u, v, p)):
+        at = {u: points[0, 0], v: points[1, 0], p: points[2, 0]}
+        up, down = dict(at), dict(at)
+        up[symbol] += h
+        down[symbol] -= h
+        f = _PROGRAM_FUNCTIONS_SPEC[0](u, v, p)
+        difference = float((f.evalf(30, subs=up) - f.evalf(30, subs=down)) / (2 * h))
+        assert abs(float(first[i]) - difference) <= 1e-7 * max(1.0, abs(difference)), i
+
+
+def test_the_program_choice_follows_the_threshold_and_the_option(tmp_path):
+    system = system_of(SPECS["runtime_coefficients"], Options(central=True))
+    program = system.step_coefficients
+    size = python_program.program_size(program)
+    assert python_program.chosen(program, "auto", size - 1)
+    assert not python_program.chosen(program, "auto", size)
+    assert python_program.chosen(program, "table", 10 ** 9)
+    assert not python_program.chosen(program, "straight", 0)
+    # forced: the JAX module computes its run-time coefficients as data; numpy keeps them as code
+    (jax_file,) = render(system, "jax", options=Options(central=True, step_style="table"))
+    (numpy_file,) = render(system, "python", options=Options(central=True, step_style="table"))
+    assert "_Program(" in jax_file.content and "_program_values(_COEFFICIENTS" in jax_file.content
+    assert "_Program(" not in numpy_file.content
+    (small,) = render(system, "jax", options=Options(central=True))
+    assert "_Program(" not in small.content   # 39 operations: below PROGRAM_ABOVE, straight-line code
