@@ -261,14 +261,16 @@ def test_jax_program_as_data_equals_sympy(tmp_path):
     assert len(table.levels) < len(program.assignments)
     rng = np.random.default_rng(7)
     points = np.stack([rng.uniform(-1, 1, 5), rng.uniform(-1, 1, 5), rng.uniform(0.5, 2, 5)])
-    got = np.asarray(module._program_values(module._COEFFICIENTS, tuple(points), (5,), jax.numpy.float64))
+    values = jax.jit(lambda x: module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), (5,),
+                                                      jax.numpy.float64))
+    got = np.asarray(values(points))
     for k, (_, expr) in enumerate(zip(program.output_names, _PROGRAM_FUNCTIONS_SPEC)):
         for j in range(5):
             want = float(expr(u, v, p).evalf(30, subs={u: points[0, j], v: points[1, j], p: points[2, j]}))
             assert abs(got[k, j] - want) <= 1e-14 * max(1.0, abs(want)), (k, j, got[k, j], want)
     # reverse mode through the levels against central differences of SymPy's values
-    first = jax.grad(lambda x: module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), (),
-                                                        jax.numpy.float64)[0])(points[:, 0])
+    first = jax.jit(jax.grad(lambda x: module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), (),
+                                                                jax.numpy.float64)[0]))(points[:, 0])
     h = 1e-6
     for i, symbol in enumerate((u, v, p)):
         at = {u: points[0, 0], v: points[1, 0], p: points[2, 0]}
