@@ -15,6 +15,8 @@ has at most STRAIGHT_MAX terms: XLA needs minutes beyond) and `--step-style tabl
 - run time per step of the compiled propagate on one trajectory, and per trajectory-step of
   jit(vmap(propagate)) over BATCH trajectories (each its own start and inputs) for BATCH_STEPS steps;
 - the float64 result against the numpy module (max difference relative to each moment's scale).
+- the same module on float32 arrays (--no-float32 skips): its vmap run time and its difference from the numpy
+  module's float64 result over STEPS steps, and the digits that keeps (-log10 of that difference).
 Beside them: treeringc's own compile of the spec (CPU seconds, the ratio the issue's goal names), the numpy
 module (`--step-style auto`) batched over the same BATCH trajectories, and the C step_batch (gcc -O2
 -march=native, `--step-style auto`) over them, per trajectory-step. Run times are the best of TRIALS.
@@ -126,6 +128,22 @@ def jax_figures(jax, module, m0, u, steps: int, batch_steps: int, trials: int):
             "vmap_us": per_trajectory_step / (len(m0) * batch_steps) * 1e6, "result": result}
 
 
+def float32_figures(jax, module, m0, u, steps: int, batch_steps: int, trials: int, expected, scale):
+    """The same module on float32 arrays (floating arrays keep their dtype, x64 or not): the max difference
+    from the numpy module's float64 result relative to each moment's scale over STEPS steps (its digits kept:
+    -log10), and us per trajectory-step of jit(vmap(propagate)) as in jax_figures."""
+    jnp = jax.numpy
+    f32 = jnp.float32
+    single, inputs = jnp.asarray(m0[0], f32), None if u is None else jnp.asarray(u[:, 0], f32)
+    result = np.asarray(jax.jit(lambda m, v: module.propagate(m, steps, v))(single, inputs), np.float64)
+    mapped = jax.jit(jax.vmap(lambda m, v: module.propagate(m, batch_steps, v), in_axes=(0, None if u is None else 1)))
+    starts, batch_inputs = jnp.asarray(m0, f32), None if u is None else jnp.asarray(u[:batch_steps], f32)
+    vmapped = mapped.lower(starts, batch_inputs).compile()
+    per_trajectory_step = best(lambda: jax.block_until_ready(vmapped(starts, batch_inputs)), trials)
+    return {"vmap32_us": per_trajectory_step / (len(m0) * batch_steps) * 1e6,
+            "error32": float(np.max(np.abs(result - expected) / scale))}
+
+
 def c_batch(system, directory: Path, m0, u, batch_steps: int, trials: int):
     """us per trajectory-step of the C step_batch (gcc -O2 -march=native, --step-style auto)."""
     files = render(system, "c", options=Options(central=system.central))
@@ -162,6 +180,7 @@ def main(argv=None) -> int:
                         help="straight-line JAX modules only up to this many step terms")
     parser.add_argument("--trials", type=int, default=3)
     parser.add_argument("--no-c", action="store_true", help="skip the C step_batch")
+    parser.add_argument("--no-float32", action="store_true", help="skip the float32 figures")
     parser.add_argument("--smoke", action="store_true", help="car2 raw, tiny sizes: only checks that the script runs")
     args = parser.parse_args(argv)
     if args.spec:
@@ -175,11 +194,12 @@ def main(argv=None) -> int:
     jax.config.update("jax_enable_x64", True)
     print(f"# JAX {jax.__version__} on {jax.devices()[0].platform} ({platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores), numpy {np.__version__}; propagate over {args.steps} steps; batches of "
-          f"{args.batch} trajectories over {args.batch_steps} steps; best of {args.trials}; float64\n")
+          f"{args.batch} trajectories over {args.batch_steps} steps; best of {args.trials}; float64, and float32 in the "
+          "f32 columns (digits kept: -log10 of the max rel diff)\n")
     print("| case | form | moments | terms | style | treeringc s | jit s | grad jit s | grad / treeringc "
           "| step us | grad run s | vmap us/traj-step | numpy us/traj-step | C us/traj-step | jax / numpy "
-          "| max rel diff |")
-    print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| max rel diff | f32 vmap us/traj-step | f32 / numpy | f32 max rel diff | f32 digits |")
+    print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
@@ -210,11 +230,15 @@ def main(argv=None) -> int:
                 module = load(system, "jax", style, directory)
                 figures = jax_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials)
                 difference = float(np.max(np.abs(figures["result"] - expected) / scale))
+                single = {"vmap32_us": float("nan"), "error32": float("nan")} if args.no_float32 else \
+                    float32_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials, expected, scale)
                 print(f"| {Path(case).stem} | {form} | {system.n_moments} | {terms} | {style} | {treeringc_cpu:.2f} | "
                       f"{figures['compile']:.2f} | {figures['grad_compile']:.2f} | "
                       f"{figures['grad_compile'] / treeringc_cpu:.1f}x | {figures['step_us']:.1f} | "
                       f"{figures['grad_run']:.3f} | {figures['vmap_us']:.2f} | {numpy_us:.2f} | {c_us:.2f} | "
-                      f"{figures['vmap_us'] / numpy_us:.2f}x | {difference:.1e} |")
+                      f"{figures['vmap_us'] / numpy_us:.2f}x | {difference:.1e} | {single['vmap32_us']:.2f} | "
+                      f"{single['vmap32_us'] / numpy_us:.2f}x | {single['error32']:.1e} | "
+                      f"{-np.log10(max(single['error32'], 1e-300)):.1f} |")
                 sys.stdout.flush()
     return 0
 
