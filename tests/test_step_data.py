@@ -22,7 +22,7 @@ from test_sde_runtime_expm import UNICYCLE as SDE_UNICYCLE
 from treeringc import render
 from treeringc.backends.shared import python_program, python_table
 from treeringc.ir.runtime import runtime_program
-from treeringc.options import Options
+from treeringc.options import Budget, Options
 
 TOL = 1e-14
 STEPS = 100
@@ -297,3 +297,38 @@ def test_the_program_choice_follows_the_threshold_and_the_option(tmp_path):
     assert "_Program(" not in numpy_file.content
     (small,) = render(system, "jax", options=Options(central=True))
     assert "_Program(" not in small.content   # 39 operations: below PROGRAM_ABOVE, straight-line code
+
+
+@pytest.mark.slow
+def test_central_bicycle_program_as_data_against_numpy(tmp_path):
+    """The one shipped spec whose run-time coefficients are data by default (specs/bicycle.yaml, central:
+    1936 operations): 100 steps against the numpy module (its straight-line program on libm), and jit(grad)
+    against central differences of the numpy module. The tolerance is 1e-13, not TOL: XLA's cos/tan/exp differ
+    from libm's by an ulp at times, which the straight-line JAX module shows as well (2.7e-14 from numpy,
+    measured; the data form is 1.8e-15 from the straight-line JAX module)."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    # a generous budget: the central completion takes 20 s on a quiet machine, more than the default 60 s loaded
+    system = system_of((ROOT / "specs" / "bicycle.yaml").read_text(),
+                       Options(central=True, budget=Budget(max_seconds=900.0)))
+    module, text = generated(system, tmp_path, "jax", "auto")
+    numpy_module, _ = generated(system, tmp_path, "python", "auto")
+    assert "_Program(" in text and "_atom_rows((" in text
+    rng = np.random.default_rng(8)
+    m0 = np.asarray(numpy_module.initial_moments_gaussian(np.zeros(3), 0.01 * np.eye(3)))
+    u = rng.uniform(-1.0, 1.0, (STEPS, 2))
+    want = numpy_module.propagate(m0, inputs=u)
+    got = jax.jit(lambda v: module.propagate(m0, inputs=v))(u)
+    scale = np.abs(want).max(axis=0)
+    error = np.max(np.abs(np.asarray(got) - want) / np.where(scale > 0, scale, 1.0))
+    assert error <= 1e-13, error
+    column = numpy_module.INDEX["C[x^2]"]
+    gradient = np.asarray(jax.jit(jax.grad(lambda v: module.propagate(m0, inputs=v)[-1, column]))(u[:20]))
+    h = 1e-5
+    for t, i in [(0, 0), (9, 1), (19, 0)]:
+        up, down = u[:20].copy(), u[:20].copy()
+        up[t, i] += h
+        down[t, i] -= h
+        difference = (numpy_module.propagate(m0, inputs=up)[-1, column]
+                      - numpy_module.propagate(m0, inputs=down)[-1, column]) / (2 * h)
+        assert abs(gradient[t, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (t, i)
