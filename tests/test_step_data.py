@@ -20,6 +20,7 @@ from conftest import ROOT, system_of
 from parametric_specs import SPECS as PARAMETRIC
 from test_sde_runtime_expm import UNICYCLE as SDE_UNICYCLE
 from treeringc import render
+from treeringc.backends.jax.printer import JaxProgramPrinter
 from treeringc.backends.shared import python_program, python_table
 from treeringc.ir.runtime import runtime_program
 from treeringc.options import Budget, Options
@@ -236,7 +237,6 @@ _PROGRAM_FUNCTIONS_SPEC = (
 
 def _program_module(program, tmp_path):
     """The JAX module text's program pieces (jax/program_data.jinja) for `program`, imported alone."""
-    from treeringc.backends.jax.printer import JaxProgramPrinter
     from treeringc.backends.render import builtin_template_dir, environment
     table = python_program.program_table("_COEFFICIENTS", program, JaxProgramPrinter())
     env = environment((str(builtin_template_dir()),))
@@ -297,6 +297,11 @@ def test_the_program_choice_follows_the_threshold_and_the_option(tmp_path):
     assert "_Program(" not in numpy_file.content
     (small,) = render(system, "jax", options=Options(central=True))
     assert "_Program(" not in small.content   # 39 operations: below PROGRAM_ABOVE, straight-line code
+    # a function of two arguments is not a node of the data form: that program stays code
+    u, v = sympy.symbols("u v", real=True)
+    two = runtime_program([("u0", u), ("u1", v)], [("b0", sympy.atan2(u, v) + u * v)])
+    assert python_program.data_form(two, "table", 0, JaxProgramPrinter()) is None
+    assert python_program.data_form(program, "table", 0, JaxProgramPrinter()) is not None
 
 
 @pytest.mark.slow

@@ -113,10 +113,8 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
     """What the module templates read; `library.printer` spells the array calls in updates and
     `library.program_printer` the run-time programs."""
     printer = library.printer
-    program = None
-    if library.program_above is not None and python_program.chosen(system.step_coefficients, options.step_style,
-                                                                   library.program_above):
-        program = python_program.program_table("_COEFFICIENTS", system.step_coefficients, library.program_printer)
+    program = None if library.program_above is None else python_program.data_form(
+        system.step_coefficients, options.step_style, library.program_above, library.program_printer)
     # in arrays (batches) and in Python floats (one trajectory): the step program first, then the atoms
     atoms = step_atoms(system, library, "u[..., {}]", printer.function_name, program)
     scalar_atoms = step_atoms(system, library, "u[{}]", lambda kind: f"math.{kind}")

@@ -32,7 +32,7 @@ from typing import Dict, List, Optional, Tuple
 import sympy
 
 from ...ir.runtime import FUNCTIONS, RuntimeProgram
-from .python_table import TableArray, _encoded, _index_dtype
+from .python_table import TableArray, encoded, index_dtype
 
 # Above this many operations (sympy.count_ops over the assignments) the JAX module computes the step's
 # run-time coefficients as data: the paper-size programs (tens of operations) stay straight-line, where XLA
@@ -83,17 +83,22 @@ def program_size(program: RuntimeProgram) -> int:
 
 
 def chosen(program: RuntimeProgram, style: str, above: int = PROGRAM_ABOVE) -> bool:
-    """Whether `program` is printed as data: forced by `style` ("table", "straight"), else ("auto") when it
-    has more than `above` operations; never when a node is not one the data form evaluates (_Nodes)."""
+    """Whether `program` is to be printed as data: forced by `style` ("table", "straight"), else ("auto")
+    when it has more than `above` operations."""
     if not program or style == "straight":
         return False
-    if style != "table" and program_size(program) <= above:
-        return False
+    return style == "table" or program_size(program) > above
+
+
+def data_form(program: RuntimeProgram, style: str, above: int, printer) -> Optional["ProgramTable"]:
+    """The ProgramTable of `program` where `chosen`, else None; None as well when a node is one the data form
+    does not evaluate (a function of several arguments): that program stays straight-line code."""
+    if not chosen(program, style, above):
+        return None
     try:
-        _Nodes(program, lambda expr: "").build()
+        return program_table("_COEFFICIENTS", program, printer)
     except _Unsupported:
-        return False
-    return True
+        return None
 
 
 class _Unsupported(Exception):
@@ -235,8 +240,8 @@ def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTab
             if run:
                 unary.append((kind_order.index(kind), len(run)))
         levels.append(ProgramLevel(tuple(groups), tuple(unary)))
-    index = _index_dtype(max(register, 1))
-    arrays = (_encoded("coefficients", "f8", coefficients), _encoded("reads", index, reads),
-              _encoded("outputs", index, [nodes.nodes[k].register for k in outputs]))
+    index = index_dtype(max(register, 1))
+    arrays = (encoded("coefficients", "f8", coefficients), encoded("reads", index, reads),
+              encoded("outputs", index, [nodes.nodes[k].register for k in outputs]))
     return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), tuple(levels), register,
                         program.output_names, arrays)

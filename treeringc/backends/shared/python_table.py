@@ -87,11 +87,13 @@ def chosen(rows: Sequence[Sequence[Term]], style: str, above: int) -> bool:
     return function_size(rows) > above
 
 
-def _index_dtype(largest: int) -> str:
+def index_dtype(largest: int) -> str:
+    """The narrowest unsigned dtype code of an index array whose entries are at most `largest`."""
     return "u2" if largest <= 0xFFFF else "u4"
 
 
-def _encoded(name: str, dtype: str, values: Sequence) -> TableArray:
+def encoded(name: str, dtype: str, values: Sequence) -> TableArray:
+    """`values` as a TableArray `name` of numpy dtype code `dtype` (f8, u2, u4), its little-endian bytes in base64."""
     code = {"f8": "d", "u2": "H", "u4": "I"}[dtype]
     data = base64.b64encode(struct.pack(f"<{len(values)}{code}", *values)).decode("ascii")
     return TableArray(name, dtype, tuple(data[k:k + B64_LINE] for k in range(0, len(data), B64_LINE)) or ("",))
@@ -124,17 +126,17 @@ def table(constant: str, rows: Sequence[Sequence[Term]], n_moments: int, system:
             coefficients.append(float(t.coefficient))
             columns.append(column[t.factors])
             groups.append(group_of[tuple(t.input_powers[j] for j in used)])
-    index = _index_dtype(max(len(products), len(monomials), len(coefficients), len(rows), 1))
-    arrays = [_encoded("coefficients", "f8", coefficients), _encoded("columns", index, columns),
-              _encoded("row_order", index, order)]
+    index = index_dtype(max(len(products), len(monomials), len(coefficients), len(rows), 1))
+    arrays = [encoded("coefficients", "f8", coefficients), encoded("columns", index, columns),
+              encoded("row_order", index, order)]
     if used:
-        arrays.append(_encoded("groups", index, groups))
+        arrays.append(encoded("groups", index, groups))
     if product_links:
-        arrays += [_encoded("product_parent", index, [p for p, _ in product_links]),
-                   _encoded("product_factor", index, [f for _, f in product_links])]
+        arrays += [encoded("product_parent", index, [p for p, _ in product_links]),
+                   encoded("product_factor", index, [f for _, f in product_links])]
     if group_links:
-        arrays += [_encoded("group_parent", index, [p for p, _ in group_links]),
-                   _encoded("group_atom", index, [a for _, a in group_links])]
+        arrays += [encoded("group_parent", index, [p for p, _ in group_links]),
+                   encoded("group_atom", index, [a for _, a in group_links])]
     return TermTable(
         constant=constant, n_rows=len(rows), n_moments=n_moments, n_values=len(products),
         n_groups=len(monomials), n_terms=len(coefficients), atoms=tuple(atom_name(j) for j in used),
