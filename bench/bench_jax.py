@@ -131,7 +131,9 @@ def jax_figures(jax, module, m0, u, steps: int, batch_steps: int, trials: int):
 def float32_figures(jax, module, m0, u, steps: int, batch_steps: int, trials: int, expected, scale):
     """The same module on float32 arrays (floating arrays keep their dtype, x64 or not): the max difference
     from the numpy module's float64 result relative to each moment's scale over STEPS steps (its digits kept:
-    -log10), and us per trajectory-step of jit(vmap(propagate)) as in jax_figures."""
+    -log10), the same for the covariance outputs (relative to their largest entry; the smallest moments'
+    scales make the first a pessimistic figure), and us per trajectory-step of jit(vmap(propagate)) as in
+    jax_figures."""
     jnp = jax.numpy
     f32 = jnp.float32
     single, inputs = jnp.asarray(m0[0], f32), None if u is None else jnp.asarray(u[:, 0], f32)
@@ -140,8 +142,13 @@ def float32_figures(jax, module, m0, u, steps: int, batch_steps: int, trials: in
     starts, batch_inputs = jnp.asarray(m0, f32), None if u is None else jnp.asarray(u[:batch_steps], f32)
     vmapped = mapped.lower(starts, batch_inputs).compile()
     per_trajectory_step = best(lambda: jax.block_until_ready(vmapped(starts, batch_inputs)), trials)
-    return {"vmap32_us": per_trajectory_step / (len(m0) * batch_steps) * 1e6,
-            "error32": float(np.max(np.abs(result - expected) / scale))}
+    figures = {"vmap32_us": per_trajectory_step / (len(m0) * batch_steps) * 1e6,
+               "error32": float(np.max(np.abs(result - expected) / scale)), "cov32": float("nan")}
+    if hasattr(module, "covariance"):   # what a planner reads: relative to the covariance's largest entry
+        want = np.asarray(module.covariance(jnp.asarray(expected)))
+        got = np.asarray(module.covariance(jnp.asarray(result, f32)), np.float64)
+        figures["cov32"] = float(np.max(np.abs(got - want)) / np.max(np.abs(want)))
+    return figures
 
 
 def c_batch(system, directory: Path, m0, u, batch_steps: int, trials: int):
@@ -198,8 +205,8 @@ def main(argv=None) -> int:
           "f32 columns (digits kept: -log10 of the max rel diff)\n")
     print("| case | form | moments | terms | style | treeringc s | jit s | grad jit s | grad / treeringc "
           "| step us | grad run s | vmap us/traj-step | numpy us/traj-step | C us/traj-step | jax / numpy "
-          "| max rel diff | f32 vmap us/traj-step | f32 / numpy | f32 max rel diff | f32 digits |")
-    print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| max rel diff | f32 vmap us/traj-step | f32 / numpy | f32 max rel diff | f32 digits | f32 cov digits |")
+    print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
@@ -230,7 +237,8 @@ def main(argv=None) -> int:
                 module = load(system, "jax", style, directory)
                 figures = jax_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials)
                 difference = float(np.max(np.abs(figures["result"] - expected) / scale))
-                single = {"vmap32_us": float("nan"), "error32": float("nan")} if args.no_float32 else \
+                single = {"vmap32_us": float("nan"), "error32": float("nan"), "cov32": float("nan")} \
+                    if args.no_float32 else \
                     float32_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials, expected, scale)
                 print(f"| {Path(case).stem} | {form} | {system.n_moments} | {terms} | {style} | {treeringc_cpu:.2f} | "
                       f"{figures['compile']:.2f} | {figures['grad_compile']:.2f} | "
@@ -238,7 +246,8 @@ def main(argv=None) -> int:
                       f"{figures['grad_run']:.3f} | {figures['vmap_us']:.2f} | {numpy_us:.2f} | {c_us:.2f} | "
                       f"{figures['vmap_us'] / numpy_us:.2f}x | {difference:.1e} | {single['vmap32_us']:.2f} | "
                       f"{single['vmap32_us'] / numpy_us:.2f}x | {single['error32']:.1e} | "
-                      f"{-np.log10(max(single['error32'], 1e-300)):.1f} |")
+                      f"{-np.log10(max(single['error32'], 1e-300)):.1f} | "
+                      f"{-np.log10(max(single['cov32'], 1e-300)):.1f} |")
                 sys.stdout.flush()
     return 0
 
