@@ -53,7 +53,11 @@ def load_car(generated_dir: Optional[Path] = None) -> ModuleType:
     import treeringc
     from treeringc.build.writer import plan, write
 
-    (generated,) = treeringc.render(treeringc.build_system(treeringc.load_spec(str(SPEC))), "jax")
+    # the step as data (--step-style table) though the car has only 100 terms: the Adam loop's jit(grad)
+    # compiles and runs in 0.6x the CPU of the straight-line step's (issue 28; the plan is the same)
+    system = treeringc.build_system(treeringc.load_spec(str(SPEC)))
+    (generated,) = treeringc.render(system, "jax", options=treeringc.Options(central=system.central,
+                                                                             step_style="table"))
     directory = Path(generated_dir) if generated_dir is not None else HERE / "generated"
     write(plan([generated], str(directory)))
     module_spec = importlib.util.spec_from_file_location(f"trajopt_car_{next(_imports)}", directory / generated.name)
