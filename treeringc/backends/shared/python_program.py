@@ -198,10 +198,11 @@ def atom_rows(indices, system, table: ProgramTable, atom_name) -> str:
 
 def _groups(polynomials: List[_Node]) -> List[List[_Node]]:
     """A level's polynomial nodes in groups summed as one (nodes, terms) block each: by decreasing number of
-    terms, a new group where a node has under a quarter of its group's longest (so padding at most 4x)."""
+    terms, a new group where a node has under half its group's longest (so padding at most 2x:
+    4x ran the central bicycle's program 1.2x slower under vmap, at the same compile time)."""
     groups: List[List[_Node]] = []
     for node in sorted(polynomials, key=lambda n: -len(n.terms)):
-        if not groups or 4 * len(node.terms) < len(groups[-1][0].terms):
+        if not groups or 2 * len(node.terms) < len(groups[-1][0].terms):
             groups.append([])
         groups[-1].append(node)
     return groups
