@@ -4,25 +4,27 @@ array operations per level evaluates, instead of one operation per node (issue 2
 556-line program took XLA 14 s to compile as straight-line jnp, 32 s under jax.grad).
 
 Takes a RuntimeProgram and the program printer of the target; gives a `ProgramTable`, which the JAX module
-prints as one constant (`_COEFFICIENTS = _Program(...)`, jax/program_data.jinja) and evaluates with
-`_program_values` (jax/table_evaluation.jinja).
+prints as one constant (`_COEFFICIENTS = _Program(...)`) and evaluates with `_program_values` (both in
+jax/program_data.jinja); `atom_rows` hands its outputs to the table step as one array.
 
 The program becomes a register file: register 0 holds 1.0, registers 1.. the program's inputs, and every
 distinct node of its expressions one register, computed level by level (a node's level is one more than its
 operands' highest; inputs are level 0). A node is either
 - a polynomial node: a sum of terms, each a coefficient times a product of distinct registers (an Add of
-  Muls, a lone Mul, a number), stored as one row of `width` factor indices per term (padded with register
-  0) and the node each term adds into; a level's polynomial nodes are one gather, one product along the
-  factor axis and one segment sum;
+  Muls, a lone Mul, a number); a level's polynomial nodes go in groups of similar length (_groups), each a
+  (nodes, terms, factors) block of register indices padded with register 0 and coefficients padded with
+  0.0, evaluated by a product along the factor axis and a sum along the term axis (no scatter, whose
+  reverse mode XLA compiles slowly);
 - a unary node: a function of one register (tan, exp, expm1, ..., an integer power x**n, a reciprocal, a
   square root), one operation per distinct function (its `kind`, spelled by the target's program printer
   exactly as the straight-line program spells it, so both compute the same function).
+A level reads all its operands with one gather.
 The graph's size therefore grows with the program's depth and its distinct functions, not its length. The
 CSE structure is kept (no expansion of products of sums), so the floating point operations are the
 straight-line program's up to the order of each sum's terms and of a product's factors.
 
 `chosen` decides between the straight-line and the data forms by the number of operations against a threshold
-(PROGRAM_ABOVE) or `--step-style`.
+(PROGRAM_ABOVE) or `--step-style`; `data_form` gives the table where chosen.
 """
 from __future__ import annotations
 
