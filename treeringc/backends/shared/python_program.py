@@ -13,8 +13,8 @@ operands' highest; inputs are level 0). A node is either
 - a polynomial node: a sum of terms, each a coefficient times a product of distinct registers (an Add of
   Muls, a lone Mul, a number); a level's polynomial nodes go in groups of similar length (_groups), each a
   (nodes, terms, factors) block of register indices padded with register 0 and coefficients padded with
-  0.0, evaluated by a product along the factor axis and a sum along the term axis (no scatter, whose
-  reverse mode XLA compiles slowly);
+  0.0, evaluated by a product along the factor axis and a sum along the term axis (no scatter: XLA's CPU
+  compile time grows with the kernels, and a segment sum is one more per level);
 - a unary node: a function of one register (tan, exp, expm1, ..., an integer power x**n, a reciprocal, a
   square root), one operation per distinct function (its `kind`, spelled by the target's program printer
   exactly as the straight-line program spells it, so both compute the same function).
