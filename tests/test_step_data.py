@@ -13,13 +13,17 @@ import itertools
 
 import numpy as np
 import pytest
+import sympy
+from sympy.codegen.cfunctions import expm1, log1p
 
 from conftest import ROOT, system_of
 from parametric_specs import SPECS as PARAMETRIC
 from test_sde_runtime_expm import UNICYCLE as SDE_UNICYCLE
 from treeringc import render
-from treeringc.backends.shared import python_table
-from treeringc.options import Options
+from treeringc.backends.jax.printer import JaxProgramPrinter
+from treeringc.backends.shared import python_program, python_table
+from treeringc.ir.runtime import runtime_program
+from treeringc.options import Budget, Options
 
 TOL = 1e-14
 STEPS = 100
@@ -159,6 +163,7 @@ def test_jax_table_equals_straight_line(name, central, tmp_path):
 
 
 @pytest.mark.parametrize("name, central", [("unicycle_inputs", False), ("unicycle_inputs", True),
+                                           ("runtime_coefficients", True),
                                            pytest.param("sde_exponential", False, marks=pytest.mark.slow)])
 def test_jax_table_gradient_matches_finite_differences(name, central, tmp_path):
     jax = pytest.importorskip("jax")
@@ -216,3 +221,119 @@ def test_numpy_table_one_trajectory_equals_a_batch_bit_for_bit(name, central, tm
             batched_inputs = {"inputs": np.broadcast_to(inputs["inputs"][:, None], (STEPS, batch, len(table.INPUTS)))}
         batched = table.propagate(starts, **batched_inputs, **params)
         assert np.array_equal(batched[:, 0], single), f"batch of {batch}"
+
+
+# The step's run-time coefficients as data (backends/shared/python_program.py): a register program whose
+# outputs are checked against SymPy's evaluation of the same expressions at 30 digits (independent of both
+# printers), with every function the data form evaluates: the program's own, divisions, roots, powers.
+_PROGRAM_FUNCTIONS_SPEC = (
+    lambda u, v, p: sympy.tan(u) * v / p + sympy.exp(-u ** 2 / 7) - expm1(v * p) ** 3,
+    lambda u, v, p: sympy.sqrt(p + u ** 2) * sympy.sin(v) ** 2 - 3 * sympy.cos(u * v) / (1 + v ** 2),
+    lambda u, v, p: sympy.atan(u - v) + log1p(v ** 2) * sympy.Abs(u - 0.75) + sympy.log(p) * sympy.sinc(u),
+    lambda u, v, p: (u + v) ** 5 - u ** 5 - 5 * u ** 4 * v + sympy.Rational(1, 3) * p ** -2 + 0.1,
+    lambda u, v, p: sympy.Integer(2),
+)
+
+
+def _program_module(program, tmp_path):
+    """The JAX module text's program pieces (jax/program_data.jinja) for `program`, imported alone."""
+    from treeringc.backends.render import builtin_template_dir, environment
+    table = python_program.program_table("_COEFFICIENTS", program, JaxProgramPrinter())
+    env = environment((str(builtin_template_dir()),))
+    text = ("import base64\nimport jax\nimport jax.numpy as jnp\nimport numpy as np\n\n\n"
+            + env.get_template("shared/python_table.jinja").render(table_constants=[]) + "\n\n"
+            + env.get_template("jax/program_data.jinja").render(program_table=table))
+    path = tmp_path / f"program_{next(_names)}.py"
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module, table
+
+
+def test_jax_program_as_data_equals_sympy(tmp_path):
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    u, v, p = sympy.symbols("u v p", real=True)
+    program = runtime_program([("u0", u), ("u1", v), ("a3", p)],
+                              [(f"b{k}", f(u, v, p)) for k, f in enumerate(_PROGRAM_FUNCTIONS_SPEC)])
+    module, table = _program_module(program, tmp_path)
+    assert len(table.levels) < len(program.assignments)
+    rng = np.random.default_rng(7)
+    points = np.stack([rng.uniform(-1, 1, 5), rng.uniform(-1, 1, 5), rng.uniform(0.5, 2, 5)])
+    values = jax.jit(lambda x: module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), (5,),
+                                                      jax.numpy.float64))
+    got = np.asarray(values(points))
+    for k, (_, expr) in enumerate(zip(program.output_names, _PROGRAM_FUNCTIONS_SPEC)):
+        for j in range(5):
+            want = float(expr(u, v, p).evalf(30, subs={u: points[0, j], v: points[1, j], p: points[2, j]}))
+            assert abs(got[k, j] - want) <= 1e-14 * max(1.0, abs(want)), (k, j, got[k, j], want)
+    # reverse mode through the levels against central differences of SymPy's values
+    first = jax.jit(jax.grad(lambda x: module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), (),
+                                                                jax.numpy.float64)[0]))(points[:, 0])
+    h = 1e-6
+    for i, symbol in enumerate((u, v, p)):
+        at = {u: points[0, 0], v: points[1, 0], p: points[2, 0]}
+        up, down = dict(at), dict(at)
+        up[symbol] += h
+        down[symbol] -= h
+        f = _PROGRAM_FUNCTIONS_SPEC[0](u, v, p)
+        difference = float((f.evalf(30, subs=up) - f.evalf(30, subs=down)) / (2 * h))
+        assert abs(float(first[i]) - difference) <= 1e-7 * max(1.0, abs(difference)), i
+
+
+def test_the_program_choice_follows_the_threshold_and_the_option(tmp_path):
+    system = system_of(SPECS["runtime_coefficients"], Options(central=True))
+    program = system.step_coefficients
+    size = python_program.program_size(program)
+    assert python_program.chosen(program, "auto", size - 1)
+    assert not python_program.chosen(program, "auto", size)
+    assert python_program.chosen(program, "table", 10 ** 9)
+    assert not python_program.chosen(program, "straight", 0)
+    # forced: the JAX module computes its run-time coefficients as data; numpy keeps them as code
+    (jax_file,) = render(system, "jax", options=Options(central=True, step_style="table"))
+    (numpy_file,) = render(system, "python", options=Options(central=True, step_style="table"))
+    assert "_Program(" in jax_file.content and "_program_values(_COEFFICIENTS" in jax_file.content
+    assert "_Program(" not in numpy_file.content
+    (small,) = render(system, "jax", options=Options(central=True))
+    assert "_Program(" not in small.content   # 39 operations: below PROGRAM_ABOVE, straight-line code
+    # a function of two arguments is not a node of the data form: that program stays code
+    u, v = sympy.symbols("u v", real=True)
+    two = runtime_program([("u0", u), ("u1", v)], [("b0", sympy.atan2(u, v) + u * v)])
+    assert python_program.data_form(two, "table", 0, JaxProgramPrinter()) is None
+    assert python_program.data_form(program, "table", 0, JaxProgramPrinter()) is not None
+
+
+@pytest.mark.slow
+def test_central_bicycle_program_as_data_against_numpy(tmp_path):
+    """The one shipped spec whose run-time coefficients are data by default (specs/bicycle.yaml, central:
+    1936 operations): 100 steps against the numpy module (its straight-line program on libm), and jit(grad)
+    against central differences of the numpy module. The tolerance is 1e-13, not TOL: XLA's cos/tan/exp differ
+    from libm's by an ulp at times, which the straight-line JAX module shows as well (2.7e-14 from numpy,
+    measured; the data form is 1.8e-15 from the straight-line JAX module)."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    # a generous budget: the central completion takes 20 s on a quiet machine, more than the default 60 s loaded
+    system = system_of((ROOT / "specs" / "bicycle.yaml").read_text(),
+                       Options(central=True, budget=Budget(max_seconds=900.0)))
+    module, text = generated(system, tmp_path, "jax", "auto")
+    numpy_module, _ = generated(system, tmp_path, "python", "auto")
+    assert "_Program(" in text and "_atom_rows((" in text
+    rng = np.random.default_rng(8)
+    m0 = np.asarray(numpy_module.initial_moments_gaussian(np.zeros(3), 0.01 * np.eye(3)))
+    u = rng.uniform(-1.0, 1.0, (STEPS, 2))
+    want = numpy_module.propagate(m0, inputs=u)
+    got = jax.jit(lambda v: module.propagate(m0, inputs=v))(u)
+    scale = np.abs(want).max(axis=0)
+    error = np.max(np.abs(np.asarray(got) - want) / np.where(scale > 0, scale, 1.0))
+    assert error <= 1e-13, error
+    column = numpy_module.INDEX["C[x^2]"]
+    gradient = np.asarray(jax.jit(jax.grad(lambda v: module.propagate(m0, inputs=v)[-1, column]))(u[:20]))
+    h = 1e-5
+    for t, i in [(0, 0), (9, 1), (19, 0)]:
+        up, down = u[:20].copy(), u[:20].copy()
+        up[t, i] += h
+        down[t, i] -= h
+        difference = (numpy_module.propagate(m0, inputs=up)[-1, column]
+                      - numpy_module.propagate(m0, inputs=down)[-1, column]) / (2 * h)
+        assert abs(gradient[t, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (t, i)
