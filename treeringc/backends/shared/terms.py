@@ -15,6 +15,7 @@ from ... import budget
 from ...ir.runtime import RuntimeProgram
 from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
 from ..stamps import options_key, stamp_text
+from .risk_terms import SHIFTED, by_arguments, shifted_values
 
 from ...ir.runtime import RuntimeProgram
 
@@ -234,13 +235,22 @@ def constraint_data(system, printer) -> list:
             # central only: raw E[g^3], E[g^4] cancel terms far larger than themselves, and their rounding is
             # left as it was (the raw order-4 car of bench_risk.py passes its consistency tests that way)
             chunk = PARTIAL_SUM if central else None
-            parts = {target: _partial_sums(target, total(terms), chunk)
-                     for target, terms in (("g_third", constraint.higher[0]), ("g_fourth", constraint.higher[1]))}
+            if constraint.shifted:    # mu_3, mu_4 from E[h], E[h^2..4] of h = g - g(means): see shifted_values
+                sums = [(target, by_arguments(total(terms), constraint.arg_symbols))
+                        for target, terms in zip(SHIFTED, constraint.shifted)]
+            else:
+                sums = [(target, total(terms)) for target, terms in zip(("g_third", "g_fourth"), constraint.higher)]
+            parts = {target: _partial_sums(target, value, chunk) for target, value in sums}
             every, _ = lines_of(outputs + [part for target in parts for part in parts[target]])
             split = len(every) - sum(len(p) for p in parts.values())
+            totals = [(target, " + ".join(name for name, _ in parts[target])) for target in parts]
             higher = {"moments": every_moment, "temporaries": every[:split - 2] + every[split:],
-                      "values": [every[split - 2][1], every[split - 1][1]]
-                      + [" + ".join(name for name, _ in parts[target]) for target in parts]}
+                      "values": [every[split - 2][1], every[split - 1][1]]}
+            if constraint.shifted:
+                higher["temporaries"] += totals
+                higher["values"] += shifted_values(printer)
+            else:
+                higher["values"] += [text for _, text in totals]
         text = comment_lines(constraint.condition)
         out.append({
             "name": constraint.name,
