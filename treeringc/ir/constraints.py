@@ -60,8 +60,37 @@ def constraint_moments(constraints: Optional[Constraints], dependence, completio
             constraint.definition.args, symbols, terms(constraint.violation), terms(constraint.square),
             tuple(moment_name(e, names) for e in added),
             parameters_of(constraint.definition.violation.expr), order=order,
-            higher=tuple(terms(power) for power in constraint.higher)))
+            higher=tuple(terms(power) for power in constraint.higher),
+            shifted=_raw_powers(constraint, dependence, completion.form, index, rename, symbols)))
     return tuple(result)
+
+
+def _raw_powers(constraint, dependence, form, index, rename, symbols):
+    """At order 4 in raw coordinates, E[g^3] and E[g^4] as terms whose coefficients are unexpanded products of
+    g's own coefficients (each rounded once, as `terms` rounds): sums over k-multisets of g's terms of
+    multinomial * prod coefficient * E[prod monomial]. Empty at order 2, or when a product's moment is not in the
+    basis (its terms cancelled in g^k, so the completion did not ask for it)."""
+    if constraint.definition.order < 4:
+        return ()
+    violation = [(monomial, _float_polynomial(coefficient.xreplace(rename), symbols))
+                 for monomial, coefficient in constraint.violation]
+    out = []
+    for k in (3, 4):
+        grouped: Dict[tuple, sympy.Expr] = {}
+        for group in combinations_with_replacement(range(len(violation)), k):
+            budget.check(f"collecting the higher moments of constraint '{constraint.name}'",
+                         constraint.definition.violation.location)
+            monomial = tuple(sum(violation[j][0][i] for j in group) for i in range(len(violation[0][0])))
+            parts = factors(monomial, dependence, form)
+            if any(part not in index for part in parts):
+                return ()
+            weight = factorial(k)
+            for j in set(group):
+                weight //= factorial(group.count(j))
+            key = tuple(sorted(index[part] for part in parts))
+            grouped[key] = grouped.get(key, 0) + weight * sympy.Mul(*[violation[j][1] for j in group])
+        out.append(tuple((c, f) for f, c in grouped.items() if c != 0))
+    return tuple(out)
 
 
 def _central_constraint_terms(constraint, algebra: CentralAlgebra, index, rename):

@@ -27,18 +27,17 @@ def shifted_values(printer):
 
 def by_arguments(expression, arg_symbols):
     """`expression` as sum over monomials of the carriers of monomial * (its moment combination): the carriers
-    are the linear forms that hold an argument (central coordinates keep the difference arg - mean unexpanded,
-    which stays exact far from the origin) and any argument found outside them (raw coordinates: the args
-    themselves). Without arguments the expression comes back as it was."""
+    are the innermost sums that hold an argument (central coordinates keep the difference arg - mean unexpanded,
+    which stays exact far from the origin; raw, g's own coefficients such as r^2 - ox^2 - oy^2) and any argument
+    found outside them. Without arguments the expression comes back as it was."""
     arguments = set(arg_symbols)
     if not arguments or not (expression.free_symbols & arguments):
         return expression
     carriers = {}
 
-    def linear(node) -> bool:
-        return node.is_Add and bool(node.free_symbols & arguments) and all(
-            term.is_Symbol or (term.is_Mul and len(term.args) == 2 and term.args[0].is_Number
-                               and term.args[1].is_Symbol) for term in node.args)
+    def linear(node) -> bool:     # a sum holding an argument and no other sum: 2*arg0 - 2*mu0, r^2 - ox^2 - oy^2
+        return node.is_Add and bool(node.free_symbols & arguments) and not any(
+            term.has(sympy.Add) for term in node.args)
 
     def replace_carriers(node):
         if linear(node):

@@ -235,9 +235,10 @@ def constraint_data(system, printer) -> list:
             # central only: raw E[g^3], E[g^4] cancel terms far larger than themselves, and their rounding is
             # left as it was (the raw order-4 car of bench_risk.py passes its consistency tests that way)
             chunk = PARTIAL_SUM if central else None
-            if constraint.shifted:    # mu_3, mu_4 from E[h], E[h^2..4] of h = g - g(means): see shifted_values
+            names = SHIFTED if central else ("g_third", "g_fourth")
+            if constraint.shifted:    # central: mu_3, mu_4 from E[h], E[h^2..4] (h = g - g(means), shifted_values)
                 sums = [(target, by_arguments(total(terms), constraint.arg_symbols))
-                        for target, terms in zip(SHIFTED, constraint.shifted)]
+                        for target, terms in zip(names, constraint.shifted)]
             else:
                 sums = [(target, total(terms)) for target, terms in zip(("g_third", "g_fourth"), constraint.higher)]
             parts = {target: _partial_sums(target, value, chunk) for target, value in sums}
@@ -246,7 +247,7 @@ def constraint_data(system, printer) -> list:
             totals = [(target, " + ".join(name for name, _ in parts[target])) for target in parts]
             higher = {"moments": every_moment, "temporaries": every[:split - 2] + every[split:],
                       "values": [every[split - 2][1], every[split - 1][1]]}
-            if constraint.shifted:
+            if constraint.shifted and central:
                 higher["temporaries"] += totals
                 higher["values"] += shifted_values(printer)
             else:
