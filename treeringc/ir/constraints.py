@@ -38,12 +38,12 @@ def constraint_moments(constraints: Optional[Constraints], dependence, completio
         rename.update(locals_)
         order = constraint.definition.order
         if central:
-            mean, variance, means, higher, shifted = _central_constraint_terms(
+            mean, variance, means, higher = _central_constraint_terms(
                 constraint, CentralAlgebra(dependence, completion.form), index, rename)
             result.append(ConstraintMoments(
                 constraint.name, constraint.definition.condition, constraint.definition.description,
                 constraint.definition.args, symbols, mean, (), tuple(central_name(e, names) for e in added),
-                parameters_of(constraint.definition.violation.expr), variance, means, order, higher, shifted))
+                parameters_of(constraint.definition.violation.expr), variance, means, order, higher))
             continue
 
         def terms(polynomial):
@@ -61,7 +61,7 @@ def constraint_moments(constraints: Optional[Constraints], dependence, completio
             tuple(moment_name(e, names) for e in added),
             parameters_of(constraint.definition.violation.expr), order=order,
             higher=tuple(terms(power) for power in constraint.higher),
-            shifted=_raw_powers(constraint, dependence, completion.form, index, rename, symbols)))
+            unexpanded=_raw_powers(constraint, dependence, completion.form, index, rename, symbols)))
     return tuple(result)
 
 
@@ -136,20 +136,18 @@ def _central_constraint_terms(constraint, algebra: CentralAlgebra, index, rename
     def terms(grouped):
         return tuple((c, f) for f, c in grouped.items() if c != 0)
 
-    higher, shifted = (tuple(terms(grouped) for grouped in part)
-                       for part in _central_higher(constraint, support, entries, mean))
-    used = set().union(*[c.free_symbols for c, _ in terms(mean) + terms(variance) + sum(higher + shifted, ())])
+    higher = tuple(terms(grouped) for grouped in _central_higher(constraint, support, entries, mean))
+    used = set().union(*[c.free_symbols for c, _ in terms(mean) + terms(variance) + sum(higher, ())])
     return terms(mean), terms(variance), tuple((symbol, int(symbol.name[2:])) for symbol in
-                                               sorted(means.values(), key=lambda s: int(s.name[2:])) if symbol in used), higher, shifted
+                                               sorted(means.values(), key=lambda s: int(s.name[2:])) if symbol in used), higher
 
 
 def _central_higher(constraint, support, entries, mean):
     """At order 4, the third and fourth central moments of g as {factor indices: coefficient} (the formulas are in
     treeringc/algebra/constraints.py): h = g - d_0 over the Taylor support, e = E[h] (the mean's terms without
-    the constant), and E[h^k] = sum over k-multisets of support indices of multinomial * prod d * C[sum]; and
-    the parts they are formed from, (e, E[h^2], E[h^3], E[h^4]) (empty both at order 2)."""
+    the constant), and E[h^k] = sum over k-multisets of support indices of multinomial * prod d * C[sum]."""
     if constraint.definition.order < 4:
-        return (), ()
+        return ()
     n = len(constraint.generators)
     e = {f: c for f, c in mean.items() if f}
 
@@ -171,7 +169,7 @@ def _central_higher(constraint, support, entries, mean):
     e2 = _product(e, e)
     third = _combine((1, h3), (-3, _product(e, h2)), (2, _product(e2, e)))
     fourth = _combine((1, h4), (-4, _product(e, h3)), (6, _product(e2, h2)), (-3, _product(e2, e2)))
-    return (third, fourth), (e, h2, h3, h4)
+    return third, fourth
 
 
 def _product(left, right):

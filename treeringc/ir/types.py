@@ -161,11 +161,11 @@ class ConstraintMoments:
     # of g (central); empty at order 2
     order: int = 2
     higher: Tuple[Tuple[Tuple[object, Tuple[int, ...]], ...], ...] = ()
-    # `higher` unmultiplied, for printers (far fewer operations than `higher`'s products multiplied out): central
-    # coordinates at order 4, E[h], E[h^2], E[h^3], E[h^4] of h = g - g(means) as terms like `mean`'s, which
-    # printers form mu_3 = E[h^3] - 3 e E[h^2] + 2 e^3 and mu_4 from (e = E[h]); raw, E[g^3] and E[g^4] with
-    # coefficients the unexpanded products of g's own coefficients (empty when a product's moment is not in the basis)
-    shifted: Tuple[Tuple[Tuple[object, Tuple[int, ...]], ...], ...] = ()
+    # raw coordinates at order 4: `higher` unmultiplied, for printers: E[g^3] and E[g^4] with coefficients the
+    # unexpanded products of g's own coefficients, far fewer operations than `higher`'s products multiplied out
+    # (empty in central coordinates, whose `higher` has cancelled symbolically what this form would in rounding,
+    # and when a product's moment is not in the basis)
+    unexpanded: Tuple[Tuple[Tuple[object, Tuple[int, ...]], ...], ...] = ()
 
 
 @dataclass(frozen=True)

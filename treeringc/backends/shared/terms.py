@@ -15,7 +15,7 @@ from ... import budget
 from ...ir.runtime import RuntimeProgram
 from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
 from ..stamps import options_key, stamp_text
-from .risk_terms import SHIFTED, by_arguments, shifted_values
+from .risk_terms import by_arguments
 
 from ...ir.runtime import RuntimeProgram
 
@@ -232,26 +232,21 @@ def constraint_data(system, printer) -> list:
         lines, read = lines_of(outputs)
         higher = None
         if constraint.order == 4:    # E[g]..E[g^4] (raw) or E[g], Var[g], mu_3, mu_4 (central): one program
-            # central only: raw E[g^3], E[g^4] cancel terms far larger than themselves, and their rounding is
-            # left as it was (the raw order-4 car of bench_risk.py passes its consistency tests that way)
+            # partial sums in central coordinates only: raw E[g^3], E[g^4] cancel terms far larger than
+            # themselves, so their additions keep one order (the raw order-4 car of bench_risk.py passes its
+            # consistency tests that way)
             chunk = PARTIAL_SUM if central else None
-            names = SHIFTED if central else ("g_third", "g_fourth")
-            if constraint.shifted:    # central: mu_3, mu_4 from E[h], E[h^2..4] (h = g - g(means), shifted_values)
+            if constraint.unexpanded:    # raw: E[g^3], E[g^4] from products of g's coefficients, by argument
                 sums = [(target, by_arguments(total(terms), constraint.arg_symbols))
-                        for target, terms in zip(names, constraint.shifted)]
+                        for target, terms in zip(("g_third", "g_fourth"), constraint.unexpanded)]
             else:
                 sums = [(target, total(terms)) for target, terms in zip(("g_third", "g_fourth"), constraint.higher)]
             parts = {target: _partial_sums(target, value, chunk) for target, value in sums}
             every, _ = lines_of(outputs + [part for target in parts for part in parts[target]])
             split = len(every) - sum(len(p) for p in parts.values())
-            totals = [(target, " + ".join(name for name, _ in parts[target])) for target in parts]
             higher = {"moments": every_moment, "temporaries": every[:split - 2] + every[split:],
-                      "values": [every[split - 2][1], every[split - 1][1]]}
-            if constraint.shifted and central:
-                higher["temporaries"] += totals
-                higher["values"] += shifted_values(printer)
-            else:
-                higher["values"] += [text for _, text in totals]
+                      "values": [every[split - 2][1], every[split - 1][1]]
+                      + [" + ".join(name for name, _ in parts[target]) for target in parts]}
         text = comment_lines(constraint.condition)
         out.append({
             "name": constraint.name,
