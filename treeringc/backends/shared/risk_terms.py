@@ -45,4 +45,6 @@ def by_arguments(expression, arg_symbols):
         monomial = sympy.Mul(*[(back.get(g, g)) ** e for g, e in zip(generators, powers)])
         terms.append(sympy.Mul(monomial, coefficient.as_expr(), evaluate=False) if powers and any(powers)
                      else coefficient.as_expr())
-    return sympy.Add(*terms, evaluate=False)
+    total = sympy.Add(*terms, evaluate=False)
+    # the polynomial's float domain writes 1.0*m3 and 6.0*m2: integral floats print as the integers they are
+    return total.xreplace({f: sympy.Integer(int(f)) for f in total.atoms(sympy.Float) if float(f).is_integer()})
