@@ -1,0 +1,284 @@
+"""Run-time coefficients (issue 24): exactness against Monte Carlo and against the constant-folded spec, and the cost.
+
+    PYTHONPATH=$PWD nice python bench/bench_runtime_coefficients.py [--samples 100000] [--steps 50] [--cc gcc]
+
+In one run it prints, for specs/bicycle.yaml, specs/unicycle_curvature.yaml (driven by the input sequences of
+examples/runtime_inputs/) and one small system per disturbance family with a run-time frequency
+(`theta: theta + u*w`, `x: x + w*cos(theta + u*w)`, so E[cos(c w)], E[sin(c w)], E[w cos(c w)], ... at c = u,
+u varying across zero):
+(a) Monte Carlo through `treeringc verify`'s own run (tools/verify.py over tools/simulate.py's paths of the
+    un-lifted spec): the worst |z| over every moment of the basis and every derived covariance at every step,
+    against the Bonferroni bound for that number of comparisons (family-wise false-alarm rate 1e-3);
+(b) the run-time-coefficient system under constant inputs against the same spec with those inputs written in
+    as constants (`inputs:` removed, the values under `constants:`), both compiled, in raw and central
+    coordinates: the worst relative difference over every entry and step in Python (numpy), C and JAX;
+(c) the bicycle's C `propagate` per step against the same system compiled frozen (that constant spec), with
+    the same compiler and flags: the ratio (goal <= 1.5x). Times are the minimum over repeated trials.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+
+from treeringc import build_system, load_spec_text, render  # noqa: E402
+from treeringc.options import Options  # noqa: E402
+from treeringc.tools import verify  # noqa: E402
+from treeringc.tools.simulate import Scenario  # noqa: E402
+from treeringc.tools.verify_stats import bonferroni_threshold  # noqa: E402
+
+FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+FORMS = {"central": Options(central=True), "raw": Options(central=False)}
+# relative differences are taken against max(|frozen|, FLOOR): entries that are exactly 0 in one and 1e-17 in
+# the other (a central moment of a deterministic state) are rounding, not a disagreement
+FLOOR = 1e-10
+
+FAMILIES = {
+    "normal": "{dist: normal, mean: 0.1, std: 0.3}",
+    "laplace": "{dist: laplace, loc: 0.1, scale: 0.2}",
+    "uniform": "{dist: uniform, low: -0.2, high: 0.5}",
+    "gamma": "{dist: gamma, shape: 2, scale: 0.3}",
+    "exponential": "{dist: exponential, rate: 3}",
+    "discrete": "{dist: discrete, values: [-0.5, 0.2, 1], probs: [0.3, 0.5, 0.2]}",
+}
+
+FAMILY_SPEC = """treeringc: 1
+name: freq_{family}
+description: A heading whose increment u*w is a {family} disturbance at the run-time frequency u.
+inputs: [u]
+states:
+  theta: theta + u*w
+  x: x + w*cos(theta + u*w)
+disturbances:
+  w: {law}
+initial: {{theta: {{dist: normal, mean: 0.2, std: 0.1}}, x: {{dist: normal, mean: 0, std: 0.05}}}}
+moments: [cos(theta), sin(theta), x, x^2, x*cos(theta)]
+outputs: {{mean: [x], covariance: [x]}}
+"""
+
+MAIN = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <time.h>
+#include "{p}.h"
+#include "{f}.h"
+
+#define NM {P}_N_MOMENTS
+#define NI {P}_N_INPUTS
+#define STEPS {steps}
+
+static double traj_p[(STEPS + 1) * NM], traj_f[(STEPS + 1) * NM], u[STEPS * NI + 1], m0[NM];
+static const double row[NI] = {{{row}}};
+volatile double sink;
+
+static double now(void)
+{{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec * 1e9 + ts.tv_nsec;
+}}
+
+int main(void)
+{{
+    size_t t, k, r, trial;
+    double best_p = 1e300, best_f = 1e300, worst = 0.0;
+    for (t = 0; t < STEPS; ++t)
+        for (k = 0; k < NI; ++k) u[t * NI + k] = row[k];
+    {p}_initial_moments_default(m0);
+    if ({p}_propagate(m0, STEPS, u, traj_p) != 0) return 1;  /* 1 + a coefficient that is not finite */
+    {frozen_call}
+    for (k = 0; k < (STEPS + 1) * NM; ++k) {{
+        double scale = traj_f[k] < 0 ? -traj_f[k] : traj_f[k];
+        double diff = traj_p[k] - traj_f[k];
+        if (diff < 0) diff = -diff;
+        if (scale < {floor}) scale = {floor};
+        if (diff / scale > worst) worst = diff / scale;
+    }}
+    for (trial = 0; trial < {trials}; ++trial) {{
+        double start = now();
+        for (r = 0; r < {repeats}; ++r) {{
+            m0[0] += 1e-300;  /* keep the calls from being hoisted */
+            {p}_propagate(m0, STEPS, u, traj_p);
+            sink = traj_p[STEPS * NM];
+        }}
+        double mid = now();
+        for (r = 0; r < {repeats}; ++r) {{
+            m0[0] += 1e-300;
+            {f}_propagate(m0, STEPS, {frozen_u}, traj_f);
+            sink = traj_f[STEPS * NM];
+        }}
+        double end = now();
+        if ((mid - start) < best_p) best_p = mid - start;
+        if ((end - mid) < best_f) best_f = end - mid;
+    }}
+    printf("worst %.3g\nruntime %.3f\nfrozen %.3f\n", worst, best_p / ({repeats} * (double)STEPS),
+           best_f / ({repeats} * (double)STEPS));
+    return 0;
+}}
+"""
+
+
+def read_csv(path: Path) -> np.ndarray:
+    return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+def cases(steps: int):
+    """(name, spec text, input rows for the Monte Carlo, one constant input row) per system."""
+    out = []
+    for name, csv in (("bicycle", "bicycle_inputs.csv"), ("unicycle_curvature", "unicycle_inputs.csv")):
+        rows = read_csv(ROOT / "examples" / "runtime_inputs" / csv)
+        rows = np.resize(rows, (steps, rows.shape[1]))       # the file's rows, repeated past its end
+        out.append((name, (ROOT / "specs" / f"{name}.yaml").read_text(), rows, rows[0]))
+    t = np.arange(steps)
+    frequencies = (0.2 + 1.5 * np.sin(0.4 * t))[:, None]    # through 0 and negative: the series and closed forms
+    for family, law in FAMILIES.items():
+        out.append((f"freq_{family}", FAMILY_SPEC.format(family=family, law=law), frequencies, np.array([0.7])))
+    return out
+
+
+def frozen_text(text: str, row: np.ndarray) -> str:
+    """The spec with its inputs written in as constants of the values `row` (and named `frozen`)."""
+    document = yaml.safe_load(text)
+    constants = dict(document.get("constants") or {})
+    constants.update({name: float(value) for name, value in zip(document.pop("inputs"), row)})
+    document["constants"] = constants
+    document["name"] = "frozen"
+    return yaml.safe_dump(document, sort_keys=False)
+
+
+def load_python(system, language: str, directory: Path, tag: str):
+    (generated,) = render(system, language, options=Options(central=system.central))
+    path = directory / f"{tag}_{generated.name}"
+    path.write_text(generated.content)
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def relative(a, b) -> float:
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), FLOOR)))
+
+
+def monte_carlo(name: str, text: str, rows: np.ndarray, samples: int, seed: int) -> str:
+    spec = load_spec_text(text.encode(), f"{name}.yaml")
+    system = build_system(spec, FORMS["central"])
+    report = verify.run(spec, system, Scenario(steps=rows.shape[0], inputs=rows), samples, seed)
+    zs = [np.abs(report.z).ravel()] + ([np.abs(report.derived.z).ravel()] if report.derived is not None else [])
+    every = np.concatenate(zs)
+    bound = bonferroni_threshold(every.size)
+    worst = float(every.max())
+    verdict = "ok" if worst <= bound else "FAIL"
+    return (f"{name:20s} {system.n_moments:3d} moments x {rows.shape[0] + 1} steps: {every.size:5d} comparisons, "
+            f"worst |z| {worst:5.2f}, Bonferroni bound {bound:.2f}: {verdict}")
+
+
+def c_figures(runtime, frozen, row, directory: Path, cc: str, steps: int, trials: int, repeats: int) -> dict:
+    work = directory / f"c_{runtime.name}_{'central' if runtime.central else 'raw'}"
+    work.mkdir()
+    for system in (runtime, frozen):
+        for generated in render(system, "c", options=Options(central=system.central)):
+            (work / generated.name).write_text(generated.content)
+    # the frozen system has no run-time coefficient that can fail, so its propagate may return void
+    checked = "int frozen_propagate" in (work / "frozen.h").read_text()
+    frozen_call = ("if (frozen_propagate(m0, STEPS, NULL, traj_f) != 0) return 1;" if checked
+                   else "frozen_propagate(m0, STEPS, NULL, traj_f);")
+    (work / "main.c").write_text(MAIN.format(
+        p=runtime.name, P=runtime.name.upper(), f=frozen.name, steps=steps, trials=trials, repeats=repeats,
+        row=", ".join(repr(float(v)) for v in row), frozen_u="NULL", floor=repr(FLOOR), frozen_call=frozen_call))
+    binary = work / "bench"
+    subprocess.run([cc, *FLAGS, "-o", str(binary), "main.c", f"{runtime.name}.c", "frozen.c", "-lm"],
+                   cwd=work, check=True)
+    out = subprocess.run([str(binary)], capture_output=True, text=True, check=True).stdout
+    return {key: float(value) for key, value in (line.split() for line in out.splitlines())}
+
+
+def jax_difference(jax, runtime, frozen, row, directory: Path, steps: int) -> float:
+    modules = [load_python(system, "jax", directory, f"jax_{'c' if system.central else 'r'}")
+               for system in (runtime, frozen)]
+    m0 = modules[0].initial_moments()
+    u = jax.numpy.asarray(np.tile(row, (steps, 1)))
+    return relative(modules[0].propagate(m0, steps, u), modules[1].propagate(m0, steps, None))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=100_000, help="Monte Carlo paths per system")
+    parser.add_argument("--steps", type=int, default=50, help="horizon of every check")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--cc", default="gcc")
+    parser.add_argument("--trials", type=int, default=20, help="timing trials (the minimum is kept)")
+    parser.add_argument("--repeats", type=int, default=200, help="propagate calls per timing trial")
+    parser.add_argument("--systems", nargs="+", help="only these (bicycle, unicycle_curvature, freq_FAMILY)")
+    parser.add_argument("--no-jax", action="store_true", help="skip the JAX equality")
+    args = parser.parse_args(argv)
+    cc = shutil.which(args.cc)
+    if cc is None:
+        sys.exit(f"bench_runtime_coefficients: no compiler {args.cc!r}")
+    jax = None
+    if not args.no_jax and importlib.util.find_spec("jax") is not None:
+        os.environ.setdefault("JAX_PLATFORMS", "cpu")
+        import jax
+        jax.config.update("jax_enable_x64", True)
+    chosen = [case for case in cases(args.steps) if not args.systems or case[0] in args.systems]
+
+    print(f"(a) Monte Carlo, {args.samples} paths, seed {args.seed}, central coordinates, every basis moment and "
+          f"derived covariance at every step t = 0..{args.steps}:")
+    started = time.perf_counter()
+    failures = 0
+    for name, text, rows, _ in chosen:
+        line = monte_carlo(name, text, rows, args.samples, args.seed)
+        failures += line.endswith("FAIL")
+        print("  " + line, flush=True)
+    print(f"  ({time.perf_counter() - started:.0f} s)")
+
+    print(f"(b) run-time coefficients under constant inputs against the inputs written in as constants, "
+          f"{args.steps} steps, worst |a - b| / max(|b|, {FLOOR:g}) over every entry and step (goal <= 1e-12):")
+    print(f"  {'system':20s} {'form':8s} {'python':>9s} {'C':>9s} {'JAX':>9s}")
+    timing = {}
+    worst_difference = 0.0
+    with tempfile.TemporaryDirectory() as directory:
+        work = Path(directory)
+        for name, text, _, row in chosen:
+            frozen_spec = load_spec_text(frozen_text(text, row).encode(), "frozen.yaml")
+            spec = load_spec_text(text.encode(), f"{name}.yaml")
+            for form, options in FORMS.items():
+                runtime, frozen = build_system(spec, options), build_system(frozen_spec, options)
+                py = [load_python(system, "python", work, f"py_{form}") for system in (runtime, frozen)]
+                m0 = py[0].initial_moments()
+                python = relative(py[0].propagate(m0, args.steps, np.tile(row, (args.steps, 1))),
+                                  py[1].propagate(m0, args.steps))
+                figures = c_figures(runtime, frozen, row, work, cc, args.steps, args.trials, args.repeats)
+                timing[(name, form)] = figures
+                jx = jax_difference(jax, runtime, frozen, row, work, args.steps) if jax is not None else math.nan
+                worst_difference = max(worst_difference, python, figures["worst"], 0.0 if jax is None else jx)
+                print(f"  {name:20s} {form:8s} {python:9.2g} {figures['worst']:9.2g} "
+                      f"{'skipped' if jax is None else format(jx, '.2g'):>9s}", flush=True)
+    print(f"  worst over all: {worst_difference:.2g} ({'ok' if worst_difference <= 1e-12 else 'FAIL'})")
+
+    print(f"(c) C propagate per step, {args.cc} {' '.join(FLAGS[:2])}, constant inputs, run-time coefficients "
+          f"against frozen (machine shared and loaded: absolute times are noisy, the ratio less so):")
+    for (name, form), figures in timing.items():
+        ratio = figures["runtime"] / figures["frozen"]
+        goal = " (goal <= 1.5x)" if name == "bicycle" else ""
+        print(f"  {name:20s} {form:8s} run-time {figures['runtime']:8.1f} ns/step, frozen {figures['frozen']:8.1f} "
+              f"ns/step, ratio {ratio:.2f}x{goal}")
+    return 1 if failures or worst_difference > 1e-12 else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
