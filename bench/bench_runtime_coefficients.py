@@ -225,7 +225,11 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=200, help="propagate calls per timing trial")
     parser.add_argument("--systems", nargs="+", help="only these (bicycle, unicycle_curvature, freq_FAMILY)")
     parser.add_argument("--no-jax", action="store_true", help="skip the JAX equality")
+    parser.add_argument("--smoke", action="store_true", help="two systems, tiny sizes: only checks that it runs")
     args = parser.parse_args(argv)
+    if args.smoke:
+        args.samples, args.steps, args.trials, args.repeats = 500, 3, 1, 2
+        args.systems = ["unicycle_curvature", "freq_uniform"]
     cc = shutil.which(args.cc)
     if cc is None:
         sys.exit(f"bench_runtime_coefficients: no compiler {args.cc!r}")

@@ -44,6 +44,7 @@ SMOKE = {
     "bench_python_import.py": (["--smoke"], (), True),
     "bench_python_step.py": (["--smoke"], (), False),
     "bench_risk.py": (["--smoke"], ("scipy",), True),
+    "bench_runtime_coefficients.py": (["--smoke"], ("jax",), True),
     "bench_sde.py": (["--smoke"], ("scipy", "mpmath"), True),
     "bench_startup.py": (["--smoke"], (), False),
     "bench_table_floor.py": (["--cases", "car2", "--trials", "1", "--rounds", "1"], (), True),
