@@ -11,7 +11,8 @@ u varying across zero):
     against the Bonferroni bound for that number of comparisons (family-wise false-alarm rate 1e-3);
 (b) the run-time-coefficient system under constant inputs against the same spec with those inputs written in
     as constants (`inputs:` removed, the values under `constants:`), both compiled, in raw and central
-    coordinates: the worst relative difference over every entry and step in Python (numpy), C and JAX;
+    coordinates: the worst difference over every entry and step, relative to that moment's largest |value|
+    over the trajectory (as tests/test_runtime_coefficients.py measures it), in Python (numpy), C and JAX;
 (c) the bicycle's C `propagate` per step against the same system compiled frozen (that constant spec), with
     the same compiler and flags: the ratio (goal <= 1.5x). Times are the minimum over repeated trials.
 """
@@ -42,9 +43,9 @@ from treeringc.tools.verify_stats import bonferroni_threshold  # noqa: E402
 
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 FORMS = {"central": Options(central=True), "raw": Options(central=False)}
-# relative differences are taken against max(|frozen|, FLOOR): entries that are exactly 0 in one and 1e-17 in
-# the other (a central moment of a deterministic state) are rounding, not a disagreement
-FLOOR = 1e-10
+# a difference is relative to the largest |value| of that moment over the trajectory (as in
+# tests/test_runtime_coefficients.py): a central moment that passes through 0, or starts at 1e-12 and grows,
+# differs in its last digits of the moment's size, not of each entry's
 
 FAMILIES = {
     "normal": "{dist: normal, mean: 0.1, std: 0.3}",
@@ -100,12 +101,17 @@ int main(void)
     {p}_initial_moments_default(m0);
     if ({p}_propagate(m0, STEPS, u, traj_p) != 0) return 1;  /* 1 + a coefficient that is not finite */
     {frozen_call}
-    for (k = 0; k < (STEPS + 1) * NM; ++k) {{
-        double scale = traj_f[k] < 0 ? -traj_f[k] : traj_f[k];
-        double diff = traj_p[k] - traj_f[k];
-        if (diff < 0) diff = -diff;
-        if (scale < {floor}) scale = {floor};
-        if (diff / scale > worst) worst = diff / scale;
+    for (k = 0; k < NM; ++k) {{
+        double scale = 1e-300, diff;
+        for (t = 0; t <= STEPS; ++t) {{
+            double size = traj_f[t * NM + k] < 0 ? -traj_f[t * NM + k] : traj_f[t * NM + k];
+            if (size > scale) scale = size;
+        }}
+        for (t = 0; t <= STEPS; ++t) {{
+            diff = traj_p[t * NM + k] - traj_f[t * NM + k];
+            if (diff < 0) diff = -diff;
+            if (diff / scale > worst) worst = diff / scale;
+        }}
     }}
     for (trial = 0; trial < {trials}; ++trial) {{
         double start = now();
@@ -124,6 +130,10 @@ int main(void)
         if ((mid - start) < best_p) best_p = mid - start;
         if ((end - mid) < best_f) best_f = end - mid;
     }}
+#ifdef {P}_N_COEFFICIENTS
+    printf("coefficients %d\n", (int){P}_N_COEFFICIENTS);
+#endif
+    printf("moments %d\nfrozen_moments %d\n", (int)NM, (int)FROZEN_N_MOMENTS);
     printf("worst %.3g\nruntime %.3f\nfrozen %.3f\n", worst, best_p / ({repeats} * (double)STEPS),
            best_f / ({repeats} * (double)STEPS));
     return 0;
@@ -170,8 +180,9 @@ def load_python(system, language: str, directory: Path, tag: str):
 
 
 def relative(a, b) -> float:
+    """max |a - b| / (the largest |b| of its column): rows are steps, columns moments."""
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), FLOOR)))
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b).max(axis=0), 1e-300)))
 
 
 def monte_carlo(name: str, text: str, rows: np.ndarray, samples: int, seed: int) -> str:
@@ -199,7 +210,7 @@ def c_figures(runtime, frozen, row, directory: Path, cc: str, steps: int, trials
                    else "frozen_propagate(m0, STEPS, NULL, traj_f);")
     (work / "main.c").write_text(MAIN.format(
         p=runtime.name, P=runtime.name.upper(), f=frozen.name, steps=steps, trials=trials, repeats=repeats,
-        row=", ".join(repr(float(v)) for v in row), frozen_u="NULL", floor=repr(FLOOR), frozen_call=frozen_call))
+        row=", ".join(repr(float(v)) for v in row), frozen_u="NULL", frozen_call=frozen_call))
     binary = work / "bench"
     subprocess.run([cc, *FLAGS, "-o", str(binary), "main.c", f"{runtime.name}.c", "frozen.c", "-lm"],
                    cwd=work, check=True)
@@ -225,6 +236,7 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=200, help="propagate calls per timing trial")
     parser.add_argument("--systems", nargs="+", help="only these (bicycle, unicycle_curvature, freq_FAMILY)")
     parser.add_argument("--no-jax", action="store_true", help="skip the JAX equality")
+    parser.add_argument("--no-monte-carlo", action="store_true", help="skip (a)")
     parser.add_argument("--smoke", action="store_true", help="two systems, tiny sizes: only checks that it runs")
     args = parser.parse_args(argv)
     if args.smoke:
@@ -244,14 +256,15 @@ def main(argv=None) -> int:
           f"derived covariance at every step t = 0..{args.steps}:")
     started = time.perf_counter()
     failures = 0
-    for name, text, rows, _ in chosen:
+    for name, text, rows, _ in ([] if args.no_monte_carlo else chosen):
         line = monte_carlo(name, text, rows, args.samples, args.seed)
         failures += line.endswith("FAIL")
         print("  " + line, flush=True)
     print(f"  ({time.perf_counter() - started:.0f} s)")
 
     print(f"(b) run-time coefficients under constant inputs against the inputs written in as constants, "
-          f"{args.steps} steps, worst |a - b| / max(|b|, {FLOOR:g}) over every entry and step (goal <= 1e-12):")
+          f"{args.steps} steps, worst |a - b| / max over the steps of |b| over every moment and step "
+          f"(goal <= 1e-12):")
     print(f"  {'system':20s} {'form':8s} {'python':>9s} {'C':>9s} {'JAX':>9s}")
     timing = {}
     worst_difference = 0.0
@@ -280,7 +293,8 @@ def main(argv=None) -> int:
         ratio = figures["runtime"] / figures["frozen"]
         goal = " (goal <= 1.5x)" if name == "bicycle" else ""
         print(f"  {name:20s} {form:8s} run-time {figures['runtime']:8.1f} ns/step, frozen {figures['frozen']:8.1f} "
-              f"ns/step, ratio {ratio:.2f}x{goal}")
+              f"ns/step, ratio {ratio:5.2f}x{goal}; {figures['moments']:.0f} moments against "
+              f"{figures['frozen_moments']:.0f} frozen, {figures.get('coefficients', 0):.0f} run-time coefficients")
     return 1 if failures or worst_difference > 1e-12 else 0
 
 
