@@ -252,7 +252,8 @@ def main(argv=None) -> int:
         jax.config.update("jax_enable_x64", True)
     chosen = [case for case in cases(args.steps) if not args.systems or case[0] in args.systems]
 
-    print(f"(a) Monte Carlo, {args.samples} paths, seed {args.seed}, central coordinates, every basis moment and "
+    print("(a) skipped (--no-monte-carlo)" if args.no_monte_carlo else
+          f"(a) Monte Carlo, {args.samples} paths, seed {args.seed}, central coordinates, every basis moment and "
           f"derived covariance at every step t = 0..{args.steps}:")
     started = time.perf_counter()
     failures = 0
