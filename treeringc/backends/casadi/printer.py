@@ -14,7 +14,7 @@ from dataclasses import replace
 from ...errors import Location, SpecError
 from ...ir.types import MomentSystem
 from ...options import STAMP_TAGS, TARGETS, Options
-from ..shared.python_family import ArrayLibrary, PythonPrinter, step_atoms
+from ..shared.python_family import ArrayLibrary, PythonPrinter, constraint_exports, step_atoms
 from ..shared.python_family import context as family_context
 from ..shared.terms import PairwiseMinMax, closure_label
 
@@ -126,8 +126,4 @@ def _exports(system: MomentSystem) -> list:
     names += ["MEAN_VARIABLES", "mean"] if system.mean_vars else []
     names += ["COVARIANCE_VARIABLES", "covariance", "halfspace_risk"] if system.covariance_vars else []
     names += ["to_raw", "from_raw"] if system.central else []
-    if system.constraints:
-        names += ["CONSTRAINTS", "CONSTRAINT_ARGS", "RISK_METHODS", "constraint_moments", "risk_bound", "risk",
-                  "boole_bound"]
-        names += ["constraint_central_moments"] if any(c.order == 4 for c in system.constraints) else []
-    return names
+    return names + constraint_exports(system)

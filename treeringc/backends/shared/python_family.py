@@ -270,11 +270,16 @@ def _exports(system: MomentSystem, library: ArrayLibrary) -> list:
         names += ["COVARIANCE_VARIABLES", "covariance", "halfspace_risk"]
         names += ["CANCELLATION_LIMIT"] if library.cancellation_warning and not system.central else []
     names += ["to_raw", "from_raw"] if system.central else []
-    if system.constraints:
-        names += ["CONSTRAINTS", "CONSTRAINT_ARGS", "RISK_METHODS", "constraint_moments", "risk_bound", "risk",
-                  "boole_bound"]
-        names += ["constraint_central_moments"] if any(c.order == 4 for c in system.constraints) else []
-    return names
+    return names + constraint_exports(system)
+
+
+def constraint_exports(system: MomentSystem) -> list:
+    """The names a Python-family module (numpy, JAX, CasADi) exports for the spec's constraints."""
+    if not system.constraints:
+        return []
+    names = ["CONSTRAINTS", "CONSTRAINT_ARGS", "RISK_METHODS", "constraint_moments", "risk_bound", "risk",
+             "boole_bound"]
+    return names + (["constraint_central_moments"] if any(c.order == 4 for c in system.constraints) else [])
 
 
 # Python compiles `a + b + c + ...` as a left-nested tree, and past about a thousand terms its compiler
