@@ -45,13 +45,16 @@ moments: [x, y, x*y, x^2, y^2]
 """
 # tests/data/linear_chain.yaml, a linear chain with an additive input: few (input monomial, value) pairs against
 # many weighted terms, so that step and step_batch compute the weighted values w[g] * v[c] once. Small, its
-# table is unrolled and step_batch runs step per trajectory ("linear"); "linear-sweeps" keeps the unrolled step
-# but sweeps over blocks in step_batch (c_table.PER_TRAJECTORY_MOMENTS, the path of medium bases); "linear-loops"
-# keeps the step's loops (UNROLL_BELOW); "linear-terms" also forbids weighted values, shared sums and the
-# batch's value rows (VALUES_ON_STACK, RICH_SCRATCH): the paths of the largest bases.
+# table is unrolled and step_batch runs step per trajectory (C: over tiles of trajectories side by side, C++:
+# trajectory by trajectory) ("linear"); "linear-sweeps" keeps the unrolled step but sweeps over blocks in
+# step_batch (c_table.PER_TRAJECTORY_MOMENTS, TILE_SCRATCH: the path of bases too large for a tile);
+# "linear-loops" keeps the step's loops (UNROLL_BELOW; C: the tiles of a large table); "linear-terms" also
+# forbids weighted values, shared sums, tiles and the batch's value rows (VALUES_ON_STACK, RICH_SCRATCH): the
+# paths of the largest bases.
 LOOPS = {"UNROLL_BELOW": -1}
-PATCHES = {"linear-sweeps": {"PER_TRAJECTORY_MOMENTS": 0}, "linear-loops": LOOPS,
-           "linear-terms": dict(LOOPS, VALUES_ON_STACK=0, RICH_SCRATCH=0)}
+BLOCKS = {"TILE_SCRATCH": 0}
+PATCHES = {"linear-sweeps": dict(BLOCKS, PER_TRAJECTORY_MOMENTS=0), "linear-loops": LOOPS,
+           "linear-terms": dict(LOOPS, **BLOCKS, VALUES_ON_STACK=0, RICH_SCRATCH=0)}
 CASES = [next(p for p in SPECS if p.stem == "dubins"), DATA / "unicycle_inputs.yaml",
          DATA / "edge_constant_updates.yaml", "angles", "angles-central", "linear", "linear-sweeps", "linear-loops",
          "linear-terms"]
@@ -103,7 +106,11 @@ def check_text(case, language, directory, table=True):
         weighted_values = ("linear_weighted_column_" if language == "c" else "kWeightedColumn") in text
         assert weighted_values == (case.path.stem != "linear-terms")
         assert ("_UNROLL_" in text) == (case.path.stem in ("linear", "linear-sweeps"))
-        assert ("linear_batch_row_" in text or "kBatchRow" in text) == (case.path.stem != "linear")
+        if language == "c":    # C's blocks only where a tile does not fit
+            assert ("linear_batch_row_" in text) == (case.path.stem in ("linear-sweeps", "linear-terms"))
+            assert ("linear_step_tile_" in text) == (case.path.stem in ("linear", "linear-loops"))
+        else:
+            assert "kBatchRow" in text or case.path.stem == "linear"
 
 
 SIMD_FLAGS = ("-O2", "-fopenmp-simd")
@@ -191,6 +198,7 @@ def test_table_step_batch_vectorises(tmp_path):
     system = system_of(DATA / "unicycle_inputs.yaml")
     with pytest.MonkeyPatch.context() as patch:   # the sweeps over blocks of a large table, not unrolled
         patch.setattr(c_table, "UNROLL_BELOW", -1)
+        patch.setattr(c_table, "TILE_SCRATCH", 0)
         generated_files = render(system, "c", options=Options(step_style="table"))
     for generated in generated_files:
         (tmp_path / generated.name).write_text(generated.content)
@@ -223,14 +231,14 @@ def test_order4_car_table_agrees_with_python(tmp_path):
     if cc is None:
         pytest.skip("gcc is not installed")
     case = _make_case(HERE.parent / "bench" / "specs" / "dubins_order4.yaml", tmp_path)
-    with pytest.MonkeyPatch.context() as patch:   # its loops, shared sums and batch sweeps (not unrolled)
+    with pytest.MonkeyPatch.context() as patch:   # its loops, shared sums and batch tiles (not unrolled)
         forced(patch)
         patch.setattr(c_table, "UNROLL_BELOW", -1)
         table_build = h.submit(h.prepare_c(case.system, case.problem, tmp_path / "c", cc, extra=("-O1",)))
     straight_build = h.submit(h.prepare_c(case.system, case.problem, tmp_path / "straight", cc, extra=("-O1",)))
     result = h.run(table_build.result(), case.problem)
     text = (tmp_path / "c" / f"{case.system.name}.c").read_text()
-    assert "_UNROLL_" not in text and "dubins4_sum_member_" in text and "dubins4_batch_row_" in text
+    assert "_UNROLL_" not in text and "dubins4_sum_member_" in text and "dubins4_step_tile_" in text
     check_against_python(result, case, DOUBLE_TOL, "order-4 car table C")
     straight = h.run(straight_build.result(), case.problem)
     assert "_advance_" in (tmp_path / "straight" / f"{case.system.name}.c").read_text()

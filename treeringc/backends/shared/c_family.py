@@ -57,18 +57,26 @@ class CFamilyTerms(TermPrinter):
         """A coefficient read from a table, as the step multiplies by it."""
         return text
 
-    def table_term(self, offset: int, weighted: bool, packing=None) -> str:
+    def table_term(self, offset: int, weighted: bool, packing=None, tile: int = 0) -> str:
         """Term `offset` of a row of the table step: the row's coefficients `cf`, input groups `gr` and value
         columns `cl` start at its first term. `packing` "group": `cl` holds column + 65536 x group in one
-        word; "pair": the columns of terms 2k and 2k + 1 in word k (low half first)."""
+        word; "pair": the columns of terms 2k and 2k + 1 in word k (low half first). With `tile`, the values
+        and weights of `tile` trajectories side by side: v[value * tile + q], w[group * tile + q] (lane q)."""
+        def at(index: str, simple: bool = True) -> str:
+            if not tile:
+                return index
+            return f"{index if simple else '(' + index + ')'} * {tile} + q"
+
         coefficient = self.table_coefficient(f"cf[{offset}]")
         if packing == "group":
-            return f"{coefficient} * w[cl[{offset}] >> 16] * v[cl[{offset}] & 0xFFFFu]"
+            return (f"{coefficient} * w[{at(f'cl[{offset}] >> 16', False)}] * "
+                    f"v[{at(f'cl[{offset}] & 0xFFFFu', False)}]")
         if packing == "pair":
             word = f"cl[{offset // 2}]"
-            return f"{coefficient} * v[{word} & 0xFFFFu]" if offset % 2 == 0 else f"{coefficient} * v[{word} >> 16]"
-        weight = f" * w[gr[{offset}]]" if weighted else ""
-        return f"{coefficient}{weight} * v[cl[{offset}]]"
+            return (f"{coefficient} * v[{at(f'{word} & 0xFFFFu', False)}]" if offset % 2 == 0 else
+                    f"{coefficient} * v[{at(f'{word} >> 16', False)}]")
+        weight = f" * w[{at(f'gr[{offset}]')}]" if weighted else ""
+        return f"{coefficient}{weight} * v[{at(f'cl[{offset}]')}]"
 
 
 # A step of more than SPLIT_ABOVE moments is emitted as chunk functions of CHUNK_SIZE updates each: one

@@ -60,6 +60,16 @@ UNROLL_BELOW = 2000
 # trajectory at a time, the strided gathers made the car's batch 4x slower than one-trajectory propagate)
 PER_TRAJECTORY_MOMENTS = 32
 PER_TRAJECTORY_TILE = 8
+# C's step_batch runs step itself over tiles of TILE trajectories side by side (each value and weight a row of
+# TILE lanes, v[value * TILE + q]): the same tables, units and order of sums as step, every table entry read
+# once per tile and each term a multiply-add across the lanes (vector instructions), while the tile's values,
+# weights and outputs stay within TILE_SCRATCH scalars of stack (512 KiB of doubles: the order-8 car's 1846
+# moments fit); larger systems keep the blocks of trajectories. TILE = 8: a tile reads and writes a whole cache
+# line of each column of the structure of arrays (bench/bench_batch.py: tiles of 4 ran 0.7x one-trajectory
+# propagate at 20 moments over 256 trajectories, where the columns' power-of-two stride evicts the half line
+# before the next tile reads it; tiles of 8 1.0-1.4x)
+TILE = 8
+TILE_SCRATCH = 65536
 
 
 def size(system: MomentSystem) -> int:
@@ -189,7 +199,7 @@ def _shared_sums(rows, n_values: int):
 
 def _sum_classes(sums) -> List[dict]:
     """The loops over the shared sums: one per shape, its sum written out v[sm[0]] + v[sm[1]] - v[sm[2]] (left to
-    right; in step_batch over rows a0[j] + a1[j] - a2[j], the same order)."""
+    right; in step_batch over rows a0[j] + a1[j] - a2[j], over a tile v[sm[0] * TILE + q] + ..., the same order)."""
     shapes: Dict[Tuple[int, int], int] = {}
     for key in sums:
         shape = (sum(s > 0 for s, _ in key), len(key))
@@ -201,7 +211,8 @@ def _sum_classes(sums) -> List[dict]:
     classes = []
     for (n_plus, length), count in shapes.items():
         classes.append({"count": count, "length": length, "text": spelled(n_plus, length, lambda q: f"v[sm[{q}]]"),
-                        "batch_text": spelled(n_plus, length, lambda q: f"a{q}[j]")})
+                        "batch_text": spelled(n_plus, length, lambda q: f"a{q}[j]"),
+                        "tile_text": spelled(n_plus, length, lambda q: f"v[sm[{q}] * {TILE} + q]")})
     return classes
 
 
@@ -264,8 +275,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         term_groups.append(unit[1])
         columns.append(unit[2] + (unit[1] << 16 if packing == "group" else 0))
 
-    def term(offset: int) -> str:
-        return printer.table_term(offset, step_weighted, packing)
+    def term(offset: int, tile: int = 0) -> str:
+        return printer.table_term(offset, step_weighted, packing, tile)
 
     for length in sorted(by_length):
         rows = by_length[length]
@@ -297,7 +308,9 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
             row_classes.append({"length": length, "count": paired // width, "lanes": width, "step": length * width,
                                 "column_step": _words(length * width, packing),
                                 "sums": [_sum_text([term(width * i + lane) for i in range(length)], printer)
-                                         for lane in range(width)]})
+                                         for lane in range(width)],
+                                "tile_sums": [_sum_text([term(width * i + lane, TILE) for i in range(length)], printer)
+                                              for lane in range(width)]})
         for row in rows[paired:]:
             order.append(row)
             for t in units_of[row]:
@@ -307,7 +320,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         if len(rows) > paired:
             row_classes.append({"length": length, "count": len(rows) - paired, "lanes": 1, "step": length,
                                 "column_step": _words(length, packing),
-                                "sums": [_sum_text([term(i) for i in range(length)], printer)]})
+                                "sums": [_sum_text([term(i) for i in range(length)], printer)],
+                                "tile_sums": [_sum_text([term(i, TILE) for i in range(length)], printer)]})
     sum_members = [v for key in sums for _, v in key]
     words = [columns[k] | columns[k + 1] << 16 for k in range(0, len(columns), 2)] if packing == "pair" else columns
     largest = max([system.n_moments, len(groups), n_values, len(term_groups), len(sum_members), len(pairs)])
@@ -345,6 +359,11 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         # blocks cost 2-2.5x the straight-line batch and this 1.3-1.9x; at 59 and more the sweeps win)
         "per_trajectory": unrolled and system.n_moments <= PER_TRAJECTORY_MOMENTS,
         "tile": PER_TRAJECTORY_TILE,
+        # C: step over tiles of TILE trajectories, while a tile's values and weights fit TILE_SCRATCH (else 0)
+        "tile_step": TILE if (n_values + (len(groups) if weighted else 0) + system.n_moments) * TILE <= TILE_SCRATCH
+        else 0,
+        "tile_long_terms": [term(i, TILE) for i in range(LONG_STRIDE)],
+        "tile_long_sum": _sum_text([f"s{i}[q]" for i in range(LONG_STRIDE)], printer),
     }
     return {
         # step: values v = (m, 1, products, shared sums), then each row a sum over its units
