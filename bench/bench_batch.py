@@ -14,7 +14,14 @@ moments at orders 2, 4, 6, 8; raw coordinates, as the naive code), one run measu
 and prints ns per trajectory-step and the ratios naive / step_batch and propagate / table step_batch (>= 1.0:
 the goal). Both sides of a ratio alternate trial by trial; each figure is the minimum over the trials. Both
 codes are checked to give the same moments (relative difference printed). `--naive-max-moments` skips the
-naive loop above that size (gcc needs minutes for one straight-line function of that many terms).
+naive loop above that size (gcc needs minutes for one straight-line function of that many terms);
+`--naive-flags` compiles the naive loop (main.c) with other flags than the generated code, e.g. -O1, with
+which gcc gets through the order-8 car's naive loop (1846 moments) where -O3 takes far longer: the table
+then says so. `--table-batch` sets the table step's batch (256: a power-of-two stride between the columns of
+the structure of arrays, the hard case for the cache).
+
+    PYTHONPATH=$PWD python bench/bench_batch.py --orders 8 --naive-max-moments 2000 \
+        --naive-flags="-std=c99 -O1 -march=native"
 """
 from __future__ import annotations
 
@@ -181,10 +188,13 @@ def measure(order: int, style: str, directory: Path, args, with_naive: bool) -> 
     (directory / "naive.c").write_text(source)
     (directory / "main.c").write_text(MAIN.format(
         name=system.name, P=system.name.upper(), batch=args.batch, steps=args.steps, trials=args.trials,
-        table_batch=min(TABLE_BATCH, args.batch), naive_body=body))
+        table_batch=min(args.table_batch, args.batch), naive_body=body))
     executable = directory / "bench"
-    run([args.cc, *FLAGS, "-I", str(directory), str(directory / f"{system.name}.c"), str(directory / "naive.c"),
-         str(directory / "main.c"), "-o", str(executable), "-lm"])
+    objects = []
+    for source_name, flags in ((f"{system.name}.c", FLAGS), ("naive.c", FLAGS), ("main.c", naive_flags(args))):
+        objects.append(directory / (source_name[:-2] + ".o"))
+        run([args.cc, *flags, "-I", str(directory), "-c", str(directory / source_name), "-o", str(objects[-1])])
+    run([args.cc, *FLAGS, *map(str, objects), "-o", str(executable), "-lm"])
     table = style == "table"
     figures = {}
     for line in run([str(executable)] + (["table"] if table else [])).splitlines():
@@ -194,6 +204,11 @@ def measure(order: int, style: str, directory: Path, args, with_naive: bool) -> 
     return figures
 
 
+def naive_flags(args) -> list:
+    """The flags of main.c, which holds the naive loop (and the timing loops, which call the generated code)."""
+    return args.naive_flags.split() if args.naive_flags else FLAGS
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--orders", type=int, nargs="+", default=[2, 4, 6, 8])
@@ -201,14 +216,17 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--trials", type=int, default=5)
     parser.add_argument("--naive-max-moments", type=int, default=700)
+    parser.add_argument("--naive-flags", default="", help=f"flags of the naive loop (default: {' '.join(FLAGS)})")
+    parser.add_argument("--table-batch", type=int, default=TABLE_BATCH)
     parser.add_argument("--cc", default=shutil.which("gcc") or "gcc")
     parser.add_argument("--smoke", action="store_true", help="order 2, 16 trajectories, 2 steps, 1 trial")
     args = parser.parse_args()
     if args.smoke:
         args.orders, args.batch, args.steps, args.trials = [2], 16, 2, 1
+    naive = "naive SoA loop" + (f" ({' '.join(naive_flags(args))})" if args.naive_flags else "")
     print(f"car, raw, {' '.join(FLAGS)}; ns per trajectory-step (minimum over {args.trials} trials)")
-    print("| order | moments | step_batch (auto) | naive SoA loop | naive / step_batch | table step_batch "
-          f"({min(TABLE_BATCH, args.batch)}) | one-trajectory propagate | propagate / table batch |")
+    print(f"| order | moments | step_batch (auto) | {naive} | naive / step_batch | table step_batch "
+          f"({min(args.table_batch, args.batch)}) | one-trajectory propagate | propagate / table batch |")
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as scratch:
         for order in args.orders:
