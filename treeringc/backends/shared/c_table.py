@@ -70,6 +70,10 @@ PER_TRAJECTORY_TILE = 8
 # before the next tile reads it; tiles of 8 1.0-1.4x)
 TILE = 8
 TILE_SCRATCH = 65536
+# ... and its loops are unrolled (the straight-line step vectorised across the tile) only up to this many units,
+# sum members, products, weighted values and groups: unrolled over the tile's lanes, the order-4 car's table
+# (about 2000) cost gcc -O2 7.5 s against 1.4 s for the rest of the file, while its loops run as fast there
+TILE_UNROLL_BELOW = 400
 
 
 def size(system: MomentSystem) -> int:
@@ -259,7 +263,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     packing = ("group" if step_weighted else "pair") if max(n_values, len(groups)) <= 0xFFFF else None
     n_updates = len(system.updates)
     n_units = sum(map(len, units_of))
-    unrolled = n_units + sum(map(len, sums)) + len(product_links) + len(pairs) + len(groups) <= UNROLL_BELOW
+    table_size = n_units + sum(map(len, sums)) + len(product_links) + len(pairs) + len(groups)
+    unrolled = table_size <= UNROLL_BELOW
     # unrolled, every row is written out (the compiler folds it into straight-line code); else rows longer than
     # SHORT_ROW go through the loop over partial sums
     short_row = max([SHORT_ROW] + [len(units) for units in units_of]) if unrolled else SHORT_ROW
@@ -362,6 +367,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         # C: step over tiles of TILE trajectories, while a tile's values and weights fit TILE_SCRATCH (else 0)
         "tile_step": TILE if (n_values + (len(groups) if weighted else 0) + system.n_moments) * TILE <= TILE_SCRATCH
         else 0,
+        "tile_unrolled": unrolled and table_size <= TILE_UNROLL_BELOW,
         "tile_long_terms": [term(i, TILE) for i in range(LONG_STRIDE)],
         "tile_long_sum": _sum_text([f"s{i}[q]" for i in range(LONG_STRIDE)], printer),
     }
