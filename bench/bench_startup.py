@@ -35,8 +35,9 @@ def _children_cpu() -> float:
 def timed(args, environment=None, probe=PROBE) -> tuple:
     """(wall seconds, CPU seconds, heavy modules imported) of one fresh process."""
     cpu, started = _children_cpu(), time.perf_counter()
+    merged = dict(os.environ, PYTHONHASHSEED="0", **(environment or {}))
     result = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True,
-                            env=dict(os.environ, PYTHONHASHSEED="0", **(environment or {})))
+                            env={k: v for k, v in merged.items() if v is not None})
     elapsed, cpu = time.perf_counter() - started, _children_cpu() - cpu
     if result.returncode not in (0, 1):
         raise SystemExit(f"failed: {' '.join(args)}\n{result.stderr}")
@@ -60,11 +61,15 @@ def measure(args, repeat: int, before=None, environment=None, probe=PROBE) -> di
 
 def forced_against_sympy(args) -> None:
     """Issue 29's goal: a forced compile (C) at most 1.2x the CPU of `import sympy`, with Jinja's compiled
-    templates cached from an earlier run (the warm case, every run after the first) and without the cache."""
-    sympy = measure([], args.repeat, probe="import sympy")
-    print(f"import sympy: {sympy['cpu']:.3f} s CPU (median of {args.repeat})")
+    templates cached from an earlier run (the warm case, every run after the first) and without the cache.
+    Python's bytecode of treeringc is cached first, as an installed package has it (SymPy's is): under
+    PYTHONDONTWRITEBYTECODE=1 a checkout without __pycache__ compiles every module from source at each start,
+    about 0.5 s of CPU more (2.7x instead of 1.5x in one run)."""
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
         command = ["compile", args.spec, "--lang", "c", "-o", out, "--force", "-q"]
+        timed(command, {"PYTHONDONTWRITEBYTECODE": None, "TREERINGC_CACHE_DIR": ""})   # writes __pycache__
+        sympy = measure([], args.repeat, probe="import sympy")
+        print(f"import sympy: {sympy['cpu']:.3f} s CPU (median of {args.repeat})")
         for label, environment in (("template cache warm", {"TREERINGC_CACHE_DIR": cache}),
                                    ("no template cache", {"TREERINGC_CACHE_DIR": ""})):
             timed(command, environment)   # fills the cache (warm case)
