@@ -15,9 +15,9 @@ and prints ns per trajectory-step and the ratios naive / step_batch and propagat
 the goal). Both sides of a ratio alternate trial by trial; each figure is the minimum over the trials. Both
 codes are checked to give the same moments (relative difference printed). `--naive-max-moments` skips the
 naive loop above that size (gcc needs minutes for one straight-line function of that many terms);
-`--naive-flags` compiles the naive loop (main.c) with other flags than the generated code, e.g. -O1, with
-which gcc gets through the order-8 car's naive loop (1846 moments) where -O3 takes far longer: the table
-then says so. `--table-batch` sets the table step's batch (256: a power-of-two stride between the columns of
+`--naive-flags` compiles the naive loop (main.c) with other flags than the generated code, e.g. -O1 (the
+table then says so; gcc still needed about 15 minutes for the order-6 loop at -O1 on the loaded machine, and
+the order-8 one, 1846 moments, is about three times larger). `--table-batch` sets the table step's batch (256: a power-of-two stride between the columns of
 the structure of arrays, the hard case for the cache).
 
     PYTHONPATH=$PWD python bench/bench_batch.py --orders 8 --naive-max-moments 2000 \
