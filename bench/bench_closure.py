@@ -2,11 +2,11 @@
 
 For each example of specs/ that has no finite exact closure (the noisy pendulum, the bicycle with a random
 speed, logistic growth, Duffing, the planar quadrotor with a rate state, logistic growth with multiplicative
-noise under the log-normal closure, beside the normal closure of the same orders), one run: a Monte Carlo of the spec as
+noise under the log-normal closure and under the gamma closure, beside the other closures of the same orders), one run: a Monte Carlo of the spec as
 written (treeringc.tools.simulate, N paths), then the relative error of each output variable's variance at
 t = STEPS, and the worst over t = 1..STEPS, of
 
-  - the spec's closure (normal; log-normal for logistic_lognormal) at orders K = 2, 4, 6 (its order replaced;
+  - the spec's closure (normal; log-normal for logistic_lognormal, gamma for logistic_gamma) at orders K = 2, 4, 6 (its order replaced;
     the generated numpy module's propagate),
   - linearisation about the running mean (treeringc.tools.linearise, the EKF's prediction step),
   - the unscented transform (below, written here from its textbook definition),
@@ -59,9 +59,10 @@ SYSTEMS = {
     "duffing": ({}, ("x", "v"), False),
     "planar_quadrotor": ({"T": 9.81}, ("x", "z"), False),
     "logistic_lognormal": ({}, ("x",), False),      # multiplicative gamma noise: positive, log-normal closure
+    "logistic_gamma": ({}, ("x",), False),          # the same model under the gamma closure
 }
 # systems whose closure is also run with other methods at the same orders, for comparison
-ALSO_METHODS = {"logistic_lognormal": ("normal",)}
+ALSO_METHODS = {"logistic_lognormal": ("normal",), "logistic_gamma": ("lognormal", "normal")}
 ORDERS = (2, 4, 6)
 ORDER_LIMIT = {"pendulum_noisy": 4}
 

@@ -468,6 +468,11 @@ CASES = (
               "order: 2}\ninitial:\n  x: " + MARK + "{dist: normal, mean: 1, std: 0.1}\n"),
          "the lognormal closure needs positive states: state 'x' starts from normal(", "the schema cannot see "
          "the model's structure", "use method: normal or zero", compiled=True),
+    Case("closure-gamma-negative", "Model", "a gamma closure of a state that can be negative",
+         spec(states="states:\n  x: " + MARK + "x - 0.1*x^3 + w\n", extra="central: true\nclosure: {method: gamma, "
+              "order: 2}\ninitial:\n  x: {dist: uniform, low: 0.5, high: 1}\n"), "the gamma closure needs positive "
+         "states: the update of state 'x' reads the disturbance 'w' (normal(", "the schema cannot see the model's "
+         "structure", "use method: normal or zero", compiled=True),
     Case("closure-exact-sde", "Model", "an approximate closure with `discretise: exact` on a system that does "
          "not close", sde(states="states:\n  x: {drift: -x^3, diffusion: {W: 0.5}}\n",
                           extra="central: true\nclosure: " + MARK + "{method: normal, order: 2}\n"),

@@ -99,11 +99,13 @@ def test_raw_coordinates_are_refused_with_the_reason():
         system_of(logistic(), Options(central=False))
 
 
-def test_positive_closures_on_positive_states_are_refused_as_not_built():
+def test_positive_closures_need_positive_states():
     text = logistic("gamma").replace("{dist: normal, std: 0.02}", "{dist: uniform, low: 0, high: 0.01}")
     text = text.replace("{dist: normal, mean: 0.3, std: 0.03}", "{dist: uniform, low: 0.2, high: 0.4}")
-    with pytest.raises(SpecError, match="the gamma closure is not built yet"):
-        system_of(text)
+    assert system_of(text).closure.method == "gamma"        # positive states: built (tests/test_closure_gamma.py)
+    with pytest.raises(SpecError, match="the gamma closure needs positive states: the update of state 'x' reads"):
+        system_of(logistic("gamma").replace("{dist: normal, mean: 0.3, std: 0.03}",
+                                            "{dist: uniform, low: 0.2, high: 0.4}"))
     with pytest.raises(SpecError, match="needs positive states: the update of state 'x' reads the disturbance"):
         system_of(logistic("lognormal").replace("{dist: normal, mean: 0.3, std: 0.03}",
                                                 "{dist: uniform, low: 0.2, high: 0.4}"))

@@ -184,12 +184,10 @@ def test_the_table_step_style_gives_way_to_the_straight_step():
 
 # --- refusals and breakdowns -------------------------------------------------------------------------
 
-def test_a_state_that_can_be_negative_is_refused_and_gamma_is_not_built():
+def test_a_state_that_can_be_negative_is_refused():
     with pytest.raises(SpecError, match="the lognormal closure needs positive states: the update of state 'x' "
                                         "reads the disturbance 'w'"):
         system_of(example().replace("{dist: gamma, shape: 400, scale: 0.0025}", "{dist: normal, mean: 1, std: 0.05}"))
-    with pytest.raises(SpecError, match="the gamma closure is not built yet"):
-        system_of(example().replace("method: lognormal", "method: gamma"))
 
 
 def test_a_mean_of_zero_is_a_breakdown_named_by_step_and_moment(tmp_path):

@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 from typing import Callable, Optional, Tuple
 
 from . import budget
-from .algebra.approximate import BUILT_METHODS, POSITIVE_METHODS, ClosureRule, negative_state
+from .algebra.approximate import POSITIVE_METHODS, ClosureRule, negative_state
 from .algebra.central import CentralAlgebra, central_shape
 from .algebra.closure import growth_witness, sde_growth_witness
 from .algebra.central_exact import central_exact_step, closed_requests
@@ -135,11 +135,6 @@ def plan_closure(state: Compilation) -> Compilation:
         if negative is not None:
             raise SpecError(negative[0], f"the {closure.method} closure needs positive states: {negative[1]}",
                             "use method: normal or zero, which apply to states of any sign")
-    if closure.method not in BUILT_METHODS:
-        raise SpecError(closure.method_location, f"the {closure.method} closure is not built yet: the "
-                        "multivariate gamma law's moments are not determined by the means and covariances alone "
-                        "(MomentClosure.jl needs extra assumptions on the shape)", "use method: lognormal (positive "
-                        "states), normal or zero")
     if (sde_growth_witness(state.sde) if state.exact else growth_witness(state.lifted)) is None:
         return replace(state, closes_exactly=True)
     if state.exact:

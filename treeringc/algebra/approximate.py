@@ -7,7 +7,7 @@ algebra (which splits a central moment into independent factors, or finds it str
 moment factors of a term: either None (every factor is kept, or joins the basis as in an exact completion),
 or the sum of products of kept factors that replaces it. The zero and normal rules are polynomial in the kept
 central moments, so the closed step is still a sum of coefficient * product of moments, which every printer
-renders as today; the log-normal rule's factor is a derived moment (below), which `basis_factors` turns into
+renders as today; the log-normal and gamma rules' factor is a derived moment (below), which `basis_factors` turns into
 the basis entries it reads.
 
 - zero (central-moment neglect): C[beta] = 0 for |beta| > K.
@@ -17,9 +17,10 @@ the basis entries it reads.
   moment-cumulant recursion, in integers). At K = 2 this is
   Isserlis' theorem from the covariance (C[x^4] = 3 C[x^2]^2, odd orders 0).
 - lognormal, gamma: their closed moments are rational functions of the kept ones (ratios E[x^2]/E[x]^2),
-  which a polynomial step cannot hold. The log-normal closure (algebra/lognormal.py) replaces a closed moment
-  by a derived moment, the log-normal law's central moment C_LN[x^b] of the current means and covariances,
-  computed at run time by the IR's closure program; gamma is refused (treeringc/pipeline.py says why).
+  which a polynomial step cannot hold. Each replaces a closed moment by a derived moment (algebra/derived.py),
+  the law's own central moment of the current means and covariances: C_LN[x^b] of the log-normal law
+  (algebra/lognormal.py), C_Gamma[x^b] of the multivariate gamma law of Lakatos et al. 2015 (algebra/gamma.py),
+  computed at run time by the IR's closure program.
 
 The rule is a cache over the exponent tuples it has seen, so that `closed` lists what the completion closed.
 """
@@ -28,12 +29,13 @@ from __future__ import annotations
 from math import comb
 from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
-from .lognormal import below, derived_inputs, is_derived, lognormal_expression
+from .derived import METHODS as DERIVED_METHODS, derived_expression, derived_inputs, is_derived
+from .lognormal import below
 
 Exponents = Tuple[int, ...]
 Expression = Tuple[Tuple[int, Tuple[Exponents, ...]], ...]   # sum of integer * product of C[a]
 POLYNOMIAL_METHODS = ("zero", "normal")
-BUILT_METHODS = POLYNOMIAL_METHODS + ("lognormal",)      # gamma: not built
+BUILT_METHODS = POLYNOMIAL_METHODS + tuple(DERIVED_METHODS)
 POSITIVE_METHODS = ("lognormal", "gamma")                # they assume positive states
 
 
@@ -93,8 +95,8 @@ class ClosureRule:
 
     @property
     def derives(self) -> bool:
-        """Whether closed products may hold derived moments (log-normal), which are no basis entries."""
-        return self.method == "lognormal"
+        """Whether closed products may hold derived moments (log-normal, gamma), which are no basis entries."""
+        return self.method in DERIVED_METHODS
 
     def basis_factors(self, factors: Tuple[Exponents, ...]) -> List[Exponents]:
         """A term's factors as basis entries: a derived moment stands for the entries its value reads."""
@@ -112,8 +114,8 @@ class ClosureRule:
     def _derive(self, beta: Exponents) -> Expression:
         if self.method == "zero":
             return ()
-        if self.method == "lognormal":
-            return lognormal_expression(beta)
+        if self.method in DERIVED_METHODS:
+            return derived_expression(self.method, beta)
         merged: Dict[tuple, int] = {}
         for product, c in self._cumulants.moment(beta).items():
             kept: List[Exponents] = []

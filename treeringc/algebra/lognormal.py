@@ -136,11 +136,6 @@ def _horner(poly: Dict[Exponents, int], variables) -> sympy.Expr:
     return value
 
 
-def lognormal_expression(beta: Exponents) -> Tuple[Tuple[int, Tuple[Exponents, ...]], ...]:
-    """C[beta] as the closure's sum of integer * product of factors: the derived moment C_LN[x^beta] alone."""
-    return ((1, (derived_key(beta),)),)
-
-
 def below(bound: Exponents):
     """Every exponent tuple g <= bound (componentwise), the last index fastest."""
     if not bound:

@@ -52,7 +52,7 @@ class Completion:
     coordinates: str = "raw"              # "central": order-1 entries are means, the others central moments
     # an approximate closure (algebra/approximate.py): (exponents, expression) of each central moment closed
     closed: Tuple[Tuple[Tuple[int, ...], tuple], ...] = ()
-    # the derived moments the closed terms read (algebra/lognormal.py keys): factor index len(basis) + j of a
+    # the derived moments the closed terms read (algebra/derived.py keys): factor index len(basis) + j of a
     # term is derived moment j, computed from the moments before each step (the IR's closure program)
     derived: Tuple[Tuple[int, ...], ...] = ()
 
@@ -240,7 +240,7 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     atom_end, runtime_start, runtime_slots = shape.atom_end, shape.runtime_start, shape.runtime_slots
     closure = shape.closure or (lambda exponents: ())
     approximate = shape.approximate
-    # a closure with derived moments (log-normal): a term's factors as the basis entries they read
+    # a closure with derived moments (log-normal, gamma): a term's factors as the basis entries they read
     derives = approximate.basis_factors if approximate is not None and approximate.derives else None
     parametric = any(moments.parametric)
     started = time.monotonic() if started is None else started

@@ -61,7 +61,7 @@ _DESCRIPTIONS = {
     "closure": "An opt-in approximate moment closure (docs/spec-format.md, Approximate closures): {method: exact | zero | normal | "
                "lognormal | gamma, order: K, taylor: N}. exact (the default) completes the basis or refuses; the others "
                "propagate central moments up to order K and express those above through them, labelled in "
-               "every output (lognormal: positive states only; gamma: refused, not built yet).",
+               "every output (lognormal, gamma: positive states only).",
 }
 
 

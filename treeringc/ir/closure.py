@@ -3,7 +3,7 @@
 Takes the spec's `ClosureDef`, the completion (its basis and `closed` moments) and the lifted names; gives the
 `ClosureInfo` of the MomentSystem (method, order, whether the system closed exactly, each closed central moment
 with the expression that replaced it, the variances the generated code checks), and, for a closure whose
-closed moments are not polynomial (log-normal), the closure program computing its derived moments LN[x^b]
+closed moments are not polynomial (log-normal, gamma), the closure program computing its derived moments
 from the moments before each step (`closure_program`).
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Tuple
 import sympy
 
 from ..algebra.central import central_name
-from ..algebra.lognormal import derived_name, derived_value, is_derived
+from ..algebra.derived import derived_name, derived_value, is_derived
 from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .types import ClosureInfo
 

@@ -202,7 +202,7 @@ class ClosureInfo:
     closed: Tuple[Tuple[str, str], ...] = ()
     variances: Tuple[int, ...] = ()
     truncations: Tuple[str, ...] = ()      # Taylor truncations of random angle increments (algebra/taylor.py)
-    # a closure that is no polynomial (log-normal): (name, formula) of each derived moment the step reads,
+    # a closure that is no polynomial (log-normal, gamma): (name, formula) of each derived moment the step reads,
     # computed before every step by MomentSystem.closure_program
     derived: Tuple[Tuple[str, str], ...] = ()
 
@@ -224,7 +224,9 @@ class ClosureInfo:
 DESCRIPTIONS = {"zero": "central moments above the order are 0",
                 "normal": "cumulants above the order are 0; at order 2, Isserlis from the covariance",
                 "lognormal": "the central moments of the log-normal law of the current means and covariances, "
-                             "C_LN[x^b], computed before each step"}
+                             "C_LN[x^b], computed before each step",
+                "gamma": "the central moments of the multivariate gamma law (Lakatos et al. 2015) of the current means "
+                         "and covariances, C_Gamma[x^b], computed before each step"}
 
 
 @dataclass(frozen=True)
@@ -285,7 +287,7 @@ class MomentSystem:
     exponential: Optional[RuntimeExponential] = None
     # the spec's `closure:` (None: exact, no setting); approximate when `closure.approximate`
     closure: Optional[ClosureInfo] = None
-    # A closure whose closed moments are no polynomial of the kept ones (log-normal): the derived moments, each
+    # A closure whose closed moments are no polynomial of the kept ones (log-normal, gamma): the derived moments, each
     # computed before every step from the current moments by `closure_program` (inputs m<k>: basis entry k;
     # outputs z<j>: derived moment j), and read by the step's terms as factor index n_moments + j.
     derived_moments: Tuple[str, ...] = ()
