@@ -14,30 +14,17 @@ import numpy as np
 import pytest
 import sympy
 
-import c_harness as h
+from closure_checks import (assert_every_target_agrees, assert_jax_gradient_matches_differences, predator_prey,
+                            worst_variance_error)
 from conftest import ROOT, import_generated, system_of
 from treeringc import render
 from treeringc.algebra.gamma import derived_key, derived_value
 from treeringc.errors import SpecError
 from treeringc.tools.basis_report import as_dict, as_text
-from treeringc.tools.simulate import Scenario, sample_paths
 
 EXAMPLE = ROOT / "specs" / "approximate" / "logistic_gamma.yaml"
 
-PREDATOR_PREY = """treeringc: 1
-name: predator_prey_gamma
-central: true
-closure: {method: gamma, order: 3}
-states:
-  x: x*(1.1 - 0.1*y)*w
-  y: y*(0.9 + 0.1*x)
-disturbances:
-  w: {dist: gamma, shape: 400, scale: 0.0025}
-initial:
-  x: {dist: gamma, shape: 100, scale: 0.01}
-  y: {dist: gamma, shape: 100, scale: 0.01}
-moments: [x, y, x^2, y^2, x*y]
-"""
+PREDATOR_PREY = predator_prey("gamma", "predator_prey_gamma")
 
 
 def example(order: int = 4) -> str:
@@ -179,26 +166,16 @@ STEPS = 50
 
 
 @pytest.mark.parametrize("order, tolerance", [
-    # measured (bench/bench_closure.py --systems logistic_gamma, 1e6 paths): see README; the Monte Carlo's own
-    # relative standard error of a variance at 40 000 samples is about 0.7 %, its worst over 50 steps ~2 %
-    (2, 0.04),
+    # measured (bench/bench_closure.py --systems logistic_gamma, 1e6 paths): K = 2 within 0.55 %, K = 4 within
+    # 0.24 % on the variance over 50 steps; the Monte Carlo's own relative standard error of a variance at 40 000
+    # samples is about 0.7 %, so these bounds are its noise (worst of 50 correlated points) with the closure's
+    (2, 0.03),
     (4, 0.03),
 ])
 def test_the_gamma_closure_agrees_with_monte_carlo(tmp_path, order, tolerance):
-    from treeringc import load_spec_text
-    text = example(order)
-    system = system_of(text)
+    system = system_of(example(order))
     assert system.approximate and system.closure.method == "gamma" and system.derived_moments
-    module = import_generated(system, tmp_path)
-    trajectory = module.propagate(module.initial_moments(), steps=STEPS)
-    spec = load_spec_text(text.encode(), "logistic_gamma.yaml")
-    sampled = [(t, state["x"].mean(), state["x"].var(ddof=1))
-               for t, state in sample_paths(spec, Scenario(STEPS), SAMPLES, np.random.default_rng(5)) if t > 0]
-    worst = 0.0
-    for t, mc_mean, mc_variance in sampled:
-        mean, variance = trajectory[t, 0], trajectory[t, 1]
-        worst = max(worst, abs(variance / mc_variance - 1))
-        assert abs(mean - mc_mean) < 5 * np.sqrt(mc_variance / SAMPLES) + 0.01 * np.sqrt(mc_variance), t
+    worst = worst_variance_error(example(order), "logistic_gamma.yaml", tmp_path, SAMPLES, STEPS)
     assert worst < tolerance, worst
 
 
@@ -207,48 +184,11 @@ def test_the_gamma_closure_agrees_with_monte_carlo(tmp_path, order, tolerance):
 def test_python_jax_casadi_c_and_cpp_agree_on_the_gamma_step(tmp_path):
     system = system_of(PREDATOR_PREY)
     assert system.derived_moments and all(name.startswith("C_Gamma[") for name in system.derived_moments)
-    module = import_generated(system, tmp_path)
-    m0 = module.initial_moments()
-    expected = module.propagate(m0, steps=20)
-    batched = module.propagate(np.tile(m0, (3, 1)), steps=20)       # the numpy path (not the scalar one)
-    assert np.allclose(batched[:, 1], expected, rtol=1e-13, atol=1e-16)
-    jax = pytest.importorskip("jax")
-    jax.config.update("jax_enable_x64", True)
-    jax_module = import_generated(system, tmp_path, "jax")
-    assert np.allclose(np.asarray(jax_module.propagate(m0, steps=20)), expected, rtol=1e-12, atol=1e-15)
-    pytest.importorskip("casadi")
-    casadi_module = import_generated(system, tmp_path, "casadi")
-    assert casadi_module.CLOSURE == module.CLOSURE
-    assert np.allclose(np.array(casadi_module.propagate(m0, 20)).T, expected, rtol=1e-12, atol=1e-16)
-    problem = h.Problem(np.zeros(2), m0, np.zeros((20, 0)), np.tile(m0, (2, 1)), np.zeros((2, 0)))
-    for kind, build in (("cc", h.build_c), ("c++", h.build_cpp)):
-        if h.compiler(kind) is None:
-            pytest.skip(f"no {kind}")
-        out = h.run(build(system, problem, tmp_path / kind.replace("+", "p"), h.compiler(kind)), problem)
-        assert np.allclose(out["propagate"], expected, rtol=1e-12, atol=1e-15), kind
-        batch = module.step(np.tile(m0, (2, 1)))
-        assert np.allclose(out["batch"], batch, rtol=1e-12, atol=1e-15), kind
-        assert np.allclose(out["batch_inplace"], batch, rtol=1e-12, atol=1e-15), kind
+    assert_every_target_agrees(system, tmp_path)
 
 
 def test_jax_gradients_flow_through_the_gamma_derived_moments(tmp_path):
-    jax = pytest.importorskip("jax")
-    jax.config.update("jax_enable_x64", True)
-    system = system_of(example(2))
-    jax_module = import_generated(system, tmp_path, "jax")
-    m0 = np.asarray(jax_module.initial_moments())
-
-    def final_variance(start):
-        return jax_module.propagate(start, steps=10)[-1, 1]
-
-    gradient = np.asarray(jax.grad(final_variance)(jax.numpy.asarray(m0)))
-    step = 1e-7
-    for k in range(system.n_moments):
-        shifted, lowered = m0.copy(), m0.copy()
-        shifted[k] += step
-        lowered[k] -= step
-        numeric = (float(final_variance(shifted)) - float(final_variance(lowered))) / (2 * step)
-        assert gradient[k] == pytest.approx(numeric, rel=1e-5, abs=1e-9), k
+    assert_jax_gradient_matches_differences(system_of(example(2)), tmp_path)
 
 
 # --- labels and refusals -------------------------------------------------------------------------------
