@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import sympy
 
+import c_harness as h
 from closure_checks import (assert_every_target_agrees, assert_jax_gradient_matches_differences, predator_prey,
                             worst_variance_error)
 from conftest import ROOT, import_generated, system_of
@@ -189,6 +190,54 @@ def test_python_jax_casadi_c_and_cpp_agree_on_the_gamma_step(tmp_path):
 
 def test_jax_gradients_flow_through_the_gamma_derived_moments(tmp_path):
     assert_jax_gradient_matches_differences(system_of(example(2)), tmp_path)
+
+
+THREE_STATES = """treeringc: 1
+name: three_gamma
+central: true
+closure: {method: gamma, order: 2}
+parameters: {r: 1.05}
+inputs: [u]
+states:
+  x: x*(r - 0.05*y)*w
+  y: y*(0.95 + 0.05*z)
+  z: z*(1.0 + 0.02*x - 0.02*z) + 0.01*u
+disturbances:
+  w: {dist: gamma, shape: 400, scale: 0.0025}
+initial:
+  x: {dist: gamma, shape: 100, scale: 0.01}
+  y: {dist: gamma, shape: 100, scale: 0.01}
+  z: {dist: gamma, shape: 100, scale: 0.01}
+moments: [x, y, z, x^2, y^2, z^2, x*y, y*z, x*z]
+"""
+
+
+def test_three_states_compose_with_parameters_and_inputs_in_every_target(tmp_path):
+    """Mixed derived moments of three states (C_Gamma[x*y*z] among them), a run-time parameter (against the
+    same spec with it folded) and an input, equal in numpy, JAX, CasADi, C and C++."""
+    folded = THREE_STATES.replace("parameters: {r: 1.05}\n", "").replace("(r - 0.05", "(1.05 - 0.05")
+    system, parametric = system_of(folded), system_of(THREE_STATES)
+    assert "C_Gamma[x*y*z]" in system.derived_moments
+    module = import_generated(system, tmp_path)
+    (tmp_path / "parametric").mkdir()
+    with_parameters = import_generated(parametric, tmp_path / "parametric")
+    m0, u = module.initial_moments(), np.linspace(0, 1, 20)[:, None]
+    expected = module.propagate(m0, inputs=u)
+    assert np.allclose(with_parameters.propagate(m0, inputs=u, params={"r": 1.05}), expected, rtol=1e-13, atol=0)
+    assert not np.allclose(with_parameters.propagate(m0, inputs=u, params={"r": 1.07}), expected, rtol=1e-3)
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    assert np.allclose(np.asarray(import_generated(system, tmp_path, "jax").propagate(m0, inputs=u)), expected,
+                       rtol=1e-12, atol=1e-16)
+    pytest.importorskip("casadi")
+    casadi_module = import_generated(system, tmp_path, "casadi")
+    assert np.allclose(np.array(casadi_module.propagate(m0, 20, u.T)).T, expected, rtol=1e-12, atol=1e-16)
+    problem = h.Problem(np.zeros(3), m0, u, np.tile(m0, (2, 1)), np.zeros((2, 1)))
+    for kind, build in (("cc", h.build_c), ("c++", h.build_cpp)):
+        if h.compiler(kind) is None:
+            pytest.skip(f"no {kind}")
+        out = h.run(build(system, problem, tmp_path / kind.replace("+", "p"), h.compiler(kind)), problem)
+        assert np.allclose(out["propagate"], expected, rtol=1e-12, atol=1e-16), kind
 
 
 # --- labels and refusals -------------------------------------------------------------------------------
