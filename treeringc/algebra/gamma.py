@@ -17,7 +17,7 @@ independent Y's (a Gamma(a, 1) has cumulants a (m - 1)!):
     kappa[a e_i + b e_j]  = (a + b - 1)! C_ij beta_i^(a - 1) beta_j^(b - 1)  (only Y_ij feeds both)
     kappa of three or more distinct states = 0,
 
-and a closed central moment is C_G[x^b] = sum over the set partitions of b into blocks of order >= 2 of the
+and a closed central moment is C_Gamma[x^b] = sum over the set partitions of b into blocks of order >= 2 of the
 product of the blocks' cumulants (the moment-cumulant recursion), a polynomial in the C's and beta's with
 positive coefficients (no cancellation in floating point). Like the log-normal closure (algebra/lognormal.py)
 this is the law's own central moment: MomentClosure.jl's central form subtracts from the law's raw moment the
@@ -26,14 +26,15 @@ lower terms written with the propagated central moments instead (it agrees at K 
 The construction is a probability law only where every alpha >= 0 (non-negative covariances, and
 sum_{k != i} alpha_ik <= mu_i^2 / C_ii); elsewhere the cumulants above are its algebraic continuation, still
 well defined. The states restricted to the support of b are the same construction over that support (the
-Y_ik of a state k outside it merge into Y_ii), so C_G[x^b] reads only the means, variances and covariances of
+Y_ik of a state k outside it merge into Y_ii), so C_Gamma[x^b] reads only the means, variances and covariances of
 b's states, and a structurally zero covariance drops its pair term.
 
-C_G[x^b] is a rational function of the means and second central moments: a derived moment, as in
+C_Gamma[x^b] is a rational function of the means and second central moments: a derived moment, as in
 algebra/lognormal.py (the IR's closure program computes it before each step), keyed (-2,) + b.
 """
 from __future__ import annotations
 
+from functools import lru_cache
 from math import comb, factorial
 from typing import Callable, Dict, Tuple
 
@@ -64,9 +65,19 @@ def _unit(i: int, n: int) -> Exponents:
     return tuple(1 if k == i else 0 for k in range(n))
 
 
-def _placeholder_value(beta: Exponents, central_factors) -> Tuple[sympy.Expr, Dict[Exponents, sympy.Symbol]]:
-    """C_G[x^beta] over placeholder symbols named by the exponents they stand for (`e<exponents>`), and those
-    symbols."""
+def _independent_pairs(beta: Exponents, central_factors) -> Tuple[Tuple[int, int], ...]:
+    """The pairs of beta's states whose covariance is structurally zero (they share no Y_ij)."""
+    n = len(beta)
+    support = [i for i, e in enumerate(beta) if e]
+    return tuple((i, j) for a, i in enumerate(support) for j in support[a + 1:]
+                 if central_factors(_pair(i, j, n)) is None)
+
+
+@lru_cache(maxsize=None)
+def _placeholder_value(beta: Exponents, independent: Tuple[Tuple[int, int], ...]
+                       ) -> Tuple[sympy.Expr, Tuple[Tuple[Exponents, sympy.Symbol], ...]]:
+    """C_Gamma[x^beta] over placeholder symbols named by the exponents they stand for (`e<exponents>`), and those
+    (exponents, symbol) pairs; cached, as TreeRing asks for a derived moment's inputs at every term reading it."""
     n = len(beta)
     placeholders: Dict[Exponents, sympy.Symbol] = {}
 
@@ -85,7 +96,7 @@ def _placeholder_value(beta: Exponents, central_factors) -> Tuple[sympy.Expr, Di
             i, = support
             return factorial(order - 1) * entry(_pair(i, i, n)) * scale(i) ** (order - 2)
         i, j = support
-        if central_factors(_pair(i, j, n)) is None:     # independent states: no shared Y_ij
+        if (i, j) in independent:                       # independent states: no shared Y_ij
             return sympy.Integer(0)
         return factorial(order - 1) * entry(_pair(i, j, n)) * scale(i) ** (a[i] - 1) * scale(j) ** (a[j] - 1)
 
@@ -114,19 +125,18 @@ def _placeholder_value(beta: Exponents, central_factors) -> Tuple[sympy.Expr, Di
         moments[b] = total = sympy.expand(total)
         return total
 
-    value = moment(tuple(beta))
-    return value, placeholders
+    return moment(tuple(beta)), tuple(placeholders.items())
 
 
 def derived_inputs(key: Exponents, central_factors) -> Tuple[Exponents, ...]:
-    """The basis entries C_G[x^beta] reads: the means and second central moments its value holds."""
-    value, placeholders = _placeholder_value(key[1:], central_factors)
-    return tuple(e for e, s in placeholders.items() if s in value.free_symbols)
+    """The basis entries C_Gamma[x^beta] reads: the means and second central moments its value holds."""
+    value, placeholders = _placeholder_value(key[1:], _independent_pairs(key[1:], central_factors))
+    return tuple(e for e, s in placeholders if s in value.free_symbols)
 
 
 def derived_value(key: Exponents, central_factors, symbol: Callable[[Exponents], sympy.Expr]) -> sympy.Expr:
-    """C_G[x^beta] over the symbols of its inputs (`symbol(exponents)`)."""
-    value, placeholders = _placeholder_value(key[1:], central_factors)
+    """C_Gamma[x^beta] over the symbols of its inputs (`symbol(exponents)`)."""
+    value, placeholders = _placeholder_value(key[1:], _independent_pairs(key[1:], central_factors))
     used = value.free_symbols
-    return value.xreplace({s: symbol(e) for e, s in placeholders.items() if s in used})
+    return value.xreplace({s: symbol(e) for e, s in placeholders if s in used})
 
