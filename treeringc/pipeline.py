@@ -215,37 +215,42 @@ def close_central_requests(state: Compilation) -> Compilation:
 
 def take_exact_step(state: Compilation) -> Compilation:
     """The flow over dt: the matrix exponential at compile time (composed with the conversions in central
-    coordinates), or, when inputs multiply moments in the moment ODE, A(u) m + b(u) for a run-time exponential."""
+    coordinates), or, when inputs or parameters multiply moments in the moment ODE, A(u, p) m + b(u, p) for a
+    run-time exponential (the updates hold the whole moment ODE until note_exact_flow splits it)."""
     spec, sde, ode = state.spec, state.sde, state.ode
     if state.central:
         if inputs_in_matrix(sde, ode):
             raise CentralUnavailable(spec.time.location, "central coordinates are not available with "
-                                     "`discretise: exact` when inputs multiply moments in the moment ODE",
+                                     "`discretise: exact` when inputs or parameters multiply moments in the "
+                                     "moment ODE",
                                      "the exponential is then taken at run time, where the offsets would not "
                                      "cancel; use --raw (or central: false), or discretise: euler-maruyama")
-        completion = central_exact_step(exact_step(sde, ode, spec.time.dt), state.dependence,
-                                        len(sde.lifted.input_atoms))
+        completion = central_exact_step(exact_step(sde, ode, spec.time.dt), state.dependence,   # b(u, p)'s powers
+                                        len(sde.lifted.input_atoms) + len(sde.lifted.parameter_atoms))
         return replace(state, step="central", completion=completion)
     if inputs_in_matrix(sde, ode):
-        completion = Completion("unreduced", ode.basis, ode.parents,
-                                tuple(tuple(t for t in terms if t.factors) for terms in ode.rhs), ())
+        completion = Completion("unreduced", ode.basis, ode.parents, ode.rhs, ())
         return replace(state, step="run time", completion=completion)
     return replace(state, step="compile time", completion=exact_step(sde, ode, spec.time.dt))
 
 
 def note_exact_flow(state: Compilation) -> Compilation:
-    """What the step is, its length and (raw coordinates) the moment ODE; with inputs inside A, the run-time
-    exponential of the updates (which then hold A(u) m)."""
+    """What the step is, its length and (raw coordinates) the moment ODE; with inputs or parameters inside A,
+    the run-time exponential of the moment ODE (the updates then keep A(u, p) m). A moment ODE that reads
+    parameters is not exported as `rhs` (whose functions take no parameters): `basis` shows the exponential's."""
     spec, system = state.spec, state.system
     system = replace(system, notes=time_notes(spec, "exact", runtime=state.step == "run time",
                                               central=state.step == "central"), time_step=float(spec.time.dt))
     if state.step == "central":
         return replace(state, system=system)
-    rhs = tuple(float_terms(terms) for terms in state.ode.rhs)
+    parametric = bool(state.lifted.parameter_atoms)
+    rhs = None if parametric else tuple(float_terms(terms) for terms in state.ode.rhs)
     exponential = None
     if state.step == "run time":
         try:
-            exponential = replace(runtime_exponential(rhs, system.input_atoms, len(system.inputs)),
+            # over the IR's atoms (prepared atoms for the parameters), as build_ir made the updates
+            exponential = replace(runtime_exponential(system.updates if parametric else rhs, system.input_atoms,
+                                                      len(system.inputs)),
                                   origin=spec.time.discretise_location or spec.time.location)
         except UnboundedMatrix as exc:
             raise SpecError(spec.time.location, f"discretise: exact with the run-time coefficient {exc.text} "
@@ -253,6 +258,7 @@ def note_exact_flow(state: Compilation) -> Compilation:
                             "from a bound of ||A(u)|| in |u|, which this coefficient has not",
                             "use discretise: euler-maruyama, or keep such coefficients in terms without "
                             "moments (the forcing b(u))") from None
+        system = replace(system, updates=exponential.linear)
     return replace(state, system=replace(system, rhs=rhs, exponential=exponential))
 
 

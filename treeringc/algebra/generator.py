@@ -38,7 +38,8 @@ GROWTH_HINT = ("a drift of degree above 1, or a diffusion of degree above 1 in t
 
 @dataclass(frozen=True)
 class MomentODE:
-    """dm_k/dt = sum of terms: coefficient * input atoms^input_powers * m[factors] (factors () is the 1)."""
+    """dm_k/dt = sum of terms: coefficient * input atoms^input_powers * m[factors] (factors () is the 1); the
+    powers are those of the input atoms, then of the parameter atoms (LiftedSystem.parameter_atoms)."""
 
     basis: Tuple[Tuple[int, ...], ...]
     parents: Tuple[int, ...]
@@ -102,6 +103,7 @@ def moment_ode(sde: LiftedSDE, budget: Budget = Budget(),
     n_vars, n_inputs = generator.n_vars, generator.n_inputs
     with mpmath.workdps(PRECISION_DIGITS):
         constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
+    constant_end = n_vars + n_inputs + len(constants)
     started = time_budget.started() or time.monotonic()
     basis, index, parents = requested_basis(system)
     degree = max((sum(b) for b in basis), default=0)
@@ -117,10 +119,12 @@ def moment_ode(sde: LiftedSDE, budget: Budget = Budget(),
             for location, part in generator.parts(basis[position]):
                 for monomial, coefficient in part.items():
                     value = mpmath.mpf(int(coefficient.numerator)) / int(coefficient.denominator)
-                    for c, e in zip(constants, monomial[n_vars + n_inputs:]):
+                    for c, e in zip(constants, monomial[n_vars + n_inputs:constant_end]):
                         if e:
                             value *= c ** e
-                    key = (tuple(monomial[n_vars:n_vars + n_inputs]), tuple(monomial[:n_vars]))
+                    # the input atoms' powers, then the parameter atoms' (as TreeRing's terms carry them)
+                    key = (tuple(monomial[n_vars:n_vars + n_inputs]) + tuple(monomial[constant_end:]),
+                           tuple(monomial[:n_vars]))
                     slot = folded.setdefault(key, [mpmath.mpf(0), mpmath.mpf(0)])
                     slot[0] += value
                     slot[1] += abs(value)
@@ -144,8 +148,8 @@ def moment_ode(sde: LiftedSDE, budget: Budget = Budget(),
 
 
 def inputs_in_matrix(sde: LiftedSDE, ode: MomentODE) -> bool:
-    """Whether an input multiplies a moment in the moment ODE (A depends on u)."""
-    no_inputs = (0,) * len(sde.lifted.input_atoms)
+    """Whether an input or a parameter multiplies a moment in the moment ODE (A depends on u or p)."""
+    no_inputs = (0,) * (len(sde.lifted.input_atoms) + len(sde.lifted.parameter_atoms))
     return any(term.factors and term.input_powers != no_inputs for terms in ode.rhs for term in terms)
 
 
@@ -153,7 +157,7 @@ def exact_step(sde: LiftedSDE, ode: MomentODE, dt) -> Completion:
     """The flow of the moment ODE over dt (inputs held constant), as a linear update m' = Phi m + Gamma b(u)."""
     system = sde.lifted
     n = len(ode.basis)
-    no_inputs = (0,) * len(system.input_atoms)
+    no_inputs = (0,) * (len(system.input_atoms) + len(system.parameter_atoms))
     columns: Dict[Tuple[int, ...], int] = {}
     if inputs_in_matrix(sde, ode):
         raise ValueError("inputs inside A: the step is a run-time exponential (ir.runtime_exponential)")

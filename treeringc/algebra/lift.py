@@ -20,7 +20,7 @@ from sympy.polys.domains import QQ
 
 from .. import budget
 from ..errors import Location, NoClosureError, SpecError
-from ..frontend.expr import Parameter, decide_sign, is_parametric, parameters_of
+from ..frontend.expr import Parameter, decide_sign, is_parametric
 from ..frontend.spec import Located, Spec
 from .taylor import increment_degree, is_increment_term, taylor_pair, truncation_label
 
@@ -336,11 +336,6 @@ class _Lifter:
             if state.drift is not None:
                 items.append((state.drift, f"the drift of '{state.name}'", None))
             items += [(located, f"the diffusion of '{state.name}' on {w}", None) for w, located in state.diffusion]
-        for located, where, _ in items:
-            if is_parametric(located.expr):
-                raise SpecError(located.location, f"run-time parameter '{parameters_of(located.expr)[0]}' in {where}: "
-                                "the exact step is a matrix exponential taken at compile time",
-                                "make it a constant, or use `discretise: euler-maruyama`")
         angles = self.angles_in(items)
         variables = self.lifted_variables(angles)
         wiener = tuple(name for name, _ in self.spec.time.wiener)
@@ -353,15 +348,18 @@ class _Lifter:
                             else sympy.Integer(0) for w in wiener]
         input_list = self.input_list()
         generator_symbols = self.variable_symbols(variables) + [s for _, s in input_list]
-        constant_atoms, _, polys = self.to_ring(expressions, generator_symbols)   # no parameter atoms (above)
-        ring = make_ring([f"g{i}" for i in range(len(generator_symbols) + len(constant_atoms))], QQ)[0]
+        # a coefficient that reads parameters is a parameter atom, as in the discrete lift: with one inside A,
+        # the step is the run-time exponential (treeringc.ir.continuous)
+        constant_atoms, parameter_atoms, polys = self.to_ring(expressions, generator_symbols)
+        n_gens = len(generator_symbols) + len(constant_atoms) + len(parameter_atoms)
+        ring = make_ring([f"g{i}" for i in range(n_gens)], QQ)[0]
         elements = [_to_element(ring, terms) for terms in polys]
         width = 1 + len(wiener)
         drift = tuple(elements[k * width] for k in range(len(self.states)))
         diffusion = tuple(tuple(elements[k * width + 1: (k + 1) * width]) for k in range(len(self.states)))
         requests, mean_vars, cov_vars = _requests(self.spec, variables, angles, self.sym)
         lifted = LiftedSystem(self.spec, tuple(variables), angles, (), tuple(a for a, _ in input_list),
-                              tuple(constant_atoms), ring, (), requests, mean_vars, cov_vars)
+                              tuple(constant_atoms), ring, (), requests, mean_vars, cov_vars, tuple(parameter_atoms))
         return LiftedSDE(lifted, wiener, drift, diffusion)
 
     def lift(self) -> LiftedSystem:

@@ -1,8 +1,8 @@
 """The IR of a continuous-time spec: the run-time exponential and the notes that say what one step is.
 
-Takes the moment ODE's float terms (for `discretise: exact` with inputs inside A) and the spec's time section;
-gives `RuntimeExponential` (A(u)'s rows, b(u)'s rows and a bound of ||A(u)||_inf) and the step's notes for
-docstrings and header comments (`time_notes`).
+Takes the moment ODE's terms over the IR's atoms (for `discretise: exact` with inputs or parameters inside A)
+and the spec's time section; gives `RuntimeExponential` (A(u, p)'s rows, b(u, p)'s rows and a bound of
+||A(u, p)||_inf) and the step's notes for docstrings and header comments (`time_notes`).
 """
 from __future__ import annotations
 
@@ -21,10 +21,11 @@ class UnboundedMatrix(ValueError):
 
 def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[InputAtom, ...],
                         n_inputs: int) -> RuntimeExponential:
-    """The run-time step of dm/dt = A(u) m + b(u) (float terms `rhs`): A's rows, b's rows, and the bound
-    ||A(u)||_inf <= sum_nu |u|^nu max_k (sum of |coefficient| of row k's terms whose atoms bound to |u|^nu),
-    which holds by the triangle inequality with |cos|, |sin| <= 1."""
-    by_power: Dict[Tuple[int, ...], Dict[int, float]] = {}
+    """The run-time step of dm/dt = A(u, p) m + b(u, p) (float terms `rhs`): A's rows, b's rows, and the bound
+    ||A||_inf <= sum_(nu, pi) |u|^nu |a|^pi max_k (sum of |coefficient| of row k's terms whose atoms bound to
+    |u|^nu |a|^pi), which holds by the triangle inequality with |cos|, |sin| <= 1 (a: the prepared atoms, the
+    coefficients that depend on the parameters, each bounded by its own absolute value)."""
+    by_power: Dict[Tuple[Tuple[int, ...], Tuple[Tuple[int, int], ...]], Dict[int, float]] = {}
     for k, terms in enumerate(rhs):
         for term in terms:
             if not term.factors:
@@ -38,9 +39,11 @@ def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[In
             for atom, p in zip(input_atoms, term.input_powers):
                 if p and atom.kind == "input":
                     powers[atom.phase[0][0]] += p
-            rows = by_power.setdefault(tuple(powers), {})
+            prepared = tuple((j, p) for j, (atom, p) in enumerate(zip(input_atoms, term.input_powers))
+                             if p and atom.kind == "prepared")
+            rows = by_power.setdefault((tuple(powers), prepared), {})
             rows[k] = rows.get(k, 0.0) + abs(term.coefficient)
-    bound = tuple((powers, max(rows.values())) for powers, rows in sorted(by_power.items()))
+    bound = tuple((powers, prepared, max(rows.values())) for (powers, prepared), rows in sorted(by_power.items()))
     linear = tuple(tuple(t for t in terms if t.factors) for terms in rhs)
     forcing = tuple(tuple(t for t in terms if not t.factors) for terms in rhs)
     return RuntimeExponential(linear, forcing, bound)

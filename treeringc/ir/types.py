@@ -174,18 +174,27 @@ class RuntimeExponential:
     time as the action of the exponential of the augmented operator on [m; 1]: over s substeps of h = dt / s,
     m <- m + sum_{k=1..order} w_k with w_1 = h (A m + b) and w_{k+1} = h / (k + 1) A w_k (`linear` spells A(u) m,
     `forcing` b(u)). s = max(1, ceil(dt * bound(u) / theta)), where bound(u) = sum of `norm_bound` terms
-    coefficient * prod |u_i|^p is an upper bound of the infinity norm of A(u) (cos/sin atoms bounded by 1), so
+    coefficient * prod |u_i|^p * prod |a_j|^q is an upper bound of the infinity norm of A(u) (cos/sin atoms
+    bounded by 1, a prepared atom a_j, a coefficient that depends on the parameters, by its absolute value), so
     ||A h|| <= theta and the truncation leaves at most theta^order / (order + 1)! e^theta of the increment.
-    An input whose substep count is not finite or exceeds max_substeps gives NaN."""
+    An input whose substep count is not finite or exceeds max_substeps gives NaN; parameters whose part of the
+    bound (`fixed_bound`, the terms without inputs) alone exceeds it are refused when they are prepared, naming
+    the first parameter that part reads."""
 
     linear: Tuple[Tuple[Term, ...], ...]
     forcing: Tuple[Tuple[Term, ...], ...]
-    norm_bound: Tuple[Tuple[Tuple[int, ...], float], ...]   # (power of |u_i| per input, coefficient)
+    # (power of |u_i| per input, (prepared atom index, power of its absolute value) pairs, coefficient)
+    norm_bound: Tuple[Tuple[Tuple[int, ...], Tuple[Tuple[int, int], ...], float], ...]
     order: int = 18
     theta: float = 1.0
     max_substeps: int = 1 << 20
     # the spec's `discretise: exact`, which asked for it: where a target that cannot take it points its refusal
     origin: Optional[Location] = None
+
+    @property
+    def fixed_bound(self) -> Tuple[Tuple[Tuple[Tuple[int, int], ...], float], ...]:
+        """The terms of the bound that read no input (constants and prepared atoms): known once per call."""
+        return tuple((prepared, c) for powers, prepared, c in self.norm_bound if not any(powers))
 
 
 @dataclass(frozen=True)
