@@ -145,6 +145,8 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "scalar_atoms": scalar_atoms,
         "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms) or bool(system.exponential),
         "exponential": exponential_data(system, printer),
+        # the run-time exponential's atoms: the step atoms, then the prepared atoms (parameters inside A)
+        "flow_prepared": [{"name": printer.atom(j)} for j in system.prepared_atoms] if system.exponential else [],
         "updates": updates,
         # a log-normal closure's derived moments, computed from the unpacked moments before the updates
         "closure_locals": [{"name": n, "value": v} for n, v in closure_lines(system, library.program_printer,

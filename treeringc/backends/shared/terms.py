@@ -116,7 +116,9 @@ def sum_lines(terms: Sequence[Term], printer: TermPrinter) -> List[str]:
 
 def exponential_data(system, printer: TermPrinter):
     """The template data of a run-time exponential (None without one): A(u) m and b(u) row by row, spelled by
-    `printer`, and the norm bound as text over locals r<i> = |u_i| (double literals, valid in every target)."""
+    `printer`, and the norm bound as text over locals r<i> = |u_i| and r<atom> = |prepared atom| (double
+    literals, valid in every target); `fixed_norm` is its part without inputs, which the parameters' preparation
+    checks against the substep limit (None when no prepared atom enters it), naming `fixed_parameter`."""
     exponential = system.exponential
     if exponential is None:
         return None
@@ -125,13 +127,31 @@ def exponential_data(system, printer: TermPrinter):
         return [{"index": k, "name": system.moments[k], "lines": sum_lines(terms, printer)}
                 for k, terms in enumerate(terms_by_row)]
 
-    parts = []
-    for powers, coefficient in exponential.norm_bound:
-        factors = [f"r{i}" for i, p in enumerate(powers) for _ in range(p)]
-        parts.append(" * ".join([repr(float(coefficient))] + factors))
+    def norm_text(entries):
+        parts = []
+        for powers, prepared, coefficient in entries:
+            factors = [f"r{i}" for i, p in enumerate(powers) for _ in range(p)]
+            factors += [f"r{printer.atom(j)}" for j, p in prepared for _ in range(p)]
+            parts.append(" * ".join([repr(float(coefficient))] + factors))
+        return " + ".join(parts) if parts else "0.0"
+
+    def atoms_read(entries):
+        return [{"local": f"r{printer.atom(j)}", "atom": printer.atom(j)}
+                for j in sorted({j for _, prepared, _ in entries for j, _ in prepared})]
+
+    fixed = [((), prepared, c) for prepared, c in exponential.fixed_bound]
+    fixed_atoms = atoms_read(fixed)
+    read = {name for j, _ in (pair for _, prepared, _ in fixed for pair in prepared)
+            for name in system.input_atoms[j].parameters}
+    first = next((i for i, p in enumerate(system.parameters) if p.name in read), None)
     return {"linear": rows(exponential.linear), "forcing": rows(exponential.forcing),
-            "norm": " + ".join(parts) if parts else "0.0",
-            "norm_inputs": sorted({i for powers, _ in exponential.norm_bound for i, p in enumerate(powers) if p}),
+            "norm": norm_text(exponential.norm_bound),
+            "norm_inputs": sorted({i for powers, _, _ in exponential.norm_bound for i, p in enumerate(powers) if p}),
+            "norm_atoms": atoms_read(exponential.norm_bound),
+            "fixed_norm": norm_text(fixed) if fixed_atoms else None, "fixed_atoms": fixed_atoms,
+            "fixed_parameter": None if first is None else {
+                "index": first, "name": system.parameters[first].name,
+                "reads": ", ".join(p.name for p in system.parameters if p.name in read)},
             "order": exponential.order, "theta": repr(float(exponential.theta)),
             "max_substeps": exponential.max_substeps}
 
