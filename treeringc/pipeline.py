@@ -239,11 +239,12 @@ def note_exact_flow(state: Compilation) -> Compilation:
     the run-time exponential of the moment ODE (the updates then keep A(u, p) m). A moment ODE that reads
     parameters is not exported as `rhs` (whose functions take no parameters): `basis` shows the exponential's."""
     spec, system = state.spec, state.system
+    parametric = bool(state.lifted.parameter_atoms)
     system = replace(system, notes=time_notes(spec, "exact", runtime=state.step == "run time",
-                                              central=state.step == "central"), time_step=float(spec.time.dt))
+                                              central=state.step == "central", parametric=parametric),
+                     time_step=float(spec.time.dt))
     if state.step == "central":
         return replace(state, system=system)
-    parametric = bool(state.lifted.parameter_atoms)
     rhs = None if parametric else tuple(float_terms(terms) for terms in state.ode.rhs)
     exponential = None
     if state.step == "run time":

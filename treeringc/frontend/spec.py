@@ -86,7 +86,13 @@ def substitute_parameters(spec: Spec, values: Dict[str, float]) -> Spec:
                            for c in law.components)
         return JointLaw(law.name, law.family, law.states, components, law.location)
 
-    states = tuple(replace(s, update=replace(s.update, expr=s.update.expr.xreplace(mapping))) for s in spec.states)
+    def located_at(located):
+        return None if located is None else replace(located, expr=located.expr.xreplace(mapping))
+
+    # a continuous-time state's drift and diffusion too (the SDE simulation reads them)
+    states = tuple(replace(s, update=located_at(s.update), drift=located_at(s.drift),
+                           diffusion=tuple((w, located_at(located)) for w, located in s.diffusion))
+                   for s in spec.states)
     constraints = tuple(replace(c, violation=replace(c.violation, expr=c.violation.expr.xreplace(mapping)))
                         for c in spec.constraints)
     return replace(spec, states=states, parameters=(), constraints=constraints,

@@ -49,8 +49,10 @@ def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[In
     return RuntimeExponential(linear, forcing, bound)
 
 
-def time_notes(spec, discretise: str, runtime: bool = False, central: bool = False) -> Tuple[str, ...]:
-    """What `step` computes for a continuous-time spec (for docstrings and header comments)."""
+def time_notes(spec, discretise: str, runtime: bool = False, central: bool = False,
+               parametric: bool = False) -> Tuple[str, ...]:
+    """What `step` computes for a continuous-time spec (for docstrings and header comments); `parametric`: the
+    moment ODE reads run-time parameters (then a run-time exponential is A(u, p)'s)."""
     dt = repr(float(spec.time.dt))
     if discretise == "exact" and central:
         return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}, in central coordinates: "
@@ -58,6 +60,16 @@ def time_notes(spec, discretise: str, runtime: bool = False, central: bool = Fal
                 "constant (the matrix exponential taken at compile time to about 70 digits), composed with the "
                 "conversions to and from the central state and expanded at compile time into one polynomial "
                 "map of the means and central moments, whose terms carrying the large offsets cancel there.",)
+    if discretise == "exact" and runtime and parametric:
+        return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
+                "moment ODE dm/dt = A(u, p) m + b(u, p) over one step with the inputs held constant. A depends on "
+                "the run-time parameters p (and on the inputs, where they enter it), so the exponential is applied "
+                "at run time: s = max(1, ceil(dt ||A||)) substeps (||A|| bounded from |u| and the absolute values "
+                "of the coefficients computed from the parameters), each a Taylor sum of 18 terms of the augmented "
+                "operator, whose truncation leaves at most 2.2e-17 of the substep's increment; rounding adds about "
+                "s units in the last place. Parameters that alone would need more than 2^20 substeps are refused "
+                "when they are prepared (a ValueError naming the parameter; in C and C++ the error code of "
+                "prepare); an input that would need more, or is not finite, gives NaN.",)
     if discretise == "exact" and runtime:
         return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
                 "moment ODE dm/dt = A(u) m + b(u) over one step with the inputs held constant. A depends on the "

@@ -337,8 +337,10 @@ class MomentSystem:
         the same double."""
         parts = []
         for term in terms:
-            factors = [a.text if p == 1 else f"{a.text}^{p}"
-                       for a, p in zip(self.input_atoms, term.input_powers) if p]
+            # a coefficient that is a sum (s^2 + 2*mu) in parentheses, so that it reads as one factor
+            texts = [(f"({a.text})" if _is_sum(a.text) else a.text, p)
+                     for a, p in zip(self.input_atoms, term.input_powers) if p]
+            factors = [text if p == 1 else f"{text}^{p}" for text, p in texts]
             names = self.moments + self.derived_moments       # a derived moment of a closure after the basis
             factors += [names[i] if self.central else f"E[{names[i]}]" for i in term.factors]
             magnitude = abs(term.coefficient)
@@ -349,6 +351,17 @@ class MomentSystem:
             return "0"
         text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
         return text + "".join(f" {sign} {body}" for sign, body in parts[1:])
+
+
+def _is_sum(text: str) -> bool:
+    """Whether `text` has a + or - between terms outside any parentheses (cos(u + 1) has not)."""
+    depth = 0
+    for position, char in enumerate(text):
+        depth += char == "("
+        depth -= char == ")"
+        if depth == 0 and char in "+-" and text[position - 1:position] == " ":
+            return True
+    return False
 
 
 def _number_text(value: float) -> str:

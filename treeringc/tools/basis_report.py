@@ -90,7 +90,22 @@ def _continuous(system: MomentSystem) -> dict:
     found = {"time_step": system.time_step, "notes": list(system.notes)}
     if system.rhs is not None:
         found["rhs"] = [{"moment": name, "rhs": system.rhs_text(k)} for k, name in enumerate(system.moments)]
+    elif system.exponential is not None:     # a moment ODE that reads parameters: the run-time exponential's
+        found["rhs"] = [{"moment": name, "rhs": _exponential_rhs(system, k)} for k, name in enumerate(system.moments)]
+        found["matrix_parameters"] = list(_matrix_parameters(system))
     return found
+
+
+def _exponential_rhs(system: MomentSystem, k: int) -> str:
+    """d/dt E[moment k] as the run-time exponential holds it: A(u, p) m + b(u, p), coefficients as atoms."""
+    return system.terms_text(system.exponential.linear[k] + system.exponential.forcing[k])
+
+
+def _matrix_parameters(system: MomentSystem):
+    """The parameters the matrix A of the run-time exponential reads (through its prepared atoms)."""
+    names = {name for terms in system.exponential.linear for term in terms
+             for atom, power in zip(system.input_atoms, term.input_powers) if power for name in atom.parameters}
+    return tuple(p.name for p in system.parameters if p.name in names)
 
 
 def as_json(system: MomentSystem) -> str:
@@ -116,9 +131,16 @@ def as_text(system: MomentSystem) -> str:
         lines.append("moment ODE (Ito):")
         lines += [f"  {k:>{width}}  d/dt E[{name}] = {system.rhs_text(k)}" for k, name in enumerate(system.moments)]
         lines.append(f"exact step over dt = {system.time_step!r}:")
+    elif system.exponential is not None:
+        reads = ", ".join(_matrix_parameters(system))
+        lines.append("moment ODE (Ito)" + (f", its matrix A reading the parameters {reads}:" if reads else ":"))
+        lines += [f"  {k:>{width}}  d/dt E[{name}] = {_exponential_rhs(system, k)}"
+                  for k, name in enumerate(system.moments)]
+        lines.append(f"exact step over dt = {system.time_step!r}: the exponential of the moment ODE, taken at run "
+                     "time (see the note above)")
     elif system.time_step is not None:
         lines.append(f"Euler-Maruyama step over dt = {system.time_step!r}:")
-    for k, name in enumerate(system.moments):
+    for k, name in enumerate(system.moments if system.rhs is not None or system.exponential is None else ()):
         shown = name if system.central else f"E[{name}]"
         lines.append(f"  {k:>{width}}  {shown}' = {system.update_text(k)}")
     if system.disturbance_moments:
