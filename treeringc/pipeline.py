@@ -20,7 +20,7 @@ from .algebra.closure import growth_witness, sde_growth_witness
 from .algebra.central_exact import central_exact_step, closed_requests
 from .algebra.constraints import Constraints, lift_constraints, with_constraint_moments
 from .algebra.dependence import Dependence, infer_dependence
-from .algebra.generator import MomentODE, exact_step, inputs_in_matrix, moment_ode
+from .algebra.generator import MomentODE, exact_step, inputs_in_matrix, matrix_reads, moment_ode
 from .algebra.lift import LiftedSDE, LiftedSystem, lift, lift_sde
 from .algebra.treering import Completion, Shape, complete
 from .backends.render import GeneratedFile, render
@@ -221,8 +221,8 @@ def take_exact_step(state: Compilation) -> Compilation:
     if state.central:
         if inputs_in_matrix(sde, ode):
             raise CentralUnavailable(spec.time.location, "central coordinates are not available with "
-                                     "`discretise: exact` when inputs or parameters multiply moments in the "
-                                     "moment ODE",
+                                     f"`discretise: exact` when {' and '.join(matrix_reads(sde, ode))} multiply "
+                                     "moments in the moment ODE",
                                      "the exponential is then taken at run time, where the offsets would not "
                                      "cancel; use --raw (or central: false), or discretise: euler-maruyama")
         completion = central_exact_step(exact_step(sde, ode, spec.time.dt), state.dependence,   # b(u, p)'s powers

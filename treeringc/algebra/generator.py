@@ -149,8 +149,15 @@ def moment_ode(sde: LiftedSDE, budget: Budget = Budget(),
 
 def inputs_in_matrix(sde: LiftedSDE, ode: MomentODE) -> bool:
     """Whether an input or a parameter multiplies a moment in the moment ODE (A depends on u or p)."""
-    no_inputs = (0,) * (len(sde.lifted.input_atoms) + len(sde.lifted.parameter_atoms))
-    return any(term.factors and term.input_powers != no_inputs for terms in ode.rhs for term in terms)
+    return bool(matrix_reads(sde, ode))
+
+
+def matrix_reads(sde: LiftedSDE, ode: MomentODE) -> Tuple[str, ...]:
+    """What the moment ODE's matrix A depends on: "inputs", "parameters", both (in that order) or neither."""
+    n_inputs = len(sde.lifted.input_atoms)
+    powers = [term.input_powers for terms in ode.rhs for term in terms if term.factors]
+    return tuple(name for name, part in (("inputs", slice(0, n_inputs)), ("parameters", slice(n_inputs, None)))
+                 if any(any(p[part]) for p in powers))
 
 
 def exact_step(sde: LiftedSDE, ode: MomentODE, dt) -> Completion:

@@ -82,13 +82,16 @@ def unsupported(system: MomentSystem) -> None:
     """Refuse, at compile time, what the CasADi target cannot express, saying which feature and why, at the spec
     key that asked for it (the run-time exponential's `discretise: exact`, which the IR keeps as its origin)."""
     if system.exponential is not None:
+        bound = system.exponential.norm_bound
+        inputs = any(any(powers) for powers, _, _ in bound) or not any(prepared for _, prepared, _ in bound)
+        what, whose = ("inputs", "the inputs'") if inputs else ("parameters", "the parameters'")
         raise SpecError(
             system.exponential.origin or Location(system.source_name, 1, 1),
-            "--lang casadi cannot express this spec's step: with `discretise: exact` and inputs inside the moment "
+            f"--lang casadi cannot express this spec's step: with `discretise: exact` and {what} inside the moment "
             "ODE's matrix, the step is a matrix exponential taken at run time with a number of Taylor substeps "
-            "that depends on the inputs' size, which is no fixed symbolic expression",
-            hint="use --lang python, c, cpp or jax for this spec, or `discretise: euler-maruyama`, or make the "
-                 "inputs enter the drift additively only (the exponential is then taken at compile time)")
+            f"that depends on {whose} size, which is no fixed symbolic expression",
+            hint=f"use --lang python, c, cpp or jax for this spec, or `discretise: euler-maruyama`, or make the "
+                 f"{what} enter the drift additively only (the exponential is then taken at compile time)")
 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
