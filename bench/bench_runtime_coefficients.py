@@ -12,7 +12,7 @@ u varying across zero):
 (b) the run-time-coefficient system under constant inputs against the same spec with those inputs written in
     as constants (`inputs:` removed, the values under `constants:`), both compiled, in raw and central
     coordinates: the worst difference over every entry and step, relative to that moment's largest |value|
-    over the trajectory (as tests/test_runtime_coefficients.py measures it), in Python (numpy), C and JAX;
+    over the trajectory (as tests/test_runtime_coefficients.py measures it), in Python (numpy), C, C++ and JAX;
 (c) the bicycle's C `propagate` per step against the same system compiled frozen (that constant spec), with
     the same compiler and flags: the ratio (goal <= 1.5x). Times are the minimum over repeated trials.
 """
@@ -42,6 +42,7 @@ from treeringc.tools.simulate import Scenario  # noqa: E402
 from treeringc.tools.verify_stats import bonferroni_threshold  # noqa: E402
 
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+CXX_FLAGS = ["-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 FORMS = {"central": Options(central=True), "raw": Options(central=False)}
 # a difference is relative to the largest |value| of that moment over the trajectory (as in
 # tests/test_runtime_coefficients.py): a central moment that passes through 0, or starts at 1e-12 and grows,
@@ -141,6 +142,64 @@ int main(void)
 """
 
 
+# (b) in C++: both headers in one program (namespaces NAME and frozen), the worst relative difference as in C
+CXX_MAIN = r"""
+#include <cstdio>
+#include "{p}.hpp"
+#include "frozen.hpp"
+
+int main()
+{{
+    constexpr std::size_t NM = {p}::kNumMoments, NI = {p}::kNumInputs, STEPS = {steps};
+    static double m0[NM], u[STEPS * (NI ? NI : 1)], traj_p[(STEPS + 1) * NM], traj_f[(STEPS + 1) * NM];
+    const double row[] = {{{row}}};
+    double worst = 0.0;
+    for (std::size_t t = 0; t < STEPS; ++t)
+        for (std::size_t k = 0; k < NI; ++k) u[t * NI + k] = row[k];
+    {p}::initial_moments_default(m0);
+    {runtime_call}
+    {frozen_call}
+    for (std::size_t k = 0; k < NM; ++k) {{
+        double scale = 1e-300;
+        for (std::size_t t = 0; t <= STEPS; ++t) {{
+            const double size = traj_f[t * NM + k] < 0 ? -traj_f[t * NM + k] : traj_f[t * NM + k];
+            if (size > scale) scale = size;
+        }}
+        for (std::size_t t = 0; t <= STEPS; ++t) {{
+            double diff = traj_p[t * NM + k] - traj_f[t * NM + k];
+            if (diff < 0) diff = -diff;
+            if (diff / scale > worst) worst = diff / scale;
+        }}
+    }}
+    std::printf("worst %.3g\n", worst);
+    return 0;
+}}
+"""
+
+
+def cxx_difference(runtime, frozen, row, directory: Path, cxx: str, steps: int) -> float:
+    """(b) in C++: the run-time system's propagate against the frozen one's, compiled together."""
+    work = directory / f"cpp_{runtime.name}_{'central' if runtime.central else 'raw'}"
+    work.mkdir()
+    for system in (runtime, frozen):
+        for generated in render(system, "cpp", options=Options(central=system.central)):
+            (work / generated.name).write_text(generated.content)
+
+    def call(name, inputs, header):
+        # a propagate with run-time coefficients returns a code (non-zero: one was not finite)
+        text = f"{name}::propagate(m0, STEPS, {inputs}, traj_{'f' if name == 'frozen' else 'p'})"
+        checked = "\nint propagate(" in (work / header).read_text()
+        return f"if ({text} != 0) return 1;" if checked else f"{text};"
+
+    (work / "main.cpp").write_text(CXX_MAIN.format(
+        p=runtime.name, steps=steps, row=", ".join(repr(float(v)) for v in row),
+        runtime_call=call(runtime.name, "u", f"{runtime.name}.hpp"), frozen_call=call("frozen", "nullptr", "frozen.hpp")))
+    binary = work / "bench"
+    subprocess.run([cxx, *CXX_FLAGS, "-o", str(binary), "main.cpp"], cwd=work, check=True)
+    out = subprocess.run([str(binary)], capture_output=True, text=True, check=True).stdout
+    return float(out.split()[1])
+
+
 def read_csv(path: Path) -> np.ndarray:
     return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
@@ -232,6 +291,7 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=50, help="horizon of every check")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--cc", default="gcc")
+    parser.add_argument("--cxx", default="g++", help="the C++ compiler of (b) (skipped when it is missing)")
     parser.add_argument("--trials", type=int, default=20, help="timing trials (the minimum is kept)")
     parser.add_argument("--repeats", type=int, default=200, help="propagate calls per timing trial")
     parser.add_argument("--systems", nargs="+", help="only these (bicycle, unicycle_curvature, freq_FAMILY)")
@@ -245,6 +305,7 @@ def main(argv=None) -> int:
     cc = shutil.which(args.cc)
     if cc is None:
         sys.exit(f"bench_runtime_coefficients: no compiler {args.cc!r}")
+    cxx = shutil.which(args.cxx)
     jax = None
     if not args.no_jax and importlib.util.find_spec("jax") is not None:
         os.environ.setdefault("JAX_PLATFORMS", "cpu")
@@ -266,7 +327,7 @@ def main(argv=None) -> int:
     print(f"(b) run-time coefficients under constant inputs against the inputs written in as constants, "
           f"{args.steps} steps, worst |a - b| / max over the steps of |b| over every moment and step "
           f"(goal <= 1e-12):")
-    print(f"  {'system':20s} {'form':8s} {'python':>9s} {'C':>9s} {'JAX':>9s}")
+    print(f"  {'system':20s} {'form':8s} {'python':>9s} {'C':>9s} {'C++':>9s} {'JAX':>9s}")
     timing = {}
     worst_difference = 0.0
     with tempfile.TemporaryDirectory() as directory:
@@ -283,8 +344,11 @@ def main(argv=None) -> int:
                 figures = c_figures(runtime, frozen, row, work, cc, args.steps, args.trials, args.repeats)
                 timing[(name, form)] = figures
                 jx = jax_difference(jax, runtime, frozen, row, work, args.steps) if jax is not None else math.nan
-                worst_difference = max(worst_difference, python, figures["worst"], 0.0 if jax is None else jx)
+                cpp = cxx_difference(runtime, frozen, row, work, cxx, args.steps) if cxx is not None else math.nan
+                worst_difference = max(worst_difference, python, figures["worst"], 0.0 if jax is None else jx,
+                                       0.0 if cxx is None else cpp)
                 print(f"  {name:20s} {form:8s} {python:9.2g} {figures['worst']:9.2g} "
+                      f"{'skipped' if cxx is None else format(cpp, '.2g'):>9s} "
                       f"{'skipped' if jax is None else format(jx, '.2g'):>9s}", flush=True)
     print(f"  worst over all: {worst_difference:.2g} ({'ok' if worst_difference <= 1e-12 else 'FAIL'})")
 

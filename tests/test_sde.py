@@ -331,13 +331,19 @@ def test_rhs_in_c_and_cpp_is_the_python_rhs(language, tmp_path, compile_python):
     assert values[-1] == 0.1
 
 
-def test_a_parameter_in_an_exact_spec_is_refused_and_euler_maruyama_takes_it(compile_python):
+def test_a_parameter_in_an_exact_spec_is_its_run_time_exponential_and_euler_maruyama_takes_it(compile_python):
+    """A parameter rate in the drift makes A(k): the exact step is the run-time exponential (issue 24; it was
+    refused before), exp(-k dt) on the mean; Euler-Maruyama's step is 1 - k dt."""
     text = sde_spec("  x: {drift: -k*x, diffusion: {W: 0.5}}\n", "[x, x^2]", extra="parameters: {k: 0.7}\n")
-    with pytest.raises(TreeringcError) as info:
-        system_of(text)
-    assert info.value.format().startswith("test.yaml:6:14: error: run-time parameter 'k' in the drift of 'x'")
-    module = compile_python(text.replace("discretise: exact", "discretise: euler-maruyama"))
+    module = compile_python(text, Options(central=False))
     m = np.array([1.0, 1.5])
+    for k in (0.5, 3.0):
+        out = module.step(m, params={"k": k})
+        decay = np.exp(-k * 0.1)
+        np.testing.assert_allclose(out, [decay, decay ** 2 * 1.5 + 0.25 * (1 - decay ** 2) / (2 * k)], rtol=1e-14)
+    module = compile_python(text.replace("discretise: exact", "discretise: euler-maruyama"))
     out = module.step(m, params={"k": 0.5})
     assert abs(out[0] - (1 - 0.05) * 1.0) < 1e-15
     assert abs(out[1] - ((1 - 0.05) ** 2 * 1.5 + 0.25 * 0.1)) < 1e-15
+
+
