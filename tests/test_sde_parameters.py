@@ -100,6 +100,7 @@ def test_gbm_has_the_closed_form_in_python_and_jax(language, tmp_path):
         np.testing.assert_allclose(batch[:, j], gbm_exact(mu, 0.4), rtol=1e-12, atol=0)
 
 
+@pytest.mark.slow   # JAX traces and compiles the gradient through the run-time exponential: tens of seconds loaded
 def test_jax_differentiates_through_the_parameters(tmp_path):
     jax = pytest.importorskip("jax")
     module = module_of(GBM, "jax", tmp_path)
