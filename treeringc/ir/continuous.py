@@ -1,8 +1,8 @@
 """The IR of a continuous-time spec: the run-time exponential and the notes that say what one step is.
 
-Takes the moment ODE's float terms (for `discretise: exact` with inputs inside A) and the spec's time section;
-gives `RuntimeExponential` (A(u)'s rows, b(u)'s rows and a bound of ||A(u)||_inf) and the step's notes for
-docstrings and header comments (`time_notes`).
+Takes the moment ODE's terms over the IR's atoms (for `discretise: exact` with inputs or parameters inside A)
+and the spec's time section; gives `RuntimeExponential` (A(u, p)'s rows, b(u, p)'s rows and a bound of
+||A(u, p)||_inf) and the step's notes for docstrings and header comments (`time_notes`).
 """
 from __future__ import annotations
 
@@ -21,10 +21,11 @@ class UnboundedMatrix(ValueError):
 
 def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[InputAtom, ...],
                         n_inputs: int) -> RuntimeExponential:
-    """The run-time step of dm/dt = A(u) m + b(u) (float terms `rhs`): A's rows, b's rows, and the bound
-    ||A(u)||_inf <= sum_nu |u|^nu max_k (sum of |coefficient| of row k's terms whose atoms bound to |u|^nu),
-    which holds by the triangle inequality with |cos|, |sin| <= 1."""
-    by_power: Dict[Tuple[int, ...], Dict[int, float]] = {}
+    """The run-time step of dm/dt = A(u, p) m + b(u, p) (float terms `rhs`): A's rows, b's rows, and the bound
+    ||A||_inf <= sum_(nu, pi) |u|^nu |a|^pi max_k (sum of |coefficient| of row k's terms whose atoms bound to
+    |u|^nu |a|^pi), which holds by the triangle inequality with |cos|, |sin| <= 1 (a: the prepared atoms, the
+    coefficients that depend on the parameters, each bounded by its own absolute value)."""
+    by_power: Dict[Tuple[Tuple[int, ...], Tuple[Tuple[int, int], ...]], Dict[int, float]] = {}
     for k, terms in enumerate(rhs):
         for term in terms:
             if not term.factors:
@@ -38,16 +39,20 @@ def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[In
             for atom, p in zip(input_atoms, term.input_powers):
                 if p and atom.kind == "input":
                     powers[atom.phase[0][0]] += p
-            rows = by_power.setdefault(tuple(powers), {})
+            prepared = tuple((j, p) for j, (atom, p) in enumerate(zip(input_atoms, term.input_powers))
+                             if p and atom.kind == "prepared")
+            rows = by_power.setdefault((tuple(powers), prepared), {})
             rows[k] = rows.get(k, 0.0) + abs(term.coefficient)
-    bound = tuple((powers, max(rows.values())) for powers, rows in sorted(by_power.items()))
+    bound = tuple((powers, prepared, max(rows.values())) for (powers, prepared), rows in sorted(by_power.items()))
     linear = tuple(tuple(t for t in terms if t.factors) for terms in rhs)
     forcing = tuple(tuple(t for t in terms if not t.factors) for terms in rhs)
     return RuntimeExponential(linear, forcing, bound)
 
 
-def time_notes(spec, discretise: str, runtime: bool = False, central: bool = False) -> Tuple[str, ...]:
-    """What `step` computes for a continuous-time spec (for docstrings and header comments)."""
+def time_notes(spec, discretise: str, runtime: bool = False, central: bool = False,
+               parametric: bool = False) -> Tuple[str, ...]:
+    """What `step` computes for a continuous-time spec (for docstrings and header comments); `parametric`: the
+    moment ODE reads run-time parameters (then a run-time exponential is A(u, p)'s)."""
     dt = repr(float(spec.time.dt))
     if discretise == "exact" and central:
         return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}, in central coordinates: "
@@ -55,6 +60,16 @@ def time_notes(spec, discretise: str, runtime: bool = False, central: bool = Fal
                 "constant (the matrix exponential taken at compile time to about 70 digits), composed with the "
                 "conversions to and from the central state and expanded at compile time into one polynomial "
                 "map of the means and central moments, whose terms carrying the large offsets cancel there.",)
+    if discretise == "exact" and runtime and parametric:
+        return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
+                "moment ODE dm/dt = A(u, p) m + b(u, p) over one step with the inputs held constant. A depends on "
+                "the run-time parameters p (and on the inputs, where they enter it), so the exponential is applied "
+                "at run time: s = max(1, ceil(dt ||A||)) substeps (||A|| bounded from |u| and the absolute values "
+                "of the coefficients computed from the parameters), each a Taylor sum of 18 terms of the augmented "
+                "operator, whose truncation leaves at most 2.2e-17 of the substep's increment; rounding adds about "
+                "s units in the last place. Parameters that alone would need more than 2^20 substeps are refused "
+                "when they are prepared (a ValueError naming the parameter; in C and C++ the error code of "
+                "prepare); an input that would need more, or is not finite, gives NaN.",)
     if discretise == "exact" and runtime:
         return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
                 "moment ODE dm/dt = A(u) m + b(u) over one step with the inputs held constant. A depends on the "
