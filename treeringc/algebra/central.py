@@ -225,20 +225,19 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
 
     constants = raw.constants + tuple(expectation(g)[0] for g in gamma_list)
 
+    units = [tuple(1 if i == j else 0 for i in range(n)) for j in range(n)]
+    beta_parts = [algebra.central_factors(beta) for beta in beta_list]
+
     def factors(monomial: tuple):
         state = algebra.central_factors(monomial[:n])
         if state is None:
             return None
         found = list(state)
-        for j in range(n):
-            p = monomial[mean_start + j]
+        for unit, p in zip(units, monomial[mean_start:beta_start]):
             if p:
-                unit = tuple(1 if i == j else 0 for i in range(n))
                 found += [unit] * p
-        for k in range(n_beta):
-            p = monomial[beta_start + k]
+        for parts, p in zip(beta_parts, monomial[beta_start:]):
             if p:
-                parts = algebra.central_factors(beta_list[k])
                 if parts is None:
                     return None
                 found += list(parts) * p

@@ -7,6 +7,7 @@ yet in the basis joins it; the search ends when nothing new appears or a budget 
 """
 from __future__ import annotations
 
+import array
 import math
 import sys
 import time
@@ -66,17 +67,48 @@ def _graded(exponents: Tuple[int, ...]):
     return (sum(exponents), tuple(-e for e in exponents))
 
 
+class _Packing:
+    """Exponent tuples as one integer: exponent k in bytes [k*size, (k+1)*size) in the machine's order, so that a
+    monomial product is an integer addition (no tuple built, one small hash) and no field carries into the next.
+
+    The field size holds every exponent that a product expands (`for_expansion`): an expanded moment has
+    degree at most `degree`, so an exponent of f^alpha is at most degree * (the largest exponent of any update).
+    Whole bytes of a machine type, so that packing and unpacking are array conversions, not loops."""
+
+    CODES = {1: "B", 2: "H", 4: "I", 8: "Q"}
+
+    def __init__(self, n_generators: int, size: int):
+        self.n, self.size, self.code = n_generators, size, self.CODES[size]
+        self.length = n_generators * size
+
+    @classmethod
+    def for_expansion(cls, n_generators: int, update_sets, degree: int) -> "_Packing":
+        largest = max((e for updates in update_sets for update in updates for monomial in update.keys()
+                       for e in monomial), default=1)
+        bits = (max(degree, 1) * max(largest, 1)).bit_length()
+        size = next((size for size in cls.CODES if 8 * size > bits), None)
+        if size is None:
+            raise ValueError(f"exponents up to {degree * largest} cannot be expanded")
+        return cls(n_generators, size)
+
+    def pack(self, exponents: Tuple[int, ...]) -> int:
+        return int.from_bytes(array.array(self.code, exponents).tobytes(), sys.byteorder)
+
+    def unpack(self, packed: int) -> Tuple[int, ...]:
+        return tuple(memoryview(packed.to_bytes(self.length, sys.byteorder)).cast(self.code))
+
+
 class _Powers:
     """f^alpha, memoised: f^alpha = f^(alpha - e_i) * f_i, with i the last variable in alpha.
 
-    Each update is kept as an integer polynomial g_i = D_i * f_i (a plain dict, exponent tuple -> int), so the
-    inner loop multiplies Python ints instead of rationals; `denominator(alpha)` is prod D_i^alpha_i. The
-    products visit monomials in the same order as `PolyElement.__mul__`, so sums downstream are unchanged.
+    Each update is kept as an integer polynomial g_i = D_i * f_i (a plain dict, packed exponents -> int, see
+    _Packing), so the inner loop adds and multiplies Python ints instead of building tuples and rationals;
+    `denominator(alpha)` is prod D_i^alpha_i. The products visit monomials in the same order as
+    `PolyElement.__mul__`, so sums downstream are unchanged.
     """
 
-    def __init__(self, ring, updates, check: Callable[[], None] = lambda: None):
+    def __init__(self, updates, packing: _Packing, check: Callable[[], None] = lambda: None):
         self.check = check    # called after every multiplication: one moment's expansion can be huge
-        self.monomial_mul = ring.monomial_mul
         self.denominators = []
         self.updates = []
         for update in updates:
@@ -84,9 +116,9 @@ class _Powers:
             for coefficient in update.values():
                 scale = scale * int(coefficient.denominator) // math.gcd(scale, int(coefficient.denominator))
             self.denominators.append(scale)
-            self.updates.append([(monomial, int(c.numerator) * (scale // int(c.denominator)))
+            self.updates.append([(packing.pack(monomial), int(c.numerator) * (scale // int(c.denominator)))
                                  for monomial, c in update.items()])
-        self.cache = {tuple(0 for _ in updates): {ring.zero_monom: 1}}
+        self.cache = {tuple(0 for _ in updates): {0: 1}}
 
     def denominator(self, alpha: Tuple[int, ...]) -> int:
         result = 1
@@ -95,7 +127,7 @@ class _Powers:
                 result *= scale ** e
         return result
 
-    def __call__(self, alpha: Tuple[int, ...]) -> Dict[tuple, int]:
+    def __call__(self, alpha: Tuple[int, ...]) -> Dict[int, int]:
         chain = []
         current = alpha
         while current not in self.cache:
@@ -110,13 +142,13 @@ class _Powers:
             self.check()
         return value
 
-    def _multiply(self, left: Dict[tuple, int], right) -> Dict[tuple, int]:
-        product: Dict[tuple, int] = {}
+    @staticmethod
+    def _multiply(left: Dict[int, int], right) -> Dict[int, int]:
+        product: Dict[int, int] = {}
         get = product.get
-        monomial_mul = self.monomial_mul
         for exp1, v1 in left.items():
             for exp2, v2 in right:
-                exp = monomial_mul(exp1, exp2)
+                exp = exp1 + exp2
                 product[exp] = get(exp, 0) + v1 * v2
         for exp in [exp for exp, v in product.items() if not v]:
             del product[exp]
@@ -197,9 +229,9 @@ def raw_shape(system: LiftedSystem) -> Shape:
 class _ShapePowers:
     """Moments of order 1 expand `mean_updates`, every other one `updates` (the central form)."""
 
-    def __init__(self, shape: Shape, check: Callable[[], None]):
-        self.general = _Powers(shape.ring, shape.updates, check)
-        self.means = _Powers(shape.ring, shape.mean_updates, check)
+    def __init__(self, shape: Shape, packing: _Packing, check: Callable[[], None]):
+        self.general = _Powers(shape.updates, packing, check)
+        self.means = _Powers(shape.mean_updates, packing, check)
 
     def _pick(self, alpha):
         return self.means if sum(alpha) == 1 else self.general
@@ -254,10 +286,6 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 f"within {budget.max_seconds:g} seconds", "raise the limit with --max-seconds, or lower the "
                 "degree of the model (the update is raised to the moment's powers and expanded)")
 
-    if shape.mean_updates is None:
-        powers = _Powers(shape.ring, shape.updates, check_time)
-    else:
-        powers = _ShapePowers(shape, check_time)
     factor_cache: Dict[Tuple[int, ...], Tuple[Tuple[int, ...], ...]] = {}
     zero = tuple(0 for _ in range(n_vars))
 
@@ -279,11 +307,50 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 basis.append(exponents)
                 parents.append(index[request.exponents])
     degree = max((sum(b) for b in basis), default=0)
+    # _check_budget stops before any moment above max_degree is expanded (the requested ones excepted)
+    update_sets = (shape.updates,) if shape.mean_updates is None else (shape.updates, shape.mean_updates)
+    packing = _Packing.for_expansion(shape.ring.ngens, update_sets, max(degree, budget.max_degree))
+    if shape.mean_updates is None:
+        powers = _Powers(shape.updates, packing, check_time)
+    else:
+        powers = _ShapePowers(shape, packing, check_time)
     updates: List[Tuple[Term, ...]] = []
     used_disturbance: Dict[Tuple[int, ...], mpmath.mpf] = {}
     factor_indices: Dict[tuple, Tuple[int, ...]] = {}                # factor key -> sorted basis indices
     raw_disturbance: Dict[Tuple[int, ...], Optional[tuple]] = {}   # None: the moment is 0
     derived: Dict[Tuple[int, ...], int] = {}     # derived moment -> j; its factor index is -1 - j until the end
+    # What a ring monomial contributes, a pure function of it: the same monomials recur in the expansions
+    # of many moments (the central form's factors alone were a third of the time before this memo).
+    contributions: Dict[int, Optional[tuple]] = {}
+
+    def contribution(packed: int) -> Optional[tuple]:
+        """(disturbance moment, run-time moments, moment factors, atoms, constant powers); None: zero."""
+        monomial = packing.unpack(packed)
+        w = monomial[state_end:dist_end]
+        if w in raw_disturbance:
+            d, runtime = raw_disturbance[w]
+        else:
+            if parametric:
+                value, runtime = moments.split_value(w)
+                if value and not runtime:
+                    used_disturbance[w] = value
+            else:
+                value, runtime = used_disturbance.setdefault(w, moments.value(w)), ()
+            d, _ = raw_disturbance[w] = (value._mpf_ if value else None, runtime)
+        if d is None:
+            return None
+        if key_factors is None:
+            fs = factors_of(monomial[:state_end])
+        else:
+            fs = key_factors(monomial)
+            if fs is None:
+                return None
+        atoms = monomial[dist_end:input_end] + monomial[constant_end:atom_end]
+        if runtime_slots:
+            extra = tuple(r for k, r in enumerate(runtime_slots) for _ in range(monomial[runtime_start + k]))
+            if extra:
+                runtime = tuple(sorted(runtime + extra))
+        return d, runtime, fs, atoms, monomial[input_end:constant_end]
     with mpmath.workdps(50):
         folder = _Folder(constants)
         prec, rnd = folder.prec, folder.rounding
@@ -295,34 +362,16 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             alpha = basis[position]
             denominator = powers.denominator(alpha)
             folded: Dict[tuple, List[tuple]] = {}
-            for count, (monomial, coefficient) in enumerate(powers(alpha).items()):
+            for count, (packed, coefficient) in enumerate(powers(alpha).items()):
                 if count % 1024 == 1023:
                     check_time()
-                w = monomial[state_end:dist_end]
-                if w in raw_disturbance:
-                    d, runtime = raw_disturbance[w]
-                else:
-                    if parametric:
-                        value, runtime = moments.split_value(w)
-                        if value and not runtime:
-                            used_disturbance[w] = value
-                    else:
-                        value, runtime = used_disturbance.setdefault(w, moments.value(w)), ()
-                    d, _ = raw_disturbance[w] = (value._mpf_ if value else None, runtime)
-                if d is None:
+                found = contributions.get(packed, False)
+                if found is False:
+                    found = contributions[packed] = contribution(packed)
+                if found is None:
                     continue
-                if key_factors is None:
-                    fs = factors_of(monomial[:state_end])
-                else:
-                    fs = key_factors(monomial)
-                    if fs is None:
-                        continue
-                atoms = monomial[dist_end:input_end] + monomial[constant_end:atom_end]
-                if runtime_slots:
-                    extra = tuple(r for k, r in enumerate(runtime_slots) for _ in range(monomial[runtime_start + k]))
-                    if extra:
-                        runtime = tuple(sorted(runtime + extra))
-                value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:constant_end])
+                d, runtime, fs, atoms, constant_powers = found
+                value, magnitude = folder.product(coefficient, denominator, d, constant_powers)
                 items = (((atoms, fs, runtime), value, magnitude),)
                 if approximate is not None:
                     items = _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, folder)
