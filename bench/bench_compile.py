@@ -4,6 +4,11 @@
     PYTHONPATH=$PWD python bench/bench_compile.py --repeat 3           # best of 3 (what docs/scale.md shows)
     PYTHONPATH=$PWD python bench/bench_compile.py --family car --orders 2-10
     PYTHONPATH=$PWD python bench/bench_compile.py --family car --orders 6 --gcc   # + gcc -O2 of the C
+    PYTHONPATH=$PWD python bench/bench_compile.py --family car --orders 8 --central --baseline /work/main
+
+`--central` times the central coordinates (the compiler's default; the shift to them counted in the
+completion), `--baseline TREE` the same stages with another checkout's treeringc too, alternately run by run,
+and prints the ratios baseline / this tree (CLI runs are skipped then).
 
 For every (family, order) a fresh interpreter runs the stages in process (load+lift, completion, IR,
 rendering per language) and reports its peak resident memory (ru_maxrss); then `treeringc compile --lang L`
@@ -46,38 +51,48 @@ def spec_text(family: str, order: int) -> str:
     return re.sub(r"^name: .*$", f"name: {family}_o{order}", text, flags=re.M)
 
 
-def worker(spec_path: str, languages) -> None:
+def worker(spec_path: str, languages, central: bool = False) -> None:
     """Runs in a child interpreter: stage times, sizes and the peak RSS of this process, as JSON."""
     sys.path.insert(0, str(HERE))
     from stages import run_stages
 
-    system, times, sizes = run_stages(spec_path, languages)
-    peak_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    system, times, sizes = run_stages(spec_path, languages, central=central)
+    usage = resource.getrusage(resource.RUSAGE_SELF)
     print(json.dumps({"moments": len(system.moments), "times": times, "sizes": sizes,
-                      "peak_mib": peak_kib / 1024, "terms": sum(len(u) for u in system.updates)}))
+                      "peak_mib": usage.ru_maxrss / 1024, "terms": sum(len(u) for u in system.updates),
+                      "cpu": usage.ru_utime + usage.ru_stime}))
 
 
-def _environment():
+def _environment(root: Path = ROOT):
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["PYTHONPATH"] = str(root) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     return env
 
 
-def measure(family: str, order: int, languages, directory: Path, repeat: int = 1) -> dict:
+def _stage_run(spec: Path, languages, central: bool, root: Path = ROOT) -> dict:
+    out = subprocess.run([sys.executable, __file__, "--worker", str(spec), *(["--central"] if central else []),
+                          *languages], check=True, capture_output=True, text=True, env=_environment(root))
+    return json.loads(out.stdout)
+
+
+def _best(row, run):
+    """The best time of each stage over runs (the least disturbed by other load), the largest peak memory."""
+    if row is None:
+        return run
+    row["times"] = {k: min(v, run["times"][k]) for k, v in row["times"].items()}
+    row["peak_mib"] = max(row["peak_mib"], run["peak_mib"])
+    row["cpu"] = min(row["cpu"], run["cpu"])
+    return row
+
+
+def measure(family: str, order: int, languages, directory: Path, repeat: int = 1, central: bool = False) -> dict:
     """The best of `repeat` fresh runs for every time (the least disturbed by other load), the largest
     peak memory."""
     spec = directory / f"{family}_o{order}.yaml"
     spec.write_text(spec_text(family, order))
     row = None
     for _ in range(repeat):
-        out = subprocess.run([sys.executable, __file__, "--worker", str(spec), *languages], check=True,
-                             capture_output=True, text=True, env=_environment())
-        run = json.loads(out.stdout)
-        if row is None:
-            row = run
-        else:
-            row["times"] = {k: min(v, run["times"][k]) for k, v in row["times"].items()}
-            row["peak_mib"] = max(row["peak_mib"], run["peak_mib"])
+        row = _best(row, _stage_run(spec, languages, central))
     row["cli"] = {}
     for language in languages:
         target = directory / f"{family}_o{order}_{language}"
@@ -86,10 +101,40 @@ def measure(family: str, order: int, languages, directory: Path, repeat: int = 1
             shutil.rmtree(target, ignore_errors=True)
             start = time.perf_counter()
             subprocess.run([sys.executable, "-m", "treeringc.cli", "compile", "--lang", language, str(spec),
-                            "-o", str(target)], check=True, env=_environment(), stdout=subprocess.DEVNULL)
+                            *(["--central"] if central else []), "--max-seconds", "1000000", "-o", str(target)],
+                           check=True, env=_environment(), stdout=subprocess.DEVNULL)
             runs.append(time.perf_counter() - start)
         row["cli"][language] = min(runs)
     return row
+
+
+def compare(family: str, order: int, languages, directory: Path, baseline: Path, repeat: int,
+            central: bool) -> None:
+    """The stages in this tree and in `baseline`, run by run alternately (a busy machine slows both alike),
+    best of `repeat`: a Markdown table of seconds and the ratios baseline / this tree."""
+    spec = directory / f"{family}_o{order}.yaml"
+    spec.write_text(spec_text(family, order))
+    rows = {"baseline": None, "this tree": None}
+    for _ in range(repeat):
+        rows["baseline"] = _best(rows["baseline"], _stage_run(spec, languages, central, baseline))
+        rows["this tree"] = _best(rows["this tree"], _stage_run(spec, languages, central))
+    stages = list(rows["this tree"]["times"])
+    print(f"\n### {family} order {order}, {'central' if central else 'raw'} coordinates: "
+          f"{rows['this tree']['moments']} moments (baseline {baseline}; best of {repeat})\n")
+    print("| tree | " + " | ".join(f"{s} s" for s in stages) + " | total s | process CPU s | peak MiB |")
+    print("|" + "---|" * (len(stages) + 4))
+    for name, row in rows.items():
+        t = row["times"]
+        print(f"| {name} | " + " | ".join(f"{t[s]:.3f}" for s in stages)
+              + f" | {sum(t.values()):.3f} | {row['cpu']:.2f} | {row['peak_mib']:.0f} |")
+    base, this = rows["baseline"]["times"], rows["this tree"]["times"]
+    print("| baseline / this tree | " + " | ".join(f"{base[s] / this[s]:.2f}x" for s in stages)
+          + f" | {sum(base.values()) / sum(this.values()):.2f}x | "
+          f"{rows['baseline']['cpu'] / rows['this tree']['cpu']:.2f}x | |")
+    print("\n(stage times are wall seconds; process CPU is the child's user + system time, imports included: "
+          "the steadier figure on a loaded machine)")
+    if rows["baseline"]["moments"] != rows["this tree"]["moments"]:
+        print(f"\n(the baseline found {rows['baseline']['moments']} moments)")
 
 
 def gcc_compile(family: str, order: int, directory: Path) -> str:
@@ -157,7 +202,8 @@ def report(family: str, rows, languages) -> None:
 
 def main() -> None:
     if len(sys.argv) > 1 and sys.argv[1] == "--worker":
-        worker(sys.argv[2], tuple(sys.argv[3:]))
+        central = "--central" in sys.argv
+        worker(sys.argv[2], tuple(a for a in sys.argv[3:] if a != "--central"), central)
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--family", choices=sorted(FAMILIES) + ["all"], default="all",
@@ -168,6 +214,10 @@ def main() -> None:
                         "order >= 4 (slow: minutes at order 6)")
     parser.add_argument("--repeat", type=int, default=1, help="runs per measurement; the best time is kept")
     parser.add_argument("--keep", type=Path, help="keep the specs and generated files in this directory")
+    parser.add_argument("--central", action="store_true", help="central coordinates (the compiler's default); "
+                        "without it the stages are timed in raw coordinates")
+    parser.add_argument("--baseline", type=Path, help="another checkout (e.g. /work/main): its stages timed "
+                        "alternately with this tree's, and the ratios printed (no CLI runs)")
     args = parser.parse_args()
     languages = tuple(args.languages.split(","))
     families = ["car", "diffdrive"] if args.family == "all" else [args.family]
@@ -178,12 +228,16 @@ def main() -> None:
     for family in families:
         rows = []
         for order in parse_orders(args.orders or DEFAULT_ORDERS[family]):
-            rows.append((order, measure(family, order, languages, directory, args.repeat)))
+            if args.baseline is not None:
+                compare(family, order, languages, directory, args.baseline.resolve(), args.repeat, args.central)
+                continue
+            rows.append((order, measure(family, order, languages, directory, args.repeat, args.central)))
             print(f"  {family} order {order}: {rows[-1][1]['moments']} moments", file=sys.stderr)
             if args.gcc and "c" in languages and order >= 4:
                 gcc_lines.append(gcc_compile(family, order, directory))
                 print("  " + gcc_lines[-1], file=sys.stderr)
-        report(family, rows, languages)
+        if rows:
+            report(family, rows, languages)
     if gcc_lines:
         print("\n### gcc\n")
         for line in gcc_lines:
