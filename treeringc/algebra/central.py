@@ -244,7 +244,8 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
         return tuple(sorted(found))
 
     return Shape(ring, tuple(updates), constants, constant_end, factors, tuple(mean_updates),
-                 algebra.closure, "central", parameter_end, parameter_end, tuple(runtime_list))
+                 algebra.closure, "central", parameter_end, parameter_end, tuple(runtime_list),
+                 factors_from=mean_start)
 
 
 def _disturbance_means(system: LiftedSystem, moments: DisturbanceMoments) -> Dict[int, tuple]:

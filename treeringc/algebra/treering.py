@@ -94,6 +94,12 @@ class _Packing:
     def pack(self, exponents: Tuple[int, ...]) -> int:
         return int.from_bytes(array.array(self.code, exponents).tobytes(), sys.byteorder)
 
+    def mask(self, fields) -> int:
+        """The packed integer whose `fields` are all ones (the others 0): packed & mask keeps those fields."""
+        keep = set(fields)
+        ones = (1 << (8 * self.size)) - 1
+        return self.pack(tuple(ones if k in keep else 0 for k in range(self.n)))
+
     def unpack(self, packed: int) -> Tuple[int, ...]:
         return tuple(memoryview(packed.to_bytes(self.length, sys.byteorder)).cast(self.code))
 
@@ -217,6 +223,8 @@ class Shape:
     # an approximate closure (algebra/approximate.ClosureRule): a term's factors -> the kept products replacing
     # them (None: unchanged)
     approximate: Optional[Callable[[tuple], Optional[list]]] = None
+    # `factors` reads only the states and the generators from this one on (None: every generator)
+    factors_from: Optional[int] = None
 
 
 def raw_shape(system: LiftedSystem) -> Shape:
@@ -317,40 +325,59 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     updates: List[Tuple[Term, ...]] = []
     used_disturbance: Dict[Tuple[int, ...], mpmath.mpf] = {}
     factor_indices: Dict[tuple, Tuple[int, ...]] = {}                # factor key -> sorted basis indices
-    raw_disturbance: Dict[Tuple[int, ...], Optional[tuple]] = {}   # None: the moment is 0
     derived: Dict[Tuple[int, ...], int] = {}     # derived moment -> j; its factor index is -1 - j until the end
-    # What a ring monomial contributes, a pure function of it: the same monomials recur in the expansions
-    # of many moments (the central form's factors alone were a third of the time before this memo).
-    contributions: Dict[int, Optional[tuple]] = {}
+    # What a ring monomial contributes, from four parts of it that recur far more often than whole monomials:
+    # each part is the packed monomial under a mask (one integer AND), its meaning memoised on that integer.
+    n_gens = shape.ring.ngens
+    dist_mask = packing.mask(range(state_end, dist_end))
+    if key_factors is None:
+        factor_fields = range(state_end)
+    elif shape.factors_from is None:
+        factor_fields = range(n_gens)
+    else:
+        factor_fields = list(range(state_end)) + list(range(shape.factors_from, n_gens))
+    factor_mask = packing.mask(factor_fields)
+    runtime_fields = range(runtime_start, runtime_start + len(runtime_slots))
+    atom_mask = packing.mask(list(range(dist_end, input_end)) + list(range(constant_end, atom_end or n_gens))
+                             + list(runtime_fields))
+    constant_mask = packing.mask(range(input_end, constant_end))
+    disturbance_parts: Dict[int, tuple] = {}       # (folded moment or None: the moment is 0, run-time moments)
+    factor_parts: Dict[int, Optional[tuple]] = {}  # the moment factors; None: a structural zero
+    atom_parts: Dict[int, tuple] = {}              # (atoms, run-time moments of the runtime slots)
+    constant_parts: Dict[int, tuple] = {}
+    runtime_sums: Dict[tuple, tuple] = {}
 
-    def contribution(packed: int) -> Optional[tuple]:
-        """(disturbance moment, run-time moments, moment factors, atoms, constant powers); None: zero."""
-        monomial = packing.unpack(packed)
-        w = monomial[state_end:dist_end]
-        if w in raw_disturbance:
-            d, runtime = raw_disturbance[w]
+    def disturbance_part(key: int) -> tuple:
+        w = packing.unpack(key)[state_end:dist_end]
+        if parametric:
+            value, runtime = moments.split_value(w)
+            if value and not runtime:
+                used_disturbance[w] = value
         else:
-            if parametric:
-                value, runtime = moments.split_value(w)
-                if value and not runtime:
-                    used_disturbance[w] = value
-            else:
-                value, runtime = used_disturbance.setdefault(w, moments.value(w)), ()
-            d, _ = raw_disturbance[w] = (value._mpf_ if value else None, runtime)
-        if d is None:
-            return None
-        if key_factors is None:
-            fs = factors_of(monomial[:state_end])
-        else:
-            fs = key_factors(monomial)
-            if fs is None:
-                return None
-        atoms = monomial[dist_end:input_end] + monomial[constant_end:atom_end]
-        if runtime_slots:
-            extra = tuple(r for k, r in enumerate(runtime_slots) for _ in range(monomial[runtime_start + k]))
-            if extra:
-                runtime = tuple(sorted(runtime + extra))
-        return d, runtime, fs, atoms, monomial[input_end:constant_end]
+            value, runtime = used_disturbance.setdefault(w, moments.value(w)), ()
+        found = disturbance_parts[key] = (value._mpf_ if value else None, runtime)
+        return found
+
+    def factor_part(key: int) -> Optional[tuple]:
+        monomial = packing.unpack(key)      # key_factors reads only the fields the mask keeps
+        found = factor_parts[key] = (factors_of(monomial[:state_end]) if key_factors is None
+                                     else key_factors(monomial))
+        return found
+
+    def atom_part(key: int) -> tuple:
+        monomial = packing.unpack(key)
+        extra = tuple(r for k, r in enumerate(runtime_slots) for _ in range(monomial[runtime_start + k]))
+        found = atom_parts[key] = (monomial[dist_end:input_end] + monomial[constant_end:atom_end], extra)
+        return found
+
+    def constant_part(key: int) -> tuple:
+        found = constant_parts[key] = packing.unpack(key)[input_end:constant_end]
+        return found
+
+    def runtime_sum(runtime: tuple, extra: tuple) -> tuple:
+        found = runtime_sums[runtime, extra] = tuple(sorted(runtime + extra))
+        return found
+
     with mpmath.workdps(50):
         folder = _Folder(constants)
         prec, rnd = folder.prec, folder.rounding
@@ -365,12 +392,24 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             for count, (packed, coefficient) in enumerate(powers(alpha).items()):
                 if count % 1024 == 1023:
                     check_time()
-                found = contributions.get(packed, False)
-                if found is False:
-                    found = contributions[packed] = contribution(packed)
-                if found is None:
+                key = packed & dist_mask
+                d, runtime = disturbance_parts.get(key) or disturbance_part(key)
+                if d is None:
                     continue
-                d, runtime, fs, atoms, constant_powers = found
+                key = packed & factor_mask
+                fs = factor_parts.get(key, False)
+                if fs is False:
+                    fs = factor_part(key)
+                if fs is None:
+                    continue
+                key = packed & atom_mask
+                atoms, extra = atom_parts.get(key) or atom_part(key)
+                if extra:
+                    runtime = runtime_sums.get((runtime, extra)) or runtime_sum(runtime, extra)
+                key = packed & constant_mask
+                constant_powers = constant_parts.get(key)
+                if constant_powers is None:
+                    constant_powers = constant_part(key)
                 value, magnitude = folder.product(coefficient, denominator, d, constant_powers)
                 items = (((atoms, fs, runtime), value, magnitude),)
                 if approximate is not None:

@@ -113,6 +113,8 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     data = c_family.context(system, printer, scalar, printer.function_name, options,
                             CStepProgramPrinter(options.precision))
     data["header_name"] = f"{system.name}.h"
+    if data["table"]:
+        data["tile_spelling"] = tile_spelling(system.name, scalar, data["table"])
     data.update(c_parameters.parameter_data(system, CProgramPrinter(), "long double"))
     data["coeffs_param"] = f"const {system.name}_coeffs *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""
@@ -125,3 +127,13 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
                 # in the step's precision
                 risk4_tolerance="3e-4" if options.precision == "float" else "1e-8")
     return data
+
+
+def tile_spelling(name: str, scalar: str, table: dict) -> dict:
+    """How the shared tiled step_batch (shared/c_table_tile.jinja) spells C: the tables and functions are
+    file-static with the system's name as prefix, the coefficients in the step's precision."""
+    tables = ("coefficient", "column", "term_group", "row_order", "product_parent", "product_factor",
+              "weighted_group", "weighted_column", "sum_member", "long_end", "weights", "step_tile")
+    return {"scalar": scalar, "coefficient_type": scalar, "column_type": table["column_type"], "size": "size_t",
+            "uintptr": "uintptr_t", "n_moments": f"{name.upper()}_N_MOMENTS", "unroll": f"{name.upper()}_UNROLL_",
+            "compound": True, **{t: f"{name}_{t}_" for t in tables}}
