@@ -45,15 +45,14 @@ moments: [x, y, x*y, x^2, y^2]
 """
 # tests/data/linear_chain.yaml, a linear chain with an additive input: few (input monomial, value) pairs against
 # many weighted terms, so that step and step_batch compute the weighted values w[g] * v[c] once. Small, its
-# table is unrolled and step_batch runs step per trajectory (C: over tiles of trajectories side by side, C++:
-# trajectory by trajectory) ("linear"); "linear-sweeps" keeps the unrolled step but sweeps over blocks in
-# step_batch (c_table.PER_TRAJECTORY_MOMENTS, TILE_SCRATCH: the path of bases too large for a tile);
-# "linear-loops" keeps the step's loops (UNROLL_BELOW; C: the tiles of a large table); "linear-terms" also
+# table is unrolled and step_batch runs step over tiles of trajectories side by side ("linear"); "linear-sweeps"
+# keeps the unrolled step but sweeps over blocks in step_batch (TILE_SCRATCH: the path of bases too large for
+# a tile); "linear-loops" keeps the step's loops (UNROLL_BELOW: the tiles of a large table); "linear-terms" also
 # forbids weighted values, shared sums, tiles and the batch's value rows (VALUES_ON_STACK, RICH_SCRATCH): the
 # paths of the largest bases.
 LOOPS = {"UNROLL_BELOW": -1}
 BLOCKS = {"TILE_SCRATCH": 0}
-PATCHES = {"linear-sweeps": dict(BLOCKS, PER_TRAJECTORY_MOMENTS=0), "linear-loops": LOOPS,
+PATCHES = {"linear-sweeps": BLOCKS, "linear-loops": LOOPS,
            "linear-terms": dict(LOOPS, **BLOCKS, VALUES_ON_STACK=0, RICH_SCRATCH=0)}
 CASES = [next(p for p in SPECS if p.stem == "dubins"), DATA / "unicycle_inputs.yaml",
          DATA / "edge_constant_updates.yaml", "angles", "angles-central", "linear", "linear-sweeps", "linear-loops",
@@ -106,11 +105,10 @@ def check_text(case, language, directory, table=True):
         weighted_values = ("linear_weighted_column_" if language == "c" else "kWeightedColumn") in text
         assert weighted_values == (case.path.stem != "linear-terms")
         assert ("_UNROLL_" in text) == (case.path.stem in ("linear", "linear-sweeps"))
-        if language == "c":    # C's blocks only where a tile does not fit
-            assert ("linear_batch_row_" in text) == (case.path.stem in ("linear-sweeps", "linear-terms"))
-            assert ("linear_step_tile_" in text) == (case.path.stem in ("linear", "linear-loops"))
-        else:
-            assert "kBatchRow" in text or case.path.stem == "linear"
+        # the blocks only where a tile does not fit, in C and C++ alike
+        batch_rows, tile = ("linear_batch_row_", "linear_step_tile_") if language == "c" else ("kBatchRow", "step_tile_")
+        assert (batch_rows in text) == (case.path.stem in ("linear-sweeps", "linear-terms"))
+        assert (tile in text) == (case.path.stem in ("linear", "linear-loops"))
 
 
 SIMD_FLAGS = ("-O2", "-fopenmp-simd")

@@ -103,6 +103,8 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CppPrinter()   # the C++ header is generic over the scalar type: options.precision is not read
     data = c_family.context(system, printer, "Scalar", printer.function_name, options, CppStepProgramPrinter())
     data["uses_trig_in_step"] = bool(data["atoms"])
+    if data["table"]:
+        data["tile_spelling"] = tile_spelling(system.name, data["table"])
     data.update(c_parameters.parameter_data(system, CppProgramPrinter(), "Scalar"))
     data["coeffs_param"] = "const coeffs<Scalar> *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""
@@ -111,3 +113,18 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
                      for _, value in program.assignments)
     data["program_functions"] = PROGRAM_FUNCTIONS + (("log1p",) if uses_log1p else ())
     return data
+
+
+def tile_spelling(name: str, table: dict) -> dict:
+    """How the shared tiled step_batch (shared/c_table_tile.jinja) spells C++: the tables are constexpr arrays
+    of namespace detail (coefficients doubles, converted per term), step_tile and weights templates there,
+    and a Scalar needs no compound assignment."""
+    tables = {"coefficient": "kCoefficient", "column": "kColumn", "term_group": "kTermGroup", "row_order": "kRowOrder",
+              "product_parent": "kProductParent", "product_factor": "kProductFactor",
+              "weighted_group": "kWeightedGroup", "weighted_column": "kWeightedColumn", "sum_member": "kSumMember",
+              "long_end": "kLongEnd"}
+    return {"scalar": "Scalar", "coefficient_type": "double",
+            "column_type": ("std::" if table["packing"] else "") + table["column_type"], "size": "std::size_t",
+            "uintptr": "std::uintptr_t", "n_moments": "kNumMoments", "unroll": f"{name.upper()}_TREERINGC_UNROLL_",
+            "compound": False, "weights": "detail::weights<Scalar>", "step_tile": "detail::step_tile_<Scalar>",
+            **tables}

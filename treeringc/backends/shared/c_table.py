@@ -55,13 +55,8 @@ RICH_SCRATCH = BATCH_SCRATCH
 # the code, as fast as straight-line code or nearly, and still compile in about a second (bench_c_table.py);
 # larger tables keep their loops, the point of the table step
 UNROLL_BELOW = 2000
-# ... and an unrolled step of at most this many moments serves step_batch trajectory by trajectory, in tiles of
-# PER_TRAJECTORY_TILE trajectories gathered a cache line of each column at a time (bench/bench_batch.py: one
-# trajectory at a time, the strided gathers made the car's batch 4x slower than one-trajectory propagate)
-PER_TRAJECTORY_MOMENTS = 32
-PER_TRAJECTORY_TILE = 8
-# C's step_batch runs step itself over tiles of TILE trajectories side by side (each value and weight a row of
-# TILE lanes, v[value * TILE + q]): the same tables, units and order of sums as step, every table entry read
+# step_batch (C and C++: shared/c_table_tile.jinja) runs step itself over tiles of TILE trajectories side by
+# side (each value and weight a row of TILE lanes, v[value * TILE + q]): the same tables, units and order of sums as step, every table entry read
 # once per tile and each term a multiply-add across the lanes (vector instructions), while the tile's values,
 # weights and outputs stay within TILE_SCRATCH scalars of stack (512 KiB of doubles: the order-8 car's 1846
 # moments fit); larger systems keep the blocks of trajectories. TILE = 8: a tile reads and writes a whole cache
@@ -359,12 +354,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "first_weighted": len(products),
         "first_sum": len(products) + len(pairs),
         "sum_classes": _sum_classes(sums) if rich else [],
-        # a tiny system's unrolled step is about straight-line code: step_batch then runs it trajectory by
-        # trajectory, as the straight-line step_batch does (bench_c_table.py: at 20 moments the sweeps over
-        # blocks cost 2-2.5x the straight-line batch and this 1.3-1.9x; at 59 and more the sweeps win)
-        "per_trajectory": unrolled and system.n_moments <= PER_TRAJECTORY_MOMENTS,
-        "tile": PER_TRAJECTORY_TILE,
-        # C: step over tiles of TILE trajectories, while a tile's values and weights fit TILE_SCRATCH (else 0)
+        # step over tiles of TILE trajectories, while a tile's values and weights fit TILE_SCRATCH (else 0)
         "tile_step": TILE if (n_values + (len(groups) if weighted else 0) + system.n_moments) * TILE <= TILE_SCRATCH
         else 0,
         "tile_unrolled": unrolled and table_size <= TILE_UNROLL_BELOW,
