@@ -18,7 +18,8 @@ from treeringc.algebra.dependence import infer_dependence
 from treeringc.algebra.lift import lift
 from treeringc.laws.moment_values import disturbance_moments
 from treeringc.frontend.spec import load_spec
-from treeringc.algebra.treering import _Powers, complete
+from treeringc.algebra.expansion import _Packing, _Powers
+from treeringc.algebra.treering import complete
 
 
 def naive_c(spec_path: str, prefix: str = "naive") -> Tuple[str, str, List[Tuple[str, float]]]:
@@ -30,7 +31,8 @@ def naive_c(spec_path: str, prefix: str = "naive") -> Tuple[str, str, List[Tuple
     completion = complete(lifted, dependence, values, spec.form)
     n_vars, n_dist, n_inputs = len(lifted.variables), len(lifted.disturbance_atoms), len(lifted.input_atoms)
     index = {e: i for i, e in enumerate(completion.basis)}
-    powers = _Powers(lifted.ring, lifted.updates)
+    packing = _Packing.for_expansion(lifted.ring.ngens, (lifted.updates,), max(map(sum, completion.basis)))
+    powers = _Powers(lifted.updates, packing)
     u = [sympy.Symbol(f"u[{i}]") for i in range(len(spec.inputs))]
     input_atoms = []
     for atom in lifted.input_atoms:
@@ -55,12 +57,14 @@ def naive_c(spec_path: str, prefix: str = "naive") -> Tuple[str, str, List[Tuple
     lines = []
     for k, alpha in enumerate(completion.basis):
         terms = []
-        for monomial, coefficient in powers(alpha).items():
+        denominator = powers.denominator(alpha)     # the expansion's integers are D * f^alpha
+        for packed, coefficient in powers(alpha).items():
+            monomial = packing.unpack(packed)
             w = monomial[n_vars:n_vars + n_dist]
             state = monomial[:n_vars]
             if any(w) and not values.value(w):
                 continue        # a vanishing disturbance moment: its state factor need not be in the basis
-            term = sympy.Rational(int(coefficient.numerator), int(coefficient.denominator))
+            term = sympy.Rational(coefficient, denominator)
             if any(w):
                 term *= disturbance(w)
             for atom, e in zip(input_atoms, monomial[n_vars + n_dist:n_vars + n_dist + n_inputs]):

@@ -7,8 +7,6 @@ yet in the basis joins it; the search ends when nothing new appears or a budget 
 """
 from __future__ import annotations
 
-import array
-import math
 import sys
 import time
 from dataclasses import dataclass
@@ -19,14 +17,13 @@ import sympy
 from mpmath import libmp
 
 from .closure import growth_witness
+from .expansion import CANCELLATION, _Folder, _Packing, _Powers, _ShapePowers  # noqa: F401 - CANCELLATION re-exported
 from .dependence import Dependence
 from ..errors import NoClosureError, SpecError
 from .lift import LiftedSystem
 from ..laws.moment_values import DisturbanceMoments
 from ..options import Budget  # noqa: F401 - re-exported
 
-# A folded coefficient smaller than this fraction of the magnitudes that produced it is a cancellation to 0.
-CANCELLATION = mpmath.mpf(10) ** -35
 
 # A test hook, None in use: called as before_each_moment(system, position) before the update of each moment is
 # expanded, so that a test can block inside TreeRing and signal a process sure to be mid-completion (a sleep
@@ -67,135 +64,6 @@ def _graded(exponents: Tuple[int, ...]):
     return (sum(exponents), tuple(-e for e in exponents))
 
 
-class _Packing:
-    """Exponent tuples as one integer: exponent k in bytes [k*size, (k+1)*size) in the machine's order, so that a
-    monomial product is an integer addition (no tuple built, one small hash) and no field carries into the next.
-
-    The field size holds every exponent that a product expands (`for_expansion`): an expanded moment has
-    degree at most `degree`, so an exponent of f^alpha is at most degree * (the largest exponent of any update).
-    Whole bytes of a machine type, so that packing and unpacking are array conversions, not loops."""
-
-    CODES = {1: "B", 2: "H", 4: "I", 8: "Q"}
-
-    def __init__(self, n_generators: int, size: int):
-        self.n, self.size, self.code = n_generators, size, self.CODES[size]
-        self.length = n_generators * size
-
-    @classmethod
-    def for_expansion(cls, n_generators: int, update_sets, degree: int) -> "_Packing":
-        largest = max((e for updates in update_sets for update in updates for monomial in update.keys()
-                       for e in monomial), default=1)
-        bits = (max(degree, 1) * max(largest, 1)).bit_length()
-        size = next((size for size in cls.CODES if 8 * size > bits), None)
-        if size is None:
-            raise ValueError(f"exponents up to {degree * largest} cannot be expanded")
-        return cls(n_generators, size)
-
-    def pack(self, exponents: Tuple[int, ...]) -> int:
-        return int.from_bytes(array.array(self.code, exponents).tobytes(), sys.byteorder)
-
-    def mask(self, fields) -> int:
-        """The packed integer whose `fields` are all ones (the others 0): packed & mask keeps those fields."""
-        keep = set(fields)
-        ones = (1 << (8 * self.size)) - 1
-        return self.pack(tuple(ones if k in keep else 0 for k in range(self.n)))
-
-    def unpack(self, packed: int) -> Tuple[int, ...]:
-        return tuple(memoryview(packed.to_bytes(self.length, sys.byteorder)).cast(self.code))
-
-
-class _Powers:
-    """f^alpha, memoised: f^alpha = f^(alpha - e_i) * f_i, with i the last variable in alpha.
-
-    Each update is kept as an integer polynomial g_i = D_i * f_i (a plain dict, packed exponents -> int, see
-    _Packing), so the inner loop adds and multiplies Python ints instead of building tuples and rationals;
-    `denominator(alpha)` is prod D_i^alpha_i. The products visit monomials in the same order as
-    `PolyElement.__mul__`, so sums downstream are unchanged.
-    """
-
-    def __init__(self, updates, packing: _Packing, check: Callable[[], None] = lambda: None):
-        self.check = check    # called after every multiplication: one moment's expansion can be huge
-        self.denominators = []
-        self.updates = []
-        for update in updates:
-            scale = 1
-            for coefficient in update.values():
-                scale = scale * int(coefficient.denominator) // math.gcd(scale, int(coefficient.denominator))
-            self.denominators.append(scale)
-            self.updates.append([(packing.pack(monomial), int(c.numerator) * (scale // int(c.denominator)))
-                                 for monomial, c in update.items()])
-        self.cache = {tuple(0 for _ in updates): {0: 1}}
-
-    def denominator(self, alpha: Tuple[int, ...]) -> int:
-        result = 1
-        for scale, e in zip(self.denominators, alpha):
-            if e and scale != 1:
-                result *= scale ** e
-        return result
-
-    def __call__(self, alpha: Tuple[int, ...]) -> Dict[int, int]:
-        chain = []
-        current = alpha
-        while current not in self.cache:
-            i = max(k for k, e in enumerate(current) if e)
-            chain.append(i)
-            current = current[:i] + (current[i] - 1,) + current[i + 1:]
-        value = self.cache[current]
-        for i in reversed(chain):
-            current = current[:i] + (current[i] + 1,) + current[i + 1:]
-            value = self._multiply(value, self.updates[i])
-            self.cache[current] = value
-            self.check()
-        return value
-
-    @staticmethod
-    def _multiply(left: Dict[int, int], right) -> Dict[int, int]:
-        product: Dict[int, int] = {}
-        get = product.get
-        for exp1, v1 in left.items():
-            for exp2, v2 in right:
-                exp = exp1 + exp2
-                product[exp] = get(exp, 0) + v1 * v2
-        for exp in [exp for exp, v in product.items() if not v]:
-            del product[exp]
-        return product
-
-
-class _Folder:
-    """Folds exact rational coefficients, disturbance moments and constants into one high-precision number.
-
-    Works on mpmath's raw (sign, mantissa, exponent, bitcount) tuples with exactly the operations, precision
-    and rounding that mpf arithmetic would use, so every folded coefficient is bit for bit the same as
-    `mpf(p) / q * d * c**e`; products are cached because few distinct (coefficient, moment) pairs recur.
-    """
-
-    def __init__(self, constants):
-        self.prec, self.rounding = mpmath.mp._prec_rounding   # what the mpf operators read, e.g. [169, 'n']
-        self.constants = [c._mpf_ for c in constants]
-        self.cancellation = CANCELLATION._mpf_
-        self.cache: Dict[tuple, tuple] = {}
-
-    def product(self, numerator: int, denominator: int, disturbance, constant_powers) -> tuple:
-        key = (numerator, denominator, disturbance, constant_powers)
-        found = self.cache.get(key)
-        if found is None:
-            prec, rnd = self.prec, self.rounding
-            g = math.gcd(numerator, denominator)
-            p, q = numerator // g, denominator // g
-            value = libmp.mpf_div(libmp.mpf_pos(libmp.from_int(p), prec, rnd), libmp.from_int(q), prec, rnd)
-            value = libmp.mpf_mul(value, disturbance, prec, rnd)
-            for k, e in enumerate(constant_powers):
-                if e:
-                    value = libmp.mpf_mul(value, libmp.mpf_pow_int(self.constants[k], e, prec, rnd), prec, rnd)
-            found = self.cache[key] = (value, libmp.mpf_abs(value, prec, rnd))
-        return found
-
-    def significant(self, value, magnitude) -> bool:
-        """|value| > magnitude * CANCELLATION: otherwise the sum cancelled to (numerically) zero."""
-        prec, rnd = self.prec, self.rounding
-        return libmp.mpf_gt(libmp.mpf_abs(value, prec, rnd), libmp.mpf_mul(magnitude, self.cancellation, prec, rnd))
-
-
 @dataclass(frozen=True)
 class Shape:
     """What `complete` expands, and how a ring monomial maps to a moment product.
@@ -232,23 +100,6 @@ def raw_shape(system: LiftedSystem) -> Shape:
         constants = tuple(mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms)
     constant_end = len(system.variables) + len(system.disturbance_atoms) + len(system.input_atoms) + len(constants)
     return Shape(system.ring, system.updates, constants, constant_end)
-
-
-class _ShapePowers:
-    """Moments of order 1 expand `mean_updates`, every other one `updates` (the central form)."""
-
-    def __init__(self, shape: Shape, packing: _Packing, check: Callable[[], None]):
-        self.general = _Powers(shape.updates, packing, check)
-        self.means = _Powers(shape.mean_updates, packing, check)
-
-    def _pick(self, alpha):
-        return self.means if sum(alpha) == 1 else self.general
-
-    def denominator(self, alpha):
-        return self._pick(alpha).denominator(alpha)
-
-    def __call__(self, alpha):
-        return self._pick(alpha)(alpha)
 
 
 def requested_basis(system: LiftedSystem) -> Tuple[List[Tuple[int, ...]], Dict[Tuple[int, ...], int], List[int]]:
