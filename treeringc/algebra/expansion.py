@@ -31,19 +31,21 @@ class _Packing:
 
     CODES = {1: "B", 2: "H", 4: "I", 8: "Q"}
 
-    def __init__(self, n_generators: int, size: int):
+    def __init__(self, n_generators: int, size: int, largest: int = 1):
         self.n, self.size, self.code = n_generators, size, self.CODES[size]
         self.length = n_generators * size
+        # the highest degree of a moment whose expansion the fields hold
+        self.max_degree = ((1 << (8 * size)) - 1) // max(largest, 1)
 
     @classmethod
     def for_expansion(cls, n_generators: int, update_sets, degree: int) -> "_Packing":
+        """Fields for the expansion of moments up to `degree`, at most 8 bytes each (then `max_degree` is
+        the limit, far above any expansion that fits in memory)."""
         largest = max((e for updates in update_sets for update in updates for monomial in update.keys()
                        for e in monomial), default=1)
         bits = (max(degree, 1) * max(largest, 1)).bit_length()
-        size = next((size for size in cls.CODES if 8 * size > bits), None)
-        if size is None:
-            raise ValueError(f"exponents up to {degree * largest} cannot be expanded")
-        return cls(n_generators, size)
+        size = next((size for size in cls.CODES if 8 * size > bits), max(cls.CODES))
+        return cls(n_generators, size, largest)
 
     def pack(self, exponents: Tuple[int, ...]) -> int:
         return int.from_bytes(array.array(self.code, exponents).tobytes(), sys.byteorder)

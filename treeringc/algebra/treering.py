@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Dict, List, Optional, Tuple
 
 import mpmath
@@ -169,6 +169,8 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     # _check_budget stops before any moment above max_degree is expanded (the requested ones excepted)
     update_sets = (shape.updates,) if shape.mean_updates is None else (shape.updates, shape.mean_updates)
     packing = _Packing.for_expansion(shape.ring.ngens, update_sets, max(degree, budget.max_degree))
+    if budget.max_degree > packing.max_degree:     # an absurd --max-degree: stop where the fields end
+        budget = replace(budget, max_degree=packing.max_degree)
     if shape.mean_updates is None:
         powers = _Powers(shape.updates, packing, check_time)
     else:
