@@ -41,8 +41,8 @@ class _Packing:
     def for_expansion(cls, n_generators: int, update_sets, degree: int) -> "_Packing":
         """Fields for the expansion of moments up to `degree`, at most 8 bytes each (then `max_degree` is
         the limit, far above any expansion that fits in memory)."""
-        largest = max((e for updates in update_sets for update in updates for monomial in update.keys()
-                       for e in monomial), default=1)
+        largest = max((max(monomial, default=0) for updates in update_sets for update in updates
+                       for monomial in update.keys()), default=1)
         bits = (max(degree, 1) * max(largest, 1)).bit_length()
         size = next((size for size in cls.CODES if 8 * size > bits), max(cls.CODES))
         return cls(n_generators, size, largest)
