@@ -113,8 +113,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     data = c_family.context(system, printer, scalar, printer.function_name, options,
                             CStepProgramPrinter(options.precision))
     data["header_name"] = f"{system.name}.h"
-    if data["table"]:
-        data["tile_spelling"] = tile_spelling(system.name, scalar, data["table"])
+    data["tile_spelling"] = tile_spelling(system.name, scalar, data["table"]) if data["table"] else None
     data.update(c_parameters.parameter_data(system, CProgramPrinter(), "long double"))
     data["coeffs_param"] = f"const {system.name}_coeffs *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""

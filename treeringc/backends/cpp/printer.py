@@ -103,8 +103,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CppPrinter()   # the C++ header is generic over the scalar type: options.precision is not read
     data = c_family.context(system, printer, "Scalar", printer.function_name, options, CppStepProgramPrinter())
     data["uses_trig_in_step"] = bool(data["atoms"])
-    if data["table"]:
-        data["tile_spelling"] = tile_spelling(system.name, data["table"])
+    data["tile_spelling"] = tile_spelling(system.name, data["table"]) if data["table"] else None
     data.update(c_parameters.parameter_data(system, CppProgramPrinter(), "Scalar"))
     data["coeffs_param"] = "const coeffs<Scalar> *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""
