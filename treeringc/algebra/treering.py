@@ -7,10 +7,9 @@ yet in the basis joins it; the search ends when nothing new appears or a budget 
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Dict, List, Optional, Tuple
 
 import mpmath
@@ -18,14 +17,13 @@ import sympy
 from mpmath import libmp
 
 from .closure import growth_witness
+from .expansion import CANCELLATION, _Folder, _Packing, _Powers, _ShapePowers  # noqa: F401 - CANCELLATION re-exported
 from .dependence import Dependence
 from ..errors import NoClosureError, SpecError
 from .lift import LiftedSystem
 from ..laws.moment_values import DisturbanceMoments
 from ..options import Budget  # noqa: F401 - re-exported
 
-# A folded coefficient smaller than this fraction of the magnitudes that produced it is a cancellation to 0.
-CANCELLATION = mpmath.mpf(10) ** -35
 
 # A test hook, None in use: called as before_each_moment(system, position) before the update of each moment is
 # expanded, so that a test can block inside TreeRing and signal a process sure to be mid-completion (a sleep
@@ -66,98 +64,6 @@ def _graded(exponents: Tuple[int, ...]):
     return (sum(exponents), tuple(-e for e in exponents))
 
 
-class _Powers:
-    """f^alpha, memoised: f^alpha = f^(alpha - e_i) * f_i, with i the last variable in alpha.
-
-    Each update is kept as an integer polynomial g_i = D_i * f_i (a plain dict, exponent tuple -> int), so the
-    inner loop multiplies Python ints instead of rationals; `denominator(alpha)` is prod D_i^alpha_i. The
-    products visit monomials in the same order as `PolyElement.__mul__`, so sums downstream are unchanged.
-    """
-
-    def __init__(self, ring, updates, check: Callable[[], None] = lambda: None):
-        self.check = check    # called after every multiplication: one moment's expansion can be huge
-        self.monomial_mul = ring.monomial_mul
-        self.denominators = []
-        self.updates = []
-        for update in updates:
-            scale = 1
-            for coefficient in update.values():
-                scale = scale * int(coefficient.denominator) // math.gcd(scale, int(coefficient.denominator))
-            self.denominators.append(scale)
-            self.updates.append([(monomial, int(c.numerator) * (scale // int(c.denominator)))
-                                 for monomial, c in update.items()])
-        self.cache = {tuple(0 for _ in updates): {ring.zero_monom: 1}}
-
-    def denominator(self, alpha: Tuple[int, ...]) -> int:
-        result = 1
-        for scale, e in zip(self.denominators, alpha):
-            if e and scale != 1:
-                result *= scale ** e
-        return result
-
-    def __call__(self, alpha: Tuple[int, ...]) -> Dict[tuple, int]:
-        chain = []
-        current = alpha
-        while current not in self.cache:
-            i = max(k for k, e in enumerate(current) if e)
-            chain.append(i)
-            current = current[:i] + (current[i] - 1,) + current[i + 1:]
-        value = self.cache[current]
-        for i in reversed(chain):
-            current = current[:i] + (current[i] + 1,) + current[i + 1:]
-            value = self._multiply(value, self.updates[i])
-            self.cache[current] = value
-            self.check()
-        return value
-
-    def _multiply(self, left: Dict[tuple, int], right) -> Dict[tuple, int]:
-        product: Dict[tuple, int] = {}
-        get = product.get
-        monomial_mul = self.monomial_mul
-        for exp1, v1 in left.items():
-            for exp2, v2 in right:
-                exp = monomial_mul(exp1, exp2)
-                product[exp] = get(exp, 0) + v1 * v2
-        for exp in [exp for exp, v in product.items() if not v]:
-            del product[exp]
-        return product
-
-
-class _Folder:
-    """Folds exact rational coefficients, disturbance moments and constants into one high-precision number.
-
-    Works on mpmath's raw (sign, mantissa, exponent, bitcount) tuples with exactly the operations, precision
-    and rounding that mpf arithmetic would use, so every folded coefficient is bit for bit the same as
-    `mpf(p) / q * d * c**e`; products are cached because few distinct (coefficient, moment) pairs recur.
-    """
-
-    def __init__(self, constants):
-        self.prec, self.rounding = mpmath.mp._prec_rounding   # what the mpf operators read, e.g. [169, 'n']
-        self.constants = [c._mpf_ for c in constants]
-        self.cancellation = CANCELLATION._mpf_
-        self.cache: Dict[tuple, tuple] = {}
-
-    def product(self, numerator: int, denominator: int, disturbance, constant_powers) -> tuple:
-        key = (numerator, denominator, disturbance, constant_powers)
-        found = self.cache.get(key)
-        if found is None:
-            prec, rnd = self.prec, self.rounding
-            g = math.gcd(numerator, denominator)
-            p, q = numerator // g, denominator // g
-            value = libmp.mpf_div(libmp.mpf_pos(libmp.from_int(p), prec, rnd), libmp.from_int(q), prec, rnd)
-            value = libmp.mpf_mul(value, disturbance, prec, rnd)
-            for k, e in enumerate(constant_powers):
-                if e:
-                    value = libmp.mpf_mul(value, libmp.mpf_pow_int(self.constants[k], e, prec, rnd), prec, rnd)
-            found = self.cache[key] = (value, libmp.mpf_abs(value, prec, rnd))
-        return found
-
-    def significant(self, value, magnitude) -> bool:
-        """|value| > magnitude * CANCELLATION: otherwise the sum cancelled to (numerically) zero."""
-        prec, rnd = self.prec, self.rounding
-        return libmp.mpf_gt(libmp.mpf_abs(value, prec, rnd), libmp.mpf_mul(magnitude, self.cancellation, prec, rnd))
-
-
 @dataclass(frozen=True)
 class Shape:
     """What `complete` expands, and how a ring monomial maps to a moment product.
@@ -185,6 +91,8 @@ class Shape:
     # an approximate closure (algebra/approximate.ClosureRule): a term's factors -> the kept products replacing
     # them (None: unchanged)
     approximate: Optional[Callable[[tuple], Optional[list]]] = None
+    # `factors` reads only the states and the generators from this one on (None: every generator)
+    factors_from: Optional[int] = None
 
 
 def raw_shape(system: LiftedSystem) -> Shape:
@@ -192,23 +100,6 @@ def raw_shape(system: LiftedSystem) -> Shape:
         constants = tuple(mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms)
     constant_end = len(system.variables) + len(system.disturbance_atoms) + len(system.input_atoms) + len(constants)
     return Shape(system.ring, system.updates, constants, constant_end)
-
-
-class _ShapePowers:
-    """Moments of order 1 expand `mean_updates`, every other one `updates` (the central form)."""
-
-    def __init__(self, shape: Shape, check: Callable[[], None]):
-        self.general = _Powers(shape.ring, shape.updates, check)
-        self.means = _Powers(shape.ring, shape.mean_updates, check)
-
-    def _pick(self, alpha):
-        return self.means if sum(alpha) == 1 else self.general
-
-    def denominator(self, alpha):
-        return self._pick(alpha).denominator(alpha)
-
-    def __call__(self, alpha):
-        return self._pick(alpha)(alpha)
 
 
 def requested_basis(system: LiftedSystem) -> Tuple[List[Tuple[int, ...]], Dict[Tuple[int, ...], int], List[int]]:
@@ -254,10 +145,6 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 f"within {budget.max_seconds:g} seconds", "raise the limit with --max-seconds, or lower the "
                 "degree of the model (the update is raised to the moment's powers and expanded)")
 
-    if shape.mean_updates is None:
-        powers = _Powers(shape.ring, shape.updates, check_time)
-    else:
-        powers = _ShapePowers(shape, check_time)
     factor_cache: Dict[Tuple[int, ...], Tuple[Tuple[int, ...], ...]] = {}
     zero = tuple(0 for _ in range(n_vars))
 
@@ -279,11 +166,71 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
                 basis.append(exponents)
                 parents.append(index[request.exponents])
     degree = max((sum(b) for b in basis), default=0)
+    # _check_budget stops before any moment above max_degree is expanded (the requested ones excepted)
+    update_sets = (shape.updates,) if shape.mean_updates is None else (shape.updates, shape.mean_updates)
+    packing = _Packing.for_expansion(shape.ring.ngens, update_sets, max(degree, budget.max_degree))
+    if budget.max_degree > packing.max_degree:     # an absurd --max-degree: stop where the fields end
+        budget = replace(budget, max_degree=packing.max_degree)
+    if shape.mean_updates is None:
+        powers = _Powers(shape.updates, packing, check_time)
+    else:
+        powers = _ShapePowers(shape, packing, check_time)
     updates: List[Tuple[Term, ...]] = []
     used_disturbance: Dict[Tuple[int, ...], mpmath.mpf] = {}
     factor_indices: Dict[tuple, Tuple[int, ...]] = {}                # factor key -> sorted basis indices
-    raw_disturbance: Dict[Tuple[int, ...], Optional[tuple]] = {}   # None: the moment is 0
     derived: Dict[Tuple[int, ...], int] = {}     # derived moment -> j; its factor index is -1 - j until the end
+    # What a ring monomial contributes, from four parts of it that recur far more often than whole monomials:
+    # each part is the packed monomial under a mask (one integer AND), its meaning memoised on that integer.
+    n_gens = shape.ring.ngens
+    dist_mask = packing.mask(range(state_end, dist_end))
+    if key_factors is None:
+        factor_fields = range(state_end)
+    elif shape.factors_from is None:
+        factor_fields = range(n_gens)
+    else:
+        factor_fields = list(range(state_end)) + list(range(shape.factors_from, n_gens))
+    factor_mask = packing.mask(factor_fields)
+    runtime_fields = range(runtime_start, runtime_start + len(runtime_slots))
+    atom_mask = packing.mask(list(range(dist_end, input_end)) + list(range(constant_end, atom_end or n_gens))
+                             + list(runtime_fields))
+    constant_mask = packing.mask(range(input_end, constant_end))
+    disturbance_parts: Dict[int, tuple] = {}       # (folded moment or None: the moment is 0, run-time moments)
+    factor_parts: Dict[int, Optional[tuple]] = {}  # the moment factors; None: a structural zero
+    atom_parts: Dict[int, tuple] = {}              # (atoms, run-time moments of the runtime slots)
+    constant_parts: Dict[int, tuple] = {}
+    runtime_sums: Dict[tuple, tuple] = {}
+
+    def disturbance_part(key: int) -> tuple:
+        w = packing.unpack(key)[state_end:dist_end]
+        if parametric:
+            value, runtime = moments.split_value(w)
+            if value and not runtime:
+                used_disturbance[w] = value
+        else:
+            value, runtime = used_disturbance.setdefault(w, moments.value(w)), ()
+        found = disturbance_parts[key] = (value._mpf_ if value else None, runtime)
+        return found
+
+    def factor_part(key: int) -> Optional[tuple]:
+        monomial = packing.unpack(key)      # key_factors reads only the fields the mask keeps
+        found = factor_parts[key] = (factors_of(monomial[:state_end]) if key_factors is None
+                                     else key_factors(monomial))
+        return found
+
+    def atom_part(key: int) -> tuple:
+        monomial = packing.unpack(key)
+        extra = tuple(r for k, r in enumerate(runtime_slots) for _ in range(monomial[runtime_start + k]))
+        found = atom_parts[key] = (monomial[dist_end:input_end] + monomial[constant_end:atom_end], extra)
+        return found
+
+    def constant_part(key: int) -> tuple:
+        found = constant_parts[key] = packing.unpack(key)[input_end:constant_end]
+        return found
+
+    def runtime_sum(runtime: tuple, extra: tuple) -> tuple:
+        found = runtime_sums[runtime, extra] = tuple(sorted(runtime + extra))
+        return found
+
     with mpmath.workdps(50):
         folder = _Folder(constants)
         prec, rnd = folder.prec, folder.rounding
@@ -295,34 +242,28 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             alpha = basis[position]
             denominator = powers.denominator(alpha)
             folded: Dict[tuple, List[tuple]] = {}
-            for count, (monomial, coefficient) in enumerate(powers(alpha).items()):
+            for count, (packed, coefficient) in enumerate(powers(alpha).items()):
                 if count % 1024 == 1023:
                     check_time()
-                w = monomial[state_end:dist_end]
-                if w in raw_disturbance:
-                    d, runtime = raw_disturbance[w]
-                else:
-                    if parametric:
-                        value, runtime = moments.split_value(w)
-                        if value and not runtime:
-                            used_disturbance[w] = value
-                    else:
-                        value, runtime = used_disturbance.setdefault(w, moments.value(w)), ()
-                    d, _ = raw_disturbance[w] = (value._mpf_ if value else None, runtime)
+                key = packed & dist_mask
+                d, runtime = disturbance_parts.get(key) or disturbance_part(key)
                 if d is None:
                     continue
-                if key_factors is None:
-                    fs = factors_of(monomial[:state_end])
-                else:
-                    fs = key_factors(monomial)
-                    if fs is None:
-                        continue
-                atoms = monomial[dist_end:input_end] + monomial[constant_end:atom_end]
-                if runtime_slots:
-                    extra = tuple(r for k, r in enumerate(runtime_slots) for _ in range(monomial[runtime_start + k]))
-                    if extra:
-                        runtime = tuple(sorted(runtime + extra))
-                value, magnitude = folder.product(coefficient, denominator, d, monomial[input_end:constant_end])
+                key = packed & factor_mask
+                fs = factor_parts.get(key, False)
+                if fs is False:
+                    fs = factor_part(key)
+                if fs is None:
+                    continue
+                key = packed & atom_mask
+                atoms, extra = atom_parts.get(key) or atom_part(key)
+                if extra:
+                    runtime = runtime_sums.get((runtime, extra)) or runtime_sum(runtime, extra)
+                key = packed & constant_mask
+                constant_powers = constant_parts.get(key)
+                if constant_powers is None:
+                    constant_powers = constant_part(key)
+                value, magnitude = folder.product(coefficient, denominator, d, constant_powers)
                 items = (((atoms, fs, runtime), value, magnitude),)
                 if approximate is not None:
                     items = _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, folder)
