@@ -301,6 +301,15 @@ double bound4(double mean, double var, double third, double fourth, int method)
 {
     return tiny4_chance_bound4(mean, var, third, fourth, method);
 }
+
+int many(const double *params, const double *m, size_t n, const double *args, int method, double *out)
+{
+    tiny4_coeffs c;
+    int code = tiny4_prepare(params, &c);
+    if (code) return code;
+    tiny4_risk_many_blob(&c, m, n, args, method, out);
+    return 0;
+}
 """, "cpp": """#include "tiny4.hpp"
 extern "C" int wrap(const double *params, const double *m, const double *args, double *out)
 {
@@ -318,15 +327,24 @@ extern "C" double bound4(double mean, double var, double third, double fourth, i
 {
     return tiny4::chance_bound4(mean, var, third, fourth, method);
 }
+
+extern "C" int many(const double *params, const double *m, std::size_t n, const double *args, int method, double *out)
+{
+    tiny4::coeffs<double> c;
+    int code = tiny4::prepare(params, &c);
+    if (code) return code;
+    tiny4::risk_many_blob(&c, m, n, args, method, out);
+    return 0;
+}
 """}
 FLAGS = {"c": ("gcc", "-std=c99"), "cpp": ("g++", "-std=c++17")}
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("g++") is None, reason="needs gcc and g++")
 @pytest.mark.parametrize("central", COORDINATES)
-def test_c_and_cpp_equal_numpy(tmp_path, tiny, central):
+def _libraries(tmp_path, central):
+    """The C and C++ wrappers of the tiny system's module, compiled (shared by content)."""
     system = system_of(DISCRETE, Options(central=central))
-    module = tiny[central]
     for generated in render(system, "c") + render(system, "cpp"):
         (tmp_path / generated.name).write_text(generated.content)
     libraries = {}
@@ -337,6 +355,47 @@ def test_c_and_cpp_equal_numpy(tmp_path, tiny, central):
         compile_cached([compiler, standard, "-Wall", "-Wextra", "-Werror", "-pedantic", "-shared", "-fPIC", "-O1",
                         *map(str, sources), "-o", str(library)])
         libraries[language] = ctypes.CDLL(str(library))
+    return libraries
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("g++") is None, reason="needs gcc and g++")
+@pytest.mark.parametrize("central", COORDINATES)
+def test_risk_many_equals_one_call_per_argument_set(tmp_path, tiny, central):
+    """NAME_risk_many_C forms the moment combinations once for many argument sets: the same arithmetic as one
+    NAME_risk_C call per set (so equal to rounding), for every method, an unknown one (NaN) included; and both
+    equal numpy's bound to 1e-12."""
+    module = tiny[central]
+    doubles = ctypes.POINTER(ctypes.c_double)
+    params = {"k": K}
+    trajectory = module.propagate(module.initial_moments(params=params), STEPS, params=params)
+    rng = np.random.default_rng(11)
+    for language, lib in _libraries(tmp_path, central).items():
+        lib.many.argtypes = [doubles, doubles, ctypes.c_size_t, doubles, ctypes.c_int, doubles]
+        for t in range(0, STEPS + 1, 2):
+            m = np.ascontiguousarray(trajectory[t])
+            given = random_args(rng, 7)
+            rows = np.ascontiguousarray(np.stack([given[name] for name in ("ox", "b", "r")], axis=1))
+            for k, method in enumerate(module.RISK_METHODS + ("unknown",)):
+                out = np.full(len(rows), -1.0)
+                assert lib.many(np.array([K]).ctypes.data_as(doubles), m.ctypes.data_as(doubles), len(rows),
+                                rows.ctypes.data_as(doubles), k, out.ctypes.data_as(doubles)) == 0, language
+                if method == "unknown":
+                    assert np.all(np.isnan(out)), language
+                    continue
+                single = np.zeros(17)
+                for row, value in zip(rows, out):
+                    lib.wrap(np.array([K]).ctypes.data_as(doubles), m.ctypes.data_as(doubles),
+                             np.ascontiguousarray(row).ctypes.data_as(doubles), single.ctypes.data_as(doubles))
+                    assert value == pytest.approx(single[4 + k], rel=1e-15, abs=1e-300), (language, t, method)
+                want = module.risk(m, "blob", method, params=params, **given)
+                np.testing.assert_allclose(out, want, rtol=1e-12, atol=1e-15 if central else 1e-6)
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("g++") is None, reason="needs gcc and g++")
+@pytest.mark.parametrize("central", COORDINATES)
+def test_c_and_cpp_equal_numpy(tmp_path, tiny, central):
+    module = tiny[central]
+    libraries = _libraries(tmp_path, central)
     doubles = ctypes.POINTER(ctypes.c_double)
     params = {"k": K}
     trajectory = module.propagate(module.initial_moments(params=params), STEPS, params=params)

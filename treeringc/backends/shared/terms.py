@@ -15,7 +15,7 @@ from ... import budget
 from ...ir.runtime import RuntimeProgram
 from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
 from ..stamps import options_key, stamp_text
-from .risk_terms import by_arguments
+from .risk_terms import by_arguments, grouped_sum
 
 from ...ir.runtime import RuntimeProgram
 
@@ -227,26 +227,33 @@ def constraint_data(system, printer) -> list:
             if constants:      # the named numbers come first, as temporaries of the program
                 program = replace(program, temporaries=tuple(constants) + program.temporaries)
             return (program_lines(program, printer),
-                    set().union(*[e.free_symbols for _, e in program.assignments]))
+                    set().union(*[e.free_symbols for _, e in program.assignments]),
+                    _reading(program, constraint.arg_symbols))
 
-        lines, read = lines_of(outputs)
+        lines, read, per_argument = lines_of(outputs)
         higher = None
         if constraint.order == 4:    # E[g]..E[g^4] (raw) or E[g], Var[g], mu_3, mu_4 (central): one program
             # partial sums in central coordinates only: raw E[g^3], E[g^4] cancel terms far larger than
             # themselves, so their additions keep one order (the raw order-4 car of bench_risk.py passes its
             # consistency tests that way)
-            chunk = PARTIAL_SUM if central else None
             if constraint.unexpanded:    # raw: E[g^3], E[g^4] from products of g's coefficients, by argument
                 sums = [(target, by_arguments(total(terms), constraint.arg_symbols))
                         for target, terms in zip(("g_third", "g_fourth"), constraint.unexpanded)]
             else:
                 sums = [(target, total(terms)) for target, terms in zip(("g_third", "g_fourth"), constraint.higher)]
-            parts = {target: _partial_sums(target, value, chunk) for target, value in sums}
-            every, _ = lines_of(outputs + [part for target in parts for part in parts[target]])
-            split = len(every) - sum(len(p) for p in parts.values())
+            parts, texts = [], []
+            for target, value in sums:
+                # central: mu_3, mu_4 by carrier monomial, each moment combination in partial sums (risk_terms)
+                grouped = grouped_sum(target, value, constraint.arg_symbols, PARTIAL_SUM) if central else None
+                if grouped is None:
+                    grouped = _partial_sums(target, value, PARTIAL_SUM if central else None)
+                parts += grouped[0]
+                texts.append(grouped[1])
+            every, _, reading = lines_of(outputs + parts)
+            split = len(every) - len(parts)
             higher = {"moments": every_moment, "temporaries": every[:split - 2] + every[split:],
-                      "values": [every[split - 2][1], every[split - 1][1]]
-                      + [" + ".join(name for name, _ in parts[target]) for target in parts]}
+                      "values": [every[split - 2][1], every[split - 1][1]] + texts}
+            higher.update(_hoisting(higher["temporaries"], reading))
         text = comment_lines(constraint.condition)
         out.append({
             "name": constraint.name,
@@ -263,8 +270,27 @@ def constraint_data(system, printer) -> list:
             "var": lines[-1][1] if central else None,
             "order": constraint.order,
             "higher": higher,
+            **_hoisting(lines[:-2], per_argument),
         })
     return out
+
+
+def _reading(program, arg_symbols) -> set:
+    """The names of `program`'s assignments that read an argument, directly or through another assignment."""
+    import sympy
+
+    reading = set(arg_symbols)
+    for name, value in program.assignments:
+        if value.free_symbols & reading:
+            reading.add(sympy.Symbol(name, real=True))
+    return {str(symbol) for symbol in reading}
+
+
+def _hoisting(lines, reading) -> dict:
+    """`lines` (temporaries) split for NAME_risk_many_C: `hoisted`, those that read no argument (computed once for
+    every argument set), and `per_argument`, the others, each in program order."""
+    return {"hoisted": [line for line in lines if line[0] not in reading],
+            "per_argument": [line for line in lines if line[0] in reading]}
 
 
 # terms per partial sum of E[g^3], E[g^4]: a sum of a hundred terms is a chain of a hundred dependent additions
@@ -272,15 +298,16 @@ def constraint_data(system, printer) -> list:
 PARTIAL_SUM = 12
 
 
-def _partial_sums(target: str, expression, chunk) -> list:
+def _partial_sums(target: str, expression, chunk):
     """`expression`, a sum, as (target_k, partial sum) pairs of at most `chunk` terms each (None: one), in SymPy's
-    order: independent chains that the processor overlaps; their sum is the value."""
+    order: independent chains that the processor overlaps; and the text of their sum, the value."""
     import sympy
 
     terms = list(sympy.Add.make_args(expression))
     chunk = chunk or max(len(terms), 1)
-    return [(f"{target}_{k}", sympy.Add(*terms[start:start + chunk]))
-            for k, start in enumerate(range(0, len(terms), chunk))]
+    parts = [(f"{target}_{k}", sympy.Add(*terms[start:start + chunk]))
+             for k, start in enumerate(range(0, len(terms), chunk))]
+    return parts, " + ".join(name for name, _ in parts)
 
 
 def _keep_differences(outputs):
