@@ -13,9 +13,10 @@ Three systems (the unicycle with inputs, the double integrator in its phase plan
 - the moment-problem bound against an LP over a refined grid of support points (bench/risk_reference.py,
   scipy.optimize.linprog) on --lp-cases of those moment sets: the largest difference;
 - cost in C (-O2), by method and as a ratio to Cantelli: ns per bound from given moments of g
-  (NAME_chance_bound4 against NAME_chance_bound: like with like) and per whole NAME_risk_disc call (which also
-  forms the moments of g from the moment vector); and the step cost of the order-4 basis against the order-2
-  one of the same system;
+  (NAME_chance_bound4 against NAME_chance_bound: like with like), per whole NAME_risk_disc call (which also
+  forms the moments of g from the moment vector) and per disc of NAME_risk_many_disc (every disc of a step in
+  one call, the moment combinations that read no argument formed once); and the step cost of the order-4
+  basis against the order-2 one of the same system;
 - the analytic reference: the sharp order-4 bound of a normal g against Cantelli at true risks 1e-2..1e-6.
 """
 from __future__ import annotations
@@ -134,6 +135,25 @@ GIVEN = r"""
             if (elapsed < best) best = elapsed;
         }}
         printf("given%d %.12e\n", method, best / (20.0 * {rows} * {discs}));
+    }}
+    }}
+    {{
+    static double risks[{discs}];
+    /* every disc of a step in one NAME_risk_many_disc call: the argument-free moment combinations formed once */
+    for (method = 0; method <= 5; ++method) {{
+        double best = 1e30;
+        if (method == 1 || method == 2) continue;
+        for (k = 0; k < {trials}; ++k) {{
+            const double start = now();
+            double elapsed;
+            for (t = 0; t < {rows}; ++t) {{
+                {name}_risk_many_disc(traj + t * NM, {discs}, args, method, risks);
+                for (j = 0; j < {discs}; ++j) sink += risks[j];
+            }}
+            elapsed = now() - start;
+            if (elapsed < best) best = elapsed;
+        }}
+        printf("many%d %.12e\n", method, best / ({rows} * {discs}));
     }}
     }}
 """
@@ -323,6 +343,10 @@ def main() -> None:
         parts = [f"{names[k]} {cost[('order4', f'given{k}')] * 1e9:.1f} ns ({cost[('order4', f'given{k}')] / base:.2f}x)"
                  for k in (0, 3, 4, 5)]
         print(f"  {r['label']}: from given moments of g (NAME_chance_bound / NAME_chance_bound4) " + ", ".join(parts))
+        base = cost[("order4", "many0")]
+        parts = [f"{names[k]} {cost[('order4', f'many{k}')] * 1e9:.1f} ns ({cost[('order4', f'many{k}')] / base:.2f}x)"
+                 for k in (0, 3, 4, 5)]
+        print(f"  {r['label']}: per disc of NAME_risk_many_disc ({args.discs} discs per call) " + ", ".join(parts))
     if results:
         gaussian_reference(results[0]["module"])
     failures = sum(sum(r["sound"].values()) for r in results)

@@ -68,30 +68,33 @@ def argument_terms(expression, arg_symbols, scaled=False):
     return pairs
 
 
-def grouped_sum(target: str, expression, arg_symbols, chunk: int):
-    """`expression` (central coordinates' mu_3 or mu_4 of g) as named parts and the text that sums them: per
-    carrier monomial j, its moment combination in partial sums `<target>_w<j>_<k>` of at most `chunk` terms and
-    the monomial `<target>_x<j>`; the text is sum over j of x_j * (w_j_0 + w_j_1 + ...), added as a balanced
-    tree. The additions form short independent chains (C may not reassociate them), the combinations read no
-    argument, and the terms are SymPy's exactly cancelled ones, regrouped (no run-time cancellation is added).
-    None when the expression reads no argument."""
-    pairs = argument_terms(expression, arg_symbols, scaled=True)
+def grouped_sum(target: str, expression, arg_symbols, chunk=None):
+    """`expression` (mu_3 or mu_4 of g in central coordinates, E[g^3] or E[g^4] in raw ones) as named parts and
+    the text that sums them: per carrier monomial j, its moment combination `<target>_w<j>_<k>` and the monomial
+    `<target>_x<j>`, so that the combinations, which read no argument, are temporaries NAME_risk_many_C forms
+    once for every disc. With `chunk` (central coordinates) the combinations come in partial sums of at most
+    `chunk` terms, the carriers that are multiples of one another merge, and the text, sum over j of
+    x_j * (w_j_0 + w_j_1 + ...), adds as a balanced tree: short independent chains (C may not reassociate them)
+    over SymPy's exactly cancelled terms, regrouped (no run-time cancellation is added). Without (raw), one
+    combination per monomial, added in the polynomial's order. None when the expression reads no argument."""
+    pairs = argument_terms(expression, arg_symbols, scaled=chunk is not None)
     if pairs is None:
         return None
     parts, products = [], []
     for j, (monomial, coefficient) in enumerate(pairs):
         terms = sympy.Add.make_args(_integral(coefficient))
+        size = chunk or len(terms)
         names = []
-        for k, start in enumerate(range(0, len(terms), chunk)):
+        for k, start in enumerate(range(0, len(terms), size)):
             names.append(f"{target}_w{j}_{k}")
-            parts.append((names[-1], sympy.Add(*terms[start:start + chunk])))
+            parts.append((names[-1], sympy.Add(*terms[start:start + size])))
         combination = balanced(names)
         if monomial == 1:
             products.append(combination)
             continue
         parts.append((f"{target}_x{j}", _integral(monomial)))
         products.append(f"{target}_x{j} * {_wrapped(combination)}")
-    return parts, balanced(products)
+    return parts, balanced(products) if chunk else " + ".join(products)
 
 
 def balanced(texts):

@@ -15,7 +15,7 @@ from ... import budget
 from ...ir.runtime import RuntimeProgram
 from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
 from ..stamps import options_key, stamp_text
-from .risk_terms import by_arguments, grouped_sum
+from .risk_terms import grouped_sum
 
 from ...ir.runtime import RuntimeProgram
 
@@ -233,18 +233,15 @@ def constraint_data(system, printer) -> list:
         lines, read, per_argument = lines_of(outputs)
         higher = None
         if constraint.order == 4:    # E[g]..E[g^4] (raw) or E[g], Var[g], mu_3, mu_4 (central): one program
-            # partial sums in central coordinates only: raw E[g^3], E[g^4] cancel terms far larger than
-            # themselves, so their additions keep one order (the raw order-4 car of bench_risk.py passes its
-            # consistency tests that way)
-            if constraint.unexpanded:    # raw: E[g^3], E[g^4] from products of g's coefficients, by argument
-                sums = [(target, by_arguments(total(terms), constraint.arg_symbols))
-                        for target, terms in zip(("g_third", "g_fourth"), constraint.unexpanded)]
-            else:
-                sums = [(target, total(terms)) for target, terms in zip(("g_third", "g_fourth"), constraint.higher)]
+            # both by carrier monomial, the moment combinations (which read no argument) named, raw E[g^3],
+            # E[g^4] from products of g's coefficients (`unexpanded`); partial sums in central coordinates only:
+            # raw E[g^3], E[g^4] cancel terms far larger than themselves, so their additions keep one order
+            # (risk_terms.grouped_sum)
+            sums = [(target, total(terms)) for target, terms in
+                    zip(("g_third", "g_fourth"), constraint.unexpanded or constraint.higher)]
             parts, texts = [], []
             for target, value in sums:
-                # central: mu_3, mu_4 by carrier monomial, each moment combination in partial sums (risk_terms)
-                grouped = grouped_sum(target, value, constraint.arg_symbols, PARTIAL_SUM) if central else None
+                grouped = grouped_sum(target, value, constraint.arg_symbols, PARTIAL_SUM if central else None)
                 if grouped is None:
                     grouped = _partial_sums(target, value, PARTIAL_SUM if central else None)
                 parts += grouped[0]
