@@ -33,8 +33,18 @@ def _integral(expression):
 def argument_terms(expression, arg_symbols, scaled=False):
     """`expression` as (carrier monomial, moment combination) pairs whose products sum to it, in the polynomial's
     order (`by_arguments` says what the carriers are); None when it reads no argument. The combinations read no
-    argument: they are the same for every disc of a step. `scaled`: carriers that are multiples of one another
-    (arg0 - mu0, mu0 - arg0, 8*mu0 - 8*arg0 of a central disc) are one carrier, so their monomials merge."""
+    argument: they are the same for every disc of a step."""
+    polynomial = _by_carriers(expression, arg_symbols, scaled)
+    if polynomial is None:
+        return None
+    carriers, terms = polynomial
+    return [(sympy.Mul(*[carrier ** e for carrier, e in zip(carriers, powers)]), c) for powers, c in terms]
+
+
+def _by_carriers(expression, arg_symbols, scaled=False):
+    """`expression` as a polynomial of its carriers: (carriers, [(powers, moment combination)]), None when it reads
+    no argument. `scaled`: carriers that are multiples of one another (arg0 - mu0, mu0 - arg0, 8*mu0 - 8*arg0
+    of a central disc) are one carrier, so their monomials merge."""
     arguments = set(arg_symbols)
     if not arguments or not (expression.free_symbols & arguments):
         return None
@@ -62,39 +72,69 @@ def argument_terms(expression, arg_symbols, scaled=False):
     generators = [symbol for symbol, _ in carriers.values()] + loose
     back = {symbol: form for symbol, form in carriers.values()}
     poly = sympy.Poly(replaced, *generators)
-    pairs = []
-    for powers, coefficient in poly.terms():
-        pairs.append((sympy.Mul(*[(back.get(g, g)) ** e for g, e in zip(generators, powers)]), coefficient.as_expr()))
-    return pairs
+    return [back.get(g, g) for g in generators], [(powers, c.as_expr()) for powers, c in poly.terms()]
 
 
 def grouped_sum(target: str, expression, arg_symbols, chunk=None):
-    """`expression` (mu_3 or mu_4 of g in central coordinates, E[g^3] or E[g^4] in raw ones) as named parts and
-    the text that sums them: per carrier monomial j, its moment combination `<target>_w<j>_<k>` and the monomial
-    `<target>_x<j>`, so that the combinations, which read no argument, are temporaries NAME_risk_many_C forms
-    once for every disc. With `chunk` (central coordinates) the combinations come in partial sums of at most
-    `chunk` terms, the carriers that are multiples of one another merge, and the text, sum over j of
-    x_j * (w_j_0 + w_j_1 + ...), adds as a balanced tree: short independent chains (C may not reassociate them)
-    over SymPy's exactly cancelled terms, regrouped (no run-time cancellation is added). Without (raw), one
-    combination per monomial, added in the polynomial's order. None when the expression reads no argument."""
-    pairs = argument_terms(expression, arg_symbols, scaled=chunk is not None)
-    if pairs is None:
+    """`expression` (mu_3 or mu_4 of g in central coordinates, E[g^3] or E[g^4] in raw ones) as named parts,
+    lines that add parts, and the text of the value, such that the moment combinations, which read no argument,
+    are named: NAME_risk_many_C forms them once for every disc.
+
+    Central coordinates (`chunk` given): the carriers that are multiples of one another merge, each carrier is
+    a part `<target>_c<i>`, each combination a part `<target>_w<j>` (in partial sums `<target>_w<j>_<k>` of at
+    most `chunk` terms, added by a line: short independent chains, which C may not reassociate), and the value
+    is the polynomial of the carriers in Horner's form, so that a disc costs a multiplication and an addition
+    per combination. The terms are SymPy's exactly cancelled ones, regrouped: no run-time cancellation is
+    added. Raw coordinates: one combination `<target>_w<j>` per carrier monomial `<target>_x<j>`, added in the
+    polynomial's order (raw E[g^3], E[g^4] cancel terms far larger than themselves: the order stays one).
+    None when the expression reads no argument."""
+    polynomial = _by_carriers(expression, arg_symbols, scaled=chunk is not None)
+    if polynomial is None:
         return None
-    parts, products = [], []
-    for j, (monomial, coefficient) in enumerate(pairs):
-        terms = sympy.Add.make_args(_integral(coefficient))
-        size = chunk or len(terms)
-        names = []
-        for k, start in enumerate(range(0, len(terms), size)):
-            names.append(f"{target}_w{j}_{k}")
-            parts.append((names[-1], sympy.Add(*terms[start:start + size])))
-        combination = balanced(names)
-        if monomial == 1:
-            products.append(combination)
-            continue
-        parts.append((f"{target}_x{j}", _integral(monomial)))
-        products.append(f"{target}_x{j} * {_wrapped(combination)}")
-    return parts, balanced(products) if chunk else " + ".join(products)
+    carriers, terms = polynomial
+    parts, lines, names = [], [], {}
+    for j, (powers, coefficient) in enumerate(terms):
+        summands = sympy.Add.make_args(_integral(coefficient))
+        size = chunk or len(summands)
+        pieces = [f"{target}_w{j}_{k}" for k in range(0, (len(summands) + size - 1) // size)]
+        parts += [(piece, sympy.Add(*summands[k * size:(k + 1) * size])) for k, piece in enumerate(pieces)]
+        names[powers] = pieces[0] if len(pieces) == 1 else f"{target}_w{j}"
+        if len(pieces) > 1:
+            lines.append((names[powers], balanced(pieces)))
+    if chunk is None:
+        products = []
+        for j, (powers, _) in enumerate(terms):
+            if not any(powers):
+                products.append(names[powers])
+                continue
+            monomial = sympy.Mul(*[carrier ** e for carrier, e in zip(carriers, powers)])
+            parts.append((f"{target}_x{j}", _integral(monomial)))
+            products.append(f"{target}_x{j} * {names[powers]}")
+        return parts, lines, " + ".join(products)
+    spelled = []
+    for i, carrier in enumerate(carriers):
+        spelled.append(f"{target}_c{i}")
+        parts.append((spelled[-1], _integral(carrier)))
+    return parts, lines, _horner(names, spelled)
+
+
+def _horner(names, carriers) -> str:
+    """The polynomial sum over powers of names[powers] * prod carriers^powers in Horner's form, the first carrier
+    outermost: p = q_0 + c * (q_1 + c * (... q_top)) with each q_e a polynomial of the other carriers."""
+    if not carriers:
+        return names[()]
+    by_power = {}
+    for powers, name in names.items():
+        by_power.setdefault(powers[0], {})[powers[1:]] = name
+    text = None
+    for e in range(max(by_power), -1, -1):
+        inner = _horner(by_power[e], carriers[1:]) if e in by_power else None
+        if text is None:
+            text = inner
+        else:
+            product = f"{carriers[0]} * {_wrapped(text)}"
+            text = product if inner is None else f"{inner} + {product}"
+    return text
 
 
 def balanced(texts):

@@ -233,23 +233,26 @@ def constraint_data(system, printer) -> list:
         lines, read, per_argument = lines_of(outputs)
         higher = None
         if constraint.order == 4:    # E[g]..E[g^4] (raw) or E[g], Var[g], mu_3, mu_4 (central): one program
-            # both by carrier monomial, the moment combinations (which read no argument) named, raw E[g^3],
-            # E[g^4] from products of g's coefficients (`unexpanded`); partial sums in central coordinates only:
-            # raw E[g^3], E[g^4] cancel terms far larger than themselves, so their additions keep one order
-            # (risk_terms.grouped_sum)
-            sums = [(target, total(terms)) for target, terms in
-                    zip(("g_third", "g_fourth"), constraint.unexpanded or constraint.higher)]
-            parts, texts = [], []
+            # by carrier monomial, the moment combinations (which read no argument) named (risk_terms.grouped_sum):
+            # raw E[g^3], E[g^4] from products of g's coefficients (`unexpanded`), E[g] and E[g^2] as at order
+            # 2; central E[g], Var[g], mu_3 and mu_4 all four, in partial sums (raw E[g^3], E[g^4] cancel terms
+            # far larger than themselves, so their additions keep one order)
+            sums = list(zip(("g_third", "g_fourth"), map(total, constraint.unexpanded or constraint.higher)))
+            base = [] if central else outputs
+            if central:
+                sums = [(target, value) for target, value in outputs] + sums
+            parts, added, texts = [], [], []
             for target, value in sums:
                 grouped = grouped_sum(target, value, constraint.arg_symbols, PARTIAL_SUM if central else None)
                 if grouped is None:
                     grouped = _partial_sums(target, value, PARTIAL_SUM if central else None)
                 parts += grouped[0]
-                texts.append(grouped[1])
-            every, _, reading = lines_of(outputs + parts)
+                added += grouped[1]
+                texts.append(grouped[2])
+            every, _, reading = lines_of(base + parts)
             split = len(every) - len(parts)
-            higher = {"moments": every_moment, "temporaries": every[:split - 2] + every[split:],
-                      "values": [every[split - 2][1], every[split - 1][1]] + texts}
+            higher = {"moments": every_moment, "temporaries": every[:split - len(base)] + every[split:] + added,
+                      "values": [line[1] for line in every[split - len(base):split]] + texts}
             higher.update(_hoisting(higher["temporaries"], reading))
         text = comment_lines(constraint.condition)
         out.append({
@@ -297,14 +300,15 @@ PARTIAL_SUM = 12
 
 def _partial_sums(target: str, expression, chunk):
     """`expression`, a sum, as (target_k, partial sum) pairs of at most `chunk` terms each (None: one), in SymPy's
-    order: independent chains that the processor overlaps; and the text of their sum, the value."""
+    order: independent chains that the processor overlaps; no lines of their own; and the text of their sum,
+    the value."""
     import sympy
 
     terms = list(sympy.Add.make_args(expression))
     chunk = chunk or max(len(terms), 1)
     parts = [(f"{target}_{k}", sympy.Add(*terms[start:start + chunk]))
              for k, start in enumerate(range(0, len(terms), chunk))]
-    return parts, " + ".join(name for name, _ in parts)
+    return parts, [], " + ".join(name for name, _ in parts)
 
 
 def _keep_differences(outputs):
