@@ -1,27 +1,17 @@
-"""The raw order-4 constraint programs' E[g^3], E[g^4] regrouped by the constraint's arguments.
+"""The order-4 constraint programs' sums regrouped by the constraint's arguments.
 
-Takes one of those sums as the IR gives it in `ConstraintMoments.unexpanded` (moment products, each times a
-product of g's own coefficients, polynomials of the args such as r^2 - ox^2 - oy^2 and -2*ox) and gives the
-same sum as one term per monomial of those carriers, each times the moment combination it multiplies. The
-multiplied-out form (`higher`) evaluates a polynomial of ox, oy, r per moment (a disc's E[g^4] reads 45 of
-them); grouped by carrier monomial, each monomial of g's few coefficients is formed once and multiplies one sum
-of moments, which halves the order-4 bound's whole call (bench/bench_risk.py).
+Takes one of those sums (raw E[g^3], E[g^4] as the IR gives them in `ConstraintMoments.unexpanded`: moment
+products, each times a product of g's own coefficients, polynomials of the args such as r^2 - ox^2 - oy^2 and
+-2*ox; or central E[g], Var[g], mu_3, mu_4 from `mean`, `variance`, `higher`) and gives it as a polynomial of
+those carriers whose coefficients are moment combinations that read no argument: named parts of the program,
+which NAME_risk_many_C forms once for every disc of a step, and the text that adds them (Horner's form in
+central coordinates). The multiplied-out form evaluates a polynomial of ox, oy, r per moment (a disc's raw
+E[g^4] reads 45 of them); grouped by carrier monomial, each monomial of g's few coefficients is formed once and
+multiplies one sum of moments (bench/bench_risk.py).
 """
 from __future__ import annotations
 
 import sympy
-
-
-def by_arguments(expression, arg_symbols):
-    """`expression` as sum over monomials of the carriers of monomial * (its moment combination): the carriers
-    are the innermost sums that hold an argument (g's own coefficients, such as r^2 - ox^2 - oy^2) and any
-    argument found outside them (ox of -2*ox). Without arguments the expression comes back as it was."""
-    pairs = argument_terms(expression, arg_symbols)
-    if pairs is None:
-        return expression
-    total = sympy.Add(*[sympy.Mul(monomial, coefficient, evaluate=False) if monomial != 1 else coefficient
-                        for monomial, coefficient in pairs], evaluate=False)
-    return _integral(total)
 
 
 def _integral(expression):
@@ -30,20 +20,11 @@ def _integral(expression):
                                 if float(f).is_integer()})
 
 
-def argument_terms(expression, arg_symbols, scaled=False):
-    """`expression` as (carrier monomial, moment combination) pairs whose products sum to it, in the polynomial's
-    order (`by_arguments` says what the carriers are); None when it reads no argument. The combinations read no
-    argument: they are the same for every disc of a step."""
-    polynomial = _by_carriers(expression, arg_symbols, scaled)
-    if polynomial is None:
-        return None
-    carriers, terms = polynomial
-    return [(sympy.Mul(*[carrier ** e for carrier, e in zip(carriers, powers)]), c) for powers, c in terms]
-
-
-def _by_carriers(expression, arg_symbols, scaled=False):
+def by_carriers(expression, arg_symbols, scaled=False):
     """`expression` as a polynomial of its carriers: (carriers, [(powers, moment combination)]), None when it reads
-    no argument. `scaled`: carriers that are multiples of one another (arg0 - mu0, mu0 - arg0, 8*mu0 - 8*arg0
+    no argument. The carriers are the innermost sums that hold an argument (g's own coefficients, such as
+    r^2 - ox^2 - oy^2, or arg0 - mu0 in central coordinates) and any argument found outside them (ox of -2*ox);
+    the combinations read no argument: they are the same for every disc of a step. `scaled`: carriers that are multiples of one another (arg0 - mu0, mu0 - arg0, 8*mu0 - 8*arg0
     of a central disc) are one carrier, so their monomials merge."""
     arguments = set(arg_symbols)
     if not arguments or not (expression.free_symbols & arguments):
@@ -88,7 +69,7 @@ def grouped_sum(target: str, expression, arg_symbols, chunk=None):
     added. Raw coordinates: one combination `<target>_w<j>` per carrier monomial `<target>_x<j>`, added in the
     polynomial's order (raw E[g^3], E[g^4] cancel terms far larger than themselves: the order stays one).
     None when the expression reads no argument."""
-    polynomial = _by_carriers(expression, arg_symbols, scaled=chunk is not None)
+    polynomial = by_carriers(expression, arg_symbols, scaled=chunk is not None)
     if polynomial is None:
         return None
     carriers, terms = polynomial
