@@ -1,5 +1,5 @@
 """The raw order-4 constraint program's cheaper form (ConstraintMoments.unexpanded, regrouped by
-treeringc/backends/shared/risk_terms.grouped_sum) against the IR's multiplied-out E[g^3], E[g^4] (`higher`):
+treeringc/backends/shared/risk_terms.by_arguments) against the IR's multiplied-out E[g^3], E[g^4] (`higher`):
 the same polynomials of the args, the parameters and the moments, compared at random points (the two are
 derived independently: products of g's coefficients per multiset of g's terms, against SymPy's powers of g).
 And the central programs' regrouping (Horner's form over moment combinations) against the sums it regroups."""
@@ -9,7 +9,7 @@ import sympy
 
 from conftest import system_of
 from test_risk_bounds import DISCRETE
-from treeringc.backends.shared.risk_terms import grouped_sum
+from treeringc.backends.shared.risk_terms import by_arguments, grouped_sum
 from treeringc.pipeline import Options
 
 
@@ -35,12 +35,19 @@ def test_unexpanded_powers_equal_the_multiplied_out_ones(central):
         for multiplied, unexpanded in zip(blob.higher, blob.unexpanded):
             want, got = _value(multiplied, point, moment), _value(unexpanded, point, moment)
             assert abs(got - want) <= 1e-12 * (abs(want) + 1), (got, want)
-    # and the printer's regrouping by the args' carriers is the same sum
-    _check_regrouping(system, blob, blob.unexpanded, None)
+            # and the printer's regrouping by the args' carriers is the same sum
+            total = sympy.Add(*[c * sympy.Symbol(f"m{'_'.join(map(str, f))}") for c, f in unexpanded])
+            moments = {sympy.Symbol(f"m{'_'.join(map(str, f))}"): float(np.prod(moment[list(f)]))
+                       for _, f in unexpanded}
+            regrouped = by_arguments(total, blob.arg_symbols)
+            assert regrouped != total
+            value = float(regrouped.xreplace(point).xreplace(moments))
+            assert abs(value - want) <= 1e-12 * (abs(want) + 1), (value, want)
 
 
 def _check_regrouping(system, blob, sums, chunk):
-    """grouped_sum's parts, lines and text, evaluated, against each sum of `sums` at random points."""
+    """grouped_sum's parts, lines and text (central coordinates), evaluated, against each sum of `sums` at random
+    points."""
     rng = np.random.default_rng(5)
     symbols = set(blob.arg_symbols) | {s for c, _ in sum(sums, ()) for s in c.free_symbols}
     means = dict(blob.means)

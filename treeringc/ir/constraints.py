@@ -13,7 +13,6 @@ from math import factorial
 from typing import Dict, Optional
 
 import sympy
-from sympy.core.parameters import distribute
 
 from .. import budget
 from ..algebra.central import CentralAlgebra, central_name
@@ -89,8 +88,7 @@ def _raw_powers(constraint, dependence, form, index, rename, symbols):
             for j in set(group):
                 weight //= factorial(group.count(j))
             key = tuple(sorted(index[part] for part in parts))
-            with distribute(False):    # 6*(r^2 - ox^2 - oy^2) stays a multiple of g's coefficient (a carrier)
-                grouped[key] = grouped.get(key, 0) + weight * sympy.Mul(*[violation[j][1] for j in group])
+            grouped[key] = grouped.get(key, 0) + weight * sympy.Mul(*[violation[j][1] for j in group])
         out.append(tuple((c, f) for f, c in grouped.items() if c != 0))
     return tuple(out)
 

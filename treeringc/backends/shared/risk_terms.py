@@ -3,15 +3,29 @@
 Takes one of those sums (raw E[g^3], E[g^4] as the IR gives them in `ConstraintMoments.unexpanded`: moment
 products, each times a product of g's own coefficients, polynomials of the args such as r^2 - ox^2 - oy^2 and
 -2*ox; or central E[g], Var[g], mu_3, mu_4 from `mean`, `variance`, `higher`) and gives it as a polynomial of
-those carriers whose coefficients are moment combinations that read no argument: named parts of the program,
-which NAME_risk_many_C forms once for every disc of a step, and the text that adds them (Horner's form in
-central coordinates). The multiplied-out form evaluates a polynomial of ox, oy, r per moment (a disc's raw
+those carriers whose coefficients are moment combinations that read no argument: raw, one expression per sum
+(`by_arguments`); central, named parts of the program, which NAME_risk_many_C forms once for every disc of a
+step, and the text that adds them in Horner's form (`grouped_sum`). The multiplied-out form evaluates a polynomial of ox, oy, r per moment (a disc's raw
 E[g^4] reads 45 of them); grouped by carrier monomial, each monomial of g's few coefficients is formed once and
 multiplies one sum of moments (bench/bench_risk.py).
 """
 from __future__ import annotations
 
 import sympy
+
+
+def by_arguments(expression, arg_symbols):
+    """Raw E[g^3], E[g^4] as sum over monomials of the carriers of monomial * (its moment combination), one
+    expression (as SymPy orders and prints it: the order the raw programs keep, treeringc/backends/shared/
+    terms.constraint_data says why); the expression itself when it reads no argument."""
+    polynomial = by_carriers(expression, arg_symbols)
+    if polynomial is None:
+        return expression
+    carriers, terms = polynomial
+    total = sympy.Add(*[sympy.Mul(sympy.Mul(*[c ** e for c, e in zip(carriers, powers)]), coefficient,
+                                  evaluate=False) if any(powers) else coefficient
+                        for powers, coefficient in terms], evaluate=False)
+    return _integral(total)
 
 
 def _integral(expression):
@@ -56,42 +70,27 @@ def by_carriers(expression, arg_symbols, scaled=False):
     return [back.get(g, g) for g in generators], [(powers, c.as_expr()) for powers, c in poly.terms()]
 
 
-def grouped_sum(target: str, expression, arg_symbols, chunk=None):
-    """`expression` (mu_3 or mu_4 of g in central coordinates, E[g^3] or E[g^4] in raw ones) as named parts,
-    lines that add parts, and the text of the value, such that the moment combinations, which read no argument,
-    are named: NAME_risk_many_C forms them once for every disc.
-
-    Central coordinates (`chunk` given): the carriers that are multiples of one another merge, each carrier is
-    a part `<target>_c<i>`, each combination a part `<target>_w<j>` (in partial sums `<target>_w<j>_<k>` of at
-    most `chunk` terms, added by a line: short independent chains, which C may not reassociate), and the value
-    is the polynomial of the carriers in Horner's form, so that a disc costs a multiplication and an addition
-    per combination. The terms are SymPy's exactly cancelled ones, regrouped: no run-time cancellation is
-    added. Raw coordinates: one combination `<target>_w<j>` per carrier monomial `<target>_x<j>`, added in the
-    polynomial's order (raw E[g^3], E[g^4] cancel terms far larger than themselves: the order stays one).
-    None when the expression reads no argument."""
-    polynomial = by_carriers(expression, arg_symbols, scaled=chunk is not None)
+def grouped_sum(target: str, expression, arg_symbols, chunk: int):
+    """`expression` (E[g], Var[g], mu_3 or mu_4 of g in central coordinates) as named parts, lines that add
+    parts, and the text of the value, such that the moment combinations, which read no argument, are named:
+    NAME_risk_many_C forms them once for every disc. The carriers that are multiples of one another merge, each
+    carrier is a part `<target>_c<i>`, each combination a part `<target>_w<j>` (in partial sums
+    `<target>_w<j>_<k>` of at most `chunk` terms, added by a line: short independent chains, which C may not
+    reassociate), and the value is the polynomial of the carriers in Horner's form, so that a disc costs a
+    multiplication and an addition per combination. The terms are SymPy's exactly cancelled ones, regrouped:
+    no run-time cancellation is added. None when the expression reads no argument."""
+    polynomial = by_carriers(expression, arg_symbols, scaled=True)
     if polynomial is None:
         return None
     carriers, terms = polynomial
     parts, lines, names = [], [], {}
     for j, (powers, coefficient) in enumerate(terms):
         summands = sympy.Add.make_args(_integral(coefficient))
-        size = chunk or len(summands)
-        pieces = [f"{target}_w{j}_{k}" for k in range(0, (len(summands) + size - 1) // size)]
-        parts += [(piece, sympy.Add(*summands[k * size:(k + 1) * size])) for k, piece in enumerate(pieces)]
+        pieces = [f"{target}_w{j}_{k}" for k in range(0, (len(summands) + chunk - 1) // chunk)]
+        parts += [(piece, sympy.Add(*summands[k * chunk:(k + 1) * chunk])) for k, piece in enumerate(pieces)]
         names[powers] = pieces[0] if len(pieces) == 1 else f"{target}_w{j}"
         if len(pieces) > 1:
             lines.append((names[powers], balanced(pieces)))
-    if chunk is None:
-        products = []
-        for j, (powers, _) in enumerate(terms):
-            if not any(powers):
-                products.append(names[powers])
-                continue
-            monomial = sympy.Mul(*[carrier ** e for carrier, e in zip(carriers, powers)])
-            parts.append((f"{target}_x{j}", _integral(monomial)))
-            products.append(f"{target}_x{j} * {names[powers]}")
-        return parts, lines, " + ".join(products)
     spelled = []
     for i, carrier in enumerate(carriers):
         spelled.append(f"{target}_c{i}")

@@ -15,7 +15,7 @@ from ... import budget
 from ...ir.runtime import RuntimeProgram
 from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
 from ..stamps import options_key, stamp_text
-from .risk_terms import grouped_sum
+from .risk_terms import by_arguments, grouped_sum
 
 from ...ir.runtime import RuntimeProgram
 
@@ -233,17 +233,21 @@ def constraint_data(system, printer) -> list:
         lines, read, per_argument = lines_of(outputs)
         higher = None
         if constraint.order == 4:    # E[g]..E[g^4] (raw) or E[g], Var[g], mu_3, mu_4 (central): one program
-            # by carrier monomial, the moment combinations (which read no argument) named (risk_terms.grouped_sum):
-            # raw E[g^3], E[g^4] from products of g's coefficients (`unexpanded`), E[g] and E[g^2] as at order
-            # 2; central E[g], Var[g], mu_3 and mu_4 all four, in partial sums (raw E[g^3], E[g^4] cancel terms
-            # far larger than themselves, so their additions keep one order)
-            sums = list(zip(("g_third", "g_fourth"), map(total, constraint.unexpanded or constraint.higher)))
-            base = [] if central else outputs
+            # central: E[g], Var[g], mu_3 and mu_4 as polynomials of the carriers over named moment combinations
+            # (risk_terms.grouped_sum), which NAME_risk_many_C forms once for many discs. Raw: E[g^3], E[g^4]
+            # from products of g's coefficients (`unexpanded`) grouped by carrier monomial in one expression
+            # each, E[g] and E[g^2] as at order 2: raw E[g^3], E[g^4] cancel terms far larger than themselves,
+            # and in this order (SymPy's) the raw order-4 car of bench_risk.py passes its consistency tests (the
+            # combinations named and added in the polynomial's order did not: its moments were refused)
             if central:
-                sums = [(target, value) for target, value in outputs] + sums
+                sums = outputs + list(zip(("g_third", "g_fourth"), map(total, constraint.higher)))
+            else:
+                sums = [(target, by_arguments(total(terms), constraint.arg_symbols))
+                        for target, terms in zip(("g_third", "g_fourth"), constraint.unexpanded or constraint.higher)]
+            base = [] if central else outputs
             parts, added, texts = [], [], []
             for target, value in sums:
-                grouped = grouped_sum(target, value, constraint.arg_symbols, PARTIAL_SUM if central else None)
+                grouped = grouped_sum(target, value, constraint.arg_symbols, PARTIAL_SUM) if central else None
                 if grouped is None:
                     grouped = _partial_sums(target, value, PARTIAL_SUM if central else None)
                 parts += grouped[0]
