@@ -241,9 +241,11 @@ def constraint_data(system, printer) -> list:
             # combinations named and added in the polynomial's order did not: its moments were refused)
             if central:
                 sums = outputs + list(zip(("g_third", "g_fourth"), map(total, constraint.higher)))
-            else:
+            elif constraint.unexpanded:
                 sums = [(target, by_arguments(total(terms), constraint.arg_symbols))
-                        for target, terms in zip(("g_third", "g_fourth"), constraint.unexpanded or constraint.higher)]
+                        for target, terms in zip(("g_third", "g_fourth"), constraint.unexpanded)]
+            else:
+                sums = list(zip(("g_third", "g_fourth"), map(total, constraint.higher)))
             base = [] if central else outputs
             parts, added, texts = [], [], []
             for target, value in sums:
