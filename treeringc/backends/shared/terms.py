@@ -237,8 +237,8 @@ def constraint_data(system, printer) -> list:
             # (risk_terms.grouped_sum), which NAME_risk_many_C forms once for many discs. Raw: E[g^3], E[g^4]
             # from products of g's coefficients (`unexpanded`) grouped by carrier monomial in one expression
             # each, E[g] and E[g^2] as at order 2: raw E[g^3], E[g^4] cancel terms far larger than themselves,
-            # and in this order (SymPy's) the raw order-4 car of bench_risk.py passes its consistency tests (the
-            # combinations named and added in the polynomial's order did not: its moments were refused)
+            # so another order of their additions changes their rounding (docs/risk-bounds.md: named
+            # combinations added in the polynomial's order were tried and not kept)
             if central:
                 sums = outputs + list(zip(("g_third", "g_fourth"), map(total, constraint.higher)))
             elif constraint.unexpanded:
