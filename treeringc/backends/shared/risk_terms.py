@@ -1,11 +1,13 @@
-"""The raw order-4 constraint programs' E[g^3], E[g^4] regrouped by the constraint's arguments.
+"""The order-4 constraint programs' sums regrouped by the constraint's arguments.
 
-Takes one of those sums as the IR gives it in `ConstraintMoments.unexpanded` (moment products, each times a
-product of g's own coefficients, polynomials of the args such as r^2 - ox^2 - oy^2 and -2*ox) and gives the
-same sum as one term per monomial of those carriers, each times the moment combination it multiplies. The
-multiplied-out form (`higher`) evaluates a polynomial of ox, oy, r per moment (a disc's E[g^4] reads 45 of
-them); grouped by carrier monomial, each monomial of g's few coefficients is formed once and multiplies one sum
-of moments, which halves the order-4 bound's whole call (bench/bench_risk.py).
+Takes one of those sums (raw E[g^3], E[g^4] as the IR gives them in `ConstraintMoments.unexpanded`: moment
+products, each times a product of g's own coefficients, polynomials of the args such as r^2 - ox^2 - oy^2 and
+-2*ox; or central E[g], Var[g], mu_3, mu_4 from `mean`, `variance`, `higher`) and gives it as a polynomial of
+those carriers whose coefficients are moment combinations that read no argument: raw, one expression per sum
+(`by_arguments`); central, named parts of the program, which NAME_risk_many_C forms once for every disc of a
+step, and the text that adds them in Horner's form (`grouped_sum`). The multiplied-out form evaluates a polynomial of ox, oy, r per moment (a disc's raw
+E[g^4] reads 45 of them); grouped by carrier monomial, each monomial of g's few coefficients is formed once and
+multiplies one sum of moments (bench/bench_risk.py).
 """
 from __future__ import annotations
 
@@ -13,12 +15,34 @@ import sympy
 
 
 def by_arguments(expression, arg_symbols):
-    """`expression` as sum over monomials of the carriers of monomial * (its moment combination): the carriers
-    are the innermost sums that hold an argument (g's own coefficients, such as r^2 - ox^2 - oy^2) and any
-    argument found outside them (ox of -2*ox). Without arguments the expression comes back as it was."""
+    """Raw E[g^3], E[g^4] as sum over monomials of the carriers of monomial * (its moment combination), one
+    expression (as SymPy orders and prints it: the order the raw programs keep, treeringc/backends/shared/
+    terms.constraint_data says why); the expression itself when it reads no argument."""
+    polynomial = by_carriers(expression, arg_symbols)
+    if polynomial is None:
+        return expression
+    carriers, terms = polynomial
+    total = sympy.Add(*[sympy.Mul(sympy.Mul(*[c ** e for c, e in zip(carriers, powers)]), coefficient,
+                                  evaluate=False) if any(powers) else coefficient
+                        for powers, coefficient in terms], evaluate=False)
+    return _integral(total)
+
+
+def _integral(expression):
+    """The polynomial's float domain writes 1.0*m3 and 6.0*m2: integral floats print as the integers they are."""
+    return expression.xreplace({f: sympy.Integer(int(f)) for f in expression.atoms(sympy.Float)
+                                if float(f).is_integer()})
+
+
+def by_carriers(expression, arg_symbols, scaled=False):
+    """`expression` as a polynomial of its carriers: (carriers, [(powers, moment combination)]), None when it reads
+    no argument. The carriers are the innermost sums that hold an argument (g's own coefficients, such as
+    r^2 - ox^2 - oy^2, or arg0 - mu0 in central coordinates) and any argument found outside them (ox of -2*ox);
+    the combinations read no argument: they are the same for every disc of a step. `scaled`: carriers that are multiples of one another (arg0 - mu0, mu0 - arg0, 8*mu0 - 8*arg0
+    of a central disc) are one carrier, so their monomials merge."""
     arguments = set(arg_symbols)
     if not arguments or not (expression.free_symbols & arguments):
-        return expression
+        return None
     carriers = {}
 
     def linear(node) -> bool:     # a sum holding an argument and no other sum: 2*arg0 - 2*mu0, r^2 - ox^2 - oy^2
@@ -27,10 +51,13 @@ def by_arguments(expression, arg_symbols):
 
     def replace_carriers(node):
         if linear(node):
+            scale = min((term for term in node.args if term.free_symbols & arguments),
+                        key=sympy.default_sort_key).as_coeff_Mul()[0] if scaled else 1
+            node = sympy.expand(node / scale) if scale != 1 else node
             key = sympy.srepr(node)
             if key not in carriers:
                 carriers[key] = (sympy.Dummy(f"carrier{len(carriers)}", real=True), node)
-            return carriers[key][0]
+            return scale * carriers[key][0]
         if node.is_Atom:
             return node
         return node.func(*[replace_carriers(arg) for arg in node.args])
@@ -40,11 +67,64 @@ def by_arguments(expression, arg_symbols):
     generators = [symbol for symbol, _ in carriers.values()] + loose
     back = {symbol: form for symbol, form in carriers.values()}
     poly = sympy.Poly(replaced, *generators)
-    terms = []
-    for powers, coefficient in poly.terms():
-        monomial = sympy.Mul(*[(back.get(g, g)) ** e for g, e in zip(generators, powers)])
-        terms.append(sympy.Mul(monomial, coefficient.as_expr(), evaluate=False) if powers and any(powers)
-                     else coefficient.as_expr())
-    total = sympy.Add(*terms, evaluate=False)
-    # the polynomial's float domain writes 1.0*m3 and 6.0*m2: integral floats print as the integers they are
-    return total.xreplace({f: sympy.Integer(int(f)) for f in total.atoms(sympy.Float) if float(f).is_integer()})
+    return [back.get(g, g) for g in generators], [(powers, c.as_expr()) for powers, c in poly.terms()]
+
+
+def grouped_sum(target: str, expression, arg_symbols, chunk: int):
+    """`expression` (E[g], Var[g], mu_3 or mu_4 of g in central coordinates) as named parts, lines that add
+    parts, and the text of the value, such that the moment combinations, which read no argument, are named:
+    NAME_risk_many_C forms them once for every disc. The carriers that are multiples of one another merge, each
+    carrier is a part `<target>_c<i>`, each combination a part `<target>_w<j>` (in partial sums
+    `<target>_w<j>_<k>` of at most `chunk` terms, added by a line: short independent chains, which C may not
+    reassociate), and the value is the polynomial of the carriers in Horner's form, so that a disc costs a
+    multiplication and an addition per combination. The terms are SymPy's exactly cancelled ones, regrouped:
+    no run-time cancellation is added. None when the expression reads no argument."""
+    polynomial = by_carriers(expression, arg_symbols, scaled=True)
+    if polynomial is None:
+        return None
+    carriers, terms = polynomial
+    parts, lines, names = [], [], {}
+    for j, (powers, coefficient) in enumerate(terms):
+        summands = sympy.Add.make_args(_integral(coefficient))
+        pieces = [f"{target}_w{j}_{k}" for k in range(0, (len(summands) + chunk - 1) // chunk)]
+        parts += [(piece, sympy.Add(*summands[k * chunk:(k + 1) * chunk])) for k, piece in enumerate(pieces)]
+        names[powers] = pieces[0] if len(pieces) == 1 else f"{target}_w{j}"
+        if len(pieces) > 1:
+            lines.append((names[powers], balanced(pieces)))
+    spelled = []
+    for i, carrier in enumerate(carriers):
+        spelled.append(f"{target}_c{i}")
+        parts.append((spelled[-1], _integral(carrier)))
+    return parts, lines, _horner(names, spelled)
+
+
+def _horner(names, carriers) -> str:
+    """The polynomial sum over powers of names[powers] * prod carriers^powers in Horner's form, the first carrier
+    outermost: p = q_0 + c * (q_1 + c * (... q_top)) with each q_e a polynomial of the other carriers."""
+    if not carriers:
+        return names[()]
+    by_power = {}
+    for powers, name in names.items():
+        by_power.setdefault(powers[0], {})[powers[1:]] = name
+    text = None
+    for e in range(max(by_power), -1, -1):
+        inner = _horner(by_power[e], carriers[1:]) if e in by_power else None
+        if text is None:
+            text = inner
+        else:
+            product = f"{carriers[0]} * {_wrapped(text)}"
+            text = product if inner is None else f"{inner} + {product}"
+    return text
+
+
+def balanced(texts):
+    """The sum of `texts` (names or products) as a balanced tree of parenthesised additions."""
+    if len(texts) == 1:
+        return texts[0]
+    half = len(texts) // 2
+    left, right = balanced(texts[:half]), balanced(texts[half:])
+    return f"{_wrapped(left)} + {_wrapped(right)}"
+
+
+def _wrapped(text):
+    return f"({text})" if " + " in text else text
