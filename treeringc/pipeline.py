@@ -140,7 +140,8 @@ def plan_closure(state: Compilation) -> Compilation:
                         "multivariate gamma law's moments are not determined by the means and covariances alone "
                         "(MomentClosure.jl needs extra assumptions on the shape)", "use method: lognormal (positive "
                         "states), normal or zero")
-    if (sde_growth_witness(state.sde) if state.exact else growth_witness(state.lifted)) is None:
+    expands = bool(state.lifted.smooth)     # expansions about the running mean are approximate however it closes
+    if not expands and (sde_growth_witness(state.sde) if state.exact else growth_witness(state.lifted)) is None:
         return replace(state, closes_exactly=True)
     if state.exact:
         raise SpecError(closure.location, "an approximate closure is not available with `discretise: exact`: "
@@ -154,7 +155,8 @@ def plan_closure(state: Compilation) -> Compilation:
                         "false` from the spec (and do not pass --raw): the closure replaces central moments "
                         "above its order")
     rule = ClosureRule(closure.method, closure.order, (r.exponents for r in state.lifted.requests),
-                       CentralAlgebra(state.dependence, state.form).central_factors)
+                       CentralAlgebra(state.dependence, state.form).central_factors, state.lifted.smooth,
+                       state.lifted.names)
     return replace(state, shape=replace(state.shape, approximate=rule))
 
 
@@ -166,7 +168,7 @@ def label_closure(state: Compilation) -> Compilation:
     info = closure_info(closure, state.completion, state.lifted.names, state.closes_exactly, state.lifted.truncations)
     note = f"{closure.location}: note: {info.summary}"      # an approximation is never silent
     derived, program = closure_program(state.completion, CentralAlgebra(state.dependence, state.form).central_factors,
-                                       state.lifted.names)
+                                       state.lifted.names, state.lifted.smooth)
     return replace(state, system=replace(state.system, closure=replace(info, derived=derived),
                                          derived_moments=tuple(name for name, _ in derived), closure_program=program,
                                          compile_notes=state.system.compile_notes + (note,)))

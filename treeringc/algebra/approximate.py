@@ -29,6 +29,7 @@ from math import comb
 from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
 from .lognormal import below, derived_inputs, is_derived, lognormal_expression
+from .smooth import inputs_of, is_smooth_key
 
 Exponents = Tuple[int, ...]
 Expression = Tuple[Tuple[int, Tuple[Exponents, ...]], ...]   # sum of integer * product of C[a]
@@ -41,17 +42,21 @@ class ClosureRule:
     """Which central moments an approximate closure replaces, and by what."""
 
     def __init__(self, method: str, order: int, requested: Iterable[Exponents],
-                 central_factors: Callable[[Exponents], Optional[Tuple[Exponents, ...]]]):
+                 central_factors: Callable[[Exponents], Optional[Tuple[Exponents, ...]]], smooth=(), names=()):
         if method not in BUILT_METHODS:
             raise ValueError(f"closure method {method!r} is not built")
         self.method, self.order = method, order
         self.requested = frozenset(requested)
         self.central_factors = central_factors
+        # the coefficients of expansions about the running mean (algebra/smooth.py), over the lifted `names`
+        self.smooth, self.names = tuple(smooth), tuple(names)
         self._cache: Dict[Exponents, Optional[Expression]] = {}
         self._cumulants = _Cumulants(order)
         self._products: Dict[tuple, Optional[list]] = {}
 
     def closes(self, exponents: Exponents) -> bool:
+        if is_smooth_key(exponents):        # an expansion's coefficient: a derived moment, never closed
+            return False
         return sum(exponents) > self.order and exponents not in self.requested
 
     def expression(self, exponents: Exponents) -> Optional[Expression]:
@@ -93,14 +98,17 @@ class ClosureRule:
 
     @property
     def derives(self) -> bool:
-        """Whether closed products may hold derived moments (log-normal), which are no basis entries."""
-        return self.method == "lognormal"
+        """Whether products may hold derived moments (log-normal; expansion coefficients), no basis entries."""
+        return self.method == "lognormal" or bool(self.smooth)
 
     def basis_factors(self, factors: Tuple[Exponents, ...]) -> List[Exponents]:
         """A term's factors as basis entries: a derived moment stands for the entries its value reads."""
         out: List[Exponents] = []
         for f in factors:
-            out += derived_inputs(f, self.central_factors) if is_derived(f) else (f,)
+            if is_smooth_key(f):
+                out += inputs_of(f, self.smooth, self.names)
+            else:
+                out += derived_inputs(f, self.central_factors) if is_derived(f) else (f,)
         return out
 
     @property

@@ -22,7 +22,10 @@ free of the subtraction mu_i' - f_i(mu) that a new-mean atom would need (catastr
 Ring layout of the shifted system (one monomial per term):
 
     [delta (n) | disturbances | inputs | constants, then E[w^gamma] (folded) | parameter atoms |
-     run-time disturbance moments | mu (n) | C[beta] (K)]
+     run-time disturbance moments | mu (n) | expansion coefficients | C[beta] (K)]
+
+(the expansion coefficients of smooth functions about the running mean, algebra/smooth.py, are derived
+moments: a term's factors list them; the lift's mean generators have become mu.)
 
 The means mu and the central moments C[beta] are entries of the state vector, so a monomial's mu part
 and C part become moment factors of the term (a mean is the order-1 entry of the basis): the step stays a
@@ -56,6 +59,7 @@ from sympy.polys.rings import ring as make_ring
 from .. import budget
 from .dependence import Dependence
 from .lift import LiftedSystem
+from .smooth import smooth_key
 from ..laws.central_moments import _binomial, sub_indices
 # the initial laws' central moments are law moments (laws.central_moments); named here too for the IR
 from ..laws.central_moments import (central_closed_form, central_law_moment,  # noqa: F401
@@ -128,6 +132,9 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
     n_dist = len(system.disturbance_atoms)
     n_inputs = len(system.input_atoms)
     n_par = len(system.parameter_atoms)
+    # expansions about the running mean (algebra/smooth.py): n_c coefficient generators, then the mean generator
+    # of each lifted variable, ending the lift's ring; a mean generator is the mean entry mu itself
+    n_c, n_tail = len(system.smooth), system.smooth_generators
     raw = raw_shape(system)
     n_const = len(raw.constants)
     dist_end, input_end = n + n_dist, n + n_dist + n_inputs
@@ -150,12 +157,15 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
         for monomial, coefficient in _centred_disturbances(update.items(), n, mean_of, mean_slot):
             budget.check(PLANNING)      # cos(64*theta) shifts into ~50,000 terms: seconds, within --max-seconds
             split = len(monomial) - len(mean_slot)
-            state, rest, means = monomial[:n], monomial[n:split], monomial[split:]
+            tail = split - n_tail
+            state, rest, means = monomial[:n], monomial[n:tail], monomial[split:]
+            coefficients, at_mean = monomial[tail:tail + n_c], monomial[tail + n_c:split] or (0,) * n
             for ks in product(*(range(e + 1) for e in state)):
                 scale = 1
                 for e, k in zip(state, ks):
                     scale *= comb(e, k)
-                key = tuple(ks) + rest + tuple(e - k for e, k in zip(state, ks)) + means
+                key = (tuple(ks) + rest + tuple(e - k + m for e, k, m in zip(state, ks, at_mean)) + coefficients
+                       + means)
                 terms[key] = terms.get(key, QQ(0)) + coefficient * scale
         shifted.append({k: v for k, v in terms.items() if v})
 
@@ -188,17 +198,20 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
     constant_end = input_end + n_const + n_ew
     parameter_end = constant_end + n_par
     mean_start = parameter_end + n_rt
-    beta_start = mean_start + n
+
+    coefficient_start = mean_start + n
+    beta_start = coefficient_start + n_c
     n_gens = beta_start + n_beta
     ring = make_ring([f"g{i}" for i in range(n_gens)], QQ)[0]
 
     def widen(key: tuple) -> tuple:
-        """[delta|dist|inputs|const|params|mu|run-time means] to the full layout (no E[w] constants, C[beta])."""
+        """[delta|dist|inputs|const|params|mu|coefficients|run-time means] to the full layout (no E[w]
+        constants, C[beta])."""
         slots = [0] * n_rt
         for r, k in mean_slot.items():
-            slots[runtime[r]] = key[mean_end + k]
+            slots[runtime[r]] = key[mean_end + n_c + k]
         return (key[:input_end + n_const] + (0,) * n_ew + key[input_end + n_const:input_end + n_const + n_par]
-                + tuple(slots) + key[input_end + n_const + n_par:mean_end] + (0,) * n_beta)
+                + tuple(slots) + key[input_end + n_const + n_par:mean_end + n_c] + (0,) * n_beta)
 
     mean_updates, updates = [], []
     for terms in shifted:
@@ -235,6 +248,8 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
             if p:
                 unit = tuple(1 if i == j else 0 for i in range(n))
                 found += [unit] * p
+        for k in range(n_c):      # an expansion's coefficient: a derived moment computed from the means
+            found += [smooth_key(k)] * monomial[coefficient_start + k]
         for k in range(n_beta):
             p = monomial[beta_start + k]
             if p:

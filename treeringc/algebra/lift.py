@@ -22,6 +22,7 @@ from .. import budget
 from ..errors import Location, NoClosureError, SpecError
 from ..frontend.expr import Parameter, decide_sign, is_parametric, parameters_of
 from ..frontend.spec import Located, Spec
+from .smooth import SmoothCoefficient, SmoothExpander, mean_symbol
 from .taylor import increment_degree, is_increment_term, taylor_pair, truncation_label
 
 
@@ -98,8 +99,17 @@ class LiftedSystem:
     covariance_vars: Tuple[int, ...]
     # ring generators after the constant atoms: parameter-dependent coefficients
     parameter_atoms: Tuple[ParameterAtom, ...] = ()
-    # an approximate closure's Taylor truncations of random angle increments (algebra/taylor.py), as labels
+    # an approximate closure's Taylor truncations of random angle increments (algebra/taylor.py) and of smooth
+    # functions of random states about the running mean (algebra/smooth.py), as labels
     truncations: Tuple[str, ...] = ()
+    # the coefficients of those about the running mean: ring generators after the parameter atoms, then one mean
+    # generator per lifted variable (none at all without them)
+    smooth: Tuple[SmoothCoefficient, ...] = ()
+
+    @property
+    def smooth_generators(self) -> int:
+        """How many generators end the ring for the expansions about the running mean (coefficients, means)."""
+        return len(self.smooth) + len(self.variables) if self.smooth else 0
 
     @property
     def names(self) -> Tuple[str, ...]:
@@ -131,6 +141,7 @@ class _Lifter:
         # an approximate closure expands random angle increments (None: exact, which refuses them)
         self.taylor_degree = increment_degree(spec.closure) if spec.closure is not None else None
         self.truncations: List[str] = []
+        self.smooth: Optional[SmoothExpander] = None      # made once the angles are known (lift)
 
     # --- angle detection -------------------------------------------------------------------------
     def find_angles(self) -> Tuple[str, ...]:
@@ -160,17 +171,21 @@ class _Lifter:
         return angles
 
     # --- trigonometric expansion -------------------------------------------------------------------
-    def phase_pair(self, arg: sympy.Expr, angles, located: Located, what: str):
+    def phase_pair(self, arg: sympy.Expr, angles, located: Located, what: str, shown: Optional[sympy.Expr] = None):
         """(cos(arg), sin(arg)) as polynomials in lifted variables and atoms. `arg` is an integer combination
         of angles, plus disturbances times run-time frequencies, plus a run-time phase (any expression of
-        inputs, parameters and constants): cos(theta + dt*v*kappa) = cos(theta) cos(c) - sin(theta) sin(c)."""
+        inputs, parameters and constants): cos(theta + dt*v*kappa) = cos(theta) cos(c) - sin(theta) sin(c).
+        `shown`: the argument as written, before smooth functions of states were expanded (for the label)."""
         arg = sympy.expand(arg)
         coefficients: Dict[str, sympy.Expr] = {}
         offset = increment = sympy.Integer(0)
         for term in sympy.Add.make_args(arg):
             symbols = sorted((s for s in term.free_symbols if s.name in self.random), key=str)
-            if not symbols:
-                offset += term
+            if not symbols:     # a coefficient of an expansion about the running mean is random too
+                if self.smooth is not None and self.smooth.reads(term):
+                    increment += term
+                else:
+                    offset += term
                 continue
             if self.taylor_degree is not None and is_increment_term(term, symbols, angles, self.states):
                 increment += term
@@ -241,7 +256,11 @@ class _Lifter:
         if parametric_offset != 0 and computed is None:
             pair = _multiply(pair, (sympy.cos(parametric_offset), sympy.sin(parametric_offset)))
         if increment != 0:      # a random increment, truncated (an approximate closure's Taylor polynomials)
-            self.truncations.append(truncation_label(increment, self.taylor_degree, what))
+            written = increment
+            if shown is not None and shown != arg:     # tan(delta) as written, not its expansion
+                written = sympy.Add(*[t for t in sympy.Add.make_args(sympy.expand(shown))
+                                      if {s.name for s in t.free_symbols} & (set(self.states) - set(angles))])
+            self.truncations.append(truncation_label(written, self.taylor_degree, what))
             pair = _multiply(pair, taylor_pair(self.computed_values(increment), self.taylor_degree))
         return sympy.expand(pair[0]), sympy.expand(pair[1])
 
@@ -286,12 +305,18 @@ class _Lifter:
     def replace_trig(self, located: Located, angles, owner: str) -> sympy.Expr:
         def lift(call):
             what = f"{_show(call)} in the update of '{owner}'"
-            cos_part, sin_part = self.phase_pair(call.args[0], angles, located, what)
+            argument = self.expand_smooth(call.args[0], located, what)
+            cos_part, sin_part = self.phase_pair(argument, angles, located, what, call.args[0])
             return cos_part if isinstance(call, sympy.cos) else sin_part
         expr = self.computed_values(located.expr)
         for call in sorted(expr.atoms(sympy.cos, sympy.sin), key=_sort_key):
             expr = expr.xreplace({call: lift(call)})
-        return expr
+        return self.expand_smooth(expr, located, f"the update of '{owner}'")
+
+    def expand_smooth(self, expr: sympy.Expr, located: Located, where: str) -> sympy.Expr:
+        """Smooth calls of random states as Taylor polynomials about the running mean (an approximate closure:
+        algebra/smooth.py); unchanged without one."""
+        return expr if self.smooth is None else self.smooth.expand(expr, located, where)
 
     def computed_values(self, expr: sympy.Expr) -> sympy.Expr:
         """`expr` with every run-time coefficient that reads an input and is not a polynomial in the inputs
@@ -367,6 +392,9 @@ class _Lifter:
     def lift(self) -> LiftedSystem:
         angles = self.find_angles()
         variables = self.lifted_variables(angles)
+        if self.taylor_degree is not None:
+            self.smooth = SmoothExpander(self.taylor_degree, {n: self.sym[n] for n in self.states if n not in angles},
+                                         angles, self.random, _show)
         updates = []
         for state in self.spec.states:
             budget.check(f"lifting the update of '{state.name}'", state.update.location)   # a compile's clock
@@ -376,7 +404,8 @@ class _Lifter:
                                      "raise the limit with --max-seconds")
             if state.name in angles:
                 what = f"the update of angle state '{state.name}'"
-                cos_part, sin_part = self.phase_pair(state.update.expr, angles, state.update, what)
+                update = self.expand_smooth(state.update.expr, state.update, what)
+                cos_part, sin_part = self.phase_pair(update, angles, state.update, what, state.update.expr)
                 updates += [cos_part, sin_part]
             else:
                 updates.append(self.replace_trig(state.update, angles, state.name))
@@ -387,14 +416,18 @@ class _Lifter:
         updates = [u.xreplace(substitutions) for u in updates]
         dist_atoms = self.ordered_dist_atoms(updates)
         generator_symbols = var_symbols + [self.dist_atoms[a] for a in dist_atoms] + [s for _, s in input_list]
-        constant_atoms, parameter_atoms, polys = self.to_ring(updates, generator_symbols)
-        n_gens = len(generator_symbols) + len(constant_atoms) + len(parameter_atoms)
+        smooth = self.smooth.coefficients if self.smooth is not None else []
+        # the expansions' coefficients and the means of every lifted variable end the ring (algebra/smooth.py)
+        tail = self.smooth.symbols + [mean_symbol(v.name) for v in variables] if smooth else []
+        constant_atoms, parameter_atoms, polys = self.to_ring(updates, generator_symbols, tail)
+        n_gens = len(generator_symbols) + len(constant_atoms) + len(parameter_atoms) + len(tail)
         ring = make_ring([f"g{i}" for i in range(n_gens)], QQ)[0]
         ring_updates = tuple(_to_element(ring, terms) for terms in polys)
         requests, mean_vars, cov_vars = _requests(self.spec, variables, angles, self.sym)
         return LiftedSystem(self.spec, tuple(variables), angles, tuple(dist_atoms),
                             tuple(a for a, _ in input_list), tuple(constant_atoms), ring, ring_updates,
-                            requests, mean_vars, cov_vars, tuple(parameter_atoms), tuple(self.truncations))
+                            requests, mean_vars, cov_vars, tuple(parameter_atoms),
+                            tuple(self.truncations) + tuple(self.smooth.labels if smooth else ()), tuple(smooth))
 
     def ordered_dist_atoms(self, updates) -> List[DisturbanceAtom]:
         used = set()
@@ -405,7 +438,7 @@ class _Lifter:
         return sorted(atoms, key=lambda a: (order[a.disturbance], a.kind != "pow", not isinstance(a.freq, Fraction),
                                             a.freq if isinstance(a.freq, Fraction) else _sort_key(a.freq), a.kind))
 
-    def to_ring(self, updates, generators):
+    def to_ring(self, updates, generators, tail=()):
         """Exact terms of each update; non-rational coefficients become constant atoms, coefficients that
         depend on parameters parameter atoms (a rational factor is kept: 2*dt is 2 times the atom dt).
 
@@ -414,8 +447,8 @@ class _Lifter:
         constants: Dict[str, Tuple[int, ConstantAtom]] = {}
         parametric: Dict[str, Tuple[int, ParameterAtom]] = {}
         polys = []
-        n = len(generators)
-        position = {g: i for i, g in enumerate(generators)}
+        n = len(generators) + len(tail)
+        position = {g: i for i, g in enumerate(list(generators) + list(tail))}
         for update in updates:
             budget.check("collecting the terms of the updates")
             converted = []
@@ -436,7 +469,7 @@ class _Lifter:
             polys.append((n, converted))
         atoms = [atom for _, atom in sorted(constants.values(), key=lambda item: item[0])]
         parameter_atoms = [atom for _, atom in sorted(parametric.values(), key=lambda item: item[0])]
-        return atoms, parameter_atoms, [(n, len(atoms), len(parameter_atoms), terms) for n, terms in polys]
+        return atoms, parameter_atoms, [(n, len(atoms), len(parameter_atoms), terms, len(tail)) for n, terms in polys]
 
 
 def _sparse_terms(update: sympy.Expr, position: Dict[sympy.Symbol, int], n: int):
@@ -469,14 +502,16 @@ def _sparse_terms(update: sympy.Expr, position: Dict[sympy.Symbol, int], n: int)
 
 
 def _to_element(ring, packed):
-    (n, n_constants, n_parameters, terms) = packed
+    (n, n_constants, n_parameters, terms, n_tail) = packed
     # one dict in the terms' order: the same insertion order as adding them one by one, in linear time
     entries = {}
+    head = n - n_tail      # the tail (expansions about the running mean) follows the constant and parameter atoms
     for monomial, atom, coefficient in terms:
         extra = [0] * (n_constants + n_parameters)
         if atom is not None:
             extra[atom[1] + (n_constants if atom[0] == "parameter" else 0)] = 1
-        entries[tuple(monomial) + tuple(extra)] = QQ(int(coefficient.p), int(coefficient.q))
+        key = tuple(monomial[:head]) + tuple(extra) + tuple(monomial[head:])
+        entries[key] = QQ(int(coefficient.p), int(coefficient.q))
     return ring(entries) if entries else ring.zero
 
 

@@ -36,6 +36,8 @@ RUNTIME_FUNCTIONS = {
     "log": (sympy.log, 1), "sqrt": (sympy.sqrt, 1), "tanh": (sympy.tanh, 1), "abs": (sympy.Abs, 1),
     "min": (sympy.Min, 2), "max": (sympy.Max, 2),
 }
+# the run-time functions an approximate closure expands about the running mean when they read states
+EXPANDED_FUNCTIONS = ("tan", "atan", "exp", "log", "sqrt", "tanh")
 PREDEFINED = {"pi": sympy.pi}
 _DOUBLE_MAX = sympy.Float("1.7976931348623157e308", 30)
 _DOUBLE_MAX_INT = int(sys.float_info.max)   # the largest double, exactly
@@ -388,11 +390,16 @@ class _Parser:
                         if not isinstance(s, Parameter) and s.name not in self.scope.runtime)
         if not random:
             return
+        states = self.scope.states or frozenset()
+        if self.scope.expands and function in EXPANDED_FUNCTIONS and all(name in states for name in random):
+            return      # an approximate closure expands it about the running mean (algebra/smooth.py)
         raise self.error(start, f"{function}({_text(argument)}) depends on '{random[0]}', which is random: "
                                 f"{function} applies only to run-time coefficients (inputs, parameters, constants)",
                          "the moments of a smooth function of a random state or disturbance have no finite "
                          "closure; make the quantity an input (a commanded steering angle, a measured speed), or "
-                         "keep the random part inside cos/sin, or polynomial")
+                         "keep the random part inside cos/sin, or polynomial, or opt in to an approximate closure "
+                         "(`closure: {method: normal, order: 4}`, discrete time), which expands "
+                         f"{', '.join(EXPANDED_FUNCTIONS)} of states as Taylor polynomials about the running mean")
 
     def name(self, token: _Token) -> sympy.Expr:
         text = token.text
@@ -441,6 +448,8 @@ class Scope:
     # and the states (whose integer multiples inside cos/sin expand into many terms)
     runtime: FrozenSet[str] = frozenset()
     states: Optional[FrozenSet[str]] = None
+    # an approximate closure is on (discrete time): smooth functions of states are expanded, not refused
+    expands: bool = False
 
     def is_runtime(self, expr: sympy.Expr) -> bool:
         """Whether `expr` is a run-time coefficient: an expression of inputs, parameters and constants."""

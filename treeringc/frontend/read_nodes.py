@@ -129,6 +129,7 @@ class ReadContext:
     constant_env: Dict[str, sympy.Expr]                 # constants by value, parameters as symbols
     parameter_defaults: Dict[sympy.Symbol, sympy.Expr]
     env: Optional[Dict[str, sympy.Expr]] = field(default=None)
+    expands: bool = False        # an approximate closure expands smooth functions of states (expr.Scope.expands)
 
     def scope(self, label: str, allowed_kinds) -> Scope:
         return self.declarations.scope(label, allowed_kinds)
@@ -157,6 +158,7 @@ class ReadContext:
 
     def expression(self, node: Node, what: str) -> Located:
         value = as_scalar(node, what)
-        scope = Scope(runtime=self.declarations.runtime_names(), states=self.declarations.state_names())
+        scope = Scope(runtime=self.declarations.runtime_names(), states=self.declarations.state_names(),
+                      expands=self.expands)
         return Located(parse_expression(value, self.env, self.limits, what, scope), value.location, value.value,
                        value)

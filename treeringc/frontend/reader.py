@@ -66,7 +66,9 @@ def read_spec(root: Node, limits: Limits, source: SpecSource, form_override: Opt
     env = dict(constant_env)
     for name in [n for n, _ in state_keys] + list(inputs) + [n for n, _, _ in disturbance_items]:
         env[name] = sympy.Symbol(name, real=True)
-    ctx = replace(ctx, env=env)
+    # an approximate closure (read first: the updates may then hold smooth functions of states)
+    closure = _closure_or_error(found.get("closure"))
+    ctx = replace(ctx, env=env, expands=closure[0] is not None and time is None)
 
     # Once every name is declared, the sections below are independent of each other: each error is
     # found precisely, so they are collected and reported together (sorted by position).
@@ -95,7 +97,9 @@ def read_spec(root: Node, limits: Limits, source: SpecSource, form_override: Opt
     constraints = attempt(read_constraints, ctx, found.get("constraints"), state_env)
     form = form_override or attempt(_read_form, found.get("form"))
     central = attempt(_read_central, found.get("central"))
-    closure = attempt(read_closure, found.get("closure"))
+    if closure[1] is not None:
+        attempt.errors.append(closure[1])
+    closure = closure[0]
     attempt.raise_collected()
     warnings = _unused(declarations, states + (written if time is None else ()), inputs, disturbances,
                        "Wiener process" if time is not None else "disturbance")
@@ -104,6 +108,14 @@ def read_spec(root: Node, limits: Limits, source: SpecSource, form_override: Opt
                 parameters, time, initial_groups=initial_groups,
                 central=central, inputs_location=found["inputs"][0].location if "inputs" in found else None,
                 closure=closure)
+
+
+def _closure_or_error(entry):
+    """(ClosureDef or None, SpecError or None): its error joins the others collected below."""
+    try:
+        return read_closure(entry), None
+    except SpecError as exc:
+        return None, exc
 
 
 def _standardised(states, shifts):

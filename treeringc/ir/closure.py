@@ -14,6 +14,7 @@ import sympy
 
 from ..algebra.central import central_name
 from ..algebra.lognormal import derived_name, derived_value, is_derived
+from ..algebra.smooth import is_smooth_key, value_of
 from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .types import ClosureInfo
 
@@ -44,14 +45,17 @@ def expression_text(expression, names: Tuple[str, ...]) -> str:
     return text + "".join(f" {sign} {body}" for sign, body in parts[1:])
 
 
-def _factor_name(factor, names: Tuple[str, ...]) -> str:
+def _factor_name(factor, names: Tuple[str, ...], smooth=()) -> str:
+    if is_smooth_key(factor):
+        return smooth[factor[1]].name
     return derived_name(factor, names) if is_derived(factor) else central_name(factor, names)
 
 
-def closure_program(completion, central_factors, names: Tuple[str, ...]
+def closure_program(completion, central_factors, names: Tuple[str, ...], smooth=()
                     ) -> Tuple[Tuple[Tuple[str, str], ...], RuntimeProgram]:
     """(name, formula) of each of the completion's derived moments, and the program computing them (output z<j>)
-    from the basis entries (input m<k>), in the printers' own spelling of run-time programs."""
+    from the basis entries (input m<k>), in the printers' own spelling of run-time programs. `smooth`: the
+    lift's coefficients of expansions about the running mean (algebra/smooth.py), derived moments too."""
     if not completion.derived:
         return (), EMPTY
     index = {e: k for k, e in enumerate(completion.basis)}
@@ -64,8 +68,13 @@ def closure_program(completion, central_factors, names: Tuple[str, ...]
     def readable(exponents):
         return shown.setdefault(exponents, sympy.Symbol(central_name(exponents, names)))
 
-    outputs = [(f"z{j}", derived_value(key, central_factors, symbol)) for j, key in enumerate(completion.derived)]
-    rows = tuple((derived_name(key, names), str(derived_value(key, central_factors, readable)).replace("**", "^"))
+    def value(key, symbol_of):
+        if is_smooth_key(key):
+            return value_of(key, smooth, names, symbol_of)
+        return derived_value(key, central_factors, symbol_of)
+
+    outputs = [(f"z{j}", value(key, symbol)) for j, key in enumerate(completion.derived)]
+    rows = tuple((_factor_name(key, names, smooth), str(value(key, readable)).replace("**", "^"))
                  for key in completion.derived)
     inputs = [(f"m{k}", symbols[k]) for k in sorted(symbols)]
     return rows, runtime_program(inputs, outputs, "zt")

@@ -201,7 +201,9 @@ class ClosureInfo:
     exact: bool
     closed: Tuple[Tuple[str, str], ...] = ()
     variances: Tuple[int, ...] = ()
-    truncations: Tuple[str, ...] = ()      # Taylor truncations of random angle increments (algebra/taylor.py)
+    # Taylor truncations of random angle increments (algebra/taylor.py) and of smooth functions of random states
+    # about the running mean (algebra/smooth.py, whose coefficients are derived moments)
+    truncations: Tuple[str, ...] = ()
     # a closure that is no polynomial (log-normal): (name, formula) of each derived moment the step reads,
     # computed before every step by MomentSystem.closure_program
     derived: Tuple[Tuple[str, str], ...] = ()
@@ -215,10 +217,14 @@ class ClosureInfo:
         """One line: what the closure did."""
         if self.exact:
             return f"closes exactly; the closure setting ({self.method}, order {self.order}) is unused"
+        angles = [t for t in self.truncations if t.startswith("cos/sin(")]     # algebra/taylor.py's labels
+        expanded = len(self.truncations) - len(angles)                          # algebra/smooth.py's
         return (f"approximate: the {self.method} closure at order {self.order} expresses {len(self.closed)} central "
                 f"moment{'s' if len(self.closed) != 1 else ''} above order {self.order} through those up to "
-                f"it ({DESCRIPTIONS[self.method]})" + (f", and {len(self.truncations)} cos/sin of a random angle "
-                f"increment Taylor-truncated" if self.truncations else ""))
+                f"it ({DESCRIPTIONS[self.method]})" + (f", and {len(angles)} cos/sin of a random angle "
+                f"increment Taylor-truncated" if angles else "") + (
+                f", and {expanded} smooth function{'s' if expanded != 1 else ''} of random states expanded as "
+                "Taylor about the running mean" if expanded else ""))
 
 
 DESCRIPTIONS = {"zero": "central moments above the order are 0",
