@@ -344,9 +344,13 @@ def test_every_example_validates_and_says_what_it_approximates(path):
     text = data.decode().replace("order: 4", "order: 2")      # order 2 keeps this test fast
     system = system_of(text)
     assert system.approximate and system.closure.closed
-    angles_driven_by_states = ("pendulum_noisy", "bicycle_random_speed", "planar_quadrotor")
-    assert bool(system.closure.truncations) == (path.stem in angles_driven_by_states)
+    angles_driven_by_states = ("pendulum_noisy", "bicycle_random_speed", "planar_quadrotor", "bicycle_random_steering")
+    smooth_functions_of_states = ("bicycle_random_steering", "tank_torricelli")     # tests/test_closure_smooth.py
+    assert bool(system.closure.truncations) == (path.stem in angles_driven_by_states + smooth_functions_of_states)
     for truncation in system.closure.truncations:
+        if not truncation.startswith("cos/sin("):
+            assert path.stem in smooth_functions_of_states and "Taylor about the running mean, degree 2" in truncation
+            continue
         assert "Taylor polynomials of degree 2 in the random increment about 0" in truncation
         assert truncation in as_text(system)
         python, = render(system, "python")

@@ -193,7 +193,7 @@ class SmoothExpander:
                 raise SpecError(located.location, f"{shown} reads the angle '{name}', which is lifted to its cos "
                                 "and sin", f"write it through cos({name}) and sin({name})")
         other = sorted(s.name for s in argument.free_symbols if s.name not in self.random
-                       and s not in self.values)
+                       and s not in self.display)     # an inner expansion's coefficients and means are no inputs
         if other:
             raise SpecError(located.location, f"{shown} reads '{other[0]}' beside random states: the expansion about "
                             "the running mean computes its coefficients from the moments alone",

@@ -15,6 +15,7 @@ import sympy
 from ..algebra.central import central_name
 from ..algebra.lognormal import derived_name, derived_value, is_derived
 from ..algebra.smooth import is_smooth_key, value_of
+from ..algebra.taylor import increment_degree
 from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .types import ClosureInfo
 
@@ -24,7 +25,8 @@ def closure_info(closure, completion, names: Tuple[str, ...], exact: bool, trunc
         return ClosureInfo(closure.method, closure.order, True)
     closed = tuple((central_name(e, names), expression_text(x, names)) for e, x in completion.closed)
     variances = tuple(k for k, e in enumerate(completion.basis) if sum(e) == 2 and max(e) == 2)
-    return ClosureInfo(closure.method, closure.order, False, closed, variances, tuple(truncations))
+    return ClosureInfo(closure.method, closure.order, False, closed, variances, tuple(truncations),
+                       degree=increment_degree(closure))
 
 
 def expression_text(expression, names: Tuple[str, ...]) -> str:

@@ -207,6 +207,7 @@ class ClosureInfo:
     # a closure that is no polynomial (log-normal): (name, formula) of each derived moment the step reads,
     # computed before every step by MomentSystem.closure_program
     derived: Tuple[Tuple[str, str], ...] = ()
+    degree: int = 0                        # the Taylor degree of the truncations (`taylor: N`, by default the order)
 
     @property
     def approximate(self) -> bool:
@@ -223,8 +224,8 @@ class ClosureInfo:
                 f"moment{'s' if len(self.closed) != 1 else ''} above order {self.order} through those up to "
                 f"it ({DESCRIPTIONS[self.method]})" + (f", and {len(angles)} cos/sin of a random angle "
                 f"increment Taylor-truncated" if angles else "") + (
-                f", and {expanded} smooth function{'s' if expanded != 1 else ''} of random states expanded as "
-                "Taylor about the running mean" if expanded else ""))
+                f", and {expanded} smooth function{'s' if expanded != 1 else ''} of random states expanded "
+                f"(Taylor about the running mean, degree {self.degree})" if expanded else ""))
 
 
 DESCRIPTIONS = {"zero": "central moments above the order are 0",
