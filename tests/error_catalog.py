@@ -307,6 +307,9 @@ CASES = (
     Case("expr-runtime-function", "Expressions", "a function of run-time coefficients on a disturbance",
          update("x + " + MARK + "exp(w)"), "exp(w) depends on 'w', which is random: exp applies only to run-time "
          "coefficients", "names and parentheses are valid tokens"),
+    Case("expr-smooth-state", "Expressions", "a smooth function of a random state without an approximate closure",
+         update("x + " + MARK + "tan(x) + w"), "tan(x) depends on 'x', which is random: tan applies only to run-time "
+         "coefficients", "names and parentheses are valid tokens", "opt in to an approximate closure"),
     Case("expr-import", "Expressions", "__import__('os').system(...)",
          update(MARK + "__import__('os').system('touch marker')"), "call of '__import__' is not allowed", REJECTS),
     Case("expr-open", "Expressions", "open(...)", update(MARK + "open('marker', 'w')"),
@@ -468,6 +471,17 @@ CASES = (
               "order: 2}\ninitial:\n  x: " + MARK + "{dist: normal, mean: 1, std: 0.1}\n"),
          "the lognormal closure needs positive states: state 'x' starts from normal(", "the schema cannot see "
          "the model's structure", "use method: normal or zero", compiled=True),
+    Case("closure-smooth-input", "Model", "a smooth function of a state and an input under an approximate closure",
+         spec(states="states:\n  x: " + MARK + "0.8*x + exp(-x*u) + w\n",
+              extra="inputs: [u]\ncentral: true\nclosure: {method: normal, order: 2}\n"),
+         "exp(-u*x) reads 'u' beside random states: the expansion about the running mean computes its coefficients "
+         "from the moments alone", "the schema cannot see the model's structure", "multiply by run-time "
+         "coefficients outside the call", compiled=True),
+    Case("closure-smooth-angle", "Model", "a smooth function of an angle under an approximate closure",
+         spec(states="states:\n  x: 0.8*x + cos(theta) + w\n  theta: " + MARK + "theta + 0.1*tan(theta) + w\n",
+              extra="central: true\nclosure: {method: normal, order: 2}\n"),
+         "tan(theta) reads the angle 'theta', which is lifted to its cos and sin", "the schema cannot see the "
+         "model's structure", "write it through cos(theta) and sin(theta)", compiled=True),
     Case("closure-exact-sde", "Model", "an approximate closure with `discretise: exact` on a system that does "
          "not close", sde(states="states:\n  x: {drift: -x^3, diffusion: {W: 0.5}}\n",
                           extra="central: true\nclosure: " + MARK + "{method: normal, order: 2}\n"),

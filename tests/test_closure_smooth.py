@@ -227,7 +227,7 @@ def test_what_the_expansion_cannot_take_is_refused_with_the_reason():
     inputs = SATURATION.replace("states:", "inputs: [u]\nstates:").replace("exp(-0.5*x)", "exp(-0.5*x*u)")
     with pytest.raises(SpecError, match=r"reads 'u' beside random states: the expansion about the running mean"):
         system_of(inputs)
-    angle = SATURATION.replace("states:\n", "states:\n  theta: theta + w\n").replace(
-        "exp(-0.5*x) + w", "exp(-0.5*x) + tan(theta) + cos(theta) + w")
+    angle = SATURATION.replace("states:\n", "states:\n  theta: theta + 0.1*tan(theta) + w\n").replace(
+        "exp(-0.5*x) + w", "exp(-0.5*x) + cos(theta) + w")      # elsewhere an angle may only be inside cos/sin
     with pytest.raises(SpecError, match="reads the angle 'theta', which is lifted to its cos and sin"):
         system_of(angle)
