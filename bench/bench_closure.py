@@ -2,7 +2,9 @@
 
 For each example of specs/ that has no finite exact closure (the noisy pendulum, the bicycle with a random
 speed, logistic growth, Duffing, the planar quadrotor with a rate state, logistic growth with multiplicative
-noise under the log-normal closure, beside the normal closure of the same orders), one run: a Monte Carlo of the spec as
+noise under the log-normal closure, beside the normal closure of the same orders; the bicycle with a random
+steering angle through tan(delta), a tank draining through sqrt(h) and a saturating exp(-x/2), whose smooth
+functions of states are Taylor polynomials about the running mean), one run: a Monte Carlo of the spec as
 written (treeringc.tools.simulate, N paths), then the relative error of each output variable's variance at
 t = STEPS, and the worst over t = 1..STEPS, of
 
@@ -59,11 +61,15 @@ SYSTEMS = {
     "duffing": ({}, ("x", "v"), False),
     "planar_quadrotor": ({"T": 9.81}, ("x", "z"), False),
     "logistic_lognormal": ({}, ("x",), False),      # multiplicative gamma noise: positive, log-normal closure
+    # smooth functions of random states, Taylor polynomials about the running mean (algebra/smooth.py)
+    "bicycle_random_steering": ({"v_ref": 5.0, "delta_ref": 0.3}, ("x", "y", "v"), True),   # tan(delta)
+    "tank_torricelli": ({"q": 2.0}, ("h",), False),                                          # sqrt(h)
+    "growth_saturation": ({}, ("x",), False),                                                # exp(-x/2)
 }
 # systems whose closure is also run with other methods at the same orders, for comparison
 ALSO_METHODS = {"logistic_lognormal": ("normal",)}
 ORDERS = (2, 4, 6)
-ORDER_LIMIT = {"pendulum_noisy": 4}
+ORDER_LIMIT = {"pendulum_noisy": 4, "bicycle_random_steering": 4}     # the bicycle at K = 4 (taylor 2): about 30 s
 
 
 def lifted_value(samples, name: str) -> np.ndarray:

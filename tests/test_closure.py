@@ -345,7 +345,7 @@ def test_every_example_validates_and_says_what_it_approximates(path):
     system = system_of(text)
     assert system.approximate and system.closure.closed
     angles_driven_by_states = ("pendulum_noisy", "bicycle_random_speed", "planar_quadrotor", "bicycle_random_steering")
-    smooth_functions_of_states = ("bicycle_random_steering", "tank_torricelli")     # tests/test_closure_smooth.py
+    smooth_functions_of_states = ("bicycle_random_steering", "tank_torricelli", "growth_saturation")     # tests/test_closure_smooth.py
     assert bool(system.closure.truncations) == (path.stem in angles_driven_by_states + smooth_functions_of_states)
     for truncation in system.closure.truncations:
         if not truncation.startswith("cos/sin("):

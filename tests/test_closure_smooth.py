@@ -24,21 +24,7 @@ from treeringc.tools.simulate import Scenario, sample_paths
 TANK = (ROOT / "specs" / "approximate" / "tank_torricelli.yaml").read_text()
 STEERING = (ROOT / "specs" / "approximate" / "bicycle_random_steering.yaml").read_text()
 
-# exp of a state: a level pulled up by 2 exp(-x/2) and decaying by 0.8 (stable for every x: a negative x is
-# pushed back up), started below its equilibrium (about 2.7) where the exponential bends most
-SATURATION = """treeringc: 1
-name: saturation
-central: true
-closure: {method: normal, order: 2}
-states:
-  x: 0.8*x + 2*exp(-0.5*x) + w
-disturbances:
-  w: {dist: normal, std: 0.2}
-initial:
-  x: {dist: normal, mean: 0, std: 0.5}
-moments: [x, x^2]
-outputs: {mean: [x], covariance: [x]}
-"""
+SATURATION = (ROOT / "specs" / "approximate" / "growth_saturation.yaml").read_text()
 
 
 def with_order(text: str, order: int) -> str:

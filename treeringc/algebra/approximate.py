@@ -7,7 +7,7 @@ algebra (which splits a central moment into independent factors, or finds it str
 moment factors of a term: either None (every factor is kept, or joins the basis as in an exact completion),
 or the sum of products of kept factors that replaces it. The zero and normal rules are polynomial in the kept
 central moments, so the closed step is still a sum of coefficient * product of moments, which every printer
-renders as today; the log-normal rule's factor is a derived moment (below), which `basis_factors` turns into
+renders as today; the log-normal rule's factor is a derived moment (below), which `factor_entries` turns into
 the basis entries it reads.
 
 - zero (central-moment neglect): C[beta] = 0 for |beta| > K.
@@ -48,6 +48,7 @@ class ClosureRule:
         self.method, self.order = method, order
         self.requested = frozenset(requested)
         self.central_factors = central_factors
+        self._entries: Dict[Exponents, Tuple[Exponents, ...]] = {}     # factor_entries, per factor
         # the coefficients of expansions about the running mean (algebra/smooth.py), over the lifted `names`
         self.smooth, self.names = tuple(smooth), tuple(names)
         self._cache: Dict[Exponents, Optional[Expression]] = {}
@@ -75,7 +76,13 @@ class ClosureRule:
         if factors in self._products:
             return self._products[factors]
         result = None
-        if any(self.closes(f) for f in factors):
+        closed = [k for k, f in enumerate(factors) if self.closes(f)]
+        if len(closed) == 1:
+            # one closed factor (the usual case): its expression's products beside the other factors, in the
+            # expression's order, as the general product below gives them (distinct products, no merging)
+            others = factors[:closed[0]] + factors[closed[0] + 1:]
+            result = [(d, tuple(sorted(others + more))) for d, more in self.expression(factors[closed[0]])]
+        elif closed:
             result = [(1, ())]
             for f in factors:
                 parts = self.expression(f)
@@ -101,15 +108,16 @@ class ClosureRule:
         """Whether products may hold derived moments (log-normal; expansion coefficients), no basis entries."""
         return self.method == "lognormal" or bool(self.smooth)
 
-    def basis_factors(self, factors: Tuple[Exponents, ...]) -> List[Exponents]:
-        """A term's factors as basis entries: a derived moment stands for the entries its value reads."""
-        out: List[Exponents] = []
-        for f in factors:
-            if is_smooth_key(f):
-                out += inputs_of(f, self.smooth, self.names)
+    def factor_entries(self, factor: Exponents) -> Tuple[Exponents, ...]:
+        """A term's factor as basis entries: a derived moment stands for the entries its value reads."""
+        found = self._entries.get(factor)
+        if found is None:
+            if is_smooth_key(factor):
+                found = inputs_of(factor, self.smooth, self.names)
             else:
-                out += derived_inputs(f, self.central_factors) if is_derived(f) else (f,)
-        return out
+                found = derived_inputs(factor, self.central_factors) if is_derived(factor) else (factor,)
+            self._entries[factor] = found = tuple(found)
+        return found
 
     @property
     def derived(self) -> Tuple[Exponents, ...]:

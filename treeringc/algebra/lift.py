@@ -11,7 +11,6 @@ import re
 import time
 from dataclasses import dataclass
 from fractions import Fraction
-from math import comb
 from typing import Dict, List, Optional, Tuple
 
 import sympy
@@ -22,6 +21,7 @@ from .. import budget
 from ..errors import Location, NoClosureError, SpecError
 from ..frontend.expr import Parameter, decide_sign, is_parametric, parameters_of
 from ..frontend.spec import Located, Spec
+from .ring_terms import _multiply, _power_pair, _sparse_terms, _to_element  # noqa: F401 - constraints reads the pair helpers
 from .smooth import SmoothCoefficient, SmoothExpander, mean_symbol
 from .taylor import increment_degree, is_increment_term, taylor_pair, truncation_label
 
@@ -470,69 +470,6 @@ class _Lifter:
         atoms = [atom for _, atom in sorted(constants.values(), key=lambda item: item[0])]
         parameter_atoms = [atom for _, atom in sorted(parametric.values(), key=lambda item: item[0])]
         return atoms, parameter_atoms, [(n, len(atoms), len(parameter_atoms), terms, len(tail)) for n, terms in polys]
-
-
-def _sparse_terms(update: sympy.Expr, position: Dict[sympy.Symbol, int], n: int):
-    """(exponent tuple, coefficient) of an update over the generators, in sympy.Poly's order (lex,
-    descending), coefficients collected per monomial; zero coefficients dropped as Poly drops them."""
-    collected: Dict[Tuple[int, ...], sympy.Expr] = {}
-    for term in sympy.Add.make_args(sympy.expand(update)):
-        exponents: Dict[int, int] = {}
-        others = []
-        for factor in sympy.Mul.make_args(term):
-            base, power = factor.as_base_exp()
-            index = position.get(base)
-            if index is not None and power.is_Integer and power > 0:
-                exponents[index] = exponents.get(index, 0) + int(power)
-            else:
-                others.append(factor)
-        monomial = [0] * n
-        for index, power in exponents.items():
-            monomial[index] = power
-        key = tuple(monomial)
-        collected[key] = collected.get(key, sympy.Integer(0)) + sympy.Mul(*others)
-    terms = []
-    for monomial in sorted(collected, reverse=True):
-        coefficient = collected[monomial]
-        if not coefficient.is_Rational:
-            coefficient = sympy.expand(coefficient)
-        if coefficient != 0:
-            terms.append((monomial, coefficient))
-    return terms
-
-
-def _to_element(ring, packed):
-    (n, n_constants, n_parameters, terms, n_tail) = packed
-    # one dict in the terms' order: the same insertion order as adding them one by one, in linear time
-    entries = {}
-    head = n - n_tail      # the tail (expansions about the running mean) follows the constant and parameter atoms
-    for monomial, atom, coefficient in terms:
-        extra = [0] * (n_constants + n_parameters)
-        if atom is not None:
-            extra[atom[1] + (n_constants if atom[0] == "parameter" else 0)] = 1
-        key = tuple(monomial[:head]) + tuple(extra) + tuple(monomial[head:])
-        entries[key] = QQ(int(coefficient.p), int(coefficient.q))
-    return ring(entries) if entries else ring.zero
-
-
-def _multiply(a, b):
-    return (sympy.expand(a[0] * b[0] - a[1] * b[1]), sympy.expand(a[0] * b[1] + a[1] * b[0]))
-
-
-def _power_pair(pair, n: int):
-    """(cos(n t), sin(n t)) from (cos t, sin t) by de Moivre, (c + i s)^n = sum_k C(n, k) c^(n-k) (i s)^k:
-    n + 1 terms (repeated multiplication doubles the unexpanded tree with every factor)."""
-    c, s = pair
-    if n < 0:
-        s, n = -s, -n
-    real, imag = [], []
-    for k in range(n + 1):
-        term = comb(n, k) * c ** (n - k) * s ** k
-        if k % 2 == 0:
-            real.append(term if k % 4 == 0 else -term)
-        else:
-            imag.append(term if k % 4 == 1 else -term)
-    return sympy.expand(sympy.Add(*real)), sympy.expand(sympy.Add(*imag))
 
 
 def _driven_by_polynomial_state(located: Located, name: str, what: str) -> SpecError:

@@ -240,8 +240,8 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
     atom_end, runtime_start, runtime_slots = shape.atom_end, shape.runtime_start, shape.runtime_slots
     closure = shape.closure or (lambda exponents: ())
     approximate = shape.approximate
-    # a closure with derived moments (log-normal): a term's factors as the basis entries they read
-    derives = approximate.basis_factors if approximate is not None and approximate.derives else None
+    # a closure with derived moments (log-normal, expansion coefficients): the basis entries a factor stands for
+    entries = approximate.factor_entries if approximate is not None and approximate.derives else None
     parametric = any(moments.parametric)
     started = time.monotonic() if started is None else started
     position = 0
@@ -343,7 +343,10 @@ def complete(system: LiftedSystem, dependence: Dependence, moments: DisturbanceM
             # One sign throughout: no cancellation, significant unless exactly 0 (mantissa 0).
             kept = [(key, v) for key, (v, mag, _) in folded.items()
                     if (v[1] != 0 if mag is None else folder.significant(v, mag))]
-            new = {f for (_, fs, _), _ in kept for f in (fs if derives is None else derives(fs)) if f not in index}
+            new = {f for (_, fs, _), _ in kept for f in fs}
+            if entries is not None:
+                new = {e for f in new for e in entries(f)}
+            new = {f for f in new if f not in index}
             new = sorted(new | {c for f in new for c in closure(f) if c not in index}, key=_graded)
             for factor in new:
                 index[factor] = len(basis)
@@ -384,14 +387,22 @@ def _closed_items(approximate, atoms, fs, runtime, value, magnitude, items, fold
         return items
     prec, rnd = folder.prec, folder.rounding
     out = []
+    mpf_mul, mpf_abs = libmp.mpf_mul, libmp.mpf_abs
     for multiplier, kept in replaced:      # integers (algebra/approximate.py)
         if multiplier == 1:
             out.append(((atoms, kept, runtime), value, magnitude))
             continue
-        scale = libmp.from_int(multiplier)
-        out.append(((atoms, kept, runtime), libmp.mpf_mul(value, scale, prec, rnd),
-                    libmp.mpf_mul(magnitude, libmp.mpf_abs(scale, prec, rnd), prec, rnd)))
+        scale = _SCALES.get(multiplier)
+        if scale is None:      # few distinct multipliers recur: each one's mpf once
+            scale = _SCALES[multiplier] = libmp.from_int(multiplier)
+        scaled = mpf_mul(value, scale, prec, rnd)
+        # |value| * |multiplier| rounded is |value * multiplier| rounded (rounding to nearest is symmetric), and
+        # the magnitude of a term is |value| (_Folder.product): no second multiplication
+        out.append(((atoms, kept, runtime), scaled, mpf_abs(scaled)))
     return out
+
+
+_SCALES: dict = {}     # closure multiplier -> its exact mpf
 
 
 _DOUBLE_MAX = mpmath.mpf(sys.float_info.max)._mpf_
