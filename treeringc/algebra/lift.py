@@ -23,7 +23,7 @@ from ..frontend.expr import Parameter, decide_sign, is_parametric, parameters_of
 from ..frontend.spec import Located, Spec
 from .ring_terms import _multiply, _power_pair, _sparse_terms, _to_element  # noqa: F401 - constraints reads the pair helpers
 from .smooth import SmoothCoefficient, SmoothExpander, mean_symbol
-from .taylor import increment_degree, is_increment_term, taylor_pair, truncation_label
+from .taylor import centred_label, increment_degree, is_increment_term, taylor_pair, truncation_label
 
 
 @dataclass(frozen=True)
@@ -260,8 +260,16 @@ class _Lifter:
             if shown is not None and shown != arg:     # tan(delta) as written, not its expansion
                 written = sympy.Add(*[t for t in sympy.Add.make_args(sympy.expand(shown))
                                       if {s.name for s in t.free_symbols} & (set(self.states) - set(angles))])
-            self.truncations.append(truncation_label(written, self.taylor_degree, what))
-            pair = _multiply(pair, taylor_pair(self.computed_values(increment), self.taylor_degree))
+            random_part = self.computed_values(increment)
+            if self.smooth is not None and self.smooth.centres(random_part):
+                # about the running mean: cos/sin(r(mu)) are derived moments, the series is in r - r(mu)
+                cos_mean, sin_mean, deviation, shown_mean = self.smooth.centre(random_part)
+                self.truncations.append(centred_label(written, shown_mean, self.taylor_degree, what))
+                pair = _multiply(pair, (cos_mean, sin_mean))
+                random_part = deviation
+            else:
+                self.truncations.append(truncation_label(written, self.taylor_degree, what))
+            pair = _multiply(pair, taylor_pair(random_part, self.taylor_degree))
         return sympy.expand(pair[0]), sympy.expand(pair[1])
 
     def split_phase(self, offset: sympy.Expr):

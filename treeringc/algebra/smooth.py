@@ -145,6 +145,21 @@ class SmoothExpander:
         """Whether `expr` holds an expansion's coefficient or mean (the random part of an angle's increment)."""
         return any(s in self.values or s in self.display for s in expr.free_symbols)
 
+    def centres(self, increment: sympy.Expr) -> bool:
+        """Whether a random angle increment can be expanded about its running mean: it reads states (and
+        expansions' coefficients) only, so that r(mu) is a function of the moments alone (an input's would need
+        the step's inputs, which the closure program does not read: such an increment is expanded about 0)."""
+        return all(s.name in self.states or s in self.display for s in increment.free_symbols)
+
+    def centre(self, increment: sympy.Expr):
+        """(cos(r(mu)), sin(r(mu)) as coefficient generators, the deviation r - r(mu) over state and mean symbols,
+        r(mu) as the label shows it): cos(r) = cos(r(mu)) cos(r - r(mu)) - sin(r(mu)) sin(r - r(mu))."""
+        at_mean = increment.xreplace({symbol: mean_symbol(name) for name, symbol in self.states.items()})
+        point = at_mean.xreplace(self.values)
+        shown = self.show(point)
+        return (self._symbol(sympy.cos(point), f"cos({shown})"), self._symbol(sympy.sin(point), f"sin({shown})"),
+                sympy.expand(increment - at_mean), shown)
+
     def show(self, expr: sympy.Expr) -> str:
         return self._show(expr.xreplace(self.display))
 

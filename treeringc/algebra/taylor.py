@@ -53,3 +53,11 @@ def truncation_label(increment: sympy.Expr, degree: int, where: str) -> str:
     shown = str(increment).replace("**", "^")
     return (f"cos/sin({shown}) in {where}: Taylor polynomials of degree {degree} in the random increment "
             f"about 0 (remainder below |increment|^{degree + 1}/{degree + 1}!)")
+
+
+def centred_label(increment: sympy.Expr, mean_increment: str, degree: int, where: str) -> str:
+    shown = str(increment).replace("**", "^")
+    return (f"cos/sin({shown}) in {where}: Taylor about the running mean, degree {degree}: cos/sin of the mean "
+            f"increment {mean_increment} (derived moments computed from the means before each step) rotated by "
+            f"Taylor polynomials of degree {degree} in the deviation of the increment from it (remainder below "
+            f"|deviation|^{degree + 1}/{degree + 1}!)")

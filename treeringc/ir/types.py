@@ -220,10 +220,13 @@ class ClosureInfo:
             return f"closes exactly; the closure setting ({self.method}, order {self.order}) is unused"
         angles = [t for t in self.truncations if t.startswith("cos/sin(")]     # algebra/taylor.py's labels
         expanded = len(self.truncations) - len(angles)                          # algebra/smooth.py's
+        centred = sum("Taylor about the running mean" in t for t in angles)     # taylor.centred_label's
         return (f"approximate: the {self.method} closure at order {self.order} expresses {len(self.closed)} central "
                 f"moment{'s' if len(self.closed) != 1 else ''} above order {self.order} through those up to "
-                f"it ({DESCRIPTIONS[self.method]})" + (f", and {len(angles)} cos/sin of a random angle "
-                f"increment Taylor-truncated" if angles else "") + (
+                f"it ({DESCRIPTIONS[self.method]})" + (f", and {len(angles) - centred} cos/sin of a random angle "
+                f"increment Taylor-truncated" if len(angles) > centred else "") + (
+                f", and {centred} cos/sin of a random angle increment truncated (Taylor about the running mean, "
+                f"degree {self.degree})" if centred else "") + (
                 f", and {expanded} smooth function{'s' if expanded != 1 else ''} of random states expanded "
                 f"(Taylor about the running mean, degree {self.degree})" if expanded else ""))
 
