@@ -347,11 +347,17 @@ def test_every_example_validates_and_says_what_it_approximates(path):
     angles_driven_by_states = ("pendulum_noisy", "bicycle_random_speed", "planar_quadrotor", "bicycle_random_steering")
     smooth_functions_of_states = ("bicycle_random_steering", "tank_torricelli", "growth_saturation")     # tests/test_closure_smooth.py
     assert bool(system.closure.truncations) == (path.stem in angles_driven_by_states + smooth_functions_of_states)
+    # an increment of states alone is expanded about its running mean; one reading an input (the commanded
+    # steering angle) about 0
+    centred_increments = ("pendulum_noisy", "planar_quadrotor", "bicycle_random_steering")
     for truncation in system.closure.truncations:
         if not truncation.startswith("cos/sin("):
             assert path.stem in smooth_functions_of_states and "Taylor about the running mean, degree 2" in truncation
             continue
-        assert "Taylor polynomials of degree 2 in the random increment about 0" in truncation
+        if path.stem in centred_increments:
+            assert "Taylor about the running mean, degree 2: cos/sin of the mean increment" in truncation
+        else:
+            assert "Taylor polynomials of degree 2 in the random increment about 0" in truncation
         assert truncation in as_text(system)
         python, = render(system, "python")
         assert "truncated: cos/sin(" in python.content
@@ -364,17 +370,37 @@ def test_a_random_angle_increment_is_refused_without_a_closure():
 
 
 def test_the_taylor_truncation_is_the_series_of_cos_and_sin():
-    """One step of cos(theta') from a point start (every central moment 0) is cos(theta + r) to the truncation."""
+    """The pendulum's increment r = dt*omega about its running mean: one step of cos(theta') from a point start
+    (the deviation 0) is cos(theta + r) exactly; with omega ~ N(0, s^2) it is cos(theta) E[1 - (r - r(mu))^2/2],
+    the series of degree 2, within (dt s)^4/8 of the exact cos(theta) exp(-(dt s)^2/2)."""
     text = (ROOT / "specs" / "approximate" / "pendulum_noisy.yaml").read_text().replace("order: 4", "order: 2")
     system = system_of(text)
     from treeringc.tools.verify import generated_source, load_module
     module = load_module(generated_source(system), "pendulum_taylor")
     theta, omega = 0.7, 1.3
     after = module.step(module.initial_moments(theta=theta, omega=omega))
-    r = 0.05 * omega
-    cos_r, sin_r = 1 - r ** 2 / 2, r            # degree 2
+    assert after[system.moments.index("mean(cos(theta))")] == pytest.approx(np.cos(theta + 0.05 * omega), rel=1e-14)
+    spread = 0.05 * 0.1                          # the spec's omega: normal, mean 0, std 0.1
+    after = module.step(module.initial_moments(theta=theta))
     assert after[system.moments.index("mean(cos(theta))")] == pytest.approx(
-        np.cos(theta) * cos_r - np.sin(theta) * sin_r, rel=1e-14)
+        np.cos(theta) * (1 - spread ** 2 / 2), rel=1e-14)
+    assert abs(after[system.moments.index("mean(cos(theta))")] - np.cos(theta) * np.exp(-spread ** 2 / 2)) < spread ** 4 / 8
+
+
+def test_an_increment_that_reads_an_input_is_truncated_about_zero():
+    """The random-speed bicycle's heading increment dt*v*tan(delta)/L reads the commanded steering angle, so its
+    cos/sin are Taylor polynomials about 0: from a point start, one step of cos(theta') is the series of
+    cos(theta + r) of degree 2, within r^3/6 of it."""
+    text = (ROOT / "specs" / "approximate" / "bicycle_random_speed.yaml").read_text().replace("order: 4", "order: 2")
+    system = system_of(text.replace("closure: {method: normal, order: 2}", "closure: {method: normal, order: 2, taylor: 2}"))
+    from treeringc.tools.verify import generated_source, load_module
+    module = load_module(generated_source(system), "bicycle_taylor")
+    theta, v, delta = 0.3, 5.0, 0.4
+    after = module.step(module.initial_moments(x=0.0, y=0.0, theta=theta, v=v), [5.0, delta])
+    r = 0.1 * v * np.tan(delta) / 2.7
+    cos_r, sin_r = 1 - r ** 2 / 2, r
+    assert after[system.moments.index("mean(cos(theta))")] == pytest.approx(
+        np.cos(theta) * cos_r - np.sin(theta) * sin_r, rel=1e-13)
     assert abs(after[system.moments.index("mean(cos(theta))")] - np.cos(theta + r)) < r ** 3 / 6
 
 

@@ -12,6 +12,11 @@ whose remainder is below |r|^(N+1) / (N+1)!: small for the per-step increments o
 angle itself stays exact (its cos/sin are lifted), and the polynomial system is then closed as the method
 says. Takes the increment (a SymPy expression of non-angle states, inputs, parameters) and the degree; gives
 the pair of polynomials and the label the IR carries (`LiftedSystem.truncations`).
+
+An increment of states alone is expanded about its running mean instead (the lift, with algebra/smooth.py:
+cos/sin(r(mu)) are derived moments and the polynomials here are taken of the deviation r - r(mu), whose
+remainder is of the increment's spread, not its size: `centred_label`); one that reads an input stays about 0,
+since its mean would need the step's inputs, which the closure program does not read.
 """
 from __future__ import annotations
 
