@@ -18,6 +18,7 @@ from conftest import ROOT, import_generated, system_of
 from treeringc import load_spec_text, render
 from treeringc.algebra.smooth import SmoothExpander, mean_symbol
 from treeringc.errors import SpecError
+from treeringc.options import Budget, Options
 from treeringc.tools.basis_report import as_text
 from treeringc.tools.simulate import Scenario, sample_paths
 
@@ -69,10 +70,10 @@ SAMPLES = 40_000
 STEPS = 50
 
 
-def closure_errors(text: str, inputs: dict, tmp_path, seed: int = 3):
+def closure_errors(text: str, inputs: dict, tmp_path, seed: int = 3, options: Options = Options()):
     """(worst relative error of each output variance over t = 1..STEPS, worst mean error in Monte Carlo standard
     errors) of the closed step against SAMPLES paths of the spec as written."""
-    system = system_of(text)
+    system = system_of(text, options)
     module = import_generated(system, tmp_path)
     spec = load_spec_text(text.encode(), "spec.yaml")
     rows = np.array([[inputs[name] for name in spec.inputs]] * STEPS) if spec.inputs else None
@@ -121,8 +122,9 @@ def test_the_bicycle_with_a_random_steering_angle_agrees_with_monte_carlo(tmp_pa
 
 @pytest.mark.slow
 def test_the_bicycle_with_a_random_steering_angle_at_order_4(tmp_path):
-    """K = 4 (taylor: 2, 93 moments, about 30 s to compile here): at 2e5 paths within 1 % on every variance."""
-    k4, mean4 = closure_errors(STEERING, {"v_ref": 5.0, "delta_ref": 0.3}, tmp_path)
+    """K = 4 (taylor: 2, 93 moments, 15-30 s of CPU to compile): at 1e6 paths within 0.6 % on every variance."""
+    k4, mean4 = closure_errors(STEERING, {"v_ref": 5.0, "delta_ref": 0.3}, tmp_path,
+                               options=Options(budget=Budget(max_seconds=900)))
     assert max(k4.values()) < 0.03, k4
     assert mean4 < 6, mean4
 

@@ -3,7 +3,7 @@
 # values): the heading increment dt*v*tan(delta)/L reads tan of a random state. With the approximate closure,
 # tan(delta) is a Taylor polynomial about the running mean, tan(mean(delta)) + tan'(mean(delta)) (delta -
 # mean(delta)) + ..., whose coefficients are computed from the current means before each step; cos/sin of the
-# heading increment are then Taylor polynomials too (the heading itself stays exact through its cos/sin).
+# heading increment are then expanded about its running mean too (the heading itself stays exact).
 treeringc: 1
 name: bicycle_random_steering
 description: Kinematic bicycle whose speed and steering angle are noisy states tracking commanded values.

@@ -3,7 +3,8 @@ name: pendulum_noisy
 description: >
   A damped pendulum with a noisy torque, Euler-stepped with dt = 0.05 (g/L = 9.81/1): the angle's increment
   dt*omega depends on the random rate omega, which no finite moment set closes exactly. It opts in to the normal
-  closure at order 4; cos/sin of the increment are Taylor polynomials of degree 2 (the angle itself is exact).
+  closure at order 4; cos/sin of the increment are expanded about its running mean (Taylor polynomials of degree 2
+  in its deviation; the angle itself is exact).
 central: true
 closure: {method: normal, order: 4, taylor: 2}   # taylor 2: the degree-4 expansion takes minutes to compile
 states:

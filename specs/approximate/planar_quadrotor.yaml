@@ -1,8 +1,8 @@
 # yaml-language-server: $schema=../../docs/spec.schema.json
 # A planar quadrotor whose pitch phi moves with a random angular-rate state om (a noisy, damped rate loop):
 # phi: phi + dt*om depends on a random state, which no finite moment set closes exactly. The thrust acts
-# through sin/cos(phi). It opts in to the normal closure at order 4; cos/sin of the pitch increment are Taylor
-# polynomials (the pitch itself stays exact through its cos/sin).
+# through sin/cos(phi). It opts in to the normal closure at order 4; cos/sin of the pitch increment are expanded
+# about its running mean, Taylor polynomials in its deviation (the pitch itself stays exact through its cos/sin).
 treeringc: 1
 name: planar_quadrotor
 description: Planar quadrotor, thrust T through the pitch phi, pitch rate om a damped noisy state.
