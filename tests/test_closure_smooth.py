@@ -93,8 +93,8 @@ def closure_errors(text: str, inputs: dict, tmp_path, seed: int = 3, options: Op
 
 
 def test_the_saturation_model_agrees_with_monte_carlo_and_its_error_falls_with_the_order(tmp_path):
-    """exp(-x/2) about the running mean. Measured at 2e5 paths: K = 2 misses the variance by 6.8 %, K = 4 by
-    1.1 % (near the Monte Carlo's noise); the relative standard error of a variance at 4e4 paths is about 0.7 %
+    """exp(-x/2) about the running mean. Measured at 1e6 paths: K = 2 misses the variance by 6.7 %, K = 4 by
+    0.36 %; the relative standard error of a variance at 4e4 paths is about 0.7 %
     per step (the worst over 50 correlated steps about 2 %). The same paths judge both orders."""
     k2, mean2 = closure_errors(with_order(SATURATION, 2), {}, tmp_path)
     k4, mean4 = closure_errors(with_order(SATURATION, 4), {}, tmp_path)
@@ -113,8 +113,9 @@ def test_the_tank_agrees_with_monte_carlo(tmp_path):
 
 
 def test_the_bicycle_with_a_random_steering_angle_agrees_with_monte_carlo(tmp_path):
-    """tan(delta) of the random steering angle inside the heading's random increment (whose cos/sin are Taylor
-    polynomials about 0). At 2e5 paths K = 2 misses the position variances by 2.2 % (x) and 5.3 % (y)."""
+    """tan(delta) of the random steering angle inside the heading's random increment (whose cos/sin are expanded
+    about its running mean). At 1e6 paths K = 2 misses the position variances by 3.3 % (x) and
+    4.8 % (y) (bench/bench_closure.py)."""
     k2, mean2 = closure_errors(with_order(STEERING, 2), {"v_ref": 5.0, "delta_ref": 0.3}, tmp_path)
     assert k2["x"] < 0.05 and k2["y"] < 0.09 and k2["v"] < 0.03, k2
     assert mean2 < 8, mean2
@@ -122,7 +123,8 @@ def test_the_bicycle_with_a_random_steering_angle_agrees_with_monte_carlo(tmp_pa
 
 @pytest.mark.slow
 def test_the_bicycle_with_a_random_steering_angle_at_order_4(tmp_path):
-    """K = 4 (taylor: 2, 93 moments, 15-30 s of CPU to compile): at 1e6 paths within 0.6 % on every variance."""
+    """K = 4 (taylor: 2, 93 moments, tens of seconds of CPU to compile): at 1e6 paths within 0.5 % on every
+    variance (bench/bench_closure.py)."""
     k4, mean4 = closure_errors(STEERING, {"v_ref": 5.0, "delta_ref": 0.3}, tmp_path,
                                options=Options(budget=Budget(max_seconds=900)))
     assert max(k4.values()) < 0.03, k4
