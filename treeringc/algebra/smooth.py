@@ -18,6 +18,9 @@ The remainder is of order |a(x) - a(mu)|^(N+1) times f^(N+1) near a(mu): small w
 against the scale on which f bends (tan near pi/2, sqrt and log near 0 are where it fails). The truncation is
 labelled beside the closure (`LiftedSystem.truncations`). Takes the call and the lift's symbols; gives the
 polynomial, its coefficients and the label.
+
+A random angle increment r of states alone is centred the same way (`SmoothExpander.centre`): cos(r(mu)) and
+sin(r(mu)) are coefficients, and algebra/taylor.py truncates cos/sin of the deviation r - r(mu).
 """
 from __future__ import annotations
 
@@ -25,6 +28,8 @@ from dataclasses import dataclass
 from typing import Callable, Dict, Tuple
 
 import sympy
+
+from ..errors import SpecError
 
 Exponents = Tuple[int, ...]
 SMOOTH_MARK = -2            # a derived key (SMOOTH_MARK, j): coefficient j (algebra/lognormal.py uses -1)
@@ -197,7 +202,6 @@ class SmoothExpander:
         return self.symbols[self._index[key]]
 
     def _check(self, call, argument, random, located) -> None:
-        from ..errors import SpecError
         shown = self.show(call)
         for name in random:
             if name not in self.states and name not in self.angles:
