@@ -7,7 +7,7 @@ algebra (which splits a central moment into independent factors, or finds it str
 moment factors of a term: either None (every factor is kept, or joins the basis as in an exact completion),
 or the sum of products of kept factors that replaces it. The zero and normal rules are polynomial in the kept
 central moments, so the closed step is still a sum of coefficient * product of moments, which every printer
-renders as today; the log-normal and gamma rules' factor is a derived moment (below), which `basis_factors` turns into
+renders as today; the log-normal and gamma rules' factor is a derived moment (below), which `factor_entries` turns into
 the basis entries it reads.
 
 - zero (central-moment neglect): C[beta] = 0 for |beta| > K.
@@ -31,6 +31,7 @@ from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
 from .derived import METHODS as DERIVED_METHODS, derived_expression, derived_inputs, is_derived
 from .lognormal import below
+from .smooth import inputs_of, is_smooth_key
 
 Exponents = Tuple[int, ...]
 Expression = Tuple[Tuple[int, Tuple[Exponents, ...]], ...]   # sum of integer * product of C[a]
@@ -43,17 +44,22 @@ class ClosureRule:
     """Which central moments an approximate closure replaces, and by what."""
 
     def __init__(self, method: str, order: int, requested: Iterable[Exponents],
-                 central_factors: Callable[[Exponents], Optional[Tuple[Exponents, ...]]]):
+                 central_factors: Callable[[Exponents], Optional[Tuple[Exponents, ...]]], smooth=(), names=()):
         if method not in BUILT_METHODS:
             raise ValueError(f"closure method {method!r} is not built")
         self.method, self.order = method, order
         self.requested = frozenset(requested)
         self.central_factors = central_factors
+        self._entries: Dict[Exponents, Tuple[Exponents, ...]] = {}     # factor_entries, per factor
+        # the coefficients of expansions about the running mean (algebra/smooth.py), over the lifted `names`
+        self.smooth, self.names = tuple(smooth), tuple(names)
         self._cache: Dict[Exponents, Optional[Expression]] = {}
         self._cumulants = _Cumulants(order)
         self._products: Dict[tuple, Optional[list]] = {}
 
     def closes(self, exponents: Exponents) -> bool:
+        if is_smooth_key(exponents):        # an expansion's coefficient: a derived moment, never closed
+            return False
         return sum(exponents) > self.order and exponents not in self.requested
 
     def expression(self, exponents: Exponents) -> Optional[Expression]:
@@ -72,7 +78,13 @@ class ClosureRule:
         if factors in self._products:
             return self._products[factors]
         result = None
-        if any(self.closes(f) for f in factors):
+        closed = [k for k, f in enumerate(factors) if self.closes(f)]
+        if len(closed) == 1:
+            # one closed factor (the usual case): its expression's products beside the other factors, in the
+            # expression's order, as the general product below gives them (distinct products, no merging)
+            others = factors[:closed[0]] + factors[closed[0] + 1:]
+            result = [(d, tuple(sorted(others + more))) for d, more in self.expression(factors[closed[0]])]
+        elif closed:
             result = [(1, ())]
             for f in factors:
                 parts = self.expression(f)
@@ -95,15 +107,19 @@ class ClosureRule:
 
     @property
     def derives(self) -> bool:
-        """Whether closed products may hold derived moments (log-normal, gamma), which are no basis entries."""
-        return self.method in DERIVED_METHODS
+        """Whether products may hold derived moments (log-normal, gamma; expansion coefficients), no basis entries."""
+        return self.method in DERIVED_METHODS or bool(self.smooth)
 
-    def basis_factors(self, factors: Tuple[Exponents, ...]) -> List[Exponents]:
-        """A term's factors as basis entries: a derived moment stands for the entries its value reads."""
-        out: List[Exponents] = []
-        for f in factors:
-            out += derived_inputs(f, self.central_factors) if is_derived(f) else (f,)
-        return out
+    def factor_entries(self, factor: Exponents) -> Tuple[Exponents, ...]:
+        """A term's factor as basis entries: a derived moment stands for the entries its value reads."""
+        found = self._entries.get(factor)
+        if found is None:
+            if is_smooth_key(factor):
+                found = inputs_of(factor, self.smooth, self.names)
+            else:
+                found = derived_inputs(factor, self.central_factors) if is_derived(factor) else (factor,)
+            self._entries[factor] = found = tuple(found)
+        return found
 
     @property
     def derived(self) -> Tuple[Exponents, ...]:

@@ -12,6 +12,11 @@ whose remainder is below |r|^(N+1) / (N+1)!: small for the per-step increments o
 angle itself stays exact (its cos/sin are lifted), and the polynomial system is then closed as the method
 says. Takes the increment (a SymPy expression of non-angle states, inputs, parameters) and the degree; gives
 the pair of polynomials and the label the IR carries (`LiftedSystem.truncations`).
+
+An increment of states alone is expanded about its running mean instead (the lift, with algebra/smooth.py:
+cos/sin(r(mu)) are derived moments and the polynomials here are taken of the deviation r - r(mu), whose
+remainder is of the increment's spread, not its size: `centred_label`); one that reads an input stays about 0,
+since its mean would need the step's inputs, which the closure program does not read.
 """
 from __future__ import annotations
 
@@ -53,3 +58,11 @@ def truncation_label(increment: sympy.Expr, degree: int, where: str) -> str:
     shown = str(increment).replace("**", "^")
     return (f"cos/sin({shown}) in {where}: Taylor polynomials of degree {degree} in the random increment "
             f"about 0 (remainder below |increment|^{degree + 1}/{degree + 1}!)")
+
+
+def centred_label(increment: sympy.Expr, mean_increment: str, degree: int, where: str) -> str:
+    shown = str(increment).replace("**", "^")
+    return (f"cos/sin({shown}) in {where}: Taylor about the running mean, degree {degree}: cos/sin of the mean "
+            f"increment {mean_increment} (derived moments computed from the means before each step) rotated by "
+            f"Taylor polynomials of degree {degree} in the deviation of the increment from it (remainder below "
+            f"|deviation|^{degree + 1}/{degree + 1}!)")

@@ -210,10 +210,13 @@ class ClosureInfo:
     exact: bool
     closed: Tuple[Tuple[str, str], ...] = ()
     variances: Tuple[int, ...] = ()
-    truncations: Tuple[str, ...] = ()      # Taylor truncations of random angle increments (algebra/taylor.py)
+    # Taylor truncations of random angle increments (algebra/taylor.py) and of smooth functions of random states
+    # about the running mean (algebra/smooth.py, whose coefficients are derived moments)
+    truncations: Tuple[str, ...] = ()
     # a closure that is no polynomial (log-normal, gamma): (name, formula) of each derived moment the step reads,
     # computed before every step by MomentSystem.closure_program
     derived: Tuple[Tuple[str, str], ...] = ()
+    degree: int = 0                        # the Taylor degree of the truncations (`taylor: N`, by default the order)
 
     @property
     def approximate(self) -> bool:
@@ -224,10 +227,17 @@ class ClosureInfo:
         """One line: what the closure did."""
         if self.exact:
             return f"closes exactly; the closure setting ({self.method}, order {self.order}) is unused"
+        angles = [t for t in self.truncations if t.startswith("cos/sin(")]     # algebra/taylor.py's labels
+        expanded = len(self.truncations) - len(angles)                          # algebra/smooth.py's
+        centred = sum("Taylor about the running mean" in t for t in angles)     # taylor.centred_label's
         return (f"approximate: the {self.method} closure at order {self.order} expresses {len(self.closed)} central "
                 f"moment{'s' if len(self.closed) != 1 else ''} above order {self.order} through those up to "
-                f"it ({DESCRIPTIONS[self.method]})" + (f", and {len(self.truncations)} cos/sin of a random angle "
-                f"increment Taylor-truncated" if self.truncations else ""))
+                f"it ({DESCRIPTIONS[self.method]})" + (f", and {len(angles) - centred} cos/sin of a random angle "
+                f"increment Taylor-truncated" if len(angles) > centred else "") + (
+                f", and {centred} cos/sin of a random angle increment truncated (Taylor about the running mean, "
+                f"degree {self.degree})" if centred else "") + (
+                f", and {expanded} smooth function{'s' if expanded != 1 else ''} of random states expanded "
+                f"(Taylor about the running mean, degree {self.degree})" if expanded else ""))
 
 
 DESCRIPTIONS = {"zero": "central moments above the order are 0",
