@@ -27,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,7 +37,7 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 from treeringc import build_system, load_spec_text, render  # noqa: E402
-from treeringc.options import Options  # noqa: E402
+from treeringc.options import Budget, Options  # noqa: E402
 from treeringc.tools import verify  # noqa: E402
 from treeringc.tools.simulate import Scenario  # noqa: E402
 from treeringc.tools.verify_stats import bonferroni_threshold  # noqa: E402
@@ -237,6 +238,9 @@ def main(argv=None) -> int:
     parser.add_argument("--systems", nargs="+", help="only these (bicycle, unicycle_curvature, freq_FAMILY)")
     parser.add_argument("--no-jax", action="store_true", help="skip the JAX equality")
     parser.add_argument("--no-monte-carlo", action="store_true", help="skip (a)")
+    parser.add_argument("--forms", nargs="+", choices=sorted(FORMS), default=list(FORMS), help="coordinates")
+    parser.add_argument("--max-seconds", type=float, default=600.0,
+                        help="compile budget per system (the central bicycle takes over a minute on a loaded machine)")
     parser.add_argument("--smoke", action="store_true", help="two systems, tiny sizes: only checks that it runs")
     args = parser.parse_args(argv)
     if args.smoke:
@@ -274,7 +278,8 @@ def main(argv=None) -> int:
         for name, text, _, row in chosen:
             frozen_spec = load_spec_text(frozen_text(text, row).encode(), "frozen.yaml")
             spec = load_spec_text(text.encode(), f"{name}.yaml")
-            for form, options in FORMS.items():
+            for form in args.forms:
+                options = replace(FORMS[form], budget=Budget(max_seconds=args.max_seconds))
                 runtime, frozen = build_system(spec, options), build_system(frozen_spec, options)
                 py = [load_python(system, "python", work, f"py_{form}") for system in (runtime, frozen)]
                 m0 = py[0].initial_moments()

@@ -20,6 +20,7 @@ from ..algebra.lift import LiftedSystem
 from ..algebra.treering import Completion, moment_name
 from ..laws.moment_values import DisturbanceMoments
 from .constraints import constraint_moments
+from .fold import fold_step
 from .initial import initial_states, initial_units_and_groups, law_double
 from .parameters import needs_runtime_coefficients, runtime_parameters
 from .step import float_terms, folded_atom
@@ -32,6 +33,9 @@ def build_ir(system: LiftedSystem, completion: Completion, disturbances: Disturb
     moments become prepared atoms, computed by the `prepare` program; everything else is folded as without."""
     spec = system.spec
     parameters = runtime_parameters(system, completion) if needs_runtime_coefficients(system, completion) else None
+    if parameters is not None and not (spec.time is not None and spec.time.discretise == "exact"):
+        # (an exact SDE's run-time exponential bounds ||A(u)|| from the atoms of each term: left unfolded)
+        parameters = fold_step(parameters)
     if parameters is None:
         input_atoms = tuple(folded_atom(atom, spec.inputs) for atom in system.input_atoms)
         updates = tuple(float_terms(terms) for terms in completion.updates)

@@ -39,6 +39,8 @@ class RuntimeParameters:
     # the step program's inputs: (u<i>, an input's symbol), then (a<j>, the symbol standing for prepared atom j)
     step_inputs: Tuple[Tuple[str, sympy.Symbol], ...] = ()
     computed: Tuple[Tuple[str, sympy.Expr], ...] = ()           # (b<k>, a computed atom's value)
+    # symbols standing for earlier outputs b<k> in later values (a folded coefficient reads them: ir.fold)
+    earlier: Tuple[Tuple[sympy.Symbol, str], ...] = ()
 
     def fields(self, initial_laws: Tuple[Tuple[str, sympy.Expr], ...]) -> dict:
         """The MomentSystem fields of the parameters; `initial_laws` are the (output, closed form) pairs of the
@@ -48,7 +50,8 @@ class RuntimeParameters:
                     parameter_checks=self.parameter_checks,
                     prepare=runtime_program(self.inputs, self.prepared),
                     initial_laws=runtime_program(self.inputs, initial_laws, "r"),
-                    step_coefficients=runtime_program(self.step_inputs, self.computed, "q"))
+                    step_coefficients=runtime_program(self.step_inputs, self.computed, "q",
+                                                             dict(self.earlier)))
 
 
 def needs_runtime_coefficients(system: LiftedSystem, completion: Completion) -> bool:
@@ -212,7 +215,7 @@ def _parametric_terms(terms, n_inputs: int, lifted, moments, prepared, central: 
             held[symbol] = value
             return symbol
 
-        expr = sympy.Add(*[_exact_or_float(coefficient) * sympy.Mul(*[atom(value) ** p for (value, _), p in factors])
+        expr = sympy.Add(*[exact_or_float(coefficient) * sympy.Mul(*[atom(value) ** p for (value, _), p in factors])
                            for coefficient, factors in members])
         if central:
             expr = _cancelled(expr)
@@ -323,7 +326,7 @@ def _times(a: Dict[int, sympy.Expr], b: Dict[int, sympy.Expr]) -> Dict[int, symp
     return product
 
 
-def _exact_or_float(value) -> sympy.Expr:
+def exact_or_float(value) -> sympy.Expr:
     """A folded coefficient for a run-time program: an integer stays exact (1, -2), others keep 30 digits."""
     return sympy.Integer(int(value)) if value == int(value) else sympy.Float(value, 30)
 

@@ -16,7 +16,7 @@ to a few ulps at any spread instead of losing digits as s -> 0 (tests/test_param
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Sequence, Tuple
+from typing import Iterable, Mapping, Optional, Sequence, Tuple
 
 import sympy
 from sympy.codegen.cfunctions import expm1, log1p
@@ -90,23 +90,51 @@ def _numeric_leaves(expr: sympy.Expr) -> sympy.Expr:
 
 
 def runtime_program(inputs: Sequence[Tuple[str, sympy.Symbol]], outputs: Iterable[Tuple[str, sympy.Expr]],
-                    temporary_prefix: str = "t") -> RuntimeProgram:
+                    temporary_prefix: str = "t", earlier: Optional[Mapping[sympy.Symbol, str]] = None
+                    ) -> RuntimeProgram:
     """The program computing `outputs` (name, expression) from `inputs` (local name, the symbol it binds).
 
-    Every free symbol of an output must be one of the input symbols. Common subexpressions (of two or more
-    operations) become temporaries `<prefix>0, <prefix>1, ...` in sympy.cse's canonical order."""
+    Every free symbol of an output must be one of the input symbols, or a symbol of `earlier` standing for
+    an output of that name before it (a folded coefficient reads the coefficients it folds: ir.fold); such
+    outputs are held as temporaries (`<prefix><name>`), since every temporary precedes every output.
+    Common subexpressions (of two or more operations) become temporaries `<prefix>0, <prefix>1, ...` in
+    sympy.cse's canonical order."""
     outputs = list(outputs)
     if not outputs:
         return EMPTY
+    reading = dict(earlier or {})
+    first = next((k for k, (_, expr) in enumerate(outputs) if reading and sympy.sympify(expr).has(*reading)),
+                 len(outputs))
+    taken = {name for name, _ in inputs} | {name for name, _ in outputs}
+    base = _program(inputs, outputs[:first], temporary_prefix, taken, {})
+    if first == len(outputs):
+        return base
+    value = dict(base.outputs)
+    read = [name for name in value if name in set(reading.values())]
+    held = {name: f"{temporary_prefix}{name}" for name in read}
+    later = _program(inputs, outputs[first:], temporary_prefix, taken | set(held.values())
+                     | {name for name, _ in base.temporaries},
+                     {symbol: sympy.Symbol(held[name], real=True) for symbol, name in reading.items()})
+    return RuntimeProgram(base.inputs,
+                          base.temporaries + tuple((held[name], value[name]) for name in read) + later.temporaries,
+                          tuple((name, sympy.Symbol(held[name], real=True) if name in held else expr)
+                                for name, expr in base.outputs) + later.outputs)
+
+
+def _program(inputs, outputs, temporary_prefix: str, taken, reading) -> RuntimeProgram:
+    """runtime_program of `outputs`, which may also read the symbols `reading` maps to (held temporaries);
+    temporaries are named `<prefix><k>` for the k whose name is not `taken`."""
+    if not outputs:
+        return RuntimeProgram(tuple(name for name, _ in inputs), (), ())
     locals_ = {symbol: sympy.Symbol(name, real=True) for name, symbol in inputs}
+    known = set(locals_.values()) | set(reading.values())
     expressions = []
     for name, expr in outputs:
-        expr = _numeric_leaves(stable_form(sympy.sympify(expr)).xreplace(locals_))
-        unknown = expr.free_symbols - set(locals_.values())
+        expr = _numeric_leaves(stable_form(sympy.sympify(expr)).xreplace(locals_)).xreplace(reading)
+        unknown = expr.free_symbols - known
         if unknown:
             raise ValueError(f"run-time output {name} reads {sorted(map(str, unknown))}, which are not inputs")
         expressions.append(expr)
-    taken = {name for name, _ in inputs} | {name for name, _ in outputs}
     symbols = (sympy.Symbol(f"{temporary_prefix}{k}", real=True) for k in range(10**9)
                if f"{temporary_prefix}{k}" not in taken)
     replacements, reduced = sympy.cse(expressions, symbols=symbols, order="canonical")

@@ -40,6 +40,10 @@ class InputAtom:
     offset_atom: Optional[int] = None           # a prepared atom added to the phase (cos(dt*u + bias))
     output: str = ""                            # a computed atom: its output of `step_coefficients`
     inputs_read: Tuple[str, ...] = ()           # a computed atom: the inputs its value depends on
+    # a folded coefficient (treeringc.ir.fold): a computed atom that is a sum of products of other atoms, one
+    # term group's coefficient; not checked itself, as the computed atoms it `reads` are computed and checked
+    folded: bool = False
+    reads: Tuple[int, ...] = ()
 
 
 RuntimeAtom = InputAtom
@@ -305,7 +309,18 @@ class MomentSystem:
 
     @property
     def computed_atoms(self) -> Tuple[int, ...]:
-        return tuple(j for j, atom in enumerate(self.input_atoms) if atom.kind == "computed")
+        """The named run-time coefficients computed per step (checked, with error codes 1, 2, ... in this
+        order); the folded coefficients that read them are `folded_atoms`."""
+        return tuple(j for j, atom in enumerate(self.input_atoms) if atom.kind == "computed" and not atom.folded)
+
+    @property
+    def folded_atoms(self) -> Tuple[int, ...]:
+        return tuple(j for j, atom in enumerate(self.input_atoms) if atom.folded)
+
+    def atoms_computed(self, atoms) -> Tuple[int, ...]:
+        """`atoms` (indices into input_atoms) and the computed atoms their folded coefficients read: what a
+        step that reads `atoms` computes, in index order."""
+        return tuple(sorted(set(atoms) | {k for j in atoms for k in self.input_atoms[j].reads}))
 
     @property
     def prepared_atoms(self) -> Tuple[int, ...]:

@@ -34,6 +34,7 @@ def step_program(system: MomentSystem, atoms: Sequence[int], printer, input_name
     Inputs are spelled `input_name(i)`; the prepared atoms the program reads (a<j>: a parameter, or a
     coefficient of parameters alone) as the program printer's `prepared(j)`, from the coefficient struct."""
     program = system.step_coefficients
+    atoms = system.atoms_computed(atoms)       # with the coefficients the folded ones read
     wanted = {system.input_atoms[j].output: j for j in atoms if system.input_atoms[j].kind == "computed"}
     if not wanted:
         return []
@@ -64,15 +65,16 @@ def step_program(system: MomentSystem, atoms: Sequence[int], printer, input_name
 def program_inputs(system: MomentSystem, atoms: Sequence[int]) -> List[int]:
     """The inputs the computed atoms `atoms` read."""
     position = {name: i for i, name in enumerate(system.inputs)}
-    return sorted({position[name] for j in atoms if system.input_atoms[j].kind == "computed"
+    return sorted({position[name] for j in system.atoms_computed(atoms) if system.input_atoms[j].kind == "computed"
                    for name in system.input_atoms[j].inputs_read})
 
 
 def checks(system: MomentSystem, atoms: Sequence[int], printer) -> List[dict]:
-    """`{"name", "code", "text"}` per computed atom of `atoms`: the local to test and the code to report."""
+    """`{"name", "code", "text"}` per computed atom of `atoms` (and those their folded coefficients read; a
+    folded coefficient itself is not tested): the local to test and the code to report."""
     code = codes(system)
     return [{"name": printer.atom(j), "code": code[j], "text": comment_lines(system.input_atoms[j].text)[0]}
-            for j in atoms if system.input_atoms[j].kind == "computed"]
+            for j in system.atoms_computed(atoms) if j in code]
 
 
 def loaded(system: MomentSystem, atoms: Sequence[int], printer, array: str = "coef") -> List[dict]:

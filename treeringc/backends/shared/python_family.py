@@ -228,8 +228,9 @@ def _step_program(system: MomentSystem, library: ArrayLibrary, input_at: str,
                       "batch, dtype)", "text": f"the {len(table.output_names)} run-time coefficients, as data"})
         return lines
     texts = {a.output: a.text for a in system.input_atoms if a.kind == "computed"}
+    checked = {system.input_atoms[j].output for j in system.computed_atoms}   # not the folded sums of them
     for name, value in program_lines(program, library.program_printer):
-        if name in texts:
+        if name in checked:
             value = f"_finite({value}, {texts[name]!r})"
         lines.append({"name": name, "value": value, "text": texts.get(name, "shared by the coefficients below")})
     return lines
