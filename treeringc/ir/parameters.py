@@ -51,7 +51,7 @@ class RuntimeParameters:
                     prepare=runtime_program(self.inputs, self.prepared),
                     initial_laws=runtime_program(self.inputs, initial_laws, "r"),
                     step_coefficients=runtime_program(self.step_inputs, self.computed, "q",
-                                                             dict(self.earlier)))
+                                                             dict(self.earlier), per_step=True))
 
 
 def needs_runtime_coefficients(system: LiftedSystem, completion: Completion) -> bool:

@@ -16,7 +16,7 @@ to a few ulps at any spread instead of losing digits as s -> 0 (tests/test_param
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Optional, Sequence, Tuple
+from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import sympy
 from sympy.codegen.cfunctions import expm1, log1p
@@ -90,15 +90,16 @@ def _numeric_leaves(expr: sympy.Expr) -> sympy.Expr:
 
 
 def runtime_program(inputs: Sequence[Tuple[str, sympy.Symbol]], outputs: Iterable[Tuple[str, sympy.Expr]],
-                    temporary_prefix: str = "t", earlier: Optional[Mapping[sympy.Symbol, str]] = None
-                    ) -> RuntimeProgram:
+                    temporary_prefix: str = "t", earlier: Optional[Mapping[sympy.Symbol, str]] = None,
+                    per_step: bool = False) -> RuntimeProgram:
     """The program computing `outputs` (name, expression) from `inputs` (local name, the symbol it binds).
 
     Every free symbol of an output must be one of the input symbols, or a symbol of `earlier` standing for
     an output of that name before it (a folded coefficient reads the coefficients it folds: ir.fold); such
     outputs are held as temporaries (`<prefix><name>`), since every temporary precedes every output.
     Common subexpressions (of two or more operations) become temporaries `<prefix>0, <prefix>1, ...` in
-    sympy.cse's canonical order."""
+    sympy.cse's canonical order. A program run every step (`per_step`) computes the exponentials of
+    multiples of one argument from one exp and one expm1 call (`shared_exponentials`)."""
     outputs = list(outputs)
     if not outputs:
         return EMPTY
@@ -106,7 +107,7 @@ def runtime_program(inputs: Sequence[Tuple[str, sympy.Symbol]], outputs: Iterabl
     first = next((k for k, (_, expr) in enumerate(outputs) if reading and sympy.sympify(expr).has(*reading)),
                  len(outputs))
     taken = {name for name, _ in inputs} | {name for name, _ in outputs}
-    base = _program(inputs, outputs[:first], temporary_prefix, taken, {})
+    base = _program(inputs, outputs[:first], temporary_prefix, taken, {}, per_step)
     if first == len(outputs):
         return base
     value = dict(base.outputs)
@@ -114,14 +115,14 @@ def runtime_program(inputs: Sequence[Tuple[str, sympy.Symbol]], outputs: Iterabl
     held = {name: f"{temporary_prefix}{name}" for name in read}
     later = _program(inputs, outputs[first:], temporary_prefix, taken | set(held.values())
                      | {name for name, _ in base.temporaries},
-                     {symbol: sympy.Symbol(held[name], real=True) for symbol, name in reading.items()})
+                     {symbol: sympy.Symbol(held[name], real=True) for symbol, name in reading.items()}, per_step)
     return RuntimeProgram(base.inputs,
                           base.temporaries + tuple((held[name], value[name]) for name in read) + later.temporaries,
                           tuple((name, sympy.Symbol(held[name], real=True) if name in held else expr)
                                 for name, expr in base.outputs) + later.outputs)
 
 
-def _program(inputs, outputs, temporary_prefix: str, taken, reading) -> RuntimeProgram:
+def _program(inputs, outputs, temporary_prefix: str, taken, reading, per_step: bool = False) -> RuntimeProgram:
     """runtime_program of `outputs`, which may also read the symbols `reading` maps to (held temporaries);
     temporaries are named `<prefix><k>` for the k whose name is not `taken`."""
     if not outputs:
@@ -137,7 +138,87 @@ def _program(inputs, outputs, temporary_prefix: str, taken, reading) -> RuntimeP
         expressions.append(expr)
     symbols = (sympy.Symbol(f"{temporary_prefix}{k}", real=True) for k in range(10**9)
                if f"{temporary_prefix}{k}" not in taken)
+    shared: List[Tuple[sympy.Symbol, sympy.Expr]] = []
+    if per_step:
+        definitions, expressions = shared_exponentials(expressions)
+        named = {}
+        for dummy, value in definitions:
+            named[dummy] = next(symbols)
+            shared.append((named[dummy], value.xreplace(named)))
+        expressions = [expr.xreplace(named) for expr in expressions]
     replacements, reduced = sympy.cse(expressions, symbols=symbols, order="canonical")
     return RuntimeProgram(tuple(name for name, _ in inputs),
-                          tuple((str(symbol), value) for symbol, value in replacements),
+                          tuple((str(symbol), value) for symbol, value in shared + list(replacements)),
                           tuple((name, expr) for (name, _), expr in zip(outputs, reduced)))
+
+
+MAX_MULTIPLE = 64     # exp(n x) as a product of squares of exp(x): a few roundings per doubling
+
+
+def shared_exponentials(expressions: Sequence[sympy.Expr]):
+    """`expressions` with every exp(r X) and expm1(r X) whose arguments are rational multiples of one X
+    (E[cos(k c w)] = q^(k^2) for a normal w: exp(-c^2 s^2/2 k^2)) written over one exp and one expm1 of the
+    greatest common multiple u = g X: exp(n u) = exp(u)^n by squarings, expm1(n u) by
+    expm1(2a) = e_a (e_a + 2) and expm1(a + b) = e_a + e_b + e_a e_b, whose terms never cancel by more than a
+    factor 3 (|expm1(a + b)| >= max(|e_a|, |e_b|) for a, b of one sign): a few ulps per doubling, for any u.
+    Gives (definitions, expressions): the definitions (a Dummy, its value over the Dummies before it)."""
+    groups: Dict[sympy.Expr, Dict[sympy.Expr, sympy.Rational]] = {}
+    for expr in expressions:
+        for call in expr.atoms(sympy.exp, expm1):
+            r, x = call.args[0].as_coeff_Mul()
+            if r.is_Rational and x.free_symbols:
+                groups.setdefault(x, {})[call] = r
+    definitions: List[Tuple[sympy.Symbol, sympy.Expr]] = []
+    replaced: Dict[sympy.Expr, sympy.Expr] = {}
+    for x, calls in sorted(groups.items(), key=lambda item: sympy.default_sort_key(item[0])):
+        ratios = set(calls.values())
+        if len(calls) < 2 or len({r > 0 for r in ratios}) > 1:
+            continue
+        g = sympy.Rational(sympy.igcd(*[r.p for r in ratios]), sympy.ilcm(*[r.q for r in ratios]))
+        g = g if next(iter(ratios)) > 0 else -g
+        multiples = {call: int(r / g) for call, r in calls.items()}
+        if max(multiples.values()) > MAX_MULTIPLE:
+            continue
+        chains = {}
+        for kind, combine in ((sympy.exp, _times_exp), (expm1, _plus_expm1)):
+            wanted = sorted({n for call, n in multiples.items() if isinstance(call, kind)})
+            if wanted:
+                chains[kind] = _chain(kind(g * x), wanted, combine, definitions)
+        for call, n in sorted(multiples.items(), key=lambda item: sympy.default_sort_key(item[0])):
+            replaced[call] = chains[type(call)][n]
+    if not replaced:
+        return [], list(expressions)
+    return definitions, [expr.xreplace(replaced) for expr in expressions]
+
+
+def _times_exp(a, b, same):
+    return a * b
+
+
+def _plus_expm1(a, b, same):
+    return a * (a + 2) if same else a + b + a * b
+
+
+def _chain(unit: sympy.Expr, wanted: Sequence[int], combine, definitions) -> Dict[int, sympy.Symbol]:
+    """n -> a Dummy holding f(n u) for n in `wanted`, from f(u) = `unit` by doublings and sums of them (binary
+    powers), each step one definition appended to `definitions`."""
+    def define(value):
+        symbol = sympy.Dummy(f"shared{len(definitions)}", real=True)
+        definitions.append((symbol, value))
+        return symbol
+
+    doubled = {1: define(unit)}
+    while 2 * max(doubled) <= max(wanted):
+        k = max(doubled)
+        doubled[2 * k] = define(combine(doubled[k], doubled[k], True))
+    found: Dict[int, sympy.Symbol] = dict(doubled)
+    for n in wanted:
+        if n in found:
+            continue
+        bits = [k for k in sorted(doubled) if n & k]
+        value, total = doubled[bits[0]], bits[0]
+        for k in bits[1:]:
+            total += k
+            value = found[total] if total in found else define(combine(value, doubled[k], False))
+            found[total] = value
+    return {n: found[n] for n in wanted}
