@@ -118,7 +118,7 @@ def _folded_atom(atoms: List[InputAtom], members: List[Term], output: str) -> In
 
 def _inputs_read(atoms: List[InputAtom], read: List[int]) -> Tuple[str, ...]:
     """The inputs the atoms `read` depend on, in first-read order (an input atom's text is its name)."""
-    names = {atom.phase[0][0]: atom.text for atom in atoms if atom.kind == "input"}
+    names = {atom.phase[0][0]: atom.text for atom in atoms[:max(read) + 1] if atom.kind == "input"}
     found: List[str] = []
     for j in read:
         atom = atoms[j]

@@ -158,9 +158,11 @@ MAX_MULTIPLE = 64     # exp(n x) as a product of squares of exp(x): a few roundi
 def shared_exponentials(expressions: Sequence[sympy.Expr]):
     """`expressions` with every exp(r X) and expm1(r X) whose arguments are rational multiples of one X
     (E[cos(k c w)] = q^(k^2) for a normal w: exp(-c^2 s^2/2 k^2)) written over one exp and one expm1 of the
-    greatest common multiple u = g X: exp(n u) = exp(u)^n by squarings, expm1(n u) by
+    greatest common divisor u = g X: exp(n u) = exp(u)^n by squarings, expm1(n u) by
     expm1(2a) = e_a (e_a + 2) and expm1(a + b) = e_a + e_b + e_a e_b, whose terms never cancel by more than a
-    factor 3 (|expm1(a + b)| >= max(|e_a|, |e_b|) for a, b of one sign): a few ulps per doubling, for any u.
+    factor 3 (|expm1(a + b)| >= max(|e_a|, |e_b|) for a, b of one sign). At the computed u, exp(n u) is within
+    about 1.5 n half-ulps (exp(u)'s rounding raised to the n) and expm1(n u) within 2 log2(n) + 2, at any u
+    (tests/test_runtime_fold.py); the rounding of the argument itself is the direct call's too.
     Gives (definitions, expressions): the definitions (a Dummy, its value over the Dummies before it)."""
     groups: Dict[sympy.Expr, Dict[sympy.Expr, sympy.Rational]] = {}
     for expr in expressions:

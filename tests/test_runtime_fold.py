@@ -1,0 +1,84 @@
+"""The step's run-time coefficients folded per moment product (treeringc/ir/fold.py) and the exponentials of a
+per-step program shared (treeringc/ir/runtime.shared_exponentials): the structure every printer reads, the
+error codes of the named coefficients unchanged, and the accuracy of the shared exponentials against mpmath at
+50 digits. Equality of the folded step with the spec whose inputs are written in as constants is
+tests/test_runtime_coefficients.py's; its cost is bench/bench_runtime_coefficients.py's."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mpmath
+import pytest
+import sympy
+from sympy.codegen.cfunctions import expm1
+
+from conftest import system_of
+from treeringc.ir.runtime import runtime_program
+from treeringc.options import Options
+
+DATA = Path(__file__).resolve().parent / "data" / "runtime"
+
+
+@pytest.mark.parametrize("central", [False, True], ids=["raw", "central"])
+@pytest.mark.parametrize("name", ["unicycle_curvature", "bicycle_noisy"])
+def test_each_moment_product_of_an_update_has_one_run_time_coefficient(name, central):
+    system = system_of((DATA / f"{name}.yaml").read_text(), Options(central=central))
+    assert system.folded_atoms, "nothing was folded"
+    for terms in system.updates:
+        read = [t for t in terms if any(t.input_powers)]
+        assert all(sum(t.input_powers) == 1 for t in read), "a term multiplies several run-time atoms"
+        assert len({t.factors for t in read}) == len(read), "two terms of one update share their moments"
+    for j in system.folded_atoms:
+        atom = system.input_atoms[j]
+        assert atom.kind == "computed" and j not in system.computed_atoms
+        assert all(k in system.computed_atoms for k in atom.reads)
+        assert set(atom.inputs_read) <= set(system.inputs)
+
+
+@pytest.mark.parametrize("central", [False, True], ids=["raw", "central"])
+def test_the_named_coefficients_keep_their_checks_and_the_folded_ones_have_none(central):
+    from treeringc import render
+    system = system_of((DATA / "bicycle_noisy.yaml").read_text(), Options(central=central))
+    (source,) = [f.content for f in render(system, "c") if f.name.endswith(".c")]
+    step = source[source.index("_advance_("):source.index("int bicycle_noisy_step(")]
+    codes = sorted(int(line.rsplit("return ", 1)[1].split(";")[0]) for line in step.splitlines()
+                   if "== 0.0)) return" in line)
+    assert codes == list(range(1, len(system.computed_atoms) + 1))
+    texts = [system.input_atoms[j].text for j in system.computed_atoms]
+    assert "sqrt(v)" in texts and not any(system.input_atoms[j].folded for j in system.computed_atoms)
+
+
+def _evaluated(program, values: dict) -> dict:
+    """The program run in doubles (math's exp and expm1), as the generated code runs it."""
+    env = dict(values)
+    for name, value in program.assignments:
+        symbols = sorted(value.free_symbols, key=str)
+        env[name] = sympy.lambdify(symbols, value, modules=[{"expm1": math.expm1}, "math"])(
+            *[env[str(s)] for s in symbols])
+    return env
+
+
+@pytest.mark.parametrize("x", [1e-12, 1e-6, 3e-3, 0.2, 1.0, 4.0, 30.0, 300.0])
+def test_shared_exponentials_are_accurate_at_any_argument(x):
+    """exp(-n x/7) and expm1(-n x/7) for n = 1, 4, 9, 16 (E[cos(k c w)] of a normal w, k = 1..4), 2, 3, 25 and
+    64 (sums of doublings), from one exp and one expm1 of u = -x/7: against the 50-digit values at the double u
+    the program computes (the argument's own rounding is the direct call's too), exp(n u) within 1.5 n + 1
+    half-ulps and expm1(n u) within 2 log2(n) + 2 (the bounds docs/spec-format.md states)."""
+    u = sympy.Symbol("u", real=True)
+    multiples = (1, 2, 3, 4, 9, 16, 25, 64)
+    outputs = [(f"e{n}", sympy.exp(-n * u / 7)) for n in multiples]
+    outputs += [(f"m{n}", expm1(-n * u / 7)) for n in multiples]
+    program = runtime_program([("u0", u)], outputs, "q", per_step=True)
+    calls = [value for _, value in program.assignments if isinstance(value, (sympy.exp, expm1))]
+    assert len(calls) == 2 and calls[0].args[0] == calls[1].args[0], "the exponentials were not shared"
+    argument = sympy.lambdify([sympy.Symbol("u0", real=True)], calls[0].args[0], "math")(x)
+    env = _evaluated(program, {"u0": x})
+    mpmath.mp.dps = 50
+    for n in multiples:
+        for kind, exact, bound in (("e", mpmath.exp(n * mpmath.mpf(argument)), 1.5 * n + 1),
+                                   ("m", mpmath.expm1(n * mpmath.mpf(argument)), 2 * math.log2(n) + 2)):
+            if abs(exact) < 1e-290:      # underflows in double, as the direct call does
+                continue
+            error = abs(env[f"{kind}{n}"] - exact) / abs(exact) / 2.0 ** -53
+            assert error <= bound, (kind, n, float(error))
