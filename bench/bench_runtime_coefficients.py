@@ -233,8 +233,9 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=50, help="horizon of every check")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--cc", default="gcc")
-    parser.add_argument("--trials", type=int, default=20, help="timing trials (the minimum is kept)")
-    parser.add_argument("--repeats", type=int, default=200, help="propagate calls per timing trial")
+    parser.add_argument("--trials", type=int, default=200,
+                        help="timing trials (the minimum is kept: many short ones find the quiet moments of a loaded machine)")
+    parser.add_argument("--repeats", type=int, default=20, help="propagate calls per timing trial")
     parser.add_argument("--systems", nargs="+", help="only these (bicycle, unicycle_curvature, freq_FAMILY)")
     parser.add_argument("--no-jax", action="store_true", help="skip the JAX equality")
     parser.add_argument("--no-monte-carlo", action="store_true", help="skip (a)")

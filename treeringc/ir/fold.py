@@ -91,7 +91,7 @@ def fold_step(parameters: RuntimeParameters) -> RuntimeParameters:
 
 def _single_atom(members: List[Term]) -> bool:
     """A lone term 1.0 * atom * moments already multiplies its moments by one run-time number."""
-    return len(members) == 1 and members[0].coefficient == 1.0 and sorted(members[0].input_powers)[-2:] == [0, 1]
+    return len(members) == 1 and members[0].coefficient == 1.0 and sum(members[0].input_powers) == 1
 
 
 def _unit(j: int) -> Tuple[int, ...]:
