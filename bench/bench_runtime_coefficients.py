@@ -247,6 +247,8 @@ def main(argv=None) -> int:
     if args.smoke:
         args.samples, args.steps, args.trials, args.repeats = 500, 3, 1, 2
         args.systems = ["unicycle_curvature", "freq_uniform"]
+    for form, options in FORMS.items():
+        FORMS[form] = replace(options, budget=Budget(max_seconds=args.max_seconds))
     cc = shutil.which(args.cc)
     if cc is None:
         sys.exit(f"bench_runtime_coefficients: no compiler {args.cc!r}")
@@ -280,7 +282,7 @@ def main(argv=None) -> int:
             frozen_spec = load_spec_text(frozen_text(text, row).encode(), "frozen.yaml")
             spec = load_spec_text(text.encode(), f"{name}.yaml")
             for form in args.forms:
-                options = replace(FORMS[form], budget=Budget(max_seconds=args.max_seconds))
+                options = FORMS[form]
                 runtime, frozen = build_system(spec, options), build_system(frozen_spec, options)
                 py = [load_python(system, "python", work, f"py_{form}") for system in (runtime, frozen)]
                 m0 = py[0].initial_moments()
