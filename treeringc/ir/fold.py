@@ -110,6 +110,8 @@ def _folded_atom(atoms: List[InputAtom], members: List[Term], output: str) -> In
             factors.insert(0, repr(magnitude)[:-2] if repr(magnitude).endswith(".0") else repr(magnitude))
         parts.append(("-" if t.coefficient < 0 else "+", "*".join(factors)))
     text = ("-" if parts[0][0] == "-" else "") + parts[0][1] + "".join(f" {s} {b}" for s, b in parts[1:])
+    if len(parts) > 1 or parts[0][0] == "-":     # a factor of its terms (MomentSystem.terms_text): parenthesised
+        text = f"({text})"
     parameters = tuple(sorted({p for j in read for p in atoms[j].parameters}))
     return InputAtom("computed", (), 0.0, text, "step", (), parameters, text, output=output,
                      inputs_read=_inputs_read(atoms, read), folded=True,
