@@ -27,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,7 +37,7 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 from treeringc import build_system, load_spec_text, render  # noqa: E402
-from treeringc.options import Options  # noqa: E402
+from treeringc.options import Budget, Options  # noqa: E402
 from treeringc.tools import verify  # noqa: E402
 from treeringc.tools.simulate import Scenario  # noqa: E402
 from treeringc.tools.verify_stats import bonferroni_threshold  # noqa: E402
@@ -292,16 +293,22 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--cc", default="gcc")
     parser.add_argument("--cxx", default="g++", help="the C++ compiler of (b) (skipped when it is missing)")
-    parser.add_argument("--trials", type=int, default=20, help="timing trials (the minimum is kept)")
-    parser.add_argument("--repeats", type=int, default=200, help="propagate calls per timing trial")
+    parser.add_argument("--trials", type=int, default=200,
+                        help="timing trials (the minimum is kept: many short ones find the quiet moments of a loaded machine)")
+    parser.add_argument("--repeats", type=int, default=20, help="propagate calls per timing trial")
     parser.add_argument("--systems", nargs="+", help="only these (bicycle, unicycle_curvature, freq_FAMILY)")
     parser.add_argument("--no-jax", action="store_true", help="skip the JAX equality")
     parser.add_argument("--no-monte-carlo", action="store_true", help="skip (a)")
+    parser.add_argument("--forms", nargs="+", choices=sorted(FORMS), default=list(FORMS), help="coordinates")
+    parser.add_argument("--max-seconds", type=float, default=600.0,
+                        help="compile budget per system (the central bicycle takes over a minute on a loaded machine)")
     parser.add_argument("--smoke", action="store_true", help="two systems, tiny sizes: only checks that it runs")
     args = parser.parse_args(argv)
     if args.smoke:
         args.samples, args.steps, args.trials, args.repeats = 500, 3, 1, 2
         args.systems = ["unicycle_curvature", "freq_uniform"]
+    for form, options in FORMS.items():
+        FORMS[form] = replace(options, budget=Budget(max_seconds=args.max_seconds))
     cc = shutil.which(args.cc)
     if cc is None:
         sys.exit(f"bench_runtime_coefficients: no compiler {args.cc!r}")
@@ -335,7 +342,8 @@ def main(argv=None) -> int:
         for name, text, _, row in chosen:
             frozen_spec = load_spec_text(frozen_text(text, row).encode(), "frozen.yaml")
             spec = load_spec_text(text.encode(), f"{name}.yaml")
-            for form, options in FORMS.items():
+            for form in args.forms:
+                options = FORMS[form]
                 runtime, frozen = build_system(spec, options), build_system(frozen_spec, options)
                 py = [load_python(system, "python", work, f"py_{form}") for system in (runtime, frozen)]
                 m0 = py[0].initial_moments()
