@@ -41,28 +41,33 @@ from .python_table import TableArray, encoded, index_dtype
 # compiles them in milliseconds; bench/bench_jax.py measures the central bicycle (1936 operations).
 PROGRAM_ABOVE = 300
 _UNARY = tuple(FUNCTIONS) + (sympy.tan,)
+_POWER = "integer power"   # the kind of x**n for an integer n: one kind whatever n (n is data)
 
 
 @dataclass(frozen=True)
 class ProgramLevel:
-    """One level's nodes, in register order: `groups` of polynomial nodes (nodes, terms per node, factors per
-    term; shorter nodes padded with terms of coefficient 0), then `unary` (kind, count) runs of unary nodes.
-    The level reads all its operands with one gather (`reads`: each group's factors, then the unary operands)."""
+    """One level's nodes: `polynomials` sums of products and `unary` functions of one register, with `terms`
+    products in all (for the figures in the module's comment; the data pads every level to the widest)."""
 
-    groups: Tuple[Tuple[int, int, int], ...]
-    unary: Tuple[Tuple[int, int], ...]
+    polynomials: int
+    unary: int
+    terms: int
 
 
 @dataclass(frozen=True)
 class ProgramTable:
     """A run-time program as data (see the module docstring). `inputs` names the locals the evaluation reads
-    (in register order from 1), `kinds` spells each unary function as an expression of `x`, `outputs` the
-    register of each of the program's outputs (in its order), `output_names` their names."""
+    (in register order from 1), `kinds` spells each unary function but the integer powers as an expression of
+    `x`, `outputs` the register of each of the program's outputs (in its order), `output_names` their names.
+    `shape` is (levels, terms, factors, polynomial nodes, unary nodes) of the padded level arrays, `bits` the
+    bits of the largest integer power (0: none)."""
 
     constant: str
     inputs: Tuple[str, ...]
     kinds: Tuple[str, ...]
     levels: Tuple[ProgramLevel, ...]
+    shape: Tuple[int, int, int, int, int]
+    bits: int
     n_registers: int
     output_names: Tuple[str, ...]
     arrays: Tuple[TableArray, ...]
@@ -70,11 +75,6 @@ class ProgramTable:
     @property
     def input_tuple(self) -> str:
         return "(" + "".join(f"{name}, " for name in self.inputs) + ")"
-
-    @property
-    def level_rows(self) -> str:
-        """The levels as the Python list display `_Program` takes: (terms, width, nodes, ((kind, count), ...))."""
-        return repr([(level.groups, level.unary) for level in self.levels])
 
     def output_index(self, name: str) -> int:
         return self.output_names.index(name)
@@ -113,6 +113,7 @@ class _Node:
     terms: Optional[List[Tuple[float, Tuple[int, ...]]]] = None   # a polynomial node: (coefficient, node ids)
     kind: Optional[str] = None                                     # a unary node: its function and operand
     operand: int = 0
+    exponent: int = 0                                              # kind _POWER: the integer power
     register: int = -1
 
 
@@ -144,6 +145,10 @@ class _Nodes:
             return self.seen[expr]
         if expr.is_Add:
             return self.polynomial([self.term(arg) for arg in expr.args], expr)
+        if expr.is_Pow and expr.exp.is_Integer:
+            operand = self.node(expr.base)
+            node = _Node(self.nodes[operand].level + 1, kind=_POWER, operand=operand, exponent=int(expr.exp))
+            return self.add(node, expr)
         if expr.is_Pow and expr.exp.is_Number:
             return self.unary(sympy.Pow(sympy.Symbol("x", real=True), expr.exp), expr.base, expr)
         if isinstance(expr, _UNARY) and len(expr.args) == 1:
@@ -198,53 +203,63 @@ def atom_rows(indices, system, table: ProgramTable, atom_name) -> str:
     return f"_atom_rows(({text}), batch, dtype)"
 
 
-def _groups(polynomials: List[_Node]) -> List[List[_Node]]:
-    """A level's polynomial nodes in groups summed as one (nodes, terms) block each: by decreasing number of
-    terms, a new group where a node has under half its group's longest (so padding at most 2x:
-    4x ran the central bicycle's program 1.2x slower under vmap, at the same compile time)."""
-    groups: List[List[_Node]] = []
-    for node in sorted(polynomials, key=lambda n: -len(n.terms)):
-        if not groups or 2 * len(node.terms) < len(groups[-1][0].terms):
-            groups.append([])
-        groups[-1].append(node)
-    return groups
-
-
 def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTable:
     """The ProgramTable of `program`, its unary functions spelled by `printer` (the target's program printer)."""
     nodes = _Nodes(program, printer.doprint)
     outputs = nodes.build()
     kind_order = sorted(nodes.kinds)   # a node's kind index, independent of the order of first use
-    register = 1 + len(program.inputs)
-    for k in range(register):
+    # the kinds after the spelled ones: x**n, x**-n, and the padding's (which computes nothing)
+    kind_index = {**{kind: k for k, kind in enumerate(kind_order)}, _POWER: len(kind_order)}
+    base = 1 + len(program.inputs)
+    for k in range(base):
         nodes.nodes[k].register = k
     by_level: Dict[int, List[_Node]] = {}
-    for node in nodes.nodes[register:]:
+    for node in nodes.nodes[base:]:
         by_level.setdefault(node.level, []).append(node)
-    levels, reads, coefficients = [], [], []
-    for level in sorted(by_level):
-        groups = []
-        for group in _groups([n for n in by_level[level] if n.terms is not None]):
-            length = len(group[0].terms)
-            width = max([len(f) for n in group for _, f in n.terms] + [1])
-            for node in group:
-                padded = list(node.terms) + [(0.0, ())] * (length - len(node.terms))
-                for coefficient, factors in padded:
-                    reads += [nodes.nodes[f].register for f in factors] + [0] * (width - len(factors))
-                    coefficients.append(coefficient)
-                node.register, register = register, register + 1
-            groups.append((len(group), length, width))
-        unary = []
-        for kind in kind_order:
-            run = [n for n in by_level[level] if n.kind == kind]
-            for node in run:
-                reads.append(nodes.nodes[node.operand].register)
-                node.register, register = register, register + 1
-            if run:
-                unary.append((kind_order.index(kind), len(run)))
-        levels.append(ProgramLevel(tuple(groups), tuple(unary)))
-    index = index_dtype(max(register, 1))
+    levels = [by_level[level] for level in sorted(by_level)]
+    polynomial = [[n for n in level if n.terms is not None] for level in levels]
+    unary = [sorted((n for n in level if n.terms is None), key=lambda n: (kind_index[n.kind], n.exponent))
+             for level in levels]
+    terms = max([sum(len(n.terms) for n in level) for level in polynomial] + [1])
+    width = max([len(f) for level in polynomial for n in level for _, f in n.terms] + [1])
+    polynomials = max([len(level) for level in polynomial] + [1])
+    unaries = max([len(level) for level in unary] + [1])
+    block = polynomials + unaries
+    for k, level in enumerate(levels):   # level k's registers: base + k * block + its polynomials, its unaries
+        for j, node in enumerate(polynomial[k]):
+            node.register = base + k * block + j
+        for j, node in enumerate(unary[k]):
+            node.register = base + k * block + polynomials + j
+    reads, coefficients, slots, operands, kinds, exponents = [], [], [], [], [], []
+    for k in range(len(levels)):
+        count = 0
+        for j, node in enumerate(polynomial[k]):
+            for coefficient, factors in node.terms:
+                reads += [nodes.nodes[f].register for f in factors] + [0] * (width - len(factors))
+                coefficients.append(coefficient)
+                slots.append(j)
+                count += 1
+        reads += [0] * (width * (terms - count))
+        coefficients += [0.0] * (terms - count)
+        slots += [polynomials] * (terms - count)   # a slot past the level's nodes, dropped
+        for node in unary[k]:
+            operands.append(nodes.nodes[node.operand].register)
+            power = node.kind == _POWER and node.exponent < 0
+            kinds.append(kind_index[node.kind] + power)
+            exponents.append(abs(node.exponent))
+        padding = unaries - len(unary[k])
+        operands += [0] * padding
+        kinds += [len(kind_order) + 2] * padding
+        exponents += [0] * padding
+    n_registers = base + len(levels) * block
+    index = index_dtype(max(n_registers, block + 1))
     arrays = (encoded("coefficients", "f8", coefficients), encoded("reads", index, reads),
+              encoded("slots", index, slots), encoded("operands", index, operands),
+              encoded("kinds", "u2", kinds), encoded("exponents", "u2", exponents),
               encoded("outputs", index, [nodes.nodes[k].register for k in outputs]))
-    return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), tuple(levels), register,
+    summary = tuple(ProgramLevel(len(p), len(u), sum(len(n.terms) for n in p)) for p, u in zip(polynomial, unary))
+    bits = max([abs(n.exponent) for level in unary for n in level]).bit_length() if any(
+        n.kind == _POWER for level in unary for n in level) else 0
+    return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), summary,
+                        (len(levels), terms, width, polynomials, unaries), bits, n_registers,
                         program.output_names, arrays)
