@@ -59,14 +59,17 @@ class ProgramTable:
     """A run-time program as data (see the module docstring). `inputs` names the locals the evaluation reads
     (in register order from 1), `kinds` spells each unary function but the integer powers as an expression of
     `x`, `outputs` the register of each of the program's outputs (in its order), `output_names` their names.
-    `shape` is (levels, terms, factors, polynomial nodes, unary nodes) of the padded level arrays, `bits` the
-    bits of the largest integer power (0: none)."""
+    Every level is padded to the same shape: `classes` (factors, terms) of each number of factors of a term,
+    `polynomials` nodes, and `runs` (kind, nodes) of unary nodes (a kind indexes `kinds`, then x**n, x**-n); `bits` is the number of bits of the largest integer power (0: none)."""
 
     constant: str
     inputs: Tuple[str, ...]
     kinds: Tuple[str, ...]
     levels: Tuple[ProgramLevel, ...]
-    shape: Tuple[int, int, int, int, int]
+    n_levels: int
+    classes: Tuple[Tuple[int, int], ...]
+    polynomials: int
+    runs: Tuple[Tuple[int, int], ...]
     bits: int
     n_registers: int
     output_names: Tuple[str, ...]
@@ -203,6 +206,31 @@ def atom_rows(indices, system, table: ProgramTable, atom_name) -> str:
     return f"_atom_rows(({text}), batch, dtype)"
 
 
+def _balance(nodes: List[_Node], base: int) -> None:
+    """Moves each polynomial node to the level with the fewest terms so far among those its operands and its
+    consumers allow (between one past its operands' and one before its first consumer's latest level; unary
+    nodes as early as they can be): every level is padded to the longest, so balanced levels pad least
+    (the central bicycle's longest level: 660 terms of 1740 in 9 levels, 509 padded, balanced: measured below
+    in python_program's figures by bench/bench_jax.py)."""
+    def operands(node: _Node) -> List[int]:
+        return [f for _, factors in node.terms for f in factors] if node.terms is not None else [node.operand]
+
+    last = max(node.level for node in nodes)
+    latest = [last] * len(nodes)
+    for k in reversed(range(base, len(nodes))):
+        for operand in operands(nodes[k]):
+            latest[operand] = min(latest[operand], latest[k] - 1)
+    load: Dict[int, int] = {}
+    for k in range(base, len(nodes)):
+        node = nodes[k]
+        earliest = 1 + max([nodes[operand].level for operand in operands(node)] + [0])
+        if node.terms is not None:
+            node.level = min(range(earliest, latest[k] + 1), key=lambda level: (load.get(level, 0), level))
+            load[node.level] = load.get(node.level, 0) + len(node.terms)
+        else:
+            node.level = earliest
+
+
 def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTable:
     """The ProgramTable of `program`, its unary functions spelled by `printer` (the target's program printer)."""
     nodes = _Nodes(program, printer.doprint)
@@ -213,53 +241,62 @@ def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTab
     base = 1 + len(program.inputs)
     for k in range(base):
         nodes.nodes[k].register = k
+    _balance(nodes.nodes, base)
     by_level: Dict[int, List[_Node]] = {}
     for node in nodes.nodes[base:]:
         by_level.setdefault(node.level, []).append(node)
     levels = [by_level[level] for level in sorted(by_level)]
     polynomial = [[n for n in level if n.terms is not None] for level in levels]
-    unary = [sorted((n for n in level if n.terms is None), key=lambda n: (kind_index[n.kind], n.exponent))
-             for level in levels]
-    terms = max([sum(len(n.terms) for n in level) for level in polynomial] + [1])
-    width = max([len(f) for level in polynomial for n in level for _, f in n.terms] + [1])
+    def kind_of(node: _Node) -> int:   # x**-n a kind after x**n
+        return kind_index[node.kind] + (node.kind == _POWER and node.exponent < 0)
+
+    # per kind the same number of slots in every level (the most any level has), so that each function runs
+    # on its own nodes only
+    runs = tuple((kind, max(sum(1 for n in level if n.terms is None and kind_of(n) == kind) for level in levels))
+                 for kind in sorted({kind_of(n) for level in levels for n in level if n.terms is None}))
+    unary = [[n for kind, _ in runs for n in level if n.terms is None and kind_of(n) == kind] for level in levels]
+    # the terms of each number of factors in a class of their own, so that a term of one factor reads one
+    widths = sorted({len(f) or 1 for level in polynomial for n in level for _, f in n.terms} or {1})
+    counts = [max([sum(1 for n in level for _, f in n.terms if (len(f) or 1) == w) for level in polynomial])
+              for w in widths]
     polynomials = max([len(level) for level in polynomial] + [1])
-    unaries = max([len(level) for level in unary] + [1])
+    unaries = sum(count for _, count in runs)
     block = polynomials + unaries
     for k, level in enumerate(levels):   # level k's registers: base + k * block + its polynomials, its unaries
         for j, node in enumerate(polynomial[k]):
             node.register = base + k * block + j
-        for j, node in enumerate(unary[k]):
-            node.register = base + k * block + polynomials + j
-    reads, coefficients, slots, operands, kinds, exponents = [], [], [], [], [], []
+        slot = base + k * block + polynomials
+        for kind, count in runs:
+            for j, node in enumerate(n for n in unary[k] if kind_of(n) == kind):
+                node.register = slot + j
+            slot += count
+    reads, coefficients, slots, operands, exponents = [], [], [], [], []
     for k in range(len(levels)):
-        count = 0
-        for j, node in enumerate(polynomial[k]):
-            for coefficient, factors in node.terms:
-                reads += [nodes.nodes[f].register for f in factors] + [0] * (width - len(factors))
-                coefficients.append(coefficient)
-                slots.append(j)
-                count += 1
-        reads += [0] * (width * (terms - count))
-        coefficients += [0.0] * (terms - count)
-        slots += [polynomials] * (terms - count)   # a slot past the level's nodes, dropped
-        for node in unary[k]:
-            operands.append(nodes.nodes[node.operand].register)
-            power = node.kind == _POWER and node.exponent < 0
-            kinds.append(kind_index[node.kind] + power)
-            exponents.append(abs(node.exponent))
-        padding = unaries - len(unary[k])
-        operands += [0] * padding
-        kinds += [len(kind_order) + 2] * padding
-        exponents += [0] * padding
+        for width, count in zip(widths, counts):
+            filled = 0
+            for j, node in enumerate(polynomial[k]):
+                for coefficient, factors in node.terms:
+                    if (len(factors) or 1) == width:
+                        reads += [nodes.nodes[f].register for f in factors] + [0] * (width - len(factors))
+                        coefficients.append(coefficient)
+                        slots.append(j)
+                        filled += 1
+            reads += [0] * (width * (count - filled))
+            coefficients += [0.0] * (count - filled)
+            slots += [polynomials] * (count - filled)   # a slot past the level's nodes, dropped
+        for kind, count in runs:   # padded with register 0 (1.0, in every function's domain) and n = 0
+            run = [n for n in unary[k] if kind_of(n) == kind]
+            operands += [nodes.nodes[n.operand].register for n in run] + [0] * (count - len(run))
+            exponents += [abs(n.exponent) for n in run] + [0] * (count - len(run))
     n_registers = base + len(levels) * block
     index = index_dtype(max(n_registers, block + 1))
     arrays = (encoded("coefficients", "f8", coefficients), encoded("reads", index, reads),
               encoded("slots", index, slots), encoded("operands", index, operands),
-              encoded("kinds", "u2", kinds), encoded("exponents", "u2", exponents),
+              encoded("exponents", "u2", exponents),
               encoded("outputs", index, [nodes.nodes[k].register for k in outputs]))
     summary = tuple(ProgramLevel(len(p), len(u), sum(len(n.terms) for n in p)) for p, u in zip(polynomial, unary))
     bits = max([abs(n.exponent) for level in unary for n in level]).bit_length() if any(
         n.kind == _POWER for level in unary for n in level) else 0
     return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), summary,
-                        (len(levels), terms, width, polynomials, unaries), bits, n_registers,
+                        len(levels), tuple(zip(widths, counts)), polynomials, runs, bits, n_registers,
                         program.output_names, arrays)
