@@ -8,19 +8,21 @@ prints as one constant (`_COEFFICIENTS = _Program(...)`) and evaluates with `_pr
 jax/program_data.jinja); `atom_rows` hands its outputs to the table step as one array.
 
 The program becomes a register file: register 0 holds 1.0, registers 1.. the program's inputs, and every
-distinct node of its expressions one register, computed level by level (a node's level is one more than its
-operands' highest; inputs are level 0). A node is either
-- a polynomial node: a sum of terms, each a coefficient times a product of distinct registers (an Add of
-  Muls, a lone Mul, a number); a level's polynomial nodes go in groups of similar length (_groups), each a
-  (nodes, terms, factors) block of register indices padded with register 0 and coefficients padded with
-  0.0, evaluated by a product along the factor axis and a sum along the term axis (no scatter: XLA's CPU
-  compile time grows with the kernels, and a segment sum is one more per level);
-- a unary node: a function of one register (tan, exp, expm1, ..., an integer power x**n, a reciprocal, a
-  square root), one operation per distinct function (its `kind`, spelled by the target's program printer
-  exactly as the straight-line program spells it, so both compute the same function).
-A level reads all its operands with one gather.
-The graph's size therefore grows with the program's depth and its distinct functions, not its length. The
-CSE structure is kept (no expansion of products of sums), so the floating point operations are the
+distinct node of its expressions one register in the block of its level (a node comes after its operands;
+inputs are level 0). Nodes are placed on the least loaded level that their operands and consumers allow
+(_balance), and every level is padded to the same shape, so that the JAX module evaluates the levels with
+one `lax.scan` (a graph that grows neither with the program's length nor with its depth: XLA's compile time
+is about its kernel count, and reverse mode triples a kernel). A node is either
+- a polynomial node: a sum of terms, each a coefficient times a product of registers (an Add of Muls, a
+  lone Mul, a number); a level's terms are gathered by their number of factors (one class per number, each
+  padded to the most any level has), multiplied left to right and summed into their nodes by one segment
+  sum (padding: coefficient 0.0, into a slot past the level's nodes);
+- a unary node: a function of one register (tan, exp, expm1, ..., a reciprocal, a square root), one run of
+  slots per distinct function (its `kind`, spelled by the target's program printer exactly as the
+  straight-line program spells it, so both compute the same function), padded with register 0 (1.0, in
+  every function's domain); every integer power x**n is one kind whose n is data, computed from the binary
+  powers of x as `lax.integer_pow` computes x**n (the same products; x**-n its reciprocal).
+The CSE structure is kept (no expansion of products of sums), so the floating point operations are the
 straight-line program's up to the order of each sum's terms and of a product's factors.
 
 `chosen` decides between the straight-line and the data forms by the number of operations against a threshold
@@ -210,8 +212,7 @@ def _balance(nodes: List[_Node], base: int) -> None:
     """Moves each polynomial node to the level with the fewest terms so far among those its operands and its
     consumers allow (between one past its operands' and one before its first consumer's latest level; unary
     nodes as early as they can be): every level is padded to the longest, so balanced levels pad least
-    (the central bicycle's longest level: 660 terms of 1740 in 9 levels, 509 padded, balanced: measured below
-    in python_program's figures by bench/bench_jax.py)."""
+    (the central bicycle's 1740 terms in 9 levels: the longest 660 as early as possible, 277 balanced)."""
     def operands(node: _Node) -> List[int]:
         return [f for _, factors in node.terms for f in factors] if node.terms is not None else [node.operand]
 
