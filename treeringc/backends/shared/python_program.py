@@ -8,19 +8,21 @@ prints as one constant (`_COEFFICIENTS = _Program(...)`) and evaluates with `_pr
 jax/program_data.jinja); `atom_rows` hands its outputs to the table step as one array.
 
 The program becomes a register file: register 0 holds 1.0, registers 1.. the program's inputs, and every
-distinct node of its expressions one register, computed level by level (a node's level is one more than its
-operands' highest; inputs are level 0). A node is either
-- a polynomial node: a sum of terms, each a coefficient times a product of distinct registers (an Add of
-  Muls, a lone Mul, a number); a level's polynomial nodes go in groups of similar length (_groups), each a
-  (nodes, terms, factors) block of register indices padded with register 0 and coefficients padded with
-  0.0, evaluated by a product along the factor axis and a sum along the term axis (no scatter: XLA's CPU
-  compile time grows with the kernels, and a segment sum is one more per level);
-- a unary node: a function of one register (tan, exp, expm1, ..., an integer power x**n, a reciprocal, a
-  square root), one operation per distinct function (its `kind`, spelled by the target's program printer
-  exactly as the straight-line program spells it, so both compute the same function).
-A level reads all its operands with one gather.
-The graph's size therefore grows with the program's depth and its distinct functions, not its length. The
-CSE structure is kept (no expansion of products of sums), so the floating point operations are the
+distinct node of its expressions one register in the block of its level (a node comes after its operands;
+inputs are level 0). Nodes are placed on the least loaded level that their operands and consumers allow
+(_balance), and every level is padded to the same shape, so that the JAX module evaluates the levels with
+one `lax.scan` (a graph that grows neither with the program's length nor with its depth: XLA's compile time
+is about its kernel count, and reverse mode triples a kernel). A node is either
+- a polynomial node: a sum of terms, each a coefficient times a product of registers (an Add of Muls, a
+  lone Mul, a number); a level's terms are gathered by their number of factors (one class per number, each
+  padded to the most any level has), multiplied left to right and summed into their nodes by one segment
+  sum (padding: coefficient 0.0, into a slot past the level's nodes);
+- a unary node: a function of one register (tan, exp, expm1, ..., a reciprocal, a square root), one run of
+  slots per distinct function (its `kind`, spelled by the target's program printer exactly as the
+  straight-line program spells it, so both compute the same function), padded with register 0 (1.0, in
+  every function's domain); every integer power x**n is one kind whose n is data, computed from the binary
+  powers of x as `lax.integer_pow` computes x**n (the same products; x**-n its reciprocal).
+The CSE structure is kept (no expansion of products of sums), so the floating point operations are the
 straight-line program's up to the order of each sum's terms and of a product's factors.
 
 `chosen` decides between the straight-line and the data forms by the number of operations against a threshold
@@ -41,28 +43,36 @@ from .python_table import TableArray, encoded, index_dtype
 # compiles them in milliseconds; bench/bench_jax.py measures the central bicycle (1936 operations).
 PROGRAM_ABOVE = 300
 _UNARY = tuple(FUNCTIONS) + (sympy.tan,)
+_POWER = "integer power"   # the kind of x**n for an integer n: one kind whatever n (n is data)
 
 
 @dataclass(frozen=True)
 class ProgramLevel:
-    """One level's nodes, in register order: `groups` of polynomial nodes (nodes, terms per node, factors per
-    term; shorter nodes padded with terms of coefficient 0), then `unary` (kind, count) runs of unary nodes.
-    The level reads all its operands with one gather (`reads`: each group's factors, then the unary operands)."""
+    """One level's nodes: `polynomials` sums of products and `unary` functions of one register, with `terms`
+    products in all (for the figures in the module's comment; the data pads every level to the widest)."""
 
-    groups: Tuple[Tuple[int, int, int], ...]
-    unary: Tuple[Tuple[int, int], ...]
+    polynomials: int
+    unary: int
+    terms: int
 
 
 @dataclass(frozen=True)
 class ProgramTable:
     """A run-time program as data (see the module docstring). `inputs` names the locals the evaluation reads
-    (in register order from 1), `kinds` spells each unary function as an expression of `x`, `outputs` the
-    register of each of the program's outputs (in its order), `output_names` their names."""
+    (in register order from 1), `kinds` spells each unary function but the integer powers as an expression of
+    `x`, `outputs` the register of each of the program's outputs (in its order), `output_names` their names.
+    Every level is padded to the same shape: `classes` (factors, terms) of each number of factors of a term,
+    `polynomials` nodes, and `runs` (kind, nodes) of unary nodes (a kind indexes `kinds`, then x**n, x**-n); `bits` is the number of bits of the largest integer power (0: none)."""
 
     constant: str
     inputs: Tuple[str, ...]
     kinds: Tuple[str, ...]
     levels: Tuple[ProgramLevel, ...]
+    n_levels: int
+    classes: Tuple[Tuple[int, int], ...]
+    polynomials: int
+    runs: Tuple[Tuple[int, int], ...]
+    bits: int
     n_registers: int
     output_names: Tuple[str, ...]
     arrays: Tuple[TableArray, ...]
@@ -70,11 +80,6 @@ class ProgramTable:
     @property
     def input_tuple(self) -> str:
         return "(" + "".join(f"{name}, " for name in self.inputs) + ")"
-
-    @property
-    def level_rows(self) -> str:
-        """The levels as the Python list display `_Program` takes: (terms, width, nodes, ((kind, count), ...))."""
-        return repr([(level.groups, level.unary) for level in self.levels])
 
     def output_index(self, name: str) -> int:
         return self.output_names.index(name)
@@ -113,6 +118,7 @@ class _Node:
     terms: Optional[List[Tuple[float, Tuple[int, ...]]]] = None   # a polynomial node: (coefficient, node ids)
     kind: Optional[str] = None                                     # a unary node: its function and operand
     operand: int = 0
+    exponent: int = 0                                              # kind _POWER: the integer power
     register: int = -1
 
 
@@ -144,6 +150,10 @@ class _Nodes:
             return self.seen[expr]
         if expr.is_Add:
             return self.polynomial([self.term(arg) for arg in expr.args], expr)
+        if expr.is_Pow and expr.exp.is_Integer:
+            operand = self.node(expr.base)
+            node = _Node(self.nodes[operand].level + 1, kind=_POWER, operand=operand, exponent=int(expr.exp))
+            return self.add(node, expr)
         if expr.is_Pow and expr.exp.is_Number:
             return self.unary(sympy.Pow(sympy.Symbol("x", real=True), expr.exp), expr.base, expr)
         if isinstance(expr, _UNARY) and len(expr.args) == 1:
@@ -198,16 +208,28 @@ def atom_rows(indices, system, table: ProgramTable, atom_name) -> str:
     return f"_atom_rows(({text}), batch, dtype)"
 
 
-def _groups(polynomials: List[_Node]) -> List[List[_Node]]:
-    """A level's polynomial nodes in groups summed as one (nodes, terms) block each: by decreasing number of
-    terms, a new group where a node has under half its group's longest (so padding at most 2x:
-    4x ran the central bicycle's program 1.2x slower under vmap, at the same compile time)."""
-    groups: List[List[_Node]] = []
-    for node in sorted(polynomials, key=lambda n: -len(n.terms)):
-        if not groups or 2 * len(node.terms) < len(groups[-1][0].terms):
-            groups.append([])
-        groups[-1].append(node)
-    return groups
+def _balance(nodes: List[_Node], base: int) -> None:
+    """Moves each polynomial node to the level with the fewest terms so far among those its operands and its
+    consumers allow (between one past its operands' and one before its first consumer's latest level; unary
+    nodes as early as they can be): every level is padded to the longest, so balanced levels pad least
+    (the central bicycle's 1740 terms in 9 levels: the longest 660 as early as possible, 277 balanced)."""
+    def operands(node: _Node) -> List[int]:
+        return [f for _, factors in node.terms for f in factors] if node.terms is not None else [node.operand]
+
+    last = max(node.level for node in nodes)
+    latest = [last] * len(nodes)
+    for k in reversed(range(base, len(nodes))):
+        for operand in operands(nodes[k]):
+            latest[operand] = min(latest[operand], latest[k] - 1)
+    load: Dict[int, int] = {}
+    for k in range(base, len(nodes)):
+        node = nodes[k]
+        earliest = 1 + max([nodes[operand].level for operand in operands(node)] + [0])
+        if node.terms is not None:
+            node.level = min(range(earliest, latest[k] + 1), key=lambda level: (load.get(level, 0), level))
+            load[node.level] = load.get(node.level, 0) + len(node.terms)
+        else:
+            node.level = earliest
 
 
 def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTable:
@@ -215,36 +237,67 @@ def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTab
     nodes = _Nodes(program, printer.doprint)
     outputs = nodes.build()
     kind_order = sorted(nodes.kinds)   # a node's kind index, independent of the order of first use
-    register = 1 + len(program.inputs)
-    for k in range(register):
+    # the kinds after the spelled ones: x**n, x**-n, and the padding's (which computes nothing)
+    kind_index = {**{kind: k for k, kind in enumerate(kind_order)}, _POWER: len(kind_order)}
+    base = 1 + len(program.inputs)
+    for k in range(base):
         nodes.nodes[k].register = k
+    _balance(nodes.nodes, base)
     by_level: Dict[int, List[_Node]] = {}
-    for node in nodes.nodes[register:]:
+    for node in nodes.nodes[base:]:
         by_level.setdefault(node.level, []).append(node)
-    levels, reads, coefficients = [], [], []
-    for level in sorted(by_level):
-        groups = []
-        for group in _groups([n for n in by_level[level] if n.terms is not None]):
-            length = len(group[0].terms)
-            width = max([len(f) for n in group for _, f in n.terms] + [1])
-            for node in group:
-                padded = list(node.terms) + [(0.0, ())] * (length - len(node.terms))
-                for coefficient, factors in padded:
-                    reads += [nodes.nodes[f].register for f in factors] + [0] * (width - len(factors))
-                    coefficients.append(coefficient)
-                node.register, register = register, register + 1
-            groups.append((len(group), length, width))
-        unary = []
-        for kind in kind_order:
-            run = [n for n in by_level[level] if n.kind == kind]
-            for node in run:
-                reads.append(nodes.nodes[node.operand].register)
-                node.register, register = register, register + 1
-            if run:
-                unary.append((kind_order.index(kind), len(run)))
-        levels.append(ProgramLevel(tuple(groups), tuple(unary)))
-    index = index_dtype(max(register, 1))
+    levels = [by_level[level] for level in sorted(by_level)]
+    polynomial = [[n for n in level if n.terms is not None] for level in levels]
+    def kind_of(node: _Node) -> int:   # x**-n a kind after x**n
+        return kind_index[node.kind] + (node.kind == _POWER and node.exponent < 0)
+
+    # per kind the same number of slots in every level (the most any level has), so that each function runs
+    # on its own nodes only
+    runs = tuple((kind, max(sum(1 for n in level if n.terms is None and kind_of(n) == kind) for level in levels))
+                 for kind in sorted({kind_of(n) for level in levels for n in level if n.terms is None}))
+    unary = [[n for kind, _ in runs for n in level if n.terms is None and kind_of(n) == kind] for level in levels]
+    # the terms of each number of factors in a class of their own, so that a term of one factor reads one
+    widths = sorted({len(f) or 1 for level in polynomial for n in level for _, f in n.terms} or {1})
+    counts = [max([sum(1 for n in level for _, f in n.terms if (len(f) or 1) == w) for level in polynomial])
+              for w in widths]
+    polynomials = max([len(level) for level in polynomial] + [1])
+    unaries = sum(count for _, count in runs)
+    block = polynomials + unaries
+    for k, level in enumerate(levels):   # level k's registers: base + k * block + its polynomials, its unaries
+        for j, node in enumerate(polynomial[k]):
+            node.register = base + k * block + j
+        slot = base + k * block + polynomials
+        for kind, count in runs:
+            for j, node in enumerate(n for n in unary[k] if kind_of(n) == kind):
+                node.register = slot + j
+            slot += count
+    reads, coefficients, slots, operands, exponents = [], [], [], [], []
+    for k in range(len(levels)):
+        for width, count in zip(widths, counts):
+            filled = 0
+            for j, node in enumerate(polynomial[k]):
+                for coefficient, factors in node.terms:
+                    if (len(factors) or 1) == width:
+                        reads += [nodes.nodes[f].register for f in factors] + [0] * (width - len(factors))
+                        coefficients.append(coefficient)
+                        slots.append(j)
+                        filled += 1
+            reads += [0] * (width * (count - filled))
+            coefficients += [0.0] * (count - filled)
+            slots += [polynomials] * (count - filled)   # a slot past the level's nodes, dropped
+        for kind, count in runs:   # padded with register 0 (1.0, in every function's domain) and n = 0
+            run = [n for n in unary[k] if kind_of(n) == kind]
+            operands += [nodes.nodes[n.operand].register for n in run] + [0] * (count - len(run))
+            exponents += [abs(n.exponent) for n in run] + [0] * (count - len(run))
+    n_registers = base + len(levels) * block
+    index = index_dtype(max(n_registers, block + 1))
     arrays = (encoded("coefficients", "f8", coefficients), encoded("reads", index, reads),
+              encoded("slots", index, slots), encoded("operands", index, operands),
+              encoded("exponents", "u2", exponents),
               encoded("outputs", index, [nodes.nodes[k].register for k in outputs]))
-    return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), tuple(levels), register,
+    summary = tuple(ProgramLevel(len(p), len(u), sum(len(n.terms) for n in p)) for p, u in zip(polynomial, unary))
+    bits = max([abs(n.exponent) for level in unary for n in level]).bit_length() if any(
+        n.kind == _POWER for level in unary for n in level) else 0
+    return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), summary,
+                        len(levels), tuple(zip(widths, counts)), polynomials, runs, bits, n_registers,
                         program.output_names, arrays)
