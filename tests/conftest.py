@@ -2,6 +2,7 @@
 process that blocks inside TreeRing until a test signals it."""
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import itertools
 from dataclasses import replace
@@ -49,12 +50,31 @@ def _build(spec_or_text, options: Options):
     return build_system(spec, options)
 
 
+# Each worker imports a generated JAX module once per source text (by its digest): jax.jit keeps what it traced
+# and compiled per function object, so a test that imports the source another test imported reuses that
+# module's jitted step/propagate (same shapes: no new trace, no new XLA compile). The source is the same bytes,
+# so the module is the same artefact the test would have built. Only JAX modules: no test patches them, while
+# numpy modules are patched in place by some tests (tests/test_parameters.py, tests/test_monte_carlo.py).
+_JAX_MODULES: dict = {}
+
+
 def import_generated(system, directory: Path, language: str = "python"):
-    """Render the Python (or JAX) target of `system` into `directory` and import it under a unique name."""
+    """Render the Python (or JAX) target of `system` into `directory` and import it under a unique name (a JAX
+    source this worker imported before: that module)."""
     (generated,) = render(system, language)
     path = directory / generated.name
     path.write_text(generated.content)
-    spec = importlib.util.spec_from_file_location(f"generated_{system.name}_{next(_counter)}", path)
+    digest = hashlib.sha256(generated.content.encode()).hexdigest()
+    if language == "jax" and digest in _JAX_MODULES:
+        return _JAX_MODULES[digest]
+    module = _import_file(path, f"generated_{system.name}_{next(_counter)}")
+    if language == "jax":
+        _JAX_MODULES[digest] = module
+    return module
+
+
+def _import_file(path: Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
