@@ -5,6 +5,10 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import itertools
+import os
+import shutil
+import sys
+import tempfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,6 +20,33 @@ from treeringc import render
 from treeringc.pipeline import Options
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def _share_jax_compiles() -> str | None:
+    """Point JAX's compilation cache at one fresh directory per test run, before any test imports jax.
+
+    XLA's compile of a generated step is most of a JAX test's time, and the same program (the same HLO: the
+    same generated source, shapes and dtypes) is compiled by each xdist worker that runs a test of it, and by
+    the child interpreters some tests start. JAX keys its cache by the HLO, the compile options and the JAX
+    version, so a hit is the executable the test would have compiled. The controller makes the directory and
+    removes it at the end; the workers (and children) inherit the variable. A directory the caller chose is kept."""
+    if "JAX_COMPILATION_CACHE_DIR" in os.environ:
+        return None
+    directory = tempfile.mkdtemp(prefix="treeringc-tests-jax-")
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = directory
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")   # not the tiny eager ops
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+    if "jax" in sys.modules:   # imported already (by a plugin): it has read its environment
+        sys.modules["jax"].config.update("jax_compilation_cache_dir", directory)
+    return directory
+
+
+_JAX_CACHE_MADE = _share_jax_compiles()
+
+
+def pytest_unconfigure(config):
+    if _JAX_CACHE_MADE is not None:
+        shutil.rmtree(_JAX_CACHE_MADE, ignore_errors=True)
 SPECS = sorted((ROOT / "specs").glob("*.yaml"))
 _counter = itertools.count()
 # The shared helpers compile in raw moments unless the spec or the test chooses: most tests were written
