@@ -148,11 +148,23 @@ SLOW_MODULES = frozenset(
 SLOW_NAMES = ("c_family", "c_and_cpp", "in_c_and_cpp", "_c_", "cpp")
 
 
+# The modules that take the most CPU (measured, heaviest first): run first, so that under xdist
+# (`-n auto --dist loadfile`, .ci/run) the last modules a worker takes are short ones and the two workers
+# end together. Within a module the order stays the file's; the others keep their order after these.
+HEAVY_FIRST = ("test_jax_features", "test_jax_backend", "test_step_data", "test_bench_smoke", "test_docs_commands",
+               "test_c_table", "test_constraints_central", "test_c_backends")
+
+
+def _module_name(item) -> str:
+    return item.module.__name__ if getattr(item, "module", None) else ""
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        module = item.module.__name__ if getattr(item, "module", None) else ""
-        if module in SLOW_MODULES or any(part in item.originalname for part in SLOW_NAMES):
+        if _module_name(item) in SLOW_MODULES or any(part in item.originalname for part in SLOW_NAMES):
             item.add_marker(pytest.mark.slow)
+    rank = {name: position for position, name in enumerate(HEAVY_FIRST)}
+    items.sort(key=lambda item: rank.get(_module_name(item), len(HEAVY_FIRST)))   # stable
 
 
 @pytest.fixture(scope="session", autouse=True)
