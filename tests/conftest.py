@@ -155,6 +155,18 @@ HEAVY_FIRST = ("test_jax_features", "test_jax_backend", "test_step_data", "test_
                "test_c_table", "test_constraints_central", "test_c_backends")
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_cmdline_main(config):
+    """`-n N` without `--dist`: one module per work unit, heaviest first (`--dist loadfile` in collection order).
+    Under xdist's default (`load`) a module's tests are spread over the workers, and each worker builds the
+    module's shared artefacts (the C programs its fixtures compile ahead, its JAX modules, its systems) for
+    all of them: each C program of tests/test_c_table.py was compiled twice."""
+    option = config.option
+    if getattr(option, "numprocesses", None) and getattr(option, "dist", None) == "no":
+        option.dist = "loadfile"
+        option.loadscopereorder = False   # keep HEAVY_FIRST's order (xdist would sort modules by test count)
+
+
 def _module_name(item) -> str:
     return item.module.__name__ if getattr(item, "module", None) else ""
 
