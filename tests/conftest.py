@@ -6,9 +6,7 @@ import hashlib
 import importlib.util
 import itertools
 import os
-import shutil
 import sys
-import tempfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -22,31 +20,26 @@ from treeringc.pipeline import Options
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _share_jax_compiles() -> str | None:
+@pytest.hookimpl(trylast=True)   # after the tmp_path plugin's own configure
+def pytest_configure(config):
     """Point JAX's compilation cache at one fresh directory per test run, before any test imports jax.
 
     XLA's compile of a generated step is most of a JAX test's time, and the same program (the same HLO: the
     same generated source, shapes and dtypes) is compiled by each xdist worker that runs a test of it, and by
     the child interpreters some tests start. JAX keys its cache by the HLO, the compile options and the JAX
-    version, so a hit is the executable the test would have compiled. The controller makes the directory and
-    removes it at the end; the workers (and children) inherit the variable. A directory the caller chose is kept."""
-    if "JAX_COMPILATION_CACHE_DIR" in os.environ:
-        return None
-    directory = tempfile.mkdtemp(prefix="treeringc-tests-jax-")
-    os.environ["JAX_COMPILATION_CACHE_DIR"] = directory
+    version, so a hit is the executable the test would have compiled. The controller (or the one process)
+    makes the directory in pytest's base temporary directory, which pytest rotates like the others; the
+    workers and the children inherit the variable. A directory the caller chose is kept."""
+    if hasattr(config, "workerinput") or "JAX_COMPILATION_CACHE_DIR" in os.environ:
+        return
+    directory = config._tmp_path_factory.mktemp("jax-compilation-cache")
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = str(directory)
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")   # not the tiny eager ops
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
     if "jax" in sys.modules:   # imported already (by a plugin): it has read its environment
-        sys.modules["jax"].config.update("jax_compilation_cache_dir", directory)
-    return directory
+        sys.modules["jax"].config.update("jax_compilation_cache_dir", str(directory))
 
 
-_JAX_CACHE_MADE = _share_jax_compiles()
-
-
-def pytest_unconfigure(config):
-    if _JAX_CACHE_MADE is not None:
-        shutil.rmtree(_JAX_CACHE_MADE, ignore_errors=True)
 SPECS = sorted((ROOT / "specs").glob("*.yaml"))
 _counter = itertools.count()
 # The shared helpers compile in raw moments unless the spec or the test chooses: most tests were written
