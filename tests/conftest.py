@@ -2,8 +2,11 @@
 process that blocks inside TreeRing until a test signals it."""
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import itertools
+import os
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -15,6 +18,28 @@ from treeringc import render
 from treeringc.pipeline import Options
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.hookimpl(trylast=True)   # after the tmp_path plugin's own configure
+def pytest_configure(config):
+    """Point JAX's compilation cache at one fresh directory per test run, before any test imports jax.
+
+    XLA's compile of a generated step is most of a JAX test's time, and the same program (the same HLO: the
+    same generated source, shapes and dtypes) is compiled by each xdist worker that runs a test of it, and by
+    the child interpreters some tests start. JAX keys its cache by the HLO, the compile options and the JAX
+    version, so a hit is the executable the test would have compiled. The controller (or the one process)
+    makes the directory in pytest's base temporary directory, which pytest rotates like the others; the
+    workers and the children inherit the variable. A directory the caller chose is kept."""
+    if hasattr(config, "workerinput") or "JAX_COMPILATION_CACHE_DIR" in os.environ:
+        return
+    directory = config._tmp_path_factory.mktemp("jax-compilation-cache")
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = str(directory)
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")   # not the tiny eager ops
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+    if "jax" in sys.modules:   # imported already (by a plugin): it has read its environment
+        sys.modules["jax"].config.update("jax_compilation_cache_dir", str(directory))
+
+
 SPECS = sorted((ROOT / "specs").glob("*.yaml"))
 _counter = itertools.count()
 # The shared helpers compile in raw moments unless the spec or the test chooses: most tests were written
@@ -49,12 +74,31 @@ def _build(spec_or_text, options: Options):
     return build_system(spec, options)
 
 
+# Each worker imports a generated JAX module once per source text (by its digest): jax.jit keeps what it traced
+# and compiled per function object, so a test that imports the source another test imported reuses that
+# module's jitted step/propagate (same shapes: no new trace, no new XLA compile). The source is the same bytes,
+# so the module is the same artefact the test would have built. Only JAX modules: no test patches them, while
+# numpy modules are patched in place by some tests (tests/test_parameters.py, tests/test_monte_carlo.py).
+_JAX_MODULES: dict = {}
+
+
 def import_generated(system, directory: Path, language: str = "python"):
-    """Render the Python (or JAX) target of `system` into `directory` and import it under a unique name."""
+    """Render the Python (or JAX) target of `system` into `directory` and import it under a unique name (a JAX
+    source this worker imported before: that module)."""
     (generated,) = render(system, language)
     path = directory / generated.name
     path.write_text(generated.content)
-    spec = importlib.util.spec_from_file_location(f"generated_{system.name}_{next(_counter)}", path)
+    digest = hashlib.sha256(generated.content.encode()).hexdigest()
+    if language == "jax" and digest in _JAX_MODULES:
+        return _JAX_MODULES[digest]
+    module = _import_file(path, f"generated_{system.name}_{next(_counter)}")
+    if language == "jax":
+        _JAX_MODULES[digest] = module
+    return module
+
+
+def _import_file(path: Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -97,11 +141,35 @@ SLOW_MODULES = frozenset(
 SLOW_NAMES = ("c_family", "c_and_cpp", "in_c_and_cpp", "_c_", "cpp")
 
 
+# The modules that take the most CPU (measured, heaviest first): run first, so that under xdist
+# (`-n auto --dist loadfile`, .ci/run) the last modules a worker takes are short ones and the two workers
+# end together. Within a module the order stays the file's; the others keep their order after these.
+HEAVY_FIRST = ("test_jax_features", "test_jax_backend", "test_step_data", "test_bench_smoke", "test_docs_commands",
+               "test_c_table", "test_constraints_central", "test_c_backends")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_cmdline_main(config):
+    """`-n N` without `--dist`: one module per work unit, heaviest first (`--dist loadfile` in collection order).
+    Under xdist's default (`load`) a module's tests are spread over the workers, and each worker builds the
+    module's shared artefacts (the C programs its fixtures compile ahead, its JAX modules, its systems) for
+    all of them: each C program of tests/test_c_table.py was compiled twice."""
+    option = config.option
+    if getattr(option, "numprocesses", None) and getattr(option, "dist", None) == "no":
+        option.dist = "loadfile"
+        option.loadscopereorder = False   # keep HEAVY_FIRST's order (xdist would sort modules by test count)
+
+
+def _module_name(item) -> str:
+    return item.module.__name__ if getattr(item, "module", None) else ""
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        module = item.module.__name__ if getattr(item, "module", None) else ""
-        if module in SLOW_MODULES or any(part in item.originalname for part in SLOW_NAMES):
+        if _module_name(item) in SLOW_MODULES or any(part in item.originalname for part in SLOW_NAMES):
             item.add_marker(pytest.mark.slow)
+    rank = {name: position for position, name in enumerate(HEAVY_FIRST)}
+    items.sort(key=lambda item: rank.get(_module_name(item), len(HEAVY_FIRST)))   # stable
 
 
 @pytest.fixture(scope="session", autouse=True)
