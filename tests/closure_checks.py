@@ -47,34 +47,42 @@ def worst_variance_error(text: str, filename: str, tmp_path, samples: int, steps
     return worst
 
 
-def assert_every_target_agrees(system, tmp_path, steps: int = 20) -> None:
-    """numpy (scalar and batched), JAX, CasADi, C and C++ propagate (and C/C++ step_batch) to the same moments."""
+def assert_every_target_agrees(system, tmp_path, steps: int = 20, u=None) -> None:
+    """numpy (scalar and batched), JAX, CasADi, C and C++ propagate (and C/C++ step_batch) to the same moments,
+    over the input rows `u` (steps x inputs; none by default)."""
+    u = np.zeros((steps, 0)) if u is None else np.asarray(u)
+    steps = u.shape[0]
+    inputs = u if system.inputs else None
     module = import_generated(system, tmp_path)
     m0 = module.initial_moments()
-    expected = module.propagate(m0, steps=steps)
-    batched = module.propagate(np.tile(m0, (3, 1)), steps=steps)       # the numpy path (not the scalar one)
+    expected = module.propagate(m0, steps, inputs)
+    batched = module.propagate(np.tile(m0, (3, 1)), steps,            # the numpy path (not the scalar one)
+                               np.repeat(u[:, None, :], 3, axis=1) if system.inputs else None)
     assert np.allclose(batched[:, 1], expected, rtol=1e-13, atol=1e-16)
     jax = pytest.importorskip("jax")
     jax.config.update("jax_enable_x64", True)
     jax_module = import_generated(system, tmp_path, "jax")
-    assert np.allclose(np.asarray(jax_module.propagate(m0, steps=steps)), expected, rtol=1e-12, atol=1e-15)
+    assert np.allclose(np.asarray(jax_module.propagate(m0, steps, inputs)), expected, rtol=1e-12, atol=1e-15)
     pytest.importorskip("casadi")
     casadi_module = import_generated(system, tmp_path, "casadi")
     assert casadi_module.CLOSURE == module.CLOSURE
-    assert np.allclose(np.array(casadi_module.propagate(m0, steps)).T, expected, rtol=1e-12, atol=1e-16)
-    problem = h.Problem(np.zeros(2), m0, np.zeros((steps, 0)), np.tile(m0, (2, 1)), np.zeros((2, 0)))
+    assert np.allclose(np.array(casadi_module.propagate(m0, steps, u.T if system.inputs else None)).T, expected,
+                       rtol=1e-12, atol=1e-16)
+    batch_u = np.array([[2.0], [1.0]])[:, :u.shape[1]]
+    problem = h.Problem(np.zeros(len(system.declared_states)), m0, u, np.tile(m0, (2, 1)), batch_u)
     for kind, build in (("cc", h.build_c), ("c++", h.build_cpp)):
         if h.compiler(kind) is None:
             pytest.skip(f"no {kind}")
         out = h.run(build(system, problem, tmp_path / kind.replace("+", "p"), h.compiler(kind)), problem)
         assert np.allclose(out["propagate"], expected, rtol=1e-12, atol=1e-15), kind
-        batch = module.step(np.tile(m0, (2, 1)))          # step_batch reads the derived moments too
+        batch = module.step(np.tile(m0, (2, 1)), batch_u if system.inputs else None)   # derived moments too
         assert np.allclose(out["batch"], batch, rtol=1e-12, atol=1e-15), kind
         assert np.allclose(out["batch_inplace"], batch, rtol=1e-12, atol=1e-15), kind
 
 
-def assert_jax_gradient_matches_differences(system, tmp_path, steps: int = 10) -> None:
-    """d Var[x](steps) / d m0 through JAX against central differences of the same function."""
+def assert_jax_gradient_matches_differences(system, tmp_path, steps: int = 10, step: float = 1e-7,
+                                           rel: float = 1e-5, abs: float = 1e-9) -> np.ndarray:
+    """d Var[x](steps) / d m0 through JAX against central differences of the same function; gives the gradient."""
     jax = pytest.importorskip("jax")
     jax.config.update("jax_enable_x64", True)
     jax_module = import_generated(system, tmp_path, "jax")
@@ -84,10 +92,10 @@ def assert_jax_gradient_matches_differences(system, tmp_path, steps: int = 10) -
         return jax_module.propagate(start, steps=steps)[-1, 1]
 
     gradient = np.asarray(jax.grad(final_variance)(jax.numpy.asarray(m0)))
-    step = 1e-7
     for k in range(system.n_moments):
         shifted, lowered = m0.copy(), m0.copy()
         shifted[k] += step
         lowered[k] -= step
         numeric = (float(final_variance(shifted)) - float(final_variance(lowered))) / (2 * step)
-        assert gradient[k] == pytest.approx(numeric, rel=1e-5, abs=1e-9), k
+        assert gradient[k] == pytest.approx(numeric, rel=rel, abs=abs), k
+    return gradient

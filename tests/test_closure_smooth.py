@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import sympy
 
-import c_harness as h
+from closure_checks import assert_every_target_agrees, assert_jax_gradient_matches_differences
 from conftest import ROOT, import_generated, system_of
 from treeringc import load_spec_text, render
 from treeringc.algebra.smooth import SmoothExpander, mean_symbol
@@ -133,68 +133,23 @@ def test_the_bicycle_with_a_random_steering_angle_at_order_4(tmp_path):
 
 # --- every target equal -----------------------------------------------------------------------------
 
-def every_target_agrees(system, u, tmp_path):
-    """numpy (one trajectory and a batch), JAX, CasADi, C and C++ propagate the same moments over the input rows
-    `u` (steps x inputs); C and C++'s batched step too."""
-    module = import_generated(system, tmp_path)
-    m0 = module.initial_moments()
-    steps = u.shape[0]
-    inputs = u if system.inputs else None
-    expected = module.propagate(m0, steps, inputs)
-    batched = module.propagate(np.tile(m0, (3, 1)), steps, np.repeat(u[:, None, :], 3, axis=1) if system.inputs else None)
-    assert np.allclose(batched[:, 1], expected, rtol=1e-13, atol=1e-16)
-    jax = pytest.importorskip("jax")
-    jax.config.update("jax_enable_x64", True)
-    jax_module = import_generated(system, tmp_path, "jax")
-    assert np.allclose(np.asarray(jax_module.propagate(m0, steps, inputs)), expected, rtol=1e-12, atol=1e-15)
-    pytest.importorskip("casadi")
-    casadi_module = import_generated(system, tmp_path, "casadi")
-    assert casadi_module.CLOSURE == module.CLOSURE
-    assert np.allclose(np.array(casadi_module.propagate(m0, steps, u.T if system.inputs else None)).T, expected,
-                       rtol=1e-12, atol=1e-16)
-    batch_u = np.array([[2.0], [1.0]])[:, :u.shape[1]]
-    problem = h.Problem(np.zeros(len(system.declared_states)), m0, u, np.tile(m0, (2, 1)), batch_u)
-    for kind, build in (("cc", h.build_c), ("c++", h.build_cpp)):
-        if h.compiler(kind) is None:
-            pytest.skip(f"no {kind}")
-        out = h.run(build(system, problem, tmp_path / kind.replace("+", "p"), h.compiler(kind)), problem)
-        assert np.allclose(out["propagate"], expected, rtol=1e-12, atol=1e-15), kind
-        batch = module.step(np.tile(m0, (2, 1)), batch_u if system.inputs else None)
-        assert np.allclose(out["batch"], batch, rtol=1e-12, atol=1e-15), kind
-
-
 def test_python_jax_casadi_c_and_cpp_agree_on_the_expanded_step(tmp_path):
     system = system_of(with_order(TANK, 2))
     assert len(system.derived_moments) == 3
-    every_target_agrees(system, np.linspace(1.5, 2.5, 20)[:, None], tmp_path)
+    assert_every_target_agrees(system, tmp_path, u=np.linspace(1.5, 2.5, 20)[:, None])
 
 
 def test_every_target_agrees_on_the_pendulum_about_the_running_mean(tmp_path):
     """The pendulum's increment about its running mean: cos/sin(mean(omega)/20) are derived moments."""
     system = system_of(with_order((ROOT / "specs" / "approximate" / "pendulum_noisy.yaml").read_text(), 2))
     assert sorted(name for name, _ in system.closure.derived) == ["cos(mean(omega)/20)", "sin(mean(omega)/20)"]
-    every_target_agrees(system, np.zeros((20, 0)), tmp_path)
+    assert_every_target_agrees(system, tmp_path)
 
 
 def test_jax_gradients_flow_through_the_expansion_coefficients(tmp_path):
-    jax = pytest.importorskip("jax")
-    jax.config.update("jax_enable_x64", True)
-    system = system_of(with_order(SATURATION, 2))
-    jax_module = import_generated(system, tmp_path, "jax")
-    m0 = np.asarray(jax_module.initial_moments())
-
-    def final_variance(start):
-        return jax_module.propagate(start, steps=10)[-1, 1]
-
-    gradient = np.asarray(jax.grad(final_variance)(jax.numpy.asarray(m0)))
+    gradient = assert_jax_gradient_matches_differences(system_of(with_order(SATURATION, 2)), tmp_path, steps=10,
+                                                       step=1e-6, rel=1e-6, abs=1e-10)
     assert gradient[0] != 0       # the variance reads the mean through exp(-mean(x)/2)
-    step = 1e-6
-    for k in range(system.n_moments):
-        shifted, lowered = m0.copy(), m0.copy()
-        shifted[k] += step
-        lowered[k] -= step
-        numeric = (float(final_variance(shifted)) - float(final_variance(lowered))) / (2 * step)
-        assert gradient[k] == pytest.approx(numeric, rel=1e-6, abs=1e-10), k
 
 
 # --- labels -------------------------------------------------------------------------------------------
