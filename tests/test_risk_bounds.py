@@ -163,6 +163,24 @@ def test_a_module_without_order_four_names_the_key(tmp_path):
         module.risk(module.initial_moments(), "blob", "markov4", ox=0.0, b=0.0, r=0.0)
 
 
+@pytest.mark.parametrize("language", ["python", "jax"])
+def test_an_order_four_constraint_listed_after_an_order_two_one(tiny, language, tmp_path):
+    """The table of order-4 constraints names each by its place among all constraints (the module failed to
+    import when an order-2 constraint came first): the swapped spec gives the same bounds as the original."""
+    if language == "jax":
+        pytest.importorskip("jax").config.update("jax_enable_x64", True)
+    blob, plain = (line for line in DISCRETE.splitlines(keepends=True) if line.startswith(("  blob:", "  plain:")))
+    swapped = DISCRETE.replace(blob + plain, plain + blob)
+    assert swapped != DISCRETE
+    module = import_generated(system_of(swapped, Options(central=True)), tmp_path, language)
+    original = tiny[True]
+    m, swapped_m = (np.asarray(mod.propagate(mod.initial_moments(), STEPS)) for mod in (original, module))
+    args = random_args(np.random.default_rng(7), 5)
+    for method in ORDER4:
+        np.testing.assert_allclose(np.asarray(module.risk(swapped_m[:, None], "blob", method, **args)),
+                                   original.risk(m[:, None], "blob", method, **args), rtol=1e-9, atol=1e-12)
+
+
 def random_laws(rng, count):
     """(E[g], Var[g], mu_3, mu_4, P(g > 0)) of random discrete laws with a negative mean."""
     laws = []

@@ -2,6 +2,7 @@
 
     python examples/dr_rrt/plan.py --epsilon 0.1 --seed 0 --plot tree.png
     python examples/dr_rrt/plan.py --risk best --epsilon 0.1 --seed 0
+    python examples/dr_rrt/plan.py --risk best --scene discs --epsilon 0.1 --seed 0
 
 Needs treeringc (the car's moment propagator is generated from car.yaml at start-up) and, for --plot,
 matplotlib (the [plot] extra).
@@ -40,9 +41,10 @@ def main(argv=None) -> int:
                         help="walls: the documented polygons (half-space bounds); discs: round obstacles bounded "
                              "through the polynomial constraint of car_discs.yaml (implies --no-compare)")
     parser.add_argument("--risk", choices=("cantelli", "best"), default="cantelli",
-                        help="best (the walls scene): plan the car of car_faces4.yaml, whose half-plane constraint "
-                             "has order 4, twice on the same samples, with Cantelli and with the least of Cantelli "
-                             "and the order-4 moment bounds, and check each plan by Monte Carlo")
+                        help="best: plan twice on the same samples, with Cantelli and with the least of Cantelli "
+                             "and the order-4 moment bounds, and check each plan by Monte Carlo; the walls scene on "
+                             "car_faces4.yaml (order-4 half-planes), the discs scene on car_tangent4.yaml (each "
+                             "disc's Cantelli or the order-4 bound of its tangent half-plane, the lesser)")
     parser.add_argument("--monte-carlo", type=int, default=100_000, metavar="N",
                         help="simulated cars per plan checked with --risk best (default 100000)")
     parser.add_argument("--generated-dir", metavar="DIR", help="where the generated car.py goes "
@@ -51,9 +53,6 @@ def main(argv=None) -> int:
     if not 0.0 < args.epsilon < 1.0:
         parser.error("--epsilon must lie strictly between 0 and 1")
 
-    if args.risk != "cantelli" and args.scene != "walls":
-        parser.error("--risk best plans the walls scene: the disc car's order-4 basis is raw, where mu_4 is "
-                     "rounding (examples/dr_rrt/README.md)")
     scene = DISC_SCENE if args.scene == "discs" else SCENE
     if args.start_cov is not None:
         cov = np.array(args.start_cov).reshape(3, 3)
@@ -101,9 +100,11 @@ def main(argv=None) -> int:
 
 
 def compare_bounds(args, scene) -> None:
-    """Cantelli against `args.risk` on the same samples, both on car_faces4.yaml; each plan's collision frequency
-    by Monte Carlo of the un-lifted car (treeringc's simulator of the spec, which knows nothing of moments)."""
-    spec = HERE / "car_faces4.yaml"
+    """Cantelli against `args.risk` on the same samples, both on one car (car_faces4.yaml for the walls,
+    car_tangent4.yaml for the discs: the Cantelli rows read the same E[g] and Var[g] as car.yaml's and
+    car_discs.yaml's); each plan's collision frequency by Monte Carlo of the un-lifted car (treeringc's simulator
+    of the spec, which knows nothing of moments)."""
+    spec = HERE / ("car_tangent4.yaml" if args.scene == "discs" else "car_faces4.yaml")
     car = load_car(spec, generated_dir=args.generated_dir, max_seconds=600)   # about 30 s on a loaded machine
     rules = [CantelliRule(args.epsilon), CantelliRule(args.epsilon, method=args.risk)]
     trees = [plan(car, scene, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,

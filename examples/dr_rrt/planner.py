@@ -69,8 +69,9 @@ class Obstacle:
 class Disc:
     """A round obstacle {p : |p - centre| < radius}, bounded through the spec's polynomial constraint `disc`
     (violated if r^2 - (x - ox)^2 - (y - oy)^2 > 0): Cantelli on E[g] and Var[g], which need the position's
-    moments up to order 4 (the compiler adds them to the basis); or, with `method="best"` and a constraint of
-    `order: 4`, the least of Cantelli and the order-4 moment bounds (docs/risk-bounds.md)."""
+    moments up to order 4 (the compiler adds them to the basis). Another `method` ('best') on a car with the
+    order-4 `tangent` constraint of car_tangent4.yaml takes `tangent_risk`; on a car whose `disc` itself has
+    `order: 4`, the least of Cantelli and the order-4 moment bounds of the disc (docs/risk-bounds.md)."""
 
     centre: Tuple[float, float]
     radius: float
@@ -81,7 +82,28 @@ class Disc:
     def risk(self, car: Car, moments: np.ndarray, method: str = "cantelli") -> np.ndarray:
         if "disc" not in getattr(car.moments, "CONSTRAINTS", ()):
             raise ValueError("disc obstacles need the 'disc' constraint of car_discs.yaml in the car's spec")
+        if method != "cantelli" and "tangent" in car.moments.CONSTRAINTS:
+            return self.tangent_risk(car, moments, method)
         return car.moments.risk(moments, "disc", method, ox=self.centre[0], oy=self.centre[1], r=self.radius)
+
+    def tangent_risk(self, car: Car, moments: np.ndarray, method: str = "best") -> np.ndarray:
+        """min(Cantelli of the disc, `method` of the tangent half-plane) per moment vector (..., n).
+
+        For any unit n the disc lies in {p : n.(p - o) < r}, so P(in the disc) <= P(r - n.(p - o) > 0): a bound
+        for every n, here n from the centre o towards the car's mean at that step (a number known before the
+        step is drawn, so the bound stays one). Both are sound, so is their minimum; the tangent gives up the
+        disc's curvature, and Cantelli of the disc wins where the spread is large against the distance. A
+        mean inside the disc (no tangent faces it) counts as a violation: bound 1."""
+        centre = np.asarray(self.centre, dtype=float)
+        offset = car.moments.mean(moments) - centre
+        distance = np.linalg.norm(offset, axis=-1)
+        outside = distance > self.radius
+        # any unit vector where the mean sits on the centre: that bound is replaced by 1 below
+        n = np.where(outside[..., None], offset / np.where(outside, distance, 1.0)[..., None], [1.0, 0.0])
+        tangent = car.moments.risk(moments, "tangent", method, nx=n[..., 0], ny=n[..., 1], ox=centre[0],
+                                   oy=centre[1], r=self.radius)
+        cantelli = car.moments.risk(moments, "disc", "cantelli", ox=centre[0], oy=centre[1], r=self.radius)
+        return np.where(outside, np.minimum(tangent, cantelli), 1.0)
 
 
 @dataclass(frozen=True)
