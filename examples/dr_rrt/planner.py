@@ -11,7 +11,8 @@ Two risk rules share the planner:
   polygon (or, for a `Disc`, on the polynomial constraint r^2 - |p - c|^2 > 0 that the spec declares and the
   generated module bounds), summed over the edge by Boole's inequality and added to the parent's bound;
   accept while it is < epsilon. `CantelliRule(epsilon, method="best")` takes the order-4 bound instead (a
-  constraint of `order: 4`: car_faces4.yaml for polygons), never larger.
+  constraint of `order: 4`: car_faces4.yaml for polygons), never larger; for a `Disc` (car_tangent4.yaml) the
+  least of the disc's Cantelli and the order-4 bound of its tangent half-plane facing the car's mean.
 - `FixedAllocationRule` (the prior DR-RRT): epsilon split evenly over `horizon` steps and the obstacles
   beforehand; every step must meet the sufficient condition E[g] >= sqrt(a'Sa) sqrt((1 - e)/e).
 """
@@ -87,23 +88,28 @@ class Disc:
         return car.moments.risk(moments, "disc", method, ox=self.centre[0], oy=self.centre[1], r=self.radius)
 
     def tangent_risk(self, car: Car, moments: np.ndarray, method: str = "best") -> np.ndarray:
-        """min(Cantelli of the disc, `method` of the tangent half-plane) per moment vector (..., n).
+        """min(Cantelli of the disc, `half_plane_risk`) per moment vector (..., n): both are bounds on P(in the
+        disc), so is their minimum. The tangent gives up the disc's curvature; Cantelli of the disc can win
+        where the spread is large against the distance (bench/bench_dr_rrt_risk.py counts how often)."""
+        cantelli = car.moments.risk(moments, "disc", "cantelli", ox=self.centre[0], oy=self.centre[1], r=self.radius)
+        return np.minimum(self.half_plane_risk(car, moments, method), cantelli)
 
-        For any unit n the disc lies in {p : n.(p - o) < r}, so P(in the disc) <= P(r - n.(p - o) > 0): a bound
-        for every n, here n from the centre o towards the car's mean at that step (a number known before the
-        step is drawn, so the bound stays one). Both are sound, so is their minimum; the tangent gives up the
-        disc's curvature, and Cantelli of the disc wins where the spread is large against the distance. A
-        mean inside the disc (no tangent faces it) counts as a violation: bound 1."""
+    def half_plane_risk(self, car: Car, moments: np.ndarray, method: str = "best") -> np.ndarray:
+        """The bound `method` of the constraint `tangent` (car_tangent4.yaml) on P(r - n.(p - o) > 0) at each
+        moment vector (..., n), n the unit vector from the centre o towards the car's mean there.
+
+        For any unit n the disc lies in {p : n.(p - o) < r}, so the probability bounds P(in the disc); n is a
+        function of the moments, known before the step is drawn, so the bound stays one. A mean inside the
+        disc (no tangent faces it) counts as a violation: bound 1."""
         centre = np.asarray(self.centre, dtype=float)
         offset = car.moments.mean(moments) - centre
         distance = np.linalg.norm(offset, axis=-1)
         outside = distance > self.radius
-        # any unit vector where the mean sits on the centre: that bound is replaced by 1 below
+        # any unit vector where the mean is inside: that bound is replaced by 1 below
         n = np.where(outside[..., None], offset / np.where(outside, distance, 1.0)[..., None], [1.0, 0.0])
         tangent = car.moments.risk(moments, "tangent", method, nx=n[..., 0], ny=n[..., 1], ox=centre[0],
                                    oy=centre[1], r=self.radius)
-        cantelli = car.moments.risk(moments, "disc", "cantelli", ox=centre[0], oy=centre[1], r=self.radius)
-        return np.where(outside, np.minimum(tangent, cantelli), 1.0)
+        return np.where(outside, tangent, 1.0)
 
 
 @dataclass(frozen=True)
