@@ -448,3 +448,96 @@ def test_order_four_bound_keeps_more_nodes_and_no_longer_path(faces_car):
     frequency = plan_script.collision_frequency(EXAMPLE / "car_faces4.yaml", SCENE, best.path_inputs(), SAMPLES,
                                                 seed=5)
     assert frequency <= bound + 5.0 * np.sqrt(max(bound, 1 / SAMPLES) / SAMPLES)
+
+
+# --- round obstacles at order 4: the tangent half-plane (car_tangent4.yaml) ----------------------------------
+@pytest.fixture(scope="module")
+def tangent_car(tmp_path_factory):
+    """car_tangent4.yaml: the disc car with each disc's tangent half-plane as a constraint of order 4 (181
+    central moments, about 20 s to compile)."""
+    return load_car(EXAMPLE / "car_tangent4.yaml", generated_dir=tmp_path_factory.mktemp("dr_rrt_tangent"),
+                    max_seconds=600)
+
+
+# A start spread of 10 cm and 0.02 rad, driven east past the disc in front of the goal (centre (6.6, 5),
+# radius 0.8): from y = 5.95 the mean passes 1 to 2 sigma from the disc, where P(in the disc) is percents; from
+# y = 5 it drives into the disc.
+SPREAD_COV = ((0.1**2, 0.0, 0.0), (0.0, 0.1**2, 0.0), (0.0, 0.0, 0.02**2))
+PAST_AND_INTO_DISC = (((1.0, 5.95, 0.0), np.zeros(16)), ((1.0, 5.0, 0.0), np.zeros(14)))
+
+
+@pytest.mark.slow
+def test_tangent_bound_is_above_the_monte_carlo_frequency_in_the_disc(tangent_car, disc_car):
+    """At every step of a car driven past and into a disc (numpy simulation of the un-lifted car, 2e4
+    samples): the tangent half-plane's `best`, and its minimum with the disc's Cantelli (the rule), are >= the
+    frequency of being inside the disc minus 4 sigma. Not vacuous: frequencies of percents, where the rule is
+    below Cantelli, and the tangent alone is above Cantelli at the closest approach (so the rule takes the
+    minimum). The disc's Cantelli on this car equals car_discs.yaml's (the same E[g], Var[g]); a mean inside
+    the disc makes the tangent bound 1 and leaves the disc's Cantelli."""
+    import dataclasses
+    disc = DISC_SCENE.obstacles[2]
+    samples = 20_000
+    informative, tighter, looser = 0, 0, 0
+    for seed, (start, inputs) in enumerate(PAST_AND_INTO_DISC, start=8):
+        scene = dataclasses.replace(DISC_SCENE, start=start, start_cov=SPREAD_COV)
+        moments = tangent_car.moments.propagate(start_moments(tangent_car, scene), inputs=inputs[:, None])[1:]
+        order2 = disc_car.moments.propagate(start_moments(disc_car, scene), inputs=inputs[:, None])[1:]
+        cantelli = disc.risk(tangent_car, moments)
+        np.testing.assert_allclose(cantelli, disc.risk(disc_car, order2), rtol=1e-9, atol=1e-15)
+        half_plane = disc.half_plane_risk(tangent_car, moments)
+        rule = disc.risk(tangent_car, moments, "best")
+        np.testing.assert_array_equal(rule, np.minimum(half_plane, cantelli))
+        frequency = disc.contains(simulate(start, inputs, samples, seed=seed, start_cov=SPREAD_COV)[1:]).mean(1)
+        noise = 4 * np.sqrt(np.maximum(frequency, 1 / samples) / samples)
+        assert np.all(half_plane >= frequency - noise) and np.all(rule >= frequency - noise)
+        outside = np.linalg.norm(tangent_car.moments.mean(moments) - np.asarray(disc.centre), axis=-1) > disc.radius
+        assert np.all(half_plane[~outside] == 1.0) and np.all(rule[~outside] == cantelli[~outside])
+        seen = outside & (frequency > 0.005)
+        informative += int(seen.sum())
+        tighter += int(np.sum(rule[seen] < 0.9 * cantelli[seen]))
+        looser += int(np.sum(half_plane[seen] > cantelli[seen]))
+    assert (~outside).sum() >= 2, "the second drive should end inside the disc"
+    assert informative >= 3 and tighter >= 2 and looser >= 1, (informative, tighter, looser)
+
+
+@pytest.mark.slow
+def test_every_edge_cantelli_accepts_the_order_four_rule_accepts_and_more(tangent_car):
+    """200 candidate edges from a Cantelli tree of the tangent car: the order-4 rule's edge bound is never above
+    Cantelli's, so it accepts every edge Cantelli does at epsilon 0.1, and some Cantelli rejects."""
+    tree = plan(tangent_car, DISC_SCENE, CantelliRule(EPSILON), iterations=60, seed=0)
+    cantelli_rule, best_rule = CantelliRule(EPSILON), CantelliRule(EPSILON, method="best")
+    rng = np.random.default_rng(9)
+    both, only_best = 0, 0
+    for _ in range(40):
+        parents = rng.choice(len(tree.nodes), size=5)
+        target = (*rng.uniform(0, 10, 2), rng.uniform(-math.pi, math.pi))
+        edges = steer(tangent_car, np.stack([tree.nodes[i].moments for i in parents]),
+                      np.stack([tree.nodes[i].pose for i in parents]), target, max_steps=8)
+        parent = np.array([tree.nodes[i].bound for i in parents])
+        cantelli = parent + cantelli_rule.edge_bounds(tangent_car, edges.moments[1:], edges.active, DISC_SCENE.obstacles)
+        best = parent + best_rule.edge_bounds(tangent_car, edges.moments[1:], edges.active, DISC_SCENE.obstacles)
+        assert np.all(best <= cantelli)
+        both += int((cantelli < EPSILON).sum())
+        only_best += int(((best < EPSILON) & (cantelli >= EPSILON)).sum())
+    assert both >= 20 and only_best >= 5, (both, only_best)   # measured: see examples/dr_rrt/README.md
+
+
+@pytest.mark.slow
+def test_order_four_disc_rule_keeps_more_nodes_and_its_plan_is_checked_by_monte_carlo(tangent_car):
+    """120 samples (seed 0) at epsilon 0.1 on the disc scene: the order-4 rule keeps more nodes than Cantelli
+    (84 against 76 when measured) and reaches the goal; its path's bound, recomputed from the root, is its
+    goal node's, below epsilon and above the collision frequency of treeringc's own simulation of the spec.
+    Its path is not asserted no longer: it is 9.2 m against Cantelli's 8.8 m (examples/dr_rrt/README.md)."""
+    import plan as plan_script
+
+    cantelli, best = (plan(tangent_car, DISC_SCENE, CantelliRule(EPSILON, method=m), iterations=120, seed=0)
+                      for m in ("cantelli", "best"))
+    assert len(best.nodes) > len(cantelli.nodes)
+    assert best.rejected_for_risk < cantelli.rejected_for_risk
+    assert best.goal_node is not None
+    bound = path_risk_cantelli(tangent_car, DISC_SCENE, best, method="best")
+    assert bound == pytest.approx(best.nodes[best.goal_node].bound, rel=1e-9, abs=1e-15)
+    assert bound < EPSILON
+    frequency = plan_script.collision_frequency(EXAMPLE / "car_tangent4.yaml", DISC_SCENE, best.path_inputs(),
+                                                SAMPLES, seed=5)
+    assert frequency <= bound + 5.0 * np.sqrt(max(bound, 1 / SAMPLES) / SAMPLES)
