@@ -10,7 +10,7 @@ r - n.(p - o) > 0 facing the car's mean (planner.Disc.tangent_risk). Per seed it
 samples rejected for risk, the path length and its bound for each rule, their ratios (order 4 / Cantelli), and
 the collision frequency of each returned path by Monte Carlo of the un-lifted car (treeringc's simulator of the
 spec, no moments; with its 4-sigma noise). Last, over every node of the order-4 trees and every disc whose
-mean is outside: how often the tangent's `best` is below the disc's Cantelli, and the median ratio.
+mean is outside: how often the tangent's `best` is not below the disc's Cantelli, and the median ratio.
 """
 from __future__ import annotations
 
@@ -51,8 +51,9 @@ def one_seed(car, seed, args):
 
 
 def per_disc_comparison(car, trees):
-    """(share of (node, disc) pairs, mean outside, where the tangent's best < the disc's Cantelli; the median of
-    tangent best / Cantelli over them; the number of pairs)."""
+    """(the number of (node, disc) pairs with the mean outside the disc where the tangent's best is >= the disc's
+    Cantelli, so that the rule's minimum takes Cantelli; the median of tangent best / Cantelli; the number of
+    pairs)."""
     moments = np.stack([n.moments for tree in trees for n in tree.nodes[1:]])
     tangent, cantelli = [], []
     for disc in DISC_SCENE.obstacles:
@@ -64,7 +65,7 @@ def per_disc_comparison(car, trees):
     # pairs where both bounds are 0 in double precision say nothing about the ratio
     informative = cantelli > 0
     ratio = tangent[informative] / cantelli[informative]
-    return float(np.mean(tangent < cantelli)), float(np.median(ratio)), len(tangent)
+    return int(np.sum(tangent >= cantelli)), float(np.median(ratio)), len(tangent)
 
 
 def main(argv=None) -> None:
@@ -107,9 +108,10 @@ def main(argv=None) -> None:
           f"(median ratio {np.median(node_ratios):.3f}); path no longer: "
           f"{sum(r <= 1 for r in length_ratios)}/{len(length_ratios)} of the seeds where both reach the goal"
           + (f" (median length ratio {np.median(length_ratios):.3f})" if length_ratios else ""))
-    share, median, pairs = per_disc_comparison(car, all_trees[1::2])
+    cantelli_wins, median, pairs = per_disc_comparison(car, all_trees[1::2])
     print(f"  over the {pairs} (node, disc) pairs of the order-4 trees with the mean outside the disc: the tangent's "
-          f"best is below the disc's Cantelli in {100 * share:.1f}%, median ratio {median:.2e}")
+          f"best is >= the disc's Cantelli in {cantelli_wins} (there the rule takes Cantelli); median best / "
+          f"Cantelli {median:.2e}")
 
 
 if __name__ == "__main__":

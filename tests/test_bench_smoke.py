@@ -39,6 +39,7 @@ SMOKE = {
     "bench_compile.py": (["--family", "car", "--orders", "2", "--languages", "python"], (), False),
     "bench_constraints.py": (["--obstacles", "3", "--steps", "3", "--trials", "1"], (), True),
     "bench_dr_rrt.py": (["--smoke"], ("scipy",), False),
+    "bench_dr_rrt_risk.py": (["--smoke", "--generated-dir", "{tmp}"], (), False),
     "bench_gcc.py": (["--smoke"], (), True),
     "bench_jax.py": (["--smoke"], ("jax",), True),
     "bench_params.py": (["--trials", "1", "--repeats", "10"], (), True),
