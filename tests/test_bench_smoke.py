@@ -50,6 +50,7 @@ SMOKE = {
     "bench_sde.py": (["--smoke"], ("scipy", "mpmath"), True),
     "bench_startup.py": (["--smoke"], (), False),
     "bench_table_floor.py": (["--cases", "car2", "--trials", "1", "--rounds", "1"], (), True),
+    "bench_tangent_cost.py": (["--smoke"], (), True),
     "c_split_experiment.py": (["{tmp}/dubins.c", "8", "{tmp}/split.c"], (), False),
     "central_starts.py": (["--smoke"], (), False),
     "compile_dubins.py": (["--smoke"], (), False),

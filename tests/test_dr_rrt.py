@@ -541,3 +541,17 @@ def test_order_four_disc_rule_keeps_more_nodes_and_its_plan_is_checked_by_monte_
     frequency = plan_script.collision_frequency(EXAMPLE / "car_tangent4.yaml", DISC_SCENE, best.path_inputs(),
                                                 SAMPLES, seed=5)
     assert frequency <= bound + 5.0 * np.sqrt(max(bound, 1 / SAMPLES) / SAMPLES)
+
+
+@pytest.mark.slow
+def test_plan_command_compares_the_disc_rules(tmp_path, capsys):
+    """`plan.py --risk best --scene discs`: both rules on car_tangent4.yaml, each plan's Monte Carlo column."""
+    import plan as plan_script
+    plot = tmp_path / "discs_best.png"
+    argv = ["--risk", "best", "--scene", "discs", "--iterations", "40", "--monte-carlo", "500",
+            "--generated-dir", str(tmp_path), "--plot", str(plot)]
+    assert plan_script.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "car_tangent4.yaml (181 moments)" in out and "MC P(hit)" in out
+    assert "Cantelli sum (new)" in out and "best sum (order 4)" in out
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
