@@ -10,7 +10,9 @@ planner.Disc.half_plane_risk forms them). Per (node, disc), best of --trials pas
   that is a bound for every law (cantelli, markov4, moment4, best);
 - the order-4 rule as the planner evaluates it: NAME_risk_disc Cantelli and NAME_risk_tangent best, the lesser;
 - per disc of NAME_risk_many_tangent (the four discs of a node in one call: the moment combinations that read
-  no argument formed once), Cantelli and best.
+  no argument formed once), each method;
+- the bound alone from the tangent's moments of g formed beforehand (NAME_chance_bound against
+  NAME_chance_bound4: like with like), each method; its branch (and markov4's fallback) depends on the node.
 Ratios are to the disc's Cantelli single call (what the order-4 rule replaces) and to the tangent's Cantelli
 through the same function (like with like).
 """
@@ -61,14 +63,23 @@ static double now(void)
     return t.tv_sec + 1e-9 * t.tv_nsec;
 }}
 
+static double given[ROWS * DISCS * 4];   /* the tangent's E[g], Var[g], mu_3, mu_4 per (row, disc) */
+
 /* what: 0 disc Cantelli, 1 tangent single call (method), 2 the rule (disc Cantelli, tangent best, the lesser),
-   3 tangent risk_many (method) */
+   3 tangent risk_many (method), 4 the bound alone from the tangent's given moments (method) */
 static void pass(int what, int method)
 {{
     size_t t, j;
     double risks[DISCS];
     for (t = 0; t < ROWS; ++t) {{
         const double *m = traj + t * NM;
+        if (what == 4) {{
+            const double *g = given + 4 * DISCS * t;
+            for (j = 0; j < DISCS; ++j, g += 4)
+                sink += method == 0 ? {name}_chance_bound(g[0], g[1], 0)
+                                    : {name}_chance_bound4(g[0], g[1], g[2], g[3], method);
+            continue;
+        }}
         if (what == 3) {{
             {name}_risk_many_tangent(m, DISCS, tangent_args + 5 * DISCS * t, method, risks);
             for (j = 0; j < DISCS; ++j) sink += risks[j];
@@ -100,7 +111,10 @@ static void time_it(const char *label, int what, int method)
 int main(void)
 {{
     int method;
+    size_t k;
     char label[32];
+    for (k = 0; k < ROWS * DISCS; ++k)
+        {name}_constraint_central_moments_tangent(traj + (k / DISCS) * NM, tangent_args + 5 * k, given + 4 * k);
     time_it("disc0", 0, 0);
     for (method = 0; method <= 5; ++method) {{
         if (method == 1 || method == 2) continue;   /* vp, gauss: not bounds for every law */
@@ -108,6 +122,8 @@ int main(void)
         time_it(label, 1, method);
         sprintf(label, "many%d", method);
         time_it(label, 3, method);
+        sprintf(label, "given%d", method);
+        time_it(label, 4, method);
     }}
     time_it("rule", 2, 5);
     fprintf(stderr, "%g\n", sink);
@@ -184,7 +200,8 @@ def main(argv=None) -> None:
           f"moments, central), {len(moments)} nodes x {len(DISC_SCENE.obstacles)} discs, gcc -O2, best of "
           f"{args.trials} (built and compiled in {time.perf_counter() - began:.0f} s)")
     print(f"  disc Cantelli, single call (the order-2 rule): {disc * 1e9:.1f} ns")
-    for key, label in (("tangent", "tangent, single call"), ("many", "tangent, per disc of risk_many")):
+    for key, label in (("given", "the bound alone from the tangent's given E[g], Var[g], mu_3, mu_4"),
+                       ("tangent", "tangent, single call"), ("many", "tangent, per disc of risk_many")):
         parts = [f"{METHODS[k]} {cost[f'{key}{k}'] * 1e9:.1f} ns ({cost[f'{key}{k}'] / disc:.2f}x disc Cantelli, "
                  f"{cost[f'{key}{k}'] / cost[f'{key}0']:.2f}x its Cantelli)" for k in METHODS]
         print(f"  {label}: " + "; ".join(parts))

@@ -163,19 +163,30 @@ def test_a_module_without_order_four_names_the_key(tmp_path):
         module.risk(module.initial_moments(), "blob", "markov4", ox=0.0, b=0.0, r=0.0)
 
 
-@pytest.mark.parametrize("language", ["python", "jax"])
+@pytest.mark.parametrize("language", ["python", "jax", "casadi"])
 def test_an_order_four_constraint_listed_after_an_order_two_one(tiny, language, tmp_path):
     """The table of order-4 constraints names each by its place among all constraints (the module failed to
     import when an order-2 constraint came first): the swapped spec gives the same bounds as the original."""
     if language == "jax":
         pytest.importorskip("jax").config.update("jax_enable_x64", True)
+    if language == "casadi":
+        pytest.importorskip("casadi")
     blob, plain = (line for line in DISCRETE.splitlines(keepends=True) if line.startswith(("  blob:", "  plain:")))
     swapped = DISCRETE.replace(blob + plain, plain + blob)
     assert swapped != DISCRETE
     module = import_generated(system_of(swapped, Options(central=True)), tmp_path, language)
     original = tiny[True]
-    m, swapped_m = (np.asarray(mod.propagate(mod.initial_moments(), STEPS)) for mod in (original, module))
     args = random_args(np.random.default_rng(7), 5)
+    if language == "casadi":   # symbols and scalars: the numpy module's moments, one argument set
+        (tmp_path / "numpy").mkdir()
+        swapped_numpy = import_generated(system_of(swapped, Options(central=True)), tmp_path / "numpy")
+        m = swapped_numpy.propagate(swapped_numpy.initial_moments(), STEPS)[-1]
+        one = {name: float(value[0]) for name, value in args.items()}
+        for method in ORDER4:
+            assert float(module.risk(m, "blob", method, **one)) == pytest.approx(
+                float(swapped_numpy.risk(m, "blob", method, **one)), rel=1e-9, abs=1e-12)
+        return
+    m, swapped_m = (np.asarray(mod.propagate(mod.initial_moments(), STEPS)) for mod in (original, module))
     for method in ORDER4:
         np.testing.assert_allclose(np.asarray(module.risk(swapped_m[:, None], "blob", method, **args)),
                                    original.risk(m[:, None], "blob", method, **args), rtol=1e-9, atol=1e-12)
