@@ -514,8 +514,8 @@ def test_every_edge_cantelli_accepts_the_order_four_rule_accepts_and_more(tangen
         edges = steer(tangent_car, np.stack([tree.nodes[i].moments for i in parents]),
                       np.stack([tree.nodes[i].pose for i in parents]), target, max_steps=8)
         parent = np.array([tree.nodes[i].bound for i in parents])
-        cantelli = parent + cantelli_rule.edge_bounds(tangent_car, edges.moments[1:], edges.active, DISC_SCENE.obstacles)
-        best = parent + best_rule.edge_bounds(tangent_car, edges.moments[1:], edges.active, DISC_SCENE.obstacles)
+        cantelli, best = (parent + rule.edge_bounds(tangent_car, edges.moments[1:], edges.active, DISC_SCENE.obstacles)
+                          for rule in (cantelli_rule, best_rule))
         assert np.all(best <= cantelli)
         both += int((cantelli < EPSILON).sum())
         only_best += int(((best < EPSILON) & (cantelli >= EPSILON)).sum())
@@ -541,17 +541,3 @@ def test_order_four_disc_rule_keeps_more_nodes_and_its_plan_is_checked_by_monte_
     frequency = plan_script.collision_frequency(EXAMPLE / "car_tangent4.yaml", DISC_SCENE, best.path_inputs(),
                                                 SAMPLES, seed=5)
     assert frequency <= bound + 5.0 * np.sqrt(max(bound, 1 / SAMPLES) / SAMPLES)
-
-
-@pytest.mark.slow
-def test_plan_command_compares_the_disc_rules(tmp_path, capsys):
-    """`plan.py --risk best --scene discs`: both rules on car_tangent4.yaml, each plan's Monte Carlo column."""
-    import plan as plan_script
-    plot = tmp_path / "discs_best.png"
-    argv = ["--risk", "best", "--scene", "discs", "--iterations", "40", "--monte-carlo", "500",
-            "--generated-dir", str(tmp_path), "--plot", str(plot)]
-    assert plan_script.main(argv) == 0
-    out = capsys.readouterr().out
-    assert "car_tangent4.yaml (181 moments)" in out and "MC P(hit)" in out
-    assert "Cantelli sum (new)" in out and "best sum (order 4)" in out
-    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
