@@ -17,6 +17,7 @@ from . import budget
 from .algebra.approximate import POSITIVE_METHODS, ClosureRule, negative_state
 from .algebra.central import CentralAlgebra, central_shape
 from .algebra.closure import growth_witness, sde_growth_witness
+from .algebra.closure_sde import DEFAULT_SUBSTEPS, closed_moment_ode, refuse as refuse_closed_ode
 from .algebra.central_exact import central_exact_step, closed_requests
 from .algebra.constraints import Constraints, lift_constraints, with_constraint_moments
 from .algebra.dependence import Dependence, infer_dependence
@@ -26,7 +27,9 @@ from .algebra.treering import Completion, Shape, complete
 from .backends.render import GeneratedFile, render
 from .errors import CentralUnavailable, NoClosureError, SpecError
 from .frontend.spec import Spec, load_spec
-from .ir import MomentSystem, build_ir, closure_info, closure_program, float_terms, runtime_exponential, time_notes
+from .ir import (Integrator, MomentSystem, build_ir, closure_info, closure_program, float_terms, runtime_exponential,
+                 time_notes)
+from .ir.continuous import integrated_notes
 from .ir.continuous import UnboundedMatrix
 from .ir.validate import check_finite
 from .laws.moment_values import DisturbanceMoments, centred_moments, disturbance_moments
@@ -56,7 +59,8 @@ class Compilation:
     values: Optional[DisturbanceMoments] = None
     shape: Optional[Shape] = None              # central coordinates: the shape TreeRing completes in
     ode: Optional[MomentODE] = None            # exact: the moment ODE dm/dt = A(u) m + b(u)
-    step: str = ""                             # exact: "compile time", "run time" (inputs inside A) or "central"
+    step: str = ""                             # exact: "compile time", "run time" (inputs inside A), "central" or
+                                               # "integrated" (an approximate closure: INTEGRATED_SDE_PASSES)
     completion: Optional[Completion] = None
     system: Optional[MomentSystem] = None
     compile_notes: Tuple[str, ...] = ()        # what `compile` says after a successful run
@@ -139,16 +143,14 @@ def plan_closure(state: Compilation) -> Compilation:
     if not expands and (sde_growth_witness(state.sde) if state.exact else growth_witness(state.lifted)) is None:
         return replace(state, closes_exactly=True)
     if state.exact:
-        raise SpecError(closure.location, "an approximate closure is not available with `discretise: exact`: "
-                        "the closed moment ODE is nonlinear (products of moments; ratios under log-normal), so its "
-                        "flow over dt is no matrix exponential, and a numerical integrator of it (RK4 with substeps) "
-                        "is not built", "use discretise: euler-maruyama: the closure then closes the Euler-Maruyama "
-                        "step, and both approximations are labelled")
+        refuse_closed_ode(state.sde, closure.location)
     if not state.central:
         raise SpecError(closure.location, "an approximate closure works in central coordinates, and this "
                         "compile is in raw coordinates", "central coordinates are the default: drop `central: "
                         "false` from the spec (and do not pass --raw): the closure replaces central moments "
                         "above its order")
+    if state.exact:     # the closed moment ODE, integrated (INTEGRATED_SDE_PASSES)
+        return replace(state, step="integrated")
     rule = ClosureRule(closure.method, closure.order, (r.exponents for r in state.lifted.requests),
                        CentralAlgebra(state.dependence, state.form).central_factors, state.lifted.smooth,
                        state.lifted.names)
@@ -265,11 +267,35 @@ EXACT_SDE_PASSES = (lift_continuous, plan_closure, find_dependence, add_constrai
                     note_exact_flow, label_closure)
 
 
+# --- continuous time, an approximate closure: the closed moment ODE, integrated by RK4 -------------------
+# plan_closure (on EXACT_SDE_PASSES) finds that the SDE's moment ODE does not close and the spec asks for an
+# approximate closure: the rest of the compile follows INTEGRATED_SDE_PASSES (algebra/closure_sde.py).
+
+def close_moment_ode(state: Compilation) -> Compilation:
+    closure = state.spec.closure
+    algebra = CentralAlgebra(state.dependence, "unreduced")
+    rule = ClosureRule(closure.method, closure.order, (r.exponents for r in state.lifted.requests),
+                       algebra.central_factors, (), state.lifted.names)
+    return replace(state, completion=closed_moment_ode(state.sde, rule, algebra))
+
+
+def note_integrated_flow(state: Compilation) -> Compilation:
+    """The step integrates the closed moment ODE (`updates` hold dm/dt): the IR's Integrator says how."""
+    spec = state.spec
+    integrator = Integrator("rk4", spec.closure.substeps or DEFAULT_SUBSTEPS, float(spec.time.dt))
+    return replace(state, system=replace(state.system, integrator=integrator, time_step=float(spec.time.dt),
+                                         notes=integrated_notes(spec, integrator)))
+
+
+INTEGRATED_SDE_PASSES = (find_dependence, check_request_size, close_moment_ode, compute_law_moments, assemble_ir,
+                         note_integrated_flow, label_closure)
+
+
 # What a progress display shows while each pass runs (a pass not named is part of the one before).
 PHASES = {lift_discrete: "lifting the model", lift_continuous: "lifting the SDE", find_dependence: "finding the "
           "dependence", add_constraint_moments: "expanding the constraints", compute_law_moments: "computing the "
           "laws' moments", run_treering: "completing the basis (TreeRing)", derive_moment_ode: "deriving the moment "
-          "ODE", take_exact_step: "taking the exact step (matrix exponential)", assemble_ir: "assembling the IR "
+          "ODE", close_moment_ode: "deriving the closed moment ODE", take_exact_step: "taking the exact step (matrix exponential)", assemble_ir: "assembling the IR "
           "(initial-moment tables)"}
 
 
@@ -295,10 +321,14 @@ def _central_said(spec: Spec, options: Options) -> Optional[bool]:
 
 
 def _run_passes(state: Compilation) -> Compilation:
-    for compile_pass in EXACT_SDE_PASSES if state.exact else DISCRETE_PASSES:
+    passes = list(EXACT_SDE_PASSES if state.exact else DISCRETE_PASSES)
+    while passes:
+        compile_pass = passes.pop(0)
         if compile_pass in PHASES:
             budget.phase(PHASES[compile_pass])
         state = compile_pass(state)
+        if compile_pass is plan_closure and state.step == "integrated":
+            passes = list(INTEGRATED_SDE_PASSES)
     return state
 
 

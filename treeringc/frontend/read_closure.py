@@ -13,9 +13,11 @@ from ..errors import SpecError, did_you_mean
 from .read_nodes import as_mapping, as_scalar, entries
 from .spec_types import CLOSURE_KEYS, CLOSURE_METHODS, ClosureDef
 
+MAX_SUBSTEPS = 10000     # more would only add rounding: RK4's error is far below the closure's long before
+
 
 def read_closure(entry) -> Optional[ClosureDef]:
-    """`closure: {method: M, order: K, taylor: N}` (N optional); None for no key or `method: exact` (then the
+    """`closure: {method: M, order: K, taylor: N, substeps: S}` (N, S optional); None for no key or `method: exact` (then the
     other keys are not read)."""
     if entry is None:
         return None
@@ -42,7 +44,13 @@ def read_closure(entry) -> Optional[ClosureDef]:
         if taylor < 1:
             raise SpecError(found["taylor"][1].location, f"Taylor degree {taylor} is below 1",
                             "taylor: N >= 1 (the degree of cos/sin of a random angle increment)")
-    return ClosureDef(method, order, node.location, method_node.location, taylor)
+    substeps = None
+    if "substeps" in found:
+        substeps = _integer(found["substeps"][1], "the RK4 substep count", "substeps: N with N >= 1")
+        if not 1 <= substeps <= MAX_SUBSTEPS:
+            raise SpecError(found["substeps"][1].location, f"RK4 substep count {substeps} is outside 1..{MAX_SUBSTEPS}",
+                            "substeps: N >= 1 (the closed moment ODE's RK4 substeps per step of dt)")
+    return ClosureDef(method, order, node.location, method_node.location, taylor, substeps)
 
 
 def _integer(node, what: str, hint: str) -> int:

@@ -203,7 +203,10 @@ def spec_schema() -> dict:
         "central": {"type": "boolean"},
         "closure": {"type": "object", "required": ["method"], "additionalProperties": False, "properties": {
             "method": {"enum": list(CLOSURE_METHODS)}, "order": {"type": "integer", "minimum": 2},
-            "taylor": {"type": "integer", "minimum": 1}}},
+            "taylor": {"type": "integer", "minimum": 1},
+            "substeps": {"type": "integer", "minimum": 1, "maximum": 10000,
+                         "description": "discretise: exact: RK4 substeps per step of the closed moment ODE "
+                                        "(default 8)."}}},
     }
     assert tuple(properties) == TOP_LEVEL_KEYS, "every top-level key of the loader has a schema"
     for key, text in _DESCRIPTIONS.items():

@@ -27,7 +27,7 @@ REQUIRED_KEYS = ("treeringc", "name", "states", "moments")
 CONSTRAINT_KEYWORDS = ("m", "name", "method", "params")
 DISCRETISATIONS = ("exact", "euler-maruyama")
 TIME_KEYS = ("continuous", "dt", "discretise")
-CLOSURE_KEYS = ("method", "order", "taylor")
+CLOSURE_KEYS = ("method", "order", "taylor", "substeps")
 # exact: TreeRing's complete basis or a refusal; the others close central moments above the order
 CLOSURE_METHODS = ("exact", "zero", "normal", "lognormal", "gamma")
 
@@ -112,6 +112,7 @@ class ClosureDef:
     location: Location          # the `closure:` mapping
     method_location: Location
     taylor: Optional[int] = None  # the degree of random angle increments' Taylor polynomials (None: the order)
+    substeps: Optional[int] = None  # discretise: exact: RK4 substeps per step of the closed moment ODE (None: default)
 
 
 @dataclass(frozen=True)

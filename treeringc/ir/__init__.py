@@ -19,10 +19,10 @@ from .continuous import runtime_exponential, time_notes
 from .runtime import EMPTY, RuntimeProgram, runtime_program
 from .step import float_terms
 from .types import (ClosureInfo, ConstraintMoments, GaussianStart, InitialGroup, InitialState, InitialUnit, InputAtom,
-                    MomentSystem, ParameterCheck, ParameterInfo, RuntimeAtom, RuntimeExponential, Term,
+                    Integrator, MomentSystem, ParameterCheck, ParameterInfo, RuntimeAtom, RuntimeExponential, Term,
                     central_zero)
 
-__all__ = ["ClosureInfo", "closure_info", "closure_program", "ConstraintMoments", "EMPTY", "GaussianStart", "InitialGroup", "InitialState", "InitialUnit", "InputAtom",
+__all__ = ["ClosureInfo", "closure_info", "closure_program", "ConstraintMoments", "EMPTY", "GaussianStart", "InitialGroup", "InitialState", "InitialUnit", "InputAtom", "Integrator",
            "MomentSystem", "ParameterCheck", "ParameterInfo", "RuntimeAtom", "RuntimeExponential", "RuntimeProgram",
            "Term", "build_ir", "central_zero", "float_terms", "runtime_exponential", "runtime_program",
            "time_notes"]

@@ -2,7 +2,8 @@
 
 Takes the moment ODE's terms over the IR's atoms (for `discretise: exact` with inputs or parameters inside A)
 and the spec's time section; gives `RuntimeExponential` (A(u, p)'s rows, b(u, p)'s rows and a bound of
-||A(u, p)||_inf) and the step's notes for docstrings and header comments (`time_notes`).
+||A(u, p)||_inf) and the step's notes for docstrings and header comments (`time_notes`; `integrated_notes` for
+the RK4 step of a closed moment ODE).
 """
 from __future__ import annotations
 
@@ -85,3 +86,12 @@ def time_notes(spec, discretise: str, runtime: bool = False, central: bool = Fal
     return (f"Continuous-time model (Ito SDE), discretised by Euler-Maruyama with dt = {dt}: `step` is exact for "
             "the discrete system x + f dt + g dW (dW ~ normal(0, dt)), which is an APPROXIMATION of the SDE whose "
             "moments are off by O(dt); use `discretise: exact` for the SDE's own moments.",)
+
+
+def integrated_notes(spec, integrator) -> Tuple[str, ...]:
+    """What `step` computes when it integrates the closed moment ODE (an approximate closure, discretise: exact)."""
+    return (f"Continuous-time model (Ito SDE), with an APPROXIMATE closure: `step` integrates the closed central "
+            f"moment ODE dm/dt = F(m, u) (the generator applied to the basis, the central moments above the "
+            f"closure's order replaced by the closure) over dt = {float(spec.time.dt)!r} with the inputs held "
+            f"constant, by {integrator.description}: the closure's error, plus RK4's O(h^4) (far below it at "
+            "the default substeps).",)

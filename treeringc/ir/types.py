@@ -202,6 +202,23 @@ class RuntimeExponential:
 
 
 @dataclass(frozen=True)
+class Integrator:
+    """`step` as a numerical integrator of the closed moment ODE (an approximate closure of an SDE with
+    `discretise: exact`): `MomentSystem.updates` then hold dm/dt = F(m, u), the closure program computing the
+    derived moments first, and `step` takes `substeps` classical fourth-order Runge-Kutta steps of
+    h = time_step / substeps with the inputs held constant (4 evaluations of F each)."""
+
+    method: str                 # "rk4": the only one built
+    substeps: int
+    time_step: float
+
+    @property
+    def description(self) -> str:
+        return (f"classical fourth-order Runge-Kutta (RK4), {self.substeps} fixed substep"
+                f"{'s' if self.substeps != 1 else ''} of h = {self.time_step!r}/{self.substeps} per step")
+
+
+@dataclass(frozen=True)
 class ClosureInfo:
     """The spec's approximate closure (`closure:`), as every printer, `basis` and `verify` say it: `method`
     at `order`; `exact` when the system closed exactly (the setting is then unused and the step is exact);
@@ -308,6 +325,8 @@ class MomentSystem:
     rhs: Optional[Tuple[Tuple[Term, ...], ...]] = None
     # discretise: exact with inputs inside A: the step is a run-time exponential (`updates` then holds A(u) m)
     exponential: Optional[RuntimeExponential] = None
+    # an approximate closure of an SDE (discretise: exact): `updates` hold dm/dt, integrated over a step by this
+    integrator: Optional[Integrator] = None
     # the spec's `closure:` (None: exact, no setting); approximate when `closure.approximate`
     closure: Optional[ClosureInfo] = None
     # A closure whose closed moments are no polynomial of the kept ones (log-normal, gamma): the derived moments, each

@@ -145,6 +145,9 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "scalar_atoms": scalar_atoms,
         "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms) or bool(system.exponential),
         "exponential": exponential_data(system, printer),
+        # an approximate closure of an SDE: the straight-line "step" is dm/dt (`_rate`), integrated by RK4
+        "integrator": system.integrator,
+        "rate": {"step": "_rate", "one": "_rate_one"} if system.integrator else {"step": "step", "one": "_step_one"},
         # the run-time exponential's atoms: the step atoms, then the prepared atoms (parameters inside A)
         "flow_prepared": [{"name": printer.atom(j)} for j in system.prepared_atoms] if system.exponential else [],
         "updates": updates,
