@@ -123,9 +123,12 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
             part_layout = StepLayout(replace(system, updates=getattr(system.exponential, key)), printer)
             exponential[key + "_part"] = _exponential_part(part_layout, printer, function_name)
         exponential.update(c_coefficients.exponential_data(system, printer, program_printer))
+    if system.integrator is not None:     # RK4 on the closed moment ODE calls one whole rate function
+        chunks = []
     return {
         "rhs": rhs,
         "exponential": exponential,
+        "integrator": system.integrator,
         "system": system,
         "stamp": stamp(system, options),
         "description": comment_lines("\n\n".join((system.description,) + system.notes)

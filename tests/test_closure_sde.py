@@ -1,0 +1,145 @@
+"""Approximate closures in continuous time (issue 25): `discretise: exact` with `closure:` on an SDE whose moment
+ODE does not close. The step integrates the closed central moment ODE by RK4 (treeringc/algebra/closure_sde.py,
+MomentSystem.integrator): checked against a fine Euler-Maruyama Monte Carlo of the SDE itself (and against the
+closure of the Euler-Maruyama step, which it must beat), its RK4 error falling as h^4 with the substeps, every
+target equal to numpy, JAX gradients against central differences, labels, the exact path kept where the moment ODE
+closes, and refusals.
+
+Every spec here states its coordinates (`central: true`) explicitly.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from closure_checks import assert_every_target_agrees, assert_jax_gradient_matches_differences
+from conftest import ROOT, import_generated, system_of
+from treeringc import load_spec_text, render
+from treeringc.errors import SpecError
+from treeringc.options import Options
+from treeringc.tools.basis_report import as_text
+
+CENTRAL = Options(central=True)
+EXAMPLE = ROOT / "specs" / "approximate" / "logistic_sde.yaml"
+
+
+def logistic(order: int = 4, substeps=None, discretise: str = "exact", name: str = "logistic_sde") -> str:
+    """The example (dx = (x - x^2) dt + 0.3 x dW, normal closure) at another order, substep count or
+    discretisation."""
+    text = EXAMPLE.read_text().replace("order: 4", f"order: {order}").replace("name: logistic_sde", f"name: {name}")
+    if substeps is not None:
+        text = text.replace("closure: {", f"closure: {{substeps: {substeps}, ")
+    return text.replace("discretise: exact", f"discretise: {discretise}")
+
+
+def monte_carlo(steps: int, samples: int, substeps: int, seed: int = 3):
+    """Mean and variance of x at t = 0..steps of the SDE, by Euler-Maruyama with dt / substeps (independent of
+    treeringc: the drift and diffusion written out here), from the example's gamma start."""
+    rng = np.random.default_rng(seed)
+    x = rng.gamma(100, 0.005, samples)
+    h = 0.1 / substeps
+    means, variances = [x.mean()], [x.var(ddof=1)]
+    for _ in range(steps):
+        for _ in range(substeps):
+            x = x + (x - x * x) * h + 0.3 * x * np.sqrt(h) * rng.standard_normal(samples)
+        means.append(x.mean())
+        variances.append(x.var(ddof=1))
+    return np.array(means), np.array(variances)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    # 40000 paths: the variance's relative standard error is about sqrt(2 / 40000) = 0.7 % (x is nearly normal);
+    # 50 Euler-Maruyama substeps per dt leave a bias of O(dt / 50), far below the closure's error
+    return monte_carlo(50, 40000, 50)
+
+
+def _module(text, directory):
+    directory.mkdir(parents=True, exist_ok=True)
+    return import_generated(system_of(text, CENTRAL), directory)
+
+
+def _mean_variance(module, steps=50):
+    trajectory = module.propagate(module.initial_moments(), steps=steps)
+    return (trajectory[:, module.MOMENTS.index("mean(x)")], trajectory[:, module.MOMENTS.index("C[x^2]")])
+
+
+def test_the_integrated_closure_follows_monte_carlo_of_the_sde(tmp_path, reference):
+    """Order-4 normal closure, RK4 with the default substeps, 50 steps: measured worst relative errors 0.10 %
+    (mean) and 1.3 % (variance) against a 2e5-path Monte Carlo (docs/spec-format.md). Asserted: mean within
+    0.5 % + 4 standard errors, variance within 2.5 % + 4 standard errors, at every step."""
+    mc_mean, mc_variance = reference
+    mean, variance = _mean_variance(_module(logistic(), tmp_path))
+    samples = 40000
+    assert np.all(np.abs(mean - mc_mean) <= 0.005 * mc_mean + 4 * np.sqrt(mc_variance / samples))
+    assert np.all(np.abs(variance - mc_variance) <= 0.025 * mc_variance + 4 * mc_variance * np.sqrt(2 / samples))
+
+
+def test_the_integrated_closure_beats_the_closed_euler_maruyama_step(tmp_path, reference):
+    """The same closure of the Euler-Maruyama step (dt = 0.1) carries the discretisation's O(dt) bias too: its
+    worst variance error (measured 6.3 %) is more than twice the integrated closure's (1.3 %)."""
+    _, mc_variance = reference
+    _, exact = _mean_variance(_module(logistic(), tmp_path / "exact"))
+    _, euler = _mean_variance(_module(logistic(discretise="euler-maruyama", name="logistic_em"), tmp_path / "em"))
+    worst_exact = np.max(np.abs(exact[1:] / mc_variance[1:] - 1))
+    worst_euler = np.max(np.abs(euler[1:] / mc_variance[1:] - 1))
+    assert worst_euler > 2 * worst_exact, (worst_euler, worst_exact)
+
+
+def test_rk4_error_falls_sixteen_fold_per_halving_of_the_substep(tmp_path):
+    """On the closed ODE itself: the error of 20 steps against 256 substeps per step, at 1, 2 and 4 substeps,
+    falls by 2^4 per halving (between 12 and 20: the h^5 terms are still visible at h = dt)."""
+    def final(substeps):
+        module = _module(logistic(substeps=substeps, name=f"logistic_rk{substeps}"), tmp_path / str(substeps))
+        return module.propagate(module.initial_moments(), steps=20)[-1]
+
+    high = final(256)
+    errors = [np.max(np.abs(final(n) - high) / np.abs(high)) for n in (1, 2, 4)]
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    assert all(12 < r < 20 for r in ratios), (errors, ratios)
+    assert errors[2] > 1e-11        # well above rounding, so the ratios measure RK4's truncation
+
+
+def test_every_target_equals_numpy(tmp_path):
+    assert_every_target_agrees(system_of(logistic(), CENTRAL), tmp_path, steps=20)
+
+
+def test_jax_gradient_matches_central_differences(tmp_path):
+    gradient = assert_jax_gradient_matches_differences(system_of(logistic(), CENTRAL), tmp_path)
+    assert np.all(np.isfinite(gradient)) and np.any(gradient != 0)
+
+
+def test_every_file_says_it_integrates_an_approximate_closure():
+    system = system_of(logistic(), CENTRAL)
+    assert system.integrator.method == "rk4" and system.integrator.substeps == 8
+    assert system.closure.approximate
+    for language in ("python", "c", "cpp", "jax", "casadi"):
+        text = "\n".join(f.content for f in render(system, language))
+        assert "Runge-Kutta (RK4), 8 fixed substeps" in text, language
+        assert "APPROXIMATE closure" in text.replace("\n", " ").replace(" * ", " "), language
+    assert "Runge-Kutta (RK4), 8 fixed substeps" in as_text(system)
+
+
+def test_the_substep_key_is_read():
+    assert system_of(logistic(substeps=3), CENTRAL).integrator.substeps == 3
+    with pytest.raises(SpecError, match="RK4 substep count 0 is outside"):
+        load_spec_text(logistic(substeps=0).encode(), "s.yaml")
+
+
+def test_a_moment_ode_that_closes_keeps_the_exact_flow():
+    """An Ornstein-Uhlenbeck process closes: the closure setting is unused and the step is the exponential."""
+    text = ("treeringc: 1\nname: ou\ncentral: true\nclosure: {method: normal, order: 2}\n"
+            "time: {continuous: true, dt: 0.1, discretise: exact}\nwiener: [W]\n"
+            "states:\n  x: {drift: -x, diffusion: {W: 0.5}}\ninitial:\n  x: {dist: normal, mean: 1, std: 0.1}\n"
+            "moments: [x, x^2]\n")
+    system = system_of(text, CENTRAL)
+    assert system.integrator is None and system.closure.exact
+    assert any("closes exactly; the closure setting" in note for note in system.compile_notes)
+
+
+def test_parameters_in_the_sde_are_refused_at_the_closure():
+    text = logistic().replace("x - x^2", "a*x - x^2").replace("\nclosure:", "\nparameters: {a: 1}\nclosure:", 1)
+    with pytest.raises(SpecError, match="not built for run-time parameters") as caught:
+        system_of(text, CENTRAL)
+    assert caught.value.location.line == text.splitlines().index(
+        next(line for line in text.splitlines() if line.startswith("closure:"))) + 1
