@@ -487,11 +487,15 @@ CASES = (
               extra="central: true\nclosure: {method: normal, order: 2}\n"),
          "tan(theta) reads the angle 'theta', which is lifted to its cos and sin", "the schema cannot see the "
          "model's structure", "write it through cos(theta) and sin(theta)", compiled=True),
-    Case("closure-exact-sde", "Model", "an approximate closure with `discretise: exact` on a system that does "
-         "not close", sde(states="states:\n  x: {drift: -x^3, diffusion: {W: 0.5}}\n",
-                          extra="central: true\nclosure: " + MARK + "{method: normal, order: 2}\n"),
-         "an approximate closure is not available with `discretise: exact`", "the schema cannot see the model's "
-         "structure", "use discretise: euler-maruyama", compiled=True),
+    Case("closure-exact-sde-parameters", "Model", "an approximate closure with `discretise: exact` on an SDE "
+         "that does not close and reads run-time parameters",
+         sde(states="states:\n  x: {drift: -a*x^3, diffusion: {W: 0.5}}\n",
+             extra="parameters: {a: 1}\ncentral: true\nclosure: " + MARK + "{method: normal, order: 2}\n"),
+         "an approximate closure with `discretise: exact` is not built for run-time parameters",
+         "the schema cannot see the model's structure", "use discretise: euler-maruyama", compiled=True),
+    Case("closure-substeps-zero", "Structure", "an RK4 substep count below 1",
+         spec(extra="closure: {method: normal, order: 2, substeps: " + MARK + "0}\n"),
+         "RK4 substep count 0 is outside 1..10000", REJECTS),
     Case("casadi-runtime-exponential", "Model", "`--lang casadi` with `discretise: exact` and an input that "
          "multiplies moments (the step is a run-time matrix exponential)",
          sde(time="time: {continuous: true, dt: 0.1, discretise: " + MARK + "exact}\n",

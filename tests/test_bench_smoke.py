@@ -35,6 +35,7 @@ SMOKE = {
     "bench_c_table.py": (["--cases", "car2", "--rounds", "1", "--timeout", "60"], (), True),
     "bench_central.py": (["--trials", "1"], (), True),
     "bench_closure.py": (["--samples", "200", "--systems", "logistic_growth", "--orders", "2"], (), False),
+    "bench_closure_sde.py": (["--samples", "200", "--steps", "3", "--max-substeps", "2"], (), False),
     "bench_closure_step.py": (["--systems", "logistic_lognormal", "--order", "2", "--trials", "1"], (), True),
     "bench_compile.py": (["--family", "car", "--orders", "2", "--languages", "python"], (), False),
     "bench_constraints.py": (["--obstacles", "3", "--steps", "3", "--trials", "1"], (), True),

@@ -111,13 +111,13 @@ def test_jax_gradient_matches_central_differences(tmp_path):
 
 def test_every_file_says_it_integrates_an_approximate_closure():
     system = system_of(logistic(), CENTRAL)
-    assert system.integrator.method == "rk4" and system.integrator.substeps == 8
+    assert system.integrator.method == "rk4" and system.integrator.substeps == 4
     assert system.closure.approximate
     for language in ("python", "c", "cpp", "jax", "casadi"):
         text = "\n".join(f.content for f in render(system, language))
-        assert "Runge-Kutta (RK4), 8 fixed substeps" in text, language
+        assert "Runge-Kutta (RK4), 4 fixed substeps" in text, language
         assert "APPROXIMATE closure" in text.replace("\n", " ").replace(" * ", " "), language
-    assert "Runge-Kutta (RK4), 8 fixed substeps" in as_text(system)
+    assert "Runge-Kutta (RK4), 4 fixed substeps" in as_text(system)
 
 
 def test_the_substep_key_is_read():

@@ -5,7 +5,7 @@ description: >
   Logistic growth in continuous time, dx = (x - x^2) dt + 0.3 x dW (Ito), stepped over dt = 0.1. The drift's
   x^2 raises the degree of every moment under the generator, so the moment ODE has no finite closure: the spec
   opts in to the normal closure at order 4 (central moments above 4 from the cumulants up to 4), and the step
-  integrates the closed, nonlinear, moment ODE by RK4 (8 substeps per step unless `substeps:` says otherwise).
+  integrates the closed, nonlinear, moment ODE by RK4 (4 substeps per step unless `substeps:` says otherwise).
 central: true
 closure: {method: normal, order: 4}
 time: {continuous: true, dt: 0.1, discretise: exact}

@@ -35,9 +35,11 @@ from .treering import Completion, Term, _evaluate, _graded, requested_basis
 
 Exponents = Tuple[int, ...]
 PRECISION_DIGITS = 50
-# RK4 substeps per step of dt when the spec gives none (`closure: {substeps: N}`): docs/spec-format.md
-# (Approximate closures) gives the accuracy study that chose it (bench/closure_sde_rk4.py).
-DEFAULT_SUBSTEPS = 8
+# RK4 substeps per step of dt when the spec gives none (`closure: {substeps: N}`), from the accuracy study of
+# bench/bench_closure_sde.py (docs/spec-format.md, Approximate closures): the smallest N whose integration error
+# on logistic_sde is below 1e-4 of the closure's own error against Monte Carlo (3.0e-8 against 1.2e-3), which
+# leaves room for a model about 3x faster (RK4's error grows as (h * rate)^4) before it reaches 1 %.
+DEFAULT_SUBSTEPS = 4
 
 
 def refusal(sde: LiftedSDE) -> Optional[str]:

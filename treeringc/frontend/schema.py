@@ -206,7 +206,7 @@ def spec_schema() -> dict:
             "taylor": {"type": "integer", "minimum": 1},
             "substeps": {"type": "integer", "minimum": 1, "maximum": 10000,
                          "description": "discretise: exact: RK4 substeps per step of the closed moment ODE "
-                                        "(default 8)."}}},
+                                        "(default 4)."}}},
     }
     assert tuple(properties) == TOP_LEVEL_KEYS, "every top-level key of the loader has a schema"
     for key, text in _DESCRIPTIONS.items():
