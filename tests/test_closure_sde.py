@@ -143,3 +143,48 @@ def test_parameters_in_the_sde_are_refused_at_the_closure():
         system_of(text, CENTRAL)
     assert caught.value.location.line == text.splitlines().index(
         next(line for line in text.splitlines() if line.startswith("closure:"))) + 1
+
+
+# --- two states and an input: the Duffing oscillator, dx = v dt, dv = (-x - x^3 - 0.2 v + f) dt + 0.3 dW ------
+
+def duffing(discretise: str = "exact", dt: str = "0.1", name: str = "duffing_sde") -> str:
+    return f"""treeringc: 1
+name: {name}
+central: true
+closure: {{method: normal, order: 4}}
+time: {{continuous: true, dt: {dt}, discretise: {discretise}}}
+wiener: [W]
+inputs: [f]
+states:
+  x: {{drift: v}}
+  v: {{drift: -x - x^3 - 0.2*v + f, diffusion: {{W: 0.3}}}}
+initial:
+  x: {{dist: normal, mean: 1, std: 0.1}}
+  v: {{dist: normal, mean: 0, std: 0.1}}
+moments: [x, v, x^2, v^2, x*v]
+"""
+
+
+FORCE = 0.5 * np.sin(0.3 * np.arange(20))[:, None]
+
+
+def test_the_closed_euler_maruyama_step_converges_to_the_integrated_closure(tmp_path):
+    """An independent check of the closed moment ODE: TreeRing's closure of the Euler-Maruyama step of dt (the
+    discrete machinery) differs from the RK4-integrated closed ODE by O(dt), so halving dt (1e-3, 5e-4) halves
+    the largest difference over 20 steps of 0.1 on every moment of the two-state, forced Duffing oscillator."""
+    exact = _module(duffing(), tmp_path / "exact")
+    reference = exact.propagate(exact.initial_moments(), inputs=FORCE)
+    differences = []
+    for repeat, dt in ((100, "0.001"), (200, "0.0005")):
+        euler = _module(duffing("euler-maruyama", dt, f"duffing_em{repeat}"), tmp_path / str(repeat))
+        assert sorted(euler.MOMENTS) == sorted(exact.MOMENTS)
+        rows = euler.propagate(euler.initial_moments(), inputs=np.repeat(FORCE, repeat, axis=0))[::repeat]
+        order = [euler.MOMENTS.index(name) for name in exact.MOMENTS]
+        differences.append(np.max(np.abs(rows[:, order] - reference), axis=0))
+    ratio = differences[0] / differences[1]
+    assert np.all((1.8 < ratio) & (ratio < 2.2)), ratio
+    assert np.max(differences[1]) < 5e-3
+
+
+def test_every_target_equals_numpy_with_inputs(tmp_path):
+    assert_every_target_agrees(system_of(duffing(), CENTRAL), tmp_path, u=FORCE)
