@@ -38,19 +38,24 @@ def read_closure(entry) -> Optional[ClosureDef]:
     if order < 2:
         raise SpecError(found["order"][1].location, f"closure order {order} is below 2",
                         "an approximate closure keeps at least the covariance: order >= 2")
-    taylor = None
-    if "taylor" in found:
-        taylor = _integer(found["taylor"][1], "the Taylor degree", "taylor: N with N >= 1")
-        if taylor < 1:
-            raise SpecError(found["taylor"][1].location, f"Taylor degree {taylor} is below 1",
-                            "taylor: N >= 1 (the degree of cos/sin of a random angle increment)")
-    substeps = None
-    if "substeps" in found:
-        substeps = _integer(found["substeps"][1], "the RK4 substep count", "substeps: N with N >= 1")
-        if not 1 <= substeps <= MAX_SUBSTEPS:
-            raise SpecError(found["substeps"][1].location, f"RK4 substep count {substeps} is outside 1..{MAX_SUBSTEPS}",
-                            "substeps: N >= 1 (the closed moment ODE's RK4 substeps per step of dt)")
+    taylor = _optional(found, "taylor", "the Taylor degree", "taylor: N with N >= 1", 1, None,
+                       "Taylor degree {} is below 1", "taylor: N >= 1 (the degree of cos/sin of a random angle "
+                       "increment)")
+    substeps = _optional(found, "substeps", "the RK4 substep count", "substeps: N with N >= 1", 1, MAX_SUBSTEPS,
+                         "RK4 substep count {} is outside 1.." + str(MAX_SUBSTEPS),
+                         "substeps: N >= 1 (the closed moment ODE's RK4 substeps per step of dt)")
     return ClosureDef(method, order, node.location, method_node.location, taylor, substeps)
+
+
+def _optional(found, key: str, what: str, hint: str, low: int, high: Optional[int], message: str,
+              range_hint: str) -> Optional[int]:
+    """The integer under `key` (None when absent), refused at its node outside low..high (high None: unbounded)."""
+    if key not in found:
+        return None
+    value = _integer(found[key][1], what, hint)
+    if value < low or (high is not None and value > high):
+        raise SpecError(found[key][1].location, message.format(value), range_hint)
+    return value
 
 
 def _integer(node, what: str, hint: str) -> int:
