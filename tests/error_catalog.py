@@ -493,6 +493,13 @@ CASES = (
              extra="parameters: {a: 1}\ncentral: true\nclosure: " + MARK + "{method: normal, order: 2}\n"),
          "an approximate closure with `discretise: exact` is not built for run-time parameters",
          "the schema cannot see the model's structure", "use discretise: euler-maruyama", compiled=True),
+    Case("closure-sde-boundary", "Model", "a log-normal or gamma closure of an SDE whose diffusion does not "
+         "vanish at 0 (the paths can cross below 0)",
+         sde(states="states:\n  x: {drift: x - x^2, diffusion: {W: " + MARK + "0.3}}\n",
+             extra="initial:\n  x: {dist: gamma, shape: 100, scale: 0.005}\ncentral: true\n"
+                   "closure: {method: gamma, order: 2}\n"),
+         "the gamma closure needs positive states: the diffusion of state 'x' does not vanish at x = 0",
+         "the schema cannot see the model's structure", "use method: normal or zero", compiled=True),
     Case("closure-substeps-zero", "Structure", "an RK4 substep count below 1",
          spec(extra="closure: {method: normal, order: 2, substeps: " + MARK + "0}\n"),
          "RK4 substep count 0 is outside 1..10000", REJECTS),

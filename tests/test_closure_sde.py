@@ -188,3 +188,31 @@ def test_the_closed_euler_maruyama_step_converges_to_the_integrated_closure(tmp_
 
 def test_every_target_equals_numpy_with_inputs(tmp_path):
     assert_every_target_agrees(system_of(duffing(), CENTRAL), tmp_path, u=FORCE)
+
+
+# --- derived moments: the gamma and log-normal closures of the logistic SDE (a positive state) -------------
+
+@pytest.mark.parametrize("method, bound", [("gamma", 0.025), ("lognormal", 0.06)])
+def test_a_derived_moment_closure_follows_monte_carlo(tmp_path, reference, method, bound):
+    """The closure program runs before each of RK4's evaluations. Measured worst variance errors against the
+    2e5-path Monte Carlo: gamma 1.1 %, log-normal 4.0 % (normal: 1.3 %); asserted within `bound` + 4 standard
+    errors at every step, and the means within 0.5 %."""
+    mc_mean, mc_variance = reference
+    text = logistic(name=f"logistic_{method}").replace("method: normal", f"method: {method}")
+    system = system_of(text, CENTRAL)
+    assert system.derived_moments and system.closure_program.outputs
+    mean, variance = _mean_variance(_module(text, tmp_path))
+    samples = 40000
+    assert np.all(np.abs(mean - mc_mean) <= 0.005 * mc_mean + 4 * np.sqrt(mc_variance / samples))
+    assert np.all(np.abs(variance - mc_variance) <= bound * mc_variance + 4 * mc_variance * np.sqrt(2 / samples))
+
+
+def test_every_target_equals_numpy_with_derived_moments(tmp_path):
+    text = logistic(name="logistic_gamma_sde").replace("method: normal", "method: gamma")
+    assert_every_target_agrees(system_of(text, CENTRAL), tmp_path, steps=20)
+
+
+def test_a_diffusion_that_does_not_vanish_at_zero_is_refused_by_the_positive_closures():
+    text = logistic().replace("method: normal", "method: gamma").replace("0.3*x}", "0.3}")
+    with pytest.raises(SpecError, match="the diffusion of state 'x' does not vanish at x = 0"):
+        system_of(text, CENTRAL)

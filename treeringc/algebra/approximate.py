@@ -219,7 +219,8 @@ SIGNED_FAMILIES = ("normal", "laplace")
 
 def negative_state(spec) -> Optional[Tuple[object, str]]:
     """(location, reason) of a state the log-normal and gamma closures cannot describe because it can be
-    negative: no initial law, a law or a disturbance in its update with support below 0; None if none found."""
+    negative: no initial law, a law or a disturbance in its update with support below 0 (an SDE stepped exactly:
+    a diffusion or drift that can push it across 0, `_sde_boundary`); None if none found."""
     for state in spec.states:
         law = spec.initial_law_of(state.name)
         if law is None:
@@ -228,10 +229,33 @@ def negative_state(spec) -> Optional[Tuple[object, str]]:
             return law.location, f"state '{state.name}' starts from a joint normal law, which reaches below 0"
         if _reaches_below_zero(law):
             return law.location, f"state '{state.name}' starts from {law.describe()}, which reaches below 0"
+        if spec.time is not None and spec.time.discretise == "exact":
+            boundary = _sde_boundary(spec, state)       # the SDE itself, not its Euler-Maruyama step
+            if boundary is not None:
+                return boundary
+            continue
         for name, noise in spec.disturbances:
             if state.update.expr.has(spec.symbol(name)) and _reaches_below_zero(noise):
                 return state.update.location, (f"the update of state '{state.name}' reads the disturbance "
                                                f"'{name}' ({noise.describe()}), which reaches below 0")
+    return None
+
+
+def _sde_boundary(spec, state) -> Optional[Tuple[object, str]]:
+    """Why the SDE may take a positive state below 0, or None when it cannot: at x = 0 every diffusion of x
+    vanishes and its drift is a number >= 0 (x' = x*(r - x) + s*x*dW, the logistic SDE, stays positive: 0 is
+    a boundary the paths do not cross). A drift or diffusion that reads other states or inputs at x = 0 is not
+    judged (refused)."""
+    x = spec.symbol(state.name)
+    for _, located in state.diffusion:
+        if located.expr.subs(x, 0) != 0:
+            return located.location, (f"the diffusion of state '{state.name}' does not vanish at {state.name} = 0, "
+                                      "so the paths can cross below 0")
+    if state.drift is not None:
+        at_zero = state.drift.expr.subs(x, 0)
+        if not (at_zero.is_number and at_zero >= 0):
+            return state.drift.location, (f"the drift of state '{state.name}' at {state.name} = 0 is {at_zero}, "
+                                          "not a number >= 0, so the paths may cross below 0")
     return None
 
 
