@@ -17,7 +17,7 @@ from conftest import ROOT, import_generated, system_of
 from treeringc import load_spec_text, render
 from treeringc.errors import SpecError
 from treeringc.options import Options
-from treeringc.tools.basis_report import as_text
+from treeringc.tools.basis_report import as_dict, as_text
 
 CENTRAL = Options(central=True)
 EXAMPLE = ROOT / "specs" / "approximate" / "logistic_sde.yaml"
@@ -117,7 +117,10 @@ def test_every_file_says_it_integrates_an_approximate_closure():
         text = "\n".join(f.content for f in render(system, language))
         assert "Runge-Kutta (RK4), 4 fixed substeps" in text, language
         assert "APPROXIMATE closure" in text.replace("\n", " ").replace(" * ", " "), language
-    assert "Runge-Kutta (RK4), 4 fixed substeps" in as_text(system)
+    report = as_text(system)
+    assert "closed moment ODE (Ito), integrated over dt = 0.1 by classical fourth-order Runge-Kutta" in report
+    assert "d/dt mean(x) = mean(x) - mean(x)*mean(x) - C[x^2]" in report       # d mu/dt = E[x - x^2]
+    assert as_dict(system)["integrator"] == {"method": "rk4", "substeps": 4}
 
 
 def test_the_substep_key_is_read():

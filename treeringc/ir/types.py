@@ -3,7 +3,7 @@
 Takes nothing (plain data types); gives `MomentSystem` (the basis, its update terms, the initial moments,
 parameters, constraints, coordinates and notes: the same data for every language) and its parts: `Term`,
 `InputAtom`, `InitialState`, `InitialUnit`, `InitialGroup`, `GaussianStart`, `ConstraintMoments`,
-`RuntimeExponential`, `ParameterInfo`, `ParameterCheck`. Everything is names, float coefficients (rounded once,
+`RuntimeExponential`, `Integrator`, `ParameterInfo`, `ParameterCheck`. Everything is names, float coefficients (rounded once,
 from high precision), index tuples and run-time programs (treeringc.ir.runtime): backends never see SymPy
 rings, laws or the spec's YAML. The builders live beside it (initial, parameters, constraints, time, build).
 """

@@ -90,6 +90,9 @@ def _continuous(system: MomentSystem) -> dict:
     found = {"time_step": system.time_step, "notes": list(system.notes)}
     if system.rhs is not None:
         found["rhs"] = [{"moment": name, "rhs": system.rhs_text(k)} for k, name in enumerate(system.moments)]
+    elif system.integrator is not None:      # the closed moment ODE the RK4 step integrates
+        found["rhs"] = [{"moment": name, "rhs": system.update_text(k)} for k, name in enumerate(system.moments)]
+        found["integrator"] = {"method": system.integrator.method, "substeps": system.integrator.substeps}
     elif system.exponential is not None:     # a moment ODE that reads parameters: the run-time exponential's
         found["rhs"] = [{"moment": name, "rhs": _exponential_rhs(system, k)} for k, name in enumerate(system.moments)]
         found["matrix_parameters"] = list(_matrix_parameters(system))
@@ -138,11 +141,17 @@ def as_text(system: MomentSystem) -> str:
                   for k, name in enumerate(system.moments)]
         lines.append(f"exact step over dt = {system.time_step!r}: the exponential of the moment ODE, taken at run "
                      "time (see the note above)")
+    elif system.integrator is not None:     # the updates are the closed dm/dt, which the step integrates
+        lines.append(f"closed moment ODE (Ito), integrated over dt = {system.time_step!r} by "
+                     f"{system.integrator.description}:")
     elif system.time_step is not None:
         lines.append(f"Euler-Maruyama step over dt = {system.time_step!r}:")
     for k, name in enumerate(system.moments if system.rhs is not None or system.exponential is None else ()):
         shown = name if system.central else f"E[{name}]"
-        lines.append(f"  {k:>{width}}  {shown}' = {system.update_text(k)}")
+        if system.integrator is not None:
+            lines.append(f"  {k:>{width}}  d/dt {shown} = {system.update_text(k)}")
+        else:
+            lines.append(f"  {k:>{width}}  {shown}' = {system.update_text(k)}")
     if system.disturbance_moments:
         lines.append("disturbance moments:")
         lines += [f"  {name} = {value!r}" for name, value in system.disturbance_moments]
