@@ -148,7 +148,8 @@ def test_parameters_in_the_sde_are_refused_at_the_closure():
         next(line for line in text.splitlines() if line.startswith("closure:"))) + 1
 
 
-# --- two states and an input: the Duffing oscillator, dx = v dt, dv = (-x - x^3 - 0.2 v + f) dt + 0.3 dW ------
+# --- two states and an input: the Duffing oscillator, dx = v dt + 0.05 dW, dv = (-x - x^3 - 0.2 v + f) dt +
+# 0.3 dW + 0.1 x dB (correlated noise on both states, and a diffusion that reads a state) ------------------
 
 def duffing(discretise: str = "exact", dt: str = "0.1", name: str = "duffing_sde") -> str:
     return f"""treeringc: 1
@@ -156,11 +157,11 @@ name: {name}
 central: true
 closure: {{method: normal, order: 4}}
 time: {{continuous: true, dt: {dt}, discretise: {discretise}}}
-wiener: [W]
+wiener: [W, B]
 inputs: [f]
 states:
-  x: {{drift: v}}
-  v: {{drift: -x - x^3 - 0.2*v + f, diffusion: {{W: 0.3}}}}
+  x: {{drift: v, diffusion: {{W: 0.05}}}}
+  v: {{drift: -x - x^3 - 0.2*v + f, diffusion: {{W: 0.3, B: 0.1*x}}}}
 initial:
   x: {{dist: normal, mean: 1, std: 0.1}}
   v: {{dist: normal, mean: 0, std: 0.1}}
@@ -219,3 +220,15 @@ def test_a_diffusion_that_does_not_vanish_at_zero_is_refused_by_the_positive_clo
     text = logistic().replace("method: normal", "method: gamma").replace("0.3*x}", "0.3}")
     with pytest.raises(SpecError, match="the diffusion of state 'x' does not vanish at x = 0"):
         system_of(text, CENTRAL)
+
+
+def test_verify_judges_the_integrated_closure_by_relative_errors():
+    """`treeringc verify` simulates the SDE itself (Euler-Maruyama substeps) and judges the RK4-integrated closure
+    by relative errors (threshold 5 %)."""
+    from treeringc.tools import verify
+    from treeringc.tools.simulate import Scenario
+    text = logistic()
+    report = verify.run(load_spec_text(text.encode(), "logistic_sde.yaml"), system_of(text, CENTRAL), Scenario(20),
+                        10_000, 5)
+    assert report.closure is not None and report.passed, verify.format_report(report)
+    assert [name for name, _, _ in report.closure.per_moment()] == ["mean(x)", "Var[x]"]

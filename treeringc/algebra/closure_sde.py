@@ -25,13 +25,14 @@ from typing import Dict, List, Optional, Tuple
 
 import mpmath
 
+from .. import budget as time_budget
 from ..errors import SpecError
 from .approximate import ClosureRule
 from .central import CentralAlgebra
 from .expansion import CANCELLATION
 from .lift import LiftedSDE
 from .lognormal import below
-from .treering import Completion, Term, _evaluate, _graded, requested_basis
+from .treering import Completion, Term, _evaluate, _graded, moment_name, requested_basis
 
 Exponents = Tuple[int, ...]
 PRECISION_DIGITS = 50
@@ -157,6 +158,8 @@ class _Completer:
         updates = []
         position = 0
         while position < len(basis):
+            time_budget.check(f"deriving the closed moment ODE of {moment_name(basis[position], system.names)}",
+                              system.spec.closure.location)
             closed: Dict = {}
             for (powers, factors), (v, magnitude) in self.rate(basis[position]).items():
                 if abs(v) <= magnitude * CANCELLATION:
