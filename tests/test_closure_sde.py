@@ -190,6 +190,7 @@ def test_the_closed_euler_maruyama_step_converges_to_the_integrated_closure(tmp_
     assert np.max(differences[1]) < 5e-3
 
 
+@pytest.mark.slow      # compiles C and C++ and traces JAX and CasADi once more (~15 s)
 def test_every_target_equals_numpy_with_inputs(tmp_path):
     assert_every_target_agrees(system_of(duffing(), CENTRAL), tmp_path, u=FORCE)
 
@@ -211,6 +212,7 @@ def test_a_derived_moment_closure_follows_monte_carlo(tmp_path, reference, metho
     assert np.all(np.abs(variance - mc_variance) <= bound * mc_variance + 4 * mc_variance * np.sqrt(2 / samples))
 
 
+@pytest.mark.slow      # compiles C and C++ and traces JAX and CasADi once more (~15 s)
 def test_every_target_equals_numpy_with_derived_moments(tmp_path):
     text = logistic(name="logistic_gamma_sde").replace("method: normal", "method: gamma")
     assert_every_target_agrees(system_of(text, CENTRAL), tmp_path, steps=20)
