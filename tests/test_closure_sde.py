@@ -234,3 +234,36 @@ def test_verify_judges_the_integrated_closure_by_relative_errors():
                         10_000, 5)
     assert report.closure is not None and report.passed, verify.format_report(report)
     assert [name for name, _, _ in report.closure.per_moment()] == ["mean(x)", "Var[x]"]
+
+
+# --- an angle driven by a random state: the lifted cos/sin follow their own Ito SDE -------------------------
+
+UNICYCLE = ROOT / "specs" / "approximate" / "unicycle_random_speed_sde.yaml"
+
+
+def test_an_angle_driven_by_a_random_speed_follows_monte_carlo():
+    """d cos(theta) = -0.3 v sin(theta) dt: no finite closure, closed at order 4 with no Taylor truncation.
+    Measured with 5e4 paths over 30 steps: worst relative errors 0.08 % / 0.27 % (mean / Var of x), 0.41 % /
+    0.40 % (y), within the Monte Carlo's noise (order 2: Var[x] 1.7 %). Asserted through `verify` (Euler-Maruyama
+    substeps of the SDE, 2e4 paths): every output mean and variance within 3 %."""
+    from treeringc.tools import verify
+    from treeringc.tools.simulate import Scenario
+    text = UNICYCLE.read_text()
+    system = system_of(text, CENTRAL)
+    assert system.integrator is not None and "sin(theta)" in " ".join(system.states)
+    report = verify.run(load_spec_text(text.encode(), "unicycle.yaml"), system, Scenario(30), 20_000, 5)
+    assert report.closure is not None and report.passed, verify.format_report(report)
+    assert max(error for _, error, _ in report.closure.per_moment()) < 0.03, verify.format_report(report)
+
+
+def test_an_angle_with_a_constant_rate_still_closes_exactly():
+    """The car of specs/car_sde.yaml (heading rate a constant): degree weights exist for the lifted SDE, so a
+    `closure:` setting is unused and the step is the exact flow."""
+    text = (ROOT / "specs" / "car_sde.yaml").read_text() + "closure: {method: normal, order: 2}\n"
+    system = system_of(text, CENTRAL)
+    assert system.integrator is None and system.closure.exact
+
+
+@pytest.mark.slow      # compiles C and C++ and traces JAX and CasADi once more (~15 s)
+def test_every_target_equals_numpy_with_an_angle(tmp_path):
+    assert_every_target_agrees(system_of(UNICYCLE.read_text(), CENTRAL), tmp_path, steps=10)

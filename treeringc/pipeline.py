@@ -16,8 +16,9 @@ from typing import Callable, Optional, Tuple
 from . import budget
 from .algebra.approximate import POSITIVE_METHODS, ClosureRule, negative_state
 from .algebra.central import CentralAlgebra, central_shape
-from .algebra.closure import growth_witness, sde_growth_witness
-from .algebra.closure_sde import DEFAULT_SUBSTEPS, closed_moment_ode, refuse as refuse_closed_ode
+from .algebra.closure import growth_witness
+from .algebra.closure_sde import DEFAULT_SUBSTEPS, closed_moment_ode, closes_exactly as sde_closes_exactly
+from .algebra.closure_sde import refuse as refuse_closed_ode
 from .algebra.central_exact import central_exact_step, closed_requests
 from .algebra.constraints import Constraints, lift_constraints, with_constraint_moments
 from .algebra.dependence import Dependence, infer_dependence
@@ -140,7 +141,7 @@ def plan_closure(state: Compilation) -> Compilation:
             raise SpecError(negative[0], f"the {closure.method} closure needs positive states: {negative[1]}",
                             "use method: normal or zero, which apply to states of any sign")
     expands = bool(state.lifted.smooth)     # expansions about the running mean are approximate however it closes
-    if not expands and (sde_growth_witness(state.sde) if state.exact else growth_witness(state.lifted)) is None:
+    if not expands and (sde_closes_exactly(state.sde) if state.exact else growth_witness(state.lifted) is None):
         return replace(state, closes_exactly=True)
     if state.exact:
         refuse_closed_ode(state.sde, closure.location)

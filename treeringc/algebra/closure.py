@@ -32,6 +32,20 @@ def sde_growth_witness(sde) -> Optional[Tuple[int, Tuple[int, ...]]]:
     return _witness(len(sde.lifted.variables), updates)
 
 
+def coefficient_growth_witness(n: int, drifts, diffusions) -> Optional[Tuple[int, Tuple[int, ...]]]:
+    """The witness over the drift and diffusion of each of n lifted variables (an angle's cos and sin with their
+    own Ito coefficients: algebra/closure_sde.lifted_coefficients), which sees the growth an angle driven by a
+    random state makes (d cos(theta) = -sin(theta) v dt). The generator takes x^a to x^(a - e_i) f_i and
+    x^(a - e_i - e_j) g_i g_j, so weights with every monomial of f_i and of each g_i at most d_i keep the weighted
+    degree: the pseudo-update of x_i holds each monomial of both once (coefficient 1, so none cancels)."""
+    updates = []
+    for drift, diffusion in zip(drifts, diffusions):
+        ring = drift.ring
+        monomials = {m for p in (drift,) + tuple(diffusion) for m in p.itermonoms()}
+        updates.append(ring.from_dict({m: 1 for m in monomials}) if monomials else ring.zero)
+    return _witness(n, updates)
+
+
 def _witness(n: int, updates) -> Optional[Tuple[int, Tuple[int, ...]]]:
     monomials = []
     for update in updates:

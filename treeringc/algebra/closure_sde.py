@@ -1,6 +1,7 @@
 """The closed central moment ODE of an SDE under an approximate closure (continuous time, `discretise: exact`).
 
-Takes a lifted SDE dX_i = f_i(X, u) dt + sum_k g_ik(X, u) dW_k (polynomial, no angles, no run-time parameters)
+Takes a lifted SDE dX_i = f_i(X, u) dt + sum_k g_ik(X, u) dW_k (polynomial in the lifted variables, an angle
+through its cos and sin, whose own SDE Ito's formula gives: `lifted_coefficients`; no run-time parameters)
 and an approximate `ClosureRule` (algebra/approximate.py); gives a `Completion` in central coordinates whose
 `updates` are the RIGHT-HAND SIDE dm/dt = F(m, u) of the closed moment ODE (not a step): the IR marks it with
 an `Integrator` (treeringc/ir/types.py), and every printer integrates it over dt by classical RK4.
@@ -29,7 +30,9 @@ from .. import budget as time_budget
 from ..errors import SpecError
 from .approximate import ClosureRule
 from .central import CentralAlgebra
+from .closure import coefficient_growth_witness
 from .expansion import CANCELLATION
+from .generator import _Generator
 from .lift import LiftedSDE
 from .lognormal import below
 from .treering import Completion, Term, _evaluate, _graded, moment_name, requested_basis
@@ -46,8 +49,6 @@ DEFAULT_SUBSTEPS = 4
 def refusal(sde: LiftedSDE) -> Optional[str]:
     """Why the closed moment ODE cannot be built for this SDE (None: it can)."""
     system = sde.lifted
-    if system.angles:
-        return "an angle state (cos/sin of a random state) in the SDE"
     if system.parameter_atoms:
         return "run-time parameters in the drift or diffusion"
     if system.spec.constraints:
@@ -74,16 +75,38 @@ def closed_moment_ode(sde: LiftedSDE, rule: ClosureRule, algebra: CentralAlgebra
     system = sde.lifted
     n = len(system.variables)
     n_inputs = len(system.input_atoms)
+    drifts, diffusions = lifted_coefficients(sde)
     with mpmath.workdps(PRECISION_DIGITS):
         constants = [mpmath.mpf(_evaluate(atom.value)) for atom in system.constant_atoms]
-        drift = [_Polynomial(f, n, n_inputs, constants) for f in sde.drift]
+        drift = [_Polynomial(f, n, n_inputs, constants) for f in drifts]
         covariance = {}
         for i in range(n):
             for j in range(n):
-                q = sum((a * b for a, b in zip(sde.diffusion[i], sde.diffusion[j])), system.ring.zero)
+                q = sum((a * b for a, b in zip(diffusions[i], diffusions[j])), system.ring.zero)
                 if q:
                     covariance[i, j] = _Polynomial(q, n, n_inputs, constants)
         return _Completer(n, n_inputs, drift, covariance, rule, algebra).run(system)
+
+
+def lifted_coefficients(sde: LiftedSDE):
+    """The SDE of the lifted variables (an angle theta's cos and sin besides the plain states), by Ito's formula:
+    the drift of x_k is L x_k (for c = cos(theta): -s f_theta - c (g g^T)_theta,theta / 2) and its diffusion on
+    W_w is sum_i (d x_k / d X_i) g_iw (for c: -s g_theta,w), polynomials over the lifted ring. A plain state's
+    are its own drift and diffusion."""
+    system = sde.lifted
+    generator = _Generator(sde)
+    n = len(system.variables)
+    drifts, diffusions = [], []
+    for k, variable in enumerate(system.variables):
+        unit = tuple(int(j == k) for j in range(n))
+        drifts.append(sum((part for _, part in generator.parts(unit)), system.ring.zero))
+        x_k = system.ring.gens[k]
+        rows = []
+        for w in range(len(sde.wiener)):
+            rows.append(sum((generator.derivative(i, x_k) * sde.diffusion[i][w] for i in range(len(sde.drift))),
+                            system.ring.zero))
+        diffusions.append(tuple(rows))
+    return drifts, diffusions
 
 
 class _Completer:
@@ -199,6 +222,12 @@ class _Completer:
                 index[c] = len(basis)
                 basis.append(c)
                 parents.append(position)
+
+
+def closes_exactly(sde: LiftedSDE) -> bool:
+    """Whether the lifted variables' SDE admits degree weights (its moment ODE then closes: the exact flow)."""
+    drifts, diffusions = lifted_coefficients(sde)
+    return coefficient_growth_witness(len(sde.lifted.variables), drifts, diffusions) is None
 
 
 def refuse(sde: LiftedSDE, location) -> None:
