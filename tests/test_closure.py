@@ -417,6 +417,8 @@ def test_verify_reports_relative_errors_and_flags_a_breakdown():
     assert report.closure is not None and report.passed, verify.format_report(report)
     assert [name for name, _, _ in report.closure.per_moment()] == ["mean(x)", "Var[x]"]
     assert "relative error against Monte Carlo" in verify.format_report(report)
+    assert "cost: approximate propagation (" in verify.format_report(report)
+    assert "exact propagation" not in verify.format_report(report)
     assert verify.format_report(report).rstrip().splitlines()[-1].startswith("PASS: approximate closure, worst")
     # a closed step that breaks down: the generated module, started from a negative variance
     system = system_of(text)

@@ -213,7 +213,9 @@ def format_report(report: Report) -> str:
                                       for c, (cell, w) in enumerate(zip(row, widths))).rstrip())
     cost = report.cost()
     mc = report.timing.get("monte_carlo_seconds", float("nan"))
-    lines.append(f"cost: exact propagation {_seconds(report.timing.get('exact_seconds', float('nan')))} "
+    # an approximate closure's propagation is not exact: the cost line must not say so
+    kind = "exact propagation" if report.closure is None else f"approximate propagation ({report.closure.label})"
+    lines.append(f"cost: {kind} {_seconds(report.timing.get('exact_seconds', float('nan')))} "
                  f"vs Monte Carlo {_seconds(mc)} for {report.samples} samples")
     lines.append(f"  Monte Carlo needs N = (kurtosis - 1) / r^2 = {cost['samples_needed']:.3g} samples for a relative "
                  f"error r = {cost['relative_error_target']:.0%} on every output variance (kurtosis up to "
