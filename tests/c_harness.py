@@ -12,6 +12,7 @@ and of the headers beside them or in an -I directory), and an identical command 
 """
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import shutil
@@ -401,13 +402,22 @@ def _digest_of(command: Sequence[object], cwd: Optional[Path]) -> Tuple[str, Pat
 
 
 def _build(command: List[str], cwd: Optional[Path], kept: Path) -> None:
-    at = command.index("-o")
-    building = kept.with_name(kept.name + ".part")
-    result = subprocess.run(command[:at + 1] + [str(building)] + command[at + 2:], capture_output=True,
-                            text=True, cwd=cwd)
-    if result.returncode != 0:
-        raise AssertionError(f"compilation failed: {' '.join(command)}\n{result.stdout}{result.stderr}")
-    os.replace(building, kept)
+    """Compile into `kept` unless another process (an xdist worker sharing CACHE) made it: each output is
+    built under an exclusive lock on its own lock file, and appears by an atomic rename, so a process that
+    finds it finds it whole."""
+    if kept.exists():
+        return
+    with open(kept.with_name(kept.name + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if kept.exists():   # built by another worker while this one waited
+            return
+        at = command.index("-o")
+        building = kept.with_name(f"{kept.name}.{os.getpid()}.part")
+        result = subprocess.run(command[:at + 1] + [str(building)] + command[at + 2:], capture_output=True,
+                                text=True, cwd=cwd)
+        if result.returncode != 0:
+            raise AssertionError(f"compilation failed: {' '.join(command)}\n{result.stdout}{result.stderr}")
+        os.replace(building, kept)
 
 
 @dataclass(frozen=True)

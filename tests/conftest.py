@@ -18,6 +18,8 @@ from treeringc import render
 from treeringc.pipeline import Options
 
 ROOT = Path(__file__).resolve().parent.parent
+# The environment variable that names the directory c_harness keeps compiled outputs in for this run.
+COMPILED_DIRECTORY = "TREERINGC_TEST_COMPILED_DIR"
 
 
 @pytest.hookimpl(trylast=True)   # after the tmp_path plugin's own configure
@@ -30,7 +32,11 @@ def pytest_configure(config):
     version, so a hit is the executable the test would have compiled. The controller (or the one process)
     makes the directory in pytest's base temporary directory, which pytest rotates like the others; the
     workers and the children inherit the variable. A directory the caller chose is kept."""
-    if hasattr(config, "workerinput") or "JAX_COMPILATION_CACHE_DIR" in os.environ:
+    if hasattr(config, "workerinput"):
+        return
+    if COMPILED_DIRECTORY not in os.environ:   # c_harness's outputs, shared by the workers (see compiled_outputs)
+        os.environ[COMPILED_DIRECTORY] = str(config._tmp_path_factory.mktemp("compiled"))
+    if "JAX_COMPILATION_CACHE_DIR" in os.environ:
         return
     directory = config._tmp_path_factory.mktemp("jax-compilation-cache")
     os.environ["JAX_COMPILATION_CACHE_DIR"] = str(directory)
@@ -174,10 +180,14 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope="session", autouse=True)
 def compiled_outputs(tmp_path_factory):
-    """c_harness keeps what it compiles in this session's directory (pytest removes old ones)."""
+    """c_harness keeps what it compiles in this run's directory (pytest removes old ones): the one the
+    controller made in pytest_configure, in its base temporary directory, so that the xdist workers share it
+    (a program two modules build is compiled once per run, not once per worker that runs one of them);
+    c_harness locks each output while it builds it."""
     import c_harness
 
-    c_harness.CACHE = tmp_path_factory.mktemp("compiled")
+    shared = os.environ.get(COMPILED_DIRECTORY)
+    c_harness.CACHE = Path(shared) if shared and Path(shared).is_dir() else tmp_path_factory.mktemp("compiled")
     yield c_harness.CACHE
     c_harness.shutdown()
     c_harness.CACHE = None
