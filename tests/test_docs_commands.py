@@ -34,7 +34,8 @@ from click.testing import CliRunner
 
 from conftest import ROOT
 from test_bench_smoke import SMOKE
-from treeringc import Options, build_system, load_spec, load_spec_text, render
+from treeringc import Options, load_spec, load_spec_text, pipeline, render
+from treeringc.build import batch
 from treeringc.cli import main
 
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "examples").glob("*/README.md"))]
@@ -59,6 +60,28 @@ EXAMPLE_SIZES = {
 }
 # Files a documented command names that the repository does not hold: made in the temporary copy.
 PLACEHOLDERS = {"model.yaml": ROOT / "specs" / "dubins.yaml", "my-templates": None}
+
+
+# The pages compile the same specs again and again: the README's `compile specs/*.yaml`, `--check`, `basis` and
+# `verify` of specs/bicycle.yaml (its central completion is the slowest build of the suite, ~12 s of CPU), its
+# C block and Python blocks. build_system is a pure function of (spec, options): this module builds each pair
+# once (a spec read from another page's copy is another spec: its path differs) and every command still
+# reads, renders, writes and checks its files. Errors are not kept (each call raises).
+_BUILT: dict = {}
+_build_system = pipeline.build_system
+
+
+def build_system(spec, options: Options = Options(), progress=None):
+    if (spec, options) not in _BUILT:
+        _BUILT[spec, options] = _build_system(spec, options, progress)
+    return _BUILT[spec, options]
+
+
+@pytest.fixture(autouse=True)
+def each_system_built_once(monkeypatch):
+    """The CLI's build_system (imported when a command runs, or by build/batch.py at its import): the above."""
+    monkeypatch.setattr(pipeline, "build_system", build_system)
+    monkeypatch.setattr(batch, "build_system", build_system)
 
 
 @dataclass(frozen=True)
