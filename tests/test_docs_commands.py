@@ -37,6 +37,7 @@ from test_bench_smoke import SMOKE
 from treeringc import Options, load_spec, load_spec_text, pipeline, render
 from treeringc.build import batch
 from treeringc.cli import main
+from treeringc.options import Budget
 
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "examples").glob("*/README.md"))]
 FENCE = re.compile(r"^```([^\n`]*)\n(.*?)^```[ \t]*$", re.M | re.S)
@@ -75,6 +76,11 @@ def build_system(spec, options: Options = Options(), progress=None):
     if (spec, options) not in _BUILT:
         _BUILT[spec, options] = _build_system(spec, options, progress)
     return _BUILT[spec, options]
+
+
+# The blocks' own builds (not the documented commands, which run as written): a budget no loaded machine reaches,
+# as tests/test_step_data.py gives the central bicycle (12 s of CPU; over the default 60 s wall under a load of 15).
+GENEROUS = Budget(max_seconds=900.0)
 
 
 @pytest.fixture(autouse=True)
@@ -340,7 +346,7 @@ def _write_module(name: str, spec: str, language: str, extra: str, directory: Pa
     text = (ROOT / spec).read_text()
     if extra:
         text += "\n" + _constraint_of(extra)
-    system = build_system(load_spec_text(text.encode(), Path(spec).name))
+    system = build_system(load_spec_text(text.encode(), Path(spec).name), Options(budget=GENEROUS))
     (generated,) = render(system, language)
     (directory / f"{name}.py").write_text(generated.content)
 
@@ -392,7 +398,7 @@ def test_c_block_compiles(block, tmp_path):
     cxx = block.language == "c++"
     compiler = shutil.which("g++" if cxx else "gcc") or pytest.skip("needs gcc/g++")
     spec, central, header = _c_entry(block)
-    system = build_system(load_spec(str(ROOT / spec)), Options(central=central))
+    system = build_system(load_spec(str(ROOT / spec)), Options(central=central, budget=GENEROUS))
     for generated in render(system, "cpp" if cxx else "c"):
         (tmp_path / generated.name).write_text(generated.content)
     text = block.text
