@@ -86,6 +86,8 @@ class CFamilyTerms(TermPrinter):
 # docs/c-cpp.md give the figures). Module constants, so that tests can force splitting on a small system.
 SPLIT_ABOVE = 256
 CHUNK_SIZE = 32
+COEFFICIENT_BLOCK_DOUBLES = 4096
+COEFFICIENT_BLOCK_MAX = 32
 
 
 def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options,
@@ -153,6 +155,8 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         # step_batch computes cos/sin atoms for blocks of this many trajectories first, since a loop with
         # calls to cos/sin does not vectorise
         "atom_block": 64,
+        # propagate computes the run-time coefficients of this many steps before running them (0: per step)
+        "coefficient_block": coefficient_block(system, whole, chunks, table),
         "initial_locals": initial_locals,
         "initial_values": initial_values,
         **c_coefficients.coefficient_data(system, printer, scalar == "Scalar"),
@@ -175,6 +179,14 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "closure": _closure_data(system),
         **conversions(system, printer),
     }
+
+
+def coefficient_block(system: MomentSystem, whole: dict, chunks: list, table) -> int:
+    """Steps whose run-time coefficients the straight-line propagate computes ahead (0: it computes them in
+    each step): as many as keep the block's coefficients within COEFFICIENT_BLOCK_DOUBLES (in L1 cache)."""
+    if table or chunks or system.exponential is not None or not whole.get("coefficients") or not system.inputs:
+        return 0
+    return max(1, min(COEFFICIENT_BLOCK_MAX, COEFFICIENT_BLOCK_DOUBLES // len(whole["atoms"])))
 
 
 def _closure_data(system: MomentSystem) -> Optional[dict]:
