@@ -41,7 +41,9 @@ def test_the_named_coefficients_keep_their_checks_and_the_folded_ones_have_none(
     from treeringc import render
     system = system_of((DATA / "bicycle_noisy.yaml").read_text(), Options(central=central))
     (source,) = [f.content for f in render(system, "c") if f.name.endswith(".c")]
-    step = source[source.index("_advance_("):source.index("int bicycle_noisy_step(")]
+    # the step's program: in propagate's blocked layout, the checks are in NAME_coefficients_ before NAME_advance_
+    start = source.index("_coefficients_(") if "_coefficients_(" in source else source.index("_advance_(")
+    step = source[start:source.index("int bicycle_noisy_step(")]
     codes = sorted(int(line.rsplit("return ", 1)[1].split(";")[0]) for line in step.splitlines()
                    if "== 0.0)) return" in line)
     assert codes == list(range(1, len(system.computed_atoms) + 1))

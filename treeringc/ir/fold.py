@@ -73,6 +73,11 @@ def fold_step(parameters: RuntimeParameters) -> RuntimeParameters:
                                 for t in members])
             if value == 0:
                 continue
+            if value not in folded and -value in folded:
+                # the negative of a coefficient already folded: the term subtracts it (exact), one atom fewer
+                # for the step program to compute and the step to read
+                result.append(Term(-1.0, _unit(folded[-value]), factors))
+                continue
             if value not in folded:
                 folded[value] = len(atoms)
                 values.append((f"b{n_computed + len(values)}", value))
