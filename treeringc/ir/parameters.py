@@ -99,7 +99,7 @@ def runtime_parameters(system: LiftedSystem, completion: Completion) -> RuntimeP
             atoms.append(None)
         known[key] = j
         output = f"b{len(computed)}"
-        computed.append((output, value.xreplace(through)))
+        computed.append((output, _small_at_zero_spread(value.xreplace(through))))
         atoms[j] = InputAtom("computed", (), 0.0, text, "step", (), parameters_of(value), _text(value),
                              output=output, inputs_read=tuple(n for s, n in input_symbols.items()
                                                               if s in value.free_symbols))
@@ -282,6 +282,21 @@ def _in_expm1(expr: sympy.Expr) -> sympy.Expr:
     step = sympy.Dummy("E")
     rewritten = sympy.Add(*[sympy.expand(c * step ** k) for k, c in coefficients.items()])
     return rewritten.xreplace({step: expm1(first / scale)})
+
+
+def _small_at_zero_spread(value: sympy.Expr) -> sympy.Expr:
+    """A run-time law moment that vanishes as its exponentials go to 1 (E[sin(c w)^4] = 3/8 - exp(-2 c^2 s^2)/2
+    + exp(-8 c^2 s^2)/8 ~ 3 (c s)^4 of a normal w) over expm1 (_in_expm1), so its constant terms cancel in
+    SymPy: to every digit at small c s, where the exponentials' sum in doubles lost 7 of them (the central
+    bicycle's 7e-11, 1e-7 relative). A law moment near 1 (E[cos(c w)^2]) stays in exponentials, which keep
+    their digits at large c s."""
+    exponentials = value.atoms(sympy.exp)
+    if not exponentials or value.has(sympy.cos, sympy.sin, sympy.Piecewise, expm1):
+        return value
+    if sympy.expand(value.xreplace({e: sympy.Integer(1) for e in exponentials})) != 0:
+        return value
+    stable = _in_expm1(value)
+    return value if stable.has(sympy.exp) else stable
 
 
 class _NotPolynomial(Exception):
