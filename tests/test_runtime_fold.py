@@ -84,3 +84,26 @@ def test_shared_exponentials_are_accurate_at_any_argument(x):
                 continue
             error = abs(env[f"{kind}{n}"] - exact) / abs(exact) / 2.0 ** -53
             assert error <= bound, (kind, n, float(error))
+
+
+@pytest.mark.parametrize("x", [1e-12, 1e-6, 1e-3, 0.2, 1.0, 4.0, 30.0])
+def test_law_moments_that_vanish_at_zero_spread_keep_their_digits(x):
+    """E[sin(c w)^k] of a normal w (k = 2, 4, 6: sums of exponentials that vanish at c s = 0, as (c s)^k) and
+    E[cos(c w)^2 sin(c w)^2], as the step program computes them in doubles from u0 = c^2 s^2: within 1e-13
+    relative of the 50-digit closed form at any spread, where the exponentials summed in doubles lose every
+    digit below c s ~ 1e-4 (the central bicycle's equality with its frozen spec depended on E[sin^4])."""
+    from treeringc.ir.parameters import _small_at_zero_spread
+    u = sympy.Symbol("u", real=True)
+    q = {k: sympy.exp(-sympy.Rational(k * k, 2) * u) for k in range(7)}    # E[cos(k c w)], E[sin(k c w)] = 0
+    laws = {"s2": (1 - q[2]) / 2, "s4": sympy.Rational(3, 8) - q[2] / 2 + q[4] / 8,
+            "s6": sympy.Rational(5, 16) - sympy.Rational(15, 32) * q[2] + sympy.Rational(3, 16) * q[4] - q[6] / 32,
+            "c2s2": (1 - q[4]) / 8}
+    outputs = [(name, _small_at_zero_spread(value)) for name, value in laws.items()]
+    assert all(not value.has(sympy.exp) for _, value in outputs), "a vanishing law moment kept its exponentials"
+    program = runtime_program([("u0", u)], outputs, "q", per_step=True)
+    env = _evaluated(program, {"u0": x})
+    mpmath.mp.dps = 50
+    exact_u = mpmath.mpf(x)
+    for name, value in laws.items():
+        exact = sympy.lambdify([u], value, "mpmath")(exact_u)
+        assert abs(env[name] - exact) <= 1e-13 * abs(exact), (name, float(exact), env[name])
