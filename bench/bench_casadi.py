@@ -1,16 +1,21 @@
 """The CasADi target (issue 27), in one run: build time, IPOPT against the JAX example, C step speed.
 
-    PYTHONPATH=$PWD python bench/bench_casadi.py [--trials 5] [--steps 200000] [--jit] [--smoke]
+    PYTHONPATH=$PWD python bench/bench_casadi.py [--trials 5] [--steps 200000] [--repeats 5]
+        [--hessian-cache DIR | --fresh-hessian] [--jit] [--smoke]
 
 - Build: the CasADi Functions of the order-2 car (examples/jax_trajopt/car.yaml, 20 moments): step_function()
   and propagate_function(20), from a freshly imported module (goal: under 1 s), and the wall NLP of
   examples/casadi_trajopt (IPOPT with the expanded exact Hessian).
 - Solve: IPOPT on the wall problem against the JAX example's penalty-Adam optimise() on the same car, goal,
-  wall, epsilon and horizon, in this process: wall time (JAX's first call, which compiles, and the faster of
-  two compiled ones; IPOPT's fastest of three solves from the same cold start), and the process's CPU time
-  beside it (a machine shared with other jobs inflates wall times, unevenly: XLA runs on both cores, IPOPT on
-  one), the objective |E[p_T] - goal|^2 + 0.02 mean(u^2) and the Boole-Cantelli bound of each plan (goals: the
-  bound within 1e-8 of epsilon or below, the objective no worse than JAX's, at most 1/5 of its time).
+  wall, epsilon and horizon, in this process, twice: with the exact Hessian of the Lagrangian evaluated in
+  CasADi's SX virtual machine (the example's default) and compiled to C (`--compiled-hessian` in the example:
+  gcc once, about a minute, then loaded from a cache on disk keyed by the NLP; the row says whether this run
+  compiled it and what that cost). JAX's first call (which compiles) and then `--repeats` rounds of one
+  compiled JAX call and one solve of each IPOPT variant, interleaved so that each round meets the same load:
+  medians of wall time and of the process's CPU time (a machine shared with other jobs inflates wall times,
+  unevenly: XLA runs on both cores, IPOPT on one), the objective |E[p_T] - goal|^2 + 0.02 mean(u^2) and the
+  Boole-Cantelli bound of each plan (goals: the bound within 1e-8 of epsilon or below, the objective no worse
+  than JAX's, at most 1/5 of its time).
 - Step: the C that Function.generate writes for the step, against treeringc's own C step (`--lang c`), both
   gcc -O2, chained over `--steps` steps with varying inputs, trials alternating (minimum per step; goal:
   CasADi's within 3x).
@@ -132,41 +137,59 @@ def build_times(directory: Path) -> dict:
             "total": done - started, "module": car}
 
 
-def solve_casadi(jit: bool = False, repeats: int = 3) -> dict:
-    """The wall problem: NLP built once, then solved `repeats` times from the same cold start (IPOPT is
-    deterministic: the same iterations each time); the fastest solve's wall and CPU time."""
-    trajopt = _import(ROOT / "examples" / "casadi_trajopt" / "trajopt.py", "casadi_trajopt_bench")
-    with tempfile.TemporaryDirectory() as directory:
-        car = trajopt.load_model(trajopt.CAR_SPEC, Path(directory))
-    started = time.perf_counter()
-    problem = trajopt.wall_problem(car, jit)
-    plans = [trajopt.optimise_wall(car, EPSILON, jit) for _ in range(repeats)]
-    first = problem.seconds_to_build + plans[0].seconds
-    plan = plans[-1]
-    return {"build": problem.seconds_to_build, "solve": min(p.seconds for p in plans),
-            "cpu": min(p.cpu_seconds for p in plans), "total": first, "bound": plan.risk_bound,
-            "objective": plan.objective, "iterations": plan.iterations, "status": plan.status,
-            "elapsed": time.perf_counter() - started}
+class CasadiRun:
+    """The wall problem under IPOPT: NLP built once (with IPOPT's Hessian compiled to C when `hessian_cache` is
+    given: compiled there on the first run, loaded later), then solved from the same cold start as often as
+    asked (IPOPT is deterministic: the same iterations each time)."""
+
+    def __init__(self, trajopt, car, jit: bool = False, hessian_cache=None, steps: int = 20):
+        self.trajopt, self.car, self.jit, self.cache, self.steps = trajopt, car, jit, hessian_cache, steps
+        started = time.perf_counter()
+        self.problem = trajopt.wall_problem(car, jit, hessian_cache, steps)
+        self.plans = [self.once()]
+        self.first = time.perf_counter() - started
+
+    def once(self):
+        plan = self.trajopt.optimise_wall(self.car, EPSILON, self.jit, self.cache, self.steps)
+        self.plans = getattr(self, "plans", []) + [plan]
+        return plan
+
+    def summary(self) -> dict:
+        plans = self.plans[1:] or self.plans       # the first solve is part of `first`
+        plan = plans[-1]
+        return {"build": self.problem.seconds_to_build, "solve": float(np.median([p.seconds for p in plans])),
+                "cpu": float(np.median([p.cpu_seconds for p in plans])), "total": self.first,
+                "bound": plan.risk_bound, "objective": plan.objective, "iterations": plan.iterations,
+                "status": plan.status, "hessian": self.problem.hessian, "solves": len(plans)}
 
 
-def solve_jax(smoke: bool) -> dict:
-    import jax
+class JaxRun:
+    """The JAX example's optimise(): the first call traces and compiles, the later ones run compiled."""
 
-    jax.config.update("jax_enable_x64", True)
-    trajopt = _import(ROOT / "examples" / "jax_trajopt" / "trajopt.py", "jax_trajopt_bench")
-    if smoke:
-        trajopt.ITERATIONS, trajopt.PENALTIES = 2, (10.0,)
-    with tempfile.TemporaryDirectory() as directory:
-        car = trajopt.load_car(Path(directory))
-    times, cpu = [], []
-    for _ in range(3):     # the first call traces and compiles, the others run compiled
+    def __init__(self, smoke: bool):
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+        self.trajopt = _import(ROOT / "examples" / "jax_trajopt" / "trajopt.py", "jax_trajopt_bench")
+        if smoke:
+            self.trajopt.ITERATIONS, self.trajopt.PENALTIES = 2, (10.0,)
+        with tempfile.TemporaryDirectory() as directory:
+            self.car = self.trajopt.load_car(Path(directory))
+        self.times, self.cpu = [], []
+        self.once()
+
+    def once(self):
         started, cpu_started = time.perf_counter(), time.process_time()
-        plan = trajopt.optimise(car, EPSILON)
-        times.append(time.perf_counter() - started)
-        cpu.append(time.process_time() - cpu_started)
-    objective = plan.miss ** 2 + trajopt.EFFORT * float(np.mean(plan.inputs ** 2))
-    return {"first": times[0], "compiled": min(times[1:]), "compiled_cpu": min(cpu[1:]), "bound": plan.risk_bound,
-            "objective": objective, "iterations": plan.iterations}
+        self.plan = self.trajopt.optimise(self.car, EPSILON)
+        self.times.append(time.perf_counter() - started)
+        self.cpu.append(time.process_time() - cpu_started)
+
+    def summary(self) -> dict:
+        plan = self.plan
+        objective = plan.miss ** 2 + self.trajopt.EFFORT * float(np.mean(plan.inputs ** 2))
+        return {"first": self.times[0], "compiled": float(np.median(self.times[1:])),
+                "compiled_cpu": float(np.median(self.cpu[1:])), "bound": plan.risk_bound, "objective": objective,
+                "iterations": plan.iterations, "solves": len(self.times) - 1}
 
 
 def step_speed(car_casadi, directory: Path, steps: int, trials: int) -> tuple:
@@ -197,12 +220,19 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=5, help="C timing trials (minimum reported)")
     parser.add_argument("--steps", type=int, default=200_000, help="steps per C timing trial")
+    parser.add_argument("--repeats", type=int, default=5, help="rounds of (JAX compiled, IPOPT, IPOPT with the "
+                        "compiled Hessian), interleaved so that each round meets the same load; medians reported")
+    parser.add_argument("--hessian-cache", type=Path, default=None, help="where the compiled Hessian is kept "
+                        "(default: the example's cache; it compiles there on the first run)")
+    parser.add_argument("--fresh-hessian", action="store_true", help="compile the Hessian anew in a temporary "
+                        "directory (the first-run cost, about a minute of gcc)")
     parser.add_argument("--jit", action="store_true", help="also solve with the NLP compiled to C by CasADi's jit "
                         "(minutes of gcc)")
-    parser.add_argument("--smoke", action="store_true", help="tiny sizes: check that the script runs")
+    parser.add_argument("--smoke", action="store_true", help="tiny sizes: check that the script runs (the "
+                        "compiled-Hessian row then solves a 4-step wall problem, compiled in a temporary directory)")
     args = parser.parse_args(argv)
     if args.smoke:
-        args.trials, args.steps = 1, 1000
+        args.trials, args.steps, args.repeats, args.fresh_hessian = 1, 1000, 1, True
 
     with tempfile.TemporaryDirectory() as name:
         directory = Path(name)
@@ -211,22 +241,40 @@ def main(argv=None) -> int:
               f"step_function {built['step']:.3f} s, propagate_function(20) {built['propagate']:.3f} s, "
               f"total {built['total']:.3f} s (goal < 1 s)")
         ours, theirs, difference = step_speed(built["module"], directory, args.steps, args.trials)
-    ipopt = solve_casadi()
-    jax = solve_jax(args.smoke)
-    print(f"IPOPT wall problem: {ipopt['status']} in {ipopt['iterations']} iterations; NLP built in "
-          f"{ipopt['build']:.2f} s, solved in {ipopt['solve']:.3f} s wall, {ipopt['cpu']:.3f} s CPU (fastest of "
-          f"3 solves; build + first solve {ipopt['total']:.2f} s)")
+        trajopt = _import(ROOT / "examples" / "casadi_trajopt" / "trajopt.py", "casadi_trajopt_bench")
+        car = trajopt.load_model(trajopt.CAR_SPEC, directory)
+        cache = directory / "hessian" if args.fresh_hessian else (args.hessian_cache or trajopt.HESSIAN_CACHE)
+        runs = {"sx": CasadiRun(trajopt, car),
+                "compiled": CasadiRun(trajopt, car, hessian_cache=cache, steps=4 if args.smoke else 20)}
+        jax_run = JaxRun(args.smoke)
+        for _ in range(args.repeats):
+            jax_run.once()
+            for run in runs.values():
+                run.once()
+    jax = jax_run.summary()
     print(f"JAX example (penalty + Adam, {jax['iterations']} iterations): first call {jax['first']:.2f} s "
-          f"(compiles), compiled {jax['compiled']:.3f} s wall, {jax['compiled_cpu']:.3f} s CPU (fastest of 2)")
-    print(f"  objective: IPOPT {ipopt['objective']:.6f}, JAX {jax['objective']:.6f} "
-          f"(ratio {ipopt['objective'] / jax['objective']:.3f}; goal <= 1)")
-    print(f"  risk bound: IPOPT {ipopt['bound']:.12f}, JAX {jax['bound']:.12f}, epsilon {EPSILON} "
-          f"(IPOPT excess {max(ipopt['bound'] - EPSILON, 0.0):.1e}; goal <= 1e-8)")
-    print(f"  time: IPOPT build + solve / JAX first call = {ipopt['total'] / jax['first']:.3f}, "
-          f"IPOPT solve / JAX compiled = {ipopt['solve'] / jax['compiled']:.3f} wall (goal <= 0.2), "
-          f"{ipopt['cpu'] / jax['compiled_cpu']:.3f} CPU")
+          f"(compiles), compiled {jax['compiled']:.3f} s wall, {jax['compiled_cpu']:.3f} s CPU "
+          f"(median of {jax['solves']}); objective {jax['objective']:.6f}, bound {jax['bound']:.12f}")
+    for label, run in runs.items():
+        ipopt = run.summary()
+        hessian = ipopt["hessian"]
+        how = ("exact Hessian in CasADi's SX virtual machine" if hessian is None else
+               f"exact Hessian compiled to C ({'loaded from the cache, compiled earlier' if hessian.cached else 'compiled now'}"
+               f" in {hessian.compile_seconds:.1f} s wall, gcc {hessian.gcc_cpu_seconds:.1f} s CPU)")
+        print(f"IPOPT, {how}: {ipopt['status']} in {ipopt['iterations']} iterations; NLP built in "
+              f"{ipopt['build']:.2f} s, solved in {ipopt['solve']:.3f} s wall, {ipopt['cpu']:.3f} s CPU (median of "
+              f"{ipopt['solves']}; build + first solve {ipopt['total']:.2f} s)")
+        print(f"  objective {ipopt['objective']:.10f} (/ JAX {ipopt['objective'] / jax['objective']:.3f}; goal <= 1), "
+              f"bound {ipopt['bound']:.12f} (excess over epsilon {max(ipopt['bound'] - EPSILON, 0.0):.1e}; "
+              f"goal <= 1e-8)")
+        print(f"  time / JAX compiled: {ipopt['solve'] / jax['compiled']:.3f} wall (goal <= 0.2), "
+              f"{ipopt['cpu'] / jax['compiled_cpu']:.3f} CPU; build + first solve / JAX first call "
+              f"{ipopt['total'] / jax['first']:.3f}")
     if args.jit:
-        compiled = solve_casadi(jit=True)
+        compiled = CasadiRun(trajopt, car, jit=True)
+        for _ in range(2):
+            compiled.once()
+        compiled = compiled.summary()
         print(f"IPOPT with jit-compiled NLP functions: built (gcc) in {compiled['build']:.1f} s, solved in "
               f"{compiled['solve']:.3f} s wall, {compiled['cpu']:.3f} s CPU ({compiled['iterations']} iterations); "
               f"solve / JAX compiled = {compiled['solve'] / jax['compiled']:.3f} wall, "

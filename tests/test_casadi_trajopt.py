@@ -111,3 +111,38 @@ def test_the_disc_problem_over_the_full_horizon(car, monkeypatch, capsys, tmp_pa
     bound met and the Monte Carlo frequency of the un-lifted car below it (the script's OK)."""
     out = _run_script(car, monkeypatch, capsys, tmp_path, "--no-mpc")
     assert "disc: IPOPT Solve_Succeeded" in out and "143 moments x 20 steps" in out
+
+
+def _compiled_against_sx(car, cache, steps):
+    sx = trajopt.optimise_wall(car, EPSILON, steps=steps)
+    compiled = trajopt.optimise_wall(car, EPSILON, hessian_cache=cache, steps=steps)
+    assert sx.status == compiled.status == "Solve_Succeeded"
+    np.testing.assert_allclose(compiled.inputs, sx.inputs, rtol=0, atol=1e-8)
+    assert abs(compiled.objective - sx.objective) <= 1e-8 and abs(compiled.risk_bound - sx.risk_bound) <= 1e-8
+    assert compiled.risk_bound <= EPSILON + 1e-8
+    return sx, compiled
+
+
+def test_the_compiled_hessian_gives_the_sx_optimum_and_is_cached(car, tmp_path):
+    """`--compiled-hessian` over 4 steps (seconds of gcc; the 20-step one is the slow test below): IPOPT with the
+    Hessian compiled to C lands on the optimum of the SX Hessian's solve to 1e-8, with equal Hessians at a
+    random point; a second build of the same NLP loads the library instead of compiling it."""
+    cache = tmp_path / "hessians"
+    _compiled_against_sx(car, cache, steps=4)
+    problem = trajopt.wall_problem(car, hessian_cache=cache, steps=4)
+    assert not problem.hessian.cached and problem.hessian.gcc_cpu_seconds > 0
+    again = trajopt.build_problem(car, trajopt._risks_wall, trajopt.GOAL, 4, expand=True, hessian_cache=cache)
+    assert again.hessian.cached and again.hessian.library == problem.hessian.library
+    assert len(list(cache.glob("hessian_*.so"))) == 1
+    sx = trajopt.wall_problem(car, steps=4).solver.get_function("nlp_hess_l")
+    point = [np.random.default_rng(0).normal(size=sx.size_in(i)) for i in range(sx.n_in())]
+    reference = np.asarray(ca.densify(sx(*point)))
+    np.testing.assert_allclose(np.asarray(ca.densify(again.hessian.function(*point))), reference,
+                               rtol=1e-12, atol=1e-12 * np.abs(reference).max())
+
+
+@pytest.mark.slow
+def test_the_compiled_hessian_over_the_full_horizon(car, tmp_path):
+    """The wall problem's 20 steps with the compiled Hessian (about a minute of gcc): the SX path's optimum."""
+    _, compiled = _compiled_against_sx(car, tmp_path / "hessians", steps=trajopt.STEPS)
+    assert abs(compiled.risk_bound - EPSILON) <= 1e-8

@@ -2,7 +2,7 @@
 
     pip install -e '.[casadi]'
     python examples/casadi_trajopt/trajopt.py [--epsilon 0.05] [--samples 100000] [--seed 0] [--no-discs] [--no-mpc]
-                                              [--disc-steps 20]
+                                              [--disc-steps 20] [--compiled-hessian [--hessian-cache DIR]]
 
 The car is examples/jax_trajopt/car.yaml (the same car, goal, wall, epsilon and horizon as the JAX example),
 compiled with `--lang casadi`: its `propagate` is a Function.mapaccum over the exact moment step, and its
@@ -15,16 +15,23 @@ not a penalty, so it holds at the optimum to IPOPT's tolerance (1e-10 here). A s
 a disc obstacle with the polynomial constraint of car_discs.yaml (r^2 - |p - o|^2 > 0 is a violation; its
 mean and variance come from moments up to order 4). A receding-horizon run re-solves the wall problem from
 the propagated moments at every step, warm-started from the previous solution, and reports each solve's
-time. Every plan is checked by Monte Carlo of the original, un-lifted car (treeringc.tools.simulate, which
+time. `--compiled-hessian` gives IPOPT the wall problem's exact Hessian of the Lagrangian as C compiled by
+gcc (compiled_hessian: once, cached on disk keyed by the NLP), which halves the solve's CPU time. Every plan
+is checked by Monte Carlo of the original, un-lifted car (treeringc.tools.simulate, which
 samples the spec's own laws and applies its updates as written).
 """
 from __future__ import annotations
 
 import argparse
 import functools
+import hashlib
 import importlib.util
 import itertools
+import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +53,9 @@ DISC_GOAL = (3.0, 0.0)             # straight ahead, behind the disc
 DISCS = ((1.5, 0.0, 0.4),)         # (ox, oy, r): a disc on the straight line to DISC_GOAL
 INPUT_BOUND = (1.0, 2.0)           # |u_a| <= 1 m/s^2, |u_w| <= 2 rad/s for the disc problem
 IPOPT = {"print_level": 0, "sb": "yes", "tol": 1e-10, "constr_viol_tol": 1e-10, "max_iter": 500}
+HESSIAN_BLOCKS = 8                 # C functions of ~30k instructions each: gcc's time grows faster than their size
+HESSIAN_FLAGS = ("-O1",)           # -O2 costs 1.6x the gcc time for little: the code is straight-line arithmetic
+HESSIAN_CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "treeringc" / "casadi_hessians"
 _imports = itertools.count()
 
 
@@ -89,6 +99,7 @@ class Problem:
     goal: Tuple[float, float]
     steps: int
     seconds_to_build: float
+    hessian: Optional["CompiledHessian"] = None     # when IPOPT's Hessian is compiled C (build_problem)
 
 
 def _risks_wall(car, trajectory):
@@ -107,12 +118,117 @@ def _risks_discs(car, trajectory):
     return per_step.map(trajectory.shape[1] - 1)(trajectory[:, 1:])
 
 
-def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = False) -> Problem:
+@dataclass(frozen=True)
+class CompiledHessian:
+    """The exact Hessian of the Lagrangian of one NLP as compiled C, in IPOPT's form for nlpsol's `hess_lag`."""
+
+    function: object            # casadi.Function (x, p, lam_f, lam_g) -> (triu_hess_gamma_x_x)
+    library: Path
+    cached: bool                # found on disk: nothing was generated or compiled in this call
+    seconds: float              # wall time of this call (generation and gcc on a miss, loading on a hit)
+    compile_seconds: float      # wall time of the call that compiled it (this one, or an earlier one)
+    gcc_cpu_seconds: float      # gcc's CPU time in that call
+
+
+def _nlp_digest(nlp: dict, blocks: int, flags: Sequence[str]) -> str:
+    """What the compiled Hessian depends on: the NLP itself (its expanded SX functions, serialised), CasADi's
+    version, the split and the compiler with its flags."""
+    import casadi as ca
+
+    oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]]).expand()
+    compiler = subprocess.run(["gcc", "--version"], capture_output=True, text=True, check=True).stdout.split("\n")[0]
+    key = "\n".join([oracle.serialize(), ca.__version__, str(blocks), " ".join(flags), compiler])
+    return hashlib.sha256(key.encode()).hexdigest()[:20]
+
+
+def _hessian_blocks(nlp: dict, blocks: int):
+    """The upper triangle of the Lagrangian's Hessian as SX, split by columns into `blocks` Functions (each
+    computes its own columns' nonzeros, in order): the whole Hessian as one C function of ~200k instructions
+    takes gcc minutes, about 3.5x the time of the same code in functions of ~30k."""
+    import casadi as ca
+
+    oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]]).expand()
+    x, p = ca.SX.sym("x", nlp["x"].sparsity()), ca.SX.sym("p", nlp["p"].sparsity())
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", nlp["g"].sparsity())
+    f, g = oracle(x, p)
+    hessian = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])
+    columns = np.array(hessian.sparsity().get_col())
+    pieces = []
+    for k, group in enumerate(np.array_split(np.arange(hessian.size2()), blocks)):
+        nonzeros = [int(i) for i in np.flatnonzero(np.isin(columns, group))]
+        pieces.append(ca.Function(f"hessian_block{k}", [x, p, lam_f, lam_g],
+                                  [ca.vertcat(*[hessian.nz[i] for i in nonzeros])],
+                                  ["x", "p", "lam_f", "lam_g"], ["h"]))
+    return hessian.sparsity(), pieces
+
+
+def compiled_hessian(nlp: dict, cache: Path = HESSIAN_CACHE, blocks: int = HESSIAN_BLOCKS,
+                     flags: Sequence[str] = HESSIAN_FLAGS) -> CompiledHessian:
+    """The Lagrangian's exact Hessian of `nlp` ({x, p, f, g}) compiled once with gcc into a shared library under
+    `cache`, named by the digest of the NLP (so a changed model, problem or compiler compiles anew), and loaded
+    from there on every later call. The blocks compile two at a time."""
+    import casadi as ca
+
+    started = time.perf_counter()
+    digest = _nlp_digest(nlp, blocks, flags)
+    library, pattern = cache / f"hessian_{digest}.so", cache / f"hessian_{digest}.sparsity"
+    record = cache / f"hessian_{digest}.json"
+    cached = library.exists() and pattern.exists() and record.exists()
+    if not cached:
+        cache.mkdir(parents=True, exist_ok=True)
+        sparsity, pieces = _hessian_blocks(nlp, blocks)
+        with tempfile.TemporaryDirectory(dir=cache) as work:
+            sources = []
+            for piece in pieces:
+                generator = ca.CodeGenerator(f"{piece.name()}.c")
+                generator.add(piece)
+                generator.generate(work + "/")
+                sources.append(Path(work) / f"{piece.name()}.c")
+            before = os.times()
+            running = []
+            for source in sources:               # two compilers at a time: one per core of a small machine
+                if len(running) == 2:
+                    _wait(running.pop(0))
+                running.append(subprocess.Popen(["gcc", *flags, "-fPIC", "-c", str(source), "-o",
+                                                 str(source.with_suffix(".o"))]))
+            for process in running:
+                _wait(process)
+            linked = Path(work) / "hessian.so"
+            _wait(subprocess.Popen(["gcc", "-shared", "-o", str(linked)] + [str(s.with_suffix(".o")) for s in sources]))
+            after = os.times()
+            gcc_seconds = (after.children_user - before.children_user) + (after.children_system - before.children_system)
+            Path(work, "pattern").write_text(sparsity.serialize())
+            os.replace(Path(work, "pattern"), pattern)
+            os.replace(linked, library)
+            Path(work, "record").write_text(json.dumps({"compile_seconds": time.perf_counter() - started,
+                                                        "gcc_cpu_seconds": gcc_seconds, "flags": list(flags)}))
+            os.replace(Path(work, "record"), record)     # last: a record on disk means a complete entry
+    sparsity = ca.Sparsity.deserialize(pattern.read_text())
+    parts = [ca.external(f"hessian_block{k}", str(library)) for k in range(blocks)]
+    arguments = [ca.MX.sym("x", nlp["x"].sparsity()), ca.MX.sym("p", nlp["p"].sparsity()), ca.MX.sym("lam_f"),
+                 ca.MX.sym("lam_g", nlp["g"].sparsity())]
+    function = ca.Function("hessian_compiled", arguments,
+                           [ca.MX(sparsity, ca.vertcat(*[part(*arguments) for part in parts]))],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+    compiled = json.loads(record.read_text())
+    return CompiledHessian(function, library, cached, time.perf_counter() - started, compiled["compile_seconds"],
+                           compiled["gcc_cpu_seconds"])
+
+
+def _wait(process) -> None:
+    if process.wait() != 0:
+        raise RuntimeError(f"the compiler failed: {' '.join(process.args)}")
+
+
+def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = False,
+                  hessian_cache: Optional[Path] = None) -> Problem:
     """The NLP of `car` over `steps` towards `goal` with the per-step risks `risks_of(car, trajectory)` summed
     into the bound. `expand` turns the whole NLP into one SX graph, which evaluates fastest but whose exact
     Hessian takes long to build for a large basis; otherwise IPOPT's derivatives run through the mapaccum.
     `jit` compiles the NLP's functions to C with the system's compiler first (minutes of gcc for the wall
-    problem's Hessian, then each IPOPT iteration runs compiled code)."""
+    problem's Hessian, then each IPOPT iteration runs compiled code). `hessian_cache` gives IPOPT the exact
+    Hessian of the Lagrangian compiled to C instead (compiled_hessian: about a minute of gcc the first time,
+    then loaded from that directory)."""
     import casadi as ca
 
     started = time.perf_counter()
@@ -129,18 +245,22 @@ def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = Fal
     options = {"expand": expand, "print_time": False, "ipopt": IPOPT}
     if jit:
         options.update(jit=True, compiler="shell", jit_options={"flags": ["-O1"], "verbose": False})
+    hessian = None
+    if hessian_cache is not None:
+        hessian = compiled_hessian(nlp, Path(hessian_cache))
+        options["hess_lag"] = hessian.function
     solver = ca.nlpsol("trajopt", "ipopt", nlp, options)
     plan_of = ca.Function("plan_of", [ca.vec(u), parameters], [bound, means, objective])
-    return Problem(solver, plan_of, goal, steps, time.perf_counter() - started)
+    return Problem(solver, plan_of, goal, steps, time.perf_counter() - started, hessian)
 
 
-def wall_problem(car, jit: bool = False) -> Problem:
-    return _wall_problem(car, jit)
+def wall_problem(car, jit: bool = False, hessian_cache: Optional[Path] = None, steps: int = STEPS) -> Problem:
+    return _wall_problem(car, jit, hessian_cache, steps)
 
 
-@functools.lru_cache(maxsize=4)
-def _wall_problem(car, jit: bool) -> Problem:   # one cache key per (car, jit), however it is called
-    return build_problem(car, _risks_wall, GOAL, STEPS, expand=True, jit=jit)
+@functools.lru_cache(maxsize=8)
+def _wall_problem(car, jit: bool, hessian_cache: Optional[Path], steps: int) -> Problem:  # one key, however called
+    return build_problem(car, _risks_wall, GOAL, steps, expand=True, jit=jit, hessian_cache=hessian_cache)
 
 
 @functools.lru_cache(maxsize=4)
@@ -181,8 +301,9 @@ def solve(problem: Problem, m0, epsilon: float, first: int = 0, guess=None, dual
     return plan, solution
 
 
-def optimise_wall(car, epsilon: float, jit: bool = False) -> Plan:
-    return solve(wall_problem(car, jit), car.initial_moments(), epsilon)[0]
+def optimise_wall(car, epsilon: float, jit: bool = False, hessian_cache: Optional[Path] = None,
+                  steps: int = STEPS) -> Plan:
+    return solve(wall_problem(car, jit, hessian_cache, steps), car.initial_moments(), epsilon)[0]
 
 
 def optimise_discs(car, epsilon: float, steps: int = DISC_STEPS) -> Plan:
@@ -207,13 +328,13 @@ class RecedingHorizon:
     iterations: Tuple[int, ...]
 
 
-def receding_horizon(car, epsilon: float) -> RecedingHorizon:
+def receding_horizon(car, epsilon: float, hessian_cache: Optional[Path] = None) -> RecedingHorizon:
     """Re-solve the wall problem at every step from the propagated moments (no measurements: the moments are
     the state), with the risk budget left (epsilon minus the bounds of the steps taken), warm-started from
     the previous solution shifted by one step, and apply its first input."""
     import casadi as ca
 
-    problem = wall_problem(car)
+    problem = wall_problem(car, hessian_cache=hessian_cache)
     m = car.initial_moments()
     spent, applied, seconds, iterations = 0.0, [], [], []
     guess, duals = None, None
@@ -277,11 +398,20 @@ def main(argv=None) -> int:
     parser.add_argument("--disc-steps", type=int, default=DISC_STEPS,
                         help=f"horizon of the disc problem (default {DISC_STEPS})")
     parser.add_argument("--generated", type=Path, default=None, help="where to write the generated modules")
+    parser.add_argument("--compiled-hessian", action="store_true", help="the wall problem's exact Hessian compiled "
+                        "to C (about a minute of gcc on the first run, then loaded from --hessian-cache)")
+    parser.add_argument("--hessian-cache", type=Path, default=HESSIAN_CACHE,
+                        help=f"where compiled Hessians are kept, keyed by the NLP (default {HESSIAN_CACHE})")
     args = parser.parse_args(argv)
 
     car = load_model(CAR_SPEC, args.generated)
-    problem = wall_problem(car)
-    plan = optimise_wall(car, args.epsilon)
+    cache = args.hessian_cache if args.compiled_hessian else None
+    problem = wall_problem(car, hessian_cache=cache)
+    plan = optimise_wall(car, args.epsilon, hessian_cache=cache)
+    if problem.hessian is not None:
+        print(f"compiled Hessian: {'loaded from' if problem.hessian.cached else 'compiled into'} "
+              f"{problem.hessian.library} (compiled in {problem.hessian.compile_seconds:.1f} s, gcc "
+              f"{problem.hessian.gcc_cpu_seconds:.1f} s CPU)")
     print(f"wall: IPOPT {plan.status} in {plan.iterations} iterations, {plan.seconds:.2f} s "
           f"({plan.cpu_seconds:.2f} s CPU) (NLP built in {problem.seconds_to_build:.2f} s): "
           f"|E[p_T] - goal| = {plan.miss:.3f}, "
@@ -303,7 +433,7 @@ def main(argv=None) -> int:
             disc_frequency(simulate(DISC_SPEC, disc_plan.inputs, args.samples, args.seed + 1)), args.samples,
             args.epsilon)
     if not args.no_mpc:
-        run = receding_horizon(car, args.epsilon)
+        run = receding_horizon(car, args.epsilon, cache)
         times = np.array(run.seconds)
         print(f"receding horizon: {len(times)} warm-started solves, per solve median {1e3 * np.median(times):.1f} ms, "
               f"max {1e3 * times.max():.1f} ms (first {1e3 * times[0]:.1f} ms), iterations {list(run.iterations)}")
