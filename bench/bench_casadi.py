@@ -7,10 +7,11 @@
   and propagate_function(20), from a freshly imported module (goal: under 1 s), and the wall NLP of
   examples/casadi_trajopt (IPOPT with the expanded exact Hessian).
 - Solve: IPOPT on the wall problem against the JAX example's penalty-Adam optimise() on the same car, goal,
-  wall, epsilon and horizon, in this process, twice: with the exact Hessian of the Lagrangian evaluated in
-  CasADi's SX virtual machine (the example's default) and compiled to C (`--compiled-hessian` in the example:
+  wall, epsilon and horizon, in this process, four ways: with the exact Hessian of the Lagrangian evaluated in
+  CasADi's SX virtual machine (the example's default) or compiled to C (`--compiled-hessian` in the example:
   gcc once, about a minute, then loaded from a cache on disk keyed by the NLP; the row says whether this run
-  compiled it and what that cost). JAX's first call (which compiles) and then `--repeats` rounds of one
+  compiled it and what that cost), each with IPOPT's default barrier_tol_factor and with the example's
+  `--fast-barrier` (60). JAX's first call (which compiles) and then `--repeats` rounds of one
   compiled JAX call and one solve of each IPOPT variant, interleaved so that each round meets the same load:
   medians of wall time and of the process's CPU time (a machine shared with other jobs inflates wall times,
   unevenly: XLA runs on both cores, IPOPT on one), the objective |E[p_T] - goal|^2 + 0.02 mean(u^2) and the
@@ -142,15 +143,16 @@ class CasadiRun:
     given: compiled there on the first run, loaded later), then solved from the same cold start as often as
     asked (IPOPT is deterministic: the same iterations each time)."""
 
-    def __init__(self, trajopt, car, jit: bool = False, hessian_cache=None, steps: int = 20):
+    def __init__(self, trajopt, car, jit: bool = False, hessian_cache=None, steps: int = 20, ipopt=()):
         self.trajopt, self.car, self.jit, self.cache, self.steps = trajopt, car, jit, hessian_cache, steps
+        self.ipopt = ipopt
         started = time.perf_counter()
-        self.problem = trajopt.wall_problem(car, jit, hessian_cache, steps)
+        self.problem = trajopt.wall_problem(car, jit, hessian_cache, steps, ipopt)
         self.plans = [self.once()]
         self.first = time.perf_counter() - started
 
     def once(self):
-        plan = self.trajopt.optimise_wall(self.car, EPSILON, self.jit, self.cache, self.steps)
+        plan = self.trajopt.optimise_wall(self.car, EPSILON, self.jit, self.cache, self.steps, self.ipopt)
         self.plans = getattr(self, "plans", []) + [plan]
         return plan
 
@@ -160,7 +162,8 @@ class CasadiRun:
         return {"build": self.problem.seconds_to_build, "solve": float(np.median([p.seconds for p in plans])),
                 "cpu": float(np.median([p.cpu_seconds for p in plans])), "total": self.first,
                 "bound": plan.risk_bound, "objective": plan.objective, "iterations": plan.iterations,
-                "status": plan.status, "hessian": self.problem.hessian, "solves": len(plans)}
+                "status": plan.status, "hessian": self.problem.hessian, "solves": len(plans),
+                "ipopt": ", ".join(f"{k} {v:g}" for k, v in self.ipopt) or "IPOPT's defaults"}
 
 
 class JaxRun:
@@ -244,24 +247,26 @@ def main(argv=None) -> int:
         trajopt = _import(ROOT / "examples" / "casadi_trajopt" / "trajopt.py", "casadi_trajopt_bench")
         car = trajopt.load_model(trajopt.CAR_SPEC, directory)
         cache = directory / "hessian" if args.fresh_hessian else (args.hessian_cache or trajopt.HESSIAN_CACHE)
-        runs = {"sx": CasadiRun(trajopt, car),
-                "compiled": CasadiRun(trajopt, car, hessian_cache=cache, steps=4 if args.smoke else 20)}
+        steps = 4 if args.smoke else 20
+        runs = [CasadiRun(trajopt, car), CasadiRun(trajopt, car, ipopt=trajopt.FAST_BARRIER),
+                CasadiRun(trajopt, car, hessian_cache=cache, steps=steps),
+                CasadiRun(trajopt, car, hessian_cache=cache, steps=steps, ipopt=trajopt.FAST_BARRIER)]
         jax_run = JaxRun(args.smoke)
         for _ in range(args.repeats):
             jax_run.once()
-            for run in runs.values():
+            for run in runs:
                 run.once()
     jax = jax_run.summary()
     print(f"JAX example (penalty + Adam, {jax['iterations']} iterations): first call {jax['first']:.2f} s "
           f"(compiles), compiled {jax['compiled']:.3f} s wall, {jax['compiled_cpu']:.3f} s CPU "
           f"(median of {jax['solves']}); objective {jax['objective']:.6f}, bound {jax['bound']:.12f}")
-    for label, run in runs.items():
+    for run in runs:
         ipopt = run.summary()
         hessian = ipopt["hessian"]
         how = ("exact Hessian in CasADi's SX virtual machine" if hessian is None else
                f"exact Hessian compiled to C ({'loaded from the cache, compiled earlier' if hessian.cached else 'compiled now'}"
                f" in {hessian.compile_seconds:.1f} s wall, gcc {hessian.gcc_cpu_seconds:.1f} s CPU)")
-        print(f"IPOPT, {how}: {ipopt['status']} in {ipopt['iterations']} iterations; NLP built in "
+        print(f"IPOPT, {ipopt['ipopt']}, {how}: {ipopt['status']} in {ipopt['iterations']} iterations; NLP built in "
               f"{ipopt['build']:.2f} s, solved in {ipopt['solve']:.3f} s wall, {ipopt['cpu']:.3f} s CPU (median of "
               f"{ipopt['solves']}; build + first solve {ipopt['total']:.2f} s)")
         print(f"  objective {ipopt['objective']:.10f} (/ JAX {ipopt['objective'] / jax['objective']:.3f}; goal <= 1), "

@@ -3,6 +3,7 @@
     pip install -e '.[casadi]'
     python examples/casadi_trajopt/trajopt.py [--epsilon 0.05] [--samples 100000] [--seed 0] [--no-discs] [--no-mpc]
                                               [--disc-steps 20] [--compiled-hessian [--hessian-cache DIR]]
+                                              [--fast-barrier]
 
 The car is examples/jax_trajopt/car.yaml (the same car, goal, wall, epsilon and horizon as the JAX example),
 compiled with `--lang casadi`: its `propagate` is a Function.mapaccum over the exact moment step, and its
@@ -53,6 +54,11 @@ DISC_GOAL = (3.0, 0.0)             # straight ahead, behind the disc
 DISCS = ((1.5, 0.0, 0.4),)         # (ox, oy, r): a disc on the straight line to DISC_GOAL
 INPUT_BOUND = (1.0, 2.0)           # |u_a| <= 1 m/s^2, |u_w| <= 2 rad/s for the disc problem
 IPOPT = {"print_level": 0, "sb": "yes", "tol": 1e-10, "constr_viol_tol": 1e-10, "max_iter": 500}
+# IPOPT leaves a barrier subproblem when its error is below barrier_tol_factor * mu; at the default 10 the wall
+# problem spends 26 iterations at mu = 2e-6 zigzagging (the bound is not convex). 60 was best of a sweep over
+# 20..1e4 (30..100 give 28-34 iterations; 20 and >= 150 give 60 or more): the same optima at epsilon 0.02, 0.05,
+# 0.1, 0.2 in fewer or as many iterations, and a better local optimum at 0.01. Tuned on this problem: opt-in.
+FAST_BARRIER = (("barrier_tol_factor", 60.0),)
 HESSIAN_BLOCKS = 8                 # C functions of ~30k instructions each: gcc's time grows faster than their size
 HESSIAN_FLAGS = ("-O1",)           # -O2 costs 1.6x the gcc time for little: the code is straight-line arithmetic
 HESSIAN_CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "treeringc" / "casadi_hessians"
@@ -221,14 +227,15 @@ def _wait(process) -> None:
 
 
 def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = False,
-                  hessian_cache: Optional[Path] = None) -> Problem:
+                  hessian_cache: Optional[Path] = None, ipopt: Tuple[Tuple[str, object], ...] = ()) -> Problem:
     """The NLP of `car` over `steps` towards `goal` with the per-step risks `risks_of(car, trajectory)` summed
     into the bound. `expand` turns the whole NLP into one SX graph, which evaluates fastest but whose exact
     Hessian takes long to build for a large basis; otherwise IPOPT's derivatives run through the mapaccum.
     `jit` compiles the NLP's functions to C with the system's compiler first (minutes of gcc for the wall
     problem's Hessian, then each IPOPT iteration runs compiled code). `hessian_cache` gives IPOPT the exact
     Hessian of the Lagrangian compiled to C instead (compiled_hessian: about a minute of gcc the first time,
-    then loaded from that directory)."""
+    then loaded from that directory). `ipopt` adds IPOPT options to IPOPT above (pairs, hashable for the caches),
+    e.g. FAST_BARRIER."""
     import casadi as ca
 
     started = time.perf_counter()
@@ -242,7 +249,7 @@ def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = Fal
     objective = miss + EFFORT * ca.dot(active, ca.sum1(u ** 2)) / (2 * steps)
     parameters = ca.vertcat(m0, budget, active.T, final.T)
     nlp = {"x": ca.vec(u), "p": parameters, "f": objective, "g": bound - budget}
-    options = {"expand": expand, "print_time": False, "ipopt": IPOPT}
+    options = {"expand": expand, "print_time": False, "ipopt": {**IPOPT, **dict(ipopt)}}
     if jit:
         options.update(jit=True, compiler="shell", jit_options={"flags": ["-O1"], "verbose": False})
     hessian = None
@@ -254,13 +261,15 @@ def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = Fal
     return Problem(solver, plan_of, goal, steps, time.perf_counter() - started, hessian)
 
 
-def wall_problem(car, jit: bool = False, hessian_cache: Optional[Path] = None, steps: int = STEPS) -> Problem:
-    return _wall_problem(car, jit, hessian_cache, steps)
+def wall_problem(car, jit: bool = False, hessian_cache: Optional[Path] = None, steps: int = STEPS,
+                 ipopt: Tuple[Tuple[str, object], ...] = ()) -> Problem:
+    return _wall_problem(car, jit, hessian_cache, steps, tuple(ipopt))
 
 
 @functools.lru_cache(maxsize=8)
-def _wall_problem(car, jit: bool, hessian_cache: Optional[Path], steps: int) -> Problem:  # one key, however called
-    return build_problem(car, _risks_wall, GOAL, steps, expand=True, jit=jit, hessian_cache=hessian_cache)
+def _wall_problem(car, jit, hessian_cache, steps, ipopt) -> Problem:  # one cache key, however it is called
+    return build_problem(car, _risks_wall, GOAL, steps, expand=True, jit=jit, hessian_cache=hessian_cache,
+                         ipopt=ipopt)
 
 
 @functools.lru_cache(maxsize=4)
@@ -302,8 +311,8 @@ def solve(problem: Problem, m0, epsilon: float, first: int = 0, guess=None, dual
 
 
 def optimise_wall(car, epsilon: float, jit: bool = False, hessian_cache: Optional[Path] = None,
-                  steps: int = STEPS) -> Plan:
-    return solve(wall_problem(car, jit, hessian_cache, steps), car.initial_moments(), epsilon)[0]
+                  steps: int = STEPS, ipopt: Tuple[Tuple[str, object], ...] = ()) -> Plan:
+    return solve(wall_problem(car, jit, hessian_cache, steps, ipopt), car.initial_moments(), epsilon)[0]
 
 
 def optimise_discs(car, epsilon: float, steps: int = DISC_STEPS) -> Plan:
@@ -328,13 +337,14 @@ class RecedingHorizon:
     iterations: Tuple[int, ...]
 
 
-def receding_horizon(car, epsilon: float, hessian_cache: Optional[Path] = None) -> RecedingHorizon:
+def receding_horizon(car, epsilon: float, hessian_cache: Optional[Path] = None,
+                     ipopt: Tuple[Tuple[str, object], ...] = ()) -> RecedingHorizon:
     """Re-solve the wall problem at every step from the propagated moments (no measurements: the moments are
     the state), with the risk budget left (epsilon minus the bounds of the steps taken), warm-started from
     the previous solution shifted by one step, and apply its first input."""
     import casadi as ca
 
-    problem = wall_problem(car, hessian_cache=hessian_cache)
+    problem = wall_problem(car, hessian_cache=hessian_cache, ipopt=ipopt)
     m = car.initial_moments()
     spent, applied, seconds, iterations = 0.0, [], [], []
     guess, duals = None, None
@@ -402,12 +412,15 @@ def main(argv=None) -> int:
                         "to C (about a minute of gcc on the first run, then loaded from --hessian-cache)")
     parser.add_argument("--hessian-cache", type=Path, default=HESSIAN_CACHE,
                         help=f"where compiled Hessians are kept, keyed by the NLP (default {HESSIAN_CACHE})")
+    parser.add_argument("--fast-barrier", action="store_true", help="IPOPT's barrier_tol_factor 60 instead of 10 "
+                        "for the wall problem (FAST_BARRIER: 28 iterations instead of 48 at epsilon 0.05)")
     args = parser.parse_args(argv)
 
     car = load_model(CAR_SPEC, args.generated)
     cache = args.hessian_cache if args.compiled_hessian else None
-    problem = wall_problem(car, hessian_cache=cache)
-    plan = optimise_wall(car, args.epsilon, hessian_cache=cache)
+    ipopt = FAST_BARRIER if args.fast_barrier else ()
+    problem = wall_problem(car, hessian_cache=cache, ipopt=ipopt)
+    plan = optimise_wall(car, args.epsilon, hessian_cache=cache, ipopt=ipopt)
     if problem.hessian is not None:
         print(f"compiled Hessian: {'loaded from' if problem.hessian.cached else 'compiled into'} "
               f"{problem.hessian.library} (compiled in {problem.hessian.compile_seconds:.1f} s, gcc "
@@ -433,7 +446,7 @@ def main(argv=None) -> int:
             disc_frequency(simulate(DISC_SPEC, disc_plan.inputs, args.samples, args.seed + 1)), args.samples,
             args.epsilon)
     if not args.no_mpc:
-        run = receding_horizon(car, args.epsilon, cache)
+        run = receding_horizon(car, args.epsilon, cache, ipopt)
         times = np.array(run.seconds)
         print(f"receding horizon: {len(times)} warm-started solves, per solve median {1e3 * np.median(times):.1f} ms, "
               f"max {1e3 * times.max():.1f} ms (first {1e3 * times[0]:.1f} ms), iterations {list(run.iterations)}")
