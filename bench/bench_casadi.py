@@ -9,7 +9,7 @@
 - Solve: IPOPT on the wall problem against the JAX example's penalty-Adam optimise() on the same car, goal,
   wall, epsilon and horizon, in this process, four ways: with the exact Hessian of the Lagrangian evaluated in
   CasADi's SX virtual machine (the example's default) or compiled to C (`--compiled-hessian` in the example:
-  gcc once, about a minute, then loaded from a cache on disk keyed by the NLP; the row says whether this run
+  clang -O0 once, seconds, then loaded from a cache on disk keyed by the NLP; the row says whether this run
   compiled it and what that cost), each with IPOPT's default barrier_tol_factor and with the example's
   `--fast-barrier` (60). JAX's first call (which compiles) and then `--repeats` rounds of one
   compiled JAX call and one solve of each IPOPT variant, interleaved so that each round meets the same load:
@@ -228,7 +228,7 @@ def main(argv=None) -> int:
     parser.add_argument("--hessian-cache", type=Path, default=None, help="where the compiled Hessian is kept "
                         "(default: the example's cache; it compiles there on the first run)")
     parser.add_argument("--fresh-hessian", action="store_true", help="compile the Hessian anew in a temporary "
-                        "directory (the first-run cost, about a minute of gcc)")
+                        "directory (the first-run cost)")
     parser.add_argument("--jit", action="store_true", help="also solve with the NLP compiled to C by CasADi's jit "
                         "(minutes of gcc)")
     parser.add_argument("--smoke", action="store_true", help="tiny sizes: check that the script runs (the "
@@ -265,7 +265,7 @@ def main(argv=None) -> int:
         hessian = ipopt["hessian"]
         how = ("exact Hessian in CasADi's SX virtual machine" if hessian is None else
                f"exact Hessian compiled to C ({'loaded from the cache, compiled earlier' if hessian.cached else 'compiled now'}"
-               f" in {hessian.compile_seconds:.1f} s wall, gcc {hessian.gcc_cpu_seconds:.1f} s CPU)")
+               f" in {hessian.compile_seconds:.1f} s wall, {' '.join(hessian.compiler)} {hessian.compiler_cpu_seconds:.1f} s CPU)")
         print(f"IPOPT, {ipopt['ipopt']}, {how}: {ipopt['status']} in {ipopt['iterations']} iterations; NLP built in "
               f"{ipopt['build']:.2f} s, solved in {ipopt['solve']:.3f} s wall, {ipopt['cpu']:.3f} s CPU (median of "
               f"{ipopt['solves']}; build + first solve {ipopt['total']:.2f} s)")

@@ -17,7 +17,8 @@ a disc obstacle with the polynomial constraint of car_discs.yaml (r^2 - |p - o|^
 mean and variance come from moments up to order 4). A receding-horizon run re-solves the wall problem from
 the propagated moments at every step, warm-started from the previous solution, and reports each solve's
 time. `--compiled-hessian` gives IPOPT the wall problem's exact Hessian of the Lagrangian as C compiled by
-gcc (compiled_hessian: once, cached on disk keyed by the NLP), which halves the solve's CPU time. Every plan
+clang -O0 or gcc -O1 (compiled_hessian: once, cached on disk keyed by the NLP), which halves the solve's CPU
+time; `--fast-barrier` leaves IPOPT's barrier subproblems sooner (28 iterations instead of 48). Every plan
 is checked by Monte Carlo of the original, un-lifted car (treeringc.tools.simulate, which
 samples the spec's own laws and applies its updates as written).
 """
@@ -30,6 +31,7 @@ import importlib.util
 import itertools
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -59,8 +61,11 @@ IPOPT = {"print_level": 0, "sb": "yes", "tol": 1e-10, "constr_viol_tol": 1e-10, 
 # 20..1e4 (30..100 give 28-34 iterations; 20 and >= 150 give 60 or more): the same optima at epsilon 0.02, 0.05,
 # 0.1, 0.2 in fewer or as many iterations, and a better local optimum at 0.01. Tuned on this problem: opt-in.
 FAST_BARRIER = (("barrier_tol_factor", 60.0),)
-HESSIAN_BLOCKS = 8                 # C functions of ~30k instructions each: gcc's time grows faster than their size
-HESSIAN_FLAGS = ("-O1",)           # -O2 costs 1.6x the gcc time for little: the code is straight-line arithmetic
+HESSIAN_BLOCKS = 8                 # C functions of ~30k instructions: gcc -O1's time grows faster than their size
+# clang -O0 compiles the wall problem's Hessian (~200k instructions of straight-line arithmetic) in 5 s of CPU and
+# runs it as fast as gcc -O1 does (0.5 ms a call against 1.5 ms in CasADi's virtual machine), where gcc -O1 takes
+# 84 s, gcc -O0 about 17 s and clang -O1 more than 15 minutes
+HESSIAN_COMPILER = ("clang", "-O0") if shutil.which("clang") else ("gcc", "-O1")
 HESSIAN_CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "treeringc" / "casadi_hessians"
 _imports = itertools.count()
 
@@ -131,26 +136,27 @@ class CompiledHessian:
     function: object            # casadi.Function (x, p, lam_f, lam_g) -> (triu_hess_gamma_x_x)
     library: Path
     cached: bool                # found on disk: nothing was generated or compiled in this call
-    seconds: float              # wall time of this call (generation and gcc on a miss, loading on a hit)
+    seconds: float              # wall time of this call (generating and compiling on a miss, loading on a hit)
     compile_seconds: float      # wall time of the call that compiled it (this one, or an earlier one)
-    gcc_cpu_seconds: float      # gcc's CPU time in that call
+    compiler_cpu_seconds: float  # the compiler's CPU time in that call
+    compiler: Tuple[str, ...]   # and its command (HESSIAN_COMPILER)
 
 
-def _nlp_digest(nlp: dict, blocks: int, flags: Sequence[str]) -> str:
+def _nlp_digest(nlp: dict, blocks: int, compiler: Sequence[str]) -> str:
     """What the compiled Hessian depends on: the NLP itself (its expanded SX functions, serialised), CasADi's
     version, the split and the compiler with its flags."""
     import casadi as ca
 
     oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]]).expand()
-    compiler = subprocess.run(["gcc", "--version"], capture_output=True, text=True, check=True).stdout.split("\n")[0]
-    key = "\n".join([oracle.serialize(), ca.__version__, str(blocks), " ".join(flags), compiler])
+    version = subprocess.run([compiler[0], "--version"], capture_output=True, text=True, check=True).stdout
+    key = "\n".join([oracle.serialize(), ca.__version__, str(blocks), " ".join(compiler), version.split("\n")[0]])
     return hashlib.sha256(key.encode()).hexdigest()[:20]
 
 
 def _hessian_blocks(nlp: dict, blocks: int):
     """The upper triangle of the Lagrangian's Hessian as SX, split by columns into `blocks` Functions (each
     computes its own columns' nonzeros, in order): the whole Hessian as one C function of ~200k instructions
-    takes gcc minutes, about 3.5x the time of the same code in functions of ~30k."""
+    takes gcc -O1 minutes, about 3.5x the time of the same code in functions of ~30k."""
     import casadi as ca
 
     oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]]).expand()
@@ -169,14 +175,16 @@ def _hessian_blocks(nlp: dict, blocks: int):
 
 
 def compiled_hessian(nlp: dict, cache: Path = HESSIAN_CACHE, blocks: int = HESSIAN_BLOCKS,
-                     flags: Sequence[str] = HESSIAN_FLAGS) -> CompiledHessian:
-    """The Lagrangian's exact Hessian of `nlp` ({x, p, f, g}) compiled once with gcc into a shared library under
+                     compiler: Optional[Sequence[str]] = None) -> CompiledHessian:
+    """The Lagrangian's exact Hessian of `nlp` ({x, p, f, g}) compiled once (HESSIAN_COMPILER) into a library under
     `cache`, named by the digest of the NLP (so a changed model, problem or compiler compiles anew), and loaded
-    from there on every later call. The blocks compile two at a time."""
+    from there on every later call. The blocks compile two at a time; `compiler` (the command and its flags)
+    defaults to HESSIAN_COMPILER."""
     import casadi as ca
 
     started = time.perf_counter()
-    digest = _nlp_digest(nlp, blocks, flags)
+    compiler = tuple(HESSIAN_COMPILER if compiler is None else compiler)
+    digest = _nlp_digest(nlp, blocks, compiler)
     library, pattern = cache / f"hessian_{digest}.so", cache / f"hessian_{digest}.sparsity"
     record = cache / f"hessian_{digest}.json"
     cached = library.exists() and pattern.exists() and record.exists()
@@ -195,19 +203,22 @@ def compiled_hessian(nlp: dict, cache: Path = HESSIAN_CACHE, blocks: int = HESSI
             for source in sources:               # two compilers at a time: one per core of a small machine
                 if len(running) == 2:
                     _wait(running.pop(0))
-                running.append(subprocess.Popen(["gcc", *flags, "-fPIC", "-c", str(source), "-o",
+                running.append(subprocess.Popen([*compiler, "-fPIC", "-c", str(source), "-o",
                                                  str(source.with_suffix(".o"))]))
             for process in running:
                 _wait(process)
             linked = Path(work) / "hessian.so"
-            _wait(subprocess.Popen(["gcc", "-shared", "-o", str(linked)] + [str(s.with_suffix(".o")) for s in sources]))
+            _wait(subprocess.Popen([compiler[0], "-shared", "-o", str(linked)]
+                                   + [str(s.with_suffix(".o")) for s in sources]))
             after = os.times()
-            gcc_seconds = (after.children_user - before.children_user) + (after.children_system - before.children_system)
+            compiler_seconds = ((after.children_user - before.children_user)
+                                + (after.children_system - before.children_system))
             Path(work, "pattern").write_text(sparsity.serialize())
             os.replace(Path(work, "pattern"), pattern)
             os.replace(linked, library)
             Path(work, "record").write_text(json.dumps({"compile_seconds": time.perf_counter() - started,
-                                                        "gcc_cpu_seconds": gcc_seconds, "flags": list(flags)}))
+                                                        "compiler_cpu_seconds": compiler_seconds,
+                                                        "compiler": list(compiler)}))
             os.replace(Path(work, "record"), record)     # last: a record on disk means a complete entry
     sparsity = ca.Sparsity.deserialize(pattern.read_text())
     parts = [ca.external(f"hessian_block{k}", str(library)) for k in range(blocks)]
@@ -218,7 +229,7 @@ def compiled_hessian(nlp: dict, cache: Path = HESSIAN_CACHE, blocks: int = HESSI
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
     compiled = json.loads(record.read_text())
     return CompiledHessian(function, library, cached, time.perf_counter() - started, compiled["compile_seconds"],
-                           compiled["gcc_cpu_seconds"])
+                           compiled["compiler_cpu_seconds"], tuple(compiled["compiler"]))
 
 
 def _wait(process) -> None:
@@ -233,7 +244,7 @@ def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = Fal
     Hessian takes long to build for a large basis; otherwise IPOPT's derivatives run through the mapaccum.
     `jit` compiles the NLP's functions to C with the system's compiler first (minutes of gcc for the wall
     problem's Hessian, then each IPOPT iteration runs compiled code). `hessian_cache` gives IPOPT the exact
-    Hessian of the Lagrangian compiled to C instead (compiled_hessian: about a minute of gcc the first time,
+    Hessian of the Lagrangian compiled to C instead (compiled_hessian: seconds of clang -O0 the first time,
     then loaded from that directory). `ipopt` adds IPOPT options to IPOPT above (pairs, hashable for the caches),
     e.g. FAST_BARRIER."""
     import casadi as ca
@@ -409,7 +420,8 @@ def main(argv=None) -> int:
                         help=f"horizon of the disc problem (default {DISC_STEPS})")
     parser.add_argument("--generated", type=Path, default=None, help="where to write the generated modules")
     parser.add_argument("--compiled-hessian", action="store_true", help="the wall problem's exact Hessian compiled "
-                        "to C (about a minute of gcc on the first run, then loaded from --hessian-cache)")
+                        "to C (seconds of clang -O0, or a minute of gcc -O1, on the first run; then loaded from "
+                        "--hessian-cache)")
     parser.add_argument("--hessian-cache", type=Path, default=HESSIAN_CACHE,
                         help=f"where compiled Hessians are kept, keyed by the NLP (default {HESSIAN_CACHE})")
     parser.add_argument("--fast-barrier", action="store_true", help="IPOPT's barrier_tol_factor 60 instead of 10 "
@@ -423,8 +435,8 @@ def main(argv=None) -> int:
     plan = optimise_wall(car, args.epsilon, hessian_cache=cache, ipopt=ipopt)
     if problem.hessian is not None:
         print(f"compiled Hessian: {'loaded from' if problem.hessian.cached else 'compiled into'} "
-              f"{problem.hessian.library} (compiled in {problem.hessian.compile_seconds:.1f} s, gcc "
-              f"{problem.hessian.gcc_cpu_seconds:.1f} s CPU)")
+              f"{problem.hessian.library} (compiled in {problem.hessian.compile_seconds:.1f} s, "
+              f"{' '.join(problem.hessian.compiler)} {problem.hessian.compiler_cpu_seconds:.1f} s CPU)")
     print(f"wall: IPOPT {plan.status} in {plan.iterations} iterations, {plan.seconds:.2f} s "
           f"({plan.cpu_seconds:.2f} s CPU) (NLP built in {problem.seconds_to_build:.2f} s): "
           f"|E[p_T] - goal| = {plan.miss:.3f}, "
