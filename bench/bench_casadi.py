@@ -9,7 +9,7 @@
 - Solve: IPOPT on the wall problem against the JAX example's penalty-Adam optimise() on the same car, goal,
   wall, epsilon and horizon, in this process, four ways: with the exact Hessian of the Lagrangian evaluated in
   CasADi's SX virtual machine (the example's default) or compiled to C (`--compiled-hessian` in the example:
-  clang -O0 once, seconds, then loaded from a cache on disk keyed by the NLP; the row says whether this run
+  gcc -O1 once, 80 s of CPU, then loaded from a cache on disk keyed by the NLP; the row says whether this run
   compiled it and what that cost), each with IPOPT's default barrier_tol_factor and with the example's
   `--fast-barrier` (60). JAX's first call (which compiles) and then `--repeats` rounds of one
   compiled JAX call and one solve of each IPOPT variant, interleaved so that each round meets the same load:

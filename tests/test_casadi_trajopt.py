@@ -7,7 +7,6 @@ the disc problem over 8 steps, and (slow) over its full 20 steps."""
 from __future__ import annotations
 
 import importlib.util
-import shutil
 import sys
 from pathlib import Path
 
@@ -124,20 +123,15 @@ def _compiled_against_sx(car, cache, steps):
     return sx, compiled
 
 
-@pytest.mark.parametrize("compiler", [("clang", "-O0"), ("gcc", "-O1")], ids=" ".join)
-def test_the_compiled_hessian_gives_the_sx_optimum_and_is_cached(car, tmp_path, monkeypatch, compiler):
-    """`--compiled-hessian` over 4 steps (a second of the compiler; the 20-step one is the slow test below): IPOPT with the
+def test_the_compiled_hessian_gives_the_sx_optimum_and_is_cached(car, tmp_path):
+    """`--compiled-hessian` over 4 steps (seconds of gcc; the 20-step one is the slow test below): IPOPT with the
     Hessian compiled to C lands on the optimum of the SX Hessian's solve to 1e-8, with equal Hessians at a
-    random point; a second build of the same NLP loads the library instead of compiling it. With either compiler
-    the example picks (clang -O0 where there is one, else gcc -O1)."""
-    if shutil.which(compiler[0]) is None:
-        pytest.skip(f"no {compiler[0]} on this machine")
-    monkeypatch.setattr(trajopt, "HESSIAN_COMPILER", compiler)
+    random point; a second build of the same NLP loads the library instead of compiling it."""
     cache = tmp_path / "hessians"
     _compiled_against_sx(car, cache, steps=4)
     problem = trajopt.wall_problem(car, hessian_cache=cache, steps=4)
     assert not problem.hessian.cached and problem.hessian.compiler_cpu_seconds > 0
-    assert problem.hessian.compiler == compiler
+    assert problem.hessian.compiler == trajopt.HESSIAN_COMPILER
     again = trajopt.build_problem(car, trajopt._risks_wall, trajopt.GOAL, 4, expand=True, hessian_cache=cache)
     assert again.hessian.cached and again.hessian.library == problem.hessian.library
     assert len(list(cache.glob("hessian_*.so"))) == 1
@@ -150,7 +144,7 @@ def test_the_compiled_hessian_gives_the_sx_optimum_and_is_cached(car, tmp_path, 
 
 @pytest.mark.slow
 def test_the_compiled_hessian_over_the_full_horizon(car, tmp_path):
-    """The wall problem's 20 steps with the compiled Hessian (seconds of clang -O0, a minute of gcc -O1): the
+    """The wall problem's 20 steps with the compiled Hessian (80 s of gcc -O1): the
     optimum of the SX path, with the bound on epsilon."""
     _, compiled = _compiled_against_sx(car, tmp_path / "hessians", steps=trajopt.STEPS)
     assert abs(compiled.risk_bound - EPSILON) <= 1e-8

@@ -17,7 +17,7 @@ a disc obstacle with the polynomial constraint of car_discs.yaml (r^2 - |p - o|^
 mean and variance come from moments up to order 4). A receding-horizon run re-solves the wall problem from
 the propagated moments at every step, warm-started from the previous solution, and reports each solve's
 time. `--compiled-hessian` gives IPOPT the wall problem's exact Hessian of the Lagrangian as C compiled by
-clang -O0 or gcc -O1 (compiled_hessian: once, cached on disk keyed by the NLP), which halves the solve's CPU
+gcc -O1 (compiled_hessian: once, about 80 s of CPU, cached on disk keyed by the NLP), which halves the solve's CPU
 time; `--fast-barrier` leaves IPOPT's barrier subproblems sooner (28 iterations instead of 48). Every plan
 is checked by Monte Carlo of the original, un-lifted car (treeringc.tools.simulate, which
 samples the spec's own laws and applies its updates as written).
@@ -31,7 +31,6 @@ import importlib.util
 import itertools
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -62,10 +61,11 @@ IPOPT = {"print_level": 0, "sb": "yes", "tol": 1e-10, "constr_viol_tol": 1e-10, 
 # 0.1, 0.2 in fewer or as many iterations, and a better local optimum at 0.01. Tuned on this problem: opt-in.
 FAST_BARRIER = (("barrier_tol_factor", 60.0),)
 HESSIAN_BLOCKS = 8                 # C functions of ~30k instructions: gcc -O1's time grows faster than their size
-# clang -O0 compiles the wall problem's Hessian (~200k instructions of straight-line arithmetic) in 5 s of CPU and
-# runs it as fast as gcc -O1 does (0.5 ms a call against 1.5 ms in CasADi's virtual machine), where gcc -O1 takes
-# 84 s, gcc -O0 about 17 s and clang -O1 more than 15 minutes
-HESSIAN_COMPILER = ("clang", "-O0") if shutil.which("clang") else ("gcc", "-O1")
+# gcc -O1 compiles the wall problem's Hessian (~230k instructions of straight-line arithmetic in 8 blocks) in
+# 80-85 s of CPU and runs it in 0.55 ms a call, against 1.1 ms in CasADi's virtual machine. Measured instead:
+# clang -O0 compiles it in 7 s but runs it in 1.3 ms (slower than the virtual machine: every value goes through
+# the stack); clang -O1 did not finish in 15 minutes; -O2 costs gcc 1.6x the time of -O1.
+HESSIAN_COMPILER = ("gcc", "-O1")
 HESSIAN_CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "treeringc" / "casadi_hessians"
 _imports = itertools.count()
 
@@ -244,7 +244,7 @@ def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = Fal
     Hessian takes long to build for a large basis; otherwise IPOPT's derivatives run through the mapaccum.
     `jit` compiles the NLP's functions to C with the system's compiler first (minutes of gcc for the wall
     problem's Hessian, then each IPOPT iteration runs compiled code). `hessian_cache` gives IPOPT the exact
-    Hessian of the Lagrangian compiled to C instead (compiled_hessian: seconds of clang -O0 the first time,
+    Hessian of the Lagrangian compiled to C instead (compiled_hessian: 80 s of gcc -O1 the first time,
     then loaded from that directory). `ipopt` adds IPOPT options to IPOPT above (pairs, hashable for the caches),
     e.g. FAST_BARRIER."""
     import casadi as ca
@@ -420,8 +420,7 @@ def main(argv=None) -> int:
                         help=f"horizon of the disc problem (default {DISC_STEPS})")
     parser.add_argument("--generated", type=Path, default=None, help="where to write the generated modules")
     parser.add_argument("--compiled-hessian", action="store_true", help="the wall problem's exact Hessian compiled "
-                        "to C (seconds of clang -O0, or a minute of gcc -O1, on the first run; then loaded from "
-                        "--hessian-cache)")
+                        "to C (80 s of gcc -O1 on the first run, then loaded from --hessian-cache)")
     parser.add_argument("--hessian-cache", type=Path, default=HESSIAN_CACHE,
                         help=f"where compiled Hessians are kept, keyed by the NLP (default {HESSIAN_CACHE})")
     parser.add_argument("--fast-barrier", action="store_true", help="IPOPT's barrier_tol_factor 60 instead of 10 "
