@@ -7,6 +7,7 @@ the disc problem over 8 steps, and (slow) over its full 20 steps."""
 from __future__ import annotations
 
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -148,3 +149,20 @@ def test_the_compiled_hessian_over_the_full_horizon(car, tmp_path):
     optimum of the SX path, with the bound on epsilon."""
     _, compiled = _compiled_against_sx(car, tmp_path / "hessians", steps=trajopt.STEPS)
     assert abs(compiled.risk_bound - EPSILON) <= 1e-8
+
+
+def test_the_fast_barrier_gives_the_default_optimum_in_fewer_iterations(car, plan):
+    """`--fast-barrier` (IPOPT's barrier_tol_factor 60) on the 20-step wall problem: the default's optimum to
+    1e-8, the bound on epsilon, in fewer iterations."""
+    fast = trajopt.optimise_wall(car, EPSILON, ipopt=trajopt.FAST_BARRIER)
+    assert fast.status == "Solve_Succeeded" and fast.iterations < plan.iterations
+    np.testing.assert_allclose(fast.inputs, plan.inputs, rtol=0, atol=1e-8)
+    assert abs(fast.objective - plan.objective) <= 1e-8 and abs(fast.risk_bound - EPSILON) <= 1e-8
+
+
+def test_the_script_takes_the_fast_barrier_flag(car, plan, monkeypatch, capsys, tmp_path):
+    """The documented `--fast-barrier` through the script (`--compiled-hessian` is the tests above: through the
+    script it would compile the 20-step Hessian, 80 s of gcc): solved in fewer iterations than the default."""
+    out = _run_script(car, monkeypatch, capsys, tmp_path, "--fast-barrier", "--no-discs", "--no-mpc")
+    found = re.search(r"wall: IPOPT Solve_Succeeded in (\d+) iterations", out)
+    assert found and int(found.group(1)) < plan.iterations
