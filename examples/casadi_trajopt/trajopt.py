@@ -17,7 +17,7 @@ a disc obstacle with the polynomial constraint of car_discs.yaml (r^2 - |p - o|^
 mean and variance come from moments up to order 4). A receding-horizon run re-solves the wall problem from
 the propagated moments at every step, warm-started from the previous solution, and reports each solve's
 time. `--compiled-hessian` gives IPOPT the wall problem's exact Hessian of the Lagrangian as C compiled by
-gcc -O1 (compiled_hessian: once, about 80 s of CPU, cached on disk keyed by the NLP), which halves the solve's CPU
+gcc -O1 (compiled_hessian: once, about 80 s of CPU, cached on disk keyed by the NLP), which roughly halves the solve's CPU
 time; `--fast-barrier` leaves IPOPT's barrier subproblems sooner (28 iterations instead of 48). Every plan
 is checked by Monte Carlo of the original, un-lifted car (treeringc.tools.simulate, which
 samples the spec's own laws and applies its updates as written).
@@ -245,7 +245,7 @@ def build_problem(car, risks_of, goal, steps: int, expand: bool, jit: bool = Fal
     `jit` compiles the NLP's functions to C with the system's compiler first (minutes of gcc for the wall
     problem's Hessian, then each IPOPT iteration runs compiled code). `hessian_cache` gives IPOPT the exact
     Hessian of the Lagrangian compiled to C instead (compiled_hessian: 80 s of gcc -O1 the first time,
-    then loaded from that directory). `ipopt` adds IPOPT options to IPOPT above (pairs, hashable for the caches),
+    then loaded from that directory). `ipopt` adds options to IPOPT above (pairs, hashable for the caches),
     e.g. FAST_BARRIER."""
     import casadi as ca
 
