@@ -263,9 +263,12 @@ def main(argv=None) -> int:
     for run in runs:
         ipopt = run.summary()
         hessian = ipopt["hessian"]
-        how = ("exact Hessian in CasADi's SX virtual machine" if hessian is None else
-               f"exact Hessian compiled to C ({'loaded from the cache, compiled earlier' if hessian.cached else 'compiled now'}"
-               f" in {hessian.compile_seconds:.1f} s wall, {' '.join(hessian.compiler)} {hessian.compiler_cpu_seconds:.1f} s CPU)")
+        if hessian is None:
+            how = "exact Hessian in CasADi's SX virtual machine"
+        else:
+            when = "loaded from the cache, compiled earlier" if hessian.cached else "compiled now"
+            how = (f"exact Hessian compiled to C ({when} in {hessian.compile_seconds:.1f} s wall, "
+                   f"{' '.join(hessian.compiler)} {hessian.compiler_cpu_seconds:.1f} s CPU)")
         print(f"IPOPT, {ipopt['ipopt']}, {how}: {ipopt['status']} in {ipopt['iterations']} iterations; NLP built in "
               f"{ipopt['build']:.2f} s, solved in {ipopt['solve']:.3f} s wall, {ipopt['cpu']:.3f} s CPU (median of "
               f"{ipopt['solves']}; build + first solve {ipopt['total']:.2f} s)")

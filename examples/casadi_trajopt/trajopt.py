@@ -17,9 +17,9 @@ a disc obstacle with the polynomial constraint of car_discs.yaml (r^2 - |p - o|^
 mean and variance come from moments up to order 4). A receding-horizon run re-solves the wall problem from
 the propagated moments at every step, warm-started from the previous solution, and reports each solve's
 time. `--compiled-hessian` gives IPOPT the wall problem's exact Hessian of the Lagrangian as C compiled by
-gcc -O1 (compiled_hessian: once, about 80 s of CPU, cached on disk keyed by the NLP), which roughly halves the solve's CPU
-time; `--fast-barrier` leaves IPOPT's barrier subproblems sooner (28 iterations instead of 48). Every plan
-is checked by Monte Carlo of the original, un-lifted car (treeringc.tools.simulate, which
+gcc -O1 (compiled_hessian: once, about 80 s of CPU, cached on disk keyed by the NLP), which roughly halves
+the solve's CPU time; `--fast-barrier` leaves IPOPT's barrier subproblems sooner (28 iterations instead of
+48). Every plan is checked by Monte Carlo of the original, un-lifted car (treeringc.tools.simulate, which
 samples the spec's own laws and applies its updates as written).
 """
 from __future__ import annotations
