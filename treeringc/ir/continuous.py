@@ -46,7 +46,14 @@ def runtime_exponential(rhs: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[In
     bound = tuple((powers, prepared, max(rows.values())) for (powers, prepared), rows in sorted(by_power.items()))
     linear = tuple(tuple(t for t in terms if t.factors) for terms in rhs)
     forcing = tuple(tuple(t for t in terms if not t.factors) for terms in rhs)
-    return RuntimeExponential(linear, forcing, bound)
+    return RuntimeExponential(linear, forcing, bound, stage=_stage(linear, input_atoms),
+                              forcing_stage=_stage(forcing, input_atoms))
+
+
+def _stage(rows: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[InputAtom, ...]) -> str:
+    """"prepare" when the terms `rows` read prepared atoms alone (known once per call), else "step"."""
+    read = {j for terms in rows for term in terms for j, p in enumerate(term.input_powers) if p}
+    return "prepare" if all(input_atoms[j].stage == "prepare" for j in read) else "step"
 
 
 def time_notes(spec, discretise: str, runtime: bool = False, central: bool = False,

@@ -194,6 +194,19 @@ class RuntimeExponential:
     max_substeps: int = 1 << 20
     # the spec's `discretise: exact`, which asked for it: where a target that cannot take it points its refusal
     origin: Optional[Location] = None
+    # When A is known per call: "prepare" when A reads parameters alone (no input), so the substeps are the same
+    # at every step of a call and the preparation of the parameters takes them once, as matrices: one substep
+    # is y = T x + F c (T = sum_k (h A)^k / k!, F = h sum_k (h A)^(k-1) / k! on the forcing values c, b's rows
+    # `forcing_rows`), the flow is Phi = T^s and the gain G = (I + T + ... + T^(s-1)) F (by squaring of
+    # [[T, F], [0, I]]), and the step is Phi m + G c(u). "step": A reads inputs, the substeps run every step.
+    stage: str = "step"
+    # "prepare" when b reads no input either: then G c is computed once too (one gain column, its value 1)
+    forcing_stage: str = "step"
+
+    @property
+    def forcing_rows(self) -> Tuple[int, ...]:
+        """The rows of b that have terms: the forcing values c the gain G multiplies."""
+        return tuple(k for k, terms in enumerate(self.forcing) if terms)
 
     @property
     def fixed_bound(self) -> Tuple[Tuple[Tuple[Tuple[int, int], ...], float], ...]:

@@ -153,7 +153,11 @@ def exponential_data(system, printer: TermPrinter):
                 "index": first, "name": system.parameters[first].name,
                 "reads": ", ".join(p.name for p in system.parameters if p.name in read)},
             "order": exponential.order, "theta": repr(float(exponential.theta)),
-            "max_substeps": exponential.max_substeps}
+            "max_substeps": exponential.max_substeps,
+            # A of parameters alone: the flow and the gain prepared once per call (RuntimeExponential.stage)
+            "prepared": exponential.stage == "prepare",
+            "forcing_rows": list(exponential.forcing_rows),
+            "forcing_prepared": exponential.forcing_stage == "prepare"}
 
 
 def program_lines(program: RuntimeProgram, printer) -> List[Tuple[str, str]]:
