@@ -47,6 +47,7 @@ SMOKE = {
     "bench_risk.py": (["--smoke"], ("scipy",), True),
     "bench_runtime_coefficients.py": (["--smoke"], ("jax",), True),
     "bench_sde.py": (["--smoke"], ("scipy", "mpmath"), True),
+    "bench_sde_params.py": (["--steps", "20", "--repeat", "1"], ("scipy",), True),
     "bench_startup.py": (["--smoke"], (), False),
     "bench_table_floor.py": (["--cases", "car2", "--trials", "1", "--rounds", "1"], (), True),
     "c_split_experiment.py": (["{tmp}/dubins.c", "8", "{tmp}/split.c"], (), False),

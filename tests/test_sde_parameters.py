@@ -282,3 +282,143 @@ def test_verify_takes_parameters_of_an_exact_sde(tmp_path):
     propagate = module.propagate
     module.propagate = lambda m0, steps, inputs, params: propagate(m0, steps, inputs, params=dict(params, mu=-0.3))
     assert not verify.run(spec, system, scenario, 20000, 3, module=module).passed
+
+
+# dx = -k x dt + u dW: A reads the parameter k alone, b = (0, u^2) reads the input. E[x] decays by e^(-k dt),
+# E[x^2] <- e^(-2 k dt) E[x^2] + u^2 (1 - e^(-2 k dt)) / (2 k)
+INPUT_NOISE = """treeringc: 1
+name: noisy
+time: {continuous: true, dt: 0.1, discretise: exact}
+wiener: [W]
+inputs: [u]
+parameters: {k: 0.8}
+states:
+  x: {drift: -k*x, diffusion: {W: u}}
+initial:
+  x: 1.0
+moments: [x, x^2]
+"""
+RATE = ("treeringc: 1\nname: rate\ntime: {continuous: true, dt: 0.3, discretise: exact}\nwiener: [W]\n"
+        "inputs: [u]\nparameters: {k: 0.5, sigma: 0.5}\nstates:\n  x: {drift: -(k + u)*x, diffusion: {W: sigma}}\n"
+        "moments: [x, x^2]\n")
+
+
+def input_noise_exact(k, u, steps=STEPS):
+    """Closed-form E[x], E[x^2] of INPUT_NOISE from x = 1, inputs u (one per step)."""
+    rows, mean, second = [[1.0, 1.0]], 1.0, 1.0
+    for value in np.broadcast_to(u, (steps,)):
+        decay = np.exp(-2 * k * DT)
+        mean, second = mean * np.exp(-k * DT), decay * second + value ** 2 * -np.expm1(-2 * k * DT) / (2 * k)
+        rows.append([mean, second])
+    return np.array(rows)
+
+
+def test_a_matrix_of_parameters_alone_is_prepared_once_per_call():
+    """The IR's stage: A of parameters alone is "prepare" (its exponential once per call), A reading an input
+    "step"; b is "prepare" when it reads no input either."""
+    stages = {name: (system.exponential.stage, system.exponential.forcing_stage)
+              for name, system in [("gbm", system_of(GBM, RAW)), ("ou", system_of(OU, RAW)),
+                                   ("noise", system_of(INPUT_NOISE, RAW)), ("rate", system_of(RATE, RAW))]}
+    assert stages == {"gbm": ("prepare", "prepare"), "ou": ("prepare", "prepare"), "noise": ("prepare", "step"),
+                      "rate": ("step", "prepare")}
+    assert system_of(OU, RAW).exponential.forcing_rows == (2, 4)      # x^2 (0.25) and y^2 (s^2)
+
+
+def taylor_substeps(module, m, prepared, steps):
+    """The per-step run-time exponential of the Taylor substeps on the moment vector (the step before the flow
+    was prepared): s substeps of h = dt / s, each x + sum_k (h L)^k / k! [x; 1], with A and b probed."""
+    a, b = probed_generator(module, prepared)
+    substeps = max(1, int(np.ceil(DT * module._norm_bound((), prepared))))
+    h, rows = DT / substeps, [m]
+    for _ in range(steps):
+        x = rows[-1]
+        for _ in range(substeps):
+            w = h * (a @ x + b)
+            y = x + w
+            for k in range(2, 19):
+                w = h / k * (a @ w)
+                y = y + w
+            x = y
+        rows.append(x)
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("language", ["python", "jax"])
+def test_the_prepared_flow_is_the_per_step_exponential_and_is_taken_once(language, tmp_path, monkeypatch):
+    """The prepared flow Phi m + G c equals the Taylor substeps applied at every step, and `propagate` prepares
+    it once per call, whatever the number of steps. Both round about s units in the last place per step (the
+    substeps one after another, or the squarings of their matrix), so they agree to about 1e-14 at one
+    substep and to s * 2e-14 at s of them (601 here at k = 2000)."""
+    module = module_of(OU, language, tmp_path)
+    if language == "jax":
+        (tmp_path / "reference").mkdir()
+    reference = module_of(OU, "python", tmp_path / "reference") if language == "jax" else module
+    m0 = np.asarray(module.initial_moments())
+    for k, c, s in [(1.2, 0.7, 0.3), (-0.4, 0.2, 0.05), (30.0, 0.5, 2.0), (2000.0, -1.0, 0.5)]:
+        params = {"k": k, "c": c, "s": s}
+        prepared = reference._prepare(params)
+        expected = taylor_substeps(reference, m0, prepared, STEPS)
+        tolerance = 2e-14 * max(1.0, np.ceil(DT * reference._norm_bound((), prepared)))
+        np.testing.assert_allclose(np.asarray(module.propagate(m0, steps=STEPS, params=params)), expected,
+                                   rtol=tolerance, atol=tolerance * np.max(np.abs(expected)), err_msg=str(params))
+    if language == "python":
+        calls = []
+        prepared_flow = module._prepared_flow
+        monkeypatch.setattr(module, "_prepared_flow", lambda p: calls.append(1) or prepared_flow(p))
+        module.propagate(m0, steps=STEPS, params={"k": 1.2, "c": 0.7, "s": 0.3})
+        module.propagate(np.stack([m0, m0]), steps=STEPS, params={"k": np.array([1.2, 3.0]), "c": 0.7, "s": 0.3})
+        assert len(calls) == 2
+
+
+@pytest.mark.parametrize("language", ["python", "jax"])
+def test_a_prepared_matrix_with_an_input_in_the_forcing(language, tmp_path):
+    """A of the parameter alone, b of the input: the gain G times b(u) at every step, against the closed form,
+    one trajectory and batched (inputs with a batch axis, parameters with another)."""
+    module = module_of(INPUT_NOISE, language, tmp_path)
+    m0 = np.asarray(module.initial_moments())
+    u = 0.5 + 0.3 * np.sin(np.arange(STEPS))
+    for k in (0.8, -0.3, 400.0):
+        trajectory = np.asarray(module.propagate(m0, inputs=u[:, None], params={"k": k}))
+        np.testing.assert_allclose(trajectory, input_noise_exact(k, u), rtol=1e-12, atol=1e-300)
+    ks, inputs = np.array([0.8, 5.0]), np.stack([u, 2 * u], axis=1)[:, :, None]     # (steps, 2, 1)
+    batch = np.asarray(module.propagate(m0, inputs=inputs, params={"k": ks}))
+    for j in range(2):
+        np.testing.assert_allclose(batch[:, j], input_noise_exact(ks[j], inputs[:, j, 0]), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(np.asarray(module.step(m0, np.array([0.7]), params={"k": 0.8})),
+                               input_noise_exact(0.8, [0.7], steps=1)[1], rtol=1e-13)
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+def test_c_and_cpp_prepare_the_flow_and_take_the_input_per_step(language, tmp_path, monkeypatch):
+    """INPUT_NOISE in C and C++: the flow prepared in the coefficient struct, b(u) per step, against the
+    closed form; a parameter that would need more than 2^20 substeps is still refused by prepare."""
+    import test_parameters_c as driver
+    monkeypatch.setattr(driver, "STEPS", STEPS)
+    monkeypatch.setattr(driver, "CXX_DRIVER", driver.CXX_DRIVER.replace(
+        "}}  // namespace ad", "inline double value(Dual a) {{ return a.v; }}\n}}  // namespace ad"))
+    binary = driver._compile(tmp_path, system_of(INPUT_NOISE, RAW), language)
+    u = 0.5 + 0.3 * np.sin(np.arange(STEPS))
+    for k in (0.8, -0.3, 400.0):
+        rows = driver._run(binary, [k], [1.0, 1.0], u[:, None])
+        assert rows["code"][0] == ["0"]
+        np.testing.assert_allclose(driver._floats(rows, "propagate"), input_noise_exact(k, u), rtol=1e-12,
+                                   atol=1e-300)
+    assert driver._run(binary, [1e8], [1.0, 1.0], u[:, None])["code"][0] == ["1"]
+
+
+@pytest.mark.slow   # JAX traces and compiles the gradient through the prepared flow
+def test_jax_gradients_through_the_prepared_flow_match_finite_differences(tmp_path):
+    jax = pytest.importorskip("jax")
+    module = module_of(OU, "jax", tmp_path)
+    m0 = module.initial_moments()
+
+    def last(p):
+        return module.propagate(m0, steps=20, params={"k": p[0], "c": p[1], "s": p[2]})[-1, module.INDEX["y^2"]]
+
+    for point in ([1.2, 0.7, 0.3], [30.0, 0.5, 2.0]):
+        point = np.array(point)
+        grad = np.asarray(jax.grad(last)(jax.numpy.array(point)))
+        step = 1e-6 * np.maximum(1.0, np.abs(point))
+        differences = [(float(last(point + e)) - float(last(point - e))) / (2 * e[i])
+                       for i, e in enumerate(np.diag(step))]
+        np.testing.assert_allclose(grad, differences, rtol=1e-6, atol=1e-10)
