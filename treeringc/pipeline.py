@@ -257,6 +257,8 @@ def note_exact_flow(state: Compilation) -> Compilation:
                             "use discretise: euler-maruyama, or keep such coefficients in terms without "
                             "moments (the forcing b(u))") from None
         system = replace(system, updates=exponential.linear)
+        if exponential.stage == "prepare":   # A of parameters alone: the notes say the flow is prepared once
+            system = replace(system, notes=time_notes(spec, "exact", runtime=True, parametric=True, prepared=True))
     return replace(state, system=replace(system, rhs=rhs, exponential=exponential))
 
 

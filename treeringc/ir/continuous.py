@@ -57,10 +57,22 @@ def _stage(rows: Tuple[Tuple[Term, ...], ...], input_atoms: Tuple[InputAtom, ...
 
 
 def time_notes(spec, discretise: str, runtime: bool = False, central: bool = False,
-               parametric: bool = False) -> Tuple[str, ...]:
+               parametric: bool = False, prepared: bool = False) -> Tuple[str, ...]:
     """What `step` computes for a continuous-time spec (for docstrings and header comments); `parametric`: the
-    moment ODE reads run-time parameters (then a run-time exponential is A(u, p)'s)."""
+    moment ODE reads run-time parameters (then a run-time exponential is A(u, p)'s); `prepared`: A reads them
+    alone (RuntimeExponential.stage "prepare"), so its exponential is taken once per call."""
     dt = repr(float(spec.time.dt))
+    if discretise == "exact" and runtime and prepared:
+        return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}: `step` is the flow of the "
+                "moment ODE dm/dt = A(p) m + b(u, p) over one step with the inputs held constant. A depends on the "
+                "run-time parameters p alone, so its exponential is the same at every step of a call and is taken "
+                "once, when the parameters are prepared: s = max(1, ceil(dt ||A||)) substeps (||A|| bounded from "
+                "the absolute values of the coefficients computed from the parameters), each a Taylor sum of 18 "
+                "terms of the augmented operator, whose truncation leaves at most 2.2e-17 of the substep's "
+                "increment, taken as a matrix and raised to the power s by squaring; a step is then Phi m + G c, "
+                "the flow Phi = exp(A dt) and the gain G of the forcing values c = b(u, p). Rounding adds about s "
+                "units in the last place. Parameters that would need more than 2^20 substeps are refused when they "
+                "are prepared (a ValueError naming the parameter; in C and C++ the error code of prepare).",)
     if discretise == "exact" and central:
         return (f"Continuous-time model (Ito SDE), discretised exactly over dt = {dt}, in central coordinates: "
                 "`step` is the flow of the raw moment ODE dm/dt = A m + b(u) over one step with the inputs held "

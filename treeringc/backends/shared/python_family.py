@@ -119,9 +119,11 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
     atoms = step_atoms(system, library, "u[..., {}]", printer.function_name, program)
     scalar_atoms = step_atoms(system, library, "u[{}]", lambda kind: f"math.{kind}")
     # a function printed as data (python_table) has no straight-line columns
-    # (a closure program's derived moments are read by the straight-line step alone)
-    tables = python_table.tables(system, "straight" if system.closure_program else options.step_style,
-                                 library.table_above, printer.atom)
+    # (a closure program's derived moments are read by the straight-line step alone, and a prepared flow's
+    # substep matrix by the straight-line A m, on the columns of the identity)
+    prepared_flow = system.exponential is not None and system.exponential.stage == "prepare"
+    tables = python_table.tables(system, "straight" if system.closure_program or prepared_flow
+                                 else options.step_style, library.table_above, printer.atom)
     if program is not None and tables["step"] is not None and system.exponential is None:
         argument = python_program.atom_rows(tables["step"].atom_indices, system, program, printer.atom)
         tables["step"] = replace(tables["step"], argument=argument)
