@@ -209,6 +209,23 @@ class RuntimeExponential:
         return tuple(k for k, terms in enumerate(self.forcing) if terms)
 
     @property
+    def flow_pattern(self) -> Tuple[Tuple[int, ...], ...]:
+        """Per moment i, the moments j whose flow entry Phi_ij can be non-zero, ascending: those from which i is
+        reached in the graph of A (row k reads its terms' factors), i itself included. Every other entry of a
+        power series in A (the flow, and the gain's rows for the forcing rows) is an exact 0, which a step
+        can skip without changing a bit of a finite result."""
+        reads = [{j for term in terms for j in term.factors} for terms in self.linear]
+        pattern = []
+        for i in range(len(self.linear)):
+            reached, stack = {i}, [i]
+            while stack:
+                for j in reads[stack.pop()] - reached:
+                    reached.add(j)
+                    stack.append(j)
+            pattern.append(tuple(sorted(reached)))
+        return tuple(pattern)
+
+    @property
     def fixed_bound(self) -> Tuple[Tuple[Tuple[Tuple[int, int], ...], float], ...]:
         """The terms of the bound that read no input (constants and prepared atoms): known once per call."""
         return tuple((prepared, c) for powers, prepared, c in self.norm_bound if not any(powers))

@@ -123,6 +123,10 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
             part_layout = StepLayout(replace(system, updates=getattr(system.exponential, key)), printer)
             exponential[key + "_part"] = _exponential_part(part_layout, printer, function_name)
         exponential.update(c_coefficients.exponential_data(system, printer, program_printer))
+        # a prepared flow's step, flow m + gain c over the entries that can be non-zero (the same text in C and C++)
+        exponential["step_rows"] = [{"index": row["index"], "terms": [f"c->flow[{slot}] * x{j}" for slot, j in row["flow"]]
+                                     + [f"c->gain[{slot}]" + ("" if k is None else f" * b[{k}]") for slot, k in row["gain"]]}
+                                    for row in exponential["flow_rows"]]
     return {
         "rhs": rhs,
         "exponential": exponential,

@@ -157,7 +157,24 @@ def exponential_data(system, printer: TermPrinter):
             # A of parameters alone: the flow and the gain prepared once per call (RuntimeExponential.stage)
             "prepared": exponential.stage == "prepare",
             "forcing_rows": list(exponential.forcing_rows),
-            "forcing_prepared": exponential.forcing_stage == "prepare"}
+            "forcing_prepared": exponential.forcing_stage == "prepare",
+            "flow_rows": _flow_rows(exponential) if exponential.stage == "prepare" else []}
+
+
+def _flow_rows(exponential) -> List[dict]:
+    """Per moment i of a prepared flow, the entries its step reads (RuntimeExponential.flow_pattern): `flow`,
+    (slot in the row-major flow, moment j) pairs; `gain`, (slot in the gain, forcing row) pairs (one slot i
+    when b reads no input, the gain then being G c)."""
+    n, rows = len(exponential.linear), exponential.forcing_rows
+    out = []
+    for i, columns in enumerate(exponential.flow_pattern):
+        reached = [r for r, k in enumerate(rows) if k in columns]
+        if exponential.forcing_stage == "prepare":
+            gain = [(i, None)] if reached else []
+        else:
+            gain = [(i * len(rows) + r, rows[r]) for r in reached]
+        out.append({"index": i, "flow": [(i * n + j, j) for j in columns], "gain": gain})
+    return out
 
 
 def program_lines(program: RuntimeProgram, printer) -> List[Tuple[str, str]]:
