@@ -128,6 +128,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         argument = python_program.atom_rows(tables["step"].atom_indices, system, program, printer.atom)
         tables["step"] = replace(tables["step"], argument=argument)
     updates = [] if tables["step"] else _columns(system.moments, system.updates, printer)
+    exponential = exponential_data(system, printer)
     atom_powers = sorted({(j, p) for terms in system.updates for t in terms for j, p in enumerate(t.input_powers)
                           if p > 1}) if library.scalar_fast_path and not tables["step"] else []
     scalar_updates = _columns(system.moments, system.updates, ScalarPowerPrinter()) if atom_powers else updates
@@ -146,7 +147,12 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "atoms": atoms,
         "scalar_atoms": scalar_atoms,
         "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms) or bool(system.exponential),
-        "exponential": exponential_data(system, printer),
+        "exponential": exponential,
+        # a prepared flow's one-trajectory step, Phi m + G c over the entries that can be non-zero
+        "flow_rows": [{"name": system.moments[row["index"]],
+                       "terms": [f"phi[{slot}] * m{j}" for slot, j in row["flow"]]
+                       + [f"gain[{slot}]" + ("" if k is None else f" * b[{k}]") for slot, k in row["gain"]]}
+                      for row in (exponential or {}).get("flow_rows", [])],
         # the run-time exponential's atoms: the step atoms, then the prepared atoms (parameters inside A)
         "flow_prepared": [{"name": printer.atom(j)} for j in system.prepared_atoms] if system.exponential else [],
         "updates": updates,
