@@ -322,6 +322,22 @@ def test_a_matrix_of_parameters_alone_is_prepared_once_per_call():
     assert stages == {"gbm": ("prepare", "prepare"), "ou": ("prepare", "prepare"), "noise": ("prepare", "step"),
                       "rate": ("step", "prepare")}
     assert system_of(OU, RAW).exponential.forcing_rows == (2, 4)      # x^2 (0.25) and y^2 (s^2)
+    # x reads x; y reads x, y; x^2 reads x^2; x*y reads x^2, x*y; y^2 reads x*y, y^2 (and so x^2)
+    assert system_of(OU, RAW).exponential.flow_pattern == ((0,), (0, 1), (2,), (2, 3), (2, 3, 4))
+    assert system_of(GBM, RAW).exponential.flow_pattern == ((0,), (1,), (2,))
+
+
+def test_the_flow_is_an_exact_zero_off_its_pattern(tmp_path):
+    """The entries of the prepared flow and gain that the step skips (off RuntimeExponential.flow_pattern) are
+    exact zeros, so skipping them changes no bit of a finite step."""
+    module = module_of(OU, "python", tmp_path)
+    pattern = system_of(OU, RAW).exponential.flow_pattern
+    for k, c, s in [(1.2, 0.7, 0.3), (2000.0, -1.0, 0.5)]:
+        phi, gain = module._prepared_flow(module._prepare({"k": k, "c": c, "s": s}))
+        for i, row in enumerate(pattern):
+            assert all(phi[i, j] == 0.0 for j in range(len(pattern)) if j not in row)
+            assert all(phi[i, j] != 0.0 for j in row)
+        assert gain[0, 0] == gain[1, 0] == 0.0 and np.all(gain[2:, 0] != 0.0)    # x, y: no forcing reaches them
 
 
 def taylor_substeps(module, m, prepared, steps):
