@@ -4,7 +4,7 @@
 
 A that reads parameters alone (no input) has the same exponential at every step of a call: the generated code
 takes it once (RuntimeExponential.stage "prepare": the flow and gain in `_prepare_flow` / NAME_prepare) and a
-step is Phi m + G c. For geometric Brownian motion (3 moments) and an Ornstein-Uhlenbeck pair with parameter
+step is Phi m + G c, straight-line over the flow entries that can be non-zero. For geometric Brownian motion (3 moments) and an Ornstein-Uhlenbeck pair with parameter
 rates (5 moments), in one run, this prints the time per step of one trajectory's `propagate`
 - numpy (Python floats) and C (-O2, through ctypes, after NAME_prepare), with the parameters, against
 - the same spec with the parameters' values written in as constants (the exponential taken at compile time),
