@@ -119,13 +119,16 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
     atoms = step_atoms(system, library, "u[..., {}]", printer.function_name, program)
     scalar_atoms = step_atoms(system, library, "u[{}]", lambda kind: f"math.{kind}")
     # a function printed as data (python_table) has no straight-line columns
-    # (a closure program's derived moments are read by the straight-line step alone)
-    tables = python_table.tables(system, "straight" if system.closure_program else options.step_style,
-                                 library.table_above, printer.atom)
+    # (a closure program's derived moments are read by the straight-line step alone, and a prepared flow's
+    # substep matrix by the straight-line A m, on the columns of the identity)
+    prepared_flow = system.exponential is not None and system.exponential.stage == "prepare"
+    tables = python_table.tables(system, "straight" if system.closure_program or prepared_flow
+                                 else options.step_style, library.table_above, printer.atom)
     if program is not None and tables["step"] is not None and system.exponential is None:
         argument = python_program.atom_rows(tables["step"].atom_indices, system, program, printer.atom)
         tables["step"] = replace(tables["step"], argument=argument)
     updates = [] if tables["step"] else _columns(system.moments, system.updates, printer)
+    exponential = exponential_data(system, printer)
     atom_powers = sorted({(j, p) for terms in system.updates for t in terms for j, p in enumerate(t.input_powers)
                           if p > 1}) if library.scalar_fast_path and not tables["step"] else []
     scalar_updates = _columns(system.moments, system.updates, ScalarPowerPrinter()) if atom_powers else updates
@@ -144,7 +147,12 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "atoms": atoms,
         "scalar_atoms": scalar_atoms,
         "uses_math": any(atom.kind in ("cos", "sin") for atom in system.input_atoms) or bool(system.exponential),
-        "exponential": exponential_data(system, printer),
+        "exponential": exponential,
+        # a prepared flow's one-trajectory step, Phi m + G c over the entries that can be non-zero
+        "flow_rows": [{"name": system.moments[row["index"]],
+                       "terms": [f"phi[{slot}] * m{j}" for slot, j in row["flow"]]
+                       + [f"gain[{slot}]" + ("" if k is None else f" * b[{k}]") for slot, k in row["gain"]]}
+                      for row in (exponential or {}).get("flow_rows", [])],
         # an approximate closure of an SDE: the straight-line "step" is dm/dt (`_rate`), integrated by RK4
         "integrator": system.integrator,
         "rate": {"step": "_rate", "one": "_rate_one"} if system.integrator else {"step": "step", "one": "_step_one"},
