@@ -125,6 +125,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
     if program is not None and tables["step"] is not None and system.exponential is None:
         argument = python_program.atom_rows(tables["step"].atom_indices, system, program, printer.atom)
         tables["step"] = replace(tables["step"], argument=argument)
+        atoms = _read_by_table(atoms, system, tables["step"].atom_indices, printer)
     updates = [] if tables["step"] else _columns(system.moments, system.updates, printer)
     atom_powers = sorted({(j, p) for terms in system.updates for t in terms for j, p in enumerate(t.input_powers)
                           if p > 1}) if library.scalar_fast_path and not tables["step"] else []
@@ -209,6 +210,16 @@ def step_atoms(system: MomentSystem, library: ArrayLibrary, input_at: str, funct
             value = f"{function(atom.kind)}({phase})"
         lines.append({"name": printer.atom(j), "value": value, "text": atom.text})
     return lines
+
+
+def _read_by_table(atoms: list, system: MomentSystem, indices, printer) -> list:
+    """The step's assignments that a table step reading its computed atoms as rows of the program's values
+    (python_program.atom_rows) still reads: the program's, and the atoms it takes by name. A local that
+    nothing reads is still traced by JAX: the central bicycle's 695 slices of the folded coefficients
+    (ir/fold.py) were a third of its jit(grad) compile (bench/bench_jax.py)."""
+    names = {printer.atom(j) for j in range(len(system.input_atoms))}
+    read = {printer.atom(j) for j in indices if system.input_atoms[j].kind != "computed"}
+    return [line for line in atoms if line["name"] not in names or line["name"] in read]
 
 
 def _step_program(system: MomentSystem, library: ArrayLibrary, input_at: str,
