@@ -189,6 +189,60 @@ def test_jax_table_gradient_matches_finite_differences(name, central, tmp_path):
         assert abs(gradient[t, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (t, i)
 
 
+@pytest.mark.parametrize("name, central", [("unicycle_inputs", True),
+                                           pytest.param("runtime_coefficients", True, marks=pytest.mark.slow)])
+def test_jax_table_step_under_vmap_is_its_batch(name, central, tmp_path):
+    """vmap takes its axis as one more batch axis of the module's own (jax/table_evaluation.jinja:
+    _batched_natively): batched starts, inputs and parameters, unbatched starts, a batch of the module's own
+    inside vmap, and the derivatives under vmap, against the numpy module's batch and its finite differences."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    system = system_of(SPECS[name], Options(central=central))
+    table, text = generated(system, tmp_path, "jax", "table")
+    straight, _ = generated(system, tmp_path, "python", "straight")
+    assert "_batched_natively(_advance)" in text
+    rng = np.random.default_rng(6)
+    m0, inputs, params = problem(straight, rng, BATCH)
+    u = inputs["inputs"][0]
+    given = {} if not params else {"params": params["params"]}
+    if params:   # one parameter set per trajectory, batched by vmap as the starts and inputs
+        mapped = jax.vmap(lambda m, v, p: table.step(m, v, p))(m0, u, params["params"])
+    else:
+        mapped = jax.vmap(table.step)(m0, u)
+    assert_agree(mapped, straight.step(m0, u, **given), f"{name} vmap step")
+    one = {} if not params else {"params": {k: v[0] for k, v in params["params"].items()}}
+    start = np.asarray(m0[0])
+    assert_agree(jax.vmap(lambda v: table.step(start, v, **one))(u), straight.step(start, u, **one),
+                 f"{name} vmap over the inputs alone")
+    # a batch of the module's own (2 x BATCH starts) inside vmap over 2 input rows
+    starts, rows = np.stack([m0, m0[::-1]]), u[:2]
+    assert_agree(jax.vmap(lambda m, v: table.step(m, v, **one))(starts, rows),
+                 straight.step(starts, rows[:, None, :], **one), f"{name} own batch inside vmap")
+    column = straight.INDEX["C[x^2]"]
+    v = inputs["inputs"][:10]
+
+    def loss(module, start, w):
+        return module.propagate(start, inputs=w, **one)[-1, column]
+
+    gradients = np.asarray(jax.jit(jax.vmap(jax.grad(lambda m, w: loss(table, m, w), argnums=1),
+                                            in_axes=(0, 1)))(m0, v))
+    h = 1e-5
+    for b, t, i in [(0, 0, 0), (2, 9, 1), (3, 4, 0)]:
+        up, down = v[:, b].copy(), v[:, b].copy()
+        up[t, i] += h
+        down[t, i] -= h
+        difference = (loss(straight, m0[b], up) - loss(straight, m0[b], down)) / (2 * h)
+        assert abs(gradients[b, t, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (b, t, i)
+    forward = np.asarray(jax.vmap(jax.jacfwd(lambda w: table.step(start, w, **one)[column]))(u))
+    for b in range(BATCH):
+        for i in range(u.shape[-1]):
+            up, down = u[b].copy(), u[b].copy()
+            up[i] += h
+            down[i] -= h
+            difference = (straight.step(start, up, **one)[column] - straight.step(start, down, **one)[column]) / (2 * h)
+            assert abs(forward[b, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (b, i)
+
+
 def test_the_choice_follows_the_threshold_and_the_option():
     system = system_of(SPECS["dubins"], Options(central=False))
     size = python_table.function_size(system.updates)

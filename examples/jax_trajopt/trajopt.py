@@ -82,9 +82,16 @@ class Plan:
     objective: float            # |E[p_T] - GOAL|^2 + EFFORT mean(u^2), without the penalty
 
 
+# XLA's backend (LLVM) optimisation off for the planner's one compile: at level 0 it compiles in half the CPU
+# and the 1200 Adam steps it then runs take a tenth of a second either way (README: the example's figures)
+_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
+
+
 @functools.lru_cache(maxsize=4)
-def _functions(car, method: str = "cantelli"):
-    """The jitted pieces for one car module and risk method (cached: a second optimisation compiles nothing)."""
+def _stage(car, method: str = "cantelli"):
+    """One penalty stage for one car module and risk method, jitted once (cached: a second optimisation
+    compiles nothing): ITERATIONS Adam steps in one jax.lax.fori_loop from u, then what the plan reports at
+    the result, so that the planner compiles one function and runs nothing outside it."""
     import jax
     import jax.numpy as jnp
 
@@ -112,31 +119,31 @@ def _functions(car, method: str = "cantelli"):
         step = (moment1 / (1 - 0.9 ** count)) / (jnp.sqrt(moment2 / (1 - 0.999 ** count)) + 1e-12)
         return u - rate * step, moment1, moment2
 
-    @jax.jit
-    def run(u, rho, target, rate):
-        """One penalty stage: ITERATIONS Adam steps in one jax.lax.fori_loop (compiled once)."""
+    @functools.partial(jax.jit, compiler_options=_COMPILER_OPTIONS)
+    def stage(u, rho, target, rate):
         state = (u, jnp.zeros_like(u), jnp.zeros_like(u))
-        return jax.lax.fori_loop(0, ITERATIONS, lambda k, s: adam_step(k, s, rho, target, rate), state)[0]
+        u = jax.lax.fori_loop(0, ITERATIONS, lambda k, s: adam_step(k, s, rho, target, rate), state)[0]
+        miss, risk, trajectory = pieces(u)
+        return {"inputs": u, "risk": risk, "miss": jnp.sqrt(miss), "objective": miss + EFFORT * jnp.mean(u ** 2),
+                "mean": car.mean(trajectory), "covariance": car.covariance(trajectory)}
 
-    return jax.jit(pieces), run
+    return stage
 
 
 def optimise(car, epsilon: float, method: str = "cantelli") -> Plan:
     """Penalty stages from u = 0 (driving straight): each stiffer than the last, with a smaller Adam rate (Adam's
     steps do not shrink by themselves), until the bound holds."""
-    import jax.numpy as jnp
-
-    pieces, run = _functions(car, method)
-    u = jnp.zeros((STEPS, 2))
+    stage = _stage(car, method)
+    u = np.zeros((STEPS, 2))
     stages = 0
-    for stage, rho in enumerate(PENALTIES):
-        u = run(u, rho, TARGET * epsilon, RATE / (1 + stage))
+    for number, rho in enumerate(PENALTIES):
+        result = {name: np.asarray(value) for name, value in stage(u, rho, TARGET * epsilon, RATE / (1 + number)).items()}
+        u = result["inputs"]
         stages += 1
-        if float(pieces(u)[1]) <= epsilon:
+        if float(result["risk"]) <= epsilon:
             break
-    miss, risk, trajectory = pieces(u)
-    return Plan(np.asarray(u), float(risk), np.asarray(car.mean(trajectory)), np.asarray(car.covariance(trajectory)),
-                float(np.sqrt(miss)), ITERATIONS * stages, float(miss + EFFORT * jnp.mean(u ** 2)))
+    return Plan(u, float(result["risk"]), result["mean"], result["covariance"], float(result["miss"]),
+                ITERATIONS * stages, float(result["objective"]))
 
 
 def simulate(inputs: np.ndarray, samples: int, seed: int) -> dict:

@@ -65,4 +65,10 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     data = family_context(system, options, jax)
     tabled = data["tables"]["step"] is not None   # the generator is then built from its table
     data["generator"] = generator_entries(system, jax.printer) if system.exponential is not None and not tabled else []
+    # a step that gathers (a table, a program as data) takes vmap's axis as a batch axis of its own
+    # (jax/table_evaluation.jinja: _batched_natively); the run-time exponential batches as vmap does
+    data["native_batch"] = system.exponential is None and (tabled or data["program_table"] is not None)
+    data["step_function"] = "_advance_batched" if data["native_batch"] else "_advance"
+    # inside propagate's scan: rematerialised in reverse mode where the step keeps large residuals
+    data["scan_step"] = "_advance_in_scan" if system.exponential is not None or tabled else data["step_function"]
     return data
