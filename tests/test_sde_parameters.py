@@ -386,6 +386,26 @@ def test_the_prepared_flow_is_the_per_step_exponential_and_is_taken_once(languag
         assert len(calls) == 2
 
 
+def test_lone_steps_take_the_flow_once_per_parameter_values(tmp_path, monkeypatch):
+    """numpy's `step` keeps the flow of the last parameters: steps under the same values are `propagate`'s
+    rows and take the exponential once; other values (a scalar changed, a batch of them) get their own flow."""
+    module = module_of(OU, "python", tmp_path)
+    m0 = np.asarray(module.initial_moments())
+    calls = []
+    prepared_flow = module._prepared_flow
+    monkeypatch.setattr(module, "_prepared_flow", lambda p: calls.append(1) or prepared_flow(p))
+    for params in ({"k": 1.2, "c": 0.7, "s": 0.3}, {"k": 1.2, "c": 0.7, "s": 0.31},
+                   {"k": np.array([1.2, 30.0]), "c": 0.7, "s": 0.3}):
+        expected = np.asarray(module.propagate(np.broadcast_to(m0, np.shape(params["k"]) + m0.shape), steps=5,
+                                               params=params))
+        calls.clear()
+        m = m0
+        for t in range(5):
+            m = module.step(m, params=params)
+            np.testing.assert_array_equal(m, expected[t + 1], err_msg=f"{params} t={t}")
+        assert len(calls) == 1, params
+
+
 @pytest.mark.parametrize("language", ["python", "jax"])
 def test_a_prepared_matrix_with_an_input_in_the_forcing(language, tmp_path):
     """A of the parameter alone, b of the input: the gain G times b(u) at every step, against the closed form,
