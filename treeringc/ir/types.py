@@ -10,7 +10,9 @@ rings, laws or the spec's YAML. The builders live beside it (initial, parameters
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from itertools import compress
+from operator import itemgetter
+from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
 from ..errors import Location
 from .runtime import EMPTY, RuntimeProgram
@@ -79,6 +81,33 @@ class Term:
     coefficient: float
     input_powers: Tuple[int, ...]               # per entry of `MomentSystem.input_atoms`
     factors: Tuple[int, ...]                    # basis indices of the moments multiplied
+
+
+# A step whose coefficients are folded (treeringc.ir.fold) has thousands of atoms and each term's input_powers
+# has one entry per atom, nearly all 0: what the printers need (the atoms read, the powers at them) is found
+# by C-level scans (compress, itemgetter) and once per distinct power tuple, not per entry in Python.
+
+def used_atoms(terms: Iterable[Term]) -> List[int]:
+    """The atoms any of `terms` reads (a power above 0), ascending."""
+    found = set()
+    for powers in {t.input_powers for t in terms}:
+        found.update(compress(range(len(powers)), powers))
+    return sorted(found)
+
+
+def powers_at(used: List[int]) -> Callable[[Tuple[int, ...]], Tuple[int, ...]]:
+    """The function giving an input_powers tuple's entries at the positions `used` (memoised per tuple)."""
+    if not used:
+        return lambda powers: ()
+    pick = itemgetter(*used)
+    seen: Dict[Tuple[int, ...], Tuple[int, ...]] = {}
+
+    def restricted(powers: Tuple[int, ...]) -> Tuple[int, ...]:
+        found = seen.get(powers)
+        if found is None:
+            found = seen[powers] = pick(powers) if len(used) > 1 else (pick(powers),)
+        return found
+    return restricted
 
 
 @dataclass(frozen=True)

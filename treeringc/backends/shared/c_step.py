@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Dict, List, Sequence, Tuple
 
-from ...ir.types import MomentSystem, Term
+from ...ir.types import MomentSystem, Term, used_atoms as atoms_read
 from . import c_coefficients
 from .terms import TermPrinter, closure_lines, comment_lines, phase_text
 
@@ -88,7 +88,8 @@ class StepLayout:
         self.system = system
         self.printer = printer
         self.products = self._shared_products()
-        used_atoms = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
+        self._state_parts: Dict[Tuple[int, ...], List[str]] = {}
+        used_atoms = atoms_read(t for terms in system.updates for t in terms)
         self.atoms = [j for j in used_atoms if system.input_atoms[j].kind in ("cos", "sin", "computed")]
         # Two passes: the first finds the factored sums (x + y) used more than once, the second names them.
         self.sums: Dict[str, str] = {}
@@ -113,8 +114,9 @@ class StepLayout:
         loads and computes only these (every other local would be unused, an error under -Werror)."""
         system = self.system
         terms = [t for k in indices for t in system.updates[k]]
-        used_atoms = sorted({j for t in terms for j, p in enumerate(t.input_powers) if p})
-        atoms = [j for j in self.atoms if j in used_atoms]
+        used_atoms = atoms_read(terms)
+        read = set(used_atoms)
+        atoms = [j for j in self.atoms if j in read]
         direct = sorted({system.input_atoms[j].phase[0][0] for j in used_atoms
                          if system.input_atoms[j].kind == "input"})
         atom_inputs = sorted({i for j in atoms for i, _ in system.input_atoms[j].phase}
@@ -147,9 +149,13 @@ class StepLayout:
         return self.input_name(atom.phase[0][0]) if atom.kind == "input" else self.printer.atom(j)
 
     def _state_part(self, factors: Tuple[int, ...]) -> List[str]:
-        if factors in self.products:
-            return [f"p{self.products[factors]}"]
-        return [self.printer.moment(i) for i in factors]
+        # spelled once per factor tuple (both passes over the updates read it; a closed step has 1e5 terms);
+        # callers copy before extending
+        found = self._state_parts.get(factors)
+        if found is None:
+            found = self._state_parts[factors] = ([f"p{self.products[factors]}"] if factors in self.products
+                                                  else [self.printer.moment(i) for i in factors])
+        return found
 
     def _product(self, coefficient: float, factors: Sequence[str]) -> SignedTerm:
         parts = list(factors)

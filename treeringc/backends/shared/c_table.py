@@ -22,9 +22,10 @@ about as fast as straight-line code, while large ones keep the loops that make t
 """
 from __future__ import annotations
 
+from itertools import compress
 from typing import Dict, List, Sequence, Tuple
 
-from ...ir.types import MomentSystem
+from ...ir.types import MomentSystem, powers_at, used_atoms
 from . import c_coefficients
 from .terms import BATCH_SCRATCH, TermPrinter, batch_block, phase_text
 
@@ -102,13 +103,13 @@ def input_monomials(powers: Sequence[Tuple[int, ...]],
     for p in powers:
         while p not in found:
             found.add(p)
-            last = max(j for j, e in enumerate(p) if e)
+            last = max(compress(range(len(p)), p))
             p = p[:last] + (p[last] - 1,) + p[last + 1:]
     ordered = sorted(found, key=lambda p: (sum(p), p))
     index = {p: g for g, p in enumerate(ordered)}
     links = []
     for p in ordered[1:]:
-        last = max(j for j, e in enumerate(p) if e)
+        last = max(compress(range(len(p)), p))
         links.append((index[p[:last] + (p[last] - 1,) + p[last + 1:]], last))
     return ordered, links
 
@@ -221,7 +222,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     wraps the printer so that prepared atoms are spelled as members of the coefficient struct (c->a3);
     `program_printer` spells the step program of the computed atoms (`step_program`, `coefficient_checks`:
     computed in NAME_weights_, which then returns their error code)."""
-    used = sorted({j for terms in system.updates for t in terms for j, p in enumerate(t.input_powers) if p})
+    used = used_atoms(t for terms in system.updates for t in terms)
+    at_used = powers_at(used)
     slot = {j: s for s, j in enumerate(used)}
 
     def value(j: int) -> str:
@@ -241,13 +243,13 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     atoms = [{"slot": slot[j], "value": value(j), "text": system.input_atoms[j].text} for j in used]
     program = [] if program_printer is None else c_coefficients.step_program(
         system, used, program_printer, lambda i: f"u[{i} * stride]")
-    powers = {tuple(t.input_powers[j] for j in used) for terms in system.updates for t in terms}
+    powers = {at_used(t.input_powers) for terms in system.updates for t in terms}
     groups, links = input_monomials(sorted(powers), len(used))
     group_of = {p: g for g, p in enumerate(groups)}
     products, product_links = moment_products({t.factors for terms in system.updates for t in terms}, system.n_moments)
     column = {f: k for k, f in enumerate(products)}
     weighted = bool(used)    # some term has an input factor: the weights w are computed
-    rows = [[(t.coefficient, group_of[tuple(t.input_powers[j] for j in used)], column[t.factors]) for t in terms]
+    rows = [[(t.coefficient, group_of[at_used(t.input_powers)], column[t.factors]) for t in terms]
             for terms in system.updates]
     pairs, rows = _weighted_values(rows, len(products))
     sums, units_of = _shared_sums(rows, len(products) + len(pairs))
@@ -337,7 +339,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     if rich:
         batch_units = [(row, c, g, v) for row, units in enumerate(units_of) for c, g, v in units]
     else:
-        batch_units = [(row, t.coefficient, group_of[tuple(t.input_powers[j] for j in used)], column[t.factors])
+        batch_units = [(row, t.coefficient, group_of[at_used(t.input_powers)], column[t.factors])
                        for row, terms in enumerate(system.updates) for t in terms]
     p_rows = len(products) - system.n_moments    # 1 and the products; the weighted values and sums in arrays
     # of their own, so that gcc sees each sweep writing one array and reading others (vectorised at -O2)

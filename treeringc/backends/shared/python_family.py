@@ -12,7 +12,7 @@ from typing import Optional
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from ...ir.types import MomentSystem
+from ...ir.types import MomentSystem, used_atoms
 from ...options import Options
 from . import python_program, python_table
 from .terms import (TermPrinter, closure_label, closure_lines, comment_lines, constraint_data, exponential_data, phase_text,
@@ -126,8 +126,9 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         argument = python_program.atom_rows(tables["step"].atom_indices, system, program, printer.atom)
         tables["step"] = replace(tables["step"], argument=argument)
     updates = [] if tables["step"] else _columns(system.moments, system.updates, printer)
-    atom_powers = sorted({(j, p) for terms in system.updates for t in terms for j, p in enumerate(t.input_powers)
-                          if p > 1}) if library.scalar_fast_path and not tables["step"] else []
+    atom_powers = sorted({(j, t.input_powers[j]) for terms in system.updates for t in terms
+                          for j in used_atoms([t]) if t.input_powers[j] > 1}) \
+        if library.scalar_fast_path and not tables["step"] else []
     scalar_updates = _columns(system.moments, system.updates, ScalarPowerPrinter()) if atom_powers else updates
     conversions = {}
     if system.central:

@@ -28,7 +28,7 @@ import struct
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Tuple
 
-from ...ir.types import MomentSystem, Term
+from ...ir.types import MomentSystem, Term, powers_at, used_atoms
 from .c_table import input_monomials, moment_products
 
 B64_LINE = 100   # characters of base64 per line of a table literal (75 bytes)
@@ -108,8 +108,9 @@ def table(constant: str, rows: Sequence[Sequence[Term]], n_moments: int, system:
           atom_name) -> TermTable:
     """The TermTable of `rows` (one sum of Terms per output), reading `n_moments` moments and the input
     atoms of `system` (spelled by `atom_name(j)`)."""
-    used = sorted({j for terms in rows for t in terms for j, p in enumerate(t.input_powers) if p})
-    powers = {tuple(t.input_powers[j] for j in used) for terms in rows for t in terms}
+    used = used_atoms(t for terms in rows for t in terms)
+    at_used = powers_at(used)
+    powers = {at_used(t.input_powers) for terms in rows for t in terms}
     monomials, group_links = input_monomials(sorted(powers), len(used))
     group_of = {p: g for g, p in enumerate(monomials)}
     products, product_links = moment_products({t.factors for terms in rows for t in terms}, n_moments)
@@ -125,7 +126,7 @@ def table(constant: str, rows: Sequence[Sequence[Term]], n_moments: int, system:
         for t in rows[r]:
             coefficients.append(float(t.coefficient))
             columns.append(column[t.factors])
-            groups.append(group_of[tuple(t.input_powers[j] for j in used)])
+            groups.append(group_of[at_used(t.input_powers)])
     index = index_dtype(max(len(products), len(monomials), len(coefficients), len(rows), 1))
     arrays = [encoded("coefficients", "f8", coefficients), encoded("columns", index, columns),
               encoded("row_order", index, order)]
