@@ -5,7 +5,8 @@ Run: python bench/bench_startup.py [--repeat N] [--spec FILE] [--smoke]
 Prints, per target language, the median wall and CPU time of each case over N fresh processes, the ratio of
 the old path to the new one, and which of SymPy / numpy / Jinja each case imported. Goal (issue 17): an
 up-to-date compile and --check under 0.3 s, without SymPy. First it prints a forced compile's CPU time against
-`import sympy` (issue 29: at most 1.2x), with Jinja's compiled templates cached and without.
+`import sympy` (issue 29: at most 1.2x), with Jinja's compiled templates cached and without, and the CPU of
+importing alone every module that compile loads (its floor while SymPy is imported).
 """
 from __future__ import annotations
 
@@ -77,6 +78,31 @@ def forced_against_sympy(args) -> None:
             ratio = figures["cpu"] / sympy["cpu"]
             print(f"compile --force --lang c ({label}): {figures['cpu']:.3f} s CPU = {ratio:.2f}x import sympy; "
                   f"goal <= 1.2x: {'met' if ratio <= 1.2 else 'MISSED'}")
+        loaded = modules_loaded_by(command)
+        for label, names in (("every module it loads", loaded),
+                             ("its third-party modules alone: SymPy's, Jinja, YAML, click",
+                              [name for name in loaded if name.split(".")[0] != "treeringc"])):
+            floor = measure([], args.repeat, probe=import_probe(names))
+            print(f"imports alone of a forced compile, {label} (no work): {floor['cpu']:.3f} s CPU = "
+                  f"{floor['cpu'] / sympy['cpu']:.2f}x import sympy")
+
+
+def modules_loaded_by(command) -> list:
+    """The modules a forced compile has loaded when it ends, in the order they were loaded."""
+    listing = (f"import sys\nfrom treeringc.cli import run\nrun({command!r})\n"
+               "print('\\n'.join(name for name in sys.modules if not name.startswith('__')))\n")
+    result = subprocess.run([sys.executable, "-c", listing], capture_output=True, text=True, check=True,
+                            env=dict(os.environ, PYTHONHASHSEED="0", TREERINGC_CACHE_DIR=""))
+    return [name for name in result.stdout.split() if name]
+
+
+def import_probe(names) -> str:
+    """A probe that imports `names` in order and does no work: the floor under a compile that loads them (the
+    1.2x goal cannot be met while its third-party imports alone cost more)."""
+    return ("import importlib\n"
+            f"for name in {names!r}:\n"
+            "    try:\n        importlib.import_module(name)\n"
+            "    except Exception:\n        pass\n")
 
 
 def main() -> None:
