@@ -49,8 +49,6 @@ DEFAULT_SUBSTEPS = 4
 def refusal(sde: LiftedSDE) -> Optional[str]:
     """Why the closed moment ODE cannot be built for this SDE (None: it can)."""
     system = sde.lifted
-    if system.parameter_atoms:
-        return "run-time parameters in the drift or diffusion"
     if system.spec.constraints:
         return "constraints (their moments are not built on the closed moment ODE)"
     return None
@@ -62,12 +60,15 @@ class _Polynomial:
 
     def __init__(self, element, n_vars: int, n_inputs: int, constants):
         self.terms: List[Tuple[mpmath.mpf, Exponents, Exponents]] = []
+        parameters = n_vars + n_inputs + len(constants)      # the parameter atoms end the ring (algebra/lift.py)
         for monomial, coefficient in element.items():
             value = mpmath.mpf(int(coefficient.numerator)) / int(coefficient.denominator)
-            for c, e in zip(constants, monomial[n_vars + n_inputs:]):
+            for c, e in zip(constants, monomial[n_vars + n_inputs:parameters]):
                 if e:
                     value *= c ** e
-            self.terms.append((value, tuple(monomial[:n_vars]), tuple(monomial[n_vars:n_vars + n_inputs])))
+            # a Term's input powers: the input atoms', then the parameter atoms' (run-time coefficients)
+            self.terms.append((value, tuple(monomial[:n_vars]),
+                               tuple(monomial[n_vars:n_vars + n_inputs]) + tuple(monomial[parameters:])))
 
 
 def closed_moment_ode(sde: LiftedSDE, rule: ClosureRule, algebra: CentralAlgebra) -> Completion:

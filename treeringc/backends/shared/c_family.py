@@ -101,7 +101,10 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     gaussian = gaussian_start(system, printer)
     # a run-time exponential has no table step
     # a closure program (derived moments computed before the updates) is read by the straight-line step alone
-    if system.exponential is None and not system.closure_program and c_table.chosen(system, options.step_style):
+    # an integrated closure neither: its updates are dm/dt, which only the straight-line RK4 step integrates
+    # (a table step of them would be the rate itself, not a step)
+    if (system.exponential is None and system.integrator is None and not system.closure_program
+            and c_table.chosen(system, options.step_style)):
         table = c_table.context(system, printer, function_name, CoefficientNames, program_printer)
         if system.initial_default is not None:
             table["initial_default"] = c_table.number_rows([printer.table_literal(v) for v in system.initial_default])
