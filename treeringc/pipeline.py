@@ -18,7 +18,6 @@ from .algebra.approximate import POSITIVE_METHODS, ClosureRule, negative_state
 from .algebra.central import CentralAlgebra, central_shape
 from .algebra.closure import growth_witness
 from .algebra.closure_sde import DEFAULT_SUBSTEPS, closed_moment_ode, closes_exactly as sde_closes_exactly
-from .algebra.closure_sde import refuse as refuse_closed_ode
 from .algebra.central_exact import central_exact_step, closed_requests
 from .algebra.constraints import Constraints, lift_constraints, with_constraint_moments
 from .algebra.dependence import Dependence, infer_dependence
@@ -143,8 +142,6 @@ def plan_closure(state: Compilation) -> Compilation:
     expands = bool(state.lifted.smooth)     # expansions about the running mean are approximate however it closes
     if not expands and (sde_closes_exactly(state.sde) if state.exact else growth_witness(state.lifted) is None):
         return replace(state, closes_exactly=True)
-    if state.exact:
-        refuse_closed_ode(state.sde, closure.location)
     if not state.central:
         raise SpecError(closure.location, "an approximate closure works in central coordinates, and this "
                         "compile is in raw coordinates", "central coordinates are the default: drop `central: "
@@ -290,7 +287,7 @@ def note_integrated_flow(state: Compilation) -> Compilation:
                                          notes=integrated_notes(spec, integrator)))
 
 
-INTEGRATED_SDE_PASSES = (find_dependence, check_request_size, close_moment_ode, compute_law_moments, assemble_ir,
+INTEGRATED_SDE_PASSES = (find_dependence, add_constraint_moments, check_request_size, close_moment_ode, compute_law_moments, assemble_ir,
                          note_integrated_flow, label_closure)
 
 

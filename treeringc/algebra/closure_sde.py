@@ -1,7 +1,8 @@
 """The closed central moment ODE of an SDE under an approximate closure (continuous time, `discretise: exact`).
 
 Takes a lifted SDE dX_i = f_i(X, u) dt + sum_k g_ik(X, u) dW_k (polynomial in the lifted variables, an angle
-through its cos and sin, whose own SDE Ito's formula gives: `lifted_coefficients`; no run-time parameters)
+through its cos and sin, whose own SDE Ito's formula gives: `lifted_coefficients`; a coefficient that reads
+run-time parameters is a parameter atom, whose powers join the input powers of a term as in every other step)
 and an approximate `ClosureRule` (algebra/approximate.py); gives a `Completion` in central coordinates whose
 `updates` are the RIGHT-HAND SIDE dm/dt = F(m, u) of the closed moment ODE (not a step): the IR marks it with
 an `Integrator` (treeringc/ir/types.py), and every printer integrates it over dt by classical RK4.
@@ -17,7 +18,9 @@ term is a coefficient * inputs * product of means and central moments (C[e_i] = 
 above the closure's order is replaced as the discrete closure replaces it (the rule's products of kept moments,
 or derived moments computed by the IR's closure program before each evaluation of F); the moments up to the
 order join the basis, with the sub-moments the central conversions read, until nothing new appears. The basis
-is unreduced (every state dependent on every other): the closed ODE couples them all.
+is unreduced (every state dependent on every other): the closed ODE couples them all. A requested moment above
+the order (a constraint of `order: 4` asks for the central moments of g up to 4: algebra/constraints.py) is kept
+as the discrete closure keeps it, with its own closed row.
 """
 from __future__ import annotations
 
@@ -27,7 +30,6 @@ from typing import Dict, List, Optional, Tuple
 import mpmath
 
 from .. import budget as time_budget
-from ..errors import SpecError
 from .approximate import ClosureRule
 from .central import CentralAlgebra
 from .closure import coefficient_growth_witness
@@ -44,14 +46,6 @@ PRECISION_DIGITS = 50
 # on logistic_sde is below 1e-4 of the closure's own error against Monte Carlo (3.0e-8 against 1.2e-3), which
 # leaves room for a model about 3x faster (RK4's error grows as (h * rate)^4) before it reaches 1 %.
 DEFAULT_SUBSTEPS = 4
-
-
-def refusal(sde: LiftedSDE) -> Optional[str]:
-    """Why the closed moment ODE cannot be built for this SDE (None: it can)."""
-    system = sde.lifted
-    if system.spec.constraints:
-        return "constraints (their moments are not built on the closed moment ODE)"
-    return None
 
 
 class _Polynomial:
@@ -230,10 +224,3 @@ def closes_exactly(sde: LiftedSDE) -> bool:
     drifts, diffusions = lifted_coefficients(sde)
     return coefficient_growth_witness(len(sde.lifted.variables), drifts, diffusions) is None
 
-
-def refuse(sde: LiftedSDE, location) -> None:
-    reason = refusal(sde)
-    if reason is not None:
-        raise SpecError(location, f"an approximate closure with `discretise: exact` is not built for {reason}",
-                        "use discretise: euler-maruyama: the closure then closes the Euler-Maruyama step, and both "
-                        "approximations are labelled")
