@@ -94,6 +94,7 @@ CXX_DRIVER = r"""
 namespace ad {{
 """ + DUAL_CORE + r"""inline Dual operator/(Dual a, Dual b) {{ return Dual(a.v / b.v, (a.d * b.v - a.v * b.d) / (b.v * b.v)); }}
 inline bool operator>(Dual a, Dual b) {{ return a.v > b.v; }}
+inline bool operator<(Dual a, Dual b) {{ return a.v < b.v; }}  // an approximate closure's row check
 inline bool operator>=(Dual a, Dual b) {{ return a.v >= b.v; }}
 inline bool operator==(Dual a, Dual b) {{ return a.v == b.v; }}
 inline bool operator!=(Dual a, Dual b) {{ return a.v != b.v; }}
