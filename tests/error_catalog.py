@@ -487,12 +487,13 @@ CASES = (
               extra="central: true\nclosure: {method: normal, order: 2}\n"),
          "tan(theta) reads the angle 'theta', which is lifted to its cos and sin", "the schema cannot see the "
          "model's structure", "write it through cos(theta) and sin(theta)", compiled=True),
-    Case("closure-exact-sde-parameters", "Model", "an approximate closure with `discretise: exact` on an SDE "
-         "that does not close and reads run-time parameters",
-         sde(states="states:\n  x: {drift: -a*x^3, diffusion: {W: 0.5}}\n",
-             extra="parameters: {a: 1}\ncentral: true\nclosure: " + MARK + "{method: normal, order: 2}\n"),
-         "an approximate closure with `discretise: exact` is not built for run-time parameters",
-         "the schema cannot see the model's structure", "use discretise: euler-maruyama", compiled=True),
+    Case("closure-sde-parameter-at-zero", "Model", "a log-normal or gamma closure of an SDE whose drift at 0 "
+         "reads a run-time parameter (its sign, so whether the paths stay positive, is not known at compile time)",
+         sde(states="states:\n  x: {drift: " + MARK + "a*x - x^2 + b, diffusion: {W: 0.3*x}}\n",
+             extra="parameters: {a: 1, b: 0.01}\ninitial:\n  x: {dist: gamma, shape: 100, scale: 0.005}\n"
+                   "central: true\nclosure: {method: gamma, order: 2}\n"),
+         "the gamma closure needs positive states: the drift of state 'x' at x = 0 is b, not a number >= 0",
+         "the schema cannot see the model's structure", "use method: normal or zero", compiled=True),
     Case("closure-sde-boundary", "Model", "a log-normal or gamma closure of an SDE whose diffusion does not "
          "vanish at 0 (the paths can cross below 0)",
          sde(states="states:\n  x: {drift: x - x^2, diffusion: {W: " + MARK + "0.3}}\n",

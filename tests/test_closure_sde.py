@@ -140,14 +140,6 @@ def test_a_moment_ode_that_closes_keeps_the_exact_flow():
     assert any("closes exactly; the closure setting" in note for note in system.compile_notes)
 
 
-def test_parameters_in_the_sde_are_refused_at_the_closure():
-    text = logistic().replace("x - x^2", "a*x - x^2").replace("\nclosure:", "\nparameters: {a: 1}\nclosure:", 1)
-    with pytest.raises(SpecError, match="not built for run-time parameters") as caught:
-        system_of(text, CENTRAL)
-    assert caught.value.location.line == text.splitlines().index(
-        next(line for line in text.splitlines() if line.startswith("closure:"))) + 1
-
-
 # --- two states and an input: the Duffing oscillator, dx = v dt + 0.05 dW, dv = (-x - x^3 - 0.2 v + f) dt +
 # 0.3 dW + 0.1 x dB (correlated noise on both states, and a diffusion that reads a state) ------------------
 

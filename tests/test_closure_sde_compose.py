@@ -24,7 +24,7 @@ import pytest
 
 from conftest import ROOT, _import_file, import_generated, system_of
 from parametric_specs import substituted
-from test_constraints import PARAMETRIC_WRAPPER, _compile_shared, check_wrapped
+from test_constraints import PARAMETRIC_WRAPPER, _compile_shared
 from test_parameters_c import STEPS as DRIVER_STEPS, _compile, _floats, _run
 from treeringc import render
 from treeringc.errors import SpecError
@@ -35,6 +35,7 @@ EXAMPLE = ROOT / "specs" / "approximate" / "logistic_rate_sde.yaml"
 PLAIN = ROOT / "specs" / "approximate" / "logistic_sde.yaml"
 VALUES = {"r": 1.3, "s": 0.25}        # away from the defaults (1, 0.3)
 BAND = {"target": 1.25, "tol": 0.01}
+ORDER_TWO = ("cantelli", "vp", "gauss")     # the C/C++ risk codes 0, 1, 2
 CAP = {"cap": 1.5}
 
 
@@ -213,6 +214,7 @@ def test_the_table_step_style_gives_way_in_c_and_agrees_in_python_and_jax(tmp_pa
                                rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.slow      # reverse mode through the scan of RK4 steps: ~40 s of XLA compile on a loaded machine
 def test_jax_gradients_match_central_differences(tmp_path):
     """d Var[x](20) through JAX's RK4 with respect to r, s, every input row and the start, against central
     differences of the same function."""
@@ -223,16 +225,19 @@ def test_jax_gradients_match_central_differences(tmp_path):
     m0 = jnp.asarray(module.initial_moments(params=VALUES))
     effort = jnp.asarray(EFFORT[:20])
 
+    @jax.jit     # traced once: the differences below reuse the compiled program
     def final_variance(r, s, u, start):
         return module.propagate(start, 20, u, params={"r": r, "s": s})[-1, 1]
 
-    gradient = jax.grad(final_variance, argnums=(0, 1, 2, 3))(VALUES["r"], VALUES["s"], effort, m0)
+    r, s = jnp.asarray(VALUES["r"]), jnp.asarray(VALUES["s"])     # arrays throughout: one trace
+    gradient = jax.grad(final_variance, argnums=(0, 1, 2, 3))(r, s, effort, m0)
     h = 1e-6
 
     def difference(k, shift):
-        args = [VALUES["r"], VALUES["s"], np.asarray(effort), np.asarray(m0)]
-        up, down = [np.array(a, dtype=float) for a in args], [np.array(a, dtype=float) for a in args]
-        up[k], down[k] = up[k] + shift, down[k] - shift
+        args = [np.asarray(a, dtype=float) for a in (r, s, effort, m0)]
+        up, down = list(args), list(args)
+        up[k], down[k] = args[k] + shift, args[k] - shift
+        up, down = [jnp.asarray(a) for a in up], [jnp.asarray(a) for a in down]
         return (float(final_variance(*up)) - float(final_variance(*down))) / (2 * h)
 
     for k in (0, 1):
@@ -314,8 +319,16 @@ def test_constraint_functions_of_every_target_equal_python(numpy_module, tmp_pat
     for t in (1, 12, 30):
         m = np.ascontiguousarray(trajectory[t])
         for name, given in (("overshoot", CAP), ("band", BAND)):
-            checked += check_wrapped(numpy_module, libraries, m, name, params, VALUES, given)
             want = np.array(numpy_module.constraint_moments(m, name, params=VALUES, **given), dtype=float)
+            bounds = [numpy_module.risk(m, name, method, params=VALUES, **given) for method in ORDER_TWO]
+            args = np.array(list(given.values()))
+            for language, library in libraries.items():      # PARAMETRIC_WRAPPER: E[g], Var[g], three bounds
+                out = np.zeros(5)
+                assert getattr(library, f"wrap_{name}")(params.ctypes.data_as(doubles), m.ctypes.data_as(doubles),
+                                                        args.ctypes.data_as(doubles), out.ctypes.data_as(doubles)) == 0
+                np.testing.assert_allclose(out, np.concatenate([want, bounds]), rtol=1e-12, atol=1e-15,
+                                           err_msg=f"{language} {name}")
+                checked += 1
             np.testing.assert_allclose(np.array(jax_module.constraint_moments(m, name, params=VALUES, **given),
                                                 dtype=float), want, rtol=1e-12, atol=1e-15)
             np.testing.assert_allclose(np.array([float(v) for v in casadi_module.constraint_moments(
@@ -336,7 +349,7 @@ def test_verify_takes_parameters_and_constraints(tmp_path):
     from click.testing import CliRunner
 
     from treeringc.cli import main
-    result = CliRunner().invoke(main, ["verify", str(EXAMPLE), "--steps", "15", "--samples", "4000",
+    result = CliRunner().invoke(main, ["verify", str(EXAMPLE), "--steps", "10", "--samples", "20000",
                                        "--param", "r=1.3", "--param", "s=0.25", "--constraint", "overshoot:cap=1.5",
                                        "--constraint", "band:target=1.25,tol=0.01", "--central"])
     assert result.exit_code == 0, result.output
