@@ -3,7 +3,8 @@ ODE does not close. The step integrates the closed central moment ODE by RK4 (tr
 MomentSystem.integrator): checked against a fine Euler-Maruyama Monte Carlo of the SDE itself (and against the
 closure of the Euler-Maruyama step, which it must beat), its RK4 error falling as h^4 with the substeps, every
 target equal to numpy, JAX gradients against central differences, labels, the exact path kept where the moment ODE
-closes, and refusals.
+closes, and refusals. Run-time parameters and chance constraints with an integrated closure:
+tests/test_closure_sde_compose.py.
 
 Every spec here states its coordinates (`central: true`) explicitly.
 """
