@@ -368,6 +368,17 @@ def test_the_parameters_are_read_not_refused():
     assert system.closure.approximate
 
 
+def test_the_basis_report_shows_the_parameters_in_the_closed_rows():
+    """`treeringc basis` prints each d/dt row with its prepared coefficients as written (10*s^2, once printed
+    as 1*s^2: the integer 10 lost its zero to a strip of trailing zeros, ir/parameters.py)."""
+    from treeringc.tools.basis_report import as_text
+    report = as_text(system_of(example(), CENTRAL))
+    assert "d/dt mean(x) = -mean(x)*mean(x) - C[x^2] + r*mean(x)" in report
+    assert "d/dt C[x^5] = -10*mean(x)*C[x^5] + 5*C[x^2]*C[x^4] - 5*C[x^6] + 10*s^2*mean(x)*mean(x)*C[x^3]" in report
+    assert " 1*s^2" not in report and "(1*s^2" not in report
+    assert "run-time coefficients (computed once per call from the parameters)" in report
+
+
 def test_raw_coordinates_are_refused_at_the_closure():
     with pytest.raises(SpecError, match="an approximate closure works in central coordinates") as caught:
         system_of(example(), Options(central=False))

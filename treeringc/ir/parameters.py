@@ -236,8 +236,9 @@ def _sum_text(members) -> str:
     parts = []
     for c, factors in members:
         magnitude = abs(float(c))
-        body = "*".join(([] if magnitude == 1.0 else [f"{magnitude:.17g}".rstrip("0").rstrip(".")
-                                                       if magnitude == int(magnitude) else repr(magnitude)])
+        # an integer in %g has no trailing zeros to strip (stripping "0" made 10 into 1)
+        body = "*".join(([] if magnitude == 1.0 else [f"{magnitude:.17g}" if magnitude == int(magnitude)
+                                                       else repr(magnitude)])
                         + [t if p == 1 else f"{t}^{p}" for (_, t), p in factors])
         parts.append(("-" if float(c) < 0 else "+", body or "1"))
     text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
