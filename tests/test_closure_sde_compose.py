@@ -136,6 +136,10 @@ def test_batched_parameters_are_each_trajectory_own(numpy_module, tmp_path):
     jax_module = _module(example(), tmp_path, "jax")
     np.testing.assert_allclose(np.asarray(jax_module.propagate(m0, 30, params=params)), batched, rtol=1e-12,
                                atol=1e-15)
+    one_start = numpy_module.initial_moments()      # one start, a batch of parameters: the step broadcasts it
+    np.testing.assert_allclose(np.asarray(jax_module.step(one_start, params=params)),
+                               numpy_module.step(one_start, params=params), rtol=1e-12, atol=1e-15)
+    assert numpy_module.step(one_start, params=params).shape == (3, len(numpy_module.MOMENTS))
 
 
 def _harvest_reference(tmp_path):
