@@ -3,7 +3,8 @@ ODE does not close. The step integrates the closed central moment ODE by RK4 (tr
 MomentSystem.integrator): checked against a fine Euler-Maruyama Monte Carlo of the SDE itself (and against the
 closure of the Euler-Maruyama step, which it must beat), its RK4 error falling as h^4 with the substeps, every
 target equal to numpy, JAX gradients against central differences, labels, the exact path kept where the moment ODE
-closes, and refusals.
+closes, and refusals. Run-time parameters and chance constraints with an integrated closure:
+tests/test_closure_sde_compose.py.
 
 Every spec here states its coordinates (`central: true`) explicitly.
 """
@@ -138,14 +139,6 @@ def test_a_moment_ode_that_closes_keeps_the_exact_flow():
     system = system_of(text, CENTRAL)
     assert system.integrator is None and system.closure.exact
     assert any("closes exactly; the closure setting" in note for note in system.compile_notes)
-
-
-def test_parameters_in_the_sde_are_refused_at_the_closure():
-    text = logistic().replace("x - x^2", "a*x - x^2").replace("\nclosure:", "\nparameters: {a: 1}\nclosure:", 1)
-    with pytest.raises(SpecError, match="not built for run-time parameters") as caught:
-        system_of(text, CENTRAL)
-    assert caught.value.location.line == text.splitlines().index(
-        next(line for line in text.splitlines() if line.startswith("closure:"))) + 1
 
 
 # --- two states and an input: the Duffing oscillator, dx = v dt + 0.05 dW, dv = (-x - x^3 - 0.2 v + f) dt +
