@@ -419,6 +419,9 @@ def test_verify_reports_relative_errors_and_flags_a_breakdown():
     assert "relative error against Monte Carlo" in verify.format_report(report)
     assert "cost: approximate propagation (" in verify.format_report(report)
     assert "exact propagation" not in verify.format_report(report)
+    # no line calls the closed moments exact: the table's column and the z-score's definition say "closed"
+    assert "exact" not in verify.format_report(report).lower().replace("closes exactly", ""), \
+        verify.format_report(report)
     assert verify.format_report(report).rstrip().splitlines()[-1].startswith("PASS: approximate closure, worst")
     # a closed step that breaks down: the generated module, started from a negative variance
     system = system_of(text)

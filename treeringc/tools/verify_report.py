@@ -201,10 +201,12 @@ def verdict(report: Report) -> str:
 
 
 def format_report(report: Report) -> str:
+    # an approximate closure's moments are not exact: no line may call them so (the JSON keys stay as they are)
+    side = "exact" if report.closure is None else "closed"
     lines = [f"treeringc verify {report.spec_name}: {len(report.moments)} moments x {report.steps + 1} steps "
              f"(t = 0..{report.steps}), {report.samples} Monte Carlo samples, seed {report.seed}",
-             "worst moments, z = (exact - MC mean) / MC standard error:"]
-    rows = [("moment", "t", "exact", "MC mean", "std err", "z")]
+             f"worst moments, z = ({side} - MC mean) / MC standard error:"]
+    rows = [("moment", "t", side, "MC mean", "std err", "z")]
     for name, t, exact, mean, se, z in report.table():
         rows.append((name, str(t), f"{exact:.6g}", f"{mean:.6g}", f"{se:.3g}", f"{z:+.2f}"))
     widths = [max(len(r[c]) for r in rows) for c in range(6)]
@@ -213,7 +215,6 @@ def format_report(report: Report) -> str:
                                       for c, (cell, w) in enumerate(zip(row, widths))).rstrip())
     cost = report.cost()
     mc = report.timing.get("monte_carlo_seconds", float("nan"))
-    # an approximate closure's propagation is not exact: the cost line must not say so
     kind = "exact propagation" if report.closure is None else f"approximate propagation ({report.closure.label})"
     lines.append(f"cost: {kind} {_seconds(report.timing.get('exact_seconds', float('nan')))} "
                  f"vs Monte Carlo {_seconds(mc)} for {report.samples} samples")
@@ -234,7 +235,7 @@ def format_report(report: Report) -> str:
     z_derived, name, t = report.worst_derived
     if name is not None:
         lines.append(f"variances and covariances: worst |z| = {z_derived:.2f} ({name} at t = {t}); "
-                     f"exact {report.derived.exact[t, report.derived.names.index(name)]:.6g}, "
+                     f"{side} {report.derived.exact[t, report.derived.names.index(name)]:.6g}, "
                      f"MC {report.derived.mc[t, report.derived.names.index(name)]:.6g}")
     if report.raw_digits is not None and report.raw_digits.size:
         worst = int(np.argmin(report.raw_digits))
