@@ -416,3 +416,33 @@ def test_run_time_exponential_computes_the_coefficients_once_per_step(language, 
     (tmp_path / "inside.yaml").write_text(inside, encoding="utf-8")
     with pytest.raises(SpecError, match=r"run-time coefficient tan\(u\) multiplying moments"):
         system_of(tmp_path / "inside.yaml", Options())
+
+
+def held_inputs() -> np.ndarray:
+    """Controls held for runs of 1, 3, 40 (across propagate's coefficient blocks of up to 32 steps), 2 and 54
+    steps; -0.0 after 0.0 is a change of bits, so it is computed afresh (and gives the same numbers)."""
+    runs = [(1, (1.2, 0.3)), (3, (0.8, -0.2)), (40, (1.5, 0.1)), (2, (1.5, 0.0)), (54, (1.5, -0.0))]
+    return np.array([row for length, row in runs for _ in range(length)])
+
+
+@pytest.mark.parametrize("central", [False, True])
+@pytest.mark.parametrize("language", ["c", "cpp"])
+def test_held_inputs_reuse_the_coefficients_bit_for_bit(language, central, tmp_path):
+    """propagate reads a held step's coefficients from the step before: bit for bit what step (which computes
+    them every time) gives, across block boundaries; a failing held input still returns its code at its
+    first step, NaN rows after it."""
+    options = Options(step_style="straight", central=central)
+    system = system_of(DATA / "bike_rtc.yaml", options)
+    executable = build(system, options, language, COMPILERS[language][0], tmp_path)
+    source = (tmp_path / (f"{system.name}.c" if language == "c" else f"{system.name}.hpp")).read_text()
+    assert "memcmp" in source     # the blocked propagate, which holds coefficients
+    u = held_inputs()
+    assert u.shape == (STEPS, 2)
+    out = run(executable, u)
+    assert [c for c, _ in out["propagate_code"]] == [0]
+    assert np.array_equal(out["propagate"][1:], out["step"])
+    u[37:, 0] = -0.5           # sqrt(v) fails at step 37, inside a held run, and stays held after it
+    out = run(executable, u)
+    code = expected_code(system, "sqrt(v)")
+    assert out["propagate_code"] == [(code, "sqrt(v)")]
+    assert np.array_equal(out["propagate"][1:38], out["step"]) and np.all(np.isnan(out["propagate"][38:]))
