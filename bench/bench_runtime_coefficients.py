@@ -14,7 +14,9 @@ u varying across zero):
     coordinates: the worst difference over every entry and step, relative to that moment's largest |value|
     over the trajectory (as tests/test_runtime_coefficients.py measures it), in Python (numpy), C, C++ and JAX;
 (c) the bicycle's C `propagate` per step against the same system compiled frozen (that constant spec), with
-    the same compiler and flags: the ratio (goal <= 1.5x). Times are the minimum over repeated trials.
+    the same compiler and flags: the ratio (goal <= 1.5x) under the constant inputs of (b) (held: propagate
+    reuses a step's coefficients when its inputs are bitwise the step before's) and under (a)'s inputs, which
+    change every step. Medians over interleaved rounds, and the median of each round's ratio.
 """
 from __future__ import annotations
 
@@ -75,6 +77,7 @@ outputs: {{mean: [x], covariance: [x]}}
 MAIN = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
+#include <stdlib.h>
 #include <time.h>
 #include "{p}.h"
 #include "{f}.h"
@@ -82,22 +85,38 @@ MAIN = r"""
 #define NM {P}_N_MOMENTS
 #define NI {P}_N_INPUTS
 #define STEPS {steps}
+#define TRIALS {trials}
 
 static double traj_p[(STEPS + 1) * NM], traj_f[(STEPS + 1) * NM], u[STEPS * NI + 1], m0[NM];
 static const double row[NI] = {{{row}}};
+/* inputs that change every step (the unfavourable case: no coefficient can be held) */
+static const double u_changing[STEPS * NI] = {{{changing}}};
+static double time_p[TRIALS], time_v[TRIALS], time_f[TRIALS], ratio_p[TRIALS], ratio_v[TRIALS];
 volatile double sink;
+
+static int by_value(const void *a, const void *b)
+{{
+    const double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}}
+
+static double median(double *v)
+{{
+    qsort(v, TRIALS, sizeof v[0], by_value);
+    return TRIALS % 2 ? v[TRIALS / 2] : 0.5 * (v[TRIALS / 2 - 1] + v[TRIALS / 2]);
+}}
 
 static double now(void)
 {{
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);   /* CPU time: a loaded machine preempts the longest section most often */
     return ts.tv_sec * 1e9 + ts.tv_nsec;
 }}
 
 int main(void)
 {{
     size_t t, k, r, trial;
-    double best_p = 1e300, best_f = 1e300, worst = 0.0;
+    double worst = 0.0;
     for (t = 0; t < STEPS; ++t)
         for (k = 0; k < NI; ++k) u[t * NI + k] = row[k];
     {p}_initial_moments_default(m0);
@@ -115,29 +134,39 @@ int main(void)
             if (diff / scale > worst) worst = diff / scale;
         }}
     }}
-    for (trial = 0; trial < {trials}; ++trial) {{
-        double start = now();
+    for (trial = 0; trial < TRIALS; ++trial) {{   /* interleaved rounds: held, changing, frozen */
+        double start = now(), held, changing;
         for (r = 0; r < {repeats}; ++r) {{
             m0[0] += 1e-300;  /* keep the calls from being hoisted */
             {p}_propagate(m0, STEPS, u, traj_p);
             sink = traj_p[STEPS * NM];
         }}
-        double mid = now();
+        held = now();
+        for (r = 0; r < {repeats}; ++r) {{
+            m0[0] += 1e-300;
+            if ({p}_propagate(m0, STEPS, u_changing, traj_p) != 0) return 1;
+            sink = traj_p[STEPS * NM];
+        }}
+        changing = now();
         for (r = 0; r < {repeats}; ++r) {{
             m0[0] += 1e-300;
             {f}_propagate(m0, STEPS, {frozen_u}, traj_f);
             sink = traj_f[STEPS * NM];
         }}
         double end = now();
-        if ((mid - start) < best_p) best_p = mid - start;
-        if ((end - mid) < best_f) best_f = end - mid;
+        time_p[trial] = held - start;
+        time_v[trial] = changing - held;
+        time_f[trial] = end - changing;
+        ratio_p[trial] = time_p[trial] / time_f[trial];
+        ratio_v[trial] = time_v[trial] / time_f[trial];
     }}
 #ifdef {P}_N_COEFFICIENTS
     printf("coefficients %d\n", (int){P}_N_COEFFICIENTS);
 #endif
     printf("moments %d\nfrozen_moments %d\n", (int)NM, (int)FROZEN_N_MOMENTS);
-    printf("worst %.3g\nruntime %.3f\nfrozen %.3f\n", worst, best_p / ({repeats} * (double)STEPS),
-           best_f / ({repeats} * (double)STEPS));
+    printf("worst %.3g\nruntime %.3f\nchanging %.3f\nfrozen %.3f\nratio %.4f\nratio_changing %.4f\n", worst,
+           median(time_p) / ({repeats} * (double)STEPS), median(time_v) / ({repeats} * (double)STEPS),
+           median(time_f) / ({repeats} * (double)STEPS), median(ratio_p), median(ratio_v));
     return 0;
 }}
 """
@@ -258,7 +287,12 @@ def monte_carlo(name: str, text: str, rows: np.ndarray, samples: int, seed: int)
             f"worst |z| {worst:5.2f}, Bonferroni bound {bound:.2f}: {verdict}")
 
 
-def c_figures(runtime, frozen, row, directory: Path, cc: str, steps: int, trials: int, repeats: int) -> dict:
+def c_figures(runtime, frozen, row, changing: np.ndarray, directory: Path, cc: str, steps: int, trials: int,
+              repeats: int) -> dict:
+    """(b)'s C difference and (c)'s times: medians over interleaved rounds of the run-time system under the
+    constant inputs `row` (held: propagate computes the coefficients once), under `changing` (a new row every
+    step: computed every step) and of the frozen system, and the medians of each round's two ratios."""
+    assert np.all(np.any(changing[1:] != changing[:-1], axis=1)), "the changing inputs must change every step"
     work = directory / f"c_{runtime.name}_{'central' if runtime.central else 'raw'}"
     work.mkdir()
     for system in (runtime, frozen):
@@ -270,7 +304,8 @@ def c_figures(runtime, frozen, row, directory: Path, cc: str, steps: int, trials
                    else "frozen_propagate(m0, STEPS, NULL, traj_f);")
     (work / "main.c").write_text(MAIN.format(
         p=runtime.name, P=runtime.name.upper(), f=frozen.name, steps=steps, trials=trials, repeats=repeats,
-        row=", ".join(repr(float(v)) for v in row), frozen_u="NULL", frozen_call=frozen_call))
+        row=", ".join(repr(float(v)) for v in row), frozen_u="NULL", frozen_call=frozen_call,
+        changing=", ".join(repr(float(v)) for v in changing[:steps].ravel())))
     binary = work / "bench"
     subprocess.run([cc, *FLAGS, "-o", str(binary), "main.c", f"{runtime.name}.c", "frozen.c", "-lm"],
                    cwd=work, check=True)
@@ -293,8 +328,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--cc", default="gcc")
     parser.add_argument("--cxx", default="g++", help="the C++ compiler of (b) (skipped when it is missing)")
-    parser.add_argument("--trials", type=int, default=200,
-                        help="timing trials (the minimum is kept: many short ones find the quiet moments of a loaded machine)")
+    parser.add_argument("--trials", type=int, default=201,
+                        help="interleaved timing rounds (their medians are printed)")
     parser.add_argument("--repeats", type=int, default=20, help="propagate calls per timing trial")
     parser.add_argument("--systems", nargs="+", help="only these (bicycle, unicycle_curvature, freq_FAMILY)")
     parser.add_argument("--no-jax", action="store_true", help="skip the JAX equality")
@@ -339,7 +374,7 @@ def main(argv=None) -> int:
     worst_difference = 0.0
     with tempfile.TemporaryDirectory() as directory:
         work = Path(directory)
-        for name, text, _, row in chosen:
+        for name, text, rows, row in chosen:
             frozen_spec = load_spec_text(frozen_text(text, row).encode(), "frozen.yaml")
             spec = load_spec_text(text.encode(), f"{name}.yaml")
             for form in args.forms:
@@ -349,7 +384,7 @@ def main(argv=None) -> int:
                 m0 = py[0].initial_moments()
                 python = relative(py[0].propagate(m0, args.steps, np.tile(row, (args.steps, 1))),
                                   py[1].propagate(m0, args.steps))
-                figures = c_figures(runtime, frozen, row, work, cc, args.steps, args.trials, args.repeats)
+                figures = c_figures(runtime, frozen, row, rows, work, cc, args.steps, args.trials, args.repeats)
                 timing[(name, form)] = figures
                 jx = jax_difference(jax, runtime, frozen, row, work, args.steps) if jax is not None else math.nan
                 cpp = cxx_difference(runtime, frozen, row, work, cxx, args.steps) if cxx is not None else math.nan
@@ -360,13 +395,16 @@ def main(argv=None) -> int:
                       f"{'skipped' if jax is None else format(jx, '.2g'):>9s}", flush=True)
     print(f"  worst over all: {worst_difference:.2g} ({'ok' if worst_difference <= 1e-12 else 'FAIL'})")
 
-    print(f"(c) C propagate per step, {args.cc} {' '.join(FLAGS[:2])}, constant inputs, run-time coefficients "
-          f"against frozen (machine shared and loaded: absolute times are noisy, the ratio less so):")
+    load = " ".join(f"{v:.1f}" for v in os.getloadavg())
+    print(f"(c) C propagate per step, {args.cc} {' '.join(FLAGS[:2])}, run-time coefficients against frozen, "
+          f"medians over {args.trials} interleaved rounds (load average {load}: absolute times are noisy, the "
+          f"ratios less so); held = the constant inputs of (b) (the issue's like-for-like case: propagate "
+          f"computes the coefficients once and holds them), changing = (a)'s inputs, a new row every step:")
     for (name, form), figures in timing.items():
-        ratio = figures["runtime"] / figures["frozen"]
         goal = " (goal <= 1.5x)" if name == "bicycle" else ""
-        print(f"  {name:20s} {form:8s} run-time {figures['runtime']:8.1f} ns/step, frozen {figures['frozen']:8.1f} "
-              f"ns/step, ratio {ratio:5.2f}x{goal}; {figures['moments']:.0f} moments against "
+        print(f"  {name:20s} {form:8s} frozen {figures['frozen']:8.1f} ns/step; held {figures['runtime']:8.1f} "
+              f"ns/step, ratio {figures['ratio']:5.2f}x{goal}; changing {figures['changing']:8.1f} ns/step, "
+              f"ratio {figures['ratio_changing']:5.2f}x; {figures['moments']:.0f} moments against "
               f"{figures['frozen_moments']:.0f} frozen, {figures.get('coefficients', 0):.0f} run-time coefficients")
     return 1 if failures or worst_difference > 1e-12 else 0
 
