@@ -61,6 +61,32 @@ def _evaluated(program, values: dict) -> dict:
     return env
 
 
+def test_powers_of_one_symbol_are_one_product_each_and_the_same_numbers():
+    """x^2 ... x^16 at several exponents (the central law moments' polynomials in one expm1), and u^2, u^3:
+    each power one product of the power before, defined once; the C printer's x^n was (x * x * ... * x) from
+    the left, the chain's roundings in the same order, so the values are bit for bit those products."""
+    x, u = sympy.symbols("x u", real=True)
+    outputs = [("b0", x ** 2 + 3 * x ** 5), ("b1", u ** 3 * x ** 16 / 7), ("b2", expm1(-u ** 2) * x ** 9)]
+    program = runtime_program([("u0", x), ("u1", u)], outputs, "q", per_step=True)
+    powers = [value for _, value in program.assignments for value in value.atoms(sympy.Pow)]
+    assert all(p.exp == 2 for p in powers), powers            # only the chains' first squares are left
+    assert len({p for p in powers}) == len(powers) == 2       # x^2 and u^2, once each
+    products = [value for _, value in program.temporaries if value.is_Mul and len(value.args) == 2
+                and all(a.is_Symbol for a in value.args)]
+    assert len(products) == 14 + 1                            # x^3 .. x^16 and u^3, one product each
+    env = _evaluated(program, {"u0": 1.0 + 2.0 ** -30, "u1": 0.3})
+
+    def left_product(value, n):
+        total = value
+        for _ in range(n - 1):
+            total = total * value
+        return total
+    xv, uv = 1.0 + 2.0 ** -30, 0.3
+    assert env["b0"] == left_product(xv, 2) + 3 * left_product(xv, 5)
+    assert env["b1"] == pytest.approx(float(sympy.Rational(3, 10) ** 3 * sympy.Float(xv, 40) ** 16 / 7), rel=1e-15)
+    assert env["b2"] == pytest.approx(math.expm1(-0.09) * xv ** 9, rel=1e-15)
+
+
 @pytest.mark.parametrize("x", [1e-12, 1e-6, 3e-3, 0.2, 1.0, 4.0, 30.0, 300.0])
 def test_shared_exponentials_are_accurate_at_any_argument(x):
     """exp(-n x/7) and expm1(-n x/7) for n = 1, 4, 9, 16 (E[cos(k c w)] of a normal w, k = 1..4), 2, 3, 25 and

@@ -147,9 +147,44 @@ def _program(inputs, outputs, temporary_prefix: str, taken, reading, per_step: b
             shared.append((named[dummy], value.xreplace(named)))
         expressions = [expr.xreplace(named) for expr in expressions]
     replacements, reduced = sympy.cse(expressions, symbols=symbols, order="canonical")
+    temporaries = shared + list(replacements)
+    if per_step:
+        temporaries, reduced = shared_powers(temporaries, reduced, symbols)
     return RuntimeProgram(tuple(name for name, _ in inputs),
-                          tuple((str(symbol), value) for symbol, value in shared + list(replacements)),
+                          tuple((str(symbol), value) for symbol, value in temporaries),
                           tuple((name, expr) for (name, _), expr in zip(outputs, reduced)))
+
+
+def shared_powers(temporaries: List[Tuple[sympy.Symbol, sympy.Expr]], outputs: List[sympy.Expr], symbols):
+    """The integer powers b^n (n >= 2) of one symbol b at two or more exponents (the central merged law moments:
+    polynomials of degree up to 16 in one expm1) over one product each: b2 = b^2, b3 = b2*b, ... defined right
+    after b, instead of each power multiplied out where it is used (b^15 cost 14 products, now 1). The C
+    printers' b^n is (b * b * ... * b) from the left, the chain's roundings in the same order: the same
+    numbers. Gives (temporaries, outputs) with the chains' temporaries, named by `symbols`, in place."""
+    exponents: Dict[sympy.Symbol, set] = {}
+    for value in [value for _, value in temporaries] + list(outputs):
+        for power in value.atoms(sympy.Pow):
+            if power.base.is_Symbol and power.exp.is_Integer and power.exp >= 2:
+                exponents.setdefault(power.base, set()).add(int(power.exp))
+    chains: Dict[sympy.Symbol, List[Tuple[sympy.Symbol, sympy.Expr]]] = {}
+    replaced: Dict[sympy.Expr, sympy.Symbol] = {}
+    for base in sorted(exponents, key=sympy.default_sort_key):
+        if len(exponents[base]) < 2:
+            continue
+        chain, previous = [], None
+        for n in range(2, max(exponents[base]) + 1):
+            symbol = next(symbols)
+            chain.append((symbol, base ** 2 if previous is None else previous * base))
+            previous = replaced[base ** n] = symbol
+        chains[base] = chain
+    if not chains:
+        return temporaries, outputs
+    placed = [definition for base in chains if base not in {symbol for symbol, _ in temporaries}
+              for definition in chains[base]]           # powers of inputs come first
+    for symbol, value in temporaries:
+        placed.append((symbol, value.xreplace(replaced)))
+        placed.extend(chains.get(symbol, ()))
+    return placed, [expr.xreplace(replaced) for expr in outputs]
 
 
 MAX_MULTIPLE = 64     # exp(n x) as a product of squares of exp(x): a few roundings per doubling
