@@ -99,7 +99,8 @@ def runtime_program(inputs: Sequence[Tuple[str, sympy.Symbol]], outputs: Iterabl
     outputs are held as temporaries (`<prefix><name>`), since every temporary precedes every output.
     Common subexpressions (of two or more operations) become temporaries `<prefix>0, <prefix>1, ...` in
     sympy.cse's canonical order. A program run every step (`per_step`) computes the exponentials of
-    multiples of one argument from one exp and one expm1 call (`shared_exponentials`)."""
+    multiples of one argument from one exp and one expm1 call (`shared_exponentials`) and the powers of one
+    symbol at several exponents by one product each (`shared_powers`)."""
     outputs = list(outputs)
     if not outputs:
         return EMPTY
