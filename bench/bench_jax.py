@@ -3,6 +3,7 @@ CPU, against the numpy module and the C step_batch of the same system.
 
     PYTHONPATH=$PWD python bench/bench_jax.py [--cases car2 bicycle car4 car6] [--spec PATH ...] [--forms raw central]
         [--batch 1000] [--steps 100] [--batch-steps 10] [--straight-max 2500] [--trials 3] [--smoke]
+        [--baseline TREE [--rounds 3]]
 
 Cases: `car2` the paper's car (specs/dubins.yaml, 20 moments raw), `bicycle` specs/bicycle.yaml (67), `car4`
 and `car6` the car with every moment of x, y up to order 4 and 6 (145 and 607 moments raw), each in raw and
@@ -17,6 +18,10 @@ has at most STRAIGHT_MAX terms: XLA needs minutes beyond) and `--step-style tabl
 - the float64 result against the numpy module (max difference relative to each moment's scale).
 - the same module on float32 arrays (--no-float32 skips): its vmap run time and its difference from the numpy
   module's float64 result over STEPS steps, and the digits that keeps (-log10 of that difference).
+With `--baseline TREE` each JAX module is also rendered by TREE's treeringc (its CLI in a child interpreter,
+the same style and coordinates) and both are measured in this process in `--rounds` rounds (default 3), the
+order alternating and each module imported afresh every round (so every round traces and compiles anew); a
+row per tree gives the medians over rounds (numpy's too), and a ratio row this tree / baseline.
 Beside them: treeringc's own compile of the spec (CPU seconds, the ratio the issue's goal names), the numpy
 module (`--step-style auto`) batched over the same BATCH trajectories, and the C step_batch (gcc -O2
 -march=native, `--step-style auto`) over them, per trajectory-step. Run times are the best of TRIALS.
@@ -66,7 +71,23 @@ def load(system, language: str, style: str, directory: Path):
     (generated,) = render(system, language, options=Options(central=system.central, step_style=style))
     path = directory / f"{style}_{next(_names)}_{generated.name}"
     path.write_text(generated.content)
-    spec = importlib.util.spec_from_file_location(path.stem, path)
+    return import_file(path)
+
+
+def render_baseline(tree: Path, spec: Path, central: bool, style: str, directory: Path) -> Path:
+    """The JAX module of `spec` as `tree`'s treeringc renders it (its CLI in a child interpreter)."""
+    out = directory / f"baseline_{next(_names)}"
+    command = [sys.executable, "-c", "from treeringc.cli import main; main()", "compile", str(spec), "--lang", "jax",
+               "--step-style", style, "--central" if central else "--raw", "--max-seconds", "1200", "--force", "-q",
+               "-o", str(out)]
+    subprocess.run(command, check=True, capture_output=True, env=dict(os.environ, PYTHONPATH=str(tree)))
+    (path,) = out.glob("*_jax.py")
+    return path
+
+
+def import_file(path: Path):
+    """A fresh import of the module at `path` (its own jitted functions: nothing traced is shared)."""
+    spec = importlib.util.spec_from_file_location(f"{path.stem}_{next(_names)}", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -189,12 +210,16 @@ def main(argv=None) -> int:
     parser.add_argument("--no-c", action="store_true", help="skip the C step_batch")
     parser.add_argument("--no-float32", action="store_true", help="skip the float32 figures")
     parser.add_argument("--smoke", action="store_true", help="car2 raw, tiny sizes: only checks that the script runs")
+    parser.add_argument("--baseline", type=Path, default=None,
+                        help="another checkout: its JAX modules measured alternately with this tree's")
+    parser.add_argument("--rounds", type=int, default=None, help="rounds with --baseline (default 3; else 1)")
     args = parser.parse_args(argv)
     if args.spec:
         args.cases = [case for case in args.cases if case not in CASES or "--cases" in (argv or sys.argv)]
         args.cases += [str(Path(path).resolve()) for path in args.spec]
     if args.smoke:
         args.cases, args.forms, args.batch, args.steps, args.batch_steps, args.trials = ["car2"], ["raw"], 4, 3, 2, 1
+    rounds = args.rounds or (3 if args.baseline is not None else 1)
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     import jax
 
@@ -202,7 +227,9 @@ def main(argv=None) -> int:
     print(f"# JAX {jax.__version__} on {jax.devices()[0].platform} ({platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores), numpy {np.__version__}; propagate over {args.steps} steps; batches of "
           f"{args.batch} trajectories over {args.batch_steps} steps; best of {args.trials}; float64, and float32 in the "
-          "f32 columns (digits kept: -log10 of the max rel diff)\n")
+          "f32 columns (digits kept: -log10 of the max rel diff)"
+          + (f"; against {args.baseline.resolve()}, medians of {rounds} alternating rounds" if args.baseline else "")
+          + f"; load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}\n")
     print("| case | form | moments | terms | style | treeringc s | jit s | grad jit s | grad / treeringc "
           "| step us | grad run s | vmap us/traj-step | numpy us/traj-step | C us/traj-step | jax / numpy "
           "| max rel diff | f32 vmap us/traj-step | f32 / numpy | f32 max rel diff | f32 digits | f32 cov digits |")
@@ -228,26 +255,50 @@ def main(argv=None) -> int:
             scale = np.max(np.abs(expected), axis=0)
             scale[scale == 0] = 1.0
             batch_inputs = None if u is None else u[:args.batch_steps]
-            numpy_us = best(lambda: numpy_module.propagate(m0, args.batch_steps, batch_inputs),
+
+            def numpy_batched():
+                return best(lambda: numpy_module.propagate(m0, args.batch_steps, batch_inputs),
                             args.trials) / (args.batch * args.batch_steps) * 1e6
+
             c_us = float("nan") if args.no_c else c_batch(system, directory, m0, u, args.batch_steps, args.trials)
             for style in ("straight", "table"):
                 if style == "straight" and terms > args.straight_max:
                     continue
-                module = load(system, "jax", style, directory)
-                figures = jax_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials)
-                difference = float(np.max(np.abs(figures["result"] - expected) / scale))
-                single = {"vmap32_us": float("nan"), "error32": float("nan"), "cov32": float("nan")} \
-                    if args.no_float32 else \
-                    float32_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials, expected, scale)
-                print(f"| {Path(case).stem} | {form} | {system.n_moments} | {terms} | {style} | {treeringc_cpu:.2f} | "
-                      f"{figures['compile']:.2f} | {figures['grad_compile']:.2f} | "
-                      f"{figures['grad_compile'] / treeringc_cpu:.1f}x | {figures['step_us']:.1f} | "
-                      f"{figures['grad_run']:.3f} | {figures['vmap_us']:.2f} | {numpy_us:.2f} | {c_us:.2f} | "
-                      f"{figures['vmap_us'] / numpy_us:.2f}x | {difference:.1e} | {single['vmap32_us']:.2f} | "
-                      f"{single['vmap32_us'] / numpy_us:.2f}x | {single['error32']:.1e} | "
-                      f"{-np.log10(max(single['error32'], 1e-300)):.1f} | "
-                      f"{-np.log10(max(single['cov32'], 1e-300)):.1f} |")
+                trees = {"": lambda: load(system, "jax", style, directory)}
+                if args.baseline is not None:
+                    baseline_path = render_baseline(args.baseline, path, system.central, style, directory)
+                    trees[" (baseline)"] = lambda: import_file(baseline_path)
+                runs = {label: [] for label in trees}
+                for round_number in range(rounds):
+                    for label in (list(trees) if round_number % 2 == 0 else list(trees)[::-1]):
+                        module = trees[label]()
+                        figures = jax_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials)
+                        figures["numpy_us"] = numpy_batched()
+                        figures["difference"] = float(np.max(np.abs(figures.pop("result") - expected) / scale))
+                        figures.update({"vmap32_us": float("nan"), "error32": float("nan"), "cov32": float("nan")}
+                                       if args.no_float32 else
+                                       float32_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials,
+                                                       expected, scale))
+                        runs[label].append(figures)
+                medians = {label: {key: float(np.median([run[key] for run in values])) for key in values[0]}
+                           for label, values in runs.items()}
+                for label, figures in medians.items():
+                    print(f"| {Path(case).stem} | {form} | {system.n_moments} | {terms} | {style}{label} | "
+                          f"{treeringc_cpu:.2f} | {figures['compile']:.2f} | {figures['grad_compile']:.2f} | "
+                          f"{figures['grad_compile'] / treeringc_cpu:.1f}x | {figures['step_us']:.1f} | "
+                          f"{figures['grad_run']:.3f} | {figures['vmap_us']:.2f} | {figures['numpy_us']:.2f} | "
+                          f"{c_us:.2f} | {figures['vmap_us'] / figures['numpy_us']:.2f}x | "
+                          f"{figures['difference']:.1e} | {figures['vmap32_us']:.2f} | "
+                          f"{figures['vmap32_us'] / figures['numpy_us']:.2f}x | {figures['error32']:.1e} | "
+                          f"{-np.log10(max(figures['error32'], 1e-300)):.1f} | "
+                          f"{-np.log10(max(figures['cov32'], 1e-300)):.1f} |")
+                if args.baseline is not None:
+                    this, base = medians[""], medians[" (baseline)"]
+                    print(f"| {Path(case).stem} | {form} | | | {style}: this / baseline | | "
+                          f"{this['compile'] / base['compile']:.2f}x | "
+                          f"{this['grad_compile'] / base['grad_compile']:.2f}x | | "
+                          f"{this['step_us'] / base['step_us']:.2f}x | {this['grad_run'] / base['grad_run']:.2f}x | "
+                          f"{this['vmap_us'] / base['vmap_us']:.2f}x | | | | | | | | | |")
                 sys.stdout.flush()
     return 0
 

@@ -60,7 +60,8 @@ def load_average() -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--baseline", type=Path, required=True, help="the checkout to compare against")
+    parser.add_argument("--baseline", type=Path, default=None, help="the checkout to compare against (required "
+                        "unless --smoke)")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--samples", type=int, default=100_000)
     parser.add_argument("--cache", type=Path, default=None,
@@ -68,7 +69,9 @@ def main(argv=None) -> int:
     parser.add_argument("--smoke", action="store_true", help="one round, 1000 samples, this tree as its own baseline")
     args = parser.parse_args(argv)
     if args.smoke:
-        args.rounds, args.samples = 1, 1000
+        args.rounds, args.samples, args.baseline = 1, 1000, args.baseline or ROOT
+    if args.baseline is None:
+        parser.error("--baseline TREE is required")
     baseline = args.baseline.resolve()
     print(f"# examples/jax_trajopt end to end: this tree ({ROOT}) against {baseline}; {args.rounds} rounds "
           f"alternating; {args.samples} Monte Carlo samples; Python {platform.python_version()}, "
