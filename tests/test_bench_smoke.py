@@ -44,6 +44,7 @@ SMOKE = {
     "bench_dr_rrt_risk.py": (["--smoke", "--generated-dir", "{tmp}"], (), False),
     "bench_gcc.py": (["--smoke"], (), True),
     "bench_jax.py": (["--smoke"], ("jax",), True),
+    "bench_jax_trajopt.py": (["--smoke"], ("jax",), False),
     "bench_params.py": (["--trials", "1", "--repeats", "10"], (), True),
     "bench_python_import.py": (["--smoke"], (), True),
     "bench_python_step.py": (["--smoke"], (), False),

@@ -54,18 +54,26 @@ _imports = itertools.count()
 
 
 def load_car(generated_dir: Optional[Path] = None, spec: Path = SPEC) -> ModuleType:
-    """Compile the spec to JAX with the treeringc API and import the module (written to generated/)."""
+    """Compile the spec to JAX with the treeringc API and import the module (written to generated/). As
+    `treeringc compile` does, a module that already carries the stamp of this spec, treeringc version and
+    options is imported as it is (the check reads its first lines and imports no SymPy): a second run of the
+    example compiles nothing (README: the example's figures, cold and warm)."""
     import treeringc
+    from treeringc.build.uptodate import current_batch
     from treeringc.build.writer import plan, write
 
     # the step as data (--step-style table) though the car has only 100 terms: the Adam loop's jit(grad)
     # compiles and runs in 0.6x the CPU of the straight-line step's (issue 28; the plan is the same)
-    system = treeringc.build_system(treeringc.load_spec(str(spec)))
-    (generated,) = treeringc.render(system, "jax", options=treeringc.Options(central=system.central,
-                                                                             step_style="table"))
+    options = treeringc.Options(step_style="table")
     directory = Path(generated_dir) if generated_dir is not None else HERE / "generated"
-    write(plan([generated], str(directory)))
-    module_spec = importlib.util.spec_from_file_location(f"trajopt_car_{next(_imports)}", directory / generated.name)
+    batch = current_batch([str(spec)], "jax", str(directory), options)
+    if batch is None:
+        batch = plan(treeringc.compile_spec(str(spec), "jax", options), str(directory))
+        write(batch)
+    else:
+        batch = batch.planned
+    (path,) = [planned.path for planned in batch]
+    module_spec = importlib.util.spec_from_file_location(f"trajopt_car_{next(_imports)}", path)
     module = importlib.util.module_from_spec(module_spec)
     module_spec.loader.exec_module(module)
     return module
