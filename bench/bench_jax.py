@@ -80,7 +80,10 @@ def render_baseline(tree: Path, spec: Path, central: bool, style: str, directory
     command = [sys.executable, "-c", "from treeringc.cli import main; main()", "compile", str(spec), "--lang", "jax",
                "--step-style", style, "--central" if central else "--raw", "--max-seconds", "1200", "--force", "-q",
                "-o", str(out)]
-    subprocess.run(command, check=True, capture_output=True, env=dict(os.environ, PYTHONPATH=str(tree)))
+    # run from the output directory: `python -c` puts the working directory first on sys.path, which would
+    # import this tree's treeringc when the bench runs from its checkout
+    out.mkdir()
+    subprocess.run(command, check=True, capture_output=True, cwd=str(out), env=dict(os.environ, PYTHONPATH=str(tree)))
     (path,) = out.glob("*_jax.py")
     return path
 

@@ -391,3 +391,47 @@ def test_central_bicycle_program_as_data_against_numpy(tmp_path):
         difference = (numpy_module.propagate(m0, inputs=up)[-1, column]
                       - numpy_module.propagate(m0, inputs=down)[-1, column]) / (2 * h)
         assert abs(gradient[t, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (t, i)
+
+
+@pytest.mark.parametrize("name, central", [("unicycle_inputs", False), ("unicycle_inputs", True),
+                                           ("car_params_constraint", True)])
+def test_jax_gathering_table_step_against_numpy_and_finite_differences(name, central, tmp_path):
+    """The table step's gathering form (a gather of the terms' factors, one segment_sum into the rows: what
+    tables past _DENSE_ENTRIES take, such as the central order-6 car's) forced on a small system by
+    _DENSE_ENTRIES = 0: 100 steps against the numpy module, one trajectory and a batch, under vmap, and its
+    jit(grad) against finite differences of the numpy module."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    system = system_of(SPECS[name], Options(central=central))
+    table, text = generated(system, tmp_path, "jax", "table")
+    assert "jax.ops.segment_sum(terms, table.term_rows" in text
+    table._DENSE_ENTRIES = 0   # before the first trace: every table takes the gathering form
+    straight, _ = generated(system, tmp_path, "python", "straight")
+    assert table._dense_form(table._STEP) is None
+    rng = np.random.default_rng(7)
+    for batch in (None, BATCH):
+        m0, inputs, params = problem(straight, rng, batch)
+        assert_agree(table.propagate(m0, **inputs, **params), straight.propagate(m0, **inputs, **params),
+                     f"{name} gathering propagate, batch {batch}")
+    m0, inputs, params = problem(straight, rng, BATCH)
+    u = inputs["inputs"][0]
+    if params:
+        mapped = jax.vmap(lambda m, v, p: table.step(m, v, p))(m0, u, params["params"])
+    else:
+        mapped = jax.vmap(table.step)(m0, u)
+    assert_agree(mapped, straight.step(m0, u, **params), f"{name} gathering step under vmap")
+    m0, inputs, params = problem(straight, rng, None)
+    v = inputs["inputs"][:20]
+    column = straight.INDEX["x^2"] if "x^2" in straight.INDEX else straight.INDEX["C[x^2]"]
+
+    def loss(module, w):
+        return module.propagate(m0, inputs=w, **params)[-1, column]
+
+    gradient = np.asarray(jax.jit(jax.grad(lambda w: loss(table, w)))(v))
+    h = 1e-5
+    for t, i in [(0, 0), (7, 1 % v.shape[-1]), (19, 0)]:
+        up, down = v.copy(), v.copy()
+        up[t, i] += h
+        down[t, i] -= h
+        difference = (loss(straight, up) - loss(straight, down)) / (2 * h)
+        assert abs(gradient[t, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (t, i)
