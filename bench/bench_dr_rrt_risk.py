@@ -37,7 +37,7 @@ def one_seed(car, seed, args):
     trees = []
     for method in ("cantelli", "best"):
         rule = CantelliRule(args.epsilon, method=method)
-        tree = plan(car, DISC_SCENE, rule, iterations=args.iterations, seed=seed)
+        tree = plan(car, DISC_SCENE, rule, iterations=args.iterations, seed=seed, near_radius=args.near_radius)
         row = {"rule": rule.name, "nodes": len(tree.nodes), "rejected": tree.rejected_for_risk,
                "seconds": tree.seconds, "length": None, "bound": None, "hit": None}
         if tree.goal_node is not None:
@@ -74,6 +74,9 @@ def main(argv=None) -> None:
     parser.add_argument("--iterations", type=int, default=400, help="samples per tree (default 400)")
     parser.add_argument("--epsilon", type=float, default=0.1)
     parser.add_argument("--monte-carlo", type=int, default=100_000, metavar="N", help="cars per plan")
+    parser.add_argument("--near-radius", type=float, metavar="M",
+                        help="also steer from every node within M metres of the sample (planner.plan's RRT* near "
+                             "set; default: the 4 nearest only)")
     parser.add_argument("--smoke", action="store_true", help="tiny sizes: only checks that the script runs")
     parser.add_argument("--generated-dir", metavar="DIR", help="where the generated car goes")
     args = parser.parse_args(argv)
@@ -83,7 +86,8 @@ def main(argv=None) -> None:
     car = load_car(SPEC, generated_dir=args.generated_dir, max_seconds=600)
     print(f"DR-RRT, disc scene, epsilon {args.epsilon}, {args.iterations} samples per seed, {SPEC.name} "
           f"({len(car.moments.MOMENTS)} moments, compiled in {time.perf_counter() - began:.0f} s); "
-          f"Monte Carlo {args.monte_carlo} cars per plan")
+          f"Monte Carlo {args.monte_carlo} cars per plan; parents: the 4 nearest"
+          + (f" and every node within {args.near_radius:g} m" if args.near_radius is not None else ""))
     print(f"  {'seed':>4s} {'rule':26s} {'nodes':>6s} {'rejected':>9s} {'length':>7s} {'bound':>8s} "
           f"{'MC P(hit)':>10s} {'4 sigma':>8s} {'seconds':>8s}")
     node_ratios, length_ratios, all_trees = [], [], []

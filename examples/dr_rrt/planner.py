@@ -298,13 +298,18 @@ def start_moments(car: Car, scene: Scene) -> np.ndarray:
 
 
 def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, candidates: int = 4,
-         max_edge_steps: int = 8, horizon: int = 50, goal_bias: float = 0.1, stop_at_goal: bool = False) -> Tree:
+         max_edge_steps: int = 8, horizon: int = 50, goal_bias: float = 0.1, stop_at_goal: bool = False,
+         near_radius: Optional[float] = None) -> Tree:
     """Grow a DR-RRT for `iterations` samples (Algorithm 2 of the paper, risk rule pluggable).
 
-    Each sample is steered to from its `candidates` nearest nodes at once; of the edges that stay in the
-    workspace, within `horizon` steps from the root and pass the risk rule, the one giving the shortest path
-    is kept (RRT* choose-parent; no rewiring: moving a node to a new parent would change its moments and
-    those of its whole subtree). The goal node is the shortest node whose mean lies in the goal region."""
+    Each sample is steered to from its `candidates` nearest nodes at once, and with `near_radius` (metres) also
+    from every other node whose position lies within that distance of the sample (RRT*'s near set); of the
+    edges that stay in the workspace, within `horizon` steps from the root and pass the risk rule, the one giving
+    the shortest path is kept (RRT* choose-parent; no rewiring: moving a node to a new parent would change its
+    moments and those of its whole subtree). The goal node is the shortest node whose mean lies in the goal
+    region. The near set matters when two rules are compared on the same samples: with the k nearest alone, a
+    node that only the laxer rule kept can push out of the k the very parent that gave the stricter rule's tree
+    its shorter path; every node within the radius stays a candidate whatever else was kept."""
     began = time.perf_counter()
     rng = np.random.default_rng(seed)
     start = np.asarray(scene.start, dtype=float)
@@ -318,7 +323,10 @@ def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, can
         aim_at_goal = rng.random() < goal_bias
         point = goal if aim_at_goal else rng.uniform([x_min, y_min], [x_max, y_max])
         positions = np.array([n.pose[:2] for n in nodes])
-        nearest = np.argsort(np.linalg.norm(positions - point, axis=1), kind="stable")[:candidates]
+        distances = np.linalg.norm(positions - point, axis=1)
+        nearest = np.argsort(distances, kind="stable")
+        nearest = nearest[:candidates] if near_radius is None else nearest[
+            (np.arange(len(nearest)) < candidates) | (distances[nearest] <= near_radius)]
         heading = rng.uniform(-math.pi, math.pi)
         if aim_at_goal:
             dx, dy = goal - positions[nearest[0]]

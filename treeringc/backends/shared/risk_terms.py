@@ -70,7 +70,7 @@ def by_carriers(expression, arg_symbols, scaled=False):
     return [back.get(g, g) for g in generators], [(powers, c.as_expr()) for powers, c in poly.terms()]
 
 
-def grouped_sum(target: str, expression, arg_symbols, chunk: int):
+def grouped_sum(target: str, expression, arg_symbols, chunk: int, shift=None):
     """`expression` (E[g], Var[g], mu_3 or mu_4 of g in central coordinates) as named parts, lines that add
     parts, and the text of the value, such that the moment combinations, which read no argument, are named:
     NAME_risk_many_C forms them once for every disc. The carriers that are multiples of one another merge, each
@@ -78,13 +78,21 @@ def grouped_sum(target: str, expression, arg_symbols, chunk: int):
     `<target>_w<j>_<k>` of at most `chunk` terms, added by a line: short independent chains, which C may not
     reassociate), and the value is the polynomial of the carriers in Horner's form, so that a disc costs a
     multiplication and an addition per combination. The terms are SymPy's exactly cancelled ones, regrouped:
-    no run-time cancellation is added. None when the expression reads no argument."""
+    no run-time cancellation is added. With `shift` (`mean_shift`: e, the part of E[g] that reads no argument), a
+    combination that is a polynomial of e with short coefficients is written in Horner's form in e
+    (`in_powers_of`) where that regroups its terms without cancellation. None when the expression reads no
+    argument."""
     polynomial = by_carriers(expression, arg_symbols, scaled=True)
     if polynomial is None:
         return None
     carriers, terms = polynomial
     parts, lines, names = [], [], {}
     for j, (powers, coefficient) in enumerate(terms):
+        nested = in_powers_of(_integral(coefficient), shift) if shift is not None else None
+        if nested is not None:
+            names[powers] = f"{target}_w{j}_0"
+            parts.append((names[powers], nested))
+            continue
         summands = sympy.Add.make_args(_integral(coefficient))
         pieces = [f"{target}_w{j}_{k}" for k in range(0, (len(summands) + chunk - 1) // chunk)]
         parts += [(piece, sympy.Add(*summands[k * chunk:(k + 1) * chunk])) for k, piece in enumerate(pieces)]
@@ -96,6 +104,84 @@ def grouped_sum(target: str, expression, arg_symbols, chunk: int):
         spelled.append(f"{target}_c{i}")
         parts.append((spelled[-1], _integral(carrier)))
     return parts, lines, _horner(names, spelled)
+
+
+def mean_shift(mean, arg_symbols):
+    """e of a central E[g] (`mean`, over moment symbols and the args): its part that reads no argument and is no
+    number, made primitive (m2 + m4 for the disc's -m2 - m4: the mean of the argument-free nonlinear part of g,
+    whose powers the combinations of mu_3 and mu_4 carry, since mu_k is E[(h - e)^k]); None unless it is a sum of
+    at least two moments with rational weights (nothing to gain, or a weight that rounds)."""
+    polynomial = by_carriers(mean, arg_symbols, scaled=True)
+    if polynomial is None:
+        return None
+    free = [c for powers, c in polynomial[1] if not any(powers)]
+    if not free:
+        return None
+    shift = sympy.expand(free[0]).as_coeff_Add()[1]
+    terms = sympy.Add.make_args(shift)
+    if len(terms) < 2 or not all(t.as_coeff_Mul()[0].is_Rational and t.as_coeff_Mul()[1].is_Symbol for t in terms):
+        return None
+    return shift.primitive()[1] * (1 if shift.primitive()[1].as_ordered_terms()[0].as_coeff_Mul()[0] > 0 else -1)
+
+
+def in_powers_of(coefficient, shift):
+    """`coefficient` (a moment combination: a polynomial of moment symbols with rational weights) as
+    r_0 + e * (r_1 + e * (r_2 + ...)) with e = `shift`, or None when e divides no part of it or a weight is not
+    rational. Each step takes out of the polynomial p what is a multiple of e term by term (`_multiple_of`):
+    p = q e + r where every term of q e meets a term of p of its own sign and no larger, so that expanding the
+    nested form gives back the terms of the coefficient with no two of opposite signs meeting (checked: the
+    sum of the absolute weights of q times that of e, plus that of r, is that of p). It then evaluates the same
+    terms, regrouped (the powers of e formed once: -3 (m2 + m4)^4 instead of its five products), and adds no
+    run-time cancellation."""
+    symbols = sorted(shift.free_symbols | coefficient.free_symbols, key=lambda x: (x not in shift.free_symbols,
+                                                                                  sympy.default_sort_key(x)))
+    if not coefficient.free_symbols:
+        return None
+    polynomial, divisor = sympy.Poly(coefficient, *symbols), sympy.Poly(shift, *symbols)
+    if not all(c.is_Rational for c in polynomial.coeffs() + divisor.coeffs()):
+        return None
+    remainders, rest = [], polynomial.as_dict()
+    divisor = divisor.as_dict()
+    while rest:
+        quotient, remainder = _multiple_of(rest, divisor)
+        assert _weight(quotient) * _weight(divisor) + _weight(remainder) == _weight(rest), "a cancelling form"
+        remainders.append(remainder)
+        if not quotient:
+            break
+        rest = quotient
+    if len(remainders) < 2:
+        return None
+    as_expr = lambda terms: sympy.Poly.from_dict(terms, *symbols).as_expr() if terms else sympy.Integer(0)
+    nested = as_expr(remainders[-1])
+    for remainder in reversed(remainders[:-1]):
+        nested = sympy.Add(as_expr(remainder), sympy.Mul(shift, nested, evaluate=False), evaluate=False)
+    return nested
+
+
+def _multiple_of(terms, divisor):
+    """(q, r) with terms = q * divisor + r (polynomials as {exponents: weight}), taken greedily from the largest
+    monomial down: a monomial u joins q with the weight that makes u times the divisor's first term match the
+    term of `terms` there, if every term of u * divisor meets a term of its own sign at least as large."""
+    first, weight = max(divisor.items())
+    rest = dict(terms)
+    quotient = {}
+    for monomial in sorted(terms, reverse=True):
+        if monomial not in rest or any(a < b for a, b in zip(monomial, first)):
+            continue
+        u = tuple(a - b for a, b in zip(monomial, first))
+        scale = rest[monomial] / weight
+        products = {tuple(a + b for a, b in zip(u, v)): scale * w for v, w in divisor.items()}
+        if all(rest.get(k, 0) * p > 0 and abs(rest[k]) >= abs(p) for k, p in products.items()):
+            quotient[u] = quotient.get(u, 0) + scale
+            for k, p in products.items():
+                rest[k] -= p
+                if rest[k] == 0:
+                    del rest[k]
+    return quotient, rest
+
+
+def _weight(terms) -> sympy.Rational:
+    return sum((abs(c) for c in terms.values()), sympy.Integer(0))
 
 
 def _horner(names, carriers) -> str:

@@ -15,7 +15,7 @@ from ... import budget
 from ...ir.runtime import RuntimeProgram
 from ..escape import UserText, comment_lines, user_text  # noqa: F401 - the backends import them from here
 from ..stamps import options_key, stamp_text
-from .risk_terms import by_arguments, grouped_sum
+from .risk_terms import by_arguments, grouped_sum, mean_shift
 
 from ...ir.runtime import RuntimeProgram
 
@@ -289,8 +289,10 @@ def constraint_data(system, printer) -> list:
                 sums = list(zip(("g_third", "g_fourth"), map(total, constraint.higher)))
             base = [] if central else outputs
             parts, added, texts = [], [], []
+            shift = mean_shift(outputs[0][1], constraint.arg_symbols) if central else None
             for target, value in sums:
-                grouped = grouped_sum(target, value, constraint.arg_symbols, PARTIAL_SUM) if central else None
+                grouped = grouped_sum(target, value, constraint.arg_symbols, PARTIAL_SUM,
+                                      shift=shift if target in ("g_third", "g_fourth") else None) if central else None
                 if grouped is None:
                     grouped = _partial_sums(target, value, PARTIAL_SUM if central else None)
                 parts += grouped[0]
