@@ -37,7 +37,8 @@ def one_seed(car, seed, args):
     trees = []
     for method in ("cantelli", "best"):
         rule = CantelliRule(args.epsilon, method=method)
-        tree = plan(car, DISC_SCENE, rule, iterations=args.iterations, seed=seed, near_radius=args.near_radius)
+        tree = plan(car, DISC_SCENE, rule, iterations=args.iterations, seed=seed, near_radius=args.near_radius,
+                    near_best=args.near_best, goal_heading_per_parent=args.goal_heading_per_parent)
         row = {"rule": rule.name, "nodes": len(tree.nodes), "rejected": tree.rejected_for_risk,
                "seconds": tree.seconds, "length": None, "bound": None, "hit": None}
         if tree.goal_node is not None:
@@ -77,6 +78,11 @@ def main(argv=None) -> None:
     parser.add_argument("--near-radius", type=float, metavar="M",
                         help="also steer from every node within M metres of the sample (planner.plan's RRT* near "
                              "set; default: the 4 nearest only)")
+    parser.add_argument("--near-best", type=int, metavar="K",
+                        help="with --near-radius: only the K nodes within it with the fewest steps from the root "
+                             "plus the distance in steps (default: all)")
+    parser.add_argument("--goal-heading-per-parent", action="store_true",
+                        help="a goal sample's heading faces the goal from each candidate parent (planner.plan)")
     parser.add_argument("--smoke", action="store_true", help="tiny sizes: only checks that the script runs")
     parser.add_argument("--generated-dir", metavar="DIR", help="where the generated car goes")
     args = parser.parse_args(argv)
@@ -87,7 +93,9 @@ def main(argv=None) -> None:
     print(f"DR-RRT, disc scene, epsilon {args.epsilon}, {args.iterations} samples per seed, {SPEC.name} "
           f"({len(car.moments.MOMENTS)} moments, compiled in {time.perf_counter() - began:.0f} s); "
           f"Monte Carlo {args.monte_carlo} cars per plan; parents: the 4 nearest"
-          + (f" and every node within {args.near_radius:g} m" if args.near_radius is not None else ""))
+          + (f" and {'every node' if args.near_best is None else f'the {args.near_best} shortest-path nodes'} "
+             f"within {args.near_radius:g} m" if args.near_radius is not None else "")
+          + ("; goal samples face the goal from each parent" if args.goal_heading_per_parent else ""))
     print(f"  {'seed':>4s} {'rule':26s} {'nodes':>6s} {'rejected':>9s} {'length':>7s} {'bound':>8s} "
           f"{'MC P(hit)':>10s} {'4 sigma':>8s} {'seconds':>8s}")
     node_ratios, length_ratios, all_trees = [], [], []

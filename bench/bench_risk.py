@@ -16,7 +16,8 @@ Three systems (the unicycle with inputs, the double integrator in its phase plan
   (NAME_chance_bound4 against NAME_chance_bound: like with like), per whole NAME_risk_disc call (which also
   forms the moments of g from the moment vector) and per disc of NAME_risk_many_disc (every disc of a step in
   one call, the moment combinations that read no argument formed once); and the step cost of the order-4
-  basis against the order-2 one of the same system;
+  basis against the order-2 one of the same system; each the median of --trials rounds in which every
+  variant is timed once (interleaved, so that the load of a shared machine reaches them alike);
 - the analytic reference: the sharp order-4 bound of a normal g against Cantelli at true risks 1e-2..1e-6.
 """
 from __future__ import annotations
@@ -56,14 +57,19 @@ Z = 4.0
 DRIVER = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
+#include <stdlib.h>
 #include <time.h>
 #include "{name}.h"
 
 #define NM {macro}_N_MOMENTS
-static double traj[{rows} * NM], args[{discs} * 3];
+#define ROWS {rows}
+#define DISCS {discs}
+#define TRIALS {trials}
+static double traj[ROWS * NM], args[DISCS * 3];
 static const double given_traj[] = {{{traj}}};
 static const double given_args[] = {{{args}}};
-
+static double sink;
+{inputs_decl}
 static double now(void)
 {{
     struct timespec t;
@@ -71,92 +77,85 @@ static double now(void)
     return t.tv_sec + 1e-9 * t.tv_nsec;
 }}
 
+static int ascending(const void *a, const void *b)
+{{
+    const double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}}
+{given_pass}
+/* one pass of `what`: 0 NAME_risk_disc at every (step, disc), 1 the bound from given moments of g, 2 every
+   disc of a step through NAME_risk_many_disc, 3 the step along the trajectory; in s per evaluation */
+static double pass(int what, int method)
+{{
+    const double start = now();
+    size_t t, j;
+    int again;
+    if (what == 3) {{
+        for (t = 0; t + 1 < ROWS; ++t) {name}_step(traj + t * NM, {inputs}traj + (t + 1) * NM);
+        return (now() - start) / (ROWS - 1);
+    }}
+    for (again = 0; again < 10; ++again) {{    /* a trial well above the clock's resolution */
+        if (what == 0)
+            for (t = 0; t < ROWS; ++t)
+                for (j = 0; j < DISCS; ++j) sink += {name}_risk_disc(traj + t * NM, args + 3 * j, method);
+{other_passes}    }}
+    return (now() - start) / (10.0 * ROWS * DISCS);
+}}
+
 int main(void)
 {{
-    size_t t, j, k;
-    int method;
-    double sink = 0;
-    for (k = 0; k < {rows} * NM; ++k) traj[k] = given_traj[k];
-    for (k = 0; k < {discs} * 3; ++k) args[k] = given_args[k];
-{given}    for (method = 0; method <= 5; ++method) {{
-        double best = 1e30;
-        if (method == 1 || method == 2) continue;   /* vp, gauss: not bounds for every law */
-        for (k = 0; k < {trials}; ++k) {{
-            const double start = now();
-            double elapsed;
-            for (t = 0; t < {rows}; ++t)
-                for (j = 0; j < {discs}; ++j)
-                    sink += {name}_risk_disc(traj + t * NM, args + 3 * j, method);
-            elapsed = now() - start;
-            if (elapsed < best) best = elapsed;
-        }}
-        printf("%d %.12e\n", method, best / ({rows} * {discs}));
-    }}
-    {{
-        double best = 1e30;
-        for (k = 0; k < {trials}; ++k) {{
-            const double start = now();
-            double elapsed;
-            for (t = 0; t + 1 < {rows}; ++t) {name}_step(traj + t * NM, {inputs}traj + (t + 1) * NM);
-            elapsed = now() - start;
-            if (elapsed < best) best = elapsed;
-        }}
-        printf("step %.12e\n", best / ({rows} - 1));
+    /* every (what, method) timed once per round, the rounds interleaved (the load of a shared machine reaches
+       them alike), and the median over the rounds printed */
+    static const int whats[] = {{{whats}}}, methods[] = {{{methods}}};
+    static const char *const labels[] = {{{labels}}};
+    enum {{ N = sizeof whats / sizeof whats[0] }};
+    static double times[N][TRIALS];
+    size_t k, v;
+    for (k = 0; k < ROWS * NM; ++k) traj[k] = given_traj[k];
+    for (k = 0; k < DISCS * 3; ++k) args[k] = given_args[k];
+{given_setup}    for (k = 0; k < TRIALS; ++k)
+        for (v = 0; v < N; ++v) times[v][k] = pass(whats[v], methods[v]);
+    for (v = 0; v < N; ++v) {{
+        qsort(times[v], TRIALS, sizeof(double), ascending);
+        printf("%s %.12e\n", labels[v], TRIALS % 2 ? times[v][TRIALS / 2]
+                                                  : 0.5 * (times[v][TRIALS / 2 - 1] + times[v][TRIALS / 2]));
     }}
     fprintf(stderr, "%g\n", sink);
     return 0;
 }}
 """
 
-# the order-4 module only: each bound from given moments of g (E[g], Var[g], mu_3, mu_4, formed once beforehand)
-GIVEN = r"""
-    {{
-    static double given[{rows} * {discs} * 4];
-    /* the bound from given moments of g (E[g], Var[g], mu_3, mu_4), apart from forming them from m */
-    for (t = 0; t < {rows}; ++t)
-        for (j = 0; j < {discs}; ++j)
-            {name}_constraint_central_moments_disc(traj + t * NM, args + 3 * j, given + 4 * ({discs} * t + j));
-    for (method = 0; method <= 5; ++method) {{
-        double best = 1e30;
-        if (method == 1 || method == 2) continue;
-        for (k = 0; k < {trials}; ++k) {{
-            const double start = now();
-            double elapsed;
-            int again;
-            for (again = 0; again < 20; ++again) {{   /* 20 passes: a trial well above the clock's resolution */
-                const double *g = given;
-                if (method == 0)
-                    for (j = 0; j < {rows} * {discs}; ++j, g += 4) sink += {name}_chance_bound(g[0], g[1], method);
-                else
-                    for (j = 0; j < {rows} * {discs}; ++j, g += 4)
-                        sink += {name}_chance_bound4(g[0], g[1], g[2], g[3], method);
-            }}
-            elapsed = now() - start;
-            if (elapsed < best) best = elapsed;
-        }}
-        printf("given%d %.12e\n", method, best / (20.0 * {rows} * {discs}));
-    }}
-    }}
-    {{
-    static double risks[{discs}];
-    /* every disc of a step in one NAME_risk_many_disc call: the argument-free moment combinations formed once */
-    for (method = 0; method <= 5; ++method) {{
-        double best = 1e30;
-        if (method == 1 || method == 2) continue;
-        for (k = 0; k < {trials}; ++k) {{
-            const double start = now();
-            double elapsed;
-            for (t = 0; t < {rows}; ++t) {{
-                {name}_risk_many_disc(traj + t * NM, {discs}, args, method, risks);
-                for (j = 0; j < {discs}; ++j) sink += risks[j];
-            }}
-            elapsed = now() - start;
-            if (elapsed < best) best = elapsed;
-        }}
-        printf("many%d %.12e\n", method, best / ({rows} * {discs}));
-    }}
-    }}
+# the order-4 module only: the bound from given moments of g (E[g], Var[g], mu_3, mu_4, formed once beforehand)
+# and every disc of a step in one NAME_risk_many_disc call (the argument-free moment combinations formed once)
+GIVEN_PASS = r"""
+static double given[ROWS * DISCS * 4];
+static double risks[DISCS];
 """
+GIVEN_SETUP = r"""    for (k = 0; k < ROWS * DISCS; ++k)
+        {name}_constraint_central_moments_disc(traj + (k / DISCS) * NM, args + 3 * (k % DISCS), given + 4 * k);
+"""
+OTHER_PASSES = r"""        else if (what == 1) {{
+            const double *g = given;
+            if (method == 0)
+                for (j = 0; j < ROWS * DISCS; ++j, g += 4) sink += {name}_chance_bound(g[0], g[1], method);
+            else
+                for (j = 0; j < ROWS * DISCS; ++j, g += 4) sink += {name}_chance_bound4(g[0], g[1], g[2], g[3], method);
+        }} else
+            for (t = 0; t < ROWS; ++t) {{
+                {name}_risk_many_disc(traj + t * NM, DISCS, args, method, risks);
+                for (j = 0; j < DISCS; ++j) sink += risks[j];
+            }}
+"""
+BOUNDS = (0, 3, 4, 5)      # cantelli, markov4, moment4, best (vp and gauss are not bounds for every law)
+
+
+def _variants(order4: bool):
+    """(what, method, label) timed by the driver: whole calls and the step; given moments and risk_many too at
+    order 4 (labels as the report reads them: "5", "given5", "many5", "step")."""
+    out = [(0, m, str(m)) for m in (BOUNDS if order4 else (0,))] + [(3, 0, "step")]
+    if order4:
+        out += [(1, m, f"given{m}") for m in BOUNDS] + [(2, m, f"many{m}") for m in BOUNDS]
+    return out
 
 
 def module_of(system, work: Path, tag: str):
@@ -254,15 +253,19 @@ def c_cost(system, system2, trajectory, discs, inputs, args, work: Path, label: 
         name = sys_.name
         # the step's inputs: the first row for every step (the timing does not depend on their values)
         input_text = "u, " if inputs is not None else "NULL, "
+        variants = _variants(tag == "order4")
+        inputs_decl = ("static const double u[] = {" + ", ".join(repr(float(v)) for v in inputs[0]) + "};\n"
+                       if inputs is not None else "")
         driver = DRIVER.format(name=name, macro=name.upper(), rows=module_trajectory.shape[0], discs=len(arg_rows),
                                traj=", ".join(repr(float(v)) for v in module_trajectory.ravel()),
                                args=", ".join(repr(float(v)) for v in arg_rows.ravel()), trials=args.trials,
-                               inputs=input_text,
-                               given=GIVEN.format(name=name, rows=module_trajectory.shape[0], discs=len(arg_rows),
-                                                  trials=args.trials) if tag == "order4" else "")
-        if inputs is not None:
-            driver = driver.replace("int main(void)\n{", "static const double u[] = {"
-                                    + ", ".join(repr(float(v)) for v in inputs[0]) + "};\n\nint main(void)\n{", 1)
+                               inputs=input_text, inputs_decl=inputs_decl,
+                               whats=", ".join(str(w) for w, _, _ in variants),
+                               methods=", ".join(str(m) for _, m, _ in variants),
+                               labels=", ".join(f'"{label}"' for _, _, label in variants),
+                               given_pass=GIVEN_PASS if tag == "order4" else "",
+                               given_setup=GIVEN_SETUP.format(name=name) if tag == "order4" else "",
+                               other_passes=OTHER_PASSES.format(name=name) if tag == "order4" else "")
         (directory / "main.c").write_text(driver)
         subprocess.run([args.cc, "-std=c99", "-O2", "-o", str(directory / "bench"), str(directory / "main.c"),
                         str(directory / f"{name}.c"), "-lm"], check=True)
@@ -325,8 +328,8 @@ def main() -> None:
               + " ".join(f"{r['sound'][m]:>8d}/{r['pairs']:<5d}" for m in METHODS)
               + f" {r['small']:>10d} {r['ratios']['markov4']:9.3f} {r['ratios']['best']:7.3f} {r['lp'][0]:>8d}"
               f" {r['lp'][1]:12.2e}")
-    print("C (-O2), ns per NAME_risk_disc call (ratio to Cantelli), and the step of the order-4 basis against the "
-          "order-2 one:")
+    print(f"C (-O2), ns per NAME_risk_disc call (ratio to Cantelli), and the step of the order-4 basis against the "
+          f"order-2 one (medians of {args.trials} interleaved rounds):")
     names = {0: "cantelli", 3: "markov4", 4: "moment4", 5: "best"}
     for r in results:
         cost = r["cost"]

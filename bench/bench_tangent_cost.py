@@ -5,7 +5,8 @@
 examples/dr_rrt/car_tangent4.yaml (central coordinates, 181 moments) rendered to C and built with -O2; the
 moment vectors are the nodes of a Cantelli tree of the disc scene (planned with the generated Python module of
 the same system), the argument sets the scene's four discs with n from each disc towards the node's mean (as
-planner.Disc.half_plane_risk forms them). Per (node, disc), best of --trials passes, in ns:
+planner.Disc.half_plane_risk forms them). Per (node, disc), in ns, the median of --trials rounds in which every
+variant is timed once (interleaved, so that the load of a shared machine reaches them alike):
 - single calls of NAME_risk_disc (Cantelli, the order-2 rule's bound) and NAME_risk_tangent with each method
   that is a bound for every law (cantelli, markov4, moment4, best);
 - the order-4 rule as the planner evaluates it: NAME_risk_disc Cantelli and NAME_risk_tangent best, the lesser;
@@ -45,6 +46,7 @@ DRIVER = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <time.h>
 #include "{name}.h"
 
@@ -94,38 +96,40 @@ static void pass(int what, int method)
     }}
 }}
 
-static void time_it(const char *label, int what, int method)
+static double trial(int what, int method)
 {{
-    double best = 1e30;
-    int k, again;
-    for (k = 0; k < {trials}; ++k) {{
-        const double start = now();
-        double elapsed;
-        for (again = 0; again < 10; ++again) pass(what, method);   /* a trial well above the clock's resolution */
-        elapsed = now() - start;
-        if (elapsed < best) best = elapsed;
-    }}
-    printf("%s %.12e\n", label, best / (10.0 * ROWS * DISCS));
+    const double start = now();
+    int again;
+    for (again = 0; again < 10; ++again) pass(what, method);   /* a trial well above the clock's resolution */
+    return (now() - start) / (10.0 * ROWS * DISCS);
+}}
+
+static int ascending(const void *a, const void *b)
+{{
+    const double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
 }}
 
 int main(void)
 {{
-    int method;
-    size_t k;
-    char label[32];
+    /* every variant timed once per round, the rounds interleaved (the load of a shared machine reaches them
+       alike), and the median over the rounds printed: vp and gauss (1, 2) are not bounds for every law */
+    static const int whats[] = {{0, 1, 3, 4, 1, 3, 4, 1, 3, 4, 1, 3, 4, 2}};
+    static const int methods[] = {{0, 0, 0, 0, 3, 3, 3, 4, 4, 4, 5, 5, 5, 5}};
+    static const char *const labels[] = {{"disc0", "tangent0", "many0", "given0", "tangent3", "many3", "given3",
+                                          "tangent4", "many4", "given4", "tangent5", "many5", "given5", "rule"}};
+    enum {{ N = sizeof whats / sizeof whats[0] }};
+    static double times[N][{trials}];
+    size_t k, v;
     for (k = 0; k < ROWS * DISCS; ++k)
         {name}_constraint_central_moments_tangent(traj + (k / DISCS) * NM, tangent_args + 5 * k, given + 4 * k);
-    time_it("disc0", 0, 0);
-    for (method = 0; method <= 5; ++method) {{
-        if (method == 1 || method == 2) continue;   /* vp, gauss: not bounds for every law */
-        sprintf(label, "tangent%d", method);
-        time_it(label, 1, method);
-        sprintf(label, "many%d", method);
-        time_it(label, 3, method);
-        sprintf(label, "given%d", method);
-        time_it(label, 4, method);
+    for (k = 0; k < {trials}; ++k)
+        for (v = 0; v < N; ++v) times[v][k] = trial(whats[v], methods[v]);
+    for (v = 0; v < N; ++v) {{
+        qsort(times[v], {trials}, sizeof(double), ascending);
+        printf("%s %.12e\n", labels[v], {trials} % 2 ? times[v][{trials} / 2]
+                                                     : 0.5 * (times[v][{trials} / 2 - 1] + times[v][{trials} / 2]));
     }}
-    time_it("rule", 2, 5);
     fprintf(stderr, "%g\n", sink);
     return 0;
 }}
@@ -197,8 +201,8 @@ def main(argv=None) -> None:
     cost = {key: float(value) for key, value in (line.split() for line in lines.splitlines() if line)}
     disc, tangent = cost["disc0"], cost["tangent0"]
     print(f"C cost per (node, disc), {SPEC.name} ({len(car.moments.MOMENTS)} "
-          f"moments, central), {len(moments)} nodes x {len(DISC_SCENE.obstacles)} discs, gcc -O2, best of "
-          f"{args.trials} (built and compiled in {time.perf_counter() - began:.0f} s)")
+          f"moments, central), {len(moments)} nodes x {len(DISC_SCENE.obstacles)} discs, gcc -O2, medians of "
+          f"{args.trials} interleaved rounds (built and compiled in {time.perf_counter() - began:.0f} s)")
     print(f"  disc Cantelli, single call (the order-2 rule): {disc * 1e9:.1f} ns")
     for key, label in (("given", "the bound alone from the tangent's given E[g], Var[g], mu_3, mu_4"),
                        ("tangent", "tangent, single call"), ("many", "tangent, per disc of risk_many")):

@@ -299,17 +299,23 @@ def start_moments(car: Car, scene: Scene) -> np.ndarray:
 
 def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, candidates: int = 4,
          max_edge_steps: int = 8, horizon: int = 50, goal_bias: float = 0.1, stop_at_goal: bool = False,
-         near_radius: Optional[float] = None) -> Tree:
+         near_radius: Optional[float] = None, near_best: Optional[int] = None,
+         goal_heading_per_parent: bool = False) -> Tree:
     """Grow a DR-RRT for `iterations` samples (Algorithm 2 of the paper, risk rule pluggable).
 
     Each sample is steered to from its `candidates` nearest nodes at once, and with `near_radius` (metres) also
-    from every other node whose position lies within that distance of the sample (RRT*'s near set); of the
+    from every other node whose position lies within that distance of the sample (RRT*'s near set; with
+    `near_best`, only that many of them: those with the fewest steps from the root plus the distance in steps, a
+    lower bound on the steps of a path through them, as RRT*'s choose-parent ranks by cost); of the
     edges that stay in the workspace, within `horizon` steps from the root and pass the risk rule, the one giving
     the shortest path is kept (RRT* choose-parent; no rewiring: moving a node to a new parent would change its
     moments and those of its whole subtree). The goal node is the shortest node whose mean lies in the goal
     region. The near set matters when two rules are compared on the same samples: with the k nearest alone, a
     node that only the laxer rule kept can push out of the k the very parent that gave the stricter rule's tree
-    its shorter path; every node within the radius stays a candidate whatever else was kept."""
+    its shorter path; every node within the radius stays a candidate whatever else was kept. A goal sample's
+    heading faces the goal from the nearest node; with `goal_heading_per_parent`, from each candidate parent
+    instead, so that the edge a sample proposes from a node depends on that node and the sample only (with the
+    nearest node's heading, a node that only one rule kept changes the edges from every other candidate)."""
     began = time.perf_counter()
     rng = np.random.default_rng(seed)
     start = np.asarray(scene.start, dtype=float)
@@ -325,8 +331,14 @@ def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, can
         positions = np.array([n.pose[:2] for n in nodes])
         distances = np.linalg.norm(positions - point, axis=1)
         nearest = np.argsort(distances, kind="stable")
-        nearest = nearest[:candidates] if near_radius is None else nearest[
-            (np.arange(len(nearest)) < candidates) | (distances[nearest] <= near_radius)]
+        if near_radius is not None:
+            near = nearest[candidates:][distances[nearest[candidates:]] <= near_radius]
+            if near_best is not None:
+                lower = np.array([nodes[i].steps for i in near]) + distances[near] / car.step_length
+                near = near[np.argsort(lower, kind="stable")[:near_best]]
+            nearest = np.concatenate([nearest[:candidates], near]).astype(int)
+        else:
+            nearest = nearest[:candidates]
         heading = rng.uniform(-math.pi, math.pi)
         if aim_at_goal:
             dx, dy = goal - positions[nearest[0]]
@@ -335,8 +347,13 @@ def plan(car: Car, scene: Scene, rule, iterations: int = 400, seed: int = 0, can
         nearest = np.array([i for i in nearest if nodes[i].steps < horizon])
         if len(nearest) == 0:
             continue
+        target = (point[0], point[1], heading)
+        if aim_at_goal and goal_heading_per_parent:
+            facing = goal - positions[nearest]
+            target = np.column_stack([np.broadcast_to(point, (len(nearest), 2)),
+                                      np.arctan2(facing[:, 1], facing[:, 0])])
         edges = steer(car, np.stack([nodes[i].moments for i in nearest]), np.stack([nodes[i].pose for i in nearest]),
-                      (point[0], point[1], heading), max_edge_steps)
+                      target, max_edge_steps)
         tree.edges_steered += len(nearest)
         bounds = rule.edge_bounds(car, edges.moments[1:], edges.active, scene.obstacles)
         parent_bounds = np.array([nodes[i].bound for i in nearest])

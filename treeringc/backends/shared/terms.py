@@ -292,7 +292,7 @@ def constraint_data(system, printer) -> list:
             shift = mean_shift(outputs[0][1], constraint.arg_symbols) if central else None
             for target, value in sums:
                 grouped = grouped_sum(target, value, constraint.arg_symbols, PARTIAL_SUM,
-                                      shift=shift if target in ("g_third", "g_fourth") else None) if central else None
+                                      shift=shift) if central else None
                 if grouped is None:
                     grouped = _partial_sums(target, value, PARTIAL_SUM if central else None)
                 parts += grouped[0]
