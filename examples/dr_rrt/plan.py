@@ -32,6 +32,13 @@ def main(argv=None) -> int:
     parser.add_argument("--iterations", type=int, default=400, help="samples drawn (default 400)")
     parser.add_argument("--candidates", type=int, default=4, help="nearest nodes steered from per sample")
     parser.add_argument("--horizon", type=int, default=50, help="longest path in steps (default 50)")
+    parser.add_argument("--near-radius", type=float, metavar="M",
+                        help="also steer from the nodes within M metres of the sample (RRT*'s near set)")
+    parser.add_argument("--near-best", type=int, metavar="K",
+                        help="with --near-radius: only the K of them with the fewest steps from the root plus the "
+                             "distance in steps")
+    parser.add_argument("--goal-heading-per-parent", action="store_true",
+                        help="a goal sample faces the goal from each candidate parent (default: from the nearest)")
     parser.add_argument("--no-compare", action="store_true", help="skip the fixed-allocation planner")
     parser.add_argument("--start-cov", type=float, nargs=9, metavar="C",
                         help="start from the scene's start pose as a mean with this covariance of (x, y, heading), "
@@ -68,7 +75,8 @@ def main(argv=None) -> int:
     if not args.no_compare and args.scene == "walls":
         rules.append(FixedAllocationRule(args.epsilon, args.horizon, len(scene.obstacles)))
     trees = [plan(car, scene, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
-                  horizon=args.horizon) for rule in rules]
+                  horizon=args.horizon, near_radius=args.near_radius, near_best=args.near_best,
+                  goal_heading_per_parent=args.goal_heading_per_parent) for rule in rules]
 
     first = trees[0]
     print(f"DR-RRT, epsilon {args.epsilon}, seed {args.seed}: {first.samples} samples, {len(first.nodes)} nodes "
@@ -108,7 +116,8 @@ def compare_bounds(args, scene) -> None:
     car = load_car(spec, generated_dir=args.generated_dir, max_seconds=600)   # about 30 s on a loaded machine
     rules = [CantelliRule(args.epsilon), CantelliRule(args.epsilon, method=args.risk)]
     trees = [plan(car, scene, rule, iterations=args.iterations, seed=args.seed, candidates=args.candidates,
-                  horizon=args.horizon) for rule in rules]
+                  horizon=args.horizon, near_radius=args.near_radius, near_best=args.near_best,
+                  goal_heading_per_parent=args.goal_heading_per_parent) for rule in rules]
     print(f"DR-RRT, epsilon {args.epsilon}, seed {args.seed}, {args.iterations} samples, "
           f"{spec.name} ({len(car.moments.MOMENTS)} moments); Monte Carlo {args.monte_carlo} cars per plan")
     print(f"  {'rule':26s} {'nodes':>6s} {'rejected':>9s} {'coverage':>9s} {'goal':>5s} {'length':>8s} "
