@@ -7,7 +7,8 @@ those carriers whose coefficients are moment combinations that read no argument:
 (`by_arguments`); central, named parts of the program, which NAME_risk_many_C forms once for every disc of a
 step, and the text that adds them in Horner's form (`grouped_sum`). The multiplied-out form evaluates a polynomial of ox, oy, r per moment (a disc's raw
 E[g^4] reads 45 of them); grouped by carrier monomial, each monomial of g's few coefficients is formed once and
-multiplies one sum of moments (bench/bench_risk.py).
+multiplies one sum of moments (bench/bench_risk.py). Central combinations are further written in powers of e, the
+argument-free part of E[g] (`mean_shift`, `in_powers_of`), where that regroups their terms without cancellation.
 """
 from __future__ import annotations
 
@@ -121,7 +122,8 @@ def mean_shift(mean, arg_symbols):
     terms = sympy.Add.make_args(shift)
     if len(terms) < 2 or not all(t.as_coeff_Mul()[0].is_Rational and t.as_coeff_Mul()[1].is_Symbol for t in terms):
         return None
-    return shift.primitive()[1] * (1 if shift.primitive()[1].as_ordered_terms()[0].as_coeff_Mul()[0] > 0 else -1)
+    primitive = shift.primitive()[1]
+    return primitive if primitive.as_ordered_terms()[0].as_coeff_Mul()[0] > 0 else -primitive
 
 
 def in_powers_of(coefficient, shift):
