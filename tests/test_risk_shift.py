@@ -13,28 +13,16 @@ import sympy
 
 from c_harness import compile_cached
 from conftest import import_generated, system_of
+from test_risk_bounds import CONTINUOUS
 from treeringc import render
 from treeringc.backends.shared.risk_terms import in_powers_of, mean_shift
 from treeringc.pipeline import Options
 
-SPEC = """\
-treeringc: 1
-name: shift4
-constants: {dt: 0.1}
-states:
-  pos: pos + dt*vel + w_pos
-  vel: 0.98*vel + w_vel
-disturbances:
-  w_pos: {dist: normal, mean: 0, var: 0.0001}
-  w_vel: {dist: uniform, low: -0.1, high: 0.12}
-initial:
-  pos: {dist: normal, mean: 0, std: 0.3}
-  vel: {dist: normal, mean: 1, std: 0.2}
-moments: [pos]
-outputs: {mean: [pos, vel], covariance: [pos, vel]}
-constraints:
-  near: {violated_if: "r^2 - (pos - ox)^2 - (vel - oy)^2 > 0", args: [ox, oy, r], order: 4}
-"""
+# test_risk_bounds' continuous double integrator, with a disc in its phase plane as the order-4 constraint
+SPEC = (CONTINUOUS.replace("name: lin4", "name: shift4")
+        .replace("moments: [pos]\n", "moments: [pos]\noutputs: {mean: [pos, vel], covariance: [pos, vel]}\n")
+        .replace('quad: {violated_if: "a*pos^2 + b*pos*vel > c", args: [a, b, c], order: 4}',
+                 'near: {violated_if: "r^2 - (pos - ox)^2 - (vel - oy)^2 > 0", args: [ox, oy, r], order: 4}'))
 STEPS = 12
 METHODS = ("cantelli", "vp", "gauss", "markov4", "moment4", "best")
 m2, m4, m9, m10, m20, m21, m22 = sympy.symbols("m2 m4 m9 m10 m20 m21 m22", real=True)
