@@ -17,7 +17,10 @@ codes are checked to give the same moments (relative difference printed). `--nai
 naive loop above that size (gcc needs minutes for one straight-line function of that many terms);
 `--naive-flags` compiles the naive loop (main.c) with other flags than the generated code, e.g. -O1 (the
 table then says so; gcc still needed about 15 minutes for the order-6 loop at -O1 on the loaded machine, and
-the order-8 one, 1846 moments, is about three times larger). `--table-batch` sets the table step's batch (256: a power-of-two stride between the columns of
+the order-8 one, 1846 moments, is about three times larger). `--naive-split ROWS` writes the naive loop as
+one loop over the trajectories per ROWS update relations, called in turn (what a user does when gcc cannot
+compile one function of thousands of relations: gcc's time grows faster than a function's size; the table
+says so); `--keep DIR` leaves the programs in DIR. `--table-batch` sets the table step's batch (256: a power-of-two stride between the columns of
 the structure of arrays, the hard case for the cache).
 
     PYTHONPATH=$PWD python bench/bench_batch.py --orders 8 --naive-max-moments 2000 \
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -63,13 +67,7 @@ static double now(void)
 }}
 
 /* the naive loop: every update relation per trajectory, over structure of arrays */
-static void naive_batch(size_t n, const double *m, const naive_disturbance_moments *d, double *out)
-{{
-    size_t j;
-    for (j = 0; j < n; ++j) {{
-{naive_body}
-    }}
-}}
+{naive_loops}
 
 static double *a, *b, *c, *traj;
 
@@ -160,6 +158,33 @@ def naive_body(source: str) -> str:
         .replace("\n    ", "\n        ")
 
 
+NAIVE_LOOP = """static void naive_{name}(size_t n, const double *m, const naive_disturbance_moments *d, double *out)
+{{
+    size_t j;
+    (void)m;
+    (void)d;
+    for (j = 0; j < n; ++j) {{
+{body}
+    }}
+}}
+"""
+
+
+def naive_loops(body: str, split: int) -> str:
+    """naive_batch: one loop over the trajectories with every update relation (split 0), or, with `split`
+    relations per loop, one such loop per group of relations called in turn (each relation is one line of the
+    body: gcc's time grows faster than the size of one function, so a user with thousands of relations would
+    split them; each loop reads m and writes its rows of out, which must not be m)."""
+    if not split:
+        return NAIVE_LOOP.format(name="batch", body=body.rstrip("\n"))
+    lines = body.rstrip("\n").split("\n")
+    groups = ["\n".join(lines[i:i + split]) for i in range(0, len(lines), split)]
+    parts = [NAIVE_LOOP.format(name=f"part{i}", body=group) for i, group in enumerate(groups)]
+    calls = "".join(f"    naive_part{i}(n, m, d, out);\n" for i in range(len(groups)))
+    return "".join(parts) + ("static void naive_batch(size_t n, const double *m, const naive_disturbance_moments *d, "
+                             "double *out)\n{\n" + calls + "}\n")
+
+
 def run(command, **kwargs) -> str:
     result = subprocess.run(command, capture_output=True, text=True, **kwargs)
     if result.returncode != 0:
@@ -188,12 +213,17 @@ def measure(order: int, style: str, directory: Path, args, with_naive: bool) -> 
     (directory / "naive.c").write_text(source)
     (directory / "main.c").write_text(MAIN.format(
         name=system.name, P=system.name.upper(), batch=args.batch, steps=args.steps, trials=args.trials,
-        table_batch=min(args.table_batch, args.batch), naive_body=body))
+        table_batch=min(args.table_batch, args.batch), naive_loops=naive_loops(body, args.naive_split)))
     executable = directory / "bench"
     objects = []
     for source_name, flags in ((f"{system.name}.c", FLAGS), ("naive.c", FLAGS), ("main.c", naive_flags(args))):
         objects.append(directory / (source_name[:-2] + ".o"))
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         run([args.cc, *flags, "-I", str(directory), "-c", str(directory / source_name), "-o", str(objects[-1])])
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        print(f"  (order {order}, {style}: {args.cc} {' '.join(flags)} {source_name}: "
+              f"{after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime:.1f} s CPU)",
+              file=sys.stderr, flush=True)
     run([args.cc, *FLAGS, *map(str, objects), "-o", str(executable), "-lm"])
     table = style == "table"
     figures = {}
@@ -218,17 +248,22 @@ def main() -> None:
     parser.add_argument("--naive-max-moments", type=int, default=700)
     parser.add_argument("--naive-flags", default="", help=f"flags of the naive loop (default: {' '.join(FLAGS)})")
     parser.add_argument("--table-batch", type=int, default=TABLE_BATCH)
+    parser.add_argument("--naive-split", type=int, default=0, metavar="ROWS",
+                        help="the naive loop as one loop per ROWS update relations (0: one loop of all)")
     parser.add_argument("--cc", default=shutil.which("gcc") or "gcc")
     parser.add_argument("--smoke", action="store_true", help="order 2, 16 trajectories, 2 steps, 1 trial")
+    parser.add_argument("--keep", type=Path, help="write the programs here (kept) instead of a scratch directory")
     args = parser.parse_args()
-    if args.smoke:
-        args.orders, args.batch, args.steps, args.trials = [2], 16, 2, 1
-    naive = "naive SoA loop" + (f" ({' '.join(naive_flags(args))})" if args.naive_flags else "")
+    if args.smoke:    # the naive loop split, so that the smoke test compiles that form too
+        args.orders, args.batch, args.steps, args.trials, args.naive_split = [2], 16, 2, 1, args.naive_split or 7
+    naive = "naive SoA loop" + (f" ({' '.join(naive_flags(args))})" if args.naive_flags else "") + \
+        (f" (a loop per {args.naive_split} relations)" if args.naive_split else "")
     print(f"car, raw, {' '.join(FLAGS)}; ns per trajectory-step (minimum over {args.trials} trials)")
     print(f"| order | moments | step_batch (auto) | {naive} | naive / step_batch | table step_batch "
           f"({min(args.table_batch, args.batch)}) | one-trajectory propagate | propagate / table batch |")
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as scratch:
+        scratch = args.keep or scratch
         for order in args.orders:
             auto = measure(order, "auto", Path(scratch) / f"o{order}_auto", args, with_naive=True) \
                 if order <= 6 or args.naive_max_moments > 1000 else None

@@ -7,8 +7,8 @@ table step forced), the header-only C++ (`double`) is compiled at -O3 -march=nat
 times `step_batch` over BATCH trajectories (structure of arrays, 256: a power-of-two stride between the
 columns, the hard case for the cache) and `propagate` of one trajectory, per trajectory-step, minimum over
 its trials; each program runs ROUNDS times, this tree's and the baseline's alternately (a busy machine slows
-both alike). Prints ns per trajectory-step, propagate / step_batch (>= 1.0: the goal of bench_batch.py's C
-table, now the C++ one's) and, with --baseline, baseline / this tree per figure. The first trajectory of a
+both alike). Prints the medians over the rounds of ns per trajectory-step, propagate / step_batch (the median
+of each round's ratio, and their range; >= 1.0: the goal of bench_batch.py's C table, now the C++ one's) and, with --baseline, baseline / this tree per figure. The first trajectory of a
 batch is checked against propagate's step (relative difference printed: 0 when bit for bit).
 """
 from __future__ import annotations
@@ -17,6 +17,7 @@ import argparse
 import os
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -133,7 +134,7 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=BATCH)
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--trials", type=int, default=5)
-    parser.add_argument("--rounds", type=int, default=3, help="runs of each program, alternating; the best kept")
+    parser.add_argument("--rounds", type=int, default=5, help="runs of each program, alternating; medians kept")
     parser.add_argument("--baseline", type=Path, help="another checkout (e.g. /work/main), measured alternately")
     parser.add_argument("--cxx", default=shutil.which("g++") or "g++")
     parser.add_argument("--smoke", action="store_true", help="order 2, 16 trajectories, 2 steps, 1 trial")
@@ -142,29 +143,29 @@ def main() -> None:
         args.orders, args.batch, args.steps, args.trials, args.rounds = [2], 16, 2, 1, 1
     trees = {"this tree": ROOT} if args.baseline is None else {"baseline": args.baseline.resolve(), "this tree": ROOT}
     print(f"C++ table step, {' '.join(FLAGS)}, {args.batch} trajectories, ns per trajectory-step "
-          f"(best of {args.rounds} rounds x {args.trials} trials)\n")
-    print("| car order | tree | table `step_batch` | one-trajectory `propagate` | propagate / step_batch | "
+          f"(median over {args.rounds} alternating rounds of the best of {args.trials} trials; ratio: median of the rounds' ratios, range)\n")
+    print("| car order | tree | table `step_batch` | one-trajectory `propagate` | propagate / step_batch (range) | "
           "batch vs propagate's step |")
     print("|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as scratch:
         for order in args.orders:
             programs = {name: build(tree, order, Path(scratch) / f"{order}_{i}", args)
                         for i, (name, tree) in enumerate(trees.items())}
-            best = {name: None for name in trees}
+            runs = {name: [] for name in trees}
             for _ in range(args.rounds):
                 for name, program in programs.items():
-                    run_figures = figures(program)
-                    best[name] = run_figures if best[name] is None else {
-                        key: min(value, run_figures[key]) if key in ("batch", "propagate") else value
-                        for key, value in best[name].items()}
-            for name, f in best.items():
+                    runs[name].append(figures(program))
+            medians = {}
+            for name, rounds in runs.items():
+                ratios = [f["propagate"] / f["batch"] for f in rounds]
+                f = medians[name] = {key: statistics.median(r[key] for r in rounds) for key in ("batch", "propagate")}
                 print(f"| {order} | {name} | {f['batch']:.1f} | {f['propagate']:.1f} | "
-                      f"{f['propagate'] / f['batch']:.2f}x | {f['difference']:.2g} |")
+                      f"{statistics.median(ratios):.2f}x ({min(ratios):.2f}-{max(ratios):.2f}) | "
+                      f"{max(r['difference'] for r in rounds):.2g} |", flush=True)
             if args.baseline is not None:
-                base, this = best["baseline"], best["this tree"]
+                base, this = medians["baseline"], medians["this tree"]
                 print(f"| {order} | baseline / this tree | {base['batch'] / this['batch']:.2f}x | "
                       f"{base['propagate'] / this['propagate']:.2f}x | | |")
-
 
 if __name__ == "__main__":
     main()
