@@ -178,8 +178,9 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
         "law_units": _law_units(system, printer),
         "initial_groups": _initial_groups(system, library.program_printer),
-        "law_rows": _factor_rows(system.initial_unit_factors, system.initial_units),
-        "group_rows": _factor_rows(system.initial_group_factors, system.initial_groups),
+        "factor_text": factor_rows_as_text(system),
+        "law_rows": _factor_rows(system.initial_unit_factors, system.initial_units, factor_rows_as_text(system)),
+        "group_rows": _factor_rows(system.initial_group_factors, system.initial_groups, factor_rows_as_text(system)),
         "angles": repr(tuple(s.name for s in system.initial_states if s.is_angle)),
         "conversions": conversions,
         "orders": repr(tuple(sum(e) for e in system.exponents)),
@@ -369,8 +370,25 @@ def _initial_groups(system: MomentSystem, program_printer) -> list:
     return groups
 
 
-def _factor_rows(factors, records) -> list:
-    return [repr(tuple((u, records[u].needed[j]) for u, j in row)) for row in factors]
+# Above this many moments the per-moment factor rows (_LAW_FACTORS, _GROUP_FACTORS) are printed as text that
+# the module decodes at import: CPython compiles a tuple display of nested constant tuples in time that grows
+# with the square of its length (the order-8 car's two tables of 1846 rows: 0.25 s of its 0.34 s import,
+# bench/bench_python_import.py; as text 6 ms to compile and 15 ms to decode each), while smaller modules
+# keep the literal tuples.
+FACTOR_ROWS_AS_TEXT = 512
+
+
+def factor_rows_as_text(system: MomentSystem) -> bool:
+    return len(system.initial_unit_factors) > FACTOR_ROWS_AS_TEXT
+
+
+def _factor_rows(factors, records, as_text: bool) -> list:
+    """Each moment's factors (unit, key) as a tuple literal, or `as_text` as the string literal that the
+    module's _factor_rows decodes: the pairs `unit:e1,e2` (the key's exponents) separated by spaces."""
+    rows = [tuple((u, records[u].needed[j]) for u, j in row) for row in factors]
+    if not as_text:
+        return [repr(row) for row in rows]
+    return [repr(" ".join(f"{u}:{','.join(map(str, key))}" for u, key in row)) for row in rows]
 
 
 def _parameter_context(system: MomentSystem, library: ArrayLibrary) -> dict:
