@@ -158,7 +158,7 @@ def naive_body(source: str) -> str:
         .replace("\n    ", "\n        ")
 
 
-NAIVE_LOOP = """static void naive_{name}(size_t n, const double *m, const naive_disturbance_moments *d, double *out)
+NAIVE_LOOP = """{attribute}static void naive_{name}(size_t n, const double *m, const naive_disturbance_moments *d, double *out)
 {{
     size_t j;
     (void)m;
@@ -176,10 +176,12 @@ def naive_loops(body: str, split: int) -> str:
     body: gcc's time grows faster than the size of one function, so a user with thousands of relations would
     split them; each loop reads m and writes its rows of out, which must not be m)."""
     if not split:
-        return NAIVE_LOOP.format(name="batch", body=body.rstrip("\n"))
+        return NAIVE_LOOP.format(attribute="", name="batch", body=body.rstrip("\n"))
     lines = body.rstrip("\n").split("\n")
     groups = ["\n".join(lines[i:i + split]) for i in range(0, len(lines), split)]
-    parts = [NAIVE_LOOP.format(name=f"part{i}", body=group) for i, group in enumerate(groups)]
+    # noinline: gcc inlines a static function called once, which would make naive_batch one function again
+    parts = [NAIVE_LOOP.format(attribute="__attribute__((noinline)) ", name=f"part{i}", body=group)
+             for i, group in enumerate(groups)]
     calls = "".join(f"    naive_part{i}(n, m, d, out);\n" for i in range(len(groups)))
     return "".join(parts) + ("static void naive_batch(size_t n, const double *m, const naive_disturbance_moments *d, "
                              "double *out)\n{\n" + calls + "}\n")
