@@ -20,7 +20,7 @@ import subprocess
 import tempfile
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -162,7 +162,8 @@ inline Dual max(Dual a, Dual b) {{ return a < b ? b : a; }}
 
 # The C++ driver runs the same protocol once per scalar type named on its command line. `ad::Dual` is a
 # minimal forward-mode automatic-differentiation number: for it, the derivative part of x0[seed] is 1 and
-# the driver prints the derivative parts of `propagate` as rows tagged `dpropagate`.
+# the driver prints the derivative parts of `propagate` as rows tagged `dpropagate`. Compiled with
+# -DDRIVER_DOUBLE_ONLY it instantiates the double functions alone (prepare_cpp's warnings build).
 CXX_DRIVER = r"""
 #include <cmath>
 #include <cstdio>
@@ -193,19 +194,23 @@ static void row(const char *tag, const S *v, std::size_t n, std::size_t stride)
     std::printf("\n");
 }}
 
+#ifndef DRIVER_DOUBLE_ONLY
 static void drow(const char *tag, const ad::Dual *v, std::size_t n)
 {{
     std::printf("%s", tag);
     for (std::size_t i = 0; i < n; ++i) std::printf(" %.17g", ad::derivative(v[i]));
     std::printf("\n");
 }}
+#endif
 template <class S>
 static void drow(const char *, const S *, std::size_t) {{}}
 
 template <class S>
 static S seeded(double v) {{ return S(v); }}
+#ifndef DRIVER_DOUBLE_ONLY
 template <>
 ad::Dual seeded<ad::Dual>(double v) {{ return ad::Dual(v, 1.0); }}
+#endif
 
 /* aos: BATCH rows of `width`; soa: column j holds row j. */
 template <class S>
@@ -268,9 +273,11 @@ int main(int argc, char **argv)
     while (std::scanf("%lf", &v) == 1) input.push_back(v);
     const char *scalar = argc > 1 ? argv[1] : "double";
     if (!std::strcmp(scalar, "double")) run<double>(false);
+#ifndef DRIVER_DOUBLE_ONLY
     else if (!std::strcmp(scalar, "float")) run<float>(false);
     else if (!std::strcmp(scalar, "long")) run<long double>(false);
     else if (!std::strcmp(scalar, "dual")) run<ad::Dual>(true);
+#endif
     else return 2;
     return 0;
 }}
@@ -323,14 +330,39 @@ def prepare_c(system, problem: Problem, directory: Path, cc: str, precision: str
             "-o", str(directory / "driver"), "-lm"]
 
 
-def prepare_cpp(system, problem: Problem, directory: Path, cxx: str, extra: Sequence[str] = ("-O2",)) -> List[str]:
-    """Write the C++ target and its driver into `directory`; the command that builds `directory/driver`."""
+# The C++ driver's default builds. g++ spends most of a large driver's -O2 compile optimising the four
+# scalar instantiations (CPU, g++ 12: the raw bicycle, a 154 KB header, 17.7 s at -O2, 4.1 s at -O0, 2.8 s
+# for the double functions alone at -O2), while the tests compare each scalar's numbers with tolerances, or
+# rows of one program with each other: the same at -O0 (x86-64 SSE2 doubles and floats, x87 long doubles,
+# no -ffast-math, no FMA contraction under -std=c++17). So above SPLIT_ABOVE bytes of generated header the
+# program the tests run is built at -O0 under the warning flags (every front-end warning of every
+# instantiation), and the same driver's double instantiation once more at -O2 (-c, not run) for the
+# warnings only the optimiser finds (-Wmaybe-uninitialized, -Warray-bounds, ...): every generated file is
+# still compiled at -O2 under -Werror by each compiler. Below it one -O2 build costs less than the two
+# (the central car SDE, 65 KB: 4.5 s against 1.9 + 1.4 s; dubins, 19 KB: 2.2 s against 1.5 + 1.1 s).
+SPLIT_ABOVE = 32_000
+ONE_LEVEL = ("-O2",)
+RUN_LEVEL = ("-O0",)
+CHECK_LEVEL = ("-O2", "-DDRIVER_DOUBLE_ONLY", "-c")
+
+
+def prepare_cpp(system, problem: Problem, directory: Path, cxx: str,
+                extra: Optional[Sequence[str]] = None) -> List[List[str]]:
+    """Write the C++ target and its driver into `directory`; the commands that build `directory/driver`
+    (with `extra` when given; else at ONE_LEVEL, or above SPLIT_ABOVE at RUN_LEVEL with the -O2 warnings
+    build of CHECK_LEVEL beside it): `submit` takes the list."""
     write_generated(system, "cpp", directory)
     driver = directory / "driver.cpp"
     dual_runtime = DUAL_RUNTIME.format() if system.computed_atoms or system.approximate else ""
     driver.write_text(encoding="utf-8", data=CXX_DRIVER.format(dual_runtime=dual_runtime, name=system.name, steps=problem.steps, batch=problem.batch,
                                         seed=problem.seed))
-    return [cxx, *CXX_FLAGS, *extra, "-I", str(directory), str(driver), "-o", str(directory / "driver")]
+    def command(flags, output):
+        return [cxx, *CXX_FLAGS, *flags, "-I", str(directory), str(driver), "-o", str(directory / output)]
+    if extra is not None:
+        return [command(extra, "driver")]
+    if sum(header.stat().st_size for header in directory.glob("*.hpp")) <= SPLIT_ABOVE:
+        return [command(ONE_LEVEL, "driver")]
+    return [command(RUN_LEVEL, "driver"), command(CHECK_LEVEL, "driver_check.o")]
 
 
 def build_c(system, problem: Problem, directory: Path, cc: str, precision: str = "double",
@@ -338,7 +370,7 @@ def build_c(system, problem: Problem, directory: Path, cc: str, precision: str =
     return submit(prepare_c(system, problem, directory, cc, precision, extra)).result()
 
 
-def build_cpp(system, problem: Problem, directory: Path, cxx: str, extra: Sequence[str] = ("-O2",)) -> Path:
+def build_cpp(system, problem: Problem, directory: Path, cxx: str, extra: Optional[Sequence[str]] = None) -> Path:
     return submit(prepare_cpp(system, problem, directory, cxx, extra)).result()
 
 
@@ -422,14 +454,18 @@ def _build(command: List[str], cwd: Optional[Path], kept: Path) -> None:
 
 @dataclass(frozen=True)
 class Pending:
-    """A submitted compile: `result()` waits for it and puts its output at the path the command named."""
+    """A submitted compile: `result()` waits for it (and for the builds that check the same sources, whose
+    failure is the test's) and puts its output at the path the command named."""
 
     build: Future
     kept: Path
     target: Path
+    checks: Tuple[Future, ...] = ()
 
     def result(self) -> Path:
         self.build.result()
+        for check in self.checks:
+            check.result()
         if self.target.exists() or self.target.is_symlink():
             self.target.unlink()
         try:
@@ -442,7 +478,11 @@ class Pending:
 def submit(command: Sequence[object], cwd: Optional[Path] = None) -> Pending:
     """Start a compiler command that writes one output (-o), after its inputs are written; a command
     identical to one submitted before in this session (same compiler, flags and input contents) shares that
-    build. A failure raises AssertionError, with the compiler's messages, from `result()`."""
+    build. A list of commands (prepare_cpp's) builds the first one's output, the others checking the same
+    sources. A failure raises AssertionError, with the compiler's messages, from `result()`."""
+    if command and not isinstance(command[0], (str, os.PathLike)):
+        first, *others = command
+        return replace(submit(first, cwd), checks=tuple(submit(other, cwd).build for other in others))
     key, target = _digest_of(command, cwd)
     kept = _cache() / key
     with _LOCK:

@@ -88,7 +88,9 @@ def _case_id(param) -> str:
 # The C build (gcc, clang; "float": gcc in float) or C++ driver (g++, clang++) of a case that a test needs.
 C_BUILDS, CPP_BUILDS = ("gcc", "clang"), ("g++", "clang++")
 # The C++ driver instantiates every function for four scalar types; for a large basis g++ -O2 would take
-# half a minute (the order-4 car: 33 s), so large systems are compiled without optimisation.
+# half a minute even for the double functions alone (the order-4 car: 33 s for four), so large systems are
+# compiled without optimisation only; the others as c_harness.prepare_cpp builds by default (run at -O0,
+# the double functions checked for warnings at -O2).
 LARGE_SYSTEM = 64
 
 
@@ -121,9 +123,9 @@ def builds(request, cases, tmp_path_factory):
             return None
         stem = f"{case.path.stem}_{case.system.coordinates}"
         if build in CPP_BUILDS:
-            level = "-O2" if case.system.n_moments <= LARGE_SYSTEM else "-O0"
+            level = None if case.system.n_moments <= LARGE_SYSTEM else ("-O0",)
             directory = tmp_path_factory.mktemp(f"cpp_{build.strip('+')}_{stem}")
-            return directory, h.submit(h.prepare_cpp(case.system, case.problem, directory, tool, extra=(level,)))
+            return directory, h.submit(h.prepare_cpp(case.system, case.problem, directory, tool, extra=level))
         directory = tmp_path_factory.mktemp(f"c_{build}_{stem}")
         precision = "float" if build == "float" else "double"
         return directory, h.submit(h.prepare_c(case.system, case.problem, directory, tool, precision=precision))
