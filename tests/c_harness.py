@@ -339,7 +339,9 @@ def prepare_c(system, problem: Problem, directory: Path, cc: str, precision: str
 # instantiation), and the same driver's double instantiation once more at -O2 (-c, not run) for the
 # warnings only the optimiser finds (-Wmaybe-uninitialized, -Warray-bounds, ...): every generated file is
 # still compiled at -O2 under -Werror by each compiler. Below it one -O2 build costs less than the two
-# (the central car SDE, 65 KB: 4.5 s against 1.9 + 1.4 s; dubins, 19 KB: 2.2 s against 1.5 + 1.1 s).
+# (g++ CPU: dubins, 19 KB, 2.2 s against 1.5 + 1.1 s; test_c_table's central angle car, 40 KB, 5.3 s
+# against 2.2 + 1.4 s, clang++ 6.1 s against 1.5 + 1.6 s; the central car SDE, 65 KB, 4.5 s against
+# 1.9 + 1.4 s).
 SPLIT_ABOVE = 32_000
 ONE_LEVEL = ("-O2",)
 RUN_LEVEL = ("-O0",)
