@@ -6,16 +6,18 @@ algebra (which splits a central moment into independent factors, or finds it str
 `ClosureRule`, which TreeRing (treeringc/algebra/treering.py, `Shape.approximate`) asks for each product of
 moment factors of a term: either None (every factor is kept, or joins the basis as in an exact completion),
 or the sum of products of kept factors that replaces it. The zero and normal rules are polynomial in the kept
-central moments, so the closed step is still a sum of coefficient * product of moments, which every printer
-renders as today; the log-normal and gamma rules' factor is a derived moment (below), which `factor_entries` turns into
-the basis entries it reads.
+central moments; the normal rule's closed moment of several products is still one factor of the terms, a
+derived moment computed once per step from the kept ones (algebra/normal.py), as the log-normal and gamma
+rules' factor is (below); `factor_entries` turns a derived moment into the basis entries it reads.
 
 - zero (central-moment neglect): C[beta] = 0 for |beta| > K.
 - normal (cumulant neglect, MomentClosure.jl's "normal" at order K): every joint cumulant of order > K is 0,
   and C[beta] is the moment of that truncated cumulant series: C[beta] = beta! [t^beta] exp(kappa_K(t)),
   kappa_K(t) = log(1 + sum_{2 <= |a| <= K} C[a] t^a / a!) truncated at total order K (computed by the
-  moment-cumulant recursion, in integers). At K = 2 this is
-  Isserlis' theorem from the covariance (C[x^4] = 3 C[x^2]^2, odd orders 0).
+  moment-cumulant recursion, in integers: algebra/normal.py). At K = 2 this is
+  Isserlis' theorem from the covariance (C[x^4] = 3 C[x^2]^2, odd orders 0). An expression of two or more
+  products is the derived moment C_N[x^beta] (above normal.INLINE_PRODUCTS products; the tests raise that bound
+  to compare with the same polynomial written into the terms).
 - lognormal, gamma: their closed moments are rational functions of the kept ones (ratios E[x^2]/E[x]^2),
   which a polynomial step cannot hold. Each replaces a closed moment by a derived moment (algebra/derived.py),
   the law's own central moment of the current means and covariances: C_LN[x^b] of the log-normal law
@@ -26,11 +28,11 @@ The rule is a cache over the exponent tuples it has seen, so that `closed` lists
 """
 from __future__ import annotations
 
-from math import comb
 from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
 from .derived import METHODS as DERIVED_METHODS, derived_expression, derived_inputs, is_derived
-from .lognormal import below
+from . import normal
+from .normal import Cumulants, derived_key as normal_key, kept_expression, normal_closure  # noqa: F401
 from .smooth import inputs_of, is_smooth_key
 
 Exponents = Tuple[int, ...]
@@ -54,7 +56,7 @@ class ClosureRule:
         # the coefficients of expansions about the running mean (algebra/smooth.py), over the lifted `names`
         self.smooth, self.names = tuple(smooth), tuple(names)
         self._cache: Dict[Exponents, Optional[Expression]] = {}
-        self._cumulants = _Cumulants(order)
+        self._cumulants = Cumulants(order)
         self._products: Dict[tuple, Optional[list]] = {}
 
     def closes(self, exponents: Exponents) -> bool:
@@ -108,7 +110,7 @@ class ClosureRule:
     @property
     def derives(self) -> bool:
         """Whether products may hold derived moments (log-normal, gamma; expansion coefficients), no basis entries."""
-        return self.method in DERIVED_METHODS or bool(self.smooth)
+        return self.method in DERIVED_METHODS or self.method == "normal" or bool(self.smooth)
 
     def factor_entries(self, factor: Exponents) -> Tuple[Exponents, ...]:
         """A term's factor as basis entries: a derived moment stands for the entries its value reads."""
@@ -132,84 +134,10 @@ class ClosureRule:
             return ()
         if self.method in DERIVED_METHODS:
             return derived_expression(self.method, beta)
-        merged: Dict[tuple, int] = {}
-        for product, c in self._cumulants.moment(beta).items():
-            kept: List[Exponents] = []
-            for a in product:
-                parts = self.central_factors(a)
-                if parts is None:       # an independent component of order 1: a structural zero
-                    break
-                kept += parts
-            else:
-                key = tuple(sorted(kept))
-                merged[key] = merged.get(key, 0) + c
-        return tuple((c, key) for key, c in sorted(merged.items()) if c)
-
-
-# --- the cumulant-neglect expression, by the moment-cumulant recursion ---------------------------------
-# A polynomial in the central moments is {product (sorted tuple of exponents): int}; with M = exp(kappa),
-# d_i M = M d_i kappa gives mu_b = sum_{g <= b - e_i} binom(b - e_i, g) kappa_{g + e_i} mu_{b - e_i - g}
-# (i any index of b), integer throughout; central: kappa and mu of order 1 are 0.
-
-def normal_closure(beta: Exponents, order: int) -> Dict[Tuple[Exponents, ...], int]:
-    """C[beta] with every cumulant of order > `order` (and every first one) zero, as {product of central
-    moments C[a] (2 <= |a| <= order, a <= beta): integer coefficient}."""
-    return dict(_Cumulants(order).moment(tuple(beta)))
-
-
-class _Cumulants:
-    def __init__(self, order: int):
-        self.order = order
-        self.moments: Dict[Exponents, Dict[tuple, int]] = {}
-        self.cumulants: Dict[Exponents, Dict[tuple, int]] = {}
-
-    def moment(self, b: Exponents) -> Dict[tuple, int]:
-        total = sum(b)
-        if total == 0:
-            return {(): 1}
-        if total == 1:
-            return {}
-        if total <= self.order:
-            return {(b,): 1}
-        found = self.moments.get(b)
-        if found is None:
-            found = self.moments[b] = self._recursion(b, self.cumulant, include_last=True)
-        return found
-
-    def cumulant(self, a: Exponents) -> Dict[tuple, int]:
-        if not 2 <= sum(a) <= self.order:
-            return {}
-        found = self.cumulants.get(a)
-        if found is None:
-            # kappa_a = mu_a - (the recursion's terms other than kappa_a * mu_0)
-            found = {(a,): 1}
-            for key, c in self._recursion(a, self.cumulant, include_last=False).items():
-                found[key] = found.get(key, 0) - c
-            found = self.cumulants[a] = {k: c for k, c in found.items() if c}
-        return found
-
-    def _recursion(self, b: Exponents, cumulant, include_last: bool) -> Dict[tuple, int]:
-        i = next(k for k, e in enumerate(b) if e)
-        rest = b[:i] + (b[i] - 1,) + b[i + 1:]
-        out: Dict[tuple, int] = {}
-        for g in below(rest):
-            if g == rest and not include_last:
-                continue
-            a = g[:i] + (g[i] + 1,) + g[i + 1:]
-            kappa = cumulant(a)
-            if not kappa:
-                continue
-            mu = self.moment(tuple(r - x for r, x in zip(rest, g)))
-            if not mu:
-                continue
-            scale = 1
-            for r, x in zip(rest, g):
-                scale *= comb(r, x)
-            for ka, ca in kappa.items():
-                for kb, cb in mu.items():
-                    key = tuple(sorted(ka + kb))
-                    out[key] = out.get(key, 0) + scale * ca * cb
-        return {k: c for k, c in out.items() if c}
+        expression = kept_expression(beta, self._cumulants, self.central_factors)
+        if len(expression) > normal.INLINE_PRODUCTS:
+            return ((1, (normal_key(beta, self.order),)),)
+        return expression
 
 
 # --- what the positive-state closures would need -------------------------------------------------------

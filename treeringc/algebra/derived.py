@@ -2,18 +2,20 @@
 time from the current moments (the IR's closure program) and read by the step like moments.
 
 Takes a derived key (a mark < 0, then the exponents b of the closed central moment) and dispatches on its mark
-to the law that defines it: the log-normal law (algebra/lognormal.py, C_LN[x^b], mark -1) or the multivariate
-gamma law (algebra/gamma.py, C_Gamma[x^b], mark -2). Gives its name, the basis entries it reads and its value
+to the law that defines it: the log-normal law (algebra/lognormal.py, C_LN[x^b], mark -1), the multivariate
+gamma law (algebra/gamma.py, C_Gamma[x^b], mark -2) or the normal closure's cumulant neglect at order K
+(algebra/normal.py, C_N[x^b], key (-4, K) + b: a polynomial of the kept moments, computed once per step rather
+than written into every term; mark -3 is an expansion's coefficient, algebra/smooth.py). Gives its name, the basis entries it reads and its value
 over their symbols; `derived_expression` is the closure rule's replacement of C[b] under a method.
 """
 from __future__ import annotations
 
 from typing import Tuple
 
-from . import gamma, lognormal
+from . import gamma, lognormal, normal
 
 Exponents = Tuple[int, ...]
-LAWS = {lognormal.DERIVED_MARK: lognormal, gamma.DERIVED_MARK: gamma}
+LAWS = {lognormal.DERIVED_MARK: lognormal, gamma.DERIVED_MARK: gamma, normal.DERIVED_MARK: normal}
 METHODS = {"lognormal": lognormal, "gamma": gamma}      # the closures whose closed moments are derived
 
 

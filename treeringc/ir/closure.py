@@ -3,8 +3,10 @@
 Takes the spec's `ClosureDef`, the completion (its basis and `closed` moments) and the lifted names; gives the
 `ClosureInfo` of the MomentSystem (method, order, whether the system closed exactly, each closed central moment
 with the expression that replaced it, the variances the generated code checks), and, for a closure whose
-closed moments are not polynomial (log-normal, gamma), the closure program computing its derived moments
-from the moments before each step (`closure_program`).
+closed moments are derived (log-normal, gamma; the normal closure's polynomials of several products; the
+coefficients of expansions about the running mean), the closure program computing them from the moments
+before each step (`closure_program`): SymPy's CSE over their formulas, but for the normal closure's, which
+follow the moment-cumulant recursion (algebra/normal.py `recursion_program`) without SymPy's algebra.
 """
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from typing import Tuple
 import sympy
 
 from ..algebra.central import central_name
+from ..algebra import normal
 from ..algebra.derived import derived_name, derived_value, is_derived
 from ..algebra.smooth import is_smooth_key, value_of
 from ..algebra.taylor import increment_degree
@@ -75,8 +78,44 @@ def closure_program(completion, central_factors, names: Tuple[str, ...], smooth=
             return value_of(key, smooth, names, symbol_of)
         return derived_value(key, central_factors, symbol_of)
 
-    outputs = [(f"z{j}", value(key, symbol)) for j, key in enumerate(completion.derived)]
-    rows = tuple((_factor_name(key, names, smooth), str(value(key, readable)).replace("**", "^"))
-                 for key in completion.derived)
+    def row(key):
+        if key[0] == normal.DERIVED_MARK:     # the polynomial, as `closed` shows expressions
+            return expression_text(normal.kept_expression(key[2:], normal.Cumulants(key[1]), central_factors), names)
+        return str(value(key, readable)).replace("**", "^")
+
+    keys = completion.derived
+    cumulant_keys = [key for key in keys if key[0] == normal.DERIVED_MARK]
+    outputs = [(f"z{j}", value(key, symbol)) for j, key in enumerate(keys) if key[0] != normal.DERIVED_MARK]
+    rows = tuple((_factor_name(key, names, smooth), row(key)) for key in keys)
+    recursion = normal.recursion_program(tuple(cumulant_keys), central_factors)
+    for _, terms in recursion:       # bind the kept moments' symbols before the inputs are listed
+        for _, product in terms:
+            for kind, operand in product:
+                if kind == "C":
+                    symbol(operand)
     inputs = [(f"m{k}", symbols[k]) for k in sorted(symbols)]
-    return rows, runtime_program(inputs, outputs, "zt")
+    program = runtime_program(inputs, outputs, "zt")
+    if not recursion:
+        return rows, program
+    return rows, _with_recursion(program, inputs, recursion, symbol,
+                                 {key: f"z{j}" for j, key in enumerate(keys) if key[0] == normal.DERIVED_MARK})
+
+
+def _with_recursion(program: RuntimeProgram, inputs, recursion, symbol, output_of) -> RuntimeProgram:
+    """`program` with the normal closure's recursion (temporaries zc<k>, then its outputs z<j>) after it; its
+    kept moments read the inputs' symbols m<k> (`symbol(exponents)`), as every program does."""
+    temporaries, local = [], {}
+    for k, (what, terms) in enumerate(recursion):
+        local[what] = sympy.Symbol(f"zc{k}", real=True)
+
+    def operand(item):
+        kind, exponents = item
+        return symbol(exponents) if kind == "C" else local[item]
+
+    for what, terms in recursion:
+        value = sympy.Add(*(c * sympy.Mul(*(operand(item) for item in product)) for c, product in terms))
+        temporaries.append((str(local[what]), value))
+    outputs = program.outputs + tuple((name, local[("mu", key[2:])]) for key, name in output_of.items())
+    order = {name: j for j, name in enumerate(f"z{j}" for j in range(len(outputs)))}
+    return RuntimeProgram(tuple(name for name, _ in inputs), program.temporaries + tuple(temporaries),
+                          tuple(sorted(outputs, key=lambda item: order[item[0]])))

@@ -1,0 +1,227 @@
+"""The normal closure (`closure: {method: normal, order: K}`, cumulant neglect): a closed central moment as the
+polynomial of the kept ones that the truncated cumulant series gives, and that polynomial as a derived moment.
+
+C[beta] with every joint cumulant of order > K zero is beta! [t^beta] exp(kappa_K(t)), kappa_K(t) = log(1 +
+sum_{2 <= |a| <= K} C[a] t^a / a!) truncated at total order K (MomentClosure.jl's "normal" at order K; at K = 2
+Isserlis' theorem from the covariance, C[x^4] = 3 C[x^2]^2): `kept_expression` gives it as a sum of integer *
+product of kept central moments, each split into the independent factors the central algebra finds.
+
+Written into every term that reads C[beta], that sum multiplies the step's terms by its length (a closed
+update had 8-50x the terms of the kept moments' own, and the expansion dominated compile time). A closed moment
+whose expression has two or more products is therefore a *derived moment* instead, as the log-normal and gamma
+closures' are (algebra/derived.py): the key (-4, K) + beta, computed once per step from the kept moments by the
+IR's closure program, and read by the terms as one factor. The value is the same polynomial, summed in doubles
+at run time rather than folded into the terms' coefficients at 50 digits, so the two forms agree to rounding.
+A closed moment of one product (3 C[x^2]^2) stays in the terms: it adds none.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+from math import comb
+from typing import Callable, Dict, List, Optional, Tuple
+
+import sympy
+
+from .lognormal import below
+
+Exponents = Tuple[int, ...]
+Expression = Tuple[Tuple[int, Tuple[Exponents, ...]], ...]   # sum of integer * product of C[a]
+DERIVED_MARK = -4
+# a closed moment of at most this many products stays in the terms (one product adds no term); a longer one is
+# derived. Read at each use, so that a test can raise it and compare the derived form with the expanded one.
+INLINE_PRODUCTS = 1
+Factors = Callable[[Exponents], Optional[Tuple[Exponents, ...]]]
+
+
+def derived_key(exponents: Exponents, order: int) -> Exponents:
+    return (DERIVED_MARK, order) + tuple(exponents)
+
+
+def derived_name(key: Exponents, names: Tuple[str, ...]) -> str:
+    """`C_N[x^6]`, `C_N[x*y^4]`: the central moment with the cumulants above the order neglected."""
+    parts = [name if e == 1 else f"{name}^{e}" for name, e in zip(names, key[2:]) if e]
+    return "C_N[" + "*".join(parts) + "]"
+
+
+def derived_inputs(key: Exponents, central_factors: Factors) -> Tuple[Exponents, ...]:
+    """The kept central moments the closed moment's run-time program reads (`recursion_program`: those of its
+    polynomial, and any that cancel from it), in graded order."""
+    found = {operand for _, terms in recursion_program((key,), central_factors) for _, product in terms
+             for kind, operand in product if kind == "C"}
+    return tuple(sorted(found, key=lambda e: (sum(e), tuple(-v for v in e))))
+
+
+def polynomial_inputs(key: Exponents, central_factors: Factors) -> Tuple[Exponents, ...]:
+    """The kept central moments the closed moment's polynomial reads."""
+    found = {f for _, product in _expression_of(key, central_factors) for f in product}
+    return tuple(sorted(found, key=lambda e: (sum(e), tuple(-v for v in e))))
+
+
+def derived_value(key: Exponents, central_factors: Factors, symbol: Callable[[Exponents], sympy.Expr]
+                  ) -> sympy.Expr:
+    """The closed moment's polynomial over the symbols of its inputs (`symbol(exponents)`)."""
+    return sympy.Add(*(c * sympy.Mul(*(symbol(f) for f in product))
+                       for c, product in _expression_of(key, central_factors)))
+
+
+def _expression_of(key: Exponents, central_factors: Factors) -> Expression:
+    return kept_expression(key[2:], _cumulants(key[1]), central_factors)
+
+
+@lru_cache(maxsize=None)
+def _cumulants(order: int) -> "Cumulants":
+    return Cumulants(order)
+
+
+def kept_expression(beta: Exponents, cumulants: "Cumulants", central_factors: Factors) -> Expression:
+    """C[beta] under the normal closure as a sum of integer * product of kept central moments, each moment of the
+    cumulant polynomial split into its independent factors (a factor of order 1 is 0: its product drops)."""
+    merged: Dict[tuple, int] = {}
+    for product, c in cumulants.moment(beta).items():
+        kept: List[Exponents] = []
+        for a in product:
+            parts = central_factors(a)
+            if parts is None:       # an independent component of order 1: a structural zero
+                break
+            kept += parts
+        else:
+            key = tuple(sorted(kept))
+            merged[key] = merged.get(key, 0) + c
+    return tuple((c, key) for key, c in sorted(merged.items()) if c)
+
+
+# --- the run-time program of the derived moments: the moment-cumulant recursion ---------------------------
+# Written out, C_N[x^12] of three states is hundreds of products, and SymPy building and CSE'ing a hundred such
+# polynomials took longer than the compile's goal. The program instead computes the cumulants of order <= K once
+# (each a short polynomial of the kept moments) and each closed moment from them and the lower moments by the
+# recursion above: a handful of products per moment. It is the same polynomial in exact arithmetic (the
+# recursion is the identity that defines it, and splitting a kept moment into its independent factors commutes
+# with it), so it differs from the written-out form by rounding alone.
+
+Operand = Tuple[str, Exponents]          # ("C", a): the kept central moment a; ("kappa", a), ("mu", b): earlier
+Definition = Tuple[Operand, Tuple[Tuple[int, Tuple[Operand, ...]], ...]]   # (what, sum of integer * product)
+
+
+def recursion_program(keys, central_factors: Factors) -> Tuple[Definition, ...]:
+    """The definitions computing the derived moments `keys` (normal keys, one order), in evaluation order: each
+    (("kappa", a) or ("mu", b), sum of integer * product of operands). A cumulant or moment that is
+    structurally zero has no definition and no product reads it."""
+    if not keys:
+        return ()
+    order = keys[0][1]
+    cumulants = _cumulants(order)
+    definitions: Dict[Operand, tuple] = {}
+
+    def kept(a: Exponents) -> Optional[Tuple[Operand, ...]]:
+        """C[a] (|a| <= K) as the product of its independent factors; None when it is structurally zero."""
+        if sum(a) == 0:
+            return ()
+        if sum(a) == 1:
+            return None
+        parts = central_factors(a)
+        return None if parts is None else tuple(("C", f) for f in parts)
+
+    def kappa(a: Exponents) -> Optional[Tuple[Operand, ...]]:
+        if not 2 <= sum(a) <= order:
+            return None
+        if ("kappa", a) not in definitions:
+            expression = kept_expression(a, _CumulantsOf(cumulants), central_factors)
+            definitions[("kappa", a)] = tuple((c, tuple(("C", f) for f in product)) for c, product in expression)
+        return (("kappa", a),) if definitions[("kappa", a)] else None
+
+    def mu(b: Exponents) -> Optional[Tuple[Operand, ...]]:
+        if sum(b) <= order:
+            return kept(b)
+        if ("mu", b) not in definitions:
+            i = next(k for k, e in enumerate(b) if e)
+            rest = b[:i] + (b[i] - 1,) + b[i + 1:]
+            terms = []
+            for g in below(rest):
+                first = kappa(g[:i] + (g[i] + 1,) + g[i + 1:])
+                second = None if first is None else mu(tuple(r - x for r, x in zip(rest, g)))
+                if second is None:
+                    continue
+                scale = 1
+                for r, x in zip(rest, g):
+                    scale *= comb(r, x)
+                terms.append((scale, first + second))
+            definitions[("mu", b)] = tuple(terms)
+        return (("mu", b),) if definitions[("mu", b)] else None
+
+    for key in keys:
+        mu(key[2:])
+    return tuple((what, terms) for what, terms in definitions.items() if terms)
+
+
+class _CumulantsOf:
+    """A Cumulants whose `moment` is its cumulants: kept_expression of a cumulant's polynomial."""
+
+    def __init__(self, cumulants: "Cumulants"):
+        self.moment = cumulants.cumulant
+
+
+# --- the cumulant-neglect expression, by the moment-cumulant recursion ---------------------------------
+# A polynomial in the central moments is {product (sorted tuple of exponents): int}; with M = exp(kappa),
+# d_i M = M d_i kappa gives mu_b = sum_{g <= b - e_i} binom(b - e_i, g) kappa_{g + e_i} mu_{b - e_i - g}
+# (i any index of b), integer throughout; central: kappa and mu of order 1 are 0.
+
+def normal_closure(beta: Exponents, order: int) -> Dict[Tuple[Exponents, ...], int]:
+    """C[beta] with every cumulant of order > `order` (and every first one) zero, as {product of central
+    moments C[a] (2 <= |a| <= order, a <= beta): integer coefficient}."""
+    return dict(_cumulants(order).moment(tuple(beta)))
+
+
+class Cumulants:
+    def __init__(self, order: int):
+        self.order = order
+        self.moments: Dict[Exponents, Dict[tuple, int]] = {}
+        self.cumulants: Dict[Exponents, Dict[tuple, int]] = {}
+
+    def moment(self, b: Exponents) -> Dict[tuple, int]:
+        total = sum(b)
+        if total == 0:
+            return {(): 1}
+        if total == 1:
+            return {}
+        if total <= self.order:
+            return {(b,): 1}
+        found = self.moments.get(b)
+        if found is None:
+            found = self.moments[b] = self._recursion(b, self.cumulant, include_last=True)
+        return found
+
+    def cumulant(self, a: Exponents) -> Dict[tuple, int]:
+        if not 2 <= sum(a) <= self.order:
+            return {}
+        found = self.cumulants.get(a)
+        if found is None:
+            # kappa_a = mu_a - (the recursion's terms other than kappa_a * mu_0)
+            found = {(a,): 1}
+            for key, c in self._recursion(a, self.cumulant, include_last=False).items():
+                found[key] = found.get(key, 0) - c
+            found = self.cumulants[a] = {k: c for k, c in found.items() if c}
+        return found
+
+    def _recursion(self, b: Exponents, cumulant, include_last: bool) -> Dict[tuple, int]:
+        i = next(k for k, e in enumerate(b) if e)
+        rest = b[:i] + (b[i] - 1,) + b[i + 1:]
+        out: Dict[tuple, int] = {}
+        for g in below(rest):
+            if g == rest and not include_last:
+                continue
+            a = g[:i] + (g[i] + 1,) + g[i + 1:]
+            kappa = cumulant(a)
+            if not kappa:
+                continue
+            mu = self.moment(tuple(r - x for r, x in zip(rest, g)))
+            if not mu:
+                continue
+            scale = 1
+            for r, x in zip(rest, g):
+                scale *= comb(r, x)
+            for ka, ca in kappa.items():
+                for kb, cb in mu.items():
+                    key = tuple(sorted(ka + kb))
+                    out[key] = out.get(key, 0) + scale * ca * cb
+        return {k: c for k, c in out.items() if c}
+
