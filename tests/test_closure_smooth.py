@@ -142,7 +142,9 @@ def test_python_jax_casadi_c_and_cpp_agree_on_the_expanded_step(tmp_path):
 def test_every_target_agrees_on_the_pendulum_about_the_running_mean(tmp_path):
     """The pendulum's increment about its running mean: cos/sin(mean(omega)/20) are derived moments."""
     system = system_of(with_order((ROOT / "specs" / "approximate" / "pendulum_noisy.yaml").read_text(), 2))
-    assert sorted(name for name, _ in system.closure.derived) == ["cos(mean(omega)/20)", "sin(mean(omega)/20)"]
+    # (the normal closure's closed moments of several products are derived too: C_N[...], tests/test_closure_normal_derived.py)
+    assert sorted(name for name, _ in system.closure.derived
+                  if not name.startswith("C_N[")) == ["cos(mean(omega)/20)", "sin(mean(omega)/20)"]
     assert_every_target_agrees(system, tmp_path)
 
 

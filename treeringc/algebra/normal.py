@@ -150,7 +150,13 @@ def recursion_program(keys, central_factors: Factors) -> Tuple[Definition, ...]:
 
     for key in keys:
         mu(key[2:])
-    return tuple((what, terms) for what, terms in definitions.items() if terms)
+    # a cumulant or moment looked at for a product that another zero factor dropped is defined but unread: only
+    # what the keys need, by reachability from them (generated C is compiled with -Werror=unused-variable)
+    needed = {("mu", key[2:]) for key in keys}
+    for what in reversed(list(definitions)):
+        if what in needed:
+            needed.update(item for _, product in definitions[what] for item in product if item[0] != "C")
+    return tuple((what, terms) for what, terms in definitions.items() if terms and what in needed)
 
 
 class _CumulantsOf:
