@@ -11,13 +11,21 @@ printed with the ratio (goal: within 2x); inputs are held at 0.5. The approximat
 a log-normal closure, the derived moments computed before each step); the figures also give the terms per step
 of each, the cost's main driver.
 
+`--baseline TREE` also renders each example's C in another checkout (e.g. /work/main) and builds a second
+driver with it against the same exact system; the two drivers run alternately for `--rounds` rounds, and the
+medians of each one's ratio to the exact system (timed in the same executable, so the machine's load divides
+out) give the speed-up baseline / this tree.
+
     PYTHONPATH=. python bench/bench_closure_step.py                     # every example
     PYTHONPATH=. python bench/bench_closure_step.py --systems logistic_lognormal duffing --trials 5
+    PYTHONPATH=. python bench/bench_closure_step.py --systems duffing --baseline /work/main --rounds 5
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -90,7 +98,24 @@ def terms(system) -> int:
     return sum(len(update) for update in system.updates)
 
 
-def measure(name: str, order, trials: int, directory: Path) -> dict:
+# the baseline checkout's approximate C, rendered by a fresh interpreter with that tree first on the path
+BASELINE_CHILD = r"""
+import sys
+from dataclasses import replace
+from pathlib import Path
+from treeringc import build_system, load_spec, render
+from treeringc.options import Budget, Options
+spec = load_spec(sys.argv[1])
+if sys.argv[2] != "-":
+    spec = replace(spec, closure=replace(spec.closure, order=int(sys.argv[2])))
+system = build_system(spec, Options(budget=Budget(max_seconds=300, max_moments=20000)))
+for generated in render(system, "c"):
+    (Path(sys.argv[3]) / generated.name).write_text(generated.content)
+print(sum(len(update) for update in system.updates))
+"""
+
+
+def measure(name: str, order, trials: int, directory: Path, baseline=None, rounds: int = 1) -> dict:
     spec = load_spec(str(ROOT / "specs" / "approximate" / f"{name}.yaml"))
     if order is not None:
         spec = replace(spec, closure=replace(spec.closure, order=order))
@@ -102,18 +127,44 @@ def measure(name: str, order, trials: int, directory: Path) -> dict:
         for generated in render(system, "c"):
             (directory / generated.name).write_text(generated.content)
     reps = max(1, 20000 // (STEPS * max(1, terms(approximate) // 50)))
-    (directory / "driver.c").write_text(DRIVER.format(a=approximate.name, b=exact.name, A=approximate.name.upper(),
-                                                      B=exact.name.upper(), steps=STEPS, trials=trials, reps=reps))
-    executable = directory / f"driver_{name}"
-    subprocess.run(["cc", *FLAGS, "-I", str(directory), str(directory / "driver.c"),
-                    str(directory / f"{approximate.name}.c"), str(directory / f"{exact.name}.c"), "-o",
-                    str(executable), "-lm"], check=True)
-    closed_ns, exact_ns, code, nan = subprocess.run([str(executable)], capture_output=True, text=True,
-                                                     check=True).stdout.split()
-    return {"name": name, "method": approximate.closure.method, "order": approximate.closure.order,
-            "moments": approximate.n_moments, "terms": terms(approximate), "exact_moments": exact.n_moments,
-            "exact_terms": terms(exact), "baseline": f"d = {d}, K' = {k}", "closed_ns": float(closed_ns),
-            "exact_ns": float(exact_ns), "code": int(code), "nan": nan == "1"}
+    driver = DRIVER.format(a=approximate.name, b=exact.name, A=approximate.name.upper(), B=exact.name.upper(),
+                           steps=STEPS, trials=trials, reps=reps)
+    executables = [_driver(directory, directory, approximate.name, exact.name, driver, f"driver_{name}")]
+    baseline_terms = None
+    if baseline is not None:
+        other = directory / "baseline"
+        other.mkdir(exist_ok=True)
+        done = subprocess.run([sys.executable, "-c", BASELINE_CHILD, str(ROOT / "specs" / "approximate" / f"{name}.yaml"),
+                               "-" if order is None else str(order), str(other)], cwd=baseline, capture_output=True,
+                              text=True, env=dict(os.environ, PYTHONPATH=str(baseline)), check=True)
+        baseline_terms = int(done.stdout.split()[-1])
+        executables.append(_driver(other, directory, approximate.name, exact.name, driver, f"driver_{name}_baseline"))
+    runs = [[] for _ in executables]
+    for _ in range(rounds):              # alternately, so that a loaded machine slows both alike
+        for executable, found in zip(executables, runs):
+            closed_ns, exact_ns, code, nan = subprocess.run([str(executable)], capture_output=True, text=True,
+                                                             check=True).stdout.split()
+            found.append((float(closed_ns), float(exact_ns), int(code), nan == "1"))
+    closed_ns = statistics.median(r[0] for r in runs[0])
+    exact_ns = statistics.median(r[1] for r in runs[0])
+    row = {"name": name, "method": approximate.closure.method, "order": approximate.closure.order,
+           "moments": approximate.n_moments, "terms": terms(approximate), "exact_moments": exact.n_moments,
+           "exact_terms": terms(exact), "baseline": f"d = {d}, K' = {k}", "closed_ns": closed_ns,
+           "exact_ns": exact_ns, "code": runs[0][0][2], "nan": runs[0][0][3],
+           "ratio": statistics.median(r[0] / r[1] for r in runs[0])}
+    if baseline is not None:
+        row.update(baseline_terms=baseline_terms, baseline_ratio=statistics.median(r[0] / r[1] for r in runs[1]))
+    return row
+
+
+def _driver(closed_directory: Path, directory: Path, closed: str, exact: str, text: str, executable: str) -> Path:
+    """The driver of `closed` (its C in closed_directory) against `exact` (in directory), compiled."""
+    (closed_directory / "driver.c").write_text(text)
+    path = directory / executable
+    subprocess.run(["cc", *FLAGS, "-I", str(closed_directory), "-I", str(directory), str(closed_directory / "driver.c"),
+                    str(closed_directory / f"{closed}.c"), str(directory / f"{exact}.c"), "-o", str(path), "-lm"],
+                   check=True)
+    return path
 
 
 def main(argv=None) -> None:
@@ -121,23 +172,31 @@ def main(argv=None) -> None:
     parser.add_argument("--systems", nargs="+", default=EXAMPLES, choices=EXAMPLES)
     parser.add_argument("--order", type=int, default=None, help="replace each example's closure order")
     parser.add_argument("--trials", type=int, default=7)
+    parser.add_argument("--baseline", type=Path, help="another checkout, its closed step timed alternately with this one")
+    parser.add_argument("--rounds", type=int, default=1, help="alternating runs of each driver (medians)")
     args = parser.parse_args(argv)
-    print(f"bench_closure_step: C propagate, {STEPS} steps, minimum over {args.trials} trials ({' '.join(FLAGS)})")
+    print(f"bench_closure_step: C propagate, {STEPS} steps, minimum over {args.trials} trials ({' '.join(FLAGS)})"
+          + (f", median of {args.rounds} rounds" if args.rounds > 1 else ""))
     print(f"  {'system':<22} {'closure':<12} {'moments':>7} {'terms':>6} | {'exact baseline':<16} {'moments':>7} "
-          f"{'terms':>6} | {'ns/step':>9} {'exact':>9} {'ratio':>6} | {'ns/term':>7} {'exact':>7} {'ratio':>6}")
+          f"{'terms':>6} | {'ns/step':>9} {'exact':>9} {'ratio':>6} | {'ns/term':>7} {'exact':>7} {'ratio':>6}"
+          + (" | baseline terms  ratio  speed-up" if args.baseline else ""))
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.systems:
-            row = measure(name, args.order, args.trials, Path(tmp))
+            row = measure(name, args.order, args.trials, Path(tmp), args.baseline, args.rounds)
             if "skipped" in row:
                 print(f"  {name:<22} skipped: {row['skipped']}")
                 continue
-            ratio = row["closed_ns"] / row["exact_ns"]
+            ratio = row["ratio"]
             per_term, exact_per_term = row["closed_ns"] / row["terms"], row["exact_ns"] / row["exact_terms"]
             note = "" if row["code"] == 0 and not row["nan"] else "  (the closure broke down in the run)"
-            print(f"  {name:<22} {row['method'] + ' K=' + str(row['order']):<12} {row['moments']:>7} {row['terms']:>6} | "
-                  f"{row['baseline']:<16} {row['exact_moments']:>7} {row['exact_terms']:>6} | "
-                  f"{row['closed_ns']:>9.1f} {row['exact_ns']:>9.1f} {ratio:>6.2f} | "
-                  f"{per_term:>7.3f} {exact_per_term:>7.3f} {per_term / exact_per_term:>6.2f}{note}")
+            line = (f"  {name:<22} {row['method'] + ' K=' + str(row['order']):<12} {row['moments']:>7} {row['terms']:>6} | "
+                    f"{row['baseline']:<16} {row['exact_moments']:>7} {row['exact_terms']:>6} | "
+                    f"{row['closed_ns']:>9.1f} {row['exact_ns']:>9.1f} {ratio:>6.2f} | "
+                    f"{per_term:>7.3f} {exact_per_term:>7.3f} {per_term / exact_per_term:>6.2f}")
+            if args.baseline:
+                line += (f" | {row['baseline_terms']:>14} {row['baseline_ratio']:>6.2f} "
+                         f"{row['baseline_ratio'] / ratio:>9.2f}")
+            print(line + note, flush=True)
     print("  goal: ratio <= 2 (the step's cost within 2x of an exact system of the same basis size); the closed "
           "updates are denser (a closed moment is a product of kept ones), hence the cost per term beside it")
 
