@@ -24,7 +24,8 @@ from conftest import ROOT
 
 BENCH = ROOT / "bench"
 
-# script -> (arguments, packages it needs beyond the core, whether it needs gcc). "{tmp}" is a fresh directory.
+# script -> (arguments, packages it needs beyond the core, whether it needs gcc). "{tmp}" is a fresh directory,
+# "{root}" this checkout (a baseline tree for the scripts that time one).
 SMOKE = {
     "bench_batch.py": (["--smoke"], (), True),
     "bench_c.py": (["--smoke"], (), True),
@@ -36,7 +37,8 @@ SMOKE = {
     "bench_central.py": (["--trials", "1"], (), True),
     "bench_closure.py": (["--samples", "200", "--systems", "logistic_growth", "--orders", "2"], (), False),
     "bench_closure_sde.py": (["--samples", "200", "--steps", "3", "--max-substeps", "2"], (), False),
-    "bench_closure_step.py": (["--systems", "logistic_lognormal", "--order", "2", "--trials", "1"], (), True),
+    "bench_closure_step.py": (["--systems", "logistic_lognormal", "--order", "2", "--trials", "1", "--baseline",
+                               "{root}"], (), True),
     "bench_closure_compile.py": (["--systems", "logistic_growth", "--orders", "2"], (), False),
     "bench_compile.py": (["--family", "car", "--orders", "2", "--languages", "python"], (), False),
     "bench_constraints.py": (["--obstacles", "3", "--steps", "3", "--trials", "1"], (), True),
@@ -91,7 +93,8 @@ def test_bench_script_runs_at_a_tiny_size(name, tmp_path, monkeypatch, capsys):
         pytest.skip("needs gcc")
     _prepare(name, tmp_path)
     before = set(tmp_path.iterdir())
-    argv = [str(BENCH / name)] + [a.replace("{tmp}", str(tmp_path)) for a in arguments]
+    argv = [str(BENCH / name)] + [a.replace("{tmp}", str(tmp_path)).replace("{root}", str(ROOT))
+                                  for a in arguments]
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     if "jax" in packages:
         done = subprocess.run([sys.executable, *argv], capture_output=True, text=True, timeout=600)
