@@ -293,7 +293,7 @@ class ClosureInfo:
     # Taylor truncations of random angle increments (algebra/taylor.py) and of smooth functions of random states
     # about the running mean (algebra/smooth.py, whose coefficients are derived moments)
     truncations: Tuple[str, ...] = ()
-    # a closure that is no polynomial (log-normal, gamma): (name, formula) of each derived moment the step reads,
+    # derived moments (log-normal, gamma; normal of several products, C_N): (name, formula) of each the step reads,
     # computed before every step by MomentSystem.closure_program
     derived: Tuple[Tuple[str, str], ...] = ()
     degree: int = 0                        # the Taylor degree of the truncations (`taylor: N`, by default the order)
@@ -388,7 +388,7 @@ class MomentSystem:
     integrator: Optional[Integrator] = None
     # the spec's `closure:` (None: exact, no setting); approximate when `closure.approximate`
     closure: Optional[ClosureInfo] = None
-    # A closure whose closed moments are no polynomial of the kept ones (log-normal, gamma): the derived moments, each
+    # Derived moments (log-normal, gamma; the normal closure's of several products, C_N[...]): each
     # computed before every step from the current moments by `closure_program` (inputs m<k>: basis entry k;
     # outputs z<j>: derived moment j), and read by the step's terms as factor index n_moments + j.
     derived_moments: Tuple[str, ...] = ()
