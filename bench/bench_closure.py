@@ -52,8 +52,8 @@ from treeringc.tools.verify import generated_source, load_module  # noqa: E402
 STEPS = 50
 # system -> (the inputs held over the run, the output variables, whether the goal is the 1/5 and 1/2 ratio
 # on the angle or position variances (True) or 2 % on every variance (False)). The pendulum at K = 6 (83
-# moments of cos, sin and omega, their updates raised to the 6th power) did not compile within two minutes
-# and 1.3 GB here, so its orders stop at 4 (ORDER_LIMIT).
+# moments of cos, sin and omega, their updates raised to the 6th power) compiles in about 125 s of CPU since
+# the normal closure's closed moments are derived moments (algebra/normal.py; before, not within 1500 s).
 SYSTEMS = {
     "pendulum_noisy": ({}, ("cos(theta)", "sin(theta)", "omega"), True),
     "bicycle_random_speed": ({"v_ref": 5.0, "delta": 0.4}, ("x", "y", "v"), True),
@@ -70,7 +70,7 @@ SYSTEMS = {
 # systems whose closure is also run with other methods at the same orders, for comparison
 ALSO_METHODS = {"logistic_lognormal": ("normal",), "logistic_gamma": ("lognormal", "normal")}
 ORDERS = (2, 4, 6)
-ORDER_LIMIT = {"pendulum_noisy": 4, "bicycle_random_steering": 4}     # the bicycle at K = 4 (taylor 2): about 30 s
+ORDER_LIMIT = {"bicycle_random_steering": 4}     # the bicycle at K = 4 (taylor 2): about 30 s
 
 
 def lifted_value(samples, name: str) -> np.ndarray:
