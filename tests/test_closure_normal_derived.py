@@ -69,8 +69,25 @@ def test_every_target_agrees_on_derived_normal_moments(tmp_path):
     assert_every_target_agrees(system, tmp_path, steps=20)
 
 
+LOGISTIC = """treeringc: 1
+name: logistic
+central: true
+closure: {method: normal, order: 4}
+states:
+  x: x + 0.1*x*(1 - x) + w
+disturbances:
+  w: {dist: normal, std: 0.02}
+initial:
+  x: {dist: normal, mean: 0.3, std: 0.03}
+moments: [x, x^2]
+"""
+
+
 def test_jax_differentiates_through_derived_normal_moments(tmp_path):
-    assert_jax_gradient_matches_differences(_build(DUFFING, Options(central=True)), tmp_path)
+    system = _build(LOGISTIC, Options(central=True))
+    assert system.derived_moments == ("C_N[x^6]", "C_N[x^8]")
+    gradient = assert_jax_gradient_matches_differences(system, tmp_path)
+    assert gradient[1] != 0
 
 
 def test_basis_shows_each_derived_moment_as_its_polynomial():
