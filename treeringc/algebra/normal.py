@@ -10,9 +10,14 @@ Written into every term that reads C[beta], that sum multiplies the step's terms
 update had 8-50x the terms of the kept moments' own, and the expansion dominated compile time). A closed moment
 whose expression has two or more products is therefore a *derived moment* instead, as the log-normal and gamma
 closures' are (algebra/derived.py): the key (-4, K) + beta, computed once per step from the kept moments by the
-IR's closure program, and read by the terms as one factor. The value is the same polynomial, summed in doubles
-at run time rather than folded into the terms' coefficients at 50 digits, so the two forms agree to rounding.
-A closed moment of one product (3 C[x^2]^2) stays in the terms: it adds none.
+IR's closure program, and read by the terms as one factor. The program (`recursion_program`) evaluates the same
+polynomial by the moment-cumulant recursion in doubles at run time, where the written-out form folded it into
+the terms' coefficients at 50 digits: the two agree to rounding (tests/test_closure_normal_derived.py). A
+closed moment of one product (3 C[x^2]^2) stays in the terms: it adds none.
+
+Takes a closed moment's exponents, the order and the central algebra's `central_factors`; gives its kept
+expression, its derived key, name, inputs and polynomial (`derived_value`, as algebra/derived.py dispatches for
+every law) and the recursion's definitions, which ir/closure.py prints as the closure program.
 """
 from __future__ import annotations
 
