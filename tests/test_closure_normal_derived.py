@@ -15,6 +15,7 @@ import pytest
 
 from closure_checks import assert_every_target_agrees, assert_jax_gradient_matches_differences
 from conftest import ROOT, _build, import_generated
+from test_closure import logistic
 from treeringc.algebra import normal
 from treeringc.options import Options
 from treeringc.tools.basis_report import as_text
@@ -69,22 +70,8 @@ def test_every_target_agrees_on_derived_normal_moments(tmp_path):
     assert_every_target_agrees(system, tmp_path, steps=20)
 
 
-LOGISTIC = """treeringc: 1
-name: logistic
-central: true
-closure: {method: normal, order: 4}
-states:
-  x: x + 0.1*x*(1 - x) + w
-disturbances:
-  w: {dist: normal, std: 0.02}
-initial:
-  x: {dist: normal, mean: 0.3, std: 0.03}
-moments: [x, x^2]
-"""
-
-
 def test_jax_differentiates_through_derived_normal_moments(tmp_path):
-    system = _build(LOGISTIC, Options(central=True))
+    system = _build(logistic("normal", 4), Options(central=True))
     assert system.derived_moments == ("C_N[x^6]", "C_N[x^8]")
     gradient = assert_jax_gradient_matches_differences(system, tmp_path)
     assert gradient[1] != 0
