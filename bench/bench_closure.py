@@ -99,7 +99,7 @@ def closure_variances(spec, scenario, outputs, order: int, method=None):
     closure = replace(spec.closure, order=order, method=method or spec.closure.method)
     try:
         system = build_system(replace(spec, closure=closure),
-                              Options(budget=Budget(max_seconds=240, max_moments=20000)))
+                              Options(budget=Budget(max_seconds=1800, max_moments=20000)))
     except Exception as exc:  # noqa: BLE001 - a budget stop is a figure of the run, not a crash
         return None, f"{type(exc).__name__}: {str(exc).splitlines()[0][:80]}"
     seconds = time.perf_counter() - started
