@@ -186,8 +186,8 @@ def test_every_target_equals_numpy_under_parameters_and_inputs(tmp_path):
 def test_the_table_step_style_gives_way_in_c_and_agrees_in_python_and_jax(tmp_path, monkeypatch):
     """C and C++ print an integrated closure straight-line even where the table step would be chosen (here for
     every size: c_table.TABLE_ABOVE = 0; a table step of the closed dm/dt printed the rate as the step, a wrong
-    result, until this change); the Python and JAX table steps (RK4 over the table's rate) equal the
-    straight-line numpy module."""
+    result, until this change); the Python and JAX table steps (RK4 over the table's rate; straight-line where
+    the closure has derived moments) equal the straight-line numpy module."""
     from treeringc.backends.shared import c_table
     system, _, m0, expected = _harvest_reference(tmp_path / "straight")
     table = Options(central=True, step_style="table")
@@ -204,7 +204,10 @@ def test_the_table_step_style_gives_way_in_c_and_agrees_in_python_and_jax(tmp_pa
 
     def tabled(language):
         (generated,) = render(system, language, options=table)
-        assert "_table_sum" in generated.content or "_table_terms" in generated.content, language
+        # a closure program (the normal closure's derived moments C_N[...], computed once per step) is printed
+        # straight-line by the Python family (backends/shared/python_family.py): the table style gives way there
+        has_table = "_table_sum" in generated.content or "_table_terms" in generated.content
+        assert has_table == (not system.closure_program), language
         path = tmp_path / "table" / generated.name
         path.write_text(generated.content)
         return _import_file(path, f"tabled_{language}_{system.name}")
