@@ -287,8 +287,8 @@ def note_integrated_flow(state: Compilation) -> Compilation:
                                          notes=integrated_notes(spec, integrator)))
 
 
-INTEGRATED_SDE_PASSES = (find_dependence, add_constraint_moments, check_request_size, close_moment_ode, compute_law_moments, assemble_ir,
-                         note_integrated_flow, label_closure)
+INTEGRATED_SDE_PASSES = (find_dependence, add_constraint_moments, check_request_size, close_moment_ode,
+                         compute_law_moments, assemble_ir, note_integrated_flow, label_closure)
 
 
 # What a progress display shows while each pass runs (a pass not named is part of the one before).

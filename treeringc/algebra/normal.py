@@ -138,18 +138,12 @@ def recursion_program(keys, central_factors: Factors) -> Tuple[Definition, ...]:
         if sum(b) <= order:
             return kept(b)
         if ("mu", b) not in definitions:
-            i = next(k for k, e in enumerate(b) if e)
-            rest = b[:i] + (b[i] - 1,) + b[i + 1:]
             terms = []
-            for g in below(rest):
-                first = kappa(g[:i] + (g[i] + 1,) + g[i + 1:])
-                second = None if first is None else mu(tuple(r - x for r, x in zip(rest, g)))
-                if second is None:
-                    continue
-                scale = 1
-                for r, x in zip(rest, g):
-                    scale *= comb(r, x)
-                terms.append((scale, first + second))
+            for scale, a, lower in recursion_terms(b):
+                first = kappa(a)
+                second = None if first is None else mu(lower)
+                if second is not None:
+                    terms.append((scale, first + second))
             definitions[("mu", b)] = tuple(terms)
         return (("mu", b),) if definitions[("mu", b)] else None
 
@@ -175,6 +169,21 @@ class _CumulantsOf:
 # A polynomial in the central moments is {product (sorted tuple of exponents): int}; with M = exp(kappa),
 # d_i M = M d_i kappa gives mu_b = sum_{g <= b - e_i} binom(b - e_i, g) kappa_{g + e_i} mu_{b - e_i - g}
 # (i any index of b), integer throughout; central: kappa and mu of order 1 are 0.
+
+def recursion_terms(b: Exponents, include_last: bool = True):
+    """The terms of mu_b's recursion as (binom(b - e_i, g), g + e_i, b - e_i - g) over g <= b - e_i, i the first
+    index of b; without `include_last`, not the term kappa_b * mu_0 (g = b - e_i). One source for the expanded
+    polynomials (Cumulants) and for the run-time program (recursion_program)."""
+    i = next(k for k, e in enumerate(b) if e)
+    rest = b[:i] + (b[i] - 1,) + b[i + 1:]
+    for g in below(rest):
+        if g == rest and not include_last:
+            continue
+        scale = 1
+        for r, x in zip(rest, g):
+            scale *= comb(r, x)
+        yield scale, g[:i] + (g[i] + 1,) + g[i + 1:], tuple(r - x for r, x in zip(rest, g))
+
 
 def normal_closure(beta: Exponents, order: int) -> Dict[Tuple[Exponents, ...], int]:
     """C[beta] with every cumulant of order > `order` (and every first one) zero, as {product of central
@@ -214,22 +223,14 @@ class Cumulants:
         return found
 
     def _recursion(self, b: Exponents, cumulant, include_last: bool) -> Dict[tuple, int]:
-        i = next(k for k, e in enumerate(b) if e)
-        rest = b[:i] + (b[i] - 1,) + b[i + 1:]
         out: Dict[tuple, int] = {}
-        for g in below(rest):
-            if g == rest and not include_last:
-                continue
-            a = g[:i] + (g[i] + 1,) + g[i + 1:]
+        for scale, a, lower in recursion_terms(b, include_last):
             kappa = cumulant(a)
             if not kappa:
                 continue
-            mu = self.moment(tuple(r - x for r, x in zip(rest, g)))
+            mu = self.moment(lower)
             if not mu:
                 continue
-            scale = 1
-            for r, x in zip(rest, g):
-                scale *= comb(r, x)
             for ka, ca in kappa.items():
                 for kb, cb in mu.items():
                     key = tuple(sorted(ka + kb))

@@ -118,6 +118,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
     # in arrays (batches) and in Python floats (one trajectory): the step program first, then the atoms
     atoms = step_atoms(system, library, "u[..., {}]", printer.function_name, program)
     scalar_atoms = step_atoms(system, library, "u[{}]", lambda kind: f"math.{kind}")
+    as_text = factor_rows_as_text(system)
     # a function printed as data (python_table) has no straight-line columns
     # (a closure program's derived moments are read by the straight-line step alone, and a prepared flow's
     # substep matrix by the straight-line A m, on the columns of the identity)
@@ -178,9 +179,9 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
         "law_units": _law_units(system, printer),
         "initial_groups": _initial_groups(system, library.program_printer),
-        "factor_text": factor_rows_as_text(system),
-        "law_rows": _factor_rows(system.initial_unit_factors, system.initial_units, factor_rows_as_text(system)),
-        "group_rows": _factor_rows(system.initial_group_factors, system.initial_groups, factor_rows_as_text(system)),
+        "factor_text": as_text,
+        "law_rows": _factor_rows(system.initial_unit_factors, system.initial_units, as_text),
+        "group_rows": _factor_rows(system.initial_group_factors, system.initial_groups, as_text),
         "angles": repr(tuple(s.name for s in system.initial_states if s.is_angle)),
         "conversions": conversions,
         "orders": repr(tuple(sum(e) for e in system.exponents)),
