@@ -58,6 +58,7 @@ SMOKE = {
     "bench_startup.py": (["--smoke"], (), False),
     "bench_table_floor.py": (["--cases", "car2", "--trials", "1", "--rounds", "1"], (), True),
     "bench_tangent_cost.py": (["--smoke"], (), True),
+    "bench_xla_floor.py": (["--smoke"], ("jax",), False),
     "c_split_experiment.py": (["{tmp}/dubins.c", "8", "{tmp}/split.c"], (), False),
     "central_starts.py": (["--smoke"], (), False),
     "compile_dubins.py": (["--smoke"], (), False),
