@@ -20,7 +20,7 @@ closes the atoms a part reads over `reads`.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Dict, List, Tuple
+from typing import Callable, Dict, List, Tuple
 
 import sympy
 
@@ -70,9 +70,30 @@ def fold_step(parameters: RuntimeParameters) -> RuntimeParameters:
             found = monomials[powers] = sympy.Mul(*[symbol(j) ** p for j, p in enumerate(powers) if p])
         return found
 
+    def coefficient_sum(members: List[Term]) -> sympy.Expr:
+        return sympy.Add(*[exact_or_float(t.coefficient) * monomial(t.input_powers) for t in members])
+
+    groups_of_updates = [_groups(terms) for terms in parameters.updates]
+    by_terms = _terms_decide(groups_of_updates, monomial)
+    by_terms_folded: Dict[frozenset, int] = {}     # (used when by_terms) a folded sum's terms -> its atom
+
     def fold_group(members: List[Term]) -> tuple:
         """(sign, folded atom) of a group's coefficient sum, () when it is 0."""
-        value = sympy.Add(*[exact_or_float(t.coefficient) * monomial(t.input_powers) for t in members])
+        if by_terms:
+            # the sum's terms are its value (see _terms_decide): compared as plain (coefficient, powers) pairs,
+            # SymPy builds only the sums folded, neither the others nor any negation
+            terms = frozenset((t.coefficient, t.input_powers) for t in members)
+            if terms in by_terms_folded:
+                return (1.0, by_terms_folded[terms])
+            negated = frozenset((-c, powers) for c, powers in terms)
+            if negated in by_terms_folded:
+                return (-1.0, by_terms_folded[negated])
+            value = coefficient_sum(members)
+            by_terms_folded[terms] = folded[value] = len(atoms)
+            values.append((f"b{n_computed + len(values)}", value))
+            atoms.append(_folded_atom(atoms, members, values[-1][0]))
+            return (1.0, folded[value])
+        value = coefficient_sum(members)
         if value == 0:
             return ()
         if value not in folded and -value in folded:
@@ -86,13 +107,10 @@ def fold_step(parameters: RuntimeParameters) -> RuntimeParameters:
         return (1.0, folded[value])
 
     updates = []
-    for terms in parameters.updates:
-        groups: Dict[Tuple[int, ...], List[Term]] = {}
-        for term in terms:
-            groups.setdefault(term.factors, []).append(term)
+    for groups in groups_of_updates:
         result = []
         for factors, members in groups.items():
-            if not any(any(t.input_powers) for t in members) or _single_atom(members):
+            if not _folds(members):
                 result += members
                 continue
             # the same members give the same value and, once decided, the same outcome (a value once folded
@@ -120,6 +138,42 @@ def fold_step(parameters: RuntimeParameters) -> RuntimeParameters:
     return replace(parameters, input_atoms=tuple(atoms), updates=updates, step_inputs=tuple(step_inputs),
                    computed=parameters.computed + tuple(values),
                    earlier=tuple((symbol_, name) for name, symbol_ in earlier.items()))
+
+
+def _groups(terms: Tuple[Term, ...]) -> Dict[Tuple[int, ...], List[Term]]:
+    """An update's terms by the moment product they multiply, in first-seen order."""
+    groups: Dict[Tuple[int, ...], List[Term]] = {}
+    for term in terms:
+        groups.setdefault(term.factors, []).append(term)
+    return groups
+
+
+def _folds(members: List[Term]) -> bool:
+    """Whether a term group is folded: it reads run-time atoms, and is more than one atom times its moments."""
+    return any(any(t.input_powers) for t in members) and not _single_atom(members)
+
+
+def _terms_decide(groups_of_updates, monomial: Callable[[Tuple[int, ...]], sympy.Expr]) -> bool:
+    """Whether every folded group's coefficient sum, as SymPy forms it, has exactly the group's terms
+    coefficient * monomial as its terms: no coefficient is 0, no two terms of a group have the same powers, and
+    each power tuple's monomial is a product of atoms with coefficient 1 that no other power tuple gives
+    (an atom such as sin(-x) = -sin(x), or two atoms of one value, would merge or cancel terms). Then two sums
+    are equal exactly when their sets of (coefficient, powers) are, and a sum is the negative of another exactly
+    when its set is the other's with every coefficient negated (exact_or_float commutes with the sign)."""
+    owner: Dict[sympy.Expr, Tuple[int, ...]] = {}
+    for groups in groups_of_updates:
+        for members in groups.values():
+            if not _folds(members):
+                continue
+            if len({t.input_powers for t in members}) < len(members):
+                return False
+            for t in members:
+                if t.coefficient == 0:
+                    return False
+                coefficient, rest = monomial(t.input_powers).as_coeff_Mul()
+                if coefficient != 1 or owner.setdefault(rest, t.input_powers) != t.input_powers:
+                    return False
+    return True
 
 
 def _single_atom(members: List[Term]) -> bool:

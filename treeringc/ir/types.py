@@ -87,12 +87,24 @@ class Term:
 # has one entry per atom, nearly all 0: what the printers need (the atoms read, the powers at them) is found
 # by C-level scans (compress, itemgetter) and once per distinct power tuple, not per entry in Python.
 
+def distinct_powers(terms: Iterable[Term]) -> List[Tuple[int, ...]]:
+    """The distinct input_powers tuples of `terms`: told apart by identity first (a folded step's terms share
+    one padded tuple per distinct value, and a tuple's hash reads every entry), then by value."""
+    return list(set({id(t.input_powers): t.input_powers for t in terms}.values()))
+
+
 def used_atoms(terms: Iterable[Term]) -> List[int]:
     """The atoms any of `terms` reads (a power above 0), ascending."""
     found = set()
-    for powers in {t.input_powers for t in terms}:
+    for powers in distinct_powers(terms):
         found.update(compress(range(len(powers)), powers))
     return sorted(found)
+
+
+def raised_atoms(terms: Iterable[Term]) -> List[Tuple[int, int]]:
+    """The (atom, power) pairs of `terms` with a power above 1, ascending."""
+    return sorted({(j, powers[j]) for powers in distinct_powers(terms)
+                   for j in compress(range(len(powers)), powers) if powers[j] > 1})
 
 
 def powers_at(used: List[int]) -> Callable[[Tuple[int, ...]], Tuple[int, ...]]:

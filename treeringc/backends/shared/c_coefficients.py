@@ -13,11 +13,9 @@ from __future__ import annotations
 
 from typing import Callable, Dict, List, Sequence
 
-import sympy
-
 from ...ir.types import MomentSystem
 from ..escape import c_str as c_string
-from .terms import comment_lines
+from .terms import comment_lines, symbol_renaming
 
 # the functions a step program may call (C++: brought in by using-declarations next to cos and sin)
 CXX_FUNCTIONS = ("abs", "atan", "atan2", "exp", "expm1", "log", "max", "min", "pow", "sqrt", "tan", "tanh")
@@ -54,12 +52,11 @@ def step_program(system: MomentSystem, atoms: Sequence[int], printer, input_name
             if str(symbol) in temporaries and str(symbol) not in needed:
                 needed.add(str(symbol))
                 stack.append(temporaries[str(symbol)])
-    renamed = {}
-    for name, spelled in names.items():
-        renamed[sympy.Symbol(name, real=True)] = sympy.Symbol(spelled, real=True)
+    renamed = symbol_renaming(names)
     lines = [(name, expr) for name, expr in program.temporaries if name in needed]
     lines += [(name, expr) for name, expr in program.outputs if name in wanted]
-    return [{"name": names[name], "value": printer.doprint(expr.xreplace(renamed))} for name, expr in lines]
+    return [{"name": names[name], "value": printer.doprint(expr.xreplace(renamed) if renamed else expr)}
+            for name, expr in lines]
 
 
 def program_inputs(system: MomentSystem, atoms: Sequence[int]) -> List[int]:

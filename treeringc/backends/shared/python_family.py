@@ -12,7 +12,7 @@ from typing import Optional
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from ...ir.types import MomentSystem, used_atoms
+from ...ir.types import MomentSystem, raised_atoms
 from ...options import Options
 from . import python_program, python_table
 from .terms import (TermPrinter, closure_label, closure_lines, comment_lines, constraint_data, exponential_data, phase_text,
@@ -133,8 +133,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         atoms = _read_by_table(atoms, system, tables["step"].atom_indices, printer)
     updates = [] if tables["step"] else _columns(system.moments, system.updates, printer)
     exponential = exponential_data(system, printer)
-    atom_powers = sorted({(j, t.input_powers[j]) for terms in system.updates for t in terms
-                          for j in used_atoms([t]) if t.input_powers[j] > 1}) \
+    atom_powers = raised_atoms(t for terms in system.updates for t in terms) \
         if library.scalar_fast_path and not tables["step"] else []
     scalar_updates = _columns(system.moments, system.updates, ScalarPowerPrinter()) if atom_powers else updates
     conversions = {}

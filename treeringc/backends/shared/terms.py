@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from itertools import compress
 from dataclasses import replace
-from typing import TYPE_CHECKING, Callable, List, Sequence, Tuple
+from typing import TYPE_CHECKING, Callable, Dict, List, Sequence, Tuple
 
 import sympy
 
@@ -188,6 +188,14 @@ def program_lines(program: RuntimeProgram, printer) -> List[Tuple[str, str]]:
     return lines
 
 
+def symbol_renaming(names: Dict[str, str]) -> Dict[sympy.Symbol, sympy.Symbol]:
+    """The xreplace rule renaming a program's symbols `names` (old -> new spelling), without the names kept: an
+    entry mapping a symbol to itself still counts as a change, and xreplace then rebuilds (re-derives) every
+    sum and product above it (the normal closure's program: m<k> stays m<k>, most of its printing)."""
+    return {sympy.Symbol(name, real=True): sympy.Symbol(spelled, real=True)
+            for name, spelled in names.items() if spelled != name}
+
+
 def closure_lines(system, printer, moment: Callable[[int], str]) -> List[Tuple[str, str]]:
     """The closure program (MomentSystem.closure_program, a log-normal closure's derived moments) as assignments
     before the step's updates: its inputs m<k> are the moment locals `moment(k)`, its outputs z<j> become the
@@ -198,8 +206,9 @@ def closure_lines(system, printer, moment: Callable[[int], str]) -> List[Tuple[s
         return []
     names = {name: moment(int(name[1:])) for name in program.inputs}
     names.update({name: moment(system.n_moments + int(name[1:])) for name in program.output_names})
-    renamed = {sympy.Symbol(name, real=True): sympy.Symbol(spelled, real=True) for name, spelled in names.items()}
-    return [(names.get(name, name), printer.doprint(value.xreplace(renamed))) for name, value in program.assignments]
+    renamed = symbol_renaming(names)
+    return [(names.get(name, name), printer.doprint(value.xreplace(renamed) if renamed else value))
+            for name, value in program.assignments]
 
 
 def phase_text(phase, offset: float, printer: TermPrinter, input_name: Callable[[int], str],
