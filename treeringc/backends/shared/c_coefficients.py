@@ -55,8 +55,7 @@ def step_program(system: MomentSystem, atoms: Sequence[int], printer, input_name
     renamed = symbol_renaming(names)
     lines = [(name, expr) for name, expr in program.temporaries if name in needed]
     lines += [(name, expr) for name, expr in program.outputs if name in wanted]
-    return [{"name": names[name], "value": printer.doprint(expr.xreplace(renamed) if renamed else expr)}
-            for name, expr in lines]
+    return [{"name": names[name], "value": printer.doprint_renamed(expr, renamed)} for name, expr in lines]
 
 
 def program_inputs(system: MomentSystem, atoms: Sequence[int]) -> List[int]:

@@ -21,12 +21,13 @@ from ...options import Options
 from ..escape import c_str as c_string
 from . import c_coefficients, c_start_tables, c_table
 from .c_starts import conversions, gaussian_start, point_start, point_start_table
+from .plain_printing import PlainProducts, RenamedSymbols
 from .c_step import CoefficientNames, StepLayout, balanced_lines, part_data  # noqa: F401 - balanced_lines for tests
 from .terms import (TermPrinter, batch_block, closure_label, comment_lines, constraint_data, exponential_data,
                     stamp)
 
 
-class CFamilyTerms(TermPrinter):
+class CFamilyTerms(PlainProducts, RenamedSymbols, TermPrinter):
     """What the C and C++ printers share: integer powers as products, index-based local names. Listed
     before SymPy's printer in the bases, so these methods win."""
 

@@ -15,11 +15,12 @@ from sympy.printing.pycode import PythonCodePrinter
 from ...ir.types import MomentSystem, raised_atoms
 from ...options import Options
 from . import python_program, python_table
+from .plain_printing import PlainProducts, RenamedSymbols
 from .terms import (TermPrinter, closure_label, closure_lines, comment_lines, constraint_data, exponential_data, phase_text,
                     program_lines, stamp, sum_lines)
 
 
-class PythonPrinter(PythonCodePrinter, TermPrinter):
+class PythonPrinter(PlainProducts, RenamedSymbols, PythonCodePrinter, TermPrinter):
     """Literals print as the shortest round-trip repr; integer powers as `**`; array functions as `np.cos`."""
 
     array_module = "np"    # the name the generated module imports its array library as
@@ -57,7 +58,7 @@ class ScalarPowerPrinter(PythonPrinter):
         return f"{base}p{exponent}"
 
 
-class ProgramPrinter(NumPyPrinter):
+class ProgramPrinter(PlainProducts, RenamedSymbols, NumPyPrinter):
     """Run-time programs (parameters, which may be arrays): numpy's functions under the module's name for
     its array library (`np.cos`, `jnp.cos`), literals as the shortest round-trip repr."""
 

@@ -207,7 +207,7 @@ def closure_lines(system, printer, moment: Callable[[int], str]) -> List[Tuple[s
     names = {name: moment(int(name[1:])) for name in program.inputs}
     names.update({name: moment(system.n_moments + int(name[1:])) for name in program.output_names})
     renamed = symbol_renaming(names)
-    return [(names.get(name, name), printer.doprint(value.xreplace(renamed) if renamed else value))
+    return [(names.get(name, name), printer.doprint_renamed(value, renamed))
             for name, value in program.assignments]
 
 
