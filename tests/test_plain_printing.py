@@ -1,6 +1,6 @@
-"""The printers' quick paths (treeringc/backends/shared/plain_printing.py) give SymPy's own text: a number times a
-symbol printed without SymPy's _print_Mul, and an expression printed with its symbols renamed without
-building expr.xreplace(renamed), in every printer that has them; and the fold's comparison of coefficient sums
+"""The printers' quick paths (treeringc/backends/shared/plain_printing.py) give SymPy's own text: symbols times a
+number printed without SymPy's _print_Mul, sums of such without _print_Add's precedence test, and an expression
+printed with its symbols renamed without building expr.xreplace(renamed), in every printer that has them; and the fold's comparison of coefficient sums
 by their terms (treeringc/ir/fold.py) decides as SymPy's comparison of the sums would. The generated files of
 the specs are compared byte for byte with the SymPy paths' in the helper's report, not here (minutes)."""
 from __future__ import annotations
@@ -32,16 +32,24 @@ PRINTERS = {"c": CPrinter, "c_float": lambda: CPrinter("float"), "c_program": CP
 
 def sympy_text(printer, expr, renamed=None) -> str:
     """What SymPy's own printing gives: its _print_Mul, and the renamed expression built by xreplace."""
-    original = type(printer)._print_Mul
+    original = type(printer)._print_Mul, type(printer)._print_Add
 
     def sympy_mul(self, e, **kwargs):
         return super(PlainProducts, self)._print_Mul(e, **kwargs)
 
-    type(printer)._print_Mul = sympy_mul
+    def sympy_add(self, e, order=None):
+        return super(PlainProducts, self)._print_Add(e, order)
+
+    def sympy_order(self, e, order=None):
+        return super(PlainProducts, self)._as_ordered_terms(e, order)
+
+    kind = type(printer)
+    original += (kind._as_ordered_terms,)
+    kind._print_Mul, kind._print_Add, kind._as_ordered_terms = sympy_mul, sympy_add, sympy_order
     try:
         return printer.doprint(expr.xreplace(renamed) if renamed else expr)
     finally:
-        type(printer)._print_Mul = original
+        kind._print_Mul, kind._print_Add, kind._as_ordered_terms = original
 
 
 x, y, z = sympy.symbols("x y z", real=True)
@@ -52,25 +60,26 @@ reserved = sympy.Symbol("int", real=True), sympy.Symbol("lambda", real=True)
 EXPRESSIONS = ([n * s for n in NUMBERS for s in (x, *reserved)] + [-x, 2 * x * y, -0.25 * x * y, 0.5 * x ** 2,
                -0.5 / x, 0.5 * x + 0.25 * y, -0.5 * x - 0.75 * y * z, 3 * sympy.cos(x) - 0.5 * x,
                0.1 * (x + y), sympy.pi * x, -sympy.pi * x, 2 * sympy.pi * x, x / 2, -x / 3,
-               0.5 * expm1(-0.25 * x ** 2), sympy.exp(-2 * x) * 0.5 - 0.5 * y, (0.5 * x) ** 2 + 1.5 * x])
+               0.5 * expm1(-0.25 * x ** 2), sympy.exp(-2 * x) * 0.5 - 0.5 * y, (0.5 * x) ** 2 + 1.5 * x,
+               x * y, -x * y * z, 1.0 * x * y, -1.0 * x * y, -2 * y * x, 3.5 * z * y * x, x * reserved[0],
+               x - y, -x - y + 2, 0.5 - x, -0.5 + x * y - 3 * z ** 2, x + 1 / y, x * y / z + 0.5,
+               sympy.Rational(1, 3) * x * y - y, x - sympy.cos(y), 2 * x - sympy.pi, -sympy.oo * x + y,
+               x ** 2 * y - x * y ** 2 + 0.25 * x * y * z, (x < y) | (y < 0.5 * z)])
 
 
 @pytest.mark.parametrize("name", sorted(PRINTERS))
-def test_a_number_times_a_symbol_prints_as_sympy_prints_it(name):
+def test_products_and_sums_print_as_sympy_prints_them(name):
     printer = PRINTERS[name]()
     for expr in EXPRESSIONS:
         assert printer.doprint(expr) == sympy_text(printer, expr), expr
 
 
-def test_the_quick_product_is_taken_for_a_number_times_a_symbol_only():
-    taken = [expr for expr in EXPRESSIONS if expr.is_Mul and fold_free(expr)]
-    assert sympy.Float(0.5, 30) * x in taken and sympy.Integer(-3) * x in taken
-    assert -x not in taken and sympy.Rational(1, 3) * x not in taken and 2 * x * y not in taken
-
-
-def fold_free(expr) -> bool:
-    from treeringc.backends.shared.plain_printing import _number_times_symbol
-    return _number_times_symbol(expr)
+def test_the_quick_product_is_taken_for_symbols_times_a_float_or_an_integer_only():
+    from treeringc.backends.shared.plain_printing import _number_times_symbols
+    taken = [expr for expr in EXPRESSIONS if expr.is_Mul and _number_times_symbols(expr)]
+    assert sympy.Float(0.5, 30) * x in taken and sympy.Integer(-3) * x in taken and -x in taken
+    assert 2 * x * y in taken and x * y in taken
+    assert sympy.Rational(1, 3) * x not in taken and 0.5 * x ** 2 not in taken and sympy.pi * x not in taken
 
 
 q = sympy.symbols("q0 q1 q2 q10 q189 qb0 u0 u1", real=True)
@@ -90,6 +99,51 @@ def test_a_renamed_expression_prints_as_its_xreplace_prints(name):
         for chosen in itertools.islice(itertools.permutations(targets, len(symbols)), 0, None, 11):
             renamed = dict(zip(symbols, chosen))
             assert printer.doprint_renamed(expr, renamed) == sympy_text(printer, expr, renamed), (expr, renamed)
+
+
+def random_sums(count: int, seed: int = 2026):
+    """Sums of 3-8 terms c * monomial over five symbols: coefficients of both signs (Floats, Integers, Rationals,
+    some equal as doubles), repeated exponent patterns, and now and then a number, a cos or a negative power."""
+    import random
+    chooser = random.Random(seed)
+    symbols = sympy.symbols("m3 m10 m2 zc0 zc11", real=True)
+    coefficients = [sympy.Float(0.5, 30), sympy.Float(-0.5, 30), sympy.Float(1 / 3, 30), sympy.Float(-2.25, 30),
+                    sympy.Float(0.1, 30), sympy.Float("0.1000000000000000000001", 30), sympy.Integer(3),
+                    sympy.Integer(-6), sympy.Integer(15), sympy.Rational(1, 3), sympy.Rational(-5, 2), sympy.Integer(1),
+                    sympy.Integer(-1)]
+    sums = []
+    for _ in range(count):
+        terms = []
+        for _ in range(chooser.randint(3, 8)):
+            monomial = sympy.Mul(*[s ** chooser.randint(0, 3) for s in chooser.sample(symbols, chooser.randint(0, 3))])
+            odd = chooser.random()
+            if odd < 0.05:
+                monomial = sympy.cos(monomial)
+            elif odd < 0.1:
+                monomial = monomial / symbols[0]
+            terms.append(chooser.choice(coefficients) * monomial)
+        sums.append(sympy.Add(*terms))
+    return sums
+
+
+def test_a_polynomial_s_terms_are_ordered_as_sympy_orders_them():
+    from treeringc.backends.shared.plain_printing import ordered_polynomial_terms
+    taken = 0
+    for expr in random_sums(3000):
+        if not expr.is_Add:
+            continue
+        ordered = ordered_polynomial_terms(expr)
+        if ordered is not None:
+            taken += 1
+            assert ordered == expr.as_ordered_terms(), expr
+    assert taken > 1500
+
+
+@pytest.mark.parametrize("name", ["c_step_program", "cpp_program", "python_program", "casadi"])
+def test_polynomials_print_as_sympy_prints_them(name):
+    printer = PRINTERS[name]()
+    for expr in random_sums(400, seed=7):
+        assert printer.doprint(expr) == sympy_text(printer, expr), expr
 
 
 def test_order_kept_is_decided_by_name():
