@@ -32,7 +32,9 @@ def stable_form(expr: sympy.Expr) -> sympy.Expr:
     changes (1 + expm1(x) would lose everything for large negative x, so lone exponentials stay)."""
     if expr.is_Atom or not expr.has(sympy.exp, sympy.cos):
         return expr
-    expr = expr.func(*[stable_form(arg) for arg in expr.args])
+    args = [stable_form(arg) for arg in expr.args]
+    if any(new is not old for new, old in zip(args, expr.args)):   # (rebuilding re-derives the whole sum)
+        expr = expr.func(*args)
     if not expr.is_Add:
         return expr
     terms = list(expr.args)
@@ -44,7 +46,9 @@ def stable_form(expr: sympy.Expr) -> sympy.Expr:
                 if not (isinstance(factor, (sympy.exp, sympy.cos)) and factor.args[0].free_symbols):
                     continue
                 rest = term / factor
-                partner = next((k for k, other in enumerate(terms) if k != i and other + rest == 0), None)
+                like = _collected_by(rest)
+                partner = next((k for k, other in enumerate(terms) if k != i and _may_cancel(like, other)
+                                and other + rest == 0), None)
                 if partner is None:
                     continue
                 x = factor.args[0]
@@ -55,6 +59,25 @@ def stable_form(expr: sympy.Expr) -> sympy.Expr:
             if found:
                 break
     return sympy.Add(*terms)
+
+
+def _collected_by(term: sympy.Expr) -> Optional[sympy.Expr]:
+    """What Add.flatten collects `term`'s coefficient under (as_coeff_Mul's second part; 1 for a number), or
+    None where it may do more (a sum, a power of a number): two terms whose parts differ never add to 0, so
+    the search for a cancelling partner builds the sum only for those that agree."""
+    if term.is_Add or term.is_Pow and term.base.is_Number:
+        return None
+    if term.is_Number:
+        return sympy.S.One
+    return term.as_coeff_Mul()[1] if term.is_Mul else term
+
+
+def _may_cancel(like: Optional[sympy.Expr], other: sympy.Expr) -> bool:
+    """Whether a term collected under `like` (see _collected_by) may add to 0 with `other`."""
+    if like is None:
+        return True
+    part = _collected_by(other)
+    return part is None or part == like
 
 
 @dataclass(frozen=True)
