@@ -133,3 +133,19 @@ def test_law_moments_that_vanish_at_zero_spread_keep_their_digits(x):
     for name, value in laws.items():
         exact = sympy.lambdify([u], value, "mpmath")(exact_u)
         assert abs(env[name] - exact) <= 1e-13 * abs(exact), (name, float(exact), env[name])
+
+
+def test_stable_form_merges_exactly_the_cancelling_pairs():
+    """a*exp(x) - a becomes a*expm1(x) and a*cos(x) - a becomes -2a*sin(x/2)^2, at any depth, whatever the
+    number types of the pair (0.5 and -1/2 cancel in SymPy's sum); terms that only look alike stay."""
+    from treeringc.ir.runtime import stable_form
+    x, y, a = sympy.symbols("x y a", real=True)
+    half = sympy.Rational(1, 2)
+    assert stable_form(a * sympy.exp(x) - a) == a * expm1(x)
+    assert stable_form(sympy.Float(0.5) * sympy.exp(x) - half) == sympy.Float(0.5) * expm1(x)
+    assert stable_form(3 * y * sympy.cos(x) - 3 * y + 1) == 1 - 6 * y * sympy.sin(x / 2) ** 2
+    assert stable_form(sympy.cos(y * (a * sympy.exp(x) - a))) == sympy.cos(y * a * expm1(x))
+    assert stable_form(sympy.cos(x) - 1 + sympy.exp(y) * a) == a * sympy.exp(y) - 2 * sympy.sin(x / 2) ** 2
+    for expr in [a * sympy.exp(x) - y, a * sympy.exp(x) - 2 * a, sympy.exp(x) - sympy.exp(y), sympy.exp(x) + 1,
+                 sympy.cos(x) - 2, sympy.cos(x) * y - sympy.Rational(1, 2) * x]:
+        assert stable_form(expr) == expr
