@@ -46,9 +46,10 @@ class PlainProducts:
         return super()._print_Mul(expr, **kwargs)
 
     def _print_Add(self, expr, order=None):
-        terms = self._as_ordered_terms(expr, order=order)
-        if not all(isinstance(term, (sympy.Mul, sympy.Pow, sympy.Symbol, sympy.Number)) for term in terms):
+        # (decided on the arguments, which the ordered terms permute: SymPy's path orders them itself)
+        if not all(isinstance(term, (sympy.Mul, sympy.Pow, sympy.Symbol, sympy.Number)) for term in expr.args):
             return super()._print_Add(expr, order)
+        terms = self._as_ordered_terms(expr, order=order)
         # StrPrinter._print_Add without its precedence test, which is false for these terms (a product's
         # precedence is at least a sum's) and costs a product's negative each
         parts = []
