@@ -289,11 +289,10 @@ _PROGRAM_FUNCTIONS_SPEC = (
 )
 
 
-def _program_module(program, tmp_path, groups=python_program.PROGRAM_GROUPS):
-    """The JAX module text's program pieces (jax/program_data.jinja) for `program`, its levels in at most
-    `groups` runs, imported alone."""
+def _program_module(program, tmp_path):
+    """The JAX module text's program pieces (jax/program_data.jinja) for `program`, imported alone."""
     from treeringc.backends.render import builtin_template_dir, environment
-    table = python_program.program_table("_COEFFICIENTS", program, JaxProgramPrinter(), groups)
+    table = python_program.program_table("_COEFFICIENTS", program, JaxProgramPrinter())
     env = environment((str(builtin_template_dir()),))
     text = ("import base64\nimport jax\nimport jax.numpy as jnp\nimport numpy as np\n\n\n"
             + env.get_template("shared/python_table.jinja").render(table_constants=[]) + "\n\n"
@@ -335,37 +334,6 @@ def test_jax_program_as_data_equals_sympy(tmp_path):
         f = _PROGRAM_FUNCTIONS_SPEC[0](u, v, p)
         difference = float((f.evalf(30, subs=up) - f.evalf(30, subs=down)) / (2 * h))
         assert abs(float(first[i]) - difference) <= 1e-7 * max(1.0, abs(difference)), i
-
-
-def test_the_program_levels_in_runs_pad_less_to_the_same_bits(tmp_path):
-    """The levels cut into runs of their own shape (python_program._level_groups: the cut that pads least)
-    give the same values to the last bit as one run padded to the widest level, and their gradient too."""
-    assert python_program._level_groups([[1], [1], [10]], [1], 1) == [(0, 3)]
-    assert python_program._level_groups([[1], [1], [10]], [1], 2) == [(0, 2), (2, 3)]
-    assert python_program._level_groups([[10], [1], [1]], [1], 2) == [(0, 1), (1, 3)]
-    assert python_program._level_groups([[3], [3]], [1], 2) == [(0, 2)]   # no cut that saves nothing
-    jax = pytest.importorskip("jax")
-    jax.config.update("jax_enable_x64", True)
-    u, v, p = sympy.symbols("u v p", real=True)
-    program = runtime_program([("u0", u), ("u1", v), ("a3", p)],
-                              [(f"b{k}", f(u, v, p)) for k, f in enumerate(_PROGRAM_FUNCTIONS_SPEC)])
-    points = np.stack([np.linspace(-1, 1, 5), np.linspace(1, -0.5, 5), np.linspace(0.5, 2, 5)])
-    values, gradients, shapes = [], [], []
-    for groups in (1, 2, 3):
-        module, table = _program_module(program, tmp_path, groups)
-        shapes.append(table.group_shapes)
-
-        def outputs(x, batch, module=module):
-            return module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), batch, jax.numpy.float64)
-
-        values.append(np.asarray(jax.jit(lambda x: outputs(x, (5,)))(points)))
-        gradients.append(np.asarray(jax.jit(jax.grad(lambda x: outputs(x, ())[0]))(points[:, 0])))
-    assert [len(shape) for shape in shapes] == [1, 2, 3]
-    padded = [sum(levels * sum((width + 1) * count for width, count in classes) for levels, classes, _ in shape)
-              for shape in shapes]
-    assert padded[0] > padded[1] > padded[2], padded
-    for k in (1, 2):
-        assert np.array_equal(values[k], values[0]) and np.array_equal(gradients[k], gradients[0]), k
 
 
 def test_the_program_choice_follows_the_threshold_and_the_option(tmp_path):

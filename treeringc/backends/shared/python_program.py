@@ -10,13 +10,12 @@ jax/program_data.jinja); `atom_rows` hands its outputs to the table step as one 
 The program becomes a register file: register 0 holds 1.0, registers 1.. the program's inputs, and every
 distinct node of its expressions one register in the block of its level (a node comes after its operands;
 inputs are level 0). Nodes are placed on the least loaded level that their operands and consumers allow
-(_balance), and the levels are cut into at most PROGRAM_GROUPS runs of consecutive levels, every level of a
-run padded to the same shape (_level_groups: the cut that pads least), so that the JAX module evaluates each
-run with one `lax.scan` (a graph that grows neither with the program's length nor with its depth: XLA's
-compile time is about its kernel count, and reverse mode triples a kernel). A node is either
+(_balance), and every level is padded to the same shape, so that the JAX module evaluates the levels with
+one `lax.scan` (a graph that grows neither with the program's length nor with its depth: XLA's compile time
+is about its kernel count, and reverse mode triples a kernel). A node is either
 - a polynomial node: a sum of terms, each a coefficient times a product of registers (an Add of Muls, a
   lone Mul, a number); a level's terms are gathered by their number of factors (one class per number, each
-  padded to the most any level of its run has), multiplied left to right and summed into their nodes by one segment
+  padded to the most any level has), multiplied left to right and summed into their nodes by one segment
   sum (padding: coefficient 0.0, into a slot past the level's nodes);
 - a unary node: a function of one register (tan, exp, expm1, ..., a reciprocal, a square root), one run of
   slots per distinct function (its `kind`, spelled by the target's program printer exactly as the
@@ -43,11 +42,6 @@ from .python_table import TableArray, encoded, index_dtype
 # run-time coefficients as data: the paper-size programs (tens of operations) stay straight-line, where XLA
 # compiles them in milliseconds; bench/bench_jax.py measures the central bicycle (1936 operations).
 PROGRAM_ABOVE = 300
-# The levels of a program as data are evaluated in at most this many runs, each padded to its own widest
-# level: one run padded every level of the central bicycle's program to its last (526 terms, where the others
-# have 4-218), and the evaluation gathered 6x the terms it had; two runs take its vmapped step from 3x the numpy
-# module's to ~1x, for 0.2-0.4 s more of jit(grad) compile (a scan more; bench/bench_jax.py, docs/jax.md)
-PROGRAM_GROUPS = 2
 _UNARY = tuple(FUNCTIONS) + (sympy.tan,)
 _POWER = "integer power"   # the kind of x**n for an integer n: one kind whatever n (n is data)
 
@@ -63,34 +57,20 @@ class ProgramLevel:
 
 
 @dataclass(frozen=True)
-class ProgramGroup:
-    """A run of consecutive levels padded to one shape: `levels` of them, `classes` (factors, terms) of each
-    number of factors of a term and `polynomials` nodes per level."""
-
-    levels: int
-    classes: Tuple[Tuple[int, int], ...]
-    polynomials: int
-
-    @property
-    def shape(self) -> tuple:
-        """(levels, classes, polynomials), as the module's `_Program` takes each run."""
-        return (self.levels, self.classes, self.polynomials)
-
-
-@dataclass(frozen=True)
 class ProgramTable:
     """A run-time program as data (see the module docstring). `inputs` names the locals the evaluation reads
     (in register order from 1), `kinds` spells each unary function but the integer powers as an expression of
     `x`, `outputs` the register of each of the program's outputs (in its order), `output_names` their names.
-    The levels are cut into `groups`, runs of levels of one shape (ProgramGroup), and every level has `runs`
-    (kind, nodes) of unary nodes (a kind indexes `kinds`, then x**n, x**-n); `bits` is the number of bits of
-    the largest integer power (0: none)."""
+    Every level is padded to the same shape: `classes` (factors, terms) of each number of factors of a term,
+    `polynomials` nodes, and `runs` (kind, nodes) of unary nodes (a kind indexes `kinds`, then x**n, x**-n); `bits` is the number of bits of the largest integer power (0: none)."""
 
     constant: str
     inputs: Tuple[str, ...]
     kinds: Tuple[str, ...]
     levels: Tuple[ProgramLevel, ...]
-    groups: Tuple[ProgramGroup, ...]
+    n_levels: int
+    classes: Tuple[Tuple[int, int], ...]
+    polynomials: int
     runs: Tuple[Tuple[int, int], ...]
     bits: int
     n_registers: int
@@ -103,11 +83,6 @@ class ProgramTable:
 
     def output_index(self, name: str) -> int:
         return self.output_names.index(name)
-
-    @property
-    def group_shapes(self) -> tuple:
-        """Each run's (levels, classes, polynomials), the literal the module's `_Program` takes."""
-        return tuple(group.shape for group in self.groups)
 
 
 def program_size(program: RuntimeProgram) -> int:
@@ -257,29 +232,8 @@ def _balance(nodes: List[_Node], base: int) -> None:
             node.level = earliest
 
 
-def _level_groups(level_counts: List[List[int]], widths: List[int], runs: int) -> List[Tuple[int, int]]:
-    """(first, last) levels of at most `runs` runs of consecutive levels whose levels, each padded to its run's
-    most terms of every width, gather the fewest entries (a term of w factors reads w registers and is one
-    term); `level_counts[k]` are level k's terms of each width. A small dynamic programme over the cuts."""
-    levels = len(level_counts)
-
-    def padded(first: int, last: int) -> int:
-        return (last - first) * sum((w + 1) * max(level_counts[k][c] for k in range(first, last))
-                                    for c, w in enumerate(widths))
-
-    # best[j]: (entries, cuts) of the levels < j in the runs so far; each pass allows one run more
-    best: List[Tuple[float, List[Tuple[int, int]]]] = [(0, [])] + [(float("inf"), [])] * levels
-    for _ in range(max(1, min(runs, levels))):
-        best = [best[0]] + [min(((best[i][0] + padded(i, j), best[i][1] + [(i, j)]) for i in range(j)
-                                 if best[i][0] < float("inf")), key=lambda entry: entry[0])
-                            for j in range(1, levels + 1)]
-    return best[levels][1]
-
-
-def program_table(constant: str, program: RuntimeProgram, printer,
-                  groups_at_most: int = PROGRAM_GROUPS) -> ProgramTable:
-    """The ProgramTable of `program`, its unary functions spelled by `printer` (the target's program printer),
-    its levels in at most `groups_at_most` runs."""
+def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTable:
+    """The ProgramTable of `program`, its unary functions spelled by `printer` (the target's program printer)."""
     nodes = _Nodes(program, printer.doprint)
     outputs = nodes.build()
     kind_order = sorted(nodes.kinds)   # a node's kind index, independent of the order of first use
@@ -304,31 +258,22 @@ def program_table(constant: str, program: RuntimeProgram, printer,
     unary = [[n for kind, _ in runs for n in level if n.terms is None and kind_of(n) == kind] for level in levels]
     # the terms of each number of factors in a class of their own, so that a term of one factor reads one
     widths = sorted({len(f) or 1 for level in polynomial for n in level for _, f in n.terms} or {1})
-    level_counts = [[sum(1 for n in level for _, f in n.terms if (len(f) or 1) == w) for w in widths]
-                    for level in polynomial]
+    counts = [max([sum(1 for n in level for _, f in n.terms if (len(f) or 1) == w) for level in polynomial])
+              for w in widths]
+    polynomials = max([len(level) for level in polynomial] + [1])
     unaries = sum(count for _, count in runs)
-    groups, register = [], base
-    for first, last in _level_groups(level_counts, widths, groups_at_most):
-        counts = [max(level_counts[k][c] for k in range(first, last)) for c in range(len(widths))]
-        counts[0] = max(counts[0], 1)   # a run of unary nodes alone still has a (padding) term
-        polynomials = max([len(polynomial[k]) for k in range(first, last)] + [1])
-        groups.append(ProgramGroup(last - first, tuple(zip(widths, counts)), polynomials))
-        block = polynomials + unaries
-        for k in range(first, last):   # level k's registers: its run's block k, its polynomials, its unaries
-            start = register + (k - first) * block
-            for j, node in enumerate(polynomial[k]):
-                node.register = start + j
-            slot = start + polynomials
-            for kind, count in runs:
-                for j, node in enumerate(n for n in unary[k] if kind_of(n) == kind):
-                    node.register = slot + j
-                slot += count
-        register += (last - first) * block
+    block = polynomials + unaries
+    for k, level in enumerate(levels):   # level k's registers: base + k * block + its polynomials, its unaries
+        for j, node in enumerate(polynomial[k]):
+            node.register = base + k * block + j
+        slot = base + k * block + polynomials
+        for kind, count in runs:
+            for j, node in enumerate(n for n in unary[k] if kind_of(n) == kind):
+                node.register = slot + j
+            slot += count
     reads, coefficients, slots, operands, exponents = [], [], [], [], []
-    level_group = [group for group in groups for _ in range(group.levels)]
     for k in range(len(levels)):
-        group = level_group[k]
-        for width, count in group.classes:
+        for width, count in zip(widths, counts):
             filled = 0
             for j, node in enumerate(polynomial[k]):
                 for coefficient, factors in node.terms:
@@ -339,13 +284,13 @@ def program_table(constant: str, program: RuntimeProgram, printer,
                         filled += 1
             reads += [0] * (width * (count - filled))
             coefficients += [0.0] * (count - filled)
-            slots += [group.polynomials] * (count - filled)   # a slot past the level's nodes, dropped
+            slots += [polynomials] * (count - filled)   # a slot past the level's nodes, dropped
         for kind, count in runs:   # padded with register 0 (1.0, in every function's domain) and n = 0
             run = [n for n in unary[k] if kind_of(n) == kind]
             operands += [nodes.nodes[n.operand].register for n in run] + [0] * (count - len(run))
             exponents += [abs(n.exponent) for n in run] + [0] * (count - len(run))
-    n_registers = register
-    index = index_dtype(max(n_registers, max(g.polynomials for g in groups) + unaries + 1))
+    n_registers = base + len(levels) * block
+    index = index_dtype(max(n_registers, block + 1))
     arrays = (encoded("coefficients", "f8", coefficients), encoded("reads", index, reads),
               encoded("slots", index, slots), encoded("operands", index, operands),
               encoded("exponents", "u2", exponents),
@@ -353,5 +298,6 @@ def program_table(constant: str, program: RuntimeProgram, printer,
     summary = tuple(ProgramLevel(len(p), len(u), sum(len(n.terms) for n in p)) for p, u in zip(polynomial, unary))
     bits = max([abs(n.exponent) for level in unary for n in level]).bit_length() if any(
         n.kind == _POWER for level in unary for n in level) else 0
-    return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), summary, tuple(groups), runs, bits,
-                        n_registers, program.output_names, arrays)
+    return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), summary,
+                        len(levels), tuple(zip(widths, counts)), polynomials, runs, bits, n_registers,
+                        program.output_names, arrays)
