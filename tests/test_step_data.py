@@ -290,7 +290,8 @@ _PROGRAM_FUNCTIONS_SPEC = (
 
 
 def _program_module(program, tmp_path):
-    """The JAX module text's program pieces (jax/program_data.jinja) for `program`, imported alone."""
+    """The JAX module text's program pieces (jax/program_data.jinja) for `program`, imported alone, and its
+    ProgramTable."""
     from treeringc.backends.render import builtin_template_dir, environment
     table = python_program.program_table("_COEFFICIENTS", program, JaxProgramPrinter())
     env = environment((str(builtin_template_dir()),))
@@ -334,6 +335,35 @@ def test_jax_program_as_data_equals_sympy(tmp_path):
         f = _PROGRAM_FUNCTIONS_SPEC[0](u, v, p)
         difference = float((f.evalf(30, subs=up) - f.evalf(30, subs=down)) / (2 * h))
         assert abs(float(first[i]) - difference) <= 1e-7 * max(1.0, abs(difference)), i
+
+
+def test_the_program_levels_split_into_passes_keep_the_bits(tmp_path, monkeypatch):
+    """A level split into passes of the scan (python_program._passes: the split that pads least) gives the
+    same values and gradient to the last bit as one pass per level, in fewer padded entries."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    u, v, p = sympy.symbols("u v p", real=True)
+    deep = sympy.tan(sympy.exp(sympy.sin(u * v) + p) * v)
+    program = runtime_program([("u0", u), ("u1", v), ("a3", p)],
+                              [(f"b{k}", f(u, v, p)) for k, f in enumerate(_PROGRAM_FUNCTIONS_SPEC)]
+                              # a wide last level: sums that read the end of a chain of functions
+                              + [(f"c{k}", (k + u) * deep + k * v + p) for k in range(1, 13)])
+    points = np.stack([np.linspace(-1, 1, 5), np.linspace(1, -0.5, 5), np.linspace(0.5, 2, 5)])
+    values, gradients, shapes = [], [], []
+    monkeypatch.setattr(python_program, "_PASS_ENTRIES", 0)   # passes cost nothing: split wherever it pads less
+    for split in (1, 16):
+        monkeypatch.setattr(python_program, "_SPLIT_AT_MOST", split)
+        module, table = _program_module(program, tmp_path)
+        shapes.append((table.n_levels, sum((width + 1) * count for width, count in table.classes)))
+
+        def outputs(x, batch, module=module):
+            return module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), batch, jax.numpy.float64)
+
+        values.append(np.asarray(jax.jit(lambda x: outputs(x, (5,)))(points)))
+        gradients.append(np.asarray(jax.jit(jax.grad(lambda x: outputs(x, ()).sum()))(points[:, 0])))
+    (levels, width), (passes, pass_width) = shapes
+    assert passes > levels and passes * pass_width < levels * width, shapes
+    assert np.array_equal(values[1], values[0]) and np.array_equal(gradients[1], gradients[0])
 
 
 def test_the_program_choice_follows_the_threshold_and_the_option(tmp_path):

@@ -42,6 +42,14 @@ from .python_table import TableArray, encoded, index_dtype
 # run-time coefficients as data: the paper-size programs (tens of operations) stay straight-line, where XLA
 # compiles them in milliseconds; bench/bench_jax.py measures the central bicycle (1936 operations).
 PROGRAM_ABOVE = 300
+# A level is split into consecutive passes of the scan where that pads less: every pass is padded to the
+# widest, and the central bicycle's last level (407 terms, 203 sums) padded its other 23 levels (4-218 terms)
+# to 526 terms; in passes of at most 1/parts of the widest level's terms of each width (parts up to
+# _SPLIT_AT_MOST, the fewest padded entries plus _PASS_ENTRIES per pass, a pass's fixed cost), one scan still
+# evaluates the program, so XLA compiles the same graph (a second scan over the widest levels, measured,
+# added 1.4 s to the raw bicycle's jit(grad))
+_SPLIT_AT_MOST = 16
+_PASS_ENTRIES = 256
 _UNARY = tuple(FUNCTIONS) + (sympy.tan,)
 _POWER = "integer power"   # the kind of x**n for an integer n: one kind whatever n (n is data)
 
@@ -232,6 +240,44 @@ def _balance(nodes: List[_Node], base: int) -> None:
             node.level = earliest
 
 
+def _passes(levels: List[List[_Node]]) -> List[List[_Node]]:
+    """The levels' nodes as passes of the scan: each level's polynomial nodes in order, in passes of at most
+    a cap of terms of each number of factors (the widest level's over `parts`, at least the largest node's),
+    its unary nodes in its first pass; of the caps for parts = 1.._SPLIT_AT_MOST the one whose passes, each
+    padded to the widest, have the fewest entries (a term of w factors: w reads and a term; a sum; and
+    _PASS_ENTRIES per pass). A pass reads only earlier levels' registers, so any split is exact."""
+    widths = sorted({len(f) or 1 for level in levels for n in level if n.terms is not None for _, f in n.terms}
+                    or {1})
+
+    def counts(nodes: List[_Node]) -> List[int]:
+        return [sum(1 for n in nodes if n.terms is not None for _, f in n.terms if (len(f) or 1) == w)
+                for w in widths]
+
+    largest_node = [max([counts([n])[c] for level in levels for n in level] + [0]) for c in range(len(widths))]
+    widest_level = [max(counts(level)[c] for level in levels) for c in range(len(widths))]
+    best: Optional[Tuple[int, List[List[_Node]]]] = None
+    for parts in range(1, _SPLIT_AT_MOST + 1):
+        caps = [max(node, -(-level // parts)) for node, level in zip(largest_node, widest_level)]
+        passes = []
+        for level in levels:
+            current = [n for n in level if n.terms is None]
+            filled = [0] * len(widths)
+            for node in (n for n in level if n.terms is not None):
+                terms = counts([node])
+                if any(f + t > cap for f, t, cap in zip(filled, terms, caps)) and filled != [0] * len(widths):
+                    passes.append(current)
+                    current, filled = [], [0] * len(widths)
+                current.append(node)
+                filled = [f + t for f, t in zip(filled, terms)]
+            passes.append(current)
+        shape = [max(counts(p)[c] for p in passes) for c in range(len(widths))]
+        sums = max(sum(1 for n in p if n.terms is not None) for p in passes)
+        entries = len(passes) * (sum((w + 1) * count for w, count in zip(widths, shape)) + sums + _PASS_ENTRIES)
+        if best is None or entries < best[0]:
+            best = (entries, passes)
+    return best[1]
+
+
 def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTable:
     """The ProgramTable of `program`, its unary functions spelled by `printer` (the target's program printer)."""
     nodes = _Nodes(program, printer.doprint)
@@ -246,7 +292,7 @@ def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTab
     by_level: Dict[int, List[_Node]] = {}
     for node in nodes.nodes[base:]:
         by_level.setdefault(node.level, []).append(node)
-    levels = [by_level[level] for level in sorted(by_level)]
+    levels = _passes([by_level[level] for level in sorted(by_level)])
     polynomial = [[n for n in level if n.terms is not None] for level in levels]
     def kind_of(node: _Node) -> int:   # x**-n a kind after x**n
         return kind_index[node.kind] + (node.kind == _POWER and node.exponent < 0)
