@@ -10,8 +10,8 @@ jax/program_data.jinja); `atom_rows` hands its outputs to the table step as one 
 The program becomes a register file: register 0 holds 1.0, registers 1.. the program's inputs, and every
 distinct node of its expressions one register in the block of its level (a node comes after its operands;
 inputs are level 0). Nodes are placed on the least loaded level that their operands and consumers allow
-(_balance), and every level is padded to the same shape, so that the JAX module evaluates the levels with
-one `lax.scan` (a graph that grows neither with the program's length nor with its depth: XLA's compile time
+(_balance), a level is split into passes where that pads less (_passes), and every pass is padded to the
+same shape, so that the JAX module evaluates the passes with one `lax.scan` (a graph that grows neither with the program's length nor with its depth: XLA's compile time
 is about its kernel count, and reverse mode triples a kernel). A node is either
 - a polynomial node: a sum of terms, each a coefficient times a product of registers (an Add of Muls, a
   lone Mul, a number); a level's terms are gathered by their number of factors (one class per number, each
@@ -56,8 +56,9 @@ _POWER = "integer power"   # the kind of x**n for an integer n: one kind whateve
 
 @dataclass(frozen=True)
 class ProgramLevel:
-    """One level's nodes: `polynomials` sums of products and `unary` functions of one register, with `terms`
-    products in all (for the figures in the module's comment; the data pads every level to the widest)."""
+    """One pass's nodes (a level, or part of one: _passes): `polynomials` sums of products and `unary`
+    functions of one register, with `terms` products in all (for the figures in the module's comment; the
+    data pads every pass to the widest)."""
 
     polynomials: int
     unary: int
