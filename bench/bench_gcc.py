@@ -9,11 +9,20 @@ moment of x, y up to order 9 (2967 moments, raw; `car9central`, `car8central`: c
 resident memory (getrusage), so each figure is one compile's. `--baseline` also compiles the same file with
 the start functions straight-line (c_start_tables off, as before issue 29) in the same run and prints the
 ratio; it costs about a minute of gcc for chain96. `--smoke` runs an 8-chain and the order-2 car only.
+
+`--system FILE.pkl` adds a case of a pickled MomentSystem (sys.setrecursionlimit(100000) before loading; the
+central car at order 8 takes over 25 CPU minutes to build, its pickle seconds to load), rendered with the table
+step (`--central` for central coordinates). `--cpp` also compiles the C++ header (`g++ -O2 -std=c++17 -Wall
+-Wextra -Werror -pedantic` on a file that includes it and instantiates propagate and step_batch for double).
+`--numeric-baseline` also compiles the same files with every table as numeric initialisers (c_blob.BLOB_ABOVE
+infinite: the form before the byte tables) and prints the ratio.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import pickle
 import re
 import shutil
 import subprocess
@@ -23,7 +32,7 @@ import time
 from pathlib import Path
 
 from treeringc import build_system, load_spec_text, render
-from treeringc.backends.shared import c_start_tables
+from treeringc.backends.shared import c_blob, c_start_tables
 from treeringc.options import Budget, Options
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -64,18 +73,38 @@ def gcc(source: Path) -> tuple:
     return tuple(json.loads(result.stdout))
 
 
-def write_c(system, options: Options, directory: Path, straight_starts: bool) -> Path:
+def gxx(header: Path, system) -> tuple:
+    """(CPU seconds, peak MiB) of g++ -O2 on a file that includes `header` and instantiates its step for double."""
+    source = header.parent / f"use_{header.stem}.cpp"
+    n = system.name
+    coeffs, c = (f"const {n}::coeffs<double> *c, ", "c, ") if system.parameters else ("", "")
+    conversions = f"    {n}::to_raw(m, out);\n    {n}::from_raw(m, out);\n" if system.central else ""
+    signature = f"void use_{n}({coeffs}const double *m, const double *u, double *out, std::size_t n)"
+    source.write_text(f'#include "{header.name}"\n{signature};\n{signature}\n'
+                      f"{{\n    (void){n}::step_batch({c}n, m, u, out);\n    (void){n}::propagate({c}m, n, u, out);\n"
+                      f"{conversions}}}\n")
+    command = [shutil.which("g++"), "-O2", "-std=c++17", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c",
+               source.name, "-o", "/dev/null"]
+    result = subprocess.run([sys.executable, "-c", MEASURE, *command], cwd=source.parent, check=True,
+                            capture_output=True, text=True)
+    return tuple(json.loads(result.stdout))
+
+
+def write_c(system, options: Options, directory: Path, straight_starts: bool, target: str = "c",
+            numeric: bool = False) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
-    chosen = c_start_tables.chosen
+    chosen, blob_above = c_start_tables.chosen, c_blob.BLOB_ABOVE
     if straight_starts:   # the start functions as they were before issue 29
         c_start_tables.chosen = lambda *args: False
+    if numeric:           # every table as numeric initialisers, as before the byte tables
+        c_blob.BLOB_ABOVE = float("inf")
     try:
-        files = render(system, "c", options=options)
+        files = render(system, target, options=options)
     finally:
-        c_start_tables.chosen = chosen
+        c_start_tables.chosen, c_blob.BLOB_ABOVE = chosen, blob_above
     for generated in files:
         (directory / generated.name).write_text(generated.content)
-    return directory / f"{system.name}.c"
+    return directory / f"{system.name}.{'c' if target == 'c' else 'hpp'}"
 
 
 def main() -> None:
@@ -84,13 +113,36 @@ def main() -> None:
     parser.add_argument("--baseline", action="store_true", help="also compile straight-line starts (slow)")
     parser.add_argument("--smoke", action="store_true", help="tiny cases only (tests/test_bench_smoke.py)")
     parser.add_argument("--max-seconds", type=float, default=600.0, help="treeringc's completion budget per case")
+    parser.add_argument("--system", nargs="+", default=[], metavar="PICKLE", help="pickled MomentSystems to compile")
+    parser.add_argument("--central", action="store_true", help="--system: render in central coordinates")
+    parser.add_argument("--cpp", action="store_true", help="also compile the C++ header with g++")
+    parser.add_argument("--numeric-baseline", action="store_true",
+                        help="also compile every table as numeric initialisers (slow: minutes past 1000 moments)")
     args = parser.parse_args()
     if shutil.which("gcc") is None:
         raise SystemExit("gcc not found")
-    cases = ["chain8", "car2"] if args.smoke else args.cases
-    print(f"gcc -O2 -c, CPU seconds (user + system) and peak MiB; goal <= {GOAL_SECONDS:g} s and {GOAL_MIB:g} MiB")
-    print("| case | form | moments | treeringc s | .c MB | gcc s | peak MiB | goal | straight-line starts s | MiB | ratio |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    cases = ["chain8", "car2"] if args.smoke else [] if args.system and args.cases == ["chain96", "car9"] else args.cases
+    print(f"-O2 -c, CPU seconds (user + system) and peak MiB; goal <= {GOAL_SECONDS:g} s and {GOAL_MIB:g} MiB; "
+          f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
+    print("| case | form | file | moments | treeringc s | MB | compiler s | peak MiB | goal | baseline s | MiB | ratio |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+
+    def measured(name: str, central: bool, system, options: Options, seconds_taken: float, scratch: str) -> None:
+        for target in ("c", "cpp") if args.cpp or args.smoke else ("c",):
+            compiler = gcc if target == "c" else (lambda path: gxx(path, system))
+            source = write_c(system, options, Path(scratch) / f"{name}_{central}_{target}", False, target)
+            seconds, mib = compiler(source)
+            verdict = "ok" if seconds <= GOAL_SECONDS and mib <= GOAL_MIB else "MISSED"
+            baseline = ["-", "-", "-"]
+            if args.baseline or args.numeric_baseline:
+                old = write_c(system, options, Path(scratch) / f"{name}_{central}_{target}_old",
+                              straight_starts=args.baseline, target=target, numeric=args.numeric_baseline)
+                old_seconds, old_mib = compiler(old)
+                baseline = [f"{old_seconds:.1f}", f"{old_mib:.0f}", f"{old_seconds / seconds:.1f}x"]
+            print(f"| {name} | {'central' if central else 'raw'} | {source.name} | {system.n_moments} | "
+                  f"{seconds_taken:.1f} | {source.stat().st_size / 1e6:.1f} | {seconds:.1f} | {mib:.0f} | {verdict} | "
+                  + " | ".join(baseline) + " |", flush=True)
+
     with tempfile.TemporaryDirectory() as scratch:
         for name in cases:
             text, coordinates = CASES[name]
@@ -98,18 +150,14 @@ def main() -> None:
                 options = Options(central=central, budget=Budget(max_seconds=args.max_seconds))
                 started = time.process_time()
                 system = build_system(load_spec_text(text().encode(), f"{name}.yaml"), options)
-                source = write_c(system, options, Path(scratch) / f"{name}_{central}", straight_starts=False)
-                compile_seconds = time.process_time() - started
-                seconds, mib = gcc(source)
-                verdict = "ok" if seconds <= GOAL_SECONDS and mib <= GOAL_MIB else "MISSED"
-                baseline = ["-", "-", "-"]
-                if args.baseline:
-                    old = write_c(system, options, Path(scratch) / f"{name}_{central}_straight", straight_starts=True)
-                    old_seconds, old_mib = gcc(old)
-                    baseline = [f"{old_seconds:.1f}", f"{old_mib:.0f}", f"{old_seconds / seconds:.1f}x"]
-                print(f"| {name} | {'central' if central else 'raw'} | {system.n_moments} | {compile_seconds:.1f} | "
-                      f"{source.stat().st_size / 1e6:.1f} | {seconds:.1f} | {mib:.0f} | {verdict} | "
-                      + " | ".join(baseline) + " |", flush=True)
+                measured(name, central, system, options, time.process_time() - started, scratch)
+        sys.setrecursionlimit(100000)   # a pickled MomentSystem's expression trees are deep
+        for path in args.system:
+            started = time.process_time()
+            with open(path, "rb") as stream:
+                system = pickle.load(stream)
+            options = Options(central=args.central, step_style="table")
+            measured(Path(path).stem, args.central, system, options, time.process_time() - started, scratch)
 
 
 if __name__ == "__main__":

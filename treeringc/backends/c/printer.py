@@ -10,7 +10,7 @@ from sympy.printing.c import C99CodePrinter
 
 from ...ir.types import MomentSystem
 from ...options import TARGETS, Options
-from ..shared import c_family, c_parameters
+from ..shared import c_blob, c_family, c_parameters
 
 TEMPLATE_DIR = "c"
 TEMPLATES = TARGETS["c"]
@@ -111,7 +111,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CPrinter(options.precision)
     scalar = "float" if options.precision == "float" else "double"
     data = c_family.context(system, printer, scalar, printer.function_name, options,
-                            CStepProgramPrinter(options.precision))
+                            CStepProgramPrinter(options.precision), c_blob.Tables("c", system.name, scalar))
     data["header_name"] = f"{system.name}.h"
     data["tile_spelling"] = tile_spelling(system.name, scalar, data["table"]) if data["table"] else None
     data.update(c_parameters.parameter_data(system, CProgramPrinter(), "long double"))

@@ -8,7 +8,7 @@ from sympy.printing.cxx import CXX17CodePrinter
 
 from ...ir.types import MomentSystem
 from ...options import TARGETS, Options
-from ..shared import c_family, c_parameters
+from ..shared import c_blob, c_family, c_parameters
 from ..shared.terms import PairwiseMinMax
 
 TEMPLATE_DIR = "cpp"
@@ -101,7 +101,8 @@ PROGRAM_FUNCTIONS = ("abs", "atan", "cos", "exp", "expm1", "log", "pow", "sin", 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CppPrinter()   # the C++ header is generic over the scalar type: options.precision is not read
-    data = c_family.context(system, printer, "Scalar", printer.function_name, options, CppStepProgramPrinter())
+    data = c_family.context(system, printer, "Scalar", printer.function_name, options, CppStepProgramPrinter(),
+                            c_blob.Tables("cpp", system.name))
     data["uses_trig_in_step"] = bool(data["atoms"])
     data["tile_spelling"] = tile_spelling(system.name, data["table"]) if data["table"] else None
     data.update(c_parameters.parameter_data(system, CppProgramPrinter(), "Scalar"))

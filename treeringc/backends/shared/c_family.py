@@ -57,26 +57,32 @@ class CFamilyTerms(TermPrinter):
         """A coefficient read from a table, as the step multiplies by it."""
         return text
 
-    def table_term(self, offset: int, weighted: bool, packing=None, tile: int = 0) -> str:
+    def table_term(self, offset: int, weighted: bool, packing=None, tile: int = 0, arrays=None) -> str:
         """Term `offset` of a row of the table step: the row's coefficients `cf`, input groups `gr` and value
         columns `cl` start at its first term. `packing` "group": `cl` holds column + 65536 x group in one
         word; "pair": the columns of terms 2k and 2k + 1 in word k (low half first). With `tile`, the values
-        and weights of `tile` trajectories side by side: v[value * tile + q], w[group * tile + q] (lane q)."""
+        and weights of `tile` trajectories side by side: v[value * tile + q], w[group * tile + q] (lane q).
+        `arrays` maps coefficient, column and term_group to their c_blob.Tables, which spell the reads (byte
+        tables through loaders); without, cf[k]."""
         def at(index: str, simple: bool = True) -> str:
             if not tile:
                 return index
             return f"{index if simple else '(' + index + ')'} * {tile} + q"
 
-        coefficient = self.table_coefficient(f"cf[{offset}]")
+        def read(key: str, cursor: str, k: int) -> str:
+            return arrays[key].read(cursor, k) if arrays else f"{cursor}[{k}]"
+
+        coefficient = self.table_coefficient(read("coefficient", "cf", offset))
         if packing == "group":
-            return (f"{coefficient} * w[{at(f'cl[{offset}] >> 16', False)}] * "
-                    f"v[{at(f'cl[{offset}] & 0xFFFFu', False)}]")
+            word = read("column", "cl", offset)
+            return (f"{coefficient} * w[{at(f'{word} >> 16', False)}] * "
+                    f"v[{at(f'{word} & 0xFFFFu', False)}]")
         if packing == "pair":
-            word = f"cl[{offset // 2}]"
+            word = read("column", "cl", offset // 2)
             return (f"{coefficient} * v[{at(f'{word} & 0xFFFFu', False)}]" if offset % 2 == 0 else
                     f"{coefficient} * v[{at(f'{word} >> 16', False)}]")
-        weight = f" * w[{at(f'gr[{offset}]')}]" if weighted else ""
-        return f"{coefficient}{weight} * v[{at(f'cl[{offset}]')}]"
+        weight = f" * w[{at(read('term_group', 'gr', offset))}]" if weighted else ""
+        return f"{coefficient}{weight} * v[{at(read('column', 'cl', offset))}]"
 
 
 # A step of more than SPLIT_ABOVE moments is emitted as chunk functions of CHUNK_SIZE updates each: one
@@ -91,12 +97,13 @@ COEFFICIENT_BLOCK_MAX = 32
 
 
 def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_name, options: Options,
-            program_printer=None) -> dict:
+            program_printer=None, tables=None) -> dict:
     """Template data shared by the C and C++ templates; `function_name(kind)` spells cos/sin. Large steps
     are emitted as tables driven by loops (c_table; `table` is then set and the straight-line data empty).
     The table step reads prepared atoms (run-time parameters) from the coefficient struct as it reads
     input atoms. `program_printer` spells the step program of the computed atoms (c_coefficients), and
-    `parameter(i)` the parameters it reads."""
+    `parameter(i)` the parameters it reads. `tables` (c_blob.Tables) makes the large arrays, numeric or as bytes;
+    `blob_loaders` is then the loader functions the byte tables need."""
     initial_locals, initial_values = point_start(system, printer, function_name)
     gaussian = gaussian_start(system, printer)
     # a run-time exponential has no table step
@@ -105,7 +112,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     # (a table step of them would be the rate itself, not a step)
     if (system.exponential is None and system.integrator is None and not system.closure_program
             and c_table.chosen(system, options.step_style)):
-        table = c_table.context(system, printer, function_name, CoefficientNames, program_printer)
+        table = c_table.context(system, printer, function_name, CoefficientNames, program_printer, tables)
         if system.initial_default is not None:
             table["initial_default"] = c_table.number_rows([printer.table_literal(v) for v in system.initial_default])
         table["point_start"] = None if system.central else point_start_table(system, initial_locals, printer)
@@ -134,7 +141,9 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
                                     for row in exponential["flow_rows"]]
     if system.integrator is not None:     # RK4 on the closed moment ODE calls one whole rate function
         chunks = []
+    conversion_tables = c_start_tables.conversion_tables(system, printer, tables) if starts_as_data else None
     return {
+        "blob_loaders": tables.loaders() if tables else "",
         "rhs": rhs,
         "exponential": exponential,
         "integrator": system.integrator,
@@ -178,7 +187,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         "gaussian": gaussian,
         "gaussian_table": c_start_tables.gaussian_table(system, printer) if starts_as_data else None,
         "point_table": point_table,
-        "conversion_tables": c_start_tables.conversion_tables(system, printer) if starts_as_data else None,
+        "conversion_tables": conversion_tables,
         "initial_default": None if system.initial_default is None
         else [printer.literal(v) for v in system.initial_default],
         "constraints": constraint_data(system, printer),

@@ -25,7 +25,7 @@ import re
 from typing import Dict, List, Optional, Sequence
 
 from ...ir.types import MomentSystem, central_zero
-from . import c_table
+from . import c_blob, c_table
 from .terms import TermPrinter, program_lines
 
 # Above this many moments the start functions are tables whatever the step style (except a forced
@@ -121,13 +121,15 @@ def _safe_order(polynomials, degrees: Sequence[int]) -> Optional[List[int]]:
     return order
 
 
-def conversion_tables(system: MomentSystem, printer: TermPrinter) -> Optional[dict]:
+def conversion_tables(system: MomentSystem, printer: TermPrinter, tables=None) -> Optional[dict]:
     """to_raw and from_raw as data (module docstring), or None when the system is raw or no safe in-place
-    order exists (the straight-line conversions then stay)."""
+    order exists (the straight-line conversions then stay). `tables` (c_blob.Tables) makes each conversion's
+    `arrays` (order, terms, factor_starts, factors, coefficients), numeric or as bytes."""
     if not system.central:
         return None
     degrees = [sum(exponents) for exponents in system.exponents]
-    tables = {}
+    made = tables if tables is not None else c_blob.Tables("c", system.name)
+    converted = {}
     for key, polynomials in (("to_raw", system.to_raw), ("from_raw", system.from_raw)):
         order = _safe_order(polynomials, degrees)
         if order is None:
@@ -139,14 +141,18 @@ def conversion_tables(system: MomentSystem, printer: TermPrinter) -> Optional[di
                 factors.extend(term.factors)
                 factor_starts.append(len(factors))
             term_starts.append(len(coefficients))
-        tables[key] = {
-            "order": c_table.number_rows([str(v) for v in order]),
-            "term_starts": c_table.number_rows([str(v) for v in term_starts]),
-            "factor_starts": c_table.number_rows([str(v) for v in factor_starts]),
+        index_type = _index_type(max(len(coefficients), len(factors), system.n_moments))
+        arrays = {
+            "order": (index_type, system.n_moments, [str(v) for v in order]),
+            "terms": (index_type, system.n_moments + 1, [str(v) for v in term_starts]),
+            "factor_starts": (index_type, len(coefficients) + 1, [str(v) for v in factor_starts]),
             # C has no empty arrays: a conversion without any factor keeps one unread entry
-            "factors": c_table.number_rows([str(v) for v in factors or [0]]),
-            "coefficients": c_table.number_rows(coefficients or [printer.table_literal(0.0)]),
-            "n_terms": len(coefficients), "n_factors": max(len(factors), 1),
-            "index_type": _index_type(max(len(coefficients), len(factors), system.n_moments)),
+            "factors": (index_type, max(len(factors), 1), [str(v) for v in factors or [0]]),
+            "coefficients": (made.table_scalar, max(len(coefficients), 1),
+                             coefficients or [printer.table_literal(0.0)]),
         }
-    return tables
+        converted[key] = {
+            "arrays": {name: made.make(made.name(f"{key}_{name}"), *array) for name, array in arrays.items()},
+            "n_terms": len(coefficients), "n_factors": max(len(factors), 1), "index_type": index_type,
+        }
+    return converted

@@ -26,7 +26,7 @@ from itertools import compress
 from typing import Dict, List, Sequence, Tuple
 
 from ...ir.types import MomentSystem, powers_at, used_atoms
-from . import c_coefficients
+from . import c_blob, c_coefficients
 from .terms import BATCH_SCRATCH, TermPrinter, batch_block, phase_text
 
 # Above this many terms x (1 + input-atom factors) the table step is the default (`--step-style auto`):
@@ -217,11 +217,12 @@ def _sum_classes(sums) -> List[dict]:
 
 
 def context(system: MomentSystem, printer: TermPrinter, function_name, coefficient_names,
-            program_printer=None) -> Dict[str, object]:
+            program_printer=None, tables=None) -> Dict[str, object]:
     """Template data of the table step (the `table` variable of the C and C++ templates); `coefficient_names`
     wraps the printer so that prepared atoms are spelled as members of the coefficient struct (c->a3);
     `program_printer` spells the step program of the computed atoms (`step_program`, `coefficient_checks`:
-    computed in NAME_weights_, which then returns their error code)."""
+    computed in NAME_weights_, which then returns their error code). `tables` (c_blob.Tables) makes the large
+    arrays (`arrays`: coefficient, column, term_group, batch_*), numeric or bytes, and spells their reads."""
     used = used_atoms(t for terms in system.updates for t in terms)
     at_used = powers_at(used)
     slot = {j: s for s, j in enumerate(used)}
@@ -277,8 +278,10 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         term_groups.append(unit[1])
         columns.append(unit[2] + (unit[1] << 16 if packing == "group" else 0))
 
+    arrays: Dict[str, object] = {}
+
     def term(offset: int, tile: int = 0) -> str:
-        return printer.table_term(offset, step_weighted, packing, tile)
+        return printer.table_term(offset, step_weighted, packing, tile, arrays)
 
     for length in sorted(by_length):
         rows = by_length[length]
@@ -308,11 +311,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
                 columns.append(system.n_moments)   # so that each row's columns start a word (never read)
         if paired:
             row_classes.append({"length": length, "count": paired // width, "lanes": width, "step": length * width,
-                                "column_step": _words(length * width, packing),
-                                "sums": [_sum_text([term(width * i + lane) for i in range(length)], printer)
-                                         for lane in range(width)],
-                                "tile_sums": [_sum_text([term(width * i + lane, TILE) for i in range(length)], printer)
-                                              for lane in range(width)]})
+                                "column_step": _words(length * width, packing)})
         for row in rows[paired:]:
             order.append(row)
             for t in units_of[row]:
@@ -321,13 +320,12 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
                 columns.append(system.n_moments)   # so that each row's columns start a word (never read)
         if len(rows) > paired:
             row_classes.append({"length": length, "count": len(rows) - paired, "lanes": 1, "step": length,
-                                "column_step": _words(length, packing),
-                                "sums": [_sum_text([term(i) for i in range(length)], printer)],
-                                "tile_sums": [_sum_text([term(i, TILE) for i in range(length)], printer)]})
+                                "column_step": _words(length, packing)})
     sum_members = [v for key in sums for _, v in key]
     words = [columns[k] | columns[k + 1] << 16 for k in range(0, len(columns), 2)] if packing == "pair" else columns
     largest = max([system.n_moments, len(groups), n_values, len(term_groups), len(sum_members), len(pairs)])
     index_type = "unsigned short" if largest <= 0xFFFF else "unsigned int"
+    column_type = "uint_least32_t" if packing else index_type
     n_terms = sum(len(terms) for terms in system.updates)
     arithmetic = (n_units * (3 if step_weighted else 2) + len(sum_members) - len(sums) + len(pairs)
                   + len(product_links) + len(links))
@@ -344,10 +342,6 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     p_rows = len(products) - system.n_moments    # 1 and the products; the weighted values and sums in arrays
     # of their own, so that gcc sees each sweep writing one array and reading others (vectorised at -O2)
     batch = {
-        "coefficients": number_rows([printer.table_literal(c) for _, c, _, _ in batch_units]),
-        "rows": number_rows([str(row) for row, _, _, _ in batch_units]),
-        "groups": number_rows([str(g) for _, _, g, _ in batch_units]),
-        "columns": number_rows([str(v) for _, _, _, v in batch_units]),
         "n_units": len(batch_units),
         "weighted": any(g for _, _, g, _ in batch_units),
         "p_rows": p_rows,
@@ -360,10 +354,40 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "tile_step": TILE if (n_values + (len(groups) if weighted else 0) + system.n_moments) * TILE <= TILE_SCRATCH
         else 0,
         "tile_unrolled": unrolled and table_size <= TILE_UNROLL_BELOW,
-        "tile_long_terms": [term(i, TILE) for i in range(LONG_STRIDE)],
         "tile_long_sum": _sum_text([f"s{i}[q]" for i in range(LONG_STRIDE)], printer),
     }
+    # the values of the tables that may be emitted as bytes (c_blob; the printers make them Tables)
+    if tables is None:
+        tables = c_blob.Tables("c", system.name)
+    scalar_type = tables.table_scalar
+    n_batch = len(batch_units)
+    for key, ctype, n, values in (
+            # declared with an entry per column (pair packing pads the columns; the rest of the array is zero)
+            ("coefficient", scalar_type, len(columns), coefficients),
+            ("column", tables.column_type(column_type, packing), len(words), [str(c) for c in words]),
+            ("term_group", index_type, len(columns), [str(g) for g in term_groups]),
+            ("batch_row", index_type, n_batch, [str(row) for row, _, _, _ in batch_units]),
+            ("batch_coefficient", scalar_type, n_batch, [printer.table_literal(c) for _, c, _, _ in batch_units]),
+            ("batch_column", index_type, n_batch, [str(v) for _, _, _, v in batch_units]),
+            ("batch_group", index_type, n_batch, [str(g) for _, _, g, _ in batch_units])):
+        arrays[key] = tables.make(tables.name(key), ctype, n, values)
+    for cls in row_classes:
+        length, width = cls["length"], cls["lanes"]
+        cls["sums"] = [_sum_text([term(width * i + lane) for i in range(length)], printer) for lane in range(width)]
+        cls["tile_sums"] = [_sum_text([term(width * i + lane, TILE) for i in range(length)], printer)
+                            for lane in range(width)]
+    batch["tile_long_terms"] = [term(i, TILE) for i in range(LONG_STRIDE)]
+
+    def advance(terms: int, words: int) -> str:
+        """The cursors' step past `terms` terms (their coefficients, `words` column words, their groups)."""
+        steps = [("cf", arrays["coefficient"].advance(terms)), ("cl", arrays["column"].advance(words))]
+        steps += [("gr", arrays["term_group"].advance(terms))] if step_weighted and not packing else []
+        return ", ".join(f"{cursor} += {count}" for cursor, count in steps)
+
+    for cls in row_classes:
+        cls["advance"] = ", " + advance(cls["step"], cls["column_step"]) if cls["length"] else ""
     return {
+        "arrays": arrays,
         # step: values v = (m, 1, products, shared sums), then each row a sum over its units
         # coefficient * w[group] * v[column]
         "n_values": n_values,
@@ -385,10 +409,10 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "row_lanes": ROW_LANES,
         "long_terms": [term(i) for i in range(LONG_STRIDE)],
         "long_column_step": _words(LONG_STRIDE, packing),
+        "long_advance": advance(LONG_STRIDE, _words(LONG_STRIDE, packing)),
         "long_sum": _sum_text([f"s{i}" for i in range(LONG_STRIDE)], printer),
         "n_entries": len(columns),
-        "columns": number_rows([str(c) for c in words]),
-        "column_type": "uint_least32_t" if packing else index_type,
+        "column_type": column_type,
         "packing": packing,
         "n_column_words": len(words),
         "separate_groups": step_weighted and not packing,
@@ -396,8 +420,6 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "first_weighted": len(products),
         "weighted_group": number_rows([str(g) for g, _ in pairs]),
         "weighted_column": number_rows([str(c) for _, c in pairs]),
-        "coefficients": number_rows(coefficients),
-        "term_groups": number_rows([str(g) for g in term_groups]),
         "used_atoms": used,
         "weighted": weighted,
         "operations": {"arithmetic": arithmetic,

@@ -1,0 +1,225 @@
+"""Large constant tables of the C and C++ backends as bytes in string literals.
+
+gcc's cost for a table is per initialiser element: the order-8 central car's step, batch and conversion tables,
+several million numbers, took gcc -O2 96 s of CPU and 2.1 GiB. The same numbers as the bytes of string literals
+cost it a fraction of that (bench/bench_gcc.py). Past BLOB_ABOVE elements an array is therefore emitted as its
+little-endian bytes:
+
+- C:   static const unsigned char NAME[R][ROW_BYTES] = {"...", "..."};  rows of exactly ROW_BYTES characters (no
+       terminating null: C allows it), so that the bytes are contiguous and no literal passes C99's 4095 characters
+       (-pedantic's overlength-strings check); the code reads (const unsigned char *)&NAME, the object's bytes.
+- C++: inline constexpr unsigned char NAME[N + 1] = "..." "...";  one concatenated literal (C++ sets no minimum
+       length, and g++ does not check one; clang's check is switched off around the tables).
+
+Each element is read where the numeric array was indexed, by a loader that assembles the little-endian bytes with
+shifts (endian-independent; gcc and clang turn the pattern into one load) and, for floating values, copies the bits
+into the scalar with memcpy. So there is no decoding step: the functions stay free of run-time initialisation and
+thread-safe, and every value read is bit-identical to the numeric initialiser's. Bytes are spelled as themselves
+when printable (but for ", \\ and ?, which could start a trigraph) and as the shortest octal escape otherwise (three
+digits before a digit).
+
+`Table` is one array, numeric or bytes: the templates declare it and read it through its methods, and a numeric
+one spells exactly the text the templates wrote before (small files are unchanged).
+"""
+from __future__ import annotations
+
+import re
+from fractions import Fraction
+from typing import Dict, List, Sequence
+
+# Arrays of more elements than this are emitted as bytes (bench/bench_gcc.py --blob-sweep: gcc -O2 spends about
+# 1 ms per 1,000 numeric elements and a tenth of that on their bytes; below this the file's other code dominates,
+# and the specs' generated files, far smaller, stay as they were). A module constant so that tests can force it.
+BLOB_ABOVE = 20000
+# bytes per literal row of a C byte table (C99: 4095 characters per literal, after the escapes are read)
+ROW_BYTES = 4000
+NUMBERS_PER_LINE = 16
+
+# kind -> (bytes, C type of a loaded value, C++ type)
+KINDS = {"f64": (8, "double", "double"), "f32": (4, "float", "float"),
+         "u8": (1, "unsigned", "unsigned"), "u16": (2, "unsigned", "unsigned"),
+         "u32": (4, "uint_least32_t", "std::uint_least32_t")}
+
+
+def _escapes() -> Dict[int, str]:
+    table = {}
+    for byte in range(256):
+        char = chr(byte)
+        printable = 0x20 <= byte < 0x7F and char not in '"\\?'
+        # escaped bytes end with \x01, a mark that never stands for itself (0x01 is escaped): pad_octal finds them
+        table[byte] = char if printable else f"\\{byte:o}\x01"
+    return table
+
+
+ESCAPES = _escapes()
+SHORT_BEFORE_DIGIT = re.compile("\\\\([0-7]{1,2})\x01(?=[0-7])")
+
+
+def literal_text(data: bytes) -> str:
+    """The inside of a string literal whose characters are `data`'s bytes."""
+    text = data.decode("latin-1").translate(ESCAPES)
+    text = SHORT_BEFORE_DIGIT.sub(lambda match: "\\" + match.group(1).zfill(3), text)
+    return text.replace("\x01", "")
+
+
+def float32_bits(text: str) -> int:
+    """The float32 a C compiler makes of the decimal literal `text` (correctly rounded, ties to even), as bits."""
+    import struct
+    value = Fraction(text)
+    near = struct.unpack("<I", struct.pack("<f", float(value)))[0]   # within an ulp of the answer
+
+    def exact(bits: int) -> Fraction:
+        return Fraction(struct.unpack("<f", struct.pack("<I", bits))[0])
+
+    candidates = [b for b in (near - 1, near, near + 1) if 0 <= b < 0x7F800000 or 0x80000000 <= b < 0xFF800000]
+    return min(candidates, key=lambda b: (abs(exact(b) - value), b & 1))
+
+
+def encode(values: Sequence[str], kind: str) -> bytes:
+    """The little-endian bytes of `values` (C literals: decimal integers, doubles, floats with an f suffix)."""
+    import struct
+    if kind == "f64":
+        return struct.pack(f"<{len(values)}d", *map(float, values))
+    if kind == "f32":
+        return struct.pack(f"<{len(values)}I", *(float32_bits(v[:-1] if v.endswith("f") else v) for v in values))
+    return struct.pack(f"<{len(values)}{ {'u8': 'B', 'u16': 'H', 'u32': 'I'}[kind]}", *map(int, values))
+
+
+def index_kind(values: Sequence[str]) -> str:
+    largest = max(map(int, values), default=0)
+    return "u8" if largest <= 0xFF else "u16" if largest <= 0xFFFF else "u32"
+
+
+# Around each byte table: C's rows fill their arrays without a terminating null, which C allows and gcc 15 and
+# clang 21 warn about under -Wextra; C++'s one literal passes the 65,536 characters clang checks under -pedantic.
+C_QUIET = ("#if defined(__clang__)\n#pragma clang diagnostic push\n#pragma clang diagnostic ignored \"-Wunknown-warning-option\"\n"
+           "#pragma clang diagnostic ignored \"-Wunterminated-string-initialization\"\n"
+           "#elif defined(__GNUC__) && __GNUC__ >= 15\n#pragma GCC diagnostic push\n"
+           "#pragma GCC diagnostic ignored \"-Wunterminated-string-initialization\"\n#endif\n")
+C_LOUD = ("#if defined(__clang__)\n#pragma clang diagnostic pop\n#elif defined(__GNUC__) && __GNUC__ >= 15\n"
+          "#pragma GCC diagnostic pop\n#endif")
+CPP_QUIET = "#if defined(__clang__)\n#pragma clang diagnostic push\n#pragma clang diagnostic ignored \"-Woverlength-strings\"\n#endif\n"
+CPP_LOUD = "#if defined(__clang__)\n#pragma clang diagnostic pop\n#endif"
+
+
+class Table:
+    """One constant array: `values` (C literal texts) of type `ctype` named `name`, `size` its length as the
+    declaration spells it; `language` "c" or "cpp"; `loader` the prefix of the loader functions' names."""
+
+    def __init__(self, language: str, name: str, ctype: str, size, values: Sequence[str], loader: str):
+        self.language, self.name, self.ctype, self.size, self.loader = language, name, ctype, size, loader
+        self.values = values
+        self.blob = len(values) > BLOB_ABOVE
+        floating = ctype in ("double", "float")
+        self.kind = ({"double": "f64", "float": "f32"}[ctype] if floating else index_kind(values)) if self.blob else ""
+        self.width = KINDS[self.kind][0] if self.blob else 1
+
+    def declaration(self, declare: str) -> str:
+        """The array's definition (`declare`: "static const" or "inline constexpr"), without a final newline."""
+        if not self.blob:
+            lines = [", ".join(self.values[k:k + NUMBERS_PER_LINE]) for k in range(0, len(self.values), NUMBERS_PER_LINE)]
+            return f"{declare} {self.ctype} {self.name}[{self.size}] = {{\n" + "".join(
+                f"    {line},\n" for line in lines) + "};"
+        data = encode(self.values, self.kind)
+        if isinstance(self.size, int):   # a declared size past the values: zeros, as a short initialiser gives
+            data += bytes(self.width * (self.size - len(self.values)))
+        rows = [data[k:k + ROW_BYTES] for k in range(0, len(data), ROW_BYTES)]
+        literals = "".join(f'    "{literal_text(row)}"{"," if self.language == "c" else ""}\n' for row in rows)
+        note = f"/* {len(self.values)} x {self.ctype} as {self.width}-byte little-endian values */\n"
+        if self.language == "c":
+            return (f"{note}{C_QUIET}{declare} unsigned char {self.name}[{len(rows)}][{ROW_BYTES}] = {{\n{literals}}};\n"
+                    f"{C_LOUD}")
+        return f"{note}{CPP_QUIET}{declare} unsigned char {self.name}[{len(data) + 1}] =\n{literals};\n{CPP_LOUD}"
+
+    def base(self, scope: str = "") -> str:
+        """A pointer to the first element (bytes: to the first byte)."""
+        if not self.blob:
+            return scope + self.name
+        return f"(const unsigned char *)&{scope}{self.name}" if self.language == "c" else scope + self.name
+
+    def cursor_type(self) -> str:
+        return f"const {self.ctype}" if not self.blob else "const unsigned char"
+
+    def cursor(self, variable: str, scope: str = "") -> str:
+        """`const T *variable = first element`."""
+        return f"{self.cursor_type()} *{variable} = {self.base(scope)}"
+
+    def read(self, pointer: str, offset, scope: str = "") -> str:
+        """Element `offset` (an int or a C expression) after `pointer` (a cursor or the base)."""
+        if not self.blob:
+            return f"{pointer}[{offset}]"
+        if isinstance(offset, int):
+            where = pointer if offset == 0 else f"{pointer} + {offset * self.width}"
+        else:
+            where = f"{pointer} + {self.width} * ({offset})" if self.width > 1 else f"{pointer} + ({offset})"
+        return f"{scope}{self.loader}{self.kind}({where})"
+
+    def at(self, index, scope: str = "") -> str:
+        """Element `index` of the array."""
+        if not self.blob:
+            return f"{scope}{self.name}[{index}]"
+        return self.read(self.base(scope), index, scope)
+
+    def advance(self, count):
+        """`count` elements as a cursor's step (an int, or a C expression's text)."""
+        if self.width == 1:
+            return count
+        return count * self.width if isinstance(count, int) else f"{self.width} * {count}"
+
+
+class Tables:
+    """The tables of one generated file: `make` creates each; `loaders` the loader functions the byte tables read
+    through (C: static inline functions named NAME_load_KIND_; C++: inline functions of namespace detail)."""
+
+    def __init__(self, language: str, prefix: str, scalar: str = "double"):
+        self.language, self.prefix = language, prefix
+        self.loader = f"{prefix}_load_" if language == "c" else "load_"
+        # the coefficients' type: C's scalar; C++ tables hold doubles whatever the Scalar (converted per term)
+        self.table_scalar = scalar if language == "c" else "double"
+        self.made: List[Table] = []
+
+    def name(self, key: str) -> str:
+        """The array `key` (to_raw_factors) as the target names it: NAME_to_raw_factors_, kToRawFactors."""
+        if self.language == "c":
+            return f"{self.prefix}_{key}_"
+        return "k" + "".join(part.capitalize() for part in key.split("_"))
+
+    def column_type(self, ctype: str, packed: bool) -> str:
+        return f"std::{ctype}" if packed and self.language == "cpp" else ctype
+
+    def make(self, name: str, ctype: str, size, values: Sequence[str]) -> Table:
+        table = Table(self.language, name, ctype, size, values, self.loader)
+        self.made.append(table)
+        return table
+
+    def kinds(self) -> List[str]:
+        return [kind for kind in KINDS if any(t.kind == kind for t in self.made)]
+
+    def loaders(self) -> str:
+        """The loader definitions the byte tables need ("" without any)."""
+        kinds = self.kinds()
+        if not kinds:
+            return ""
+        cpp = self.language == "cpp"
+        head = "inline" if cpp else "static inline"
+        u64, u32 = ("std::uint64_t", "std::uint_least32_t") if cpp else ("uint64_t", "uint_least32_t")
+        copy = "std::memcpy" if cpp else "memcpy"
+        parts = ["/* Readers of the byte tables: the little-endian bytes at b assembled by shifts (whatever the host's\n"
+                 "   byte order; compilers make one load of it), floating values' bits copied into the type. */\n"]
+        for kind in kinds:
+            width, c_type, cpp_type = KINDS[kind]
+            value_type = cpp_type if cpp else c_type
+            if kind in ("f64", "f32"):
+                bits_type = u64 if kind == "f64" else ("std::uint32_t" if cpp else "uint32_t")
+                bits = " | ".join(f"({bits_type})b[{i}] << {8 * i}" if i else f"({bits_type})b[0]" for i in range(width))
+                check = (f"static_assert(sizeof({value_type}) == {width}, \"the byte tables hold {width}-byte {value_type}s\");\n"
+                         if cpp else f"typedef char {self.loader}{kind}_size_[sizeof({value_type}) == {width} ? 1 : -1];\n")
+                parts.append(f"{check}{head} {value_type} {self.loader}{kind}(const unsigned char *b)\n{{\n"
+                             f"    const {bits_type} bits = {bits};\n    {value_type} x;\n"
+                             f"    {copy}(&x, &bits, sizeof x);\n    return x;\n}}\n")
+            else:
+                cast = u32 if kind == "u32" else "unsigned"
+                bits = " | ".join(f"({cast})b[{i}] << {8 * i}" if i else f"({cast})b[0]" for i in range(width))
+                parts.append(f"{head} {value_type} {self.loader}{kind}(const unsigned char *b)\n{{\n"
+                             f"    return {bits};\n}}\n")
+        return "".join(parts)
