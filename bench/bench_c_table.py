@@ -16,6 +16,11 @@ trajectory-step of step_batch (256 trajectories, -O2, likewise), table/straight 
 (largest elementwise relative, and normwise: max |diff| / max |value|), and what `--step-style auto` picks
 with its gcc time. Goals: gcc -O2 on the order-6 car <= 5 s; no file of <= 2000 moments over 10 s; table
 within 2x of straight at run time.
+
+`--blob-baseline` compares the table step's two data layouts instead (c_blob): every table as numeric
+initialisers ("straight" columns: c_blob.BLOB_ABOVE infinite) against the byte tables read by loaders ("table"
+columns: tables past `--blob-above`, default 0, i.e. all of them, as bytes), the same alternation and ratios;
+the results must agree bit for bit (rel diff 0).
 """
 from __future__ import annotations
 
@@ -36,7 +41,7 @@ from treeringc import build_system, load_spec
 
 from treeringc import render  # noqa: E402
 from treeringc.options import Budget, Options  # noqa: E402
-from treeringc.backends.shared import c_table  # noqa: E402
+from treeringc.backends.shared import c_blob, c_table  # noqa: E402
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 ANGLES = """\
@@ -132,10 +137,17 @@ def cpu_of(command, timeout):
     return after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
 
 
-def build(cc, system, style, directory: Path, timeout):
-    """(gcc -O2 CPU seconds of NAME.c, the timing executable), or (None, None) past the timeout."""
+def build(cc, system, style, directory: Path, timeout, blob_above=None):
+    """(gcc -O2 CPU seconds of NAME.c, the timing executable), or (None, None) past the timeout; `blob_above`
+    sets c_blob.BLOB_ABOVE for this file."""
     directory.mkdir(parents=True)
-    for generated in render(system, "c", options=Options(step_style=style)):
+    kept = c_blob.BLOB_ABOVE
+    c_blob.BLOB_ABOVE = kept if blob_above is None else blob_above
+    try:
+        files = render(system, "c", options=Options(step_style=style))
+    finally:
+        c_blob.BLOB_ABOVE = kept
+    for generated in files:
         (directory / generated.name).write_text(generated.content)
     source = directory / f"{system.name}.c"
     seconds = cpu_of([cc, *STRICT, "-O2", "-c", str(source), "-o", str(directory / "step.o")], timeout)
@@ -185,8 +197,16 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="runs of each timing executable, in turn (best kept)")
     parser.add_argument("--quick", action="store_true", help=f"only {', '.join(QUICK)}")
     parser.add_argument("--cases", nargs="+", help=f"any of {', '.join(FULL)} (default: all)")
+    parser.add_argument("--blob-baseline", action="store_true",
+                        help="numeric tables (straight columns) against byte tables (table columns)")
+    parser.add_argument("--blob-above", type=float, default=0, help="--blob-baseline: c_blob.BLOB_ABOVE of the bytes")
     args = parser.parse_args()
     cases = args.cases or (QUICK if args.quick else FULL)
+    forms = ([("table", float("inf"), "numbers"), ("table", args.blob_above, "bytes")] if args.blob_baseline
+             else [("straight", None, "straight"), ("table", None, "table")])
+    if args.blob_baseline:
+        print(f"--blob-baseline: the table step with numeric tables in the straight columns, byte tables (past "
+              f"{args.blob_above:g} elements) in the table columns")
     print(f"threshold: table step above c_table.TABLE_ABOVE = {c_table.TABLE_ABOVE} weighted terms; gcc -O2 CPU "
           f"seconds; run time ns per step (propagate, one trajectory) and per trajectory-step (step_batch, 256)")
     print(f"{'spec':9s} {'moments':>7s} {'size':>7s} {'gcc straight':>12s} {'gcc table':>9s} {'ns straight':>11s} "
@@ -201,7 +221,8 @@ def main() -> None:
             spec = directory / "spec.yaml"
             spec.write_text(spec_text(case))
             system = build_system(load_spec(str(spec)), Options(budget=Budget(max_seconds=600)))
-            built = [build(args.cc, system, style, directory / style, args.timeout) for style in ("straight", "table")]
+            built = [build(args.cc, system, style, directory / label, args.timeout, blob_above)
+                     for style, blob_above, label in forms]
             straight, table = [(seconds,) + figures for (seconds, _), figures in
                                zip(built, timings([executable for _, executable in built], args.rounds))]
             ratio = batch_ratio = diff = normwise = "-"

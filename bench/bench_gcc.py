@@ -107,6 +107,46 @@ def write_c(system, options: Options, directory: Path, straight_starts: bool, ta
     return directory / f"{system.name}.{'c' if target == 'c' else 'hpp'}"
 
 
+SWEEP = (1000, 4000, 16000, 64000, 256000)
+SWEEP_SOURCE = """{tables}
+double sweep(const double *v);
+double sweep(const double *v)
+{{
+    double s = 0.0;
+    size_t k;
+    for (k = 0; k < {n}; ++k) s += {coefficient} * v[{index}];
+    return s;
+}}
+"""
+
+
+def blob_sweep(scratch: Path, rounds: int = 3) -> None:
+    """gcc -O2 on one loop over a table of n doubles and n indices, numeric against bytes (the two in turn, the
+    median of `rounds`): what c_blob.BLOB_ABOVE is chosen from."""
+    print("| elements | numeric gcc s | bytes gcc s | numeric / bytes |")
+    print("|---|---|---|---|")
+    kept = c_blob.BLOB_ABOVE
+    for n in SWEEP:
+        sources = []
+        for blob_above in (float("inf"), 0):
+            c_blob.BLOB_ABOVE = blob_above
+            tables = c_blob.Tables("c", "sweep")
+            coefficient = tables.make("sweep_coefficient_", "double", n, [repr(1.0 / (1 + k)) for k in range(n)])
+            index = tables.make("sweep_index_", "unsigned short", n, [str(k * 7919 % 1000) for k in range(n)])
+            body = SWEEP_SOURCE.format(tables="\n".join(t.declaration("static const") for t in (coefficient, index)),
+                                       n=n, coefficient=coefficient.at("k"), index=index.at("k"))
+            source = scratch / f"sweep_{n}_{'bytes' if blob_above == 0 else 'numbers'}.c"
+            source.write_text("#include <stddef.h>\n#include <stdint.h>\n#include <string.h>\n" + tables.loaders() + body)
+            sources.append(source)
+        c_blob.BLOB_ABOVE = kept
+        times = [[], []]
+        for _ in range(rounds):
+            for k, source in enumerate(sources):
+                times[k].append(gcc(source)[0])
+        numeric, blob = (sorted(t)[len(t) // 2] for t in times)
+        print(f"| {n} | {numeric:.2f} | {blob:.2f} | {numeric / blob:.1f}x |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", nargs="+", default=["chain96", "car9"], choices=sorted(CASES))
@@ -118,9 +158,14 @@ def main() -> None:
     parser.add_argument("--cpp", action="store_true", help="also compile the C++ header with g++")
     parser.add_argument("--numeric-baseline", action="store_true",
                         help="also compile every table as numeric initialisers (slow: minutes past 1000 moments)")
+    parser.add_argument("--blob-sweep", action="store_true", help="gcc on numeric against byte tables by size")
     args = parser.parse_args()
     if shutil.which("gcc") is None:
         raise SystemExit("gcc not found")
+    if args.blob_sweep:
+        with tempfile.TemporaryDirectory() as scratch:
+            blob_sweep(Path(scratch))
+        return
     cases = ["chain8", "car2"] if args.smoke else [] if args.system and args.cases == ["chain96", "car9"] else args.cases
     print(f"-O2 -c, CPU seconds (user + system) and peak MiB; goal <= {GOAL_SECONDS:g} s and {GOAL_MIB:g} MiB; "
           f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}")

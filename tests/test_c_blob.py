@@ -1,8 +1,8 @@
 """Byte tables (c_blob): past BLOB_ABOVE elements the C and C++ tables are little-endian bytes in string
 literals. The same system under both forms (BLOB_ABOVE forced to 0: every table bytes, against infinity: every
 table numeric) gives bit-identical results from step, propagate, step_batch (its tiles and its blocks of
-trajectories), to_raw and from_raw, in C (double and float) and C++; both compile warning-free under
--Wall -Wextra -Werror -pedantic. The literal spelling and the float rounding are checked on their own."""
+trajectories), to_raw and from_raw, in C (double and float) and C++, with the loaders' memcpy and their shifts
+(TREERINGC_SHIFT_LOADS); all compile warning-free under -Wall -Wextra -Werror -pedantic. The literal spelling and the float rounding are checked on their own."""
 from __future__ import annotations
 
 import ctypes
@@ -43,7 +43,7 @@ void w_from_raw(const double *raw, double *m) {{ {name}::from_raw(raw, m); }}
 """
 
 
-def build(system, options: Options, language: str, blob_above, directory: Path, monkeypatch) -> Path:
+def build(system, options: Options, language: str, blob_above, directory: Path, monkeypatch, extra=()) -> Path:
     """The shared library of `system` with every table numeric (blob_above infinite) or bytes (0)."""
     monkeypatch.setattr(c_blob, "BLOB_ABOVE", blob_above)
     directory.mkdir(parents=True)
@@ -57,7 +57,7 @@ def build(system, options: Options, language: str, blob_above, directory: Path, 
     else:
         (directory / "wrap.cpp").write_text(CPP_WRAPPER.format(name=system.name))
         command = [shutil.which("g++"), *CXX_FLAGS, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "wrap.cpp"]
-    subprocess.run(command + ["-o", "lib.so", "-lm"], cwd=directory, check=True, capture_output=True, text=True)
+    subprocess.run(command + [*extra, "-o", "lib.so", "-lm"], cwd=directory, check=True, capture_output=True, text=True)
     return directory / "lib.so"
 
 
@@ -104,9 +104,12 @@ def test_bytes_and_numbers_give_the_same_bits(central_angle_car, language, preci
     numeric = results(build(system, options, language, float("inf"), tmp_path / "numbers", monkeypatch),
                       system, language, precision)
     blob = results(build(system, options, language, 0, tmp_path / "bytes", monkeypatch), system, language, precision)
+    # the loaders' portable path (shifts), which big-endian hosts take
+    shifted = results(build(system, options, language, 0, tmp_path / "shifts", monkeypatch, ["-DTREERINGC_SHIFT_LOADS"]),
+                      system, language, precision)
     for key, values in numeric.items():
         assert np.isfinite(values).all() and np.any(values != 0), key
-        assert values.tobytes() == blob[key].tobytes(), key
+        assert values.tobytes() == blob[key].tobytes() == shifted[key].tobytes(), key
 
 
 def c_literal_bytes(text: str) -> bytes:

@@ -131,8 +131,8 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
 def tile_spelling(name: str, scalar: str, table: dict) -> dict:
     """How the shared tiled step_batch (shared/c_table_tile.jinja) spells C: the tables and functions are
     file-static with the system's name as prefix, the coefficients in the step's precision."""
-    tables = ("coefficient", "column", "term_group", "row_order", "product_parent", "product_factor",
-              "weighted_group", "weighted_column", "sum_member", "long_end", "weights", "step_tile")
-    return {"scalar": scalar, "coefficient_type": scalar, "column_type": table["column_type"], "size": "size_t",
+    tables = ("row_order", "product_parent", "product_factor", "weighted_group", "weighted_column", "sum_member",
+              "long_end", "weights", "step_tile")   # the coefficients, columns and groups: table["arrays"]
+    return {"scalar": scalar, "size": "size_t",
             "uintptr": "uintptr_t", "n_moments": f"{name.upper()}_N_MOMENTS", "unroll": f"{name.upper()}_UNROLL_",
             "compound": True, **{t: f"{name}_{t}_" for t in tables}}

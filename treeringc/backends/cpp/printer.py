@@ -119,12 +119,10 @@ def tile_spelling(name: str, table: dict) -> dict:
     """How the shared tiled step_batch (shared/c_table_tile.jinja) spells C++: the tables are constexpr arrays
     of namespace detail (coefficients doubles, converted per term), step_tile and weights templates there,
     and a Scalar needs no compound assignment."""
-    tables = {"coefficient": "kCoefficient", "column": "kColumn", "term_group": "kTermGroup", "row_order": "kRowOrder",
-              "product_parent": "kProductParent", "product_factor": "kProductFactor",
+    tables = {"row_order": "kRowOrder", "product_parent": "kProductParent", "product_factor": "kProductFactor",
               "weighted_group": "kWeightedGroup", "weighted_column": "kWeightedColumn", "sum_member": "kSumMember",
               "long_end": "kLongEnd"}
-    return {"scalar": "Scalar", "coefficient_type": "double",
-            "column_type": ("std::" if table["packing"] else "") + table["column_type"], "size": "std::size_t",
+    return {"scalar": "Scalar", "size": "std::size_t",
             "uintptr": "std::uintptr_t", "n_moments": "kNumMoments", "unroll": f"{name.upper()}_TREERINGC_UNROLL_",
             "compound": False, "weights": "detail::weights<Scalar>", "step_tile": "detail::step_tile_<Scalar>",
             **tables}

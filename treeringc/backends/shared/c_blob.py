@@ -202,24 +202,40 @@ class Tables:
             return ""
         cpp = self.language == "cpp"
         head = "inline" if cpp else "static inline"
-        u64, u32 = ("std::uint64_t", "std::uint_least32_t") if cpp else ("uint64_t", "uint_least32_t")
-        copy = "std::memcpy" if cpp else "memcpy"
-        parts = ["/* Readers of the byte tables: the little-endian bytes at b assembled by shifts (whatever the host's\n"
-                 "   byte order; compilers make one load of it), floating values' bits copied into the type. */\n"]
+        std = "std::" if cpp else ""
+        parts = [LOADERS_NOTE, LITTLE_ENDIAN.format(macro=self.little_endian_macro())]
         for kind in kinds:
             width, c_type, cpp_type = KINDS[kind]
             value_type = cpp_type if cpp else c_type
-            if kind in ("f64", "f32"):
-                bits_type = u64 if kind == "f64" else ("std::uint32_t" if cpp else "uint32_t")
-                bits = " | ".join(f"({bits_type})b[{i}] << {8 * i}" if i else f"({bits_type})b[0]" for i in range(width))
-                check = (f"static_assert(sizeof({value_type}) == {width}, \"the byte tables hold {width}-byte {value_type}s\");\n"
+            floating = kind in ("f64", "f32")
+            bits_type = (f"{std}uint64_t" if kind == "f64" else f"{std}uint32_t") if floating else (
+                f"{std}uint_least32_t" if kind == "u32" else "unsigned")
+            bits = " | ".join(f"({bits_type})b[{i}] << {8 * i}" if i else f"({bits_type})b[0]" for i in range(width))
+            check = ""
+            if floating:
+                check = (f'static_assert(sizeof({value_type}) == {width}, "the byte tables hold {width}-byte {value_type}s");\n'
                          if cpp else f"typedef char {self.loader}{kind}_size_[sizeof({value_type}) == {width} ? 1 : -1];\n")
-                parts.append(f"{check}{head} {value_type} {self.loader}{kind}(const unsigned char *b)\n{{\n"
-                             f"    const {bits_type} bits = {bits};\n    {value_type} x;\n"
-                             f"    {copy}(&x, &bits, sizeof x);\n    return x;\n}}\n")
+            # on a little-endian host the bytes are the value: one memcpy, which compilers make one load (and
+            # cheaply: the shifts cost gcc time per read in the unrolled and tiled loops); else assembled
+            exact = {"f64": value_type, "f32": value_type, "u16": f"{std}uint16_t", "u32": f"{std}uint32_t"}.get(kind)
+            copied = f"    {exact} x;\n    {std}memcpy(&x, b, sizeof x);\n    return x;\n" if exact else ""
+            if floating:
+                shifted = (f"    const {bits_type} bits = {bits};\n    {value_type} x;\n"
+                           f"    {std}memcpy(&x, &bits, sizeof x);\n    return x;\n")
             else:
-                cast = u32 if kind == "u32" else "unsigned"
-                bits = " | ".join(f"({cast})b[{i}] << {8 * i}" if i else f"({cast})b[0]" for i in range(width))
-                parts.append(f"{head} {value_type} {self.loader}{kind}(const unsigned char *b)\n{{\n"
-                             f"    return {bits};\n}}\n")
+                shifted = f"    return {bits};\n"
+            body = (f"#if {self.little_endian_macro()}\n{copied}#else\n{shifted}#endif\n" if copied else shifted)
+            parts.append(f"{check}{head} {value_type} {self.loader}{kind}(const unsigned char *b)\n{{\n{body}}}\n")
         return "".join(parts)
+
+    def little_endian_macro(self) -> str:
+        return f"{self.prefix.upper()}_LITTLE_ENDIAN_" if self.language == "c" else f"{self.prefix.upper()}_TREERINGC_LITTLE_ENDIAN_"
+
+
+LOADERS_NOTE = ("/* Readers of the byte tables: the little-endian bytes at b. Where the compiler says the host is little-endian\n"
+                "   (integers and floating values alike) they are copied as they are; elsewhere, or with\n"
+                "   TREERINGC_SHIFT_LOADS defined, assembled by shifts. */\n")
+LITTLE_ENDIAN = ("#if !defined(TREERINGC_SHIFT_LOADS) && defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) \\\n"
+                 "    && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__ \\\n"
+                 "    && (!defined(__FLOAT_WORD_ORDER__) || __FLOAT_WORD_ORDER__ == __ORDER_LITTLE_ENDIAN__)\n"
+                 "#define {macro} 1\n#else\n#define {macro} 0\n#endif\n")
