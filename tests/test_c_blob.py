@@ -149,6 +149,6 @@ def test_float32_bits_round_as_a_compiler(text):
 def test_declared_size_past_the_values_is_zero_filled(monkeypatch):
     monkeypatch.setattr(c_blob, "BLOB_ABOVE", 0)
     table = c_blob.Tables("c", "s").make("s_x_", "unsigned short", 4, ["1", "300"])
-    body = table.declaration("static const").split("{\n", 1)[1]
+    body = table.declaration("static const").split("s_x_[9] =\n", 1)[1]
     assert c_literal_bytes(body.split('"')[1]) == struct.pack("<4H", 1, 300, 0, 0)
-    assert table.at("k") == "s_load_u16((const unsigned char *)&s_x_ + 2 * (k))"
+    assert table.at("k") == "s_load_u16(s_x_ + 2 * (k))"

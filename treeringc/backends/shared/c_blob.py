@@ -5,15 +5,16 @@ several million numbers, took gcc -O2 96 s of CPU and 2.1 GiB. The same numbers 
 cost it a fraction of that (bench/bench_gcc.py). Past BLOB_ABOVE elements an array is therefore emitted as its
 little-endian bytes:
 
-- C:   static const unsigned char NAME[R][ROW_BYTES] = {"...", "..."};  rows of exactly ROW_BYTES characters (no
-       terminating null: C allows it), so that the bytes are contiguous and no literal passes C99's 4095 characters
-       (-pedantic's overlength-strings check); the code reads (const unsigned char *)&NAME, the object's bytes.
-- C++: inline constexpr unsigned char NAME[N + 1] = "..." "...";  one concatenated literal (C++ sets no minimum
-       length, and g++ does not check one; clang's check is switched off around the tables).
+    static const unsigned char NAME[N + 1] = "..." "...";   (C++: inline constexpr)
 
-Each element is read where the numeric array was indexed, by a loader that assembles the little-endian bytes with
-shifts (endian-independent; gcc and clang turn the pattern into one load) and, for floating values, copies the bits
-into the scalar with memcpy. So there is no decoding step: the functions stay free of run-time initialisation and
+one literal, concatenated from lines of LINE_BYTES bytes. It is longer than the 4095 characters C99 guarantees
+(-pedantic's overlength-strings check, switched off around each table for gcc and clang, which read any length).
+Rows of a 2-D array, each literal within the limit, would be strictly conforming, but gcc 12 takes 3.6x longer on
+the order-8 central car's rows of exactly 4000 bytes (no terminating null, so that the bytes are contiguous: 27 s
+against 7.5 s), and rows with their nulls leave a gap every row that each read would have to skip.
+
+Each element is read where the numeric array was indexed, by a loader: one memcpy where the compiler says the host
+is little-endian, else the bytes assembled by shifts (floating values' bits then copied into the scalar). So there is no decoding step: the functions stay free of run-time initialisation and
 thread-safe, and every value read is bit-identical to the numeric initialiser's. Bytes are spelled as themselves
 when printable (but for ", \\ and ?, which could start a trigraph) and as the shortest octal escape otherwise (three
 digits before a digit).
@@ -31,8 +32,8 @@ from typing import Dict, List, Sequence
 # 1 ms per 1,000 numeric elements and a tenth of that on their bytes; below this the file's other code dominates,
 # and the specs' generated files, far smaller, stay as they were). A module constant so that tests can force it.
 BLOB_ABOVE = 20000
-# bytes per literal row of a C byte table (C99: 4095 characters per literal, after the escapes are read)
-ROW_BYTES = 4000
+# bytes per source line of a byte table (adjacent literals, concatenated into one)
+LINE_BYTES = 4000
 NUMBERS_PER_LINE = 16
 
 # kind -> (bytes, C type of a loaded value, C++ type)
@@ -90,16 +91,11 @@ def index_kind(values: Sequence[str]) -> str:
     return "u8" if largest <= 0xFF else "u16" if largest <= 0xFFFF else "u32"
 
 
-# Around each byte table: C's rows fill their arrays without a terminating null, which C allows and gcc 15 and
-# clang 21 warn about under -Wextra; C++'s one literal passes the 65,536 characters clang checks under -pedantic.
-C_QUIET = ("#if defined(__clang__)\n#pragma clang diagnostic push\n#pragma clang diagnostic ignored \"-Wunknown-warning-option\"\n"
-           "#pragma clang diagnostic ignored \"-Wunterminated-string-initialization\"\n"
-           "#elif defined(__GNUC__) && __GNUC__ >= 15\n#pragma GCC diagnostic push\n"
-           "#pragma GCC diagnostic ignored \"-Wunterminated-string-initialization\"\n#endif\n")
-C_LOUD = ("#if defined(__clang__)\n#pragma clang diagnostic pop\n#elif defined(__GNUC__) && __GNUC__ >= 15\n"
-          "#pragma GCC diagnostic pop\n#endif")
-CPP_QUIET = "#if defined(__clang__)\n#pragma clang diagnostic push\n#pragma clang diagnostic ignored \"-Woverlength-strings\"\n#endif\n"
-CPP_LOUD = "#if defined(__clang__)\n#pragma clang diagnostic pop\n#endif"
+# Around each byte table: its literal passes the 4095 characters C99 guarantees (and the 65,536 clang checks in
+# C++), which -pedantic reports; gcc and clang read any length, and this keeps them quiet.
+QUIET = ('#if defined(__GNUC__)\n#pragma GCC diagnostic push\n#pragma GCC diagnostic ignored "-Woverlength-strings"\n'
+         '#endif\n')
+LOUD = "#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif"
 
 
 class Table:
@@ -123,19 +119,13 @@ class Table:
         data = encode(self.values, self.kind)
         if isinstance(self.size, int):   # a declared size past the values: zeros, as a short initialiser gives
             data += bytes(self.width * (self.size - len(self.values)))
-        rows = [data[k:k + ROW_BYTES] for k in range(0, len(data), ROW_BYTES)]
-        literals = "".join(f'    "{literal_text(row)}"{"," if self.language == "c" else ""}\n' for row in rows)
+        literals = "".join(f'    "{literal_text(data[k:k + LINE_BYTES])}"\n' for k in range(0, len(data), LINE_BYTES))
         note = f"/* {len(self.values)} x {self.ctype} as {self.width}-byte little-endian values */\n"
-        if self.language == "c":
-            return (f"{note}{C_QUIET}{declare} unsigned char {self.name}[{len(rows)}][{ROW_BYTES}] = {{\n{literals}}};\n"
-                    f"{C_LOUD}")
-        return f"{note}{CPP_QUIET}{declare} unsigned char {self.name}[{len(data) + 1}] =\n{literals};\n{CPP_LOUD}"
+        return f"{note}{QUIET}{declare} unsigned char {self.name}[{len(data) + 1}] =\n{literals};\n{LOUD}"
 
     def base(self, scope: str = "") -> str:
         """A pointer to the first element (bytes: to the first byte)."""
-        if not self.blob:
-            return scope + self.name
-        return f"(const unsigned char *)&{scope}{self.name}" if self.language == "c" else scope + self.name
+        return scope + self.name
 
     def cursor_type(self) -> str:
         return f"const {self.ctype}" if not self.blob else "const unsigned char"
