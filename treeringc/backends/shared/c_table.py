@@ -273,7 +273,12 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     columns, coefficients, term_groups, long_ends = [], [], [], []
     row_classes: List[dict] = []
 
-    def add(unit):
+    entry_rows: List[int] = []     # per coefficient entry its row (a long row's padding: n_moments, no row)
+    entry_columns: List[int] = []
+
+    def add(unit, row):
+        entry_rows.append(row)
+        entry_columns.append(unit[2])
         coefficients.append(printer.table_literal(unit[0]))
         term_groups.append(unit[1])
         columns.append(unit[2] + (unit[1] << 16 if packing == "group" else 0))
@@ -290,8 +295,10 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
                 terms = units_of[row]
                 order.append(row)
                 for t in terms:
-                    add(t)
+                    add(t, row)
                 padding = -len(terms) % LONG_STRIDE
+                entry_rows.extend([system.n_moments] * padding)
+                entry_columns.extend([system.n_moments] * padding)
                 columns.extend([system.n_moments] * padding)   # the value 1.0, times a zero coefficient
                 coefficients.extend([printer.table_literal(0.0)] * padding)
                 term_groups.extend([0] * padding)
@@ -306,7 +313,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
             order.extend(lanes)
             for i in range(length):
                 for row in lanes:
-                    add(units_of[row][i])
+                    add(units_of[row][i], row)
             if packing == "pair" and length * width % 2:
                 columns.append(system.n_moments)   # so that each row's columns start a word (never read)
         if paired:
@@ -315,7 +322,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         for row in rows[paired:]:
             order.append(row)
             for t in units_of[row]:
-                add(t)
+                add(t, row)
             if packing == "pair" and length % 2:
                 columns.append(system.n_moments)   # so that each row's columns start a word (never read)
         if len(rows) > paired:
@@ -360,17 +367,28 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     if tables is None:
         tables = c_blob.Tables("c", system.name)
     scalar_type = tables.table_scalar
+    arrays["coefficient"] = tables.make(tables.name("coefficient"), scalar_type, len(columns), coefficients)
+    # Byte tables of a rich batch: step_batch runs over the step's coefficient entries, in the step's order (each
+    # row's units still in their order, so the same sums), reading the step's coefficients rather than a copy;
+    # a long row's padding goes to a row of its own that is never read
+    shared = rich and arrays["coefficient"].blob
+    if shared:
+        batch_units = list(zip(entry_rows, coefficients, term_groups, entry_columns))
+        batch.update(n_units=len(batch_units), weighted=any(term_groups))
+    batch["shares_coefficients"] = shared
+    batch["next_rows"] = system.n_moments + 1 if shared else None
     n_batch = len(batch_units)
     for key, ctype, n, values in (
             # declared with an entry per column (pair packing pads the columns; the rest of the array is zero)
-            ("coefficient", scalar_type, len(columns), coefficients),
             ("column", tables.column_type(column_type, packing), len(words), [str(c) for c in words]),
             ("term_group", index_type, len(columns), [str(g) for g in term_groups]),
             ("batch_row", index_type, n_batch, [str(row) for row, _, _, _ in batch_units]),
-            ("batch_coefficient", scalar_type, n_batch, [printer.table_literal(c) for _, c, _, _ in batch_units]),
+            ("batch_coefficient", scalar_type, n_batch, [] if shared else [printer.table_literal(c) for _, c, _, _ in batch_units]),
             ("batch_column", index_type, n_batch, [str(v) for _, _, _, v in batch_units]),
             ("batch_group", index_type, n_batch, [str(g) for _, _, g, _ in batch_units])):
         arrays[key] = tables.make(tables.name(key), ctype, n, values)
+    if shared:
+        arrays["batch_coefficient"] = arrays["coefficient"]
     for cls in row_classes:
         length, width = cls["length"], cls["lanes"]
         cls["sums"] = [_sum_text([term(width * i + lane) for i in range(length)], printer) for lane in range(width)]
