@@ -28,9 +28,10 @@ import re
 from fractions import Fraction
 from typing import Dict, List, Sequence
 
-# Arrays of more elements than this are emitted as bytes (bench/bench_gcc.py --blob-sweep: gcc -O2 spends about
-# 1 ms per 1,000 numeric elements and a tenth of that on their bytes; below this the file's other code dominates,
-# and the specs' generated files, far smaller, stay as they were). A module constant so that tests can force it.
+# Arrays of more elements than this are emitted as bytes. `bench/bench_gcc.py --blob-sweep` (gcc 12 -O2, one loop
+# over n doubles and n indices, load 3-6): 16,000 elements 0.12 s numeric against 0.05 s as bytes, 64,000 0.69
+# against 0.12, 256,000 2.32 against 0.31; below this a table saves under 0.1 s, and numeric tables keep the
+# specs' generated files as they were. A module constant so that tests can force it.
 BLOB_ABOVE = 20000
 # bytes per source line of a byte table (adjacent literals, concatenated into one)
 LINE_BYTES = 4000
