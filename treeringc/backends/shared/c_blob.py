@@ -217,6 +217,7 @@ class Tables:
                 shifted = f"    return {bits};\n"
             body = (f"#if {self.little_endian_macro()}\n{copied}#else\n{shifted}#endif\n" if copied else shifted)
             parts.append(f"{check}{head} {value_type} {self.loader}{kind}(const unsigned char *b)\n{{\n{body}}}\n")
+        parts.append(f"#undef {self.little_endian_macro()}\n")   # read only here: kept out of the includer's names
         return "".join(parts)
 
     def little_endian_macro(self) -> str:
