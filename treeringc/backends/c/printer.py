@@ -10,7 +10,7 @@ from sympy.printing.c import C99CodePrinter
 
 from ...ir.types import MomentSystem
 from ...options import TARGETS, Options
-from ..shared import c_family, c_parameters
+from ..shared import c_blob, c_family, c_parameters
 
 TEMPLATE_DIR = "c"
 TEMPLATES = TARGETS["c"]
@@ -111,7 +111,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CPrinter(options.precision)
     scalar = "float" if options.precision == "float" else "double"
     data = c_family.context(system, printer, scalar, printer.function_name, options,
-                            CStepProgramPrinter(options.precision))
+                            CStepProgramPrinter(options.precision), c_blob.Tables("c", system.name, scalar))
     data["header_name"] = f"{system.name}.h"
     data["tile_spelling"] = tile_spelling(system.name, scalar, data["table"]) if data["table"] else None
     data.update(c_parameters.parameter_data(system, CProgramPrinter(), "long double"))
@@ -131,8 +131,8 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
 def tile_spelling(name: str, scalar: str, table: dict) -> dict:
     """How the shared tiled step_batch (shared/c_table_tile.jinja) spells C: the tables and functions are
     file-static with the system's name as prefix, the coefficients in the step's precision."""
-    tables = ("coefficient", "column", "term_group", "row_order", "product_parent", "product_factor",
-              "weighted_group", "weighted_column", "sum_member", "long_end", "weights", "step_tile")
-    return {"scalar": scalar, "coefficient_type": scalar, "column_type": table["column_type"], "size": "size_t",
+    tables = ("row_order", "product_parent", "product_factor", "weighted_group", "weighted_column", "sum_member",
+              "long_end", "weights", "step_tile")   # the coefficients, columns and groups: table["arrays"]
+    return {"scalar": scalar, "size": "size_t",
             "uintptr": "uintptr_t", "n_moments": f"{name.upper()}_N_MOMENTS", "unroll": f"{name.upper()}_UNROLL_",
             "compound": True, **{t: f"{name}_{t}_" for t in tables}}

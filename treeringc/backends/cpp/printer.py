@@ -8,7 +8,7 @@ from sympy.printing.cxx import CXX17CodePrinter
 
 from ...ir.types import MomentSystem
 from ...options import TARGETS, Options
-from ..shared import c_family, c_parameters
+from ..shared import c_blob, c_family, c_parameters
 from ..shared.terms import PairwiseMinMax
 
 TEMPLATE_DIR = "cpp"
@@ -101,7 +101,8 @@ PROGRAM_FUNCTIONS = ("abs", "atan", "cos", "exp", "expm1", "log", "pow", "sin", 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     printer = CppPrinter()   # the C++ header is generic over the scalar type: options.precision is not read
-    data = c_family.context(system, printer, "Scalar", printer.function_name, options, CppStepProgramPrinter())
+    data = c_family.context(system, printer, "Scalar", printer.function_name, options, CppStepProgramPrinter(),
+                            c_blob.Tables("cpp", system.name))
     data["uses_trig_in_step"] = bool(data["atoms"])
     data["tile_spelling"] = tile_spelling(system.name, data["table"]) if data["table"] else None
     data.update(c_parameters.parameter_data(system, CppProgramPrinter(), "Scalar"))
@@ -118,12 +119,10 @@ def tile_spelling(name: str, table: dict) -> dict:
     """How the shared tiled step_batch (shared/c_table_tile.jinja) spells C++: the tables are constexpr arrays
     of namespace detail (coefficients doubles, converted per term), step_tile and weights templates there,
     and a Scalar needs no compound assignment."""
-    tables = {"coefficient": "kCoefficient", "column": "kColumn", "term_group": "kTermGroup", "row_order": "kRowOrder",
-              "product_parent": "kProductParent", "product_factor": "kProductFactor",
+    tables = {"row_order": "kRowOrder", "product_parent": "kProductParent", "product_factor": "kProductFactor",
               "weighted_group": "kWeightedGroup", "weighted_column": "kWeightedColumn", "sum_member": "kSumMember",
               "long_end": "kLongEnd"}
-    return {"scalar": "Scalar", "coefficient_type": "double",
-            "column_type": ("std::" if table["packing"] else "") + table["column_type"], "size": "std::size_t",
+    return {"scalar": "Scalar", "size": "std::size_t",
             "uintptr": "std::uintptr_t", "n_moments": "kNumMoments", "unroll": f"{name.upper()}_TREERINGC_UNROLL_",
             "compound": False, "weights": "detail::weights<Scalar>", "step_tile": "detail::step_tile_<Scalar>",
             **tables}
