@@ -88,3 +88,6 @@ class Options:
     precision: str = "double"             # C/C++ scalar type of generated literals ("double" or "float")
     templates: Optional[Path] = None
     step_style: str = "auto"              # straight-line or table step, every target (STEP_STYLES)
+    # the Python-family targets write large tables into a file beside the module (shared/python_table.py);
+    # False prints them inline whatever their size, for a module executed from its text (tools/verify.py)
+    tables_file: bool = True

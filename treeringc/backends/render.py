@@ -177,4 +177,5 @@ def render(system: MomentSystem, language: str, templates: Optional[Path] = None
         except Exception as exc:  # noqa: BLE001 - whatever a (custom) template does wrong is the template's error
             raise template_error(exc, directories, template_name) from None
         files.append(GeneratedFile(pattern.format(name=system.name), seal(text, placeholder)))
-    return tuple(files)
+    # data the files read, written beside them (a large Python module's tables file, backends/tables_file.py)
+    return tuple(files) + tuple(context.get("data_files", ()))

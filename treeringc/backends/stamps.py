@@ -14,7 +14,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
+from typing import Optional, Union
 
 from ..options import Options
 
@@ -22,7 +22,7 @@ from ..options import Options
 @dataclass(frozen=True)
 class GeneratedFile:
     name: str          # file name inside the output directory
-    content: str
+    content: Union[str, bytes]   # text, or the bytes of a data file (a module's tables file)
 
 
 MAX_TEMPLATE_BYTES = 16 << 20   # the largest built-in template is ~40 KB; anything near this is a mistake

@@ -15,6 +15,7 @@ from sympy.printing.pycode import PythonCodePrinter
 from ...ir.types import MomentSystem, used_atoms
 from ...options import Options
 from . import python_program, python_table
+from ..stamps import GeneratedFile
 from .terms import (TermPrinter, closure_label, closure_lines, comment_lines, constraint_data, exponential_data, phase_text,
                     program_lines, stamp, sum_lines)
 
@@ -109,6 +110,17 @@ class ArrayLibrary:
     program_above: Optional[int] = None
 
 
+def _placed(tables: dict, program, module_file: str, allowed: bool):
+    """The tables and the step program with their arrays placed in the module's tables file, and that file,
+    when they are large enough and `allowed` (python_table.in_tables_file); else unchanged and None."""
+    keys = [key for key, table in tables.items() if table is not None]
+    constants = [tables[key] for key in keys] + ([program] if program is not None else [])
+    if not allowed:
+        return tables, program, None
+    placed, data_file = python_table.in_tables_file(constants, module_file)
+    return ({**tables, **dict(zip(keys, placed))}, placed[len(keys)] if program is not None else None, data_file)
+
+
 def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> dict:
     """What the module templates read; `library.printer` spells the array calls in updates and
     `library.program_printer` the run-time programs."""
@@ -131,6 +143,8 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         argument = python_program.atom_rows(tables["step"].atom_indices, system, program, printer.atom)
         tables["step"] = replace(tables["step"], argument=argument)
         atoms = _read_by_table(atoms, system, tables["step"].atom_indices, printer)
+    module_file = library.file_name.format(name=system.name)
+    tables, program, data_file = _placed(tables, program, module_file, options.tables_file)
     updates = [] if tables["step"] else _columns(system.moments, system.updates, printer)
     exponential = exponential_data(system, printer)
     atom_powers = sorted({(j, t.input_powers[j]) for terms in system.updates for t in terms
@@ -178,6 +192,9 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "table_constants": [t for t in tables.values() if t is not None],
         "program_table": program,
         "data_tables": program is not None or any(t is not None for t in tables.values()),
+        # the tables file beside the module (backends/tables_file.py) or None: its arrays are read from there
+        "tables_file": data_file,
+        "data_files": (GeneratedFile(data_file.name, data_file.data),) if data_file else (),
         "moment_rows": [f"{k:4d}  {name}" for k, name in enumerate(system.moments)],
         "law_units": _law_units(system, printer),
         "initial_groups": _initial_groups(system, library.program_printer),

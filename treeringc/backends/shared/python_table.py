@@ -15,8 +15,10 @@ traces and XLA compiles has a fixed number of operations whatever the basis (one
 length).
 
 The arrays are printed as base64 of their little-endian bytes (struct, no numpy at compile time), wrapped in
-lines of B64_LINE characters, inside the module (no sidecar file): compact, exact (a float64 coefficient is
-its 8 bytes) and reproducible byte for byte. `chosen` decides between the straight-line and the table forms
+lines of B64_LINE characters, inside the module: compact, exact (a float64 coefficient is its 8 bytes) and
+reproducible byte for byte. Past TABLES_FILE_ABOVE bytes of arrays in a module (`in_tables_file`), the same
+bytes go into one file beside the module instead (backends/tables_file.py), which the module maps at import:
+CPython compiles string literals at ~20 ms per MB, so a 60 MB module took 1.7 s to import. `chosen` decides between the straight-line and the table forms
 by the number of terms of a function against the library's threshold (ArrayLibrary.table_above, measured by
 bench/bench_jax.py and bench/bench_python_import.py); `--step-style table|straight` forces either for every
 such function.
@@ -25,22 +27,39 @@ from __future__ import annotations
 
 import base64
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from ...ir.types import MomentSystem, Term, powers_at, used_atoms
+from .. import tables_file
 from .c_table import input_monomials, moment_products
 
 B64_LINE = 100   # characters of base64 per line of a table literal (75 bytes)
+# Above this many bytes of arrays (all of a module's tables) they go into the tables file beside the module:
+# bench/bench_python_import.py --sizes measured the import of inline literals at ~20 ms per MB (README, issue 29).
+TABLES_FILE_ABOVE = 4 << 20
 
 
 @dataclass(frozen=True)
 class TableArray:
-    """One array of a table: its keyword in `_table(...)`, its numpy dtype code and its base64 lines."""
+    """One array of a table: its keyword in `_table(...)`, its numpy dtype code and its little-endian bytes;
+    `offset` is where they start in the module's tables file (None: printed inline, as `lines`)."""
 
     name: str
     dtype: str
-    lines: Tuple[str, ...]
+    data: bytes
+    offset: Optional[int] = None
+
+    @property
+    def lines(self) -> Tuple[str, ...]:
+        """The bytes in base64, in lines of B64_LINE characters (one empty line for no bytes)."""
+        text = base64.b64encode(self.data).decode("ascii")
+        return tuple(text[k:k + B64_LINE] for k in range(0, len(text), B64_LINE)) or ("",)
+
+    @property
+    def count(self) -> int:
+        """The entries of the array."""
+        return len(self.data) // struct.calcsize(_STRUCT_CODES[self.dtype])
 
 
 @dataclass(frozen=True)
@@ -92,11 +111,26 @@ def index_dtype(largest: int) -> str:
     return "u2" if largest <= 0xFFFF else "u4"
 
 
+_STRUCT_CODES = {"f8": "d", "u2": "H", "u4": "I"}
+
+
 def encoded(name: str, dtype: str, values: Sequence) -> TableArray:
-    """`values` as a TableArray `name` of numpy dtype code `dtype` (f8, u2, u4), its little-endian bytes in base64."""
-    code = {"f8": "d", "u2": "H", "u4": "I"}[dtype]
-    data = base64.b64encode(struct.pack(f"<{len(values)}{code}", *values)).decode("ascii")
-    return TableArray(name, dtype, tuple(data[k:k + B64_LINE] for k in range(0, len(data), B64_LINE)) or ("",))
+    """`values` as a TableArray `name` of numpy dtype code `dtype` (f8, u2, u4)."""
+    return TableArray(name, dtype, struct.pack(f"<{len(values)}{_STRUCT_CODES[dtype]}", *values))
+
+
+def in_tables_file(constants: Sequence, module_file: str, above: int = None):
+    """`constants` (TermTables and ProgramTables, each with `arrays`) and the tables file of the module file
+    `module_file` that holds their arrays, when those have more than `above` bytes (TABLES_FILE_ABOVE);
+    else `constants` unchanged and None. Each array of the returned constants has its `offset` in the file."""
+    above = TABLES_FILE_ABOVE if above is None else above
+    arrays = [array for constant in constants for array in constant.arrays]
+    if sum(len(array.data) for array in arrays) <= above:
+        return list(constants), None
+    packed, offsets = tables_file.pack(tables_file.file_name(module_file), [array.data for array in arrays])
+    placed = iter(offsets)
+    return [replace(constant, arrays=tuple(replace(array, offset=next(placed)) for array in constant.arrays))
+            for constant in constants], packed
 
 
 def _level_ends(degrees: Sequence[int], first: int) -> Tuple[int, ...]:
