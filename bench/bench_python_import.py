@@ -17,6 +17,14 @@ slows both alike). A table module's batch goes through SciPy's sparse product wh
 `USE_SCIPY`); the column "numpy alone" is the same module with USE_SCIPY = False in the same rounds, its
 ratio to C in brackets. Goals (issue 29): import of the order-8 module under 0.3 s and 50 MB; the batched
 numpy step within 3x of C.
+
+    PYTHONPATH=$PWD python bench/bench_python_import.py --pickles /work/cache/car8central.pkl [--batch 100]
+
+The tables file (backends/tables_file.py): each pickled MomentSystem (`--pickles`, a build of the central car
+takes minutes) rendered with `--step-style table` twice, its tables inline (Options(tables_file=False)) and in
+the tables file beside the module (the default past python_table.TABLES_FILE_ABOVE bytes). The two alternate
+for TRIALS rounds of a fresh import each (as above) and of `propagate` over BATCH trajectories for STEPS steps
+in this process; the table prints medians and the median of the rounds' ratios (tables file / inline).
 """
 from __future__ import annotations
 
@@ -37,7 +45,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_jax import c_batch_runner, load, problem, spec_text  # noqa: E402
+from bench_jax import c_batch_runner, import_file, problem, spec_text  # noqa: E402
 from treeringc import Options, build_system, load_spec, render  # noqa: E402
 from treeringc.options import Budget  # noqa: E402
 
@@ -83,6 +91,71 @@ def rounds(functions: dict, count: int) -> dict:
     return times
 
 
+def written(system, options: Options, directory: Path, stem: str) -> Path:
+    """Render `system` into its own subdirectory `stem` of `directory` (the module and any tables file beside
+    it); the module's path."""
+    files = render(system, "python", options=options)
+    (directory / stem).mkdir()
+    for generated in files:
+        data = generated.content
+        (directory / stem / generated.name).write_bytes(data if isinstance(data, bytes) else data.encode("utf-8"))
+    return directory / stem / files[0].name
+
+
+def header(note: str, columns, alignments: str) -> None:
+    """The run's note (numpy's version, the load) and a Markdown table's header: the names `columns`, and
+    `alignments` l or r per column (separated by spaces)."""
+    print(f"# numpy {np.__version__}; {note}; load {os.getloadavg()[0]:.1f}\n")
+    print("| " + " | ".join(columns) + " |")
+    print("|" + "".join("---|" if a == "l" else "---:|" for a in alignments.split()))
+
+
+def tables_file_rounds(pickles, args) -> None:
+    """Inline tables against the tables file, alternating (the module docstring)."""
+    import pickle
+
+    sys.setrecursionlimit(100000)
+    header(f"imports in a fresh interpreter after numpy, no bytecode cache, and `propagate` over {args.batch} "
+           f"trajectories x {args.steps} steps, {args.trials} alternating rounds (medians)",
+           ["system", "moments", "terms", "form", "module MB", "tables file MB", "import s", "import MB",
+            "batch us/traj-step", "import ratio", "batch ratio", "same result"], "l r r l r r r r r r r l")
+    rng = np.random.default_rng(0)
+    with tempfile.TemporaryDirectory() as tmp:
+        directory = Path(tmp)
+        for pickled in pickles:
+            with open(pickled, "rb") as handle:
+                system = pickle.load(handle)
+            terms = sum(map(len, system.updates))
+            forms = {"inline": Options(central=system.central, step_style="table", tables_file=False),
+                     "tables file": Options(central=system.central, step_style="table")}
+            paths = {form: written(system, options, directory, f"{Path(pickled).stem}_{k}")
+                     for k, (form, options) in enumerate(forms.items())}
+            modules = {form: import_file(path) for form, path in paths.items()}
+            m0, u = problem(modules["inline"], system, args.batch, args.steps, rng)
+            imports = {form: [] for form in forms}
+            batches = {form: [] for form in forms}
+            results = {}
+            for _ in range(args.trials):
+                for form, path in paths.items():
+                    imports[form].append(import_figures(path, 1))
+                    started = time.process_time()
+                    results[form] = modules[form].propagate(m0, args.steps, u)
+                    batches[form].append(time.process_time() - started)
+            same = np.array_equal(results["inline"], results["tables file"])
+            for form, path in paths.items():
+                data = sum(p.stat().st_size for p in path.parent.iterdir() if p != path)
+                seconds = statistics.median(r["seconds"] for r in imports[form])
+                mb = statistics.median(r["mb"] for r in imports[form])
+                batch_us = statistics.median(batches[form]) / (args.batch * args.steps) * 1e6
+                import_ratio = statistics.median(a["seconds"] / b["seconds"]
+                                                 for a, b in zip(imports[form], imports["inline"]))
+                batch_ratio = statistics.median(a / b for a, b in zip(batches[form], batches["inline"]))
+                print(f"| {Path(pickled).stem} | {system.n_moments} | {terms} | {form} | "
+                      f"{path.stat().st_size / 1e6:.2f} | {data / 1e6:.2f} | {seconds:.3f} | {mb:.0f} | "
+                      f"{batch_us:.1f} | {import_ratio:.2f}x | {batch_ratio:.2f}x | {'yes' if same else 'NO'} |")
+                sys.stdout.flush()
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cases", nargs="+", default=["car4", "car6", "car8"])
@@ -92,15 +165,17 @@ def main(argv=None) -> int:
     parser.add_argument("--trials", type=int, default=3)
     parser.add_argument("--styles", nargs="+", default=["straight", "table"])
     parser.add_argument("--smoke", action="store_true", help="car2 raw, tiny sizes: only checks that the script runs")
+    parser.add_argument("--pickles", nargs="+", help="pickled MomentSystems: inline tables against the tables file")
     args = parser.parse_args(argv)
+    if args.pickles:
+        tables_file_rounds(args.pickles, args)
+        return 0
     if args.smoke:
         args.cases, args.forms, args.batch, args.steps, args.trials = ["car2"], ["raw"], 4, 2, 1
-    print(f"# numpy {np.__version__}; batches of {args.batch} trajectories over {args.steps} steps; CPU; "
-          f"{args.trials} alternating rounds (medians), imports best of {args.trials} in a fresh interpreter "
-          f"after numpy, no bytecode cache; load {os.getloadavg()[0]:.1f}\n")
-    print("| case | form | moments | terms | style | MB | import s | import MB | one trajectory us/step "
-          "| batch us/traj-step | numpy alone | C step_batch us/traj-step | numpy / C |")
-    print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    header(f"batches of {args.batch} trajectories over {args.steps} steps; CPU; {args.trials} alternating rounds "
+           f"(medians), imports best of {args.trials} in a fresh interpreter after numpy, no bytecode cache",
+           ["case", "form", "moments", "terms", "style", "MB", "import s", "import MB", "one trajectory us/step",
+            "batch us/traj-step", "numpy alone", "C step_batch us/traj-step", "numpy / C"], "l l r r l r r r r r r r r")
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
@@ -112,11 +187,10 @@ def main(argv=None) -> int:
             terms = sum(map(len, system.updates))
             m0, u, c_run = None, None, None
             for style in args.styles:
-                (generated,) = render(system, "python", options=Options(central=system.central, step_style=style))
-                module_path = directory / f"{case}_{form}_{style}.py"
-                module_path.write_text(generated.content)
+                module_path = written(system, Options(central=system.central, step_style=style), directory,
+                                      f"{case}_{form}_{style}")
                 imported = import_figures(module_path, args.trials)
-                module = load(system, "python", style, directory)
+                module = import_file(module_path)
                 if m0 is None:
                     m0, u = problem(module, system, args.batch, args.steps, rng)
                     c_run = c_batch_runner(system, directory, m0, u, args.steps)
@@ -135,7 +209,7 @@ def main(argv=None) -> int:
                 alone = f"{per['alone']:.2f}" if "alone" in per else "-"
                 alone_ratio = f" ({ratio['alone']:.1f}x)" if "alone" in per else ""
                 print(f"| {case} | {form} | {system.n_moments} | {terms} | {style} | "
-                      f"{len(generated.content) / 1e6:.2f} | {imported['seconds']:.3f} | {imported['mb']:.0f} | "
+                      f"{module_path.stat().st_size / 1e6:.2f} | {imported['seconds']:.3f} | {imported['mb']:.0f} | "
                       f"{one_us:.0f} | {per['batch']:.2f} | {alone} | {per['C']:.2f} | "
                       f"{ratio['batch']:.1f}x{alone_ratio} |")
                 sys.stdout.flush()

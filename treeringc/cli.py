@@ -270,6 +270,7 @@ def compile_command(ctx, spec_paths, language, output, precision, templates, ste
             for item in batch.planned:
                 click.echo(str(item.path))
         elif output == STDOUT:
+            _check_one_stream(batch)
             write_stdout(batch.planned[0].data)
         elif check or diff:
             # the depfile is an output too: a missing or stale one is reported like any other
@@ -295,6 +296,15 @@ def _write_outputs(batch, depfile, depfile_targets, progress):
         progress.phase("writing the outputs")
     extra = (batch.depfile(depfile, depfile_targets),) if depfile else ()
     return write(batch.planned + extra, batch.protected())
+
+
+def _check_one_stream(batch) -> None:
+    """-o - carries one file: a module that reads its tables from a file beside it cannot go there."""
+    if len(batch.planned) > 1:
+        names = ", ".join(item.path.name for item in batch.planned[1:])
+        raise OutputError("<stdout>", f"the module reads its tables from a file beside it ({names}), which standard "
+                          "output cannot carry (a module past ~4 MB of tables, docs/build.md)",
+                          "give an output directory or file with -o")
 
 
 def _check_compile_usage(spec_paths, language, output, checking, depfile, depfile_targets, list_outputs) -> None:

@@ -150,6 +150,8 @@ class OutputStatus:
     def diff(self) -> str:
         """A unified diff from the file on disk to the file treeringc would write."""
         name = str(self.path)
+        if b"\0" in self.new or (self.old is not None and b"\0" in self.old):   # a tables file: as git says it
+            return f"Binary files {'/dev/null' if self.old is None else f'a/{name}'} and b/{name} differ\n"
         old_lines = [] if self.old is None else self.old.decode("utf-8", "replace").splitlines(keepends=True)
         new_lines = self.new.decode("utf-8", "replace").splitlines(keepends=True)
         return "".join(_terminated(difflib.unified_diff(

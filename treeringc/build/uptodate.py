@@ -19,6 +19,7 @@ from typing import List, Optional, Sequence, Tuple
 from .._version import __version__
 from .buildmeta import Batch, Rule, template_inputs
 from ..errors import TreeringcError
+from ..backends import tables_file
 from ..backends.stamps import body_digest, options_key, stamp_text
 from ..options import STAMP_TAGS, TARGETS, Options
 from .writer import PlannedFile, check_plan, target_paths
@@ -73,6 +74,17 @@ def _carrying(path: Path, sealed_stamp: str) -> Optional[bytes]:
     return data if body_digest(unsealed).encode("ascii") == digest else None
 
 
+def _current_tables(path: Path, digest: str, size: int) -> Optional[PlannedFile]:
+    """The tables file at `path` if it holds the payload of sha256 `digest` in `size` bytes, else None."""
+    try:
+        if path.stat().st_size != size:
+            return None
+        data = path.read_bytes()
+    except OSError:
+        return None
+    return PlannedFile(path, data) if tables_file.matches(data, digest, size) else None
+
+
 def current_batch(spec_paths: Sequence[str], language: str, output: str, options: Options) -> Optional[Batch]:
     """The run `compile_batch` would plan, if every output of every spec already carries the stamp that run
     would write (the planned contents are then the files as they are on disk, so nothing changes); None
@@ -99,6 +111,12 @@ def current_batch(spec_paths: Sequence[str], language: str, output: str, options
             if data is None:
                 return None
             outputs.append(PlannedFile(path, data))
+            reference = tables_file.referenced(data)
+            if reference is not None:   # the module's tables file, current when its payload is the named one
+                tables = _current_tables(path.parent / reference[0], *reference[1:])
+                if tables is None:
+                    return None
+                outputs.append(tables)
         planned += outputs
         rules.append(Rule(tuple(str(p.path) for p in outputs), (spec_path,) + templates))
     batch = Batch(tuple(planned), tuple(rules), templates)

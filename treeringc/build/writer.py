@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, List, Optional, Sequence, Tuple, Union
 
+from ..backends import tables_file
 from ..errors import OutputError
 
 if TYPE_CHECKING:
@@ -57,10 +58,12 @@ class InterruptedAfterCommit(KeyboardInterrupt):
 
 def target_paths(names: Sequence[str], output: str) -> Tuple[Path, ...]:
     """Where files called `names` go: `output` is a directory, or a file path when there is a single
-    .py/.hpp file."""
+    .py/.hpp file (its tables file, backends/tables_file.py, then goes beside it under its own name, the
+    name the module reads)."""
     target = Path(output)
-    if len(names) == 1 and target.suffix == Path(names[0]).suffix and not target.is_dir():
-        return (target,)
+    code = [name for name in names if not name.endswith(tables_file.SUFFIX)]
+    if len(code) == 1 and target.suffix == Path(code[0]).suffix and not target.is_dir():
+        return tuple(target if name == code[0] else target.parent / name for name in names)
     return tuple(target / name for name in names)
 
 

@@ -36,6 +36,7 @@ from ..algebra.lift import lift
 from .linearise import lifted_mean_variance, linearise
 from ..backends.render import render
 from ..errors import Location, SpecError
+from ..options import Options
 from .simulate import Scenario, sample_paths
 from ..frontend.spec import Spec, substitute_parameters
 # the parts of verify, re-exported: the command line, plot.py, the tests and docs/verify.md use them from here
@@ -58,13 +59,18 @@ EXACT_REPEATS = 3
 # --- the exact side: the generated Python module, in process -----------------------------------------
 
 def generated_source(system: MomentSystem) -> str:
-    (generated,) = render(system, "python")
+    """The numpy module's text, its tables inline whatever their size (it is executed from the text, with no
+    file beside it to read a tables file from)."""
+    (generated,) = render(system, "python", options=Options(tables_file=False))
     return generated.content
 
 
-def load_module(source: str, name: str) -> types.ModuleType:
-    """Execute generated Python source as a fresh module (it is our own output, not spec text)."""
+def load_module(source: str, name: str, path: Optional[str] = None) -> types.ModuleType:
+    """Execute generated Python source as a fresh module (it is our own output, not spec text); `path`, the
+    file it was read from, is its __file__ (a module with a tables file reads it from beside itself)."""
     module = types.ModuleType(f"treeringc_verify_{name}")
+    if path is not None:
+        module.__file__ = path
     exec(compile(source, f"<generated {name}.py>", "exec"), module.__dict__)  # noqa: S102 - our generated code
     return module
 
@@ -77,7 +83,7 @@ def load_module_file(path: str, system: MomentSystem) -> types.ModuleType:
     except (OSError, UnicodeDecodeError) as exc:
         raise SpecError(Location(path), f"cannot read module: {getattr(exc, 'strerror', None) or exc}") from None
     try:
-        module = load_module(source, system.name)
+        module = load_module(source, system.name, path)
     except (Exception, SystemExit) as exc:  # noqa: BLE001 - any failure of a user-supplied file is a user error
         # SystemExit too: a module that calls sys.exit(0) must not end verify as a success
         raise SpecError(Location(path), f"cannot load module: {type(exc).__name__}: {exc}") from None

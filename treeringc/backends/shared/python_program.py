@@ -78,6 +78,11 @@ class ProgramTable:
     arrays: Tuple[TableArray, ...]
 
     @property
+    def in_tables_file(self) -> bool:
+        """Whether the arrays are read from the module's tables file (the constant is then built on first use)."""
+        return any(array.offset is not None for array in self.arrays)
+
+    @property
     def input_tuple(self) -> str:
         return "(" + "".join(f"{name}, " for name in self.inputs) + ")"
 

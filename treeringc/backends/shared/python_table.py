@@ -86,6 +86,11 @@ class TermTable:
     argument: str = ""                   # the atoms' argument when not `atom_tuple` (python_program.atom_rows)
 
     @property
+    def in_tables_file(self) -> bool:
+        """Whether the arrays are read from the module's tables file (the constant is then built on first use)."""
+        return any(array.offset is not None for array in self.arrays)
+
+    @property
     def atom_tuple(self) -> str:
         """The atoms as a Python tuple display, the argument the module's table functions take."""
         return self.argument or "(" + "".join(f"{name}, " for name in self.atoms) + ")"
