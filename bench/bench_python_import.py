@@ -19,6 +19,7 @@ ratio to C in brackets. Goals (issue 29): import of the order-8 module under 0.3
 numpy step within 3x of C.
 
     PYTHONPATH=$PWD python bench/bench_python_import.py --pickles /work/cache/car8central.pkl [--batch 100]
+        [--tables-file-above BYTES]
 
 The tables file (backends/tables_file.py): each pickled MomentSystem (`--pickles`, a build of the central car
 takes minutes) rendered with `--step-style table` twice, its tables inline (Options(tables_file=False)) and in
@@ -47,17 +48,25 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from bench_jax import c_batch_runner, import_file, problem, spec_text  # noqa: E402
 from treeringc import Options, build_system, load_spec, render  # noqa: E402
+from treeringc.backends.shared import python_table  # noqa: E402
 from treeringc.options import Budget  # noqa: E402
 
+# The peak resident memory of this process image: VmHWM (ru_maxrss would carry over the peak of the
+# process that forked it, and the bench process holds a whole MomentSystem), else ru_maxrss.
 IMPORT = """import resource, sys, time
 import numpy
-before = resource.getrusage(resource.RUSAGE_SELF)
+def peak_kb():
+    try:
+        with open("/proc/self/status") as status:
+            return next(int(line.split()[1]) for line in status if line.startswith("VmHWM:"))
+    except (OSError, StopIteration):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = peak_kb()
 started = time.process_time()
 sys.path.insert(0, {directory!r})
 import {module}
 seconds = time.process_time() - started
-after = resource.getrusage(resource.RUSAGE_SELF)
-print({{"seconds": seconds, "mb": (after.ru_maxrss - before.ru_maxrss) / 1024.0}})
+print({{"seconds": seconds, "mb": (peak_kb() - before) / 1024.0}})
 """
 
 
@@ -132,6 +141,8 @@ def tables_file_rounds(pickles, args) -> None:
                      for k, (form, options) in enumerate(forms.items())}
             modules = {form: import_file(path) for form, path in paths.items()}
             m0, u = problem(modules["inline"], system, args.batch, args.steps, rng)
+            for module in modules.values():   # the first call builds what a table computes once (its CSR form)
+                module.propagate(m0, 1, None if u is None else u[:1])
             imports = {form: [] for form in forms}
             batches = {form: [] for form in forms}
             results = {}
@@ -166,7 +177,12 @@ def main(argv=None) -> int:
     parser.add_argument("--styles", nargs="+", default=["straight", "table"])
     parser.add_argument("--smoke", action="store_true", help="car2 raw, tiny sizes: only checks that the script runs")
     parser.add_argument("--pickles", nargs="+", help="pickled MomentSystems: inline tables against the tables file")
+    parser.add_argument("--tables-file-above", type=int, default=None,
+                        help="bytes of tables past which a module gets its tables file (python_table.TABLES_FILE_ABOVE; "
+                             "0 forces one, to measure small systems)")
     args = parser.parse_args(argv)
+    if args.tables_file_above is not None:
+        python_table.TABLES_FILE_ABOVE = args.tables_file_above
     if args.pickles:
         tables_file_rounds(args.pickles, args)
         return 0

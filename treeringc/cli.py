@@ -303,7 +303,7 @@ def _check_one_stream(batch) -> None:
     if len(batch.planned) > 1:
         names = ", ".join(item.path.name for item in batch.planned[1:])
         raise OutputError("<stdout>", f"the module reads its tables from a file beside it ({names}), which standard "
-                          "output cannot carry (a module past ~4 MB of tables, docs/build.md)",
+                          "output cannot carry (a module of more than 1 MiB of tables, docs/build.md)",
                           "give an output directory or file with -o")
 
 

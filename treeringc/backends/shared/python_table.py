@@ -36,8 +36,9 @@ from .c_table import input_monomials, moment_products
 
 B64_LINE = 100   # characters of base64 per line of a table literal (75 bytes)
 # Above this many bytes of arrays (all of a module's tables) they go into the tables file beside the module:
-# bench/bench_python_import.py --sizes measured the import of inline literals at ~20 ms per MB (README, issue 29).
-TABLES_FILE_ABOVE = 4 << 20
+# bench/bench_python_import.py --pickles saves ~30 ms of import per MB of arrays that way (raw order-8 car,
+# 1.4 MB: 0.127 -> 0.076 s), and nothing measurable at 0.2 MB (README, issue 29).
+TABLES_FILE_ABOVE = 1 << 20
 
 
 @dataclass(frozen=True)
