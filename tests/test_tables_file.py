@@ -90,6 +90,7 @@ def test_numpy_module_with_a_tables_file_equals_the_inline_one_bit_for_bit(every
         if central:
             assert np.array_equal(with_file.to_raw(want), inline.to_raw(want))
             assert np.array_equal(with_file.from_raw(inline.to_raw(want)), inline.from_raw(inline.to_raw(want)))
+    assert "_build" not in vars(with_file._STEP) and not hasattr(with_file._STEP, "no_such_attribute")
 
 
 @pytest.mark.parametrize("spec, central", [(DUBINS, True), (PROGRAM, True)], ids=["dubins-central", "program"])
@@ -134,6 +135,12 @@ def test_the_threshold_counts_the_bytes_of_every_array():
     placed, packed = python_table.in_tables_file(tables, "m.py", size - 1)
     assert packed.name == "m_tables.bin" and all(t.in_tables_file for t in placed)
     assert [a.data for t in placed for a in t.arrays] == [a.data for t in tables for a in t.arrays]
+
+
+def test_casadi_prints_no_tables_and_writes_no_tables_file(every_table_in_a_file):
+    system = system_of(DUBINS, Options(central=True))
+    files = render(system, "casadi", options=Options(central=True, step_style="table"))
+    assert [f.name for f in files] == ["dubins_casadi.py"] and "_tables_file(" not in files[0].content
 
 
 def test_a_missing_or_foreign_tables_file_is_a_clear_error(every_table_in_a_file, tmp_path):
