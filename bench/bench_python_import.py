@@ -146,8 +146,9 @@ def tables_file_rounds(pickles, args) -> None:
             imports = {form: [] for form in forms}
             batches = {form: [] for form in forms}
             results = {}
-            for _ in range(args.trials):
-                for form, path in paths.items():
+            for trial in range(args.trials):
+                # which form goes first alternates too: the second of a pair ran after the first's import
+                for form, path in list(paths.items())[::1 if trial % 2 == 0 else -1]:
                     imports[form].append(import_figures(path, 1))
                     started = time.process_time()
                     results[form] = modules[form].propagate(m0, args.steps, u)

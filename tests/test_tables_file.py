@@ -131,8 +131,8 @@ def test_the_threshold_counts_the_bytes_of_every_array():
     assert "_tables_file(" not in inline.content   # the default threshold keeps paper-size modules inline
     tables = [t for t in python_table.tables(system, "table", 0, str).values() if t is not None]
     size = sum(len(a.data) for t in tables for a in t.arrays)
-    assert python_table.in_tables_file(tables, "m.py", size)[1] is None
-    placed, packed = python_table.in_tables_file(tables, "m.py", size - 1)
+    assert python_table.with_tables_file(tables, "m.py", size)[1] is None
+    placed, packed = python_table.with_tables_file(tables, "m.py", size - 1)
     assert packed.name == "m_tables.bin" and all(t.in_tables_file for t in placed)
     assert [a.data for t in placed for a in t.arrays] == [a.data for t in tables for a in t.arrays]
 

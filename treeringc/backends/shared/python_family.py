@@ -112,12 +112,12 @@ class ArrayLibrary:
 
 def _placed(tables: dict, program, module_file: str, allowed: bool):
     """The tables and the step program with their arrays placed in the module's tables file, and that file,
-    when they are large enough and `allowed` (python_table.in_tables_file); else unchanged and None."""
-    keys = [key for key, table in tables.items() if table is not None]
-    constants = [tables[key] for key in keys] + ([program] if program is not None else [])
+    when they are large enough and `allowed` (python_table.with_tables_file); else unchanged and None."""
     if not allowed:
         return tables, program, None
-    placed, data_file = python_table.in_tables_file(constants, module_file)
+    keys = [key for key, table in tables.items() if table is not None]
+    constants = [tables[key] for key in keys] + ([program] if program is not None else [])
+    placed, data_file = python_table.with_tables_file(constants, module_file)
     return ({**tables, **dict(zip(keys, placed))}, placed[len(keys)] if program is not None else None, data_file)
 
 

@@ -16,12 +16,12 @@ length).
 
 The arrays are printed as base64 of their little-endian bytes (struct, no numpy at compile time), wrapped in
 lines of B64_LINE characters, inside the module: compact, exact (a float64 coefficient is its 8 bytes) and
-reproducible byte for byte. Past TABLES_FILE_ABOVE bytes of arrays in a module (`in_tables_file`), the same
+reproducible byte for byte. Past TABLES_FILE_ABOVE bytes of arrays in a module (`with_tables_file`), the same
 bytes go into one file beside the module instead (backends/tables_file.py), which the module maps at import:
-CPython compiles string literals at ~20 ms per MB, so a 60 MB module took 1.7 s to import. `chosen` decides between the straight-line and the table forms
-by the number of terms of a function against the library's threshold (ArrayLibrary.table_above, measured by
-bench/bench_jax.py and bench/bench_python_import.py); `--step-style table|straight` forces either for every
-such function.
+CPython compiles string literals at ~30 ms per MB, so the central order-8 car's 60 MB module took 1.8 s to
+import. `chosen` decides between the straight-line and the table forms by the number of terms of a function
+against the library's threshold (ArrayLibrary.table_above, measured by bench/bench_jax.py and
+bench/bench_python_import.py); `--step-style table|straight` forces either for every such function.
 """
 from __future__ import annotations
 
@@ -125,7 +125,7 @@ def encoded(name: str, dtype: str, values: Sequence) -> TableArray:
     return TableArray(name, dtype, struct.pack(f"<{len(values)}{_STRUCT_CODES[dtype]}", *values))
 
 
-def in_tables_file(constants: Sequence, module_file: str, above: int = None):
+def with_tables_file(constants: Sequence, module_file: str, above: Optional[int] = None):
     """`constants` (TermTables and ProgramTables, each with `arrays`) and the tables file of the module file
     `module_file` that holds their arrays, when those have more than `above` bytes (TABLES_FILE_ABOVE);
     else `constants` unchanged and None. Each array of the returned constants has its `offset` in the file."""
