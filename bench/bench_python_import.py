@@ -19,7 +19,7 @@ ratio to C in brackets. Goals (issue 29): import of the order-8 module under 0.3
 numpy step within 3x of C.
 
     PYTHONPATH=$PWD python bench/bench_python_import.py --pickles /work/cache/car8central.pkl [--batch 100]
-        [--tables-file-above BYTES]
+        [--tables-file-above BYTES] [--target jax]
 
 The tables file (backends/tables_file.py): each pickled MomentSystem (`--pickles`, a build of the central car
 takes minutes) rendered with `--step-style table` twice, its tables inline (Options(tables_file=False)) and in
@@ -54,7 +54,7 @@ from treeringc.options import Budget  # noqa: E402
 # The peak resident memory of this process image: VmHWM (ru_maxrss would carry over the peak of the
 # process that forked it, and the bench process holds a whole MomentSystem), else ru_maxrss.
 IMPORT = """import resource, sys, time
-import numpy
+import {prelude}
 def peak_kb():
     try:
         with open("/proc/self/status") as status:
@@ -70,11 +70,12 @@ print({{"seconds": seconds, "mb": (peak_kb() - before) / 1024.0}})
 """
 
 
-def import_figures(path: Path, trials: int) -> dict:
-    """Best CPU seconds and peak-memory growth of importing `path` in a fresh interpreter (no bytecode cache)."""
+def import_figures(path: Path, trials: int, prelude: str = "numpy") -> dict:
+    """Best CPU seconds and peak-memory growth of importing `path` in a fresh interpreter (no bytecode cache)
+    after importing `prelude` (the array libraries)."""
     runs = []
     for _ in range(trials):
-        code = IMPORT.format(directory=str(path.parent), module=path.stem)
+        code = IMPORT.format(directory=str(path.parent), module=path.stem, prelude=prelude)
         out = subprocess.run([sys.executable, "-B", "-c", code], check=True, capture_output=True, text=True)
         runs.append(json.loads(out.stdout.strip().replace("'", '"')))
     return {"seconds": min(r["seconds"] for r in runs), "mb": min(r["mb"] for r in runs)}
@@ -100,10 +101,10 @@ def rounds(functions: dict, count: int) -> dict:
     return times
 
 
-def written(system, options: Options, directory: Path, stem: str) -> Path:
+def written(system, options: Options, directory: Path, stem: str, language: str = "python") -> Path:
     """Render `system` into its own subdirectory `stem` of `directory` (the module and any tables file beside
     it); the module's path."""
-    files = render(system, "python", options=options)
+    files = render(system, language, options=options)
     (directory / stem).mkdir()
     for generated in files:
         data = generated.content
@@ -124,7 +125,8 @@ def tables_file_rounds(pickles, args) -> None:
     import pickle
 
     sys.setrecursionlimit(100000)
-    header(f"imports in a fresh interpreter after numpy, no bytecode cache, and `propagate` over {args.batch} "
+    header(f"{args.target} modules; imports in a fresh interpreter after numpy{', jax' * (args.target == 'jax')}, no "
+           f"bytecode cache, and `propagate` over {args.batch} "
            f"trajectories x {args.steps} steps, {args.trials} alternating rounds (medians)",
            ["system", "moments", "terms", "form", "module MB", "tables file MB", "import s", "import MB",
             "batch us/traj-step", "import ratio", "batch ratio", "same result"], "l r r l r r r r r r r l")
@@ -137,23 +139,26 @@ def tables_file_rounds(pickles, args) -> None:
             terms = sum(map(len, system.updates))
             forms = {"inline": Options(central=system.central, step_style="table", tables_file=False),
                      "tables file": Options(central=system.central, step_style="table")}
-            paths = {form: written(system, options, directory, f"{Path(pickled).stem}_{k}")
+            paths = {form: written(system, options, directory, f"{Path(pickled).stem}_{k}", args.target)
                      for k, (form, options) in enumerate(forms.items())}
-            modules = {form: import_file(path) for form, path in paths.items()}
-            m0, u = problem(modules["inline"], system, args.batch, args.steps, rng)
+            # the JAX modules' imports only (their batched step is bench_jax.py's)
+            modules = {form: import_file(path) for form, path in paths.items()} if args.target == "python" else {}
+            if modules:
+                m0, u = problem(modules["inline"], system, args.batch, args.steps, rng)
             for module in modules.values():   # the first call builds what a table computes once (its CSR form)
                 module.propagate(m0, 1, None if u is None else u[:1])
             imports = {form: [] for form in forms}
             batches = {form: [] for form in forms}
-            results = {}
+            results = {form: None for form in forms}
             for trial in range(args.trials):
                 # which form goes first alternates too: the second of a pair ran after the first's import
                 for form, path in list(paths.items())[::1 if trial % 2 == 0 else -1]:
-                    imports[form].append(import_figures(path, 1))
+                    imports[form].append(import_figures(path, 1, "numpy, jax" if args.target == "jax" else "numpy"))
                     started = time.process_time()
-                    results[form] = modules[form].propagate(m0, args.steps, u)
+                    if modules:
+                        results[form] = modules[form].propagate(m0, args.steps, u)
                     batches[form].append(time.process_time() - started)
-            same = np.array_equal(results["inline"], results["tables file"])
+            same = np.array_equal(results["inline"], results["tables file"]) if modules else None
             for form, path in paths.items():
                 data = sum(p.stat().st_size for p in path.parent.iterdir() if p != path)
                 seconds = statistics.median(r["seconds"] for r in imports[form])
@@ -162,9 +167,10 @@ def tables_file_rounds(pickles, args) -> None:
                 import_ratio = statistics.median(a["seconds"] / b["seconds"]
                                                  for a, b in zip(imports[form], imports["inline"]))
                 batch_ratio = statistics.median(a / b for a, b in zip(batches[form], batches["inline"]))
-                print(f"| {Path(pickled).stem} | {system.n_moments} | {terms} | {form} | "
-                      f"{path.stat().st_size / 1e6:.2f} | {data / 1e6:.2f} | {seconds:.3f} | {mb:.0f} | "
-                      f"{batch_us:.1f} | {import_ratio:.2f}x | {batch_ratio:.2f}x | {'yes' if same else 'NO'} |")
+                batch = f"{batch_us:.1f} | {import_ratio:.2f}x | {batch_ratio:.2f}x | {'yes' if same else 'NO'}" \
+                    if modules else f"- | {import_ratio:.2f}x | - | -"
+                print(f"| {Path(pickled).stem} | {system.n_moments} | {terms} | {args.target} {form} | "
+                      f"{path.stat().st_size / 1e6:.2f} | {data / 1e6:.2f} | {seconds:.3f} | {mb:.0f} | {batch} |")
                 sys.stdout.flush()
 
 
@@ -178,6 +184,8 @@ def main(argv=None) -> int:
     parser.add_argument("--styles", nargs="+", default=["straight", "table"])
     parser.add_argument("--smoke", action="store_true", help="car2 raw, tiny sizes: only checks that the script runs")
     parser.add_argument("--pickles", nargs="+", help="pickled MomentSystems: inline tables against the tables file")
+    parser.add_argument("--target", choices=("python", "jax"), default="python",
+                        help="with --pickles: the numpy or the JAX module (JAX: imports after `import jax` only)")
     parser.add_argument("--tables-file-above", type=int, default=None,
                         help="bytes of tables past which a module gets its tables file (python_table.TABLES_FILE_ABOVE; "
                              "0 forces one, to measure small systems)")
