@@ -125,9 +125,9 @@ def tables_file_rounds(pickles, args) -> None:
     import pickle
 
     sys.setrecursionlimit(100000)
+    step = f", and `propagate` over {args.batch} trajectories x {args.steps} steps" if args.target == "python" else ""
     header(f"{args.target} modules; imports in a fresh interpreter after numpy{', jax' * (args.target == 'jax')}, no "
-           f"bytecode cache, and `propagate` over {args.batch} "
-           f"trajectories x {args.steps} steps, {args.trials} alternating rounds (medians)",
+           f"bytecode cache{step}, {args.trials} alternating rounds (medians)",
            ["system", "moments", "terms", "form", "module MB", "tables file MB", "import s", "import MB",
             "batch us/traj-step", "import ratio", "batch ratio", "same result"], "l r r l r r r r r r r l")
     rng = np.random.default_rng(0)

@@ -10,7 +10,12 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import itertools
+import os
+import pickle
+import re
 import struct
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -120,7 +125,7 @@ def test_the_tables_file_is_reproducible_and_as_documented(every_table_in_a_file
     assert data[:16] == b"treeringc tables" and data[16:48].hex() == digest
     assert digest == hashlib.sha256(data[tables_file.HEADER_BYTES:]).hexdigest()
     assert struct.unpack("<Q", data[48:56]) == (len(data),) and data[56:64] == bytes(8)
-    offsets = [int(o) for o in __import__("re").findall(r"_table_array\('\w+', (\d+), \d+\)", module)]
+    offsets = [int(o) for o in re.findall(r"_table_array\('\w+', (\d+), \d+\)", module)]
     assert offsets and all(o % tables_file.ALIGN == 0 for o in offsets) and offsets == sorted(offsets)
     assert "in the file dubins_tables.bin beside this module" in module   # the docstring says where
 
@@ -220,3 +225,14 @@ def test_a_failing_spec_writes_neither_the_module_nor_its_tables_file(every_tabl
     result = CliRunner().invoke(main, ["compile", str(DUBINS), str(bad), "--lang", "python", "--step-style", "table",
                                        "-o", str(out)])
     assert result.exit_code == EXIT_USER_ERROR and not out.exists()
+
+
+def test_the_bench_compares_the_two_forms_of_a_pickled_system(tmp_path):
+    """bench/bench_python_import.py --pickles at a smoke size (README's issue-29 figures come from it)."""
+    pickled = tmp_path / "dubins.pkl"
+    pickled.write_bytes(pickle.dumps(system_of(DUBINS, Options(central=True))))
+    out = subprocess.run([sys.executable, str(ROOT / "bench" / "bench_python_import.py"), "--pickles", str(pickled),
+                          "--tables-file-above", "0", "--trials", "1", "--batch", "2", "--steps", "1"],
+                         capture_output=True, text=True, check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    rows = [line for line in out.stdout.splitlines() if line.startswith("| dubins |")]
+    assert len(rows) == 2 and "python tables file" in rows[1] and rows[1].endswith("| yes |"), out.stdout
