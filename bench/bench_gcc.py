@@ -11,7 +11,8 @@ the start functions straight-line (c_start_tables off, as before issue 29) in th
 ratio; it costs about a minute of gcc for chain96. `--smoke` runs an 8-chain and the order-2 car only.
 
 `--system FILE.pkl` adds a case of a pickled MomentSystem (sys.setrecursionlimit(100000) before loading; the
-central car at order 8 takes over 25 CPU minutes to build, its pickle seconds to load), rendered with the table
+central car at order 8 takes 5-25 CPU minutes to build, its pickle seconds to load; bench/pickle_system.py
+writes one), rendered with the table
 step (`--central` for central coordinates). `--cpp` also compiles the C++ header (`g++ -O2 -std=c++17 -Wall
 -Wextra -Werror -pedantic` on a file that includes it and instantiates propagate and step_batch for double).
 `--numeric-baseline` also compiles the same files with every table as numeric initialisers (c_blob.BLOB_ABOVE

@@ -18,8 +18,11 @@ slows both alike). A table module's batch goes through SciPy's sparse product wh
 ratio to C in brackets. Goals (issue 29): import of the order-8 module under 0.3 s and 50 MB; the batched
 numpy step within 3x of C.
 
-    PYTHONPATH=$PWD python bench/bench_python_import.py --pickles /work/cache/car8central.pkl [--batch 100]
+    PYTHONPATH=$PWD python bench/bench_python_import.py --pickles car8central.pkl [--batch 100]
         [--tables-file-above BYTES] [--target jax]
+
+(bench/pickle_system.py writes the pickles: `PYTHONPATH=$PWD python bench/pickle_system.py car8 --central -o
+car8central.pkl`.)
 
 The tables file (backends/tables_file.py): each pickled MomentSystem (`--pickles`, a build of the central car
 takes minutes) rendered with `--step-style table` twice, its tables inline (Options(tables_file=False)) and in

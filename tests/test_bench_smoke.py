@@ -65,6 +65,7 @@ SMOKE = {
     "far_constraints.py": (["--smoke"], (), False),
     "far_from_origin.py": (["--smoke"], (), False),
     "hostile_load.py": (["--smoke"], (), False),
+    "pickle_system.py": (["car2", "-o", "{tmp}/car2.pkl"], (), False),
     "scale_states.py": (["--smoke"], (), False),
     "stages.py": ([str(ROOT / "specs" / "dubins.yaml"), "python", "c"], (), False),
 }
