@@ -107,9 +107,14 @@ def test_bench_script_runs_at_a_tiny_size(name, tmp_path, monkeypatch, capsys):
     else:
         monkeypatch.setattr(sys, "argv", argv)
         monkeypatch.setattr(sys, "path", [str(BENCH)] + sys.path)
+        # scripts that load pickled systems raise the recursion limit; the worker's later tests must not inherit
+        # it (test_scale_states relies on Python's stack ending at the default limit)
+        limit = sys.getrecursionlimit()
         try:
             runpy.run_path(str(BENCH / name), run_name="__main__")
         except SystemExit as stop:
             assert stop.code in (None, 0), f"{name} exited with {stop.code!r}"
+        finally:
+            sys.setrecursionlimit(limit)
         printed = capsys.readouterr().out
     assert printed.strip() or set(tmp_path.iterdir()) - before, f"{name} printed and wrote nothing"
