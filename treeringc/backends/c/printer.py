@@ -113,7 +113,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     data = c_family.context(system, printer, scalar, printer.function_name, options,
                             CStepProgramPrinter(options.precision), c_blob.Tables("c", system.name, scalar))
     data["header_name"] = f"{system.name}.h"
-    data["tile_spelling"] = tile_spelling(system.name, scalar, data["table"]) if data["table"] else None
+    data["tile_spelling"] = tile_spelling(system.name, scalar) if data["table"] else None
     data.update(c_parameters.parameter_data(system, CProgramPrinter(), "long double"))
     data["coeffs_param"] = f"const {system.name}_coeffs *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""
@@ -128,7 +128,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     return data
 
 
-def tile_spelling(name: str, scalar: str, table: dict) -> dict:
+def tile_spelling(name: str, scalar: str) -> dict:
     """How the shared tiled step_batch (shared/c_table_tile.jinja) spells C: the tables and functions are
     file-static with the system's name as prefix, the coefficients in the step's precision."""
     tables = ("row_order", "product_parent", "product_factor", "weighted_group", "weighted_column", "sum_member",

@@ -104,7 +104,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     data = c_family.context(system, printer, "Scalar", printer.function_name, options, CppStepProgramPrinter(),
                             c_blob.Tables("cpp", system.name))
     data["uses_trig_in_step"] = bool(data["atoms"])
-    data["tile_spelling"] = tile_spelling(system.name, data["table"]) if data["table"] else None
+    data["tile_spelling"] = tile_spelling(system.name) if data["table"] else None
     data.update(c_parameters.parameter_data(system, CppProgramPrinter(), "Scalar"))
     data["coeffs_param"] = "const coeffs<Scalar> *c, " if system.parameters else ""
     data["coeffs_arg"] = "c, " if system.parameters else ""
@@ -115,7 +115,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     return data
 
 
-def tile_spelling(name: str, table: dict) -> dict:
+def tile_spelling(name: str) -> dict:
     """How the shared tiled step_batch (shared/c_table_tile.jinja) spells C++: the tables are constexpr arrays
     of namespace detail (coefficients doubles, converted per term), step_tile and weights templates there,
     and a Scalar needs no compound assignment."""

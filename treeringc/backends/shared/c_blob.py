@@ -101,10 +101,10 @@ LOUD = "#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif"
 
 class Table:
     """One constant array: `values` (C literal texts) of type `ctype` named `name`, `size` its length as the
-    declaration spells it; `language` "c" or "cpp"; `loader` the prefix of the loader functions' names."""
+    declaration spells it; `loader` the prefix of the loader functions' names."""
 
-    def __init__(self, language: str, name: str, ctype: str, size, values: Sequence[str], loader: str):
-        self.language, self.name, self.ctype, self.size, self.loader = language, name, ctype, size, loader
+    def __init__(self, name: str, ctype: str, size, values: Sequence[str], loader: str):
+        self.name, self.ctype, self.size, self.loader = name, ctype, size, loader
         self.values = values
         self.blob = len(values) > BLOB_ABOVE
         floating = ctype in ("double", "float")
@@ -179,7 +179,7 @@ class Tables:
         return f"std::{ctype}" if packed and self.language == "cpp" else ctype
 
     def make(self, name: str, ctype: str, size, values: Sequence[str]) -> Table:
-        table = Table(self.language, name, ctype, size, values, self.loader)
+        table = Table(name, ctype, size, values, self.loader)
         self.made.append(table)
         return table
 
