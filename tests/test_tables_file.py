@@ -236,3 +236,121 @@ def test_the_bench_compares_the_two_forms_of_a_pickled_system(tmp_path):
                          capture_output=True, text=True, check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
     rows = [line for line in out.stdout.splitlines() if line.startswith("| dubins |")]
     assert len(rows) == 2 and "python tables file" in rows[1] and rows[1].endswith("| yes |"), out.stdout
+
+
+# --tables-file auto|always|never (Options.tables_file): what --list-outputs names is what a compile writes
+
+
+def listed_and_written(tmp_path, language, mode, *extra):
+    """(the paths --list-outputs prints, the files a compile writes into an empty directory, the depfile's
+    outputs) for DUBINS under `--tables-file mode`."""
+    out = tmp_path / f"{language}-{mode}"
+    args = ["compile", str(DUBINS), "--lang", language, "--tables-file", mode, "-o", str(out), *extra]
+    listing = CliRunner().invoke(main, args + ["--list-outputs"])
+    assert listing.exit_code == 0, listing.output
+    assert not out.exists()   # listing writes nothing
+    depfile = tmp_path / f"{language}-{mode}.d"
+    result = CliRunner().invoke(main, args + ["--depfile", str(depfile)])
+    assert result.exit_code == 0, result.output
+    rule = depfile.read_text().split(":", 1)[0].replace("\\\n", " ").split()
+    return set(listing.output.split()), {str(p) for p in out.iterdir()}, set(rule)
+
+
+def propagated(module_path):
+    module = imported(module_path)
+    moments = module.propagate(module.initial_moments(), 3)
+    assert np.isfinite(moments).all()
+    return moments
+
+
+@pytest.mark.parametrize("mode", ["auto", "always", "never"])
+@pytest.mark.parametrize("language", ["python", "jax"])
+@pytest.mark.parametrize("large", [False, True], ids=["small", "past-threshold"])
+def test_list_outputs_names_exactly_the_files_a_compile_writes(monkeypatch, tmp_path, mode, language, large):
+    if language == "jax":
+        pytest.importorskip("jax").config.update("jax_enable_x64", True)
+    extra = ()
+    if large:   # dubins with every function a table stands in for a module past 1 MiB of arrays
+        monkeypatch.setattr(python_table, "TABLES_FILE_ABOVE", 0)
+        extra = ("--step-style", "table")
+    listed, written_files, rule = listed_and_written(tmp_path, language, mode, *extra)
+    assert listed == written_files == rule
+    module = tmp_path / f"{language}-{mode}" / ("dubins.py" if language == "python" else "dubins_jax.py")
+    data = module.with_name(tables_file.file_name(module.name))
+    assert data.exists() == (mode == "always" or (mode == "auto" and large))
+    assert written_files == {str(module)} | ({str(data)} if data.exists() else set())
+    propagated(module)
+
+
+@pytest.mark.parametrize("language", ["c", "cpp", "casadi"])
+def test_targets_without_tables_write_no_tables_file_in_any_mode(every_table_in_a_file, tmp_path, language):
+    for mode in ("auto", "always", "never"):
+        listed, written_files, rule = listed_and_written(tmp_path, language, mode, "--step-style", "table")
+        assert listed == written_files == rule
+        assert not any(name.endswith(tables_file.SUFFIX) for name in written_files)
+
+
+def test_always_writes_a_tables_file_of_no_arrays_that_the_module_reads(tmp_path):
+    system = system_of(DUBINS, Options(central=False))
+    files = render(system, "python", options=Options(tables_file="always"))   # straight-line: no table arrays
+    assert [f.name for f in files] == ["dubins.py", "dubins_tables.bin"]
+    data = files[1].content
+    assert len(data) == tables_file.HEADER_BYTES
+    name, digest, size = tables_file.referenced(files[0].content.encode("utf-8"))
+    assert (name, size) == ("dubins_tables.bin", len(data)) and tables_file.matches(data, digest, size)
+    (inline,) = render(system, "python", options=Options(tables_file="never"))
+    module = written(files, tmp_path / "always")
+    assert np.array_equal(propagated(module), propagated(written([inline], tmp_path / "never")))
+    (module.parent / "dubins_tables.bin").unlink()
+    with pytest.raises(FileNotFoundError, match="reads its tables from the file dubins_tables.bin"):
+        imported(module)
+
+
+def test_up_to_date_check_and_check_follow_the_mode(tmp_path):
+    runner, out = CliRunner(), tmp_path / "out"
+
+    def compile_dubins(mode, *extra):
+        return runner.invoke(main, ["compile", str(DUBINS), "-o", str(out), "--tables-file", mode, *extra])
+
+    assert compile_dubins("always").exit_code == 0
+    assert sorted(p.name for p in out.iterdir()) == ["dubins.py", "dubins_tables.bin"]
+    again = compile_dubins("always", "--depfile", str(tmp_path / "d.d"))   # the stamp check: nothing compiled
+    assert again.exit_code == 0 and "up to date" in again.output, again.output
+    assert "dubins_tables.bin" in (tmp_path / "d.d").read_text()
+    assert compile_dubins("always", "--check").exit_code == 0
+    stale = compile_dubins("auto", "--check")   # the auto module is inline: another module, another stamp
+    assert stale.exit_code == 1 and "dubins.py" in stale.output and "dubins_tables.bin" not in stale.output
+    assert compile_dubins("never").exit_code == 0
+    assert compile_dubins("always", "--check").exit_code == 1
+    (out / "dubins_tables.bin").unlink()
+    assert compile_dubins("never", "--check").exit_code == 0   # no longer an output
+
+
+@pytest.mark.parametrize("language", ["python", "jax"])
+def test_standard_output_with_always_is_a_usage_error(tmp_path, language):
+    result = CliRunner().invoke(main, ["compile", str(DUBINS), "--lang", language, "-o", "-", "--tables-file",
+                                       "always"])
+    assert result.exit_code == EXIT_USER_ERROR and "--tables-file always writes a second" in result.output
+    assert "def propagate" not in result.output
+
+
+def test_standard_output_with_never_carries_a_module_past_the_threshold(every_table_in_a_file, tmp_path):
+    refused = CliRunner().invoke(main, compile_args("-o", "-"))
+    assert refused.exit_code == EXIT_USER_ERROR and "--tables-file never" in refused.output
+    result = CliRunner().invoke(main, compile_args("-o", "-", "--tables-file", "never"))
+    assert result.exit_code == 0, result.output
+    assert "_tables_file(" not in result.stdout and "_decode(" in result.stdout
+    (tmp_path / "dubins.py").write_text(result.stdout)
+    propagated(tmp_path / "dubins.py")
+    cpp = CliRunner().invoke(main, ["compile", str(DUBINS), "--lang", "cpp", "-o", "-", "--tables-file", "always"])
+    assert cpp.exit_code == 0 and "namespace" in cpp.stdout   # C++ writes no tables file: one stream is enough
+
+
+def test_the_option_is_documented_in_help_and_options_keep_the_booleans():
+    text = CliRunner().invoke(main, ["compile", "--help"]).output
+    assert "--tables-file [auto|always|never]" in text and "--list-outputs then compiles" in " ".join(text.split())
+    assert Options(tables_file=True).tables_file == "auto" == Options().tables_file
+    assert Options(tables_file=False).tables_file == "never"
+    assert Options(tables_file=False) == Options(tables_file="never")
+    with pytest.raises(ValueError, match="Options.tables_file is 'sometimes'; expected one of auto, always, never"):
+        Options(tables_file="sometimes")

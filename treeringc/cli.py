@@ -25,7 +25,8 @@ import click
 from ._version import __version__
 from .errors import (EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_USER_ERROR, INTERRUPTED_MESSAGE, OutputError,
                      Terminated, TreeringcError, handle_termination_signals)
-from .options import FORMS, LANGUAGES, LIMIT_HELP, STEP_STYLES, TARGETS, Budget, Limits, Options, limit_flag
+from .options import (FORMS, LANGUAGES, LIMIT_HELP, STEP_STYLES, TABLES_FILE_MODES, TABLES_FILE_TARGETS, TARGETS,
+                      Budget, Limits, Options, limit_flag)
 from .progress import completion_progress
 from .build.buildmeta import Report
 from .build.writer import InterruptedAfterCommit, write
@@ -223,6 +224,10 @@ STDOUT = "-"   # as -o: write the single output file to standard output
 @click.option("--step-style", type=click.Choice(STEP_STYLES), default="auto", show_default=True,
               help="The step (and, in Python and JAX, the other sums of terms): straight-line code, coefficient "
                    "tables driven by a loop (compiles and imports fast at any size), or chosen by size.")
+@click.option("--tables-file", type=click.Choice(TABLES_FILE_MODES), default="auto", show_default=True,
+              help="Where a numpy or JAX module's table arrays go: the file NAME_tables.bin beside it past 1 MiB "
+                   "of them (auto: --list-outputs then compiles to know), always such a file (even of no "
+                   "arrays: Makefiles that list the outputs want this), or never (inline; works with -o -).")
 @click.option("--force", is_flag=True, help="Compile even when every output already carries the stamp of this "
                                            "spec content, treeringc version and options.")
 @click.option("--check", is_flag=True,
@@ -236,12 +241,16 @@ STDOUT = "-"   # as -o: write the single output file to standard output
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success (no summary line).")
 @budget_options
 @click.pass_context
-def compile_command(ctx, spec_paths, language, output, precision, templates, step_style, force, check, diff,
-                    depfile, depfile_targets, list_outputs, quiet, **budget) -> None:
+def compile_command(ctx, spec_paths, language, output, precision, templates, step_style, tables_file, force, check,
+                    diff, depfile, depfile_targets, list_outputs, quiet, **budget) -> None:
     """Compile each SPEC ('-' reads standard input) into a moment propagator."""
     started = time.monotonic()
-    options = _options(**budget, precision=precision, templates=templates, step_style=step_style)
+    options = _options(**budget, precision=precision, templates=templates, step_style=step_style,
+                       tables_file=tables_file)
     _check_compile_usage(spec_paths, language, output, check or diff, depfile, depfile_targets, list_outputs)
+    if output == STDOUT and tables_file == "always" and language in TABLES_FILE_TARGETS:
+        raise click.UsageError("-o - carries one file, and --tables-file always writes a second beside the module; "
+                               "give an output directory or file with -o (or --tables-file never)")
     if precision != "double" and language != "c":
         hint = {"cpp": "the C++ header is a template over its scalar type: call NAME::step<float>(...) instead",
                 "python": "the numpy module computes in float64", "jax": "the JAX module computes in the dtype "
@@ -304,7 +313,8 @@ def _check_one_stream(batch) -> None:
         names = ", ".join(item.path.name for item in batch.planned[1:])
         raise OutputError("<stdout>", f"the module reads its tables from a file beside it ({names}), which standard "
                           "output cannot carry (a module of more than 1 MiB of tables, docs/build.md)",
-                          "give an output directory or file with -o")
+                          "give an output directory or file with -o, or keep the tables inline with "
+                          "--tables-file never")
 
 
 def _check_compile_usage(spec_paths, language, output, checking, depfile, depfile_targets, list_outputs) -> None:

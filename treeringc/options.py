@@ -24,6 +24,12 @@ STAMP_TAGS = {"jax": "jax", "casadi": "casadi"}
 FORMS = ("reduced", "unreduced")
 # How C and C++ steps are emitted: straight-line code, coefficient tables driven by a loop, or chosen by size
 STEP_STYLES = ("auto", "straight", "table")
+# Where a numpy or JAX module's table arrays go (shared/python_table.py): a file beside the module past
+# TABLES_FILE_ABOVE bytes of them, always such a file (so that the outputs never depend on the spec's size:
+# what a build system that declares them needs), or always inline
+TABLES_FILE_MODES = ("auto", "always", "never")
+# the targets that can write a tables file beside their module (backends/tables_file.py)
+TABLES_FILE_TARGETS = ("python", "jax")
 
 
 @dataclass(frozen=True)
@@ -88,6 +94,16 @@ class Options:
     precision: str = "double"             # C/C++ scalar type of generated literals ("double" or "float")
     templates: Optional[Path] = None
     step_style: str = "auto"              # straight-line or table step, every target (STEP_STYLES)
-    # the Python-family targets write large tables into a file beside the module (shared/python_table.py);
-    # False prints them inline whatever their size, for a module executed from its text (tools/verify.py)
-    tables_file: bool = True
+    # where the numpy and JAX modules' table arrays go (TABLES_FILE_MODES); "never" prints them inline
+    # whatever their size, e.g. for a module executed from its text (tools/verify.py). The earlier booleans
+    # still work: True is "auto", False "never".
+    tables_file: str = "auto"
+
+    def __post_init__(self):
+        mode = self.tables_file
+        if isinstance(mode, bool):
+            mode = "auto" if mode else "never"
+        if mode not in TABLES_FILE_MODES:
+            raise ValueError(f"Options.tables_file is {self.tables_file!r}; expected one of "
+                             f"{', '.join(TABLES_FILE_MODES)} (or True, False)")
+        object.__setattr__(self, "tables_file", mode)

@@ -9,8 +9,9 @@ from typing import Callable, List, Optional, Sequence, Tuple
 from .buildmeta import Batch, Rule, template_inputs
 from .. import budget
 from ..errors import Location, TreeringcError
-from ..options import TARGETS, Options
+from ..options import TABLES_FILE_TARGETS, TARGETS, Options
 from ..pipeline import build_system
+from ..backends import tables_file
 from ..backends.render import GeneratedFile, render
 from ..frontend.spec import load_spec
 from .uptodate import output_names
@@ -23,10 +24,24 @@ def is_single_file(language: str) -> bool:
     return len(TARGETS[language]) == 1
 
 
+def named_outputs(spec_name: str, language: str, options: Options) -> Optional[Tuple[str, ...]]:
+    """The names of the files a compile of the spec called `spec_name` writes, in the order `render` gives
+    them, or None when only the built system can tell: a numpy or JAX module under `--tables-file auto`
+    writes its tables file only past python_table.TABLES_FILE_ABOVE bytes of table arrays."""
+    names = output_names(spec_name, language)
+    if language not in TABLES_FILE_TARGETS or options.tables_file == "never":
+        return names
+    if options.tables_file == "always":
+        return names + (tables_file.file_name(names[0]),)
+    return None
+
+
 def compile_batch(spec_paths: Sequence[str], language: str, output: str, options: Options,
                   names_only: bool = False, warn: Callable[[str], None] = lambda text: None,
                   progress: Optional[Callable[[int, int], None]] = None) -> Batch:
-    """Compile (or, with `names_only`, only load and name) every spec; raise every spec error found together."""
+    """Compile (or, with `names_only`, only load and name) every spec; raise every spec error found together.
+    With `names_only`, a numpy or JAX module under `--tables-file auto` is compiled all the same: whether it
+    has a tables file depends on the size of its tables."""
     planned: List[PlannedFile] = []
     rules: List[Rule] = []
     diagnostics = []
@@ -43,8 +58,9 @@ def compile_batch(spec_paths: Sequence[str], language: str, output: str, options
                 for warning in spec.warnings:
                     warn(warning)
                 notes += spec.notes
-                if names_only:
-                    files = tuple(GeneratedFile(name, "") for name in output_names(spec.name, language))
+                names = named_outputs(spec.name, language, options) if names_only else None
+                if names is not None:
+                    files = tuple(GeneratedFile(name, "") for name in names)
                 else:
                     system = build_system(spec, options, progress)
                     budget.phase("rendering the code")

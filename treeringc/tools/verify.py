@@ -61,7 +61,7 @@ EXACT_REPEATS = 3
 def generated_source(system: MomentSystem) -> str:
     """The numpy module's text, its tables inline whatever their size (it is executed from the text, with no
     file beside it to read a tables file from)."""
-    (generated,) = render(system, "python", options=Options(tables_file=False))
+    (generated,) = render(system, "python", options=Options(tables_file="never"))
     return generated.content
 
 

@@ -75,7 +75,8 @@ def library() -> ArrayLibrary:
     printer = CasadiPrinter()
     return ArrayLibrary(printer=printer, program_printer=printer, stamp_tag=STAMP_TAGS["casadi"],
                         scalar_fast_path=False, tables_check_params=False, array_type="ca.GenericMatrixCommon",
-                        file_name=TEMPLATES[0][1], cancellation_warning=False, table_above=0)
+                        file_name=TEMPLATES[0][1], cancellation_warning=False, table_above=0,
+                        writes_tables_file=False)
 
 
 def unsupported(system: MomentSystem) -> None:

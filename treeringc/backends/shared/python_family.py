@@ -96,7 +96,9 @@ class ArrayLibrary:
     than this are printed as data (python_table; `--step-style auto`). `propagate_checks_closure`: an
     approximate system's `propagate` raises where the closure broke down (numpy; JAX's is traced, so the
     caller calls check_closure on the result). `program_above`: a step program (run-time coefficients) of more
-    operations than this is printed as data (python_program; None: always straight-line code)."""
+    operations than this is printed as data (python_program; None: always straight-line code).
+    `writes_tables_file`: the module's table arrays may go into a file beside it (Options.tables_file; False
+    for CasADi, which prints no tables: options.TABLES_FILE_TARGETS names the targets that do)."""
 
     printer: PythonPrinter
     program_printer: ProgramPrinter
@@ -109,16 +111,19 @@ class ArrayLibrary:
     table_above: int
     propagate_checks_closure: bool = False
     program_above: Optional[int] = None
+    writes_tables_file: bool = True
 
 
-def _placed(tables: dict, program, module_file: str, allowed: bool):
+def _placed(tables: dict, program, module_file: str, mode: str):
     """The tables and the step program with their arrays placed in the module's tables file, and that file,
-    when they are large enough and `allowed` (python_table.with_tables_file); else unchanged and None."""
-    if not allowed:
+    as `mode` (Options.tables_file) says: "auto" when they are large enough (python_table.with_tables_file),
+    "always" whatever their size (a file of no arrays when there are none), "never" unchanged and None."""
+    if mode == "never":
         return tables, program, None
     keys = [key for key, table in tables.items() if table is not None]
     constants = [tables[key] for key in keys] + ([program] if program is not None else [])
-    placed, data_file = python_table.with_tables_file(constants, module_file)
+    placed, data_file = python_table.with_tables_file(
+        constants, module_file, python_table.EVERY_SIZE if mode == "always" else None)
     return ({**tables, **dict(zip(keys, placed))}, placed[len(keys)] if program is not None else None, data_file)
 
 
@@ -145,7 +150,8 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         tables["step"] = replace(tables["step"], argument=argument)
         atoms = _read_by_table(atoms, system, tables["step"].atom_indices, printer)
     module_file = library.file_name.format(name=system.name)
-    tables, program, data_file = _placed(tables, program, module_file, options.tables_file)
+    tables, program, data_file = _placed(tables, program, module_file,
+                                         options.tables_file if library.writes_tables_file else "never")
     updates = [] if tables["step"] else _columns(system.moments, system.updates, printer)
     exponential = exponential_data(system, printer)
     atom_powers = raised_atoms(t for terms in system.updates for t in terms) \
@@ -191,7 +197,8 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "tables": tables,
         "table_constants": [t for t in tables.values() if t is not None],
         "program_table": program,
-        "data_tables": program is not None or any(t is not None for t in tables.values()),
+        # a module with a tables file reads it even with no table arrays (--tables-file always)
+        "data_tables": program is not None or any(t is not None for t in tables.values()) or data_file is not None,
         # the tables file beside the module (backends/tables_file.py) or None: its arrays are read from there
         "tables_file": data_file,
         "data_files": (GeneratedFile(data_file.name, data_file.data),) if data_file else (),

@@ -39,6 +39,7 @@ B64_LINE = 100   # characters of base64 per line of a table literal (75 bytes)
 # bench/bench_python_import.py --pickles saves ~30 ms of import per MB of arrays that way (raw order-8 car,
 # 1.4 MB: 0.127 -> 0.076 s), and nothing measurable at 0.2 MB (README, issue 29).
 TABLES_FILE_ABOVE = 1 << 20
+EVERY_SIZE = -1   # a threshold below every size: the module writes its tables file even with no arrays
 
 
 @dataclass(frozen=True)
