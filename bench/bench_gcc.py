@@ -137,7 +137,7 @@ def blob_sweep(scratch: Path, rounds: int = 3) -> None:
             body = SWEEP_SOURCE.format(tables="\n".join(t.declaration("static const") for t in (coefficient, index)),
                                        n=n, coefficient=coefficient.at("k"), index=index.at("k"))
             source = scratch / f"sweep_{n}_{'bytes' if blob_above == 0 else 'numbers'}.c"
-            source.write_text("#include <stddef.h>\n#include <stdint.h>\n#include <string.h>\n" + tables.loaders() + body)
+            source.write_text("#include <stddef.h>\n#include <stdint.h>\n#include <string.h>\n" + tables.loaders_text() + body)
             sources.append(source)
         c_blob.BLOB_ABOVE = kept
         times = [[], []]

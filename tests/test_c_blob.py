@@ -152,3 +152,50 @@ def test_declared_size_past_the_values_is_zero_filled(monkeypatch):
     body = table.declaration("static const").split("s_x_[9] =\n", 1)[1]
     assert c_literal_bytes(body.split('"')[1]) == struct.pack("<4H", 1, 300, 0, 0)
     assert table.at("k") == "s_load_u16(s_x_ + 2 * (k))"
+
+
+LOADER_PROGRAM = """{includes}
+{body}
+int main(void)
+{{
+    printf("%.17g %.9g %u %u %lu\\n", {reads});
+    return 0;
+}}
+"""
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+@pytest.mark.parametrize("shifts", [False, True], ids=["memcpy", "shifts"])
+def test_loaders_are_written_by_the_template_from_python_decisions(language, shifts, tmp_path, monkeypatch):
+    """Tables.loaders gives decisions only (no C text), shared/c_blob.jinja writes the loaders of every kind,
+    and they read back each table's values, by memcpy and by shifts."""
+    compiler = shutil.which("g++" if language == "cpp" else "gcc") or pytest.skip("needs gcc/g++")
+    monkeypatch.setattr(c_blob, "BLOB_ABOVE", 0)
+    tables = c_blob.Tables(language, "probe")
+    made = [tables.make(tables.name(key), ctype, 3, values) for key, ctype, values in (
+        ("f64", "double", ["0.1", "-2.5e300", "3.0"]), ("f32", "float", ["0.1f", "1.5f", "-7.25f"]),
+        ("u8", "unsigned char", ["1", "200", "3"]), ("u16", "unsigned short", ["4", "65000", "6"]),
+        ("u32", "unsigned", ["7", "4000000000", "9"]))]
+    assert [t.kind for t in made] == ["f64", "f32", "u8", "u16", "u32"]
+    decisions = tables.loaders()
+    assert [f["name"] for f in decisions["functions"]] == [f"{tables.loader}{kind}" for kind in c_blob.KINDS]
+    texts = [value for f in decisions["functions"] for value in f.values() if isinstance(value, str)]
+    assert not any(mark in text for text in texts for mark in "(){};\n")   # names and types, no C text
+    scope = "" if language == "c" else "detail::"   # C++: the tables and their loaders in namespace detail
+    reads = [f"({cast}){t.at(1, scope)}" for t, cast in zip(made, ("double", "double", "unsigned", "unsigned",
+                                                                    "unsigned long"))]
+    declare = "static const" if language == "c" else "inline constexpr"
+    body = "\n".join(t.declaration(declare) for t in made) + "\n" + tables.loaders_text()
+    if language == "cpp":
+        body = f"namespace detail {{\n{body}}}\n"
+    program = LOADER_PROGRAM.format(
+        includes="#include <stdio.h>\n#include <stdint.h>\n#include <string.h>" if language == "c"
+        else "#include <cstdio>\n#include <cstdint>\n#include <cstring>\nusing std::printf;",
+        body=body, reads=", ".join(reads))
+    source = tmp_path / ("probe.c" if language == "c" else "probe.cpp")
+    source.write_text(program)
+    flags = (C_FLAGS if language == "c" else CXX_FLAGS) + (["-DTREERINGC_SHIFT_LOADS"] if shifts else [])
+    subprocess.run([compiler, *flags, str(source), "-o", str(tmp_path / "probe")], check=True,
+                   capture_output=True, text=True)
+    out = subprocess.run([str(tmp_path / "probe")], check=True, capture_output=True, text=True).stdout.split()
+    assert out == ["%.17g" % -2.5e300, "1.5", "200", "65000", "4000000000"]

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import re
 from fractions import Fraction
-from typing import Dict, List, Sequence
+from typing import Dict, List, Optional, Sequence
 
 # Arrays of more elements than this are emitted as bytes. `bench/bench_gcc.py --blob-sweep` (gcc 12 -O2, one loop
 # over n doubles and n indices, load 3-6): 16,000 elements 0.12 s numeric against 0.05 s as bytes, 64,000 0.69
@@ -159,8 +159,9 @@ class Table:
 
 
 class Tables:
-    """The tables of one generated file: `make` creates each; `loaders` the loader functions the byte tables read
-    through (C: static inline functions named NAME_load_KIND_; C++: inline functions of namespace detail)."""
+    """The tables of one generated file: `make` creates each; `loaders` the decisions of the loader functions the
+    byte tables read through (C: static inline functions named NAME_load_KIND_; C++: inline functions of
+    namespace detail), which shared/c_blob.jinja writes."""
 
     def __init__(self, language: str, prefix: str, scalar: str = "double"):
         self.language, self.prefix = language, prefix
@@ -186,48 +187,43 @@ class Tables:
     def kinds(self) -> List[str]:
         return [kind for kind in KINDS if any(t.kind == kind for t in self.made)]
 
-    def loaders(self) -> str:
-        """The loader definitions the byte tables need ("" without any)."""
+    def loaders(self) -> Optional[dict]:
+        """The decisions of the loader functions the byte tables need (None without any), which the macro
+        `loaders` of shared/c_blob.jinja writes out: `cpp`, `std` (the prefix of memcpy and the exact-width
+        types), `little_endian` (the macro that says the host is little-endian, #undef'd after them), and per
+        kind of table, in KINDS order, `functions`: `name`, `width` (bytes), `value_type` (what it returns),
+        `floating` (a double or float, whose bits are copied into it), `bits_type` (the unsigned type the
+        bytes are assembled in by shifts) and `copy_type` (the type one memcpy from the bytes fills on a
+        little-endian host; None for single bytes, read as they are)."""
         kinds = self.kinds()
         if not kinds:
-            return ""
+            return None
         cpp = self.language == "cpp"
-        head = "inline" if cpp else "static inline"
         std = "std::" if cpp else ""
-        parts = [LOADERS_NOTE, LITTLE_ENDIAN.format(macro=self.little_endian_macro())]
+        functions = []
         for kind in kinds:
             width, c_type, cpp_type = KINDS[kind]
             value_type = cpp_type if cpp else c_type
             floating = kind in ("f64", "f32")
             bits_type = (f"{std}uint64_t" if kind == "f64" else f"{std}uint32_t") if floating else (
                 f"{std}uint_least32_t" if kind == "u32" else "unsigned")
-            bits = " | ".join(f"({bits_type})b[{i}] << {8 * i}" if i else f"({bits_type})b[0]" for i in range(width))
-            check = ""
-            if floating:
-                check = (f'static_assert(sizeof({value_type}) == {width}, "the byte tables hold {width}-byte {value_type}s");\n'
-                         if cpp else f"typedef char {self.loader}{kind}_size_[sizeof({value_type}) == {width} ? 1 : -1];\n")
-            # on a little-endian host the bytes are the value: one memcpy, which compilers make one load (and
-            # cheaply: the shifts cost gcc time per read in the unrolled and tiled loops); else assembled
-            exact = {"f64": value_type, "f32": value_type, "u16": f"{std}uint16_t", "u32": f"{std}uint32_t"}.get(kind)
-            copied = f"    {exact} x;\n    {std}memcpy(&x, b, sizeof x);\n    return x;\n" if exact else ""
-            if floating:
-                shifted = (f"    const {bits_type} bits = {bits};\n    {value_type} x;\n"
-                           f"    {std}memcpy(&x, &bits, sizeof x);\n    return x;\n")
-            else:
-                shifted = f"    return {bits};\n"
-            body = (f"#if {self.little_endian_macro()}\n{copied}#else\n{shifted}#endif\n" if copied else shifted)
-            parts.append(f"{check}{head} {value_type} {self.loader}{kind}(const unsigned char *b)\n{{\n{body}}}\n")
-        parts.append(f"#undef {self.little_endian_macro()}\n")   # read only here: kept out of the includer's names
-        return "".join(parts)
+            copy_type = {"f64": value_type, "f32": value_type, "u16": f"{std}uint16_t", "u32": f"{std}uint32_t"}.get(kind)
+            functions.append({"name": f"{self.loader}{kind}", "width": width, "value_type": value_type,
+                              "floating": floating, "bits_type": bits_type, "copy_type": copy_type})
+        return {"cpp": cpp, "std": std, "little_endian": self.little_endian_macro(), "functions": functions}
+
+    def loaders_text(self) -> str:
+        """The loader functions as the C and C++ templates write them ("" without any), for C text written
+        outside a template (bench/bench_gcc.py --blob-sweep)."""
+        from ..render import builtin_template_dir, environment
+
+        data = self.loaders()
+        if data is None:
+            return ""
+        template = environment((str(builtin_template_dir()),)).from_string(
+            '{% import "shared/c_blob.jinja" as blob %}{{ blob.loaders(data) }}')
+        return template.render(data=data)
 
     def little_endian_macro(self) -> str:
         return f"{self.prefix.upper()}_LITTLE_ENDIAN_" if self.language == "c" else f"{self.prefix.upper()}_TREERINGC_LITTLE_ENDIAN_"
 
-
-LOADERS_NOTE = ("/* Readers of the byte tables: the little-endian bytes at b. Where the compiler says the host is little-endian\n"
-                "   (integers and floating values alike) they are copied as they are; elsewhere, or with\n"
-                "   TREERINGC_SHIFT_LOADS defined, assembled by shifts. */\n")
-LITTLE_ENDIAN = ("#if !defined(TREERINGC_SHIFT_LOADS) && defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) \\\n"
-                 "    && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__ \\\n"
-                 "    && (!defined(__FLOAT_WORD_ORDER__) || __FLOAT_WORD_ORDER__ == __ORDER_LITTLE_ENDIAN__)\n"
-                 "#define {macro} 1\n#else\n#define {macro} 0\n#endif\n")

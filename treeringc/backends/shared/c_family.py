@@ -104,7 +104,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
     The table step reads prepared atoms (run-time parameters) from the coefficient struct as it reads
     input atoms. `program_printer` spells the step program of the computed atoms (c_coefficients), and
     `parameter(i)` the parameters it reads. `tables` (c_blob.Tables) makes the large arrays, numeric or as bytes;
-    `blob_loaders` is then the loader functions the byte tables need."""
+    `blob_loaders` is then what the loader functions the byte tables need are made of (c_blob.Tables.loaders)."""
     initial_locals, initial_values = point_start(system, printer, function_name)
     gaussian = gaussian_start(system, printer)
     # a run-time exponential has no table step
@@ -144,7 +144,7 @@ def context(system: MomentSystem, printer: TermPrinter, scalar: str, function_na
         chunks = []
     conversion_tables = c_start_tables.conversion_tables(system, printer, tables) if starts_as_data else None
     return {
-        "blob_loaders": tables.loaders() if tables else "",
+        "blob_loaders": tables.loaders() if tables else None,
         "rhs": rhs,
         "exponential": exponential,
         "integrator": system.integrator,
