@@ -260,3 +260,25 @@ def test_an_angle_with_a_constant_rate_still_closes_exactly():
 @pytest.mark.slow      # compiles C and C++ and traces JAX and CasADi once more (~15 s)
 def test_every_target_equals_numpy_with_an_angle(tmp_path):
     assert_every_target_agrees(system_of(UNICYCLE.read_text(), CENTRAL), tmp_path, steps=10)
+
+
+@pytest.mark.parametrize("inputs, parameters", [((), ()), (("a",), ()), ((), ("r",)), (("a",), ("r",))],
+                         ids=["plain", "inputs", "parameters", "both"])
+def test_rk4_calls_are_decided_in_python(inputs, parameters):
+    """The RK4 step's call arguments (python_family.rk4_calls, which module.py.jinja's rk4() and the JAX
+    module print as they are): numpy's `_rate` takes the prepared coefficients only with parameters, JAX's
+    always (`()` without)."""
+    from types import SimpleNamespace
+
+    from treeringc.backends.shared.python_family import rk4_calls
+
+    system = SimpleNamespace(inputs=inputs, parameters=parameters)
+    numpy_calls, jax_calls = rk4_calls(system, False), rk4_calls(system, True)
+    prepared = ", prepared" if parameters else ""
+    assert numpy_calls["rate"] == f"_rate(m, u{prepared})" and numpy_calls["stage"] == "u" + prepared
+    assert numpy_calls["one"] == (", u" if inputs else "") + prepared
+    assert numpy_calls["fast_step"] == ("np.array(_step_one(m.tolist()" + (", u.tolist()" if inputs else "")
+                                        + (", [float(a) for a in prepared]" if parameters else "") + "))")
+    assert numpy_calls["scalar_test"] == (" and not any(np.ndim(a) for a in prepared)" if parameters else "")
+    assert jax_calls["stage"] == "u, prepared"
+    assert jax_calls["rate"] == ("_rate(m, u, prepared)" if parameters else "_rate(m, u, ())")

@@ -40,7 +40,8 @@ def library() -> ArrayLibrary:
     return ArrayLibrary(printer=JaxPrinter(), program_printer=JaxProgramPrinter(), stamp_tag=STAMP_TAGS["jax"],
                         scalar_fast_path=False, tables_check_params=False, array_type="jax.Array",
                         file_name=TEMPLATES[0][1], cancellation_warning=False, propagate_checks_closure=False,
-                        table_above=TABLE_ABOVE, program_above=PROGRAM_ABOVE)
+                        table_above=TABLE_ABOVE, program_above=PROGRAM_ABOVE,
+                        rate_takes_prepared=True)
 
 
 def generator_entries(system: MomentSystem, printer) -> list:

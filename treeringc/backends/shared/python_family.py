@@ -98,7 +98,9 @@ class ArrayLibrary:
     caller calls check_closure on the result). `program_above`: a step program (run-time coefficients) of more
     operations than this is printed as data (python_program; None: always straight-line code).
     `writes_tables_file`: the module's table arrays may go into a file beside it (Options.tables_file; False
-    for CasADi, which prints no tables: options.TABLES_FILE_TARGETS names the targets that do)."""
+    for CasADi, which prints no tables: options.TABLES_FILE_TARGETS names the targets that do).
+    `rate_takes_prepared`: an RK4 step's `_rate` takes the prepared coefficients even without parameters
+    (`()`: JAX, whose traced `_advance` always passes them; `rk4_calls`)."""
 
     printer: PythonPrinter
     program_printer: ProgramPrinter
@@ -112,6 +114,7 @@ class ArrayLibrary:
     propagate_checks_closure: bool = False
     program_above: Optional[int] = None
     writes_tables_file: bool = True
+    rate_takes_prepared: bool = False
 
 
 def _placed(tables: dict, program, module_file: str, mode: str):
@@ -181,6 +184,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         # an approximate closure of an SDE: the straight-line "step" is dm/dt (`_rate`), integrated by RK4
         "integrator": system.integrator,
         "rate": {"step": "_rate", "one": "_rate_one"} if system.integrator else {"step": "step", "one": "_step_one"},
+        "rk4_calls": rk4_calls(system, library.rate_takes_prepared) if system.integrator else None,
         # the run-time exponential's atoms: the step atoms, then the prepared atoms (parameters inside A)
         "flow_prepared": [{"name": printer.atom(j)} for j in system.prepared_atoms] if system.exponential else [],
         "updates": updates,
@@ -220,6 +224,25 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "exports": _exports(system, library),
         **_parameter_context(system, library),
     }
+
+
+def rk4_calls(system: MomentSystem, rate_takes_prepared: bool) -> dict:
+    """The arguments of an RK4 step's calls (MomentSystem.integrator), which depend on whether the system has
+    inputs and parameters (each stage then reads the prepared coefficients of `_prepare`, constant over the
+    step like u): `rate`, the call of the moment ODE the constants' comment names; `stage`, what each stage
+    of the array step passes `_rate` after the moments; `one`, what the one-trajectory `_step_one` and
+    `_rate_one` take after m (numpy); `fast_step`, the array step's call of `_step_one` on Python floats, and
+    `scalar_test`, the fast path's test that the prepared coefficients are scalars too ("" without)."""
+    prepared = ", prepared" if system.parameters else ""
+    if rate_takes_prepared:   # JAX: `_advance` passes its prepared coefficients, () without parameters
+        stage, rate = "u, prepared", "_rate(m, u, " + ("prepared" if system.parameters else "()") + ")"
+    else:
+        stage = "u" + prepared
+        rate = f"_rate(m, {stage})"
+    floats = ", [float(a) for a in prepared]" if system.parameters else ""
+    return {"rate": rate, "stage": stage, "one": (", u" if system.inputs else "") + prepared,
+            "fast_step": f"np.array(_step_one(m.tolist(){', u.tolist()' if system.inputs else ''}{floats}))",
+            "scalar_test": " and not any(np.ndim(a) for a in prepared)" if system.parameters else ""}
 
 
 def risk4_spelling(array_module: str) -> dict:
