@@ -324,6 +324,17 @@ def test_up_to_date_check_and_check_follow_the_mode(tmp_path):
     assert compile_dubins("always", "--check").exit_code == 1
     (out / "dubins_tables.bin").unlink()
     assert compile_dubins("never", "--check").exit_code == 0   # no longer an output
+    diff = compile_dubins("always", "--diff")
+    assert diff.exit_code == 1 and "dubins_tables.bin" in diff.output and "missing:" in diff.output, diff.output
+
+
+def test_a_module_named_by_o_lists_its_tables_file_beside_it(tmp_path):
+    args = ["compile", str(DUBINS), "-o", str(tmp_path / "car.py"), "--tables-file", "always"]
+    listing = CliRunner().invoke(main, args + ["--list-outputs"])
+    assert listing.output.split() == [str(tmp_path / "car.py"), str(tmp_path / "dubins_tables.bin")]
+    assert CliRunner().invoke(main, args).exit_code == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["car.py", "dubins_tables.bin"]
+    propagated(tmp_path / "car.py")
 
 
 @pytest.mark.parametrize("language", ["python", "jax"])
