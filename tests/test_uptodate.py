@@ -41,7 +41,9 @@ def run(*args):
 
 
 @pytest.mark.parametrize("language, extra", [("python", ()), ("c", ("--check",)), ("cpp", ("--diff",)),
-                                             ("c", ("--depfile", "{out}/car.d")), ("python", ("--check",))])
+                                             ("c", ("--depfile", "{out}/car.d")), ("python", ("--check",)),
+                                             # CasADi once stamped the style it forces, never the user's options
+                                             ("casadi", ()), ("casadi", ("--check",)), ("jax", ("--check",))])
 def test_an_up_to_date_compile_imports_no_sympy(tmp_path, language, extra):
     extra = tuple(a.format(out=tmp_path) for a in extra)
     args = ("compile", DUBINS, "--lang", language, "-o", tmp_path, "--max-moments", "900")

@@ -16,7 +16,7 @@ from ...ir.types import MomentSystem
 from ...options import STAMP_TAGS, TARGETS, Options
 from ..shared.python_family import ArrayLibrary, PythonPrinter, constraint_exports, step_atoms
 from ..shared.python_family import context as family_context
-from ..shared.terms import PairwiseMinMax, closure_label
+from ..shared.terms import PairwiseMinMax, closure_label, stamp
 
 TEMPLATE_DIR = "casadi"
 TEMPLATES = TARGETS["casadi"]
@@ -102,6 +102,8 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     # the step is a graph built once from SX symbols (its size is CasADi's concern, not a compile time of
     # ours): always written out, whatever --step-style says
     data = family_context(system, replace(options, step_style="straight"), casadi)
+    # the stamp names the options the user gave (what the up-to-date check computes), not the forced style
+    data["stamp"] = stamp(system, options, tag=casadi.stamp_tag)
     data["atoms"] = step_atoms(system, casadi, "u[{}]", casadi.printer.function_name)
     data["n_inputs"] = len(system.inputs)
     data["n_parameters"] = len(system.parameters)
