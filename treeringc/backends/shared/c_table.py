@@ -70,6 +70,19 @@ TILE_SCRATCH = 65536
 # sum members, products, weighted values and groups: unrolled over the tile's lanes, the order-4 car's table
 # (about 2000) cost gcc -O2 7.5 s against 1.4 s for the rest of the file, while its loops run as fast there
 TILE_UNROLL_BELOW = 400
+# ... and where the columns' stride (n scalars) puts many rows of a tile within one 64-byte line of each other
+# modulo 4 KiB (n a multiple of 128 doubles: 256, 512, 1024 trajectories), their lines share an L1 set and a
+# tile's stores to out 4K-alias the next tile's loads from m: tile by tile ran 0.5-0.8x one-trajectory
+# propagate at 20 moments. When at least BLOCK_ALIASED_ROWS rows besides the first do, step_batch moves blocks
+# of BLOCK trajectories instead: copied in row by row (BLOCK scalars contiguous) into BLOCK / TILE tiles, each
+# tile stepped into a row-major block, copied out row by row (bench/bench_cpp_batch.py --batch: 1.2-1.5x).
+# Only while the block's values and outputs fit BLOCK_SCRATCH scalars (the L1 cache of doubles); larger steps
+# are bound by their arithmetic, not the layout (order-4 car, 1024 trajectories: 1.9x tile by tile).
+BLOCK = 64
+BLOCK_ALIASED_ROWS = 3
+BLOCK_SCRATCH = 4096
+ALIAS_PERIOD = 4096
+LINE_BYTES = 64
 
 
 def size(system: MomentSystem) -> int:
@@ -361,6 +374,11 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "tile_step": TILE if (n_values + (len(groups) if weighted else 0) + system.n_moments) * TILE <= TILE_SCRATCH
         else 0,
         "tile_unrolled": unrolled and table_size <= TILE_UNROLL_BELOW,
+        # blocks of BLOCK trajectories for aliasing strides, while the block's tiles fit BLOCK_SCRATCH (else 0)
+        "tile_block": BLOCK if (n_values + system.n_moments) * BLOCK <= BLOCK_SCRATCH else 0,
+        "block_aliased_rows": BLOCK_ALIASED_ROWS,
+        "alias_period": ALIAS_PERIOD,
+        "line_bytes": LINE_BYTES,
         "tile_long_sum": _sum_text([f"s{i}[q]" for i in range(LONG_STRIDE)], printer),
     }
     # the values of the tables that may be emitted as bytes (c_blob; the printers make them Tables)
