@@ -88,7 +88,9 @@ int main()
 
 # Written by a fresh interpreter of the tree being measured (its treeringc first on the path).
 RENDER = """import sys
+import treeringc
 from treeringc import build_system, load_spec_text, render
+print(treeringc.__file__)
 from treeringc.options import Budget, Options
 options = Options(central=False, step_style="table", budget=Budget(max_seconds=900))
 path, out = sys.argv[1], sys.argv[2]
@@ -117,7 +119,12 @@ def build(tree: Path, order: int, directory: Path, args) -> Path:
     spec = directory / f"car_o{order}.yaml"
     spec.write_text(car(order))
     environment = dict(os.environ, PYTHONPATH=str(tree) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    run([sys.executable, "-c", RENDER, str(spec), str(directory)], env=environment)
+    # run in the program's directory: `python -c` puts the working directory first on sys.path, so from a tree's
+    # root the baseline would be rendered by that tree's treeringc instead of its own
+    rendered_by = Path(run([sys.executable, "-c", RENDER, str(spec), str(directory)], env=environment,
+                           cwd=directory).strip()).resolve()
+    if not rendered_by.is_relative_to(tree.resolve()):
+        raise SystemExit(f"{tree}'s program would be rendered by {rendered_by}")
     (directory / "driver.cpp").write_text(DRIVER.format(name=f"car_o{order}", batch=args.batch, steps=args.steps,
                                                         trials=args.trials))
     run([args.cxx, *FLAGS, "-I", str(directory), str(directory / "driver.cpp"), "-o", str(directory / "bench")])

@@ -32,7 +32,7 @@ SMOKE = {
     "bench_c_compile.py": (["--orders", "2", "--chunk-sizes", "0", "8", "--runtime-orders", "2", "--rounds", "1"],
                            (), True),
     "bench_casadi.py": (["--smoke"], ("casadi", "jax"), True),
-    "bench_cpp_batch.py": (["--smoke"], (), True),
+    "bench_cpp_batch.py": (["--smoke", "--baseline", "{root}"], (), True),
     "bench_c_table.py": (["--cases", "car2", "--rounds", "1", "--timeout", "60"], (), True),
     "bench_central.py": (["--trials", "1"], (), True),
     "bench_closure.py": (["--samples", "200", "--systems", "logistic_growth", "--orders", "2"], (), False),
