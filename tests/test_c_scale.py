@@ -267,22 +267,27 @@ BATCH_C = r"""
 #include <stdlib.h>
 #include "{name}.h"
 #define NM {P}_N_MOMENTS
+#define NI {P}_N_INPUTS
 #define N {n}
-static double aos[N * NM], soa[N * NM], out[N * NM], one[NM];
+static double aos[N * NM], soa[N * NM], out[N * NM], one[NM], aos_u[N * NI + 1], soa_u[N * NI + 1];
 
 int main(void)
 {{
-    size_t j, k;
+    size_t j, k, ni = NI;   /* a variable: no always-false comparison without inputs */
     for (j = 0; j < N; ++j) {{
         for (k = 0; k < NM; ++k) {{
             if (scanf("%lf", &aos[j * NM + k]) != 1) return 2;
             soa[k * N + j] = aos[j * NM + k];
         }}
+        for (k = 0; k < ni; ++k) {{
+            if (scanf("%lf", &aos_u[j * NI + k]) != 1) return 2;
+            soa_u[k * N + j] = aos_u[j * NI + k];
+        }}
     }}
-    {name}_step_batch(N, soa, NULL, out);
-    {name}_step_batch(N, soa, NULL, soa);   /* in place */
+    {name}_step_batch(N, soa, NI ? soa_u : NULL, out);
+    {name}_step_batch(N, soa, NI ? soa_u : NULL, soa);   /* in place */
     for (j = 0; j < N; ++j) {{
-        {name}_step(aos + j * NM, NULL, one);
+        {name}_step(aos + j * NM, NI ? aos_u + j * NI : NULL, one);
         printf("step");
         for (k = 0; k < NM; ++k) printf(" %.17g", one[k]);
         printf("\nbatch");
@@ -303,17 +308,24 @@ namespace P = {name};
 
 int main()
 {{
+    std::size_t ni = P::kNumInputs;   // a variable: no always-false comparison without inputs
     const std::size_t n = {n}, nm = P::kNumMoments;
-    std::vector<double> aos(n * nm), soa(n * nm), out(n * nm), one(nm);
-    for (std::size_t j = 0; j < n; ++j)
+    std::vector<double> aos(n * nm), soa(n * nm), out(n * nm), one(nm), aos_u(n * ni + 1), soa_u(n * ni + 1);
+    for (std::size_t j = 0; j < n; ++j) {{
         for (std::size_t k = 0; k < nm; ++k) {{
             if (std::scanf("%lf", &aos[j * nm + k]) != 1) return 2;
             soa[k * n + j] = aos[j * nm + k];
         }}
-    P::step_batch(n, soa.data(), static_cast<const double *>(nullptr), out.data());
-    P::step_batch(n, soa.data(), static_cast<const double *>(nullptr), soa.data());
+        for (std::size_t k = 0; k < ni; ++k) {{
+            if (std::scanf("%lf", &aos_u[j * ni + k]) != 1) return 2;
+            soa_u[k * n + j] = aos_u[j * ni + k];
+        }}
+    }}
+    const double *u = ni ? soa_u.data() : nullptr;
+    P::step_batch(n, soa.data(), u, out.data());
+    P::step_batch(n, soa.data(), u, soa.data());
     for (std::size_t j = 0; j < n; ++j) {{
-        P::step(aos.data() + j * nm, static_cast<const double *>(nullptr), one.data());
+        P::step(aos.data() + j * nm, ni ? aos_u.data() + j * ni : static_cast<const double *>(nullptr), one.data());
         std::printf("step");
         for (std::size_t k = 0; k < nm; ++k) std::printf(" %.17g", one[k]);
         std::printf("\nbatch");
@@ -327,21 +339,14 @@ int main()
 """
 
 
-@pytest.mark.parametrize("language", ["c", "cpp"])
-@pytest.mark.parametrize("coordinates", sorted(COORDINATES))
-def test_tiled_table_step_batch_equals_the_step_trajectory_by_trajectory(tmp_path, coordinates, language):
-    """The car's forced table step is small enough to run step_batch over tiles of c_table.TILE trajectories
-    side by side (C and C++ alike, shared/c_table_tile.jinja): two whole tiles and a part give the step's
-    moments bit for bit, out of place and in place."""
-    from treeringc.backends.shared import c_table
-
-    system = system_of(ROOT / "specs" / "dubins.yaml", Options(central=COORDINATES[coordinates]))
+def _batch_against_step(tmp_path, system, language: str, n: int, must_contain: str) -> None:
+    """step_batch over n trajectories (out of place and in place) against step trajectory by trajectory, bit for
+    bit, in the table step's C or C++ (`must_contain`: a text the generated step_batch has)."""
     options = Options(central=system.central, step_style="table")
-    n = 2 * c_table.TILE + 3
     for generated in render(system, language, options=options):
         (tmp_path / generated.name).write_text(generated.content, encoding="utf-8")
         if generated.name.endswith((".c", ".hpp")):
-            assert f"tiles of {c_table.TILE}" in generated.content and "step_tile_" in generated.content
+            assert must_contain in generated.content and "step_tile_" in generated.content
     if language == "c":
         (tmp_path / "driver.c").write_text(BATCH_C.format(name=system.name, P=system.name.upper(), n=n))
         command = [h.compiler("gcc"), *h.C_FLAGS, "-O2", "-I", str(tmp_path), str(tmp_path / f"{system.name}.c"),
@@ -353,7 +358,7 @@ def test_tiled_table_step_batch_equals_the_step_trajectory_by_trajectory(tmp_pat
         pytest.skip("no compiler")
     executable = h.compile_cached(command + ["-o", str(tmp_path / "driver"), "-lm"])
     rng = np.random.default_rng(3)
-    values = rng.uniform(0.2, 1.2, (n, system.n_moments))
+    values = np.hstack([rng.uniform(0.2, 1.2, (n, system.n_moments)), rng.uniform(-0.5, 0.5, (n, len(system.inputs)))])
     result = subprocess.run([str(executable)], input=" ".join(map(repr, values.ravel().tolist())) + "\n",
                             capture_output=True, text=True, timeout=60, check=True)
     rows = {"step": [], "batch": [], "inplace": []}
@@ -364,3 +369,40 @@ def test_tiled_table_step_batch_equals_the_step_trajectory_by_trajectory(tmp_pat
     assert step.shape == (n, system.n_moments)
     np.testing.assert_array_equal(np.array(rows["batch"]), step)
     np.testing.assert_array_equal(np.array(rows["inplace"]), step)
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+@pytest.mark.parametrize("coordinates", sorted(COORDINATES))
+def test_tiled_table_step_batch_equals_the_step_trajectory_by_trajectory(tmp_path, coordinates, language):
+    """The car's forced table step is small enough to run step_batch over tiles of c_table.TILE trajectories
+    side by side (C and C++ alike, shared/c_table_tile.jinja): two whole tiles and a part give the step's
+    moments bit for bit, out of place and in place."""
+    from treeringc.backends.shared import c_table
+
+    system = system_of(ROOT / "specs" / "dubins.yaml", Options(central=COORDINATES[coordinates]))
+    _batch_against_step(tmp_path, system, language, 2 * c_table.TILE + 3, f"tiles of {c_table.TILE}")
+
+
+def _aliased_rows(n: int, n_moments: int) -> int:
+    """The rows of a tile (besides the first) within a line of the first modulo c_table.ALIAS_PERIOD, as the
+    generated step_batch counts them for doubles."""
+    from treeringc.backends.shared import c_table
+
+    offsets = (k * n * 8 % c_table.ALIAS_PERIOD for k in range(1, n_moments))
+    return sum(o < c_table.LINE_BYTES or o > c_table.ALIAS_PERIOD - c_table.LINE_BYTES for o in offsets)
+
+
+@pytest.mark.parametrize("language", ["c", "cpp"])
+@pytest.mark.parametrize("spec, n", [("dubins", 256), ("dubins", 1022), ("dubins-central", 256),
+                                     ("unicycle_inputs", 512), ("unicycle_inputs", 1022)])
+def test_blocked_table_step_batch_equals_the_step_trajectory_by_trajectory(tmp_path, spec, n, language):
+    """Where the columns' stride aliases (256 or 512 trajectories: a power of two; 1022: 16 bytes short of two
+    4 KiB pages, and neither a multiple of the tile nor of the block), step_batch copies blocks of
+    c_table.BLOCK (or half as many) trajectories in and out row by row and steps them tile by tile: each trajectory is still the
+    step's, bit for bit, out of place and in place, with inputs (weights per tile) and without."""
+    from treeringc.backends.shared import c_table
+
+    path = ROOT / "tests" / "data" / "unicycle_inputs.yaml" if spec == "unicycle_inputs" else ROOT / "specs" / "dubins.yaml"
+    system = system_of(path, Options(central=spec.endswith("central")))
+    assert _aliased_rows(n, system.n_moments) >= c_table.BLOCK_ALIASED_ROWS    # the blocks' path runs
+    _batch_against_step(tmp_path, system, language, n, "trajectories copied in row by row")

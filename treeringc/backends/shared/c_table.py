@@ -76,8 +76,9 @@ TILE_UNROLL_BELOW = 400
 # propagate at 20 moments. When at least BLOCK_ALIASED_ROWS rows besides the first do, step_batch moves blocks
 # of BLOCK trajectories instead: copied in row by row (BLOCK scalars contiguous) into BLOCK / TILE tiles, each
 # tile stepped into a row-major block, copied out row by row (bench/bench_cpp_batch.py --batch: 1.2-1.5x).
-# Only while the block's values and outputs fit BLOCK_SCRATCH scalars (the L1 cache of doubles); larger steps
-# are bound by their arithmetic, not the layout (order-4 car, 1024 trajectories: 1.9x tile by tile).
+# Only while the block's values and outputs fit BLOCK_SCRATCH scalars (the L1 cache of doubles), in blocks of
+# BLOCK or else BLOCK // 2 trajectories; larger steps are bound by their arithmetic, not the layout (order-4
+# car, 1024 trajectories: 1.9x tile by tile).
 BLOCK = 64
 BLOCK_ALIASED_ROWS = 3
 BLOCK_SCRATCH = 4096
@@ -375,7 +376,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         else 0,
         "tile_unrolled": unrolled and table_size <= TILE_UNROLL_BELOW,
         # blocks of BLOCK trajectories for aliasing strides, while the block's tiles fit BLOCK_SCRATCH (else 0)
-        "tile_block": BLOCK if (n_values + system.n_moments) * BLOCK <= BLOCK_SCRATCH else 0,
+        "tile_block": next((block for block in (BLOCK, BLOCK // 2)
+                            if (n_values + system.n_moments) * block <= BLOCK_SCRATCH), 0),
         "block_aliased_rows": BLOCK_ALIASED_ROWS,
         "alias_period": ALIAS_PERIOD,
         "line_bytes": LINE_BYTES,
