@@ -406,3 +406,14 @@ def test_blocked_table_step_batch_equals_the_step_trajectory_by_trajectory(tmp_p
     system = system_of(path, Options(central=spec.endswith("central")))
     assert _aliased_rows(n, system.n_moments) >= c_table.BLOCK_ALIASED_ROWS    # the blocks' path runs
     _batch_against_step(tmp_path, system, language, n, "trajectories copied in row by row")
+
+
+def test_block_sizes_fit_the_scratch():
+    """Whole blocks where the stride is a page or more and half blocks below it while both fit the scratch; half
+    blocks alone where only they fit; none beyond (the step's arithmetic, not the layout, bounds it there)."""
+    from treeringc.backends.shared import c_table
+
+    whole, half = c_table.BLOCK, c_table.BLOCK // 2
+    assert c_table.block_sizes(c_table.BLOCK_SCRATCH // whole) == [(whole, c_table.ALIAS_PERIOD), (half, 0)]
+    assert c_table.block_sizes(c_table.BLOCK_SCRATCH // whole + 1) == [(half, 0)]
+    assert c_table.block_sizes(c_table.BLOCK_SCRATCH // half + 1) == []

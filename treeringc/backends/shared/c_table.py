@@ -76,14 +76,23 @@ TILE_UNROLL_BELOW = 400
 # propagate at 20 moments. When at least BLOCK_ALIASED_ROWS rows besides the first do, step_batch moves blocks
 # of BLOCK trajectories instead: copied in row by row (BLOCK scalars contiguous) into BLOCK / TILE tiles, each
 # tile stepped into a row-major block, copied out row by row (bench/bench_cpp_batch.py --batch: 1.2-1.5x).
-# Only while the block's values and outputs fit BLOCK_SCRATCH scalars (the L1 cache of doubles), in blocks of
-# BLOCK or else BLOCK // 2 trajectories; larger steps are bound by their arithmetic, not the layout (order-4
-# car, 1024 trajectories: 1.9x tile by tile).
+# Only while the block's values and outputs fit BLOCK_SCRATCH scalars (the L1 cache of doubles); larger steps
+# are bound by their arithmetic, not the layout (order-4 car, 1024 trajectories: 1.9x tile by tile). Blocks of
+# BLOCK trajectories where the stride is a whole ALIAS_PERIOD or more (512 trajectories and up: 1.2-1.4x the
+# time of half blocks), of BLOCK // 2 below it (256: 0.80-0.87x the time of whole blocks; bench_cpp_batch.py
+# with another tree as baseline, C and C++, -O3 -march=native; at -O2 half blocks ran faster at every size).
 BLOCK = 64
 BLOCK_ALIASED_ROWS = 3
 BLOCK_SCRATCH = 4096
 ALIAS_PERIOD = 4096
 LINE_BYTES = 64
+
+
+def block_sizes(rows: int) -> list:
+    """step_batch's blocks for a step of `rows` value and output rows (tb.batch.tile_blocks): (trajectories per
+    block, the least stride of the columns in bytes that takes it), tried in turn; none where no block fits."""
+    fitting = [block for block in (BLOCK, BLOCK // 2) if rows * block <= BLOCK_SCRATCH]
+    return [(block, ALIAS_PERIOD if block == BLOCK and len(fitting) > 1 else 0) for block in fitting]
 
 
 def size(system: MomentSystem) -> int:
@@ -376,8 +385,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         else 0,
         "tile_unrolled": unrolled and table_size <= TILE_UNROLL_BELOW,
         # blocks of BLOCK trajectories for aliasing strides, while the block's tiles fit BLOCK_SCRATCH (else 0)
-        "tile_block": next((block for block in (BLOCK, BLOCK // 2)
-                            if (n_values + system.n_moments) * block <= BLOCK_SCRATCH), 0),
+        "tile_blocks": block_sizes(n_values + system.n_moments),
         "block_aliased_rows": BLOCK_ALIASED_ROWS,
         "alias_period": ALIAS_PERIOD,
         "line_bytes": LINE_BYTES,
