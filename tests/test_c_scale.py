@@ -339,9 +339,9 @@ int main()
 """
 
 
-def _batch_against_step(tmp_path, system, language: str, n: int, must_contain: str) -> None:
+def _batch_against_step(tmp_path, system, language: str, n: int, must_contain: str, flags=("-O2",)) -> None:
     """step_batch over n trajectories (out of place and in place) against step trajectory by trajectory, bit for
-    bit, in the table step's C or C++ (`must_contain`: a text the generated step_batch has)."""
+    bit, in the table step's C or C++ (`must_contain`: a text the generated step_batch has) built with `flags`."""
     options = Options(central=system.central, step_style="table")
     for generated in render(system, language, options=options):
         (tmp_path / generated.name).write_text(generated.content, encoding="utf-8")
@@ -349,11 +349,11 @@ def _batch_against_step(tmp_path, system, language: str, n: int, must_contain: s
             assert must_contain in generated.content and "step_tile_" in generated.content
     if language == "c":
         (tmp_path / "driver.c").write_text(BATCH_C.format(name=system.name, P=system.name.upper(), n=n))
-        command = [h.compiler("gcc"), *h.C_FLAGS, "-O2", "-I", str(tmp_path), str(tmp_path / f"{system.name}.c"),
+        command = [h.compiler("gcc"), *h.C_FLAGS, *flags, "-I", str(tmp_path), str(tmp_path / f"{system.name}.c"),
                    str(tmp_path / "driver.c")]
     else:
         (tmp_path / "driver.cpp").write_text(BATCH_CXX.format(name=system.name, n=n))
-        command = [h.compiler("g++"), *h.CXX_FLAGS, "-O2", "-I", str(tmp_path), str(tmp_path / "driver.cpp")]
+        command = [h.compiler("g++"), *h.CXX_FLAGS, *flags, "-I", str(tmp_path), str(tmp_path / "driver.cpp")]
     if command[0] is None:
         pytest.skip("no compiler")
     executable = h.compile_cached(command + ["-o", str(tmp_path / "driver"), "-lm"])
@@ -404,8 +404,24 @@ def test_blocked_table_step_batch_equals_the_step_trajectory_by_trajectory(tmp_p
 
     path = ROOT / "tests" / "data" / "unicycle_inputs.yaml" if spec == "unicycle_inputs" else ROOT / "specs" / "dubins.yaml"
     system = system_of(path, Options(central=spec.endswith("central")))
-    assert _aliased_rows(n, system.n_moments) >= c_table.BLOCK_ALIASED_ROWS    # the blocks' path runs
-    _batch_against_step(tmp_path, system, language, n, "trajectories copied in row by row")
+    assert _aliased_rows(n, system.n_moments) >= c_table.BLOCK_ALIASED_ROWS    # the blocks' path runs ...
+    compiler = h.compiler("gcc" if language == "c" else "g++")
+    if compiler is None:
+        pytest.skip("no compiler")
+    if not _targets(compiler, "-march=native", c_table.BLOCK_CONDITION):
+        pytest.skip(f"the blocks are compiled where {c_table.BLOCK_CONDITION}; this machine's -march=native lacks it")
+    # ... compiled in where the target has BLOCK_CONDITION (AVX): this machine's own, without contracting
+    # multiply-adds into FMAs (g++ contracts the step and the tile differently, 3e-17 apart)
+    _batch_against_step(tmp_path, system, language, n, "trajectories copied in row by row",
+                        ("-O2", "-march=native", "-ffp-contract=off"))
+
+
+def _targets(compiler: str, flag: str, condition: str) -> bool:
+    """Whether `compiler flag` meets the preprocessor condition."""
+    probe = f"#if {condition}\nint met;\n#else\n#error unmet\n#endif\n"
+    language = "c++" if compiler.endswith("++") else "c"
+    return subprocess.run([compiler, flag, "-x", language, "-fsyntax-only", "-"], input=probe, text=True,
+                          capture_output=True).returncode == 0
 
 
 def test_block_sizes_fit_the_scratch():

@@ -82,6 +82,10 @@ TILE_UNROLL_BELOW = 400
 # time of half blocks), of BLOCK // 2 below it (256: 0.80-0.87x the time of whole blocks; bench_cpp_batch.py
 # with another tree as baseline, C and C++, -O3 -march=native; at -O2 half blocks ran faster at every size).
 BLOCK = 64
+# ... and only where the compiler targets AVX (-march=native on x86-64): with SSE2 alone (gcc's default x86-64
+# target) the blocks ran 0.5-0.9x the tiles' speed at -O2 and -O3 (256-4096 trajectories, C and C++), with AVX
+# 1.0-1.9x at -O2 and -O3; elsewhere step_batch runs the tiles as before
+BLOCK_CONDITION = "defined(__AVX__)"
 BLOCK_ALIASED_ROWS = 3
 BLOCK_SCRATCH = 4096
 ALIAS_PERIOD = 4096
@@ -387,6 +391,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         # blocks of BLOCK trajectories for aliasing strides, while the block's tiles fit BLOCK_SCRATCH (else 0)
         "tile_blocks": block_sizes(n_values + system.n_moments),
         "block_aliased_rows": BLOCK_ALIASED_ROWS,
+        "block_condition": BLOCK_CONDITION,
         "alias_period": ALIAS_PERIOD,
         "line_bytes": LINE_BYTES,
         "tile_long_sum": _sum_text([f"s{i}[q]" for i in range(LONG_STRIDE)], printer),
