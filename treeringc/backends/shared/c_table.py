@@ -75,7 +75,8 @@ TILE_UNROLL_BELOW = 400
 # tile's stores to out 4K-alias the next tile's loads from m: tile by tile ran 0.5-0.8x one-trajectory
 # propagate at 20 moments. When at least BLOCK_ALIASED_ROWS rows besides the first do, step_batch moves blocks
 # of BLOCK trajectories instead: copied in row by row (BLOCK scalars contiguous) into BLOCK / TILE tiles, each
-# tile stepped into a row-major block, copied out row by row (bench/bench_cpp_batch.py --batch: 1.2-1.5x).
+# tile stepped into a row-major block, copied out row by row (bench/bench_cpp_batch.py --batch 256 512, 20
+# moments, -O3 -march=native: 1.24-1.59x propagate against 0.67-1.03x for the tiles alone).
 # Only while the block's values and outputs fit BLOCK_SCRATCH scalars (the L1 cache of doubles); larger steps
 # are bound by their arithmetic, not the layout (order-4 car, 1024 trajectories: 1.9x tile by tile). Blocks of
 # BLOCK trajectories where the stride is a whole ALIAS_PERIOD or more (512 trajectories and up: 1.2-1.4x the
@@ -84,7 +85,7 @@ TILE_UNROLL_BELOW = 400
 BLOCK = 64
 # ... and only where the compiler targets AVX (-march=native on x86-64): with SSE2 alone (gcc's default x86-64
 # target) the blocks ran 0.5-0.9x the tiles' speed at -O2 and -O3 (256-4096 trajectories, C and C++), with AVX
-# 1.0-1.9x at -O2 and -O3; elsewhere step_batch runs the tiles as before
+# 1.03-2.4x at -O2 and -O3 -march=native (256-1024; 4096: 0.80-1.24x); elsewhere step_batch runs the tiles
 BLOCK_CONDITION = "defined(__AVX__)"
 BLOCK_ALIASED_ROWS = 3
 BLOCK_SCRATCH = 4096
