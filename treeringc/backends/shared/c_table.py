@@ -70,6 +70,34 @@ TILE_SCRATCH = 65536
 # sum members, products, weighted values and groups: unrolled over the tile's lanes, the order-4 car's table
 # (about 2000) cost gcc -O2 7.5 s against 1.4 s for the rest of the file, while its loops run as fast there
 TILE_UNROLL_BELOW = 400
+# ... and where the columns' stride (n scalars) puts many rows of a tile within one 64-byte line of each other
+# modulo 4 KiB (n a multiple of 128 doubles: 256, 512, 1024 trajectories), their lines share an L1 set and a
+# tile's stores to out 4K-alias the next tile's loads from m: tile by tile ran 0.5-0.8x one-trajectory
+# propagate at 20 moments. When at least BLOCK_ALIASED_ROWS rows besides the first do, step_batch moves blocks
+# of BLOCK trajectories instead: copied in row by row (BLOCK scalars contiguous) into BLOCK / TILE tiles, each
+# tile stepped into a row-major block, copied out row by row (bench/bench_cpp_batch.py --batch 256 512, 20
+# moments, -O3 -march=native: 1.24-1.59x propagate against 0.67-1.03x for the tiles alone).
+# Only while the block's values and outputs fit BLOCK_SCRATCH scalars (the L1 cache of doubles); larger steps
+# are bound by their arithmetic, not the layout (order-4 car, 1024 trajectories: 1.9x tile by tile). Blocks of
+# BLOCK trajectories where the stride is a whole ALIAS_PERIOD or more (512 trajectories and up: 1.2-1.4x the
+# time of half blocks), of BLOCK // 2 below it (256: 0.80-0.87x the time of whole blocks; bench_cpp_batch.py
+# with another tree as baseline, C and C++, -O3 -march=native; at -O2 half blocks ran faster at every size).
+BLOCK = 64
+# ... and only where the compiler targets AVX (-march=native on x86-64): with SSE2 alone (gcc's default x86-64
+# target) the blocks ran 0.5-0.9x the tiles' speed at -O2 and -O3 (256-4096 trajectories, C and C++), with AVX
+# 1.03-2.4x at -O2 and -O3 -march=native (256-1024; 4096: 0.80-1.24x); elsewhere step_batch runs the tiles
+BLOCK_CONDITION = "defined(__AVX__)"
+BLOCK_ALIASED_ROWS = 3
+BLOCK_SCRATCH = 4096
+ALIAS_PERIOD = 4096
+LINE_BYTES = 64
+
+
+def block_sizes(rows: int) -> list:
+    """step_batch's blocks for a step of `rows` value and output rows (tb.batch.tile_blocks): (trajectories per
+    block, the least stride of the columns in bytes that takes it), tried in turn; none where no block fits."""
+    fitting = [block for block in (BLOCK, BLOCK // 2) if rows * block <= BLOCK_SCRATCH]
+    return [(block, ALIAS_PERIOD if block == BLOCK and len(fitting) > 1 else 0) for block in fitting]
 
 
 def size(system: MomentSystem) -> int:
@@ -361,6 +389,12 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "tile_step": TILE if (n_values + (len(groups) if weighted else 0) + system.n_moments) * TILE <= TILE_SCRATCH
         else 0,
         "tile_unrolled": unrolled and table_size <= TILE_UNROLL_BELOW,
+        # blocks of BLOCK trajectories for aliasing strides, while the block's tiles fit BLOCK_SCRATCH (else 0)
+        "tile_blocks": block_sizes(n_values + system.n_moments),
+        "block_aliased_rows": BLOCK_ALIASED_ROWS,
+        "block_condition": BLOCK_CONDITION,
+        "alias_period": ALIAS_PERIOD,
+        "line_bytes": LINE_BYTES,
         "tile_long_sum": _sum_text([f"s{i}[q]" for i in range(LONG_STRIDE)], printer),
     }
     # the values of the tables that may be emitted as bytes (c_blob; the printers make them Tables)
