@@ -423,29 +423,21 @@ def test_central_bicycle_program_as_data_against_numpy(tmp_path):
         assert abs(gradient[t, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (t, i)
 
 
-@pytest.mark.parametrize("form", ["row sums", "gathered"])
 @pytest.mark.parametrize("name, central", [("unicycle_inputs", False), ("unicycle_inputs", True),
                                            ("car_params_constraint", True)])
-def test_jax_gathering_table_step_against_numpy_and_finite_differences(name, central, form, tmp_path):
-    """The table step's two gathering forms forced on a small system: the row sums (each row's terms
-    gathered and summed in order a pass at a time, _row_sums: what tables past _DENSE_ENTRIES take, such as
-    the central order-6 car's) by _DENSE_ENTRIES = 0, and the terms gathered at once (_gathered_form: what
-    the bicycle's tables take, whose dense matrix is mostly zeros) by _GATHER_ABOVE = 0: 100 steps against
-    the numpy module, one trajectory and a batch, under vmap, and its jit(grad) against finite differences
-    of the numpy module."""
+def test_jax_gathering_table_step_against_numpy_and_finite_differences(name, central, tmp_path):
+    """The table step's gathering form (each row's terms gathered and summed in order, _row_sums: what
+    tables past _DENSE_ENTRIES take, such as the central order-6 car's) forced on a small system by
+    _DENSE_ENTRIES = 0: 100 steps against the numpy module, one trajectory and a batch, under vmap, and its
+    jit(grad) against finite differences of the numpy module."""
     jax = pytest.importorskip("jax")
     jax.config.update("jax_enable_x64", True)
     system = system_of(SPECS[name], Options(central=central))
     table, text = generated(system, tmp_path, "jax", "table")
     assert "return _row_sums(table, values, weights, batch, dtype)" in text
-    # before the first trace: every table takes the forced form
-    if form == "row sums":
-        table._DENSE_ENTRIES = 0
-        assert table._dense_form(table._STEP) is None
-    else:
-        table._GATHER_ABOVE = 0
-        assert table._gathered_form(table._STEP) is not None
+    table._DENSE_ENTRIES = 0   # before the first trace: every table takes the gathering form
     straight, _ = generated(system, tmp_path, "python", "straight")
+    assert table._dense_form(table._STEP) is None
     rng = np.random.default_rng(7)
     for batch in (None, BATCH):
         m0, inputs, params = problem(straight, rng, batch)
@@ -501,25 +493,3 @@ def test_jax_gathering_table_step_is_numpy_table_step_bit_for_bit(name, central,
     u = inputs.get("inputs")
     mapped = jax.vmap(table.step)(m0) if u is None else jax.vmap(table.step)(m0, u[0])
     assert np.array_equal(np.asarray(mapped), numpy_table.step(m0, None if u is None else u[0]))
-
-
-def test_jax_table_form_chosen_by_cost(tmp_path):
-    """The dense product or the terms gathered at once, chosen per table by their entries (_GATHER_ABOVE): the
-    raw bicycle's step table (67 rows x 412 pairs for 433 terms, 1.6% non-zero) gathers its terms, the raw
-    order-4 car's (145 x 186 for 1941, 7%) keeps the dense product; the bicycle's gathered step over 100
-    steps against the numpy module (its straight-line step), one trajectory and a batch."""
-    jax = pytest.importorskip("jax")
-    jax.config.update("jax_enable_x64", True)
-    car4 = SPECS["dubins"].replace("name: dubins", "name: car4")
-    car4 = "\n".join("moments: [{order: 4, of: [x, y]}]" if line.startswith("moments:") else line
-                     for line in car4.splitlines()) + "\n"
-    car, _ = generated(system_of(car4, Options()), tmp_path, "jax", "auto")
-    assert car._dense_form(car._STEP) is not None and car._gathered_form(car._STEP) is None
-    system = system_of((ROOT / "specs" / "bicycle.yaml").read_text(), Options())
-    bicycle, _ = generated(system, tmp_path, "jax", "auto")
-    numpy_module, _ = generated(system, tmp_path, "python", "auto")
-    assert bicycle._gathered_form(bicycle._STEP) is not None
-    rng = np.random.default_rng(5)
-    for batch in (None, BATCH):
-        m0, inputs, params = problem(numpy_module, rng, batch)
-        assert_agree(bicycle.propagate(m0, **inputs), numpy_module.propagate(m0, **inputs), f"bicycle, batch {batch}")
