@@ -68,10 +68,18 @@ def spec_text(case: str) -> str:
 
 
 def load(system, language: str, style: str, directory: Path):
-    (generated,) = render(system, language, options=Options(central=system.central, step_style=style))
-    path = directory / f"{style}_{next(_names)}_{generated.name}"
-    path.write_text(generated.content)
-    return import_file(path)
+    """The module of `system` rendered in a folder of its own: a module with more than 1 MiB of tables (the
+    central order-6 car's numpy module) comes with its tables file, which it reads beside it by name."""
+    folder = directory / f"{style}_{next(_names)}"
+    folder.mkdir()
+    files = render(system, language, options=Options(central=system.central, step_style=style))
+    for generated in files:
+        if isinstance(generated.content, bytes):
+            (folder / generated.name).write_bytes(generated.content)
+        else:
+            (folder / generated.name).write_text(generated.content)
+    (module,) = [generated.name for generated in files if generated.name.endswith(".py")]
+    return import_file(folder / module)
 
 
 def render_baseline(tree: Path, spec: Path, central: bool, style: str, directory: Path) -> Path:

@@ -118,3 +118,19 @@ def test_bench_script_runs_at_a_tiny_size(name, tmp_path, monkeypatch, capsys):
             sys.setrecursionlimit(limit)
         printed = capsys.readouterr().out
     assert printed.strip() or set(tmp_path.iterdir()) - before, f"{name} printed and wrote nothing"
+
+
+def test_bench_jax_loads_a_module_with_its_tables_file(tmp_path, monkeypatch):
+    """bench_jax.load renders a module into a folder of its own with every file it comes with: a module of
+    more than TABLES_FILE_ABOVE bytes of tables (the central order-6 car's numpy module) reads its tables
+    file beside it by name, and `--cases car6` stopped at its render (one file expected). Forced here on
+    the paper's car with the threshold at 0."""
+    from treeringc import build_system, load_spec
+    from treeringc.backends.shared import python_table
+    monkeypatch.setattr(python_table, "TABLES_FILE_ABOVE", 0)
+    monkeypatch.syspath_prepend(str(BENCH))
+    import bench_jax
+    system = build_system(load_spec(str(ROOT / "specs" / "dubins.yaml")))
+    module = bench_jax.load(system, "python", "table", tmp_path)
+    assert list(tmp_path.glob("*/*_tables.bin"))
+    assert module.propagate(module.initial_moments(), 3).shape == (4, system.n_moments)
