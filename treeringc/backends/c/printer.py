@@ -135,4 +135,4 @@ def tile_spelling(name: str, scalar: str) -> dict:
               "long_end", "weights", "step_tile")   # the coefficients, columns and groups: table["arrays"]
     return {"scalar": scalar, "size": "size_t",
             "uintptr": "uintptr_t", "n_moments": f"{name.upper()}_N_MOMENTS", "unroll": f"{name.upper()}_UNROLL_",
-            "compound": True, **{t: f"{name}_{t}_" for t in tables}}
+            "compound": True, "scope": "", "simd": "#pragma omp simd", **{t: f"{name}_{t}_" for t in tables}}

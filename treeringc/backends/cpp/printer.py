@@ -115,6 +115,10 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     return data
 
 
+# before a loop over the trajectories of a block: OpenMP's simd where it is on (or clang), else gcc's ivdep
+SIMD = "#if defined(__clang__) || defined(_OPENMP)\n#pragma omp simd\n#elif defined(__GNUC__)\n#pragma GCC ivdep\n#endif"
+
+
 def tile_spelling(name: str) -> dict:
     """How the shared tiled step_batch (shared/c_table_tile.jinja) spells C++: the tables are constexpr arrays
     of namespace detail (coefficients doubles, converted per term), step_tile and weights templates there,
@@ -125,4 +129,4 @@ def tile_spelling(name: str) -> dict:
     return {"scalar": "Scalar", "size": "std::size_t",
             "uintptr": "std::uintptr_t", "n_moments": "kNumMoments", "unroll": f"{name.upper()}_TREERINGC_UNROLL_",
             "compound": False, "weights": "detail::weights<Scalar>", "step_tile": "detail::step_tile_<Scalar>",
-            **tables}
+            "scope": "detail::", "simd": SIMD, **tables}

@@ -165,6 +165,8 @@ class Tables:
     def __init__(self, language: str, prefix: str, scalar: str = "double"):
         self.language, self.prefix = language, prefix
         self.loader = f"{prefix}_load_" if language == "c" else "load_"
+        # how code outside the tables' namespace (C++'s step_batch) names them and their loaders
+        self.scope = "" if language == "c" else "detail::"
         # the coefficients' type: C's scalar; C++ tables hold doubles whatever the Scalar (converted per term)
         self.table_scalar = scalar if language == "c" else "double"
         self.made: List[Table] = []

@@ -216,6 +216,26 @@ def _sum_classes(sums) -> List[dict]:
     return classes
 
 
+def _step_reads(arrays, printer: TermPrinter, packing, scope: str) -> Dict[str, str]:
+    """How step_batch over blocks reads the step's tables: the coefficient, value column and input group of the
+    entry at position `t` of a row group whose first entry is `entry` (and, two columns a word, whose first
+    column word is `word`); `scope` names the tables from step_batch (C++: detail::)."""
+    def at(key: str, index: str) -> str:
+        return arrays[key].at(index, scope)
+
+    reads = {"coefficient": printer.table_coefficient(at("coefficient", "entry + t"))}
+    if packing == "pair":
+        reads["column"] = f"(({at('column', 'word + (t >> 1)')} >> (16 * (t & 1))) & 0xFFFFu)"
+        reads["group"] = "0"
+    elif packing == "group":
+        reads["column"] = f"({at('column', 'entry + t')} & 0xFFFFu)"
+        reads["group"] = f"({at('column', 'entry + t')} >> 16)"
+    else:
+        reads["column"] = at("column", "entry + t")
+        reads["group"] = at("term_group", "entry + t")
+    return reads
+
+
 def context(system: MomentSystem, printer: TermPrinter, function_name, coefficient_names,
             program_printer=None, tables=None) -> Dict[str, object]:
     """Template data of the table step (the `table` variable of the C and C++ templates); `coefficient_names`
@@ -273,12 +293,14 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     columns, coefficients, term_groups, long_ends = [], [], [], []
     row_classes: List[dict] = []
 
-    entry_rows: List[int] = []     # per coefficient entry its row (a long row's padding: n_moments, no row)
-    entry_columns: List[int] = []
+    # step's row groups in its order (the first entry of each, its rows: `lanes` rows of a class, or one long row),
+    # and each row's entries and a long row's padding entries, for step_batch's reading of the same tables
+    row_groups: List[Tuple[int, List[int]]] = []
+    row_entries: Dict[int, List[int]] = {}
+    padding_entries: Dict[int, List[int]] = {}
 
     def add(unit, row):
-        entry_rows.append(row)
-        entry_columns.append(unit[2])
+        row_entries.setdefault(row, []).append(len(coefficients))
         coefficients.append(printer.table_literal(unit[0]))
         term_groups.append(unit[1])
         columns.append(unit[2] + (unit[1] << 16 if packing == "group" else 0))
@@ -294,11 +316,11 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
             for row in rows:
                 terms = units_of[row]
                 order.append(row)
+                row_groups.append((len(coefficients), [row]))
                 for t in terms:
                     add(t, row)
                 padding = -len(terms) % LONG_STRIDE
-                entry_rows.extend([system.n_moments] * padding)
-                entry_columns.extend([system.n_moments] * padding)
+                padding_entries[row] = list(range(len(coefficients), len(coefficients) + padding))
                 columns.extend([system.n_moments] * padding)   # the value 1.0, times a zero coefficient
                 coefficients.extend([printer.table_literal(0.0)] * padding)
                 term_groups.extend([0] * padding)
@@ -311,6 +333,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         for first in range(0, paired, width):
             lanes = rows[first:first + width]
             order.extend(lanes)
+            row_groups.append((len(coefficients), lanes))
             for i in range(length):
                 for row in lanes:
                     add(units_of[row][i], row)
@@ -321,6 +344,7 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
                                 "column_step": _words(length * width, packing)})
         for row in rows[paired:]:
             order.append(row)
+            row_groups.append((len(coefficients), [row]))
             for t in units_of[row]:
                 add(t, row)
             if packing == "pair" and length % 2:
@@ -341,11 +365,39 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     # p = (1, products) as they come (the weights multiplied in per term)
     weight_rows = len(groups) if weighted else 0
     rich = (n_values + weight_rows) * batch_block(n_values + weight_rows) <= RICH_SCRATCH
-    if rich:
-        batch_units = [(row, c, g, v) for row, units in enumerate(units_of) for c, g, v in units]
+    terms_of = [[(t.coefficient, group_of[at_used(t.input_powers)], column[t.factors]) for t in terms]
+                for terms in system.updates]
+    # Over blocks, step_batch reads the step's own tables (coefficients, columns, groups, row order: no copy in
+    # another layout, half the order-8 central car's file otherwise) row group by row group, summing each row's
+    # units one after the other: with the value rows, the step's units in the step's order; without, the row's
+    # terms, which are the step's units where the row has no shared sum or weighted value, in the terms' order
+    # (so the sums are those of the terms, as before), each term read at its position among the row group's
+    # entries (batch_offset, only where some row's terms come in another order than its units). A long row's
+    # zero padding is summed too: 0 * 1 added to a sum that starts at +0 changes no bit. Where a row's units
+    # are not its terms and there are no value rows, step_batch keeps tables of its own, every term in row order.
+    tile_step = TILE if (n_values + weight_rows + system.n_moments) * TILE <= TILE_SCRATCH else 0
+    reads_step = not tile_step and (rich or all(sorted(terms) == sorted(units)
+                                                for terms, units in zip(terms_of, units_of)))
+
+    def batch_entries(row: int) -> List[int]:
+        """The row's entries in the order step_batch sums them, then its padding."""
+        entries = row_entries.get(row, [])
+        if not rich:
+            free: Dict[tuple, List[int]] = {}
+            for entry, unit in zip(reversed(entries), reversed(units_of[row])):
+                free.setdefault(unit, []).append(entry)
+            entries = [free[term].pop() for term in terms_of[row]]
+        return entries + padding_entries.get(row, [])
+
+    if reads_step:
+        positions = [e - first for first, rows in row_groups for row in rows for e in batch_entries(row)]
+        in_step_order = [e - first for first, rows in row_groups for row in rows
+                         for e in row_entries.get(row, []) + padding_entries.get(row, [])]
+        batch_units = [(row, c, g, v) for row, units in enumerate(units_of if rich else terms_of)
+                       for c, g, v in units]
     else:
-        batch_units = [(row, t.coefficient, group_of[at_used(t.input_powers)], column[t.factors])
-                       for row, terms in enumerate(system.updates) for t in terms]
+        positions = in_step_order = []
+        batch_units = [(row, c, g, v) for row, terms in enumerate(terms_of) for c, g, v in terms]
     p_rows = len(products) - system.n_moments    # 1 and the products; the weighted values and sums in arrays
     # of their own, so that gcc sees each sweep writing one array and reading others (vectorised at -O2)
     batch = {
@@ -358,37 +410,46 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         "first_sum": len(products) + len(pairs),
         "sum_classes": _sum_classes(sums) if rich else [],
         # step over tiles of TILE trajectories, while a tile's values and weights fit TILE_SCRATCH (else 0)
-        "tile_step": TILE if (n_values + (len(groups) if weighted else 0) + system.n_moments) * TILE <= TILE_SCRATCH
-        else 0,
+        "tile_step": tile_step,
         "tile_unrolled": unrolled and table_size <= TILE_UNROLL_BELOW,
         "tile_long_sum": _sum_text([f"s{i}[q]" for i in range(LONG_STRIDE)], printer),
+        "reads_step": reads_step,
+        "offsets": positions != in_step_order,
     }
     # the values of the tables that may be emitted as bytes (c_blob; the printers make them Tables)
     if tables is None:
         tables = c_blob.Tables("c", system.name)
     scalar_type = tables.table_scalar
     arrays["coefficient"] = tables.make(tables.name("coefficient"), scalar_type, len(columns), coefficients)
-    # Byte tables of a rich batch: step_batch runs over the step's coefficient entries, in the step's order (each
-    # row's units still in their order, so the same sums), reading the step's coefficients rather than a copy;
-    # a long row's padding goes to a row of its own that is never read
-    shared = rich and arrays["coefficient"].blob
-    if shared:
-        batch_units = list(zip(entry_rows, coefficients, term_groups, entry_columns))
-        batch.update(n_units=len(batch_units), weighted=any(term_groups))
-    batch["shares_coefficients"] = shared
-    batch["next_rows"] = system.n_moments + 1 if shared else None
-    n_batch = len(batch_units)
     for key, ctype, n, values in (
             # declared with an entry per column (pair packing pads the columns; the rest of the array is zero)
             ("column", tables.column_type(column_type, packing), len(words), [str(c) for c in words]),
-            ("term_group", index_type, len(columns), [str(g) for g in term_groups]),
-            ("batch_row", index_type, n_batch, [str(row) for row, _, _, _ in batch_units]),
-            ("batch_coefficient", scalar_type, n_batch, [] if shared else [printer.table_literal(c) for _, c, _, _ in batch_units]),
-            ("batch_column", index_type, n_batch, [str(v) for _, _, _, v in batch_units]),
-            ("batch_group", index_type, n_batch, [str(g) for _, _, g, _ in batch_units])):
+            ("term_group", index_type, len(columns), [str(g) for g in term_groups])):
         arrays[key] = tables.make(tables.name(key), ctype, n, values)
-    if shared:
-        arrays["batch_coefficient"] = arrays["coefficient"]
+    if reads_step:
+        batch.update(_step_reads(arrays, printer, packing, tables.scope), long_position="i")
+        for cls in row_classes:
+            cls["batch_position"] = f"{cls['lanes']} * i + lane" if cls["lanes"] > 1 else "i"
+        if batch["offsets"]:
+            largest_position = max(positions)
+            offset_type = ("unsigned char" if largest_position <= 0xFF else
+                           "unsigned short" if largest_position <= 0xFFFF else "unsigned int")
+            arrays["batch_offset"] = tables.make(tables.name("batch_offset"), offset_type, len(positions),
+                                                 [str(e) for e in positions])
+            batch["long_position"] = arrays["batch_offset"].at("k", tables.scope)
+            for cls in row_classes:
+                cls["batch_position"] = batch["long_position"]
+    elif not tile_step:
+        n_batch = len(batch_units)
+        for key, ctype, values in (
+                ("batch_row", index_type, [str(row) for row, _, _, _ in batch_units]),
+                ("batch_coefficient", scalar_type, [printer.table_literal(c) for _, c, _, _ in batch_units]),
+                ("batch_column", index_type, [str(v) for _, _, _, v in batch_units]),
+                ("batch_group", index_type, [str(g) for _, _, g, _ in batch_units])):
+            arrays[key] = tables.make(tables.name(key), ctype, n_batch, values)
+        batch.update(coefficient=printer.table_coefficient(arrays["batch_coefficient"].at("k", tables.scope)),
+                     column=arrays["batch_column"].at("k", tables.scope),
+                     group=arrays["batch_group"].at("k", tables.scope))
     for cls in row_classes:
         length, width = cls["length"], cls["lanes"]
         cls["sums"] = [_sum_text([term(width * i + lane) for i in range(length)], printer) for lane in range(width)]
