@@ -16,7 +16,9 @@ writes one), rendered with the table
 step (`--central` for central coordinates). `--cpp` also compiles the C++ header (`g++ -O2 -std=c++17 -Wall
 -Wextra -Werror -pedantic` on a file that includes it and instantiates propagate and step_batch for double).
 `--numeric-baseline` also compiles the same files with every table as numeric initialisers (c_blob.BLOB_ABOVE
-infinite: the form before the byte tables) and prints the ratio.
+infinite: the form before the byte tables) and prints the ratio. `--checkout-baseline DIR` compiles the same
+system as another checkout (e.g. /work/main) renders it (a fresh interpreter with DIR's treeringc; the system
+pickled for it), each compile `--rounds` times alternately with this tree's, and prints the medians and the ratio.
 """
 from __future__ import annotations
 
@@ -91,6 +93,31 @@ def gxx(header: Path, system) -> tuple:
     return tuple(json.loads(result.stdout))
 
 
+# Run by a fresh interpreter of another checkout: render a pickled system as bench_gcc's --system does.
+CHECKOUT_RENDER = """import pickle, sys
+sys.setrecursionlimit(100000)
+from treeringc import render
+from treeringc.options import Options
+path, target, out, central, style = sys.argv[1:6]
+system = pickle.load(open(path, "rb"))
+for generated in render(system, target, options=Options(central=central == "1", step_style=style)):
+    open(out + "/" + generated.name, "w").write(generated.content)
+"""
+
+
+def write_checkout(tree: Path, system, options: Options, directory: Path, target: str) -> Path:
+    """The file of `system` as checkout `tree` renders it."""
+    directory.mkdir(parents=True, exist_ok=True)
+    pickled = directory / "system.pkl"
+    with open(pickled, "wb") as stream:
+        pickle.dump(system, stream, protocol=pickle.HIGHEST_PROTOCOL)
+    environment = dict(os.environ, PYTHONPATH=str(tree))
+    subprocess.run([sys.executable, "-c", CHECKOUT_RENDER, str(pickled), target, str(directory),
+                    "1" if options.central else "0", options.step_style], env=environment, check=True)
+    pickled.unlink()
+    return directory / f"{system.name}.{'c' if target == 'c' else 'hpp'}"
+
+
 def write_c(system, options: Options, directory: Path, straight_starts: bool, target: str = "c",
             numeric: bool = False) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
@@ -160,6 +187,9 @@ def main() -> None:
     parser.add_argument("--numeric-baseline", action="store_true",
                         help="also compile every table as numeric initialisers (slow: minutes past 1000 moments)")
     parser.add_argument("--blob-sweep", action="store_true", help="gcc on numeric against byte tables by size")
+    parser.add_argument("--checkout-baseline", type=Path, metavar="DIR",
+                        help="also compile the files another checkout renders, alternately with this tree's")
+    parser.add_argument("--rounds", type=int, default=3, help="--checkout-baseline: compiles of each, medians kept")
     args = parser.parse_args()
     if shutil.which("gcc") is None:
         raise SystemExit("gcc not found")
@@ -177,9 +207,19 @@ def main() -> None:
         for target in ("c", "cpp") if args.cpp or args.smoke else ("c",):
             compiler = gcc if target == "c" else (lambda path: gxx(path, system))
             source = write_c(system, options, Path(scratch) / f"{name}_{central}_{target}", False, target)
-            seconds, mib = compiler(source)
-            verdict = "ok" if seconds <= GOAL_SECONDS and mib <= GOAL_MIB else "MISSED"
             baseline = ["-", "-", "-"]
+            if args.checkout_baseline:
+                old = write_checkout(args.checkout_baseline.resolve(), system, options,
+                                     Path(scratch) / f"{name}_{central}_{target}_checkout", target)
+                pairs = [(compiler(old), compiler(source)) for _ in range(args.rounds)]
+                (old_seconds, old_mib), (seconds, mib) = [
+                    (sorted(p[k][0] for p in pairs)[len(pairs) // 2], max(p[k][1] for p in pairs)) for k in (0, 1)]
+                baseline = [f"{old_seconds:.1f}", f"{old_mib:.0f}", f"{old_seconds / seconds:.2f}x"]
+                print(f"  {target}: checkout {old.stat().st_size / 1e6:.1f} MB, "
+                      + ", ".join(f"{a[0]:.1f}/{b[0]:.1f} s" for a, b in pairs) + " (checkout/this tree)", flush=True)
+            else:
+                seconds, mib = compiler(source)
+            verdict = "ok" if seconds <= GOAL_SECONDS and mib <= GOAL_MIB else "MISSED"
             if args.baseline or args.numeric_baseline:
                 old = write_c(system, options, Path(scratch) / f"{name}_{central}_{target}_old",
                               straight_starts=args.baseline, target=target, numeric=args.numeric_baseline)

@@ -55,7 +55,9 @@ def build(system, options: Options, language: str, blob_above, directory: Path, 
     if language == "c":
         command = [shutil.which("gcc"), *C_FLAGS, "-O2", "-shared", "-fPIC", f"{system.name}.c"]
     else:
-        (directory / "wrap.cpp").write_text(CPP_WRAPPER.format(name=system.name))
+        wrapper = CPP_WRAPPER.format(name=system.name).splitlines(keepends=True)
+        # a system in raw coordinates has no conversions
+        (directory / "wrap.cpp").write_text("".join(line for line in wrapper if system.central or "_raw" not in line))
         command = [shutil.which("g++"), *CXX_FLAGS, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "wrap.cpp"]
     subprocess.run(command + [*extra, "-o", "lib.so", "-lm"], cwd=directory, check=True, capture_output=True, text=True)
     return directory / "lib.so"
@@ -81,6 +83,8 @@ def results(library: Path, system, language: str, precision: str) -> dict:
     name = system.name + "_" if language == "c" else "w_"
     getattr(lib, name + "propagate")(p(m0), ctypes.c_size_t(STEPS), p(u), p(traj))
     getattr(lib, name + "step_batch")(ctypes.c_size_t(BATCH), p(batch_m), p(batch_u), p(out))
+    if not system.central:   # no conversions (tests/test_c_block_batch.py)
+        return {"propagate": traj, "step_batch": out}
     getattr(lib, name + "to_raw")(p(m0), p(raw))
     getattr(lib, name + "from_raw")(p(raw), p(back))
     return {"propagate": traj, "step_batch": out, "to_raw": raw, "from_raw": back}

@@ -66,6 +66,9 @@ UNROLL_BELOW = 2000
 # before the next tile reads it; tiles of 8 1.0-1.4x)
 TILE = 8
 TILE_SCRATCH = 65536
+# step_batch over blocks reads the step's own tables where each row's sum stays the same (context); False keeps
+# tables of its own in row order, the form before: a module constant so that tests can compare the two bit for bit
+BATCH_READS_STEP = True
 # ... and its loops are unrolled (the straight-line step vectorised across the tile) only up to this many units,
 # sum members, products, weighted values and groups: unrolled over the tile's lanes, the order-4 car's table
 # (about 2000) cost gcc -O2 7.5 s against 1.4 s for the rest of the file, while its loops run as fast there
@@ -376,8 +379,8 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
     # zero padding is summed too: 0 * 1 added to a sum that starts at +0 changes no bit. Where a row's units
     # are not its terms and there are no value rows, step_batch keeps tables of its own, every term in row order.
     tile_step = TILE if (n_values + weight_rows + system.n_moments) * TILE <= TILE_SCRATCH else 0
-    reads_step = not tile_step and (rich or all(sorted(terms) == sorted(units)
-                                                for terms, units in zip(terms_of, units_of)))
+    reads_step = BATCH_READS_STEP and not tile_step and (
+        rich or all(sorted(terms) == sorted(units) for terms, units in zip(terms_of, units_of)))
 
     def batch_entries(row: int) -> List[int]:
         """The row's entries in the order step_batch sums them, then its padding."""
@@ -389,15 +392,12 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
             entries = [free[term].pop() for term in terms_of[row]]
         return entries + padding_entries.get(row, [])
 
+    batch_units = [(row, c, g, v) for row, units in enumerate(units_of if rich else terms_of) for c, g, v in units]
+    positions = in_step_order = []
     if reads_step:
         positions = [e - first for first, rows in row_groups for row in rows for e in batch_entries(row)]
         in_step_order = [e - first for first, rows in row_groups for row in rows
                          for e in row_entries.get(row, []) + padding_entries.get(row, [])]
-        batch_units = [(row, c, g, v) for row, units in enumerate(units_of if rich else terms_of)
-                       for c, g, v in units]
-    else:
-        positions = in_step_order = []
-        batch_units = [(row, c, g, v) for row, terms in enumerate(terms_of) for c, g, v in terms]
     p_rows = len(products) - system.n_moments    # 1 and the products; the weighted values and sums in arrays
     # of their own, so that gcc sees each sweep writing one array and reading others (vectorised at -O2)
     batch = {
