@@ -112,7 +112,7 @@ def build(tree: Path, case: str, language: str, directory: Path, args) -> tuple:
     directory.mkdir(parents=True, exist_ok=True)
     environment = dict(os.environ, PYTHONPATH=str(tree) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     name, n_moments, n_inputs = run([sys.executable, "-c", RENDER, case, language, str(directory),
-                                     str(ROOT / "specs")], env=environment).split()
+                                     str(ROOT / "specs")], env=environment, cwd=directory).split()
     if language == "c":
         header, api, compiler, source = f"{name}.h", f"{name}_", args.cc, [directory / "driver.c", directory / f"{name}.c"]
     else:

@@ -117,7 +117,8 @@ def build(tree: Path, order: int, directory: Path, args) -> Path:
     spec = directory / f"car_o{order}.yaml"
     spec.write_text(car(order))
     environment = dict(os.environ, PYTHONPATH=str(tree) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    run([sys.executable, "-c", RENDER, str(spec), str(directory)], env=environment)
+    # cwd: `python -c` puts the working directory first on the path, which from a checkout's root is that checkout
+    run([sys.executable, "-c", RENDER, str(spec), str(directory)], env=environment, cwd=directory)
     (directory / "driver.cpp").write_text(DRIVER.format(name=f"car_o{order}", batch=args.batch, steps=args.steps,
                                                         trials=args.trials))
     run([args.cxx, *FLAGS, "-I", str(directory), str(directory / "driver.cpp"), "-o", str(directory / "bench")])

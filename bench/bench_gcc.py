@@ -113,7 +113,8 @@ def write_checkout(tree: Path, system, options: Options, directory: Path, target
         pickle.dump(system, stream, protocol=pickle.HIGHEST_PROTOCOL)
     environment = dict(os.environ, PYTHONPATH=str(tree))
     subprocess.run([sys.executable, "-c", CHECKOUT_RENDER, str(pickled), target, str(directory),
-                    "1" if options.central else "0", options.step_style], env=environment, check=True)
+                    "1" if options.central else "0", options.step_style], env=environment, check=True,
+                   cwd=directory)   # not this tree's directory: `python -c` puts the working directory first on the path
     pickled.unlink()
     return directory / f"{system.name}.{'c' if target == 'c' else 'hpp'}"
 

@@ -105,9 +105,10 @@ def check_text(case, language, directory, table=True):
         weighted_values = ("linear_weighted_column_" if language == "c" else "kWeightedColumn") in text
         assert weighted_values == (case.path.stem != "linear-terms")
         assert ("_UNROLL_" in text) == (case.path.stem in ("linear", "linear-sweeps"))
-        # the blocks only where a tile does not fit, in C and C++ alike
+        # the blocks only where a tile does not fit, in C and C++ alike, reading the step's tables (no own copies)
         batch_rows, tile = ("linear_batch_row_", "linear_step_tile_") if language == "c" else ("kBatchRow", "step_tile_")
-        assert (batch_rows in text) == (case.path.stem in ("linear-sweeps", "linear-terms"))
+        assert ("/* Blocks of " in text) == (case.path.stem in ("linear-sweeps", "linear-terms"))
+        assert batch_rows not in text
         assert (tile in text) == (case.path.stem in ("linear", "linear-loops"))
 
 
