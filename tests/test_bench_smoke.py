@@ -28,6 +28,7 @@ BENCH = ROOT / "bench"
 # "{root}" this checkout (a baseline tree for the scripts that time one).
 SMOKE = {
     "bench_batch.py": (["--smoke"], (), True),
+    "bench_batch_baseline.py": (["--smoke", "--baseline", "{root}"], (), True),
     "bench_c.py": (["--smoke"], (), True),
     "bench_c_compile.py": (["--orders", "2", "--chunk-sizes", "0", "8", "--runtime-orders", "2", "--rounds", "1"],
                            (), True),
@@ -45,7 +46,7 @@ SMOKE = {
     "bench_constraints.py": (["--obstacles", "3", "--steps", "3", "--trials", "1"], (), True),
     "bench_dr_rrt.py": (["--smoke"], ("scipy",), False),
     "bench_dr_rrt_risk.py": (["--smoke", "--generated-dir", "{tmp}"], (), False),
-    "bench_gcc.py": (["--smoke"], (), True),
+    "bench_gcc.py": (["--smoke", "--checkout-baseline", "{root}", "--rounds", "1"], (), True),
     "bench_jax.py": (["--smoke"], ("jax",), True),
     "bench_jax_trajopt.py": (["--smoke"], ("jax",), False),
     "bench_params.py": (["--trials", "1", "--repeats", "10"], (), True),

@@ -221,21 +221,21 @@ def _sum_classes(sums) -> List[dict]:
 
 def _step_reads(arrays, printer: TermPrinter, packing, scope: str) -> Dict[str, str]:
     """How step_batch over blocks reads the step's tables: the coefficient, value column and input group of the
-    entry at position `t` of a row group whose first entry is `entry` (and, two columns a word, whose first
-    column word is `word`); `scope` names the tables from step_batch (C++: detail::)."""
+    entry at position `t` of a row group whose first entry is `first` (and, two columns a word, whose first
+    column word is `first_word`); `scope` names the tables from step_batch (C++: detail::)."""
     def at(key: str, index: str) -> str:
         return arrays[key].at(index, scope)
 
-    reads = {"coefficient": printer.table_coefficient(at("coefficient", "entry + t"))}
+    reads = {"coefficient": printer.table_coefficient(at("coefficient", "first + t"))}
     if packing == "pair":
-        reads["column"] = f"(({at('column', 'word + (t >> 1)')} >> (16 * (t & 1))) & 0xFFFFu)"
+        reads["column"] = f"(({at('column', 'first_word + (t >> 1)')} >> (16 * (t & 1))) & 0xFFFFu)"
         reads["group"] = "0"
     elif packing == "group":
-        reads["column"] = f"({at('column', 'entry + t')} & 0xFFFFu)"
-        reads["group"] = f"({at('column', 'entry + t')} >> 16)"
+        reads["column"] = f"({at('column', 'first + t')} & 0xFFFFu)"
+        reads["group"] = f"({at('column', 'first + t')} >> 16)"
     else:
-        reads["column"] = at("column", "entry + t")
-        reads["group"] = at("term_group", "entry + t")
+        reads["column"] = at("column", "first + t")
+        reads["group"] = at("term_group", "first + t")
     return reads
 
 
@@ -428,8 +428,9 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         arrays[key] = tables.make(tables.name(key), ctype, n, values)
     if reads_step:
         batch.update(_step_reads(arrays, printer, packing, tables.scope), long_position="i")
-        for cls in row_classes:
-            cls["batch_position"] = f"{cls['lanes']} * i + lane" if cls["lanes"] > 1 else "i"
+        for cls in row_classes:   # term i % step of its group: the step's entries in turn, the lanes interleaved
+            cls["batch_position"] = f"i % {cls['step']}"
+            cls["batch_lane"] = f"i % {cls['lanes']}"
         if batch["offsets"]:
             largest_position = max(positions)
             offset_type = ("unsigned char" if largest_position <= 0xFF else
@@ -437,8 +438,9 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
             arrays["batch_offset"] = tables.make(tables.name("batch_offset"), offset_type, len(positions),
                                                  [str(e) for e in positions])
             batch["long_position"] = arrays["batch_offset"].at("k", tables.scope)
-            for cls in row_classes:
+            for cls in row_classes:   # the positions of the group's first row, then of its second
                 cls["batch_position"] = batch["long_position"]
+                cls["batch_lane"] = f"i % {cls['step']} / {cls['length']}"
     elif not tile_step:
         n_batch = len(batch_units)
         for key, ctype, values in (
