@@ -18,7 +18,7 @@ from conftest import system_of
 from test_c_blob import build, results
 from test_c_table import ANGLE_INPUT, DATA
 from treeringc import render
-from treeringc.backends.shared import c_table
+from treeringc.backends.shared import c_blob, c_table
 from treeringc.options import Options
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
@@ -77,11 +77,15 @@ def test_reading_the_step_tables_gives_the_own_tables_bits(case, language, preci
     if shutil.which("gcc" if language == "c" else "g++") is None:
         pytest.skip("no compiler")
     system, central, patches, reading = case
-    if reading == "own":
-        pytest.skip("the own tables either way")
     options = Options(central=central, step_style="table", precision=precision)
     for key, value in patches.items():
         monkeypatch.setattr(c_table, key, value)
+    if reading == "own":   # the switch cannot apply: the same file either way
+        monkeypatch.setattr(c_blob, "BLOB_ABOVE", blob_above)
+        reading_step = render(system, language, options=options)
+        monkeypatch.setattr(c_table, "BATCH_READS_STEP", False)
+        assert render(system, language, options=options) == reading_step
+        return
     reads = results(build(system, options, language, blob_above, tmp_path / "reads", monkeypatch),
                     system, language, precision)
     monkeypatch.setattr(c_table, "BATCH_READS_STEP", False)

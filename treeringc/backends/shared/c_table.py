@@ -465,6 +465,11 @@ def context(system: MomentSystem, printer: TermPrinter, function_name, coefficie
         for cls in row_classes:   # term i % step of its group: the step's entries in turn, the lanes interleaved
             cls["batch_position"] = f"i % {cls['step']}"
             cls["batch_lane"] = f"i % {cls['lanes']}"
+            # the ranges of i, each a loop over the block's trajectories: one, except for a class of one group,
+            # whose entries all write the same rows: gcc -O3's unroll-and-jam fuses such a short loop's
+            # iterations and then leaves the fused trajectory loop scalar (test_table_step_batch_vectorises)
+            entries = cls["count"] * cls["step"]
+            cls["batch_spans"] = [(i, i + 1) for i in range(entries)] if cls["count"] == 1 else [(0, entries)]
         if batch["offsets"]:
             largest_position = max(positions)
             offset_type = ("unsigned char" if largest_position <= 0xFF else
