@@ -9,14 +9,12 @@ here, at compile time (`unsupported`).
 """
 from __future__ import annotations
 
-from dataclasses import replace
-
 from ...errors import Location, SpecError
 from ...ir.types import MomentSystem
 from ...options import STAMP_TAGS, TARGETS, Options
 from ..shared.python_family import ArrayLibrary, PythonPrinter, constraint_exports, step_atoms
 from ..shared.python_family import context as family_context
-from ..shared.terms import PairwiseMinMax, closure_label, stamp
+from ..shared.terms import PairwiseMinMax, closure_label
 
 TEMPLATE_DIR = "casadi"
 TEMPLATES = TARGETS["casadi"]
@@ -71,12 +69,13 @@ class CasadiPrinter(PairwiseMinMax, PythonPrinter):
 
 def library() -> ArrayLibrary:
     """CasADi: no batch axes and no fast path; parameters are one column `p` (or a mapping), checked where they
-    are numbers."""
+    are numbers. The step is a graph built once from SX symbols (its size is CasADi's concern, not a compile
+    time of ours): always written out, whatever --step-style says."""
     printer = CasadiPrinter()
     return ArrayLibrary(printer=printer, program_printer=printer, stamp_tag=STAMP_TAGS["casadi"],
                         scalar_fast_path=False, tables_check_params=False, array_type="ca.GenericMatrixCommon",
                         file_name=TEMPLATES[0][1], cancellation_warning=False, table_above=0,
-                        writes_tables_file=False)
+                        writes_tables_file=False, step_style="straight")
 
 
 def unsupported(system: MomentSystem) -> None:
@@ -99,11 +98,7 @@ def context(system: MomentSystem, options: Options = Options()) -> dict:
     """What casadi/module.py.jinja reads: the Python family's context with CasADi's spelling of the atoms."""
     unsupported(system)
     casadi = library()
-    # the step is a graph built once from SX symbols (its size is CasADi's concern, not a compile time of
-    # ours): always written out, whatever --step-style says
-    data = family_context(system, replace(options, step_style="straight"), casadi)
-    # the stamp names the options the user gave (what the up-to-date check computes), not the forced style
-    data["stamp"] = stamp(system, options, tag=casadi.stamp_tag)
+    data = family_context(system, options, casadi)
     data["atoms"] = step_atoms(system, casadi, "u[{}]", casadi.printer.function_name)
     data["n_inputs"] = len(system.inputs)
     data["n_parameters"] = len(system.parameters)

@@ -100,7 +100,9 @@ class ArrayLibrary:
     `writes_tables_file`: the module's table arrays may go into a file beside it (Options.tables_file; False
     for CasADi, which prints no tables: options.TABLES_FILE_TARGETS names the targets that do).
     `rate_takes_prepared`: an RK4 step's `_rate` takes the prepared coefficients even without parameters
-    (`()`: JAX, whose traced `_advance` always passes them; `rk4_calls`)."""
+    (`()`: JAX, whose traced `_advance` always passes them; `rk4_calls`). `step_style`: the style the target
+    always prints, whatever `--step-style` says (CasADi: "straight"); the stamp still names the options given,
+    which is what the up-to-date check computes."""
 
     printer: PythonPrinter
     program_printer: ProgramPrinter
@@ -115,6 +117,7 @@ class ArrayLibrary:
     program_above: Optional[int] = None
     writes_tables_file: bool = True
     rate_takes_prepared: bool = False
+    step_style: Optional[str] = None
 
 
 def _placed(tables: dict, program, module_file: str, mode: str):
@@ -133,6 +136,9 @@ def _placed(tables: dict, program, module_file: str, mode: str):
 def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> dict:
     """What the module templates read; `library.printer` spells the array calls in updates and
     `library.program_printer` the run-time programs."""
+    stamped = options
+    if library.step_style is not None:
+        options = replace(options, step_style=library.step_style)
     printer = library.printer
     program = None if library.program_above is None else python_program.data_form(
         system.step_coefficients, options.step_style, library.program_above, library.program_printer)
@@ -166,7 +172,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
                        "from_raw": [] if tables["from_raw"] else _columns(system.moments, system.from_raw, printer)}
     return {
         "system": system,
-        "stamp": stamp(system, options, tag=library.stamp_tag),
+        "stamp": stamp(system, stamped, tag=library.stamp_tag),
         "description": comment_lines(system.description, 96),
         "notes": [line for note in system.notes for line in comment_lines(note, 96)],
         "closure": _closure_data(system, library.propagate_checks_closure),
