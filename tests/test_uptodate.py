@@ -135,3 +135,24 @@ def test_options_key_is_empty_for_defaults_and_covers_every_field():
     keys = {uptodate.options_key(o) for o in (Options(form="reduced"), Options(budget=Budget(max_moments=1)),
                                               Options(precision="float"), Options(step_style="table"))}
     assert len(keys) == 4 and "" not in keys
+
+
+@pytest.mark.parametrize("language, option", [("c", ("--tables-file", "never")), ("cpp", ("--tables-file", "always")),
+                                              ("casadi", ("--tables-file", "always")),
+                                              ("casadi", ("--step-style", "table"))])
+def test_an_option_that_cannot_change_a_target_leaves_its_outputs_current(tmp_path, language, option):
+    """options.IGNORED_OPTIONS: C, C++ and CasADi write no tables file and CasADi prints one style, so
+    switching those options neither recompiles nor changes a byte (it once recompiled every time)."""
+    args = ("compile", DUBINS, "--lang", language, "-o", tmp_path)
+    assert run(*args).exit_code == EXIT_OK
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert probe(*args, *option, "--check")[0] == {"code": EXIT_OK, "imported": []}
+    assert run(*args, *option, "--force").exit_code == EXIT_OK
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+@pytest.mark.parametrize("language", ["python", "jax"])
+def test_the_tables_file_option_counts_where_it_can_change_the_files(tmp_path, language):
+    args = ("compile", DUBINS, "--lang", language, "-o", tmp_path)
+    assert run(*args).exit_code == EXIT_OK
+    assert run(*args, "--tables-file", "always", "--check").exit_code == EXIT_OUT_OF_DATE

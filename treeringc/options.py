@@ -5,7 +5,7 @@ outputs are already current (treeringc.uptodate) without loading the compiler.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Optional
 
@@ -30,6 +30,10 @@ STEP_STYLES = ("auto", "straight", "table")
 TABLES_FILE_MODES = ("auto", "always", "never")
 # the targets that can write a tables file beside their module (backends/tables_file.py)
 TABLES_FILE_TARGETS = ("python", "jax")
+# Options that cannot change a target's files (`for_target`): the stamp leaves them out, so that switching one
+# does not make that target's outputs out of date (C, C++ and CasADi write no tables file; CasADi always
+# prints straight-line code, its graph being the table)
+IGNORED_OPTIONS = {"c": ("tables_file",), "cpp": ("tables_file",), "casadi": ("tables_file", "step_style")}
 
 
 @dataclass(frozen=True)
@@ -107,3 +111,10 @@ class Options:
             raise ValueError(f"Options.tables_file is {self.tables_file!r}; expected one of "
                              f"{', '.join(TABLES_FILE_MODES)} (or True, False)")
         object.__setattr__(self, "tables_file", mode)
+
+
+def for_target(options: Options, language: str) -> Options:
+    """`options` with the fields that cannot change `language`'s files at their defaults (IGNORED_OPTIONS):
+    what both the render and the up-to-date check stamp."""
+    ignored = IGNORED_OPTIONS.get(language, ())
+    return replace(options, **{name: getattr(Options, name) for name in ignored}) if ignored else options

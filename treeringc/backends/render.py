@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Optional, Tuple
 
 from .. import budget
 from ..errors import Location, SpecError
-from ..options import LANGUAGES, Options  # noqa: F401 - LANGUAGES re-exported
+from ..options import LANGUAGES, Options, for_target  # noqa: F401 - LANGUAGES re-exported
 from .escape import FILTERS, refuse_raw_user_text
 from .stamps import GeneratedFile, body_placeholder, checked_template_file, options_key, seal
 
@@ -156,6 +156,7 @@ def render(system: MomentSystem, language: str, templates: Optional[Path] = None
 
     if options is None:
         options = Options(precision=precision, templates=templates)
+    options = for_target(options, language)
     module = backend(language)
     directories = []
     if options.templates is not None:

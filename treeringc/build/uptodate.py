@@ -21,7 +21,7 @@ from .buildmeta import Batch, Rule, template_inputs
 from ..errors import TreeringcError
 from ..backends import tables_file
 from ..backends.stamps import body_digest, options_key, stamp_text
-from ..options import STAMP_TAGS, TARGETS, Options
+from ..options import STAMP_TAGS, TARGETS, Options, for_target
 from .writer import PlannedFile, check_plan, target_paths
 
 STAMP_BYTES = 4096   # the stamp sits in a file's first lines; no need to read a large file whole
@@ -92,7 +92,7 @@ def current_batch(spec_paths: Sequence[str], language: str, output: str, options
     if language not in TARGETS or any(path == "-" for path in spec_paths):
         return None
     try:
-        key = options_key(options)
+        key = options_key(for_target(options, language))
         templates = template_inputs(options.templates)
     except OSError:
         return None
