@@ -290,19 +290,23 @@ def test_targets_without_tables_write_no_tables_file_in_any_mode(every_table_in_
         assert not any(name.endswith(tables_file.SUFFIX) for name in written_files)
 
 
-def test_always_writes_a_tables_file_of_no_arrays_that_the_module_reads(tmp_path):
+@pytest.mark.parametrize("language, module_name", [("python", "dubins"), ("jax", "dubins_jax")])
+def test_always_writes_a_tables_file_of_no_arrays_that_the_module_reads(tmp_path, language, module_name):
     system = system_of(DUBINS, Options(central=False))
-    files = render(system, "python", options=Options(tables_file="always"))   # straight-line: no table arrays
-    assert [f.name for f in files] == ["dubins.py", "dubins_tables.bin"]
+    files = render(system, language, options=Options(tables_file="always"))   # straight-line: no table arrays
+    assert [f.name for f in files] == [f"{module_name}.py", f"{module_name}_tables.bin"]
     data = files[1].content
     assert len(data) == tables_file.HEADER_BYTES
     name, digest, size = tables_file.referenced(files[0].content.encode("utf-8"))
-    assert (name, size) == ("dubins_tables.bin", len(data)) and tables_file.matches(data, digest, size)
-    (inline,) = render(system, "python", options=Options(tables_file="never"))
+    assert (name, size) == (f"{module_name}_tables.bin", len(data)) and tables_file.matches(data, digest, size)
+    # the file is checked at import, and nothing that reads table arrays is printed with it
+    for helper in ("def _table_array", "class _Deferred", "def _table_sum", "def _levels"):
+        assert helper not in files[0].content
+    (inline,) = render(system, language, options=Options(tables_file="never"))
     module = written(files, tmp_path / "always")
     assert np.array_equal(propagated(module), propagated(written([inline], tmp_path / "never")))
-    (module.parent / "dubins_tables.bin").unlink()
-    with pytest.raises(FileNotFoundError, match="reads its tables from the file dubins_tables.bin"):
+    (module.parent / f"{module_name}_tables.bin").unlink()
+    with pytest.raises(FileNotFoundError, match=f"reads its tables from the file {module_name}_tables.bin"):
         imported(module)
 
 
