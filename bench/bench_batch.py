@@ -43,28 +43,20 @@ sys.path.insert(0, str(HERE))
 from naive_c import naive_c  # noqa: E402
 from treeringc import build_system, load_spec_text, render  # noqa: E402
 from treeringc.options import Budget, Options  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 FLAGS = ["-std=c99", "-O3", "-march=native"]
 TABLE_BATCH = 256
 
-MAIN = r"""#define _POSIX_C_SOURCE 199309L
-#include <math.h>
+MAIN = clock_head(for_format=True) + r"""#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <time.h>
 #include "{name}.h"
 #include "naive.h"
 #define NM {P}_N_MOMENTS
 #define N {batch}
 #define STEPS {steps}
 #define TRIALS {trials}
-
-static double now(void)
-{{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}}
 
 /* the naive loop: every update relation per trajectory, over structure of arrays */
 {naive_loops}

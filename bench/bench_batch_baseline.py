@@ -23,6 +23,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from c_clock import clock_head  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -30,21 +31,12 @@ FLAGS = {"c": ["-std=c99", "-O3", "-march=native"], "cpp": ["-std=c++17", "-O3",
 BATCH = 256
 
 # The same program in both languages: `api` spells the system's functions.
-DRIVER = r"""#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
+DRIVER = clock_head(for_format=True) + r"""#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include "{header}"
 #define N {batch}
 #define TRIALS {trials}
-
-static double now(void)
-{{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}}
 
 int main(void)
 {{

@@ -33,6 +33,7 @@ from treeringc.options import Options
 from treeringc import render  # noqa: E402
 from treeringc.backends.c.printer import CPrinter  # noqa: E402
 from treeringc.backends.shared.c_family import StepLayout  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 RAW = Options(central=False)     # the README's figures of this script are of raw moments
 
@@ -57,12 +58,9 @@ TIME2 = r"""/* Minimum over TRIALS of the time per call of `reps` calls; the two
         }} \
     }} while (0)
 """
-MAIN = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
+MAIN = clock_head(for_format=True) + r"""#include <stdio.h>
 #include <string.h>
 #include <math.h>
-#include <time.h>
 #include "{name}.h"
 #include "naive.h"
 
@@ -78,13 +76,6 @@ static double soa_start[NM * BATCH], soa[NM * BATCH], soa_u[NIB * BATCH];
 static double aos_start[NM * BATCH], aos[NM * BATCH], aos_next[NM * BATCH], aos_u[NIB * BATCH];
 static naive_disturbance_moments d;
 volatile double sink;
-
-static double now(void)
-{{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}}
 
 /* A dependent chain of shift, xor, add: 3 cycles per iteration on any current x86-64 or AArch64 core. */
 static double measure_ghz(void)

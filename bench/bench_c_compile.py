@@ -34,6 +34,7 @@ from treeringc.options import Options
 
 from treeringc import render  # noqa: E402
 from treeringc.backends.shared import c_family  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 RAW = Options(central=False)     # the README's figures of this script are of raw moments
 
@@ -41,11 +42,8 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 SINGLE_FLAGS = ["-O2"]
 BATCH_FLAGS = ["-O3", "-march=native", "-fopenmp-simd"]
 
-MAIN = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
+MAIN = clock_head(for_format=True) + r"""#include <stdio.h>
 #include <string.h>
-#include <time.h>
 #include "{name}.h"
 
 #define NM {P}_N_MOMENTS
@@ -55,13 +53,6 @@ MAIN = r"""
 
 static double traj[(STEPS + 1) * NM], start[NM * BATCH], soa[NM * BATCH];
 volatile double sink;
-
-static double now(void)
-{{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}}
 
 int main(void)
 {{

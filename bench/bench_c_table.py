@@ -42,6 +42,7 @@ from treeringc import build_system, load_spec
 from treeringc import render  # noqa: E402
 from treeringc.options import Budget, Options  # noqa: E402
 from treeringc.backends.shared import c_blob, c_table  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 ANGLES = """\
@@ -83,19 +84,10 @@ moments: [{{order: {order}, of: [p, q, a]}}]
 """
 STRESS = {"stress1": "stress_one_input.yaml", "stress2": "stress_two_inputs.yaml", "stress3": "stress_two_angles.yaml"}
 # the head of a timing program for system {name}: its header, NM and NI, and now() in seconds
-TIMING_HEAD = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <time.h>
+TIMING_HEAD = clock_head(for_format=True) + r"""#include <stdio.h>
 #include "{name}.h"
 #define NM {P}_N_MOMENTS
 #define NI ({P}_N_INPUTS > 0 ? {P}_N_INPUTS : 1)
-static double now(void)
-{{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}}
 """
 MAIN = TIMING_HEAD + r"""#define STEPS 100
 #define BATCH 256

@@ -37,24 +37,16 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from treeringc import Options, build_system, load_spec, render  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 CAR = ROOT / "examples" / "jax_trajopt" / "car.yaml"
 EPSILON = 0.05
 
-DRIVER = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
+DRIVER = clock_head() + r"""#include <stdio.h>
 #include <stdlib.h>
 #include <math.h>
-#include <time.h>
 #include "car.h"
 #include "casadi_step.h"
-
-static double now(void) {
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
 
 int main(int argc, char **argv) {
     long steps = argc > 1 ? atol(argv[1]) : 1000, t;

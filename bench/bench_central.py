@@ -29,16 +29,14 @@ from treeringc import render  # noqa: E402
 from treeringc.pipeline import Options  # noqa: E402
 from treeringc.backends.c.printer import CPrinter  # noqa: E402
 from treeringc.backends.shared.c_family import StepLayout  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 FLAGS = ["-std=c99", "-O2"]
 STEPS = 100
 BATCH = 1000
 
-MAIN = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
+MAIN = clock_head(for_format=True) + r"""#include <stdio.h>
 #include <string.h>
-#include <time.h>
 #include "{raw}.h"
 #include "{central}.h"
 
@@ -52,13 +50,6 @@ static double traj_raw[(STEPS + 1) * NR], traj_central[(STEPS + 1) * NC];
 static double soa_raw[NR * BATCH], soa_raw_start[NR * BATCH];
 static double soa_central[NC * BATCH], soa_central_start[NC * BATCH];
 volatile double sink;
-
-static double now(void)
-{{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}}
 
 static void single_raw(const double *m0) {{ {raw}_propagate(m0, STEPS, NULL, traj_raw); sink = traj_raw[STEPS * NR]; }}
 static void single_central(const double *m0) {{ {central}_propagate(m0, STEPS, NULL, traj_central); sink = traj_central[STEPS * NC]; }}

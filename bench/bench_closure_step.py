@@ -37,18 +37,16 @@ sys.path.insert(0, str(ROOT))
 
 from treeringc import build_system, load_spec, load_spec_text, render  # noqa: E402
 from treeringc.options import Budget, Options  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 STEPS = 200
 EXAMPLES = sorted(p.stem for p in (ROOT / "specs" / "approximate").glob("*.yaml"))
 FLAGS = ["-std=c99", "-O2"]
 
-DRIVER = r"""#define _POSIX_C_SOURCE 199309L
-#include <math.h>
+DRIVER = clock_head(for_format=True) + r"""#include <math.h>
 #include <stdio.h>
-#include <time.h>
 #include "{a}.h"
 #include "{b}.h"
-static double now(void) {{ struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }}
 static double traj_a[({steps} + 1) * {A}_N_MOMENTS], traj_b[({steps} + 1) * {B}_N_MOMENTS];
 static double u_a[{steps} * {A}_N_INPUTS + 1];
 int main(void)

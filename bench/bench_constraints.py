@@ -30,6 +30,7 @@ from treeringc import build_system, load_spec_text
 from treeringc.options import Options
 
 from treeringc import render  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 RAW = Options(central=False)     # the README's figures of this script are of raw moments
 
@@ -37,21 +38,11 @@ CONSTRAINT = """constraints:
   disc: {violated_if: "r^2 - (x - ox)^2 - (y - oy)^2 > 0", args: [ox, oy, r]}
 """
 
-DRIVER = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <time.h>
+DRIVER = clock_head(for_format=True) + r"""#include <stdio.h>
 #include "dubins.h"
 
 #define NM DUBINS_N_MOMENTS
 static double traj[({steps} + 1) * NM], args[{obstacles} * 3], risk[({steps} + 1) * {obstacles}];
-
-static double now(void)
-{{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return t.tv_sec + 1e-9 * t.tv_nsec;
-}}
 
 int main(void)
 {{

@@ -23,6 +23,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from c_clock import clock_head  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -88,24 +89,15 @@ int main()
 """
 
 # The same program in C (`--language c`): the arrays from malloc in the order of the C++ vectors.
-C_DRIVER = r"""#define _POSIX_C_SOURCE 199309L
-#include <math.h>
+C_DRIVER = clock_head(for_format=True) + r"""#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <time.h>
 #include "{name}.h"
 
 #define NM {P}_N_MOMENTS
 #define N {batch}
 #define STEPS {steps}
 #define TRIALS {trials}
-
-static double now(void)
-{{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}}
 
 static void start(double *soa)
 {{

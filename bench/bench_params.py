@@ -32,16 +32,14 @@ from parametric_specs import substituted  # noqa: E402
 from treeringc import build_system, load_spec, load_spec_text
 from treeringc.options import Options
 from treeringc import render  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 RAW = Options(central=False)     # the README's figures of this script are of raw moments
 
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 STEPS = 100
 
-MAIN = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <time.h>
+MAIN = clock_head(for_format=True) + r"""#include <stdio.h>
 #include "{p}.h"
 #include "{f}.h"
 
@@ -53,13 +51,6 @@ MAIN = r"""
 
 static double traj_p[(STEPS + 1) * NM], traj_f[(STEPS + 1) * NM], u[STEPS * NI], m0[NM], x0[{P}_N_STATES];
 volatile double sink;
-
-static double now(void)
-{{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec * 1e9 + ts.tv_nsec;
-}}
 
 int main(void)
 {{
@@ -104,8 +95,10 @@ int main(void)
         if (diff < 0) diff = -diff;
         if (scale > 1e-3 && diff / scale > worst) worst = diff / scale;
     }}
+    /* nanoseconds per step and per call (now() is in seconds) */
     printf("parameterised %.3f\nfolded %.3f\nprepare %.3f\nworst %.3g\n",
-           best_p / (REPEATS * (double)STEPS), best_f / (REPEATS * (double)STEPS), best_prepare / REPEATS, worst);
+           1e9 * best_p / (REPEATS * (double)STEPS), 1e9 * best_f / (REPEATS * (double)STEPS),
+           1e9 * best_prepare / REPEATS, worst);
     return 0;
 }}
 """

@@ -42,6 +42,7 @@ from treeringc import build_system, load_spec_text, render  # noqa: E402
 from treeringc.errors import TreeringcError  # noqa: E402
 from treeringc.options import Budget, Options  # noqa: E402
 from treeringc.tools.simulate import Scenario, sample_paths  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 METHODS = ("cantelli", "markov4", "moment4", "best")
 DISC = 'constraints:\n  disc: {{violated_if: "r^2 - ({x} - ox)^2 - ({y} - oy)^2 > 0", args: [ox, oy, r]{order}}}\n'
@@ -54,11 +55,8 @@ SYSTEMS = {
 }
 Z = 4.0
 
-DRIVER = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
+DRIVER = clock_head(for_format=True) + r"""#include <stdio.h>
 #include <stdlib.h>
-#include <time.h>
 #include "{name}.h"
 
 #define NM {macro}_N_MOMENTS
@@ -70,12 +68,6 @@ static const double given_traj[] = {{{traj}}};
 static const double given_args[] = {{{args}}};
 static double sink;
 {inputs_decl}
-static double now(void)
-{{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return t.tv_sec + 1e-9 * t.tv_nsec;
-}}
 
 static int ascending(const void *a, const void *b)
 {{

@@ -38,16 +38,14 @@ from planner import CantelliRule, plan  # noqa: E402
 from scene import DISC_SCENE  # noqa: E402
 from treeringc import build_system, load_spec, render  # noqa: E402
 from treeringc.options import Budget, Options  # noqa: E402
+from c_clock import clock_head  # noqa: E402
 
 SPEC = HERE / "car_tangent4.yaml"
 METHODS = {0: "cantelli", 3: "markov4", 4: "moment4", 5: "best"}
 
-DRIVER = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <math.h>
+DRIVER = clock_head(for_format=True) + r"""#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <time.h>
 #include "{name}.h"
 
 #define NM {macro}_N_MOMENTS
@@ -57,13 +55,6 @@ static const double traj[] = {{{traj}}};
 static const double disc_args[] = {{{disc_args}}};       /* ox, oy, r per (row, disc) */
 static const double tangent_args[] = {{{tangent_args}}};  /* nx, ny, ox, oy, r per (row, disc) */
 static double sink;
-
-static double now(void)
-{{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return t.tv_sec + 1e-9 * t.tv_nsec;
-}}
 
 static double given[ROWS * DISCS * 4];   /* the tangent's E[g], Var[g], mu_3, mu_4 per (row, disc) */
 
