@@ -228,6 +228,24 @@ def test_unsupported_parameters_are_compile_errors(states, laws, message, tmp_pa
     assert not (tmp_path / "bad.py").exists()
 
 
+def test_a_refused_runtime_moment_stops_the_compile_before_any_central_moment(monkeypatch):
+    """A spec with a run-time moment that has no closed form (w^9 cos(w) of a parametric uniform) is refused
+    before the central moments of the powers below it are expanded: those took 17 CPU-seconds (w^8: 6 s),
+    and under load the compile ran into the 60 s budget and reported that instead of the refusal."""
+    from treeringc.errors import SpecError
+    from treeringc.laws import moment_values
+    from treeringc.pipeline import Options
+    expanded = []
+    central = moment_values.symbolic_central_mixed_moment
+    monkeypatch.setattr(moment_values, "symbolic_central_mixed_moment",
+                        lambda law, power, trig=(): expanded.append((power, trig)) or central(law, power, trig))
+    text = ("treeringc: 1\nname: bad\nparameters: {n: 2}\nstates:\n  x: x + w^9*cos(th + w)\n  th: th + w\n"
+            "disturbances:\n  w: {dist: uniform, low: 0, high: n}\nmoments: [x]\n")
+    with pytest.raises(SpecError, match=r"uniform law of disturbance 'w'.*k <= 8 \(here k = 9\)"):
+        system_of(text, Options(central=True))
+    assert not [(power, trig) for power, trig in expanded if power and trig], expanded
+
+
 # --- floating point: run-time closed forms at tiny and large spreads ---------------------------------
 
 @pytest.mark.parametrize("family, law, laws_at", [

@@ -174,6 +174,11 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
     gammas: Dict[tuple, int] = {}
     betas: Dict[tuple, int] = {}
     runtime: Dict[int, int] = {r: 0 for r in runtime_means}
+    if parametric:   # a moment without a run-time closed form refuses the spec before any is computed
+        needed = {key[n:dist_end] for terms in shifted for key in terms if sum(key[:n]) != 1}
+        for gamma in sorted(needed, reverse=True):   # the highest powers first: where a family stops
+            budget.check(PLANNING)
+            moments.check_runtime(gamma)
     for terms in shifted:
         budget.check(PLANNING)
         for key in terms:

@@ -99,27 +99,35 @@ class DisturbanceMoments:
         found = self._runtime_index.get(key)
         if found is not None:
             return found
-        power = sum(e for kind, _, e in parts if kind == "pow")
-        trig: Dict[object, list] = {}
-        for kind, freq, e in parts:
-            if kind != "pow":
-                trig.setdefault(freq, [0, 0])[0 if kind == "cos" else 1] += e
+        power, trig = _power_and_trig(parts)
         centred = power and self.shifted(name)
         moment = symbolic_central_mixed_moment if centred else symbolic_mixed_moment
         try:
-            value = moment(law, power, tuple((f, m, n) for f, (m, n) in trig.items()))
+            value = moment(law, power, trig)
         except NoRunTimeClosedForm as exc:
-            raise SpecError(law.location, f"{exc.family} law of disturbance '{name}': {exc.reason}, so "
-                            f"'{exc.key}' (or the frequency of {name} inside cos/sin) cannot be a run-time "
-                            f"coefficient (a parameter or an input) here", "give numbers for this law and a "
-                            "constant frequency, or use a family with a closed-form characteristic function "
-                            "(normal, gamma, exponential, laplace, discrete)") from None
+            raise _refusal(name, law, exc) from None
         if not sympy.sympify(value).free_symbols:    # no parameter nor input left: a number after all
             with mpmath.workdps(WORKING_DIGITS):     # (such as cos(1/2) once the parameters cancel)
                 number = _mp(value) if value != 0 else mpmath.mpf(0)
             self._runtime_index[key] = number
             return number
         return self._register(key, self._moment_text(name, parts), value)
+
+    def check_runtime(self, exponents: Tuple[int, ...]) -> None:
+        """Raise the SpecError `split_value(exponents)` would raise for a run-time moment without a closed form,
+        without computing the central moments. A central moment E[(w - E w)^k cos/sin(f w)...] sums the raw
+        moments E[w^j cos/sin(f w)...] for j <= k, and expanding that sum takes seconds at k = 8 (a uniform
+        law); the raw moment at j = k is quick and refuses where the central one does (the families refuse
+        cos/sin at every power, or above a highest power). Called on every moment before the first is
+        computed, a refused spec stops at once, not after the moments it met first."""
+        for (name, law), (_, positions), parametric in zip(self.laws, self.atoms, self.parametric):
+            parts = tuple((kind, freq, exponents[pos]) for pos, kind, freq in positions if exponents[pos])
+            power, trig = _power_and_trig(parts)
+            if parametric and power and trig and self.shifted(name) and (name, parts) not in self._runtime_index:
+                try:
+                    symbolic_mixed_moment(law, power, trig)
+                except NoRunTimeClosedForm as exc:
+                    raise _refusal(name, law, exc) from None
 
     def _moment_text(self, name: str, parts) -> str:
         factors = []
@@ -210,3 +218,22 @@ def law_moment_mp(law: Law, kind: str, exponents: Tuple[int, ...]) -> mpmath.mpf
         return mixed_moment(law, exponents[0])
     m, n = exponents
     return mixed_moment(law, 0, ((Fraction(1), m, n),))
+
+
+def _power_and_trig(parts):
+    """A disturbance's atoms (kind, frequency, exponent) as the power of its pow atom and the
+    (frequency, cos exponent, sin exponent) of each frequency, in the order the frequencies first appear."""
+    power = sum(e for kind, _, e in parts if kind == "pow")
+    trig: Dict[object, list] = {}
+    for kind, freq, e in parts:
+        if kind != "pow":
+            trig.setdefault(freq, [0, 0])[0 if kind == "cos" else 1] += e
+    return power, tuple((f, m, n) for f, (m, n) in trig.items())
+
+
+def _refusal(name: str, law: Law, exc: NoRunTimeClosedForm) -> SpecError:
+    return SpecError(law.location, f"{exc.family} law of disturbance '{name}': {exc.reason}, so "
+                     f"'{exc.key}' (or the frequency of {name} inside cos/sin) cannot be a run-time "
+                     f"coefficient (a parameter or an input) here", "give numbers for this law and a "
+                     "constant frequency, or use a family with a closed-form characteristic function "
+                     "(normal, gamma, exponential, laplace, discrete)")
