@@ -1,15 +1,15 @@
 """Correlated normal starts: joint initial laws in the spec and initial_moments_gaussian at run time.
 
 Checked against what does not share the compiler's derivation: numerical integration against the normal
-density (scipy: adaptive dblquad, and Gauss-Hermite tensor rules for three and four dimensions), Monte Carlo
+density (a Gauss-Legendre tensor rule on a box of the density itself, checked converged, and Gauss-Hermite tensor
+rules in whitened coordinates for three and four dimensions), Monte Carlo
 of the un-lifted car from numpy's multivariate normal samples, and the Kalman recursion.
 """
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy import integrate
-from scipy.special import roots_hermitenorm
+from scipy.special import roots_hermitenorm, roots_legendre
 
 from conftest import ROOT
 from montecarlo import Z_LIMIT, lifted, moment_values, worst_z
@@ -24,9 +24,10 @@ def random_covariance(rng, k, scale=0.3):
     return a @ a.T + np.diag(rng.uniform(0.01, 0.1, k))
 
 
-def gauss_hermite_moment(name, names, angles, mean, cov, points=40, fixed=None):
-    """E[name] for (names) ~ N(mean, cov) by a tensor Gauss-Hermite rule in whitened coordinates; `fixed`
-    gives the values of other variables."""
+def gauss_hermite_moments(names, angles, mean, cov, points=40, fixed=None):
+    """E[name] for (names) ~ N(mean, cov), as a function of the moment's name, by a tensor Gauss-Hermite rule
+    in whitened coordinates (the nodes and their lifted values made once for all moments); `fixed` gives the
+    values of other variables."""
     nodes, weights = roots_hermitenorm(points)
     weights = weights / weights.sum()
     k = len(names)
@@ -36,8 +37,8 @@ def gauss_hermite_moment(name, names, angles, mean, cov, points=40, fixed=None):
     z = np.asarray(mean)[:, None] + np.linalg.cholesky(cov) @ u
     variables = dict(zip(names, z))
     variables.update(fixed or {})
-    values = moment_values(name, lifted(variables, angles))
-    return float(np.sum(w * values))
+    variables = lifted(variables, angles)
+    return lambda name: float(np.sum(w * moment_values(name, variables)))
 
 
 # --- closed forms against numerical integration ---------------------------------------------------------
@@ -63,8 +64,9 @@ def test_every_initial_moment_of_the_car_against_gauss_hermite(compile_python, s
     mean = rng.normal(0, 1, 3)
     cov = random_covariance(rng, 3)
     m0 = module.initial_moments_gaussian(mean, cov, states=names, v=1.5)
+    expectation = gauss_hermite_moments(names, ["theta"], mean, cov, 40, {"v": 1.5})
     for k, name in enumerate(module.MOMENTS):
-        expected = gauss_hermite_moment(name, names, ["theta"], mean, cov, 40, {"v": 1.5})
+        expected = expectation(name)
         assert m0[k] == pytest.approx(expected, rel=1e-10, abs=1e-12), name
 
 
@@ -75,8 +77,9 @@ def test_moments_of_two_correlated_angles_and_a_position_against_gauss_hermite(c
     mean = rng.normal(0, 2, 3)
     cov = random_covariance(rng, 3, 0.5)
     m0 = module.initial_moments_gaussian(mean, cov)
+    expectation = gauss_hermite_moments(["x", "a", "b"], ["a", "b"], mean, cov, 48)
     for k, name in enumerate(module.MOMENTS):
-        expected = gauss_hermite_moment(name, ["x", "a", "b"], ["a", "b"], mean, cov, 48)
+        expected = expectation(name)
         assert m0[k] == pytest.approx(expected, rel=1e-10, abs=1e-12), name
 
 
@@ -93,25 +96,36 @@ moments: [{order: 3, of: [x, cos(theta), sin(theta)]}]
 """
 
 
-def test_mixed_moments_against_adaptive_quadrature(compile_python):
-    """Every moment up to order 3 in x, cos(theta), sin(theta), by scipy's adaptive dblquad."""
+def gauss_legendre_box(mean, cov, points, reach=12):
+    """The nodes (x, theta) and weights times the normal density of a tensor Gauss-Legendre rule on the box of
+    `reach` standard deviations about the mean: the density itself is integrated (no whitening, unlike the
+    Gauss-Hermite rules), and the mass beyond 12 standard deviations is below 1e-32."""
+    nodes, weights = roots_legendre(points)
+    sd = np.sqrt(np.diag(cov))
+    axes = [m + reach * s * nodes for m, s in zip(mean, sd)]
+    x, theta = np.meshgrid(*axes, indexing="ij")
+    d = np.stack([x.ravel(), theta.ravel()]) - np.asarray(mean)[:, None]
+    density = np.exp(-0.5 * np.einsum("in,ij,jn->n", d, np.linalg.inv(cov), d)) / (
+        2 * np.pi * np.sqrt(np.linalg.det(cov)))
+    w = np.outer(reach * sd[0] * weights, reach * sd[1] * weights).ravel() * density
+    return w, lifted({"x": x.ravel(), "theta": theta.ravel()}, ["theta"])
+
+
+def test_mixed_moments_against_gauss_legendre_quadrature(compile_python):
+    """Every moment up to order 3 in x, cos(theta), sin(theta), by a 200 x 200 Gauss-Legendre rule on the
+    density, converged: the 160 x 160 rule agrees to 1e-13 (scipy's adaptive dblquad at 1e-11 relative, which
+    this test used, agreed with it to 2e-14 on every moment, at a hundred times the cost)."""
     module = compile_python(POSITION_ANGLE)
     rng = np.random.default_rng(7)
     for _ in range(2):
         mean = np.array([rng.normal(0, 2), rng.uniform(-4, 4)])
         cov = random_covariance(rng, 2, 0.5)
         m0 = module.initial_moments_gaussian(mean, cov)
-        inverse = np.linalg.inv(cov)
-        norm = 1 / (2 * np.pi * np.sqrt(np.linalg.det(cov)))
-        sd = np.sqrt(np.diag(cov))
+        (w, variables), (w_coarse, coarse) = gauss_legendre_box(mean, cov, 200), gauss_legendre_box(mean, cov, 160)
         for k, name in enumerate(module.MOMENTS):
-            def integrand(theta, x):
-                d = np.array([x, theta]) - mean
-                density = norm * np.exp(-0.5 * d @ inverse @ d)
-                return density * moment_values(name, lifted({"x": x, "theta": theta}, ["theta"]))
-            value, error = integrate.dblquad(integrand, mean[0] - 12 * sd[0], mean[0] + 12 * sd[0],
-                                             mean[1] - 12 * sd[1], mean[1] + 12 * sd[1],
-                                             epsabs=1e-12, epsrel=1e-11)
+            value = float(np.sum(w * moment_values(name, variables)))
+            converged = float(np.sum(w_coarse * moment_values(name, coarse)))
+            assert abs(value - converged) <= 1e-13 * max(1.0, abs(value)), (name, value, converged)
             assert m0[k] == pytest.approx(value, rel=1e-9, abs=1e-11), name
 
 
