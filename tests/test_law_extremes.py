@@ -1,6 +1,7 @@
 """Every law family at the extremes of its parameters and at high frequencies, against references computed
 independently: SymPy's exact integration (uniform, integer beta), mpmath quadrature at high precision with
-the oscillations split into pieces, and exact closed forms of the raw moments (rationals)."""
+the oscillations split into pieces, exact closed forms of the raw moments (rationals), and the Laplace law's
+characteristic function by another derivation than the compiler's."""
 from __future__ import annotations
 
 from fractions import Fraction
@@ -125,11 +126,13 @@ def test_normal_against_quadrature(mean, std, omega, power):
     # a phase omega * mean of 1e40 needs 40 more digits on top of the 30 compared
     with mpmath.workdps(45 + max(0, len(str(int(abs(omega * mean)))))):
         mu, sigma = mpmath.mpf(mean.p) / mean.q, mpmath.mpf(std.p) / std.q
-        f = lambda z: (mu + sigma * z) ** power * mpmath.cos(omega * (mu + sigma * z)) * mpmath.npdf(z)
-        reference = split_quad(f, -14, 14, max(16, int(omega * sigma * 5)))
+        scale = max(abs(mu), sigma) ** power
+        # integrated in units of the moment's size: tanh-sinh's error estimate is absolute, and an integrand
+        # of size 1e400 kept it refining to its last level (4 s for E[w^2] at std 1e200, 0.5 s so)
+        f = lambda z: (mu + sigma * z) ** power * mpmath.cos(omega * (mu + sigma * z)) * mpmath.npdf(z) / scale
+        reference = split_quad(f, -14, 14, max(16, int(omega * sigma * 5))) * scale
         value = mixed_moment(law("normal", mean=mean, var=std ** 2), power,
                              ((Fraction(omega), 1, 0),) if omega else ())
-        scale = max(abs(mu), sigma) ** power
         assert close(value, reference, scale, digits=30)
 
 
@@ -171,20 +174,51 @@ def test_exponential_moments_at_extreme_rates(rate):
     assert close(mixed_moment(law("exponential", rate=rate), 0, ((Fraction(1), 1, 0),)), reference, 1, digits=40)
 
 
+def laplace_by_symmetric_exponentials(mu, b, omega, power):
+    """E[(mu + b L)^power cos(omega (mu + b L))] for a standard Laplace L written as S E, E a unit exponential
+    and S = +-1 with probability 1/2 (the compiler writes L = E1 - E2, a difference of two exponentials):
+    E[L^j e^{isL}] = j!/2 ((1 - is)^-(j+1) + (-1)^j (1 + is)^-(j+1)), term by term of the binomial."""
+    s = omega * b
+    total = mpmath.mpc(0)
+    for j in range(power + 1):
+        standard = mpmath.factorial(j) * ((1 - 1j * s) ** -(j + 1) + (-1) ** j * (1 + 1j * s) ** -(j + 1)) / 2
+        total += mpmath.binomial(power, j) * mu ** (power - j) * b ** j * standard
+    return mpmath.re(mpmath.expj(omega * mu) * total)
+
+
+def laplace_by_quadrature(mu, b, omega, power):
+    f = lambda z: (mu + b * z) ** power * mpmath.cos(omega * (mu + b * z)) * mpmath.exp(-abs(z)) / 2
+    # |z| > 90 holds e^-90 z^2 < 1e-35 of the mass; Gauss-Legendre on pieces of about one period
+    # agrees with tanh-sinh over [-150, 150] to 36 digits here, four times faster.
+    pieces = max(8, int(omega * b * 24))
+    return split_quad(f, -90, 0, pieces, "gauss-legendre") + split_quad(f, 0, 90, pieces, "gauss-legendre")
+
+
 @pytest.mark.parametrize("loc, scale, omega, power", [
     (R(10) ** 8, R(1, 10) ** 8, 1, 2), (R(0), R(10) ** 200, 0, 2), (R(1, 3), R(1, 2), 200, 1), (R(-2), R(3), 5, 3),
 ])
-def test_laplace_against_quadrature(loc, scale, omega, power):
+def test_laplace_against_its_symmetric_exponential_form(loc, scale, omega, power):
+    """Against a closed form of another derivation than the compiler's (the quadrature of
+    test_laplace_against_quadrature agrees with it to 31 digits or more at each of these cases, at up to 15
+    CPU-seconds a case at omega * scale = 100)."""
     with mpmath.workdps(60):
         mu, b = mpmath.mpf(loc.p) / loc.q, mpmath.mpf(scale.p) / scale.q
-        f = lambda z: (mu + b * z) ** power * mpmath.cos(omega * (mu + b * z)) * mpmath.exp(-abs(z)) / 2
-        # |z| > 90 holds e^-90 z^2 < 1e-35 of the mass; Gauss-Legendre on pieces of about one period
-        # agrees with tanh-sinh over [-150, 150] to 36 digits here, four times faster.
-        pieces = max(8, int(omega * b * 24))
-        reference = (split_quad(f, -90, 0, pieces, "gauss-legendre")
-                     + split_quad(f, 0, 90, pieces, "gauss-legendre"))
+        reference = laplace_by_symmetric_exponentials(mu, b, omega, power)
         value = mixed_moment(law("laplace", loc=loc, scale=scale), power, ((Fraction(omega), 1, 0),) if omega else ())
         assert close(value, reference, max(abs(mu), b) ** power, digits=30)
+
+
+def test_laplace_against_quadrature():
+    """The quadrature itself, at the case where it is quick (one period over the mass): the compiler's value and
+    the symmetric-exponential form both agree with it."""
+    loc, scale, omega, power = R(10) ** 8, R(1, 10) ** 8, 1, 2
+    with mpmath.workdps(60):
+        mu, b = mpmath.mpf(loc.p) / loc.q, mpmath.mpf(scale.p) / scale.q
+        reference = laplace_by_quadrature(mu, b, omega, power)
+        value = mixed_moment(law("laplace", loc=loc, scale=scale), power, ((Fraction(omega), 1, 0),))
+        assert close(value, reference, max(abs(mu), b) ** power, digits=30)
+        assert close(laplace_by_symmetric_exponentials(mu, b, omega, power), reference, max(abs(mu), b) ** power,
+                     digits=30)
 
 
 @pytest.mark.parametrize("value, omega", [(R(10) ** 300, 1), (R(1, 10) ** 300, 10 ** 300), (R(-7, 3), 10 ** 6)])
