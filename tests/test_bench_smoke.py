@@ -46,14 +46,17 @@ SMOKE = {
     "bench_constraints.py": (["--obstacles", "3", "--steps", "3", "--trials", "1"], (), True),
     "bench_dr_rrt.py": (["--smoke"], ("scipy",), False),
     "bench_dr_rrt_risk.py": (["--smoke", "--generated-dir", "{tmp}"], (), False),
-    "bench_gcc.py": (["--smoke", "--checkout-baseline", "{root}", "--rounds", "1"], (), True),
+    # the 8-chain alone, raw and central, C and C++ (--smoke's cases but car2, whose cost was four more fresh
+    # interpreters rendering it as the checkout does: the same path)
+    "bench_gcc.py": (["--cases", "chain8", "--cpp", "--checkout-baseline", "{root}", "--rounds", "1"], (), True),
     "bench_jax.py": (["--smoke"], ("jax",), True),
     "bench_jax_trajopt.py": (["--smoke"], ("jax",), False),
     "bench_params.py": (["--trials", "1", "--repeats", "10"], (), True),
     "bench_python_import.py": (["--smoke"], (), True),
     "bench_python_step.py": (["--smoke"], (), False),
     "bench_risk.py": (["--smoke"], ("scipy",), True),
-    "bench_runtime_coefficients.py": (["--smoke"], ("jax",), True),
+    # one coordinate form (the loop over forms is the same for both): 8 builds and 8 gcc/g++ compiles instead of 16
+    "bench_runtime_coefficients.py": (["--smoke", "--forms", "central"], ("jax",), True),
     "bench_sde.py": (["--smoke"], ("scipy", "mpmath"), True),
     "bench_sde_params.py": (["--steps", "20", "--repeat", "1"], ("scipy",), True),
     "bench_startup.py": (["--smoke"], (), False),
