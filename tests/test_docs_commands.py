@@ -56,7 +56,9 @@ MAPPED = {
 }
 # Example scripts run here: the documented command with these arguments appended (later options win).
 EXAMPLE_SIZES = {
-    "examples/dr_rrt/plan.py": ["--iterations", "25"],
+    # --monte-carlo: the simulated cars that check each plan of `--risk best` (100,000 by default: 4 s of a
+    # command's 9 s of CPU); the documented command, run as written, prints the published figures
+    "examples/dr_rrt/plan.py": ["--iterations", "25", "--monte-carlo", "2000"],
     "examples/noise_sweep/sweep.py": ["--steps", "5", "--points", "2"],
 }
 # Files a documented command names that the repository does not hold: made in the temporary copy.
