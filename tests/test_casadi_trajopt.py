@@ -114,8 +114,9 @@ def test_the_disc_problem_over_the_full_horizon(car, monkeypatch, capsys, tmp_pa
     assert "disc: IPOPT Solve_Succeeded" in out and "143 moments x 20 steps" in out
 
 
-def _compiled_against_sx(car, cache, steps):
-    sx = trajopt.optimise_wall(car, EPSILON, steps=steps)
+def _compiled_against_sx(car, cache, steps, sx=None):
+    """The compiled Hessian's solve against the SX Hessian's (`sx`: that solve, made already)."""
+    sx = sx or trajopt.optimise_wall(car, EPSILON, steps=steps)
     compiled = trajopt.optimise_wall(car, EPSILON, hessian_cache=cache, steps=steps)
     assert sx.status == compiled.status == "Solve_Succeeded"
     np.testing.assert_allclose(compiled.inputs, sx.inputs, rtol=0, atol=1e-8)
@@ -144,10 +145,10 @@ def test_the_compiled_hessian_gives_the_sx_optimum_and_is_cached(car, tmp_path):
 
 
 @pytest.mark.slow
-def test_the_compiled_hessian_over_the_full_horizon(car, tmp_path):
+def test_the_compiled_hessian_over_the_full_horizon(car, plan, tmp_path):
     """The wall problem's 20 steps with the compiled Hessian (80 s of gcc -O1): the
-    optimum of the SX path, with the bound on epsilon."""
-    _, compiled = _compiled_against_sx(car, tmp_path / "hessians", steps=trajopt.STEPS)
+    optimum of the SX path (the `plan` fixture's solve), with the bound on epsilon."""
+    _, compiled = _compiled_against_sx(car, tmp_path / "hessians", steps=trajopt.STEPS, sx=plan)
     assert abs(compiled.risk_bound - EPSILON) <= 1e-8
 
 
