@@ -25,6 +25,7 @@ from test_central import STEPS, run, spec_text
 from test_constraints import DISCRETE, N, _compile_shared, check_against_samples
 from treeringc import render
 from treeringc.errors import TreeringcError
+from treeringc.options import Budget
 from treeringc.pipeline import Options
 
 CENTRAL = Options(central=True)
@@ -355,7 +356,9 @@ def test_exactly_discretised_sde_with_a_constraint_in_central_coordinates(tmp_pa
     amount) they equal the origin's up to the rounding of the far means themselves."""
     base = (ROOT / "specs" / "car_sde.yaml").read_text() + SDE_DISC
     assert "  x: 0\n" in base
-    near = import_generated(system_of(base, CENTRAL), tmp_path)
+    # its central exact step takes 16 s of CPU (central_exact_step's products at 50 digits): over the default
+    # 60 s of wall time at a load of 10 (it failed so once), so a budget no loaded machine reaches
+    near = import_generated(system_of(base, Options(central=True, budget=Budget(max_seconds=900.0))), tmp_path)
     raw = import_generated(system_of(base, Options(central=False)), tmp_path)
     # The spec started at x = 5e6 compiles to this module with that default start (the step of central
     # coordinates does not read the means' origin), so the far run is this module from the far point.
