@@ -142,37 +142,41 @@ DISCRETE_CENTRAL = DISCRETE.replace("a*x^2*y - (x - ox)^3 + b*x*y*cos(theta) + s
 
 def test_central_constraint_moments_equal_a_brute_force_expectation(tmp_path):
     """A discrete nonlinear system (products, cos/sin of a random angle, args): E[g] and Var[g] in central
-    coordinates equal the exact expectation over every outcome, enumerated in SymPy rationals."""
+    coordinates equal the exact expectation over every outcome, enumerated at 50 digits (mpmath: the same
+    sums as exact SymPy rationals and cosines, which took 90 times as long, agree with it to 1e-49)."""
     import itertools
 
-    import sympy
+    import mpmath
 
     assert BLOB in DISCRETE_CENTRAL
     module = import_generated(system_of(DISCRETE_CENTRAL, Options(central=True)), tmp_path)
     assert module.COORDINATES == "central"
     steps = 3
     trajectory = module.propagate(module.initial_moments(), steps)
-    R = sympy.Rational
-    ws, es = [(R(-2, 10), R(4, 10)), (R(1, 10), R(6, 10))], [(0, R(1, 2)), (R(1, 10), R(1, 2))]
-    ox, a, b, r = R(3, 10), R(7, 10), R(-6, 5), R(1, 20)
-    args = {"ox": 0.3, "a": 0.7, "b": -1.2, "r": 0.05}
-    outcomes = [((sympy.Integer(0), y0, sympy.Integer(1), sympy.Rational(th0)), py * pt)
-                for y0, py in [(R(-1, 10), R(3, 10)), (R(2, 10), R(7, 10))] for th0, pt in [(0, R(1, 2)), (R(3, 10), R(1, 2))]]
-    for t in range(steps + 1):
-        moments = {"blob": [0, 0], "plain": [0, 0]}
-        for (x, y, v, th), p in outcomes:
-            for key, g in (("blob", a * x * y - (x - ox) ** 2 + b * y * sympy.cos(th) + sympy.sin(2 * th) * y - r),
-                           ("plain", R(1, 2) - x * y)):
-                moments[key][0] += p * g
-                moments[key][1] += p * g ** 2
-        for name, given in (("blob", args), ("plain", {})):
-            mean, second = moments[name]
-            exact_mean, exact_var = float(sympy.N(mean, 30)), float(sympy.N(second - mean ** 2, 30))
-            got_mean, got_var = module.constraint_moments(trajectory[t], name, **given)
-            assert got_mean == pytest.approx(exact_mean, rel=1e-12, abs=1e-14)
-            assert got_var == pytest.approx(exact_var, rel=1e-12, abs=1e-14)
-        outcomes = [((x + v * sympy.cos(th) + w / 2, R(9, 10) * y + v * sympy.sin(th), v + e, th + w), p * pw * pe)
-                    for ((x, y, v, th), p), (w, pw), (e, pe) in itertools.product(outcomes, ws, es)]
+    with mpmath.workdps(50):
+        R = lambda p, q=1: mpmath.mpf(p) / q
+        ws, es = [(R(-2, 10), R(4, 10)), (R(1, 10), R(6, 10))], [(R(0), R(1, 2)), (R(1, 10), R(1, 2))]
+        ox, a, b, r = R(3, 10), R(7, 10), R(-6, 5), R(1, 20)
+        args = {"ox": 0.3, "a": 0.7, "b": -1.2, "r": 0.05}
+        outcomes = [((R(0), y0, R(1), th0), py * pt)
+                    for y0, py in [(R(-1, 10), R(3, 10)), (R(2, 10), R(7, 10))]
+                    for th0, pt in [(R(0), R(1, 2)), (R(3, 10), R(1, 2))]]
+        for t in range(steps + 1):
+            moments = {"blob": [0, 0], "plain": [0, 0]}
+            for (x, y, v, th), p in outcomes:
+                for key, g in (("blob", a * x * y - (x - ox) ** 2 + b * y * mpmath.cos(th) + mpmath.sin(2 * th) * y - r),
+                               ("plain", R(1, 2) - x * y)):
+                    moments[key][0] += p * g
+                    moments[key][1] += p * g ** 2
+            for name, given in (("blob", args), ("plain", {})):
+                mean, second = moments[name]
+                exact_mean, exact_var = float(mean), float(second - mean ** 2)
+                got_mean, got_var = module.constraint_moments(trajectory[t], name, **given)
+                assert got_mean == pytest.approx(exact_mean, rel=1e-12, abs=1e-14)
+                assert got_var == pytest.approx(exact_var, rel=1e-12, abs=1e-14)
+            outcomes = [((x + v * mpmath.cos(th) + w / 2, R(9, 10) * y + v * mpmath.sin(th), v + e, th + w),
+                         p * pw * pe)
+                        for ((x, y, v, th), p), (w, pw), (e, pe) in itertools.product(outcomes, ws, es)]
 
 
 SURVEY = f"""\
