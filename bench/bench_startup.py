@@ -73,7 +73,8 @@ def forced_against_sympy(args) -> None:
         print(f"import sympy: {sympy['cpu']:.3f} s CPU (median of {args.repeat})")
         for label, environment in (("template cache warm", {"TREERINGC_CACHE_DIR": cache}),
                                    ("no template cache", {"TREERINGC_CACHE_DIR": ""})):
-            timed(command, environment)   # fills the cache (warm case)
+            if not args.smoke:   # (--smoke's figures mean nothing: its one run of each is the cold one)
+                timed(command, environment)   # fills the cache (warm case)
             figures = measure(command, args.repeat, environment=environment)
             ratio = figures["cpu"] / sympy["cpu"]
             print(f"compile --force --lang c ({label}): {figures['cpu']:.3f} s CPU = {ratio:.2f}x import sympy; "
