@@ -199,7 +199,7 @@ def laplace_by_quadrature(mu, b, omega, power):
 ])
 def test_laplace_against_its_symmetric_exponential_form(loc, scale, omega, power):
     """Against a closed form of another derivation than the compiler's (the quadrature of
-    test_laplace_against_quadrature agrees with it to 31 digits or more at each of these cases, at up to 15
+    test_laplace_against_quadrature agrees with it to 31 digits or more at each of these cases, at up to 19
     CPU-seconds a case at omega * scale = 100)."""
     with mpmath.workdps(60):
         mu, b = mpmath.mpf(loc.p) / loc.q, mpmath.mpf(scale.p) / scale.q
