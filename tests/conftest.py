@@ -151,6 +151,9 @@ SLOW_NAMES = ("c_family", "c_and_cpp", "in_c_and_cpp", "_c_", "cpp")
 # (`-n auto --dist loadfile`, .ci/run) the last modules a worker takes are short ones and the two workers
 # end together. Within a module the order stays the file's; the others keep their order after these.
 HEAVY_FIRST = ("test_jax_features", "test_jax_backend", "test_step_data", "test_bench_smoke", "test_docs_commands",
+               # suite7b: test_casadi_trajopt, ~100 CPU-s (80 of them gcc -O1 on the 20-step Hessian), the third
+               # heaviest of the non-JAX modules after test_bench_smoke (~155) and test_docs_commands (~95)
+               "test_casadi_trajopt",
                "test_c_table", "test_constraints_central", "test_c_backends")
 
 
