@@ -67,6 +67,14 @@ def spec_text(case: str) -> str:
     return re.sub(r"^moments: .*$", f"moments: [{{order: {order}, of: [x, y]}}]", text, flags=re.M)
 
 
+def case_system(case: str, form: str, directory: Path):
+    """The spec of `case` written into `directory`: its path, the options of `form` and its system."""
+    path = directory / f"{Path(case).stem}.yaml"
+    path.write_text(spec_text(case))
+    options = Options(central=form == "central", budget=Budget(max_seconds=1200.0))
+    return path, options, build_system(load_spec(str(path)), options)
+
+
 def load(system, language: str, style: str, directory: Path):
     """The module of `system` rendered in a folder of its own: a module with more than 1 MiB of tables (the
     central order-6 car's numpy module) comes with its tables file, which it reads beside it by name."""

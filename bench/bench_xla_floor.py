@@ -37,9 +37,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_jax import cpu, load, problem, spec_text  # noqa: E402
-from treeringc import Options, build_system, load_spec  # noqa: E402
-from treeringc.options import Budget  # noqa: E402
+from bench_jax import case_system, cpu, load, problem  # noqa: E402
 
 
 COMPILE = """import json, sys, time
@@ -113,11 +111,8 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
         for case, form in itertools.product(args.cases, args.forms):
-            path = directory / f"{case}.yaml"
-            path.write_text(spec_text(case))
-            options = Options(central=form == "central", budget=Budget(max_seconds=1200.0))
+            path, options, system = case_system(case, form, directory)
             figures = {"treeringc": [], "module": [], "floor": []}
-            system = build_system(load_spec(str(path)), options)
             for round_number in range(args.rounds):
                 figures["treeringc"].append(treeringc_cpu(path, options.central))
                 numpy_module = load(system, "python", "auto", directory)

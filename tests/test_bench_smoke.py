@@ -49,6 +49,7 @@ SMOKE = {
     "bench_gcc.py": (["--smoke", "--checkout-baseline", "{root}", "--rounds", "1"], (), True),
     "bench_jax.py": (["--smoke"], ("jax",), True),
     "bench_jax_trajopt.py": (["--smoke"], ("jax",), False),
+    "bench_jax_memory.py": (["--smoke"], ("jax",), False),
     "bench_params.py": (["--trials", "1", "--repeats", "10"], (), True),
     "bench_python_import.py": (["--smoke"], (), True),
     "bench_python_step.py": (["--smoke"], (), False),

@@ -295,7 +295,7 @@ def _program_module(program, tmp_path):
     from treeringc.backends.render import builtin_template_dir, environment
     table = python_program.program_table("_COEFFICIENTS", program, JaxProgramPrinter())
     env = environment((str(builtin_template_dir()),))
-    text = ("import base64\nimport jax\nimport jax.numpy as jnp\nimport numpy as np\n\n\n"
+    text = ("import base64\nimport functools\nimport jax\nimport jax.numpy as jnp\nimport numpy as np\n\n\n"
             + env.get_template("shared/python_table.jinja").render(table_constants=[]) + "\n\n"
             + env.get_template("jax/program_data.jinja").render(program_table=table))
     path = tmp_path / f"program_{next(_names)}.py"
