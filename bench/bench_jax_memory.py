@@ -2,7 +2,7 @@
 trajectories, measured, per case and batch size, in a fresh interpreter each.
 
     PYTHONPATH=$PWD python bench/bench_jax_memory.py [--cases car2 bicycle car4 car6] [--forms raw central]
-        [--batches 100 1000 10000] [--steps 100] [--run-below 6] [--baseline TREE] [--smoke]
+        [--batches 100 1000 10000] [--run-batches B ...] [--steps 100] [--run-below 6] [--baseline TREE] [--smoke]
 
 Cases as bench/bench_jax.py's (`car2` the paper's car, `bicycle`, `car4`, `car6` the car to order 4 and 6),
 rendered with `--step-style auto`. The B trajectories are the module's own leading batch axis (starts (B, n),
@@ -12,8 +12,8 @@ covariance's trace, differentiated with respect to every input (or the starts wi
   temporaries (temp_size_in_bytes, the peak of everything XLA allocates besides arguments and outputs) and
   the argument and output sizes, in MB;
 - the child's peak RSS (resource.getrusage, MB) after the compile, and after one run of the compiled gradient
-  (the run only where XLA's temp + argument + output sizes are below RUN_BELOW GB; else "-"): the difference
-  is what the run itself added to the process.
+  (the run only at the RUN_BATCHES sizes, default every one, and where XLA's temp + argument + output sizes
+  are below RUN_BELOW GB; else "-"): the difference is what the run itself added to the process.
 With `--baseline TREE` each module is also rendered by TREE's treeringc (its CLI) and measured the same way,
 a row per tree.
 """
@@ -93,6 +93,8 @@ def main(argv=None) -> int:
     parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
     parser.add_argument("--forms", nargs="+", choices=("raw", "central"), default=["raw", "central"])
     parser.add_argument("--batches", nargs="+", type=int, default=[100, 1000, 10000])
+    parser.add_argument("--run-batches", nargs="+", type=int, default=None,
+                        help="run the gradient at these batch sizes only (default: every one)")
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--run-below", type=float, default=6.0,
                         help="run the gradient only where XLA's total is below this many GB")
@@ -123,7 +125,8 @@ def main(argv=None) -> int:
             if args.baseline is not None:
                 trees["baseline"] = render_baseline(args.baseline, path, system.central, "auto", directory)
             for batch, (label, module_path) in itertools.product(args.batches, trees.items()):
-                figures = measure(module_path, batch, args.steps, args.run_below)
+                runs = args.run_batches is None or batch in args.run_batches
+                figures = measure(module_path, batch, args.steps, args.run_below if runs else 0.0)
                 if "error" in figures:
                     print(f"| {case} | {form} | {system.n_moments} | {label} | {batch} | {figures['error']} "
                           "| | | | | | |")

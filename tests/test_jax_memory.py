@@ -1,0 +1,92 @@
+"""Reverse mode's memory in the JAX module (issue 28): XLA's own analysis of the compiled jit(grad)
+(`memory_analysis().temp_size_in_bytes`) stays under bounds derived from the structure, so that a return to
+differentiating the loops themselves (a register file per pass of the run-time program, the gathered terms
+per pass of the row sums, the moments of every step) fails here. bench/bench_jax_memory.py measures the
+shipped cases; docs/jax.md has the figures."""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+import sympy
+
+from conftest import system_of
+from test_step_data import SPECS, _program_module, generated, problem
+from treeringc.ir.runtime import runtime_program
+from treeringc.options import Options
+
+B = 256          # trajectories: XLA's temporaries grow with them, its fixed allocations do not
+DOUBLE = 8
+
+
+def temporaries(jax, function, *args) -> int:
+    return jax.jit(function).lower(*args).compile().memory_analysis().temp_size_in_bytes
+
+
+def test_the_run_time_programs_gradient_keeps_a_few_register_files(tmp_path):
+    """A program of many passes (a chain of functions, each reading the one before): jit(grad) keeps the
+    filled register file and its tangent's, some 6 files per trajectory, where differentiating the scan over
+    the levels kept one per pass."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    u, v, p = sympy.symbols("u v p", real=True)
+    chain, outputs = u, []
+    for k in range(24):
+        chain = sympy.sin(chain * v + p) + k * u
+        outputs.append((f"b{k}", chain * p + v))
+    module, table = _program_module(runtime_program([("u0", u), ("u1", v), ("a3", p)], outputs), tmp_path)
+    passes, registers = table.n_levels, table.n_registers
+    register_file = registers * B * DOUBLE
+    points = np.stack([np.linspace(-1, 1, B), np.linspace(1, -0.5, B), np.linspace(0.5, 2, B)])
+
+    def total(x):
+        return module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), (B,), jax.numpy.float64).sum()
+
+    used = temporaries(jax, jax.grad(total), points)
+    assert passes >= 24, passes
+    assert used <= 6 * register_file, (used / register_file, passes)
+
+
+def test_the_row_sums_gradient_keeps_no_gathered_terms(tmp_path):
+    """The table step's gathering form (forced by _DENSE_ENTRIES = 0) on a table with weights (monomials of
+    the inputs): jit(grad) of one step over B trajectories keeps the values and weights whole and the
+    temporaries of two evaluations (the primal and a tangent, 2.0x the forward's measured), where
+    differentiating the loop kept the terms each pass gathered (4.0x)."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    order4 = re.sub(r"^moments: .*$", "moments: [{order: 4, of: [x, y]}]", SPECS["unicycle_inputs"], flags=re.M)
+    table, _ = generated(system_of(order4, Options()), tmp_path, "jax", "table")   # 145 moments, 5016 terms padded
+    table._DENSE_ENTRIES = 0
+    assert table._STEP.groups is not None
+    m0, inputs, _ = problem(table, np.random.default_rng(3), B)
+    u = inputs["inputs"][0]
+    forward = temporaries(jax, lambda m: table.step(m, u).sum(), m0)
+    used = temporaries(jax, jax.grad(lambda m: table.step(m, u).sum()), m0)
+    assert used <= 2.5 * forward, used / forward
+
+
+def test_a_long_propagate_keeps_about_two_sqrt_steps_of_moments(tmp_path):
+    """Past _NESTED_STEPS_ABOVE bytes of moments (forced to 0 here), propagate's scan runs in checkpointed
+    chunks of sqrt(steps) steps: jit(grad) keeps the cotangent of the trajectory (steps moment vectors, the
+    output's own size) and about 2 sqrt(steps) more, where the flat scan keeps every step's moments besides;
+    the gradient and the moments are the flat scan's to the last bit."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    steps = 100
+    system = system_of(SPECS["unicycle_inputs"], Options())
+    modules = [generated(system, tmp_path, "jax", "table")[0] for _ in range(2)]
+    modules[1]._NESTED_STEPS_ABOVE = 0
+    m0, _, _ = problem(modules[0], np.random.default_rng(5), B)
+    u = np.random.default_rng(6).uniform(-0.5, 0.5, (steps, B, 2))
+    trajectory = steps * system.n_moments * B * DOUBLE
+    used, results = [], []
+    for module in modules:
+        def loss(v, module=module):
+            return module.propagate(m0, steps, v)[-1].sum()
+        used.append(temporaries(jax, jax.grad(loss), u))
+        results.append((np.asarray(jax.jit(jax.grad(loss))(u)), np.asarray(module.propagate(m0, steps, u))))
+    assert used[0] >= 2 * trajectory, used[0] / trajectory          # flat: the check below can fail
+    # the cotangent (1.0), 2 sqrt(steps) moment vectors (0.2), the inputs' cotangent and a step's temporaries
+    assert used[1] <= 1.75 * trajectory, used[1] / trajectory
+    assert all(np.array_equal(a, b) for a, b in zip(*results))
