@@ -326,15 +326,18 @@ def test_jax_program_as_data_equals_sympy(tmp_path):
     # reverse mode through the levels against central differences of SymPy's values
     first = jax.jit(jax.grad(lambda x: module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), (),
                                                                 jax.numpy.float64)[0]))(points[:, 0])
+    assert_sympy_gradient(first, _PROGRAM_FUNCTIONS_SPEC[0](u, v, p), (u, v, p), points[:, 0])
+
+
+def assert_sympy_gradient(gradient, expr, symbols, point):
+    """`gradient` of `expr` at `point` (values of `symbols`) equals central differences of SymPy's values."""
     h = 1e-6
-    for i, symbol in enumerate((u, v, p)):
-        at = {u: points[0, 0], v: points[1, 0], p: points[2, 0]}
-        up, down = dict(at), dict(at)
+    for i, symbol in enumerate(symbols):
+        up, down = dict(zip(symbols, point)), dict(zip(symbols, point))
         up[symbol] += h
         down[symbol] -= h
-        f = _PROGRAM_FUNCTIONS_SPEC[0](u, v, p)
-        difference = float((f.evalf(30, subs=up) - f.evalf(30, subs=down)) / (2 * h))
-        assert abs(float(first[i]) - difference) <= 1e-7 * max(1.0, abs(difference)), i
+        difference = float((expr.evalf(30, subs=up) - expr.evalf(30, subs=down)) / (2 * h))
+        assert abs(float(gradient[i]) - difference) <= 1e-7 * max(1.0, abs(difference)), i
 
 
 def test_the_program_levels_split_into_passes_keep_the_bits(tmp_path, monkeypatch):
@@ -354,7 +357,7 @@ def test_the_program_levels_split_into_passes_keep_the_bits(tmp_path, monkeypatc
     for split in (1, 16):
         monkeypatch.setattr(python_program, "_SPLIT_AT_MOST", split)
         module, table = _program_module(program, tmp_path)
-        shapes.append((table.n_levels, sum((width + 1) * count for width, count in table.classes)))
+        shapes.append((table.n_levels, (table.width + 1) * sum(table.columns)))
 
         def outputs(x, batch, module=module):
             return module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), batch, jax.numpy.float64)
@@ -364,6 +367,37 @@ def test_the_program_levels_split_into_passes_keep_the_bits(tmp_path, monkeypatc
     (levels, width), (passes, pass_width) = shapes
     assert passes > levels and passes * pass_width < levels * width, shapes
     assert np.array_equal(values[1], values[0]) and np.array_equal(gradients[1], gradients[0])
+
+
+def test_the_program_columns_and_partial_sums_against_sympy(tmp_path, monkeypatch):
+    """The sums of a pass as columns of terms (python_program: the t-th term of each node that has more than
+    t, no scatter) with nodes of several lengths, and a node of more than _TERMS_PER_NODE terms as a sum of
+    partial sums: the values against SymPy at 30 digits, one point, a batch and under vmap, and the gradient
+    against central differences."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    u, v, p = sympy.symbols("u v p", real=True)
+    long = sum((k + 1) * u ** (k % 3) * v ** (k % 2) * sympy.sin(p * k) for k in range(7)) + sympy.exp(u) * p
+    expressions = [long, u * v + p, sympy.tan(u * v) * (u - v) + u * p - 2 * v + 3, sympy.cos(long) * u]
+    program = runtime_program([("u0", u), ("u1", v), ("a3", p)], [(f"b{k}", e) for k, e in enumerate(expressions)])
+    monkeypatch.setattr(python_program, "_TERMS_PER_NODE", 3)
+    module, table = _program_module(program, tmp_path)
+    assert len(table.columns) == 3 and table.columns[0] > table.columns[1] >= table.columns[2] > 0, table.columns
+    rng = np.random.default_rng(9)
+    points = np.stack([rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6), rng.uniform(0.5, 2, 6)])
+
+    def outputs(x, batch):
+        return module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), batch, jax.numpy.float64)
+
+    got = np.asarray(jax.jit(lambda x: outputs(x, (6,)))(points))
+    mapped = np.asarray(jax.jit(jax.vmap(lambda x: outputs(x, ()), in_axes=1, out_axes=1))(points))
+    for k, expr in enumerate(expressions):
+        for j in range(6):
+            want = float(expr.evalf(30, subs={u: points[0, j], v: points[1, j], p: points[2, j]}))
+            assert abs(got[k, j] - want) <= 1e-14 * max(1.0, abs(want)), (k, j, got[k, j], want)
+            assert abs(mapped[k, j] - want) <= 1e-14 * max(1.0, abs(want)), (k, j, mapped[k, j], want)
+    gradient = np.asarray(jax.jit(jax.grad(lambda x: outputs(x, ())[3]))(points[:, 0]))
+    assert_sympy_gradient(gradient, expressions[3], (u, v, p), points[:, 0])
 
 
 def test_the_program_choice_follows_the_threshold_and_the_option(tmp_path):

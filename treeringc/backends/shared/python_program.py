@@ -14,9 +14,14 @@ inputs are level 0). Nodes are placed on the least loaded level that their opera
 same shape, so that the JAX module evaluates the passes with one `lax.scan` (a graph that grows neither with the program's length nor with its depth: XLA's compile time
 is about its kernel count, and reverse mode triples a kernel). A node is either
 - a polynomial node: a sum of terms, each a coefficient times a product of registers (an Add of Muls, a
-  lone Mul, a number); a level's terms are gathered by their number of factors (one class per number, each
-  padded to the most any level has), multiplied left to right and summed into their nodes by one segment
-  sum (padding: coefficient 0.0, into a slot past the level's nodes);
+  lone Mul, a number); a pass's nodes are ranked by their number of terms (most first: the rank is the
+  register), and its terms laid out in `columns`: column t holds the t-th term of each node that has more
+  than t, so the first `columns[t]` nodes; each term's factors are padded to `width` (the most of any term)
+  with register 0 (1.0, exact) and a column to its size with coefficient 0.0. A pass gathers every term's
+  factors at once, multiplies them left to right and adds column t to the first `columns[t]` sums, each
+  node's terms in their order: no scatter (XLA:CPU's scatter was most of the program's time under vmap,
+  issue 28; one gather of every width beat one per number of factors, measured). A node of more than
+  _TERMS_PER_NODE terms is a sum of partial sums of that many, so that the columns stay few;
 - a unary node: a function of one register (tan, exp, expm1, ..., a reciprocal, a square root), one run of
   slots per distinct function (its `kind`, spelled by the target's program printer exactly as the
   straight-line program spells it, so both compute the same function), padded with register 0 (1.0, in
@@ -50,6 +55,9 @@ PROGRAM_ABOVE = 300
 # added 1.4 s to the raw bicycle's jit(grad))
 _SPLIT_AT_MOST = 16
 _PASS_ENTRIES = 256
+# A polynomial node of more terms is a sum of partial sums of at most this many (nodes of their own, a level
+# earlier): a pass adds one column per term of its longest node, each an operation of the graph
+_TERMS_PER_NODE = 32
 _UNARY = tuple(FUNCTIONS) + (sympy.tan,)
 _POWER = "integer power"   # the kind of x**n for an integer n: one kind whatever n (n is data)
 
@@ -70,15 +78,17 @@ class ProgramTable:
     """A run-time program as data (see the module docstring). `inputs` names the locals the evaluation reads
     (in register order from 1), `kinds` spells each unary function but the integer powers as an expression of
     `x`, `outputs` the register of each of the program's outputs (in its order), `output_names` their names.
-    Every level is padded to the same shape: `classes` (factors, terms) of each number of factors of a term,
-    `polynomials` nodes, and `runs` (kind, nodes) of unary nodes (a kind indexes `kinds`, then x**n, x**-n); `bits` is the number of bits of the largest integer power (0: none)."""
+    Every level is padded to the same shape: `columns` of terms (column t: the t-th term of the first
+    `columns[t]` of the `polynomials` nodes, ranked by their number of terms), `width` factors of each term,
+    and `runs` (kind, nodes) of unary nodes (a kind indexes `kinds`, then x**n, x**-n); `bits` is the number of bits of the largest integer power (0: none)."""
 
     constant: str
     inputs: Tuple[str, ...]
     kinds: Tuple[str, ...]
     levels: Tuple[ProgramLevel, ...]
     n_levels: int
-    classes: Tuple[Tuple[int, int], ...]
+    width: int
+    columns: Tuple[int, ...]
     polynomials: int
     runs: Tuple[Tuple[int, int], ...]
     bits: int
@@ -186,6 +196,16 @@ class _Nodes:
         return float(sympy.Mul(*numbers)), factors
 
     def polynomial(self, terms, key) -> int:
+        if len(terms) > _TERMS_PER_NODE:   # partial sums of consecutive terms, each a node (not shared by key)
+            partial = []
+            for start in range(0, len(terms), _TERMS_PER_NODE):
+                chunk = terms[start:start + _TERMS_PER_NODE]
+                level = 1 + max([self.nodes[f].level for _, factors in chunk for f in factors] + [0])
+                self.nodes.append(_Node(level, terms=chunk))
+                partial.append((1.0, (len(self.nodes) - 1,)))
+            terms = partial
+            if len(terms) > _TERMS_PER_NODE:
+                return self.polynomial(terms, key)
         level = 1 + max([self.nodes[f].level for _, factors in terms for f in factors] + [0])
         return self.add(_Node(level, terms=terms), key)
 
@@ -250,8 +270,8 @@ def _passes(levels: List[List[_Node]]) -> List[List[_Node]]:
     """The levels' nodes as passes of the scan: each level's polynomial nodes in order, in passes of at most
     a cap of terms of each number of factors (the widest level's over `parts`, at least the largest node's),
     its unary nodes in its first pass; of the caps for parts = 1.._SPLIT_AT_MOST the one whose passes, each
-    padded to the widest, have the fewest entries (a term of w factors: w reads and a term; a sum; and
-    _PASS_ENTRIES per pass). A pass reads only earlier levels' registers, so any split is exact."""
+    padded to the same columns (program_table), have the fewest entries (a term: its `width` reads and
+    itself; and _PASS_ENTRIES per pass). A pass reads only earlier levels' registers, so any split is exact."""
     widths = sorted({len(f) or 1 for level in levels for n in level if n.terms is not None for _, f in n.terms}
                     or {1})
 
@@ -276,12 +296,18 @@ def _passes(levels: List[List[_Node]]) -> List[List[_Node]]:
                 current.append(node)
                 filled = [f + t for f, t in zip(filled, terms)]
             passes.append(current)
-        shape = [max(counts(p)[c] for p in passes) for c in range(len(widths))]
-        sums = max(sum(1 for n in p if n.terms is not None) for p in passes)
-        entries = len(passes) * (sum((w + 1) * count for w, count in zip(widths, shape)) + sums + _PASS_ENTRIES)
+        columns = _columns([[n for n in p if n.terms is not None] for p in passes])
+        entries = len(passes) * ((widths[-1] + 1) * sum(columns) + _PASS_ENTRIES)
         if best is None or entries < best[0]:
             best = (entries, passes)
     return best[1]
+
+
+def _columns(polynomial: List[List[_Node]]) -> Tuple[int, ...]:
+    """Column t's size: the most nodes of more than t terms in any pass (at least one sum in column 0)."""
+    longest = max([len(n.terms) for nodes in polynomial for n in nodes] + [1])
+    columns = [max([sum(1 for n in nodes if len(n.terms) > t) for nodes in polynomial] + [0]) for t in range(longest)]
+    return (max(1, columns[0]),) + tuple(columns[1:])
 
 
 def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTable:
@@ -299,7 +325,8 @@ def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTab
     for node in nodes.nodes[base:]:
         by_level.setdefault(node.level, []).append(node)
     levels = _passes([by_level[level] for level in sorted(by_level)])
-    polynomial = [[n for n in level if n.terms is not None] for level in levels]
+    # each pass's sums ranked by their number of terms, most first (ties in the program's order)
+    polynomial = [sorted((n for n in level if n.terms is not None), key=lambda n: -len(n.terms)) for level in levels]
     def kind_of(node: _Node) -> int:   # x**-n a kind after x**n
         return kind_index[node.kind] + (node.kind == _POWER and node.exponent < 0)
 
@@ -308,11 +335,9 @@ def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTab
     runs = tuple((kind, max(sum(1 for n in level if n.terms is None and kind_of(n) == kind) for level in levels))
                  for kind in sorted({kind_of(n) for level in levels for n in level if n.terms is None}))
     unary = [[n for kind, _ in runs for n in level if n.terms is None and kind_of(n) == kind] for level in levels]
-    # the terms of each number of factors in a class of their own, so that a term of one factor reads one
-    widths = sorted({len(f) or 1 for level in polynomial for n in level for _, f in n.terms} or {1})
-    counts = [max([sum(1 for n in level for _, f in n.terms if (len(f) or 1) == w) for level in polynomial])
-              for w in widths]
-    polynomials = max([len(level) for level in polynomial] + [1])
+    width = max([len(f) for level in polynomial for n in level for _, f in n.terms] + [1])
+    columns = _columns(polynomial)
+    polynomials = columns[0]
     unaries = sum(count for _, count in runs)
     block = polynomials + unaries
     for k, level in enumerate(levels):   # level k's registers: base + k * block + its polynomials, its unaries
@@ -323,33 +348,28 @@ def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTab
             for j, node in enumerate(n for n in unary[k] if kind_of(n) == kind):
                 node.register = slot + j
             slot += count
-    reads, coefficients, slots, operands, exponents = [], [], [], [], []
+    reads, coefficients, operands, exponents = [], [], [], []
     for k in range(len(levels)):
-        for width, count in zip(widths, counts):
-            filled = 0
-            for j, node in enumerate(polynomial[k]):
-                for coefficient, factors in node.terms:
-                    if (len(factors) or 1) == width:
-                        reads += [nodes.nodes[f].register for f in factors] + [0] * (width - len(factors))
-                        coefficients.append(coefficient)
-                        slots.append(j)
-                        filled += 1
-            reads += [0] * (width * (count - filled))
-            coefficients += [0.0] * (count - filled)
-            slots += [polynomials] * (count - filled)   # a slot past the level's nodes, dropped
+        for t, count in enumerate(columns):   # the first `count` nodes' t-th terms
+            for node in polynomial[k][:count]:   # 0.0 * 1.0 past a node's last
+                coefficient, factors = node.terms[t] if t < len(node.terms) else (0.0, ())
+                reads += [nodes.nodes[f].register for f in factors] + [0] * (width - len(factors))
+                coefficients.append(coefficient)
+            reads += [0] * (width * (count - len(polynomial[k][:count])))
+            coefficients += [0.0] * (count - len(polynomial[k][:count]))
         for kind, count in runs:   # padded with register 0 (1.0, in every function's domain) and n = 0
             run = [n for n in unary[k] if kind_of(n) == kind]
             operands += [nodes.nodes[n.operand].register for n in run] + [0] * (count - len(run))
             exponents += [abs(n.exponent) for n in run] + [0] * (count - len(run))
     n_registers = base + len(levels) * block
-    index = index_dtype(max(n_registers, block + 1))
+    index = index_dtype(n_registers)
     arrays = (encoded("coefficients", "f8", coefficients), encoded("reads", index, reads),
-              encoded("slots", index, slots), encoded("operands", index, operands),
+              encoded("operands", index, operands),
               encoded("exponents", "u2", exponents),
               encoded("outputs", index, [nodes.nodes[k].register for k in outputs]))
     summary = tuple(ProgramLevel(len(p), len(u), sum(len(n.terms) for n in p)) for p, u in zip(polynomial, unary))
     bits = max([abs(n.exponent) for level in unary for n in level]).bit_length() if any(
         n.kind == _POWER for level in unary for n in level) else 0
     return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), summary,
-                        len(levels), tuple(zip(widths, counts)), polynomials, runs, bits, n_registers,
+                        len(levels), width, columns, polynomials, runs, bits, n_registers,
                         program.output_names, arrays)
