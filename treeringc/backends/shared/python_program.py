@@ -57,7 +57,7 @@ _SPLIT_AT_MOST = 16
 _PASS_ENTRIES = 256
 # A polynomial node of more terms is a sum of partial sums of at most this many (nodes of their own, a level
 # earlier): a pass adds one column per term of its longest node, each an operation of the graph
-_TERMS_PER_NODE = 32
+_TERMS_PER_NODE = 4
 _UNARY = tuple(FUNCTIONS) + (sympy.tan,)
 _POWER = "integer power"   # the kind of x**n for an integer n: one kind whatever n (n is data)
 
