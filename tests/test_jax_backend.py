@@ -159,23 +159,39 @@ def test_outputs_match_eagerly_and_under_jit(case):
 
 
 # --- gradients against central finite differences of the numpy module ----------------------------------------
+# The points x + s h d at which a central difference along d evaluates the function.
+_DIFFERENCE_STEPS = (0.5, -0.5, 1.0, -1.0)
+
+
 def _central_difference(function, x, direction, h):
-    """Central differences at h and h/2 combined by Richardson extrapolation: truncation error O(h^4)."""
-    def at(step):
-        return (function(x + step * direction) - function(x - step * direction)) / (2 * step)
-    return (4 * at(h / 2) - at(h)) / 3
+    return _richardson([function(x + (s * h) * direction) for s in _DIFFERENCE_STEPS], h)
 
 
-def _check_gradient(gradient, numpy_loss, x, rng, what, h=1e-5):
+def _richardson(values, h):
+    """Central differences at h and h/2 (from the values at _DIFFERENCE_STEPS) combined by Richardson
+    extrapolation: truncation error O(h^4)."""
+    plus_half, minus_half, plus, minus = values
+    return (4 * ((plus_half - minus_half) / (2 * (h / 2))) - (plus - minus) / (2 * h)) / 3
+
+
+def _check_gradient(gradient, numpy_loss, x, rng, what, h=1e-5, batched=False):
     """A gradient at x against central differences of numpy_loss: along every coordinate of a small x (at most
-    8) and along three random directions, relative to the gradient's largest component."""
+    8) and along three random directions, relative to the gradient's largest component. batched: numpy_loss
+    takes a stack of points (k,) + x.shape and returns their k losses, so that all the differences' points
+    are one batched numpy call (a slow step, such as the run-time exponential's many substeps, costs about
+    the same for 44 trajectories as for one)."""
     gradient = np.asarray(gradient)
     assert np.all(np.isfinite(gradient)) and np.any(gradient != 0), f"{what}: gradient {gradient}"
     scale = np.max(np.abs(gradient))
     directions = [d for d in np.eye(x.size).reshape((x.size,) + x.shape)][:8]
     directions += [rng.normal(size=x.shape) for _ in range(3)]
-    for direction in directions:
-        expected = _central_difference(numpy_loss, x, direction, h)
+    if batched:
+        points = np.stack([x + (s * h) * direction for direction in directions for s in _DIFFERENCE_STEPS])
+        values = np.asarray(numpy_loss(points)).reshape(len(directions), len(_DIFFERENCE_STEPS))
+        expectations = [_richardson(row, h) for row in values]
+    else:
+        expectations = [_central_difference(numpy_loss, x, direction, h) for direction in directions]
+    for direction, expected in zip(directions, expectations):
         got = float(np.sum(gradient * direction))
         tolerance = FD_TOL * scale * np.sqrt(np.sum(direction ** 2))
         assert abs(got - expected) <= tolerance, f"{what}: {got!r} vs finite difference {expected!r}"

@@ -300,19 +300,30 @@ def test_runtime_exponential_and_rhs_match_numpy(tmp_path):
     m0 = numpy_module.initial_moments()
     assert_close(jax_module.propagate(m0, inputs=u), numpy_module.propagate(m0, inputs=u), TOL, "propagate")
 
-    def loss(module, u):   # Var[x] + Var[y] at the end (the spec declares no outputs)
-        m = module.propagate(m0, inputs=u)[-1]
-        x, y, xx, yy = (m[module.INDEX[name]] for name in ("x", "y", "x^2", "y^2"))
+    def variances(m):   # Var[x] + Var[y] at moments m (..., 14) (the spec declares no outputs)
+        x, y, xx, yy = (m[..., jax_module.INDEX[name]] for name in ("x", "y", "x^2", "y^2"))
         return xx - x * x + yy - y * y
 
+    def loss_and_trajectory(v):
+        trajectory = jax_module.propagate(m0, inputs=v)
+        return variances(trajectory[-1]), trajectory
+
+    def numpy_losses(points):   # the finite differences' input sequences (k, STEPS, 2) as one numpy batch
+        return variances(numpy_module.propagate(m0, inputs=np.moveaxis(points, 0, 1))[-1])
+
+    # one compile for both input sequences: the gradient, and the single trajectory that propagate gives
+    # (the forward pass of the same jitted program)
+    gradient_and_trajectory = jax.jit(jax.grad(loss_and_trajectory, has_aux=True))
     # small inputs take the Taylor substeps (as numpy), turn rates near 100 rad/s jax.scipy.linalg.expm
-    gradient = jax.jit(jax.grad(lambda v: loss(jax_module, v)))(jnp.asarray(u[:, 0]))
-    _check_gradient(gradient, lambda v: loss(numpy_module, v), u[:, 0], rng, "d trace / d inputs (Taylor)")
+    slow = u[:, 0]
+    gradient, trajectory = gradient_and_trajectory(jnp.asarray(slow))
+    assert_close(trajectory, numpy_module.propagate(m0, inputs=slow), TOL, "Taylor propagate")
+    _check_gradient(gradient, numpy_losses, slow, rng, "d trace / d inputs (Taylor)", batched=True)
     fast = np.column_stack([rng.uniform(-1, 1, STEPS), rng.uniform(90, 110, STEPS)])
     assert np.all(np.ceil(numpy_module.DT * numpy_module._norm_bound(fast.T)) > jax_module._FAST_SUBSTEPS)
-    assert_close(jax_module.propagate(m0, inputs=fast), numpy_module.propagate(m0, inputs=fast), TOL, "expm propagate")
-    gradient = jax.jit(jax.grad(lambda v: loss(jax_module, v)))(jnp.asarray(fast))
-    _check_gradient(gradient, lambda v: loss(numpy_module, v), fast, rng, "d trace / d inputs (expm)")
+    gradient, trajectory = gradient_and_trajectory(jnp.asarray(fast))
+    assert_close(trajectory, numpy_module.propagate(m0, inputs=fast), TOL, "expm propagate")
+    _check_gradient(gradient, numpy_losses, fast, rng, "d trace / d inputs (expm)", batched=True)
 
 
 def test_rhs_of_the_shipped_sde_matches_numpy(tmp_path):
