@@ -238,23 +238,28 @@ def test_gradients_match_central_differences(gradient_case):
     # the finite differences stay clear of the clamp max(Var[g], 0) (a point start sits on it).
     mixture = case.batch_m0.mean(axis=0)
     u = case.u if case.n_inputs else np.zeros((STEPS, 0))
-    for name, loss in _losses(case, *_risk_halfspace(case)).items():
-        def total(module, u, m0, x):
-            u = u if case.n_inputs else None
-            return loss(module, m0, u) + loss(module, module.initial_moments(**dict(zip(names, x))), u)
+    losses = _losses(case, *_risk_halfspace(case))
 
-        # jitted: eager, every small op outside propagate would be compiled on its own
-        gradients = jax.jit(jax.grad(lambda *args: total(case.jax, *args), argnums=(0, 1, 2)))(
-            jnp.asarray(u), jnp.asarray(mixture), jnp.asarray(point))
+    def total(module, loss, u, m0, x):
+        u = u if case.n_inputs else None
+        return loss(module, m0, u) + loss(module, module.initial_moments(**dict(zip(names, x))), u)
+
+    # both losses' gradients from one jitted reverse pass (jacrev: one row per loss), so that XLA compiles the
+    # forward trajectories once; jitted: eager, every small op outside propagate would be compiled on its own
+    jacobians = jax.jit(jax.jacrev(lambda *args: jnp.stack([total(case.jax, loss, *args) for loss in losses.values()]),
+                                   argnums=(0, 1, 2)))(jnp.asarray(u), jnp.asarray(mixture), jnp.asarray(point))
+    for row, (name, loss) in enumerate(losses.items()):
+        gradients = [jacobian[row] for jacobian in jacobians]
         if case.n_inputs:
-            _check_gradient(gradients[0], lambda v: total(case.numpy, v, mixture, point), u, rng,
+            _check_gradient(gradients[0], lambda v: total(case.numpy, loss, v, mixture, point), u, rng,
                             f"d {name} / d inputs")
-        _check_gradient(gradients[1], lambda m0: total(case.numpy, u, m0, point), mixture, rng,
+        _check_gradient(gradients[1], lambda m0: total(case.numpy, loss, u, m0, point), mixture, rng,
                         f"d {name} / d start moments")
-        _check_gradient(gradients[2], lambda x: total(case.numpy, u, mixture, x), point, rng,
+        _check_gradient(gradients[2], lambda x: total(case.numpy, loss, u, mixture, x), point, rng,
                         f"d {name} / d point start")
         if name == "covariance trace":   # forward mode gives the same gradient
-            forward = jax.jit(jax.jacfwd(lambda m0: total(case.jax, jnp.asarray(u), m0, point)))(jnp.asarray(mixture))
+            forward = jax.jit(jax.jacfwd(lambda m0: total(case.jax, loss, jnp.asarray(u), m0, point)))(
+                jnp.asarray(mixture))
             np.testing.assert_allclose(forward, gradients[1], rtol=1e-12, atol=1e-12 * float(np.max(np.abs(forward))))
 
 
@@ -433,7 +438,11 @@ def test_constraint_api_matches_numpy_and_differentiates(tmp_path, central):
         path = module.propagate(module.initial_moments(), 30, inputs)
         return module.risk(path[:, None], "line", method, **args).sum()
 
-    for method in ("cantelli", "vp", "gauss"):
-        gradient = jax.jit(jax.grad(lambda v: total_risk(jax_module, v, method)))(jnp.asarray(u))
+    # the three methods' gradients from one jitted reverse pass (jacrev: one row per method): XLA compiles the
+    # trajectory they share once
+    methods = ("cantelli", "vp", "gauss")
+    gradients = jax.jit(jax.jacrev(lambda v: jnp.stack([total_risk(jax_module, v, method) for method in methods])))(
+        jnp.asarray(u))
+    for method, gradient in zip(methods, gradients):
         _check_gradient(gradient, lambda v: total_risk(numpy_module, v, method), u, np.random.default_rng(2),
                         f"d {method} risk / d inputs")
