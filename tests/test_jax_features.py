@@ -129,12 +129,14 @@ def test_gradients_with_respect_to_parameters_inputs_and_start(tmp_path):
         risk = module.risk(path[1:], "wall", wall=1.0, params=params).sum()
         return trace, risk
 
+    # both losses' gradients from one jitted reverse pass (jacrev: one row per loss): the trajectory compiles once
+    jacobians = jax.jit(jax.jacrev(lambda params, u, m0: jnp.stack(losses(jax_module, params, u, m0)),
+                                   argnums=(0, 1, 2)))(dict(zip(names, jnp.asarray(p))), jnp.asarray(u),
+                                                       jnp.asarray(m0))
     for which in (0, 1):
         def numpy_loss(p=p, u=u, m0=m0):
             return losses(numpy_module, p, u, m0)[which]
-        gradients = jax.jit(jax.grad(lambda params, u, m0: losses(jax_module, params, u, m0)[which],
-                                     argnums=(0, 1, 2)))(dict(zip(names, jnp.asarray(p))), jnp.asarray(u),
-                                                         jnp.asarray(m0))
+        gradients = ({n: jacobians[0][n][which] for n in names}, jacobians[1][which], jacobians[2][which])
         what = ("covariance trace", "risk bound")[which]
         _check_gradient(np.array([gradients[0][n] for n in names]), lambda v: numpy_loss(p=v), p, rng,
                         f"d {what} / d parameters")
