@@ -302,11 +302,13 @@ def test_jax_equals_numpy_and_its_gradient_equals_finite_differences(tmp_path):
             return jax_module.risk(jnp.asarray(m), "quad", method, a=1.0, b=0.5, c=c)
 
         np.testing.assert_allclose(float(jax.jit(of_c)(2.5)), float(of_c(2.5)), rtol=1e-12)
+        # jitted: one compile per method (eagerly every op of the bound and of its transpose compiles alone)
+        gradient = jax.jit(jax.grad(of_c))
         for c in (1.7, 2.5, 3.5):
             h = 1e-5
             numeric = (float(numpy_module.risk(m, "quad", method, a=1.0, b=0.5, c=c + h))
                        - float(numpy_module.risk(m, "quad", method, a=1.0, b=0.5, c=c - h))) / (2 * h)
-            assert float(jax.grad(of_c)(c)) == pytest.approx(numeric, rel=1e-5, abs=1e-9), (method, c)
+            assert float(gradient(c)) == pytest.approx(numeric, rel=1e-5, abs=1e-9), (method, c)
     traced = jax.jit(lambda v: jax_module.risk_bound(-1.0, v, "moment4", 0.0, 1.0))
     assert np.isnan(float(traced(-0.5)))            # refused under jit: NaN, never a probability
     with pytest.raises(ValueError, match="no law has them"):
