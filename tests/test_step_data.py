@@ -429,7 +429,7 @@ def test_jax_gathering_table_step_against_numpy_and_finite_differences(name, cen
     """The table step's gathering form (each row's terms gathered and summed in order, _row_sums: what
     tables past _DENSE_ENTRIES take, such as the central order-6 car's) forced on a small system by
     _DENSE_ENTRIES = 0: 100 steps against the numpy module, one trajectory and a batch, under vmap, and its
-    jit(grad) against finite differences of the numpy module."""
+    jit(grad) over the 100 steps against finite differences of the numpy module."""
     jax = pytest.importorskip("jax")
     jax.config.update("jax_enable_x64", True)
     system = system_of(SPECS[name], Options(central=central))
@@ -439,11 +439,9 @@ def test_jax_gathering_table_step_against_numpy_and_finite_differences(name, cen
     straight, _ = generated(system, tmp_path, "python", "straight")
     assert table._dense_form(table._STEP) is None
     rng = np.random.default_rng(7)
-    for batch in (None, BATCH):
-        m0, inputs, params = problem(straight, rng, batch)
-        assert_agree(table.propagate(m0, **inputs, **params), straight.propagate(m0, **inputs, **params),
-                     f"{name} gathering propagate, batch {batch}")
     m0, inputs, params = problem(straight, rng, BATCH)
+    assert_agree(table.propagate(m0, **inputs, **params), straight.propagate(m0, **inputs, **params),
+                 f"{name} gathering propagate, batch {BATCH}")
     u = inputs["inputs"][0]
     if params:
         mapped = jax.vmap(lambda m, v, p: table.step(m, v, p))(m0, u, params["params"])
@@ -451,13 +449,20 @@ def test_jax_gathering_table_step_against_numpy_and_finite_differences(name, cen
         mapped = jax.vmap(table.step)(m0, u)
     assert_agree(mapped, straight.step(m0, u, **params), f"{name} gathering step under vmap")
     m0, inputs, params = problem(straight, rng, None)
-    v = inputs["inputs"][:20]
+    v = inputs["inputs"]
     column = straight.INDEX["x^2"] if "x^2" in straight.INDEX else straight.INDEX["C[x^2]"]
 
     def loss(module, w):
         return module.propagate(m0, inputs=w, **params)[-1, column]
 
-    gradient = np.asarray(jax.jit(jax.grad(lambda w: loss(table, w)))(v))
+    def loss_and_trajectory(w):
+        trajectory = table.propagate(m0, inputs=w, **params)
+        return trajectory[-1, column], trajectory
+
+    # one compile for the single trajectory and its gradient (the forward pass of the same jitted program)
+    gradient, trajectory = jax.jit(jax.grad(loss_and_trajectory, has_aux=True))(v)
+    assert_agree(trajectory, straight.propagate(m0, inputs=v, **params), f"{name} gathering propagate, batch None")
+    gradient = np.asarray(gradient)
     h = 1e-5
     for t, i in [(0, 0), (7, 1 % v.shape[-1]), (19, 0)]:
         up, down = v.copy(), v.copy()
