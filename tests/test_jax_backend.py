@@ -316,35 +316,50 @@ FLOAT32_SCRIPT = textwrap.dedent("""
     import numpy as np
     import jax
     sys.path[:0] = sys.argv[1:3]
-    import {name}_np as N, {name}_jax as J
     assert not jax.config.jax_enable_x64
-    rng = np.random.default_rng(0)
-    u = rng.uniform(-1, 1, ({steps}, len(N.INPUTS))) if N.INPUTS else None
-    m0 = N.initial_moments()
-    a, b = J.propagate(m0, {steps}, u), N.propagate(m0, {steps}, u)
-    ca, cb = np.asarray(J.covariance(a), dtype=float)[1:], N.covariance(b)[1:]
-    print(json.dumps({{"dtype": str(a.dtype),
-        "moments": float(np.max(np.abs(np.asarray(a, dtype=float) - b) / np.max(np.abs(b), axis=0))),
-        "covariance": float(np.max(np.abs(ca - cb) / np.max(np.abs(cb), axis=0)))}}))
+    results = {{}}
+    for name in sys.argv[3:]:
+        N, J = __import__(name + "_np"), __import__(name + "_jax")
+        rng = np.random.default_rng(0)
+        u = rng.uniform(-1, 1, ({steps}, len(N.INPUTS))) if N.INPUTS else None
+        m0 = N.initial_moments()
+        a, b = J.propagate(m0, {steps}, u), N.propagate(m0, {steps}, u)
+        ca, cb = np.asarray(J.covariance(a), dtype=float)[1:], N.covariance(b)[1:]
+        results[name] = {{"dtype": str(a.dtype),
+            "moments": float(np.max(np.abs(np.asarray(a, dtype=float) - b) / np.max(np.abs(b), axis=0))),
+            "covariance": float(np.max(np.abs(ca - cb) / np.max(np.abs(cb), axis=0)))}}
+    print(json.dumps(results))
 """)
+FLOAT32_SPECS = ["dubins", "unicycle_inputs"]
 
 
-@pytest.mark.parametrize("spec", ["dubins", "unicycle_inputs"])
-def test_float32_precision_by_default(tmp_path, spec):
+@pytest.fixture(scope="module")
+def float32_results(tmp_path_factory):
+    """The float32 run of every FLOAT32_SPECS spec, by the spec's system name: one child interpreter for all
+    (each child imports JAX afresh, seconds of CPU)."""
     import json
 
-    system = system_of(ROOT / "specs" / f"{spec}.yaml")
-    for language, directory in (("python", "np"), ("jax", "jx")):
-        (tmp_path / directory).mkdir()
-        (generated,) = render(system, language)
-        suffix = "_np" if language == "python" else "_jax"
-        (tmp_path / directory / f"{system.name}{suffix}.py").write_text(generated.content)
+    directory = tmp_path_factory.mktemp("float32")
+    names = []
+    for spec in FLOAT32_SPECS:
+        system = system_of(ROOT / "specs" / f"{spec}.yaml")
+        names.append(system.name)
+        for language, folder in (("python", "np"), ("jax", "jx")):
+            (directory / folder).mkdir(exist_ok=True)
+            (generated,) = render(system, language)
+            suffix = "_np" if language == "python" else "_jax"
+            (directory / folder / f"{system.name}{suffix}.py").write_text(generated.content)
     env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
-    script = FLOAT32_SCRIPT.format(name=system.name, steps=STEPS)
-    done = subprocess.run([sys.executable, "-c", script, str(tmp_path / "np"), str(tmp_path / "jx")],
+    script = FLOAT32_SCRIPT.format(steps=STEPS)
+    done = subprocess.run([sys.executable, "-c", script, str(directory / "np"), str(directory / "jx"), *names],
                           capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 0, done.stderr
-    result = json.loads(done.stdout)
+    return json.loads(done.stdout)
+
+
+@pytest.mark.parametrize("spec", FLOAT32_SPECS)
+def test_float32_precision_by_default(float32_results, spec):
+    result = float32_results[system_of(ROOT / "specs" / f"{spec}.yaml").name]
     assert result["dtype"] == "float32"
     # measured (docs/jax.md): moments 3e-6 to 5e-6, covariance 9e-6 (dubins) to 1.5e-4 (car) relative
     assert result["moments"] < 3e-5
