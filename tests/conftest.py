@@ -150,7 +150,7 @@ SLOW_NAMES = ("c_family", "c_and_cpp", "in_c_and_cpp", "_c_", "cpp")
 # The modules that take the most CPU (measured, heaviest first): run first, so that under xdist
 # (`-n auto --dist loadfile`, .ci/run) the last modules a worker takes are short ones and the two workers
 # end together. Within a module the order stays the file's; the others keep their order after these.
-HEAVY_FIRST = ("test_jax_features", "test_jax_backend", "test_step_data", "test_bench_smoke", "test_docs_commands",
+HEAVY_FIRST = ("test_step_data", "test_jax_features", "test_jax_backend", "test_bench_smoke", "test_docs_commands",
                "test_c_table", "test_constraints_central", "test_c_backends")
 
 
