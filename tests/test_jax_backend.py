@@ -159,23 +159,39 @@ def test_outputs_match_eagerly_and_under_jit(case):
 
 
 # --- gradients against central finite differences of the numpy module ----------------------------------------
+# The points x + s h d at which a central difference along d evaluates the function.
+_DIFFERENCE_STEPS = (0.5, -0.5, 1.0, -1.0)
+
+
 def _central_difference(function, x, direction, h):
-    """Central differences at h and h/2 combined by Richardson extrapolation: truncation error O(h^4)."""
-    def at(step):
-        return (function(x + step * direction) - function(x - step * direction)) / (2 * step)
-    return (4 * at(h / 2) - at(h)) / 3
+    return _richardson([function(x + (s * h) * direction) for s in _DIFFERENCE_STEPS], h)
 
 
-def _check_gradient(gradient, numpy_loss, x, rng, what, h=1e-5):
+def _richardson(values, h):
+    """Central differences at h and h/2 (from the values at _DIFFERENCE_STEPS) combined by Richardson
+    extrapolation: truncation error O(h^4)."""
+    plus_half, minus_half, plus, minus = values
+    return (4 * ((plus_half - minus_half) / (2 * (h / 2))) - (plus - minus) / (2 * h)) / 3
+
+
+def _check_gradient(gradient, numpy_loss, x, rng, what, h=1e-5, batched=False):
     """A gradient at x against central differences of numpy_loss: along every coordinate of a small x (at most
-    8) and along three random directions, relative to the gradient's largest component."""
+    8) and along three random directions, relative to the gradient's largest component. batched: numpy_loss
+    takes a stack of points (k,) + x.shape and returns their k losses, so that all the differences' points
+    are one batched numpy call (a slow step, such as the run-time exponential's many substeps, costs about
+    the same for 44 trajectories as for one)."""
     gradient = np.asarray(gradient)
     assert np.all(np.isfinite(gradient)) and np.any(gradient != 0), f"{what}: gradient {gradient}"
     scale = np.max(np.abs(gradient))
     directions = [d for d in np.eye(x.size).reshape((x.size,) + x.shape)][:8]
     directions += [rng.normal(size=x.shape) for _ in range(3)]
-    for direction in directions:
-        expected = _central_difference(numpy_loss, x, direction, h)
+    if batched:
+        points = np.stack([x + (s * h) * direction for direction in directions for s in _DIFFERENCE_STEPS])
+        values = np.asarray(numpy_loss(points)).reshape(len(directions), len(_DIFFERENCE_STEPS))
+        expectations = [_richardson(row, h) for row in values]
+    else:
+        expectations = [_central_difference(numpy_loss, x, direction, h) for direction in directions]
+    for direction, expected in zip(directions, expectations):
         got = float(np.sum(gradient * direction))
         tolerance = FD_TOL * scale * np.sqrt(np.sum(direction ** 2))
         assert abs(got - expected) <= tolerance, f"{what}: {got!r} vs finite difference {expected!r}"
@@ -222,23 +238,28 @@ def test_gradients_match_central_differences(gradient_case):
     # the finite differences stay clear of the clamp max(Var[g], 0) (a point start sits on it).
     mixture = case.batch_m0.mean(axis=0)
     u = case.u if case.n_inputs else np.zeros((STEPS, 0))
-    for name, loss in _losses(case, *_risk_halfspace(case)).items():
-        def total(module, u, m0, x):
-            u = u if case.n_inputs else None
-            return loss(module, m0, u) + loss(module, module.initial_moments(**dict(zip(names, x))), u)
+    losses = _losses(case, *_risk_halfspace(case))
 
-        # jitted: eager, every small op outside propagate would be compiled on its own
-        gradients = jax.jit(jax.grad(lambda *args: total(case.jax, *args), argnums=(0, 1, 2)))(
-            jnp.asarray(u), jnp.asarray(mixture), jnp.asarray(point))
+    def total(module, loss, u, m0, x):
+        u = u if case.n_inputs else None
+        return loss(module, m0, u) + loss(module, module.initial_moments(**dict(zip(names, x))), u)
+
+    # both losses' gradients from one jitted reverse pass (jacrev: one row per loss), so that XLA compiles the
+    # forward trajectories once; jitted: eager, every small op outside propagate would be compiled on its own
+    jacobians = jax.jit(jax.jacrev(lambda *args: jnp.stack([total(case.jax, loss, *args) for loss in losses.values()]),
+                                   argnums=(0, 1, 2)))(jnp.asarray(u), jnp.asarray(mixture), jnp.asarray(point))
+    for row, (name, loss) in enumerate(losses.items()):
+        gradients = [jacobian[row] for jacobian in jacobians]
         if case.n_inputs:
-            _check_gradient(gradients[0], lambda v: total(case.numpy, v, mixture, point), u, rng,
+            _check_gradient(gradients[0], lambda v: total(case.numpy, loss, v, mixture, point), u, rng,
                             f"d {name} / d inputs")
-        _check_gradient(gradients[1], lambda m0: total(case.numpy, u, m0, point), mixture, rng,
+        _check_gradient(gradients[1], lambda m0: total(case.numpy, loss, u, m0, point), mixture, rng,
                         f"d {name} / d start moments")
-        _check_gradient(gradients[2], lambda x: total(case.numpy, u, mixture, x), point, rng,
+        _check_gradient(gradients[2], lambda x: total(case.numpy, loss, u, mixture, x), point, rng,
                         f"d {name} / d point start")
         if name == "covariance trace":   # forward mode gives the same gradient
-            forward = jax.jit(jax.jacfwd(lambda m0: total(case.jax, jnp.asarray(u), m0, point)))(jnp.asarray(mixture))
+            forward = jax.jit(jax.jacfwd(lambda m0: total(case.jax, loss, jnp.asarray(u), m0, point)))(
+                jnp.asarray(mixture))
             np.testing.assert_allclose(forward, gradients[1], rtol=1e-12, atol=1e-12 * float(np.max(np.abs(forward))))
 
 
@@ -295,35 +316,50 @@ FLOAT32_SCRIPT = textwrap.dedent("""
     import numpy as np
     import jax
     sys.path[:0] = sys.argv[1:3]
-    import {name}_np as N, {name}_jax as J
     assert not jax.config.jax_enable_x64
-    rng = np.random.default_rng(0)
-    u = rng.uniform(-1, 1, ({steps}, len(N.INPUTS))) if N.INPUTS else None
-    m0 = N.initial_moments()
-    a, b = J.propagate(m0, {steps}, u), N.propagate(m0, {steps}, u)
-    ca, cb = np.asarray(J.covariance(a), dtype=float)[1:], N.covariance(b)[1:]
-    print(json.dumps({{"dtype": str(a.dtype),
-        "moments": float(np.max(np.abs(np.asarray(a, dtype=float) - b) / np.max(np.abs(b), axis=0))),
-        "covariance": float(np.max(np.abs(ca - cb) / np.max(np.abs(cb), axis=0)))}}))
+    results = {{}}
+    for name in sys.argv[3:]:
+        N, J = __import__(name + "_np"), __import__(name + "_jax")
+        rng = np.random.default_rng(0)
+        u = rng.uniform(-1, 1, ({steps}, len(N.INPUTS))) if N.INPUTS else None
+        m0 = N.initial_moments()
+        a, b = J.propagate(m0, {steps}, u), N.propagate(m0, {steps}, u)
+        ca, cb = np.asarray(J.covariance(a), dtype=float)[1:], N.covariance(b)[1:]
+        results[name] = {{"dtype": str(a.dtype),
+            "moments": float(np.max(np.abs(np.asarray(a, dtype=float) - b) / np.max(np.abs(b), axis=0))),
+            "covariance": float(np.max(np.abs(ca - cb) / np.max(np.abs(cb), axis=0)))}}
+    print(json.dumps(results))
 """)
+FLOAT32_SPECS = ["dubins", "unicycle_inputs"]
 
 
-@pytest.mark.parametrize("spec", ["dubins", "unicycle_inputs"])
-def test_float32_precision_by_default(tmp_path, spec):
+@pytest.fixture(scope="module")
+def float32_results(tmp_path_factory):
+    """The float32 run of every FLOAT32_SPECS spec, by the spec's system name: one child interpreter for all
+    (each child imports JAX afresh, seconds of CPU)."""
     import json
 
-    system = system_of(ROOT / "specs" / f"{spec}.yaml")
-    for language, directory in (("python", "np"), ("jax", "jx")):
-        (tmp_path / directory).mkdir()
-        (generated,) = render(system, language)
-        suffix = "_np" if language == "python" else "_jax"
-        (tmp_path / directory / f"{system.name}{suffix}.py").write_text(generated.content)
+    directory = tmp_path_factory.mktemp("float32")
+    names = []
+    for spec in FLOAT32_SPECS:
+        system = system_of(ROOT / "specs" / f"{spec}.yaml")
+        names.append(system.name)
+        for language, folder in (("python", "np"), ("jax", "jx")):
+            (directory / folder).mkdir(exist_ok=True)
+            (generated,) = render(system, language)
+            suffix = "_np" if language == "python" else "_jax"
+            (directory / folder / f"{system.name}{suffix}.py").write_text(generated.content)
     env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
-    script = FLOAT32_SCRIPT.format(name=system.name, steps=STEPS)
-    done = subprocess.run([sys.executable, "-c", script, str(tmp_path / "np"), str(tmp_path / "jx")],
+    script = FLOAT32_SCRIPT.format(steps=STEPS)
+    done = subprocess.run([sys.executable, "-c", script, str(directory / "np"), str(directory / "jx"), *names],
                           capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 0, done.stderr
-    result = json.loads(done.stdout)
+    return json.loads(done.stdout)
+
+
+@pytest.mark.parametrize("spec", FLOAT32_SPECS)
+def test_float32_precision_by_default(float32_results, spec):
+    result = float32_results[system_of(ROOT / "specs" / f"{spec}.yaml").name]
     assert result["dtype"] == "float32"
     # measured (docs/jax.md): moments 3e-6 to 5e-6, covariance 9e-6 (dubins) to 1.5e-4 (car) relative
     assert result["moments"] < 3e-5
@@ -417,7 +453,11 @@ def test_constraint_api_matches_numpy_and_differentiates(tmp_path, central):
         path = module.propagate(module.initial_moments(), 30, inputs)
         return module.risk(path[:, None], "line", method, **args).sum()
 
-    for method in ("cantelli", "vp", "gauss"):
-        gradient = jax.jit(jax.grad(lambda v: total_risk(jax_module, v, method)))(jnp.asarray(u))
+    # the three methods' gradients from one jitted reverse pass (jacrev: one row per method): XLA compiles the
+    # trajectory they share once
+    methods = ("cantelli", "vp", "gauss")
+    gradients = jax.jit(jax.jacrev(lambda v: jnp.stack([total_risk(jax_module, v, method) for method in methods])))(
+        jnp.asarray(u))
+    for method, gradient in zip(methods, gradients):
         _check_gradient(gradient, lambda v: total_risk(numpy_module, v, method), u, np.random.default_rng(2),
                         f"d {method} risk / d inputs")
