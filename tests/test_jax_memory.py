@@ -37,6 +37,7 @@ def test_the_run_time_programs_gradient_keeps_a_few_register_files(tmp_path):
         outputs.append((f"b{k}", chain * p + v))
     module, table = _program_module(runtime_program([("u0", u), ("u1", v), ("a3", p)], outputs), tmp_path)
     passes, registers = table.n_levels, table.n_registers
+    module._REGISTER_RULE_ABOVE = 0   # a small program: its own rule forced (the scan's form below)
     register_file = registers * B * DOUBLE
     points = np.stack([np.linspace(-1, 1, B), np.linspace(1, -0.5, B), np.linspace(0.5, 2, B)])
 
@@ -46,6 +47,11 @@ def test_the_run_time_programs_gradient_keeps_a_few_register_files(tmp_path):
     used = temporaries(jax, jax.grad(total), points)
     assert passes >= 24, passes
     assert used <= 6 * register_file, (used / register_file, passes)
+    gradient = jax.jit(jax.grad(total))(points)
+    # below _REGISTER_RULE_ABOVE the scan itself is differentiated: a register file per pass, the same gradient
+    module._REGISTER_RULE_ABOVE = passes * registers
+    assert temporaries(jax, jax.grad(total), points) >= passes / 2 * register_file
+    assert np.allclose(jax.jit(jax.grad(total))(points), gradient, rtol=1e-14, atol=0)
 
 
 def test_the_row_sums_gradient_keeps_no_gathered_terms(tmp_path):
