@@ -207,7 +207,7 @@ def context(system: MomentSystem, options: Options, library: ArrayLibrary) -> di
         "tables": tables,
         "table_constants": [t for t in tables.values() if t is not None],
         "program_table": program,
-        # a module with a tables file reads it even with no table arrays (--tables-file always)
+        # (a tables file of no arrays, --tables-file always, is checked without them: shared/python_module.jinja)
         "data_tables": program is not None or any(t is not None for t in tables.values()),
         # the tables file beside the module (backends/tables_file.py) or None: its arrays are read from there
         "tables_file": data_file,

@@ -79,8 +79,8 @@ class ProgramTable:
     (in register order from 1), `kinds` spells each unary function but the integer powers as an expression of
     `x`, `outputs` the register of each of the program's outputs (in its order), `output_names` their names.
     Every level is padded to the same shape: `columns` of terms (column t: the t-th term of the first
-    `columns[t]` of the `polynomials` nodes, ranked by their number of terms), `width` factors of each term,
-    and `runs` (kind, nodes) of unary nodes (a kind indexes `kinds`, then x**n, x**-n); `bits` is the number of bits of the largest integer power (0: none)."""
+    `columns[t]` polynomial nodes, ranked by their number of terms: columns[0] is their number), `width`
+    factors of each term, and `runs` (kind, nodes) of unary nodes (a kind indexes `kinds`, then x**n, x**-n); `bits` is the number of bits of the largest integer power (0: none)."""
 
     constant: str
     inputs: Tuple[str, ...]
@@ -89,7 +89,6 @@ class ProgramTable:
     n_levels: int
     width: int
     columns: Tuple[int, ...]
-    polynomials: int
     runs: Tuple[Tuple[int, int], ...]
     bits: int
     n_registers: int
@@ -371,5 +370,5 @@ def program_table(constant: str, program: RuntimeProgram, printer) -> ProgramTab
     bits = max([abs(n.exponent) for level in unary for n in level]).bit_length() if any(
         n.kind == _POWER for level in unary for n in level) else 0
     return ProgramTable(constant, tuple(program.inputs), tuple(kind_order), summary,
-                        len(levels), width, columns, polynomials, runs, bits, n_registers,
+                        len(levels), width, columns, runs, bits, n_registers,
                         program.output_names, arrays)
