@@ -2,13 +2,10 @@
 process that blocks inside TreeRing until a test signals it."""
 from __future__ import annotations
 
-import fcntl
-import functools
 import hashlib
 import importlib.util
 import itertools
 import os
-import pickle
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -18,14 +15,11 @@ import pytest
 from treeringc import build_system, load_spec, load_spec_text
 
 from treeringc import render
-from treeringc.options import Budget
 from treeringc.pipeline import Options
 
 ROOT = Path(__file__).resolve().parent.parent
 # The environment variable that names the directory c_harness keeps compiled outputs in for this run.
 COMPILED_DIRECTORY = "TREERINGC_TEST_COMPILED_DIR"
-# The environment variable that names the directory the systems built in this run are kept in (built_system).
-SYSTEMS_DIRECTORY = "TREERINGC_TEST_SYSTEMS_DIR"
 
 
 @pytest.hookimpl(trylast=True)   # after the tmp_path plugin's own configure
@@ -42,8 +36,6 @@ def pytest_configure(config):
         return
     if COMPILED_DIRECTORY not in os.environ:   # c_harness's outputs, shared by the workers (see compiled_outputs)
         os.environ[COMPILED_DIRECTORY] = str(config._tmp_path_factory.mktemp("compiled"))
-    if SYSTEMS_DIRECTORY not in os.environ:    # the built systems, shared by the workers (see built_system)
-        os.environ[SYSTEMS_DIRECTORY] = str(config._tmp_path_factory.mktemp("systems"))
     if "JAX_COMPILATION_CACHE_DIR" in os.environ:
         return
     directory = config._tmp_path_factory.mktemp("jax-compilation-cache")
@@ -62,9 +54,8 @@ _counter = itertools.count()
 RAW = Options(central=False)
 
 
-# Each worker keeps the system of each (spec, options) it read, and the run builds it once (built_system):
-# build_system is a pure function of the two (frozen dataclasses in, a frozen IR out), and many tests read the
-# same system. Errors are not kept (each call raises).
+# Each worker builds a system once per (spec, options): build_system is a pure function of the two (frozen
+# dataclasses in, a frozen IR out), and many tests read the same system. Errors are not kept (each call raises).
 _SYSTEMS: dict = {}
 
 
@@ -86,51 +77,7 @@ def _build(spec_or_text, options: Options):
         spec = load_spec_text(spec_or_text.encode(), "test.yaml", options.limits)
     if options.central is None and spec.central is None:
         options = replace(options, central=False)
-    return built_system(spec, options)
-
-
-def built_system(spec, options: Options = Options()):
-    """build_system(spec, options), built once per test run: the first process to ask builds it and keeps the
-    IR, pickled, in the run's directory (SYSTEMS_DIRECTORY, made by the controller, so that the xdist workers
-    share it); the others read that. The central bicycle and car_sde are completed by TreeRing in several
-    modules, which two workers run. The key is the pickled spec and options (the spec holds its file's name
-    and digest, and all it read), with the digest of the compiler's sources, so that an entry from other code
-    is never read. Only for tests that need the IR of a spec: a test of the compiler's own behaviour (its
-    budgets, progress, errors, patched internals) calls build_system. Errors are not kept (each call raises);
-    a process builds under a lock on the entry, so that a second one waits for the first instead of building
-    the same system beside it."""
-    shared = os.environ.get(SYSTEMS_DIRECTORY)
-    if not shared or not Path(shared).is_dir():
-        return build_system(spec, options)
-    # the time budget only decides whether a build stops (budget.py), never what it builds: a system built
-    # under a generous budget is the one a default budget builds, when that one finishes
-    keyed = replace(options, budget=replace(options.budget, max_seconds=Budget.max_seconds))
-    key = hashlib.sha256(_compiler_digest() + pickle.dumps((spec, keyed), pickle.HIGHEST_PROTOCOL))
-    kept = Path(shared) / f"{key.hexdigest()}.pickle"
-    if not kept.exists():
-        with open(kept.with_name(kept.name + ".lock"), "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            if not kept.exists():   # not built by another worker while this one waited
-                system = build_system(spec, options)
-                building = kept.with_name(f"{kept.name}.{os.getpid()}.part")
-                building.write_bytes(pickle.dumps(system, pickle.HIGHEST_PROTOCOL))
-                os.replace(building, kept)   # whole or absent to a reader
-                return system
-    return pickle.loads(kept.read_bytes())
-
-
-@functools.lru_cache(maxsize=None)
-def _compiler_digest() -> bytes:
-    """What a built system depends on besides its spec and options: the sources of the treeringc this run
-    imports (every .py file, by path and contents) and the versions of Python and SymPy."""
-    import sympy
-    import treeringc
-
-    package = Path(treeringc.__file__).resolve().parent
-    digest = hashlib.sha256(f"{sys.version}\0{sympy.__version__}\0".encode())
-    for source in sorted(package.rglob("*.py")):
-        digest.update(str(source.relative_to(package)).encode() + b"\0" + source.read_bytes() + b"\0")
-    return digest.digest()
+    return build_system(spec, options)
 
 
 # Each worker imports a generated JAX module once per source text (by its digest): jax.jit keeps what it traced
