@@ -25,7 +25,7 @@ import shutil
 import subprocess
 import sys
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import pytest
@@ -69,15 +69,18 @@ PLACEHOLDERS = {"model.yaml": ROOT / "specs" / "dubins.yaml", "my-templates": No
 # `verify` of specs/bicycle.yaml (its central completion is the slowest build of the suite, ~12 s of CPU), its
 # C block and Python blocks. build_system is a pure function of (spec, options): this module builds each pair
 # once (a spec read from another page's copy is another spec: its path differs) and every command still
-# reads, renders, writes and checks its files. Errors are not kept (each call raises).
+# reads, renders, writes and checks its files. The time budget is left out of the key: it decides only whether
+# a build stops (treeringc/budget.py), never what it builds, so the blocks' generous builds and the commands'
+# default ones are one. Errors are not kept (each call raises).
 _BUILT: dict = {}
 _build_system = pipeline.build_system
 
 
 def build_system(spec, options: Options = Options(), progress=None):
-    if (spec, options) not in _BUILT:
-        _BUILT[spec, options] = _build_system(spec, options, progress)
-    return _BUILT[spec, options]
+    key = (spec, replace(options, budget=replace(options.budget, max_seconds=Budget.max_seconds)))
+    if key not in _BUILT:
+        _BUILT[key] = _build_system(spec, options, progress)
+    return _BUILT[key]
 
 
 # The blocks' own builds (not the documented commands, which run as written): a budget no loaded machine reaches,
@@ -395,12 +398,27 @@ def test_every_c_block_has_one_entry():
             f"{block}: give it exactly one entry in C_BLOCKS"
 
 
+def test_a_block_and_the_commands_share_the_build_of_a_spec(workspaces, monkeypatch):
+    """A C block reads its spec as the README's commands read theirs (the same Spec: the same relative path
+    and bytes), and a build under the blocks' generous budget serves the commands' default one."""
+    monkeypatch.chdir(workspaces("README.md"))
+    read_by_a_command = load_spec("specs/dubins.yaml")
+    read_by_a_block = load_spec_text((ROOT / "specs" / "dubins.yaml").read_bytes(), "specs/dubins.yaml")
+    assert read_by_a_block == read_by_a_command
+    built = build_system(read_by_a_block, Options(budget=GENEROUS))
+    assert build_system(read_by_a_command, Options()) is built
+    assert build_system(read_by_a_command, Options(budget=Budget(max_moments=100))) is not built
+
+
 @pytest.mark.parametrize("block", _of("c", "c++"), ids=str)
 def test_c_block_compiles(block, tmp_path):
     cxx = block.language == "c++"
     compiler = shutil.which("g++" if cxx else "gcc") or pytest.skip("needs gcc/g++")
     spec, central, header = _c_entry(block)
-    system = build_system(load_spec(str(ROOT / spec)), Options(central=central, budget=GENEROUS))
+    # read as the README's commands read it (`treeringc compile specs/*.yaml` in a copy of the checkout): the
+    # same spec, so the same build (the central bicycle's); a generated file names only the spec's base name
+    spec = load_spec_text((ROOT / spec).read_bytes(), spec)
+    system = build_system(spec, Options(central=central, budget=GENEROUS))
     for generated in render(system, "cpp" if cxx else "c"):
         (tmp_path / generated.name).write_text(generated.content)
     text = block.text
