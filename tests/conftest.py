@@ -150,11 +150,28 @@ SLOW_NAMES = ("c_family", "c_and_cpp", "in_c_and_cpp", "_c_", "cpp")
 # The modules that take the most CPU (measured, heaviest first): run first, so that under xdist
 # (`-n auto --dist loadfile`, .ci/run) the last modules a worker takes are short ones and the two workers
 # end together. Within a module the order stays the file's; the others keep their order after these.
-HEAVY_FIRST = ("test_step_data", "test_jax_features", "test_jax_backend", "test_bench_smoke", "test_docs_commands",
-               # test_casadi_trajopt, ~100 CPU-s (80 of them gcc -O1 on the 20-step Hessian), the third
-               # heaviest of the non-JAX modules after test_bench_smoke (~155) and test_docs_commands (~95)
-               "test_casadi_trajopt",
-               "test_c_table", "test_constraints_central", "test_c_backends")
+# CPU-s of each (self + children, summed over its tests; the whole suite 1,694) in a per-test profile of
+# e09958e under -n 2: those of 20 CPU-s or more. Two workers taking modules in this order, each module's CPU
+# as its time, end 6 s apart (8 s with the nine modules listed before; 0 with every module by cost).
+HEAVY_FIRST = ("test_step_data",               # 139
+               "test_c_table",                 # 134, most of it compilers
+               "test_bench_smoke",             # 133
+               "test_jax_backend",             # 129
+               "test_jax_features",            # 121
+               "test_casadi_trajopt",          # 87, 60 of them gcc -O1 on the 20-step Hessian
+               "test_docs_commands",           # 83
+               "test_c_backends",              # 63
+               "test_constraints",             # 52
+               "test_runtime_coefficients_c",  # 50
+               "test_constraints_central",     # 41
+               "test_sde_parameters",          # 39
+               "test_risk_bounds",             # 39
+               "test_closure_smooth",          # 27
+               "test_c_block_batch",           # 25
+               "test_parameters_c",            # 24
+               "test_closure_sde",             # 22
+               "test_closure_sde_compose",     # 21
+               "test_verify")                  # 20
 
 
 @pytest.hookimpl(tryfirst=True)
