@@ -14,7 +14,9 @@ has at most STRAIGHT_MAX terms: XLA needs minutes beyond) and `--step-style tabl
   jit(grad(loss)), loss the final covariance trace (or the sum of the final moments) as a function of every
   input (or of the start without inputs);
 - run time per step of the compiled propagate on one trajectory, and per trajectory-step of
-  jit(vmap(propagate)) over BATCH trajectories (each its own start and inputs) for BATCH_STEPS steps;
+  jit(vmap(propagate)) over BATCH trajectories (each its own start and inputs) for BATCH_STEPS steps, in wall
+  time and in CPU time (this process, all threads: the like-for-like ratio to numpy's single-threaded batch
+  under load), and the CPU seconds of that program's compile (`vmap jit s`);
 - the float64 result against the numpy module (max difference relative to each moment's scale).
 - the same module on float32 arrays (--no-float32 skips): its vmap run time and its difference from the numpy
   module's float64 result over STEPS steps, and the digits that keeps (-log10 of that difference).
@@ -113,12 +115,20 @@ def import_file(path: Path):
 
 
 def best(function, trials: int) -> float:
-    times = []
+    return best_wall_and_cpu(function, trials)[0]
+
+
+def best_wall_and_cpu(function, trials: int):
+    """The least wall time and the least CPU time (this process, all threads) of `trials` calls: under load
+    the wall time includes waiting for a core, and XLA's dot uses threads where numpy uses one, so the CPU
+    time gives the like-for-like ratio of the work."""
+    walls, cpus = [], []
     for _ in range(trials):
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.process_time()
         function()
-        times.append(time.perf_counter() - started)
-    return min(times)
+        walls.append(time.perf_counter() - started)
+        cpus.append(time.process_time() - started_cpu)
+    return min(walls), min(cpus)
 
 
 def cpu(function):
@@ -162,10 +172,11 @@ def jax_figures(jax, module, m0, u, steps: int, batch_steps: int, trials: int):
     grad_run = best(lambda: jax.block_until_ready(grad_compiled(single, inputs)), trials)
     mapped = jax.jit(jax.vmap(lambda m, v: module.propagate(m, batch_steps, v), in_axes=(0, None if u is None else 1)))
     starts, batch_inputs = jnp.asarray(m0), None if u is None else jnp.asarray(u[:batch_steps])
-    vmapped = mapped.lower(starts, batch_inputs).compile()
-    per_trajectory_step = best(lambda: jax.block_until_ready(vmapped(starts, batch_inputs)), trials)
+    vmapped, vmap_compile_cpu = cpu(lambda: mapped.lower(starts, batch_inputs).compile())
+    wall, cpu_time = best_wall_and_cpu(lambda: jax.block_until_ready(vmapped(starts, batch_inputs)), trials)
     return {"compile": compile_cpu, "grad_compile": grad_cpu, "step_us": run * 1e6, "grad_run": grad_run,
-            "vmap_us": per_trajectory_step / (len(m0) * batch_steps) * 1e6, "result": result}
+            "vmap_compile": vmap_compile_cpu, "vmap_us": wall / (len(m0) * batch_steps) * 1e6,
+            "vmap_cpu_us": cpu_time / (len(m0) * batch_steps) * 1e6, "result": result}
 
 
 def float32_figures(jax, module, m0, u, steps: int, batch_steps: int, trials: int, expected, scale):
@@ -256,9 +267,10 @@ def main(argv=None) -> int:
           + (f"; against {args.baseline.resolve()}, medians of {rounds} alternating rounds" if args.baseline else "")
           + f"; load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}\n")
     print("| case | form | moments | terms | style | treeringc s | jit s | grad jit s | grad / treeringc "
-          "| step us | grad run s | vmap us/traj-step | numpy us/traj-step | C us/traj-step | jax / numpy "
-          "| max rel diff | f32 vmap us/traj-step | f32 / numpy | f32 max rel diff | f32 digits | f32 cov digits |")
-    print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| step us | grad run s | vmap jit s | vmap us/traj-step | numpy us/traj-step | C us/traj-step | jax / numpy "
+          "| vmap CPU us | numpy CPU us | jax / numpy, CPU | max rel diff | f32 vmap us/traj-step | f32 / numpy | f32 max rel diff | f32 digits | f32 cov digits |")
+    print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+          "---:|---:|---:|")
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
@@ -282,8 +294,10 @@ def main(argv=None) -> int:
             batch_inputs = None if u is None else u[:args.batch_steps]
 
             def numpy_batched():
-                return best(lambda: numpy_module.propagate(m0, args.batch_steps, batch_inputs),
-                            args.trials) / (args.batch * args.batch_steps) * 1e6
+                """us per trajectory-step of numpy's batch: (wall, CPU)."""
+                times = best_wall_and_cpu(lambda: numpy_module.propagate(m0, args.batch_steps, batch_inputs),
+                                          args.trials)
+                return tuple(t / (args.batch * args.batch_steps) * 1e6 for t in times)
 
             c_us = float("nan") if args.no_c else c_batch(system, directory, m0, u, args.batch_steps, args.trials)
             for style in ("straight", "table"):
@@ -298,7 +312,7 @@ def main(argv=None) -> int:
                     for label in (list(trees) if round_number % 2 == 0 else list(trees)[::-1]):
                         module = trees[label]()
                         figures = jax_figures(jax, module, m0, u, args.steps, args.batch_steps, args.trials)
-                        figures["numpy_us"] = numpy_batched()
+                        figures["numpy_us"], figures["numpy_cpu_us"] = numpy_batched()
                         figures["difference"] = float(np.max(np.abs(figures.pop("result") - expected) / scale))
                         figures.update({"vmap32_us": float("nan"), "error32": float("nan"), "cov32": float("nan")}
                                        if args.no_float32 else
@@ -311,9 +325,10 @@ def main(argv=None) -> int:
                     print(f"| {Path(case).stem} | {form} | {system.n_moments} | {terms} | {style}{label} | "
                           f"{treeringc_cpu:.2f} | {figures['compile']:.2f} | {figures['grad_compile']:.2f} | "
                           f"{figures['grad_compile'] / treeringc_cpu:.1f}x | {figures['step_us']:.1f} | "
-                          f"{figures['grad_run']:.3f} | {figures['vmap_us']:.2f} | {figures['numpy_us']:.2f} | "
-                          f"{c_us:.2f} | {figures['vmap_us'] / figures['numpy_us']:.2f}x | "
-                          f"{figures['difference']:.1e} | {figures['vmap32_us']:.2f} | "
+                          f"{figures['grad_run']:.3f} | {figures['vmap_compile']:.2f} | {figures['vmap_us']:.2f} | "
+                          f"{figures['numpy_us']:.2f} | {c_us:.2f} | {figures['vmap_us'] / figures['numpy_us']:.2f}x | "
+                          f"{figures['vmap_cpu_us']:.2f} | {figures['numpy_cpu_us']:.2f} | "
+                          f"{figures['vmap_cpu_us'] / figures['numpy_cpu_us']:.2f}x | {figures['difference']:.1e} | {figures['vmap32_us']:.2f} | "
                           f"{figures['vmap32_us'] / figures['numpy_us']:.2f}x | {figures['error32']:.1e} | "
                           f"{-np.log10(max(figures['error32'], 1e-300)):.1f} | "
                           f"{-np.log10(max(figures['cov32'], 1e-300)):.1f} |")
@@ -323,7 +338,8 @@ def main(argv=None) -> int:
                           f"{this['compile'] / base['compile']:.2f}x | "
                           f"{this['grad_compile'] / base['grad_compile']:.2f}x | | "
                           f"{this['step_us'] / base['step_us']:.2f}x | {this['grad_run'] / base['grad_run']:.2f}x | "
-                          f"{this['vmap_us'] / base['vmap_us']:.2f}x | | | | | | | | | |")
+                          f"{this['vmap_compile'] / base['vmap_compile']:.2f}x | {this['vmap_us'] / base['vmap_us']:.2f}x "
+                          f"| | | | {this['vmap_cpu_us'] / base['vmap_cpu_us']:.2f}x | | | | | | | | | | |")
                 sys.stdout.flush()
     return 0
 
