@@ -8,6 +8,7 @@ over the trajectory (the two forms sum the same terms in another order). The JAX
 checked against central finite differences of the numpy module, and vmap against the batched call."""
 from __future__ import annotations
 
+import functools
 import importlib.util
 import itertools
 
@@ -532,3 +533,84 @@ def test_jax_gathering_table_step_is_numpy_table_step_bit_for_bit(name, central,
     u = inputs.get("inputs")
     mapped = jax.vmap(table.step)(m0) if u is None else jax.vmap(table.step)(m0, u[0])
     assert np.array_equal(np.asarray(mapped), numpy_table.step(m0, None if u is None else u[0]))
+
+
+@pytest.mark.parametrize("name, central", [("unicycle_inputs", False), ("unicycle_inputs", True),
+                                           ("dubins", True)])
+def test_jax_blocked_table_step_against_numpy_and_finite_differences(name, central, tmp_path):
+    """The dense form's blocks (_blocked_form: runs of rows, each times the pairs it reads, what a batch of
+    _BLOCKED_BATCH or more takes) forced at every batch and matrix size by _BLOCKED_BATCH = _BLOCKED_ENTRIES
+    = 0 on a small system: the blocks cover every row once and every term, and 100 steps agree with the
+    straight-line numpy module, one trajectory and a batch, under vmap, and its jit(grad) with finite
+    differences of the numpy module. A block that reads the wrong pairs or a row put back in the wrong place
+    fails it."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    system = system_of(SPECS[name], Options(central=central))
+    table, _ = generated(system, tmp_path, "jax", "table")
+    table._BLOCKED_BATCH = table._BLOCKED_ENTRIES = 0   # before the first trace: every batch size and matrix
+    # takes the blocks
+    straight, _ = generated(system, tmp_path, "python", "straight")
+    blocks, position = table._blocked_form(table._STEP)
+    matrix = table._dense_form(table._STEP)[2]
+    assert len(blocks) > 1 and not np.array_equal(position, np.arange(len(position))), "the blocks are trivial"
+    assert sorted(position) == list(range(matrix.shape[0]))
+    assert sum(block.size for _, block in blocks) < matrix.size
+    assert sum(np.count_nonzero(block) for _, block in blocks) == np.count_nonzero(matrix)
+    rng = np.random.default_rng(5)
+    m0, inputs, params = problem(straight, rng, BATCH)
+    assert_agree(table.propagate(m0, **inputs), straight.propagate(m0, **inputs), f"{name} blocked, batch {BATCH}")
+    u = inputs["inputs"][0] if "inputs" in inputs else None   # the paper's car: no inputs, a table without weights
+    mapped = jax.vmap(table.step)(m0) if u is None else jax.vmap(table.step)(m0, u)
+    assert_agree(mapped, straight.step(m0, u), f"{name} blocked step under vmap")
+    m0, inputs, params = problem(straight, rng, None)
+    column = straight.INDEX["x^2"] if "x^2" in straight.INDEX else straight.INDEX["C[x^2]"]
+    # the derivative with respect to the inputs, or to the start where there are none
+    has_inputs = "inputs" in inputs
+    argument = inputs["inputs"] if has_inputs else m0
+
+    def loss(module, w):
+        return (module.propagate(m0, inputs=w) if has_inputs else module.propagate(w, STEPS))[-1, column]
+
+    def loss_and_trajectory(w):
+        trajectory = table.propagate(m0, inputs=w) if has_inputs else table.propagate(w, STEPS)
+        return trajectory[-1, column], trajectory
+
+    gradient, trajectory = jax.jit(jax.grad(loss_and_trajectory, has_aux=True))(argument)
+    assert_agree(trajectory, straight.propagate(m0, **inputs), f"{name} blocked propagate, batch None")
+    gradient = np.asarray(gradient)
+    h = 1e-5
+    for index in [(0, 0), (7, 1), (19, 0)] if has_inputs else [(0,), (3,), (column,)]:
+        up, down = argument.copy(), argument.copy()
+        up[index] += h
+        down[index] -= h
+        difference = (loss(straight, up) - loss(straight, down)) / (2 * h)
+        assert abs(gradient[index] - difference) <= 1e-6 * max(1.0, abs(difference)), index
+
+
+def test_jax_dense_table_takes_the_blocks_from_the_batch_threshold(tmp_path):
+    """A batch of _BLOCKED_BATCH trajectories or more multiplies the blocks (one dot each) of a matrix of at
+    least _BLOCKED_ENTRIES entries, a smaller batch or matrix the one matrix (one dot): the choice is the
+    static batch size's and the table's, and both give the same sums to rounding."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    table, _ = generated(system_of(SPECS["unicycle_inputs"], Options(central=True)), tmp_path, "jax", "table")
+    step = table._STEP
+    assert table._blocked_form(step) is None   # a small matrix: the one product at any batch size
+    table._blocked_form.cache_clear()
+    table._BLOCKED_ENTRIES = 0
+    assert step.groups is not None   # a table with weights: its pairs are value x weight
+    atoms = np.random.default_rng(2).uniform(-1.0, 1.0, (max(slots.max() for *_, slots in step.group_levels) + 1, 1))
+
+    def dots_and_sums(size):
+        m = np.random.default_rng(3).uniform(-1.0, 1.0, (step.moments, size))
+        evaluate = functools.partial(table._table_sum, step, batch=(size,), dtype=np.float64)
+        expression = str(jax.make_jaxpr(evaluate)(m, np.broadcast_to(atoms, (len(atoms), size))))
+        return expression.count("dot_general"), np.asarray(evaluate(m, np.broadcast_to(atoms, (len(atoms), size))))
+
+    blocks, _ = table._blocked_form(step)
+    assert dots_and_sums(table._BLOCKED_BATCH - 1)[0] == 1
+    count, blocked = dots_and_sums(table._BLOCKED_BATCH)
+    assert count == len(blocks) > 1
+    table._BLOCKED_BATCH = 10 ** 9
+    assert np.allclose(dots_and_sums(len(blocked[0]))[1], blocked, rtol=1e-14, atol=1e-14 * np.abs(blocked).max())
