@@ -234,6 +234,11 @@ def test_jax_table_step_under_vmap_is_its_batch(name, central, tmp_path):
         down[t, i] -= h
         difference = (loss(straight, m0[b], up) - loss(straight, m0[b], down)) / (2 * h)
         assert abs(gradients[b, t, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (b, t, i)
+    # a planner's gradient: of a loss summed over vmap's trajectories, through propagate's scan (it failed:
+    # the step's tangent under vmap came out with the batch axis last), equal to each trajectory's own
+    summed = np.asarray(jax.jit(jax.grad(lambda m, w: jax.vmap(lambda a, b: loss(table, a, b), in_axes=(0, 1))(m, w)
+                                         .sum(), argnums=1))(m0, v))
+    np.testing.assert_allclose(summed, np.moveaxis(gradients, 0, 1), rtol=1e-12, atol=1e-12 * np.abs(gradients).max())
     forward = np.asarray(jax.vmap(jax.jacfwd(lambda w: table.step(start, w, **one)[column]))(u))
     for b in range(BATCH):
         for i in range(u.shape[-1]):
