@@ -19,6 +19,7 @@ import pytest
 
 from treeringc.errors import SpecError
 
+from conftest import import_generated
 from c_harness import CXX_FLAGS, C_FLAGS, compiler
 from montecarlo import Z_LIMIT, lifted, worst_z
 from treeringc import Options, build_system, load_spec, render
@@ -417,6 +418,27 @@ def test_run_time_exponential_computes_the_coefficients_once_per_step(language, 
     with pytest.raises(SpecError, match=r"run-time coefficient tan\(u\) multiplying moments"):
         system_of(tmp_path / "inside.yaml", Options())
 
+
+
+@pytest.mark.parametrize("language", ["python", "jax"])
+def test_run_time_exponential_with_computed_coefficients_in_python_and_jax(language, tmp_path):
+    """The same exact SDE (u in A(u), tan(u) and sqrt(u) in b(u)) in the numpy and JAX modules: propagate at a
+    held u equals the module of the spec with u written in, and a batch of two inputs each (the numpy module's
+    atoms read the computed coefficients before they were assigned: NameError on main)."""
+    if language == "jax":
+        jax = pytest.importorskip("jax")
+        jax.config.update("jax_enable_x64", True)
+    source = (DATA / "sde_rtc.yaml").read_text(encoding="utf-8")
+    module = import_generated(system_of(DATA / "sde_rtc.yaml", Options()), tmp_path, language)
+    m0 = np.asarray(module.initial_moments())
+    for number, value in enumerate([0.4, 1.1]):
+        oracle_system = system_of(constant_spec(source, {"u": value}, tmp_path), Options())
+        (oracle_dir := tmp_path / f"oracle{number}").mkdir()
+        oracle = import_generated(oracle_system, oracle_dir).propagate(m0, STEPS)
+        close(np.asarray(module.propagate(m0, STEPS, np.full((STEPS, 1), value))), oracle, 1e-12)
+        close(np.asarray(module.step(m0, np.array([value]))), oracle[1], 1e-12)
+    both = np.asarray(module.step(np.stack([m0, m0]), np.array([[0.4], [1.1]])))
+    close(both[1], np.asarray(module.step(m0, np.array([1.1]))), 1e-14)
 
 def held_inputs() -> np.ndarray:
     """Controls held for runs of 1, 3, 40 (across propagate's coefficient blocks of up to 32 steps), 2 and 54
