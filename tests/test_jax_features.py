@@ -112,6 +112,24 @@ def test_parameter_errors_match_numpy_and_are_nan_under_jit(tmp_path):
                  "valid trajectories under jit")
 
 
+def test_concrete_parameters_compile_their_test_once_per_dtype(tmp_path):
+    """_checked tests concrete values flattened and padded (with their last entry) to a few sizes, strongly
+    typed: their shapes and weak types do not compile _validity (which runs _prepare) again, and an invalid
+    entry anywhere in a batch is still refused with the numpy module's message."""
+    system, numpy_module, jax_module = modules(PARAMETRIC["car"], tmp_path)
+    defaults = numpy_module.DEFAULT_PARAMETERS
+    for sigma in (0.05, np.float64(0.05), jnp.float64(0.05), np.full(3, 0.05), np.full(5, 0.05), jnp.full((2, 3), 0.05)):
+        jax_module.initial_moments(params={**defaults, "sigma_th": sigma})
+    assert jax_module._validity._cache_size() == 1
+    for bad in ([-0.1, 0.05, 0.05], [0.05, 0.05, -0.1], [[0.05], [-0.1]]):
+        params = {**defaults, "sigma_th": np.array(bad)}
+        with pytest.raises(ValueError) as expected:
+            numpy_module.initial_moments(params=params)
+        with pytest.raises(ValueError) as got:
+            jax_module.initial_moments(params=params)
+        assert str(got.value) == str(expected.value)
+
+
 def test_gradients_with_respect_to_parameters_inputs_and_start(tmp_path):
     """Final covariance trace and a Boole sum of Cantelli bounds of a constraint that reads a parameter: one
     jax.grad with respect to (parameters, inputs, start moments) against central differences of numpy."""
@@ -326,6 +344,25 @@ def test_runtime_exponential_and_rhs_match_numpy(tmp_path):
     gradient, trajectory = gradient_and_trajectory(jnp.asarray(fast))
     assert_close(trajectory, numpy_module.propagate(m0, inputs=fast), TOL, "expm propagate")
     _check_gradient(gradient, numpy_losses, fast, rng, "d trace / d inputs (expm)", batched=True)
+
+
+def test_runtime_exponential_is_one_taylor_loop_and_one_matrix_power(tmp_path):
+    """The exponential's step is one Taylor loop of _FAST_SUBSTEPS masked substeps and one matrix power by
+    squaring, under one cond: the lowered jit(grad) of propagate has fewer than 4000 StableHLO ops (a branch
+    per substep count of 1, 2, 4, 8 and jax.scipy.linalg.expm had 8638, which XLA took 12 CPU-s to compile),
+    and a batch mixing counts 1 to 8 gives the numpy module's substeps to 1e-14 (each trajectory its own)."""
+    import re
+    system, numpy_module, jax_module = modules(SDE_UNICYCLE, tmp_path)
+    m0 = jnp.asarray(numpy_module.initial_moments())
+    lowered = jax.jit(jax.grad(lambda v: jnp.sum(jax_module.propagate(m0, inputs=v)[-1]))).lower(jnp.ones((3, 2)))
+    assert len(re.findall(r"\bstablehlo\.[a-z_]+", lowered.as_text())) < 4000
+    m = numpy_module.initial_moments(x=0.3, y=-0.2, theta=0.4)
+    inputs = np.array([[0.0, 0.0], [1.0, 0.3], [-2.0, 4.0], [12.0, 7.0], [30.0, -5.0]])
+    counts = np.ceil(numpy_module.DT * numpy_module._norm_bound(inputs.T))
+    assert list(counts) == [1, 1, 2, 4, 8] and jax_module._FAST_SUBSTEPS == 8
+    expected = numpy_module.step(np.stack([m] * len(inputs)), inputs)
+    got = np.asarray(jax_module.step(np.stack([m] * len(inputs)), inputs))
+    assert np.max(np.abs(got - expected) / np.max(np.abs(expected), axis=0)) <= 1e-14
 
 
 def test_rhs_of_the_shipped_sde_matches_numpy(tmp_path):
