@@ -5,9 +5,9 @@ trace + compile and run times of this tree's module against a baseline tree's, i
         [--batch 1000] [--trials 3] [--spec PATH ...] [--smoke]
 
 Cases (raw coordinates: central ones refuse a run-time exponential): bench/specs/unicycle_sde.yaml (A(u)
-reads both inputs), tests/data/runtime_coefficients/sde_rtc.yaml (A(u) and run-time coefficients of u in
-b(u)), bench/specs/ou_params_sde.yaml (A reads the parameters alone: the flow once per call); `--spec PATH`
-replaces them. Each in two regimes: `slow` inputs/parameters, whose steps need at most 8 Taylor substeps,
+reads both inputs) and bench/specs/ou_params_sde.yaml (A reads the parameters alone: the flow once per call);
+`--spec PATH` replaces them (tests/data/runtime_coefficients/sde_rtc.yaml, run-time coefficients of u in
+b(u), is not among them: its numpy module's propagate names an undefined `u0` in `_atoms`). Each in two regimes: `slow` inputs/parameters, whose steps need at most 8 Taylor substeps,
 and `fast` ones (the inputs x 250, the parameters x 100) that need more. Per tree and regime:
 - jit s, grad jit s: trace + XLA compile (CPU seconds of this process, all threads) of jit(propagate) over
   STEPS steps and of jit(grad(loss)), loss the sum of the final moments as a function of every input (or of
@@ -39,8 +39,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 from bench_jax import best, cpu, import_file, load, render_baseline  # noqa: E402
 from treeringc import Options, build_system, load_spec  # noqa: E402
 
-SPECS = (ROOT / "bench" / "specs" / "unicycle_sde.yaml", ROOT / "tests" / "data" / "runtime_coefficients" / "sde_rtc.yaml",
-         ROOT / "bench" / "specs" / "ou_params_sde.yaml")
+SPECS = (ROOT / "bench" / "specs" / "unicycle_sde.yaml", ROOT / "bench" / "specs" / "ou_params_sde.yaml")
 FAST_INPUTS, FAST_PARAMETERS = 250.0, 100.0
 COLUMNS = ("compile", "grad_compile", "step_us", "batch_us", "vmap_us", "difference")
 
