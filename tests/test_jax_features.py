@@ -334,7 +334,8 @@ def test_runtime_exponential_and_rhs_match_numpy(tmp_path):
     # one compile for both input sequences: the gradient, and the single trajectory that propagate gives
     # (the forward pass of the same jitted program)
     gradient_and_trajectory = jax.jit(jax.grad(loss_and_trajectory, has_aux=True))
-    # small inputs take the Taylor substeps (as numpy), turn rates near 100 rad/s the substep matrix raised to its count (_powered_flow)
+    # small inputs take the Taylor substeps (as numpy), turn rates near 100 rad/s the substep matrix raised to
+    # its count (_powered_flow)
     slow = u[:, 0]
     gradient, trajectory = gradient_and_trajectory(jnp.asarray(slow))
     assert_close(trajectory, numpy_module.propagate(m0, inputs=slow), TOL, "Taylor propagate")
