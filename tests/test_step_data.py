@@ -129,8 +129,9 @@ def test_numpy_table_equals_straight_line(name, central, tmp_path):
         assert_agree(table.propagate(start, steps=STEPS), straight.propagate(start, steps=STEPS), "normal start")
 
 
-# XLA's compiles of the run-time exponential (a Taylor loop and a matrix power behind lax.cond) and of the parametric car's several
-# batch shapes take a minute or more on a loaded 2-core machine: those cases run with the slow tests
+# XLA's compiles of the run-time exponential (a Taylor loop and a matrix power behind lax.cond) and of the
+# parametric car's several batch shapes take a minute or more on a loaded 2-core machine: those cases run with
+# the slow tests
 JAX_SLOW = {"sde_exponential", "car_params_constraint"}
 JAX_CASES = [pytest.param(name, central, marks=[pytest.mark.slow] if name in JAX_SLOW else [])
              for name, central in CASES]
