@@ -2,12 +2,15 @@
 trajectories, measured, per case and batch size, in a fresh interpreter each.
 
     PYTHONPATH=$PWD python bench/bench_jax_memory.py [--cases car2 bicycle car4 car6] [--forms raw central]
-        [--batches 100 1000 10000] [--run-batches B ...] [--steps 100] [--run-below 6] [--baseline TREE] [--smoke]
+        [--batches 100 1000 10000] [--run-batches B ...] [--steps 100] [--run-below 6] [--baseline TREE]
+        [--returns trajectory final] [--smoke]
 
 Cases as bench/bench_jax.py's (`car2` the paper's car, `bicycle`, `car4`, `car6` the car to order 4 and 6),
 rendered with `--step-style auto`. The B trajectories are the module's own leading batch axis (starts (B, n),
 inputs (STEPS, B, inputs)), each its own start and inputs; the loss is the sum over trajectories of the final
-covariance's trace, differentiated with respect to every input (or the starts without inputs). Per row:
+covariance's trace, differentiated with respect to every input (or the starts without inputs), read from
+the trajectory `propagate` returns (`--returns trajectory`, the default) or from `propagate(..., final=True)`
+(`final`: the last step's moments only, the JAX module's keyword; this tree's rows only). Per row:
 - XLA's own analysis of the compiled program (`jax.jit(f).lower(...).compile().memory_analysis()`): the
   temporaries (temp_size_in_bytes, the peak of everything XLA allocates besides arguments and outputs) and
   the argument and output sizes, in MB;
@@ -43,7 +46,7 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024   # Linux: KiB
 
 
-def child(module_path: str, batch: int, steps: int, run_below: float) -> dict:
+def child(module_path: str, batch: int, steps: int, run_below: float, final: bool = False) -> dict:
     """The figures of one (module, batch): run in a fresh interpreter (so that the peak RSS is this program's)."""
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     import jax
@@ -64,8 +67,8 @@ def child(module_path: str, batch: int, steps: int, run_below: float) -> dict:
     inputs = jnp.asarray(rng.uniform(-0.5, 0.5, (steps, batch, len(module.INPUTS)))) if module.INPUTS else None
 
     def loss(m, u):
-        final = module.propagate(m, steps, u)[-1]
-        return jnp.sum(jnp.trace(module.covariance(final), axis1=-2, axis2=-1))
+        last = module.propagate(m, steps, u, final=True) if final else module.propagate(m, steps, u)[-1]
+        return jnp.sum(jnp.trace(module.covariance(last), axis1=-2, axis2=-1))
 
     gradient = jax.jit(jax.grad(loss, argnums=1 if inputs is not None else 0))
     compiled = gradient.lower(m0, inputs).compile()
@@ -79,8 +82,9 @@ def child(module_path: str, batch: int, steps: int, run_below: float) -> dict:
     return figures
 
 
-def measure(module_path: Path, batch: int, steps: int, run_below: float) -> dict:
-    command = [sys.executable, __file__, "--child", str(module_path), str(batch), str(steps), str(run_below)]
+def measure(module_path: Path, batch: int, steps: int, run_below: float, final: bool = False) -> dict:
+    command = [sys.executable, __file__, "--child", str(module_path), str(batch), str(steps), str(run_below),
+               str(int(final))]
     done = subprocess.run(command, capture_output=True, text=True, env=dict(os.environ, JAX_PLATFORMS="cpu"))
     if done.returncode != 0:
         return {"error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}"}
@@ -89,7 +93,7 @@ def measure(module_path: Path, batch: int, steps: int, run_below: float) -> dict
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
+    parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
     parser.add_argument("--forms", nargs="+", choices=("raw", "central"), default=["raw", "central"])
     parser.add_argument("--batches", nargs="+", type=int, default=[100, 1000, 10000])
@@ -99,14 +103,17 @@ def main(argv=None) -> int:
     parser.add_argument("--run-below", type=float, default=6.0,
                         help="run the gradient only where XLA's total is below this many GB")
     parser.add_argument("--baseline", type=Path, default=None, help="another checkout, measured the same way")
+    parser.add_argument("--returns", nargs="+", choices=("trajectory", "final"), default=["trajectory"],
+                        help="the loss read from the returned trajectory, or from propagate(..., final=True)")
     parser.add_argument("--smoke", action="store_true", help="car2 raw, tiny sizes: only checks that the script runs")
     args = parser.parse_args(argv)
     if args.child:
-        path, batch, steps, run_below = args.child
-        print(json.dumps(child(path, int(batch), int(steps), float(run_below))))
+        path, batch, steps, run_below, final = args.child
+        print(json.dumps(child(path, int(batch), int(steps), float(run_below), final == "1")))
         return 0
     if args.smoke:
         args.cases, args.forms, args.batches, args.steps = ["car2"], ["raw"], [4], 3
+        args.returns = ["trajectory", "final"]
 
     os.environ["JAX_ENABLE_X64"] = "1"   # load() imports the module here too: no float32 warning
     from bench_jax import case_system, load, render_baseline
@@ -114,9 +121,9 @@ def main(argv=None) -> int:
     print(f"# jit(grad(loss of propagate)) over {args.steps} steps, B trajectories as the module's own batch axis, "
           f"float64, CPU; XLA's memory_analysis and the child's peak RSS (MB); load average "
           f"{' '.join(f'{x:.1f}' for x in os.getloadavg())}\n")
-    print("| case | form | moments | tree | B | XLA temp MB | arguments MB | outputs MB | temp / B (KB) "
+    print("| case | form | moments | tree | returns | B | XLA temp MB | arguments MB | outputs MB | temp / B (KB) "
           "| RSS compiled MB | RSS after run MB | run added MB |")
-    print("|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
         for case, form in itertools.product(args.cases, args.forms):
@@ -124,15 +131,18 @@ def main(argv=None) -> int:
             trees = {"this": Path(load(system, "jax", "auto", directory).__file__)}
             if args.baseline is not None:
                 trees["baseline"] = render_baseline(args.baseline, path, system.central, "auto", directory)
-            for batch, (label, module_path) in itertools.product(args.batches, trees.items()):
+            rows = [(batch, label, module_path, returns) for batch in args.batches
+                    for label, module_path in trees.items() for returns in args.returns
+                    if label == "this" or returns == "trajectory"]
+            for batch, label, module_path, returns in rows:
                 runs = args.run_batches is None or batch in args.run_batches
-                figures = measure(module_path, batch, args.steps, args.run_below if runs else 0.0)
+                figures = measure(module_path, batch, args.steps, args.run_below if runs else 0.0, returns == "final")
                 if "error" in figures:
-                    print(f"| {case} | {form} | {system.n_moments} | {label} | {batch} | {figures['error']} "
+                    print(f"| {case} | {form} | {system.n_moments} | {label} | {returns} | {batch} | {figures['error']} "
                           "| | | | | | |")
                     continue
                 run = figures["rss_run"]
-                print(f"| {case} | {form} | {system.n_moments} | {label} | {batch} | {figures['temp']:.1f} | "
+                print(f"| {case} | {form} | {system.n_moments} | {label} | {returns} | {batch} | {figures['temp']:.1f} | "
                       f"{figures['arguments']:.1f} | {figures['outputs']:.1f} | "
                       f"{figures['temp'] * 1024 / batch:.1f} | {figures['rss_compiled']:.0f} | "
                       + ("- | - |" if run is None else f"{run:.0f} | {run - figures['rss_compiled']:.0f} |"))
