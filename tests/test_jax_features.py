@@ -396,3 +396,40 @@ def test_float32_central_form_keeps_its_digits_far_from_the_origin(tmp_path):
     errors = json.loads(done.stdout)
     assert errors["raw"] > 1.0            # measured 7.7e2: cancellation leaves nothing
     assert errors["central"] < 3e-5       # measured 2.6e-6
+
+
+def test_propagate_final_and_observe_match_the_trajectory(tmp_path):
+    """`propagate(..., final=True)` is the trajectory's last row to the bit and `observe=f` is f of each of
+    its rows to 1e-14 (a pytree: stacked leaf by leaf), with and without the checkpointed chunks; the gradients of a
+    loss read either way are the trajectory's to 1e-14; a non-function observe or a non-bool final is a
+    ValueError."""
+    system, _, jax_module = modules((ROOT / "specs" / "unicycle_inputs.yaml").read_text(), tmp_path)
+    rng = np.random.default_rng(17)
+    m0 = np.broadcast_to(np.asarray(jax_module.initial_moments()), (BATCH, system.n_moments))
+    u = rng.uniform(-0.5, 0.5, (STEPS, BATCH, 2))
+
+    def spread(m):
+        return jnp.trace(jax_module.covariance(m), axis1=-2, axis2=-1)
+
+    def summary(m):
+        return {"mean": jax_module.mean(m), "spread": spread(m)}
+
+    for nested in (1 << 29, 0):   # the flat scan, then the chunks forced
+        jax_module._NESTED_STEPS_ABOVE = nested
+        trajectory = np.asarray(jax_module.propagate(m0, inputs=u))
+        assert np.array_equal(jax_module.propagate(m0, inputs=u, final=True), trajectory[-1])
+        observed = jax_module.propagate(m0, inputs=u, observe=summary)
+        assert np.array_equal(observed["mean"], jax_module.mean(trajectory))
+        # XLA fuses the observation into the scan (E[p p] - E[p] E[p] as a multiply-add): a rounding apart
+        assert_close(observed["spread"], spread(trajectory), 1e-14, "observed spread")
+        assert_close(jax_module.propagate(m0, inputs=u, observe=spread, final=True), spread(trajectory[-1]), 1e-14,
+                     "observed final spread")
+        full = jax.grad(lambda v: spread(jax_module.propagate(m0, inputs=v)[-1]).sum())(u)
+        last = jax.grad(lambda v: spread(jax_module.propagate(m0, inputs=v, final=True)).sum())(u)
+        every = jax.grad(lambda v: spread(jax_module.propagate(m0, inputs=v)).sum())(u)
+        each = jax.grad(lambda v: jax_module.propagate(m0, inputs=v, observe=spread).sum())(u)
+        for got, want in ((last, full), (each, every)):
+            assert np.max(np.abs(np.asarray(got) - want)) <= 1e-14 * np.max(np.abs(want))
+    for bad, message in ((dict(observe="trace"), "observe must be a function"), (dict(final=1), "final must be")):
+        with pytest.raises(ValueError, match=message):
+            jax_module.propagate(m0, inputs=u, **bad)

@@ -54,22 +54,26 @@ def test_the_run_time_programs_gradient_keeps_a_few_register_files(tmp_path):
     assert np.allclose(jax.jit(jax.grad(total))(points), gradient, rtol=1e-14, atol=0)
 
 
-def test_the_row_sums_gradient_keeps_no_gathered_terms(tmp_path):
-    """The table step's gathering form (forced by _DENSE_ENTRIES = 0) on a table with weights (monomials of
-    the inputs): jit(grad) of one step over B trajectories keeps the values and weights whole and the
-    temporaries of two evaluations (the primal and a tangent, 2.0x the forward's measured), where
-    differentiating the loop kept the terms each pass gathered (4.0x)."""
+@pytest.mark.parametrize("name, central", [("unicycle_inputs", False), ("dubins", True)])
+def test_the_row_sums_gradient_keeps_no_gathered_terms(name, central, tmp_path):
+    """The table step's gathering form (forced by _DENSE_ENTRIES = 0), to order 4: a table with weights
+    (monomials of the inputs; the raw unicycle, 186 values) and one without (the central car, 1095 values):
+    jit(grad) of one step over B trajectories transposes the row sums by row sums of the transposed table,
+    within 1.75x the forward's temporaries (0.25x and 1.36x measured), where differentiating the loop kept
+    the terms each pass gathered (4.0x before the rules), and JAX's transpose of the row sums' loop (the
+    rule before this one) scattered each group of rows into a cotangent of all the values (2.0x, 4.0x)."""
     jax = pytest.importorskip("jax")
     jax.config.update("jax_enable_x64", True)
-    order4 = re.sub(r"^moments: .*$", "moments: [{order: 4, of: [x, y]}]", SPECS["unicycle_inputs"], flags=re.M)
-    table, _ = generated(system_of(order4, Options()), tmp_path, "jax", "table")   # 145 moments, 5016 terms padded
+    order4 = re.sub(r"^moments: .*$", "moments: [{order: 4, of: [x, y]}]", SPECS[name], flags=re.M)
+    table, _ = generated(system_of(order4, Options(central=central)), tmp_path, "jax", "table")
     table._DENSE_ENTRIES = 0
-    assert table._STEP.groups is not None
+    assert (table._STEP.groups is not None) == (name == "unicycle_inputs")
+    assert len(table._row_groups(table._STEP)) == table._ROW_GROUPS   # the groups a scatter each would cost
     m0, inputs, _ = problem(table, np.random.default_rng(3), B)
-    u = inputs["inputs"][0]
+    u = inputs["inputs"][0] if "inputs" in inputs else None
     forward = temporaries(jax, lambda m: table.step(m, u).sum(), m0)
     used = temporaries(jax, jax.grad(lambda m: table.step(m, u).sum()), m0)
-    assert used <= 2.5 * forward, used / forward
+    assert used <= 1.75 * forward, used / forward
 
 
 def test_a_long_propagate_keeps_about_two_sqrt_steps_of_moments(tmp_path):
@@ -96,3 +100,31 @@ def test_a_long_propagate_keeps_about_two_sqrt_steps_of_moments(tmp_path):
     # the cotangent (1.0), 2 sqrt(steps) moment vectors (0.2), the inputs' cotangent and a step's temporaries
     assert used[1] <= 1.75 * trajectory, used[1] / trajectory
     assert all(np.array_equal(a, b) for a, b in zip(*results))
+
+
+def test_propagate_final_and_observe_keep_no_trajectory(tmp_path):
+    """`propagate(..., final=True)` and `observe=` over a long horizon with the chunks forced: jit(grad) of a
+    loss of the last step (or of one number per step) keeps about 2 sqrt(steps) moment vectors, the inputs'
+    cotangent and a step's temporaries, within half the trajectory's size, where reading the loss from the
+    returned trajectory keeps the trajectory's cotangent besides (at least its size)."""
+    jax = pytest.importorskip("jax")
+    jnp = jax.numpy
+    jax.config.update("jax_enable_x64", True)
+    steps = 400
+    system = system_of(SPECS["unicycle_inputs"], Options())
+    module = generated(system, tmp_path, "jax", "table")[0]
+    module._NESTED_STEPS_ABOVE = 0
+    m0, _, _ = problem(module, np.random.default_rng(5), B)
+    u = np.random.default_rng(6).uniform(-0.5, 0.5, (steps, B, 2))
+    trajectory = steps * system.n_moments * B * DOUBLE
+
+    def spread(m):
+        return jnp.trace(module.covariance(m), axis1=-2, axis2=-1)
+
+    losses = {"trajectory": lambda v: spread(module.propagate(m0, steps, v)[-1]).sum(),
+              "final": lambda v: spread(module.propagate(m0, steps, v, final=True)).sum(),
+              "observe": lambda v: module.propagate(m0, steps, v, observe=spread)[-1].sum()}
+    used = {name: temporaries(jax, jax.grad(loss), u) for name, loss in losses.items()}
+    assert used["trajectory"] >= trajectory, used["trajectory"] / trajectory
+    assert used["final"] <= 0.5 * trajectory, used["final"] / trajectory
+    assert used["observe"] <= 0.5 * trajectory, used["observe"] / trajectory
