@@ -532,3 +532,30 @@ def test_jax_gathering_table_step_is_numpy_table_step_bit_for_bit(name, central,
     u = inputs.get("inputs")
     mapped = jax.vmap(table.step)(m0) if u is None else jax.vmap(table.step)(m0, u[0])
     assert np.array_equal(np.asarray(mapped), numpy_table.step(m0, None if u is None else u[0]))
+
+
+def test_jax_gathering_table_step_second_derivatives_are_the_dense_forms(tmp_path):
+    """The gathering form's reverse mode is a rule of its own (row sums of the transposed table, carried by
+    custom_linear_solve, whose derivative in the weights comes through its matrix): forward over reverse,
+    jax.hessian and reverse over reverse of a step with weights (the unicycle's inputs) and of a 5-step
+    propagate equal the dense form's (differentiated by JAX itself) to 1e-12."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    jnp = jax.numpy
+    system = system_of(SPECS["unicycle_inputs"], Options())
+    gathering, dense = (generated(system, tmp_path, "jax", "table")[0] for _ in range(2))
+    gathering._DENSE_ENTRIES = 0
+    assert gathering._dense_form(gathering._STEP) is None and dense._dense_form(dense._STEP) is not None
+    m0, inputs, _ = problem(gathering, np.random.default_rng(13), BATCH)
+    u = inputs["inputs"][:5]
+
+    def derivatives(module):
+        def loss(m, v):
+            return jnp.sum(module.propagate(m, 5, v)[-1] ** 2)
+        hvp = jax.jvp(jax.grad(loss, argnums=1), (m0, u), (jnp.ones_like(m0), jnp.ones_like(u)))[1]
+        hessian = jax.hessian(lambda v: jnp.sum(module.step(m0[0], v) ** 3))(u[0, 0])
+        twice = jax.jacrev(jax.jacrev(lambda m: jnp.sum(module.step(m, u[0, 0]) ** 3)))(m0[0])
+        return hvp, hessian, twice
+
+    for got, want in zip(derivatives(gathering), derivatives(dense)):
+        assert np.max(np.abs(np.asarray(got) - want)) <= 1e-12 * np.max(np.abs(want))
