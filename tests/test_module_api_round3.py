@@ -56,7 +56,7 @@ NUMERIC = (PARAMETRIC.replace("parameters:\n  a: {default: 0.9}\n  s: {default: 
 # the output helpers whose arguments must agree between forms and libraries
 HELPERS = ("step", "propagate", "initial_moments", "initial_moments_gaussian", "mean", "covariance",
            "halfspace_risk", "constraint_moments", "risk", "risk_bound", "boole_bound", "to_raw", "from_raw")
-TYPING_NAMES = {"Mapping", "Optional", "Sequence", "Tuple", "ArrayLike"}
+TYPING_NAMES = {"Mapping", "Optional", "Sequence", "Tuple", "ArrayLike", "Callable"}
 
 
 def _module(tmp_path, text, central, language):
@@ -83,12 +83,25 @@ def _shape(function):
     return [(p.name, p.kind, p.default) for p in inspect.signature(function).parameters.values()]
 
 
+# What the JAX module's propagate takes beyond the numpy module's: keyword-only, for reverse mode's memory
+# (the last step's moments only, or a function of each step's; docs/jax.md), after every shared argument
+JAX_PROPAGATE_EXTRAS = [("observe", inspect.Parameter.KEYWORD_ONLY, None), ("final", inspect.Parameter.KEYWORD_ONLY, False)]
+
+
+def _without_jax_extras(name, form, shape):
+    if name != "propagate" or form[-1] != "jax":
+        return shape
+    assert shape[-2:] == JAX_PROPAGATE_EXTRAS, shape
+    return shape[:-2]
+
+
 # --- 1. one signature per helper ---------------------------------------------------------------------------
 @pytest.mark.parametrize("parametric", [False, True])
 def test_every_helper_takes_the_same_arguments_in_every_form_and_library(modules, parametric):
     group = {key[1:]: module for key, module in modules.items() if key[0] == parametric}
     for name in HELPERS:
-        shapes = {form: _shape(getattr(module, name)) for form, module in group.items() if hasattr(module, name)}
+        shapes = {form: _without_jax_extras(name, form, _shape(getattr(module, name)))
+                  for form, module in group.items() if hasattr(module, name)}
         assert len(shapes) >= 2, name
         assert len({repr(shape) for shape in shapes.values()}) == 1, (name, shapes)
         takes_params = any(p[0] == "params" for p in next(iter(shapes.values())))
