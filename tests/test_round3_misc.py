@@ -39,13 +39,17 @@ def _spec(text: str):
 
 
 def _budget_stop(text: str, seconds: float, **budget_fields) -> tuple:
-    """(message, seconds taken) of compiling `text` to Python within `seconds`."""
+    """(message, CPU seconds taken) of compiling `text` to Python within `seconds` (of the wall clock, as
+    --max-seconds counts). The work done after the budget ran out is what the callers bound, so they read
+    this process's CPU time: on a quiet machine the same as the wall time, while under load (the suite's other
+    worker, CI's neighbours) the wall clock also counts the time other processes had the cores (6.1 s against
+    a bound of 6 in one loaded run of the suite)."""
     options = Options(budget=Budget(max_seconds=seconds, **budget_fields))
-    started = time.monotonic()
+    started = time.process_time()
     with pytest.raises(NoClosureError) as caught:
         with budget.running(seconds):
             compile_loaded(_spec(text), "python", options)
-    return caught.value.format(), time.monotonic() - started
+    return caught.value.format(), time.process_time() - started
 
 
 def _said_the_budget(message: str, seconds: float) -> None:
