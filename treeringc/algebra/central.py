@@ -220,11 +220,12 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
 
     mean_updates, updates = [], []
     for terms in shifted:
-        budget.check(PLANNING)
-        mean_updates.append(ring({widen(k): v for k, v in terms.items()}))
+        mean_terms: Dict[tuple, object] = {}
         g: Dict[tuple, object] = {}
         for key, coefficient in terms.items():
+            budget.check(PLANNING)  # each key of cos(64*theta)'s ~50,000 is widened: seconds, so checked per key
             wide = widen(key)
+            mean_terms[wide] = coefficient
             g[wide] = g.get(wide, QQ(0)) + coefficient
             beta, gamma = key[:n], key[n:dist_end]
             if sum(beta) == 1 or (any(gamma) and gamma not in gammas):
@@ -239,6 +240,9 @@ def _central_shape(system: LiftedSystem, dependence: Dependence, moments: Distur
                 sub[beta_start + betas[beta]] += 1
             sub = tuple(sub)
             g[sub] = g.get(sub, QQ(0)) - coefficient
+        budget.check(PLANNING)
+        mean_updates.append(ring(mean_terms))
+        budget.check(PLANNING)
         updates.append(ring({k: v for k, v in g.items() if v}))
 
     constants = raw.constants + tuple(expectation(g)[0] for g in gamma_list)
