@@ -349,14 +349,15 @@ def test_runtime_exponential_and_rhs_match_numpy(tmp_path):
 
 def test_runtime_exponential_is_one_taylor_loop_and_one_matrix_power(tmp_path):
     """The exponential's step is one Taylor loop of _FAST_SUBSTEPS masked substeps and one matrix power by
-    squaring, under one cond: the lowered jit(grad) of propagate has fewer than 4000 StableHLO ops (a branch
-    per substep count of 1, 2, 4, 8 and jax.scipy.linalg.expm had 8638, which XLA took 12 CPU-s to compile),
-    and a batch mixing counts 1 to 8 gives the numpy module's substeps to 1e-14 (each trajectory its own)."""
+    squaring, under one cond: the lowered jit(grad) of propagate has fewer than 2200 StableHLO ops (1732; a
+    branch per substep count of 1, 2, 4, 8 and jax.scipy.linalg.expm had 8638, which XLA took 12 CPU-s to
+    compile; the generator stacked cell by cell, 2863), and a batch mixing counts 1 to 8 gives the numpy
+    module's substeps to 1e-14 (each trajectory its own)."""
     import re
     system, numpy_module, jax_module = modules(SDE_UNICYCLE, tmp_path)
     m0 = jnp.asarray(numpy_module.initial_moments())
     lowered = jax.jit(jax.grad(lambda v: jnp.sum(jax_module.propagate(m0, inputs=v)[-1]))).lower(jnp.ones((3, 2)))
-    assert len(re.findall(r"\bstablehlo\.[a-z_]+", lowered.as_text())) < 4000
+    assert len(re.findall(r"\bstablehlo\.[a-z_]+", lowered.as_text())) < 2200
     m = numpy_module.initial_moments(x=0.3, y=-0.2, theta=0.4)
     inputs = np.array([[0.0, 0.0], [1.0, 0.3], [-2.0, 4.0], [12.0, 7.0], [30.0, -5.0]])
     counts = np.ceil(numpy_module.DT * numpy_module._norm_bound(inputs.T))
@@ -364,6 +365,26 @@ def test_runtime_exponential_is_one_taylor_loop_and_one_matrix_power(tmp_path):
     expected = numpy_module.step(np.stack([m] * len(inputs)), inputs)
     got = np.asarray(jax_module.step(np.stack([m] * len(inputs)), inputs))
     assert np.max(np.abs(got - expected) / np.max(np.abs(expected), axis=0)) <= 1e-14
+
+
+def test_runtime_generator_is_the_numpy_modules_drift_matrix(tmp_path):
+    """_generator gathers its cells from the non-zero entries: DT [[A(u), b(u)], [0, 0]] with A(u)'s columns the
+    numpy module's A(u) e_j and b(u) its forcing, exactly, on a batch of inputs and under vmap."""
+    system, numpy_module, jax_module = modules(SDE_UNICYCLE, tmp_path)
+    n = len(numpy_module.MOMENTS)
+    inputs = np.array([[0.0, 0.0], [1.0, 0.3], [-2.0, 4.0], [250.0, -90.0]])
+    expected = np.zeros((len(inputs), n + 1, n + 1))
+    for b, u in enumerate(inputs):
+        atoms = numpy_module._atoms_one(u)
+        expected[b, :n, :n] = np.array([numpy_module._linear(list(np.eye(n)[j]), atoms) for j in range(n)]).T
+        expected[b, :n, n] = numpy_module._forcing(atoms)
+    expected *= numpy_module.DT
+
+    def generator(u):
+        return jax_module._generator((u[..., 0], u[..., 1]), u.shape[:-1], u.dtype)
+
+    np.testing.assert_array_equal(np.asarray(generator(jnp.asarray(inputs))), expected)
+    np.testing.assert_array_equal(np.asarray(jax.vmap(generator)(jnp.asarray(inputs))), expected)
 
 
 def test_rhs_of_the_shipped_sde_matches_numpy(tmp_path):

@@ -60,12 +60,28 @@ def generator_entries(system: MomentSystem, printer) -> list:
     return entries
 
 
+def generator_cell_lines(entries: list, n_moments: int, width: int = 100) -> list:
+    """Each cell of the augmented generator, (n + 1) x (n + 1) row by row, as 1 + the index of its entry in
+    `entries` (generator_entries) or 0 for a zero cell, in lines of at most `width` characters."""
+    cells = [0] * (n_moments + 1) ** 2
+    for index, (row, column, _) in enumerate(entries):
+        cells[row * (n_moments + 1) + column] = index + 1
+    lines, line = [], ""
+    for cell in cells:
+        if line and len(line) + len(f"{cell},") + 1 > width:
+            lines.append(line)
+            line = ""
+        line += f"{' ' if line else ''}{cell},"
+    return lines + [line]
+
+
 def context(system: MomentSystem, options: Options = Options()) -> dict:
     # the dtype follows the arrays passed in and jax_enable_x64, not the generated text (no --precision)
     jax = library()
     data = family_context(system, options, jax)
     tabled = data["tables"]["step"] is not None   # the generator is then built from its table
     data["generator"] = generator_entries(system, jax.printer) if system.exponential is not None and not tabled else []
+    data["generator_cells"] = generator_cell_lines(data["generator"], system.n_moments) if data["generator"] else []
     # a step that gathers (a table, a program as data) takes vmap's axis as a batch axis of its own
     # (jax/table_evaluation.jinja: _batched_natively); the run-time exponential batches as vmap does
     data["native_batch"] = system.exponential is None and (tabled or data["program_table"] is not None)
