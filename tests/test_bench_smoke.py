@@ -50,6 +50,7 @@ SMOKE = {
     # interpreters rendering it as the checkout does: the same path)
     "bench_gcc.py": (["--cases", "chain8", "--cpp", "--checkout-baseline", "{root}", "--rounds", "1"], (), True),
     "bench_jax.py": (["--smoke"], ("jax",), True),
+    "bench_jax_dense_accuracy.py": (["--smoke"], ("jax", "mpmath"), False),
     "bench_jax_exponential.py": (["--smoke"], ("jax",), False),
     "bench_jax_trajopt.py": (["--smoke"], ("jax",), False),
     "bench_jax_memory.py": (["--smoke"], ("jax",), False),
