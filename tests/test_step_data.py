@@ -407,6 +407,102 @@ def test_the_program_columns_and_partial_sums_against_sympy(tmp_path, monkeypatc
     assert_sympy_gradient(gradient, expressions[3], (u, v, p), points[:, 0])
 
 
+def test_the_unrolled_program_against_sympy_and_the_scan(tmp_path, monkeypatch):
+    """The program's levels without the scan's padding (_unrolled_passes, what a batch of _UNROLLED_BATCH or
+    more takes; forced at every batch by _UNROLLED_BATCH = 0): nodes of several lengths, partial sums, every
+    function kind and passes of one level merged. Its values against SymPy at 30 digits (one point, a batch,
+    under vmap), the scan's to the last bit, its register file smaller than the scan's, and jit(grad) of a
+    loss summed over vmap against each point's gradient and central differences. A register put in the
+    wrong place of the compacted file, a dropped term or function fails it."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    u, v, p = sympy.symbols("u v p", real=True)
+    long = sum((k + 1) * u ** (k % 3) * v ** (k % 2) * sympy.sin(p * k) for k in range(7)) + sympy.exp(u) * p
+    deep = sympy.tan(sympy.exp(sympy.sin(u * v) + p) * v)   # a wide last level: passes of one level
+    expressions = [long, sympy.tan(u * v) * (u - v) + u * p - 2 * v + 3, sympy.cos(long) * u] + [
+        f(u, v, p) for f in _PROGRAM_FUNCTIONS_SPEC] + [(k + u) * deep + k * v + p for k in range(1, 13)]
+    program = runtime_program([("u0", u), ("u1", v), ("a3", p)], [(f"b{k}", e) for k, e in enumerate(expressions)])
+    monkeypatch.setattr(python_program, "_TERMS_PER_NODE", 3)
+    monkeypatch.setattr(python_program, "_PASS_ENTRIES", 0)   # levels split into passes: the unrolled form merges them
+    monkeypatch.setattr(python_program, "_SPLIT_AT_MOST", 16)
+    module, table = _program_module(program, tmp_path)
+    rng = np.random.default_rng(10)
+    points = np.stack([rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6), rng.uniform(0.5, 2, 6)])
+
+    def outputs(x, batch):
+        return module._program_values(module._COEFFICIENTS, (x[0], x[1], x[2]), batch, jax.numpy.float64)
+
+    scanned = np.asarray(jax.jit(lambda x: outputs(x, (6,)))(points))   # below _UNROLLED_BATCH: the scan
+    assert "scan" in str(jax.make_jaxpr(lambda x: outputs(x, (6,)))(points))
+    module._UNROLLED_BATCH = 0   # before the next traces: every batch size takes the unrolled levels
+    assert "scan" not in str(jax.make_jaxpr(lambda x: outputs(x, (6,)))(points))
+    size, _, levels = module._unrolled_passes(module._COEFFICIENTS, 4)
+    assert size < module._COEFFICIENTS.registers and len(levels) < table.n_levels, (size, len(levels))
+    got = np.asarray(jax.jit(lambda x: outputs(x, (6,)))(points))
+    mapped = np.asarray(jax.jit(jax.vmap(lambda x: outputs(x, ()), in_axes=1, out_axes=1))(points))
+    one = np.asarray(jax.jit(lambda x: outputs(x, ()))(points[:, 2]))
+    assert np.array_equal(got, scanned), np.max(np.abs(got - scanned))
+    for k, expr in enumerate(expressions):
+        for j in range(6):
+            want = float(expr.evalf(30, subs={u: points[0, j], v: points[1, j], p: points[2, j]}))
+            for value in (got[k, j], mapped[k, j]) + ((one[k],) if j == 2 else ()):
+                assert abs(value - want) <= 1e-14 * max(1.0, abs(want)), (k, j, value, want)
+    # a planner's gradient: a loss summed over vmap's points, each point's own, and central differences
+    weights = np.linspace(1.0, 2.0, len(expressions))
+
+    def loss(x):
+        return (outputs(x, ()) * weights).sum()
+
+    summed = np.asarray(jax.jit(jax.grad(lambda x: jax.vmap(loss, in_axes=1)(x).sum()))(points))
+    for j in range(6):
+        own = np.asarray(jax.jit(jax.grad(loss))(points[:, j]))
+        np.testing.assert_allclose(summed[:, j], own, rtol=1e-13, atol=1e-13)
+        if j < 2:
+            assert_sympy_gradient(own, sum(w * e for w, e in zip(weights, expressions)), (u, v, p), points[:, j])
+
+
+@pytest.mark.parametrize("central", [True, pytest.param(False, marks=pytest.mark.slow)])
+def test_jax_unrolled_program_step_against_numpy_and_finite_differences(central, tmp_path):
+    """A module whose run-time coefficients are data (tests/data/runtime_coefficients, table forced) with the
+    unrolled program at every batch (_UNROLLED_BATCH = 0): 100 steps against the straight-line numpy module,
+    one trajectory, a batch and under vmap, and jit(grad) of a loss summed over vmap against each trajectory's
+    gradient and finite differences of the numpy module."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    system = system_of(SPECS["runtime_coefficients"], Options(central=central))
+    table, text = generated(system, tmp_path, "jax", "table")
+    assert "_Program(" in text
+    table._UNROLLED_BATCH = 0
+    straight, _ = generated(system, tmp_path, "python", "straight")
+    rng = np.random.default_rng(12)
+    for batch in (None, BATCH):
+        m0, inputs, params = problem(straight, rng, batch)
+        assert_agree(table.propagate(m0, **inputs, **params), straight.propagate(m0, **inputs, **params),
+                     f"unrolled propagate, batch {batch}")
+    m0, inputs, params = problem(straight, rng, BATCH)
+    one = {} if not params else {"params": {k: v[0] for k, v in params["params"].items()}}
+    v = inputs["inputs"][:10]
+    mapped = jax.vmap(lambda m, w: table.propagate(m, inputs=w, **one), in_axes=(0, 1), out_axes=1)(m0, v)
+    assert_agree(mapped, straight.propagate(m0, inputs=v, **one), "unrolled propagate under vmap")
+    column = straight.INDEX["C[x^2]" if central else "x^2"]
+
+    def loss(module, start, w):
+        return module.propagate(start, inputs=w, **one)[-1, column]
+
+    summed = np.asarray(jax.jit(jax.grad(lambda m, w: jax.vmap(lambda a, b: loss(table, a, b), in_axes=(0, 1))(m, w)
+                                         .sum(), argnums=1))(m0, v))
+    h = 1e-5
+    for b in range(BATCH):
+        own = np.asarray(jax.jit(jax.grad(lambda w: loss(table, m0[b], w)))(v[:, b]))
+        np.testing.assert_allclose(summed[:, b], own, rtol=1e-12, atol=1e-12 * np.abs(own).max())
+        t, i = (b * 3) % 10, b % 2
+        up, down = v[:, b].copy(), v[:, b].copy()
+        up[t, i] += h
+        down[t, i] -= h
+        difference = (loss(straight, m0[b], up) - loss(straight, m0[b], down)) / (2 * h)
+        assert abs(own[t, i] - difference) <= 1e-6 * max(1.0, abs(difference)), (b, t, i)
+
+
 def test_the_program_choice_follows_the_threshold_and_the_option(tmp_path):
     system = system_of(SPECS["runtime_coefficients"], Options(central=True))
     program = system.step_coefficients
