@@ -472,9 +472,24 @@ def test_jax_unrolled_program_step_against_numpy_and_finite_differences(central,
     system = system_of(SPECS["runtime_coefficients"], Options(central=central))
     table, text = generated(system, tmp_path, "jax", "table")
     assert "_Program(" in text
-    table._UNROLLED_BATCH = 0
     straight, _ = generated(system, tmp_path, "python", "straight")
     rng = np.random.default_rng(12)
+    # a derivative's primal evaluates the program as its tangent does (the scan: _scanned_program), so that
+    # reverse mode's graph holds one form of it; the forward alone the unrolled levels (no scan)
+    m0, inputs, params = problem(straight, rng, BATCH)
+    one = {} if not params else {"params": {k: v[0] for k, v in params["params"].items()}}
+    v = inputs["inputs"][:3]
+
+    def graphs(module):
+        mapped = jax.vmap(lambda m, w: module.propagate(m, inputs=w, **one)[-1, 0], in_axes=(0, 1))
+        return [str(jax.make_jaxpr(f)(v)).count("dynamic_update_slice") for f in (
+            lambda w: mapped(m0, w), jax.grad(lambda w: mapped(m0, w).sum()),
+            jax.grad(lambda w: module.propagate(m0, inputs=w, **one)[-1, :, 0].sum()))]
+
+    scanned = graphs(generated(system, tmp_path, "jax", "table")[0])   # BATCH < _UNROLLED_BATCH: the scan
+    table._UNROLLED_BATCH = 0   # before the first trace: every batch size takes the unrolled program
+    forward, *derivatives = graphs(table)
+    assert forward > scanned[0] and derivatives == scanned[1:], (forward, derivatives, scanned)
     for batch in (None, BATCH):
         m0, inputs, params = problem(straight, rng, batch)
         assert_agree(table.propagate(m0, **inputs, **params), straight.propagate(m0, **inputs, **params),
