@@ -128,3 +128,23 @@ def test_propagate_final_and_observe_keep_no_trajectory(tmp_path):
     assert used["trajectory"] >= trajectory, used["trajectory"] / trajectory
     assert used["final"] <= 0.5 * trajectory, used["final"] / trajectory
     assert used["observe"] <= 0.5 * trajectory, used["observe"] / trajectory
+
+
+def test_the_product_levels_gradient_keeps_about_two_values_arrays(tmp_path):
+    """The central car to order 4 (1095 values, 181 moments, no weights) in the gathering form: the step
+    builds its values in one array (product levels written in place) and its jit(grad) transposes the levels
+    by their own rule (one scatter-add per level into one cotangent, the values rebuilt after the row sums'
+    transpose): forward and gradient within 3.25 values-sized arrays per trajectory (2.77 and 2.75
+    measured), where a concatenation per level and JAX's transpose of its gathers took 3.81 and 5.16."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    order4 = re.sub(r"^moments: .*$", "moments: [{order: 4, of: [x, y]}]", SPECS["dubins"], flags=re.M)
+    table, _ = generated(system_of(order4, Options(central=True)), tmp_path, "jax", "table")
+    table._DENSE_ENTRIES = 0
+    assert table._STEP.groups is None and len(table._STEP.product_levels) >= 3
+    m0, _, _ = problem(table, np.random.default_rng(3), B)
+    values_array = table._STEP.values * B * DOUBLE
+    forward = temporaries(jax, lambda m: table.step(m).sum(), m0)
+    used = temporaries(jax, jax.grad(lambda m: table.step(m).sum()), m0)
+    assert forward <= 3.25 * values_array, forward / values_array
+    assert used <= 3.25 * values_array, used / values_array

@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import importlib.util
 import itertools
+import re
 
 import numpy as np
 import pytest
@@ -647,3 +648,33 @@ def test_jax_gathering_table_step_second_derivatives_are_the_dense_forms(tmp_pat
 
     for got, want in zip(derivatives(gathering), derivatives(dense)):
         assert np.max(np.abs(np.asarray(got) - want)) <= 1e-12 * np.max(np.abs(want))
+
+
+def test_jax_product_levels_rule_is_jaxs_own_derivative(tmp_path):
+    """The product levels' reverse-mode rule (_product_values: custom_linear_solve, backward substitution
+    by scatter-adds) against JAX's own differentiation of the same levels (_built_values), on the central
+    car to order 4 (7 levels): the values to the bit, the vector-Jacobian and Jacobian-vector products and
+    a second derivative (forward over reverse) to 1e-14 of their scale."""
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    jnp = jax.numpy
+    order4 = re.sub(r"^moments: .*$", "moments: [{order: 4, of: [x, y]}]", SPECS["dubins"], flags=re.M)
+    table, _ = generated(system_of(order4, Options(central=True)), tmp_path, "jax", "table")
+    step = table._STEP
+    rng = np.random.default_rng(17)
+    values = jnp.asarray(np.concatenate([rng.uniform(-1, 1, (step.moments, 8)), np.ones((1, 8))]))
+    weights = jnp.asarray(rng.uniform(-1, 1, (step.values, 8)))
+    direction = jnp.asarray(rng.uniform(-1, 1, values.shape))
+
+    def ours(v):
+        return table._product_values(step, v)
+
+    def own(v):
+        return table._built_values(step, v)
+
+    assert np.array_equal(jax.jit(ours)(values), jax.jit(own)(values))
+    for derivative in (lambda f: jax.grad(lambda v: jnp.sum(f(v) * weights))(values),
+                       lambda f: jax.jvp(f, (values,), (direction,))[1],
+                       lambda f: jax.jvp(jax.grad(lambda v: jnp.sum(f(v) ** 2 * weights)), (values,), (direction,))[1]):
+        got, want = np.asarray(jax.jit(lambda: derivative(ours))()), np.asarray(jax.jit(lambda: derivative(own))())
+        assert np.max(np.abs(got - want)) <= 1e-14 * np.max(np.abs(want)), np.max(np.abs(got - want))
