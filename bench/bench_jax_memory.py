@@ -3,14 +3,16 @@ trajectories, measured, per case and batch size, in a fresh interpreter each.
 
     PYTHONPATH=$PWD python bench/bench_jax_memory.py [--cases car2 bicycle car4 car6] [--forms raw central]
         [--batches 100 1000 10000] [--run-batches B ...] [--steps 100] [--run-below 6] [--baseline TREE]
-        [--returns trajectory final] [--smoke]
+        [--returns trajectory final step] [--smoke]
 
 Cases as bench/bench_jax.py's (`car2` the paper's car, `bicycle`, `car4`, `car6` the car to order 4 and 6),
 rendered with `--step-style auto`. The B trajectories are the module's own leading batch axis (starts (B, n),
 inputs (STEPS, B, inputs)), each its own start and inputs; the loss is the sum over trajectories of the final
 covariance's trace, differentiated with respect to every input (or the starts without inputs), read from
 the trajectory `propagate` returns (`--returns trajectory`, the default) or from `propagate(..., final=True)`
-(`final`: the last step's moments only, the JAX module's keyword; this tree's rows only). Per row:
+(`final`: the last step's moments only, the JAX module's keyword); `step`, one piece of those figures:
+jit(grad) of the sum of one step's moments (what a gradient adds to the moments the scan keeps, 2
+ceil(sqrt(steps)) vectors per trajectory past propagate's _NESTED_STEPS_ABOVE, else all of them). Per row:
 - XLA's own analysis of the compiled program (`jax.jit(f).lower(...).compile().memory_analysis()`): the
   temporaries (temp_size_in_bytes, the peak of everything XLA allocates besides arguments and outputs) and
   the argument and output sizes, in MB;
@@ -46,7 +48,7 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024   # Linux: KiB
 
 
-def child(module_path: str, batch: int, steps: int, run_below: float, final: bool = False) -> dict:
+def child(module_path: str, batch: int, steps: int, run_below: float, returns: str = "trajectory") -> dict:
     """The figures of one (module, batch): run in a fresh interpreter (so that the peak RSS is this program's)."""
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     import jax
@@ -67,10 +69,12 @@ def child(module_path: str, batch: int, steps: int, run_below: float, final: boo
     inputs = jnp.asarray(rng.uniform(-0.5, 0.5, (steps, batch, len(module.INPUTS)))) if module.INPUTS else None
 
     def loss(m, u):
-        last = module.propagate(m, steps, u, final=True) if final else module.propagate(m, steps, u)[-1]
+        if returns == "step":
+            return jnp.sum(module.step(m, None if u is None else u[0]))
+        last = module.propagate(m, steps, u, final=True) if returns == "final" else module.propagate(m, steps, u)[-1]
         return jnp.sum(jnp.trace(module.covariance(last), axis1=-2, axis2=-1))
 
-    gradient = jax.jit(jax.grad(loss, argnums=1 if inputs is not None else 0))
+    gradient = jax.jit(jax.grad(loss, argnums=1 if inputs is not None and returns != "step" else 0))
     compiled = gradient.lower(m0, inputs).compile()
     analysis = compiled.memory_analysis()
     figures = {"temp": analysis.temp_size_in_bytes / _MB, "arguments": analysis.argument_size_in_bytes / _MB,
@@ -82,9 +86,9 @@ def child(module_path: str, batch: int, steps: int, run_below: float, final: boo
     return figures
 
 
-def measure(module_path: Path, batch: int, steps: int, run_below: float, final: bool = False) -> dict:
+def measure(module_path: Path, batch: int, steps: int, run_below: float, returns: str = "trajectory") -> dict:
     command = [sys.executable, __file__, "--child", str(module_path), str(batch), str(steps), str(run_below),
-               str(int(final))]
+               returns]
     done = subprocess.run(command, capture_output=True, text=True, env=dict(os.environ, JAX_PLATFORMS="cpu"))
     if done.returncode != 0:
         return {"error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}"}
@@ -103,17 +107,18 @@ def main(argv=None) -> int:
     parser.add_argument("--run-below", type=float, default=6.0,
                         help="run the gradient only where XLA's total is below this many GB")
     parser.add_argument("--baseline", type=Path, default=None, help="another checkout, measured the same way")
-    parser.add_argument("--returns", nargs="+", choices=("trajectory", "final"), default=["trajectory"],
-                        help="the loss read from the returned trajectory, or from propagate(..., final=True)")
+    parser.add_argument("--returns", nargs="+", choices=("trajectory", "final", "step"), default=["trajectory"],
+                        help="the loss read from the returned trajectory, from propagate(..., final=True), or "
+                             "one step's (its gradient's own temporaries)")
     parser.add_argument("--smoke", action="store_true", help="car2 raw, tiny sizes: only checks that the script runs")
     args = parser.parse_args(argv)
     if args.child:
-        path, batch, steps, run_below, final = args.child
-        print(json.dumps(child(path, int(batch), int(steps), float(run_below), final == "1")))
+        path, batch, steps, run_below, returns = args.child
+        print(json.dumps(child(path, int(batch), int(steps), float(run_below), returns)))
         return 0
     if args.smoke:
         args.cases, args.forms, args.batches, args.steps = ["car2"], ["raw"], [4], 3
-        args.returns = ["trajectory", "final"]
+        args.returns = ["trajectory", "final", "step"]
 
     os.environ["JAX_ENABLE_X64"] = "1"   # load() imports the module here too: no float32 warning
     from bench_jax import case_system, load, render_baseline
@@ -132,11 +137,10 @@ def main(argv=None) -> int:
             if args.baseline is not None:
                 trees["baseline"] = render_baseline(args.baseline, path, system.central, "auto", directory)
             rows = [(batch, label, module_path, returns) for batch in args.batches
-                    for label, module_path in trees.items() for returns in args.returns
-                    if label == "this" or returns == "trajectory"]
+                    for label, module_path in trees.items() for returns in args.returns]
             for batch, label, module_path, returns in rows:
                 runs = args.run_batches is None or batch in args.run_batches
-                figures = measure(module_path, batch, args.steps, args.run_below if runs else 0.0, returns == "final")
+                figures = measure(module_path, batch, args.steps, args.run_below if runs else 0.0, returns)
                 if "error" in figures:
                     print(f"| {case} | {form} | {system.n_moments} | {label} | {returns} | {batch} | {figures['error']} "
                           "| | | | | | |")
