@@ -7,6 +7,7 @@ the disc problem over 8 steps, and (slow) over its full 20 steps."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import re
 import sys
 from pathlib import Path
@@ -144,11 +145,21 @@ def test_the_compiled_hessian_gives_the_sx_optimum_and_is_cached(car, tmp_path):
                                rtol=1e-12, atol=1e-12 * np.abs(reference).max())
 
 
+# The 20-step Hessian's C is compiled at -O0 here: the same generated code, compiled and run, as the documented
+# `--compiled-hessian` compiles at HESSIAN_COMPILER (gcc -O1, 60 of this module's 87 CPU-s), whose flags the
+# 4-step test above compiles and checks; the optimiser changes the time of a call, not what it computes.
+FULL_HORIZON_COMPILER = ("gcc", "-O0")
+
+
 @pytest.mark.slow
-def test_the_compiled_hessian_over_the_full_horizon(car, plan, tmp_path):
-    """The wall problem's 20 steps with the compiled Hessian (80 s of gcc -O1): the
-    optimum of the SX path (the `plan` fixture's solve), with the bound on epsilon."""
-    _, compiled = _compiled_against_sx(car, tmp_path / "hessians", steps=trajopt.STEPS, sx=plan)
+def test_the_compiled_hessian_over_the_full_horizon(car, plan, tmp_path, monkeypatch):
+    """The wall problem's 20 steps with the compiled Hessian (at FULL_HORIZON_COMPILER): the optimum of the SX
+    path (the `plan` fixture's solve), with the bound on epsilon."""
+    monkeypatch.setattr(trajopt, "HESSIAN_COMPILER", FULL_HORIZON_COMPILER)
+    cache = tmp_path / "hessians"
+    _, compiled = _compiled_against_sx(car, cache, steps=trajopt.STEPS, sx=plan)
+    (record,) = cache.glob("hessian_*.json")
+    assert json.loads(record.read_text())["compiler"] == list(FULL_HORIZON_COMPILER)
     assert abs(compiled.risk_bound - EPSILON) <= 1e-8
 
 
