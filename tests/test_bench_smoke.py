@@ -3,8 +3,10 @@ tiny size (its `--smoke` flag or small arguments) so that a change of the compil
 script broken unnoticed (issue 29). A new script without an entry in SMOKE fails
 `test_every_bench_script_has_a_smoke_entry`.
 
-The scripts run in this process (runpy, as `__main__`), so that the compiler's imports are paid once, except
-those that import jax, which run in a fresh interpreter (they switch JAX's global precision to float64); their
+The scripts run in this process (runpy, as `__main__`, their command line parsed), so that the imports of the
+compiler and of JAX are paid once per worker, not once per script (a fresh interpreter importing jax costs
+~2 CPU-s); the JAX precision they switch to float64 and the environment they set are restored after each
+(the suite's JAX modules switch to float64 when they are collected anyway), except FRESH_INTERPRETER's; their
 own subprocesses (compilers, fresh interpreters) see this tree first on PYTHONPATH. The figures they print
 at these sizes mean nothing; only that they run to the end (and print, or write what they are asked to) is
 checked."""
@@ -77,6 +79,11 @@ SMOKE = {
 }
 
 
+# Scripts run in a fresh interpreter: bench_jax_memory asks for float64 through JAX_ENABLE_X64, which JAX reads
+# when it is imported (in this process, before the script sets it).
+FRESH_INTERPRETER = {"bench_jax_memory.py"}
+
+
 def _scripts():
     return sorted(p.name for p in BENCH.glob("*.py") if "__main__" in p.read_text())
 
@@ -93,6 +100,11 @@ def _prepare(name: str, tmp: Path) -> None:
             (tmp / generated.name).write_text(generated.content)
 
 
+def _jax_x64():
+    """JAX's precision switch (None before jax is imported: float32, its default)."""
+    return sys.modules["jax"].config.jax_enable_x64 if "jax" in sys.modules else None
+
+
 @pytest.mark.parametrize("name", sorted(SMOKE))
 def test_bench_script_runs_at_a_tiny_size(name, tmp_path, monkeypatch, capsys):
     arguments, packages, needs_gcc = SMOKE[name]
@@ -106,23 +118,29 @@ def test_bench_script_runs_at_a_tiny_size(name, tmp_path, monkeypatch, capsys):
     argv = [str(BENCH / name)] + [a.replace("{tmp}", str(tmp_path)).replace("{root}", str(ROOT))
                                   for a in arguments]
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
-    if "jax" in packages:
+    if name in FRESH_INTERPRETER:
         done = subprocess.run([sys.executable, *argv], capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, f"{name} exited with {done.returncode}\n{done.stderr}"
-        printed = done.stdout
-    else:
-        monkeypatch.setattr(sys, "argv", argv)
-        monkeypatch.setattr(sys, "path", [str(BENCH)] + sys.path)
-        # scripts that load pickled systems raise the recursion limit; the worker's later tests must not inherit
-        # it (test_scale_states relies on Python's stack ending at the default limit)
-        limit = sys.getrecursionlimit()
-        try:
-            runpy.run_path(str(BENCH / name), run_name="__main__")
-        except SystemExit as stop:
-            assert stop.code in (None, 0), f"{name} exited with {stop.code!r}"
-        finally:
-            sys.setrecursionlimit(limit)
-        printed = capsys.readouterr().out
+        assert done.stdout.strip() or set(tmp_path.iterdir()) - before, f"{name} printed and wrote nothing"
+        return
+    monkeypatch.setattr(sys, "argv", argv)
+    monkeypatch.setattr(sys, "path", [str(BENCH)] + sys.path)
+    # scripts that load pickled systems raise the recursion limit; the worker's later tests must not inherit
+    # it (test_scale_states relies on Python's stack ending at the default limit)
+    limit = sys.getrecursionlimit()
+    environment = dict(os.environ)
+    x64 = _jax_x64()
+    try:
+        runpy.run_path(str(BENCH / name), run_name="__main__")
+    except SystemExit as stop:
+        assert stop.code in (None, 0), f"{name} exited with {stop.code!r}"
+    finally:
+        sys.setrecursionlimit(limit)
+        os.environ.clear()
+        os.environ.update(environment)
+        if "jax" in sys.modules:
+            sys.modules["jax"].config.update("jax_enable_x64", bool(x64))
+    printed = capsys.readouterr().out
     assert printed.strip() or set(tmp_path.iterdir()) - before, f"{name} printed and wrote nothing"
 
 
