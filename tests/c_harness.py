@@ -342,17 +342,27 @@ def prepare_c(system, problem: Problem, directory: Path, cc: str, precision: str
 # (g++ CPU: dubins, 19 KB, 2.2 s against 1.5 + 1.1 s; test_c_table's central angle car, 40 KB, 5.3 s
 # against 2.2 + 1.4 s, clang++ 6.1 s against 1.5 + 1.6 s; the central car SDE, 65 KB, 4.5 s against
 # 1.9 + 1.4 s).
+# clang++ is the exception: its warnings come from its front end and its analyses of the source, not from its
+# optimiser, so -O0 and -O2 give the same ones (clang++ 14: none of g++'s -O2-only -Warray-bounds or
+# -Waggressive-loop-optimizations on an out-of-bounds loop, the same three warnings at both levels), and its
+# program is built at RUN_LEVEL alone, whatever the size (clang++ CPU, test_c_table: the linear chain with
+# blocks, 8.3 s at -O0 and 12.2 s more for the -O2 check; dubins 2.4 s at -O2). Every generated header is
+# still compiled at -O2 under -Werror by g++.
 SPLIT_ABOVE = 32_000
 ONE_LEVEL = ("-O2",)
 RUN_LEVEL = ("-O0",)
 CHECK_LEVEL = ("-O2", "-DDRIVER_DOUBLE_ONLY", "-c")
 
 
+def warns_only_from_its_front_end(compiler: str) -> bool:
+    return "clang" in Path(compiler).name
+
+
 def prepare_cpp(system, problem: Problem, directory: Path, cxx: str,
                 extra: Optional[Sequence[str]] = None) -> List[List[str]]:
     """Write the C++ target and its driver into `directory`; the commands that build `directory/driver`
     (with `extra` when given; else at ONE_LEVEL, or above SPLIT_ABOVE at RUN_LEVEL with the -O2 warnings
-    build of CHECK_LEVEL beside it): `submit` takes the list."""
+    build of CHECK_LEVEL beside it; clang++ at RUN_LEVEL): `submit` takes the list."""
     write_generated(system, "cpp", directory)
     driver = directory / "driver.cpp"
     dual_runtime = DUAL_RUNTIME.format() if system.computed_atoms or system.approximate else ""
@@ -362,6 +372,8 @@ def prepare_cpp(system, problem: Problem, directory: Path, cxx: str,
         return [cxx, *CXX_FLAGS, *flags, "-I", str(directory), str(driver), "-o", str(directory / output)]
     if extra is not None:
         return [command(extra, "driver")]
+    if warns_only_from_its_front_end(cxx):
+        return [command(RUN_LEVEL, "driver")]
     if sum(header.stat().st_size for header in directory.glob("*.hpp")) <= SPLIT_ABOVE:
         return [command(ONE_LEVEL, "driver")]
     return [command(RUN_LEVEL, "driver"), command(CHECK_LEVEL, "driver_check.o")]

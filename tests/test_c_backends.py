@@ -12,6 +12,7 @@ rows (a moment that passes near zero is compared against its own magnitude, not 
 from __future__ import annotations
 
 import re
+import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -218,6 +219,34 @@ def test_c_under_sanitizers(tmp_path):
     result = h.run(executable, the_case.problem)
     assert "runtime error" not in result["stderr"] and "Sanitizer" not in result["stderr"], result["stderr"]
     check_against_python(result, the_case, DOUBLE_TOL, "C (sanitized)")
+
+
+# An out-of-bounds loop and a maybe-uninitialised value: g++ finds the first only at -O2, clang++ at every level.
+OPTIMISER_WARNINGS = """\
+static int maybe(int n) { int x; if (n > 3) x = 2; return x; }
+int copied(const int *a) { int b[4]; for (int i = 0; i <= 4; ++i) b[i] = a[i]; return b[3]; }
+int main(int argc, char **) { int a[5] = {0}; return maybe(argc) + copied(a); }
+"""
+
+
+@pytest.mark.parametrize("cxx", ["clang++", "g++"])
+def test_only_gxx_needs_an_optimised_build_for_its_warnings(cxx, tmp_path):
+    """c_harness builds the C++ programs of clang++ at -O0 alone (prepare_cpp) because its warnings do not
+    depend on the optimisation level, while g++ finds some only at -O2: the premise, checked on this
+    compiler."""
+    path = h.compiler(cxx)
+    if path is None:
+        pytest.skip(f"{cxx} is not installed")
+    source = tmp_path / "warnings.cpp"
+    source.write_text(OPTIMISER_WARNINGS)
+
+    def warnings(level):
+        flags = [flag for flag in h.CXX_FLAGS if flag != "-Werror"]
+        done = subprocess.run([path, *flags, level, "-c", str(source), "-o", str(tmp_path / f"w{level}.o")],
+                              capture_output=True, text=True)
+        return sorted(set(re.findall(r"\[(-W[\w-]+)\]", done.stderr)))
+    unoptimised, optimised = warnings("-O0"), warnings("-O2")
+    assert optimised and (unoptimised == optimised) == h.warns_only_from_its_front_end(path), (unoptimised, optimised)
 
 
 # --- C++ ---------------------------------------------------------------------------------------------------
