@@ -37,21 +37,44 @@ def _worst_z(module, trajectory: np.ndarray, sample_path, samples_at, determinis
             samples = samples_of(name)
             estimate = samples.mean()
             error = samples.std(ddof=1) / np.sqrt(samples.size)
-            exact = trajectory[t, k]
-            if deterministic(error, estimate):
-                z = 0.0 if abs(exact - estimate) <= 1e-9 * max(1.0, abs(exact)) else np.inf
-            else:
-                z = abs(exact - estimate) / error
+            z = _z(trajectory[t, k], estimate, error, deterministic)
             if z > worst[0]:
                 worst = (z, name, t)
     return worst
 
 
+def _z(exact: float, estimate: float, error: float, deterministic) -> float:
+    if deterministic(error, estimate):
+        return 0.0 if abs(exact - estimate) <= 1e-9 * max(1.0, abs(exact)) else np.inf
+    return abs(exact - estimate) / error
+
+
+def _deterministic_raw(error: float, estimate: float) -> bool:
+    # a deterministic moment: the samples are equal, up to the rounding of computing them
+    return error <= 1e-13 * max(1.0, abs(estimate))
+
+
 def worst_z(module, trajectory: np.ndarray, sample_path) -> tuple:
     """Largest |z| over all moments and steps; sample_path yields (t, variables) for t = 0..T."""
-    # a deterministic moment: the samples are equal, up to the rounding of computing them
     return _worst_z(module, trajectory, sample_path, lambda t, variables: lambda name: moment_values(name, variables),
-                    lambda error, estimate: error <= 1e-13 * max(1.0, abs(estimate)))
+                    _deterministic_raw)
+
+
+def worst_z_each(module, trajectories: dict, sample_path) -> dict:
+    """worst_z of each trajectory of `trajectories` (label -> trajectory) against one pass over `sample_path`:
+    the samples' mean and standard error of each moment and step are computed once for all of them (the same
+    figures as one worst_z call per trajectory over the same samples)."""
+    worst = {label: (0.0, None, None) for label in trajectories}
+    for t, variables in sample_path:
+        for k, name in enumerate(module.MOMENTS):
+            samples = moment_values(name, variables)
+            estimate = samples.mean()
+            error = samples.std(ddof=1) / np.sqrt(samples.size)
+            for label, trajectory in trajectories.items():
+                z = _z(trajectory[t, k], estimate, error, _deterministic_raw)
+                if z > worst[label][0]:
+                    worst[label] = (z, name, t)
+    return worst
 
 
 def lifted(variables: dict, angles=()) -> dict:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from montecarlo import Z_LIMIT, lifted, worst_z
+from montecarlo import Z_LIMIT, lifted, worst_z, worst_z_each
 
 N = 40_000
 STEPS = 15
@@ -129,3 +129,25 @@ def test_a_wrong_coefficient_is_caught(compile_python):
     module.step, module._step_one = perturbed, perturbed_one
     with pytest.raises(AssertionError, match="x\\^2"):
         run(module, lambda: dubins_car(np.random.default_rng(1)))
+
+
+def test_worst_z_each_is_worst_z_of_each_trajectory():
+    """One pass over the samples for several trajectories gives each one's worst_z: the exact moments of a
+    Gaussian random walk, and the same with a planted error of 10% in E[x^2] from step 3 on."""
+    from types import SimpleNamespace
+
+    module = SimpleNamespace(MOMENTS=["x", "x^2", "c"])
+    steps = np.arange(6)
+    exact = np.stack([0.1 * steps, 0.01 * steps ** 2 + 0.04 * steps + 1.0, np.ones(6)], axis=1)
+    planted = exact.copy()
+    planted[3:, 1] *= 1.1
+
+    def path():
+        rng = np.random.default_rng(3)
+        x = rng.normal(0.0, 1.0, 20_000)
+        for t in steps:
+            yield int(t), {"x": x, "c": np.ones_like(x)}
+            x = x + rng.normal(0.1, 0.2, x.size)
+    each = worst_z_each(module, {"exact": exact, "planted": planted}, path())
+    assert each == {"exact": worst_z(module, exact, path()), "planted": worst_z(module, planted, path())}
+    assert each["exact"][0] < Z_LIMIT < each["planted"][0] and each["planted"][1] == "x^2" and each["planted"][2] >= 3

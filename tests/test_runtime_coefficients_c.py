@@ -21,7 +21,7 @@ from treeringc.errors import SpecError
 
 from conftest import import_generated
 from c_harness import CXX_FLAGS, C_FLAGS, compiler
-from montecarlo import Z_LIMIT, lifted, worst_z
+from montecarlo import Z_LIMIT, lifted, worst_z_each
 from treeringc import Options, build_system, load_spec, render
 
 DATA = Path(__file__).parent / "data" / "runtime_coefficients"
@@ -283,13 +283,16 @@ def test_varying_inputs_match_monte_carlo(style, tmp_path):
     options = Options(step_style=style, central=False)     # worst_z reads raw moments
     system = system_of(DATA / "bike_rtc.yaml", options)
     u = varying_inputs()
+    trajectories = {}
     for language in ("c", "cpp"):
         for cc in COMPILERS[language]:
             out = run(build(system, options, language, cc, tmp_path / f"{language}_{cc}"), u)
             assert [c for c, _ in out["propagate_code"]] == [0]
-            z, name, t = worst_z(SimpleNamespace(MOMENTS=system.moments), out["propagate"],
-                                 simulate(u, 100_000, seed=24))
-            assert z < Z_LIMIT, f"{language} {cc}: |z| = {z:.2f} at {name}, step {t}"
+            trajectories[f"{language} {cc}"] = out["propagate"]
+    # each program's trajectory against the same 100,000 paths, their statistics computed once
+    worst = worst_z_each(SimpleNamespace(MOMENTS=system.moments), trajectories, simulate(u, 100_000, seed=24))
+    for label, (z, name, t) in worst.items():
+        assert z < Z_LIMIT, f"{label}: |z| = {z:.2f} at {name}, step {t}"
 
 
 def test_float_precision_follows_double(tmp_path):
