@@ -153,19 +153,22 @@ SLOW_NAMES = ("c_family", "c_and_cpp", "in_c_and_cpp", "_c_", "cpp")
 # CPU-s of each (self + children, summed over its tests; the whole suite 1,694) in a per-test profile of
 # e09958e under -n 2: those of 20 CPU-s or more. Two workers taking modules in this order, each module's CPU
 # as its time, end 6 s apart (8 s with the nine modules listed before; 0 with every module by cost).
+# (suite9 remeasured five of them against 2d0c3f5, one run each at load 7-12: test_c_table 126 -> 99,
+# test_bench_smoke 119 -> 114, test_c_backends 63 -> 55, test_casadi_trajopt 72 -> 33, the 20-step Hessian
+# at gcc -O0, test_runtime_coefficients_c 51 -> 38)
 HEAVY_FIRST = ("test_step_data",               # 139
-               "test_c_table",                 # 134, most of it compilers
-               "test_bench_smoke",             # 133
                "test_jax_backend",             # 129
                "test_jax_features",            # 121
-               "test_casadi_trajopt",          # 87, 60 of them gcc -O1 on the 20-step Hessian
+               "test_bench_smoke",             # 114
+               "test_c_table",                 # 99, most of it compilers
                "test_docs_commands",           # 83
-               "test_c_backends",              # 63
+               "test_c_backends",              # 55
                "test_constraints",             # 52
-               "test_runtime_coefficients_c",  # 50
                "test_constraints_central",     # 41
                "test_sde_parameters",          # 39
                "test_risk_bounds",             # 39
+               "test_runtime_coefficients_c",  # 38
+               "test_casadi_trajopt",          # 33, 17 of them the 20-step disc problem's IPOPT
                "test_closure_smooth",          # 27
                "test_c_block_batch",           # 25
                "test_parameters_c",            # 24
