@@ -90,8 +90,8 @@ def _case_id(param) -> str:
 C_BUILDS, CPP_BUILDS = ("gcc", "clang"), ("g++", "clang++")
 # The C++ driver instantiates every function for four scalar types; for a large basis g++ -O2 would take
 # half a minute even for the double functions alone (the order-4 car: 33 s for four), so large systems are
-# compiled without optimisation only; the others as c_harness.prepare_cpp builds by default (run at -O0,
-# the double functions checked for warnings at -O2).
+# compiled without optimisation only; the others as c_harness.prepare_cpp builds by default (g++: run at -O0,
+# the double functions checked for warnings at -O2, or one -O2 build when small; clang++ at -O0).
 LARGE_SYSTEM = 64
 
 
