@@ -153,9 +153,9 @@ SLOW_NAMES = ("c_family", "c_and_cpp", "in_c_and_cpp", "_c_", "cpp")
 # CPU-s of each (self + children, summed over its tests; the whole suite 1,694) in a per-test profile of
 # e09958e under -n 2: those of 20 CPU-s or more. Two workers taking modules in this order, each module's CPU
 # as its time, end 6 s apart (8 s with the nine modules listed before; 0 with every module by cost).
-# (suite9 remeasured five of them against 2d0c3f5, one run each at load 7-12: test_c_table 126 -> 99,
-# test_bench_smoke 119, 125 -> 114, 111 (two runs each), test_c_backends 63 -> 55, test_casadi_trajopt 72 -> 33, the 20-step Hessian
-# at gcc -O0, test_runtime_coefficients_c 51 -> 38)
+# (suite9 remeasured five of them against 2d0c3f5 at load 5-12: test_c_table 126 -> 99, test_bench_smoke
+# 119 and 125 -> 111, test_c_backends 63 -> 55, test_casadi_trajopt 72 -> 33 (the 20-step Hessian at gcc -O0),
+# test_runtime_coefficients_c 51 -> 38)
 HEAVY_FIRST = ("test_step_data",               # 139
                "test_jax_backend",             # 129
                "test_jax_features",            # 121
