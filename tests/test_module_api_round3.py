@@ -56,7 +56,7 @@ NUMERIC = (PARAMETRIC.replace("parameters:\n  a: {default: 0.9}\n  s: {default: 
 # the output helpers whose arguments must agree between forms and libraries
 HELPERS = ("step", "propagate", "initial_moments", "initial_moments_gaussian", "mean", "covariance",
            "halfspace_risk", "constraint_moments", "risk", "risk_bound", "boole_bound", "to_raw", "from_raw")
-TYPING_NAMES = {"Mapping", "Optional", "Sequence", "Tuple", "ArrayLike", "Callable"}
+TYPING_NAMES = {"Mapping", "Optional", "Sequence", "Tuple", "ArrayLike", "Callable", "Any"}
 
 
 def _module(tmp_path, text, central, language):
@@ -107,6 +107,20 @@ def test_every_helper_takes_the_same_arguments_in_every_form_and_library(modules
         takes_params = any(p[0] == "params" for p in next(iter(shapes.values())))
         if name not in ("risk_bound", "boole_bound", "to_raw", "from_raw"):
             assert takes_params == parametric, name
+
+
+def test_jax_propagate_is_annotated_with_what_an_observation_returns(modules):
+    """observe= may return any pytree (a dict of the mean and one moment here), so the JAX propagate's return hint is
+    Any, while the numpy module's, which returns the trajectory alone, names its array type."""
+    for (parametric, central, language), module in modules.items():
+        hint = typing.get_type_hints(module.propagate)["return"]
+        if language != "jax":
+            assert hint is not typing.Any, (parametric, central)
+            continue
+        assert hint is typing.Any, (parametric, central)
+        m0 = module.initial_moments()
+        seen = module.propagate(m0, 3, observe=lambda m: {"mean": module.mean(m), "last": m[..., -1]})
+        assert isinstance(seen, dict) and seen["mean"].shape[0] == 4
 
 
 def test_central_numpy_covariance_takes_and_checks_params(modules):
