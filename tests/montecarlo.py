@@ -27,19 +27,21 @@ def moment_values(name: str, variables: dict) -> np.ndarray:
     return value
 
 
-def _worst_z(module, trajectory: np.ndarray, sample_path, samples_at, deterministic) -> tuple:
-    """Largest |z| over all entries and steps: `samples_at(t, variables)` gives the per-sample values of an
-    entry by name, `deterministic(error, estimate)` says when the samples are all one value."""
-    worst = (0.0, None, None)
+def _worst_z(module, trajectories: dict, sample_path, samples_at, deterministic) -> dict:
+    """Largest |z| over all entries and steps of each trajectory (label -> trajectory), against one pass over
+    the samples (each entry's mean and standard error computed once): `samples_at(t, variables)` gives the
+    per-sample values of an entry by name, `deterministic(error, estimate)` says when they are all one value."""
+    worst = {label: (0.0, None, None) for label in trajectories}
     for t, variables in sample_path:
         samples_of = samples_at(t, variables)
         for k, name in enumerate(module.MOMENTS):
             samples = samples_of(name)
             estimate = samples.mean()
             error = samples.std(ddof=1) / np.sqrt(samples.size)
-            z = _z(trajectory[t, k], estimate, error, deterministic)
-            if z > worst[0]:
-                worst = (z, name, t)
+            for label, trajectory in trajectories.items():
+                z = _z(trajectory[t, k], estimate, error, deterministic)
+                if z > worst[label][0]:
+                    worst[label] = (z, name, t)
     return worst
 
 
@@ -54,27 +56,20 @@ def _deterministic_raw(error: float, estimate: float) -> bool:
     return error <= 1e-13 * max(1.0, abs(estimate))
 
 
+def _raw_samples(t, variables):
+    return lambda name: moment_values(name, variables)
+
+
 def worst_z(module, trajectory: np.ndarray, sample_path) -> tuple:
     """Largest |z| over all moments and steps; sample_path yields (t, variables) for t = 0..T."""
-    return _worst_z(module, trajectory, sample_path, lambda t, variables: lambda name: moment_values(name, variables),
-                    _deterministic_raw)
+    return _worst_z(module, {None: trajectory}, sample_path, _raw_samples, _deterministic_raw)[None]
 
 
 def worst_z_each(module, trajectories: dict, sample_path) -> dict:
     """worst_z of each trajectory of `trajectories` (label -> trajectory) against one pass over `sample_path`:
     the samples' mean and standard error of each moment and step are computed once for all of them (the same
     figures as one worst_z call per trajectory over the same samples)."""
-    worst = {label: (0.0, None, None) for label in trajectories}
-    for t, variables in sample_path:
-        for k, name in enumerate(module.MOMENTS):
-            samples = moment_values(name, variables)
-            estimate = samples.mean()
-            error = samples.std(ddof=1) / np.sqrt(samples.size)
-            for label, trajectory in trajectories.items():
-                z = _z(trajectory[t, k], estimate, error, _deterministic_raw)
-                if z > worst[label][0]:
-                    worst[label] = (z, name, t)
-    return worst
+    return _worst_z(module, trajectories, sample_path, _raw_samples, _deterministic_raw)
 
 
 def lifted(variables: dict, angles=()) -> dict:
@@ -107,4 +102,4 @@ def worst_z_central(module, trajectory: np.ndarray, sample_path) -> tuple:
 
     # exactly zero only: a central moment of a tiny spread has a tiny standard error, and a relative test
     # like worst_z's would wave it through
-    return _worst_z(module, trajectory, sample_path, samples_at, lambda error, estimate: error == 0)
+    return _worst_z(module, {None: trajectory}, sample_path, samples_at, lambda error, estimate: error == 0)[None]

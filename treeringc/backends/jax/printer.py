@@ -8,6 +8,8 @@ array library, and the generator of a run-time exponential. The template assembl
 """
 from __future__ import annotations
 
+import textwrap
+
 from ...ir.types import MomentSystem, Term
 from ...options import STAMP_TAGS, TARGETS, Options
 from ..shared.python_family import ArrayLibrary, ProgramPrinter, PythonPrinter
@@ -66,13 +68,7 @@ def generator_cell_lines(entries: list, n_moments: int, width: int = 100) -> lis
     cells = [0] * (n_moments + 1) ** 2
     for index, (row, column, _) in enumerate(entries):
         cells[row * (n_moments + 1) + column] = index + 1
-    lines, line = [], ""
-    for cell in cells:
-        if line and len(line) + len(f"{cell},") + 1 > width:
-            lines.append(line)
-            line = ""
-        line += f"{' ' if line else ''}{cell},"
-    return lines + [line]
+    return textwrap.wrap(" ".join(f"{cell}," for cell in cells), width)
 
 
 def context(system: MomentSystem, options: Options = Options()) -> dict:
